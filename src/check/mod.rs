@@ -1,0 +1,1 @@
+//! The `check` pass (placeholder until its issue lands).

@@ -1,0 +1,14 @@
+//! `stlc fit` (placeholder until its issue lands).
+
+use std::io::Write;
+
+use super::{CliError, Exit};
+
+/// Arguments of `stlc fit`.
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+/// Runs `stlc fit`.
+pub fn run(_args: &Args, _out: &mut dyn Write) -> Result<Exit, CliError> {
+    Err(super::not_yet("fit"))
+}

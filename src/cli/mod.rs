@@ -1,0 +1,113 @@
+//! The command-line interface: clap arguments and one `run` per subcommand.
+//!
+//! Each subcommand lives in its own file with an `Args` struct and
+//! `fn run(&Args, &mut dyn Write) -> Result<Exit, CliError>`; `main.rs` only parses and
+//! dispatches, so every command can be tested without a process.
+
+use std::io::Write;
+
+use clap::{Parser, Subcommand};
+
+pub mod check;
+pub mod compile;
+pub mod fit;
+pub mod fmt;
+pub mod monitor;
+pub mod mpc;
+pub mod simulate;
+pub mod sweep;
+
+/// Signal Temporal Logic specifications for model predictive control.
+#[derive(Debug, Parser)]
+#[command(name = "stlc", version, about)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Parse, check and lint spec files.
+    Check(check::Args),
+    /// Print spec files in canonical form.
+    Fmt(fmt::Args),
+    /// Evaluate specs over a trace: satisfaction and robustness.
+    Monitor(monitor::Args),
+    /// Compile a spec into MILP constraints.
+    Compile(compile::Args),
+    /// Simulate a plant open loop.
+    Simulate(simulate::Args),
+    /// Fit a Koopman linear predictor (EDMD) or the linearized baseline.
+    Fit(fit::Args),
+    /// Run the closed-loop MPC with a spec.
+    Mpc(mpc::Args),
+    /// Run the feasibility sweep (the paper's Table 2).
+    Sweep(sweep::Args),
+}
+
+/// Exit status of a command that ran to completion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exit {
+    /// Everything held (exit code 0).
+    Success,
+    /// The command ran but found errors or violations (exit code 1).
+    Failure,
+}
+
+impl From<Exit> for std::process::ExitCode {
+    fn from(exit: Exit) -> Self {
+        match exit {
+            Exit::Success => std::process::ExitCode::SUCCESS,
+            Exit::Failure => std::process::ExitCode::from(1),
+        }
+    }
+}
+
+/// A command that could not run to completion: a report to print and an exit code
+/// (1 for errors in the user's inputs, 2 for usage and I/O problems).
+#[derive(Debug)]
+pub struct CliError {
+    /// What went wrong, with source code attached where there is any.
+    pub report: miette::Report,
+    /// Process exit code.
+    pub exit_code: u8,
+}
+
+impl CliError {
+    /// A usage or I/O problem (exit code 2).
+    pub fn usage(report: impl Into<miette::Report>) -> Self {
+        CliError {
+            report: report.into(),
+            exit_code: 2,
+        }
+    }
+
+    /// An error in the user's inputs (exit code 1).
+    pub fn input(report: impl Into<miette::Report>) -> Self {
+        CliError {
+            report: report.into(),
+            exit_code: 1,
+        }
+    }
+}
+
+/// Runs a parsed command line, writing normal output to `out`.
+pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
+    match &cli.command {
+        Command::Check(args) => check::run(args, out),
+        Command::Fmt(args) => fmt::run(args, out),
+        Command::Monitor(args) => monitor::run(args, out),
+        Command::Compile(args) => compile::run(args, out),
+        Command::Simulate(args) => simulate::run(args, out),
+        Command::Fit(args) => fit::run(args, out),
+        Command::Mpc(args) => mpc::run(args, out),
+        Command::Sweep(args) => sweep::run(args, out),
+    }
+}
+
+/// The error of a subcommand whose issue has not landed yet.
+pub(crate) fn not_yet(name: &str) -> CliError {
+    CliError::usage(miette::miette!("`stlc {name}` is not implemented yet"))
+}

@@ -1,0 +1,14 @@
+//! `stlc monitor` (placeholder until its issue lands).
+
+use std::io::Write;
+
+use super::{CliError, Exit};
+
+/// Arguments of `stlc monitor`.
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+/// Runs `stlc monitor`.
+pub fn run(_args: &Args, _out: &mut dyn Write) -> Result<Exit, CliError> {
+    Err(super::not_yet("monitor"))
+}

@@ -1,0 +1,1 @@
+//! Diagnostics shared by the passes (placeholder until the front-end issue lands).

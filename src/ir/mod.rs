@@ -1,0 +1,1 @@
+//! The `ir` pass (placeholder until its issue lands).

@@ -1,0 +1,1 @@
+//! The `koopman` pass (placeholder until its issue lands).

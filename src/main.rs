@@ -1,0 +1,17 @@
+//! The `stlc` command: parses arguments and hands over to [`stlc::cli::run`].
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = stlc::cli::Cli::parse();
+    let mut stdout = std::io::stdout().lock();
+    match stlc::cli::run(&cli, &mut stdout) {
+        Ok(code) => code.into(),
+        Err(err) => {
+            eprintln!("{:?}", err.report);
+            ExitCode::from(err.exit_code)
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The `milp` pass (placeholder until its issue lands).

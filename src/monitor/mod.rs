@@ -1,0 +1,1 @@
+//! The `monitor` pass (placeholder until its issue lands).

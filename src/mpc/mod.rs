@@ -1,0 +1,1 @@
+//! The `mpc` pass (placeholder until its issue lands).

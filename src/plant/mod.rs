@@ -1,0 +1,1 @@
+//! The `plant` pass (placeholder until its issue lands).

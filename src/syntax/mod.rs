@@ -1,0 +1,1 @@
+//! The `syntax` pass (placeholder until its issue lands).
