@@ -1,0 +1,277 @@
+//! Experiment configuration: TOML text → [`ExperimentConfig`] (defaults are the paper's).
+//!
+//! Every field has a default, so an empty file (or no file at all) is the paper's setup of
+//! Section 4.2: h = 60 s, Np = 10, Q = 1, R = 10, end = 1200 s, x0 = 15 degC in every component,
+//! w = 10 degC, the `reconstructed` plant, the paper's 16 observables, u in [0, 26.5] kW.
+//! `configs/paper.toml` is the documented example; `docs/experiments.md` explains each key.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::error::MpcError;
+
+/// The paper's reference temperature of the cost, degC (Eq. 14).
+pub const PAPER_REFERENCE: f64 = 40.0;
+
+/// A complete experiment: controller, plant, predictor and solver settings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Receding-horizon controller settings.
+    pub mpc: MpcSettings,
+    /// The simulated plant and its initial condition.
+    pub plant: PlantSettings,
+    /// Where the linear predictor comes from.
+    pub predictor: PredictorSettings,
+    /// MILP solver settings.
+    pub solver: SolverSettings,
+}
+
+/// Receding-horizon controller settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcSettings {
+    /// Prediction horizon `Np`, in samples.
+    pub horizon: usize,
+    /// Final time of the closed loop, seconds (the spec's `end`).
+    pub end_s: f64,
+    /// Output weight `Q` of the cost.
+    pub q: f64,
+    /// Input weight `R` of the cost.
+    pub r: f64,
+    /// Output reference of the cost, in the output's unit.
+    pub reference: f64,
+    /// Lower input bound, in the input's unit (intersected with the spec's declared range).
+    pub u_min: f64,
+    /// Upper input bound.
+    pub u_max: f64,
+    /// The cost: the paper's quadratic J solved exactly, or its l1 counterpart.
+    pub cost: CostKind,
+    /// Relative tolerance of the exact quadratic cost (outer approximation stops when the
+    /// true J of the incumbent is within this fraction of the MILP lower bound).
+    pub exact_tolerance: f64,
+    /// What to do when the MILP of a step is infeasible.
+    pub policy: InfeasibilityPolicy,
+    /// Robustness margin, in the output's unit: output predicates are tightened by this much.
+    pub margin: f64,
+}
+
+/// The plant that is simulated in the loop.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantSettings {
+    /// A preset name (`reconstructed`, `table-a`) or a path to a plant file.
+    pub name: String,
+    /// Initial state: one value for every component, or one per component.
+    pub x0: InitialState,
+    /// Constant disturbance (outside temperature), in the disturbance's unit.
+    pub w: f64,
+}
+
+/// Where the linear predictor comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PredictorSettings {
+    /// A predictor file (from `stlc fit`); `None` fits the default Koopman predictor in-process.
+    pub file: Option<String>,
+    /// Number of EDMD samples of the in-process fit.
+    pub samples: usize,
+    /// Seed of the in-process fit.
+    pub seed: u64,
+}
+
+/// MILP solver settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverSettings {
+    /// Wall-clock limit of one MILP solve, seconds.
+    pub time_limit_s: f64,
+    /// Relative MIP gap at which HiGHS may stop.
+    pub mip_gap: f64,
+}
+
+/// The cost function of the MPC.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum CostKind {
+    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (outer
+    /// approximation with tangent cuts, since HiGHS has no MIQP).
+    Exact,
+    /// `sum Q |y_{i+1} - ref| + R |u_i|`: one LP-representable MILP, no cut rounds.
+    L1,
+}
+
+/// What the controller does when a step's MILP is infeasible.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum InfeasibilityPolicy {
+    /// End the run and report the step, the spec and the sample.
+    Stop,
+    /// Minimise the largest violation of the output predicates, then the cost, and go on.
+    Soften,
+}
+
+/// An initial plant state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InitialState {
+    /// The same value in every component.
+    Uniform(f64),
+    /// One value per component.
+    PerComponent(Vec<f64>),
+}
+
+impl InitialState {
+    /// The state vector for a plant with `n` components.
+    pub fn resolve(&self, n: usize) -> Result<Vec<f64>, MpcError> {
+        match self {
+            InitialState::Uniform(v) => Ok(vec![*v; n]),
+            InitialState::PerComponent(v) if v.len() == n => Ok(v.clone()),
+            InitialState::PerComponent(v) => Err(MpcError::InitialStateLength {
+                expected: n,
+                found: v.len(),
+            }),
+        }
+    }
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings {
+            horizon: 10,
+            end_s: 1200.0,
+            q: 1.0,
+            r: 10.0,
+            reference: PAPER_REFERENCE,
+            u_min: 0.0,
+            u_max: 26.5,
+            cost: CostKind::Exact,
+            exact_tolerance: DEFAULT_EXACT_TOLERANCE,
+            policy: InfeasibilityPolicy::Stop,
+            margin: 0.0,
+        }
+    }
+}
+
+/// Default relative tolerance of the exact cost: far below anything that could change the
+/// applied input (J is about 10^4 here, so this is about 10^-2 in absolute terms).
+pub const DEFAULT_EXACT_TOLERANCE: f64 = 1e-6;
+
+impl Default for PlantSettings {
+    fn default() -> Self {
+        PlantSettings {
+            name: "reconstructed".to_owned(),
+            x0: InitialState::Uniform(15.0),
+            w: 10.0,
+        }
+    }
+}
+
+impl Default for PredictorSettings {
+    fn default() -> Self {
+        PredictorSettings {
+            file: None,
+            samples: 10_000,
+            seed: 0,
+        }
+    }
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            time_limit_s: 10.0,
+            mip_gap: 1e-9,
+        }
+    }
+}
+
+impl ExperimentConfig {
+    /// Parses TOML text; missing keys keep the paper's defaults, unknown keys are errors.
+    pub fn from_toml(text: &str) -> Result<Self, MpcError> {
+        let config: ExperimentConfig =
+            toml::from_str(text).map_err(|e| MpcError::ConfigParse {
+                message: e.message().to_owned(),
+                span: e.span(),
+            })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads and parses a TOML file.
+    pub fn load(path: &Path) -> Result<Self, MpcError> {
+        let text = std::fs::read_to_string(path).map_err(|e| MpcError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text)
+    }
+
+    /// The configuration as TOML text (for `summary.json` and `--print-config`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Checks the values that TOML types cannot: positivity, finite bounds, ordering.
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let m = &self.mpc;
+        let bad = |key: &'static str, why: &'static str| {
+            Err(MpcError::ConfigValue {
+                key,
+                reason: why,
+            })
+        };
+        if m.horizon == 0 {
+            return bad("mpc.horizon", "must be at least 1");
+        }
+        if !(m.end_s.is_finite() && m.end_s > 0.0) {
+            return bad("mpc.end_s", "must be a positive number of seconds");
+        }
+        if !(m.q.is_finite() && m.q >= 0.0 && m.r.is_finite() && m.r >= 0.0) {
+            return bad("mpc.q / mpc.r", "weights must be finite and non-negative");
+        }
+        if !(m.u_min.is_finite() && m.u_max.is_finite() && m.u_min <= m.u_max) {
+            return bad("mpc.u_min / mpc.u_max", "need finite bounds with u_min <= u_max");
+        }
+        if !(m.exact_tolerance.is_finite() && m.exact_tolerance > 0.0) {
+            return bad("mpc.exact_tolerance", "must be positive");
+        }
+        if !(m.margin.is_finite() && m.margin >= 0.0) {
+            return bad("mpc.margin", "must be finite and non-negative");
+        }
+        if !m.reference.is_finite() || !self.plant.w.is_finite() {
+            return bad("mpc.reference / plant.w", "must be finite");
+        }
+        let s = &self.solver;
+        if !(s.time_limit_s.is_finite() && s.time_limit_s > 0.0) {
+            return bad("solver.time_limit_s", "must be positive");
+        }
+        if !(s.mip_gap.is_finite() && s.mip_gap >= 0.0) {
+            return bad("solver.mip_gap", "must be finite and non-negative");
+        }
+        if self.predictor.samples == 0 {
+            return bad("predictor.samples", "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_text_is_the_paper() {
+        let c = ExperimentConfig::from_toml("").unwrap();
+        assert_eq!(c, ExperimentConfig::default());
+        assert_eq!(c.mpc.horizon, 10);
+        assert_eq!(c.plant.x0.resolve(6).unwrap(), vec![15.0; 6]);
+    }
+
+    #[test]
+    fn round_trip() {
+        let c = ExperimentConfig::default();
+        assert_eq!(ExperimentConfig::from_toml(&c.to_toml()).unwrap(), c);
+    }
+}

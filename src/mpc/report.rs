@@ -1,0 +1,266 @@
+//! Run outputs: [`ClosedLoopTrace`] → `trace.csv`, [`Summary`] → `summary.json` and a short
+//! human summary for stdout.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Serialize, Serializer};
+
+use super::config::ExperimentConfig;
+use super::error::MpcError;
+use super::trace::{ClosedLoopTrace, Distribution, StepStatus, distribution};
+
+/// Plant-side verdict of one requirement, from the monitor on the sampled plant trace.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SpecVerdict {
+    /// Requirement name (`phi1`).
+    pub name: String,
+    /// Satisfied at sample 0.
+    pub satisfied: bool,
+    /// Robustness at sample 0 (may be infinite; written as `"inf"` / `"-inf"` in JSON).
+    #[serde(serialize_with = "finite_or_string")]
+    pub robustness: f64,
+}
+
+/// Why the loop ended, for the summary.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TerminationReport {
+    /// All samples up to `end` were controlled.
+    HorizonReached,
+    /// The MILP of `step` was infeasible (policy `stop`).
+    Infeasible {
+        /// Closed-loop step.
+        step: usize,
+        /// What could not be met (spec names and the first absolute sample in question).
+        explanation: String,
+    },
+    /// The solver hit its limit at `step`.
+    SolverLimit {
+        /// Closed-loop step.
+        step: usize,
+    },
+}
+
+/// Timing of a run, seconds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Timing {
+    /// Build + solve per MILP step.
+    pub per_step: Option<Distribution>,
+    /// Build (lift, encode, cost rows) per step.
+    pub build: Option<Distribution>,
+    /// HiGHS per step (all cut rounds).
+    pub solve: Option<Distribution>,
+    /// MILP solves per step.
+    pub solves_per_step: Option<Distribution>,
+    /// The whole closed loop including the plant, seconds.
+    pub loop_total_s: f64,
+}
+
+/// Everything `summary.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// The spec file.
+    pub spec: String,
+    /// The predictor used (`koopman (fitted in-process, K = 10000, seed 0)`, a file, ...).
+    pub predictor: String,
+    /// The settings of the run.
+    pub settings: ExperimentConfig,
+    /// Why the loop ended.
+    pub termination: TerminationReport,
+    /// Per-spec satisfaction and robustness on the plant trace.
+    pub plant_verdicts: Vec<SpecVerdict>,
+    /// Smallest output between samples (integrator), output unit.
+    pub y_min_between: Option<f64>,
+    /// Smallest sampled output at or after the first constrained sample, if any.
+    pub y_min_constrained: Option<f64>,
+    /// Energy used, input-unit hours (kWh).
+    pub energy: f64,
+    /// Steps whose MILP was infeasible (with `soften`: softened steps).
+    pub infeasible_steps: Vec<usize>,
+    /// Timing of the run.
+    pub timing: Timing,
+}
+
+impl Summary {
+    /// Whether every spec held on the plant and no step was infeasible.
+    pub fn all_satisfied(&self) -> bool {
+        self.plant_verdicts.iter().all(|v| v.satisfied)
+            && self.termination == TerminationReport::HorizonReached
+    }
+}
+
+/// Timing of a trace.
+pub fn timing_of(trace: &ClosedLoopTrace, loop_total_s: f64) -> Timing {
+    let solved: Vec<_> = trace
+        .steps
+        .iter()
+        .filter(|s| s.status != StepStatus::Planned)
+        .collect();
+    let build: Vec<f64> = solved.iter().map(|s| s.build_s).collect();
+    let solve: Vec<f64> = solved.iter().map(|s| s.solve_s).collect();
+    let solves: Vec<f64> = solved.iter().map(|s| s.solves as f64).collect();
+    Timing {
+        per_step: distribution(&trace.step_times()),
+        build: distribution(&build),
+        solve: distribution(&solve),
+        solves_per_step: distribution(&solves),
+        loop_total_s,
+    }
+}
+
+fn finite_or_string<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if v.is_finite() {
+        s.serialize_f64(*v)
+    } else if *v > 0.0 {
+        s.serialize_str("inf")
+    } else if *v < 0.0 {
+        s.serialize_str("-inf")
+    } else {
+        s.serialize_str("nan")
+    }
+}
+
+fn io_error(path: &Path, e: impl std::fmt::Display) -> MpcError {
+    MpcError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `trace.csv`: `t, <states>, y, u, w, status, objective, build_ms, solve_ms, rows,
+/// binaries, solves, y_min_between`.
+pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), MpcError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| io_error(path, e))?;
+    let mut header: Vec<String> = vec!["t".to_owned()];
+    header.extend(trace.state_names.iter().cloned());
+    header.extend(
+        [
+            "y",
+            "u",
+            "w",
+            "status",
+            "objective",
+            "build_ms",
+            "solve_ms",
+            "rows",
+            "binaries",
+            "solves",
+            "y_min_between",
+        ]
+        .iter()
+        .map(|s| (*s).to_owned()),
+    );
+    w.write_record(&header).map_err(|e| io_error(path, e))?;
+    let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+    for s in &trace.steps {
+        let mut row: Vec<String> = vec![format!("{}", s.t_s)];
+        row.extend(s.x.iter().map(|v| format!("{v}")));
+        row.push(format!("{}", s.y));
+        row.push(format!("{}", s.u));
+        row.push(format!("{}", s.w));
+        row.push(s.status.label().to_owned());
+        row.push(opt(s.objective));
+        row.push(format!("{:.4}", s.build_s * 1e3));
+        row.push(format!("{:.4}", s.solve_s * 1e3));
+        row.push(s.rows.to_string());
+        row.push(s.binaries.to_string());
+        row.push(s.solves.to_string());
+        row.push(opt(s.y_min_between));
+        w.write_record(&row).map_err(|e| io_error(path, e))?;
+    }
+    w.flush().map_err(|e| io_error(path, e))
+}
+
+/// Writes `summary.json` (pretty-printed).
+pub fn write_summary_json(path: &Path, summary: &Summary) -> Result<(), MpcError> {
+    let text = serde_json::to_string_pretty(summary).map_err(|e| io_error(path, e))?;
+    std::fs::write(path, text + "\n").map_err(|e| io_error(path, e))
+}
+
+fn fmt_rob(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:+.3}")
+    } else if v > 0.0 {
+        "+inf".to_owned()
+    } else {
+        "-inf".to_owned()
+    }
+}
+
+/// The short human summary printed by `stlc mpc`.
+pub fn render_summary(summary: &Summary, label: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "{label}: {} with {}", summary.spec, summary.predictor);
+    let term = match &summary.termination {
+        TerminationReport::HorizonReached => "reached the end".to_owned(),
+        TerminationReport::Infeasible { step, explanation } => {
+            format!("stopped: step {step} infeasible ({explanation})")
+        }
+        TerminationReport::SolverLimit { step } => format!("stopped: solver limit at step {step}"),
+    };
+    let _ = writeln!(s, "  closed loop: {term}");
+    for v in &summary.plant_verdicts {
+        let _ = writeln!(
+            s,
+            "  {:<6} {:<9} robustness {}",
+            v.name,
+            if v.satisfied { "satisfied" } else { "VIOLATED" },
+            fmt_rob(v.robustness)
+        );
+    }
+    if let Some(m) = summary.y_min_between {
+        let _ = writeln!(s, "  min y between samples (integrator): {m:.3}");
+    }
+    if let Some(m) = summary.y_min_constrained {
+        let _ = writeln!(s, "  min sampled y where phi-constrained: {m:.4}");
+    }
+    let _ = writeln!(s, "  energy: {:.2} kWh", summary.energy);
+    if !summary.infeasible_steps.is_empty() {
+        let _ = writeln!(
+            s,
+            "  infeasible (softened) steps: {:?}",
+            summary.infeasible_steps
+        );
+    }
+    if let Some(d) = summary.timing.per_step {
+        let _ = writeln!(
+            s,
+            "  per step (build+solve): median {:.2} ms, p95 {:.2} ms, max {:.2} ms; loop {:.1} ms",
+            d.median * 1e3,
+            d.p95 * 1e3,
+            d.max * 1e3,
+            summary.timing.loop_total_s * 1e3
+        );
+    }
+    s
+}
+
+/// The detailed `--timing` report.
+pub fn render_timing(t: &Timing) -> String {
+    let mut s = String::new();
+    let line = |s: &mut String, name: &str, d: &Option<Distribution>, scale: f64, unit: &str| {
+        if let Some(d) = d {
+            let _ = writeln!(
+                s,
+                "  {name:<16} median {:>8.3} {unit}  p95 {:>8.3} {unit}  max {:>8.3} {unit}  total {:>8.3} {unit}  (n = {})",
+                d.median * scale,
+                d.p95 * scale,
+                d.max * scale,
+                d.total * scale,
+                d.count
+            );
+        }
+    };
+    let _ = writeln!(s, "timing:");
+    line(&mut s, "build+solve", &t.per_step, 1e3, "ms");
+    line(&mut s, "build", &t.build, 1e3, "ms");
+    line(&mut s, "solve (HiGHS)", &t.solve, 1e3, "ms");
+    line(&mut s, "solves/step", &t.solves_per_step, 1.0, "  ");
+    let _ = writeln!(
+        s,
+        "  closed loop (incl. plant): {:.3} ms",
+        t.loop_total_s * 1e3
+    );
+    s
+}
