@@ -1,0 +1,425 @@
+//! The HiGHS backend: [`MilpModel`] + [`SolveOptions`] → [`MilpSolution`].
+//!
+//! This is the only module that sees the `highs` crate. Every call is a `try_` form and every
+//! HiGHS failure becomes a [`SolveError`] value; statuses map to our own [`SolveStatus`].
+
+use std::ffi::CString;
+use std::path::Path;
+
+use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense};
+
+use super::error::{SolveError, SolverStage};
+use super::model::{LinExpr, MilpModel, Sense, VarId, VarKind};
+
+/// `primal_solution_status` value meaning "a feasible primal solution exists" (HiGHS C API
+/// `kHighsSolutionStatusFeasible`).
+const HIGHS_SOLUTION_FEASIBLE: i64 = 2;
+
+/// Solver options.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SolveOptions {
+    /// Wall-clock limit in seconds (HiGHS `time_limit`); `None` = no limit.
+    pub time_limit_s: Option<f64>,
+    /// Relative MIP gap at which the search stops (HiGHS `mip_rel_gap`); `None` = HiGHS default.
+    pub mip_rel_gap: Option<f64>,
+    /// A starting point for the MIP search, one value per column (indexed by [`VarId`]).
+    pub mip_start: Option<Vec<f64>>,
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveStatus {
+    /// Proven optimal (within the MIP gap).
+    Optimal,
+    /// Proven infeasible.
+    Infeasible,
+    /// Proven unbounded.
+    Unbounded,
+    /// Infeasible or unbounded; HiGHS did not decide which.
+    InfeasibleOrUnbounded,
+    /// Stopped at the time limit.
+    TimeLimit,
+    /// Stopped at an iteration limit.
+    IterationLimit,
+    /// Stopped at a solution-count limit.
+    SolutionLimit,
+    /// Stopped by an objective bound or target.
+    ObjectiveLimit,
+    /// Interrupted by the user or ran out of memory.
+    Interrupted,
+    /// Finished without a definite status.
+    Unknown,
+}
+
+impl SolveStatus {
+    /// Whether the solver stopped at a limit rather than with a proof.
+    pub fn is_limit(self) -> bool {
+        matches!(
+            self,
+            SolveStatus::TimeLimit
+                | SolveStatus::IterationLimit
+                | SolveStatus::SolutionLimit
+                | SolveStatus::ObjectiveLimit
+                | SolveStatus::Interrupted
+        )
+    }
+}
+
+/// The outcome of a solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MilpSolution {
+    /// How the solve ended.
+    pub status: SolveStatus,
+    /// Objective value (constant included) of the primal solution, if there is one.
+    pub objective: Option<f64>,
+    /// Column values indexed by [`VarId`], if a feasible primal solution exists (also after a
+    /// limit, when HiGHS has an incumbent).
+    pub values: Option<Vec<f64>>,
+    /// Relative MIP gap reported by HiGHS (for MIPs with an incumbent).
+    pub mip_gap: Option<f64>,
+}
+
+impl MilpSolution {
+    /// The value of a column in the primal solution.
+    pub fn value(&self, var: VarId) -> Option<f64> {
+        self.values.as_ref()?.get(var.index()).copied()
+    }
+
+    /// The value of an expression in the primal solution.
+    pub fn eval(&self, expr: &LinExpr) -> Option<f64> {
+        expr.eval(self.values.as_ref()?)
+    }
+
+    /// Whether the solve proved optimality.
+    pub fn is_optimal(&self) -> bool {
+        self.status == SolveStatus::Optimal
+    }
+}
+
+/// A MILP solver behind one boundary (HiGHS here; tests may substitute another).
+pub trait MilpSolver {
+    /// Solves the current state of `model`.
+    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError>;
+}
+
+/// The HiGHS solver, quiet, one fresh HiGHS instance per call.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Highs;
+
+impl MilpSolver for Highs {
+    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+        solve_with_highs(model, opts)
+    }
+}
+
+fn check_finite(name: &str, what: &'static str, value: f64) -> Result<(), SolveError> {
+    if value.is_nan() {
+        Err(SolveError::non_finite(name, what))
+    } else {
+        Ok(())
+    }
+}
+
+/// Checks the model for NaN data and for rows/bounds HiGHS would reject.
+fn validate(model: &MilpModel) -> Result<(), SolveError> {
+    for v in model.vars() {
+        check_finite(&v.name, "bound", v.lo)?;
+        check_finite(&v.name, "bound", v.hi)?;
+    }
+    for r in model.rows() {
+        check_finite(&r.name, "bound", r.lo)?;
+        check_finite(&r.name, "bound", r.hi)?;
+        for (_, c) in r.expr.terms() {
+            if !c.is_finite() {
+                return Err(SolveError::non_finite(&r.name, "coefficient"));
+            }
+        }
+    }
+    for (_, c) in model.objective().terms() {
+        if !c.is_finite() {
+            return Err(SolveError::non_finite("objective", "coefficient"));
+        }
+    }
+    Ok(())
+}
+
+/// A model without columns: decided here, since HiGHS reports such models as "empty".
+fn solve_without_columns(model: &MilpModel) -> MilpSolution {
+    let feasible = model.rows().iter().all(|r| r.lo <= 0.0 && 0.0 <= r.hi);
+    MilpSolution {
+        status: if feasible {
+            SolveStatus::Optimal
+        } else {
+            SolveStatus::Infeasible
+        },
+        objective: feasible.then(|| model.objective().constant_term()),
+        values: feasible.then(Vec::new),
+        mip_gap: None,
+    }
+}
+
+fn to_highs(model: &MilpModel) -> Result<Model, SolveError> {
+    let mut problem = ColProblem::default();
+    let rows: Vec<_> = model
+        .rows()
+        .iter()
+        .map(|r| problem.add_row(r.lo..=r.hi))
+        .collect();
+    // HiGHS takes the matrix by column: transpose the rows.
+    let mut columns: Vec<Vec<(highs::Row, f64)>> = vec![Vec::new(); model.num_vars()];
+    for (row, r) in rows.iter().zip(model.rows()) {
+        for (var, coef) in r.expr.terms() {
+            let Some(column) = columns.get_mut(var.index()) else {
+                return Err(SolveError::ForeignColumn {
+                    row: r.name.clone(),
+                });
+            };
+            column.push((*row, coef));
+        }
+    }
+    let objective = model.objective();
+    for (v, (index, factors)) in model.vars().iter().zip(columns.iter().enumerate()) {
+        let cost = u32::try_from(index)
+            .map(|i| objective.coef(VarId(i)))
+            .unwrap_or(0.0);
+        let integer = v.kind != VarKind::Continuous;
+        problem.add_column_with_integrality(cost, v.lo..=v.hi, factors, integer);
+    }
+    let sense = match model.sense() {
+        Sense::Minimize => HighsSense::Minimise,
+        Sense::Maximize => HighsSense::Maximise,
+    };
+    problem
+        .try_optimise(sense)
+        .map_err(|_| SolveError::rejected(SolverStage::PassModel))
+}
+
+fn map_status(status: HighsModelStatus) -> Result<SolveStatus, SolveError> {
+    use HighsModelStatus as H;
+    Ok(match status {
+        H::Optimal => SolveStatus::Optimal,
+        H::Infeasible => SolveStatus::Infeasible,
+        H::Unbounded => SolveStatus::Unbounded,
+        H::UnboundedOrInfeasible => SolveStatus::InfeasibleOrUnbounded,
+        H::ReachedTimeLimit => SolveStatus::TimeLimit,
+        H::ReachedIterationLimit => SolveStatus::IterationLimit,
+        H::ReachedSolutionLimit => SolveStatus::SolutionLimit,
+        H::ObjectiveBound | H::ObjectiveTarget => SolveStatus::ObjectiveLimit,
+        H::ReachedInterrupt | H::ReachedMemoryLimit => SolveStatus::Interrupted,
+        H::Unknown => SolveStatus::Unknown,
+        H::NotSet
+        | H::LoadError
+        | H::ModelError
+        | H::PresolveError
+        | H::SolveError
+        | H::PostsolveError
+        | H::ModelEmpty => {
+            return Err(SolveError::Failed {
+                status: status_name(status),
+            });
+        }
+        _ => {
+            return Err(SolveError::Failed {
+                status: "unrecognised",
+            });
+        }
+    })
+}
+
+fn status_name(status: HighsModelStatus) -> &'static str {
+    use HighsModelStatus as H;
+    match status {
+        H::NotSet => "not set",
+        H::LoadError => "load error",
+        H::ModelError => "model error",
+        H::PresolveError => "presolve error",
+        H::SolveError => "solve error",
+        H::PostsolveError => "postsolve error",
+        H::ModelEmpty => "model empty",
+        _ => "unexpected",
+    }
+}
+
+fn apply_options(
+    highs: &mut Model,
+    model: &MilpModel,
+    opts: &SolveOptions,
+) -> Result<(), SolveError> {
+    if let Some(limit) = opts.time_limit_s {
+        highs
+            .try_set_option("time_limit", limit)
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption("time_limit")))?;
+    }
+    if let Some(gap) = opts.mip_rel_gap {
+        highs
+            .try_set_option("mip_rel_gap", gap)
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption("mip_rel_gap")))?;
+    }
+    if let Some(start) = &opts.mip_start {
+        if start.len() != model.num_vars() {
+            return Err(SolveError::StartLength {
+                expected: model.num_vars(),
+                found: start.len(),
+            });
+        }
+        highs
+            .try_set_solution(Some(start), None, None, None)
+            .map_err(|_| SolveError::rejected(SolverStage::SetStart))?;
+    }
+    Ok(())
+}
+
+fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+    validate(model)?;
+    if model.num_vars() == 0 {
+        return Ok(solve_without_columns(model));
+    }
+    let mut highs = to_highs(model)?;
+    apply_options(&mut highs, model, opts)?;
+    let solved = highs
+        .try_solve()
+        .map_err(|_| SolveError::rejected(SolverStage::Run))?;
+    let status = map_status(solved.status())?;
+    let has_primal = solved
+        .int_info_value(c"primal_solution_status")
+        .map(|s| s == HIGHS_SOLUTION_FEASIBLE)
+        .unwrap_or(false);
+    let (values, objective) = if has_primal {
+        let values = solved.get_solution().columns().to_vec();
+        let objective = model.objective().eval(&values);
+        (Some(values), objective)
+    } else {
+        (None, None)
+    };
+    let mip_gap = if model.is_mip() && has_primal {
+        solved
+            .double_info_value(c"mip_gap")
+            .ok()
+            .filter(|g| g.is_finite())
+    } else {
+        None
+    };
+    Ok(MilpSolution {
+        status,
+        objective,
+        values,
+        mip_gap,
+    })
+}
+
+/// The outcome of solving a model file read by HiGHS itself (LP or MPS, by extension).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileSolution {
+    /// How the solve ended.
+    pub status: SolveStatus,
+    /// HiGHS's objective value (objective offset included), if it has a primal solution.
+    pub objective: Option<f64>,
+    /// Number of columns HiGHS read.
+    pub num_cols: usize,
+    /// Number of rows HiGHS read.
+    pub num_rows: usize,
+}
+
+/// Has HiGHS read a model file (`.lp` or `.mps`) and solve it: checks that the files the
+/// printers write are what HiGHS understands.
+pub fn solve_file(path: &Path) -> Result<FileSolution, SolveError> {
+    let c_path = path
+        .to_str()
+        .and_then(|p| CString::new(p).ok())
+        .ok_or_else(|| SolveError::rejected(SolverStage::ReadFile))?;
+    let mut highs = Model::try_new(ColProblem::default())
+        .map_err(|_| SolveError::rejected(SolverStage::PassModel))?;
+    // SAFETY: `highs` owns a live HiGHS instance for the whole call and `c_path` is a valid
+    // NUL-terminated string that outlives it; the highs crate has no safe wrapper for
+    // `Highs_readModel`.
+    let read = unsafe { highs_sys::Highs_readModel(highs.as_mut_ptr(), c_path.as_ptr()) };
+    if read == highs_sys::STATUS_ERROR {
+        return Err(SolveError::rejected(SolverStage::ReadFile));
+    }
+    let num_cols = highs.num_cols();
+    let num_rows = highs.num_rows();
+    let solved = highs
+        .try_solve()
+        .map_err(|_| SolveError::rejected(SolverStage::Run))?;
+    let status = map_status(solved.status())?;
+    let has_primal = solved
+        .int_info_value(c"primal_solution_status")
+        .map(|s| s == HIGHS_SOLUTION_FEASIBLE)
+        .unwrap_or(false);
+    Ok(FileSolution {
+        status,
+        objective: has_primal.then(|| solved.objective_value()),
+        num_cols,
+        num_rows,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::model::Origin;
+
+    /// max x + 2y s.t. x + y <= 3.5, x - y >= 1, x >= 0, y integer >= 0: (2.5, 1), objective 4.5.
+    #[test]
+    fn solves_a_two_variable_milp() {
+        let mut m = MilpModel::new();
+        let x = m.add_var(
+            "x",
+            VarKind::Continuous,
+            0.0,
+            f64::INFINITY,
+            Origin::default(),
+        );
+        let y = m.add_var("y", VarKind::Integer, 0.0, f64::INFINITY, Origin::default());
+        let mut sum = LinExpr::term(x, 1.0);
+        sum.add_term(y, 1.0);
+        m.add_le("c1", sum, 3.5, Origin::default());
+        let mut diff = LinExpr::term(x, 1.0);
+        diff.add_term(y, -1.0);
+        m.add_ge("c2", diff, 1.0, Origin::default());
+        let mut obj = LinExpr::term(x, 1.0);
+        obj.add_term(y, 2.0);
+        obj.add_constant(10.0);
+        m.set_objective(Sense::Maximize, obj);
+        let sol = Highs.solve(&m, &SolveOptions::default()).unwrap();
+        assert_eq!(sol.status, SolveStatus::Optimal);
+        assert!((sol.value(x).unwrap() - 2.5).abs() < 1e-9);
+        assert!((sol.value(y).unwrap() - 1.0).abs() < 1e-9);
+        assert!((sol.objective.unwrap() - 14.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn infeasible_is_a_status() {
+        let mut m = MilpModel::new();
+        let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
+        m.add_ge("too_much", LinExpr::term(b, 1.0), 2.0, Origin::default());
+        let sol = Highs.solve(&m, &SolveOptions::default()).unwrap();
+        assert_eq!(sol.status, SolveStatus::Infeasible);
+        assert_eq!(sol.values, None);
+    }
+
+    #[test]
+    fn start_of_wrong_length_is_an_error() {
+        let mut m = MilpModel::new();
+        m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
+        let opts = SolveOptions {
+            mip_start: Some(vec![0.0, 1.0]),
+            ..SolveOptions::default()
+        };
+        assert!(matches!(
+            Highs.solve(&m, &opts),
+            Err(SolveError::StartLength {
+                expected: 1,
+                found: 2
+            })
+        ));
+    }
+
+    #[test]
+    fn model_without_columns() {
+        let mut m = MilpModel::new();
+        m.add_ge("false", LinExpr::new(), 1.0, Origin::default());
+        let sol = Highs.solve(&m, &SolveOptions::default()).unwrap();
+        assert_eq!(sol.status, SolveStatus::Infeasible);
+    }
+}
