@@ -74,6 +74,27 @@ pub enum MpcError {
         at: Span,
     },
 
+    /// The spec declares no `input` signal: there is nothing to decide.
+    #[error("the spec declares no input signal")]
+    #[diagnostic(
+        code(stlc::mpc::no_input),
+        help("declare the decision variable, e.g. `input u : kW in [0, 26.5];`")
+    )]
+    NoInput,
+
+    /// The predictor and the plant have different states.
+    #[error("the predictor has states {predictor} but the plant has {plant}")]
+    #[diagnostic(
+        code(stlc::mpc::state_mismatch),
+        help("fit the predictor on this plant (`stlc fit --plant NAME`)")
+    )]
+    StateMismatch {
+        /// The predictor's state names.
+        predictor: String,
+        /// The plant's state names.
+        plant: String,
+    },
+
     /// The spec's period differs from the predictor's sampling period.
     #[error("the spec's period is {spec_s} s but the predictor samples every {predictor_s} s")]
     #[diagnostic(

@@ -1,0 +1,834 @@
+//! The receding-horizon loop: an [`Experiment`] (spec, plant, predictor, settings, compiled
+//! once) → [`Controller::run`] → [`MpcOutcome`] (the closed-loop trace and why it ended).
+//!
+//! What is compiled once per experiment: the IR of the spec (with the margin and softening
+//! pseudo-signals woven into its output predicates), the binding of signals, and the dense
+//! prediction matrices. What a step builds: the lifted state, the input columns, the predicted
+//! outputs as affine expressions, the encoded spec over them, the cost rows.
+
+use std::time::Instant;
+
+use nalgebra::DVector;
+
+use crate::hir::{self, Role, SignalId, Spec};
+use crate::ir::{self, NodeKind, Program};
+use crate::koopman::Predictor;
+use crate::milp::{
+    self, EncodeOptions, LinExpr, MilpModel, Origin, SampleValue, SolveOptions, VarId, VarKind,
+};
+use crate::plant::Plant;
+
+use super::binding::{Binding, bind};
+use super::config::{ExperimentConfig, InfeasibilityPolicy};
+use super::error::MpcError;
+use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
+use super::step::{Plan, PlanOutcome, Pools, add_cost, solve_plan};
+use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
+
+/// Relative tolerance for "a whole number of periods" (`end / h`).
+const PERIOD_MULTIPLE_TOL: f64 = 1e-9;
+
+/// After softening, the second phase may exceed the smallest largest violation by this much
+/// (output unit): HiGHS' feasibility tolerance is 1e-7 and the two phases are separate solves.
+const SOFTEN_SLACK_TOL: f64 = 1e-6;
+
+/// Receives every step of a run (argmin's observer): progress bars, logging, live plots.
+pub trait Observer {
+    /// Called once per sample, after the plant step.
+    fn observe(&mut self, record: &StepRecord);
+}
+
+/// An observer that does nothing.
+impl Observer for () {
+    fn observe(&mut self, _record: &StepRecord) {}
+}
+
+/// Why a closed loop ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Termination {
+    /// Every sample up to `end` was controlled.
+    HorizonReached,
+    /// The MILP of `step` was infeasible (policy `stop`).
+    Infeasible {
+        /// The step.
+        step: usize,
+        /// What cannot be met.
+        explanation: Infeasibility,
+    },
+    /// HiGHS stopped at its limit without a usable solution at `step`.
+    SolverLimit {
+        /// The step.
+        step: usize,
+    },
+}
+
+/// What could not be met at an infeasible step, from the softened problem.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Infeasibility {
+    /// The smallest achievable largest violation of the output predicates (output unit),
+    /// `None` if even the softened problem has no solution (an input-only contradiction).
+    pub violation: Option<f64>,
+    /// Requirements with an output predicate that the best softened plan violates.
+    pub requirements: Vec<String>,
+    /// The first absolute sample where it does.
+    pub sample: Option<u32>,
+}
+
+impl Infeasibility {
+    /// Nothing known (the softened problem had no solution either).
+    pub fn unknown() -> Self {
+        Infeasibility {
+            violation: None,
+            requirements: Vec::new(),
+            sample: None,
+        }
+    }
+
+    /// One line for people.
+    pub fn describe(&self, period_s: f64) -> String {
+        match (self.violation, self.sample) {
+            (Some(v), Some(k)) => format!(
+                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.4}",
+                if self.requirements.is_empty() {
+                    "a requirement".to_owned()
+                } else {
+                    self.requirements.join(", ")
+                },
+                f64::from(k) * period_s
+            ),
+            (Some(v), None) => format!("output predicates miss by at least {v:.4}"),
+            (None, _) => "no input satisfies the input requirements".to_owned(),
+        }
+    }
+}
+
+/// The result of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MpcOutcome {
+    /// The closed-loop trace (up to the last step that ran).
+    pub trace: ClosedLoopTrace,
+    /// Why the run ended.
+    pub termination: Termination,
+    /// Wall time of the whole loop (plant included), seconds.
+    pub elapsed_s: f64,
+}
+
+/// Pseudo-signals the controller weaves into output predicates.
+#[derive(Clone, Copy, Debug)]
+struct Pseudo {
+    /// `-margin` on predicted samples, `0` on measured ones.
+    margin: Option<SignalId>,
+    /// `+v`: the violation column (softened program only).
+    slack: Option<SignalId>,
+}
+
+/// A compiled closed-loop experiment, shareable between threads (the sweep runs many).
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    spec: Spec,
+    program: Program,
+    soft_program: Program,
+    pseudo: Pseudo,
+    soft_pseudo: Pseudo,
+    binding: Binding,
+    plant: Plant,
+    predictor: Predictor,
+    dense: DensePredictor,
+    config: ExperimentConfig,
+    end: u32,
+    u_bounds: (f64, f64),
+    output_span: crate::span::Span,
+}
+
+fn signal_id(index: usize) -> SignalId {
+    SignalId(u32::try_from(index).unwrap_or(u32::MAX))
+}
+
+/// Adds a pseudo-signal to `program` and the term `coef * signal` to every predicate on an
+/// output or state signal.
+fn weave(program: &mut Program, name: &str, coef: f64, template: &hir::Signal) -> SignalId {
+    let id = signal_id(program.signals.len());
+    program.signals.push(hir::Signal {
+        name: name.to_owned(),
+        role: Role::State,
+        unit: template.unit.clone(),
+        range: None,
+        span: template.span,
+    });
+    let measured: Vec<bool> = program
+        .signals
+        .iter()
+        .map(|s| matches!(s.role, Role::Output | Role::State) && !s.name.starts_with("__"))
+        .collect();
+    for node in &mut program.nodes {
+        if let NodeKind::Pred(p) = &mut node.kind {
+            let on_output = p
+                .terms
+                .iter()
+                .any(|(s, _)| measured.get(s.index()).copied().unwrap_or(false));
+            if on_output {
+                p.terms.push((id, coef));
+                p.terms.sort_by_key(|(s, _)| *s);
+            }
+        }
+    }
+    id
+}
+
+impl Experiment {
+    /// Compiles an experiment: binds signals, lowers the spec, precomputes the prediction.
+    pub fn new(
+        spec: Spec,
+        plant: Plant,
+        predictor: Predictor,
+        config: ExperimentConfig,
+    ) -> Result<Self, MpcError> {
+        config.validate()?;
+        if predictor.state_names.len() != plant.dim()
+            || predictor
+                .state_names
+                .iter()
+                .zip(plant.states())
+                .any(|(a, b)| *a != b.name)
+        {
+            return Err(MpcError::StateMismatch {
+                predictor: predictor.state_names.join(", "),
+                plant: plant
+                    .states()
+                    .iter()
+                    .map(|v| v.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        let period = spec.period_s;
+        if (predictor.period_s - period).abs() > PERIOD_MULTIPLE_TOL * period.abs().max(1.0) {
+            return Err(MpcError::PeriodMismatch {
+                spec_s: period,
+                predictor_s: predictor.period_s,
+            });
+        }
+        let ratio = config.mpc.end_s / period;
+        if (ratio - ratio.round()).abs() > PERIOD_MULTIPLE_TOL * ratio.max(1.0) || ratio < 1.0 {
+            return Err(MpcError::EndNotMultiple {
+                end_s: config.mpc.end_s,
+                period_s: period,
+            });
+        }
+        let end = ratio.round() as u32;
+        let binding = bind(&spec, &plant, &predictor)?;
+        let program = ir::lower(&spec, &ir::LowerOptions { end }).map_err(|e| {
+            MpcError::Lower {
+                message: e.to_string(),
+            }
+        })?;
+        let output_signal = binding
+            .predicted
+            .iter()
+            .find(|p| p.is_output)
+            .or(binding.predicted.first())
+            .map(|p| p.signal);
+        let template = output_signal
+            .map(|s| spec.signal(s).clone())
+            .unwrap_or_else(|| spec.signal(binding.input).clone());
+        let output_span = template.span;
+        let mut hard = program.clone();
+        let margin = (config.mpc.margin > 0.0).then(|| weave(&mut hard, "__margin", -1.0, &template));
+        let mut soft = hard.clone();
+        let slack = Some(weave(&mut soft, "__slack", 1.0, &template));
+        let lin = LinearModel {
+            a: predictor.a.clone(),
+            b_u: predictor.b_u.clone(),
+            b_d: predictor.b_d.clone(),
+            offset: predictor
+                .offset
+                .clone()
+                .unwrap_or_else(|| DVector::zeros(predictor.a.nrows())),
+        };
+        let rows: Vec<(SignalId, DVector<f64>)> = binding
+            .predicted
+            .iter()
+            .map(|p| (p.signal, p.lifted_row.clone()))
+            .collect();
+        let dense = DensePredictor::new(&lin, &rows, config.mpc.horizon)?;
+        let declared = spec.signal(binding.input).range;
+        let u_bounds = (
+            declared.map_or(config.mpc.u_min, |r| r.lo.max(config.mpc.u_min)),
+            declared.map_or(config.mpc.u_max, |r| r.hi.min(config.mpc.u_max)),
+        );
+        Ok(Experiment {
+            spec,
+            program: hard,
+            soft_program: soft,
+            pseudo: Pseudo {
+                margin,
+                slack: None,
+            },
+            soft_pseudo: Pseudo { margin, slack },
+            binding,
+            plant,
+            predictor,
+            dense,
+            config,
+            end,
+            u_bounds,
+            output_span,
+        })
+    }
+
+    /// The checked spec.
+    pub fn spec(&self) -> &Spec {
+        &self.spec
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.config
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The predictor.
+    pub fn predictor(&self) -> &Predictor {
+        &self.predictor
+    }
+
+    /// The signal binding.
+    pub fn binding(&self) -> &Binding {
+        &self.binding
+    }
+
+    /// The last sample `K = end / h`.
+    pub fn end_sample(&self) -> u32 {
+        self.end
+    }
+
+    /// A controller starting from plant state `x0`.
+    pub fn controller(&self, x0: Vec<f64>) -> Result<Controller<'_>, MpcError> {
+        if x0.len() != self.plant.dim() {
+            return Err(MpcError::InitialStateLength {
+                expected: self.plant.dim(),
+                found: x0.len(),
+            });
+        }
+        Ok(Controller {
+            exp: self,
+            x: x0,
+            pools: Pools::default(),
+            u_history: Vec::new(),
+            measured: vec![Vec::new(); self.binding.predicted.len()],
+        })
+    }
+
+    /// Runs the closed loop from `x0` with no observer.
+    pub fn run(&self, x0: Vec<f64>) -> Result<MpcOutcome, MpcError> {
+        self.controller(x0)?.run(&mut ())
+    }
+
+    fn disturbance(&self) -> f64 {
+        self.config.plant.w
+    }
+}
+
+/// The result of one controller step, before the plant moves.
+struct Decision {
+    status: StepStatus,
+    plan: Option<Plan>,
+    u_cols: Vec<VarId>,
+    rows: usize,
+    binaries: usize,
+    solves: usize,
+    build_s: f64,
+    solve_s: f64,
+    infeasibility: Option<Infeasibility>,
+}
+
+/// The state of a running closed loop (argmin's solver state): the plant state, the applied
+/// inputs, the measured signals and the tangent pools.
+#[derive(Debug)]
+pub struct Controller<'a> {
+    exp: &'a Experiment,
+    x: Vec<f64>,
+    pools: Pools,
+    u_history: Vec<f64>,
+    /// Per predicted binding: measured values at samples `0..=k`.
+    measured: Vec<Vec<f64>>,
+}
+
+impl Controller<'_> {
+    /// Runs the loop to `end` (or to the first infeasible step under `stop`), reporting each
+    /// step to `observer`.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> Result<MpcOutcome, MpcError> {
+        let started = Instant::now();
+        let exp = self.exp;
+        let h = exp.spec.period_s;
+        let w = exp.disturbance();
+        let mut steps: Vec<StepRecord> = Vec::new();
+        let mut termination = Termination::HorizonReached;
+        let mut next_planned: Option<f64> = None;
+        for k in 0..=exp.end {
+            for (b, m) in exp.binding.predicted.iter().zip(self.measured.iter_mut()) {
+                m.push(b.measure(&self.x));
+            }
+            let y = exp.plant.output_of(&self.x);
+            if k == exp.end {
+                let record = StepRecord {
+                    step: k as usize,
+                    t_s: f64::from(k) * h,
+                    x: self.x.clone(),
+                    y,
+                    u: next_planned.unwrap_or(f64::NAN),
+                    w,
+                    status: StepStatus::Planned,
+                    objective: None,
+                    build_s: 0.0,
+                    solve_s: 0.0,
+                    rows: 0,
+                    binaries: 0,
+                    solves: 0,
+                    y_min_between: None,
+                };
+                observer.observe(&record);
+                steps.push(record);
+                break;
+            }
+            let d = self.decide(k)?;
+            let (u0, u1) = match &d.plan {
+                Some(plan) => (
+                    d.u_cols.first().and_then(|c| plan.values.get(c.index())).copied(),
+                    d.u_cols.get(1).and_then(|c| plan.values.get(c.index())).copied(),
+                ),
+                None => (None, None),
+            };
+            let Some(u0) = u0 else {
+                // No plan: the run ends here; record the sample with what was decided.
+                let record = StepRecord {
+                    step: k as usize,
+                    t_s: f64::from(k) * h,
+                    x: self.x.clone(),
+                    y,
+                    u: f64::NAN,
+                    w,
+                    status: d.status,
+                    objective: None,
+                    build_s: d.build_s,
+                    solve_s: d.solve_s,
+                    rows: d.rows,
+                    binaries: d.binaries,
+                    solves: d.solves,
+                    y_min_between: None,
+                };
+                observer.observe(&record);
+                steps.push(record);
+                termination = match d.status {
+                    StepStatus::SolverLimit => Termination::SolverLimit { step: k as usize },
+                    _ => Termination::Infeasible {
+                        step: k as usize,
+                        explanation: d.infeasibility.unwrap_or_else(Infeasibility::unknown),
+                    },
+                };
+                break;
+            };
+            next_planned = u1;
+            let moved = exp
+                .plant
+                .step(&self.x, u0, w, h)
+                .map_err(|e| MpcError::Plant {
+                    step: k as usize,
+                    message: e.to_string(),
+                })?;
+            let record = StepRecord {
+                step: k as usize,
+                t_s: f64::from(k) * h,
+                x: std::mem::replace(&mut self.x, moved.x),
+                y,
+                u: u0,
+                w,
+                status: d.status,
+                objective: d.plan.as_ref().map(|p| p.cost),
+                build_s: d.build_s,
+                solve_s: d.solve_s,
+                rows: d.rows,
+                binaries: d.binaries,
+                solves: d.solves,
+                y_min_between: Some(moved.output_min),
+            };
+            self.u_history.push(u0);
+            observer.observe(&record);
+            steps.push(record);
+        }
+        Ok(MpcOutcome {
+            trace: ClosedLoopTrace {
+                period_s: h,
+                state_names: exp.plant.states().iter().map(|v| v.name.clone()).collect(),
+                steps,
+            },
+            termination,
+            elapsed_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn solve_options(&self) -> SolveOptions {
+        let s = &self.exp.config.solver;
+        SolveOptions {
+            time_limit_s: Some(s.time_limit_s),
+            mip_rel_gap: Some(s.mip_gap),
+            mip_start: None,
+        }
+    }
+
+    /// Builds the model of step `k` for `program` (with `pseudo`): input columns, predicted
+    /// outputs, the encoded spec. Returns the model, the input columns, the predicted output
+    /// expressions (offsets 1..=Np) and the slack columns (past, future) if softened.
+    fn build(
+        &self,
+        k: u32,
+        program: &Program,
+        pseudo: Pseudo,
+    ) -> Result<(MilpModel, Vec<VarId>, Vec<LinExpr>, Option<(VarId, VarId)>), MpcError> {
+        let exp = self.exp;
+        let np = exp.dense.horizon();
+        let mut model = MilpModel::new();
+        let input = exp.spec.signal(exp.binding.input);
+        let u_cols = add_input_columns(
+            &mut model,
+            &input.name,
+            exp.binding.input,
+            k,
+            np,
+            exp.u_bounds,
+            input.span,
+        );
+        let z0 = exp
+            .predictor
+            .lift(&self.x)
+            .map_err(|e| MpcError::Predictor {
+                message: e.to_string(),
+            })?;
+        let w = vec![exp.disturbance(); np];
+        let predicted = exp.dense.expressions(&z0, &u_cols, &w);
+        let mut plans: Vec<Option<SignalPlan>> = vec![None; program.signals.len()];
+        let mut set = |s: SignalId, p: SignalPlan| {
+            if let Some(slot) = plans.get_mut(s.index()) {
+                *slot = Some(p);
+            }
+        };
+        set(
+            exp.binding.input,
+            SignalPlan::Decision {
+                history: self.u_history.clone(),
+                columns: u_cols.clone(),
+            },
+        );
+        if let Some(d) = exp.binding.disturbance {
+            set(d, SignalPlan::Forecast(exp.disturbance()));
+        }
+        let mut outputs = Vec::new();
+        for ((b, m), (_, exprs)) in exp
+            .binding
+            .predicted
+            .iter()
+            .zip(&self.measured)
+            .zip(predicted)
+        {
+            if b.is_output && outputs.is_empty() {
+                outputs.clone_from(&exprs);
+            }
+            set(
+                b.signal,
+                SignalPlan::Predicted {
+                    history: m.clone(),
+                    predicted: exprs,
+                },
+            );
+        }
+        if let Some(s) = pseudo.margin {
+            set(
+                s,
+                SignalPlan::Split {
+                    past: SampleValue::Known(0.0),
+                    future: SampleValue::Known(exp.config.mpc.margin),
+                },
+            );
+        }
+        let mut slack = None;
+        if let Some(s) = pseudo.slack {
+            // Violations are bounded by the output's declared width (a predicate on it cannot
+            // miss by more); the bound is what gives the encoder a finite big-M.
+            let width = exp
+                .binding
+                .predicted
+                .iter()
+                .find(|p| p.is_output)
+                .and_then(|p| exp.spec.signal(p.signal).range)
+                .map_or(f64::INFINITY, |r| r.hi - r.lo + exp.config.mpc.margin);
+            let origin = Origin::span(exp.output_span);
+            let past = model.add_var("slack.past", VarKind::Continuous, 0.0, width, origin);
+            let future = model.add_var("slack.future", VarKind::Continuous, 0.0, width, origin);
+            set(
+                s,
+                SignalPlan::Split {
+                    past: SampleValue::Affine(LinExpr::term(past, 1.0)),
+                    future: SampleValue::Affine(LinExpr::term(future, 1.0)),
+                },
+            );
+            slack = Some((past, future));
+        }
+        let source = StepSource { k, plans };
+        milp::encode(program, &source, &mut model, &EncodeOptions::default()).map_err(|e| {
+            MpcError::Encode {
+                step: k as usize,
+                message: e.to_string(),
+            }
+        })?;
+        Ok((model, u_cols, outputs, slack))
+    }
+
+    fn decide(&mut self, k: u32) -> Result<Decision, MpcError> {
+        let exp = self.exp;
+        let m = &exp.config.mpc;
+        let step = k as usize;
+        let opts = self.solve_options();
+        let t0 = Instant::now();
+        let (mut model, u_cols, outputs, _) = self.build(k, &exp.program, exp.pseudo)?;
+        let cost = add_cost(
+            &mut model,
+            m.cost,
+            (m.q, m.r),
+            m.reference,
+            &outputs,
+            &u_cols,
+            &self.pools,
+        );
+        let build_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let outcome = solve_plan(&mut model, &cost, &opts, m.exact_tolerance, &mut self.pools, step)?;
+        let mut solve_s = t1.elapsed().as_secs_f64();
+        let rows = model.num_rows();
+        let binaries = model.num_integer_vars();
+        match outcome {
+            PlanOutcome::Solved(plan) => Ok(Decision {
+                status: StepStatus::Optimal,
+                solves: plan.solves,
+                plan: Some(plan),
+                u_cols,
+                rows,
+                binaries,
+                build_s,
+                solve_s,
+                infeasibility: None,
+            }),
+            PlanOutcome::Limit { solves } => Ok(Decision {
+                status: StepStatus::SolverLimit,
+                plan: None,
+                u_cols,
+                rows,
+                binaries,
+                solves,
+                build_s,
+                solve_s,
+                infeasibility: None,
+            }),
+            PlanOutcome::Infeasible { solves } => {
+                let t2 = Instant::now();
+                let soften = exp.config.mpc.policy == InfeasibilityPolicy::Soften;
+                let (soft, extra) = self.soften(k, soften)?;
+                solve_s += t2.elapsed().as_secs_f64();
+                let base = Decision {
+                    status: StepStatus::Infeasible,
+                    plan: None,
+                    u_cols,
+                    rows,
+                    binaries,
+                    solves: solves + extra,
+                    build_s,
+                    solve_s,
+                    infeasibility: None,
+                };
+                Ok(match soft {
+                    Softened { plan: Some((plan, cols)), explanation } if soften => Decision {
+                        status: StepStatus::Softened {
+                            violation: explanation.violation.unwrap_or(f64::NAN),
+                        },
+                        plan: Some(plan),
+                        u_cols: cols,
+                        infeasibility: Some(explanation),
+                        ..base
+                    },
+                    Softened { explanation, .. } => Decision {
+                        infeasibility: Some(explanation),
+                        ..base
+                    },
+                })
+            }
+        }
+    }
+
+    /// The softened problem of step `k`: minimise the largest violation of the output
+    /// predicates on predicted samples (phase 1), then, if `plan` is set, the cost with that
+    /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
+    fn soften(&mut self, k: u32, plan: bool) -> Result<(Softened, usize), MpcError> {
+        let exp = self.exp;
+        let m = &exp.config.mpc;
+        let step = k as usize;
+        let opts = self.solve_options();
+        let (mut model, u_cols, outputs, slack) =
+            self.build(k, &exp.soft_program, exp.soft_pseudo)?;
+        let unknown = Softened {
+            plan: None,
+            explanation: Infeasibility::unknown(),
+        };
+        let Some((_, future)) = slack else {
+            return Ok((unknown, 0));
+        };
+        model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
+        let phase1 = milp::solve(&model, &opts).map_err(|e| MpcError::Solver {
+            step,
+            message: e.to_string(),
+        })?;
+        let Some(v) = phase1.value(future).filter(|_| phase1.is_optimal()) else {
+            return Ok((unknown, 1));
+        };
+        let values = phase1.values.unwrap_or_default();
+        let explanation = self.explain(k, &values, &outputs, v);
+        if !plan {
+            return Ok((
+                Softened {
+                    plan: None,
+                    explanation,
+                },
+                1,
+            ));
+        }
+        let hi = model.var(future).map_or(v, |var| var.hi);
+        model.set_bounds(future, 0.0, (v + SOFTEN_SLACK_TOL).min(hi).max(v));
+        model.set_objective(milp::Sense::Minimize, LinExpr::new());
+        let cost = add_cost(
+            &mut model,
+            m.cost,
+            (m.q, m.r),
+            m.reference,
+            &outputs,
+            &u_cols,
+            &self.pools,
+        );
+        let outcome = solve_plan(&mut model, &cost, &opts, m.exact_tolerance, &mut self.pools, step)?;
+        Ok(match outcome {
+            PlanOutcome::Solved(p) => {
+                let solves = p.solves + 1;
+                (
+                    Softened {
+                        plan: Some((p, u_cols)),
+                        explanation,
+                    },
+                    solves,
+                )
+            }
+            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves } => (
+                Softened {
+                    plan: None,
+                    explanation,
+                },
+                solves + 1,
+            ),
+        })
+    }
+
+    /// Which requirement and sample the best softened plan misses: the first predicted
+    /// sample where an output predicate of a requirement is below its threshold.
+    fn explain(&self, k: u32, values: &[f64], outputs: &[LinExpr], violation: f64) -> Infeasibility {
+        let exp = self.exp;
+        let output = exp.binding.predicted.iter().find(|p| p.is_output).map(|p| p.signal);
+        let predicted: Vec<f64> = outputs
+            .iter()
+            .map(|e| e.eval(values).unwrap_or(f64::NAN))
+            .collect();
+        let margin = exp.config.mpc.margin;
+        let mut first: Option<(u32, Vec<String>)> = None;
+        for root in &exp.program.requirements {
+            for node in preds_under(&exp.program, root.node) {
+                let Some(NodeKind::Pred(p)) = exp.program.node(node).map(|n| &n.kind) else {
+                    continue;
+                };
+                let Some(out) = output else { continue };
+                let Some(coef) = p.terms.iter().find(|(s, _)| *s == out).map(|(_, c)| *c) else {
+                    continue;
+                };
+                if p.terms.iter().any(|(s, _)| *s != out && !is_pseudo(&exp.program, *s)) {
+                    continue;
+                }
+                let miss = predicted.iter().enumerate().find(|(_, y)| {
+                    coef * **y + p.constant - margin < -SOFTEN_SLACK_TOL.max(violation * 0.5)
+                });
+                if let Some((i, _)) = miss {
+                    let sample = k + u32::try_from(i).unwrap_or(0) + 1;
+                    if sample > exp.end {
+                        continue;
+                    }
+                    match &mut first {
+                        Some((s, names)) if *s == sample => {
+                            if !names.contains(&root.name) {
+                                names.push(root.name.clone());
+                            }
+                        }
+                        Some((s, _)) if *s < sample => {}
+                        _ => first = Some((sample, vec![root.name.clone()])),
+                    }
+                }
+            }
+        }
+        Infeasibility {
+            violation: Some(violation),
+            requirements: first.as_ref().map(|(_, n)| n.clone()).unwrap_or_default(),
+            sample: first.map(|(s, _)| s),
+        }
+    }
+}
+
+fn is_pseudo(program: &Program, s: SignalId) -> bool {
+    program
+        .signal(s)
+        .is_some_and(|sig| sig.name.starts_with("__"))
+}
+
+/// The predicate nodes reachable from `root`.
+fn preds_under(program: &Program, root: ir::NodeId) -> Vec<ir::NodeId> {
+    let mut out = Vec::new();
+    let mut stack = vec![root];
+    let mut seen = std::collections::HashSet::new();
+    while let Some(id) = stack.pop() {
+        if !seen.insert(id) {
+            continue;
+        }
+        let Some(node) = program.node(id) else { continue };
+        match &node.kind {
+            NodeKind::Pred(_) => out.push(id),
+            NodeKind::True | NodeKind::False => {}
+            NodeKind::And(c) | NodeKind::Or(c) => stack.extend(c.iter().copied()),
+            NodeKind::Always(_, a)
+            | NodeKind::Eventually(_, a)
+            | NodeKind::Historically(_, a)
+            | NodeKind::Once(_, a) => stack.push(*a),
+            NodeKind::Until(_, a, b)
+            | NodeKind::Release(_, a, b)
+            | NodeKind::Since(_, a, b)
+            | NodeKind::Trigger(_, a, b) => {
+                stack.push(*a);
+                stack.push(*b);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The outcome of the softened problem.
+struct Softened {
+    /// The phase-2 plan and its input columns, if computed and solved.
+    plan: Option<(Plan, Vec<VarId>)>,
+    /// What could not be met.
+    explanation: Infeasibility,
+}

@@ -1,0 +1,261 @@
+//! One receding-horizon step: the encoded spec (a [`MilpModel`]) + the cost → a solved plan.
+//!
+//! [`add_cost`] adds the paper's J (exact, by tangent cuts; see [`super::cost`]) or its l1 form;
+//! [`solve_plan`] runs the cut rounds. Infeasibility is an outcome ([`PlanOutcome`]), not an
+//! error; errors are solver failures.
+
+use crate::milp::{self, LinExpr, MilpModel, Origin, SolveOptions, SolveStatus, VarId, VarKind};
+
+use super::config::CostKind;
+use super::cost::{self, TangentPool, seed_points, tangent};
+use super::error::MpcError;
+
+/// Which pool a square term draws its tangents from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum TermKind {
+    /// `Q (y_{i+1} - ref)^2`.
+    Output,
+    /// `R u_i^2`.
+    Input,
+}
+
+/// One weighted term `w f(e)` of the cost, with `f` the square (exact) or the absolute
+/// value (l1), and its epigraph column.
+#[derive(Clone, Debug)]
+pub(crate) struct CostTerm {
+    kind: TermKind,
+    weight: f64,
+    expr: LinExpr,
+    epi: VarId,
+}
+
+/// The cost of a step as added to its model.
+#[derive(Clone, Debug)]
+pub(crate) struct Cost {
+    kind: CostKind,
+    terms: Vec<CostTerm>,
+}
+
+/// Shared tangent pools (carried from step to step: a tangent of `x^2` is valid everywhere).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Pools {
+    output: TangentPool,
+    input: TangentPool,
+}
+
+impl Pools {
+    fn get_mut(&mut self, kind: TermKind) -> &mut TangentPool {
+        match kind {
+            TermKind::Output => &mut self.output,
+            TermKind::Input => &mut self.input,
+        }
+    }
+}
+
+/// Interval bounds of an affine expression from its columns' bounds.
+pub(crate) fn expr_bounds(model: &MilpModel, e: &LinExpr) -> (f64, f64) {
+    e.terms().fold(
+        (e.constant_term(), e.constant_term()),
+        |(lo, hi), (v, c)| match model.var(v) {
+            Some(var) => {
+                let (a, b) = (c * var.lo, c * var.hi);
+                (lo + a.min(b), hi + a.max(b))
+            }
+            None => (f64::NEG_INFINITY, f64::INFINITY),
+        },
+    )
+}
+
+fn add_cut(model: &mut MilpModel, term: &CostTerm, a: f64, name: &str) {
+    // t >= 2 a e - a^2, written as t - 2 a e >= -a^2 (the constant of e moves to the bound).
+    let tg = tangent(a);
+    let mut row = LinExpr::term(term.epi, 1.0);
+    row.add_scaled(&term.expr, -tg.slope);
+    model.add_ge(name, row, tg.intercept, Origin::default());
+}
+
+/// Adds the cost `sum_i q (y_i - reference)^2 + r u_i^2` (or the l1 form) over the predicted
+/// outputs `outputs` (offsets 1..=Np) and inputs `inputs` (offsets 0..Np-1) to `model`, with
+/// epigraph columns and, for the exact cost, the seed and pool tangents.
+pub(crate) fn add_cost(
+    model: &mut MilpModel,
+    kind: CostKind,
+    weights: (f64, f64),
+    reference: f64,
+    outputs: &[LinExpr],
+    inputs: &[VarId],
+    pools: &Pools,
+) -> Cost {
+    let (q, r) = weights;
+    let mut specs: Vec<(TermKind, f64, LinExpr)> = Vec::new();
+    for y in outputs {
+        let mut e = y.clone();
+        e.add_constant(-reference);
+        specs.push((TermKind::Output, q, e));
+    }
+    for &u in inputs {
+        specs.push((TermKind::Input, r, LinExpr::term(u, 1.0)));
+    }
+    let mut terms = Vec::with_capacity(specs.len());
+    for (i, (tk, weight, expr)) in specs.into_iter().enumerate() {
+        if weight == 0.0 {
+            continue;
+        }
+        let (lo, hi) = expr_bounds(model, &expr);
+        let top = match kind {
+            CostKind::Exact => lo.abs().max(hi.abs()).powi(2),
+            CostKind::L1 => lo.abs().max(hi.abs()),
+        };
+        let tag = match tk {
+            TermKind::Output => "y",
+            TermKind::Input => "u",
+        };
+        let epi = model.add_var(
+            format!("cost.{tag}{i}"),
+            VarKind::Continuous,
+            0.0,
+            if top.is_finite() { top } else { f64::INFINITY },
+            Origin::default(),
+        );
+        model.add_objective_term(epi, weight);
+        let term = CostTerm {
+            kind: tk,
+            weight,
+            expr,
+            epi,
+        };
+        match kind {
+            CostKind::L1 => {
+                let mut plus = LinExpr::term(epi, 1.0);
+                plus.add_scaled(&term.expr, -1.0);
+                model.add_ge(format!("cost.abs+.{tag}{i}"), plus, 0.0, Origin::default());
+                let mut minus = LinExpr::term(epi, 1.0);
+                minus.add_scaled(&term.expr, 1.0);
+                model.add_ge(format!("cost.abs-.{tag}{i}"), minus, 0.0, Origin::default());
+            }
+            CostKind::Exact => {
+                let pool = match tk {
+                    TermKind::Output => &pools.output,
+                    TermKind::Input => &pools.input,
+                };
+                // Pool points outside [lo, hi] are dominated there by the tangent at the nearer
+                // end, which the seed includes: only the points inside are worth a row.
+                let mut points = seed_points(lo, hi, cost::SEED_POINTS);
+                points.extend(pool.points().iter().copied().filter(|&a| a > lo && a < hi));
+                for (c, a) in points.into_iter().enumerate() {
+                    add_cut(model, &term, a, &format!("cost.cut.{tag}{i}.{c}"));
+                }
+            }
+        }
+        terms.push(term);
+    }
+    Cost { kind, terms }
+}
+
+impl Cost {
+    /// The true cost of column values `values`.
+    pub(crate) fn evaluate(&self, values: &[f64]) -> f64 {
+        self.terms
+            .iter()
+            .map(|t| {
+                let e = t.expr.eval(values).unwrap_or(f64::NAN);
+                t.weight
+                    * match self.kind {
+                        CostKind::Exact => e * e,
+                        CostKind::L1 => e.abs(),
+                    }
+            })
+            .sum()
+    }
+}
+
+/// A solved plan.
+#[derive(Clone, Debug)]
+pub(crate) struct Plan {
+    /// Column values.
+    pub values: Vec<f64>,
+    /// The true cost of the plan.
+    pub cost: f64,
+    /// MILP solves done.
+    pub solves: usize,
+}
+
+/// How solving a step ended.
+#[derive(Clone, Debug)]
+pub(crate) enum PlanOutcome {
+    /// Solved (exact cost: within the tolerance).
+    Solved(Plan),
+    /// The MILP has no solution.
+    Infeasible { solves: usize },
+    /// The solver stopped at a limit without a usable solution.
+    Limit { solves: usize },
+}
+
+/// Solves `model` with its cost, adding tangent cuts until the exact cost is within
+/// `tolerance`; new tangent points go into `pools` for later steps.
+pub(crate) fn solve_plan(
+    model: &mut MilpModel,
+    cost: &Cost,
+    opts: &SolveOptions,
+    tolerance: f64,
+    pools: &mut Pools,
+    step: usize,
+) -> Result<PlanOutcome, MpcError> {
+    let mut last_gap = f64::INFINITY;
+    for round in 1..=cost::MAX_ROUNDS {
+        let sol = milp::solve(model, opts).map_err(|e| MpcError::Solver {
+            step,
+            message: e.to_string(),
+        })?;
+        match sol.status {
+            SolveStatus::Optimal => {}
+            SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded => {
+                return Ok(PlanOutcome::Infeasible { solves: round });
+            }
+            s if s.is_limit() => return Ok(PlanOutcome::Limit { solves: round }),
+            s => {
+                return Err(MpcError::Solver {
+                    step,
+                    message: format!("unexpected solver status {s:?}"),
+                });
+            }
+        }
+        let (Some(values), Some(lower)) = (sol.values, sol.objective) else {
+            return Ok(PlanOutcome::Limit { solves: round });
+        };
+        let true_cost = cost.evaluate(&values);
+        if cost.kind == CostKind::L1 || cost::converged(true_cost, lower, tolerance) {
+            return Ok(PlanOutcome::Solved(Plan {
+                values,
+                cost: true_cost,
+                solves: round,
+            }));
+        }
+        last_gap = cost::relative_gap(true_cost, lower);
+        // Cut every term whose epigraph misses its square by more than its share of the
+        // tolerance; the sum of the misses is what keeps the loop from converging.
+        let share = tolerance * true_cost.abs().max(1.0) / cost.terms.len().max(1) as f64;
+        let mut added = 0;
+        for (i, t) in cost.terms.iter().enumerate() {
+            let e = t.expr.eval(&values).unwrap_or(f64::NAN);
+            let epi = values.get(t.epi.index()).copied().unwrap_or(f64::NAN);
+            if t.weight * (e * e - epi) > share {
+                add_cut(model, t, e, &format!("cost.oa{round}.{i}"));
+                pools.get_mut(t.kind).insert(e);
+                added += 1;
+            }
+        }
+        if added == 0 {
+            // Every term is within its share but the sum is not (rounding): cut them all.
+            for (i, t) in cost.terms.iter().enumerate() {
+                let e = t.expr.eval(&values).unwrap_or(f64::NAN);
+                add_cut(model, t, e, &format!("cost.oa{round}.{i}"));
+            }
+        }
+    }
+    Err(MpcError::CostNotConverged {
+        step,
+        rounds: cost::MAX_ROUNDS,
+        gap: last_gap,
+    })
+}
