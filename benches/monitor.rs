@@ -1,0 +1,155 @@
+//! Monitor throughput on traces of 10^6 samples at h = 1 s (issue 3), against a baseline
+//! measured in the same run: one streaming `min` over the same signal, the cheapest pass a
+//! monitor could make. CSV parsing is measured separately.
+//!
+//! `cargo bench --bench monitor`; criterion prints samples/s ("elem/s") for each.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use stlc::hir::{
+    Affine, Bound, CmpOp, Formula, FormulaId, FormulaNode, Interval, Predicate, Requirement, Role,
+    Signal, SignalId, Spec,
+};
+use stlc::monitor::{self, Trace};
+use stlc::span::Span;
+
+const N: usize = 1_000_000;
+
+fn signal() -> Vec<f64> {
+    (0..N)
+        .map(|k| {
+            let t = k as f64;
+            (t * 0.001).sin() + 0.6 * (t * 0.37).sin()
+        })
+        .collect()
+}
+
+struct B(Spec);
+
+impl B {
+    fn new() -> B {
+        B(Spec {
+            period_s: 1.0,
+            signals: vec![Signal {
+                name: "x".into(),
+                role: Role::Output,
+                unit: None,
+                range: None,
+                span: Span::default(),
+            }],
+            params: vec![],
+            formulas: vec![],
+            requirements: vec![],
+        })
+    }
+    fn add(&mut self, kind: Formula) -> FormulaId {
+        self.0.formulas.push(FormulaNode {
+            kind,
+            span: Span::default(),
+        });
+        FormulaId(u32::try_from(self.0.formulas.len() - 1).unwrap())
+    }
+    fn x(&mut self, op: CmpOp, c: f64) -> FormulaId {
+        self.add(Formula::Predicate(Predicate {
+            expr: Affine {
+                terms: vec![(SignalId(0), 1.0)],
+                constant: -c,
+            },
+            op,
+        }))
+    }
+}
+
+fn iv(lo: u32, hi: u32) -> Interval {
+    Interval {
+        lo,
+        hi: Bound::Samples(hi),
+    }
+}
+
+fn specs() -> Vec<(&'static str, Spec, FormulaId)> {
+    let mut out = Vec::new();
+
+    // always[0 s, 10 s] (x >= 0)
+    let mut b = B::new();
+    let p = b.x(CmpOp::Ge, 0.0);
+    let f = b.add(Formula::Always(iv(0, 10), p));
+    out.push(("always_10", b.0, f));
+
+    // always[0 s, 1000 s] (x > 0.5 -> eventually[0 s, 100 s] (x < 0))
+    let mut b = B::new();
+    let p = b.x(CmpOp::Gt, 0.5);
+    let q = b.x(CmpOp::Lt, 0.0);
+    let ev = b.add(Formula::Eventually(iv(0, 100), q));
+    let imp = b.add(Formula::Implies(p, ev));
+    let f = b.add(Formula::Always(iv(0, 1000), imp));
+    out.push(("always_implies_eventually", b.0, f));
+
+    // (x < 0.5) until[0 s, 1000 s] (x < 0)
+    let mut b = B::new();
+    let p = b.x(CmpOp::Lt, 0.5);
+    let q = b.x(CmpOp::Lt, 0.0);
+    let f = b.add(Formula::Until(iv(0, 1000), p, q));
+    out.push(("until_1000", b.0, f));
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let x = signal();
+    let trace = Trace::new([(SignalId(0), x.clone())]).unwrap();
+    let mut g = c.benchmark_group("monitor");
+    g.throughput(Throughput::Elements(N as u64));
+    g.sample_size(20);
+    g.measurement_time(Duration::from_secs(4));
+    g.warm_up_time(Duration::from_secs(1));
+
+    // Baseline: one streaming min over the samples (memory bound, no allocation).
+    g.bench_function("baseline_min_over_slice", |bench| {
+        bench.iter(|| black_box(&x).iter().fold(f64::INFINITY, |a, &v| a.min(v)))
+    });
+    // Baseline 2: allocate and write one output vector (what any all-samples monitor pays
+    // per operator).
+    g.bench_function("baseline_map_to_vec", |bench| {
+        bench.iter(|| black_box(&x).iter().map(|v| v - 0.5).collect::<Vec<f64>>())
+    });
+    for (name, spec, f) in specs() {
+        g.bench_function(name, |bench| {
+            bench.iter(|| monitor::robustness(black_box(&spec), f, black_box(&trace)).unwrap())
+        });
+    }
+    g.finish();
+
+    // CSV parsing of the same signal, with a time column.
+    let mut text = String::from("time,x\n");
+    for (k, v) in x.iter().enumerate() {
+        text.push_str(&format!("{k},{v}\n"));
+    }
+    let (_, spec, _) = specs().remove(0);
+    let mut spec = spec;
+    spec.requirements.push(Requirement {
+        name: "phi".into(),
+        formula: FormulaId(1),
+        span: Span::default(),
+    });
+    let mut g = c.benchmark_group("csv");
+    g.throughput(Throughput::Elements(N as u64));
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(8));
+    g.bench_function("read_csv_1e6_rows", |bench| {
+        bench.iter(|| {
+            monitor::read_csv(
+                black_box(text.as_bytes()),
+                "bench.csv",
+                &spec,
+                &[SignalId(0)],
+            )
+            .unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

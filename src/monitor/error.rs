@@ -1,0 +1,277 @@
+//! The one error type of the monitor: invalid traces, traces that do not fit the spec, and
+//! CSV files that cannot be read as a trace. Codes are `stlc::monitor::*`.
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use crate::hir::SignalId;
+use crate::span::Span;
+
+/// Everything that can go wrong when building a trace or monitoring a spec over it.
+#[derive(Debug, Error, Diagnostic)]
+pub enum MonitorError {
+    /// See [`EmptyTrace`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    EmptyTrace(#[from] EmptyTrace),
+    /// See [`LengthMismatch`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    LengthMismatch(#[from] LengthMismatch),
+    /// See [`NonFiniteSample`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    NonFiniteSample(#[from] NonFiniteSample),
+    /// See [`DuplicateSignal`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    DuplicateSignal(#[from] DuplicateSignal),
+    /// See [`MissingSignal`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    MissingSignal(#[from] MissingSignal),
+    /// See [`UnknownFormula`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    UnknownFormula(#[from] UnknownFormula),
+    /// See [`PredicateOverflow`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    PredicateOverflow(#[from] PredicateOverflow),
+    /// See [`UnknownRequirement`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    UnknownRequirement(#[from] UnknownRequirement),
+    /// See [`CsvRead`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    CsvRead(#[from] CsvRead),
+    /// See [`MissingColumn`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    MissingColumn(#[from] MissingColumn),
+    /// See [`BadValue`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    BadValue(#[from] BadValue),
+    /// See [`UnsortedTime`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    UnsortedTime(#[from] UnsortedTime),
+    /// See [`NonUniformTime`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    NonUniformTime(#[from] NonUniformTime),
+    /// See [`EndOutsideTrace`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    EndOutsideTrace(#[from] EndOutsideTrace),
+}
+
+/// A trace without samples: `Trace::new(vec![])`, or a CSV file with a header and no rows.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace has no samples")]
+#[diagnostic(
+    code(stlc::monitor::empty_trace),
+    help("a trace needs at least one sample (one CSV row after the header)")
+)]
+pub struct EmptyTrace;
+
+/// `Trace::new(vec![(x, vec![1.0, 2.0]), (y, vec![1.0])])`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("signal #{} has {found} samples but the trace has {expected}", signal.0)]
+#[diagnostic(
+    code(stlc::monitor::length_mismatch),
+    help("every signal of a trace must have one value per sample")
+)]
+pub struct LengthMismatch {
+    /// The signal whose length differs.
+    pub signal: SignalId,
+    /// Length of the trace (of the first signal).
+    pub expected: usize,
+    /// Length of this signal.
+    pub found: usize,
+}
+
+/// `Trace::new(vec![(x, vec![1.0, f64::NAN])])`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("signal #{} has the non-finite value `{value}` at sample {sample}", signal.0)]
+#[diagnostic(
+    code(stlc::monitor::non_finite_sample),
+    help("traces hold finite measurements; drop or repair the sample")
+)]
+pub struct NonFiniteSample {
+    /// The signal.
+    pub signal: SignalId,
+    /// Sample index.
+    pub sample: usize,
+    /// The value (NaN or an infinity).
+    pub value: f64,
+}
+
+/// `Trace::new(vec![(x, a), (x, b)])`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("signal #{} is given twice", signal.0)]
+#[diagnostic(code(stlc::monitor::duplicate_signal), help("give each signal once"))]
+pub struct DuplicateSignal {
+    /// The repeated signal.
+    pub signal: SignalId,
+}
+
+/// `always (y >= 40)` monitored over a trace that has only `u`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace has no values for signal `{name}`")]
+#[diagnostic(
+    code(stlc::monitor::missing_signal),
+    help("add `{name}` to the trace (a CSV column named `{name}`)")
+)]
+pub struct MissingSignal {
+    /// Name of the signal.
+    pub name: String,
+    /// The predicate that reads it.
+    #[label("read here")]
+    pub at: Span,
+}
+
+/// A [`FormulaId`](crate::hir::FormulaId) that is not in the spec (a programming error: an
+/// id from another spec).
+#[derive(Debug, Error, Diagnostic)]
+#[error("formula #{id} is not in this spec (it has {count} formulas)")]
+#[diagnostic(
+    code(stlc::monitor::unknown_formula),
+    help("use ids taken from the spec being monitored")
+)]
+pub struct UnknownFormula {
+    /// The id.
+    pub id: u32,
+    /// Number of formulas in the spec.
+    pub count: usize,
+}
+
+/// `1e300 * x - 1e300 * y >= 0` with `x = y = 1e10`: the predicate is `inf - inf`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the predicate is not a number at sample {sample} (the values overflow `f64`)")]
+#[diagnostic(
+    code(stlc::monitor::predicate_overflow),
+    help("scale the signals or the coefficients so that the predicate stays below 1e308")
+)]
+pub struct PredicateOverflow {
+    /// First sample where the predicate is NaN.
+    pub sample: usize,
+    /// The predicate.
+    #[label("evaluates to NaN")]
+    pub at: Span,
+}
+
+/// `stlc monitor spec.stl --spec phi3` when the file declares `phi1` and `phi2`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the spec file declares no requirement `{name}`")]
+#[diagnostic(code(stlc::monitor::unknown_spec), help("{help}"))]
+pub struct UnknownRequirement {
+    /// The name asked for.
+    pub name: String,
+    /// A suggestion and the declared names.
+    pub help: String,
+}
+
+/// A CSV file that cannot be read: I/O error, invalid UTF-8, rows of different lengths.
+#[derive(Debug, Error, Diagnostic)]
+#[error("cannot read the trace `{path}`: {message}")]
+#[diagnostic(
+    code(stlc::monitor::csv),
+    help(
+        "the trace is a CSV file with a header row, time in the first column, one column per signal"
+    )
+)]
+pub struct CsvRead {
+    /// The file.
+    pub path: String,
+    /// What the CSV reader reported.
+    pub message: String,
+}
+
+/// `y` is used by the spec but the CSV header is `time,u,w`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace `{path}` has no column `{name}`")]
+#[diagnostic(code(stlc::monitor::missing_column), help("{help}"))]
+pub struct MissingColumn {
+    /// The file.
+    pub path: String,
+    /// The signal with no column.
+    pub name: String,
+    /// A suggestion and the columns present.
+    pub help: String,
+}
+
+/// A cell that is not a finite number: `abc`, `NaN`, `inf`, or empty.
+#[derive(Debug, Error, Diagnostic)]
+#[error("`{text}` in column `{column}` at line {line} of `{path}` is not a finite number")]
+#[diagnostic(
+    code(stlc::monitor::bad_value),
+    help("every cell must be a finite decimal number such as `41.5` or `-2e-3`")
+)]
+pub struct BadValue {
+    /// The file.
+    pub path: String,
+    /// Line in the file (the header is line 1).
+    pub line: u64,
+    /// Column name from the header.
+    pub column: String,
+    /// The cell as written.
+    pub text: String,
+}
+
+/// Times `0, 60, 60` or `0, 120, 60`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("time `{time}` at line {line} of `{path}` does not come after `{previous}`")]
+#[diagnostic(
+    code(stlc::monitor::unsorted_time),
+    help("sort the rows by time and remove duplicated rows")
+)]
+pub struct UnsortedTime {
+    /// The file.
+    pub path: String,
+    /// Line in the file.
+    pub line: u64,
+    /// Time at that line, in seconds.
+    pub time: f64,
+    /// Time on the previous row.
+    pub previous: f64,
+}
+
+/// Times `0, 60, 180` with `period 60 s;` (a missing row), or `0, 30, 60`.
+#[derive(Debug, Error, Diagnostic)]
+#[error(
+    "time `{time}` at line {line} of `{path}` is off the sampling grid: expected {expected} s (period {period} s)"
+)]
+#[diagnostic(code(stlc::monitor::non_uniform_time), help("{help}"))]
+pub struct NonUniformTime {
+    /// The file.
+    pub path: String,
+    /// Line in the file.
+    pub line: u64,
+    /// Time at that line, in seconds.
+    pub time: f64,
+    /// `t0 + k * period`.
+    pub expected: f64,
+    /// The spec's period in seconds.
+    pub period: f64,
+    /// How to fix it, with the tolerance.
+    pub help: String,
+}
+
+/// `--end 3600 s` for a trace that covers 0 s to 1200 s.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the end `{end} s` is outside the trace, which covers {first} s to {last} s")]
+#[diagnostic(
+    code(stlc::monitor::end_outside_trace),
+    help("give an end between the first and the last time of the trace")
+)]
+pub struct EndOutsideTrace {
+    /// The requested end, in seconds.
+    pub end: f64,
+    /// First time of the trace.
+    pub first: f64,
+    /// Last time of the trace.
+    pub last: f64,
+}
