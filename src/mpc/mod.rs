@@ -19,3 +19,5 @@ pub mod trace;
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy};
 pub use error::MpcError;
 pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};
+mod step;
+pub mod verify;

@@ -259,3 +259,198 @@ pub(crate) fn solve_plan(
         gap: last_gap,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    //! The exact cost against brute force: enumerate the binaries, solve each convex QP
+    //! subproblem exactly by active-set enumeration (every subset of at most `n` active
+    //! constraints, its KKT system, feasibility), take the best.
+
+    use nalgebra::{DMatrix, DVector};
+
+    use super::*;
+
+    const N: usize = 3;
+    const OFF: (f64, f64) = (0.001, 0.01);
+    const ON: (f64, f64) = (21.2, 26.5);
+
+    struct Toy {
+        g: [f64; N],
+        c: [f64; N],
+        y_min: [Option<f64>; N],
+        q: f64,
+        r: f64,
+        reference: f64,
+    }
+
+    impl Toy {
+        /// `y_{i+1} = c_i + sum_{j <= i} g_{i-j} u_j`: the rows of the map u -> y.
+        fn gmat(&self) -> DMatrix<f64> {
+            DMatrix::from_fn(N, N, |i, j| if j <= i { self.g[i - j] } else { 0.0 })
+        }
+
+        fn cost(&self, u: &DVector<f64>) -> f64 {
+            let y = self.gmat() * u + DVector::from_column_slice(&self.c);
+            y.iter().map(|v| self.q * (v - self.reference).powi(2)).sum::<f64>()
+                + u.iter().map(|v| self.r * v * v).sum::<f64>()
+        }
+
+        /// Constraints `A u <= b` for a binary assignment.
+        fn constraints(&self, on: [bool; N]) -> (Vec<DVector<f64>>, Vec<f64>) {
+            let mut a = Vec::new();
+            let mut b = Vec::new();
+            for (j, &is_on) in on.iter().enumerate() {
+                let (lo, hi) = if is_on { ON } else { OFF };
+                let mut e = DVector::zeros(N);
+                e[j] = 1.0;
+                a.push(e.clone());
+                b.push(hi);
+                a.push(-e);
+                b.push(-lo);
+            }
+            let gm = self.gmat();
+            for (i, ymin) in self.y_min.iter().enumerate() {
+                if let Some(ymin) = ymin {
+                    // y_i >= ymin  <=>  -G_i u <= c_i - ymin
+                    a.push(-gm.row(i).transpose());
+                    b.push(self.c[i] - ymin);
+                }
+            }
+            (a, b)
+        }
+
+        fn brute_force(&self) -> Option<f64> {
+            let gm = self.gmat();
+            let h = (gm.transpose() * &gm) * (2.0 * self.q)
+                + DMatrix::identity(N, N) * (2.0 * self.r);
+            let lin = gm.transpose()
+                * (DVector::from_column_slice(&self.c).add_scalar(-self.reference))
+                * (2.0 * self.q);
+            let mut best: Option<f64> = None;
+            for mask in 0..(1u32 << N) {
+                let on = [mask & 1 != 0, mask & 2 != 0, mask & 4 != 0];
+                let (a, b) = self.constraints(on);
+                let m = a.len();
+                for subset in 0u32..(1u32 << m) {
+                    let active: Vec<usize> = (0..m).filter(|i| subset & (1 << i) != 0).collect();
+                    if active.len() > N {
+                        continue;
+                    }
+                    let k = active.len();
+                    let mut kkt = DMatrix::zeros(N + k, N + k);
+                    kkt.view_mut((0, 0), (N, N)).copy_from(&h);
+                    let mut rhs = DVector::zeros(N + k);
+                    rhs.rows_mut(0, N).copy_from(&(-&lin));
+                    for (r, &ci) in active.iter().enumerate() {
+                        for j in 0..N {
+                            kkt[(N + r, j)] = a[ci][j];
+                            kkt[(j, N + r)] = a[ci][j];
+                        }
+                        rhs[N + r] = b[ci];
+                    }
+                    let Some(sol) = kkt.lu().solve(&rhs) else {
+                        continue;
+                    };
+                    let u = sol.rows(0, N).into_owned();
+                    if a.iter().zip(&b).all(|(ai, bi)| ai.dot(&u) <= bi + 1e-9) {
+                        let c = self.cost(&u);
+                        best = Some(best.map_or(c, |b: f64| b.min(c)));
+                    }
+                }
+            }
+            best
+        }
+
+        fn oa(&self, kind: CostKind, tolerance: f64) -> Option<f64> {
+            let mut model = MilpModel::new();
+            let u: Vec<VarId> = (0..N)
+                .map(|j| model.add_var(format!("u{j}"), VarKind::Continuous, 0.0, ON.1, Origin::default()))
+                .collect();
+            for (j, &uj) in u.iter().enumerate() {
+                let b = model.add_var(format!("b{j}"), VarKind::Binary, 0.0, 1.0, Origin::default());
+                // u >= OFF.0 + (ON.0 - OFF.0) b and u <= OFF.1 + (ON.1 - OFF.1) b.
+                let mut lo = LinExpr::term(uj, 1.0);
+                lo.add_term(b, -(ON.0 - OFF.0));
+                model.add_ge(format!("lo{j}"), lo, OFF.0, Origin::default());
+                let mut hi = LinExpr::term(uj, 1.0);
+                hi.add_term(b, -(ON.1 - OFF.1));
+                model.add_le(format!("hi{j}"), hi, OFF.1, Origin::default());
+            }
+            let ys: Vec<LinExpr> = (0..N)
+                .map(|i| {
+                    let mut e = LinExpr::constant(self.c[i]);
+                    for (j, &uj) in u.iter().enumerate().take(i + 1) {
+                        e.add_term(uj, self.g[i - j]);
+                    }
+                    e
+                })
+                .collect();
+            for (i, ymin) in self.y_min.iter().enumerate() {
+                if let Some(ymin) = ymin {
+                    model.add_ge(format!("y{i}"), ys[i].clone(), *ymin, Origin::default());
+                }
+            }
+            let mut pools = Pools::default();
+            let cost = add_cost(&mut model, kind, (self.q, self.r), self.reference, &ys, &u, &pools);
+            let opts = SolveOptions {
+                time_limit_s: Some(30.0),
+                mip_rel_gap: Some(1e-9),
+                mip_start: None,
+            };
+            match solve_plan(&mut model, &cost, &opts, tolerance, &mut pools, 0).unwrap() {
+                PlanOutcome::Solved(p) => Some(p.cost),
+                PlanOutcome::Infeasible { .. } => None,
+                PlanOutcome::Limit { .. } => panic!("limit"),
+            }
+        }
+    }
+
+    fn toys() -> Vec<Toy> {
+        let mut v = Vec::new();
+        for (gi, g) in [[1.2, 0.8, 0.5], [0.3, 0.9, 0.4], [2.0, 0.1, 0.05]].into_iter().enumerate() {
+            for (ci, c) in [[20.0, 22.0, 23.0], [38.0, 39.0, 41.0], [10.0, 12.0, 15.0]]
+                .into_iter()
+                .enumerate()
+            {
+                for r in [10.0, 0.1] {
+                    let y_min = match (gi + ci) % 3 {
+                        0 => [None, None, Some(40.0)],
+                        1 => [None, Some(40.0), Some(40.0)],
+                        _ => [None, None, None],
+                    };
+                    v.push(Toy {
+                        g,
+                        c,
+                        y_min,
+                        q: 1.0,
+                        r,
+                        reference: 40.0,
+                    });
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn exact_cost_matches_brute_force() {
+        let tol = 1e-6;
+        let mut feasible = 0;
+        for (i, toy) in toys().iter().enumerate() {
+            let brute = toy.brute_force();
+            let oa = toy.oa(CostKind::Exact, tol);
+            match (brute, oa) {
+                (Some(b), Some(o)) => {
+                    feasible += 1;
+                    // The plan's true J is within the tolerance of the optimum (plus HiGHS's
+                    // gap and feasibility slack).
+                    assert!(o >= b - 1e-6 * b.max(1.0), "toy {i}: oa {o} below optimum {b}");
+                    assert!(o <= b + 2.0 * tol * b.max(1.0), "toy {i}: oa {o} vs brute {b}");
+                }
+                (None, None) => {}
+                other => panic!("toy {i}: feasibility differs: {other:?}"),
+            }
+        }
+        assert!(feasible >= 10, "only {feasible} feasible toys");
+    }
+}
