@@ -1,10 +1,20 @@
 //! `stlc mpc`: arguments → [`crate::mpc::Experiment`] → closed loop, reports and figures.
 
+use std::fmt::Write as _;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use super::spec_file::{LoadedSpec, load_spec, parse_param_override};
 use super::{CliError, Exit};
-use crate::mpc::{self, CostKind, ExperimentConfig, InfeasibilityPolicy};
+use crate::check::CheckOptions;
+use crate::mpc::setup::{self, PredictorChoice};
+use crate::mpc::summary::summarize;
+use crate::mpc::{
+    self, CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, MpcOutcome, plot,
+    report,
+};
+use crate::plant::Plant;
+use crate::span::Source;
 
 /// Arguments of `stlc mpc`.
 #[derive(Debug, clap::Args)]
@@ -111,8 +121,130 @@ impl Args {
     }
 }
 
+/// Attaches the spec's text to an error that points into it (binding diagnostics).
+pub(crate) fn with_source(err: MpcError, source: &Source) -> CliError {
+    let named = miette::NamedSource::new(source.name.to_string(), source.text.to_string());
+    CliError::input(miette::Report::new(err).with_source_code(named))
+}
+
+/// Parses the `--param` overrides into check options.
+pub(crate) fn check_options(params: &[String]) -> Result<CheckOptions, CliError> {
+    let params = params
+        .iter()
+        .map(|p| parse_param_override(p).map_err(|m| CliError::usage(miette::miette!("{m}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(CheckOptions { params })
+}
+
+/// The default output directory: `out/<spec file stem>/`.
+pub(crate) fn default_out(spec: &Path) -> PathBuf {
+    let stem = spec
+        .file_stem()
+        .map_or_else(|| "spec".to_owned(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("out").join(stem)
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> CliError {
+    CliError::usage(MpcError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// One controller's run: its outcome and summary.
+struct Run {
+    outcome: MpcOutcome,
+    summary: report::Summary,
+}
+
+fn run_one(
+    loaded: &LoadedSpec,
+    plant: &Plant,
+    config: &ExperimentConfig,
+    choice: &PredictorChoice,
+    spec_label: &str,
+) -> Result<Run, CliError> {
+    let (predictor, label) =
+        setup::predictor_for(choice, plant, config, loaded.spec.period_s).map_err(CliError::input)?;
+    let exp = Experiment::new(loaded.spec.clone(), plant.clone(), predictor, config.clone())
+        .map_err(|e| with_source(e, &loaded.source))?;
+    let x0 = config
+        .plant
+        .x0
+        .resolve(plant.dim())
+        .map_err(CliError::input)?;
+    let outcome = exp
+        .controller(x0)
+        .and_then(|mut c| c.run(&mut ()))
+        .map_err(CliError::input)?;
+    let summary = summarize(&exp, &outcome, spec_label, &label).map_err(CliError::input)?;
+    Ok(Run { outcome, summary })
+}
+
 /// Runs `stlc mpc`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
-    let _ = (args, out);
-    Err(super::not_yet("mpc"))
+    let config = args.config()?;
+    let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
+    let plant = setup::load_plant(&config).map_err(CliError::input)?;
+    let spec_label = args.spec.display().to_string();
+    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
+    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+
+    let k = run_one(&loaded, &plant, &config, &PredictorChoice::Configured, &spec_label)?;
+    let write = |run: &Run, suffix: &str| -> Result<(), CliError> {
+        report::write_trace_csv(&dir.join(format!("trace{suffix}.csv")), &run.outcome.trace)
+            .map_err(CliError::usage)?;
+        report::write_summary_json(&dir.join(format!("summary{suffix}.json")), &run.summary)
+            .map_err(CliError::usage)
+    };
+    write(&k, "")?;
+    let label = if config.predictor.file.is_some() { "MPC" } else { "K-MPC" };
+    let mut text = report::render_summary(&k.summary, label);
+    if args.timing {
+        text.push_str(&report::render_timing(&k.summary.timing));
+    }
+    let threshold = config.mpc.reference;
+    let t_start = loaded
+        .spec
+        .requirements
+        .iter()
+        .find_map(|r| match &loaded.spec.formula(r.formula).kind {
+            crate::hir::Formula::Always(iv, _) if iv.lo > 0 => {
+                Some(f64::from(iv.lo) * loaded.spec.period_s)
+            }
+            _ => None,
+        })
+        .unwrap_or(0.0);
+    let mut figures = Vec::new();
+    if !args.no_plots {
+        figures.extend(
+            plot::write_closed_loop_figures(&dir, &k.outcome.trace, threshold, t_start)
+                .map_err(CliError::usage)?,
+        );
+    }
+    let mut all_ok = k.summary.all_satisfied();
+    if args.compare_linear {
+        let l = run_one(&loaded, &plant, &config, &PredictorChoice::Linearized, &spec_label)?;
+        write(&l, "_linear")?;
+        text.push_str(&report::render_summary(&l.summary, "L-MPC"));
+        if args.timing {
+            text.push_str(&report::render_timing(&l.summary.timing));
+        }
+        if !args.no_plots {
+            figures.extend(
+                plot::write_comparison_figures(
+                    &dir,
+                    &k.outcome.trace,
+                    &l.outcome.trace,
+                    threshold,
+                    t_start,
+                )
+                .map_err(CliError::usage)?,
+            );
+        }
+        all_ok &= l.summary.all_satisfied();
+    }
+    let _ = writeln!(text, "wrote {} (trace, summary{})", dir.display(), if figures.is_empty() { "" } else { ", figures" });
+    out.write_all(text.as_bytes()).map_err(|e| io(Path::new("<stdout>"), e))?;
+    Ok(if all_ok { Exit::Success } else { Exit::Failure })
 }

@@ -121,6 +121,7 @@ impl Figure for StatesFigure<'_> {
         let mut chart = ChartBuilder::on(root)
             .caption("water temperature of each component", (FONT, 22))
             .margin(12)
+            .margin_right(36)
             .x_label_area_size(40)
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..t_end, lo..hi)
@@ -130,6 +131,7 @@ impl Figure for StatesFigure<'_> {
             .x_desc("time [s]")
             .y_desc("temperature [degC]")
             .label_style((FONT, 14))
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(err_string)?;
         let n = self.trace.state_names.len();
@@ -198,6 +200,7 @@ impl OutputInputFigure<'_> {
         let mut chart = ChartBuilder::on(area)
             .caption("output: tank layer 3 temperature", (FONT, 20))
             .margin(12)
+            .margin_right(36)
             .x_label_area_size(40)
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..t_end, lo..hi)
@@ -207,6 +210,7 @@ impl OutputInputFigure<'_> {
             .x_desc("time [s]")
             .y_desc("y [degC]")
             .label_style((FONT, 14))
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(err_string)?;
         let th = self.threshold;
@@ -263,6 +267,7 @@ impl OutputInputFigure<'_> {
         let mut chart = ChartBuilder::on(area)
             .caption("input: heat-pump power", (FONT, 20))
             .margin(12)
+            .margin_right(36)
             .x_label_area_size(40)
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..t_end, -1.0..hi.max(1.0))
@@ -272,6 +277,7 @@ impl OutputInputFigure<'_> {
             .x_desc("time [s]")
             .y_desc("u [kW]")
             .label_style((FONT, 14))
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(err_string)?;
         for (i, (name, tr)) in self.traces.iter().enumerate() {

@@ -1,0 +1,92 @@
+//! Experiment ingredients from settings: a plant name or file → [`Plant`], a predictor file or
+//! the in-process fits → [`Predictor`] (the default Koopman predictor, the linearized
+//! baseline).
+
+use crate::koopman::{
+    self, DEFAULT_OPERATING_OUTPUT, DataSource, Dictionary, FitOptions, Nominal, Predictor,
+    Sampling,
+};
+use crate::plant::Plant;
+
+use super::config::ExperimentConfig;
+use super::error::MpcError;
+
+/// Which predictor a run uses.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PredictorChoice {
+    /// The config's file if it names one, else the default Koopman fit (K-MPC).
+    Configured,
+    /// The linearized baseline at the default operating point (L-MPC).
+    Linearized,
+}
+
+/// The plant of the settings: a preset name or a plant file.
+pub fn load_plant(config: &ExperimentConfig) -> Result<Plant, MpcError> {
+    Plant::load(&config.plant.name).map_err(|e| MpcError::Plant {
+        step: 0,
+        message: e.to_string(),
+    })
+}
+
+fn predictor_error(e: impl std::fmt::Display) -> MpcError {
+    MpcError::Predictor {
+        message: e.to_string(),
+    }
+}
+
+/// The paper's Koopman predictor of `plant`: 16 observables, K samples, the config's seed.
+pub fn fit_default_koopman(plant: &Plant, config: &ExperimentConfig) -> Result<Predictor, MpcError> {
+    let opts = FitOptions {
+        dictionary: Dictionary::paper(),
+        data: DataSource::Generate(Sampling::paper(
+            config.predictor.samples,
+            config.predictor.seed,
+        )),
+        validation: None,
+    };
+    koopman::fit(plant, &opts).map_err(predictor_error)
+}
+
+/// The linearized baseline: the plant's Jacobian at the equilibrium whose output is
+/// [`DEFAULT_OPERATING_OUTPUT`] (40 degC) at the config's disturbance, discretized with the
+/// spec's period.
+pub fn fit_linearized(
+    plant: &Plant,
+    config: &ExperimentConfig,
+    period_s: f64,
+) -> Result<Predictor, MpcError> {
+    koopman::fit_linearized(
+        plant,
+        Nominal::Output(DEFAULT_OPERATING_OUTPUT),
+        config.plant.w,
+        period_s,
+        None,
+    )
+    .map_err(predictor_error)
+}
+
+/// The predictor for `choice`, and a description for reports.
+pub fn predictor_for(
+    choice: &PredictorChoice,
+    plant: &Plant,
+    config: &ExperimentConfig,
+    period_s: f64,
+) -> Result<(Predictor, String), MpcError> {
+    match (choice, &config.predictor.file) {
+        (PredictorChoice::Linearized, _) => Ok((
+            fit_linearized(plant, config, period_s)?,
+            format!("linearized model at y = {DEFAULT_OPERATING_OUTPUT} degC (L-MPC)"),
+        )),
+        (PredictorChoice::Configured, Some(file)) => Ok((
+            Predictor::load(std::path::Path::new(file)).map_err(predictor_error)?,
+            format!("predictor `{file}`"),
+        )),
+        (PredictorChoice::Configured, None) => Ok((
+            fit_default_koopman(plant, config)?,
+            format!(
+                "Koopman predictor (16 observables, K = {}, seed {}, fitted in-process) (K-MPC)",
+                config.predictor.samples, config.predictor.seed
+            ),
+        )),
+    }
+}

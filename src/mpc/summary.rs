@@ -1,0 +1,99 @@
+//! A finished run → its [`Summary`]: plant-side verdicts (monitor), termination, energy,
+//! infeasible steps and timing.
+
+use crate::hir::Formula;
+
+use super::controller::{Experiment, MpcOutcome, Termination};
+use super::error::MpcError;
+use super::report::{Summary, TerminationReport, timing_of};
+use super::trace::StepStatus;
+use super::verify::verify;
+
+/// Summarises `outcome` of `exp`. The plant verdicts are computed only for a complete run
+/// (a run stopped early has no trace up to `end`; every verdict is then "not satisfied" with
+/// robustness `-inf`).
+pub fn summarize(
+    exp: &Experiment,
+    outcome: &MpcOutcome,
+    spec_label: &str,
+    predictor_label: &str,
+) -> Result<Summary, MpcError> {
+    let plant = exp.plant();
+    let trace = &outcome.trace;
+    let plant_verdicts = match outcome.termination {
+        Termination::HorizonReached => verify(exp.spec(), trace, &|x| plant.output_of(x))?,
+        _ => exp
+            .spec()
+            .requirements
+            .iter()
+            .map(|r| super::report::SpecVerdict {
+                name: r.name.clone(),
+                satisfied: false,
+                robustness: f64::NEG_INFINITY,
+            })
+            .collect(),
+    };
+    let termination = match &outcome.termination {
+        Termination::HorizonReached => TerminationReport::HorizonReached,
+        Termination::Infeasible { step, explanation } => TerminationReport::Infeasible {
+            step: *step,
+            explanation: explanation.describe(exp.spec().period_s),
+        },
+        Termination::SolverLimit { step } => TerminationReport::SolverLimit { step: *step },
+    };
+    let infeasible_steps = trace
+        .steps
+        .iter()
+        .filter(|s| {
+            matches!(
+                s.status,
+                StepStatus::Softened { .. } | StepStatus::Infeasible
+            )
+        })
+        .map(|s| s.step)
+        .collect();
+    let first = first_constrained_sample(exp);
+    let y_min_constrained = first.and_then(|k0| {
+        trace
+            .steps
+            .iter()
+            .filter(|s| s.step >= k0)
+            .map(|s| s.y)
+            .reduce(f64::min)
+    });
+    Ok(Summary {
+        spec: spec_label.to_owned(),
+        predictor: predictor_label.to_owned(),
+        settings: exp.config().clone(),
+        termination,
+        plant_verdicts,
+        y_min_between: trace.y_min_between(),
+        y_min_constrained,
+        energy: trace.energy(),
+        infeasible_steps,
+        timing: timing_of(trace, outcome.elapsed_s),
+    })
+}
+
+/// The first sample of the first top-level `always[a, ..]` over an output predicate (for the
+/// warm-water spec: `t_start / h`), used for "min y where constrained"; `None` if there is no
+/// such requirement.
+pub fn first_constrained_sample(exp: &Experiment) -> Option<usize> {
+    let spec = exp.spec();
+    let output = exp
+        .binding()
+        .predicted
+        .iter()
+        .find(|p| p.is_output)?
+        .signal;
+    spec.requirements.iter().find_map(|r| {
+        let Formula::Always(iv, body) = &spec.formula(r.formula).kind else {
+            return None;
+        };
+        let Formula::Predicate(p) = &spec.formula(*body).kind else {
+            return None;
+        };
+        let on_output = p.expr.terms.iter().any(|(s, _)| *s == output);
+        on_output.then_some(iv.lo as usize)
+    })
+}
