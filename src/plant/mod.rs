@@ -1,1 +1,23 @@
-//! The `plant` pass (placeholder until its issue lands).
+//! The `plant` pass: plant files (TOML) and presets → [`Plant`] (a polynomial ODE
+//! `dx/dt = f(x, u, w)` with names, units and an output map) → zero-order-hold steps
+//! ([`Plant::step`] → [`PlantStep`]).
+//!
+//! A plant is data: the warm-water supply model of the paper's Appendix A ships as two
+//! embedded presets, `table-a` (Table A1 as printed) and `reconstructed` (the default; see
+//! [`Plant::rebalanced`] and docs/plant.md).
+
+mod derive;
+mod equilibrium;
+mod error;
+mod file;
+mod integrate;
+mod model;
+
+pub use equilibrium::{EQUILIBRIUM_MAX_ITER, EQUILIBRIUM_TOL};
+pub use error::{IntegratorFailure, PlantError};
+pub use file::{DEFAULT_PRESET, PRESETS, SCHEMA, SCHEMA_VERSION};
+pub use integrate::{
+    DEFAULT_ATOL, DEFAULT_RTOL, DENSE_OUTPUT_SAMPLES, IntegratorOptions, MAX_STATES, PlantStep,
+    REFERENCE_RTOL, Trajectory,
+};
+pub use model::{Jacobian, Output, Plant, Term, Variable};

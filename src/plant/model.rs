@@ -1,0 +1,356 @@
+//! The plant as data: a polynomial vector field `dx/dt = f(x, u, w)` given by terms
+//! (coefficient times a monomial over the states, the input and the disturbance), with the
+//! names and units of every quantity and a linear output map `y = c . x`.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::error::PlantError;
+
+/// A named physical quantity: a state, the input, the disturbance or the output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variable {
+    /// Name used in files and traces (`x5`, `u`).
+    pub name: String,
+    /// Unit (`degC`, `kW`).
+    pub unit: String,
+    /// What it is, for people.
+    pub description: String,
+}
+
+/// The output map `y = sum_i coefficients[i] * x_i`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Output {
+    /// The output as a quantity.
+    pub variable: Variable,
+    /// One weight per state.
+    pub coefficients: Vec<f64>,
+}
+
+/// One term `coefficient * prod_j v_j^exponents[j]` of the equation of state `row`, where
+/// `v = (x_1, .., x_n, u, w)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Term {
+    /// Index of the state whose derivative this term adds to.
+    pub row: usize,
+    /// The coefficient (unit: the state's unit per second over the monomial's unit).
+    pub coefficient: f64,
+    /// Exponents over `(x_1, .., x_n, u, w)`: length `n + 2`.
+    pub exponents: Vec<u32>,
+    /// The coefficient's name in the source (`a17`), if any.
+    pub label: Option<String>,
+}
+
+/// A monomial in sparse form: `(variable index, power)` pairs with nonzero powers.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Monomial {
+    factors: Vec<(usize, u32)>,
+}
+
+impl Monomial {
+    pub(crate) fn from_exponents(exponents: &[u32]) -> Self {
+        Monomial {
+            factors: exponents
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| **p > 0)
+                .map(|(j, p)| (j, *p))
+                .collect(),
+        }
+    }
+
+    /// The value at `v`; a variable missing from `v` counts as zero (never happens for
+    /// monomials built by [`Plant`], whose indices are checked at load time).
+    pub(crate) fn eval(&self, v: &[f64]) -> f64 {
+        self.factors.iter().fold(1.0, |acc, &(j, p)| {
+            acc * v.get(j).copied().unwrap_or(0.0).powi(p as i32)
+        })
+    }
+
+    /// The value at `v = (x, u, w)` given as the state slice and the two scalars; an index
+    /// beyond them counts as zero (never happens for monomials built by [`Plant`]).
+    pub(crate) fn eval_split(&self, x: &[f64], u: f64, w: f64) -> f64 {
+        let n = x.len();
+        self.factors.iter().fold(1.0, |acc, &(j, p)| {
+            let value = match j.checked_sub(n) {
+                None => x.get(j).copied().unwrap_or(0.0),
+                Some(0) => u,
+                Some(1) => w,
+                Some(_) => 0.0,
+            };
+            acc * value.powi(p as i32)
+        })
+    }
+
+    /// The partial derivative with respect to variable `var`: `(factor, monomial)`.
+    fn derivative(&self, var: usize) -> Option<(f64, Monomial)> {
+        let &(_, p) = self.factors.iter().find(|(j, _)| *j == var)?;
+        let factors = self
+            .factors
+            .iter()
+            .filter_map(|&(j, q)| {
+                if j != var {
+                    Some((j, q))
+                } else if q > 1 {
+                    Some((j, q - 1))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        Some((f64::from(p), Monomial { factors }))
+    }
+}
+
+/// A term ready to evaluate: destination row, (derivative) column, coefficient, monomial.
+#[derive(Clone, Debug, PartialEq)]
+struct CompiledTerm {
+    row: usize,
+    col: usize,
+    coefficient: f64,
+    monomial: Monomial,
+}
+
+/// The vector field and its Jacobians in evaluation-ready form.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Compiled {
+    n: usize,
+    rhs: Vec<CompiledTerm>,
+    /// Terms of df/dv_j for every variable j of `(x, u, w)`, column = j.
+    jac: Vec<CompiledTerm>,
+}
+
+impl Compiled {
+    pub(crate) fn new(n: usize, terms: &[Term]) -> Self {
+        let rhs: Vec<CompiledTerm> = terms
+            .iter()
+            .map(|t| CompiledTerm {
+                row: t.row,
+                col: 0,
+                coefficient: t.coefficient,
+                monomial: Monomial::from_exponents(&t.exponents),
+            })
+            .collect();
+        let jac = rhs
+            .iter()
+            .flat_map(|t| {
+                (0..n + 2).filter_map(move |j| {
+                    t.monomial.derivative(j).map(|(p, m)| CompiledTerm {
+                        row: t.row,
+                        col: j,
+                        coefficient: t.coefficient * p,
+                        monomial: m,
+                    })
+                })
+            })
+            .collect();
+        Compiled { n, rhs, jac }
+    }
+
+    /// `out = f(x, u, w)` without packing (the integrator's hot path).
+    pub(crate) fn rhs_split(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for t in &self.rhs {
+            if let Some(o) = out.get_mut(t.row) {
+                *o += t.coefficient * t.monomial.eval_split(x, u, w);
+            }
+        }
+    }
+
+    /// The state Jacobian df/dx in row-major order (`n * n` entries) into `out`.
+    pub(crate) fn jacobian_x_row_major(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for t in self.jac.iter().filter(|t| t.col < self.n) {
+            if let Some(o) = out.get_mut(t.row * self.n + t.col) {
+                *o += t.coefficient * t.monomial.eval_split(x, u, w);
+            }
+        }
+    }
+
+    /// The full Jacobian df/d(x, u, w): an `n x (n + 2)` matrix.
+    pub(crate) fn jacobian_full(&self, v: &[f64]) -> DMatrix<f64> {
+        let mut m = DMatrix::zeros(self.n, self.n + 2);
+        for t in &self.jac {
+            if let Some(o) = m.get_mut((t.row, t.col)) {
+                *o += t.coefficient * t.monomial.eval(v);
+            }
+        }
+        m
+    }
+}
+
+/// A plant: states, input, disturbance, output and the polynomial vector field.
+///
+/// Build one with [`Plant::preset`], [`Plant::load`] or [`Plant::from_toml_str`]; integrate
+/// it with [`Plant::step`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plant {
+    pub(crate) name: String,
+    pub(crate) description: String,
+    pub(crate) states: Vec<Variable>,
+    pub(crate) input: Variable,
+    pub(crate) disturbance: Variable,
+    pub(crate) output: Output,
+    pub(crate) terms: Vec<Term>,
+    pub(crate) compiled: Compiled,
+}
+
+/// The Jacobians of `f` at one point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Jacobian {
+    /// df/dx, `n x n`.
+    pub x: DMatrix<f64>,
+    /// df/du, length `n`.
+    pub u: DVector<f64>,
+    /// df/dw, length `n`.
+    pub w: DVector<f64>,
+}
+
+impl Plant {
+    /// Builds a plant from its parts; `terms` must refer to rows `< states.len()` and have
+    /// exponent vectors of length `states.len() + 2` (checked).
+    pub fn new(
+        name: String,
+        description: String,
+        states: Vec<Variable>,
+        input: Variable,
+        disturbance: Variable,
+        output: Output,
+        terms: Vec<Term>,
+    ) -> Result<Plant, PlantError> {
+        let n = states.len();
+        if n == 0 {
+            return Err(PlantError::NoStates);
+        }
+        if output.coefficients.len() != n {
+            return Err(PlantError::StateLength {
+                expected: n,
+                got: output.coefficients.len(),
+            });
+        }
+        for t in &terms {
+            if t.row >= n || t.exponents.len() != n + 2 {
+                return Err(PlantError::StateLength {
+                    expected: n + 2,
+                    got: t.exponents.len(),
+                });
+            }
+            if !t.coefficient.is_finite() {
+                return Err(PlantError::NonFiniteCoefficient {
+                    label: t.label.clone().unwrap_or_default(),
+                    equation: states
+                        .get(t.row)
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default(),
+                });
+            }
+        }
+        let compiled = Compiled::new(n, &terms);
+        Ok(Plant {
+            name,
+            description,
+            states,
+            input,
+            disturbance,
+            output,
+            terms,
+            compiled,
+        })
+    }
+
+    /// The plant's name (`reconstructed`).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// One line saying what the plant is.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Number of states.
+    pub fn dim(&self) -> usize {
+        self.states.len()
+    }
+
+    /// The states, in order.
+    pub fn states(&self) -> &[Variable] {
+        &self.states
+    }
+
+    /// The (scalar) input `u`.
+    pub fn input(&self) -> &Variable {
+        &self.input
+    }
+
+    /// The (scalar) disturbance `w`.
+    pub fn disturbance(&self) -> &Variable {
+        &self.disturbance
+    }
+
+    /// The output map.
+    pub fn output(&self) -> &Output {
+        &self.output
+    }
+
+    /// The terms of the vector field.
+    pub fn terms(&self) -> &[Term] {
+        &self.terms
+    }
+
+    /// The output `y = c . x` of a state.
+    pub fn output_of(&self, x: &[f64]) -> f64 {
+        self.output
+            .coefficients
+            .iter()
+            .zip(x)
+            .map(|(c, xi)| c * xi)
+            .sum()
+    }
+
+    /// Checks a state, input and disturbance and packs them into `v = (x, u, w)`.
+    pub(crate) fn pack(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
+        if x.len() != self.dim() {
+            return Err(PlantError::StateLength {
+                expected: self.dim(),
+                got: x.len(),
+            });
+        }
+        let names = self
+            .states
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain([self.input.name.as_str(), self.disturbance.name.as_str()]);
+        let mut v = Vec::with_capacity(self.dim() + 2);
+        for (value, name) in x.iter().copied().chain([u, w]).zip(names) {
+            if !value.is_finite() {
+                return Err(PlantError::NonFiniteInput {
+                    what: format!("`{name}`"),
+                    value,
+                });
+            }
+            v.push(value);
+        }
+        Ok(v)
+    }
+
+    /// `f(x, u, w)`, the time derivative of the state (state units per second).
+    pub fn rhs(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
+        self.pack(x, u, w)?;
+        let mut out = vec![0.0; self.dim()];
+        self.compiled.rhs_split(x, u, w, &mut out);
+        Ok(out)
+    }
+
+    /// The Jacobians of `f` with respect to `x`, `u` and `w` at one point (exact: the
+    /// derivatives of the polynomial terms).
+    pub fn jacobian(&self, x: &[f64], u: f64, w: f64) -> Result<Jacobian, PlantError> {
+        let v = self.pack(x, u, w)?;
+        let n = self.dim();
+        let full = self.compiled.jacobian_full(&v);
+        Ok(Jacobian {
+            x: full.columns(0, n).into_owned(),
+            u: full.column(n).into_owned(),
+            w: full.column(n + 1).into_owned(),
+        })
+    }
+}
