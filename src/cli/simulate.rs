@@ -1,14 +1,184 @@
-//! `stlc simulate` (placeholder until its issue lands).
+//! `stlc simulate`: open-loop runs of a plant → CSV trace `t, x1..xn, y, u, w`.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use super::{CliError, Exit};
+use crate::plant::{DEFAULT_PRESET, IntegratorOptions, Plant};
+
+/// The rated heat-pump power (kW).
+const DEFAULT_U: f64 = 26.5;
+/// The paper's ambient temperature (degC).
+const DEFAULT_W: f64 = 10.0;
 
 /// Arguments of `stlc simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// A preset (`reconstructed`, `table-a`) or a plant file (TOML).
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub plant: String,
+    /// Initial state: one temperature for every state, or one per state, comma-separated
+    /// (default: the paper's 15 degC everywhere).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "15",
+        allow_negative_numbers = true
+    )]
+    pub x0: Vec<f64>,
+    /// Constant input (kW), held over the whole run.
+    #[arg(long, conflicts_with = "inputs")]
+    pub u: Option<f64>,
+    /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period.
+    #[arg(long)]
+    pub inputs: Option<PathBuf>,
+    /// Constant disturbance (ambient temperature, degC) where the schedule gives none.
+    #[arg(long, default_value_t = DEFAULT_W)]
+    pub w: f64,
+    /// Sampling period (seconds; `60`, `60 s` or `1 min`).
+    #[arg(long, default_value = "60 s", value_parser = parse_seconds)]
+    pub period: f64,
+    /// Duration of the run (seconds; `1200`, `1200 s` or `20 min`); with `--inputs`, the
+    /// schedule's length decides.
+    #[arg(long, default_value = "1200 s", value_parser = parse_seconds)]
+    pub duration: f64,
+    /// Write the trace here instead of standard output.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Parses a duration in seconds: a number with an optional unit `s`, `min` or `h`.
+pub fn parse_seconds(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let split = t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a duration (e.g. `1200 s`)"))?;
+    let scale = match unit.trim() {
+        "" | "s" => 1.0,
+        "min" => 60.0,
+        "h" => 3600.0,
+        other => return Err(format!("unknown time unit `{other}` (use s, min or h)")),
+    };
+    if !(value.is_finite() && value > 0.0) {
+        return Err(format!("`{text}` is not a positive duration"));
+    }
+    Ok(value * scale)
+}
+
+/// Reads an input schedule: header with `u` and optionally `w`, one row per period.
+fn read_schedule(path: &PathBuf, default_w: f64) -> Result<Vec<(f64, f64)>, CliError> {
+    let shown = path.display().to_string();
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| CliError::usage(miette::miette!("cannot read `{shown}`: {e}")))?;
+    let header = rdr
+        .headers()
+        .map_err(|e| CliError::input(miette::miette!("cannot read `{shown}`: {e}")))?
+        .clone();
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let u_col = col("u").ok_or_else(|| {
+        CliError::input(miette::miette!(
+            help = "the schedule needs a column `u` (and may have a column `w`)",
+            "input schedule `{shown}` has no column `u`"
+        ))
+    })?;
+    let w_col = col("w");
+    let mut schedule = Vec::new();
+    for record in rdr.records() {
+        let record =
+            record.map_err(|e| CliError::input(miette::miette!("cannot read `{shown}`: {e}")))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let field = |i: usize, name: &str| -> Result<f64, CliError> {
+            let text = record.get(i).unwrap_or("");
+            text.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    CliError::input(miette::miette!(
+                        "line {line} of `{shown}`: `{text}` is not a finite number for `{name}`"
+                    ))
+                })
+        };
+        let u = field(u_col, "u")?;
+        let w = match w_col {
+            Some(i) => field(i, "w")?,
+            None => default_w,
+        };
+        schedule.push((u, w));
+    }
+    if schedule.is_empty() {
+        return Err(CliError::input(miette::miette!(
+            "input schedule `{shown}` has no rows"
+        )));
+    }
+    Ok(schedule)
+}
 
 /// Runs `stlc simulate`.
-pub fn run(_args: &Args, _out: &mut dyn Write) -> Result<Exit, CliError> {
-    Err(super::not_yet("simulate"))
+pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    let plant = Plant::load(&args.plant).map_err(CliError::input)?;
+    let n = plant.dim();
+    let x0: Vec<f64> = match args.x0.as_slice() {
+        [t] => vec![*t; n],
+        xs if xs.len() == n => xs.to_vec(),
+        xs => {
+            return Err(CliError::usage(miette::miette!(
+                help = "give one temperature for all states or {n} comma-separated values",
+                "`--x0` has {} values, the plant has {n} states",
+                xs.len()
+            )));
+        }
+    };
+    let schedule = match &args.inputs {
+        Some(path) => read_schedule(path, args.w)?,
+        None => {
+            let steps = (args.duration / args.period).round();
+            if steps < 1.0 {
+                return Err(CliError::usage(miette::miette!(
+                    "the duration {} s is shorter than one period ({} s)",
+                    args.duration,
+                    args.period
+                )));
+            }
+            vec![(args.u.unwrap_or(DEFAULT_U), args.w); steps as usize]
+        }
+    };
+    let traj = plant
+        .simulate(&x0, &schedule, args.period, &IntegratorOptions::default())
+        .map_err(CliError::input)?;
+
+    let mut text = String::new();
+    let names: Vec<&str> = plant.states().iter().map(|s| s.name.as_str()).collect();
+    text.push_str(&format!(
+        "t,{},{},{},{}\n",
+        names.join(","),
+        plant.output().variable.name,
+        plant.input().name,
+        plant.disturbance().name
+    ));
+    let last = schedule.last().copied().unwrap_or((0.0, args.w));
+    for (k, x) in traj.states.iter().enumerate() {
+        // The input of row k is the one held from t_k on; the last row repeats the last one.
+        let (u, w) = schedule.get(k).copied().unwrap_or(last);
+        let xs: Vec<String> = x.iter().map(|v| format!("{v:.6}")).collect();
+        text.push_str(&format!(
+            "{},{},{:.6},{u},{w}\n",
+            k as f64 * args.period,
+            xs.join(","),
+            plant.output_of(x)
+        ));
+    }
+    match &args.out {
+        Some(path) => std::fs::write(path, text).map_err(|e| {
+            CliError::usage(miette::miette!("cannot write `{}`: {e}", path.display()))
+        })?,
+        None => out
+            .write_all(text.as_bytes())
+            .map_err(|e| CliError::usage(miette::miette!("cannot write the trace: {e}")))?,
+    }
+    Ok(Exit::Success)
 }

@@ -177,7 +177,9 @@ pub enum PlantError {
     Diverged,
 
     /// Newton's method for an equilibrium did not converge.
-    #[error("no equilibrium found for u = {u}, w = {w} (residual {residual:e} after {iterations} iterations)")]
+    #[error(
+        "no equilibrium found for u = {u}, w = {w} (residual {residual:e} after {iterations} iterations)"
+    )]
     #[diagnostic(
         code(stlc::plant::no_equilibrium),
         help("give a different nominal input or initial guess")

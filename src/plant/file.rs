@@ -17,7 +17,10 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 /// The built-in presets: name and file text (embedded at compile time).
 pub const PRESETS: &[(&str, &str)] = &[
-    ("reconstructed", include_str!("../../plants/reconstructed.toml")),
+    (
+        "reconstructed",
+        include_str!("../../plants/reconstructed.toml"),
+    ),
     ("table-a", include_str!("../../plants/table-a.toml")),
 ];
 

@@ -1,17 +1,19 @@
 //! Zero-order-hold integration of a [`Plant`] over one sampling period: `(x, u, w, dt)` →
 //! [`PlantStep`] (end state and the minimum of the output over the period).
 //!
-//! The integrator is Radau IIA of order 5 (Hairer and Wanner's RADAU5, as ported by the
-//! `differential-equations` crate): implicit, L-stable, adaptive, with dense output. The
-//! printed coefficient set has eigenvalues near -3000 1/s and the reconstructed one near
-//! -3.8 1/s against a 60 s period, so the problem is stiff on the scale of a period and an
-//! explicit method would be limited by stability, not accuracy. The Jacobian handed to the
-//! Newton iterations is the exact derivative of the polynomial terms.
+//! The integrator is Kværnø's ESDIRK 5(4) with 7 stages (`kvaerno745` of the
+//! `differential-equations` crate): implicit, L-stable, stiffly accurate, adaptive, with a
+//! cubic Hermite dense output. The printed coefficient set has eigenvalues near -3000 1/s
+//! and the reconstructed one near -3.9 1/s against a 60 s period, so the problem is stiff on
+//! the scale of a period and an explicit method would be limited by stability, not
+//! accuracy. The Jacobian handed to the Newton iterations is the exact derivative of the
+//! polynomial terms. (The crate's RADAU5 was tried first and rejected: its error did not
+//! decrease with the tolerance on this plant; docs/plant.md has the measurements.)
 
 use differential_equations::error::Error as DeError;
 use differential_equations::interpolate::Interpolation;
-use differential_equations::linalg::Matrix;
-use differential_equations::methods::ImplicitRungeKutta;
+use differential_equations::linalg::{Matrix, MatrixStorage};
+use differential_equations::methods::DiagonallyImplicitRungeKutta;
 use differential_equations::ode::{ODE, solve_ode};
 use differential_equations::prelude::{ControlFlag, Solout, Solution};
 
@@ -22,20 +24,29 @@ use super::model::{Compiled, Plant};
 /// stays within a relative error of 1e-8 of a reference at [`REFERENCE_RTOL`] (checked by
 /// the test `integrator_meets_accuracy_on_1200_s_run`), at a cost well under 0.5 ms per
 /// 60 s step (measured in `benches/plant.rs`).
-pub const DEFAULT_RTOL: f64 = 1e-10;
+pub const DEFAULT_RTOL: f64 = 1e-9;
 /// Default absolute tolerance (state units, degC for the presets): temperatures are of
 /// order 10..50, so this is the relative tolerance in absolute terms.
 pub const DEFAULT_ATOL: f64 = 1e-9;
-/// Tolerance of the reference solutions the default tolerance is checked against.
-pub const REFERENCE_RTOL: f64 = 1e-13;
+/// Tolerance of the reference solutions the default tolerance is checked against: 100 times
+/// tighter than the default. Tighter is not reachable on `table-a`: its rows cancel terms of
+/// order 3000 1/s x 10 degC, so the rounding error of `f` alone (about 3e-12 degC/s) exceeds
+/// a 1e-12 error budget on steps longer than a second and the step size collapses.
+pub const REFERENCE_RTOL: f64 = 1e-11;
 /// Points at which the dense output is sampled inside every accepted integrator step to
 /// find the minimum of the output (besides both ends of the step). The dense output of
-/// RADAU5 is a cubic; 8 interior samples bound the error of the minimum far below the
+/// the method is a cubic Hermite polynomial; 8 interior samples bound the error of the minimum far below the
 /// integration tolerance for the smooth trajectories of thermal plants.
 pub const DENSE_OUTPUT_SAMPLES: usize = 8;
 /// The largest number of states the integrator is instantiated for (the integrator works
 /// on fixed-size arrays; the warm-water plant has 6).
 pub const MAX_STATES: usize = 12;
+
+/// Step rejections allowed per integration. The crate counts rejections cumulatively over
+/// the whole integration (its reset after an accepted step never fires, as of 0.7.0), so its
+/// default of 10 turns a handful of ordinary rejections in the fast transient of `table-a`
+/// into a spurious "stiffness" failure; the step count bound still limits the work.
+const MAX_REJECTIONS: usize = 100_000;
 
 /// Integrator settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,7 +98,10 @@ impl<const N: usize> ODE<f64, [f64; N]> for Held<'_> {
     }
 
     fn jacobian(&self, _t: f64, y: &[f64; N], j: &mut Matrix<f64>) {
-        // INVARIANT: RADAU5 allocates its Jacobian with `Matrix::zeros(n, n)`, dense row-major.
+        if !matches!(j.storage, MatrixStorage::Full) || j.data.len() != N * N {
+            *j = Matrix::zeros(N, N);
+        }
+        // Dense storage is row-major.
         self.compiled
             .jacobian_x_row_major(y, self.u, self.w, &mut j.data);
     }
@@ -164,9 +178,10 @@ fn step_n<const N: usize>(
         u,
         w,
     };
-    let mut method = ImplicitRungeKutta::radau5()
+    let mut method = DiagonallyImplicitRungeKutta::kvaerno745()
         .rtol(opts.rtol)
-        .atol(opts.atol);
+        .atol(opts.atol)
+        .max_rejects(MAX_REJECTIONS);
     let mut tracker = OutputMin {
         weights: &plant.output.coefficients,
         min: f64::INFINITY,
@@ -222,10 +237,7 @@ impl Plant {
             10 => step_n::<10>(self, x, u, w, dt_s, opts),
             11 => step_n::<11>(self, x, u, w, dt_s, opts),
             12 => step_n::<12>(self, x, u, w, dt_s, opts),
-            n => Err(PlantError::TooManyStates {
-                n,
-                max: MAX_STATES,
-            }),
+            n => Err(PlantError::TooManyStates { n, max: MAX_STATES }),
         }
     }
 

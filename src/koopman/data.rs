@@ -1,0 +1,260 @@
+//! Training data for EDMD: one-step transitions `(x_0, u, w) → x_1`, generated from a plant
+//! as in the paper (Section 4.2) or read from a CSV file.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::error::KoopmanError;
+use crate::plant::{IntegratorOptions, Plant};
+
+/// The paper's number of initial states.
+pub const PAPER_SAMPLES: usize = 10_000;
+/// The paper's sampling period (s).
+pub const PAPER_PERIOD_S: f64 = 60.0;
+/// The paper's range of every initial temperature (degC).
+pub const PAPER_X_RANGE: (f64, f64) = (10.0, 40.0);
+/// The heat pump's running range (kW): 80 % of the rated 26.5 kW up to the rated.
+pub const PAPER_U_RANGE: (f64, f64) = (21.2, 26.5);
+/// The probability of a stopped heat pump (`u = 0`) in the paper's data.
+pub const PAPER_P_OFF: f64 = 0.2;
+/// The paper's (constant) ambient temperature (degC).
+pub const PAPER_W0: f64 = 10.0;
+
+/// How to draw random transitions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Number of transitions.
+    pub samples: usize,
+    /// Seed of the ChaCha8 generator.
+    pub seed: u64,
+    /// Every initial state component is uniform in this range.
+    pub x_range: (f64, f64),
+    /// The running input is uniform in this range.
+    pub u_range: (f64, f64),
+    /// Probability of `u = 0` instead.
+    pub p_off: f64,
+    /// The disturbance, constant.
+    pub w0: f64,
+    /// Length of the transition (s).
+    pub period_s: f64,
+}
+
+impl Sampling {
+    /// The paper's settings with a given number of samples and seed.
+    pub fn paper(samples: usize, seed: u64) -> Sampling {
+        Sampling {
+            samples,
+            seed,
+            x_range: PAPER_X_RANGE,
+            u_range: PAPER_U_RANGE,
+            p_off: PAPER_P_OFF,
+            w0: PAPER_W0,
+            period_s: PAPER_PERIOD_S,
+        }
+    }
+
+    /// One admissible input: 0 with probability `p_off`, else uniform in `u_range`.
+    pub(crate) fn draw_input(&self, rng: &mut ChaCha8Rng) -> f64 {
+        if rng.random_bool(self.p_off.clamp(0.0, 1.0)) {
+            0.0
+        } else {
+            uniform(rng, self.u_range)
+        }
+    }
+
+    /// One initial state with `n` components uniform in `x_range`.
+    pub(crate) fn draw_state(&self, rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+        (0..n).map(|_| uniform(rng, self.x_range)).collect()
+    }
+}
+
+fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
+    lo + (hi - lo) * rng.random::<f64>()
+}
+
+/// One-step transitions, one per entry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transitions {
+    /// Initial states.
+    pub x0: Vec<Vec<f64>>,
+    /// Inputs held over the step.
+    pub u: Vec<f64>,
+    /// Disturbances held over the step.
+    pub w: Vec<f64>,
+    /// States one period later.
+    pub x1: Vec<Vec<f64>>,
+}
+
+impl Transitions {
+    /// Number of transitions.
+    pub fn len(&self) -> usize {
+        self.u.len()
+    }
+
+    /// True if there are none.
+    pub fn is_empty(&self) -> bool {
+        self.u.is_empty()
+    }
+}
+
+/// Draws the paper's data set from `plant` (initial states and inputs drawn sequentially
+/// from the seed, so the data do not depend on the thread count; the plant steps run in
+/// parallel with rayon).
+pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, KoopmanError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(sampling.seed);
+    let n = plant.dim();
+    let draws: Vec<(Vec<f64>, f64)> = (0..sampling.samples)
+        .map(|_| {
+            let x = sampling.draw_state(&mut rng, n);
+            let u = sampling.draw_input(&mut rng);
+            (x, u)
+        })
+        .collect();
+    let opts = IntegratorOptions::default();
+    let x1: Vec<Vec<f64>> = draws
+        .par_iter()
+        .map(|(x, u)| {
+            plant
+                .step_with(x, *u, sampling.w0, sampling.period_s, &opts)
+                .map(|s| s.x)
+        })
+        .collect::<Result<_, _>>()?;
+    let (x0, u): (Vec<_>, Vec<_>) = draws.into_iter().unzip();
+    Ok(Transitions {
+        w: vec![sampling.w0; u.len()],
+        x0,
+        u,
+        x1,
+    })
+}
+
+/// The expected CSV header for a plant: `x1_0..xn_0, u, x1_1..xn_1` and optionally `w`.
+pub fn csv_header(plant: &Plant) -> Vec<String> {
+    let s0 = plant.states().iter().map(|s| format!("{}_0", s.name));
+    let s1 = plant.states().iter().map(|s| format!("{}_1", s.name));
+    s0.chain([plant.input().name.clone()]).chain(s1).collect()
+}
+
+/// Reads transitions from a CSV file with the header of [`csv_header`] (plus an optional last
+/// column named like the disturbance; without it `w = default_w`).
+pub fn read_csv(
+    path: &std::path::Path,
+    plant: &Plant,
+    default_w: f64,
+) -> Result<Transitions, KoopmanError> {
+    let shown = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| KoopmanError::Io {
+        path: shown.clone(),
+        source,
+    })?;
+    read_csv_from(file, &shown, plant, default_w)
+}
+
+/// [`read_csv`] from any reader; `origin` names it in errors.
+pub fn read_csv_from(
+    reader: impl std::io::Read,
+    origin: &str,
+    plant: &Plant,
+    default_w: f64,
+) -> Result<Transitions, KoopmanError> {
+    let n = plant.dim();
+    let mut expected = csv_header(plant);
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let csv_err = |source| KoopmanError::Csv {
+        path: origin.to_owned(),
+        source,
+    };
+    let header: Vec<String> = rdr
+        .headers()
+        .map_err(csv_err)?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    let with_w = header.len() == expected.len() + 1;
+    if with_w {
+        expected.push(plant.disturbance().name.clone());
+    }
+    if header != expected {
+        return Err(KoopmanError::CsvHeader {
+            path: origin.to_owned(),
+            expected: format!(
+                "{}[,{}]",
+                csv_header(plant).join(","),
+                plant.disturbance().name
+            ),
+            got: header.join(","),
+        });
+    }
+    let mut data = Transitions {
+        x0: Vec::new(),
+        u: Vec::new(),
+        w: Vec::new(),
+        x1: Vec::new(),
+    };
+    for record in rdr.records() {
+        let record = record.map_err(csv_err)?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() != expected.len() {
+            return Err(KoopmanError::CsvColumns {
+                path: origin.to_owned(),
+                line,
+                expected: expected.len(),
+                got: record.len(),
+            });
+        }
+        let mut values = Vec::with_capacity(record.len());
+        for (text, column) in record.iter().zip(&expected) {
+            let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
+                path: origin.to_owned(),
+                line,
+                column: column.clone(),
+                text: text.to_owned(),
+            })?;
+            if !v.is_finite() {
+                return Err(KoopmanError::NonFinite {
+                    path: origin.to_owned(),
+                    line,
+                    column: column.clone(),
+                });
+            }
+            values.push(v);
+        }
+        data.x0.push(values.iter().take(n).copied().collect());
+        data.u.push(values.get(n).copied().unwrap_or(0.0));
+        data.x1
+            .push(values.iter().skip(n + 1).take(n).copied().collect());
+        data.w.push(if with_w {
+            values.get(2 * n + 1).copied().unwrap_or(default_w)
+        } else {
+            default_w
+        });
+    }
+    Ok(data)
+}
+
+/// Writes transitions as CSV with the full header (including `w`).
+pub fn write_csv(
+    out: &mut dyn std::io::Write,
+    plant: &Plant,
+    data: &Transitions,
+) -> std::io::Result<()> {
+    let mut header = csv_header(plant);
+    header.push(plant.disturbance().name.clone());
+    writeln!(out, "{}", header.join(","))?;
+    for (((x0, u), x1), w) in data.x0.iter().zip(&data.u).zip(&data.x1).zip(&data.w) {
+        let fields: Vec<String> = x0
+            .iter()
+            .chain(std::iter::once(u))
+            .chain(x1)
+            .chain(std::iter::once(w))
+            .map(|v| format!("{v:e}"))
+            .collect();
+        writeln!(out, "{}", fields.join(","))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,262 @@
+//! Dictionaries of observables: monomials in the states, stored as exponent vectors.
+//! Sources: the paper's 16 (eq. 9), all monomials up to a degree, or a file
+//! (one monomial per line) → [`Dictionary`] → lifted states `psi(x)`.
+
+use nalgebra::DVector;
+
+use super::error::KoopmanError;
+
+/// The largest degree `degree:N` accepts (83 observables for 6 states at degree 3; degree 4
+/// gives 209 and is as far as a 10 000-sample fit stays well posed).
+pub const MAX_DEGREE: u32 = 4;
+
+/// An ordered set of monomial observables over the states.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dictionary {
+    /// Exponent vectors, one per observable, each of length `n` (the number of states).
+    pub observables: Vec<Vec<u32>>,
+}
+
+impl Dictionary {
+    /// Validates a list of exponent vectors over `n` states: non-empty, each of length `n`,
+    /// no constant, no repeats.
+    pub fn new(n: usize, observables: Vec<Vec<u32>>) -> Result<Dictionary, KoopmanError> {
+        if observables.is_empty() {
+            return Err(KoopmanError::DictionaryInvalid {
+                problem: "is empty".to_owned(),
+            });
+        }
+        for (i, e) in observables.iter().enumerate() {
+            if e.len() != n {
+                return Err(KoopmanError::Shape {
+                    field: "observables",
+                    expected: n,
+                    got: e.len(),
+                });
+            }
+            if e.iter().all(|p| *p == 0) {
+                // A constant observable is collinear with the constant disturbance row.
+                return Err(KoopmanError::DictionaryInvalid {
+                    problem: "contains the constant 1 (the disturbance row already plays its part)"
+                        .to_owned(),
+                });
+            }
+            if observables.iter().skip(i + 1).any(|o| o == e) {
+                return Err(KoopmanError::DictionaryInvalid {
+                    problem: format!("lists `{}` twice", format_monomial(e, &default_names(n))),
+                });
+            }
+        }
+        Ok(Dictionary { observables })
+    }
+
+    /// The paper's 16 observables (eq. 9) for the 6-state warm-water plant:
+    /// `x1..x6, x3^2, x4^2, x5^2, x3^2 x4, x3 x4^2, x4^2 x5, x4 x5^2, x3^3, x4^3, x5^3`.
+    pub fn paper() -> Dictionary {
+        let mono = |p: [u32; 6]| p.to_vec();
+        let mut observables: Vec<Vec<u32>> = (0..6)
+            .map(|i| {
+                let mut e = vec![0; 6];
+                if let Some(slot) = e.get_mut(i) {
+                    *slot = 1;
+                }
+                e
+            })
+            .collect();
+        observables.extend([
+            mono([0, 0, 2, 0, 0, 0]),
+            mono([0, 0, 0, 2, 0, 0]),
+            mono([0, 0, 0, 0, 2, 0]),
+            mono([0, 0, 2, 1, 0, 0]),
+            mono([0, 0, 1, 2, 0, 0]),
+            mono([0, 0, 0, 2, 1, 0]),
+            mono([0, 0, 0, 1, 2, 0]),
+            mono([0, 0, 3, 0, 0, 0]),
+            mono([0, 0, 0, 3, 0, 0]),
+            mono([0, 0, 0, 0, 3, 0]),
+        ]);
+        Dictionary { observables }
+    }
+
+    /// The identity dictionary `x1..xn` (the linearized baseline's observables).
+    pub fn identity(n: usize) -> Dictionary {
+        Dictionary {
+            observables: (0..n)
+                .map(|i| (0..n).map(|j| u32::from(i == j)).collect())
+                .collect(),
+        }
+    }
+
+    /// All monomials of total degree 1 to `degree` in `n` states, by degree, then
+    /// lexicographically (x1 first).
+    pub fn up_to_degree(n: usize, degree: u32) -> Dictionary {
+        let mut observables = Vec::new();
+        for d in 1..=degree {
+            let mut current = vec![0u32; n];
+            push_degree(&mut observables, &mut current, 0, d);
+        }
+        Dictionary { observables }
+    }
+
+    /// Reads a dictionary file: one monomial per line, factors `name` or `name^k` joined by
+    /// `*` or spaces; `#` starts a comment; blank lines are skipped.
+    pub fn from_file(
+        path: &std::path::Path,
+        states: &[String],
+    ) -> Result<Dictionary, KoopmanError> {
+        let text = std::fs::read_to_string(path).map_err(|source| KoopmanError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Dictionary::parse(&text, &path.display().to_string(), states)
+    }
+
+    /// Parses dictionary text (see [`Dictionary::from_file`]); `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str, states: &[String]) -> Result<Dictionary, KoopmanError> {
+        let mut observables = Vec::new();
+        for (i, raw) in text.lines().enumerate() {
+            let line = raw.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let bad = || KoopmanError::DictionaryLine {
+                path: origin.to_owned(),
+                line: i + 1,
+                text: line.to_owned(),
+                states: states
+                    .iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            };
+            let mut e = vec![0u32; states.len()];
+            for factor in line.split(|c: char| c == '*' || c.is_whitespace()) {
+                if factor.is_empty() {
+                    continue;
+                }
+                let (name, power) = match factor.split_once('^') {
+                    Some((name, p)) => (name, p.parse::<u32>().map_err(|_| bad())?),
+                    None => (factor, 1),
+                };
+                let j = states.iter().position(|s| s == name).ok_or_else(bad)?;
+                if power == 0 {
+                    return Err(bad());
+                }
+                if let Some(slot) = e.get_mut(j) {
+                    *slot += power;
+                }
+            }
+            observables.push(e);
+        }
+        Dictionary::new(states.len(), observables)
+    }
+
+    /// Resolves a `--dictionary` value: `paper`, `degree:N`, or a file path.
+    pub fn from_spec(spec: &str, states: &[String]) -> Result<Dictionary, KoopmanError> {
+        let bad = || KoopmanError::DictionarySpec {
+            spec: spec.to_owned(),
+            max_degree: MAX_DEGREE,
+        };
+        if spec == "paper" {
+            if states.len() != 6 {
+                return Err(KoopmanError::Shape {
+                    field: "states (the paper's dictionary is for 6)",
+                    expected: 6,
+                    got: states.len(),
+                });
+            }
+            return Ok(Dictionary::paper());
+        }
+        if let Some(d) = spec.strip_prefix("degree:") {
+            let degree: u32 = d.trim().parse().map_err(|_| bad())?;
+            if !(1..=MAX_DEGREE).contains(&degree) {
+                return Err(bad());
+            }
+            return Ok(Dictionary::up_to_degree(states.len(), degree));
+        }
+        let path = std::path::Path::new(spec);
+        if !path.exists() {
+            return Err(bad());
+        }
+        Dictionary::from_file(path, states)
+    }
+
+    /// Number of observables.
+    pub fn len(&self) -> usize {
+        self.observables.len()
+    }
+
+    /// True if there are no observables (never for a validated dictionary).
+    pub fn is_empty(&self) -> bool {
+        self.observables.is_empty()
+    }
+
+    /// `psi(x)`: the observables at `x`.
+    pub fn lift(&self, x: &[f64]) -> Result<DVector<f64>, KoopmanError> {
+        let n = self.observables.first().map_or(0, Vec::len);
+        if x.len() != n {
+            return Err(KoopmanError::StateLength {
+                expected: n,
+                got: x.len(),
+            });
+        }
+        Ok(DVector::from_iterator(
+            self.observables.len(),
+            self.observables.iter().map(|e| monomial(e, x)),
+        ))
+    }
+
+    /// Human-readable names (`x3^2*x4`) given the state names.
+    pub fn names(&self, states: &[String]) -> Vec<String> {
+        self.observables
+            .iter()
+            .map(|e| format_monomial(e, states))
+            .collect()
+    }
+}
+
+/// `prod_j x_j^e_j`.
+pub(crate) fn monomial(exponents: &[u32], x: &[f64]) -> f64 {
+    exponents
+        .iter()
+        .zip(x)
+        .filter(|(p, _)| **p > 0)
+        .fold(1.0, |acc, (p, xi)| acc * xi.powi(*p as i32))
+}
+
+fn push_degree(out: &mut Vec<Vec<u32>>, current: &mut Vec<u32>, from: usize, remaining: u32) {
+    if remaining == 0 {
+        out.push(current.clone());
+        return;
+    }
+    for j in from..current.len() {
+        if let Some(slot) = current.get_mut(j) {
+            *slot += 1;
+        }
+        push_degree(out, current, j, remaining - 1);
+        if let Some(slot) = current.get_mut(j) {
+            *slot -= 1;
+        }
+    }
+}
+
+fn default_names(n: usize) -> Vec<String> {
+    (1..=n).map(|i| format!("x{i}")).collect()
+}
+
+/// `x3^2*x4` from an exponent vector and state names.
+pub fn format_monomial(exponents: &[u32], states: &[String]) -> String {
+    exponents
+        .iter()
+        .zip(states)
+        .filter(|(p, _)| **p > 0)
+        .map(|(p, s)| {
+            if *p == 1 {
+                s.clone()
+            } else {
+                format!("{s}^{p}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("*")
+}

@@ -1,0 +1,264 @@
+//! The one error type of the `koopman` pass: dictionaries, data files, regression and
+//! predictor files.
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use crate::plant::PlantError;
+
+/// Which least-squares problem of the EDMD fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Regression {
+    /// `[A, b_u, b_d] = X'_lift pinv([X_lift; u; w])`.
+    Dynamics,
+    /// `C = X pinv(X_lift)`.
+    Output,
+}
+
+impl std::fmt::Display for Regression {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Regression::Dynamics => "[X_lift; u; w]",
+            Regression::Output => "X_lift",
+        })
+    }
+}
+
+/// Everything that can go wrong when fitting, reading or using a predictor.
+#[derive(Debug, Error, Diagnostic)]
+pub enum KoopmanError {
+    /// The plant failed while generating data or validating.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Plant(#[from] PlantError),
+
+    /// A file could not be read or written.
+    #[error("cannot access `{path}`")]
+    #[diagnostic(code(stlc::koopman::io))]
+    Io {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The CSV reader failed (bad quoting, invalid UTF-8).
+    #[error("cannot read CSV file `{path}`")]
+    #[diagnostic(code(stlc::koopman::csv))]
+    Csv {
+        /// The path.
+        path: String,
+        /// The reader's error.
+        #[source]
+        source: csv::Error,
+    },
+
+    /// A data file whose header is not the expected one.
+    #[error("unexpected header in `{path}`: `{got}`")]
+    #[diagnostic(
+        code(stlc::koopman::csv_header),
+        help("the header must be `{expected}` (the bracketed last column is optional)")
+    )]
+    CsvHeader {
+        /// The path.
+        path: String,
+        /// The expected header.
+        expected: String,
+        /// The header found.
+        got: String,
+    },
+
+    /// A row with the wrong number of fields.
+    #[error("line {line} of `{path}` has {got} fields, expected {expected}")]
+    #[diagnostic(
+        code(stlc::koopman::csv_columns),
+        help("every row must have as many fields as the header")
+    )]
+    CsvColumns {
+        /// The path.
+        path: String,
+        /// 1-based line number.
+        line: u64,
+        /// Fields expected (from the header).
+        expected: usize,
+        /// Fields found.
+        got: usize,
+    },
+
+    /// A field that is not a number.
+    #[error("line {line} of `{path}`, column `{column}`: `{text}` is not a number")]
+    #[diagnostic(code(stlc::koopman::csv_value))]
+    CsvValue {
+        /// The path.
+        path: String,
+        /// 1-based line number.
+        line: u64,
+        /// The column's name.
+        column: String,
+        /// The field's text.
+        text: String,
+    },
+
+    /// A NaN or infinite number in data.
+    #[error("line {line} of `{path}`, column `{column}`: value is not finite")]
+    #[diagnostic(
+        code(stlc::koopman::non_finite),
+        help("remove or repair the rows with NaN or infinite values")
+    )]
+    NonFinite {
+        /// The path (or `<generated>`).
+        path: String,
+        /// 1-based line number.
+        line: u64,
+        /// The column's name.
+        column: String,
+    },
+
+    /// Fewer transitions than unknowns per row of the regression.
+    #[error("{got} transitions are too few to fit {need} unknowns per row")]
+    #[diagnostic(
+        code(stlc::koopman::too_few_samples),
+        help("give at least {need} transitions (the paper uses 10 000)")
+    )]
+    TooFewSamples {
+        /// Transitions given.
+        got: usize,
+        /// Unknowns per row.
+        need: usize,
+    },
+
+    /// The regression matrix has lower rank than its number of rows: the data cannot tell the
+    /// observables (or the input, or the disturbance) apart.
+    #[error(
+        "the data matrix {matrix} is singular: rank {rank} of {expected} (tolerance {tolerance:e})"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::rank_deficient),
+        help(
+            "vary the states and the input more, or drop observables that are functions of others"
+        )
+    )]
+    RankDeficient {
+        /// Which regression.
+        matrix: Regression,
+        /// Numerical rank.
+        rank: usize,
+        /// Rows (full rank).
+        expected: usize,
+        /// The rank tolerance on the singular values.
+        tolerance: f64,
+    },
+
+    /// The SVD did not converge.
+    #[error("the singular value decomposition of {matrix} did not converge")]
+    #[diagnostic(code(stlc::koopman::svd))]
+    Svd {
+        /// Which regression.
+        matrix: Regression,
+    },
+
+    /// A dictionary file line that is not a monomial.
+    #[error("line {line} of dictionary `{path}`: `{text}` is not a monomial")]
+    #[diagnostic(
+        code(stlc::koopman::dictionary),
+        help(
+            "write one monomial per line as a product of states with powers, e.g. `x3^2*x4` (known states: {states})"
+        )
+    )]
+    DictionaryLine {
+        /// The path.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// The line.
+        text: String,
+        /// The state names, comma-separated.
+        states: String,
+    },
+
+    /// A `--dictionary` value that is not `paper`, `degree:N` or a readable file.
+    #[error("unknown dictionary `{spec}`")]
+    #[diagnostic(
+        code(stlc::koopman::dictionary_spec),
+        help(
+            "use `paper`, `degree:N` (N from 1 to {max_degree}) or the path of a dictionary file"
+        )
+    )]
+    DictionarySpec {
+        /// The value given.
+        spec: String,
+        /// The largest degree accepted.
+        max_degree: u32,
+    },
+
+    /// A dictionary without observables, or with a repeated one.
+    #[error("the dictionary {problem}")]
+    #[diagnostic(code(stlc::koopman::dictionary_invalid))]
+    DictionaryInvalid {
+        /// What is wrong (`is empty`, `lists `x3^2` twice`).
+        problem: String,
+    },
+
+    /// A predictor file that is not valid JSON of the schema.
+    #[error("invalid predictor file `{path}`")]
+    #[diagnostic(
+        code(stlc::koopman::json),
+        help("the predictor schema is documented in docs/koopman.md")
+    )]
+    Json {
+        /// The path.
+        path: String,
+        /// The parser's error.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// A predictor file of another schema or version.
+    #[error("unsupported predictor schema `{schema}` version {version}")]
+    #[diagnostic(
+        code(stlc::koopman::schema),
+        help("this build reads `stlc.predictor` version 1; refit with `stlc fit`")
+    )]
+    Schema {
+        /// The schema found.
+        schema: String,
+        /// The version found.
+        version: u32,
+    },
+
+    /// Matrices of inconsistent sizes in a predictor.
+    #[error("predictor field `{field}` has {got} entries where {expected} are needed")]
+    #[diagnostic(code(stlc::koopman::shape))]
+    Shape {
+        /// The field.
+        field: &'static str,
+        /// The size needed.
+        expected: usize,
+        /// The size found.
+        got: usize,
+    },
+
+    /// A state of the wrong length given to `lift`.
+    #[error("state has {got} components, the predictor has {expected}")]
+    #[diagnostic(code(stlc::koopman::state_length))]
+    StateLength {
+        /// States of the predictor.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+
+    /// The operating point's output cannot be reached by any input.
+    #[error("no input gives the steady output {target} (Newton on u stopped at u = {u})")]
+    #[diagnostic(
+        code(stlc::koopman::operating_point),
+        help("choose a nominal input with `--u-nominal` instead")
+    )]
+    OperatingPoint {
+        /// The steady output wanted.
+        target: f64,
+        /// The last input tried.
+        u: f64,
+    },
+}

@@ -1,0 +1,153 @@
+//! The linearized baseline (the paper's L-MPC model): [`Plant`] + operating point →
+//! [`Predictor`] with identity observables, `A = e^{J h}`, `[b_u b_d] = int_0^h e^{J s} ds B`
+//! (zero-order hold, from one augmented matrix exponential) and the affine offset that makes
+//! the equilibrium a fixed point.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::dictionary::Dictionary;
+use super::error::KoopmanError;
+use super::predictor::{FitInfo, OperatingPoint, OutputMap, Predictor, PredictorKind, Quantity};
+use crate::plant::Plant;
+
+/// Newton iterations on `u` for the operating point with a given steady output.
+const OPERATING_POINT_MAX_ITER: usize = 50;
+/// Stop when the steady output is this close to the target (output unit, degC): far below
+/// any temperature that matters, far above the equilibrium solver's tolerance.
+const OPERATING_POINT_TOL: f64 = 1e-9;
+
+/// The default steady output of the operating point: the paper's reference temperature
+/// (the 40 degC of the cost J and of phi1), where the controller regulates.
+pub const DEFAULT_OPERATING_OUTPUT: f64 = 40.0;
+
+/// How the nominal input is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Nominal {
+    /// A given input.
+    Input(f64),
+    /// The input whose equilibrium has this steady output.
+    Output(f64),
+}
+
+/// Finds the operating point: the equilibrium for the nominal input at `w`.
+pub fn operating_point(
+    plant: &Plant,
+    nominal: Nominal,
+    w: f64,
+    u_guess: f64,
+) -> Result<OperatingPoint, KoopmanError> {
+    let n = plant.dim();
+    let mut guess = vec![w; n];
+    match nominal {
+        Nominal::Input(u) => {
+            let x = plant.equilibrium(u, w, &guess)?;
+            let y = plant.output_of(&x);
+            Ok(OperatingPoint {
+                x,
+                u,
+                w,
+                y,
+                choice: format!("equilibrium for the nominal input u = {u}"),
+            })
+        }
+        Nominal::Output(target) => {
+            // Newton on g(u) = y*(u) - target with dy*/du = c . dx*/du, dx*/du = -J_x^-1 J_u.
+            let mut u = u_guess;
+            for _ in 0..OPERATING_POINT_MAX_ITER {
+                let x = plant.equilibrium(u, w, &guess)?;
+                let y = plant.output_of(&x);
+                if (y - target).abs() < OPERATING_POINT_TOL {
+                    return Ok(OperatingPoint {
+                        x,
+                        u,
+                        w,
+                        y,
+                        choice: format!(
+                            "equilibrium whose steady output is {target} (the reference temperature)"
+                        ),
+                    });
+                }
+                let jac = plant.jacobian(&x, u, w)?;
+                let dx_du = jac
+                    .x
+                    .lu()
+                    .solve(&(-&jac.u))
+                    .ok_or(crate::plant::PlantError::SingularJacobian)?;
+                let dy_du: f64 = plant
+                    .output()
+                    .coefficients
+                    .iter()
+                    .zip(dx_du.iter())
+                    .map(|(c, d)| c * d)
+                    .sum();
+                if dy_du == 0.0 || !dy_du.is_finite() {
+                    return Err(KoopmanError::OperatingPoint { target, u });
+                }
+                u -= (y - target) / dy_du;
+                guess = x;
+            }
+            Err(KoopmanError::OperatingPoint { target, u })
+        }
+    }
+}
+
+/// Linearizes `plant` at `op` and discretizes with period `period_s` by zero-order hold.
+pub fn linearize(
+    plant: &Plant,
+    op: &OperatingPoint,
+    period_s: f64,
+) -> Result<Predictor, KoopmanError> {
+    let n = plant.dim();
+    let jac = plant.jacobian(&op.x, op.u, op.w)?;
+    // exp([[J, B], [0, 0]] h) = [[e^{Jh}, int_0^h e^{Js} ds B], [0, I]].
+    let mut aug = DMatrix::zeros(n + 2, n + 2);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(&jac.x * period_s));
+    aug.view_mut((0, n), (n, 1)).copy_from(&(&jac.u * period_s));
+    aug.view_mut((0, n + 1), (n, 1))
+        .copy_from(&(&jac.w * period_s));
+    let e = aug.exp();
+    let a = e.view((0, 0), (n, n)).into_owned();
+    let b_u: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
+    let b_d: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
+    let xs = DVector::from_column_slice(&op.x);
+    // x+ = x* + A (x - x*) + b_u (u - u*) + b_d (w - w*)
+    let offset = &xs - &a * &xs - &b_u * op.u - &b_d * op.w;
+    Ok(Predictor {
+        kind: PredictorKind::Linearized,
+        period_s,
+        state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
+        state_units: plant.states().iter().map(|s| s.unit.clone()).collect(),
+        input: Quantity {
+            name: plant.input().name.clone(),
+            unit: plant.input().unit.clone(),
+        },
+        disturbance: Quantity {
+            name: plant.disturbance().name.clone(),
+            unit: plant.disturbance().unit.clone(),
+        },
+        output: OutputMap {
+            name: plant.output().variable.name.clone(),
+            unit: plant.output().variable.unit.clone(),
+            coefficients: plant.output().coefficients.clone(),
+        },
+        observables: Dictionary::identity(n),
+        a,
+        b_u,
+        b_d,
+        c: DMatrix::identity(n, n),
+        offset: Some(offset),
+        fit: FitInfo {
+            plant: plant.name().to_owned(),
+            sampling: None,
+            data_file: None,
+            samples: 0,
+            dynamics: None,
+            output: None,
+            lifted_residual_rms: None,
+            state_residual_rms: None,
+            constant_disturbance: false,
+            operating_point: Some(op.clone()),
+            validation: None,
+        },
+    })
+}
