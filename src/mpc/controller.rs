@@ -25,8 +25,16 @@ use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_in
 use super::step::{Plan, PlanOutcome, Pools, add_cost, solve_plan};
 use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
 
+mod soften;
+
 /// Relative tolerance for "a whole number of periods" (`end / h`).
 const PERIOD_MULTIPLE_TOL: f64 = 1e-9;
+
+/// An applied input within this distance (input unit) of a non-strict threshold of an
+/// input-only predicate is moved onto the threshold. HiGHS returns values up to its primal
+/// feasibility tolerance (1e-7) outside a row; `u = 21.2 - 1e-13` would make `u >= 21.2` false
+/// in the measured history, and the spec unsatisfiable for the rest of the run.
+const INPUT_SNAP_TOL: f64 = 1e-6;
 
 /// After softening, the second phase may exceed the smallest largest violation by this much
 /// (output unit): HiGHS' feasibility tolerance is 1e-7 and the two phases are separate solves.
@@ -137,6 +145,8 @@ pub struct Experiment {
     config: ExperimentConfig,
     end: u32,
     u_bounds: (f64, f64),
+    /// Non-strict thresholds of the predicates on the input alone, sorted.
+    u_thresholds: Vec<f64>,
     output_span: crate::span::Span,
 }
 
@@ -256,7 +266,9 @@ impl Experiment {
             declared.map_or(config.mpc.u_min, |r| r.lo.max(config.mpc.u_min)),
             declared.map_or(config.mpc.u_max, |r| r.hi.min(config.mpc.u_max)),
         );
+        let u_thresholds = input_thresholds(&program, binding.input);
         Ok(Experiment {
+            u_thresholds,
             spec,
             program: hard,
             soft_program: soft,
@@ -331,6 +343,36 @@ impl Experiment {
     fn disturbance(&self) -> f64 {
         self.config.plant.w
     }
+
+    /// The input to apply for a solver value: inside the bounds, and exactly on a threshold
+    /// it is within [`INPUT_SNAP_TOL`] of (see there).
+    fn snap_input(&self, u: f64) -> f64 {
+        let u = u.clamp(self.u_bounds.0, self.u_bounds.1);
+        self.u_thresholds
+            .iter()
+            .copied()
+            .filter(|t| (t - u).abs() <= INPUT_SNAP_TOL)
+            .min_by(|a, b| (a - u).abs().total_cmp(&(b - u).abs()))
+            .unwrap_or(u)
+    }
+}
+
+/// Thresholds `t` of the non-strict predicates `a u + c >= 0` on the input `u` alone.
+fn input_thresholds(program: &Program, input: SignalId) -> Vec<f64> {
+    let mut out: Vec<f64> = program
+        .nodes
+        .iter()
+        .filter_map(|n| match &n.kind {
+            NodeKind::Pred(p) if !p.strict => match p.terms.as_slice() {
+                [(s, a)] if *s == input && *a != 0.0 => Some(-p.constant / a),
+                _ => None,
+            },
+            _ => None,
+        })
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
 }
 
 /// The result of one controller step, before the plant moves.
@@ -397,10 +439,15 @@ impl Controller<'_> {
             }
             let d = self.decide(k)?;
             let (u0, u1) = match &d.plan {
-                Some(plan) => (
-                    d.u_cols.first().and_then(|c| plan.values.get(c.index())).copied(),
-                    d.u_cols.get(1).and_then(|c| plan.values.get(c.index())).copied(),
-                ),
+                Some(plan) => {
+                    let at = |i: usize| {
+                        d.u_cols
+                            .get(i)
+                            .and_then(|c| plan.values.get(c.index()))
+                            .map(|&u| exp.snap_input(u))
+                    };
+                    (at(0), at(1))
+                }
                 None => (None, None),
             };
             let Some(u0) = u0 else {
@@ -476,7 +523,7 @@ impl Controller<'_> {
         SolveOptions {
             time_limit_s: Some(s.time_limit_s),
             mip_rel_gap: Some(s.mip_gap),
-            mip_start: None,
+            ..SolveOptions::default()
         }
     }
 
@@ -666,163 +713,6 @@ impl Controller<'_> {
             }
         }
     }
-
-    /// The softened problem of step `k`: minimise the largest violation of the output
-    /// predicates on predicted samples (phase 1), then, if `plan` is set, the cost with that
-    /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
-    fn soften(&mut self, k: u32, plan: bool) -> Result<(Softened, usize), MpcError> {
-        let exp = self.exp;
-        let m = &exp.config.mpc;
-        let step = k as usize;
-        let opts = self.solve_options();
-        let (mut model, u_cols, outputs, slack) =
-            self.build(k, &exp.soft_program, exp.soft_pseudo)?;
-        let unknown = Softened {
-            plan: None,
-            explanation: Infeasibility::unknown(),
-        };
-        let Some((_, future)) = slack else {
-            return Ok((unknown, 0));
-        };
-        model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
-        let phase1 = milp::solve(&model, &opts).map_err(|e| MpcError::Solver {
-            step,
-            message: e.to_string(),
-        })?;
-        let Some(v) = phase1.value(future).filter(|_| phase1.is_optimal()) else {
-            return Ok((unknown, 1));
-        };
-        let values = phase1.values.unwrap_or_default();
-        let explanation = self.explain(k, &values, &outputs, v);
-        if !plan {
-            return Ok((
-                Softened {
-                    plan: None,
-                    explanation,
-                },
-                1,
-            ));
-        }
-        let hi = model.var(future).map_or(v, |var| var.hi);
-        model.set_bounds(future, 0.0, (v + SOFTEN_SLACK_TOL).min(hi).max(v));
-        model.set_objective(milp::Sense::Minimize, LinExpr::new());
-        let cost = add_cost(
-            &mut model,
-            m.cost,
-            (m.q, m.r),
-            m.reference,
-            &outputs,
-            &u_cols,
-            &self.pools,
-        );
-        let outcome = solve_plan(&mut model, &cost, &opts, m.exact_tolerance, &mut self.pools, step)?;
-        Ok(match outcome {
-            PlanOutcome::Solved(p) => {
-                let solves = p.solves + 1;
-                (
-                    Softened {
-                        plan: Some((p, u_cols)),
-                        explanation,
-                    },
-                    solves,
-                )
-            }
-            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves } => (
-                Softened {
-                    plan: None,
-                    explanation,
-                },
-                solves + 1,
-            ),
-        })
-    }
-
-    /// Which requirement and sample the best softened plan misses: the first predicted
-    /// sample where an output predicate of a requirement is below its threshold.
-    fn explain(&self, k: u32, values: &[f64], outputs: &[LinExpr], violation: f64) -> Infeasibility {
-        let exp = self.exp;
-        let output = exp.binding.predicted.iter().find(|p| p.is_output).map(|p| p.signal);
-        let predicted: Vec<f64> = outputs
-            .iter()
-            .map(|e| e.eval(values).unwrap_or(f64::NAN))
-            .collect();
-        let margin = exp.config.mpc.margin;
-        let mut first: Option<(u32, Vec<String>)> = None;
-        for root in &exp.program.requirements {
-            for node in preds_under(&exp.program, root.node) {
-                let Some(NodeKind::Pred(p)) = exp.program.node(node).map(|n| &n.kind) else {
-                    continue;
-                };
-                let Some(out) = output else { continue };
-                let Some(coef) = p.terms.iter().find(|(s, _)| *s == out).map(|(_, c)| *c) else {
-                    continue;
-                };
-                if p.terms.iter().any(|(s, _)| *s != out && !is_pseudo(&exp.program, *s)) {
-                    continue;
-                }
-                let miss = predicted.iter().enumerate().find(|(_, y)| {
-                    coef * **y + p.constant - margin < -SOFTEN_SLACK_TOL.max(violation * 0.5)
-                });
-                if let Some((i, _)) = miss {
-                    let sample = k + u32::try_from(i).unwrap_or(0) + 1;
-                    if sample > exp.end {
-                        continue;
-                    }
-                    match &mut first {
-                        Some((s, names)) if *s == sample => {
-                            if !names.contains(&root.name) {
-                                names.push(root.name.clone());
-                            }
-                        }
-                        Some((s, _)) if *s < sample => {}
-                        _ => first = Some((sample, vec![root.name.clone()])),
-                    }
-                }
-            }
-        }
-        Infeasibility {
-            violation: Some(violation),
-            requirements: first.as_ref().map(|(_, n)| n.clone()).unwrap_or_default(),
-            sample: first.map(|(s, _)| s),
-        }
-    }
-}
-
-fn is_pseudo(program: &Program, s: SignalId) -> bool {
-    program
-        .signal(s)
-        .is_some_and(|sig| sig.name.starts_with("__"))
-}
-
-/// The predicate nodes reachable from `root`.
-fn preds_under(program: &Program, root: ir::NodeId) -> Vec<ir::NodeId> {
-    let mut out = Vec::new();
-    let mut stack = vec![root];
-    let mut seen = std::collections::HashSet::new();
-    while let Some(id) = stack.pop() {
-        if !seen.insert(id) {
-            continue;
-        }
-        let Some(node) = program.node(id) else { continue };
-        match &node.kind {
-            NodeKind::Pred(_) => out.push(id),
-            NodeKind::True | NodeKind::False => {}
-            NodeKind::And(c) | NodeKind::Or(c) => stack.extend(c.iter().copied()),
-            NodeKind::Always(_, a)
-            | NodeKind::Eventually(_, a)
-            | NodeKind::Historically(_, a)
-            | NodeKind::Once(_, a) => stack.push(*a),
-            NodeKind::Until(_, a, b)
-            | NodeKind::Release(_, a, b)
-            | NodeKind::Since(_, a, b)
-            | NodeKind::Trigger(_, a, b) => {
-                stack.push(*a);
-                stack.push(*b);
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 /// The outcome of the softened problem.

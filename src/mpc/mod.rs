@@ -8,16 +8,25 @@
 //! argmin-style solver: [`Controller::run`] owns it, an [`Observer`] receives every
 //! [`StepRecord`], and the run ends with a [`Termination`].
 
+pub mod binding;
 pub mod config;
+mod controller;
 pub mod cost;
 mod error;
 pub mod plot;
+pub mod predict;
 pub mod report;
+pub mod setup;
+mod step;
+pub mod summary;
+pub mod sweep;
 pub mod table;
 pub mod trace;
+pub mod verify;
 
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy};
+pub use controller::{
+    Controller, Experiment, Infeasibility, MpcOutcome, Observer, Termination,
+};
 pub use error::MpcError;
 pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};
-mod step;
-pub mod verify;

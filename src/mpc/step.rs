@@ -395,7 +395,7 @@ mod tests {
             let opts = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),
-                mip_start: None,
+                ..SolveOptions::default()
             };
             match solve_plan(&mut model, &cost, &opts, tolerance, &mut pools, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),

@@ -105,7 +105,7 @@ impl ClosedLoopTrace {
     pub fn energy(&self) -> f64 {
         self.steps
             .iter()
-            .filter(|s| s.status != StepStatus::Planned)
+            .filter(|s| s.status != StepStatus::Planned && s.u.is_finite())
             .map(|s| s.u * self.period_s / SECONDS_PER_HOUR)
             .sum()
     }
