@@ -1,15 +1,35 @@
-//! The MILP pass: IR program + trajectory source → solver-agnostic [`MilpModel`] → HiGHS.
+//! The MILP pass: IR [`Program`](crate::ir::Program) + [`TrajectorySource`] → solver-agnostic
+//! [`MilpModel`] → HiGHS.
 //!
 //! - [`model`]: the MILP IR ([`MilpModel`], [`VarId`], [`RowId`], [`LinExpr`]).
+//! - [`source`]: where signal values come from ([`TrajectorySource`], [`FreeColumns`],
+//!   [`History`]); [`predictor`]: the dense linear-predictor source.
+//! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
+//! - [`print`]: listing, LP and MPS text.
 //! - [`highs`]: the only module that talks to HiGHS ([`solve`]).
+//!
+//! The MPC runner lowers a spec once, then per step builds a fresh [`MilpModel`], a
+//! [`predictor::PredictedTrajectory`] (new `z0`, history and `k0`), calls [`encode()`], adds its
+//! own cost rows and columns, and calls [`solve`].
 
+pub mod big_m;
+pub mod encode;
 pub mod error;
 pub mod highs;
 pub mod model;
+pub mod predictor;
+pub mod print;
+pub mod source;
 
+pub use encode::{
+    encode, BeyondHorizon, BigMRange, Encoded, EncodeOptions, Encoding, LargeBigM,
+    RequirementStats, RobustGoal, STRICT_MARGIN,
+};
 pub use error::{EncodeError, SolveError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
+pub use predictor::{DensePredictor, LinearPredictor, PredictedTrajectory, PredictorSignals, PredictorStep};
+pub use source::{FreeColumns, History, SampleValue, TrajectorySource};
 
 /// Solves the current state of `model` with HiGHS.
 pub fn solve(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {

@@ -1,0 +1,219 @@
+//! Encoder cases computed by hand: sizes of the warm-water encodings, folding of known
+//! samples, beyond-horizon policies, big-M diagnostics, the dense predictor source.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+
+mod compile_support;
+
+use compile_support::{interval, warm_water, SpecBuilder};
+use nalgebra::{DMatrix, DVector};
+use stlc::hir::{CmpOp, Formula, Role};
+use stlc::ir::{lower, LowerOptions};
+use stlc::milp::{
+    encode, solve, BeyondHorizon, DensePredictor, EncodeError, EncodeOptions, Encoding,
+    FreeColumns, History, LinExpr, LinearPredictor, MilpModel, Origin, PredictorSignals,
+    PredictorStep, RobustGoal, SolveOptions, SolveStatus,
+};
+
+fn boolean() -> EncodeOptions {
+    EncodeOptions::default()
+}
+
+fn robust() -> EncodeOptions {
+    EncodeOptions {
+        encoding: Encoding::Robust(RobustGoal::Maximize),
+        ..EncodeOptions::default()
+    }
+}
+
+#[test]
+fn warm_water_boolean_sizes() {
+    let (spec, _, _) = warm_water();
+    let program = lower(&spec, &LowerOptions { end: 10 }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, 10, History::new());
+    let enc = encode(&program, &source, &mut model, &boolean()).unwrap();
+    let phi1 = &enc.requirements[0];
+    let phi2 = &enc.requirements[1];
+    assert_eq!((phi1.name.as_str(), phi1.binaries, phi1.rows), ("phi1", 0, 4));
+    // One binary per sample; `u <= 26.5` is implied by the range and costs no row.
+    assert_eq!((phi2.binaries, phi2.rows), (11, 33));
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Optimal);
+    let values = sol.values.unwrap();
+    for k in 0..=10 {
+        let u = values[model.var_by_name(&format!("u_{k}")).unwrap().index()];
+        assert!((0.001..0.01).contains(&u) || (21.2..=26.5 + 1e-9).contains(&u), "u_{k} = {u}");
+    }
+}
+
+#[test]
+fn warm_water_robust_optimum() {
+    let (spec, _, _) = warm_water();
+    let program = lower(&spec, &LowerOptions { end: 10 }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, 10, History::new());
+    let enc = encode(&program, &source, &mut model, &robust()).unwrap();
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Optimal);
+    // phi2's best is `on` with u = 23.85 (margin 2.65); phi1 can reach 60: min is 2.65.
+    let rho = sol.value(enc.rho.unwrap()).unwrap();
+    assert!((rho - 2.65).abs() < 1e-6, "rho = {rho}");
+    // Largest M: `0.01 - u - rho` over u in [0, 26.5], rho <= 5.3 (the bound of phi2).
+    assert!((enc.big_m.unwrap().max - 31.79).abs() < 1e-9);
+}
+
+#[test]
+fn known_history_folds_without_rows() {
+    let (spec, u, y) = warm_water();
+    let program = lower(&spec, &LowerOptions { end: 10 }).unwrap();
+    let mut history = History::new();
+    history.set(u, vec![22.0; 11]);
+    history.set(y, vec![45.0; 11]);
+    let mut model = MilpModel::new();
+    let enc = encode(&program, &history, &mut model, &boolean()).unwrap();
+    assert_eq!((model.num_rows(), model.num_vars()), (0, 0));
+    assert!(enc.requirements.iter().all(|r| r.rows == 0));
+    // A violated known sample is an infeasible row that names it.
+    history.set(y, vec![45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 39.0, 45.0, 45.0]);
+    let mut model = MilpModel::new();
+    encode(&program, &history, &mut model, &boolean()).unwrap();
+    assert_eq!(model.num_rows(), 1);
+    assert_eq!(model.rows()[0].name, "phi1.always1.t0.false");
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Infeasible);
+}
+
+#[test]
+fn receding_horizon_mixes_history_columns_and_beyond() {
+    let (spec, u, y) = warm_water();
+    let program = lower(&spec, &LowerOptions { end: 20 }).unwrap();
+    let mut history = History::new();
+    history.set(u, vec![22.0; 5]);
+    history.set(y, vec![30.0; 5]);
+    let mut model = MilpModel::new();
+    // Samples 5..=9 are columns, 10..=20 beyond the horizon.
+    let source = FreeColumns::new(&mut model, &program, 5, 9, history.clone());
+    let enc = encode(&program, &source, &mut model, &boolean()).unwrap();
+    assert_eq!(enc.requirements[0].rows, 3); // y_7, y_8, y_9
+    assert_eq!(enc.requirements[1].binaries, 5);
+    // Strict: the beyond-horizon samples of phi1 and phi2 are false.
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 5, 9, history);
+    let strict = EncodeOptions {
+        beyond: BeyondHorizon::Strict,
+        ..boolean()
+    };
+    encode(&program, &source, &mut model, &strict).unwrap();
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Infeasible);
+}
+
+#[test]
+fn unbounded_signal_is_a_diagnostic() {
+    let mut b = SpecBuilder::new(1.0);
+    let x = b.signal("speed", Role::Output, None);
+    let p = b.pred(&[(x, 1.0)], -3.0, CmpOp::Lt);
+    let ev = b.push(Formula::Eventually(interval(0, Some(3)), p));
+    b.require("p", ev);
+    let program = lower(&b.spec, &LowerOptions { end: 5 }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, 5, History::new());
+    let err = encode(&program, &source, &mut model, &boolean()).unwrap_err();
+    let EncodeError::UnboundedSignal(e) = err else {
+        panic!("{err:?}")
+    };
+    assert_eq!((e.signal.as_str(), e.column.as_str(), e.role), ("speed", "speed_0", "output"));
+    // `always` over it needs no big-M: fine without a range.
+    let mut b = SpecBuilder::new(1.0);
+    let x = b.signal("speed", Role::Output, None);
+    let p = b.pred(&[(x, 1.0)], -3.0, CmpOp::Lt);
+    let al = b.push(Formula::Always(interval(0, Some(3)), p));
+    b.require("p", al);
+    let program = lower(&b.spec, &LowerOptions { end: 5 }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, 5, History::new());
+    encode(&program, &source, &mut model, &boolean()).unwrap();
+}
+
+#[test]
+fn eventually_shares_predicate_literals() {
+    // always[0, 4] eventually[0, 2] (x >= 1): one binary per sample of x (0..=6), not per
+    // (window, sample) pair.
+    let mut b = SpecBuilder::new(1.0);
+    let x = b.signal("x", Role::Output, Some((0.0, 2.0)));
+    let p = b.pred(&[(x, 1.0)], -1.0, CmpOp::Ge);
+    let ev = b.push(Formula::Eventually(interval(0, Some(2)), p));
+    let al = b.push(Formula::Always(interval(0, Some(4)), ev));
+    b.require("r", al);
+    let program = lower(&b.spec, &LowerOptions { end: 6 }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, 6, History::new());
+    let enc = encode(&program, &source, &mut model, &boolean()).unwrap();
+    assert!(enc.requirements[0].binaries <= 7, "{:?}", enc.requirements);
+}
+
+#[test]
+fn dense_predictor_source_encodes_predicted_outputs() {
+    // z+ = 0.9 z + 0.1 u, y = z; from z0 = 0 with u in [0, 10], eventually[1, 3] (y >= 0.5).
+    let mut b = SpecBuilder::new(1.0);
+    let u = b.signal("u", Role::Input, Some((0.0, 10.0)));
+    let y = b.signal("y", Role::Output, None);
+    let p = b.pred(&[(y, 1.0)], -0.5, CmpOp::Ge);
+    let ev = b.push(Formula::Eventually(interval(1, Some(3)), p));
+    b.require("r", ev);
+    let program = lower(&b.spec, &LowerOptions { end: 3 }).unwrap();
+    let dense = DensePredictor::new(
+        LinearPredictor {
+            a: DMatrix::from_element(1, 1, 0.9),
+            b_u: DMatrix::from_element(1, 1, 0.1),
+            b_d: DMatrix::zeros(1, 0),
+            c: DMatrix::identity(1, 1),
+            offset: None,
+        },
+        PredictorSignals {
+            inputs: vec![u],
+            disturbances: vec![],
+            outputs: vec![y],
+        },
+        3,
+    )
+    .unwrap();
+    let z0 = DVector::zeros(1);
+    let mut model = MilpModel::new();
+    let traj = dense
+        .trajectory(
+            &mut model,
+            &program,
+            PredictorStep {
+                k0: 0,
+                z0: &z0,
+                disturbance: &[],
+                history: History::new(),
+                input_bounds: None,
+            },
+        )
+        .unwrap();
+    encode(&program, &traj, &mut model, &boolean()).unwrap();
+    // Minimise total input: the cheapest is one input of 5 right before the sample it lifts.
+    let mut cost = LinExpr::new();
+    for i in 0..3 {
+        cost.add_term(traj.input(u, i).unwrap(), 1.0);
+    }
+    model.add_objective(&cost, 1.0);
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Optimal);
+    let best = 0.5 / 0.1;
+    assert!((sol.objective.unwrap() - best).abs() < 1e-6, "{:?}", sol.objective);
+    let best_y = (1..=3)
+        .map(|i| sol.eval(traj.output(y, i).unwrap()).unwrap())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(best_y >= 0.5 - 1e-6);
+    // The MPC can add rows (here: caps on the inputs) and solve again.
+    for i in 0..3 {
+        let cap = LinExpr::term(traj.input(u, i).unwrap(), 1.0);
+        model.add_le(format!("cap.{i}"), cap, 4.0, Origin::default());
+    }
+    let sol = solve(&model, &SolveOptions::default()).unwrap();
+    assert_eq!(sol.status, SolveStatus::Optimal);
+    assert!(sol.objective.unwrap() > best);
+}
