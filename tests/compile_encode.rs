@@ -4,14 +4,14 @@
 
 mod compile_support;
 
-use compile_support::{interval, warm_water, SpecBuilder};
+use compile_support::{SpecBuilder, interval, warm_water};
 use nalgebra::{DMatrix, DVector};
 use stlc::hir::{CmpOp, Formula, Role};
-use stlc::ir::{lower, LowerOptions};
+use stlc::ir::{LowerOptions, lower};
 use stlc::milp::{
-    encode, solve, BeyondHorizon, DensePredictor, EncodeError, EncodeOptions, Encoding,
-    FreeColumns, History, LinExpr, LinearPredictor, MilpModel, Origin, PredictorSignals,
-    PredictorStep, RobustGoal, SolveOptions, SolveStatus,
+    BeyondHorizon, DensePredictor, EncodeError, EncodeOptions, Encoding, FreeColumns, History,
+    LinExpr, LinearPredictor, MilpModel, Origin, PredictorSignals, PredictorStep, RobustGoal,
+    SolveOptions, SolveStatus, encode, solve,
 };
 
 fn boolean() -> EncodeOptions {
@@ -34,7 +34,10 @@ fn warm_water_boolean_sizes() {
     let enc = encode(&program, &source, &mut model, &boolean()).unwrap();
     let phi1 = &enc.requirements[0];
     let phi2 = &enc.requirements[1];
-    assert_eq!((phi1.name.as_str(), phi1.binaries, phi1.rows), ("phi1", 0, 4));
+    assert_eq!(
+        (phi1.name.as_str(), phi1.binaries, phi1.rows),
+        ("phi1", 0, 4)
+    );
     // One binary per sample; `u <= 26.5` is implied by the range and costs no row.
     assert_eq!((phi2.binaries, phi2.rows), (11, 33));
     let sol = solve(&model, &SolveOptions::default()).unwrap();
@@ -42,7 +45,10 @@ fn warm_water_boolean_sizes() {
     let values = sol.values.unwrap();
     for k in 0..=10 {
         let u = values[model.var_by_name(&format!("u_{k}")).unwrap().index()];
-        assert!((0.001..0.01).contains(&u) || (21.2..=26.5 + 1e-9).contains(&u), "u_{k} = {u}");
+        assert!(
+            (0.001..0.01).contains(&u) || (21.2..=26.5 + 1e-9).contains(&u),
+            "u_{k} = {u}"
+        );
     }
 }
 
@@ -74,7 +80,12 @@ fn known_history_folds_without_rows() {
     assert_eq!((model.num_rows(), model.num_vars()), (0, 0));
     assert!(enc.requirements.iter().all(|r| r.rows == 0));
     // A violated known sample is an infeasible row that names it.
-    history.set(y, vec![45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 39.0, 45.0, 45.0]);
+    history.set(
+        y,
+        vec![
+            45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 39.0, 45.0, 45.0,
+        ],
+    );
     let mut model = MilpModel::new();
     encode(&program, &history, &mut model, &boolean()).unwrap();
     assert_eq!(model.num_rows(), 1);
@@ -122,7 +133,10 @@ fn unbounded_signal_is_a_diagnostic() {
     let EncodeError::UnboundedSignal(e) = err else {
         panic!("{err:?}")
     };
-    assert_eq!((e.signal.as_str(), e.column.as_str(), e.role), ("speed", "speed_0", "output"));
+    assert_eq!(
+        (e.signal.as_str(), e.column.as_str(), e.role),
+        ("speed", "speed_0", "output")
+    );
     // `always` over it needs no big-M: fine without a range.
     let mut b = SpecBuilder::new(1.0);
     let x = b.signal("speed", Role::Output, None);
@@ -203,7 +217,11 @@ fn dense_predictor_source_encodes_predicted_outputs() {
     let sol = solve(&model, &SolveOptions::default()).unwrap();
     assert_eq!(sol.status, SolveStatus::Optimal);
     let best = 0.5 / 0.1;
-    assert!((sol.objective.unwrap() - best).abs() < 1e-6, "{:?}", sol.objective);
+    assert!(
+        (sol.objective.unwrap() - best).abs() < 1e-6,
+        "{:?}",
+        sol.objective
+    );
     let best_y = (1..=3)
         .map(|i| sol.eval(traj.output(y, i).unwrap()).unwrap())
         .fold(f64::NEG_INFINITY, f64::max);

@@ -104,7 +104,13 @@ mod tests {
     #[test]
     fn unbounded_column_is_reported() {
         let mut m = MilpModel::new();
-        let x = m.add_var("x", VarKind::Continuous, 0.0, f64::INFINITY, Origin::default());
+        let x = m.add_var(
+            "x",
+            VarKind::Continuous,
+            0.0,
+            f64::INFINITY,
+            Origin::default(),
+        );
         assert_eq!(BigM::to_relax(&m, &LinExpr::term(x, -1.0), 0.0), Err(x));
         assert_eq!(BigM::to_relax(&m, &LinExpr::term(x, 1.0), 0.0), Ok(None));
     }

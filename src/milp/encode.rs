@@ -18,6 +18,7 @@
 //! least [`STRICT_MARGIN`] in the boolean encoding.
 
 use std::collections::{HashMap, HashSet};
+use std::ops::Range;
 
 use crate::hir::SignalId;
 use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
@@ -25,7 +26,7 @@ use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
 use super::big_m::{self, BigM, LARGE_BIG_M};
 use super::error::{EncodeError, MissingSample, UnboundedRobustness, UnboundedSignal};
 use super::model::{LinExpr, MilpModel, Origin, Sense, VarId, VarKind};
-use super::source::{role_keyword, SampleValue, TrajectorySource};
+use super::source::{SampleValue, TrajectorySource, role_keyword};
 
 /// Margin by which the boolean encoding makes a strict predicate `e > 0` hold: `e >= 1e-4`.
 /// It must exceed HiGHS' primal feasibility tolerance (1e-7) by far, so that `e = 0` is never
@@ -293,30 +294,35 @@ impl Encoder<'_> {
 
     // ---- structure -------------------------------------------------------------------------
 
-    /// Samples `i + lo ..= min(i + hi, end)`.
-    fn future(&self, i: u32, w: Window) -> std::ops::RangeInclusive<u32> {
-        let end = self.program.end;
-        match i.checked_add(w.lo) {
-            Some(first) if first <= end => first..=i.saturating_add(w.hi).min(end),
-            // An empty range: the window starts after `end`.
-            _ => 1..=0,
-        }
+    /// Samples `i + lo ..= min(i + hi, end)` (as a half-open range).
+    fn future(&self, i: u32, w: Window) -> Range<u64> {
+        let end = u64::from(self.program.end);
+        let first = u64::from(i) + u64::from(w.lo);
+        let last = (u64::from(i) + u64::from(w.hi)).min(end);
+        // Empty when the window starts after `end`.
+        first..(last + 1).max(first)
     }
 
-    /// Samples `max(i - hi, 0) ..= i - lo`.
-    fn past(i: u32, w: Window) -> std::ops::RangeInclusive<u32> {
+    /// Samples `max(i - hi, 0) ..= i - lo` (as a half-open range).
+    fn past(i: u32, w: Window) -> Range<u64> {
         match i.checked_sub(w.lo) {
-            Some(last) => i.saturating_sub(w.hi)..=last,
-            None => 1..=0,
+            Some(last) => u64::from(i.saturating_sub(w.hi))..u64::from(last) + 1,
+            // Empty before sample `lo`: the past before the run is not assumed.
+            None => 0..0,
         }
     }
 
     fn shape(&self, item: Item) -> Shape {
-        let at = |node: NodeId, ts: std::ops::RangeInclusive<u32>| -> Vec<Item> {
-            ts.map(|t| Item::At(node, t)).collect()
+        // Samples are at most `end`, a `u32`: the conversions never fail.
+        let at = |node: NodeId, ts: Range<u64>| -> Vec<Item> {
+            ts.filter_map(|t| u32::try_from(t).ok())
+                .map(|t| Item::At(node, t))
+                .collect()
         };
-        let terms = |node: NodeId, i: u32, ts: std::ops::RangeInclusive<u32>| -> Vec<Item> {
-            ts.map(|t| Item::Term { node, at: i, t }).collect()
+        let terms = |node: NodeId, i: u32, ts: Range<u64>| -> Vec<Item> {
+            ts.filter_map(|t| u32::try_from(t).ok())
+                .map(|t| Item::Term { node, at: i, t })
+                .collect()
         };
         match item {
             Item::At(node, i) => match self.node_kind(node) {
@@ -340,8 +346,12 @@ impl Encoder<'_> {
                 let (lhs, rhs, range, conj) = match self.node_kind(node) {
                     Some(NodeKind::Until(_, a, b)) => (*a, *b, i..t, true),
                     Some(NodeKind::Release(_, a, b)) => (*a, *b, i..t, false),
-                    Some(NodeKind::Since(_, a, b)) => (*a, *b, t + 1..i + 1, true),
-                    Some(NodeKind::Trigger(_, a, b)) => (*a, *b, t + 1..i + 1, false),
+                    Some(NodeKind::Since(_, a, b)) => {
+                        (*a, *b, t.saturating_add(1)..i.saturating_add(1), true)
+                    }
+                    Some(NodeKind::Trigger(_, a, b)) => {
+                        (*a, *b, t.saturating_add(1)..i.saturating_add(1), false)
+                    }
                     _ => return Shape::Const(f64::NEG_INFINITY),
                 };
                 let mut items = Vec::with_capacity(range.len() + 1);
@@ -374,7 +384,12 @@ impl Encoder<'_> {
         Ok(value)
     }
 
-    fn evaluate(&self, pred: &Pred, k: u32, span: crate::span::Span) -> Result<PredVal, EncodeError> {
+    fn evaluate(
+        &self,
+        pred: &Pred,
+        k: u32,
+        span: crate::span::Span,
+    ) -> Result<PredVal, EncodeError> {
         let mut expr = LinExpr::constant(pred.constant);
         let mut missing: Option<SignalId> = None;
         for &(signal, coef) in &pred.terms {
@@ -412,7 +427,11 @@ impl Encoder<'_> {
 
     /// The boolean threshold of a predicate: `e >= 0`, or `e >= STRICT_MARGIN` for `e > 0`.
     fn threshold(&self, node: NodeId) -> f64 {
-        if self.strict(node) { STRICT_MARGIN } else { 0.0 }
+        if self.strict(node) {
+            STRICT_MARGIN
+        } else {
+            0.0
+        }
     }
 
     fn robust(&self) -> bool {
@@ -602,7 +621,9 @@ impl Encoder<'_> {
             return UnboundedRobustness { requirement, at }.into();
         }
         let v = self.model.var(var);
-        let signal = v.and_then(|v| v.signal).and_then(|(s, _)| self.program.signal(s));
+        let signal = v
+            .and_then(|v| v.signal)
+            .and_then(|(s, _)| self.program.signal(s));
         UnboundedSignal {
             signal: signal.map_or_else(String::new, |s| s.name.clone()),
             role: signal.map_or("output", |s| role_keyword(s.role)),
@@ -614,7 +635,13 @@ impl Encoder<'_> {
     }
 
     /// The row of a predicate (or, in the robust encoding, a constant robustness) under `lit`.
-    fn leaf_row(&mut self, lit: &Lit, item: Item, value: LinExpr, theta: f64) -> Result<(), EncodeError> {
+    fn leaf_row(
+        &mut self,
+        lit: &Lit,
+        item: Item,
+        value: LinExpr,
+        theta: f64,
+    ) -> Result<(), EncodeError> {
         let f = match self.rho {
             Some(rho) => {
                 let mut f = value;
@@ -657,7 +684,11 @@ impl Encoder<'_> {
             Shape::Const(_) => Ok(()),
             Shape::Pred(node, k) => match self.pred_value(node, k)? {
                 PredVal::Expr(e, _, _) => {
-                    let theta = if self.robust() { 0.0 } else { self.threshold(node) };
+                    let theta = if self.robust() {
+                        0.0
+                    } else {
+                        self.threshold(node)
+                    };
                     self.leaf_row(lit, item, e, theta)
                 }
                 PredVal::Const(_) | PredVal::Beyond => Ok(()),
@@ -710,7 +741,9 @@ impl Encoder<'_> {
             .iter()
             .enumerate()
             .filter(|&(_, &c)| {
-                self.choices.get(&c).map_or_else(|| self.is_disjunctive(c), |l| !l.integral)
+                self.choices
+                    .get(&c)
+                    .map_or_else(|| self.is_disjunctive(c), |l| !l.integral)
             })
             .map(|(i, _)| i)
             .collect();
@@ -761,9 +794,13 @@ impl Encoder<'_> {
                 match self.shape(item) {
                     Shape::Any(items) => {
                         // Continuous: z <= sum of the operands' literals.
-                        let z = self
-                            .model
-                            .add_var(format!("z.{name}"), VarKind::Continuous, 0.0, 1.0, origin);
+                        let z = self.model.add_var(
+                            format!("z.{name}"),
+                            VarKind::Continuous,
+                            0.0,
+                            1.0,
+                            origin,
+                        );
                         let mut row = LinExpr::term(z, -1.0);
                         for child in items {
                             if let Fold::Const(c) = self.fold(child)? {
@@ -781,9 +818,13 @@ impl Encoder<'_> {
                         }
                     }
                     Shape::Pred(..) | Shape::All(_) | Shape::Const(_) => {
-                        let b = self
-                            .model
-                            .add_var(format!("b.{name}"), VarKind::Binary, 0.0, 1.0, origin);
+                        let b = self.model.add_var(
+                            format!("b.{name}"),
+                            VarKind::Binary,
+                            0.0,
+                            1.0,
+                            origin,
+                        );
                         let lit = Lit {
                             expr: LinExpr::term(b, 1.0),
                             integral: true,

@@ -24,6 +24,10 @@ pub struct SolveOptions {
     pub mip_rel_gap: Option<f64>,
     /// A starting point for the MIP search, one value per column (indexed by [`VarId`]).
     pub mip_start: Option<Vec<f64>>,
+    /// Primal and integrality feasibility tolerance (HiGHS `primal_feasibility_tolerance` and
+    /// `mip_feasibility_tolerance`, defaults 1e-7 and 1e-6); `None` = HiGHS defaults. A guarded
+    /// row may be off by up to `M` times the integrality tolerance.
+    pub feasibility_tolerance: Option<f64>,
 }
 
 /// How a solve ended.
@@ -254,6 +258,13 @@ fn apply_options(
         highs
             .try_set_option("mip_rel_gap", gap)
             .map_err(|_| SolveError::rejected(SolverStage::SetOption("mip_rel_gap")))?;
+    }
+    if let Some(tol) = opts.feasibility_tolerance {
+        for name in ["primal_feasibility_tolerance", "mip_feasibility_tolerance"] {
+            highs
+                .try_set_option(name, tol)
+                .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
+        }
     }
     if let Some(start) = &opts.mip_start {
         if start.len() != model.num_vars() {

@@ -22,13 +22,15 @@ pub mod print;
 pub mod source;
 
 pub use encode::{
-    encode, BeyondHorizon, BigMRange, Encoded, EncodeOptions, Encoding, LargeBigM,
-    RequirementStats, RobustGoal, STRICT_MARGIN,
+    BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
+    RobustGoal, STRICT_MARGIN, encode,
 };
 pub use error::{EncodeError, SolveError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
-pub use predictor::{DensePredictor, LinearPredictor, PredictedTrajectory, PredictorSignals, PredictorStep};
+pub use predictor::{
+    DensePredictor, LinearPredictor, PredictedTrajectory, PredictorSignals, PredictorStep,
+};
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};
 
 /// Solves the current state of `model` with HiGHS.

@@ -71,7 +71,11 @@ pub struct PredictorStep<'a> {
     pub input_bounds: Option<&'a [(f64, f64)]>,
 }
 
-fn check(what: &'static str, found: (usize, usize), expected: (usize, usize)) -> Result<(), PredictorShape> {
+fn check(
+    what: &'static str,
+    found: (usize, usize),
+    expected: (usize, usize),
+) -> Result<(), PredictorShape> {
     if found == expected {
         Ok(())
     } else {
@@ -93,7 +97,11 @@ impl DensePredictor {
         let n = predictor.a.nrows();
         check("a", predictor.a.shape(), (n, n))?;
         check("b_u", predictor.b_u.shape(), (n, signals.inputs.len()))?;
-        check("b_d", predictor.b_d.shape(), (n, signals.disturbances.len()))?;
+        check(
+            "b_d",
+            predictor.b_d.shape(),
+            (n, signals.disturbances.len()),
+        )?;
         check("c", predictor.c.shape(), (signals.outputs.len(), n))?;
         if let Some(off) = &predictor.offset {
             check("offset", off.shape(), (n, 1))?;
@@ -303,13 +311,15 @@ impl TrajectorySource for PredictedTrajectory {
                 });
         }
         if let Some((_, exprs)) = self.outputs.iter().find(|(s, _)| *s == signal) {
-            return exprs.get(i as usize).map_or(SampleValue::BeyondHorizon, |e| {
-                if e.is_constant() {
-                    SampleValue::Known(e.constant_term())
-                } else {
-                    SampleValue::Affine(e.clone())
-                }
-            });
+            return exprs
+                .get(i as usize)
+                .map_or(SampleValue::BeyondHorizon, |e| {
+                    if e.is_constant() {
+                        SampleValue::Known(e.constant_term())
+                    } else {
+                        SampleValue::Affine(e.clone())
+                    }
+                });
         }
         if let Some((_, forecast)) = self.disturbances.iter().find(|(s, _)| *s == signal) {
             return forecast
@@ -372,9 +382,15 @@ mod tests {
         let u1 = traj.input(u, 1).unwrap();
         assert_eq!(traj.sample(y, 3), SampleValue::Known(2.0));
         let y1 = traj.output(y, 1).unwrap();
-        assert_eq!((y1.constant_term(), y1.coef(u0), y1.coef(u1)), (3.0, 2.0, 0.0));
+        assert_eq!(
+            (y1.constant_term(), y1.coef(u0), y1.coef(u1)),
+            (3.0, 2.0, 0.0)
+        );
         let y2 = traj.output(y, 2).unwrap();
-        assert_eq!((y2.constant_term(), y2.coef(u0), y2.coef(u1)), (3.5, 1.0, 2.0));
+        assert_eq!(
+            (y2.constant_term(), y2.coef(u0), y2.coef(u1)),
+            (3.5, 1.0, 2.0)
+        );
         assert_eq!(traj.sample(y, 6), SampleValue::BeyondHorizon);
         assert_eq!(traj.sample(u, 5), SampleValue::BeyondHorizon);
         assert_eq!(traj.sample(w, 4), SampleValue::Known(1.0));

@@ -175,8 +175,9 @@ impl TrajectorySource for FreeColumns {
         if k > self.last {
             return SampleValue::BeyondHorizon;
         }
-        self.column(signal, k)
-            .map_or(SampleValue::Missing, |v| SampleValue::Affine(LinExpr::term(v, 1.0)))
+        self.column(signal, k).map_or(SampleValue::Missing, |v| {
+            SampleValue::Affine(LinExpr::term(v, 1.0))
+        })
     }
 }
 
