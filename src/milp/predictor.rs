@@ -395,6 +395,7 @@ mod tests {
         assert_eq!(traj.sample(u, 5), SampleValue::BeyondHorizon);
         assert_eq!(traj.sample(w, 4), SampleValue::Known(1.0));
         assert_eq!(traj.sample(y, 2), SampleValue::Missing);
-        assert_eq!(model.var(u0).unwrap().name, "u_3");
+        // The program declares no signals: inputs are named by position.
+        assert_eq!(model.var(u0).unwrap().name, "u0_3");
     }
 }
