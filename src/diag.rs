@@ -1,1 +1,409 @@
-//! Diagnostics shared by the passes (placeholder until the front-end issue lands).
+//! Diagnostics of the front end: a list of miette diagnostics (errors and warnings) of one
+//! source file, sorted by position, and their renderings (graphical, plain, JSON).
+//!
+//! Diagnostics carry spans only; the [`Source`] is attached when they are rendered (miette's
+//! delayed source code), so no pass keeps a copy of the text.
+
+use std::fmt;
+use std::sync::Arc;
+
+use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme, LabeledSpan, SourceCode};
+use serde::Serialize;
+
+use crate::span::{Source, Span};
+
+/// Width of plain renderings (snapshots, `render_plain`).
+const PLAIN_WIDTH: usize = 80;
+
+/// Whether a diagnostic stops the spec from being used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    /// The spec is invalid.
+    Error,
+    /// The spec is valid but probably not what was meant (a lint).
+    Warning,
+}
+
+/// One diagnostic with its severity.
+#[derive(Clone)]
+pub struct Diag {
+    /// Error or warning (a warning may be promoted by `--deny-warnings`).
+    pub severity: Severity,
+    inner: Arc<dyn Diagnostic + Send + Sync>,
+    key: (u32, u32),
+}
+
+impl fmt::Debug for Diag {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Diag")
+            .field("severity", &self.severity)
+            .field("code", &self.code())
+            .field("message", &self.inner.to_string())
+            .finish()
+    }
+}
+
+impl Diag {
+    fn new(severity: Severity, inner: impl Diagnostic + Send + Sync + 'static) -> Self {
+        let key = primary_label(&inner).map_or((0, 0), |l| {
+            let start = u32::try_from(l.offset()).unwrap_or(u32::MAX);
+            (
+                start,
+                start.saturating_add(u32::try_from(l.len()).unwrap_or(u32::MAX)),
+            )
+        });
+        Diag {
+            severity,
+            inner: Arc::new(inner),
+            key,
+        }
+    }
+
+    /// The stable code, e.g. `stlc::check::unknown_name`.
+    pub fn code(&self) -> String {
+        self.inner.code().map(|c| c.to_string()).unwrap_or_default()
+    }
+
+    /// The one-line message.
+    pub fn message(&self) -> String {
+        self.inner.to_string()
+    }
+
+    /// The help line, if any.
+    pub fn help(&self) -> Option<String> {
+        self.inner.help().map(|h| h.to_string())
+    }
+
+    /// The primary span, if the diagnostic points into the source.
+    pub fn span(&self) -> Option<Span> {
+        primary_label(self.inner.as_ref()).map(|l| Span::new(l.offset(), l.offset() + l.len()))
+    }
+
+    /// The diagnostic with `src` attached, ready for any miette handler.
+    pub fn with_source<'a>(&'a self, src: &'a Source) -> impl Diagnostic + 'a {
+        WithSource { diag: self, src }
+    }
+}
+
+/// The primary label, or the first one.
+fn primary_label(d: &(impl Diagnostic + ?Sized)) -> Option<LabeledSpan> {
+    let labels: Vec<LabeledSpan> = d.labels()?.collect();
+    labels
+        .iter()
+        .find(|l| l.primary())
+        .or_else(|| labels.first())
+        .cloned()
+}
+
+/// The diagnostics of one file.
+#[derive(Clone, Debug, Default)]
+pub struct Diagnostics {
+    items: Vec<Diag>,
+}
+
+impl Diagnostics {
+    /// No diagnostics.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds an error.
+    pub fn error(&mut self, d: impl Diagnostic + Send + Sync + 'static) {
+        self.items.push(Diag::new(Severity::Error, d));
+    }
+
+    /// Adds a warning.
+    pub fn warning(&mut self, d: impl Diagnostic + Send + Sync + 'static) {
+        self.items.push(Diag::new(Severity::Warning, d));
+    }
+
+    /// Appends all of `other`.
+    pub fn extend(&mut self, other: Diagnostics) {
+        self.items.extend(other.items);
+    }
+
+    /// Sorts by position (stable: equal positions keep their order).
+    pub fn sort(&mut self) {
+        self.items.sort_by_key(|d| d.key);
+    }
+
+    /// Whether there is at least one error.
+    pub fn has_errors(&self) -> bool {
+        self.items.iter().any(|d| d.severity == Severity::Error)
+    }
+
+    /// Number of errors.
+    pub fn error_count(&self) -> usize {
+        self.items
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count()
+    }
+
+    /// Number of warnings.
+    pub fn warning_count(&self) -> usize {
+        self.items.len() - self.error_count()
+    }
+
+    /// Whether there are no diagnostics at all.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// The diagnostics in order.
+    pub fn iter(&self) -> impl Iterator<Item = &Diag> {
+        self.items.iter()
+    }
+
+    /// Turns every warning into an error (`--deny-warnings`).
+    pub fn deny_warnings(&mut self) {
+        for d in &mut self.items {
+            d.severity = Severity::Error;
+        }
+    }
+
+    /// Renders with `handler`, one report after another.
+    pub fn render_with(&self, src: &Source, handler: &GraphicalReportHandler) -> String {
+        let mut out = String::new();
+        for d in &self.items {
+            // Rendering into a String cannot fail on I/O; a formatting error would only
+            // drop this one report.
+            let _ = handler.render_report(&mut out, &d.with_source(src));
+        }
+        out
+    }
+
+    /// Renders without colour or links, 80 columns wide (snapshots, logs).
+    pub fn render_plain(&self, src: &Source) -> String {
+        self.render_with(src, &plain_handler())
+    }
+
+    /// Prints to stderr with miette's graphical handler (colour when stderr is a terminal).
+    pub fn eprint(&self, src: &Source) {
+        let handler = GraphicalReportHandler::new();
+        eprint!("{}", self.render_with(src, &handler));
+    }
+
+    /// One report holding every diagnostic (for [`crate::cli::CliError`]).
+    pub fn into_report(self, src: &Source) -> miette::Report {
+        let errors = self.error_count();
+        let summary = Summary {
+            file: src.name.to_string(),
+            errors,
+            items: self
+                .items
+                .into_iter()
+                .map(|diag| Owned {
+                    diag,
+                    src: src.clone(),
+                })
+                .collect(),
+        };
+        miette::Report::new(summary)
+    }
+
+    /// The JSON form of `stlc check --format json` (one entry per diagnostic).
+    pub fn to_json(&self, src: &Source) -> Vec<JsonDiagnostic> {
+        let lines = LineIndex::new(&src.text);
+        self.items
+            .iter()
+            .map(|d| {
+                let span = d.span();
+                let (line, column) = span.map_or((None, None), |s| {
+                    let (l, c) = lines.line_col(&src.text, s.start as usize);
+                    (Some(l), Some(c))
+                });
+                JsonDiagnostic {
+                    code: d.code(),
+                    severity: d.severity,
+                    message: d.message(),
+                    help: d.help(),
+                    file: src.name.to_string(),
+                    line,
+                    column,
+                    span: span.map(|s| JsonSpan {
+                        offset: s.start,
+                        length: s.end - s.start,
+                    }),
+                }
+            })
+            .collect()
+    }
+}
+
+/// The handler of [`Diagnostics::render_plain`].
+pub fn plain_handler() -> GraphicalReportHandler {
+    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
+        .with_width(PLAIN_WIDTH)
+        .with_links(false)
+}
+
+/// One diagnostic in `--format json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct JsonDiagnostic {
+    /// Stable code.
+    pub code: String,
+    /// `"error"` or `"warning"`.
+    pub severity: Severity,
+    /// The message.
+    pub message: String,
+    /// The help line.
+    pub help: Option<String>,
+    /// The file name.
+    pub file: String,
+    /// 1-based line of the primary span.
+    pub line: Option<usize>,
+    /// 1-based column (in characters) of the primary span.
+    pub column: Option<usize>,
+    /// Byte offset and length of the primary span.
+    pub span: Option<JsonSpan>,
+}
+
+/// A byte span in `--format json`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct JsonSpan {
+    /// First byte.
+    pub offset: u32,
+    /// Length in bytes.
+    pub length: u32,
+}
+
+/// Line starts of a text, for offset → line/column.
+struct LineIndex {
+    starts: Vec<usize>,
+}
+
+impl LineIndex {
+    fn new(text: &str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(
+                text.bytes()
+                    .enumerate()
+                    .filter(|(_, b)| *b == b'\n')
+                    .map(|(i, _)| i + 1),
+            )
+            .collect();
+        LineIndex { starts }
+    }
+
+    /// 1-based line and character column of `offset`.
+    fn line_col(&self, text: &str, offset: usize) -> (usize, usize) {
+        let line = self.starts.partition_point(|&s| s <= offset).max(1);
+        let start = self.starts.get(line - 1).copied().unwrap_or(0);
+        let column = text
+            .get(start..offset.min(text.len()))
+            .map_or(0, |s| s.chars().count());
+        (line, column + 1)
+    }
+}
+
+/// A diagnostic with its source attached and its severity overridden.
+struct WithSource<'a> {
+    diag: &'a Diag,
+    src: &'a Source,
+}
+
+impl fmt::Debug for WithSource<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self.diag, f)
+    }
+}
+
+impl fmt::Display for WithSource<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.diag.inner, f)
+    }
+}
+
+impl std::error::Error for WithSource<'_> {}
+
+impl Diagnostic for WithSource<'_> {
+    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.diag.inner.code()
+    }
+    fn severity(&self) -> Option<miette::Severity> {
+        Some(match self.diag.severity {
+            Severity::Error => miette::Severity::Error,
+            Severity::Warning => miette::Severity::Warning,
+        })
+    }
+    fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.diag.inner.help()
+    }
+    fn source_code(&self) -> Option<&dyn SourceCode> {
+        Some(self.src)
+    }
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
+        self.diag.inner.labels()
+    }
+    fn related<'b>(&'b self) -> Option<Box<dyn Iterator<Item = &'b dyn Diagnostic> + 'b>> {
+        self.diag.inner.related()
+    }
+}
+
+/// [`WithSource`] owning its parts (for a `miette::Report`).
+struct Owned {
+    diag: Diag,
+    src: Source,
+}
+
+impl fmt::Debug for Owned {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&self.diag, f)
+    }
+}
+
+impl fmt::Display for Owned {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.diag.inner, f)
+    }
+}
+
+impl std::error::Error for Owned {}
+
+impl Diagnostic for Owned {
+    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.diag.inner.code()
+    }
+    fn severity(&self) -> Option<miette::Severity> {
+        Some(match self.diag.severity {
+            Severity::Error => miette::Severity::Error,
+            Severity::Warning => miette::Severity::Warning,
+        })
+    }
+    fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.diag.inner.help()
+    }
+    fn source_code(&self) -> Option<&dyn SourceCode> {
+        Some(&self.src)
+    }
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
+        self.diag.inner.labels()
+    }
+}
+
+/// "`file` has N errors", with every diagnostic attached.
+#[derive(Debug, thiserror::Error, Diagnostic)]
+#[error("`{file}` has {errors} error(s)")]
+#[diagnostic(code(stlc::check::failed))]
+struct Summary {
+    file: String,
+    errors: usize,
+    #[related]
+    items: Vec<Owned>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_col_is_one_based_in_characters() {
+        let text = "ab\n°cd\n";
+        let idx = LineIndex::new(text);
+        assert_eq!(idx.line_col(text, 0), (1, 1));
+        assert_eq!(idx.line_col(text, 3), (2, 1));
+        assert_eq!(idx.line_col(text, 5), (2, 2));
+    }
+}

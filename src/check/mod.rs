@@ -1,1 +1,337 @@
-//! The `check` pass (placeholder until its issue lands).
+//! The `check` pass: AST → [`hir::Spec`] (names resolved, bool vs real typed, units
+//! converted, linearity checked, params substituted, `let`s inlined, intervals counted in
+//! samples), plus every error and lint warning as [`Diagnostics`].
+//!
+//! Entry point: [`check_source`] (parse and check one source text).
+
+mod deps;
+pub mod error;
+mod eval;
+mod horizon;
+pub mod lint;
+pub(crate) mod suggest;
+pub(crate) mod units;
+mod value;
+
+use std::collections::HashMap;
+
+pub use error::CheckError;
+pub(crate) use horizon::ShowReach;
+pub use horizon::{Horizon, Reach, horizon};
+
+use crate::diag::Diagnostics;
+use crate::hir;
+use crate::span::{Source, Span};
+use crate::syntax::{self, ast};
+use value::Value;
+
+/// Options of a check.
+#[derive(Clone, Debug, Default)]
+pub struct CheckOptions {
+    /// `param` overrides: name and value in the param's declared unit.
+    pub params: Vec<(String, f64)>,
+}
+
+/// The result of a check: the spec when there are no errors, and all diagnostics.
+#[derive(Debug)]
+pub struct Checked {
+    /// The checked spec; `Some` iff `diagnostics` has no errors.
+    pub spec: Option<hir::Spec>,
+    /// Errors and warnings, sorted by position.
+    pub diagnostics: Diagnostics,
+}
+
+/// Parses and checks `src`.
+pub fn check_source(src: &Source, opts: &CheckOptions) -> Checked {
+    check_source_with_end(src, opts, None)
+}
+
+/// [`check_source`], knowing the run length `end_s` (seconds) for the lint that compares
+/// spec horizons with it.
+pub fn check_source_with_end(src: &Source, opts: &CheckOptions, end_s: Option<f64>) -> Checked {
+    let parsed = syntax::parse(src);
+    let mut diagnostics = Diagnostics::new();
+    let syntax_ok = parsed.errors.is_empty();
+    for e in parsed.errors {
+        diagnostics.error(e);
+    }
+    let (spec, more) = check_file(&src.text, &parsed.file, opts, end_s, syntax_ok);
+    diagnostics.extend(more);
+    diagnostics.sort();
+    let spec = if diagnostics.has_errors() { None } else { spec };
+    Checked { spec, diagnostics }
+}
+
+/// Checks a parsed file. Lints run only when there are no errors at all (`lint`).
+fn check_file(
+    text: &str,
+    file: &ast::File,
+    opts: &CheckOptions,
+    end_s: Option<f64>,
+    lint: bool,
+) -> (Option<hir::Spec>, Diagnostics) {
+    let mut c = Checker::new(text, &file.decls);
+    c.declare();
+    c.apply_overrides(opts);
+    let order = deps::order(text, &file.decls, &c.names, c.period_decl, &mut c.diags);
+    for &i in &order.order {
+        c.eval_decl(i);
+    }
+    let has_errors = c.diags.has_errors();
+    let spec = c.finish();
+    let mut diags = std::mem::take(&mut c.diags);
+    if lint && !has_errors {
+        let ctx = lint::LintContext {
+            text,
+            decls: &file.decls,
+            spec: &spec,
+            used: &order.used,
+            interval_spans: &c.interval_spans,
+            end_s,
+        };
+        lint::run(&ctx, &mut diags);
+    }
+    (Some(spec), diags)
+}
+
+/// What evaluating a declaration produced.
+#[derive(Clone, Debug)]
+enum State {
+    /// Not (yet) evaluated: on a cycle, or behind one.
+    Todo,
+    /// Evaluated.
+    Done(Value),
+}
+
+/// The checker's state for one file.
+pub(crate) struct Checker<'a> {
+    text: &'a str,
+    decls: &'a [ast::Decl],
+    /// Name → declaration index (the first declaration of that name).
+    names: HashMap<&'a str, usize>,
+    state: Vec<State>,
+    /// Signal id of each signal declaration.
+    signal_of: Vec<Option<hir::SignalId>>,
+    signals: Vec<hir::Signal>,
+    signal_units: Vec<Option<&'static units::Unit>>,
+    /// Signals whose declared unit is unknown (their uses are not checked further).
+    bad_unit: Vec<bool>,
+    period_decl: Option<usize>,
+    period_s: Option<f64>,
+    overrides: HashMap<usize, f64>,
+    /// Param slots by declaration index.
+    params: Vec<(usize, hir::Param)>,
+    formulas: Vec<hir::FormulaNode>,
+    requirements: Vec<hir::Requirement>,
+    /// The written interval of each temporal node (for lints).
+    interval_spans: Vec<(hir::FormulaId, Span)>,
+    diags: Diagnostics,
+}
+
+impl<'a> Checker<'a> {
+    fn new(text: &'a str, decls: &'a [ast::Decl]) -> Self {
+        Checker {
+            text,
+            decls,
+            names: HashMap::new(),
+            state: vec![State::Todo; decls.len()],
+            signal_of: vec![None; decls.len()],
+            signals: Vec::new(),
+            signal_units: Vec::new(),
+            bad_unit: Vec::new(),
+            period_decl: None,
+            period_s: None,
+            overrides: HashMap::new(),
+            params: Vec::new(),
+            formulas: Vec::new(),
+            requirements: Vec::new(),
+            interval_spans: Vec::new(),
+            diags: Diagnostics::new(),
+        }
+    }
+
+    /// The source text of a span.
+    fn src(&self, span: Span) -> &'a str {
+        self.text
+            .get(span.start as usize..span.end as usize)
+            .unwrap_or("")
+    }
+
+    /// Registers names, signals and the period; reports duplicates.
+    fn declare(&mut self) {
+        let decls = self.decls;
+        for (i, decl) in decls.iter().enumerate() {
+            if let ast::DeclKind::Period(_) = decl.kind {
+                match self.period_decl.and_then(|p| decls.get(p)) {
+                    Some(first) => self.diags.error(error::DuplicatePeriod {
+                        at: decl.span,
+                        first: first.span,
+                    }),
+                    None => self.period_decl = Some(i),
+                }
+            }
+            let Some(name) = decl.name() else { continue };
+            let text = self.src(name.span);
+            if let Some(&first) = self.names.get(text) {
+                let first = decls
+                    .get(first)
+                    .and_then(ast::Decl::name)
+                    .map_or(name.span, |n| n.span);
+                self.diags.error(error::DuplicateDeclaration {
+                    name: text.to_owned(),
+                    at: name.span,
+                    first,
+                });
+                continue;
+            }
+            self.names.insert(text, i);
+            if let ast::DeclKind::Signal { role, unit, .. } = &decl.kind {
+                let resolved = unit.and_then(|u| self.unit(u));
+                self.bad_unit.push(unit.is_some() && resolved.is_none());
+                let unit = resolved;
+                let id = hir::SignalId(u32::try_from(self.signals.len()).unwrap_or(u32::MAX));
+                if let Some(slot) = self.signal_of.get_mut(i) {
+                    *slot = Some(id);
+                }
+                self.signals.push(hir::Signal {
+                    name: text.to_owned(),
+                    role: *role,
+                    unit: unit.map(|u| u.symbol.to_owned()),
+                    range: None,
+                    span: decl.span,
+                });
+                self.signal_units.push(unit);
+            }
+        }
+        if self.period_decl.is_none() {
+            self.diags.error(error::MissingPeriod {
+                at: Span::new(0, 0),
+            });
+        }
+    }
+
+    /// Resolves a unit symbol, reporting unknown ones.
+    fn unit(&mut self, u: ast::UnitName) -> Option<&'static units::Unit> {
+        let text = self.src(u.span);
+        let found = units::lookup(text);
+        if found.is_none() {
+            let help = match units::suggest(text) {
+                Some(s) => format!("did you mean `{s}`? known units: {}", units::all_symbols()),
+                None => format!("known units: {}", units::all_symbols()),
+            };
+            self.diags.error(error::UnknownUnit {
+                unit: text.to_owned(),
+                at: u.span,
+                help,
+            });
+        }
+        found
+    }
+
+    /// Validates `--param` overrides against the declared params.
+    fn apply_overrides(&mut self, opts: &CheckOptions) {
+        for (name, value) in &opts.params {
+            let decl = self.names.get(name.as_str()).copied();
+            match decl.and_then(|i| self.decls.get(i).map(|d| (i, d))) {
+                Some((
+                    i,
+                    ast::Decl {
+                        kind:
+                            ast::DeclKind::Value {
+                                overridable: true, ..
+                            },
+                        ..
+                    },
+                )) => {
+                    self.overrides.insert(i, *value);
+                }
+                found => {
+                    let params = self.param_names();
+                    let help = match suggest::closest(name, params.iter().copied()) {
+                        Some(s) => format!("did you mean `{s}`?"),
+                        None if params.is_empty() => "this spec declares no params".to_owned(),
+                        None => format!(
+                            "declared params: {}",
+                            params
+                                .iter()
+                                .map(|p| format!("`{p}`"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    };
+                    self.diags.error(error::UnknownParam {
+                        name: name.clone(),
+                        problem: match found {
+                            Some(_) => {
+                                format!("`{name}` is not a `param` (only params can be overridden)")
+                            }
+                            None => "no such param".to_owned(),
+                        },
+                        decl: found.map(|(_, d)| d.span),
+                        help,
+                    });
+                }
+            }
+        }
+    }
+
+    fn param_names(&self) -> Vec<&'a str> {
+        self.decls
+            .iter()
+            .filter(|d| {
+                matches!(
+                    d.kind,
+                    ast::DeclKind::Value {
+                        overridable: true,
+                        ..
+                    }
+                )
+            })
+            .filter_map(|d| d.name().map(|n| self.src(n.span)))
+            .collect()
+    }
+
+    /// Pushes a formula node.
+    fn push(&mut self, kind: hir::Formula, span: Span) -> hir::FormulaId {
+        let id = hir::FormulaId(u32::try_from(self.formulas.len()).unwrap_or(u32::MAX));
+        self.formulas.push(hir::FormulaNode { kind, span });
+        id
+    }
+
+    /// Assembles the spec (also after errors: the caller drops it then).
+    fn finish(&mut self) -> hir::Spec {
+        let mut params = std::mem::take(&mut self.params);
+        params.sort_by_key(|(i, _)| *i);
+        hir::Spec {
+            period_s: self.period_s.unwrap_or(1.0),
+            signals: std::mem::take(&mut self.signals),
+            params: params.into_iter().map(|(_, p)| p).collect(),
+            formulas: std::mem::take(&mut self.formulas),
+            requirements: std::mem::take(&mut self.requirements),
+        }
+    }
+}
+
+/// A number for messages: integers without a fraction, others with up to 10 significant
+/// digits (so that `0.1 + 0.2` prints as `0.3`).
+pub(crate) fn fmt_num(v: f64) -> String {
+    /// Below this magnitude an integral float prints exactly as an integer.
+    const EXACT_INTEGER: f64 = 1e15;
+    if v.fract() == 0.0 && v.abs() < EXACT_INTEGER {
+        return format!("{v:.0}");
+    }
+    let s = format!("{v:.10e}");
+    s.parse::<f64>().map_or(s, |r| format!("{r}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fmt_num;
+
+    #[test]
+    fn numbers_print_short() {
+        assert_eq!(fmt_num(120.0), "120");
+        assert_eq!(fmt_num(0.1 + 0.2), "0.3");
+        assert_eq!(fmt_num(-1.5), "-1.5");
+    }
+}

@@ -1,14 +1,75 @@
-//! `stlc fmt` (placeholder until its issue lands).
+//! `stlc fmt FILE... [--write | --check]`: print spec files in canonical form (paths →
+//! formatted text on stdout, rewritten files, or exit code 1 for unformatted files).
 
 use std::io::Write;
+use std::path::PathBuf;
 
+use super::spec_file::ReadFailed;
 use super::{CliError, Exit};
+use crate::diag::Diagnostics;
+use crate::syntax;
 
 /// Arguments of `stlc fmt`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Spec files to format.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Rewrite the files in place.
+    #[arg(long, conflicts_with = "check")]
+    pub write: bool,
+    /// Print nothing but the names of files that are not formatted; exit 1 if there are any.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// The canonical form of a source text, or its syntax errors.
+pub fn format_source(src: &crate::span::Source) -> Result<String, Diagnostics> {
+    let parsed = syntax::parse(src);
+    if parsed.errors.is_empty() {
+        Ok(syntax::print::format(&src.text, &parsed))
+    } else {
+        let mut diags = Diagnostics::new();
+        for e in parsed.errors {
+            diags.error(e);
+        }
+        Err(diags)
+    }
+}
 
 /// Runs `stlc fmt`.
-pub fn run(_args: &Args, _out: &mut dyn Write) -> Result<Exit, CliError> {
-    Err(super::not_yet("fmt"))
+pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    let mut status = Exit::Success;
+    for path in &args.files {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| {
+            CliError::usage(ReadFailed {
+                path: name.clone(),
+                source,
+            })
+        })?;
+        let (src, utf8) = syntax::decode(&name, bytes);
+        if let Some(e) = utf8 {
+            let mut d = Diagnostics::new();
+            d.error(e);
+            return Err(CliError::input(d.into_report(&src)));
+        }
+        let formatted = format_source(&src).map_err(|d| CliError::input(d.into_report(&src)))?;
+        let io = |e: std::io::Error| CliError::usage(miette::miette!("cannot write: {e}"));
+        if args.check {
+            if formatted != *src.text {
+                writeln!(out, "would reformat `{name}`").map_err(io)?;
+                status = Exit::Failure;
+            }
+        } else if args.write {
+            if formatted != *src.text {
+                std::fs::write(path, formatted.as_bytes()).map_err(|source| {
+                    CliError::usage(miette::miette!("cannot write `{name}`: {source}"))
+                })?;
+            }
+        } else {
+            out.write_all(formatted.as_bytes()).map_err(io)?;
+        }
+    }
+    Ok(status)
 }

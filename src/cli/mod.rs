@@ -15,6 +15,7 @@ pub mod fmt;
 pub mod monitor;
 pub mod mpc;
 pub mod simulate;
+pub mod spec_file;
 pub mod sweep;
 
 /// Signal Temporal Logic specifications for model predictive control.

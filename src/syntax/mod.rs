@@ -1,1 +1,126 @@
-//! The `syntax` pass (placeholder until its issue lands).
+//! The `syntax` pass: source text → [`ast::File`] with spans, plus every syntax error.
+//!
+//! The file is split at top-level `;` and each declaration is parsed on its own (pest,
+//! `grammar/stl.pest`), so all errors of a file are reported and the valid declarations
+//! still reach `check`.
+
+pub mod ast;
+mod build;
+pub mod error;
+mod grammar;
+pub mod print;
+pub(crate) mod split;
+
+pub use error::{SyntaxError, TimeLiteralError};
+
+use crate::span::{Source, Span};
+
+/// A parsed file: the declarations that parsed, and the errors of those that did not.
+#[derive(Debug)]
+pub struct Parsed {
+    /// The declarations that parsed, in source order.
+    pub file: ast::File,
+    /// Syntax errors, in source order.
+    pub errors: Vec<SyntaxError>,
+    /// The comments (the formatter re-attaches them).
+    pub(crate) comments: Vec<split::Comment>,
+}
+
+/// Parses a source file, recovering at declaration boundaries.
+pub fn parse(src: &Source) -> Parsed {
+    let text: &str = &src.text;
+    if u32::try_from(text.len()).is_err() {
+        return Parsed {
+            file: ast::File { decls: Vec::new() },
+            errors: vec![error::FileTooLarge { bytes: text.len() }.into()],
+            comments: Vec::new(),
+        };
+    }
+    let split = split::split(text);
+    let mut errors = split.errors;
+    let mut decls = Vec::with_capacity(split.chunks.len());
+    for chunk in split.chunks.iter().filter(|c| c.has_code && !c.too_deep) {
+        let (start, end) = (chunk.span.start as usize, chunk.span.end as usize);
+        let Some(chunk_text) = text.get(start..end) else {
+            continue;
+        };
+        match build::parse_decl(chunk_text, start, text.len()) {
+            Ok(Some(decl)) => decls.push(decl),
+            Ok(None) => {}
+            Err(e) => errors.push(e),
+        }
+    }
+    errors.sort_by_key(error_start);
+    Parsed {
+        file: ast::File { decls },
+        errors,
+        comments: split.comments,
+    }
+}
+
+fn error_start(e: &SyntaxError) -> u32 {
+    use miette::Diagnostic;
+    e.labels()
+        .and_then(|mut l| l.next())
+        .map_or(0, |l| u32::try_from(l.offset()).unwrap_or(u32::MAX))
+}
+
+/// Decodes file bytes as UTF-8. Invalid sequences are replaced by U+FFFD (so that the rest
+/// of the file can still be checked) and reported at the first one.
+pub fn decode(name: &str, bytes: Vec<u8>) -> (Source, Option<SyntaxError>) {
+    match String::from_utf8(bytes) {
+        Ok(text) => (Source::new(name, text), None),
+        Err(e) => {
+            let valid = e.utf8_error().valid_up_to();
+            let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+            let width = '\u{FFFD}'.len_utf8();
+            let err = error::InvalidUtf8 {
+                at: Span::new(valid, valid + width),
+            };
+            (Source::new(name, text), Some(err.into()))
+        }
+    }
+}
+
+/// Parses a time such as `1200 s`, `20 min` or `1.5h` into seconds (also a clap value
+/// parser, for `--end` and `--duration`).
+pub fn parse_time_literal(text: &str) -> Result<f64, TimeLiteralError> {
+    let trimmed = text.trim();
+    let (value, unit) = build::parse_literal(trimmed)
+        .ok_or_else(|| TimeLiteralError::Syntax(trimmed.to_owned()))?;
+    let unit = unit.ok_or_else(|| TimeLiteralError::Syntax(trimmed.to_owned()))?;
+    let known = crate::check::units::lookup(unit)
+        .filter(|u| u.dim == crate::check::units::Dim::TIME)
+        .ok_or_else(|| TimeLiteralError::NotTime(unit.to_owned()))?;
+    let seconds = value * known.factor;
+    if seconds.is_finite() && seconds >= 0.0 {
+        Ok(seconds)
+    } else {
+        Err(TimeLiteralError::OutOfRange(trimmed.to_owned()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_literals() {
+        assert_eq!(parse_time_literal("1200 s"), Ok(1200.0));
+        assert_eq!(parse_time_literal("20min"), Ok(1200.0));
+        assert_eq!(parse_time_literal("1.5 h"), Ok(5400.0));
+        assert_eq!(parse_time_literal("250 ms"), Ok(0.25));
+        assert!(matches!(
+            parse_time_literal("12"),
+            Err(TimeLiteralError::Syntax(_))
+        ));
+        assert!(matches!(
+            parse_time_literal("3 kW"),
+            Err(TimeLiteralError::NotTime(_))
+        ));
+        assert!(matches!(
+            parse_time_literal("1e999 s"),
+            Err(TimeLiteralError::OutOfRange(_))
+        ));
+    }
+}

@@ -1,0 +1,652 @@
+//! Evaluation of declarations and expressions (AST → values and HIR formula nodes), with
+//! the type, unit, linearity and interval checks.
+
+use super::error::{
+    BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula, ExpectedReal,
+    IntervalTooLong, InvalidPeriod, NegativeBound, NonFinite, Nonlinear, NotConstant,
+    NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
+    UnknownName,
+};
+use super::units::Dim;
+use super::value::{Real, Value};
+use super::{Checker, State, fmt_num, suggest};
+use crate::hir::{self, Affine, Bound, Formula, FormulaId, Predicate};
+use crate::span::Span;
+use crate::syntax::ast::{
+    self, ArithOp, BoundExpr, DeclKind, Expr, ExprKind, Temporal1, Temporal2,
+};
+
+/// Relative tolerance when checking that a bound is a whole number of periods: bounds
+/// written in another unit than the period (`1 min` with `period 60 s`, `0.1 s` with
+/// `period 100 ms`) carry float rounding of a few ulps.
+const PERIOD_MULTIPLE_TOLERANCE: f64 = 1e-9;
+
+impl Checker<'_> {
+    /// Evaluates declaration `i` (its dependencies were evaluated before).
+    pub(super) fn eval_decl(&mut self, i: usize) {
+        let decls = self.decls;
+        let Some(decl) = decls.get(i) else { return };
+        let value = match &decl.kind {
+            DeclKind::Period(e) => {
+                self.eval_period(e);
+                Value::Poison
+            }
+            DeclKind::Signal { name, range, .. } => {
+                if let Some((lo, hi)) = range {
+                    self.eval_range(i, name, lo, hi);
+                }
+                Value::Poison
+            }
+            DeclKind::Value {
+                overridable,
+                name,
+                unit,
+                value,
+            } => self.eval_value(i, *overridable, *name, *unit, value),
+            DeclKind::Let { body, .. } => self.eval(body),
+            DeclKind::Spec { name, body } => {
+                if let Some(formula) = self.formula(body) {
+                    self.requirements.push(hir::Requirement {
+                        name: self.src(name.span).to_owned(),
+                        formula,
+                        span: decl.span,
+                    });
+                }
+                Value::Poison
+            }
+        };
+        if let Some(s) = self.state.get_mut(i) {
+            *s = State::Done(value);
+        }
+    }
+
+    fn eval_period(&mut self, e: &Expr) {
+        let Some(v) = self.constant(e, "the period") else {
+            return;
+        };
+        if v.dim == Dim::TIME && !v.bare && v.constant > 0.0 {
+            self.period_s = Some(v.constant);
+        } else {
+            let found = if v.dim != Dim::TIME || v.bare {
+                v.describe()
+            } else {
+                format!("`{}`", self.src(e.span))
+            };
+            self.diags.error(InvalidPeriod { found, at: e.span });
+        }
+    }
+
+    fn eval_range(&mut self, i: usize, name: &ast::Ident, lo: &Expr, hi: &Expr) {
+        let Some(id) = self.signal_of.get(i).copied().flatten() else {
+            return;
+        };
+        let unit = self.signal_units.get(id.index()).copied().flatten();
+        let signal = Real {
+            terms: Vec::new(),
+            constant: 0.0,
+            dim: unit.map_or(Dim::NONE, |u| u.dim),
+            unit,
+            bare: false,
+        };
+        let mut ends = [0.0; 2];
+        for (slot, e) in ends.iter_mut().zip([lo, hi]) {
+            let Some(mut v) = self.constant(e, "a signal range") else {
+                return;
+            };
+            v.adopt(&signal);
+            if !self.same_dim(&v, e.span, &signal, name.span, "the range of") {
+                return;
+            }
+            *slot = v.constant / signal.factor();
+        }
+        let [lo_v, hi_v] = ends;
+        if lo_v > hi_v {
+            self.diags.error(EmptyRange {
+                name: self.src(name.span).to_owned(),
+                lo: lo_v,
+                hi: hi_v,
+                at: lo.span.merge(hi.span),
+            });
+            return;
+        }
+        if let Some(s) = self.signals.get_mut(id.index()) {
+            s.range = Some(hir::Range { lo: lo_v, hi: hi_v });
+        }
+    }
+
+    fn eval_value(
+        &mut self,
+        i: usize,
+        overridable: bool,
+        name: ast::Ident,
+        unit: Option<ast::UnitName>,
+        value: &Expr,
+    ) -> Value {
+        let what = if overridable {
+            "a param value"
+        } else {
+            "a const value"
+        };
+        let Some(mut v) = self.constant(value, what) else {
+            return Value::Poison;
+        };
+        if let Some(u) = unit {
+            let Some(u) = self.unit(u) else {
+                return Value::Poison;
+            };
+            let target = Real {
+                terms: Vec::new(),
+                constant: 0.0,
+                dim: u.dim,
+                unit: Some(u),
+                bare: false,
+            };
+            v.adopt(&target);
+            if !self.same_dim(&v, value.span, &target, name.span, "the declared unit of") {
+                return Value::Poison;
+            }
+            v.unit = Some(u);
+        }
+        if overridable {
+            let decl_span = self.decls.get(i).map_or(name.span, |d| d.span);
+            let overridden = self.overrides.get(&i).copied();
+            if let Some(o) = overridden {
+                v.constant = o * v.factor();
+            }
+            self.params.push((
+                i,
+                hir::Param {
+                    name: self.src(name.span).to_owned(),
+                    value: v.constant / v.factor(),
+                    unit: v.unit.map(|u| u.symbol.to_owned()),
+                    overridden: overridden.is_some(),
+                    span: decl_span,
+                },
+            ));
+        }
+        Value::Real(v)
+    }
+
+    /// Evaluates an expression.
+    pub(super) fn eval(&mut self, e: &Expr) -> Value {
+        match &e.kind {
+            ExprKind::Number { value, unit, .. } => self.number(*value, *unit, e.span),
+            ExprKind::Bool(b) => {
+                let f = if *b { Formula::True } else { Formula::False };
+                Value::Formula(self.push(f, e.span))
+            }
+            ExprKind::Name(id) => self.name(*id),
+            ExprKind::Paren(x) => self.eval(x),
+            ExprKind::Neg(x) => match self.real(x) {
+                Some(r) => Value::Real(r.scale(-1.0)),
+                None => Value::Poison,
+            },
+            ExprKind::Arith { first, rest } => self.arith(first, rest),
+            ExprKind::Compare { lhs, op, rhs } => self.compare(lhs, *op, rhs, e.span),
+            ExprKind::Not(x) => match self.formula(x) {
+                Some(f) => Value::Formula(self.push(Formula::Not(f), e.span)),
+                None => Value::Poison,
+            },
+            ExprKind::And(xs) | ExprKind::Or(xs) => {
+                let ids: Vec<Option<FormulaId>> = xs.iter().map(|x| self.formula(x)).collect();
+                let Some(ids) = ids.into_iter().collect::<Option<Vec<_>>>() else {
+                    return Value::Poison;
+                };
+                let f = if matches!(e.kind, ExprKind::And(_)) {
+                    Formula::And(ids)
+                } else {
+                    Formula::Or(ids)
+                };
+                Value::Formula(self.push(f, e.span))
+            }
+            ExprKind::Implies(a, b) | ExprKind::Iff(a, b) => {
+                let (fa, fb) = (self.formula(a), self.formula(b));
+                let (Some(fa), Some(fb)) = (fa, fb) else {
+                    return Value::Poison;
+                };
+                let f = if matches!(e.kind, ExprKind::Implies(..)) {
+                    Formula::Implies(fa, fb)
+                } else {
+                    Formula::Iff(fa, fb)
+                };
+                Value::Formula(self.push(f, e.span))
+            }
+            ExprKind::Temporal1 { op, interval, body } => {
+                let iv = self.interval(interval);
+                let fb = self.formula(body);
+                let (Some(iv), Some(fb)) = (iv, fb) else {
+                    return Value::Poison;
+                };
+                let f = match op {
+                    Temporal1::Always => Formula::Always(iv, fb),
+                    Temporal1::Eventually => Formula::Eventually(iv, fb),
+                    Temporal1::Historically => Formula::Historically(iv, fb),
+                    Temporal1::Once => Formula::Once(iv, fb),
+                };
+                let id = self.push(f, e.span);
+                self.interval_spans.push((id, interval.span));
+                Value::Formula(id)
+            }
+            ExprKind::Temporal2 {
+                op,
+                interval,
+                lhs,
+                rhs,
+            } => {
+                let iv = self.interval(interval);
+                let (fa, fb) = (self.formula(lhs), self.formula(rhs));
+                let (Some(iv), Some(fa), Some(fb)) = (iv, fa, fb) else {
+                    return Value::Poison;
+                };
+                let f = match op {
+                    Temporal2::Until => Formula::Until(iv, fa, fb),
+                    Temporal2::Release => Formula::Release(iv, fa, fb),
+                    Temporal2::Since => Formula::Since(iv, fa, fb),
+                };
+                let id = self.push(f, e.span);
+                self.interval_spans.push((id, interval.span));
+                Value::Formula(id)
+            }
+        }
+    }
+
+    fn number(&mut self, value: f64, unit: Option<ast::UnitName>, span: Span) -> Value {
+        let Some(u) = unit else {
+            return Value::Real(Real::bare(value));
+        };
+        let Some(u) = self.unit(u) else {
+            return Value::Poison;
+        };
+        let r = Real {
+            terms: Vec::new(),
+            constant: value * u.factor,
+            dim: u.dim,
+            unit: Some(u),
+            bare: false,
+        };
+        self.finite(r, span)
+    }
+
+    fn finite(&mut self, r: Real, span: Span) -> Value {
+        if r.is_finite() {
+            Value::Real(r)
+        } else {
+            self.diags.error(NonFinite { at: span });
+            Value::Poison
+        }
+    }
+
+    fn name(&mut self, id: ast::Ident) -> Value {
+        let text = self.src(id.span);
+        let Some(&i) = self.names.get(text) else {
+            let candidates: Vec<&str> = self.names.keys().copied().collect();
+            let help = match suggest::closest(text, candidates.iter().copied()) {
+                Some(s) => format!("did you mean `{s}`?"),
+                None => format!("declare it, e.g. `output {text} : degC;` or `let {text} = ...;`"),
+            };
+            self.diags.error(UnknownName {
+                name: text.to_owned(),
+                at: id.span,
+                help,
+            });
+            return Value::Poison;
+        };
+        let decl = self.decls.get(i);
+        match decl.map(|d| &d.kind) {
+            Some(DeclKind::Signal { .. }) => {
+                let Some(sid) = self.signal_of.get(i).copied().flatten() else {
+                    return Value::Poison;
+                };
+                if self.bad_unit.get(sid.index()) == Some(&true) {
+                    return Value::Poison;
+                }
+                let unit = self.signal_units.get(sid.index()).copied().flatten();
+                Value::Real(Real {
+                    terms: vec![(sid, unit.map_or(1.0, |u| u.factor))],
+                    constant: 0.0,
+                    dim: unit.map_or(Dim::NONE, |u| u.dim),
+                    unit,
+                    bare: false,
+                })
+            }
+            Some(DeclKind::Spec { .. }) => {
+                self.diags.error(SpecReference {
+                    name: text.to_owned(),
+                    at: id.span,
+                    decl: decl.map_or(id.span, |d| d.span),
+                });
+                Value::Poison
+            }
+            _ => match self.state.get(i) {
+                Some(State::Done(v)) => v.clone(),
+                _ => Value::Poison,
+            },
+        }
+    }
+
+    /// Evaluates a real expression, reporting a formula found instead.
+    pub(super) fn real(&mut self, e: &Expr) -> Option<Real> {
+        match self.eval(e) {
+            Value::Real(r) => Some(r),
+            Value::Poison => None,
+            Value::Formula(_) => {
+                let help = if matches!(strip_parens(e).kind, ExprKind::Compare { .. }) {
+                    "comparisons cannot be chained or added; write `a < b && b < c`".to_owned()
+                } else {
+                    "only numbers, signals and params can be added, multiplied or compared"
+                        .to_owned()
+                };
+                self.diags.error(ExpectedReal { at: e.span, help });
+                None
+            }
+        }
+    }
+
+    /// Evaluates a formula, reporting a real expression found instead.
+    pub(super) fn formula(&mut self, e: &Expr) -> Option<FormulaId> {
+        match self.eval(e) {
+            Value::Formula(f) => Some(f),
+            Value::Poison => None,
+            Value::Real(_) => {
+                let text = self.src(e.span);
+                let shown = if text.len() > 40 { "x" } else { text };
+                self.diags.error(ExpectedFormula {
+                    at: e.span,
+                    help: format!("compare it with something, e.g. `{shown} >= 0`"),
+                });
+                None
+            }
+        }
+    }
+
+    /// Evaluates a constant (no signals).
+    fn constant(&mut self, e: &Expr, what: &str) -> Option<Real> {
+        let r = self.real(e)?;
+        if let Some(&(s, _)) = r.terms.first() {
+            let signal = self
+                .signals
+                .get(s.index())
+                .map_or(String::new(), |s| s.name.clone());
+            self.diags.error(NotConstant {
+                what: what.to_owned(),
+                signal,
+                at: e.span,
+            });
+            return None;
+        }
+        Some(r)
+    }
+
+    fn arith(&mut self, first: &Expr, rest: &[(ArithOp, Expr)]) -> Value {
+        let mut acc = self.real(first);
+        let mut acc_span = first.span;
+        for (op, e) in rest {
+            let rhs = self.real(e);
+            let span = acc_span.merge(e.span);
+            acc = match (acc, rhs) {
+                (Some(a), Some(b)) => self.binary(a, acc_span, *op, b, e.span),
+                _ => None,
+            };
+            if let Some(a) = acc.take() {
+                acc = match self.finite(a, span) {
+                    Value::Real(r) => Some(r),
+                    _ => None,
+                };
+            }
+            acc_span = span;
+        }
+        acc.map_or(Value::Poison, Value::Real)
+    }
+
+    fn binary(
+        &mut self,
+        mut a: Real,
+        a_at: Span,
+        op: ArithOp,
+        mut b: Real,
+        b_at: Span,
+    ) -> Option<Real> {
+        match op {
+            ArithOp::Add | ArithOp::Sub => {
+                a.adopt(&b);
+                b.adopt(&a);
+                let verb = if op == ArithOp::Add {
+                    "cannot add"
+                } else {
+                    "cannot subtract"
+                };
+                if !self.same_dim(&a, a_at, &b, b_at, verb) {
+                    return None;
+                }
+                Some(a.add(&b, if op == ArithOp::Add { 1.0 } else { -1.0 }))
+            }
+            ArithOp::Mul => {
+                if !a.is_constant() && !b.is_constant() {
+                    self.nonlinear("product", a_at, b_at);
+                    return None;
+                }
+                let (scaled, k) = if a.is_constant() {
+                    (b.clone(), &a)
+                } else {
+                    (a.clone(), &b)
+                };
+                let unit = if a.dim.is_none() {
+                    b.unit
+                } else if b.dim.is_none() {
+                    a.unit
+                } else {
+                    None
+                };
+                let mut r = scaled.scale(k.constant);
+                r.dim = a.dim.mul(b.dim);
+                r.unit = unit;
+                r.bare = a.bare && b.bare;
+                Some(r)
+            }
+            ArithOp::Div => {
+                if !b.is_constant() {
+                    self.nonlinear("quotient", a_at, b_at);
+                    return None;
+                }
+                if b.constant == 0.0 {
+                    self.diags.error(DivisionByZero { at: b_at });
+                    return None;
+                }
+                let unit = if b.dim.is_none() { a.unit } else { None };
+                let bare = a.bare && b.bare;
+                let mut r = a.clone().scale(1.0 / b.constant);
+                r.dim = a.dim.div(b.dim);
+                r.unit = unit;
+                r.bare = bare;
+                Some(r)
+            }
+        }
+    }
+
+    fn nonlinear(&mut self, what: &str, left_at: Span, right_at: Span) {
+        self.diags.error(Nonlinear {
+            what: what.to_owned(),
+            left_at,
+            right_at,
+        });
+    }
+
+    /// Reports a dimension mismatch between two values; `true` when they agree.
+    fn same_dim(&mut self, a: &Real, a_at: Span, b: &Real, b_at: Span, verb: &str) -> bool {
+        if a.dim == b.dim || (a.bare && b.bare) {
+            return true;
+        }
+        if a.dim.is_temperature_scale_mix(b.dim) {
+            self.diags.error(TemperatureScale {
+                left_at: a_at,
+                left: a.describe(),
+                right_at: b_at,
+                right: b.describe(),
+            });
+            return false;
+        }
+        let help = if a.dim.is_none() || b.dim.is_none() {
+            "a signal without a unit is dimensionless: declare its unit (`output y : degC;`) or drop the unit of the number".to_owned()
+        } else {
+            "both sides must have the same dimension; convert one of them".to_owned()
+        };
+        self.diags.error(UnitMismatch {
+            context: verb.to_owned(),
+            left: a.describe(),
+            right: b.describe(),
+            left_at: a_at,
+            right_at: b_at,
+            help,
+        });
+        false
+    }
+
+    fn compare(&mut self, lhs: &Expr, op: hir::CmpOp, rhs: &Expr, span: Span) -> Value {
+        let (a, b) = (self.real(lhs), self.real(rhs));
+        let (Some(mut a), Some(mut b)) = (a, b) else {
+            return Value::Poison;
+        };
+        a.adopt(&b);
+        b.adopt(&a);
+        if !self.same_dim(&a, lhs.span, &b, rhs.span, "cannot compare") {
+            return Value::Poison;
+        }
+        // The comparison's unit: the left side's, else the right side's.
+        let factor = a.unit.or(b.unit).map_or(1.0, |u| u.factor);
+        let diff = a.add(&b, -1.0).scale(1.0 / factor);
+        if !diff.is_finite() {
+            self.diags.error(NonFinite { at: span });
+            return Value::Poison;
+        }
+        let p = Predicate {
+            expr: Affine {
+                terms: diff.terms,
+                constant: diff.constant,
+            },
+            op,
+        };
+        Value::Formula(self.push(Formula::Predicate(p), span))
+    }
+
+    fn interval(&mut self, iv: &ast::Interval) -> Option<hir::Interval> {
+        let lo = self.bound(&iv.lo, true);
+        let hi = self.bound(&iv.hi, false);
+        let (Some(Bound::Samples(lo)), Some(hi)) = (lo, hi) else {
+            return None;
+        };
+        if let Bound::Samples(h) = hi
+            && lo > h
+        {
+            self.diags.error(ReversedInterval {
+                lo: self.src(iv.lo.span()).to_owned(),
+                hi: self.src(iv.hi.span()).to_owned(),
+                at: iv.span,
+            });
+            return None;
+        }
+        Some(hir::Interval { lo, hi })
+    }
+
+    fn bound(&mut self, b: &BoundExpr, is_lo: bool) -> Option<Bound> {
+        let e = match b {
+            BoundExpr::End(at) => {
+                if is_lo {
+                    self.diags.error(EndAsLowerBound { at: *at });
+                    return None;
+                }
+                return Some(Bound::End);
+            }
+            BoundExpr::Expr(e) => e,
+        };
+        let v = self.constant(e, "an interval bound")?;
+        let text = self.src(e.span);
+        if v.bare && v.constant == 0.0 {
+            return Some(Bound::Samples(0));
+        }
+        let period = self.period_s;
+        if v.bare {
+            let help = match period {
+                Some(h) => format!(
+                    "write a time, e.g. `{text} s`; {text} samples of the period would be `{} s`",
+                    fmt_num(v.constant * h)
+                ),
+                None => format!("write a time, e.g. `{text} s`"),
+            };
+            self.diags.error(BoundWithoutUnit {
+                text: text.to_owned(),
+                at: e.span,
+                help,
+            });
+            return None;
+        }
+        if v.dim != Dim::TIME {
+            let time = Real {
+                dim: Dim::TIME,
+                unit: super::units::lookup("s"),
+                ..Real::bare(0.0)
+            };
+            self.same_dim(
+                &v,
+                e.span,
+                &time,
+                e.span,
+                "an interval bound must be a time, not",
+            );
+            return None;
+        }
+        if v.constant < 0.0 {
+            self.diags.error(NegativeBound {
+                value: v.constant,
+                at: e.span,
+            });
+            return None;
+        }
+        let h = period?;
+        let samples = v.constant / h;
+        let k = samples.round();
+        if (samples - k).abs() > PERIOD_MULTIPLE_TOLERANCE * samples.abs().max(1.0) {
+            let f = v.factor();
+            let sym = v.unit.map_or("s", |u| u.symbol);
+            let (lo, hi) = (samples.floor(), samples.ceil());
+            let show = |n: f64| {
+                let word = if n == 1.0 { "sample" } else { "samples" };
+                format!("`{} {sym}` ({} {word})", fmt_num(n * h / f), fmt_num(n))
+            };
+            let period_text = self
+                .period_decl
+                .and_then(|p| self.decls.get(p))
+                .and_then(|d| match &d.kind {
+                    DeclKind::Period(e) => Some(self.src(e.span)),
+                    _ => None,
+                })
+                .unwrap_or("");
+            self.diags.error(NotMultipleOfPeriod {
+                text: text.to_owned(),
+                period: period_text.to_owned(),
+                samples: fmt_num(samples),
+                at: e.span,
+                help: format!("the nearest multiples are {} and {}", show(lo), show(hi)),
+            });
+            return None;
+        }
+        match u32::try_from(k as i64) {
+            Ok(n) if k <= f64::from(u32::MAX) => Some(Bound::Samples(n)),
+            _ => {
+                self.diags.error(IntervalTooLong {
+                    samples: k,
+                    max: u32::MAX,
+                    at: e.span,
+                });
+                None
+            }
+        }
+    }
+}
+
+/// The expression inside any parentheses.
+fn strip_parens(mut e: &Expr) -> &Expr {
+    while let ExprKind::Paren(x) = &e.kind {
+        e = x;
+    }
+    e
+}

@@ -1,0 +1,262 @@
+//! Units of measurement: the table of known unit symbols, dimensions as exponent vectors,
+//! and the scale of each unit relative to its dimension's base unit.
+//!
+//! Values are converted to base units (s, W, J = W·s, m) while checking and back to the
+//! declared unit of a signal or the unit of a comparison when the HIR is built. Absolute
+//! temperatures in °C and K are distinct dimensions: converting between them needs an
+//! offset, which an affine MILP predicate could carry but a user rarely means; `check`
+//! reports the mix instead.
+
+use std::fmt;
+
+/// Exponents of the base dimensions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub(crate) struct Dim {
+    /// Seconds.
+    pub time: i8,
+    /// Watts.
+    pub power: i8,
+    /// Metres.
+    pub length: i8,
+    /// Degrees Celsius (absolute).
+    pub celsius: i8,
+    /// Kelvin (absolute).
+    pub kelvin: i8,
+}
+
+impl Dim {
+    /// No dimension.
+    pub const NONE: Dim = Dim {
+        time: 0,
+        power: 0,
+        length: 0,
+        celsius: 0,
+        kelvin: 0,
+    };
+    /// Time.
+    pub const TIME: Dim = Dim {
+        time: 1,
+        ..Dim::NONE
+    };
+
+    /// Whether dimensionless.
+    pub fn is_none(self) -> bool {
+        self == Dim::NONE
+    }
+
+    fn zip(self, other: Dim, f: impl Fn(i8, i8) -> i8) -> Dim {
+        Dim {
+            time: f(self.time, other.time),
+            power: f(self.power, other.power),
+            length: f(self.length, other.length),
+            celsius: f(self.celsius, other.celsius),
+            kelvin: f(self.kelvin, other.kelvin),
+        }
+    }
+
+    /// Dimension of a product.
+    pub fn mul(self, other: Dim) -> Dim {
+        self.zip(other, i8::saturating_add)
+    }
+
+    /// Dimension of a quotient.
+    pub fn div(self, other: Dim) -> Dim {
+        self.zip(other, i8::saturating_sub)
+    }
+
+    /// Whether the two differ only by swapping °C and K (an absolute-scale mix-up).
+    pub fn is_temperature_scale_mix(self, other: Dim) -> bool {
+        self != other
+            && (self.celsius != 0 || self.kelvin != 0)
+            && Dim {
+                celsius: self.kelvin,
+                kelvin: self.celsius,
+                ..self
+            } == other
+    }
+}
+
+impl fmt::Display for Dim {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let named = [
+            (Dim::NONE, "dimensionless"),
+            (Dim::TIME, "time"),
+            (
+                Dim {
+                    power: 1,
+                    ..Dim::NONE
+                },
+                "power",
+            ),
+            (
+                Dim {
+                    power: 1,
+                    time: 1,
+                    ..Dim::NONE
+                },
+                "energy",
+            ),
+            (
+                Dim {
+                    length: 1,
+                    ..Dim::NONE
+                },
+                "length",
+            ),
+            (
+                Dim {
+                    celsius: 1,
+                    ..Dim::NONE
+                },
+                "temperature in °C",
+            ),
+            (
+                Dim {
+                    kelvin: 1,
+                    ..Dim::NONE
+                },
+                "temperature in K",
+            ),
+        ];
+        if let Some((_, name)) = named.iter().find(|(d, _)| d == self) {
+            return f.write_str(name);
+        }
+        let parts = [
+            ("s", self.time),
+            ("W", self.power),
+            ("m", self.length),
+            ("degC", self.celsius),
+            ("K", self.kelvin),
+        ];
+        let mut first = true;
+        for (sym, exp) in parts.iter().filter(|(_, e)| *e != 0) {
+            if !first {
+                f.write_str("·")?;
+            }
+            first = false;
+            if *exp == 1 {
+                f.write_str(sym)?;
+            } else {
+                write!(f, "{sym}^{exp}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A known unit.
+#[derive(Debug, PartialEq)]
+pub(crate) struct Unit {
+    /// The canonical symbol (what the HIR stores and the formatter prints).
+    pub symbol: &'static str,
+    /// Other spellings.
+    pub aliases: &'static [&'static str],
+    /// Its dimension.
+    pub dim: Dim,
+    /// Value of one of this unit in the dimension's base unit.
+    pub factor: f64,
+}
+
+const fn unit(
+    symbol: &'static str,
+    aliases: &'static [&'static str],
+    dim: Dim,
+    factor: f64,
+) -> Unit {
+    Unit {
+        symbol,
+        aliases,
+        dim,
+        factor,
+    }
+}
+
+const POWER: Dim = Dim {
+    power: 1,
+    ..Dim::NONE
+};
+const ENERGY: Dim = Dim {
+    power: 1,
+    time: 1,
+    ..Dim::NONE
+};
+const LENGTH: Dim = Dim {
+    length: 1,
+    ..Dim::NONE
+};
+const CELSIUS: Dim = Dim {
+    celsius: 1,
+    ..Dim::NONE
+};
+const KELVIN: Dim = Dim {
+    kelvin: 1,
+    ..Dim::NONE
+};
+
+/// Seconds per minute and per hour.
+const MINUTE_S: f64 = 60.0;
+const HOUR_S: f64 = 3600.0;
+
+/// Every unit the language knows.
+pub(crate) static UNITS: &[Unit] = &[
+    unit("ms", &[], Dim::TIME, 1e-3),
+    unit("s", &["sec"], Dim::TIME, 1.0),
+    unit("min", &[], Dim::TIME, MINUTE_S),
+    unit("h", &["hr"], Dim::TIME, HOUR_S),
+    unit("W", &[], POWER, 1.0),
+    unit("kW", &[], POWER, 1e3),
+    unit("MW", &[], POWER, 1e6),
+    unit("J", &[], ENERGY, 1.0),
+    unit("kJ", &[], ENERGY, 1e3),
+    unit("MJ", &[], ENERGY, 1e6),
+    unit("Wh", &[], ENERGY, HOUR_S),
+    unit("kWh", &[], ENERGY, HOUR_S * 1e3),
+    unit("mm", &[], LENGTH, 1e-3),
+    unit("cm", &[], LENGTH, 1e-2),
+    unit("m", &[], LENGTH, 1.0),
+    unit("degC", &["°C"], CELSIUS, 1.0),
+    unit("K", &[], KELVIN, 1.0),
+];
+
+/// The unit spelled `text`, if known.
+pub(crate) fn lookup(text: &str) -> Option<&'static Unit> {
+    UNITS
+        .iter()
+        .find(|u| u.symbol == text || u.aliases.contains(&text))
+}
+
+/// The known unit symbol closest to `text`, for "did you mean".
+pub(crate) fn suggest(text: &str) -> Option<&'static str> {
+    let candidates = UNITS
+        .iter()
+        .flat_map(|u| std::iter::once(u.symbol).chain(u.aliases.iter().copied()));
+    crate::check::suggest::closest(text, candidates)
+}
+
+/// Every unit symbol, for help lines.
+pub(crate) fn all_symbols() -> String {
+    UNITS
+        .iter()
+        .map(|u| format!("`{}`", u.symbol))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_resolve_to_canonical_units() {
+        assert_eq!(lookup("°C").map(|u| u.symbol), Some("degC"));
+        assert_eq!(lookup("kW").map(|u| u.factor), Some(1e3));
+        assert!(lookup("furlong").is_none());
+    }
+
+    #[test]
+    fn temperature_scales_are_distinct() {
+        assert!(CELSIUS.is_temperature_scale_mix(KELVIN));
+        assert!(!CELSIUS.is_temperature_scale_mix(CELSIUS));
+        assert_eq!(POWER.mul(Dim::TIME), ENERGY);
+    }
+}

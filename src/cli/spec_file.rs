@@ -1,0 +1,122 @@
+//! Reading and checking spec files for the commands (path → [`LoadedSpec`] or a
+//! [`CliError`]), and the clap value parser for `--param NAME=VALUE`.
+
+use std::path::Path;
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use super::CliError;
+use crate::check::{self, CheckOptions, Checked};
+use crate::hir;
+use crate::span::Source;
+
+/// A spec file that checked without errors.
+#[derive(Clone, Debug)]
+pub struct LoadedSpec {
+    /// The file's text (for rendering later diagnostics).
+    pub source: Source,
+    /// The checked spec.
+    pub spec: hir::Spec,
+}
+
+/// A file that could not be read.
+#[derive(Debug, Error, Diagnostic)]
+#[error("cannot read `{path}`: {source}")]
+#[diagnostic(
+    code(stlc::io::read_failed),
+    help("check the path and its permissions")
+)]
+pub struct ReadFailed {
+    /// The path.
+    pub path: String,
+    /// The I/O error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Reads and checks a file; I/O problems are a [`CliError`] with exit code 2.
+pub fn check_file(
+    path: &Path,
+    opts: &CheckOptions,
+    end_s: Option<f64>,
+) -> Result<(Source, Checked), CliError> {
+    let bytes = std::fs::read(path).map_err(|source| {
+        CliError::usage(ReadFailed {
+            path: path.display().to_string(),
+            source,
+        })
+    })?;
+    let (source, utf8) = crate::syntax::decode(&path.display().to_string(), bytes);
+    let mut checked = check::check_source_with_end(&source, opts, end_s);
+    if let Some(e) = utf8 {
+        // First, so that it precedes the syntax errors the replacement characters cause.
+        let mut diags = crate::diag::Diagnostics::new();
+        diags.error(e);
+        diags.extend(checked.diagnostics);
+        diags.sort();
+        checked.diagnostics = diags;
+        checked.spec = None;
+    }
+    Ok((source, checked))
+}
+
+/// Reads and checks a spec file: warnings are printed to stderr, errors become a
+/// [`CliError`] (exit code 1; I/O problems exit 2).
+pub fn load_spec(path: &Path, opts: &CheckOptions) -> Result<LoadedSpec, CliError> {
+    let (source, checked) = check_file(path, opts, None)?;
+    match checked.spec {
+        Some(spec) => {
+            checked.diagnostics.eprint(&source);
+            Ok(LoadedSpec { source, spec })
+        }
+        None => Err(CliError::input(checked.diagnostics.into_report(&source))),
+    }
+}
+
+/// Parses `NAME=VALUE` (the value a number in the param's declared unit).
+pub fn parse_param_override(text: &str) -> Result<(String, f64), String> {
+    let (name, value) = text
+        .split_once('=')
+        .ok_or_else(|| format!("`{text}` is not `NAME=VALUE`, e.g. `t_start=300`"))?;
+    let name = name.trim();
+    let valid_name = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !valid_name {
+        return Err(format!("`{name}` is not a param name"));
+    }
+    let value: f64 = value.trim().parse().map_err(|_| {
+        format!(
+            "`{}` is not a number (the value is in the param's declared unit)",
+            value.trim()
+        )
+    })?;
+    if !value.is_finite() {
+        return Err(format!("`{}` is not a finite number", text));
+    }
+    Ok((name.to_owned(), value))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_param_override;
+
+    #[test]
+    fn param_overrides() {
+        assert_eq!(
+            parse_param_override("t_start=300"),
+            Ok(("t_start".to_owned(), 300.0))
+        );
+        assert_eq!(
+            parse_param_override(" k = -1.5e2 "),
+            Ok(("k".to_owned(), -150.0))
+        );
+        assert!(parse_param_override("t_start").is_err());
+        assert!(parse_param_override("1x=2").is_err());
+        assert!(parse_param_override("x=abc").is_err());
+        assert!(parse_param_override("x=1e999").is_err());
+    }
+}

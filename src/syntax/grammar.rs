@@ -1,0 +1,85 @@
+//! The pest parser generated from `grammar/stl.pest`, and the user-facing names of its
+//! rules (used in "expected ..." messages instead of `Debug`).
+
+/// The generated parser; its `Rule` enum names the grammar's rules.
+#[derive(pest_derive::Parser)]
+#[grammar = "grammar/stl.pest"]
+pub(crate) struct StlParser;
+
+/// How a rule is named in an "expected ..." list.
+pub(crate) fn rule_name(rule: Rule) -> &'static str {
+    match rule {
+        Rule::EOI => "end of file",
+        Rule::WHITESPACE | Rule::COMMENT => "whitespace",
+        Rule::ident_char | Rule::ident => "a name",
+        Rule::keyword => "a keyword",
+        Rule::unit | Rule::unit_annot => "a unit",
+        Rule::number | Rule::literal => "a number",
+        Rule::decl_chunk
+        | Rule::decl
+        | Rule::period_decl
+        | Rule::signal_decl
+        | Rule::param_decl
+        | Rule::const_decl
+        | Rule::let_decl
+        | Rule::spec_decl
+        | Rule::kw_period
+        | Rule::kw_input
+        | Rule::kw_output
+        | Rule::kw_state
+        | Rule::kw_disturbance
+        | Rule::kw_param
+        | Rule::kw_const
+        | Rule::kw_let
+        | Rule::kw_spec => "a declaration",
+        Rule::role => "a signal role",
+        Rule::range | Rule::kw_in => "`in`",
+        Rule::kw_end => "`end`",
+        Rule::kw_true
+        | Rule::kw_false
+        | Rule::expr
+        | Rule::prefix
+        | Rule::not_op
+        | Rule::always_op
+        | Rule::eventually_op
+        | Rule::historically_op
+        | Rule::once_op
+        | Rule::neg_op
+        | Rule::primary
+        | Rule::paren
+        | Rule::bound
+        | Rule::time_literal
+        | Rule::kw_always
+        | Rule::kw_eventually
+        | Rule::kw_historically
+        | Rule::kw_once => "an expression",
+        Rule::infix
+        | Rule::iff_op
+        | Rule::implies_op
+        | Rule::or_op
+        | Rule::and_op
+        | Rule::until_op
+        | Rule::release_op
+        | Rule::since_op
+        | Rule::le_op
+        | Rule::ge_op
+        | Rule::eq_op
+        | Rule::lt_op
+        | Rule::gt_op
+        | Rule::add_op
+        | Rule::sub_op
+        | Rule::mul_op
+        | Rule::div_op
+        | Rule::kw_until
+        | Rule::kw_release
+        | Rule::kw_since => "an operator",
+        Rule::interval => "an interval `[a, b]`",
+        Rule::semi => "`;`",
+        Rule::colon => "`:`",
+        Rule::assign => "`=`",
+        Rule::comma => "`,`",
+        Rule::lbracket => "`[`",
+        Rule::rbracket => "`]`",
+        Rule::rparen => "`)`",
+    }
+}
