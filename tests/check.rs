@@ -1,5 +1,10 @@
 //! The `check` pass on valid specs: the HIR it produces.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use stlc::check::{CheckOptions, check_source};
 use stlc::hir::{Bound, CmpOp, Formula, Interval};
