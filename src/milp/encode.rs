@@ -565,19 +565,28 @@ impl Encoder<'_> {
             self.add_ge(item, f, theta);
             return Ok(());
         }
-        let m = match BigM::to_relax(self.model, &f, theta) {
-            Ok(None) => return Ok(()),
-            Ok(Some(m)) => m,
-            Err(var) => return Err(self.unbounded(item, var)),
+        // With `f = terms + c`, `lo` the lower bound of `terms` and `M = theta - c - lo`, the row
+        // `f + M (1 - lit) >= theta` is `terms - M lit_terms >= lo + M lit_const`. Writing the
+        // right-hand side from `lo` avoids the cancellation in `theta - c - M`.
+        let c = f.constant_term();
+        let mut terms = f;
+        terms.add_constant(-c);
+        let (m, lo) = match (
+            BigM::to_relax(self.model, &terms, theta - c),
+            big_m::lower_bound(self.model, &terms),
+        ) {
+            (Ok(None), _) => return Ok(()),
+            (Ok(Some(m)), Ok(lo)) => (m, lo),
+            (Err(var), _) | (_, Err(var)) => return Err(self.unbounded(item, var)),
         };
-        // f + M (1 - lit) >= theta.
-        let mut row = f;
+        let mut row = terms;
+        let lit_const = lit.expr.constant_term();
         row.add_scaled(&lit.expr, -m.value());
-        row.add_constant(m.value());
+        row.add_constant(m.value() * lit_const);
         let name = self.row_name(item);
         self.note_big_m(m.value(), &name, item);
         let origin = self.origin(item);
-        self.model.add_ge(name, row, theta, origin);
+        self.model.add_ge(name, row, lo + m.value() * lit_const, origin);
         Ok(())
     }
 

@@ -13,6 +13,7 @@
 //! own cost rows and columns, and calls [`solve`].
 
 pub mod big_m;
+mod compile;
 pub mod encode;
 pub mod error;
 pub mod highs;
@@ -21,6 +22,7 @@ pub mod predictor;
 pub mod print;
 pub mod source;
 
+pub use compile::{compile, CompileError, CompileOptions, Compiled};
 pub use encode::{
     BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
     RobustGoal, STRICT_MARGIN, encode,

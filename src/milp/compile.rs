@@ -1,0 +1,66 @@
+//! The open-loop pipeline of `stlc compile`: [`hir::Spec`] → [`Compiled`] (lowered program,
+//! free signal columns for samples `0 ..= horizon`, encoded model).
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use crate::hir;
+use crate::ir::{self, LowerError, LowerOptions, Program};
+
+use super::encode::{encode, EncodeOptions, Encoded};
+use super::error::EncodeError;
+use super::model::MilpModel;
+use super::source::{FreeColumns, History};
+
+/// Options of [`compile`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompileOptions {
+    /// Columns exist for samples `0 ..= horizon`.
+    pub horizon: u32,
+    /// The last sample of the run (`end`); `None`: the horizon.
+    pub end: Option<u32>,
+    /// Encoding and beyond-horizon policy.
+    pub encode: EncodeOptions,
+}
+
+/// A compiled spec.
+#[derive(Clone, Debug)]
+pub struct Compiled {
+    /// The lowered spec.
+    pub program: Program,
+    /// The free signal columns.
+    pub columns: FreeColumns,
+    /// The model.
+    pub model: MilpModel,
+    /// What the encoder added.
+    pub encoded: Encoded,
+}
+
+/// Why [`compile`] failed.
+#[derive(Debug, Error, Diagnostic, Clone, PartialEq)]
+pub enum CompileError {
+    /// Lowering failed.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Lower(#[from] LowerError),
+    /// Encoding failed.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Encode(#[from] EncodeError),
+}
+
+/// Lowers `spec`, creates one free column per used signal and sample `0 ..= horizon`, and
+/// encodes every requirement at sample 0.
+pub fn compile(spec: &hir::Spec, opts: &CompileOptions) -> Result<Compiled, CompileError> {
+    let end = opts.end.unwrap_or(opts.horizon);
+    let program = ir::lower(spec, &LowerOptions { end })?;
+    let mut model = MilpModel::new();
+    let columns = FreeColumns::new(&mut model, &program, 0, opts.horizon, History::new());
+    let encoded = encode(&program, &columns, &mut model, &opts.encode)?;
+    Ok(Compiled {
+        program,
+        columns,
+        model,
+        encoded,
+    })
+}
