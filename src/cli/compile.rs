@@ -14,8 +14,8 @@ use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
 use crate::milp::print::{self, Provenance};
 use crate::milp::{
-    compile, BeyondHorizon, CompileOptions, Compiled, EncodeOptions, Encoding, MilpModel,
-    RobustGoal, VarKind,
+    BeyondHorizon, CompileOptions, Compiled, EncodeOptions, Encoding, MilpModel, RobustGoal,
+    VarKind, compile,
 };
 
 /// Tolerance, relative to the sample count, within which `--end` counts as a whole number of
@@ -100,7 +100,10 @@ struct MinRobustnessNeedsRobust;
 /// The output file could not be written.
 #[derive(Debug, Error, Diagnostic)]
 #[error("cannot write `{path}`: {source}")]
-#[diagnostic(code(stlc::io::write_failed), help("check the path and its permissions"))]
+#[diagnostic(
+    code(stlc::io::write_failed),
+    help("check the path and its permissions")
+)]
 struct WriteFailed {
     path: String,
     #[source]
@@ -173,9 +176,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     let title = format!(
         "stlc compile {}: horizon {}, end sample {}, encoding {encoding}",
-        source.name,
-        args.horizon,
-        compiled.program.end
+        source.name, args.horizon, compiled.program.end
     );
     let names: Vec<String> = spec.requirements.iter().map(|r| r.name.clone()).collect();
     let text = match args.emit {

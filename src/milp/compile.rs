@@ -7,7 +7,7 @@ use thiserror::Error;
 use crate::hir;
 use crate::ir::{self, LowerError, LowerOptions, Program};
 
-use super::encode::{encode, EncodeOptions, Encoded};
+use super::encode::{EncodeOptions, Encoded, encode};
 use super::error::EncodeError;
 use super::model::MilpModel;
 use super::source::{FreeColumns, History};

@@ -586,7 +586,8 @@ impl Encoder<'_> {
         let name = self.row_name(item);
         self.note_big_m(m.value(), &name, item);
         let origin = self.origin(item);
-        self.model.add_ge(name, row, lo + m.value() * lit_const, origin);
+        self.model
+            .add_ge(name, row, lo + m.value() * lit_const, origin);
         Ok(())
     }
 

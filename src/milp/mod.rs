@@ -22,7 +22,7 @@ pub mod predictor;
 pub mod print;
 pub mod source;
 
-pub use compile::{compile, CompileError, CompileOptions, Compiled};
+pub use compile::{CompileError, CompileOptions, Compiled, compile};
 pub use encode::{
     BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
     RobustGoal, STRICT_MARGIN, encode,

@@ -140,7 +140,11 @@ fn provenance_text(p: &Provenance<'_>, origin: &Origin, signal_column: bool) -> 
     }
     if let Some(src) = p.source {
         if origin.span != crate::span::Span::default() {
-            let what = if signal_column { "signal" } else { "subformula" };
+            let what = if signal_column {
+                "signal"
+            } else {
+                "subformula"
+            };
             match excerpt(src, origin) {
                 Some(text) => parts.push(format!(
                     "{what} `{text}` (line {})",
@@ -296,12 +300,7 @@ pub fn lp(model: &MilpModel, title: &str) -> String {
                 let _ = writeln!(out, " {name} = {}", exact_num(v.lo));
             }
             (true, true) => {
-                let _ = writeln!(
-                    out,
-                    " {} <= {name} <= {}",
-                    exact_num(v.lo),
-                    exact_num(v.hi)
-                );
+                let _ = writeln!(out, " {} <= {name} <= {}", exact_num(v.lo), exact_num(v.hi));
             }
             (true, false) => {
                 let _ = writeln!(out, " {name} >= {}", exact_num(v.lo));
