@@ -151,5 +151,11 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+// Plots off: criterion's plotters backend needs fonts this machine does not have, and the
+// numbers are what we report.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = bench
+}
 criterion_main!(benches);
