@@ -205,7 +205,10 @@ pub struct MissingColumn {
 
 /// A cell that is not a finite number: `abc`, `NaN`, `inf`, or empty.
 #[derive(Debug, Error, Diagnostic)]
-#[error("`{text}` in column `{column}` at line {line} of `{path}` is not a finite number")]
+#[error(
+    "{} in column `{column}` at line {line} of `{path}` is not a finite number",
+    shown(text)
+)]
 #[diagnostic(
     code(stlc::monitor::bad_value),
     help("every cell must be a finite decimal number such as `41.5` or `-2e-3`")
@@ -274,4 +277,13 @@ pub struct EndOutsideTrace {
     pub first: f64,
     /// Last time of the trace.
     pub last: f64,
+}
+
+/// A cell as quoted in a message.
+fn shown(text: &str) -> String {
+    if text.is_empty() {
+        "the empty cell".to_owned()
+    } else {
+        format!("`{text}`")
+    }
 }

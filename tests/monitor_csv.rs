@@ -1,0 +1,115 @@
+//! `monitor::read_csv`: CSV text → trace, and every way a CSV file can be wrong.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+
+mod monitor_common;
+
+use monitor_common::Builder;
+use stlc::hir::SignalId;
+use stlc::monitor::{self, MonitorError};
+
+fn spec(period: f64) -> stlc::hir::Spec {
+    Builder::new(period, &["x", "y"]).spec
+}
+
+fn read(text: &str, signals: &[u32]) -> Result<monitor::CsvTrace, MonitorError> {
+    let ids: Vec<SignalId> = signals.iter().map(|&s| SignalId(s)).collect();
+    monitor::read_csv(text.as_bytes(), "t.csv", &spec(60.0), &ids)
+}
+
+#[test]
+fn reads_named_columns_in_any_order_and_ignores_others() {
+    let t = read("time,junk,y,x\n0,a,1,2\n60,b,3,4\n", &[0, 1]).unwrap();
+    assert_eq!(t.times, [0.0, 60.0]);
+    assert_eq!(t.trace.len(), 2);
+    assert_eq!(t.trace.signal(SignalId(0)).unwrap(), [2.0, 4.0]);
+    assert_eq!(t.trace.signal(SignalId(1)).unwrap(), [1.0, 3.0]);
+}
+
+#[test]
+fn only_the_signals_asked_for_are_required() {
+    let t = read("t,x\n0,1\n", &[0]).unwrap();
+    assert_eq!(t.trace.signal(SignalId(1)), None);
+}
+
+#[test]
+fn one_row_is_a_trace_and_time_may_start_anywhere() {
+    let t = read("t,x\n3600,1\n", &[0]).unwrap();
+    assert_eq!(t.trace.len(), 1);
+    let t = read("t,x\n3600,1\n3660.03,2\n3720,3\n", &[0]).unwrap();
+    assert_eq!(t.trace.len(), 3);
+}
+
+#[test]
+fn whitespace_around_cells_is_accepted() {
+    let t = read("time, x\n 0 , 1.5\n60,  -2e-3 \n", &[0]).unwrap();
+    assert_eq!(t.trace.signal(SignalId(0)).unwrap(), [1.5, -2e-3]);
+}
+
+#[test]
+fn errors_name_line_and_column() {
+    let err = |text: &str| read(text, &[0, 1]).unwrap_err();
+    let e = err("time,x\n0,1\n");
+    assert!(
+        matches!(&e, MonitorError::MissingColumn(m) if m.name == "y"),
+        "{e}"
+    );
+    let e = err("time,x,yy\n0,1,2\n");
+    let MonitorError::MissingColumn(m) = &e else {
+        panic!("{e}")
+    };
+    assert_eq!(
+        m.help,
+        "did you mean `yy`? the signal columns are `x`, `yy`"
+    );
+    let e = err("time,x,y\n0,1,2\n60,1,NaN\n");
+    assert_eq!(
+        e.to_string(),
+        "`NaN` in column `y` at line 3 of `t.csv` is not a finite number"
+    );
+    let e = err("time,x,y\n0,1,2\nx,1,2\n");
+    assert_eq!(
+        e.to_string(),
+        "`x` in column `time` at line 3 of `t.csv` is not a finite number"
+    );
+    let e = err("time,x,y\n0,1e999,2\n");
+    assert!(
+        matches!(&e, MonitorError::BadValue(b) if b.text == "1e999"),
+        "{e}"
+    );
+    let e = err("time,x,y\n0,1,2\n60,1,2\n60,1,2\n");
+    assert_eq!(
+        e.to_string(),
+        "time `60` at line 4 of `t.csv` does not come after `60`"
+    );
+    let e = err("time,x,y\n0,1,2\n60,1,2\n180,1,2\n");
+    assert_eq!(
+        e.to_string(),
+        "time `180` at line 4 of `t.csv` is off the sampling grid: expected 120 s (period 60 s)"
+    );
+    // A wrong period shows up as drift: 59 s steps leave the 60 s grid at once.
+    let e = err("time,x,y\n0,1,2\n59,1,2\n");
+    assert!(matches!(e, MonitorError::NonUniformTime(_)));
+    assert!(matches!(err("time,x,y\n"), MonitorError::EmptyTrace(_)));
+    assert!(matches!(err(""), MonitorError::CsvRead(_)));
+    assert!(matches!(err("time,x,y\n0,1\n"), MonitorError::CsvRead(_)));
+}
+
+#[test]
+fn codes_are_stable() {
+    use miette::Diagnostic;
+    let code = |text: &str| {
+        read(text, &[0])
+            .unwrap_err()
+            .code()
+            .map(|c| c.to_string())
+            .unwrap()
+    };
+    assert_eq!(code("time,y\n0,1\n"), "stlc::monitor::missing_column");
+    assert_eq!(code("time,x\n0,inf\n"), "stlc::monitor::bad_value");
+    assert_eq!(code("time,x\n60,1\n0,1\n"), "stlc::monitor::unsorted_time");
+    assert_eq!(
+        code("time,x\n0,1\n61,1\n"),
+        "stlc::monitor::non_uniform_time"
+    );
+    assert_eq!(code("time,x\n"), "stlc::monitor::empty_trace");
+}
