@@ -174,3 +174,33 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(
+        std::env::var("STLC_LONG").map_or(200, |_| 5_000)
+    ))]
+
+    /// Requirements sharing sub-formulas (a DAG, evaluated once per node) give the same
+    /// results as each evaluated alone.
+    #[test]
+    fn shared_subformulas_are_evaluated_correctly(t in formula(3, 4), (x, y) in trace(9)) {
+        let mut b = Builder::new(1.0, &["x", "y"]);
+        let root = build(&mut b, &t);
+        let first = FormulaId(0);
+        let shared = b.add(Formula::Or(vec![root, first]));
+        let twice = b.add(Formula::And(vec![shared, root, shared]));
+        b.req("root", root);
+        b.req("shared", shared);
+        b.req("twice", twice);
+        b.req("root_again", root);
+        let trace = Trace::new([(SignalId(0), x), (SignalId(1), y)]).unwrap();
+        let all = monitor::evaluate_full(&b.spec, &[0, 1, 2, 3], &trace, &MonitorOptions::default()).unwrap();
+        for (verdict, f) in all.iter().zip([root, shared, twice, root]) {
+            prop_assert_eq!(&verdict.robustness, &naive::rob_all(&b.spec, f, &trace, IffSemantics::Rtamt));
+            prop_assert_eq!(&verdict.satisfied, &naive::sat_all(&b.spec, f, &trace));
+        }
+        let v = monitor::evaluate(&b.spec, &trace).unwrap();
+        prop_assert_eq!(v.len(), 4);
+        prop_assert_eq!(v[2].robustness, all[2].robustness[0]);
+    }
+}
