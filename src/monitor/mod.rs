@@ -107,7 +107,7 @@ pub fn satisfaction(
     )?)
 }
 
-/// Every requirement of `spec` at sample 0, in declaration order.
+/// Every requirement of `spec` at sample 0, in the order they are written in the file.
 pub fn evaluate(spec: &Spec, trace: &Trace) -> Result<Vec<Verdict>, MonitorError> {
     evaluate_with(spec, trace, &MonitorOptions::default())
 }
@@ -118,8 +118,7 @@ pub fn evaluate_with(
     trace: &Trace,
     opts: &MonitorOptions,
 ) -> Result<Vec<Verdict>, MonitorError> {
-    let all: Vec<usize> = (0..spec.requirements.len()).collect();
-    Ok(evaluate_full(spec, &all, trace, opts)?
+    Ok(evaluate_full(spec, &in_source_order(spec), trace, opts)?
         .into_iter()
         .map(|full| Verdict {
             satisfied: full.satisfied.first().copied().unwrap_or(false),
@@ -131,6 +130,14 @@ pub fn evaluate_with(
             name: full.name,
         })
         .collect())
+}
+
+/// Positions of all requirements in `spec.requirements`, in the order they are written in the
+/// file (by span; a stable sort, so hand-built specs without spans keep their order).
+pub fn in_source_order(spec: &Spec) -> Vec<usize> {
+    let mut all: Vec<usize> = (0..spec.requirements.len()).collect();
+    all.sort_by_key(|&i| spec.requirements.get(i).map(|r| r.span.start));
+    all
 }
 
 /// The requirements at positions `requirements` of `spec.requirements`, at every sample.
