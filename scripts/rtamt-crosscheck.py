@@ -13,6 +13,7 @@ the test suite never depends on Python.
 """
 
 import argparse
+import importlib.metadata
 import csv
 import math
 import os
@@ -129,6 +130,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--max-len", type=int, default=12)
     ap.add_argument("--depth", type=int, default=3)
+    ap.add_argument("--show", type=int, default=0, help="print the first N cases")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     gen = Gen(rng)
@@ -138,17 +140,21 @@ def main():
     with tempfile.TemporaryDirectory() as workdir:
         for case in range(args.cases):
             rt_text, stlc_text = gen.formula(args.depth)
-            n = rng.randint(1, args.max_len)
+            # RTAMT 0.4 cannot evaluate a one-sample trace (it needs a sampling interval).
+            n = rng.randint(2, args.max_len)
             xs = [rng.randint(-4, 4) for _ in range(n)]
             ys = [rng.randint(-4, 4) for _ in range(n)]
             expected = rtamt_robustness(rt_text, xs, ys)
             got = stlc_robustness(args.stlc, workdir, stlc_text, xs, ys)
             samples += n
+            if case < args.show:
+                print(f"case {case}: `{stlc_text}` x={xs} y={ys}\n  stlc={got}")
             if len(expected) == len(got) and all(same(a, b) for a, b in zip(expected, got)):
                 agree += 1
             else:
                 failures.append((case, rt_text, stlc_text, xs, ys, expected, got))
-    print(f"rtamt {rtamt.__name__} cross-check: {agree}/{args.cases} cases agree "
+    version = importlib.metadata.version("rtamt")
+    print(f"rtamt {version} cross-check: {agree}/{args.cases} cases agree "
           f"at every sample ({samples} samples in all, seed {args.seed})")
     for case, rt_text, stlc_text, xs, ys, expected, got in failures[:10]:
         print(f"case {case}: rtamt `{rt_text}`\n  stlc `{stlc_text}`\n  x={xs} y={ys}\n"
