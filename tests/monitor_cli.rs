@@ -83,10 +83,16 @@ fn end_truncates_the_run() {
     // Up to 2 s: x = 3, 1.5, 2; `x <= 0` is never met.
     let (exit, out) = run("long.csv", &["--spec", "reach", "--end", "2 s"]);
     assert_eq!(exit, Exit::Failure);
-    assert_eq!(out, "spec   satisfied  robustness\nreach  no         -1.5\n");
+    assert_eq!(
+        out,
+        "spec   satisfied  robustness\nreach  no         -1.5\n"
+    );
     let (code, msg, _) = fail("long.csv", &["--end", "10 s"]);
     assert_eq!(code, "stlc::monitor::end_outside_trace");
-    assert_eq!(msg, "the end `10 s` is outside the trace, which covers 0 s to 5 s");
+    assert_eq!(
+        msg,
+        "the end `10 s` is outside the trace, which covers 0 s to 5 s"
+    );
 }
 
 #[test]
@@ -95,7 +101,10 @@ fn full_output_has_every_sample() {
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("full.csv");
     let out_str = out_path.display().to_string();
-    run("long.csv", &["--spec", "safe", "--spec", "reach", "--full", &out_str]);
+    run(
+        "long.csv",
+        &["--spec", "safe", "--spec", "reach", "--full", &out_str],
+    );
     let text = std::fs::read_to_string(&out_path).unwrap();
     assert_eq!(
         text,
@@ -119,14 +128,46 @@ fn uniform_time_within_tolerance_and_any_start() {
 #[test]
 fn bad_inputs_have_codes_lines_and_columns() {
     let cases = [
-        ("missing_column.csv", "stlc::monitor::missing_column", "has no column `x`"),
-        ("nan.csv", "stlc::monitor::bad_value", "`NaN` in column `x` at line 3"),
-        ("inf.csv", "stlc::monitor::bad_value", "`inf` in column `x` at line 3"),
-        ("non_numeric.csv", "stlc::monitor::bad_value", "`abc` in column `x` at line 3"),
-        ("empty_cell.csv", "stlc::monitor::bad_value", "the empty cell in column `x` at line 3"),
-        ("unsorted.csv", "stlc::monitor::unsorted_time", "time `0` at line 4"),
-        ("gap.csv", "stlc::monitor::non_uniform_time", "time `3` at line 4"),
-        ("empty.csv", "stlc::monitor::empty_trace", "the trace has no samples"),
+        (
+            "missing_column.csv",
+            "stlc::monitor::missing_column",
+            "has no column `x`",
+        ),
+        (
+            "nan.csv",
+            "stlc::monitor::bad_value",
+            "`NaN` in column `x` at line 3",
+        ),
+        (
+            "inf.csv",
+            "stlc::monitor::bad_value",
+            "`inf` in column `x` at line 3",
+        ),
+        (
+            "non_numeric.csv",
+            "stlc::monitor::bad_value",
+            "`abc` in column `x` at line 3",
+        ),
+        (
+            "empty_cell.csv",
+            "stlc::monitor::bad_value",
+            "the empty cell in column `x` at line 3",
+        ),
+        (
+            "unsorted.csv",
+            "stlc::monitor::unsorted_time",
+            "time `0` at line 4",
+        ),
+        (
+            "gap.csv",
+            "stlc::monitor::non_uniform_time",
+            "time `3` at line 4",
+        ),
+        (
+            "empty.csv",
+            "stlc::monitor::empty_trace",
+            "the trace has no samples",
+        ),
         ("ragged.csv", "stlc::monitor::csv", "cannot read the trace"),
     ];
     for (csv, code, needle) in cases {
@@ -143,10 +184,16 @@ fn unknown_spec_name_suggests_the_closest() {
     assert_eq!(code, "stlc::monitor::unknown_spec");
     assert_eq!(msg, "the spec file declares no requirement `reahc`");
     assert_eq!(exit, 1);
-    let err = monitor::run(&trace_args("simple.csv", &["--spec", "reahc"]), &mut Vec::new())
-        .unwrap_err();
+    let err = monitor::run(
+        &trace_args("simple.csv", &["--spec", "reahc"]),
+        &mut Vec::new(),
+    )
+    .unwrap_err();
     let help = err.report.help().map(|h| h.to_string()).unwrap_or_default();
-    assert_eq!(help, "did you mean `reach`? the declared specs are `safe`, `reach`, `later`");
+    assert_eq!(
+        help,
+        "did you mean `reach`? the declared specs are `safe`, `reach`, `later`"
+    );
 }
 
 #[test]

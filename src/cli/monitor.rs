@@ -17,8 +17,8 @@ use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
 use crate::hir::Spec;
 use crate::monitor::{
-    self, EndOutsideTrace, FullVerdict, IffSemantics, MonitorError, MonitorOptions,
-    TIME_TOLERANCE, UnknownRequirement,
+    self, EndOutsideTrace, FullVerdict, IffSemantics, MonitorError, MonitorOptions, TIME_TOLERANCE,
+    UnknownRequirement,
 };
 
 /// Arguments of `stlc monitor`.
@@ -73,13 +73,13 @@ pub enum Iff {
 
 /// `always[0 s, 600 s] (y >= 40)` over a trace of 3 samples at `period 60 s`.
 #[derive(Debug, Error, Diagnostic)]
-#[error(
-    "requirement `{name}` looks {horizon} samples ahead but the trace has only {len} samples"
-)]
+#[error("requirement `{name}` looks {horizon} samples ahead but the trace has only {len} samples")]
 #[diagnostic(
     code(stlc::monitor::short_trace),
     severity(Warning),
-    help("windows are cut at the end of the trace (empty `always` windows hold); give a longer trace for a meaningful verdict")
+    help(
+        "windows are cut at the end of the trace (empty `always` windows hold); give a longer trace for a meaningful verdict"
+    )
 )]
 pub struct ShortTrace {
     /// The requirement.
@@ -130,7 +130,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut warnings = Diagnostics::new();
     for (&i, &root) in selected.iter().zip(&roots) {
         let horizon = monitor::horizon(spec, root);
-        if let Some(req) = spec.requirements.get(i).filter(|_| horizon >= trace.len() as u64) {
+        if let Some(req) = spec
+            .requirements
+            .get(i)
+            .filter(|_| horizon >= trace.len() as u64)
+        {
             warnings.warning(ShortTrace {
                 name: req.name.clone(),
                 at: req.span,
@@ -166,7 +170,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let all_hold = verdicts
         .iter()
         .all(|v| v.satisfied.first().copied().unwrap_or(false));
-    Ok(if all_hold { Exit::Success } else { Exit::Failure })
+    Ok(if all_hold {
+        Exit::Success
+    } else {
+        Exit::Failure
+    })
 }
 
 /// Positions in `spec.requirements` of the names asked for (all when none).
@@ -245,7 +253,11 @@ fn human(v: f64) -> String {
     }
     let s = format!("{v:.6}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".to_owned() } else { s.to_owned() }
+    if s == "-0" {
+        "0".to_owned()
+    } else {
+        s.to_owned()
+    }
 }
 
 /// A number for files: shortest round-trip form; `inf`/`-inf`; `-0` printed as `0`.
@@ -364,7 +376,9 @@ fn write_full(
         row.clear();
         row.push(exact(t));
         for v in verdicts {
-            row.push(exact(v.robustness.get(k).copied().unwrap_or(f64::NEG_INFINITY)));
+            row.push(exact(
+                v.robustness.get(k).copied().unwrap_or(f64::NEG_INFINITY),
+            ));
             row.push(v.satisfied.get(k).copied().unwrap_or(false).to_string());
         }
         w.write_record(&row).map_err(|e| io(&e))?;
