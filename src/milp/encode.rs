@@ -133,6 +133,9 @@ pub struct Encoded {
     pub big_m: Option<BigMRange>,
     /// Big-M constants above [`LARGE_BIG_M`] (at most one per predicate node).
     pub warnings: Vec<LargeBigM>,
+    /// Distinct (predicate, sample) pairs the requirements reach: the binary count of the
+    /// standard encoding with one binary per predicate per sample.
+    pub predicate_samples: usize,
 }
 
 /// Encodes every requirement of `program`, evaluated at sample 0, over `source` into `model`.
@@ -285,6 +288,7 @@ impl Encoder<'_> {
             requirements,
             big_m: self.big_m.take(),
             warnings: std::mem::take(&mut self.warnings),
+            predicate_samples: self.preds.len(),
         })
     }
 

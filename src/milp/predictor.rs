@@ -33,6 +33,26 @@ pub struct LinearPredictor {
     pub offset: Option<DVector<f64>>,
 }
 
+impl LinearPredictor {
+    /// A single-input, single-disturbance predictor from column vectors (the shape of
+    /// `koopman::Predictor`'s `b_u` and `b_d`); `c` maps the lifted state to the outputs.
+    pub fn from_vectors(
+        a: DMatrix<f64>,
+        b_u: &DVector<f64>,
+        b_d: &DVector<f64>,
+        c: DMatrix<f64>,
+        offset: Option<DVector<f64>>,
+    ) -> Self {
+        LinearPredictor {
+            a,
+            b_u: DMatrix::from_column_slice(b_u.len(), 1, b_u.as_slice()),
+            b_d: DMatrix::from_column_slice(b_d.len(), 1, b_d.as_slice()),
+            c,
+            offset,
+        }
+    }
+}
+
 /// Which spec signals the predictor's inputs, disturbances and outputs are, in matrix order.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct PredictorSignals {
