@@ -3,6 +3,7 @@
 //! - `warm_water/{boolean,robust}/N`: the paper's spec (`specs/warm_water.stl`, checked once
 //!   outside the loop), lowered and encoded over free columns for samples `0 ..= N`,
 //!   `N` in 10, 100, 1000. Goal: under 100 µs at `N = 10`.
+//! - `parts/lower`, `parts/encode`: the two halves of `warm_water/boolean/10`.
 //! - `baseline/N`: creating the same free columns alone, the least any encoder does; the
 //!   ratios `warm_water / baseline` are what to compare across machines.
 //! - `disjunction/W` and `nesting/D` at `N = 100`: growing formulas (a `W`-way choice of bands
@@ -18,15 +19,15 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
-use stlc::check::{check_source, CheckOptions};
+use stlc::check::{CheckOptions, check_source};
 use stlc::hir::{self, Role};
-use stlc::ir::{lower, LowerOptions};
+use stlc::ir::{LowerOptions, lower};
 use stlc::milp::{
-    compile, encode, CompileOptions, Compiled, DensePredictor, EncodeOptions, Encoding,
-    FreeColumns, History, LinearPredictor, MilpModel, PredictorSignals, PredictorStep,
-    RobustGoal, VarKind,
+    CompileOptions, Compiled, DensePredictor, EncodeOptions, Encoding, FreeColumns, History,
+    LinearPredictor, MilpModel, PredictorSignals, PredictorStep, RobustGoal, VarKind, compile,
+    encode,
 };
 use stlc::span::Source;
 
@@ -55,7 +56,11 @@ fn options(horizon: u32, encoding: Encoding) -> CompileOptions {
 
 fn report(label: &str, c: &Compiled) {
     let m = &c.model;
-    let binaries = m.vars().iter().filter(|v| v.kind == VarKind::Binary).count();
+    let binaries = m
+        .vars()
+        .iter()
+        .filter(|v| v.kind == VarKind::Binary)
+        .count();
     let standard = c.encoded.predicate_samples;
     println!(
         "size {label}: {} columns ({binaries} binary), {} rows, {} nonzeros; \
@@ -87,6 +92,19 @@ fn bench_warm_water(c: &mut Criterion) {
     }
     group.finish();
 
+    {
+        let program = lower(&spec, &LowerOptions { end: 10 }).unwrap_or_else(|e| panic!("{e}"));
+        c.bench_function("parts/lower", |b| {
+            b.iter(|| lower(black_box(&spec), &LowerOptions { end: 10 }))
+        });
+        c.bench_function("parts/encode", |b| {
+            b.iter(|| {
+                let mut model = MilpModel::new();
+                let cols = FreeColumns::new(&mut model, black_box(&program), 0, 10, History::new());
+                encode(&program, &cols, &mut model, &EncodeOptions::default())
+            })
+        });
+    }
     let mut group = c.benchmark_group("baseline");
     group.warm_up_time(Duration::from_millis(500));
     group.measurement_time(Duration::from_secs(2));
@@ -227,5 +245,9 @@ fn bench_mpc_step(c: &mut Criterion) {
     c.bench_function("mpc_step", |b| b.iter(step));
 }
 
-criterion_group!(benches, bench_warm_water, bench_growing, bench_mpc_step);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = bench_warm_water, bench_growing, bench_mpc_step
+}
 criterion_main!(benches);

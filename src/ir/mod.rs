@@ -186,6 +186,7 @@ pub fn lower(spec: &hir::Spec, opts: &LowerOptions) -> Result<Program, LowerErro
         nodes: Vec::new(),
         memo: vec![[None; 2]; spec.formulas.len()],
         consts: [None; 2],
+        junctions: std::collections::HashMap::new(),
     };
     let requirements = spec
         .requirements
@@ -215,6 +216,8 @@ struct Lowerer<'a> {
     memo: Vec<[Option<NodeId>; 2]>,
     /// The shared `true` `[0]` and `false` `[1]` nodes.
     consts: [Option<NodeId>; 2],
+    /// Junctions by (conjunction?, operands): the expansions of `->` and `<->` repeat them.
+    junctions: std::collections::HashMap<(bool, Vec<NodeId>), NodeId>,
 }
 
 /// What a lowered operand is, for folding and flattening.
@@ -445,12 +448,17 @@ impl Lowerer<'_> {
             [] => self.constant(conj, formula, neg),
             [only] => *only,
             _ => {
+                if let Some(&id) = self.junctions.get(&(conj, flat.clone())) {
+                    return id;
+                }
                 let kind = if conj {
-                    NodeKind::And(flat)
+                    NodeKind::And(flat.clone())
                 } else {
-                    NodeKind::Or(flat)
+                    NodeKind::Or(flat.clone())
                 };
-                self.push(kind, formula, neg)
+                let id = self.push(kind, formula, neg);
+                self.junctions.insert((conj, flat), id);
+                id
             }
         }
     }

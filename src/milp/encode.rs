@@ -17,8 +17,11 @@
 //! needs its left operand on `[i, t-1]`, `since` on `[t+1, i]`; strict inequalities hold by at
 //! least [`STRICT_MARGIN`] in the boolean encoding.
 
-use std::collections::{HashMap, HashSet};
 use std::ops::Range;
+
+// Small keys hashed often: the Fx hash (rustc's) is much cheaper than SipHash here, and
+// nothing hashed comes from an adversary.
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::hir::SignalId;
 use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
@@ -26,117 +29,15 @@ use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
 use super::big_m::{self, BigM, LARGE_BIG_M};
 use super::error::{EncodeError, MissingSample, UnboundedRobustness, UnboundedSignal};
 use super::model::{LinExpr, MilpModel, Origin, Sense, VarId, VarKind};
+pub use super::options::{
+    BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
+    RobustGoal, STRICT_MARGIN,
+};
 use super::source::{SampleValue, TrajectorySource, role_keyword};
 
-/// Margin by which the boolean encoding makes a strict predicate `e > 0` hold: `e >= 1e-4`.
-/// It must exceed HiGHS' primal feasibility tolerance (1e-7) by far, so that `e = 0` is never
-/// accepted as `e > 0`, and stay small against signal resolutions. Values of `e` in
-/// `(0, STRICT_MARGIN)` are true for the monitor and false for the MILP.
-pub const STRICT_MARGIN: f64 = 1e-4;
-
-/// Which encoding to build.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Encoding {
-    /// Satisfaction: the rows hold iff (up to [`STRICT_MARGIN`]) the requirements hold.
-    Boolean,
-    /// Robustness: a column `rho` with `rho <= robustness` of every requirement.
-    Robust(RobustGoal),
-}
-
-/// What the robust encoding does with `rho`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum RobustGoal {
-    /// Maximise `rho` (sets the objective).
-    Maximize,
-    /// Require `rho >= min` and leave the objective to the caller.
-    AtLeast(f64),
-}
-
-/// What a predicate on a sample beyond the prediction horizon (but before `end`) is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum BeyondHorizon {
-    /// True (robustness `+inf`): unconstrained, as in BluSTL's clipping.
-    #[default]
-    Optimistic,
-    /// False (robustness `-inf`).
-    Strict,
-}
-
-/// Options of [`encode`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EncodeOptions {
-    /// Boolean or robust.
-    pub encoding: Encoding,
-    /// The beyond-horizon policy.
-    pub beyond: BeyondHorizon,
-}
-
-impl Default for EncodeOptions {
-    fn default() -> Self {
-        EncodeOptions {
-            encoding: Encoding::Boolean,
-            beyond: BeyondHorizon::Optimistic,
-        }
-    }
-}
-
-/// Size of the part of the model one requirement added.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RequirementStats {
-    /// The requirement.
-    pub name: String,
-    /// Rows added.
-    pub rows: usize,
-    /// Binary columns added.
-    pub binaries: usize,
-    /// Continuous columns added.
-    pub continuous: usize,
-}
-
-/// The big-M constants used, smallest and largest.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BigMRange {
-    /// Smallest constant.
-    pub min: f64,
-    /// Largest constant.
-    pub max: f64,
-    /// A row that uses the largest one.
-    pub max_row: String,
-}
-
-/// A big-M constant above [`LARGE_BIG_M`].
-#[derive(Clone, Debug, PartialEq, thiserror::Error, miette::Diagnostic)]
-#[error("big-M constant {value:.3e} in row `{row}` is large for the solver's tolerances")]
-#[diagnostic(
-    code(stlc::lower::large_big_m),
-    severity(Warning),
-    help("tighten the declared ranges of the signals in this predicate")
-)]
-pub struct LargeBigM {
-    /// The constant.
-    pub value: f64,
-    /// The row.
-    pub row: String,
-    /// The predicate.
-    #[label("big-M derived from the bounds of this predicate")]
-    pub at: crate::span::Span,
-}
-
-/// What [`encode`] added.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Encoded {
-    /// The robustness column, in the robust encoding.
-    pub rho: Option<VarId>,
-    /// Rows and columns per requirement (shared literals count for the first user).
-    pub requirements: Vec<RequirementStats>,
-    /// The big-M constants used, if any.
-    pub big_m: Option<BigMRange>,
-    /// Big-M constants above [`LARGE_BIG_M`] (at most one per predicate node).
-    pub warnings: Vec<LargeBigM>,
-    /// Distinct (predicate, sample) pairs the requirements reach: the binary count of the
-    /// standard encoding with one binary per predicate per sample.
-    pub predicate_samples: usize,
-}
+/// Upper limit of the memo tables' initial capacity (entries), so that a long run does not
+/// reserve memory for pairs it never visits.
+const MAX_PRESIZE: usize = 1 << 14;
 
 /// Encodes every requirement of `program`, evaluated at sample 0, over `source` into `model`.
 pub fn encode(
@@ -145,19 +46,25 @@ pub fn encode(
     model: &mut MilpModel,
     opts: &EncodeOptions,
 ) -> Result<Encoded, EncodeError> {
+    // Most (node, sample) pairs are visited: size the tables once instead of rehashing.
+    let capacity = program
+        .nodes
+        .len()
+        .saturating_mul(program.end as usize + 1)
+        .min(MAX_PRESIZE);
     let mut enc = Encoder {
         program,
         source,
         model,
         opts: *opts,
-        preds: HashMap::new(),
-        folds: HashMap::new(),
-        choices: HashMap::new(),
-        enforced: HashSet::new(),
+        preds: HashMap::with_capacity_and_hasher(capacity / 2, Default::default()),
+        folds: HashMap::with_capacity_and_hasher(capacity, Default::default()),
+        choices: HashMap::with_capacity_and_hasher(capacity / 4, Default::default()),
+        enforced: HashSet::with_capacity_and_hasher(capacity, Default::default()),
         rho: None,
         requirement: 0,
         big_m: None,
-        warned: HashSet::new(),
+        warned: HashSet::default(),
         warnings: Vec::new(),
     };
     enc.run()
@@ -372,20 +279,22 @@ impl Encoder<'_> {
 
     // ---- folding ---------------------------------------------------------------------------
 
-    fn pred_value(&mut self, node: NodeId, k: u32) -> Result<PredVal, EncodeError> {
-        if let Some(v) = self.preds.get(&(node, k)) {
-            return Ok(v.clone());
+    fn pred_value(&mut self, node: NodeId, k: u32) -> Result<&PredVal, EncodeError> {
+        if !self.preds.contains_key(&(node, k)) {
+            let program = self.program;
+            let value = match program.node(node) {
+                Some(n) => match &n.kind {
+                    NodeKind::Pred(pred) => self.evaluate(pred, k, n.span)?,
+                    _ => PredVal::Const(f64::NEG_INFINITY),
+                },
+                None => PredVal::Const(f64::NEG_INFINITY),
+            };
+            self.preds.insert((node, k), value);
         }
-        let program = self.program;
-        let Some(n) = program.node(node) else {
-            return Ok(PredVal::Const(f64::NEG_INFINITY));
-        };
-        let NodeKind::Pred(pred) = &n.kind else {
-            return Ok(PredVal::Const(f64::NEG_INFINITY));
-        };
-        let value = self.evaluate(pred, k, n.span)?;
-        self.preds.insert((node, k), value.clone());
-        Ok(value)
+        Ok(self
+            .preds
+            .get(&(node, k))
+            .unwrap_or(&PredVal::Const(f64::NEG_INFINITY)))
     }
 
     fn evaluate(
@@ -455,7 +364,13 @@ impl Encoder<'_> {
                 };
                 let strict = self.strict(node);
                 let holds = |v: f64| if strict { v > 0.0 } else { v >= 0.0 };
-                match self.pred_value(node, k)? {
+                let value = match self.pred_value(node, k)? {
+                    PredVal::Beyond => PredVal::Beyond,
+                    PredVal::Const(v) => PredVal::Const(*v),
+                    // Only the bounds are needed here: an empty expression stands in.
+                    PredVal::Expr(_, lo, hi) => PredVal::Expr(LinExpr::new(), *lo, *hi),
+                };
+                match value {
                     PredVal::Beyond => Fold::Const(beyond),
                     PredVal::Const(v) if self.robust() => Fold::Const(v),
                     PredVal::Const(v) => Fold::Const(if holds(v) {
@@ -522,13 +437,24 @@ impl Encoder<'_> {
         }
     }
 
-    fn item_label(&self, item: Item) -> String {
+    /// Appends `<op><node>.t<k>` (and `.s<t>` for a term) to `out`: one buffer per name, since
+    /// names are a good part of the encoder's time.
+    fn write_label(&self, out: &mut String, item: Item) {
+        use std::fmt::Write as _;
         let (node, k, t) = Self::node_of(item);
-        let kind = self.program.kind_name(node);
-        match t {
-            None => format!("{kind}{}.t{k}", node.0),
-            Some(t) => format!("{kind}{}.t{k}.s{t}", node.0),
+        out.push_str(self.program.kind_name(node));
+        let _ = write!(out, "{}.t{k}", node.0);
+        if let Some(t) = t {
+            let _ = write!(out, ".s{t}");
         }
+    }
+
+    /// `<prefix><op><node>.t<k>`, the name of an auxiliary column.
+    fn item_label(&self, prefix: &str, item: Item) -> String {
+        let mut out = String::with_capacity(24);
+        out.push_str(prefix);
+        self.write_label(&mut out, item);
+        out
     }
 
     fn origin(&self, item: Item) -> Origin {
@@ -548,7 +474,11 @@ impl Encoder<'_> {
             .requirements
             .get(self.requirement)
             .map_or("spec", |r| r.name.as_str());
-        format!("{spec}.{}", self.item_label(item))
+        let mut out = String::with_capacity(spec.len() + 24);
+        out.push_str(spec);
+        out.push('.');
+        self.write_label(&mut out, item);
+        out
     }
 
     fn add_ge(&mut self, item: Item, expr: LinExpr, lo: f64) {
@@ -696,17 +626,18 @@ impl Encoder<'_> {
         }
         match self.shape(item) {
             Shape::Const(_) => Ok(()),
-            Shape::Pred(node, k) => match self.pred_value(node, k)? {
-                PredVal::Expr(e, _, _) => {
-                    let theta = if self.robust() {
-                        0.0
-                    } else {
-                        self.threshold(node)
-                    };
-                    self.leaf_row(lit, item, e, theta)
-                }
-                PredVal::Const(_) | PredVal::Beyond => Ok(()),
-            },
+            Shape::Pred(node, k) => {
+                let PredVal::Expr(e, _, _) = self.pred_value(node, k)? else {
+                    return Ok(());
+                };
+                let e = e.clone();
+                let theta = if self.robust() {
+                    0.0
+                } else {
+                    self.threshold(node)
+                };
+                self.leaf_row(lit, item, e, theta)
+            }
             Shape::All(items) => {
                 for child in items {
                     self.imply(lit, child)?;
@@ -728,8 +659,24 @@ impl Encoder<'_> {
         self.model.add_ge(name, lit.expr.scaled(-1.0), 0.0, origin);
     }
 
+    /// Whether `shape(item)` is [`Shape::Any`], without building it.
     fn is_disjunctive(&self, item: Item) -> bool {
-        matches!(self.shape(item), Shape::Any(_))
+        match item {
+            Item::At(node, _) => matches!(
+                self.node_kind(node),
+                Some(
+                    NodeKind::Or(_)
+                        | NodeKind::Eventually(..)
+                        | NodeKind::Once(..)
+                        | NodeKind::Until(..)
+                        | NodeKind::Since(..)
+                )
+            ),
+            Item::Term { node, .. } => matches!(
+                self.node_kind(node),
+                Some(NodeKind::Release(..) | NodeKind::Trigger(..))
+            ),
+        }
     }
 
     fn disjunction(&mut self, lit: &Lit, item: Item, items: &[Item]) -> Result<(), EncodeError> {
@@ -803,13 +750,12 @@ impl Encoder<'_> {
             Fold::Const(c) if c == f64::INFINITY => Lit::one(),
             Fold::Const(c) if c == f64::NEG_INFINITY => Lit::zero(),
             _ => {
-                let name = self.item_label(item);
                 let origin = self.origin(item);
                 match self.shape(item) {
                     Shape::Any(items) => {
                         // Continuous: z <= sum of the operands' literals.
                         let z = self.model.add_var(
-                            format!("z.{name}"),
+                            self.item_label("z.", item),
                             VarKind::Continuous,
                             0.0,
                             1.0,
@@ -833,7 +779,7 @@ impl Encoder<'_> {
                     }
                     Shape::Pred(..) | Shape::All(_) | Shape::Const(_) => {
                         let b = self.model.add_var(
-                            format!("b.{name}"),
+                            self.item_label("b.", item),
                             VarKind::Binary,
                             0.0,
                             1.0,

@@ -18,6 +18,7 @@ pub mod encode;
 pub mod error;
 pub mod highs;
 pub mod model;
+mod options;
 pub mod predictor;
 pub mod print;
 pub mod source;

@@ -4,7 +4,9 @@
 //! columns, rows and objective terms). Output: a [`MilpModel`] that the printers write as
 //! listing/LP/MPS text and that [`crate::milp::solve`] hands to HiGHS.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::FxHashMap;
 
 use crate::hir::{FormulaId, SignalId};
 use crate::span::Span;
@@ -222,7 +224,7 @@ pub struct MilpModel {
     sense: Sense,
     /// Names in use, for both columns and rows (LP files want them unique within each kind;
     /// one table is simpler and keeps listings unambiguous). Value: repeats seen so far.
-    names: HashMap<String, u32>,
+    names: FxHashMap<String, u32>,
 }
 
 impl MilpModel {
