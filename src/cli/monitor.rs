@@ -209,19 +209,12 @@ fn unknown_requirement_help(spec: &Spec, name: &str) -> String {
         .map(|n| format!("`{n}`"))
         .collect::<Vec<_>>()
         .join(", ");
-    let closest = names
-        .iter()
-        .map(|n| (strsim::jaro_winkler(name, n), n))
-        .filter(|(s, _)| *s >= SUGGESTION_SIMILARITY)
-        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let closest = crate::check::suggest::closest(name, names.iter().copied());
     match closest {
-        Some((_, n)) => format!("did you mean `{n}`? the declared specs are {list}"),
+        Some(n) => format!("did you mean `{n}`? the declared specs are {list}"),
         None => format!("the declared specs are {list}"),
     }
 }
-
-/// Jaro-Winkler similarity above which a requirement name is suggested.
-const SUGGESTION_SIMILARITY: f64 = 0.8;
 
 /// Number of samples of a run that ends `end` seconds after the first row.
 fn end_len(end: f64, period: f64, times: &[f64]) -> Result<usize, MonitorError> {

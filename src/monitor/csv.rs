@@ -71,7 +71,7 @@ pub fn read_csv(
                 return Err(MissingColumn {
                     path: path.to_owned(),
                     name: name.to_owned(),
-                    help: missing_column_help(name, &header),
+                    help: missing_column_help(spec, name, &header),
                 }
                 .into());
             }
@@ -149,13 +149,14 @@ fn parse_finite(cell: &[u8]) -> Option<f64> {
         .filter(|v| v.is_finite())
 }
 
-fn missing_column_help(name: &str, header: &[String]) -> String {
+fn missing_column_help(spec: &Spec, name: &str, header: &[String]) -> String {
     let signals: Vec<&String> = header.iter().skip(1).collect();
-    let closest = signals
+    // A column named after another declared signal is that signal, not a typo of this one.
+    let unclaimed = signals
         .iter()
-        .map(|h| (strsim::jaro_winkler(name, h), h))
-        .filter(|(score, _)| *score >= SUGGESTION_SIMILARITY)
-        .max_by(|a, b| a.0.total_cmp(&b.0));
+        .map(|h| h.as_str())
+        .filter(|h| spec.signal_by_name(h).is_none());
+    let closest = crate::check::suggest::closest(name, unclaimed);
     let list = signals
         .iter()
         .map(|h| format!("`{h}`"))
@@ -167,10 +168,7 @@ fn missing_column_help(name: &str, header: &[String]) -> String {
         format!("the signal columns are {list}")
     };
     match closest {
-        Some((_, h)) => format!("did you mean `{h}`? {present}"),
+        Some(h) => format!("did you mean `{h}`? {present}"),
         None => format!("add a column `{name}`; {present}"),
     }
 }
-
-/// Jaro-Winkler similarity above which a column name is suggested for a missing one.
-const SUGGESTION_SIMILARITY: f64 = 0.8;
