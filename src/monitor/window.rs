@@ -75,25 +75,37 @@ pub(crate) fn sliding_in_place<D: Copy>(y: &mut [D], w: usize, op: impl Fn(D, D)
     let mut head: Vec<D> = Vec::with_capacity(w);
     let mut rest = y;
     while let Some((block, tail)) = rest.split_at_mut_checked(w.min(rest.len())) {
-        if block.is_empty() {
+        let next = tail.get(..w.min(tail.len())).unwrap_or(&[]);
+        let (Some((last, body)), Some((&first, next_rest))) =
+            (block.split_last_mut(), next.split_first())
+        else {
+            // The last block: its windows end inside it.
+            suffix_in_place(block, &op);
             break;
+        };
+        // The tail scan of this block and the head scan of the next are independent chains;
+        // running them in one loop lets the CPU overlap their latencies.
+        let mut tail_acc = *last;
+        let mut head_acc = first;
+        head.clear();
+        head.push(head_acc);
+        let mut body_rev = body.iter_mut().rev();
+        // `next_rest` first: `zip` stops on it without taking an element of `body_rev`.
+        for (&x, v) in next_rest.iter().zip(&mut body_rev) {
+            tail_acc = op(*v, tail_acc);
+            *v = tail_acc;
+            head_acc = op(head_acc, x);
+            head.push(head_acc);
         }
-        suffix_in_place(block, &op);
-        let mut it = tail.iter().take(w);
-        if let Some(&first) = it.next() {
-            head.clear();
-            let mut acc = first;
-            head.push(acc);
-            for &v in it {
-                acc = op(acc, v);
-                head.push(acc);
-            }
-            head.resize(w, acc);
-            // The window at `block[k]`, k >= 1, is block[k..] plus the first k values of
-            // the next block.
-            for (o, &h) in block.iter_mut().skip(1).zip(head.iter()) {
-                *o = op(*o, h);
-            }
+        for v in body_rev {
+            tail_acc = op(*v, tail_acc);
+            *v = tail_acc;
+        }
+        head.resize(w, head_acc);
+        // The window at `block[k]`, k >= 1, is block[k..] plus the first k values of the
+        // next block.
+        for (o, &h) in block.iter_mut().skip(1).zip(head.iter()) {
+            *o = op(*o, h);
         }
         rest = tail;
     }
@@ -232,6 +244,40 @@ mod tests {
                     "len {len} w {w}"
                 );
             }
+        }
+    }
+
+    fn naive_until(p: &[f64], q: &[f64], lo: usize, hi: Option<usize>) -> Vec<f64> {
+        let n = p.len();
+        (0..n)
+            .map(|i| {
+                let last = hi.map_or(n - 1, |hi| (i + hi).min(n - 1));
+                (i + lo..=last)
+                    .map(|t| {
+                        let inner = p[i..t].iter().copied().fold(f64::INFINITY, f64::min);
+                        q[t].min(inner)
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        /// Long signals and wide windows (many blocks, partial last blocks, windows wider
+        /// than the signal), which the formula-level properties reach less often.
+        #[test]
+        fn sliding_and_until_match_naive(
+            y in proptest::collection::vec(-50i32..50, 0..300),
+            z in proptest::collection::vec(-50i32..50, 300),
+            w in 1usize..120,
+            lo in 0usize..40,
+            end in proptest::bool::weighted(0.2),
+        ) {
+            let y: Vec<f64> = y.into_iter().map(f64::from).collect();
+            proptest::prop_assert_eq!(sliding(&y, w, f64::meet), naive_sliding(&y, w));
+            let q: Vec<f64> = z.into_iter().take(y.len()).map(f64::from).collect();
+            let hi = (!end).then_some(lo + w - 1);
+            proptest::prop_assert_eq!(until(&y, &q, lo, hi), naive_until(&y, &q, lo, hi));
         }
     }
 
