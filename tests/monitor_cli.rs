@@ -15,7 +15,11 @@ fn fixture(name: &str) -> PathBuf {
 }
 
 fn args(extra: &[&str]) -> monitor::Args {
-    let spec = fixture("simple.stl");
+    args_for("simple.stl", extra)
+}
+
+fn args_for(spec: &str, extra: &[&str]) -> monitor::Args {
+    let spec = fixture(spec);
     let mut argv: Vec<String> = vec!["stlc".into(), "monitor".into(), spec.display().to_string()];
     argv.extend(extra.iter().map(|s| (*s).to_owned()));
     match Cli::try_parse_from(argv).unwrap().command {
@@ -200,6 +204,33 @@ fn unknown_spec_name_suggests_the_closest() {
 fn missing_trace_file_is_a_usage_error() {
     let (code, _, exit) = fail("does_not_exist.csv", &[]);
     assert_eq!(code, "stlc::monitor::io");
+    assert_eq!(exit, 2);
+}
+
+#[test]
+fn iff_scoring_option() {
+    let trace = fixture("simple.csv").display().to_string();
+    let run_iff = |extra: &[&str]| {
+        let mut all = vec!["--trace", trace.as_str()];
+        all.extend_from_slice(extra);
+        let mut out = Vec::new();
+        let exit = monitor::run(&args_for("iff.stl", &all), &mut out).unwrap();
+        (exit, String::from_utf8(out).unwrap())
+    };
+    // x = 3: both sides hold (robustness 2 and 1); RTAMT scores -|2 - 1|.
+    let (exit, out) = run_iff(&[]);
+    assert_eq!(exit, Exit::Success);
+    assert_eq!(out, "spec  satisfied  robustness\nsame  yes        -1\n");
+    let (_, out) = run_iff(&["--iff", "sound"]);
+    assert_eq!(out, "spec  satisfied  robustness\nsame  yes        1\n");
+}
+
+#[test]
+fn unwritable_full_output_is_an_io_error() {
+    let bad = fixture("no_such_dir/full.csv").display().to_string();
+    let (code, msg, exit) = fail("simple.csv", &["--full", &bad]);
+    assert_eq!(code, "stlc::monitor::io");
+    assert!(msg.starts_with("cannot write `"), "{msg}");
     assert_eq!(exit, 2);
 }
 

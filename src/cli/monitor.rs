@@ -93,6 +93,20 @@ pub struct ShortTrace {
     pub len: usize,
 }
 
+/// A trace that cannot be opened, or an output that cannot be written.
+#[derive(Debug, Error, Diagnostic)]
+#[error("cannot {action} `{path}`: {source}")]
+#[diagnostic(code(stlc::monitor::io), help("check the path and its permissions"))]
+pub struct Io {
+    /// The file.
+    pub path: String,
+    /// `read` or `write`.
+    pub action: &'static str,
+    /// The I/O error.
+    #[source]
+    pub source: std::io::Error,
+}
+
 /// Runs `stlc monitor`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let loaded = load_spec(
@@ -111,11 +125,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let signals = monitor::signals_used(spec, &roots);
 
     let path = args.trace.display().to_string();
-    let file = std::fs::File::open(&args.trace).map_err(|e| {
-        CliError::usage(miette::miette!(
-            code = "stlc::monitor::io",
-            "cannot open the trace `{path}`: {e}"
-        ))
+    let file = std::fs::File::open(&args.trace).map_err(|source| {
+        CliError::usage(Io {
+            path: path.clone(),
+            action: "read",
+            source,
+        })
     })?;
     let csv = monitor::read_csv(std::io::BufReader::new(file), &path, spec, &signals)
         .map_err(CliError::input)?;
@@ -159,7 +174,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         CliError::input(miette::Report::new(e).with_source_code(source))
     })?;
 
-    let io = |e: std::io::Error| CliError::usage(miette::miette!("cannot write the output: {e}"));
+    let io = |source| {
+        CliError::usage(Io {
+            path: "standard output".to_owned(),
+            action: "write",
+            source,
+        })
+    };
     match args.format {
         Format::Text => write_text(out, &verdicts).map_err(io)?,
         Format::Json => write_json(out, &verdicts).map_err(io)?,
@@ -350,20 +371,20 @@ fn write_full(
     times: &[f64],
     verdicts: &[FullVerdict],
 ) -> Result<(), CliError> {
-    let shown = path.display().to_string();
-    let io = |e: &dyn std::fmt::Display| {
-        CliError::usage(miette::miette!(
-            code = "stlc::monitor::io",
-            "cannot write `{shown}`: {e}"
-        ))
+    let io = |e: csv::Error| {
+        CliError::usage(Io {
+            path: path.display().to_string(),
+            action: "write",
+            source: e.into(),
+        })
     };
-    let mut w = csv::Writer::from_path(path).map_err(|e| io(&e))?;
+    let mut w = csv::Writer::from_path(path).map_err(io)?;
     let mut header = vec!["time".to_owned()];
     for v in verdicts {
         header.push(format!("{}.robustness", v.name));
         header.push(format!("{}.satisfied", v.name));
     }
-    w.write_record(&header).map_err(|e| io(&e))?;
+    w.write_record(&header).map_err(io)?;
     let mut row: Vec<String> = Vec::with_capacity(header.len());
     for (k, &t) in times.iter().enumerate() {
         row.clear();
@@ -374,8 +395,8 @@ fn write_full(
             ));
             row.push(v.satisfied.get(k).copied().unwrap_or(false).to_string());
         }
-        w.write_record(&row).map_err(|e| io(&e))?;
+        w.write_record(&row).map_err(io)?;
     }
-    w.flush().map_err(|e| io(&e))?;
+    w.flush().map_err(|e| io(e.into()))?;
     Ok(())
 }
