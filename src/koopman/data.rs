@@ -22,6 +22,13 @@ pub const PAPER_P_OFF: f64 = 0.2;
 /// The paper's (constant) ambient temperature (degC).
 pub const PAPER_W0: f64 = 10.0;
 
+/// Integrator tolerance (relative and absolute) for generating training data: 1e-7 of a
+/// 10..45 degC state is below 5e-6 degC, three orders of magnitude under the one-step output
+/// error of the paper's predictor (about 2.5e-3 degC, `stlc fit`'s validation), so the data
+/// error cannot show in the fit, and it saves about 30 % of the integration work of the
+/// default tolerance (measured: 721 against 1022 right-hand-side evaluations per 60 s step).
+pub const DATA_TOLERANCE: f64 = 1e-7;
+
 /// How to draw random transitions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sampling {
@@ -112,7 +119,11 @@ pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, Koopm
             (x, u)
         })
         .collect();
-    let opts = IntegratorOptions::default();
+    let opts = IntegratorOptions {
+        rtol: DATA_TOLERANCE,
+        atol: DATA_TOLERANCE,
+        ..IntegratorOptions::default()
+    };
     let x1: Vec<Vec<f64>> = draws
         .par_iter()
         .map(|(x, u)| {

@@ -1,20 +1,26 @@
 //! Zero-order-hold integration of a [`Plant`] over one sampling period: `(x, u, w, dt)` →
 //! [`PlantStep`] (end state and the minimum of the output over the period).
 //!
-//! The integrator is Kværnø's ESDIRK 5(4) with 7 stages (`kvaerno745` of the
-//! `differential-equations` crate): implicit, L-stable, stiffly accurate, adaptive, with a
-//! cubic Hermite dense output. The printed coefficient set has eigenvalues near -3000 1/s
-//! and the reconstructed one near -3.9 1/s against a 60 s period, so the problem is stiff on
-//! the scale of a period and an explicit method would be limited by stability, not
-//! accuracy. The Jacobian handed to the Newton iterations is the exact derivative of the
-//! polynomial terms. (The crate's RADAU5 was tried first and rejected: its error did not
-//! decrease with the tolerance on this plant; docs/plant.md has the measurements.)
+//! Two integrators of the `differential-equations` crate, chosen per step by a stiffness
+//! test ([`Method::Auto`]):
+//!
+//! - explicit: Dormand and Prince's DOP853 (order 8, adaptive, dense output of order 7), for
+//!   steps on which the plant is only mildly stiff: the reconstructed warm-water plant has
+//!   eigenvalues down to about -3.9 1/s, so a 60 s step needs about 50 stability-limited
+//!   steps, which is cheaper than any implicit method of the crate;
+//! - implicit: Kværnø's ESDIRK 5(4) with 7 stages (`kvaerno745`: L-stable, stiffly
+//!   accurate, cubic Hermite dense output), with the exact Jacobian of the polynomial
+//!   terms, for stiff steps such as the printed coefficient set (`table-a`, eigenvalues near
+//!   -3000 1/s, where an explicit method would need some 10^5 steps per period).
+//!
+//! The crate's RADAU5 was tried first and rejected: on this plant its error did not
+//! decrease with the tolerance (docs/plant.md has the measurements).
 
 use differential_equations::error::Error as DeError;
 use differential_equations::interpolate::Interpolation;
 use differential_equations::linalg::{Matrix, MatrixStorage};
-use differential_equations::methods::DiagonallyImplicitRungeKutta;
-use differential_equations::ode::{ODE, solve_ode};
+use differential_equations::methods::{DiagonallyImplicitRungeKutta, ExplicitRungeKutta};
+use differential_equations::ode::{ODE, OrdinaryNumericalMethod, solve_ode};
 use differential_equations::prelude::{ControlFlag, Solout, Solution};
 
 use super::error::{IntegratorFailure, PlantError};
@@ -22,8 +28,8 @@ use super::model::{Compiled, Plant};
 
 /// Default relative tolerance of the integrator. Chosen so that the 1200 s open-loop run
 /// stays within a relative error of 1e-8 of a reference at [`REFERENCE_RTOL`] (checked by
-/// the test `integrator_meets_accuracy_on_1200_s_run`), at a cost well under 0.5 ms per
-/// 60 s step (measured in `benches/plant.rs`).
+/// the test `integrator_meets_accuracy_on_1200_s_run`) at the lowest cost (measured in
+/// `benches/plant.rs` and docs/plant.md).
 pub const DEFAULT_RTOL: f64 = 1e-9;
 /// Default absolute tolerance (state units, degC for the presets): temperatures are of
 /// order 10..50, so this is the relative tolerance in absolute terms.
@@ -33,11 +39,6 @@ pub const DEFAULT_ATOL: f64 = 1e-9;
 /// order 3000 1/s x 10 degC, so the rounding error of `f` alone (about 3e-12 degC/s) exceeds
 /// a 1e-12 error budget on steps longer than a second and the step size collapses.
 pub const REFERENCE_RTOL: f64 = 1e-11;
-/// Points at which the dense output is sampled inside every accepted integrator step to
-/// find the minimum of the output (besides both ends of the step). The dense output of
-/// the method is a cubic Hermite polynomial; 8 interior samples bound the error of the minimum far below the
-/// integration tolerance for the smooth trajectories of thermal plants.
-pub const DENSE_OUTPUT_SAMPLES: usize = 8;
 /// The largest number of states the integrator is instantiated for (the integrator works
 /// on fixed-size arrays; the warm-water plant has 6).
 pub const MAX_STATES: usize = 12;
@@ -48,6 +49,29 @@ pub const MAX_STATES: usize = 12;
 /// into a spurious "stiffness" failure; the step count bound still limits the work.
 const MAX_REJECTIONS: usize = 100_000;
 
+/// The real stability boundary of DOP853 (its stability region reaches about -6 on the
+/// negative real axis; Hairer, Norsett and Wanner, Solving ODEs I, Fig. II.10.8).
+const EXPLICIT_STABILITY_BOUNDARY: f64 = 6.0;
+/// [`Method::Auto`] uses the explicit method when a period needs at most this many
+/// stability-limited explicit steps. At 12 evaluations per DOP853 step against roughly 50
+/// (7 stages with Newton iterations) per ESDIRK step, the explicit method wins while its
+/// step count stays within a few times the implicit one's (30 to 120 steps per period at the
+/// default tolerance on the warm-water plant).
+pub const STIFFNESS_STEP_LIMIT: f64 = 400.0;
+
+/// Which integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Per step: explicit unless the Gershgorin bound `rho` of the state Jacobian at the
+    /// start of the step makes `rho * dt / 6` (stability-limited DOP853 steps) exceed
+    /// [`STIFFNESS_STEP_LIMIT`]; an explicit step that detects stiffness is redone implicitly.
+    Auto,
+    /// Always DOP853.
+    Explicit,
+    /// Always ESDIRK 5(4).
+    Implicit,
+}
+
 /// Integrator settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IntegratorOptions {
@@ -55,6 +79,8 @@ pub struct IntegratorOptions {
     pub rtol: f64,
     /// Absolute tolerance (state units).
     pub atol: f64,
+    /// Which integrator.
+    pub method: Method,
 }
 
 impl Default for IntegratorOptions {
@@ -62,6 +88,7 @@ impl Default for IntegratorOptions {
         IntegratorOptions {
             rtol: DEFAULT_RTOL,
             atol: DEFAULT_ATOL,
+            method: Method::Auto,
         }
     }
 }
@@ -72,6 +99,7 @@ impl IntegratorOptions {
         IntegratorOptions {
             rtol: REFERENCE_RTOL,
             atol: REFERENCE_RTOL,
+            method: Method::Auto,
         }
     }
 }
@@ -107,44 +135,78 @@ impl<const N: usize> ODE<f64, [f64; N]> for Held<'_> {
     }
 }
 
-/// Tracks the minimum of the output over the accepted steps via the dense output.
-struct OutputMin<'a> {
+/// Tracks the minimum of the output over the accepted steps: on each step, the exact
+/// minimum of the cubic Hermite interpolant of the output through both ends (values and
+/// slopes `c . f(x)`), which is the dense output of ESDIRK and within the integration error
+/// of DOP853's.
+struct OutputMin<'a, const N: usize> {
     weights: &'a [f64],
+    field: &'a Held<'a>,
     min: f64,
-    dense_failed: bool,
+    /// Output and its slope at the end of the previous accepted step.
+    last: Option<(f64, f64)>,
 }
 
-impl OutputMin<'_> {
-    fn record(&mut self, x: &[f64]) {
-        let y: f64 = self.weights.iter().zip(x).map(|(c, xi)| c * xi).sum();
-        self.min = self.min.min(y);
+impl<const N: usize> OutputMin<'_, N> {
+    fn output(&self, x: &[f64]) -> f64 {
+        self.weights.iter().zip(x).map(|(c, xi)| c * xi).sum()
+    }
+
+    fn slope(&self, x: &[f64; N]) -> f64 {
+        let mut dx = [0.0; N];
+        self.field.diff(0.0, x, &mut dx);
+        self.output(&dx)
     }
 }
 
-impl<const N: usize> Solout<f64, [f64; N]> for OutputMin<'_> {
+/// Minimum over `s in [0, 1]` of the cubic Hermite polynomial with values `y0, y1` and
+/// slopes `d0, d1` (per unit `s`).
+fn hermite_min(y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
+    // p(s) = y0 + d0 s + a s^2 + b s^3
+    let a = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
+    let b = 2.0 * (y0 - y1) + d0 + d1;
+    let p = |s: f64| y0 + s * (d0 + s * (a + s * b));
+    // p'(s) = d0 + 2 a s + 3 b s^2 = 0
+    let mut min = y0.min(y1);
+    let mut consider = |s: f64| {
+        if s > 0.0 && s < 1.0 {
+            min = min.min(p(s));
+        }
+    };
+    if b.abs() > f64::EPSILON * (a.abs() + d0.abs()) {
+        let disc = a * a - 3.0 * b * d0;
+        if disc >= 0.0 {
+            let r = disc.sqrt();
+            consider((-a + r) / (3.0 * b));
+            consider((-a - r) / (3.0 * b));
+        }
+    } else if a != 0.0 {
+        consider(-d0 / (2.0 * a));
+    }
+    min
+}
+
+impl<const N: usize> Solout<f64, [f64; N]> for OutputMin<'_, N> {
     fn solout<I>(
         &mut self,
         t_curr: f64,
         t_prev: f64,
         y_curr: &[f64; N],
         _y_prev: &[f64; N],
-        interpolator: &mut I,
+        _interpolator: &mut I,
         _solution: &mut Solution<f64, [f64; N]>,
     ) -> ControlFlag<f64, [f64; N]>
     where
         I: Interpolation<f64, [f64; N]> + ?Sized,
     {
-        self.record(y_curr);
+        let y = self.output(y_curr);
+        let d = self.slope(y_curr);
         let h = t_curr - t_prev;
-        if h > 0.0 {
-            for k in 1..DENSE_OUTPUT_SAMPLES + 1 {
-                let t = t_prev + h * (k as f64) / ((DENSE_OUTPUT_SAMPLES + 1) as f64);
-                match interpolator.interpolate(t) {
-                    Ok(y) => self.record(&y),
-                    Err(_) => self.dense_failed = true,
-                }
-            }
-        }
+        self.min = match self.last {
+            Some((y0, d0)) if h > 0.0 => self.min.min(hermite_min(y0, d0 * h, y, d * h)),
+            _ => self.min.min(y),
+        };
+        self.last = Some((y, d));
         ControlFlag::Continue
     }
 }
@@ -178,23 +240,50 @@ fn step_n<const N: usize>(
         u,
         w,
     };
-    let mut method = DiagonallyImplicitRungeKutta::kvaerno745()
+    let explicit = match opts.method {
+        Method::Explicit => true,
+        Method::Implicit => false,
+        Method::Auto => {
+            let rho = plant.compiled.spectral_bound(x, u, w);
+            rho * dt_s / EXPLICIT_STABILITY_BOUNDARY <= STIFFNESS_STEP_LIMIT
+        }
+    };
+    if explicit {
+        let method = ExplicitRungeKutta::dop853().rtol(opts.rtol).atol(opts.atol);
+        match run(method, plant, &field, &y0, dt_s) {
+            Err(PlantError::Integrator {
+                reason: IntegratorFailure::Stiffness,
+                ..
+            }) if opts.method == Method::Auto => {}
+            other => return other,
+        }
+    }
+    let method = DiagonallyImplicitRungeKutta::kvaerno745()
         .rtol(opts.rtol)
         .atol(opts.atol)
         .max_rejects(MAX_REJECTIONS);
-    let mut tracker = OutputMin {
+    run(method, plant, &field, &y0, dt_s)
+}
+
+/// Integrates `field` over `[0, dt_s]` from `y0` with `method`, tracking the output minimum.
+fn run<const N: usize, M>(
+    mut method: M,
+    plant: &Plant,
+    field: &Held<'_>,
+    y0: &[f64; N],
+    dt_s: f64,
+) -> Result<PlantStep, PlantError>
+where
+    M: OrdinaryNumericalMethod<f64, [f64; N]> + Interpolation<f64, [f64; N]>,
+{
+    let mut tracker = OutputMin::<N> {
         weights: &plant.output.coefficients,
+        field,
         min: f64::INFINITY,
-        dense_failed: false,
+        last: None,
     };
-    solve_ode(&mut method, &field, 0.0, dt_s, &y0, &mut tracker).map_err(|e| failure(&e))?;
-    if tracker.dense_failed {
-        return Err(PlantError::Integrator {
-            t_s: dt_s,
-            reason: IntegratorFailure::DenseOutput,
-        });
-    }
-    let end = differential_equations::ode::OrdinaryNumericalMethod::y(&method);
+    solve_ode(&mut method, field, 0.0, dt_s, y0, &mut tracker).map_err(|e| failure(&e))?;
+    let end = method.y();
     if end.iter().any(|v| !v.is_finite()) || !tracker.min.is_finite() {
         return Err(PlantError::Diverged);
     }

@@ -17,7 +17,7 @@ pub use equilibrium::{EQUILIBRIUM_MAX_ITER, EQUILIBRIUM_TOL};
 pub use error::{IntegratorFailure, PlantError};
 pub use file::{DEFAULT_PRESET, PRESETS, SCHEMA, SCHEMA_VERSION};
 pub use integrate::{
-    DEFAULT_ATOL, DEFAULT_RTOL, DENSE_OUTPUT_SAMPLES, IntegratorOptions, MAX_STATES, PlantStep,
-    REFERENCE_RTOL, Trajectory,
+    DEFAULT_ATOL, DEFAULT_RTOL, IntegratorOptions, MAX_STATES, Method, PlantStep, REFERENCE_RTOL,
+    STIFFNESS_STEP_LIMIT, Trajectory,
 };
 pub use model::{Jacobian, Output, Plant, Term, Variable};

@@ -40,6 +40,17 @@ pub struct Term {
     pub label: Option<String>,
 }
 
+/// `x^p`, with the small powers of polynomial models multiplied out (`powi` is a call).
+fn power(x: f64, p: u32) -> f64 {
+    match p {
+        0 => 1.0,
+        1 => x,
+        2 => x * x,
+        3 => x * x * x,
+        _ => x.powi(p as i32),
+    }
+}
+
 /// A monomial in sparse form: `(variable index, power)` pairs with nonzero powers.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Monomial {
@@ -62,7 +73,7 @@ impl Monomial {
     /// monomials built by [`Plant`], whose indices are checked at load time).
     pub(crate) fn eval(&self, v: &[f64]) -> f64 {
         self.factors.iter().fold(1.0, |acc, &(j, p)| {
-            acc * v.get(j).copied().unwrap_or(0.0).powi(p as i32)
+            acc * power(v.get(j).copied().unwrap_or(0.0), p)
         })
     }
 
@@ -77,7 +88,7 @@ impl Monomial {
                 Some(1) => w,
                 Some(_) => 0.0,
             };
-            acc * value.powi(p as i32)
+            acc * power(value, p)
         })
     }
 
@@ -164,6 +175,19 @@ impl Compiled {
                 *o += t.coefficient * t.monomial.eval_split(x, u, w);
             }
         }
+    }
+
+    /// Gershgorin bound on the spectral radius of df/dx: `max_i sum_j |df_i/dx_j|` (1/s).
+    pub(crate) fn spectral_bound(&self, x: &[f64], u: f64, w: f64) -> f64 {
+        let mut rows = vec![0.0_f64; self.n];
+        let mut jac = vec![0.0_f64; self.n * self.n];
+        self.jacobian_x_row_major(x, u, w, &mut jac);
+        for (k, v) in jac.iter().enumerate() {
+            if let Some(r) = rows.get_mut(k / self.n.max(1)) {
+                *r += v.abs();
+            }
+        }
+        rows.into_iter().fold(0.0, f64::max)
     }
 
     /// The full Jacobian df/d(x, u, w): an `n x (n + 2)` matrix.
