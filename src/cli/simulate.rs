@@ -35,10 +35,10 @@ pub struct Args {
     /// Constant disturbance (ambient temperature, degC) where the schedule gives none.
     #[arg(long, default_value_t = DEFAULT_W)]
     pub w: f64,
-    /// Sampling period (seconds; `60`, `60 s` or `1 min`).
+    /// Sampling period (`60 s`, `1 min`, or plain seconds).
     #[arg(long, default_value = "60 s", value_parser = parse_seconds)]
     pub period: f64,
-    /// Duration of the run (seconds; `1200`, `1200 s` or `20 min`); with `--inputs`, the
+    /// Duration of the run (`1200 s`, `20 min`, or plain seconds); with `--inputs`, the
     /// schedule's length decides.
     #[arg(long, default_value = "1200 s", value_parser = parse_seconds)]
     pub duration: f64,
@@ -47,25 +47,18 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-/// Parses a duration in seconds: a number with an optional unit `s`, `min` or `h`.
+/// Parses a duration: a time literal of the spec language (`1200 s`, `20 min`, `1.5 h`, see
+/// [`crate::syntax::parse_time_literal`]) or a plain number of seconds; it must be positive.
 pub fn parse_seconds(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let split = t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len());
-    let (number, unit) = t.split_at(split);
-    let value: f64 = number
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{text}` is not a duration (e.g. `1200 s`)"))?;
-    let scale = match unit.trim() {
-        "" | "s" => 1.0,
-        "min" => 60.0,
-        "h" => 3600.0,
-        other => return Err(format!("unknown time unit `{other}` (use s, min or h)")),
+    let seconds = match text.trim().parse::<f64>() {
+        Ok(v) => v,
+        Err(_) => crate::syntax::parse_time_literal(text).map_err(|e| e.to_string())?,
     };
-    if !(value.is_finite() && value > 0.0) {
-        return Err(format!("`{text}` is not a positive duration"));
+    if seconds.is_finite() && seconds > 0.0 {
+        Ok(seconds)
+    } else {
+        Err(format!("`{text}` is not a positive duration"))
     }
-    Ok(value * scale)
 }
 
 /// Reads an input schedule: header with `u` and optionally `w`, one row per period.
