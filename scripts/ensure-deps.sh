@@ -5,8 +5,11 @@ set -euo pipefail
 
 missing=()
 command -v cmake >/dev/null 2>&1 || missing+=(cmake)
-# bindgen (used by highs-sys) loads libclang at build time.
-if ! ldconfig -p 2>/dev/null | grep -q 'libclang.*\.so' && ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1; then
+# bindgen (run by highs-sys) needs libclang and clang's builtin headers, which the -dev package
+# brings; a bare libclang runtime is not enough.
+if command -v dpkg >/dev/null 2>&1; then
+  dpkg -s libclang-dev >/dev/null 2>&1 || missing+=(libclang-dev)
+elif ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1; then
   missing+=(libclang-dev)
 fi
 command -v cargo >/dev/null 2>&1 || { echo "ensure-deps: cargo not found; install Rust with rustup (https://rustup.rs)" >&2; exit 1; }
