@@ -113,3 +113,16 @@ fn codes_are_stable() {
     );
     assert_eq!(code("time,x\n"), "stlc::monitor::empty_trace");
 }
+
+proptest::proptest! {
+    /// Arbitrary bytes (and near-CSV text) never panic the reader: a trace or a typed error.
+    #[test]
+    fn any_input_gives_a_trace_or_an_error(
+        bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..200),
+        text in "(time,x,y\n)?([0-9.eE+-]{0,4}(,[0-9a-z.-]{0,4}){0,3}\n){0,6}",
+    ) {
+        let ids = [SignalId(0), SignalId(1)];
+        let _ = monitor::read_csv(bytes.as_slice(), "t.csv", &spec(1.0), &ids);
+        let _ = monitor::read_csv(text.as_bytes(), "t.csv", &spec(1.0), &ids);
+    }
+}
