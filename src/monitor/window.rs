@@ -179,29 +179,41 @@ fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
     for ((block, (pb, qb)), next) in blocks.zip(nexts) {
         suffix_p.clear();
         suffix_p.resize(block.len(), D::TOP);
+        // Backward over this block: R (until restarted at the block end) and S (suffix min
+        // of p); forward over the next block: G. The chains are independent, so the first
+        // loop runs them side by side for the CPU to overlap.
         let mut r = D::BOTTOM;
         let mut s = D::TOP;
-        for ((o, sp), (&pj, &qj)) in block
+        let mut back = block
             .iter_mut()
             .zip(suffix_p.iter_mut())
             .zip(pb.iter().zip(qb.iter()))
-            .rev()
-        {
+            .rev();
+        head.clear();
+        if let Some((pn, qn)) = next {
+            let mut g = D::BOTTOM;
+            let mut inner = D::TOP;
+            // The next block first: `zip` stops on it without taking an element of `back`.
+            for ((&pt, &qt), ((o, sp), (&pj, &qj))) in pn.iter().zip(qn.iter()).zip(&mut back) {
+                r = qj.join(pj.meet(r));
+                s = pj.meet(s);
+                *o = r;
+                *sp = s;
+                g = g.join(qt.meet(inner));
+                inner = inner.meet(pt);
+                head.push(g);
+            }
+            head.resize(w, g);
+        }
+        for ((o, sp), (&pj, &qj)) in back {
             r = qj.join(pj.meet(r));
             s = pj.meet(s);
             *o = r;
             *sp = s;
         }
-        let Some((pn, qn)) = next else { break };
-        head.clear();
-        let mut g = D::BOTTOM;
-        let mut inner = D::TOP;
-        for (&pt, &qt) in pn.iter().zip(qn.iter()) {
-            g = g.join(qt.meet(inner));
-            inner = inner.meet(pt);
-            head.push(g);
+        if next.is_none() {
+            break;
         }
-        head.resize(w, g);
         for ((o, &sp), &h) in block
             .iter_mut()
             .zip(suffix_p.iter())
