@@ -15,6 +15,10 @@ use crate::span::{Source, Span};
 /// Width of plain renderings (snapshots, `render_plain`).
 const PLAIN_WIDTH: usize = 80;
 
+/// Most diagnostics rendered per file; a file with more (a binary file, a generated file
+/// gone wrong) gets a note with the count instead of megabytes of reports.
+pub const MAX_RENDERED: usize = 1000;
+
 /// Whether a diagnostic stops the spec from being used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -82,7 +86,10 @@ impl Diag {
 
     /// The diagnostic with `src` attached, ready for any miette handler.
     pub fn with_source<'a>(&'a self, src: &'a Source) -> impl Diagnostic + 'a {
-        WithSource { diag: self, src }
+        WithSource {
+            diag: self,
+            source: src,
+        }
     }
 }
 
@@ -163,13 +170,23 @@ impl Diagnostics {
         }
     }
 
-    /// Renders with `handler`, one report after another.
+    /// Renders with `handler`, one report after another (at most [`MAX_RENDERED`]).
     pub fn render_with(&self, src: &Source, handler: &GraphicalReportHandler) -> String {
+        let indexed = IndexedSource::new(src);
         let mut out = String::new();
-        for d in &self.items {
+        for d in self.items.iter().take(MAX_RENDERED) {
+            let w = WithSource {
+                diag: d,
+                source: &indexed,
+            };
             // Rendering into a String cannot fail on I/O; a formatting error would only
             // drop this one report.
-            let _ = handler.render_report(&mut out, &d.with_source(src));
+            let _ = handler.render_report(&mut out, &w);
+        }
+        if let Some(more) = self.items.len().checked_sub(MAX_RENDERED).filter(|n| *n > 0) {
+            out.push_str(&format!(
+                "note: {more} more diagnostics not shown (`--format json` lists all)\n"
+            ));
         }
         out
     }
@@ -185,18 +202,21 @@ impl Diagnostics {
         eprint!("{}", self.render_with(src, &handler));
     }
 
-    /// One report holding every diagnostic (for [`crate::cli::CliError`]).
+    /// One report holding the diagnostics (for [`crate::cli::CliError`]; at most
+    /// [`MAX_RENDERED`]).
     pub fn into_report(self, src: &Source) -> miette::Report {
         let errors = self.error_count();
+        let indexed = IndexedSource::new(src);
         let summary = Summary {
             file: src.name.to_string(),
             errors,
             items: self
                 .items
                 .into_iter()
+                .take(MAX_RENDERED)
                 .map(|diag| Owned {
                     diag,
-                    src: src.clone(),
+                    src: indexed.clone(),
                 })
                 .collect(),
         };
@@ -269,6 +289,57 @@ pub struct JsonSpan {
     pub length: u32,
 }
 
+/// A source with its line index, so that reading the lines around a span costs time
+/// proportional to those lines, not to the offset (miette's `str` source scans from the
+/// start of the text, which makes many diagnostics in a big file quadratic).
+#[derive(Clone)]
+struct IndexedSource {
+    src: Source,
+    lines: Arc<LineIndex>,
+}
+
+impl IndexedSource {
+    fn new(src: &Source) -> Self {
+        IndexedSource {
+            src: src.clone(),
+            lines: Arc::new(LineIndex::new(&src.text)),
+        }
+    }
+
+    /// The 0-based line holding byte `offset`.
+    fn line_of(&self, offset: usize) -> usize {
+        self.lines.starts.partition_point(|&s| s <= offset).saturating_sub(1)
+    }
+}
+
+impl SourceCode for IndexedSource {
+    fn read_span<'a>(
+        &'a self,
+        span: &miette::SourceSpan,
+        context_lines_before: usize,
+        context_lines_after: usize,
+    ) -> Result<Box<dyn miette::SpanContents<'a> + 'a>, miette::MietteError> {
+        let text: &str = &self.src.text;
+        let starts = &self.lines.starts;
+        let first = self.line_of(span.offset()).saturating_sub(context_lines_before);
+        let last = self.line_of(span.offset() + span.len().saturating_sub(1)) + context_lines_after;
+        let lo = starts.get(first).copied().unwrap_or(0);
+        let hi = starts.get(last + 1).copied().unwrap_or(text.len());
+        let window = text.get(lo..hi).ok_or(miette::MietteError::OutOfBounds)?;
+        let local = miette::SourceSpan::new(span.offset().saturating_sub(lo).into(), span.len());
+        let inner = window.read_span(&local, context_lines_before, context_lines_after)?;
+        let found = *inner.span();
+        Ok(Box::new(miette::MietteSpanContents::new_named(
+            self.src.name.to_string(),
+            inner.data(),
+            miette::SourceSpan::new((found.offset() + lo).into(), found.len()),
+            inner.line() + first,
+            inner.column(),
+            inner.line_count() + first,
+        )))
+    }
+}
+
 /// Line starts of a text, for offset → line/column.
 struct LineIndex {
     starts: Vec<usize>,
@@ -301,7 +372,7 @@ impl LineIndex {
 /// A diagnostic with its source attached and its severity overridden.
 struct WithSource<'a> {
     diag: &'a Diag,
-    src: &'a Source,
+    source: &'a dyn SourceCode,
 }
 
 impl fmt::Debug for WithSource<'_> {
@@ -332,7 +403,7 @@ impl Diagnostic for WithSource<'_> {
         self.diag.inner.help()
     }
     fn source_code(&self) -> Option<&dyn SourceCode> {
-        Some(self.src)
+        Some(self.source)
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
         self.diag.inner.labels()
@@ -345,7 +416,7 @@ impl Diagnostic for WithSource<'_> {
 /// [`WithSource`] owning its parts (for a `miette::Report`).
 struct Owned {
     diag: Diag,
-    src: Source,
+    src: IndexedSource,
 }
 
 impl fmt::Debug for Owned {

@@ -104,10 +104,10 @@ pub enum CheckError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     UnknownParam(#[from] UnknownParam),
-    /// See [`DefinitionsTooDeep`].
+    /// See [`BoundNotTime`].
     #[error(transparent)]
     #[diagnostic(transparent)]
-    DefinitionsTooDeep(#[from] DefinitionsTooDeep),
+    BoundNotTime(#[from] BoundNotTime),
 }
 
 /// `spec s = always[0 s, end] (temp > 3);` with no `temp` declared.
@@ -506,17 +506,17 @@ pub struct UnknownParam {
     pub help: String,
 }
 
-/// `let a1 = a2; let a2 = a3; ...` with hundreds of forward references in a row.
+/// `always[0 s, 5 kW] (y > 1)`: a bound that is not a time.
 #[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
-#[error("definitions refer forward too deeply (more than {limit} levels)")]
+#[error("interval bound must be a time, found {found}")]
 #[diagnostic(
-    code(stlc::check::definitions_too_deep),
-    help("declare names before using them")
+    code(stlc::check::bound_not_time),
+    help("write the bound in `ms`, `s`, `min` or `h`")
 )]
-pub struct DefinitionsTooDeep {
-    /// The limit.
-    pub limit: usize,
-    /// Where the limit was hit.
-    #[label("here")]
+pub struct BoundNotTime {
+    /// What it is.
+    pub found: String,
+    /// The bound.
+    #[label("not a time")]
     pub at: Span,
 }

@@ -2,7 +2,7 @@
 //! the type, unit, linearity and interval checks.
 
 use super::error::{
-    BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula, ExpectedReal,
+    BoundNotTime, BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula, ExpectedReal,
     IntervalTooLong, InvalidPeriod, NegativeBound, NonFinite, Nonlinear, NotConstant,
     NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
     UnknownName,
@@ -279,8 +279,18 @@ impl Checker<'_> {
     fn name(&mut self, id: ast::Ident) -> Value {
         let text = self.src(id.span);
         let Some(&i) = self.names.get(text) else {
-            let candidates: Vec<&str> = self.names.keys().copied().collect();
-            let help = match suggest::closest(text, candidates.iter().copied()) {
+            // Suggestions compare with every name; bound their total cost on huge files.
+            let suggestion = if self.suggestions_left > 0 {
+                self.suggestions_left -= 1;
+                let decls = self.decls;
+                let referable = self.names.iter().filter(|&(_, &i)| {
+                    !matches!(decls.get(i).map(|d| &d.kind), Some(DeclKind::Spec { .. }))
+                });
+                suggest::closest(text, referable.map(|(n, _)| *n))
+            } else {
+                None
+            };
+            let help = match suggestion {
                 Some(s) => format!("did you mean `{s}`?"),
                 None => format!("declare it, e.g. `output {text} : degC;` or `let {text} = ...;`"),
             };
@@ -361,7 +371,8 @@ impl Checker<'_> {
 
     /// Evaluates a constant (no signals).
     fn constant(&mut self, e: &Expr, what: &str) -> Option<Real> {
-        let r = self.real(e)?;
+        let mut r = self.real(e)?;
+        r.normalize();
         if let Some(&(s, _)) = r.terms.first() {
             let signal = self
                 .signals
@@ -395,7 +406,10 @@ impl Checker<'_> {
             }
             acc_span = span;
         }
-        acc.map_or(Value::Poison, Value::Real)
+        acc.map_or(Value::Poison, |mut r| {
+            r.normalize();
+            Value::Real(r)
+        })
     }
 
     fn binary(
@@ -406,6 +420,10 @@ impl Checker<'_> {
         mut b: Real,
         b_at: Span,
     ) -> Option<Real> {
+        if matches!(op, ArithOp::Mul | ArithOp::Div) {
+            a.normalize();
+            b.normalize();
+        }
         match op {
             ArithOp::Add | ArithOp::Sub => {
                 a.adopt(&b);
@@ -513,7 +531,8 @@ impl Checker<'_> {
         }
         // The comparison's unit: the left side's, else the right side's.
         let factor = a.unit.or(b.unit).map_or(1.0, |u| u.factor);
-        let diff = a.add(&b, -1.0).scale(1.0 / factor);
+        let mut diff = a.add(&b, -1.0).scale(1.0 / factor);
+        diff.normalize();
         if !diff.is_finite() {
             self.diags.error(NonFinite { at: span });
             return Value::Poison;
@@ -580,18 +599,10 @@ impl Checker<'_> {
             return None;
         }
         if v.dim != Dim::TIME {
-            let time = Real {
-                dim: Dim::TIME,
-                unit: super::units::lookup("s"),
-                ..Real::bare(0.0)
-            };
-            self.same_dim(
-                &v,
-                e.span,
-                &time,
-                e.span,
-                "an interval bound must be a time, not",
-            );
+            self.diags.error(BoundNotTime {
+                found: v.describe(),
+                at: e.span,
+            });
             return None;
         }
         if v.constant < 0.0 {

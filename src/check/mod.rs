@@ -126,7 +126,13 @@ pub(crate) struct Checker<'a> {
     /// The written interval of each temporal node (for lints).
     interval_spans: Vec<(hir::FormulaId, Span)>,
     diags: Diagnostics,
+    /// How many more unknown names get a "did you mean" (see [`MAX_SUGGESTIONS`]).
+    suggestions_left: usize,
 }
+
+/// Unknown names per file that get a "did you mean" search over all declared names; beyond
+/// that the search would make a file of many typos quadratic to check.
+const MAX_SUGGESTIONS: usize = 100;
 
 impl<'a> Checker<'a> {
     fn new(text: &'a str, decls: &'a [ast::Decl]) -> Self {
@@ -147,6 +153,7 @@ impl<'a> Checker<'a> {
             requirements: Vec::new(),
             interval_spans: Vec::new(),
             diags: Diagnostics::new(),
+            suggestions_left: MAX_SUGGESTIONS,
         }
     }
 
@@ -248,6 +255,9 @@ impl<'a> Checker<'a> {
                 found => {
                     let params = self.param_names();
                     let help = match suggest::closest(name, params.iter().copied()) {
+                        _ if found.is_some() => format!(
+                            "declare it as `param {name} = ...;` to make it overridable"
+                        ),
                         Some(s) => format!("did you mean `{s}`?"),
                         None if params.is_empty() => "this spec declares no params".to_owned(),
                         None => format!(

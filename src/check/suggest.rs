@@ -1,12 +1,13 @@
 //! "Did you mean" suggestions (edit distance, as cargo and rustc compute them).
 
 /// The candidate closest to `name`, if it is close enough to be a plausible typo: at most
-/// one edit per three characters (and at least one edit allowed).
+/// one edit per three characters (so names of one or two characters only match up to case,
+/// since any other one-letter name is one edit away).
 pub(crate) fn closest<'a>(
     name: &str,
     candidates: impl IntoIterator<Item = &'a str>,
 ) -> Option<&'a str> {
-    let limit = (name.chars().count() / 3).max(1);
+    let limit = name.chars().count() / 3;
     let lower = name.to_lowercase();
     candidates
         .into_iter()
@@ -21,7 +22,7 @@ pub(crate) fn closest<'a>(
             (d, c)
         })
         .filter(|(d, _)| *d <= limit)
-        .min_by_key(|(d, _)| *d)
+        .min_by_key(|&(d, c)| (d, c))
         .map(|(_, c)| c)
 }
 

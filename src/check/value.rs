@@ -21,7 +21,8 @@ pub(crate) enum Value {
 /// `Σ coef·signal + constant` in base units.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Real {
-    /// Coefficients (base unit per unit of the signal), sorted by signal, no zeros.
+    /// Coefficients (base unit per unit of the signal); sorted by signal, merged and
+    /// without zeros after [`Real::normalize`].
     pub terms: Vec<(SignalId, f64)>,
     /// Constant, in base units.
     pub constant: f64,
@@ -81,23 +82,29 @@ impl Real {
         self
     }
 
-    /// `self + sign · other` (same dimension assumed).
+    /// `self + sign · other` (same dimension assumed). The terms are left unsorted, so
+    /// that a long sum costs linear time; call [`Real::normalize`] before reading them.
     pub fn add(mut self, other: &Real, sign: f64) -> Self {
         self.constant += sign * other.constant;
-        for &(s, c) in &other.terms {
-            match self.terms.binary_search_by_key(&s, |(t, _)| *t) {
-                Ok(i) => {
-                    if let Some((_, cur)) = self.terms.get_mut(i) {
-                        *cur += sign * c;
-                    }
-                }
-                Err(i) => self.terms.insert(i, (s, sign * c)),
-            }
-        }
-        self.terms.retain(|(_, c)| *c != 0.0);
+        self.terms
+            .extend(other.terms.iter().map(|&(s, c)| (s, sign * c)));
         self.unit = self.unit.or(other.unit);
         self.bare = self.bare && other.bare;
         self
+    }
+
+    /// Sorts the terms by signal, merges duplicates and drops zero coefficients.
+    pub fn normalize(&mut self) {
+        self.terms.sort_by_key(|(s, _)| *s);
+        let mut merged: Vec<(SignalId, f64)> = Vec::with_capacity(self.terms.len());
+        for (s, c) in self.terms.drain(..) {
+            match merged.last_mut() {
+                Some((last, acc)) if *last == s => *acc += c,
+                _ => merged.push((s, c)),
+            }
+        }
+        merged.retain(|(_, c)| *c != 0.0);
+        self.terms = merged;
     }
 
     /// Whether every number in it is finite.

@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 pub mod check;
 pub mod compile;
+pub mod explain;
 pub mod fit;
 pub mod fmt;
 pub mod monitor;
@@ -34,6 +35,8 @@ pub enum Command {
     Check(check::Args),
     /// Print spec files in canonical form.
     Fmt(fmt::Args),
+    /// Explain a lint: what it does and why.
+    Explain(explain::Args),
     /// Evaluate specs over a trace: satisfaction and robustness.
     Monitor(monitor::Args),
     /// Compile a spec into MILP constraints.
@@ -99,6 +102,7 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
     match &cli.command {
         Command::Check(args) => check::run(args, out),
         Command::Fmt(args) => fmt::run(args, out),
+        Command::Explain(args) => explain::run(args, out),
         Command::Monitor(args) => monitor::run(args, out),
         Command::Compile(args) => compile::run(args, out),
         Command::Simulate(args) => simulate::run(args, out),

@@ -22,7 +22,7 @@ pub struct LoadedSpec {
 
 /// A file that could not be read.
 #[derive(Debug, Error, Diagnostic)]
-#[error("cannot read `{path}`: {source}")]
+#[error("cannot read `{path}`")]
 #[diagnostic(
     code(stlc::io::read_failed),
     help("check the path and its permissions")

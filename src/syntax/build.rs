@@ -428,6 +428,13 @@ fn convert_error(
             expected.push(name);
         }
     }
+    // "an expression" subsumes its parts, and "a declaration" the end of the file.
+    if expected.contains(&"an expression") {
+        expected.retain(|e| !matches!(*e, "a name" | "a number"));
+    }
+    if expected.contains(&"a declaration") {
+        expected.retain(|e| *e != "end of file");
+    }
     let expected = match expected.split_last() {
         None => "something else".to_owned(),
         Some((last, [])) => (*last).to_owned(),
@@ -522,10 +529,10 @@ fn hint(token: &str, before: &str, expected: &str) -> Option<String> {
         "=" => Some("comparisons use `==`; `=` only names a declaration".to_owned()),
         "&" => Some("conjunction is written `&&` or `and`".to_owned()),
         "|" => Some("disjunction is written `||` or `or`".to_owned()),
-        "end" => Some("`end` may only be the upper bound of an interval, e.g. `always[0 s, end]`".to_owned()),
-        t if KEYWORDS.contains(&t) && expected.contains("a name") => {
+        t if KEYWORDS.contains(&t) && expected == "a name" => {
             Some(format!("`{t}` is a reserved word; choose another name"))
         }
+        "end" => Some("`end` may only be the upper bound of an interval, e.g. `always[0 s, end]`".to_owned()),
         t if expected.contains("`;`") && KEYWORDS.contains(&t) => {
             Some("the previous declaration is probably missing its `;`".to_owned())
         }

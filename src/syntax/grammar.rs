@@ -31,8 +31,9 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         | Rule::kw_param
         | Rule::kw_const
         | Rule::kw_let
-        | Rule::kw_spec => "a declaration",
-        Rule::role => "a signal role",
+        | Rule::kw_spec
+        | Rule::role => "a declaration",
+
         Rule::range | Rule::kw_in => "`in`",
         Rule::kw_end => "`end`",
         Rule::kw_true
