@@ -398,18 +398,17 @@ impl Checker<'_> {
                 (Some(a), Some(b)) => self.binary(a, acc_span, *op, b, e.span),
                 _ => None,
             };
-            if let Some(a) = acc.take() {
-                acc = match self.finite(a, span) {
-                    Value::Real(r) => Some(r),
-                    _ => None,
-                };
-            }
             acc_span = span;
         }
-        acc.map_or(Value::Poison, |mut r| {
-            r.normalize();
-            Value::Real(r)
-        })
+        match acc {
+            Some(mut r) => {
+                r.normalize();
+                // Checked once per chain: checking every step would make long sums
+                // quadratic.
+                self.finite(r, acc_span)
+            }
+            None => Value::Poison,
+        }
     }
 
     fn binary(

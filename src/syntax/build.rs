@@ -96,10 +96,21 @@ impl Ctx {
         Span::new(self.base + s.start(), self.base + s.end())
     }
 
-    fn ident(&self, pair: &Pair<'_, Rule>) -> Ident {
-        Ident {
-            span: self.span(pair),
+    /// A name; keywords are rejected here rather than by a look-ahead in the grammar.
+    fn ident(&self, pair: &Pair<'_, Rule>, expected: &str) -> Result<Ident, SyntaxError> {
+        let text = pair.as_str();
+        if KEYWORDS.contains(&text) {
+            return Err(UnexpectedToken {
+                expected: expected.to_owned(),
+                found: format!("`{text}`"),
+                at: self.span(pair),
+                help: hint(text, "", expected),
+            }
+            .into());
         }
+        Ok(Ident {
+            span: self.span(pair),
+        })
     }
 
     fn decl(&self, pair: Pair<'_, Rule>) -> Result<Decl, SyntaxError> {
@@ -113,7 +124,7 @@ impl Ctx {
         for p in pair.into_inner() {
             match p.as_rule() {
                 Rule::role => role = p.into_inner().next().map(|k| k.as_rule()),
-                Rule::ident => name = Some(self.ident(&p)),
+                Rule::ident => name = Some(self.ident(&p, "a name")?),
                 Rule::unit_annot => {
                     unit = p
                         .into_inner()
@@ -220,7 +231,7 @@ impl Ctx {
             }
             Rule::kw_true => ExprKind::Bool(true),
             Rule::kw_false => ExprKind::Bool(false),
-            Rule::ident => ExprKind::Name(self.ident(&pair)),
+            Rule::ident => ExprKind::Name(self.ident(&pair, "an expression")?),
             Rule::paren => {
                 let inner = pair
                     .into_inner()

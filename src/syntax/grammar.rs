@@ -12,7 +12,7 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         Rule::EOI => "end of file",
         Rule::WHITESPACE | Rule::COMMENT => "whitespace",
         Rule::ident_char | Rule::ident => "a name",
-        Rule::keyword => "a keyword",
+        Rule::infix_keyword => "a keyword",
         Rule::unit | Rule::unit_annot => "a unit",
         Rule::number | Rule::literal => "a number",
         Rule::decl_chunk
@@ -53,8 +53,10 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         | Rule::kw_always
         | Rule::kw_eventually
         | Rule::kw_historically
-        | Rule::kw_once => "an expression",
+        | Rule::kw_once
+        | Rule::kw_not => "an expression",
         Rule::infix
+        | Rule::infix_op
         | Rule::iff_op
         | Rule::implies_op
         | Rule::or_op
@@ -73,7 +75,11 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         | Rule::div_op
         | Rule::kw_until
         | Rule::kw_release
-        | Rule::kw_since => "an operator",
+        | Rule::kw_since
+        | Rule::kw_and
+        | Rule::kw_or
+        | Rule::kw_implies
+        | Rule::kw_iff => "an operator",
         Rule::interval => "an interval `[a, b]`",
         Rule::semi => "`;`",
         Rule::colon => "`:`",
