@@ -121,7 +121,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             let infos = explain(&source, spec);
             if args.format == Format::Human {
                 for i in &infos {
-                    write_out(out, &explain_line(i, spec.period_s))?;
+                    write_out(out, &explain_line(i, spec.period_s, args.end))?;
                 }
             }
             specs.extend(infos);
@@ -190,7 +190,7 @@ fn explain(src: &Source, spec: &hir::Spec) -> Vec<SpecInfo> {
         .collect()
 }
 
-fn explain_line(i: &SpecInfo, period_s: f64) -> String {
+fn explain_line(i: &SpecInfo, period_s: f64, end_s: Option<f64>) -> String {
     use crate::check::{Reach, ShowReach};
     let future = ShowReach {
         reach: Reach {
@@ -201,6 +201,15 @@ fn explain_line(i: &SpecInfo, period_s: f64) -> String {
         end_word: "end",
     };
     let mut line = format!("  spec `{}`: horizon {future}", i.name);
+    if let Some(end_s) = end_s.filter(|_| i.horizon_end) {
+        // With a known run length, `end` is the last sample: floor(end / h).
+        let end_samples = (end_s / period_s).floor() as u64;
+        let total = end_samples.saturating_add(i.horizon_samples);
+        line.push_str(&format!(
+            " = {} s ({total} samples) with `--end`",
+            crate::check::fmt_num(total as f64 * period_s)
+        ));
+    }
     if i.history_start || i.history_samples > 0 {
         let past = ShowReach {
             reach: Reach {

@@ -35,30 +35,76 @@ pub fn format(text: &str, parsed: &Parsed) -> String {
     }
     items.extend(decls.map(|d| (d.span, Some(d))));
 
-    let mut out = String::with_capacity(text.len() + text.len() / 8);
+    // Lines of output: code and an optional trailing comment; `None` is a blank line.
+    let mut lines: Vec<Option<(String, String)>> = Vec::new();
     let mut last_end = 0usize;
     for (span, decl) in items {
         let gap = text.get(last_end..span.start as usize).unwrap_or("");
         let newlines = gap.matches('\n').count();
-        if !out.is_empty() {
-            if decl.is_none() && newlines == 0 {
-                out.push(' ');
-            } else {
-                out.push('\n');
-                if newlines >= 2 {
-                    out.push('\n');
+        let trailing = decl.is_none() && newlines == 0;
+        match lines.last_mut() {
+            Some(Some((_, comment))) if trailing => {
+                if !comment.is_empty() {
+                    comment.push(' ');
                 }
+                comment.push_str(p.src(span).trim_end());
+                last_end = span.end as usize;
+                continue;
             }
+            Some(_) if newlines >= 2 => lines.push(None),
+            _ => {}
         }
+        let mut code = String::new();
         match decl {
-            Some(d) if has_comment_inside(parsed, d.span) => out.push_str(p.src(d.span)),
-            Some(d) => p.decl(&mut out, d),
-            None => out.push_str(p.src(span).trim_end()),
+            Some(d) if has_comment_inside(parsed, d.span) => code.push_str(p.src(d.span)),
+            Some(d) => p.decl(&mut code, d),
+            None => code.push_str(p.src(span).trim_end()),
         }
+        lines.push(Some((code, String::new())));
         last_end = span.end as usize;
     }
-    if !out.is_empty() {
-        out.push('\n');
+    render_lines(&lines, text.len())
+}
+
+/// Joins the lines, aligning the trailing comments of consecutive lines (as gofmt does).
+fn render_lines(lines: &[Option<(String, String)>], capacity: usize) -> String {
+    let mut out = String::with_capacity(capacity + capacity / 8);
+    let mut i = 0;
+    while let Some(line) = lines.get(i) {
+        let Some((code, comment)) = line else {
+            out.push('\n');
+            i += 1;
+            continue;
+        };
+        if comment.is_empty() {
+            out.push_str(code);
+            out.push('\n');
+            i += 1;
+            continue;
+        }
+        // The run of consecutive lines with trailing comments (single-line code only).
+        let run: Vec<&(String, String)> = lines
+            .get(i..)
+            .unwrap_or(&[])
+            .iter()
+            .map_while(|l| l.as_ref().filter(|(c, m)| !m.is_empty() && !c.contains('\n')))
+            .collect();
+        let width = run.iter().map(|(c, _)| c.chars().count()).max().unwrap_or(0);
+        if run.is_empty() {
+            out.push_str(code);
+            out.push(' ');
+            out.push_str(comment);
+            out.push('\n');
+            i += 1;
+            continue;
+        }
+        for (c, m) in &run {
+            out.push_str(c);
+            out.extend(std::iter::repeat_n(' ', width - c.chars().count() + 1));
+            out.push_str(m);
+            out.push('\n');
+        }
+        i += run.len();
     }
     out
 }

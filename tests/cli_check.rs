@@ -1,0 +1,184 @@
+//! `stlc check`, `stlc fmt` and `stlc explain` from the command line: exit codes, the JSON
+//! schema, `--explain`, overrides. Most tests call `run` directly; a few run the binary.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use stlc::cli::{Cli, Exit, run};
+
+/// Runs a command line in-process: exit code (0, 1, 2) and stdout.
+fn stlc(args: &[&str]) -> (u8, String) {
+    let mut argv = vec!["stlc"];
+    argv.extend_from_slice(args);
+    let cli = match Cli::try_parse_from(argv) {
+        Ok(cli) => cli,
+        Err(e) => return (2, e.to_string()),
+    };
+    let mut out = Vec::new();
+    let code = match run(&cli, &mut out) {
+        Ok(Exit::Success) => 0,
+        Ok(Exit::Failure) => 1,
+        Err(e) => e.exit_code,
+    };
+    (code, String::from_utf8(out).unwrap())
+}
+
+fn temp_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("stlc-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const WARM: &str = "specs/warm_water.stl";
+
+#[test]
+fn exit_codes() {
+    assert_eq!(stlc(&["check", "--color", "never", WARM]).0, 0);
+    assert_eq!(stlc(&["check", "--color", "never", "--deny-warnings", WARM]).0, 1);
+    let bad = "tests/fixtures/check/unit_mismatch.stl";
+    assert_eq!(stlc(&["check", "--color", "never", WARM, bad]).0, 1);
+    assert_eq!(stlc(&["check", "no/such/file.stl"]).0, 2);
+    assert_eq!(stlc(&["check"]).0, 2);
+    assert_eq!(stlc(&["check", "--param", "oops", WARM]).0, 2);
+    assert_eq!(stlc(&["check", "--end", "12", WARM]).0, 2);
+}
+
+#[test]
+fn human_output_reports_and_summarises() {
+    let (code, out) = stlc(&["check", "--color", "never", "tests/fixtures/check/many_errors_sorted.stl"]);
+    assert_eq!(code, 1);
+    assert!(out.contains("stlc::check::temperature_scale"), "{out}");
+    assert!(out.ends_with("many_errors_sorted.stl: 4 errors, 0 warnings\n"), "{out}");
+    assert!(!out.contains('\u{1b}'), "colour with --color never");
+}
+
+#[test]
+fn json_output_follows_the_schema() {
+    let (code, out) = stlc(&["check", "--format", "json", WARM, "tests/fixtures/check/unknown_param.stl"]);
+    assert_eq!(code, 0, "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let diags = v["diagnostics"].as_array().unwrap();
+    assert_eq!(diags.len(), 2);
+    let d = &diags[0];
+    for key in ["code", "severity", "message", "help", "file", "line", "column", "span"] {
+        assert!(d.get(key).is_some(), "missing `{key}` in {d}");
+    }
+    assert_eq!(d["code"], "stlc::lint::strict_inequality");
+    assert_eq!(d["severity"], "warning");
+    assert_eq!(d["file"], WARM);
+    assert_eq!(d["line"], 10);
+    assert_eq!(d["column"], 11);
+    let offset = d["span"]["offset"].as_u64().unwrap() as usize;
+    let len = d["span"]["length"].as_u64().unwrap() as usize;
+    let text = std::fs::read_to_string(WARM).unwrap();
+    assert_eq!(&text[offset..offset + len], "u > 0.001 kW");
+
+    let (code, out) = stlc(&["check", "--format", "json", "--deny-warnings", WARM]);
+    assert_eq!(code, 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["diagnostics"][0]["severity"], "error");
+}
+
+#[test]
+fn explain_prints_horizons() {
+    let (code, out) = stlc(&["check", "--color", "never", "--explain", WARM]);
+    assert_eq!(code, 0);
+    assert!(out.contains("spec `phi1`: horizon end"), "{out}");
+    let f = temp_file(
+        "h.stl",
+        "period 60 s; output y : degC; spec a = always[0 s, 10 min] eventually[0 s, 2 min] (y > 1); spec b = historically[0 s, 5 min] (y >= 1);",
+    );
+    let (_, out) = stlc(&["check", "--color", "never", "--explain", f.to_str().unwrap()]);
+    assert!(out.contains("spec `a`: horizon 720 s (12 samples)"), "{out}");
+    assert!(out.contains("spec `b`: horizon 0 s (0 samples), looks back 300 s (5 samples)"), "{out}");
+    let (_, out) = stlc(&["check", "--format", "json", "--explain", f.to_str().unwrap()]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["specs"][0]["horizon_samples"], 12);
+    assert_eq!(v["specs"][0]["horizon_s"], 720.0);
+}
+
+#[test]
+fn params_and_end_reach_the_checker() {
+    let (code, out) = stlc(&["check", "--color", "never", "--param", "t_strat=300", WARM]);
+    assert_eq!(code, 1);
+    assert!(out.contains("did you mean `t_start`?"), "{out}");
+    assert_eq!(stlc(&["check", "--param", "t_start=300", WARM]).0, 0);
+    let (code, out) = stlc(&["check", "--color", "never", "--param", "t_start=90", WARM]);
+    assert_eq!(code, 1);
+    assert!(out.contains("not_multiple_of_period"), "{out}");
+    let f = temp_file("e.stl", "period 60 s; output y : degC; spec a = always[0 s, 2 h] (y >= 1);");
+    let (code, out) = stlc(&["check", "--color", "never", "--end", "1h", f.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(out.contains("horizon_exceeds_end"), "{out}");
+}
+
+#[test]
+fn fmt_check_and_write() {
+    let f = temp_file("f.stl", "period   60 s;\noutput y:degC;\nspec a = always[0 s,end](y>=1);\n");
+    let path = f.to_str().unwrap();
+    let (code, out) = stlc(&["fmt", "--check", path]);
+    assert_eq!((code, out.contains("would reformat")), (1, true));
+    let (code, printed) = stlc(&["fmt", path]);
+    assert_eq!(code, 0);
+    assert_eq!(printed, "period 60 s;\noutput y : degC;\nspec a = always[0 s, end] (y >= 1);\n");
+    assert_eq!(stlc(&["fmt", "--write", path]).0, 0);
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), printed);
+    assert_eq!(stlc(&["fmt", "--check", path]).0, 0);
+    let bad = temp_file("b.stl", "period 60 s; spec a = ;");
+    assert_eq!(stlc(&["fmt", bad.to_str().unwrap()]).0, 1);
+    assert_eq!(stlc(&["fmt", "--check", "--write", path]).0, 2);
+}
+
+#[test]
+fn explain_subcommand() {
+    let (code, out) = stlc(&["explain"]);
+    assert_eq!(code, 0);
+    assert_eq!(out.lines().filter(|l| l.starts_with("stlc::lint::")).count(), stlc::check::lint::LINTS.len());
+    let (code, out) = stlc(&["explain", "stlc::lint::unused_declaration"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("## What it does") && out.contains("## Why is this bad?") && out.contains("## Example"));
+    assert_eq!(stlc(&["explain", "nope"]).0, 2);
+}
+
+#[test]
+fn every_lint_is_documented() {
+    for (code, doc) in stlc::check::lint::LINTS {
+        for section in ["## What it does", "## Why is this bad?", "## Example"] {
+            assert!(doc.contains(section), "{code} lacks {section}");
+        }
+    }
+}
+
+mod binary {
+    use insta_cmd::{assert_cmd_snapshot, get_cargo_bin};
+    use std::process::Command;
+
+    fn stlc() -> Command {
+        let mut c = Command::new(get_cargo_bin("stlc"));
+        c.env("NO_COLOR", "1");
+        c
+    }
+
+    #[test]
+    fn check_warm_water() {
+        assert_cmd_snapshot!(stlc().args(["check", "--explain", "specs/warm_water.stl"]));
+    }
+
+    #[test]
+    fn check_errors_exit_1() {
+        assert_cmd_snapshot!(stlc().args(["check", "tests/fixtures/check/many_errors_sorted.stl"]));
+    }
+
+    #[test]
+    fn check_missing_file_exits_2() {
+        assert_cmd_snapshot!(stlc().args(["check", "tests/fixtures/none.stl"]));
+    }
+
+    #[test]
+    fn check_json() {
+        assert_cmd_snapshot!(stlc().args(["check", "--format", "json", "tests/fixtures/lint/unused_declaration.stl"]));
+    }
+}
