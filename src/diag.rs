@@ -183,7 +183,12 @@ impl Diagnostics {
             // drop this one report.
             let _ = handler.render_report(&mut out, &w);
         }
-        if let Some(more) = self.items.len().checked_sub(MAX_RENDERED).filter(|n| *n > 0) {
+        if let Some(more) = self
+            .items
+            .len()
+            .checked_sub(MAX_RENDERED)
+            .filter(|n| *n > 0)
+        {
             out.push_str(&format!(
                 "note: {more} more diagnostics not shown (`--format json` lists all)\n"
             ));
@@ -308,7 +313,10 @@ impl IndexedSource {
 
     /// The 0-based line holding byte `offset`.
     fn line_of(&self, offset: usize) -> usize {
-        self.lines.starts.partition_point(|&s| s <= offset).saturating_sub(1)
+        self.lines
+            .starts
+            .partition_point(|&s| s <= offset)
+            .saturating_sub(1)
     }
 }
 
@@ -321,7 +329,9 @@ impl SourceCode for IndexedSource {
     ) -> Result<Box<dyn miette::SpanContents<'a> + 'a>, miette::MietteError> {
         let text: &str = &self.src.text;
         let starts = &self.lines.starts;
-        let first = self.line_of(span.offset()).saturating_sub(context_lines_before);
+        let first = self
+            .line_of(span.offset())
+            .saturating_sub(context_lines_before);
         let last = self.line_of(span.offset() + span.len().saturating_sub(1)) + context_lines_after;
         let lo = starts.get(first).copied().unwrap_or(0);
         let hi = starts.get(last + 1).copied().unwrap_or(text.len());

@@ -1,7 +1,12 @@
 //! Snapshots of rendered diagnostics: every fixture under `tests/fixtures/{syntax,check,lint}`
 //! is checked and its source and report are snapshotted together. A fixture's first lines
 //! may set options: `// params: NAME=VALUE,...` and `// end: TIME`.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -16,7 +21,11 @@ fn check_fixture(path: &Path) -> (String, Diagnostics) {
     let bytes = std::fs::read(path).unwrap();
     let name = format!(
         "{}/{}",
-        path.parent().unwrap().file_name().unwrap().to_string_lossy(),
+        path.parent()
+            .unwrap()
+            .file_name()
+            .unwrap()
+            .to_string_lossy(),
         path.file_name().unwrap().to_string_lossy()
     );
     let (src, utf8) = decode(&name, bytes);
@@ -24,7 +33,10 @@ fn check_fixture(path: &Path) -> (String, Diagnostics) {
     let mut end = None;
     for line in src.text.lines().take_while(|l| l.starts_with("//")) {
         if let Some(p) = line.strip_prefix("// params: ") {
-            opts.params = p.split(',').map(|kv| parse_param_override(kv).unwrap()).collect();
+            opts.params = p
+                .split(',')
+                .map(|kv| parse_param_override(kv).unwrap())
+                .collect();
         }
         if let Some(e) = line.strip_prefix("// end: ") {
             end = Some(parse_time_literal(e).unwrap());
@@ -50,20 +62,29 @@ fn fixtures_render() {
     insta::glob!("fixtures/{syntax,check,lint}/*.stl", |path| {
         let (report, diags) = check_fixture(path);
         // The fixture's name starts with the code it demonstrates.
-        let dir = path.parent().unwrap().file_name().unwrap().to_string_lossy().into_owned();
+        let dir = path
+            .parent()
+            .unwrap()
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
         let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
         let codes: Vec<String> = diags.iter().map(|d| d.code()).collect();
         let expected_prefix = format!("stlc::{dir}::");
         assert!(
             stem.starts_with("many_")
-                || codes
-                .iter()
-                .any(|c| c.starts_with(&expected_prefix) && stem.starts_with(&c[expected_prefix.len()..])),
+                || codes.iter().any(|c| c.starts_with(&expected_prefix)
+                    && stem.starts_with(&c[expected_prefix.len()..])),
             "{}: expected a `{expected_prefix}{stem}` diagnostic, got {codes:?}",
             path.display()
         );
         if dir == "lint" {
-            assert!(!diags.has_errors(), "{}: lint fixtures must be valid", path.display());
+            assert!(
+                !diags.has_errors(),
+                "{}: lint fixtures must be valid",
+                path.display()
+            );
         }
         insta::assert_snapshot!(report);
     });
@@ -130,7 +151,10 @@ fn fixtures_cover_every_code() {
         assert!(seen.contains(*code), "no fixture emits `{code}`");
     }
     for code in &seen {
-        assert!(CODES.contains(&code.as_str()), "`{code}` is missing from CODES");
+        assert!(
+            CODES.contains(&code.as_str()),
+            "`{code}` is missing from CODES"
+        );
     }
     let lints: BTreeSet<&str> = stlc::check::lint::LINTS.iter().map(|(c, _)| *c).collect();
     for l in lints {
@@ -141,9 +165,19 @@ fn fixtures_cover_every_code() {
 #[test]
 fn diagnostics_are_sorted_and_all_reported() {
     let (_, diags) = check_fixture(Path::new("tests/fixtures/check/many_errors_sorted.stl"));
-    let starts: Vec<u32> = diags.iter().filter_map(|d| d.span()).map(|s| s.start).collect();
+    let starts: Vec<u32> = diags
+        .iter()
+        .filter_map(|d| d.span())
+        .map(|s| s.start)
+        .collect();
     let mut sorted = starts.clone();
     sorted.sort_unstable();
     assert_eq!(starts, sorted);
-    assert!(diags.iter().filter(|d| d.severity == Severity::Error).count() >= 4);
+    assert!(
+        diags
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count()
+            >= 4
+    );
 }

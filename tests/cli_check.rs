@@ -1,6 +1,11 @@
 //! `stlc check`, `stlc fmt` and `stlc explain` from the command line: exit codes, the JSON
 //! schema, `--explain`, overrides. Most tests call `run` directly; a few run the binary.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use std::path::PathBuf;
 
@@ -37,7 +42,10 @@ const WARM: &str = "specs/warm_water.stl";
 #[test]
 fn exit_codes() {
     assert_eq!(stlc(&["check", "--color", "never", WARM]).0, 0);
-    assert_eq!(stlc(&["check", "--color", "never", "--deny-warnings", WARM]).0, 1);
+    assert_eq!(
+        stlc(&["check", "--color", "never", "--deny-warnings", WARM]).0,
+        1
+    );
     let bad = "tests/fixtures/check/unit_mismatch.stl";
     assert_eq!(stlc(&["check", "--color", "never", WARM, bad]).0, 1);
     assert_eq!(stlc(&["check", "no/such/file.stl"]).0, 2);
@@ -48,22 +56,38 @@ fn exit_codes() {
 
 #[test]
 fn human_output_reports_and_summarises() {
-    let (code, out) = stlc(&["check", "--color", "never", "tests/fixtures/check/many_errors_sorted.stl"]);
+    let (code, out) = stlc(&[
+        "check",
+        "--color",
+        "never",
+        "tests/fixtures/check/many_errors_sorted.stl",
+    ]);
     assert_eq!(code, 1);
     assert!(out.contains("stlc::check::temperature_scale"), "{out}");
-    assert!(out.ends_with("many_errors_sorted.stl: 4 errors, 0 warnings\n"), "{out}");
+    assert!(
+        out.ends_with("many_errors_sorted.stl: 4 errors, 0 warnings\n"),
+        "{out}"
+    );
     assert!(!out.contains('\u{1b}'), "colour with --color never");
 }
 
 #[test]
 fn json_output_follows_the_schema() {
-    let (code, out) = stlc(&["check", "--format", "json", WARM, "tests/fixtures/check/unknown_param.stl"]);
+    let (code, out) = stlc(&[
+        "check",
+        "--format",
+        "json",
+        WARM,
+        "tests/fixtures/check/unknown_param.stl",
+    ]);
     assert_eq!(code, 0, "{out}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let diags = v["diagnostics"].as_array().unwrap();
     assert_eq!(diags.len(), 2);
     let d = &diags[0];
-    for key in ["code", "severity", "message", "help", "file", "line", "column", "span"] {
+    for key in [
+        "code", "severity", "message", "help", "file", "line", "column", "span",
+    ] {
         assert!(d.get(key).is_some(), "missing `{key}` in {d}");
     }
     assert_eq!(d["code"], "stlc::lint::strict_inequality");
@@ -91,10 +115,28 @@ fn explain_prints_horizons() {
         "h.stl",
         "period 60 s; output y : degC; spec a = always[0 s, 10 min] eventually[0 s, 2 min] (y > 1); spec b = historically[0 s, 5 min] (y >= 1);",
     );
-    let (_, out) = stlc(&["check", "--color", "never", "--explain", f.to_str().unwrap()]);
-    assert!(out.contains("spec `a`: horizon 720 s (12 samples)"), "{out}");
-    assert!(out.contains("spec `b`: horizon 0 s (0 samples), looks back 300 s (5 samples)"), "{out}");
-    let (_, out) = stlc(&["check", "--format", "json", "--explain", f.to_str().unwrap()]);
+    let (_, out) = stlc(&[
+        "check",
+        "--color",
+        "never",
+        "--explain",
+        f.to_str().unwrap(),
+    ]);
+    assert!(
+        out.contains("spec `a`: horizon 720 s (12 samples)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("spec `b`: horizon 0 s (0 samples), looks back 300 s (5 samples)"),
+        "{out}"
+    );
+    let (_, out) = stlc(&[
+        "check",
+        "--format",
+        "json",
+        "--explain",
+        f.to_str().unwrap(),
+    ]);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["specs"][0]["horizon_samples"], 12);
     assert_eq!(v["specs"][0]["horizon_s"], 720.0);
@@ -109,21 +151,37 @@ fn params_and_end_reach_the_checker() {
     let (code, out) = stlc(&["check", "--color", "never", "--param", "t_start=90", WARM]);
     assert_eq!(code, 1);
     assert!(out.contains("not_multiple_of_period"), "{out}");
-    let f = temp_file("e.stl", "period 60 s; output y : degC; spec a = always[0 s, 2 h] (y >= 1);");
-    let (code, out) = stlc(&["check", "--color", "never", "--end", "1h", f.to_str().unwrap()]);
+    let f = temp_file(
+        "e.stl",
+        "period 60 s; output y : degC; spec a = always[0 s, 2 h] (y >= 1);",
+    );
+    let (code, out) = stlc(&[
+        "check",
+        "--color",
+        "never",
+        "--end",
+        "1h",
+        f.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0);
     assert!(out.contains("horizon_exceeds_end"), "{out}");
 }
 
 #[test]
 fn fmt_check_and_write() {
-    let f = temp_file("f.stl", "period   60 s;\noutput y:degC;\nspec a = always[0 s,end](y>=1);\n");
+    let f = temp_file(
+        "f.stl",
+        "period   60 s;\noutput y:degC;\nspec a = always[0 s,end](y>=1);\n",
+    );
     let path = f.to_str().unwrap();
     let (code, out) = stlc(&["fmt", "--check", path]);
     assert_eq!((code, out.contains("would reformat")), (1, true));
     let (code, printed) = stlc(&["fmt", path]);
     assert_eq!(code, 0);
-    assert_eq!(printed, "period 60 s;\noutput y : degC;\nspec a = always[0 s, end] (y >= 1);\n");
+    assert_eq!(
+        printed,
+        "period 60 s;\noutput y : degC;\nspec a = always[0 s, end] (y >= 1);\n"
+    );
     assert_eq!(stlc(&["fmt", "--write", path]).0, 0);
     assert_eq!(std::fs::read_to_string(&f).unwrap(), printed);
     assert_eq!(stlc(&["fmt", "--check", path]).0, 0);
@@ -136,10 +194,19 @@ fn fmt_check_and_write() {
 fn explain_subcommand() {
     let (code, out) = stlc(&["explain"]);
     assert_eq!(code, 0);
-    assert_eq!(out.lines().filter(|l| l.starts_with("stlc::lint::")).count(), stlc::check::lint::LINTS.len());
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.starts_with("stlc::lint::"))
+            .count(),
+        stlc::check::lint::LINTS.len()
+    );
     let (code, out) = stlc(&["explain", "stlc::lint::unused_declaration"]);
     assert_eq!(code, 0);
-    assert!(out.contains("## What it does") && out.contains("## Why is this bad?") && out.contains("## Example"));
+    assert!(
+        out.contains("## What it does")
+            && out.contains("## Why is this bad?")
+            && out.contains("## Example")
+    );
     assert_eq!(stlc(&["explain", "nope"]).0, 2);
 }
 
@@ -179,6 +246,11 @@ mod binary {
 
     #[test]
     fn check_json() {
-        assert_cmd_snapshot!(stlc().args(["check", "--format", "json", "tests/fixtures/lint/unused_declaration.stl"]));
+        assert_cmd_snapshot!(stlc().args([
+            "check",
+            "--format",
+            "json",
+            "tests/fixtures/lint/unused_declaration.stl"
+        ]));
     }
 }

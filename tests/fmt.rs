@@ -1,6 +1,11 @@
 //! `stlc fmt`: the canonical printer is idempotent and preserves the parse
 //! (`parse(fmt(s)) == parse(s)` modulo spans, compared through a span-free dump).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use proptest::prelude::*;
 use stlc::cli::fmt::format_source;
@@ -11,19 +16,26 @@ use stlc::syntax::{parse, print};
 fn dump(text: &str) -> String {
     let src = Source::new("t.stl", text);
     let parsed = parse(&src);
-    assert!(parsed.errors.is_empty(), "syntax errors in:\n{text}\n{:?}", parsed.errors);
+    assert!(
+        parsed.errors.is_empty(),
+        "syntax errors in:\n{text}\n{:?}",
+        parsed.errors
+    );
     print::dump(text, &parsed.file)
 }
 
 fn fmt(text: &str) -> String {
-    format_source(&Source::new("t.stl", text)).unwrap_or_else(|d| {
-        panic!("{}", d.render_plain(&Source::new("t.stl", text)))
-    })
+    format_source(&Source::new("t.stl", text))
+        .unwrap_or_else(|d| panic!("{}", d.render_plain(&Source::new("t.stl", text))))
 }
 
 fn assert_roundtrip(text: &str) {
     let once = fmt(text);
-    assert_eq!(dump(&once), dump(text), "fmt changed the parse of:\n{text}\n---\n{once}");
+    assert_eq!(
+        dump(&once),
+        dump(text),
+        "fmt changed the parse of:\n{text}\n---\n{once}"
+    );
     assert_eq!(fmt(&once), once, "fmt is not idempotent on:\n{text}");
 }
 
@@ -40,7 +52,9 @@ fn fixtures_and_specs_roundtrip() {
     for dir in ["specs", "tests/fixtures/check", "tests/fixtures/lint"] {
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
-            let Ok(text) = std::fs::read_to_string(&path) else { continue };
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                continue;
+            };
             if !parse(&Source::new("t", text.as_str())).errors.is_empty() {
                 continue;
             }
@@ -61,15 +75,31 @@ fn comments_and_blank_lines_are_kept() {
 
 /// Whitespace, and now and then a comment, between tokens.
 fn sep() -> impl Strategy<Value = &'static str> {
-    prop::sample::select(vec![" ", " ", " ", "  ", "\n", "\t", " /* c */ ", " // c\n"])
+    prop::sample::select(vec![
+        " ",
+        " ",
+        " ",
+        "  ",
+        "\n",
+        "\t",
+        " /* c */ ",
+        " // c\n",
+    ])
 }
 
 fn real_expr() -> impl Strategy<Value = String> {
-    let leaf = prop::sample::select(vec!["u", "y", "3", "0.5 kW", "40 degC", "t_start", "2.5e1", ".5 s"])
-        .prop_map(str::to_owned);
+    let leaf = prop::sample::select(vec![
+        "u", "y", "3", "0.5 kW", "40 degC", "t_start", "2.5e1", ".5 s",
+    ])
+    .prop_map(str::to_owned);
     leaf.prop_recursive(4, 24, 3, |inner| {
         prop_oneof![
-            (inner.clone(), prop::sample::select(vec!["+", "-", "*", "/"]), inner.clone(), sep())
+            (
+                inner.clone(),
+                prop::sample::select(vec!["+", "-", "*", "/"]),
+                inner.clone(),
+                sep()
+            )
                 .prop_map(|(a, op, b, s)| format!("{a}{s}{op}{s}{b}")),
             (inner.clone(), sep()).prop_map(|(a, s)| format!("({s}{a}{s})")),
             inner.prop_map(|a| format!("-{a}")),
@@ -88,20 +118,26 @@ fn interval() -> impl Strategy<Value = String> {
 
 fn formula() -> impl Strategy<Value = String> {
     let leaf = prop_oneof![
-        (real_expr(), prop::sample::select(vec!["<", "<=", ">", ">=", "=="]), real_expr(), sep())
+        (
+            real_expr(),
+            prop::sample::select(vec!["<", "<=", ">", ">=", "=="]),
+            real_expr(),
+            sep()
+        )
             .prop_map(|(a, op, b, s)| format!("{a}{s}{op}{s}{b}")),
         prop::sample::select(vec!["true", "false", "on", "off"]).prop_map(str::to_owned),
     ];
     leaf.prop_recursive(5, 48, 3, |inner| {
-        let bin = prop::sample::select(vec![
-            "&&", "and", "||", "or", "->", "implies", "<->", "iff",
-        ]);
+        let bin =
+            prop::sample::select(vec!["&&", "and", "||", "or", "->", "implies", "<->", "iff"]);
         let t1 = prop::sample::select(vec!["always", "eventually", "historically", "once"]);
         let t2 = prop::sample::select(vec!["until", "release", "since"]);
         prop_oneof![
-            (inner.clone(), bin, inner.clone(), sep()).prop_map(|(a, op, b, s)| format!("{a}{s}{op}{s}{b}")),
+            (inner.clone(), bin, inner.clone(), sep())
+                .prop_map(|(a, op, b, s)| format!("{a}{s}{op}{s}{b}")),
             (inner.clone(), sep()).prop_map(|(a, s)| format!("({s}{a}{s})")),
-            (prop::sample::select(vec!["!", "not "]), inner.clone()).prop_map(|(n, a)| format!("{n}{a}")),
+            (prop::sample::select(vec!["!", "not "]), inner.clone())
+                .prop_map(|(n, a)| format!("{n}{a}")),
             (t1, interval(), inner.clone(), sep()).prop_map(|(t, i, a, s)| format!("{t}{i}{s}{a}")),
             (inner.clone(), t2, interval(), inner, sep())
                 .prop_map(|(a, t, i, b, s)| format!("{a}{s}{t}{i}{s}{b}")),

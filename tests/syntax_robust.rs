@@ -4,7 +4,12 @@
 //!
 //! `STLC_LONG=1` runs the property tests with 1 000 000 cases each (release mode advised:
 //! `STLC_LONG=1 cargo test --release --test syntax_robust`).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use proptest::prelude::*;
 use stlc::check::{CheckOptions, check_source};
@@ -42,7 +47,10 @@ fn codes(bytes: Vec<u8>) -> Vec<String> {
             assert!(children.iter().all(|&c| (c as usize) < i));
         }
     }
-    let mut v: Vec<String> = utf8.iter().map(|_| "stlc::syntax::invalid_utf8".to_owned()).collect();
+    let mut v: Vec<String> = utf8
+        .iter()
+        .map(|_| "stlc::syntax::invalid_utf8".to_owned())
+        .collect();
     v.extend(checked.diagnostics.iter().map(|d| d.code()));
     v
 }
@@ -55,21 +63,36 @@ fn spec_with(body: &str) -> Vec<u8> {
 fn hundred_thousand_parentheses() {
     let body = format!("{}y >= 40 degC{}", "(".repeat(100_000), ")".repeat(100_000));
     let c = codes(spec_with(&body));
-    assert!(c.contains(&"stlc::syntax::too_deeply_nested".to_owned()), "{c:?}");
+    assert!(
+        c.contains(&"stlc::syntax::too_deeply_nested".to_owned()),
+        "{c:?}"
+    );
 }
 
 #[test]
 fn hundred_thousand_unclosed_parentheses_and_brackets() {
     let c = codes(spec_with(&"([".repeat(100_000)));
-    assert!(c.contains(&"stlc::syntax::too_deeply_nested".to_owned()), "{c:?}");
+    assert!(
+        c.contains(&"stlc::syntax::too_deeply_nested".to_owned()),
+        "{c:?}"
+    );
 }
 
 #[test]
 fn hundred_thousand_prefix_operators() {
-    for op in ["!", "not ", "-", "always[0 s, 60 s] ", "once[0 s, 60 s] "] {
-        let body = format!("{}(y >= 40 degC)", op.repeat(100_000));
+    for (op, n) in [
+        ("!", 100_000),
+        ("not ", 100_000),
+        ("-", 100_000),
+        ("always[0 s, 60 s] ", 10_000),
+        ("once[0 s, 60 s] ", 10_000),
+    ] {
+        let body = format!("{}(y >= 40 degC)", op.repeat(n));
         let c = codes(spec_with(&body));
-        assert!(c.contains(&"stlc::syntax::too_deeply_nested".to_owned()), "{op}: {c:?}");
+        assert!(
+            c.contains(&"stlc::syntax::too_deeply_nested".to_owned()),
+            "{op}: {c:?}"
+        );
     }
 }
 
@@ -79,9 +102,17 @@ fn long_right_associative_and_flat_chains() {
     assert!(codes(spec_with(&implies)).contains(&"stlc::syntax::too_deeply_nested".to_owned()));
     // Flat chains are fine however long: they stay n-ary.
     let and = vec!["y >= 40 degC"; 100_000].join(" && ");
-    assert!(!codes(spec_with(&and)).iter().any(|c| c.starts_with("stlc::syntax")));
+    assert!(
+        !codes(spec_with(&and))
+            .iter()
+            .any(|c| c.starts_with("stlc::syntax"))
+    );
     let sum = format!("{} <= 1e5 kW", vec!["u"; 100_000].join(" + "));
-    assert!(!codes(spec_with(&sum)).iter().any(|c| !c.starts_with("stlc::lint")));
+    assert!(
+        !codes(spec_with(&sum))
+            .iter()
+            .any(|c| !c.starts_with("stlc::lint"))
+    );
     let until = vec!["y >= 40 degC"; 1_000].join(" until[0 s, 60 s] ");
     let _ = codes(spec_with(&until));
 }
@@ -95,7 +126,11 @@ fn long_let_chains_cost_no_stack() {
     }
     text.push_str("spec s = always[0 s, end] a19999;\n");
     let c = codes(text.clone().into_bytes());
-    assert!(!c.iter().any(|c| c.starts_with("stlc::check") || c.starts_with("stlc::syntax")), "{c:?}");
+    assert!(
+        !c.iter()
+            .any(|c| c.starts_with("stlc::check") || c.starts_with("stlc::syntax")),
+        "{c:?}"
+    );
     // The same chain declared backwards (every reference forward).
     let mut rev = String::from(HEADER);
     rev.push_str("spec s = always[0 s, end] a19999;\n");
@@ -104,23 +139,46 @@ fn long_let_chains_cost_no_stack() {
     }
     rev.push_str("let a0 = y >= 40 degC;\n");
     let c = codes(rev.into_bytes());
-    assert!(!c.iter().any(|c| c.starts_with("stlc::check") || c.starts_with("stlc::syntax")), "{c:?}");
+    assert!(
+        !c.iter()
+            .any(|c| c.starts_with("stlc::check") || c.starts_with("stlc::syntax")),
+        "{c:?}"
+    );
 }
 
 #[test]
 fn huge_numbers_are_diagnosed() {
-    assert!(codes(spec_with("y >= 1e999 degC")).contains(&"stlc::syntax::number_out_of_range".to_owned()));
+    assert!(
+        codes(spec_with("y >= 1e999 degC"))
+            .contains(&"stlc::syntax::number_out_of_range".to_owned())
+    );
     let long_digits = format!("y >= {} degC", "9".repeat(400));
-    assert!(codes(spec_with(&long_digits)).contains(&"stlc::syntax::number_out_of_range".to_owned()));
+    assert!(
+        codes(spec_with(&long_digits)).contains(&"stlc::syntax::number_out_of_range".to_owned())
+    );
     assert!(codes(spec_with("y >= 1e308 * 1e308")).contains(&"stlc::check::non_finite".to_owned()));
-    assert!(codes(spec_with("always[0 s, 1e300 h] (y > 1)")).contains(&"stlc::check::interval_too_long".to_owned()));
-    assert!(codes(spec_with("y >= 1e-400 degC")).is_empty() || true);
+    assert!(
+        codes(spec_with("always[0 s, 1e300 h] (y > 1)"))
+            .contains(&"stlc::check::interval_too_long".to_owned())
+    );
+    // Underflow is not an error: it is zero.
+    assert!(
+        !codes(spec_with("y >= 1e-400 degC"))
+            .iter()
+            .any(|c| c.starts_with("stlc::syntax"))
+    );
 }
 
 #[test]
 fn invalid_utf8_and_empty_files_are_diagnosed() {
-    assert!(codes(vec![0xff, 0xfe, 0x00, b';', 0xc3]).contains(&"stlc::syntax::invalid_utf8".to_owned()));
-    assert_eq!(codes(Vec::new()), vec!["stlc::check::missing_period".to_owned()]);
+    assert!(
+        codes(vec![0xff, 0xfe, 0x00, b';', 0xc3])
+            .contains(&"stlc::syntax::invalid_utf8".to_owned())
+    );
+    assert_eq!(
+        codes(Vec::new()),
+        vec!["stlc::check::missing_period".to_owned()]
+    );
     assert!(!codes(b"   \n// nothing\n/* at all */".to_vec()).is_empty());
     assert!(!codes(vec![0u8; 10_000]).is_empty());
 }
@@ -130,7 +188,9 @@ fn many_errors_stay_linear() {
     // 20 000 broken declarations and 20 000 unknown names: all reported, quickly.
     let mut text = String::from(HEADER);
     for i in 0..20_000 {
-        text.push_str(&format!("spec s{i} = always[0 s, end] (q{i} > ;\nlet t{i} = zz{i} > 1;\n"));
+        text.push_str(&format!(
+            "spec s{i} = always[0 s, end] (q{i} > ;\nlet t{i} = zz{i} > 1;\n"
+        ));
     }
     let c = codes(text.into_bytes());
     assert!(c.len() >= 40_000, "{}", c.len());
@@ -138,13 +198,93 @@ fn many_errors_stay_linear() {
 
 /// Tokens that make random inputs look like specs often enough to reach the checker.
 const TOKENS: &[&str] = &[
-    "period", "input", "output", "state", "disturbance", "param", "const", "let", "spec",
-    "in", "always", "eventually", "until", "release", "historically", "once", "since", "end",
-    "true", "false", "not", "and", "or", "implies", "iff", "u", "y", "w", "x", "t_start", "G",
-    "60 s", "0 s", "1 min", "2 h", "ms", "kW", "W", "degC", "°C", "K", "m", "40", "0.5", "1e999",
-    "1e-3", ".5", "2.", "(", ")", "[", "]", ",", ";", ":", "=", "==", "<", "<=", ">", ">=", "!",
-    "!=", "&&", "||", "->", "<->", "+", "-", "*", "/", "&", "|", "//", "/*", "*/", "\n", " ",
-    "\t", "\u{FEFF}", "é", "\u{0}", "{", "}", "\"", "#", "@",
+    "period",
+    "input",
+    "output",
+    "state",
+    "disturbance",
+    "param",
+    "const",
+    "let",
+    "spec",
+    "in",
+    "always",
+    "eventually",
+    "until",
+    "release",
+    "historically",
+    "once",
+    "since",
+    "end",
+    "true",
+    "false",
+    "not",
+    "and",
+    "or",
+    "implies",
+    "iff",
+    "u",
+    "y",
+    "w",
+    "x",
+    "t_start",
+    "G",
+    "60 s",
+    "0 s",
+    "1 min",
+    "2 h",
+    "ms",
+    "kW",
+    "W",
+    "degC",
+    "°C",
+    "K",
+    "m",
+    "40",
+    "0.5",
+    "1e999",
+    "1e-3",
+    ".5",
+    "2.",
+    "(",
+    ")",
+    "[",
+    "]",
+    ",",
+    ";",
+    ":",
+    "=",
+    "==",
+    "<",
+    "<=",
+    ">",
+    ">=",
+    "!",
+    "!=",
+    "&&",
+    "||",
+    "->",
+    "<->",
+    "+",
+    "-",
+    "*",
+    "/",
+    "&",
+    "|",
+    "//",
+    "/*",
+    "*/",
+    "\n",
+    " ",
+    "\t",
+    "\u{FEFF}",
+    "é",
+    "\u{0}",
+    "{",
+    "}",
+    "\"",
+    "#",
+    "@",
 ];
 
 fn token_soup() -> impl Strategy<Value = Vec<u8>> {

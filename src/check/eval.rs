@@ -2,8 +2,8 @@
 //! the type, unit, linearity and interval checks.
 
 use super::error::{
-    BoundNotTime, BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula, ExpectedReal,
-    IntervalTooLong, InvalidPeriod, NegativeBound, NonFinite, Nonlinear, NotConstant,
+    BoundNotTime, BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula,
+    ExpectedReal, IntervalTooLong, InvalidPeriod, NegativeBound, NonFinite, Nonlinear, NotConstant,
     NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
     UnknownName,
 };

@@ -255,9 +255,9 @@ impl<'a> Checker<'a> {
                 found => {
                     let params = self.param_names();
                     let help = match suggest::closest(name, params.iter().copied()) {
-                        _ if found.is_some() => format!(
-                            "declare it as `param {name} = ...;` to make it overridable"
-                        ),
+                        _ if found.is_some() => {
+                            format!("declare it as `param {name} = ...;` to make it overridable")
+                        }
                         Some(s) => format!("did you mean `{s}`?"),
                         None if params.is_empty() => "this spec declares no params".to_owned(),
                         None => format!(

@@ -1,17 +1,21 @@
 //! "Did you mean" suggestions (edit distance, as cargo and rustc compute them).
 
 /// The candidate closest to `name`, if it is close enough to be a plausible typo: at most
-/// one edit per three characters (so names of one or two characters only match up to case,
-/// since any other one-letter name is one edit away).
+/// one edit per three characters, at least one; a name of one or two characters only
+/// matches candidates with the same first letter (any one-letter name is one edit away
+/// from any other).
 pub(crate) fn closest<'a>(
     name: &str,
     candidates: impl IntoIterator<Item = &'a str>,
 ) -> Option<&'a str> {
-    let limit = name.chars().count() / 3;
     let lower = name.to_lowercase();
+    let len = name.chars().count();
+    let limit = (len / 3).max(1);
+    let first = lower.chars().next();
     candidates
         .into_iter()
         .filter(|c| *c != name)
+        .filter(|c| len > 2 || c.to_lowercase().chars().next() == first)
         .map(|c| {
             // A difference in case only is the likeliest typo of all.
             let d = if c.to_lowercase() == lower {

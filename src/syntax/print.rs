@@ -87,9 +87,16 @@ fn render_lines(lines: &[Option<(String, String)>], capacity: usize) -> String {
             .get(i..)
             .unwrap_or(&[])
             .iter()
-            .map_while(|l| l.as_ref().filter(|(c, m)| !m.is_empty() && !c.contains('\n')))
+            .map_while(|l| {
+                l.as_ref()
+                    .filter(|(c, m)| !m.is_empty() && !c.contains('\n'))
+            })
             .collect();
-        let width = run.iter().map(|(c, _)| c.chars().count()).max().unwrap_or(0);
+        let width = run
+            .iter()
+            .map(|(c, _)| c.chars().count())
+            .max()
+            .unwrap_or(0);
         if run.is_empty() {
             out.push_str(code);
             out.push(' ');
