@@ -121,11 +121,108 @@ struct CompiledTerm {
     monomial: Monomial,
 }
 
+/// Size of the stack table of powers used by the fast right-hand side: entry 0 is 1, then
+/// `v_j^p` for every variable `j` of `(x, u, w)` and `p = 1..=max_power`. 64 entries hold
+/// 21 variables to the cube; larger plants take the general path.
+const POWER_TABLE: usize = 64;
+/// Factors per term in the fast right-hand side (unused slots point at the entry 1).
+const FAST_FACTORS: usize = 4;
+
+/// A term of the fast right-hand side: row, coefficient and `FAST_FACTORS` indices into the
+/// table of powers.
+#[derive(Clone, Debug, PartialEq)]
+struct FastTerm {
+    row: usize,
+    coefficient: f64,
+    factors: [usize; FAST_FACTORS],
+}
+
+/// The right-hand side as products of table entries: the integrator's hot path (about three
+/// quarters of the CPU time of a fit went into the general evaluation).
+#[derive(Clone, Debug, PartialEq)]
+struct Fast {
+    max_power: u32,
+    terms: Vec<FastTerm>,
+}
+
+impl Fast {
+    fn new(n: usize, terms: &[CompiledTerm]) -> Option<Fast> {
+        let max_power = terms
+            .iter()
+            .flat_map(|t| t.monomial.factors.iter().map(|(_, p)| *p))
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        if 1 + (n + 2) * (max_power as usize) > POWER_TABLE {
+            return None;
+        }
+        let mut sorted: Vec<&CompiledTerm> = terms.iter().collect();
+        // By row, so that `rhs` accumulates each row in a register.
+        sorted.sort_by_key(|t| t.row);
+        let fast = sorted
+            .into_iter()
+            .map(|t| {
+                if t.monomial.factors.len() > FAST_FACTORS {
+                    return None;
+                }
+                let mut factors = [0usize; FAST_FACTORS];
+                for (slot, &(j, p)) in factors.iter_mut().zip(&t.monomial.factors) {
+                    *slot = 1 + j * (max_power as usize) + (p as usize - 1);
+                }
+                Some(FastTerm {
+                    row: t.row,
+                    coefficient: t.coefficient,
+                    factors,
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(Fast {
+            max_power,
+            terms: fast,
+        })
+    }
+
+    fn rhs(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+        let mut table = [1.0_f64; POWER_TABLE];
+        let mut slots = table.iter_mut().skip(1);
+        for v in x.iter().copied().chain([u, w]) {
+            let mut power = v;
+            for _ in 0..self.max_power {
+                if let Some(slot) = slots.next() {
+                    *slot = power;
+                }
+                power *= v;
+            }
+        }
+        out.iter_mut().for_each(|o| *o = 0.0);
+        // INVARIANT: terms are sorted by row (see `new`).
+        let mut row = usize::MAX;
+        let mut acc = 0.0;
+        for t in &self.terms {
+            if t.row != row {
+                if let Some(o) = out.get_mut(row) {
+                    *o = acc;
+                }
+                row = t.row;
+                acc = 0.0;
+            }
+            acc += t.factors.iter().fold(t.coefficient, |a, &k| {
+                a * table.get(k).copied().unwrap_or(1.0)
+            });
+        }
+        if let Some(o) = out.get_mut(row) {
+            *o = acc;
+        }
+    }
+}
+
 /// The vector field and its Jacobians in evaluation-ready form.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Compiled {
     n: usize,
     rhs: Vec<CompiledTerm>,
+    /// The fast form of `rhs`, when the plant is small enough.
+    fast: Option<Fast>,
     /// Terms of df/dv_j for every variable j of `(x, u, w)`, column = j.
     jac: Vec<CompiledTerm>,
 }
@@ -154,11 +251,18 @@ impl Compiled {
                 })
             })
             .collect();
-        Compiled { n, rhs, jac }
+        let fast = Fast::new(n, &rhs);
+        Compiled { n, rhs, fast, jac }
     }
 
     /// `out = f(x, u, w)` without packing (the integrator's hot path).
     pub(crate) fn rhs_split(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+        if let Some(fast) = &self.fast {
+            if x.len() == self.n {
+                fast.rhs(x, u, w, out);
+                return;
+            }
+        }
         out.iter_mut().for_each(|o| *o = 0.0);
         for t in &self.rhs {
             if let Some(o) = out.get_mut(t.row) {
@@ -376,5 +480,32 @@ impl Plant {
             u: full.column(n).into_owned(),
             w: full.column(n + 1).into_owned(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_rhs_equals_general_rhs() {
+        for name in ["reconstructed", "table-a"] {
+            let p = Plant::preset(name).unwrap();
+            assert!(p.compiled.fast.is_some());
+            let x = [12.0, 17.5, 33.0, 21.0, 39.5, 10.5];
+            let (mut fast, mut general) = ([0.0; 6], [0.0; 6]);
+            p.compiled.rhs_split(&x, 23.0, 11.0, &mut fast);
+            let general_only = Compiled {
+                fast: None,
+                ..p.compiled.clone()
+            };
+            general_only.rhs_split(&x, 23.0, 11.0, &mut general);
+            for (a, b) in fast.iter().zip(&general) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                    "{name}: {a} vs {b}"
+                );
+            }
+        }
     }
 }
