@@ -131,7 +131,7 @@ pub enum KoopmanError {
     /// The regression matrix has lower rank than its number of rows: the data cannot tell the
     /// observables (or the input, or the disturbance) apart.
     #[error(
-        "the data matrix {matrix} is singular: rank {rank} of {expected} (tolerance {tolerance:e})"
+        "the data matrix {matrix} is singular: rank {rank} of {expected} (tolerance {tolerance:.2e})"
     )]
     #[diagnostic(
         code(stlc::koopman::rank_deficient),

@@ -178,7 +178,7 @@ pub enum PlantError {
 
     /// Newton's method for an equilibrium did not converge.
     #[error(
-        "no equilibrium found for u = {u}, w = {w} (residual {residual:e} after {iterations} iterations)"
+        "no equilibrium found for u = {u}, w = {w} (residual {residual:.2e} after {iterations} iterations)"
     )]
     #[diagnostic(
         code(stlc::plant::no_equilibrium),

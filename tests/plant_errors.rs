@@ -1,0 +1,71 @@
+//! Rendered diagnostics of bad plant files, bad data and singular data (snapshots of the
+//! plain, colourless miette rendering a user sees).
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
+
+use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use stlc::koopman::{self, Dictionary};
+use stlc::plant::Plant;
+
+fn render(e: &dyn Diagnostic) -> String {
+    let mut out = String::new();
+    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
+        .with_width(80)
+        .with_links(false)
+        .render_report(&mut out, e)
+        .unwrap();
+    out
+}
+
+const HEADER: &str = "x1_0,x2_0,x3_0,x4_0,x5_0,x6_0,u,x1_1,x2_1,x3_1,x4_1,x5_1,x6_1";
+const ROW: &str = "15,15,15,15,15,15,26.5,22,21,20,19,18,17";
+
+#[test]
+fn rendered_errors() {
+    let plant = Plant::preset("reconstructed").unwrap();
+    let csv = |text: String| koopman::read_csv_from(text.as_bytes(), "data.csv", &plant, 10.0);
+    let bad_toml = "name = \"x\"\nschema = \"stlc.plant\"\nversion = 1\n[time]\nunit = \"s\"\n[[state]]\nname = \"T\"\nunit = \"degC\"\nbogus = 3\n";
+    let singular = csv(format!("{HEADER}\n{}", format!("{ROW}\n").repeat(40))).unwrap();
+    let cases: Vec<(&str, String)> = vec![
+        ("unknown preset", render(&Plant::load("warm").unwrap_err())),
+        (
+            "plant file syntax",
+            render(&Plant::from_toml_str(bad_toml, "bad.toml").unwrap_err()),
+        ),
+        (
+            "wrong column count",
+            render(&csv(format!("{HEADER}\n{ROW}\n1,2\n")).unwrap_err()),
+        ),
+        (
+            "bad header",
+            render(&csv(format!("x1,x2\n{ROW}\n")).unwrap_err()),
+        ),
+        (
+            "nan",
+            render(&csv(format!("{HEADER}\n{}\n", ROW.replace("26.5", "nan"))).unwrap_err()),
+        ),
+        (
+            "singular data",
+            render(&koopman::fit_edmd(&plant, &Dictionary::paper(), &singular, 60.0).unwrap_err()),
+        ),
+        (
+            "bad dictionary line",
+            render(
+                &Dictionary::parse("x1\nx3^^2\n", "dict.txt", &["x1".into(), "x3".into()])
+                    .unwrap_err(),
+            ),
+        ),
+        (
+            "non-finite state",
+            render(
+                &plant
+                    .step(&[15.0, f64::NAN, 15.0, 15.0, 15.0, 15.0], 26.5, 10.0, 60.0)
+                    .unwrap_err(),
+            ),
+        ),
+    ];
+    let text: String = cases
+        .iter()
+        .map(|(name, r)| format!("----- {name}\n{r}\n"))
+        .collect();
+    insta::assert_snapshot!(text);
+}
