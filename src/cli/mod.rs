@@ -10,11 +10,13 @@ use clap::{Parser, Subcommand};
 
 pub mod check;
 pub mod compile;
+pub mod explain;
 pub mod fit;
 pub mod fmt;
 pub mod monitor;
 pub mod mpc;
 pub mod simulate;
+pub mod spec_file;
 pub mod sweep;
 
 /// Signal Temporal Logic specifications for model predictive control.
@@ -33,6 +35,8 @@ pub enum Command {
     Check(check::Args),
     /// Print spec files in canonical form.
     Fmt(fmt::Args),
+    /// Explain a lint: what it does and why.
+    Explain(explain::Args),
     /// Evaluate specs over a trace: satisfaction and robustness.
     Monitor(monitor::Args),
     /// Compile a spec into MILP constraints.
@@ -98,6 +102,7 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
     match &cli.command {
         Command::Check(args) => check::run(args, out),
         Command::Fmt(args) => fmt::run(args, out),
+        Command::Explain(args) => explain::run(args, out),
         Command::Monitor(args) => monitor::run(args, out),
         Command::Compile(args) => compile::run(args, out),
         Command::Simulate(args) => simulate::run(args, out),
