@@ -51,7 +51,9 @@ fn dense_prediction_equals_predictor_steps() {
         let z0 = predictor.lift(&x0).unwrap();
         let w = vec![10.0; np];
         let exprs = dense.expressions(&z0, &cols, &w);
-        let us: Vec<f64> = (0..np).map(|i| if i % 3 == 0 { 0.005 } else { 23.0 }).collect();
+        let us: Vec<f64> = (0..np)
+            .map(|i| if i % 3 == 0 { 0.005 } else { 23.0 })
+            .collect();
         let mut z = z0.clone();
         for (i, e) in exprs[0].1.iter().enumerate() {
             z = predictor.step(&z, us[i], 10.0);

@@ -27,7 +27,11 @@ fn trace() -> ClosedLoopTrace {
                 y,
                 u: if k % 3 == 0 { 0.005 } else { 21.2 },
                 w: 10.0,
-                status: if k == 20 { StepStatus::Planned } else { StepStatus::Optimal },
+                status: if k == 20 {
+                    StepStatus::Planned
+                } else {
+                    StepStatus::Optimal
+                },
                 objective: Some(1.0e4),
                 build_s: 1e-4,
                 solve_s: 1e-3,
@@ -85,6 +89,10 @@ fn trace_csv_summary_and_figures() {
     let files = plot::write_closed_loop_figures(&dir, &tr, 40.0, 420.0).unwrap();
     let files2 = plot::write_comparison_figures(&dir, &tr, &tr, 40.0, 420.0).unwrap();
     for f in files.iter().chain(&files2) {
-        assert!(std::fs::metadata(f).unwrap().len() > 1000, "{}", f.display());
+        assert!(
+            std::fs::metadata(f).unwrap().len() > 1000,
+            "{}",
+            f.display()
+        );
     }
 }

@@ -111,8 +111,3 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
         Command::Sweep(args) => sweep::run(args, out),
     }
 }
-
-/// The error of a subcommand whose issue has not landed yet.
-pub(crate) fn not_yet(name: &str) -> CliError {
-    CliError::usage(miette::miette!("`stlc {name}` is not implemented yet"))
-}

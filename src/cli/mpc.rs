@@ -123,7 +123,7 @@ impl Args {
 
 /// Attaches the spec's text to an error that points into it (binding diagnostics).
 pub(crate) fn with_source(err: MpcError, source: &Source) -> CliError {
-    let named = miette::NamedSource::new(source.name.to_string(), source.text.to_string());
+    let named = miette::NamedSource::new(&source.name, source.text.to_string());
     CliError::input(miette::Report::new(err).with_source_code(named))
 }
 
@@ -164,10 +164,15 @@ fn run_one(
     choice: &PredictorChoice,
     spec_label: &str,
 ) -> Result<Run, CliError> {
-    let (predictor, label) =
-        setup::predictor_for(choice, plant, config, loaded.spec.period_s).map_err(CliError::input)?;
-    let exp = Experiment::new(loaded.spec.clone(), plant.clone(), predictor, config.clone())
-        .map_err(|e| with_source(e, &loaded.source))?;
+    let (predictor, label) = setup::predictor_for(choice, plant, config, loaded.spec.period_s)
+        .map_err(CliError::input)?;
+    let exp = Experiment::new(
+        loaded.spec.clone(),
+        plant.clone(),
+        predictor,
+        config.clone(),
+    )
+    .map_err(|e| with_source(e, &loaded.source))?;
     let x0 = config
         .plant
         .x0
@@ -190,7 +195,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
     std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
 
-    let k = run_one(&loaded, &plant, &config, &PredictorChoice::Configured, &spec_label)?;
+    let k = run_one(
+        &loaded,
+        &plant,
+        &config,
+        &PredictorChoice::Configured,
+        &spec_label,
+    )?;
     let write = |run: &Run, suffix: &str| -> Result<(), CliError> {
         report::write_trace_csv(&dir.join(format!("trace{suffix}.csv")), &run.outcome.trace)
             .map_err(CliError::usage)?;
@@ -198,7 +209,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map_err(CliError::usage)
     };
     write(&k, "")?;
-    let label = if config.predictor.file.is_some() { "MPC" } else { "K-MPC" };
+    let label = if config.predictor.file.is_some() {
+        "MPC"
+    } else {
+        "K-MPC"
+    };
     let mut text = report::render_summary(&k.summary, label);
     if args.timing {
         text.push_str(&report::render_timing(&k.summary.timing));
@@ -224,7 +239,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     let mut all_ok = k.summary.all_satisfied();
     if args.compare_linear {
-        let l = run_one(&loaded, &plant, &config, &PredictorChoice::Linearized, &spec_label)?;
+        let l = run_one(
+            &loaded,
+            &plant,
+            &config,
+            &PredictorChoice::Linearized,
+            &spec_label,
+        )?;
         write(&l, "_linear")?;
         text.push_str(&report::render_summary(&l.summary, "L-MPC"));
         if args.timing {
@@ -244,7 +265,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         }
         all_ok &= l.summary.all_satisfied();
     }
-    let _ = writeln!(text, "wrote {} (trace, summary{})", dir.display(), if figures.is_empty() { "" } else { ", figures" });
-    out.write_all(text.as_bytes()).map_err(|e| io(Path::new("<stdout>"), e))?;
+    let _ = writeln!(
+        text,
+        "wrote {} (trace, summary{})",
+        dir.display(),
+        if figures.is_empty() { "" } else { ", figures" }
+    );
+    out.write_all(text.as_bytes())
+        .map_err(|e| io(Path::new("<stdout>"), e))?;
     Ok(if all_ok { Exit::Success } else { Exit::Failure })
 }

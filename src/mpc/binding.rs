@@ -143,14 +143,17 @@ pub fn bind(spec: &Spec, plant: &Plant, predictor: &Predictor) -> Result<Binding
             }
             Role::State => {
                 let Some(i) = plant.states().iter().position(|v| v.name == s.name) else {
-                    let names: Vec<&str> =
-                        plant.states().iter().map(|v| v.name.as_str()).collect();
+                    let names: Vec<&str> = plant.states().iter().map(|v| v.name.as_str()).collect();
                     return Err(err(
                         "is not a state of the plant".to_owned(),
                         format!("the plant's states are {}", names.join(", ")),
                     ));
                 };
-                let unit = plant.states().get(i).map(|v| v.unit.clone()).unwrap_or_default();
+                let unit = plant
+                    .states()
+                    .get(i)
+                    .map(|v| v.unit.clone())
+                    .unwrap_or_default();
                 check_unit("plant's state", &unit)?;
                 let Some(pi) = predictor.state_names.iter().position(|n| *n == s.name) else {
                     return Err(err(

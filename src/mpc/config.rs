@@ -190,11 +190,10 @@ impl Default for SolverSettings {
 impl ExperimentConfig {
     /// Parses TOML text; missing keys keep the paper's defaults, unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Self, MpcError> {
-        let config: ExperimentConfig =
-            toml::from_str(text).map_err(|e| MpcError::ConfigParse {
-                message: e.message().to_owned(),
-                span: e.span(),
-            })?;
+        let config: ExperimentConfig = toml::from_str(text).map_err(|e| MpcError::ConfigParse {
+            message: e.message().to_owned(),
+            span: e.span(),
+        })?;
         config.validate()?;
         Ok(config)
     }
@@ -216,12 +215,8 @@ impl ExperimentConfig {
     /// Checks the values that TOML types cannot: positivity, finite bounds, ordering.
     pub fn validate(&self) -> Result<(), MpcError> {
         let m = &self.mpc;
-        let bad = |key: &'static str, why: &'static str| {
-            Err(MpcError::ConfigValue {
-                key,
-                reason: why,
-            })
-        };
+        let bad =
+            |key: &'static str, why: &'static str| Err(MpcError::ConfigValue { key, reason: why });
         if m.horizon == 0 {
             return bad("mpc.horizon", "must be at least 1");
         }
@@ -232,7 +227,10 @@ impl ExperimentConfig {
             return bad("mpc.q / mpc.r", "weights must be finite and non-negative");
         }
         if !(m.u_min.is_finite() && m.u_max.is_finite() && m.u_min <= m.u_max) {
-            return bad("mpc.u_min / mpc.u_max", "need finite bounds with u_min <= u_max");
+            return bad(
+                "mpc.u_min / mpc.u_max",
+                "need finite bounds with u_min <= u_max",
+            );
         }
         if !(m.exact_tolerance.is_finite() && m.exact_tolerance > 0.0) {
             return bad("mpc.exact_tolerance", "must be positive");

@@ -96,7 +96,7 @@ impl Infeasibility {
     pub fn describe(&self, period_s: f64) -> String {
         match (self.violation, self.sample) {
             (Some(v), Some(k)) => format!(
-                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.4}",
+                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.2e}",
                 if self.requirements.is_empty() {
                     "a requirement".to_owned()
                 } else {
@@ -104,7 +104,7 @@ impl Infeasibility {
                 },
                 f64::from(k) * period_s
             ),
-            (Some(v), None) => format!("output predicates miss by at least {v:.4}"),
+            (Some(v), None) => format!("output predicates miss by at least {v:.2e}"),
             (None, _) => "no input satisfies the input requirements".to_owned(),
         }
     }
@@ -227,10 +227,8 @@ impl Experiment {
         }
         let end = ratio.round() as u32;
         let binding = bind(&spec, &plant, &predictor)?;
-        let program = ir::lower(&spec, &ir::LowerOptions { end }).map_err(|e| {
-            MpcError::Lower {
-                message: e.to_string(),
-            }
+        let program = ir::lower(&spec, &ir::LowerOptions { end }).map_err(|e| MpcError::Lower {
+            message: e.to_string(),
         })?;
         let output_signal = binding
             .predicted
@@ -243,7 +241,8 @@ impl Experiment {
             .unwrap_or_else(|| spec.signal(binding.input).clone());
         let output_span = template.span;
         let mut hard = program.clone();
-        let margin = (config.mpc.margin > 0.0).then(|| weave(&mut hard, "__margin", -1.0, &template));
+        let margin =
+            (config.mpc.margin > 0.0).then(|| weave(&mut hard, "__margin", -1.0, &template));
         let mut soft = hard.clone();
         let slack = Some(weave(&mut soft, "__slack", 1.0, &template));
         let lin = LinearModel {
@@ -530,12 +529,7 @@ impl Controller<'_> {
     /// Builds the model of step `k` for `program` (with `pseudo`): input columns, predicted
     /// outputs, the encoded spec. Returns the model, the input columns, the predicted output
     /// expressions (offsets 1..=Np) and the slack columns (past, future) if softened.
-    fn build(
-        &self,
-        k: u32,
-        program: &Program,
-        pseudo: Pseudo,
-    ) -> Result<(MilpModel, Vec<VarId>, Vec<LinExpr>, Option<(VarId, VarId)>), MpcError> {
+    fn build(&self, k: u32, program: &Program, pseudo: Pseudo) -> Result<StepModel, MpcError> {
         let exp = self.exp;
         let np = exp.dense.horizon();
         let mut model = MilpModel::new();
@@ -631,7 +625,12 @@ impl Controller<'_> {
                 message: e.to_string(),
             }
         })?;
-        Ok((model, u_cols, outputs, slack))
+        Ok(StepModel {
+            model,
+            u_cols,
+            outputs,
+            slack,
+        })
     }
 
     fn decide(&mut self, k: u32) -> Result<Decision, MpcError> {
@@ -640,7 +639,12 @@ impl Controller<'_> {
         let step = k as usize;
         let opts = self.solve_options();
         let t0 = Instant::now();
-        let (mut model, u_cols, outputs, _) = self.build(k, &exp.program, exp.pseudo)?;
+        let StepModel {
+            mut model,
+            u_cols,
+            outputs,
+            ..
+        } = self.build(k, &exp.program, exp.pseudo)?;
         let cost = add_cost(
             &mut model,
             m.cost,
@@ -652,7 +656,14 @@ impl Controller<'_> {
         );
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let outcome = solve_plan(&mut model, &cost, &opts, m.exact_tolerance, &mut self.pools, step)?;
+        let outcome = solve_plan(
+            &mut model,
+            &cost,
+            &opts,
+            m.exact_tolerance,
+            &mut self.pools,
+            step,
+        )?;
         let mut solve_s = t1.elapsed().as_secs_f64();
         let rows = model.num_rows();
         let binaries = model.num_integer_vars();
@@ -696,7 +707,10 @@ impl Controller<'_> {
                     infeasibility: None,
                 };
                 Ok(match soft {
-                    Softened { plan: Some((plan, cols)), explanation } if soften => Decision {
+                    Softened {
+                        plan: Some((plan, cols)),
+                        explanation,
+                    } if soften => Decision {
                         status: StepStatus::Softened {
                             violation: explanation.violation.unwrap_or(f64::NAN),
                         },
@@ -713,6 +727,17 @@ impl Controller<'_> {
             }
         }
     }
+}
+
+/// The model of one step and the handles the controller needs into it.
+struct StepModel {
+    model: MilpModel,
+    /// Input columns `u_k .. u_{k+Np-1}`.
+    u_cols: Vec<VarId>,
+    /// Predicted output at offsets `1..=Np`.
+    outputs: Vec<LinExpr>,
+    /// The violation columns (up to `k`, after `k`) of the softened program.
+    slack: Option<(VarId, VarId)>,
 }
 
 /// The outcome of the softened problem.

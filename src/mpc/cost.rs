@@ -91,7 +91,9 @@ impl TangentPool {
         }
         let pos = self.points.partition_point(|&p| p < a);
         let near = |i: Option<&f64>| i.is_some_and(|&p| (p - a).abs() < POOL_MERGE_DISTANCE);
-        if near(self.points.get(pos)) || pos.checked_sub(1).is_some_and(|i| near(self.points.get(i))) {
+        if near(self.points.get(pos))
+            || pos.checked_sub(1).is_some_and(|i| near(self.points.get(i)))
+        {
             return false;
         }
         self.points.insert(pos, a);

@@ -147,7 +147,9 @@ pub enum MpcError {
     },
 
     /// The outer approximation of the quadratic cost did not reach its tolerance.
-    #[error("the exact cost did not converge at step {step} after {rounds} cut rounds (gap {gap:e})")]
+    #[error(
+        "the exact cost did not converge at step {step} after {rounds} cut rounds (gap {gap:e})"
+    )]
     #[diagnostic(
         code(stlc::mpc::cost_not_converged),
         help("raise `mpc.exact_tolerance`, or use `--cost l1`")

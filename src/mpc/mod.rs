@@ -25,8 +25,6 @@ pub mod trace;
 pub mod verify;
 
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy};
-pub use controller::{
-    Controller, Experiment, Infeasibility, MpcOutcome, Observer, Termination,
-};
+pub use controller::{Controller, Experiment, Infeasibility, MpcOutcome, Observer, Termination};
 pub use error::MpcError;
 pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};

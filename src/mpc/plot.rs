@@ -22,12 +22,8 @@ static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
 
 fn ensure_font() -> Result<(), MpcError> {
     let ok = *FONT_REGISTERED.get_or_init(|| {
-        plotters::style::register_font(
-            FONT,
-            FontStyle::Normal,
-            epaint_default_fonts::UBUNTU_LIGHT,
-        )
-        .is_ok()
+        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+            .is_ok()
     });
     if ok {
         Ok(())
@@ -153,7 +149,9 @@ impl Figure for StatesFigure<'_> {
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))
                 .map_err(err_string)?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -240,7 +238,9 @@ impl OutputInputFigure<'_> {
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                 .map_err(err_string)?
                 .label(name.to_string())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
             chart
                 .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
                 .map_err(err_string)?;
@@ -291,10 +291,15 @@ impl OutputInputFigure<'_> {
             let t: Vec<f64> = applied.iter().map(|s| s.t_s).collect();
             let u: Vec<f64> = applied.iter().map(|s| s.u).collect();
             chart
-                .draw_series(LineSeries::new(staircase(&t, &u, tr.period_s), c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    staircase(&t, &u, tr.period_s),
+                    c.stroke_width(2),
+                ))
                 .map_err(err_string)?
                 .label(name.to_string())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

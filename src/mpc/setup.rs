@@ -35,7 +35,10 @@ fn predictor_error(e: impl std::fmt::Display) -> MpcError {
 }
 
 /// The paper's Koopman predictor of `plant`: 16 observables, K samples, the config's seed.
-pub fn fit_default_koopman(plant: &Plant, config: &ExperimentConfig) -> Result<Predictor, MpcError> {
+pub fn fit_default_koopman(
+    plant: &Plant,
+    config: &ExperimentConfig,
+) -> Result<Predictor, MpcError> {
     let opts = FitOptions {
         dictionary: Dictionary::paper(),
         data: DataSource::Generate(Sampling::paper(

@@ -291,7 +291,9 @@ mod tests {
 
         fn cost(&self, u: &DVector<f64>) -> f64 {
             let y = self.gmat() * u + DVector::from_column_slice(&self.c);
-            y.iter().map(|v| self.q * (v - self.reference).powi(2)).sum::<f64>()
+            y.iter()
+                .map(|v| self.q * (v - self.reference).powi(2))
+                .sum::<f64>()
                 + u.iter().map(|v| self.r * v * v).sum::<f64>()
         }
 
@@ -321,8 +323,8 @@ mod tests {
 
         fn brute_force(&self) -> Option<f64> {
             let gm = self.gmat();
-            let h = (gm.transpose() * &gm) * (2.0 * self.q)
-                + DMatrix::identity(N, N) * (2.0 * self.r);
+            let h =
+                (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r);
             let lin = gm.transpose()
                 * (DVector::from_column_slice(&self.c).add_scalar(-self.reference))
                 * (2.0 * self.q);
@@ -364,10 +366,24 @@ mod tests {
         fn oa(&self, kind: CostKind, tolerance: f64) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
-                .map(|j| model.add_var(format!("u{j}"), VarKind::Continuous, 0.0, ON.1, Origin::default()))
+                .map(|j| {
+                    model.add_var(
+                        format!("u{j}"),
+                        VarKind::Continuous,
+                        0.0,
+                        ON.1,
+                        Origin::default(),
+                    )
+                })
                 .collect();
             for (j, &uj) in u.iter().enumerate() {
-                let b = model.add_var(format!("b{j}"), VarKind::Binary, 0.0, 1.0, Origin::default());
+                let b = model.add_var(
+                    format!("b{j}"),
+                    VarKind::Binary,
+                    0.0,
+                    1.0,
+                    Origin::default(),
+                );
                 // u >= OFF.0 + (ON.0 - OFF.0) b and u <= OFF.1 + (ON.1 - OFF.1) b.
                 let mut lo = LinExpr::term(uj, 1.0);
                 lo.add_term(b, -(ON.0 - OFF.0));
@@ -391,7 +407,15 @@ mod tests {
                 }
             }
             let mut pools = Pools::default();
-            let cost = add_cost(&mut model, kind, (self.q, self.r), self.reference, &ys, &u, &pools);
+            let cost = add_cost(
+                &mut model,
+                kind,
+                (self.q, self.r),
+                self.reference,
+                &ys,
+                &u,
+                &pools,
+            );
             let opts = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),
@@ -407,7 +431,10 @@ mod tests {
 
     fn toys() -> Vec<Toy> {
         let mut v = Vec::new();
-        for (gi, g) in [[1.2, 0.8, 0.5], [0.3, 0.9, 0.4], [2.0, 0.1, 0.05]].into_iter().enumerate() {
+        for (gi, g) in [[1.2, 0.8, 0.5], [0.3, 0.9, 0.4], [2.0, 0.1, 0.05]]
+            .into_iter()
+            .enumerate()
+        {
             for (ci, c) in [[20.0, 22.0, 23.0], [38.0, 39.0, 41.0], [10.0, 12.0, 15.0]]
                 .into_iter()
                 .enumerate()
@@ -444,8 +471,14 @@ mod tests {
                     feasible += 1;
                     // The plan's true J is within the tolerance of the optimum (plus HiGHS's
                     // gap and feasibility slack).
-                    assert!(o >= b - 1e-6 * b.max(1.0), "toy {i}: oa {o} below optimum {b}");
-                    assert!(o <= b + 2.0 * tol * b.max(1.0), "toy {i}: oa {o} vs brute {b}");
+                    assert!(
+                        o >= b - 1e-6 * b.max(1.0),
+                        "toy {i}: oa {o} below optimum {b}"
+                    );
+                    assert!(
+                        o <= b + 2.0 * tol * b.max(1.0),
+                        "toy {i}: oa {o} vs brute {b}"
+                    );
                 }
                 (None, None) => {}
                 other => panic!("toy {i}: feasibility differs: {other:?}"),

@@ -80,12 +80,7 @@ pub fn summarize(
 /// such requirement.
 pub fn first_constrained_sample(exp: &Experiment) -> Option<usize> {
     let spec = exp.spec();
-    let output = exp
-        .binding()
-        .predicted
-        .iter()
-        .find(|p| p.is_output)?
-        .signal;
+    let output = exp.binding().predicted.iter().find(|p| p.is_output)?.signal;
     spec.requirements.iter().find_map(|r| {
         let Formula::Always(iv, body) = &spec.formula(r.formula).kind else {
             return None;

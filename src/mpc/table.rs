@@ -33,7 +33,10 @@ pub fn paper_cell(x0: f64, t_start_s: f64) -> Option<bool> {
     let c = PAPER_T_START
         .iter()
         .position(|v| (v - t_start_s).abs() < GRID_MATCH_TOL)?;
-    PAPER_TABLE2.get(r).and_then(|row| row.get(c)).map(|&v| v == 1)
+    PAPER_TABLE2
+        .get(r)
+        .and_then(|row| row.get(c))
+        .map(|&v| v == 1)
 }
 
 /// One cell of a sweep.
@@ -89,7 +92,9 @@ pub fn agreement(cells: &[SweepCell], criterion: Criterion) -> (usize, usize) {
     cells
         .iter()
         .filter_map(|c| paper_cell(c.x0, c.param).map(|p| p == criterion.of(c)))
-        .fold((0, 0), |(agree, total), a| (agree + usize::from(a), total + 1))
+        .fold((0, 0), |(agree, total), a| {
+            (agree + usize::from(a), total + 1)
+        })
 }
 
 fn distinct(values: impl Iterator<Item = f64>) -> Vec<f64> {

@@ -7,7 +7,7 @@ use crate::hir::SignalId;
 use crate::ir::{self, NodeKind, Program};
 use crate::milp::{self, LinExpr};
 
-use super::{Controller, Infeasibility, SOFTEN_SLACK_TOL, Softened};
+use super::{Controller, Infeasibility, SOFTEN_SLACK_TOL, Softened, StepModel};
 use crate::mpc::error::MpcError;
 use crate::mpc::step::{PlanOutcome, add_cost, solve_plan};
 
@@ -20,8 +20,12 @@ impl Controller<'_> {
         let m = &exp.config.mpc;
         let step = k as usize;
         let opts = self.solve_options();
-        let (mut model, u_cols, outputs, slack) =
-            self.build(k, &exp.soft_program, exp.soft_pseudo)?;
+        let StepModel {
+            mut model,
+            u_cols,
+            outputs,
+            slack,
+        } = self.build(k, &exp.soft_program, exp.soft_pseudo)?;
         let unknown = Softened {
             plan: None,
             explanation: Infeasibility::unknown(),
@@ -60,7 +64,14 @@ impl Controller<'_> {
             &u_cols,
             &self.pools,
         );
-        let outcome = solve_plan(&mut model, &cost, &opts, m.exact_tolerance, &mut self.pools, step)?;
+        let outcome = solve_plan(
+            &mut model,
+            &cost,
+            &opts,
+            m.exact_tolerance,
+            &mut self.pools,
+            step,
+        )?;
         Ok(match outcome {
             PlanOutcome::Solved(p) => {
                 let solves = p.solves + 1;
@@ -85,9 +96,20 @@ impl Controller<'_> {
     /// Which requirement and sample the best softened plan misses: the first predicted
     /// sample, among those where a requirement needs one of its output predicates, at which
     /// the plan leaves that predicate (tightened by the margin) below its threshold.
-    fn explain(&self, k: u32, values: &[f64], outputs: &[LinExpr], violation: f64) -> Infeasibility {
+    fn explain(
+        &self,
+        k: u32,
+        values: &[f64],
+        outputs: &[LinExpr],
+        violation: f64,
+    ) -> Infeasibility {
         let exp = self.exp;
-        let Some(output) = exp.binding.predicted.iter().find(|p| p.is_output).map(|p| p.signal)
+        let Some(output) = exp
+            .binding
+            .predicted
+            .iter()
+            .find(|p| p.is_output)
+            .map(|p| p.signal)
         else {
             return Infeasibility::unknown();
         };
@@ -104,11 +126,13 @@ impl Controller<'_> {
                 let Some(NodeKind::Pred(p)) = exp.program.node(node).map(|n| &n.kind) else {
                     continue;
                 };
-                let Some(coef) = p.terms.iter().find(|(s, _)| *s == output).map(|(_, c)| *c)
-                else {
+                let Some(coef) = p.terms.iter().find(|(s, _)| *s == output).map(|(_, c)| *c) else {
                     continue;
                 };
-                if p.terms.iter().any(|(s, _)| *s != output && !is_pseudo(&exp.program, *s)) {
+                if p.terms
+                    .iter()
+                    .any(|(s, _)| *s != output && !is_pseudo(&exp.program, *s))
+                {
                     continue;
                 }
                 let miss = predicted.iter().zip(k + 1..).find(|(y, sample)| {
@@ -151,7 +175,9 @@ fn preds_under(program: &Program, root: ir::NodeId, end: u32) -> Vec<(ir::NodeId
         if !seen.insert((id, lo, hi)) {
             continue;
         }
-        let Some(node) = program.node(id) else { continue };
+        let Some(node) = program.node(id) else {
+            continue;
+        };
         let fwd = |w: &ir::Window| {
             (
                 lo.saturating_add(w.lo).min(end),

@@ -1,0 +1,229 @@
+//! The closed loop through the library API: the paper's setup (stop and soften), an
+//! infeasible first step, the binding diagnostic, config files.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
+
+use std::sync::OnceLock;
+
+use stlc::check::{CheckOptions, check_source};
+use stlc::hir::Spec;
+use stlc::koopman::Predictor;
+use stlc::mpc::config::PredictorSettings;
+use stlc::mpc::setup;
+use stlc::mpc::summary::summarize;
+use stlc::mpc::verify::verify;
+use stlc::mpc::{
+    Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, StepStatus, Termination,
+};
+use stlc::plant::Plant;
+use stlc::span::Source;
+
+const WARM_WATER: &str = include_str!("../specs/warm_water.stl");
+
+fn spec_with(text: &str, params: &[(&str, f64)]) -> Spec {
+    let src = Source::new("warm_water.stl", text);
+    let opts = CheckOptions {
+        params: params.iter().map(|(n, v)| ((*n).to_owned(), *v)).collect(),
+    };
+    let checked = check_source(&src, &opts);
+    checked
+        .spec
+        .unwrap_or_else(|| panic!("{}", checked.diagnostics.render_plain(&src)))
+}
+
+/// The paper's setup with a smaller EDMD data set (K = 2000 instead of 10 000) so that the
+/// debug-build suite stays fast; `STLC_LONG=1` runs the full K in `paper_setup_full_k`.
+fn config() -> ExperimentConfig {
+    ExperimentConfig {
+        predictor: PredictorSettings {
+            samples: 2000,
+            ..PredictorSettings::default()
+        },
+        ..ExperimentConfig::default()
+    }
+}
+
+fn plant() -> Plant {
+    setup::load_plant(&config()).unwrap()
+}
+
+fn koopman() -> &'static Predictor {
+    static P: OnceLock<Predictor> = OnceLock::new();
+    P.get_or_init(|| setup::fit_default_koopman(&plant(), &config()).unwrap())
+}
+
+fn linear() -> &'static Predictor {
+    static P: OnceLock<Predictor> = OnceLock::new();
+    P.get_or_init(|| setup::fit_linearized(&plant(), &config(), 60.0).unwrap())
+}
+
+fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
+    let spec = spec_with(WARM_WATER, &[]);
+    // Stop: the optimum waits at low power and plans y = 40 degC exactly at 420 s; the plant
+    // heats more slowly than predicted, and at 240 s even full power is predicted to miss by
+    // a fraction of a millikelvin. The run stops there and says so.
+    let exp = Experiment::new(spec.clone(), plant(), predictor.clone(), config.clone()).unwrap();
+    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    match &outcome.termination {
+        Termination::Infeasible { step, explanation } => {
+            assert!(*step >= 1 && *step <= 6, "step {step}");
+            assert_eq!(explanation.requirements, vec!["phi1".to_owned()]);
+            assert_eq!(explanation.sample, Some(7));
+            let v = explanation.violation.unwrap();
+            assert!(v > 0.0 && v < 0.05, "violation {v}");
+        }
+        other => panic!("expected an infeasible step, got {other:?}"),
+    }
+    assert_eq!(outcome.trace.steps[0].status, StepStatus::Optimal);
+
+    // Soften: the run goes on, and the plant satisfies both specs (per the monitor).
+    let soft = ExperimentConfig {
+        mpc: stlc::mpc::config::MpcSettings {
+            policy: InfeasibilityPolicy::Soften,
+            ..config.mpc.clone()
+        },
+        ..config
+    };
+    let exp = Experiment::new(spec, plant(), predictor.clone(), soft).unwrap();
+    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    assert_eq!(outcome.termination, Termination::HorizonReached);
+    assert_eq!(outcome.trace.steps.len(), 21);
+    let verdicts = verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x)).unwrap();
+    for v in &verdicts {
+        assert!(
+            v.satisfied,
+            "{} violated on the plant: {}",
+            v.name, v.robustness
+        );
+    }
+    let summary = summarize(&exp, &outcome, "warm_water.stl", "koopman").unwrap();
+    assert!(summary.all_satisfied() || !summary.infeasible_steps.is_empty());
+    assert!(summary.y_min_constrained.unwrap() >= 40.0);
+    // Between samples the plant may dip below the sampled minimum; the summary reports it.
+    assert!(summary.y_min_between.unwrap() <= summary.y_min_constrained.unwrap());
+}
+
+#[test]
+fn paper_setup_stops_then_soften_satisfies_on_the_plant() {
+    run_paper(koopman(), config());
+}
+
+#[test]
+fn paper_setup_full_k() {
+    if std::env::var("STLC_LONG").is_err() {
+        return;
+    }
+    let config = ExperimentConfig::default();
+    let p = setup::fit_default_koopman(&plant(), &config).unwrap();
+    run_paper(&p, config);
+}
+
+#[test]
+fn infeasible_first_step_names_the_spec_and_sample() {
+    // From 5 degC the tank cannot reach 40 degC by 240 s even at full power.
+    let spec = spec_with(WARM_WATER, &[("t_start", 240.0)]);
+    let mut config = config();
+    config.plant.x0 = stlc::mpc::config::InitialState::Uniform(5.0);
+    let exp = Experiment::new(spec, plant(), linear().clone(), config).unwrap();
+    let outcome = exp.run(vec![5.0; 6]).unwrap();
+    let Termination::Infeasible { step, explanation } = &outcome.termination else {
+        panic!("{:?}", outcome.termination);
+    };
+    assert_eq!(*step, 0);
+    assert_eq!(explanation.requirements, vec!["phi1".to_owned()]);
+    assert_eq!(explanation.sample, Some(4));
+    assert!(explanation.violation.unwrap() > 1.0);
+    let text = explanation.describe(60.0);
+    assert!(
+        text.contains("phi1 cannot be met at sample 4 (t = 240 s)"),
+        "{text}"
+    );
+    assert_eq!(outcome.trace.steps.len(), 1);
+    assert_eq!(outcome.trace.steps[0].status, StepStatus::Infeasible);
+}
+
+#[test]
+fn margin_tightens_the_plan() {
+    // The first plan with a margin keeps the predicted output above 40 + margin.
+    let spec = spec_with(WARM_WATER, &[]);
+    let mut config = config();
+    config.mpc.margin = 0.5;
+    config.mpc.policy = InfeasibilityPolicy::Soften;
+    let exp = Experiment::new(spec.clone(), plant(), linear().clone(), config).unwrap();
+    let with = exp.run(vec![30.0; 6]).unwrap();
+    let exp0 = Experiment::new(spec, plant(), linear().clone(), {
+        let mut c = self::config();
+        c.mpc.policy = InfeasibilityPolicy::Soften;
+        c
+    })
+    .unwrap();
+    let without = exp0.run(vec![30.0; 6]).unwrap();
+    let min_after = |o: &stlc::mpc::MpcOutcome| {
+        o.trace.steps[7..]
+            .iter()
+            .map(|s| s.y)
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(
+        min_after(&with) > min_after(&without) + 0.2,
+        "margin: {} vs {}",
+        min_after(&with),
+        min_after(&without)
+    );
+    assert!(with.trace.energy() > without.trace.energy());
+}
+
+#[test]
+fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
+    let text = WARM_WATER.replace("output y : degC", "output temp : degC");
+    let text = text.replace("(y >= 40 degC)", "(temp >= 40 degC)");
+    let spec = spec_with(&text, &[]);
+    let err = Experiment::new(spec, plant(), linear().clone(), config()).unwrap_err();
+    let MpcError::Binding { name, at, .. } = &err else {
+        panic!("{err:?}");
+    };
+    assert_eq!(name, "temp");
+    let decl = &text[at.start as usize..at.end as usize];
+    assert!(decl.contains("temp"), "span covers `{decl}`");
+    assert_eq!(
+        miette::Diagnostic::code(&err).unwrap().to_string(),
+        "stlc::mpc::binding"
+    );
+
+    let text = WARM_WATER.replace("input  u : kW", "input  u : W");
+    let text = text.replace("0.001 kW", "1 W").replace("0.01 kW", "10 W");
+    let text = text
+        .replace("21.2 kW", "21200 W")
+        .replace("26.5 kW", "26500 W");
+    let text = text.replace("in [0, 26.5]", "in [0, 26500]");
+    let spec = spec_with(&text, &[]);
+    let err = Experiment::new(spec, plant(), linear().clone(), config()).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("is in `W` but the plant's input is in `kW`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn config_files() {
+    let paper = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml"))
+        .unwrap();
+    assert_eq!(
+        ExperimentConfig::from_toml(&paper).unwrap(),
+        ExperimentConfig::default()
+    );
+    let c = ExperimentConfig::from_toml(
+        "[mpc]\nhorizon = 5\ncost = \"l1\"\n[plant]\nx0 = [1, 2, 3, 4, 5, 6]\n",
+    )
+    .unwrap();
+    assert_eq!(c.mpc.horizon, 5);
+    assert_eq!(
+        c.plant.x0.resolve(6).unwrap(),
+        vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    );
+    assert!(c.plant.x0.resolve(5).is_err());
+    let err = ExperimentConfig::from_toml("[mpc]\nhorizn = 5\n").unwrap_err();
+    assert!(err.to_string().contains("unknown field `horizn`"), "{err}");
+    let err = ExperimentConfig::from_toml("[mpc]\nhorizon = 0\n").unwrap_err();
+    assert!(err.to_string().contains("`mpc.horizon`"), "{err}");
+}
