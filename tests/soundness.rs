@@ -211,7 +211,27 @@ fn check_case(f: &F, values: &[Vec<f64>]) -> Result<(), TestCaseError> {
     }
     let root = build(&mut b, f);
     b.require("r", root);
-    let spec = b.spec;
+    check_spec(b.spec, values)
+}
+
+/// Two requirements over shared subformulas, `f || g` and `!f || g`: the encodings of `f`'s
+/// and `g`'s (subformula, sample) pairs are shared across requirements and polarities.
+fn check_shared(f: &F, g: &F, values: &[Vec<f64>]) -> Result<(), TestCaseError> {
+    let mut b = SpecBuilder::new(1.0);
+    for s in 0..SIGNALS {
+        b.signal(&format!("x{s}"), Role::Output, Some((-RANGE, RANGE)));
+    }
+    let f = build(&mut b, f);
+    let g = build(&mut b, g);
+    let first = b.push(Formula::Or(vec![f, g]));
+    let not_f = b.push(Formula::Not(f));
+    let second = b.push(Formula::Or(vec![not_f, g]));
+    b.require("r1", first);
+    b.require("r2", second);
+    check_spec(b.spec, values)
+}
+
+fn check_spec(spec: stlc::hir::Spec, values: &[Vec<f64>]) -> Result<(), TestCaseError> {
     let end = u32::try_from(values[0].len() - 1).unwrap();
     let program = lower(&spec, &LowerOptions { end }).unwrap();
 
@@ -225,15 +245,23 @@ fn check_case(f: &F, values: &[Vec<f64>]) -> Result<(), TestCaseError> {
     let sound = MonitorOptions {
         iff: IffSemantics::Sound,
     };
-    let expected_rob = monitor::robustness_with(&spec, root, &trace, &sound).unwrap()[0];
-    let expected_sat = monitor::satisfaction(&spec, root, &trace).unwrap()[0];
-    // The hand-written reference of the test support agrees with the monitor.
-    prop_assert_eq!(
-        compile_support::satisfied(&spec, root, &values.to_vec(), 0),
-        expected_sat
-    );
-    let reference = compile_support::robustness(&spec, root, &values.to_vec(), 0);
-    prop_assert!(reference == expected_rob || (reference - expected_rob).abs() < 1e-9);
+    // All requirements at sample 0: satisfied when each is, robustness the minimum.
+    let mut expected_rob = f64::INFINITY;
+    let mut expected_sat = true;
+    for req in &spec.requirements {
+        let root = req.formula;
+        let rob = monitor::robustness_with(&spec, root, &trace, &sound).unwrap()[0];
+        let sat = monitor::satisfaction(&spec, root, &trace).unwrap()[0];
+        // The hand-written reference of the test support agrees with the monitor.
+        prop_assert_eq!(
+            compile_support::satisfied(&spec, root, &values.to_vec(), 0),
+            sat
+        );
+        let reference = compile_support::robustness(&spec, root, &values.to_vec(), 0);
+        prop_assert!(reference == rob || (reference - rob).abs() < 1e-9);
+        expected_rob = expected_rob.min(rob);
+        expected_sat &= sat;
+    }
 
     for mode in [Mode::Rows, Mode::Folded] {
         let (status, _) = run(&program, values, mode, Encoding::Boolean);
@@ -291,5 +319,10 @@ proptest! {
     #[test]
     fn milp_agrees_with_monitor(f in formula(), values in trace()) {
         check_case(&f, &values)?;
+    }
+
+    #[test]
+    fn shared_subformulas_agree_with_monitor(f in formula(), g in formula(), values in trace()) {
+        check_shared(&f, &g, &values)?;
     }
 }

@@ -4,14 +4,24 @@
 //! occurs positively): the MILP only needs "if this literal is 1, the subformula holds" (boolean)
 //! or "if this literal is 1, `rho` is at most the subformula's robustness" (robust).
 //!
-//! - A literal is an affine expression in binaries that is integral and at most 1. A row is
-//!   guarded by it with a big-M derived from bounds: off (`<= 0`) relaxes the row completely.
+//! - A guard literal is an affine expression in the model's columns, at most 1; the encoding of
+//!   an item under it promises "literal = 1 ⇒ the item holds". A row is guarded with a big-M
+//!   derived from bounds, so that a literal `<= 0` relaxes it completely.
 //! - Conjunctions and `always` pass their literal down unchanged: no binary.
-//! - A disjunction of `n` operands uses the memoised literals of `n - 1` of them and passes
-//!   `lit - sum(others)` to the last: `n - 1` binaries (one for the warm-water `phi2`).
-//! - The literal of a (subformula, sample) is created once and shared by every parent that needs
-//!   it; a disjunction's own literal is a continuous column (positive ⇒ some operand holds).
+//! - The *own literal* of a (subformula, sample) is created once and shared by every parent
+//!   that needs it. It is in `[0, 1]` and promises "positive ⇒ the item holds": a binary for a
+//!   predicate or a conjunction over predicates (whose rows it guards), a continuous column
+//!   for a disjunction (`z <= sum(operands' own literals)`) or for a conjunction whose operands
+//!   have own literals (`z <= each`).
+//! - A disjunction of `n` operands under `lit` uses the own literals of `n - 1` of them and
+//!   passes `lit - sum(others)` to the last one, which therefore needs no own literal: one
+//!   binary for the warm-water `phi2` per sample. When `lit = 1`, either some other operand's
+//!   literal is positive (it holds) or the last one gets exactly 1.
 //! - Known samples fold at compile time; so do predicates decided by the bounds.
+//!
+//! Completeness: for a trajectory that satisfies the spec, setting every own literal to 1
+//! exactly where its item holds (0 elsewhere) makes every guard literal an integer `<= 1`, and
+//! every row is then either enforced on a true item or fully relaxed.
 //!
 //! The semantics are the monitor's: windows are truncated at `end` and at sample 0, `until`
 //! needs its left operand on `[i, t-1]`, `since` on `[t+1, i]`; strict inequalities hold by at
@@ -104,26 +114,23 @@ enum Shape {
     Any(Vec<Item>),
 }
 
-/// A literal: integral literals take values in the integers `<= 1` (1 = active); non-integral
-/// ones are in `[0, 1]` and only promise "positive ⇒ holds".
+/// A literal: an affine expression in columns (see the module documentation for what guard
+/// and own literals promise).
 #[derive(Clone, Debug)]
 struct Lit {
     expr: LinExpr,
-    integral: bool,
 }
 
 impl Lit {
     fn one() -> Self {
         Lit {
             expr: LinExpr::constant(1.0),
-            integral: true,
         }
     }
 
     fn zero() -> Self {
         Lit {
             expr: LinExpr::constant(0.0),
-            integral: true,
         }
     }
 
@@ -600,7 +607,7 @@ impl Encoder<'_> {
     // ---- implications ----------------------------------------------------------------------
 
     /// Adds rows so that `lit = 1` implies `item` (boolean) or `rho <= robustness(item)`
-    /// (robust). `lit` is integral.
+    /// (robust), and that every row is relaxed when `lit <= 0`.
     fn imply(&mut self, lit: &Lit, item: Item) -> Result<(), EncodeError> {
         match self.fold(item)? {
             Fold::Const(c) if c == f64::INFINITY => return Ok(()),
@@ -696,23 +703,17 @@ impl Encoder<'_> {
             [only] => return self.imply(lit, *only),
             _ => {}
         }
-        // The operand that gets `lit - sum(others)`: it must be the only one whose literal would
-        // not be integral; otherwise the last one without a literal yet.
-        let continuous: Vec<usize> = open
-            .iter()
-            .enumerate()
-            .filter(|&(_, &c)| {
-                self.choices
-                    .get(&c)
-                    .map_or_else(|| self.is_disjunctive(c), |l| !l.integral)
-            })
-            .map(|(i, _)| i)
-            .collect();
-        let pushed = match continuous.as_slice() {
-            [] => open.iter().rposition(|c| !self.choices.contains_key(c)),
-            [only] => Some(*only),
-            _ => None,
-        };
+        // The operand that gets `lit - sum(others)` instead of an own literal: the one whose own
+        // literal would cost most (a binary, then a continuous column); the last of equals.
+        let mut pushed = None;
+        let mut best = 0u8;
+        for (i, &child) in open.iter().enumerate() {
+            let cost = self.literal_cost(child)?;
+            if cost > 0 && cost >= best {
+                best = cost;
+                pushed = Some(i);
+            }
+        }
         let mut sum = LinExpr::new();
         for (i, &child) in open.iter().enumerate() {
             if Some(i) != pushed {
@@ -724,13 +725,7 @@ impl Encoder<'_> {
             Some(&child) => {
                 let mut rest = lit.expr.clone();
                 rest.add_scaled(&sum, -1.0);
-                self.imply(
-                    &Lit {
-                        expr: rest,
-                        integral: true,
-                    },
-                    child,
-                )
+                self.imply(&Lit { expr: rest }, child)
             }
             None => {
                 // sum(literals) >= lit.
@@ -739,6 +734,41 @@ impl Encoder<'_> {
                 Ok(())
             }
         }
+    }
+
+    /// How much an own literal of `item` would add, roughly: 0 if it exists, 1 for a
+    /// continuous conjunction literal, 2 for a binary, 3 for a disjunction (a continuous column
+    /// plus own literals for all its operands, where passing a literal down needs one fewer).
+    fn literal_cost(&mut self, item: Item) -> Result<u8, EncodeError> {
+        if self.choices.contains_key(&item) {
+            return Ok(0);
+        }
+        if self.is_disjunctive(item) {
+            return Ok(3);
+        }
+        Ok(match self.shape(item) {
+            Shape::All(items) if self.all_have_cheap_literals(&items)? => 1,
+            _ => 2,
+        })
+    }
+
+    /// Whether every open operand of a conjunction is a disjunction or already has a literal,
+    /// so that the conjunction's own literal can be continuous.
+    fn all_have_cheap_literals(&mut self, items: &[Item]) -> Result<bool, EncodeError> {
+        for &child in items {
+            if matches!(self.fold(child)?, Fold::Const(_)) {
+                // Constants (`+inf`; `-inf` would have folded the conjunction) cost nothing;
+                // a finite robust constant needs a binary of its own.
+                if self.fold(child)? != Fold::Const(f64::INFINITY) {
+                    return Ok(false);
+                }
+                continue;
+            }
+            if !(self.choices.contains_key(&child) || self.is_disjunctive(child)) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
     }
 
     /// The memoised literal of `item`: positive only if `item` holds.
@@ -774,7 +804,31 @@ impl Encoder<'_> {
                         self.add_ge(item, row, 0.0);
                         Lit {
                             expr: LinExpr::term(z, 1.0),
-                            integral: false,
+                        }
+                    }
+                    Shape::All(items) if self.all_have_cheap_literals(&items)? => {
+                        // Continuous: z <= each operand's literal. The operands' literals are
+                        // continuous or already exist, so this adds no binary (a binary here
+                        // would be one per (conjunction, sample) on top of the operands').
+                        let z = self.model.add_var(
+                            self.item_label("z.", item),
+                            VarKind::Continuous,
+                            0.0,
+                            1.0,
+                            origin,
+                        );
+                        for child in items {
+                            if let Fold::Const(c) = self.fold(child)? {
+                                if c == f64::INFINITY {
+                                    continue;
+                                }
+                            }
+                            let mut row = self.choice(child)?.expr;
+                            row.add_term(z, -1.0);
+                            self.add_ge(item, row, 0.0);
+                        }
+                        Lit {
+                            expr: LinExpr::term(z, 1.0),
                         }
                     }
                     Shape::Pred(..) | Shape::All(_) | Shape::Const(_) => {
@@ -787,7 +841,6 @@ impl Encoder<'_> {
                         );
                         let lit = Lit {
                             expr: LinExpr::term(b, 1.0),
-                            integral: true,
                         };
                         self.imply(&lit, item)?;
                         lit
