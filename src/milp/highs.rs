@@ -400,6 +400,31 @@ mod tests {
     }
 
     #[test]
+    fn mip_start_and_options_are_accepted() {
+        let mut m = MilpModel::new();
+        let x = m.add_var("x", VarKind::Integer, 0.0, 10.0, Origin::default());
+        let y = m.add_var("y", VarKind::Binary, 0.0, 1.0, Origin::default());
+        let mut sum = LinExpr::term(x, 2.0);
+        sum.add_term(y, 3.0);
+        m.add_le("cap", sum, 12.5, Origin::default());
+        let mut obj = LinExpr::term(x, 1.0);
+        obj.add_term(y, 1.5);
+        m.set_objective(Sense::Maximize, obj);
+        let first = Highs.solve(&m, &SolveOptions::default()).unwrap();
+        let opts = SolveOptions {
+            time_limit_s: Some(10.0),
+            mip_rel_gap: Some(0.0),
+            mip_start: first.values.clone(),
+            feasibility_tolerance: Some(1e-9),
+        };
+        let again = Highs.solve(&m, &opts).unwrap();
+        assert_eq!(again.status, SolveStatus::Optimal);
+        assert!((again.objective.unwrap() - first.objective.unwrap()).abs() < 1e-9);
+        // x = 6, y = 0 (6) beats x = 4, y = 1 (5.5).
+        assert!((first.objective.unwrap() - 6.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn infeasible_is_a_status() {
         let mut m = MilpModel::new();
         let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
