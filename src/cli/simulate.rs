@@ -17,8 +17,8 @@ pub struct Args {
     /// A preset (`reconstructed`, `table-a`) or a plant file (TOML).
     #[arg(long, default_value = DEFAULT_PRESET)]
     pub plant: String,
-    /// Initial state: one temperature for every state, or one per state, comma-separated
-    /// (default: the paper's 15 degC everywhere).
+    /// Initial state (degC): one temperature for every state, or one per state,
+    /// comma-separated.
     #[arg(
         long,
         value_delimiter = ',',
@@ -26,7 +26,7 @@ pub struct Args {
         allow_negative_numbers = true
     )]
     pub x0: Vec<f64>,
-    /// Constant input (kW), held over the whole run.
+    /// Constant input (kW), held over the whole run (default: the rated 26.5 kW).
     #[arg(long, conflicts_with = "inputs")]
     pub u: Option<f64>,
     /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period.
