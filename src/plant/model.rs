@@ -125,8 +125,10 @@ struct CompiledTerm {
 /// `v_j^p` for every variable `j` of `(x, u, w)` and `p = 1..=max_power`. 64 entries hold
 /// 21 variables to the cube; larger plants take the general path.
 const POWER_TABLE: usize = 64;
-/// Factors per term in the fast right-hand side (unused slots point at the entry 1).
-const FAST_FACTORS: usize = 4;
+/// Factors per term in the fast right-hand side (unused slots point at the entry 1). Two
+/// cover every term of the warm-water model (`x3^2 x4` is the table entries `x3^2` and
+/// `x4`); a plant with a term of more distinct variables takes the general path.
+const FAST_FACTORS: usize = 2;
 
 /// A term of the fast right-hand side: row, coefficient and `FAST_FACTORS` indices into the
 /// table of powers.
