@@ -172,6 +172,9 @@ impl Diagnostics {
 
     /// Renders with `handler`, one report after another (at most [`MAX_RENDERED`]).
     pub fn render_with(&self, src: &Source, handler: &GraphicalReportHandler) -> String {
+        if self.items.is_empty() {
+            return String::new();
+        }
         let indexed = IndexedSource::new(src);
         let mut out = String::new();
         for d in self.items.iter().take(MAX_RENDERED) {

@@ -51,11 +51,23 @@ pub struct Horizon {
     pub past: Reach,
 }
 
-/// The horizon of `formula` in `spec`.
+/// The horizon of `formula` in `spec` (for many formulas, [`horizons`] is linear).
 pub fn horizon(spec: &Spec, formula: FormulaId) -> Horizon {
+    horizons_upto(spec, formula.index() + 1)
+        .get(formula.index())
+        .copied()
+        .unwrap_or_default()
+}
+
+/// The horizon of every formula node, indexed by [`FormulaId`].
+pub fn horizons(spec: &Spec) -> Vec<Horizon> {
+    horizons_upto(spec, spec.formulas.len())
+}
+
+fn horizons_upto(spec: &Spec, n: usize) -> Vec<Horizon> {
     // INVARIANT: children precede parents in the arena, so one forward pass suffices.
-    let mut h: Vec<Horizon> = Vec::with_capacity(formula.index() + 1);
-    for node in spec.formulas.iter().take(formula.index() + 1) {
+    let mut h: Vec<Horizon> = Vec::with_capacity(n);
+    for node in spec.formulas.iter().take(n) {
         let get = |id: FormulaId| h.get(id.index()).copied().unwrap_or_default();
         let both = |a: FormulaId, b: FormulaId| {
             let (x, y) = (get(a), get(b));
@@ -106,7 +118,7 @@ pub fn horizon(spec: &Spec, formula: FormulaId) -> Horizon {
         };
         h.push(this);
     }
-    h.get(formula.index()).copied().unwrap_or_default()
+    h
 }
 
 /// Formats a reach with the period: `end + 600 s (end + 10 samples)`.

@@ -17,7 +17,7 @@ use std::collections::HashMap;
 
 pub use error::CheckError;
 pub(crate) use horizon::ShowReach;
-pub use horizon::{Horizon, Reach, horizon};
+pub use horizon::{Horizon, Reach, horizon, horizons};
 
 use crate::diag::Diagnostics;
 use crate::hir;

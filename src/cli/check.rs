@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::spec_file::{check_file, parse_param_override};
 use super::{CliError, Exit};
-use crate::check::{CheckOptions, horizon};
+use crate::check::{CheckOptions, horizons};
 use crate::diag::{Diagnostics, JsonDiagnostic};
 use crate::hir;
 use crate::span::Source;
@@ -172,10 +172,11 @@ fn summary(src: &Source, diags: &Diagnostics, spec: Option<&hir::Spec>) -> Strin
 }
 
 fn explain(src: &Source, spec: &hir::Spec) -> Vec<SpecInfo> {
+    let all = horizons(spec);
     spec.requirements
         .iter()
         .map(|r| {
-            let h = horizon(spec, r.formula);
+            let h = all.get(r.formula.index()).copied().unwrap_or_default();
             SpecInfo {
                 file: src.name.to_string(),
                 name: r.name.clone(),

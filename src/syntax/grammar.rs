@@ -10,7 +10,7 @@ pub(crate) struct StlParser;
 pub(crate) fn rule_name(rule: Rule) -> &'static str {
     match rule {
         Rule::EOI => "end of file",
-        Rule::WHITESPACE | Rule::COMMENT => "whitespace",
+        Rule::WHITESPACE => "whitespace",
         Rule::ident_char | Rule::ident => "a name",
         Rule::infix_keyword => "a keyword",
         Rule::unit | Rule::unit_annot => "a unit",

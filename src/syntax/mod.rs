@@ -39,11 +39,24 @@ pub fn parse(src: &Source) -> Parsed {
     let split = split::split(text);
     let mut errors = split.errors;
     let mut decls = Vec::with_capacity(split.chunks.len());
+    let mut comments = split.comments.iter().peekable();
     for chunk in split.chunks.iter().filter(|c| c.has_code && !c.too_deep) {
         let (start, end) = (chunk.span.start as usize, chunk.span.end as usize);
         let Some(chunk_text) = text.get(start..end) else {
             continue;
         };
+        // Comments are replaced by spaces of the same length, so offsets stay valid.
+        while comments.next_if(|c| (c.span.end as usize) <= start).is_some() {}
+        let mut blanked: Option<Vec<u8>> = None;
+        while let Some(c) = comments.next_if(|c| (c.span.start as usize) < end) {
+            let buf = blanked.get_or_insert_with(|| chunk_text.as_bytes().to_vec());
+            let (a, b) = (c.span.start as usize - start, (c.span.end as usize).min(end) - start);
+            if let Some(bytes) = buf.get_mut(a..b) {
+                bytes.fill(b' ');
+            }
+        }
+        let owned = blanked.and_then(|b| String::from_utf8(b).ok());
+        let chunk_text = owned.as_deref().unwrap_or(chunk_text);
         match build::parse_decl(chunk_text, start, text.len()) {
             Ok(Some(decl)) => decls.push(decl),
             Ok(None) => {}

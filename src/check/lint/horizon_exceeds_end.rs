@@ -4,7 +4,7 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::LintContext;
-use crate::check::{fmt_num, horizon};
+use crate::check::{fmt_num, horizons};
 use crate::diag::Diagnostics;
 use crate::span::Span;
 
@@ -54,8 +54,9 @@ spec s = always[0 s, end] (y >= 40 degC);
 pub(crate) fn check(ctx: &LintContext<'_>, out: &mut Diagnostics) {
     let Some(end_s) = ctx.end_s else { return };
     let h = ctx.spec.period_s;
+    let all = horizons(ctx.spec);
     for req in &ctx.spec.requirements {
-        let reach = horizon(ctx.spec, req.formula).future;
+        let reach = all.get(req.formula.index()).copied().unwrap_or_default().future;
         let ahead_s = reach.samples as f64 * h;
         if !reach.end && ahead_s > end_s {
             out.warning(HorizonExceedsEnd {
