@@ -61,7 +61,9 @@ fn generate() -> String {
     let mut s = String::with_capacity(SIZE + 4096);
     s.push_str("// generated benchmark spec\nperiod 60 s;\n");
     for i in 0..50 {
-        s.push_str(&format!("input u{i} : kW in [0, 26.5];\noutput y{i} : degC in [0, 100];\n"));
+        s.push_str(&format!(
+            "input u{i} : kW in [0, 26.5];\noutput y{i} : degC in [0, 100];\n"
+        ));
     }
     s.push_str("disturbance w : degC;\nparam t_start = 420 s;\nconst hi = 26.5 kW;\n\n");
     let mut i = 0usize;
@@ -89,7 +91,11 @@ fn bench(c: &mut Criterion) {
     PEAK.store(before, Ordering::Relaxed);
     let checked = check_source(&src, &opts);
     let peak = PEAK.load(Ordering::Relaxed) - before;
-    assert!(checked.spec.is_some(), "{}", checked.diagnostics.render_plain(&src));
+    assert!(
+        checked.spec.is_some(),
+        "{}",
+        checked.diagnostics.render_plain(&src)
+    );
     drop(checked);
     eprintln!(
         "frontend: {:.1} MB spec, peak heap during check {:.1} MB = {:.1}x the file size",

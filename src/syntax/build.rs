@@ -176,22 +176,27 @@ impl Ctx {
         let span = self.span(&pair);
         // The Pratt parser recurses once per prefix operator and per right-associative
         // `->`; bound that before running it.
-        let recursive_ops = pair
-            .clone()
-            .into_inner()
-            .filter(|p| {
-                matches!(
-                    p.as_rule(),
-                    Rule::not_op
-                        | Rule::neg_op
-                        | Rule::always_op
-                        | Rule::eventually_op
-                        | Rule::historically_op
-                        | Rule::once_op
-                        | Rule::implies_op
-                )
-            })
-            .count();
+        // Each such operator takes at least one byte, so short expressions need no count.
+        let short = span.len() <= MAX_DEPTH as usize;
+        let recursive_ops = if short {
+            0
+        } else {
+            pair.clone()
+                .into_inner()
+                .filter(|p| {
+                    matches!(
+                        p.as_rule(),
+                        Rule::not_op
+                            | Rule::neg_op
+                            | Rule::always_op
+                            | Rule::eventually_op
+                            | Rule::historically_op
+                            | Rule::once_op
+                            | Rule::implies_op
+                    )
+                })
+                .count()
+        };
         if recursive_ops > MAX_DEPTH as usize {
             return Err(too_deep(span));
         }
@@ -229,9 +234,11 @@ impl Ctx {
                     }),
                 }
             }
-            Rule::kw_true => ExprKind::Bool(true),
-            Rule::kw_false => ExprKind::Bool(false),
-            Rule::ident => ExprKind::Name(self.ident(&pair, "an expression")?),
+            Rule::ident => match pair.as_str() {
+                "true" => ExprKind::Bool(true),
+                "false" => ExprKind::Bool(false),
+                _ => ExprKind::Name(self.ident(&pair, "an expression")?),
+            },
             Rule::paren => {
                 let inner = pair
                     .into_inner()

@@ -46,11 +46,17 @@ pub fn parse(src: &Source) -> Parsed {
             continue;
         };
         // Comments are replaced by spaces of the same length, so offsets stay valid.
-        while comments.next_if(|c| (c.span.end as usize) <= start).is_some() {}
+        while comments
+            .next_if(|c| (c.span.end as usize) <= start)
+            .is_some()
+        {}
         let mut blanked: Option<Vec<u8>> = None;
         while let Some(c) = comments.next_if(|c| (c.span.start as usize) < end) {
             let buf = blanked.get_or_insert_with(|| chunk_text.as_bytes().to_vec());
-            let (a, b) = (c.span.start as usize - start, (c.span.end as usize).min(end) - start);
+            let (a, b) = (
+                c.span.start as usize - start,
+                (c.span.end as usize).min(end) - start,
+            );
             if let Some(bytes) = buf.get_mut(a..b) {
                 bytes.fill(b' ');
             }

@@ -56,7 +56,11 @@ pub(crate) fn check(ctx: &LintContext<'_>, out: &mut Diagnostics) {
     let h = ctx.spec.period_s;
     let all = horizons(ctx.spec);
     for req in &ctx.spec.requirements {
-        let reach = all.get(req.formula.index()).copied().unwrap_or_default().future;
+        let reach = all
+            .get(req.formula.index())
+            .copied()
+            .unwrap_or_default()
+            .future;
         let ahead_s = reach.samples as f64 * h;
         if !reach.end && ahead_s > end_s {
             out.warning(HorizonExceedsEnd {
