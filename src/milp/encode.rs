@@ -4,21 +4,34 @@
 //! occurs positively): the MILP only needs "if this literal is 1, the subformula holds" (boolean)
 //! or "if this literal is 1, `rho` is at most the subformula's robustness" (robust).
 //!
-//! - A literal is an affine expression in binaries that is integral and at most 1. A row is
-//!   guarded by it with a big-M derived from bounds: off (`<= 0`) relaxes the row completely.
+//! - A guard literal is an affine expression in the model's columns, at most 1; the encoding of
+//!   an item under it promises "literal = 1 ⇒ the item holds". A row is guarded with a big-M
+//!   derived from bounds, so that a literal `<= 0` relaxes it completely.
 //! - Conjunctions and `always` pass their literal down unchanged: no binary.
-//! - A disjunction of `n` operands uses the memoised literals of `n - 1` of them and passes
-//!   `lit - sum(others)` to the last: `n - 1` binaries (one for the warm-water `phi2`).
-//! - The literal of a (subformula, sample) is created once and shared by every parent that needs
-//!   it; a disjunction's own literal is a continuous column (positive ⇒ some operand holds).
+//! - The *own literal* of a (subformula, sample) is created once and shared by every parent
+//!   that needs it. It is in `[0, 1]` and promises "positive ⇒ the item holds": a binary for a
+//!   predicate or a conjunction over predicates (whose rows it guards), a continuous column
+//!   for a disjunction (`z <= sum(operands' own literals)`) or for a conjunction whose operands
+//!   have own literals (`z <= each`).
+//! - A disjunction of `n` operands under `lit` uses the own literals of `n - 1` of them and
+//!   passes `lit - sum(others)` to the last one, which therefore needs no own literal: one
+//!   binary for the warm-water `phi2` per sample. When `lit = 1`, either some other operand's
+//!   literal is positive (it holds) or the last one gets exactly 1.
 //! - Known samples fold at compile time; so do predicates decided by the bounds.
+//!
+//! Completeness: for a trajectory that satisfies the spec, setting every own literal to 1
+//! exactly where its item holds (0 elsewhere) makes every guard literal an integer `<= 1`, and
+//! every row is then either enforced on a true item or fully relaxed.
 //!
 //! The semantics are the monitor's: windows are truncated at `end` and at sample 0, `until`
 //! needs its left operand on `[i, t-1]`, `since` on `[t+1, i]`; strict inequalities hold by at
 //! least [`STRICT_MARGIN`] in the boolean encoding.
 
-use std::collections::{HashMap, HashSet};
 use std::ops::Range;
+
+// Small keys hashed often: the Fx hash (rustc's) is much cheaper than SipHash here, and
+// nothing hashed comes from an adversary.
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::hir::SignalId;
 use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
@@ -26,114 +39,15 @@ use crate::ir::{NodeId, NodeKind, Pred, Program, Window};
 use super::big_m::{self, BigM, LARGE_BIG_M};
 use super::error::{EncodeError, MissingSample, UnboundedRobustness, UnboundedSignal};
 use super::model::{LinExpr, MilpModel, Origin, Sense, VarId, VarKind};
+pub use super::options::{
+    BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
+    RobustGoal, STRICT_MARGIN,
+};
 use super::source::{SampleValue, TrajectorySource, role_keyword};
 
-/// Margin by which the boolean encoding makes a strict predicate `e > 0` hold: `e >= 1e-4`.
-/// It must exceed HiGHS' primal feasibility tolerance (1e-7) by far, so that `e = 0` is never
-/// accepted as `e > 0`, and stay small against signal resolutions. Values of `e` in
-/// `(0, STRICT_MARGIN)` are true for the monitor and false for the MILP.
-pub const STRICT_MARGIN: f64 = 1e-4;
-
-/// Which encoding to build.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Encoding {
-    /// Satisfaction: the rows hold iff (up to [`STRICT_MARGIN`]) the requirements hold.
-    Boolean,
-    /// Robustness: a column `rho` with `rho <= robustness` of every requirement.
-    Robust(RobustGoal),
-}
-
-/// What the robust encoding does with `rho`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum RobustGoal {
-    /// Maximise `rho` (sets the objective).
-    Maximize,
-    /// Require `rho >= min` and leave the objective to the caller.
-    AtLeast(f64),
-}
-
-/// What a predicate on a sample beyond the prediction horizon (but before `end`) is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum BeyondHorizon {
-    /// True (robustness `+inf`): unconstrained, as in BluSTL's clipping.
-    #[default]
-    Optimistic,
-    /// False (robustness `-inf`).
-    Strict,
-}
-
-/// Options of [`encode`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EncodeOptions {
-    /// Boolean or robust.
-    pub encoding: Encoding,
-    /// The beyond-horizon policy.
-    pub beyond: BeyondHorizon,
-}
-
-impl Default for EncodeOptions {
-    fn default() -> Self {
-        EncodeOptions {
-            encoding: Encoding::Boolean,
-            beyond: BeyondHorizon::Optimistic,
-        }
-    }
-}
-
-/// Size of the part of the model one requirement added.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RequirementStats {
-    /// The requirement.
-    pub name: String,
-    /// Rows added.
-    pub rows: usize,
-    /// Binary columns added.
-    pub binaries: usize,
-    /// Continuous columns added.
-    pub continuous: usize,
-}
-
-/// The big-M constants used, smallest and largest.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BigMRange {
-    /// Smallest constant.
-    pub min: f64,
-    /// Largest constant.
-    pub max: f64,
-    /// A row that uses the largest one.
-    pub max_row: String,
-}
-
-/// A big-M constant above [`LARGE_BIG_M`].
-#[derive(Clone, Debug, PartialEq, thiserror::Error, miette::Diagnostic)]
-#[error("big-M constant {value:.3e} in row `{row}` is large for the solver's tolerances")]
-#[diagnostic(
-    code(stlc::lower::large_big_m),
-    severity(Warning),
-    help("tighten the declared ranges of the signals in this predicate")
-)]
-pub struct LargeBigM {
-    /// The constant.
-    pub value: f64,
-    /// The row.
-    pub row: String,
-    /// The predicate.
-    #[label("big-M derived from the bounds of this predicate")]
-    pub at: crate::span::Span,
-}
-
-/// What [`encode`] added.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Encoded {
-    /// The robustness column, in the robust encoding.
-    pub rho: Option<VarId>,
-    /// Rows and columns per requirement (shared literals count for the first user).
-    pub requirements: Vec<RequirementStats>,
-    /// The big-M constants used, if any.
-    pub big_m: Option<BigMRange>,
-    /// Big-M constants above [`LARGE_BIG_M`] (at most one per predicate node).
-    pub warnings: Vec<LargeBigM>,
-}
+/// Upper limit of the memo tables' initial capacity (entries), so that a long run does not
+/// reserve memory for pairs it never visits.
+const MAX_PRESIZE: usize = 1 << 14;
 
 /// Encodes every requirement of `program`, evaluated at sample 0, over `source` into `model`.
 pub fn encode(
@@ -142,19 +56,25 @@ pub fn encode(
     model: &mut MilpModel,
     opts: &EncodeOptions,
 ) -> Result<Encoded, EncodeError> {
+    // Most (node, sample) pairs are visited: size the tables once instead of rehashing.
+    let capacity = program
+        .nodes
+        .len()
+        .saturating_mul(program.end as usize + 1)
+        .min(MAX_PRESIZE);
     let mut enc = Encoder {
         program,
         source,
         model,
         opts: *opts,
-        preds: HashMap::new(),
-        folds: HashMap::new(),
-        choices: HashMap::new(),
-        enforced: HashSet::new(),
+        preds: HashMap::with_capacity_and_hasher(capacity / 2, Default::default()),
+        folds: HashMap::with_capacity_and_hasher(capacity, Default::default()),
+        choices: HashMap::with_capacity_and_hasher(capacity / 4, Default::default()),
+        enforced: HashSet::with_capacity_and_hasher(capacity, Default::default()),
         rho: None,
         requirement: 0,
         big_m: None,
-        warned: HashSet::new(),
+        warned: HashSet::default(),
         warnings: Vec::new(),
     };
     enc.run()
@@ -194,26 +114,23 @@ enum Shape {
     Any(Vec<Item>),
 }
 
-/// A literal: integral literals take values in the integers `<= 1` (1 = active); non-integral
-/// ones are in `[0, 1]` and only promise "positive ⇒ holds".
+/// A literal: an affine expression in columns (see the module documentation for what guard
+/// and own literals promise).
 #[derive(Clone, Debug)]
 struct Lit {
     expr: LinExpr,
-    integral: bool,
 }
 
 impl Lit {
     fn one() -> Self {
         Lit {
             expr: LinExpr::constant(1.0),
-            integral: true,
         }
     }
 
     fn zero() -> Self {
         Lit {
             expr: LinExpr::constant(0.0),
-            integral: true,
         }
     }
 
@@ -285,6 +202,7 @@ impl Encoder<'_> {
             requirements,
             big_m: self.big_m.take(),
             warnings: std::mem::take(&mut self.warnings),
+            predicate_samples: self.preds.len(),
         })
     }
 
@@ -368,20 +286,22 @@ impl Encoder<'_> {
 
     // ---- folding ---------------------------------------------------------------------------
 
-    fn pred_value(&mut self, node: NodeId, k: u32) -> Result<PredVal, EncodeError> {
-        if let Some(v) = self.preds.get(&(node, k)) {
-            return Ok(v.clone());
+    fn pred_value(&mut self, node: NodeId, k: u32) -> Result<&PredVal, EncodeError> {
+        if !self.preds.contains_key(&(node, k)) {
+            let program = self.program;
+            let value = match program.node(node) {
+                Some(n) => match &n.kind {
+                    NodeKind::Pred(pred) => self.evaluate(pred, k, n.span)?,
+                    _ => PredVal::Const(f64::NEG_INFINITY),
+                },
+                None => PredVal::Const(f64::NEG_INFINITY),
+            };
+            self.preds.insert((node, k), value);
         }
-        let program = self.program;
-        let Some(n) = program.node(node) else {
-            return Ok(PredVal::Const(f64::NEG_INFINITY));
-        };
-        let NodeKind::Pred(pred) = &n.kind else {
-            return Ok(PredVal::Const(f64::NEG_INFINITY));
-        };
-        let value = self.evaluate(pred, k, n.span)?;
-        self.preds.insert((node, k), value.clone());
-        Ok(value)
+        Ok(self
+            .preds
+            .get(&(node, k))
+            .unwrap_or(&PredVal::Const(f64::NEG_INFINITY)))
     }
 
     fn evaluate(
@@ -451,7 +371,13 @@ impl Encoder<'_> {
                 };
                 let strict = self.strict(node);
                 let holds = |v: f64| if strict { v > 0.0 } else { v >= 0.0 };
-                match self.pred_value(node, k)? {
+                let value = match self.pred_value(node, k)? {
+                    PredVal::Beyond => PredVal::Beyond,
+                    PredVal::Const(v) => PredVal::Const(*v),
+                    // Only the bounds are needed here: an empty expression stands in.
+                    PredVal::Expr(_, lo, hi) => PredVal::Expr(LinExpr::new(), *lo, *hi),
+                };
+                match value {
                     PredVal::Beyond => Fold::Const(beyond),
                     PredVal::Const(v) if self.robust() => Fold::Const(v),
                     PredVal::Const(v) => Fold::Const(if holds(v) {
@@ -518,13 +444,24 @@ impl Encoder<'_> {
         }
     }
 
-    fn item_label(&self, item: Item) -> String {
+    /// Appends `<op><node>.t<k>` (and `.s<t>` for a term) to `out`: one buffer per name, since
+    /// names are a good part of the encoder's time.
+    fn write_label(&self, out: &mut String, item: Item) {
+        use std::fmt::Write as _;
         let (node, k, t) = Self::node_of(item);
-        let kind = self.program.kind_name(node);
-        match t {
-            None => format!("{kind}{}.t{k}", node.0),
-            Some(t) => format!("{kind}{}.t{k}.s{t}", node.0),
+        out.push_str(self.program.kind_name(node));
+        let _ = write!(out, "{}.t{k}", node.0);
+        if let Some(t) = t {
+            let _ = write!(out, ".s{t}");
         }
+    }
+
+    /// `<prefix><op><node>.t<k>`, the name of an auxiliary column.
+    fn item_label(&self, prefix: &str, item: Item) -> String {
+        let mut out = String::with_capacity(24);
+        out.push_str(prefix);
+        self.write_label(&mut out, item);
+        out
     }
 
     fn origin(&self, item: Item) -> Origin {
@@ -544,7 +481,11 @@ impl Encoder<'_> {
             .requirements
             .get(self.requirement)
             .map_or("spec", |r| r.name.as_str());
-        format!("{spec}.{}", self.item_label(item))
+        let mut out = String::with_capacity(spec.len() + 24);
+        out.push_str(spec);
+        out.push('.');
+        self.write_label(&mut out, item);
+        out
     }
 
     fn add_ge(&mut self, item: Item, expr: LinExpr, lo: f64) {
@@ -666,7 +607,7 @@ impl Encoder<'_> {
     // ---- implications ----------------------------------------------------------------------
 
     /// Adds rows so that `lit = 1` implies `item` (boolean) or `rho <= robustness(item)`
-    /// (robust). `lit` is integral.
+    /// (robust), and that every row is relaxed when `lit <= 0`.
     fn imply(&mut self, lit: &Lit, item: Item) -> Result<(), EncodeError> {
         match self.fold(item)? {
             Fold::Const(c) if c == f64::INFINITY => return Ok(()),
@@ -692,17 +633,18 @@ impl Encoder<'_> {
         }
         match self.shape(item) {
             Shape::Const(_) => Ok(()),
-            Shape::Pred(node, k) => match self.pred_value(node, k)? {
-                PredVal::Expr(e, _, _) => {
-                    let theta = if self.robust() {
-                        0.0
-                    } else {
-                        self.threshold(node)
-                    };
-                    self.leaf_row(lit, item, e, theta)
-                }
-                PredVal::Const(_) | PredVal::Beyond => Ok(()),
-            },
+            Shape::Pred(node, k) => {
+                let PredVal::Expr(e, _, _) = self.pred_value(node, k)? else {
+                    return Ok(());
+                };
+                let e = e.clone();
+                let theta = if self.robust() {
+                    0.0
+                } else {
+                    self.threshold(node)
+                };
+                self.leaf_row(lit, item, e, theta)
+            }
             Shape::All(items) => {
                 for child in items {
                     self.imply(lit, child)?;
@@ -724,8 +666,24 @@ impl Encoder<'_> {
         self.model.add_ge(name, lit.expr.scaled(-1.0), 0.0, origin);
     }
 
+    /// Whether `shape(item)` is [`Shape::Any`], without building it.
     fn is_disjunctive(&self, item: Item) -> bool {
-        matches!(self.shape(item), Shape::Any(_))
+        match item {
+            Item::At(node, _) => matches!(
+                self.node_kind(node),
+                Some(
+                    NodeKind::Or(_)
+                        | NodeKind::Eventually(..)
+                        | NodeKind::Once(..)
+                        | NodeKind::Until(..)
+                        | NodeKind::Since(..)
+                )
+            ),
+            Item::Term { node, .. } => matches!(
+                self.node_kind(node),
+                Some(NodeKind::Release(..) | NodeKind::Trigger(..))
+            ),
+        }
     }
 
     fn disjunction(&mut self, lit: &Lit, item: Item, items: &[Item]) -> Result<(), EncodeError> {
@@ -745,23 +703,17 @@ impl Encoder<'_> {
             [only] => return self.imply(lit, *only),
             _ => {}
         }
-        // The operand that gets `lit - sum(others)`: it must be the only one whose literal would
-        // not be integral; otherwise the last one without a literal yet.
-        let continuous: Vec<usize> = open
-            .iter()
-            .enumerate()
-            .filter(|&(_, &c)| {
-                self.choices
-                    .get(&c)
-                    .map_or_else(|| self.is_disjunctive(c), |l| !l.integral)
-            })
-            .map(|(i, _)| i)
-            .collect();
-        let pushed = match continuous.as_slice() {
-            [] => open.iter().rposition(|c| !self.choices.contains_key(c)),
-            [only] => Some(*only),
-            _ => None,
-        };
+        // The operand that gets `lit - sum(others)` instead of an own literal: the one whose own
+        // literal would cost most (a binary, then a continuous column); the last of equals.
+        let mut pushed = None;
+        let mut best = 0u8;
+        for (i, &child) in open.iter().enumerate() {
+            let cost = self.literal_cost(child)?;
+            if cost > 0 && cost >= best {
+                best = cost;
+                pushed = Some(i);
+            }
+        }
         let mut sum = LinExpr::new();
         for (i, &child) in open.iter().enumerate() {
             if Some(i) != pushed {
@@ -773,13 +725,7 @@ impl Encoder<'_> {
             Some(&child) => {
                 let mut rest = lit.expr.clone();
                 rest.add_scaled(&sum, -1.0);
-                self.imply(
-                    &Lit {
-                        expr: rest,
-                        integral: true,
-                    },
-                    child,
-                )
+                self.imply(&Lit { expr: rest }, child)
             }
             None => {
                 // sum(literals) >= lit.
@@ -788,6 +734,41 @@ impl Encoder<'_> {
                 Ok(())
             }
         }
+    }
+
+    /// How much an own literal of `item` would add, roughly: 0 if it exists, 1 for a
+    /// continuous conjunction literal, 2 for a binary, 3 for a disjunction (a continuous column
+    /// plus own literals for all its operands, where passing a literal down needs one fewer).
+    fn literal_cost(&mut self, item: Item) -> Result<u8, EncodeError> {
+        if self.choices.contains_key(&item) {
+            return Ok(0);
+        }
+        if self.is_disjunctive(item) {
+            return Ok(3);
+        }
+        Ok(match self.shape(item) {
+            Shape::All(items) if self.all_have_cheap_literals(&items)? => 1,
+            _ => 2,
+        })
+    }
+
+    /// Whether every open operand of a conjunction is a disjunction or already has a literal,
+    /// so that the conjunction's own literal can be continuous.
+    fn all_have_cheap_literals(&mut self, items: &[Item]) -> Result<bool, EncodeError> {
+        for &child in items {
+            if matches!(self.fold(child)?, Fold::Const(_)) {
+                // Constants (`+inf`; `-inf` would have folded the conjunction) cost nothing;
+                // a finite robust constant needs a binary of its own.
+                if self.fold(child)? != Fold::Const(f64::INFINITY) {
+                    return Ok(false);
+                }
+                continue;
+            }
+            if !(self.choices.contains_key(&child) || self.is_disjunctive(child)) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
     }
 
     /// The memoised literal of `item`: positive only if `item` holds.
@@ -799,13 +780,12 @@ impl Encoder<'_> {
             Fold::Const(c) if c == f64::INFINITY => Lit::one(),
             Fold::Const(c) if c == f64::NEG_INFINITY => Lit::zero(),
             _ => {
-                let name = self.item_label(item);
                 let origin = self.origin(item);
                 match self.shape(item) {
                     Shape::Any(items) => {
                         // Continuous: z <= sum of the operands' literals.
                         let z = self.model.add_var(
-                            format!("z.{name}"),
+                            self.item_label("z.", item),
                             VarKind::Continuous,
                             0.0,
                             1.0,
@@ -824,12 +804,36 @@ impl Encoder<'_> {
                         self.add_ge(item, row, 0.0);
                         Lit {
                             expr: LinExpr::term(z, 1.0),
-                            integral: false,
+                        }
+                    }
+                    Shape::All(items) if self.all_have_cheap_literals(&items)? => {
+                        // Continuous: z <= each operand's literal. The operands' literals are
+                        // continuous or already exist, so this adds no binary (a binary here
+                        // would be one per (conjunction, sample) on top of the operands').
+                        let z = self.model.add_var(
+                            self.item_label("z.", item),
+                            VarKind::Continuous,
+                            0.0,
+                            1.0,
+                            origin,
+                        );
+                        for child in items {
+                            if let Fold::Const(c) = self.fold(child)? {
+                                if c == f64::INFINITY {
+                                    continue;
+                                }
+                            }
+                            let mut row = self.choice(child)?.expr;
+                            row.add_term(z, -1.0);
+                            self.add_ge(item, row, 0.0);
+                        }
+                        Lit {
+                            expr: LinExpr::term(z, 1.0),
                         }
                     }
                     Shape::Pred(..) | Shape::All(_) | Shape::Const(_) => {
                         let b = self.model.add_var(
-                            format!("b.{name}"),
+                            self.item_label("b.", item),
                             VarKind::Binary,
                             0.0,
                             1.0,
@@ -837,7 +841,6 @@ impl Encoder<'_> {
                         );
                         let lit = Lit {
                             expr: LinExpr::term(b, 1.0),
-                            integral: true,
                         };
                         self.imply(&lit, item)?;
                         lit
