@@ -218,3 +218,17 @@ fn singular_data_is_rejected() {
         Err(KoopmanError::TooFewSamples { got: 3, need: 18 })
     ));
 }
+
+#[test]
+fn unreachable_operating_point_is_reported() {
+    // table-a pins the output to the ambient: no input gives 40 degC.
+    let p = Plant::preset("table-a").unwrap();
+    let err = koopman::fit_linearized(&p, Nominal::Output(40.0), 10.0, 60.0, None).unwrap_err();
+    assert!(
+        matches!(err, KoopmanError::OperatingPoint { .. }),
+        "{err:?}"
+    );
+    // A given nominal input works.
+    let pred = koopman::fit_linearized(&p, Nominal::Input(26.5), 10.0, 60.0, None).unwrap();
+    assert!((pred.fit.operating_point.unwrap().y - 10.004).abs() < 1e-3);
+}

@@ -250,10 +250,12 @@ pub enum KoopmanError {
     },
 
     /// The operating point's output cannot be reached by any input.
-    #[error("no input gives the steady output {target} (Newton on u stopped at u = {u})")]
+    #[error("no input gives the steady output {target} (Newton on u stopped at u = {u:.4e})")]
     #[diagnostic(
         code(stlc::koopman::operating_point),
-        help("choose a nominal input with `--u-nominal` instead")
+        help(
+            "the steady output hardly depends on the input here; choose a nominal input with `--u-nominal` instead"
+        )
     )]
     OperatingPoint {
         /// The steady output wanted.

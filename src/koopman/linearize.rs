@@ -54,7 +54,11 @@ pub fn operating_point(
             // Newton on g(u) = y*(u) - target with dy*/du = c . dx*/du, dx*/du = -J_x^-1 J_u.
             let mut u = u_guess;
             for _ in 0..OPERATING_POINT_MAX_ITER {
-                let x = plant.equilibrium(u, w, &guess)?;
+                // A failure here means the search left the inputs that have an equilibrium
+                // (on `table-a`, whose output is pinned to the ambient, u runs off).
+                let x = plant
+                    .equilibrium(u, w, &guess)
+                    .map_err(|_| KoopmanError::OperatingPoint { target, u })?;
                 let y = plant.output_of(&x);
                 if (y - target).abs() < OPERATING_POINT_TOL {
                     return Ok(OperatingPoint {
