@@ -22,7 +22,7 @@ use super::binding::{Binding, bind};
 use super::config::{ExperimentConfig, InfeasibilityPolicy};
 use super::error::MpcError;
 use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
-use super::step::{Plan, PlanOutcome, Pools, add_cost, solve_plan};
+use super::step::{Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
 
 mod soften;
@@ -328,7 +328,7 @@ impl Experiment {
         Ok(Controller {
             exp: self,
             x: x0,
-            pools: Pools::default(),
+            warm: WarmPoints::default(),
             u_history: Vec::new(),
             measured: vec![Vec::new(); self.binding.predicted.len()],
         })
@@ -388,12 +388,12 @@ struct Decision {
 }
 
 /// The state of a running closed loop (argmin's solver state): the plant state, the applied
-/// inputs, the measured signals and the tangent pools.
+/// inputs, the measured signals and the warm tangent points.
 #[derive(Debug)]
 pub struct Controller<'a> {
     exp: &'a Experiment,
     x: Vec<f64>,
-    pools: Pools,
+    warm: WarmPoints,
     u_history: Vec<f64>,
     /// Per predicted binding: measured values at samples `0..=k`.
     measured: Vec<Vec<f64>>,
@@ -647,12 +647,11 @@ impl Controller<'_> {
         } = self.build(k, &exp.program, exp.pseudo)?;
         let cost = add_cost(
             &mut model,
-            m.cost,
-            (m.q, m.r),
-            m.reference,
+            (m.cost, (m.q, m.r), m.reference),
             &outputs,
             &u_cols,
-            &self.pools,
+            k,
+            &self.warm,
         );
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
@@ -661,7 +660,7 @@ impl Controller<'_> {
             &cost,
             &opts,
             m.exact_tolerance,
-            &mut self.pools,
+            &mut self.warm,
             step,
         )?;
         let mut solve_s = t1.elapsed().as_secs_f64();

@@ -13,8 +13,8 @@
 //! the caller sets tighter than this tolerance).
 //!
 //! Few rounds are needed because the tangents are pre-seeded: [`SEED_POINTS`] points across
-//! each expression's bounds, and every cut point found in earlier steps (a tangent of `x^2` is
-//! valid for every term, so one pool per kind of term is shared by all terms and all steps).
+//! each expression's bounds, and a tangent at the value the previous step's plan gave the same
+//! term (the next optimum is usually close to the shifted plan).
 
 /// Tangent points seeded uniformly across an expression's bound interval. With `n` points over a
 /// width `d` the epigraph misses the square by at most `(d / (2 (n - 1)))^2` before any round;
@@ -22,17 +22,9 @@
 /// close the rest where the optimum actually is.
 pub const SEED_POINTS: usize = 9;
 
-/// Points of the pool closer than this (in the expression's unit) are one point: a tangent
-/// at `a + d` instead of `a` changes the epigraph near `a` by only `d^2`.
-pub const POOL_MERGE_DISTANCE: f64 = 1e-4;
-
 /// Most cut rounds of one step before the exact cost gives up (an error, never a silent
 /// approximation). Kelley's loop on these problems needs 1-4.
 pub const MAX_ROUNDS: usize = 50;
-
-/// Largest pool size per kind of term; further points replace nothing and are not added
-/// (the cuts already there are valid, only convergence slows down).
-pub const MAX_POOL: usize = 256;
 
 /// A tangent of `x^2` at `a`: `t >= slope x + intercept`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,50 +58,6 @@ pub fn seed_points(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n).map(|i| lo + step * i as f64).collect()
 }
 
-/// A pool of tangent points shared by every term of one kind (output errors, or inputs).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TangentPool {
-    points: Vec<f64>,
-}
-
-impl TangentPool {
-    /// An empty pool.
-    pub fn new() -> Self {
-        TangentPool { points: Vec::new() }
-    }
-
-    /// The points, sorted.
-    pub fn points(&self) -> &[f64] {
-        &self.points
-    }
-
-    /// Adds `a` unless a point within [`POOL_MERGE_DISTANCE`] is there or the pool is full.
-    /// Returns whether it was added.
-    pub fn insert(&mut self, a: f64) -> bool {
-        if !a.is_finite() || self.points.len() >= MAX_POOL {
-            return false;
-        }
-        let pos = self.points.partition_point(|&p| p < a);
-        let near = |i: Option<&f64>| i.is_some_and(|&p| (p - a).abs() < POOL_MERGE_DISTANCE);
-        if near(self.points.get(pos))
-            || pos.checked_sub(1).is_some_and(|i| near(self.points.get(i)))
-        {
-            return false;
-        }
-        self.points.insert(pos, a);
-        true
-    }
-
-    /// The largest gap of the pool's epigraph to `x^2` at `x`: `x^2 - max_a (2 a x - a^2)`,
-    /// which is `min_a (x - a)^2`.
-    pub fn gap_at(&self, x: f64) -> f64 {
-        self.points
-            .iter()
-            .map(|a| (x - a) * (x - a))
-            .fold(f64::INFINITY, f64::min)
-    }
-}
-
 /// Whether the outer approximation has converged: `true_cost - lower_bound` within
 /// `tolerance * max(1, |true_cost|)`.
 pub fn converged(true_cost: f64, lower_bound: f64, tolerance: f64) -> bool {
@@ -138,23 +86,17 @@ mod tests {
 
     #[test]
     fn seeded_gap_bound() {
-        let mut pool = TangentPool::new();
-        for a in seed_points(-40.0, 60.0, SEED_POINTS) {
-            pool.insert(a);
-        }
+        let points = seed_points(-40.0, 60.0, SEED_POINTS);
+        let gap_at = |x: f64| {
+            points
+                .iter()
+                .map(|a| (x - a) * (x - a))
+                .fold(f64::INFINITY, f64::min)
+        };
         let bound = (100.0 / (2.0 * (SEED_POINTS - 1) as f64)).powi(2);
         for i in 0..=1000 {
             let x = -40.0 + 0.1 * i as f64;
-            assert!(pool.gap_at(x) <= bound + 1e-9);
+            assert!(gap_at(x) <= bound + 1e-9);
         }
-    }
-
-    #[test]
-    fn pool_merges_close_points() {
-        let mut pool = TangentPool::new();
-        assert!(pool.insert(1.0));
-        assert!(!pool.insert(1.0 + POOL_MERGE_DISTANCE / 2.0));
-        assert!(pool.insert(0.5));
-        assert_eq!(pool.points(), &[0.5, 1.0]);
     }
 }

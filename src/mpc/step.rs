@@ -7,7 +7,9 @@
 use crate::milp::{self, LinExpr, MilpModel, Origin, SolveOptions, SolveStatus, VarId, VarKind};
 
 use super::config::CostKind;
-use super::cost::{self, TangentPool, seed_points, tangent};
+use std::collections::BTreeMap;
+
+use super::cost::{self, seed_points, tangent};
 use super::error::MpcError;
 
 /// Which pool a square term draws its tangents from.
@@ -24,6 +26,8 @@ pub(crate) enum TermKind {
 #[derive(Clone, Debug)]
 pub(crate) struct CostTerm {
     kind: TermKind,
+    /// The absolute sample the term is about (`k + i + 1` for outputs, `k + i` for inputs).
+    sample: u32,
     weight: f64,
     expr: LinExpr,
     epi: VarId,
@@ -36,18 +40,39 @@ pub(crate) struct Cost {
     terms: Vec<CostTerm>,
 }
 
-/// Shared tangent pools (carried from step to step: a tangent of `x^2` is valid everywhere).
+/// Tangent points carried from step to step: the last plan's value of every cost term, by the
+/// absolute sample the term is about. The next step's optimum is usually close to the shifted
+/// plan, so a tangent there makes the first round nearly exact.
 #[derive(Clone, Debug, Default)]
-pub(crate) struct Pools {
-    output: TangentPool,
-    input: TangentPool,
+pub(crate) struct WarmPoints {
+    output: BTreeMap<u32, f64>,
+    input: BTreeMap<u32, f64>,
 }
 
-impl Pools {
-    fn get_mut(&mut self, kind: TermKind) -> &mut TangentPool {
+impl WarmPoints {
+    fn map(&self, kind: TermKind) -> &BTreeMap<u32, f64> {
         match kind {
-            TermKind::Output => &mut self.output,
-            TermKind::Input => &mut self.input,
+            TermKind::Output => &self.output,
+            TermKind::Input => &self.input,
+        }
+    }
+
+    /// The point for a term: its own sample's, else the latest earlier sample's (the newest
+    /// sample of a horizon has no previous plan).
+    fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
+        self.map(kind).range(..=sample).next_back().map(|(_, &v)| v)
+    }
+
+    fn record(&mut self, cost: &Cost, values: &[f64]) {
+        self.output.clear();
+        self.input.clear();
+        for t in &cost.terms {
+            if let Some(e) = t.expr.eval(values) {
+                match t.kind {
+                    TermKind::Output => self.output.insert(t.sample, e),
+                    TermKind::Input => self.input.insert(t.sample, e),
+                };
+            }
         }
     }
 }
@@ -79,25 +104,24 @@ fn add_cut(model: &mut MilpModel, term: &CostTerm, a: f64, name: &str) {
 /// epigraph columns and, for the exact cost, the seed and pool tangents.
 pub(crate) fn add_cost(
     model: &mut MilpModel,
-    kind: CostKind,
-    weights: (f64, f64),
-    reference: f64,
+    (kind, weights, reference): (CostKind, (f64, f64), f64),
     outputs: &[LinExpr],
     inputs: &[VarId],
-    pools: &Pools,
+    k: u32,
+    warm: &WarmPoints,
 ) -> Cost {
     let (q, r) = weights;
-    let mut specs: Vec<(TermKind, f64, LinExpr)> = Vec::new();
-    for y in outputs {
+    let mut specs: Vec<(TermKind, u32, f64, LinExpr)> = Vec::new();
+    for (y, sample) in outputs.iter().zip(k + 1..) {
         let mut e = y.clone();
         e.add_constant(-reference);
-        specs.push((TermKind::Output, q, e));
+        specs.push((TermKind::Output, sample, q, e));
     }
-    for &u in inputs {
-        specs.push((TermKind::Input, r, LinExpr::term(u, 1.0)));
+    for (&u, sample) in inputs.iter().zip(k..) {
+        specs.push((TermKind::Input, sample, r, LinExpr::term(u, 1.0)));
     }
     let mut terms = Vec::with_capacity(specs.len());
-    for (i, (tk, weight, expr)) in specs.into_iter().enumerate() {
+    for (i, (tk, sample, weight, expr)) in specs.into_iter().enumerate() {
         if weight == 0.0 {
             continue;
         }
@@ -120,6 +144,7 @@ pub(crate) fn add_cost(
         model.add_objective_term(epi, weight);
         let term = CostTerm {
             kind: tk,
+            sample,
             weight,
             expr,
             epi,
@@ -134,14 +159,10 @@ pub(crate) fn add_cost(
                 model.add_ge(format!("cost.abs-.{tag}{i}"), minus, 0.0, Origin::default());
             }
             CostKind::Exact => {
-                let pool = match tk {
-                    TermKind::Output => &pools.output,
-                    TermKind::Input => &pools.input,
-                };
-                // Pool points outside [lo, hi] are dominated there by the tangent at the nearer
-                // end, which the seed includes: only the points inside are worth a row.
+                // A warm point outside [lo, hi] is dominated there by the tangent at the nearer
+                // end, which the seed includes.
                 let mut points = seed_points(lo, hi, cost::SEED_POINTS);
-                points.extend(pool.points().iter().copied().filter(|&a| a > lo && a < hi));
+                points.extend(warm.point(tk, sample).filter(|&a| a > lo && a < hi));
                 for (c, a) in points.into_iter().enumerate() {
                     add_cut(model, &term, a, &format!("cost.cut.{tag}{i}.{c}"));
                 }
@@ -192,13 +213,14 @@ pub(crate) enum PlanOutcome {
 }
 
 /// Solves `model` with its cost, adding tangent cuts until the exact cost is within
-/// `tolerance`; new tangent points go into `pools` for later steps.
+/// `tolerance` (Kelley's cutting planes on the MILP); the solved plan's term values go into
+/// `warm` for the next step.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
     cost: &Cost,
     opts: &SolveOptions,
     tolerance: f64,
-    pools: &mut Pools,
+    warm: &mut WarmPoints,
     step: usize,
 ) -> Result<PlanOutcome, MpcError> {
     let mut last_gap = f64::INFINITY;
@@ -225,6 +247,7 @@ pub(crate) fn solve_plan(
         };
         let true_cost = cost.evaluate(&values);
         if cost.kind == CostKind::L1 || cost::converged(true_cost, lower, tolerance) {
+            warm.record(cost, &values);
             return Ok(PlanOutcome::Solved(Plan {
                 values,
                 cost: true_cost,
@@ -241,7 +264,6 @@ pub(crate) fn solve_plan(
             let epi = values.get(t.epi.index()).copied().unwrap_or(f64::NAN);
             if t.weight * (e * e - epi) > share {
                 add_cut(model, t, e, &format!("cost.oa{round}.{i}"));
-                pools.get_mut(t.kind).insert(e);
                 added += 1;
             }
         }
@@ -406,22 +428,21 @@ mod tests {
                     model.add_ge(format!("y{i}"), ys[i].clone(), *ymin, Origin::default());
                 }
             }
-            let mut pools = Pools::default();
+            let mut warm = WarmPoints::default();
             let cost = add_cost(
                 &mut model,
-                kind,
-                (self.q, self.r),
-                self.reference,
+                (kind, (self.q, self.r), self.reference),
                 &ys,
                 &u,
-                &pools,
+                0,
+                &warm,
             );
             let opts = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),
                 ..SolveOptions::default()
             };
-            match solve_plan(&mut model, &cost, &opts, tolerance, &mut pools, 0).unwrap() {
+            match solve_plan(&mut model, &cost, &opts, tolerance, &mut warm, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),
                 PlanOutcome::Infeasible { .. } => None,
                 PlanOutcome::Limit { .. } => panic!("limit"),

@@ -57,19 +57,18 @@ impl Controller<'_> {
         model.set_objective(milp::Sense::Minimize, LinExpr::new());
         let cost = add_cost(
             &mut model,
-            m.cost,
-            (m.q, m.r),
-            m.reference,
+            (m.cost, (m.q, m.r), m.reference),
             &outputs,
             &u_cols,
-            &self.pools,
+            k,
+            &self.warm,
         );
         let outcome = solve_plan(
             &mut model,
             &cost,
             &opts,
             m.exact_tolerance,
-            &mut self.pools,
+            &mut self.warm,
             step,
         )?;
         Ok(match outcome {

@@ -1,0 +1,47 @@
+//! MPC benchmarks: one receding-horizon step (build + solve + one plant period) and the
+//! paper's whole 20-step closed loop, for the exact (outer approximation) and l1 costs, with
+//! the Koopman and the linearized predictors.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use stlc::check::{CheckOptions, check_source};
+use stlc::mpc::setup::{self, PredictorChoice};
+use stlc::mpc::{CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy};
+use stlc::span::Source;
+
+fn experiment(choice: &PredictorChoice, cost: CostKind, end_s: f64) -> Experiment {
+    let src = Source::new("warm_water.stl", include_str!("../specs/warm_water.stl"));
+    let spec = check_source(&src, &CheckOptions::default()).spec.unwrap();
+    let mut config = ExperimentConfig::default();
+    config.mpc.cost = cost;
+    config.mpc.end_s = end_s;
+    config.mpc.policy = InfeasibilityPolicy::Soften;
+    let plant = setup::load_plant(&config).unwrap();
+    let (predictor, _) = setup::predictor_for(choice, &plant, &config, spec.period_s).unwrap();
+    Experiment::new(spec, plant, predictor, config).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("mpc");
+    g.sample_size(10);
+    for (name, choice) in [
+        ("koopman", PredictorChoice::Configured),
+        ("linear", PredictorChoice::Linearized),
+    ] {
+        for (cname, cost) in [("exact", CostKind::Exact), ("l1", CostKind::L1)] {
+            // end = one period: one MILP step and one plant period.
+            let one = experiment(&choice, cost, 60.0);
+            g.bench_function(format!("one_step/{name}/{cname}"), |b| {
+                b.iter(|| one.run(vec![15.0; 6]).unwrap())
+            });
+            let full = experiment(&choice, cost, 1200.0);
+            g.bench_function(format!("closed_loop/{name}/{cname}"), |b| {
+                b.iter(|| full.run(vec![15.0; 6]).unwrap())
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
