@@ -35,6 +35,8 @@ echo "== Python baseline: $VENV/bin/python $HERE/warm_water_mpc.py ${PYARGS[*]:-
 "$VENV/bin/python" -u "$HERE/warm_water_mpc.py" "${PYARGS[@]}" | tee "$WORK/python.log"
 PY_LOOP="$(awk '/^BASELINE closed_loop_s/ {print $3}' "$WORK/python.log")"
 PY_SWEEP="$(awk '/^BASELINE sweep_s/ {print $3}' "$WORK/python.log")"
+PY_LOOP_CPU="$(awk '/^BASELINE closed_loop_cpu_s/ {print $3}' "$WORK/python.log")"
+PY_SWEEP_CPU="$(awk '/^BASELINE sweep_cpu_s/ {print $3}' "$WORK/python.log")"
 
 # --- Rust stlc --------------------------------------------------------------------------
 find_stlc() {
@@ -118,11 +120,11 @@ fi
 
 echo
 echo "== summary (same machine, same run; $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg))"
-echo "Python closed loop (excl. fit):      ${PY_LOOP} s"
+echo "Python closed loop (excl. fit):      ${PY_LOOP} s wall (${PY_LOOP_CPU} s CPU)"
 if [[ -n "$RS_LOOP_MS" ]]; then
   echo "Rust closed loop (--timing):         ${RS_LOOP_MS} ms   (stlc mpc wall, incl. startup: ${RS_MPC_WALL} s)"
   awk -v p="$PY_LOOP" -v r="$RS_LOOP_MS" \
-    'BEGIN {printf "ratio closed loop Python / Rust:     %.1f x\n", p / (r / 1000)}'
+    'BEGIN {printf "ratio closed loop Python / Rust:     %.1f x (wall / wall)\n", p / (r / 1000)}'
 else
   echo "Rust closed loop: no 'closed loop (incl. plant)' line in the --timing output;"
   echo "  stlc mpc wall time ${RS_MPC_WALL} s (includes startup and writing outputs)"
@@ -130,10 +132,10 @@ else
     'BEGIN {printf "ratio Python loop / Rust wall:       %.1f x (upper-bound Rust time)\n", p / r}'
 fi
 if [[ -n "$PY_SWEEP" ]]; then
-  echo "Python sweep (42 cells, serial):     ${PY_SWEEP} s"
+  echo "Python sweep (42 cells, serial):     ${PY_SWEEP} s wall (${PY_SWEEP_CPU} s CPU)"
   if [[ -n "$RS_SWEEP" ]]; then
     echo "Rust sweep (stlc sweep wall):        ${RS_SWEEP} s"
     awk -v p="$PY_SWEEP" -v r="$RS_SWEEP" \
-      'BEGIN {printf "ratio sweep Python / Rust:          %.1f x (Rust may use both cores)\n", p / r}'
+      'BEGIN {printf "ratio sweep Python / Rust:          %.1f x (wall / wall; Rust may use both cores)\n", p / r}'
   fi
 fi

@@ -38,7 +38,6 @@ from pathlib import Path
 import highspy
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.sparse import csc_matrix
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_PLANT = REPO / "plants" / "reconstructed.toml"
@@ -64,7 +63,6 @@ OA_MAX_ROUNDS = 100
 CUT_VIOLATION_TOL = 1e-9  # add a tangent only where the epigraph misses the square by more
 MIP_REL_GAP = 1e-9  # HiGHS relative MIP gap (stlc's default)
 DENSE_POINTS = 61  # points per period at which the dense output is sampled for min y
-FIT_CHUNK = 250  # transitions integrated together as one block-diagonal Radau system
 
 # The paper's 16 observables (eq. 9) as exponent vectors over x1..x6.
 OBSERVABLES = np.array(
@@ -120,30 +118,45 @@ class Plant:
         self.c_out = np.zeros(n)
         for s, wgt in doc["output"]["coefficients"].items():
             self.c_out[var_index[s]] = wgt
-        # Jacobian pieces: d(prod v^E_t)/dx_j = E_tj * prod v^(E_t - e_j).
-        self.dE = []
-        for j in range(n):
-            d = self.E.copy()
-            d[:, j] = np.maximum(d[:, j] - 1, 0)
-            self.dE.append((self.E[:, j].astype(float), d))
+        # Each term as a product of factor slots (variable indices, repeated for powers), padded
+        # with the index n + 2 of a constant 1: evaluating is then len(slots) - 1 products,
+        # much cheaper than float powers.
+        slots = max(int(self.E.sum(axis=1).max()), 1)
+        F = np.full((len(exps), slots), n + 2)
+        for t, e in enumerate(self.E):
+            f = [j for j, p in enumerate(e) for _ in range(p)]
+            F[t, : len(f)] = f
+        self.F = F
+        # one-hot of the state each slot differentiates (the u, w and constant slots: none)
+        self.P = np.zeros((slots, len(exps), n))
+        for s_ in range(slots):
+            for t in range(len(exps)):
+                if F[t, s_] < n:
+                    self.P[s_, t, F[t, s_]] = 1.0
 
     def _v(self, x: np.ndarray, u, w) -> np.ndarray:
-        """(n+2, B) variable matrix for B states x of shape (n, B)."""
+        """(n+3, B) variable matrix (x, u, w, 1) for B states x of shape (n, B)."""
         b = x.shape[1]
-        return np.vstack([x, np.broadcast_to(u, (b,)), np.broadcast_to(w, (b,))])
+        return np.vstack([x, np.broadcast_to(u, (b,)), np.broadcast_to(w, (b,)), np.ones(b)])
 
-    @staticmethod
-    def _mono(v: np.ndarray, e: np.ndarray) -> np.ndarray:
-        return np.prod(v[None, :, :] ** e[:, :, None], axis=1)  # (T, B)
+    def _mono(self, v: np.ndarray) -> np.ndarray:
+        m = v[self.F[:, 0]]
+        for s_ in range(1, self.F.shape[1]):
+            m = m * v[self.F[:, s_]]
+        return m  # (T, B)
 
     def f(self, x: np.ndarray, u, w) -> np.ndarray:
-        return self.C @ self._mono(self._v(x, u, w), self.E)
+        return self.C @ self._mono(self._v(x, u, w))
 
     def jac(self, x: np.ndarray, u, w) -> np.ndarray:
-        """(B, n, n) state Jacobians."""
+        """(B, n, n) state Jacobians: product rule over the factor slots."""
         v = self._v(x, u, w)
-        cols = [self.C @ (fac[:, None] * self._mono(v, d)) for fac, d in self.dE]  # each (n, B)
-        return np.stack(cols, axis=2).transpose(1, 0, 2)
+        fac = v[self.F]  # (T, slots, B)
+        J = 0.0
+        for s_ in range(self.F.shape[1]):
+            other = np.prod(np.delete(fac, s_, axis=1), axis=1)  # (T, B)
+            J = J + np.einsum("it,tb,tj->bij", self.C, other, self.P[s_])
+        return J
 
     def step(self, x0: np.ndarray, u: float, w: float, dt: float = PERIOD_S):
         """One zero-order-hold period: end state and min y over the period (dense output)."""
@@ -163,22 +176,18 @@ class Plant:
         return sol.y[:, -1], float(ys.min())
 
     def step_batch(self, x0: np.ndarray, u: np.ndarray, w: float, dt: float = PERIOD_S):
-        """Many independent periods (x0: (B, n), u: (B,)) as one block-diagonal Radau system."""
+        """Many independent periods (x0: (B, n), u: (B,)) as one vectorized system.
+
+        Training data only: one DOP853 solve over all B transitions at the same tolerances
+        (the plant is only mildly stiff, about 7.6 1/s; scipy's error norm is an RMS over the
+        components). One Radau solve per transition takes minutes for K = 10 000 here.
+        """
         b, n = x0.shape
 
         def rhs(_t, z):
             return self.f(z.reshape(b, n).T, u, w).T.ravel()
 
-        # CSC pattern of the block-diagonal Jacobian: column b*n + j holds rows b*n + 0..n-1.
-        indptr = np.arange(0, b * n * n + 1, n)
-        indices = (np.arange(b)[:, None, None] * n + np.arange(n)[None, None, :]
-                   + np.zeros((1, n, 1), dtype=int)).ravel()
-
-        def jac(_t, z):
-            data = self.jac(z.reshape(b, n).T, u, w).transpose(0, 2, 1).ravel()
-            return csc_matrix((data, indices, indptr), shape=(b * n, b * n))
-
-        sol = solve_ivp(rhs, (0.0, dt), x0.ravel(), method="Radau", rtol=RTOL, atol=ATOL, jac=jac)
+        sol = solve_ivp(rhs, (0.0, dt), x0.ravel(), method="DOP853", rtol=RTOL, atol=ATOL)
         if not sol.success:
             raise RuntimeError(f"plant integration failed: {sol.message}")
         return sol.y[:, -1].reshape(b, n)
@@ -208,8 +217,7 @@ def fit_edmd(plant: Plant, samples: int, seed: int) -> Predictor:
     X = rng.uniform(10.0, 40.0, size=(samples, plant.n))
     on = rng.uniform(size=samples) >= 0.2
     U = np.where(on, rng.uniform(ON_LO, ON_HI, size=samples), 0.0)
-    X1 = np.vstack([plant.step_batch(X[i:i + FIT_CHUNK], U[i:i + FIT_CHUNK], W0)
-                    for i in range(0, samples, FIT_CHUNK)])
+    X1 = plant.step_batch(X, U, W0)
     Xl, X1l = lift(X.T), lift(X1.T)
     reg = np.vstack([Xl, U[None, :], np.full((1, samples), W0)])
     abd = X1l @ np.linalg.pinv(reg)
@@ -389,6 +397,7 @@ class LoopResult:
     oa_rounds: list
     feasible: list
     loop_time: float
+    loop_cpu: float
     stopped_at: int | None
 
 
@@ -398,7 +407,7 @@ def closed_loop(plant: Plant, p: Predictor, x0: float, t_start: float, margin: f
     x = np.full(plant.n, x0)
     ys, us, ymins, times, rounds, feas = [float(plant.c_out @ x)], [], [], [], [], []
     stopped = None
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         ts = time.perf_counter()
         r = solve_step(p, lift(x), k, ys[-1], t_start, margin, soften)
@@ -412,7 +421,8 @@ def closed_loop(plant: Plant, p: Predictor, x0: float, t_start: float, margin: f
         us.append(r.u0)
         ymins.append(ymin)
         ys.append(float(plant.c_out @ x))
-    return LoopResult(ys, us, ymins, times, rounds, feas, time.perf_counter() - t0, stopped)
+    return LoopResult(ys, us, ymins, times, rounds, feas, time.perf_counter() - t0,
+                      time.process_time() - c0, stopped)
 
 
 def verify(res: LoopResult, t_start: float):
@@ -471,29 +481,34 @@ def main(argv=None) -> int:
           f"highspy (HiGHS {highspy.Highs().version()})")
     print("cost: exact J by outer approximation (HiGHS cannot solve MIQP)")
     plant = Plant(args.plant)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     pred = fit_edmd(plant, args.samples, args.seed)
     fit_s = time.perf_counter() - t0
-    print(f"fit: EDMD, 16 observables, K = {args.samples}, seed {args.seed}: {fit_s:.3f} s")
+    print(f"fit: EDMD, 16 observables, K = {args.samples}, seed {args.seed}: {fit_s:.3f} s wall, "
+          f"{time.process_time() - c0:.3f} s CPU")
 
     res = closed_loop(plant, pred, args.x0, args.t_start, args.margin, soften)
     print(f"\nclosed loop: plant {plant.name}, x0 = {args.x0} degC, t_start = {args.t_start:.0f} s,"
           f" margin {args.margin}, policy {args.policy}")
     print_loop(res, args.t_start)
+    print(f"closed loop (incl. plant, excl. fit): {res.loop_time:.3f} s wall, "
+          f"{res.loop_cpu:.3f} s CPU")
     print(f"BASELINE closed_loop_s {res.loop_time:.6f}")
+    print(f"BASELINE closed_loop_cpu_s {res.loop_cpu:.6f}")
     print(f"BASELINE fit_s {fit_s:.6f}")
 
     if args.sweep:
         x0s = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0]
         tss = [240.0, 300.0, 360.0, 420.0, 480.0, 540.0]
         table = {}
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for x0 in x0s:
             for ts in tss:
                 r = closed_loop(plant, pred, x0, ts, args.margin, soften=True)
                 ok1, _, ok2, _ = verify(r, ts)
                 table[(x0, ts)] = (int(r.feasible[0]), int(all(r.feasible)), int(ok1 and ok2))
         sweep_s = time.perf_counter() - t0
+        sweep_cpu = time.process_time() - c0
         paper = [[0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 1, 1], [0, 0, 0, 1, 1, 1], [0, 0, 1, 1, 1, 1],
                  [0, 1, 1, 1, 1, 1], [1, 1, 1, 1, 1, 1], [1, 1, 1, 1, 1, 1]]
         for name, col in (("k0_feasible", 0), ("loop_feasible", 1), ("plant_satisfied", 2)):
@@ -504,8 +519,10 @@ def main(argv=None) -> int:
             for a, x0 in enumerate(x0s):
                 print(f"  {x0:12.0f} " + " ".join(f"{table[(x0, ts)][col]:4d}" for ts in tss)
                       + "   | " + " ".join(str(v) for v in paper[a]))
-        print(f"\nsweep: 42 cells x 20 steps, serial, soften: {sweep_s:.3f} s")
+        print(f"\nsweep: 42 cells x 20 steps, serial, soften: {sweep_s:.3f} s wall, "
+              f"{sweep_cpu:.3f} s CPU")
         print(f"BASELINE sweep_s {sweep_s:.6f}")
+        print(f"BASELINE sweep_cpu_s {sweep_cpu:.6f}")
     return 0
 
 
