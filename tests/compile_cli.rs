@@ -26,8 +26,14 @@ fn warm_water_listing_with_stats() {
     let (result, out) = compile(&[&spec, "--horizon", "10", "--stats"]);
     assert_eq!(result.unwrap(), Exit::Success);
     assert!(out.contains("phi1.ge0.t7: y_7 >= 40"), "{out}");
-    assert!(out.contains("\\ spec phi1: 4 rows, 0 binary"), "{out}");
-    assert!(out.contains("\\ spec phi2: 33 rows, 11 binary"), "{out}");
+    assert!(
+        out.contains("\\ spec phi1: 4 rows, 4 nonzeros, 0 binary"),
+        "{out}"
+    );
+    assert!(
+        out.contains("\\ spec phi2: 33 rows, 66 nonzeros, 11 binary"),
+        "{out}"
+    );
     assert!(out.contains("\\ big-M: 0.001100 ..= 26.490100"), "{out}");
 }
 
@@ -105,4 +111,40 @@ fn unbounded_signal_is_reported_with_its_code() {
 fn missing_file_is_a_usage_error() {
     let (result, _) = compile(&["/nonexistent/spec.stl", "--horizon", "4"]);
     assert_eq!(result.unwrap_err().exit_code, 2);
+}
+
+/// The whole binary: exit code, stdout and stderr (lints, diagnostics) together.
+mod binary {
+    use insta_cmd::{assert_cmd_snapshot, get_cargo_bin};
+    use std::process::Command;
+
+    fn stlc() -> Command {
+        let mut c = Command::new(get_cargo_bin("stlc"));
+        c.current_dir(env!("CARGO_MANIFEST_DIR"));
+        c.env("NO_COLOR", "1");
+        c
+    }
+
+    #[test]
+    fn warm_water_lp_with_stats() {
+        assert_cmd_snapshot!(stlc().args([
+            "compile",
+            "specs/warm_water.stl",
+            "--horizon",
+            "2",
+            "--emit",
+            "lp",
+            "--stats"
+        ]));
+    }
+
+    #[test]
+    fn unbounded_signal() {
+        assert_cmd_snapshot!(stlc().args([
+            "compile",
+            "tests/fixtures/compile/errors/unbounded.stl",
+            "--horizon",
+            "4"
+        ]));
+    }
 }

@@ -159,9 +159,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         },
     };
     let compiled = compile(&spec, &compile_opts).map_err(|e| {
-        let mut diags = Diagnostics::new();
-        diags.error(e);
-        CliError::input(diags.into_report(&source))
+        // One error with the spec attached (the check passed: no "check failed" summary).
+        let named = miette::NamedSource::new(source.name.to_string(), source.text.to_string());
+        CliError::input(miette::Report::new(e).with_source_code(named))
     })?;
     if !compiled.encoded.warnings.is_empty() {
         let mut diags = Diagnostics::new();
@@ -224,8 +224,8 @@ pub fn stats(compiled: &Compiled) -> String {
     );
     for r in &compiled.encoded.requirements {
         text.push_str(&format!(
-            "spec {}: {} rows, {} binary, {} continuous auxiliary columns\n",
-            r.name, r.rows, r.binaries, r.continuous
+            "spec {}: {} rows, {} nonzeros, {} binary, {} continuous auxiliary columns\n",
+            r.name, r.rows, r.nonzeros, r.binaries, r.continuous
         ));
     }
     match &compiled.encoded.big_m {

@@ -190,9 +190,15 @@ impl Encoder<'_> {
             let bins0 = self.model.num_integer_vars();
             self.imply(&Lit::one(), Item::At(root.node, 0))?;
             let binaries = self.model.num_integer_vars() - bins0;
+            let nonzeros = self
+                .model
+                .rows()
+                .get(rows0..)
+                .map_or(0, |rows| rows.iter().map(|r| r.expr.len()).sum());
             requirements.push(RequirementStats {
                 name: root.name.clone(),
                 rows: self.model.num_rows() - rows0,
+                nonzeros,
                 binaries,
                 continuous: self.model.num_vars() - vars0 - binaries,
             });

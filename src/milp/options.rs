@@ -62,6 +62,8 @@ pub struct RequirementStats {
     pub name: String,
     /// Rows added.
     pub rows: usize,
+    /// Nonzero coefficients in those rows.
+    pub nonzeros: usize,
     /// Binary columns added.
     pub binaries: usize,
     /// Continuous columns added.
