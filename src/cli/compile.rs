@@ -160,7 +160,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     let compiled = compile(&spec, &compile_opts).map_err(|e| {
         // One error with the spec attached (the check passed: no "check failed" summary).
-        let named = miette::NamedSource::new(source.name.to_string(), source.text.to_string());
+        let named = miette::NamedSource::new(&source.name, source.text.to_string());
         CliError::input(miette::Report::new(e).with_source_code(named))
     })?;
     if !compiled.encoded.warnings.is_empty() {
