@@ -5,7 +5,7 @@
 //! `cargo bench --bench monitor`; criterion prints samples/s ("elem/s") for each.
 
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use stlc::hir::{
@@ -120,6 +120,7 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+    report_ratios(&x, &trace);
 
     // CSV parsing of the same signal, with a time column.
     let mut text = String::from("time,x\n");
@@ -149,6 +150,42 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+}
+
+/// Median wall time of `runs` calls, in seconds.
+fn median_s(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[runs / 2]
+}
+
+/// Throughput of each formula as a ratio of the baseline's, measured back to back (the
+/// machine is shared, so absolute figures move with the load; the ratios much less).
+fn report_ratios(x: &[f64], trace: &Trace) {
+    const RUNS: usize = 15;
+    let base = median_s(RUNS, || {
+        black_box(black_box(x).iter().fold(f64::INFINITY, |a, &v| a.min(v)));
+    });
+    println!(
+        "ratios (median of {RUNS}): baseline_min_over_slice {:.3e} samples/s",
+        N as f64 / base
+    );
+    for (name, spec, f) in specs() {
+        let t = median_s(RUNS, || {
+            black_box(monitor::robustness(&spec, f, trace).unwrap());
+        });
+        println!(
+            "ratios: {name} {:.3e} samples/s = {:.3} x baseline",
+            N as f64 / t,
+            base / t
+        );
+    }
 }
 
 // Plots off: criterion's plotters backend needs fonts this machine does not have, and the
