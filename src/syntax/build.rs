@@ -96,10 +96,21 @@ impl Ctx {
         Span::new(self.base + s.start(), self.base + s.end())
     }
 
-    fn ident(&self, pair: &Pair<'_, Rule>) -> Ident {
-        Ident {
-            span: self.span(pair),
+    /// A name; keywords are rejected here rather than by a look-ahead in the grammar.
+    fn ident(&self, pair: &Pair<'_, Rule>, expected: &str) -> Result<Ident, SyntaxError> {
+        let text = pair.as_str();
+        if KEYWORDS.contains(&text) {
+            return Err(UnexpectedToken {
+                expected: expected.to_owned(),
+                found: format!("`{text}`"),
+                at: self.span(pair),
+                help: hint(text, "", expected),
+            }
+            .into());
         }
+        Ok(Ident {
+            span: self.span(pair),
+        })
     }
 
     fn decl(&self, pair: Pair<'_, Rule>) -> Result<Decl, SyntaxError> {
@@ -113,7 +124,7 @@ impl Ctx {
         for p in pair.into_inner() {
             match p.as_rule() {
                 Rule::role => role = p.into_inner().next().map(|k| k.as_rule()),
-                Rule::ident => name = Some(self.ident(&p)),
+                Rule::ident => name = Some(self.ident(&p, "a name")?),
                 Rule::unit_annot => {
                     unit = p
                         .into_inner()
@@ -220,7 +231,7 @@ impl Ctx {
             }
             Rule::kw_true => ExprKind::Bool(true),
             Rule::kw_false => ExprKind::Bool(false),
-            Rule::ident => ExprKind::Name(self.ident(&pair)),
+            Rule::ident => ExprKind::Name(self.ident(&pair, "an expression")?),
             Rule::paren => {
                 let inner = pair
                     .into_inner()
@@ -428,6 +439,13 @@ fn convert_error(
             expected.push(name);
         }
     }
+    // "an expression" subsumes its parts, and "a declaration" the end of the file.
+    if expected.contains(&"an expression") {
+        expected.retain(|e| !matches!(*e, "a name" | "a number"));
+    }
+    if expected.contains(&"a declaration") {
+        expected.retain(|e| *e != "end of file");
+    }
     let expected = match expected.split_last() {
         None => "something else".to_owned(),
         Some((last, [])) => (*last).to_owned(),
@@ -522,10 +540,10 @@ fn hint(token: &str, before: &str, expected: &str) -> Option<String> {
         "=" => Some("comparisons use `==`; `=` only names a declaration".to_owned()),
         "&" => Some("conjunction is written `&&` or `and`".to_owned()),
         "|" => Some("disjunction is written `||` or `or`".to_owned()),
-        "end" => Some("`end` may only be the upper bound of an interval, e.g. `always[0 s, end]`".to_owned()),
-        t if KEYWORDS.contains(&t) && expected.contains("a name") => {
+        t if KEYWORDS.contains(&t) && expected == "a name" => {
             Some(format!("`{t}` is a reserved word; choose another name"))
         }
+        "end" => Some("`end` may only be the upper bound of an interval, e.g. `always[0 s, end]`".to_owned()),
         t if expected.contains("`;`") && KEYWORDS.contains(&t) => {
             Some("the previous declaration is probably missing its `;`".to_owned())
         }
