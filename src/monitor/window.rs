@@ -67,18 +67,22 @@ fn suffix_in_place<D: Copy>(block: &mut [D], op: &impl Fn(D, D) -> D) {
 /// been read.
 pub(crate) fn sliding_in_place<D: Copy>(y: &mut [D], w: usize, op: impl Fn(D, D) -> D + Copy) {
     let w = w.clamp(1, y.len().max(1));
+    let Some(&seed) = y.first() else { return };
     if w == 1 {
         return;
     }
     // Head scans of the next block, padded with its last value: a window cut by the end of
-    // the signal reads the scan of the whole (short) last block.
-    let mut head: Vec<D> = Vec::with_capacity(w);
+    // the signal reads the scan of the whole (short) last block. Pre-sized and written in
+    // place: `push` in the hot loop made it several times slower.
+    let mut head: Vec<D> = vec![seed; w];
     let mut rest = y;
     while let Some((block, tail)) = rest.split_at_mut_checked(w.min(rest.len())) {
         let next = tail.get(..w.min(tail.len())).unwrap_or(&[]);
-        let (Some((last, body)), Some((&first, next_rest))) =
-            (block.split_last_mut(), next.split_first())
-        else {
+        let (Some((last, body)), Some((&first, next_rest)), Some((h0, h_rest))) = (
+            block.split_last_mut(),
+            next.split_first(),
+            head.split_first_mut(),
+        ) else {
             // The last block: its windows end inside it.
             suffix_in_place(block, &op);
             break;
@@ -87,21 +91,23 @@ pub(crate) fn sliding_in_place<D: Copy>(y: &mut [D], w: usize, op: impl Fn(D, D)
         // running them in one loop lets the CPU overlap their latencies.
         let mut tail_acc = *last;
         let mut head_acc = first;
-        head.clear();
-        head.push(head_acc);
+        *h0 = head_acc;
         let mut body_rev = body.iter_mut().rev();
+        let mut head_slots = h_rest.iter_mut();
         // `next_rest` first: `zip` stops on it without taking an element of `body_rev`.
-        for (&x, v) in next_rest.iter().zip(&mut body_rev) {
+        for ((&x, v), h) in next_rest.iter().zip(&mut body_rev).zip(&mut head_slots) {
             tail_acc = op(*v, tail_acc);
             *v = tail_acc;
             head_acc = op(head_acc, x);
-            head.push(head_acc);
+            *h = head_acc;
         }
         for v in body_rev {
             tail_acc = op(*v, tail_acc);
             *v = tail_acc;
         }
-        head.resize(w, head_acc);
+        for h in head_slots {
+            *h = head_acc;
+        }
         // The window at `block[k]`, k >= 1, is block[k..] plus the first k values of the
         // next block.
         for (o, &h) in block.iter_mut().skip(1).zip(head.iter()) {
@@ -168,7 +174,8 @@ fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
     let w = w.clamp(1, m.max(1));
     let mut out = vec![D::BOTTOM; m];
     let mut suffix_p: Vec<D> = Vec::with_capacity(w);
-    let mut head: Vec<D> = Vec::with_capacity(w);
+    // Pre-sized and written in place (see `sliding_in_place`).
+    let mut head: Vec<D> = vec![D::BOTTOM; w];
     let nexts = p
         .chunks(w)
         .zip(q.chunks(w))
@@ -189,21 +196,28 @@ fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
             .zip(suffix_p.iter_mut())
             .zip(pb.iter().zip(qb.iter()))
             .rev();
-        head.clear();
         if let Some((pn, qn)) = next {
             let mut g = D::BOTTOM;
             let mut inner = D::TOP;
+            let mut head_slots = head.iter_mut();
             // The next block first: `zip` stops on it without taking an element of `back`.
-            for ((&pt, &qt), ((o, sp), (&pj, &qj))) in pn.iter().zip(qn.iter()).zip(&mut back) {
+            for (((&pt, &qt), h), ((o, sp), (&pj, &qj))) in pn
+                .iter()
+                .zip(qn.iter())
+                .zip(&mut head_slots)
+                .zip(&mut back)
+            {
                 r = qj.join(pj.meet(r));
                 s = pj.meet(s);
                 *o = r;
                 *sp = s;
                 g = g.join(qt.meet(inner));
                 inner = inner.meet(pt);
-                head.push(g);
+                *h = g;
             }
-            head.resize(w, g);
+            for h in head_slots {
+                *h = g;
+            }
         }
         for ((o, sp), (&pj, &qj)) in back {
             r = qj.join(pj.meet(r));
