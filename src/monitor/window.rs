@@ -201,11 +201,8 @@ fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
             let mut inner = D::TOP;
             let mut head_slots = head.iter_mut();
             // The next block first: `zip` stops on it without taking an element of `back`.
-            for (((&pt, &qt), h), ((o, sp), (&pj, &qj))) in pn
-                .iter()
-                .zip(qn.iter())
-                .zip(&mut head_slots)
-                .zip(&mut back)
+            for (((&pt, &qt), h), ((o, sp), (&pj, &qj))) in
+                pn.iter().zip(qn.iter()).zip(&mut head_slots).zip(&mut back)
             {
                 r = qj.join(pj.meet(r));
                 s = pj.meet(s);
