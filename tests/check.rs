@@ -85,3 +85,21 @@ fn param_overrides_apply_in_the_declared_unit() {
     };
     assert_eq!(iv.lo, 10);
 }
+
+#[test]
+fn requirements_keep_source_order_despite_forward_references() {
+    let spec =
+        check("period 60 s; output y : degC; spec b = later; spec a = y > 1; let later = y < 90;");
+    let names: Vec<&str> = spec.requirements.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(names, ["b", "a"]);
+}
+
+#[test]
+fn shipped_specs_check_without_errors() {
+    for entry in std::fs::read_dir("specs").unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let spec = check(&text);
+        assert!(!spec.requirements.is_empty(), "{}", path.display());
+    }
+}

@@ -312,6 +312,8 @@ impl<'a> Checker<'a> {
     fn finish(&mut self) -> hir::Spec {
         let mut params = std::mem::take(&mut self.params);
         params.sort_by_key(|(i, _)| *i);
+        // Evaluation follows dependencies; the HIR lists requirements in source order.
+        self.requirements.sort_by_key(|r| r.span.start);
         hir::Spec {
             period_s: self.period_s.unwrap_or(1.0),
             signals: std::mem::take(&mut self.signals),
