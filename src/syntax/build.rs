@@ -200,6 +200,12 @@ impl Ctx {
         if recursive_ops > MAX_DEPTH as usize {
             return Err(too_deep(span));
         }
+        let mut inner = pair.clone().into_inner();
+        if let (Some(only), None) = (inner.next(), inner.next()) {
+            // A lone operand (most interval bounds): no operators to order, and the Pratt
+            // parser's boxed closures would cost more than the operand itself.
+            return self.primary(only);
+        }
         let built = PRATT
             .map_primary(|p| self.primary(p))
             .map_prefix(|op, rhs| self.prefix(op, rhs?))
