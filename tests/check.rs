@@ -96,8 +96,12 @@ fn requirements_keep_source_order_despite_forward_references() {
 
 #[test]
 fn shipped_specs_check_without_errors() {
-    for entry in std::fs::read_dir("specs").unwrap() {
-        let path = entry.unwrap().path();
+    let mut paths: Vec<_> = std::fs::read_dir("specs")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    paths.push("docs/tour.stl".into());
+    for path in paths {
         let text = std::fs::read_to_string(&path).unwrap();
         let spec = check(&text);
         assert!(!spec.requirements.is_empty(), "{}", path.display());

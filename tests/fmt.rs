@@ -49,6 +49,7 @@ fn warm_water_is_formatted_canonically() {
 #[test]
 fn fixtures_and_specs_roundtrip() {
     let mut n = 0;
+    assert_roundtrip(&std::fs::read_to_string("docs/tour.stl").unwrap());
     for dir in ["specs", "tests/fixtures/check", "tests/fixtures/lint"] {
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
