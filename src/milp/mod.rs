@@ -5,7 +5,7 @@
 //! - [`source`]: where signal values come from ([`TrajectorySource`], [`FreeColumns`],
 //!   [`History`]); [`predictor`]: the dense linear-predictor source.
 //! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
-//! - [`print`]: listing, LP and MPS text.
+//! - [`print`](mod@print): listing, LP and MPS text.
 //! - [`highs`]: the only module that talks to HiGHS ([`solve`]).
 //!
 //! The MPC runner lowers a spec once, then per step builds a fresh [`MilpModel`], a

@@ -37,7 +37,7 @@ pub enum BeyondHorizon {
     Strict,
 }
 
-/// Options of [`encode`].
+/// Options of [`encode`](super::encode()).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EncodeOptions {
     /// Boolean or robust.
@@ -99,7 +99,7 @@ pub struct LargeBigM {
     pub at: crate::span::Span,
 }
 
-/// What [`encode`] added.
+/// What [`encode`](super::encode()) added.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Encoded {
     /// The robustness column, in the robust encoding.
