@@ -61,7 +61,14 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
     // Stop: the optimum waits at low power and plans y = 40 degC exactly at 420 s; the plant
     // heats more slowly than predicted, and at 240 s even full power is predicted to miss by
     // a fraction of a millikelvin. The run stops there and says so.
-    let exp = Experiment::new(spec.clone(), plant(), predictor.clone(), config.clone()).unwrap();
+    let stop = ExperimentConfig {
+        mpc: stlc::mpc::config::MpcSettings {
+            policy: InfeasibilityPolicy::Stop,
+            ..config.mpc.clone()
+        },
+        ..config.clone()
+    };
+    let exp = Experiment::new(spec.clone(), plant(), predictor.clone(), stop).unwrap();
     let outcome = exp.run(vec![15.0; 6]).unwrap();
     match &outcome.termination {
         Termination::Infeasible { step, explanation } => {
@@ -122,6 +129,7 @@ fn infeasible_first_step_names_the_spec_and_sample() {
     // From 5 degC the tank cannot reach 40 degC by 240 s even at full power.
     let spec = spec_with(WARM_WATER, &[("t_start", 240.0)]);
     let mut config = config();
+    config.mpc.policy = InfeasibilityPolicy::Stop;
     config.plant.x0 = stlc::mpc::config::InitialState::Uniform(5.0);
     let exp = Experiment::new(spec, plant(), linear().clone(), config).unwrap();
     let outcome = exp.run(vec![5.0; 6]).unwrap();

@@ -237,7 +237,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 .map_err(CliError::usage)?,
         );
     }
-    let mut all_ok = k.summary.all_satisfied();
+    let all_ok = k.summary.all_satisfied();
     if args.compare_linear {
         let l = run_one(
             &loaded,
@@ -263,7 +263,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 .map_err(CliError::usage)?,
             );
         }
-        all_ok &= l.summary.all_satisfied();
+        // The comparison is information: the exit status is the primary controller's.
     }
     let _ = writeln!(
         text,

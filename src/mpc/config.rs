@@ -51,7 +51,9 @@ pub struct MpcSettings {
     /// Relative tolerance of the exact quadratic cost (outer approximation stops when the
     /// true J of the incumbent is within this fraction of the MILP lower bound).
     pub exact_tolerance: f64,
-    /// What to do when the MILP of a step is infeasible.
+    /// What to do when the MILP of a step is infeasible. The default is `soften`: on the
+    /// paper's setup the MILP of step 4 is infeasible by a fraction of a millikelvin (see
+    /// `docs/experiments.md`), and stopping there would leave no closed loop to look at.
     pub policy: InfeasibilityPolicy,
     /// Robustness margin, in the output's unit: output predicates are tightened by this much.
     pub margin: f64,
@@ -148,7 +150,7 @@ impl Default for MpcSettings {
             u_max: 26.5,
             cost: CostKind::Exact,
             exact_tolerance: DEFAULT_EXACT_TOLERANCE,
-            policy: InfeasibilityPolicy::Stop,
+            policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
         }
     }

@@ -83,7 +83,8 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Whether every spec held on the plant and no step was infeasible.
+    /// Whether the run reached the end and every spec held on the plant (softened steps
+    /// allowed: what counts is what the plant did).
     pub fn all_satisfied(&self) -> bool {
         self.plant_verdicts.iter().all(|v| v.satisfied)
             && self.termination == TerminationReport::HorizonReached
