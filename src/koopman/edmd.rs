@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector, SVD};
 use super::data::Transitions;
 use super::dictionary::Dictionary;
 use super::error::{KoopmanError, Regression};
-use super::predictor::{Conditioning, FitInfo, OutputMap, Predictor, PredictorKind, Quantity};
+use super::predictor::{Conditioning, FitInfo, PlantSignature, Predictor, PredictorKind};
 use crate::plant::Plant;
 
 /// Convergence threshold handed to nalgebra's SVD iterations (machine precision: the SVD
@@ -162,24 +162,21 @@ pub fn fit_edmd(
     let w_first = data.w.first().copied().unwrap_or(0.0);
     let constant_disturbance = data.w.iter().all(|w| *w == w_first);
 
+    let PlantSignature {
+        state_names,
+        state_units,
+        input,
+        disturbance,
+        output: output_map,
+    } = PlantSignature::of(plant);
     Ok(Predictor {
         kind: PredictorKind::Edmd,
         period_s,
-        state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
-        state_units: plant.states().iter().map(|s| s.unit.clone()).collect(),
-        input: Quantity {
-            name: plant.input().name.clone(),
-            unit: plant.input().unit.clone(),
-        },
-        disturbance: Quantity {
-            name: plant.disturbance().name.clone(),
-            unit: plant.disturbance().unit.clone(),
-        },
-        output: OutputMap {
-            name: plant.output().variable.name.clone(),
-            unit: plant.output().variable.unit.clone(),
-            coefficients: plant.output().coefficients.clone(),
-        },
+        state_names,
+        state_units,
+        input,
+        disturbance,
+        output: output_map,
         observables: dictionary.clone(),
         a,
         b_u,

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::dictionary::Dictionary;
 use super::error::KoopmanError;
-use super::predictor::{FitInfo, OperatingPoint, OutputMap, Predictor, PredictorKind, Quantity};
+use super::predictor::{FitInfo, OperatingPoint, PlantSignature, Predictor, PredictorKind};
 use crate::plant::Plant;
 
 /// Newton iterations on `u` for the operating point with a given steady output.
@@ -116,24 +116,21 @@ pub fn linearize(
     let xs = DVector::from_column_slice(&op.x);
     // x+ = x* + A (x - x*) + b_u (u - u*) + b_d (w - w*)
     let offset = &xs - &a * &xs - &b_u * op.u - &b_d * op.w;
+    let PlantSignature {
+        state_names,
+        state_units,
+        input,
+        disturbance,
+        output: output_map,
+    } = PlantSignature::of(plant);
     Ok(Predictor {
         kind: PredictorKind::Linearized,
         period_s,
-        state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
-        state_units: plant.states().iter().map(|s| s.unit.clone()).collect(),
-        input: Quantity {
-            name: plant.input().name.clone(),
-            unit: plant.input().unit.clone(),
-        },
-        disturbance: Quantity {
-            name: plant.disturbance().name.clone(),
-            unit: plant.disturbance().unit.clone(),
-        },
-        output: OutputMap {
-            name: plant.output().variable.name.clone(),
-            unit: plant.output().variable.unit.clone(),
-            coefficients: plant.output().coefficients.clone(),
-        },
+        state_names,
+        state_units,
+        input,
+        disturbance,
+        output: output_map,
         observables: Dictionary::identity(n),
         a,
         b_u,

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::data::Sampling;
 use super::dictionary::{Dictionary, monomial};
 use super::error::KoopmanError;
+use crate::plant::Plant;
 
 /// The schema name of predictor files.
 pub const PREDICTOR_SCHEMA: &str = "stlc.predictor";
@@ -41,6 +42,45 @@ pub struct OutputMap {
     pub unit: String,
     /// One weight per state.
     pub coefficients: Vec<f64>,
+}
+
+/// The plant-facing names and units a predictor carries, copied from the plant it models.
+/// Every way of building a [`Predictor`] (EDMD fit, linearization) starts from the same plant
+/// description, so the copy lives here once.
+pub(crate) struct PlantSignature {
+    /// State names.
+    pub(crate) state_names: Vec<String>,
+    /// State units.
+    pub(crate) state_units: Vec<String>,
+    /// The input.
+    pub(crate) input: Quantity,
+    /// The disturbance.
+    pub(crate) disturbance: Quantity,
+    /// The output map over the states.
+    pub(crate) output: OutputMap,
+}
+
+impl PlantSignature {
+    /// The names, units and output map of `plant`.
+    pub(crate) fn of(plant: &Plant) -> Self {
+        PlantSignature {
+            state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
+            state_units: plant.states().iter().map(|s| s.unit.clone()).collect(),
+            input: Quantity {
+                name: plant.input().name.clone(),
+                unit: plant.input().unit.clone(),
+            },
+            disturbance: Quantity {
+                name: plant.disturbance().name.clone(),
+                unit: plant.disturbance().unit.clone(),
+            },
+            output: OutputMap {
+                name: plant.output().variable.name.clone(),
+                unit: plant.output().variable.unit.clone(),
+                coefficients: plant.output().coefficients.clone(),
+            },
+        }
+    }
 }
 
 /// Prediction errors of the output on held-out trajectories (the plant is the truth).
