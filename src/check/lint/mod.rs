@@ -2,7 +2,7 @@
 //! → warnings). One lint per file, each with the documentation `stlc explain` prints.
 
 use crate::diag::Diagnostics;
-use crate::hir::{Affine, FormulaId, Spec};
+use crate::hir::{Affine, CmpOp, Formula, FormulaId, Spec};
 use crate::span::Span;
 use crate::syntax::ast::Decl;
 
@@ -90,6 +90,19 @@ pub(crate) fn run(ctx: &LintContext<'_>, out: &mut Diagnostics) {
     unused_declaration::check(ctx, out);
     horizon_exceeds_end::check(ctx, out);
     no_specs::check(ctx, out);
+}
+
+/// Every predicate whose `lhs - rhs` has a known range: its span, its comparison and that
+/// range. The vacuity lints (always true, never true) judge the same triples, so they walk
+/// the formulas here once.
+pub(crate) fn predicate_ranges(spec: &Spec) -> impl Iterator<Item = (Span, CmpOp, f64, f64)> + '_ {
+    spec.formulas.iter().filter_map(|node| {
+        let Formula::Predicate(p) = &node.kind else {
+            return None;
+        };
+        let (lo, hi) = affine_range(spec, &p.expr)?;
+        Some((node.span, p.op, lo, hi))
+    })
 }
 
 /// The range of an affine expression when every signal in it has a declared range.

@@ -4,10 +4,10 @@
 use miette::Diagnostic;
 use thiserror::Error;
 
-use super::{LintContext, affine_range};
+use super::{LintContext, predicate_ranges};
 use crate::check::fmt_num;
 use crate::diag::Diagnostics;
-use crate::hir::{CmpOp, Formula};
+use crate::hir::CmpOp;
 use crate::span::Span;
 
 declare_lint! {
@@ -61,18 +61,12 @@ pub(crate) fn never(op: CmpOp, lo: f64, hi: f64) -> bool {
 
 /// Reports every impossible predicate.
 pub(crate) fn check(ctx: &LintContext<'_>, out: &mut Diagnostics) {
-    for node in &ctx.spec.formulas {
-        let Formula::Predicate(p) = &node.kind else {
-            continue;
-        };
-        let Some((lo, hi)) = affine_range(ctx.spec, &p.expr) else {
-            continue;
-        };
-        if never(p.op, lo, hi) {
+    for (at, op, lo, hi) in predicate_ranges(ctx.spec) {
+        if never(op, lo, hi) {
             out.warning(PredicateNeverTrue {
                 lo: fmt_num(lo),
                 hi: fmt_num(hi),
-                at: node.span,
+                at,
             });
         }
     }
