@@ -4,6 +4,7 @@
 //! Diagnostics carry spans only; the [`Source`] is attached when they are rendered (miette's
 //! delayed source code), so no pass keeps a copy of the text.
 
+use std::borrow::Borrow;
 use std::fmt;
 use std::sync::Arc;
 
@@ -86,9 +87,10 @@ impl Diag {
 
     /// The diagnostic with `src` attached, ready for any miette handler.
     pub fn with_source<'a>(&'a self, src: &'a Source) -> impl Diagnostic + 'a {
+        // Cheap: cloning a `Source` copies two `Arc`s, not the text.
         WithSource {
             diag: self,
-            source: src,
+            source: src.clone(),
         }
     }
 }
@@ -180,7 +182,7 @@ impl Diagnostics {
         for d in self.items.iter().take(MAX_RENDERED) {
             let w = WithSource {
                 diag: d,
-                source: &indexed,
+                source: indexed.clone(),
             };
             // Rendering into a String cannot fail on I/O; a formatting error would only
             // drop this one report.
@@ -222,9 +224,9 @@ impl Diagnostics {
                 .items
                 .into_iter()
                 .take(MAX_RENDERED)
-                .map(|diag| Owned {
+                .map(|diag| WithSource {
                     diag,
-                    src: indexed.clone(),
+                    source: indexed.clone(),
                 })
                 .collect(),
         };
@@ -382,88 +384,48 @@ impl LineIndex {
     }
 }
 
-/// A diagnostic with its source attached and its severity overridden.
-struct WithSource<'a> {
-    diag: &'a Diag,
-    source: &'a dyn SourceCode,
+/// A diagnostic with its source attached and its severity overridden: borrowed
+/// (`D = &Diag`) to render, or owned (`D = Diag`) inside a `miette::Report`.
+struct WithSource<D, S> {
+    diag: D,
+    source: S,
 }
 
-impl fmt::Debug for WithSource<'_> {
+impl<D: Borrow<Diag>, S> fmt::Debug for WithSource<D, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Debug::fmt(self.diag, f)
+        fmt::Debug::fmt(self.diag.borrow(), f)
     }
 }
 
-impl fmt::Display for WithSource<'_> {
+impl<D: Borrow<Diag>, S> fmt::Display for WithSource<D, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Display::fmt(&self.diag.inner, f)
+        fmt::Display::fmt(&self.diag.borrow().inner, f)
     }
 }
 
-impl std::error::Error for WithSource<'_> {}
+impl<D: Borrow<Diag>, S> std::error::Error for WithSource<D, S> {}
 
-impl Diagnostic for WithSource<'_> {
+impl<D: Borrow<Diag>, S: SourceCode> Diagnostic for WithSource<D, S> {
     fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        self.diag.inner.code()
+        self.diag.borrow().inner.code()
     }
     fn severity(&self) -> Option<miette::Severity> {
-        Some(match self.diag.severity {
+        Some(match self.diag.borrow().severity {
             Severity::Error => miette::Severity::Error,
             Severity::Warning => miette::Severity::Warning,
         })
     }
     fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        self.diag.inner.help()
+        self.diag.borrow().inner.help()
     }
     fn source_code(&self) -> Option<&dyn SourceCode> {
-        Some(self.source)
+        Some(&self.source)
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
-        self.diag.inner.labels()
+        self.diag.borrow().inner.labels()
     }
     fn related<'b>(&'b self) -> Option<Box<dyn Iterator<Item = &'b dyn Diagnostic> + 'b>> {
-        self.diag.inner.related()
-    }
-}
-
-/// [`WithSource`] owning its parts (for a `miette::Report`).
-struct Owned {
-    diag: Diag,
-    src: IndexedSource,
-}
-
-impl fmt::Debug for Owned {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Debug::fmt(&self.diag, f)
-    }
-}
-
-impl fmt::Display for Owned {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Display::fmt(&self.diag.inner, f)
-    }
-}
-
-impl std::error::Error for Owned {}
-
-impl Diagnostic for Owned {
-    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        self.diag.inner.code()
-    }
-    fn severity(&self) -> Option<miette::Severity> {
-        Some(match self.diag.severity {
-            Severity::Error => miette::Severity::Error,
-            Severity::Warning => miette::Severity::Warning,
-        })
-    }
-    fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        self.diag.inner.help()
-    }
-    fn source_code(&self) -> Option<&dyn SourceCode> {
-        Some(&self.src)
-    }
-    fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
-        self.diag.inner.labels()
+        self.diag.borrow().inner.related()
     }
 }
 
@@ -475,7 +437,7 @@ struct Summary {
     file: String,
     errors: usize,
     #[related]
-    items: Vec<Owned>,
+    items: Vec<WithSource<Diag, IndexedSource>>,
 }
 
 #[cfg(test)]
