@@ -86,6 +86,12 @@ fn simulate_rejects_bad_arguments() {
     assert_eq!(code(&r), "stlc::plant::unknown_preset");
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "ten"]).is_err());
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "5 days"]).is_err());
+    // Far more periods than fit in memory: a usage error, not an allocation panic.
+    let (r, _) = stlc(&["simulate", "--duration", "1e300", "--period", "1e-300"]);
+    assert_eq!(r.as_ref().err().unwrap().exit_code, 2);
+    assert_eq!(code(&r), "stlc::simulate::too_many_steps");
+    let (r, _) = stlc(&["simulate", "--duration", "1e12", "--period", "60"]);
+    assert_eq!(code(&r), "stlc::simulate::too_many_steps");
     let bad = tmp("bad-inputs.csv");
     std::fs::write(&bad, "power\n1\n").unwrap();
     let (r, _) = stlc(&["simulate", "--inputs", bad.to_str().unwrap()]);

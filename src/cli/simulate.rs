@@ -10,6 +10,10 @@ use crate::plant::{DEFAULT_PRESET, IntegratorOptions, Plant};
 const DEFAULT_U: f64 = 26.5;
 /// The paper's ambient temperature (degC).
 const DEFAULT_W: f64 = 10.0;
+/// The most periods an open-loop run may have (about 694 days at the paper's 60 s). The
+/// schedule and the trace are held in memory, so a duration far beyond this would end in an
+/// allocation failure (an abort, not an error) rather than a result.
+const MAX_SIMULATION_STEPS: f64 = 1_000_000.0;
 
 /// Arguments of `stlc simulate`.
 #[derive(Debug, clap::Args)]
@@ -137,6 +141,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                     args.period
                 )));
             }
+            if steps > MAX_SIMULATION_STEPS {
+                return Err(CliError::usage(miette::miette!(
+                    code = "stlc::simulate::too_many_steps",
+                    help = "shorten `--duration` or lengthen `--period`",
+                    "the duration {} s is {steps} periods of {} s, more than the {MAX_SIMULATION_STEPS} a run may have",
+                    args.duration,
+                    args.period
+                )));
+            }
+            // INVARIANT: 1 <= steps <= MAX_SIMULATION_STEPS, so the cast is exact.
             vec![(args.u.unwrap_or(DEFAULT_U), args.w); steps as usize]
         }
     };
