@@ -14,7 +14,7 @@
 use proptest::prelude::*;
 use stlc::check::{CheckOptions, check_source};
 use stlc::span::Source;
-use stlc::syntax::decode;
+use stlc::syntax::{KEYWORDS, decode};
 
 const HEADER: &str = "period 60 s;\ninput u : kW in [0, 26.5];\noutput y : degC in [0, 100];\n";
 
@@ -196,99 +196,22 @@ fn many_errors_stay_linear() {
     assert!(c.len() >= 40_000, "{}", c.len());
 }
 
-/// Tokens that make random inputs look like specs often enough to reach the checker.
-const TOKENS: &[&str] = &[
-    "period",
-    "input",
-    "output",
-    "state",
-    "disturbance",
-    "param",
-    "const",
-    "let",
-    "spec",
-    "in",
-    "always",
-    "eventually",
-    "until",
-    "release",
-    "historically",
-    "once",
-    "since",
-    "end",
-    "true",
-    "false",
-    "not",
-    "and",
-    "or",
-    "implies",
-    "iff",
-    "u",
-    "y",
-    "w",
-    "x",
-    "t_start",
-    "G",
-    "60 s",
-    "0 s",
-    "1 min",
-    "2 h",
-    "ms",
-    "kW",
-    "W",
-    "degC",
-    "°C",
-    "K",
-    "m",
-    "40",
-    "0.5",
-    "1e999",
-    "1e-3",
-    ".5",
-    "2.",
-    "(",
-    ")",
-    "[",
-    "]",
-    ",",
-    ";",
-    ":",
-    "=",
-    "==",
-    "<",
-    "<=",
-    ">",
-    ">=",
-    "!",
-    "!=",
-    "&&",
-    "||",
-    "->",
-    "<->",
-    "+",
-    "-",
-    "*",
-    "/",
-    "&",
-    "|",
-    "//",
-    "/*",
-    "*/",
-    "\n",
-    " ",
-    "\t",
-    "\u{FEFF}",
-    "é",
-    "\u{0}",
-    "{",
-    "}",
-    "\"",
-    "#",
-    "@",
+/// Besides the keywords, tokens that make random inputs look like specs often enough to reach
+/// the checker.
+const OTHER_TOKENS: &[&str] = &[
+    "u", "y", "w", "x", "t_start", "G", "60 s", "0 s", "1 min", "2 h", "ms", "kW", "W", "degC",
+    "°C", "K", "m", "40", "0.5", "1e999", "1e-3", ".5", "2.", "(", ")", "[", "]", ",", ";", ":",
+    "=", "==", "<", "<=", ">", ">=", "!", "!=", "&&", "||", "->", "<->", "+", "-", "*", "/", "&",
+    "|", "//", "/*", "*/", "\n", " ", "\t", "\u{FEFF}", "é", "\u{0}", "{", "}", "\"", "#", "@",
 ];
 
+/// The keywords and [`OTHER_TOKENS`].
+fn tokens() -> Vec<&'static str> {
+    KEYWORDS.iter().chain(OTHER_TOKENS).copied().collect()
+}
+
 fn token_soup() -> impl Strategy<Value = Vec<u8>> {
-    prop::collection::vec(prop::sample::select(TOKENS), 0..60)
+    prop::collection::vec(prop::sample::select(tokens()), 0..60)
         .prop_map(|ts| ts.join(" ").into_bytes())
 }
 

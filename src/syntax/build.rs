@@ -8,6 +8,7 @@ use pest::error::{ErrorVariant, InputLocation};
 use pest::iterators::Pair;
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 
+use super::KEYWORDS;
 use super::ast::{
     ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, Ident, Interval, Temporal1, Temporal2,
     UnitName,
@@ -499,34 +500,6 @@ fn token_at(rest: &str) -> Option<&str> {
     };
     rest.get(..end)
 }
-
-const KEYWORDS: [&str; 25] = [
-    "period",
-    "input",
-    "output",
-    "state",
-    "disturbance",
-    "param",
-    "const",
-    "let",
-    "spec",
-    "in",
-    "always",
-    "eventually",
-    "until",
-    "release",
-    "historically",
-    "once",
-    "since",
-    "end",
-    "true",
-    "false",
-    "not",
-    "and",
-    "or",
-    "implies",
-    "iff",
-];
 
 /// A help line for a common mistake, from the offending token and the text before it.
 fn hint(token: &str, before: &str, expected: &str) -> Option<String> {

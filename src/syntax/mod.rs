@@ -15,6 +15,36 @@ pub use error::{SyntaxError, TimeLiteralError};
 
 use crate::span::{Source, Span};
 
+/// The reserved words of the spec language: none of them can name a declaration (the
+/// grammar's keyword rules and the parser's name check agree on this list).
+pub const KEYWORDS: [&str; 25] = [
+    "period",
+    "input",
+    "output",
+    "state",
+    "disturbance",
+    "param",
+    "const",
+    "let",
+    "spec",
+    "in",
+    "always",
+    "eventually",
+    "until",
+    "release",
+    "historically",
+    "once",
+    "since",
+    "end",
+    "true",
+    "false",
+    "not",
+    "and",
+    "or",
+    "implies",
+    "iff",
+];
+
 /// A parsed file: the declarations that parsed, and the errors of those that did not.
 #[derive(Debug)]
 pub struct Parsed {
