@@ -175,10 +175,12 @@ pub enum SolveError {
 }
 
 impl SolveError {
+    /// HiGHS refused the call made at `stage`.
     pub(crate) fn rejected(stage: SolverStage) -> Self {
         SolveError::Rejected { stage }
     }
 
+    /// The `what` (bound, coefficient) of column or row `name` is not finite.
     pub(crate) fn non_finite(name: &str, what: &'static str) -> Self {
         SolveError::NonFinite {
             name: name.to_owned(),

@@ -58,6 +58,7 @@ pub(crate) struct Monomial {
 }
 
 impl Monomial {
+    /// The monomial `prod_j v_j^exponents[j]` (zero exponents are dropped).
     pub(crate) fn from_exponents(exponents: &[u32]) -> Self {
         Monomial {
             factors: exponents
@@ -230,6 +231,7 @@ pub(crate) struct Compiled {
 }
 
 impl Compiled {
+    /// Compiles the `n`-state vector field given by `terms` and its Jacobians.
     pub(crate) fn new(n: usize, terms: &[Term]) -> Self {
         let rhs: Vec<CompiledTerm> = terms
             .iter()
