@@ -148,6 +148,20 @@ fn fit_linearize_writes_the_baseline() {
 
 #[test]
 fn fit_reports_bad_data_and_dictionaries() {
+    // A sample count whose data could never fit in memory: a typed error, not a
+    // capacity-overflow panic in the allocation.
+    let pred = tmp("too-many.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--samples",
+        "18446744073709551615",
+        "--out",
+        pred.to_str().unwrap(),
+    ]);
+    assert_eq!(r.as_ref().err().unwrap().exit_code, 1);
+    assert_eq!(code(&r), "stlc::koopman::too_many_samples");
+    assert!(!pred.exists());
+
     let data = tmp("bad.csv");
     std::fs::write(
         &data,

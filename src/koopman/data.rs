@@ -11,6 +11,11 @@ use crate::plant::{IntegratorOptions, Plant};
 
 /// The paper's number of initial states.
 pub const PAPER_SAMPLES: usize = 10_000;
+/// The most transitions [`generate`] draws (100 times the paper's). The data and the
+/// regression matrices are held in memory (about 1 kB per transition with the paper's
+/// dictionary), so a larger request would end in an allocation failure, an abort rather
+/// than an error.
+pub const MAX_SAMPLES: usize = 1_000_000;
 /// The paper's sampling period (s).
 pub const PAPER_PERIOD_S: f64 = 60.0;
 /// The paper's range of every initial temperature (degC).
@@ -110,6 +115,12 @@ impl Transitions {
 /// from the seed, so the data do not depend on the thread count; the plant steps run in
 /// parallel with rayon).
 pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, KoopmanError> {
+    if sampling.samples > MAX_SAMPLES {
+        return Err(KoopmanError::TooManySamples {
+            got: sampling.samples,
+            max: MAX_SAMPLES,
+        });
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(sampling.seed);
     let n = plant.dim();
     let draws: Vec<(Vec<f64>, f64)> = (0..sampling.samples)

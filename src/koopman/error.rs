@@ -128,6 +128,19 @@ pub enum KoopmanError {
         need: usize,
     },
 
+    /// More transitions requested than a fit may generate.
+    #[error("{got} transitions are more than the {max} a generated data set may have")]
+    #[diagnostic(
+        code(stlc::koopman::too_many_samples),
+        help("ask for at most {max} samples (the paper uses 10 000)")
+    )]
+    TooManySamples {
+        /// Transitions requested.
+        got: usize,
+        /// The limit, [`crate::koopman::MAX_SAMPLES`].
+        max: usize,
+    },
+
     /// The regression matrix has lower rank than its number of rows: the data cannot tell the
     /// observables (or the input, or the disturbance) apart.
     #[error(

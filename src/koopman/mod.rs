@@ -13,8 +13,9 @@ mod predictor;
 mod validate;
 
 pub use data::{
-    DATA_TOLERANCE, PAPER_P_OFF, PAPER_PERIOD_S, PAPER_SAMPLES, PAPER_U_RANGE, PAPER_W0,
-    PAPER_X_RANGE, Sampling, Transitions, csv_header, generate, read_csv, read_csv_from, write_csv,
+    DATA_TOLERANCE, MAX_SAMPLES, PAPER_P_OFF, PAPER_PERIOD_S, PAPER_SAMPLES, PAPER_U_RANGE,
+    PAPER_W0, PAPER_X_RANGE, Sampling, Transitions, csv_header, generate, read_csv, read_csv_from,
+    write_csv,
 };
 pub use dictionary::{Dictionary, MAX_DEGREE, format_monomial};
 pub use edmd::{fit_edmd, rank_tolerance};
