@@ -6,7 +6,7 @@
 use std::ffi::CString;
 use std::path::Path;
 
-use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense};
+use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense, SolvedModel};
 
 use super::error::{SolveError, SolverStage};
 use super::model::{LinExpr, MilpModel, Sense, VarId, VarKind};
@@ -280,13 +280,9 @@ fn apply_options(
     Ok(())
 }
 
-fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
-    validate(model)?;
-    if model.num_vars() == 0 {
-        return Ok(solve_without_columns(model));
-    }
-    let mut highs = to_highs(model)?;
-    apply_options(&mut highs, model, opts)?;
+/// Runs HiGHS on a passed model: the solved model, its status, and whether HiGHS holds a
+/// feasible primal solution (a time-limited MIP may have one without being optimal).
+fn run(highs: Model) -> Result<(SolvedModel, SolveStatus, bool), SolveError> {
     let solved = highs
         .try_solve()
         .map_err(|_| SolveError::rejected(SolverStage::Run))?;
@@ -295,6 +291,17 @@ fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSoluti
         .int_info_value(c"primal_solution_status")
         .map(|s| s == HIGHS_SOLUTION_FEASIBLE)
         .unwrap_or(false);
+    Ok((solved, status, has_primal))
+}
+
+fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+    validate(model)?;
+    if model.num_vars() == 0 {
+        return Ok(solve_without_columns(model));
+    }
+    let mut highs = to_highs(model)?;
+    apply_options(&mut highs, model, opts)?;
+    let (solved, status, has_primal) = run(highs)?;
     let (values, objective) = if has_primal {
         let values = solved.get_solution().columns().to_vec();
         let objective = model.objective().eval(&values);
@@ -349,14 +356,7 @@ pub fn solve_file(path: &Path) -> Result<FileSolution, SolveError> {
     }
     let num_cols = highs.num_cols();
     let num_rows = highs.num_rows();
-    let solved = highs
-        .try_solve()
-        .map_err(|_| SolveError::rejected(SolverStage::Run))?;
-    let status = map_status(solved.status())?;
-    let has_primal = solved
-        .int_info_value(c"primal_solution_status")
-        .map(|s| s == HIGHS_SOLUTION_FEASIBLE)
-        .unwrap_or(false);
+    let (solved, status, has_primal) = run(highs)?;
     Ok(FileSolution {
         status,
         objective: has_primal.then(|| solved.objective_value()),
