@@ -126,14 +126,14 @@ fn eval_node<D: Domain>(
             let (lo, hi) = offsets(*i);
             let p = ctx.take(*p)?;
             let q = ctx.take(*q)?;
-            window::until(&p, &q, lo, hi)
+            window::until(&p, q, lo, hi)
         }
         F::Release(i, p, q) => {
             // p release q = !(!p until !q).
             let (lo, hi) = offsets(*i);
             let p = map(ctx.take(*p)?, D::neg);
             let q = map(ctx.take(*q)?, D::neg);
-            map(window::until(&p, &q, lo, hi), D::neg)
+            map(window::until(&p, q, lo, hi), D::neg)
         }
         // Past operators are the future ones on the reversed trace: sample i becomes n-1-i,
         // the window [i-hi, i-lo] becomes [i'+lo, i'+hi], truncation at 0 becomes truncation
@@ -144,7 +144,7 @@ fn eval_node<D: Domain>(
             let (lo, hi) = offsets(*i);
             let p = reversed(ctx.take(*p)?);
             let q = reversed(ctx.take(*q)?);
-            reversed(window::until(&p, &q, lo, hi))
+            reversed(window::until(&p, q, lo, hi))
         }
     })
 }

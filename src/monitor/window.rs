@@ -140,13 +140,16 @@ pub(crate) fn sliding<D: Copy>(y: &[D], w: usize, op: impl Fn(D, D) -> D + Copy)
 ///    restarted at each block end, `S[j] = min(p[j .. e))` (both one backward scan of the
 ///    block) and `G[t] = max over s in [e, t] of min(q[s], min(p[e .. s)))` (one forward scan
 ///    of the next block, `G[t] = max(G[t-1], min(q[t], min(p[e .. t))))`).
-pub(crate) fn until<D: Domain>(p: &[D], q: &[D], lo: usize, hi: Option<usize>) -> Vec<D> {
+pub(crate) fn until<D: Domain>(p: &[D], mut q: Vec<D>, lo: usize, hi: Option<usize>) -> Vec<D> {
     let n = p.len().min(q.len());
+    q.truncate(n);
     let p_tail = p.get(lo..n).unwrap_or(&[]);
-    let q_tail = q.get(lo..n).unwrap_or(&[]);
+    // Shift left by `lo` (as for the windows) and compute V in q's buffer: every large
+    // buffer allocated per operator costs page faults on a 10^6-sample trace.
+    q.drain(..lo.min(n));
     let mut out = match hi {
-        None => untimed_until(p_tail, q_tail),
-        Some(hi) => bounded_until(p_tail, q_tail, hi.saturating_sub(lo).saturating_add(1)),
+        None => untimed_until(p_tail, q),
+        Some(hi) => bounded_until(p_tail, q, hi.saturating_sub(lo).saturating_add(1)),
     };
     if lo > 0 {
         // `A[i]` for i < n - lo: the window p[i .. i+lo) lies inside the trace.
@@ -159,70 +162,73 @@ pub(crate) fn until<D: Domain>(p: &[D], q: &[D], lo: usize, hi: Option<usize>) -
     out
 }
 
-fn untimed_until<D: Domain>(p: &[D], q: &[D]) -> Vec<D> {
-    let mut out = q.to_vec();
+fn untimed_until<D: Domain>(p: &[D], mut q: Vec<D>) -> Vec<D> {
     let mut acc = D::BOTTOM;
-    for (o, &pj) in out.iter_mut().zip(p.iter()).rev() {
+    for (o, &pj) in q.iter_mut().zip(p.iter()).rev() {
         acc = o.join(pj.meet(acc));
         *o = acc;
     }
-    out
+    q
 }
 
-fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
+/// V over `[0, w-1]` (step 3 of [`until`]), computed in `q`'s buffer: block `k` of `q` is
+/// overwritten only after its own values were read by the backward scan, and the forward
+/// scan reads block `k + 1`, still intact.
+fn bounded_until<D: Domain>(p: &[D], mut q: Vec<D>, w: usize) -> Vec<D> {
     let m = p.len().min(q.len());
+    q.truncate(m);
     let w = w.clamp(1, m.max(1));
-    let mut out = vec![D::BOTTOM; m];
     let mut suffix_p: Vec<D> = Vec::with_capacity(w);
     // Pre-sized and written in place (see `sliding_in_place`).
     let mut head: Vec<D> = vec![D::BOTTOM; w];
-    let nexts = p
-        .chunks(w)
-        .zip(q.chunks(w))
-        .skip(1)
-        .map(Some)
-        .chain(std::iter::once(None));
-    let blocks = out.chunks_mut(w).zip(p.chunks(w).zip(q.chunks(w)));
-    for ((block, (pb, qb)), next) in blocks.zip(nexts) {
+    let mut rest: &mut [D] = q.as_mut_slice();
+    let mut p_rest = p;
+    while let Some((block, tail)) = rest.split_at_mut_checked(w.min(rest.len())) {
+        if block.is_empty() {
+            break;
+        }
+        let (pb, p_tail) = p_rest
+            .split_at_checked(block.len())
+            .unwrap_or((p_rest, &[]));
+        let qn = tail.get(..w.min(tail.len())).unwrap_or(&[]);
+        let pn = p_tail.get(..w.min(p_tail.len())).unwrap_or(&[]);
         suffix_p.clear();
         suffix_p.resize(block.len(), D::TOP);
-        // Backward over this block: R (until restarted at the block end) and S (suffix min
-        // of p); forward over the next block: G. The chains are independent, so the first
-        // loop runs them side by side for the CPU to overlap.
+        // Backward over this block: R (until restarted at the block end, written over q)
+        // and S (suffix min of p); forward over the next block: G. The chains are
+        // independent, so the first loop runs them side by side for the CPU to overlap.
         let mut r = D::BOTTOM;
         let mut s = D::TOP;
         let mut back = block
             .iter_mut()
             .zip(suffix_p.iter_mut())
-            .zip(pb.iter().zip(qb.iter()))
+            .zip(pb.iter())
             .rev();
-        if let Some((pn, qn)) = next {
-            let mut g = D::BOTTOM;
-            let mut inner = D::TOP;
-            let mut head_slots = head.iter_mut();
-            // The next block first: `zip` stops on it without taking an element of `back`.
-            for (((&pt, &qt), h), ((o, sp), (&pj, &qj))) in
-                pn.iter().zip(qn.iter()).zip(&mut head_slots).zip(&mut back)
-            {
-                r = qj.join(pj.meet(r));
-                s = pj.meet(s);
-                *o = r;
-                *sp = s;
-                g = g.join(qt.meet(inner));
-                inner = inner.meet(pt);
-                *h = g;
-            }
-            for h in head_slots {
-                *h = g;
-            }
+        let mut g = D::BOTTOM;
+        let mut inner = D::TOP;
+        let mut head_slots = head.iter_mut();
+        // The next block first: `zip` stops on it without taking an element of `back`.
+        for (((&pt, &qt), h), ((o, sp), &pj)) in
+            pn.iter().zip(qn.iter()).zip(&mut head_slots).zip(&mut back)
+        {
+            r = o.join(pj.meet(r));
+            s = pj.meet(s);
+            *o = r;
+            *sp = s;
+            g = g.join(qt.meet(inner));
+            inner = inner.meet(pt);
+            *h = g;
         }
-        for ((o, sp), (&pj, &qj)) in back {
-            r = qj.join(pj.meet(r));
+        for h in head_slots {
+            *h = g;
+        }
+        for ((o, sp), &pj) in back {
+            r = o.join(pj.meet(r));
             s = pj.meet(s);
             *o = r;
             *sp = s;
         }
-        if next.is_none() {
+        if qn.is_empty() {
             break;
         }
         for ((o, &sp), &h) in block
@@ -233,8 +239,10 @@ fn bounded_until<D: Domain>(p: &[D], q: &[D], w: usize) -> Vec<D> {
         {
             *o = o.join(sp.meet(h));
         }
+        rest = tail;
+        p_rest = p_tail;
     }
-    out
+    q
 }
 
 #[cfg(test)]
@@ -300,7 +308,7 @@ mod tests {
             proptest::prop_assert_eq!(sliding(&y, w, f64::meet), naive_sliding(&y, w));
             let q: Vec<f64> = z.into_iter().take(y.len()).map(f64::from).collect();
             let hi = (!end).then_some(lo + w - 1);
-            proptest::prop_assert_eq!(until(&y, &q, lo, hi), naive_until(&y, &q, lo, hi));
+            proptest::prop_assert_eq!(until(&y, q.clone(), lo, hi), naive_until(&y, &q, lo, hi));
         }
     }
 
