@@ -86,6 +86,12 @@ fn simulate_rejects_bad_arguments() {
     assert_eq!(code(&r), "stlc::plant::unknown_preset");
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "ten"]).is_err());
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "5 days"]).is_err());
+    // Far more periods than fit in memory: a usage error, not an allocation panic.
+    let (r, _) = stlc(&["simulate", "--duration", "1e300", "--period", "1e-300"]);
+    assert_eq!(r.as_ref().err().unwrap().exit_code, 2);
+    assert_eq!(code(&r), "stlc::simulate::too_many_steps");
+    let (r, _) = stlc(&["simulate", "--duration", "1e12", "--period", "60"]);
+    assert_eq!(code(&r), "stlc::simulate::too_many_steps");
     let bad = tmp("bad-inputs.csv");
     std::fs::write(&bad, "power\n1\n").unwrap();
     let (r, _) = stlc(&["simulate", "--inputs", bad.to_str().unwrap()]);
@@ -142,6 +148,20 @@ fn fit_linearize_writes_the_baseline() {
 
 #[test]
 fn fit_reports_bad_data_and_dictionaries() {
+    // A sample count whose data could never fit in memory: a typed error, not a
+    // capacity-overflow panic in the allocation.
+    let pred = tmp("too-many.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--samples",
+        "18446744073709551615",
+        "--out",
+        pred.to_str().unwrap(),
+    ]);
+    assert_eq!(r.as_ref().err().unwrap().exit_code, 1);
+    assert_eq!(code(&r), "stlc::koopman::too_many_samples");
+    assert!(!pred.exists());
+
     let data = tmp("bad.csv");
     std::fs::write(
         &data,
