@@ -1,6 +1,7 @@
-//! MPC benchmarks: one receding-horizon step (build + solve + one plant period) and the
-//! paper's whole 20-step closed loop, for the exact (outer approximation) and l1 costs, with
-//! the Koopman and the linearized predictors.
+//! MPC benchmarks: the paper's 20-step closed loop (policy soften), and the same setup with
+//! policy stop (steps 0-4, ending at the infeasible step 4 with its explanation: the per-step
+//! cost of the transient), for the exact (outer approximation) and l1 costs, with the Koopman
+//! and the linearized predictors.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -9,13 +10,12 @@ use stlc::mpc::setup::{self, PredictorChoice};
 use stlc::mpc::{CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy};
 use stlc::span::Source;
 
-fn experiment(choice: &PredictorChoice, cost: CostKind, end_s: f64) -> Experiment {
+fn experiment(choice: &PredictorChoice, cost: CostKind, policy: InfeasibilityPolicy) -> Experiment {
     let src = Source::new("warm_water.stl", include_str!("../specs/warm_water.stl"));
     let spec = check_source(&src, &CheckOptions::default()).spec.unwrap();
     let mut config = ExperimentConfig::default();
     config.mpc.cost = cost;
-    config.mpc.end_s = end_s;
-    config.mpc.policy = InfeasibilityPolicy::Soften;
+    config.mpc.policy = policy;
     let plant = setup::load_plant(&config).unwrap();
     let (predictor, _) = setup::predictor_for(choice, &plant, &config, spec.period_s).unwrap();
     Experiment::new(spec, plant, predictor, config).unwrap()
@@ -29,12 +29,11 @@ fn bench(c: &mut Criterion) {
         ("linear", PredictorChoice::Linearized),
     ] {
         for (cname, cost) in [("exact", CostKind::Exact), ("l1", CostKind::L1)] {
-            // end = one period: one MILP step and one plant period.
-            let one = experiment(&choice, cost, 60.0);
-            g.bench_function(format!("one_step/{name}/{cname}"), |b| {
-                b.iter(|| one.run(vec![15.0; 6]).unwrap())
+            let stop = experiment(&choice, cost, InfeasibilityPolicy::Stop);
+            g.bench_function(format!("until_infeasible/{name}/{cname}"), |b| {
+                b.iter(|| stop.run(vec![15.0; 6]).unwrap())
             });
-            let full = experiment(&choice, cost, 1200.0);
+            let full = experiment(&choice, cost, InfeasibilityPolicy::Soften);
             g.bench_function(format!("closed_loop/{name}/{cname}"), |b| {
                 b.iter(|| full.run(vec![15.0; 6]).unwrap())
             });

@@ -1,0 +1,120 @@
+//! `stlc sweep` and `stlc mpc` through the CLI entry point, with a linearized predictor file
+//! (fast to build) and a one-cell grid.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+
+use clap::Parser;
+use stlc::cli::{Cli, Exit, run};
+use stlc::mpc::{ExperimentConfig, setup};
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("stlc-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn linear_predictor(dir: &std::path::Path) -> String {
+    let config = ExperimentConfig::default();
+    let plant = setup::load_plant(&config).unwrap();
+    let p = setup::fit_linearized(&plant, &config, 60.0).unwrap();
+    let path = dir.join("linear.json");
+    p.save(&path).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn sweep_one_cell_writes_table2() {
+    let dir = scratch("sweep");
+    let pred = linear_predictor(&dir);
+    let out = dir.join("out");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+    let cli = Cli::try_parse_from([
+        "stlc",
+        "sweep",
+        spec,
+        "--predictor",
+        &pred,
+        "--x0-grid",
+        "30",
+        "--grid-values",
+        "540",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let mut stdout = Vec::new();
+    assert_eq!(run(&cli, &mut stdout).unwrap(), Exit::Success);
+    let text = String::from_utf8(stdout).unwrap();
+    assert!(
+        text.contains("agreement with the paper: 1/1 cells"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(out.join("table2.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "x0,t_start,k0_feasible,loop_feasible,plant_satisfied"
+    );
+    assert!(lines.next().unwrap().starts_with("30,540,1,"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table2.json")).unwrap()).unwrap();
+    assert_eq!(json["cells"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn sweep_rejects_an_unknown_parameter() {
+    let dir = scratch("sweep-param");
+    let pred = linear_predictor(&dir);
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+    let cli = Cli::try_parse_from([
+        "stlc",
+        "sweep",
+        spec,
+        "--predictor",
+        &pred,
+        "--grid-param",
+        "t_stop",
+        "--quiet",
+    ])
+    .unwrap();
+    let err = run(&cli, &mut Vec::new()).unwrap_err();
+    assert_eq!(err.exit_code, 1);
+    assert!(format!("{:?}", err.report).contains("no parameter `t_stop`"));
+}
+
+#[test]
+fn mpc_cli_writes_trace_summary_and_figures() {
+    let dir = scratch("mpc-cli");
+    let pred = linear_predictor(&dir);
+    let out = dir.join("out");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+    let cli = Cli::try_parse_from([
+        "stlc",
+        "mpc",
+        spec,
+        "--predictor",
+        &pred,
+        "--x0",
+        "30",
+        "--param",
+        "t_start=540",
+        "--cost",
+        "l1",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let mut stdout = Vec::new();
+    let exit = run(&cli, &mut stdout).unwrap();
+    let text = String::from_utf8(stdout).unwrap();
+    assert!(text.contains("closed loop: reached the end"), "{text}");
+    assert!(matches!(exit, Exit::Success | Exit::Failure));
+    for f in [
+        "trace.csv",
+        "summary.json",
+        "fig2_states.png",
+        "fig3_output_input.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}
