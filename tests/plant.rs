@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
 use approx::assert_relative_eq;
-use stlc::plant::{IntegratorOptions, Plant, PlantError};
+use stlc::plant::{IntegratorOptions, MAX_POWER, Plant, PlantError};
 
 const X0: f64 = 15.0;
 const U_FULL: f64 = 26.5;
@@ -343,6 +343,23 @@ fn bad_plant_files_are_typed_errors() {
         load_err(&MINIMAL.replace("coefficient = -0.1", "coefficient = nan")),
         PlantError::NonFiniteCoefficient { .. }
     ));
+    // A power beyond `MAX_POWER`, including one that does not fit `powi`'s `i32`.
+    for power in [MAX_POWER + 1, u32::MAX] {
+        assert!(matches!(
+            load_err(&MINIMAL.replace("powers = { T = 1 }", &format!("powers = {{ T = {power} }}"))),
+            PlantError::PowerTooLarge { power: p, max: MAX_POWER, equation } if p == power && equation == "T"
+        ));
+    }
+    assert!(
+        Plant::from_toml_str(
+            &MINIMAL.replace(
+                "powers = { T = 1 }",
+                &format!("powers = {{ T = {MAX_POWER} }}")
+            ),
+            "ok.toml"
+        )
+        .is_ok()
+    );
     assert!(matches!(
         load_err(&MINIMAL.replace("version = 1", "version = 7")),
         PlantError::Schema { version: 7, .. }

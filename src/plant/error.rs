@@ -109,6 +109,25 @@ pub enum PlantError {
         equation: String,
     },
 
+    /// `powers = { T = 40 }`: a power above [`crate::plant::MAX_POWER`].
+    #[error(
+        "a term in the equation of `{equation}` raises a variable to the power {power}, more than {max}"
+    )]
+    #[diagnostic(
+        code(stlc::plant::power_too_large),
+        help(
+            "polynomial plant models use small powers; powers above {max} overflow for ordinary values"
+        )
+    )]
+    PowerTooLarge {
+        /// The power given.
+        power: u32,
+        /// The limit.
+        max: u32,
+        /// The state whose equation holds the term.
+        equation: String,
+    },
+
     /// A plant file with no `[[state]]`.
     #[error("the plant has no states")]
     #[diagnostic(code(stlc::plant::no_states), help("declare at least one `[[state]]`"))]

@@ -40,6 +40,12 @@ pub struct Term {
     pub label: Option<String>,
 }
 
+/// The largest power a term may raise a variable to. Polynomial plant models use small powers
+/// (the presets at most 1); a temperature in kelvin (~300) to the 32nd is already ~1e79, so a
+/// larger power overflows `f64` for ordinary values. The limit also keeps every power exact
+/// as the `i32` that [`f64::powi`] takes.
+pub const MAX_POWER: u32 = 32;
+
 /// `x^p`, with the small powers of polynomial models multiplied out (`powi` is a call).
 fn power(x: f64, p: u32) -> f64 {
     match p {
@@ -47,7 +53,8 @@ fn power(x: f64, p: u32) -> f64 {
         1 => x,
         2 => x * x,
         3 => x * x * x,
-        _ => x.powi(p as i32),
+        // INVARIANT: `Plant::new` rejects powers above `MAX_POWER`, so `p` fits in an `i32`.
+        _ => x.powi(i32::try_from(p).unwrap_or(i32::MAX)),
     }
 }
 
@@ -364,6 +371,16 @@ impl Plant {
                 return Err(PlantError::StateLength {
                     expected: n + 2,
                     got: t.exponents.len(),
+                });
+            }
+            if let Some(&power) = t.exponents.iter().find(|&&p| p > MAX_POWER) {
+                return Err(PlantError::PowerTooLarge {
+                    power,
+                    max: MAX_POWER,
+                    equation: states
+                        .get(t.row)
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default(),
                 });
             }
             if !t.coefficient.is_finite() {
