@@ -91,6 +91,11 @@ fn paper_dictionary_has_sixteen_observables() {
         Dictionary::parse("x1\nx1\n", "d.txt", &names),
         Err(KoopmanError::DictionaryInvalid { .. })
     ));
+    // A power `powi` cannot take (it would wrap to a negative `i32`).
+    assert!(matches!(
+        Dictionary::parse("x1\nx3^4294967295\n", "d.txt", &names),
+        Err(KoopmanError::DictionaryInvalid { problem }) if problem.contains("power 4294967295")
+    ));
     assert!(matches!(
         Dictionary::from_spec("degree:9", &names),
         Err(KoopmanError::DictionarySpec { .. })

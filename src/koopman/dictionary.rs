@@ -5,6 +5,7 @@
 use nalgebra::DVector;
 
 use super::error::KoopmanError;
+use crate::plant::MAX_POWER;
 
 /// The largest degree `degree:N` accepts (83 observables for 6 states at degree 3; degree 4
 /// gives 209 and is as far as a 10 000-sample fit stays well posed).
@@ -19,7 +20,7 @@ pub struct Dictionary {
 
 impl Dictionary {
     /// Validates a list of exponent vectors over `n` states: non-empty, each of length `n`,
-    /// no constant, no repeats.
+    /// powers at most [`MAX_POWER`], no constant, no repeats.
     pub fn new(n: usize, observables: Vec<Vec<u32>>) -> Result<Dictionary, KoopmanError> {
         if observables.is_empty() {
             return Err(KoopmanError::DictionaryInvalid {
@@ -32,6 +33,16 @@ impl Dictionary {
                     field: "observables",
                     expected: n,
                     got: e.len(),
+                });
+            }
+            if let Some(&p) = e.iter().find(|&&p| p > MAX_POWER) {
+                // The same bound as plant terms: beyond it `x^p` overflows for ordinary
+                // temperatures and `p` no longer fits `powi`'s `i32`.
+                return Err(KoopmanError::DictionaryInvalid {
+                    problem: format!(
+                        "raises a state to the power {p} in `{}` (at most {MAX_POWER})",
+                        format_monomial(e, &default_names(n))
+                    ),
                 });
             }
             if e.iter().all(|p| *p == 0) {
@@ -221,7 +232,10 @@ pub(crate) fn monomial(exponents: &[u32], x: &[f64]) -> f64 {
         .iter()
         .zip(x)
         .filter(|(p, _)| **p > 0)
-        .fold(1.0, |acc, (p, xi)| acc * xi.powi(*p as i32))
+        .fold(1.0, |acc, (p, xi)| {
+            // INVARIANT: `Dictionary::new` bounds every power by `MAX_POWER`, far inside `i32`.
+            acc * xi.powi(i32::try_from(*p).unwrap_or(i32::MAX))
+        })
 }
 
 fn push_degree(out: &mut Vec<Vec<u32>>, current: &mut Vec<u32>, from: usize, remaining: u32) {
