@@ -69,6 +69,10 @@ pub struct RunArgs {
     /// Tighten every output predicate by this margin (output unit, e.g. `0.05`).
     #[arg(long)]
     pub margin: Option<f64>,
+    /// Grow the tightening with the prediction depth: output predicates at predicted sample
+    /// k + i are tightened by `margin + X * i` (output unit per sample, e.g. `0.005`).
+    #[arg(long, value_name = "X")]
+    pub margin_growth: Option<f64>,
     /// The cost: the exact quadratic J (outer approximation) or its l1 form.
     #[arg(long, value_enum)]
     pub cost: Option<CostKind>,
@@ -98,6 +102,9 @@ impl RunArgs {
         }
         if let Some(v) = self.margin {
             c.mpc.margin = v;
+        }
+        if let Some(v) = self.margin_growth {
+            c.mpc.margin_growth = v;
         }
         if let Some(v) = self.cost {
             c.mpc.cost = v;

@@ -57,6 +57,11 @@ pub struct MpcSettings {
     pub policy: InfeasibilityPolicy,
     /// Robustness margin, in the output's unit: output predicates are tightened by this much.
     pub margin: f64,
+    /// Growth of the tightening with the prediction depth, in the output's unit per sample: the
+    /// output predicates at predicted sample `k + i` are tightened by `margin + margin_growth * i`
+    /// (robust MPC's constraint tightening; at the next step the same sample is tightened by one
+    /// step less, so slack appears as the plan is re-solved). `0` = a constant margin.
+    pub margin_growth: f64,
 }
 
 /// The plant that is simulated in the loop.
@@ -152,6 +157,7 @@ impl Default for MpcSettings {
             exact_tolerance: DEFAULT_EXACT_TOLERANCE,
             policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
+            margin_growth: 0.0,
         }
     }
 }
@@ -239,6 +245,9 @@ impl ExperimentConfig {
         }
         if !(m.margin.is_finite() && m.margin >= 0.0) {
             return bad("mpc.margin", "must be finite and non-negative");
+        }
+        if !(m.margin_growth.is_finite() && m.margin_growth >= 0.0) {
+            return bad("mpc.margin_growth", "must be finite and non-negative");
         }
         if !m.reference.is_finite() || !self.plant.w.is_finite() {
             return bad("mpc.reference / plant.w", "must be finite");

@@ -124,7 +124,7 @@ pub struct MpcOutcome {
 /// Pseudo-signals the controller weaves into output predicates.
 #[derive(Clone, Copy, Debug)]
 struct Pseudo {
-    /// `-margin` on predicted samples, `0` on measured ones.
+    /// `-(margin + margin_growth * depth)` on predicted samples, `0` on measured ones.
     margin: Option<SignalId>,
     /// `+v`: the violation column (softened program only).
     slack: Option<SignalId>,
@@ -241,8 +241,8 @@ impl Experiment {
             .unwrap_or_else(|| spec.signal(binding.input).clone());
         let output_span = template.span;
         let mut hard = program.clone();
-        let margin =
-            (config.mpc.margin > 0.0).then(|| weave(&mut hard, "__margin", -1.0, &template));
+        let margin = (config.mpc.margin > 0.0 || config.mpc.margin_growth > 0.0)
+            .then(|| weave(&mut hard, "__margin", -1.0, &template));
         let mut soft = hard.clone();
         let slack = Some(weave(&mut soft, "__slack", 1.0, &template));
         let lin = LinearModel {
@@ -285,6 +285,23 @@ impl Experiment {
             u_bounds,
             output_span,
         })
+    }
+
+    /// The prediction horizon Np, in samples (the deepest tightening).
+    fn horizon_samples(&self) -> u32 {
+        u32::try_from(self.dense.horizon()).unwrap_or(u32::MAX)
+    }
+
+    /// The tightening of an output predicate `depth` samples ahead (`depth >= 1`), in the
+    /// output's unit; the depth is capped at the horizon.
+    pub(crate) fn tightening_at(&self, depth: u32) -> f64 {
+        let m = &self.config.mpc;
+        super::predict::tightening(m.margin, m.margin_growth, depth.min(self.horizon_samples()))
+    }
+
+    /// The largest tightening of any predicted sample (at the end of the horizon).
+    fn max_tightening(&self) -> f64 {
+        self.tightening_at(self.horizon_samples())
     }
 
     /// The checked spec.
@@ -589,9 +606,10 @@ impl Controller<'_> {
         if let Some(s) = pseudo.margin {
             set(
                 s,
-                SignalPlan::Split {
-                    past: SampleValue::Known(0.0),
-                    future: SampleValue::Known(exp.config.mpc.margin),
+                SignalPlan::Tightening {
+                    constant: exp.config.mpc.margin,
+                    per_step: exp.config.mpc.margin_growth,
+                    cap: exp.horizon_samples(),
                 },
             );
         }
@@ -605,7 +623,7 @@ impl Controller<'_> {
                 .iter()
                 .find(|p| p.is_output)
                 .and_then(|p| exp.spec.signal(p.signal).range)
-                .map_or(f64::INFINITY, |r| r.hi - r.lo + exp.config.mpc.margin);
+                .map_or(f64::INFINITY, |r| r.hi - r.lo + exp.max_tightening());
             let origin = Origin::span(exp.output_span);
             let past = model.add_var("slack.past", VarKind::Continuous, 0.0, width, origin);
             let future = model.add_var("slack.future", VarKind::Continuous, 0.0, width, origin);

@@ -172,6 +172,13 @@ pub(crate) enum SignalPlan {
         past: SampleValue,
         future: SampleValue,
     },
+    /// Pseudo-signal: the tightening of output predicates, `0` up to `k` (measured samples are
+    /// judged by the spec as written), `constant + per_step * min(j - k, cap)` after `k`.
+    Tightening {
+        constant: f64,
+        per_step: f64,
+        cap: u32,
+    },
 }
 
 /// The trajectory source of one receding-horizon step.
@@ -216,8 +223,22 @@ impl TrajectorySource for StepSource {
                     future.clone()
                 }
             }
+            SignalPlan::Tightening {
+                constant,
+                per_step,
+                cap,
+            } => match j.checked_sub(self.k) {
+                None | Some(0) => SampleValue::Known(0.0),
+                Some(i) => SampleValue::Known(tightening(*constant, *per_step, i.min(*cap))),
+            },
         }
     }
+}
+
+/// The tightening of an output predicate `depth` samples ahead of the current step:
+/// `constant + per_step * depth` (robust MPC's depth-growing constraint tightening).
+pub(crate) fn tightening(constant: f64, per_step: f64, depth: u32) -> f64 {
+    constant + per_step * f64::from(depth)
 }
 
 /// Adds the input columns `u_k .. u_{k+Np-1}` to `model`.

@@ -94,7 +94,7 @@ impl Controller<'_> {
 
     /// Which requirement and sample the best softened plan misses: the first predicted
     /// sample, among those where a requirement needs one of its output predicates, at which
-    /// the plan leaves that predicate (tightened by the margin) below its threshold.
+    /// the plan leaves that predicate (tightened by the margin at that depth) below its threshold.
     fn explain(
         &self,
         k: u32,
@@ -116,7 +116,6 @@ impl Controller<'_> {
             .iter()
             .map(|e| e.eval(values).unwrap_or(f64::NAN))
             .collect();
-        let margin = exp.config.mpc.margin;
         // A miss smaller than half the violation is rounding, not the reason.
         let threshold = -SOFTEN_SLACK_TOL.max(0.5 * violation);
         let mut first: Option<(u32, Vec<String>)> = None;
@@ -135,7 +134,7 @@ impl Controller<'_> {
                     continue;
                 }
                 let miss = predicted.iter().zip(k + 1..).find(|(y, sample)| {
-                    (lo..=hi).contains(sample) && coef * **y + p.constant - margin < threshold
+                    (lo..=hi).contains(sample) && coef * **y + p.constant - exp.tightening_at(sample - k) < threshold
                 });
                 let Some((_, sample)) = miss else { continue };
                 match &mut first {
