@@ -181,6 +181,57 @@ fn margin_tightens_the_plan() {
 }
 
 #[test]
+fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
+    // Without growth the paper's setup stops at an infeasible step (the plan rides y = 40 at
+    // 420 s and the plant heats a few mK slower than predicted). With the tightening growing
+    // by 5 mK per prediction step, each re-solve finds 5 mK of slack on the same absolute
+    // sample, more than the predictor's one-step error: no step is infeasible.
+    let spec = spec_with(WARM_WATER, &[]);
+    let stop = |growth: f64| {
+        let mut c = config();
+        c.mpc.policy = InfeasibilityPolicy::Stop;
+        c.mpc.margin_growth = growth;
+        c
+    };
+    let exp = Experiment::new(spec.clone(), plant(), koopman().clone(), stop(0.0)).unwrap();
+    let without = exp.run(vec![15.0; 6]).unwrap();
+    assert!(
+        matches!(without.termination, Termination::Infeasible { .. }),
+        "{:?}",
+        without.termination
+    );
+
+    let growth = 0.005;
+    let exp = Experiment::new(spec, plant(), koopman().clone(), stop(growth)).unwrap();
+    let with = exp.run(vec![15.0; 6]).unwrap();
+    assert_eq!(with.termination, Termination::HorizonReached);
+    assert_eq!(with.trace.steps.len(), 21);
+    assert!(
+        with.trace
+            .steps
+            .iter()
+            .all(|s| s.status != StepStatus::Infeasible)
+    );
+    let verdicts = verify(exp.spec(), &with.trace, &|x| exp.plant().output_of(x)).unwrap();
+    for v in &verdicts {
+        assert!(v.satisfied, "{} violated: {}", v.name, v.robustness);
+    }
+    // The one-step-ahead tightening is what the plant keeps at steady state: phi1's
+    // robustness is at least the first step's growth.
+    let phi1 = verdicts.iter().find(|v| v.name == "phi1").unwrap();
+    assert!(
+        phi1.robustness >= growth,
+        "phi1 robustness {}",
+        phi1.robustness
+    );
+
+    let mut bad = config();
+    bad.mpc.margin_growth = -0.01;
+    let err = bad.validate().unwrap_err();
+    assert!(err.to_string().contains("`mpc.margin_growth`"), "{err}");
+}
+
+#[test]
 fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
     let text = WARM_WATER.replace("output y : degC", "output temp : degC");
     let text = text.replace("(y >= 40 degC)", "(temp >= 40 degC)");

@@ -134,7 +134,8 @@ impl Controller<'_> {
                     continue;
                 }
                 let miss = predicted.iter().zip(k + 1..).find(|(y, sample)| {
-                    (lo..=hi).contains(sample) && coef * **y + p.constant - exp.tightening_at(sample - k) < threshold
+                    (lo..=hi).contains(sample)
+                        && coef * **y + p.constant - exp.tightening_at(sample - k) < threshold
                 });
                 let Some((_, sample)) = miss else { continue };
                 match &mut first {
