@@ -203,8 +203,8 @@ fn explain_line(i: &SpecInfo, period_s: f64, end_s: Option<f64>) -> String {
     };
     let mut line = format!("  spec `{}`: horizon {future}", i.name);
     if let Some(end_s) = end_s.filter(|_| i.horizon_end) {
-        // With a known run length, `end` is the last sample: floor(end / h).
-        let end_samples = (end_s / period_s).floor() as u64;
+        // With a known run length, `end` is its last sample, counted as `compile` counts it.
+        let end_samples = u64::from(super::spec_file::end_sample(end_s, period_s));
         let total = end_samples.saturating_add(i.horizon_samples);
         line.push_str(&format!(
             " = {} s ({total} samples) with `--end`",

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use miette::Diagnostic;
 use thiserror::Error;
 
+use super::spec_file::end_sample;
 use super::spec_file::{check_file, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
@@ -17,10 +18,6 @@ use crate::milp::{
     BeyondHorizon, CompileOptions, Compiled, EncodeOptions, Encoding, MilpModel, RobustGoal,
     VarKind, compile,
 };
-
-/// Tolerance, relative to the sample count, within which `--end` counts as a whole number of
-/// samples (time literals such as `20 min` at `period 60 s` divide exactly up to rounding).
-const END_SAMPLE_TOLERANCE: f64 = 1e-9;
 
 /// `--encoding`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -108,19 +105,6 @@ struct WriteFailed {
     path: String,
     #[source]
     source: std::io::Error,
-}
-
-/// The last sample of a run of `end_s` seconds at `period_s`.
-fn end_sample(end_s: f64, period_s: f64) -> u32 {
-    let samples = end_s / period_s;
-    let nearest = samples.round();
-    let whole = if (samples - nearest).abs() <= END_SAMPLE_TOLERANCE * nearest.max(1.0) {
-        nearest
-    } else {
-        samples.floor()
-    };
-    // `as` saturates: a run longer than `u32::MAX` samples is clamped.
-    whole.max(0.0) as u32
 }
 
 fn write_failed(path: &std::path::Path, source: std::io::Error) -> CliError {

@@ -1,5 +1,5 @@
 //! Reading and checking spec files for the commands (path → [`LoadedSpec`] or a
-//! [`CliError`]), and the clap value parser for `--param NAME=VALUE`.
+//! [`CliError`]), the clap value parser for `--param NAME=VALUE`, and `--end` in samples.
 
 use std::path::Path;
 
@@ -10,6 +10,10 @@ use super::CliError;
 use crate::check::{self, CheckOptions, Checked};
 use crate::hir;
 use crate::span::Source;
+
+/// Tolerance, relative to the sample count, within which `--end` counts as a whole number of
+/// samples (time literals such as `20 min` at `period 60 s` divide exactly up to rounding).
+const END_SAMPLE_TOLERANCE: f64 = 1e-9;
 
 /// A spec file that checked without errors.
 #[derive(Clone, Debug)]
@@ -100,9 +104,34 @@ pub fn parse_param_override(text: &str) -> Result<(String, f64), String> {
     Ok((name.to_owned(), value))
 }
 
+/// The last sample of a run of `end_s` seconds (`--end`) at `period_s`: `end_s / period_s`,
+/// rounded when it is a whole number up to float rounding, else floored. Every command that
+/// takes `--end` counts samples with this one function, so they agree on the edge cases.
+pub fn end_sample(end_s: f64, period_s: f64) -> u32 {
+    let samples = end_s / period_s;
+    let nearest = samples.round();
+    let whole = if (samples - nearest).abs() <= END_SAMPLE_TOLERANCE * nearest.max(1.0) {
+        nearest
+    } else {
+        samples.floor()
+    };
+    // `as` saturates: a run longer than `u32::MAX` samples is clamped.
+    whole.max(0.0) as u32
+}
+
 #[cfg(test)]
 mod tests {
-    use super::parse_param_override;
+    use super::{end_sample, parse_param_override};
+
+    #[test]
+    fn end_samples_round_only_float_noise() {
+        assert_eq!(end_sample(1200.0, 60.0), 20);
+        // 0.3 / 0.1 = 2.9999999999999996: a whole number up to rounding.
+        assert_eq!(end_sample(0.3, 0.1), 3);
+        assert_eq!(end_sample(90.0, 60.0), 1);
+        assert_eq!(end_sample(59.0, 60.0), 0);
+        assert_eq!(end_sample(1e300, 1e-300), u32::MAX);
+    }
 
     #[test]
     fn param_overrides() {
