@@ -194,15 +194,18 @@ fn fmt_check_and_write() {
 fn explain_subcommand() {
     let (code, out) = stlc(&["explain"]);
     assert_eq!(code, 0);
-    // One code line and one summary line per lint, the summary being prose from the doc's
-    // "What it does" section (not empty, not a heading, not a code line).
+    // One code line and one summary line per lint, the summary being the first sentence of
+    // the doc's "What it does" section (whole, not a heading, not a code line).
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 2 * stlc::check::lint::LINTS.len(), "{out}");
     for (pair, (code, _)) in lines.chunks(2).zip(stlc::check::lint::LINTS) {
         assert_eq!(pair[0], *code);
         let summary = pair[1].strip_prefix("    ").unwrap();
         assert!(
-            summary.len() > 10 && !summary.starts_with('#') && !summary.starts_with("stlc::"),
+            summary.len() > 10
+                && summary.ends_with('.')
+                && !summary.starts_with('#')
+                && !summary.starts_with("stlc::"),
             "{code}: summary `{summary}`"
         );
     }

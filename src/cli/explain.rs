@@ -19,8 +19,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     match &args.code {
         None => {
             for (code, doc) in lint::LINTS {
-                let summary = doc.lines().nth(1).unwrap_or("");
-                writeln!(out, "{code}\n    {summary}").map_err(io)?;
+                writeln!(out, "{code}\n    {}", summary(doc)).map_err(io)?;
             }
             Ok(Exit::Success)
         }
@@ -45,5 +44,34 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 )))
             }
         },
+    }
+}
+
+/// The first sentence of a lint's "What it does" section, on one line: the doc wraps its
+/// paragraphs, and the listing's one line per lint must not stop mid-sentence.
+fn summary(doc: &str) -> String {
+    let paragraph = doc
+        .lines()
+        .skip_while(|l| l.starts_with('#') || l.trim().is_empty())
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect::<Vec<_>>()
+        .join(" ");
+    match paragraph.find(". ") {
+        Some(end) => paragraph.get(..=end).unwrap_or(&paragraph).to_owned(),
+        None => paragraph,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::summary;
+
+    #[test]
+    fn summary_is_the_first_sentence_unwrapped() {
+        let doc =
+            "## What it does\nFlags this, which\nwraps. And more.\n\n## Why is this bad?\nNo.\n";
+        assert_eq!(summary(doc), "Flags this, which wraps.");
+        assert_eq!(summary("## What it does\nOne line\n"), "One line");
     }
 }
