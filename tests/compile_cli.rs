@@ -148,3 +148,18 @@ mod binary {
         ]));
     }
 }
+
+#[test]
+fn sample_counts_beyond_memory_are_usage_errors() {
+    // Both used to abort on the allocation of columns (horizon) or window items (end).
+    let spec = manifest("specs/warm_water.stl");
+    assert!(Cli::try_parse_from(["stlc", "compile", &spec, "--horizon", "4000000000"]).is_err());
+    assert!(Cli::try_parse_from(["stlc", "compile", &spec, "--horizon", "100000"]).is_ok());
+    let (result, _) = compile(&[&spec, "--horizon", "10", "--end", "1e9 s"]);
+    let err = result.unwrap_err();
+    assert_eq!(err.exit_code, 2);
+    assert_eq!(
+        err.report.code().map(|c| c.to_string()).as_deref(),
+        Some("stlc::compile::end_too_long")
+    );
+}

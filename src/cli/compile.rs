@@ -19,6 +19,12 @@ use crate::milp::{
     VarKind, compile,
 };
 
+/// The most samples `--horizon` and `--end` may reach. The model has columns for every
+/// sample up to the horizon and rows for every sample up to `end`, so its memory grows
+/// linearly with them; past this (a week of 6 s samples, beyond any model HiGHS would solve
+/// in an MPC step) a request would end in an allocation failure, an abort, not an error.
+pub const MAX_COMPILE_SAMPLES: u32 = 100_000;
+
 /// `--encoding`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum EncodingArg {
@@ -56,8 +62,10 @@ pub enum BeyondArg {
 pub struct Args {
     /// The spec file.
     pub spec: PathBuf,
-    /// Last sample with signal columns (columns exist for samples `0 ..= N`).
-    #[arg(long, value_name = "N")]
+    /// Last sample with signal columns (columns exist for samples `0 ..= N`; at most
+    /// [`MAX_COMPILE_SAMPLES`]).
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(..=i64::from(MAX_COMPILE_SAMPLES)))]
     pub horizon: u32,
     /// The encoding.
     #[arg(long, value_enum, default_value_t = EncodingArg::Boolean)]
@@ -131,6 +139,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     checked.diagnostics.eprint(&source);
     let end = args.end.map(|e| end_sample(e, spec.period_s));
+    if let Some(end) = end.filter(|e| *e > MAX_COMPILE_SAMPLES) {
+        let help = format!(
+            "shorten `--end` (at the spec's period of {} s, at most {} s)",
+            crate::check::fmt_num(spec.period_s),
+            crate::check::fmt_num(f64::from(MAX_COMPILE_SAMPLES) * spec.period_s)
+        );
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::compile::end_too_long",
+            help = help,
+            "`--end` reaches sample {end}, more than the {MAX_COMPILE_SAMPLES} a model may have"
+        )));
+    }
     let compile_opts = CompileOptions {
         horizon: args.horizon,
         end,
