@@ -8,8 +8,10 @@ CARGO ?= cargo
 deps:
 	@./scripts/ensure-deps.sh
 
+# The warm-water closed loop of the paper, Koopman MPC beside the linearized baseline:
+# summary on stdout, traces, summary.json and Figs. 2-5 (SVG and PNG) in out/warm_water/.
 demo: deps
-	$(CARGO) run --release -- check specs/*.stl
+	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --out out/warm_water
 
 test: deps
 	$(CARGO) test --all-targets
