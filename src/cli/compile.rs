@@ -63,7 +63,7 @@ pub struct Args {
     /// The spec file.
     pub spec: PathBuf,
     /// Last sample with signal columns (columns exist for samples `0 ..= N`; at most
-    /// [`MAX_COMPILE_SAMPLES`]).
+    /// 100000, `MAX_COMPILE_SAMPLES`).
     #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u32).range(..=i64::from(MAX_COMPILE_SAMPLES)))]
     pub horizon: u32,
