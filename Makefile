@@ -10,8 +10,11 @@ deps:
 
 # The warm-water closed loop of the paper, Koopman MPC beside the linearized baseline:
 # summary on stdout, traces, summary.json and Figs. 2-5 (SVG and PNG) in out/warm_water/.
+# Then the same loop with output constraints tightened by 0.002 degC per prediction step
+# (docs/experiments.md), which keeps every step feasible, in out/warm_water_tightened/.
 demo: deps
 	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --out out/warm_water
+	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --margin-growth 0.002 --policy stop --out out/warm_water_tightened
 
 test: deps
 	$(CARGO) test --all-targets
