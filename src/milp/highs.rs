@@ -3,7 +3,9 @@
 //! This is the only module that sees the `highs` crate. Every call is a `try_` form and every
 //! HiGHS failure becomes a [`SolveError`] value; statuses map to our own [`SolveStatus`].
 
+use std::cell::Cell;
 use std::ffi::CString;
+use std::num::NonZeroU32;
 use std::path::Path;
 
 use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense, SolvedModel};
@@ -14,6 +16,28 @@ use super::model::{LinExpr, MilpModel, Sense, VarId, VarKind};
 /// `primal_solution_status` value meaning "a feasible primal solution exists" (HiGHS C API
 /// `kHighsSolutionStatusFeasible`).
 const HIGHS_SOLUTION_FEASIBLE: i64 = 2;
+
+thread_local! {
+    /// The `threads` value (0 = HiGHS default) this thread's HiGHS scheduler was started with,
+    /// once a solve on this thread has started one.
+    static SCHEDULER_THREADS: Cell<Option<u32>> = const { Cell::new(None) };
+}
+
+/// Makes the calling thread's HiGHS scheduler fit `threads` (0 = HiGHS default): HiGHS fails a
+/// run whose explicit `threads` differs from the size of the scheduler an earlier run on this
+/// thread started, so a differing scheduler is shut down first (HiGHS starts a new one).
+fn fit_scheduler(threads: u32) {
+    let started = SCHEDULER_THREADS.with(Cell::get);
+    if threads != 0 && started.is_some_and(|s| s != threads) {
+        // SAFETY: no HiGHS run is in progress on this thread (solves here are synchronous), so
+        // its scheduler's workers are idle; HiGHS documents this call for exactly this case
+        // and the highs crate has no safe wrapper for it. 1 = wait for the workers to stop.
+        unsafe { highs_sys::Highs_resetGlobalScheduler(1) };
+    }
+    if started.is_none() || threads != 0 {
+        SCHEDULER_THREADS.with(|s| s.set(Some(threads)));
+    }
+}
 
 /// Solver options.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -28,6 +52,19 @@ pub struct SolveOptions {
     /// `mip_feasibility_tolerance`, defaults 1e-7 and 1e-6); `None` = HiGHS defaults. A guarded
     /// row may be off by up to `M` times the integrality tolerance.
     pub feasibility_tolerance: Option<f64>,
+    /// Threads of HiGHS's task scheduler (HiGHS `threads`); `None` = HiGHS default (on this
+    /// 2-core machine it starts 2 workers). HiGHS keeps one scheduler per calling thread, sized
+    /// by that thread's first solve, and rejects a later solve asking for another size; this
+    /// backend therefore resets the calling thread's scheduler when the size asked changes.
+    /// `1` solves on the calling thread alone (no workers to compete with rayon's).
+    pub threads: Option<NonZeroU32>,
+    /// Whether HiGHS presolves the model (HiGHS `presolve` on/off); `None` = HiGHS default
+    /// (`choose`, which presolves).
+    pub presolve: Option<bool>,
+    /// Whether HiGHS runs its feasibility-jump primal heuristic before the root LP (HiGHS
+    /// `mip_heuristic_run_feasibility_jump`); `None` = HiGHS default (on). On MILPs with a
+    /// handful of binaries its fixed start-up effort costs more than the B&B it saves.
+    pub feasibility_jump: Option<bool>,
 }
 
 /// How a solve ended.
@@ -266,6 +303,23 @@ fn apply_options(
                 .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
         }
     }
+    if let Some(threads) = opts.threads {
+        let threads = i32::try_from(threads.get()).unwrap_or(i32::MAX);
+        highs
+            .try_set_option("threads", threads)
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption("threads")))?;
+    }
+    if let Some(presolve) = opts.presolve {
+        highs
+            .try_set_option("presolve", if presolve { "on" } else { "off" })
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption("presolve")))?;
+    }
+    if let Some(jump) = opts.feasibility_jump {
+        let name = "mip_heuristic_run_feasibility_jump";
+        highs
+            .try_set_option(name, jump)
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
+    }
     if let Some(start) = &opts.mip_start {
         if start.len() != model.num_vars() {
             return Err(SolveError::StartLength {
@@ -301,6 +355,7 @@ fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSoluti
     }
     let mut highs = to_highs(model)?;
     apply_options(&mut highs, model, opts)?;
+    fit_scheduler(opts.threads.map_or(0, NonZeroU32::get));
     let (solved, status, has_primal) = run(highs)?;
     let (values, objective) = if has_primal {
         let values = solved.get_solution().columns().to_vec();
@@ -416,6 +471,9 @@ mod tests {
             mip_rel_gap: Some(0.0),
             mip_start: first.values.clone(),
             feasibility_tolerance: Some(1e-9),
+            threads: NonZeroU32::new(1),
+            presolve: Some(false),
+            feasibility_jump: Some(false),
         };
         let again = Highs.solve(&m, &opts).unwrap();
         assert_eq!(again.status, SolveStatus::Optimal);

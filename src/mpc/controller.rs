@@ -517,11 +517,19 @@ impl Controller<'_> {
         })
     }
 
+    /// HiGHS options for the MPC's tiny MILPs (~10 binaries, a few hundred rows; 3-8 solves a
+    /// step). Measured on `stlc mpc specs/warm_water.stl` (77 solves, 2 shared cores, load ~9),
+    /// total HiGHS run time, same session: defaults 1230-1305 ms; `threads` 1: 727 ms (HiGHS
+    /// otherwise starts 2 workers, which also fight rayon's in the sweep); feasibility jump off
+    /// as well: 207-270 ms (its start-up effort dominates a 1-node B&B). Presolve off saved
+    /// ~15% more but cost 2-3x without the other two, so it stays at HiGHS's default.
     fn solve_options(&self) -> SolveOptions {
         let s = &self.exp.config.solver;
         SolveOptions {
             time_limit_s: Some(s.time_limit_s),
             mip_rel_gap: Some(s.mip_gap),
+            threads: std::num::NonZeroU32::new(1),
+            feasibility_jump: Some(false),
             ..SolveOptions::default()
         }
     }
