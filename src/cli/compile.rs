@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use miette::Diagnostic;
 use thiserror::Error;
 
+use super::spec_file::end_sample;
 use super::spec_file::{check_file, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
@@ -18,9 +19,11 @@ use crate::milp::{
     VarKind, compile,
 };
 
-/// Tolerance, relative to the sample count, within which `--end` counts as a whole number of
-/// samples (time literals such as `20 min` at `period 60 s` divide exactly up to rounding).
-const END_SAMPLE_TOLERANCE: f64 = 1e-9;
+/// The most samples `--horizon` and `--end` may reach. The model has columns for every
+/// sample up to the horizon and rows for every sample up to `end`, so its memory grows
+/// linearly with them; past this (a week of 6 s samples, beyond any model HiGHS would solve
+/// in an MPC step) a request would end in an allocation failure, an abort, not an error.
+pub const MAX_COMPILE_SAMPLES: u32 = 100_000;
 
 /// `--encoding`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -59,8 +62,10 @@ pub enum BeyondArg {
 pub struct Args {
     /// The spec file.
     pub spec: PathBuf,
-    /// Last sample with signal columns (columns exist for samples `0 ..= N`).
-    #[arg(long, value_name = "N")]
+    /// Last sample with signal columns (columns exist for samples `0 ..= N`; at most
+    /// 100000, `MAX_COMPILE_SAMPLES`).
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(..=i64::from(MAX_COMPILE_SAMPLES)))]
     pub horizon: u32,
     /// The encoding.
     #[arg(long, value_enum, default_value_t = EncodingArg::Boolean)]
@@ -110,19 +115,6 @@ struct WriteFailed {
     source: std::io::Error,
 }
 
-/// The last sample of a run of `end_s` seconds at `period_s`.
-fn end_sample(end_s: f64, period_s: f64) -> u32 {
-    let samples = end_s / period_s;
-    let nearest = samples.round();
-    let whole = if (samples - nearest).abs() <= END_SAMPLE_TOLERANCE * nearest.max(1.0) {
-        nearest
-    } else {
-        samples.floor()
-    };
-    // `as` saturates: a run longer than `u32::MAX` samples is clamped.
-    whole.max(0.0) as u32
-}
-
 fn write_failed(path: &std::path::Path, source: std::io::Error) -> CliError {
     CliError::usage(WriteFailed {
         path: path.display().to_string(),
@@ -147,6 +139,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     checked.diagnostics.eprint(&source);
     let end = args.end.map(|e| end_sample(e, spec.period_s));
+    if let Some(end) = end.filter(|e| *e > MAX_COMPILE_SAMPLES) {
+        let help = format!(
+            "shorten `--end` (at the spec's period of {} s, at most {} s)",
+            crate::check::fmt_num(spec.period_s),
+            crate::check::fmt_num(f64::from(MAX_COMPILE_SAMPLES) * spec.period_s)
+        );
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::compile::end_too_long",
+            help = help,
+            "`--end` reaches sample {end}, more than the {MAX_COMPILE_SAMPLES} a model may have"
+        )));
+    }
     let compile_opts = CompileOptions {
         horizon: args.horizon,
         end,
