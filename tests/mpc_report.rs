@@ -74,6 +74,7 @@ fn trace_csv_summary_and_figures() {
         }],
         y_min_between: tr.y_min_between(),
         y_min_constrained: None,
+        y_min_between_constrained: None,
         energy: tr.energy(),
         infeasible_steps: vec![],
         timing: report::timing_of(&tr, 0.02),

@@ -74,6 +74,9 @@ pub struct Summary {
     pub y_min_between: Option<f64>,
     /// Smallest sampled output at or after the first constrained sample, if any.
     pub y_min_constrained: Option<f64>,
+    /// Smallest output between samples (integrator) over the periods that start at or after the
+    /// first constrained sample, if any.
+    pub y_min_between_constrained: Option<f64>,
     /// Energy used, input-unit hours (kWh).
     pub energy: f64,
     /// Steps whose MILP was infeasible (with `soften`: softened steps).
@@ -215,6 +218,12 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
     }
     if let Some(m) = summary.y_min_constrained {
         let _ = writeln!(s, "  min sampled y where phi-constrained: {m:.4}");
+    }
+    if let Some(m) = summary.y_min_between_constrained {
+        let _ = writeln!(
+            s,
+            "  min y between samples where phi-constrained (integrator): {m:.4}"
+        );
     }
     let _ = writeln!(s, "  energy: {:.2} kWh", summary.energy);
     if !summary.infeasible_steps.is_empty() {

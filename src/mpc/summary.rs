@@ -61,6 +61,16 @@ pub fn summarize(
             .map(|s| s.y)
             .reduce(f64::min)
     });
+    // The sampled check cannot see a dip inside a period; the integrator's minimum over the
+    // periods that start at or after the first constrained sample can.
+    let y_min_between_constrained = first.and_then(|k0| {
+        trace
+            .steps
+            .iter()
+            .filter(|s| s.step >= k0)
+            .filter_map(|s| s.y_min_between)
+            .reduce(f64::min)
+    });
     Ok(Summary {
         spec: spec_label.to_owned(),
         predictor: predictor_label.to_owned(),
@@ -69,6 +79,7 @@ pub fn summarize(
         plant_verdicts,
         y_min_between: trace.y_min_between(),
         y_min_constrained,
+        y_min_between_constrained,
         energy: trace.energy(),
         infeasible_steps,
         timing: timing_of(trace, outcome.elapsed_s),
