@@ -97,3 +97,13 @@ fn trace_csv_summary_and_figures() {
         );
     }
 }
+
+#[test]
+fn unwritable_figure_directory_is_a_typed_error() {
+    let missing = scratch("plot-missing").join("no").join("such").join("dir");
+    let err = plot::write_closed_loop_figures(&missing, &trace(), 40.0, 420.0).unwrap_err();
+    match err {
+        plot::PlotError::Draw { path, .. } => assert!(path.ends_with("fig2_states.svg"), "{path}"),
+        other => panic!("unexpected error: {other}"),
+    }
+}

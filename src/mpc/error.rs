@@ -188,14 +188,4 @@ pub enum MpcError {
         /// The monitor's error, rendered.
         message: String,
     },
-
-    /// A figure could not be drawn.
-    #[error("cannot draw `{path}`: {message}")]
-    #[diagnostic(code(stlc::mpc::plot))]
-    Plot {
-        /// The figure file.
-        path: String,
-        /// The plotting backend's message.
-        message: String,
-    },
 }

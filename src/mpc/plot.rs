@@ -1,69 +1,171 @@
-//! Figures: [`ClosedLoopTrace`]s → SVG and PNG files like the paper's Figs. 2-5 (plotters).
+//! Figures: [`ClosedLoopTrace`]s → SVG and PNG files like the paper's Figs. 2-5 (plotters), or a
+//! [`PlotError`]. Every panel is a `time_chart` with the same margins, mesh and legend style.
 //!
 //! PNG text needs a font and a fresh machine has none, so the font is embedded: Ubuntu Light
 //! from `epaint_default_fonts` (egui's font crate; the Ubuntu Font Licence 1.0 allows embedding
 //! and redistribution), registered once with plotters' `ab_glyph` backend as `sans-serif`.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use miette::Diagnostic;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
+use thiserror::Error;
 
-use super::error::MpcError;
-use super::trace::ClosedLoopTrace;
+use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
+
+/// Why a figure could not be written.
+#[derive(Debug, Error, Diagnostic)]
+pub enum PlotError {
+    /// The embedded font was rejected by the text backend (a build problem, not the user's).
+    #[error("the embedded font could not be loaded")]
+    #[diagnostic(code(stlc::mpc::plot_font))]
+    Font,
+
+    /// The backend failed to draw or write a figure file (e.g. the directory is not writable).
+    #[error("cannot draw `{path}`: {message}")]
+    #[diagnostic(
+        code(stlc::mpc::plot),
+        help("check that the output directory is writable, or pass `--no-plots`")
+    )]
+    Draw {
+        /// The figure file.
+        path: String,
+        /// The plotting backend's message.
+        message: String,
+    },
+}
+
+/// A backend failure inside a figure's drawing code, before the file it was for is known.
+///
+/// Each backend has its own error type, so the message is kept rendered; [`render`] turns it
+/// into [`PlotError::Draw`] with the path.
+#[derive(Debug)]
+struct DrawError(String);
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for DrawError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        DrawError(e.to_string())
+    }
+}
 
 /// Figure size in pixels (PNG) and user units (SVG).
 const SIZE: (u32, u32) = (900, 540);
 /// Font family name the embedded font is registered under.
 const FONT: &str = "sans-serif";
+/// Font size of axis labels and legend entries.
+const LABEL_FONT_SIZE: u32 = 14;
+/// Length of a legend entry's line sample, pixels.
+const SWATCH_PX: i32 = 18;
 
 static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
 
-fn ensure_font() -> Result<(), MpcError> {
+fn ensure_font() -> Result<(), PlotError> {
     let ok = *FONT_REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
             .is_ok()
     });
-    if ok {
-        Ok(())
-    } else {
-        Err(MpcError::Plot {
-            path: "<font>".to_owned(),
-            message: "the embedded font could not be loaded".to_owned(),
-        })
-    }
+    if ok { Ok(()) } else { Err(PlotError::Font) }
 }
 
 /// What a figure shows; drawn once per backend.
 trait Figure {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
-}
-
-fn err_string<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
-    e.to_string()
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError>;
 }
 
 /// Draws `fig` to `<stem>.svg` and `<stem>.png`; returns both paths.
-fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, MpcError> {
+fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
     ensure_font()?;
     let svg = stem.with_extension("svg");
     let png = stem.with_extension("png");
-    let plot_err = |p: &Path, message: String| MpcError::Plot {
+    let plot_err = |p: &Path, DrawError(message)| PlotError::Draw {
         path: p.display().to_string(),
         message,
     };
     {
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        fig.draw(&root).map_err(|m| plot_err(&svg, m))?;
-        root.present().map_err(|e| plot_err(&svg, e.to_string()))?;
+        fig.draw(&root)
+            .and_then(|()| Ok(root.present()?))
+            .map_err(|e| plot_err(&svg, e))?;
     }
     {
         let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
-        fig.draw(&root).map_err(|m| plot_err(&png, m))?;
-        root.present().map_err(|e| plot_err(&png, e.to_string()))?;
+        fig.draw(&root)
+            .and_then(|()| Ok(root.present()?))
+            .map_err(|e| plot_err(&png, e))?;
     }
     Ok(vec![svg, png])
+}
+
+/// A chart of signals against time, as every panel of Figs. 2-5 has.
+type TimeChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What differs between the panels: the rest of the chart setup is [`time_chart`]'s.
+struct TimeAxes<'a> {
+    caption: &'a str,
+    caption_size: u32,
+    y_desc: &'a str,
+    t_end: f64,
+    y: Range<f64>,
+}
+
+/// Builds a time chart on `area` with the shared margins, label areas and mesh.
+fn time_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    axes: TimeAxes<'_>,
+) -> Result<TimeChart<'a, DB>, DrawError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(axes.caption, (FONT, axes.caption_size))
+        .margin(12)
+        .margin_right(36)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..axes.t_end, axes.y)?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc(axes.y_desc)
+        .label_style((FONT, LABEL_FONT_SIZE))
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .draw()?;
+    Ok(chart)
+}
+
+/// A legend entry's sample: a short line in the series' style.
+fn swatch(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + SWATCH_PX, y)], style)
+}
+
+/// Draws a solid line through `points` with a legend entry `label`.
+fn draw_line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    label: String,
+) -> Result<(), DrawError> {
+    chart
+        .draw_series(LineSeries::new(points, style))?
+        .label(label)
+        .legend(swatch(style));
+    Ok(())
+}
+
+/// Draws the legend box at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> Result<(), DrawError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((FONT, LABEL_FONT_SIZE))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
 }
 
 /// Points of a zero-order-hold (staircase) signal: each value held for one period.
@@ -97,6 +199,10 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+/// Line width of a signal, pixels.
+const SERIES_STROKE_PX: u32 = 2;
+
+/// The colour of the `i`-th signal of a chart.
 fn color(i: usize) -> RGBColor {
     PALETTE.get(i % PALETTE.len()).copied().unwrap_or(BLACK)
 }
@@ -108,30 +214,21 @@ struct StatesFigure<'a> {
 }
 
 impl Figure for StatesFigure<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err_string)?;
-        let t = self.trace.times();
-        let t_end = t.last().copied().unwrap_or(1.0);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
+        root.fill(&WHITE)?;
         let all: Vec<f64> = self.trace.steps.iter().flat_map(|s| s.x.clone()).collect();
         let (lo, hi) = range_of(&all, 1.0);
-        let mut chart = ChartBuilder::on(root)
-            .caption("water temperature of each component", (FONT, 22))
-            .margin(12)
-            .margin_right(36)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..t_end, lo..hi)
-            .map_err(err_string)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc("temperature [degC]")
-            .label_style((FONT, 14))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(err_string)?;
-        let n = self.trace.state_names.len();
-        for j in 0..n {
+        let mut chart = time_chart(
+            root,
+            TimeAxes {
+                caption: "water temperature of each component",
+                caption_size: 22,
+                y_desc: "temperature [degC]",
+                t_end: self.trace.times().last().copied().unwrap_or(1.0),
+                y: lo..hi,
+            },
+        )?;
+        for j in 0..self.trace.state_names.len() {
             let pts: Vec<(f64, f64)> = self
                 .trace
                 .steps
@@ -144,24 +241,14 @@ impl Figure for StatesFigure<'_> {
                 .or_else(|| self.trace.state_names.get(j))
                 .cloned()
                 .unwrap_or_default();
-            let c = color(j);
-            chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(err_string)?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            draw_line(
+                &mut chart,
+                pts,
+                color(j).stroke_width(SERIES_STROKE_PX),
+                label,
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err_string)?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
 }
 
@@ -181,13 +268,23 @@ enum Panels {
     Input,
 }
 
+/// Caption font size of a panel of Figs. 3-5.
+const PANEL_CAPTION_SIZE: u32 = 20;
+
 impl OutputInputFigure<'_> {
-    fn draw_output<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let t_end = self
-            .traces
+    /// The last sample time of the longest trace.
+    fn t_end(&self) -> f64 {
+        self.traces
             .iter()
             .filter_map(|(_, tr)| tr.times().last().copied())
-            .fold(1.0, f64::max);
+            .fold(1.0, f64::max)
+    }
+
+    fn draw_output<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawError> {
+        let t_end = self.t_end();
         let ys: Vec<f64> = self
             .traces
             .iter()
@@ -195,127 +292,87 @@ impl OutputInputFigure<'_> {
             .chain([self.threshold])
             .collect();
         let (lo, hi) = range_of(&ys, 1.0);
-        let mut chart = ChartBuilder::on(area)
-            .caption("output: tank layer 3 temperature", (FONT, 20))
-            .margin(12)
-            .margin_right(36)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..t_end, lo..hi)
-            .map_err(err_string)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc("y [degC]")
-            .label_style((FONT, 14))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(err_string)?;
+        let mut chart = time_chart(
+            area,
+            TimeAxes {
+                caption: "output: tank layer 3 temperature",
+                caption_size: PANEL_CAPTION_SIZE,
+                y_desc: "y [degC]",
+                t_end,
+                y: lo..hi,
+            },
+        )?;
         let th = self.threshold;
-        chart
-            .draw_series(LineSeries::new(
-                vec![(0.0, th), (t_end, th)],
-                BLACK.stroke_width(1),
-            ))
-            .map_err(err_string)?
-            .label(format!("{th} degC"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+        draw_line(
+            &mut chart,
+            vec![(0.0, th), (t_end, th)],
+            BLACK.stroke_width(1),
+            format!("{th} degC"),
+        )?;
         let ts = self.t_start_s;
+        let start_style = RED.stroke_width(1);
         chart
             .draw_series(DashedLineSeries::new(
                 vec![(ts, lo), (ts, hi)],
                 6,
                 4,
-                RED.stroke_width(1),
-            ))
-            .map_err(err_string)?
+                start_style,
+            ))?
             .label(format!("{ts} s"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED));
+            .legend(swatch(start_style));
         for (i, (name, tr)) in self.traces.iter().enumerate() {
             let c = color(i);
             let pts: Vec<(f64, f64)> = tr.steps.iter().map(|s| (s.t_s, s.y)).collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-                .map_err(err_string)?
-                .label(name.to_string())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
-            chart
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
-                .map_err(err_string)?;
+            draw_line(
+                &mut chart,
+                pts.clone(),
+                c.stroke_width(SERIES_STROKE_PX),
+                name.to_string(),
+            )?;
+            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err_string)?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
 
-    fn draw_input<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let t_end = self
-            .traces
-            .iter()
-            .filter_map(|(_, tr)| tr.times().last().copied())
-            .fold(1.0, f64::max);
+    fn draw_input<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawError> {
         let us: Vec<f64> = self.traces.iter().flat_map(|(_, tr)| tr.inputs()).collect();
         let (_, hi) = range_of(&us, 2.0);
-        let mut chart = ChartBuilder::on(area)
-            .caption("input: heat-pump power", (FONT, 20))
-            .margin(12)
-            .margin_right(36)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..t_end, -1.0..hi.max(1.0))
-            .map_err(err_string)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc("u [kW]")
-            .label_style((FONT, 14))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(err_string)?;
+        let mut chart = time_chart(
+            area,
+            TimeAxes {
+                caption: "input: heat-pump power",
+                caption_size: PANEL_CAPTION_SIZE,
+                y_desc: "u [kW]",
+                t_end: self.t_end(),
+                y: -1.0..hi.max(1.0),
+            },
+        )?;
         for (i, (name, tr)) in self.traces.iter().enumerate() {
-            let c = color(i);
             // The final sample's input is a plan the plant never felt: draw only applied ones.
-            let applied: Vec<&super::trace::StepRecord> = tr
+            let applied: Vec<&StepRecord> = tr
                 .steps
                 .iter()
-                .filter(|s| s.status != super::trace::StepStatus::Planned)
+                .filter(|s| s.status != StepStatus::Planned)
                 .collect();
             let t: Vec<f64> = applied.iter().map(|s| s.t_s).collect();
             let u: Vec<f64> = applied.iter().map(|s| s.u).collect();
-            chart
-                .draw_series(LineSeries::new(
-                    staircase(&t, &u, tr.period_s),
-                    c.stroke_width(2),
-                ))
-                .map_err(err_string)?
-                .label(name.to_string())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            draw_line(
+                &mut chart,
+                staircase(&t, &u, tr.period_s),
+                color(i).stroke_width(SERIES_STROKE_PX),
+                name.to_string(),
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err_string)?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
 }
 
 impl Figure for OutputInputFigure<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err_string)?;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
+        root.fill(&WHITE)?;
         match self.panels {
             Panels::Both => {
                 let (top, bottom) = root.split_vertically(SIZE.1 / 2);
@@ -354,7 +411,7 @@ pub fn write_closed_loop_figures(
     trace: &ClosedLoopTrace,
     threshold: f64,
     t_start_s: f64,
-) -> Result<Vec<PathBuf>, MpcError> {
+) -> Result<Vec<PathBuf>, PlotError> {
     let labels = warm_water_labels(&trace.state_names);
     let mut files = render(
         &dir.join("fig2_states"),
@@ -382,7 +439,7 @@ pub fn write_comparison_figures(
     linear: &ClosedLoopTrace,
     threshold: f64,
     t_start_s: f64,
-) -> Result<Vec<PathBuf>, MpcError> {
+) -> Result<Vec<PathBuf>, PlotError> {
     let traces = vec![("K-MPC", koopman), ("L-MPC", linear)];
     let mut files = render(
         &dir.join("fig4_compare_output"),
