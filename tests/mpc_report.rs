@@ -86,6 +86,23 @@ fn trace_csv_summary_and_figures() {
     assert_eq!(json["settings"]["mpc"]["horizon"], 10);
     let human = report::render_summary(&summary, "K-MPC");
     assert!(human.contains("phi1   satisfied"), "{human}");
+    // No constrained window: the whole-run minimum is all there is, labelled as such.
+    assert!(
+        human.contains("min y between samples over the whole run (integrator): 14.900"),
+        "{human}"
+    );
+    // With a window, only the window's minimum is printed (the JSON keeps both).
+    let windowed = Summary {
+        y_min_constrained: Some(40.5),
+        y_min_between_constrained: Some(40.25),
+        ..summary.clone()
+    };
+    let human = report::render_summary(&windowed, "K-MPC");
+    assert!(
+        human.contains("min y between samples where phi-constrained (integrator): 40.2500"),
+        "{human}"
+    );
+    assert!(!human.contains("whole run"), "{human}");
 
     let files = plot::write_closed_loop_figures(&dir, &tr, 40.0, 420.0).unwrap();
     let files2 = plot::write_comparison_figures(&dir, &tr, &tr, 40.0, 420.0).unwrap();

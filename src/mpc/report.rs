@@ -70,7 +70,9 @@ pub struct Summary {
     pub termination: TerminationReport,
     /// Per-spec satisfaction and robustness on the plant trace.
     pub plant_verdicts: Vec<SpecVerdict>,
-    /// Smallest output between samples (integrator), output unit.
+    /// Smallest output between samples (integrator) over the whole run, output unit. It
+    /// includes the initial transient; the human summary prints it only when no sample is
+    /// constrained (see [`Summary::y_min_between_constrained`]).
     pub y_min_between: Option<f64>,
     /// Smallest sampled output at or after the first constrained sample, if any.
     pub y_min_constrained: Option<f64>,
@@ -213,17 +215,26 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
             fmt_rob(v.robustness)
         );
     }
-    if let Some(m) = summary.y_min_between {
-        let _ = writeln!(s, "  min y between samples (integrator): {m:.3}");
-    }
     if let Some(m) = summary.y_min_constrained {
         let _ = writeln!(s, "  min sampled y where phi-constrained: {m:.4}");
     }
-    if let Some(m) = summary.y_min_between_constrained {
-        let _ = writeln!(
-            s,
-            "  min y between samples where phi-constrained (integrator): {m:.4}"
-        );
+    // The whole-run minimum is the initial transient's (15 degC for the paper's x0): next to
+    // the window-restricted minimum it says nothing, so it is printed only when no sample is
+    // constrained. `summary.json` keeps both.
+    match (summary.y_min_between_constrained, summary.y_min_between) {
+        (Some(m), _) => {
+            let _ = writeln!(
+                s,
+                "  min y between samples where phi-constrained (integrator): {m:.4}"
+            );
+        }
+        (None, Some(m)) => {
+            let _ = writeln!(
+                s,
+                "  min y between samples over the whole run (integrator): {m:.3}"
+            );
+        }
+        (None, None) => {}
     }
     let _ = writeln!(s, "  energy: {:.2} kWh", summary.energy);
     if !summary.infeasible_steps.is_empty() {
