@@ -2,46 +2,64 @@
 //! (fast to build) and a one-cell grid.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
+use std::path::PathBuf;
+
 use clap::Parser;
 use stlc::cli::{Cli, Exit, run};
 use stlc::mpc::{ExperimentConfig, setup};
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("stlc-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// The paper's spec.
+const SPEC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+
+/// A scratch directory holding a linearized predictor file, and the CLI runs that use both.
+struct Fixture {
+    dir: PathBuf,
+    predictor: String,
 }
 
-fn linear_predictor(dir: &std::path::Path) -> String {
-    let config = ExperimentConfig::default();
-    let plant = setup::load_plant(&config).unwrap();
-    let p = setup::fit_linearized(&plant, &config, 60.0).unwrap();
-    let path = dir.join("linear.json");
-    p.save(&path).unwrap();
-    path.display().to_string()
+impl Fixture {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("stlc-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = ExperimentConfig::default();
+        let plant = setup::load_plant(&config).unwrap();
+        let p = setup::fit_linearized(&plant, &config, 60.0).unwrap();
+        let path = dir.join("linear.json");
+        p.save(&path).unwrap();
+        Fixture {
+            predictor: path.display().to_string(),
+            dir,
+        }
+    }
+
+    /// Where a run writes its files.
+    fn out(&self) -> PathBuf {
+        self.dir.join("out")
+    }
+
+    /// `stlc <command> specs/warm_water.stl --predictor <file> <args>...`, parsed.
+    fn cli(&self, command: &str, args: &[&str]) -> Cli {
+        let head = ["stlc", command, SPEC, "--predictor", &self.predictor];
+        Cli::try_parse_from(head.iter().chain(args)).unwrap()
+    }
 }
 
 #[test]
 fn sweep_one_cell_writes_table2() {
-    let dir = scratch("sweep");
-    let pred = linear_predictor(&dir);
-    let out = dir.join("out");
-    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
-    let cli = Cli::try_parse_from([
-        "stlc",
+    let fx = Fixture::new("sweep");
+    let out = fx.out();
+    let cli = fx.cli(
         "sweep",
-        spec,
-        "--predictor",
-        &pred,
-        "--x0-grid",
-        "30",
-        "--grid-values",
-        "540",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .unwrap();
+        &[
+            "--x0-grid",
+            "30",
+            "--grid-values",
+            "540",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
     let mut stdout = Vec::new();
     assert_eq!(run(&cli, &mut stdout).unwrap(), Exit::Success);
     let text = String::from_utf8(stdout).unwrap();
@@ -63,20 +81,8 @@ fn sweep_one_cell_writes_table2() {
 
 #[test]
 fn sweep_rejects_an_unknown_parameter() {
-    let dir = scratch("sweep-param");
-    let pred = linear_predictor(&dir);
-    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
-    let cli = Cli::try_parse_from([
-        "stlc",
-        "sweep",
-        spec,
-        "--predictor",
-        &pred,
-        "--grid-param",
-        "t_stop",
-        "--quiet",
-    ])
-    .unwrap();
+    let fx = Fixture::new("sweep-param");
+    let cli = fx.cli("sweep", &["--grid-param", "t_stop", "--quiet"]);
     let err = run(&cli, &mut Vec::new()).unwrap_err();
     assert_eq!(err.exit_code, 1);
     assert!(format!("{:?}", err.report).contains("no parameter `t_stop`"));
@@ -84,26 +90,21 @@ fn sweep_rejects_an_unknown_parameter() {
 
 #[test]
 fn mpc_cli_writes_trace_summary_and_figures() {
-    let dir = scratch("mpc-cli");
-    let pred = linear_predictor(&dir);
-    let out = dir.join("out");
-    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
-    let cli = Cli::try_parse_from([
-        "stlc",
+    let fx = Fixture::new("mpc-cli");
+    let out = fx.out();
+    let cli = fx.cli(
         "mpc",
-        spec,
-        "--predictor",
-        &pred,
-        "--x0",
-        "30",
-        "--param",
-        "t_start=540",
-        "--cost",
-        "l1",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .unwrap();
+        &[
+            "--x0",
+            "30",
+            "--param",
+            "t_start=540",
+            "--cost",
+            "l1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
     let mut stdout = Vec::new();
     let exit = run(&cli, &mut stdout).unwrap();
     let text = String::from_utf8(stdout).unwrap();
