@@ -8,12 +8,10 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use stlc::hir::{
-    Affine, Bound, CmpOp, Formula, FormulaId, FormulaNode, Interval, Predicate, Requirement, Role,
-    Signal, SignalId, Spec,
-};
+use stlc::check::{CheckOptions, check_source};
+use stlc::hir::{FormulaId, Spec};
 use stlc::monitor::{self, Trace};
-use stlc::span::Span;
+use stlc::span::Source;
 
 const N: usize = 1_000_000;
 
@@ -26,79 +24,41 @@ fn signal() -> Vec<f64> {
         .collect()
 }
 
-struct B(Spec);
-
-impl B {
-    fn new() -> B {
-        B(Spec {
-            period_s: 1.0,
-            signals: vec![Signal {
-                name: "x".into(),
-                role: Role::Output,
-                unit: None,
-                range: None,
-                span: Span::default(),
-            }],
-            params: vec![],
-            formulas: vec![],
-            requirements: vec![],
-        })
-    }
-    fn add(&mut self, kind: Formula) -> FormulaId {
-        self.0.formulas.push(FormulaNode {
-            kind,
-            span: Span::default(),
-        });
-        FormulaId(u32::try_from(self.0.formulas.len() - 1).unwrap())
-    }
-    fn x(&mut self, op: CmpOp, c: f64) -> FormulaId {
-        self.add(Formula::Predicate(Predicate {
-            expr: Affine {
-                terms: vec![(SignalId(0), 1.0)],
-                constant: -c,
-            },
-            op,
-        }))
-    }
-}
-
-fn iv(lo: u32, hi: u32) -> Interval {
-    Interval {
-        lo,
-        hi: Bound::Samples(hi),
-    }
+/// Checks `spec phi = FORMULA;` over one unitless output `x` sampled every second.
+fn check(formula: &str) -> (Spec, FormulaId) {
+    let text = format!("period 1 s;\noutput x;\nspec phi = {formula};\n");
+    let src = Source::new("bench.stl", text.as_str());
+    let checked = check_source(&src, &CheckOptions::default());
+    let spec = checked
+        .spec
+        .unwrap_or_else(|| panic!("{}", checked.diagnostics.render_plain(&src)));
+    let f = spec.requirements.first().unwrap().formula;
+    (spec, f)
 }
 
 fn specs() -> Vec<(&'static str, Spec, FormulaId)> {
-    let mut out = Vec::new();
-
-    // always[0 s, 10 s] (x >= 0)
-    let mut b = B::new();
-    let p = b.x(CmpOp::Ge, 0.0);
-    let f = b.add(Formula::Always(iv(0, 10), p));
-    out.push(("always_10", b.0, f));
-
-    // always[0 s, 1000 s] (x > 0.5 -> eventually[0 s, 100 s] (x < 0))
-    let mut b = B::new();
-    let p = b.x(CmpOp::Gt, 0.5);
-    let q = b.x(CmpOp::Lt, 0.0);
-    let ev = b.add(Formula::Eventually(iv(0, 100), q));
-    let imp = b.add(Formula::Implies(p, ev));
-    let f = b.add(Formula::Always(iv(0, 1000), imp));
-    out.push(("always_implies_eventually", b.0, f));
-
-    // (x < 0.5) until[0 s, 1000 s] (x < 0)
-    let mut b = B::new();
-    let p = b.x(CmpOp::Lt, 0.5);
-    let q = b.x(CmpOp::Lt, 0.0);
-    let f = b.add(Formula::Until(iv(0, 1000), p, q));
-    out.push(("until_1000", b.0, f));
-    out
+    [
+        ("always_10", "always[0 s, 10 s] (x >= 0)"),
+        (
+            "always_implies_eventually",
+            "always[0 s, 1000 s] (x > 0.5 -> eventually[0 s, 100 s] (x < 0))",
+        ),
+        ("until_1000", "(x < 0.5) until[0 s, 1000 s] (x < 0)"),
+    ]
+    .into_iter()
+    .map(|(name, formula)| {
+        let (spec, f) = check(formula);
+        (name, spec, f)
+    })
+    .collect()
 }
 
 fn bench(c: &mut Criterion) {
     let x = signal();
-    let trace = Trace::new([(SignalId(0), x.clone())]).unwrap();
+    // Every bench spec declares the one signal `x`: the first spec's id serves for all.
+    let (_, csv_spec, _) = specs().remove(0);
+    let x_id = csv_spec.signal_by_name("x").unwrap();
+    let trace = Trace::new([(x_id, x.clone())]).unwrap();
     let mut g = c.benchmark_group("monitor");
     g.throughput(Throughput::Elements(N as u64));
     g.sample_size(20);
@@ -127,26 +87,13 @@ fn bench(c: &mut Criterion) {
     for (k, v) in x.iter().enumerate() {
         text.push_str(&format!("{k},{v}\n"));
     }
-    let (_, spec, _) = specs().remove(0);
-    let mut spec = spec;
-    spec.requirements.push(Requirement {
-        name: "phi".into(),
-        formula: FormulaId(1),
-        span: Span::default(),
-    });
     let mut g = c.benchmark_group("csv");
     g.throughput(Throughput::Elements(N as u64));
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(8));
     g.bench_function("read_csv_1e6_rows", |bench| {
         bench.iter(|| {
-            monitor::read_csv(
-                black_box(text.as_bytes()),
-                "bench.csv",
-                &spec,
-                &[SignalId(0)],
-            )
-            .unwrap()
+            monitor::read_csv(black_box(text.as_bytes()), "bench.csv", &csv_spec, &[x_id]).unwrap()
         })
     });
     g.finish();

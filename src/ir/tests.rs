@@ -1,57 +1,28 @@
-//! Unit tests of the lowering: NNF, flattening, folding, `end`.
+//! Unit tests of the lowering: NNF, flattening, folding, `end`. The specs are `.stl` text
+//! through the front end, so the HIR they lower is what `check` really builds.
 
 use super::*;
-use crate::hir::{Affine, FormulaNode, Interval, Predicate, Requirement, Role, Signal, Spec};
+use crate::check::{CheckOptions, check_source};
+use crate::hir::{FormulaNode, Spec};
+use crate::span::Source;
 
-struct B(Spec);
-
-impl B {
-    fn new() -> B {
-        B(Spec {
-            period_s: 1.0,
-            signals: vec![Signal {
-                name: "x".into(),
-                role: Role::Output,
-                unit: None,
-                range: None,
-                span: Span::default(),
-            }],
-            params: Vec::new(),
-            formulas: Vec::new(),
-            requirements: Vec::new(),
-        })
+/// Checks a spec over one unitless output `x` sampled every second: the `let` lines, then
+/// `spec r = FORMULA;`.
+fn check(lets: &str, formula: &str) -> Spec {
+    let text = format!("period 1 s;\noutput x;\n{lets}\nspec r = {formula};\n");
+    let src = Source::new("test.stl", text.as_str());
+    let checked = check_source(&src, &CheckOptions::default());
+    match checked.spec {
+        Some(spec) => spec,
+        None => panic!("{}", checked.diagnostics.render_plain(&src)),
     }
+}
 
-    fn push(&mut self, kind: Formula) -> FormulaId {
-        let id = FormulaId(u32::try_from(self.0.formulas.len()).unwrap_or(u32::MAX));
-        self.0.formulas.push(FormulaNode {
-            kind,
-            span: Span::default(),
-        });
-        id
-    }
-
-    /// `x + c op 0`.
-    fn pred(&mut self, c: f64, op: CmpOp) -> FormulaId {
-        self.push(Formula::Predicate(Predicate {
-            expr: Affine {
-                terms: vec![(SignalId(0), 1.0)],
-                constant: c,
-            },
-            op,
-        }))
-    }
-
-    fn lower(mut self, root: FormulaId, end: u32) -> Program {
-        self.0.requirements.push(Requirement {
-            name: "r".into(),
-            formula: root,
-            span: Span::default(),
-        });
-        match lower(&self.0, &LowerOptions { end }) {
-            Ok(p) => p,
-            Err(e) => panic!("{e}"),
-        }
+/// Lowers `spec r = FORMULA;` (after `lets`) with the run's last sample `end`.
+fn lower_formula(lets: &str, formula: &str, end: u32) -> Program {
+    match lower(&check(lets, formula), &LowerOptions { end }) {
+        Ok(p) => p,
+        Err(e) => panic!("{e}"),
     }
 }
 
@@ -73,19 +44,7 @@ fn pred(p: &Program, id: NodeId) -> &Pred {
 #[test]
 fn negation_reaches_the_predicates() {
     // !(x >= 1 until[0, end] x < 3) == (x < 1) release (x >= 3)  ==  (-x + 1 > 0) R (x - 3 >= 0)
-    let mut b = B::new();
-    let a = b.pred(-1.0, CmpOp::Ge);
-    let c = b.pred(-3.0, CmpOp::Lt);
-    let u = b.push(Formula::Until(
-        Interval {
-            lo: 0,
-            hi: Bound::End,
-        },
-        a,
-        c,
-    ));
-    let n = b.push(Formula::Not(u));
-    let p = b.lower(n, 5);
+    let p = lower_formula("", "!((x >= 1) until[0 s, end] (x < 3))", 5);
     let NodeKind::Release(w, l, r) = root(&p).clone() else {
         panic!("{:?}", root(&p))
     };
@@ -103,10 +62,7 @@ fn negation_reaches_the_predicates() {
 
 #[test]
 fn equality_and_its_negation() {
-    let mut b = B::new();
-    let e = b.pred(-2.0, CmpOp::Eq);
-    let n = b.push(Formula::Not(e));
-    let p = b.lower(n, 0);
+    let p = lower_formula("", "!(x == 2)", 0);
     let NodeKind::Or(ops) = root(&p).clone() else {
         panic!("{:?}", root(&p))
     };
@@ -116,19 +72,8 @@ fn equality_and_its_negation() {
 
 #[test]
 fn junctions_flatten_and_fold() {
-    // (x >= 0 || (x >= 1 || false)) || !(true && x >= 2)  ==  or(x>=0, x>=1, x<2)
-    let mut b = B::new();
-    let p0 = b.pred(0.0, CmpOp::Ge);
-    let p1 = b.pred(-1.0, CmpOp::Ge);
-    let f = b.push(Formula::False);
-    let inner = b.push(Formula::Or(vec![p1, f]));
-    let left = b.push(Formula::Or(vec![p0, inner]));
-    let t = b.push(Formula::True);
-    let p2 = b.pred(-2.0, CmpOp::Ge);
-    let conj = b.push(Formula::And(vec![t, p2]));
-    let neg = b.push(Formula::Not(conj));
-    let all = b.push(Formula::Or(vec![left, neg]));
-    let p = b.lower(all, 0);
+    // The constants fold away and the nested disjunctions flatten: or(x >= 0, x >= 1, x < 2).
+    let p = lower_formula("", "(x >= 0 || (x >= 1 || false)) || !(true && x >= 2)", 0);
     let NodeKind::Or(ops) = root(&p).clone() else {
         panic!("{:?}", root(&p))
     };
@@ -137,13 +82,11 @@ fn junctions_flatten_and_fold() {
 
 #[test]
 fn implication_and_equivalence_expand() {
-    let mut b = B::new();
-    let a = b.pred(0.0, CmpOp::Ge);
-    let c = b.pred(-1.0, CmpOp::Le);
-    let imp = b.push(Formula::Implies(a, c));
-    let iff = b.push(Formula::Iff(a, c));
-    let both = b.push(Formula::And(vec![imp, iff]));
-    let p = b.lower(both, 0);
+    let p = lower_formula(
+        "let a = x >= 0;\nlet c = x <= 1;",
+        "(a -> c) && (a <-> c)",
+        0,
+    );
     // (!a || c) && (!a || c) && (a || !c): the repeated disjunction is shared.
     let NodeKind::And(ops) = root(&p).clone() else {
         panic!("{:?}", root(&p))
@@ -153,16 +96,7 @@ fn implication_and_equivalence_expand() {
 
 #[test]
 fn windows_are_clamped_to_end() {
-    let mut b = B::new();
-    let a = b.pred(0.0, CmpOp::Ge);
-    let ev = b.push(Formula::Eventually(
-        Interval {
-            lo: 2,
-            hi: Bound::Samples(50),
-        },
-        a,
-    ));
-    let p = b.lower(ev, 7);
+    let p = lower_formula("", "eventually[2 s, 50 s] (x >= 0)", 7);
     assert!(matches!(
         root(&p),
         NodeKind::Eventually(Window { lo: 2, hi: 7 }, _)
@@ -171,15 +105,18 @@ fn windows_are_clamped_to_end() {
 
 #[test]
 fn dangling_ids_are_errors() {
-    let mut b = B::new();
-    let bad = b.push(Formula::Not(FormulaId(5)));
-    b.0.requirements.push(Requirement {
-        name: "r".into(),
-        formula: bad,
+    // `check` never builds a dangling id: corrupt a checked spec by hand.
+    let mut spec = check("", "x >= 0");
+    let bad = FormulaId(u32::try_from(spec.formulas.len()).unwrap_or(u32::MAX));
+    spec.formulas.push(FormulaNode {
+        kind: Formula::Not(FormulaId(99)),
         span: Span::default(),
     });
+    if let Some(r) = spec.requirements.first_mut() {
+        r.formula = bad;
+    }
     assert!(matches!(
-        lower(&b.0, &LowerOptions { end: 0 }),
-        Err(LowerError::DanglingFormula { formula: 5 })
+        lower(&spec, &LowerOptions { end: 0 }),
+        Err(LowerError::DanglingFormula { formula: 99 })
     ));
 }
