@@ -81,7 +81,13 @@ fn simulate_reads_an_input_schedule_and_writes_a_file() {
 #[test]
 fn simulate_rejects_bad_arguments() {
     let (r, _) = stlc(&["simulate", "--x0", "1,2"]);
-    assert_eq!(r.as_ref().err().unwrap().exit_code, 2);
+    let e = r.as_ref().err().unwrap();
+    assert_eq!(e.exit_code, 2);
+    let help = e.report.help().map(|h| h.to_string()).unwrap_or_default();
+    assert_eq!(
+        help,
+        "give one temperature for all states or 6 comma-separated values"
+    );
     let (r, _) = stlc(&["simulate", "--plant", "nosuch"]);
     assert_eq!(code(&r), "stlc::plant::unknown_preset");
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "ten"]).is_err());

@@ -85,7 +85,9 @@ fn sweep_rejects_an_unknown_parameter() {
     let cli = fx.cli("sweep", &["--grid-param", "t_stop", "--quiet"]);
     let err = run(&cli, &mut Vec::new()).unwrap_err();
     assert_eq!(err.exit_code, 1);
-    assert!(format!("{:?}", err.report).contains("no parameter `t_stop`"));
+    let rendered = format!("{:?}", err.report);
+    assert!(rendered.contains("no parameter `t_stop`"), "{rendered}");
+    assert!(rendered.contains("`param t_stop = ...;`"), "{rendered}");
 }
 
 #[test]

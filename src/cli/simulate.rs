@@ -124,7 +124,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         xs if xs.len() == n => xs.to_vec(),
         xs => {
             return Err(CliError::usage(miette::miette!(
-                help = "give one temperature for all states or {n} comma-separated values",
+                help = format!("give one temperature for all states or {n} comma-separated values"),
                 "`--x0` has {} values, the plant has {n} states",
                 xs.len()
             )));

@@ -140,7 +140,10 @@ fn experiments(
     let first = load_spec(&args.spec, &base)?;
     if !first.spec.params.iter().any(|p| p.name == args.grid_param) {
         return Err(CliError::input(miette::miette!(
-            help = "declare it with `param {} = ...;` or pick another with `--grid-param`",
+            help = format!(
+                "declare it with `param {} = ...;` or pick another with `--grid-param`",
+                args.grid_param
+            ),
             "the spec has no parameter `{}`",
             args.grid_param
         )));
