@@ -8,7 +8,7 @@
 //! | check | [`check`] | AST → [`hir::Spec`] (resolved, typed, units, lints) |
 //! | IR | [`ir`] | HIR → discrete-time negation normal form |
 //! | MILP encoding | [`milp`] | IR + trajectory source → solver-agnostic MILP model |
-//! | solver backend | [`milp`] (HiGHS) | MILP model → solution |
+//! | solver backend | [`milp::highs`] (HiGHS), [`milp::miqp`] (Clarabel) | MILP (+ squares) → solution |
 //!
 //! Beside the compiler: [`monitor`] (the reference semantics: satisfaction and robustness over
 //! traces), [`plant`] (simulated nonlinear plants), [`koopman`] (EDMD linear predictors) and

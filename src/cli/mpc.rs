@@ -10,8 +10,8 @@ use crate::check::CheckOptions;
 use crate::mpc::setup::{self, PredictorChoice};
 use crate::mpc::summary::summarize;
 use crate::mpc::{
-    self, CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, MpcOutcome, plot,
-    report,
+    self, CostKind, ExactMethod, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError,
+    MpcOutcome, plot, report,
 };
 use crate::plant::Plant;
 use crate::span::Source;
@@ -73,9 +73,13 @@ pub struct RunArgs {
     /// k + i are tightened by `margin + X * i` (output unit per sample, e.g. `0.005`).
     #[arg(long, value_name = "X")]
     pub margin_growth: Option<f64>,
-    /// The cost: the exact quadratic J (outer approximation) or its l1 form.
+    /// The cost: the exact quadratic J or its l1 form.
     #[arg(long, value_enum)]
     pub cost: Option<CostKind>,
+    /// How the exact cost is solved: branch and bound over QP relaxations (Clarabel), or
+    /// HiGHS MILPs with tangent cuts (outer approximation).
+    #[arg(long, value_enum)]
+    pub exact_method: Option<ExactMethod>,
 }
 
 impl RunArgs {
@@ -108,6 +112,9 @@ impl RunArgs {
         }
         if let Some(v) = self.cost {
             c.mpc.cost = v;
+        }
+        if let Some(v) = self.exact_method {
+            c.solver.exact_method = v;
         }
         c.validate().map_err(CliError::input)?;
         Ok(c)

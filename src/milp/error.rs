@@ -172,6 +172,13 @@ pub enum SolveError {
         /// Number of values given.
         found: usize,
     },
+    /// The QP backend (Clarabel, for the mixed-integer QP) refused the problem.
+    #[error("the qp solver refused the problem: {reason}")]
+    #[diagnostic(code(stlc::solve::qp_setup))]
+    QpSetup {
+        /// What it said.
+        reason: String,
+    },
 }
 
 impl SolveError {

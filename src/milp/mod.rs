@@ -6,7 +6,8 @@
 //!   [`History`]); [`predictor`]: the dense linear-predictor source.
 //! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
 //! - [`print`](mod@print): listing, LP and MPS text.
-//! - [`highs`]: the only module that talks to HiGHS ([`solve`]).
+//! - [`highs`]: the only module that talks to HiGHS ([`solve`]); [`miqp`]: branch and bound
+//!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]).
 //!
 //! The MPC runner lowers a spec once, then per step builds a fresh [`MilpModel`], a
 //! [`predictor::PredictedTrajectory`] (new `z0`, history and `k0`), calls [`encode()`], adds its
@@ -17,6 +18,7 @@ mod compile;
 pub mod encode;
 pub mod error;
 pub mod highs;
+pub mod miqp;
 pub mod model;
 mod options;
 pub mod predictor;
@@ -30,6 +32,7 @@ pub use encode::{
 };
 pub use error::{EncodeError, SolveError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
+pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use predictor::{
     DensePredictor, LinearPredictor, PredictedTrajectory, PredictorSignals, PredictorStep,

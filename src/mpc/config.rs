@@ -48,8 +48,9 @@ pub struct MpcSettings {
     pub u_max: f64,
     /// The cost: the paper's quadratic J solved exactly, or its l1 counterpart.
     pub cost: CostKind,
-    /// Relative tolerance of the exact quadratic cost (outer approximation stops when the
-    /// true J of the incumbent is within this fraction of the MILP lower bound).
+    /// Relative tolerance of the exact quadratic cost: the plan's true J is within this
+    /// fraction (of `max(1, J)`) of a proven lower bound (branch and bound prunes with it,
+    /// outer approximation stops when the MILP lower bound is this close).
     pub exact_tolerance: f64,
     /// What to do when the MILP of a step is infeasible. The default is `soften`: on the
     /// paper's setup the MILP of step 4 is infeasible by a fraction of a millikelvin (see
@@ -96,14 +97,30 @@ pub struct SolverSettings {
     pub time_limit_s: f64,
     /// Relative MIP gap at which HiGHS may stop.
     pub mip_gap: f64,
+    /// How the exact quadratic cost is solved.
+    pub exact_method: ExactMethod,
+}
+
+/// How the exact quadratic cost is solved. Both are exact to `mpc.exact_tolerance`; they
+/// differ in speed (`docs/experiments.md` has the measurements).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExactMethod {
+    /// Branch and bound over the binaries with convex QP relaxations (Clarabel): the squares
+    /// are kept as they are. Falls back to outer approximation if the search hits its node
+    /// limit or a relaxation fails.
+    #[default]
+    BranchAndBound,
+    /// HiGHS MILPs with tangent cuts of the squares, added until the epigraph matches.
+    OuterApproximation,
 }
 
 /// The cost function of the MPC.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum CostKind {
-    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (outer
-    /// approximation with tangent cuts, since HiGHS has no MIQP).
+    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (solved
+    /// by `solver.exact_method`, since HiGHS has no MIQP).
     Exact,
     /// `sum Q |y_{i+1} - ref| + R |u_i|`: one LP-representable MILP, no cut rounds.
     L1,
@@ -191,6 +208,7 @@ impl Default for SolverSettings {
         SolverSettings {
             time_limit_s: 10.0,
             mip_gap: 1e-9,
+            exact_method: ExactMethod::default(),
         }
     }
 }

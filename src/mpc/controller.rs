@@ -22,7 +22,7 @@ use super::binding::{Binding, bind};
 use super::config::{ExperimentConfig, InfeasibilityPolicy};
 use super::error::MpcError;
 use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
-use super::step::{Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
+use super::step::{Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
 use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
 
 mod soften;
@@ -659,11 +659,28 @@ impl Controller<'_> {
         })
     }
 
-    fn decide(&mut self, k: u32) -> Result<Decision, MpcError> {
+    /// Adds the cost to the model of step `k` and solves it.
+    fn plan(
+        &mut self,
+        model: &mut MilpModel,
+        outputs: &[LinExpr],
+        u_cols: &[VarId],
+        k: u32,
+    ) -> Result<PlanOutcome, MpcError> {
         let exp = self.exp;
         let m = &exp.config.mpc;
-        let step = k as usize;
-        let opts = self.solve_options();
+        let cost = add_cost(model, (m.cost, (m.q, m.r), m.reference), outputs, u_cols, k);
+        let highs = self.solve_options();
+        let settings = PlanSettings {
+            highs: &highs,
+            tolerance: m.exact_tolerance,
+            method: exp.config.solver.exact_method,
+        };
+        solve_plan(model, cost, &settings, &mut self.warm, k as usize)
+    }
+
+    fn decide(&mut self, k: u32) -> Result<Decision, MpcError> {
+        let exp = self.exp;
         let t0 = Instant::now();
         let StepModel {
             mut model,
@@ -671,24 +688,9 @@ impl Controller<'_> {
             outputs,
             ..
         } = self.build(k, &exp.program, exp.pseudo)?;
-        let cost = add_cost(
-            &mut model,
-            (m.cost, (m.q, m.r), m.reference),
-            &outputs,
-            &u_cols,
-            k,
-            &self.warm,
-        );
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let outcome = solve_plan(
-            &mut model,
-            &cost,
-            &opts,
-            m.exact_tolerance,
-            &mut self.warm,
-            step,
-        )?;
+        let outcome = self.plan(&mut model, &outputs, &u_cols, k)?;
         let mut solve_s = t1.elapsed().as_secs_f64();
         let rows = model.num_rows();
         let binaries = model.num_integer_vars();

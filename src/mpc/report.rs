@@ -265,7 +265,7 @@ pub fn render_timing(t: &Timing) -> String {
     let _ = writeln!(s, "timing:");
     line(&mut s, "build+solve", &t.per_step, 1e3, "ms");
     line(&mut s, "build", &t.build, 1e3, "ms");
-    line(&mut s, "solve (HiGHS)", &t.solve, 1e3, "ms");
+    line(&mut s, "solve", &t.solve, 1e3, "ms");
     line(&mut s, "solves/step", &t.solves_per_step, 1.0, "  ");
     let _ = writeln!(
         s,

@@ -4,9 +4,12 @@
 //! [`solve_plan`] runs the cut rounds. Infeasibility is an outcome ([`PlanOutcome`]), not an
 //! error; errors are solver failures.
 
-use crate::milp::{self, LinExpr, MilpModel, Origin, SolveOptions, SolveStatus, VarId, VarKind};
+use crate::milp::{
+    self, LinExpr, MilpModel, MiqpOptions, Origin, SolveOptions, SolveStatus, Square, VarId,
+    VarKind,
+};
 
-use super::config::CostKind;
+use super::config::{CostKind, ExactMethod};
 use std::collections::BTreeMap;
 
 use super::cost::{self, seed_points, tangent};
@@ -22,7 +25,7 @@ pub(crate) enum TermKind {
 }
 
 /// One weighted term `w f(e)` of the cost, with `f` the square (exact) or the absolute
-/// value (l1), and its epigraph column.
+/// value (l1), and its epigraph column once it has one (l1 and outer approximation).
 #[derive(Clone, Debug)]
 pub(crate) struct CostTerm {
     kind: TermKind,
@@ -30,7 +33,7 @@ pub(crate) struct CostTerm {
     sample: u32,
     weight: f64,
     expr: LinExpr,
-    epi: VarId,
+    epi: Option<VarId>,
 }
 
 /// The cost of a step as added to its model.
@@ -91,86 +94,112 @@ pub(crate) fn expr_bounds(model: &MilpModel, e: &LinExpr) -> (f64, f64) {
     )
 }
 
-fn add_cut(model: &mut MilpModel, term: &CostTerm, a: f64, name: &str) {
+fn add_cut(model: &mut MilpModel, term: &CostTerm, epi: VarId, a: f64, name: &str) {
     // t >= 2 a e - a^2, written as t - 2 a e >= -a^2 (the constant of e moves to the bound).
     let tg = tangent(a);
-    let mut row = LinExpr::term(term.epi, 1.0);
+    let mut row = LinExpr::term(epi, 1.0);
     row.add_scaled(&term.expr, -tg.slope);
     model.add_ge(name, row, tg.intercept, Origin::default());
 }
 
-/// Adds the cost `sum_i q (y_i - reference)^2 + r u_i^2` (or the l1 form) over the predicted
-/// outputs `outputs` (offsets 1..=Np) and inputs `inputs` (offsets 0..Np-1) to `model`, with
-/// epigraph columns and, for the exact cost, the seed and pool tangents.
+fn tag(kind: TermKind) -> &'static str {
+    match kind {
+        TermKind::Output => "y",
+        TermKind::Input => "u",
+    }
+}
+
+/// An epigraph column `0 <= t <= top` for term `i`, weighted into the objective.
+fn add_epigraph_column(model: &mut MilpModel, term: &CostTerm, i: usize, top: f64) -> VarId {
+    let epi = model.add_var(
+        format!("cost.{}{i}", tag(term.kind)),
+        VarKind::Continuous,
+        0.0,
+        if top.is_finite() { top } else { f64::INFINITY },
+        Origin::default(),
+    );
+    model.add_objective_term(epi, term.weight);
+    epi
+}
+
+/// The cost `sum_i q (y_i - reference)^2 + r u_i^2` (or the l1 form) over the predicted
+/// outputs `outputs` (offsets 1..=Np) and inputs `inputs` (offsets 0..Np-1). The l1 form is
+/// added to `model` at once (epigraph columns and rows); the exact form stays a list of
+/// squares until [`solve_plan`] decides how to solve it.
 pub(crate) fn add_cost(
     model: &mut MilpModel,
     (kind, weights, reference): (CostKind, (f64, f64), f64),
     outputs: &[LinExpr],
     inputs: &[VarId],
     k: u32,
-    warm: &WarmPoints,
 ) -> Cost {
     let (q, r) = weights;
-    let mut specs: Vec<(TermKind, u32, f64, LinExpr)> = Vec::new();
+    let mut terms = Vec::new();
     for (y, sample) in outputs.iter().zip(k + 1..) {
-        let mut e = y.clone();
-        e.add_constant(-reference);
-        specs.push((TermKind::Output, sample, q, e));
+        let mut expr = y.clone();
+        expr.add_constant(-reference);
+        terms.push(CostTerm {
+            kind: TermKind::Output,
+            sample,
+            weight: q,
+            expr,
+            epi: None,
+        });
     }
     for (&u, sample) in inputs.iter().zip(k..) {
-        specs.push((TermKind::Input, sample, r, LinExpr::term(u, 1.0)));
-    }
-    let mut terms = Vec::with_capacity(specs.len());
-    for (i, (tk, sample, weight, expr)) in specs.into_iter().enumerate() {
-        if weight == 0.0 {
-            continue;
-        }
-        let (lo, hi) = expr_bounds(model, &expr);
-        let top = match kind {
-            CostKind::Exact => lo.abs().max(hi.abs()).powi(2),
-            CostKind::L1 => lo.abs().max(hi.abs()),
-        };
-        let tag = match tk {
-            TermKind::Output => "y",
-            TermKind::Input => "u",
-        };
-        let epi = model.add_var(
-            format!("cost.{tag}{i}"),
-            VarKind::Continuous,
-            0.0,
-            if top.is_finite() { top } else { f64::INFINITY },
-            Origin::default(),
-        );
-        model.add_objective_term(epi, weight);
-        let term = CostTerm {
-            kind: tk,
+        terms.push(CostTerm {
+            kind: TermKind::Input,
             sample,
-            weight,
-            expr,
-            epi,
-        };
-        match kind {
-            CostKind::L1 => {
-                let mut plus = LinExpr::term(epi, 1.0);
-                plus.add_scaled(&term.expr, -1.0);
-                model.add_ge(format!("cost.abs+.{tag}{i}"), plus, 0.0, Origin::default());
-                let mut minus = LinExpr::term(epi, 1.0);
-                minus.add_scaled(&term.expr, 1.0);
-                model.add_ge(format!("cost.abs-.{tag}{i}"), minus, 0.0, Origin::default());
-            }
-            CostKind::Exact => {
-                // A warm point outside [lo, hi] is dominated there by the tangent at the nearer
-                // end, which the seed includes.
-                let mut points = seed_points(lo, hi, cost::SEED_POINTS);
-                points.extend(warm.point(tk, sample).filter(|&a| a > lo && a < hi));
-                for (c, a) in points.into_iter().enumerate() {
-                    add_cut(model, &term, a, &format!("cost.cut.{tag}{i}.{c}"));
-                }
-            }
+            weight: r,
+            expr: LinExpr::term(u, 1.0),
+            epi: None,
+        });
+    }
+    terms.retain(|t| t.weight != 0.0);
+    if kind == CostKind::L1 {
+        for (i, term) in terms.iter_mut().enumerate() {
+            let (lo, hi) = expr_bounds(model, &term.expr);
+            let epi = add_epigraph_column(model, term, i, lo.abs().max(hi.abs()));
+            let t = tag(term.kind);
+            let mut plus = LinExpr::term(epi, 1.0);
+            plus.add_scaled(&term.expr, -1.0);
+            model.add_ge(format!("cost.abs+.{t}{i}"), plus, 0.0, Origin::default());
+            let mut minus = LinExpr::term(epi, 1.0);
+            minus.add_scaled(&term.expr, 1.0);
+            model.add_ge(format!("cost.abs-.{t}{i}"), minus, 0.0, Origin::default());
+            term.epi = Some(epi);
         }
-        terms.push(term);
     }
     Cost { kind, terms }
+}
+
+/// Outer approximation of the exact cost: an epigraph column per square with the seed
+/// tangents and the warm point (no-op for terms that already have one).
+fn add_epigraph(model: &mut MilpModel, cost: &mut Cost, warm: &WarmPoints) {
+    for (i, term) in cost.terms.iter_mut().enumerate() {
+        if term.epi.is_some() {
+            continue;
+        }
+        let (lo, hi) = expr_bounds(model, &term.expr);
+        let epi = add_epigraph_column(model, term, i, lo.abs().max(hi.abs()).powi(2));
+        // A warm point outside [lo, hi] is dominated there by the tangent at the nearer end,
+        // which the seed includes.
+        let mut points = seed_points(lo, hi, cost::SEED_POINTS);
+        points.extend(
+            warm.point(term.kind, term.sample)
+                .filter(|&a| a > lo && a < hi),
+        );
+        for (c, a) in points.into_iter().enumerate() {
+            add_cut(
+                model,
+                term,
+                epi,
+                a,
+                &format!("cost.cut.{}{i}.{c}", tag(term.kind)),
+            );
+        }
+        term.epi = Some(epi);
+    }
 }
 
 impl Cost {
@@ -188,6 +217,17 @@ impl Cost {
             })
             .sum()
     }
+
+    /// The exact cost's terms as squares for the MIQP backend.
+    fn squares(&self) -> Vec<Square> {
+        self.terms
+            .iter()
+            .map(|t| Square {
+                weight: t.weight,
+                expr: t.expr.clone(),
+            })
+            .collect()
+    }
 }
 
 /// A solved plan.
@@ -197,7 +237,7 @@ pub(crate) struct Plan {
     pub values: Vec<f64>,
     /// The true cost of the plan.
     pub cost: f64,
-    /// MILP solves done.
+    /// Solver calls made: HiGHS MILP solves, plus QP relaxations of branch and bound.
     pub solves: usize,
 }
 
@@ -212,29 +252,83 @@ pub(crate) enum PlanOutcome {
     Limit { solves: usize },
 }
 
-/// Solves `model` with its cost, adding tangent cuts until the exact cost is within
-/// `tolerance` (Kelley's cutting planes on the MILP); the solved plan's term values go into
-/// `warm` for the next step.
+/// How [`solve_plan`] solves a step.
+#[derive(Clone, Debug)]
+pub(crate) struct PlanSettings<'a> {
+    /// HiGHS options (l1 cost, outer approximation).
+    pub highs: &'a SolveOptions,
+    /// Relative tolerance of the exact cost.
+    pub tolerance: f64,
+    /// How the exact cost is solved.
+    pub method: ExactMethod,
+}
+
+/// Solves `model` with its cost. The exact cost goes to branch and bound over QP relaxations
+/// (or straight to outer approximation, by `settings.method`); outer approximation adds
+/// tangent cuts until the exact cost is within the tolerance (Kelley's cutting planes on the
+/// MILP). The solved plan's term values go into `warm` for the next step's tangents.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
-    cost: &Cost,
-    opts: &SolveOptions,
-    tolerance: f64,
+    mut cost: Cost,
+    settings: &PlanSettings<'_>,
     warm: &mut WarmPoints,
     step: usize,
 ) -> Result<PlanOutcome, MpcError> {
+    let mut solves = 0;
+    if cost.kind == CostKind::Exact && settings.method == ExactMethod::BranchAndBound {
+        let opts = MiqpOptions {
+            gap: settings.tolerance,
+            time_limit_s: settings.highs.time_limit_s,
+            ..MiqpOptions::default()
+        };
+        let sol =
+            milp::solve_miqp(model, &cost.squares(), &opts).map_err(|e| MpcError::Solver {
+                step,
+                message: e.to_string(),
+            })?;
+        solves = sol.qp_solves;
+        match (sol.status, sol.values) {
+            (SolveStatus::Optimal, Some(values)) => {
+                warm.record(&cost, &values);
+                return Ok(PlanOutcome::Solved(Plan {
+                    cost: cost.evaluate(&values),
+                    values,
+                    solves,
+                }));
+            }
+            (SolveStatus::Infeasible, _) => return Ok(PlanOutcome::Infeasible { solves }),
+            // A node limit or a relaxation Clarabel could not solve: outer approximation
+            // decides instead.
+            _ => {}
+        }
+    }
+    add_epigraph(model, &mut cost, warm);
+    outer_approximation(model, &cost, settings, warm, step, solves)
+}
+
+/// Kelley's loop over HiGHS MILPs (see [`super::cost`]); `solves` counts earlier solver calls.
+fn outer_approximation(
+    model: &mut MilpModel,
+    cost: &Cost,
+    settings: &PlanSettings<'_>,
+    warm: &mut WarmPoints,
+    step: usize,
+    solves: usize,
+) -> Result<PlanOutcome, MpcError> {
+    let tolerance = settings.tolerance;
     let mut last_gap = f64::INFINITY;
     for round in 1..=cost::MAX_ROUNDS {
-        let sol = milp::solve(model, opts).map_err(|e| MpcError::Solver {
+        let solves = solves + round;
+        let sol = milp::solve(model, settings.highs).map_err(|e| MpcError::Solver {
             step,
             message: e.to_string(),
         })?;
         match sol.status {
             SolveStatus::Optimal => {}
             SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded => {
-                return Ok(PlanOutcome::Infeasible { solves: round });
+                return Ok(PlanOutcome::Infeasible { solves });
             }
-            s if s.is_limit() => return Ok(PlanOutcome::Limit { solves: round }),
+            s if s.is_limit() => return Ok(PlanOutcome::Limit { solves }),
             s => {
                 return Err(MpcError::Solver {
                     step,
@@ -243,7 +337,7 @@ pub(crate) fn solve_plan(
             }
         }
         let (Some(values), Some(lower)) = (sol.values, sol.objective) else {
-            return Ok(PlanOutcome::Limit { solves: round });
+            return Ok(PlanOutcome::Limit { solves });
         };
         let true_cost = cost.evaluate(&values);
         if cost.kind == CostKind::L1 || cost::converged(true_cost, lower, tolerance) {
@@ -251,27 +345,34 @@ pub(crate) fn solve_plan(
             return Ok(PlanOutcome::Solved(Plan {
                 values,
                 cost: true_cost,
-                solves: round,
+                solves,
             }));
         }
         last_gap = cost::relative_gap(true_cost, lower);
         // Cut every term whose epigraph misses its square by more than its share of the
         // tolerance; the sum of the misses is what keeps the loop from converging.
         let share = tolerance * true_cost.abs().max(1.0) / cost.terms.len().max(1) as f64;
-        let mut added = 0;
-        for (i, t) in cost.terms.iter().enumerate() {
-            let e = t.expr.eval(&values).unwrap_or(f64::NAN);
-            let epi = values.get(t.epi.index()).copied().unwrap_or(f64::NAN);
-            if t.weight * (e * e - epi) > share {
-                add_cut(model, t, e, &format!("cost.oa{round}.{i}"));
-                added += 1;
-            }
-        }
-        if added == 0 {
-            // Every term is within its share but the sum is not (rounding): cut them all.
-            for (i, t) in cost.terms.iter().enumerate() {
+        let misses: Vec<(usize, f64, bool)> = cost
+            .terms
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
                 let e = t.expr.eval(&values).unwrap_or(f64::NAN);
-                add_cut(model, t, e, &format!("cost.oa{round}.{i}"));
+                let epi = t
+                    .epi
+                    .and_then(|c| values.get(c.index()).copied())
+                    .unwrap_or(f64::NAN);
+                (i, e, t.weight * (e * e - epi) > share)
+            })
+            .collect();
+        // Every term within its share but the sum not (rounding): cut them all.
+        let all = !misses.iter().any(|m| m.2);
+        for (i, e, missed) in misses {
+            if let Some(t) = cost.terms.get(i)
+                && let Some(epi) = t.epi
+                && (missed || all)
+            {
+                add_cut(model, t, epi, e, &format!("cost.oa{round}.{i}"));
             }
         }
     }
@@ -385,7 +486,7 @@ mod tests {
             best
         }
 
-        fn oa(&self, kind: CostKind, tolerance: f64) -> Option<f64> {
+        fn solve(&self, tolerance: f64, method: ExactMethod) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -431,18 +532,22 @@ mod tests {
             let mut warm = WarmPoints::default();
             let cost = add_cost(
                 &mut model,
-                (kind, (self.q, self.r), self.reference),
+                (CostKind::Exact, (self.q, self.r), self.reference),
                 &ys,
                 &u,
                 0,
-                &warm,
             );
-            let opts = SolveOptions {
+            let highs = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),
                 ..SolveOptions::default()
             };
-            match solve_plan(&mut model, &cost, &opts, tolerance, &mut warm, 0).unwrap() {
+            let settings = PlanSettings {
+                highs: &highs,
+                tolerance,
+                method,
+            };
+            match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),
                 PlanOutcome::Infeasible { .. } => None,
                 PlanOutcome::Limit { .. } => panic!("limit"),
@@ -480,13 +585,12 @@ mod tests {
         v
     }
 
-    #[test]
-    fn exact_cost_matches_brute_force() {
+    fn exact_cost_matches_brute_force(method: ExactMethod) {
         let tol = 1e-6;
         let mut feasible = 0;
         for (i, toy) in toys().iter().enumerate() {
             let brute = toy.brute_force();
-            let oa = toy.oa(CostKind::Exact, tol);
+            let oa = toy.solve(tol, method);
             match (brute, oa) {
                 (Some(b), Some(o)) => {
                     feasible += 1;
@@ -506,5 +610,15 @@ mod tests {
             }
         }
         assert!(feasible >= 10, "only {feasible} feasible toys");
+    }
+
+    #[test]
+    fn branch_and_bound_matches_brute_force() {
+        exact_cost_matches_brute_force(ExactMethod::BranchAndBound);
+    }
+
+    #[test]
+    fn outer_approximation_matches_brute_force() {
+        exact_cost_matches_brute_force(ExactMethod::OuterApproximation);
     }
 }

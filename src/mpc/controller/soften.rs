@@ -9,7 +9,7 @@ use crate::milp::{self, LinExpr};
 
 use super::{Controller, Infeasibility, SOFTEN_SLACK_TOL, Softened, StepModel};
 use crate::mpc::error::MpcError;
-use crate::mpc::step::{PlanOutcome, add_cost, solve_plan};
+use crate::mpc::step::PlanOutcome;
 
 impl Controller<'_> {
     /// The softened problem of step `k`: minimise the largest violation of the output
@@ -17,7 +17,6 @@ impl Controller<'_> {
     /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
     pub(super) fn soften(&mut self, k: u32, plan: bool) -> Result<(Softened, usize), MpcError> {
         let exp = self.exp;
-        let m = &exp.config.mpc;
         let step = k as usize;
         let opts = self.solve_options();
         let StepModel {
@@ -55,22 +54,7 @@ impl Controller<'_> {
         let hi = model.var(future).map_or(v, |var| var.hi);
         model.set_bounds(future, 0.0, (v + SOFTEN_SLACK_TOL).min(hi).max(v));
         model.set_objective(milp::Sense::Minimize, LinExpr::new());
-        let cost = add_cost(
-            &mut model,
-            (m.cost, (m.q, m.r), m.reference),
-            &outputs,
-            &u_cols,
-            k,
-            &self.warm,
-        );
-        let outcome = solve_plan(
-            &mut model,
-            &cost,
-            &opts,
-            m.exact_tolerance,
-            &mut self.warm,
-            step,
-        )?;
+        let outcome = self.plan(&mut model, &outputs, &u_cols, k)?;
         Ok(match outcome {
             PlanOutcome::Solved(p) => {
                 let solves = p.solves + 1;

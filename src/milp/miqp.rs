@@ -1,0 +1,475 @@
+//! Mixed-integer convex QP: a [`MilpModel`] plus a sum of weighted squares, solved by branch
+//! and bound over convex QP relaxations (Clarabel).
+//!
+//! HiGHS solves MILPs, not MIQPs, and a HiGHS MIP solve costs at least ~0.5 ms however small
+//! the model (measured: a 2-variable MIP, presolve off, one thread). The MPC's step problems
+//! are tiny (~10 binaries, ~30 columns) and their QP relaxations are usually tight, so a
+//! depth-first branch and bound whose nodes are Clarabel solves of one factorised KKT
+//! structure (only the bounds of the branched columns change between nodes) needs a few QP
+//! solves a step instead of several MIP solves. The objective is exact: no outer
+//! approximation of the squares.
+//!
+//! The search is complete (every node is explored or pruned by a bound or an infeasibility
+//! certificate), so `Optimal` means optimal within [`MiqpOptions::gap`] and Clarabel's
+//! tolerances, and `Infeasible` means every leaf is infeasible. A node limit or a relaxation
+//! Clarabel cannot solve ends the search with a limit status: callers fall back to another
+//! method rather than trust a partial answer.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use super::error::SolveError;
+use super::highs::SolveStatus;
+use super::model::{LinExpr, MilpModel, Sense, VarKind};
+
+/// A relaxation value within this distance of an integer counts as that integer. Clarabel
+/// solves to ~1e-8; a looser test would accept a binary at 1e-5, which a big-M of 100 turns
+/// into a 1e-3 error in a guarded row (the final polish solve removes even that).
+pub const INTEGRALITY_TOL: f64 = 1e-6;
+
+/// Options of [`solve_miqp`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct MiqpOptions {
+    /// Nodes are pruned when their lower bound is within `gap * max(1, |incumbent|)` of the
+    /// incumbent: the answer is optimal to this relative tolerance.
+    pub gap: f64,
+    /// The search gives up (status [`SolveStatus::IterationLimit`]) after this many nodes.
+    pub max_nodes: usize,
+    /// Wall-clock limit in seconds for the whole search.
+    pub time_limit_s: Option<f64>,
+    /// Values of the integer columns to try first (a full column vector, indexed by
+    /// [`VarId`](super::VarId); continuous entries are ignored): a good incumbent prunes most
+    /// of the tree.
+    pub start: Option<Vec<f64>>,
+}
+
+impl Default for MiqpOptions {
+    fn default() -> Self {
+        MiqpOptions {
+            gap: 1e-6,
+            max_nodes: 2_000,
+            time_limit_s: None,
+            start: None,
+        }
+    }
+}
+
+/// `weight * expr^2`, one term of the quadratic objective (`weight >= 0`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Square {
+    /// The weight.
+    pub weight: f64,
+    /// The squared affine expression.
+    pub expr: LinExpr,
+}
+
+/// The outcome of [`solve_miqp`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct MiqpSolution {
+    /// `Optimal`, `Infeasible`, or a limit (node or time limit, or a relaxation Clarabel
+    /// could not solve: then [`SolveStatus::Unknown`]).
+    pub status: SolveStatus,
+    /// The objective (linear part + squares, constant included) of `values`.
+    pub objective: Option<f64>,
+    /// Column values of the best solution found.
+    pub values: Option<Vec<f64>>,
+    /// Branch-and-bound nodes explored.
+    pub nodes: usize,
+    /// QP relaxations solved (nodes, start and polish solves).
+    pub qp_solves: usize,
+}
+
+/// The QP of a model: `min 1/2 x'Px + q'x + constant` s.t. `A x + s = b`, `s` in the cones,
+/// with the rows of each integer column's bounds recorded so nodes can move them.
+struct Relaxation {
+    solver: DefaultSolver<f64>,
+    b: Vec<f64>,
+    constant: f64,
+    /// Per integer column: (column index, row of `x <= hi` in `b`, row of `-x <= -lo`).
+    integer_rows: Vec<(usize, usize, usize)>,
+}
+
+/// Bounds of the integer columns at a node, in [`Relaxation::integer_rows`] order.
+type NodeBounds = Vec<(f64, f64)>;
+
+/// What a relaxation solve gave.
+enum Relaxed {
+    /// Solved: the lower bound and the point.
+    Solved { bound: f64, x: Vec<f64> },
+    /// Primal infeasible (certificate).
+    Infeasible,
+    /// Clarabel could not decide.
+    Failed,
+}
+
+fn settings() -> Result<DefaultSettings<f64>, SolveError> {
+    // Data updates (the node bounds) need presolve off: it would drop rows with infinite
+    // right-hand sides and renumber the rest.
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_threads(1)
+        .build()
+        .map_err(|e| SolveError::QpSetup {
+            reason: e.to_string(),
+        })
+}
+
+impl Relaxation {
+    fn new(model: &MilpModel, squares: &[Square]) -> Result<Self, SolveError> {
+        let n = model.num_vars();
+        // P = 2 sum w a a' (upper triangle), q = c + 2 sum w c0 a, constant = sum w c0^2.
+        let objective = model.objective();
+        let mut q: Vec<f64> = (0..n)
+            .map(|j| {
+                u32::try_from(j)
+                    .map(|j| objective.coef(super::VarId(j)))
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        let mut constant = objective.constant_term();
+        let mut upper: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
+        for s in squares {
+            if !(s.weight.is_finite() && s.weight >= 0.0) {
+                return Err(SolveError::non_finite("a square's weight", "coefficient"));
+            }
+            let c0 = s.expr.constant_term();
+            constant += s.weight * c0 * c0;
+            let terms: Vec<(usize, f64)> = s.expr.terms().map(|(v, a)| (v.index(), a)).collect();
+            for (idx, &(i, ai)) in terms.iter().enumerate() {
+                if let Some(qi) = q.get_mut(i) {
+                    *qi += 2.0 * s.weight * c0 * ai;
+                }
+                for &(j, aj) in terms.iter().skip(idx) {
+                    // BTreeMap keys are (column, row) so the iteration order is CSC order.
+                    let (row, col) = (i.min(j), i.max(j));
+                    *upper.entry((col, row)).or_insert(0.0) += 2.0 * s.weight * ai * aj;
+                }
+            }
+        }
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for ((col, row), v) in upper {
+            pi.push(row);
+            pj.push(col);
+            pv.push(v);
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+
+        // Rows: equalities (zero cone) first, then inequalities `a'x <= b` (nonnegative cone).
+        let mut eq: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        let mut ineq: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        let mut add = |terms: Vec<(usize, f64)>, lo: f64, hi: f64, keep: bool| {
+            if lo == hi && !keep {
+                eq.push((terms, hi));
+                return (None, None);
+            }
+            let mut at = (None, None);
+            if hi.is_finite() || keep {
+                at.0 = Some(ineq.len());
+                ineq.push((terms.clone(), hi));
+            }
+            if lo.is_finite() || keep {
+                at.1 = Some(ineq.len());
+                ineq.push((terms.into_iter().map(|(j, a)| (j, -a)).collect(), -lo));
+            }
+            at
+        };
+        for r in model.rows() {
+            let terms = r.expr.terms().map(|(v, a)| (v.index(), a)).collect();
+            add(terms, r.lo, r.hi, false);
+        }
+        let mut integer_at = Vec::new();
+        for (j, v) in model.vars().iter().enumerate() {
+            let integer = v.kind != VarKind::Continuous;
+            if integer && !(v.lo.is_finite() && v.hi.is_finite()) {
+                return Err(SolveError::QpSetup {
+                    reason: format!("integer column `{}` needs finite bounds", v.name),
+                });
+            }
+            let rows = add(vec![(j, 1.0)], v.lo, v.hi, integer);
+            if let (true, (Some(hi_row), Some(lo_row))) = (integer, rows) {
+                integer_at.push((j, hi_row, lo_row));
+            }
+        }
+        let n_eq = eq.len();
+        let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (row, (terms, rhs)) in eq.into_iter().chain(ineq).enumerate() {
+            for (j, a) in terms {
+                ai.push(row);
+                aj.push(j);
+                av.push(a);
+            }
+            b.push(rhs);
+        }
+        let m = b.len();
+        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+        let cones = [
+            SupportedConeT::ZeroConeT(n_eq),
+            SupportedConeT::NonnegativeConeT(m - n_eq),
+        ];
+        let integer_rows = integer_at
+            .into_iter()
+            .map(|(j, hi, lo)| (j, hi + n_eq, lo + n_eq))
+            .collect();
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings()?).map_err(|e| {
+            SolveError::QpSetup {
+                reason: e.to_string(),
+            }
+        })?;
+        Ok(Relaxation {
+            solver,
+            b,
+            constant,
+            integer_rows,
+        })
+    }
+
+    fn root_bounds(&self) -> NodeBounds {
+        self.integer_rows
+            .iter()
+            .map(|&(_, hi, lo)| {
+                let at = |r: usize| self.b.get(r).copied().unwrap_or(f64::NAN);
+                (-at(lo), at(hi))
+            })
+            .collect()
+    }
+
+    fn solve(&mut self, bounds: &NodeBounds) -> Result<Relaxed, SolveError> {
+        let mut b = self.b.clone();
+        for (&(_, hi_row, lo_row), &(lo, hi)) in self.integer_rows.iter().zip(bounds) {
+            if let Some(slot) = b.get_mut(hi_row) {
+                *slot = hi;
+            }
+            if let Some(slot) = b.get_mut(lo_row) {
+                *slot = -lo;
+            }
+        }
+        self.solver.update_b(&b).map_err(|e| SolveError::QpSetup {
+            reason: e.to_string(),
+        })?;
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        Ok(match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Relaxed::Solved {
+                bound: sol.obj_val.min(sol.obj_val_dual) + self.constant,
+                x: sol.x.clone(),
+            },
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Relaxed::Infeasible
+            }
+            _ => Relaxed::Failed,
+        })
+    }
+}
+
+/// The true objective of `x`: linear part plus squares.
+fn objective_of(model: &MilpModel, squares: &[Square], x: &[f64]) -> Option<f64> {
+    let linear = model.objective().eval(x)?;
+    squares.iter().try_fold(linear, |acc, s| {
+        s.expr.eval(x).map(|e| acc + s.weight * e * e)
+    })
+}
+
+/// The integer column with the most fractional value at `x`, if any is fractional.
+fn most_fractional(rows: &[(usize, usize, usize)], x: &[f64]) -> Option<(usize, f64)> {
+    rows.iter()
+        .enumerate()
+        .filter_map(|(k, &(j, _, _))| {
+            let v = *x.get(j)?;
+            let frac = (v - v.round()).abs();
+            (frac > INTEGRALITY_TOL).then_some((k, v, frac))
+        })
+        .max_by(|a, b| a.2.total_cmp(&b.2))
+        .map(|(k, v, _)| (k, v))
+}
+
+/// Bounds fixing every integer column at its rounded value in `x`, clamped to `bounds`.
+fn fixed_at(rows: &[(usize, usize, usize)], bounds: &NodeBounds, x: &[f64]) -> NodeBounds {
+    rows.iter()
+        .zip(bounds)
+        .map(|(&(j, _, _), &(lo, hi))| {
+            let v = x.get(j).map_or(lo, |v| v.round().clamp(lo, hi));
+            (v, v)
+        })
+        .collect()
+}
+
+/// Solves `min objective(model) + sum squares` over the rows, bounds and integrality of
+/// `model` by branch and bound (see the module docs).
+pub fn solve_miqp(
+    model: &MilpModel,
+    squares: &[Square],
+    opts: &MiqpOptions,
+) -> Result<MiqpSolution, SolveError> {
+    if model.sense() != Sense::Minimize {
+        return Err(SolveError::QpSetup {
+            reason: "a sum of squares can only be minimised".to_owned(),
+        });
+    }
+    let started = Instant::now();
+    let mut relax = Relaxation::new(model, squares)?;
+    let root = relax.root_bounds();
+    let mut incumbent: Option<(f64, Vec<f64>)> = None;
+    let mut qp_solves = 0;
+    let mut nodes = 0;
+    let done = |status, incumbent: Option<(f64, Vec<f64>)>, nodes, qp_solves| {
+        let (objective, values) = incumbent.map_or((None, None), |(o, v)| (Some(o), Some(v)));
+        Ok(MiqpSolution {
+            status,
+            objective,
+            values,
+            nodes,
+            qp_solves,
+        })
+    };
+    let offer = |x: Vec<f64>, incumbent: &mut Option<(f64, Vec<f64>)>| {
+        if let Some(obj) = objective_of(model, squares, &x)
+            && incumbent.as_ref().is_none_or(|(best, _)| obj < *best)
+        {
+            *incumbent = Some((obj, x));
+        }
+    };
+    if let Some(start) = &opts.start {
+        let fixed = fixed_at(&relax.integer_rows, &root, start);
+        qp_solves += 1;
+        if let Relaxed::Solved { x, .. } = relax.solve(&fixed)? {
+            offer(x, &mut incumbent);
+        }
+    }
+    let mut stack = vec![root];
+    while let Some(bounds) = stack.pop() {
+        if nodes >= opts.max_nodes
+            || opts
+                .time_limit_s
+                .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+        {
+            return done(SolveStatus::IterationLimit, incumbent, nodes, qp_solves);
+        }
+        nodes += 1;
+        qp_solves += 1;
+        let (bound, x) = match relax.solve(&bounds)? {
+            Relaxed::Solved { bound, x } => (bound, x),
+            Relaxed::Infeasible => continue,
+            Relaxed::Failed => return done(SolveStatus::Unknown, incumbent, nodes, qp_solves),
+        };
+        if let Some((best, _)) = &incumbent
+            && bound >= best - opts.gap * best.abs().max(1.0)
+        {
+            continue;
+        }
+        match most_fractional(&relax.integer_rows, &x) {
+            None => {
+                // Integral to the tolerance: polish with the integers fixed exactly, so no
+                // guarded row is off by big-M times the integrality error.
+                let fixed = fixed_at(&relax.integer_rows, &bounds, &x);
+                if fixed == bounds {
+                    offer(x, &mut incumbent);
+                } else {
+                    qp_solves += 1;
+                    match relax.solve(&fixed)? {
+                        Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
+                        Relaxed::Infeasible => {}
+                        Relaxed::Failed => {
+                            return done(SolveStatus::Unknown, incumbent, nodes, qp_solves);
+                        }
+                    }
+                }
+            }
+            Some((k, v)) => {
+                // Rounding heuristic. Interior-point relaxations sit at the centre of their
+                // optimal face, so a binary that does not affect the objective comes back
+                // fractional (`u = 23.7` leaves `b` anywhere in [0.9, 1]); rounding then
+                // often gives a solution at the node's bound, which closes the node at once.
+                let rounded = fixed_at(&relax.integer_rows, &bounds, &x);
+                qp_solves += 1;
+                if let Relaxed::Solved { x, .. } = relax.solve(&rounded)? {
+                    offer(x, &mut incumbent);
+                }
+                if let Some((best, _)) = &incumbent
+                    && bound >= best - opts.gap * best.abs().max(1.0)
+                {
+                    continue;
+                }
+                let Some(&(lo, hi)) = bounds.get(k) else {
+                    continue;
+                };
+                let (mut down, mut up) = (bounds.clone(), bounds);
+                if let Some(d) = down.get_mut(k) {
+                    *d = (lo, v.floor());
+                }
+                if let Some(u) = up.get_mut(k) {
+                    *u = (v.ceil(), hi);
+                }
+                // Depth first, nearer child first (pushed last).
+                if v - v.floor() < 0.5 {
+                    stack.push(up);
+                    stack.push(down);
+                } else {
+                    stack.push(down);
+                    stack.push(up);
+                }
+            }
+        }
+    }
+    let status = if incumbent.is_some() {
+        SolveStatus::Optimal
+    } else {
+        SolveStatus::Infeasible
+    };
+    done(status, incumbent, nodes, qp_solves)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::{Origin, VarId};
+
+    fn var(m: &mut MilpModel, name: &str, kind: VarKind, lo: f64, hi: f64) -> VarId {
+        m.add_var(name, kind, lo, hi, Origin::default())
+    }
+
+    /// `min (x - 2.6)^2` over `x = 3 b + y`, `b` binary, `y` in `[0, 0.5]`: the relaxation
+    /// puts `b` at 0.7; the optimum is `b = 1, y = 0`, objective 0.16.
+    #[test]
+    fn branches_to_the_integer_optimum() {
+        let mut m = MilpModel::new();
+        let x = var(&mut m, "x", VarKind::Continuous, -10.0, 10.0);
+        let b = var(&mut m, "b", VarKind::Binary, 0.0, 1.0);
+        let y = var(&mut m, "y", VarKind::Continuous, 0.0, 0.5);
+        let mut row = LinExpr::term(x, 1.0);
+        row.add_term(b, -3.0);
+        row.add_term(y, -1.0);
+        m.add_row("link", 0.0, row, 0.0, Origin::default());
+        let mut e = LinExpr::term(x, 1.0);
+        e.add_constant(-2.6);
+        let squares = [Square {
+            weight: 1.0,
+            expr: e,
+        }];
+        let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
+        assert_eq!(sol.status, SolveStatus::Optimal);
+        let v = sol.values.unwrap();
+        assert!((v[b.index()] - 1.0).abs() < 1e-9, "{v:?}");
+        assert!((sol.objective.unwrap() - 0.16).abs() < 1e-6);
+        assert!(sol.nodes >= 2, "the root relaxation is fractional");
+    }
+
+    #[test]
+    fn infeasible_when_every_leaf_is() {
+        // b binary, b in [0.2, 0.8] through a row: the relaxation is feasible, no leaf is.
+        let mut m = MilpModel::new();
+        let b = var(&mut m, "b", VarKind::Binary, 0.0, 1.0);
+        m.add_row("mid", 0.2, LinExpr::term(b, 1.0), 0.8, Origin::default());
+        let squares = [Square {
+            weight: 1.0,
+            expr: LinExpr::term(b, 1.0),
+        }];
+        let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
+        assert_eq!(sol.status, SolveStatus::Infeasible);
+        assert_eq!(sol.nodes, 3);
+    }
+}
