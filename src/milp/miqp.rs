@@ -11,7 +11,8 @@
 //!
 //! The search is complete (every node is explored or pruned by a bound or an infeasibility
 //! certificate), so `Optimal` means optimal within [`MiqpOptions::gap`] and Clarabel's
-//! tolerances, and `Infeasible` means every leaf is infeasible. A node limit or a relaxation
+//! tolerances (a relaxation counts only when Clarabel reports `Solved` at full tolerance), and
+//! `Infeasible` means every leaf is infeasible. A node limit or a relaxation
 //! Clarabel cannot solve ends the search with a limit status: callers fall back to another
 //! method rather than trust a partial answer.
 
@@ -108,10 +109,14 @@ enum Relaxed {
 
 fn settings() -> Result<DefaultSettings<f64>, SolveError> {
     // Data updates (the node bounds) need presolve off: it would drop rows with infinite
-    // right-hand sides and renumber the rest.
+    // right-hand sides and renumber the rest. Iterative refinement of the KKT solves is off:
+    // on these ~100-row systems it took 45% of the sweep's CPU time (measured: 1.28 s -> 0.73 s
+    // user for the 42-cell K-MPC sweep), and every relaxation still ended `Solved` at full
+    // tolerance; anything less is not trusted (see `Relaxation::solve`).
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
+        .iterative_refinement_enable(false)
         .max_threads(1)
         .build()
         .map_err(|e| SolveError::QpSetup {
@@ -254,13 +259,13 @@ impl Relaxation {
         self.solver.solve();
         let sol = &self.solver.solution;
         Ok(match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => Relaxed::Solved {
+            SolverStatus::Solved => Relaxed::Solved {
                 bound: sol.obj_val.min(sol.obj_val_dual) + self.constant,
                 x: sol.x.clone(),
             },
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                Relaxed::Infeasible
-            }
+            SolverStatus::PrimalInfeasible => Relaxed::Infeasible,
+            // `Almost*` statuses meet only Clarabel's reduced tolerances: not a bound to prune
+            // with, so the search gives up and the caller falls back.
             _ => Relaxed::Failed,
         })
     }

@@ -14,12 +14,13 @@ use crate::hir::{self, Role, SignalId, Spec};
 use crate::ir::{self, NodeKind, Program};
 use crate::koopman::Predictor;
 use crate::milp::{
-    self, EncodeOptions, LinExpr, MilpModel, Origin, SampleValue, SolveOptions, VarId, VarKind,
+    self, EncodeOptions, LinExpr, MilpModel, MiqpOptions, Origin, SampleValue, SolveOptions,
+    SolveStatus, VarId, VarKind,
 };
 use crate::plant::Plant;
 
 use super::binding::{Binding, bind};
-use super::config::{ExperimentConfig, InfeasibilityPolicy};
+use super::config::{ExactMethod, ExperimentConfig, InfeasibilityPolicy};
 use super::error::MpcError;
 use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
 use super::step::{Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
@@ -657,6 +658,40 @@ impl Controller<'_> {
             outputs,
             slack,
         })
+    }
+
+    /// Solves a linear-objective MILP of step `k` (the softened problem's phase 1): the
+    /// optimal column values if it has them, and the solver calls made. Branch and bound over
+    /// Clarabel LP relaxations when that is the configured method (HiGHS decides if it hits
+    /// a limit), else HiGHS.
+    fn solve_linear(
+        &self,
+        model: &MilpModel,
+        k: u32,
+    ) -> Result<(Option<Vec<f64>>, usize), MpcError> {
+        let failed = |e: milp::SolveError| MpcError::Solver {
+            step: k as usize,
+            message: e.to_string(),
+        };
+        let highs = self.solve_options();
+        let mut solves = 0;
+        if self.exp.config.solver.exact_method == ExactMethod::BranchAndBound {
+            let opts = MiqpOptions {
+                gap: self.exp.config.mpc.exact_tolerance,
+                time_limit_s: highs.time_limit_s,
+                ..MiqpOptions::default()
+            };
+            let sol = milp::solve_miqp(model, &[], &opts).map_err(failed)?;
+            solves = sol.qp_solves;
+            match sol.status {
+                SolveStatus::Optimal => return Ok((sol.values, solves)),
+                SolveStatus::Infeasible => return Ok((None, solves)),
+                _ => {}
+            }
+        }
+        let sol = milp::solve(model, &highs).map_err(failed)?;
+        let optimal = sol.is_optimal();
+        Ok((sol.values.filter(|_| optimal), solves + 1))
     }
 
     /// Adds the cost to the model of step `k` and solves it.

@@ -17,8 +17,6 @@ impl Controller<'_> {
     /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
     pub(super) fn soften(&mut self, k: u32, plan: bool) -> Result<(Softened, usize), MpcError> {
         let exp = self.exp;
-        let step = k as usize;
-        let opts = self.solve_options();
         let StepModel {
             mut model,
             u_cols,
@@ -33,14 +31,11 @@ impl Controller<'_> {
             return Ok((unknown, 0));
         };
         model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
-        let phase1 = milp::solve(&model, &opts).map_err(|e| MpcError::Solver {
-            step,
-            message: e.to_string(),
-        })?;
-        let Some(v) = phase1.value(future).filter(|_| phase1.is_optimal()) else {
-            return Ok((unknown, 1));
+        let (values, phase1_solves) = self.solve_linear(&model, k)?;
+        let Some((values, v)) = values.and_then(|x| Some((x.clone(), *x.get(future.index())?)))
+        else {
+            return Ok((unknown, phase1_solves));
         };
-        let values = phase1.values.unwrap_or_default();
         let explanation = self.explain(k, &values, &outputs, v);
         if !plan {
             return Ok((
@@ -48,7 +43,7 @@ impl Controller<'_> {
                     plan: None,
                     explanation,
                 },
-                1,
+                phase1_solves,
             ));
         }
         let hi = model.var(future).map_or(v, |var| var.hi);
@@ -57,7 +52,7 @@ impl Controller<'_> {
         let outcome = self.plan(&mut model, &outputs, &u_cols, k)?;
         Ok(match outcome {
             PlanOutcome::Solved(p) => {
-                let solves = p.solves + 1;
+                let solves = p.solves + phase1_solves;
                 (
                     Softened {
                         plan: Some((p, u_cols)),
@@ -71,7 +66,7 @@ impl Controller<'_> {
                     plan: None,
                     explanation,
                 },
-                solves + 1,
+                solves + phase1_solves,
             ),
         })
     }
