@@ -1,12 +1,9 @@
 //! Builds the AST from pest's parse tree (one declaration chunk → [`ast::Decl`]), and
 //! converts pest's errors into [`SyntaxError`]s. This is the only file that sees `Pair<Rule>`.
 
-use std::sync::LazyLock;
-
 use pest::Parser;
 use pest::error::{ErrorVariant, InputLocation};
-use pest::iterators::Pair;
-use pest::pratt_parser::{Assoc, Op, PrattParser};
+use pest::iterators::{Pair, Pairs};
 
 use super::KEYWORDS;
 use super::ast::{
@@ -22,50 +19,147 @@ use crate::span::Span;
 /// Later passes recurse over the tree; this keeps them within a small stack.
 pub(crate) const MAX_DEPTH: u32 = 128;
 
-/// Operator precedence, lowest first (the table in docs/language.md).
-static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
-    PrattParser::new()
-        .op(Op::infix(Rule::iff_op, Assoc::Left))
-        .op(Op::infix(Rule::implies_op, Assoc::Right))
-        .op(Op::infix(Rule::or_op, Assoc::Left))
-        .op(Op::infix(Rule::and_op, Assoc::Left))
-        .op(Op::infix(Rule::until_op, Assoc::Left)
-            | Op::infix(Rule::release_op, Assoc::Left)
-            | Op::infix(Rule::since_op, Assoc::Left))
-        .op(Op::prefix(Rule::not_op)
-            | Op::prefix(Rule::always_op)
-            | Op::prefix(Rule::eventually_op)
-            | Op::prefix(Rule::historically_op)
-            | Op::prefix(Rule::once_op))
-        .op(Op::infix(Rule::lt_op, Assoc::Left)
-            | Op::infix(Rule::le_op, Assoc::Left)
-            | Op::infix(Rule::gt_op, Assoc::Left)
-            | Op::infix(Rule::ge_op, Assoc::Left)
-            | Op::infix(Rule::eq_op, Assoc::Left))
-        .op(Op::infix(Rule::add_op, Assoc::Left) | Op::infix(Rule::sub_op, Assoc::Left))
-        .op(Op::infix(Rule::mul_op, Assoc::Left) | Op::infix(Rule::div_op, Assoc::Left))
-        .op(Op::prefix(Rule::neg_op))
-});
+/// Precedence levels, lowest first (the table in docs/language.md); the steps of ten and
+/// the binding rule are those of pest's `PrattParser`, which this replaces (the fast rules
+/// give several operators one rule, told apart by their text).
+const PREC_IFF: u32 = 10;
+const PREC_IMPLIES: u32 = 20;
+const PREC_OR: u32 = 30;
+const PREC_AND: u32 = 40;
+const PREC_TEMPORAL2: u32 = 50;
+const PREC_NOT: u32 = 60;
+const PREC_COMPARE: u32 = 70;
+const PREC_ADD: u32 = 80;
+const PREC_MUL: u32 = 90;
+const PREC_NEG: u32 = 100;
+
+/// An operator of the flat sequence in a `fast_expr`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Op {
+    Not,
+    Neg,
+    Temporal1,
+    Binary(BinOp),
+    Temporal2,
+}
+
+/// The operators without an interval.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum BinOp {
+    Iff,
+    Implies,
+    Or,
+    And,
+    Cmp(CmpOp),
+    Arith(ArithOp),
+}
+
+impl Op {
+    /// The operator a pair of the flat sequence is, if it is one.
+    fn of(pair: &Pair<'_, Rule>) -> Option<Op> {
+        Some(match pair.as_rule() {
+            Rule::fast_not => Op::Not,
+            Rule::fast_neg => Op::Neg,
+            Rule::fast_temporal1 => Op::Temporal1,
+            Rule::fast_temporal2 => Op::Temporal2,
+            Rule::fast_binop => Op::Binary(match pair.as_str() {
+                "<->" | "iff" => BinOp::Iff,
+                "->" | "implies" => BinOp::Implies,
+                "||" | "or" => BinOp::Or,
+                "&&" | "and" => BinOp::And,
+                "<" => BinOp::Cmp(CmpOp::Lt),
+                "<=" => BinOp::Cmp(CmpOp::Le),
+                ">" => BinOp::Cmp(CmpOp::Gt),
+                ">=" => BinOp::Cmp(CmpOp::Ge),
+                "==" => BinOp::Cmp(CmpOp::Eq),
+                "+" => BinOp::Arith(ArithOp::Add),
+                "-" => BinOp::Arith(ArithOp::Sub),
+                "*" => BinOp::Arith(ArithOp::Mul),
+                "/" => BinOp::Arith(ArithOp::Div),
+                _ => return None,
+            }),
+            _ => return None,
+        })
+    }
+
+    /// Binding power and, for infix operators, whether they associate to the right.
+    fn prec(self) -> (u32, bool) {
+        match self {
+            Op::Not | Op::Temporal1 => (PREC_NOT, false),
+            Op::Neg => (PREC_NEG, false),
+            Op::Temporal2 => (PREC_TEMPORAL2, false),
+            Op::Binary(b) => match b {
+                BinOp::Iff => (PREC_IFF, false),
+                BinOp::Implies => (PREC_IMPLIES, true),
+                BinOp::Or => (PREC_OR, false),
+                BinOp::And => (PREC_AND, false),
+                BinOp::Cmp(_) => (PREC_COMPARE, false),
+                BinOp::Arith(ArithOp::Add | ArithOp::Sub) => (PREC_ADD, false),
+                BinOp::Arith(ArithOp::Mul | ArithOp::Div) => (PREC_MUL, false),
+            },
+        }
+    }
+
+    fn is_prefix(self) -> bool {
+        matches!(self, Op::Not | Op::Neg | Op::Temporal1)
+    }
+
+    /// Whether the Pratt parser recurses once per occurrence (prefix operators and the
+    /// right-associative `->`).
+    fn recurses(self) -> bool {
+        self.is_prefix() || self == Op::Binary(BinOp::Implies)
+    }
+}
 
 /// A node and the depth of the tree below it.
 type Built = Result<(Expr, u32), SyntaxError>;
 
+/// The flat operator sequence of a `fast_expr`.
+type Seq<'i> = std::iter::Peekable<Pairs<'i, Rule>>;
+
+/// Parses whole chunks `text` (comments blanked) that start at byte `base` of the file
+/// with the fast rules, pushing each declaration or its builder error. `Err(())`, with
+/// nothing pushed, when pest rejects the text: the caller then parses chunk by chunk.
+pub(crate) fn parse_run(
+    text: &str,
+    base: usize,
+    decls: &mut Vec<Decl>,
+    errors: &mut Vec<SyntaxError>,
+) -> Result<(), ()> {
+    let ctx = Ctx { base };
+    let pairs = StlParser::parse(Rule::fast_decls, text).map_err(|_| ())?;
+    for pair in pairs {
+        if pair.as_rule() != Rule::EOI {
+            match ctx.decl(pair) {
+                Ok(d) => decls.push(d),
+                Err(e) => errors.push(e),
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Parses one declaration chunk `text` that starts at byte `base` of a file of `file_len`
-/// bytes. `Ok(None)` for a chunk with no declaration (only comments).
+/// bytes. `Ok(None)` for a chunk with no declaration (only comments). When the fast rules
+/// reject it, the diagnostic rules (`decl_chunk`) say why.
 pub(crate) fn parse_decl(
     text: &str,
     base: usize,
     file_len: usize,
 ) -> Result<Option<Decl>, SyntaxError> {
-    let ctx = Ctx { base };
-    let pairs = StlParser::parse(Rule::decl_chunk, text)
-        .map_err(|e| convert_error(&e, text, base, file_len))?;
-    for pair in pairs {
-        if pair.as_rule() != Rule::EOI {
-            return ctx.decl(pair).map(Some);
-        }
+    let mut decls = Vec::with_capacity(1);
+    let mut errors = Vec::new();
+    if parse_run(text, base, &mut decls, &mut errors).is_ok() {
+        return match errors.pop() {
+            Some(e) => Err(e),
+            None => Ok(decls.pop()),
+        };
     }
-    Ok(None)
+    match StlParser::parse(Rule::decl_chunk, text) {
+        Err(e) => Err(convert_error(&e, text, base, file_len)),
+        // The two rule sets accept the same language; this would be a grammar bug.
+        Ok(_) => Err(malformed(Span::new(base, base + text.len()))),
+    }
 }
 
 /// Parses a whole string as one literal (`1200 s`): the value and the unit text.
@@ -91,6 +185,11 @@ fn malformed(at: Span) -> SyntaxError {
     .into()
 }
 
+/// The next child, which the grammar promises.
+fn child<'i>(inner: &mut Pairs<'i, Rule>, at: Span) -> Result<Pair<'i, Rule>, SyntaxError> {
+    inner.next().ok_or_else(|| malformed(at))
+}
+
 impl Ctx {
     fn span(&self, pair: &Pair<'_, Rule>) -> Span {
         let s = pair.as_span();
@@ -114,114 +213,147 @@ impl Ctx {
         })
     }
 
+    /// A declaration: its keyword, then the parts in source order (errors are reported for
+    /// the first part that has one).
     fn decl(&self, pair: Pair<'_, Rule>) -> Result<Decl, SyntaxError> {
         let span = self.span(&pair);
         let rule = pair.as_rule();
-        let mut role = None;
-        let mut name = None;
-        let mut unit = None;
-        let mut range = None;
-        let mut body = None;
-        for p in pair.into_inner() {
-            match p.as_rule() {
-                Rule::role => role = p.into_inner().next().map(|k| k.as_rule()),
-                Rule::ident => name = Some(self.ident(&p, "a name")?),
-                Rule::unit_annot => {
-                    unit = p
-                        .into_inner()
-                        .find(|u| u.as_rule() == Rule::unit)
-                        .map(|u| UnitName {
-                            span: self.span(&u),
-                        });
-                }
-                Rule::range => {
-                    let mut exprs = p.into_inner().filter(|e| e.as_rule() == Rule::expr);
-                    let (Some(lo), Some(hi)) = (exprs.next(), exprs.next()) else {
-                        return Err(malformed(span));
-                    };
-                    range = Some((self.expr(lo)?.0, self.expr(hi)?.0));
-                }
-                Rule::expr => body = Some(self.expr(p)?.0),
-                _ => {}
-            }
+        let mut inner = pair.into_inner();
+        let keyword = child(&mut inner, span)?.as_rule();
+        if rule == Rule::fast_period {
+            let body = self.expr(child(&mut inner, span)?)?.0;
+            return Ok(Decl {
+                kind: DeclKind::Period(body),
+                span,
+            });
         }
-        let kind = match (rule, name, body) {
-            (Rule::period_decl, _, Some(e)) => DeclKind::Period(e),
-            (Rule::signal_decl, Some(name), _) => DeclKind::Signal {
-                role: match role {
-                    Some(Rule::kw_input) => Role::Input,
-                    Some(Rule::kw_output) => Role::Output,
-                    Some(Rule::kw_state) => Role::State,
-                    Some(Rule::kw_disturbance) => Role::Disturbance,
+        let name = self.ident(&child(&mut inner, span)?, "a name")?;
+        let kind = match rule {
+            Rule::fast_signal => {
+                let role = match keyword {
+                    Rule::kw_input => Role::Input,
+                    Rule::kw_output => Role::Output,
+                    Rule::kw_state => Role::State,
+                    Rule::kw_disturbance => Role::Disturbance,
                     _ => return Err(malformed(span)),
-                },
+                };
+                let mut unit = None;
+                let mut range = None;
+                while let Some(p) = inner.next() {
+                    match p.as_rule() {
+                        Rule::fast_unit => {
+                            unit = Some(UnitName {
+                                span: self.span(&p),
+                            });
+                        }
+                        Rule::kw_in => {
+                            let lo = self.expr(child(&mut inner, span)?)?.0;
+                            let hi = self.expr(child(&mut inner, span)?)?.0;
+                            range = Some((lo, hi));
+                        }
+                        _ => return Err(malformed(span)),
+                    }
+                }
+                DeclKind::Signal {
+                    role,
+                    name,
+                    unit,
+                    range,
+                }
+            }
+            Rule::fast_value => {
+                let mut p = child(&mut inner, span)?;
+                let mut unit = None;
+                if p.as_rule() == Rule::fast_unit {
+                    unit = Some(UnitName {
+                        span: self.span(&p),
+                    });
+                    p = child(&mut inner, span)?;
+                }
+                DeclKind::Value {
+                    overridable: keyword == Rule::kw_param,
+                    name,
+                    unit,
+                    value: self.expr(p)?.0,
+                }
+            }
+            Rule::fast_let => DeclKind::Let {
                 name,
-                unit,
-                range,
+                body: self.expr(child(&mut inner, span)?)?.0,
             },
-            (Rule::param_decl | Rule::const_decl, Some(name), Some(value)) => DeclKind::Value {
-                overridable: rule == Rule::param_decl,
+            Rule::fast_spec => DeclKind::Spec {
                 name,
-                unit,
-                value,
+                body: self.expr(child(&mut inner, span)?)?.0,
             },
-            (Rule::let_decl, Some(name), Some(body)) => DeclKind::Let { name, body },
-            (Rule::spec_decl, Some(name), Some(body)) => DeclKind::Spec { name, body },
             _ => return Err(malformed(span)),
         };
         Ok(Decl { kind, span })
     }
 
-    /// An `expr` pair: a flat operator sequence, given structure by the Pratt parser.
+    /// A `fast_expr` pair: a flat operator sequence, given structure by precedence.
     fn expr(&self, pair: Pair<'_, Rule>) -> Built {
         let span = self.span(&pair);
-        // The Pratt parser recurses once per prefix operator and per right-associative
-        // `->`; bound that before running it.
-        // Each such operator takes at least one byte, so short expressions need no count.
-        let short = span.len() <= MAX_DEPTH as usize;
-        let recursive_ops = if short {
-            0
-        } else {
-            pair.clone()
-                .into_inner()
-                .filter(|p| {
-                    matches!(
-                        p.as_rule(),
-                        Rule::not_op
-                            | Rule::neg_op
-                            | Rule::always_op
-                            | Rule::eventually_op
-                            | Rule::historically_op
-                            | Rule::once_op
-                            | Rule::implies_op
-                    )
-                })
-                .count()
-        };
-        if recursive_ops > MAX_DEPTH as usize {
-            return Err(too_deep(span));
+        let inner = pair.into_inner();
+        // Parsing recurses once per prefix operator and per right-associative `->`; bound
+        // that before running it. Each such operator takes at least one byte, so short
+        // expressions need no count.
+        if span.len() > MAX_DEPTH as usize {
+            let recursive_ops = inner
+                .clone()
+                .filter(|p| Op::of(p).is_some_and(Op::recurses))
+                .count();
+            if recursive_ops > MAX_DEPTH as usize {
+                return Err(too_deep(span));
+            }
         }
-        let mut inner = pair.clone().into_inner();
-        if let (Some(only), None) = (inner.next(), inner.next()) {
-            // A lone operand (most interval bounds): no operators to order, and the Pratt
-            // parser's boxed closures would cost more than the operand itself.
+        if inner.len() == 1 {
+            // A lone operand (most interval bounds): nothing to order.
+            let only = inner.peek().ok_or_else(|| malformed(span))?;
             return self.primary(only);
         }
-        let built = PRATT
-            .map_primary(|p| self.primary(p))
-            .map_prefix(|op, rhs| self.prefix(op, rhs?))
-            .map_infix(|lhs, op, rhs| self.infix(lhs?, op, rhs?))
-            .parse(pair.into_inner())?;
+        let mut seq = inner.peekable();
+        let built = self.climb(&mut seq, 0, span)?;
         if built.1 > MAX_DEPTH {
             return Err(too_deep(span));
         }
         Ok(built)
     }
 
+    /// Pratt parsing of `seq` down to binding power `rbp` (pest's `PrattParser::expr`).
+    fn climb(&self, seq: &mut Seq<'_>, rbp: u32, at: Span) -> Built {
+        let first = seq.next().ok_or_else(|| malformed(at))?;
+        let mut lhs = match Op::of(&first) {
+            Some(op) if op.is_prefix() => {
+                let rhs = self.climb(seq, op.prec().0 - 1, at)?;
+                self.prefix(first, op, rhs)?
+            }
+            Some(_) => return Err(malformed(at)),
+            None => self.primary(first)?,
+        };
+        loop {
+            let lbp = match seq.peek() {
+                None => 0,
+                Some(p) => Op::of(p).ok_or_else(|| malformed(at))?.prec().0,
+            };
+            if rbp >= lbp {
+                break;
+            }
+            let op_pair = seq.next().ok_or_else(|| malformed(at))?;
+            let op = Op::of(&op_pair).ok_or_else(|| malformed(at))?;
+            let (prec, right) = op.prec();
+            if op.is_prefix() {
+                return Err(malformed(at));
+            }
+            let rhs = self.climb(seq, if right { prec - 1 } else { prec }, at)?;
+            lhs = self.infix(lhs, op_pair, op, rhs)?;
+        }
+        Ok(lhs)
+    }
+
     fn primary(&self, pair: Pair<'_, Rule>) -> Built {
         let span = self.span(&pair);
         let kind = match pair.as_rule() {
-            Rule::literal => {
+            Rule::fast_literal => {
                 let mut inner = pair.into_inner();
                 let digits = inner.next().ok_or_else(|| malformed(span))?;
                 let text = digits.as_str();
@@ -241,16 +373,13 @@ impl Ctx {
                     }),
                 }
             }
-            Rule::ident => match pair.as_str() {
+            Rule::fast_ident => match pair.as_str() {
                 "true" => ExprKind::Bool(true),
                 "false" => ExprKind::Bool(false),
                 _ => ExprKind::Name(self.ident(&pair, "an expression")?),
             },
-            Rule::paren => {
-                let inner = pair
-                    .into_inner()
-                    .find(|p| p.as_rule() == Rule::expr)
-                    .ok_or_else(|| malformed(span))?;
+            Rule::fast_paren => {
+                let inner = pair.into_inner().next().ok_or_else(|| malformed(span))?;
                 let (e, d) = self.expr(inner)?;
                 return Ok((
                     Expr {
@@ -265,47 +394,45 @@ impl Ctx {
         Ok((Expr { kind, span }, 1))
     }
 
-    fn interval(&self, op: Pair<'_, Rule>) -> Result<(Interval, u32), SyntaxError> {
+    /// The interval of a temporal operator pair (keyword, then `fast_interval`), and the
+    /// keyword's first letter.
+    fn interval(&self, op: Pair<'_, Rule>) -> Result<(Interval, u32, u8), SyntaxError> {
         let at = self.span(&op);
-        let pair = op
-            .into_inner()
-            .find(|p| p.as_rule() == Rule::interval)
-            .ok_or_else(|| malformed(at))?;
+        let mut inner = op.into_inner();
+        let keyword = child(&mut inner, at)?.as_str().bytes().next().unwrap_or(0);
+        let pair = child(&mut inner, at)?;
         let span = self.span(&pair);
-        let mut bounds = pair.into_inner().filter(|p| p.as_rule() == Rule::bound);
-        let (Some(lo), Some(hi)) = (bounds.next(), bounds.next()) else {
-            return Err(malformed(span));
-        };
+        let mut bounds = pair.into_inner();
+        let lo = child(&mut bounds, span)?;
+        let hi = child(&mut bounds, span)?;
         let (lo, d1) = self.bound(lo)?;
         let (hi, d2) = self.bound(hi)?;
-        Ok((Interval { lo, hi, span }, d1.max(d2)))
+        Ok((Interval { lo, hi, span }, d1.max(d2), keyword))
     }
 
     fn bound(&self, pair: Pair<'_, Rule>) -> Result<(BoundExpr, u32), SyntaxError> {
-        let span = self.span(&pair);
-        let inner = pair.into_inner().next().ok_or_else(|| malformed(span))?;
-        match inner.as_rule() {
-            Rule::kw_end => Ok((BoundExpr::End(self.span(&inner)), 1)),
-            Rule::expr => self.expr(inner).map(|(e, d)| (BoundExpr::Expr(e), d)),
-            _ => Err(malformed(span)),
+        match pair.as_rule() {
+            Rule::kw_end => Ok((BoundExpr::End(self.span(&pair)), 1)),
+            Rule::fast_expr => self.expr(pair).map(|(e, d)| (BoundExpr::Expr(e), d)),
+            _ => Err(malformed(self.span(&pair))),
         }
     }
 
-    fn prefix(&self, op: Pair<'_, Rule>, (body, depth): (Expr, u32)) -> Built {
-        let span = self.span(&op).merge(body.span);
+    fn prefix(&self, op_pair: Pair<'_, Rule>, op: Op, (body, depth): (Expr, u32)) -> Built {
+        let span = self.span(&op_pair).merge(body.span);
         let body = Box::new(body);
-        let (kind, depth) = match op.as_rule() {
-            Rule::not_op => (ExprKind::Not(body), depth),
-            Rule::neg_op => (ExprKind::Neg(body), depth),
-            rule => {
-                let op1 = match rule {
-                    Rule::always_op => Temporal1::Always,
-                    Rule::eventually_op => Temporal1::Eventually,
-                    Rule::historically_op => Temporal1::Historically,
-                    Rule::once_op => Temporal1::Once,
+        let (kind, depth) = match op {
+            Op::Not => (ExprKind::Not(body), depth),
+            Op::Neg => (ExprKind::Neg(body), depth),
+            _ => {
+                let (interval, d, keyword) = self.interval(op_pair)?;
+                let op1 = match keyword {
+                    b'a' => Temporal1::Always,
+                    b'e' => Temporal1::Eventually,
+                    b'h' => Temporal1::Historically,
+                    b'o' => Temporal1::Once,
                     _ => return Err(malformed(span)),
                 };
-                let (interval, d) = self.interval(op)?;
                 (
                     ExprKind::Temporal1 {
                         op: op1,
@@ -319,20 +446,19 @@ impl Ctx {
         Ok((Expr { kind, span }, depth + 1))
     }
 
-    fn infix(&self, (lhs, dl): (Expr, u32), op: Pair<'_, Rule>, (rhs, dr): (Expr, u32)) -> Built {
+    fn infix(
+        &self,
+        (lhs, dl): (Expr, u32),
+        op_pair: Pair<'_, Rule>,
+        op: Op,
+        (rhs, dr): (Expr, u32),
+    ) -> Built {
         let span = lhs.span.merge(rhs.span);
         let depth = dl.max(dr + 1);
-        let kind = match op.as_rule() {
-            Rule::add_op => arith_chain(lhs, ArithOp::Add, rhs),
-            Rule::sub_op => arith_chain(lhs, ArithOp::Sub, rhs),
-            Rule::mul_op => arith_chain(lhs, ArithOp::Mul, rhs),
-            Rule::div_op => arith_chain(lhs, ArithOp::Div, rhs),
-            Rule::lt_op => compare(lhs, CmpOp::Lt, rhs),
-            Rule::le_op => compare(lhs, CmpOp::Le, rhs),
-            Rule::gt_op => compare(lhs, CmpOp::Gt, rhs),
-            Rule::ge_op => compare(lhs, CmpOp::Ge, rhs),
-            Rule::eq_op => compare(lhs, CmpOp::Eq, rhs),
-            Rule::and_op => match lhs.kind {
+        let kind = match op {
+            Op::Binary(BinOp::Arith(aop)) => arith_chain(lhs, aop, rhs),
+            Op::Binary(BinOp::Cmp(cop)) => compare(lhs, cop, rhs),
+            Op::Binary(BinOp::And) => match lhs.kind {
                 ExprKind::And(mut v) => {
                     v.push(rhs);
                     ExprKind::And(v)
@@ -345,7 +471,7 @@ impl Ctx {
                     rhs,
                 ]),
             },
-            Rule::or_op => match lhs.kind {
+            Op::Binary(BinOp::Or) => match lhs.kind {
                 ExprKind::Or(mut v) => {
                     v.push(rhs);
                     ExprKind::Or(v)
@@ -358,15 +484,16 @@ impl Ctx {
                     rhs,
                 ]),
             },
-            Rule::implies_op => ExprKind::Implies(Box::new(lhs), Box::new(rhs)),
-            Rule::iff_op => ExprKind::Iff(Box::new(lhs), Box::new(rhs)),
-            rule @ (Rule::until_op | Rule::release_op | Rule::since_op) => {
-                let op2 = match rule {
-                    Rule::until_op => Temporal2::Until,
-                    Rule::release_op => Temporal2::Release,
-                    _ => Temporal2::Since,
+            Op::Binary(BinOp::Implies) => ExprKind::Implies(Box::new(lhs), Box::new(rhs)),
+            Op::Binary(BinOp::Iff) => ExprKind::Iff(Box::new(lhs), Box::new(rhs)),
+            Op::Temporal2 => {
+                let (interval, d, keyword) = self.interval(op_pair)?;
+                let op2 = match keyword {
+                    b'u' => Temporal2::Until,
+                    b'r' => Temporal2::Release,
+                    b's' => Temporal2::Since,
+                    _ => return Err(malformed(span)),
                 };
-                let (interval, d) = self.interval(op)?;
                 return Ok((
                     Expr {
                         kind: ExprKind::Temporal2 {
@@ -380,7 +507,7 @@ impl Ctx {
                     depth.max(d + 1),
                 ));
             }
-            _ => return Err(malformed(span)),
+            Op::Not | Op::Neg | Op::Temporal1 => return Err(malformed(span)),
         };
         Ok((Expr { kind, span }, depth))
     }
@@ -538,5 +665,238 @@ fn hint(token: &str, before: &str, expected: &str) -> Option<String> {
                 .to_owned(),
         ),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use pest::Parser;
+    use proptest::prelude::*;
+
+    use super::{Rule, StlParser};
+
+    /// Pieces of declarations, including near misses (`andx`, `3e`, `<-`, `°`).
+    const PIECES: &[&str] = &[
+        "period",
+        "input",
+        "output",
+        "state",
+        "disturbance",
+        "param",
+        "const",
+        "let",
+        "spec",
+        "in",
+        "end",
+        "true",
+        "false",
+        "always",
+        "eventually",
+        "historically",
+        "once",
+        "until",
+        "release",
+        "since",
+        "not",
+        "and",
+        "or",
+        "implies",
+        "iff",
+        "x",
+        "_y2",
+        "s",
+        "kW",
+        "°C",
+        "°",
+        "e",
+        "E",
+        "0",
+        "12",
+        "1.5",
+        ".5",
+        "1.",
+        "3e2",
+        "1e-3",
+        "2E+1",
+        "3e",
+        "=",
+        "==",
+        "<",
+        "<=",
+        "<-",
+        "<->",
+        "->",
+        "-",
+        ">",
+        ">=",
+        "+",
+        "*",
+        "/",
+        "!",
+        "!=",
+        "&&",
+        "&",
+        "||",
+        "|",
+        "(",
+        ")",
+        "[",
+        "]",
+        ",",
+        ":",
+        ";",
+        "\u{feff}",
+        "é",
+        "\t",
+        "\n",
+    ];
+
+    fn chunk() -> impl Strategy<Value = String> {
+        prop::collection::vec(
+            (
+                prop::sample::select(PIECES),
+                prop::sample::select(&["", " ", "  "][..]),
+            ),
+            0..24,
+        )
+        .prop_map(|ps| {
+            // One chunk: everything up to the first `;`.
+            let text: String = ps.into_iter().flat_map(|(p, s)| [p, s]).collect();
+            match text.find(';') {
+                Some(i) => text.get(..=i).unwrap_or_default().to_owned(),
+                None => text,
+            }
+        })
+    }
+
+    /// A spacing: none (to probe keyword boundaries), a space, or a newline.
+    fn gap() -> impl Strategy<Value = &'static str> {
+        prop::sample::select(&["", " ", " ", "\n"][..])
+    }
+
+    /// A well-formed expression, spaced at random.
+    fn expr() -> impl Strategy<Value = String> {
+        let atom = prop_oneof![
+            prop::sample::select(&["x", "y_1", "true", "end", "and", "t", "e"][..])
+                .prop_map(str::to_owned),
+            (
+                prop::sample::select(&["0", "1.5", ".5", "2.", "3e2", "1E-3", "3e"][..]),
+                gap(),
+                prop::sample::select(&["", "s", "kW", "°C", "min", "in", "e", "and", "not"][..])
+            )
+                .prop_map(|(n, g, u)| format!("{n}{g}{u}")),
+        ];
+        atom.prop_recursive(4, 24, 3, |inner| {
+            let bound = prop_oneof![Just("end".to_owned()), inner.clone()];
+            prop_oneof![
+                (
+                    prop::sample::select(&["!", "not", "-"][..]),
+                    gap(),
+                    inner.clone()
+                )
+                    .prop_map(|(o, g, e)| format!("{o}{g}{e}")),
+                (
+                    inner.clone(),
+                    gap(),
+                    prop::sample::select(
+                        &[
+                            "&&", "and", "||", "or", "->", "implies", "<->", "iff", "<", "<=", ">",
+                            ">=", "==", "+", "-", "*", "/", "<-",
+                        ][..]
+                    ),
+                    gap(),
+                    inner.clone()
+                )
+                    .prop_map(|(a, g, o, h, b)| format!("{a}{g}{o}{h}{b}")),
+                (gap(), inner.clone(), gap()).prop_map(|(g, e, h)| format!("({g}{e}{h})")),
+                (
+                    prop::sample::select(&["always", "eventually", "historically", "once"][..]),
+                    gap(),
+                    bound.clone(),
+                    gap(),
+                    bound.clone(),
+                    gap(),
+                    inner.clone()
+                )
+                    .prop_map(|(o, g, a, h, b, k, e)| format!("{o}{g}[{a},{h}{b}]{k}{e}")),
+                (
+                    inner.clone(),
+                    gap(),
+                    prop::sample::select(&["until", "release", "since"][..]),
+                    bound.clone(),
+                    gap(),
+                    bound,
+                    gap(),
+                    inner
+                )
+                    .prop_map(|(l, g, o, a, h, b, k, r)| format!("{l}{g}{o}[{a},{h}{b}]{k}{r}")),
+            ]
+        })
+    }
+
+    /// A declaration around an expression, then up to two random edits.
+    fn near_valid() -> impl Strategy<Value = String> {
+        let head = prop::sample::select(
+            &[
+                "spec a = ",
+                "let b=",
+                "period ",
+                "input u : kW in [",
+                "output v in [",
+                "state w",
+                "disturbance d : °C",
+                "param p : s = ",
+                "const c = ",
+                "letx = ",
+                "spec = ",
+                "let end = ",
+            ][..],
+        );
+        let edit = (
+            any::<prop::sample::Index>(),
+            prop::sample::select(PIECES),
+            0u8..3,
+        );
+        (head, expr(), expr(), prop::collection::vec(edit, 0..3)).prop_map(|(h, a, b, edits)| {
+            let mut text = if h.ends_with('[') {
+                format!("{h}{a}, {b}];")
+            } else {
+                format!("{h}{a};")
+            };
+            for (at, piece, kind) in edits {
+                let chars: Vec<char> = text.chars().collect();
+                let i = at.index(chars.len() + 1);
+                let (pre, post): (String, String) = (
+                    chars.iter().take(i).collect(),
+                    chars.iter().skip(i + usize::from(kind == 1)).collect(),
+                );
+                text = if kind == 2 {
+                    format!("{pre}{post}")
+                } else {
+                    format!("{pre}{piece}{post}")
+                };
+            }
+            // One chunk: everything up to the first `;`.
+            match text.find(';') {
+                Some(i) => text.get(..=i).unwrap_or_default().to_owned(),
+                None => text,
+            }
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: if std::env::var_os("STLC_LONG").is_some() { 1_000_000 } else { 2000 },
+            failure_persistence: None,
+            .. ProptestConfig::default()
+        })]
+
+        /// The fast rules accept a chunk exactly when the diagnostic rules do.
+        #[test]
+        fn fast_rules_accept_what_diagnostic_rules_accept(text in prop_oneof![1 => chunk(), 4 => near_valid()]) {
+            let fast = StlParser::parse(Rule::fast_decls, &text).is_ok();
+            let slow = StlParser::parse(Rule::decl_chunk, &text).is_ok();
+            prop_assert_eq!(fast, slow, "{:?}", text);
+        }
     }
 }

@@ -88,5 +88,30 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         Rule::lbracket => "`[`",
         Rule::rbracket => "`]`",
         Rule::rparen => "`)`",
+        // The fast rules' errors are never shown (see `grammar/stl.pest`); named as their
+        // diagnostic counterparts all the same.
+        Rule::fast_decls
+        | Rule::fast_decl
+        | Rule::fast_spec
+        | Rule::fast_let
+        | Rule::fast_signal
+        | Rule::fast_value
+        | Rule::fast_period => "a declaration",
+        Rule::fast_ident | Rule::fast_ident_char => "a name",
+        Rule::fast_unit => "a unit",
+        Rule::fast_number | Rule::fast_literal => "a number",
+        Rule::fast_expr
+        | Rule::fast_prefix
+        | Rule::fast_not
+        | Rule::fast_neg
+        | Rule::fast_temporal1
+        | Rule::fast_t1_kw
+        | Rule::fast_primary
+        | Rule::fast_paren
+        | Rule::fast_bound => "an expression",
+        Rule::fast_infix | Rule::fast_binop | Rule::fast_temporal2 | Rule::fast_t2_kw => {
+            "an operator"
+        }
+        Rule::fast_interval => "an interval `[a, b]`",
     }
 }

@@ -56,7 +56,16 @@ pub struct Parsed {
     pub(crate) comments: Vec<split::Comment>,
 }
 
+/// Source bytes parsed per call of the fast rules: enough that pest's set-up per call is
+/// amortised, few enough that its token queue (some 25 bytes per source byte) stays small
+/// and short-lived.
+const RUN_BYTES: usize = 64 * 1024;
+
 /// Parses a source file, recovering at declaration boundaries.
+///
+/// Runs of whole declarations are parsed in one pest call each; a run with a syntax error
+/// is parsed again declaration by declaration, so that every error is reported and the
+/// valid declarations around it are kept.
 pub fn parse(src: &Source) -> Parsed {
     let text: &str = &src.text;
     if u32::try_from(text.len()).is_err() {
@@ -70,33 +79,40 @@ pub fn parse(src: &Source) -> Parsed {
     let mut errors = split.errors;
     let mut decls = Vec::with_capacity(split.chunks.len());
     let mut comments = split.comments.iter().peekable();
-    for chunk in split.chunks.iter().filter(|c| c.has_code && !c.too_deep) {
-        let (start, end) = (chunk.span.start as usize, chunk.span.end as usize);
-        let Some(chunk_text) = text.get(start..end) else {
+    let parsed = |c: &split::Chunk| c.has_code && !c.too_deep;
+    let mut rest = split.chunks.as_slice();
+    while let Some((first, _)) = rest.split_first() {
+        if !parsed(first) {
+            rest = rest.get(1..).unwrap_or_default();
+            continue;
+        }
+        // INVARIANT: chunks are contiguous (each starts where the previous one ends).
+        let start = first.span.start as usize;
+        let len = rest
+            .iter()
+            .take_while(|c| parsed(c))
+            .enumerate()
+            .take_while(|&(k, c)| k == 0 || (c.span.end as usize) - start <= RUN_BYTES)
+            .count();
+        let (run, after) = rest.split_at(len);
+        rest = after;
+        let end = run.last().map_or(start, |c| c.span.end as usize);
+        let Some(run_text) = blank_comments(text, start, end, &mut comments) else {
             continue;
         };
-        // Comments are replaced by spaces of the same length, so offsets stay valid.
-        while comments
-            .next_if(|c| (c.span.end as usize) <= start)
-            .is_some()
-        {}
-        let mut blanked: Option<Vec<u8>> = None;
-        while let Some(c) = comments.next_if(|c| (c.span.start as usize) < end) {
-            let buf = blanked.get_or_insert_with(|| chunk_text.as_bytes().to_vec());
-            let (a, b) = (
-                c.span.start as usize - start,
-                (c.span.end as usize).min(end) - start,
-            );
-            if let Some(bytes) = buf.get_mut(a..b) {
-                bytes.fill(b' ');
-            }
+        if build::parse_run(&run_text, start, &mut decls, &mut errors).is_ok() {
+            continue;
         }
-        let owned = blanked.and_then(|b| String::from_utf8(b).ok());
-        let chunk_text = owned.as_deref().unwrap_or(chunk_text);
-        match build::parse_decl(chunk_text, start, text.len()) {
-            Ok(Some(decl)) => decls.push(decl),
-            Ok(None) => {}
-            Err(e) => errors.push(e),
+        for chunk in run {
+            let (a, b) = (chunk.span.start as usize, chunk.span.end as usize);
+            let Some(chunk_text) = run_text.get(a - start..b - start) else {
+                continue;
+            };
+            match build::parse_decl(chunk_text, a, text.len()) {
+                Ok(Some(decl)) => decls.push(decl),
+                Ok(None) => {}
+                Err(e) => errors.push(e),
+            }
         }
     }
     errors.sort_by_key(error_start);
@@ -105,6 +121,37 @@ pub fn parse(src: &Source) -> Parsed {
         errors,
         comments: split.comments,
     }
+}
+
+/// `text[start..end]` with the comments in it replaced by spaces of the same length (so
+/// offsets stay valid); `comments` is advanced past them.
+fn blank_comments<'t>(
+    text: &'t str,
+    start: usize,
+    end: usize,
+    comments: &mut std::iter::Peekable<std::slice::Iter<'_, split::Comment>>,
+) -> Option<std::borrow::Cow<'t, str>> {
+    let run = text.get(start..end)?;
+    while comments
+        .next_if(|c| (c.span.end as usize) <= start)
+        .is_some()
+    {}
+    let mut blanked: Option<Vec<u8>> = None;
+    while let Some(c) = comments.next_if(|c| (c.span.start as usize) < end) {
+        let buf = blanked.get_or_insert_with(|| run.as_bytes().to_vec());
+        let (a, b) = (
+            (c.span.start as usize).saturating_sub(start),
+            (c.span.end as usize).min(end).saturating_sub(start),
+        );
+        if let Some(bytes) = buf.get_mut(a..b) {
+            bytes.fill(b' ');
+        }
+    }
+    // Comments start and end at character boundaries, so the blanked text is UTF-8.
+    Some(match blanked.map(String::from_utf8) {
+        Some(Ok(owned)) => std::borrow::Cow::Owned(owned),
+        None | Some(Err(_)) => std::borrow::Cow::Borrowed(run),
+    })
 }
 
 fn error_start(e: &SyntaxError) -> u32 {
