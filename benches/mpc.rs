@@ -1,21 +1,27 @@
 //! MPC benchmarks: the paper's 20-step closed loop (policy soften), and the same setup with
 //! policy stop (steps 0-4, ending at the infeasible step 4 with its explanation: the per-step
-//! cost of the transient), for the exact (outer approximation) and l1 costs, with the Koopman
-//! and the linearized predictors.
+//! cost of the transient), for the exact and l1 costs, each by branch and bound over Clarabel
+//! relaxations (the default) and by HiGHS MILPs (the exact cost by tangent cuts): the HiGHS
+//! runs are the baseline of the same run. Koopman and linearized predictors.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use stlc::check::{CheckOptions, check_source};
 use stlc::mpc::setup::{self, PredictorChoice};
-use stlc::mpc::{CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy};
+use stlc::mpc::{CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
 use stlc::span::Source;
 
-fn experiment(choice: &PredictorChoice, cost: CostKind, policy: InfeasibilityPolicy) -> Experiment {
+fn experiment(
+    choice: &PredictorChoice,
+    (cost, backend): (CostKind, SolverBackend),
+    policy: InfeasibilityPolicy,
+) -> Experiment {
     let src = Source::new("warm_water.stl", include_str!("../specs/warm_water.stl"));
     let spec = check_source(&src, &CheckOptions::default()).spec.unwrap();
     let mut config = ExperimentConfig::default();
     config.mpc.cost = cost;
     config.mpc.policy = policy;
+    config.solver.backend = backend;
     let plant = setup::load_plant(&config).unwrap();
     let (predictor, _) = setup::predictor_for(choice, &plant, &config, spec.period_s).unwrap();
     Experiment::new(spec, plant, predictor, config).unwrap()
@@ -28,7 +34,15 @@ fn bench(c: &mut Criterion) {
         ("koopman", PredictorChoice::Configured),
         ("linear", PredictorChoice::Linearized),
     ] {
-        for (cname, cost) in [("exact", CostKind::Exact), ("l1", CostKind::L1)] {
+        for (cname, cost) in [
+            (
+                "exact/bnb",
+                (CostKind::Exact, SolverBackend::BranchAndBound),
+            ),
+            ("exact/highs", (CostKind::Exact, SolverBackend::Highs)),
+            ("l1/bnb", (CostKind::L1, SolverBackend::BranchAndBound)),
+            ("l1/highs", (CostKind::L1, SolverBackend::Highs)),
+        ] {
             let stop = experiment(&choice, cost, InfeasibilityPolicy::Stop);
             g.bench_function(format!("until_infeasible/{name}/{cname}"), |b| {
                 b.iter(|| stop.run(vec![15.0; 6]).unwrap())

@@ -12,7 +12,8 @@ use stlc::mpc::setup;
 use stlc::mpc::summary::summarize;
 use stlc::mpc::verify::verify;
 use stlc::mpc::{
-    Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, StepStatus, Termination,
+    Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, SolverBackend, StepStatus,
+    Termination,
 };
 use stlc::plant::Plant;
 use stlc::span::Source;
@@ -122,6 +123,49 @@ fn paper_setup_full_k() {
     let config = ExperimentConfig::default();
     let p = setup::fit_default_koopman(&plant(), &config).unwrap();
     run_paper(&p, config);
+}
+
+/// The two backends (branch and bound over Clarabel QPs; HiGHS MILPs with tangent cuts)
+/// are independent implementations of the same optimum: on the paper's setup they must apply
+/// the same inputs and reach the same J at every step, to the exact-cost tolerance.
+#[test]
+fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
+    let spec = spec_with(WARM_WATER, &[]);
+    let run = |backend: SolverBackend| {
+        let mut config = config();
+        config.solver.backend = backend;
+        let exp = Experiment::new(spec.clone(), plant(), koopman().clone(), config).unwrap();
+        exp.run(vec![15.0; 6]).unwrap()
+    };
+    let bnb = run(SolverBackend::BranchAndBound);
+    let oa = run(SolverBackend::Highs);
+    assert_eq!(bnb.termination, oa.termination);
+    assert_eq!(bnb.trace.steps.len(), oa.trace.steps.len());
+    let tol = ExperimentConfig::default().mpc.exact_tolerance;
+    for (a, b) in bnb.trace.steps.iter().zip(&oa.trace.steps) {
+        assert_eq!(
+            std::mem::discriminant(&a.status),
+            std::mem::discriminant(&b.status),
+            "step {}",
+            a.step
+        );
+        if let (Some(ja), Some(jb)) = (a.objective, b.objective) {
+            assert!(
+                (ja - jb).abs() <= 4.0 * tol * ja.abs().max(1.0),
+                "step {}: J {ja} (branch and bound) vs {jb} (outer approximation)",
+                a.step
+            );
+        }
+        // Near-ties in J may pick slightly different inputs; 1e-3 kW is far below what
+        // separates the modes (0.01 kW vs 21.2 kW).
+        assert!(
+            (a.u - b.u).abs() < 1e-3 || (a.u.is_nan() && b.u.is_nan()),
+            "step {}: u {} vs {}",
+            a.step,
+            a.u,
+            b.u
+        );
+    }
 }
 
 #[test]

@@ -10,8 +10,8 @@ use crate::check::CheckOptions;
 use crate::mpc::setup::{self, PredictorChoice};
 use crate::mpc::summary::summarize;
 use crate::mpc::{
-    self, CostKind, ExactMethod, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError,
-    MpcOutcome, plot, report,
+    self, CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, MpcOutcome,
+    SolverBackend, plot, report,
 };
 use crate::plant::Plant;
 use crate::span::Source;
@@ -76,10 +76,10 @@ pub struct RunArgs {
     /// The cost: the exact quadratic J or its l1 form.
     #[arg(long, value_enum)]
     pub cost: Option<CostKind>,
-    /// How the exact cost is solved: branch and bound over QP relaxations (Clarabel), or
-    /// HiGHS MILPs with tangent cuts (outer approximation).
+    /// What solves the step problems: branch and bound over Clarabel relaxations, or HiGHS
+    /// MILPs (the exact cost by outer approximation).
     #[arg(long, value_enum)]
-    pub exact_method: Option<ExactMethod>,
+    pub backend: Option<SolverBackend>,
 }
 
 impl RunArgs {
@@ -113,8 +113,8 @@ impl RunArgs {
         if let Some(v) = self.cost {
             c.mpc.cost = v;
         }
-        if let Some(v) = self.exact_method {
-            c.solver.exact_method = v;
+        if let Some(v) = self.backend {
+            c.solver.backend = v;
         }
         c.validate().map_err(CliError::input)?;
         Ok(c)

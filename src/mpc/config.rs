@@ -97,30 +97,31 @@ pub struct SolverSettings {
     pub time_limit_s: f64,
     /// Relative MIP gap at which HiGHS may stop.
     pub mip_gap: f64,
-    /// How the exact quadratic cost is solved.
-    pub exact_method: ExactMethod,
+    /// What solves the step problems.
+    pub backend: SolverBackend,
 }
 
-/// How the exact quadratic cost is solved. Both are exact to `mpc.exact_tolerance`; they
-/// differ in speed (`docs/experiments.md` has the measurements).
+/// What solves a step's problem (the spec's MILP plus the cost). Both give the same optimum
+/// (the exact cost to `mpc.exact_tolerance`); they differ in speed (`docs/experiments.md`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-pub enum ExactMethod {
-    /// Branch and bound over the binaries with convex QP relaxations (Clarabel): the squares
-    /// are kept as they are. Falls back to outer approximation if the search hits its node
-    /// limit or a relaxation fails.
+pub enum SolverBackend {
+    /// Branch and bound over the binaries with convex relaxations solved by Clarabel (QPs for
+    /// the exact cost, which keeps its squares; LPs for l1 and the softened phase 1). Falls
+    /// back to HiGHS if the search hits its node limit or a relaxation fails.
     #[default]
     BranchAndBound,
-    /// HiGHS MILPs with tangent cuts of the squares, added until the epigraph matches.
-    OuterApproximation,
+    /// HiGHS MILPs; the exact cost by outer approximation (tangent cuts of the squares added
+    /// until the epigraph matches).
+    Highs,
 }
 
 /// The cost function of the MPC.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum CostKind {
-    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (solved
-    /// by `solver.exact_method`, since HiGHS has no MIQP).
+    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (HiGHS
+    /// has no MIQP: see `solver.backend`).
     Exact,
     /// `sum Q |y_{i+1} - ref| + R |u_i|`: one LP-representable MILP, no cut rounds.
     L1,
@@ -208,7 +209,7 @@ impl Default for SolverSettings {
         SolverSettings {
             time_limit_s: 10.0,
             mip_gap: 1e-9,
-            exact_method: ExactMethod::default(),
+            backend: SolverBackend::default(),
         }
     }
 }

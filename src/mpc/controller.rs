@@ -20,7 +20,7 @@ use crate::milp::{
 use crate::plant::Plant;
 
 use super::binding::{Binding, bind};
-use super::config::{ExactMethod, ExperimentConfig, InfeasibilityPolicy};
+use super::config::{ExperimentConfig, InfeasibilityPolicy, SolverBackend};
 use super::error::MpcError;
 use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
 use super::step::{Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
@@ -662,7 +662,7 @@ impl Controller<'_> {
 
     /// Solves a linear-objective MILP of step `k` (the softened problem's phase 1): the
     /// optimal column values if it has them, and the solver calls made. Branch and bound over
-    /// Clarabel LP relaxations when that is the configured method (HiGHS decides if it hits
+    /// Clarabel LP relaxations when that is the configured backend (HiGHS decides if it hits
     /// a limit), else HiGHS.
     fn solve_linear(
         &self,
@@ -675,7 +675,7 @@ impl Controller<'_> {
         };
         let highs = self.solve_options();
         let mut solves = 0;
-        if self.exp.config.solver.exact_method == ExactMethod::BranchAndBound {
+        if self.exp.config.solver.backend == SolverBackend::BranchAndBound {
             let opts = MiqpOptions {
                 gap: self.exp.config.mpc.exact_tolerance,
                 time_limit_s: highs.time_limit_s,
@@ -709,7 +709,7 @@ impl Controller<'_> {
         let settings = PlanSettings {
             highs: &highs,
             tolerance: m.exact_tolerance,
-            method: exp.config.solver.exact_method,
+            backend: exp.config.solver.backend,
         };
         solve_plan(model, cost, &settings, &mut self.warm, k as usize)
     }

@@ -24,7 +24,7 @@ pub mod table;
 pub mod trace;
 pub mod verify;
 
-pub use config::{CostKind, ExactMethod, ExperimentConfig, InfeasibilityPolicy};
+pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
 pub use controller::{Controller, Experiment, Infeasibility, MpcOutcome, Observer, Termination};
 pub use error::MpcError;
 pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};

@@ -9,7 +9,7 @@ use crate::milp::{
     VarKind,
 };
 
-use super::config::{CostKind, ExactMethod};
+use super::config::{CostKind, SolverBackend};
 use std::collections::BTreeMap;
 
 use super::cost::{self, seed_points, tangent};
@@ -218,8 +218,12 @@ impl Cost {
             .sum()
     }
 
-    /// The exact cost's terms as squares for the MIQP backend.
+    /// The exact cost's terms as squares for the MIQP backend (none for l1, which is in the
+    /// model's rows and objective already).
     fn squares(&self) -> Vec<Square> {
+        if self.kind != CostKind::Exact {
+            return Vec::new();
+        }
         self.terms
             .iter()
             .map(|t| Square {
@@ -259,14 +263,14 @@ pub(crate) struct PlanSettings<'a> {
     pub highs: &'a SolveOptions,
     /// Relative tolerance of the exact cost.
     pub tolerance: f64,
-    /// How the exact cost is solved.
-    pub method: ExactMethod,
+    /// What solves the step.
+    pub backend: SolverBackend,
 }
 
-/// Solves `model` with its cost. The exact cost goes to branch and bound over QP relaxations
-/// (or straight to outer approximation, by `settings.method`); outer approximation adds
-/// tangent cuts until the exact cost is within the tolerance (Kelley's cutting planes on the
-/// MILP). The solved plan's term values go into `warm` for the next step's tangents.
+/// Solves `model` with its cost: by branch and bound over Clarabel relaxations (the exact
+/// cost's squares as they are), or with HiGHS (by `settings.backend`, and as the fallback when
+/// the search gives up), where the exact cost is solved by outer approximation: tangent cuts
+/// until it is within the tolerance (Kelley's cutting planes on the MILP). The solved plan's term values go into `warm` for the next step's tangents.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
     mut cost: Cost,
@@ -275,7 +279,7 @@ pub(crate) fn solve_plan(
     step: usize,
 ) -> Result<PlanOutcome, MpcError> {
     let mut solves = 0;
-    if cost.kind == CostKind::Exact && settings.method == ExactMethod::BranchAndBound {
+    if settings.backend == SolverBackend::BranchAndBound {
         let opts = MiqpOptions {
             gap: settings.tolerance,
             time_limit_s: settings.highs.time_limit_s,
@@ -297,12 +301,13 @@ pub(crate) fn solve_plan(
                 }));
             }
             (SolveStatus::Infeasible, _) => return Ok(PlanOutcome::Infeasible { solves }),
-            // A node limit or a relaxation Clarabel could not solve: outer approximation
-            // decides instead.
+            // A node limit or a relaxation Clarabel could not solve: HiGHS decides instead.
             _ => {}
         }
     }
-    add_epigraph(model, &mut cost, warm);
+    if cost.kind == CostKind::Exact {
+        add_epigraph(model, &mut cost, warm);
+    }
     outer_approximation(model, &cost, settings, warm, step, solves)
 }
 
@@ -486,7 +491,7 @@ mod tests {
             best
         }
 
-        fn solve(&self, tolerance: f64, method: ExactMethod) -> Option<f64> {
+        fn solve(&self, tolerance: f64, backend: SolverBackend) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -545,7 +550,7 @@ mod tests {
             let settings = PlanSettings {
                 highs: &highs,
                 tolerance,
-                method,
+                backend,
             };
             match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),
@@ -585,12 +590,12 @@ mod tests {
         v
     }
 
-    fn exact_cost_matches_brute_force(method: ExactMethod) {
+    fn exact_cost_matches_brute_force(backend: SolverBackend) {
         let tol = 1e-6;
         let mut feasible = 0;
         for (i, toy) in toys().iter().enumerate() {
             let brute = toy.brute_force();
-            let oa = toy.solve(tol, method);
+            let oa = toy.solve(tol, backend);
             match (brute, oa) {
                 (Some(b), Some(o)) => {
                     feasible += 1;
@@ -612,13 +617,44 @@ mod tests {
         assert!(feasible >= 10, "only {feasible} feasible toys");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// Random 3-step problems: branch and bound and brute force agree on feasibility
+        /// and on the optimal J.
+        #[test]
+        fn branch_and_bound_matches_brute_force_on_random_problems(
+            g in proptest::array::uniform3(0.05f64..2.0),
+            c in proptest::array::uniform3(5.0f64..45.0),
+            constrained in proptest::array::uniform3(proptest::bool::ANY),
+            r in 0.05f64..20.0,
+        ) {
+            let toy = Toy {
+                g,
+                c,
+                y_min: constrained.map(|on| on.then_some(40.0)),
+                q: 1.0,
+                r,
+                reference: 40.0,
+            };
+            let tol = 1e-6;
+            match (toy.brute_force(), toy.solve(tol, SolverBackend::BranchAndBound)) {
+                (Some(b), Some(o)) => {
+                    proptest::prop_assert!(o >= b - 1e-6 * b.max(1.0), "bnb {} below optimum {}", o, b);
+                    proptest::prop_assert!(o <= b + 2.0 * tol * b.max(1.0), "bnb {} vs brute {}", o, b);
+                }
+                (None, None) => {}
+                other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+            }
+        }
+    }
+
     #[test]
     fn branch_and_bound_matches_brute_force() {
-        exact_cost_matches_brute_force(ExactMethod::BranchAndBound);
+        exact_cost_matches_brute_force(SolverBackend::BranchAndBound);
     }
 
     #[test]
     fn outer_approximation_matches_brute_force() {
-        exact_cost_matches_brute_force(ExactMethod::OuterApproximation);
+        exact_cost_matches_brute_force(SolverBackend::Highs);
     }
 }
