@@ -279,17 +279,106 @@ fn objective_of(model: &MilpModel, squares: &[Square], x: &[f64]) -> Option<f64>
     })
 }
 
-/// The integer column with the most fractional value at `x`, if any is fractional.
-fn most_fractional(rows: &[(usize, usize, usize)], x: &[f64]) -> Option<(usize, f64)> {
-    rows.iter()
-        .enumerate()
-        .filter_map(|(k, &(j, _, _))| {
-            let v = *x.get(j)?;
-            let frac = (v - v.round()).abs();
-            (frac > INTEGRALITY_TOL).then_some((k, v, frac))
+/// A rounded point is accepted when every row holding an integer column is met to this
+/// tolerance, relative to `max(1, |bound|)`: HiGHS's default primal feasibility tolerance.
+pub const ROW_TOL: f64 = 1e-7;
+
+/// Which rows hold each integer column, for rounding without a QP solve.
+struct Rounding {
+    /// Per integer column (in `integer_rows` order): indices of the model rows holding it.
+    rows_of: Vec<Vec<usize>>,
+}
+
+impl Rounding {
+    fn new(model: &MilpModel, integer_rows: &[(usize, usize, usize)]) -> Self {
+        let mut slot = vec![None; model.num_vars()];
+        for (k, &(j, _, _)) in integer_rows.iter().enumerate() {
+            if let Some(s) = slot.get_mut(j) {
+                *s = Some(k);
+            }
+        }
+        let mut rows_of = vec![Vec::new(); integer_rows.len()];
+        for (r, row) in model.rows().iter().enumerate() {
+            for (v, _) in row.expr.terms() {
+                if let Some(list) = slot
+                    .get(v.index())
+                    .copied()
+                    .flatten()
+                    .and_then(|k| rows_of.get_mut(k))
+                {
+                    list.push(r);
+                }
+            }
+        }
+        Rounding { rows_of }
+    }
+
+    /// `x` with every integer column rounded into its node bounds.
+    fn round(
+        &self,
+        integer_rows: &[(usize, usize, usize)],
+        bounds: &NodeBounds,
+        x: &[f64],
+    ) -> Vec<f64> {
+        let mut out = x.to_vec();
+        for (&(j, _, _), &(lo, hi)) in integer_rows.iter().zip(bounds) {
+            if let Some(v) = out.get_mut(j) {
+                *v = v.round().clamp(lo, hi);
+            }
+        }
+        out
+    }
+
+    /// Whether `point` meets the rows holding integer column `only` (all integer columns
+    /// when `None`) to [`ROW_TOL`].
+    fn feasible(&self, model: &MilpModel, point: &[f64], only: Option<usize>) -> bool {
+        let lists: Vec<&Vec<usize>> = match only {
+            Some(k) => self.rows_of.get(k).into_iter().collect(),
+            None => self.rows_of.iter().collect(),
+        };
+        lists.into_iter().flatten().all(|&r| {
+            model.rows().get(r).is_some_and(|row| {
+                row.expr.eval(point).is_some_and(|v| {
+                    v >= row.lo - ROW_TOL * row.lo.abs().max(1.0)
+                        && v <= row.hi + ROW_TOL * row.hi.abs().max(1.0)
+                })
+            })
         })
-        .max_by(|a, b| a.2.total_cmp(&b.2))
-        .map(|(k, v, _)| (k, v))
+    }
+
+    /// The integer column to branch on at `x`: the most fractional of those whose rounding
+    /// alone breaks one of their rows (a column that can be rounded without touching the rest
+    /// of the solution only costs nodes), else the most fractional; `None` if `x` is integral.
+    fn branching_column(
+        &self,
+        model: &MilpModel,
+        integer_rows: &[(usize, usize, usize)],
+        x: &[f64],
+    ) -> Option<(usize, f64)> {
+        let fractional: Vec<(usize, f64, f64)> = integer_rows
+            .iter()
+            .enumerate()
+            .filter_map(|(k, &(j, _, _))| {
+                let v = *x.get(j)?;
+                let frac = (v - v.round()).abs();
+                (frac > INTEGRALITY_TOL).then_some((k, v, frac))
+            })
+            .collect();
+        let essential = fractional.iter().filter(|&&(k, v, _)| {
+            let mut point = x.to_vec();
+            if let Some(&(j, _, _)) = integer_rows.get(k)
+                && let Some(p) = point.get_mut(j)
+            {
+                *p = v.round();
+            }
+            !self.feasible(model, &point, Some(k))
+        });
+        let most = |it: &mut dyn Iterator<Item = &(usize, f64, f64)>| {
+            it.max_by(|a, b| a.2.total_cmp(&b.2))
+                .map(|&(k, v, _)| (k, v))
+        };
+        most(&mut { essential }).or_else(|| most(&mut fractional.iter()))
+    }
 }
 
 /// Bounds fixing every integer column at its rounded value in `x`, clamped to `bounds`.
@@ -317,6 +406,7 @@ pub fn solve_miqp(
     }
     let started = Instant::now();
     let mut relax = Relaxation::new(model, squares)?;
+    let rounding = Rounding::new(model, &relax.integer_rows);
     let root = relax.root_bounds();
     let mut incumbent: Option<(f64, Vec<f64>)> = None;
     let mut qp_solves = 0;
@@ -366,58 +456,48 @@ pub fn solve_miqp(
         {
             continue;
         }
-        match most_fractional(&relax.integer_rows, &x) {
-            None => {
-                // Integral to the tolerance: polish with the integers fixed exactly, so no
-                // guarded row is off by big-M times the integrality error.
-                let fixed = fixed_at(&relax.integer_rows, &bounds, &x);
-                if fixed == bounds {
-                    offer(x, &mut incumbent);
-                } else {
-                    qp_solves += 1;
-                    match relax.solve(&fixed)? {
-                        Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
-                        Relaxed::Infeasible => {}
-                        Relaxed::Failed => {
-                            return done(SolveStatus::Unknown, incumbent, nodes, qp_solves);
-                        }
-                    }
-                }
+        // Rounding heuristic. Interior-point relaxations sit at the centre of their optimal
+        // face, so an integer column that does not change the objective comes back fractional
+        // (`u = 23.7` leaves an on/off binary anywhere in [0.9, 1]). Rounding every integer
+        // column and checking the rows that hold them is free; only when that breaks a row is
+        // the QP re-solved with the integers fixed.
+        let rounded = rounding.round(&relax.integer_rows, &bounds, &x);
+        if rounding.feasible(model, &rounded, None) {
+            offer(rounded, &mut incumbent);
+        } else {
+            qp_solves += 1;
+            match relax.solve(&fixed_at(&relax.integer_rows, &bounds, &x))? {
+                Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
+                Relaxed::Infeasible => {}
+                Relaxed::Failed => return done(SolveStatus::Unknown, incumbent, nodes, qp_solves),
             }
-            Some((k, v)) => {
-                // Rounding heuristic. Interior-point relaxations sit at the centre of their
-                // optimal face, so a binary that does not affect the objective comes back
-                // fractional (`u = 23.7` leaves `b` anywhere in [0.9, 1]); rounding then
-                // often gives a solution at the node's bound, which closes the node at once.
-                let rounded = fixed_at(&relax.integer_rows, &bounds, &x);
-                qp_solves += 1;
-                if let Relaxed::Solved { x, .. } = relax.solve(&rounded)? {
-                    offer(x, &mut incumbent);
-                }
-                if let Some((best, _)) = &incumbent
-                    && bound >= best - opts.gap * best.abs().max(1.0)
-                {
-                    continue;
-                }
-                let Some(&(lo, hi)) = bounds.get(k) else {
-                    continue;
-                };
-                let (mut down, mut up) = (bounds.clone(), bounds);
-                if let Some(d) = down.get_mut(k) {
-                    *d = (lo, v.floor());
-                }
-                if let Some(u) = up.get_mut(k) {
-                    *u = (v.ceil(), hi);
-                }
-                // Depth first, nearer child first (pushed last).
-                if v - v.floor() < 0.5 {
-                    stack.push(up);
-                    stack.push(down);
-                } else {
-                    stack.push(down);
-                    stack.push(up);
-                }
-            }
+        }
+        if let Some((best, _)) = &incumbent
+            && bound >= best - opts.gap * best.abs().max(1.0)
+        {
+            continue;
+        }
+        let Some((k, v)) = rounding.branching_column(model, &relax.integer_rows, &x) else {
+            // Integral, and its rounding (or polish) was offered above.
+            continue;
+        };
+        let Some(&(lo, hi)) = bounds.get(k) else {
+            continue;
+        };
+        let (mut down, mut up) = (bounds.clone(), bounds);
+        if let Some(d) = down.get_mut(k) {
+            *d = (lo, v.floor());
+        }
+        if let Some(u) = up.get_mut(k) {
+            *u = (v.ceil(), hi);
+        }
+        // Depth first, nearer child first (pushed last).
+        if v - v.floor() < 0.5 {
+            stack.push(up);
+            stack.push(down);
+        } else {
+            stack.push(down);
+            stack.push(up);
         }
     }
     let status = if incumbent.is_some() {
