@@ -4,7 +4,9 @@
 //! Ordering first means evaluation never recurses from one declaration into another, so a
 //! long chain of `let`s costs no stack.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
+
+use rustc_hash::FxHashMap as HashMap;
 
 use super::error::CyclicDefinition;
 use crate::diag::Diagnostics;
@@ -33,8 +35,11 @@ pub(crate) fn order(
     let mut used = vec![false; n];
     // deps[i]: the declarations i refers to, with the span of the first reference.
     let mut deps: Vec<Vec<(usize, Span)>> = Vec::with_capacity(n);
+    // One buffer for the names of every declaration.
+    let mut refs = Refs::default();
     for (i, decl) in decls.iter().enumerate() {
-        let mut refs = Refs::default();
+        refs.names.clear();
+        refs.has_interval = false;
         match &decl.kind {
             DeclKind::Period(e) | DeclKind::Value { value: e, .. } => refs.expr(e),
             DeclKind::Let { body, .. } | DeclKind::Spec { body, .. } => refs.expr(body),
@@ -46,7 +51,7 @@ pub(crate) fn order(
             }
         }
         let mut d: Vec<(usize, Span)> = Vec::new();
-        for span in refs.names {
+        for &span in &refs.names {
             let name = text
                 .get(span.start as usize..span.end as usize)
                 .unwrap_or("");

@@ -188,10 +188,18 @@ impl Checker<'_> {
                 None => Value::Poison,
             },
             ExprKind::And(xs) | ExprKind::Or(xs) => {
-                let ids: Vec<Option<FormulaId>> = xs.iter().map(|x| self.formula(x)).collect();
-                let Some(ids) = ids.into_iter().collect::<Option<Vec<_>>>() else {
+                // Every operand is checked, also after one has failed.
+                let mut ids = Vec::with_capacity(xs.len());
+                let mut all = true;
+                for x in xs {
+                    match self.formula(x) {
+                        Some(f) => ids.push(f),
+                        None => all = false,
+                    }
+                }
+                if !all {
                     return Value::Poison;
-                };
+                }
                 let f = if matches!(e.kind, ExprKind::And(_)) {
                     Formula::And(ids)
                 } else {

@@ -13,7 +13,7 @@ pub(crate) mod suggest;
 pub(crate) mod units;
 mod value;
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 pub use error::CheckError;
 pub(crate) use horizon::ShowReach;
@@ -139,7 +139,7 @@ impl<'a> Checker<'a> {
         Checker {
             text,
             decls,
-            names: HashMap::new(),
+            names: HashMap::with_capacity_and_hasher(decls.len(), Default::default()),
             state: vec![State::Todo; decls.len()],
             signal_of: vec![None; decls.len()],
             signals: Vec::new(),
@@ -147,7 +147,7 @@ impl<'a> Checker<'a> {
             bad_unit: Vec::new(),
             period_decl: None,
             period_s: None,
-            overrides: HashMap::new(),
+            overrides: HashMap::default(),
             params: Vec::new(),
             formulas: Vec::new(),
             requirements: Vec::new(),

@@ -96,15 +96,15 @@ impl Real {
     /// Sorts the terms by signal, merges duplicates and drops zero coefficients.
     pub fn normalize(&mut self) {
         self.terms.sort_by_key(|(s, _)| *s);
-        let mut merged: Vec<(SignalId, f64)> = Vec::with_capacity(self.terms.len());
-        for (s, c) in self.terms.drain(..) {
-            match merged.last_mut() {
-                Some((last, acc)) if *last == s => *acc += c,
-                _ => merged.push((s, c)),
+        // In place: each run of one signal is summed in order into its first term.
+        self.terms.dedup_by(|(s, c), (first, acc)| {
+            let same = *s == *first;
+            if same {
+                *acc += *c;
             }
-        }
-        merged.retain(|(_, c)| *c != 0.0);
-        self.terms = merged;
+            same
+        });
+        self.terms.retain(|(_, c)| *c != 0.0);
     }
 
     /// Whether every number in it is finite.

@@ -1,5 +1,6 @@
-//! Builds the AST from pest's parse tree (one declaration chunk → [`ast::Decl`]), and
-//! converts pest's errors into [`SyntaxError`]s. This is the only file that sees `Pair<Rule>`.
+//! Builds the AST from pest's parse tree (a run of declaration chunks, parsed with the
+//! grammar's fast rules → [`ast::Decl`]s), and converts the errors of the diagnostic rules
+//! into [`SyntaxError`]s. This is the only file that sees `Pair<Rule>`.
 
 use pest::Parser;
 use pest::error::{ErrorVariant, InputLocation};
@@ -103,16 +104,14 @@ impl Op {
     fn is_prefix(self) -> bool {
         matches!(self, Op::Not | Op::Neg | Op::Temporal1)
     }
-
-    /// Whether the Pratt parser recurses once per occurrence (prefix operators and the
-    /// right-associative `->`).
-    fn recurses(self) -> bool {
-        self.is_prefix() || self == Op::Binary(BinOp::Implies)
-    }
 }
 
 /// A node and the depth of the tree below it.
-type Built = Result<(Expr, u32), SyntaxError>;
+type Built = Result<(Expr, u32), Failed>;
+
+/// A builder error, boxed: results are moved up every level of the tree, and the error is
+/// much larger than a node.
+type Failed = Box<SyntaxError>;
 
 /// The flat operator sequence of a `fast_expr`.
 type Seq<'i> = std::iter::Peekable<Pairs<'i, Rule>>;
@@ -132,7 +131,7 @@ pub(crate) fn parse_run(
         if pair.as_rule() != Rule::EOI {
             match ctx.decl(pair) {
                 Ok(d) => decls.push(d),
-                Err(e) => errors.push(e),
+                Err(e) => errors.push(*e),
             }
         }
     }
@@ -158,7 +157,7 @@ pub(crate) fn parse_decl(
     match StlParser::parse(Rule::decl_chunk, text) {
         Err(e) => Err(convert_error(&e, text, base, file_len)),
         // The two rule sets accept the same language; this would be a grammar bug.
-        Ok(_) => Err(malformed(Span::new(base, base + text.len()))),
+        Ok(_) => Err(*malformed(Span::new(base, base + text.len()))),
     }
 }
 
@@ -177,16 +176,18 @@ struct Ctx {
 }
 
 /// An error for a parse tree that does not have the shape the grammar promises.
-fn malformed(at: Span) -> SyntaxError {
-    ParserLimit {
-        reason: "unexpected parse tree (please report this as a bug)".to_owned(),
-        at,
-    }
-    .into()
+fn malformed(at: Span) -> Failed {
+    Box::new(
+        ParserLimit {
+            reason: "unexpected parse tree (please report this as a bug)".to_owned(),
+            at,
+        }
+        .into(),
+    )
 }
 
 /// The next child, which the grammar promises.
-fn child<'i>(inner: &mut Pairs<'i, Rule>, at: Span) -> Result<Pair<'i, Rule>, SyntaxError> {
+fn child<'i>(inner: &mut Pairs<'i, Rule>, at: Span) -> Result<Pair<'i, Rule>, Failed> {
     inner.next().ok_or_else(|| malformed(at))
 }
 
@@ -197,16 +198,18 @@ impl Ctx {
     }
 
     /// A name; keywords are rejected here rather than by a look-ahead in the grammar.
-    fn ident(&self, pair: &Pair<'_, Rule>, expected: &str) -> Result<Ident, SyntaxError> {
+    fn ident(&self, pair: &Pair<'_, Rule>, expected: &str) -> Result<Ident, Failed> {
         let text = pair.as_str();
         if KEYWORDS.contains(&text) {
-            return Err(UnexpectedToken {
-                expected: expected.to_owned(),
-                found: format!("`{text}`"),
-                at: self.span(pair),
-                help: hint(text, "", expected),
-            }
-            .into());
+            return Err(Box::new(
+                UnexpectedToken {
+                    expected: expected.to_owned(),
+                    found: format!("`{text}`"),
+                    at: self.span(pair),
+                    help: hint(text, "", expected),
+                }
+                .into(),
+            ));
         }
         Ok(Ident {
             span: self.span(pair),
@@ -215,7 +218,7 @@ impl Ctx {
 
     /// A declaration: its keyword, then the parts in source order (errors are reported for
     /// the first part that has one).
-    fn decl(&self, pair: Pair<'_, Rule>) -> Result<Decl, SyntaxError> {
+    fn decl(&self, pair: Pair<'_, Rule>) -> Result<Decl, Failed> {
         let span = self.span(&pair);
         let rule = pair.as_rule();
         let mut inner = pair.into_inner();
@@ -300,7 +303,11 @@ impl Ctx {
         if span.len() > MAX_DEPTH as usize {
             let recursive_ops = inner
                 .clone()
-                .filter(|p| Op::of(p).is_some_and(Op::recurses))
+                .filter(|p| match p.as_rule() {
+                    Rule::fast_not | Rule::fast_neg | Rule::fast_temporal1 => true,
+                    Rule::fast_binop => matches!(p.as_str(), "->" | "implies"),
+                    _ => false,
+                })
                 .count();
             if recursive_ops > MAX_DEPTH as usize {
                 return Err(too_deep(span));
@@ -331,19 +338,16 @@ impl Ctx {
             None => self.primary(first)?,
         };
         loop {
-            let lbp = match seq.peek() {
-                None => 0,
-                Some(p) => Op::of(p).ok_or_else(|| malformed(at))?.prec().0,
-            };
-            if rbp >= lbp {
+            let Some(next) = seq.peek() else { break };
+            let op = Op::of(next).ok_or_else(|| malformed(at))?;
+            let (prec, right) = op.prec();
+            if rbp >= prec {
                 break;
             }
-            let op_pair = seq.next().ok_or_else(|| malformed(at))?;
-            let op = Op::of(&op_pair).ok_or_else(|| malformed(at))?;
-            let (prec, right) = op.prec();
             if op.is_prefix() {
                 return Err(malformed(at));
             }
+            let op_pair = seq.next().ok_or_else(|| malformed(at))?;
             let rhs = self.climb(seq, if right { prec - 1 } else { prec }, at)?;
             lhs = self.infix(lhs, op_pair, op, rhs)?;
         }
@@ -359,11 +363,13 @@ impl Ctx {
                 let text = digits.as_str();
                 let value = text.parse::<f64>().map_err(|_| malformed(span))?;
                 if !value.is_finite() {
-                    return Err(NumberOutOfRange {
-                        text: text.to_owned(),
-                        at: self.span(&digits),
-                    }
-                    .into());
+                    return Err(Box::new(
+                        NumberOutOfRange {
+                            text: text.to_owned(),
+                            at: self.span(&digits),
+                        }
+                        .into(),
+                    ));
                 }
                 ExprKind::Number {
                     value,
@@ -396,7 +402,7 @@ impl Ctx {
 
     /// The interval of a temporal operator pair (keyword, then `fast_interval`), and the
     /// keyword's first letter.
-    fn interval(&self, op: Pair<'_, Rule>) -> Result<(Interval, u32, u8), SyntaxError> {
+    fn interval(&self, op: Pair<'_, Rule>) -> Result<(Interval, u32, u8), Failed> {
         let at = self.span(&op);
         let mut inner = op.into_inner();
         let keyword = child(&mut inner, at)?.as_str().bytes().next().unwrap_or(0);
@@ -410,7 +416,7 @@ impl Ctx {
         Ok((Interval { lo, hi, span }, d1.max(d2), keyword))
     }
 
-    fn bound(&self, pair: Pair<'_, Rule>) -> Result<(BoundExpr, u32), SyntaxError> {
+    fn bound(&self, pair: Pair<'_, Rule>) -> Result<(BoundExpr, u32), Failed> {
         match pair.as_rule() {
             Rule::kw_end => Ok((BoundExpr::End(self.span(&pair)), 1)),
             Rule::fast_expr => self.expr(pair).map(|(e, d)| (BoundExpr::Expr(e), d)),
@@ -544,12 +550,14 @@ fn compare(lhs: Expr, op: CmpOp, rhs: Expr) -> ExprKind {
     }
 }
 
-fn too_deep(at: Span) -> SyntaxError {
-    TooDeeplyNested {
-        limit: MAX_DEPTH as usize,
-        at,
-    }
-    .into()
+fn too_deep(at: Span) -> Failed {
+    Box::new(
+        TooDeeplyNested {
+            limit: MAX_DEPTH as usize,
+            at,
+        }
+        .into(),
+    )
 }
 
 /// The one conversion of pest errors: location to [`Span`], expected rules named by

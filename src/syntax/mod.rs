@@ -1,8 +1,9 @@
 //! The `syntax` pass: source text → [`ast::File`] with spans, plus every syntax error.
 //!
-//! The file is split at top-level `;` and each declaration is parsed on its own (pest,
-//! `grammar/stl.pest`), so all errors of a file are reported and the valid declarations
-//! still reach `check`.
+//! The file is split at top-level `;`; runs of declarations are parsed in one pest call with
+//! the grammar's fast rules, and a run that fails is parsed declaration by declaration with
+//! the diagnostic rules (`grammar/stl.pest`), so all errors of a file are reported and the
+//! valid declarations still reach `check`.
 
 pub mod ast;
 mod build;
@@ -59,7 +60,7 @@ pub struct Parsed {
 /// Source bytes parsed per call of the fast rules: enough that pest's set-up per call is
 /// amortised, few enough that its token queue (some 25 bytes per source byte) stays small
 /// and short-lived.
-const RUN_BYTES: usize = 64 * 1024;
+const RUN_BYTES: usize = 1 * 1024;
 
 /// Parses a source file, recovering at declaration boundaries.
 ///
