@@ -337,8 +337,7 @@ impl Ctx {
             Some(_) => return Err(malformed(at)),
             None => self.primary(first)?,
         };
-        loop {
-            let Some(next) = seq.peek() else { break };
+        while let Some(next) = seq.peek() {
             let op = Op::of(next).ok_or_else(|| malformed(at))?;
             let (prec, right) = op.prec();
             if rbp >= prec {

@@ -60,7 +60,7 @@ pub struct Parsed {
 /// Source bytes parsed per call of the fast rules: enough that pest's set-up per call is
 /// amortised, few enough that its token queue (some 25 bytes per source byte) stays small
 /// and short-lived.
-const RUN_BYTES: usize = 1 * 1024;
+const RUN_BYTES: usize = 16 * 1024;
 
 /// Parses a source file, recovering at declaration boundaries.
 ///
