@@ -67,7 +67,8 @@ pub struct StepRecord {
     pub rows: usize,
     /// Binary columns of the MILP.
     pub binaries: usize,
-    /// MILP solves of this step (cut rounds of the exact cost; 1 for l1).
+    /// Solver calls of this step: QP/LP relaxations (branch and bound) or MILP solves (HiGHS;
+    /// cut rounds of the exact cost, 1 for l1).
     pub solves: usize,
     /// Minimum of the output over `[t, t + h]` from the integrator (`None` at the final sample).
     pub y_min_between: Option<f64>,
