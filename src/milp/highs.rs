@@ -161,8 +161,8 @@ fn check_finite(name: &str, what: &'static str, value: f64) -> Result<(), SolveE
     }
 }
 
-/// Checks the model for NaN data and for rows/bounds HiGHS would reject.
-fn validate(model: &MilpModel) -> Result<(), SolveError> {
+/// Checks the model for NaN data and for rows/bounds HiGHS (or Clarabel) would reject.
+pub(crate) fn validate(model: &MilpModel) -> Result<(), SolveError> {
     for v in model.vars() {
         check_finite(&v.name, "bound", v.lo)?;
         check_finite(&v.name, "bound", v.hi)?;

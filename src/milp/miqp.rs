@@ -404,6 +404,12 @@ pub fn solve_miqp(
             reason: "a sum of squares can only be minimised".to_owned(),
         });
     }
+    super::highs::validate(model)?;
+    for s in squares {
+        if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
+            return Err(SolveError::non_finite("a square", "coefficient"));
+        }
+    }
     let started = Instant::now();
     let mut relax = Relaxation::new(model, squares)?;
     let rounding = Rounding::new(model, &relax.integer_rows);
@@ -541,6 +547,22 @@ mod tests {
         assert!((v[b.index()] - 1.0).abs() < 1e-9, "{v:?}");
         assert!((sol.objective.unwrap() - 0.16).abs() < 1e-6);
         assert!(sol.nodes >= 2, "the root relaxation is fractional");
+    }
+
+    #[test]
+    fn non_finite_data_is_an_error_not_a_panic() {
+        let mut m = MilpModel::new();
+        let x = var(&mut m, "x", VarKind::Continuous, 0.0, 1.0);
+        let squares = [Square {
+            weight: 1.0,
+            expr: LinExpr::term(x, f64::NAN),
+        }];
+        let err = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap_err();
+        assert!(matches!(err, SolveError::NonFinite { .. }), "{err:?}");
+        let b = var(&mut m, "n", VarKind::Integer, 0.0, f64::INFINITY);
+        m.add_row("r", 0.0, LinExpr::term(b, 1.0), 3.0, Origin::default());
+        let err = solve_miqp(&m, &[], &MiqpOptions::default()).unwrap_err();
+        assert!(matches!(err, SolveError::QpSetup { .. }), "{err:?}");
     }
 
     #[test]
