@@ -682,86 +682,26 @@ mod tests {
 
     use super::{Rule, StlParser};
 
-    /// Pieces of declarations, including near misses (`andx`, `3e`, `<-`, `°`).
-    const PIECES: &[&str] = &[
-        "period",
-        "input",
-        "output",
-        "state",
-        "disturbance",
-        "param",
-        "const",
-        "let",
-        "spec",
-        "in",
-        "end",
-        "true",
-        "false",
-        "always",
-        "eventually",
-        "historically",
-        "once",
-        "until",
-        "release",
-        "since",
-        "not",
-        "and",
-        "or",
-        "implies",
-        "iff",
-        "x",
-        "_y2",
-        "s",
-        "kW",
-        "°C",
-        "°",
-        "e",
-        "E",
-        "0",
-        "12",
-        "1.5",
-        ".5",
-        "1.",
-        "3e2",
-        "1e-3",
-        "2E+1",
-        "3e",
-        "=",
-        "==",
-        "<",
-        "<=",
-        "<-",
-        "<->",
-        "->",
-        "-",
-        ">",
-        ">=",
-        "+",
-        "*",
-        "/",
-        "!",
-        "!=",
-        "&&",
-        "&",
-        "||",
-        "|",
-        "(",
-        ")",
-        "[",
-        "]",
-        ",",
-        ":",
-        ";",
-        "\u{feff}",
-        "é",
-        "\t",
-        "\n",
+    /// Pieces of declarations beside the keywords, including near misses (`3e`, `<-`, `°`).
+    const EXTRA_PIECES: &[&str] = &[
+        "x", "_y2", "s", "kW", "°C", "°", "e", "E", "0", "12", "1.5", ".5", "1.", "3e2", "1e-3",
+        "2E+1", "3e", "=", "==", "<", "<=", "<-", "<->", "->", "-", ">", ">=", "+", "*", "/", "!",
+        "!=", "&&", "&", "||", "|", "(", ")", "[", "]", ",", ":", ";", "\u{feff}", "é", "\t", "\n",
     ];
+
+    /// Every keyword and every extra piece.
+    fn pieces() -> Vec<&'static str> {
+        crate::syntax::KEYWORDS
+            .iter()
+            .chain(EXTRA_PIECES)
+            .copied()
+            .collect()
+    }
 
     fn chunk() -> impl Strategy<Value = String> {
         prop::collection::vec(
             (
-                prop::sample::select(PIECES),
+                prop::sample::select(pieces()),
                 prop::sample::select(&["", " ", "  "][..]),
             ),
             0..24,
@@ -861,7 +801,7 @@ mod tests {
         );
         let edit = (
             any::<prop::sample::Index>(),
-            prop::sample::select(PIECES),
+            prop::sample::select(pieces()),
             0u8..3,
         );
         (head, expr(), expr(), prop::collection::vec(edit, 0..3)).prop_map(|(h, a, b, edits)| {
