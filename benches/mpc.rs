@@ -1,4 +1,5 @@
-//! MPC benchmarks: the paper's 20-step closed loop (policy soften), and the same setup with
+//! MPC benchmarks: one step (the first of the paper's loop: build + solve, no plant), the
+//! paper's 20-step closed loop (policy soften), and the same setup with
 //! policy stop (steps 0-4, ending at the infeasible step 4 with its explanation: the per-step
 //! cost of the transient), for the exact and l1 costs, each by branch and bound over Clarabel
 //! relaxations (the default) and by HiGHS MILPs (the exact cost by tangent cuts): the HiGHS
@@ -48,6 +49,9 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| stop.run(vec![15.0; 6]).unwrap())
             });
             let full = experiment(&choice, cost, InfeasibilityPolicy::Soften);
+            g.bench_function(format!("first_step/{name}/{cname}"), |b| {
+                b.iter(|| full.plan_first_step(vec![15.0; 6]).unwrap())
+            });
             g.bench_function(format!("closed_loop/{name}/{cname}"), |b| {
                 b.iter(|| full.run(vec![15.0; 6]).unwrap())
             });

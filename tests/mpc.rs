@@ -168,6 +168,21 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
     }
 }
 
+/// `plan_first_step` is the first step of `run`: same input, same solver effort.
+#[test]
+fn the_first_planned_step_is_the_first_step_of_the_run() {
+    let spec = spec_with(WARM_WATER, &[]);
+    let exp = Experiment::new(spec, plant(), koopman().clone(), config()).unwrap();
+    let planned = exp.plan_first_step(vec![15.0; 6]).unwrap();
+    let first = &exp.run(vec![15.0; 6]).unwrap().trace.steps[0];
+    assert_eq!(planned.status, first.status);
+    assert_eq!(planned.input, Some(first.u));
+    assert_eq!(
+        (planned.rows, planned.binaries, planned.solves),
+        (first.rows, first.binaries, first.solves)
+    );
+}
+
 #[test]
 fn infeasible_first_step_names_the_spec_and_sample() {
     // From 5 degC the tank cannot reach 40 degC by 240 s even at full power.

@@ -352,6 +352,31 @@ impl Experiment {
         })
     }
 
+    /// The first step of a closed loop from `x0`, without moving the plant: the input the
+    /// controller would apply at sample 0 and what it took (one receding-horizon step: build,
+    /// solve and, if infeasible under `soften`, the softened problem). For benchmarks, and for
+    /// callers that only want the controller's decision.
+    pub fn plan_first_step(&self, x0: Vec<f64>) -> Result<PlannedStep, MpcError> {
+        let mut c = self.controller(x0)?;
+        for (b, m) in self.binding.predicted.iter().zip(c.measured.iter_mut()) {
+            m.push(b.measure(&c.x));
+        }
+        let d = c.decide(0)?;
+        let input = d.plan.as_ref().and_then(|plan| {
+            d.u_cols
+                .first()
+                .and_then(|col| plan.values.get(col.index()))
+                .map(|&u| self.snap_input(u))
+        });
+        Ok(PlannedStep {
+            status: d.status,
+            input,
+            rows: d.rows,
+            binaries: d.binaries,
+            solves: d.solves,
+        })
+    }
+
     /// Runs the closed loop from `x0` with no observer.
     pub fn run(&self, x0: Vec<f64>) -> Result<MpcOutcome, MpcError> {
         self.controller(x0)?.run(&mut ())
@@ -390,6 +415,21 @@ fn input_thresholds(program: &Program, input: SignalId) -> Vec<f64> {
     out.sort_by(f64::total_cmp);
     out.dedup();
     out
+}
+
+/// What [`Experiment::plan_first_step`] decided.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedStep {
+    /// How the step's problem ended.
+    pub status: StepStatus,
+    /// The input to apply, if the step has a plan.
+    pub input: Option<f64>,
+    /// Rows of the step's MILP.
+    pub rows: usize,
+    /// Binary columns of the step's MILP.
+    pub binaries: usize,
+    /// Solver calls (see [`StepRecord::solves`]).
+    pub solves: usize,
 }
 
 /// The result of one controller step, before the plant moves.

@@ -25,6 +25,8 @@ pub mod trace;
 pub mod verify;
 
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
-pub use controller::{Controller, Experiment, Infeasibility, MpcOutcome, Observer, Termination};
+pub use controller::{
+    Controller, Experiment, Infeasibility, MpcOutcome, Observer, PlannedStep, Termination,
+};
 pub use error::MpcError;
 pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};
