@@ -245,9 +245,5 @@ fn bench_mpc_step(c: &mut Criterion) {
     c.bench_function("mpc_step", |b| b.iter(step));
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().without_plots();
-    targets = bench_warm_water, bench_growing, bench_mpc_step
-}
+criterion_group!(benches, bench_warm_water, bench_growing, bench_mpc_step);
 criterion_main!(benches);

@@ -137,9 +137,5 @@ fn report_ratios(x: &[f64], trace: &Trace) {
 
 // Plots off: criterion's plotters backend needs fonts this machine does not have, and the
 // numbers are what we report.
-criterion_group! {
-    name = benches;
-    config = Criterion::default().without_plots();
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -53,10 +53,5 @@ fn benches(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group! {
-    name = plant_benches;
-    // No plots: the machine has no fonts for criterion's plotters backend.
-    config = Criterion::default().without_plots();
-    targets = benches
-}
+criterion_group!(plant_benches, benches);
 criterion_main!(plant_benches);

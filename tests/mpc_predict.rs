@@ -2,7 +2,6 @@
 //! predictor is from the plant on the paper's start (printed, for docs/experiments.md).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-use nalgebra::DVector;
 use stlc::hir::SignalId;
 use stlc::milp::MilpModel;
 use stlc::mpc::ExperimentConfig;
@@ -23,15 +22,7 @@ fn dense_prediction_equals_predictor_steps() {
         setup::fit_default_koopman(&plant, &config).unwrap(),
         setup::fit_linearized(&plant, &config, 60.0).unwrap(),
     ] {
-        let lin = LinearModel {
-            a: predictor.a.clone(),
-            b_u: predictor.b_u.clone(),
-            b_d: predictor.b_d.clone(),
-            offset: predictor
-                .offset
-                .clone()
-                .unwrap_or_else(|| DVector::zeros(predictor.a.nrows())),
-        };
+        let lin = LinearModel::of(&predictor);
         let row = predictor.output_row();
         let np = 10;
         let dense = DensePredictor::new(&lin, &[(SignalId(1), row)], np).unwrap();

@@ -364,21 +364,33 @@ impl Rounding {
                 (frac > INTEGRALITY_TOL).then_some((k, v, frac))
             })
             .collect();
-        let essential = fractional.iter().filter(|&&(k, v, _)| {
-            let mut point = x.to_vec();
-            if let Some(&(j, _, _)) = integer_rows.get(k)
-                && let Some(p) = point.get_mut(j)
-            {
-                *p = v.round();
-            }
-            !self.feasible(model, &point, Some(k))
-        });
-        let most = |it: &mut dyn Iterator<Item = &(usize, f64, f64)>| {
-            it.max_by(|a, b| a.2.total_cmp(&b.2))
-                .map(|&(k, v, _)| (k, v))
-        };
-        most(&mut { essential }).or_else(|| most(&mut fractional.iter()))
+        let mut point = x.to_vec();
+        let essential: Vec<&(usize, f64, f64)> = fractional
+            .iter()
+            .filter(|&&(k, v, _)| {
+                let Some(slot) = integer_rows.get(k).and_then(|&(j, _, _)| point.get_mut(j)) else {
+                    return false;
+                };
+                *slot = v.round();
+                let breaks = !self.feasible(model, &point, Some(k));
+                if let Some(slot) = integer_rows.get(k).and_then(|&(j, _, _)| point.get_mut(j)) {
+                    *slot = v;
+                }
+                breaks
+            })
+            .collect();
+        most_fractional(essential).or_else(|| most_fractional(&fractional))
     }
+}
+
+/// The most fractional of `(integer column, value, fractionality)` candidates.
+fn most_fractional<'a>(
+    candidates: impl IntoIterator<Item = &'a (usize, f64, f64)>,
+) -> Option<(usize, f64)> {
+    candidates
+        .into_iter()
+        .max_by(|a, b| a.2.total_cmp(&b.2))
+        .map(|&(k, v, _)| (k, v))
 }
 
 /// Bounds fixing every integer column at its rounded value in `x`, clamped to `bounds`.

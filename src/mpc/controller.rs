@@ -14,16 +14,17 @@ use crate::hir::{self, Role, SignalId, Spec};
 use crate::ir::{self, NodeKind, Program};
 use crate::koopman::Predictor;
 use crate::milp::{
-    self, EncodeOptions, LinExpr, MilpModel, MiqpOptions, Origin, SampleValue, SolveOptions,
-    SolveStatus, VarId, VarKind,
+    self, EncodeOptions, LinExpr, MilpModel, Origin, SampleValue, SolveOptions, VarId, VarKind,
 };
 use crate::plant::Plant;
 
 use super::binding::{Binding, bind};
-use super::config::{ExperimentConfig, InfeasibilityPolicy, SolverBackend};
+use super::config::{ExperimentConfig, InfeasibilityPolicy};
 use super::error::MpcError;
 use super::predict::{DensePredictor, LinearModel, SignalPlan, StepSource, add_input_columns};
-use super::step::{Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
+use super::step::{
+    Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, branch_and_bound, solve_plan,
+};
 use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
 
 mod soften;
@@ -246,15 +247,7 @@ impl Experiment {
             .then(|| weave(&mut hard, "__margin", -1.0, &template));
         let mut soft = hard.clone();
         let slack = Some(weave(&mut soft, "__slack", 1.0, &template));
-        let lin = LinearModel {
-            a: predictor.a.clone(),
-            b_u: predictor.b_u.clone(),
-            b_d: predictor.b_d.clone(),
-            offset: predictor
-                .offset
-                .clone()
-                .unwrap_or_else(|| DVector::zeros(predictor.a.nrows())),
-        };
+        let lin = LinearModel::of(&predictor);
         let rows: Vec<(SignalId, DVector<f64>)> = binding
             .predicted
             .iter()
@@ -358,16 +351,9 @@ impl Experiment {
     /// callers that only want the controller's decision.
     pub fn plan_first_step(&self, x0: Vec<f64>) -> Result<PlannedStep, MpcError> {
         let mut c = self.controller(x0)?;
-        for (b, m) in self.binding.predicted.iter().zip(c.measured.iter_mut()) {
-            m.push(b.measure(&c.x));
-        }
+        c.measure();
         let d = c.decide(0)?;
-        let input = d.plan.as_ref().and_then(|plan| {
-            d.u_cols
-                .first()
-                .and_then(|col| plan.values.get(col.index()))
-                .map(|&u| self.snap_input(u))
-        });
+        let input = d.input(self, 0);
         Ok(PlannedStep {
             status: d.status,
             input,
@@ -445,6 +431,15 @@ struct Decision {
     infeasibility: Option<Infeasibility>,
 }
 
+impl Decision {
+    /// The planned input `i` samples ahead, as applied (see [`Experiment::snap_input`]).
+    fn input(&self, exp: &Experiment, i: usize) -> Option<f64> {
+        let plan = self.plan.as_ref()?;
+        let col = self.u_cols.get(i)?;
+        plan.values.get(col.index()).map(|&u| exp.snap_input(u))
+    }
+}
+
 /// The state of a running closed loop (argmin's solver state): the plant state, the applied
 /// inputs, the measured signals and the warm tangent points.
 #[derive(Debug)]
@@ -458,6 +453,19 @@ pub struct Controller<'a> {
 }
 
 impl Controller<'_> {
+    /// Records the measured signals of the current plant state (the next sample).
+    fn measure(&mut self) {
+        for (b, m) in self
+            .exp
+            .binding
+            .predicted
+            .iter()
+            .zip(self.measured.iter_mut())
+        {
+            m.push(b.measure(&self.x));
+        }
+    }
+
     /// Runs the loop to `end` (or to the first infeasible step under `stop`), reporting each
     /// step to `observer`.
     pub fn run(&mut self, observer: &mut dyn Observer) -> Result<MpcOutcome, MpcError> {
@@ -469,9 +477,7 @@ impl Controller<'_> {
         let mut termination = Termination::HorizonReached;
         let mut next_planned: Option<f64> = None;
         for k in 0..=exp.end {
-            for (b, m) in exp.binding.predicted.iter().zip(self.measured.iter_mut()) {
-                m.push(b.measure(&self.x));
-            }
+            self.measure();
             let y = exp.plant.output_of(&self.x);
             if k == exp.end {
                 let record = StepRecord {
@@ -495,18 +501,7 @@ impl Controller<'_> {
                 break;
             }
             let d = self.decide(k)?;
-            let (u0, u1) = match &d.plan {
-                Some(plan) => {
-                    let at = |i: usize| {
-                        d.u_cols
-                            .get(i)
-                            .and_then(|c| plan.values.get(c.index()))
-                            .map(|&u| exp.snap_input(u))
-                    };
-                    (at(0), at(1))
-                }
-                None => (None, None),
-            };
+            let (u0, u1) = (d.input(exp, 0), d.input(exp, 1));
             let Some(u0) = u0 else {
                 // No plan: the run ends here; record the sample with what was decided.
                 let record = StepRecord {
@@ -702,36 +697,36 @@ impl Controller<'_> {
 
     /// Solves a linear-objective MILP of step `k` (the softened problem's phase 1): the
     /// optimal column values if it has them, and the solver calls made. Branch and bound over
-    /// Clarabel LP relaxations when that is the configured backend (HiGHS decides if it hits
-    /// a limit), else HiGHS.
+    /// Clarabel LP relaxations when that is the configured backend (HiGHS decides if it gives
+    /// up), else HiGHS.
     fn solve_linear(
         &self,
         model: &MilpModel,
         k: u32,
     ) -> Result<(Option<Vec<f64>>, usize), MpcError> {
-        let failed = |e: milp::SolveError| MpcError::Solver {
+        let highs = self.solve_options();
+        let (decided, solves) =
+            branch_and_bound(model, &[], &self.plan_settings(&highs), k as usize)?;
+        match decided {
+            Decided::Optimal(values) => return Ok((Some(values), solves)),
+            Decided::Infeasible => return Ok((None, solves)),
+            Decided::Undecided => {}
+        }
+        let sol = milp::solve(model, &highs).map_err(|e| MpcError::Solver {
             step: k as usize,
             message: e.to_string(),
-        };
-        let highs = self.solve_options();
-        let mut solves = 0;
-        if self.exp.config.solver.backend == SolverBackend::BranchAndBound {
-            let opts = MiqpOptions {
-                gap: self.exp.config.mpc.exact_tolerance,
-                time_limit_s: highs.time_limit_s,
-                ..MiqpOptions::default()
-            };
-            let sol = milp::solve_miqp(model, &[], &opts).map_err(failed)?;
-            solves = sol.qp_solves;
-            match sol.status {
-                SolveStatus::Optimal => return Ok((sol.values, solves)),
-                SolveStatus::Infeasible => return Ok((None, solves)),
-                _ => {}
-            }
-        }
-        let sol = milp::solve(model, &highs).map_err(failed)?;
+        })?;
         let optimal = sol.is_optimal();
         Ok((sol.values.filter(|_| optimal), solves + 1))
+    }
+
+    /// How a step is solved, with the HiGHS options `highs`.
+    fn plan_settings<'h>(&self, highs: &'h SolveOptions) -> PlanSettings<'h> {
+        PlanSettings {
+            highs,
+            tolerance: self.exp.config.mpc.exact_tolerance,
+            backend: self.exp.config.solver.backend,
+        }
     }
 
     /// Adds the cost to the model of step `k` and solves it.
@@ -746,11 +741,7 @@ impl Controller<'_> {
         let m = &exp.config.mpc;
         let cost = add_cost(model, (m.cost, (m.q, m.r), m.reference), outputs, u_cols, k);
         let highs = self.solve_options();
-        let settings = PlanSettings {
-            highs: &highs,
-            tolerance: m.exact_tolerance,
-            backend: exp.config.solver.backend,
-        };
+        let settings = self.plan_settings(&highs);
         solve_plan(model, cost, &settings, &mut self.warm, k as usize)
     }
 

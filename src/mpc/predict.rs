@@ -29,6 +29,21 @@ pub struct LinearModel {
     pub offset: DVector<f64>,
 }
 
+impl LinearModel {
+    /// The model of a fitted predictor (a missing offset is zero).
+    pub fn of(predictor: &crate::koopman::Predictor) -> Self {
+        LinearModel {
+            a: predictor.a.clone(),
+            b_u: predictor.b_u.clone(),
+            b_d: predictor.b_d.clone(),
+            offset: predictor
+                .offset
+                .clone()
+                .unwrap_or_else(|| DVector::zeros(predictor.a.nrows())),
+        }
+    }
+}
+
 /// The precomputed dense prediction of some signals over `Np` samples.
 #[derive(Clone, Debug)]
 pub struct DensePredictor {

@@ -278,37 +278,62 @@ pub(crate) fn solve_plan(
     warm: &mut WarmPoints,
     step: usize,
 ) -> Result<PlanOutcome, MpcError> {
-    let mut solves = 0;
-    if settings.backend == SolverBackend::BranchAndBound {
-        let opts = MiqpOptions {
-            gap: settings.tolerance,
-            time_limit_s: settings.highs.time_limit_s,
-            ..MiqpOptions::default()
-        };
-        let sol =
-            milp::solve_miqp(model, &cost.squares(), &opts).map_err(|e| MpcError::Solver {
-                step,
-                message: e.to_string(),
-            })?;
-        solves = sol.qp_solves;
-        match (sol.status, sol.values) {
-            (SolveStatus::Optimal, Some(values)) => {
-                warm.record(&cost, &values);
-                return Ok(PlanOutcome::Solved(Plan {
-                    cost: cost.evaluate(&values),
-                    values,
-                    solves,
-                }));
-            }
-            (SolveStatus::Infeasible, _) => return Ok(PlanOutcome::Infeasible { solves }),
-            // A node limit or a relaxation Clarabel could not solve: HiGHS decides instead.
-            _ => {}
+    let (decided, solves) = branch_and_bound(model, &cost.squares(), settings, step)?;
+    match decided {
+        Decided::Optimal(values) => {
+            warm.record(&cost, &values);
+            return Ok(PlanOutcome::Solved(Plan {
+                cost: cost.evaluate(&values),
+                values,
+                solves,
+            }));
         }
+        Decided::Infeasible => return Ok(PlanOutcome::Infeasible { solves }),
+        Decided::Undecided => {}
     }
     if cost.kind == CostKind::Exact {
         add_epigraph(model, &mut cost, warm);
     }
     outer_approximation(model, &cost, settings, warm, step, solves)
+}
+
+/// What branch and bound decided about a step's problem.
+pub(crate) enum Decided {
+    /// Optimal: the column values.
+    Optimal(Vec<f64>),
+    /// Proven infeasible.
+    Infeasible,
+    /// Not run (backend `highs`), or it gave up (a node or time limit, or a relaxation Clarabel
+    /// could not solve): HiGHS decides instead.
+    Undecided,
+}
+
+/// Runs branch and bound on `model` plus `squares` when that is the backend: what it decided
+/// and the QP/LP relaxations it solved.
+pub(crate) fn branch_and_bound(
+    model: &MilpModel,
+    squares: &[Square],
+    settings: &PlanSettings<'_>,
+    step: usize,
+) -> Result<(Decided, usize), MpcError> {
+    if settings.backend != SolverBackend::BranchAndBound {
+        return Ok((Decided::Undecided, 0));
+    }
+    let opts = MiqpOptions {
+        gap: settings.tolerance,
+        time_limit_s: settings.highs.time_limit_s,
+        ..MiqpOptions::default()
+    };
+    let sol = milp::solve_miqp(model, squares, &opts).map_err(|e| MpcError::Solver {
+        step,
+        message: e.to_string(),
+    })?;
+    let decided = match (sol.status, sol.values) {
+        (SolveStatus::Optimal, Some(values)) => Decided::Optimal(values),
+        (SolveStatus::Infeasible, _) => Decided::Infeasible,
+        _ => Decided::Undecided,
+    };
+    Ok((decided, sol.qp_solves))
 }
 
 /// Kelley's loop over HiGHS MILPs (see [`super::cost`]); `solves` counts earlier solver calls.
