@@ -1,11 +1,14 @@
 //! `stlc monitor`: a spec file and a CSV trace → a verdict per requirement (satisfaction and
 //! robustness at sample 0) as a table or JSON, and optionally every sample as CSV (`--full`).
+//! With `--follow`, samples stream in (standard input, or a file being appended to) and each
+//! requirement's value at each sample is printed as soon as it is decided.
 //!
 //! Exit codes: 0 when every selected requirement holds, 1 when one is violated or an input
 //! is wrong (spec, trace), 2 for usage and I/O problems.
 
-use std::io::Write;
-use std::path::PathBuf;
+use std::io::{BufRead, Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use miette::Diagnostic;
 use serde::Serialize;
@@ -17,8 +20,8 @@ use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
 use crate::hir::Spec;
 use crate::monitor::{
-    self, EndOutsideTrace, FullVerdict, IffSemantics, MonitorError, MonitorOptions, TIME_TOLERANCE,
-    UnknownRequirement,
+    self, Decided, EndOutsideTrace, FullVerdict, IffSemantics, MonitorError, MonitorOptions,
+    Online, TIME_TOLERANCE, TraceReader, UnknownRequirement,
 };
 
 /// Arguments of `stlc monitor`.
@@ -28,9 +31,20 @@ pub struct Args {
     #[arg(value_name = "SPEC")]
     pub spec_file: PathBuf,
     /// The trace: CSV with a header row, time in seconds in the first column, one column per
-    /// signal (by declared name, in the signal's unit).
-    #[arg(long, value_name = "TRACE.csv")]
-    pub trace: PathBuf,
+    /// signal (by declared name, in the signal's unit), or JSON lines. A regular file; with
+    /// `--follow` and no `--trace`, standard input.
+    #[arg(long, value_name = "TRACE.csv", required_unless_present = "follow")]
+    pub trace: Option<PathBuf>,
+    /// Stream: read samples as they arrive (standard input, or `--trace` as it is appended
+    /// to, like `tail -f`) and print each requirement's value at each sample once decided;
+    /// at the end of the input, the rest and the final verdicts.
+    #[arg(long, conflicts_with_all = ["full", "end"])]
+    pub follow: bool,
+    /// With `--follow --trace FILE`: end the input when the file has not grown for this long
+    /// (e.g. `5 s`); default: follow until interrupted.
+    #[arg(long, value_name = "TIME", requires = "trace", requires = "follow",
+          value_parser = crate::syntax::parse_time_literal)]
+    pub idle: Option<f64>,
     /// Evaluate only this requirement (repeat for several); default: all, in file order.
     #[arg(long = "spec", value_name = "NAME")]
     pub only: Vec<String>,
@@ -60,6 +74,9 @@ pub enum Format {
     Text,
     /// `{"specs": [{"name": "phi1", "satisfied": true, "robustness": 0.42}]}`.
     Json,
+    /// One JSON object per line: a verdict per requirement, or with `--follow` one per
+    /// decided sample (`{"spec": "phi1", "sample": 7, "time": 420, ...}`).
+    Jsonl,
 }
 
 /// Scoring of `<->` on the command line.
@@ -107,6 +124,37 @@ pub struct Io {
     pub source: std::io::Error,
 }
 
+/// `--trace /dev/zero`, `--trace` naming a FIFO or a directory.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace `{path}` is {kind}, not a regular file")]
+#[diagnostic(
+    code(stlc::monitor::not_regular_file),
+    help("give a CSV file; to monitor a pipe or a device, feed it on standard input: `... | stlc monitor SPEC --follow`")
+)]
+pub struct NotRegularFile {
+    /// The path given.
+    pub path: String,
+    /// What it is: `a character device`, `a FIFO`, ...
+    pub kind: &'static str,
+}
+
+/// `--full trace.csv --trace trace.csv`, or `--full` naming the spec file (also through a
+/// symbolic or hard link).
+#[derive(Debug, Error, Diagnostic)]
+#[error("`--full {full}` would overwrite the {role} `{input}`")]
+#[diagnostic(
+    code(stlc::monitor::full_overwrites_input),
+    help("write the per-sample results to another file, e.g. `--full out.csv`")
+)]
+pub struct FullOverwritesInput {
+    /// The `--full` path.
+    pub full: String,
+    /// The input it names.
+    pub input: String,
+    /// `trace` or `spec`.
+    pub role: &'static str,
+}
+
 /// Runs `stlc monitor`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let loaded = load_spec(
@@ -123,17 +171,29 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         .map(|r| r.formula)
         .collect();
     let signals = monitor::signals_used(spec, &roots);
+    let opts = MonitorOptions {
+        iff: match args.iff {
+            Iff::Rtamt => IffSemantics::Rtamt,
+            Iff::Sound => IffSemantics::Sound,
+        },
+    };
+    if args.follow {
+        return follow(args, &loaded, &selected, &opts, out);
+    }
 
-    let path = args.trace.display().to_string();
-    let file = std::fs::File::open(&args.trace).map_err(|source| {
-        CliError::usage(Io {
-            path: path.clone(),
-            action: "read",
-            source,
-        })
-    })?;
-    let csv = monitor::read_csv(std::io::BufReader::new(file), &path, spec, &signals)
-        .map_err(CliError::input)?;
+    let Some(trace_path) = &args.trace else {
+        return Err(CliError::usage(NotRegularFile {
+            path: "standard input".to_owned(),
+            kind: "not a file",
+        }));
+    };
+    if let Some(full) = &args.full {
+        refuse_overwrite(full, trace_path, "trace")?;
+        refuse_overwrite(full, &args.spec_file, "spec")?;
+    }
+    let path = trace_path.display().to_string();
+    let file = open_trace(trace_path)?;
+    let csv = monitor::read_csv(file, &path, spec, &signals).map_err(CliError::input)?;
     let mut trace = csv.trace;
     let mut times = csv.times;
     if let Some(end) = args.end {
@@ -142,37 +202,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         times.truncate(len);
     }
 
-    let mut warnings = Diagnostics::new();
-    for (&i, &root) in selected.iter().zip(&roots) {
-        let horizon = monitor::horizon(spec, root);
-        if let Some(req) = spec
-            .requirements
-            .get(i)
-            .filter(|_| horizon >= trace.len() as u64)
-        {
-            warnings.warning(ShortTrace {
-                name: req.name.clone(),
-                at: req.span,
-                horizon,
-                len: trace.len(),
-            });
-        }
-    }
-    if !warnings.is_empty() {
-        warnings.eprint(&loaded.source);
-    }
+    short_trace_warnings(spec, &selected, trace.len() as u64, &loaded);
 
-    let opts = MonitorOptions {
-        iff: match args.iff {
-            Iff::Rtamt => IffSemantics::Rtamt,
-            Iff::Sound => IffSemantics::Sound,
-        },
-    };
-    let verdicts = monitor::evaluate_full(spec, &selected, &trace, &opts).map_err(|e| {
-        // Predicate errors point into the spec file.
-        let source = miette::NamedSource::new(&*loaded.source.name, loaded.source.text.to_string());
-        CliError::input(miette::Report::new(e).with_source_code(source))
-    })?;
+    // Predicate errors point into the spec file.
+    let verdicts = monitor::evaluate_full(spec, &selected, &trace, &opts)
+        .map_err(|e| predicate_error(e, &loaded))?;
 
     let io = |source| {
         CliError::usage(Io {
@@ -184,6 +218,17 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     match args.format {
         Format::Text => write_text(out, &verdicts).map_err(io)?,
         Format::Json => write_json(out, &verdicts).map_err(io)?,
+        Format::Jsonl => {
+            for v in &verdicts {
+                write_final_jsonl(
+                    out,
+                    &v.name,
+                    v.satisfied.first().copied().unwrap_or(false),
+                    v.robustness.first().copied().unwrap_or(f64::NEG_INFINITY),
+                )
+                .map_err(io)?;
+            }
+        }
     }
     if let Some(full) = &args.full {
         write_full(full, &times, &verdicts)?;
@@ -399,4 +444,316 @@ fn write_full(
     }
     w.flush().map_err(|e| io(e.into()))?;
     Ok(())
+}
+
+/// Opens a trace file, refusing anything but a regular file: a device such as `/dev/zero`
+/// never ends, and opening a FIFO blocks until a writer comes.
+fn open_trace(path: &Path) -> Result<std::fs::File, CliError> {
+    let io = |source| {
+        CliError::usage(Io {
+            path: path.display().to_string(),
+            action: "read",
+            source,
+        })
+    };
+    // `metadata` follows symbolic links and, unlike `open`, does not block on a FIFO.
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(CliError::usage(NotRegularFile {
+            path: path.display().to_string(),
+            kind: file_kind(&meta.file_type()),
+        }));
+    }
+    std::fs::File::open(path).map_err(io)
+}
+
+fn file_kind(t: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() { "a directory" } else { "not a file" }
+}
+
+/// Fails when the `--full` output is the same file as `input` (by path after resolving
+/// links, or by device and inode for hard links).
+fn refuse_overwrite(full: &Path, input: &Path, role: &'static str) -> Result<(), CliError> {
+    let same = match (std::fs::metadata(full), std::fs::metadata(input)) {
+        (Ok(a), Ok(b)) => same_file(&a, &b) || canonical_eq(full, input),
+        // A `--full` file that does not exist yet cannot be an existing input.
+        _ => false,
+    };
+    if same {
+        return Err(CliError::usage(FullOverwritesInput {
+            full: full.display().to_string(),
+            input: input.display().to_string(),
+            role,
+        }));
+    }
+    Ok(())
+}
+
+fn canonical_eq(a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
+}
+
+/// How often a followed file is polled for new data. Samples of a plant come every second
+/// or slower; a tenth of a second keeps the delay small at no measurable cost.
+const POLL_INTERVAL: Duration = Duration::from_millis(100);
+
+/// A file read like `tail -f`: at its end, wait for more data until `idle` has passed
+/// without any (forever when `idle` is `None`), and only then report the end.
+struct Tail {
+    file: std::fs::File,
+    idle: Option<Duration>,
+}
+
+impl Read for Tail {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let start = Instant::now();
+        loop {
+            let n = self.file.read(buf)?;
+            if n > 0 || buf.is_empty() {
+                return Ok(n);
+            }
+            if self.idle.is_some_and(|idle| start.elapsed() >= idle) {
+                return Ok(0);
+            }
+            std::thread::sleep(POLL_INTERVAL);
+        }
+    }
+}
+
+/// `stlc monitor --follow`: samples in as they arrive, one line per decided value out.
+fn follow(
+    args: &Args,
+    loaded: &super::spec_file::LoadedSpec,
+    selected: &[usize],
+    opts: &MonitorOptions,
+    out: &mut dyn Write,
+) -> Result<Exit, CliError> {
+    let spec = &loaded.spec;
+    let mut online = Online::new(spec, selected, opts).map_err(CliError::input)?;
+    let (input, path): (Box<dyn BufRead>, String) = match &args.trace {
+        Some(p) => {
+            let file = open_trace(p)?;
+            let idle = args.idle.map(Duration::from_secs_f64);
+            (
+                Box::new(std::io::BufReader::new(Tail { file, idle })),
+                p.display().to_string(),
+            )
+        }
+        None => (
+            Box::new(std::io::stdin().lock()),
+            "standard input".to_owned(),
+        ),
+    };
+    let signals = online.signals().to_vec();
+    let mut reader = TraceReader::new(input, &path, spec, &signals).map_err(CliError::input)?;
+    let io = |source| {
+        CliError::usage(Io {
+            path: "standard output".to_owned(),
+            action: "write",
+            source,
+        })
+    };
+    let mut row = vec![0.0; signals.len()];
+    let mut decided: Vec<Decided> = Vec::new();
+    let mut first: Vec<Option<Decided>> = vec![None; online.requirements().len()];
+    let mut printer = Printer {
+        format: args.format,
+        period: spec.period_s,
+        t0: 0.0,
+    };
+    while reader.next_row(&mut row).map_err(CliError::input)?.is_some() {
+        printer.t0 = reader.first_time().unwrap_or(0.0);
+        decided.clear();
+        online
+            .push_into(&row, &mut decided)
+            .map_err(|e| predicate_error(e, loaded))?;
+        printer
+            .decided(out, &online, &decided, &mut first)
+            .map_err(io)?;
+    }
+    let len = online.samples();
+    let rest = online.finish().map_err(CliError::input)?;
+    printer.decided(out, &online, &rest, &mut first).map_err(io)?;
+
+    short_trace_warnings(spec, selected, len, loaded);
+    let mut all_hold = true;
+    for (name, verdict) in online.requirements().iter().zip(&first) {
+        let (satisfied, robustness) =
+            verdict.map_or((false, f64::NEG_INFINITY), |d| (d.satisfied, d.robustness));
+        all_hold &= satisfied;
+        printer.last(out, name, satisfied, robustness).map_err(io)?;
+    }
+    Ok(if all_hold {
+        Exit::Success
+    } else {
+        Exit::Failure
+    })
+}
+
+fn predicate_error(e: MonitorError, loaded: &super::spec_file::LoadedSpec) -> CliError {
+    let source = miette::NamedSource::new(&*loaded.source.name, loaded.source.text.to_string());
+    CliError::input(miette::Report::new(e).with_source_code(source))
+}
+
+fn short_trace_warnings(
+    spec: &Spec,
+    selected: &[usize],
+    len: u64,
+    loaded: &super::spec_file::LoadedSpec,
+) {
+    let mut warnings = Diagnostics::new();
+    for req in selected.iter().filter_map(|&i| spec.requirements.get(i)) {
+        let horizon = monitor::horizon(spec, req.formula);
+        if horizon >= len {
+            warnings.warning(ShortTrace {
+                name: req.name.clone(),
+                at: req.span,
+                horizon,
+                len: usize::try_from(len).unwrap_or(usize::MAX),
+            });
+        }
+    }
+    if !warnings.is_empty() {
+        warnings.eprint(&loaded.source);
+    }
+}
+
+/// Writes `--follow` lines, each flushed at once so that a pipeline sees it.
+struct Printer {
+    format: Format,
+    period: f64,
+    /// Time of the first row.
+    t0: f64,
+}
+
+#[derive(Serialize)]
+struct JsonDecided<'a> {
+    spec: &'a str,
+    sample: u64,
+    time: f64,
+    satisfied: bool,
+    robustness: JsonNumber,
+}
+
+#[derive(Serialize)]
+struct JsonFinal<'a> {
+    spec: &'a str,
+    #[serde(rename = "final")]
+    last: bool,
+    satisfied: bool,
+    robustness: JsonNumber,
+}
+
+impl Printer {
+    fn decided(
+        &self,
+        out: &mut dyn Write,
+        online: &Online,
+        decided: &[Decided],
+        first: &mut [Option<Decided>],
+    ) -> std::io::Result<()> {
+        for d in decided {
+            if let Some(slot @ None) = first.get_mut(d.requirement) {
+                *slot = Some(*d);
+            }
+            let name = online
+                .requirements()
+                .get(d.requirement)
+                .map_or("", String::as_str);
+            // u64 -> f64 is exact below 2^53 samples.
+            let time = self.t0 + d.sample as f64 * self.period;
+            match self.format {
+                Format::Text => writeln!(
+                    out,
+                    "{name} t={} {} {}",
+                    exact(time),
+                    holds(d.satisfied),
+                    human(d.robustness)
+                )?,
+                Format::Json | Format::Jsonl => {
+                    serde_json::to_writer(
+                        &mut *out,
+                        &JsonDecided {
+                            spec: name,
+                            sample: d.sample,
+                            time,
+                            satisfied: d.satisfied,
+                            robustness: d.robustness.into(),
+                        },
+                    )?;
+                    writeln!(out)?;
+                }
+            }
+            out.flush()?;
+        }
+        Ok(())
+    }
+
+    fn last(
+        &self,
+        out: &mut dyn Write,
+        name: &str,
+        satisfied: bool,
+        robustness: f64,
+    ) -> std::io::Result<()> {
+        match self.format {
+            Format::Text => writeln!(
+                out,
+                "{name} final {} {}",
+                holds(satisfied),
+                human(robustness)
+            )?,
+            Format::Json | Format::Jsonl => write_final_jsonl(out, name, satisfied, robustness)?,
+        }
+        out.flush()
+    }
+}
+
+fn holds(satisfied: bool) -> &'static str {
+    if satisfied { "holds" } else { "fails" }
+}
+
+fn write_final_jsonl(
+    out: &mut dyn Write,
+    name: &str,
+    satisfied: bool,
+    robustness: f64,
+) -> std::io::Result<()> {
+    serde_json::to_writer(
+        &mut *out,
+        &JsonFinal {
+            spec: name,
+            last: true,
+            satisfied,
+            robustness: robustness.into(),
+        },
+    )?;
+    writeln!(out)
 }

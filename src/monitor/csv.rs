@@ -1,12 +1,19 @@
-//! CSV text → [`Trace`]: a header row, time (seconds) in the first column, one column per
-//! signal by name (extra columns ignored), rows uniformly spaced at the spec's period.
+//! Trace text → samples: a CSV file (a header row, time in seconds in the first column, one
+//! column per signal by name, extra columns ignored) or JSON lines (`{"time": 0, "y": 41}`
+//! per line), rows uniformly spaced at the spec's period.
+//!
+//! [`TraceReader`] streams the rows one at a time without allocating per row (one reused
+//! line buffer, cells split in place and parsed from bytes); [`read_csv`] collects them into
+//! a [`Trace`] for the offline monitor, and `stlc monitor --follow` feeds them to the
+//! [`Online`](super::Online) monitor.
 
-use std::io::Read;
+use std::io::{BufRead, Read};
 
 use crate::hir::{SignalId, Spec};
 
 use super::error::{
-    BadValue, CsvRead, EmptyTrace, MissingColumn, MonitorError, NonUniformTime, UnsortedTime,
+    BadJsonLine, BadValue, CsvRead, DuplicateColumn, EmptyTrace, LineTooLong, MissingColumn,
+    MonitorError, NonUniformTime, ReadTrace, UnsortedTime,
 };
 use super::trace::Trace;
 
@@ -15,6 +22,15 @@ use super::trace::Trace;
 /// period pass; a missing or duplicated row (off by a whole period) or a wrong `period`
 /// (the error grows with every row) is caught.
 pub const TIME_TOLERANCE: f64 = 1e-3;
+
+/// Longest accepted line of a trace, in bytes. A row of a few hundred signals in full
+/// precision takes a few kilobytes; a megabyte without a line break is not a trace (a
+/// binary file, `/dev/zero`), and the bound keeps the reader's memory bounded on any input.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Size of the read buffer of [`read_csv`]: large enough that a read system call moves a
+/// good share of a megabyte, small enough to stay in the L2 cache.
+const READ_BUFFER_BYTES: usize = 256 * 1024;
 
 /// A trace read from CSV, with its time column.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,90 +41,237 @@ pub struct CsvTrace {
     pub times: Vec<f64>,
 }
 
-/// Reads the columns of `signals` (named as in `spec`) from CSV text. `path` names the
-/// input in messages. Sample 0 is the first row, whatever its time.
+/// Reads the columns of `signals` (named as in `spec`) from CSV text (or JSON lines). `path`
+/// names the input in messages. Sample 0 is the first row, whatever its time.
 ///
-/// Errors, with line and column: malformed CSV, a missing column, a cell that is not a
-/// finite number, times that do not increase or are off the period grid by more than
-/// [`TIME_TOLERANCE`], no rows at all.
+/// Errors, with line and column: malformed CSV, a missing or duplicated column, a cell that
+/// is not a finite number, times that do not increase or are off the period grid by more
+/// than [`TIME_TOLERANCE`], a line longer than [`MAX_LINE_BYTES`], no rows at all.
 pub fn read_csv(
     input: impl Read,
     path: &str,
     spec: &Spec,
     signals: &[SignalId],
 ) -> Result<CsvTrace, MonitorError> {
-    let csv_error = |e: csv::Error| CsvRead {
-        path: path.to_owned(),
-        message: e.to_string().to_lowercase(),
-    };
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .trim(csv::Trim::All)
-        .from_reader(input);
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(csv_error)?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    let time_name = match header.first() {
-        Some(name) if !name.is_empty() || header.len() > 1 => name.clone(),
-        _ => {
-            return Err(CsvRead {
-                path: path.to_owned(),
-                message: "the header row is empty".to_owned(),
-            }
-            .into());
+    let input = std::io::BufReader::with_capacity(READ_BUFFER_BYTES, input);
+    let mut reader = TraceReader::new(input, path, spec, signals)?;
+    let mut times: Vec<f64> = Vec::new();
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
+    let mut row = vec![0.0; signals.len()];
+    while let Some(time) = reader.next_row(&mut row)? {
+        times.push(time);
+        for (column, &v) in values.iter_mut().zip(&row) {
+            column.push(v);
         }
-    };
-    let mut columns: Vec<(SignalId, usize, &str)> = Vec::with_capacity(signals.len());
-    for &id in signals {
-        let name = spec.signals.get(id.index()).map_or("", |s| s.name.as_str());
-        let position = header.iter().skip(1).position(|h| h == name).map(|p| p + 1);
-        match position {
-            Some(index) => columns.push((id, index, name)),
-            None => {
+    }
+    if times.is_empty() {
+        return Err(EmptyTrace.into());
+    }
+    let trace = Trace::with_len(times.len(), signals.iter().copied().zip(values))?;
+    Ok(CsvTrace { trace, times })
+}
+
+/// How the rows are written.
+#[derive(Clone, Debug)]
+enum Layout {
+    /// CSV: `slots[f]` is the position in the row of the signal in field `f` (`None` for
+    /// fields not read), `width` the number of fields of the header.
+    Csv {
+        time_name: String,
+        slots: Vec<Option<usize>>,
+        names: Vec<String>,
+        width: usize,
+    },
+    /// JSON lines: the key of each signal, in row order.
+    Jsonl { names: Vec<String> },
+}
+
+/// A streaming reader of trace rows. The layout is taken from the first non-empty line:
+/// a JSON object starts JSON lines, anything else is a CSV header.
+#[derive(Debug)]
+pub struct TraceReader<R> {
+    input: R,
+    path: String,
+    line: Vec<u8>,
+    line_no: u64,
+    layout: Layout,
+    /// The first JSON line, read to detect the layout and not yet returned.
+    pending: bool,
+    period: f64,
+    first_time: Option<f64>,
+    previous: f64,
+    rows: u64,
+}
+
+impl<R: BufRead> TraceReader<R> {
+    /// Reads the header (or the first JSON line) and finds the columns of `signals`.
+    ///
+    /// Errors: an empty input, a header without columns, a missing or duplicated column.
+    pub fn new(
+        input: R,
+        path: &str,
+        spec: &Spec,
+        signals: &[SignalId],
+    ) -> Result<TraceReader<R>, MonitorError> {
+        let names: Vec<String> = signals
+            .iter()
+            .map(|id| spec.signals.get(id.index()).map_or("", |s| s.name.as_str()))
+            .map(str::to_owned)
+            .collect();
+        let mut reader = TraceReader {
+            input,
+            path: path.to_owned(),
+            line: Vec::new(),
+            line_no: 0,
+            layout: Layout::Jsonl {
+                names: names.clone(),
+            },
+            pending: false,
+            period: spec.period_s,
+            first_time: None,
+            previous: f64::NEG_INFINITY,
+            rows: 0,
+        };
+        if !reader.next_line()? {
+            return Err(reader.malformed("the file is empty"));
+        }
+        if reader.line.first() == Some(&b'{') {
+            reader.pending = true;
+            return Ok(reader);
+        }
+        let header = std::str::from_utf8(&reader.line)
+            .map_err(|_| reader.malformed("the header row is not UTF-8 text"))?;
+        let header: Vec<String> = split_cells(header.as_bytes())
+            .map(|cell| String::from_utf8_lossy(cell).into_owned())
+            .collect();
+        let time_name = match header.first() {
+            Some(name) if !name.is_empty() || header.len() > 1 => name.clone(),
+            _ => return Err(reader.malformed("the header row is empty")),
+        };
+        let mut slots = vec![None; header.len()];
+        for (position, name) in names.iter().enumerate() {
+            let mut found = header
+                .iter()
+                .enumerate()
+                .skip(1)
+                .filter(|(_, h)| *h == name)
+                .map(|(f, _)| f);
+            let Some(field) = found.next() else {
                 return Err(MissingColumn {
                     path: path.to_owned(),
-                    name: name.to_owned(),
+                    name: name.clone(),
                     help: missing_column_help(spec, name, &header),
                 }
                 .into());
+            };
+            if let Some(second) = found.next() {
+                return Err(DuplicateColumn {
+                    path: path.to_owned(),
+                    name: name.clone(),
+                    first: field + 1,
+                    second: second + 1,
+                }
+                .into());
+            }
+            if let Some(slot) = slots.get_mut(field) {
+                *slot = Some(position);
+            }
+        }
+        reader.layout = Layout::Csv {
+            time_name,
+            width: header.len(),
+            slots,
+            names,
+        };
+        Ok(reader)
+    }
+
+    /// Reads the next row into `values` (one per signal, in the order given to
+    /// [`TraceReader::new`]) and returns its time, or `None` at the end of the input.
+    ///
+    /// Errors: as [`read_csv`], for this row.
+    pub fn next_row(&mut self, values: &mut [f64]) -> Result<Option<f64>, MonitorError> {
+        if !std::mem::take(&mut self.pending) && !self.next_line()? {
+            return Ok(None);
+        }
+        let time = match &self.layout {
+            Layout::Csv {
+                time_name,
+                slots,
+                names,
+                width,
+            } => parse_csv_row(
+                &self.line,
+                &self.path,
+                self.line_no,
+                (time_name, slots, names, *width),
+                values,
+            )?,
+            Layout::Jsonl { names } => {
+                parse_json_row(&self.line, &self.path, self.line_no, names, values)?
+            }
+        };
+        self.check_time(time)?;
+        Ok(Some(time))
+    }
+
+    /// The time of the first row, once read.
+    pub fn first_time(&self) -> Option<f64> {
+        self.first_time
+    }
+
+    /// The next non-empty line into `self.line`, without its line break; `false` at the end.
+    fn next_line(&mut self) -> Result<bool, MonitorError> {
+        loop {
+            self.line.clear();
+            let read = (&mut self.input)
+                .take(MAX_LINE_BYTES as u64 + 1)
+                .read_until(b'\n', &mut self.line)
+                .map_err(|source| ReadTrace {
+                    path: self.path.clone(),
+                    source,
+                })?;
+            if read == 0 {
+                return Ok(false);
+            }
+            self.line_no += 1;
+            if self.line.last() == Some(&b'\n') {
+                self.line.pop();
+            } else if self.line.len() > MAX_LINE_BYTES {
+                return Err(LineTooLong {
+                    path: self.path.clone(),
+                    line: self.line_no,
+                    limit: MAX_LINE_BYTES,
+                }
+                .into());
+            }
+            if self.line.last() == Some(&b'\r') {
+                self.line.pop();
+            }
+            if !self.line.iter().all(u8::is_ascii_whitespace) {
+                return Ok(true);
             }
         }
     }
 
-    let period = spec.period_s;
-    let mut times: Vec<f64> = Vec::new();
-    let mut values: Vec<Vec<f64>> = vec![Vec::new(); columns.len()];
-    let mut record = csv::ByteRecord::new();
-    while reader.read_byte_record(&mut record).map_err(csv_error)? {
-        let line = record.position().map_or(0, csv::Position::line);
-        let bad = |column: &str, index: usize| BadValue {
-            path: path.to_owned(),
-            line,
-            column: column.to_owned(),
-            text: String::from_utf8_lossy(record.get(index).unwrap_or_default()).into_owned(),
-        };
-        let time = record
-            .get(0)
-            .and_then(parse_finite)
-            .ok_or_else(|| bad(&time_name, 0))?;
-        if let (Some(&first), Some(&previous)) = (times.first(), times.last()) {
-            if time <= previous {
+    fn check_time(&mut self, time: f64) -> Result<(), MonitorError> {
+        let line = self.line_no;
+        let period = self.period;
+        if let Some(first) = self.first_time {
+            if time <= self.previous {
                 return Err(UnsortedTime {
-                    path: path.to_owned(),
+                    path: self.path.clone(),
                     line,
                     time,
-                    previous,
+                    previous: self.previous,
                 }
                 .into());
             }
-            // usize -> f64 is exact for any trace that fits in memory (< 2^53 rows).
-            let expected = first + times.len() as f64 * period;
+            // u64 -> f64 is exact below 2^53 rows.
+            let expected = first + self.rows as f64 * period;
             if (time - expected).abs() > TIME_TOLERANCE * period {
                 return Err(NonUniformTime {
-                    path: path.to_owned(),
+                    path: self.path.clone(),
                     line,
                     time,
                     expected,
@@ -121,26 +284,144 @@ pub fn read_csv(
                 }
                 .into());
             }
+        } else {
+            self.first_time = Some(time);
         }
-        times.push(time);
-        for (&(_, index, name), column) in columns.iter().zip(values.iter_mut()) {
-            let value = record
-                .get(index)
-                .and_then(parse_finite)
-                .ok_or_else(|| bad(name, index))?;
-            column.push(value);
+        self.previous = time;
+        self.rows += 1;
+        Ok(())
+    }
+
+    fn malformed(&self, message: &str) -> MonitorError {
+        CsvRead {
+            path: self.path.clone(),
+            message: message.to_owned(),
         }
+        .into()
     }
-    if times.is_empty() {
-        return Err(EmptyTrace.into());
-    }
-    let trace = Trace::with_len(
-        times.len(),
-        columns.iter().map(|&(id, _, _)| id).zip(values),
-    )?;
-    Ok(CsvTrace { trace, times })
 }
 
+fn parse_csv_row(
+    line: &[u8],
+    path: &str,
+    line_no: u64,
+    (time_name, slots, names, width): (&str, &[Option<usize>], &[String], usize),
+    values: &mut [f64],
+) -> Result<f64, MonitorError> {
+    let bad = |column: &str, cell: &[u8]| BadValue {
+        path: path.to_owned(),
+        line: line_no,
+        column: column.to_owned(),
+        text: String::from_utf8_lossy(cell).into_owned(),
+    };
+    let mut time = None;
+    let mut fields = 0;
+    for (field, cell) in split_cells(line).enumerate() {
+        fields = field + 1;
+        if field == 0 {
+            time = Some(parse_finite(cell).ok_or_else(|| bad(time_name, cell))?);
+        } else if let Some(&Some(slot)) = slots.get(field) {
+            let v = parse_finite(cell).ok_or_else(|| {
+                bad(names.get(slot).map_or("", String::as_str), cell)
+            })?;
+            if let Some(out) = values.get_mut(slot) {
+                *out = v;
+            }
+        }
+    }
+    if fields != width {
+        return Err(CsvRead {
+            path: path.to_owned(),
+            message: format!(
+                "line {line_no} has {fields} fields, but the header has {width}"
+            ),
+        }
+        .into());
+    }
+    time.ok_or_else(|| bad(time_name, b"").into())
+}
+
+fn parse_json_row(
+    line: &[u8],
+    path: &str,
+    line_no: u64,
+    names: &[String],
+    values: &mut [f64],
+) -> Result<f64, MonitorError> {
+    let object: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(line)
+        .map_err(|source| BadJsonLine {
+            path: path.to_owned(),
+            line: line_no,
+            source,
+        })?;
+    let number = |key: &str| -> Result<f64, MonitorError> {
+        let value = object.get(key).ok_or_else(|| MissingColumn {
+            path: path.to_owned(),
+            name: key.to_owned(),
+            help: format!(
+                "give `\"{key}\"` on every line; line {line_no} has {}",
+                object
+                    .keys()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        })?;
+        value.as_f64().filter(|v| v.is_finite()).ok_or_else(|| {
+            BadValue {
+                path: path.to_owned(),
+                line: line_no,
+                column: key.to_owned(),
+                text: value.to_string(),
+            }
+            .into()
+        })
+    };
+    for (out, name) in values.iter_mut().zip(names) {
+        *out = number(name)?;
+    }
+    number("time")
+}
+
+/// The cells of a CSV line, trimmed of surrounding spaces and of one pair of double quotes.
+/// Commas inside quotes do not split (a quoted text column may contain them).
+fn split_cells(line: &[u8]) -> impl Iterator<Item = &[u8]> {
+    let quoted = line.contains(&b'"');
+    let mut rest = Some(line);
+    std::iter::from_fn(move || {
+        let current = rest?;
+        let end = if quoted {
+            let mut inside = false;
+            current.iter().position(|&b| {
+                if b == b'"' {
+                    inside = !inside;
+                }
+                b == b',' && !inside
+            })
+        } else {
+            current.iter().position(|&b| b == b',')
+        };
+        let (cell, next) = match end {
+            Some(end) => (
+                current.get(..end).unwrap_or_default(),
+                current.get(end + 1..),
+            ),
+            None => (current, None),
+        };
+        rest = next;
+        Some(unquote(cell.trim_ascii()))
+    })
+}
+
+fn unquote(cell: &[u8]) -> &[u8] {
+    match cell {
+        [b'"', inner @ .., b'"'] => inner,
+        _ => cell,
+    }
+}
+
+/// A finite number from a cell: `41.5`, `-2e-3`, `+1`; `NaN`, `inf` and overflowing
+/// literals (`1e999`) are not.
 fn parse_finite(cell: &[u8]) -> Option<f64> {
     std::str::from_utf8(cell)
         .ok()?

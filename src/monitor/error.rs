@@ -66,6 +66,105 @@ pub enum MonitorError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     EndOutsideTrace(#[from] EndOutsideTrace),
+    /// See [`SampleWidth`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    SampleWidth(#[from] SampleWidth),
+    /// See [`DuplicateColumn`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    DuplicateColumn(#[from] DuplicateColumn),
+    /// See [`LineTooLong`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    LineTooLong(#[from] LineTooLong),
+    /// See [`BadJsonLine`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    BadJsonLine(#[from] BadJsonLine),
+    /// See [`ReadTrace`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    ReadTrace(#[from] ReadTrace),
+}
+
+/// `online.push(&[1.0])` on a monitor whose [`Online::signals`](super::Online::signals) are
+/// `x` and `y`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("a sample has {found} values but the monitor reads {expected} signals")]
+#[diagnostic(
+    code(stlc::monitor::sample_width),
+    help("give one value per signal of `Online::signals`, in that order")
+)]
+pub struct SampleWidth {
+    /// Number of signals the monitor reads.
+    pub expected: usize,
+    /// Number of values given.
+    pub found: usize,
+}
+
+/// The header `time,y,u,y` for a spec that reads `y`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace `{path}` has two columns `{name}` (columns {first} and {second})")]
+#[diagnostic(
+    code(stlc::monitor::duplicate_column),
+    help("rename or drop one of them; which one holds `{name}` would be a guess")
+)]
+pub struct DuplicateColumn {
+    /// The file.
+    pub path: String,
+    /// The repeated column name.
+    pub name: String,
+    /// Position of its first occurrence (1 = the first column).
+    pub first: usize,
+    /// Position of the repetition.
+    pub second: usize,
+}
+
+/// A "line" of a megabyte without a line break: `--trace` naming a binary file, or
+/// `/dev/zero` piped into `--follow`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("line {line} of `{path}` is longer than {limit} bytes")]
+#[diagnostic(
+    code(stlc::monitor::line_too_long),
+    help("a trace is text with one sample per line; check that the input is a CSV or JSON-lines trace")
+)]
+pub struct LineTooLong {
+    /// The file.
+    pub path: String,
+    /// Line in the file.
+    pub line: u64,
+    /// The limit, [`MAX_LINE_BYTES`](super::MAX_LINE_BYTES).
+    pub limit: usize,
+}
+
+/// A JSON line that is not an object: `{"time": 0, "y": 1` (cut short), or `[0, 1]`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("line {line} of `{path}` is not a JSON object")]
+#[diagnostic(
+    code(stlc::monitor::bad_json_line),
+    help("each line must be an object such as `{{\"time\": 60, \"y\": 41.5}}`, with `time` in seconds and one number per signal")
+)]
+pub struct BadJsonLine {
+    /// The file.
+    pub path: String,
+    /// Line in the file.
+    pub line: u64,
+    /// What the JSON parser reported.
+    #[source]
+    pub source: serde_json::Error,
+}
+
+/// A read error in the middle of a trace (a disk error, a closed pipe).
+#[derive(Debug, Error, Diagnostic)]
+#[error("cannot read the trace `{path}`")]
+#[diagnostic(code(stlc::monitor::read), help("check that the file or pipe is still readable"))]
+pub struct ReadTrace {
+    /// The file.
+    pub path: String,
+    /// The I/O error.
+    #[source]
+    pub source: std::io::Error,
 }
 
 /// A trace without samples: `Trace::new(vec![])`, or a CSV file with a header and no rows.

@@ -36,13 +36,15 @@ mod csv;
 mod domain;
 mod error;
 mod eval;
+mod online;
 mod trace;
 mod window;
 
-pub use self::csv::{CsvTrace, TIME_TOLERANCE, read_csv};
+pub use self::csv::{CsvTrace, MAX_LINE_BYTES, TIME_TOLERANCE, TraceReader, read_csv};
 pub use domain::IffSemantics;
 pub use error::*;
 pub use eval::MonitorOptions;
+pub use online::{Decided, Online};
 pub use trace::Trace;
 
 use crate::hir::{FormulaId, SignalId, Spec};

@@ -2,6 +2,7 @@
 //! definition-by-definition oracle the fast evaluator is checked against.
 #![allow(dead_code, clippy::unwrap_used, clippy::indexing_slicing)]
 
+pub mod formulas;
 pub mod naive;
 
 use stlc::hir::{
