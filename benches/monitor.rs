@@ -2,6 +2,10 @@
 //! measured in the same run: one streaming `min` over the same signal, the cheapest pass a
 //! monitor could make. CSV parsing is measured separately.
 //!
+//! The online monitor (`monitor::Online`, one sample at a time) is measured on the same
+//! signal, and the float parsers candidate for the trace reader (std, `fast-float2`,
+//! `lexical-core`) on its cells.
+//!
 //! `cargo bench --bench monitor`; criterion prints samples/s ("elem/s") for each.
 
 use std::hint::black_box;
@@ -10,7 +14,7 @@ use std::time::{Duration, Instant};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use stlc::check::{CheckOptions, check_source};
 use stlc::hir::{FormulaId, Spec};
-use stlc::monitor::{self, Trace};
+use stlc::monitor::{self, Decided, MonitorOptions, Online, Trace};
 use stlc::span::Source;
 
 const N: usize = 1_000_000;
@@ -94,6 +98,76 @@ fn bench(c: &mut Criterion) {
     g.bench_function("read_csv_1e6_rows", |bench| {
         bench.iter(|| {
             monitor::read_csv(black_box(text.as_bytes()), "bench.csv", &csv_spec, &[x_id]).unwrap()
+        })
+    });
+    g.finish();
+
+    bench_online(c, &x);
+    bench_float_parsers(c, &x);
+}
+
+/// The online monitor over the same 10^6 samples, pushed one at a time (robustness and
+/// satisfaction both), then `finish`.
+fn bench_online(c: &mut Criterion, x: &[f64]) {
+    let mut g = c.benchmark_group("online");
+    g.throughput(Throughput::Elements(N as u64));
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(8));
+    g.warm_up_time(Duration::from_secs(1));
+    for (name, spec, _) in specs() {
+        g.bench_function(name, |bench| {
+            let mut decided: Vec<Decided> = Vec::with_capacity(8);
+            bench.iter(|| {
+                let mut online = Online::all(&spec, &MonitorOptions::default()).unwrap();
+                let mut count = 0usize;
+                for &v in black_box(x) {
+                    decided.clear();
+                    online.push_into(&[v], &mut decided).unwrap();
+                    count += decided.len();
+                }
+                count + online.finish().unwrap().len()
+            })
+        });
+    }
+    g.finish();
+}
+
+/// Parsing the cells of the trace (shortest round-trip text of each sample, as `--full`
+/// and most tools write them) with each candidate parser.
+fn bench_float_parsers(c: &mut Criterion, x: &[f64]) {
+    let text: Vec<u8> = x
+        .iter()
+        .map(|v| format!("{v}"))
+        .collect::<Vec<_>>()
+        .join(",")
+        .into_bytes();
+    let cells: Vec<&[u8]> = text.split(|&b| b == b',').collect();
+    let mut g = c.benchmark_group("float_parse");
+    g.throughput(Throughput::Elements(cells.len() as u64));
+    g.sample_size(20);
+    g.measurement_time(Duration::from_secs(4));
+    g.bench_function("std_from_str", |bench| {
+        bench.iter(|| {
+            black_box(&cells)
+                .iter()
+                .map(|c| std::str::from_utf8(c).unwrap().parse::<f64>().unwrap())
+                .sum::<f64>()
+        })
+    });
+    g.bench_function("fast_float2", |bench| {
+        bench.iter(|| {
+            black_box(&cells)
+                .iter()
+                .map(|c| fast_float2::parse::<f64, _>(c).unwrap())
+                .sum::<f64>()
+        })
+    });
+    g.bench_function("lexical_core", |bench| {
+        bench.iter(|| {
+            black_box(&cells)
+                .iter()
+                .map(|c| lexical_core::parse::<f64>(c).unwrap())
+                .sum::<f64>()
         })
     });
     g.finish();

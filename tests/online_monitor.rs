@@ -156,8 +156,9 @@ fn memory_does_not_grow_with_the_trace() {
         peak = peak.max(online.held_values());
     }
     assert!(peak > 0);
-    // Bounded by the windows: about two domains times the sum of the window lengths.
-    assert!(peak < 2 * 4 * (11 + 51 + 121 + 31 + 48), "{peak}");
+    // Bounded by the windows: about two domains times the sum of the window lengths, plus
+    // what waits between two trims (32 samples) in each of the spec's 30-odd nodes.
+    assert!(peak < 2 * 4 * (11 + 51 + 121 + 31 + 48) + 2 * 32 * 30, "{peak}");
 }
 
 fn check(text: &str) -> Spec {

@@ -308,6 +308,9 @@ fn parse_csv_row(
     (time_name, slots, names, width): (&str, &[Option<usize>], &[String], usize),
     values: &mut [f64],
 ) -> Result<f64, MonitorError> {
+    if let Some(time) = parse_plain_row(line, slots, width, values) {
+        return Ok(time);
+    }
     let bad = |column: &str, cell: &[u8]| BadValue {
         path: path.to_owned(),
         line: line_no,
@@ -339,6 +342,47 @@ fn parse_csv_row(
         .into());
     }
     time.ok_or_else(|| bad(time_name, b"").into())
+}
+
+/// The common row: numbers without spaces or quotes, each followed by a comma or the end
+/// of the line. Each number is parsed where it stands and the parser's length takes the
+/// place of a search for the next comma; one pass over the bytes. `None` for anything else
+/// (spaces, quotes, a bad cell, a wrong number of fields), which the general path then reads
+/// or reports.
+#[inline]
+fn parse_plain_row(
+    line: &[u8],
+    slots: &[Option<usize>],
+    width: usize,
+    values: &mut [f64],
+) -> Option<f64> {
+    let mut rest = line;
+    let mut time = 0.0;
+    let mut field = 0;
+    loop {
+        let slot = slots.get(field).copied().flatten();
+        if field == 0 || slot.is_some() {
+            let (v, used) = lexical_core::parse_partial::<f64>(rest).ok()?;
+            if !v.is_finite() {
+                return None;
+            }
+            match slot {
+                Some(slot) if field > 0 => *values.get_mut(slot)? = v,
+                _ => time = v,
+            }
+            rest = rest.get(used..)?;
+        } else {
+            let end = rest.iter().position(|&b| b == b',').unwrap_or(rest.len());
+            rest = rest.get(end..)?;
+        }
+        field += 1;
+        match rest.split_first() {
+            None => break,
+            Some((b',', tail)) => rest = tail,
+            Some(_) => return None,
+        }
+    }
+    (field == width).then_some(time)
 }
 
 fn parse_json_row(
@@ -421,11 +465,12 @@ fn unquote(cell: &[u8]) -> &[u8] {
 }
 
 /// A finite number from a cell: `41.5`, `-2e-3`, `+1`; `NaN`, `inf` and overflowing
-/// literals (`1e999`) are not.
+/// literals (`1e999`) are not. `lexical-core` parses the bytes in place, without the UTF-8
+/// check `str::parse` needs, and was the fastest candidate on trace cells (see
+/// `docs/monitoring.md`).
+#[inline]
 fn parse_finite(cell: &[u8]) -> Option<f64> {
-    std::str::from_utf8(cell)
-        .ok()?
-        .parse::<f64>()
+    lexical_core::parse::<f64>(cell)
         .ok()
         .filter(|v| v.is_finite())
 }

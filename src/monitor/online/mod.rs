@@ -40,6 +40,11 @@ use super::eval::{MonitorOptions, children};
 use super::window::Fold;
 use engine::{Engine, OpKind};
 
+/// Buffers are trimmed every this many samples: trimming walks every node and its users,
+/// which cost a tenth of the time per sample when done at each one; a node then holds at
+/// most this many values beyond what its windows need.
+const TRIM_EVERY: u64 = 32;
+
 /// One requirement's value at one sample, decided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Decided {
@@ -413,8 +418,10 @@ impl Online {
             self.rob.collect(root, slowest);
             self.sat.collect(root, slowest);
         }
-        self.rob.trim();
-        self.sat.trim();
+        if self.samples % TRIM_EVERY == 0 {
+            self.rob.trim();
+            self.sat.trim();
+        }
     }
 }
 
