@@ -1,5 +1,7 @@
 # The two commands of the README: `make demo` runs the main job, `make test` the whole suite.
-# Both install the system packages HiGHS needs first (scripts/ensure-deps.sh).
+# Both first run scripts/ensure-deps.sh: a prebuilt HiGHS into .deps/ (or, failing that, the
+# packages to compile it from source). Both build in the release profile, so the dependencies
+# are compiled once for the demo and the tests.
 
 CARGO ?= cargo
 
@@ -17,8 +19,8 @@ demo: deps
 	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --margin-growth 0.002 --policy stop --out out/warm_water_tightened
 
 test: deps
-	$(CARGO) test --all-targets
-	$(CARGO) test --doc
+	$(CARGO) test --release --all-targets
+	$(CARGO) test --release --doc
 
 lint: deps
 	$(CARGO) fmt --all -- --check

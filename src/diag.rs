@@ -132,6 +132,11 @@ impl Diagnostics {
         self.items.extend(other.items);
     }
 
+    /// Keeps the diagnostics for which `keep` is true.
+    pub fn retain(&mut self, keep: impl FnMut(&Diag) -> bool) {
+        self.items.retain(keep);
+    }
+
     /// Sorts by position (stable: equal positions keep their order).
     pub fn sort(&mut self) {
         self.items.sort_by_key(|d| d.key);
@@ -356,12 +361,13 @@ impl SourceCode for IndexedSource {
 }
 
 /// Line starts of a text, for offset → line/column.
-struct LineIndex {
+pub(crate) struct LineIndex {
     starts: Vec<usize>,
 }
 
 impl LineIndex {
-    fn new(text: &str) -> Self {
+    /// The index of `text`'s lines (one pass).
+    pub(crate) fn new(text: &str) -> Self {
         let starts = std::iter::once(0)
             .chain(
                 text.bytes()
@@ -371,6 +377,11 @@ impl LineIndex {
             )
             .collect();
         LineIndex { starts }
+    }
+
+    /// 1-based line of `offset` (a binary search).
+    pub(crate) fn line(&self, offset: usize) -> usize {
+        self.starts.partition_point(|&s| s <= offset).max(1)
     }
 
     /// 1-based line and character column of `offset`.

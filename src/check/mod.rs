@@ -4,6 +4,7 @@
 //!
 //! Entry point: [`check_source`] (parse and check one source text).
 
+pub mod allow;
 mod deps;
 pub mod error;
 mod eval;
@@ -30,6 +31,10 @@ use value::Value;
 pub struct CheckOptions {
     /// `param` overrides: name and value in the param's declared unit.
     pub params: Vec<(String, f64)>,
+    /// Lints allowed for the whole run (`--allow CODE`), by short name (`strict_inequality`);
+    /// [`allow::lint_name`] turns a code as written into one. Declarations allow lints with a
+    /// `// stlc: allow(...)` comment ([`allow`]).
+    pub allow: Vec<&'static str>,
 }
 
 /// The result of a check: the spec when there are no errors, and all diagnostics.
@@ -90,6 +95,7 @@ fn check_file(
             end_s,
         };
         lint::run(&ctx, &mut diags);
+        allow::apply(text, &file.decls, &opts.allow, &mut diags);
     }
     (Some(spec), diags)
 }

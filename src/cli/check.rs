@@ -7,10 +7,12 @@ use std::path::PathBuf;
 use miette::{GraphicalReportHandler, GraphicalTheme};
 use serde::Serialize;
 
-use super::spec_file::{check_file, parse_param_override};
+use super::spec_file::{
+    ReadFailed, check_bytes, parse_lint_allow, parse_param_override, read_bytes,
+};
 use super::{CliError, Exit};
 use crate::check::{CheckOptions, horizons};
-use crate::diag::{Diagnostics, JsonDiagnostic};
+use crate::diag::{Diagnostics, JsonDiagnostic, Severity};
 use crate::hir;
 use crate::span::Source;
 
@@ -54,6 +56,10 @@ pub struct Args {
     /// Override a param: `--param t_start=300` (value in the param's declared unit).
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param_override)]
     pub params: Vec<(String, f64)>,
+    /// Allow a lint for this run: `--allow strict_inequality` (repeatable; `stlc explain` lists
+    /// the lints). A declaration allows one with a `// stlc: allow(...)` comment.
+    #[arg(long = "allow", value_name = "LINT", value_parser = parse_lint_allow)]
+    pub allow: Vec<&'static str>,
     /// Length of the run, for the horizon lint (`--end 20min`).
     #[arg(long, value_name = "TIME", value_parser = crate::syntax::parse_time_literal)]
     pub end: Option<f64>,
@@ -84,10 +90,22 @@ struct JsonReport {
     specs: Option<Vec<SpecInfo>>,
 }
 
+/// Files that could not be read; the others were checked.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+#[error("cannot read {count} of {total} files")]
+#[diagnostic(code(stlc::io::read_failed))]
+struct Unreadable {
+    count: usize,
+    total: usize,
+    #[related]
+    errors: Vec<ReadFailed>,
+}
+
 /// Runs `stlc check`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let opts = CheckOptions {
         params: args.params.clone(),
+        allow: args.allow.clone(),
     };
     let handler = match args.color {
         Color::Always => GraphicalReportHandler::new_themed(GraphicalTheme::unicode()),
@@ -101,8 +119,30 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut json = Vec::new();
     let mut specs = Vec::new();
     let mut failed = false;
+    let mut unreadable = Vec::new();
     for path in &args.files {
-        let (source, checked) = check_file(path, &opts, args.end)?;
+        // An unreadable file does not stop the others from being checked; it is reported at
+        // the end (exit 2), and in the JSON report as a diagnostic.
+        let bytes = match read_bytes(path) {
+            Ok(bytes) => bytes,
+            Err(e) => {
+                if args.format == Format::Json {
+                    json.push(JsonDiagnostic {
+                        code: "stlc::io::read_failed".to_owned(),
+                        severity: Severity::Error,
+                        message: format!("{e}: {}", e.source),
+                        help: None,
+                        file: path.display().to_string(),
+                        line: None,
+                        column: None,
+                        span: None,
+                    });
+                }
+                unreadable.push(e);
+                continue;
+            }
+        };
+        let (source, checked) = check_bytes(path, bytes, &opts, args.end);
         let mut diags = checked.diagnostics;
         if args.deny_warnings {
             diags.deny_warnings();
@@ -135,6 +175,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| CliError::usage(miette::miette!("cannot serialise the report: {e}")))?;
         write_out(out, &format!("{text}\n"))?;
+    }
+    if args.files.len() == 1
+        && let Some(only) = unreadable.pop()
+    {
+        return Err(CliError::usage(only));
+    }
+    if !unreadable.is_empty() {
+        return Err(CliError::usage(Unreadable {
+            count: unreadable.len(),
+            total: args.files.len(),
+            errors: unreadable,
+        }));
     }
     Ok(if failed { Exit::Failure } else { Exit::Success })
 }

@@ -9,7 +9,7 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::spec_file::end_sample;
-use super::spec_file::{check_file, parse_param_override};
+use super::spec_file::{check_file, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
@@ -82,6 +82,10 @@ pub struct Args {
     /// Override a param: `--param t_start=300` (value in the param's declared unit).
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param_override)]
     pub params: Vec<(String, f64)>,
+    /// Allow a lint for this run: `--allow strict_inequality` (repeatable; `stlc explain` lists
+    /// the lints). A declaration allows one with a `// stlc: allow(...)` comment.
+    #[arg(long = "allow", value_name = "LINT", value_parser = parse_lint_allow)]
+    pub allow: Vec<&'static str>,
     /// Length of the run (`end`), e.g. `--end 1200s`; default: the horizon.
     #[arg(long, value_name = "TIME", value_parser = crate::syntax::parse_time_literal)]
     pub end: Option<f64>,
@@ -132,6 +136,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     let opts = CheckOptions {
         params: args.params.clone(),
+        allow: args.allow.clone(),
     };
     let (source, checked) = check_file(&args.spec, &opts, args.end)?;
     let Some(spec) = checked.spec else {

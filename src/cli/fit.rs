@@ -9,7 +9,7 @@ use crate::koopman::{
     self, DEFAULT_OPERATING_OUTPUT, DataSource, Dictionary, FitOptions, Nominal, PAPER_PERIOD_S,
     PAPER_SAMPLES, PAPER_W0, Predictor, Sampling, VALIDATION_SEED_OFFSET,
 };
-use crate::plant::{DEFAULT_PRESET, Plant};
+use crate::plant::DEFAULT_PRESET;
 
 /// Arguments of `stlc fit`.
 #[derive(Debug, clap::Args)]
@@ -112,7 +112,7 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
 
 /// Runs `stlc fit`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
-    let plant = Plant::load(&args.plant).map_err(CliError::input)?;
+    let plant = super::load_plant(&args.plant)?;
     let mut sampling = Sampling::paper(args.samples, args.seed);
     sampling.w0 = args.w0;
     let validation = (!args.no_validate).then(|| {
@@ -134,7 +134,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             Dictionary::from_spec(&args.dictionary, &names).map_err(CliError::input)?;
         let data = match &args.data {
             Some(path) => DataSource::Given {
-                data: koopman::read_csv(path, &plant, args.w0).map_err(CliError::input)?,
+                data: koopman::read_csv_from(
+                    super::spec_file::open_regular_file(path)?,
+                    &path.display().to_string(),
+                    &plant,
+                    args.w0,
+                )
+                .map_err(CliError::input)?,
                 file: path.display().to_string(),
             },
             None => DataSource::Generate(sampling),

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use super::spec_file::ReadFailed;
+use super::spec_file::{ReadFailed, WriteFailed};
 use super::{CliError, Exit};
 use crate::diag::Diagnostics;
 use crate::syntax;
@@ -37,6 +37,16 @@ pub fn format_source(src: &crate::span::Source) -> Result<String, Diagnostics> {
     }
 }
 
+/// The formatted text with the line endings of the original: a file written with CRLF keeps
+/// CRLF (the printer itself writes `\n`).
+fn with_line_endings_of(original: &str, formatted: String) -> String {
+    if original.contains("\r\n") {
+        formatted.replace("\r\n", "\n").replace('\n', "\r\n")
+    } else {
+        formatted
+    }
+}
+
 /// Runs `stlc fmt`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut status = Exit::Success;
@@ -55,7 +65,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             return Err(CliError::input(d.into_report(&src)));
         }
         let formatted = format_source(&src).map_err(|d| CliError::input(d.into_report(&src)))?;
-        let io = |e: std::io::Error| CliError::usage(miette::miette!("cannot write: {e}"));
+        let formatted = with_line_endings_of(&src.text, formatted);
+        let io = |source: std::io::Error| {
+            CliError::usage(WriteFailed {
+                path: "standard output".to_owned(),
+                source,
+            })
+        };
         if args.check {
             if formatted != *src.text {
                 writeln!(out, "would reformat `{name}`").map_err(io)?;
@@ -64,7 +80,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         } else if args.write {
             if formatted != *src.text {
                 std::fs::write(path, formatted.as_bytes()).map_err(|source| {
-                    CliError::usage(miette::miette!("cannot write `{name}`: {source}"))
+                    CliError::usage(WriteFailed {
+                        path: name.clone(),
+                        source,
+                    })
                 })?;
             }
         } else {

@@ -97,6 +97,17 @@ impl CliError {
     }
 }
 
+/// Loads `--plant` (a preset or a file): a file that cannot be read exits 2, bad content 1.
+pub(crate) fn load_plant(name_or_path: &str) -> Result<crate::plant::Plant, CliError> {
+    crate::plant::Plant::load(name_or_path).map_err(|e| {
+        if e.is_io() {
+            CliError::usage(e)
+        } else {
+            CliError::input(e)
+        }
+    })
+}
+
 /// Runs a parsed command line, writing normal output to `out`.
 pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
     match &cli.command {

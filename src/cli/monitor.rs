@@ -11,7 +11,7 @@ use miette::Diagnostic;
 use serde::Serialize;
 use thiserror::Error;
 
-use super::spec_file::{load_spec, parse_param_override};
+use super::spec_file::{load_spec, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
@@ -37,6 +37,10 @@ pub struct Args {
     /// Override a parameter, `NAME=VALUE` in the parameter's declared unit.
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param_override)]
     pub params: Vec<(String, f64)>,
+    /// Allow a lint for this run: `--allow strict_inequality` (repeatable; `stlc explain` lists
+    /// the lints). A declaration allows one with a `// stlc: allow(...)` comment.
+    #[arg(long = "allow", value_name = "LINT", value_parser = parse_lint_allow)]
+    pub allow: Vec<&'static str>,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
@@ -113,6 +117,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &args.spec_file,
         &CheckOptions {
             params: args.params.clone(),
+            allow: args.allow.clone(),
         },
     )?;
     let spec = &loaded.spec;

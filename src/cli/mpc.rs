@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::spec_file::{LoadedSpec, load_spec, parse_param_override};
+use super::spec_file::{LoadedSpec, load_spec, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
 use crate::mpc::setup::{self, PredictorChoice};
@@ -54,6 +54,10 @@ pub struct RunArgs {
     /// Override a spec parameter, e.g. `--param t_start=300` (in the param's declared unit).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     pub params: Vec<String>,
+    /// Allow a lint for this run: `--allow strict_inequality` (repeatable; `stlc explain` lists
+    /// the lints). A declaration allows one with a `// stlc: allow(...)` comment.
+    #[arg(long = "allow", value_name = "LINT", value_parser = parse_lint_allow)]
+    pub allow: Vec<&'static str>,
     /// An experiment config (TOML); flags override its values.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -142,12 +146,18 @@ pub(crate) fn with_source(err: MpcError, source: &Source) -> CliError {
 }
 
 /// Parses the `--param` overrides into check options.
-pub(crate) fn check_options(params: &[String]) -> Result<CheckOptions, CliError> {
+pub(crate) fn check_options(
+    params: &[String],
+    allow: &[&'static str],
+) -> Result<CheckOptions, CliError> {
     let params = params
         .iter()
         .map(|p| parse_param_override(p).map_err(|m| CliError::usage(miette::miette!("{m}"))))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(CheckOptions { params })
+    Ok(CheckOptions {
+        params,
+        allow: allow.to_vec(),
+    })
 }
 
 /// The default output directory: `out/<spec file stem>/`.
@@ -203,7 +213,10 @@ fn run_one(
 /// Runs `stlc mpc`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let config = args.config()?;
-    let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
+    let loaded = load_spec(
+        &args.spec,
+        &check_options(&args.run.params, &args.run.allow)?,
+    )?;
     let plant = setup::load_plant(&config).map_err(CliError::input)?;
     let spec_label = args.spec.display().to_string();
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));

@@ -1,10 +1,14 @@
 //! `stlc simulate`: open-loop runs of a plant → CSV trace `t, x1..xn, y, u, w`.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use miette::Diagnostic;
+use thiserror::Error;
+
+use super::spec_file::WriteFailed;
 use super::{CliError, Exit};
-use crate::plant::{DEFAULT_PRESET, IntegratorOptions, Plant};
+use crate::plant::{DEFAULT_PRESET, IntegratorOptions};
 
 /// The rated heat-pump power (kW).
 const DEFAULT_U: f64 = 26.5;
@@ -39,25 +43,23 @@ pub struct Args {
     /// Constant disturbance (ambient temperature, degC) where the schedule gives none.
     #[arg(long, default_value_t = DEFAULT_W)]
     pub w: f64,
-    /// Sampling period (`60 s`, `1 min`, or plain seconds).
+    /// Sampling period, a time with its unit (`60 s`, `1 min`).
     #[arg(long, default_value = "60 s", value_parser = parse_seconds)]
     pub period: f64,
-    /// Duration of the run (`1200 s`, `20 min`, or plain seconds); with `--inputs`, the
-    /// schedule's length decides.
-    #[arg(long, default_value = "1200 s", value_parser = parse_seconds)]
+    /// Duration of the run, a time with its unit and a whole number of periods (`1200 s`,
+    /// `20 min`); with `--inputs`, the schedule's length decides.
+    #[arg(long, default_value = "1200 s", value_parser = parse_seconds, conflicts_with = "inputs")]
     pub duration: f64,
     /// Write the trace here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
 
-/// Parses a duration: a time literal of the spec language (`1200 s`, `20 min`, `1.5 h`, see
-/// [`crate::syntax::parse_time_literal`]) or a plain number of seconds; it must be positive.
+/// Parses a positive duration: a time literal of the spec language (`1200 s`, `20 min`,
+/// `1.5 h`, see [`crate::syntax::parse_time_literal`]). Like every time flag (`--end` of check,
+/// compile and monitor), a bare number is refused: elsewhere bare numbers count samples.
 pub fn parse_seconds(text: &str) -> Result<f64, String> {
-    let seconds = match text.trim().parse::<f64>() {
-        Ok(v) => v,
-        Err(_) => crate::syntax::parse_time_literal(text).map_err(|e| e.to_string())?,
-    };
+    let seconds = crate::syntax::parse_time_literal(text).map_err(|e| e.to_string())?;
     if seconds.is_finite() && seconds > 0.0 {
         Ok(seconds)
     } else {
@@ -65,59 +67,275 @@ pub fn parse_seconds(text: &str) -> Result<f64, String> {
     }
 }
 
-/// Reads an input schedule: header with `u` and optionally `w`, one row per period.
-fn read_schedule(path: &PathBuf, default_w: f64) -> Result<Vec<(f64, f64)>, CliError> {
+/// Relative tolerance within which a duration is a whole number of periods, and a schedule's
+/// `t` column matches `k * period` (time literals such as `20 min` divide `60 s` up to
+/// rounding).
+const PERIOD_TOLERANCE: f64 = 1e-9;
+
+/// Why an input schedule (`--inputs`) is refused. An unreadable file is [`ReadFailed`] (exit 2).
+#[derive(Debug, Error, Diagnostic)]
+pub enum ScheduleError {
+    /// The CSV is malformed (ragged rows, invalid UTF-8).
+    #[error("`{path}` is not a valid CSV schedule")]
+    #[diagnostic(code(stlc::simulate::schedule_csv))]
+    Csv {
+        /// The schedule file.
+        path: String,
+        /// The CSV reader's error (with its line).
+        #[source]
+        source: csv::Error,
+    },
+    /// A header without `u`.
+    #[error("input schedule `{path}` has no column `u`")]
+    #[diagnostic(
+        code(stlc::simulate::schedule_no_u),
+        help("the schedule needs a column `u`, and may have the columns `w` and `t`")
+    )]
+    NoInputColumn {
+        /// The schedule file.
+        path: String,
+    },
+    /// A column other than `t`, `u` and `w`, or one of them twice.
+    #[error("input schedule `{path}` has {what} column `{column}`")]
+    #[diagnostic(
+        code(stlc::simulate::schedule_column),
+        help("a schedule has the columns `u` and optionally `w` and `t`, each once")
+    )]
+    BadColumn {
+        /// The schedule file.
+        path: String,
+        /// `an unknown` or `a duplicated`.
+        what: &'static str,
+        /// The column.
+        column: String,
+    },
+    /// A field that is not a finite number.
+    #[error("line {line} of `{path}`: `{text}` is not a finite number for `{column}`")]
+    #[diagnostic(code(stlc::simulate::schedule_value))]
+    NotANumber {
+        /// The schedule file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// The column.
+        column: &'static str,
+        /// The field as written.
+        text: String,
+    },
+    /// A `t` value off the period grid: rows are held one period each, from `t = 0`.
+    #[error(
+        "line {line} of `{path}`: `t = {t}` is not {expected} (row {row} at a period of {period} s)"
+    )]
+    #[diagnostic(
+        code(stlc::simulate::schedule_time),
+        help("rows are held one `--period` each from `t = 0`; fix the `t` column or `--period`")
+    )]
+    TimeOffGrid {
+        /// The schedule file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// The row's `t`.
+        t: f64,
+        /// The `t` the row holds.
+        expected: f64,
+        /// 0-based row.
+        row: usize,
+        /// `--period` in seconds.
+        period: f64,
+    },
+    /// No rows.
+    #[error("input schedule `{path}` has no rows")]
+    #[diagnostic(code(stlc::simulate::schedule_empty))]
+    Empty {
+        /// The schedule file.
+        path: String,
+    },
+    /// More rows than a run may have.
+    #[error("input schedule `{path}` has more than {max} rows")]
+    #[diagnostic(
+        code(stlc::simulate::too_many_steps),
+        help("split the run; a run holds its schedule and trace in memory")
+    )]
+    TooLong {
+        /// The schedule file.
+        path: String,
+        /// [`MAX_SIMULATION_STEPS`].
+        max: f64,
+    },
+}
+
+/// Why the run's length is refused.
+#[derive(Debug, Error, Diagnostic)]
+pub enum DurationError {
+    /// Shorter than one period.
+    #[error("the duration {duration} s is shorter than one period ({period} s)")]
+    #[diagnostic(code(stlc::simulate::duration_too_short))]
+    TooShort {
+        /// `--duration`, s.
+        duration: f64,
+        /// `--period`, s.
+        period: f64,
+    },
+    /// Not a whole number of periods: the run would silently be longer or shorter.
+    #[error("the duration {duration} s is not a whole number of periods of {period} s")]
+    #[diagnostic(
+        code(stlc::simulate::duration_not_whole),
+        help("use `--duration {below} s` or `--duration {above} s`")
+    )]
+    NotWhole {
+        /// `--duration`, s.
+        duration: f64,
+        /// `--period`, s.
+        period: f64,
+        /// The whole-period duration below.
+        below: f64,
+        /// The whole-period duration above.
+        above: f64,
+    },
+    /// More periods than a run may have.
+    #[error(
+        "the duration {duration} s is {steps} periods of {period} s, more than the {max} a run may have"
+    )]
+    #[diagnostic(
+        code(stlc::simulate::too_many_steps),
+        help("shorten `--duration` or lengthen `--period`")
+    )]
+    TooLong {
+        /// `--duration`, s.
+        duration: f64,
+        /// `--period`, s.
+        period: f64,
+        /// Periods asked for.
+        steps: f64,
+        /// [`MAX_SIMULATION_STEPS`].
+        max: f64,
+    },
+}
+
+/// The number of periods in `duration` (seconds).
+fn steps_of(duration: f64, period: f64) -> Result<usize, DurationError> {
+    let steps = duration / period;
+    let nearest = steps.round();
+    if nearest < 1.0 {
+        return Err(DurationError::TooShort { duration, period });
+    }
+    if nearest > MAX_SIMULATION_STEPS {
+        return Err(DurationError::TooLong {
+            duration,
+            period,
+            steps: nearest,
+            max: MAX_SIMULATION_STEPS,
+        });
+    }
+    if (steps - nearest).abs() > PERIOD_TOLERANCE * nearest {
+        return Err(DurationError::NotWhole {
+            duration,
+            period,
+            below: steps.floor().max(1.0) * period,
+            above: steps.ceil() * period,
+        });
+    }
+    // INVARIANT: 1 <= nearest <= MAX_SIMULATION_STEPS, so the cast is exact.
+    Ok(nearest as usize)
+}
+
+/// Reads an input schedule: a header with `u` and optionally `w` and `t`, one row per period.
+fn read_schedule(path: &Path, default_w: f64, period: f64) -> Result<Vec<(f64, f64)>, CliError> {
     let shown = path.display().to_string();
+    let file = super::spec_file::open_regular_file(path)?;
+    let csv_err = |source| {
+        CliError::input(ScheduleError::Csv {
+            path: shown.clone(),
+            source,
+        })
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| CliError::usage(miette::miette!("cannot read `{shown}`: {e}")))?;
-    let header = rdr
-        .headers()
-        .map_err(|e| CliError::input(miette::miette!("cannot read `{shown}`: {e}")))?
-        .clone();
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let u_col = col("u").ok_or_else(|| {
-        CliError::input(miette::miette!(
-            help = "the schedule needs a column `u` (and may have a column `w`)",
-            "input schedule `{shown}` has no column `u`"
-        ))
+        .from_reader(std::io::BufReader::new(file));
+    let header = rdr.headers().map_err(csv_err)?.clone();
+    let (mut t_col, mut u_col, mut w_col) = (None, None, None);
+    for (i, h) in header.iter().enumerate() {
+        let slot = match h {
+            "t" => &mut t_col,
+            "u" => &mut u_col,
+            "w" => &mut w_col,
+            other => {
+                return Err(CliError::input(ScheduleError::BadColumn {
+                    path: shown,
+                    what: "an unknown",
+                    column: other.to_owned(),
+                }));
+            }
+        };
+        if slot.replace(i).is_some() {
+            return Err(CliError::input(ScheduleError::BadColumn {
+                path: shown,
+                what: "a duplicated",
+                column: h.to_owned(),
+            }));
+        }
+    }
+    let u_col = u_col.ok_or_else(|| {
+        CliError::input(ScheduleError::NoInputColumn {
+            path: shown.clone(),
+        })
     })?;
-    let w_col = col("w");
     let mut schedule = Vec::new();
     for record in rdr.records() {
-        let record =
-            record.map_err(|e| CliError::input(miette::miette!("cannot read `{shown}`: {e}")))?;
+        let record = record.map_err(csv_err)?;
         let line = record.position().map_or(0, |p| p.line());
-        let field = |i: usize, name: &str| -> Result<f64, CliError> {
+        let field = |i: usize, column: &'static str| -> Result<f64, CliError> {
             let text = record.get(i).unwrap_or("");
             text.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| {
-                    CliError::input(miette::miette!(
-                        "line {line} of `{shown}`: `{text}` is not a finite number for `{name}`"
-                    ))
+                    CliError::input(ScheduleError::NotANumber {
+                        path: shown.clone(),
+                        line,
+                        column,
+                        text: text.to_owned(),
+                    })
                 })
         };
+        let row = schedule.len();
+        if let Some(i) = t_col {
+            let t = field(i, "t")?;
+            let expected = row as f64 * period;
+            if (t - expected).abs() > PERIOD_TOLERANCE * expected.abs().max(period) {
+                return Err(CliError::input(ScheduleError::TimeOffGrid {
+                    path: shown,
+                    line,
+                    t,
+                    expected,
+                    row,
+                    period,
+                }));
+            }
+        }
         let u = field(u_col, "u")?;
         let w = match w_col {
             Some(i) => field(i, "w")?,
             None => default_w,
         };
+        if row as f64 >= MAX_SIMULATION_STEPS {
+            return Err(CliError::input(ScheduleError::TooLong {
+                path: shown,
+                max: MAX_SIMULATION_STEPS,
+            }));
+        }
         schedule.push((u, w));
     }
     if schedule.is_empty() {
-        return Err(CliError::input(miette::miette!(
-            "input schedule `{shown}` has no rows"
-        )));
+        return Err(CliError::input(ScheduleError::Empty { path: shown }));
     }
     Ok(schedule)
 }
 
 /// Runs `stlc simulate`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
-    let plant = Plant::load(&args.plant).map_err(CliError::input)?;
+    let plant = super::load_plant(&args.plant)?;
     let n = plant.dim();
     let x0: Vec<f64> = match args.x0.as_slice() {
         [t] => vec![*t; n],
@@ -131,27 +349,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         }
     };
     let schedule = match &args.inputs {
-        Some(path) => read_schedule(path, args.w)?,
+        Some(path) => read_schedule(path, args.w, args.period)?,
         None => {
-            let steps = (args.duration / args.period).round();
-            if steps < 1.0 {
-                return Err(CliError::usage(miette::miette!(
-                    "the duration {} s is shorter than one period ({} s)",
-                    args.duration,
-                    args.period
-                )));
-            }
-            if steps > MAX_SIMULATION_STEPS {
-                return Err(CliError::usage(miette::miette!(
-                    code = "stlc::simulate::too_many_steps",
-                    help = "shorten `--duration` or lengthen `--period`",
-                    "the duration {} s is {steps} periods of {} s, more than the {MAX_SIMULATION_STEPS} a run may have",
-                    args.duration,
-                    args.period
-                )));
-            }
-            // INVARIANT: 1 <= steps <= MAX_SIMULATION_STEPS, so the cast is exact.
-            vec![(args.u.unwrap_or(DEFAULT_U), args.w); steps as usize]
+            let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
+            vec![(args.u.unwrap_or(DEFAULT_U), args.w); steps]
         }
     };
     let traj = plant
@@ -180,12 +381,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         ));
     }
     match &args.out {
-        Some(path) => std::fs::write(path, text).map_err(|e| {
-            CliError::usage(miette::miette!("cannot write `{}`: {e}", path.display()))
+        Some(path) => std::fs::write(path, text).map_err(|source| {
+            CliError::usage(WriteFailed {
+                path: path.display().to_string(),
+                source,
+            })
         })?,
-        None => out
-            .write_all(text.as_bytes())
-            .map_err(|e| CliError::usage(miette::miette!("cannot write the trace: {e}")))?,
+        None => out.write_all(text.as_bytes()).map_err(|source| {
+            CliError::usage(WriteFailed {
+                path: "standard output".to_owned(),
+                source,
+            })
+        })?,
     }
     Ok(Exit::Success)
 }

@@ -1,7 +1,9 @@
 //! Reading and checking spec files for the commands (path → [`LoadedSpec`] or a
 //! [`CliError`]), the clap value parser for `--param NAME=VALUE`, and `--end` in samples.
 
+use std::collections::HashSet;
 use std::path::Path;
+use std::sync::{LazyLock, Mutex};
 
 use miette::Diagnostic;
 use thiserror::Error;
@@ -39,18 +41,88 @@ pub struct ReadFailed {
     pub source: std::io::Error,
 }
 
+/// A path that names a directory, a device or a pipe where a file is expected.
+#[derive(Debug, Error, Diagnostic)]
+#[error("`{path}` is not a regular file ({kind})")]
+#[diagnostic(code(stlc::io::not_a_file), help("give the path of a file"))]
+pub struct NotAFile {
+    /// The path.
+    pub path: String,
+    /// What it is instead, e.g. `a directory`.
+    pub kind: &'static str,
+}
+
+/// Opens an input file for reading: a missing or unreadable path is [`ReadFailed`], a
+/// directory or a device is [`NotAFile`]; both exit 2.
+pub fn open_regular_file(path: &Path) -> Result<std::fs::File, CliError> {
+    let shown = || path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| {
+        CliError::usage(ReadFailed {
+            path: shown(),
+            source,
+        })
+    })?;
+    let meta = file.metadata().map_err(|source| {
+        CliError::usage(ReadFailed {
+            path: shown(),
+            source,
+        })
+    })?;
+    if meta.is_file() {
+        Ok(file)
+    } else {
+        let kind = if meta.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file"
+        };
+        Err(CliError::usage(NotAFile {
+            path: shown(),
+            kind,
+        }))
+    }
+}
+
+/// A file that could not be written.
+#[derive(Debug, Error, Diagnostic)]
+#[error("cannot write `{path}`")]
+#[diagnostic(
+    code(stlc::io::write_failed),
+    help("check that the directory exists and is writable, and that the disk has space")
+)]
+pub struct WriteFailed {
+    /// The path.
+    pub path: String,
+    /// The I/O error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// The bytes of a file; a directory is refused with the OS's reason.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadFailed> {
+    std::fs::read(path).map_err(|source| ReadFailed {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// Reads and checks a file; I/O problems are a [`CliError`] with exit code 2.
 pub fn check_file(
     path: &Path,
     opts: &CheckOptions,
     end_s: Option<f64>,
 ) -> Result<(Source, Checked), CliError> {
-    let bytes = std::fs::read(path).map_err(|source| {
-        CliError::usage(ReadFailed {
-            path: path.display().to_string(),
-            source,
-        })
-    })?;
+    let bytes = read_bytes(path).map_err(CliError::usage)?;
+    Ok(check_bytes(path, bytes, opts, end_s))
+}
+
+/// Checks the bytes read from `path`.
+pub fn check_bytes(
+    path: &Path,
+    bytes: Vec<u8>,
+    opts: &CheckOptions,
+    end_s: Option<f64>,
+) -> (Source, Checked) {
     let (source, utf8) = crate::syntax::decode(&path.display().to_string(), bytes);
     let mut checked = check::check_source_with_end(&source, opts, end_s);
     if let Some(e) = utf8 {
@@ -62,7 +134,26 @@ pub fn check_file(
         checked.diagnostics = diags;
         checked.spec = None;
     }
-    Ok((source, checked))
+    (source, checked)
+}
+
+/// Warning blocks this process has printed. A command that loads one spec several times (the
+/// sweep loads it once per grid value) prints its warnings once.
+static PRINTED: LazyLock<Mutex<HashSet<String>>> = LazyLock::new(Mutex::default);
+
+/// Prints `diags` to stderr unless this process printed the same rendering before.
+fn eprint_once(diags: &crate::diag::Diagnostics, source: &Source) {
+    if diags.is_empty() {
+        return;
+    }
+    let rendered = diags.render_with(source, &miette::GraphicalReportHandler::new());
+    // A poisoned lock only means another thread panicked while printing: print anyway.
+    let first = PRINTED
+        .lock()
+        .map_or(true, |mut printed| printed.insert(rendered.clone()));
+    if first {
+        eprint!("{rendered}");
+    }
 }
 
 /// Reads and checks a spec file: warnings are printed to stderr, errors become a
@@ -71,11 +162,21 @@ pub fn load_spec(path: &Path, opts: &CheckOptions) -> Result<LoadedSpec, CliErro
     let (source, checked) = check_file(path, opts, None)?;
     match checked.spec {
         Some(spec) => {
-            checked.diagnostics.eprint(&source);
+            eprint_once(&checked.diagnostics, &source);
             Ok(LoadedSpec { source, spec })
         }
         None => Err(CliError::input(checked.diagnostics.into_report(&source))),
     }
+}
+
+/// Parses a lint name for `--allow` (`strict_inequality` or `stlc::lint::strict_inequality`).
+pub fn parse_lint_allow(text: &str) -> Result<&'static str, String> {
+    crate::check::allow::lint_name(text).ok_or_else(|| {
+        format!(
+            "`{text}` is not a lint; {}",
+            crate::check::allow::unknown_lint_help(text)
+        )
+    })
 }
 
 /// Parses `NAME=VALUE` (the value a number in the param's declared unit).

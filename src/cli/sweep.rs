@@ -135,7 +135,7 @@ fn experiments(
 ) -> Result<(Vec<(f64, Experiment)>, String), CliError> {
     let mut config = args.run.config()?;
     config.mpc.policy = InfeasibilityPolicy::Soften;
-    let base = check_options(&args.run.params)?;
+    let base = check_options(&args.run.params, &args.run.allow)?;
     let plant = setup::load_plant(&config).map_err(CliError::input)?;
     let first = load_spec(&args.spec, &base)?;
     if !first.spec.params.iter().any(|p| p.name == args.grid_param) {
@@ -155,7 +155,13 @@ fn experiments(
         let mut params = base.params.clone();
         params.retain(|(n, _)| *n != args.grid_param);
         params.push((args.grid_param.clone(), v));
-        let loaded = load_spec(&args.spec, &CheckOptions { params })?;
+        let loaded = load_spec(
+            &args.spec,
+            &CheckOptions {
+                params,
+                allow: base.allow.clone(),
+            },
+        )?;
         let exp = Experiment::new(
             loaded.spec.clone(),
             plant.clone(),

@@ -11,6 +11,7 @@
 
 use std::fmt::Write as _;
 
+use crate::diag::LineIndex;
 use crate::span::Source;
 
 use super::model::{LinExpr, MilpModel, Origin, Row, Sense, Var, VarKind};
@@ -102,35 +103,45 @@ fn kind_name(kind: VarKind) -> &'static str {
     }
 }
 
-/// 1-based line of a byte offset.
-fn line_of(source: &Source, offset: u32) -> usize {
-    let end = (offset as usize).min(source.text.len());
-    source
-        .text
-        .get(..end)
-        .map_or(0, |t| t.bytes().filter(|&b| b == b'\n').count())
-        + 1
-}
-
-/// The source text of a span on one line, shortened.
+/// The source text of a span on one line, shortened to [`EXCERPT_CHARS`]. Reads only as much
+/// of the span as it shows: the span of a large disjunction covers most of the file, and every
+/// one of its rows is listed.
 fn excerpt(source: &Source, origin: &Origin) -> Option<String> {
-    const MAX: usize = 60;
     let text = source
         .text
         .get(origin.span.start as usize..origin.span.end as usize)?;
-    let one_line: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let mut one_line = String::new();
+    let mut truncated = false;
+    for word in text.split_whitespace() {
+        if !one_line.is_empty() {
+            one_line.push(' ');
+        }
+        one_line.push_str(word);
+        if one_line.chars().count() > EXCERPT_CHARS {
+            truncated = true;
+            break;
+        }
+    }
     if one_line.is_empty() {
         return None;
     }
-    if one_line.chars().count() > MAX {
-        let cut: String = one_line.chars().take(MAX - 3).collect();
+    if truncated {
+        let cut: String = one_line.chars().take(EXCERPT_CHARS - 3).collect();
         Some(format!("{cut}..."))
     } else {
         Some(one_line)
     }
 }
 
-fn provenance_text(p: &Provenance<'_>, origin: &Origin, signal_column: bool) -> String {
+/// Longest source excerpt in a listing's provenance, characters.
+const EXCERPT_CHARS: usize = 60;
+
+fn provenance_text(
+    p: &Provenance<'_>,
+    lines: Option<&LineIndex>,
+    origin: &Origin,
+    signal_column: bool,
+) -> String {
     let mut parts: Vec<String> = Vec::new();
     if let Some(name) = origin
         .requirement
@@ -145,12 +156,10 @@ fn provenance_text(p: &Provenance<'_>, origin: &Origin, signal_column: bool) -> 
             } else {
                 "subformula"
             };
+            let line = lines.map_or(1, |l| l.line(origin.span.start as usize));
             match excerpt(src, origin) {
-                Some(text) => parts.push(format!(
-                    "{what} `{text}` (line {})",
-                    line_of(src, origin.span.start)
-                )),
-                None => parts.push(format!("line {}", line_of(src, origin.span.start))),
+                Some(text) => parts.push(format!("{what} `{text}` (line {line})")),
+                None => parts.push(format!("line {line}")),
             }
         }
     }
@@ -166,6 +175,7 @@ fn bounds_text(v: &Var) -> String {
 
 /// The human-readable listing: sizes, columns, rows with provenance, objective.
 pub fn listing(model: &MilpModel, p: &Provenance<'_>) -> String {
+    let lines = p.source.map(|src| LineIndex::new(&src.text));
     let mut out = String::new();
     if !p.title.is_empty() {
         let _ = writeln!(out, "\\ {}", p.title);
@@ -197,7 +207,7 @@ pub fn listing(model: &MilpModel, p: &Provenance<'_>) -> String {
     let _ = writeln!(out, "\ncolumns:");
     let width = model.vars().iter().map(|v| v.name.len()).max().unwrap_or(0);
     for v in model.vars() {
-        let prov = provenance_text(p, &v.origin, v.signal.is_some());
+        let prov = provenance_text(p, lines.as_ref(), &v.origin, v.signal.is_some());
         let _ = write!(
             out,
             "  {:width$}  {:10}  {}",
@@ -219,7 +229,7 @@ pub fn listing(model: &MilpModel, p: &Provenance<'_>) -> String {
             expr_text(model, &r.expr, listing_num, false),
             row_relation(r, listing_num)
         );
-        let prov = provenance_text(p, &r.origin, false);
+        let prov = provenance_text(p, lines.as_ref(), &r.origin, false);
         if !prov.is_empty() {
             let _ = writeln!(out, "      \\ {prov}");
         }

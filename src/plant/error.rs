@@ -250,6 +250,14 @@ pub enum IntegratorFailure {
     DenseOutput,
 }
 
+impl PlantError {
+    /// Whether the plant could not be read at all (a missing file, a directory): a usage
+    /// error (exit 2) rather than bad content (exit 1).
+    pub fn is_io(&self) -> bool {
+        matches!(self, PlantError::Io { .. })
+    }
+}
+
 impl std::fmt::Display for IntegratorFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {

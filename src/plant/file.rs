@@ -112,13 +112,16 @@ impl Plant {
         PRESETS.iter().map(|(n, _)| *n)
     }
 
-    /// A preset name or the path of a plant file: presets win; anything else is read as a file.
+    /// A preset name or the path of a plant file: presets win. A bare word that is neither a
+    /// preset nor an existing file is an unknown preset; anything that looks like a path (a
+    /// directory part or an extension) is read as a file, so a missing file is an I/O error.
     pub fn load(name_or_path: &str) -> Result<Plant, PlantError> {
         if PRESETS.iter().any(|(n, _)| *n == name_or_path) {
             return Plant::preset(name_or_path);
         }
         let path = Path::new(name_or_path);
-        if !path.exists() {
+        let looks_like_path = path.components().count() > 1 || path.extension().is_some();
+        if !looks_like_path && !path.exists() {
             return Err(unknown_preset(name_or_path));
         }
         Plant::from_file(path)
@@ -126,6 +129,12 @@ impl Plant {
 
     /// Reads a plant file.
     pub fn from_file(path: &Path) -> Result<Plant, PlantError> {
+        if path.is_dir() {
+            return Err(PlantError::Io {
+                path: path.display().to_string(),
+                source: std::io::Error::from(std::io::ErrorKind::IsADirectory),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|source| PlantError::Io {
             path: path.display().to_string(),
             source,

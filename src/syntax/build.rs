@@ -603,7 +603,7 @@ fn convert_error(
     let token = token_at(rest);
     let at_file_end = base + pos >= file_len;
     let (found, len) = match token {
-        Some(t) => (format!("`{t}`"), t.len()),
+        Some(t) => (describe_token(t), t.len()),
         None if at_file_end => ("end of file".to_owned(), 0),
         None => ("end of declaration".to_owned(), 0),
     };
@@ -616,6 +616,28 @@ fn convert_error(
         help,
     }
     .into()
+}
+
+/// Longest token quoted in a message, characters; a longer one (a generated identifier) is
+/// cut, so that one bad token cannot make megabytes of diagnostics.
+const MAX_QUOTED_TOKEN: usize = 40;
+
+/// How a message names a token: quoted, cut when long, and a control character (a NUL byte,
+/// an escape that would drive the terminal) by its code point instead of itself.
+fn describe_token(token: &str) -> String {
+    if let Some(c) = token.chars().next().filter(|c| c.is_control()) {
+        return match c {
+            '\0' => "a NUL byte (U+0000)".to_owned(),
+            '\u{1b}' => "the control character U+001B (ESC)".to_owned(),
+            c => format!("the control character U+{:04X}", u32::from(c)),
+        };
+    }
+    if token.chars().count() > MAX_QUOTED_TOKEN {
+        let cut: String = token.chars().take(MAX_QUOTED_TOKEN).collect();
+        format!("`{cut}…` ({} bytes)", token.len())
+    } else {
+        format!("`{token}`")
+    }
 }
 
 /// The token that starts `rest` (a word, a number, or an operator of one or two characters).
@@ -652,6 +674,12 @@ fn hint(token: &str, before: &str, expected: &str) -> Option<String> {
         "S" => Some("since"),
         _ => None,
     };
+    if let Some(c) = token.chars().find(|c| !c.is_ascii() && c.is_alphanumeric()) {
+        return Some(format!(
+            "names are ASCII letters, digits and `_`; `{c}` (U+{:04X}) is not ASCII",
+            u32::from(c)
+        ));
+    }
     match token {
         "[" if temporal.is_some() => temporal.map(|w| {
             format!("temporal operators are words: write `{w}[a, b]` instead of `{prev_word}[a, b]`")

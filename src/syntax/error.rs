@@ -144,6 +144,11 @@ pub enum TimeLiteralError {
     /// Not a number followed by a unit.
     #[error("`{0}` is not a time; write a number and a unit, e.g. `1200 s` or `20 min`")]
     Syntax(String),
+    /// A number without a unit: seconds or samples would be a guess.
+    #[error(
+        "`{0}` has no unit; write `{0} s` for seconds (time flags take a unit, as times in a spec do)"
+    )]
+    NoUnit(String),
     /// The unit is not a time unit.
     #[error("`{0}` is not a time unit; use `ms`, `s`, `min` or `h`")]
     NotTime(String),

@@ -185,7 +185,7 @@ pub fn parse_time_literal(text: &str) -> Result<f64, TimeLiteralError> {
     let trimmed = text.trim();
     let (value, unit) = build::parse_literal(trimmed)
         .ok_or_else(|| TimeLiteralError::Syntax(trimmed.to_owned()))?;
-    let unit = unit.ok_or_else(|| TimeLiteralError::Syntax(trimmed.to_owned()))?;
+    let unit = unit.ok_or_else(|| TimeLiteralError::NoUnit(trimmed.to_owned()))?;
     let known = crate::check::units::lookup(unit)
         .filter(|u| u.dim == crate::check::units::Dim::TIME)
         .ok_or_else(|| TimeLiteralError::NotTime(unit.to_owned()))?;
@@ -209,7 +209,7 @@ mod tests {
         assert_eq!(parse_time_literal("250 ms"), Ok(0.25));
         assert!(matches!(
             parse_time_literal("12"),
-            Err(TimeLiteralError::Syntax(_))
+            Err(TimeLiteralError::NoUnit(_))
         ));
         assert!(matches!(
             parse_time_literal("3 kW"),

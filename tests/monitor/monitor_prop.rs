@@ -2,9 +2,7 @@
 //! operator, nested) and random traces (short ones, length 1, windows past the end).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod monitor_common;
-
-use monitor_common::{Builder, naive};
+use crate::monitor_common::{Builder, naive};
 use proptest::prelude::*;
 use stlc::hir::{Bound, CmpOp, Formula, FormulaId, Interval, SignalId};
 use stlc::monitor::{self, IffSemantics, MonitorOptions, Trace};

@@ -11,6 +11,8 @@
 
 use crate::span::Span;
 
+pub mod bands;
+
 /// Index of a signal in [`Spec::signals`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct SignalId(pub u32);

@@ -93,10 +93,10 @@ fn simulate_rejects_bad_arguments() {
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "ten"]).is_err());
     assert!(Cli::try_parse_from(["stlc", "simulate", "--duration", "5 days"]).is_err());
     // Far more periods than fit in memory: a usage error, not an allocation panic.
-    let (r, _) = stlc(&["simulate", "--duration", "1e300", "--period", "1e-300"]);
+    let (r, _) = stlc(&["simulate", "--duration", "1e300 s", "--period", "1e-300 s"]);
     assert_eq!(r.as_ref().err().unwrap().exit_code, 2);
     assert_eq!(code(&r), "stlc::simulate::too_many_steps");
-    let (r, _) = stlc(&["simulate", "--duration", "1e12", "--period", "60"]);
+    let (r, _) = stlc(&["simulate", "--duration", "1e12 s", "--period", "60 s"]);
     assert_eq!(code(&r), "stlc::simulate::too_many_steps");
     let bad = tmp("bad-inputs.csv");
     std::fs::write(&bad, "power\n1\n").unwrap();

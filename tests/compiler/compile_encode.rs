@@ -2,9 +2,7 @@
 //! samples, beyond-horizon policies, big-M diagnostics, the dense predictor source.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod compile_support;
-
-use compile_support::{SpecBuilder, interval, warm_water};
+use crate::compile_support::{SpecBuilder, interval, warm_water};
 use nalgebra::{DMatrix, DVector};
 use stlc::hir::{CmpOp, Formula, Role};
 use stlc::ir::{LowerOptions, lower};

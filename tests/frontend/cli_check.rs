@@ -38,12 +38,18 @@ fn temp_file(name: &str, text: &str) -> PathBuf {
 }
 
 const WARM: &str = "specs/warm_water.stl";
+/// A spec with one warning (the shipped spec allows its one lint).
+const LINT: &str = "tests/fixtures/lint/strict_inequality.stl";
 
 #[test]
 fn exit_codes() {
     assert_eq!(stlc(&["check", "--color", "never", WARM]).0, 0);
     assert_eq!(
         stlc(&["check", "--color", "never", "--deny-warnings", WARM]).0,
+        0
+    );
+    assert_eq!(
+        stlc(&["check", "--color", "never", "--deny-warnings", LINT]).0,
         1
     );
     let bad = "tests/fixtures/check/unit_mismatch.stl";
@@ -77,13 +83,13 @@ fn json_output_follows_the_schema() {
         "check",
         "--format",
         "json",
-        WARM,
+        LINT,
         "tests/fixtures/check/unknown_param.stl",
     ]);
     assert_eq!(code, 0, "{out}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let diags = v["diagnostics"].as_array().unwrap();
-    assert_eq!(diags.len(), 2);
+    assert_eq!(diags.len(), 1);
     let d = &diags[0];
     for key in [
         "code", "severity", "message", "help", "file", "line", "column", "span",
@@ -92,15 +98,15 @@ fn json_output_follows_the_schema() {
     }
     assert_eq!(d["code"], "stlc::lint::strict_inequality");
     assert_eq!(d["severity"], "warning");
-    assert_eq!(d["file"], WARM);
-    assert_eq!(d["line"], 10);
-    assert_eq!(d["column"], 11);
+    assert_eq!(d["file"], LINT);
+    assert_eq!(d["line"], 4);
+    assert_eq!(d["column"], 28);
     let offset = d["span"]["offset"].as_u64().unwrap() as usize;
     let len = d["span"]["length"].as_u64().unwrap() as usize;
-    let text = std::fs::read_to_string(WARM).unwrap();
+    let text = std::fs::read_to_string(LINT).unwrap();
     assert_eq!(&text[offset..offset + len], "u > 0.001 kW");
 
-    let (code, out) = stlc(&["check", "--format", "json", "--deny-warnings", WARM]);
+    let (code, out) = stlc(&["check", "--format", "json", "--deny-warnings", LINT]);
     assert_eq!(code, 1);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["diagnostics"][0]["severity"], "error");

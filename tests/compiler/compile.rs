@@ -74,7 +74,7 @@ fn listing_of_example_specs() {
 
 #[test]
 fn listing_of_operator_fixtures() {
-    insta::glob!("fixtures/compile/*.stl", |path| {
+    insta::glob!("../fixtures", "compile/*.stl", |path| {
         insta::assert_snapshot!(render(path));
     });
 }

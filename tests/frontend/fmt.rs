@@ -165,3 +165,82 @@ proptest! {
         assert_roundtrip(&text);
     }
 }
+
+/// Every `.stl` file under `dir` (recursively), skipping build output and tool directories.
+fn stl_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+    const SKIP: [&str; 5] = ["target", ".git", ".deps", "out", "node_modules"];
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if path.is_dir() {
+            if !SKIP.contains(&name.as_str()) {
+                stl_files(&path, out);
+            }
+        } else if path.extension().is_some_and(|e| e == "stl") {
+            out.push(path);
+        }
+    }
+}
+
+/// A newcomer's first `stlc fmt --check` passes on whatever spec they open: every `.stl` in
+/// the repository that parses is in canonical form. (The syntax-error fixtures cannot be
+/// formatted; each of them is checked to have a syntax error instead.)
+#[test]
+fn every_spec_in_the_repository_is_canonical() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    stl_files(root, &mut files);
+    files.sort();
+    let mut canonical = 0;
+    let mut not_canonical = Vec::new();
+    for path in &files {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            // Invalid UTF-8 is a syntax fixture of its own.
+            assert!(
+                path.starts_with(root.join("tests/fixtures/syntax")),
+                "{}",
+                path.display()
+            );
+            continue;
+        };
+        match format_source(&Source::new("t.stl", text.as_str())) {
+            Ok(formatted) if formatted == text => canonical += 1,
+            Ok(_) => not_canonical.push(path.display().to_string()),
+            Err(_) => assert!(
+                path.starts_with(root.join("tests/fixtures/syntax")),
+                "{} does not parse",
+                path.display()
+            ),
+        }
+    }
+    assert!(
+        not_canonical.is_empty(),
+        "not canonical (run `stlc fmt --write` on them): {not_canonical:#?}"
+    );
+    assert!(canonical >= 40, "only {canonical} canonical specs found");
+}
+
+/// `fmt --write` keeps a CRLF file CRLF.
+#[test]
+fn crlf_is_kept() {
+    let dir = std::env::temp_dir().join(format!("stlc-fmt-crlf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("crlf.stl");
+    std::fs::write(
+        &path,
+        "period 60 s;\r\noutput  y : degC;\r\nspec s = always[0 s, 1 min] (y >= 1 degC);\r\n",
+    )
+    .unwrap();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_stlc"))
+        .args(["fmt", "--write"])
+        .arg(&path)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let written = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        written,
+        "period 60 s;\r\noutput y : degC;\r\nspec s = always[0 s, 1 min] (y >= 1 degC);\r\n"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

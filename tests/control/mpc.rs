@@ -18,12 +18,13 @@ use stlc::mpc::{
 use stlc::plant::Plant;
 use stlc::span::Source;
 
-const WARM_WATER: &str = include_str!("../specs/warm_water.stl");
+const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");
 
 fn spec_with(text: &str, params: &[(&str, f64)]) -> Spec {
     let src = Source::new("warm_water.stl", text);
     let opts = CheckOptions {
         params: params.iter().map(|(n, v)| ((*n).to_owned(), *v)).collect(),
+        ..CheckOptions::default()
     };
     let checked = check_source(&src, &opts);
     checked
@@ -116,10 +117,8 @@ fn paper_setup_stops_then_soften_satisfies_on_the_plant() {
 }
 
 #[test]
+#[ignore = "slow (fits the paper's K = 10000 predictor): cargo test --release --test control -- --ignored paper_setup_full_k"]
 fn paper_setup_full_k() {
-    if std::env::var("STLC_LONG").is_err() {
-        return;
-    }
     let config = ExperimentConfig::default();
     let p = setup::fit_default_koopman(&plant(), &config).unwrap();
     run_paper(&p, config);
@@ -307,7 +306,7 @@ fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
         "stlc::mpc::binding"
     );
 
-    let text = WARM_WATER.replace("input  u : kW", "input  u : W");
+    let text = WARM_WATER.replace("input u : kW", "input u : W");
     let text = text.replace("0.001 kW", "1 W").replace("0.01 kW", "10 W");
     let text = text
         .replace("21.2 kW", "21200 W")

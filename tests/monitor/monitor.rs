@@ -2,9 +2,7 @@
 //! end of the trace, plus the monitor's typed errors.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod monitor_common;
-
-use monitor_common::{Builder, INF, NINF, iv, iv_end};
+use crate::monitor_common::{Builder, INF, NINF, iv, iv_end};
 use stlc::hir::{CmpOp, Formula, FormulaId, SignalId};
 use stlc::monitor::{self, IffSemantics, MonitorError, MonitorOptions, Trace};
 

@@ -59,7 +59,7 @@ fn check_fixture(path: &Path) -> (String, Diagnostics) {
 
 #[test]
 fn fixtures_render() {
-    insta::glob!("fixtures/{syntax,check,lint}/*.stl", |path| {
+    insta::glob!("../fixtures", "{syntax,check,lint}/*.stl", |path| {
         let (report, diags) = check_fixture(path);
         // The fixture's name starts with the code it demonstrates.
         let dir = path

@@ -11,9 +11,7 @@
 //! Cases: 256 by default; `STLC_LONG=1` runs 10 000.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod compile_support;
-
-use compile_support::{SpecBuilder, interval};
+use crate::compile_support::{SpecBuilder, interval};
 use proptest::prelude::*;
 use stlc::hir::{CmpOp, Formula, FormulaId, Role, SignalId};
 use stlc::ir::{LowerOptions, lower};
@@ -254,10 +252,10 @@ fn check_spec(spec: stlc::hir::Spec, values: &[Vec<f64>]) -> Result<(), TestCase
         let sat = monitor::satisfaction(&spec, root, &trace).unwrap()[0];
         // The hand-written reference of the test support agrees with the monitor.
         prop_assert_eq!(
-            compile_support::satisfied(&spec, root, &values.to_vec(), 0),
+            crate::compile_support::satisfied(&spec, root, &values.to_vec(), 0),
             sat
         );
-        let reference = compile_support::robustness(&spec, root, &values.to_vec(), 0);
+        let reference = crate::compile_support::robustness(&spec, root, &values.to_vec(), 0);
         prop_assert!(reference == rob || (reference - rob).abs() < 1e-9);
         expected_rob = expected_rob.min(rob);
         expected_sat &= sat;

@@ -1,9 +1,7 @@
 //! `monitor::read_csv`: CSV text → trace, and every way a CSV file can be wrong.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod monitor_common;
-
-use monitor_common::Builder;
+use crate::monitor_common::Builder;
 use stlc::hir::SignalId;
 use stlc::monitor::{self, MonitorError};
 

@@ -76,6 +76,7 @@ fn param_overrides_apply_in_the_declared_unit() {
     );
     let opts = CheckOptions {
         params: vec![("t".to_owned(), 10.0)],
+        ..CheckOptions::default()
     };
     let spec = check_source(&src, &opts).spec.unwrap();
     assert_eq!(spec.params[0].value, 10.0);

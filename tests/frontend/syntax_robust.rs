@@ -216,7 +216,9 @@ fn token_soup() -> impl Strategy<Value = Vec<u8>> {
 }
 
 fn mutated_spec() -> impl Strategy<Value = Vec<u8>> {
-    let seed = include_str!("../specs/warm_water.stl").as_bytes().to_vec();
+    let seed = include_str!("../../specs/warm_water.stl")
+        .as_bytes()
+        .to_vec();
     let len = seed.len();
     prop::collection::vec((0..len, any::<u8>(), 0u8..3), 1..8).prop_map(move |edits| {
         let mut s = seed.clone();
@@ -267,10 +269,8 @@ proptest! {
 }
 
 #[test]
+#[ignore = "slow (about a minute): cargo test --release --test frontend -- --ignored fifty_megabyte_file"]
 fn fifty_megabyte_file() {
-    if std::env::var_os("STLC_LONG").is_none() {
-        return;
-    }
     let decl = "spec s = always[0 s, end] (y >= 40 degC && u <= 26.5 kW) || eventually[0 s, 10 min] (y > 45 degC);\n";
     let mut text = String::from(HEADER);
     let mut i = 0usize;

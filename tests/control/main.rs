@@ -1,0 +1,14 @@
+//! Control: plants, Koopman fitting, the closed loop, reports and the Table 2 sweep.
+//!
+//! One integration-test crate per area, one module per former test file: each crate links
+//! the library (and HiGHS) once.
+
+mod koopman;
+mod mpc;
+mod mpc_predict;
+mod mpc_report;
+mod plant;
+mod plant_cli;
+mod plant_errors;
+mod simulate_inputs;
+mod sweep;

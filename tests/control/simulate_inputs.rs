@@ -1,0 +1,109 @@
+//! Careless inputs to `stlc simulate` and `stlc fit`: I/O errors exit 2 with the OS reason,
+//! bad content exits 1 naming the file, the line and the column.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn stlc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stlc"))
+        .args(args)
+        .env("NO_COLOR", "1")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+/// Standard error with miette's line wrapping undone, lowercased, so that needles may span a
+/// wrapped line.
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr)
+        .replace('│', " ")
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+        .to_lowercase()
+}
+
+fn tmp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("stlc-simulate-inputs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn assert_fails(args: &[&str], code: i32, needles: &[&str]) {
+    let o = stlc(args);
+    assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
+    for n in needles {
+        assert!(stderr(&o).contains(n), "{args:?}: no `{n}` in\n{}", stderr(&o));
+    }
+}
+
+#[test]
+fn io_errors_exit_2_with_the_os_reason() {
+    let dir = std::env::temp_dir();
+    let d = dir.to_str().unwrap();
+    assert_fails(&["simulate", "--inputs", "nosuch.csv"], 2, &["nosuch.csv", "no such file"]);
+    assert_fails(&["simulate", "--inputs", d], 2, &["not a regular file (a directory)"]);
+    assert_fails(&["simulate", "--plant", "plants/nosuch.toml"], 2, &["nosuch.toml", "no such file"]);
+    assert_fails(&["simulate", "--plant", d], 2, &["is a directory"]);
+    assert_fails(&["fit", "--data", "nosuch.csv", "--out", "/tmp/p.json"], 2, &["nosuch.csv", "no such file"]);
+    assert_fails(&["fit", "--data", d, "--out", "/tmp/p.json"], 2, &["directory"]);
+    // A bare word is still looked up as a preset, with the list of presets.
+    assert_fails(&["simulate", "--plant", "recnostructed"], 1, &["unknown plant", "reconstructed"]);
+}
+
+#[test]
+fn schedule_columns_are_checked() {
+    let unknown = tmp("unknown.csv", "u,v\n1,2\n");
+    assert_fails(
+        &["simulate", "--inputs", unknown.to_str().unwrap()],
+        1,
+        &["unknown column `v`"],
+    );
+    let dup = tmp("dup.csv", "u,u\n1,2\n");
+    assert_fails(
+        &["simulate", "--inputs", dup.to_str().unwrap()],
+        1,
+        &["duplicated column `u`"],
+    );
+    let nan = tmp("nan.csv", "u,w\n1,10\nNaN,10\n");
+    assert_fails(
+        &["simulate", "--inputs", nan.to_str().unwrap()],
+        1,
+        &["line 3", "`nan` is not a finite number for `u`"],
+    );
+}
+
+/// A `t` column is not ignored: it must match the period grid.
+#[test]
+fn schedule_time_column_must_match_the_period() {
+    let good = tmp("good.csv", "t,u\n0,26.5\n60,26.5\n120,0\n");
+    let o = stlc(&["simulate", "--inputs", good.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let off = tmp("off.csv", "t,u\n0,26.5\n30,26.5\n");
+    assert_fails(
+        &["simulate", "--inputs", off.to_str().unwrap()],
+        1,
+        &["line 3", "`t = 30` is not 60", "--period"],
+    );
+}
+
+/// `--duration 100 s` at a 60 s period would run to 120 s: refused with both whole choices.
+#[test]
+fn duration_must_be_whole_periods() {
+    assert_fails(
+        &["simulate", "--duration", "100 s"],
+        2,
+        &["not a whole number of periods", "`--duration 60 s`", "`--duration 120 s`"],
+    );
+    assert_fails(
+        &["simulate", "--duration", "1e12 s"],
+        2,
+        &["more than the 1000000 a run may have"],
+    );
+    let o = stlc(&["simulate", "--duration", "20 min"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
