@@ -37,7 +37,11 @@ fn assert_fails(args: &[&str], code: i32, needles: &[&str]) {
     let o = stlc(args);
     assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
     for n in needles {
-        assert!(stderr(&o).contains(n), "{args:?}: no `{n}` in\n{}", stderr(&o));
+        assert!(
+            stderr(&o).contains(n),
+            "{args:?}: no `{n}` in\n{}",
+            stderr(&o)
+        );
     }
 }
 
@@ -45,14 +49,38 @@ fn assert_fails(args: &[&str], code: i32, needles: &[&str]) {
 fn io_errors_exit_2_with_the_os_reason() {
     let dir = std::env::temp_dir();
     let d = dir.to_str().unwrap();
-    assert_fails(&["simulate", "--inputs", "nosuch.csv"], 2, &["nosuch.csv", "no such file"]);
-    assert_fails(&["simulate", "--inputs", d], 2, &["not a regular file (a directory)"]);
-    assert_fails(&["simulate", "--plant", "plants/nosuch.toml"], 2, &["nosuch.toml", "no such file"]);
+    assert_fails(
+        &["simulate", "--inputs", "nosuch.csv"],
+        2,
+        &["nosuch.csv", "no such file"],
+    );
+    assert_fails(
+        &["simulate", "--inputs", d],
+        2,
+        &["not a regular file (a directory)"],
+    );
+    assert_fails(
+        &["simulate", "--plant", "plants/nosuch.toml"],
+        2,
+        &["nosuch.toml", "no such file"],
+    );
     assert_fails(&["simulate", "--plant", d], 2, &["is a directory"]);
-    assert_fails(&["fit", "--data", "nosuch.csv", "--out", "/tmp/p.json"], 2, &["nosuch.csv", "no such file"]);
-    assert_fails(&["fit", "--data", d, "--out", "/tmp/p.json"], 2, &["directory"]);
+    assert_fails(
+        &["fit", "--data", "nosuch.csv", "--out", "/tmp/p.json"],
+        2,
+        &["nosuch.csv", "no such file"],
+    );
+    assert_fails(
+        &["fit", "--data", d, "--out", "/tmp/p.json"],
+        2,
+        &["directory"],
+    );
     // A bare word is still looked up as a preset, with the list of presets.
-    assert_fails(&["simulate", "--plant", "recnostructed"], 1, &["unknown plant", "reconstructed"]);
+    assert_fails(
+        &["simulate", "--plant", "recnostructed"],
+        1,
+        &["unknown plant", "reconstructed"],
+    );
 }
 
 #[test]
@@ -97,7 +125,11 @@ fn duration_must_be_whole_periods() {
     assert_fails(
         &["simulate", "--duration", "100 s"],
         2,
-        &["not a whole number of periods", "`--duration 60 s`", "`--duration 120 s`"],
+        &[
+            "not a whole number of periods",
+            "`--duration 60 s`",
+            "`--duration 120 s`",
+        ],
     );
     assert_fails(
         &["simulate", "--duration", "1e12 s"],

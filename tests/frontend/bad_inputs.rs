@@ -120,13 +120,21 @@ fn lints_can_be_allowed() {
     assert!(!out.contains("u > 1 kW\n    ·"), "{out}");
 
     let o = stlc(&["check", "--allow", "strict_inequality", s]);
-    assert!(stdout(&o).contains("ok, 1 spec, 0 warnings"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("ok, 1 spec, 0 warnings"),
+        "{}",
+        stdout(&o)
+    );
     let o = stlc(&["check", "--allow", "stlc::lint::strict_inequality", s]);
     assert!(stdout(&o).contains("0 warnings"), "{}", stdout(&o));
 
     let o = stlc(&["check", "--allow", "strict_inequalty", s]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("did you mean `strict_inequality`"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("did you mean `strict_inequality`"),
+        "{}",
+        stderr(&o)
+    );
 
     std::fs::write(
         &spec,
@@ -147,7 +155,10 @@ fn lints_can_be_allowed() {
 fn shipped_spec_has_no_warnings() {
     let o = stlc(&["check", "specs/warm_water.stl"]);
     assert_eq!(o.status.code(), Some(0));
-    assert_eq!(stdout(&o), "specs/warm_water.stl: ok, 2 specs, 0 warnings\n");
+    assert_eq!(
+        stdout(&o),
+        "specs/warm_water.stl: ok, 2 specs, 0 warnings\n"
+    );
     assert_eq!(stderr(&o), "");
 }
 
@@ -157,7 +168,14 @@ fn shipped_spec_has_no_warnings() {
 fn time_flags_need_a_unit() {
     for args in [
         vec!["check", "specs/warm_water.stl", "--end", "1200"],
-        vec!["compile", "specs/warm_water.stl", "--horizon", "3", "--end", "1200"],
+        vec![
+            "compile",
+            "specs/warm_water.stl",
+            "--horizon",
+            "3",
+            "--end",
+            "1200",
+        ],
         vec!["simulate", "--duration", "1200"],
         vec!["simulate", "--period", "60"],
     ] {
