@@ -4,10 +4,8 @@
 //! hand-computed table the RTAMT cross-check agrees with.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
-mod monitor_common;
-
-use monitor_common::Builder;
-use monitor_common::formulas::{T, build, formula, trace};
+use crate::monitor_common::formulas::{T, build, formula, trace};
+use crate::monitor_common::{self, Builder};
 use proptest::prelude::*;
 use stlc::check::{CheckOptions, check_source};
 use stlc::hir::{FormulaId, SignalId, Spec};
