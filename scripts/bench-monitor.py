@@ -11,6 +11,7 @@ The signal is the one of benches/monitor.rs: x(t) = sin(0.001 t) + 0.6 sin(0.37 
 """
 
 import argparse
+import importlib.metadata
 import math
 import os
 import platform
@@ -103,7 +104,7 @@ def main():
     load = os.getloadavg()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; rtamt "
-          f"{getattr(rtamt, '__version__', '?')}, python {platform.python_version()}")
+          f"{importlib.metadata.version('rtamt')}, python {platform.python_version()}")
     traces = {}
     for n in sizes:
         path = os.path.join(args.workdir, f"trace_{n}.csv")

@@ -15,6 +15,7 @@ the test suite never depends on Python.
 import argparse
 import importlib.metadata
 import csv
+import json
 import math
 import os
 import random
@@ -117,6 +118,25 @@ def stlc_robustness(stlc, workdir, text, xs, ys):
     return [float(r["phi.robustness"]) for r in rows]
 
 
+def stlc_online_robustness(stlc, workdir, xs, ys):
+    """The values `stlc monitor --follow --format jsonl` prints, by sample (the spec and
+    trace written by `stlc_robustness`)."""
+    stl = os.path.join(workdir, "case.stl")
+    trace = os.path.join(workdir, "case.csv")
+    with open(trace) as f:
+        p = subprocess.run([stlc, "monitor", stl, "--follow", "--format", "jsonl"], stdin=f,
+                           capture_output=True, text=True)
+    if p.returncode not in (0, 1):
+        raise RuntimeError(f"stlc --follow failed ({p.returncode}): {p.stderr}")
+    values = {}
+    for line in p.stdout.splitlines():
+        v = json.loads(line)
+        if "sample" in v:
+            r = v["robustness"]
+            values[v["sample"]] = float(r) if isinstance(r, str) else r
+    return [values.get(k, math.nan) for k in range(len(xs))]
+
+
 def same(a, b):
     if math.isinf(a) or math.isinf(b):
         return a == b
@@ -131,6 +151,8 @@ def main():
     ap.add_argument("--max-len", type=int, default=12)
     ap.add_argument("--depth", type=int, default=3)
     ap.add_argument("--show", type=int, default=0, help="print the first N cases")
+    ap.add_argument("--online", action="store_true",
+                    help="also compare `stlc monitor --follow` (the online monitor)")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     gen = Gen(rng)
@@ -146,6 +168,10 @@ def main():
             ys = [rng.randint(-4, 4) for _ in range(n)]
             expected = rtamt_robustness(rt_text, xs, ys)
             got = stlc_robustness(args.stlc, workdir, stlc_text, xs, ys)
+            if args.online:
+                online = stlc_online_robustness(args.stlc, workdir, xs, ys)
+                if not all(same(a, b) for a, b in zip(expected, online)):
+                    got = online
             samples += n
             if case < args.show:
                 print(f"case {case}: `{stlc_text}` x={xs} y={ys}\n  stlc={got}")
@@ -154,7 +180,8 @@ def main():
             else:
                 failures.append((case, rt_text, stlc_text, xs, ys, expected, got))
     version = importlib.metadata.version("rtamt")
-    print(f"rtamt {version} cross-check: {agree}/{args.cases} cases agree "
+    mode = "offline and online" if args.online else "offline"
+    print(f"rtamt {version} cross-check ({mode}): {agree}/{args.cases} cases agree "
           f"at every sample ({samples} samples in all, seed {args.seed})")
     for case, rt_text, stlc_text, xs, ys, expected, got in failures[:10]:
         print(f"case {case}: rtamt `{rt_text}`\n  stlc `{stlc_text}`\n  x={xs} y={ys}\n"

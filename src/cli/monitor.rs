@@ -133,7 +133,9 @@ pub struct Io {
 #[error("the trace `{path}` is {kind}, not a regular file")]
 #[diagnostic(
     code(stlc::monitor::not_regular_file),
-    help("give a CSV file; to monitor a pipe or a device, feed it on standard input: `... | stlc monitor SPEC --follow`")
+    help(
+        "give a CSV file; to monitor a pipe or a device, feed it on standard input: `... | stlc monitor SPEC --follow`"
+    )
 )]
 pub struct NotRegularFile {
     /// The path given.
@@ -489,7 +491,11 @@ fn file_kind(t: &std::fs::FileType) -> &'static str {
             return "a socket";
         }
     }
-    if t.is_dir() { "a directory" } else { "not a file" }
+    if t.is_dir() {
+        "a directory"
+    } else {
+        "not a file"
+    }
 }
 
 /// Fails when the `--full` output is the same file as `input` (by path after resolving
@@ -593,7 +599,11 @@ fn follow(
         period: spec.period_s,
         t0: 0.0,
     };
-    while reader.next_row(&mut row).map_err(CliError::input)?.is_some() {
+    while reader
+        .next_row(&mut row)
+        .map_err(CliError::input)?
+        .is_some()
+    {
         printer.t0 = reader.first_time().unwrap_or(0.0);
         decided.clear();
         online
@@ -605,7 +615,9 @@ fn follow(
     }
     let len = online.samples();
     let rest = online.finish().map_err(CliError::input)?;
-    printer.decided(out, &online, &rest, &mut first).map_err(io)?;
+    printer
+        .decided(out, &online, &rest, &mut first)
+        .map_err(io)?;
 
     short_trace_warnings(spec, selected, len, loaded);
     let mut all_hold = true;

@@ -324,9 +324,8 @@ fn parse_csv_row(
         if field == 0 {
             time = Some(parse_finite(cell).ok_or_else(|| bad(time_name, cell))?);
         } else if let Some(&Some(slot)) = slots.get(field) {
-            let v = parse_finite(cell).ok_or_else(|| {
-                bad(names.get(slot).map_or("", String::as_str), cell)
-            })?;
+            let v = parse_finite(cell)
+                .ok_or_else(|| bad(names.get(slot).map_or("", String::as_str), cell))?;
             if let Some(out) = values.get_mut(slot) {
                 *out = v;
             }
@@ -335,9 +334,7 @@ fn parse_csv_row(
     if fields != width {
         return Err(CsvRead {
             path: path.to_owned(),
-            message: format!(
-                "line {line_no} has {fields} fields, but the header has {width}"
-            ),
+            message: format!("line {line_no} has {fields} fields, but the header has {width}"),
         }
         .into());
     }
@@ -392,8 +389,8 @@ fn parse_json_row(
     names: &[String],
     values: &mut [f64],
 ) -> Result<f64, MonitorError> {
-    let object: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(line)
-        .map_err(|source| BadJsonLine {
+    let object: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(line).map_err(|source| BadJsonLine {
             path: path.to_owned(),
             line: line_no,
             source,

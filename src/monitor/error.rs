@@ -127,7 +127,9 @@ pub struct DuplicateColumn {
 #[error("line {line} of `{path}` is longer than {limit} bytes")]
 #[diagnostic(
     code(stlc::monitor::line_too_long),
-    help("a trace is text with one sample per line; check that the input is a CSV or JSON-lines trace")
+    help(
+        "a trace is text with one sample per line; check that the input is a CSV or JSON-lines trace"
+    )
 )]
 pub struct LineTooLong {
     /// The file.
@@ -143,7 +145,9 @@ pub struct LineTooLong {
 #[error("line {line} of `{path}` is not a JSON object")]
 #[diagnostic(
     code(stlc::monitor::bad_json_line),
-    help("each line must be an object such as `{{\"time\": 60, \"y\": 41.5}}`, with `time` in seconds and one number per signal")
+    help(
+        "each line must be an object such as `{{\"time\": 60, \"y\": 41.5}}`, with `time` in seconds and one number per signal"
+    )
 )]
 pub struct BadJsonLine {
     /// The file.
@@ -158,7 +162,10 @@ pub struct BadJsonLine {
 /// A read error in the middle of a trace (a disk error, a closed pipe).
 #[derive(Debug, Error, Diagnostic)]
 #[error("cannot read the trace `{path}`")]
-#[diagnostic(code(stlc::monitor::read), help("check that the file or pipe is still readable"))]
+#[diagnostic(
+    code(stlc::monitor::read),
+    help("check that the file or pipe is still readable")
+)]
 pub struct ReadTrace {
     /// The file.
     pub path: String,

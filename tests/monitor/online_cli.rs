@@ -84,7 +84,10 @@ fn full_naming_the_trace_or_the_spec_is_refused_and_the_input_kept() {
         let o = run(&["monitor", &spec(), "--trace", t, "--full", full]);
         assert_eq!(o.status.code(), Some(2), "--full {full}: {}", stderr(&o));
         let err = stderr(&o);
-        assert!(err.contains("stlc::monitor::full_overwrites_input"), "{err}");
+        assert!(
+            err.contains("stlc::monitor::full_overwrites_input"),
+            "{err}"
+        );
         assert!(
             err.contains(&format!("`--full {full}` would overwrite the trace `{t}`")),
             "{err}"
@@ -95,10 +98,21 @@ fn full_naming_the_trace_or_the_spec_is_refused_and_the_input_kept() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("would overwrite the spec"));
     assert_eq!(std::fs::read(&trace).unwrap(), before);
-    assert!(std::fs::read_to_string(&spec_copy).unwrap().contains("spec safe"));
+    assert!(
+        std::fs::read_to_string(&spec_copy)
+            .unwrap()
+            .contains("spec safe")
+    );
     // Another file is written as before.
     let out = dir.join("out.csv");
-    let o = run(&["monitor", &spec(), "--trace", t, "--full", out.to_str().unwrap()]);
+    let o = run(&[
+        "monitor",
+        &spec(),
+        "--trace",
+        t,
+        "--full",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(out.exists());
 }
@@ -228,7 +242,13 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
     let trace = dir.join("trace.csv");
     std::fs::write(&trace, "time,x\n0,0\n").unwrap();
     let mut child = stlc()
-        .args(["monitor", spec.to_str().unwrap(), "--follow", "--idle", "1 s"])
+        .args([
+            "monitor",
+            spec.to_str().unwrap(),
+            "--follow",
+            "--idle",
+            "1 s",
+        ])
         .arg("--trace")
         .arg(&trace)
         .stdout(Stdio::piped())
@@ -238,7 +258,10 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     // A past-only formula is decided at each sample, while the file is still growing.
     assert_eq!(lines.next().unwrap().unwrap(), "recent t=0 fails -1");
-    let mut file = std::fs::OpenOptions::new().append(true).open(&trace).unwrap();
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&trace)
+        .unwrap();
     file.write_all(b"1,2\n").unwrap();
     file.flush().unwrap();
     assert_eq!(lines.next().unwrap().unwrap(), "recent t=1 holds 1");

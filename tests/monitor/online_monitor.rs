@@ -156,7 +156,10 @@ fn memory_does_not_grow_with_the_trace() {
     assert!(peak > 0);
     // Bounded by the windows: about two domains times the sum of the window lengths, plus
     // what waits between two trims (32 samples) in each of the spec's 30-odd nodes.
-    assert!(peak < 2 * 4 * (11 + 51 + 121 + 31 + 48) + 2 * 32 * 30, "{peak}");
+    assert!(
+        peak < 2 * 4 * (11 + 51 + 121 + 31 + 48) + 2 * 32 * 30,
+        "{peak}"
+    );
 }
 
 fn check(text: &str) -> Spec {
@@ -208,7 +211,10 @@ fn every_operator_from_text_online() {
     for (formula, expected) in cases {
         let spec = check(&format!("period 1 s;\noutput x;\nspec phi = {formula};\n"));
         let mut online = Online::all(&spec, &MonitorOptions::default()).unwrap();
-        let rows: Vec<Vec<f64>> = [3.0, -1.0, 2.0, 5.0, 0.0].iter().map(|&v| vec![v]).collect();
+        let rows: Vec<Vec<f64>> = [3.0, -1.0, 2.0, 5.0, 0.0]
+            .iter()
+            .map(|&v| vec![v])
+            .collect();
         let got: Vec<f64> = run_online(&mut online, &rows)
             .into_iter()
             .map(|(d, _)| d.robustness)

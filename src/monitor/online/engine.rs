@@ -158,7 +158,11 @@ impl<D: Domain> Until<D> {
     }
 
     fn feed(&mut self, k: u64, p: D, q: D, out: &mut Output<D>) {
-        let (p, q) = if self.dual { (p.neg(), q.neg()) } else { (p, q) };
+        let (p, q) = if self.dual {
+            (p.neg(), q.neg())
+        } else {
+            (p, q)
+        };
         if self.lo > 0 {
             self.before.push(k, p);
             if let Some(i) = (k + 1).checked_sub(self.lo) {
@@ -326,16 +330,34 @@ pub(crate) enum Op<D> {
 pub(crate) enum OpKind {
     True,
     False,
-    Pred { slot: usize, op: CmpOp },
+    Pred {
+        slot: usize,
+        op: CmpOp,
+    },
     Not,
     And,
     Or,
     Implies,
     Iff,
-    Future { fold: Fold, lo: u64, hi: Option<u64> },
-    Past { fold: Fold, lo: u64, hi: Option<u64> },
-    Until { lo: u64, hi: Option<u64>, dual: bool },
-    Since { lo: u64, hi: Option<u64> },
+    Future {
+        fold: Fold,
+        lo: u64,
+        hi: Option<u64>,
+    },
+    Past {
+        fold: Fold,
+        lo: u64,
+        hi: Option<u64>,
+    },
+    Until {
+        lo: u64,
+        hi: Option<u64>,
+        dual: bool,
+    },
+    Since {
+        lo: u64,
+        hi: Option<u64>,
+    },
 }
 
 impl<D: Domain> Op<D> {

@@ -380,7 +380,11 @@ impl Online {
             }
             // Finite values with one term cannot give NaN; two can (`inf - inf`).
             if e.is_nan() {
-                return Err(PredicateOverflow { sample, at: expr.at }.into());
+                return Err(PredicateOverflow {
+                    sample,
+                    at: expr.at,
+                }
+                .into());
             }
             *slot = e;
         }

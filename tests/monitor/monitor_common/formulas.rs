@@ -122,4 +122,3 @@ pub fn trace(max_len: usize) -> impl Strategy<Value = (Vec<f64>, Vec<f64>)> {
         (v(), v())
     })
 }
-
