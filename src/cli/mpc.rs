@@ -245,22 +245,34 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if args.timing {
         text.push_str(&report::render_timing(&k.summary.timing));
     }
-    let threshold = config.mpc.reference;
-    let t_start = loaded
-        .spec
-        .requirements
+    let state_labels: Vec<String> = plant
+        .states()
         .iter()
-        .find_map(|r| match &loaded.spec.formula(r.formula).kind {
-            crate::hir::Formula::Always(iv, _) if iv.lo > 0 => {
-                Some(f64::from(iv.lo) * loaded.spec.period_s)
+        .map(|s| {
+            if s.description.is_empty() {
+                s.name.clone()
+            } else {
+                format!("{} ({})", s.name, s.description)
             }
-            _ => None,
         })
-        .unwrap_or(0.0);
+        .collect();
+    let state_unit = match plant.states() {
+        [first, rest @ ..] if rest.iter().all(|s| s.unit == first.unit) => first.unit.clone(),
+        _ => String::new(),
+    };
+    let figure_context = plot::FigureContext::from_spec(
+        &loaded.spec,
+        &format!("the `{}` plant", plant.name()),
+        Some(config.mpc.reference),
+        state_labels,
+        &state_unit,
+    );
     let mut figures = Vec::new();
-    if !args.no_plots {
+    if !args.no_plots
+        && let Some(ctx) = &figure_context
+    {
         figures.extend(
-            plot::write_closed_loop_figures(&dir, &k.outcome.trace, threshold, t_start)
+            plot::write_closed_loop_figures(&dir, &k.outcome.trace, ctx)
                 .map_err(CliError::usage)?,
         );
     }
@@ -278,16 +290,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         if args.timing {
             text.push_str(&report::render_timing(&l.summary.timing));
         }
-        if !args.no_plots {
+        if !args.no_plots
+            && let Some(ctx) = &figure_context
+        {
             figures.extend(
-                plot::write_comparison_figures(
-                    &dir,
-                    &k.outcome.trace,
-                    &l.outcome.trace,
-                    threshold,
-                    t_start,
-                )
-                .map_err(CliError::usage)?,
+                plot::write_comparison_figures(&dir, &k.outcome.trace, &l.outcome.trace, ctx)
+                    .map_err(CliError::usage)?,
             );
         }
         // The comparison is information: the exit status is the primary controller's.

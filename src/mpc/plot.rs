@@ -16,6 +16,8 @@ use plotters::prelude::*;
 use thiserror::Error;
 
 use super::trace::{ClosedLoopTrace, StepRecord, StepStatus};
+use crate::hir::bands::{Band, Limit, Quantifier, bands_on};
+use crate::hir::{self, Bound};
 
 /// Why a figure could not be written.
 #[derive(Debug, Error, Diagnostic)]
@@ -54,6 +56,8 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for DrawE
 
 /// Figure size in pixels (PNG) and user units (SVG).
 const SIZE: (u32, u32) = (900, 540);
+/// Size of a figure of two or three panels.
+const TALL_SIZE: (u32, u32) = (900, 860);
 /// Font family name the embedded font is registered under.
 const FONT: &str = "sans-serif";
 /// Font size of axis labels and legend entries.
@@ -76,8 +80,8 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError>;
 }
 
-/// Draws `fig` to `<stem>.svg` and `<stem>.png`; returns both paths.
-fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
+/// Draws `fig` to `<stem>.svg` and `<stem>.png` at `size`; returns both paths.
+fn render(stem: &Path, size: (u32, u32), fig: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
     ensure_font()?;
     let svg = stem.with_extension("svg");
     let png = stem.with_extension("png");
@@ -86,13 +90,13 @@ fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
         message,
     };
     {
-        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
         fig.draw(&root)
             .and_then(|()| Ok(root.present()?))
             .map_err(|e| plot_err(&svg, e))?;
     }
     {
-        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         fig.draw(&root)
             .and_then(|()| Ok(root.present()?))
             .map_err(|e| plot_err(&png, e))?;
@@ -211,6 +215,8 @@ fn color(i: usize) -> RGBColor {
 struct StatesFigure<'a> {
     trace: &'a ClosedLoopTrace,
     labels: &'a [String],
+    plant: &'a str,
+    axis: String,
 }
 
 impl Figure for StatesFigure<'_> {
@@ -218,12 +224,13 @@ impl Figure for StatesFigure<'_> {
         root.fill(&WHITE)?;
         let all: Vec<f64> = self.trace.steps.iter().flat_map(|s| s.x.clone()).collect();
         let (lo, hi) = range_of(&all, 1.0);
+        let caption = format!("states of {}", self.plant);
         let mut chart = time_chart(
             root,
             TimeAxes {
-                caption: "water temperature of each component",
+                caption: &caption,
                 caption_size: 22,
-                y_desc: "temperature [degC]",
+                y_desc: &self.axis,
                 t_end: self.trace.times().last().copied().unwrap_or(1.0),
                 y: lo..hi,
             },
@@ -252,24 +259,346 @@ impl Figure for StatesFigure<'_> {
     }
 }
 
-/// Paper Fig. 3: output with the threshold and the start of `phi1`, and the input below.
-struct OutputInputFigure<'a> {
-    traces: Vec<(&'a str, &'a ClosedLoopTrace)>,
-    threshold: f64,
-    t_start_s: f64,
-    /// Which panels: output, input or both.
-    panels: Panels,
+/// What the figures show besides the traces, taken from the spec and the plant: the bands the
+/// spec's requirements put on the plotted signals (over the windows where they apply), the
+/// signals' names and units, the plant's name, and the cost's reference.
+#[derive(Clone, Debug)]
+pub struct FigureContext {
+    /// The plotted output: its name and unit (from the spec).
+    pub output: SignalLabel,
+    /// The plotted input.
+    pub input: SignalLabel,
+    /// The bands on the output, from [`crate::hir::bands::bands_on`].
+    pub output_bands: Vec<Band>,
+    /// The bands on the input.
+    pub input_bands: Vec<Band>,
+    /// The spec's sampling period, seconds (band windows are in samples).
+    pub period_s: f64,
+    /// The cost's output reference, drawn as such (not as a spec threshold).
+    pub reference: Option<f64>,
+    /// The plant's name, for titles.
+    pub plant: String,
+    /// Labels of the plant's states (Fig. 2's legend).
+    pub state_labels: Vec<String>,
+    /// The unit of the plant's states when they share one (Fig. 2's axis), else empty.
+    pub state_unit: String,
 }
 
+/// A plotted signal's name and unit.
+#[derive(Clone, Debug)]
+pub struct SignalLabel {
+    /// The spec's name, e.g. `y`.
+    pub name: String,
+    /// The declared unit, e.g. `degC` (empty when the spec declares none).
+    pub unit: String,
+}
+
+impl SignalLabel {
+    fn axis(&self) -> String {
+        if self.unit.is_empty() {
+            self.name.clone()
+        } else {
+            format!("{} [{}]", self.name, self.unit)
+        }
+    }
+}
+
+impl FigureContext {
+    /// The context of a spec's first output and first input (the experiment's SISO loop).
+    pub fn from_spec(
+        spec: &hir::Spec,
+        plant: &str,
+        reference: Option<f64>,
+        state_labels: Vec<String>,
+        state_unit: &str,
+    ) -> Option<FigureContext> {
+        let find = |role: hir::Role| {
+            spec.signals
+                .iter()
+                .position(|s| s.role == role)
+                .and_then(|i| u32::try_from(i).ok())
+                .map(hir::SignalId)
+        };
+        let (y, u) = (find(hir::Role::Output)?, find(hir::Role::Input)?);
+        let label = |id| {
+            let sig = spec.signal(id);
+            SignalLabel {
+                name: sig.name.clone(),
+                unit: sig.unit.clone().unwrap_or_default(),
+            }
+        };
+        Some(FigureContext {
+            output: label(y),
+            input: label(u),
+            output_bands: bands_on(spec, y),
+            input_bands: bands_on(spec, u),
+            period_s: spec.period_s,
+            reference,
+            plant: plant.to_owned(),
+            state_labels,
+            state_unit: state_unit.to_owned(),
+        })
+    }
+}
+
+/// A horizontal line a figure draws for a spec bound: where, when, and what it says.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guide {
+    /// The bound, in the signal's unit.
+    pub value: f64,
+    /// First time it applies, seconds.
+    pub from_s: f64,
+    /// Last time it applies, seconds (the figure's end for `end`).
+    pub to_s: f64,
+    /// The legend text, e.g. `phi1: y >= 40 degC from 420 s`.
+    pub label: String,
+    /// Whether this is a lower bound (the margin panel measures above it).
+    pub lower: bool,
+}
+
+/// The guide lines of `bands` on `signal`, clipped to `[0, t_end]`. Both limits of a band get
+/// a line; the first line of a band carries its legend text.
+pub fn guides(bands: &[Band], signal: &SignalLabel, period_s: f64, t_end: f64) -> Vec<Guide> {
+    let mut out = Vec::new();
+    for band in bands {
+        let from_s = f64::from(band.window.from) * period_s;
+        let to_s = match band.window.to {
+            Bound::Samples(k) => (f64::from(k) * period_s).min(t_end),
+            Bound::End => t_end,
+        };
+        if from_s > t_end {
+            continue;
+        }
+        let unit = if signal.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", signal.unit)
+        };
+        let op = |l: &Limit, lower: bool| match (lower, l.inclusive) {
+            (true, true) => ">=",
+            (true, false) => ">",
+            (false, true) => "<=",
+            (false, false) => "<",
+        };
+        let condition = match (&band.lo, &band.hi) {
+            (Some(lo), Some(hi)) => format!(
+                "{} {} {} {} {}{unit}",
+                num(lo.value),
+                if lo.inclusive { "<=" } else { "<" },
+                signal.name,
+                if hi.inclusive { "<=" } else { "<" },
+                num(hi.value)
+            ),
+            (Some(lo), None) => format!("{} {} {}{unit}", signal.name, op(lo, true), num(lo.value)),
+            (None, Some(hi)) => {
+                format!("{} {} {}{unit}", signal.name, op(hi, false), num(hi.value))
+            }
+            (None, None) => continue,
+        };
+        let mut label = format!("{}: {condition}", band.requirement);
+        if band.alternative {
+            label.push_str(" (one of)");
+        }
+        if band.quantifier == Quantifier::Some {
+            label.push_str(" (at some sample)");
+        }
+        if from_s > 0.0 {
+            label.push_str(&format!(" from {} s", num(from_s)));
+        }
+        let mut first = true;
+        for (limit, lower) in [(&band.lo, true), (&band.hi, false)] {
+            if let Some(l) = limit {
+                out.push(Guide {
+                    value: l.value,
+                    from_s,
+                    to_s,
+                    label: if first { label.clone() } else { String::new() },
+                    lower,
+                });
+                first = false;
+            }
+        }
+    }
+    out
+}
+
+/// A number as a label shows it: no trailing zeros.
+fn num(v: f64) -> String {
+    format!("{v}")
+}
+
+/// Colour of the spec's bounds.
+const GUIDE_COLOR: RGBColor = RGBColor(200, 30, 30);
+/// Colour of the cost reference.
+const REFERENCE_COLOR: RGBColor = RGBColor(120, 120, 120);
+
+/// Draws the guides as dashed lines over their windows, each labelled band once.
+fn draw_guides<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    guides: &[Guide],
+) -> Result<(), DrawError> {
+    let style = GUIDE_COLOR.stroke_width(1);
+    for g in guides {
+        let series = chart.draw_series(DashedLineSeries::new(
+            vec![(g.from_s, g.value), (g.to_s, g.value)],
+            6,
+            4,
+            style,
+        ))?;
+        if !g.label.is_empty() {
+            series.label(g.label.clone()).legend(swatch(style));
+        }
+    }
+    Ok(())
+}
+
+/// How a run's line and markers look, so that compared runs can be told apart in grey too.
+#[derive(Clone, Copy)]
+struct RunStyle {
+    color: RGBColor,
+    dashed: bool,
+}
+
+/// The style of the `i`-th compared run: solid, then dashed, then solid again.
+fn run_style(i: usize) -> RunStyle {
+    RunStyle {
+        color: color(i),
+        dashed: i % 2 == 1,
+    }
+}
+
+/// Draws a run's line: solid or dashed, with the legend entry `label`.
+fn draw_run<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    points: Vec<(f64, f64)>,
+    style: RunStyle,
+    label: String,
+) -> Result<(), DrawError> {
+    let stroke = style.color.stroke_width(SERIES_STROKE_PX);
+    if style.dashed {
+        chart
+            .draw_series(DashedLineSeries::new(points, 8, 5, stroke))?
+            .label(label)
+            .legend(swatch(stroke));
+        Ok(())
+    } else {
+        draw_line(chart, points, stroke, label)
+    }
+}
+
+/// Marker size of samples and marked steps, pixels.
+const MARKER_PX: i32 = 4;
+
+/// Draws the samples of a run: circles for the first run, squares for the second.
+fn draw_samples<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    points: &[(f64, f64)],
+    i: usize,
+) -> Result<(), DrawError> {
+    let c = color(i);
+    if i % 2 == 0 {
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
+    } else {
+        chart.draw_series(points.iter().map(|&p| {
+            EmptyElement::at(p)
+                + Rectangle::new(
+                    [
+                        (-MARKER_PX + 1, -MARKER_PX + 1),
+                        (MARKER_PX - 1, MARKER_PX - 1),
+                    ],
+                    c.filled(),
+                )
+        }))?;
+    }
+    Ok(())
+}
+
+/// Steps that did not solve the spec as written, by kind: the figure marks them.
+fn marked_steps(trace: &ClosedLoopTrace) -> Vec<(&'static str, RGBColor, Vec<&StepRecord>)> {
+    let of = |pred: fn(&StepStatus) -> bool| -> Vec<&StepRecord> {
+        trace.steps.iter().filter(|s| pred(&s.status)).collect()
+    };
+    vec![
+        (
+            "softened step",
+            RGBColor(230, 140, 0),
+            of(|s| matches!(s, StepStatus::Softened { .. })),
+        ),
+        (
+            "infeasible step (stopped)",
+            RGBColor(200, 0, 0),
+            of(|s| matches!(s, StepStatus::Infeasible)),
+        ),
+        (
+            "solver limit",
+            RGBColor(120, 0, 160),
+            of(|s| matches!(s, StepStatus::SolverLimit)),
+        ),
+    ]
+}
+
+/// Marks the steps of [`marked_steps`] with triangles at `value(step)`, one legend entry per
+/// kind that occurs (and per run when several are compared).
+fn draw_marked_steps<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    trace: &ClosedLoopTrace,
+    run: &str,
+    run_index: usize,
+    several: bool,
+    value: fn(&StepRecord) -> f64,
+) -> Result<(), DrawError> {
+    for (what, c, steps) in marked_steps(trace) {
+        if steps.is_empty() {
+            continue;
+        }
+        // The first run's marks are filled, a second run's hollow, so both stay visible.
+        let style = if run_index == 0 {
+            c.filled()
+        } else {
+            c.stroke_width(2)
+        };
+        let label = if several {
+            format!("{run}: {what} ({})", steps.len())
+        } else {
+            format!("{what} ({})", steps.len())
+        };
+        chart
+            .draw_series(
+                steps
+                    .iter()
+                    .map(|s| TriangleMarker::new((s.t_s, value(s)), MARKER_PX + 2, style)),
+            )?
+            .label(label)
+            .legend(move |(x, y)| {
+                TriangleMarker::new((x + SWATCH_PX / 2, y), MARKER_PX + 2, style)
+            });
+    }
+    Ok(())
+}
+
+/// Figs. 3-5: the output with the spec's bounds, the margin above the output's lower bound,
+/// and the input with its bands.
+struct OutputInputFigure<'a> {
+    traces: Vec<(&'a str, &'a ClosedLoopTrace)>,
+    ctx: &'a FigureContext,
+    /// Which panels, top to bottom.
+    panels: &'a [Panel],
+}
+
+/// One panel of Figs. 3-5.
 #[derive(Clone, Copy, PartialEq)]
-enum Panels {
-    Both,
+enum Panel {
     Output,
+    Margin,
     Input,
 }
 
 /// Caption font size of a panel of Figs. 3-5.
 const PANEL_CAPTION_SIZE: u32 = 20;
+
+/// Margins smaller than this (in the output's unit) are drawn in thousandths of it, so that a
+/// millikelvin difference between runs is visible.
+const MILLI_SCALE_BELOW: f64 = 1.0;
 
 impl OutputInputFigure<'_> {
     /// The last sample time of the longest trace.
@@ -280,76 +609,172 @@ impl OutputInputFigure<'_> {
             .fold(1.0, f64::max)
     }
 
+    fn several(&self) -> bool {
+        self.traces.len() > 1
+    }
+
     fn draw_output<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
     ) -> Result<(), DrawError> {
         let t_end = self.t_end();
+        let guides = guides(
+            &self.ctx.output_bands,
+            &self.ctx.output,
+            self.ctx.period_s,
+            t_end,
+        );
         let ys: Vec<f64> = self
             .traces
             .iter()
             .flat_map(|(_, tr)| tr.outputs())
-            .chain([self.threshold])
+            .chain(guides.iter().map(|g| g.value))
+            .chain(self.ctx.reference)
             .collect();
         let (lo, hi) = range_of(&ys, 1.0);
+        let caption = format!("output {} of {}", self.ctx.output.name, self.ctx.plant);
         let mut chart = time_chart(
             area,
             TimeAxes {
-                caption: "output: tank layer 3 temperature",
+                caption: &caption,
                 caption_size: PANEL_CAPTION_SIZE,
-                y_desc: "y [degC]",
+                y_desc: &self.ctx.output.axis(),
                 t_end,
                 y: lo..hi,
             },
         )?;
-        let th = self.threshold;
-        draw_line(
-            &mut chart,
-            vec![(0.0, th), (t_end, th)],
-            BLACK.stroke_width(1),
-            format!("{th} degC"),
-        )?;
-        let ts = self.t_start_s;
-        let start_style = RED.stroke_width(1);
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(ts, lo), (ts, hi)],
-                6,
-                4,
-                start_style,
-            ))?
-            .label(format!("{ts} s"))
-            .legend(swatch(start_style));
+        draw_guides(&mut chart, &guides)?;
+        if let Some(r) = self.ctx.reference {
+            let style = REFERENCE_COLOR.stroke_width(1);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(0.0, r), (t_end, r)],
+                    2,
+                    4,
+                    style,
+                ))?
+                .label(format!(
+                    "cost reference {} {}",
+                    num(r),
+                    self.ctx.output.unit
+                ))
+                .legend(swatch(style));
+        }
         for (i, (name, tr)) in self.traces.iter().enumerate() {
-            let c = color(i);
             let pts: Vec<(f64, f64)> = tr.steps.iter().map(|s| (s.t_s, s.y)).collect();
-            draw_line(
-                &mut chart,
-                pts.clone(),
-                c.stroke_width(SERIES_STROKE_PX),
-                name.to_string(),
-            )?;
-            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
+            draw_run(&mut chart, pts.clone(), run_style(i), name.to_string())?;
+            draw_samples(&mut chart, &pts, i)?;
+            draw_marked_steps(&mut chart, tr, name, i, self.several(), |s| s.y)?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
+    }
+
+    /// The margin `y - bound` above the output's first lower bound, over the bound's window.
+    fn draw_margin<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawError> {
+        let t_end = self.t_end();
+        let guides = guides(
+            &self.ctx.output_bands,
+            &self.ctx.output,
+            self.ctx.period_s,
+            t_end,
+        );
+        let Some(bound) = guides.iter().find(|g| g.lower && !g.label.is_empty()) else {
+            return Ok(());
+        };
+        let margins: Vec<Vec<(f64, f64)>> = self
+            .traces
+            .iter()
+            .map(|(_, tr)| {
+                tr.steps
+                    .iter()
+                    .filter(|s| s.t_s >= bound.from_s && s.t_s <= bound.to_s)
+                    .map(|s| (s.t_s, s.y - bound.value))
+                    .collect()
+            })
+            .collect();
+        let largest = margins
+            .iter()
+            .flatten()
+            .map(|(_, m)| m.abs())
+            .fold(0.0, f64::max);
+        let (scale, scale_text) = if largest < MILLI_SCALE_BELOW {
+            (1e3, format!("1e-3 {}", self.ctx.output.unit))
+        } else {
+            (1.0, self.ctx.output.unit.clone())
+        };
+        let scaled: Vec<Vec<(f64, f64)>> = margins
+            .iter()
+            .map(|m| m.iter().map(|&(t, v)| (t, v * scale)).collect())
+            .collect();
+        let (lo, hi) = range_of(scaled.iter().flatten().map(|(_, v)| v).chain([&0.0]), 0.5);
+        let caption = format!(
+            "margin of {} above {} {} ({})",
+            self.ctx.output.name,
+            num(bound.value),
+            self.ctx.output.unit,
+            bound.label.split(':').next().unwrap_or("")
+        );
+        let y_desc = format!("margin [{scale_text}]");
+        let mut chart = time_chart(
+            area,
+            TimeAxes {
+                caption: &caption,
+                caption_size: PANEL_CAPTION_SIZE,
+                y_desc: &y_desc,
+                t_end,
+                y: lo..hi,
+            },
+        )?;
+        let zero = GUIDE_COLOR.stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(bound.from_s, 0.0), (bound.to_s, 0.0)],
+                6,
+                4,
+                zero,
+            ))?
+            .label("the bound (margin 0)")
+            .legend(swatch(zero));
+        for (i, ((name, _), pts)) in self.traces.iter().zip(scaled).enumerate() {
+            draw_run(&mut chart, pts.clone(), run_style(i), name.to_string())?;
+            draw_samples(&mut chart, &pts, i)?;
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
 
     fn draw_input<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
     ) -> Result<(), DrawError> {
-        let us: Vec<f64> = self.traces.iter().flat_map(|(_, tr)| tr.inputs()).collect();
-        let (_, hi) = range_of(&us, 2.0);
+        let t_end = self.t_end();
+        let guides = guides(
+            &self.ctx.input_bands,
+            &self.ctx.input,
+            self.ctx.period_s,
+            t_end,
+        );
+        let us: Vec<f64> = self
+            .traces
+            .iter()
+            .flat_map(|(_, tr)| tr.inputs())
+            .chain(guides.iter().map(|g| g.value))
+            .collect();
+        let (lo, hi) = range_of(&us, 2.0);
+        let caption = format!("input {} of {}", self.ctx.input.name, self.ctx.plant);
         let mut chart = time_chart(
             area,
             TimeAxes {
-                caption: "input: heat-pump power",
+                caption: &caption,
                 caption_size: PANEL_CAPTION_SIZE,
-                y_desc: "u [kW]",
-                t_end: self.t_end(),
-                y: -1.0..hi.max(1.0),
+                y_desc: &self.ctx.input.axis(),
+                t_end,
+                y: lo.min(-1.0)..hi.max(1.0),
             },
         )?;
+        draw_guides(&mut chart, &guides)?;
         for (i, (name, tr)) in self.traces.iter().enumerate() {
             // The final sample's input is a plan the plant never felt: draw only applied ones.
             let applied: Vec<&StepRecord> = tr
@@ -359,12 +784,13 @@ impl OutputInputFigure<'_> {
                 .collect();
             let t: Vec<f64> = applied.iter().map(|s| s.t_s).collect();
             let u: Vec<f64> = applied.iter().map(|s| s.u).collect();
-            draw_line(
+            draw_run(
                 &mut chart,
                 staircase(&t, &u, tr.period_s),
-                color(i).stroke_width(SERIES_STROKE_PX),
+                run_style(i),
                 name.to_string(),
             )?;
+            draw_marked_steps(&mut chart, tr, name, i, self.several(), |s| s.u)?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
@@ -373,90 +799,77 @@ impl OutputInputFigure<'_> {
 impl Figure for OutputInputFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         root.fill(&WHITE)?;
-        match self.panels {
-            Panels::Both => {
-                let (top, bottom) = root.split_vertically(SIZE.1 / 2);
-                self.draw_output(&top)?;
-                self.draw_input(&bottom)
+        let n = u32::try_from(self.panels.len().max(1)).unwrap_or(1);
+        let areas = root.split_evenly((usize::try_from(n).unwrap_or(1), 1));
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            match panel {
+                Panel::Output => self.draw_output(area)?,
+                Panel::Margin => self.draw_margin(area)?,
+                Panel::Input => self.draw_input(area)?,
             }
-            Panels::Output => self.draw_output(root),
-            Panels::Input => self.draw_input(root),
         }
+        Ok(())
     }
 }
 
-/// Human labels of the warm-water components, in state order (the paper's Table 1 order).
-pub fn warm_water_labels(state_names: &[String]) -> Vec<String> {
-    const COMPONENTS: [&str; 6] = [
-        "heat pump",
-        "pipe 1",
-        "tank layer 1",
-        "tank layer 2",
-        "tank layer 3",
-        "pipe 2",
-    ];
-    state_names
-        .iter()
-        .enumerate()
-        .map(|(i, n)| match (state_names.len(), COMPONENTS.get(i)) {
-            (6, Some(c)) => format!("{n} ({c})"),
-            _ => n.clone(),
-        })
-        .collect()
-}
-
-/// Writes the paper's Fig. 2 (`fig2_states`) and Fig. 3 (`fig3_output_input`) into `dir`.
+/// Writes the paper's Fig. 2 (`fig2_states`) and Fig. 3 (`fig3_output_input`: output, margin
+/// above the output's bound, input) into `dir`.
 pub fn write_closed_loop_figures(
     dir: &Path,
     trace: &ClosedLoopTrace,
-    threshold: f64,
-    t_start_s: f64,
+    ctx: &FigureContext,
 ) -> Result<Vec<PathBuf>, PlotError> {
-    let labels = warm_water_labels(&trace.state_names);
     let mut files = render(
         &dir.join("fig2_states"),
+        SIZE,
         &StatesFigure {
             trace,
-            labels: &labels,
+            labels: &ctx.state_labels,
+            plant: &ctx.plant,
+            axis: if ctx.state_unit.is_empty() {
+                "state".to_owned()
+            } else {
+                format!("state [{}]", ctx.state_unit)
+            },
         },
     )?;
     files.extend(render(
         &dir.join("fig3_output_input"),
+        TALL_SIZE,
         &OutputInputFigure {
             traces: vec![("K-MPC", trace)],
-            threshold,
-            t_start_s,
-            panels: Panels::Both,
+            ctx,
+            panels: &[Panel::Output, Panel::Margin, Panel::Input],
         },
     )?);
     Ok(files)
 }
 
-/// Writes the paper's Figs. 4 and 5 (K-MPC vs L-MPC output and input) into `dir`.
+/// Writes the paper's Figs. 4 (output, and the margin where the runs differ by millikelvin)
+/// and 5 (input) of two compared runs into `dir`.
 pub fn write_comparison_figures(
     dir: &Path,
     koopman: &ClosedLoopTrace,
     linear: &ClosedLoopTrace,
-    threshold: f64,
-    t_start_s: f64,
+    ctx: &FigureContext,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let traces = vec![("K-MPC", koopman), ("L-MPC", linear)];
     let mut files = render(
         &dir.join("fig4_compare_output"),
+        TALL_SIZE,
         &OutputInputFigure {
             traces: traces.clone(),
-            threshold,
-            t_start_s,
-            panels: Panels::Output,
+            ctx,
+            panels: &[Panel::Output, Panel::Margin],
         },
     )?;
     files.extend(render(
         &dir.join("fig5_compare_input"),
+        SIZE,
         &OutputInputFigure {
             traces,
-            threshold,
-            t_start_s,
-            panels: Panels::Input,
+            ctx,
+            panels: &[Panel::Input],
         },
     )?);
     Ok(files)

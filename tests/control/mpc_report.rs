@@ -4,10 +4,23 @@
 
 use std::path::PathBuf;
 
+use stlc::check::{CheckOptions, check_source};
 use stlc::mpc::config::ExperimentConfig;
 use stlc::mpc::plot;
 use stlc::mpc::report::{self, Summary, TerminationReport};
 use stlc::mpc::{ClosedLoopTrace, StepRecord, StepStatus};
+use stlc::span::Source;
+
+const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");
+
+/// The figure context of a spec, with the cost reference of the paper.
+fn context(spec_text: &str) -> plot::FigureContext {
+    let spec = check_source(&Source::new("s.stl", spec_text), &CheckOptions::default())
+        .spec
+        .unwrap();
+    let labels = (1..=6).map(|j| format!("x{j}")).collect();
+    plot::FigureContext::from_spec(&spec, "the test plant", Some(40.0), labels, "degC").unwrap()
+}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stlc-{name}-{}", std::process::id()));
@@ -104,8 +117,9 @@ fn trace_csv_summary_and_figures() {
     );
     assert!(!human.contains("whole run"), "{human}");
 
-    let files = plot::write_closed_loop_figures(&dir, &tr, 40.0, 420.0).unwrap();
-    let files2 = plot::write_comparison_figures(&dir, &tr, &tr, 40.0, 420.0).unwrap();
+    let ctx = context(WARM_WATER);
+    let files = plot::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
+    let files2 = plot::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
     for f in files.iter().chain(&files2) {
         assert!(
             std::fs::metadata(f).unwrap().len() > 1000,
@@ -118,9 +132,104 @@ fn trace_csv_summary_and_figures() {
 #[test]
 fn unwritable_figure_directory_is_a_typed_error() {
     let missing = scratch("plot-missing").join("no").join("such").join("dir");
-    let err = plot::write_closed_loop_figures(&missing, &trace(), 40.0, 420.0).unwrap_err();
+    let err =
+        plot::write_closed_loop_figures(&missing, &trace(), &context(WARM_WATER)).unwrap_err();
     match err {
         plot::PlotError::Draw { path, .. } => assert!(path.ends_with("fig2_states.svg"), "{path}"),
         other => panic!("unexpected error: {other}"),
     }
+}
+
+/// The lines the figures draw come from the spec: phi1's bound at its value from its window's
+/// start, phi2's two bands over the whole run; the cost reference is labelled as such.
+#[test]
+fn figure_guides_come_from_the_spec() {
+    let ctx = context(WARM_WATER);
+    let y = plot::guides(&ctx.output_bands, &ctx.output, ctx.period_s, 1200.0);
+    assert_eq!(
+        y,
+        vec![plot::Guide {
+            value: 40.0,
+            from_s: 420.0,
+            to_s: 1200.0,
+            label: "phi1: y >= 40 degC from 420 s".to_owned(),
+            lower: true,
+        }]
+    );
+    let u = plot::guides(&ctx.input_bands, &ctx.input, ctx.period_s, 1200.0);
+    let values: Vec<(f64, f64, f64, &str)> = u
+        .iter()
+        .map(|g| (g.value, g.from_s, g.to_s, g.label.as_str()))
+        .collect();
+    assert_eq!(
+        values,
+        vec![
+            (0.001, 0.0, 1200.0, "phi2: 0.001 < u < 0.01 kW (one of)"),
+            (0.01, 0.0, 1200.0, ""),
+            (21.2, 0.0, 1200.0, "phi2: 21.2 <= u <= 26.5 kW (one of)"),
+            (26.5, 0.0, 1200.0, ""),
+        ]
+    );
+}
+
+/// The SVGs say what the spec says: with `y >= 42 degC` the output panel is labelled 42, not
+/// the cost reference's 40; the input panel carries phi2's bands; softened steps are marked;
+/// compared runs are told apart and the margin panel is there.
+#[test]
+fn figures_are_drawn_from_the_spec() {
+    let dir = scratch("plot-spec");
+    let spec = WARM_WATER.replace("y >= 40 degC", "y >= 42 degC");
+    let ctx = context(&spec);
+    let mut tr = trace();
+    tr.steps[4].status = StepStatus::Softened { violation: 0.01 };
+    tr.steps[5].status = StepStatus::Softened { violation: 0.02 };
+    plot::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
+    plot::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
+    let fig3 = std::fs::read_to_string(dir.join("fig3_output_input.svg")).unwrap();
+    assert!(
+        fig3.contains("phi1: y &gt;= 42 degC from 420 s"),
+        "no phi1 bound in Fig. 3"
+    );
+    assert!(
+        !fig3.contains("y &gt;= 40"),
+        "a 40 degC bound the spec does not have"
+    );
+    assert!(
+        fig3.contains("cost reference 40 degC"),
+        "the reference is not labelled"
+    );
+    assert!(
+        fig3.contains("phi2: 21.2 &lt;= u &lt;= 26.5 kW (one of)"),
+        "no on band"
+    );
+    assert!(
+        fig3.contains("phi2: 0.001 &lt; u &lt; 0.01 kW (one of)"),
+        "no off band"
+    );
+    assert!(
+        fig3.contains("softened step (2)"),
+        "softened steps not marked"
+    );
+    assert!(
+        fig3.contains("margin of y above 42 degC (phi1)"),
+        "no margin panel"
+    );
+    assert!(
+        fig3.contains("output y of the test plant"),
+        "title not from the spec"
+    );
+    assert!(
+        fig3.contains("y [degC]") && fig3.contains("u [kW]"),
+        "axis labels"
+    );
+    let fig4 = std::fs::read_to_string(dir.join("fig4_compare_output.svg")).unwrap();
+    assert!(fig4.contains("K-MPC: softened step (2)") && fig4.contains("L-MPC: softened step (2)"));
+    assert!(
+        fig4.contains("margin of y above 42 degC"),
+        "no margin panel in Fig. 4"
+    );
+    let fig5 = std::fs::read_to_string(dir.join("fig5_compare_input.svg")).unwrap();
+    assert!(fig5.contains("phi2: 21.2 &lt;= u &lt;= 26.5 kW (one of)"));
+    let fig2 = std::fs::read_to_string(dir.join("fig2_states.svg")).unwrap();
+    assert!(fig2.contains("states of the test plant") && fig2.contains("state [degC]"));
 }
