@@ -72,7 +72,8 @@ pub fn parse_seconds(text: &str) -> Result<f64, String> {
 /// rounding).
 const PERIOD_TOLERANCE: f64 = 1e-9;
 
-/// Why an input schedule (`--inputs`) is refused. An unreadable file is [`ReadFailed`] (exit 2).
+/// Why an input schedule (`--inputs`) is refused. An unreadable file is
+/// [`super::spec_file::ReadFailed`] (exit 2).
 #[derive(Debug, Error, Diagnostic)]
 pub enum ScheduleError {
     /// The CSV is malformed (ragged rows, invalid UTF-8).
@@ -160,7 +161,7 @@ pub enum ScheduleError {
     TooLong {
         /// The schedule file.
         path: String,
-        /// [`MAX_SIMULATION_STEPS`].
+        /// The most periods a run may have.
         max: f64,
     },
 }
@@ -208,7 +209,7 @@ pub enum DurationError {
         period: f64,
         /// Periods asked for.
         steps: f64,
-        /// [`MAX_SIMULATION_STEPS`].
+        /// The most periods a run may have.
         max: f64,
     },
 }
