@@ -14,7 +14,7 @@ use crate::plant::{DEFAULT_PRESET, Plant};
 /// Arguments of `stlc fit`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A preset (`reconstructed`, `table-a`) or a plant file (TOML).
+    /// A preset (`reconstructed`, `table-a`, `calibrated`) or a plant file (TOML).
     #[arg(long, default_value = DEFAULT_PRESET)]
     pub plant: String,
     /// Transitions to fit instead of generated data: CSV with header

@@ -48,7 +48,7 @@ pub struct RunArgs {
     /// default Koopman predictor is fitted in-process.
     #[arg(long)]
     pub predictor: Option<PathBuf>,
-    /// The plant: a preset name (`reconstructed`, `table-a`) or a plant file.
+    /// The plant: a preset name (`reconstructed`, `table-a`, `calibrated`) or a plant file.
     #[arg(long)]
     pub plant: Option<String>,
     /// Override a spec parameter, e.g. `--param t_start=300` (in the param's declared unit).

@@ -18,7 +18,7 @@ const MAX_SIMULATION_STEPS: f64 = 1_000_000.0;
 /// Arguments of `stlc simulate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A preset (`reconstructed`, `table-a`) or a plant file (TOML).
+    /// A preset (`reconstructed`, `table-a`, `calibrated`) or a plant file (TOML).
     #[arg(long, default_value = DEFAULT_PRESET)]
     pub plant: String,
     /// Initial state (degC): one temperature for every state, or one per state,

@@ -22,6 +22,7 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../plants/reconstructed.toml"),
     ),
     ("table-a", include_str!("../../plants/table-a.toml")),
+    ("calibrated", include_str!("../../plants/calibrated.toml")),
 ];
 
 /// The preset used when no `--plant` is given.
@@ -98,7 +99,7 @@ impl From<FileVariable> for Variable {
 }
 
 impl Plant {
-    /// A built-in preset by name (`reconstructed`, `table-a`).
+    /// A built-in preset by name (`reconstructed`, `table-a`, `calibrated`).
     pub fn preset(name: &str) -> Result<Plant, PlantError> {
         let (_, text) = PRESETS
             .iter()

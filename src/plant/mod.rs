@@ -2,9 +2,10 @@
 //! `dx/dt = f(x, u, w)` with names, units and an output map) → zero-order-hold steps
 //! ([`Plant::step`] → [`PlantStep`]).
 //!
-//! A plant is data: the warm-water supply model of the paper's Appendix A ships as two
-//! embedded presets, `table-a` (Table A1 as printed) and `reconstructed` (the default; see
-//! [`Plant::rebalanced`] and docs/plant.md).
+//! A plant is data: the warm-water supply model of the paper's Appendix A ships as three
+//! embedded presets, `table-a` (Table A1 as printed), `reconstructed` (the default; see
+//! [`Plant::rebalanced`]) and `calibrated` (fitted to the paper's closed loop; see
+//! [`Plant::calibrated`]); docs/plant.md gives the evidence for both derivations.
 
 mod derive;
 mod equilibrium;
@@ -13,6 +14,10 @@ mod file;
 mod integrate;
 mod model;
 
+pub use derive::{
+    CALIBRATED_TANK_FACTOR, HEAT_PUMP_AMBIENT_LABEL, HEAT_PUMP_STATE, RECONSTRUCTED_AMBIENT_SCALE,
+    TANK_STATES,
+};
 pub use equilibrium::{EQUILIBRIUM_MAX_ITER, EQUILIBRIUM_TOL};
 pub use error::{IntegratorFailure, PlantError};
 pub use file::{DEFAULT_PRESET, PRESETS, SCHEMA, SCHEMA_VERSION};

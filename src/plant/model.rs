@@ -510,7 +510,7 @@ mod tests {
 
     #[test]
     fn fast_rhs_equals_general_rhs() {
-        for name in ["reconstructed", "table-a"] {
+        for name in ["reconstructed", "table-a", "calibrated"] {
             let p = Plant::preset(name).unwrap();
             assert!(p.compiled.fast.is_some());
             let x = [12.0, 17.5, 33.0, 21.0, 39.5, 10.5];

@@ -1,0 +1,82 @@
+//! The paper's closed loop on the `calibrated` plant through the library API: after 420 s the
+//! heat pump cycles (at least one off/on switch) and the sampled output stays between 40 and
+//! 45 degC, as in the paper's Section 4.2; with and without the depth-growing tightening.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
+
+use stlc::check::{CheckOptions, check_source};
+use stlc::hir::Spec;
+use stlc::mpc::setup;
+use stlc::mpc::trace::{ClosedLoopTrace, StepStatus};
+use stlc::mpc::verify::verify;
+use stlc::mpc::{Experiment, ExperimentConfig, InfeasibilityPolicy, Termination};
+use stlc::span::Source;
+
+const WARM_WATER: &str = include_str!("../specs/warm_water.stl");
+/// phi1's window starts here (the spec's `t_start`).
+const T_START_S: f64 = 420.0;
+/// The paper's band: "the output is fluctuated in the range between 40 and 45 degC".
+const Y_BAND: (f64, f64) = (40.0, 45.0);
+/// The upper end of `off` in the spec (kW): an input below it is the pump stopped.
+const U_OFF_MAX: f64 = 0.01;
+
+fn spec() -> Spec {
+    let src = Source::new("warm_water.stl", WARM_WATER);
+    let checked = check_source(&src, &CheckOptions::default());
+    checked
+        .spec
+        .unwrap_or_else(|| panic!("{}", checked.diagnostics.render_plain(&src)))
+}
+
+/// The applied inputs (the final, planned one excluded) and sampled outputs from `T_START_S`.
+fn after_start(trace: &ClosedLoopTrace) -> (Vec<bool>, Vec<f64>) {
+    let from: Vec<_> = trace.steps.iter().filter(|s| s.t_s >= T_START_S).collect();
+    let on = from
+        .iter()
+        .filter(|s| s.status != StepStatus::Planned)
+        .map(|s| s.u >= U_OFF_MAX)
+        .collect();
+    (on, from.iter().map(|s| s.y).collect())
+}
+
+/// The closed loop from 15 degC with the given policy and growth; K-MPC, the paper's
+/// settings otherwise.
+fn check_cycling(policy: InfeasibilityPolicy, margin_growth: f64) {
+    let mut config = ExperimentConfig::default();
+    config.plant.name = "calibrated".to_owned();
+    config.mpc.policy = policy;
+    config.mpc.margin_growth = margin_growth;
+    let plant = setup::load_plant(&config).unwrap();
+    let predictor = setup::fit_default_koopman(&plant, &config).unwrap();
+    let exp = Experiment::new(spec(), plant, predictor, config).unwrap();
+    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    assert_eq!(outcome.termination, Termination::HorizonReached);
+
+    let (on, y) = after_start(&outcome.trace);
+    let switches = on.windows(2).filter(|w| w[0] != w[1]).count();
+    let off_then_on = on.windows(2).any(|w| !w[0] && w[1]);
+    println!("growth {margin_growth}: inputs on {on:?}, y {y:?}");
+    assert!(
+        switches >= 2 && off_then_on,
+        "no off/on switch after {T_START_S} s: {on:?}"
+    );
+    assert!(
+        y.iter().all(|v| (Y_BAND.0..=Y_BAND.1).contains(v)),
+        "sampled y after {T_START_S} s leaves [{}, {}]: {y:?}",
+        Y_BAND.0,
+        Y_BAND.1
+    );
+    let verdicts = verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x)).unwrap();
+    for v in &verdicts {
+        assert!(v.satisfied, "{} violated: {}", v.name, v.robustness);
+    }
+}
+
+#[test]
+fn calibrated_plant_cycles_between_40_and_45() {
+    check_cycling(InfeasibilityPolicy::Soften, 0.0);
+}
+
+#[test]
+fn calibrated_plant_cycles_with_the_tightening() {
+    check_cycling(InfeasibilityPolicy::Stop, 0.002);
+}
