@@ -1,6 +1,7 @@
 //! The paper's closed loop on the `calibrated` plant through the library API: after 420 s the
 //! heat pump cycles (at least one off/on switch) and the sampled output stays between 40 and
-//! 45 degC, as in the paper's Section 4.2; with and without the depth-growing tightening.
+//! 45 degC, as in the paper's Section 4.2; with and without the depth-growing tightening
+//! (docs/experiments.md, "Three plants side by side").
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
 
 use stlc::check::{CheckOptions, check_source};
@@ -18,6 +19,12 @@ const T_START_S: f64 = 420.0;
 const Y_BAND: (f64, f64) = (40.0, 45.0);
 /// The upper end of `off` in the spec (kW): an input below it is the pump stopped.
 const U_OFF_MAX: f64 = 0.01;
+/// The tightening growth (degC per prediction step) of the tightened run. The 0.002 that
+/// keeps every step of the `reconstructed` loop feasible is too small here: the Koopman
+/// predictor misses the one-minute drop of an off step by about 11 mK, so the sample after
+/// the first off minute lands below 40 degC and the run stops (step 13). 0.01 is the
+/// smallest growth measured that lets both controllers run to the end.
+const CALIBRATED_GROWTH: f64 = 0.01;
 
 fn spec() -> Spec {
     let src = Source::new("warm_water.stl", WARM_WATER);
@@ -78,5 +85,5 @@ fn calibrated_plant_cycles_between_40_and_45() {
 
 #[test]
 fn calibrated_plant_cycles_with_the_tightening() {
-    check_cycling(InfeasibilityPolicy::Stop, 0.002);
+    check_cycling(InfeasibilityPolicy::Stop, CALIBRATED_GROWTH);
 }
