@@ -12,9 +12,13 @@ deps:
 # summary on stdout, traces, summary.json and Figs. 2-5 (SVG and PNG) in out/warm_water/.
 # Then the same loop with output constraints tightened by 0.002 degC per prediction step
 # (docs/experiments.md), which keeps every step feasible, in out/warm_water_tightened/.
+# Then the paper's cycling with the calibrated plant: the same loop on `--plant calibrated`
+# (docs/plant.md), where the heat pump switches off and y stays in 40-45 degC after 420 s, in
+# out/warm_water_calibrated/.
 demo: deps
 	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --out out/warm_water
 	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --margin-growth 0.002 --policy stop --out out/warm_water_tightened
+	$(CARGO) run --release -- mpc specs/warm_water.stl --compare-linear --plant calibrated --out out/warm_water_calibrated
 
 test: deps
 	$(CARGO) test --all-targets

@@ -21,9 +21,10 @@ const Y_BAND: (f64, f64) = (40.0, 45.0);
 const U_OFF_MAX: f64 = 0.01;
 /// The tightening growth (degC per prediction step) of the tightened run. The 0.002 that
 /// keeps every step of the `reconstructed` loop feasible is too small here: the Koopman
-/// predictor misses the one-minute drop of an off step by about 11 mK, so the sample after
-/// the first off minute lands below 40 degC and the run stops (step 13). 0.01 is the
-/// smallest growth measured that lets both controllers run to the end.
+/// predictor misses the drop of an off minute by at least 11 mK, so the sample after the first
+/// off minute lands below 40 degC and the run stops at step 13 (docs/experiments.md). Of the
+/// growths tried (0.002, 0.005, 0.01, 0.02, 0.05), 0.01 is the smallest that lets both
+/// controllers run every step feasibly.
 const CALIBRATED_GROWTH: f64 = 0.01;
 
 fn spec() -> Spec {
