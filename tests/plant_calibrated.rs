@@ -62,7 +62,9 @@ const ISSUE_VALUES: &[(&str, f64)] = &[
 
 #[test]
 fn calibrated_is_derived_from_table_a() {
-    let derived = preset("table-a").calibrated(CALIBRATED_TANK_FACTOR).unwrap();
+    let derived = preset("table-a")
+        .calibrated(CALIBRATED_TANK_FACTOR)
+        .unwrap();
     let shipped = preset("calibrated");
     assert_eq!(derived.terms().len(), shipped.terms().len());
     assert_eq!(shipped.terms().len(), preset("table-a").terms().len() + 1);
@@ -250,11 +252,7 @@ fn the_heat_pumps_ambient_term_puts_the_holding_power_below_the_on_band() {
             max_relative = 1e-9
         );
     }
-    assert_relative_eq!(
-        holding_power(&a43_only, Y_REF),
-        u_c,
-        max_relative = 1e-9
-    );
+    assert_relative_eq!(holding_power(&a43_only, Y_REF), u_c, max_relative = 1e-9);
 }
 
 /// The time (s) the output first reaches `level` from a uniform `x0` at input `u`, by 1 s
@@ -287,7 +285,10 @@ fn reach_times_at_full_power() {
         let t = crossing_time(&p, x0, U_FULL, Y_REF).unwrap();
         let t1 = crossing_time(&without_factor, x0, U_FULL, Y_REF).unwrap();
         println!("from {x0} degC: calibrated {t:.1} s, a43 alone {t1:.1} s (issue: {want} s)");
-        assert!((t - want).abs() < 1.0, "from {x0} degC: {t} s, issue {want} s");
+        assert!(
+            (t - want).abs() < 1.0,
+            "from {x0} degC: {t} s, issue {want} s"
+        );
         // a43 alone heats too fast: the factor is what slows the tank down.
         assert!(t1 < t);
     }
