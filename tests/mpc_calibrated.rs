@@ -88,3 +88,50 @@ fn calibrated_plant_cycles_between_40_and_45() {
 fn calibrated_plant_cycles_with_the_tightening() {
     check_cycling(InfeasibilityPolicy::Stop, CALIBRATED_GROWTH);
 }
+
+/// Table 2 on `calibrated` through the CLI (84 closed loops, 18-27 s in release on the
+/// shared 2-core machine, so ignored): the first-step criterion agrees with the paper in every
+/// cell for both controllers, as does the plant-side verdict of the K-MPC. The tank factor
+/// was fitted to make the first column agree (docs/plant.md), so this anchors the fit, it
+/// does not validate it. Run with
+/// `cargo test --release --test mpc_calibrated -- --ignored`.
+#[test]
+#[ignore = "84 closed loops, 18-27 s in release"]
+fn calibrated_table2_agrees_with_the_paper() {
+    use clap::Parser;
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+    let out = std::env::temp_dir().join(format!("stlc-calibrated-sweep-{}", std::process::id()));
+    let cli = stlc::cli::Cli::try_parse_from([
+        "stlc",
+        "sweep",
+        spec,
+        "--plant",
+        "calibrated",
+        "--compare-linear",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let mut stdout = Vec::new();
+    assert_eq!(
+        stlc::cli::run(&cli, &mut stdout).unwrap(),
+        stlc::cli::Exit::Success
+    );
+    let agreement = |suffix: &str, criterion: &str| -> u64 {
+        let path = out.join(format!("table2{suffix}.json"));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        json["agreement"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["criterion"] == criterion)
+            .unwrap()["agree"]
+            .as_u64()
+            .unwrap()
+    };
+    assert_eq!(agreement("", "k0_feasible"), 42);
+    assert_eq!(agreement("", "plant_satisfied"), 42);
+    assert_eq!(agreement("_linear", "k0_feasible"), 42);
+}
