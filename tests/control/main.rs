@@ -5,9 +5,11 @@
 
 mod koopman;
 mod mpc;
+mod mpc_calibrated;
 mod mpc_predict;
 mod mpc_report;
 mod plant;
+mod plant_calibrated;
 mod plant_cli;
 mod plant_errors;
 mod simulate_inputs;

@@ -12,7 +12,7 @@ use stlc::mpc::verify::verify;
 use stlc::mpc::{Experiment, ExperimentConfig, InfeasibilityPolicy, Termination};
 use stlc::span::Source;
 
-const WARM_WATER: &str = include_str!("../specs/warm_water.stl");
+const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");
 /// phi1's window starts here (the spec's `t_start`).
 const T_START_S: f64 = 420.0;
 /// The paper's band: "the output is fluctuated in the range between 40 and 45 degC".
@@ -94,7 +94,7 @@ fn calibrated_plant_cycles_with_the_tightening() {
 /// cell for both controllers, as does the plant-side verdict of the K-MPC. The tank factor
 /// was fitted to make the first column agree (docs/plant.md), so this anchors the fit, it
 /// does not validate it. Run with
-/// `cargo test --release --test mpc_calibrated -- --ignored`.
+/// `cargo test --release --test control mpc_calibrated -- --ignored`.
 #[test]
 #[ignore = "84 closed loops, 18-27 s in release"]
 fn calibrated_table2_agrees_with_the_paper() {

@@ -171,7 +171,7 @@ fn balancing_an_unknown_state_is_a_typed_error() {
 }
 
 /// `k(p, q) (q - p)` with `k(p, q) = 1.7e-3 (p + q) + 3e-6 (p^2 + q^2) + 9e-6 p q`: the
-/// printed conduction between neighbouring layers (tests/plant.rs).
+/// printed conduction between neighbouring layers (tests/control/plant.rs).
 fn conduction(p: f64, q: f64) -> f64 {
     (1.7e-3 * (p + q) + 3e-6 * (p * p + q * q) + 9e-6 * p * q) * (q - p)
 }
