@@ -164,8 +164,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     let compiled = compile(&spec, &compile_opts).map_err(|e| {
         // One error with the spec attached (the check passed: no "check failed" summary).
-        let named = miette::NamedSource::new(&source.name, source.text.to_string());
-        CliError::input(miette::Report::new(e).with_source_code(named))
+        CliError::input(crate::diag::report(e, &source))
     })?;
     if !compiled.encoded.warnings.is_empty() {
         let mut diags = Diagnostics::new();

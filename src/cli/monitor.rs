@@ -170,8 +170,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     };
     let verdicts = monitor::evaluate_full(spec, &selected, &trace, &opts).map_err(|e| {
         // Predicate errors point into the spec file.
-        let source = miette::NamedSource::new(&*loaded.source.name, loaded.source.text.to_string());
-        CliError::input(miette::Report::new(e).with_source_code(source))
+        CliError::input(crate::diag::report(e, &loaded.source))
     })?;
 
     let io = |source| {

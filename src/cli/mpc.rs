@@ -137,8 +137,7 @@ impl Args {
 
 /// Attaches the spec's text to an error that points into it (binding diagnostics).
 pub(crate) fn with_source(err: MpcError, source: &Source) -> CliError {
-    let named = miette::NamedSource::new(&source.name, source.text.to_string());
-    CliError::input(miette::Report::new(err).with_source_code(named))
+    CliError::input(crate::diag::report(err, source))
 }
 
 /// Parses the `--param` overrides into check options.

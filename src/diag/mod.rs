@@ -13,6 +13,10 @@ use serde::Serialize;
 
 use crate::span::{Source, Span};
 
+mod source;
+
+use source::{IndexedSource, LineIndex, Snippet};
+
 /// Width of plain renderings (snapshots, `render_plain`).
 const PLAIN_WIDTH: usize = 80;
 
@@ -85,13 +89,11 @@ impl Diag {
         primary_label(self.inner.as_ref()).map(|l| Span::new(l.offset(), l.offset() + l.len()))
     }
 
-    /// The diagnostic with `src` attached, ready for any miette handler.
+    /// The diagnostic with `src` attached, ready for any miette handler (long lines clipped
+    /// around the labels). Indexes the lines of `src`: to render many, use
+    /// [`Diagnostics::render_with`].
     pub fn with_source<'a>(&'a self, src: &'a Source) -> impl Diagnostic + 'a {
-        // Cheap: cloning a `Source` copies two `Arc`s, not the text.
-        WithSource {
-            diag: self,
-            source: src.clone(),
-        }
+        WithSource::new(self, &IndexedSource::new(src))
     }
 }
 
@@ -180,10 +182,7 @@ impl Diagnostics {
         let indexed = IndexedSource::new(src);
         let mut out = String::new();
         for d in self.items.iter().take(MAX_RENDERED) {
-            let w = WithSource {
-                diag: d,
-                source: indexed.clone(),
-            };
+            let w = WithSource::new(d, &indexed);
             // Rendering into a String cannot fail on I/O; a formatting error would only
             // drop this one report.
             let _ = handler.render_report(&mut out, &w);
@@ -224,10 +223,7 @@ impl Diagnostics {
                 .items
                 .into_iter()
                 .take(MAX_RENDERED)
-                .map(|diag| WithSource {
-                    diag,
-                    source: indexed.clone(),
-                })
+                .map(|diag| WithSource::new(diag, &indexed))
                 .collect(),
         };
         miette::Report::new(summary)
@@ -260,6 +256,14 @@ impl Diagnostics {
             })
             .collect()
     }
+}
+
+/// One error of a later pass (lowering, encoding, monitoring, the MPC) that points into `src`,
+/// as a report with `src` attached. Every report on a spec file goes through here or through
+/// [`Diagnostics`], so that long lines are clipped (miette panics past column 65 535).
+pub fn report(err: impl Diagnostic + Send + Sync + 'static, src: &Source) -> miette::Report {
+    let diag = Diag::new(Severity::Error, err);
+    miette::Report::new(WithSource::new(diag, &IndexedSource::new(src)))
 }
 
 /// The handler of [`Diagnostics::render_plain`].
@@ -299,113 +303,57 @@ pub struct JsonSpan {
     pub length: u32,
 }
 
-/// A source with its line index, so that reading the lines around a span costs time
-/// proportional to those lines, not to the offset (miette's `str` source scans from the
-/// start of the text, which makes many diagnostics in a big file quadratic).
-#[derive(Clone)]
-struct IndexedSource {
-    src: Source,
-    lines: Arc<LineIndex>,
-}
-
-impl IndexedSource {
-    fn new(src: &Source) -> Self {
-        IndexedSource {
-            src: src.clone(),
-            lines: Arc::new(LineIndex::new(&src.text)),
-        }
-    }
-
-    /// The 0-based line holding byte `offset`.
-    fn line_of(&self, offset: usize) -> usize {
-        self.lines
-            .starts
-            .partition_point(|&s| s <= offset)
-            .saturating_sub(1)
-    }
-}
-
-impl SourceCode for IndexedSource {
-    fn read_span<'a>(
-        &'a self,
-        span: &miette::SourceSpan,
-        context_lines_before: usize,
-        context_lines_after: usize,
-    ) -> Result<Box<dyn miette::SpanContents<'a> + 'a>, miette::MietteError> {
-        let text: &str = &self.src.text;
-        let starts = &self.lines.starts;
-        let first = self
-            .line_of(span.offset())
-            .saturating_sub(context_lines_before);
-        let last = self.line_of(span.offset() + span.len().saturating_sub(1)) + context_lines_after;
-        let lo = starts.get(first).copied().unwrap_or(0);
-        let hi = starts.get(last + 1).copied().unwrap_or(text.len());
-        let window = text.get(lo..hi).ok_or(miette::MietteError::OutOfBounds)?;
-        let local = miette::SourceSpan::new(span.offset().saturating_sub(lo).into(), span.len());
-        let inner = window.read_span(&local, context_lines_before, context_lines_after)?;
-        let found = *inner.span();
-        Ok(Box::new(miette::MietteSpanContents::new_named(
-            self.src.name.to_string(),
-            inner.data(),
-            miette::SourceSpan::new((found.offset() + lo).into(), found.len()),
-            inner.line() + first,
-            inner.column(),
-            inner.line_count() + first,
-        )))
-    }
-}
-
-/// Line starts of a text, for offset → line/column.
-struct LineIndex {
-    starts: Vec<usize>,
-}
-
-impl LineIndex {
-    fn new(text: &str) -> Self {
-        let starts = std::iter::once(0)
-            .chain(
-                text.bytes()
-                    .enumerate()
-                    .filter(|(_, b)| *b == b'\n')
-                    .map(|(i, _)| i + 1),
-            )
-            .collect();
-        LineIndex { starts }
-    }
-
-    /// 1-based line and character column of `offset`.
-    fn line_col(&self, text: &str, offset: usize) -> (usize, usize) {
-        let line = self.starts.partition_point(|&s| s <= offset).max(1);
-        let start = self.starts.get(line - 1).copied().unwrap_or(0);
-        let column = text
-            .get(start..offset.min(text.len()))
-            .map_or(0, |s| s.chars().count());
-        (line, column + 1)
-    }
-}
-
 /// A diagnostic with its source attached and its severity overridden: borrowed
-/// (`D = &Diag`) to render, or owned (`D = Diag`) inside a `miette::Report`.
-struct WithSource<D, S> {
+/// (`D = &Diag`) to render, or owned (`D = Diag`) inside a `miette::Report`. When a line it
+/// shows is long, miette reads a [`Snippet`] and the labels are mapped into it.
+struct WithSource<D> {
     diag: D,
-    source: S,
+    source: RenderSource,
 }
 
-impl<D: Borrow<Diag>, S> fmt::Debug for WithSource<D, S> {
+/// What miette reads for one diagnostic.
+enum RenderSource {
+    /// The whole text (every line shown is short).
+    Whole(IndexedSource),
+    /// Long lines clipped around the labels.
+    Clipped(Snippet),
+}
+
+impl<D: Borrow<Diag>> WithSource<D> {
+    fn new(diag: D, source: &IndexedSource) -> Self {
+        let labels: Vec<LabeledSpan> = diag
+            .borrow()
+            .inner
+            .labels()
+            .map(Iterator::collect)
+            .unwrap_or_default();
+        let source = match Snippet::clip(source, &labels) {
+            Some(snippet) => RenderSource::Clipped(snippet),
+            None => RenderSource::Whole(source.clone()),
+        };
+        WithSource { diag, source }
+    }
+}
+
+impl<D: Borrow<Diag>> fmt::Debug for WithSource<D> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt::Debug::fmt(self.diag.borrow(), f)
     }
 }
 
-impl<D: Borrow<Diag>, S> fmt::Display for WithSource<D, S> {
+impl<D: Borrow<Diag>> fmt::Display for WithSource<D> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt::Display::fmt(&self.diag.borrow().inner, f)
     }
 }
 
-impl<D: Borrow<Diag>, S> std::error::Error for WithSource<D, S> {}
+impl<D: Borrow<Diag>> std::error::Error for WithSource<D> {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.diag.borrow().inner.source()
+    }
+}
 
-impl<D: Borrow<Diag>, S: SourceCode> Diagnostic for WithSource<D, S> {
+impl<D: Borrow<Diag>> Diagnostic for WithSource<D> {
     fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
         self.diag.borrow().inner.code()
     }
@@ -419,10 +367,17 @@ impl<D: Borrow<Diag>, S: SourceCode> Diagnostic for WithSource<D, S> {
         self.diag.borrow().inner.help()
     }
     fn source_code(&self) -> Option<&dyn SourceCode> {
-        Some(&self.source)
+        Some(match &self.source {
+            RenderSource::Whole(s) => s,
+            RenderSource::Clipped(s) => s,
+        })
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
-        self.diag.borrow().inner.labels()
+        let labels = self.diag.borrow().inner.labels()?;
+        match &self.source {
+            RenderSource::Whole(_) => Some(labels),
+            RenderSource::Clipped(snippet) => Some(Box::new(labels.map(|l| snippet.map_label(&l)))),
+        }
     }
     fn related<'b>(&'b self) -> Option<Box<dyn Iterator<Item = &'b dyn Diagnostic> + 'b>> {
         self.diag.borrow().inner.related()
@@ -437,19 +392,5 @@ struct Summary {
     file: String,
     errors: usize,
     #[related]
-    items: Vec<WithSource<Diag, IndexedSource>>,
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn line_col_is_one_based_in_characters() {
-        let text = "ab\n°cd\n";
-        let idx = LineIndex::new(text);
-        assert_eq!(idx.line_col(text, 0), (1, 1));
-        assert_eq!(idx.line_col(text, 3), (2, 1));
-        assert_eq!(idx.line_col(text, 5), (2, 2));
-    }
+    items: Vec<WithSource<Diag>>,
 }
