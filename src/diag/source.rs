@@ -458,7 +458,7 @@ mod tests {
     fn a_long_line_is_clipped_around_the_label() {
         let text = format!("{}HERE{}\nnext\n", "a".repeat(100_000), "b".repeat(100_000));
         let src = IndexedSource::new(&Source::new("t.stl", text));
-        let label = LabeledSpan::new_primary_with_span(Some("x".into()), (100_000, 4).into());
+        let label = LabeledSpan::new_primary_with_span(Some("x".into()), SourceSpan::new(100_000.into(), 4));
         let snippet = Snippet::clip(&src, std::slice::from_ref(&label));
         let Some(snippet) = snippet else {
             panic!("a 200 KB line is long");
@@ -482,7 +482,7 @@ mod tests {
     #[test]
     fn short_lines_are_not_clipped() {
         let src = IndexedSource::new(&Source::new("t.stl", "a\nbb\nccc\n".to_owned()));
-        let label = LabeledSpan::new_with_span(None, (2, 2).into());
+        let label = LabeledSpan::new_with_span(None, SourceSpan::new(2.into(), 2));
         assert!(Snippet::clip(&src, &[label]).is_none());
     }
 }
