@@ -266,6 +266,109 @@ proptest! {
     }
 }
 
+/// Lines of 64 Ki and 1 Mi characters: `(y >= 40 degC || ...)` on the same line as the
+/// declarations, with an error or a lint trigger at the start, the middle and the end.
+const LONG_LINE_CHARS: [usize; 2] = [64 * 1024, 1024 * 1024];
+
+/// Pieces put into a long line: unknown names, lint triggers (strict, never true, always
+/// true), syntax errors, unit errors, a non-ASCII character, an unclosed parenthesis.
+const LONG_LINE_PIECES: &[&str] = &[
+    "zz >= 1 degC",
+    "y > 3 degC",
+    "y >= 200 degC",
+    "y <= 500 degC",
+    "y >= ",
+    "y >= 1 kW",
+    "(y >= 1 degC",
+    "y >= 1e999 degC",
+    "é",
+    "y >= 4 °C",
+    ")",
+];
+
+/// A one-line spec of `len` characters (up to one atom) with `pieces` at its start, middle
+/// and end, and with or without a final newline.
+fn long_line(len: usize, pieces: [Option<&str>; 3], newline: bool) -> Vec<u8> {
+    let prefix = "period 60 s; input u : kW in [0, 26.5]; output y : degC in [0, 100]; spec s = always[0 s, end] (";
+    let atom = "y >= 40 degC || ";
+    let n = len.saturating_sub(prefix.len()) / atom.len();
+    let mut atoms = vec![atom.to_owned(); n.max(3)];
+    let last = atoms.len() - 1;
+    for (at, piece) in [0, last / 2, last].into_iter().zip(pieces) {
+        if let Some(p) = piece {
+            atoms[at] = format!("{p} || ");
+        }
+    }
+    let mut text = format!("{prefix}{}y >= 41 degC);", atoms.concat());
+    if newline {
+        text.push('\n');
+    }
+    text.into_bytes()
+}
+
+/// Checks `bytes`, renders the reports and asserts that each diagnostic's report states its
+/// true `file:line:col` (1-based, columns in bytes as miette counts them) and that no
+/// rendered line is anywhere near as long as the source line.
+fn reports_point_at_the_span(bytes: Vec<u8>) {
+    let (src, _) = decode("t.stl", bytes);
+    let checked = check_source(&src, &CheckOptions::default());
+    let rendered = checked.diagnostics.render_plain(&src);
+    let json = checked.diagnostics.to_json(&src);
+    for d in json.iter().take(stlc::diag::MAX_RENDERED) {
+        let (Some(line), Some(span)) = (d.line, d.span) else {
+            continue;
+        };
+        let offset = span.offset as usize;
+        let line_start = src.text[..offset].rfind('\n').map_or(0, |i| i + 1);
+        let header = format!("[t.stl:{line}:{}]", offset - line_start + 1);
+        assert!(rendered.contains(&header), "{header} missing in\n{rendered}");
+    }
+    let widest = rendered.lines().map(|l| l.chars().count()).max().unwrap_or(0);
+    assert!(widest < 1000, "a rendered line of {widest} characters");
+}
+
+fn long_line_cases() -> u32 {
+    if std::env::var_os("STLC_LONG").is_some() {
+        2_000
+    } else {
+        24
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: long_line_cases(),
+        failure_persistence: None,
+        .. ProptestConfig::default()
+    })]
+
+    #[test]
+    fn long_single_lines_never_panic_and_point_at_the_span(
+        len in prop::sample::select(LONG_LINE_CHARS.to_vec()),
+        pieces in prop::array::uniform3(prop::option::of(prop::sample::select(LONG_LINE_PIECES))),
+        newline in any::<bool>(),
+    ) {
+        let bytes = long_line(len, pieces, newline);
+        prop_assert!(bytes.len() + 64 >= len);
+        let _ = codes(bytes.clone());
+        reports_point_at_the_span(bytes);
+    }
+}
+
+#[test]
+fn long_lines_with_errors_everywhere_are_all_reported() {
+    for len in LONG_LINE_CHARS {
+        let bytes = long_line(len, [Some("zz >= 1 degC"); 3], true);
+        let c = codes(bytes.clone());
+        assert_eq!(
+            c.iter().filter(|c| *c == "stlc::check::unknown_name").count(),
+            3,
+            "{c:?}"
+        );
+        reports_point_at_the_span(bytes);
+    }
+}
+
 #[test]
 fn fifty_megabyte_file() {
     if std::env::var_os("STLC_LONG").is_none() {
