@@ -15,7 +15,8 @@ use crate::span::{Source, Span};
 
 mod source;
 
-use source::{IndexedSource, LineIndex, Snippet};
+pub(crate) use source::LineIndex;
+use source::{IndexedSource, Snippet};
 
 /// Width of plain renderings (snapshots, `render_plain`).
 const PLAIN_WIDTH: usize = 80;
@@ -132,6 +133,11 @@ impl Diagnostics {
     /// Appends all of `other`.
     pub fn extend(&mut self, other: Diagnostics) {
         self.items.extend(other.items);
+    }
+
+    /// Keeps the diagnostics for which `keep` is true.
+    pub fn retain(&mut self, keep: impl FnMut(&Diag) -> bool) {
+        self.items.retain(keep);
     }
 
     /// Sorts by position (stable: equal positions keep their order).

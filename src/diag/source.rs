@@ -38,7 +38,7 @@ const CHAR_CHECKPOINT_BYTES: usize = 4096;
 /// Line starts of a text and checkpoints of its character count, so that offset → line and
 /// column costs `O(log lines + CHAR_CHECKPOINT_BYTES)`, not a scan from the line start (which
 /// made `--format json` quadratic on a long line with many diagnostics).
-pub(super) struct LineIndex {
+pub(crate) struct LineIndex {
     starts: Vec<usize>,
     /// `chars[i]`: characters in `text[..i * CHAR_CHECKPOINT_BYTES]`.
     chars: Vec<usize>,
@@ -51,7 +51,8 @@ fn starts_char(b: u8) -> bool {
 }
 
 impl LineIndex {
-    pub(super) fn new(text: &str) -> Self {
+    /// The index of `text`'s lines (one pass).
+    pub(crate) fn new(text: &str) -> Self {
         let starts = std::iter::once(0)
             .chain(
                 text.bytes()
@@ -79,6 +80,11 @@ impl LineIndex {
         self.starts
             .partition_point(|&s| s <= offset)
             .saturating_sub(1)
+    }
+
+    /// 1-based line of `offset` (a binary search).
+    pub(crate) fn line(&self, offset: usize) -> usize {
+        self.line_of(offset) + 1
     }
 
     /// First byte of 0-based `line`.
