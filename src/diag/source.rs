@@ -252,7 +252,10 @@ impl Snippet {
             .iter()
             .map(|l| {
                 let start = l.offset().min(text.len());
-                let last = l.offset().saturating_add(l.len().saturating_sub(1)).max(start);
+                let last = l
+                    .offset()
+                    .saturating_add(l.len().saturating_sub(1))
+                    .max(start);
                 let first = index.line_of(start);
                 (
                     first.saturating_sub(CONTEXT_LINES),
@@ -309,7 +312,10 @@ impl Snippet {
             vec![(start, end)]
         } else if points.is_empty() {
             // A context line: its beginning.
-            vec![(start, forward_chars(text, start, end, 2 * CLIP_CONTEXT_CHARS))]
+            vec![(
+                start,
+                forward_chars(text, start, end, 2 * CLIP_CONTEXT_CHARS),
+            )]
         } else {
             let mut merged: Vec<(usize, usize)> = Vec::new();
             for &p in points {
@@ -354,7 +360,9 @@ impl Snippet {
     /// `label` in snippet offsets.
     pub(super) fn map_label(&self, label: &LabeledSpan) -> LabeledSpan {
         let start = self.map(label.offset());
-        let end = self.map(label.offset().saturating_add(label.len())).max(start);
+        let end = self
+            .map(label.offset().saturating_add(label.len()))
+            .max(start);
         let span = SourceSpan::new(start.into(), end - start);
         let text = label.label().map(str::to_owned);
         if label.primary() {
@@ -464,7 +472,10 @@ mod tests {
     fn a_long_line_is_clipped_around_the_label() {
         let text = format!("{}HERE{}\nnext\n", "a".repeat(100_000), "b".repeat(100_000));
         let src = IndexedSource::new(&Source::new("t.stl", text));
-        let label = LabeledSpan::new_primary_with_span(Some("x".into()), SourceSpan::new(100_000.into(), 4));
+        let label = LabeledSpan::new_primary_with_span(
+            Some("x".into()),
+            SourceSpan::new(100_000.into(), 4),
+        );
         let snippet = Snippet::clip(&src, std::slice::from_ref(&label));
         let Some(snippet) = snippet else {
             panic!("a 200 KB line is long");
@@ -477,7 +488,10 @@ mod tests {
         );
         assert_eq!(snippet.text, expected);
         let mapped = snippet.map_label(&label);
-        assert_eq!(snippet.text.get(mapped.offset()..mapped.offset() + 4), Some("HERE"));
+        assert_eq!(
+            snippet.text.get(mapped.offset()..mapped.offset() + 4),
+            Some("HERE")
+        );
         let header = snippet.read_span(mapped.inner(), 0, 0);
         let Ok(header) = header else {
             panic!("the label's own span reads");

@@ -64,7 +64,10 @@ fn unknown_name_at_the_end_of_an_84_kb_line() {
     let at = text.rfind(')').unwrap();
     text.insert_str(at, " || zz >= 1 degC");
     let offset = text.find("zz").unwrap();
-    assert!(offset > usize::from(u16::MAX), "the label is past column 65 535");
+    assert!(
+        offset > usize::from(u16::MAX),
+        "the label is past column 65 535"
+    );
     let path = write_temp("unknown_end.stl", &text);
     let p = path.to_str().unwrap();
 
@@ -147,13 +150,25 @@ fn compile_emit_lp_on_a_1_mb_line_with_lints() {
         .unwrap();
     let stderr = redact(&String::from_utf8(output.stderr).unwrap(), &path);
     assert!(output.status.success(), "{stderr}");
-    assert_eq!(stderr.matches("strict inequality on continuous signal").count(), 3);
+    assert_eq!(
+        stderr
+            .matches("strict inequality on continuous signal")
+            .count(),
+        3
+    );
     for offset in &offsets {
-        assert!(stderr.contains(&format!("[FILE]:1:{}]", offset + 1)), "{stderr}");
+        assert!(
+            stderr.contains(&format!("[FILE]:1:{}]", offset + 1)),
+            "{stderr}"
+        );
     }
     assert!(!stderr.contains("panicked"), "{stderr}");
     let lp = String::from_utf8(output.stdout).unwrap();
-    assert!(lp.starts_with("\\ stlc compile"), "{}", &lp[..200.min(lp.len())]);
+    assert!(
+        lp.starts_with("\\ stlc compile"),
+        "{}",
+        &lp[..200.min(lp.len())]
+    );
     assert!(lp.contains("Subject To"));
     assert!(lp.trim_end().ends_with("End"));
 }
@@ -161,11 +176,8 @@ fn compile_emit_lp_on_a_1_mb_line_with_lints() {
 #[test]
 fn a_compile_error_at_the_end_of_a_long_line_is_clipped() {
     // `z` has no range: the encoder reports it where it is used, past column 65 535.
-    let mut text = one_line_spec(100 * 1024, |_| ()).replacen(
-        "output y",
-        "output z : degC; output y",
-        1,
-    );
+    let mut text =
+        one_line_spec(100 * 1024, |_| ()).replacen("output y", "output z : degC; output y", 1);
     let at = text.rfind(')').unwrap();
     text.insert_str(at, " || z >= 3 degC");
     let offset = text.rfind("z >= 3").unwrap();
@@ -178,10 +190,16 @@ fn a_compile_error_at_the_end_of_a_long_line_is_clipped() {
         .render_report(&mut rendered, err.report.as_ref())
         .unwrap();
     let rendered = redact(&rendered, &path);
-    assert!(rendered.contains(&format!("[[FILE]:1:{}]", offset + 1)), "{rendered}");
+    assert!(
+        rendered.contains(&format!("[[FILE]:1:{}]", offset + 1)),
+        "{rendered}"
+    );
     assert!(rendered.contains("…degC || "), "{rendered}");
     // Two windows: the use and the declaration (`z` is declared near the start).
     assert!(rendered.contains("output z : degC"), "{rendered}");
-    assert!(rendered.lines().all(|l| l.chars().count() < 320), "{rendered}");
+    assert!(
+        rendered.lines().all(|l| l.chars().count() < 320),
+        "{rendered}"
+    );
     insta::assert_snapshot!("unbounded_signal_100kb", rendered);
 }

@@ -323,9 +323,16 @@ fn reports_point_at_the_span(bytes: Vec<u8>) {
         let offset = span.offset as usize;
         let line_start = src.text[..offset].rfind('\n').map_or(0, |i| i + 1);
         let header = format!("[t.stl:{line}:{}]", offset - line_start + 1);
-        assert!(rendered.contains(&header), "{header} missing in\n{rendered}");
+        assert!(
+            rendered.contains(&header),
+            "{header} missing in\n{rendered}"
+        );
     }
-    let widest = rendered.lines().map(|l| l.chars().count()).max().unwrap_or(0);
+    let widest = rendered
+        .lines()
+        .map(|l| l.chars().count())
+        .max()
+        .unwrap_or(0);
     assert!(widest < 1000, "a rendered line of {widest} characters");
 }
 
@@ -363,7 +370,9 @@ fn long_lines_with_errors_everywhere_are_all_reported() {
         let bytes = long_line(len, [Some("zz >= 1 degC"); 3], true);
         let c = codes(bytes.clone());
         assert_eq!(
-            c.iter().filter(|c| *c == "stlc::check::unknown_name").count(),
+            c.iter()
+                .filter(|c| *c == "stlc::check::unknown_name")
+                .count(),
             3,
             "{c:?}"
         );
