@@ -635,8 +635,7 @@ fn follow(
 }
 
 fn predicate_error(e: MonitorError, loaded: &super::spec_file::LoadedSpec) -> CliError {
-    let source = miette::NamedSource::new(&*loaded.source.name, loaded.source.text.to_string());
-    CliError::input(miette::Report::new(e).with_source_code(source))
+    CliError::input(crate::diag::report(e, &loaded.source))
 }
 
 fn short_trace_warnings(

@@ -8,4 +8,5 @@ mod check;
 mod check_diagnostics;
 mod cli_check;
 mod fmt;
+mod long_lines;
 mod syntax_robust;
