@@ -47,6 +47,111 @@ pub enum PlantError {
         at: Option<SourceSpan>,
     },
 
+    /// `[matrices]` in a polynomial plant file, `[[equation]]` in an LTI one, or output
+    /// `coefficients` beside a `C` matrix.
+    #[error("`{key}` does not belong in a plant file of form `{form}`")]
+    #[diagnostic(
+        code(stlc::plant::form_mismatch),
+        help(
+            "a polynomial plant gives `[[equation]]` and output `coefficients`; an LTI plant (`form = \"lti\"`) gives `[matrices]` with `A`, `B`, `C` (and optionally `E`, `D`)"
+        )
+    )]
+    FormMismatch {
+        /// The key that does not belong.
+        key: &'static str,
+        /// The file's form.
+        form: &'static str,
+        /// The file.
+        #[source_code]
+        src: NamedSource<String>,
+        /// Where the key is.
+        #[label("not read in this form")]
+        at: SourceSpan,
+    },
+
+    /// A plant file without the key its form needs (`[matrices]` for `form = "lti"`).
+    #[error("a plant file of form `{form}` needs `{key}`")]
+    #[diagnostic(
+        code(stlc::plant::missing_key),
+        help("the plant file schema is documented in docs/plant.md")
+    )]
+    MissingKey {
+        /// The missing key.
+        key: &'static str,
+        /// The file's form.
+        form: &'static str,
+        /// The file.
+        #[source_code]
+        src: NamedSource<String>,
+    },
+
+    /// `B = [[1.0], [0.0]]` in an LTI plant with three states.
+    #[error("matrix `{key}` has {got} rows, expected {expected}")]
+    #[diagnostic(
+        code(stlc::plant::matrix_shape),
+        help("`A` and `B` and `E` have one row per state, `C` and `D` one per output")
+    )]
+    MatrixRows {
+        /// `A`, `B`, `E`, `C` or `D`.
+        key: &'static str,
+        /// Rows the declarations imply.
+        expected: usize,
+        /// Rows given.
+        got: usize,
+        /// The file.
+        #[source_code]
+        src: NamedSource<String>,
+        /// The matrix.
+        #[label("this matrix")]
+        at: SourceSpan,
+    },
+
+    /// `A = [[-1.0, 0.5], [0.5]]` in an LTI plant with two states.
+    #[error("row {row} of matrix `{key}` has {got} entries, expected {expected}")]
+    #[diagnostic(
+        code(stlc::plant::matrix_shape),
+        help(
+            "columns are the states for `A` and `C`, the inputs for `B` and `D`, the disturbances for `E`"
+        )
+    )]
+    MatrixColumns {
+        /// `A`, `B`, `E`, `C` or `D`.
+        key: &'static str,
+        /// The row (1-based).
+        row: usize,
+        /// Columns the declarations imply.
+        expected: usize,
+        /// Columns given.
+        got: usize,
+        /// The file.
+        #[source_code]
+        src: NamedSource<String>,
+        /// The row.
+        #[label("this row")]
+        at: SourceSpan,
+    },
+
+    /// `A = [[nan, 0.0], [0.0, -1.0]]`.
+    #[error("entry ({row}, {column}) of matrix `{key}` is not finite")]
+    #[diagnostic(
+        code(stlc::plant::non_finite_entry),
+        help("matrix entries must be finite numbers")
+    )]
+    NonFiniteEntry {
+        /// `A`, `B`, `E`, `C` or `D`.
+        key: &'static str,
+        /// The row (1-based).
+        row: usize,
+        /// The column (1-based).
+        column: usize,
+        /// The file.
+        #[source_code]
+        src: NamedSource<String>,
+        /// The row holding it.
+        #[label("in this row")]
+        at: SourceSpan,
+    },
+
     /// A plant file whose `schema`/`version` this build does not read.
     #[error("unsupported plant file schema `{schema}` version {version}")]
     #[diagnostic(
@@ -140,6 +245,33 @@ pub enum PlantError {
         /// The plant's number of states.
         expected: usize,
         /// The length given.
+        got: usize,
+    },
+
+    /// A plant file (or [`crate::plant::Plant::with_signals`]) without any `[[input]]`,
+    /// `[[disturbance]]` or `[[output]]`.
+    #[error("the plant has no {what}")]
+    #[diagnostic(
+        code(stlc::plant::no_signal),
+        help(
+            "declare at least one `[{what}]`; a plant without a physical disturbance can declare one it ignores"
+        )
+    )]
+    NoSignal {
+        /// `input`, `disturbance` or `output`.
+        what: &'static str,
+    },
+
+    /// `step_signals` called with the wrong number of inputs or disturbances, or an output
+    /// with a feedthrough weight count other than the number of inputs.
+    #[error("{got} {what} given, the plant has {expected}")]
+    #[diagnostic(code(stlc::plant::signal_length))]
+    InputLength {
+        /// Which list (`inputs`, `disturbances`, `feedthrough weights`).
+        what: &'static str,
+        /// The plant's number.
+        expected: usize,
+        /// The number given.
         got: usize,
     },
 
@@ -260,5 +392,123 @@ impl std::fmt::Display for IntegratorFailure {
             IntegratorFailure::Configuration => "invalid solver configuration",
             IntegratorFailure::DenseOutput => "dense output outside the step",
         })
+    }
+}
+
+/// Everything that can go wrong when reading or evaluating a disturbance series
+/// ([`crate::plant::DisturbanceSeries`]).
+#[derive(Debug, Error, Diagnostic)]
+pub enum SeriesError {
+    /// The file could not be opened or read (exit code 2 in the CLI).
+    #[error("cannot read disturbance series `{path}`")]
+    #[diagnostic(code(stlc::series::io))]
+    Io {
+        /// The path given.
+        path: String,
+        /// The operating system's reason.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// Malformed CSV (a row with the wrong number of fields, invalid UTF-8).
+    #[error("malformed CSV in `{path}`{}", line.map(|l| format!(" at line {l}")).unwrap_or_default())]
+    #[diagnostic(code(stlc::series::csv))]
+    Csv {
+        /// The file.
+        path: String,
+        /// The line, when the reader knows it.
+        line: Option<u64>,
+        /// The CSV reader's error.
+        #[source]
+        source: csv::Error,
+    },
+
+    /// `time,T_out` when the plant's disturbance is `w`.
+    #[error("disturbance series `{path}` has no column `{name}`")]
+    #[diagnostic(
+        code(stlc::series::missing_column),
+        help(
+            "the first column is time (s); the others found are {available}; name a column after every disturbance"
+        )
+    )]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The disturbance without a column.
+        name: String,
+        /// The columns found after time, comma-separated.
+        available: String,
+    },
+
+    /// Two rows with times `600` then `540`, or the same time twice.
+    #[error("line {line} of `{path}`: time {time_s} s does not come after {previous_s} s")]
+    #[diagnostic(
+        code(stlc::series::non_monotone_time),
+        help("rows must be sorted by strictly increasing time")
+    )]
+    NonMonotoneTime {
+        /// The file.
+        path: String,
+        /// The line of the offending row (1-based, header included).
+        line: u64,
+        /// Its time (s).
+        time_s: f64,
+        /// The time of the row before (s).
+        previous_s: f64,
+    },
+
+    /// A cell `nan`, `inf` or `warm`.
+    #[error("line {line} of `{path}`: `{text}` in column `{column}` is not a finite number")]
+    #[diagnostic(code(stlc::series::not_a_number))]
+    NotANumber {
+        /// The file.
+        path: String,
+        /// The line (1-based, header included).
+        line: u64,
+        /// The column's header.
+        column: String,
+        /// The cell as written.
+        text: String,
+    },
+
+    /// A header without rows.
+    #[error("disturbance series `{path}` has no rows")]
+    #[diagnostic(code(stlc::series::empty))]
+    Empty {
+        /// The file.
+        path: String,
+    },
+
+    /// A value asked for outside the rows' time span, with [`crate::plant::Extrapolation::Error`].
+    #[error("the disturbance series covers {first_s} s to {last_s} s, not {t_s} s")]
+    #[diagnostic(
+        code(stlc::series::out_of_range),
+        help("extend the file to cover the run and its forecast horizon, or hold the end values")
+    )]
+    OutOfRange {
+        /// The time asked for (s).
+        t_s: f64,
+        /// The first row's time (s).
+        first_s: f64,
+        /// The last row's time (s).
+        last_s: f64,
+    },
+}
+
+impl SeriesError {
+    /// Whether this is an I/O problem (exit code 2) rather than bad content (exit code 1).
+    pub fn is_io(&self) -> bool {
+        matches!(self, SeriesError::Io { .. })
+    }
+}
+
+impl PlantError {
+    /// Whether this is a usage or I/O problem (exit code 2: an unreadable file, a name that
+    /// is neither a preset nor a file) rather than bad content (exit code 1).
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            PlantError::Io { .. } | PlantError::UnknownPreset { .. }
+        )
     }
 }

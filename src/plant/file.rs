@@ -1,11 +1,17 @@
 //! Plant files (TOML, schema `stlc.plant` version 1, documented in docs/plant.md) and the
 //! built-in presets: text → [`Plant`].
+//!
+//! Two forms share the schema: `form = "polynomial"` (the default: `[[equation]]` tables of
+//! polynomial terms) and `form = "lti"` (matrices `A, B, E, C, D`, read by `lti.rs` into the
+//! same polynomial terms). `[input]`, `[disturbance]` and `[output]` may be written once as a
+//! table or repeated as `[[input]]` arrays of tables for several signals.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use miette::{NamedSource, SourceSpan};
 use serde::Deserialize;
+use toml::Spanned;
 
 use super::error::PlantError;
 use super::model::{Output, Plant, Term, Variable};
@@ -29,7 +35,7 @@ pub const DEFAULT_PRESET: &str = "reconstructed";
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FileVariable {
+pub(super) struct FileVariable {
     name: String,
     unit: String,
     #[serde(default)]
@@ -38,13 +44,49 @@ struct FileVariable {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FileOutput {
-    name: String,
-    unit: String,
+pub(super) struct FileOutput {
+    pub(super) name: String,
+    pub(super) unit: String,
     #[serde(default)]
-    description: String,
-    /// State name → weight.
-    coefficients: BTreeMap<String, f64>,
+    pub(super) description: String,
+    /// State name → weight (polynomial form; an LTI plant gives `C` instead).
+    #[serde(default)]
+    pub(super) coefficients: Option<Spanned<BTreeMap<String, f64>>>,
+    /// Input name → feedthrough weight (polynomial form; an LTI plant gives `D`).
+    #[serde(default)]
+    pub(super) feedthrough: Option<BTreeMap<String, f64>>,
+}
+
+/// A signal declared once (`[input]`) or several times (`[[input]]`): one deserializer for
+/// both, so that serde's messages (unknown or missing field) stay those of the table.
+#[derive(Debug)]
+pub(super) struct OneOrMany<T>(pub(super) Vec<T>);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for OneOrMany<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for Visitor<T> {
+            type Value = OneOrMany<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a table or an array of tables")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<Self::Value, A::Error> {
+                T::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(|one| OneOrMany(vec![one]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                seq: A,
+            ) -> Result<Self::Value, A::Error> {
+                Vec::<T>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))
+                    .map(OneOrMany)
+            }
+        }
+        deserializer.deserialize_any(Visitor(std::marker::PhantomData))
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -71,6 +113,17 @@ struct FileEquation {
     terms: Vec<FileTerm>,
 }
 
+/// The two forms of a plant file.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum Form {
+    /// `[[equation]]` tables of polynomial terms.
+    #[default]
+    Polynomial,
+    /// `[matrices]` `A, B, E, C, D` of `dx/dt = A x + B u + E w`, `y = C x + D u`.
+    Lti,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlantFile {
@@ -79,12 +132,17 @@ struct PlantFile {
     description: String,
     schema: String,
     version: u32,
+    #[serde(default)]
+    form: Form,
     time: FileTime,
     state: Vec<FileVariable>,
-    input: FileVariable,
-    disturbance: FileVariable,
-    output: FileOutput,
-    equation: Vec<FileEquation>,
+    input: OneOrMany<FileVariable>,
+    disturbance: OneOrMany<FileVariable>,
+    output: OneOrMany<FileOutput>,
+    #[serde(default)]
+    equation: Option<Spanned<Vec<FileEquation>>>,
+    #[serde(default)]
+    matrices: Option<Spanned<super::lti::FileMatrices>>,
 }
 
 impl From<FileVariable> for Variable {
@@ -153,7 +211,49 @@ impl Plant {
                 at: None,
             });
         }
-        build(file)
+        let source = || NamedSource::new(origin, text.to_owned());
+        match file.form {
+            Form::Polynomial => {
+                if let Some(m) = &file.matrices {
+                    return Err(PlantError::FormMismatch {
+                        key: "matrices",
+                        form: "polynomial",
+                        src: source(),
+                        at: m.span().into(),
+                    });
+                }
+                build(file, &source)
+            }
+            Form::Lti => {
+                if let Some(e) = &file.equation {
+                    return Err(PlantError::FormMismatch {
+                        key: "equation",
+                        form: "lti",
+                        src: source(),
+                        at: e.span().into(),
+                    });
+                }
+                let Some(matrices) = file.matrices else {
+                    return Err(PlantError::MissingKey {
+                        key: "matrices",
+                        form: "lti",
+                        src: source(),
+                    });
+                };
+                super::lti::build(
+                    super::lti::Declared {
+                        name: file.name,
+                        description: file.description,
+                        states: file.state,
+                        inputs: file.input.0,
+                        disturbances: file.disturbance.0,
+                        outputs: file.output.0,
+                    },
+                    matrices,
+                    &source,
+                )
+            }
+        }
     }
 }
 
@@ -167,17 +267,17 @@ fn unknown_preset(name: &str) -> PlantError {
     }
 }
 
-fn build(file: PlantFile) -> Result<Plant, PlantError> {
-    let states: Vec<Variable> = file.state.into_iter().map(Variable::from).collect();
-    let input = Variable::from(file.input);
-    let disturbance = Variable::from(file.disturbance);
-    let n = states.len();
-
-    // Variable names in exponent-vector order: x_1..x_n, u, w.
+/// Names in exponent-vector order (`x_1..x_n, u_1..u_m, w_1..w_p`), checked distinct.
+pub(super) fn variable_names<'a>(
+    states: &'a [Variable],
+    inputs: &'a [Variable],
+    disturbances: &'a [Variable],
+) -> Result<Vec<&'a str>, PlantError> {
     let names: Vec<&str> = states
         .iter()
+        .chain(inputs)
+        .chain(disturbances)
         .map(|s| s.name.as_str())
-        .chain([input.name.as_str(), disturbance.name.as_str()])
         .collect();
     for (i, name) in names.iter().enumerate() {
         if names.iter().skip(i + 1).any(|other| other == name) {
@@ -186,6 +286,25 @@ fn build(file: PlantFile) -> Result<Plant, PlantError> {
             });
         }
     }
+    Ok(names)
+}
+
+fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Plant, PlantError> {
+    let states: Vec<Variable> = file.state.into_iter().map(Variable::from).collect();
+    let inputs: Vec<Variable> = file.input.0.into_iter().map(Variable::from).collect();
+    let disturbances: Vec<Variable> = file.disturbance.0.into_iter().map(Variable::from).collect();
+    let n = states.len();
+    let m = inputs.len();
+    let vars = n + m + disturbances.len();
+    let names = variable_names(&states, &inputs, &disturbances)?;
+    let Some(equations) = file.equation else {
+        return Err(PlantError::MissingKey {
+            key: "equation",
+            form: "polynomial",
+            src: source(),
+        });
+    };
+    let equations = equations.into_inner();
     let index_of = |name: &str, equation: &str| -> Result<usize, PlantError> {
         names
             .iter()
@@ -202,7 +321,7 @@ fn build(file: PlantFile) -> Result<Plant, PlantError> {
     };
 
     for s in &states {
-        let count = file.equation.iter().filter(|e| e.state == s.name).count();
+        let count = equations.iter().filter(|e| e.state == s.name).count();
         if count != 1 {
             return Err(PlantError::EquationCount {
                 state: s.name.clone(),
@@ -212,7 +331,7 @@ fn build(file: PlantFile) -> Result<Plant, PlantError> {
     }
 
     let mut terms = Vec::new();
-    for eq in &file.equation {
+    for eq in &equations {
         let row = index_of(&eq.state, &eq.state)?;
         if row >= n {
             // An equation for the input or the disturbance.
@@ -228,7 +347,7 @@ fn build(file: PlantFile) -> Result<Plant, PlantError> {
             });
         }
         for (k, t) in eq.terms.iter().enumerate() {
-            let mut exponents = vec![0u32; n + 2];
+            let mut exponents = vec![0u32; vars];
             for (var, power) in &t.powers {
                 let j = index_of(var, &eq.state)?;
                 if let Some(e) = exponents.get_mut(j) {
@@ -250,40 +369,74 @@ fn build(file: PlantFile) -> Result<Plant, PlantError> {
         }
     }
 
-    let mut coefficients = vec![0.0; n];
-    for (name, weight) in &file.output.coefficients {
-        let j = index_of(name, "output")?;
-        match coefficients.get_mut(j) {
-            Some(c) => *c = *weight,
-            None => {
-                return Err(PlantError::UnknownVariable {
-                    name: name.clone(),
-                    equation: "output".to_owned(),
-                    known: names
-                        .iter()
-                        .take(n)
-                        .map(|n| format!("`{n}`"))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                });
+    let known_in = |range: std::ops::Range<usize>| {
+        names
+            .get(range)
+            .unwrap_or_default()
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut outputs = Vec::new();
+    for out in file.output.0 {
+        let Some(weights) = out.coefficients else {
+            return Err(PlantError::MissingKey {
+                key: "output.coefficients",
+                form: "polynomial",
+                src: source(),
+            });
+        };
+        let mut coefficients = vec![0.0; n];
+        for (name, weight) in weights.get_ref() {
+            let j = index_of(name, "output")?;
+            match coefficients.get_mut(j) {
+                Some(c) => *c = *weight,
+                None => {
+                    return Err(PlantError::UnknownVariable {
+                        name: name.clone(),
+                        equation: "output".to_owned(),
+                        known: known_in(0..n),
+                    });
+                }
             }
         }
+        let mut feedthrough = Vec::new();
+        if let Some(weights) = &out.feedthrough {
+            feedthrough = vec![0.0; m];
+            for (name, weight) in weights {
+                let slot = index_of(name, &out.name)?
+                    .checked_sub(n)
+                    .and_then(|j| feedthrough.get_mut(j));
+                match slot {
+                    Some(d) => *d = *weight,
+                    None => {
+                        return Err(PlantError::UnknownVariable {
+                            name: name.clone(),
+                            equation: out.name.clone(),
+                            known: known_in(n..n + m),
+                        });
+                    }
+                }
+            }
+        }
+        outputs.push(Output {
+            variable: Variable {
+                name: out.name,
+                unit: out.unit,
+                description: out.description,
+            },
+            coefficients,
+            feedthrough,
+        });
     }
-    let output = Output {
-        variable: Variable {
-            name: file.output.name,
-            unit: file.output.unit,
-            description: file.output.description,
-        },
-        coefficients,
-    };
-    Plant::new(
+    Plant::with_signals(
         file.name,
         file.description,
         states,
-        input,
-        disturbance,
-        output,
+        inputs,
+        disturbances,
+        outputs,
         terms,
     )
 }

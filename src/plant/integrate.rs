@@ -1,5 +1,5 @@
 //! Zero-order-hold integration of a [`Plant`] over one sampling period: `(x, u, w, dt)` →
-//! [`PlantStep`] (end state and the minimum of the output over the period).
+//! [`PlantStep`] (end state and the minimum and maximum of every output over the period).
 //!
 //! Two integrators of the `differential-equations` crate, chosen per step by a stiffness
 //! test ([`Method::Auto`]):
@@ -24,7 +24,7 @@ use differential_equations::ode::{ODE, OrdinaryNumericalMethod, solve_ode};
 use differential_equations::prelude::{ControlFlag, Solout, Solution};
 
 use super::error::{IntegratorFailure, PlantError};
-use super::model::{Compiled, Plant};
+use super::model::{Compiled, Output, Plant};
 
 /// Default relative tolerance of the integrator. Chosen so that the 1200 s open-loop run
 /// stays within a relative error of 1e-8 of a reference at [`REFERENCE_RTOL`] (checked by
@@ -109,15 +109,19 @@ impl IntegratorOptions {
 pub struct PlantStep {
     /// The state at the end of the step.
     pub x: Vec<f64>,
-    /// The minimum of the output over the step, both ends included.
+    /// The minimum of the (first) output over the step, both ends included.
     pub output_min: f64,
+    /// The minimum of every output over the step, in the plant's output order.
+    pub outputs_min: Vec<f64>,
+    /// The maximum of every output over the step.
+    pub outputs_max: Vec<f64>,
 }
 
 /// The vector field with `u` and `w` held.
 struct Held<'a> {
     compiled: &'a Compiled,
-    u: f64,
-    w: f64,
+    u: &'a [f64],
+    w: &'a [f64],
 }
 
 impl<const N: usize> ODE<f64, [f64; N]> for Held<'_> {
@@ -135,27 +139,34 @@ impl<const N: usize> ODE<f64, [f64; N]> for Held<'_> {
     }
 }
 
-/// Tracks the minimum of the output over the accepted steps: on each step, the exact
-/// minimum of the cubic Hermite interpolant of the output through both ends (values and
-/// slopes `c . f(x)`), which is the dense output of ESDIRK and within the integration error
-/// of DOP853's.
-struct OutputMin<'a, const N: usize> {
-    weights: &'a [f64],
+/// Tracks the minimum and maximum of every output over the accepted steps: on each step,
+/// the exact extrema of the cubic Hermite interpolant of the output through both ends
+/// (values and slopes `c . f(x)`; the feedthrough `d . u` is constant over a held step),
+/// which is the dense output of ESDIRK and within the integration error of DOP853's.
+struct OutputRange<'a, const N: usize> {
+    outputs: &'a [Output],
+    /// `d . u` per output, held over the step.
+    offsets: Vec<f64>,
     field: &'a Held<'a>,
-    min: f64,
-    /// Output and its slope at the end of the previous accepted step.
-    last: Option<(f64, f64)>,
+    min: Vec<f64>,
+    max: Vec<f64>,
+    /// Outputs and their slopes at the end of the previous accepted step.
+    last: Option<(Vec<f64>, Vec<f64>)>,
 }
 
-impl<const N: usize> OutputMin<'_, N> {
-    fn output(&self, x: &[f64]) -> f64 {
-        self.weights.iter().zip(x).map(|(c, xi)| c * xi).sum()
+impl<const N: usize> OutputRange<'_, N> {
+    fn values(&self, x: &[f64]) -> Vec<f64> {
+        self.outputs
+            .iter()
+            .zip(&self.offsets)
+            .map(|(o, d)| o.of_state(x) + d)
+            .collect()
     }
 
-    fn slope(&self, x: &[f64; N]) -> f64 {
+    fn slopes(&self, x: &[f64; N]) -> Vec<f64> {
         let mut dx = [0.0; N];
         self.field.diff(0.0, x, &mut dx);
-        self.output(&dx)
+        self.outputs.iter().map(|o| o.of_state(&dx)).collect()
     }
 }
 
@@ -186,7 +197,7 @@ fn hermite_min(y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
     min
 }
 
-impl<const N: usize> Solout<f64, [f64; N]> for OutputMin<'_, N> {
+impl<const N: usize> Solout<f64, [f64; N]> for OutputRange<'_, N> {
     fn solout<I>(
         &mut self,
         t_curr: f64,
@@ -199,13 +210,26 @@ impl<const N: usize> Solout<f64, [f64; N]> for OutputMin<'_, N> {
     where
         I: Interpolation<f64, [f64; N]> + ?Sized,
     {
-        let y = self.output(y_curr);
-        let d = self.slope(y_curr);
+        let y = self.values(y_curr);
+        let d = self.slopes(y_curr);
         let h = t_curr - t_prev;
-        self.min = match self.last {
-            Some((y0, d0)) if h > 0.0 => self.min.min(hermite_min(y0, d0 * h, y, d * h)),
-            _ => self.min.min(y),
-        };
+        match &self.last {
+            Some((y0, d0)) if h > 0.0 => {
+                for (i, (min, max)) in self.min.iter_mut().zip(&mut self.max).enumerate() {
+                    let at = |v: &[f64]| v.get(i).copied().unwrap_or(0.0);
+                    let (a0, s0, a1, s1) = (at(y0), at(d0) * h, at(&y), at(&d) * h);
+                    *min = min.min(hermite_min(a0, s0, a1, s1));
+                    // The maximum of p is minus the minimum of -p.
+                    *max = max.max(-hermite_min(-a0, -s0, -a1, -s1));
+                }
+            }
+            _ => {
+                for ((min, max), v) in self.min.iter_mut().zip(&mut self.max).zip(&y) {
+                    *min = min.min(*v);
+                    *max = max.max(*v);
+                }
+            }
+        }
         self.last = Some((y, d));
         ControlFlag::Continue
     }
@@ -226,8 +250,8 @@ fn failure<const N: usize>(e: &DeError<f64, [f64; N]>) -> PlantError {
 fn step_n<const N: usize>(
     plant: &Plant,
     x: &[f64],
-    u: f64,
-    w: f64,
+    u: &[f64],
+    w: &[f64],
     dt_s: f64,
     opts: &IntegratorOptions,
 ) -> Result<PlantStep, PlantError> {
@@ -276,20 +300,30 @@ fn run<const N: usize, M>(
 where
     M: OrdinaryNumericalMethod<f64, [f64; N]> + Interpolation<f64, [f64; N]>,
 {
-    let mut tracker = OutputMin::<N> {
-        weights: &plant.output.coefficients,
+    let outputs = plant.outputs();
+    let mut tracker = OutputRange::<N> {
+        outputs,
+        offsets: outputs.iter().map(|o| o.of_inputs(field.u)).collect(),
         field,
-        min: f64::INFINITY,
+        min: vec![f64::INFINITY; outputs.len()],
+        max: vec![f64::NEG_INFINITY; outputs.len()],
         last: None,
     };
     solve_ode(&mut method, field, 0.0, dt_s, y0, &mut tracker).map_err(|e| failure(&e))?;
     let end = method.y();
-    if end.iter().any(|v| !v.is_finite()) || !tracker.min.is_finite() {
+    let extrema_finite = tracker
+        .min
+        .iter()
+        .chain(&tracker.max)
+        .all(|v| v.is_finite());
+    if end.iter().any(|v| !v.is_finite()) || !extrema_finite {
         return Err(PlantError::Diverged);
     }
     Ok(PlantStep {
         x: end.to_vec(),
-        output_min: tracker.min,
+        output_min: tracker.min.first().copied().unwrap_or(f64::NAN),
+        outputs_min: tracker.min,
+        outputs_max: tracker.max,
     })
 }
 
@@ -309,7 +343,31 @@ impl Plant {
         dt_s: f64,
         opts: &IntegratorOptions,
     ) -> Result<PlantStep, PlantError> {
-        self.pack(x, u, w)?;
+        self.step_signals_with(x, &[u], &[w], dt_s, opts)
+    }
+
+    /// One zero-order-hold period of length `dt_s` seconds with every input `u` and every
+    /// disturbance `w` held (in the plant's order), at the default tolerances.
+    pub fn step_signals(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        dt_s: f64,
+    ) -> Result<PlantStep, PlantError> {
+        self.step_signals_with(x, u, w, dt_s, &IntegratorOptions::default())
+    }
+
+    /// [`Plant::step_signals`] with explicit integrator settings.
+    pub fn step_signals_with(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        dt_s: f64,
+        opts: &IntegratorOptions,
+    ) -> Result<PlantStep, PlantError> {
+        self.pack_signals(x, u, w)?;
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(PlantError::BadStep { dt_s });
         }

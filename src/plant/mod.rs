@@ -1,6 +1,9 @@
 //! The `plant` pass: plant files (TOML) and presets → [`Plant`] (a polynomial ODE
-//! `dx/dt = f(x, u, w)` with names, units and an output map) → zero-order-hold steps
-//! ([`Plant::step`] → [`PlantStep`]).
+//! `dx/dt = f(x, u, w)` over any number of inputs `u` and disturbances `w`, with names, units
+//! and output maps; an LTI file `dx/dt = A x + B u + E w`, `y = C x + D u` is read into the
+//! same form) → zero-order-hold steps ([`Plant::step`], [`Plant::step_signals`] →
+//! [`PlantStep`]); disturbance time series from CSV ([`DisturbanceSeries`]) for the plant
+//! and the controller's forecast.
 //!
 //! A plant is data: the warm-water supply model of the paper's Appendix A ships as two
 //! embedded presets, `table-a` (Table A1 as printed) and `reconstructed` (the default; see
@@ -11,13 +14,16 @@ mod equilibrium;
 mod error;
 mod file;
 mod integrate;
+mod lti;
 mod model;
+mod series;
 
 pub use equilibrium::{EQUILIBRIUM_MAX_ITER, EQUILIBRIUM_TOL};
-pub use error::{IntegratorFailure, PlantError};
+pub use error::{IntegratorFailure, PlantError, SeriesError};
 pub use file::{DEFAULT_PRESET, PRESETS, SCHEMA, SCHEMA_VERSION};
 pub use integrate::{
     DEFAULT_ATOL, DEFAULT_RTOL, IntegratorOptions, MAX_STATES, Method, PlantStep, REFERENCE_RTOL,
     STIFFNESS_STEP_LIMIT, Trajectory,
 };
 pub use model::{Jacobian, MAX_POWER, Output, Plant, Term, Variable};
+pub use series::{DisturbanceSeries, Extrapolation};

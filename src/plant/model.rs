@@ -1,12 +1,15 @@
 //! The plant as data: a polynomial vector field `dx/dt = f(x, u, w)` given by terms
-//! (coefficient times a monomial over the states, the input and the disturbance), with the
-//! names and units of every quantity and a linear output map `y = c . x`.
+//! (coefficient times a monomial over the states, the inputs and the disturbances), with the
+//! names and units of every quantity and linear output maps `y_i = c_i . x + d_i . u`.
+//!
+//! Variables are ordered `v = (x_1, .., x_n, u_1, .., u_m, w_1, .., w_p)`; the paper's
+//! presets have `m = p = 1`, which is the order `(x, u, w)` they were written in.
 
 use nalgebra::{DMatrix, DVector};
 
 use super::error::PlantError;
 
-/// A named physical quantity: a state, the input, the disturbance or the output.
+/// A named physical quantity: a state, an input, a disturbance or an output.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Variable {
     /// Name used in files and traces (`x5`, `u`).
@@ -17,24 +20,39 @@ pub struct Variable {
     pub description: String,
 }
 
-/// The output map `y = sum_i coefficients[i] * x_i`.
+/// One output map `y = sum_i coefficients[i] * x_i + sum_j feedthrough[j] * u_j`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Output {
     /// The output as a quantity.
     pub variable: Variable,
     /// One weight per state.
     pub coefficients: Vec<f64>,
+    /// One weight per input (the `D` row of an LTI plant); empty when the output does not
+    /// depend on the inputs directly (every polynomial preset).
+    pub feedthrough: Vec<f64>,
+}
+
+impl Output {
+    /// `c . x`, the part of the output carried by the state.
+    pub(crate) fn of_state(&self, x: &[f64]) -> f64 {
+        self.coefficients.iter().zip(x).map(|(c, xi)| c * xi).sum()
+    }
+
+    /// `d . u`, the part carried by the inputs directly (0 without feedthrough).
+    pub(crate) fn of_inputs(&self, u: &[f64]) -> f64 {
+        self.feedthrough.iter().zip(u).map(|(d, uj)| d * uj).sum()
+    }
 }
 
 /// One term `coefficient * prod_j v_j^exponents[j]` of the equation of state `row`, where
-/// `v = (x_1, .., x_n, u, w)`.
+/// `v = (x_1, .., x_n, u_1, .., u_m, w_1, .., w_p)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Term {
     /// Index of the state whose derivative this term adds to.
     pub row: usize,
     /// The coefficient (unit: the state's unit per second over the monomial's unit).
     pub coefficient: f64,
-    /// Exponents over `(x_1, .., x_n, u, w)`: length `n + 2`.
+    /// Exponents over `(x_1, .., x_n, u_1, .., u_m, w_1, .., w_p)`: length `n + m + p`.
     pub exponents: Vec<u32>,
     /// The coefficient's name in the source (`a17`), if any.
     pub label: Option<String>,
@@ -85,18 +103,17 @@ impl Monomial {
         })
     }
 
-    /// The value at `v = (x, u, w)` given as the state slice and the two scalars; an index
-    /// beyond them counts as zero (never happens for monomials built by [`Plant`]).
-    pub(crate) fn eval_split(&self, x: &[f64], u: f64, w: f64) -> f64 {
-        let n = x.len();
+    /// The value at `v = (x, u, w)` given as three slices; an index beyond them counts as
+    /// zero (never happens for monomials built by [`Plant`]).
+    pub(crate) fn eval_split(&self, x: &[f64], u: &[f64], w: &[f64]) -> f64 {
+        let (n, m) = (x.len(), u.len());
         self.factors.iter().fold(1.0, |acc, &(j, p)| {
             let value = match j.checked_sub(n) {
-                None => x.get(j).copied().unwrap_or(0.0),
-                Some(0) => u,
-                Some(1) => w,
-                Some(_) => 0.0,
+                None => x.get(j),
+                Some(k) if k < m => u.get(k),
+                Some(k) => w.get(k - m),
             };
-            acc * power(value, p)
+            acc * power(value.copied().unwrap_or(0.0), p)
         })
     }
 
@@ -131,7 +148,7 @@ struct CompiledTerm {
 
 /// Size of the stack table of powers used by the fast right-hand side: entry 0 is 1, then
 /// `v_j^p` for every variable `j` of `(x, u, w)` and `p = 1..=max_power`. 64 entries hold
-/// 21 variables to the cube; larger plants take the general path.
+/// 21 variables to the cube (63 to the first power); larger plants take the general path.
 const POWER_TABLE: usize = 64;
 /// Factors per term in the fast right-hand side (unused slots point at the entry 1). Two
 /// cover every term of the warm-water model (`x3^2 x4` is the table entries `x3^2` and
@@ -156,14 +173,14 @@ struct Fast {
 }
 
 impl Fast {
-    fn new(n: usize, terms: &[CompiledTerm]) -> Option<Fast> {
+    fn new(vars: usize, terms: &[CompiledTerm]) -> Option<Fast> {
         let max_power = terms
             .iter()
             .flat_map(|t| t.monomial.factors.iter().map(|(_, p)| *p))
             .max()
             .unwrap_or(1)
             .max(1);
-        if 1 + (n + 2) * (max_power as usize) > POWER_TABLE {
+        if 1 + vars * (max_power as usize) > POWER_TABLE {
             return None;
         }
         let mut sorted: Vec<&CompiledTerm> = terms.iter().collect();
@@ -192,10 +209,10 @@ impl Fast {
         })
     }
 
-    fn rhs(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+    fn rhs(&self, x: &[f64], u: &[f64], w: &[f64], out: &mut [f64]) {
         let mut table = [1.0_f64; POWER_TABLE];
         let mut slots = table.iter_mut().skip(1);
-        for v in x.iter().copied().chain([u, w]) {
+        for v in x.iter().chain(u).chain(w).copied() {
             let mut power = v;
             for _ in 0..self.max_power {
                 if let Some(slot) = slots.next() {
@@ -230,16 +247,23 @@ impl Fast {
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Compiled {
     n: usize,
+    /// Number of variables `n + m + p` (the length of every exponent vector).
+    vars: usize,
     rhs: Vec<CompiledTerm>,
     /// The fast form of `rhs`, when the plant is small enough.
     fast: Option<Fast>,
     /// Terms of df/dv_j for every variable j of `(x, u, w)`, column = j.
+    /// (The number of inputs and disturbances is not needed here: the evaluation takes
+    /// `u` and `w` as slices and indexes `v` through them.)
     jac: Vec<CompiledTerm>,
 }
 
 impl Compiled {
-    /// Compiles the `n`-state vector field given by `terms` and its Jacobians.
+    /// Compiles the `n`-state vector field given by `terms` and its Jacobians. The number of
+    /// variables is the length of the terms' exponent vectors (equal for all of them, as
+    /// [`Plant::new`] checks); a plant without terms has no Jacobian entries either.
     pub(crate) fn new(n: usize, terms: &[Term]) -> Self {
+        let vars = terms.iter().map(|t| t.exponents.len()).max().unwrap_or(n);
         let rhs: Vec<CompiledTerm> = terms
             .iter()
             .map(|t| CompiledTerm {
@@ -252,7 +276,7 @@ impl Compiled {
         let jac = rhs
             .iter()
             .flat_map(|t| {
-                (0..n + 2).filter_map(move |j| {
+                (0..vars).filter_map(move |j| {
                     t.monomial.derivative(j).map(|(p, m)| CompiledTerm {
                         row: t.row,
                         col: j,
@@ -262,14 +286,20 @@ impl Compiled {
                 })
             })
             .collect();
-        let fast = Fast::new(n, &rhs);
-        Compiled { n, rhs, fast, jac }
+        let fast = Fast::new(vars, &rhs);
+        Compiled {
+            n,
+            vars,
+            rhs,
+            fast,
+            jac,
+        }
     }
 
     /// `out = f(x, u, w)` without packing (the integrator's hot path).
-    pub(crate) fn rhs_split(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+    pub(crate) fn rhs_split(&self, x: &[f64], u: &[f64], w: &[f64], out: &mut [f64]) {
         if let Some(fast) = &self.fast {
-            if x.len() == self.n {
+            if x.len() == self.n && x.len() + u.len() + w.len() == self.vars {
                 fast.rhs(x, u, w, out);
                 return;
             }
@@ -283,7 +313,7 @@ impl Compiled {
     }
 
     /// The state Jacobian df/dx in row-major order (`n * n` entries) into `out`.
-    pub(crate) fn jacobian_x_row_major(&self, x: &[f64], u: f64, w: f64, out: &mut [f64]) {
+    pub(crate) fn jacobian_x_row_major(&self, x: &[f64], u: &[f64], w: &[f64], out: &mut [f64]) {
         out.iter_mut().for_each(|o| *o = 0.0);
         for t in self.jac.iter().filter(|t| t.col < self.n) {
             if let Some(o) = out.get_mut(t.row * self.n + t.col) {
@@ -293,7 +323,7 @@ impl Compiled {
     }
 
     /// Gershgorin bound on the spectral radius of df/dx: `max_i sum_j |df_i/dx_j|` (1/s).
-    pub(crate) fn spectral_bound(&self, x: &[f64], u: f64, w: f64) -> f64 {
+    pub(crate) fn spectral_bound(&self, x: &[f64], u: &[f64], w: &[f64]) -> f64 {
         let mut rows = vec![0.0_f64; self.n];
         let mut jac = vec![0.0_f64; self.n * self.n];
         self.jacobian_x_row_major(x, u, w, &mut jac);
@@ -305,9 +335,9 @@ impl Compiled {
         rows.into_iter().fold(0.0, f64::max)
     }
 
-    /// The full Jacobian df/d(x, u, w): an `n x (n + 2)` matrix.
+    /// The full Jacobian df/d(x, u, w): an `n x v.len()` matrix.
     pub(crate) fn jacobian_full(&self, v: &[f64]) -> DMatrix<f64> {
-        let mut m = DMatrix::zeros(self.n, self.n + 2);
+        let mut m = DMatrix::zeros(self.n, v.len());
         for t in &self.jac {
             if let Some(o) = m.get_mut((t.row, t.col)) {
                 *o += t.coefficient * t.monomial.eval(v);
@@ -317,18 +347,22 @@ impl Compiled {
     }
 }
 
-/// A plant: states, input, disturbance, output and the polynomial vector field.
+/// A plant: states, inputs, disturbances, outputs and the polynomial vector field.
 ///
-/// Build one with [`Plant::preset`], [`Plant::load`] or [`Plant::from_toml_str`]; integrate
-/// it with [`Plant::step`].
+/// Build one with [`Plant::preset`], [`Plant::load`] or [`Plant::from_toml_str`] (a
+/// polynomial or an LTI plant file, docs/plant.md), or [`Plant::with_signals`]; integrate it
+/// with [`Plant::step`] (one input and one disturbance) or [`Plant::step_signals`] (any
+/// number).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plant {
     pub(crate) name: String,
     pub(crate) description: String,
     pub(crate) states: Vec<Variable>,
-    pub(crate) input: Variable,
-    pub(crate) disturbance: Variable,
-    pub(crate) output: Output,
+    // INVARIANT: `inputs`, `disturbances` and `outputs` are not empty (checked by
+    // `Plant::with_signals`), so the single-signal accessors always have a first element.
+    pub(crate) inputs: Vec<Variable>,
+    pub(crate) disturbances: Vec<Variable>,
+    pub(crate) outputs: Vec<Output>,
     pub(crate) terms: Vec<Term>,
     pub(crate) compiled: Compiled,
 }
@@ -338,15 +372,31 @@ pub struct Plant {
 pub struct Jacobian {
     /// df/dx, `n x n`.
     pub x: DMatrix<f64>,
-    /// df/du, length `n`.
+    /// df/du for the first input, length `n`.
     pub u: DVector<f64>,
-    /// df/dw, length `n`.
+    /// df/dw for the first disturbance, length `n`.
     pub w: DVector<f64>,
+    /// df/du for every input, `n x m` (column `j` is input `j`).
+    pub inputs: DMatrix<f64>,
+    /// df/dw for every disturbance, `n x p`.
+    pub disturbances: DMatrix<f64>,
+}
+
+/// The first element of a list the constructor checked to be non-empty.
+fn first<T>(items: &[T]) -> &T {
+    #[cfg_attr(
+        not(test),
+        expect(
+            clippy::indexing_slicing,
+            reason = "INVARIANT: `Plant::with_signals` rejects empty input, disturbance and output lists"
+        )
+    )]
+    &items[0]
 }
 
 impl Plant {
-    /// Builds a plant from its parts; `terms` must refer to rows `< states.len()` and have
-    /// exponent vectors of length `states.len() + 2` (checked).
+    /// Builds a single-input, single-disturbance, single-output plant from its parts (the
+    /// paper's form); see [`Plant::with_signals`].
     pub fn new(
         name: String,
         description: String,
@@ -356,20 +406,63 @@ impl Plant {
         output: Output,
         terms: Vec<Term>,
     ) -> Result<Plant, PlantError> {
+        Plant::with_signals(
+            name,
+            description,
+            states,
+            vec![input],
+            vec![disturbance],
+            vec![output],
+            terms,
+        )
+    }
+
+    /// Builds a plant from its parts: `terms` must refer to rows `< states.len()` and have
+    /// exponent vectors of length `n + m + p` (states, inputs, disturbances); every output
+    /// has one weight per state and no or one feedthrough weight per input (checked). At
+    /// least one input, one disturbance and one output are required.
+    pub fn with_signals(
+        name: String,
+        description: String,
+        states: Vec<Variable>,
+        inputs: Vec<Variable>,
+        disturbances: Vec<Variable>,
+        outputs: Vec<Output>,
+        terms: Vec<Term>,
+    ) -> Result<Plant, PlantError> {
         let n = states.len();
         if n == 0 {
             return Err(PlantError::NoStates);
         }
-        if output.coefficients.len() != n {
-            return Err(PlantError::StateLength {
-                expected: n,
-                got: output.coefficients.len(),
-            });
+        for (list, what) in [
+            (inputs.is_empty(), "input"),
+            (disturbances.is_empty(), "disturbance"),
+            (outputs.is_empty(), "output"),
+        ] {
+            if list {
+                return Err(PlantError::NoSignal { what });
+            }
+        }
+        let vars = n + inputs.len() + disturbances.len();
+        for output in &outputs {
+            if output.coefficients.len() != n {
+                return Err(PlantError::StateLength {
+                    expected: n,
+                    got: output.coefficients.len(),
+                });
+            }
+            if !output.feedthrough.is_empty() && output.feedthrough.len() != inputs.len() {
+                return Err(PlantError::InputLength {
+                    what: "feedthrough weights",
+                    expected: inputs.len(),
+                    got: output.feedthrough.len(),
+                });
+            }
         }
         for t in &terms {
-            if t.row >= n || t.exponents.len() != n + 2 {
+            if t.row >= n || t.exponents.len() != vars {
                 return Err(PlantError::StateLength {
-                    expected: n + 2,
+                    expected: vars,
                     got: t.exponents.len(),
                 });
             }
@@ -398,9 +491,9 @@ impl Plant {
             name,
             description,
             states,
-            input,
-            disturbance,
-            output,
+            inputs,
+            disturbances,
+            outputs,
             terms,
             compiled,
         })
@@ -426,19 +519,42 @@ impl Plant {
         &self.states
     }
 
-    /// The (scalar) input `u`.
+    /// The input `u` of a single-input plant (the first input otherwise).
     pub fn input(&self) -> &Variable {
-        &self.input
+        first(&self.inputs)
     }
 
-    /// The (scalar) disturbance `w`.
+    /// The inputs `u_1, .., u_m`, in order.
+    pub fn inputs(&self) -> &[Variable] {
+        &self.inputs
+    }
+
+    /// The disturbance `w` of a single-disturbance plant (the first one otherwise).
     pub fn disturbance(&self) -> &Variable {
-        &self.disturbance
+        first(&self.disturbances)
     }
 
-    /// The output map.
+    /// The disturbances `w_1, .., w_p`, in order.
+    pub fn disturbances(&self) -> &[Variable] {
+        &self.disturbances
+    }
+
+    /// The output map of a single-output plant (the first output otherwise).
     pub fn output(&self) -> &Output {
-        &self.output
+        first(&self.outputs)
+    }
+
+    /// The output maps, in order.
+    pub fn outputs(&self) -> &[Output] {
+        &self.outputs
+    }
+
+    /// Whether some output depends on the inputs directly (`D != 0`); then
+    /// [`Plant::output_of`] is only the state part and [`Plant::outputs_of`] needs `u`.
+    pub fn has_feedthrough(&self) -> bool {
+        self.outputs
+            .iter()
+            .any(|o| o.feedthrough.iter().any(|d| *d != 0.0))
     }
 
     /// The terms of the vector field.
@@ -446,31 +562,60 @@ impl Plant {
         &self.terms
     }
 
-    /// The output `y = c . x` of a state.
+    /// The (first) output `y = c . x` of a state: exact for plants without feedthrough.
     pub fn output_of(&self, x: &[f64]) -> f64 {
-        self.output
-            .coefficients
+        self.output().of_state(x)
+    }
+
+    /// Every output `y_i = c_i . x + d_i . u` at a state and input.
+    pub fn outputs_of(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
+        self.outputs
             .iter()
-            .zip(x)
-            .map(|(c, xi)| c * xi)
-            .sum()
+            .map(|o| o.of_state(x) + o.of_inputs(u))
+            .collect()
     }
 
     /// Checks a state, input and disturbance and packs them into `v = (x, u, w)`.
     pub(crate) fn pack(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
+        self.pack_signals(x, &[u], &[w])
+    }
+
+    /// Checks a state, inputs and disturbances (lengths, finiteness) and packs them into
+    /// `v = (x, u, w)`.
+    pub(crate) fn pack_signals(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+    ) -> Result<Vec<f64>, PlantError> {
         if x.len() != self.dim() {
             return Err(PlantError::StateLength {
                 expected: self.dim(),
                 got: x.len(),
             });
         }
+        if u.len() != self.inputs.len() {
+            return Err(PlantError::InputLength {
+                what: "inputs",
+                expected: self.inputs.len(),
+                got: u.len(),
+            });
+        }
+        if w.len() != self.disturbances.len() {
+            return Err(PlantError::InputLength {
+                what: "disturbances",
+                expected: self.disturbances.len(),
+                got: w.len(),
+            });
+        }
         let names = self
             .states
             .iter()
-            .map(|s| s.name.as_str())
-            .chain([self.input.name.as_str(), self.disturbance.name.as_str()]);
-        let mut v = Vec::with_capacity(self.dim() + 2);
-        for (value, name) in x.iter().copied().chain([u, w]).zip(names) {
+            .chain(&self.inputs)
+            .chain(&self.disturbances)
+            .map(|s| s.name.as_str());
+        let mut v = Vec::with_capacity(x.len() + u.len() + w.len());
+        for (value, name) in x.iter().chain(u).chain(w).copied().zip(names) {
             if !value.is_finite() {
                 return Err(PlantError::NonFiniteInput {
                     what: format!("`{name}`"),
@@ -484,7 +629,12 @@ impl Plant {
 
     /// `f(x, u, w)`, the time derivative of the state (state units per second).
     pub fn rhs(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
-        self.pack(x, u, w)?;
+        self.rhs_signals(x, &[u], &[w])
+    }
+
+    /// `f(x, u, w)` for any number of inputs and disturbances.
+    pub fn rhs_signals(&self, x: &[f64], u: &[f64], w: &[f64]) -> Result<Vec<f64>, PlantError> {
+        self.pack_signals(x, u, w)?;
         let mut out = vec![0.0; self.dim()];
         self.compiled.rhs_split(x, u, w, &mut out);
         Ok(out)
@@ -493,13 +643,25 @@ impl Plant {
     /// The Jacobians of `f` with respect to `x`, `u` and `w` at one point (exact: the
     /// derivatives of the polynomial terms).
     pub fn jacobian(&self, x: &[f64], u: f64, w: f64) -> Result<Jacobian, PlantError> {
-        let v = self.pack(x, u, w)?;
-        let n = self.dim();
+        self.jacobian_signals(x, &[u], &[w])
+    }
+
+    /// [`Plant::jacobian`] for any number of inputs and disturbances.
+    pub fn jacobian_signals(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+    ) -> Result<Jacobian, PlantError> {
+        let v = self.pack_signals(x, u, w)?;
+        let (n, m) = (self.dim(), u.len());
         let full = self.compiled.jacobian_full(&v);
         Ok(Jacobian {
             x: full.columns(0, n).into_owned(),
             u: full.column(n).into_owned(),
-            w: full.column(n + 1).into_owned(),
+            w: full.column(n + m).into_owned(),
+            inputs: full.columns(n, m).into_owned(),
+            disturbances: full.columns(n + m, w.len()).into_owned(),
         })
     }
 }
@@ -515,12 +677,12 @@ mod tests {
             assert!(p.compiled.fast.is_some());
             let x = [12.0, 17.5, 33.0, 21.0, 39.5, 10.5];
             let (mut fast, mut general) = ([0.0; 6], [0.0; 6]);
-            p.compiled.rhs_split(&x, 23.0, 11.0, &mut fast);
+            p.compiled.rhs_split(&x, &[23.0], &[11.0], &mut fast);
             let general_only = Compiled {
                 fast: None,
                 ..p.compiled.clone()
             };
-            general_only.rhs_split(&x, 23.0, 11.0, &mut general);
+            general_only.rhs_split(&x, &[23.0], &[11.0], &mut general);
             for (a, b) in fast.iter().zip(&general) {
                 assert!(
                     (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
