@@ -1,16 +1,20 @@
-//! MPC benchmarks: one step (the first of the paper's loop: build + solve, no plant), the
-//! paper's 20-step closed loop (policy soften), and the same setup with
-//! policy stop (steps 0-4, ending at the infeasible step 4 with its explanation: the per-step
-//! cost of the transient), for the exact and l1 costs, each by branch and bound over Clarabel
-//! relaxations (the default) and by HiGHS MILPs (the exact cost by tangent cuts): the HiGHS
-//! runs are the baseline of the same run. Koopman and linearized predictors.
+//! MPC benchmarks on the paper's setup: `plan` per sample (the 20 samples of the paper's loop
+//! replayed from recorded measurements, plant excluded: criterion's time / 20 is the mean
+//! per-step `plan`), one step (the first of the loop, build + solve), the 20-step closed loop
+//! with the plant (policy soften), and the same setup with policy stop (steps 0-4, ending at
+//! the infeasible step 4 with its explanation), for the exact and l1 costs, each by branch and
+//! bound over Clarabel relaxations (the default) and by HiGHS MILPs (the exact cost by tangent
+//! cuts): the HiGHS runs are the baseline of the same run. Koopman and linearized predictors.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use stlc::check::{CheckOptions, check_source};
-use stlc::mpc::setup::{self, PredictorChoice};
-use stlc::mpc::{CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
+use stlc::experiment::setup::{self, PredictorChoice};
+use stlc::experiment::{
+    CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, SolverBackend,
+};
 use stlc::span::Source;
+use stlc::{Measurement, Mpc};
 
 fn experiment(
     choice: &PredictorChoice,
@@ -25,7 +29,30 @@ fn experiment(
     config.solver.backend = backend;
     let plant = setup::load_plant(&config).unwrap();
     let (predictor, _) = setup::predictor_for(choice, &plant, &config, spec.period_s).unwrap();
-    Experiment::new(spec, plant, predictor, config).unwrap()
+    Experiment::new(&spec, plant, predictor, config).unwrap()
+}
+
+/// The measurements of the closed loop of `exp` from 15 degC, in order.
+fn recorded(exp: &Experiment) -> Vec<Measurement> {
+    let outcome = exp.run(&[15.0; 6]).unwrap();
+    let horizon = exp.controller().settings().horizon;
+    outcome
+        .trace
+        .steps
+        .iter()
+        .take(outcome.trace.steps.len().saturating_sub(1))
+        .map(|s| Measurement::constant(s.x.clone(), &[s.w], horizon))
+        .collect()
+}
+
+fn replay(mpc: &Mpc, measurements: &[Measurement]) {
+    let mut mpc = mpc.clone();
+    for (k, m) in (0u32..).zip(measurements) {
+        let d = mpc.plan(k, m).unwrap();
+        if d.inputs().is_none() {
+            break;
+        }
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -46,14 +73,18 @@ fn bench(c: &mut Criterion) {
         ] {
             let stop = experiment(&choice, cost, InfeasibilityPolicy::Stop);
             g.bench_function(format!("until_infeasible/{name}/{cname}"), |b| {
-                b.iter(|| stop.run(vec![15.0; 6]).unwrap())
+                b.iter(|| stop.run(&[15.0; 6]).unwrap())
             });
             let full = experiment(&choice, cost, InfeasibilityPolicy::Soften);
+            let measurements = recorded(&full);
+            g.bench_function(format!("plan_20_steps/{name}/{cname}"), |b| {
+                b.iter(|| replay(full.controller(), &measurements))
+            });
             g.bench_function(format!("first_step/{name}/{cname}"), |b| {
-                b.iter(|| full.plan_first_step(vec![15.0; 6]).unwrap())
+                b.iter(|| full.plan_first_step(&[15.0; 6]).unwrap())
             });
             g.bench_function(format!("closed_loop/{name}/{cname}"), |b| {
-                b.iter(|| full.run(vec![15.0; 6]).unwrap())
+                b.iter(|| full.run(&[15.0; 6]).unwrap())
             });
         }
     }

@@ -1,31 +1,16 @@
-//! The paper's closed loop through the library API: check the spec, pick the plant, fit the
-//! Koopman predictor, compile the experiment, run the receding horizon with an observer, verify
-//! the plant trace with the monitor.
+//! The paper's closed loop through the public core API: check the spec, fit the Koopman
+//! predictor, compile the controller once, then every sample measure the (simulated) plant,
+//! `plan`, apply the input; verify the plant trace with the monitor at the end.
 //!
 //! `cargo run --release --example warm_water` (no files needed besides `specs/warm_water.stl`).
 
 use std::process::ExitCode;
 
-use stlc::check::{CheckOptions, check_source};
-use stlc::mpc::setup::{self, PredictorChoice};
-use stlc::mpc::summary::summarize;
-use stlc::mpc::{Experiment, ExperimentConfig, Observer, StepRecord, report};
-use stlc::span::Source;
-
-/// Prints one line per step as the loop runs.
-struct Progress;
-
-impl Observer for Progress {
-    fn observe(&mut self, r: &StepRecord) {
-        println!(
-            "t = {:>5} s  y = {:>7.3} degC  u = {:>7.3} kW  [{}]",
-            r.t_s,
-            r.y,
-            r.u,
-            r.status.label()
-        );
-    }
-}
+use stlc::check::CheckOptions;
+use stlc::hir::{Role, SignalId};
+use stlc::koopman::{self, Dictionary, FitOptions, Sampling};
+use stlc::mpc::{CostSettings, InputLimit};
+use stlc::{Measurement, Mpc, MpcSettings, Plant, Trace};
 
 fn main() -> ExitCode {
     match run() {
@@ -40,23 +25,75 @@ fn main() -> ExitCode {
 
 fn run() -> miette::Result<bool> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
-    let text = std::fs::read_to_string(path).map_err(|e| miette::miette!("{path}: {e}"))?;
-    let source = Source::new(path, text);
-    let checked = check_source(&source, &CheckOptions::default());
-    let Some(spec) = checked.spec else {
-        return Err(checked.diagnostics.into_report(&source));
+    let spec = stlc::check_file(path, &CheckOptions::default()).map_err(|e| e.report())?;
+
+    // The paper's plant and Koopman predictor (16 observables, K = 10 000, seed 0).
+    let plant = Plant::load("reconstructed")?;
+    let fit = FitOptions {
+        dictionary: Dictionary::paper(),
+        data: koopman::DataSource::Generate(Sampling::paper(10_000, 0)),
+        validation: None,
     };
+    let predictor = koopman::fit(&plant, &fit)?;
 
-    // The paper's settings: h = 60 s, Np = 10, Q = 1, R = 10, x0 = 15 degC, w = 10 degC.
-    let config = ExperimentConfig::default();
-    let plant = setup::load_plant(&config)?;
-    let (predictor, label) =
-        setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)?;
-    let x0 = config.plant.x0.resolve(plant.dim())?;
-    let experiment = Experiment::new(spec, plant, predictor, config)?;
+    // The paper's settings: h = 60 s, Np = 10, Q = 1, R = 10, 1200 s.
+    let horizon = 10;
+    let settings = MpcSettings {
+        horizon,
+        end_s: Some(1200.0),
+        cost: CostSettings::quadratic(&[("y", 1.0, 40.0)], &[("u", 10.0)]),
+        input_limits: vec![InputLimit {
+            input: "u".to_owned(),
+            lo: 0.0,
+            hi: 26.5,
+        }],
+        ..MpcSettings::default()
+    };
+    let mut mpc = Mpc::new(&spec, &predictor, settings)?;
 
-    let outcome = experiment.controller(x0)?.run(&mut Progress)?;
-    let summary = summarize(&experiment, &outcome, path, &label)?;
-    print!("{}", report::render_summary(&summary, "K-MPC"));
-    Ok(summary.all_satisfied())
+    let (h, w) = (spec.period_s, 10.0);
+    let mut x = vec![15.0; plant.dim()];
+    let (mut ys, mut us) = (Vec::new(), Vec::new());
+    for k in 0..20 {
+        let decision = mpc.plan(k, &Measurement::constant(x.clone(), &[w], horizon))?;
+        let u = decision
+            .inputs()
+            .and_then(|u| u.first().copied())
+            .unwrap_or(0.0);
+        println!(
+            "t = {:>5} s  y = {:>7.3} degC  u = {:>7.3} kW  [{}]",
+            f64::from(k) * h,
+            plant.output_of(&x),
+            u,
+            decision.status.label()
+        );
+        ys.push(plant.output_of(&x));
+        us.push(u);
+        x = plant.step(&x, u, w, h)?.x;
+    }
+    // The last sample: measured, and the last plan's input held (the monitor needs one).
+    ys.push(plant.output_of(&x));
+    us.push(us.last().copied().unwrap_or(0.0));
+
+    let columns = spec
+        .signals
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let values = match s.role {
+                Role::Input => us.clone(),
+                Role::Output => ys.clone(),
+                _ => vec![w; ys.len()],
+            };
+            (SignalId(u32::try_from(i).unwrap_or(u32::MAX)), values)
+        })
+        .collect();
+    let verdicts = stlc::evaluate(&spec, &Trace::new(columns)?)?;
+    for v in &verdicts {
+        println!(
+            "{}: satisfied {} (robustness {:+.3})",
+            v.name, v.satisfied, v.robustness
+        );
+    }
+    Ok(verdicts.iter().all(|v| v.satisfied))
 }

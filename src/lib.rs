@@ -11,8 +11,57 @@
 //! | solver backend | [`milp::highs`] (HiGHS), [`milp::miqp`] (Clarabel) | MILP (+ squares) → solution |
 //!
 //! Beside the compiler: [`monitor`] (the reference semantics: satisfaction and robustness over
-//! traces), [`plant`] (simulated nonlinear plants), [`koopman`] (EDMD linear predictors) and
-//! [`mpc`] (the closed-loop runner). [`cli`] is the thin command-line front.
+//! traces), [`model`] (linear models as data: [`LinearModel`]), [`koopman`] (EDMD linear
+//! predictors: a linear model plus a lifting), [`mpc`] (the controller core: [`Mpc`], one
+//! [`Mpc::plan`] per sample), [`plant`] (simulated nonlinear plants) and [`experiment`] (the
+//! paper's closed loop, sweep and figures, a harness over the core). [`cli`] is the thin
+//! command-line front.
+//!
+//! The entry points are re-exported here. A controller, compiled once, planned per sample:
+//!
+//! ```
+//! use stlc::{CheckOptions, LinearModel, Measurement, Mpc, MpcSettings};
+//! use stlc::mpc::CostSettings;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let spec = stlc::check_str(
+//!     "room.stl",
+//!     "period 60 s;
+//!      input q : kW in [0, 5];
+//!      output t : degC in [0, 40];
+//!      disturbance t_out : degC;
+//!      spec comfort = always[0 s, 10 min] (t >= 20 degC);",
+//!     &CheckOptions::default(),
+//! )?;
+//! // t+ = 0.9 t + 0.5 q + 0.1 t_out, sampled every 60 s.
+//! let model = LinearModel::from_toml(
+//!     r#"schema = "stlc.model"
+//!        version = 1
+//!        period_s = 60.0
+//!        inputs = [{ name = "q", unit = "kW" }]
+//!        states = [{ name = "t", unit = "degC" }]
+//!        disturbances = [{ name = "t_out", unit = "degC" }]
+//!        a = [[0.9]]
+//!        b = [[0.5]]
+//!        e = [[0.1]]"#,
+//!     "room.toml",
+//! )?;
+//! let settings = MpcSettings {
+//!     horizon: 10,
+//!     cost: CostSettings::quadratic(&[("t", 1.0, 21.0)], &[("q", 0.1)]),
+//!     ..MpcSettings::default()
+//! };
+//! let mut mpc = Mpc::new(&spec, &model, settings)?; // open-ended: the spec has no `end`
+//! let mut t = 21.0;
+//! for k in 0..5 {
+//!     let decision = mpc.plan(k, &Measurement::constant(vec![t], &[5.0], 10))?;
+//!     let q = decision.inputs().ok_or("no plan")?[0];
+//!     t = 0.9 * t + 0.5 * q + 0.1 * 5.0; // the plant (here: the model itself)
+//! }
+//! assert!(t >= 20.0 - 1e-6);
+//! # Ok(())
+//! # }
+//! ```
 #![warn(missing_docs)]
 #![cfg_attr(
     not(test),
@@ -28,12 +77,24 @@
 pub mod check;
 pub mod cli;
 pub mod diag;
+pub mod experiment;
+mod facade;
 pub mod hir;
 pub mod ir;
 pub mod koopman;
 pub mod milp;
+pub mod model;
 pub mod monitor;
 pub mod mpc;
 pub mod plant;
 pub mod span;
 pub mod syntax;
+
+pub use check::{CheckOptions, check_source};
+pub use facade::{SpecError, check_file, check_str};
+pub use koopman::Predictor;
+pub use milp::compile;
+pub use model::LinearModel;
+pub use monitor::{Trace, Verdict, evaluate, robustness};
+pub use mpc::{Decision, Measurement, Mpc, MpcError, MpcSettings, PredictionModel};
+pub use plant::Plant;

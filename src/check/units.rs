@@ -225,6 +225,19 @@ pub(crate) fn lookup(text: &str) -> Option<&'static Unit> {
         .find(|u| u.symbol == text || u.aliases.contains(&text))
 }
 
+/// Whether a spec signal's unit (`None`: unstated, binds to anything) and a model's or
+/// plant's unit text name the same unit: equal symbols after resolving aliases (`°C` is
+/// `degC`), or equal text for units the table does not know.
+pub(crate) fn same_unit(spec: Option<&str>, other: &str) -> bool {
+    let Some(spec) = spec else {
+        return true;
+    };
+    match (lookup(spec.trim()), lookup(other.trim())) {
+        (Some(a), Some(b)) => a.symbol == b.symbol,
+        _ => spec.trim() == other.trim(),
+    }
+}
+
 /// The known unit symbol closest to `text`, for "did you mean".
 pub(crate) fn suggest(text: &str) -> Option<&'static str> {
     let candidates = UNITS

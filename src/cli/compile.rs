@@ -160,6 +160,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 BeyondArg::Optimistic => BeyondHorizon::Optimistic,
                 BeyondArg::Strict => BeyondHorizon::Strict,
             },
+            ..EncodeOptions::default()
         },
     };
     let compiled = compile(&spec, &compile_opts).map_err(|e| {

@@ -62,7 +62,7 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
         },
         p.fit.plant,
         p.dim(),
-        p.period_s,
+        p.period_s(),
         path.display()
     )?;
     if let Some(op) = &p.fit.operating_point {
@@ -104,7 +104,7 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
             v.horizon,
             v.horizon_rms,
             v.horizon_max,
-            p.output.unit
+            p.output_map().unit
         )?;
     }
     Ok(())
@@ -112,7 +112,10 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
 
 /// Runs `stlc fit`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
-    let plant = Plant::load(&args.plant).map_err(CliError::input)?;
+    let plant = Plant::load(&args.plant).map_err(|e| {
+        let io = e.is_io();
+        CliError::classified(e, io)
+    })?;
     let mut sampling = Sampling::paper(args.samples, args.seed);
     sampling.w0 = args.w0;
     let validation = (!args.no_validate).then(|| {
@@ -134,7 +137,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             Dictionary::from_spec(&args.dictionary, &names).map_err(CliError::input)?;
         let data = match &args.data {
             Some(path) => DataSource::Given {
-                data: koopman::read_csv(path, &plant, args.w0).map_err(CliError::input)?,
+                data: koopman::read_csv(path, &plant, args.w0).map_err(|e| {
+                    let io = e.is_io();
+                    CliError::classified(e, io)
+                })?,
                 file: path.display().to_string(),
             },
             None => DataSource::Generate(sampling),

@@ -88,6 +88,15 @@ impl CliError {
         }
     }
 
+    /// Usage and I/O (exit code 2) when `io`, else bad content (exit code 1).
+    pub fn classified(report: impl Into<miette::Report>, io: bool) -> Self {
+        if io {
+            CliError::usage(report)
+        } else {
+            CliError::input(report)
+        }
+    }
+
     /// An error in the user's inputs (exit code 1).
     pub fn input(report: impl Into<miette::Report>) -> Self {
         CliError {

@@ -1,4 +1,5 @@
-//! `stlc mpc`: arguments → [`crate::mpc::Experiment`] → closed loop, reports and figures.
+//! `stlc mpc`: arguments → [`crate::experiment::Experiment`] (the simulated loop over the
+//! controller core) → closed loop, reports and figures.
 
 use std::fmt::Write as _;
 use std::io::Write;
@@ -7,10 +8,10 @@ use std::path::{Path, PathBuf};
 use super::spec_file::{LoadedSpec, load_spec, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
-use crate::mpc::setup::{self, PredictorChoice};
-use crate::mpc::summary::summarize;
-use crate::mpc::{
-    self, CostKind, Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, MpcOutcome,
+use crate::experiment::setup::{self, PredictorChoice};
+use crate::experiment::summary::summarize;
+use crate::experiment::{
+    self, CostKind, Experiment, ExperimentConfig, ExperimentError, InfeasibilityPolicy, MpcOutcome,
     SolverBackend, plot, report,
 };
 use crate::plant::Plant;
@@ -86,7 +87,7 @@ impl RunArgs {
     /// The experiment config: the file (or the paper's defaults) with the flags applied.
     pub fn config(&self) -> Result<ExperimentConfig, CliError> {
         let mut c = match &self.config {
-            Some(p) => ExperimentConfig::load(p).map_err(CliError::input)?,
+            Some(p) => ExperimentConfig::load(p).map_err(|e| experiment_error(e, None))?,
             None => ExperimentConfig::default(),
         };
         if let Some(p) = &self.predictor {
@@ -116,7 +117,7 @@ impl RunArgs {
         if let Some(v) = self.backend {
             c.solver.backend = v;
         }
-        c.validate().map_err(CliError::input)?;
+        c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
     }
 }
@@ -127,18 +128,31 @@ impl Args {
         let mut c = self.run.config()?;
         if let Some(x0) = &self.x0 {
             c.plant.x0 = match x0.as_slice() {
-                [v] => mpc::config::InitialState::Uniform(*v),
-                v => mpc::config::InitialState::PerComponent(v.to_vec()),
+                [v] => experiment::config::InitialState::Uniform(*v),
+                v => experiment::config::InitialState::PerComponent(v.to_vec()),
             };
         }
         Ok(c)
     }
 }
 
-/// Attaches the spec's text to an error that points into it (binding diagnostics).
-pub(crate) fn with_source(err: MpcError, source: &Source) -> CliError {
-    let named = miette::NamedSource::new(&source.name, source.text.to_string());
-    CliError::input(miette::Report::new(err).with_source_code(named))
+/// The CLI error of an experiment error: exit code 2 for files that cannot be read or written
+/// (and an unknown plant name), 1 for content that is read and rejected; the spec's text is
+/// attached when given (binding diagnostics point into it).
+pub(crate) fn experiment_error(err: ExperimentError, source: Option<&Source>) -> CliError {
+    let io = err.is_io();
+    let report = match source {
+        Some(s) => {
+            let named = miette::NamedSource::new(&s.name, s.text.to_string());
+            miette::Report::new(err).with_source_code(named)
+        }
+        None => miette::Report::new(err),
+    };
+    if io {
+        CliError::usage(report)
+    } else {
+        CliError::input(report)
+    }
 }
 
 /// Parses the `--param` overrides into check options.
@@ -158,10 +172,10 @@ pub(crate) fn default_out(spec: &Path) -> PathBuf {
     PathBuf::from("out").join(stem)
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> CliError {
-    CliError::usage(MpcError::Io {
+fn io(path: &Path, source: std::io::Error) -> CliError {
+    CliError::usage(ExperimentError::Io {
         path: path.display().to_string(),
-        message: e.to_string(),
+        source,
     })
 }
 
@@ -179,24 +193,17 @@ fn run_one(
     spec_label: &str,
 ) -> Result<Run, CliError> {
     let (predictor, label) = setup::predictor_for(choice, plant, config, loaded.spec.period_s)
-        .map_err(CliError::input)?;
-    let exp = Experiment::new(
-        loaded.spec.clone(),
-        plant.clone(),
-        predictor,
-        config.clone(),
-    )
-    .map_err(|e| with_source(e, &loaded.source))?;
+        .map_err(|e| experiment_error(e, None))?;
+    let exp = Experiment::new(&loaded.spec, plant.clone(), predictor, config.clone())
+        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let x0 = config
         .plant
         .x0
         .resolve(plant.dim())
-        .map_err(CliError::input)?;
-    let outcome = exp
-        .controller(x0)
-        .and_then(|mut c| c.run(&mut ()))
-        .map_err(CliError::input)?;
-    let summary = summarize(&exp, &outcome, spec_label, &label).map_err(CliError::input)?;
+        .map_err(|e| experiment_error(e, None))?;
+    let outcome = exp.run(&x0).map_err(|e| experiment_error(e, None))?;
+    let summary =
+        summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;
     Ok(Run { outcome, summary })
 }
 
@@ -204,7 +211,7 @@ fn run_one(
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let config = args.config()?;
     let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
-    let plant = setup::load_plant(&config).map_err(CliError::input)?;
+    let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let spec_label = args.spec.display().to_string();
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
     std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
@@ -218,9 +225,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     )?;
     let write = |run: &Run, suffix: &str| -> Result<(), CliError> {
         report::write_trace_csv(&dir.join(format!("trace{suffix}.csv")), &run.outcome.trace)
-            .map_err(CliError::usage)?;
+            .map_err(|e| experiment_error(e, None))?;
         report::write_summary_json(&dir.join(format!("summary{suffix}.json")), &run.summary)
-            .map_err(CliError::usage)
+            .map_err(|e| experiment_error(e, None))
     };
     write(&k, "")?;
     let label = if config.predictor.file.is_some() {

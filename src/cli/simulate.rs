@@ -117,7 +117,10 @@ fn read_schedule(path: &PathBuf, default_w: f64) -> Result<Vec<(f64, f64)>, CliE
 
 /// Runs `stlc simulate`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
-    let plant = Plant::load(&args.plant).map_err(CliError::input)?;
+    let plant = Plant::load(&args.plant).map_err(|e| {
+        let io = e.is_io();
+        CliError::classified(e, io)
+    })?;
     let n = plant.dim();
     let x0: Vec<f64> = match args.x0.as_slice() {
         [t] => vec![*t; n],

@@ -8,14 +8,14 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use super::mpc::{RunArgs, check_options, default_out, with_source};
+use super::mpc::{RunArgs, check_options, default_out, experiment_error};
 use super::spec_file::load_spec;
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
-use crate::mpc::setup::{self, PredictorChoice};
-use crate::mpc::sweep::run_sweep;
-use crate::mpc::table::{self, Criterion, PAPER_T_START, PAPER_X0, SweepCell};
-use crate::mpc::{Experiment, InfeasibilityPolicy, MpcError};
+use crate::experiment::setup::{self, PredictorChoice};
+use crate::experiment::sweep::run_sweep;
+use crate::experiment::table::{self, Criterion, PAPER_T_START, PAPER_X0, SweepCell};
+use crate::experiment::{Experiment, ExperimentError, InfeasibilityPolicy};
 
 /// Arguments of `stlc sweep`.
 #[derive(Debug, clap::Args)]
@@ -63,10 +63,17 @@ struct Agreement {
     of: usize,
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> CliError {
-    CliError::usage(MpcError::Io {
+fn io(path: &Path, source: std::io::Error) -> CliError {
+    CliError::usage(ExperimentError::Io {
         path: path.display().to_string(),
-        message: e.to_string(),
+        source,
+    })
+}
+
+fn csv_error(path: &Path, source: csv::Error) -> CliError {
+    CliError::usage(ExperimentError::Csv {
+        path: path.display().to_string(),
+        source,
     })
 }
 
@@ -80,7 +87,7 @@ fn write_tables(
     total_s: f64,
 ) -> Result<(), CliError> {
     let csv_path = dir.join(format!("table2{suffix}.csv"));
-    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| io(&csv_path, e))?;
+    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| csv_error(&csv_path, e))?;
     w.write_record([
         "x0",
         parameter,
@@ -88,7 +95,7 @@ fn write_tables(
         "loop_feasible",
         "plant_satisfied",
     ])
-    .map_err(|e| io(&csv_path, e))?;
+    .map_err(|e| csv_error(&csv_path, e))?;
     for c in cells {
         w.write_record([
             c.x0.to_string(),
@@ -97,7 +104,7 @@ fn write_tables(
             u8::from(c.loop_feasible).to_string(),
             u8::from(c.plant_satisfied).to_string(),
         ])
-        .map_err(|e| io(&csv_path, e))?;
+        .map_err(|e| csv_error(&csv_path, e))?;
     }
     w.flush().map_err(|e| io(&csv_path, e))?;
     let agreement = [
@@ -124,7 +131,12 @@ fn write_tables(
         agreement,
         total_s,
     })
-    .map_err(|e| io(&json_path, e))?;
+    .map_err(|source| {
+        CliError::usage(ExperimentError::Json {
+            path: json_path.display().to_string(),
+            source,
+        })
+    })?;
     std::fs::write(&json_path, text + "\n").map_err(|e| io(&json_path, e))
 }
 
@@ -136,7 +148,7 @@ fn experiments(
     let mut config = args.run.config()?;
     config.mpc.policy = InfeasibilityPolicy::Soften;
     let base = check_options(&args.run.params)?;
-    let plant = setup::load_plant(&config).map_err(CliError::input)?;
+    let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let first = load_spec(&args.spec, &base)?;
     if !first.spec.params.iter().any(|p| p.name == args.grid_param) {
         return Err(CliError::input(miette::miette!(
@@ -149,20 +161,15 @@ fn experiments(
         )));
     }
     let (predictor, label) = setup::predictor_for(choice, &plant, &config, first.spec.period_s)
-        .map_err(CliError::input)?;
+        .map_err(|e| experiment_error(e, None))?;
     let mut out = Vec::new();
     for &v in &args.grid_values {
         let mut params = base.params.clone();
         params.retain(|(n, _)| *n != args.grid_param);
         params.push((args.grid_param.clone(), v));
         let loaded = load_spec(&args.spec, &CheckOptions { params })?;
-        let exp = Experiment::new(
-            loaded.spec.clone(),
-            plant.clone(),
-            predictor.clone(),
-            config.clone(),
-        )
-        .map_err(|e| with_source(e, &loaded.source))?;
+        let exp = Experiment::new(&loaded.spec, plant.clone(), &predictor, config.clone())
+            .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
         out.push((v, exp));
     }
     Ok((out, label))
@@ -191,7 +198,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_prefix(*name);
-        let cells = run_sweep(&exps, &args.x0_grid, &|| bar.inc(1)).map_err(CliError::input)?;
+        let cells = run_sweep(&exps, &args.x0_grid, &|| bar.inc(1))
+            .map_err(|e| experiment_error(e, None))?;
         bar.finish_and_clear();
         let total_s = t0.elapsed().as_secs_f64();
         write_tables(

@@ -10,8 +10,10 @@
 //! and re-encodes the [`Program`] at every step.
 
 mod error;
+mod pseudo;
 
 pub use error::LowerError;
+pub use pseudo::SignalKind;
 
 use crate::hir::{self, Bound, CmpOp, Formula, FormulaId, SignalId};
 use crate::span::Span;
@@ -126,8 +128,11 @@ pub struct Program {
     pub end: u32,
     /// Sampling period in seconds.
     pub period_s: f64,
-    /// The declared signals (copied from the HIR, indexed by [`SignalId`]).
+    /// The signals (indexed by [`SignalId`]): the declared ones (copied from the HIR), then
+    /// any pseudo-signals a controller added ([`Program::add_pseudo_signal`]).
     pub signals: Vec<hir::Signal>,
+    /// The pseudo-signals and their kinds.
+    pub pseudo: Vec<(SignalId, SignalKind)>,
 }
 
 impl Program {
@@ -205,6 +210,7 @@ pub fn lower(spec: &hir::Spec, opts: &LowerOptions) -> Result<Program, LowerErro
         end: opts.end,
         period_s: spec.period_s,
         signals: spec.signals.clone(),
+        pseudo: Vec::new(),
     })
 }
 

@@ -30,7 +30,8 @@ impl Dictionary {
         for (i, e) in observables.iter().enumerate() {
             if e.len() != n {
                 return Err(KoopmanError::Shape {
-                    field: "observables",
+                    path: "<dictionary>".to_owned(),
+                    field: "observables".to_owned(),
                     expected: n,
                     got: e.len(),
                 });
@@ -171,7 +172,8 @@ impl Dictionary {
         if spec == "paper" {
             if states.len() != 6 {
                 return Err(KoopmanError::Shape {
-                    field: "states (the paper's dictionary is for 6)",
+                    path: "<dictionary>".to_owned(),
+                    field: "states (the paper's dictionary is for 6)".to_owned(),
                     expected: 6,
                     got: states.len(),
                 });

@@ -7,7 +7,9 @@ use nalgebra::{DMatrix, DVector, SVD};
 use super::data::Transitions;
 use super::dictionary::Dictionary;
 use super::error::{KoopmanError, Regression};
-use super::predictor::{Conditioning, FitInfo, PlantSignature, Predictor, PredictorKind};
+use super::predictor::{
+    Conditioning, FitInfo, PlantSignature, Predictor, PredictorKind, PredictorParts,
+};
 use crate::plant::Plant;
 
 /// Convergence threshold handed to nalgebra's SVD iterations (machine precision: the SVD
@@ -162,39 +164,32 @@ pub fn fit_edmd(
     let w_first = data.w.first().copied().unwrap_or(0.0);
     let constant_disturbance = data.w.iter().all(|w| *w == w_first);
 
-    let PlantSignature {
-        state_names,
-        state_units,
-        input,
-        disturbance,
-        output: output_map,
-    } = PlantSignature::of(plant);
-    Ok(Predictor {
-        kind: PredictorKind::Edmd,
-        period_s,
-        state_names,
-        state_units,
-        input,
-        disturbance,
-        output: output_map,
-        observables: dictionary.clone(),
-        a,
-        b_u,
-        b_d,
-        c,
-        offset: None,
-        fit: FitInfo {
-            plant: plant.name().to_owned(),
-            sampling: None,
-            data_file: None,
-            samples: k,
-            dynamics: Some(dynamics),
-            output: Some(output),
-            lifted_residual_rms: Some(rms(&lifted_residual)),
-            state_residual_rms: Some(rms(&state_residual)),
-            constant_disturbance,
-            operating_point: None,
-            validation: None,
+    let signature = PlantSignature::of(plant);
+    Predictor::from_parts(
+        PredictorParts {
+            kind: PredictorKind::Edmd,
+            period_s,
+            signature,
+            observables: dictionary.clone(),
+            a,
+            b_u,
+            b_d,
+            c,
+            offset: None,
+            fit: FitInfo {
+                plant: plant.name().to_owned(),
+                sampling: None,
+                data_file: None,
+                samples: k,
+                dynamics: Some(dynamics),
+                output: Some(output),
+                lifted_residual_rms: Some(rms(&lifted_residual)),
+                state_residual_rms: Some(rms(&state_residual)),
+                constant_disturbance,
+                operating_point: None,
+                validation: None,
+            },
         },
-    })
+        "<fit>",
+    )
 }

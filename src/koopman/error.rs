@@ -4,6 +4,7 @@
 use miette::Diagnostic;
 use thiserror::Error;
 
+use crate::model::{ModelError, SyntaxError};
 use crate::plant::PlantError;
 
 /// Which least-squares problem of the EDMD fit.
@@ -213,7 +214,8 @@ pub enum KoopmanError {
         problem: String,
     },
 
-    /// A predictor file that is not valid JSON of the schema.
+    /// A predictor file that is not valid JSON of the schema (a syntax error, a missing key,
+    /// a value of the wrong type).
     #[error("invalid predictor file `{path}`")]
     #[diagnostic(
         code(stlc::koopman::json),
@@ -222,18 +224,30 @@ pub enum KoopmanError {
     Json {
         /// The path.
         path: String,
-        /// The parser's error.
+        /// The parser's error with its line and column.
+        #[source]
+        #[diagnostic_source]
+        error: SyntaxError,
+    },
+
+    /// A predictor could not be written as JSON.
+    #[error("cannot serialise the predictor")]
+    #[diagnostic(code(stlc::koopman::serialize))]
+    Serialize {
+        /// The serialiser's error.
         #[source]
         source: serde_json::Error,
     },
 
     /// A predictor file of another schema or version.
-    #[error("unsupported predictor schema `{schema}` version {version}")]
+    #[error("`{path}` is predictor schema `{schema}` version {version}")]
     #[diagnostic(
         code(stlc::koopman::schema),
         help("this build reads `stlc.predictor` version 1; refit with `stlc fit`")
     )]
     Schema {
+        /// The path.
+        path: String,
         /// The schema found.
         schema: String,
         /// The version found.
@@ -241,16 +255,23 @@ pub enum KoopmanError {
     },
 
     /// Matrices of inconsistent sizes in a predictor.
-    #[error("predictor field `{field}` has {got} entries where {expected} are needed")]
+    #[error("`{field}` in `{path}` has {got} entries where {expected} are needed")]
     #[diagnostic(code(stlc::koopman::shape))]
     Shape {
-        /// The field.
-        field: &'static str,
+        /// The path.
+        path: String,
+        /// The field (with a row index where one row is wrong).
+        field: String,
         /// The size needed.
         expected: usize,
         /// The size found.
         got: usize,
     },
+
+    /// The predictor's matrices are not a valid linear model (a NaN, a repeated name).
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Model(Box<ModelError>),
 
     /// A state of the wrong length given to `lift`.
     #[error("state has {got} components, the predictor has {expected}")]
@@ -276,4 +297,17 @@ pub enum KoopmanError {
         /// The last input tried.
         u: f64,
     },
+}
+
+impl KoopmanError {
+    /// Whether a file could not be read or written (exit code 2), rather than read and
+    /// rejected (exit code 1).
+    pub fn is_io(&self) -> bool {
+        match self {
+            KoopmanError::Io { .. } => true,
+            KoopmanError::Model(e) => e.is_io(),
+            KoopmanError::Plant(e) => e.is_io(),
+            _ => false,
+        }
+    }
 }

@@ -7,7 +7,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::dictionary::Dictionary;
 use super::error::KoopmanError;
-use super::predictor::{FitInfo, OperatingPoint, PlantSignature, Predictor, PredictorKind};
+use super::predictor::{
+    FitInfo, OperatingPoint, PlantSignature, Predictor, PredictorKind, PredictorParts,
+};
 use crate::plant::Plant;
 
 /// Newton iterations on `u` for the operating point with a given steady output.
@@ -103,52 +105,42 @@ pub fn linearize(
 ) -> Result<Predictor, KoopmanError> {
     let n = plant.dim();
     let jac = plant.jacobian(&op.x, op.u, op.w)?;
-    // exp([[J, B], [0, 0]] h) = [[e^{Jh}, int_0^h e^{Js} ds B], [0, I]].
-    let mut aug = DMatrix::zeros(n + 2, n + 2);
-    aug.view_mut((0, 0), (n, n)).copy_from(&(&jac.x * period_s));
-    aug.view_mut((0, n), (n, 1)).copy_from(&(&jac.u * period_s));
-    aug.view_mut((0, n + 1), (n, 1))
-        .copy_from(&(&jac.w * period_s));
-    let e = aug.exp();
-    let a = e.view((0, 0), (n, n)).into_owned();
-    let b_u: DVector<f64> = e.view((0, n), (n, 1)).column(0).into_owned();
-    let b_d: DVector<f64> = e.view((0, n + 1), (n, 1)).column(0).into_owned();
+    // Zero-order hold of [u, w]: exp([[J, B], [0, 0]] h) = [[e^{Jh}, int_0^h e^{Js} ds B], [0, I]].
+    let mut held = DMatrix::zeros(n, 2);
+    held.column_mut(0).copy_from(&jac.u);
+    held.column_mut(1).copy_from(&jac.w);
+    let (a, gamma) = crate::model::zoh(&jac.x, &held, period_s);
+    let b_u: DVector<f64> = gamma.column(0).into_owned();
+    let b_d: DVector<f64> = gamma.column(1).into_owned();
     let xs = DVector::from_column_slice(&op.x);
     // x+ = x* + A (x - x*) + b_u (u - u*) + b_d (w - w*)
     let offset = &xs - &a * &xs - &b_u * op.u - &b_d * op.w;
-    let PlantSignature {
-        state_names,
-        state_units,
-        input,
-        disturbance,
-        output: output_map,
-    } = PlantSignature::of(plant);
-    Ok(Predictor {
-        kind: PredictorKind::Linearized,
-        period_s,
-        state_names,
-        state_units,
-        input,
-        disturbance,
-        output: output_map,
-        observables: Dictionary::identity(n),
-        a,
-        b_u,
-        b_d,
-        c: DMatrix::identity(n, n),
-        offset: Some(offset),
-        fit: FitInfo {
-            plant: plant.name().to_owned(),
-            sampling: None,
-            data_file: None,
-            samples: 0,
-            dynamics: None,
-            output: None,
-            lifted_residual_rms: None,
-            state_residual_rms: None,
-            constant_disturbance: false,
-            operating_point: Some(op.clone()),
-            validation: None,
+    let signature = PlantSignature::of(plant);
+    Predictor::from_parts(
+        PredictorParts {
+            kind: PredictorKind::Linearized,
+            period_s,
+            signature,
+            observables: Dictionary::identity(n),
+            a,
+            b_u,
+            b_d,
+            c: DMatrix::identity(n, n),
+            offset: Some(offset),
+            fit: FitInfo {
+                plant: plant.name().to_owned(),
+                sampling: None,
+                data_file: None,
+                samples: 0,
+                dynamics: None,
+                output: None,
+                lifted_residual_rms: None,
+                state_residual_rms: None,
+                constant_disturbance: false,
+                operating_point: Some(op.clone()),
+                validation: None,
+            },
         },
-    })
+        "<fit>",
+    )
 }

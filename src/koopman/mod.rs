@@ -1,5 +1,5 @@
 //! The `koopman` pass: a [`Plant`] (or transition data) and a [`Dictionary`] → a linear
-//! [`Predictor`] by EDMD (paper Section 4.2), or the linearized baseline; predictor files in
+//! [`Predictor`] (a [`crate::LinearModel`] plus a [`Lifting`]) by EDMD (paper Section 4.2), or the linearized baseline; predictor files in
 //! JSON; validation against the plant.
 //!
 //! Entry points: [`fit`] and [`fit_linearized`].
@@ -22,7 +22,7 @@ pub use edmd::{fit_edmd, rank_tolerance};
 pub use error::{KoopmanError, Regression};
 pub use linearize::{DEFAULT_OPERATING_OUTPUT, Nominal, linearize, operating_point};
 pub use predictor::{
-    Conditioning, FitInfo, OperatingPoint, OutputMap, PREDICTOR_SCHEMA, PREDICTOR_VERSION,
+    Conditioning, FitInfo, Lifting, OperatingPoint, OutputMap, PREDICTOR_SCHEMA, PREDICTOR_VERSION,
     Predictor, PredictorKind, Quantity, Validation,
 };
 pub use validate::{

@@ -21,10 +21,6 @@ pub enum EncodeError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     MissingSample(#[from] MissingSample),
-    /// A predictor's matrices or data do not fit together.
-    #[error(transparent)]
-    #[diagnostic(transparent)]
-    PredictorShape(#[from] PredictorShape),
 }
 
 /// `spec p = eventually[0 s, 60 s] (speed < 3);` with `output speed;` (no range): the
@@ -81,22 +77,6 @@ pub struct MissingSample {
     /// The predicate that needs the value.
     #[label(primary, "needed here")]
     pub at: Span,
-}
-
-/// A `DMatrix` of a linear predictor with the wrong shape.
-#[derive(Debug, Error, Diagnostic, Clone, PartialEq)]
-#[error("predictor `{what}` has shape {found}, expected {expected}")]
-#[diagnostic(
-    code(stlc::lower::predictor_shape),
-    help("`a` is n×n, `b_u` n×inputs, `b_d` n×disturbances, `c` outputs×n, `z0` and `offset` n")
-)]
-pub struct PredictorShape {
-    /// Which matrix or vector.
-    pub what: &'static str,
-    /// The expected shape, as `rows×cols`.
-    pub expected: String,
-    /// The shape found.
-    pub found: String,
 }
 
 /// What the backend was doing when HiGHS returned an error status.

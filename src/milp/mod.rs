@@ -3,15 +3,15 @@
 //!
 //! - [`model`]: the MILP IR ([`MilpModel`], [`VarId`], [`RowId`], [`LinExpr`]).
 //! - [`source`]: where signal values come from ([`TrajectorySource`], [`FreeColumns`],
-//!   [`History`]); [`predictor`]: the dense linear-predictor source.
+//!   [`History`]); the dense linear prediction is [`crate::mpc::DensePredictor`].
 //! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
 //! - [`print`](mod@print): listing, LP and MPS text.
 //! - [`highs`]: the only module that talks to HiGHS ([`solve`]); [`miqp`]: branch and bound
 //!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]).
 //!
-//! The MPC runner lowers a spec once, then per step builds a fresh [`MilpModel`], a
-//! [`predictor::PredictedTrajectory`] (new `z0`, history and `k0`), calls [`encode()`], adds its
-//! own cost rows and columns, and calls [`solve`].
+//! The MPC lowers a spec once, then per step builds a fresh [`MilpModel`] and a trajectory
+//! source (new state, history and sample), calls [`encode()`], adds its own cost rows and
+//! columns, and calls [`solve`].
 
 pub mod big_m;
 mod compile;
@@ -21,7 +21,6 @@ pub mod highs;
 pub mod miqp;
 pub mod model;
 mod options;
-pub mod predictor;
 pub mod print;
 pub mod source;
 
@@ -34,9 +33,6 @@ pub use error::{EncodeError, SolveError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
 pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
-pub use predictor::{
-    DensePredictor, LinearPredictor, PredictedTrajectory, PredictorSignals, PredictorStep,
-};
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};
 
 /// Solves the current state of `model` with HiGHS.

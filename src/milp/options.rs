@@ -44,6 +44,9 @@ pub struct EncodeOptions {
     pub encoding: Encoding,
     /// The beyond-horizon policy.
     pub beyond: BeyondHorizon,
+    /// The sample every requirement is evaluated at: 0 for a run with an end (the whole run),
+    /// the current sample for an open-ended controller (docs/model.md).
+    pub root_sample: u32,
 }
 
 impl Default for EncodeOptions {
@@ -51,6 +54,7 @@ impl Default for EncodeOptions {
         EncodeOptions {
             encoding: Encoding::Boolean,
             beyond: BeyondHorizon::Optimistic,
+            root_sample: 0,
         }
     }
 }

@@ -4,8 +4,8 @@
 //! history, a forecast), an affine expression in MILP columns (a decision or a prediction), or
 //! "beyond the horizon". The encoder does not know where signals come from; this module has the
 //! [`TrajectorySource`] trait, the [`History`] of known samples and the [`FreeColumns`] source
-//! (one free column per signal sample). The dense linear predictor is in
-//! [`crate::milp::predictor`].
+//! (one free column per signal sample). The dense linear predictor is
+//! [`crate::mpc::DensePredictor`].
 
 use crate::hir::{Role, SignalId};
 use crate::ir::Program;

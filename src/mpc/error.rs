@@ -1,64 +1,31 @@
-//! The errors of the MPC runner: configuration, binding, prediction, solver and output problems.
+//! The errors of the controller core: settings, binding, measurements, and solver failures.
 //!
-//! Infeasibility of a step is *not* an error: it is a [`super::Termination`] or, with the
-//! `soften` policy, a recorded event. These are the failures that stop a run from starting or
-//! from going on.
+//! Infeasibility of a step is *not* an error: it is a [`super::StepStatus`] of the
+//! [`super::Decision`]. These are the failures that stop a controller from being built or a
+//! step from being planned; each keeps its cause.
 
 use miette::Diagnostic;
 use thiserror::Error;
 
+use crate::ir::LowerError;
+use crate::koopman::KoopmanError;
+use crate::milp::{EncodeError, SolveError, SolveStatus};
 use crate::span::Span;
 
-/// Everything that can stop an MPC run or the sweep.
+/// Everything that can stop [`super::Mpc::new`] or [`super::Mpc::plan`].
 #[derive(Debug, Error, Diagnostic)]
 pub enum MpcError {
-    /// A config file that is not valid TOML or has a key of the wrong type.
-    #[error("invalid experiment config: {message}")]
-    #[diagnostic(
-        code(stlc::mpc::config_parse),
-        help("see `configs/paper.toml` for every key and its default")
-    )]
-    ConfigParse {
-        /// The TOML parser's message.
-        message: String,
-        /// Byte range in the config text, where known.
-        span: Option<std::ops::Range<usize>>,
-    },
-
-    /// A config value outside its domain.
+    /// A setting outside its domain.
     #[error("invalid value of `{key}`: {reason}")]
-    #[diagnostic(code(stlc::mpc::config_value))]
-    ConfigValue {
-        /// Dotted key.
+    #[diagnostic(code(stlc::mpc::setting))]
+    Setting {
+        /// The setting (dotted, as in an experiment config).
         key: &'static str,
         /// What is required.
         reason: &'static str,
     },
 
-    /// A file could not be read or written.
-    #[error("cannot access `{path}`: {message}")]
-    #[diagnostic(code(stlc::mpc::io))]
-    Io {
-        /// The path.
-        path: String,
-        /// The operating system's message.
-        message: String,
-    },
-
-    /// `x0` has the wrong number of components.
-    #[error("the initial state has {found} components, the plant has {expected}")]
-    #[diagnostic(
-        code(stlc::mpc::initial_state),
-        help("give one value for every component, or a single value for all")
-    )]
-    InitialStateLength {
-        /// Plant state dimension.
-        expected: usize,
-        /// Given length.
-        found: usize,
-    },
-
-    /// A spec signal that the plant or predictor does not have, or has in another unit.
+    /// A spec signal that the model does not have, or has in another unit.
     #[error("signal `{name}` {problem}")]
     #[diagnostic(code(stlc::mpc::binding))]
     Binding {
@@ -82,34 +49,56 @@ pub enum MpcError {
     )]
     NoInput,
 
-    /// The predictor and the plant have different states.
-    #[error("the predictor has states {predictor} but the plant has {plant}")]
+    /// A model input the spec does not declare: the controller would not know its value.
+    #[error("the model's input `{name}` is not an input of the spec")]
     #[diagnostic(
-        code(stlc::mpc::state_mismatch),
-        help("fit the predictor on this plant (`stlc fit --plant NAME`)")
+        code(stlc::mpc::undeclared_model_input),
+        help("declare it in the spec, e.g. `input {name} : <unit> in [lo, hi];`")
     )]
-    StateMismatch {
-        /// The predictor's state names.
-        predictor: String,
-        /// The plant's state names.
-        plant: String,
+    UndeclaredModelInput {
+        /// The model input's name.
+        name: String,
     },
 
-    /// The spec's period differs from the predictor's sampling period.
-    #[error("the spec's period is {spec_s} s but the predictor samples every {predictor_s} s")]
+    /// An input with neither a declared range nor a limit in the settings.
+    #[error("input `{name}` has no bounds")]
+    #[diagnostic(
+        code(stlc::mpc::unbounded_input),
+        help("declare a range, e.g. `input {name} : kW in [0, 10];`")
+    )]
+    UnboundedInput {
+        /// The input.
+        name: String,
+        /// Its declaration.
+        #[label("declared here")]
+        at: Span,
+    },
+
+    /// A cost term on a signal that is not a spec input, output or state.
+    #[error("the cost names `{name}`, which is not {what} of the spec")]
+    #[diagnostic(code(stlc::mpc::cost_signal))]
+    CostSignal {
+        /// The name in the settings.
+        name: String,
+        /// `an input` or `an output or state`.
+        what: &'static str,
+    },
+
+    /// The spec's period differs from the model's sampling period.
+    #[error("the spec's period is {spec_s} s but the model samples every {model_s} s")]
     #[diagnostic(
         code(stlc::mpc::period_mismatch),
-        help("fit the predictor with the spec's period, or change `period` in the spec")
+        help("fit or sample the model with the spec's period, or change `period` in the spec")
     )]
     PeriodMismatch {
         /// `period` of the spec.
         spec_s: f64,
-        /// Period of the predictor.
-        predictor_s: f64,
+        /// Period of the model.
+        model_s: f64,
     },
 
     /// The run end is not a whole number of periods.
-    #[error("the end time {end_s} s is not a multiple of the period {period_s} s")]
+    #[error("the end time {end_s} s is not a positive multiple of the period {period_s} s")]
     #[diagnostic(code(stlc::mpc::end_not_multiple))]
     EndNotMultiple {
         /// Requested end.
@@ -118,32 +107,127 @@ pub enum MpcError {
         period_s: f64,
     },
 
+    /// A requirement mentions `end` but the controller is open-ended.
+    #[error("requirement `{requirement}` mentions `end`, but the controller has no end time")]
+    #[diagnostic(
+        code(stlc::mpc::end_required),
+        help(
+            "set an end time (`MpcSettings::end_s`, `mpc.end_s` in a config), or give the window a fixed upper bound"
+        )
+    )]
+    EndRequired {
+        /// The requirement.
+        requirement: String,
+        /// Its declaration.
+        #[label("uses `end`")]
+        at: Span,
+    },
+
     /// The spec could not be lowered to the IR.
-    #[error("cannot lower the spec: {message}")]
+    #[error("cannot lower the spec")]
     #[diagnostic(code(stlc::mpc::lower))]
     Lower {
-        /// The lowering error, rendered.
-        message: String,
+        /// The lowering error.
+        #[source]
+        #[diagnostic_source]
+        source: LowerError,
     },
 
-    /// The MILP could not be encoded.
-    #[error("cannot encode step {step}: {message}")]
+    /// `plan` was called for another sample than the next one.
+    #[error("plan was called for sample {found}, but the next sample is {expected}")]
+    #[diagnostic(
+        code(stlc::mpc::sample_order),
+        help("call `plan` once per sample, in order, starting at 0")
+    )]
+    SampleOrder {
+        /// The next sample.
+        expected: u32,
+        /// The sample given.
+        found: u32,
+    },
+
+    /// `plan` was called at or after the end of the run.
+    #[error("sample {sample} is not before the end of the run (sample {end})")]
+    #[diagnostic(code(stlc::mpc::past_end))]
+    PastEnd {
+        /// The sample given.
+        sample: u32,
+        /// The last sample.
+        end: u32,
+    },
+
+    /// The previous sample had no plan and no applied input was given for it.
+    #[error("sample {sample} had no plan; say what was applied with `Mpc::set_applied` first")]
+    #[diagnostic(code(stlc::mpc::no_applied_input))]
+    NoAppliedInput {
+        /// The sample without an input.
+        sample: u32,
+    },
+
+    /// A vector of the wrong length (state, forecast, applied inputs).
+    #[error("the {what} has {found} values, expected {expected}")]
+    #[diagnostic(code(stlc::mpc::length))]
+    Length {
+        /// What was given.
+        what: &'static str,
+        /// What the model needs.
+        expected: usize,
+        /// What was given.
+        found: usize,
+    },
+
+    /// A NaN or infinite value in a measurement or forecast.
+    #[error("{what} {index} is not a finite number")]
+    #[diagnostic(code(stlc::mpc::non_finite))]
+    NonFinite {
+        /// `state component` or `forecast of disturbance`.
+        what: &'static str,
+        /// Which component (0-based).
+        index: usize,
+    },
+
+    /// The measured state could not be lifted (Koopman model).
+    #[error("cannot lift the measured state")]
+    #[diagnostic(code(stlc::mpc::lift))]
+    Lift {
+        /// The lifting's error.
+        #[source]
+        #[diagnostic_source]
+        source: KoopmanError,
+    },
+
+    /// The MILP of a step could not be encoded.
+    #[error("cannot encode step {step}")]
     #[diagnostic(code(stlc::mpc::encode))]
     Encode {
-        /// Closed-loop step.
-        step: usize,
-        /// The encoder's error, rendered.
-        message: String,
+        /// The step.
+        step: u32,
+        /// The encoder's error.
+        #[source]
+        #[diagnostic_source]
+        source: EncodeError,
     },
 
-    /// HiGHS failed (not infeasibility: an error of the solver itself).
-    #[error("the solver failed at step {step}: {message}")]
+    /// The solver failed (not infeasibility: an error of the solver itself).
+    #[error("the solver failed at step {step}")]
     #[diagnostic(code(stlc::mpc::solver))]
     Solver {
-        /// Closed-loop step.
-        step: usize,
-        /// The backend's error, rendered.
-        message: String,
+        /// The step.
+        step: u32,
+        /// The backend's error.
+        #[source]
+        #[diagnostic_source]
+        source: SolveError,
+    },
+
+    /// HiGHS ended a step's solve with a status the controller does not handle.
+    #[error("the solver ended step {step} with status {status:?}")]
+    #[diagnostic(code(stlc::mpc::solver_status))]
+    SolverStatus {
+        /// The step.
+        step: u32,
+        /// The status.
+        status: SolveStatus,
     },
 
     /// The outer approximation of the quadratic cost did not reach its tolerance.
@@ -152,40 +236,14 @@ pub enum MpcError {
     )]
     #[diagnostic(
         code(stlc::mpc::cost_not_converged),
-        help("raise `mpc.exact_tolerance`, or use `--cost l1`")
+        help("raise the exact-cost tolerance (`mpc.exact_tolerance`), or use `--cost l1`")
     )]
     CostNotConverged {
-        /// Closed-loop step.
-        step: usize,
+        /// The step.
+        step: u32,
         /// Rounds done.
         rounds: usize,
         /// Relative gap left.
         gap: f64,
-    },
-
-    /// The plant simulator failed.
-    #[error("the plant failed at step {step}: {message}")]
-    #[diagnostic(code(stlc::mpc::plant))]
-    Plant {
-        /// Closed-loop step.
-        step: usize,
-        /// The plant's error, rendered.
-        message: String,
-    },
-
-    /// The predictor could not be loaded, fitted or used.
-    #[error("predictor problem: {message}")]
-    #[diagnostic(code(stlc::mpc::predictor))]
-    Predictor {
-        /// The predictor's error, rendered.
-        message: String,
-    },
-
-    /// The monitor rejected the closed-loop trace.
-    #[error("cannot verify the closed loop: {message}")]
-    #[diagnostic(code(stlc::mpc::verify))]
-    Verify {
-        /// The monitor's error, rendered.
-        message: String,
     },
 }

@@ -1,32 +1,32 @@
-//! The closed-loop runner: a checked spec + a linear predictor + a plant → a closed-loop trace
-//! ([`Controller::run`]), its plant-side verdicts, reports and figures, and the feasibility sweep.
+//! The controller core: a checked spec + a linear model ([`crate::LinearModel`], or a Koopman
+//! predictor: a linear model behind a lifting) + [`MpcSettings`] → [`Mpc`], compiled once; then
+//! per sample [`Mpc::plan`]: a [`Measurement`] (the model's state and a forecast of every
+//! disturbance) → a [`Decision`] (the inputs to apply, status, predicted trajectory, solver
+//! statistics).
 //!
-//! At each sample `k` the controller lifts the measured plant state, builds the MILP of the
-//! spec over the dense prediction (history of applied inputs and measured outputs folded in,
-//! predicted sample `i` at absolute sample `k + i`), adds the cost, solves it with HiGHS,
-//! applies the first input with zero-order hold and records the step. The loop is an
-//! argmin-style solver: [`Controller::run`] owns it, an [`Observer`] receives every
-//! [`StepRecord`], and the run ends with a [`Termination`].
+//! At each sample `k` the controller lifts the measured state (Koopman), builds the MILP of the
+//! spec over the dense prediction (its history of applied inputs and measured signals folded
+//! in, predicted sample `i` at absolute sample `k + i`), adds the cost, and solves it by branch
+//! and bound over Clarabel relaxations or with HiGHS. Infeasibility is a status, softened or
+//! not by the [`InfeasibilityPolicy`]. The simulated closed loop of the paper is a harness
+//! above this core ([`crate::experiment`]), written against this API only.
 
-pub mod binding;
-pub mod config;
+mod binding;
 mod controller;
 pub mod cost;
+mod decision;
 mod error;
-pub mod plot;
+mod model;
 pub mod predict;
-pub mod report;
-pub mod setup;
+pub mod settings;
 mod step;
-pub mod summary;
-pub mod sweep;
-pub mod table;
-pub mod trace;
-pub mod verify;
 
-pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
-pub use controller::{
-    Controller, Experiment, Infeasibility, MpcOutcome, Observer, PlannedStep, Termination,
-};
+pub use controller::Mpc;
+pub use decision::{Decision, Infeasibility, Measurement, PredictedSignal, SolveStats, StepStatus};
 pub use error::MpcError;
-pub use trace::{ClosedLoopTrace, StepRecord, StepStatus};
+pub use model::PredictionModel;
+pub use predict::{DensePredictor, PredictorRow};
+pub use settings::{
+    CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, InputCost, InputLimit,
+    MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,
+};

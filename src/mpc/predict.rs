@@ -1,115 +1,82 @@
-//! Dense (condensed) prediction for the receding horizon: a linear predictor
-//! `z+ = A z + B_u u + B_d w + o`, `s = c_s z` → per-step affine expressions of every predicted
-//! signal in the input columns, and the [`TrajectorySource`] the encoder reads them from.
+//! The condensed (dense) prediction of a [`LinearModel`] over the receding horizon: predicted
+//! signals as affine expressions in the input columns ([`DensePredictor`]), and the
+//! [`TrajectorySource`] the encoder reads a step's signals from.
 //!
-//! The step-invariant part (`c_s A^m`, `c_s A^m B_u`, `c_s A^m B_d`, `c_s A^m o` for
-//! `m < Np`) is computed once per run ([`DensePredictor::new`]); a step only needs
-//! `c_s A^i z_0` for its lifted state, so the MILP never grows with the lifted dimension and a
-//! step costs `Np` dot products of length `N` per predicted signal.
+//! The step-invariant part (`c A^m`, `c A^m B`, `c A^m E`, `c A^m f` for `m < Np`, per
+//! predicted row `c`) is computed once per controller ([`DensePredictor::new`]); a step only
+//! needs `c A^i z_0` for its state, so the MILP never grows with the state dimension and a
+//! step costs `Np` dot products of length `n` per predicted signal.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use crate::hir::SignalId;
 use crate::milp::model::{LinExpr, MilpModel, Origin, VarId};
 use crate::milp::source::{SampleValue, TrajectorySource};
+use crate::model::LinearModel;
 use crate::span::Span;
 
-use super::error::MpcError;
-
-/// A linear predictor in the form the controller needs, whatever it was fitted as.
+/// One predicted signal `y = c . x + d . u + g` of a model (`d` over the predictor's input
+/// order).
 #[derive(Clone, Debug, PartialEq)]
-pub struct LinearModel {
-    /// `A`, N x N.
-    pub a: DMatrix<f64>,
-    /// `B_u`, N.
-    pub b_u: DVector<f64>,
-    /// `B_d`, N.
-    pub b_d: DVector<f64>,
-    /// Affine offset, N (zero for a pure Koopman predictor).
-    pub offset: DVector<f64>,
+pub struct PredictorRow {
+    /// Over the model's states.
+    pub c: DVector<f64>,
+    /// Over the inputs, in the order given to [`DensePredictor::new`].
+    pub d: Vec<f64>,
+    /// The offset.
+    pub g: f64,
 }
 
-impl LinearModel {
-    /// The model of a fitted predictor (a missing offset is zero).
-    pub fn of(predictor: &crate::koopman::Predictor) -> Self {
-        LinearModel {
-            a: predictor.a.clone(),
-            b_u: predictor.b_u.clone(),
-            b_d: predictor.b_d.clone(),
-            offset: predictor
-                .offset
-                .clone()
-                .unwrap_or_else(|| DVector::zeros(predictor.a.nrows())),
-        }
-    }
-}
-
-/// The precomputed dense prediction of some signals over `Np` samples.
+/// The precomputed dense prediction of some rows of a model over `Np` samples.
 #[derive(Clone, Debug)]
 pub struct DensePredictor {
     horizon: usize,
-    /// Per predicted signal: `c A^i` for `i = 1..=Np` (rows), and the Markov parameters.
-    signals: Vec<PredictedSignal>,
+    rows: Vec<PredictedRow>,
 }
 
 #[derive(Clone, Debug)]
-struct PredictedSignal {
-    signal: SignalId,
+struct PredictedRow {
+    /// The row itself (for the value at the current sample).
+    row: PredictorRow,
     /// `c A^i`, i = 1..=Np.
     free: Vec<DVector<f64>>,
-    /// `c A^m B_u`, m = 0..Np-1.
-    g_u: Vec<f64>,
-    /// `c A^m B_d`, m = 0..Np-1.
-    g_d: Vec<f64>,
-    /// `c A^m o`, m = 0..Np-1.
+    /// `c A^m B_j` for m = 0..Np-1, per input j (in the given order).
+    g_u: Vec<Vec<f64>>,
+    /// `c A^m E_d` for m = 0..Np-1, per disturbance d (model order).
+    g_d: Vec<Vec<f64>>,
+    /// `c A^m f`, m = 0..Np-1.
     g_o: Vec<f64>,
 }
 
 impl DensePredictor {
-    /// Precomputes the prediction of each `(signal, c)` (c: the row of the output map that
-    /// gives the signal from the lifted state) over `horizon` samples.
+    /// Precomputes the prediction of each of `rows` over `horizon` samples, the inputs being
+    /// the model's columns `inputs` in that order.
     pub fn new(
         model: &LinearModel,
-        outputs: &[(SignalId, DVector<f64>)],
+        inputs: &[usize],
+        rows: &[PredictorRow],
         horizon: usize,
-    ) -> Result<Self, MpcError> {
-        let n = model.a.nrows();
-        let shape_ok = model.a.ncols() == n
-            && model.b_u.len() == n
-            && model.b_d.len() == n
-            && model.offset.len() == n
-            && outputs.iter().all(|(_, c)| c.len() == n);
-        if !shape_ok {
-            return Err(MpcError::Predictor {
-                message: format!(
-                    "inconsistent predictor shapes: A is {}x{}, B_u {}, B_d {}, offset {}",
-                    model.a.nrows(),
-                    model.a.ncols(),
-                    model.b_u.len(),
-                    model.b_d.len(),
-                    model.offset.len()
-                ),
-            });
-        }
-        let at = model.a.transpose();
-        let signals = outputs
+    ) -> Self {
+        let m = model.matrices();
+        let at = m.a.transpose();
+        let rows = rows
             .iter()
-            .map(|(signal, c)| {
+            .map(|row| {
                 // Row vectors are kept as columns: r_m = (c A^m)^T = (A^T)^m c^T.
-                let mut r = c.clone();
+                let mut r = row.c.clone();
                 let mut g_u = Vec::with_capacity(horizon);
                 let mut g_d = Vec::with_capacity(horizon);
                 let mut g_o = Vec::with_capacity(horizon);
                 let mut free = Vec::with_capacity(horizon);
                 for _ in 0..horizon {
-                    g_u.push(r.dot(&model.b_u));
-                    g_d.push(r.dot(&model.b_d));
-                    g_o.push(r.dot(&model.offset));
+                    g_u.push(inputs.iter().map(|&j| r.dot(&m.b.column(j))).collect());
+                    g_d.push(m.e.column_iter().map(|e| r.dot(&e)).collect());
+                    g_o.push(r.dot(&m.f));
                     r = &at * &r;
                     free.push(r.clone());
                 }
-                PredictedSignal {
-                    signal: *signal,
+                PredictedRow {
+                    row: row.clone(),
                     free,
                     g_u,
                     g_d,
@@ -117,7 +84,7 @@ impl DensePredictor {
                 }
             })
             .collect();
-        Ok(DensePredictor { horizon, signals })
+        DensePredictor { horizon, rows }
     }
 
     /// The prediction horizon `Np`.
@@ -125,24 +92,19 @@ impl DensePredictor {
         self.horizon
     }
 
-    /// The predicted signals, in the order given to [`DensePredictor::new`].
-    pub fn signals(&self) -> impl Iterator<Item = SignalId> + '_ {
-        self.signals.iter().map(|s| s.signal)
-    }
-
-    /// The affine expressions of every predicted signal at offsets `i = 1..=Np` for lifted
-    /// state `z0`, inputs `u_cols[j]` and disturbances `w[j]` (j = 0..Np-1).
+    /// The affine expressions of every row at offsets `i = 1..=Np` for state `z0`, input
+    /// columns `u_cols[j][i]` (input j, offset i = 0..Np-1) and disturbance forecasts
+    /// `w[d][i]`. Feedthrough at offset `Np` uses the last planned input (held).
     pub fn expressions(
         &self,
         z0: &DVector<f64>,
-        u_cols: &[VarId],
-        w: &[f64],
-    ) -> Vec<(SignalId, Vec<LinExpr>)> {
-        self.signals
+        u_cols: &[Vec<VarId>],
+        w: &[Vec<f64>],
+    ) -> Vec<Vec<LinExpr>> {
+        self.rows
             .iter()
             .map(|p| {
-                let exprs = p
-                    .free
+                p.free
                     .iter()
                     .enumerate()
                     .map(|(i0, row)| {
@@ -150,20 +112,51 @@ impl DensePredictor {
                         let mut e = LinExpr::constant(row.dot(z0));
                         for j in 0..=i0 {
                             let m = i0 - j;
-                            let gu = p.g_u.get(m).copied().unwrap_or(0.0);
-                            let gd = p.g_d.get(m).copied().unwrap_or(0.0);
-                            let go = p.g_o.get(m).copied().unwrap_or(0.0);
-                            if let Some(&u) = u_cols.get(j) {
-                                e.add_term(u, gu);
+                            if let Some(gu) = p.g_u.get(m) {
+                                for (cols, g) in u_cols.iter().zip(gu) {
+                                    if let Some(&u) = cols.get(j) {
+                                        e.add_term(u, *g);
+                                    }
+                                }
                             }
-                            e.add_constant(gd * w.get(j).copied().unwrap_or(0.0) + go);
+                            let mut c = p.g_o.get(m).copied().unwrap_or(0.0);
+                            if let Some(gd) = p.g_d.get(m) {
+                                for (series, g) in w.iter().zip(gd) {
+                                    c += g * series.get(j).copied().unwrap_or(0.0);
+                                }
+                            }
+                            e.add_constant(c);
                         }
+                        add_feedthrough(&mut e, &p.row, u_cols, (i0 + 1).min(self.horizon - 1));
                         e
                     })
-                    .collect();
-                (p.signal, exprs)
+                    .collect()
             })
             .collect()
+    }
+
+    /// The expression of row `index` at the current sample: `c . z0 + d . u_k + g`.
+    pub fn current(&self, index: usize, z0: &DVector<f64>, u_cols: &[Vec<VarId>]) -> LinExpr {
+        let Some(p) = self.rows.get(index) else {
+            return LinExpr::new();
+        };
+        let mut e = LinExpr::constant(p.row.c.dot(z0));
+        add_feedthrough(&mut e, &p.row, u_cols, 0);
+        e
+    }
+}
+
+/// Adds `d . u_offset + g` (nothing for a row without feedthrough or offset).
+fn add_feedthrough(e: &mut LinExpr, row: &PredictorRow, u_cols: &[Vec<VarId>], offset: usize) {
+    for (cols, &d) in u_cols.iter().zip(&row.d) {
+        if d != 0.0
+            && let Some(&u) = cols.get(offset)
+        {
+            e.add_term(u, d);
+        }
+    }
+    if row.g != 0.0 {
+        e.add_constant(row.g);
     }
 }
 
@@ -175,13 +168,18 @@ pub(crate) enum SignalPlan {
         history: Vec<f64>,
         columns: Vec<VarId>,
     },
-    /// Measured up to `k` (inclusive), predicted for `k + 1 ..= k + Np`.
+    /// Measured before `k` (and at `k` unless `current` is given), predicted for
+    /// `k + 1 ..= k + Np`.
     Predicted {
         history: Vec<f64>,
+        current: Option<LinExpr>,
         predicted: Vec<LinExpr>,
     },
-    /// Known at every sample (a constant forecast).
-    Forecast(f64),
+    /// Realised before `k`, forecast for `k .. k + Np - 1`, then beyond the horizon.
+    Forecast {
+        history: Vec<f64>,
+        forecast: Vec<f64>,
+    },
     /// Pseudo-signal: a column after `k`, another (or a constant) up to `k`.
     Split {
         past: SampleValue,
@@ -214,7 +212,12 @@ impl TrajectorySource for StepSource {
                 .map_or(SampleValue::Missing, |&v| SampleValue::Known(v))
         };
         match plan {
-            SignalPlan::Forecast(v) => SampleValue::Known(*v),
+            SignalPlan::Forecast { history, forecast } => match j.checked_sub(self.k) {
+                None => known(history, j),
+                Some(i) => forecast
+                    .get(i as usize)
+                    .map_or(SampleValue::BeyondHorizon, |&v| SampleValue::Known(v)),
+            },
             SignalPlan::Decision { history, columns } => match j.checked_sub(self.k) {
                 None => known(history, j),
                 Some(i) => columns
@@ -223,9 +226,14 @@ impl TrajectorySource for StepSource {
                         SampleValue::Affine(LinExpr::term(c, 1.0))
                     }),
             },
-            SignalPlan::Predicted { history, predicted } => match j.checked_sub(self.k) {
-                None | Some(0) => known(history, j),
-                Some(i) => predicted
+            SignalPlan::Predicted {
+                history,
+                current,
+                predicted,
+            } => match (j.checked_sub(self.k), current) {
+                (None, _) | (Some(0), None) => known(history, j),
+                (Some(0), Some(e)) => SampleValue::Affine(e.clone()),
+                (Some(i), _) => predicted
                     .get(i as usize - 1)
                     .map_or(SampleValue::BeyondHorizon, |e| {
                         SampleValue::Affine(e.clone())
@@ -256,7 +264,7 @@ pub(crate) fn tightening(constant: f64, per_step: f64, depth: u32) -> f64 {
     constant + per_step * f64::from(depth)
 }
 
-/// Adds the input columns `u_k .. u_{k+Np-1}` to `model`.
+/// Adds the input columns `u_k .. u_{k+Np-1}` of one input to `model`.
 pub(crate) fn add_input_columns(
     model: &mut MilpModel,
     name: &str,
@@ -286,28 +294,49 @@ pub(crate) fn add_input_columns(
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::DMatrix;
+
     use super::*;
+    use crate::model::{Matrices, ModelSignals, Quantity};
 
     /// y = x for the scalar system x+ = 0.5 x + u + 0.1 w + 0.2: the dense expressions equal
     /// simulation.
     #[test]
     fn dense_equals_simulation() {
-        let model = LinearModel {
-            a: DMatrix::from_element(1, 1, 0.5),
-            b_u: DVector::from_element(1, 1.0),
-            b_d: DVector::from_element(1, 0.1),
-            offset: DVector::from_element(1, 0.2),
+        let q = |n: &str| vec![Quantity::new(n, "")];
+        let model = LinearModel::new(
+            1.0,
+            ModelSignals {
+                inputs: q("u"),
+                states: q("x"),
+                outputs: q("y"),
+                disturbances: q("w"),
+            },
+            Matrices {
+                a: DMatrix::from_element(1, 1, 0.5),
+                b: DMatrix::from_element(1, 1, 1.0),
+                e: DMatrix::from_element(1, 1, 0.1),
+                f: DVector::from_element(1, 0.2),
+                c: DMatrix::from_element(1, 1, 1.0),
+                d: DMatrix::zeros(1, 1),
+                g: DVector::zeros(1),
+            },
+        )
+        .unwrap();
+        let row = PredictorRow {
+            c: DVector::from_element(1, 1.0),
+            d: vec![0.0],
+            g: 0.0,
         };
-        let dp = DensePredictor::new(&model, &[(SignalId(0), DVector::from_element(1, 1.0))], 4)
-            .unwrap();
+        let dp = DensePredictor::new(&model, &[0], &[row], 4);
         let mut m = MilpModel::new();
         let cols = add_input_columns(&mut m, "u", SignalId(1), 0, 4, (0.0, 1.0), Span::default());
         let z0 = DVector::from_element(1, 2.0);
-        let w = [3.0; 4];
-        let exprs = dp.expressions(&z0, &cols, &w);
+        let w = vec![vec![3.0; 4]];
+        let exprs = dp.expressions(&z0, &[cols], &w);
         let us = [1.0, 0.0, 0.5, 0.25];
         let mut x = 2.0;
-        for (i, e) in exprs[0].1.iter().enumerate() {
+        for (i, e) in exprs[0].iter().enumerate() {
             x = 0.5 * x + us[i] + 0.3 + 0.2;
             assert!((e.eval(&us).unwrap() - x).abs() < 1e-12);
         }

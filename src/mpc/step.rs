@@ -4,24 +4,86 @@
 //! [`solve_plan`] runs the cut rounds. Infeasibility is an outcome ([`PlanOutcome`]), not an
 //! error; errors are solver failures.
 
+use std::collections::BTreeMap;
+
+use crate::hir::{Role, Spec};
 use crate::milp::{
     self, LinExpr, MilpModel, MiqpOptions, Origin, SolveOptions, SolveStatus, Square, VarId,
     VarKind,
 };
 
-use super::config::{CostKind, SolverBackend};
-use std::collections::BTreeMap;
-
+use super::binding::Binding;
 use super::cost::{self, seed_points, tangent};
 use super::error::MpcError;
+use super::settings::{CostKind, MpcSettings, SolverBackend};
 
 /// Which pool a square term draws its tangents from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub(crate) enum TermKind {
-    /// `Q (y_{i+1} - ref)^2`.
-    Output,
-    /// `R u_i^2`.
-    Input,
+    /// `Q (y_{i+1} - ref)^2` of cost entry `.0`.
+    Output(usize),
+    /// `R u_i^2` of cost entry `.0`.
+    Input(usize),
+}
+
+/// The cost of a controller, resolved against its binding: which predicted signal or input
+/// each term is on.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct CostSpec {
+    kind: CostKind,
+    /// `(predicted binding index, weight, reference)`.
+    outputs: Vec<(usize, f64, f64)>,
+    /// `(input index, weight)`.
+    inputs: Vec<(usize, f64)>,
+}
+
+impl CostSpec {
+    /// Resolves the settings' cost against `binding`.
+    pub(crate) fn new(
+        spec: &Spec,
+        binding: &Binding,
+        settings: &MpcSettings,
+    ) -> Result<Self, MpcError> {
+        let c = &settings.cost;
+        let outputs = c
+            .outputs
+            .iter()
+            .map(|o| {
+                binding
+                    .predicted
+                    .iter()
+                    .position(|p| spec.signal(p.signal).name == o.signal)
+                    .map(|i| (i, o.weight, o.reference))
+                    .ok_or_else(|| MpcError::CostSignal {
+                        name: o.signal.clone(),
+                        what: "an output or state",
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let inputs = c
+            .inputs
+            .iter()
+            .map(|u| {
+                binding
+                    .inputs
+                    .iter()
+                    .position(|b| {
+                        let s = spec.signal(b.signal);
+                        s.name == u.input && s.role == Role::Input
+                    })
+                    .map(|i| (i, u.weight))
+                    .ok_or_else(|| MpcError::CostSignal {
+                        name: u.input.clone(),
+                        what: "an input",
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(CostSpec {
+            kind: c.kind,
+            outputs,
+            inputs,
+        })
+    }
 }
 
 /// One weighted term `w f(e)` of the cost, with `f` the square (exact) or the absolute
@@ -43,38 +105,29 @@ pub(crate) struct Cost {
     terms: Vec<CostTerm>,
 }
 
-/// Tangent points carried from step to step: the last plan's value of every cost term, by the
-/// absolute sample the term is about. The next step's optimum is usually close to the shifted
-/// plan, so a tangent there makes the first round nearly exact.
+/// Tangent points carried from step to step: the last plan's value of every cost term, by
+/// term and absolute sample. The next step's optimum is usually close to the shifted plan, so
+/// a tangent there makes the first round nearly exact.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct WarmPoints {
-    output: BTreeMap<u32, f64>,
-    input: BTreeMap<u32, f64>,
+    points: BTreeMap<(TermKind, u32), f64>,
 }
 
 impl WarmPoints {
-    fn map(&self, kind: TermKind) -> &BTreeMap<u32, f64> {
-        match kind {
-            TermKind::Output => &self.output,
-            TermKind::Input => &self.input,
-        }
-    }
-
-    /// The point for a term: its own sample's, else the latest earlier sample's (the newest
-    /// sample of a horizon has no previous plan).
+    /// The point for a term: its own sample's, else the latest earlier sample's of the same
+    /// term (the newest sample of a horizon has no previous plan).
     fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
-        self.map(kind).range(..=sample).next_back().map(|(_, &v)| v)
+        self.points
+            .range((kind, 0)..=(kind, sample))
+            .next_back()
+            .map(|(_, &v)| v)
     }
 
     fn record(&mut self, cost: &Cost, values: &[f64]) {
-        self.output.clear();
-        self.input.clear();
+        self.points.clear();
         for t in &cost.terms {
             if let Some(e) = t.expr.eval(values) {
-                match t.kind {
-                    TermKind::Output => self.output.insert(t.sample, e),
-                    TermKind::Input => self.input.insert(t.sample, e),
-                };
+                self.points.insert((t.kind, t.sample), e);
             }
         }
     }
@@ -104,8 +157,8 @@ fn add_cut(model: &mut MilpModel, term: &CostTerm, epi: VarId, a: f64, name: &st
 
 fn tag(kind: TermKind) -> &'static str {
     match kind {
-        TermKind::Output => "y",
-        TermKind::Input => "u",
+        TermKind::Output(_) => "y",
+        TermKind::Input(_) => "u",
     }
 }
 
@@ -122,38 +175,48 @@ fn add_epigraph_column(model: &mut MilpModel, term: &CostTerm, i: usize, top: f6
     epi
 }
 
-/// The cost `sum_i q (y_i - reference)^2 + r u_i^2` (or the l1 form) over the predicted
-/// outputs `outputs` (offsets 1..=Np) and inputs `inputs` (offsets 0..Np-1). The l1 form is
-/// added to `model` at once (epigraph columns and rows); the exact form stays a list of
-/// squares until [`solve_plan`] decides how to solve it.
+/// The cost of `spec` over the predicted signals `signals` (per predicted binding: the
+/// expressions at offsets 1..=Np) and the input columns `inputs` (per input: offsets
+/// 0..Np-1). The l1 form is added to `model` at once (epigraph columns and rows); the exact
+/// form stays a list of squares until [`solve_plan`] decides how to solve it.
 pub(crate) fn add_cost(
     model: &mut MilpModel,
-    (kind, weights, reference): (CostKind, (f64, f64), f64),
-    outputs: &[LinExpr],
-    inputs: &[VarId],
+    spec: &CostSpec,
+    signals: &[(Option<LinExpr>, Vec<LinExpr>)],
+    inputs: &[Vec<VarId>],
     k: u32,
 ) -> Cost {
-    let (q, r) = weights;
+    let kind = spec.kind;
     let mut terms = Vec::new();
-    for (y, sample) in outputs.iter().zip(k + 1..) {
-        let mut expr = y.clone();
-        expr.add_constant(-reference);
-        terms.push(CostTerm {
-            kind: TermKind::Output,
-            sample,
-            weight: q,
-            expr,
-            epi: None,
-        });
+    for (entry, &(index, q, reference)) in spec.outputs.iter().enumerate() {
+        let Some((_, outputs)) = signals.get(index) else {
+            continue;
+        };
+        for (y, sample) in outputs.iter().zip(k + 1..) {
+            let mut expr = y.clone();
+            expr.add_constant(-reference);
+            terms.push(CostTerm {
+                kind: TermKind::Output(entry),
+                sample,
+                weight: q,
+                expr,
+                epi: None,
+            });
+        }
     }
-    for (&u, sample) in inputs.iter().zip(k..) {
-        terms.push(CostTerm {
-            kind: TermKind::Input,
-            sample,
-            weight: r,
-            expr: LinExpr::term(u, 1.0),
-            epi: None,
-        });
+    for (entry, &(index, r)) in spec.inputs.iter().enumerate() {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        for (&u, sample) in cols.iter().zip(k..) {
+            terms.push(CostTerm {
+                kind: TermKind::Input(entry),
+                sample,
+                weight: r,
+                expr: LinExpr::term(u, 1.0),
+                epi: None,
+            });
+        }
     }
     terms.retain(|t| t.weight != 0.0);
     if kind == CostKind::L1 {
@@ -276,7 +339,7 @@ pub(crate) fn solve_plan(
     mut cost: Cost,
     settings: &PlanSettings<'_>,
     warm: &mut WarmPoints,
-    step: usize,
+    step: u32,
 ) -> Result<PlanOutcome, MpcError> {
     let (decided, solves) = branch_and_bound(model, &cost.squares(), settings, step)?;
     match decided {
@@ -314,7 +377,7 @@ pub(crate) fn branch_and_bound(
     model: &MilpModel,
     squares: &[Square],
     settings: &PlanSettings<'_>,
-    step: usize,
+    step: u32,
 ) -> Result<(Decided, usize), MpcError> {
     if settings.backend != SolverBackend::BranchAndBound {
         return Ok((Decided::Undecided, 0));
@@ -324,10 +387,8 @@ pub(crate) fn branch_and_bound(
         time_limit_s: settings.highs.time_limit_s,
         ..MiqpOptions::default()
     };
-    let sol = milp::solve_miqp(model, squares, &opts).map_err(|e| MpcError::Solver {
-        step,
-        message: e.to_string(),
-    })?;
+    let sol = milp::solve_miqp(model, squares, &opts)
+        .map_err(|source| MpcError::Solver { step, source })?;
     let decided = match (sol.status, sol.values) {
         (SolveStatus::Optimal, Some(values)) => Decided::Optimal(values),
         (SolveStatus::Infeasible, _) => Decided::Infeasible,
@@ -342,17 +403,15 @@ fn outer_approximation(
     cost: &Cost,
     settings: &PlanSettings<'_>,
     warm: &mut WarmPoints,
-    step: usize,
+    step: u32,
     solves: usize,
 ) -> Result<PlanOutcome, MpcError> {
     let tolerance = settings.tolerance;
     let mut last_gap = f64::INFINITY;
     for round in 1..=cost::MAX_ROUNDS {
         let solves = solves + round;
-        let sol = milp::solve(model, settings.highs).map_err(|e| MpcError::Solver {
-            step,
-            message: e.to_string(),
-        })?;
+        let sol = milp::solve(model, settings.highs)
+            .map_err(|source| MpcError::Solver { step, source })?;
         match sol.status {
             SolveStatus::Optimal => {}
             SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded => {
@@ -360,10 +419,7 @@ fn outer_approximation(
             }
             s if s.is_limit() => return Ok(PlanOutcome::Limit { solves }),
             s => {
-                return Err(MpcError::Solver {
-                    step,
-                    message: format!("unexpected solver status {s:?}"),
-                });
+                return Err(MpcError::SolverStatus { step, status: s });
             }
         }
         let (Some(values), Some(lower)) = (sol.values, sol.objective) else {
@@ -560,13 +616,12 @@ mod tests {
                 }
             }
             let mut warm = WarmPoints::default();
-            let cost = add_cost(
-                &mut model,
-                (CostKind::Exact, (self.q, self.r), self.reference),
-                &ys,
-                &u,
-                0,
-            );
+            let spec = CostSpec {
+                kind: CostKind::Exact,
+                outputs: vec![(0, self.q, self.reference)],
+                inputs: vec![(0, self.r)],
+            };
+            let cost = add_cost(&mut model, &spec, &[(None, ys)], &[u], 0);
             let highs = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),

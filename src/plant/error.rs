@@ -262,3 +262,14 @@ impl std::fmt::Display for IntegratorFailure {
         })
     }
 }
+
+impl PlantError {
+    /// Whether the plant could not be found or read (exit code 2): a name that is neither a
+    /// preset nor an existing file, or a file that cannot be read.
+    pub fn is_io(&self) -> bool {
+        matches!(
+            self,
+            PlantError::Io { .. } | PlantError::UnknownPreset { .. }
+        )
+    }
+}

@@ -58,7 +58,8 @@ use literal::Lit;
 /// reserve memory for pairs it never visits.
 const MAX_PRESIZE: usize = 1 << 14;
 
-/// Encodes every requirement of `program`, evaluated at sample 0, over `source` into `model`.
+/// Encodes every requirement of `program`, evaluated at sample `opts.root_sample` (0 by
+/// default), over `source` into `model`.
 pub fn encode(
     program: &Program,
     source: &dyn TrajectorySource,
@@ -146,7 +147,7 @@ impl Encoder<'_> {
         if let Encoding::Robust(goal) = self.opts.encoding {
             let mut hi = f64::INFINITY;
             for root in &program.requirements {
-                let h = match self.fold(Item::At(root.node, 0))? {
+                let h = match self.fold(Item::At(root.node, self.opts.root_sample))? {
                     // A false root gets its infeasible row; it must not make the bound `-inf`.
                     Fold::Const(c) if c == f64::NEG_INFINITY => continue,
                     Fold::Const(c) => c,
@@ -172,7 +173,7 @@ impl Encoder<'_> {
             self.requirement = index;
             let (rows0, vars0) = (self.model.num_rows(), self.model.num_vars());
             let bins0 = self.model.num_integer_vars();
-            self.imply(&Lit::one(), Item::At(root.node, 0))?;
+            self.imply(&Lit::one(), Item::At(root.node, self.opts.root_sample))?;
             let binaries = self.model.num_integer_vars() - bins0;
             let nonzeros = self
                 .model

@@ -3,26 +3,33 @@
 
 use std::collections::HashSet;
 
-use crate::hir::SignalId;
+use nalgebra::DVector;
+
 use crate::ir::{self, NodeKind, Program};
 use crate::milp::{self, LinExpr};
 
-use super::{Controller, Infeasibility, SOFTEN_SLACK_TOL, Softened, StepModel};
+use super::{Mpc, SOFTEN_SLACK_TOL, SoftPlan, Softened, StepModel};
+use crate::mpc::decision::{Infeasibility, Measurement};
 use crate::mpc::error::MpcError;
 use crate::mpc::step::PlanOutcome;
 
-impl Controller<'_> {
+impl Mpc {
     /// The softened problem of step `k`: minimise the largest violation of the output
     /// predicates on predicted samples (phase 1), then, if `plan` is set, the cost with that
     /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
-    pub(super) fn soften(&mut self, k: u32, plan: bool) -> Result<(Softened, usize), MpcError> {
-        let exp = self.exp;
+    pub(super) fn soften(
+        &mut self,
+        k: u32,
+        z0: &DVector<f64>,
+        m: &Measurement,
+        plan: bool,
+    ) -> Result<(Softened, usize), MpcError> {
         let StepModel {
             mut model,
             u_cols,
-            outputs,
+            signals,
             slack,
-        } = self.build(k, &exp.soft_program, exp.soft_pseudo)?;
+        } = self.build(k, z0, m, &self.soft_program, self.soft_pseudo)?;
         let unknown = Softened {
             plan: None,
             explanation: Infeasibility::unknown(),
@@ -36,7 +43,7 @@ impl Controller<'_> {
         else {
             return Ok((unknown, phase1_solves));
         };
-        let explanation = self.explain(k, &values, &outputs, v);
+        let explanation = self.explain(k, &values, &signals, v);
         if !plan {
             return Ok((
                 Softened {
@@ -49,13 +56,17 @@ impl Controller<'_> {
         let hi = model.var(future).map_or(v, |var| var.hi);
         model.set_bounds(future, 0.0, (v + SOFTEN_SLACK_TOL).min(hi).max(v));
         model.set_objective(milp::Sense::Minimize, LinExpr::new());
-        let outcome = self.plan(&mut model, &outputs, &u_cols, k)?;
+        let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
         Ok(match outcome {
             PlanOutcome::Solved(p) => {
                 let solves = p.solves + phase1_solves;
                 (
                     Softened {
-                        plan: Some((p, u_cols)),
+                        plan: Some(SoftPlan {
+                            plan: p,
+                            u_cols,
+                            signals,
+                        }),
                         explanation,
                     },
                     solves,
@@ -72,49 +83,51 @@ impl Controller<'_> {
     }
 
     /// Which requirement and sample the best softened plan misses: the first predicted
-    /// sample, among those where a requirement needs one of its output predicates, at which
-    /// the plan leaves that predicate (tightened by the margin at that depth) below its threshold.
+    /// sample, among those where a requirement needs one of its predicates on a single
+    /// predicted signal, at which the plan leaves that predicate (tightened by the margin at
+    /// that depth) below its threshold.
     fn explain(
         &self,
         k: u32,
         values: &[f64],
-        outputs: &[LinExpr],
+        signals: &[(Option<LinExpr>, Vec<LinExpr>)],
         violation: f64,
     ) -> Infeasibility {
-        let exp = self.exp;
-        let Some(output) = exp
-            .binding
-            .predicted
+        let predicted: Vec<Vec<f64>> = signals
             .iter()
-            .find(|p| p.is_output)
-            .map(|p| p.signal)
-        else {
-            return Infeasibility::unknown();
-        };
-        let predicted: Vec<f64> = outputs
-            .iter()
-            .map(|e| e.eval(values).unwrap_or(f64::NAN))
+            .map(|(_, exprs)| {
+                exprs
+                    .iter()
+                    .map(|e| e.eval(values).unwrap_or(f64::NAN))
+                    .collect()
+            })
             .collect();
+        let end = self.end.unwrap_or(k + self.horizon_samples());
         // A miss smaller than half the violation is rounding, not the reason.
         let threshold = -SOFTEN_SLACK_TOL.max(0.5 * violation);
         let mut first: Option<(u32, Vec<String>)> = None;
-        for root in &exp.program.requirements {
-            for (node, lo, hi) in preds_under(&exp.program, root.node, exp.end) {
-                let Some(NodeKind::Pred(p)) = exp.program.node(node).map(|n| &n.kind) else {
+        for root in &self.program.requirements {
+            let (lo0, hi0) = if self.end.is_some() { (0, 0) } else { (k, k) };
+            for (node, lo, hi) in preds_under(&self.program, root.node, (lo0, hi0), end) {
+                let Some(NodeKind::Pred(p)) = self.program.node(node).map(|n| &n.kind) else {
                     continue;
                 };
-                let Some(coef) = p.terms.iter().find(|(s, _)| *s == output).map(|(_, c)| *c) else {
+                let mut declared = p.terms.iter().filter(|(s, _)| !self.program.is_pseudo(*s));
+                let (Some(&(signal, coef)), None) = (declared.next(), declared.next()) else {
                     continue;
                 };
-                if p.terms
+                let Some(series) = self
+                    .binding
+                    .predicted
                     .iter()
-                    .any(|(s, _)| *s != output && !is_pseudo(&exp.program, *s))
-                {
+                    .position(|b| b.signal == signal)
+                    .and_then(|i| predicted.get(i))
+                else {
                     continue;
-                }
-                let miss = predicted.iter().zip(k + 1..).find(|(y, sample)| {
+                };
+                let miss = series.iter().zip(k + 1..).find(|(y, sample)| {
                     (lo..=hi).contains(sample)
-                        && coef * **y + p.constant - exp.tightening_at(sample - k) < threshold
+                        && coef * **y + p.constant - self.tightening_at(sample - k) < threshold
                 });
                 let Some((_, sample)) = miss else { continue };
                 match &mut first {
@@ -136,18 +149,17 @@ impl Controller<'_> {
     }
 }
 
-fn is_pseudo(program: &Program, s: SignalId) -> bool {
-    program
-        .signal(s)
-        .is_some_and(|sig| sig.name.starts_with("__"))
-}
-
-/// The predicate nodes reachable from `root` (evaluated at sample 0), each with a range of
-/// absolute samples that covers every sample where the root may need it (windows shifted
+/// The predicate nodes reachable from `root` (evaluated at samples `at`), each with a range
+/// of absolute samples that covers every sample where the root may need it (windows shifted
 /// forwards for future operators, backwards for past ones, clamped to `0 ..= end`).
-fn preds_under(program: &Program, root: ir::NodeId, end: u32) -> Vec<(ir::NodeId, u32, u32)> {
+fn preds_under(
+    program: &Program,
+    root: ir::NodeId,
+    at: (u32, u32),
+    end: u32,
+) -> Vec<(ir::NodeId, u32, u32)> {
     let mut out = Vec::new();
-    let mut stack = vec![(root, 0u32, 0u32)];
+    let mut stack = vec![(root, at.0, at.1)];
     let mut seen = HashSet::new();
     while let Some((id, lo, hi)) = stack.pop() {
         if !seen.insert((id, lo, hi)) {

@@ -5,7 +5,7 @@
 use crate::hir::{Role, SignalId, Spec};
 use crate::monitor::{self, Trace};
 
-use super::error::MpcError;
+use super::error::ExperimentError;
 use super::report::SpecVerdict;
 use super::trace::ClosedLoopTrace;
 
@@ -16,7 +16,7 @@ pub fn monitor_trace(
     spec: &Spec,
     trace: &ClosedLoopTrace,
     output_of: &dyn Fn(&[f64]) -> f64,
-) -> Result<Trace, MpcError> {
+) -> Result<Trace, ExperimentError> {
     let last_applied = trace
         .steps
         .iter()
@@ -50,9 +50,7 @@ pub fn monitor_trace(
         };
         columns.push((id, values));
     }
-    Trace::new(columns).map_err(|e| MpcError::Verify {
-        message: e.to_string(),
-    })
+    Trace::new(columns).map_err(|source| ExperimentError::Verify { source })
 }
 
 /// Evaluates every requirement of `spec` on the plant trace at sample 0.
@@ -60,11 +58,10 @@ pub fn verify(
     spec: &Spec,
     trace: &ClosedLoopTrace,
     output_of: &dyn Fn(&[f64]) -> f64,
-) -> Result<Vec<SpecVerdict>, MpcError> {
+) -> Result<Vec<SpecVerdict>, ExperimentError> {
     let t = monitor_trace(spec, trace, output_of)?;
-    let verdicts = monitor::evaluate(spec, &t).map_err(|e| MpcError::Verify {
-        message: e.to_string(),
-    })?;
+    let verdicts =
+        monitor::evaluate(spec, &t).map_err(|source| ExperimentError::Verify { source })?;
     Ok(verdicts
         .into_iter()
         .map(|v| SpecVerdict {

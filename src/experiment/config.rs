@@ -1,4 +1,5 @@
-//! Experiment configuration: TOML text → [`ExperimentConfig`] (defaults are the paper's).
+//! Experiment configuration: TOML text → [`ExperimentConfig`] (defaults are the paper's) →
+//! the core's [`MpcSettings`].
 //!
 //! Every field has a default, so an empty file (or no file at all) is the paper's setup of
 //! Section 4.2: h = 60 s, Np = 10, Q = 1, R = 10, end = 1200 s, x0 = 15 degC in every component,
@@ -9,7 +10,15 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::error::MpcError;
+use super::error::ExperimentError;
+use crate::hir::{Role, Spec};
+use crate::model::SyntaxError;
+pub use crate::mpc::settings::{
+    CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
+};
+use crate::mpc::settings::{
+    CostSettings, InputCost, InputLimit, MpcSettings, OutputCost, Tolerance,
+};
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
 pub const PAPER_REFERENCE: f64 = 40.0;
@@ -19,7 +28,7 @@ pub const PAPER_REFERENCE: f64 = 40.0;
 #[serde(default, deny_unknown_fields)]
 pub struct ExperimentConfig {
     /// Receding-horizon controller settings.
-    pub mpc: MpcSettings,
+    pub mpc: ControllerConfig,
     /// The simulated plant and its initial condition.
     pub plant: PlantSettings,
     /// Where the linear predictor comes from.
@@ -28,10 +37,11 @@ pub struct ExperimentConfig {
     pub solver: SolverSettings,
 }
 
-/// Receding-horizon controller settings.
+/// Receding-horizon controller settings of an experiment (the `[mpc]` table); the core's
+/// [`MpcSettings`] come from them ([`ExperimentConfig::mpc_settings`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct MpcSettings {
+pub struct ControllerConfig {
     /// Prediction horizon `Np`, in samples.
     pub horizon: usize,
     /// Final time of the closed loop, seconds (the spec's `end`).
@@ -89,54 +99,6 @@ pub struct PredictorSettings {
     pub seed: u64,
 }
 
-/// MILP solver settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SolverSettings {
-    /// Wall-clock limit of one MILP solve, seconds.
-    pub time_limit_s: f64,
-    /// Relative MIP gap at which HiGHS may stop.
-    pub mip_gap: f64,
-    /// What solves the step problems.
-    pub backend: SolverBackend,
-}
-
-/// What solves a step's problem (the spec's MILP plus the cost). Both give the same optimum
-/// (the exact cost to `mpc.exact_tolerance`); they differ in speed (`docs/experiments.md`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum SolverBackend {
-    /// Branch and bound over the binaries with convex relaxations solved by Clarabel (QPs for
-    /// the exact cost, which keeps its squares; LPs for l1 and the softened phase 1). Falls
-    /// back to HiGHS if the search hits its node limit or a relaxation fails.
-    #[default]
-    BranchAndBound,
-    /// HiGHS MILPs; the exact cost by outer approximation (tangent cuts of the squares added
-    /// until the epigraph matches).
-    Highs,
-}
-
-/// The cost function of the MPC.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum CostKind {
-    /// The paper's `sum Q (y_{i+1} - ref)^2 + R u_i^2`, exact to `exact_tolerance` (HiGHS
-    /// has no MIQP: see `solver.backend`).
-    Exact,
-    /// `sum Q |y_{i+1} - ref| + R |u_i|`: one LP-representable MILP, no cut rounds.
-    L1,
-}
-
-/// What the controller does when a step's MILP is infeasible.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum InfeasibilityPolicy {
-    /// End the run and report the step, the spec and the sample.
-    Stop,
-    /// Minimise the largest violation of the output predicates, then the cost, and go on.
-    Soften,
-}
-
 /// An initial plant state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -149,11 +111,11 @@ pub enum InitialState {
 
 impl InitialState {
     /// The state vector for a plant with `n` components.
-    pub fn resolve(&self, n: usize) -> Result<Vec<f64>, MpcError> {
+    pub fn resolve(&self, n: usize) -> Result<Vec<f64>, ExperimentError> {
         match self {
             InitialState::Uniform(v) => Ok(vec![*v; n]),
             InitialState::PerComponent(v) if v.len() == n => Ok(v.clone()),
-            InitialState::PerComponent(v) => Err(MpcError::InitialStateLength {
+            InitialState::PerComponent(v) => Err(ExperimentError::InitialStateLength {
                 expected: n,
                 found: v.len(),
             }),
@@ -161,9 +123,9 @@ impl InitialState {
     }
 }
 
-impl Default for MpcSettings {
+impl Default for ControllerConfig {
     fn default() -> Self {
-        MpcSettings {
+        ControllerConfig {
             horizon: 10,
             end_s: 1200.0,
             q: 1.0,
@@ -179,10 +141,6 @@ impl Default for MpcSettings {
         }
     }
 }
-
-/// Default relative tolerance of the exact cost: far below anything that could change the
-/// applied input (J is about 10^4 here, so this is about 10^-2 in absolute terms).
-pub const DEFAULT_EXACT_TOLERANCE: f64 = 1e-6;
 
 impl Default for PlantSettings {
     fn default() -> Self {
@@ -204,34 +162,72 @@ impl Default for PredictorSettings {
     }
 }
 
-impl Default for SolverSettings {
-    fn default() -> Self {
-        SolverSettings {
-            time_limit_s: 10.0,
-            mip_gap: 1e-9,
-            backend: SolverBackend::default(),
-        }
-    }
-}
-
 impl ExperimentConfig {
     /// Parses TOML text; missing keys keep the paper's defaults, unknown keys are errors.
-    pub fn from_toml(text: &str) -> Result<Self, MpcError> {
-        let config: ExperimentConfig = toml::from_str(text).map_err(|e| MpcError::ConfigParse {
-            message: e.message().to_owned(),
-            span: e.span(),
-        })?;
+    pub fn from_toml(text: &str) -> Result<Self, ExperimentError> {
+        Self::parse(text, "<text>")
+    }
+
+    fn parse(text: &str, origin: &str) -> Result<Self, ExperimentError> {
+        let config: ExperimentConfig =
+            toml::from_str(text).map_err(|e| ExperimentError::ConfigParse {
+                path: origin.to_owned(),
+                error: SyntaxError::toml(origin, text, e),
+            })?;
         config.validate()?;
         Ok(config)
     }
 
     /// Reads and parses a TOML file.
-    pub fn load(path: &Path) -> Result<Self, MpcError> {
-        let text = std::fs::read_to_string(path).map_err(|e| MpcError::Io {
+    pub fn load(path: &Path) -> Result<Self, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Io {
             path: path.display().to_string(),
-            message: e.to_string(),
+            source,
         })?;
-        Self::from_toml(&text)
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// The controller settings for `spec`: the paper's cost `Q (y - reference)^2 + R u^2` on
+    /// the spec's first output and every input, the input bounds on every input, the end
+    /// time, the policy, margins and solver.
+    pub fn mpc_settings(&self, spec: &Spec) -> MpcSettings {
+        let m = &self.mpc;
+        let first_output = spec.signals.iter().find(|s| s.role == Role::Output);
+        let inputs = spec.signals.iter().filter(|s| s.role == Role::Input);
+        MpcSettings {
+            horizon: m.horizon,
+            end_s: Some(m.end_s),
+            cost: CostSettings {
+                kind: m.cost,
+                exact_tolerance: Tolerance(m.exact_tolerance),
+                outputs: first_output
+                    .map(|s| OutputCost {
+                        signal: s.name.clone(),
+                        weight: m.q,
+                        reference: m.reference,
+                    })
+                    .into_iter()
+                    .collect(),
+                inputs: inputs
+                    .clone()
+                    .map(|s| InputCost {
+                        input: s.name.clone(),
+                        weight: m.r,
+                    })
+                    .collect(),
+            },
+            policy: m.policy,
+            margin: m.margin,
+            margin_growth: m.margin_growth,
+            input_limits: inputs
+                .map(|s| InputLimit {
+                    input: s.name.clone(),
+                    lo: m.u_min,
+                    hi: m.u_max,
+                })
+                .collect(),
+            solver: self.solver.clone(),
+        }
     }
 
     /// The configuration as TOML text (for `summary.json` and `--print-config`).
@@ -240,10 +236,11 @@ impl ExperimentConfig {
     }
 
     /// Checks the values that TOML types cannot: positivity, finite bounds, ordering.
-    pub fn validate(&self) -> Result<(), MpcError> {
+    pub fn validate(&self) -> Result<(), ExperimentError> {
         let m = &self.mpc;
-        let bad =
-            |key: &'static str, why: &'static str| Err(MpcError::ConfigValue { key, reason: why });
+        let bad = |key: &'static str, why: &'static str| {
+            Err(ExperimentError::ConfigValue { key, reason: why })
+        };
         if m.horizon == 0 {
             return bad("mpc.horizon", "must be at least 1");
         }

@@ -7,8 +7,9 @@ use std::path::Path;
 use serde::{Serialize, Serializer};
 
 use super::config::ExperimentConfig;
-use super::error::MpcError;
-use super::trace::{ClosedLoopTrace, Distribution, StepStatus, distribution};
+use super::error::ExperimentError;
+use super::trace::{ClosedLoopTrace, Distribution, distribution};
+use crate::mpc::StepStatus;
 
 /// Plant-side verdict of one requirement, from the monitor on the sampled plant trace.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -127,17 +128,24 @@ fn finite_or_string<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
     }
 }
 
-fn io_error(path: &Path, e: impl std::fmt::Display) -> MpcError {
-    MpcError::Io {
+fn csv_error(path: &Path, source: csv::Error) -> ExperimentError {
+    ExperimentError::Csv {
         path: path.display().to_string(),
-        message: e.to_string(),
+        source,
+    }
+}
+
+fn io_error(path: &Path, source: std::io::Error) -> ExperimentError {
+    ExperimentError::Io {
+        path: path.display().to_string(),
+        source,
     }
 }
 
 /// Writes `trace.csv`: `t, <states>, y, u, w, status, objective, build_ms, solve_ms, rows,
 /// binaries, solves, y_min_between`.
-pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), MpcError> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| io_error(path, e))?;
+pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| csv_error(path, e))?;
     let mut header: Vec<String> = vec!["t".to_owned()];
     header.extend(trace.state_names.iter().cloned());
     header.extend(
@@ -157,7 +165,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), MpcEr
         .iter()
         .map(|s| (*s).to_owned()),
     );
-    w.write_record(&header).map_err(|e| io_error(path, e))?;
+    w.write_record(&header).map_err(|e| csv_error(path, e))?;
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     for s in &trace.steps {
         let mut row: Vec<String> = vec![format!("{}", s.t_s)];
@@ -173,14 +181,17 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), MpcEr
         row.push(s.binaries.to_string());
         row.push(s.solves.to_string());
         row.push(opt(s.y_min_between));
-        w.write_record(&row).map_err(|e| io_error(path, e))?;
+        w.write_record(&row).map_err(|e| csv_error(path, e))?;
     }
     w.flush().map_err(|e| io_error(path, e))
 }
 
 /// Writes `summary.json` (pretty-printed).
-pub fn write_summary_json(path: &Path, summary: &Summary) -> Result<(), MpcError> {
-    let text = serde_json::to_string_pretty(summary).map_err(|e| io_error(path, e))?;
+pub fn write_summary_json(path: &Path, summary: &Summary) -> Result<(), ExperimentError> {
+    let text = serde_json::to_string_pretty(summary).map_err(|source| ExperimentError::Json {
+        path: path.display().to_string(),
+        source,
+    })?;
     std::fs::write(path, text + "\n").map_err(|e| io_error(path, e))
 }
 

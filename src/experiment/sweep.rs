@@ -10,16 +10,16 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::controller::{Experiment, Termination};
-use super::error::MpcError;
+use super::closed_loop::{Experiment, Termination};
+use super::error::ExperimentError;
 use super::table::SweepCell;
-use super::trace::StepStatus;
 use super::verify::verify;
+use crate::mpc::StepStatus;
 
 /// Runs one cell: the closed loop of `exp` from `x0` in every component.
-pub fn run_cell(exp: &Experiment, x0: f64, param: f64) -> Result<SweepCell, MpcError> {
+pub fn run_cell(exp: &Experiment, x0: f64, param: f64) -> Result<SweepCell, ExperimentError> {
     let started = Instant::now();
-    let outcome = exp.run(vec![x0; exp.plant().dim()])?;
+    let outcome = exp.run(&vec![x0; exp.plant().dim()])?;
     let solved: Vec<_> = outcome
         .trace
         .steps
@@ -51,7 +51,7 @@ pub fn run_sweep(
     experiments: &[(f64, Experiment)],
     x0s: &[f64],
     on_cell: &(dyn Fn() + Sync),
-) -> Result<Vec<SweepCell>, MpcError> {
+) -> Result<Vec<SweepCell>, ExperimentError> {
     let jobs: Vec<(f64, &(f64, Experiment))> = x0s
         .iter()
         .flat_map(|&x0| experiments.iter().map(move |e| (x0, e)))

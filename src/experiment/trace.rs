@@ -7,38 +7,7 @@
 
 use serde::Serialize;
 
-/// How a step's MILP ended.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum StepStatus {
-    /// Solved to optimality (within the configured tolerances).
-    Optimal,
-    /// The spec was infeasible; the softened problem was solved. `violation` is the smallest
-    /// achievable largest violation of the output predicates, in the output's unit.
-    Softened {
-        /// Largest predicate violation of the applied plan.
-        violation: f64,
-    },
-    /// The spec was infeasible and the run stopped here.
-    Infeasible,
-    /// The solver hit its time limit without a usable solution.
-    SolverLimit,
-    /// No MILP was solved: the final sample, whose input is the last plan's.
-    Planned,
-}
-
-impl StepStatus {
-    /// A short lowercase name for tables.
-    pub fn label(&self) -> &'static str {
-        match self {
-            StepStatus::Optimal => "optimal",
-            StepStatus::Softened { .. } => "softened",
-            StepStatus::Infeasible => "infeasible",
-            StepStatus::SolverLimit => "solver_limit",
-            StepStatus::Planned => "planned",
-        }
-    }
-}
+pub use crate::mpc::StepStatus;
 
 /// One sample of the closed loop.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -3,11 +3,11 @@
 
 use crate::hir::Formula;
 
-use super::controller::{Experiment, MpcOutcome, Termination};
-use super::error::MpcError;
+use super::closed_loop::{Experiment, MpcOutcome, Termination};
+use super::error::ExperimentError;
 use super::report::{Summary, TerminationReport, timing_of};
-use super::trace::StepStatus;
 use super::verify::verify;
+use crate::mpc::StepStatus;
 
 /// Summarises `outcome` of `exp`. The plant verdicts are computed only for a complete run
 /// (a run stopped early has no trace up to `end`; every verdict is then "not satisfied" with
@@ -17,7 +17,7 @@ pub fn summarize(
     outcome: &MpcOutcome,
     spec_label: &str,
     predictor_label: &str,
-) -> Result<Summary, MpcError> {
+) -> Result<Summary, ExperimentError> {
     let plant = exp.plant();
     let trace = &outcome.trace;
     let plant_verdicts = match outcome.termination {
@@ -91,7 +91,14 @@ pub fn summarize(
 /// such requirement.
 pub fn first_constrained_sample(exp: &Experiment) -> Option<usize> {
     let spec = exp.spec();
-    let output = exp.binding().predicted.iter().find(|p| p.is_output)?.signal;
+    let output = crate::hir::SignalId(
+        u32::try_from(
+            spec.signals
+                .iter()
+                .position(|s| s.role == crate::hir::Role::Output)?,
+        )
+        .ok()?,
+    );
     spec.requirements.iter().find_map(|r| {
         let Formula::Always(iv, body) = &spec.formula(r.formula).kind else {
             return None;

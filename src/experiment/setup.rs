@@ -9,7 +9,7 @@ use crate::koopman::{
 use crate::plant::Plant;
 
 use super::config::ExperimentConfig;
-use super::error::MpcError;
+use super::error::ExperimentError;
 
 /// Which predictor a run uses.
 #[derive(Clone, Debug, PartialEq)]
@@ -21,24 +21,18 @@ pub enum PredictorChoice {
 }
 
 /// The plant of the settings: a preset name or a plant file.
-pub fn load_plant(config: &ExperimentConfig) -> Result<Plant, MpcError> {
-    Plant::load(&config.plant.name).map_err(|e| MpcError::Plant {
-        step: 0,
-        message: e.to_string(),
+pub fn load_plant(config: &ExperimentConfig) -> Result<Plant, ExperimentError> {
+    Plant::load(&config.plant.name).map_err(|source| ExperimentError::PlantLoad {
+        name: config.plant.name.clone(),
+        source,
     })
-}
-
-fn predictor_error(e: impl std::fmt::Display) -> MpcError {
-    MpcError::Predictor {
-        message: e.to_string(),
-    }
 }
 
 /// The paper's Koopman predictor of `plant`: 16 observables, K samples, the config's seed.
 pub fn fit_default_koopman(
     plant: &Plant,
     config: &ExperimentConfig,
-) -> Result<Predictor, MpcError> {
+) -> Result<Predictor, ExperimentError> {
     let opts = FitOptions {
         dictionary: Dictionary::paper(),
         data: DataSource::Generate(Sampling::paper(
@@ -47,7 +41,7 @@ pub fn fit_default_koopman(
         )),
         validation: None,
     };
-    koopman::fit(plant, &opts).map_err(predictor_error)
+    Ok(koopman::fit(plant, &opts)?)
 }
 
 /// The linearized baseline: the plant's Jacobian at the equilibrium whose output is
@@ -57,15 +51,14 @@ pub fn fit_linearized(
     plant: &Plant,
     config: &ExperimentConfig,
     period_s: f64,
-) -> Result<Predictor, MpcError> {
-    koopman::fit_linearized(
+) -> Result<Predictor, ExperimentError> {
+    Ok(koopman::fit_linearized(
         plant,
         Nominal::Output(DEFAULT_OPERATING_OUTPUT),
         config.plant.w,
         period_s,
         None,
-    )
-    .map_err(predictor_error)
+    )?)
 }
 
 /// The predictor for `choice`, and a description for reports.
@@ -74,14 +67,14 @@ pub fn predictor_for(
     plant: &Plant,
     config: &ExperimentConfig,
     period_s: f64,
-) -> Result<(Predictor, String), MpcError> {
+) -> Result<(Predictor, String), ExperimentError> {
     match (choice, &config.predictor.file) {
         (PredictorChoice::Linearized, _) => Ok((
             fit_linearized(plant, config, period_s)?,
             format!("linearized model at y = {DEFAULT_OPERATING_OUTPUT} degC (L-MPC)"),
         )),
         (PredictorChoice::Configured, Some(file)) => Ok((
-            Predictor::load(std::path::Path::new(file)).map_err(predictor_error)?,
+            Predictor::load(std::path::Path::new(file))?,
             format!("predictor `{file}`"),
         )),
         (PredictorChoice::Configured, None) => Ok((

@@ -1,0 +1,156 @@
+//! The errors of the experiment harness: configuration, plant, predictor, the controller's
+//! own, verification and output files. Each keeps its cause.
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use crate::koopman::KoopmanError;
+use crate::model::SyntaxError;
+use crate::monitor::MonitorError;
+use crate::mpc::MpcError;
+use crate::plant::PlantError;
+
+/// Everything that can stop an experiment (a simulated closed loop, the sweep, a report).
+#[derive(Debug, Error, Diagnostic)]
+pub enum ExperimentError {
+    /// The controller could not be built or could not plan a step.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Mpc(#[from] MpcError),
+
+    /// The predictor could not be read or fitted.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Predictor(#[from] KoopmanError),
+
+    /// The plant (a preset name or a plant file) could not be loaded.
+    #[error("cannot load the plant `{name}`")]
+    #[diagnostic(code(stlc::experiment::plant_load))]
+    PlantLoad {
+        /// The name or path given.
+        name: String,
+        /// Why.
+        #[source]
+        #[diagnostic_source]
+        source: PlantError,
+    },
+
+    /// The plant simulator failed during the run.
+    #[error("the plant failed at step {step}")]
+    #[diagnostic(code(stlc::experiment::plant))]
+    Plant {
+        /// Closed-loop step.
+        step: usize,
+        /// The simulator's error.
+        #[source]
+        #[diagnostic_source]
+        source: PlantError,
+    },
+
+    /// A config file that is not valid TOML or has a key of the wrong type.
+    #[error("invalid experiment config `{path}`")]
+    #[diagnostic(
+        code(stlc::experiment::config_parse),
+        help("see `configs/paper.toml` for every key and its default")
+    )]
+    ConfigParse {
+        /// The file (`<text>` for text given directly).
+        path: String,
+        /// The parser's error with its position.
+        #[source]
+        #[diagnostic_source]
+        error: SyntaxError,
+    },
+
+    /// A config value outside its domain.
+    #[error("invalid value of `{key}`: {reason}")]
+    #[diagnostic(code(stlc::experiment::config_value))]
+    ConfigValue {
+        /// Dotted key.
+        key: &'static str,
+        /// What is required.
+        reason: &'static str,
+    },
+
+    /// A file could not be read or written.
+    #[error("cannot access `{path}`")]
+    #[diagnostic(code(stlc::experiment::io))]
+    Io {
+        /// The path.
+        path: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A CSV file could not be written.
+    #[error("cannot write `{path}`")]
+    #[diagnostic(code(stlc::experiment::csv))]
+    Csv {
+        /// The path.
+        path: String,
+        /// The writer's error.
+        #[source]
+        source: csv::Error,
+    },
+
+    /// A JSON report could not be serialised.
+    #[error("cannot serialise `{path}`")]
+    #[diagnostic(code(stlc::experiment::json))]
+    Json {
+        /// The path.
+        path: String,
+        /// The serialiser's error.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// `x0` has the wrong number of components.
+    #[error("the initial state has {found} components, the plant has {expected}")]
+    #[diagnostic(
+        code(stlc::experiment::initial_state),
+        help("give one value for every component, or a single value for all")
+    )]
+    InitialStateLength {
+        /// Plant state dimension.
+        expected: usize,
+        /// Given length.
+        found: usize,
+    },
+
+    /// The predictor and the plant have different states.
+    #[error("the predictor has states {predictor} but the plant has {plant}")]
+    #[diagnostic(
+        code(stlc::experiment::state_mismatch),
+        help("fit the predictor on this plant (`stlc fit --plant NAME`)")
+    )]
+    StateMismatch {
+        /// The predictor's state names.
+        predictor: String,
+        /// The plant's state names.
+        plant: String,
+    },
+
+    /// The monitor rejected the closed-loop trace.
+    #[error("cannot verify the closed loop")]
+    #[diagnostic(code(stlc::experiment::verify))]
+    Verify {
+        /// The monitor's error.
+        #[source]
+        #[diagnostic_source]
+        source: MonitorError,
+    },
+}
+
+impl ExperimentError {
+    /// Whether a file could not be read or written (exit code 2), rather than read and
+    /// rejected (exit code 1).
+    pub fn is_io(&self) -> bool {
+        match self {
+            ExperimentError::Io { .. } | ExperimentError::Csv { .. } => true,
+            ExperimentError::Predictor(e) => e.is_io(),
+            ExperimentError::PlantLoad { source, .. } => source.is_io(),
+            _ => false,
+        }
+    }
+}

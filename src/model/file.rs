@@ -1,0 +1,340 @@
+//! Model files: TOML or JSON text → [`LinearModel`] (schema `stlc.model` version 1,
+//! `docs/model.md`), with every problem named by file and key (and line and column for
+//! syntax errors).
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use serde::Deserialize;
+
+use super::error::{ModelError, SyntaxError};
+use super::{LinearModel, Matrices, ModelSignals, Quantity, sample_zoh};
+
+/// The schema name of model files.
+pub const MODEL_SCHEMA: &str = "stlc.model";
+/// The schema version read.
+pub const MODEL_VERSION: u32 = 1;
+
+/// Whether the file's matrices are a discrete-time model or a continuous-time one to sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum TimeDomain {
+    #[default]
+    Discrete,
+    Continuous,
+}
+
+/// The file form.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelFile {
+    schema: String,
+    version: u32,
+    #[serde(default)]
+    time: TimeDomain,
+    period_s: f64,
+    #[serde(default)]
+    inputs: Vec<Quantity>,
+    states: Vec<Quantity>,
+    #[serde(default)]
+    outputs: Vec<Quantity>,
+    #[serde(default)]
+    disturbances: Vec<Quantity>,
+    a: Vec<Vec<f64>>,
+    #[serde(default)]
+    b: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    e: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    f: Option<Vec<f64>>,
+    #[serde(default)]
+    c: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    d: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    g: Option<Vec<f64>>,
+}
+
+/// Reads `path` (JSON for a `.json` extension, else TOML).
+pub(super) fn load(path: &Path) -> Result<LinearModel, ModelError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        from_json(&text, &name)
+    } else {
+        from_toml(&text, &name)
+    }
+}
+
+pub(super) fn from_toml(text: &str, origin: &str) -> Result<LinearModel, ModelError> {
+    let file: ModelFile = toml::from_str(text).map_err(|e| ModelError::Syntax {
+        path: origin.to_owned(),
+        error: SyntaxError::toml(origin, text, e),
+    })?;
+    build(origin, file)
+}
+
+pub(super) fn from_json(text: &str, origin: &str) -> Result<LinearModel, ModelError> {
+    let file: ModelFile = serde_json::from_str(text).map_err(|e| ModelError::Syntax {
+        path: origin.to_owned(),
+        error: SyntaxError::json(origin, text, e),
+    })?;
+    build(origin, file)
+}
+
+fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
+    if file.schema != MODEL_SCHEMA || file.version != MODEL_VERSION {
+        return Err(ModelError::Schema {
+            path: origin.to_owned(),
+            schema: file.schema,
+            version: file.version,
+        });
+    }
+    let n = file.states.len();
+    let m = file.inputs.len();
+    let p = file.disturbances.len();
+    // Without outputs the states are the outputs.
+    let (outputs, c) = match (file.outputs.is_empty(), file.c) {
+        (true, None) => (file.states.clone(), Matrix::Given(DMatrix::identity(n, n))),
+        (_, c) => (file.outputs, Matrix::rows(c)),
+    };
+    let q = outputs.len();
+    let mat = |key: &'static str, given: Matrix, rows: usize, cols: usize| {
+        given.resolve(origin, key, rows, cols)
+    };
+    let vec = |key: &'static str, given: Option<Vec<f64>>, len: usize| match given {
+        None => Ok(DVector::zeros(len)),
+        Some(v) => {
+            check_len(origin, key, v.len(), len)?;
+            finite(
+                origin,
+                key,
+                v.iter().copied().enumerate().map(|(i, x)| ([i, 0], x)),
+                false,
+            )?;
+            Ok(DVector::from_vec(v))
+        }
+    };
+    let matrices = Matrices {
+        a: mat("a", Matrix::Required(file.a), n, n)?,
+        b: mat("b", Matrix::rows(file.b), n, m)?,
+        e: mat("e", Matrix::rows(file.e), n, p)?,
+        f: vec("f", file.f, n)?,
+        c: mat("c", c, q, n)?,
+        d: mat("d", Matrix::rows(file.d), q, m)?,
+        g: vec("g", file.g, q)?,
+    };
+    let signals = ModelSignals {
+        inputs: file.inputs,
+        states: file.states,
+        outputs,
+        disturbances: file.disturbances,
+    };
+    validate(origin, file.period_s, &signals, &matrices)?;
+    let matrices = match file.time {
+        TimeDomain::Discrete => matrices,
+        TimeDomain::Continuous => sample_zoh(origin, file.period_s, matrices)?,
+    };
+    Ok(LinearModel {
+        period_s: file.period_s,
+        signals,
+        m: matrices,
+    })
+}
+
+/// A matrix as the file gives it.
+enum Matrix {
+    /// A required key (always present after parsing).
+    Required(Vec<Vec<f64>>),
+    /// An optional key, zero when absent.
+    Optional(Option<Vec<Vec<f64>>>),
+    /// Computed, not from the file.
+    Given(DMatrix<f64>),
+}
+
+impl Matrix {
+    fn rows(v: Option<Vec<Vec<f64>>>) -> Self {
+        Matrix::Optional(v)
+    }
+
+    fn resolve(
+        self,
+        origin: &str,
+        key: &'static str,
+        rows: usize,
+        cols: usize,
+    ) -> Result<DMatrix<f64>, ModelError> {
+        let given = match self {
+            Matrix::Given(m) => return Ok(m),
+            Matrix::Optional(None) => return Ok(DMatrix::zeros(rows, cols)),
+            Matrix::Optional(Some(v)) | Matrix::Required(v) => v,
+        };
+        // A matrix with no columns may be written `[]` or as empty rows.
+        if cols == 0 && given.iter().all(Vec::is_empty) {
+            return Ok(DMatrix::zeros(rows, 0));
+        }
+        if given.len() != rows {
+            return Err(ModelError::Shape {
+                path: origin.to_owned(),
+                key: key.to_owned(),
+                expected: format!("{rows} rows"),
+                found: format!("{} rows", given.len()),
+            });
+        }
+        for (i, row) in given.iter().enumerate() {
+            if row.len() != cols {
+                return Err(ModelError::Shape {
+                    path: origin.to_owned(),
+                    key: format!("{key}[{i}]"),
+                    expected: format!("{cols} columns"),
+                    found: format!("{} columns", row.len()),
+                });
+            }
+        }
+        finite(
+            origin,
+            key,
+            given
+                .iter()
+                .enumerate()
+                .flat_map(|(i, r)| r.iter().enumerate().map(move |(j, &x)| ([i, j], x))),
+            true,
+        )?;
+        Ok(DMatrix::from_row_iterator(
+            rows,
+            cols,
+            given.into_iter().flatten(),
+        ))
+    }
+}
+
+fn check_len(origin: &str, key: &str, found: usize, expected: usize) -> Result<(), ModelError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(ModelError::Shape {
+            path: origin.to_owned(),
+            key: key.to_owned(),
+            expected: format!("{expected} entries"),
+            found: format!("{found} entries"),
+        })
+    }
+}
+
+fn finite(
+    origin: &str,
+    key: &str,
+    values: impl Iterator<Item = ([usize; 2], f64)>,
+    matrix: bool,
+) -> Result<(), ModelError> {
+    for ([i, j], v) in values {
+        if !v.is_finite() {
+            return Err(ModelError::NonFinite {
+                path: origin.to_owned(),
+                key: if matrix {
+                    format!("{key}[{i}][{j}]")
+                } else {
+                    format!("{key}[{i}]")
+                },
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Checks the shapes of `m` against `signals`, finiteness, the period and unique names.
+pub(super) fn validate(
+    origin: &str,
+    period_s: f64,
+    signals: &ModelSignals,
+    m: &Matrices,
+) -> Result<(), ModelError> {
+    if !(period_s.is_finite() && period_s > 0.0) {
+        return Err(ModelError::Period {
+            path: origin.to_owned(),
+            period_s,
+        });
+    }
+    let (n, mi, q, p) = (
+        signals.states.len(),
+        signals.inputs.len(),
+        signals.outputs.len(),
+        signals.disturbances.len(),
+    );
+    let shapes: [(&str, (usize, usize), (usize, usize)); 7] = [
+        ("a", m.a.shape(), (n, n)),
+        ("b", m.b.shape(), (n, mi)),
+        ("e", m.e.shape(), (n, p)),
+        ("f", m.f.shape(), (n, 1)),
+        ("c", m.c.shape(), (q, n)),
+        ("d", m.d.shape(), (q, mi)),
+        ("g", m.g.shape(), (q, 1)),
+    ];
+    for (key, found, expected) in shapes {
+        if found != expected {
+            return Err(ModelError::Shape {
+                path: origin.to_owned(),
+                key: key.to_owned(),
+                expected: format!("{}x{}", expected.0, expected.1),
+                found: format!("{}x{}", found.0, found.1),
+            });
+        }
+    }
+    let all = [
+        ("a", &m.a),
+        ("b", &m.b),
+        ("e", &m.e),
+        ("c", &m.c),
+        ("d", &m.d),
+    ];
+    for (key, mat) in all {
+        finite(
+            origin,
+            key,
+            mat.row_iter().enumerate().flat_map(|(i, r)| {
+                r.iter()
+                    .copied()
+                    .enumerate()
+                    .map(move |(j, x)| ([i, j], x))
+                    .collect::<Vec<_>>()
+            }),
+            true,
+        )?;
+    }
+    finite(
+        origin,
+        "f",
+        m.f.iter().copied().enumerate().map(|(i, x)| ([i, 0], x)),
+        false,
+    )?;
+    finite(
+        origin,
+        "g",
+        m.g.iter().copied().enumerate().map(|(i, x)| ([i, 0], x)),
+        false,
+    )?;
+    for (key, list) in [
+        ("inputs", &signals.inputs),
+        ("states", &signals.states),
+        ("outputs", &signals.outputs),
+        ("disturbances", &signals.disturbances),
+    ] {
+        for (i, s) in list.iter().enumerate() {
+            if list.iter().take(i).any(|t| t.name == s.name) {
+                return Err(ModelError::DuplicateName {
+                    path: origin.to_owned(),
+                    key: format!("{key}[{i}]"),
+                    name: s.name.clone(),
+                });
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,182 @@
+//! What goes into a step and what comes out: a [`Measurement`] → [`super::Mpc::plan`] → a
+//! [`Decision`] (inputs to apply, status, the predicted trajectory, solver statistics).
+
+use serde::Serialize;
+
+/// What the controller knows at a sample: the model's state and the disturbance forecast.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// The model's state (`x` of a [`crate::LinearModel`]); for a Koopman predictor the
+    /// plant state before lifting (the controller lifts it).
+    pub state: Vec<f64>,
+    /// One forecast per disturbance of the model (in the model's order), each with one value
+    /// per sample of the horizon, `k .. k + Np - 1`. A constant is `vec![w; Np]`.
+    pub forecast: Vec<Vec<f64>>,
+}
+
+impl Measurement {
+    /// A measurement whose disturbances are constant over the horizon.
+    pub fn constant(state: Vec<f64>, disturbances: &[f64], horizon: usize) -> Self {
+        Measurement {
+            state,
+            forecast: disturbances.iter().map(|&w| vec![w; horizon]).collect(),
+        }
+    }
+}
+
+/// How a step's MILP ended.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum StepStatus {
+    /// Solved to optimality (within the configured tolerances).
+    Optimal,
+    /// The spec was infeasible; the softened problem was solved. `violation` is the smallest
+    /// achievable largest violation of the output predicates, in the output's unit.
+    Softened {
+        /// Largest predicate violation of the applied plan.
+        violation: f64,
+    },
+    /// The spec was infeasible (policy `stop`, or the softened problem had no solution).
+    Infeasible,
+    /// The solver hit its time limit without a usable solution.
+    SolverLimit,
+    /// No MILP was solved: the final sample of a run, whose input is the last plan's.
+    Planned,
+}
+
+impl StepStatus {
+    /// A short lowercase name for tables.
+    pub fn label(&self) -> &'static str {
+        match self {
+            StepStatus::Optimal => "optimal",
+            StepStatus::Softened { .. } => "softened",
+            StepStatus::Infeasible => "infeasible",
+            StepStatus::SolverLimit => "solver_limit",
+            StepStatus::Planned => "planned",
+        }
+    }
+}
+
+/// What could not be met at an infeasible step, from the softened problem.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Infeasibility {
+    /// The smallest achievable largest violation of the output predicates (output unit),
+    /// `None` if even the softened problem has no solution (an input-only contradiction).
+    pub violation: Option<f64>,
+    /// Requirements with an output predicate that the best softened plan violates.
+    pub requirements: Vec<String>,
+    /// The first absolute sample where it does.
+    pub sample: Option<u32>,
+}
+
+impl Infeasibility {
+    /// Nothing known (the softened problem had no solution either).
+    pub fn unknown() -> Self {
+        Infeasibility {
+            violation: None,
+            requirements: Vec::new(),
+            sample: None,
+        }
+    }
+
+    /// One line for people.
+    pub fn describe(&self, period_s: f64) -> String {
+        match (self.violation, self.sample) {
+            (Some(v), Some(k)) => format!(
+                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.2e}",
+                if self.requirements.is_empty() {
+                    "a requirement".to_owned()
+                } else {
+                    self.requirements.join(", ")
+                },
+                f64::from(k) * period_s
+            ),
+            (Some(v), None) => format!("output predicates miss by at least {v:.2e}"),
+            (None, _) => "no input satisfies the input requirements".to_owned(),
+        }
+    }
+}
+
+/// What a step cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SolveStats {
+    /// Time spent building the MILP (lift, encode, cost), seconds.
+    pub build_s: f64,
+    /// Time spent in the solvers (every phase and cut round), seconds.
+    pub solve_s: f64,
+    /// Rows of the step's MILP.
+    pub rows: usize,
+    /// Binary columns of the MILP.
+    pub binaries: usize,
+    /// Solver calls: QP/LP relaxations (branch and bound) or MILP solves (HiGHS).
+    pub solves: usize,
+}
+
+/// The predicted values of one spec signal over the horizon.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PredictedSignal {
+    /// The spec signal's name.
+    pub name: String,
+    /// Values at samples `k ..= k + Np` (the first is the measured value, or for an output
+    /// with feedthrough the value under the planned input).
+    pub values: Vec<f64>,
+}
+
+/// The controller's decision at one sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decision {
+    /// The sample `k`.
+    pub sample: u32,
+    /// How the step's MILP ended.
+    pub status: StepStatus,
+    /// The true cost of the plan, if there is one.
+    pub objective: Option<f64>,
+    /// Why the spec could not be met, for an infeasible or softened step.
+    pub infeasibility: Option<Infeasibility>,
+    /// Solver statistics.
+    pub stats: SolveStats,
+    /// The spec's input names, in declaration order (the order of [`Decision::inputs`]).
+    pub input_names: Vec<String>,
+    /// Per input: the planned values at samples `k .. k + Np - 1` (empty without a plan).
+    pub planned_inputs: Vec<Vec<f64>>,
+    /// Every spec output and state, predicted under the plan (empty without a plan).
+    pub predicted: Vec<PredictedSignal>,
+}
+
+impl Decision {
+    /// The inputs to apply now (one per spec input, declaration order), `None` without a
+    /// plan (infeasible under `stop`, or a solver limit).
+    pub fn inputs(&self) -> Option<Vec<f64>> {
+        self.planned_at(0)
+    }
+
+    /// The planned inputs at sample `k + offset`, if planned.
+    pub fn planned_at(&self, offset: usize) -> Option<Vec<f64>> {
+        if self.planned_inputs.is_empty() {
+            return None;
+        }
+        self.planned_inputs
+            .iter()
+            .map(|p| p.get(offset).copied())
+            .collect()
+    }
+
+    /// The input named `name` to apply now.
+    pub fn input(&self, name: &str) -> Option<f64> {
+        let i = self.input_names.iter().position(|n| n == name)?;
+        self.planned_inputs.get(i)?.first().copied()
+    }
+
+    /// Whether the plan meets the spec as written (solved without softening).
+    pub fn is_feasible(&self) -> bool {
+        self.status == StepStatus::Optimal
+    }
+
+    /// The predicted values of the signal `name`.
+    pub fn prediction(&self, name: &str) -> Option<&[f64]> {
+        self.predicted
+            .iter()
+            .find(|p| p.name == name)
+            .map(|p| p.values.as_slice())
+    }
+}

@@ -1,0 +1,190 @@
+//! The controller's settings: horizon, cost, infeasibility policy, margins, end time, solver
+//! ([`MpcSettings`]). Plain data with defaults; [`crate::Mpc::new`] checks them.
+
+use serde::{Deserialize, Serialize};
+
+/// Default relative tolerance of the exact cost: far below anything that could change the
+/// applied input (J is about 10^4 on the paper's setup, so this is about 10^-2 in absolute
+/// terms).
+pub const DEFAULT_EXACT_TOLERANCE: f64 = 1e-6;
+
+/// Everything the receding-horizon controller needs besides the spec and the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MpcSettings {
+    /// Prediction horizon `Np`, in samples.
+    pub horizon: usize,
+    /// Final time of the run, seconds after sample 0: the spec's `end`. `None` for an
+    /// open-ended run, which only a spec that never mentions `end` allows
+    /// (`docs/model.md`, "Open-ended runs").
+    pub end_s: Option<f64>,
+    /// The cost.
+    pub cost: CostSettings,
+    /// What to do when a step's MILP is infeasible.
+    pub policy: InfeasibilityPolicy,
+    /// Robustness margin of output and state predicates, in their unit.
+    pub margin: f64,
+    /// Growth of the tightening per prediction step: predicates at predicted sample `k + i`
+    /// are tightened by `margin + margin_growth * i` (robust MPC's constraint tightening).
+    pub margin_growth: f64,
+    /// Extra bounds on inputs, intersected with their declared ranges. An input without a
+    /// declared range needs one here.
+    pub input_limits: Vec<InputLimit>,
+    /// The solver.
+    pub solver: SolverSettings,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings {
+            horizon: 10,
+            end_s: None,
+            cost: CostSettings::default(),
+            policy: InfeasibilityPolicy::Soften,
+            margin: 0.0,
+            margin_growth: 0.0,
+            input_limits: Vec::new(),
+            solver: SolverSettings::default(),
+        }
+    }
+}
+
+/// Bounds `lo <= input <= hi` of one input, in its declared unit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputLimit {
+    /// The input's name in the spec.
+    pub input: String,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+/// The cost `sum_i sum_o q_o (y_o(k+i+1) - r_o)^2 + sum_i sum_u r_u u(k+i)^2` (or its l1
+/// form) over the horizon.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CostSettings {
+    /// Squares solved exactly, or absolute values.
+    pub kind: CostKind,
+    /// Relative tolerance of the exact cost: the plan's true J is within this fraction (of
+    /// `max(1, J)`) of a proven lower bound.
+    pub exact_tolerance: Tolerance,
+    /// Output (or state) tracking terms.
+    pub outputs: Vec<OutputCost>,
+    /// Input effort terms.
+    pub inputs: Vec<InputCost>,
+}
+
+/// The exact cost's relative tolerance, [`DEFAULT_EXACT_TOLERANCE`] by default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance(pub f64);
+
+impl Default for Tolerance {
+    fn default() -> Self {
+        Tolerance(DEFAULT_EXACT_TOLERANCE)
+    }
+}
+
+impl CostSettings {
+    /// The quadratic cost with tracking terms `(signal, weight, reference)` and effort terms
+    /// `(input, weight)`.
+    pub fn quadratic(outputs: &[(&str, f64, f64)], inputs: &[(&str, f64)]) -> Self {
+        CostSettings {
+            kind: CostKind::Exact,
+            exact_tolerance: Tolerance::default(),
+            outputs: outputs
+                .iter()
+                .map(|&(s, weight, reference)| OutputCost {
+                    signal: s.to_owned(),
+                    weight,
+                    reference,
+                })
+                .collect(),
+            inputs: inputs
+                .iter()
+                .map(|&(s, weight)| InputCost {
+                    input: s.to_owned(),
+                    weight,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// `weight * (signal - reference)^2` at every predicted sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputCost {
+    /// A spec `output` or `state`.
+    pub signal: String,
+    /// `Q`.
+    pub weight: f64,
+    /// The reference, in the signal's unit.
+    pub reference: f64,
+}
+
+/// `weight * input^2` at every planned sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputCost {
+    /// A spec `input`.
+    pub input: String,
+    /// `R`.
+    pub weight: f64,
+}
+
+/// MILP solver settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverSettings {
+    /// Wall-clock limit of one MILP solve, seconds.
+    pub time_limit_s: f64,
+    /// Relative MIP gap at which HiGHS may stop.
+    pub mip_gap: f64,
+    /// What solves the step problems.
+    pub backend: SolverBackend,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            time_limit_s: 10.0,
+            mip_gap: 1e-9,
+            backend: SolverBackend::default(),
+        }
+    }
+}
+
+/// What solves a step's problem (the spec's MILP plus the cost). Both give the same optimum
+/// (the exact cost to its tolerance); they differ in speed (`docs/experiments.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverBackend {
+    /// Branch and bound over the binaries with convex relaxations solved by Clarabel (QPs for
+    /// the exact cost, which keeps its squares; LPs for l1 and the softened phase 1). Falls
+    /// back to HiGHS if the search hits its node limit or a relaxation fails.
+    #[default]
+    BranchAndBound,
+    /// HiGHS MILPs; the exact cost by outer approximation (tangent cuts of the squares added
+    /// until the epigraph matches).
+    Highs,
+}
+
+/// The cost function of the MPC.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum CostKind {
+    /// The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: see
+    /// [`SolverBackend`]).
+    #[default]
+    Exact,
+    /// The sum of weighted absolute values: one LP-representable MILP, no cut rounds.
+    L1,
+}
+
+/// What the controller does when a step's MILP is infeasible.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum InfeasibilityPolicy {
+    /// Report the step as infeasible, with no input (the caller decides what to apply).
+    Stop,
+    /// Minimise the largest violation of the output predicates, then the cost, and plan.
+    Soften,
+}
