@@ -503,9 +503,9 @@ impl SeriesError {
 }
 
 impl PlantError {
-    /// Whether this is a usage or I/O problem (exit code 2: an unreadable file, a name that
-    /// is neither a preset nor a file) rather than bad content (exit code 1).
-    pub fn is_usage(&self) -> bool {
+    /// Whether the plant could not be found or read (exit code 2): a name that is neither a
+    /// preset nor an existing file, or a file that cannot be read.
+    pub fn is_io(&self) -> bool {
         matches!(
             self,
             PlantError::Io { .. } | PlantError::UnknownPreset { .. }
