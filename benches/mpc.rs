@@ -91,5 +91,51 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// The two-zone case study (docs/case-two-zones.md): `plan` per sample over the first four
+/// hours (24 samples: the warm-up, where the shared source binds, and the approach to 21 degC),
+/// replayed from the measurements of the closed loop with the shipped plant and forecast;
+/// criterion's time / 24 is the mean per-step `plan`.
+fn bench_two_zones(c: &mut Criterion) {
+    use stlc::experiment::signals::run_signals;
+    use stlc::mpc::CostSettings;
+    use stlc::plant::{DisturbanceSeries, Plant};
+    let file = |p: &str| format!("{}/{p}", env!("CARGO_MANIFEST_DIR"));
+    let spec = stlc::check_file(file("specs/two_zones.stl"), &CheckOptions::default()).unwrap();
+    let model = stlc::LinearModel::load(file("models/two_zones.toml")).unwrap();
+    let settings = stlc::MpcSettings {
+        horizon: 12,
+        cost: CostSettings::quadratic(
+            &[("t1", 1.0, 21.0), ("t2", 1.0, 21.0)],
+            &[("q1", 0.01), ("q2", 0.01)],
+        ),
+        ..stlc::MpcSettings::default()
+    };
+    let fresh = Mpc::new(&spec, &model, settings).unwrap();
+    let plant = Plant::load(&file("plants/two-zones.toml")).unwrap();
+    let weather =
+        DisturbanceSeries::load(file("data/outside_24h.csv").as_ref(), &["t_out"]).unwrap();
+    let samples = 24;
+    let trace = run_signals(&mut fresh.clone(), &plant, &[16.0, 17.0], &weather, samples).unwrap();
+    let measurements: Vec<Measurement> = (0..samples as usize)
+        .map(|k| Measurement {
+            state: trace.states[k].clone(),
+            forecast: vec![
+                weather
+                    .samples(k, 12, spec.period_s)
+                    .unwrap()
+                    .iter()
+                    .map(|w| w[0])
+                    .collect(),
+            ],
+        })
+        .collect();
+    let mut g = c.benchmark_group("mpc");
+    g.sample_size(10);
+    g.bench_function("plan_24_steps/two_zones/exact/bnb", |b| {
+        b.iter(|| replay(&fresh, &measurements))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_two_zones, bench);
 criterion_main!(benches);

@@ -15,6 +15,7 @@ pub mod fit;
 pub mod fmt;
 pub mod monitor;
 pub mod mpc;
+pub mod mpc_signals;
 pub mod simulate;
 pub mod spec_file;
 pub mod sweep;

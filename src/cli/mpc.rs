@@ -40,6 +40,9 @@ pub struct Args {
     /// Settings shared with `stlc sweep`.
     #[command(flatten)]
     pub run: Box<RunArgs>,
+    /// An open-ended run over named signals (`--duration`, `--model`, `--forecast`, ...).
+    #[command(flatten)]
+    pub signals: super::mpc_signals::SignalArgs,
 }
 
 /// The experiment options shared by `stlc mpc` and `stlc sweep`.
@@ -209,6 +212,9 @@ fn run_one(
 
 /// Runs `stlc mpc`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    if args.signals.duration.is_some() {
+        return super::mpc_signals::run(args, out);
+    }
     let config = args.config()?;
     let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;

@@ -8,7 +8,7 @@ use crate::koopman::KoopmanError;
 use crate::model::SyntaxError;
 use crate::monitor::MonitorError;
 use crate::mpc::MpcError;
-use crate::plant::PlantError;
+use crate::plant::{PlantError, SeriesError};
 
 /// Everything that can stop an experiment (a simulated closed loop, the sweep, a report).
 #[derive(Debug, Error, Diagnostic)]
@@ -140,6 +140,26 @@ pub enum ExperimentError {
         #[diagnostic_source]
         source: MonitorError,
     },
+
+    /// A disturbance series could not be read, or does not cover the run.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Series(#[from] SeriesError),
+
+    /// A controller signal the simulated plant does not have (`q3` with a plant of `q1, q2`).
+    #[error("the controller's {role} `{name}` is not a {role} of the plant (it has {plant})")]
+    #[diagnostic(
+        code(stlc::experiment::signal_mismatch),
+        help("the spec, the model and the plant name their inputs and disturbances alike")
+    )]
+    SignalMismatch {
+        /// `input` or `disturbance`.
+        role: &'static str,
+        /// The controller's name for it.
+        name: String,
+        /// The plant's signals of that role, comma-separated.
+        plant: String,
+    },
 }
 
 impl ExperimentError {
@@ -150,6 +170,7 @@ impl ExperimentError {
             ExperimentError::Io { .. } | ExperimentError::Csv { .. } => true,
             ExperimentError::Predictor(e) => e.is_io(),
             ExperimentError::PlantLoad { source, .. } => source.is_io(),
+            ExperimentError::Series(e) => e.is_io(),
             _ => false,
         }
     }

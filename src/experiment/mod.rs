@@ -11,6 +11,7 @@ mod error;
 pub mod plot;
 pub mod report;
 pub mod setup;
+pub mod signals;
 pub mod summary;
 pub mod sweep;
 pub mod table;

@@ -70,12 +70,14 @@ pub enum PlantError {
     },
 
     /// A plant file without the key its form needs (`[matrices]` for `form = "lti"`).
-    #[error("a plant file of form `{form}` needs `{key}`")]
+    #[error("plant file `{file}` is of form `{form}` and needs `{key}`")]
     #[diagnostic(
         code(stlc::plant::missing_key),
         help("the plant file schema is documented in docs/plant.md")
     )]
     MissingKey {
+        /// The file's name.
+        file: String,
         /// The missing key.
         key: &'static str,
         /// The file's form.

@@ -235,6 +235,7 @@ impl Plant {
                 }
                 let Some(matrices) = file.matrices else {
                     return Err(PlantError::MissingKey {
+                        file: source().name().to_owned(),
                         key: "matrices",
                         form: "lti",
                         src: source(),
@@ -299,6 +300,7 @@ fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Pl
     let names = variable_names(&states, &inputs, &disturbances)?;
     let Some(equations) = file.equation else {
         return Err(PlantError::MissingKey {
+            file: source().name().to_owned(),
             key: "equation",
             form: "polynomial",
             src: source(),
@@ -382,6 +384,7 @@ fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Pl
     for out in file.output.0 {
         let Some(weights) = out.coefficients else {
             return Err(PlantError::MissingKey {
+                file: source().name().to_owned(),
                 key: "output.coefficients",
                 form: "polynomial",
                 src: source(),

@@ -41,11 +41,13 @@ impl DisturbanceSeries {
     /// Reads the columns `names` (in that order) from a CSV file.
     pub fn load(path: &Path, names: &[&str]) -> Result<DisturbanceSeries, SeriesError> {
         let shown = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|source| SeriesError::Io {
+        // Read whole: a directory opens fine on Unix and fails only on the first read,
+        // which must be reported as I/O, not as malformed CSV.
+        let text = std::fs::read(path).map_err(|source| SeriesError::Io {
             path: shown.clone(),
             source,
         })?;
-        DisturbanceSeries::from_reader(file, &shown, names)
+        DisturbanceSeries::from_reader(text.as_slice(), &shown, names)
     }
 
     /// Reads the columns `names` from CSV text; `origin` names the input in messages.
@@ -146,6 +148,11 @@ impl DisturbanceSeries {
     /// The disturbance names, in column order.
     pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The column of disturbance `name` in the rows [`DisturbanceSeries::at`] returns.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
     }
 
     /// The time span `[first, last]` of the rows (s).

@@ -1,0 +1,325 @@
+//! `stlc mpc --duration TIME`: an open-ended run over named signals (any number of inputs,
+//! outputs and disturbances) → [`crate::experiment::signals`] → trace CSV, figure, and the
+//! monitor's verdict at every sample.
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use super::mpc::{Args, check_options, default_out, experiment_error};
+use super::simulate::parse_seconds;
+use super::spec_file::load_spec;
+use super::{CliError, Exit};
+use crate::experiment::setup::{self, PredictorChoice};
+use crate::experiment::signals::{SignalTrace, run_signals, signal_figure, verify_signals};
+use crate::experiment::trace::distribution;
+use crate::experiment::{ExperimentError, config::ExperimentConfig};
+use crate::model::LinearModel;
+use crate::mpc::settings::{InputCost, OutputCost};
+use crate::mpc::{Mpc, PredictionModel};
+use crate::plant::DisturbanceSeries;
+
+/// The options of an open-ended run over named signals (`stlc mpc --duration`).
+#[derive(Debug, Default, clap::Args)]
+pub struct SignalArgs {
+    /// Run open-ended (no `end`) for this long (`24 h`, `86400`), with the forecast from
+    /// `--forecast`; the spec must not mention `end`.
+    #[arg(long, value_parser = parse_seconds)]
+    pub duration: Option<f64>,
+    /// The controller's linear model (schema `stlc.model`, docs/model.md); without it the
+    /// configured predictor (`--predictor`, or the in-process Koopman fit).
+    #[arg(long, requires = "duration")]
+    pub model: Option<PathBuf>,
+    /// Disturbance series (CSV: time in seconds, then one column per disturbance by name),
+    /// for the plant and the controller's forecast.
+    #[arg(long, requires = "duration")]
+    pub forecast: Option<PathBuf>,
+    /// Prediction horizon in samples (default: the config's).
+    #[arg(long, requires = "duration")]
+    pub horizon: Option<usize>,
+    /// A tracking term `NAME=REFERENCE[:WEIGHT]` (weight 1 by default); replaces the
+    /// config's output cost. Repeatable.
+    #[arg(long = "track", value_name = "NAME=REF[:W]", requires = "duration")]
+    pub track: Vec<String>,
+    /// An effort term `NAME=WEIGHT`; replaces the config's input cost. Repeatable.
+    #[arg(long = "effort", value_name = "NAME=W", requires = "duration")]
+    pub effort: Vec<String>,
+    /// A horizontal line `VALUE` on the outputs' panel (limits, thresholds). Repeatable.
+    #[arg(
+        long = "mark",
+        value_name = "VALUE",
+        allow_negative_numbers = true,
+        requires = "duration"
+    )]
+    pub marks: Vec<f64>,
+}
+
+fn parse_number(text: &str, what: &str) -> Result<f64, CliError> {
+    text.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| {
+            CliError::usage(miette::miette!(
+                "`{text}` is not a finite number for {what}"
+            ))
+        })
+}
+
+fn split_pair<'a>(text: &'a str, flag: &str) -> Result<(&'a str, &'a str), CliError> {
+    text.split_once('=').ok_or_else(|| {
+        CliError::usage(miette::miette!(
+            help = format!("write `{flag} NAME=VALUE`"),
+            "`{text}` is not of the form NAME=VALUE"
+        ))
+    })
+}
+
+/// Runs an open-ended `stlc mpc --duration` run.
+pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    let s = &args.signals;
+    let Some(duration_s) = s.duration else {
+        return Err(CliError::usage(miette::miette!("`--duration` is required")));
+    };
+    let config: ExperimentConfig = args.config()?;
+    let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
+    let spec = &loaded.spec;
+    let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
+    let model: PredictionModel = match &s.model {
+        Some(path) => LinearModel::load(path)
+            .map_err(|e| {
+                let io = e.is_io();
+                let report = miette::Report::new(e);
+                if io {
+                    CliError::usage(report)
+                } else {
+                    CliError::input(report)
+                }
+            })?
+            .into(),
+        None => setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)
+            .map_err(|e| experiment_error(e, None))?
+            .0
+            .into(),
+    };
+    let mut settings = config.mpc_settings(spec);
+    settings.end_s = None;
+    if let Some(h) = s.horizon {
+        settings.horizon = h;
+    }
+    if !s.track.is_empty() {
+        settings.cost.outputs = s
+            .track
+            .iter()
+            .map(|t| {
+                let (name, value) = split_pair(t, "--track")?;
+                let (reference, weight) = match value.split_once(':') {
+                    Some((r, w)) => (
+                        parse_number(r, "a reference")?,
+                        parse_number(w, "a weight")?,
+                    ),
+                    None => (parse_number(value, "a reference")?, 1.0),
+                };
+                Ok(OutputCost {
+                    signal: name.to_owned(),
+                    weight,
+                    reference,
+                })
+            })
+            .collect::<Result<_, CliError>>()?;
+    }
+    if !s.effort.is_empty() {
+        settings.cost.inputs = s
+            .effort
+            .iter()
+            .map(|t| {
+                let (name, value) = split_pair(t, "--effort")?;
+                Ok(InputCost {
+                    input: name.to_owned(),
+                    weight: parse_number(value, "a weight")?,
+                })
+            })
+            .collect::<Result<_, CliError>>()?;
+    }
+    let mut mpc = Mpc::new(spec, model, settings)
+        .map_err(|e| experiment_error(ExperimentError::Mpc(e), Some(&loaded.source)))?;
+
+    let Some(forecast) = &s.forecast else {
+        return Err(CliError::usage(miette::miette!(
+            help = "give the disturbances as a CSV with `--forecast FILE`",
+            "an open-ended run needs a disturbance forecast"
+        )));
+    };
+    let mut names: Vec<String> = mpc.disturbance_names();
+    for d in plant.disturbances() {
+        if !names.contains(&d.name) {
+            names.push(d.name.clone());
+        }
+    }
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let series = DisturbanceSeries::load(forecast, &refs)
+        .map_err(|e| experiment_error(ExperimentError::Series(e), None))?;
+    let x0 = config
+        .plant
+        .x0
+        .resolve(plant.dim())
+        .map_err(|e| experiment_error(e, None))?;
+    // The number of whole periods in the duration (a partial last period is not run).
+    let samples = (duration_s / spec.period_s).floor();
+    let samples = if samples >= 1.0 && samples <= f64::from(u32::MAX) {
+        samples as u32
+    } else {
+        return Err(CliError::usage(miette::miette!(
+            "`--duration` must be at least one period ({} s)",
+            spec.period_s
+        )));
+    };
+    let trace = run_signals(&mut mpc, &plant, &x0, &series, samples)
+        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
+    let verdicts = verify_signals(spec, &trace, true).map_err(|e| experiment_error(e, None))?;
+
+    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
+    std::fs::create_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
+    write_csv(&dir.join("signals.csv"), &trace)?;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "open-ended run: {} samples of {} s on plant `{}`",
+        trace.inputs.len(),
+        trace.period_s,
+        plant.name()
+    );
+    let all_ok = verdicts.iter().all(|v| v.satisfied) && trace.inputs.len() == samples as usize;
+    if trace.inputs.len() < samples as usize {
+        let _ = writeln!(
+            text,
+            "  stopped at sample {}: {}",
+            trace.inputs.len(),
+            trace.status.last().map_or("no plan", |s| s.label())
+        );
+    }
+    for v in &verdicts {
+        let _ = writeln!(
+            text,
+            "  {:<16} {} at all {} samples judged, min robustness {:+.4}{}",
+            v.name,
+            if v.satisfied { "satisfied" } else { "VIOLATED" },
+            v.samples,
+            v.robustness,
+            v.first_violation
+                .map(|k| format!(" (first violation at sample {k})"))
+                .unwrap_or_default()
+        );
+    }
+    for (j, name) in trace.input_names.iter().enumerate() {
+        let unit = plant.inputs().get(j).map_or("", |v| v.unit.as_str());
+        let _ = writeln!(
+            text,
+            "  energy {name}: {:.3} {unit}h",
+            trace.energy_hours(j)
+        );
+    }
+    let softened = trace.softened_steps();
+    let _ = writeln!(
+        text,
+        "  softened steps: {}",
+        if softened.is_empty() {
+            "none".to_owned()
+        } else {
+            // The count and the range: a long run can soften hundreds of steps.
+            format!(
+                "{} (samples {} to {})",
+                softened.len(),
+                softened.first().copied().unwrap_or_default(),
+                softened.last().copied().unwrap_or_default()
+            )
+        }
+    );
+    if let Some(d) = distribution(&trace.plan_s) {
+        let _ = writeln!(
+            text,
+            "  plan time per step: median {:.3} ms, p95 {:.3} ms, max {:.3} ms",
+            d.median * 1e3,
+            d.p95 * 1e3,
+            d.max * 1e3
+        );
+    }
+    if !args.no_plots {
+        let unit = |v: Option<&crate::plant::Variable>| v.map_or(String::new(), |q| q.unit.clone());
+        let units = (
+            unit(plant.outputs().first().map(|o| &o.variable)),
+            unit(plant.inputs().first()),
+            unit(plant.disturbances().first()),
+        );
+        let marks: Vec<(String, f64)> = s.marks.iter().map(|m| (format!("{m}"), *m)).collect();
+        signal_figure(
+            &dir,
+            "signals",
+            &trace,
+            (&units.0, &units.1, &units.2),
+            &marks,
+        )
+        .map_err(CliError::usage)?;
+    }
+    let _ = writeln!(
+        text,
+        "wrote {} (signals.csv{})",
+        dir.display(),
+        if args.no_plots {
+            ""
+        } else {
+            ", signals.svg, signals.png"
+        }
+    );
+    out.write_all(text.as_bytes())
+        .map_err(|e| io_error(Path::new("<stdout>"), e))?;
+    Ok(if all_ok { Exit::Success } else { Exit::Failure })
+}
+
+fn io_error(path: &Path, source: std::io::Error) -> CliError {
+    CliError::usage(ExperimentError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Writes the trace: `t`, states, outputs, inputs, disturbances, status, plan time (ms).
+fn write_csv(path: &Path, trace: &SignalTrace) -> Result<(), CliError> {
+    let mut text = String::from("t");
+    for n in trace
+        .state_names
+        .iter()
+        .map(|n| format!("x:{n}"))
+        .chain(trace.output_names.iter().map(|n| format!("y:{n}")))
+        .chain(trace.input_names.iter().cloned())
+        .chain(trace.disturbance_names.iter().cloned())
+    {
+        let _ = write!(text, ",{n}");
+    }
+    text.push_str(",status,plan_ms\n");
+    let t = trace.times();
+    for (k, time) in t.iter().enumerate() {
+        let _ = write!(text, "{time}");
+        let row = |rows: &[Vec<f64>]| rows.get(k).cloned().unwrap_or_default();
+        let inputs = trace
+            .inputs
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| vec![f64::NAN; trace.input_names.len()]);
+        for v in row(&trace.states)
+            .into_iter()
+            .chain(row(&trace.outputs))
+            .chain(inputs)
+            .chain(row(&trace.disturbances))
+        {
+            let _ = write!(text, ",{v}");
+        }
+        let status = trace.status.get(k).map_or("end", |s| s.label());
+        let ms = trace
+            .plan_s
+            .get(k)
+            .map_or(String::new(), |s| format!("{:.4}", s * 1e3));
+        let _ = writeln!(text, ",{status},{ms}");
+    }
+    std::fs::write(path, text).map_err(|e| io_error(path, e))
+}

@@ -1,0 +1,117 @@
+//! The two-zone case study (docs/case-two-zones.md) end to end through the library: the
+//! shipped spec, linear model, LTI plant and outside-temperature series; 24 hours of an
+//! open-ended controller in the simulated loop; the monitor on the plant trace.
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
+
+use stlc::experiment::signals::{run_signals, verify_signals};
+use stlc::mpc::{CostSettings, SolverBackend, SolverSettings, StepStatus};
+use stlc::plant::{DisturbanceSeries, Plant};
+use stlc::{CheckOptions, LinearModel, Mpc, MpcSettings};
+
+/// The QP relaxations of the default backend meet rows to Clarabel's feasibility tolerance
+/// (`stlc::milp::miqp::ROW_TOL`); an input-only row over several inputs (`q1 + q2 <= 5 kW`)
+/// is not snapped onto its threshold by the controller (only single-input thresholds are),
+/// so the applied inputs may exceed it by that much.
+const SOLVER_ROW_TOL: f64 = stlc::milp::miqp::ROW_TOL;
+
+fn file(p: &str) -> String {
+    format!("{}/{p}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn controller(backend: SolverBackend) -> Mpc {
+    let spec = stlc::check_file(file("specs/two_zones.stl"), &CheckOptions::default()).unwrap();
+    let model = LinearModel::load(file("models/two_zones.toml")).unwrap();
+    let settings = MpcSettings {
+        horizon: 12,
+        cost: CostSettings::quadratic(
+            &[("t1", 1.0, 21.0), ("t2", 1.0, 21.0)],
+            &[("q1", 0.01), ("q2", 0.01)],
+        ),
+        solver: SolverSettings {
+            backend,
+            ..SolverSettings::default()
+        },
+        ..MpcSettings::default()
+    };
+    Mpc::new(&spec, &model, settings).unwrap()
+}
+
+fn plant_and_weather() -> (Plant, DisturbanceSeries) {
+    let plant = Plant::load(&file("plants/two-zones.toml")).unwrap();
+    let series =
+        DisturbanceSeries::load(file("data/outside_24h.csv").as_ref(), &["t_out"]).unwrap();
+    (plant, series)
+}
+
+#[test]
+fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
+    let mut mpc = controller(SolverBackend::BranchAndBound);
+    let (plant, weather) = plant_and_weather();
+    let trace = run_signals(&mut mpc, &plant, &[16.0, 17.0], &weather, 144).unwrap();
+    assert_eq!(trace.inputs.len(), 144, "every sample planned");
+    assert!(trace.status.iter().all(|s| *s == StepStatus::Optimal));
+    let verdicts = verify_signals(mpc.spec(), &trace, true).unwrap();
+    let names: Vec<&str> = verdicts.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["shared_source", "warm_up", "not_too_warm", "priority"]
+    );
+    for v in &verdicts {
+        assert!(
+            v.samples > 100,
+            "{}: judged at {} samples",
+            v.name,
+            v.samples
+        );
+        if v.name == "shared_source" {
+            assert!(v.robustness >= -SOLVER_ROW_TOL, "{v:?}");
+        } else {
+            assert!(v.satisfied && v.robustness >= 0.0, "{v:?}");
+        }
+    }
+    // The shared source is the binding constraint of the morning warm-up.
+    let peak = trace
+        .inputs
+        .iter()
+        .map(|u| u[0] + u[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!((peak - 5.0).abs() < 1e-6, "peak total power {peak}");
+    // And between samples, no zone overheats.
+    for (_, max) in &trace.outputs_between {
+        assert!(max.iter().all(|t| *t <= 24.0));
+    }
+}
+
+#[test]
+fn with_highs_the_shared_source_holds_exactly_during_the_warm_up() {
+    let mut mpc = controller(SolverBackend::Highs);
+    let (plant, weather) = plant_and_weather();
+    let trace = run_signals(&mut mpc, &plant, &[16.0, 17.0], &weather, 6).unwrap();
+    let verdicts = verify_signals(mpc.spec(), &trace, true).unwrap();
+    let source = verdicts.iter().find(|v| v.name == "shared_source").unwrap();
+    assert!(source.satisfied && source.samples == 7, "{source:?}");
+    assert!(trace.inputs.iter().any(|u| u[0] + u[1] >= 5.0 - 1e-9));
+}
+
+#[test]
+fn plan_follows_the_plant_signals_by_name() {
+    // The plant lists its inputs in the other order: the loop matches them by name. (Only
+    // the first sample compares: after it the two plants' physics differ.)
+    let text = std::fs::read_to_string(file("plants/two-zones.toml")).unwrap();
+    let swapped = text
+        .replacen("name = \"q1\"", "name = \"tmp\"", 1)
+        .replacen("name = \"q2\"", "name = \"q1\"", 1)
+        .replacen("name = \"tmp\"", "name = \"q2\"", 1);
+    let plant = Plant::from_toml_str(&swapped, "swapped.toml").unwrap();
+    let (_, weather) = plant_and_weather();
+    let mut a = controller(SolverBackend::BranchAndBound);
+    let mut b = controller(SolverBackend::BranchAndBound);
+    let (straight, _) = plant_and_weather();
+    let t1 = run_signals(&mut a, &straight, &[16.0, 17.0], &weather, 1).unwrap();
+    let t2 = run_signals(&mut b, &plant, &[16.0, 17.0], &weather, 1).unwrap();
+    assert_eq!(t2.input_names, ["q2", "q1"]);
+    for (u1, u2) in t1.inputs.iter().zip(&t2.inputs) {
+        assert_eq!(u1[0], u2[1]);
+        assert_eq!(u1[1], u2[0]);
+    }
+}
