@@ -82,7 +82,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         return Err(CliError::usage(miette::miette!("`--duration` is required")));
     };
     let config: ExperimentConfig = args.config()?;
-    let loaded = load_spec(&args.spec, &check_options(&args.run.params)?)?;
+    let loaded = load_spec(
+        &args.spec,
+        &check_options(&args.run.params, &args.run.allow)?,
+    )?;
     let spec = &loaded.spec;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let model: PredictionModel = match &s.model {

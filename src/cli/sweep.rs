@@ -147,7 +147,7 @@ fn experiments(
 ) -> Result<(Vec<(f64, Experiment)>, String), CliError> {
     let mut config = args.run.config()?;
     config.mpc.policy = InfeasibilityPolicy::Soften;
-    let base = check_options(&args.run.params)?;
+    let base = check_options(&args.run.params, &args.run.allow)?;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let first = load_spec(&args.spec, &base)?;
     if !first.spec.params.iter().any(|p| p.name == args.grid_param) {
@@ -167,7 +167,13 @@ fn experiments(
         let mut params = base.params.clone();
         params.retain(|(n, _)| *n != args.grid_param);
         params.push((args.grid_param.clone(), v));
-        let loaded = load_spec(&args.spec, &CheckOptions { params })?;
+        let loaded = load_spec(
+            &args.spec,
+            &CheckOptions {
+                params,
+                allow: base.allow.clone(),
+            },
+        )?;
         let exp = Experiment::new(&loaded.spec, plant.clone(), &predictor, config.clone())
             .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
         out.push((v, exp));

@@ -384,6 +384,14 @@ pub enum IntegratorFailure {
     DenseOutput,
 }
 
+impl PlantError {
+    /// Whether the plant could not be read at all (a missing file, a directory): a usage
+    /// error (exit 2) rather than bad content (exit 1).
+    pub fn is_io(&self) -> bool {
+        matches!(self, PlantError::Io { .. })
+    }
+}
+
 impl std::fmt::Display for IntegratorFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
@@ -501,16 +509,5 @@ impl SeriesError {
     /// Whether this is an I/O problem (exit code 2) rather than bad content (exit code 1).
     pub fn is_io(&self) -> bool {
         matches!(self, SeriesError::Io { .. })
-    }
-}
-
-impl PlantError {
-    /// Whether the plant could not be found or read (exit code 2): a name that is neither a
-    /// preset nor an existing file, or a file that cannot be read.
-    pub fn is_io(&self) -> bool {
-        matches!(
-            self,
-            PlantError::Io { .. } | PlantError::UnknownPreset { .. }
-        )
     }
 }
