@@ -25,10 +25,11 @@ use stlc::check::{CheckOptions, check_source};
 use stlc::hir::{self, Role};
 use stlc::ir::{LowerOptions, lower};
 use stlc::milp::{
-    CompileOptions, Compiled, DensePredictor, EncodeOptions, Encoding, FreeColumns, History,
-    LinearPredictor, MilpModel, PredictorSignals, PredictorStep, RobustGoal, VarKind, compile,
-    encode,
+    CompileOptions, Compiled, EncodeOptions, Encoding, FreeColumns, History, MilpModel, RobustGoal,
+    VarKind, compile, encode,
 };
+use stlc::model::{LinearModel, Matrices, ModelSignals, Quantity};
+use stlc::mpc::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};
 use stlc::span::Source;
 
 const HORIZONS: [u32; 3] = [10, 100, 1000];
@@ -192,45 +193,68 @@ fn bench_mpc_step(c: &mut Criterion) {
             0.01 / (1.0 + (i as f64 - j as f64).abs())
         }
     });
-    let predictor = LinearPredictor::from_vectors(
-        a,
-        &DVector::from_fn(LIFTED, |i, _| 0.05 / (1.0 + i as f64)),
-        &DVector::from_element(LIFTED, 0.01),
-        DMatrix::from_fn(1, LIFTED, |_, j| if j == 4 { 1.0 } else { 0.0 }),
-        None,
-    );
-    let dense = DensePredictor::new(
-        predictor,
-        PredictorSignals {
-            inputs: vec![u],
-            disturbances: vec![w],
-            outputs: vec![y],
+    let q = |n: &str, k: usize| -> Vec<Quantity> {
+        (0..k)
+            .map(|i| Quantity::new(format!("{n}{i}"), ""))
+            .collect()
+    };
+    let linear = LinearModel::new(
+        60.0,
+        ModelSignals {
+            inputs: q("u", 1),
+            states: q("z", LIFTED),
+            outputs: q("y", 1),
+            disturbances: q("w", 1),
         },
-        STEPS,
+        Matrices {
+            a,
+            b: DMatrix::from_fn(LIFTED, 1, |i, _| 0.05 / (1.0 + i as f64)),
+            e: DMatrix::from_element(LIFTED, 1, 0.01),
+            f: DVector::zeros(LIFTED),
+            c: DMatrix::from_fn(1, LIFTED, |_, j| if j == 4 { 1.0 } else { 0.0 }),
+            d: DMatrix::zeros(1, 1),
+            g: DVector::zeros(1),
+        },
     )
     .unwrap_or_else(|e| panic!("{e}"));
+    let row = PredictorRow {
+        c: DVector::from_fn(LIFTED, |j, _| if j == 4 { 1.0 } else { 0.0 }),
+        d: vec![0.0],
+        g: 0.0,
+    };
+    let dense = DensePredictor::new(&linear, &[0], &[row], STEPS as usize);
     let z0 = DVector::from_element(LIFTED, 35.0);
     let forecast = vec![vec![10.0; STEPS as usize]];
-    let mut history = History::new();
-    history.set(u, vec![22.0; 5]);
-    history.set(y, vec![30.0; 5]);
     let role_ok = spec.signal(u).role == Role::Input;
     assert!(role_ok);
     let step = || -> (MilpModel, usize) {
         let mut model = MilpModel::new();
-        let traj = dense
-            .trajectory(
-                &mut model,
-                &program,
-                PredictorStep {
-                    k0: 5,
-                    z0: &z0,
-                    disturbance: &forecast,
-                    history: history.clone(),
-                    input_bounds: None,
-                },
-            )
-            .unwrap_or_else(|e| panic!("{e}"));
+        let k = 5;
+        let cols = add_input_columns(
+            &mut model,
+            "u",
+            u,
+            k,
+            STEPS as usize,
+            (0.0, 26.5),
+            Default::default(),
+        );
+        let y_exprs = dense.expressions(&z0, &[cols.clone()], &forecast).remove(0);
+        let mut plans = vec![None; program.signals.len()];
+        plans[u.index()] = Some(SignalPlan::Decision {
+            history: vec![22.0; 5],
+            columns: cols,
+        });
+        plans[y.index()] = Some(SignalPlan::Predicted {
+            history: vec![30.0; 6],
+            current: None,
+            predicted: y_exprs,
+        });
+        plans[w.index()] = Some(SignalPlan::Forecast {
+            history: vec![10.0; 5],
+            forecast: forecast[0].clone(),
+        });
+        let traj = StepSource { k, plans };
         let enc = encode(&program, &traj, &mut model, &EncodeOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
         (model, enc.predicate_samples)

@@ -75,7 +75,7 @@ fn run() -> miette::Result<bool> {
     ys.push(plant.output_of(&x));
     us.push(us.last().copied().unwrap_or(0.0));
 
-    let columns = spec
+    let columns: Vec<(SignalId, Vec<f64>)> = spec
         .signals
         .iter()
         .enumerate()

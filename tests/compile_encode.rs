@@ -9,10 +9,11 @@ use nalgebra::{DMatrix, DVector};
 use stlc::hir::{CmpOp, Formula, Role};
 use stlc::ir::{LowerOptions, lower};
 use stlc::milp::{
-    BeyondHorizon, DensePredictor, EncodeError, EncodeOptions, Encoding, FreeColumns, History,
-    LinExpr, LinearPredictor, MilpModel, Origin, PredictorSignals, PredictorStep, RobustGoal,
-    SolveOptions, SolveStatus, encode, solve,
+    BeyondHorizon, EncodeError, EncodeOptions, Encoding, FreeColumns, History, LinExpr, MilpModel,
+    Origin, RobustGoal, SolveOptions, SolveStatus, encode, solve,
 };
+use stlc::model::{LinearModel, Matrices, ModelSignals, Quantity};
+use stlc::mpc::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};
 
 fn boolean() -> EncodeOptions {
     EncodeOptions::default()
@@ -176,42 +177,52 @@ fn dense_predictor_source_encodes_predicted_outputs() {
     let ev = b.push(Formula::Eventually(interval(1, Some(3)), p));
     b.require("r", ev);
     let program = lower(&b.spec, &LowerOptions { end: 3 }).unwrap();
-    let dense = DensePredictor::new(
-        LinearPredictor {
-            a: DMatrix::from_element(1, 1, 0.9),
-            b_u: DMatrix::from_element(1, 1, 0.1),
-            b_d: DMatrix::zeros(1, 0),
-            c: DMatrix::identity(1, 1),
-            offset: None,
-        },
-        PredictorSignals {
-            inputs: vec![u],
+    let q = |n: &str| vec![Quantity::new(n, "")];
+    let linear = LinearModel::new(
+        1.0,
+        ModelSignals {
+            inputs: q("u"),
+            states: q("z"),
+            outputs: q("y"),
             disturbances: vec![],
-            outputs: vec![y],
         },
-        3,
+        Matrices {
+            a: DMatrix::from_element(1, 1, 0.9),
+            b: DMatrix::from_element(1, 1, 0.1),
+            e: DMatrix::zeros(1, 0),
+            f: DVector::zeros(1),
+            c: DMatrix::identity(1, 1),
+            d: DMatrix::zeros(1, 1),
+            g: DVector::zeros(1),
+        },
     )
     .unwrap();
+    let row = PredictorRow {
+        c: DVector::from_element(1, 1.0),
+        d: vec![0.0],
+        g: 0.0,
+    };
+    let dense = DensePredictor::new(&linear, &[0], &[row], 3);
     let z0 = DVector::zeros(1);
     let mut model = MilpModel::new();
-    let traj = dense
-        .trajectory(
-            &mut model,
-            &program,
-            PredictorStep {
-                k0: 0,
-                z0: &z0,
-                disturbance: &[],
-                history: History::new(),
-                input_bounds: None,
-            },
-        )
-        .unwrap();
+    let u_cols = add_input_columns(&mut model, "u", u, 0, 3, (0.0, 10.0), Default::default());
+    let y_exprs = dense.expressions(&z0, &[u_cols.clone()], &[]).remove(0);
+    let mut plans = vec![None; program.signals.len()];
+    plans[u.index()] = Some(SignalPlan::Decision {
+        history: vec![],
+        columns: u_cols.clone(),
+    });
+    plans[y.index()] = Some(SignalPlan::Predicted {
+        history: vec![0.0],
+        current: None,
+        predicted: y_exprs.clone(),
+    });
+    let traj = StepSource { k: 0, plans };
     encode(&program, &traj, &mut model, &boolean()).unwrap();
     // Minimise total input: the cheapest is one input of 5 right before the sample it lifts.
     let mut cost = LinExpr::new();
     for i in 0..3 {
-        cost.add_term(traj.input(u, i).unwrap(), 1.0);
+        cost.add_term(u_cols[i], 1.0);
     }
     model.add_objective(&cost, 1.0);
     let sol = solve(&model, &SolveOptions::default()).unwrap();
@@ -223,12 +234,12 @@ fn dense_predictor_source_encodes_predicted_outputs() {
         sol.objective
     );
     let best_y = (1..=3)
-        .map(|i| sol.eval(traj.output(y, i).unwrap()).unwrap())
+        .map(|i| sol.eval(&y_exprs[i - 1]).unwrap())
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(best_y >= 0.5 - 1e-6);
     // The MPC can add rows (here: caps on the inputs) and solve again.
     for i in 0..3 {
-        let cap = LinExpr::term(traj.input(u, i).unwrap(), 1.0);
+        let cap = LinExpr::term(u_cols[i], 1.0);
         model.add_le(format!("cap.{i}"), cap, 4.0, Origin::default());
     }
     let sol = solve(&model, &SolveOptions::default()).unwrap();

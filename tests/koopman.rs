@@ -57,10 +57,10 @@ fn edmd_recovers_an_exactly_linear_system() {
     let bd = DVector::from_fn(n, |i, _| 0.02 * (n - i) as f64);
     let data = linear_data(&a, &bu, &bd, 500);
     let pred = koopman::fit_edmd(&p, &Dictionary::identity(n), &data, 60.0).unwrap();
-    assert!((&pred.a - &a).amax() < 1e-9, "{}", (&pred.a - &a).amax());
-    assert!((&pred.b_u - &bu).amax() < 1e-9);
-    assert!((&pred.b_d - &bd).amax() < 1e-9);
-    assert!((&pred.c - DMatrix::<f64>::identity(n, n)).amax() < 1e-9);
+    assert!((pred.a() - &a).amax() < 1e-9, "{}", (pred.a() - &a).amax());
+    assert!((&pred.b_u() - &bu).amax() < 1e-9);
+    assert!((&pred.b_d() - &bd).amax() < 1e-9);
+    assert!((&pred.c() - DMatrix::<f64>::identity(n, n)).amax() < 1e-9);
 }
 
 #[test]

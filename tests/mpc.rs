@@ -5,16 +5,17 @@
 use std::sync::OnceLock;
 
 use stlc::check::{CheckOptions, check_source};
-use stlc::hir::Spec;
-use stlc::koopman::Predictor;
-use stlc::mpc::config::PredictorSettings;
-use stlc::mpc::setup;
-use stlc::mpc::summary::summarize;
-use stlc::mpc::verify::verify;
-use stlc::mpc::{
-    Experiment, ExperimentConfig, InfeasibilityPolicy, MpcError, SolverBackend, StepStatus,
+use stlc::experiment::config::PredictorSettings;
+use stlc::experiment::setup;
+use stlc::experiment::summary::summarize;
+use stlc::experiment::verify::verify;
+use stlc::experiment::{
+    Experiment, ExperimentConfig, ExperimentError, InfeasibilityPolicy, SolverBackend, StepStatus,
     Termination,
 };
+use stlc::hir::Spec;
+use stlc::koopman::Predictor;
+use stlc::mpc::MpcError;
 use stlc::plant::Plant;
 use stlc::span::Source;
 
@@ -63,14 +64,14 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
     // heats more slowly than predicted, and at 240 s even full power is predicted to miss by
     // a fraction of a millikelvin. The run stops there and says so.
     let stop = ExperimentConfig {
-        mpc: stlc::mpc::config::MpcSettings {
+        mpc: stlc::experiment::config::ControllerConfig {
             policy: InfeasibilityPolicy::Stop,
             ..config.mpc.clone()
         },
         ..config.clone()
     };
-    let exp = Experiment::new(spec.clone(), plant(), predictor.clone(), stop).unwrap();
-    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    let exp = Experiment::new(&spec, plant(), predictor, stop).unwrap();
+    let outcome = exp.run(&[15.0; 6]).unwrap();
     match &outcome.termination {
         Termination::Infeasible { step, explanation } => {
             assert!(*step >= 1 && *step <= 6, "step {step}");
@@ -85,14 +86,14 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
 
     // Soften: the run goes on, and the plant satisfies both specs (per the monitor).
     let soft = ExperimentConfig {
-        mpc: stlc::mpc::config::MpcSettings {
+        mpc: stlc::experiment::config::ControllerConfig {
             policy: InfeasibilityPolicy::Soften,
             ..config.mpc.clone()
         },
         ..config
     };
-    let exp = Experiment::new(spec, plant(), predictor.clone(), soft).unwrap();
-    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    let exp = Experiment::new(&spec, plant(), predictor, soft).unwrap();
+    let outcome = exp.run(&[15.0; 6]).unwrap();
     assert_eq!(outcome.termination, Termination::HorizonReached);
     assert_eq!(outcome.trace.steps.len(), 21);
     let verdicts = verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x)).unwrap();
@@ -134,8 +135,8 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
     let run = |backend: SolverBackend| {
         let mut config = config();
         config.solver.backend = backend;
-        let exp = Experiment::new(spec.clone(), plant(), koopman().clone(), config).unwrap();
-        exp.run(vec![15.0; 6]).unwrap()
+        let exp = Experiment::new(&spec, plant(), koopman(), config).unwrap();
+        exp.run(&[15.0; 6]).unwrap()
     };
     let bnb = run(SolverBackend::BranchAndBound);
     let oa = run(SolverBackend::Highs);
@@ -172,13 +173,17 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
 #[test]
 fn the_first_planned_step_is_the_first_step_of_the_run() {
     let spec = spec_with(WARM_WATER, &[]);
-    let exp = Experiment::new(spec, plant(), koopman().clone(), config()).unwrap();
-    let planned = exp.plan_first_step(vec![15.0; 6]).unwrap();
-    let first = &exp.run(vec![15.0; 6]).unwrap().trace.steps[0];
+    let exp = Experiment::new(&spec, plant(), koopman(), config()).unwrap();
+    let planned = exp.plan_first_step(&[15.0; 6]).unwrap();
+    let first = &exp.run(&[15.0; 6]).unwrap().trace.steps[0];
     assert_eq!(planned.status, first.status);
-    assert_eq!(planned.input, Some(first.u));
+    assert_eq!(planned.inputs(), Some(vec![first.u]));
     assert_eq!(
-        (planned.rows, planned.binaries, planned.solves),
+        (
+            planned.stats.rows,
+            planned.stats.binaries,
+            planned.stats.solves
+        ),
         (first.rows, first.binaries, first.solves)
     );
 }
@@ -189,9 +194,9 @@ fn infeasible_first_step_names_the_spec_and_sample() {
     let spec = spec_with(WARM_WATER, &[("t_start", 240.0)]);
     let mut config = config();
     config.mpc.policy = InfeasibilityPolicy::Stop;
-    config.plant.x0 = stlc::mpc::config::InitialState::Uniform(5.0);
-    let exp = Experiment::new(spec, plant(), linear().clone(), config).unwrap();
-    let outcome = exp.run(vec![5.0; 6]).unwrap();
+    config.plant.x0 = stlc::experiment::config::InitialState::Uniform(5.0);
+    let exp = Experiment::new(&spec, plant(), linear(), config).unwrap();
+    let outcome = exp.run(&[5.0; 6]).unwrap();
     let Termination::Infeasible { step, explanation } = &outcome.termination else {
         panic!("{:?}", outcome.termination);
     };
@@ -215,16 +220,16 @@ fn margin_tightens_the_plan() {
     let mut config = config();
     config.mpc.margin = 0.5;
     config.mpc.policy = InfeasibilityPolicy::Soften;
-    let exp = Experiment::new(spec.clone(), plant(), linear().clone(), config).unwrap();
-    let with = exp.run(vec![30.0; 6]).unwrap();
-    let exp0 = Experiment::new(spec, plant(), linear().clone(), {
+    let exp = Experiment::new(&spec, plant(), linear(), config).unwrap();
+    let with = exp.run(&[30.0; 6]).unwrap();
+    let exp0 = Experiment::new(&spec, plant(), linear(), {
         let mut c = self::config();
         c.mpc.policy = InfeasibilityPolicy::Soften;
         c
     })
     .unwrap();
-    let without = exp0.run(vec![30.0; 6]).unwrap();
-    let min_after = |o: &stlc::mpc::MpcOutcome| {
+    let without = exp0.run(&[30.0; 6]).unwrap();
+    let min_after = |o: &stlc::experiment::MpcOutcome| {
         o.trace.steps[7..]
             .iter()
             .map(|s| s.y)
@@ -252,8 +257,8 @@ fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
         c.mpc.margin_growth = growth;
         c
     };
-    let exp = Experiment::new(spec.clone(), plant(), koopman().clone(), stop(0.0)).unwrap();
-    let without = exp.run(vec![15.0; 6]).unwrap();
+    let exp = Experiment::new(&spec, plant(), koopman(), stop(0.0)).unwrap();
+    let without = exp.run(&[15.0; 6]).unwrap();
     assert!(
         matches!(without.termination, Termination::Infeasible { .. }),
         "{:?}",
@@ -261,8 +266,8 @@ fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
     );
 
     let growth = 0.005;
-    let exp = Experiment::new(spec, plant(), koopman().clone(), stop(growth)).unwrap();
-    let with = exp.run(vec![15.0; 6]).unwrap();
+    let exp = Experiment::new(&spec, plant(), koopman(), stop(growth)).unwrap();
+    let with = exp.run(&[15.0; 6]).unwrap();
     assert_eq!(with.termination, Termination::HorizonReached);
     assert_eq!(with.trace.steps.len(), 21);
     assert!(
@@ -295,8 +300,8 @@ fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
     let text = WARM_WATER.replace("output y : degC", "output temp : degC");
     let text = text.replace("(y >= 40 degC)", "(temp >= 40 degC)");
     let spec = spec_with(&text, &[]);
-    let err = Experiment::new(spec, plant(), linear().clone(), config()).unwrap_err();
-    let MpcError::Binding { name, at, .. } = &err else {
+    let err = Experiment::new(&spec, plant(), linear(), config()).unwrap_err();
+    let ExperimentError::Mpc(MpcError::Binding { name, at, .. }) = &err else {
         panic!("{err:?}");
     };
     assert_eq!(name, "temp");
@@ -314,10 +319,10 @@ fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
         .replace("26.5 kW", "26500 W");
     let text = text.replace("in [0, 26.5]", "in [0, 26500]");
     let spec = spec_with(&text, &[]);
-    let err = Experiment::new(spec, plant(), linear().clone(), config()).unwrap_err();
+    let err = Experiment::new(&spec, plant(), linear(), config()).unwrap_err();
     assert!(
         err.to_string()
-            .contains("is in `W` but the plant's input is in `kW`"),
+            .contains("is in `W` but the model's input is in `kW`"),
         "{err}"
     );
 }
@@ -341,7 +346,15 @@ fn config_files() {
     );
     assert!(c.plant.x0.resolve(5).is_err());
     let err = ExperimentConfig::from_toml("[mpc]\nhorizn = 5\n").unwrap_err();
-    assert!(err.to_string().contains("unknown field `horizn`"), "{err}");
+    // The parser's message (with the position) is the cause of "invalid experiment config".
+    let cause = std::error::Error::source(&err).map(ToString::to_string);
+    assert!(
+        cause
+            .as_deref()
+            .unwrap_or("")
+            .contains("unknown field `horizn`"),
+        "{err}: {cause:?}"
+    );
     let err = ExperimentConfig::from_toml("[mpc]\nhorizon = 0\n").unwrap_err();
     assert!(err.to_string().contains("`mpc.horizon`"), "{err}");
 }

@@ -4,10 +4,10 @@
 
 use std::path::PathBuf;
 
-use stlc::mpc::config::ExperimentConfig;
-use stlc::mpc::plot;
-use stlc::mpc::report::{self, Summary, TerminationReport};
-use stlc::mpc::{ClosedLoopTrace, StepRecord, StepStatus};
+use stlc::experiment::config::ExperimentConfig;
+use stlc::experiment::plot;
+use stlc::experiment::report::{self, Summary, TerminationReport};
+use stlc::experiment::{ClosedLoopTrace, StepRecord, StepStatus};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stlc-{name}-{}", std::process::id()));

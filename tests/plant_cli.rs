@@ -148,7 +148,7 @@ fn fit_linearize_writes_the_baseline() {
     let p = Predictor::load(&out_path).unwrap();
     assert_eq!(p.kind, PredictorKind::Linearized);
     assert_eq!(p.dim(), 6);
-    assert!(p.offset.is_some());
+    assert!(p.offset().is_some());
     assert!((p.fit.operating_point.unwrap().y - 40.0).abs() < 1e-8);
 }
 

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use stlc::cli::{Cli, Exit, run};
-use stlc::mpc::{ExperimentConfig, setup};
+use stlc::experiment::{ExperimentConfig, setup};
 
 /// The paper's spec.
 const SPEC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");

@@ -255,7 +255,7 @@ pub enum KoopmanError {
     },
 
     /// Matrices of inconsistent sizes in a predictor.
-    #[error("`{field}` in `{path}` has {got} entries where {expected} are needed")]
+    #[error("`{field}` in `{path}` has length {got}, expected {expected}")]
     #[diagnostic(code(stlc::koopman::shape))]
     Shape {
         /// The path.

@@ -183,8 +183,8 @@ impl Matrix {
             return Err(ModelError::Shape {
                 path: origin.to_owned(),
                 key: key.to_owned(),
-                expected: format!("{rows} rows"),
-                found: format!("{} rows", given.len()),
+                expected: plural(rows, "row"),
+                found: plural(given.len(), "row"),
             });
         }
         for (i, row) in given.iter().enumerate() {
@@ -192,8 +192,8 @@ impl Matrix {
                 return Err(ModelError::Shape {
                     path: origin.to_owned(),
                     key: format!("{key}[{i}]"),
-                    expected: format!("{cols} columns"),
-                    found: format!("{} columns", row.len()),
+                    expected: plural(cols, "column"),
+                    found: plural(row.len(), "column"),
                 });
             }
         }
@@ -214,6 +214,15 @@ impl Matrix {
     }
 }
 
+/// `1 row`, `2 rows`, `1 entry`, `3 entries`.
+fn plural(n: usize, noun: &str) -> String {
+    match (n, noun.strip_suffix('y')) {
+        (1, _) => format!("1 {noun}"),
+        (_, Some(stem)) => format!("{n} {stem}ies"),
+        (_, None) => format!("{n} {noun}s"),
+    }
+}
+
 fn check_len(origin: &str, key: &str, found: usize, expected: usize) -> Result<(), ModelError> {
     if found == expected {
         Ok(())
@@ -221,8 +230,8 @@ fn check_len(origin: &str, key: &str, found: usize, expected: usize) -> Result<(
         Err(ModelError::Shape {
             path: origin.to_owned(),
             key: key.to_owned(),
-            expected: format!("{expected} entries"),
-            found: format!("{found} entries"),
+            expected: plural(expected, "entry"),
+            found: plural(found, "entry"),
         })
     }
 }
@@ -298,13 +307,9 @@ pub(super) fn validate(
         finite(
             origin,
             key,
-            mat.row_iter().enumerate().flat_map(|(i, r)| {
-                r.iter()
-                    .copied()
-                    .enumerate()
-                    .map(move |(j, x)| ([i, j], x))
-                    .collect::<Vec<_>>()
-            }),
+            (0..mat.nrows())
+                .flat_map(|i| (0..mat.ncols()).map(move |j| [i, j]))
+                .map(|[i, j]| ([i, j], mat.get((i, j)).copied().unwrap_or(0.0))),
             true,
         )?;
     }

@@ -50,6 +50,16 @@ const SOFTEN_SLACK_TOL: f64 = 1e-6;
 /// sums of samples and offsets cannot overflow.
 const OPEN_END: u32 = u32::MAX / 4;
 
+/// Per predicted binding: its expression at `k` (feedthrough only) and at `k+1 ..= k+Np`.
+pub(crate) type PredictedExprs = Vec<(Option<LinExpr>, Vec<LinExpr>)>;
+
+/// A solved plan with the handles to read it: input columns and predicted expressions.
+type PlanView<'p> = (
+    &'p Plan,
+    &'p [Vec<VarId>],
+    &'p [(Option<LinExpr>, Vec<LinExpr>)],
+);
+
 /// The pseudo-signals of one program.
 #[derive(Clone, Copy, Debug)]
 struct Pseudo {
@@ -837,7 +847,7 @@ impl Mpc {
         &self,
         k: u32,
         status: StepStatus,
-        plan: Option<(&Plan, &[Vec<VarId>], &[(Option<LinExpr>, Vec<LinExpr>)])>,
+        plan: Option<PlanView<'_>>,
         infeasibility: Option<Infeasibility>,
         stats: SolveStats,
     ) -> Decision {
@@ -901,7 +911,7 @@ struct StepModel {
     /// Per input: columns `u_k .. u_{k+Np-1}`.
     u_cols: Vec<Vec<VarId>>,
     /// Per predicted binding: the expression at `k` (feedthrough only) and at `k+1 ..= k+Np`.
-    signals: Vec<(Option<LinExpr>, Vec<LinExpr>)>,
+    signals: PredictedExprs,
     /// The violation columns (up to `k`, after `k`) of the softened program.
     slack: Option<(VarId, VarId)>,
 }
@@ -910,7 +920,7 @@ struct StepModel {
 struct SoftPlan {
     plan: Plan,
     u_cols: Vec<Vec<VarId>>,
-    signals: Vec<(Option<LinExpr>, Vec<LinExpr>)>,
+    signals: PredictedExprs,
 }
 
 /// The outcome of the softened problem.

@@ -25,7 +25,7 @@ pub use controller::Mpc;
 pub use decision::{Decision, Infeasibility, Measurement, PredictedSignal, SolveStats, StepStatus};
 pub use error::MpcError;
 pub use model::PredictionModel;
-pub use predict::{DensePredictor, PredictorRow};
+pub use predict::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};
 pub use settings::{
     CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, InputCost, InputLimit,
     MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,

@@ -162,44 +162,57 @@ fn add_feedthrough(e: &mut LinExpr, row: &PredictorRow, u_cols: &[Vec<VarId>], o
 
 /// The values of one signal the encoder may ask for at step `k`.
 #[derive(Clone, Debug)]
-pub(crate) enum SignalPlan {
+pub enum SignalPlan {
     /// A decision: known history before `k`, columns for `k .. k + Np`, then beyond horizon.
     Decision {
+        /// Applied values at samples `0..k`.
         history: Vec<f64>,
+        /// Columns for samples `k ..`.
         columns: Vec<VarId>,
     },
     /// Measured before `k` (and at `k` unless `current` is given), predicted for
     /// `k + 1 ..= k + Np`.
     Predicted {
+        /// Measured values at samples `0..=k` (or `0..k` with `current`).
         history: Vec<f64>,
+        /// The value at `k` when it depends on the decision (feedthrough).
         current: Option<LinExpr>,
+        /// Samples `k + 1 ..`.
         predicted: Vec<LinExpr>,
     },
     /// Realised before `k`, forecast for `k .. k + Np - 1`, then beyond the horizon.
     Forecast {
+        /// Realised values at samples `0..k`.
         history: Vec<f64>,
+        /// Samples `k ..`.
         forecast: Vec<f64>,
     },
     /// Pseudo-signal: a column after `k`, another (or a constant) up to `k`.
     Split {
+        /// Samples `..= k`.
         past: SampleValue,
+        /// Samples `k + 1 ..`.
         future: SampleValue,
     },
     /// Pseudo-signal: the tightening of output predicates, `0` up to `k` (measured samples are
     /// judged by the spec as written), `constant + per_step * min(j - k, cap)` after `k`.
     Tightening {
+        /// The margin.
         constant: f64,
+        /// Its growth per sample of depth.
         per_step: f64,
+        /// The depth where the growth stops.
         cap: u32,
     },
 }
 
-/// The trajectory source of one receding-horizon step.
+/// The trajectory source of one receding-horizon step: what each signal is at every sample.
 #[derive(Clone, Debug)]
-pub(crate) struct StepSource {
-    pub(crate) k: u32,
+pub struct StepSource {
+    /// The current sample.
+    pub k: u32,
     /// Indexed by [`SignalId`]; `None` for a signal the spec declares but nothing provides.
-    pub(crate) plans: Vec<Option<SignalPlan>>,
+    pub plans: Vec<Option<SignalPlan>>,
 }
 
 impl TrajectorySource for StepSource {
@@ -264,8 +277,9 @@ pub(crate) fn tightening(constant: f64, per_step: f64, depth: u32) -> f64 {
     constant + per_step * f64::from(depth)
 }
 
-/// Adds the input columns `u_k .. u_{k+Np-1}` of one input to `model`.
-pub(crate) fn add_input_columns(
+/// Adds the input columns `u_k .. u_{k+Np-1}` of one input `signal` (named `name`, bounded
+/// by `bounds`, declared at `span`) to `model`.
+pub fn add_input_columns(
     model: &mut MilpModel,
     name: &str,
     signal: SignalId,
