@@ -88,15 +88,6 @@ impl CliError {
         }
     }
 
-    /// Usage and I/O (exit code 2) when `io`, else bad content (exit code 1).
-    pub fn classified(report: impl Into<miette::Report>, io: bool) -> Self {
-        if io {
-            CliError::usage(report)
-        } else {
-            CliError::input(report)
-        }
-    }
-
     /// An error in the user's inputs (exit code 1).
     pub fn input(report: impl Into<miette::Report>) -> Self {
         CliError {
@@ -104,6 +95,17 @@ impl CliError {
             exit_code: 1,
         }
     }
+}
+
+/// Loads `--plant` (a preset or a file): a file that cannot be read exits 2, bad content 1.
+pub(crate) fn load_plant(name_or_path: &str) -> Result<crate::plant::Plant, CliError> {
+    crate::plant::Plant::load(name_or_path).map_err(|e| {
+        if e.is_io() {
+            CliError::usage(e)
+        } else {
+            CliError::input(e)
+        }
+    })
 }
 
 /// Runs a parsed command line, writing normal output to `out`.

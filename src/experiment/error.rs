@@ -149,7 +149,10 @@ impl ExperimentError {
         match self {
             ExperimentError::Io { .. } | ExperimentError::Csv { .. } => true,
             ExperimentError::Predictor(e) => e.is_io(),
-            ExperimentError::PlantLoad { source, .. } => source.is_io(),
+            // A `--plant` that is neither a preset nor an existing file is a usage error.
+            ExperimentError::PlantLoad { source, .. } => {
+                source.is_io() || matches!(source, PlantError::UnknownPreset { .. })
+            }
             _ => false,
         }
     }
