@@ -5,8 +5,11 @@
 
 mod case_two_zones;
 mod koopman;
+mod model_files;
 mod mpc;
+mod mpc_core;
 mod mpc_predict;
+mod mpc_prop;
 mod mpc_report;
 mod plant;
 mod plant_cli;
