@@ -1,5 +1,6 @@
 //! The controller embedded in the user's own loop: the two-zone building of
-//! docs/case-two-zones.md for 24 hours. `cargo run --release --example embed`
+//! docs/case-two-zones.md for 24 hours (the plant simulated here), then the monitor on the
+//! log. `cargo run --release --example embed`
 use stlc::mpc::CostSettings;
 use stlc::plant::{DisturbanceSeries, Plant};
 use stlc::{CheckOptions, LinearModel, Measurement, Mpc, MpcSettings, Trace};
@@ -18,7 +19,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..MpcSettings::default()
     };
     let mut mpc = Mpc::new(&spec, &model, settings)?; // open-ended: no `end`
-    // The "real" building, simulated here, and the weather service's forecast.
     let plant = Plant::load(&file("plants/two-zones.toml"))?;
     let weather = DisturbanceSeries::load(file("data/outside_24h.csv").as_ref(), &["t_out"])?;
     let (h, np) = (spec.period_s, mpc.settings().horizon);
@@ -35,30 +35,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let w = weather.at(f64::from(k) * h)?;
         log.push([u[0], u[1], x[0], x[1], w[0]]);
         x = plant.step_signals(&x, &u, &w, h)?.x;
-        if k % 18 == 0 {
-            println!(
-                "{:>5.1} h  q = {:.2}, {:.2} kW  t = {:.2}, {:.2} degC",
-                f64::from(k) * h / 3600.0,
-                u[0],
-                u[1],
-                x[0],
-                x[1]
-            );
-        }
     }
-    // The monitor on what the plant did, at every sample whose windows fit in the run.
-    let column = |name: &str| spec.signals.iter().position(|s| s.name == name);
-    let trace = Trace::new(
-        ["q1", "q2", "t1", "t2", "t_out"]
-            .iter()
-            .enumerate()
-            .filter_map(|(j, n)| {
-                Some((
-                    stlc::hir::SignalId(column(n)? as u32),
-                    log.iter().map(|r| r[j]).collect(),
-                ))
-            }),
-    )?;
+    let signal = |j: usize, n: &str| {
+        let id = spec.signals.iter().position(|s| s.name == n)?;
+        Some((
+            stlc::hir::SignalId(id as u32),
+            log.iter().map(|r| r[j]).collect(),
+        ))
+    };
+    let names = ["q1", "q2", "t1", "t2", "t_out"];
+    let trace = Trace::new(names.iter().enumerate().filter_map(|(j, n)| signal(j, n)))?;
     for r in &spec.requirements {
         let rho = stlc::robustness(&spec, r.formula, &trace)?;
         let judged = &rho[..rho.len() - 12]; // `warm_up` looks 2 h (12 samples) ahead

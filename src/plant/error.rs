@@ -82,9 +82,6 @@ pub enum PlantError {
         key: &'static str,
         /// The file's form.
         form: &'static str,
-        /// The file.
-        #[source_code]
-        src: NamedSource<String>,
     },
 
     /// `B = [[1.0], [0.0]]` in an LTI plant with three states.
@@ -119,12 +116,12 @@ pub enum PlantError {
     MatrixColumns {
         /// `A`, `B`, `E`, `C` or `D`.
         key: &'static str,
-        /// The row (1-based).
-        row: usize,
+        /// The row (1-based; `u32` keeps the error type small).
+        row: u32,
         /// Columns the declarations imply.
-        expected: usize,
+        expected: u32,
         /// Columns given.
-        got: usize,
+        got: u32,
         /// The file.
         #[source_code]
         src: NamedSource<String>,

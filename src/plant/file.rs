@@ -247,7 +247,6 @@ impl Plant {
                         file: source().name().to_owned(),
                         key: "matrices",
                         form: "lti",
-                        src: source(),
                     });
                 };
                 super::lti::build(
@@ -312,7 +311,6 @@ fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Pl
             file: source().name().to_owned(),
             key: "equation",
             form: "polynomial",
-            src: source(),
         });
     };
     let equations = equations.into_inner();
@@ -396,7 +394,6 @@ fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Pl
                 file: source().name().to_owned(),
                 key: "output.coefficients",
                 form: "polynomial",
-                src: source(),
             });
         };
         let mut coefficients = vec![0.0; n];

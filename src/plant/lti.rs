@@ -71,11 +71,12 @@ fn checked(
         let at = row.span().into();
         let row = row.into_inner();
         if row.len() != cols {
+            let small = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
             return Err(PlantError::MatrixColumns {
                 key,
-                row: i + 1,
-                expected: cols,
-                got: row.len(),
+                row: small(i + 1),
+                expected: small(cols),
+                got: small(row.len()),
                 src: source(),
                 at,
             });

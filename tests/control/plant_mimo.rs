@@ -80,10 +80,10 @@ fn polynomial_plant_with_several_inputs_and_disturbances() {
         -0.1 * 2.0 + 0.2 * 1.5 + 0.05 * 4.0,
         max_relative = 1e-15
     );
-    assert_relative_eq!(f[1], -0.01 * 9.0 + 0.3 * 0.5 * -1.0, max_relative = 1e-15);
+    assert_relative_eq!(f[1], -0.01 * 9.0 - 0.3 * 0.5, max_relative = 1e-15);
     let jac = p.jacobian_signals(&x, &u, &w).unwrap();
     assert_relative_eq!(jac.inputs[(0, 0)], 0.2);
-    assert_relative_eq!(jac.inputs[(1, 1)], 0.3 * -1.0);
+    assert_relative_eq!(jac.inputs[(1, 1)], -0.3);
     assert_relative_eq!(jac.disturbances[(1, 1)], 0.3 * 0.5);
     assert_relative_eq!(jac.x[(1, 1)], -0.02 * 3.0);
     // The output with feedthrough needs the input.
