@@ -3,14 +3,19 @@
 //! One integration-test crate per area, one module per former test file: each crate links
 //! the library (and HiGHS) once.
 
+mod case_two_zones;
 mod koopman;
+mod model_files;
 mod mpc;
 mod mpc_calibrated;
+mod mpc_core;
 mod mpc_predict;
+mod mpc_prop;
 mod mpc_report;
 mod plant;
 mod plant_calibrated;
 mod plant_cli;
 mod plant_errors;
+mod plant_mimo;
 mod simulate_inputs;
 mod sweep;

@@ -5,10 +5,10 @@
 use std::path::PathBuf;
 
 use stlc::check::{CheckOptions, check_source};
-use stlc::mpc::config::ExperimentConfig;
-use stlc::mpc::plot;
-use stlc::mpc::report::{self, Summary, TerminationReport};
-use stlc::mpc::{ClosedLoopTrace, StepRecord, StepStatus};
+use stlc::experiment::config::ExperimentConfig;
+use stlc::experiment::plot;
+use stlc::experiment::report::{self, Summary, TerminationReport};
+use stlc::experiment::{ClosedLoopTrace, StepRecord, StepStatus};
 use stlc::span::Source;
 
 const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");

@@ -582,12 +582,12 @@ struct OutputInputFigure<'a> {
     traces: Vec<(&'a str, &'a ClosedLoopTrace)>,
     ctx: &'a FigureContext,
     /// Which panels, top to bottom.
-    panels: &'a [Panel],
+    panels: &'a [LoopPanel],
 }
 
 /// One panel of Figs. 3-5.
 #[derive(Clone, Copy, PartialEq)]
-enum Panel {
+enum LoopPanel {
     Output,
     Margin,
     Input,
@@ -803,9 +803,9 @@ impl Figure for OutputInputFigure<'_> {
         let areas = root.split_evenly((usize::try_from(n).unwrap_or(1), 1));
         for (panel, area) in self.panels.iter().zip(&areas) {
             match panel {
-                Panel::Output => self.draw_output(area)?,
-                Panel::Margin => self.draw_margin(area)?,
-                Panel::Input => self.draw_input(area)?,
+                LoopPanel::Output => self.draw_output(area)?,
+                LoopPanel::Margin => self.draw_margin(area)?,
+                LoopPanel::Input => self.draw_input(area)?,
             }
         }
         Ok(())
@@ -839,7 +839,7 @@ pub fn write_closed_loop_figures(
         &OutputInputFigure {
             traces: vec![("K-MPC", trace)],
             ctx,
-            panels: &[Panel::Output, Panel::Margin, Panel::Input],
+            panels: &[LoopPanel::Output, LoopPanel::Margin, LoopPanel::Input],
         },
     )?);
     Ok(files)
@@ -860,7 +860,7 @@ pub fn write_comparison_figures(
         &OutputInputFigure {
             traces: traces.clone(),
             ctx,
-            panels: &[Panel::Output, Panel::Margin],
+            panels: &[LoopPanel::Output, LoopPanel::Margin],
         },
     )?;
     files.extend(render(
@@ -869,8 +869,85 @@ pub fn write_comparison_figures(
         &OutputInputFigure {
             traces,
             ctx,
-            panels: &[Panel::Input],
+            panels: &[LoopPanel::Input],
         },
     )?);
     Ok(files)
+}
+
+/// One panel of a stacked time figure: a caption, the y axis and named signals.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Panel {
+    /// The panel's caption.
+    pub caption: String,
+    /// The y axis description (with the unit).
+    pub y_desc: String,
+    /// `(label, points)` per signal, drawn as lines.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Horizontal reference lines `(label, value)` (limits, thresholds), drawn dashed-grey.
+    pub levels: Vec<(String, f64)>,
+}
+
+/// Stacked panels sharing the time axis (the case studies' figures).
+struct PanelsFigure<'a> {
+    panels: &'a [Panel],
+}
+
+impl Figure for PanelsFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
+        root.fill(&WHITE)?;
+        let t_end = self
+            .panels
+            .iter()
+            .flat_map(|p| p.series.iter().flat_map(|(_, pts)| pts.iter().map(|q| q.0)))
+            .fold(1.0, f64::max);
+        let areas = root.split_evenly((self.panels.len().max(1), 1));
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            let values = panel
+                .series
+                .iter()
+                .flat_map(|(_, pts)| pts.iter().map(|q| q.1))
+                .chain(panel.levels.iter().map(|l| l.1))
+                .collect::<Vec<f64>>();
+            let (lo, hi) = range_of(&values, 0.5);
+            let mut chart = time_chart(
+                area,
+                TimeAxes {
+                    caption: &panel.caption,
+                    caption_size: PANEL_CAPTION_SIZE,
+                    y_desc: &panel.y_desc,
+                    t_end,
+                    y: lo..hi,
+                },
+            )?;
+            for (label, value) in &panel.levels {
+                draw_line(
+                    &mut chart,
+                    vec![(0.0, *value), (t_end, *value)],
+                    RGBColor(128, 128, 128).stroke_width(1),
+                    label.clone(),
+                )?;
+            }
+            for (i, (label, pts)) in panel.series.iter().enumerate() {
+                draw_line(
+                    &mut chart,
+                    pts.clone(),
+                    color(i).stroke_width(SERIES_STROKE_PX),
+                    label.clone(),
+                )?;
+            }
+            draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes stacked `panels` to `<stem>.svg` and `<stem>.png`; returns both paths.
+pub fn write_panels(stem: &Path, panels: &[Panel]) -> Result<Vec<PathBuf>, PlotError> {
+    render(stem, TALL_SIZE, &PanelsFigure { panels })
+}
+
+/// The points of a zero-order-hold signal (each value held for one period), for a [`Panel`].
+pub fn held(times: &[f64], values: &[f64], period_s: f64) -> Vec<(f64, f64)> {
+    staircase(times, values, period_s)
 }
