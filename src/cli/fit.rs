@@ -62,7 +62,7 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
         },
         p.fit.plant,
         p.dim(),
-        p.period_s,
+        p.period_s(),
         path.display()
     )?;
     if let Some(op) = &p.fit.operating_point {
@@ -104,7 +104,7 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
             v.horizon,
             v.horizon_rms,
             v.horizon_max,
-            p.output.unit
+            p.output_map().unit
         )?;
     }
     Ok(())

@@ -270,4 +270,3 @@ impl std::fmt::Display for IntegratorFailure {
         })
     }
 }
-
