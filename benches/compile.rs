@@ -239,7 +239,9 @@ fn bench_mpc_step(c: &mut Criterion) {
             (0.0, 26.5),
             Default::default(),
         );
-        let y_exprs = dense.expressions(&z0, &[cols.clone()], &forecast).remove(0);
+        let y_exprs = dense
+            .expressions(&z0, std::slice::from_ref(&cols), &forecast)
+            .remove(0);
         let mut plans = vec![None; program.signals.len()];
         plans[u.index()] = Some(SignalPlan::Decision {
             history: vec![22.0; 5],

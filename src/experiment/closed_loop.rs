@@ -226,7 +226,7 @@ impl Experiment {
                 .step(&x, u0, w, h)
                 .map_err(|source| ExperimentError::Plant {
                     step: k as usize,
-                    source,
+                    source: Box::new(source),
                 })?;
             record.u = u0;
             record.y_min_between = Some(moved.output_min);

@@ -31,8 +31,7 @@ pub enum ExperimentError {
         name: String,
         /// Why.
         #[source]
-        #[diagnostic_source]
-        source: PlantError,
+        source: Box<PlantError>,
     },
 
     /// The plant simulator failed during the run.
@@ -43,8 +42,7 @@ pub enum ExperimentError {
         step: usize,
         /// The simulator's error.
         #[source]
-        #[diagnostic_source]
-        source: PlantError,
+        source: Box<PlantError>,
     },
 
     /// A config file that is not valid TOML or has a key of the wrong type.
@@ -151,7 +149,7 @@ impl ExperimentError {
             ExperimentError::Predictor(e) => e.is_io(),
             // A `--plant` that is neither a preset nor an existing file is a usage error.
             ExperimentError::PlantLoad { source, .. } => {
-                source.is_io() || matches!(source, PlantError::UnknownPreset { .. })
+                source.is_io() || matches!(**source, PlantError::UnknownPreset { .. })
             }
             _ => false,
         }

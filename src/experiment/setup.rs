@@ -24,7 +24,7 @@ pub enum PredictorChoice {
 pub fn load_plant(config: &ExperimentConfig) -> Result<Plant, ExperimentError> {
     Plant::load(&config.plant.name).map_err(|source| ExperimentError::PlantLoad {
         name: config.plant.name.clone(),
-        source,
+        source: Box::new(source),
     })
 }
 

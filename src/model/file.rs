@@ -258,6 +258,9 @@ fn finite(
     Ok(())
 }
 
+/// A key, its shape, and the shape the signal lists require.
+type ShapeCheck<'a> = (&'a str, (usize, usize), (usize, usize));
+
 /// Checks the shapes of `m` against `signals`, finiteness, the period and unique names.
 pub(super) fn validate(
     origin: &str,
@@ -277,7 +280,7 @@ pub(super) fn validate(
         signals.outputs.len(),
         signals.disturbances.len(),
     );
-    let shapes: [(&str, (usize, usize), (usize, usize)); 7] = [
+    let shapes: [ShapeCheck<'_>; 7] = [
         ("a", m.a.shape(), (n, n)),
         ("b", m.b.shape(), (n, mi)),
         ("e", m.e.shape(), (n, p)),

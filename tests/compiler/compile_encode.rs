@@ -204,7 +204,9 @@ fn dense_predictor_source_encodes_predicted_outputs() {
     let z0 = DVector::zeros(1);
     let mut model = MilpModel::new();
     let u_cols = add_input_columns(&mut model, "u", u, 0, 3, (0.0, 10.0), Default::default());
-    let y_exprs = dense.expressions(&z0, &[u_cols.clone()], &[]).remove(0);
+    let y_exprs = dense
+        .expressions(&z0, std::slice::from_ref(&u_cols), &[])
+        .remove(0);
     let mut plans = vec![None; program.signals.len()];
     plans[u.index()] = Some(SignalPlan::Decision {
         history: vec![],
@@ -219,8 +221,8 @@ fn dense_predictor_source_encodes_predicted_outputs() {
     encode(&program, &traj, &mut model, &boolean()).unwrap();
     // Minimise total input: the cheapest is one input of 5 right before the sample it lifts.
     let mut cost = LinExpr::new();
-    for i in 0..3 {
-        cost.add_term(u_cols[i], 1.0);
+    for &col in &u_cols {
+        cost.add_term(col, 1.0);
     }
     model.add_objective(&cost, 1.0);
     let sol = solve(&model, &SolveOptions::default()).unwrap();
@@ -236,8 +238,8 @@ fn dense_predictor_source_encodes_predicted_outputs() {
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(best_y >= 0.5 - 1e-6);
     // The MPC can add rows (here: caps on the inputs) and solve again.
-    for i in 0..3 {
-        let cap = LinExpr::term(u_cols[i], 1.0);
+    for (i, &col) in u_cols.iter().enumerate() {
+        let cap = LinExpr::term(col, 1.0);
         model.add_le(format!("cap.{i}"), cap, 4.0, Origin::default());
     }
     let sol = solve(&model, &SolveOptions::default()).unwrap();
