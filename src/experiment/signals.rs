@@ -213,7 +213,7 @@ pub fn run_signals(
             .step_signals(&x, &u, &w, h)
             .map_err(|source| ExperimentError::Plant {
                 step: k as usize,
-                source,
+                source: Box::new(source),
             })?;
         trace.outputs.push(plant.outputs_of(&x, &u));
         trace.states.push(std::mem::replace(&mut x, moved.x));
