@@ -5,11 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
 
 use stlc::check::{CheckOptions, check_source};
+use stlc::experiment::setup;
+use stlc::experiment::trace::{ClosedLoopTrace, StepStatus};
+use stlc::experiment::verify::verify;
+use stlc::experiment::{Experiment, ExperimentConfig, InfeasibilityPolicy, Termination};
 use stlc::hir::Spec;
-use stlc::mpc::setup;
-use stlc::mpc::trace::{ClosedLoopTrace, StepStatus};
-use stlc::mpc::verify::verify;
-use stlc::mpc::{Experiment, ExperimentConfig, InfeasibilityPolicy, Termination};
 use stlc::span::Source;
 
 const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");
@@ -55,8 +55,8 @@ fn check_cycling(policy: InfeasibilityPolicy, margin_growth: f64) {
     config.mpc.margin_growth = margin_growth;
     let plant = setup::load_plant(&config).unwrap();
     let predictor = setup::fit_default_koopman(&plant, &config).unwrap();
-    let exp = Experiment::new(spec(), plant, predictor, config).unwrap();
-    let outcome = exp.run(vec![15.0; 6]).unwrap();
+    let exp = Experiment::new(&spec(), plant, predictor, config).unwrap();
+    let outcome = exp.run(&[15.0; 6]).unwrap();
     assert_eq!(outcome.termination, Termination::HorizonReached);
 
     let (on, y) = after_start(&outcome.trace);
