@@ -22,8 +22,16 @@ use crate::span::Source;
 pub struct Args {
     /// The spec file (e.g. `specs/warm_water.stl`).
     pub spec: PathBuf,
-    /// Initial state: one temperature for every component, or a comma-separated list.
-    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    /// Initial state: one temperature for every component, or a comma-separated list
+    /// (`--x0 15` or `--x0 15,16,15,15,15,15`; negative values need no `--`). One argument,
+    /// so that `--x0 25 SPEC` does not take the spec's path as a second value.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 1,
+        allow_negative_numbers = true,
+        value_parser = parse_finite
+    )]
     pub x0: Option<Vec<f64>>,
     /// Also run the linearized-model MPC (L-MPC) and draw Figs. 4-5.
     #[arg(long)]
@@ -126,6 +134,15 @@ impl RunArgs {
         }
         c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
+    }
+}
+
+/// A finite number (`nan` and `inf` are refused here, before they reach a solver's rows).
+fn parse_finite(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("`{text}` is not a finite number")),
+        Err(_) => Err(format!("`{text}` is not a number")),
     }
 }
 

@@ -139,3 +139,48 @@ fn duration_must_be_whole_periods() {
     let o = stlc(&["simulate", "--duration", "20 min"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// `--x0` takes one argument (a comma list): it no longer swallows the spec's path; negative
+/// values need no `--`; NaN and inf are refused before they reach the solver.
+#[test]
+fn mpc_x0_is_one_finite_list() {
+    let out = std::env::temp_dir().join(format!("stlc-x0-{}", std::process::id()));
+    let out = out.to_str().unwrap();
+    let o = stlc(&[
+        "mpc",
+        "--x0",
+        "25",
+        "specs/warm_water.stl",
+        "--no-plots",
+        "--out",
+        out,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = stlc(&[
+        "mpc",
+        "--x0",
+        "-5",
+        "specs/warm_water.stl",
+        "--no-plots",
+        "--out",
+        out,
+    ]);
+    assert_ne!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_fails(
+        &["mpc", "--x0", "nan", "specs/warm_water.stl", "--out", out],
+        2,
+        &["`nan` is not a finite number"],
+    );
+    assert_fails(
+        &[
+            "mpc",
+            "--x0",
+            "15,inf",
+            "specs/warm_water.stl",
+            "--out",
+            out,
+        ],
+        2,
+        &["`inf` is not a finite number"],
+    );
+}
