@@ -142,28 +142,25 @@ fn walk(spec: &Spec, requirement: &str, id: FormulaId, ctx: Context, out: &mut V
         }
         // Each side of `<->` holds under both polarities: no band is drawn.
         Formula::Iff(..) => {}
-        Formula::Always(i, f) | Formula::Eventually(i, f) => {
-            let every = matches!(node.kind, Formula::Always(..)) != ctx.negated;
-            let inner = Context {
-                window: future(ctx.window, i.lo, i.hi),
-                quantifier: if every {
-                    ctx.quantifier
-                } else {
-                    Quantifier::Some
-                },
-                ..ctx
+        Formula::Always(i, f)
+        | Formula::Eventually(i, f)
+        | Formula::Historically(i, f)
+        | Formula::Once(i, f) => {
+            let (universal, window) = match node.kind {
+                Formula::Always(..) => (true, future(ctx.window, i.lo, i.hi)),
+                Formula::Eventually(..) => (false, future(ctx.window, i.lo, i.hi)),
+                Formula::Historically(..) => (true, past(ctx.window, i.lo, i.hi)),
+                _ => (false, past(ctx.window, i.lo, i.hi)),
             };
-            walk(spec, requirement, *f, inner, out);
-        }
-        Formula::Historically(i, f) | Formula::Once(i, f) => {
-            let every = matches!(node.kind, Formula::Historically(..)) != ctx.negated;
+            // Under a negation, `always` reads as `eventually` and vice versa.
+            let quantifier = if universal != ctx.negated {
+                ctx.quantifier
+            } else {
+                Quantifier::Some
+            };
             let inner = Context {
-                window: past(ctx.window, i.lo, i.hi),
-                quantifier: if every {
-                    ctx.quantifier
-                } else {
-                    Quantifier::Some
-                },
+                window,
+                quantifier,
                 ..ctx
             };
             walk(spec, requirement, *f, inner, out);

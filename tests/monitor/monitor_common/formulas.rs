@@ -1,5 +1,5 @@
 //! Random formulas (every operator, nested, past and future) and random two-signal traces
-//! for property tests, as in `tests/monitor_prop.rs`.
+//! for the property tests (`monitor_prop`, `online_monitor`).
 
 use proptest::prelude::*;
 use stlc::hir::{Bound, CmpOp, Formula, FormulaId, Interval};
