@@ -6,6 +6,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = stlc::cli::Cli::parse();
+    stlc::diag::install_cli_hook();
     let mut stdout = std::io::stdout().lock();
     match stlc::cli::run(&cli, &mut stdout) {
         Ok(code) => code.into(),

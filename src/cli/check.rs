@@ -4,7 +4,7 @@
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
-use miette::{GraphicalReportHandler, GraphicalTheme};
+use miette::GraphicalTheme;
 use serde::Serialize;
 
 use super::spec_file::{
@@ -12,7 +12,7 @@ use super::spec_file::{
 };
 use super::{CliError, Exit};
 use crate::check::{CheckOptions, horizons};
-use crate::diag::{Diagnostics, JsonDiagnostic, Severity};
+use crate::diag::{self, Diagnostics, JsonDiagnostic, Severity};
 use crate::hir;
 use crate::span::Source;
 
@@ -108,13 +108,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         allow: args.allow.clone(),
     };
     let handler = match args.color {
-        Color::Always => GraphicalReportHandler::new_themed(GraphicalTheme::unicode()),
+        Color::Always => diag::cli_handler(GraphicalTheme::unicode()),
         Color::Auto
             if std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none() =>
         {
-            GraphicalReportHandler::new_themed(GraphicalTheme::unicode())
+            diag::cli_handler(GraphicalTheme::unicode())
         }
-        _ => GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor()),
+        _ => diag::cli_handler(GraphicalTheme::unicode_nocolor()),
     };
     let mut json = Vec::new();
     let mut specs = Vec::new();

@@ -146,7 +146,10 @@ fn eprint_once(diags: &crate::diag::Diagnostics, source: &Source) {
     if diags.is_empty() {
         return;
     }
-    let rendered = diags.render_with(source, &miette::GraphicalReportHandler::new());
+    let rendered = diags.render_with(
+        source,
+        &miette::GraphicalReportHandler::new().with_wrap_lines(false),
+    );
     // A poisoned lock only means another thread panicked while printing: print anyway.
     let first = PRINTED
         .lock()

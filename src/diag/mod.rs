@@ -213,7 +213,7 @@ impl Diagnostics {
 
     /// Prints to stderr with miette's graphical handler (colour when stderr is a terminal).
     pub fn eprint(&self, src: &Source) {
-        let handler = GraphicalReportHandler::new();
+        let handler = GraphicalReportHandler::new().with_wrap_lines(false);
         eprint!("{}", self.render_with(src, &handler));
     }
 
@@ -270,6 +270,22 @@ impl Diagnostics {
 pub fn report(err: impl Diagnostic + Send + Sync + 'static, src: &Source) -> miette::Report {
     let diag = Diag::new(Severity::Error, err);
     miette::Report::new(WithSource::new(diag, &IndexedSource::new(src)))
+}
+
+/// The handler of the command line's own output, in `theme`. Messages are not wrapped at the
+/// terminal's width: they name paths and values that a user copies, and a line break inside a
+/// path breaks the copy (and any `grep` of a log), as rustc's messages never do.
+pub fn cli_handler(theme: GraphicalTheme) -> GraphicalReportHandler {
+    GraphicalReportHandler::new_themed(theme).with_wrap_lines(false)
+}
+
+/// Installs [`cli_handler`]'s settings as miette's hook for the reports the command line
+/// prints on failure (colour when stderr is a terminal, as miette decides).
+pub fn install_cli_hook() {
+    // A second installation (a test harness calling `run` twice) keeps the first: same settings.
+    let _ = miette::set_hook(Box::new(|_| {
+        Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())
+    }));
 }
 
 /// The handler of [`Diagnostics::render_plain`].
