@@ -2,8 +2,9 @@
 //! column per signal by name, extra columns ignored) or JSON lines (`{"time": 0, "y": 41}`
 //! per line), rows uniformly spaced at the spec's period.
 //!
-//! [`TraceReader`] streams the rows one at a time without allocating per row (one reused
-//! line buffer, cells split in place and parsed from bytes); [`read_csv`] collects them into
+//! [`TraceReader`] streams the rows one at a time without allocating per row: a common row
+//! is parsed where it stands in the input's buffer, anything else through one reused line
+//! buffer, cells split in place and parsed from bytes; [`read_csv`] collects them into
 //! a [`Trace`] for the offline monitor, and `stlc monitor --follow` feeds them to the
 //! [`Online`](super::Online) monitor.
 
@@ -191,6 +192,23 @@ impl<R: BufRead> TraceReader<R> {
     ///
     /// Errors: as [`read_csv`], for this row.
     pub fn next_row(&mut self, values: &mut [f64]) -> Result<Option<f64>, MonitorError> {
+        if let (false, Layout::Csv { slots, width, .. }) = (self.pending, &self.layout) {
+            // Most rows are read in place from the input's buffer, without a copy into
+            // `self.line`; anything unusual takes the line path below, which reads and
+            // reports it.
+            let buffer = self.input.fill_buf().map_err(|source| ReadTrace {
+                path: self.path.clone(),
+                source,
+            })?;
+            if let Some((time, used)) =
+                parse_plain_row(buffer, RowEnd::LineBreak, slots, *width, values)
+            {
+                self.input.consume(used);
+                self.line_no += 1;
+                self.check_time(time)?;
+                return Ok(Some(time));
+            }
+        }
         if !std::mem::take(&mut self.pending) && !self.next_line()? {
             return Ok(None);
         }
@@ -308,7 +326,7 @@ fn parse_csv_row(
     (time_name, slots, names, width): (&str, &[Option<usize>], &[String], usize),
     values: &mut [f64],
 ) -> Result<f64, MonitorError> {
-    if let Some(time) = parse_plain_row(line, slots, width, values) {
+    if let Some((time, _)) = parse_plain_row(line, RowEnd::SliceEnd, slots, width, values) {
         return Ok(time);
     }
     let bad = |column: &str, cell: &[u8]| BadValue {
@@ -341,25 +359,37 @@ fn parse_csv_row(
     time.ok_or_else(|| bad(time_name, b"").into())
 }
 
+/// Where a row handed to [`parse_plain_row`] ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowEnd {
+    /// The bytes are one line, without its line break.
+    SliceEnd,
+    /// The bytes are the reader's buffer: the row ends at the first `\n` (or `\r\n`), and a
+    /// buffer that ends before it holds only part of the row.
+    LineBreak,
+}
+
 /// The common row: numbers without spaces or quotes, each followed by a comma or the end
-/// of the line. Each number is parsed where it stands and the parser's length takes the
-/// place of a search for the next comma; one pass over the bytes. `None` for anything else
-/// (spaces, quotes, a bad cell, a wrong number of fields), which the general path then reads
-/// or reports.
+/// of the row. Each number is parsed where it stands and the parser's length takes the
+/// place of a search for the next comma; one pass over the bytes. Returns the row's time and
+/// the bytes it took (its line break included), or `None` for anything else (spaces, quotes,
+/// a bad cell, a wrong number of fields, a row cut by the end of the buffer), which the
+/// general path then reads or reports.
 #[inline]
 fn parse_plain_row(
-    line: &[u8],
+    bytes: &[u8],
+    end: RowEnd,
     slots: &[Option<usize>],
     width: usize,
     values: &mut [f64],
-) -> Option<f64> {
-    let mut rest = line;
+) -> Option<(f64, usize)> {
+    let mut rest = bytes;
     let mut time = 0.0;
     let mut field = 0;
     loop {
         let slot = slots.get(field).copied().flatten();
         if field == 0 || slot.is_some() {
-            let (v, used) = lexical_core::parse_partial::<f64>(rest).ok()?;
+            let (v, used): (f64, usize) = fast_float2::parse_partial(rest).ok()?;
             if !v.is_finite() {
                 return None;
             }
@@ -369,17 +399,29 @@ fn parse_plain_row(
             }
             rest = rest.get(used..)?;
         } else {
-            let end = rest.iter().position(|&b| b == b',').unwrap_or(rest.len());
-            rest = rest.get(end..)?;
+            let skip = rest
+                .iter()
+                .position(|&b| b == b',' || (end == RowEnd::LineBreak && b == b'\n'))
+                .unwrap_or(rest.len());
+            rest = rest.get(skip..)?;
         }
         field += 1;
-        match rest.split_first() {
-            None => break,
-            Some((b',', tail)) => rest = tail,
-            Some(_) => return None,
+        match (rest.split_first(), end) {
+            (None, RowEnd::SliceEnd) => break,
+            (None, RowEnd::LineBreak) => return None,
+            (Some((b',', tail)), _) => rest = tail,
+            (Some((b'\n', _)), RowEnd::LineBreak) => {
+                rest = rest.get(1..)?;
+                break;
+            }
+            (Some((b'\r', tail)), RowEnd::LineBreak) if tail.first() == Some(&b'\n') => {
+                rest = rest.get(2..)?;
+                break;
+            }
+            (Some(_), _) => return None,
         }
     }
-    (field == width).then_some(time)
+    (field == width).then_some((time, bytes.len() - rest.len()))
 }
 
 fn parse_json_row(
@@ -462,12 +504,11 @@ fn unquote(cell: &[u8]) -> &[u8] {
 }
 
 /// A finite number from a cell: `41.5`, `-2e-3`, `+1`; `NaN`, `inf` and overflowing
-/// literals (`1e999`) are not. `lexical-core` parses the bytes in place, without the UTF-8
-/// check `str::parse` needs, and was the fastest candidate on trace cells (see
-/// `docs/monitoring.md`).
+/// literals (`1e999`) are not. `fast-float2` parses the bytes in place, without the UTF-8
+/// check `str::parse` needs (see `docs/monitoring.md` for the measured choice).
 #[inline]
 fn parse_finite(cell: &[u8]) -> Option<f64> {
-    lexical_core::parse::<f64>(cell)
+    fast_float2::parse::<f64, _>(cell)
         .ok()
         .filter(|v| v.is_finite())
 }

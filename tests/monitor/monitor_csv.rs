@@ -124,3 +124,86 @@ proptest::proptest! {
         let _ = monitor::read_csv(text.as_bytes(), "t.csv", &spec(1.0), &ids);
     }
 }
+
+/// A reader that hands out at most `chunk` bytes per call, as a pipe or a slow disk may: rows
+/// then straddle the reader's buffer at every possible byte.
+struct Trickle<'a> {
+    bytes: &'a [u8],
+    chunk: usize,
+}
+
+impl std::io::Read for Trickle<'_> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.chunk.min(out.len()).min(self.bytes.len());
+        let (head, tail) = self.bytes.split_at(n);
+        out[..n].copy_from_slice(head);
+        self.bytes = tail;
+        Ok(n)
+    }
+}
+
+/// One row of `rows_in_every_layout`'s traces, written in one of the layouts a CSV file may
+/// use: plain, with spaces, quoted, with a CRLF break, or followed by a blank line.
+fn row_text(time: f64, x: f64, y: f64, layout: u8) -> String {
+    match layout % 5 {
+        0 => format!("{time},{x},junk,{y}\n"),
+        1 => format!(" {time} , {x} ,junk, {y}\n"),
+        2 => format!("\"{time}\",\"{x}\",\"a,b\",{y}\n"),
+        3 => format!("{time},{x},junk,{y}\r\n"),
+        _ => format!("{time},{x},junk,{y}\n\n"),
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// Whatever the layout of each row and however the input arrives, the reader returns the
+    /// values written, and an error names the line it is on.
+    #[test]
+    fn rows_in_every_layout_read_the_same_in_any_chunking(
+        values in proptest::collection::vec((-1e6f64..1e6, -1e6f64..1e6, 0u8..5), 1..40),
+        chunk in 1usize..24,
+        last_newline in proptest::prelude::any::<bool>(),
+        bad_row in proptest::option::of(0usize..40),
+    ) {
+        let mut text = String::from("time,x,junk,y\n");
+        for (k, &(x, y, layout)) in values.iter().enumerate() {
+            text.push_str(&row_text(k as f64, x, y, layout));
+        }
+        if !last_newline {
+            text.truncate(text.trim_end().len());
+        }
+        let ids = [SignalId(0), SignalId(1)];
+        let trickle = Trickle { bytes: text.as_bytes(), chunk };
+        let t = monitor::read_csv(trickle, "t.csv", &spec(1.0), &ids).unwrap();
+        let xs: Vec<f64> = values.iter().map(|v| v.0).collect();
+        let ys: Vec<f64> = values.iter().map(|v| v.1).collect();
+        proptest::prop_assert_eq!(t.trace.signal(SignalId(0)).unwrap(), xs.as_slice());
+        proptest::prop_assert_eq!(t.trace.signal(SignalId(1)).unwrap(), ys.as_slice());
+
+        // The same trace with one cell spoilt: the error names its line (the header is
+        // line 1, blank lines count).
+        if let Some(bad) = bad_row.filter(|&b| b < values.len()) {
+            let mut spoilt = String::from("time,x,junk,y\n");
+            let mut line = 1;
+            let mut bad_line = 0;
+            for (k, &(x, y, layout)) in values.iter().enumerate() {
+                let row = row_text(k as f64, x, y, layout);
+                line += 1;
+                if k == bad {
+                    bad_line = line;
+                    spoilt.push_str(&row.replacen(&format!("{x}"), "oops", 1));
+                } else {
+                    spoilt.push_str(&row);
+                }
+                line += row.matches('\n').count() - 1;
+            }
+            let trickle = Trickle { bytes: spoilt.as_bytes(), chunk };
+            let e = monitor::read_csv(trickle, "t.csv", &spec(1.0), &ids).unwrap_err();
+            let MonitorError::BadValue(b) = &e else {
+                panic!("{e}")
+            };
+            proptest::prop_assert_eq!(b.line, bad_line as u64);
+            proptest::prop_assert_eq!(b.column.as_str(), "x");
+        }
+    }
+}
