@@ -272,6 +272,21 @@ pub fn report(err: impl Diagnostic + Send + Sync + 'static, src: &Source) -> mie
     miette::Report::new(WithSource::new(diag, &IndexedSource::new(src)))
 }
 
+/// `text` from a user's file (a trace cell, a column name) made safe to print in a message:
+/// control characters are written as escapes (`\u{1b}`), so that a hostile or corrupted file
+/// cannot drive the terminal that shows the report.
+pub fn printable(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_debug().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 /// The handler of the command line's own output, in `theme`. Messages are not wrapped at the
 /// terminal's width: they name paths and values that a user copies, and a line break inside a
 /// path breaks the copy (and any `grep` of a log), as rustc's messages never do.

@@ -8,6 +8,10 @@
 //! report, which makes a thousand reports on a 1 MB line take seconds. A snippet keeps a
 //! window of [`CLIP_CONTEXT_CHARS`] around each label end, marks the cut with [`CLIP_MARKER`],
 //! maps the labels into it, and still reports the true line and column in the header.
+//!
+//! The same snippet shows control characters (an escape byte, a lone carriage return) as
+//! their Unicode control pictures (`␛`, `␍`): printed raw, a hostile or corrupted file could
+//! move the cursor, clear the screen or recolour the terminal of whoever reads the report.
 
 use std::ops::Range;
 use std::sync::Arc;
@@ -31,6 +35,26 @@ pub(super) const CLIP_MARKER: &str = "…";
 /// Lines shown before and after a label: miette's default (`GraphicalReportHandler::
 /// context_lines`), which every handler of this crate keeps.
 const CONTEXT_LINES: usize = 1;
+
+/// Whether byte `b` of a line is shown as a control picture: the C0 controls and DEL, but not
+/// the tab (miette expands it) nor a carriage return ending the line (a CRLF file).
+fn is_shown_as_picture(line: &[u8], at: usize) -> bool {
+    match line.get(at) {
+        Some(b'\t') => false,
+        Some(b'\r') => at + 1 != line.len(),
+        Some(&b) => b < 0x20 || b == 0x7f,
+        None => false,
+    }
+}
+
+/// The control picture of control byte `b` (U+2400 to U+241F, U+2421 for DEL).
+fn control_picture(b: u8) -> char {
+    if b == 0x7f {
+        '\u{2421}'
+    } else {
+        char::from_u32(0x2400 + u32::from(b)).unwrap_or(char::REPLACEMENT_CHARACTER)
+    }
+}
 
 /// Bytes per checkpoint of the character count (see [`LineIndex::chars_before`]).
 const CHAR_CHECKPOINT_BYTES: usize = 4096;
@@ -235,7 +259,8 @@ fn floor_boundary(text: &str, p: usize) -> usize {
 
 impl Snippet {
     /// The snippet for `labels` of `src`, or `None` when every line miette would show is at
-    /// most [`LONG_LINE_BYTES`] long (then the whole text is read, as before).
+    /// most [`LONG_LINE_BYTES`] long and free of control characters (then the whole text is
+    /// read, as before).
     pub(super) fn clip(src: &IndexedSource, labels: &[LabeledSpan]) -> Option<Snippet> {
         let text: &str = &src.src.text;
         let index = &src.lines;
@@ -273,10 +298,15 @@ impl Snippet {
                 _ => groups.push((a, b)),
             }
         }
-        let long = groups.iter().any(|&(a, b)| {
-            (a..=b).any(|l| index.line_end(l) - index.line_start(l) > LONG_LINE_BYTES)
+        let needs_snippet = groups.iter().any(|&(a, b)| {
+            (a..=b).any(|l| {
+                let (start, end) = (index.line_start(l), index.line_end(l));
+                let line = text.as_bytes().get(start..end).unwrap_or_default();
+                end - start > LONG_LINE_BYTES
+                    || (0..line.len()).any(|at| is_shown_as_picture(line, at))
+            })
         });
-        if !long {
+        if !needs_snippet {
             return None;
         }
         let mut snippet = Snippet {
@@ -332,21 +362,38 @@ impl Snippet {
             merged
         };
         let mut at = start;
+        let line = text.as_bytes().get(start..end).unwrap_or_default();
         for (a, b) in windows {
             if a > at {
                 self.text.push_str(CLIP_MARKER);
             }
-            self.pieces.push(Piece {
-                orig: a..b,
-                synth: self.text.len(),
-            });
-            self.text.push_str(text.get(a..b).unwrap_or_default());
+            // A control byte splits the window: its picture takes its place between two
+            // pieces, and a label on it maps onto the picture.
+            let mut from = a;
+            for p in a..b {
+                if is_shown_as_picture(line, p - start) {
+                    self.push_piece(text, from, p);
+                    let byte = line.get(p - start).copied().unwrap_or_default();
+                    self.text.push(control_picture(byte));
+                    from = p + 1;
+                }
+            }
+            self.push_piece(text, from, b);
             at = b;
         }
         if at < end {
             self.text.push_str(CLIP_MARKER);
         }
         self.text.push('\n');
+    }
+
+    /// Appends original bytes `text[a..b]` as one piece.
+    fn push_piece(&mut self, text: &str, a: usize, b: usize) {
+        self.pieces.push(Piece {
+            orig: a..b,
+            synth: self.text.len(),
+        });
+        self.text.push_str(text.get(a..b).unwrap_or_default());
     }
 
     /// The snippet offset of original offset `p` (a label end: always inside a piece).
@@ -497,6 +544,39 @@ mod tests {
             panic!("the label's own span reads");
         };
         assert_eq!((header.line(), header.column()), (0, 100_000));
+    }
+
+    #[test]
+    fn control_characters_are_shown_as_pictures_and_labels_follow() {
+        let text = "let a = 1;\n// \x1b[2J\rb\x07 x\r\nzz\x1bq\n".to_owned();
+        let src = IndexedSource::new(&Source::new("t.stl", text.clone()));
+        let at = text.find('q').unwrap_or_default();
+        let label = LabeledSpan::new_primary_with_span(None, SourceSpan::new(at.into(), 1));
+        let Some(snippet) = Snippet::clip(&src, std::slice::from_ref(&label)) else {
+            panic!("a line with an escape byte needs a snippet");
+        };
+        assert_eq!(
+            snippet.text,
+            "// \u{241b}[2J\u{240d}b\u{2407} x\r\nzz\u{241b}q\n"
+        );
+        let mapped = snippet.map_label(&label);
+        assert_eq!(
+            snippet.text.get(mapped.offset()..mapped.offset() + 1),
+            Some("q")
+        );
+        // A label on the control byte itself covers its picture.
+        let esc = text.rfind('\x1b').unwrap_or_default();
+        let on_esc = LabeledSpan::new_primary_with_span(None, SourceSpan::new(esc.into(), 1));
+        let Some(snippet) = Snippet::clip(&src, std::slice::from_ref(&on_esc)) else {
+            panic!("a snippet");
+        };
+        let mapped = snippet.map_label(&on_esc);
+        assert_eq!(
+            snippet
+                .text
+                .get(mapped.offset()..mapped.offset() + mapped.len()),
+            Some("\u{241b}")
+        );
     }
 
     #[test]

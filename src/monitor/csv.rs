@@ -332,8 +332,8 @@ fn parse_csv_row(
     let bad = |column: &str, cell: &[u8]| BadValue {
         path: path.to_owned(),
         line: line_no,
-        column: column.to_owned(),
-        text: String::from_utf8_lossy(cell).into_owned(),
+        column: crate::diag::printable(column),
+        text: crate::diag::printable(&String::from_utf8_lossy(cell)),
     };
     let mut time = None;
     let mut fields = 0;
@@ -445,7 +445,7 @@ fn parse_json_row(
                 "give `\"{key}\"` on every line; line {line_no} has {}",
                 object
                     .keys()
-                    .map(|k| format!("`{k}`"))
+                    .map(|k| format!("`{}`", crate::diag::printable(k)))
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
@@ -523,7 +523,7 @@ fn missing_column_help(spec: &Spec, name: &str, header: &[String]) -> String {
     let closest = crate::check::suggest::closest(name, unclaimed);
     let list = signals
         .iter()
-        .map(|h| format!("`{h}`"))
+        .map(|h| format!("`{}`", crate::diag::printable(h)))
         .collect::<Vec<_>>()
         .join(", ");
     let present = if list.is_empty() {
@@ -532,7 +532,7 @@ fn missing_column_help(spec: &Spec, name: &str, header: &[String]) -> String {
         format!("the signal columns are {list}")
     };
     match closest {
-        Some(h) => format!("did you mean `{h}`? {present}"),
+        Some(h) => format!("did you mean `{}`? {present}", crate::diag::printable(h)),
         None => format!("add a column `{name}`; {present}"),
     }
 }

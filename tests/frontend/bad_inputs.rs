@@ -219,3 +219,53 @@ fn large_disjunction_lists() {
         "missing a late disjunct's line"
     );
 }
+
+/// Control bytes in a spec (an escape sequence in a comment, a bell, a lone carriage return)
+/// and in a trace cell never reach the terminal raw: a report shows their control pictures
+/// (`␛`) in snippets and escapes (`\u{1b}`) in messages.
+#[test]
+fn control_bytes_are_never_printed_raw() {
+    let dir = tmp_dir("control");
+    let spec = dir.join("esc.stl");
+    std::fs::write(
+        &spec,
+        "period 1 s;\ninput x in [0, 1];\n// \x1b[2J\x1b]0;pwned\x07 \r\nspec a = always[0 s, 2 s] (xx >= 0);\n",
+    )
+    .unwrap();
+    for args in [
+        vec!["check", spec.to_str().unwrap()],
+        vec!["check", spec.to_str().unwrap(), "--color", "always"],
+    ] {
+        let o = stlc(&args);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        let shown = format!("{}{}", stdout(&o), stderr(&o));
+        assert!(shown.contains("unknown"), "{shown}");
+        assert!(
+            shown.contains("\u{241b}[2J\u{241b}]0;pwned\u{2407}"),
+            "{shown}"
+        );
+        assert!(
+            !shown.contains("\x07") && !shown.contains("[2J\x1b"),
+            "{shown:?}"
+        );
+    }
+
+    let good = dir.join("good.stl");
+    std::fs::write(
+        &good,
+        "period 1 s;\ninput x in [0, 1];\nspec a = always[0 s, 2 s] (x >= 0);\n",
+    )
+    .unwrap();
+    let trace = dir.join("esc.csv");
+    std::fs::write(&trace, "time,x\n0,0.5\n1,\x1b[31mred\n").unwrap();
+    let o = stlc(&[
+        "monitor",
+        good.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("\\u{1b}[31mred"), "{err}");
+    assert!(!err.contains('\x1b'), "{err:?}");
+}
