@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::spec_file::{LoadedSpec, load_spec, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
+use crate::experiment::output::OutputDir;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::summary::summarize;
 use crate::experiment::{
@@ -226,7 +227,7 @@ fn run_one(
     let x0 = config
         .plant
         .x0
-        .resolve(plant.dim())
+        .resolve_for(plant)
         .map_err(|e| experiment_error(e, None))?;
     let outcome = exp.run(&x0).map_err(|e| experiment_error(e, None))?;
     let summary =
@@ -246,9 +247,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     )?;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let spec_label = args.spec.display().to_string();
-    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
-    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
-
     let k = run_one(
         &loaded,
         &plant,
@@ -256,13 +254,33 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &PredictorChoice::Configured,
         &spec_label,
     )?;
-    let write = |run: &Run, suffix: &str| -> Result<(), CliError> {
-        report::write_trace_csv(&dir.join(format!("trace{suffix}.csv")), &run.outcome.trace)
-            .map_err(|e| experiment_error(e, None))?;
-        report::write_summary_json(&dir.join(format!("summary{suffix}.json")), &run.summary)
+    let l = if args.compare_linear {
+        Some(run_one(
+            &loaded,
+            &plant,
+            &config,
+            &PredictorChoice::Linearized,
+            &spec_label,
+        )?)
+    } else {
+        None
+    };
+    // Only now, with results to write: a failed run leaves no directory behind.
+    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
+    let mut output = OutputDir::create(&dir).map_err(|e| experiment_error(e, None))?;
+    let mut write = |run: &Run, suffix: &str| -> Result<(), CliError> {
+        report::write_trace_csv(
+            &output.file(&format!("trace{suffix}.csv")),
+            &run.outcome.trace,
+        )
+        .map_err(|e| experiment_error(e, None))?;
+        report::write_summary_json(&output.file(&format!("summary{suffix}.json")), &run.summary)
             .map_err(|e| experiment_error(e, None))
     };
     write(&k, "")?;
+    if let Some(l) = &l {
+        write(l, "_linear")?;
+    }
     let label = if config.predictor.file.is_some() {
         "MPC"
     } else {
@@ -304,15 +322,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         );
     }
     let all_ok = k.summary.all_satisfied();
-    if args.compare_linear {
-        let l = run_one(
-            &loaded,
-            &plant,
-            &config,
-            &PredictorChoice::Linearized,
-            &spec_label,
-        )?;
-        write(&l, "_linear")?;
+    if let Some(l) = &l {
         text.push_str(&report::render_summary(&l.summary, "L-MPC"));
         if args.timing {
             text.push_str(&report::render_timing(&l.summary.timing));
@@ -326,6 +336,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             );
         }
         // The comparison is information: the exit status is the primary controller's.
+    }
+    output.record(&figures);
+    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
+    if !removed.is_empty() {
+        let _ = writeln!(
+            text,
+            "removed from an earlier run into {}: {}",
+            dir.display(),
+            removed.join(", ")
+        );
     }
     let _ = writeln!(
         text,

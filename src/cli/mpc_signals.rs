@@ -165,7 +165,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let x0 = config
         .plant
         .x0
-        .resolve(plant.dim())
+        .resolve_for(&plant)
         .map_err(|e| experiment_error(e, None))?;
     // The number of whole periods in the duration (a partial last period is not run).
     let samples = (duration_s / spec.period_s).floor();
@@ -182,8 +182,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let verdicts = verify_signals(spec, &trace, true).map_err(|e| experiment_error(e, None))?;
 
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
-    std::fs::create_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
-    write_csv(&dir.join("signals.csv"), &trace)?;
+    let mut output = crate::experiment::output::OutputDir::create(&dir)
+        .map_err(|e| experiment_error(e, None))?;
+    write_csv(&output.file("signals.csv"), &trace)?;
     let mut text = String::new();
     let _ = writeln!(
         text,
@@ -255,6 +256,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             unit(plant.disturbances().first()),
         );
         let marks: Vec<(String, f64)> = s.marks.iter().map(|m| (format!("{m}"), *m)).collect();
+        // Recorded before they are drawn: the figure writer names them after this stem.
+        output.file("signals.svg");
+        output.file("signals.png");
         signal_figure(
             &dir,
             "signals",
@@ -263,6 +267,15 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             &marks,
         )
         .map_err(CliError::usage)?;
+    }
+    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
+    if !removed.is_empty() {
+        let _ = writeln!(
+            text,
+            "removed from an earlier run into {}: {}",
+            dir.display(),
+            removed.join(", ")
+        );
     }
     let _ = writeln!(
         text,

@@ -35,13 +35,13 @@ pub struct Args {
     )]
     pub x0: Vec<f64>,
     /// Constant input (kW), held over the whole run (default: the rated 26.5 kW).
-    #[arg(long, conflicts_with = "inputs")]
+    #[arg(long, conflicts_with = "inputs", allow_negative_numbers = true)]
     pub u: Option<f64>,
     /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period.
     #[arg(long)]
     pub inputs: Option<PathBuf>,
     /// Constant disturbance (ambient temperature, degC) where the schedule gives none.
-    #[arg(long, default_value_t = DEFAULT_W)]
+    #[arg(long, default_value_t = DEFAULT_W, allow_negative_numbers = true)]
     pub w: f64,
     /// Sampling period, a time with its unit (`60 s`, `1 min`).
     #[arg(long, default_value = "60 s", value_parser = parse_seconds)]
@@ -349,6 +349,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )));
         }
     };
+    plant.check_state(&x0).map_err(CliError::usage)?;
+    if let Some(u) = args.u {
+        // Flags out of the plant's ranges are usage errors; a schedule's values are content.
+        plant
+            .check_signal_ranges(&[u], &[args.w])
+            .map_err(CliError::usage)?;
+    }
     let schedule = match &args.inputs {
         Some(path) => read_schedule(path, args.w, args.period)?,
         None => {

@@ -1,6 +1,7 @@
 //! `stlc sweep`: arguments → the feasibility grid (the paper's Table 2) → `table2.csv`,
 //! `table2.json` and the tables beside the paper's.
 
+use crate::experiment::output::OutputDir;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -78,7 +79,7 @@ fn csv_error(path: &Path, source: csv::Error) -> CliError {
 }
 
 fn write_tables(
-    dir: &Path,
+    dir: &mut OutputDir,
     suffix: &str,
     controller: &str,
     predictor: &str,
@@ -86,7 +87,7 @@ fn write_tables(
     cells: &[SweepCell],
     total_s: f64,
 ) -> Result<(), CliError> {
-    let csv_path = dir.join(format!("table2{suffix}.csv"));
+    let csv_path = dir.file(&format!("table2{suffix}.csv"));
     let mut w = csv::Writer::from_path(&csv_path).map_err(|e| csv_error(&csv_path, e))?;
     w.write_record([
         "x0",
@@ -122,7 +123,7 @@ fn write_tables(
         }
     })
     .collect();
-    let json_path = dir.join(format!("table2{suffix}.json"));
+    let json_path = dir.file(&format!("table2{suffix}.json"));
     let text = serde_json::to_string_pretty(&TableFile {
         controller,
         predictor,
@@ -184,7 +185,8 @@ fn experiments(
 /// Runs `stlc sweep`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
-    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+    // Created at the first table: a sweep that fails first leaves no directory behind.
+    let mut output: Option<OutputDir> = None;
     let mut controllers = vec![("K-MPC", PredictorChoice::Configured, "")];
     if args.compare_linear {
         controllers.push(("L-MPC", PredictorChoice::Linearized, "_linear"));
@@ -208,8 +210,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map_err(|e| experiment_error(e, None))?;
         bar.finish_and_clear();
         let total_s = t0.elapsed().as_secs_f64();
+        let output = match &mut output {
+            Some(output) => output,
+            None => output.insert(OutputDir::create(&dir).map_err(|e| experiment_error(e, None))?),
+        };
         write_tables(
-            &dir,
+            output,
             suffix,
             name,
             &label,
@@ -232,6 +238,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             text.push('\n');
         }
         text.push_str(&format!("{name}: {n} cells in {:.2} s\n\n", total_s));
+    }
+    if let Some(output) = output {
+        let removed = output.finish().map_err(|e| experiment_error(e, None))?;
+        if !removed.is_empty() {
+            text.push_str(&format!(
+                "removed from an earlier run into {}: {}\n",
+                dir.display(),
+                removed.join(", ")
+            ));
+        }
     }
     text.push_str(&format!(
         "sweep total {:.2} s; wrote {}\n",

@@ -121,6 +121,16 @@ impl InitialState {
             }),
         }
     }
+
+    /// The state vector for `plant`, checked against the ranges its file declares (see
+    /// [`crate::plant::Plant::check_state`]).
+    pub fn resolve_for(&self, plant: &crate::plant::Plant) -> Result<Vec<f64>, ExperimentError> {
+        let x0 = self.resolve(plant.dim())?;
+        plant
+            .check_state(&x0)
+            .map_err(|e| ExperimentError::InitialStateRange(Box::new(e)))?;
+        Ok(x0)
+    }
 }
 
 impl Default for ControllerConfig {

@@ -34,6 +34,12 @@ pub enum ExperimentError {
         source: Box<PlantError>,
     },
 
+    /// The initial state (`--x0`, `x0` of a config) lies outside the ranges the plant file
+    /// declares for its states.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    InitialStateRange(Box<PlantError>),
+
     /// The plant simulator failed during the run.
     #[error("the plant failed at step {step}")]
     #[diagnostic(code(stlc::experiment::plant))]
@@ -172,6 +178,8 @@ impl ExperimentError {
                 source.is_io() || matches!(**source, PlantError::UnknownPreset { .. })
             }
             ExperimentError::Series(e) => e.is_io(),
+            // Like `--x0 NaN`: a value the user gave that cannot be used at all.
+            ExperimentError::InitialStateRange(_) => true,
             _ => false,
         }
     }

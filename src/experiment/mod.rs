@@ -8,6 +8,7 @@
 mod closed_loop;
 pub mod config;
 mod error;
+pub mod output;
 pub mod plot;
 pub mod report;
 pub mod setup;

@@ -287,6 +287,47 @@ pub enum PlantError {
         value: f64,
     },
 
+    /// A value outside the range its plant file declares for it.
+    #[error("{kind} `{name}` = {value} {unit} is outside the plant's range [{lo}, {hi}] {unit}")]
+    #[diagnostic(
+        code(stlc::plant::out_of_range),
+        help(
+            "the plant's equations describe it only within its declared `range`; give a value \
+             inside it, or widen `range` in the plant file if the physics allows"
+        )
+    )]
+    OutOfRange {
+        /// `"state"`, `"input"` or `"disturbance"`.
+        kind: &'static str,
+        /// The quantity.
+        name: String,
+        /// The value given.
+        value: f64,
+        /// Its unit.
+        unit: String,
+        /// The range's lower end.
+        lo: f64,
+        /// The range's upper end.
+        hi: f64,
+    },
+
+    /// A declared `range` that is not `[lo, hi]` with finite `lo <= hi`.
+    #[error("the range of `{name}` is [{lo}, {hi}], not an interval of finite numbers")]
+    #[diagnostic(
+        code(stlc::plant::bad_range),
+        help(
+            "write `range = [lo, hi]` with finite numbers and lo <= hi, e.g. `range = [0, 26.5]`"
+        )
+    )]
+    BadRange {
+        /// The quantity.
+        name: String,
+        /// The lower end given.
+        lo: f64,
+        /// The upper end given.
+        hi: f64,
+    },
+
     /// A step length that is not a positive finite number of seconds.
     #[error("step length {dt_s} s is not a positive finite number")]
     #[diagnostic(code(stlc::plant::bad_step))]

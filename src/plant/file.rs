@@ -41,6 +41,9 @@ pub(super) struct FileVariable {
     unit: String,
     #[serde(default)]
     description: String,
+    /// `[lo, hi]`: the values the quantity can physically take (see [`Variable::range`]).
+    #[serde(default)]
+    range: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -152,6 +155,7 @@ impl From<FileVariable> for Variable {
             name: v.name,
             unit: v.unit,
             description: v.description,
+            range: v.range,
         }
     }
 }
@@ -435,6 +439,7 @@ fn build(file: PlantFile, source: &dyn Fn() -> NamedSource<String>) -> Result<Pl
                 name: out.name,
                 unit: out.unit,
                 description: out.description,
+                range: None,
             },
             coefficients,
             feedthrough,

@@ -368,6 +368,7 @@ impl Plant {
         opts: &IntegratorOptions,
     ) -> Result<PlantStep, PlantError> {
         self.pack_signals(x, u, w)?;
+        self.check_signal_ranges(u, w)?;
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(PlantError::BadStep { dt_s });
         }

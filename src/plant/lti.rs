@@ -180,6 +180,7 @@ pub(super) fn build(
                 name: out.name,
                 unit: out.unit,
                 description: out.description,
+                range: None,
             },
             coefficients,
             feedthrough,

@@ -30,5 +30,5 @@ pub use integrate::{
     DEFAULT_ATOL, DEFAULT_RTOL, IntegratorOptions, MAX_STATES, Method, PlantStep, REFERENCE_RTOL,
     STIFFNESS_STEP_LIMIT, Trajectory,
 };
-pub use model::{Jacobian, MAX_POWER, Output, Plant, Term, Variable};
+pub use model::{Jacobian, MAX_POWER, Output, Plant, RANGE_TOLERANCE, Term, Variable};
 pub use series::{DisturbanceSeries, Extrapolation};

@@ -18,6 +18,22 @@ pub struct Variable {
     pub unit: String,
     /// What it is, for people.
     pub description: String,
+    /// The values the quantity can physically take, `[lo, hi]` in its unit (a heat pump's
+    /// power from off to rated, water temperatures below boiling), or `None` when the file
+    /// declares none. Inputs and disturbances out of it are refused at every step, a state
+    /// out of it by [`Plant::check_state`]: the equations mean nothing there.
+    pub range: Option<[f64; 2]>,
+}
+
+/// Slack, relative to the width of a declared range (or to 1 for a point range), within which
+/// a value still counts as inside it: a solver's input sits on its bound only up to its own
+/// feasibility tolerance (about 1e-9 of the bound's scale).
+pub const RANGE_TOLERANCE: f64 = 1e-6;
+
+/// Whether `value` lies in `range`, within [`RANGE_TOLERANCE`].
+fn in_range(value: f64, [lo, hi]: [f64; 2]) -> bool {
+    let slack = RANGE_TOLERANCE * (hi - lo).max(1.0);
+    value >= lo - slack && value <= hi + slack
 }
 
 /// One output map `y = sum_i coefficients[i] * x_i + sum_j feedthrough[j] * u_j`.
@@ -443,6 +459,17 @@ impl Plant {
                 return Err(PlantError::NoSignal { what });
             }
         }
+        for v in states.iter().chain(&inputs).chain(&disturbances) {
+            if let Some([lo, hi]) = v.range
+                && !(lo.is_finite() && hi.is_finite() && lo <= hi)
+            {
+                return Err(PlantError::BadRange {
+                    name: v.name.clone(),
+                    lo,
+                    hi,
+                });
+            }
+        }
         let vars = n + inputs.len() + disturbances.len();
         for output in &outputs {
             if output.coefficients.len() != n {
@@ -627,6 +654,33 @@ impl Plant {
         Ok(v)
     }
 
+    /// Checks inputs and disturbances against their declared ranges (see
+    /// [`Variable::range`]).
+    pub(crate) fn check_signal_ranges(&self, u: &[f64], w: &[f64]) -> Result<(), PlantError> {
+        let inputs = self.inputs.iter().zip(u).map(|(v, x)| ("input", v, *x));
+        let disturbances = self
+            .disturbances
+            .iter()
+            .zip(w)
+            .map(|(v, x)| ("disturbance", v, *x));
+        out_of_range(inputs.chain(disturbances))
+    }
+
+    /// Checks a state (an initial state, a measured one) against the states' declared
+    /// ranges: a plant started at 1e6 degC is not a warm-water supply.
+    ///
+    /// Errors: [`PlantError::OutOfRange`] naming the first state outside its range,
+    /// [`PlantError::StateLength`] for a wrong length.
+    pub fn check_state(&self, x: &[f64]) -> Result<(), PlantError> {
+        if x.len() != self.dim() {
+            return Err(PlantError::StateLength {
+                expected: self.dim(),
+                got: x.len(),
+            });
+        }
+        out_of_range(self.states.iter().zip(x).map(|(v, x)| ("state", v, *x)))
+    }
+
     /// `f(x, u, w)`, the time derivative of the state (state units per second).
     pub fn rhs(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
         self.rhs_signals(x, &[u], &[w])
@@ -691,4 +745,25 @@ mod tests {
             }
         }
     }
+}
+
+/// The first `(kind, variable, value)` whose value lies outside the variable's range.
+fn out_of_range<'a>(
+    values: impl Iterator<Item = (&'static str, &'a Variable, f64)>,
+) -> Result<(), PlantError> {
+    for (kind, variable, value) in values {
+        if let Some(range) = variable.range
+            && !in_range(value, range)
+        {
+            return Err(PlantError::OutOfRange {
+                kind,
+                name: variable.name.clone(),
+                value,
+                unit: variable.unit.clone(),
+                lo: range[0],
+                hi: range[1],
+            });
+        }
+    }
+    Ok(())
 }

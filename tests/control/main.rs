@@ -12,6 +12,7 @@ mod mpc_core;
 mod mpc_predict;
 mod mpc_prop;
 mod mpc_report;
+mod out_dir;
 mod plant;
 mod plant_calibrated;
 mod plant_cli;

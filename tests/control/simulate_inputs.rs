@@ -165,7 +165,14 @@ fn mpc_x0_is_one_finite_list() {
         "--out",
         out,
     ]);
-    assert_ne!(o.status.code(), Some(2), "{}", stderr(&o));
+    // `-5` is read as a value, not as a flag: it reaches the plant's range check (water
+    // below 0 degC is outside the warm-water plant's declared state range).
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("state `x1` = -5 degc is outside the plant's range [0, 100] degc"),
+        "{}",
+        stderr(&o)
+    );
     assert_fails(
         &["mpc", "--x0", "nan", "specs/warm_water.stl", "--out", out],
         2,
