@@ -720,6 +720,27 @@ impl Plant {
     }
 }
 
+/// The first `(kind, variable, value)` whose value lies outside the variable's range.
+fn out_of_range<'a>(
+    values: impl Iterator<Item = (&'static str, &'a Variable, f64)>,
+) -> Result<(), PlantError> {
+    for (kind, variable, value) in values {
+        if let Some(range) = variable.range
+            && !in_range(value, range)
+        {
+            return Err(PlantError::OutOfRange {
+                kind,
+                name: variable.name.clone(),
+                value,
+                unit: variable.unit.clone(),
+                lo: range[0],
+                hi: range[1],
+            });
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -745,25 +766,4 @@ mod tests {
             }
         }
     }
-}
-
-/// The first `(kind, variable, value)` whose value lies outside the variable's range.
-fn out_of_range<'a>(
-    values: impl Iterator<Item = (&'static str, &'a Variable, f64)>,
-) -> Result<(), PlantError> {
-    for (kind, variable, value) in values {
-        if let Some(range) = variable.range
-            && !in_range(value, range)
-        {
-            return Err(PlantError::OutOfRange {
-                kind,
-                name: variable.name.clone(),
-                value,
-                unit: variable.unit.clone(),
-                lo: range[0],
-                hi: range[1],
-            });
-        }
-    }
-    Ok(())
 }
