@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use super::spec_file::{LoadedSpec, load_spec, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
+use crate::diag::{self, Diagnostics};
+use crate::experiment::explain::explain_first_infeasible;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::summary::summarize;
 use crate::experiment::{
@@ -16,6 +18,7 @@ use crate::experiment::{
 };
 use crate::plant::Plant;
 use crate::span::Source;
+use miette::GraphicalTheme;
 
 /// Arguments of `stlc mpc`.
 #[derive(Debug, clap::Args)]
@@ -45,6 +48,15 @@ pub struct Args {
     /// Do not write figures (trace and summary are still written).
     #[arg(long)]
     pub no_plots: bool,
+    /// Explain the first infeasible step at the spec: the requirement and predicate that
+    /// cannot be met, the miss, and a computed fix (the earliest feasible time param, or the
+    /// margin needed; a minimal infeasible set of requirements).
+    #[arg(long)]
+    pub explain: bool,
+    /// `json`: print the explanation as `stlc check --format json` prints diagnostics
+    /// (`{"diagnostics": [...]}`), instead of the human summary (implies `--explain`).
+    #[arg(long, value_enum, default_value_t = super::check::Format::Human)]
+    pub format: super::check::Format,
     /// Settings shared with `stlc sweep`.
     #[command(flatten)]
     pub run: Box<RunArgs>,
@@ -96,6 +108,15 @@ pub struct RunArgs {
     /// MILPs (the exact cost by outer approximation).
     #[arg(long, value_enum)]
     pub backend: Option<SolverBackend>,
+    /// A per-step deadline in seconds (e.g. `0.05`): a step that runs out applies branch and
+    /// bound's incumbent, else the previous plan shifted (if the monitor passes it), else the
+    /// safe input; the trace's `status` says which.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_finite, conflicts_with = "relaxation_budget")]
+    pub deadline: Option<f64>,
+    /// A deterministic per-step deadline: at most N convex relaxations per step (same
+    /// fallbacks as `--deadline`, the same on every machine).
+    #[arg(long, value_name = "N")]
+    pub relaxation_budget: Option<usize>,
 }
 
 impl RunArgs {
@@ -131,6 +152,12 @@ impl RunArgs {
         }
         if let Some(v) = self.backend {
             c.solver.backend = v;
+        }
+        if let Some(v) = self.deadline {
+            c.mpc.deadline = Some(experiment::config::Deadline::Seconds(v));
+        }
+        if let Some(v) = self.relaxation_budget {
+            c.mpc.deadline = Some(experiment::config::Deadline::Relaxations(v));
         }
         c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
@@ -206,8 +233,9 @@ fn io(path: &Path, source: std::io::Error) -> CliError {
     })
 }
 
-/// One controller's run: its outcome and summary.
+/// One controller's run: its experiment, outcome and summary.
 struct Run {
+    exp: Experiment,
     outcome: MpcOutcome,
     summary: report::Summary,
 }
@@ -231,7 +259,11 @@ fn run_one(
     let outcome = exp.run(&x0).map_err(|e| experiment_error(e, None))?;
     let summary =
         summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;
-    Ok(Run { outcome, summary })
+    Ok(Run {
+        exp,
+        outcome,
+        summary,
+    })
 }
 
 /// Runs `stlc mpc`.
@@ -268,7 +300,37 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     } else {
         "K-MPC"
     };
+    let explain = args.explain || args.format == super::check::Format::Json;
+    let explanation = if explain {
+        let opts = check_options(&args.run.params, &args.run.allow)?;
+        explain_first_infeasible(&k.exp, &k.outcome, &loaded.source, &opts)
+            .map_err(|e| experiment_error(e, Some(&loaded.source)))?
+    } else {
+        None
+    };
+    let mut diags = Diagnostics::new();
+    if let Some(e) = explanation {
+        diags.error(e);
+    }
+    if args.format == super::check::Format::Json {
+        let doc = serde_json::json!({ "diagnostics": diags.to_json(&loaded.source) });
+        let text = serde_json::to_string_pretty(&doc)
+            .map_err(|e| CliError::usage(miette::miette!("cannot serialise the report: {e}")))?;
+        out.write_all(format!("{text}\n").as_bytes())
+            .map_err(|e| io(Path::new("<stdout>"), e))?;
+        return Ok(if k.summary.all_satisfied() {
+            Exit::Success
+        } else {
+            Exit::Failure
+        });
+    }
     let mut text = report::render_summary(&k.summary, label);
+    if explain {
+        text.push_str(&diags.render_with(
+            &loaded.source,
+            &diag::cli_handler(GraphicalTheme::unicode_nocolor()),
+        ));
+    }
     if args.timing {
         text.push_str(&report::render_timing(&k.summary.timing));
     }

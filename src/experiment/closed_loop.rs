@@ -191,6 +191,8 @@ impl Experiment {
                 binaries: 0,
                 solves: 0,
                 y_min_between: None,
+                predicted_robustness: None,
+                infeasibility: None,
             };
             if k == self.end {
                 record.u = next_planned.unwrap_or(f64::NAN);
@@ -206,6 +208,8 @@ impl Experiment {
             record.rows = d.stats.rows;
             record.binaries = d.stats.binaries;
             record.solves = d.stats.solves;
+            record.predicted_robustness = d.predicted_robustness;
+            record.infeasibility.clone_from(&d.infeasibility);
             let Some(u0) = d.inputs().and_then(|u| u.first().copied()) else {
                 // No plan: the run ends here; record the sample with what was decided.
                 record.objective = None;

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use super::error::ExperimentError;
 use crate::hir::{Role, Spec};
 use crate::model::SyntaxError;
+pub use crate::mpc::settings::Deadline;
 pub use crate::mpc::settings::{
     CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
 };
@@ -73,6 +74,14 @@ pub struct ControllerConfig {
     /// (robust MPC's constraint tightening; at the next step the same sample is tightened by one
     /// step less, so slack appears as the plan is re-solved). `0` = a constant margin.
     pub margin_growth: f64,
+    /// A per-step deadline (`deadline = { seconds = 0.05 }` or `{ relaxations = 4 }`); absent
+    /// = none. What a step applies when it comes: [`MpcSettings::deadline`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deadline: Option<Deadline>,
+    /// The input applied when a deadline leaves nothing better, one per spec input; absent =
+    /// chosen by the monitor ([`MpcSettings::safe_input`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safe_input: Option<Vec<f64>>,
 }
 
 /// The plant that is simulated in the loop.
@@ -138,6 +147,8 @@ impl Default for ControllerConfig {
             policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
             margin_growth: 0.0,
+            deadline: None,
+            safe_input: None,
         }
     }
 }
@@ -219,6 +230,8 @@ impl ExperimentConfig {
             policy: m.policy,
             margin: m.margin,
             margin_growth: m.margin_growth,
+            deadline: m.deadline,
+            safe_input: m.safe_input.clone(),
             input_limits: inputs
                 .map(|s| InputLimit {
                     input: s.name.clone(),
@@ -264,6 +277,11 @@ impl ExperimentConfig {
         }
         if !(m.margin_growth.is_finite() && m.margin_growth >= 0.0) {
             return bad("mpc.margin_growth", "must be finite and non-negative");
+        }
+        if let Some(Deadline::Seconds(t)) = m.deadline
+            && !(t.is_finite() && t > 0.0)
+        {
+            return bad("mpc.deadline", "must be a positive number of seconds");
         }
         if !m.reference.is_finite() || !self.plant.w.is_finite() {
             return bad("mpc.reference / plant.w", "must be finite");

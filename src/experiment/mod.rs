@@ -8,6 +8,7 @@
 mod closed_loop;
 pub mod config;
 mod error;
+pub mod explain;
 pub mod plot;
 pub mod report;
 pub mod setup;

@@ -84,6 +84,9 @@ pub struct Summary {
     pub energy: f64,
     /// Steps whose MILP was infeasible (with `soften`: softened steps).
     pub infeasible_steps: Vec<usize>,
+    /// Steps whose input was a fallback of the deadline, in order (empty without one).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub fallback_steps: Vec<FallbackStep>,
     /// Timing of the run.
     pub timing: Timing,
 }
@@ -95,6 +98,19 @@ impl Summary {
         self.plant_verdicts.iter().all(|v| v.satisfied)
             && self.termination == TerminationReport::HorizonReached
     }
+}
+
+/// A step whose deadline came before its problem was solved.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FallbackStep {
+    /// The sample.
+    pub step: usize,
+    /// What was applied: `incumbent`, `shifted_plan` or `safe_input`.
+    pub applied: &'static str,
+    /// The incumbent's relative gap (`incumbent` only).
+    pub gap: Option<f64>,
+    /// The spec's robustness on the applied plan's predicted trajectory.
+    pub predicted_robustness: Option<f64>,
 }
 
 /// Timing of a trace.
@@ -143,7 +159,7 @@ fn io_error(path: &Path, source: std::io::Error) -> ExperimentError {
 }
 
 /// Writes `trace.csv`: `t, <states>, y, u, w, status, objective, build_ms, solve_ms, rows,
-/// binaries, solves, y_min_between`.
+/// binaries, solves, y_min_between, predicted_robustness`.
 pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| csv_error(path, e))?;
     let mut header: Vec<String> = vec!["t".to_owned()];
@@ -161,6 +177,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
             "binaries",
             "solves",
             "y_min_between",
+            "predicted_robustness",
         ]
         .iter()
         .map(|s| (*s).to_owned()),
@@ -181,6 +198,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
         row.push(s.binaries.to_string());
         row.push(s.solves.to_string());
         row.push(opt(s.y_min_between));
+        row.push(opt(s.predicted_robustness));
         w.write_record(&row).map_err(|e| csv_error(path, e))?;
     }
     w.flush().map_err(|e| io_error(path, e))
@@ -255,6 +273,13 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
             summary.infeasible_steps
         );
     }
+    if !summary.fallback_steps.is_empty() {
+        let _ = writeln!(
+            s,
+            "  deadline fallbacks: {}",
+            fallback_line(&summary.fallback_steps)
+        );
+    }
     if let Some(d) = summary.timing.per_step {
         let _ = writeln!(
             s,
@@ -266,6 +291,22 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
         );
     }
     s
+}
+
+/// `incumbent at [3, 4], safe_input at [0]`: the steps of each kind of fallback.
+fn fallback_line(steps: &[FallbackStep]) -> String {
+    let mut parts = Vec::new();
+    for kind in ["incumbent", "shifted_plan", "safe_input"] {
+        let at: Vec<usize> = steps
+            .iter()
+            .filter(|f| f.applied == kind)
+            .map(|f| f.step)
+            .collect();
+        if !at.is_empty() {
+            parts.push(format!("{kind} at {at:?}"));
+        }
+    }
+    parts.join(", ")
 }
 
 /// The detailed `--timing` report.

@@ -5,7 +5,7 @@ use crate::hir::Formula;
 
 use super::closed_loop::{Experiment, MpcOutcome, Termination};
 use super::error::ExperimentError;
-use super::report::{Summary, TerminationReport, timing_of};
+use super::report::{FallbackStep, Summary, TerminationReport, timing_of};
 use super::verify::verify;
 use crate::mpc::StepStatus;
 
@@ -52,6 +52,20 @@ pub fn summarize(
         })
         .map(|s| s.step)
         .collect();
+    let fallback_steps = trace
+        .steps
+        .iter()
+        .filter(|s| s.status.is_fallback())
+        .map(|s| FallbackStep {
+            step: s.step,
+            applied: s.status.label(),
+            gap: match s.status {
+                StepStatus::Incumbent { gap } => Some(gap),
+                _ => None,
+            },
+            predicted_robustness: s.predicted_robustness,
+        })
+        .collect();
     let first = first_constrained_sample(exp);
     let y_min_constrained = first.and_then(|k0| {
         trace
@@ -82,6 +96,7 @@ pub fn summarize(
         y_min_between_constrained,
         energy: trace.energy(),
         infeasible_steps,
+        fallback_steps,
         timing: timing_of(trace, outcome.elapsed_s),
     })
 }

@@ -41,6 +41,12 @@ pub struct StepRecord {
     pub solves: usize,
     /// Minimum of the output over `[t, t + h]` from the integrator (`None` at the final sample).
     pub y_min_between: Option<f64>,
+    /// The spec's robustness on the applied plan's predicted trajectory (the monitor's, see
+    /// [`crate::Decision::predicted_robustness`]).
+    pub predicted_robustness: Option<f64>,
+    /// What could not be met, at an infeasible or softened step (not in `trace.csv`).
+    #[serde(skip)]
+    pub infeasibility: Option<crate::mpc::Infeasibility>,
 }
 
 /// A complete closed-loop run.

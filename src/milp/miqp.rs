@@ -42,6 +42,9 @@ pub struct MiqpOptions {
     pub max_nodes: usize,
     /// Wall-clock limit in seconds for the whole search.
     pub time_limit_s: Option<f64>,
+    /// The search stops (status [`SolveStatus::IterationLimit`], with its incumbent if it has
+    /// one) before a relaxation solve that would exceed this many: a deterministic budget.
+    pub max_relaxations: Option<usize>,
     /// Values of the integer columns to try first (a full column vector, indexed by
     /// [`VarId`](super::VarId); continuous entries are ignored): a good incumbent prunes most
     /// of the tree.
@@ -54,6 +57,7 @@ impl Default for MiqpOptions {
             gap: 1e-6,
             max_nodes: 2_000,
             time_limit_s: None,
+            max_relaxations: None,
             start: None,
         }
     }
@@ -78,6 +82,9 @@ pub struct MiqpSolution {
     pub objective: Option<f64>,
     /// Column values of the best solution found.
     pub values: Option<Vec<f64>>,
+    /// A proven lower bound on the optimum: the objective when `Optimal`; at a limit, the
+    /// smallest relaxation bound of the open nodes (`None` if the root was not solved).
+    pub lower_bound: Option<f64>,
     /// Branch-and-bound nodes explored.
     pub nodes: usize,
     /// QP relaxations solved (nodes, start and polish solves).
@@ -429,12 +436,13 @@ pub fn solve_miqp(
     let mut incumbent: Option<(f64, Vec<f64>)> = None;
     let mut qp_solves = 0;
     let mut nodes = 0;
-    let done = |status, incumbent: Option<(f64, Vec<f64>)>, nodes, qp_solves| {
+    let done = |status, incumbent: Option<(f64, Vec<f64>)>, lower_bound, nodes, qp_solves| {
         let (objective, values) = incumbent.map_or((None, None), |(o, v)| (Some(o), Some(v)));
         Ok(MiqpSolution {
             status,
             objective,
             values,
+            lower_bound,
             nodes,
             qp_solves,
         })
@@ -446,28 +454,52 @@ pub fn solve_miqp(
             *incumbent = Some((obj, x));
         }
     };
-    if let Some(start) = &opts.start {
+    let out_of_budget = |qp_solves: usize| {
+        opts.max_relaxations.is_some_and(|m| qp_solves >= m)
+            || opts
+                .time_limit_s
+                .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+    };
+    if let Some(start) = &opts.start
+        && !out_of_budget(qp_solves)
+    {
         let fixed = fixed_at(&relax.integer_rows, &root, start);
         qp_solves += 1;
         if let Relaxed::Solved { x, .. } = relax.solve(&fixed)? {
             offer(x, &mut incumbent);
         }
     }
-    let mut stack = vec![root];
-    while let Some(bounds) = stack.pop() {
-        if nodes >= opts.max_nodes
-            || opts
-                .time_limit_s
-                .is_some_and(|t| started.elapsed().as_secs_f64() > t)
-        {
-            return done(SolveStatus::IterationLimit, incumbent, nodes, qp_solves);
+    // Each open node with the bound of its parent's relaxation (a lower bound on it).
+    let mut stack: Vec<(NodeBounds, f64)> = vec![(root, f64::NEG_INFINITY)];
+    // The smallest bound of the open nodes and `pending` (a node being worked on), if any.
+    let open_bound = |stack: &[(NodeBounds, f64)], pending: Option<f64>| {
+        stack
+            .iter()
+            .map(|(_, b)| *b)
+            .chain(pending)
+            .reduce(f64::min)
+            .filter(|b| b.is_finite())
+    };
+    while let Some((bounds, parent_bound)) = stack.pop() {
+        if nodes >= opts.max_nodes || out_of_budget(qp_solves) {
+            let lower = open_bound(&stack, Some(parent_bound));
+            return done(
+                SolveStatus::IterationLimit,
+                incumbent,
+                lower,
+                nodes,
+                qp_solves,
+            );
         }
         nodes += 1;
         qp_solves += 1;
         let (bound, x) = match relax.solve(&bounds)? {
             Relaxed::Solved { bound, x } => (bound, x),
             Relaxed::Infeasible => continue,
-            Relaxed::Failed => return done(SolveStatus::Unknown, incumbent, nodes, qp_solves),
+            Relaxed::Failed => {
+                let lower = open_bound(&stack, Some(parent_bound));
+                return done(SolveStatus::Unknown, incumbent, lower, nodes, qp_solves);
+            }
         };
         if let Some((best, _)) = &incumbent
             && bound >= best - opts.gap * best.abs().max(1.0)
@@ -482,12 +514,24 @@ pub fn solve_miqp(
         let rounded = rounding.round(&relax.integer_rows, &bounds, &x);
         if rounding.feasible(model, &rounded, None) {
             offer(rounded, &mut incumbent);
+        } else if out_of_budget(qp_solves) {
+            let lower = open_bound(&stack, Some(bound));
+            return done(
+                SolveStatus::IterationLimit,
+                incumbent,
+                lower,
+                nodes,
+                qp_solves,
+            );
         } else {
             qp_solves += 1;
             match relax.solve(&fixed_at(&relax.integer_rows, &bounds, &x))? {
                 Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
                 Relaxed::Infeasible => {}
-                Relaxed::Failed => return done(SolveStatus::Unknown, incumbent, nodes, qp_solves),
+                Relaxed::Failed => {
+                    let lower = open_bound(&stack, Some(bound));
+                    return done(SolveStatus::Unknown, incumbent, lower, nodes, qp_solves);
+                }
             }
         }
         if let Some((best, _)) = &incumbent
@@ -511,19 +555,18 @@ pub fn solve_miqp(
         }
         // Depth first, nearer child first (pushed last).
         if v - v.floor() < 0.5 {
-            stack.push(up);
-            stack.push(down);
+            stack.push((up, bound));
+            stack.push((down, bound));
         } else {
-            stack.push(down);
-            stack.push(up);
+            stack.push((down, bound));
+            stack.push((up, bound));
         }
     }
-    let status = if incumbent.is_some() {
-        SolveStatus::Optimal
-    } else {
-        SolveStatus::Infeasible
+    let (status, lower) = match &incumbent {
+        Some((best, _)) => (SolveStatus::Optimal, Some(*best)),
+        None => (SolveStatus::Infeasible, None),
     };
-    done(status, incumbent, nodes, qp_solves)
+    done(status, incumbent, lower, nodes, qp_solves)
 }
 
 #[cfg(test)]

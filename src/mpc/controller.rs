@@ -25,12 +25,14 @@ use super::decision::{
 use super::error::MpcError;
 use super::model::PredictionModel;
 use super::predict::{DensePredictor, SignalPlan, StepSource, add_input_columns};
+use super::settings::Deadline;
 use super::settings::{InfeasibilityPolicy, MpcSettings};
 use super::step::{
-    CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, branch_and_bound,
-    solve_plan,
+    Budget, CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost,
+    branch_and_bound, solve_plan,
 };
 
+mod fallback;
 mod soften;
 
 /// Relative tolerance for "a whole number of periods" (`end / h`, model period vs spec's).
@@ -102,6 +104,12 @@ pub struct Mpc {
     output_span: crate::span::Span,
     history: History,
     warm: WarmPoints,
+    /// Per requirement: whether it reads only inputs (judged exactly on a fallback).
+    input_only: Vec<bool>,
+    /// The last decision's planned inputs and its sample (the shifted-plan fallback).
+    last_plan: Option<(u32, Vec<Vec<f64>>)>,
+    /// What is left of the current step's deadline.
+    budget: Budget,
 }
 
 /// What happened at the samples before the next one.
@@ -188,6 +196,17 @@ fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
     if !(sv.mip_gap.is_finite() && sv.mip_gap >= 0.0) {
         return bad("solver.mip_gap", "must be finite and non-negative");
     }
+    if let Some(Deadline::Seconds(t)) = s.deadline
+        && !(t.is_finite() && t > 0.0)
+    {
+        return bad("mpc.deadline", "must be a positive number of seconds");
+    }
+    if s.safe_input
+        .as_ref()
+        .is_some_and(|u| u.iter().any(|v| !v.is_finite()))
+    {
+        return bad("mpc.safe_input", "must be finite");
+    }
     Ok(())
 }
 
@@ -237,6 +256,17 @@ impl Mpc {
             }
         };
         let mut binding = bind(spec, &model, &settings)?;
+        if let Some(u) = &settings.safe_input
+            && (u.len() != binding.inputs.len()
+                || u.iter()
+                    .zip(&binding.inputs)
+                    .any(|(v, b)| *v < b.bounds.0 || *v > b.bounds.1))
+        {
+            return Err(MpcError::Setting {
+                key: "mpc.safe_input",
+                reason: "needs one value per spec input, inside its bounds",
+            });
+        }
         let cost = CostSpec::new(spec, &binding, &settings)?;
         let program = ir::lower(
             spec,
@@ -312,6 +342,9 @@ impl Mpc {
             output_span,
             history,
             warm: WarmPoints::default(),
+            input_only: fallback::input_only(spec),
+            last_plan: None,
+            budget: Budget::default(),
         })
     }
 
@@ -370,6 +403,7 @@ impl Mpc {
             last_state: None,
         };
         self.warm = WarmPoints::default();
+        self.last_plan = None;
     }
 
     /// The prediction horizon Np, in samples (the deepest tightening).
@@ -435,6 +469,8 @@ impl Mpc {
             }
         };
         self.history.next = k + 1;
+        self.last_plan =
+            (!decision.planned_inputs.is_empty()).then(|| (k, decision.planned_inputs.clone()));
         if let Some(u) = decision.inputs() {
             for (h, v) in self.history.applied.iter_mut().zip(u) {
                 h.push(v);
@@ -736,8 +772,12 @@ impl Mpc {
         match decided {
             Decided::Optimal(values) => return Ok((Some(values), solves)),
             Decided::Infeasible => return Ok((None, solves)),
-            Decided::Undecided => {}
+            // An incumbent of phase 1 is not the smallest violation: not an explanation.
+            Decided::Incumbent { .. } | Decided::Undecided => {}
         }
+        let Some(highs) = self.budget.highs_options(&highs) else {
+            return Ok((None, solves));
+        };
         let sol =
             milp::solve(model, &highs).map_err(|source| MpcError::Solver { step: k, source })?;
         let optimal = sol.is_optimal();
@@ -750,6 +790,7 @@ impl Mpc {
             highs,
             tolerance: self.settings.cost.exact_tolerance.0,
             backend: self.settings.solver.backend,
+            budget: self.budget,
         }
     }
 
@@ -763,16 +804,30 @@ impl Mpc {
     ) -> Result<PlanOutcome, MpcError> {
         let cost = add_cost(model, &self.cost, signals, u_cols, k);
         let highs = self.solve_options();
-        let settings = PlanSettings {
-            highs: &highs,
-            tolerance: self.settings.cost.exact_tolerance.0,
-            backend: self.settings.solver.backend,
+        let settings = self.plan_settings(&highs);
+        let outcome = solve_plan(model, cost, &settings, &mut self.warm, k)?;
+        let solves = match &outcome {
+            PlanOutcome::Solved(p) => p.solves,
+            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves } => *solves,
         };
-        solve_plan(model, cost, &settings, &mut self.warm, k)
+        self.budget = self.budget.after(solves);
+        Ok(outcome)
     }
 
     fn decide(&mut self, k: u32, z0: &DVector<f64>, m: &Measurement) -> Result<Decision, MpcError> {
         let t0 = Instant::now();
+        self.budget = match self.settings.deadline {
+            None => Budget::default(),
+            Some(Deadline::Seconds(s)) => Budget {
+                relaxations: None,
+                until: t0.checked_add(std::time::Duration::from_secs_f64(s)),
+            },
+            Some(Deadline::Relaxations(n)) => Budget {
+                relaxations: Some(n),
+                until: None,
+            },
+        };
+        let deadline = self.budget.is_set();
         let StepModel {
             mut model,
             u_cols,
@@ -793,16 +848,25 @@ impl Mpc {
         match outcome {
             PlanOutcome::Solved(plan) => {
                 let stats = stats(plan.solves, solve_s);
+                let status = match plan.gap {
+                    None => StepStatus::Optimal,
+                    Some(gap) => StepStatus::Incumbent { gap },
+                };
                 Ok(self.decision(
                     k,
-                    StepStatus::Optimal,
+                    (z0, m),
+                    status,
                     Some((&plan, &u_cols, &signals)),
                     None,
                     stats,
                 ))
             }
+            PlanOutcome::Limit { solves } if deadline => {
+                Ok(self.fallback(k, z0, m, None, stats(solves, solve_s)))
+            }
             PlanOutcome::Limit { solves } => Ok(self.decision(
                 k,
+                (z0, m),
                 StepStatus::SolverLimit,
                 None,
                 None,
@@ -812,7 +876,15 @@ impl Mpc {
                 let (rows, binaries) = (model.num_rows(), model.num_integer_vars());
                 let t2 = Instant::now();
                 let soften = self.settings.policy == InfeasibilityPolicy::Soften;
-                let (soft, extra) = self.soften(k, z0, m, soften)?;
+                let (soft, extra) = if deadline && self.budget.exhausted() {
+                    let none = Softened {
+                        plan: None,
+                        explanation: Infeasibility::unknown(),
+                    };
+                    (none, 0)
+                } else {
+                    self.soften(k, z0, m, soften)?
+                };
                 solve_s += t2.elapsed().as_secs_f64();
                 let stats = SolveStats {
                     build_s,
@@ -827,6 +899,7 @@ impl Mpc {
                         explanation,
                     } if soften => self.decision(
                         k,
+                        (z0, m),
                         StepStatus::Softened {
                             violation: explanation.violation.unwrap_or(f64::NAN),
                         },
@@ -834,9 +907,19 @@ impl Mpc {
                         Some(explanation),
                         stats,
                     ),
-                    Softened { explanation, .. } => {
-                        self.decision(k, StepStatus::Infeasible, None, Some(explanation), stats)
+                    // The deadline came inside the softened problem (phase 2 keeps the violation
+                    // phase 1 found, so even its incumbent is a softened plan).
+                    Softened { explanation, .. } if soften && deadline => {
+                        self.fallback(k, z0, m, Some(explanation), stats)
                     }
+                    Softened { explanation, .. } => self.decision(
+                        k,
+                        (z0, m),
+                        StepStatus::Infeasible,
+                        None,
+                        Some(explanation),
+                        stats,
+                    ),
                 })
             }
         }
@@ -846,6 +929,7 @@ impl Mpc {
     fn decision(
         &self,
         k: u32,
+        (z0, m): (&DVector<f64>, &Measurement),
         status: StepStatus,
         plan: Option<PlanView<'_>>,
         infeasibility: Option<Infeasibility>,
@@ -892,6 +976,11 @@ impl Mpc {
                 })
                 .collect();
         }
+        let predicted_robustness = if planned_inputs.is_empty() {
+            None
+        } else {
+            self.evaluate_inputs(k, z0, m, &planned_inputs).robustness
+        };
         Decision {
             sample: k,
             status,
@@ -901,6 +990,7 @@ impl Mpc {
             input_names: self.input_names(),
             planned_inputs,
             predicted,
+            predicted_robustness,
         }
     }
 }

@@ -3,6 +3,8 @@
 
 use serde::Serialize;
 
+use crate::span::Span;
+
 /// What the controller knows at a sample: the model's state and the disturbance forecast.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Measurement {
@@ -42,6 +44,18 @@ pub enum StepStatus {
     SolverLimit,
     /// No MILP was solved: the final sample of a run, whose input is the last plan's.
     Planned,
+    /// The deadline ended branch and bound with an incumbent that meets the spec (its MILP's
+    /// rows), not proven optimal.
+    Incumbent {
+        /// Relative gap `(J - lower bound) / max(1, |J|)` of the incumbent at the deadline.
+        gap: f64,
+    },
+    /// The deadline came without an incumbent; the previous plan shifted by one sample (its
+    /// last input held) meets the spec on its predicted trajectory (monitor) and is applied.
+    ShiftedPlan,
+    /// The deadline came without an incumbent or a shifted plan that meets the spec; the
+    /// safe input ([`super::MpcSettings::safe_input`]) is applied.
+    SafeInput,
 }
 
 impl StepStatus {
@@ -53,7 +67,18 @@ impl StepStatus {
             StepStatus::Infeasible => "infeasible",
             StepStatus::SolverLimit => "solver_limit",
             StepStatus::Planned => "planned",
+            StepStatus::Incumbent { .. } => "incumbent",
+            StepStatus::ShiftedPlan => "shifted_plan",
+            StepStatus::SafeInput => "safe_input",
         }
+    }
+
+    /// Whether the input was a fallback of the deadline (incumbent, shifted plan, safe input).
+    pub fn is_fallback(&self) -> bool {
+        matches!(
+            self,
+            StepStatus::Incumbent { .. } | StepStatus::ShiftedPlan | StepStatus::SafeInput
+        )
     }
 }
 
@@ -67,6 +92,14 @@ pub struct Infeasibility {
     pub requirements: Vec<String>,
     /// The first absolute sample where it does.
     pub sample: Option<u32>,
+    /// The declaration of the first of [`Infeasibility::requirements`] (a span of the spec
+    /// source).
+    pub requirement_span: Option<Span>,
+    /// The predicate of that requirement that the best plan misses at
+    /// [`Infeasibility::sample`] (a span of the spec source).
+    pub predicate_span: Option<Span>,
+    /// The unit of the missed predicate's signal (and of [`Infeasibility::violation`]).
+    pub unit: Option<String>,
 }
 
 impl Infeasibility {
@@ -76,6 +109,41 @@ impl Infeasibility {
             violation: None,
             requirements: Vec::new(),
             sample: None,
+            requirement_span: None,
+            predicate_span: None,
+            unit: None,
+        }
+    }
+
+    /// The diagnostic of step `step` (period `period_s`), to render against the spec's source
+    /// ([`crate::diag::report`]); `help` is a computed suggestion if the caller has one
+    /// (`crate::experiment::explain` computes the earliest feasible start).
+    pub fn diagnostic(&self, step: u32, period_s: f64, help: Option<String>) -> InfeasibleStep {
+        InfeasibleStep {
+            step,
+            what: self.describe(period_s),
+            miss: match (self.violation, self.sample) {
+                (Some(v), Some(k)) => format!(
+                    "the best plan misses this by {v:.2e}{} at t = {} s",
+                    self.unit
+                        .as_ref()
+                        .map(|u| format!(" {u}"))
+                        .unwrap_or_default(),
+                    f64::from(k) * period_s
+                ),
+                _ => "cannot be met".to_owned(),
+            },
+            // Nested labels render as one underline in miette: the requirement's label stops
+            // where its predicate starts.
+            requirement_at: match (self.requirement_span, self.predicate_span) {
+                (Some(r), Some(p)) if r.start < p.start && p.end <= r.end => Some(Span {
+                    start: r.start,
+                    end: p.start,
+                }),
+                (r, _) => r,
+            },
+            predicate_at: self.predicate_span,
+            help,
         }
     }
 
@@ -83,18 +151,47 @@ impl Infeasibility {
     pub fn describe(&self, period_s: f64) -> String {
         match (self.violation, self.sample) {
             (Some(v), Some(k)) => format!(
-                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.2e}",
+                "{} cannot be met at sample {k} (t = {} s): the best plan misses by {v:.2e}{}",
                 if self.requirements.is_empty() {
                     "a requirement".to_owned()
                 } else {
                     self.requirements.join(", ")
                 },
-                f64::from(k) * period_s
+                f64::from(k) * period_s,
+                self.unit
+                    .as_ref()
+                    .map(|u| format!(" {u}"))
+                    .unwrap_or_default()
             ),
             (Some(v), None) => format!("output predicates miss by at least {v:.2e}"),
             (None, _) => "no input satisfies the input requirements".to_owned(),
         }
     }
+}
+
+/// An infeasible step explained at the spec: the requirement and the predicate the best
+/// (softened) plan misses, where and by how much. On the paper's setup
+/// (`specs/warm_water.stl`, x0 = 15 degC): step 4 cannot reach `y >= 40 degC` of `phi1` at
+/// 420 s.
+#[derive(Clone, Debug, thiserror::Error, miette::Diagnostic)]
+#[error("step {step}: {what}")]
+#[diagnostic(code(stlc::mpc::infeasible_step))]
+pub struct InfeasibleStep {
+    /// The step (sample) whose problem is infeasible.
+    pub step: u32,
+    /// [`Infeasibility::describe`].
+    pub what: String,
+    /// The label of the predicate: by how much and when the best plan misses it.
+    pub miss: String,
+    /// The requirement's declaration.
+    #[label("in this requirement")]
+    pub requirement_at: Option<Span>,
+    /// The predicate that cannot be met.
+    #[label(primary, "{miss}")]
+    pub predicate_at: Option<Span>,
+    /// A computed suggestion.
+    #[help]
+    pub help: Option<String>,
 }
 
 /// What a step cost.
@@ -141,6 +238,12 @@ pub struct Decision {
     pub planned_inputs: Vec<Vec<f64>>,
     /// Every spec output and state, predicted under the plan (empty without a plan).
     pub predicted: Vec<PredictedSignal>,
+    /// The spec's robustness on the predicted trajectory of the applied plan (the history,
+    /// then the plan and its prediction up to `k + Np - 1` or the end), by the monitor: the
+    /// smallest over the requirements, in the unit of the predicates (`None` without a plan,
+    /// or if the monitor cannot read the trajectory). Margins are not subtracted: this is the
+    /// spec as written.
+    pub predicted_robustness: Option<f64>,
 }
 
 impl Decision {

@@ -22,7 +22,9 @@ pub mod settings;
 mod step;
 
 pub use controller::Mpc;
-pub use decision::{Decision, Infeasibility, Measurement, PredictedSignal, SolveStats, StepStatus};
+pub use decision::{
+    Decision, Infeasibility, InfeasibleStep, Measurement, PredictedSignal, SolveStats, StepStatus,
+};
 pub use error::MpcError;
 pub use model::PredictionModel;
 pub use predict::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};

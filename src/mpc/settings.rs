@@ -31,6 +31,37 @@ pub struct MpcSettings {
     pub input_limits: Vec<InputLimit>,
     /// The solver.
     pub solver: SolverSettings,
+    /// When a step must have an input by: `None` (the default) solves every step to the end
+    /// (optimal, softened or infeasible). With a deadline, a step that runs out returns the
+    /// best incumbent of branch and bound ([`crate::mpc::StepStatus::Incumbent`], with its
+    /// gap), else the previous plan shifted by one sample if the monitor finds that it meets
+    /// the spec on its predicted trajectory ([`crate::mpc::StepStatus::ShiftedPlan`]), else
+    /// the safe input ([`crate::mpc::StepStatus::SafeInput`], see [`MpcSettings::safe_input`]).
+    pub deadline: Option<Deadline>,
+    /// The input applied when nothing better is available by the deadline, one value per
+    /// spec input (declaration order), held over the horizon. `None`: the controller picks,
+    /// at each such step, the constant input among the candidates of every input (its bounds,
+    /// the thresholds of the spec's predicates on it alone, and the midpoints between
+    /// consecutive ones) whose predicted trajectory the monitor scores best: first every
+    /// requirement that reads only inputs satisfied, then every requirement satisfied, then
+    /// the largest robustness.
+    pub safe_input: Option<Vec<f64>>,
+}
+
+/// A per-step deadline of [`MpcSettings::deadline`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Deadline {
+    /// Wall-clock seconds from the start of [`crate::Mpc::plan`] (e.g. `0.05`): branch and
+    /// bound stops at it, and HiGHS (the fallback of branch and bound, or the backend) gets
+    /// what is left as its time limit.
+    Seconds(f64),
+    /// A budget of convex relaxations (branch-and-bound nodes, start and polish solves) over
+    /// all phases of a step (the problem, and the softened problem if infeasible). Machine
+    /// independent, so a test of what a deadline does is deterministic. HiGHS is not called
+    /// under this budget (it has no such limit): backend `highs` with this deadline applies
+    /// a fallback at every step.
+    Relaxations(usize),
 }
 
 impl Default for MpcSettings {
@@ -44,6 +75,8 @@ impl Default for MpcSettings {
             margin_growth: 0.0,
             input_limits: Vec::new(),
             solver: SolverSettings::default(),
+            deadline: None,
+            safe_input: None,
         }
     }
 }

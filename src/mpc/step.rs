@@ -5,6 +5,7 @@
 //! error; errors are solver failures.
 
 use std::collections::BTreeMap;
+use std::time::Instant;
 
 use crate::hir::{Role, Spec};
 use crate::milp::{
@@ -306,6 +307,9 @@ pub(crate) struct Plan {
     pub cost: f64,
     /// Solver calls made: HiGHS MILP solves, plus QP relaxations of branch and bound.
     pub solves: usize,
+    /// `None` when solved to the tolerance; the relative gap of branch and bound's incumbent
+    /// when the step's deadline stopped the search.
+    pub gap: Option<f64>,
 }
 
 /// How solving a step ended.
@@ -328,6 +332,59 @@ pub(crate) struct PlanSettings<'a> {
     pub tolerance: f64,
     /// What solves the step.
     pub backend: SolverBackend,
+    /// What is left of the step's deadline.
+    pub budget: Budget,
+}
+
+/// What is left of a step's deadline ([`super::settings::Deadline`]); the default is none.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Budget {
+    /// Relaxation solves left (a `Relaxations` deadline).
+    pub relaxations: Option<usize>,
+    /// The wall-clock deadline (a `Seconds` deadline).
+    pub until: Option<Instant>,
+}
+
+impl Budget {
+    /// Whether the step has a deadline at all.
+    pub(crate) fn is_set(&self) -> bool {
+        self.relaxations.is_some() || self.until.is_some()
+    }
+
+    /// Seconds left before the wall-clock deadline (0 once past it).
+    pub(crate) fn seconds_left(&self) -> Option<f64> {
+        self.until
+            .map(|t| t.saturating_duration_since(Instant::now()).as_secs_f64())
+    }
+
+    /// Whether nothing is left.
+    pub(crate) fn exhausted(&self) -> bool {
+        self.relaxations == Some(0) || self.seconds_left().is_some_and(|s| s <= 0.0)
+    }
+
+    /// The budget after `solves` more solver calls.
+    pub(crate) fn after(self, solves: usize) -> Budget {
+        Budget {
+            relaxations: self.relaxations.map(|r| r.saturating_sub(solves)),
+            until: self.until,
+        }
+    }
+
+    /// The HiGHS options `highs` within the budget: its time limit capped by the time left;
+    /// `None` when HiGHS may not run (a relaxation budget, or no time left).
+    pub(crate) fn highs_options(&self, highs: &SolveOptions) -> Option<SolveOptions> {
+        if self.relaxations.is_some() {
+            return None;
+        }
+        match self.seconds_left() {
+            None => Some(highs.clone()),
+            Some(left) if left > 0.0 => Some(SolveOptions {
+                time_limit_s: Some(highs.time_limit_s.map_or(left, |t| t.min(left))),
+                ..highs.clone()
+            }),
+            Some(_) => None,
+        }
+    }
 }
 
 /// Solves `model` with its cost: by branch and bound over Clarabel relaxations (the exact
@@ -349,10 +406,23 @@ pub(crate) fn solve_plan(
                 cost: cost.evaluate(&values),
                 values,
                 solves,
+                gap: None,
+            }));
+        }
+        Decided::Incumbent { values, gap } => {
+            warm.record(&cost, &values);
+            return Ok(PlanOutcome::Solved(Plan {
+                cost: cost.evaluate(&values),
+                values,
+                solves,
+                gap: Some(gap),
             }));
         }
         Decided::Infeasible => return Ok(PlanOutcome::Infeasible { solves }),
         Decided::Undecided => {}
+    }
+    if settings.budget.highs_options(settings.highs).is_none() {
+        return Ok(PlanOutcome::Limit { solves });
     }
     if cost.kind == CostKind::Exact {
         add_epigraph(model, &mut cost, warm);
@@ -366,6 +436,13 @@ pub(crate) enum Decided {
     Optimal(Vec<f64>),
     /// Proven infeasible.
     Infeasible,
+    /// The step's deadline stopped the search with this incumbent, `gap` from its lower bound.
+    Incumbent {
+        /// Column values of the incumbent.
+        values: Vec<f64>,
+        /// Relative gap `(J - bound) / max(1, |J|)` (infinite without a bound).
+        gap: f64,
+    },
     /// Not run (backend `highs`), or it gave up (a node or time limit, or a relaxation Clarabel
     /// could not solve): HiGHS decides instead.
     Undecided,
@@ -382,9 +459,15 @@ pub(crate) fn branch_and_bound(
     if settings.backend != SolverBackend::BranchAndBound {
         return Ok((Decided::Undecided, 0));
     }
+    let budget = &settings.budget;
+    let time_limit_s = match (settings.highs.time_limit_s, budget.seconds_left()) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
     let opts = MiqpOptions {
         gap: settings.tolerance,
-        time_limit_s: settings.highs.time_limit_s,
+        time_limit_s,
+        max_relaxations: budget.relaxations,
         ..MiqpOptions::default()
     };
     let sol = milp::solve_miqp(model, squares, &opts)
@@ -392,6 +475,15 @@ pub(crate) fn branch_and_bound(
     let decided = match (sol.status, sol.values) {
         (SolveStatus::Optimal, Some(values)) => Decided::Optimal(values),
         (SolveStatus::Infeasible, _) => Decided::Infeasible,
+        // Without a deadline a limit hands the step to HiGHS, which finishes it; with one,
+        // the incumbent is the answer.
+        (_, Some(values)) if budget.is_set() => {
+            let gap = match (sol.objective, sol.lower_bound) {
+                (Some(j), Some(lb)) => (j - lb.min(j)) / j.abs().max(1.0),
+                _ => f64::INFINITY,
+            };
+            Decided::Incumbent { values, gap }
+        }
         _ => Decided::Undecided,
     };
     Ok((decided, sol.qp_solves))
@@ -409,9 +501,13 @@ fn outer_approximation(
     let tolerance = settings.tolerance;
     let mut last_gap = f64::INFINITY;
     for round in 1..=cost::MAX_ROUNDS {
+        let Some(highs) = settings.budget.highs_options(settings.highs) else {
+            return Ok(PlanOutcome::Limit {
+                solves: solves + round - 1,
+            });
+        };
         let solves = solves + round;
-        let sol = milp::solve(model, settings.highs)
-            .map_err(|source| MpcError::Solver { step, source })?;
+        let sol = milp::solve(model, &highs).map_err(|source| MpcError::Solver { step, source })?;
         match sol.status {
             SolveStatus::Optimal => {}
             SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded => {
@@ -432,6 +528,7 @@ fn outer_approximation(
                 values,
                 cost: true_cost,
                 solves,
+                gap: None,
             }));
         }
         last_gap = cost::relative_gap(true_cost, lower);
@@ -631,6 +728,7 @@ mod tests {
                 highs: &highs,
                 tolerance,
                 backend,
+                budget: Budget::default(),
             };
             match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),

@@ -9,6 +9,8 @@ mod model_files;
 mod mpc;
 mod mpc_calibrated;
 mod mpc_core;
+mod mpc_deadline;
+mod mpc_explain;
 mod mpc_predict;
 mod mpc_prop;
 mod mpc_report;

@@ -52,6 +52,8 @@ fn trace() -> ClosedLoopTrace {
                 binaries: 10,
                 solves: 2,
                 y_min_between: (k < 20).then_some(y - 0.1),
+                predicted_robustness: None,
+                infeasibility: None,
             }
         })
         .collect();
@@ -71,7 +73,7 @@ fn trace_csv_summary_and_figures() {
     let header = text.lines().next().unwrap();
     assert_eq!(
         header,
-        "t,x1,x2,x3,x4,x5,x6,y,u,w,status,objective,build_ms,solve_ms,rows,binaries,solves,y_min_between"
+        "t,x1,x2,x3,x4,x5,x6,y,u,w,status,objective,build_ms,solve_ms,rows,binaries,solves,y_min_between,predicted_robustness"
     );
     assert_eq!(text.lines().count(), 22);
 
@@ -90,6 +92,7 @@ fn trace_csv_summary_and_figures() {
         y_min_between_constrained: None,
         energy: tr.energy(),
         infeasible_steps: vec![],
+        fallback_steps: vec![],
         timing: report::timing_of(&tr, 0.02),
     };
     report::write_summary_json(&dir.join("summary.json"), &summary).unwrap();

@@ -39,6 +39,7 @@ impl Mpc {
         };
         model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
         let (values, phase1_solves) = self.solve_linear(&model, k)?;
+        self.budget = self.budget.after(phase1_solves);
         let Some((values, v)) = values.and_then(|x| Some((x.clone(), *x.get(future.index())?)))
         else {
             return Ok((unknown, phase1_solves));
@@ -105,7 +106,7 @@ impl Mpc {
         let end = self.end.unwrap_or(k + self.horizon_samples());
         // A miss smaller than half the violation is rounding, not the reason.
         let threshold = -SOFTEN_SLACK_TOL.max(0.5 * violation);
-        let mut first: Option<(u32, Vec<String>)> = None;
+        let mut first: Option<(u32, Vec<String>, Located)> = None;
         for root in &self.program.requirements {
             let (lo0, hi0) = if self.end.is_some() { (0, 0) } else { (k, k) };
             for (node, lo, hi) in preds_under(&self.program, root.node, (lo0, hi0), end) {
@@ -130,23 +131,42 @@ impl Mpc {
                         && coef * **y + p.constant - self.tightening_at(sample - k) < threshold
                 });
                 let Some((_, sample)) = miss else { continue };
+                let located = Located {
+                    requirement: root.span,
+                    predicate: self.program.node(node).map(|n| n.span),
+                    unit: self.spec.signal(signal).unit.clone(),
+                };
                 match &mut first {
-                    Some((s, names)) if *s == sample => {
+                    Some((s, names, _)) if *s == sample => {
                         if !names.contains(&root.name) {
                             names.push(root.name.clone());
                         }
                     }
-                    Some((s, _)) if *s < sample => {}
-                    _ => first = Some((sample, vec![root.name.clone()])),
+                    Some((s, _, _)) if *s < sample => {}
+                    _ => first = Some((sample, vec![root.name.clone()], located)),
                 }
             }
         }
+        let (sample, requirements, located) = match first {
+            Some((s, names, at)) => (Some(s), names, Some(at)),
+            None => (None, Vec::new(), None),
+        };
         Infeasibility {
             violation: Some(violation),
-            requirements: first.as_ref().map(|(_, n)| n.clone()).unwrap_or_default(),
-            sample: first.map(|(s, _)| s),
+            requirements,
+            sample,
+            requirement_span: located.as_ref().map(|l| l.requirement),
+            predicate_span: located.as_ref().and_then(|l| l.predicate),
+            unit: located.and_then(|l| l.unit),
         }
     }
+}
+
+/// Where in the spec the first miss is: the requirement, the predicate, its signal's unit.
+struct Located {
+    requirement: crate::span::Span,
+    predicate: Option<crate::span::Span>,
+    unit: Option<String>,
 }
 
 /// The predicate nodes reachable from `root` (evaluated at samples `at`), each with a range
