@@ -137,5 +137,36 @@ fn bench_two_zones(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_two_zones, bench);
+/// The warm start (`SolverSettings::warm_start`: each step's branch and bound seeded with the
+/// previous plan's binaries) against the cold start, same run: the paper's 20 samples replayed
+/// from the same recorded measurements, K-MPC and L-MPC, exact cost by branch and bound. The
+/// replay applies each decision's own input, so the two runs see the same measurements.
+fn bench_warm_start(c: &mut Criterion) {
+    let mut g = c.benchmark_group("mpc_warm_start");
+    g.sample_size(20);
+    for (name, choice) in [
+        ("koopman", PredictorChoice::Configured),
+        ("linear", PredictorChoice::Linearized),
+    ] {
+        let cold = experiment(
+            &choice,
+            (CostKind::Exact, SolverBackend::BranchAndBound),
+            InfeasibilityPolicy::Soften,
+        );
+        let measurements = recorded(&cold);
+        let mut warm = cold.controller().clone();
+        let mut settings = warm.settings().clone();
+        settings.solver.warm_start = true;
+        warm = Mpc::new(warm.spec(), warm.model().clone(), settings).unwrap();
+        g.bench_function(format!("plan_20_steps/{name}/cold"), |b| {
+            b.iter(|| replay(cold.controller(), &measurements))
+        });
+        g.bench_function(format!("plan_20_steps/{name}/warm"), |b| {
+            b.iter(|| replay(&warm, &measurements))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_two_zones, bench, bench_warm_start);
 criterion_main!(benches);

@@ -94,9 +94,11 @@ pub struct RunArgs {
     /// What to do on an infeasible step.
     #[arg(long, value_enum)]
     pub policy: Option<InfeasibilityPolicy>,
-    /// Tighten every output predicate by this margin (output unit, e.g. `0.05`).
-    #[arg(long)]
-    pub margin: Option<f64>,
+    /// Tighten every output predicate by this margin (output unit, e.g. `0.05`), or `auto`:
+    /// each predicted sample by the predictor's validated error quantile at its depth (95 %
+    /// of the absolute output errors on `stlc fit`'s held-out trajectories).
+    #[arg(long, value_name = "X|auto", value_parser = parse_margin)]
+    pub margin: Option<Margin>,
     /// Grow the tightening with the prediction depth: output predicates at predicted sample
     /// k + i are tightened by `margin + X * i` (output unit per sample, e.g. `0.005`).
     #[arg(long, value_name = "X")]
@@ -117,6 +119,9 @@ pub struct RunArgs {
     /// fallbacks as `--deadline`, the same on every machine).
     #[arg(long, value_name = "N")]
     pub relaxation_budget: Option<usize>,
+    /// Seed each step's branch and bound with the previous plan's binaries.
+    #[arg(long)]
+    pub warm_start: bool,
 }
 
 impl RunArgs {
@@ -141,8 +146,10 @@ impl RunArgs {
         if let Some(v) = self.policy {
             c.mpc.policy = v;
         }
-        if let Some(v) = self.margin {
-            c.mpc.margin = v;
+        match self.margin {
+            Some(Margin::Value(v)) => c.mpc.margin = v,
+            Some(Margin::Auto) => c.mpc.margin_auto = true,
+            None => {}
         }
         if let Some(v) = self.margin_growth {
             c.mpc.margin_growth = v;
@@ -156,11 +163,31 @@ impl RunArgs {
         if let Some(v) = self.deadline {
             c.mpc.deadline = Some(experiment::config::Deadline::Seconds(v));
         }
+        if self.warm_start {
+            c.solver.warm_start = true;
+        }
         if let Some(v) = self.relaxation_budget {
             c.mpc.deadline = Some(experiment::config::Deadline::Relaxations(v));
         }
         c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
+    }
+}
+
+/// The value of `--margin`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Margin {
+    /// A constant margin in the output's unit.
+    Value(f64),
+    /// The predictor's error quantiles by depth.
+    Auto,
+}
+
+fn parse_margin(text: &str) -> Result<Margin, String> {
+    if text.trim() == "auto" {
+        Ok(Margin::Auto)
+    } else {
+        parse_finite(text).map(Margin::Value)
     }
 }
 
@@ -249,6 +276,8 @@ fn run_one(
 ) -> Result<Run, CliError> {
     let (predictor, label) = setup::predictor_for(choice, plant, config, loaded.spec.period_s)
         .map_err(|e| experiment_error(e, None))?;
+    let mut config = config.clone();
+    setup::resolve_margin(&mut config, &predictor).map_err(|e| experiment_error(e, None))?;
     let exp = Experiment::new(&loaded.spec, plant.clone(), predictor, config.clone())
         .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let x0 = config

@@ -162,6 +162,8 @@ fn experiments(
     }
     let (predictor, label) = setup::predictor_for(choice, &plant, &config, first.spec.period_s)
         .map_err(|e| experiment_error(e, None))?;
+    let mut config = config.clone();
+    setup::resolve_margin(&mut config, &predictor).map_err(|e| experiment_error(e, None))?;
     let mut out = Vec::new();
     for &v in &args.grid_values {
         let mut params = base.params.clone();

@@ -74,6 +74,15 @@ pub struct ControllerConfig {
     /// (robust MPC's constraint tightening; at the next step the same sample is tightened by one
     /// step less, so slack appears as the plan is re-solved). `0` = a constant margin.
     pub margin_growth: f64,
+    /// Tighten each predicted sample by the predictor's validated error quantile at its
+    /// depth (`--margin auto`; [`MpcSettings::margin_per_depth`]), on top of `margin` and
+    /// `margin_growth`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub margin_auto: bool,
+    /// The per-depth tightening (output unit, depth 1 first); filled from the predictor by
+    /// `margin_auto`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub margin_per_depth: Vec<f64>,
     /// A per-step deadline (`deadline = { seconds = 0.05 }` or `{ relaxations = 4 }`); absent
     /// = none. What a step applies when it comes: [`MpcSettings::deadline`].
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -147,6 +156,8 @@ impl Default for ControllerConfig {
             policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
             margin_growth: 0.0,
+            margin_auto: false,
+            margin_per_depth: Vec::new(),
             deadline: None,
             safe_input: None,
         }
@@ -230,6 +241,7 @@ impl ExperimentConfig {
             policy: m.policy,
             margin: m.margin,
             margin_growth: m.margin_growth,
+            margin_per_depth: m.margin_per_depth.clone(),
             deadline: m.deadline,
             safe_input: m.safe_input.clone(),
             input_limits: inputs

@@ -23,6 +23,16 @@ pub enum ExperimentError {
     #[diagnostic(transparent)]
     Predictor(#[from] KoopmanError),
 
+    /// `--margin auto` with a predictor file that has no validated error quantiles.
+    #[error("`--margin auto` needs the predictor's error quantiles, and this predictor has none")]
+    #[diagnostic(
+        code(stlc::experiment::no_error_quantiles),
+        help(
+            "refit it with `stlc fit` (without `--no-validate`), which stores them, or give `--margin` a number"
+        )
+    )]
+    NoErrorQuantiles,
+
     /// The plant (a preset name or a plant file) could not be loaded.
     #[error("cannot load the plant `{name}`")]
     #[diagnostic(code(stlc::experiment::plant_load))]

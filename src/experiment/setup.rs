@@ -11,6 +11,38 @@ use crate::plant::Plant;
 use super::config::ExperimentConfig;
 use super::error::ExperimentError;
 
+/// The held-out validation of an in-process fit: only `--margin auto` needs it (its error
+/// quantiles), drawn as `stlc fit` draws them.
+fn validation_for(config: &ExperimentConfig) -> Option<(Sampling, u64)> {
+    config.mpc.margin_auto.then(|| {
+        (
+            Sampling::paper(config.predictor.samples, config.predictor.seed),
+            config
+                .predictor
+                .seed
+                .wrapping_add(koopman::VALIDATION_SEED_OFFSET),
+        )
+    })
+}
+
+/// `--margin auto`: the config's per-depth tightening from `predictor`'s validated error
+/// quantiles (a no-op unless `mpc.margin_auto`).
+pub fn resolve_margin(
+    config: &mut ExperimentConfig,
+    predictor: &Predictor,
+) -> Result<(), ExperimentError> {
+    if !config.mpc.margin_auto {
+        return Ok(());
+    }
+    match predictor.fit.validation.as_ref() {
+        Some(v) if !v.error_quantiles.is_empty() => {
+            config.mpc.margin_per_depth.clone_from(&v.error_quantiles);
+            Ok(())
+        }
+        _ => Err(ExperimentError::NoErrorQuantiles),
+    }
+}
+
 /// Which predictor a run uses.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PredictorChoice {
@@ -39,7 +71,7 @@ pub fn fit_default_koopman(
             config.predictor.samples,
             config.predictor.seed,
         )),
-        validation: None,
+        validation: validation_for(config),
     };
     Ok(koopman::fit(plant, &opts)?)
 }
@@ -57,7 +89,7 @@ pub fn fit_linearized(
         Nominal::Output(DEFAULT_OPERATING_OUTPUT),
         config.plant.w,
         period_s,
-        None,
+        validation_for(config),
     )?)
 }
 

@@ -97,6 +97,15 @@ pub struct Validation {
     pub horizon_rms: f64,
     /// Output error `horizon` periods ahead: largest absolute value.
     pub horizon_max: f64,
+    /// The quantile of [`Validation::error_quantiles`] (e.g. 0.95), `None` in files written
+    /// before they were stored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_quantile: Option<f64>,
+    /// Per prediction depth `1 ..= horizon` (index 0 is one period ahead): that quantile of the
+    /// absolute output error over every held-out window (output unit). `--margin auto`
+    /// tightens each predicted sample by the value at its depth.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub error_quantiles: Vec<f64>,
 }
 
 /// The equilibrium a linearized predictor was built at.

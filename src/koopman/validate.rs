@@ -17,6 +17,9 @@ pub const VALIDATION_TRAJECTORIES: usize = 20;
 pub const VALIDATION_STEPS: usize = 20;
 /// The long prediction horizon (periods): the paper's MPC horizon `N_p = 10`.
 pub const VALIDATION_HORIZON: usize = 10;
+/// The quantile of the absolute output error stored per depth ([`Validation::error_quantiles`]):
+/// a predicted sample tightened by it holds on the plant in this share of the held-out windows.
+pub const ERROR_QUANTILE: f64 = 0.95;
 /// Added to the fit seed for the validation seed, so that held-out trajectories never reuse
 /// the training draws.
 pub const VALIDATION_SEED_OFFSET: u64 = 0x5eed_0f7a;
@@ -67,6 +70,7 @@ pub fn validate(
     let row = predictor.output_row();
     let mut one = Vec::new();
     let mut long = Vec::new();
+    let mut by_depth: Vec<Vec<f64>> = vec![Vec::new(); VALIDATION_HORIZON];
     for t in &trajectories {
         for (k, start) in t.states.iter().enumerate().take(VALIDATION_STEPS) {
             let mut z = predictor.lift(start)?;
@@ -76,6 +80,9 @@ pub fn validate(
                     break;
                 };
                 let err = row.dot(&z) - plant.output_of(truth);
+                if let Some(d) = by_depth.get_mut(j) {
+                    d.push(err.abs());
+                }
                 if j == 0 {
                     one.push(err);
                 }
@@ -96,5 +103,21 @@ pub fn validate(
         one_step_max: max(&one),
         horizon_rms: rms(&long),
         horizon_max: max(&long),
+        error_quantile: Some(ERROR_QUANTILE),
+        error_quantiles: by_depth
+            .iter_mut()
+            .map(|e| nearest_rank(e, ERROR_QUANTILE))
+            .collect(),
     })
+}
+
+/// The nearest-rank `q`-quantile of `values` (sorted in place; 0 when empty).
+fn nearest_rank(values: &mut [f64], q: f64) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let rank = ((q * n as f64).ceil() as usize).clamp(1, n);
+    values.get(rank - 1).copied().unwrap_or(0.0)
 }

@@ -183,6 +183,12 @@ fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
     if !(s.margin_growth.is_finite() && s.margin_growth >= 0.0) {
         return bad("mpc.margin_growth", "must be finite and non-negative");
     }
+    if s.margin_per_depth
+        .iter()
+        .any(|m| !(m.is_finite() && *m >= 0.0))
+    {
+        return bad("mpc.margin_per_depth", "must be finite and non-negative");
+    }
     if s.input_limits
         .iter()
         .any(|l| !(l.lo.is_finite() && l.hi.is_finite() && l.lo <= l.hi))
@@ -293,8 +299,10 @@ impl Mpc {
             .ok_or(MpcError::NoInput)?;
         let output_span = template.span;
         let mut hard = program.clone();
-        let margin = (settings.margin > 0.0 || settings.margin_growth > 0.0)
-            .then(|| hard.add_pseudo_signal(SignalKind::Margin, -1.0, &template));
+        let margin = (settings.margin > 0.0
+            || settings.margin_growth > 0.0
+            || settings.margin_per_depth.iter().any(|&m| m > 0.0))
+        .then(|| hard.add_pseudo_signal(SignalKind::Margin, -1.0, &template));
         let mut soft = hard.clone();
         let slack = Some(soft.add_pseudo_signal(SignalKind::Slack, 1.0, &template));
         let dense = DensePredictor::new(
@@ -314,7 +322,11 @@ impl Mpc {
                     settings.margin,
                     settings.margin_growth,
                     u32::try_from(settings.horizon).unwrap_or(u32::MAX),
-                )
+                ) + settings
+                    .margin_per_depth
+                    .iter()
+                    .copied()
+                    .fold(0.0, f64::max)
             });
         let history = History {
             next: 0,
@@ -418,7 +430,7 @@ impl Mpc {
             self.settings.margin,
             self.settings.margin_growth,
             depth.min(self.horizon_samples()),
-        )
+        ) + super::predict::depth_margin(&self.settings.margin_per_depth, depth)
     }
 
     /// Says what was applied at the last planned sample, when it was not the decision's
@@ -721,6 +733,7 @@ impl Mpc {
                     constant: self.settings.margin,
                     per_step: self.settings.margin_growth,
                     cap: self.horizon_samples(),
+                    per_depth: self.settings.margin_per_depth.clone(),
                 },
             );
         }
@@ -768,7 +781,7 @@ impl Mpc {
         k: u32,
     ) -> Result<(Option<Vec<f64>>, usize), MpcError> {
         let highs = self.solve_options();
-        let (decided, solves) = branch_and_bound(model, &[], &self.plan_settings(&highs), k)?;
+        let (decided, solves) = branch_and_bound(model, &[], &self.plan_settings(&highs), k, None)?;
         match decided {
             Decided::Optimal(values) => return Ok((Some(values), solves)),
             Decided::Infeasible => return Ok((None, solves)),
@@ -791,6 +804,7 @@ impl Mpc {
             tolerance: self.settings.cost.exact_tolerance.0,
             backend: self.settings.solver.backend,
             budget: self.budget,
+            warm_start: self.settings.solver.warm_start,
         }
     }
 

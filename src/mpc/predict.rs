@@ -203,6 +203,8 @@ pub enum SignalPlan {
         per_step: f64,
         /// The depth where the growth stops.
         cap: u32,
+        /// Added at depth `i` (`1 ..`): entry `i - 1`, the last one held beyond.
+        per_depth: Vec<f64>,
     },
 }
 
@@ -263,9 +265,12 @@ impl TrajectorySource for StepSource {
                 constant,
                 per_step,
                 cap,
+                per_depth,
             } => match j.checked_sub(self.k) {
                 None | Some(0) => SampleValue::Known(0.0),
-                Some(i) => SampleValue::Known(tightening(*constant, *per_step, i.min(*cap))),
+                Some(i) => SampleValue::Known(
+                    tightening(*constant, *per_step, i.min(*cap)) + depth_margin(per_depth, i),
+                ),
             },
         }
     }
@@ -275,6 +280,17 @@ impl TrajectorySource for StepSource {
 /// `constant + per_step * depth` (robust MPC's depth-growing constraint tightening).
 pub(crate) fn tightening(constant: f64, per_step: f64, depth: u32) -> f64 {
     constant + per_step * f64::from(depth)
+}
+
+/// The per-depth tightening at `depth >= 1`: entry `depth - 1` of `per_depth`, its last entry
+/// beyond, `0` when empty.
+pub(crate) fn depth_margin(per_depth: &[f64], depth: u32) -> f64 {
+    let i = (depth.max(1) - 1) as usize;
+    per_depth
+        .get(i)
+        .or(per_depth.last())
+        .copied()
+        .unwrap_or(0.0)
 }
 
 /// Adds the input columns `u_k .. u_{k+Np-1}` of one input `signal` (named `name`, bounded

@@ -26,6 +26,11 @@ pub struct MpcSettings {
     /// Growth of the tightening per prediction step: predicates at predicted sample `k + i`
     /// are tightened by `margin + margin_growth * i` (robust MPC's constraint tightening).
     pub margin_growth: f64,
+    /// Tightening by prediction depth, added to `margin + margin_growth * i`: predicates at
+    /// predicted sample `k + i` are tightened by entry `i - 1` (the last entry holds beyond).
+    /// Empty (the default) adds nothing. `--margin auto` fills it with the predictor's
+    /// validated error quantiles ([`crate::koopman::Validation::error_quantiles`]).
+    pub margin_per_depth: Vec<f64>,
     /// Extra bounds on inputs, intersected with their declared ranges. An input without a
     /// declared range needs one here.
     pub input_limits: Vec<InputLimit>,
@@ -73,6 +78,7 @@ impl Default for MpcSettings {
             policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
             margin_growth: 0.0,
+            margin_per_depth: Vec::new(),
             input_limits: Vec::new(),
             solver: SolverSettings::default(),
             deadline: None,
@@ -173,6 +179,11 @@ pub struct SolverSettings {
     pub mip_gap: f64,
     /// What solves the step problems.
     pub backend: SolverBackend,
+    /// Seed each step's branch and bound with the previous plan's binaries (matched by
+    /// column name: node and absolute sample), i.e. the shifted plan's, as a first incumbent.
+    /// Off by default; its effect is measured in `benches/mpc.rs` (`docs/experiments.md`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub warm_start: bool,
 }
 
 impl Default for SolverSettings {
@@ -181,6 +192,7 @@ impl Default for SolverSettings {
             time_limit_s: 10.0,
             mip_gap: 1e-9,
             backend: SolverBackend::default(),
+            warm_start: false,
         }
     }
 }

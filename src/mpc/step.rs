@@ -112,6 +112,11 @@ pub(crate) struct Cost {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct WarmPoints {
     points: BTreeMap<(TermKind, u32), f64>,
+    /// The last plan's integer columns by name. Names hold the node and the absolute sample
+    /// (`b.n7.t3`), so the same literal of the next step's model has the same name: the
+    /// shifted plan's binaries, the warm start of branch and bound
+    /// ([`super::settings::SolverSettings::warm_start`]).
+    integers: BTreeMap<String, f64>,
 }
 
 impl WarmPoints {
@@ -124,13 +129,41 @@ impl WarmPoints {
             .map(|(_, &v)| v)
     }
 
-    fn record(&mut self, cost: &Cost, values: &[f64]) {
+    fn record(&mut self, cost: &Cost, model: &MilpModel, values: &[f64]) {
         self.points.clear();
         for t in &cost.terms {
             if let Some(e) = t.expr.eval(values) {
                 self.points.insert((t.kind, t.sample), e);
             }
         }
+        self.integers.clear();
+        for (v, x) in model.vars().iter().zip(values) {
+            if v.kind != VarKind::Continuous {
+                self.integers.insert(v.name.clone(), x.round());
+            }
+        }
+    }
+
+    /// A start for branch and bound on `model`: the last plan's value of every integer column
+    /// of the same name (a literal new to this step, at the end of the horizon, starts at 0).
+    /// `None` before the first plan.
+    fn start(&self, model: &MilpModel) -> Option<Vec<f64>> {
+        if self.integers.is_empty() {
+            return None;
+        }
+        Some(
+            model
+                .vars()
+                .iter()
+                .map(|v| {
+                    if v.kind == VarKind::Continuous {
+                        0.0
+                    } else {
+                        self.integers.get(&v.name).copied().unwrap_or(0.0)
+                    }
+                })
+                .collect(),
+        )
     }
 }
 
@@ -334,6 +367,8 @@ pub(crate) struct PlanSettings<'a> {
     pub backend: SolverBackend,
     /// What is left of the step's deadline.
     pub budget: Budget,
+    /// Seed branch and bound with the last plan's integer columns.
+    pub warm_start: bool,
 }
 
 /// What is left of a step's deadline ([`super::settings::Deadline`]); the default is none.
@@ -398,10 +433,11 @@ pub(crate) fn solve_plan(
     warm: &mut WarmPoints,
     step: u32,
 ) -> Result<PlanOutcome, MpcError> {
-    let (decided, solves) = branch_and_bound(model, &cost.squares(), settings, step)?;
+    let start = settings.warm_start.then(|| warm.start(model)).flatten();
+    let (decided, solves) = branch_and_bound(model, &cost.squares(), settings, step, start)?;
     match decided {
         Decided::Optimal(values) => {
-            warm.record(&cost, &values);
+            warm.record(&cost, model, &values);
             return Ok(PlanOutcome::Solved(Plan {
                 cost: cost.evaluate(&values),
                 values,
@@ -410,7 +446,7 @@ pub(crate) fn solve_plan(
             }));
         }
         Decided::Incumbent { values, gap } => {
-            warm.record(&cost, &values);
+            warm.record(&cost, model, &values);
             return Ok(PlanOutcome::Solved(Plan {
                 cost: cost.evaluate(&values),
                 values,
@@ -455,6 +491,7 @@ pub(crate) fn branch_and_bound(
     squares: &[Square],
     settings: &PlanSettings<'_>,
     step: u32,
+    start: Option<Vec<f64>>,
 ) -> Result<(Decided, usize), MpcError> {
     if settings.backend != SolverBackend::BranchAndBound {
         return Ok((Decided::Undecided, 0));
@@ -468,6 +505,7 @@ pub(crate) fn branch_and_bound(
         gap: settings.tolerance,
         time_limit_s,
         max_relaxations: budget.relaxations,
+        start,
         ..MiqpOptions::default()
     };
     let sol = milp::solve_miqp(model, squares, &opts)
@@ -523,7 +561,7 @@ fn outer_approximation(
         };
         let true_cost = cost.evaluate(&values);
         if cost.kind == CostKind::L1 || cost::converged(true_cost, lower, tolerance) {
-            warm.record(cost, &values);
+            warm.record(cost, model, &values);
             return Ok(PlanOutcome::Solved(Plan {
                 values,
                 cost: true_cost,
@@ -729,6 +767,7 @@ mod tests {
                 tolerance,
                 backend,
                 budget: Budget::default(),
+                warm_start: false,
             };
             match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
                 PlanOutcome::Solved(p) => Some(p.cost),

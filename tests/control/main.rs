@@ -11,6 +11,7 @@ mod mpc_calibrated;
 mod mpc_core;
 mod mpc_deadline;
 mod mpc_explain;
+mod mpc_margin_auto;
 mod mpc_predict;
 mod mpc_prop;
 mod mpc_report;

@@ -209,3 +209,33 @@ fn fallbacks_meet_the_hard_constraints() {
         "{incumbents} incumbents, {shifted} shifted plans"
     );
 }
+
+/// The warm start (the previous plan's binaries as branch and bound's first incumbent) finds
+/// the same optimum at every step of the paper's loop: the same statuses, the same cost to
+/// the exact cost's tolerance.
+#[test]
+fn warm_start_finds_the_same_optimum() {
+    let cold = experiment(None);
+    let mut c = config(None);
+    c.solver.warm_start = true;
+    let warm = Experiment::new(
+        warm_water(),
+        setup::load_plant(&c).unwrap(),
+        koopman().clone(),
+        c,
+    )
+    .unwrap();
+    let a = cold.run(&[15.0; 6]).unwrap().trace.steps;
+    let b = warm.run(&[15.0; 6]).unwrap().trace.steps;
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.status, y.status, "step {}", x.step);
+        if let (Some(jx), Some(jy)) = (x.objective, y.objective) {
+            assert!(
+                (jx - jy).abs() <= 2e-6 * jx.abs().max(1.0),
+                "step {}: {jx} vs {jy}",
+                x.step
+            );
+        }
+    }
+}
