@@ -212,7 +212,8 @@ fn fallbacks_meet_the_hard_constraints() {
 
 /// The warm start (the previous plan's binaries as branch and bound's first incumbent) finds
 /// the same optimum at every step of the paper's loop: the same statuses, the same cost to
-/// the exact cost's tolerance.
+/// the exact cost's tolerance. (Tied optima may differ in the last digits of the inputs, so
+/// the two runs' states, and the softened steps' violations, differ by solver tolerances.)
 #[test]
 fn warm_start_finds_the_same_optimum() {
     let cold = experiment(None);
@@ -229,7 +230,12 @@ fn warm_start_finds_the_same_optimum() {
     let b = warm.run(&[15.0; 6]).unwrap().trace.steps;
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x.status, y.status, "step {}", x.step);
+        assert_eq!(x.status.label(), y.status.label(), "step {}", x.step);
+        if let (StepStatus::Softened { violation: vx }, StepStatus::Softened { violation: vy }) =
+            (x.status, y.status)
+        {
+            assert!((vx - vy).abs() <= 1e-6, "step {}: {vx} vs {vy}", x.step);
+        }
         if let (Some(jx), Some(jy)) = (x.objective, y.objective) {
             assert!(
                 (jx - jy).abs() <= 2e-6 * jx.abs().max(1.0),
