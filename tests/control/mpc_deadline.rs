@@ -245,3 +245,14 @@ fn warm_start_finds_the_same_optimum() {
         }
     }
 }
+
+/// The deadline in a config file: either form, and a non-positive time is refused.
+#[test]
+fn deadline_in_the_config_file() {
+    let c = ExperimentConfig::from_toml("[mpc]\ndeadline = { relaxations = 2 }\n").unwrap();
+    assert_eq!(c.mpc.deadline, Some(Deadline::Relaxations(2)));
+    let c = ExperimentConfig::from_toml("[mpc]\ndeadline = { seconds = 0.05 }\n").unwrap();
+    assert_eq!(c.mpc.deadline, Some(Deadline::Seconds(0.05)));
+    assert!(ExperimentConfig::from_toml("[mpc]\ndeadline = { seconds = 0.0 }\n").is_err());
+    assert!(ExperimentConfig::from_toml("[mpc]\ndeadline = { minutes = 1 }\n").is_err());
+}
