@@ -9,6 +9,8 @@ use super::spec_file::{LoadedSpec, load_spec, parse_lint_allow, parse_param_over
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
 use crate::experiment::output::OutputDir;
+use crate::diag::{self, Diagnostics};
+use crate::experiment::explain::explain_first_infeasible;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::summary::summarize;
 use crate::experiment::{
@@ -17,6 +19,7 @@ use crate::experiment::{
 };
 use crate::plant::Plant;
 use crate::span::Source;
+use miette::GraphicalTheme;
 
 /// Arguments of `stlc mpc`.
 #[derive(Debug, clap::Args)]
@@ -46,6 +49,15 @@ pub struct Args {
     /// Do not write figures (trace and summary are still written).
     #[arg(long)]
     pub no_plots: bool,
+    /// Explain the first infeasible step at the spec: the requirement and predicate that
+    /// cannot be met, the miss, and a computed fix (the earliest feasible time param, or the
+    /// margin needed; a minimal infeasible set of requirements).
+    #[arg(long)]
+    pub explain: bool,
+    /// `json`: print the explanation as `stlc check --format json` prints diagnostics
+    /// (`{"diagnostics": [...]}`), instead of the human summary (implies `--explain`).
+    #[arg(long, value_enum, default_value_t = super::check::Format::Human)]
+    pub format: super::check::Format,
     /// Settings shared with `stlc sweep`.
     #[command(flatten)]
     pub run: Box<RunArgs>,
@@ -83,9 +95,11 @@ pub struct RunArgs {
     /// What to do on an infeasible step.
     #[arg(long, value_enum)]
     pub policy: Option<InfeasibilityPolicy>,
-    /// Tighten every output predicate by this margin (output unit, e.g. `0.05`).
-    #[arg(long)]
-    pub margin: Option<f64>,
+    /// Tighten every output predicate by this margin (output unit, e.g. `0.05`), or `auto`:
+    /// each predicted sample by the predictor's validated error quantile at its depth (95 %
+    /// of the absolute output errors on `stlc fit`'s held-out trajectories).
+    #[arg(long, value_name = "X|auto", value_parser = parse_margin)]
+    pub margin: Option<Margin>,
     /// Grow the tightening with the prediction depth: output predicates at predicted sample
     /// k + i are tightened by `margin + X * i` (output unit per sample, e.g. `0.005`).
     #[arg(long, value_name = "X")]
@@ -97,6 +111,18 @@ pub struct RunArgs {
     /// MILPs (the exact cost by outer approximation).
     #[arg(long, value_enum)]
     pub backend: Option<SolverBackend>,
+    /// A per-step deadline in seconds (e.g. `0.05`): a step that runs out applies branch and
+    /// bound's incumbent, else the previous plan shifted (if the monitor passes it), else the
+    /// safe input; the trace's `status` says which.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_finite, conflicts_with = "relaxation_budget")]
+    pub deadline: Option<f64>,
+    /// A deterministic per-step deadline: at most N convex relaxations per step (same
+    /// fallbacks as `--deadline`, the same on every machine).
+    #[arg(long, value_name = "N")]
+    pub relaxation_budget: Option<usize>,
+    /// Seed each step's branch and bound with the previous plan's binaries.
+    #[arg(long)]
+    pub warm_start: bool,
 }
 
 impl RunArgs {
@@ -121,8 +147,10 @@ impl RunArgs {
         if let Some(v) = self.policy {
             c.mpc.policy = v;
         }
-        if let Some(v) = self.margin {
-            c.mpc.margin = v;
+        match self.margin {
+            Some(Margin::Value(v)) => c.mpc.margin = v,
+            Some(Margin::Auto) => c.mpc.margin_auto = true,
+            None => {}
         }
         if let Some(v) = self.margin_growth {
             c.mpc.margin_growth = v;
@@ -133,8 +161,34 @@ impl RunArgs {
         if let Some(v) = self.backend {
             c.solver.backend = v;
         }
+        if let Some(v) = self.deadline {
+            c.mpc.deadline = Some(experiment::config::Deadline::Seconds(v));
+        }
+        if self.warm_start {
+            c.solver.warm_start = true;
+        }
+        if let Some(v) = self.relaxation_budget {
+            c.mpc.deadline = Some(experiment::config::Deadline::Relaxations(v));
+        }
         c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
+    }
+}
+
+/// The value of `--margin`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Margin {
+    /// A constant margin in the output's unit.
+    Value(f64),
+    /// The predictor's error quantiles by depth.
+    Auto,
+}
+
+fn parse_margin(text: &str) -> Result<Margin, String> {
+    if text.trim() == "auto" {
+        Ok(Margin::Auto)
+    } else {
+        parse_finite(text).map(Margin::Value)
     }
 }
 
@@ -207,8 +261,9 @@ fn io(path: &Path, source: std::io::Error) -> CliError {
     })
 }
 
-/// One controller's run: its outcome and summary.
+/// One controller's run: its experiment, outcome and summary.
 struct Run {
+    exp: Experiment,
     outcome: MpcOutcome,
     summary: report::Summary,
 }
@@ -222,6 +277,8 @@ fn run_one(
 ) -> Result<Run, CliError> {
     let (predictor, label) = setup::predictor_for(choice, plant, config, loaded.spec.period_s)
         .map_err(|e| experiment_error(e, None))?;
+    let mut config = config.clone();
+    setup::resolve_margin(&mut config, &predictor).map_err(|e| experiment_error(e, None))?;
     let exp = Experiment::new(&loaded.spec, plant.clone(), predictor, config.clone())
         .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let x0 = config
@@ -232,7 +289,11 @@ fn run_one(
     let outcome = exp.run(&x0).map_err(|e| experiment_error(e, None))?;
     let summary =
         summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;
-    Ok(Run { outcome, summary })
+    Ok(Run {
+        exp,
+        outcome,
+        summary,
+    })
 }
 
 /// Runs `stlc mpc`.
@@ -286,7 +347,39 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     } else {
         "K-MPC"
     };
+    let explain = args.explain || args.format == super::check::Format::Json;
+    let explanation = if explain {
+        let opts = check_options(&args.run.params, &args.run.allow)?;
+        explain_first_infeasible(&k.exp, &k.outcome, &loaded.source, &opts)
+            .map_err(|e| experiment_error(e, Some(&loaded.source)))?
+    } else {
+        None
+    };
+    let mut diags = Diagnostics::new();
+    if let Some(e) = explanation {
+        diags.error(e);
+    }
+    if args.format == super::check::Format::Json {
+        // The JSON report is the diagnostics alone; the files written are the same.
+        output.finish().map_err(|e| experiment_error(e, None))?;
+        let doc = serde_json::json!({ "diagnostics": diags.to_json(&loaded.source) });
+        let text = serde_json::to_string_pretty(&doc)
+            .map_err(|e| CliError::usage(miette::miette!("cannot serialise the report: {e}")))?;
+        out.write_all(format!("{text}\n").as_bytes())
+            .map_err(|e| io(Path::new("<stdout>"), e))?;
+        return Ok(if k.summary.all_satisfied() {
+            Exit::Success
+        } else {
+            Exit::Failure
+        });
+    }
     let mut text = report::render_summary(&k.summary, label);
+    if explain {
+        text.push_str(&diags.render_with(
+            &loaded.source,
+            &diag::cli_handler(GraphicalTheme::unicode_nocolor()),
+        ));
+    }
     if args.timing {
         text.push_str(&report::render_timing(&k.summary.timing));
     }
