@@ -5,7 +5,7 @@
 
 CARGO ?= cargo
 
-.PHONY: demo test deps lint bench
+.PHONY: demo test pytest deps lint bench
 
 deps:
 	@./scripts/ensure-deps.sh
@@ -25,6 +25,12 @@ demo: deps
 test: deps
 	$(CARGO) test --release --all-targets
 	$(CARGO) test --release --doc
+	./scripts/python-tests.sh
+
+# The Python package (python/, docs/python.md): a venv in .venv/ on first use, the package
+# built into it with maturin, then its pytest suite.
+pytest: deps
+	./scripts/python-tests.sh
 
 lint: deps
 	$(CARGO) fmt --all -- --check

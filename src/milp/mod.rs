@@ -5,7 +5,8 @@
 //! - [`source`]: where signal values come from ([`TrajectorySource`], [`FreeColumns`],
 //!   [`History`]); the dense linear prediction is [`crate::mpc::DensePredictor`].
 //! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
-//! - [`print`](mod@print): listing, LP and MPS text.
+//! - [`print`](mod@print): listing, LP and MPS text; [`matrix`]: the same model as arrays
+//!   (CSR rows, bounds, integrality) for array-based solvers.
 //! - [`highs`]: the only module that talks to HiGHS ([`solve`]); [`miqp`]: branch and bound
 //!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]).
 //!
@@ -18,6 +19,7 @@ mod compile;
 pub mod encode;
 pub mod error;
 pub mod highs;
+pub mod matrix;
 pub mod miqp;
 pub mod model;
 mod options;
@@ -31,6 +33,7 @@ pub use encode::{
 };
 pub use error::{EncodeError, SolveError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
+pub use matrix::MatrixForm;
 pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};

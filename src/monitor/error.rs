@@ -86,6 +86,24 @@ pub enum MonitorError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     ReadTrace(#[from] ReadTrace),
+    /// See [`PeriodMismatch`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    PeriodMismatch(#[from] PeriodMismatch),
+}
+
+/// A trace sampled every 30 s given to a spec with `period 60 s;`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the trace is sampled every {trace_s} s but the spec's period is {spec_s} s")]
+#[diagnostic(
+    code(stlc::monitor::period_mismatch),
+    help("resample the trace to the spec's period, or change the spec's `period`")
+)]
+pub struct PeriodMismatch {
+    /// The trace's sampling period, seconds.
+    pub trace_s: f64,
+    /// The spec's period, seconds.
+    pub spec_s: f64,
 }
 
 /// `online.push(&[1.0])` on a monitor whose [`Online::signals`](super::Online::signals) are

@@ -109,6 +109,28 @@ pub fn satisfaction(
     )?)
 }
 
+/// Checks that a trace sampled every `period_s` seconds fits `spec`: its samples are the
+/// spec's samples when the periods agree to [`TIME_TOLERANCE`] (relative to the period).
+///
+/// ```
+/// # use stlc::hir::Spec;
+/// let spec = Spec { period_s: 60.0, signals: vec![], params: vec![], formulas: vec![],
+///                   requirements: vec![] };
+/// assert!(stlc::monitor::check_period(&spec, 60.0).is_ok());
+/// assert!(stlc::monitor::check_period(&spec, 30.0).is_err());
+/// ```
+pub fn check_period(spec: &Spec, period_s: f64) -> Result<(), MonitorError> {
+    if (period_s - spec.period_s).abs() <= TIME_TOLERANCE * spec.period_s.abs() {
+        Ok(())
+    } else {
+        Err(PeriodMismatch {
+            trace_s: period_s,
+            spec_s: spec.period_s,
+        }
+        .into())
+    }
+}
+
 /// Every requirement of `spec` at sample 0, in the order they are written in the file.
 pub fn evaluate(spec: &Spec, trace: &Trace) -> Result<Vec<Verdict>, MonitorError> {
     evaluate_with(spec, trace, &MonitorOptions::default())

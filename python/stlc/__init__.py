@@ -1,0 +1,78 @@
+"""stlc: Signal Temporal Logic specifications for Koopman model predictive control.
+
+A thin Python layer over the Rust library `stlc` (see docs/python.md):
+
+- ``stlc.check(path_or_text)`` lists diagnostics; ``stlc.Spec.load(path)`` /
+  ``stlc.Spec.parse(text)`` check a spec or raise ``stlc.SpecError``.
+- ``spec.monitor(trace)`` evaluates every requirement over a trace (a dict of numpy arrays or
+  a pandas DataFrame) and returns a ``Verdict`` per requirement.
+- ``spec.compile(horizon)`` builds the MILP: ``.to_lp()``, ``.to_mps()``, ``.to_scipy()``.
+- ``stlc.LinearModel``, ``stlc.Predictor``, ``stlc.fit`` (EDMD), ``stlc.Mpc`` (``.plan``).
+
+Every error is a ``stlc.StlcError`` (a ``ValueError``) whose ``code`` is the library's stable
+``stlc::`` code and whose message is the rendered report.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import List, Mapping, Optional, Union
+
+from . import _stlc
+from ._stlc import (
+    CompileError,
+    Decision,
+    Diagnostic,
+    FitError,
+    LinearModel,
+    Milp,
+    ModelError,
+    MonitorError,
+    Mpc,
+    MpcError,
+    Predictor,
+    Spec,
+    SpecError,
+    StlcError,
+    Verdict,
+)
+from ._stlc import _fit as fit
+
+__all__ = [
+    "CompileError",
+    "Decision",
+    "Diagnostic",
+    "FitError",
+    "LinearModel",
+    "Milp",
+    "ModelError",
+    "MonitorError",
+    "Mpc",
+    "MpcError",
+    "Predictor",
+    "Spec",
+    "SpecError",
+    "StlcError",
+    "Verdict",
+    "check",
+    "fit",
+]
+
+
+def _is_path(path_or_text: Union[str, "os.PathLike[str]"]) -> bool:
+    """A ``PathLike`` is a path; a string is a path when it is one line naming a file."""
+    if isinstance(path_or_text, os.PathLike):
+        return True
+    return "\n" not in path_or_text and os.path.isfile(path_or_text)
+
+
+def check(path_or_text: Union[str, "os.PathLike[str]"], *, name: str = "<text>",
+          params: Optional[Mapping[str, float]] = None) -> List[Diagnostic]:
+    """Checks a spec file (a path, or a one-line string naming an existing file) or spec
+    text; returns every diagnostic, errors and warnings, sorted by position. A bad spec does
+    not raise (``Spec.load`` does); an unreadable file raises ``SpecError``
+    (``stlc::io::read_failed``). ``params`` overrides ``param`` values."""
+    p = {str(k): float(v) for k, v in params.items()} if params else None
+    if _is_path(path_or_text):
+        return _stlc._check(path=os.fspath(path_or_text), params=p)
+    return _stlc._check(text=str(path_or_text), name=name, params=p)

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The Python package's test suite (called by `make test` through `make pytest`): makes the venv
+# `.venv/` on first use (maturin, pytest, numpy, scipy, pandas, rtamt from PyPI), builds the package
+# into it with maturin (release profile: it shares target/ and the compiled dependencies with
+# the Rust build), builds the `stlc` binary the parity test compares against, and runs
+# `pytest python/tests`. Extra arguments go to pytest.
+#   scripts/python-tests.sh [-k monitor] [-x]
+# STLC_VENV overrides the venv's location.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv="${STLC_VENV:-$PWD/.venv}"
+python="${PYTHON:-python3}"
+if [ ! -x "$venv/bin/python" ]; then
+  "$python" -m venv "$venv"
+fi
+if ! "$venv/bin/python" -c "import pytest, numpy, scipy, pandas, rtamt" 2>/dev/null || [ ! -x "$venv/bin/maturin" ]; then
+  "$venv/bin/pip" install --quiet --disable-pip-version-check maturin pytest numpy scipy pandas rtamt
+fi
+(cd python && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" PYO3_PYTHON="$venv/bin/python" \
+  "$venv/bin/maturin" develop --release --quiet)
+cargo build --release --quiet --bin stlc
+target="${CARGO_TARGET_DIR:-$PWD/target}"
+STLC_BIN="$target/release/stlc" exec "$venv/bin/python" -m pytest python/tests -q "$@"
