@@ -1074,6 +1074,10 @@ struct Decision {
     objective: Option<f64>,
     #[pyo3(get)]
     input_names: Vec<String>,
+    /// Wall time of the library's `Mpc::plan` call, seconds (the Python overhead of
+    /// `Mpc.plan` is its wall time minus this; scripts/python-perf.py).
+    #[pyo3(get)]
+    plan_s: f64,
     decision: stlc::Decision,
 }
 
@@ -1147,6 +1151,7 @@ impl From<stlc::Decision> for Decision {
             violation,
             objective: decision.objective,
             input_names: decision.input_names.clone(),
+            plan_s: 0.0,
             decision,
         }
     }
@@ -1353,22 +1358,16 @@ impl Mpc {
         };
         let measurement = Measurement { state, forecast };
         let mpc = &mut self.mpc;
-        let decision = py
-            .allow_threads(|| mpc.plan(k, &measurement))
-            .map_err(|e| to_py::<MpcError, _>(py, e, None))?;
-        Ok(decision.into())
-    }
-
-    /// Plans as `plan`, with the GIL held and no conversion beyond the call: the baseline of
-    /// the overhead measurement (scripts/python-perf.py). Returns the first input.
-    fn _plan_raw(&mut self, k: u32, state: Vec<f64>, w: Vec<f64>) -> PyResult<Option<f64>> {
-        let horizon = self.mpc.settings().horizon;
-        let m = Measurement::constant(state, &w, horizon);
-        let d = self
-            .mpc
-            .plan(k, &m)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(d.inputs().and_then(|u| u.first().copied()))
+        let (decision, elapsed) = py.allow_threads(|| {
+            let started = std::time::Instant::now();
+            let decision = mpc.plan(k, &measurement);
+            (decision, started.elapsed().as_secs_f64())
+        });
+        let mut decision: Decision = decision
+            .map_err(|e| to_py::<MpcError, _>(py, e, None))?
+            .into();
+        decision.plan_s = elapsed;
+        Ok(decision)
     }
 
     /// Forgets the history (a new run from sample 0).

@@ -1,0 +1,112 @@
+"""LinearModel from numpy arrays and from files, EDMD fits from numpy data against
+`stlc fit --data`, and a small closed loop with a LinearModel (the crate's doc example)."""
+
+import random
+import subprocess
+
+import numpy as np
+import pytest
+
+import stlc
+
+
+
+def test_arrays_give_the_model_of_the_file(root):
+    """models/two_zones.toml is continuous time; the same arrays with `continuous=True` are
+    sampled by the same zero-order hold."""
+    loaded = stlc.LinearModel.load(root / "models" / "two_zones.toml")
+    a = [[-0.00010833333333333334, 4.166666666666667e-05],
+         [2.777777777777778e-05, -8.333333333333334e-05]]
+    b = [[0.0008333333333333334, 0.0], [0.0, 0.0005555555555555556]]
+    e = [[6.666666666666667e-05], [5.555555555555556e-05]]
+    built = stlc.LinearModel(a, b, E=e, period=600.0, continuous=True,
+                             states=[("t1", "degC"), ("t2", "degC")],
+                             inputs=[("q1", "kW"), ("q2", "kW")],
+                             disturbances=[("t_out", "degC")])
+    assert built.states == loaded.states == ["t1", "t2"]
+    assert built.inputs == loaded.inputs
+    assert built.disturbances == loaded.disturbances == ["t_out"]
+    np.testing.assert_allclose(built.A, loaded.A, rtol=1e-12)
+    np.testing.assert_allclose(built.B, loaded.B, rtol=1e-12)
+    np.testing.assert_allclose(built.E, loaded.E, rtol=1e-12)
+    x, u, w = np.array([20.0, 18.0]), np.array([1.0, 0.5]), np.array([5.0])
+    np.testing.assert_allclose(built.step(x, u, w), loaded.step(x, u, w), rtol=1e-12)
+    # A discrete model is taken as given; the outputs default to the states.
+    d = stlc.LinearModel([[0.5]], [[2.0]], period=1.0)
+    assert d.outputs == d.states == ["x1"] and d.inputs == ["u1"]
+    assert list(d.step([2.0], [1.0])) == [3.0]
+
+
+def test_fit_from_numpy_equals_stlc_fit_data(root, stlc_bin, tmp_path):
+    """The same transitions fitted in Python and by `stlc fit --data`: the same predictor.
+    (EDMD fits any data; a cheap nonlinear map stands in for the plant's step.)"""
+    rng = random.Random(3)
+    n = 300
+    x0 = np.array([[rng.uniform(15.0, 50.0) for _ in range(6)] for _ in range(n)])
+    u = np.array([rng.choice([0.0, rng.uniform(21.2, 26.5)]) for _ in range(n)])
+    w = np.full(n, 10.0)
+    mix = np.array([[0.8 if i == j else 0.2 / 5 for j in range(6)] for i in range(6)])
+    x1 = x0 @ mix.T + 0.3 * u[:, None] + 1e-3 * x0**2 - 0.05 * w[:, None]
+    data = tmp_path / "transitions.csv"
+    with open(data, "w") as f:
+        names = [f"x{i}" for i in range(1, 7)]
+        f.write(",".join([f"{s}_0" for s in names] + ["u"] + [f"{s}_1" for s in names] + ["w"]))
+        f.write("\n")
+        for i in range(n):
+            f.write(",".join(repr(float(v)) for v in [*x0[i], u[i], *x1[i], w[i]]) + "\n")
+    out = tmp_path / "p.json"
+    subprocess.run([stlc_bin, "fit", "--data", str(data), "--no-validate", "--out", str(out)],
+                   check=True, capture_output=True)
+    cli = stlc.Predictor.load(out)
+    ours = stlc.fit(x0, u, w, x1)
+    assert ours.states == cli.states == [f"x{i}" for i in range(1, 7)]
+    np.testing.assert_allclose(ours.model.A, cli.model.A, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ours.model.B, cli.model.B, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ours.model.C, cli.model.C, rtol=1e-9, atol=1e-12)
+    z = ours.lift(x0[0])
+    assert z.shape == (16,)
+    np.testing.assert_allclose(z, cli.lift(x0[0]))
+    # Saved and loaded again, the predictor is unchanged.
+    again = tmp_path / "again.json"
+    ours.save(again)
+    np.testing.assert_array_equal(stlc.Predictor.load(again).model.A, ours.model.A)
+
+
+def test_fit_rejects_mismatched_data():
+    with pytest.raises(stlc.StlcError) as info:
+        stlc.fit(np.zeros((5, 6)), np.zeros(5), np.zeros(5), np.zeros((4, 6)))
+    assert info.value.code.startswith("stlc::")
+
+
+ROOM = """period 60 s;
+input q : kW in [0, 5];
+output t : degC in [0, 40];
+disturbance t_out : degC;
+spec comfort = always[0 s, 10 min] (t >= 20 degC);
+"""
+
+
+def test_room_closed_loop_with_a_linear_model():
+    """The crate's doc example (src/lib.rs) in Python: t+ = 0.9 t + 0.5 q + 0.1 t_out."""
+    spec = stlc.Spec.parse(ROOM)
+    model = stlc.LinearModel([[0.9]], [[0.5]], E=[[0.1]], period=60.0,
+                             states=[("t", "degC")], inputs=[("q", "kW")],
+                             disturbances=[("t_out", "degC")])
+    mpc = stlc.Mpc(spec, model, horizon=10,
+                   cost={"outputs": {"t": (1.0, 21.0)}, "inputs": {"q": 0.1}})
+    assert mpc.end_sample is None and mpc.input_names == ["q"]
+    t = 21.0
+    trace = []
+    for k in range(12):
+        d = mpc.plan(k, [t], [5.0])
+        assert d.status == "optimal" and d.feasible
+        q = float(d.inputs[0])
+        assert 0.0 <= q <= 5.0
+        assert d.predicted["t"][0] == pytest.approx(t)
+        assert d.planned_inputs.shape == (1, 10)
+        trace.append((t, q))
+        t = 0.9 * t + 0.5 * q + 0.1 * 5.0
+    ts = np.array([s[0] for s in trace])
+    assert np.all(ts >= 20.0 - 1e-6)
+    # The applied run satisfies the spec, as the monitor sees it.
+    assert spec.monitor({"t": ts, "q": [s[1] for s in trace]})["comfort"].satisfied
