@@ -16,8 +16,14 @@ fi
 if ! "$venv/bin/python" -c "import pytest, numpy, scipy, pandas, rtamt" 2>/dev/null || [ ! -x "$venv/bin/maturin" ]; then
   "$venv/bin/pip" install --quiet --disable-pip-version-check maturin pytest numpy scipy pandas rtamt
 fi
-(cd python && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" PYO3_PYTHON="$venv/bin/python" \
-  "$venv/bin/maturin" develop --release --quiet)
+# maturin talks a lot even with --quiet: its output is shown only when the build fails.
+log="$(mktemp)"
+trap 'rm -f "$log"' EXIT
+if ! (cd python && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" PYO3_PYTHON="$venv/bin/python" \
+  "$venv/bin/maturin" develop --release) >"$log" 2>&1; then
+  cat "$log" >&2
+  exit 1
+fi
 cargo build --release --quiet --bin stlc
 target="${CARGO_TARGET_DIR:-$PWD/target}"
-STLC_BIN="$target/release/stlc" exec "$venv/bin/python" -m pytest python/tests -q "$@"
+STLC_BIN="$target/release/stlc" "$venv/bin/python" -m pytest python/tests -q "$@"

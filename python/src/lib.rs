@@ -23,8 +23,8 @@ use stlc::milp::{self, CompileOptions, EncodeOptions, Encoding, MatrixForm, Robu
 use stlc::model::{Matrices, ModelSignals, Quantity};
 use stlc::monitor::{self, MonitorOptions, Trace};
 use stlc::mpc::{
-    CostKind, CostSettings, InfeasibilityPolicy, InputCost, InputLimit, OutputCost,
-    SolverBackend, StepStatus, Tolerance,
+    CostKind, CostSettings, InfeasibilityPolicy, InputCost, InputLimit, OutputCost, SolverBackend,
+    StepStatus, Tolerance,
 };
 use stlc::span::Source;
 use stlc::{CheckOptions, Measurement, MpcSettings};
@@ -59,12 +59,7 @@ create_exception!(
     StlcError,
     "A linear model or predictor that is malformed."
 );
-create_exception!(
-    _stlc,
-    FitError,
-    StlcError,
-    "An EDMD fit that failed."
-);
+create_exception!(_stlc, FitError, StlcError, "An EDMD fit that failed.");
 create_exception!(
     _stlc,
     MpcError,
@@ -72,7 +67,7 @@ create_exception!(
     "A controller that cannot be built, or a step that cannot be planned."
 );
 
-/// The plain (colourless, unwrapped) report of `err`, with `src` attached when given.
+/// The plain (colourless, unwrapped) report of `err`.
 fn rendered(err: &(dyn miette::Diagnostic + Send + Sync + 'static)) -> String {
     let handler = GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
         .with_links(false)
@@ -217,7 +212,11 @@ fn _check(
     let (source, diags) = match (path, text) {
         (Some(path), None) => read_source(py, &path)?,
         (None, Some(text)) => (Source::new(name, text), stlc::diag::Diagnostics::new()),
-        _ => return Err(PyValueError::new_err("give exactly one of `path` and `text`")),
+        _ => {
+            return Err(PyValueError::new_err(
+                "give exactly one of `path` and `text`",
+            ));
+        }
     };
     let opts = check_options(params);
     let (_, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
@@ -248,7 +247,8 @@ fn spec_from(
                 diags.error_count(),
                 diags.render_plain(&source).trim_end()
             );
-            let list: Vec<Diagnostic> = diags.to_json(&source).into_iter().map(Into::into).collect();
+            let list: Vec<Diagnostic> =
+                diags.to_json(&source).into_iter().map(Into::into).collect();
             let code = list
                 .iter()
                 .find(|d| d.severity == "error")
@@ -273,9 +273,7 @@ fn as_f64_array<'py>(
     let converted = py
         .import("numpy")?
         .call_method1("asarray", (value, "float64"))
-        .map_err(|e| {
-            PyValueError::new_err(format!("`{name}` is not an array of numbers: {e}"))
-        })?;
+        .map_err(|e| PyValueError::new_err(format!("`{name}` is not an array of numbers: {e}")))?;
     converted.extract()
 }
 
@@ -367,7 +365,11 @@ impl Spec {
     /// Reads and checks the spec file `path`; raises `SpecError`.
     #[staticmethod]
     #[pyo3(signature = (path, *, params=None))]
-    fn load(py: Python<'_>, path: PathBuf, params: Option<std::collections::BTreeMap<String, f64>>) -> PyResult<Spec> {
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        params: Option<std::collections::BTreeMap<String, f64>>,
+    ) -> PyResult<Spec> {
         let (source, diags) = read_source(py, &path)?;
         spec_from(py, source, diags, params)
     }
@@ -423,9 +425,10 @@ impl Spec {
     }
 
     /// Evaluates every requirement over `trace` (signal name -> values, one per sample: a
-    /// dict of arrays or a pandas DataFrame). `period` is the trace's sampling period in
-    /// seconds, checked against the spec's when given. Returns name -> `Verdict`, in the
-    /// order the requirements are written.
+    /// dict of arrays or a pandas DataFrame; keys that are not signals of the spec, such as
+    /// `time`, are ignored). `period` is the trace's sampling period in seconds, checked
+    /// against the spec's when given. Returns name -> `Verdict`, in the order the
+    /// requirements are written.
     #[pyo3(signature = (trace, period=None))]
     fn monitor<'py>(
         &self,
@@ -712,7 +715,10 @@ fn matrix(name: &str, value: &Bound<'_, PyAny>) -> PyResult<DMatrix<f64>> {
         shape => Err(raise::<ModelError>(
             value.py(),
             Some("stlc::model::shape".to_owned()),
-            format!("`{name}` has shape {}; a matrix is a 2-D array", shape_text(shape)),
+            format!(
+                "`{name}` has shape {}; a matrix is a 2-D array",
+                shape_text(shape)
+            ),
         )),
     }
 }
@@ -725,7 +731,10 @@ fn vector(name: &str, value: &Bound<'_, PyAny>) -> PyResult<DVector<f64>> {
         shape => Err(raise::<ModelError>(
             value.py(),
             Some("stlc::model::shape".to_owned()),
-            format!("`{name}` has shape {}; a vector is a 1-D array", shape_text(shape)),
+            format!(
+                "`{name}` has shape {}; a vector is a 1-D array",
+                shape_text(shape)
+            ),
         )),
     }
 }
@@ -734,8 +743,7 @@ fn to_numpy<'py>(py: Python<'py>, m: &DMatrix<f64>) -> PyResult<Bound<'py, PyArr
     let rows: Vec<f64> = (0..m.nrows())
         .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
         .collect();
-    rows.into_pyarray(py)
-        .reshape(vec![m.nrows(), m.ncols()])
+    rows.into_pyarray(py).reshape(vec![m.nrows(), m.ncols()])
 }
 
 /// A model signal given from Python: a name, or a `(name, unit)` pair.
@@ -1029,6 +1037,7 @@ fn rows_of(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
 
 /// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition).
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0))]
 fn _fit(
     py: Python<'_>,
@@ -1046,8 +1055,7 @@ fn _fit(
         w: vector("w", w)?.iter().copied().collect(),
         x1: rows_of("x1", x1)?,
     };
-    let plant =
-        stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {
         Ok(Dictionary::paper())
@@ -1248,7 +1256,10 @@ impl Mpc {
         mip_gap: Option<f64>,
         backend: &str,
     ) -> PyResult<Self> {
-        let cost = cost.map(CostArg::from_dict).transpose()?.unwrap_or_default();
+        let cost = cost
+            .map(CostArg::from_dict)
+            .transpose()?
+            .unwrap_or_default();
         let cost_kind = cost.kind.as_deref().unwrap_or("exact");
         let tolerance = cost.tolerance;
         let outputs: Vec<(String, f64, f64)> = cost
@@ -1272,6 +1283,8 @@ impl Mpc {
         if let Some(g) = mip_gap {
             solver.mip_gap = g;
         }
+        // Settings the bindings do not expose yet keep the library's defaults.
+        #[allow(clippy::needless_update)]
         let settings = MpcSettings {
             horizon,
             end_s: end,
@@ -1303,16 +1316,15 @@ impl Mpc {
             solver,
             ..defaults
         };
-        let prediction: stlc::PredictionModel =
-            if let Ok(p) = model.downcast::<Predictor>() {
-                (&p.get().predictor).into()
-            } else if let Ok(m) = model.downcast::<LinearModel>() {
-                (&m.get().model).into()
-            } else {
-                return Err(PyValueError::new_err(
-                    "`model` must be a stlc.LinearModel or a stlc.Predictor",
-                ));
-            };
+        let prediction: stlc::PredictionModel = if let Ok(p) = model.downcast::<Predictor>() {
+            (&p.get().predictor).into()
+        } else if let Ok(m) = model.downcast::<LinearModel>() {
+            (&m.get().model).into()
+        } else {
+            return Err(PyValueError::new_err(
+                "`model` must be a stlc.LinearModel or a stlc.Predictor",
+            ));
+        };
         let source = spec.source.clone();
         let mpc = py
             .allow_threads(|| stlc::Mpc::new(&spec.spec, prediction, settings))
