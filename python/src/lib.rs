@@ -4,6 +4,7 @@
 //! solving), and converts the result. Errors become `stlc.StlcError` subclasses carrying the
 //! library's stable `stlc::` code.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use miette::{GraphicalReportHandler, GraphicalTheme};
@@ -158,7 +159,7 @@ impl From<JsonDiagnostic> for Diagnostic {
     }
 }
 
-fn check_options(params: Option<std::collections::BTreeMap<String, f64>>) -> CheckOptions {
+fn check_options(params: Option<BTreeMap<String, f64>>) -> CheckOptions {
     CheckOptions {
         params: params.unwrap_or_default().into_iter().collect(),
         ..CheckOptions::default()
@@ -207,7 +208,7 @@ fn _check(
     path: Option<PathBuf>,
     text: Option<String>,
     name: &str,
-    params: Option<std::collections::BTreeMap<String, f64>>,
+    params: Option<BTreeMap<String, f64>>,
 ) -> PyResult<Vec<Diagnostic>> {
     let (source, diags) = match (path, text) {
         (Some(path), None) => read_source(py, &path)?,
@@ -234,7 +235,7 @@ fn spec_from(
     py: Python<'_>,
     source: Source,
     diags: stlc::diag::Diagnostics,
-    params: Option<std::collections::BTreeMap<String, f64>>,
+    params: Option<BTreeMap<String, f64>>,
 ) -> PyResult<Spec> {
     let opts = check_options(params);
     let (spec, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
@@ -368,7 +369,7 @@ impl Spec {
     fn load(
         py: Python<'_>,
         path: PathBuf,
-        params: Option<std::collections::BTreeMap<String, f64>>,
+        params: Option<BTreeMap<String, f64>>,
     ) -> PyResult<Spec> {
         let (source, diags) = read_source(py, &path)?;
         spec_from(py, source, diags, params)
@@ -381,7 +382,7 @@ impl Spec {
         py: Python<'_>,
         text: String,
         name: &str,
-        params: Option<std::collections::BTreeMap<String, f64>>,
+        params: Option<BTreeMap<String, f64>>,
     ) -> PyResult<Spec> {
         spec_from(
             py,
@@ -503,31 +504,21 @@ impl Spec {
         let compiled = py
             .allow_threads(|| milp::compile(spec, &opts))
             .map_err(|e| to_py::<CompileError, _>(py, e, Some(&self.source)))?;
-        let mut signal_columns: Vec<(String, Vec<Option<usize>>)> = Vec::new();
+        let mut signal_columns: BTreeMap<String, Vec<Option<usize>>> = BTreeMap::new();
         for (index, var) in compiled.model.vars().iter().enumerate() {
-            if let Some((signal, sample)) = var.signal {
-                let name = spec
-                    .signals
-                    .get(signal.index())
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default();
-                let slot = match signal_columns.iter_mut().find(|(n, _)| *n == name) {
-                    Some((_, slot)) => slot,
-                    None => {
-                        signal_columns.push((name, Vec::new()));
-                        match signal_columns.last_mut() {
-                            Some((_, slot)) => slot,
-                            None => continue,
-                        }
-                    }
-                };
-                let sample = sample as usize;
-                if slot.len() <= sample {
-                    slot.resize(sample + 1, None);
-                }
-                if let Some(s) = slot.get_mut(sample) {
-                    *s = Some(index);
-                }
+            let Some((signal, sample)) = var.signal else {
+                continue;
+            };
+            let Some(declared) = spec.signals.get(signal.index()) else {
+                continue;
+            };
+            let slot = signal_columns.entry(declared.name.clone()).or_default();
+            let sample = sample as usize;
+            if slot.len() <= sample {
+                slot.resize(sample + 1, None);
+            }
+            if let Some(column) = slot.get_mut(sample) {
+                *column = Some(index);
             }
         }
         Ok(Milp {
@@ -593,7 +584,7 @@ struct Milp {
     model: milp::MilpModel,
     matrix: MatrixForm,
     rho: Option<usize>,
-    signal_columns: Vec<(String, Vec<Option<usize>>)>,
+    signal_columns: BTreeMap<String, Vec<Option<usize>>>,
 }
 
 #[pymethods]
@@ -1168,8 +1159,8 @@ impl From<stlc::Decision> for Decision {
 /// The `cost` argument of `Mpc`.
 #[derive(Default)]
 struct CostArg {
-    outputs: Option<std::collections::BTreeMap<String, (f64, f64)>>,
-    inputs: Option<std::collections::BTreeMap<String, f64>>,
+    outputs: Option<BTreeMap<String, (f64, f64)>>,
+    inputs: Option<BTreeMap<String, f64>>,
     kind: Option<String>,
     tolerance: Option<f64>,
 }
@@ -1251,7 +1242,7 @@ impl Mpc {
         policy: &str,
         margin: f64,
         margin_growth: f64,
-        input_limits: Option<std::collections::BTreeMap<String, (f64, f64)>>,
+        input_limits: Option<BTreeMap<String, (f64, f64)>>,
         time_limit: Option<f64>,
         mip_gap: Option<f64>,
         backend: &str,
