@@ -1,7 +1,7 @@
 //! A [`MilpModel`] as arrays: the objective vector, the row matrix in compressed sparse row
 //! (CSR) form, row and column bounds and integrality. This is the shape array-based solvers
 //! take (`scipy.optimize.milp`, HiGHS' `passModel`), and what the Python package hands to
-//! scipy; the LP and MPS printers ([`super::print`]) are the text forms of the same model.
+//! scipy; the LP and MPS printers ([`print`](mod@super::print)) are the text forms of the same model.
 
 use super::model::{MilpModel, Sense, VarKind};
 
