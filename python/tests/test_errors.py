@@ -132,3 +132,17 @@ def test_bad_option_values():
         spec.compile(3, encoding="fuzzy")
     with pytest.raises(ValueError):
         stlc.Mpc(stlc.Spec.parse(ROOM), room_model(), cost={"output": {}})
+
+
+def test_mpc_forecast_shapes():
+    mpc = stlc.Mpc(stlc.Spec.parse(ROOM), room_model(), horizon=5,
+                   cost={"outputs": {"t": (1.0, 21.0)}, "inputs": {"q": 0.1}})
+    with pytest.raises(stlc.MpcError) as info:
+        mpc.plan(0, [21.0], np.zeros((1, 5, 2)))
+    assert info.value.code == "stlc::mpc::length"
+    assert "(1, 5, 2)" in str(info.value)
+    with pytest.raises(stlc.MpcError) as info:
+        mpc.plan(0, [21.0], [5.0, 6.0])  # two disturbances for a model with one
+    assert info.value.code == "stlc::mpc::length"
+    # One row per disturbance, one column per horizon sample, is accepted.
+    assert mpc.plan(0, [21.0], np.full((1, 5), 5.0)).status == "optimal"
