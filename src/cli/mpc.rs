@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use super::spec_file::{LoadedSpec, load_spec, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
-use crate::experiment::output::OutputDir;
 use crate::diag::{self, Diagnostics};
 use crate::experiment::explain::explain_first_infeasible;
+use crate::experiment::output::OutputDir;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::summary::summarize;
 use crate::experiment::{

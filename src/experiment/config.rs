@@ -254,6 +254,8 @@ impl ExperimentConfig {
             margin_per_depth: m.margin_per_depth.clone(),
             deadline: m.deadline,
             safe_input: m.safe_input.clone(),
+            // The harness judges the whole plant trace offline (verify.rs).
+            monitor: false,
             input_limits: inputs
                 .map(|s| InputLimit {
                     input: s.name.clone(),

@@ -31,6 +31,7 @@ use super::step::{
     Budget, CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost,
     branch_and_bound, solve_plan,
 };
+use crate::monitor::{self, MonitorOptions, Online};
 
 mod fallback;
 mod soften;
@@ -110,6 +111,8 @@ pub struct Mpc {
     last_plan: Option<(u32, Vec<Vec<f64>>)>,
     /// What is left of the current step's deadline.
     budget: Budget,
+    /// The hosted monitor of [`MpcSettings::monitor`], and the samples pushed to it.
+    online: Option<(Online, u32)>,
 }
 
 /// What happened at the samples before the next one.
@@ -335,6 +338,13 @@ impl Mpc {
             disturbances: vec![Vec::new(); binding.disturbances.len()],
             last_state: None,
         };
+        let online = if settings.monitor {
+            let online = Online::all(spec, &MonitorOptions::default())
+                .map_err(|source| MpcError::Monitor { source })?;
+            Some((online, 0))
+        } else {
+            None
+        };
         Ok(Mpc {
             spec: spec.clone(),
             program: hard,
@@ -357,6 +367,7 @@ impl Mpc {
             input_only: fallback::input_only(spec),
             last_plan: None,
             budget: Budget::default(),
+            online,
         })
     }
 
@@ -416,6 +427,75 @@ impl Mpc {
         };
         self.warm = WarmPoints::default();
         self.last_plan = None;
+        if let Some((online, pushed)) = &mut self.online {
+            // Closing the trace restarts the monitor; its pending verdicts belong to the run
+            // being forgotten.
+            if *pushed > 0 {
+                let _ = online.finish();
+            }
+            *pushed = 0;
+        }
+    }
+
+    /// The requirements of [`Decision::verdicts`], by position (`Decided::requirement`):
+    /// empty without [`MpcSettings::monitor`].
+    pub fn monitored_requirements(&self) -> &[String] {
+        self.online.as_ref().map_or(&[], |(o, _)| o.requirements())
+    }
+
+    /// Pushes to the hosted monitor every sample that is complete (its applied input known)
+    /// and not pushed yet; returns the verdicts decided.
+    fn push_completed(&mut self) -> Result<Vec<monitor::Decided>, MpcError> {
+        let mut decided = Vec::new();
+        let Some((online, pushed)) = &mut self.online else {
+            return Ok(decided);
+        };
+        let h = &self.history;
+        let complete = h
+            .applied
+            .iter()
+            .map(Vec::len)
+            .min()
+            .unwrap_or(h.next as usize);
+        let complete = complete.min(h.next as usize);
+        while (*pushed as usize) < complete {
+            let k = *pushed as usize;
+            let value = |id: SignalId| {
+                let input = self.binding.inputs.iter().zip(&h.applied);
+                let predicted = self.binding.predicted.iter().map(|b| b.signal);
+                let disturbances = self.binding.disturbances.iter().map(|d| d.signal);
+                input
+                    .map(|(b, a)| (b.signal, a))
+                    .chain(predicted.zip(&h.measured))
+                    .chain(disturbances.zip(&h.disturbances))
+                    .find(|(s, _)| *s == id)
+                    .and_then(|(_, values)| values.get(k).copied())
+            };
+            online
+                .push_by(value, &mut decided)
+                .map_err(|source| MpcError::Monitor { source })?;
+            *pushed += 1;
+        }
+        Ok(decided)
+    }
+
+    /// Ends the hosted monitor's trace (see [`MpcSettings::monitor`]): pushes the last
+    /// complete sample and returns every verdict not decided yet, with the offline monitor's
+    /// end-of-trace semantics. The next sample starts a new trace. Empty without the setting
+    /// or before any sample.
+    pub fn finish_monitor(&mut self) -> Result<Vec<monitor::Decided>, MpcError> {
+        let mut decided = self.push_completed()?;
+        if let Some((online, pushed)) = &mut self.online
+            && *pushed > 0
+        {
+            decided.extend(
+                online
+                    .finish()
+                    .map_err(|source| MpcError::Monitor { source })?,
+            );
+            *pushed = 0;
+        }
+        Ok(decided)
     }
 
     /// The prediction horizon Np, in samples (the deepest tightening).
@@ -469,17 +549,20 @@ impl Mpc {
     /// returns the decision. `k` must be the next sample (0, 1, 2, ...).
     pub fn plan(&mut self, k: u32, measurement: &Measurement) -> Result<Decision, MpcError> {
         self.check_measurement(k, measurement)?;
+        // Sample k - 1 is complete now: its applied input can no longer change.
+        let verdicts = self.push_completed()?;
         let z0 = self.lift(&measurement.state)?;
         let saved = self.history.clone();
         self.record_measurement(measurement, &z0);
         let decided = self.decide(k, &z0, measurement);
-        let decision = match decided {
+        let mut decision = match decided {
             Ok(d) => d,
             Err(e) => {
                 self.history = saved;
                 return Err(e);
             }
         };
+        decision.verdicts = verdicts;
         self.history.next = k + 1;
         self.last_plan =
             (!decision.planned_inputs.is_empty()).then(|| (k, decision.planned_inputs.clone()));
@@ -1005,6 +1088,7 @@ impl Mpc {
             planned_inputs,
             predicted,
             predicted_robustness,
+            verdicts: Vec::new(),
         }
     }
 }

@@ -244,6 +244,12 @@ pub struct Decision {
     /// or if the monitor cannot read the trajectory). Margins are not subtracted: this is the
     /// spec as written.
     pub predicted_robustness: Option<f64>,
+    /// With [`crate::MpcSettings::monitor`]: the plant-side verdicts decided by the samples
+    /// completed since the last decision (sample `k - 1`, whose applied input is final only
+    /// now), for every requirement in source order ([`crate::Mpc::monitored_requirements`]).
+    /// A past-only requirement is decided at once; one that looks ahead `d` samples is
+    /// decided `d` samples later. Empty without the setting.
+    pub verdicts: Vec<crate::monitor::Decided>,
 }
 
 impl Decision {

@@ -15,6 +15,14 @@ use crate::span::Span;
 /// Everything that can stop [`super::Mpc::new`] or [`super::Mpc::plan`].
 #[derive(Debug, Error, Diagnostic)]
 pub enum MpcError {
+    /// The hosted monitor ([`super::MpcSettings::monitor`]) could not be built or fed.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Monitor {
+        /// The monitor's error.
+        source: crate::monitor::MonitorError,
+    },
+
     /// A setting outside its domain.
     #[error("invalid value of `{key}`: {reason}")]
     #[diagnostic(code(stlc::mpc::setting))]

@@ -51,6 +51,13 @@ pub struct MpcSettings {
     /// requirement that reads only inputs satisfied, then every requirement satisfied, then
     /// the largest robustness.
     pub safe_input: Option<Vec<f64>>,
+    /// Hosts a streaming monitor ([`crate::monitor::Online`]) of every requirement on the
+    /// measured signals: the measured outputs and states, the applied inputs and the realised
+    /// disturbances. Each [`crate::Decision::verdicts`] then holds the verdicts that became
+    /// decided with the last completed sample, and [`crate::Mpc::finish_monitor`] closes the
+    /// run, so that a deployed controller reports the plant-side verdict as it goes, in
+    /// memory bounded by the formulas' horizons. Off by default (it costs a push per sample).
+    pub monitor: bool,
 }
 
 /// A per-step deadline of [`MpcSettings::deadline`].
@@ -83,6 +90,7 @@ impl Default for MpcSettings {
             solver: SolverSettings::default(),
             deadline: None,
             safe_input: None,
+            monitor: false,
         }
     }
 }

@@ -12,6 +12,7 @@ mod mpc_core;
 mod mpc_deadline;
 mod mpc_explain;
 mod mpc_margin_auto;
+mod mpc_monitor;
 mod mpc_predict;
 mod mpc_prop;
 mod mpc_report;

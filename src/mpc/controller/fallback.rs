@@ -333,6 +333,7 @@ impl Mpc {
             planned_inputs: plan,
             predicted: eval.predicted,
             predicted_robustness: eval.robustness,
+            verdicts: Vec::new(),
         }
     }
 }
