@@ -53,12 +53,7 @@ fn hosted_verdicts_equal_the_offline_monitor_on_the_measured_signals() {
             .unwrap();
         // Verdicts arrive one sample late (the applied input of k - 1 is final at k), never
         // ahead of what is known.
-        assert!(
-            decision
-                .verdicts
-                .iter()
-                .all(|d| d.sample + 1 <= u64::from(k))
-        );
+        assert!(decision.verdicts.iter().all(|d| d.sample < u64::from(k)));
         hosted.extend(decision.verdicts.iter().copied());
         let q = decision.inputs().unwrap()[0];
         ts.push(t);
