@@ -87,6 +87,7 @@ pub mod model;
 pub mod monitor;
 pub mod mpc;
 pub mod plant;
+pub mod solve;
 pub mod span;
 pub mod syntax;
 

@@ -17,6 +17,7 @@ pub mod monitor;
 pub mod mpc;
 pub mod mpc_signals;
 pub mod simulate;
+pub mod solve;
 pub mod spec_file;
 pub mod sweep;
 
@@ -50,6 +51,8 @@ pub enum Command {
     Mpc(mpc::Args),
     /// Run the feasibility sweep (the paper's Table 2).
     Sweep(sweep::Args),
+    /// Synthesise a trajectory of a linear model that satisfies a spec.
+    Solve(solve::Args),
 }
 
 /// Exit status of a command that ran to completion.
@@ -121,5 +124,6 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
         Command::Fit(args) => fit::run(args, out),
         Command::Mpc(args) => mpc::run(args, out),
         Command::Sweep(args) => sweep::run(args, out),
+        Command::Solve(args) => solve::run(args, out),
     }
 }

@@ -31,7 +31,11 @@ use super::step::{
     solve_plan,
 };
 
+mod open_loop;
 mod soften;
+
+pub(crate) use open_loop::BuildOptions;
+pub use open_loop::{OpenLoop, OpenLoopObjective, OpenLoopPlan};
 
 /// Relative tolerance for "a whole number of periods" (`end / h`, model period vs spec's).
 const PERIOD_MULTIPLE_TOL: f64 = 1e-9;
@@ -603,6 +607,19 @@ impl Mpc {
         program: &Program,
         pseudo: Pseudo,
     ) -> Result<StepModel, MpcError> {
+        self.build_with(k, z0, m, program, pseudo, &BuildOptions::default())
+    }
+
+    /// [`Mpc::build`] with the encoding and the bounds on predictions of `opts`.
+    fn build_with(
+        &self,
+        k: u32,
+        z0: &DVector<f64>,
+        m: &Measurement,
+        program: &Program,
+        pseudo: Pseudo,
+        opts: &BuildOptions,
+    ) -> Result<StepModel, MpcError> {
         let np = self.dense.horizon();
         let mut model = MilpModel::new();
         let u_cols: Vec<Vec<VarId>> = self
@@ -659,15 +676,25 @@ impl Mpc {
             );
         }
         let mut signals = Vec::with_capacity(predicted.len());
-        for ((b, history), exprs) in self
+        for ((b, history), mut exprs) in self
             .binding
             .predicted
             .iter()
             .zip(&self.history.measured)
             .zip(predicted)
         {
-            let current = matches!(b.measure, Measure::Feedthrough)
+            let mut current = matches!(b.measure, Measure::Feedthrough)
                 .then(|| self.dense.current(b.index, z0, &u_cols));
+            if opts.bound_predictions {
+                open_loop::bound_prediction(
+                    &mut model,
+                    self.spec.signal(b.signal),
+                    b.signal,
+                    k,
+                    &mut current,
+                    &mut exprs,
+                );
+            }
             set(
                 b.signal,
                 SignalPlan::Predicted {
@@ -706,19 +733,21 @@ impl Mpc {
             slack = Some((past, future));
         }
         let source = StepSource { k, plans };
-        let opts = EncodeOptions {
+        let encode = EncodeOptions {
             // Open-ended: every requirement is enforced at the current sample (the receding-
             // horizon reading, docs/model.md); with an end, at sample 0 over the whole run.
             root_sample: if self.end.is_some() { 0 } else { k },
+            encoding: opts.encoding,
             ..EncodeOptions::default()
         };
-        milp::encode(program, &source, &mut model, &opts)
+        let encoded = milp::encode(program, &source, &mut model, &encode)
             .map_err(|source| MpcError::Encode { step: k, source })?;
         Ok(StepModel {
             model,
             u_cols,
             signals,
             slack,
+            encoded,
         })
     }
 
@@ -906,6 +935,7 @@ impl Mpc {
 }
 
 /// The model of one step and the handles the controller needs into it.
+#[derive(Clone, Debug)]
 struct StepModel {
     model: MilpModel,
     /// Per input: columns `u_k .. u_{k+Np-1}`.
@@ -914,6 +944,8 @@ struct StepModel {
     signals: PredictedExprs,
     /// The violation columns (up to `k`, after `k`) of the softened program.
     slack: Option<(VarId, VarId)>,
+    /// What the encoder added (the robustness column, sizes).
+    encoded: milp::Encoded,
 }
 
 /// A solved softened plan with its handles.

@@ -21,7 +21,7 @@ pub mod predict;
 pub mod settings;
 mod step;
 
-pub use controller::Mpc;
+pub use controller::{Mpc, OpenLoop, OpenLoopObjective, OpenLoopPlan};
 pub use decision::{Decision, Infeasibility, Measurement, PredictedSignal, SolveStats, StepStatus};
 pub use error::MpcError;
 pub use model::PredictionModel;

@@ -29,6 +29,7 @@ impl Mpc {
             u_cols,
             signals,
             slack,
+            ..
         } = self.build(k, z0, m, &self.soft_program, self.soft_pseudo)?;
         let unknown = Softened {
             plan: None,

@@ -1,0 +1,400 @@
+//! `stlc solve SPEC --model MODEL --x0 ... [--horizon T]`: trajectory synthesis for a linear
+//! model ([`crate::solve`]). Prints a summary; with `--out DIR` writes `trajectory.csv`,
+//! `solution.json` and `trajectory.svg`; with `--emit lp|mps` prints the whole problem
+//! instead of solving it. Exit code 0 when a trajectory is found and the monitor confirms it,
+//! 1 for an infeasible problem, a solver limit or bad content, 2 for usage and I/O problems.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use miette::Diagnostic;
+use thiserror::Error;
+
+use super::compile::Emit;
+use super::mpc::check_options;
+use super::spec_file::{LoadedSpec, load_spec};
+use super::{CliError, Exit};
+use crate::milp::print;
+use crate::model::LinearModel;
+use crate::mpc::{CostKind, CostSettings, InputCost, OpenLoopObjective, OutputCost, StepStatus};
+use crate::solve::output::{SolutionReport, trajectory_csv};
+use crate::solve::{self, RHO_AGREEMENT_TOL, Solution, SolveSettings};
+use crate::span::Span;
+
+/// The most samples `--horizon` may give (the dense prediction has `T^2` coefficients per
+/// predicted signal; far beyond any problem HiGHS solves in minutes).
+pub const MAX_SOLVE_HORIZON: usize = 10_000;
+
+/// `--cost`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CostArg {
+    /// Sum of weighted squares, solved exactly (branch and bound over Clarabel QPs).
+    Quadratic,
+    /// Sum of weighted absolute values (a MILP).
+    L1,
+}
+
+/// Arguments of `stlc solve`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The spec file.
+    pub spec: PathBuf,
+    /// The linear model file (TOML or JSON, schema `stlc.model`).
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+    /// The initial state, one value per model state, comma separated.
+    #[arg(
+        long,
+        value_name = "X",
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        required = true
+    )]
+    pub x0: Vec<f64>,
+    /// Samples after the initial one (inputs `0 .. T-1`, trajectory `0 ..= T`, `end` = T);
+    /// default: the spec's horizon (the furthest sample its requirements read).
+    #[arg(long, value_name = "T")]
+    pub horizon: Option<usize>,
+    /// Minimise a cost subject to the spec instead of maximising robustness.
+    #[arg(long, value_enum)]
+    pub cost: Option<CostArg>,
+    /// A cost weight `NAME=W` (an input, output or state; `NAME=W@REF` for a reference);
+    /// repeatable. Default with `--cost`: weight 1 on every input.
+    #[arg(long = "weight", value_name = "NAME=W[@REF]")]
+    pub weights: Vec<String>,
+    /// Override a spec parameter, e.g. `--param T=30` (in the param's declared unit).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// Directory for `trajectory.csv`, `solution.json` and `trajectory.svg`.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the whole problem (dynamics, bounds, spec, objective) instead of solving it.
+    #[arg(long, value_enum)]
+    pub emit: Option<Emit>,
+    /// Solver time limit, seconds.
+    #[arg(long, value_name = "S", default_value_t = 600.0)]
+    pub time_limit: f64,
+    /// Relative MIP gap.
+    #[arg(long, value_name = "GAP", default_value_t = solve::DEFAULT_MIP_GAP)]
+    pub mip_gap: f64,
+}
+
+/// No input sequence within the declared ranges satisfies the spec from `x0`.
+///
+/// `spec goal = eventually[0 s, 3 s] (px >= 9);` from `px = 0` with `|u| <= 0.5`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("no trajectory of {horizon} samples from the initial state satisfies the spec")]
+#[diagnostic(
+    code(stlc::solve::infeasible),
+    help(
+        "the MILP is proven infeasible: try a longer `--horizon`, another `--x0`, wider input \
+         or output ranges, or drop a requirement to find the conflict"
+    )
+)]
+pub struct Infeasible {
+    /// The horizon.
+    pub horizon: usize,
+    /// The requirements.
+    #[label(collection, "required here")]
+    pub requirements: Vec<Span>,
+}
+
+/// The solver stopped at a limit without a proven optimum.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the solver stopped at its limit ({limit_s} s) without a proven optimum")]
+#[diagnostic(
+    code(stlc::solve::solver_limit),
+    help("raise `--time-limit`, or a larger `--mip-gap`")
+)]
+pub struct SolverLimit {
+    /// The time limit.
+    pub limit_s: f64,
+}
+
+/// The monitor does not confirm a solved trajectory: a defect of the encoding.
+#[derive(Debug, Error, Diagnostic)]
+#[error(
+    "the monitor does not confirm the solved trajectory (requirement `{requirement}`, robustness {robustness}, MILP rho {rho})"
+)]
+#[diagnostic(
+    code(stlc::solve::monitor_disagrees),
+    help("this is a bug in stlc's encoding; please report it with the spec and the model")
+)]
+pub struct MonitorDisagrees {
+    /// The requirement.
+    pub requirement: String,
+    /// The monitor's robustness.
+    pub robustness: f64,
+    /// The MILP's rho.
+    pub rho: f64,
+}
+
+/// A spec whose requirements read no sample after the first, without `--horizon`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the spec has no horizon to solve over")]
+#[diagnostic(
+    code(stlc::solve::no_horizon),
+    help("give one with `--horizon T` (samples)")
+)]
+pub struct NoHorizon;
+
+/// A `--weight` that is not `NAME=W` or `NAME=W@REF`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("`--weight {given}` is not `NAME=W` or `NAME=W@REF`")]
+#[diagnostic(
+    code(stlc::solve::bad_weight),
+    help("e.g. `--weight ax=1` or `--weight px=10@5`")
+)]
+pub struct BadWeight {
+    /// The argument.
+    pub given: String,
+}
+
+fn parse_weight(arg: &str) -> Option<(String, f64, Option<f64>)> {
+    let (name, value) = arg.split_once('=')?;
+    let (w, reference) = match value.split_once('@') {
+        Some((w, r)) => (w, Some(r.trim().parse().ok()?)),
+        None => (value, None),
+    };
+    Some((name.trim().to_owned(), w.trim().parse().ok()?, reference))
+}
+
+/// The cost of `--cost` and `--weight` over the spec's signals.
+fn cost_settings(
+    args: &Args,
+    loaded: &LoadedSpec,
+    kind: CostArg,
+) -> Result<CostSettings, CliError> {
+    let spec = &loaded.spec;
+    let mut cost = CostSettings {
+        kind: match kind {
+            CostArg::Quadratic => CostKind::Exact,
+            CostArg::L1 => CostKind::L1,
+        },
+        ..CostSettings::default()
+    };
+    let is_input = |name: &str| {
+        spec.signals
+            .iter()
+            .any(|s| s.name == name && s.role == crate::hir::Role::Input)
+    };
+    if args.weights.is_empty() {
+        for s in spec
+            .signals
+            .iter()
+            .filter(|s| s.role == crate::hir::Role::Input)
+        {
+            cost.inputs.push(InputCost {
+                input: s.name.clone(),
+                weight: 1.0,
+            });
+        }
+    }
+    for arg in &args.weights {
+        let Some((name, weight, reference)) = parse_weight(arg) else {
+            return Err(CliError::usage(BadWeight { given: arg.clone() }));
+        };
+        if is_input(&name) {
+            cost.inputs.push(InputCost {
+                input: name,
+                weight,
+            });
+        } else {
+            cost.outputs.push(OutputCost {
+                signal: name,
+                weight,
+                reference: reference.unwrap_or(0.0),
+            });
+        }
+    }
+    Ok(cost)
+}
+
+fn io(path: &Path, source: std::io::Error) -> CliError {
+    CliError::usage(miette::Report::new(
+        crate::experiment::ExperimentError::Io {
+            path: path.display().to_string(),
+            source,
+        },
+    ))
+}
+
+fn load_model(path: &Path) -> Result<LinearModel, CliError> {
+    LinearModel::load(path).map_err(|e| {
+        if e.is_io() {
+            CliError::usage(e)
+        } else {
+            CliError::input(e)
+        }
+    })
+}
+
+/// Runs `stlc solve`.
+pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    let loaded = load_spec(&args.spec, &check_options(&args.params, &[])?)?;
+    let spec = &loaded.spec;
+    let model = load_model(&args.model)?;
+    let horizon = match args.horizon {
+        Some(h) => h,
+        None => {
+            let h = spec
+                .requirements
+                .iter()
+                .map(|r| crate::monitor::horizon(spec, r.formula))
+                .max()
+                .unwrap_or(0);
+            usize::try_from(h).unwrap_or(usize::MAX)
+        }
+    };
+    if horizon == 0 {
+        return Err(CliError::usage(NoHorizon));
+    }
+    if horizon > MAX_SOLVE_HORIZON {
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::solve::horizon",
+            help = "give a smaller `--horizon`",
+            "`--horizon {horizon}` is above the limit of {MAX_SOLVE_HORIZON} samples"
+        )));
+    }
+    let (objective, cost, label) = match args.cost {
+        None => (
+            OpenLoopObjective::Robustness,
+            CostSettings::default(),
+            "robustness",
+        ),
+        Some(kind) => (
+            OpenLoopObjective::Cost,
+            cost_settings(args, &loaded, kind)?,
+            match kind {
+                CostArg::Quadratic => "quadratic",
+                CostArg::L1 => "l1",
+            },
+        ),
+    };
+    let defaults = SolveSettings::default();
+    let settings = SolveSettings {
+        horizon,
+        objective,
+        cost,
+        disturbances: vec![0.0; model.signals().disturbances.len()],
+        solver: crate::mpc::SolverSettings {
+            time_limit_s: args.time_limit,
+            mip_gap: args.mip_gap,
+            ..defaults.solver
+        },
+    };
+    let core = |e: solve::SolveError| CliError::input(crate::diag::report(e, &loaded.source));
+    let problem = solve::compile(spec, model, &args.x0, &settings).map_err(core)?;
+    if let Some(emit) = args.emit {
+        let title = args.spec.display().to_string();
+        let model = problem.open_loop().model();
+        let text = match emit {
+            Emit::Lp => print::lp(model, &title),
+            Emit::Mps => print::mps(model, &title),
+            Emit::Listing => {
+                let requirements: Vec<String> =
+                    spec.requirements.iter().map(|r| r.name.clone()).collect();
+                print::listing(
+                    model,
+                    &print::Provenance {
+                        source: Some(&loaded.source),
+                        requirements: &requirements,
+                        title: &title,
+                    },
+                )
+            }
+        };
+        out.write_all(text.as_bytes())
+            .map_err(|e| io(Path::new("<stdout>"), e))?;
+        return Ok(Exit::Success);
+    }
+    let solution = solve::solve_problem(problem).map_err(core)?;
+    write_summary(out, &solution, horizon).map_err(|e| io(Path::new("<stdout>"), e))?;
+    if let Some(dir) = &args.out {
+        write_files(dir, args, &solution, label, horizon)?;
+    }
+    match solution.status {
+        StepStatus::Optimal => {}
+        StepStatus::Infeasible => {
+            return Err(CliError::input(crate::diag::report(
+                Infeasible {
+                    horizon,
+                    requirements: spec.requirements.iter().map(|r| r.span).collect(),
+                },
+                &loaded.source,
+            )));
+        }
+        _ => {
+            return Err(CliError::input(SolverLimit {
+                limit_s: args.time_limit,
+            }));
+        }
+    }
+    let rho = solution.rho.unwrap_or(f64::NEG_INFINITY);
+    if let Some(v) = solution
+        .verdicts
+        .iter()
+        .find(|v| !v.satisfied || v.robustness < rho - RHO_AGREEMENT_TOL)
+    {
+        return Err(CliError::input(MonitorDisagrees {
+            requirement: v.name.clone(),
+            robustness: v.robustness,
+            rho,
+        }));
+    }
+    Ok(Exit::Success)
+}
+
+fn write_summary(out: &mut dyn Write, s: &Solution, horizon: usize) -> std::io::Result<()> {
+    let st = &s.stats;
+    writeln!(out, "status: {} (horizon {horizon})", s.status.label())?;
+    if let Some(rho) = s.rho {
+        writeln!(out, "rho: {rho:.6}")?;
+    } else if let Some(obj) = s.objective {
+        writeln!(out, "objective: {obj:.6}")?;
+    }
+    for v in &s.verdicts {
+        writeln!(
+            out,
+            "monitor: {} {} (robustness {:.6})",
+            v.name,
+            if v.satisfied { "satisfied" } else { "violated" },
+            v.robustness
+        )?;
+    }
+    writeln!(
+        out,
+        "size: {} binaries ({} in the standard encoding), {} columns, {} rows, {} nonzeros",
+        st.binaries, st.predicate_samples, st.columns, st.rows, st.nonzeros
+    )?;
+    writeln!(
+        out,
+        "time: build {:.3} s, solve {:.3} s",
+        st.build_s, st.solve_s
+    )
+}
+
+fn write_files(
+    dir: &Path,
+    args: &Args,
+    solution: &Solution,
+    label: &str,
+    horizon: usize,
+) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let report = SolutionReport::new(
+        solution,
+        args.spec.display().to_string(),
+        args.model.display().to_string(),
+        label.to_owned(),
+        horizon,
+    );
+    let json = serde_json::to_string_pretty(&report).unwrap_or_default();
+    let path = dir.join("solution.json");
+    std::fs::write(&path, json + "\n").map_err(|e| io(&path, e))?;
+    if let Some(t) = &solution.trajectory {
+        let path = dir.join("trajectory.csv");
+        std::fs::write(&path, trajectory_csv(t)).map_err(|e| io(&path, e))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,257 @@
+//! One open-loop plan from sample 0 over the whole run: trajectory synthesis (`stlc solve`,
+//! [`crate::solve`]) is the controller's first step with nothing measured before it, the
+//! horizon covering the run, and either the robust encoding's `rho` or the controller's cost
+//! as the objective. Same binding, same dense prediction, same encoder and cost as
+//! [`Mpc::plan`]; what differs is the objective and that the declared ranges of predicted
+//! signals are constraints ([`bound_prediction`]).
+
+use std::time::Instant;
+
+use crate::hir::{Signal, SignalId};
+use crate::milp::{
+    self, Encoded, Encoding, LinExpr, MilpModel, Origin, RobustGoal, Sense, SolveStatus,
+};
+use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
+use crate::mpc::error::MpcError;
+use crate::mpc::step::{Cost, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
+
+use super::{Mpc, StepModel};
+
+/// How [`Mpc::build_with`] builds a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct BuildOptions {
+    /// Boolean (the controller's) or robust (the open-loop robustness objective).
+    pub encoding: Encoding,
+    /// Whether the declared range of a predicted signal is a constraint on its predictions.
+    pub bound_predictions: bool,
+}
+
+impl Default for BuildOptions {
+    /// The controller's step: boolean encoding, predictions bounded only through the inputs.
+    fn default() -> Self {
+        BuildOptions {
+            encoding: Encoding::Boolean,
+            bound_predictions: false,
+        }
+    }
+}
+
+/// What an open-loop plan optimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OpenLoopObjective {
+    /// Maximise the robust encoding's `rho` (a lower bound on the robustness of every
+    /// requirement at sample 0), subject to `rho >= 0`: the spec must hold.
+    #[default]
+    Robustness,
+    /// Minimise the controller's cost ([`crate::MpcSettings::cost`]) subject to the spec.
+    Cost,
+}
+
+/// A built open-loop problem: the whole MILP (dynamics folded into the dense prediction,
+/// the spec, the bounds, the objective), ready to print or solve.
+#[derive(Clone, Debug)]
+pub struct OpenLoop {
+    step: StepModel,
+    objective: OpenLoopObjective,
+    /// The cost terms (objective `Cost`); the l1 form is already in the model, the exact
+    /// form's squares are not.
+    cost: Option<Cost>,
+    build_s: f64,
+}
+
+impl OpenLoop {
+    /// The MILP: for the exact quadratic cost, without its squares (the solve adds them, as
+    /// branch and bound objective or tangent cuts).
+    pub fn model(&self) -> &MilpModel {
+        &self.step.model
+    }
+
+    /// What the encoder added: the robustness column, sizes per requirement, big-M range.
+    pub fn encoded(&self) -> &Encoded {
+        &self.step.encoded
+    }
+
+    /// The objective.
+    pub fn objective(&self) -> OpenLoopObjective {
+        self.objective
+    }
+
+    /// Seconds spent building the problem.
+    pub fn build_s(&self) -> f64 {
+        self.build_s
+    }
+}
+
+/// The solution of an open-loop problem.
+#[derive(Clone, Debug)]
+pub struct OpenLoopPlan {
+    /// Status, objective, planned inputs `0 .. Np-1`, predicted signals `0 ..= Np`, sizes
+    /// and times, as for one step of [`Mpc::plan`].
+    pub decision: Decision,
+    /// The optimal `rho` (objective `Robustness`, solved).
+    pub rho: Option<f64>,
+}
+
+impl Mpc {
+    /// Builds the open-loop problem from the measurement `m` at sample 0: inputs over the
+    /// horizon, the spec over the dense prediction, declared ranges of predicted signals as
+    /// constraints, and the objective. The controller forgets any run ([`Mpc::reset`]) and
+    /// records `m` as sample 0, whose values the plan reports.
+    pub fn open_loop(
+        &mut self,
+        m: &Measurement,
+        objective: OpenLoopObjective,
+    ) -> Result<OpenLoop, MpcError> {
+        let t0 = Instant::now();
+        self.reset();
+        self.check_measurement(0, m)?;
+        let z0 = self.lift(&m.state)?;
+        self.record_measurement(m, &z0);
+        let encoding = match objective {
+            OpenLoopObjective::Robustness => Encoding::Robust(RobustGoal::AtLeast(0.0)),
+            OpenLoopObjective::Cost => Encoding::Boolean,
+        };
+        let opts = BuildOptions {
+            encoding,
+            bound_predictions: true,
+        };
+        let mut step = self.build_with(0, &z0, m, &self.program, self.pseudo, &opts)?;
+        let cost = match objective {
+            OpenLoopObjective::Robustness => {
+                if let Some(rho) = step.encoded.rho {
+                    step.model
+                        .set_objective(Sense::Maximize, LinExpr::term(rho, 1.0));
+                }
+                None
+            }
+            OpenLoopObjective::Cost => Some(add_cost(
+                &mut step.model,
+                &self.cost,
+                &step.signals,
+                &step.u_cols,
+                0,
+            )),
+        };
+        Ok(OpenLoop {
+            step,
+            objective,
+            cost,
+            build_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Solves an open-loop problem built by [`Mpc::open_loop`]: the robustness objective by
+    /// one HiGHS MILP solve, the cost as a controller step does (branch and bound over
+    /// Clarabel relaxations for the exact quadratic, or HiGHS, by the settings' backend).
+    /// Infeasibility and limits are statuses of the decision, not errors.
+    pub fn solve_open_loop(&self, problem: OpenLoop) -> Result<OpenLoopPlan, MpcError> {
+        let OpenLoop {
+            step,
+            cost,
+            build_s,
+            ..
+        } = problem;
+        let StepModel {
+            mut model,
+            u_cols,
+            signals,
+            encoded,
+            ..
+        } = step;
+        let t1 = Instant::now();
+        let highs = self.solve_options();
+        let (outcome, rho) = match cost {
+            None => {
+                let sol = milp::solve(&model, &highs)
+                    .map_err(|source| MpcError::Solver { step: 0, source })?;
+                let rho = encoded
+                    .rho
+                    .and_then(|r| sol.values.as_ref()?.get(r.index()).copied());
+                let outcome = match (sol.status, sol.values) {
+                    (SolveStatus::Optimal, Some(values)) => PlanOutcome::Solved(Plan {
+                        cost: sol.objective.unwrap_or(f64::NAN),
+                        values,
+                        solves: 1,
+                    }),
+                    (SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded, _) => {
+                        PlanOutcome::Infeasible { solves: 1 }
+                    }
+                    _ => PlanOutcome::Limit { solves: 1 },
+                };
+                (outcome, rho)
+            }
+            Some(cost) => {
+                let settings = PlanSettings {
+                    highs: &highs,
+                    tolerance: self.settings.cost.exact_tolerance.0,
+                    backend: self.settings.solver.backend,
+                };
+                let mut warm = WarmPoints::default();
+                let outcome = solve_plan(&mut model, cost, &settings, &mut warm, 0)?;
+                (outcome, None)
+            }
+        };
+        let stats = |solves| SolveStats {
+            build_s,
+            solve_s: t1.elapsed().as_secs_f64(),
+            rows: model.num_rows(),
+            binaries: model.num_integer_vars(),
+            solves,
+        };
+        let decision = match outcome {
+            PlanOutcome::Solved(plan) => self.decision(
+                0,
+                StepStatus::Optimal,
+                Some((&plan, &u_cols, &signals)),
+                None,
+                stats(plan.solves),
+            ),
+            PlanOutcome::Infeasible { solves } => {
+                self.decision(0, StepStatus::Infeasible, None, None, stats(solves))
+            }
+            PlanOutcome::Limit { solves } => {
+                self.decision(0, StepStatus::SolverLimit, None, None, stats(solves))
+            }
+        };
+        let rho = rho.filter(|_| decision.is_feasible());
+        Ok(OpenLoopPlan { decision, rho })
+    }
+}
+
+/// Makes the declared range `[lo, hi]` of `signal` a constraint on its predictions (stlpy's
+/// state bounds): each prediction `e` at sample `k + i` becomes a column `<name>_<k+i>` in
+/// `[lo, hi]` with the row `<name>_<k+i>.def: col - e = 0`, and the encoder reads the column.
+/// Its big-M constants then come from the declared range instead of the input ranges
+/// propagated through the prediction (which grow with the depth: `i^2 / 2 * u_max` for a
+/// double integrator's position). A signal without a range is left as it is.
+pub(crate) fn bound_prediction(
+    model: &mut MilpModel,
+    signal: &Signal,
+    id: SignalId,
+    k: u32,
+    current: &mut Option<LinExpr>,
+    predicted: &mut [LinExpr],
+) {
+    let Some(range) = signal.range else {
+        return;
+    };
+    let mut bound = |e: &mut LinExpr, sample: u32| {
+        let origin = Origin {
+            span: signal.span,
+            sample: Some(sample),
+            ..Origin::default()
+        };
+        let name = format!("{}_{sample}", signal.name);
+        let col = model.add_signal_var(&name, (id, sample), range.lo, range.hi, origin);
+        let mut def = LinExpr::term(col, 1.0);
+        def.add_scaled(e, -1.0);
+        model.add_row(format!("{name}.def"), 0.0, def, 0.0, origin);
+        *e = LinExpr::term(col, 1.0);
+    };
+    if let Some(e) = current.as_mut() {
+        bound(e, k);
+    }
+    for (e, sample) in predicted.iter_mut().zip(k + 1..) {
+        bound(e, sample);
+    }
+}

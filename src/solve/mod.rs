@@ -1,0 +1,285 @@
+//! Trajectory synthesis (`stlc solve`): a checked spec + a [`LinearModel`] + an initial state
+//! + a horizon → the inputs `u_0 .. u_{T-1}` and the trajectory `0 ..= T` that satisfy the
+//! spec, maximising robustness (the default) or minimising the controller's cost, checked
+//! by the monitor ([`Solution`]).
+//!
+//! This is one open-loop plan of the controller core: [`Mpc::new`] binds the spec to the model
+//! by name and unit and precomputes the dense prediction, [`Mpc::open_loop`] builds the MILP
+//! at sample 0 over the whole run (`end` = the horizon), [`Mpc::solve_open_loop`] solves it.
+//! This module adds the settings of a synthesis problem, the monitor's verdict on the result
+//! and the trajectory as a table; it writes no files (the CLI does, `src/cli/solve.rs`).
+
+mod error;
+pub mod output;
+
+use std::time::Instant;
+
+use crate::hir::{Role, SignalId, Spec};
+use crate::model::LinearModel;
+use crate::monitor::{self, Trace, Verdict};
+use crate::mpc::{
+    CostSettings, InfeasibilityPolicy, Measurement, Mpc, MpcSettings, OpenLoop, OpenLoopObjective,
+    SolverBackend, SolverSettings, StepStatus,
+};
+
+pub use error::SolveError;
+
+/// The monitor's robustness may fall short of the MILP's `rho` by this much before the two
+/// are said to disagree: HiGHS' primal feasibility tolerance (1e-7) on rows whose big-M
+/// constants are up to 1e3 relaxes a predicate by up to ~1e-4 signal units.
+pub const RHO_AGREEMENT_TOL: f64 = 1e-3;
+
+/// HiGHS' relative MIP gap for synthesis: stlpy's benchmarks (and the baseline script,
+/// `scripts/bench-stlpy.py`) use 1e-4.
+pub const DEFAULT_MIP_GAP: f64 = 1e-4;
+
+/// What to solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveSettings {
+    /// Samples after the initial one: inputs `0 .. horizon-1`, trajectory `0 ..= horizon`;
+    /// the spec's `end` is `horizon` samples.
+    pub horizon: usize,
+    /// Robustness or cost.
+    pub objective: OpenLoopObjective,
+    /// The cost (objective `Cost`): weights on outputs, states and inputs.
+    pub cost: CostSettings,
+    /// Constant value of each model disturbance over the run, in the model's order.
+    pub disturbances: Vec<f64>,
+    /// Solver limits and backend.
+    pub solver: SolverSettings,
+}
+
+impl Default for SolveSettings {
+    fn default() -> Self {
+        SolveSettings {
+            horizon: 10,
+            objective: OpenLoopObjective::Robustness,
+            cost: CostSettings::default(),
+            disturbances: Vec::new(),
+            solver: SolverSettings {
+                time_limit_s: 600.0,
+                mip_gap: DEFAULT_MIP_GAP,
+                backend: SolverBackend::Highs,
+            },
+        }
+    }
+}
+
+/// A solved (or proven infeasible) synthesis problem.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// Optimal, infeasible or a solver limit.
+    pub status: StepStatus,
+    /// The objective value (robustness objective: `rho`).
+    pub objective: Option<f64>,
+    /// The MILP's `rho` (robustness objective).
+    pub rho: Option<f64>,
+    /// The trajectory (present when solved).
+    pub trajectory: Option<Trajectory>,
+    /// The monitor's verdict on the trajectory, per requirement in source order.
+    pub verdicts: Vec<Verdict>,
+    /// Problem sizes and times.
+    pub stats: ProblemStats,
+}
+
+impl Solution {
+    /// Whether a trajectory was found and the monitor confirms every requirement.
+    pub fn verified(&self) -> bool {
+        self.trajectory.is_some()
+            && !self.verdicts.is_empty()
+            && self.verdicts.iter().all(|v| v.satisfied)
+    }
+
+    /// The smallest robustness the monitor computed over the requirements.
+    pub fn monitor_robustness(&self) -> Option<f64> {
+        self.verdicts.iter().map(|v| v.robustness).reduce(f64::min)
+    }
+}
+
+/// Sizes and times of one synthesis problem.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ProblemStats {
+    /// Columns.
+    pub columns: usize,
+    /// Binary columns.
+    pub binaries: usize,
+    /// Rows.
+    pub rows: usize,
+    /// Nonzero coefficients.
+    pub nonzeros: usize,
+    /// Distinct (predicate, sample) pairs: the binaries of the standard encoding.
+    pub predicate_samples: usize,
+    /// Seconds from the checked spec to the built MILP (binding, prediction, encoding).
+    pub build_s: f64,
+    /// Seconds in the solver.
+    pub solve_s: f64,
+    /// Solver calls.
+    pub solves: usize,
+}
+
+/// The solved trajectory: one column per spec signal, samples `0 ..= horizon`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// Time of each sample, seconds.
+    pub time_s: Vec<f64>,
+    /// `(signal name, role, values)` in the spec's declaration order.
+    pub signals: Vec<(String, Role, Vec<f64>)>,
+}
+
+impl Trajectory {
+    /// The values of signal `name`.
+    pub fn signal(&self, name: &str) -> Option<&[f64]> {
+        self.signals
+            .iter()
+            .find(|(n, ..)| n == name)
+            .map(|(_, _, v)| v.as_slice())
+    }
+}
+
+/// A compiled synthesis problem: the controller it came from and the built MILP.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    mpc: Mpc,
+    open_loop: OpenLoop,
+    measurement: Measurement,
+    compile_s: f64,
+}
+
+impl Problem {
+    /// The whole MILP (for `--emit lp|mps`).
+    pub fn open_loop(&self) -> &OpenLoop {
+        &self.open_loop
+    }
+}
+
+/// Binds `spec` to `model`, and builds the synthesis problem from `x0`.
+///
+/// Errors: every binding and setting error of [`Mpc::new`] (a diagnostic at the spec's
+/// declaration for a name or unit the model does not have), a state of the wrong length.
+pub fn compile(
+    spec: &Spec,
+    model: LinearModel,
+    x0: &[f64],
+    settings: &SolveSettings,
+) -> Result<Problem, SolveError> {
+    let t0 = Instant::now();
+    let mpc_settings = MpcSettings {
+        horizon: settings.horizon,
+        end_s: Some(settings.horizon as f64 * spec.period_s),
+        cost: settings.cost.clone(),
+        policy: InfeasibilityPolicy::Stop,
+        solver: settings.solver.clone(),
+        ..MpcSettings::default()
+    };
+    let mut mpc = Mpc::new(spec, model, mpc_settings)?;
+    let measurement = Measurement::constant(x0.to_vec(), &settings.disturbances, settings.horizon);
+    let open_loop = mpc.open_loop(&measurement, settings.objective)?;
+    Ok(Problem {
+        mpc,
+        open_loop,
+        measurement,
+        compile_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Solves a compiled problem and checks the trajectory with the monitor.
+pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
+    let Problem {
+        mpc,
+        open_loop,
+        measurement,
+        compile_s,
+    } = problem;
+    let model = open_loop.model();
+    let mut stats = ProblemStats {
+        columns: model.num_vars(),
+        binaries: model.num_integer_vars(),
+        rows: model.num_rows(),
+        nonzeros: model.num_nonzeros(),
+        predicate_samples: open_loop.encoded().predicate_samples,
+        build_s: compile_s,
+        ..ProblemStats::default()
+    };
+    let plan = mpc.solve_open_loop(open_loop)?;
+    stats.solve_s = plan.decision.stats.solve_s;
+    stats.solves = plan.decision.stats.solves;
+    let trajectory = plan
+        .decision
+        .is_feasible()
+        .then(|| trajectory(&mpc, &plan.decision, &measurement));
+    let verdicts = match &trajectory {
+        Some(t) => check(mpc.spec(), t)?,
+        None => Vec::new(),
+    };
+    Ok(Solution {
+        status: plan.decision.status,
+        objective: plan.decision.objective,
+        rho: plan.rho,
+        trajectory,
+        verdicts,
+        stats,
+    })
+}
+
+/// [`compile`] then [`solve_problem`].
+pub fn solve(
+    spec: &Spec,
+    model: LinearModel,
+    x0: &[f64],
+    settings: &SolveSettings,
+) -> Result<Solution, SolveError> {
+    solve_problem(compile(spec, model, x0, settings)?)
+}
+
+/// The trajectory of a solved decision: predicted signals `0 ..= T`, inputs `0 .. T-1` with
+/// the last one held at `T` (the monitor needs equal lengths; the MILP leaves `u_T` free, as
+/// a sample beyond the horizon), disturbances at their constant value.
+fn trajectory(mpc: &Mpc, decision: &crate::Decision, measurement: &Measurement) -> Trajectory {
+    let spec = mpc.spec();
+    let len = mpc.settings().horizon + 1;
+    let disturbance_names = mpc.disturbance_names();
+    let mut signals = Vec::new();
+    for signal in &spec.signals {
+        let values = match signal.role {
+            Role::Input => decision
+                .input_names
+                .iter()
+                .position(|n| *n == signal.name)
+                .and_then(|i| decision.planned_inputs.get(i))
+                .map(|u| {
+                    let mut v = u.clone();
+                    let last = v.last().copied().unwrap_or(f64::NAN);
+                    v.resize(len, last);
+                    v
+                }),
+            Role::Disturbance => disturbance_names
+                .iter()
+                .position(|n| *n == signal.name)
+                .and_then(|d| measurement.forecast.get(d))
+                .and_then(|f| f.first())
+                .map(|&w| vec![w; len]),
+            _ => decision.prediction(&signal.name).map(<[f64]>::to_vec),
+        };
+        if let Some(values) = values {
+            signals.push((signal.name.clone(), signal.role, values));
+        }
+    }
+    Trajectory {
+        time_s: (0..len).map(|i| i as f64 * spec.period_s).collect(),
+        signals,
+    }
+}
+
+/// The monitor's verdict on `t` (every requirement at sample 0).
+fn check(spec: &Spec, t: &Trajectory) -> Result<Vec<Verdict>, SolveError> {
+    let ids = t.signals.iter().filter_map(|(name, _, values)| {
+        spec.signals.iter().position(|s| s.name == *name).map(|i| {
+            (
+                SignalId(u32::try_from(i).unwrap_or(u32::MAX)),
+                values.clone(),
+            )
+        })
+    });
+    let trace = Trace::with_len(t.time_s.len(), ids)?;
+    Ok(monitor::evaluate(spec, &trace)?)
+}
