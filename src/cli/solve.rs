@@ -83,7 +83,7 @@ pub struct Args {
 ///
 /// `spec goal = eventually[0 s, 3 s] (px >= 9);` from `px = 0` with `|u| <= 0.5`.
 #[derive(Debug, Error, Diagnostic)]
-#[error("no trajectory of {horizon} samples from the initial state satisfies the spec")]
+#[error("no trajectory of {horizon} steps from the initial state satisfies the spec")]
 #[diagnostic(
     code(stlc::solve::infeasible),
     help(
@@ -171,6 +171,8 @@ fn cost_settings(
             CostArg::Quadratic => CostKind::Exact,
             CostArg::L1 => CostKind::L1,
         },
+        // The exact quadratic is optimal to the same relative tolerance as the MIP gap.
+        exact_tolerance: crate::mpc::Tolerance(args.mip_gap),
         ..CostSettings::default()
     };
     let is_input = |name: &str| {
@@ -263,7 +265,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             "robustness",
         ),
         Some(kind) => (
-            OpenLoopObjective::Cost,
+            OpenLoopObjective::Cost {
+                min_robustness: solve::COST_MIN_ROBUSTNESS,
+            },
             cost_settings(args, &loaded, kind)?,
             match kind {
                 CostArg::Quadratic => "quadratic",
@@ -280,7 +284,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         solver: crate::mpc::SolverSettings {
             time_limit_s: args.time_limit,
             mip_gap: args.mip_gap,
-            ..defaults.solver
+            // The exact quadratic by the controller's branch and bound over Clarabel QPs;
+            // everything linear by HiGHS.
+            backend: if args.cost == Some(CostArg::Quadratic) {
+                crate::mpc::SolverBackend::BranchAndBound
+            } else {
+                defaults.solver.backend
+            },
         },
     };
     let core = |e: solve::SolveError| CliError::input(crate::diag::report(e, &loaded.source));
@@ -311,7 +321,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let solution = solve::solve_problem(problem).map_err(core)?;
     write_summary(out, &solution, horizon).map_err(|e| io(Path::new("<stdout>"), e))?;
     if let Some(dir) = &args.out {
-        write_files(dir, args, &solution, label, horizon)?;
+        write_files(dir, args, spec, &solution, label, horizon)?;
     }
     match solution.status {
         StepStatus::Optimal => {}
@@ -377,6 +387,7 @@ fn write_summary(out: &mut dyn Write, s: &Solution, horizon: usize) -> std::io::
 fn write_files(
     dir: &Path,
     args: &Args,
+    spec: &crate::hir::Spec,
     solution: &Solution,
     label: &str,
     horizon: usize,
@@ -395,6 +406,13 @@ fn write_files(
     if let Some(t) = &solution.trajectory {
         let path = dir.join("trajectory.csv");
         std::fs::write(&path, trajectory_csv(t)).map_err(|e| io(&path, e))?;
+        let caption = format!(
+            "{}: T = {horizon}, rho = {:.3}",
+            args.spec.display(),
+            solution.rho.or(solution.objective).unwrap_or(f64::NAN)
+        );
+        crate::solve::figure::write(&dir.join("trajectory"), spec, t, &caption)
+            .map_err(CliError::usage)?;
     }
     Ok(())
 }

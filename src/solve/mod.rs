@@ -10,6 +10,7 @@
 //! and the trajectory as a table; it writes no files (the CLI does, `src/cli/solve.rs`).
 
 mod error;
+pub mod figure;
 pub mod output;
 
 use std::time::Instant;
@@ -28,6 +29,12 @@ pub use error::SolveError;
 /// are said to disagree: HiGHS' primal feasibility tolerance (1e-7) on rows whose big-M
 /// constants are up to 1e3 relaxes a predicate by up to ~1e-4 signal units.
 pub const RHO_AGREEMENT_TOL: f64 = 1e-3;
+
+/// The robustness a cost objective requires ([`OpenLoopObjective::Cost`]), in the
+/// predicates' units: well above the solvers' feasibility tolerances (HiGHS 1e-7, Clarabel
+/// 1e-8), so that a cost optimum on a region's boundary is inside it for the monitor, and
+/// far below any region's size.
+pub const COST_MIN_ROBUSTNESS: f64 = 1e-5;
 
 /// HiGHS' relative MIP gap for synthesis: stlpy's benchmarks (and the baseline script,
 /// `scripts/bench-stlpy.py`) use 1e-4.

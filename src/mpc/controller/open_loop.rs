@@ -37,14 +37,20 @@ impl Default for BuildOptions {
 }
 
 /// What an open-loop plan optimises.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum OpenLoopObjective {
     /// Maximise the robust encoding's `rho` (a lower bound on the robustness of every
     /// requirement at sample 0), subject to `rho >= 0`: the spec must hold.
     #[default]
     Robustness,
-    /// Minimise the controller's cost ([`crate::MpcSettings::cost`]) subject to the spec.
-    Cost,
+    /// Minimise the controller's cost ([`crate::MpcSettings::cost`]) subject to the spec
+    /// holding with robustness at least `min_robustness` (robust encoding, `rho` bounded
+    /// below): a cost optimum lies on a region's boundary, where solver tolerances would
+    /// leave it a hair outside for the monitor.
+    Cost {
+        /// The smallest robustness required, in the predicates' units.
+        min_robustness: f64,
+    },
 }
 
 /// A built open-loop problem: the whole MILP (dynamics folded into the dense prediction,
@@ -109,7 +115,9 @@ impl Mpc {
         self.record_measurement(m, &z0);
         let encoding = match objective {
             OpenLoopObjective::Robustness => Encoding::Robust(RobustGoal::AtLeast(0.0)),
-            OpenLoopObjective::Cost => Encoding::Boolean,
+            OpenLoopObjective::Cost { min_robustness } => {
+                Encoding::Robust(RobustGoal::AtLeast(min_robustness))
+            }
         };
         let opts = BuildOptions {
             encoding,
@@ -124,7 +132,7 @@ impl Mpc {
                 }
                 None
             }
-            OpenLoopObjective::Cost => Some(add_cost(
+            OpenLoopObjective::Cost { .. } => Some(add_cost(
                 &mut step.model,
                 &self.cost,
                 &step.signals,
@@ -161,6 +169,7 @@ impl Mpc {
         let t1 = Instant::now();
         let highs = self.solve_options();
         let (outcome, rho) = match cost {
+            // Robustness objective: one MILP.
             None => {
                 let sol = milp::solve(&model, &highs)
                     .map_err(|source| MpcError::Solver { step: 0, source })?;
@@ -188,6 +197,7 @@ impl Mpc {
                 };
                 let mut warm = WarmPoints::default();
                 let outcome = solve_plan(&mut model, cost, &settings, &mut warm, 0)?;
+                // `rho` is only bounded below here: its value means nothing.
                 (outcome, None)
             }
         };

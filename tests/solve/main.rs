@@ -1,0 +1,7 @@
+//! Trajectory synthesis (`stlc solve`): the stlpy scenarios end to end, infeasible problems,
+//! binding diagnostics, the CLI's files, and snapshots of generated constraints.
+
+mod cli;
+mod constraints;
+mod scenarios;
+mod support;
