@@ -289,7 +289,7 @@ def main():
         hi = run_highs(spec, sys, x0, T, args.time_limit)
         gu = run_gurobi(spec, sys, x0, T, args.time_limit)
         st = run_stlc(args.stlc, name, x0, T, args.time_limit)
-        ratio = lambda r: (f"{r['solve_s'] / st['solve_s']:.1f}x"
+        ratio = lambda r: (f"{r['solve_s'] / st['solve_s']:.2f}x"
                            if "solve_s" in r and "solve_s" in st and st["solve_s"] > 0
                            and r["status"] in ("Optimal", "optimal") else "-")
         mon = "-" if st.get("monitor") is None else f"{st['rho']:.4f} ({st['monitor']:.4f})"

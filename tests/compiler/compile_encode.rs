@@ -63,8 +63,9 @@ fn warm_water_robust_optimum() {
     // phi2's best is `on` with u = 23.85 (margin 2.65); phi1 can reach 60: min is 2.65.
     let rho = sol.value(enc.rho.unwrap()).unwrap();
     assert!((rho - 2.65).abs() < 1e-6, "rho = {rho}");
-    // Largest M: `0.01 - u - rho` over u in [0, 26.5], rho <= 5.3 (the bound of phi2).
-    assert!((enc.big_m.unwrap().max - 31.79).abs() < 1e-9);
+    // Largest M: `0.01 - u - rho` over u in [0, 26.5], rho <= 2.65 (the bound of phi2: its
+    // `on` band `21.2 <= u <= 26.5` has robustness at most half its width).
+    assert!((enc.big_m.unwrap().max - 29.14).abs() < 1e-9);
 }
 
 #[test]

@@ -157,10 +157,41 @@ impl Encoder<'_> {
             lo = pick(lo, l);
             hi = pick(hi, h);
         }
+        if conj && open && self.robust() {
+            hi = hi.min(self.opposite_bound(items)?);
+        }
         Ok(if open {
             Fold::Open { lo, hi }
         } else {
             Fold::Const(lo)
         })
+    }
+
+    /// An upper bound on the robustness of a conjunction from two of its predicates whose
+    /// expressions have opposite terms, `e1 = a.x + c1` and `e2 = -a.x + c2` (a box's edges
+    /// on one axis, `x >= 7 && x <= 8`): `min(e1, e2) <= (e1 + e2) / 2 = (c1 + c2) / 2`, half
+    /// the box's width. Interval arithmetic over each predicate alone cannot see it; as the
+    /// bound of `rho` it gives the LP relaxation of a robustness maximisation the optimum of a
+    /// box-reaching spec (stlpy's scenarios) instead of the workspace's size.
+    fn opposite_bound(&mut self, items: &[Item]) -> Result<f64, EncodeError> {
+        let mut exprs = Vec::new();
+        for &item in items {
+            if let Shape::Pred(node, k) = self.shape(item)
+                && let PredVal::Expr(e, ..) = self.pred_value(node, k)?
+            {
+                exprs.push(e.clone());
+            }
+        }
+        let mut bound = f64::INFINITY;
+        for (i, a) in exprs.iter().enumerate() {
+            for b in exprs.iter().skip(i + 1) {
+                let mut sum = a.clone();
+                sum.add_scaled(b, 1.0);
+                if sum.is_constant() {
+                    bound = bound.min(sum.constant_term() / 2.0);
+                }
+            }
+        }
+        Ok(bound)
     }
 }
