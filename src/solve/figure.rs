@@ -63,7 +63,9 @@ pub fn regions(spec: &Spec) -> Vec<Region> {
         };
         let mut boxed = [range(*a), range(*b)];
         for (s, t, lower) in bounds {
-            let slot = &mut boxed[usize::from(s == *b)];
+            let Some(slot) = boxed.get_mut(usize::from(s == *b)) else {
+                continue;
+            };
             // Inside: `s >= t` is the lower edge. Outside: `s >= t` leaves the box at its
             // upper edge.
             if lower == inside {
@@ -114,7 +116,10 @@ pub fn write(
                 regions: regions
                     .iter()
                     .map(|r| PlanarRegion {
-                        bounds: (r.bounds[0].0, r.bounds[0].1, r.bounds[1].0, r.bounds[1].1),
+                        bounds: {
+                            let [(x0, x1), (y0, y1)] = r.bounds;
+                            (x0, x1, y0, y1)
+                        },
                         inside: r.inside,
                     })
                     .collect(),

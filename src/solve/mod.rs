@@ -1,5 +1,5 @@
-//! Trajectory synthesis (`stlc solve`): a checked spec + a [`LinearModel`] + an initial state
-//! + a horizon → the inputs `u_0 .. u_{T-1}` and the trajectory `0 ..= T` that satisfy the
+//! Trajectory synthesis (`stlc solve`): a checked spec, a [`LinearModel`], an initial state
+//! and a horizon → the inputs `u_0 .. u_{T-1}` and the trajectory `0 ..= T` that satisfy the
 //! spec, maximising robustness (the default) or minimising the controller's cost, checked
 //! by the monitor ([`Solution`]).
 //!
