@@ -291,6 +291,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             } else {
                 defaults.solver.backend
             },
+            ..defaults.solver
         },
     };
     let core = |e: solve::SolveError| CliError::input(crate::diag::report(e, &loaded.source));

@@ -23,6 +23,16 @@ pub enum ExperimentError {
     #[diagnostic(transparent)]
     Predictor(#[from] KoopmanError),
 
+    /// `--margin auto` with a predictor file that has no validated error quantiles.
+    #[error("`--margin auto` needs the predictor's error quantiles, and this predictor has none")]
+    #[diagnostic(
+        code(stlc::experiment::no_error_quantiles),
+        help(
+            "refit it with `stlc fit` (without `--no-validate`), which stores them, or give `--margin` a number"
+        )
+    )]
+    NoErrorQuantiles,
+
     /// The plant (a preset name or a plant file) could not be loaded.
     #[error("cannot load the plant `{name}`")]
     #[diagnostic(code(stlc::experiment::plant_load))]
@@ -33,6 +43,12 @@ pub enum ExperimentError {
         #[source]
         source: Box<PlantError>,
     },
+
+    /// The initial state (`--x0`, `x0` of a config) lies outside the ranges the plant file
+    /// declares for its states.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    InitialStateRange(Box<PlantError>),
 
     /// The plant simulator failed during the run.
     #[error("the plant failed at step {step}")]
@@ -172,6 +188,8 @@ impl ExperimentError {
                 source.is_io() || matches!(**source, PlantError::UnknownPreset { .. })
             }
             ExperimentError::Series(e) => e.is_io(),
+            // Like `--x0 NaN`: a value the user gave that cannot be used at all.
+            ExperimentError::InitialStateRange(_) => true,
             _ => false,
         }
     }

@@ -8,6 +8,8 @@
 mod closed_loop;
 pub mod config;
 mod error;
+pub mod explain;
+pub mod output;
 pub mod plot;
 pub mod report;
 pub mod setup;

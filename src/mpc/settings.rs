@@ -26,11 +26,47 @@ pub struct MpcSettings {
     /// Growth of the tightening per prediction step: predicates at predicted sample `k + i`
     /// are tightened by `margin + margin_growth * i` (robust MPC's constraint tightening).
     pub margin_growth: f64,
+    /// Tightening by prediction depth, added to `margin + margin_growth * i`: predicates at
+    /// predicted sample `k + i` are tightened by entry `i - 1` (the last entry holds beyond).
+    /// Empty (the default) adds nothing. `--margin auto` fills it with the predictor's
+    /// validated error quantiles ([`crate::koopman::Validation::error_quantiles`]).
+    pub margin_per_depth: Vec<f64>,
     /// Extra bounds on inputs, intersected with their declared ranges. An input without a
     /// declared range needs one here.
     pub input_limits: Vec<InputLimit>,
     /// The solver.
     pub solver: SolverSettings,
+    /// When a step must have an input by: `None` (the default) solves every step to the end
+    /// (optimal, softened or infeasible). With a deadline, a step that runs out returns the
+    /// best incumbent of branch and bound ([`crate::mpc::StepStatus::Incumbent`], with its
+    /// gap), else the previous plan shifted by one sample if the monitor finds that it meets
+    /// the spec on its predicted trajectory ([`crate::mpc::StepStatus::ShiftedPlan`]), else
+    /// the safe input ([`crate::mpc::StepStatus::SafeInput`], see [`MpcSettings::safe_input`]).
+    pub deadline: Option<Deadline>,
+    /// The input applied when nothing better is available by the deadline, one value per
+    /// spec input (declaration order), held over the horizon. `None`: the controller picks,
+    /// at each such step, the constant input among the candidates of every input (its bounds,
+    /// the thresholds of the spec's predicates on it alone, and the midpoints between
+    /// consecutive ones) whose predicted trajectory the monitor scores best: first every
+    /// requirement that reads only inputs satisfied, then every requirement satisfied, then
+    /// the largest robustness.
+    pub safe_input: Option<Vec<f64>>,
+}
+
+/// A per-step deadline of [`MpcSettings::deadline`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Deadline {
+    /// Wall-clock seconds from the start of [`crate::Mpc::plan`] (e.g. `0.05`): branch and
+    /// bound stops at it, and HiGHS (the fallback of branch and bound, or the backend) gets
+    /// what is left as its time limit.
+    Seconds(f64),
+    /// A budget of convex relaxations (branch-and-bound nodes, start and polish solves) over
+    /// all phases of a step (the problem, and the softened problem if infeasible). Machine
+    /// independent, so a test of what a deadline does is deterministic. HiGHS is not called
+    /// under this budget (it has no such limit): backend `highs` with this deadline applies
+    /// a fallback at every step.
+    Relaxations(usize),
 }
 
 impl Default for MpcSettings {
@@ -42,8 +78,11 @@ impl Default for MpcSettings {
             policy: InfeasibilityPolicy::Soften,
             margin: 0.0,
             margin_growth: 0.0,
+            margin_per_depth: Vec::new(),
             input_limits: Vec::new(),
             solver: SolverSettings::default(),
+            deadline: None,
+            safe_input: None,
         }
     }
 }
@@ -140,6 +179,11 @@ pub struct SolverSettings {
     pub mip_gap: f64,
     /// What solves the step problems.
     pub backend: SolverBackend,
+    /// Seed each step's branch and bound with the previous plan's binaries (matched by
+    /// column name: node and absolute sample), i.e. the shifted plan's, as a first incumbent.
+    /// Off by default; its effect is measured in `benches/mpc.rs` (`docs/experiments.md`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub warm_start: bool,
 }
 
 impl Default for SolverSettings {
@@ -148,6 +192,7 @@ impl Default for SolverSettings {
             time_limit_s: 10.0,
             mip_gap: 1e-9,
             backend: SolverBackend::default(),
+            warm_start: false,
         }
     }
 }

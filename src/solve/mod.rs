@@ -67,6 +67,7 @@ impl Default for SolveSettings {
                 time_limit_s: 600.0,
                 mip_gap: DEFAULT_MIP_GAP,
                 backend: SolverBackend::Highs,
+                ..SolverSettings::default()
             },
         }
     }

@@ -7,13 +7,15 @@
 
 use std::time::Instant;
 
+use nalgebra::DVector;
+
 use crate::hir::{Signal, SignalId};
 use crate::milp::{
     self, Encoded, Encoding, LinExpr, MilpModel, Origin, RobustGoal, Sense, SolveStatus,
 };
 use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
 use crate::mpc::error::MpcError;
-use crate::mpc::step::{Cost, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost, solve_plan};
+use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 
 use super::{Mpc, StepModel};
 
@@ -63,6 +65,9 @@ pub struct OpenLoop {
     /// form's squares are not.
     cost: Option<Cost>,
     build_s: f64,
+    /// The lifted initial state and the measurement (the decision reports sample 0 from them).
+    z0: DVector<f64>,
+    measurement: Measurement,
 }
 
 impl OpenLoop {
@@ -145,6 +150,8 @@ impl Mpc {
             objective,
             cost,
             build_s: t0.elapsed().as_secs_f64(),
+            z0,
+            measurement: m.clone(),
         })
     }
 
@@ -157,8 +164,11 @@ impl Mpc {
             step,
             cost,
             build_s,
+            z0,
+            measurement,
             ..
         } = problem;
+        let m = &measurement;
         let StepModel {
             mut model,
             u_cols,
@@ -181,6 +191,7 @@ impl Mpc {
                         cost: sol.objective.unwrap_or(f64::NAN),
                         values,
                         solves: 1,
+                        gap: None,
                     }),
                     (SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded, _) => {
                         PlanOutcome::Infeasible { solves: 1 }
@@ -190,11 +201,7 @@ impl Mpc {
                 (outcome, rho)
             }
             Some(cost) => {
-                let settings = PlanSettings {
-                    highs: &highs,
-                    tolerance: self.settings.cost.exact_tolerance.0,
-                    backend: self.settings.solver.backend,
-                };
+                let settings = self.plan_settings(&highs);
                 let mut warm = WarmPoints::default();
                 let outcome = solve_plan(&mut model, cost, &settings, &mut warm, 0)?;
                 // `rho` is only bounded below here: its value means nothing.
@@ -211,17 +218,28 @@ impl Mpc {
         let decision = match outcome {
             PlanOutcome::Solved(plan) => self.decision(
                 0,
+                (&z0, m),
                 StepStatus::Optimal,
                 Some((&plan, &u_cols, &signals)),
                 None,
                 stats(plan.solves),
             ),
-            PlanOutcome::Infeasible { solves } => {
-                self.decision(0, StepStatus::Infeasible, None, None, stats(solves))
-            }
-            PlanOutcome::Limit { solves } => {
-                self.decision(0, StepStatus::SolverLimit, None, None, stats(solves))
-            }
+            PlanOutcome::Infeasible { solves } => self.decision(
+                0,
+                (&z0, m),
+                StepStatus::Infeasible,
+                None,
+                None,
+                stats(solves),
+            ),
+            PlanOutcome::Limit { solves } => self.decision(
+                0,
+                (&z0, m),
+                StepStatus::SolverLimit,
+                None,
+                None,
+                stats(solves),
+            ),
         };
         let rho = rho.filter(|_| decision.is_feasible());
         Ok(OpenLoopPlan { decision, rho })
