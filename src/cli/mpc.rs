@@ -19,6 +19,7 @@ use crate::experiment::{
 };
 use crate::plant::Plant;
 use crate::span::Source;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use miette::GraphicalTheme;
 
 /// Arguments of `stlc mpc`.
@@ -261,6 +262,47 @@ fn io(path: &Path, source: std::io::Error) -> CliError {
     })
 }
 
+/// A progress bar over a run's samples on stderr. indicatif draws nothing when stderr is not a
+/// terminal (a pipe, CI, the tests), and the bar appears only after a second, so the paper's
+/// 20-step loop stays quiet while a long run (a day at one second) shows how far it is.
+struct Progress {
+    bar: ProgressBar,
+    shown: bool,
+}
+
+/// How long a run goes before its progress bar appears.
+const PROGRESS_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
+
+impl Progress {
+    fn new(exp: &Experiment, label: &str) -> Self {
+        let samples = u64::from(exp.end_sample()) + 1;
+        let bar = ProgressBar::with_draw_target(Some(samples), ProgressDrawTarget::hidden());
+        if let Ok(style) =
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} samples, {eta} left")
+        {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(label.to_owned());
+        Progress { bar, shown: false }
+    }
+}
+
+impl experiment::Observer for Progress {
+    fn observe(&mut self, _record: &experiment::StepRecord) {
+        if !self.shown && self.bar.elapsed() >= PROGRESS_AFTER {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.inc(1);
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
 /// One controller's run: its experiment, outcome and summary.
 struct Run {
     exp: Experiment,
@@ -286,7 +328,9 @@ fn run_one(
         .x0
         .resolve_for(plant)
         .map_err(|e| experiment_error(e, None))?;
-    let outcome = exp.run(&x0).map_err(|e| experiment_error(e, None))?;
+    let outcome = exp
+        .run_observed(&x0, &mut Progress::new(&exp, spec_label))
+        .map_err(|e| experiment_error(e, None))?;
     let summary =
         summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;
     Ok(Run {

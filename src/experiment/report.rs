@@ -65,6 +65,8 @@ pub struct Summary {
     pub spec: String,
     /// The predictor used (`koopman (fitted in-process, K = 10000, seed 0)`, a file, ...).
     pub predictor: String,
+    /// The spec's parameters with the values the run used, `--param` overrides marked.
+    pub params: Vec<ParamReport>,
     /// The settings of the run.
     pub settings: ExperimentConfig,
     /// Why the loop ended.
@@ -89,6 +91,19 @@ pub struct Summary {
     pub fallback_steps: Vec<FallbackStep>,
     /// Timing of the run.
     pub timing: Timing,
+}
+
+/// One `param` of the spec, as the run used it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ParamReport {
+    /// The parameter's name.
+    pub name: String,
+    /// Its value, in `unit`.
+    pub value: f64,
+    /// The unit of the value (`s` for times), if any.
+    pub unit: Option<String>,
+    /// Whether the value came from `--param` rather than the spec's declaration.
+    pub overridden: bool,
 }
 
 impl Summary {

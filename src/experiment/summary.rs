@@ -85,7 +85,19 @@ pub fn summarize(
             .filter_map(|s| s.y_min_between)
             .reduce(f64::min)
     });
+    let params = exp
+        .spec()
+        .params
+        .iter()
+        .map(|p| super::report::ParamReport {
+            name: p.name.clone(),
+            value: p.value,
+            unit: p.unit.clone(),
+            overridden: p.overridden,
+        })
+        .collect();
     Ok(Summary {
+        params,
         spec: spec_label.to_owned(),
         predictor: predictor_label.to_owned(),
         settings: exp.config().clone(),

@@ -43,6 +43,18 @@ pub use open_loop::{OpenLoop, OpenLoopObjective, OpenLoopPlan};
 /// Relative tolerance for "a whole number of periods" (`end / h`, model period vs spec's).
 const PERIOD_MULTIPLE_TOL: f64 = 1e-9;
 
+/// Longest prediction horizon, in samples. The dense predictor holds one row per predicted
+/// signal and sample with one coefficient per input and sample (`Np^2` per signal and
+/// input: 32 MB at 2000), and every step's MILP grows with `Np`; a horizon of 10^6 would
+/// exhaust memory before the first step instead of failing with a message.
+pub const MAX_HORIZON: usize = 2000;
+
+/// Most samples of a run with an end (`end_s / period`): a controller's history grows by a
+/// value per signal and sample, and a step takes about a millisecond, so 10^6 samples is
+/// over ten days at a one-second period and about a quarter of an hour of planning. A
+/// longer run is open-ended (no `end_s`).
+pub const MAX_END_SAMPLES: u32 = 1_000_000;
+
 /// An applied input within this distance (input unit) of a non-strict threshold of an
 /// input-only predicate is moved onto the threshold. HiGHS returns values up to its primal
 /// feasibility tolerance (1e-7) outside a row; `u = 21.2 - 1e-13` would make `u >= 21.2` false
@@ -162,6 +174,16 @@ fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
     if s.horizon == 0 {
         return bad("mpc.horizon", "must be at least 1");
     }
+    if s.horizon > MAX_HORIZON {
+        return Err(MpcError::TooLarge {
+            key: "mpc.horizon",
+            given: s.horizon as u64,
+            max: MAX_HORIZON as u64,
+            what: "samples",
+            constant: "MAX_HORIZON",
+            hint: "a horizon covers what the controller must foresee, not the whole run",
+        });
+    }
     if s.end_s.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
         return bad("mpc.end_s", "must be a positive number of seconds");
     }
@@ -250,6 +272,17 @@ impl Mpc {
                     return Err(MpcError::EndNotMultiple {
                         end_s,
                         period_s: period,
+                    });
+                }
+                if ratio > f64::from(MAX_END_SAMPLES) {
+                    return Err(MpcError::TooLarge {
+                        key: "mpc.end_s",
+                        given: ratio.min(u64::MAX as f64) as u64,
+                        max: u64::from(MAX_END_SAMPLES),
+                        what: "samples",
+                        constant: "MAX_END_SAMPLES",
+                        hint: "shorten the run, lengthen the period, or run open-ended \
+                               (no end, specs without `end`)",
                     });
                 }
                 Some(ratio.round() as u32)

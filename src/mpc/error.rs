@@ -115,6 +115,27 @@ pub enum MpcError {
         period_s: f64,
     },
 
+    /// A setting beyond what a controller can be built for in bounded memory and time.
+    #[error("`{key}` gives {given} {what}, more than the {max} a controller may have")]
+    #[diagnostic(
+        code(stlc::mpc::too_large),
+        help("the limit is `stlc::mpc::{constant}`; {hint}")
+    )]
+    TooLarge {
+        /// The setting (dotted, as in an experiment config).
+        key: &'static str,
+        /// The value given, in the unit of `what`.
+        given: u64,
+        /// The limit.
+        max: u64,
+        /// What is counted (`samples`).
+        what: &'static str,
+        /// The name of the limit's constant.
+        constant: &'static str,
+        /// How to stay within it.
+        hint: &'static str,
+    },
+
     /// A requirement mentions `end` but the controller is open-ended.
     #[error("requirement `{requirement}` mentions `end`, but the controller has no end time")]
     #[diagnostic(

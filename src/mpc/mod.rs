@@ -21,7 +21,9 @@ pub mod predict;
 pub mod settings;
 mod step;
 
-pub use controller::{Mpc, OpenLoop, OpenLoopObjective, OpenLoopPlan};
+pub use controller::{
+    MAX_END_SAMPLES, MAX_HORIZON, Mpc, OpenLoop, OpenLoopObjective, OpenLoopPlan,
+};
 pub use decision::{
     Decision, Infeasibility, InfeasibleStep, Measurement, PredictedSignal, SolveStats, StepStatus,
 };

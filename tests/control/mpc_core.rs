@@ -228,3 +228,39 @@ fn open_ended_controller_enforces_the_window_at_every_sample() {
         assert!(plant.output_of(&x) >= 20.0 - 0.05, "step {k}");
     }
 }
+
+/// A horizon or a run too long to build in bounded memory is refused with the limit's name
+/// (`stlc::mpc::too_large`), before anything is allocated for it.
+#[test]
+fn a_horizon_or_an_end_beyond_the_limits_is_refused() {
+    let plant = Plant::preset("reconstructed").unwrap();
+    let predictor = setup::fit_linearized(&plant, &ExperimentConfig::default(), 60.0).unwrap();
+    let spec = warm_water();
+    for (settings, key) in [
+        (
+            MpcSettings {
+                horizon: stlc::mpc::MAX_HORIZON + 1,
+                ..paper_settings()
+            },
+            "mpc.horizon",
+        ),
+        (
+            MpcSettings {
+                end_s: Some(6e8),
+                ..paper_settings()
+            },
+            "mpc.end_s",
+        ),
+    ] {
+        match Mpc::new(&spec, predictor.clone(), settings) {
+            Err(MpcError::TooLarge { key: k, .. }) => assert_eq!(k, key),
+            other => panic!("{key}: {other:?}"),
+        }
+    }
+    // At the limit itself a run is built.
+    let at_limit = MpcSettings {
+        end_s: Some(60.0 * f64::from(stlc::mpc::MAX_END_SAMPLES)),
+        ..paper_settings()
+    };
+    assert!(Mpc::new(&spec, predictor, at_limit).is_ok());
+}

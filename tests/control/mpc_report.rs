@@ -80,6 +80,12 @@ fn trace_csv_summary_and_figures() {
     let summary = Summary {
         spec: "specs/warm_water.stl".into(),
         predictor: "test".into(),
+        params: vec![report::ParamReport {
+            name: "t_start".into(),
+            value: 300.0,
+            unit: Some("s".into()),
+            overridden: true,
+        }],
         settings: ExperimentConfig::default(),
         termination: TerminationReport::HorizonReached,
         plant_verdicts: vec![report::SpecVerdict {
@@ -100,6 +106,8 @@ fn trace_csv_summary_and_figures() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["plant_verdicts"][0]["robustness"], "inf");
     assert_eq!(json["settings"]["mpc"]["horizon"], 10);
+    assert_eq!(json["params"][0]["name"], "t_start");
+    assert_eq!(json["params"][0]["overridden"], true);
     let human = report::render_summary(&summary, "K-MPC");
     assert!(human.contains("phi1   satisfied"), "{human}");
     // No constrained window: the whole-run minimum is all there is, labelled as such.

@@ -84,3 +84,30 @@ fn a_reused_directory_keeps_no_stale_output() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `summary.json` records the spec's params as the run used them, `--param` overrides marked,
+/// so that a result can be traced to its settings.
+#[test]
+fn the_summary_records_param_overrides() {
+    let dir = scratch("params");
+    let d = dir.to_str().unwrap();
+    let o = stlc(&[
+        "mpc",
+        "specs/warm_water.stl",
+        "--param",
+        "t_start=480",
+        "--no-plots",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let params = json["params"].as_array().unwrap();
+    assert_eq!(params.len(), 1, "{params:?}");
+    assert_eq!(params[0]["name"], "t_start");
+    assert_eq!(params[0]["value"], 480.0);
+    assert_eq!(params[0]["unit"], "s");
+    assert_eq!(params[0]["overridden"], true);
+    let _ = std::fs::remove_dir_all(&dir);
+}
