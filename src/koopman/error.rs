@@ -297,6 +297,25 @@ pub enum KoopmanError {
         /// The last input tried.
         u: f64,
     },
+
+    /// The operating point exists, but needs an input (or reaches a state) outside the
+    /// plant's declared ranges: a linearization there describes nothing the plant can do.
+    #[error("the operating point ({choice}) is outside the plant's ranges")]
+    #[diagnostic(
+        code(stlc::koopman::operating_point_range),
+        help(
+            "choose a steady output the plant can hold (`--y-nominal`), or a nominal input \
+             within its range (`--u-nominal`)"
+        )
+    )]
+    OperatingPointRange {
+        /// How the point was chosen.
+        choice: String,
+        /// The range it leaves.
+        #[source]
+        #[diagnostic_source]
+        source: crate::plant::PlantError,
+    },
 }
 
 impl KoopmanError {

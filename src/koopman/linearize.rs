@@ -38,6 +38,24 @@ pub fn operating_point(
     w: f64,
     u_guess: f64,
 ) -> Result<OperatingPoint, KoopmanError> {
+    let point = search_operating_point(plant, nominal, w, u_guess)?;
+    plant
+        .check_signal_ranges(&[point.u], &[point.w])
+        .and_then(|()| plant.check_state(&point.x))
+        .map_err(|source| KoopmanError::OperatingPointRange {
+            choice: point.choice.clone(),
+            source,
+        })?;
+    Ok(point)
+}
+
+/// [`operating_point`] before the check of the plant's ranges.
+fn search_operating_point(
+    plant: &Plant,
+    nominal: Nominal,
+    w: f64,
+    u_guess: f64,
+) -> Result<OperatingPoint, KoopmanError> {
     let n = plant.dim();
     let mut guess = vec![w; n];
     match nominal {

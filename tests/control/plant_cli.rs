@@ -221,3 +221,27 @@ fn fit_from_a_data_file_with_its_own_dictionary() {
     assert_eq!(p.fit.data_file.as_deref(), path.to_str());
     assert_eq!(p.fit.samples, 60);
 }
+
+/// A linearization at a point the plant cannot reach within its declared ranges (y = 100 degC
+/// needs 59 kW of a 26.5 kW heat pump) is refused, naming the input and its range; the
+/// reachable default point is accepted. Negative powers are refused as flags.
+#[test]
+fn physically_impossible_operating_points_and_inputs_are_refused() {
+    let out = tmp("lin.json");
+    let out = out.to_str().unwrap();
+    let (r, _) = stlc(&["fit", "--linearize", "--y-nominal", "100", "--out", out]);
+    assert_eq!(code(&r), "stlc::koopman::operating_point_range");
+    let e = r.err().unwrap();
+    let cause: String = e.report.chain().map(|c| format!("{c}\n")).collect();
+    assert!(cause.contains("input `u` = 59.4"), "{cause}");
+    assert!(cause.contains("[0, 26.5] kW"), "{cause}");
+    assert_eq!(e.exit_code, 1);
+    let (r, text) = stlc(&["fit", "--linearize", "--out", out]);
+    assert!(r.is_ok(), "{text}");
+
+    let (r, _) = stlc(&["simulate", "--u", "-50", "--duration", "120 s"]);
+    assert_eq!(code(&r), "stlc::plant::out_of_range");
+    assert_eq!(r.err().unwrap().exit_code, 2);
+    let (r, _) = stlc(&["simulate", "--x0", "1e6", "--duration", "120 s"]);
+    assert_eq!(code(&r), "stlc::plant::out_of_range");
+}
