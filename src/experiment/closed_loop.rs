@@ -90,6 +90,17 @@ impl Experiment {
                 plant: plant_states.join(", "),
             });
         }
+        // Same names in another unit (a predictor in K against a plant in degC) would be
+        // fed the plant's numbers as its own: 40 degC read as 40 K.
+        for (q, v) in model.measured_states().iter().zip(plant.states()) {
+            if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
+                return Err(ExperimentError::StateUnitMismatch {
+                    state: v.name.clone(),
+                    predictor: q.unit.clone(),
+                    plant: v.unit.clone(),
+                });
+            }
+        }
         let mpc = Mpc::new(spec, model, config.mpc_settings(spec))?;
         let end = mpc.end_sample().unwrap_or(0);
         Ok(Experiment {

@@ -145,6 +145,24 @@ pub enum ExperimentError {
         plant: String,
     },
 
+    /// A state the predictor and the plant both have, in different units.
+    #[error("state `{state}` is in {predictor} in the predictor but in {plant} in the plant")]
+    #[diagnostic(
+        code(stlc::experiment::state_unit_mismatch),
+        help(
+            "the controller reads the plant's numbers as the predictor's: fit the predictor on \
+             this plant (`stlc fit --plant NAME`), or convert the model to the plant's units"
+        )
+    )]
+    StateUnitMismatch {
+        /// The state.
+        state: String,
+        /// Its unit in the predictor.
+        predictor: String,
+        /// Its unit in the plant.
+        plant: String,
+    },
+
     /// The monitor rejected the closed-loop trace.
     #[error("cannot verify the closed loop")]
     #[diagnostic(code(stlc::experiment::verify))]

@@ -245,3 +245,35 @@ fn physically_impossible_operating_points_and_inputs_are_refused() {
     let (r, _) = stlc(&["simulate", "--x0", "1e6", "--duration", "120 s"]);
     assert_eq!(code(&r), "stlc::plant::out_of_range");
 }
+
+/// A predictor whose states carry the plant's names in another unit (K against degC) is
+/// refused before the loop: the controller would read 40 degC as 40 K.
+#[test]
+fn a_predictor_in_other_units_than_the_plant_is_refused() {
+    let file = tmp("lin_units.json");
+    let path = file.to_str().unwrap();
+    let (r, _) = stlc(&["fit", "--linearize", "--out", path]);
+    assert!(r.is_ok());
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    json["state_units"] = serde_json::json!(["K", "K", "K", "K", "K", "K"]);
+    std::fs::write(&file, json.to_string()).unwrap();
+    let out = tmp("units_out");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
+    let (r, _) = stlc(&[
+        "mpc",
+        spec,
+        "--predictor",
+        path,
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::experiment::state_unit_mismatch");
+    let message = r.err().unwrap().report.to_string();
+    assert_eq!(
+        message,
+        "state `x1` is in K in the predictor but in degC in the plant"
+    );
+    assert!(!out.exists());
+}
