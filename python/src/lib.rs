@@ -24,9 +24,10 @@ use stlc::milp::{self, CompileOptions, EncodeOptions, Encoding, MatrixForm, Robu
 use stlc::model::{Matrices, ModelSignals, Quantity};
 use stlc::monitor::{self, MonitorOptions, Trace};
 use stlc::mpc::{
-    CostKind, CostSettings, InfeasibilityPolicy, InputCost, InputLimit, OutputCost, SolverBackend,
-    StepStatus, Tolerance,
+    CostKind, CostSettings, InfeasibilityPolicy, InputCost, InputLimit, OpenLoopObjective,
+    OutputCost, SolverBackend, StepStatus, Tolerance,
 };
+use stlc::solve::{self, SolveSettings};
 use stlc::span::Source;
 use stlc::{CheckOptions, Measurement, MpcSettings};
 
@@ -1073,6 +1074,17 @@ struct Decision {
     objective: Option<f64>,
     #[pyo3(get)]
     input_names: Vec<String>,
+    /// Relative gap of an `incumbent` plan at the deadline (None for other statuses).
+    #[pyo3(get)]
+    gap: Option<f64>,
+    /// The smallest robustness over the requirements of the predicted trajectory, as the
+    /// monitor scores it (None without a plan).
+    #[pyo3(get)]
+    predicted_robustness: Option<f64>,
+    /// With `Mpc(monitor=True)`: the plant-side verdicts decided by the sample completed
+    /// since the last decision (`Decided`, every requirement in source order).
+    #[pyo3(get)]
+    verdicts: Vec<Decided>,
     /// Wall time of the library's `Mpc::plan` call, seconds (the Python overhead of
     /// `Mpc.plan` is its wall time minus this; scripts/python-perf.py).
     #[pyo3(get)]
@@ -1138,22 +1150,73 @@ impl Decision {
     }
 }
 
-impl From<stlc::Decision> for Decision {
-    fn from(decision: stlc::Decision) -> Self {
+impl Decision {
+    /// The Python decision of `decision`; `requirements` names the hosted monitor's
+    /// requirements (`Mpc::monitored_requirements`).
+    fn new(decision: stlc::Decision, requirements: &[String]) -> Self {
         let violation = match decision.status {
             StepStatus::Softened { violation } => Some(violation),
+            _ => None,
+        };
+        let gap = match decision.status {
+            StepStatus::Incumbent { gap } => Some(gap),
             _ => None,
         };
         Decision {
             sample: decision.sample,
             status: decision.status.label(),
             violation,
+            gap,
             objective: decision.objective,
+            predicted_robustness: decision.predicted_robustness,
             input_names: decision.input_names.clone(),
+            verdicts: decided(&decision.verdicts, requirements),
             plan_s: 0.0,
             decision,
         }
     }
+}
+
+/// A verdict of the hosted monitor: one requirement at one sample.
+#[pyclass(module = "stlc", frozen, get_all)]
+#[derive(Clone)]
+struct Decided {
+    /// The requirement's name.
+    requirement: String,
+    /// Its position in `Mpc.monitored_requirements` (source order).
+    index: usize,
+    /// The sample the verdict is about (0 for the first).
+    sample: u64,
+    /// Boolean satisfaction at that sample.
+    satisfied: bool,
+    /// Robustness at that sample.
+    robustness: f64,
+}
+
+#[pymethods]
+impl Decided {
+    fn __repr__(&self) -> String {
+        format!(
+            "Decided(requirement={:?}, sample={}, satisfied={}, robustness={})",
+            self.requirement,
+            self.sample,
+            if self.satisfied { "True" } else { "False" },
+            self.robustness
+        )
+    }
+}
+
+fn decided(verdicts: &[monitor::Decided], requirements: &[String]) -> Vec<Decided> {
+    verdicts
+        .iter()
+        .map(|d| Decided {
+            requirement: requirements.get(d.requirement).cloned().unwrap_or_default(),
+            index: d.requirement,
+            sample: d.sample,
+            satisfied: d.satisfied,
+            robustness: d.robustness,
+        })
+        .collect()
 }
 
 /// The `cost` argument of `Mpc`.
@@ -1228,10 +1291,11 @@ impl Mpc {
     /// once. `cost`: `{"outputs": {name: (weight, reference)}, "inputs": {name: weight},
     /// "kind": "exact" | "l1", "tolerance": float}`; `input_limits`: `{name: (lo, hi)}`;
     /// `end`: the run's end in seconds (None: open-ended); `policy`: "soften" or "stop";
-    /// `backend`: "branch-and-bound" or "highs".
+    /// `backend`: "branch-and-bound" or "highs"; `monitor`: host a streaming monitor of
+    /// the measured signals (`Decision.verdicts`, `finish_monitor`).
     #[new]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (spec, model, *, horizon=10, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound"))]
+    #[pyo3(signature = (spec, model, *, horizon=10, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound", monitor=false))]
     fn new(
         py: Python<'_>,
         spec: &Spec,
@@ -1246,6 +1310,7 @@ impl Mpc {
         time_limit: Option<f64>,
         mip_gap: Option<f64>,
         backend: &str,
+        monitor: bool,
     ) -> PyResult<Self> {
         let cost = cost
             .map(CostArg::from_dict)
@@ -1305,6 +1370,7 @@ impl Mpc {
                 .map(|(input, lo, hi)| InputLimit { input, lo, hi })
                 .collect(),
             solver,
+            monitor,
             ..defaults
         };
         let prediction: stlc::PredictionModel = if let Ok(p) = model.downcast::<Predictor>() {
@@ -1366,11 +1432,26 @@ impl Mpc {
             let decision = mpc.plan(k, &measurement);
             (decision, started.elapsed().as_secs_f64())
         });
-        let mut decision: Decision = decision
-            .map_err(|e| to_py::<MpcError, _>(py, e, None))?
-            .into();
+        let decision = decision.map_err(|e| to_py::<MpcError, _>(py, e, None))?;
+        let mut decision = Decision::new(decision, self.mpc.monitored_requirements());
         decision.plan_s = elapsed;
         Ok(decision)
+    }
+
+    /// Ends the hosted monitor's trace (`monitor=True`): pushes the last complete sample and
+    /// returns every verdict not decided yet (empty without the monitor).
+    fn finish_monitor(&mut self, py: Python<'_>) -> PyResult<Vec<Decided>> {
+        let verdicts = self
+            .mpc
+            .finish_monitor()
+            .map_err(|e| to_py::<MpcError, _>(py, e, None))?;
+        Ok(decided(&verdicts, self.mpc.monitored_requirements()))
+    }
+
+    /// The requirements of the hosted monitor, in source order (empty without it).
+    #[getter]
+    fn monitored_requirements(&self) -> Vec<String> {
+        self.mpc.monitored_requirements().to_vec()
     }
 
     /// Forgets the history (a new run from sample 0).
@@ -1403,6 +1484,230 @@ impl Mpc {
     }
 }
 
+/// The result of `stlc.solve`: status, robustness, trajectory and the monitor's verdicts.
+#[pyclass(module = "stlc", frozen)]
+struct Solution {
+    /// `"optimal"`, `"infeasible"` or `"solver_limit"` (with `strict=False`).
+    #[pyo3(get)]
+    status: &'static str,
+    /// The MILP's `rho` (robustness objective).
+    #[pyo3(get)]
+    rho: Option<f64>,
+    /// The objective value (robustness objective: `rho`; cost objective: the cost).
+    #[pyo3(get)]
+    objective: Option<f64>,
+    /// True when there is a trajectory and the monitor confirms every requirement.
+    #[pyo3(get)]
+    verified: bool,
+    solution: solve::Solution,
+}
+
+#[pymethods]
+impl Solution {
+    /// The trajectory: signal name → values at samples `0 ..= horizon` (inputs: the last
+    /// one held at `horizon`), None without a solution.
+    #[getter]
+    fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(t) = &self.solution.trajectory else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        for (name, _, values) in &t.signals {
+            d.set_item(name, values.clone().into_pyarray(py))?;
+        }
+        Ok(Some(d))
+    }
+
+    /// The time of each sample, seconds (None without a solution).
+    #[getter]
+    fn time<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.solution
+            .trajectory
+            .as_ref()
+            .map(|t| t.time_s.clone().into_pyarray(py))
+    }
+
+    /// The monitor's verdict on the trajectory at sample 0: requirement name →
+    /// `(satisfied, robustness)`, in source order (empty without a solution).
+    #[getter]
+    fn verdicts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for v in &self.solution.verdicts {
+            d.set_item(&v.name, (v.satisfied, v.robustness))?;
+        }
+        Ok(d)
+    }
+
+    /// Problem sizes and times: `columns`, `binaries`, `rows`, `nonzeros`,
+    /// `predicate_samples`, `build_s`, `solve_s`, `solves`.
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.solution.stats;
+        let d = PyDict::new(py);
+        d.set_item("columns", s.columns)?;
+        d.set_item("binaries", s.binaries)?;
+        d.set_item("rows", s.rows)?;
+        d.set_item("nonzeros", s.nonzeros)?;
+        d.set_item("predicate_samples", s.predicate_samples)?;
+        d.set_item("build_s", s.build_s)?;
+        d.set_item("solve_s", s.solve_s)?;
+        d.set_item("solves", s.solves)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Solution(status={:?}, rho={:?}, objective={:?}, verified={})",
+            self.status,
+            self.rho,
+            self.objective,
+            if self.verified { "True" } else { "False" }
+        )
+    }
+}
+
+/// A cost weight given from Python: `w`, or `(w, reference)`.
+#[derive(FromPyObject)]
+enum WeightArg {
+    Pair(f64, f64),
+    Weight(f64),
+}
+
+fn cost_kind_of(cost: &str) -> PyResult<CostKind> {
+    match cost {
+        "quadratic" => Ok(CostKind::Exact),
+        "l1" => Ok(CostKind::L1),
+        other => Err(PyValueError::new_err(format!(
+            "unknown cost `{other}`; use \"quadratic\" or \"l1\""
+        ))),
+    }
+}
+
+/// Trajectory synthesis (`stlc solve`): the inputs and trajectory of `horizon` samples
+/// from `x0` that satisfy `spec` under `model`, maximising robustness or minimising a cost.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (spec, model, x0, *, horizon=None, objective="robustness", cost=None, weights=None, disturbances=None, time_limit=None, mip_gap=None, strict=true))]
+fn _solve(
+    py: Python<'_>,
+    spec: &Spec,
+    model: &LinearModel,
+    x0: &Bound<'_, PyAny>,
+    horizon: Option<usize>,
+    objective: &str,
+    cost: Option<&str>,
+    weights: Option<BTreeMap<String, WeightArg>>,
+    disturbances: Option<&Bound<'_, PyAny>>,
+    time_limit: Option<f64>,
+    mip_gap: Option<f64>,
+    strict: bool,
+) -> PyResult<Solution> {
+    let x0: Vec<f64> = vector("x0", x0)?.iter().copied().collect();
+    let horizon = horizon.unwrap_or_else(|| solve::spec_horizon(&spec.spec));
+    if horizon == 0 {
+        return Err(to_py::<MpcError, _>(py, stlc::cli::solve::NoHorizon, None));
+    }
+    let defaults = SolveSettings::default();
+    let mip_gap = mip_gap.unwrap_or(defaults.solver.mip_gap);
+    let weights: Vec<solve::Weight> = weights
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(signal, w)| match w {
+            WeightArg::Pair(weight, reference) => solve::Weight {
+                signal,
+                weight,
+                reference: Some(reference),
+            },
+            WeightArg::Weight(weight) => solve::Weight {
+                signal,
+                weight,
+                reference: None,
+            },
+        })
+        .collect();
+    let (objective, cost_kind) = match objective {
+        "robustness" => {
+            if cost.is_some() || !weights.is_empty() {
+                return Err(PyValueError::new_err(
+                    "`cost` and `weights` need objective=\"cost\"",
+                ));
+            }
+            (OpenLoopObjective::Robustness, None)
+        }
+        "cost" => (
+            OpenLoopObjective::Cost {
+                min_robustness: solve::COST_MIN_ROBUSTNESS,
+            },
+            Some(cost_kind_of(cost.unwrap_or("quadratic"))?),
+        ),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown objective `{other}`; use \"robustness\" or \"cost\""
+            )));
+        }
+    };
+    let cost = match cost_kind {
+        // The exact quadratic is optimal to the same relative tolerance as the MIP gap.
+        Some(kind) => solve::weighted_cost(&spec.spec, kind, Tolerance(mip_gap), &weights),
+        None => CostSettings::default(),
+    };
+    let disturbances = match disturbances {
+        Some(w) => vector("disturbances", w)?.iter().copied().collect(),
+        None => vec![0.0; model.model.signals().disturbances.len()],
+    };
+    let time_limit_s = time_limit.unwrap_or(defaults.solver.time_limit_s);
+    let settings = SolveSettings {
+        horizon,
+        objective,
+        cost,
+        disturbances,
+        solver: stlc::mpc::SolverSettings {
+            time_limit_s,
+            mip_gap,
+            backend: solve::backend_for(cost_kind),
+            ..defaults.solver
+        },
+    };
+    let checked = &spec.spec;
+    let linear = model.model.clone();
+    let solution = py
+        .allow_threads(|| solve::solve(checked, linear, &x0, &settings))
+        .map_err(|e| to_py::<MpcError, _>(py, e, Some(&spec.source)))?;
+    if strict {
+        match solution.status {
+            StepStatus::Optimal => {}
+            StepStatus::Infeasible => {
+                let err = stlc::cli::solve::Infeasible {
+                    horizon,
+                    requirements: checked.requirements.iter().map(|r| r.span).collect(),
+                };
+                return Err(to_py::<MpcError, _>(py, err, Some(&spec.source)));
+            }
+            _ => {
+                let err = stlc::cli::solve::SolverLimit {
+                    limit_s: time_limit_s,
+                };
+                return Err(to_py::<MpcError, _>(py, err, None));
+            }
+        }
+        if let Some(v) = solution.disagreement() {
+            let err = stlc::cli::solve::MonitorDisagrees {
+                requirement: v.name.clone(),
+                robustness: v.robustness,
+                rho: solution.rho.unwrap_or(f64::NEG_INFINITY),
+            };
+            return Err(to_py::<MpcError, _>(py, err, None));
+        }
+    }
+    Ok(Solution {
+        status: solution.status.label(),
+        rho: solution.rho,
+        objective: solution.objective,
+        verified: solution.verified(),
+        solution,
+    })
+}
+
 #[pymodule]
 fn _stlc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -1421,6 +1726,9 @@ fn _stlc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Predictor>()?;
     m.add_class::<Decision>()?;
     m.add_class::<Mpc>()?;
+    m.add_class::<Decided>()?;
+    m.add_class::<Solution>()?;
+    m.add_function(wrap_pyfunction!(_solve, m)?)?;
     m.add_function(wrap_pyfunction!(_check, m)?)?;
     m.add_function(wrap_pyfunction!(_fit, m)?)?;
     Ok(())

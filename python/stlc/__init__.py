@@ -7,7 +7,9 @@ A thin Python layer over the Rust library `stlc` (see docs/python.md):
 - ``spec.monitor(trace)`` evaluates every requirement over a trace (a dict of numpy arrays or
   a pandas DataFrame) and returns a ``Verdict`` per requirement.
 - ``spec.compile(horizon)`` builds the MILP: ``.to_lp()``, ``.to_mps()``, ``.to_scipy()``.
-- ``stlc.LinearModel``, ``stlc.Predictor``, ``stlc.fit`` (EDMD), ``stlc.Mpc`` (``.plan``).
+- ``stlc.LinearModel``, ``stlc.Predictor``, ``stlc.fit`` (EDMD), ``stlc.Mpc`` (``.plan``;
+  ``monitor=True`` hosts a streaming monitor: ``Decision.verdicts``, ``Mpc.finish_monitor()``).
+- ``stlc.solve(spec, model, x0)`` synthesises a trajectory (``stlc solve``): a ``Solution``.
 
 Every error is a ``stlc.StlcError`` (a ``ValueError``) whose ``code`` is the library's stable
 ``stlc::`` code and whose message is the rendered report.
@@ -21,6 +23,7 @@ from typing import List, Mapping, Optional, Union
 from . import _stlc
 from ._stlc import (
     CompileError,
+    Decided,
     Decision,
     Diagnostic,
     FitError,
@@ -31,15 +34,18 @@ from ._stlc import (
     Mpc,
     MpcError,
     Predictor,
+    Solution,
     Spec,
     SpecError,
     StlcError,
     Verdict,
 )
 from ._stlc import _fit as fit
+from ._stlc import _solve as solve
 
 __all__ = [
     "CompileError",
+    "Decided",
     "Decision",
     "Diagnostic",
     "FitError",
@@ -50,12 +56,14 @@ __all__ = [
     "Mpc",
     "MpcError",
     "Predictor",
+    "Solution",
     "Spec",
     "SpecError",
     "StlcError",
     "Verdict",
     "check",
     "fit",
+    "solve",
 ]
 
 

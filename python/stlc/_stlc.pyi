@@ -122,12 +122,25 @@ class Predictor:
     def period(self) -> float: ...
     def lift(self, x: _Array) -> npt.NDArray[np.float64]: ...
 
+class Decided:
+    """A verdict of the hosted monitor: one requirement at one sample."""
+    requirement: str
+    index: int
+    sample: int
+    satisfied: bool
+    robustness: float
+
 class Decision:
     sample: int
     status: str
+    """optimal, softened, infeasible, solver_limit, planned, incumbent, shifted_plan or
+    safe_input."""
     violation: Optional[float]
+    gap: Optional[float]
     objective: Optional[float]
+    predicted_robustness: Optional[float]
     input_names: List[str]
+    verdicts: List[Decided]
     plan_s: float
     @property
     def inputs(self) -> Optional[npt.NDArray[np.float64]]: ...
@@ -147,9 +160,12 @@ class Mpc:
                  margin_growth: float = 0.0,
                  input_limits: Optional[Mapping[str, Tuple[float, float]]] = None,
                  time_limit: Optional[float] = None, mip_gap: Optional[float] = None,
-                 backend: str = "branch-and-bound") -> None: ...
+                 backend: str = "branch-and-bound", monitor: bool = False) -> None: ...
     def plan(self, k: int, state: _Array, forecast: Optional[_Array] = None) -> Decision: ...
+    def finish_monitor(self) -> List[Decided]: ...
     def reset(self) -> None: ...
+    @property
+    def monitored_requirements(self) -> List[str]: ...
     @property
     def end_sample(self) -> Optional[int]: ...
     @property
@@ -159,6 +175,26 @@ class Mpc:
     @property
     def horizon(self) -> int: ...
 
+class Solution:
+    """The result of `solve`."""
+    status: str
+    rho: Optional[float]
+    objective: Optional[float]
+    verified: bool
+    @property
+    def trajectory(self) -> Optional[Dict[str, npt.NDArray[np.float64]]]: ...
+    @property
+    def time(self) -> Optional[npt.NDArray[np.float64]]: ...
+    @property
+    def verdicts(self) -> Dict[str, Tuple[bool, float]]: ...
+    @property
+    def stats(self) -> Dict[str, float]: ...
+
+def _solve(spec: Spec, model: LinearModel, x0: _Array, *, horizon: Optional[int] = None,
+           objective: str = "robustness", cost: Optional[str] = None,
+           weights: Optional[Mapping[str, Union[float, Tuple[float, float]]]] = None,
+           disturbances: Optional[_Array] = None, time_limit: Optional[float] = None,
+           mip_gap: Optional[float] = None, strict: bool = True) -> Solution: ...
 def _check(*, path: Optional[str] = None, text: Optional[str] = None, name: str = "<text>",
            params: Optional[Mapping[str, float]] = None) -> List[Diagnostic]: ...
 def _fit(x0: _Array, u: _Array, w: _Array, x1: _Array, *, plant: str = "reconstructed",

@@ -8,7 +8,7 @@ import re
 def test_the_worked_example_of_docs_python_md_runs(root, capsys):
     text = (root / "docs" / "python.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) >= 4
+    assert len(blocks) >= 5
     namespace: dict = {}
     cwd = os.getcwd()
     os.chdir(root)
@@ -21,3 +21,5 @@ def test_the_worked_example_of_docs_python_md_runs(root, capsys):
     assert "['comfort'] 60.0" in out
     assert "stlc::check::unknown_name" in out
     assert namespace["closed"]["comfort"].satisfied
+    assert "optimal 0.5" in out
+    assert namespace["solution"].verified

@@ -16,9 +16,9 @@ use super::spec_file::{LoadedSpec, load_spec};
 use super::{CliError, Exit};
 use crate::milp::print;
 use crate::model::LinearModel;
-use crate::mpc::{CostKind, CostSettings, InputCost, OpenLoopObjective, OutputCost, StepStatus};
+use crate::mpc::{CostKind, CostSettings, OpenLoopObjective, StepStatus};
 use crate::solve::output::{SolutionReport, trajectory_csv};
-use crate::solve::{self, RHO_AGREEMENT_TOL, Solution, SolveSettings};
+use crate::solve::{self, Solution, SolveSettings};
 use crate::span::Span;
 
 /// The most samples `--horizon` may give (the dense prediction has `T^2` coefficients per
@@ -165,51 +165,31 @@ fn cost_settings(
     loaded: &LoadedSpec,
     kind: CostArg,
 ) -> Result<CostSettings, CliError> {
-    let spec = &loaded.spec;
-    let mut cost = CostSettings {
-        kind: match kind {
-            CostArg::Quadratic => CostKind::Exact,
-            CostArg::L1 => CostKind::L1,
-        },
-        // The exact quadratic is optimal to the same relative tolerance as the MIP gap.
-        exact_tolerance: crate::mpc::Tolerance(args.mip_gap),
-        ..CostSettings::default()
-    };
-    let is_input = |name: &str| {
-        spec.signals
-            .iter()
-            .any(|s| s.name == name && s.role == crate::hir::Role::Input)
-    };
-    if args.weights.is_empty() {
-        for s in spec
-            .signals
-            .iter()
-            .filter(|s| s.role == crate::hir::Role::Input)
-        {
-            cost.inputs.push(InputCost {
-                input: s.name.clone(),
-                weight: 1.0,
-            });
-        }
-    }
+    let mut weights = Vec::new();
     for arg in &args.weights {
-        let Some((name, weight, reference)) = parse_weight(arg) else {
+        let Some((signal, weight, reference)) = parse_weight(arg) else {
             return Err(CliError::usage(BadWeight { given: arg.clone() }));
         };
-        if is_input(&name) {
-            cost.inputs.push(InputCost {
-                input: name,
-                weight,
-            });
-        } else {
-            cost.outputs.push(OutputCost {
-                signal: name,
-                weight,
-                reference: reference.unwrap_or(0.0),
-            });
-        }
+        weights.push(solve::Weight {
+            signal,
+            weight,
+            reference,
+        });
     }
-    Ok(cost)
+    Ok(solve::weighted_cost(
+        &loaded.spec,
+        cost_kind(kind),
+        // The exact quadratic is optimal to the same relative tolerance as the MIP gap.
+        crate::mpc::Tolerance(args.mip_gap),
+        &weights,
+    ))
+}
+
+fn cost_kind(kind: CostArg) -> CostKind {
+    match kind {
+        CostArg::Quadratic => CostKind::Exact,
+        CostArg::L1 => CostKind::L1,
+    }
 }
 
 fn io(path: &Path, source: std::io::Error) -> CliError {
@@ -236,18 +216,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let loaded = load_spec(&args.spec, &check_options(&args.params, &[])?)?;
     let spec = &loaded.spec;
     let model = load_model(&args.model)?;
-    let horizon = match args.horizon {
-        Some(h) => h,
-        None => {
-            let h = spec
-                .requirements
-                .iter()
-                .map(|r| crate::monitor::horizon(spec, r.formula))
-                .max()
-                .unwrap_or(0);
-            usize::try_from(h).unwrap_or(usize::MAX)
-        }
-    };
+    let horizon = args.horizon.unwrap_or_else(|| solve::spec_horizon(spec));
     if horizon == 0 {
         return Err(CliError::usage(NoHorizon));
     }
@@ -284,13 +253,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         solver: crate::mpc::SolverSettings {
             time_limit_s: args.time_limit,
             mip_gap: args.mip_gap,
-            // The exact quadratic by the controller's branch and bound over Clarabel QPs;
-            // everything linear by HiGHS.
-            backend: if args.cost == Some(CostArg::Quadratic) {
-                crate::mpc::SolverBackend::BranchAndBound
-            } else {
-                defaults.solver.backend
-            },
+            backend: solve::backend_for(args.cost.map(cost_kind)),
             ..defaults.solver
         },
     };
@@ -341,16 +304,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             }));
         }
     }
-    let rho = solution.rho.unwrap_or(f64::NEG_INFINITY);
-    if let Some(v) = solution
-        .verdicts
-        .iter()
-        .find(|v| !v.satisfied || v.robustness < rho - RHO_AGREEMENT_TOL)
-    {
+    if let Some(v) = solution.disagreement() {
         return Err(CliError::input(MonitorDisagrees {
             requirement: v.name.clone(),
             robustness: v.robustness,
-            rho,
+            rho: solution.rho.unwrap_or(f64::NEG_INFINITY),
         }));
     }
     Ok(Exit::Success)

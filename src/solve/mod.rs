@@ -19,8 +19,8 @@ use crate::hir::{Role, SignalId, Spec};
 use crate::model::LinearModel;
 use crate::monitor::{self, Trace, Verdict};
 use crate::mpc::{
-    CostSettings, InfeasibilityPolicy, Measurement, Mpc, MpcSettings, OpenLoop, OpenLoopObjective,
-    SolverBackend, SolverSettings, StepStatus,
+    CostKind, CostSettings, InfeasibilityPolicy, InputCost, Measurement, Mpc, MpcSettings,
+    OpenLoop, OpenLoopObjective, OutputCost, SolverBackend, SolverSettings, StepStatus, Tolerance,
 };
 
 pub use error::SolveError;
@@ -73,6 +73,83 @@ impl Default for SolveSettings {
     }
 }
 
+/// The furthest sample the spec's requirements read (0 for a spec of only `always` at
+/// sample 0 over no window): the default horizon of a synthesis problem.
+pub fn spec_horizon(spec: &Spec) -> usize {
+    let furthest = spec
+        .requirements
+        .iter()
+        .map(|r| monitor::horizon(spec, r.formula))
+        .max()
+        .unwrap_or(0);
+    usize::try_from(furthest).unwrap_or(usize::MAX)
+}
+
+/// A weight of the cost objective on one signal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Weight {
+    /// An input, output or state of the spec.
+    pub signal: String,
+    /// The weight.
+    pub weight: f64,
+    /// The reference the signal is driven towards (outputs and states; 0 when `None`).
+    pub reference: Option<f64>,
+}
+
+/// The cost of the cost objective ([`OpenLoopObjective::Cost`]) over the spec's signals:
+/// a weight on an input is an input cost, on any other signal an output cost towards its
+/// reference. Without weights: weight 1 on every input (the least input effort). The exact
+/// quadratic is solved to `exact_tolerance`.
+pub fn weighted_cost(
+    spec: &Spec,
+    kind: CostKind,
+    exact_tolerance: Tolerance,
+    weights: &[Weight],
+) -> CostSettings {
+    let is_input = |name: &str| {
+        spec.signals
+            .iter()
+            .any(|s| s.name == name && s.role == Role::Input)
+    };
+    let mut cost = CostSettings {
+        kind,
+        exact_tolerance,
+        ..CostSettings::default()
+    };
+    if weights.is_empty() {
+        for s in spec.signals.iter().filter(|s| s.role == Role::Input) {
+            cost.inputs.push(InputCost {
+                input: s.name.clone(),
+                weight: 1.0,
+            });
+        }
+    }
+    for w in weights {
+        if is_input(&w.signal) {
+            cost.inputs.push(InputCost {
+                input: w.signal.clone(),
+                weight: w.weight,
+            });
+        } else {
+            cost.outputs.push(OutputCost {
+                signal: w.signal.clone(),
+                weight: w.weight,
+                reference: w.reference.unwrap_or(0.0),
+            });
+        }
+    }
+    cost
+}
+
+/// The backend of a synthesis problem: the exact quadratic cost by the controller's branch
+/// and bound over Clarabel QPs, everything linear (robustness, l1 cost) by HiGHS.
+pub fn backend_for(cost: Option<CostKind>) -> SolverBackend {
+    match cost {
+        Some(CostKind::Exact) => SolverBackend::BranchAndBound,
+        _ => SolverBackend::Highs,
+    }
+}
+
 /// A solved (or proven infeasible) synthesis problem.
 #[derive(Clone, Debug)]
 pub struct Solution {
@@ -96,6 +173,15 @@ impl Solution {
         self.trajectory.is_some()
             && !self.verdicts.is_empty()
             && self.verdicts.iter().all(|v| v.satisfied)
+    }
+
+    /// The first requirement the monitor does not confirm: unsatisfied, or robustness below
+    /// the MILP's `rho` by more than [`RHO_AGREEMENT_TOL`] (a defect of the encoding).
+    pub fn disagreement(&self) -> Option<&Verdict> {
+        let rho = self.rho.unwrap_or(f64::NEG_INFINITY);
+        self.verdicts
+            .iter()
+            .find(|v| !v.satisfied || v.robustness < rho - RHO_AGREEMENT_TOL)
     }
 
     /// The smallest robustness the monitor computed over the requirements.
