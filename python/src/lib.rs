@@ -1556,11 +1556,12 @@ impl Solution {
     }
 
     fn __repr__(&self) -> String {
+        let py_float = |v: Option<f64>| v.map_or_else(|| "None".to_owned(), |v| v.to_string());
         format!(
-            "Solution(status={:?}, rho={:?}, objective={:?}, verified={})",
+            "Solution(status={:?}, rho={}, objective={}, verified={})",
             self.status,
-            self.rho,
-            self.objective,
+            py_float(self.rho),
+            py_float(self.objective),
             if self.verified { "True" } else { "False" }
         )
     }

@@ -86,3 +86,20 @@ def test_bad_arguments(reach_avoid):
     with pytest.raises(stlc.MpcError) as info:
         stlc.solve(spec, model, X0[:3], horizon=10)
     assert info.value.code is not None and info.value.code.startswith("stlc::mpc::")
+
+
+def test_a_spec_without_horizon_needs_one(reach_avoid):
+    _, model = reach_avoid
+    now_only = stlc.Spec.parse("period 1 s;\ninput ax in [-1, 1];\ninput ay in [-1, 1];\n"
+                               "state px;\nstate py;\n"
+                               "state vx;\nstate vy;\nspec cap = ax <= 0.5;")
+    with pytest.raises(stlc.MpcError) as info:
+        stlc.solve(now_only, model, X0)
+    assert info.value.code == "stlc::solve::no_horizon"
+    assert stlc.solve(now_only, model, X0, horizon=2).verified
+
+
+def test_repr(reach_avoid):
+    spec, model = reach_avoid
+    text = repr(stlc.solve(spec, model, X0, horizon=10))
+    assert text.startswith('Solution(status="optimal", rho=0.5') and "verified=True" in text
