@@ -1606,7 +1606,7 @@ fn _solve(
     let x0: Vec<f64> = vector("x0", x0)?.iter().copied().collect();
     let horizon = horizon.unwrap_or_else(|| solve::spec_horizon(&spec.spec));
     if horizon == 0 {
-        return Err(to_py::<MpcError, _>(py, stlc::cli::solve::NoHorizon, None));
+        return Err(to_py::<MpcError, _>(py, stlc::solve::NoHorizon, None));
     }
     let defaults = SolveSettings::default();
     let mip_gap = mip_gap.unwrap_or(defaults.solver.mip_gap);
@@ -1678,21 +1678,21 @@ fn _solve(
         match solution.status {
             StepStatus::Optimal => {}
             StepStatus::Infeasible => {
-                let err = stlc::cli::solve::Infeasible {
+                let err = stlc::solve::Infeasible {
                     horizon,
                     requirements: checked.requirements.iter().map(|r| r.span).collect(),
                 };
                 return Err(to_py::<MpcError, _>(py, err, Some(&spec.source)));
             }
             _ => {
-                let err = stlc::cli::solve::SolverLimit {
+                let err = stlc::solve::SolverLimit {
                     limit_s: time_limit_s,
                 };
                 return Err(to_py::<MpcError, _>(py, err, None));
             }
         }
         if let Some(v) = solution.disagreement() {
-            let err = stlc::cli::solve::MonitorDisagrees {
+            let err = stlc::solve::MonitorDisagrees {
                 requirement: v.name.clone(),
                 robustness: v.robustness,
                 rho: solution.rho.unwrap_or(f64::NEG_INFINITY),

@@ -18,8 +18,9 @@ use crate::milp::print;
 use crate::model::LinearModel;
 use crate::mpc::{CostKind, CostSettings, OpenLoopObjective, StepStatus};
 use crate::solve::output::{SolutionReport, trajectory_csv};
-use crate::solve::{self, Solution, SolveSettings};
-use crate::span::Span;
+use crate::solve::{
+    self, Infeasible, MonitorDisagrees, NoHorizon, Solution, SolveSettings, SolverLimit,
+};
 
 /// The most samples `--horizon` may give (the dense prediction has `T^2` coefficients per
 /// predicted signal; far beyond any problem HiGHS solves in minutes).
@@ -78,65 +79,6 @@ pub struct Args {
     #[arg(long, value_name = "GAP", default_value_t = solve::DEFAULT_MIP_GAP)]
     pub mip_gap: f64,
 }
-
-/// No input sequence within the declared ranges satisfies the spec from `x0`.
-///
-/// `spec goal = eventually[0 s, 3 s] (px >= 9);` from `px = 0` with `|u| <= 0.5`.
-#[derive(Debug, Error, Diagnostic)]
-#[error("no trajectory of {horizon} steps from the initial state satisfies the spec")]
-#[diagnostic(
-    code(stlc::solve::infeasible),
-    help(
-        "the MILP is proven infeasible: try a longer `--horizon`, another `--x0`, wider input \
-         or output ranges, or drop a requirement to find the conflict"
-    )
-)]
-pub struct Infeasible {
-    /// The horizon.
-    pub horizon: usize,
-    /// The requirements.
-    #[label(collection, "required here")]
-    pub requirements: Vec<Span>,
-}
-
-/// The solver stopped at a limit without a proven optimum.
-#[derive(Debug, Error, Diagnostic)]
-#[error("the solver stopped at its limit ({limit_s} s) without a proven optimum")]
-#[diagnostic(
-    code(stlc::solve::solver_limit),
-    help("raise `--time-limit`, or a larger `--mip-gap`")
-)]
-pub struct SolverLimit {
-    /// The time limit.
-    pub limit_s: f64,
-}
-
-/// The monitor does not confirm a solved trajectory: a defect of the encoding.
-#[derive(Debug, Error, Diagnostic)]
-#[error(
-    "the monitor does not confirm the solved trajectory (requirement `{requirement}`, robustness {robustness}, MILP rho {rho})"
-)]
-#[diagnostic(
-    code(stlc::solve::monitor_disagrees),
-    help("this is a bug in stlc's encoding; please report it with the spec and the model")
-)]
-pub struct MonitorDisagrees {
-    /// The requirement.
-    pub requirement: String,
-    /// The monitor's robustness.
-    pub robustness: f64,
-    /// The MILP's rho.
-    pub rho: f64,
-}
-
-/// A spec whose requirements read no sample after the first, without `--horizon`.
-#[derive(Debug, Error, Diagnostic)]
-#[error("the spec has no horizon to solve over")]
-#[diagnostic(
-    code(stlc::solve::no_horizon),
-    help("give one with `--horizon T` (samples)")
-)]
-pub struct NoHorizon;
 
 /// A `--weight` that is not `NAME=W` or `NAME=W@REF`.
 #[derive(Debug, Error, Diagnostic)]

@@ -5,6 +5,7 @@ use thiserror::Error;
 
 use crate::monitor::MonitorError;
 use crate::mpc::MpcError;
+use crate::span::Span;
 
 /// Why [`super::solve`] failed. An infeasible problem is not an error: it is the status of
 /// the [`super::Solution`].
@@ -20,3 +21,62 @@ pub enum SolveError {
     #[diagnostic(transparent)]
     Monitor(#[from] MonitorError),
 }
+
+/// No input sequence within the declared ranges satisfies the spec from `x0`.
+///
+/// `spec goal = eventually[0 s, 3 s] (px >= 9);` from `px = 0` with `|u| <= 0.5`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("no trajectory of {horizon} steps from the initial state satisfies the spec")]
+#[diagnostic(
+    code(stlc::solve::infeasible),
+    help(
+        "the MILP is proven infeasible: try a longer horizon (`--horizon`), another initial state (`--x0`), wider input \
+         or output ranges, or drop a requirement to find the conflict"
+    )
+)]
+pub struct Infeasible {
+    /// The horizon.
+    pub horizon: usize,
+    /// The requirements.
+    #[label(collection, "required here")]
+    pub requirements: Vec<Span>,
+}
+
+/// The solver stopped at a limit without a proven optimum.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the solver stopped at its limit ({limit_s} s) without a proven optimum")]
+#[diagnostic(
+    code(stlc::solve::solver_limit),
+    help("raise the time limit (`--time-limit`), or accept a larger gap (`--mip-gap`)")
+)]
+pub struct SolverLimit {
+    /// The time limit.
+    pub limit_s: f64,
+}
+
+/// The monitor does not confirm a solved trajectory: a defect of the encoding.
+#[derive(Debug, Error, Diagnostic)]
+#[error(
+    "the monitor does not confirm the solved trajectory (requirement `{requirement}`, robustness {robustness}, MILP rho {rho})"
+)]
+#[diagnostic(
+    code(stlc::solve::monitor_disagrees),
+    help("this is a bug in stlc's encoding; please report it with the spec and the model")
+)]
+pub struct MonitorDisagrees {
+    /// The requirement.
+    pub requirement: String,
+    /// The monitor's robustness.
+    pub robustness: f64,
+    /// The MILP's rho.
+    pub rho: f64,
+}
+
+/// A spec whose requirements read no sample after the first, and no horizon given.
+#[derive(Debug, Error, Diagnostic)]
+#[error("the spec has no horizon to solve over")]
+#[diagnostic(
+    code(stlc::solve::no_horizon),
+    help("give a horizon in samples (`--horizon T`, `horizon=` in Python)")
+)]
+pub struct NoHorizon;

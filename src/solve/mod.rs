@@ -23,7 +23,7 @@ use crate::mpc::{
     OpenLoop, OpenLoopObjective, OutputCost, SolverBackend, SolverSettings, StepStatus, Tolerance,
 };
 
-pub use error::SolveError;
+pub use error::{Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit};
 
 /// The monitor's robustness may fall short of the MILP's `rho` by this much before the two
 /// are said to disagree: HiGHS' primal feasibility tolerance (1e-7) on rows whose big-M

@@ -97,10 +97,20 @@ fn requirements_keep_source_order_despite_forward_references() {
 
 #[test]
 fn shipped_specs_check_without_errors() {
-    let mut paths: Vec<_> = std::fs::read_dir("specs")
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    // Every `.stl` under specs/, subdirectories (specs/stlpy/) included.
+    let mut paths = Vec::new();
+    let mut dirs = vec![std::path::PathBuf::from("specs")];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "stl") {
+                paths.push(path);
+            }
+        }
+    }
+    assert!(paths.len() >= 9, "{paths:?}");
     paths.push("docs/tour.stl".into());
     for path in paths {
         let text = std::fs::read_to_string(&path).unwrap();
