@@ -57,6 +57,37 @@ pub struct MpcOutcome {
     pub elapsed_s: f64,
 }
 
+/// Checks that the controller's model measures the plant's states: the same names in the
+/// same order, in the same units. Same names in another unit (a predictor in K against a
+/// plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40 K.
+pub(crate) fn check_states_match(
+    model: &PredictionModel,
+    plant: &Plant,
+) -> Result<(), ExperimentError> {
+    let measured: Vec<&str> = model
+        .measured_states()
+        .iter()
+        .map(|q| q.name.as_str())
+        .collect();
+    let plant_states: Vec<&str> = plant.states().iter().map(|v| v.name.as_str()).collect();
+    if measured != plant_states {
+        return Err(ExperimentError::StateMismatch {
+            predictor: measured.join(", "),
+            plant: plant_states.join(", "),
+        });
+    }
+    for (q, v) in model.measured_states().iter().zip(plant.states()) {
+        if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
+            return Err(ExperimentError::StateUnitMismatch {
+                state: v.name.clone(),
+                predictor: q.unit.clone(),
+                plant: v.unit.clone(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// A compiled closed-loop experiment, shareable between threads (the sweep runs many).
 #[derive(Clone, Debug)]
 pub struct Experiment {
@@ -78,29 +109,7 @@ impl Experiment {
     ) -> Result<Self, ExperimentError> {
         config.validate()?;
         let model = model.into();
-        let measured: Vec<&str> = model
-            .measured_states()
-            .iter()
-            .map(|q| q.name.as_str())
-            .collect();
-        let plant_states: Vec<&str> = plant.states().iter().map(|v| v.name.as_str()).collect();
-        if measured != plant_states {
-            return Err(ExperimentError::StateMismatch {
-                predictor: measured.join(", "),
-                plant: plant_states.join(", "),
-            });
-        }
-        // Same names in another unit (a predictor in K against a plant in degC) would be
-        // fed the plant's numbers as its own: 40 degC read as 40 K.
-        for (q, v) in model.measured_states().iter().zip(plant.states()) {
-            if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
-                return Err(ExperimentError::StateUnitMismatch {
-                    state: v.name.clone(),
-                    predictor: q.unit.clone(),
-                    plant: v.unit.clone(),
-                });
-            }
-        }
+        check_states_match(&model, &plant)?;
         let mpc = Mpc::new(spec, model, config.mpc_settings(spec))?;
         let end = mpc.end_sample().unwrap_or(0);
         Ok(Experiment {

@@ -116,19 +116,7 @@ pub fn run_signals(
     series: &DisturbanceSeries,
     samples: u32,
 ) -> Result<SignalTrace, ExperimentError> {
-    let measured: Vec<&str> = mpc
-        .model()
-        .measured_states()
-        .iter()
-        .map(|q| q.name.as_str())
-        .collect();
-    let plant_states: Vec<&str> = plant.states().iter().map(|v| v.name.as_str()).collect();
-    if measured != plant_states {
-        return Err(ExperimentError::StateMismatch {
-            predictor: measured.join(", "),
-            plant: plant_states.join(", "),
-        });
-    }
+    super::closed_loop::check_states_match(mpc.model(), plant)?;
     if x0.len() != plant.dim() {
         return Err(ExperimentError::InitialStateLength {
             expected: plant.dim(),
@@ -156,7 +144,7 @@ pub fn run_signals(
             .iter()
             .map(|o| o.variable.name.clone())
             .collect(),
-        state_names: plant_states.iter().map(|s| (*s).to_owned()).collect(),
+        state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
         disturbance_names,
         inputs: Vec::new(),
         outputs: Vec::new(),

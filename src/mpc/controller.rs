@@ -744,6 +744,20 @@ impl Mpc {
         }
     }
 
+    /// Adds the columns `u_k .. u_{k+Np-1}` of every spec input to `model` (one list per
+    /// input, declaration order).
+    pub(crate) fn add_plan_columns(&self, model: &mut MilpModel, k: u32) -> Vec<Vec<VarId>> {
+        let np = self.dense.horizon();
+        self.binding
+            .inputs
+            .iter()
+            .map(|b| {
+                let input = self.spec.signal(b.signal);
+                add_input_columns(model, &input.name, b.signal, k, np, b.bounds, input.span)
+            })
+            .collect()
+    }
+
     /// HiGHS options for the MPC's tiny MILPs (~10 binaries, a few hundred rows; 3-8 solves a
     /// step). Measured on `stlc mpc specs/warm_water.stl` (77 solves, 2 shared cores, load ~9),
     /// total HiGHS run time, same session: defaults 1230-1305 ms; `threads` 1: 727 ms (HiGHS
@@ -784,25 +798,8 @@ impl Mpc {
         pseudo: Pseudo,
         opts: &BuildOptions,
     ) -> Result<StepModel, MpcError> {
-        let np = self.dense.horizon();
         let mut model = MilpModel::new();
-        let u_cols: Vec<Vec<VarId>> = self
-            .binding
-            .inputs
-            .iter()
-            .map(|b| {
-                let input = self.spec.signal(b.signal);
-                add_input_columns(
-                    &mut model,
-                    &input.name,
-                    b.signal,
-                    k,
-                    np,
-                    b.bounds,
-                    input.span,
-                )
-            })
-            .collect();
+        let u_cols = self.add_plan_columns(&mut model, k);
         let predicted = self.dense.expressions(z0, &u_cols, &m.forecast);
         let mut plans: Vec<Option<SignalPlan>> = vec![None; program.signals.len()];
         let mut set = |s: SignalId, p: SignalPlan| {

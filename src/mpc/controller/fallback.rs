@@ -7,14 +7,13 @@ use nalgebra::DVector;
 
 use crate::hir::Role;
 use crate::ir::NodeKind;
-use crate::milp::{MilpModel, VarId};
+use crate::milp::MilpModel;
 use crate::monitor::{self, MonitorOptions, Trace};
 
 use super::Mpc;
 use crate::mpc::binding::Measure;
 use crate::mpc::decision::{Decision, Infeasibility, Measurement, PredictedSignal};
 use crate::mpc::decision::{SolveStats, StepStatus};
-use crate::mpc::predict::add_input_columns;
 
 /// A requirement on predicted outputs counts as met when the monitor's robustness is at least
 /// minus this (output unit): the solvers meet rows to their primal feasibility tolerance
@@ -51,25 +50,8 @@ impl Mpc {
         m: &Measurement,
         inputs: &[Vec<f64>],
     ) -> Evaluation {
-        let np = self.dense.horizon();
         let mut model = MilpModel::new();
-        let u_cols: Vec<Vec<VarId>> = self
-            .binding
-            .inputs
-            .iter()
-            .map(|b| {
-                let input = self.spec.signal(b.signal);
-                add_input_columns(
-                    &mut model,
-                    &input.name,
-                    b.signal,
-                    k,
-                    np,
-                    b.bounds,
-                    input.span,
-                )
-            })
-            .collect();
+        let u_cols = self.add_plan_columns(&mut model, k);
         let mut values = vec![0.0; model.num_vars()];
         for (cols, plan) in u_cols.iter().zip(inputs) {
             for (c, &v) in cols.iter().zip(plan) {
@@ -95,7 +77,7 @@ impl Mpc {
                         .unwrap_or(f64::NAN),
                     _ => history.get(kk).copied().unwrap_or(f64::NAN),
                 };
-                let mut v = Vec::with_capacity(np + 1);
+                let mut v = Vec::with_capacity(self.dense.horizon() + 1);
                 v.push(now);
                 v.extend(future.iter().map(|e| e.eval(&values).unwrap_or(f64::NAN)));
                 PredictedSignal {
