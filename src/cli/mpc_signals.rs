@@ -209,7 +209,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             v.name,
             if v.satisfied { "satisfied" } else { "VIOLATED" },
             v.samples,
-            v.robustness,
+            // `+ 0.0` prints a robustness of -0 (a row met exactly, `3 - q1` at `q1 = 3`)
+            // as +0: the sign is not a violation.
+            v.robustness + 0.0,
             v.first_violation
                 .map(|k| format!(" (first violation at sample {k})"))
                 .unwrap_or_default()

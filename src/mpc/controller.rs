@@ -35,6 +35,7 @@ use crate::monitor::{self, MonitorOptions, Online};
 
 mod fallback;
 mod open_loop;
+mod repair;
 mod soften;
 
 pub(crate) use open_loop::BuildOptions;
@@ -123,6 +124,8 @@ pub struct Mpc {
     warm: WarmPoints,
     /// Per requirement: whether it reads only inputs (judged exactly on a fallback).
     input_only: Vec<bool>,
+    /// The non-strict predicates over several inputs alone, met exactly by every plan.
+    input_rows: Vec<repair::InputRow>,
     /// The last decision's planned inputs and its sample (the shifted-plan fallback).
     last_plan: Option<(u32, Vec<Vec<f64>>)>,
     /// What is left of the current step's deadline.
@@ -324,6 +327,7 @@ impl Mpc {
         for input in &mut binding.inputs {
             input.thresholds = input_thresholds(&program, input.signal);
         }
+        let input_rows = repair::input_rows(&program, &binding.inputs);
         let template = binding
             .predicted
             .iter()
@@ -402,6 +406,7 @@ impl Mpc {
             history,
             warm: WarmPoints::default(),
             input_only: fallback::input_only(spec),
+            input_rows,
             last_plan: None,
             budget: Budget::default(),
             online,
@@ -1107,6 +1112,7 @@ impl Mpc {
                         .collect()
                 })
                 .collect();
+            repair::repair(&mut planned_inputs, &self.input_rows, &self.binding.inputs);
             predicted = self
                 .binding
                 .predicted

@@ -8,12 +8,6 @@ use stlc::mpc::{CostSettings, SolverBackend, SolverSettings, StepStatus};
 use stlc::plant::{DisturbanceSeries, Plant};
 use stlc::{CheckOptions, LinearModel, Mpc, MpcSettings};
 
-/// The QP relaxations of the default backend meet rows to Clarabel's feasibility tolerance
-/// (`stlc::milp::miqp::ROW_TOL`); an input-only row over several inputs (`q1 + q2 <= 5 kW`)
-/// is not snapped onto its threshold by the controller (only single-input thresholds are),
-/// so the applied inputs may exceed it by that much.
-const SOLVER_ROW_TOL: f64 = stlc::milp::miqp::ROW_TOL;
-
 fn file(p: &str) -> String {
     format!("{}/{p}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -63,11 +57,10 @@ fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
             v.name,
             v.samples
         );
-        if v.name == "shared_source" {
-            assert!(v.robustness >= -SOLVER_ROW_TOL, "{v:?}");
-        } else {
-            assert!(v.satisfied && v.robustness >= 0.0, "{v:?}");
-        }
+        // Every requirement exactly, `shared_source` too: the QP relaxations meet
+        // `q1 + q2 <= 5 kW` only to their row tolerance, and the controller repairs the
+        // applied inputs onto the row.
+        assert!(v.satisfied && v.robustness >= 0.0, "{v:?}");
     }
     // The shared source is the binding constraint of the morning warm-up.
     let peak = trace
