@@ -18,6 +18,8 @@ use super::error::{
 };
 use super::trace::Trace;
 
+mod blocks;
+
 /// Largest accepted distance of a time stamp from its grid point `t0 + k * period`, as a
 /// fraction of the period. Time stamps written with four or more significant digits per
 /// period pass; a missing or duplicated row (off by a whole period) or a wrong `period`
@@ -56,15 +58,21 @@ pub fn read_csv(
 ) -> Result<CsvTrace, MonitorError> {
     let input = std::io::BufReader::with_capacity(READ_BUFFER_BYTES, input);
     let mut reader = TraceReader::new(input, path, spec, signals)?;
-    let mut times: Vec<f64> = Vec::new();
-    let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
-    let mut row = vec![0.0; signals.len()];
-    while let Some(time) = reader.next_row(&mut row)? {
-        times.push(time);
-        for (column, &v) in values.iter_mut().zip(&row) {
-            column.push(v);
+    let (times, values) = match &reader.layout {
+        Layout::Csv { .. } => reader.rest_in_blocks()?,
+        Layout::Jsonl { .. } => {
+            let mut times: Vec<f64> = Vec::new();
+            let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
+            let mut row = vec![0.0; signals.len()];
+            while let Some(time) = reader.next_row(&mut row)? {
+                times.push(time);
+                for (column, &v) in values.iter_mut().zip(&row) {
+                    column.push(v);
+                }
+            }
+            (times, values)
         }
-    }
+    };
     if times.is_empty() {
         return Err(EmptyTrace.into());
     }
@@ -231,6 +239,68 @@ impl<R: BufRead> TraceReader<R> {
         };
         self.check_time(time)?;
         Ok(Some(time))
+    }
+
+    /// The remaining rows of a CSV trace, read in blocks and parsed on every core
+    /// ([`blocks`]); the times checked in order afterwards. The same rows and errors as
+    /// [`TraceReader::next_row`] until the end.
+    fn rest_in_blocks(&mut self) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
+        let Layout::Csv {
+            time_name,
+            slots,
+            names,
+            width,
+        } = self.layout.clone()
+        else {
+            return Ok((Vec::new(), Vec::new()));
+        };
+        let columns = blocks::Columns {
+            time_name: &time_name,
+            slots: &slots,
+            names: &names,
+            width,
+        };
+        // Line numbers of the rows count from the header's.
+        let header_line = self.line_no;
+        let (rows, stop) = blocks::read_rows(&mut self.input, columns);
+        // The rows before a bad line are checked first: the first error in the file is the
+        // one reported, as the streaming reader does.
+        for (r, &time) in rows.times.iter().enumerate() {
+            self.line_no = header_line + rows.line_of(r) + 1;
+            self.check_time(time)?;
+        }
+        match stop {
+            None => {}
+            Some(blocks::Stop::Read(source)) => {
+                return Err(ReadTrace {
+                    path: self.path.clone(),
+                    source,
+                }
+                .into());
+            }
+            Some(blocks::Stop::Line { offset, text }) => {
+                let line = header_line + offset + 1;
+                if text.len() > MAX_LINE_BYTES {
+                    return Err(LineTooLong {
+                        path: self.path.clone(),
+                        line,
+                        limit: MAX_LINE_BYTES,
+                    }
+                    .into());
+                }
+                let mut values = vec![0.0; names.len()];
+                let layout = (
+                    time_name.as_str(),
+                    slots.as_slice(),
+                    names.as_slice(),
+                    width,
+                );
+                return Err(parse_csv_row(&text, &self.path, line, layout, &mut values)
+                    .err()
+                    .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
+            }
+        }
+        Ok((rows.times, rows.columns))
     }
 
     /// The time of the first row, once read.
@@ -534,5 +604,111 @@ fn missing_column_help(spec: &Spec, name: &str, header: &[String]) -> String {
     match closest {
         Some(h) => format!("did you mean `{}`? {present}", crate::diag::printable(h)),
         None => format!("add a column `{name}`; {present}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The rows of `text` read one at a time by the streaming reader (what `--follow` does),
+    /// or its error message.
+    fn streamed(text: &[u8], spec: &Spec, signals: &[SignalId]) -> Result<CsvTrace, String> {
+        let mut reader =
+            TraceReader::new(text, "t.csv", spec, signals).map_err(|e| e.to_string())?;
+        let mut times = Vec::new();
+        let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
+        let mut row = vec![0.0; signals.len()];
+        while let Some(time) = reader.next_row(&mut row).map_err(|e| e.to_string())? {
+            times.push(time);
+            for (column, &v) in values.iter_mut().zip(&row) {
+                column.push(v);
+            }
+        }
+        if times.is_empty() {
+            return Err(MonitorError::from(EmptyTrace).to_string());
+        }
+        let trace = Trace::with_len(times.len(), signals.iter().copied().zip(values))
+            .map_err(|e| e.to_string())?;
+        Ok(CsvTrace { trace, times })
+    }
+
+    /// One line of a trace over `time,x,note,y`: mostly plain rows, sometimes blank lines,
+    /// spaces, quotes, CRLF, a bad cell or a time off the grid.
+    fn line(k: usize) -> impl Strategy<Value = String> {
+        let t = k as f64;
+        prop_oneof![
+            8 => (-1e3..1e3f64, -1e3..1e3f64).prop_map(move |(x, y)| format!("{t},{x},a,{y}\n")),
+            1 => Just("\n".to_owned()),
+            1 => Just("  \r\n".to_owned()),
+            1 => (-1e3..1e3f64).prop_map(move |x| format!(" {t} , \"{x}\" ,\"b,c\", 2\r\n")),
+            1 => Just(format!("{t},oops,a,1\n")),
+            1 => Just(format!("{},1,a,1\n", t + 0.5)),
+            1 => Just(format!("{t},1,a\n")),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn the_block_reader_reads_what_the_streaming_reader_reads(
+            lines in (1usize..60).prop_flat_map(|n| {
+                (0..n).map(line).collect::<Vec<_>>()
+            }),
+            final_break in any::<bool>(),
+        ) {
+            let spec = crate::check_str(
+                "t.stl",
+                "period 1 s;\noutput x;\noutput y;\nspec p = x >= 0;\n",
+                &crate::CheckOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("{e:?}"));
+            let signals = [SignalId(0), SignalId(1)];
+            let mut text = String::from("time,x,note,y\n");
+            // Rows count from 0 whatever the line: number the plain rows by their row.
+            text.extend(lines);
+            if !final_break && text.ends_with('\n') {
+                text.pop();
+            }
+            let blocks = read_csv(text.as_bytes(), "t.csv", &spec, &signals)
+                .map_err(|e| e.to_string());
+            let stream = streamed(text.as_bytes(), &spec, &signals);
+            prop_assert_eq!(blocks, stream);
+        }
+    }
+
+    #[test]
+    fn across_blocks_the_block_reader_reads_what_the_streaming_reader_reads() {
+        let spec = crate::check_str(
+            "t.stl",
+            "period 1 s;\noutput x;\nspec p = x >= 0;\n",
+            &crate::CheckOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e:?}"));
+        let signals = [SignalId(0)];
+        // About 9 MB: three blocks, with blank lines and CRLF rows scattered through them.
+        let mut text = String::from("time,x\n");
+        for k in 0..600_000u32 {
+            match k % 9973 {
+                0 => text.push_str(&format!("\n{k},{}\r\n", f64::from(k) * 0.125)),
+                1 => text.push_str(&format!("{k}, {}\n", -f64::from(k))),
+                _ => text.push_str(&format!("{k},{}\n", f64::from(k).sin())),
+            }
+        }
+        let stream = streamed(text.as_bytes(), &spec, &signals);
+        let blocks = read_csv(text.as_bytes(), "t.csv", &spec, &signals).map_err(|e| e.to_string());
+        assert_eq!(blocks.as_ref().map(|t| t.times.len()), Ok(600_000));
+        assert_eq!(blocks, stream);
+        // A row off the grid in the last block is reported at its line.
+        text.push_str("600000.5,1\n");
+        let stream = streamed(text.as_bytes(), &spec, &signals);
+        let blocks = read_csv(text.as_bytes(), "t.csv", &spec, &signals).map_err(|e| e.to_string());
+        assert!(
+            stream.as_ref().is_err_and(|e| e.contains("line 600063")),
+            "{stream:?}"
+        );
+        assert_eq!(blocks, stream);
     }
 }
