@@ -183,6 +183,13 @@ impl Program {
     }
 }
 
+/// When less stack than this is left, lowering a child formula continues on a new segment.
+/// Lowering one formula takes a few hundred bytes of stack; this leaves room for a hundred.
+const STACK_RED_ZONE: usize = 64 * 1024;
+
+/// The size of each new stack segment (heap-allocated): thousands of levels each.
+const STACK_SEGMENT: usize = 1024 * 1024;
+
 /// Lowers a checked spec to negation normal form with `end` resolved.
 pub fn lower(spec: &hir::Spec, opts: &LowerOptions) -> Result<Program, LowerError> {
     let mut lowerer = Lowerer {
@@ -329,7 +336,9 @@ impl Lowerer<'_> {
                 // forever.
                 return Err(LowerError::DanglingFormula { formula: f.0 });
             }
-            this.lower(f, n)
+            // A let chain nests formulas as deep as it is long: grow the stack rather than
+            // overflow it.
+            stacker::maybe_grow(STACK_RED_ZONE, STACK_SEGMENT, || this.lower(f, n))
         };
         Ok(match kind {
             Formula::True => self.constant(!neg, formula, neg),

@@ -116,3 +116,35 @@ fn encoding_errors() {
         );
     }
 }
+
+/// A let chain nests its formula as deep as the chain is long, and lowering recurses once per
+/// level. Before lowering grew its stack, `stlc compile` overflowed the main thread's 8 MiB
+/// at 14 000 levels (measured; 10 000 passed): a test thread's 2 MiB holds about a quarter.
+#[test]
+fn a_let_chain_thousands_deep_compiles() {
+    const LETS: usize = 6_000;
+    let mut text = String::from("period 1 s;\noutput x;\nlet a0 = x >= 0;\n");
+    for i in 1..LETS {
+        text.push_str(&format!("let a{i} = a{} && x >= {};\n", i - 1, i % 3));
+    }
+    text.push_str(&format!("spec s = a{};\n", LETS - 1));
+    let source = Source::new("chain.stl".to_owned(), text);
+    let spec = check_source(&source, &CheckOptions::default())
+        .spec
+        .expect("the chain checks");
+    let compiled = compile(
+        &spec,
+        &CompileOptions {
+            horizon: 2,
+            end: None,
+            encode: EncodeOptions::default(),
+        },
+    )
+    .unwrap();
+    // Three distinct predicates (`x >= 0`, `x >= 1`, `x >= 2`) at sample 0.
+    assert!(
+        compiled.model.num_rows() >= 3,
+        "{}",
+        compiled.model.num_rows()
+    );
+}
