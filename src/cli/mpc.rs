@@ -265,7 +265,7 @@ fn io(path: &Path, source: std::io::Error) -> CliError {
 /// A progress bar over a run's samples on stderr. indicatif draws nothing when stderr is not a
 /// terminal (a pipe, CI, the tests), and the bar appears only after a second, so the paper's
 /// 20-step loop stays quiet while a long run (a day at one second) shows how far it is.
-struct Progress {
+pub(crate) struct Progress {
     bar: ProgressBar,
     shown: bool,
 }
@@ -274,8 +274,9 @@ struct Progress {
 const PROGRESS_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
 
 impl Progress {
-    fn new(exp: &Experiment, label: &str) -> Self {
-        let samples = u64::from(exp.end_sample()) + 1;
+    /// A bar over `periods` periods (`periods + 1` samples, the last a measurement).
+    pub(crate) fn new(periods: u32, label: &str) -> Self {
+        let samples = u64::from(periods) + 1;
         let bar = ProgressBar::with_draw_target(Some(samples), ProgressDrawTarget::hidden());
         if let Ok(style) =
             ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} samples, {eta} left")
@@ -329,7 +330,7 @@ fn run_one(
         .resolve_for(plant)
         .map_err(|e| experiment_error(e, None))?;
     let outcome = exp
-        .run_observed(&x0, &mut Progress::new(&exp, spec_label))
+        .run_observed(&x0, &mut Progress::new(exp.end_sample(), spec_label))
         .map_err(|e| experiment_error(e, None))?;
     let summary =
         summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;

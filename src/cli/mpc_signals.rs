@@ -1,19 +1,22 @@
 //! `stlc mpc --duration TIME`: an open-ended run over named signals (any number of inputs,
-//! outputs and disturbances) → [`crate::experiment::signals`] → trace CSV, figure, and the
-//! monitor's verdict at every sample.
+//! outputs and disturbances) → the simulated closed loop ([`run_closed_loop`], the same loop as
+//! `stlc mpc`'s) → `signals.csv`, figure, and the monitor's verdict at every sample.
 
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::mpc::{Args, check_options, default_out, experiment_error};
+use super::mpc::{Args, Progress, check_options, default_out, experiment_error};
 use super::simulate::parse_seconds;
 use super::spec_file::load_spec;
 use super::{CliError, Exit};
+use crate::experiment::plot::signal_figure;
+use crate::experiment::report::write_signals_csv;
 use crate::experiment::setup::{self, PredictorChoice};
-use crate::experiment::signals::{SignalTrace, run_signals, signal_figure, verify_signals};
 use crate::experiment::trace::distribution;
-use crate::experiment::{ExperimentError, config::ExperimentConfig};
+use crate::experiment::{
+    ExperimentError, Termination, config::ExperimentConfig, run_closed_loop, verify,
+};
 use crate::model::LinearModel;
 use crate::mpc::settings::{InputCost, OutputCost};
 use crate::mpc::{Mpc, PredictionModel};
@@ -177,29 +180,38 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             spec.period_s
         )));
     };
-    let trace = run_signals(&mut mpc, &plant, &x0, &series, samples)
-        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
-    let verdicts = verify_signals(spec, &trace, true).map_err(|e| experiment_error(e, None))?;
+    let label = args.spec.display().to_string();
+    let outcome = run_closed_loop(
+        &mut mpc,
+        &plant,
+        &x0,
+        &series,
+        samples,
+        &mut Progress::new(samples, &label),
+    )
+    .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
+    let trace = &outcome.trace;
+    let verdicts = verify(spec, trace, true).map_err(|e| experiment_error(e, None))?;
 
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
     let mut output = crate::experiment::output::OutputDir::create(&dir)
         .map_err(|e| experiment_error(e, None))?;
-    write_csv(&output.file("signals.csv"), &trace)?;
+    write_signals_csv(&output.file("signals.csv"), trace).map_err(|e| experiment_error(e, None))?;
     let mut text = String::new();
+    let applied = trace.applied_steps();
     let _ = writeln!(
         text,
-        "open-ended run: {} samples of {} s on plant `{}`",
-        trace.inputs.len(),
+        "open-ended run: {applied} samples of {} s on plant `{}`",
         trace.period_s,
         plant.name()
     );
-    let all_ok = verdicts.iter().all(|v| v.satisfied) && trace.inputs.len() == samples as usize;
-    if trace.inputs.len() < samples as usize {
+    let complete = outcome.termination == Termination::HorizonReached;
+    let all_ok = verdicts.iter().all(|v| v.satisfied) && complete;
+    if !complete {
         let _ = writeln!(
             text,
-            "  stopped at sample {}: {}",
-            trace.inputs.len(),
-            trace.status.last().map_or("no plan", |s| s.label())
+            "  stopped at sample {applied}: {}",
+            trace.steps.last().map_or("no plan", |s| s.status.label())
         );
     }
     for v in &verdicts {
@@ -239,7 +251,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )
         }
     );
-    if let Some(d) = distribution(&trace.plan_s) {
+    if let Some(d) = distribution(&trace.plan_times()) {
         let _ = writeln!(
             text,
             "  plan time per step: median {:.3} ms, p95 {:.3} ms, max {:.3} ms",
@@ -262,7 +274,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         signal_figure(
             &dir,
             "signals",
-            &trace,
+            trace,
             (&units.0, &units.1, &units.2),
             &marks,
         )
@@ -297,45 +309,4 @@ fn io_error(path: &Path, source: std::io::Error) -> CliError {
         path: path.display().to_string(),
         source,
     })
-}
-
-/// Writes the trace: `t`, states, outputs, inputs, disturbances, status, plan time (ms).
-fn write_csv(path: &Path, trace: &SignalTrace) -> Result<(), CliError> {
-    let mut text = String::from("t");
-    for n in trace
-        .state_names
-        .iter()
-        .map(|n| format!("x:{n}"))
-        .chain(trace.output_names.iter().map(|n| format!("y:{n}")))
-        .chain(trace.input_names.iter().cloned())
-        .chain(trace.disturbance_names.iter().cloned())
-    {
-        let _ = write!(text, ",{n}");
-    }
-    text.push_str(",status,plan_ms\n");
-    let t = trace.times();
-    for (k, time) in t.iter().enumerate() {
-        let _ = write!(text, "{time}");
-        let row = |rows: &[Vec<f64>]| rows.get(k).cloned().unwrap_or_default();
-        let inputs = trace
-            .inputs
-            .get(k)
-            .cloned()
-            .unwrap_or_else(|| vec![f64::NAN; trace.input_names.len()]);
-        for v in row(&trace.states)
-            .into_iter()
-            .chain(row(&trace.outputs))
-            .chain(inputs)
-            .chain(row(&trace.disturbances))
-        {
-            let _ = write!(text, ",{v}");
-        }
-        let status = trace.status.get(k).map_or("end", |s| s.label());
-        let ms = trace
-            .plan_s
-            .get(k)
-            .map_or(String::new(), |s| format!("{:.4}", s * 1e3));
-        let _ = writeln!(text, ",{status},{ms}");
-    }
-    std::fs::write(path, text).map_err(|e| io_error(path, e))
 }

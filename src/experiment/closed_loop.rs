@@ -1,16 +1,20 @@
-//! The simulated closed loop: an [`Experiment`] (spec, plant, predictor, settings; the
-//! controller compiled once) → [`Experiment::run`] → [`MpcOutcome`] (the closed-loop trace and
-//! why it ended).
+//! The simulated closed loop: a controller ([`Mpc`]), a simulated [`Plant`] and a
+//! [`DisturbanceSeries`] (a constant is the special case, [`DisturbanceSeries::constant`]) →
+//! [`run_closed_loop`] → [`MpcOutcome`] (the [`ClosedLoopTrace`] over named signals and why the
+//! run ended). [`Experiment`] is the paper's setup around it: spec, plant, predictor and
+//! settings, the controller compiled once.
 //!
-//! The loop is the user's loop with a simulator in it: at every sample it measures the plant
-//! state, calls [`Mpc::plan`], applies the first input with zero-order hold, steps the plant,
-//! and hands the [`StepRecord`] to an [`Observer`]. It uses the public core API only.
+//! The loop is the user's loop with a simulator in it, as `examples/embed.rs` writes it: at
+//! every sample it measures the plant state, forecasts the disturbances from the series over
+//! the horizon, calls [`Mpc::plan`], applies the first input by zero-order hold, steps the
+//! plant, and hands the [`StepRecord`] to an [`Observer`]. Inputs and disturbances are matched
+//! by name between controller, plant and series. It uses the public core API only.
 
 use std::time::Instant;
 
 use crate::hir::Spec;
 use crate::mpc::{Decision, Infeasibility, Measurement, Mpc, PredictionModel, StepStatus};
-use crate::plant::Plant;
+use crate::plant::{DisturbanceSeries, Plant};
 
 use super::config::ExperimentConfig;
 use super::error::ExperimentError;
@@ -30,16 +34,16 @@ impl Observer for () {
 /// Why a closed loop ended.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Termination {
-    /// Every sample up to `end` was controlled.
+    /// Every sample of the run was controlled.
     HorizonReached,
-    /// The MILP of `step` was infeasible (policy `stop`).
+    /// The problem of `step` was infeasible (policy `stop`).
     Infeasible {
         /// The step.
         step: usize,
         /// What cannot be met.
         explanation: Infeasibility,
     },
-    /// HiGHS stopped at its limit without a usable solution at `step`.
+    /// The solver stopped at its limit without a usable solution at `step`.
     SolverLimit {
         /// The step.
         step: usize,
@@ -60,10 +64,7 @@ pub struct MpcOutcome {
 /// Checks that the controller's model measures the plant's states: the same names in the
 /// same order, in the same units. Same names in another unit (a predictor in K against a
 /// plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40 K.
-pub(crate) fn check_states_match(
-    model: &PredictionModel,
-    plant: &Plant,
-) -> Result<(), ExperimentError> {
+fn check_states_match(model: &PredictionModel, plant: &Plant) -> Result<(), ExperimentError> {
     let measured: Vec<&str> = model
         .measured_states()
         .iter()
@@ -88,6 +89,291 @@ pub(crate) fn check_states_match(
     Ok(())
 }
 
+/// The names of `variables`.
+fn names(variables: &[crate::plant::Variable]) -> Vec<String> {
+    variables.iter().map(|v| v.name.clone()).collect()
+}
+
+/// Where `wanted` sit in `available` (by name), or the first that is missing.
+fn positions(
+    role: &'static str,
+    wanted: &[String],
+    available: &[String],
+) -> Result<Vec<usize>, ExperimentError> {
+    wanted
+        .iter()
+        .map(|n| {
+            available
+                .iter()
+                .position(|a| a == n)
+                .ok_or_else(|| ExperimentError::SignalMismatch {
+                    role,
+                    name: n.clone(),
+                    plant: available
+                        .iter()
+                        .map(|a| format!("`{a}`"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
+        })
+        .collect()
+}
+
+/// How the controller, the plant and the disturbance series are wired, by name: checked once,
+/// before the first sample.
+#[derive(Clone, Debug)]
+struct Wiring {
+    /// Controller input `j` drives plant input `plan_to_plant[j]`.
+    plan_to_plant: Vec<usize>,
+    /// Plant disturbance `d` is column `plant_from_series[d]` of the series.
+    plant_from_series: Vec<usize>,
+    /// Model disturbance `d` (the forecast's order) is column `mpc_from_series[d]`.
+    mpc_from_series: Vec<usize>,
+    /// The horizon of the forecast.
+    horizon: usize,
+    /// The sampling period, seconds.
+    period_s: f64,
+}
+
+impl Wiring {
+    fn new(mpc: &Mpc, plant: &Plant, series: &DisturbanceSeries) -> Result<Self, ExperimentError> {
+        let plant_inputs = names(plant.inputs());
+        let plan_to_plant = positions("input", &mpc.input_names(), &plant_inputs)?;
+        // A plant input that no controller input drives would be held at an invented value.
+        if let Some(free) = plant_inputs
+            .iter()
+            .enumerate()
+            .find(|(i, _)| !plan_to_plant.contains(i))
+        {
+            return Err(ExperimentError::UndrivenInput {
+                name: free.1.clone(),
+                controller: mpc
+                    .input_names()
+                    .iter()
+                    .map(|n| format!("`{n}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        let series_names = series.names();
+        Ok(Wiring {
+            plan_to_plant,
+            plant_from_series: positions(
+                "disturbance",
+                &names(plant.disturbances()),
+                series_names,
+            )?,
+            mpc_from_series: positions("disturbance", &mpc.disturbance_names(), series_names)?,
+            horizon: mpc.settings().horizon,
+            period_s: mpc.spec().period_s,
+        })
+    }
+
+    /// What the controller knows at sample `k`: the state, and the series over the horizon.
+    fn measurement(
+        &self,
+        series: &DisturbanceSeries,
+        k: u32,
+        x: &[f64],
+    ) -> Result<Measurement, ExperimentError> {
+        let window = series.samples(k as usize, self.horizon, self.period_s)?;
+        let forecast = self
+            .mpc_from_series
+            .iter()
+            .map(|&c| window.iter().map(|row| component(row, c)).collect())
+            .collect();
+        Ok(Measurement {
+            state: x.to_vec(),
+            forecast,
+        })
+    }
+
+    /// The plant's disturbances at sample `k` (held over its period).
+    fn disturbances(
+        &self,
+        series: &DisturbanceSeries,
+        k: u32,
+    ) -> Result<Vec<f64>, ExperimentError> {
+        let row = series.at(f64::from(k) * self.period_s)?;
+        Ok(pick(&row, &self.plant_from_series))
+    }
+
+    /// A plan's inputs (the controller's order) in the plant's order.
+    fn plant_inputs(&self, planned: &[f64]) -> Vec<f64> {
+        let mut u = vec![f64::NAN; self.plan_to_plant.len()];
+        for (&p, v) in self.plan_to_plant.iter().zip(planned) {
+            if let Some(slot) = u.get_mut(p) {
+                *slot = *v;
+            }
+        }
+        u
+    }
+
+    /// Plant inputs (the plant's order) in the controller's order.
+    fn plan_inputs(&self, plant: &[f64]) -> Vec<f64> {
+        pick(plant, &self.plan_to_plant)
+    }
+}
+
+/// `v[j]`, NaN when absent.
+fn component(v: &[f64], j: usize) -> f64 {
+    v.get(j).copied().unwrap_or(f64::NAN)
+}
+
+/// The components `cols` of `row`.
+fn pick(row: &[f64], cols: &[usize]) -> Vec<f64> {
+    cols.iter().map(|&c| component(row, c)).collect()
+}
+
+/// Runs `samples` periods of the closed loop from `x0` (or fewer, if a step has no plan):
+/// `mpc` plans every sample with the forecast taken from `series` over its horizon, `plant` is
+/// stepped with the plan's first input and the series' disturbances at the sample, and each
+/// sample's [`StepRecord`] goes to `observer`. The trace ends with the measurement after the
+/// last period (status [`StepStatus::Planned`], its input the last plan's for it).
+///
+/// `mpc` must be fresh or continue where it stopped (its next sample is the first `k`). Inputs
+/// and disturbances are matched by name between controller, plant and series; every plant
+/// input must be a controller input.
+pub fn run_closed_loop(
+    mpc: &mut Mpc,
+    plant: &Plant,
+    x0: &[f64],
+    series: &DisturbanceSeries,
+    samples: u32,
+    observer: &mut dyn Observer,
+) -> Result<MpcOutcome, ExperimentError> {
+    check_states_match(mpc.model(), plant)?;
+    let wiring = Wiring::new(mpc, plant, series)?;
+    run_wired(&wiring, mpc, plant, x0, series, samples, observer)
+}
+
+/// [`run_closed_loop`] with the wiring checked.
+fn run_wired(
+    wiring: &Wiring,
+    mpc: &mut Mpc,
+    plant: &Plant,
+    x0: &[f64],
+    series: &DisturbanceSeries,
+    samples: u32,
+    observer: &mut dyn Observer,
+) -> Result<MpcOutcome, ExperimentError> {
+    check_x0(plant, x0)?;
+    let started = Instant::now();
+    let h = wiring.period_s;
+    let first = mpc.next_sample();
+    let mut x = x0.to_vec();
+    let mut steps: Vec<StepRecord> = Vec::new();
+    let mut termination = Termination::HorizonReached;
+    // The input the plant holds: zero before the first plan (it only enters the outputs of a
+    // plant with feedthrough, at a sample that applies nothing).
+    let mut held = vec![0.0; wiring.plan_to_plant.len()];
+    let mut next_planned: Option<Vec<f64>> = None;
+    for i in 0..=samples {
+        let k = first + i;
+        let mut record = StepRecord {
+            step: k as usize,
+            t_s: f64::from(k) * h,
+            x: x.clone(),
+            y: Vec::new(),
+            u: vec![f64::NAN; held.len()],
+            w: wiring.disturbances(series, k)?,
+            status: StepStatus::Planned,
+            objective: None,
+            build_s: 0.0,
+            solve_s: 0.0,
+            plan_s: 0.0,
+            rows: 0,
+            binaries: 0,
+            solves: 0,
+            y_min_between: None,
+            y_max_between: None,
+            predicted_robustness: None,
+            infeasibility: None,
+        };
+        if i == samples {
+            if let Some(u) = next_planned.take() {
+                record.u = u;
+            }
+            record.y = plant.outputs_of(&x, &held);
+            observer.observe(&record);
+            steps.push(record);
+            break;
+        }
+        let measurement = wiring.measurement(series, k, &x)?;
+        let planning = Instant::now();
+        let d = mpc.plan(k, &measurement)?;
+        record.plan_s = planning.elapsed().as_secs_f64();
+        record.status = d.status;
+        record.objective = d.objective;
+        record.build_s = d.stats.build_s;
+        record.solve_s = d.stats.solve_s;
+        record.rows = d.stats.rows;
+        record.binaries = d.stats.binaries;
+        record.solves = d.stats.solves;
+        record.predicted_robustness = d.predicted_robustness;
+        record.infeasibility.clone_from(&d.infeasibility);
+        let Some(planned) = d.inputs() else {
+            // No plan: the run ends here; record the sample with what was decided.
+            record.objective = None;
+            record.y = plant.outputs_of(&x, &held);
+            observer.observe(&record);
+            steps.push(record);
+            termination = match d.status {
+                StepStatus::SolverLimit => Termination::SolverLimit { step: k as usize },
+                _ => Termination::Infeasible {
+                    step: k as usize,
+                    explanation: d.infeasibility.unwrap_or_else(Infeasibility::unknown),
+                },
+            };
+            break;
+        };
+        next_planned = d.planned_at(1).map(|u| wiring.plant_inputs(&u));
+        let u = wiring.plant_inputs(&planned);
+        let moved =
+            plant
+                .step_signals(&x, &u, &record.w, h)
+                .map_err(|source| ExperimentError::Plant {
+                    step: k as usize,
+                    source: Box::new(source),
+                })?;
+        record.y = plant.outputs_of(&x, &u);
+        record.y_min_between = Some(moved.outputs_min);
+        record.y_max_between = Some(moved.outputs_max);
+        record.u.clone_from(&u);
+        held = u;
+        x = moved.x;
+        observer.observe(&record);
+        steps.push(record);
+    }
+    Ok(MpcOutcome {
+        trace: ClosedLoopTrace {
+            period_s: h,
+            input_names: names(plant.inputs()),
+            output_names: plant
+                .outputs()
+                .iter()
+                .map(|o| o.variable.name.clone())
+                .collect(),
+            state_names: names(plant.states()),
+            disturbance_names: names(plant.disturbances()),
+            steps,
+        },
+        termination,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn check_x0(plant: &Plant, x0: &[f64]) -> Result<(), ExperimentError> {
+    if x0.len() == plant.dim() {
+        Ok(())
+    } else {
+        Err(ExperimentError::InitialStateLength {
+            expected: plant.dim(),
+            found: x0.len(),
+        })
+    }
+}
+
 /// A compiled closed-loop experiment, shareable between threads (the sweep runs many).
 #[derive(Clone, Debug)]
 pub struct Experiment {
@@ -96,27 +382,60 @@ pub struct Experiment {
     /// The controller with an empty history; every run starts from a copy.
     mpc: Mpc,
     end: u32,
+    disturbances: DisturbanceSeries,
+    wiring: Wiring,
 }
 
 impl Experiment {
-    /// Compiles an experiment: checks the predictor against the plant, builds the controller
-    /// from the config's settings.
+    /// Compiles an experiment with the config's constant disturbance (`plant.w`, the paper's
+    /// outside temperature): checks the predictor against the plant, builds the controller
+    /// from the config's settings. A plant with several disturbances needs
+    /// [`Experiment::with_disturbances`].
     pub fn new(
         spec: &Spec,
         plant: Plant,
         model: impl Into<PredictionModel>,
         config: ExperimentConfig,
     ) -> Result<Self, ExperimentError> {
+        if plant.disturbances().len() > 1 {
+            return Err(ExperimentError::ConfigValue {
+                key: "plant.w",
+                reason: "is one constant disturbance, and this plant has several: give the \
+                         experiment a disturbance series",
+            });
+        }
+        let w = config.plant.w;
+        let constant: Vec<(&str, f64)> = plant
+            .disturbances()
+            .iter()
+            .map(|d| (d.name.as_str(), w))
+            .collect();
+        let series = DisturbanceSeries::constant(&constant);
+        Self::with_disturbances(spec, plant, model, config, series)
+    }
+
+    /// Compiles an experiment whose plant and forecast follow `disturbances` (by name; it must
+    /// cover the run and the last horizon).
+    pub fn with_disturbances(
+        spec: &Spec,
+        plant: Plant,
+        model: impl Into<PredictionModel>,
+        config: ExperimentConfig,
+        disturbances: DisturbanceSeries,
+    ) -> Result<Self, ExperimentError> {
         config.validate()?;
         let model = model.into();
         check_states_match(&model, &plant)?;
         let mpc = Mpc::new(spec, model, config.mpc_settings(spec))?;
+        let wiring = Wiring::new(&mpc, &plant, &disturbances)?;
         let end = mpc.end_sample().unwrap_or(0);
         Ok(Experiment {
             plant,
             config,
             mpc,
             end,
+            disturbances,
+            wiring,
         })
     }
 
@@ -140,37 +459,35 @@ impl Experiment {
         &self.mpc
     }
 
+    /// The disturbances of the plant and the forecast.
+    pub fn disturbances(&self) -> &DisturbanceSeries {
+        &self.disturbances
+    }
+
     /// The last sample `K = end / h`.
     pub fn end_sample(&self) -> u32 {
         self.end
     }
 
-    fn measurement(&self, x: &[f64]) -> Measurement {
-        Measurement::constant(
-            x.to_vec(),
-            &[self.config.plant.w],
-            self.mpc.settings().horizon,
-        )
+    /// What the controller is given at sample `k` with the plant in state `x`: the state and
+    /// the experiment's disturbances over the horizon.
+    pub fn measurement(&self, k: u32, x: &[f64]) -> Result<Measurement, ExperimentError> {
+        self.wiring.measurement(&self.disturbances, k, x)
     }
 
-    fn check_x0(&self, x0: &[f64]) -> Result<(), ExperimentError> {
-        if x0.len() == self.plant.dim() {
-            Ok(())
-        } else {
-            Err(ExperimentError::InitialStateLength {
-                expected: self.plant.dim(),
-                found: x0.len(),
-            })
-        }
+    /// A record's inputs (the plant's order) in the controller's order, for
+    /// [`Mpc::set_applied`].
+    pub fn controller_inputs(&self, record: &StepRecord) -> Vec<f64> {
+        self.wiring.plan_inputs(&record.u)
     }
 
     /// The first step of a closed loop from `x0`, without moving the plant: what the
     /// controller decides at sample 0. For benchmarks, and for callers that only want the
     /// decision.
     pub fn plan_first_step(&self, x0: &[f64]) -> Result<Decision, ExperimentError> {
-        self.check_x0(x0)?;
+        check_x0(&self.plant, x0)?;
         let mut mpc = self.mpc.clone();
-        Ok(mpc.plan(0, &self.measurement(x0))?)
+        Ok(mpc.plan(0, &self.measurement(0, x0)?)?)
     }
 
     /// Runs the closed loop from `x0` with no observer.
@@ -185,87 +502,15 @@ impl Experiment {
         x0: &[f64],
         observer: &mut dyn Observer,
     ) -> Result<MpcOutcome, ExperimentError> {
-        self.check_x0(x0)?;
-        let started = Instant::now();
         let mut mpc = self.mpc.clone();
-        let h = self.spec().period_s;
-        let w = self.config.plant.w;
-        let mut x = x0.to_vec();
-        let mut steps: Vec<StepRecord> = Vec::new();
-        let mut termination = Termination::HorizonReached;
-        let mut next_planned: Option<f64> = None;
-        for k in 0..=self.end {
-            let y = self.plant.output_of(&x);
-            let mut record = StepRecord {
-                step: k as usize,
-                t_s: f64::from(k) * h,
-                x: x.clone(),
-                y,
-                u: f64::NAN,
-                w,
-                status: StepStatus::Planned,
-                objective: None,
-                build_s: 0.0,
-                solve_s: 0.0,
-                rows: 0,
-                binaries: 0,
-                solves: 0,
-                y_min_between: None,
-                predicted_robustness: None,
-                infeasibility: None,
-            };
-            if k == self.end {
-                record.u = next_planned.unwrap_or(f64::NAN);
-                observer.observe(&record);
-                steps.push(record);
-                break;
-            }
-            let d = mpc.plan(k, &self.measurement(&x))?;
-            record.status = d.status;
-            record.objective = d.objective;
-            record.build_s = d.stats.build_s;
-            record.solve_s = d.stats.solve_s;
-            record.rows = d.stats.rows;
-            record.binaries = d.stats.binaries;
-            record.solves = d.stats.solves;
-            record.predicted_robustness = d.predicted_robustness;
-            record.infeasibility.clone_from(&d.infeasibility);
-            let Some(u0) = d.inputs().and_then(|u| u.first().copied()) else {
-                // No plan: the run ends here; record the sample with what was decided.
-                record.objective = None;
-                observer.observe(&record);
-                steps.push(record);
-                termination = match d.status {
-                    StepStatus::SolverLimit => Termination::SolverLimit { step: k as usize },
-                    _ => Termination::Infeasible {
-                        step: k as usize,
-                        explanation: d.infeasibility.unwrap_or_else(Infeasibility::unknown),
-                    },
-                };
-                break;
-            };
-            next_planned = d.planned_at(1).and_then(|u| u.first().copied());
-            let moved = self
-                .plant
-                .step(&x, u0, w, h)
-                .map_err(|source| ExperimentError::Plant {
-                    step: k as usize,
-                    source: Box::new(source),
-                })?;
-            record.u = u0;
-            record.y_min_between = Some(moved.output_min);
-            x = moved.x;
-            observer.observe(&record);
-            steps.push(record);
-        }
-        Ok(MpcOutcome {
-            trace: ClosedLoopTrace {
-                period_s: h,
-                state_names: self.plant.states().iter().map(|v| v.name.clone()).collect(),
-                steps,
-            },
-            termination,
-            elapsed_s: started.elapsed().as_secs_f64(),
-        })
+        run_wired(
+            &self.wiring,
+            &mut mpc,
+            &self.plant,
+            x0,
+            &self.disturbances,
+            self.end,
+            observer,
+        )
     }
 }

@@ -192,6 +192,19 @@ pub enum ExperimentError {
         /// The plant's signals of that role, comma-separated.
         plant: String,
     },
+
+    /// A plant input that no controller input drives (the loop would have to invent it).
+    #[error("the plant's input `{name}` is not an input of the controller (it has {controller})")]
+    #[diagnostic(
+        code(stlc::experiment::undriven_input),
+        help("declare it as an `input` of the spec, or simulate a plant without it")
+    )]
+    UndrivenInput {
+        /// The plant's name for it.
+        name: String,
+        /// The controller's inputs, comma-separated.
+        controller: String,
+    },
 }
 
 impl ExperimentError {

@@ -10,7 +10,7 @@
 
 use crate::check::{CheckOptions, check_source};
 use crate::hir::Spec;
-use crate::mpc::{InfeasibilityPolicy, InfeasibleStep, Measurement, Mpc, StepStatus};
+use crate::mpc::{InfeasibilityPolicy, InfeasibleStep, Mpc, StepStatus};
 use crate::span::Source;
 
 use super::closed_loop::{Experiment, MpcOutcome};
@@ -87,17 +87,14 @@ impl Replay<'_> {
         let mut settings = self.exp.controller().settings().clone();
         settings.policy = InfeasibilityPolicy::Stop;
         settings.deadline = None;
-        let horizon = settings.horizon;
         let mut mpc = Mpc::new(spec, self.exp.controller().model().clone(), settings)?;
-        let w = self.exp.config().plant.w;
         for record in self.outcome.trace.steps.iter().take(self.step as usize + 1) {
             let k = u32::try_from(record.step).unwrap_or(u32::MAX);
-            let m = Measurement::constant(record.x.clone(), &[w], horizon);
-            let d = mpc.plan(k, &m)?;
+            let d = mpc.plan(k, &self.exp.measurement(k, &record.x)?)?;
             if k == self.step {
                 return Ok(d.status == StepStatus::Optimal);
             }
-            mpc.set_applied(&[record.u])?;
+            mpc.set_applied(&self.exp.controller_inputs(record))?;
         }
         Ok(false)
     }

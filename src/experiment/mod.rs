@@ -1,7 +1,8 @@
-//! The paper's experiment, above the controller core: configuration ([`ExperimentConfig`]),
-//! its ingredients ([`setup`]: plant, predictor fits), the simulated closed loop
-//! ([`Experiment::run`]: the user's loop with a simulator in it, calling only
-//! [`crate::Mpc::plan`], with an [`Observer`]), plant-side verification ([`verify`]),
+//! The experiment harness, above the controller core: configuration ([`ExperimentConfig`]),
+//! its ingredients ([`setup`]: plant, predictor fits), the one simulated closed loop
+//! ([`run_closed_loop`]: the user's loop with a simulator in it, calling only
+//! [`crate::Mpc::plan`], with an [`Observer`], over named signals and a disturbance series;
+//! [`Experiment::run`] is the paper's setup around it), plant-side verification ([`verify`]),
 //! summaries and reports ([`summary`], [`report`]), figures ([`plot`]) and the Table 2 sweep
 //! ([`sweep`], [`table`]).
 
@@ -13,7 +14,6 @@ pub mod output;
 pub mod plot;
 pub mod report;
 pub mod setup;
-pub mod signals;
 pub mod summary;
 pub mod sweep;
 pub mod table;
@@ -21,7 +21,8 @@ pub mod trace;
 pub mod verify;
 
 pub use crate::mpc::StepStatus;
-pub use closed_loop::{Experiment, MpcOutcome, Observer, Termination};
+pub use closed_loop::{Experiment, MpcOutcome, Observer, Termination, run_closed_loop};
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
 pub use error::ExperimentError;
 pub use trace::{ClosedLoopTrace, StepRecord};
+pub use verify::{SampleVerdict, verify};

@@ -1,5 +1,6 @@
-//! Figures: [`ClosedLoopTrace`]s → SVG and PNG files like the paper's Figs. 2-5 (plotters), or a
-//! [`PlotError`]. Every panel is a `time_chart` with the same margins, mesh and legend style.
+//! Figures: [`ClosedLoopTrace`]s → SVG and PNG files like the paper's Figs. 2-5 (the output
+//! and input the spec names first, by name) or the stacked signals of any run
+//! ([`signal_figure`]) (plotters), or a [`PlotError`]. Every panel is a `time_chart` with the same margins, mesh and legend style.
 //!
 //! PNG text needs a font and a fresh machine has none, so the font is embedded: Ubuntu Light
 //! from `epaint_default_fonts` (egui's font crate; the Ubuntu Font Licence 1.0 allows embedding
@@ -205,6 +206,11 @@ const PALETTE: [RGBColor; 6] = [
 
 /// Line width of a signal, pixels.
 const SERIES_STROKE_PX: u32 = 2;
+
+/// `v[j]`, NaN when absent (a NaN point is not drawn).
+fn component(v: &[f64], j: usize) -> f64 {
+    v.get(j).copied().unwrap_or(f64::NAN)
+}
 
 /// The colour of the `i`-th signal of a chart.
 fn color(i: usize) -> RGBColor {
@@ -545,7 +551,7 @@ fn draw_marked_steps<'a, DB: DrawingBackend + 'a>(
     run: &str,
     run_index: usize,
     several: bool,
-    value: fn(&StepRecord) -> f64,
+    value: &dyn Fn(&StepRecord) -> f64,
 ) -> Result<(), DrawError> {
     for (what, c, steps) in marked_steps(trace) {
         if steps.is_empty() {
@@ -601,6 +607,16 @@ const PANEL_CAPTION_SIZE: u32 = 20;
 const MILLI_SCALE_BELOW: f64 = 1.0;
 
 impl OutputInputFigure<'_> {
+    /// The plotted output's position in `trace` (by name; the first output otherwise).
+    fn output_of(&self, trace: &ClosedLoopTrace) -> usize {
+        trace.output_index(&self.ctx.output.name).unwrap_or(0)
+    }
+
+    /// The plotted input's position in `trace`.
+    fn input_of(&self, trace: &ClosedLoopTrace) -> usize {
+        trace.input_index(&self.ctx.input.name).unwrap_or(0)
+    }
+
     /// The last sample time of the longest trace.
     fn t_end(&self) -> f64 {
         self.traces
@@ -627,7 +643,7 @@ impl OutputInputFigure<'_> {
         let ys: Vec<f64> = self
             .traces
             .iter()
-            .flat_map(|(_, tr)| tr.outputs())
+            .flat_map(|(_, tr)| tr.output(self.output_of(tr)))
             .chain(guides.iter().map(|g| g.value))
             .chain(self.ctx.reference)
             .collect();
@@ -661,10 +677,12 @@ impl OutputInputFigure<'_> {
                 .legend(swatch(style));
         }
         for (i, (name, tr)) in self.traces.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = tr.steps.iter().map(|s| (s.t_s, s.y)).collect();
+            let j = self.output_of(tr);
+            let y = |s: &StepRecord| component(&s.y, j);
+            let pts: Vec<(f64, f64)> = tr.steps.iter().map(|s| (s.t_s, y(s))).collect();
             draw_run(&mut chart, pts.clone(), run_style(i), name.to_string())?;
             draw_samples(&mut chart, &pts, i)?;
-            draw_marked_steps(&mut chart, tr, name, i, self.several(), |s| s.y)?;
+            draw_marked_steps(&mut chart, tr, name, i, self.several(), &y)?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
@@ -688,10 +706,11 @@ impl OutputInputFigure<'_> {
             .traces
             .iter()
             .map(|(_, tr)| {
+                let j = self.output_of(tr);
                 tr.steps
                     .iter()
                     .filter(|s| s.t_s >= bound.from_s && s.t_s <= bound.to_s)
-                    .map(|s| (s.t_s, s.y - bound.value))
+                    .map(|s| (s.t_s, component(&s.y, j) - bound.value))
                     .collect()
             })
             .collect();
@@ -759,7 +778,7 @@ impl OutputInputFigure<'_> {
         let us: Vec<f64> = self
             .traces
             .iter()
-            .flat_map(|(_, tr)| tr.inputs())
+            .flat_map(|(_, tr)| tr.input(self.input_of(tr)))
             .chain(guides.iter().map(|g| g.value))
             .collect();
         let (lo, hi) = range_of(&us, 2.0);
@@ -776,6 +795,8 @@ impl OutputInputFigure<'_> {
         )?;
         draw_guides(&mut chart, &guides)?;
         for (i, (name, tr)) in self.traces.iter().enumerate() {
+            let j = self.input_of(tr);
+            let u = |s: &StepRecord| component(&s.u, j);
             // The final sample's input is a plan the plant never felt: draw only applied ones.
             let applied: Vec<&StepRecord> = tr
                 .steps
@@ -783,14 +804,14 @@ impl OutputInputFigure<'_> {
                 .filter(|s| s.status != StepStatus::Planned)
                 .collect();
             let t: Vec<f64> = applied.iter().map(|s| s.t_s).collect();
-            let u: Vec<f64> = applied.iter().map(|s| s.u).collect();
+            let values: Vec<f64> = applied.iter().map(|s| u(s)).collect();
             draw_run(
                 &mut chart,
-                staircase(&t, &u, tr.period_s),
+                staircase(&t, &values, tr.period_s),
                 run_style(i),
                 name.to_string(),
             )?;
-            draw_marked_steps(&mut chart, tr, name, i, self.several(), |s| s.u)?;
+            draw_marked_steps(&mut chart, tr, name, i, self.several(), &u)?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
@@ -950,6 +971,66 @@ pub fn write_panels(stem: &Path, panels: &[Panel]) -> Result<Vec<PathBuf>, PlotE
 /// The points of a zero-order-hold signal (each value held for one period), for a [`Panel`].
 pub fn held(times: &[f64], values: &[f64], period_s: f64) -> Vec<(f64, f64)> {
     staircase(times, values, period_s)
+}
+
+/// The figure of a run over named signals: outputs (with `levels`, e.g. comfort limits),
+/// inputs (held over each applied period) and disturbances, stacked, written to
+/// `<dir>/<stem>.svg` and `.png`. `units` are those of the outputs, inputs and disturbances.
+pub fn signal_figure(
+    dir: &Path,
+    stem: &str,
+    trace: &ClosedLoopTrace,
+    units: (&str, &str, &str),
+    levels: &[(String, f64)],
+) -> Result<Vec<PathBuf>, PlotError> {
+    let lines = |names: &[String],
+                 values: &dyn Fn(&StepRecord) -> &[f64]|
+     -> Vec<(String, Vec<(f64, f64)>)> {
+        names
+            .iter()
+            .enumerate()
+            .map(|(j, n)| {
+                let pts = trace
+                    .steps
+                    .iter()
+                    .filter_map(|s| values(s).get(j).map(|v| (s.t_s, *v)))
+                    .collect();
+                (n.clone(), pts)
+            })
+            .collect()
+    };
+    let applied: Vec<&StepRecord> = trace.steps.iter().filter(|s| s.applied()).collect();
+    let t: Vec<f64> = applied.iter().map(|s| s.t_s).collect();
+    let inputs: Vec<(String, Vec<(f64, f64)>)> = trace
+        .input_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| {
+            let v: Vec<f64> = applied.iter().map(|s| component(&s.u, j)).collect();
+            (n.clone(), held(&t, &v, trace.period_s))
+        })
+        .collect();
+    let panels = [
+        Panel {
+            caption: "outputs".to_owned(),
+            y_desc: format!("[{}]", units.0),
+            series: lines(&trace.output_names, &|s| &s.y),
+            levels: levels.to_vec(),
+        },
+        Panel {
+            caption: "inputs (held over each period)".to_owned(),
+            y_desc: format!("[{}]", units.1),
+            series: inputs,
+            levels: Vec::new(),
+        },
+        Panel {
+            caption: "disturbances".to_owned(),
+            y_desc: format!("[{}]", units.2),
+            series: lines(&trace.disturbance_names, &|s| &s.w),
+            levels: Vec::new(),
+        },
+    ];
+    write_panels(&dir.join(stem), &panels)
 }
 
 /// A box of a planar figure: `[x_lo, x_hi] x [y_lo, y_hi]`, to reach (a goal, a target) or to

@@ -1,5 +1,5 @@
-//! Run outputs: [`ClosedLoopTrace`] → `trace.csv`, [`Summary`] → `summary.json` and a short
-//! human summary for stdout.
+//! Run outputs: [`ClosedLoopTrace`] → `trace.csv` (or `signals.csv` for an open-ended run),
+//! [`Summary`] → `summary.json` and a short human summary for stdout.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -173,17 +173,45 @@ fn io_error(path: &Path, source: std::io::Error) -> ExperimentError {
     }
 }
 
-/// Writes `trace.csv`: `t, <states>, y, u, w, status, objective, build_ms, solve_ms, rows,
-/// binaries, solves, y_min_between, predicted_robustness`.
+/// The CSV column of signal `name` of role `role` (`x`, `y`, `u`, `w`): its name, or
+/// `role:name` when the plant uses the name for more than one role (a state measured as an
+/// output of the same name).
+fn column_names(trace: &ClosedLoopTrace) -> [Vec<String>; 4] {
+    let groups = [
+        ("x", &trace.state_names),
+        ("y", &trace.output_names),
+        ("u", &trace.input_names),
+        ("w", &trace.disturbance_names),
+    ];
+    groups.map(|(role, names)| {
+        names
+            .iter()
+            .map(|n| {
+                let shared = groups.iter().filter(|(_, other)| other.contains(n)).count() > 1;
+                if shared {
+                    format!("{role}:{n}")
+                } else {
+                    n.clone()
+                }
+            })
+            .collect()
+    })
+}
+
+/// Writes `trace.csv`: `t`, the states, outputs, inputs and disturbances by name, then
+/// `status, objective, build_ms, solve_ms, rows, binaries, solves`, the minimum of every output
+/// between samples (`<output>_min_between`) and `predicted_robustness`. For the paper's plant:
+/// `t, x1..x6, y, u, w, status, .., y_min_between, predicted_robustness`.
 pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| csv_error(path, e))?;
+    let [states, outputs, inputs, disturbances] = column_names(trace);
     let mut header: Vec<String> = vec!["t".to_owned()];
-    header.extend(trace.state_names.iter().cloned());
+    header.extend(states);
+    header.extend(outputs.iter().cloned());
+    header.extend(inputs);
+    header.extend(disturbances);
     header.extend(
         [
-            "y",
-            "u",
-            "w",
             "status",
             "objective",
             "build_ms",
@@ -191,20 +219,21 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
             "rows",
             "binaries",
             "solves",
-            "y_min_between",
-            "predicted_robustness",
         ]
         .iter()
         .map(|s| (*s).to_owned()),
     );
+    header.extend(outputs.iter().map(|y| format!("{y}_min_between")));
+    header.push("predicted_robustness".to_owned());
     w.write_record(&header).map_err(|e| csv_error(path, e))?;
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+    let all = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
     for s in &trace.steps {
         let mut row: Vec<String> = vec![format!("{}", s.t_s)];
-        row.extend(s.x.iter().map(|v| format!("{v}")));
-        row.push(format!("{}", s.y));
-        row.push(format!("{}", s.u));
-        row.push(format!("{}", s.w));
+        row.extend(all(&s.x));
+        row.extend(all(&s.y));
+        row.extend(all(&s.u));
+        row.extend(all(&s.w));
         row.push(s.status.label().to_owned());
         row.push(opt(s.objective));
         row.push(format!("{:.4}", s.build_s * 1e3));
@@ -212,11 +241,50 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
         row.push(s.rows.to_string());
         row.push(s.binaries.to_string());
         row.push(s.solves.to_string());
-        row.push(opt(s.y_min_between));
+        row.extend(
+            (0..trace.output_names.len())
+                .map(|j| opt(s.y_min_between.as_ref().and_then(|m| m.get(j).copied()))),
+        );
         row.push(opt(s.predicted_robustness));
         w.write_record(&row).map_err(|e| csv_error(path, e))?;
     }
     w.flush().map_err(|e| io_error(path, e))
+}
+
+/// Writes `signals.csv`, the signals of an open-ended run: `t`, the states (`x:NAME`), outputs
+/// (`y:NAME`), inputs and disturbances, `status` and the wall time of `plan` (`plan_ms`). The
+/// final sample applies no input: its inputs are NaN, its status `end`.
+pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
+    let mut text = String::from("t");
+    for n in trace
+        .state_names
+        .iter()
+        .map(|n| format!("x:{n}"))
+        .chain(trace.output_names.iter().map(|n| format!("y:{n}")))
+        .chain(trace.input_names.iter().cloned())
+        .chain(trace.disturbance_names.iter().cloned())
+    {
+        let _ = write!(text, ",{n}");
+    }
+    text.push_str(",status,plan_ms\n");
+    for s in &trace.steps {
+        let planned = s.status == StepStatus::Planned;
+        let _ = write!(text, "{}", s.t_s);
+        let inputs = if planned {
+            vec![f64::NAN; s.u.len()]
+        } else {
+            s.u.clone()
+        };
+        for v in s.x.iter().chain(&s.y).chain(&inputs).chain(&s.w) {
+            let _ = write!(text, ",{v}");
+        }
+        if planned {
+            text.push_str(",end,\n");
+        } else {
+            let _ = writeln!(text, ",{},{:.4}", s.status.label(), s.plan_s * 1e3);
+        }
+    }
+    std::fs::write(path, text).map_err(|e| io_error(path, e))
 }
 
 /// Writes `summary.json` (pretty-printed).

@@ -5,7 +5,8 @@ use crate::hir::Formula;
 
 use super::closed_loop::{Experiment, MpcOutcome, Termination};
 use super::error::ExperimentError;
-use super::report::{FallbackStep, Summary, TerminationReport, timing_of};
+use super::report::{FallbackStep, SpecVerdict, Summary, TerminationReport, timing_of};
+use super::trace::ClosedLoopTrace;
 use super::verify::verify;
 use crate::mpc::StepStatus;
 
@@ -18,15 +19,21 @@ pub fn summarize(
     spec_label: &str,
     predictor_label: &str,
 ) -> Result<Summary, ExperimentError> {
-    let plant = exp.plant();
     let trace = &outcome.trace;
     let plant_verdicts = match outcome.termination {
-        Termination::HorizonReached => verify(exp.spec(), trace, &|x| plant.output_of(x))?,
+        Termination::HorizonReached => verify(exp.spec(), trace, false)?
+            .into_iter()
+            .map(|v| SpecVerdict {
+                name: v.name,
+                satisfied: v.satisfied,
+                robustness: v.robustness,
+            })
+            .collect(),
         _ => exp
             .spec()
             .requirements
             .iter()
-            .map(|r| super::report::SpecVerdict {
+            .map(|r| SpecVerdict {
                 name: r.name.clone(),
                 satisfied: false,
                 robustness: f64::NEG_INFINITY,
@@ -41,17 +48,7 @@ pub fn summarize(
         },
         Termination::SolverLimit { step } => TerminationReport::SolverLimit { step: *step },
     };
-    let infeasible_steps = trace
-        .steps
-        .iter()
-        .filter(|s| {
-            matches!(
-                s.status,
-                StepStatus::Softened { .. } | StepStatus::Infeasible
-            )
-        })
-        .map(|s| s.step)
-        .collect();
+    let infeasible_steps = trace.infeasible_steps();
     let fallback_steps = trace
         .steps
         .iter()
@@ -66,23 +63,19 @@ pub fn summarize(
             predicted_robustness: s.predicted_robustness,
         })
         .collect();
+    let (y, u) = reported_signals(exp.spec(), trace);
     let first = first_constrained_sample(exp);
+    let from_first = |k0: usize| trace.steps.iter().filter(move |s| s.step >= k0);
     let y_min_constrained = first.and_then(|k0| {
-        trace
-            .steps
-            .iter()
-            .filter(|s| s.step >= k0)
-            .map(|s| s.y)
+        from_first(k0)
+            .map(|s| s.y.get(y).copied().unwrap_or(f64::NAN))
             .reduce(f64::min)
     });
     // The sampled check cannot see a dip inside a period; the integrator's minimum over the
     // periods that start at or after the first constrained sample can.
     let y_min_between_constrained = first.and_then(|k0| {
-        trace
-            .steps
-            .iter()
-            .filter(|s| s.step >= k0)
-            .filter_map(|s| s.y_min_between)
+        from_first(k0)
+            .filter_map(|s| s.y_min_between.as_ref()?.get(y).copied())
             .reduce(f64::min)
     });
     let params = exp
@@ -103,14 +96,28 @@ pub fn summarize(
         settings: exp.config().clone(),
         termination,
         plant_verdicts,
-        y_min_between: trace.y_min_between(),
+        y_min_between: trace.y_min_between(y),
         y_min_constrained,
         y_min_between_constrained,
-        energy: trace.energy(),
+        energy: trace.energy_hours(u),
         infeasible_steps,
         fallback_steps,
         timing: timing_of(trace, outcome.elapsed_s),
     })
+}
+
+/// The output and the input the summary reports (energy, minima): the spec's first output and
+/// first input, found in the trace by name (the first of the plant's when the spec's is not
+/// the plant's own signal). For the paper: `y` and `u`.
+pub fn reported_signals(spec: &crate::hir::Spec, trace: &ClosedLoopTrace) -> (usize, usize) {
+    let first = |role: crate::hir::Role| spec.signals.iter().find(|s| s.role == role);
+    let output = first(crate::hir::Role::Output)
+        .and_then(|s| trace.output_index(&s.name))
+        .unwrap_or(0);
+    let input = first(crate::hir::Role::Input)
+        .and_then(|s| trace.input_index(&s.name))
+        .unwrap_or(0);
+    (output, input)
 }
 
 /// The first sample of the first top-level `always[a, ..]` over an output predicate (for the

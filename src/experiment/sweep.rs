@@ -32,7 +32,7 @@ pub fn run_cell(exp: &Experiment, x0: f64, param: f64) -> Result<SweepCell, Expe
     let complete = outcome.termination == Termination::HorizonReached;
     let loop_feasible = complete && solved.iter().all(|s| s.status == StepStatus::Optimal);
     let plant_satisfied = complete
-        && verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x))?
+        && verify(exp.spec(), &outcome.trace, false)?
             .iter()
             .all(|v| v.satisfied);
     Ok(SweepCell {

@@ -1,15 +1,17 @@
-//! The closed-loop record: one [`StepRecord`] per sample, assembled into a [`ClosedLoopTrace`].
+//! The closed-loop record: one [`StepRecord`] per sample, assembled into a [`ClosedLoopTrace`]
+//! over named signals (the plant's inputs, outputs, states and disturbances, each a vector in
+//! the order of the trace's names), with the per-step statistics of the controller.
 //!
-//! Sample `k` is time `k h`. At samples `0..K` (K = end / h) the controller solves a MILP and the
-//! plant runs for one period with the input held; sample `K` is the last measurement. The input
-//! at sample `K` is the one the last MILP planned for it (the spec constrains it, the plant never
-//! feels it inside the run): it is marked `planned` in the trace.
+//! Sample `k` is time `k h`. At samples `first .. first + K` the controller plans and the plant
+//! runs for one period with the input held; sample `first + K` is the last measurement. Its
+//! input is the one the last plan made for it (the spec constrains it, the plant never feels it
+//! inside the run): it is marked [`StepStatus::Planned`] in the trace.
 
 use serde::Serialize;
 
 pub use crate::mpc::StepStatus;
 
-/// One sample of the closed loop.
+/// One sample of the closed loop. Every vector is in the order of the trace's names.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepRecord {
     /// Sample index `k`.
@@ -18,20 +20,24 @@ pub struct StepRecord {
     pub t_s: f64,
     /// Measured plant state at `t`.
     pub x: Vec<f64>,
-    /// Measured output at `t`.
-    pub y: f64,
-    /// Input applied on `[t, t + h)` (at the final sample: the last plan's input).
-    pub u: f64,
-    /// Disturbance on `[t, t + h)`.
-    pub w: f64,
-    /// Outcome of this step's MILP.
+    /// The plant's outputs at `t` (with the input applied at `t` for feedthrough; a sample
+    /// that applies none uses the last applied input).
+    pub y: Vec<f64>,
+    /// Inputs applied on `[t, t + h)`; at the final sample the last plan's inputs for it; NaN
+    /// where there is no plan.
+    pub u: Vec<f64>,
+    /// Disturbances on `[t, t + h)` (what the plant saw).
+    pub w: Vec<f64>,
+    /// Outcome of this step's problem.
     pub status: StepStatus,
     /// The cost of the applied plan (the true J, not its outer approximation), if solved.
     pub objective: Option<f64>,
-    /// Time spent building the MILP (lift, encode, cost), seconds.
+    /// Time spent building the problem (lift, encode, cost), seconds.
     pub build_s: f64,
-    /// Time spent in HiGHS (all cut rounds), seconds.
+    /// Time spent in the solver (all relaxations or cut rounds), seconds.
     pub solve_s: f64,
+    /// Wall time of the whole `plan` call, seconds (0 at the final sample).
+    pub plan_s: f64,
     /// Rows of the final MILP of this step.
     pub rows: usize,
     /// Binary columns of the MILP.
@@ -39,8 +45,11 @@ pub struct StepRecord {
     /// Solver calls of this step: QP/LP relaxations (branch and bound) or MILP solves (HiGHS;
     /// cut rounds of the exact cost, 1 for l1).
     pub solves: usize,
-    /// Minimum of the output over `[t, t + h]` from the integrator (`None` at the final sample).
-    pub y_min_between: Option<f64>,
+    /// Minimum of every output over `[t, t + h]` from the integrator (`None` where the plant
+    /// did not run: the final sample, a step without a plan).
+    pub y_min_between: Option<Vec<f64>>,
+    /// Maximum of every output over `[t, t + h]`, like `y_min_between`.
+    pub y_max_between: Option<Vec<f64>>,
     /// The spec's robustness on the applied plan's predicted trajectory (the monitor's, see
     /// [`crate::Decision::predicted_robustness`]).
     pub predicted_robustness: Option<f64>,
@@ -49,52 +58,93 @@ pub struct StepRecord {
     pub infeasibility: Option<crate::mpc::Infeasibility>,
 }
 
-/// A complete closed-loop run.
+impl StepRecord {
+    /// Whether the plant ran over this sample's period with its input (the step had a plan,
+    /// and it is not the final sample): only then are the between-sample extrema known.
+    pub fn applied(&self) -> bool {
+        self.y_min_between.is_some()
+    }
+}
+
+/// A complete closed-loop run over named signals.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ClosedLoopTrace {
     /// Sampling period h, seconds.
     pub period_s: f64,
-    /// Plant state names, in order (`x1..x6`).
+    /// The plant's input names, in the order of every record's `u`.
+    pub input_names: Vec<String>,
+    /// The plant's output names (`y`).
+    pub output_names: Vec<String>,
+    /// The plant's state names (`x`; `x1..x6` for the paper's plant).
     pub state_names: Vec<String>,
-    /// The samples, in order, starting at 0.
+    /// The plant's disturbance names (`w`).
+    pub disturbance_names: Vec<String>,
+    /// The samples, in order.
     pub steps: Vec<StepRecord>,
 }
 
+/// Where `name` is in `names`.
+fn index(names: &[String], name: &str) -> Option<usize> {
+    names.iter().position(|n| n == name)
+}
+
 impl ClosedLoopTrace {
-    /// Output samples.
-    pub fn outputs(&self) -> Vec<f64> {
-        self.steps.iter().map(|s| s.y).collect()
-    }
-
-    /// Input samples.
-    pub fn inputs(&self) -> Vec<f64> {
-        self.steps.iter().map(|s| s.u).collect()
-    }
-
     /// Times, seconds.
     pub fn times(&self) -> Vec<f64> {
         self.steps.iter().map(|s| s.t_s).collect()
     }
 
-    /// Energy drawn by the heat pump over the applied steps, in input-unit hours
-    /// (kWh for an input in kW): `sum u_k h / 3600` over the steps the plant felt.
-    pub fn energy(&self) -> f64 {
+    /// The position of input `name` in every record's `u`.
+    pub fn input_index(&self, name: &str) -> Option<usize> {
+        index(&self.input_names, name)
+    }
+
+    /// The position of output `name` in every record's `y`.
+    pub fn output_index(&self, name: &str) -> Option<usize> {
+        index(&self.output_names, name)
+    }
+
+    /// The position of state `name` in every record's `x`.
+    pub fn state_index(&self, name: &str) -> Option<usize> {
+        index(&self.state_names, name)
+    }
+
+    /// The position of disturbance `name` in every record's `w`.
+    pub fn disturbance_index(&self, name: &str) -> Option<usize> {
+        index(&self.disturbance_names, name)
+    }
+
+    /// Output `j` at every sample (NaN where missing).
+    pub fn output(&self, j: usize) -> Vec<f64> {
+        self.steps.iter().map(|s| component(&s.y, j)).collect()
+    }
+
+    /// Input `j` at every sample (NaN where there is no plan).
+    pub fn input(&self, j: usize) -> Vec<f64> {
+        self.steps.iter().map(|s| component(&s.u, j)).collect()
+    }
+
+    /// Energy drawn through input `j` over the steps the plant felt, in input-unit hours (kWh
+    /// for an input in kW): `sum u_k h / 3600`.
+    pub fn energy_hours(&self, j: usize) -> f64 {
         self.steps
             .iter()
-            .filter(|s| s.status != StepStatus::Planned && s.u.is_finite())
-            .map(|s| s.u * self.period_s / SECONDS_PER_HOUR)
+            .filter(|s| s.status != StepStatus::Planned)
+            .map(|s| component(&s.u, j))
+            .filter(|u| u.is_finite())
+            .map(|u| u * self.period_s / SECONDS_PER_HOUR)
             .sum()
     }
 
-    /// Smallest output between samples over the whole run.
-    pub fn y_min_between(&self) -> Option<f64> {
+    /// Smallest value of output `j` between samples over the whole run.
+    pub fn y_min_between(&self, j: usize) -> Option<f64> {
         self.steps
             .iter()
-            .filter_map(|s| s.y_min_between)
+            .filter_map(|s| s.y_min_between.as_ref().map(|m| component(m, j)))
             .reduce(f64::min)
     }
 
-    /// The per-step wall times (build + solve) of the steps that solved a MILP, seconds.
+    /// The per-step solver times (build + solve) of the steps that planned, seconds.
     pub fn step_times(&self) -> Vec<f64> {
         self.steps
             .iter()
@@ -102,6 +152,48 @@ impl ClosedLoopTrace {
             .map(|s| s.build_s + s.solve_s)
             .collect()
     }
+
+    /// The wall times of the `plan` calls, seconds.
+    pub fn plan_times(&self) -> Vec<f64> {
+        self.steps
+            .iter()
+            .filter(|s| s.status != StepStatus::Planned)
+            .map(|s| s.plan_s)
+            .collect()
+    }
+
+    /// The steps whose problem was infeasible: softened, or without a plan (policy `stop`).
+    pub fn infeasible_steps(&self) -> Vec<usize> {
+        self.steps
+            .iter()
+            .filter(|s| {
+                matches!(
+                    s.status,
+                    StepStatus::Softened { .. } | StepStatus::Infeasible
+                )
+            })
+            .map(|s| s.step)
+            .collect()
+    }
+
+    /// The steps that were softened.
+    pub fn softened_steps(&self) -> Vec<usize> {
+        self.steps
+            .iter()
+            .filter(|s| matches!(s.status, StepStatus::Softened { .. }))
+            .map(|s| s.step)
+            .collect()
+    }
+
+    /// The number of periods the plant ran.
+    pub fn applied_steps(&self) -> usize {
+        self.steps.iter().filter(|s| s.applied()).count()
+    }
+}
+
+/// `v[j]`, NaN when absent.
+fn component(v: &[f64], j: usize) -> f64 {
+    v.get(j).copied().unwrap_or(f64::NAN)
 }
 
 const SECONDS_PER_HOUR: f64 = 3600.0;

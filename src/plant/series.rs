@@ -139,6 +139,18 @@ impl DisturbanceSeries {
         })
     }
 
+    /// Disturbances that never change: each `(name, value)` at every time (one row, held
+    /// before and after it). A run with a constant disturbance, like the paper's outside
+    /// temperature, is driven by such a series.
+    pub fn constant(signals: &[(&str, f64)]) -> DisturbanceSeries {
+        DisturbanceSeries {
+            names: signals.iter().map(|(n, _)| (*n).to_owned()).collect(),
+            times_s: vec![0.0],
+            rows: vec![signals.iter().map(|(_, v)| *v).collect()],
+            extrapolation: Extrapolation::Hold,
+        }
+    }
+
     /// The same series with another rule outside its time span.
     pub fn with_extrapolation(mut self, extrapolation: Extrapolation) -> DisturbanceSeries {
         self.extrapolation = extrapolation;
