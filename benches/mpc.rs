@@ -35,13 +35,12 @@ fn experiment(
 /// The measurements of the closed loop of `exp` from 15 degC, in order.
 fn recorded(exp: &Experiment) -> Vec<Measurement> {
     let outcome = exp.run(&[15.0; 6]).unwrap();
-    let horizon = exp.controller().settings().horizon;
     outcome
         .trace
         .steps
         .iter()
         .take(outcome.trace.steps.len().saturating_sub(1))
-        .map(|s| Measurement::constant(s.x.clone(), &[s.w], horizon))
+        .map(|s| exp.measurement(s.step as u32, &s.x).unwrap())
         .collect()
 }
 
@@ -96,7 +95,7 @@ fn bench(c: &mut Criterion) {
 /// replayed from the measurements of the closed loop with the shipped plant and forecast;
 /// criterion's time / 24 is the mean per-step `plan`.
 fn bench_two_zones(c: &mut Criterion) {
-    use stlc::experiment::signals::run_signals;
+    use stlc::experiment::run_closed_loop;
     use stlc::mpc::CostSettings;
     use stlc::plant::{DisturbanceSeries, Plant};
     let file = |p: &str| format!("{}/{p}", env!("CARGO_MANIFEST_DIR"));
@@ -115,10 +114,19 @@ fn bench_two_zones(c: &mut Criterion) {
     let weather =
         DisturbanceSeries::load(file("data/outside_24h.csv").as_ref(), &["t_out"]).unwrap();
     let samples = 24;
-    let trace = run_signals(&mut fresh.clone(), &plant, &[16.0, 17.0], &weather, samples).unwrap();
+    let trace = run_closed_loop(
+        &mut fresh.clone(),
+        &plant,
+        &[16.0, 17.0],
+        &weather,
+        samples,
+        &mut (),
+    )
+    .unwrap()
+    .trace;
     let measurements: Vec<Measurement> = (0..samples as usize)
         .map(|k| Measurement {
-            state: trace.states[k].clone(),
+            state: trace.steps[k].x.clone(),
             forecast: vec![
                 weather
                     .samples(k, 12, spec.period_s)

@@ -229,7 +229,8 @@ fn pick(row: &[f64], cols: &[usize]) -> Vec<f64> {
 /// `mpc` plans every sample with the forecast taken from `series` over its horizon, `plant` is
 /// stepped with the plan's first input and the series' disturbances at the sample, and each
 /// sample's [`StepRecord`] goes to `observer`. The trace ends with the measurement after the
-/// last period (status [`StepStatus::Planned`], its input the last plan's for it).
+/// last period (status [`StepStatus::Planned`]; its input is the last plan's for it if the
+/// controller has an end time, NaN for an open-ended one).
 ///
 /// `mpc` must be fresh or continue where it stopped (its next sample is the first `k`). Inputs
 /// and disturbances are matched by name between controller, plant and series; every plant
@@ -268,6 +269,11 @@ fn run_wired(
     // plant with feedthrough, at a sample that applies nothing).
     let mut held = vec![0.0; wiring.plan_to_plant.len()];
     let mut next_planned: Option<Vec<f64>> = None;
+    // With an end time the spec constrains every sample up to it, so the last plan's input
+    // for the sample after it is a planned input of the spec. An open-ended controller
+    // enforces each requirement over its window from the current sample only (q1 + q2 <= 5
+    // at k, not at k + 1): its plan for the next sample is not one, and is not recorded.
+    let record_planned = mpc.end_sample().is_some();
     for i in 0..=samples {
         let k = first + i;
         let mut record = StepRecord {
@@ -327,7 +333,10 @@ fn run_wired(
             };
             break;
         };
-        next_planned = d.planned_at(1).map(|u| wiring.plant_inputs(&u));
+        next_planned = d
+            .planned_at(1)
+            .filter(|_| record_planned)
+            .map(|u| wiring.plant_inputs(&u));
         let u = wiring.plant_inputs(&planned);
         let moved =
             plant

@@ -3,9 +3,11 @@
 //! the order of the trace's names), with the per-step statistics of the controller.
 //!
 //! Sample `k` is time `k h`. At samples `first .. first + K` the controller plans and the plant
-//! runs for one period with the input held; sample `first + K` is the last measurement. Its
-//! input is the one the last plan made for it (the spec constrains it, the plant never feels it
-//! inside the run): it is marked [`StepStatus::Planned`] in the trace.
+//! runs for one period with the input held; sample `first + K` is the last measurement, marked
+//! [`StepStatus::Planned`]. With an end time its input is the one the last plan made for it
+//! (the spec constrains it, the plant never feels it inside the run); an open-ended
+//! controller's plan does not constrain the next sample by every requirement, so there it is
+//! NaN (and the monitor repeats the last applied input, [`super::verify::monitor_trace`]).
 
 use serde::Serialize;
 
@@ -23,8 +25,8 @@ pub struct StepRecord {
     /// The plant's outputs at `t` (with the input applied at `t` for feedthrough; a sample
     /// that applies none uses the last applied input).
     pub y: Vec<f64>,
-    /// Inputs applied on `[t, t + h)`; at the final sample the last plan's inputs for it; NaN
-    /// where there is no plan.
+    /// Inputs applied on `[t, t + h)`; at the final sample the last plan's inputs for it (with
+    /// an end time); NaN where there is no plan.
     pub u: Vec<f64>,
     /// Disturbances on `[t, t + h)` (what the plant saw).
     pub w: Vec<f64>,

@@ -3,7 +3,7 @@
 //! open-ended controller in the simulated loop; the monitor on the plant trace.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
-use stlc::experiment::signals::{run_signals, verify_signals};
+use stlc::experiment::{ClosedLoopTrace, run_closed_loop, verify};
 use stlc::mpc::{CostSettings, SolverBackend, SolverSettings, StepStatus};
 use stlc::plant::{DisturbanceSeries, Plant};
 use stlc::{CheckOptions, LinearModel, Mpc, MpcSettings};
@@ -36,6 +36,23 @@ fn controller(backend: SolverBackend) -> Mpc {
     Mpc::new(&spec, &model, settings).unwrap()
 }
 
+/// `periods` periods of the closed loop from 16 and 17 degC, no observer.
+fn run(mpc: &mut Mpc, plant: &Plant, weather: &DisturbanceSeries, periods: u32) -> ClosedLoopTrace {
+    run_closed_loop(mpc, plant, &[16.0, 17.0], weather, periods, &mut ())
+        .unwrap()
+        .trace
+}
+
+/// The inputs the plant felt, one row per period.
+fn applied(trace: &ClosedLoopTrace) -> Vec<&[f64]> {
+    trace
+        .steps
+        .iter()
+        .filter(|s| s.applied())
+        .map(|s| s.u.as_slice())
+        .collect()
+}
+
 fn plant_and_weather() -> (Plant, DisturbanceSeries) {
     let plant = Plant::load(&file("plants/two-zones.toml")).unwrap();
     let series =
@@ -47,10 +64,12 @@ fn plant_and_weather() -> (Plant, DisturbanceSeries) {
 fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
     let mut mpc = controller(SolverBackend::BranchAndBound);
     let (plant, weather) = plant_and_weather();
-    let trace = run_signals(&mut mpc, &plant, &[16.0, 17.0], &weather, 144).unwrap();
-    assert_eq!(trace.inputs.len(), 144, "every sample planned");
-    assert!(trace.status.iter().all(|s| *s == StepStatus::Optimal));
-    let verdicts = verify_signals(mpc.spec(), &trace, true).unwrap();
+    let trace = run(&mut mpc, &plant, &weather, 144);
+    assert_eq!(trace.applied_steps(), 144, "every sample planned");
+    let (last, planned) = trace.steps.split_last().unwrap();
+    assert!(planned.iter().all(|s| s.status == StepStatus::Optimal));
+    assert_eq!(last.status, StepStatus::Planned);
+    let verdicts = verify(mpc.spec(), &trace, true).unwrap();
     let names: Vec<&str> = verdicts.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(
         names,
@@ -70,14 +89,14 @@ fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
         }
     }
     // The shared source is the binding constraint of the morning warm-up.
-    let peak = trace
-        .inputs
+    let peak = applied(&trace)
         .iter()
         .map(|u| u[0] + u[1])
         .fold(f64::NEG_INFINITY, f64::max);
     assert!((peak - 5.0).abs() < 1e-6, "peak total power {peak}");
     // And between samples, no zone overheats.
-    for (_, max) in &trace.outputs_between {
+    for s in &trace.steps[..144] {
+        let max = s.y_max_between.as_ref().unwrap();
         assert!(max.iter().all(|t| *t <= 24.0));
     }
 }
@@ -86,11 +105,11 @@ fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
 fn with_highs_the_shared_source_holds_exactly_during_the_warm_up() {
     let mut mpc = controller(SolverBackend::Highs);
     let (plant, weather) = plant_and_weather();
-    let trace = run_signals(&mut mpc, &plant, &[16.0, 17.0], &weather, 6).unwrap();
-    let verdicts = verify_signals(mpc.spec(), &trace, true).unwrap();
+    let trace = run(&mut mpc, &plant, &weather, 6);
+    let verdicts = verify(mpc.spec(), &trace, true).unwrap();
     let source = verdicts.iter().find(|v| v.name == "shared_source").unwrap();
     assert!(source.satisfied && source.samples == 7, "{source:?}");
-    assert!(trace.inputs.iter().any(|u| u[0] + u[1] >= 5.0 - 1e-9));
+    assert!(applied(&trace).iter().any(|u| u[0] + u[1] >= 5.0 - 1e-9));
 }
 
 #[test]
@@ -107,10 +126,12 @@ fn plan_follows_the_plant_signals_by_name() {
     let mut a = controller(SolverBackend::BranchAndBound);
     let mut b = controller(SolverBackend::BranchAndBound);
     let (straight, _) = plant_and_weather();
-    let t1 = run_signals(&mut a, &straight, &[16.0, 17.0], &weather, 1).unwrap();
-    let t2 = run_signals(&mut b, &plant, &[16.0, 17.0], &weather, 1).unwrap();
+    let t1 = run(&mut a, &straight, &weather, 1);
+    let t2 = run(&mut b, &plant, &weather, 1);
     assert_eq!(t2.input_names, ["q2", "q1"]);
-    for (u1, u2) in t1.inputs.iter().zip(&t2.inputs) {
+    let (applied1, applied2) = (applied(&t1), applied(&t2));
+    assert_eq!(applied1.len(), 1);
+    for (u1, u2) in applied1.iter().zip(&applied2) {
         assert_eq!(u1[0], u2[1]);
         assert_eq!(u1[1], u2[0]);
     }

@@ -97,7 +97,7 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
     let outcome = exp.run(&[15.0; 6]).unwrap();
     assert_eq!(outcome.termination, Termination::HorizonReached);
     assert_eq!(outcome.trace.steps.len(), 21);
-    let verdicts = verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x)).unwrap();
+    let verdicts = verify(exp.spec(), &outcome.trace, false).unwrap();
     for v in &verdicts {
         assert!(
             v.satisfied,
@@ -159,11 +159,11 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
         // Near-ties in J may pick slightly different inputs; 1e-3 kW is far below what
         // separates the modes (0.01 kW vs 21.2 kW).
         assert!(
-            (a.u - b.u).abs() < 1e-3 || (a.u.is_nan() && b.u.is_nan()),
+            (a.u[0] - b.u[0]).abs() < 1e-3 || (a.u[0].is_nan() && b.u[0].is_nan()),
             "step {}: u {} vs {}",
             a.step,
-            a.u,
-            b.u
+            a.u[0],
+            b.u[0]
         );
     }
 }
@@ -176,7 +176,7 @@ fn the_first_planned_step_is_the_first_step_of_the_run() {
     let planned = exp.plan_first_step(&[15.0; 6]).unwrap();
     let first = &exp.run(&[15.0; 6]).unwrap().trace.steps[0];
     assert_eq!(planned.status, first.status);
-    assert_eq!(planned.inputs(), Some(vec![first.u]));
+    assert_eq!(planned.inputs(), Some(first.u.clone()));
     assert_eq!(
         (
             planned.stats.rows,
@@ -231,7 +231,7 @@ fn margin_tightens_the_plan() {
     let min_after = |o: &stlc::experiment::MpcOutcome| {
         o.trace.steps[7..]
             .iter()
-            .map(|s| s.y)
+            .map(|s| s.y[0])
             .fold(f64::INFINITY, f64::min)
     };
     assert!(
@@ -240,7 +240,7 @@ fn margin_tightens_the_plan() {
         min_after(&with),
         min_after(&without)
     );
-    assert!(with.trace.energy() > without.trace.energy());
+    assert!(with.trace.energy_hours(0) > without.trace.energy_hours(0));
 }
 
 #[test]
@@ -275,7 +275,7 @@ fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
             .iter()
             .all(|s| s.status != StepStatus::Infeasible)
     );
-    let verdicts = verify(exp.spec(), &with.trace, &|x| exp.plant().output_of(x)).unwrap();
+    let verdicts = verify(exp.spec(), &with.trace, false).unwrap();
     for v in &verdicts {
         assert!(v.satisfied, "{} violated: {}", v.name, v.robustness);
     }

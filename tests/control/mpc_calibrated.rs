@@ -41,9 +41,9 @@ fn after_start(trace: &ClosedLoopTrace) -> (Vec<bool>, Vec<f64>) {
     let on = from
         .iter()
         .filter(|s| s.status != StepStatus::Planned)
-        .map(|s| s.u >= U_OFF_MAX)
+        .map(|s| s.u[0] >= U_OFF_MAX)
         .collect();
-    (on, from.iter().map(|s| s.y).collect())
+    (on, from.iter().map(|s| s.y[0]).collect())
 }
 
 /// The closed loop from 15 degC with the given policy and growth; K-MPC, the paper's
@@ -73,7 +73,7 @@ fn check_cycling(policy: InfeasibilityPolicy, margin_growth: f64) {
         Y_BAND.0,
         Y_BAND.1
     );
-    let verdicts = verify(exp.spec(), &outcome.trace, &|x| exp.plant().output_of(x)).unwrap();
+    let verdicts = verify(exp.spec(), &outcome.trace, false).unwrap();
     for v in &verdicts {
         assert!(v.satisfied, "{} violated: {}", v.name, v.robustness);
     }

@@ -80,7 +80,7 @@ fn a_budget_below_step_zero_still_runs_the_paper_loop_to_the_end() {
     assert_eq!(outcome.termination, Termination::HorizonReached);
     let steps = &outcome.trace.steps;
     assert_eq!(steps.len(), exp.end_sample() as usize + 1);
-    let applied: Vec<f64> = steps.iter().map(|s| s.u).collect();
+    let applied: Vec<f64> = steps.iter().map(|s| s.u[0]).collect();
     assert!(applied.iter().all(|u| u.is_finite()), "{applied:?}");
     assert!(input_requirement_holds(exp.spec(), "phi2", &applied));
     let kinds: Vec<StepStatus> = steps.iter().map(|s| s.status).collect();
@@ -130,7 +130,7 @@ fn a_wall_clock_deadline_still_produces_an_input_at_every_step() {
     let exp = experiment(Some(Deadline::Seconds(0.001)));
     let outcome = exp.run(&[15.0; 6]).unwrap();
     assert_eq!(outcome.termination, Termination::HorizonReached);
-    let applied: Vec<f64> = outcome.trace.steps.iter().map(|s| s.u).collect();
+    let applied: Vec<f64> = outcome.trace.input(0);
     assert!(applied.iter().all(|u| u.is_finite()), "{applied:?}");
     assert!(input_requirement_holds(exp.spec(), "phi2", &applied));
 }

@@ -37,9 +37,9 @@ fn trace() -> ClosedLoopTrace {
                 step: k as usize,
                 t_s: t,
                 x: (0..6).map(|j| y + f64::from(j)).collect(),
-                y,
-                u: if k % 3 == 0 { 0.005 } else { 21.2 },
-                w: 10.0,
+                y: vec![y],
+                u: vec![if k % 3 == 0 { 0.005 } else { 21.2 }],
+                w: vec![10.0],
                 status: if k == 20 {
                     StepStatus::Planned
                 } else {
@@ -48,18 +48,24 @@ fn trace() -> ClosedLoopTrace {
                 objective: Some(1.0e4),
                 build_s: 1e-4,
                 solve_s: 1e-3,
+                plan_s: 1.2e-3,
                 rows: 40,
                 binaries: 10,
                 solves: 2,
-                y_min_between: (k < 20).then_some(y - 0.1),
+                y_min_between: (k < 20).then(|| vec![y - 0.1]),
+                y_max_between: (k < 20).then(|| vec![y + 0.1]),
                 predicted_robustness: None,
                 infeasibility: None,
             }
         })
         .collect();
+    let names = |n: &[&str]| n.iter().map(|s| (*s).to_owned()).collect();
     ClosedLoopTrace {
         period_s: 60.0,
+        input_names: names(&["u"]),
+        output_names: names(&["y"]),
         state_names: (1..=6).map(|i| format!("x{i}")).collect(),
+        disturbance_names: names(&["w"]),
         steps,
     }
 }
@@ -93,10 +99,10 @@ fn trace_csv_summary_and_figures() {
             satisfied: true,
             robustness: f64::INFINITY,
         }],
-        y_min_between: tr.y_min_between(),
+        y_min_between: tr.y_min_between(0),
         y_min_constrained: None,
         y_min_between_constrained: None,
-        energy: tr.energy(),
+        energy: tr.energy_hours(0),
         infeasible_steps: vec![],
         fallback_steps: vec![],
         timing: report::timing_of(&tr, 0.02),
