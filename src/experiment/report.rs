@@ -207,7 +207,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
     let [states, outputs, inputs, disturbances] = column_names(trace);
     let mut header: Vec<String> = vec!["t".to_owned()];
     header.extend(states);
-    header.extend(outputs.iter().cloned());
+    header.extend(outputs);
     header.extend(inputs);
     header.extend(disturbances);
     header.extend(
@@ -223,7 +223,13 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
         .iter()
         .map(|s| (*s).to_owned()),
     );
-    header.extend(outputs.iter().map(|y| format!("{y}_min_between")));
+    // The suffix says whose it is: the output's bare name.
+    header.extend(
+        trace
+            .output_names
+            .iter()
+            .map(|y| format!("{y}_min_between")),
+    );
     header.push("predicted_robustness".to_owned());
     w.write_record(&header).map_err(|e| csv_error(path, e))?;
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();

@@ -3,7 +3,7 @@
 //! open-ended controller in the simulated loop; the monitor on the plant trace.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
-use stlc::experiment::{ClosedLoopTrace, run_closed_loop, verify};
+use stlc::experiment::{ClosedLoopTrace, ExperimentError, run_closed_loop, verify};
 use stlc::mpc::{CostSettings, SolverBackend, SolverSettings, StepStatus};
 use stlc::plant::{DisturbanceSeries, Plant};
 use stlc::{CheckOptions, LinearModel, Mpc, MpcSettings};
@@ -135,4 +135,63 @@ fn plan_follows_the_plant_signals_by_name() {
         assert_eq!(u1[0], u2[1]);
         assert_eq!(u1[1], u2[0]);
     }
+}
+
+#[test]
+fn every_plant_input_is_a_controller_input_by_name() {
+    let text = std::fs::read_to_string(file("plants/two-zones.toml")).unwrap();
+    let (_, weather) = plant_and_weather();
+    let run_on = |plant_text: &str| {
+        let plant = Plant::from_toml_str(plant_text, "changed.toml").unwrap();
+        let mut mpc = controller(SolverBackend::BranchAndBound);
+        run_closed_loop(&mut mpc, &plant, &[16.0, 17.0], &weather, 1, &mut ()).unwrap_err()
+    };
+    // The plant calls q2 otherwise: the controller's q2 would drive nothing.
+    match run_on(&text.replacen("name = \"q2\"", "name = \"q9\"", 1)) {
+        ExperimentError::SignalMismatch { role, name, plant } => {
+            assert_eq!((role, name.as_str()), ("input", "q2"));
+            assert_eq!(plant, "`q1`, `q9`");
+        }
+        other => panic!("{other:?}"),
+    }
+    // A third plant input that no controller input drives would be held at an invented value.
+    let third = text
+        .replacen(
+            "[[disturbance]]",
+            "[[input]]\nname = \"q3\"\nunit = \"kW\"\n\n[[disturbance]]",
+            1,
+        )
+        .replacen(
+            "B = [[0.0008333333333333334, 0.0], [0.0, 0.0005555555555555556]]",
+            "B = [[0.0008333333333333334, 0.0, 0.0], [0.0, 0.0005555555555555556, 0.0]]",
+            1,
+        );
+    match run_on(&third) {
+        ExperimentError::UndrivenInput { name, controller } => {
+            assert_eq!(name, "q3");
+            assert_eq!(controller, "`q1`, `q2`");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The final sample of an open-ended run applies nothing: its input is NaN in the trace (the
+/// last plan's next input is not constrained by `shared_source` at that sample), and the
+/// monitor reads the last applied input there.
+#[test]
+fn an_open_ended_run_ends_with_a_measurement_and_no_planned_input() {
+    let mut mpc = controller(SolverBackend::Highs);
+    let (plant, weather) = plant_and_weather();
+    let trace = run(&mut mpc, &plant, &weather, 3);
+    let last = trace.steps.last().unwrap();
+    assert_eq!(last.status, StepStatus::Planned);
+    assert!(last.u.iter().all(|u| u.is_nan()), "{:?}", last.u);
+    assert_eq!(last.y_min_between, None);
+    let monitored = stlc::experiment::verify::monitor_trace(mpc.spec(), &trace).unwrap();
+    let spec = mpc.spec();
+    let q1 = stlc::hir::SignalId(
+        u32::try_from(spec.signals.iter().position(|s| s.name == "q1").unwrap()).unwrap(),
+    );
+    let column = monitored.signal(q1).unwrap();
+    assert_eq!(column[3], trace.steps[2].u[0]);
 }

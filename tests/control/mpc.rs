@@ -10,8 +10,8 @@ use stlc::experiment::setup;
 use stlc::experiment::summary::summarize;
 use stlc::experiment::verify::verify;
 use stlc::experiment::{
-    Experiment, ExperimentConfig, ExperimentError, InfeasibilityPolicy, SolverBackend, StepStatus,
-    Termination,
+    Experiment, ExperimentConfig, ExperimentError, InfeasibilityPolicy, SolverBackend, StepRecord,
+    StepStatus, Termination,
 };
 use stlc::hir::Spec;
 use stlc::koopman::Predictor;
@@ -356,4 +356,69 @@ fn config_files() {
     );
     let err = ExperimentConfig::from_toml("[mpc]\nhorizon = 0\n").unwrap_err();
     assert!(err.to_string().contains("`mpc.horizon`"), "{err}");
+}
+
+/// The paper's constant outside temperature is the special case of a disturbance series: the
+/// same value from a CSV series gives the same closed loop, bit for bit (the forecast and the
+/// plant see the same numbers); a series that changes drives the plant and the forecast.
+#[test]
+fn a_constant_series_is_the_constant_disturbance_and_a_varying_one_drives_the_loop() {
+    use stlc::plant::DisturbanceSeries;
+    let spec = spec_with(WARM_WATER, &[]);
+    let series = |text: &str| DisturbanceSeries::from_reader(text.as_bytes(), "w.csv", &["w"]);
+    let constant = Experiment::new(&spec, plant(), koopman(), config()).unwrap();
+    let from_csv = Experiment::with_disturbances(
+        &spec,
+        plant(),
+        koopman(),
+        config(),
+        series("t,w\n0,10\n1800,10\n").unwrap(),
+    )
+    .unwrap();
+    let a = constant.run(&[15.0; 6]).unwrap().trace;
+    let b = from_csv.run(&[15.0; 6]).unwrap().trace;
+    assert_eq!(a.steps.len(), 21);
+    assert_eq!(a.disturbance_names, ["w"]);
+    for (sa, sb) in a.steps.iter().zip(&b.steps) {
+        assert_eq!(
+            (&sa.x, &sa.y, &sa.u, &sa.w, sa.status, sa.objective),
+            (&sb.x, &sb.y, &sb.u, &sb.w, sb.status, sb.objective),
+            "step {}",
+            sa.step
+        );
+    }
+
+    // Colder from 600 s on (linear between the rows): the plant sees each sample's value.
+    let cooling = series("t,w\n0,10\n600,10\n1800,0\n").unwrap();
+    let exp = Experiment::with_disturbances(&spec, plant(), koopman(), config(), cooling.clone())
+        .unwrap();
+    let c = exp.run(&[15.0; 6]).unwrap().trace;
+    for s in &c.steps {
+        assert_eq!(s.w, cooling.at(s.t_s).unwrap(), "step {}", s.step);
+    }
+    let m = exp.measurement(15, &c.steps[15].x).unwrap();
+    assert_eq!(m.forecast.len(), 1);
+    assert_eq!(m.forecast[0].len(), exp.controller().settings().horizon);
+    assert!(
+        m.forecast[0].windows(2).all(|w| w[1] < w[0]),
+        "{:?}",
+        m.forecast
+    );
+}
+
+/// The observer sees every record of the trace, in order, as the loop makes it.
+#[test]
+fn the_observer_sees_every_record() {
+    struct Recorder(Vec<StepRecord>);
+    impl stlc::experiment::Observer for Recorder {
+        fn observe(&mut self, record: &StepRecord) {
+            self.0.push(record.clone());
+        }
+    }
+    let spec = spec_with(WARM_WATER, &[]);
+    let exp = Experiment::new(&spec, plant(), linear(), config()).unwrap();
+    let mut seen = Recorder(Vec::new());
+    let outcome = exp.run_observed(&[15.0; 6], &mut seen).unwrap();
+    assert_eq!(seen.0, outcome.trace.steps);
+    assert_eq!(seen.0.last().map(|s| s.status), Some(StepStatus::Planned));
 }

@@ -250,3 +250,91 @@ fn figures_are_drawn_from_the_spec() {
     let fig2 = std::fs::read_to_string(dir.join("fig2_states.svg")).unwrap();
     assert!(fig2.contains("states of the test plant") && fig2.contains("state [degC]"));
 }
+
+/// A run over several named signals, as the two-zone building's: two inputs, two outputs that
+/// are also the plant's states, one disturbance; three samples, the last a measurement.
+fn two_zone_trace() -> ClosedLoopTrace {
+    let names = |n: &[&str]| n.iter().map(|s| (*s).to_owned()).collect();
+    let steps = (0..=2)
+        .map(|k| {
+            let last = k == 2;
+            let t = 16.0 + f64::from(k);
+            StepRecord {
+                step: k as usize,
+                t_s: 600.0 * f64::from(k),
+                x: vec![t, t + 1.0],
+                y: vec![t, t + 1.0],
+                u: if last {
+                    vec![f64::NAN; 2]
+                } else {
+                    vec![3.0, 2.0]
+                },
+                w: vec![-2.0],
+                status: if last {
+                    StepStatus::Planned
+                } else {
+                    StepStatus::Optimal
+                },
+                objective: (!last).then_some(5.0),
+                build_s: 1e-4,
+                solve_s: 2e-4,
+                plan_s: if last { 0.0 } else { 5e-4 },
+                rows: 10,
+                binaries: 4,
+                solves: 3,
+                y_min_between: (!last).then(|| vec![t - 0.5, t + 0.5]),
+                y_max_between: (!last).then(|| vec![t + 1.0, t + 2.0]),
+                predicted_robustness: Some(0.5),
+                infeasibility: None,
+            }
+        })
+        .collect();
+    ClosedLoopTrace {
+        period_s: 600.0,
+        input_names: names(&["q1", "q2"]),
+        output_names: names(&["t1", "t2"]),
+        state_names: names(&["t1", "t2"]),
+        disturbance_names: names(&["t_out"]),
+        steps,
+    }
+}
+
+/// `trace.csv` of several signals: the plant's names, prefixed by their role where the plant
+/// uses a name twice (states measured as outputs of the same name), and one minimum between
+/// samples per output; `signals.csv` of the same trace, its final row a measurement.
+#[test]
+fn csv_columns_of_a_multi_signal_trace_are_the_plants_names() {
+    let dir = scratch("report-mimo");
+    let tr = two_zone_trace();
+    report::write_trace_csv(&dir.join("trace.csv"), &tr).unwrap();
+    let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        "t,x:t1,x:t2,y:t1,y:t2,q1,q2,t_out,status,objective,build_ms,solve_ms,rows,binaries,\
+         solves,t1_min_between,t2_min_between,predicted_robustness"
+    );
+    assert_eq!(
+        lines[1],
+        "0,16,17,16,17,3,2,-2,optimal,5,0.1000,0.2000,10,4,3,15.5,16.5,0.5"
+    );
+    assert_eq!(
+        lines[3],
+        "1200,18,19,18,19,NaN,NaN,-2,planned,,0.1000,0.2000,10,4,3,,,0.5"
+    );
+
+    report::write_signals_csv(&dir.join("signals.csv"), &tr).unwrap();
+    let text = std::fs::read_to_string(dir.join("signals.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,x:t1,x:t2,y:t1,y:t2,q1,q2,t_out,status,plan_ms");
+    assert_eq!(lines[1], "0,16,17,16,17,3,2,-2,optimal,0.5000");
+    assert_eq!(lines[3], "1200,18,19,18,19,NaN,NaN,-2,end,");
+    assert_eq!(lines.len(), 4);
+
+    // Energy per input over the applied periods, in kWh: 3 kW and 2 kW for two 10-minute
+    // periods.
+    assert!((tr.energy_hours(0) - 1.0).abs() < 1e-12);
+    assert!((tr.energy_hours(1) - 2.0 / 3.0).abs() < 1e-12);
+    assert_eq!(tr.applied_steps(), 2);
+    assert_eq!(tr.y_min_between(1), Some(16.5));
+}
