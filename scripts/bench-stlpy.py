@@ -10,9 +10,11 @@ For each scenario and horizon:
   (2000 variables and rows); larger instances are reported as over the limit.
 - stlc: `stlc solve` on the shipped spec (specs/stlpy/*.stl), build and solve times from its
   solution.json.
+- with --dense, stlc again with `--formulation dense` (the MPC's dense prediction instead of
+  state columns and dynamics rows), in the same run.
 All single-threaded, relative MIP gap 1e-4, the same time limit. Prints a Markdown table.
 
-  scripts/bench-stlpy.sh [--only reach_avoid:20,door_puzzle:30] [--time-limit 600]
+  scripts/bench-stlpy.sh [--only reach_avoid:20,door_puzzle:30] [--time-limit 600] [--dense]
 """
 
 import argparse
@@ -232,14 +234,14 @@ def run_gurobi(spec, sys, x0, T, time_limit):
                     else f"gurobi error: {e}")
 
 
-def run_stlc(stlc, name, x0, T, time_limit):
+def run_stlc(stlc, name, x0, T, time_limit, formulation="sparse"):
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         p = subprocess.run([stlc, "solve", f"specs/stlpy/{name}.stl", "--model",
                             "models/double_integrator.toml",
                             "--x0=" + ",".join(str(v) for v in x0), "--param", f"T={T}",
                             "--time-limit", str(time_limit), "--mip-gap", str(MIP_GAP),
-                            "--out", out], capture_output=True, text=True)
+                            "--formulation", formulation, "--out", out], capture_output=True, text=True)
         wall_s = time.perf_counter() - t0
         path = os.path.join(out, "solution.json")
         if not os.path.exists(path):
@@ -267,14 +269,18 @@ def main():
     ap.add_argument("--only", default=",".join(DEFAULT_RUNS))
     ap.add_argument("--time-limit", type=float, default=600.0)
     ap.add_argument("--json", default=None, help="also write the raw results here")
+    ap.add_argument("--dense", action="store_true",
+                    help="also time stlc's dense formulation (--formulation dense)")
     args = ap.parse_args()
     print(f"machine: {platform.node()}, {os.cpu_count()} cores, load at start "
           f"{os.getloadavg()[0]:.2f}; HiGHS {highspy.Highs().version()}; MIP gap {MIP_GAP}; "
           "single thread; times are build + solve, seconds")
     print()
     print("| scenario | T | stlpy+HiGHS bin / rows | rho | time | stlpy+Gurobi rho | time "
-          "| stlc bin / rows | rho (monitor) | time | HiGHS / stlc | Gurobi / stlc | load |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| stlc bin / rows | rho (monitor) | time | HiGHS / stlc | Gurobi / stlc |"
+          + (" stlc dense rho | time |" if args.dense else "") + " load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if args.dense else "")
+          + "---|")
     results = []
     for item in args.only.split(","):
         name, T = item.split(":")
@@ -289,6 +295,8 @@ def main():
         hi = run_highs(spec, sys, x0, T, args.time_limit)
         gu = run_gurobi(spec, sys, x0, T, args.time_limit)
         st = run_stlc(args.stlc, name, x0, T, args.time_limit)
+        de = (run_stlc(args.stlc, name, x0, T, args.time_limit, "dense") if args.dense
+              else None)
         ratio = lambda r: (f"{r['solve_s'] / st['solve_s']:.2f}x"
                            if "solve_s" in r and "solve_s" in st and st["solve_s"] > 0
                            and r["status"] in ("Optimal", "optimal") else "-")
@@ -296,8 +304,11 @@ def main():
         print(f"| {name} | {T} | {hi.get('binaries', '-')} / {hi.get('rows', '-')} | "
               f"{fmt_rho(hi)} | {fmt_time(hi)} | {fmt_rho(gu)} | {fmt_time(gu)} | "
               f"{st.get('binaries', '-')} / {st.get('rows', '-')} | {mon} | {fmt_time(st)} | "
-              f"{ratio(hi)} | {ratio(gu)} | {load:.1f} |", flush=True)
-        results.append(dict(scenario=name, T=T, highs=hi, gurobi=gu, stlc=st, load=load))
+              f"{ratio(hi)} | {ratio(gu)} |"
+              + (f" {fmt_rho(de)} | {fmt_time(de)} |" if de is not None else "")
+              + f" {load:.1f} |", flush=True)
+        results.append(dict(scenario=name, T=T, highs=hi, gurobi=gu, stlc=st, stlc_dense=de,
+                            load=load))
     if args.json:
         json.dump(results, open(args.json, "w"), indent=1)
 

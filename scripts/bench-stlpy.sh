@@ -4,6 +4,7 @@
 # docs/benchmarks.md. Makes a venv with stlpy, highspy, gurobipy, numpy and scipy on first use
 # (development tool; the test suite never needs Python).
 #   scripts/bench-stlpy.sh [--only reach_avoid:20,door_puzzle:30] [--time-limit 600] [--json F]
+#                          [--dense: also stlc's dense formulation]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="${STLPY_VENV:-${TMPDIR:-/tmp}/stlc-stlpy-venv}"

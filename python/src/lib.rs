@@ -1668,6 +1668,7 @@ fn _solve(
             backend: solve::backend_for(cost_kind),
             ..defaults.solver
         },
+        formulation: defaults.formulation,
     };
     let checked = &spec.spec;
     let linear = model.model.clone();

@@ -16,7 +16,7 @@ use super::spec_file::{LoadedSpec, load_spec};
 use super::{CliError, Exit};
 use crate::milp::print;
 use crate::model::LinearModel;
-use crate::mpc::{CostKind, CostSettings, OpenLoopObjective, StepStatus};
+use crate::mpc::{CostKind, CostSettings, Formulation, OpenLoopObjective, StepStatus};
 use crate::solve::output::{SolutionReport, trajectory_csv};
 use crate::solve::{
     self, Infeasible, MonitorDisagrees, NoHorizon, Solution, SolveSettings, SolverLimit,
@@ -78,6 +78,11 @@ pub struct Args {
     /// Relative MIP gap.
     #[arg(long, value_name = "GAP", default_value_t = solve::DEFAULT_MIP_GAP)]
     pub mip_gap: f64,
+    /// How the dynamics are stated: state columns with one row per state and sample
+    /// (`sparse`, stlpy's form), or every predicted signal as a dense expression in the inputs
+    /// (`dense`, the MPC's form). Same optimum; `docs/benchmarks.md` compares them.
+    #[arg(long, value_enum, default_value_t = Formulation::Sparse)]
+    pub formulation: Formulation,
 }
 
 /// A `--weight` that is not `NAME=W` or `NAME=W@REF`.
@@ -198,6 +203,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             backend: solve::backend_for(args.cost.map(cost_kind)),
             ..defaults.solver
         },
+        formulation: args.formulation,
     };
     let core = |e: solve::SolveError| CliError::input(crate::diag::report(e, &loaded.source));
     let problem = solve::compile(spec, model, &args.x0, &settings).map_err(core)?;

@@ -37,6 +37,8 @@ mod fallback;
 mod open_loop;
 mod soften;
 
+use super::sparse::{self, Formulation};
+
 pub(crate) use open_loop::BuildOptions;
 pub use open_loop::{OpenLoop, OpenLoopObjective, OpenLoopPlan};
 
@@ -800,7 +802,32 @@ impl Mpc {
     ) -> Result<StepModel, MpcError> {
         let mut model = MilpModel::new();
         let u_cols = self.add_plan_columns(&mut model, k);
-        let predicted = self.dense.expressions(z0, &u_cols, &m.forecast);
+        let (predicted, bounded) = match opts.formulation {
+            Formulation::Dense => (
+                self.dense.expressions(z0, &u_cols, &m.forecast),
+                vec![false; self.binding.predicted.len()],
+            ),
+            Formulation::Sparse => {
+                let inputs: Vec<(usize, (f64, f64))> = self
+                    .binding
+                    .inputs
+                    .iter()
+                    .map(|b| (b.model, b.bounds))
+                    .collect();
+                let p = sparse::expressions(
+                    &mut model,
+                    &self.spec,
+                    self.model.linear(),
+                    &self.binding.predicted,
+                    &inputs,
+                    z0,
+                    &u_cols,
+                    &m.forecast,
+                    k,
+                );
+                (p.exprs, p.bounded)
+            }
+        };
         let mut plans: Vec<Option<SignalPlan>> = vec![None; program.signals.len()];
         let mut set = |s: SignalId, p: SignalPlan| {
             if let Some(slot) = plans.get_mut(s.index()) {
@@ -837,16 +864,17 @@ impl Mpc {
             );
         }
         let mut signals = Vec::with_capacity(predicted.len());
-        for ((b, history), mut exprs) in self
+        for (((b, history), mut exprs), bounded) in self
             .binding
             .predicted
             .iter()
             .zip(&self.history.measured)
             .zip(predicted)
+            .zip(bounded)
         {
             let mut current = matches!(b.measure, Measure::Feedthrough)
                 .then(|| self.dense.current(b.index, z0, &u_cols));
-            if opts.bound_predictions {
+            if opts.bound_predictions && !bounded {
                 open_loop::bound_prediction(
                     &mut model,
                     self.spec.signal(b.signal),

@@ -19,6 +19,7 @@ mod error;
 mod model;
 pub mod predict;
 pub mod settings;
+mod sparse;
 mod step;
 
 pub use controller::{
@@ -34,3 +35,4 @@ pub use settings::{
     CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, InputCost, InputLimit,
     MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,
 };
+pub use sparse::Formulation;

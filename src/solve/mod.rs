@@ -19,8 +19,9 @@ use crate::hir::{Role, SignalId, Spec};
 use crate::model::LinearModel;
 use crate::monitor::{self, Trace, Verdict};
 use crate::mpc::{
-    CostKind, CostSettings, InfeasibilityPolicy, InputCost, Measurement, Mpc, MpcSettings,
-    OpenLoop, OpenLoopObjective, OutputCost, SolverBackend, SolverSettings, StepStatus, Tolerance,
+    CostKind, CostSettings, Formulation, InfeasibilityPolicy, InputCost, Measurement, Mpc,
+    MpcSettings, OpenLoop, OpenLoopObjective, OutputCost, SolverBackend, SolverSettings,
+    StepStatus, Tolerance,
 };
 
 pub use error::{Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit};
@@ -54,6 +55,9 @@ pub struct SolveSettings {
     pub disturbances: Vec<f64>,
     /// Solver limits and backend.
     pub solver: SolverSettings,
+    /// How the dynamics are stated: state columns with banded rows (the default, faster),
+    /// or the MPC's dense prediction.
+    pub formulation: Formulation,
 }
 
 impl Default for SolveSettings {
@@ -69,6 +73,7 @@ impl Default for SolveSettings {
                 backend: SolverBackend::Highs,
                 ..SolverSettings::default()
             },
+            formulation: Formulation::default(),
         }
     }
 }
@@ -267,7 +272,7 @@ pub fn compile(
     };
     let mut mpc = Mpc::new(spec, model, mpc_settings)?;
     let measurement = Measurement::constant(x0.to_vec(), &settings.disturbances, settings.horizon);
-    let open_loop = mpc.open_loop(&measurement, settings.objective)?;
+    let open_loop = mpc.open_loop_with(&measurement, settings.objective, settings.formulation)?;
     Ok(Problem {
         mpc,
         open_loop,

@@ -126,8 +126,15 @@ fn emit_lp_prints_the_whole_problem_without_solving() {
     let (stdout, result) = stlc(&args);
     assert!(matches!(result, Ok(Exit::Success)));
     assert!(stdout.starts_with("\\ specs/stlpy/reach_avoid.stl\nMaximize\n obj: rho\n"));
-    // The dynamics are in it: the position after two steps depends on the first input.
-    assert!(stdout.contains("px_2.def: -ax_0 + px_2 = 1"), "{stdout}");
+    // The dynamics are in it, one banded row per state and sample (the default formulation).
+    assert!(
+        stdout.contains("dyn.px_2: -px_1 - vx_1 + px_2 = 0"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("dyn.vx_2: -ax_1 - vx_1 + vx_2 = 0"),
+        "{stdout}"
+    );
     assert!(!stdout.contains("status:"));
 }
 

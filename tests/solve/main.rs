@@ -3,5 +3,6 @@
 
 mod cli;
 mod constraints;
+mod formulation;
 mod scenarios;
 mod support;

@@ -17,7 +17,7 @@ use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
 use crate::mpc::error::MpcError;
 use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 
-use super::{Mpc, StepModel};
+use super::{Formulation, Mpc, StepModel};
 
 /// How [`Mpc::build_with`] builds a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,6 +26,8 @@ pub(crate) struct BuildOptions {
     pub encoding: Encoding,
     /// Whether the declared range of a predicted signal is a constraint on its predictions.
     pub bound_predictions: bool,
+    /// Dense expressions in the inputs, or state columns with dynamics rows.
+    pub formulation: Formulation,
 }
 
 impl Default for BuildOptions {
@@ -34,6 +36,7 @@ impl Default for BuildOptions {
         BuildOptions {
             encoding: Encoding::Boolean,
             bound_predictions: false,
+            formulation: Formulation::Dense,
         }
     }
 }
@@ -55,8 +58,9 @@ pub enum OpenLoopObjective {
     },
 }
 
-/// A built open-loop problem: the whole MILP (dynamics folded into the dense prediction,
-/// the spec, the bounds, the objective), ready to print or solve.
+/// A built open-loop problem: the whole MILP (the dynamics as rows over state columns, or
+/// folded into the dense prediction; the spec, the bounds, the objective), ready to print or
+/// solve.
 #[derive(Clone, Debug)]
 pub struct OpenLoop {
     step: StepModel,
@@ -105,13 +109,24 @@ pub struct OpenLoopPlan {
 
 impl Mpc {
     /// Builds the open-loop problem from the measurement `m` at sample 0: inputs over the
-    /// horizon, the spec over the dense prediction, declared ranges of predicted signals as
-    /// constraints, and the objective. The controller forgets any run ([`Mpc::reset`]) and
-    /// records `m` as sample 0, whose values the plan reports.
+    /// horizon, the spec over the sparse prediction (state columns and dynamics rows,
+    /// [`Formulation::Sparse`]), declared ranges of predicted signals as constraints, and the
+    /// objective. The controller forgets any run ([`Mpc::reset`]) and records `m` as sample
+    /// 0, whose values the plan reports.
     pub fn open_loop(
         &mut self,
         m: &Measurement,
         objective: OpenLoopObjective,
+    ) -> Result<OpenLoop, MpcError> {
+        self.open_loop_with(m, objective, Formulation::default())
+    }
+
+    /// [`Mpc::open_loop`] with the dynamics stated as `formulation` says.
+    pub fn open_loop_with(
+        &mut self,
+        m: &Measurement,
+        objective: OpenLoopObjective,
+        formulation: Formulation,
     ) -> Result<OpenLoop, MpcError> {
         let t0 = Instant::now();
         self.reset();
@@ -127,6 +142,7 @@ impl Mpc {
         let opts = BuildOptions {
             encoding,
             bound_predictions: true,
+            formulation,
         };
         let mut step = self.build_with(0, &z0, m, &self.program, self.pseudo, &opts)?;
         let cost = match objective {
