@@ -62,7 +62,9 @@ fn direct_state(p: &PredictedBinding) -> Option<usize> {
 /// The box each state can reach at offsets `1 ..= np` from `z0` with inputs in their bounds
 /// (exact per state for a linear model: centre plus `sum_m |A^m B| r_u`), as `[lo, hi]` per
 /// offset and state. It bounds the state columns that have no declared range, so that
-/// big-M constants over them stay finite, as they are over the dense expressions.
+/// big-M constants over them stay finite, as they are over the dense expressions, and
+/// tightens the declared range of the others near the initial state (smaller big-M there:
+/// on stlpy's NarrowPassage and SteppingStones, 1.4-1.6x less HiGHS time, docs/benchmarks.md).
 fn reachable_box(
     linear: &LinearModel,
     inputs: &[(usize, (f64, f64))],
@@ -127,7 +129,8 @@ fn reachable_box(
 ///
 /// A state that a predicted signal reads alone (`state px`, `output y = x_3`) gets that
 /// signal's name and, when it declares one, its range as the column's bounds (stlpy's state
-/// bounds); every other state column is bounded by the reachable box. `inputs` are the
+/// bounds) intersected with the reachable box; every other state column is bounded by the
+/// reachable box. `inputs` are the
 /// model's input columns and bounds in the order of `u_cols`; `w` the disturbance forecast.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn expressions(
@@ -175,7 +178,15 @@ pub(crate) fn expressions(
                 {
                     Some(p) => {
                         let signal = spec.signal(p.signal);
-                        let (lo, hi) = signal.range.map_or((lo, hi), |r| (r.lo, r.hi));
+                        // The declared range, tightened by the reachable box where they meet (where
+                        // they do not, the dynamics rows make the problem infeasible).
+                        let (lo, hi) = signal.range.map_or((lo, hi), |r| {
+                            if lo.max(r.lo) <= hi.min(r.hi) {
+                                (lo.max(r.lo), hi.min(r.hi))
+                            } else {
+                                (r.lo, r.hi)
+                            }
+                        });
                         let origin = Origin {
                             span: signal.span,
                             sample: Some(sample),
