@@ -138,6 +138,17 @@ fn emit_lp_prints_the_whole_problem_without_solving() {
     assert!(!stdout.contains("status:"));
 }
 
+#[test]
+fn emit_lp_with_the_dense_formulation_has_the_defining_rows() {
+    let mut args = REACH_AVOID.to_vec();
+    args.extend(["--param", "T=3", "--emit", "lp", "--formulation", "dense"]);
+    let (stdout, result) = stlc(&args);
+    assert!(matches!(result, Ok(Exit::Success)));
+    // The position after two steps as the dense expression in the first input.
+    assert!(stdout.contains("px_2.def: -ax_0 + px_2 = 1"), "{stdout}");
+    assert!(!stdout.contains("dyn."), "{stdout}");
+}
+
 fn cost_objective_solves_subject_to_the_spec(cost: &str) {
     let mut args = REACH_AVOID.to_vec();
     args.extend(["--cost", cost]);
