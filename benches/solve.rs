@@ -1,7 +1,7 @@
 //! Trajectory synthesis (`stlc solve`, issue 12): the stlpy scenarios of docs/benchmarks.md.
 //!
-//! - `build/<scenario>_T`: spec + model + x0 → the whole MILP (binding, dense prediction,
-//!   encoding), the part that stlc does before HiGHS; the baseline the solve is compared
+//! - `build/<scenario>_T`: spec + model + x0 → the whole MILP (binding, prediction (sparse:
+//!   state columns and dynamics rows), encoding), the part that stlc does before HiGHS; the baseline the solve is compared
 //!   with in this process.
 //! - `solve/<scenario>_T`: build and solve to proven optimality (HiGHS, one thread, gap 1e-4)
 //!   and the monitor's check of the trajectory.

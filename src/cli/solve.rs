@@ -22,8 +22,9 @@ use crate::solve::{
     self, Infeasible, MonitorDisagrees, NoHorizon, Solution, SolveSettings, SolverLimit,
 };
 
-/// The most samples `--horizon` may give (the dense prediction has `T^2` coefficients per
-/// predicted signal; far beyond any problem HiGHS solves in minutes).
+/// The most samples `--horizon` may give (the dense prediction, computed by the controller
+/// whatever the formulation, has `T^2` coefficients per predicted signal; far beyond any
+/// problem HiGHS solves in minutes).
 pub const MAX_SOLVE_HORIZON: usize = 10_000;
 
 /// `--cost`.

@@ -4,8 +4,9 @@
 //! by the monitor ([`Solution`]).
 //!
 //! This is one open-loop plan of the controller core: [`Mpc::new`] binds the spec to the model
-//! by name and unit and precomputes the dense prediction, [`Mpc::open_loop`] builds the MILP
-//! at sample 0 over the whole run (`end` = the horizon), [`Mpc::solve_open_loop`] solves it.
+//! by name and unit and precomputes the dense prediction, [`Mpc::open_loop_with`] builds the
+//! MILP at sample 0 over the whole run (`end` = the horizon; the dynamics as state columns and
+//! banded rows by default, [`Formulation`]), [`Mpc::solve_open_loop`] solves it.
 //! This module adds the settings of a synthesis problem, the monitor's verdict on the result
 //! and the trajectory as a table; it writes no files (the CLI does, `src/cli/solve.rs`).
 
