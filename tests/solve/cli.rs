@@ -126,9 +126,27 @@ fn emit_lp_prints_the_whole_problem_without_solving() {
     let (stdout, result) = stlc(&args);
     assert!(matches!(result, Ok(Exit::Success)));
     assert!(stdout.starts_with("\\ specs/stlpy/reach_avoid.stl\nMaximize\n obj: rho\n"));
-    // The dynamics are in it: the position after two steps depends on the first input.
-    assert!(stdout.contains("px_2.def: -ax_0 + px_2 = 1"), "{stdout}");
+    // The dynamics are in it, one banded row per state and sample (the default formulation).
+    assert!(
+        stdout.contains("dyn.px_2: -px_1 - vx_1 + px_2 = 0"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("dyn.vx_2: -ax_1 - vx_1 + vx_2 = 0"),
+        "{stdout}"
+    );
     assert!(!stdout.contains("status:"));
+}
+
+#[test]
+fn emit_lp_with_the_dense_formulation_has_the_defining_rows() {
+    let mut args = REACH_AVOID.to_vec();
+    args.extend(["--param", "T=3", "--emit", "lp", "--formulation", "dense"]);
+    let (stdout, result) = stlc(&args);
+    assert!(matches!(result, Ok(Exit::Success)));
+    // The position after two steps as the dense expression in the first input.
+    assert!(stdout.contains("px_2.def: -ax_0 + px_2 = 1"), "{stdout}");
+    assert!(!stdout.contains("dyn."), "{stdout}");
 }
 
 fn cost_objective_solves_subject_to_the_spec(cost: &str) {
