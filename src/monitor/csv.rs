@@ -51,7 +51,7 @@ pub struct CsvTrace {
 /// is not a finite number, times that do not increase or are off the period grid by more
 /// than [`TIME_TOLERANCE`], a line longer than [`MAX_LINE_BYTES`], no rows at all.
 pub fn read_csv(
-    input: impl Read,
+    input: impl Read + Send,
     path: &str,
     spec: &Spec,
     signals: &[SignalId],
@@ -241,68 +241,6 @@ impl<R: BufRead> TraceReader<R> {
         Ok(Some(time))
     }
 
-    /// The remaining rows of a CSV trace, read in blocks and parsed on every core
-    /// ([`blocks`]); the times checked in order afterwards. The same rows and errors as
-    /// [`TraceReader::next_row`] until the end.
-    fn rest_in_blocks(&mut self) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
-        let Layout::Csv {
-            time_name,
-            slots,
-            names,
-            width,
-        } = self.layout.clone()
-        else {
-            return Ok((Vec::new(), Vec::new()));
-        };
-        let columns = blocks::Columns {
-            time_name: &time_name,
-            slots: &slots,
-            names: &names,
-            width,
-        };
-        // Line numbers of the rows count from the header's.
-        let header_line = self.line_no;
-        let (rows, stop) = blocks::read_rows(&mut self.input, columns);
-        // The rows before a bad line are checked first: the first error in the file is the
-        // one reported, as the streaming reader does.
-        for (r, &time) in rows.times.iter().enumerate() {
-            self.line_no = header_line + rows.line_of(r) + 1;
-            self.check_time(time)?;
-        }
-        match stop {
-            None => {}
-            Some(blocks::Stop::Read(source)) => {
-                return Err(ReadTrace {
-                    path: self.path.clone(),
-                    source,
-                }
-                .into());
-            }
-            Some(blocks::Stop::Line { offset, text }) => {
-                let line = header_line + offset + 1;
-                if text.len() > MAX_LINE_BYTES {
-                    return Err(LineTooLong {
-                        path: self.path.clone(),
-                        line,
-                        limit: MAX_LINE_BYTES,
-                    }
-                    .into());
-                }
-                let mut values = vec![0.0; names.len()];
-                let layout = (
-                    time_name.as_str(),
-                    slots.as_slice(),
-                    names.as_slice(),
-                    width,
-                );
-                return Err(parse_csv_row(&text, &self.path, line, layout, &mut values)
-                    .err()
-                    .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
-            }
-        }
-        Ok((rows.times, rows.columns))
-    }
-
     /// The time of the first row, once read.
     pub fn first_time(&self) -> Option<f64> {
         self.first_time
@@ -386,6 +324,70 @@ impl<R: BufRead> TraceReader<R> {
             message: message.to_owned(),
         }
         .into()
+    }
+}
+
+impl<R: BufRead + Send> TraceReader<R> {
+    /// The remaining rows of a CSV trace, read in blocks and parsed on every core
+    /// ([`blocks`]); the times checked in order afterwards. The same rows and errors as
+    /// [`TraceReader::next_row`] until the end.
+    fn rest_in_blocks(&mut self) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
+        let Layout::Csv {
+            time_name,
+            slots,
+            names,
+            width,
+        } = self.layout.clone()
+        else {
+            return Ok((Vec::new(), Vec::new()));
+        };
+        let columns = blocks::Columns {
+            time_name: &time_name,
+            slots: &slots,
+            names: &names,
+            width,
+        };
+        // Line numbers of the rows count from the header's.
+        let header_line = self.line_no;
+        let (rows, stop) = blocks::read_rows(&mut self.input, columns);
+        // The rows before a bad line are checked first: the first error in the file is the
+        // one reported, as the streaming reader does.
+        for (r, &time) in rows.times.iter().enumerate() {
+            self.line_no = header_line + rows.line_of(r) + 1;
+            self.check_time(time)?;
+        }
+        match stop {
+            None => {}
+            Some(blocks::Stop::Read(source)) => {
+                return Err(ReadTrace {
+                    path: self.path.clone(),
+                    source,
+                }
+                .into());
+            }
+            Some(blocks::Stop::Line { offset, text }) => {
+                let line = header_line + offset + 1;
+                if text.len() > MAX_LINE_BYTES {
+                    return Err(LineTooLong {
+                        path: self.path.clone(),
+                        line,
+                        limit: MAX_LINE_BYTES,
+                    }
+                    .into());
+                }
+                let mut values = vec![0.0; names.len()];
+                let layout = (
+                    time_name.as_str(),
+                    slots.as_slice(),
+                    names.as_slice(),
+                    width,
+                );
+                return Err(parse_csv_row(&text, &self.path, line, layout, &mut values)
+                    .err()
+                    .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
+            }
+        }
+        Ok((rows.times, rows.columns))
     }
 }
 

@@ -66,6 +66,7 @@ pub(super) enum Stop {
 }
 
 /// A piece's rows up to its end or to its first line that is not a row.
+#[derive(Debug)]
 struct Piece {
     rows: Rows,
     /// The lines read (all of the piece's, if it has no bad line).
@@ -75,23 +76,25 @@ struct Piece {
 }
 
 /// Reads every remaining line of `input` (after the header) into rows: all of them, or those
-/// before the line where reading stopped, and why.
-pub(super) fn read_rows(mut input: impl Read, columns: Columns<'_>) -> (Rows, Option<Stop>) {
-    let signals = columns.names.len();
+/// before the line where reading stopped, and why. The next block is read while the pieces
+/// of the current one are parsed.
+pub(super) fn read_rows(mut input: impl Read + Send, columns: Columns<'_>) -> (Rows, Option<Stop>) {
+    let workers = rayon::current_num_threads().max(1);
     let mut rows = Rows {
-        columns: vec![Vec::new(); signals],
+        columns: vec![Vec::new(); columns.names.len()],
         ..Rows::default()
     };
+    // The pieces' buffers, reused from block to block: their pages are touched once.
+    let mut scratch: Vec<Rows> = (0..workers).map(|_| Rows::default()).collect();
     let mut lines_before: u64 = 0;
-    let mut block: Vec<u8> = Vec::with_capacity(BLOCK_BYTES);
-    let workers = rayon::current_num_threads().max(1);
+    let mut current = vec![0; BLOCK_BYTES];
+    let mut next = vec![0; BLOCK_BYTES];
+    let (mut filled, mut at_end) = match fill(&mut input, &mut current, 0) {
+        Ok(read) => read,
+        Err(e) => return (rows, Some(Stop::Read(e))),
+    };
     loop {
-        let room = BLOCK_BYTES.saturating_sub(block.len()) as u64;
-        let read = match (&mut input).take(room).read_to_end(&mut block) {
-            Ok(read) => read,
-            Err(e) => return (rows, Some(Stop::Read(e))),
-        };
-        let at_end = (read as u64) < room;
+        let block = current.get(..filled).unwrap_or_default();
         // The complete lines; at the end of the input, the last line needs no line break.
         let complete = if at_end {
             block.len()
@@ -109,23 +112,67 @@ pub(super) fn read_rows(mut input: impl Read, columns: Columns<'_>) -> (Rows, Op
                 }
             }
         };
-        let whole = block.get(..complete).unwrap_or_default();
-        let pieces: Vec<Piece> = split_at_lines(whole, workers)
-            .par_iter()
-            .map(|piece| parse_piece(piece, columns))
-            .collect();
+        let (whole, carry) = block.split_at(complete);
+        let carried = carry.len();
+        if let Some(start) = next.get_mut(..carried) {
+            start.copy_from_slice(carry);
+        }
+        let buffers = std::mem::take(&mut scratch);
+        let (pieces, read) = rayon::join(
+            || -> Vec<Piece> {
+                split_at_lines(whole, workers)
+                    .into_par_iter()
+                    .zip(buffers)
+                    .map(|(piece, buffer)| parse_piece(piece, columns, buffer))
+                    .collect()
+            },
+            || (!at_end).then(|| fill(&mut input, &mut next, carried)),
+        );
         for piece in pieces {
-            append(&mut rows, piece.rows, lines_before);
+            append(&mut rows, &piece.rows, lines_before);
             if let Some((offset, text)) = piece.bad {
                 let offset = lines_before + offset;
                 return (rows, Some(Stop::Line { offset, text }));
             }
             lines_before += piece.lines;
+            scratch.push(piece.rows);
         }
-        if at_end {
-            return (rows, None);
+        scratch.resize_with(workers, Rows::default);
+        match read {
+            None => return (rows, None),
+            Some(Err(e)) => return (rows, Some(Stop::Read(e))),
+            Some(Ok((now_filled, now_at_end))) => {
+                (filled, at_end) = (now_filled, now_at_end);
+                std::mem::swap(&mut current, &mut next);
+            }
         }
-        block.drain(..complete);
+    }
+}
+
+/// Fills `block` after its first `filled` bytes from `input`: the bytes it now holds, and
+/// whether the input ended.
+fn fill(
+    input: &mut impl Read,
+    block: &mut [u8],
+    mut filled: usize,
+) -> std::io::Result<(usize, bool)> {
+    while let Some(room) = block.get_mut(filled..).filter(|r| !r.is_empty()) {
+        match input.read(room) {
+            Ok(0) => return Ok((filled, true)),
+            Ok(read) => filled += read,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((filled, false))
+}
+
+/// Appends a piece's rows whose first line is `lines_before` lines after the first line read.
+fn append(rows: &mut Rows, piece: &Rows, lines_before: u64) {
+    append_shifts(&mut rows.shifts, piece, rows.times.len(), lines_before);
+    rows.times.extend_from_slice(&piece.times);
+    for (column, values) in rows.columns.iter_mut().zip(&piece.columns) {
+        column.extend_from_slice(values);
     }
 }
 
@@ -152,36 +199,34 @@ fn split_at_lines(bytes: &[u8], parts: usize) -> Vec<&[u8]> {
     out
 }
 
-/// Appends a piece's rows whose first line is `lines_before` lines after the first line read.
-fn append(rows: &mut Rows, piece: Rows, lines_before: u64) {
-    let first_row = rows.times.len();
+/// Appends to `shifts` those of a piece's rows that start at global row `first_row`, with
+/// its first line `lines_before` lines after the first line read.
+fn append_shifts(
+    shifts: &mut Vec<(usize, u64)>,
+    piece: &Rows,
+    first_row: usize,
+    lines_before: u64,
+) {
     // Global row `first_row + r` is on line `lines_before + r + shift`, for the piece's `shift`
     // of `r`; every earlier row took a line, so `lines_before >= first_row`.
     let base = lines_before.saturating_sub(first_row as u64);
-    let mut current = rows.shifts.last().map_or(0, |&(_, s)| s);
+    let mut current = shifts.last().map_or(0, |&(_, s)| s);
     let starts = std::iter::once((0, piece.line_of(0))).chain(piece.shifts.iter().copied());
     for (r, shift) in starts {
         if base + shift != current {
             current = base + shift;
-            rows.shifts.push((first_row + r, current));
+            shifts.push((first_row + r, current));
         }
-    }
-    rows.times.extend_from_slice(&piece.times);
-    for (column, values) in rows.columns.iter_mut().zip(&piece.columns) {
-        column.extend_from_slice(values);
     }
 }
 
 /// The rows of whole lines, up to the first line that is not a row.
-fn parse_piece(bytes: &[u8], columns: Columns<'_>) -> Piece {
+fn parse_piece(bytes: &[u8], columns: Columns<'_>, mut rows: Rows) -> Piece {
     let signals = columns.names.len();
-    // About 24 bytes per row in a trace of one signal in full precision.
-    let estimate = bytes.len() / (24 * signals.max(1)) + 1;
-    let mut rows = Rows {
-        times: Vec::with_capacity(estimate),
-        columns: vec![Vec::with_capacity(estimate); signals],
-        shifts: Vec::new(),
-    };
+    rows.times.clear();
+    rows.shifts.clear();
+    rows.columns.resize_with(signals, Vec::new);
+    rows.columns.iter_mut().for_each(Vec::clear);
     let mut values = vec![0.0; signals];
     let mut line: u64 = 0;
     let mut rest = bytes;
@@ -280,7 +325,11 @@ mod tests {
     fn blank_lines_shift_the_line_numbers_of_the_rows_after_them() {
         let slots = [None, Some(0)];
         let names = ["x".to_owned()];
-        let piece = parse_piece(b"0,1\n\n1,2\n \n\n2,3\n", columns(&slots, &names));
+        let piece = parse_piece(
+            b"0,1\n\n1,2\n \n\n2,3\n",
+            columns(&slots, &names),
+            Rows::default(),
+        );
         assert!(piece.bad.is_none());
         assert_eq!(piece.rows.times, vec![0.0, 1.0, 2.0]);
         assert_eq!(piece.lines, 6);
@@ -299,12 +348,13 @@ mod tests {
         };
         let mut before = 0;
         for piece in split_at_lines(text, 3) {
-            let piece = parse_piece(piece, columns(&slots, &names));
-            append(&mut rows, piece.rows, before);
+            let piece = parse_piece(piece, columns(&slots, &names), Rows::default());
+            append(&mut rows, &piece.rows, before);
             before += piece.lines;
         }
         let lines: Vec<u64> = (0..6).map(|r| rows.line_of(r)).collect();
         assert_eq!(lines, vec![0, 2, 3, 6, 7, 8]);
+        assert_eq!(rows.times, vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!(rows.columns[0], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     }
 
