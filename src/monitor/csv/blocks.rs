@@ -4,8 +4,9 @@
 //! Parsing the numbers is almost all of the time `stlc monitor` spends on a large trace
 //! (docs/monitoring.md). A block of [`BLOCK_BYTES`] ends at a line break; it is cut into one
 //! piece per worker thread, again at line breaks, and the pieces are parsed at the same time
-//! into columns of their own, which are then appended in order. Only the time checks, which
-//! depend on the row before, run in sequence afterwards. Memory is one block plus the trace.
+//! into columns of their own, which are then appended in order, while the next block is read.
+//! Only the time checks, which depend on the row before, run in sequence afterwards. Memory is
+//! two blocks and the pieces' buffers (reused from block to block) besides the trace.
 //!
 //! The pieces parse rows exactly as the streaming [`TraceReader`](super::TraceReader) does:
 //! the in-place path for the common row, the general line path for anything else. A line the
