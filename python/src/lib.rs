@@ -24,8 +24,8 @@ use stlc::milp::{self, CompileOptions, EncodeOptions, Encoding, MatrixForm, Robu
 use stlc::model::{Matrices, ModelSignals, Quantity};
 use stlc::monitor::{self, MonitorOptions, Trace};
 use stlc::mpc::{
-    CostKind, CostSettings, InfeasibilityPolicy, InputCost, InputLimit, OpenLoopObjective,
-    OutputCost, SolverBackend, StepStatus, Tolerance,
+    CostKind, CostSettings, Deadline, InfeasibilityPolicy, InputCost, InputLimit,
+    OpenLoopObjective, OutputCost, SolverBackend, StepStatus, Tolerance,
 };
 use stlc::solve::{self, SolveSettings};
 use stlc::span::Source;
@@ -1292,10 +1292,15 @@ impl Mpc {
     /// "kind": "exact" | "l1", "tolerance": float}`; `input_limits`: `{name: (lo, hi)}`;
     /// `end`: the run's end in seconds (None: open-ended); `policy`: "soften" or "stop";
     /// `backend`: "branch-and-bound" or "highs"; `monitor`: host a streaming monitor of
-    /// the measured signals (`Decision.verdicts`, `finish_monitor`).
+    /// the measured signals (`Decision.verdicts`, `finish_monitor`). A per-step deadline,
+    /// `deadline` in seconds or `relaxation_budget` convex relaxations (one of the two):
+    /// a step that runs out applies the best incumbent, else the previous plan shifted,
+    /// else `safe_input` (one value per spec input; default: the constant input the
+    /// monitor scores best), with `Decision.status` "incumbent", "shifted_plan" or
+    /// "safe_input". `warm_start`: seed each step with the previous plan's binaries.
     #[new]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (spec, model, *, horizon=10, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound", monitor=false))]
+    #[pyo3(signature = (spec, model, *, horizon=10, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound", monitor=false, deadline=None, relaxation_budget=None, safe_input=None, warm_start=false))]
     fn new(
         py: Python<'_>,
         spec: &Spec,
@@ -1311,7 +1316,21 @@ impl Mpc {
         mip_gap: Option<f64>,
         backend: &str,
         monitor: bool,
+        deadline: Option<f64>,
+        relaxation_budget: Option<usize>,
+        safe_input: Option<Vec<f64>>,
+        warm_start: bool,
     ) -> PyResult<Self> {
+        let deadline = match (deadline, relaxation_budget) {
+            (Some(_), Some(_)) => {
+                return Err(PyValueError::new_err(
+                    "give `deadline` (seconds) or `relaxation_budget` (relaxations), not both",
+                ));
+            }
+            (Some(s), None) => Some(Deadline::Seconds(s)),
+            (None, Some(n)) => Some(Deadline::Relaxations(n)),
+            (None, None) => None,
+        };
         let cost = cost
             .map(CostArg::from_dict)
             .transpose()?
@@ -1333,6 +1352,7 @@ impl Mpc {
         let defaults = MpcSettings::default();
         let mut solver = defaults.solver.clone();
         solver.backend = self::backend(backend)?;
+        solver.warm_start = warm_start;
         if let Some(t) = time_limit {
             solver.time_limit_s = t;
         }
@@ -1371,6 +1391,8 @@ impl Mpc {
                 .collect(),
             solver,
             monitor,
+            deadline,
+            safe_input,
             ..defaults
         };
         let prediction: stlc::PredictionModel = if let Ok(p) = model.downcast::<Predictor>() {

@@ -65,3 +65,27 @@ def test_without_monitor_no_verdicts():
     for k in range(3):
         assert mpc.plan(k, [19.0 + k], [5.0]).verdicts == []
     assert mpc.finish_monitor() == []
+
+
+def test_a_relaxation_budget_of_zero_applies_a_fallback_at_every_step():
+    spec = stlc.Spec.parse(ROOM, name="room.stl")
+    cost = {"outputs": {"t": (1.0, 21.0)}, "inputs": {"q": 0.1}}
+    mpc = stlc.Mpc(spec, room_model(), horizon=6, cost=cost, relaxation_budget=0,
+                   safe_input=[3.0])
+    first = mpc.plan(0, [21.0], [5.0])
+    # No relaxation may run: no incumbent, no previous plan, so the given safe input.
+    assert first.status == "safe_input"
+    assert first.inputs == pytest.approx([3.0])
+    second = mpc.plan(1, [21.0], [5.0])
+    assert second.status in ("shifted_plan", "safe_input")
+    unlimited = stlc.Mpc(spec, room_model(), horizon=6, cost=cost, warm_start=True)
+    assert unlimited.plan(0, [21.0], [5.0]).status == "optimal"
+
+
+def test_deadline_and_relaxation_budget_are_exclusive_and_safe_input_is_checked():
+    spec = stlc.Spec.parse(ROOM, name="room.stl")
+    with pytest.raises(ValueError, match="not both"):
+        stlc.Mpc(spec, room_model(), deadline=0.05, relaxation_budget=3)
+    with pytest.raises(stlc.MpcError) as e:
+        stlc.Mpc(spec, room_model(), relaxation_budget=1, safe_input=[9.0])
+    assert "safe_input" in str(e.value)

@@ -32,7 +32,7 @@ pub use error::MpcError;
 pub use model::PredictionModel;
 pub use predict::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};
 pub use settings::{
-    CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, InputCost, InputLimit,
-    MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,
+    CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, Deadline, InfeasibilityPolicy, InputCost,
+    InputLimit, MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
