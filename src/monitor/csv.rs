@@ -58,8 +58,10 @@ pub fn read_csv(
 ) -> Result<CsvTrace, MonitorError> {
     let input = std::io::BufReader::with_capacity(READ_BUFFER_BYTES, input);
     let mut reader = TraceReader::new(input, path, spec, signals)?;
-    let (times, values) = match &reader.layout {
-        Layout::Csv { .. } => reader.rest_in_blocks()?,
+    // The layout is cloned once so that the rows can be read through `&mut reader`.
+    let layout = reader.layout.clone();
+    let (times, values) = match &layout {
+        Layout::Csv(columns) => reader.rest_in_blocks(columns)?,
         Layout::Jsonl { .. } => {
             let mut times: Vec<f64> = Vec::new();
             let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
@@ -83,16 +85,20 @@ pub fn read_csv(
 /// How the rows are written.
 #[derive(Clone, Debug)]
 enum Layout {
-    /// CSV: `slots[f]` is the position in the row of the signal in field `f` (`None` for
-    /// fields not read), `width` the number of fields of the header.
-    Csv {
-        time_name: String,
-        slots: Vec<Option<usize>>,
-        names: Vec<String>,
-        width: usize,
-    },
+    /// CSV, by its header.
+    Csv(Columns),
     /// JSON lines: the key of each signal, in row order.
     Jsonl { names: Vec<String> },
+}
+
+/// The columns of a CSV trace: `slots[f]` is the position in the row of the signal in field
+/// `f` (`None` for fields not read), `width` the number of fields of the header.
+#[derive(Clone, Debug)]
+struct Columns {
+    time_name: String,
+    slots: Vec<Option<usize>>,
+    names: Vec<String>,
+    width: usize,
 }
 
 /// A streaming reader of trace rows. The layout is taken from the first non-empty line:
@@ -186,12 +192,12 @@ impl<R: BufRead> TraceReader<R> {
                 *slot = Some(position);
             }
         }
-        reader.layout = Layout::Csv {
+        reader.layout = Layout::Csv(Columns {
             time_name,
             width: header.len(),
             slots,
             names,
-        };
+        });
         Ok(reader)
     }
 
@@ -200,7 +206,7 @@ impl<R: BufRead> TraceReader<R> {
     ///
     /// Errors: as [`read_csv`], for this row.
     pub fn next_row(&mut self, values: &mut [f64]) -> Result<Option<f64>, MonitorError> {
-        if let (false, Layout::Csv { slots, width, .. }) = (self.pending, &self.layout) {
+        if let (false, Layout::Csv(Columns { slots, width, .. })) = (self.pending, &self.layout) {
             // Most rows are read in place from the input's buffer, without a copy into
             // `self.line`; anything unusual takes the line path below, which reads and
             // reports it.
@@ -221,18 +227,9 @@ impl<R: BufRead> TraceReader<R> {
             return Ok(None);
         }
         let time = match &self.layout {
-            Layout::Csv {
-                time_name,
-                slots,
-                names,
-                width,
-            } => parse_csv_row(
-                &self.line,
-                &self.path,
-                self.line_no,
-                (time_name, slots, names, *width),
-                values,
-            )?,
+            Layout::Csv(columns) => {
+                parse_csv_row(&self.line, &self.path, self.line_no, columns, values)?
+            }
             Layout::Jsonl { names } => {
                 parse_json_row(&self.line, &self.path, self.line_no, names, values)?
             }
@@ -331,22 +328,10 @@ impl<R: BufRead + Send> TraceReader<R> {
     /// The remaining rows of a CSV trace, read in blocks and parsed on every core
     /// ([`blocks`]); the times checked in order afterwards. The same rows and errors as
     /// [`TraceReader::next_row`] until the end.
-    fn rest_in_blocks(&mut self) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
-        let Layout::Csv {
-            time_name,
-            slots,
-            names,
-            width,
-        } = self.layout.clone()
-        else {
-            return Ok((Vec::new(), Vec::new()));
-        };
-        let columns = blocks::Columns {
-            time_name: &time_name,
-            slots: &slots,
-            names: &names,
-            width,
-        };
+    fn rest_in_blocks(
+        &mut self,
+        columns: &Columns,
+    ) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
         // Line numbers of the rows count from the header's.
         let header_line = self.line_no;
         let (rows, stop) = blocks::read_rows(&mut self.input, columns);
@@ -375,14 +360,8 @@ impl<R: BufRead + Send> TraceReader<R> {
                     }
                     .into());
                 }
-                let mut values = vec![0.0; names.len()];
-                let layout = (
-                    time_name.as_str(),
-                    slots.as_slice(),
-                    names.as_slice(),
-                    width,
-                );
-                return Err(parse_csv_row(&text, &self.path, line, layout, &mut values)
+                let mut values = vec![0.0; columns.names.len()];
+                return Err(parse_csv_row(&text, &self.path, line, columns, &mut values)
                     .err()
                     .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
             }
@@ -395,9 +374,16 @@ fn parse_csv_row(
     line: &[u8],
     path: &str,
     line_no: u64,
-    (time_name, slots, names, width): (&str, &[Option<usize>], &[String], usize),
+    columns: &Columns,
     values: &mut [f64],
 ) -> Result<f64, MonitorError> {
+    let Columns {
+        time_name,
+        slots,
+        names,
+        width,
+    } = columns;
+    let width = *width;
     if let Some((time, _)) = parse_plain_row(line, RowEnd::SliceEnd, slots, width, values) {
         return Ok(time);
     }

@@ -16,21 +16,12 @@ use std::io::Read;
 
 use rayon::prelude::*;
 
-use super::{MAX_LINE_BYTES, RowEnd, parse_csv_row, parse_plain_row};
+use super::{Columns, MAX_LINE_BYTES, RowEnd, parse_csv_row, parse_plain_row};
 
 /// Bytes read per block: larger than [`MAX_LINE_BYTES`], so that a block holds at least one
 /// whole line of any accepted trace, and large enough that splitting it among the cores costs
 /// little beside the parsing (a few microseconds against milliseconds).
 const BLOCK_BYTES: usize = 4 * MAX_LINE_BYTES;
-
-/// The CSV layout the pieces need: as [`super::Layout::Csv`].
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Columns<'a> {
-    pub time_name: &'a str,
-    pub slots: &'a [Option<usize>],
-    pub names: &'a [String],
-    pub width: usize,
-}
 
 /// The rows of some consecutive lines.
 #[derive(Debug, Default)]
@@ -79,7 +70,7 @@ struct Piece {
 /// Reads every remaining line of `input` (after the header) into rows: all of them, or those
 /// before the line where reading stopped, and why. The next block is read while the pieces
 /// of the current one are parsed.
-pub(super) fn read_rows(mut input: impl Read + Send, columns: Columns<'_>) -> (Rows, Option<Stop>) {
+pub(super) fn read_rows(mut input: impl Read + Send, columns: &Columns) -> (Rows, Option<Stop>) {
     let workers = rayon::current_num_threads().max(1);
     let mut rows = Rows {
         columns: vec![Vec::new(); columns.names.len()],
@@ -222,7 +213,7 @@ fn append_shifts(
 }
 
 /// The rows of whole lines, up to the first line that is not a row.
-fn parse_piece(bytes: &[u8], columns: Columns<'_>, mut rows: Rows) -> Piece {
+fn parse_piece(bytes: &[u8], columns: &Columns, mut rows: Rows) -> Piece {
     let signals = columns.names.len();
     rows.times.clear();
     rows.shifts.clear();
@@ -236,7 +227,7 @@ fn parse_piece(bytes: &[u8], columns: Columns<'_>, mut rows: Rows) -> Piece {
         let time = match parse_plain_row(
             rest,
             RowEnd::LineBreak,
-            columns.slots,
+            &columns.slots,
             columns.width,
             &mut values,
         ) {
@@ -262,13 +253,7 @@ fn parse_piece(bytes: &[u8], columns: Columns<'_>, mut rows: Rows) -> Piece {
                     line += 1;
                     continue;
                 }
-                let columns_of_row = (
-                    columns.time_name,
-                    columns.slots,
-                    columns.names,
-                    columns.width,
-                );
-                match parse_csv_row(text, "", line, columns_of_row, &mut values) {
+                match parse_csv_row(text, "", line, columns, &mut values) {
                     Ok(time) => time,
                     Err(_) => {
                         return Piece {
@@ -302,11 +287,11 @@ fn parse_piece(bytes: &[u8], columns: Columns<'_>, mut rows: Rows) -> Piece {
 mod tests {
     use super::*;
 
-    fn columns<'a>(slots: &'a [Option<usize>], names: &'a [String]) -> Columns<'a> {
+    fn columns(slots: &[Option<usize>], names: &[String]) -> Columns {
         Columns {
-            time_name: "t",
-            slots,
-            names,
+            time_name: "t".to_owned(),
+            slots: slots.to_vec(),
+            names: names.to_vec(),
             width: slots.len(),
         }
     }
@@ -328,7 +313,7 @@ mod tests {
         let names = ["x".to_owned()];
         let piece = parse_piece(
             b"0,1\n\n1,2\n \n\n2,3\n",
-            columns(&slots, &names),
+            &columns(&slots, &names),
             Rows::default(),
         );
         assert!(piece.bad.is_none());
@@ -349,7 +334,7 @@ mod tests {
         };
         let mut before = 0;
         for piece in split_at_lines(text, 3) {
-            let piece = parse_piece(piece, columns(&slots, &names), Rows::default());
+            let piece = parse_piece(piece, &columns(&slots, &names), Rows::default());
             append(&mut rows, &piece.rows, before);
             before += piece.lines;
         }
@@ -368,7 +353,7 @@ mod tests {
             text.extend_from_slice(format!("{k},{}\n", k % 7).as_bytes());
         }
         text.extend_from_slice(b"300000,oops\n");
-        match read_rows(text.as_slice(), columns(&slots, &names)) {
+        match read_rows(text.as_slice(), &columns(&slots, &names)) {
             (rows, Some(Stop::Line { offset, text })) => {
                 assert_eq!(offset, 300_000);
                 assert_eq!(text, b"300000,oops".to_vec());
