@@ -97,7 +97,8 @@ fn bench(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(8));
     g.bench_function("read_csv_1e6_rows", |bench| {
         bench.iter(|| {
-            monitor::read_csv(black_box(text.as_bytes()), "bench.csv", &csv_spec, &[x_id]).unwrap()
+            monitor::read_csv_bytes(black_box(text.as_bytes()), "bench.csv", &csv_spec, &[x_id])
+                .unwrap()
         })
     });
     g.finish();

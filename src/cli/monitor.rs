@@ -200,7 +200,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     let path = trace_path.display().to_string();
     let file = open_trace(trace_path)?;
-    let csv = monitor::read_csv(file, &path, spec, &signals).map_err(CliError::input)?;
+    let csv = monitor::read_csv_file(&file, &path, spec, &signals).map_err(CliError::input)?;
     let mut trace = csv.trace;
     let mut times = csv.times;
     if let Some(end) = args.end {

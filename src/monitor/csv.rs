@@ -4,11 +4,14 @@
 //!
 //! [`TraceReader`] streams the rows one at a time without allocating per row: a common row
 //! is parsed where it stands in the input's buffer, anything else through one reused line
-//! buffer, cells split in place and parsed from bytes; [`read_csv`] collects them into
-//! a [`Trace`] for the offline monitor, and `stlc monitor --follow` feeds them to the
-//! [`Online`](super::Online) monitor.
+//! buffer, cells split in place and parsed from bytes; `stlc monitor --follow` feeds them to
+//! the [`Online`](super::Online) monitor. For the offline monitor, [`read_csv_bytes`] parses a
+//! whole trace in memory (a file mapped by [`read_csv_file`]) on every core into a [`Trace`],
+//! with the same rows and the same first error.
 
 use std::io::{BufRead, Read};
+
+use rayon::prelude::*;
 
 use crate::hir::{SignalId, Spec};
 
@@ -31,9 +34,9 @@ pub const TIME_TOLERANCE: f64 = 1e-3;
 /// binary file, `/dev/zero`), and the bound keeps the reader's memory bounded on any input.
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 
-/// Size of the read buffer of [`read_csv`]: large enough that a read system call moves a
-/// good share of a megabyte, small enough to stay in the L2 cache.
-const READ_BUFFER_BYTES: usize = 256 * 1024;
+/// Bytes asked of the input per read by [`read_csv`]: a good share of a megabyte per system
+/// call, and a check for an overlong line after each.
+const READ_CHUNK_BYTES: usize = 256 * 1024;
 
 /// A trace read from CSV, with its time column.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,21 +50,87 @@ pub struct CsvTrace {
 /// Reads the columns of `signals` (named as in `spec`) from CSV text (or JSON lines). `path`
 /// names the input in messages. Sample 0 is the first row, whatever its time.
 ///
+/// The input is read whole into memory, then parsed as [`read_csv_bytes`] does; reading
+/// stops at a line longer than [`MAX_LINE_BYTES`], so an input without line breaks
+/// (`/dev/zero`) is an error, not an unbounded allocation. A file on disk is read faster by
+/// [`read_csv_file`], which maps it.
+///
 /// Errors, with line and column: malformed CSV, a missing or duplicated column, a cell that
 /// is not a finite number, times that do not increase or are off the period grid by more
-/// than [`TIME_TOLERANCE`], a line longer than [`MAX_LINE_BYTES`], no rows at all.
+/// than [`TIME_TOLERANCE`], a line longer than [`MAX_LINE_BYTES`], no rows at all, and the
+/// input failing to be read.
 pub fn read_csv(
-    input: impl Read + Send,
+    mut input: impl Read,
     path: &str,
     spec: &Spec,
     signals: &[SignalId],
 ) -> Result<CsvTrace, MonitorError> {
-    let input = std::io::BufReader::with_capacity(READ_BUFFER_BYTES, input);
-    let mut reader = TraceReader::new(input, path, spec, signals)?;
+    let mut bytes = Vec::new();
+    // Bytes since the last line break: past the line limit, the rest need not be read.
+    let mut line_so_far = 0;
+    while line_so_far <= MAX_LINE_BYTES {
+        let before = bytes.len();
+        let read = (&mut input)
+            .take(READ_CHUNK_BYTES as u64)
+            .read_to_end(&mut bytes)
+            .map_err(|source| ReadTrace {
+                path: path.to_owned(),
+                source,
+            })?;
+        if read == 0 {
+            break;
+        }
+        let fresh = bytes.get(before..).unwrap_or_default();
+        line_so_far = match fresh.iter().rposition(|&b| b == b'\n') {
+            Some(last) => fresh.len() - last - 1,
+            None => line_so_far + fresh.len(),
+        };
+    }
+    read_csv_bytes(&bytes, path, spec, signals)
+}
+
+/// [`read_csv`] of a file, mapped into memory rather than copied: the kernel's cached pages
+/// are parsed where they are.
+///
+/// The file must not be truncated while it is read (a concurrent writer that appends is
+/// harmless: the map ends at the length the file had when it was opened). `stlc monitor
+/// --follow` is the way to read a file that is still being written.
+///
+/// Errors: as [`read_csv`], and a file that cannot be mapped.
+pub fn read_csv_file(
+    file: &std::fs::File,
+    path: &str,
+    spec: &Spec,
+    signals: &[SignalId],
+) -> Result<CsvTrace, MonitorError> {
+    // SAFETY: the map is read-only and private; its bytes change under it only if another
+    // process writes the file in place, and reading a truncated page raises SIGBUS. Both are
+    // outside what a trace file on disk is used for, and the documented contract above (the
+    // same one ripgrep makes for its mapped reads).
+    let map = unsafe { memmap2::MmapOptions::new().populate().map(file) }.map_err(|source| {
+        ReadTrace {
+            path: path.to_owned(),
+            source,
+        }
+    })?;
+    read_csv_bytes(&map, path, spec, signals)
+}
+
+/// [`read_csv`] of text already in memory: the header read by [`TraceReader`], the rows of a
+/// CSV trace parsed on every core ([`blocks`]), those of JSON lines one by one.
+///
+/// Errors: as [`read_csv`].
+pub fn read_csv_bytes(
+    bytes: &[u8],
+    path: &str,
+    spec: &Spec,
+    signals: &[SignalId],
+) -> Result<CsvTrace, MonitorError> {
+    let mut reader = TraceReader::new(bytes, path, spec, signals)?;
     // The layout is cloned once so that the rows can be read through `&mut reader`.
     let layout = reader.layout.clone();
     let (times, values) = match &layout {
-        Layout::Csv(columns) => reader.rest_in_blocks(columns)?,
+        Layout::Csv(columns) => reader.rest_in_parallel(columns)?,
         Layout::Jsonl { .. } => {
             let mut times: Vec<f64> = Vec::new();
             let mut values: Vec<Vec<f64>> = vec![Vec::new(); signals.len()];
@@ -281,31 +350,32 @@ impl<R: BufRead> TraceReader<R> {
         let line = self.line_no;
         let period = self.period;
         if let Some(first) = self.first_time {
-            if time <= self.previous {
-                return Err(UnsortedTime {
-                    path: self.path.clone(),
-                    line,
-                    time,
-                    previous: self.previous,
+            match time_fault(first, self.previous, self.rows, time, period) {
+                None => {}
+                Some(TimeFault::Unsorted) => {
+                    return Err(UnsortedTime {
+                        path: self.path.clone(),
+                        line,
+                        time,
+                        previous: self.previous,
+                    }
+                    .into());
                 }
-                .into());
-            }
-            // u64 -> f64 is exact below 2^53 rows.
-            let expected = first + self.rows as f64 * period;
-            if (time - expected).abs() > TIME_TOLERANCE * period {
-                return Err(NonUniformTime {
-                    path: self.path.clone(),
-                    line,
-                    time,
-                    expected,
-                    period,
-                    help: format!(
-                        "rows must be {period} s apart (within {} s), starting at the first row; \
-                         resample the trace or fix the spec's `period`",
-                        TIME_TOLERANCE * period
-                    ),
+                Some(TimeFault::OffGrid { expected }) => {
+                    return Err(NonUniformTime {
+                        path: self.path.clone(),
+                        line,
+                        time,
+                        expected,
+                        period,
+                        help: format!(
+                            "rows must be {period} s apart (within {} s), starting at the first \
+                             row; resample the trace or fix the spec's `period`",
+                            TIME_TOLERANCE * period
+                        ),
+                    }
+                    .into());
                 }
-                .into());
             }
         } else {
             self.first_time = Some(time);
@@ -324,50 +394,88 @@ impl<R: BufRead> TraceReader<R> {
     }
 }
 
-impl<R: BufRead + Send> TraceReader<R> {
-    /// The remaining rows of a CSV trace, read in blocks and parsed on every core
-    /// ([`blocks`]); the times checked in order afterwards. The same rows and errors as
-    /// [`TraceReader::next_row`] until the end.
-    fn rest_in_blocks(
+impl TraceReader<&[u8]> {
+    /// The remaining rows of a CSV trace in memory, parsed on every core ([`blocks`]), and
+    /// the time grid checked on every core afterwards. The same rows and the same first
+    /// error as [`TraceReader::next_row`] until the end.
+    fn rest_in_parallel(
         &mut self,
         columns: &Columns,
     ) -> Result<(Vec<f64>, Vec<Vec<f64>>), MonitorError> {
         // Line numbers of the rows count from the header's.
         let header_line = self.line_no;
-        let (rows, stop) = blocks::read_rows(&mut self.input, columns);
+        let (rows, bad) = blocks::read_rows(std::mem::take(&mut self.input), columns);
         // The rows before a bad line are checked first: the first error in the file is the
         // one reported, as the streaming reader does.
-        for (r, &time) in rows.times.iter().enumerate() {
-            self.line_no = header_line + rows.line_of(r) + 1;
-            self.check_time(time)?;
+        let times = &rows.times;
+        if let Some(&first) = times.first() {
+            let period = self.period;
+            let off_grid = |r: usize| match (times.get(r - 1), times.get(r)) {
+                (Some(&previous), Some(&time)) => {
+                    time_fault(first, previous, r as u64, time, period).is_some()
+                }
+                _ => false,
+            };
+            // Rows 1.. in runs, each scanned in order by one task: the first run with a fault
+            // holds the first fault.
+            let runs = times.len().div_ceil(TIME_CHECK_ROWS_PER_TASK);
+            let fault = (0..runs).into_par_iter().find_map_first(|run| {
+                let start = (run * TIME_CHECK_ROWS_PER_TASK).max(1);
+                let end = ((run + 1) * TIME_CHECK_ROWS_PER_TASK).min(times.len());
+                (start..end).find(|&r| off_grid(r))
+            });
+            self.first_time = Some(first);
+            self.previous = times.last().copied().unwrap_or(first);
+            self.rows = times.len() as u64;
+            if let Some(r) = fault {
+                // The sequential check at the faulty row, for its message.
+                self.previous = times.get(r - 1).copied().unwrap_or(first);
+                self.rows = r as u64;
+                self.line_no = header_line + rows.line_of(r) + 1;
+                self.check_time(times.get(r).copied().unwrap_or(first))?;
+            }
         }
-        match stop {
-            None => {}
-            Some(blocks::Stop::Read(source)) => {
-                return Err(ReadTrace {
+        if let Some(blocks::BadLine { offset, text }) = bad {
+            let line = header_line + offset + 1;
+            if text.len() > MAX_LINE_BYTES {
+                return Err(LineTooLong {
                     path: self.path.clone(),
-                    source,
+                    line,
+                    limit: MAX_LINE_BYTES,
                 }
                 .into());
             }
-            Some(blocks::Stop::Line { offset, text }) => {
-                let line = header_line + offset + 1;
-                if text.len() > MAX_LINE_BYTES {
-                    return Err(LineTooLong {
-                        path: self.path.clone(),
-                        line,
-                        limit: MAX_LINE_BYTES,
-                    }
-                    .into());
-                }
-                let mut values = vec![0.0; columns.names.len()];
-                return Err(parse_csv_row(&text, &self.path, line, columns, &mut values)
-                    .err()
-                    .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
-            }
+            let mut values = vec![0.0; columns.names.len()];
+            return Err(parse_csv_row(&text, &self.path, line, columns, &mut values)
+                .err()
+                .unwrap_or_else(|| self.malformed("a row could not be read twice alike")));
         }
         Ok((rows.times, rows.columns))
     }
+}
+
+/// Rows of time stamps checked by one task of the parallel check: enough that handing the
+/// task to a core costs little beside it (a few nanoseconds a row).
+const TIME_CHECK_ROWS_PER_TASK: usize = 1 << 16;
+
+/// Why a row's time is wrong.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum TimeFault {
+    /// Not after the row before.
+    Unsorted,
+    /// Farther than [`TIME_TOLERANCE`] periods from its grid point, `expected`.
+    OffGrid { expected: f64 },
+}
+
+/// What is wrong with `time`, the time of row `row` (from 0), after a row at `previous`, on
+/// the grid that starts at `first` with `period`; `None` if it is right.
+fn time_fault(first: f64, previous: f64, row: u64, time: f64, period: f64) -> Option<TimeFault> {
+    if time <= previous {
+        return Some(TimeFault::Unsorted);
+    }
+    // u64 -> f64 is exact below 2^53 rows.
+    let expected = first + row as f64 * period;
+    ((time - expected).abs() > TIME_TOLERANCE * period).then_some(TimeFault::OffGrid { expected })
 }
 
 fn parse_csv_row(

@@ -40,7 +40,9 @@ mod online;
 mod trace;
 mod window;
 
-pub use self::csv::{CsvTrace, MAX_LINE_BYTES, TIME_TOLERANCE, TraceReader, read_csv};
+pub use self::csv::{
+    CsvTrace, MAX_LINE_BYTES, TIME_TOLERANCE, TraceReader, read_csv, read_csv_bytes, read_csv_file,
+};
 pub use domain::IffSemantics;
 pub use error::*;
 pub use eval::MonitorOptions;
@@ -177,8 +179,12 @@ pub fn evaluate_full(
         .filter_map(|&i| spec.requirements.get(i))
         .collect();
     let roots: Vec<FormulaId> = reqs.iter().map(|r| r.formula).collect();
-    let rob = eval::eval_roots::<f64>(spec, &roots, trace, opts)?;
-    let sat = eval::eval_roots::<bool>(spec, &roots, trace, opts)?;
+    // The two domains are independent passes over the trace: one per core.
+    let (rob, sat) = rayon::join(
+        || eval::eval_roots::<f64>(spec, &roots, trace, opts),
+        || eval::eval_roots::<bool>(spec, &roots, trace, opts),
+    );
+    let (rob, sat) = (rob?, sat?);
     Ok(reqs
         .into_iter()
         .zip(rob.into_iter().zip(sat))

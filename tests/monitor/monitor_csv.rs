@@ -207,3 +207,66 @@ proptest::proptest! {
         }
     }
 }
+
+/// A trace of `rows` rows over `time,x,y`, with a blank line and a CRLF row now and then.
+fn long_trace(rows: usize) -> String {
+    let mut text = String::from("time,x,y\n");
+    for k in 0..rows {
+        let x = (k as f64 * 0.37).sin();
+        match k % 4999 {
+            0 => text.push_str(&format!("{k},{x},{k}\r\n\n")),
+            _ => text.push_str(&format!("{k},{x},{}\n", -x)),
+        }
+    }
+    text
+}
+
+#[test]
+fn a_mapped_file_reads_as_the_same_text_from_a_reader() {
+    let dir = std::env::temp_dir().join(format!("stlc-mapped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ids = [SignalId(0), SignalId(1)];
+    // Large enough to be cut into several pieces on any number of cores.
+    let good = long_trace(200_000);
+    let spoilt = format!("{good}200000,1,oops\n");
+    for (name, text) in [("good.csv", good), ("spoilt.csv", spoilt)] {
+        let path = dir.join(name);
+        std::fs::write(&path, &text).unwrap();
+        let file = std::fs::File::open(&path).unwrap();
+        let mapped = monitor::read_csv_file(&file, "t.csv", &spec(1.0), &ids);
+        let trickle = Trickle {
+            bytes: text.as_bytes(),
+            chunk: 4093,
+        };
+        let streamed = monitor::read_csv(trickle, "t.csv", &spec(1.0), &ids);
+        match (mapped, streamed) {
+            (Ok(a), Ok(b)) => {
+                assert_eq!(a.trace.len(), 200_000);
+                assert_eq!(a, b);
+            }
+            (Err(a), Err(b)) => {
+                assert_eq!(a.to_string(), b.to_string());
+                // The header, 200 000 rows and a blank line after 41 of them.
+                assert!(a.to_string().contains("line 200043"), "{a}");
+            }
+            (a, b) => panic!("{name}: {a:?} against {b:?}"),
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_endless_line_stops_the_reader_at_the_line_limit() {
+    let e = monitor::read_csv(
+        // `std::io::repeat(0)`: an endless input without a line break, as `/dev/zero` is.
+        std::io::Read::chain(&b"time,x\n0,1\n"[..], std::io::repeat(0)),
+        "t.csv",
+        &spec(1.0),
+        &[SignalId(0)],
+    )
+    .unwrap_err();
+    let MonitorError::LineTooLong(long) = &e else {
+        panic!("{e}")
+    };
+    assert_eq!(long.line, 3);
+}

@@ -1,27 +1,30 @@
-//! The offline reader's fast path: the rows of a CSV trace read in blocks, and each block
-//! parsed in pieces on every core.
+//! The offline reader's fast path: a CSV trace held in memory (a mapped file) parsed on every
+//! core, straight into the trace's columns.
 //!
 //! Parsing the numbers is almost all of the time `stlc monitor` spends on a large trace
-//! (docs/monitoring.md). A block of [`BLOCK_BYTES`] ends at a line break; it is cut into one
-//! piece per worker thread, again at line breaks, and the pieces are parsed at the same time
-//! into columns of their own, which are then appended in order, while the next block is read.
-//! Only the time checks, which depend on the row before, run in sequence afterwards. Memory is
-//! two blocks and the pieces' buffers (reused from block to block) besides the trace.
+//! (docs/monitoring.md). The bytes are cut at line breaks into pieces, a few per core so that
+//! the cores finish together. The lines of every piece are counted first (a vectorised pass
+//! over the bytes), the columns are allocated once with a row per line, and each piece parses
+//! its rows into its own stretch of them: no row is copied, and the columns' pages are first
+//! touched by the cores that fill them. Only where blank lines left a piece with fewer rows
+//! than lines are the rows after it moved down. The time grid, which depends on the row
+//! before, is checked afterwards (`TraceReader::rest_in_parallel`).
 //!
 //! The pieces parse rows exactly as the streaming [`TraceReader`](super::TraceReader) does:
 //! the in-place path for the common row, the general line path for anything else. A line the
 //! pieces cannot read is read again by the caller with its line number, for the error.
 
-use std::io::Read;
-
 use rayon::prelude::*;
 
 use super::{Columns, MAX_LINE_BYTES, RowEnd, parse_csv_row, parse_plain_row};
 
-/// Bytes read per block: larger than [`MAX_LINE_BYTES`], so that a block holds at least one
-/// whole line of any accepted trace, and large enough that splitting it among the cores costs
-/// little beside the parsing (a few microseconds against milliseconds).
-const BLOCK_BYTES: usize = 4 * MAX_LINE_BYTES;
+/// Smallest piece worth a task of its own: a quarter of a megabyte parses in about a
+/// millisecond, against microseconds to hand a task to another core.
+const MIN_PIECE_BYTES: usize = 256 * 1024;
+
+/// Pieces per worker thread: more than one, so that a core that finishes early (its piece had
+/// shorter numbers, or the other core was taken by another process) takes another piece.
+const PIECES_PER_WORKER: usize = 4;
 
 /// The rows of some consecutive lines.
 #[derive(Debug, Default)]
@@ -39,133 +42,137 @@ pub(super) struct Rows {
 impl Rows {
     /// The line offset of row `r`.
     pub fn line_of(&self, r: usize) -> u64 {
-        let at = self.shifts.partition_point(|&(row, _)| row <= r);
-        let shift = at
-            .checked_sub(1)
-            .and_then(|i| self.shifts.get(i))
-            .map_or(0, |&(_, s)| s);
-        r as u64 + shift
+        line_of(&self.shifts, r)
     }
 }
 
-/// Where reading the rows stopped short.
-#[derive(Debug)]
-pub(super) enum Stop {
-    /// The input could not be read.
-    Read(std::io::Error),
-    /// Line `offset` (from the first line read; its bytes in `text`) is too long or not a row.
-    Line { offset: u64, text: Vec<u8> },
+/// The line offset of row `r`, by `shifts` as in [`Rows::shifts`].
+fn line_of(shifts: &[(usize, u64)], r: usize) -> u64 {
+    let at = shifts.partition_point(|&(row, _)| row <= r);
+    let shift = at
+        .checked_sub(1)
+        .and_then(|i| shifts.get(i))
+        .map_or(0, |&(_, s)| s);
+    r as u64 + shift
 }
 
-/// A piece's rows up to its end or to its first line that is not a row.
+/// The first line that is not a row: its offset from the first line read, and its bytes.
+#[derive(Debug)]
+pub(super) struct BadLine {
+    pub offset: u64,
+    pub text: Vec<u8>,
+}
+
+/// One piece's stretch of the columns: a row per line of the piece.
+struct Stretch<'a> {
+    times: &'a mut [f64],
+    columns: Vec<&'a mut [f64]>,
+}
+
+/// What a piece read into its stretch.
 #[derive(Debug)]
 struct Piece {
-    rows: Rows,
+    /// Rows written, from the start of the stretch.
+    rows: usize,
     /// The lines read (all of the piece's, if it has no bad line).
     lines: u64,
+    /// As [`Rows::shifts`], from the piece's first row and line.
+    shifts: Vec<(usize, u64)>,
     /// The offset within the piece and the text of the first line that is not a row.
     bad: Option<(u64, Vec<u8>)>,
 }
 
-/// Reads every remaining line of `input` (after the header) into rows: all of them, or those
-/// before the line where reading stopped, and why. The next block is read while the pieces
-/// of the current one are parsed.
-pub(super) fn read_rows(mut input: impl Read + Send, columns: &Columns) -> (Rows, Option<Stop>) {
+/// Reads every line of `bytes` (the trace after its header) into rows: all of them, or those
+/// before the first line that is not a row, and that line.
+pub(super) fn read_rows(bytes: &[u8], columns: &Columns) -> (Rows, Option<BadLine>) {
     let workers = rayon::current_num_threads().max(1);
+    let parts = (bytes.len() / MIN_PIECE_BYTES).clamp(1, workers * PIECES_PER_WORKER);
+    read_rows_in(bytes, columns, parts)
+}
+
+/// [`read_rows`] in at most `parts` pieces.
+fn read_rows_in(bytes: &[u8], columns: &Columns, parts: usize) -> (Rows, Option<BadLine>) {
+    let pieces = split_at_lines(bytes, parts);
+    let lines: Vec<usize> = pieces.par_iter().map(|p| count_lines(p)).collect();
+    let total: usize = lines.iter().sum();
+    // `vec!` of zeros takes pages the kernel maps on first write: by the core parsing there.
+    let mut times = vec![0.0; total];
+    let mut values: Vec<Vec<f64>> = (0..columns.names.len()).map(|_| vec![0.0; total]).collect();
+    let stretches = stretches(&mut times, &mut values, &lines);
+    let read: Vec<Piece> = pieces
+        .into_par_iter()
+        .zip(stretches)
+        .map(|(piece, stretch)| parse_piece(piece, columns, stretch))
+        .collect();
+
     let mut rows = Rows {
-        columns: vec![Vec::new(); columns.names.len()],
-        ..Rows::default()
+        times,
+        columns: values,
+        shifts: Vec::new(),
     };
-    // The pieces' buffers, reused from block to block: their pages are touched once.
-    let mut scratch: Vec<Rows> = (0..workers).map(|_| Rows::default()).collect();
-    let mut lines_before: u64 = 0;
-    let mut current = vec![0; BLOCK_BYTES];
-    let mut next = vec![0; BLOCK_BYTES];
-    let (mut filled, mut at_end) = match fill(&mut input, &mut current, 0) {
-        Ok(read) => read,
-        Err(e) => return (rows, Some(Stop::Read(e))),
-    };
-    loop {
-        let block = current.get(..filled).unwrap_or_default();
-        // The complete lines; at the end of the input, the last line needs no line break.
-        let complete = if at_end {
-            block.len()
-        } else {
-            match block.iter().rposition(|&b| b == b'\n') {
-                Some(last) => last + 1,
-                // A full block without a line break: the line is longer than the limit.
-                None => {
-                    let text = block.get(..=MAX_LINE_BYTES).unwrap_or_default().to_vec();
-                    let stop = Stop::Line {
-                        offset: lines_before,
-                        text,
-                    };
-                    return (rows, Some(stop));
-                }
-            }
-        };
-        let (whole, carry) = block.split_at(complete);
-        let carried = carry.len();
-        if let Some(start) = next.get_mut(..carried) {
-            start.copy_from_slice(carry);
-        }
-        let buffers = std::mem::take(&mut scratch);
-        let (pieces, read) = rayon::join(
-            || -> Vec<Piece> {
-                split_at_lines(whole, workers)
-                    .into_par_iter()
-                    .zip(buffers)
-                    .map(|(piece, buffer)| parse_piece(piece, columns, buffer))
-                    .collect()
-            },
-            || (!at_end).then(|| fill(&mut input, &mut next, carried)),
-        );
-        for piece in pieces {
-            append(&mut rows, &piece.rows, lines_before);
-            if let Some((offset, text)) = piece.bad {
-                let offset = lines_before + offset;
-                return (rows, Some(Stop::Line { offset, text }));
-            }
-            lines_before += piece.lines;
-            scratch.push(piece.rows);
-        }
-        scratch.resize_with(workers, Rows::default);
-        match read {
-            None => return (rows, None),
-            Some(Err(e)) => return (rows, Some(Stop::Read(e))),
-            Some(Ok((now_filled, now_at_end))) => {
-                (filled, at_end) = (now_filled, now_at_end);
-                std::mem::swap(&mut current, &mut next);
+    let (mut kept, mut start, mut lines_before) = (0, 0, 0);
+    let mut bad = None;
+    for (piece, &piece_lines) in read.iter().zip(&lines) {
+        if start != kept {
+            let moved = start..start + piece.rows;
+            for column in std::iter::once(&mut rows.times).chain(&mut rows.columns) {
+                column.copy_within(moved.clone(), kept);
             }
         }
+        append_shifts(&mut rows.shifts, &piece.shifts, kept, lines_before);
+        kept += piece.rows;
+        if let Some((offset, text)) = &piece.bad {
+            bad = Some(BadLine {
+                offset: lines_before + offset,
+                text: text.clone(),
+            });
+            break;
+        }
+        lines_before += piece.lines;
+        start += piece_lines;
     }
+    for column in std::iter::once(&mut rows.times).chain(&mut rows.columns) {
+        column.truncate(kept);
+    }
+    (rows, bad)
 }
 
-/// Fills `block` after its first `filled` bytes from `input`: the bytes it now holds, and
-/// whether the input ended.
-fn fill(
-    input: &mut impl Read,
-    block: &mut [u8],
-    mut filled: usize,
-) -> std::io::Result<(usize, bool)> {
-    while let Some(room) = block.get_mut(filled..).filter(|r| !r.is_empty()) {
-        match input.read(room) {
-            Ok(0) => return Ok((filled, true)),
-            Ok(read) => filled += read,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok((filled, false))
+/// Lines in `bytes`: its line breaks, and a last line without one.
+fn count_lines(bytes: &[u8]) -> usize {
+    // memchr's count is vectorised for the CPU it runs on (AVX2 where there is one).
+    let breaks = memchr::memchr_iter(b'\n', bytes).count();
+    breaks + usize::from(bytes.last().is_some_and(|&b| b != b'\n'))
 }
 
-/// Appends a piece's rows whose first line is `lines_before` lines after the first line read.
-fn append(rows: &mut Rows, piece: &Rows, lines_before: u64) {
-    append_shifts(&mut rows.shifts, piece, rows.times.len(), lines_before);
-    rows.times.extend_from_slice(&piece.times);
-    for (column, values) in rows.columns.iter_mut().zip(&piece.columns) {
-        column.extend_from_slice(values);
+/// The columns cut into consecutive stretches of `lines[i]` rows, one per piece.
+fn stretches<'a>(
+    times: &'a mut [f64],
+    columns: &'a mut [Vec<f64>],
+    lines: &[usize],
+) -> Vec<Stretch<'a>> {
+    let mut times_rest = times;
+    let mut column_rests: Vec<&mut [f64]> = columns.iter_mut().map(Vec::as_mut_slice).collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for &n in lines {
+        // The lengths sum to the columns' length: every split is in range.
+        let (head, tail) = std::mem::take(&mut times_rest)
+            .split_at_mut_checked(n)
+            .unwrap_or_default();
+        times_rest = tail;
+        let mut heads = Vec::with_capacity(column_rests.len());
+        for rest in &mut column_rests {
+            let (head, tail) = std::mem::take(rest)
+                .split_at_mut_checked(n)
+                .unwrap_or_default();
+            *rest = tail;
+            heads.push(head);
+        }
+        out.push(Stretch {
+            times: head,
+            columns: heads,
+        });
     }
+    out
 }
 
 /// `bytes` (whole lines) cut into at most `parts` runs of whole lines of similar size.
@@ -191,11 +198,12 @@ fn split_at_lines(bytes: &[u8], parts: usize) -> Vec<&[u8]> {
     out
 }
 
-/// Appends to `shifts` those of a piece's rows that start at global row `first_row`, with
-/// its first line `lines_before` lines after the first line read.
+/// Appends to `shifts` those of a piece (`piece`, from its own first row and line) whose rows
+/// start at global row `first_row`, with its first line `lines_before` lines after the first
+/// line read.
 fn append_shifts(
     shifts: &mut Vec<(usize, u64)>,
-    piece: &Rows,
+    piece: &[(usize, u64)],
     first_row: usize,
     lines_before: u64,
 ) {
@@ -203,7 +211,7 @@ fn append_shifts(
     // of `r`; every earlier row took a line, so `lines_before >= first_row`.
     let base = lines_before.saturating_sub(first_row as u64);
     let mut current = shifts.last().map_or(0, |&(_, s)| s);
-    let starts = std::iter::once((0, piece.line_of(0))).chain(piece.shifts.iter().copied());
+    let starts = std::iter::once((0, line_of(piece, 0))).chain(piece.iter().copied());
     for (r, shift) in starts {
         if base + shift != current {
             current = base + shift;
@@ -212,18 +220,19 @@ fn append_shifts(
     }
 }
 
-/// The rows of whole lines, up to the first line that is not a row.
-fn parse_piece(bytes: &[u8], columns: &Columns, mut rows: Rows) -> Piece {
-    let signals = columns.names.len();
-    rows.times.clear();
-    rows.shifts.clear();
-    rows.columns.resize_with(signals, Vec::new);
-    rows.columns.iter_mut().for_each(Vec::clear);
-    let mut values = vec![0.0; signals];
-    let mut line: u64 = 0;
+/// The rows of whole lines into `out`, up to the first line that is not a row.
+fn parse_piece(bytes: &[u8], columns: &Columns, mut out: Stretch<'_>) -> Piece {
+    let mut values = vec![0.0; columns.names.len()];
+    let mut piece = Piece {
+        rows: 0,
+        lines: 0,
+        shifts: Vec::new(),
+        bad: None,
+    };
     let mut rest = bytes;
     let mut shift: u64 = 0;
     while !rest.is_empty() {
+        let line = piece.lines;
         let time = match parse_plain_row(
             rest,
             RowEnd::LineBreak,
@@ -243,49 +252,48 @@ fn parse_piece(bytes: &[u8], columns: &Columns, mut rows: Rows) -> Piece {
                     text = stripped;
                 }
                 if text.len() > MAX_LINE_BYTES {
-                    return Piece {
-                        rows,
-                        lines: line,
-                        bad: Some((line, text.to_vec())),
-                    };
+                    piece.bad = Some((line, text.to_vec()));
+                    return piece;
                 }
                 if text.iter().all(u8::is_ascii_whitespace) {
-                    line += 1;
+                    piece.lines += 1;
                     continue;
                 }
                 match parse_csv_row(text, "", line, columns, &mut values) {
                     Ok(time) => time,
                     Err(_) => {
-                        return Piece {
-                            rows,
-                            lines: line,
-                            bad: Some((line, text.to_vec())),
-                        };
+                        piece.bad = Some((line, text.to_vec()));
+                        return piece;
                     }
                 }
             }
         };
-        let row = rows.times.len();
+        let row = piece.rows;
+        // The stretch has a row per line, and every row took a line: always in range.
+        let Some(slot) = out.times.get_mut(row) else {
+            piece.bad = Some((line, Vec::new()));
+            return piece;
+        };
+        *slot = time;
+        for (column, &v) in out.columns.iter_mut().zip(&values) {
+            if let Some(slot) = column.get_mut(row) {
+                *slot = v;
+            }
+        }
         if line - row as u64 != shift {
             shift = line - row as u64;
-            rows.shifts.push((row, shift));
+            piece.shifts.push((row, shift));
         }
-        rows.times.push(time);
-        for (column, &v) in rows.columns.iter_mut().zip(&values) {
-            column.push(v);
-        }
-        line += 1;
+        piece.rows += 1;
+        piece.lines += 1;
     }
-    Piece {
-        rows,
-        lines: line,
-        bad: None,
-    }
+    piece
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn columns(slots: &[Option<usize>], names: &[String]) -> Columns {
         Columns {
@@ -311,55 +319,90 @@ mod tests {
     fn blank_lines_shift_the_line_numbers_of_the_rows_after_them() {
         let slots = [None, Some(0)];
         let names = ["x".to_owned()];
-        let piece = parse_piece(
-            b"0,1\n\n1,2\n \n\n2,3\n",
-            &columns(&slots, &names),
-            Rows::default(),
-        );
-        assert!(piece.bad.is_none());
-        assert_eq!(piece.rows.times, vec![0.0, 1.0, 2.0]);
-        assert_eq!(piece.lines, 6);
-        let lines: Vec<u64> = (0..3).map(|r| piece.rows.line_of(r)).collect();
+        let (rows, bad) = read_rows(b"0,1\n\n1,2\n \n\n2,3\n", &columns(&slots, &names));
+        assert!(bad.is_none());
+        assert_eq!(rows.times, vec![0.0, 1.0, 2.0]);
+        let lines: Vec<u64> = (0..3).map(|r| rows.line_of(r)).collect();
         assert_eq!(lines, vec![0, 2, 5]);
     }
 
     #[test]
-    fn rows_appended_from_pieces_keep_their_lines() {
+    fn rows_from_any_number_of_pieces_keep_their_order_and_lines() {
         let slots = [None, Some(0)];
         let names = ["x".to_owned()];
-        let text = b"0,1\n\n1,2\n2,3\n\n\n3,4\n4,5\n5,6\n";
-        let mut rows = Rows {
-            columns: vec![Vec::new()],
-            ..Rows::default()
-        };
-        let mut before = 0;
-        for piece in split_at_lines(text, 3) {
-            let piece = parse_piece(piece, &columns(&slots, &names), Rows::default());
-            append(&mut rows, &piece.rows, before);
-            before += piece.lines;
+        let text = b"0,1\n\n1,2\n2,3\n\n\n3,4\n4,5\n5,6";
+        for parts in 1..=9 {
+            let (rows, bad) = read_rows_in(text, &columns(&slots, &names), parts);
+            assert!(bad.is_none(), "{parts} parts");
+            let lines: Vec<u64> = (0..6).map(|r| rows.line_of(r)).collect();
+            assert_eq!(lines, vec![0, 2, 3, 6, 7, 8], "{parts} parts");
+            assert_eq!(
+                rows.times,
+                vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+                "{parts} parts"
+            );
+            assert_eq!(
+                rows.columns[0],
+                vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+                "{parts} parts"
+            );
         }
-        let lines: Vec<u64> = (0..6).map(|r| rows.line_of(r)).collect();
-        assert_eq!(lines, vec![0, 2, 3, 6, 7, 8]);
-        assert_eq!(rows.times, vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert_eq!(rows.columns[0], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     }
 
     #[test]
-    fn a_bad_line_is_reported_by_its_offset_across_blocks() {
+    fn a_bad_line_is_reported_by_its_offset_from_any_piece() {
         let slots = [None, Some(0)];
         let names = ["x".to_owned()];
         let mut text = Vec::new();
         for k in 0..300_000 {
             text.extend_from_slice(format!("{k},{}\n", k % 7).as_bytes());
         }
-        text.extend_from_slice(b"300000,oops\n");
-        match read_rows(text.as_slice(), &columns(&slots, &names)) {
-            (rows, Some(Stop::Line { offset, text })) => {
-                assert_eq!(offset, 300_000);
-                assert_eq!(text, b"300000,oops".to_vec());
-                assert_eq!(rows.times.len(), 300_000, "the rows before it are kept");
+        text.extend_from_slice(b"300000,oops\n300001,2\n");
+        for parts in [1, 2, 8] {
+            let (rows, bad) = read_rows_in(&text, &columns(&slots, &names), parts);
+            let bad = bad.unwrap_or_else(|| panic!("{parts} parts: no bad line"));
+            assert_eq!(bad.offset, 300_000);
+            assert_eq!(bad.text, b"300000,oops".to_vec());
+            assert_eq!(rows.times.len(), 300_000, "the rows before it are kept");
+        }
+    }
+
+    /// One line over `time,x,note,y`: plain rows, blank lines, spaces, quotes, CRLF, a bad
+    /// cell, a short row.
+    fn line(k: usize) -> impl Strategy<Value = String> {
+        prop_oneof![
+            8 => (-1e3..1e3f64, -1e3..1e3f64).prop_map(move |(x, y)| format!("{k},{x},a,{y}\n")),
+            1 => Just("\n".to_owned()),
+            1 => Just("  \r\n".to_owned()),
+            1 => (-1e3..1e3f64).prop_map(move |x| format!(" {k} , \"{x}\" ,\"b,c\", 2\r\n")),
+            1 => Just(format!("{k},oops,a,1\n")),
+            1 => Just(format!("{k},1,a\n")),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn any_number_of_pieces_reads_what_one_piece_reads(
+            lines in (1usize..80).prop_flat_map(|n| (0..n).map(line).collect::<Vec<_>>()),
+            final_break in any::<bool>(),
+            parts in 2usize..12,
+        ) {
+            let slots = [None, Some(0), None, Some(1)];
+            let names = ["x".to_owned(), "y".to_owned()];
+            let columns = columns(&slots, &names);
+            let mut text = lines.concat();
+            if !final_break && text.ends_with('\n') {
+                text.pop();
             }
-            (_, other) => panic!("{other:?}"),
+            let summary = |(rows, bad): (Rows, Option<BadLine>)| {
+                let lines: Vec<u64> = (0..rows.times.len()).map(|r| rows.line_of(r)).collect();
+                (rows.times, rows.columns, lines, bad.map(|b| (b.offset, b.text)))
+            };
+            let whole = summary(read_rows_in(text.as_bytes(), &columns, 1));
+            let pieces = summary(read_rows_in(text.as_bytes(), &columns, parts));
+            prop_assert_eq!(whole, pieces);
         }
     }
 }
