@@ -120,3 +120,27 @@ fn dangling_ids_are_errors() {
         Err(LowerError::DanglingFormula { formula: 99 })
     ));
 }
+
+#[test]
+fn a_long_chain_of_nested_junctions_flattens_into_bounded_lists() {
+    const LETS: usize = 3_000;
+    let mut lets = String::from("let a0 = x >= 0;\n");
+    for i in 1..LETS {
+        lets.push_str(&format!("let a{i} = a{} && x >= {i};\n", i - 1));
+    }
+    let p = lower_formula(&lets, &format!("a{}", LETS - 1), 0);
+    let lists = p.nodes.iter().filter_map(|n| match &n.kind {
+        NodeKind::And(cs) | NodeKind::Or(cs) => Some(cs.len()),
+        _ => None,
+    });
+    let (longest, total) = lists.fold((0, 0), |(m, t), len| (len.max(m), t + len));
+    // A junction takes at most the bound from the nested one, plus its own predicate.
+    assert_eq!(longest, MAX_FLATTENED_OPERANDS + 1);
+    // Unbounded, the chain's junctions would hold LETS^2 / 2 = 4.5 million operands.
+    assert!(total <= LETS * MAX_FLATTENED_OPERANDS / 2 + LETS, "{total}");
+    // Still a conjunction at the root, over predicates and nested conjunctions.
+    let NodeKind::And(cs) = root(&p) else {
+        panic!("{:?}", root(&p))
+    };
+    assert!(cs.len() <= MAX_FLATTENED_OPERANDS + 1);
+}
