@@ -90,13 +90,14 @@ pub fn read_csv(
 }
 
 /// [`read_csv`] of a file, mapped into memory rather than copied: the kernel's cached pages
-/// are parsed where they are.
+/// are parsed where they are. A file that cannot be mapped, or that the kernel reports empty
+/// (files in `/proc` do, whatever they hold), is read as [`read_csv`] reads.
 ///
 /// The file must not be truncated while it is read (a concurrent writer that appends is
 /// harmless: the map ends at the length the file had when it was opened). `stlc monitor
 /// --follow` is the way to read a file that is still being written.
 ///
-/// Errors: as [`read_csv`], and a file that cannot be mapped.
+/// Errors: as [`read_csv`].
 pub fn read_csv_file(
     file: &std::fs::File,
     path: &str,
@@ -107,13 +108,10 @@ pub fn read_csv_file(
     // process writes the file in place, and reading a truncated page raises SIGBUS. Both are
     // outside what a trace file on disk is used for, and the documented contract above (the
     // same one ripgrep makes for its mapped reads).
-    let map = unsafe { memmap2::MmapOptions::new().populate().map(file) }.map_err(|source| {
-        ReadTrace {
-            path: path.to_owned(),
-            source,
-        }
-    })?;
-    read_csv_bytes(&map, path, spec, signals)
+    match unsafe { memmap2::MmapOptions::new().populate().map(file) } {
+        Ok(map) if !map.is_empty() => read_csv_bytes(&map, path, spec, signals),
+        _ => read_csv(file, path, spec, signals),
+    }
 }
 
 /// [`read_csv`] of text already in memory: the header read by [`TraceReader`], the rows of a
