@@ -112,7 +112,7 @@ fn read_rows_in(bytes: &[u8], columns: &Columns, parts: usize) -> (Rows, Option<
     };
     let (mut kept, mut start, mut lines_before) = (0, 0, 0);
     let mut bad = None;
-    for (piece, &piece_lines) in read.iter().zip(&lines) {
+    for (piece, &piece_lines) in read.into_iter().zip(&lines) {
         if start != kept {
             let moved = start..start + piece.rows;
             for column in std::iter::once(&mut rows.times).chain(&mut rows.columns) {
@@ -121,10 +121,10 @@ fn read_rows_in(bytes: &[u8], columns: &Columns, parts: usize) -> (Rows, Option<
         }
         append_shifts(&mut rows.shifts, &piece.shifts, kept, lines_before);
         kept += piece.rows;
-        if let Some((offset, text)) = &piece.bad {
+        if let Some((offset, text)) = piece.bad {
             bad = Some(BadLine {
                 offset: lines_before + offset,
-                text: text.clone(),
+                text,
             });
             break;
         }
