@@ -20,6 +20,7 @@ use crate::mpc::{CostKind, CostSettings, Formulation, OpenLoopObjective, StepSta
 use crate::solve::output::{SolutionReport, trajectory_csv};
 use crate::solve::{
     self, Infeasible, MonitorDisagrees, NoHorizon, Solution, SolveSettings, SolverLimit,
+    StartMethod,
 };
 
 /// The most samples `--horizon` may give (the dense prediction, computed by the controller
@@ -84,6 +85,16 @@ pub struct Args {
     /// (`dense`, the MPC's form). Same optimum; `docs/benchmarks.md` compares them.
     #[arg(long, value_enum, default_value_t = Formulation::Sparse)]
     pub formulation: Formulation,
+    /// How to look for a MIP start (robustness objective): `smooth` (gradient ascent on a
+    /// smooth robustness, then the MILP with the inputs fixed, then with the binaries fixed),
+    /// `relaxation` (the LP relaxation's inputs, then the same), or `none`. A failed search
+    /// solves without a start; `docs/benchmarks.md` measures them.
+    #[arg(long, value_enum, default_value_t = StartMethod::None)]
+    pub start: StartMethod,
+    /// HiGHS's random seed (default: HiGHS's): the branch and bound is chaotic, so
+    /// benchmarks compare over seeds.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<i32>,
 }
 
 /// A `--weight` that is not `NAME=W` or `NAME=W@REF`.
@@ -205,6 +216,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             ..defaults.solver
         },
         formulation: args.formulation,
+        start: args.start,
+        seed: args.seed,
     };
     let core = |e: solve::SolveError| CliError::input(crate::diag::report(e, &loaded.source));
     let problem = solve::compile(spec, model, &args.x0, &settings).map_err(core)?;
@@ -285,6 +298,13 @@ fn write_summary(out: &mut dyn Write, s: &Solution, horizon: usize) -> std::io::
         "size: {} binaries ({} in the standard encoding), {} columns, {} rows, {} nonzeros",
         st.binaries, st.predicate_samples, st.columns, st.rows, st.nonzeros
     )?;
+    if let Some(start) = &s.start {
+        match (start.rho, &start.failure) {
+            (Some(rho), _) => writeln!(out, "start: rho {rho:.6} in {:.3} s", start.seconds)?,
+            (None, Some(why)) => writeln!(out, "start: none ({why}) in {:.3} s", start.seconds)?,
+            (None, None) => {}
+        }
+    }
     writeln!(
         out,
         "time: build {:.3} s, solve {:.3} s",

@@ -65,6 +65,10 @@ pub struct SolveOptions {
     /// `mip_heuristic_run_feasibility_jump`); `None` = HiGHS default (on). On MILPs with a
     /// handful of binaries its fixed start-up effort costs more than the B&B it saves.
     pub feasibility_jump: Option<bool>,
+    /// HiGHS's `random_seed`; `None` = HiGHS default (0). The branch and bound is chaotic (the
+    /// node count of one seed is not evidence, `docs/benchmarks.md`), so benchmarks repeat a
+    /// solve over seeds.
+    pub random_seed: Option<i32>,
 }
 
 /// How a solve ended.
@@ -320,6 +324,11 @@ fn apply_options(
             .try_set_option(name, jump)
             .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
     }
+    if let Some(seed) = opts.random_seed {
+        highs
+            .try_set_option("random_seed", seed)
+            .map_err(|_| SolveError::rejected(SolverStage::SetOption("random_seed")))?;
+    }
     if let Some(start) = &opts.mip_start {
         if start.len() != model.num_vars() {
             return Err(SolveError::StartLength {
@@ -474,6 +483,7 @@ mod tests {
             threads: NonZeroU32::new(1),
             presolve: Some(false),
             feasibility_jump: Some(false),
+            random_seed: Some(3),
         };
         let again = Highs.solve(&m, &opts).unwrap();
         assert_eq!(again.status, SolveStatus::Optimal);

@@ -13,6 +13,7 @@
 mod error;
 pub mod figure;
 pub mod output;
+pub mod start;
 
 use std::time::Instant;
 
@@ -26,6 +27,7 @@ use crate::mpc::{
 };
 
 pub use error::{Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit};
+pub use start::{StartError, StartMethod};
 
 /// The monitor's robustness may fall short of the MILP's `rho` by this much before the two
 /// are said to disagree: HiGHS' primal feasibility tolerance (1e-7) on rows whose big-M
@@ -59,6 +61,10 @@ pub struct SolveSettings {
     /// How the dynamics are stated: state columns with banded rows (the default, faster),
     /// or the MPC's dense prediction.
     pub formulation: Formulation,
+    /// How to look for a MIP start (robustness objective only; [`start`]).
+    pub start: StartMethod,
+    /// HiGHS's random seed (`None`: HiGHS's default), for measuring the search over seeds.
+    pub seed: Option<i32>,
 }
 
 impl Default for SolveSettings {
@@ -75,6 +81,8 @@ impl Default for SolveSettings {
                 ..SolverSettings::default()
             },
             formulation: Formulation::default(),
+            start: StartMethod::default(),
+            seed: None,
         }
     }
 }
@@ -171,6 +179,23 @@ pub struct Solution {
     pub verdicts: Vec<Verdict>,
     /// Problem sizes and times.
     pub stats: ProblemStats,
+    /// What the start heuristic did (robustness objective with a start method).
+    pub start: Option<StartReport>,
+}
+
+/// What the start heuristic did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartReport {
+    /// The method.
+    pub method: StartMethod,
+    /// Seconds in the heuristic (not part of [`ProblemStats::solve_s`]).
+    pub seconds: f64,
+    /// The start's `rho`, when one was found.
+    pub rho: Option<f64>,
+    /// The candidate's robustness before completion, when one was found.
+    pub candidate: Option<f64>,
+    /// Why no start was found (the solve went on without one).
+    pub failure: Option<String>,
 }
 
 impl Solution {
@@ -243,6 +268,7 @@ pub struct Problem {
     open_loop: OpenLoop,
     measurement: Measurement,
     compile_s: f64,
+    start: StartMethod,
 }
 
 impl Problem {
@@ -273,12 +299,15 @@ pub fn compile(
     };
     let mut mpc = Mpc::new(spec, model, mpc_settings)?;
     let measurement = Measurement::constant(x0.to_vec(), &settings.disturbances, settings.horizon);
-    let open_loop = mpc.open_loop_with(&measurement, settings.objective, settings.formulation)?;
+    let mut open_loop =
+        mpc.open_loop_with(&measurement, settings.objective, settings.formulation)?;
+    open_loop.set_seed(settings.seed);
     Ok(Problem {
         mpc,
         open_loop,
         measurement,
         compile_s: t0.elapsed().as_secs_f64(),
+        start: settings.start,
     })
 }
 
@@ -286,10 +315,38 @@ pub fn compile(
 pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
     let Problem {
         mpc,
-        open_loop,
+        mut open_loop,
         measurement,
         compile_s,
+        start,
     } = problem;
+    let start = (start != StartMethod::None
+        && open_loop.objective() == OpenLoopObjective::Robustness)
+        .then(|| {
+            let t = Instant::now();
+            let found = start::find(&mpc, &open_loop, start);
+            let seconds = t.elapsed().as_secs_f64();
+            match found {
+                Ok(s) => {
+                    let report = StartReport {
+                        method: start,
+                        seconds,
+                        rho: Some(s.rho),
+                        candidate: Some(s.candidate),
+                        failure: None,
+                    };
+                    open_loop.set_start(s.values);
+                    report
+                }
+                Err(e) => StartReport {
+                    method: start,
+                    seconds,
+                    rho: None,
+                    candidate: None,
+                    failure: Some(e.to_string()),
+                },
+            }
+        });
     let model = open_loop.model();
     let mut stats = ProblemStats {
         columns: model.num_vars(),
@@ -318,6 +375,7 @@ pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
         trajectory,
         verdicts,
         stats,
+        start,
     })
 }
 

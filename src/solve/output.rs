@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use super::{Solution, Trajectory};
+use super::{Solution, StartMethod, Trajectory};
 
 /// `time_s,<signal>,...` then one line per sample (values in full precision, so that
 /// `stlc monitor SPEC --trace trajectory.csv` reproduces the verdicts).
@@ -73,6 +73,25 @@ pub struct SolutionReport {
     pub build_s: f64,
     /// Seconds in the solver.
     pub solve_s: f64,
+    /// The start heuristic (`--start smooth|relaxation`): method, seconds (not in
+    /// `solve_s`), the start's `rho`, or why none was found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<StartSummary>,
+}
+
+/// The start heuristic in `solution.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct StartSummary {
+    /// `smooth` or `relaxation`.
+    pub method: StartMethod,
+    /// Seconds in the heuristic.
+    pub seconds: f64,
+    /// The start's `rho`.
+    pub rho: Option<f64>,
+    /// The candidate's robustness before completion.
+    pub candidate: Option<f64>,
+    /// Why no start was found.
+    pub failure: Option<String>,
 }
 
 impl SolutionReport {
@@ -111,6 +130,13 @@ impl SolutionReport {
             standard_binaries: s.predicate_samples,
             build_s: s.build_s,
             solve_s: s.solve_s,
+            start: solution.start.as_ref().map(|r| StartSummary {
+                method: r.method,
+                seconds: r.seconds,
+                rho: r.rho,
+                candidate: r.candidate,
+                failure: r.failure.clone(),
+            }),
         }
     }
 }

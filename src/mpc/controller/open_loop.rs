@@ -11,10 +11,13 @@ use nalgebra::DVector;
 
 use crate::hir::{Signal, SignalId};
 use crate::milp::{
-    self, Encoded, Encoding, LinExpr, MilpModel, Origin, RobustGoal, Sense, SolveStatus,
+    self, Encoded, Encoding, LinExpr, MilpModel, Origin, RobustGoal, Sense, SolveOptions,
+    SolveStatus, VarId,
 };
+use crate::mpc::binding::Measure;
 use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
 use crate::mpc::error::MpcError;
+use crate::mpc::predict::{SignalPlan, StepSource};
 use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 
 use super::{Formulation, Mpc, StepModel};
@@ -72,9 +75,29 @@ pub struct OpenLoop {
     /// The lifted initial state and the measurement (the decision reports sample 0 from them).
     z0: DVector<f64>,
     measurement: Measurement,
+    /// A MIP start for the robustness objective, one value per column ([`OpenLoop::set_start`]).
+    start: Option<Vec<f64>>,
+    /// HiGHS's random seed ([`OpenLoop::set_seed`]).
+    seed: Option<i32>,
 }
 
 impl OpenLoop {
+    /// Gives the robustness objective's MILP solve a starting solution, one value per column
+    /// of [`OpenLoop::model`] (HiGHS checks it and ignores an infeasible one).
+    pub fn set_start(&mut self, values: Vec<f64>) {
+        self.start = Some(values);
+    }
+
+    /// Sets HiGHS's random seed for the solve (`None`: HiGHS's default).
+    pub fn set_seed(&mut self, seed: Option<i32>) {
+        self.seed = seed;
+    }
+
+    /// Per input: the columns `u_0 .. u_{Np-1}`.
+    pub fn input_columns(&self) -> &[Vec<VarId>] {
+        &self.step.u_cols
+    }
+
     /// The MILP: for the exact quadratic cost, without its squares (the solve adds them, as
     /// branch and bound objective or tangent cuts).
     pub fn model(&self) -> &MilpModel {
@@ -168,7 +191,88 @@ impl Mpc {
             build_s: t0.elapsed().as_secs_f64(),
             z0,
             measurement: m.clone(),
+            start: None,
+            seed: None,
         })
+    }
+
+    /// The signals of `problem` as the encoder would read them over the dense prediction:
+    /// inputs as their columns, predicted signals as affine expressions in the input columns
+    /// alone, disturbances as their forecast, sample 0 as measured. A start heuristic
+    /// evaluates robustness as a function of the inputs through it (`crate::solve`). It
+    /// repeats the signal table of `Mpc::build_with` without the state and range columns, so
+    /// that the controller's step path stays as it is.
+    pub(crate) fn input_source(&self, problem: &OpenLoop) -> StepSource {
+        let u_cols = &problem.step.u_cols;
+        let z0 = &problem.z0;
+        let predicted = self
+            .dense
+            .expressions(z0, u_cols, &problem.measurement.forecast);
+        let mut plans: Vec<Option<SignalPlan>> = vec![None; self.program.signals.len()];
+        let mut set = |s: SignalId, p: SignalPlan| {
+            if let Some(slot) = plans.get_mut(s.index()) {
+                *slot = Some(p);
+            }
+        };
+        for ((b, history), columns) in self
+            .binding
+            .inputs
+            .iter()
+            .zip(&self.history.applied)
+            .zip(u_cols)
+        {
+            set(
+                b.signal,
+                SignalPlan::Decision {
+                    history: history.clone(),
+                    columns: columns.clone(),
+                },
+            );
+        }
+        for (d, history) in self
+            .binding
+            .disturbances
+            .iter()
+            .zip(&self.history.disturbances)
+        {
+            set(
+                d.signal,
+                SignalPlan::Forecast {
+                    history: history.clone(),
+                    forecast: problem
+                        .measurement
+                        .forecast
+                        .get(d.model)
+                        .cloned()
+                        .unwrap_or_default(),
+                },
+            );
+        }
+        for ((b, history), exprs) in self
+            .binding
+            .predicted
+            .iter()
+            .zip(&self.history.measured)
+            .zip(predicted)
+        {
+            let current = matches!(b.measure, Measure::Feedthrough)
+                .then(|| self.dense.current(b.index, z0, u_cols));
+            set(
+                b.signal,
+                SignalPlan::Predicted {
+                    history: history.clone(),
+                    current,
+                    predicted: exprs,
+                },
+            );
+        }
+        StepSource { k: 0, plans }
+    }
+
+    /// The HiGHS options of an open-loop solve (the controller's: one thread, its time limit
+    /// and gap, feasibility jump off).
+    pub(crate) fn open_loop_options(&self) -> SolveOptions {
+        self.solve_options()
     }
 
     /// Solves an open-loop problem built by [`Mpc::open_loop`]: the robustness objective by
@@ -182,6 +286,8 @@ impl Mpc {
             build_s,
             z0,
             measurement,
+            start,
+            seed,
             ..
         } = problem;
         let m = &measurement;
@@ -193,11 +299,18 @@ impl Mpc {
             ..
         } = step;
         let t1 = Instant::now();
-        let highs = self.solve_options();
+        let highs = SolveOptions {
+            random_seed: seed,
+            ..self.solve_options()
+        };
         let (outcome, rho) = match cost {
             // Robustness objective: one MILP.
             None => {
-                let sol = milp::solve(&model, &highs)
+                let opts = SolveOptions {
+                    mip_start: start,
+                    ..highs.clone()
+                };
+                let sol = milp::solve(&model, &opts)
                     .map_err(|source| MpcError::Solver { step: 0, source })?;
                 let rho = encoded
                     .rho

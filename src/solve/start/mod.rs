@@ -1,0 +1,219 @@
+//! The start heuristic of the robustness objective: a built [`OpenLoop`] → a MIP start
+//! ([`Start`]), a solution of the whole MILP with a good `rho`, for HiGHS.
+//!
+//! On stlpy's scenarios HiGHS's root bound is already the optimum and the branch and bound
+//! searches for a primal solution (`docs/benchmarks.md`), so a good start could end the
+//! search at once. The heuristic, through the solver boundary only:
+//! 1. a candidate input sequence: projected gradient ascent on a smooth robustness
+//!    ([`StartMethod::Smooth`], [`smooth`]), or the inputs of the LP relaxation
+//!    ([`StartMethod::Relaxation`]);
+//! 2. completion: the MILP with the inputs fixed (binaries and `rho` follow by propagation);
+//! 3. polish: the MILP with the binaries fixed at the completion's values and the inputs free
+//!    (an LP): the best `rho` of that discrete pattern;
+//! 4. completion and polish again from the polished inputs while `rho` improves.
+//!
+//! Any failure is a [`StartError`]; the caller then solves without a start.
+
+mod error;
+pub(crate) mod smooth;
+
+use crate::milp::{self, MilpModel, MilpSolution, SolveOptions, SolveStatus, VarId, VarKind};
+use crate::mpc::{Mpc, OpenLoop};
+
+pub use error::StartError;
+
+/// How `stlc solve` looks for a MIP start (robustness objective).
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartMethod {
+    /// No start: HiGHS searches alone.
+    #[default]
+    None,
+    /// Gradient ascent on a smooth robustness, completed and polished.
+    Smooth,
+    /// The LP relaxation's inputs, completed and polished.
+    Relaxation,
+}
+
+/// A heuristic HiGHS solve stops after this many seconds (or at the solve's own limit if that
+/// is smaller). With the inputs or the binaries fixed HiGHS decides the MILP in milliseconds
+/// on stlpy's scenarios; the limit only bounds a pathological case.
+pub const START_SOLVE_LIMIT_S: f64 = 2.0;
+
+/// Rounds of completion and polish at most (step 4). Each round costs two small solves; on
+/// stlpy's scenarios the rounds stop improving after two or three.
+const MAX_ROUNDS: usize = 8;
+
+/// A round must raise `rho` by more than this (predicate units) to count as an improvement:
+/// HiGHS's primal feasibility tolerance (1e-7) times a margin, so that tolerance noise does
+/// not keep the rounds going.
+const RHO_IMPROVEMENT_TOL: f64 = 1e-6;
+
+/// A MIP start found by [`find`].
+#[derive(Clone, Debug)]
+pub struct Start {
+    /// One value per column of the MILP (integers rounded).
+    pub values: Vec<f64>,
+    /// Its `rho`.
+    pub rho: f64,
+    /// The candidate's robustness before completion (smooth: the monitor's, declared ranges
+    /// included; relaxation: the LP's `rho`).
+    pub candidate: f64,
+    /// Completion and polish rounds done.
+    pub rounds: usize,
+}
+
+/// Looks for a MIP start of `problem` (built by `mpc` with the robustness objective) by
+/// `method` (not [`StartMethod::None`]).
+pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start, StartError> {
+    let model = problem.model();
+    let rho = problem.encoded().rho.ok_or(StartError::NoRobustness)?;
+    let inputs: Vec<VarId> = problem.input_columns().iter().flatten().copied().collect();
+    let bounds: Vec<(f64, f64)> = inputs
+        .iter()
+        .map(|&v| {
+            model
+                .var(v)
+                .map_or((f64::NEG_INFINITY, f64::INFINITY), |v| (v.lo, v.hi))
+        })
+        .collect();
+    let base = mpc.open_loop_options();
+    let opts = SolveOptions {
+        time_limit_s: Some(
+            base.time_limit_s
+                .map_or(START_SOLVE_LIMIT_S, |t| t.min(START_SOLVE_LIMIT_S)),
+        ),
+        mip_start: None,
+        ..base
+    };
+    let (candidate, candidate_rho) = match method {
+        StartMethod::None => {
+            return Err(StartError::NoCandidate {
+                robustness: f64::NAN,
+            });
+        }
+        StartMethod::Smooth => {
+            let source = mpc.input_source(problem);
+            let samples = mpc.settings().horizon + 1;
+            let tape = smooth::Tape::new(mpc.spec(), &source, &inputs, model.num_vars(), samples)?;
+            let ascent = smooth::ascend(&tape, &bounds);
+            (ascent.u, ascent.robustness)
+        }
+        StartMethod::Relaxation => {
+            let mut lp = model.clone();
+            lp.relax_integrality();
+            let sol = milp::solve(&lp, &opts)?;
+            let values = solution_values(&sol)?;
+            let u = inputs
+                .iter()
+                .map(|v| values.get(v.index()).copied().unwrap_or(0.0))
+                .collect();
+            (u, value(&values, rho))
+        }
+    };
+    let Some(mut best) = complete(model, &inputs, &bounds, &candidate, &opts)? else {
+        return Err(StartError::NoCandidate {
+            robustness: candidate_rho,
+        });
+    };
+    let mut best_rho = value(&best, rho);
+    let rho_bound = model.var(rho).map_or(f64::INFINITY, |v| v.hi);
+    let mut rounds = 0;
+    while rounds < MAX_ROUNDS && best_rho < rho_bound - RHO_IMPROVEMENT_TOL {
+        rounds += 1;
+        let Some(polished) = polish(model, &best, &opts)? else {
+            break;
+        };
+        let polished_rho = value(&polished, rho);
+        if polished_rho <= best_rho + RHO_IMPROVEMENT_TOL {
+            break;
+        }
+        best = polished;
+        best_rho = polished_rho;
+        let u: Vec<f64> = inputs
+            .iter()
+            .map(|v| best.get(v.index()).copied().unwrap_or(0.0))
+            .collect();
+        let Some(completed) = complete(model, &inputs, &bounds, &u, &opts)? else {
+            break;
+        };
+        let completed_rho = value(&completed, rho);
+        if completed_rho <= best_rho + RHO_IMPROVEMENT_TOL {
+            break;
+        }
+        best = completed;
+        best_rho = completed_rho;
+    }
+    for (x, var) in best.iter_mut().zip(model.vars()) {
+        if var.kind != VarKind::Continuous {
+            *x = x.round();
+        }
+    }
+    Ok(Start {
+        values: best,
+        rho: best_rho,
+        candidate: candidate_rho,
+        rounds,
+    })
+}
+
+fn value(values: &[f64], var: VarId) -> f64 {
+    values.get(var.index()).copied().unwrap_or(f64::NAN)
+}
+
+/// The values of a heuristic solve: `Ok(None)` when it is proven infeasible.
+fn solved(sol: MilpSolution) -> Result<Option<Vec<f64>>, StartError> {
+    match (sol.status, sol.values) {
+        (SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded, _) => Ok(None),
+        (_, Some(values)) => Ok(Some(values)),
+        (status, None) => Err(StartError::Stopped { status }),
+    }
+}
+
+fn solution_values(sol: &MilpSolution) -> Result<Vec<f64>, StartError> {
+    sol.values
+        .clone()
+        .ok_or(StartError::Stopped { status: sol.status })
+}
+
+/// Step 2: the MILP with the inputs fixed at `u` (clamped to their bounds).
+fn complete(
+    model: &MilpModel,
+    inputs: &[VarId],
+    bounds: &[(f64, f64)],
+    u: &[f64],
+    opts: &SolveOptions,
+) -> Result<Option<Vec<f64>>, StartError> {
+    let mut fixed = model.clone();
+    for ((&v, &x), &(lo, hi)) in inputs.iter().zip(u).zip(bounds) {
+        let x = x.clamp(lo, hi);
+        fixed.set_bounds(v, x, x);
+    }
+    solved(milp::solve(&fixed, opts)?)
+}
+
+/// Step 3: the MILP with every integer column fixed at its (rounded) value in `values`.
+fn polish(
+    model: &MilpModel,
+    values: &[f64],
+    opts: &SolveOptions,
+) -> Result<Option<Vec<f64>>, StartError> {
+    let mut fixed = model.clone();
+    for (index, (var, &x)) in model.vars().iter().zip(values).enumerate() {
+        if var.kind != VarKind::Continuous {
+            let x = x.round().clamp(var.lo, var.hi);
+            fixed.set_bounds(VarId(u32::try_from(index).unwrap_or(u32::MAX)), x, x);
+        }
+    }
+    solved(milp::solve(&fixed, opts)?)
+}
