@@ -27,7 +27,7 @@ use crate::mpc::{
 };
 
 pub use error::{Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit};
-pub use start::{StartError, StartMethod};
+pub use start::{Start, StartError, StartMethod};
 
 /// The monitor's robustness may fall short of the MILP's `rho` by this much before the two
 /// are said to disagree: HiGHS' primal feasibility tolerance (1e-7) on rows whose big-M
@@ -377,6 +377,12 @@ pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
         stats,
         start,
     })
+}
+
+/// Looks for a MIP start of a compiled problem (robustness objective) by `method`, as
+/// [`solve_problem`] does with [`SolveSettings::start`]; the problem is left as it is.
+pub fn find_start(problem: &Problem, method: StartMethod) -> Result<Start, StartError> {
+    start::find(&problem.mpc, &problem.open_loop, method)
 }
 
 /// [`compile`] then [`solve_problem`].

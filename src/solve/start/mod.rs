@@ -50,9 +50,9 @@ pub enum StartMethod {
 /// on stlpy's scenarios; the limit only bounds a pathological case.
 pub const START_SOLVE_LIMIT_S: f64 = 2.0;
 
-/// Rounds of completion and polish at most (step 4). Each round costs two small solves; on
-/// stlpy's scenarios the rounds stop improving after two or three.
-const MAX_ROUNDS: usize = 8;
+/// Rounds of completion and polish at most (step 4). Each round costs two small solves
+/// (milliseconds on stlpy's scenarios) and stops as soon as `rho` stops improving.
+const MAX_ROUNDS: usize = 20;
 
 /// A round must raise `rho` by more than this (predicate units) to count as an improvement:
 /// HiGHS's primal feasibility tolerance (1e-7) times a margin, so that tolerance noise does
@@ -67,7 +67,7 @@ pub struct Start {
     /// Its `rho`.
     pub rho: f64,
     /// The candidate's robustness before completion (smooth: the monitor's, declared ranges
-    /// included; relaxation: the LP's `rho`).
+    /// included; relaxation: the LP's `rho`); may be negative, the rounds repair it.
     pub candidate: f64,
     /// Completion and polish rounds done.
     pub rounds: usize,
@@ -96,7 +96,23 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         mip_start: None,
         ..base
     };
-    let (candidate, candidate_rho) = match method {
+    // The rounds run with `rho` unbounded below: a candidate that misses the spec still
+    // completes to its best discrete pattern, and the rounds may climb from there to
+    // `rho >= 0`. This is a relaxation of the MILP: the robust encoding's guarded rows
+    // `value - rho >= theta - M (1 - lit)` take `M` from `rho`'s upper bound only.
+    let rho_bound = model.var(rho).map_or(f64::INFINITY, |v| v.hi);
+    let mut relaxed = model.clone();
+    relaxed.set_bounds(rho, f64::NEG_INFINITY, rho_bound);
+    let search = Search {
+        model,
+        relaxed: &relaxed,
+        inputs: &inputs,
+        bounds: &bounds,
+        rho,
+        rho_bound,
+        opts: &opts,
+    };
+    let (u, candidate) = match method {
         StartMethod::None => {
             return Err(StartError::NoCandidate {
                 robustness: f64::NAN,
@@ -105,15 +121,21 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         StartMethod::Smooth => {
             let source = mpc.input_source(problem);
             let samples = mpc.settings().horizon + 1;
-            let tape = smooth::Tape::new(mpc.spec(), &source, &inputs, model.num_vars(), samples)?;
+            let tape = smooth::Tape::new(
+                mpc.spec(),
+                &source,
+                &inputs,
+                model.num_vars(),
+                samples,
+                smooth::Conjuncts::WithRanges,
+            )?;
             let ascent = smooth::ascend(&tape, &bounds);
             (ascent.u, ascent.robustness)
         }
         StartMethod::Relaxation => {
             let mut lp = model.clone();
             lp.relax_integrality();
-            let sol = milp::solve(&lp, &opts)?;
-            let values = solution_values(&sol)?;
+            let values = solution_values(&milp::solve(&lp, &opts)?)?;
             let u = inputs
                 .iter()
                 .map(|v| values.get(v.index()).copied().unwrap_or(0.0))
@@ -121,50 +143,80 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
             (u, value(&values, rho))
         }
     };
-    let Some(mut best) = complete(model, &inputs, &bounds, &candidate, &opts)? else {
+    let Some((mut values, rho, rounds)) = search.improve(&u)? else {
         return Err(StartError::NoCandidate {
-            robustness: candidate_rho,
+            robustness: candidate,
         });
     };
-    let mut best_rho = value(&best, rho);
-    let rho_bound = model.var(rho).map_or(f64::INFINITY, |v| v.hi);
-    let mut rounds = 0;
-    while rounds < MAX_ROUNDS && best_rho < rho_bound - RHO_IMPROVEMENT_TOL {
-        rounds += 1;
-        let Some(polished) = polish(model, &best, &opts)? else {
-            break;
-        };
-        let polished_rho = value(&polished, rho);
-        if polished_rho <= best_rho + RHO_IMPROVEMENT_TOL {
-            break;
-        }
-        best = polished;
-        best_rho = polished_rho;
-        let u: Vec<f64> = inputs
-            .iter()
-            .map(|v| best.get(v.index()).copied().unwrap_or(0.0))
-            .collect();
-        let Some(completed) = complete(model, &inputs, &bounds, &u, &opts)? else {
-            break;
-        };
-        let completed_rho = value(&completed, rho);
-        if completed_rho <= best_rho + RHO_IMPROVEMENT_TOL {
-            break;
-        }
-        best = completed;
-        best_rho = completed_rho;
-    }
-    for (x, var) in best.iter_mut().zip(model.vars()) {
+    for (x, var) in values.iter_mut().zip(model.vars()) {
         if var.kind != VarKind::Continuous {
             *x = x.round();
         }
     }
     Ok(Start {
-        values: best,
-        rho: best_rho,
-        candidate: candidate_rho,
+        values,
+        rho,
+        candidate,
         rounds,
     })
+}
+
+/// The models and settings of the rounds.
+struct Search<'a> {
+    model: &'a MilpModel,
+    relaxed: &'a MilpModel,
+    inputs: &'a [VarId],
+    bounds: &'a [(f64, f64)],
+    rho: VarId,
+    rho_bound: f64,
+    opts: &'a SolveOptions,
+}
+
+impl Search<'_> {
+    /// Steps 2 to 4 from the candidate inputs `u`: a solution of the MILP, its `rho` and the
+    /// rounds, or `None` when the best pattern found has no trajectory with `rho >= 0`.
+    fn improve(&self, u: &[f64]) -> Result<Option<(Vec<f64>, f64, usize)>, StartError> {
+        let Some(mut best) = complete(self.relaxed, self.inputs, self.bounds, u, self.opts)? else {
+            return Ok(None);
+        };
+        let mut best_rho = value(&best, self.rho);
+        let mut rounds = 0;
+        while rounds < MAX_ROUNDS && best_rho < self.rho_bound - RHO_IMPROVEMENT_TOL {
+            rounds += 1;
+            let Some(polished) = polish(self.relaxed, &best, self.opts)? else {
+                break;
+            };
+            let polished_rho = value(&polished, self.rho);
+            if polished_rho <= best_rho + RHO_IMPROVEMENT_TOL {
+                break;
+            }
+            best = polished;
+            best_rho = polished_rho;
+            let u: Vec<f64> = self
+                .inputs
+                .iter()
+                .map(|v| best.get(v.index()).copied().unwrap_or(0.0))
+                .collect();
+            let Some(completed) = complete(self.relaxed, self.inputs, self.bounds, &u, self.opts)?
+            else {
+                break;
+            };
+            let completed_rho = value(&completed, self.rho);
+            if completed_rho <= best_rho + RHO_IMPROVEMENT_TOL {
+                break;
+            }
+            best = completed;
+            best_rho = completed_rho;
+        }
+        if best_rho < -RHO_IMPROVEMENT_TOL {
+            return Ok(None);
+        }
+        // The start must solve the MILP itself: the best pattern polished with `rho >= 0`.
+        Ok(polish(self.model, &best, self.opts)?.map(|v| {
+            let rho = value(&v, self.rho);
+            (v, rho, rounds)
+        }))
+    }
 }
 
 fn value(values: &[f64], var: VarId) -> f64 {

@@ -86,6 +86,18 @@ enum Op {
     Max(Vec<usize>),
 }
 
+/// What the root of a [`Tape`] and-s together.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Conjuncts {
+    /// The requirements alone: at `k = inf` the monitor's robustness.
+    #[cfg_attr(not(test), expect(dead_code, reason = "the tests' oracle comparison"))]
+    SpecOnly,
+    /// The requirements and, at every sample where they depend on the inputs, the declared
+    /// ranges of the predicted signals (outputs and states): the open-loop MILP makes those
+    /// ranges constraints, so a start must meet them.
+    WithRanges,
+}
+
 /// The smooth robustness of a spec as a function of the input vector.
 #[derive(Clone, Debug)]
 pub(crate) struct Tape {
@@ -411,16 +423,16 @@ fn children(kind: &Formula) -> Vec<FormulaId> {
 
 impl Tape {
     /// The smooth robustness of every requirement of `spec` at sample 0 over `samples`
-    /// samples, and-ed with the declared ranges of its predicted signals (outputs and
-    /// states) at every sample where they depend on the inputs: the MILP makes those ranges
-    /// constraints, so a start must meet them. `inputs` are the MILP's input columns, in the
-    /// order of the input vector; `columns` the MILP's column count.
+    /// samples (their minimum), with [`Conjuncts::WithRanges`] and-ed with the declared
+    /// ranges of its predicted signals. `inputs` are the MILP's input columns, in the order
+    /// of the input vector; `columns` the MILP's column count.
     pub(crate) fn new(
         spec: &Spec,
         source: &impl TrajectorySource,
         inputs: &[VarId],
         columns: usize,
         samples: usize,
+        conjuncts: Conjuncts,
     ) -> Result<Tape, StartError> {
         let mut position = vec![None; columns];
         for (j, v) in inputs.iter().enumerate() {
@@ -462,6 +474,7 @@ impl Tape {
                 }
             }
         }
+        let with_ranges = conjuncts == Conjuncts::WithRanges;
         let mut conjuncts = Vec::new();
         for r in &spec.requirements {
             let first = at
@@ -472,7 +485,9 @@ impl Tape {
             conjuncts.push(first);
         }
         for (index, signal) in spec.signals.iter().enumerate() {
-            let (Some(range), Role::Output | Role::State) = (signal.range, signal.role) else {
+            let (true, Some(range), Role::Output | Role::State) =
+                (with_ranges, signal.range, signal.role)
+            else {
                 continue;
             };
             let id = SignalId(u32::try_from(index).unwrap_or(u32::MAX));
@@ -618,8 +633,6 @@ pub(crate) struct Ascent {
     pub u: Vec<f64>,
     /// Their hard robustness.
     pub robustness: f64,
-    /// Tape evaluations (value and gradient).
-    pub evaluations: usize,
 }
 
 /// Projected gradient ascent on the smooth robustness over the box `bounds`, from the box's
@@ -668,11 +681,9 @@ pub(crate) fn ascend(tape: &Tape, bounds: &[(f64, f64)]) -> Ascent {
     };
     let mut best_u = u.clone();
     let mut best = tape.forward(&u, f64::INFINITY, &mut values);
-    let mut evaluations = 0;
     let mut k = SHARPNESS_START / scale;
     for _ in 0..SHARPNESS_LEVELS {
         let mut value = tape.forward(&u, k, &mut values);
-        evaluations += 1;
         let mut step = INITIAL_STEP;
         let mut steps = 0;
         while steps < STEPS_PER_LEVEL && step >= MIN_STEP && value.is_finite() {
@@ -695,7 +706,6 @@ pub(crate) fn ascend(tape: &Tape, bounds: &[(f64, f64)]) -> Ascent {
                     .map(|(j, (&x, (g, w)))| project(j, x + step * w * (g * w) / largest))
                     .collect();
                 let v = tape.forward(&trial, k, &mut values);
-                evaluations += 1;
                 if v > value {
                     u = trial;
                     value = v;
@@ -720,11 +730,11 @@ pub(crate) fn ascend(tape: &Tape, bounds: &[(f64, f64)]) -> Ascent {
     Ascent {
         u: best_u,
         robustness: best,
-        evaluations,
     }
 }
 
-/// The hard robustness of `tape` at `u` (the monitor's, ranges included).
+/// The hard robustness of `tape` at `u`.
+#[cfg(test)]
 pub(crate) fn robustness(tape: &Tape, u: &[f64]) -> f64 {
     let mut values = Vec::with_capacity(tape.len());
     tape.forward(u, f64::INFINITY, &mut values)
