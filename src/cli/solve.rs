@@ -86,10 +86,9 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Formulation::Sparse)]
     pub formulation: Formulation,
     /// How to look for a MIP start (robustness objective): `smooth` (gradient ascent on a
-    /// smooth robustness, then the MILP with the inputs fixed, then with the binaries fixed),
-    /// `relaxation` (the LP relaxation's inputs, then the same), or `none`. A failed search
-    /// solves without a start; `docs/benchmarks.md` measures them.
-    #[arg(long, value_enum, default_value_t = StartMethod::None)]
+    /// smooth robustness, then the MILP with the inputs fixed, then with the binaries fixed)
+    /// or `none`. A failed search solves without a start; `docs/benchmarks.md` measures it.
+    #[arg(long, value_enum, default_value_t = StartMethod::Smooth)]
     pub start: StartMethod,
     /// HiGHS's random seed (default: HiGHS's): the branch and bound is chaotic, so
     /// benchmarks compare over seeds.

@@ -371,13 +371,6 @@ impl MilpModel {
         }
     }
 
-    /// Makes every integer and binary column continuous: the LP relaxation.
-    pub fn relax_integrality(&mut self) {
-        for v in &mut self.vars {
-            v.kind = VarKind::Continuous;
-        }
-    }
-
     /// The columns, indexed by [`VarId`].
     pub fn vars(&self) -> &[Var] {
         &self.vars

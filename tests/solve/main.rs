@@ -5,4 +5,5 @@ mod cli;
 mod constraints;
 mod formulation;
 mod scenarios;
+mod start;
 mod support;

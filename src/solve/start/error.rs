@@ -39,6 +39,10 @@ pub enum StartError {
         /// The formula id.
         id: u32,
     },
+    /// No start was asked for ([`super::StartMethod::None`]).
+    #[error("no start was asked for")]
+    #[diagnostic(code(stlc::solve::start::not_asked))]
+    NotAsked,
     /// The model has no robustness column (not the robustness objective).
     #[error("the problem has no robustness column")]
     #[diagnostic(code(stlc::solve::start::no_robustness))]
@@ -48,7 +52,7 @@ pub enum StartError {
     #[error("no candidate input sequence satisfies the spec (best robustness {robustness})")]
     #[diagnostic(code(stlc::solve::start::no_candidate))]
     NoCandidate {
-        /// The best robustness (smooth candidates: the monitor's, ranges included).
+        /// The candidate's robustness (the monitor's, declared ranges included).
         robustness: f64,
     },
     /// A heuristic solve stopped without a solution.

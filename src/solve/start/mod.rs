@@ -5,14 +5,17 @@
 //! searches for a primal solution (`docs/benchmarks.md`), so a good start could end the
 //! search at once. The heuristic, through the solver boundary only:
 //! 1. a candidate input sequence: projected gradient ascent on a smooth robustness
-//!    ([`StartMethod::Smooth`], [`smooth`]), or the inputs of the LP relaxation
-//!    ([`StartMethod::Relaxation`]);
+//!    ([`StartMethod::Smooth`], [`smooth`]);
 //! 2. completion: the MILP with the inputs fixed (binaries and `rho` follow by propagation);
 //! 3. polish: the MILP with the binaries fixed at the completion's values and the inputs free
 //!    (an LP): the best `rho` of that discrete pattern;
 //! 4. completion and polish again from the polished inputs while `rho` improves.
 //!
-//! Any failure is a [`StartError`]; the caller then solves without a start.
+//! Steps 2 to 4 run with `rho` unbounded below, so that a candidate that misses the spec is
+//! repaired rather than rejected; the last polish is on the MILP itself. Any failure is a
+//! [`StartError`]; the caller then solves without a start. Tried and dropped (measured in
+//! `docs/benchmarks.md`): the LP relaxation's inputs as the candidate, several starting
+//! points of the ascent, every sharpness level's point as a candidate, local branching.
 
 mod error;
 pub(crate) mod smooth;
@@ -37,12 +40,12 @@ pub use error::StartError;
 #[serde(rename_all = "kebab-case")]
 pub enum StartMethod {
     /// No start: HiGHS searches alone.
-    #[default]
     None,
-    /// Gradient ascent on a smooth robustness, completed and polished.
+    /// Gradient ascent on a smooth robustness, completed and polished (the default: it ends
+    /// the search at once where it finds the optimum and costs a few percent where it finds
+    /// nothing, `docs/benchmarks.md`).
+    #[default]
     Smooth,
-    /// The LP relaxation's inputs, completed and polished.
-    Relaxation,
 }
 
 /// A heuristic HiGHS solve stops after this many seconds (or at the solve's own limit if that
@@ -66,16 +69,19 @@ pub struct Start {
     pub values: Vec<f64>,
     /// Its `rho`.
     pub rho: f64,
-    /// The candidate's robustness before completion (smooth: the monitor's, declared ranges
-    /// included; relaxation: the LP's `rho`); may be negative, the rounds repair it.
+    /// The candidate's robustness before completion (the monitor's, declared ranges
+    /// included); may be negative: the rounds repair it.
     pub candidate: f64,
     /// Completion and polish rounds done.
     pub rounds: usize,
 }
 
 /// Looks for a MIP start of `problem` (built by `mpc` with the robustness objective) by
-/// `method` (not [`StartMethod::None`]).
+/// `method`.
 pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start, StartError> {
+    if method == StartMethod::None {
+        return Err(StartError::NotAsked);
+    }
     let model = problem.model();
     let rho = problem.encoded().rho.ok_or(StartError::NoRobustness)?;
     let inputs: Vec<VarId> = problem.input_columns().iter().flatten().copied().collect();
@@ -96,6 +102,17 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         mip_start: None,
         ..base
     };
+    let source = mpc.input_source(problem);
+    let samples = mpc.settings().horizon + 1;
+    let tape = smooth::Tape::new(
+        mpc.spec(),
+        &source,
+        &inputs,
+        model.num_vars(),
+        samples,
+        smooth::Conjuncts::WithRanges,
+    )?;
+    let ascent = smooth::ascend(&tape, &bounds);
     // The rounds run with `rho` unbounded below: a candidate that misses the spec still
     // completes to its best discrete pattern, and the rounds may climb from there to
     // `rho >= 0`. This is a relaxation of the MILP: the robust encoding's guarded rows
@@ -112,40 +129,9 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         rho_bound,
         opts: &opts,
     };
-    let (u, candidate) = match method {
-        StartMethod::None => {
-            return Err(StartError::NoCandidate {
-                robustness: f64::NAN,
-            });
-        }
-        StartMethod::Smooth => {
-            let source = mpc.input_source(problem);
-            let samples = mpc.settings().horizon + 1;
-            let tape = smooth::Tape::new(
-                mpc.spec(),
-                &source,
-                &inputs,
-                model.num_vars(),
-                samples,
-                smooth::Conjuncts::WithRanges,
-            )?;
-            let ascent = smooth::ascend(&tape, &bounds);
-            (ascent.u, ascent.robustness)
-        }
-        StartMethod::Relaxation => {
-            let mut lp = model.clone();
-            lp.relax_integrality();
-            let values = solution_values(&milp::solve(&lp, &opts)?)?;
-            let u = inputs
-                .iter()
-                .map(|v| values.get(v.index()).copied().unwrap_or(0.0))
-                .collect();
-            (u, value(&values, rho))
-        }
-    };
-    let Some((mut values, rho, rounds)) = search.improve(&u)? else {
+    let Some((mut values, start_rho, rounds)) = search.improve(&ascent.u)? else {
         return Err(StartError::NoCandidate {
-            robustness: candidate,
+            robustness: ascent.robustness,
         });
     };
     for (x, var) in values.iter_mut().zip(model.vars()) {
@@ -155,8 +141,8 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
     }
     Ok(Start {
         values,
-        rho,
-        candidate,
+        rho: start_rho,
+        candidate: ascent.robustness,
         rounds,
     })
 }
@@ -176,7 +162,7 @@ impl Search<'_> {
     /// Steps 2 to 4 from the candidate inputs `u`: a solution of the MILP, its `rho` and the
     /// rounds, or `None` when the best pattern found has no trajectory with `rho >= 0`.
     fn improve(&self, u: &[f64]) -> Result<Option<(Vec<f64>, f64, usize)>, StartError> {
-        let Some(mut best) = complete(self.relaxed, self.inputs, self.bounds, u, self.opts)? else {
+        let Some(mut best) = self.complete(u)? else {
             return Ok(None);
         };
         let mut best_rho = value(&best, self.rho);
@@ -192,13 +178,8 @@ impl Search<'_> {
             }
             best = polished;
             best_rho = polished_rho;
-            let u: Vec<f64> = self
-                .inputs
-                .iter()
-                .map(|v| best.get(v.index()).copied().unwrap_or(0.0))
-                .collect();
-            let Some(completed) = complete(self.relaxed, self.inputs, self.bounds, &u, self.opts)?
-            else {
+            let u: Vec<f64> = self.inputs.iter().map(|&v| value(&best, v)).collect();
+            let Some(completed) = self.complete(&u)? else {
                 break;
             };
             let completed_rho = value(&completed, self.rho);
@@ -217,6 +198,17 @@ impl Search<'_> {
             (v, rho, rounds)
         }))
     }
+
+    /// Step 2: the relaxed MILP with the inputs fixed at `u` (clamped to their bounds).
+    /// `None` when it is infeasible (the inputs leave a declared range).
+    fn complete(&self, u: &[f64]) -> Result<Option<Vec<f64>>, StartError> {
+        let mut fixed = self.relaxed.clone();
+        for ((&v, &x), &(lo, hi)) in self.inputs.iter().zip(u).zip(self.bounds) {
+            let x = x.clamp(lo, hi);
+            fixed.set_bounds(v, x, x);
+        }
+        solved(milp::solve(&fixed, self.opts)?)
+    }
 }
 
 fn value(values: &[f64], var: VarId) -> f64 {
@@ -232,29 +224,7 @@ fn solved(sol: MilpSolution) -> Result<Option<Vec<f64>>, StartError> {
     }
 }
 
-fn solution_values(sol: &MilpSolution) -> Result<Vec<f64>, StartError> {
-    sol.values
-        .clone()
-        .ok_or(StartError::Stopped { status: sol.status })
-}
-
-/// Step 2: the MILP with the inputs fixed at `u` (clamped to their bounds).
-fn complete(
-    model: &MilpModel,
-    inputs: &[VarId],
-    bounds: &[(f64, f64)],
-    u: &[f64],
-    opts: &SolveOptions,
-) -> Result<Option<Vec<f64>>, StartError> {
-    let mut fixed = model.clone();
-    for ((&v, &x), &(lo, hi)) in inputs.iter().zip(u).zip(bounds) {
-        let x = x.clamp(lo, hi);
-        fixed.set_bounds(v, x, x);
-    }
-    solved(milp::solve(&fixed, opts)?)
-}
-
-/// Step 3: the MILP with every integer column fixed at its (rounded) value in `values`.
+/// Step 3: `model` with every integer column fixed at its (rounded) value in `values`.
 fn polish(
     model: &MilpModel,
     values: &[f64],
