@@ -12,9 +12,13 @@ For each scenario and horizon:
   solution.json.
 - with --dense, stlc again with `--formulation dense` (the MPC's dense prediction instead of
   state columns and dynamics rows), in the same run.
+- with --no-start, stlc again with `--start none` (no MIP start heuristic), in the same run.
+stlc's time is build + start + solve: the start heuristic's seconds (solution.json `start`)
+are counted, not hidden in the build.
 All single-threaded, relative MIP gap 1e-4, the same time limit. Prints a Markdown table.
 
   scripts/bench-stlpy.sh [--only reach_avoid:20,door_puzzle:30] [--time-limit 600] [--dense]
+                         [--no-start] [--seed N]
 """
 
 import argparse
@@ -234,21 +238,25 @@ def run_gurobi(spec, sys, x0, T, time_limit):
                     else f"gurobi error: {e}")
 
 
-def run_stlc(stlc, name, x0, T, time_limit, formulation="sparse"):
+def run_stlc(stlc, name, x0, T, time_limit, formulation="sparse", start="smooth", seed=None):
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         p = subprocess.run([stlc, "solve", f"specs/stlpy/{name}.stl", "--model",
                             "models/double_integrator.toml",
                             "--x0=" + ",".join(str(v) for v in x0), "--param", f"T={T}",
                             "--time-limit", str(time_limit), "--mip-gap", str(MIP_GAP),
-                            "--formulation", formulation, "--out", out], capture_output=True, text=True)
+                            "--formulation", formulation, "--start", start, "--out", out]
+                           + ([] if seed is None else ["--seed", str(seed)]),
+                           capture_output=True, text=True)
         wall_s = time.perf_counter() - t0
         path = os.path.join(out, "solution.json")
         if not os.path.exists(path):
             return dict(status=f"exit {p.returncode}: {p.stderr.strip()[:200]}")
         s = json.load(open(path))
+    start = s.get("start") or {}
     return dict(status=s["status"], rho=s["rho"], binaries=s["binaries"], rows=s["rows"],
                 build_s=s["build_s"], solve_s=s["solve_s"], wall_s=wall_s,
+                start_s=start.get("seconds"), start_rho=start.get("rho"),
                 verified=s["verified"], monitor=s["robustness"])
 
 
@@ -256,10 +264,16 @@ def fmt_rho(r):
     return "-" if r.get("rho") is None else f"{r['rho']:.4f}"
 
 
+def total_s(r):
+    """Solve seconds, the start heuristic's included (stlc)."""
+    return r["solve_s"] + (r.get("start_s") or 0.0)
+
+
 def fmt_time(r):
     if "solve_s" not in r:
         return r["status"]
-    t = f"{r['build_s']:.3f} + {r['solve_s']:.3f}"
+    start = "" if r.get("start_s") is None else f" + {r['start_s']:.3f}"
+    t = f"{r['build_s']:.3f}{start} + {r['solve_s']:.3f}"
     return t if r["status"] in ("Optimal", "optimal") else f"{t} ({r['status']})"
 
 
@@ -271,16 +285,20 @@ def main():
     ap.add_argument("--json", default=None, help="also write the raw results here")
     ap.add_argument("--dense", action="store_true",
                     help="also time stlc's dense formulation (--formulation dense)")
+    ap.add_argument("--no-start", action="store_true",
+                    help="also time stlc without its start heuristic (--start none)")
+    ap.add_argument("--seed", type=int, default=None, help="HiGHS's random seed for stlc")
     args = ap.parse_args()
     print(f"machine: {platform.node()}, {os.cpu_count()} cores, load at start "
           f"{os.getloadavg()[0]:.2f}; HiGHS {highspy.Highs().version()}; MIP gap {MIP_GAP}; "
-          "single thread; times are build + solve, seconds")
+          "single thread; times are build + solve (stlc: build + start + solve), seconds")
     print()
     print("| scenario | T | stlpy+HiGHS bin / rows | rho | time | stlpy+Gurobi rho | time "
           "| stlc bin / rows | rho (monitor) | time | HiGHS / stlc | Gurobi / stlc |"
-          + (" stlc dense rho | time |" if args.dense else "") + " load |")
+          + (" stlc dense rho | time |" if args.dense else "")
+          + (" stlc --start none rho | time |" if args.no_start else "") + " load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if args.dense else "")
-          + "---|")
+          + ("---|---|" if args.no_start else "") + "---|")
     results = []
     for item in args.only.split(","):
         name, T = item.split(":")
@@ -294,11 +312,13 @@ def main():
         load = os.getloadavg()[0]
         hi = run_highs(spec, sys, x0, T, args.time_limit)
         gu = run_gurobi(spec, sys, x0, T, args.time_limit)
-        st = run_stlc(args.stlc, name, x0, T, args.time_limit)
-        de = (run_stlc(args.stlc, name, x0, T, args.time_limit, "dense") if args.dense
-              else None)
-        ratio = lambda r: (f"{r['solve_s'] / st['solve_s']:.2f}x"
-                           if "solve_s" in r and "solve_s" in st and st["solve_s"] > 0
+        st = run_stlc(args.stlc, name, x0, T, args.time_limit, seed=args.seed)
+        de = (run_stlc(args.stlc, name, x0, T, args.time_limit, "dense", seed=args.seed)
+              if args.dense else None)
+        ns = (run_stlc(args.stlc, name, x0, T, args.time_limit, start="none", seed=args.seed)
+              if args.no_start else None)
+        ratio = lambda r: (f"{r['solve_s'] / total_s(st):.2f}x"
+                           if "solve_s" in r and "solve_s" in st and total_s(st) > 0
                            and r["status"] in ("Optimal", "optimal") else "-")
         mon = "-" if st.get("monitor") is None else f"{st['rho']:.4f} ({st['monitor']:.4f})"
         print(f"| {name} | {T} | {hi.get('binaries', '-')} / {hi.get('rows', '-')} | "
@@ -306,9 +326,10 @@ def main():
               f"{st.get('binaries', '-')} / {st.get('rows', '-')} | {mon} | {fmt_time(st)} | "
               f"{ratio(hi)} | {ratio(gu)} |"
               + (f" {fmt_rho(de)} | {fmt_time(de)} |" if de is not None else "")
+              + (f" {fmt_rho(ns)} | {fmt_time(ns)} |" if ns is not None else "")
               + f" {load:.1f} |", flush=True)
         results.append(dict(scenario=name, T=T, highs=hi, gurobi=gu, stlc=st, stlc_dense=de,
-                            load=load))
+                            stlc_no_start=ns, load=load))
     if args.json:
         json.dump(results, open(args.json, "w"), indent=1)
 

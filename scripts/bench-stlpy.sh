@@ -5,6 +5,7 @@
 # (development tool; the test suite never needs Python).
 #   scripts/bench-stlpy.sh [--only reach_avoid:20,door_puzzle:30] [--time-limit 600] [--json F]
 #                          [--dense: also stlc's dense formulation]
+#                          [--no-start: also stlc without its start heuristic] [--seed N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="${STLPY_VENV:-${TMPDIR:-/tmp}/stlc-stlpy-venv}"

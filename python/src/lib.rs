@@ -1691,6 +1691,8 @@ fn _solve(
             ..defaults.solver
         },
         formulation: defaults.formulation,
+        start: defaults.start,
+        seed: defaults.seed,
     };
     let checked = &spec.spec;
     let linear = model.model.clone();
