@@ -5,7 +5,7 @@
 //! searches for a primal solution (`docs/benchmarks.md`), so a good start could end the
 //! search at once. The heuristic, through the solver boundary only:
 //! 1. a candidate input sequence: projected gradient ascent on a smooth robustness
-//!    ([`StartMethod::Smooth`], [`smooth`]);
+//!    ([`StartMethod::Smooth`], `smooth.rs`, `ascent.rs`);
 //! 2. completion: the MILP with the inputs fixed (binaries and `rho` follow by propagation);
 //! 3. polish: the MILP with the binaries fixed at the completion's values and the inputs free
 //!    (an LP): the best `rho` of that discrete pattern;
@@ -17,8 +17,11 @@
 //! `docs/benchmarks.md`): the LP relaxation's inputs as the candidate, several starting
 //! points of the ascent, every sharpness level's point as a candidate, local branching.
 
+mod ascent;
 mod error;
 pub(crate) mod smooth;
+
+use std::time::{Duration, Instant};
 
 use crate::milp::{self, MilpModel, MilpSolution, SolveOptions, SolveStatus, VarId, VarKind};
 use crate::mpc::{Mpc, OpenLoop};
@@ -48,10 +51,10 @@ pub enum StartMethod {
     Smooth,
 }
 
-/// A heuristic HiGHS solve stops after this many seconds (or at the solve's own limit if that
-/// is smaller). With the inputs or the binaries fixed HiGHS decides the MILP in milliseconds
-/// on stlpy's scenarios; the limit only bounds a pathological case.
-pub const START_SOLVE_LIMIT_S: f64 = 2.0;
+/// The heuristic's whole budget, seconds: the ascent stops and no round starts after it, and
+/// each of its HiGHS calls gets at most what is left (and at most the solve's own limit). On
+/// stlpy's scenarios it takes 0.01-0.2 s; the budget only bounds a pathological case.
+pub const START_BUDGET_S: f64 = 2.0;
 
 /// Rounds of completion and polish at most (step 4). Each round costs two small solves
 /// (milliseconds on stlpy's scenarios) and stops as soon as `rho` stops improving.
@@ -93,14 +96,10 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
                 .map_or((f64::NEG_INFINITY, f64::INFINITY), |v| (v.lo, v.hi))
         })
         .collect();
-    let base = mpc.open_loop_options();
-    let opts = SolveOptions {
-        time_limit_s: Some(
-            base.time_limit_s
-                .map_or(START_SOLVE_LIMIT_S, |t| t.min(START_SOLVE_LIMIT_S)),
-        ),
+    let deadline = Instant::now() + Duration::from_secs_f64(START_BUDGET_S);
+    let base = SolveOptions {
         mip_start: None,
-        ..base
+        ..mpc.open_loop_options()
     };
     let source = mpc.input_source(problem);
     let samples = mpc.settings().horizon + 1;
@@ -112,7 +111,7 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         samples,
         smooth::Conjuncts::WithRanges,
     )?;
-    let ascent = smooth::ascend(&tape, &bounds);
+    let ascent = ascent::ascend(&tape, &bounds, deadline);
     // The rounds run with `rho` unbounded below: a candidate that misses the spec still
     // completes to its best discrete pattern, and the rounds may climb from there to
     // `rho >= 0`. This is a relaxation of the MILP: the robust encoding's guarded rows
@@ -127,7 +126,8 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
         bounds: &bounds,
         rho,
         rho_bound,
-        opts: &opts,
+        base: &base,
+        deadline,
     };
     let Some((mut values, start_rho, rounds)) = search.improve(&ascent.u)? else {
         return Err(StartError::NoCandidate {
@@ -155,10 +155,23 @@ struct Search<'a> {
     bounds: &'a [(f64, f64)],
     rho: VarId,
     rho_bound: f64,
-    opts: &'a SolveOptions,
+    base: &'a SolveOptions,
+    deadline: Instant,
 }
 
 impl Search<'_> {
+    /// The options of a heuristic solve: what is left of the budget, at most the solve's limit.
+    fn opts(&self) -> SolveOptions {
+        let left = self
+            .deadline
+            .saturating_duration_since(Instant::now())
+            .as_secs_f64();
+        SolveOptions {
+            time_limit_s: Some(self.base.time_limit_s.map_or(left, |t| t.min(left))),
+            ..self.base.clone()
+        }
+    }
+
     /// Steps 2 to 4 from the candidate inputs `u`: a solution of the MILP, its `rho` and the
     /// rounds, or `None` when the best pattern found has no trajectory with `rho >= 0`.
     fn improve(&self, u: &[f64]) -> Result<Option<(Vec<f64>, f64, usize)>, StartError> {
@@ -167,9 +180,12 @@ impl Search<'_> {
         };
         let mut best_rho = value(&best, self.rho);
         let mut rounds = 0;
-        while rounds < MAX_ROUNDS && best_rho < self.rho_bound - RHO_IMPROVEMENT_TOL {
+        while rounds < MAX_ROUNDS
+            && best_rho < self.rho_bound - RHO_IMPROVEMENT_TOL
+            && Instant::now() < self.deadline
+        {
             rounds += 1;
-            let Some(polished) = polish(self.relaxed, &best, self.opts)? else {
+            let Some(polished) = polish(self.relaxed, &best, &self.opts())? else {
                 break;
             };
             let polished_rho = value(&polished, self.rho);
@@ -193,7 +209,7 @@ impl Search<'_> {
             return Ok(None);
         }
         // The start must solve the MILP itself: the best pattern polished with `rho >= 0`.
-        Ok(polish(self.model, &best, self.opts)?.map(|v| {
+        Ok(polish(self.model, &best, &self.opts())?.map(|v| {
             let rho = value(&v, self.rho);
             (v, rho, rounds)
         }))
@@ -207,7 +223,7 @@ impl Search<'_> {
             let x = x.clamp(lo, hi);
             fixed.set_bounds(v, x, x);
         }
-        solved(milp::solve(&fixed, self.opts)?)
+        solved(milp::solve(&fixed, &self.opts())?)
     }
 }
 

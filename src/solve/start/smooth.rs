@@ -1,12 +1,13 @@
 //! Smooth robustness: a checked [`Spec`] over signals affine in the inputs (a
 //! [`TrajectorySource`]) → a [`Tape`] whose value at an input sequence is the monitor's
 //! robustness with `min`/`max` replaced by log-sum-exp at a sharpness `k`, with its gradient
-//! (reverse mode); and [`ascend`], projected gradient ascent on it over the input box.
+//! (reverse mode).
 //!
 //! The tape has one operation per formula node, sample and window element, as the monitor's
 //! semantics define them (`docs/semantics.md`): windows truncated at the run's ends, an empty
 //! window `+inf` (meet) or `-inf` (join), `until`'s inner range `[i, t)`, RTAMT's `<->`.
-//! At `k = inf` its value is the monitor's robustness of the same trajectory.
+//! At `k = inf` its value is the monitor's robustness of the same trajectory. The ascent on
+//! it is [`super::ascent`].
 
 use std::collections::BTreeMap;
 
@@ -16,40 +17,10 @@ use crate::milp::{SampleValue, TrajectorySource, VarId};
 use super::error::StartError;
 
 /// The most operations a tape may have. A window costs one operation per sample and window
-/// element (`always[0, end]` over `T` samples: `T^2 / 2`), so a long horizon could take more
-/// memory and time than the search it is meant to shorten; beyond this the heuristic gives up
-/// (the solve goes on without a start).
-pub(crate) const MAX_TAPE_OPS: usize = 2_000_000;
-
-/// The first sharpness, in units of `1 / scale` where `scale` is the spread of the
-/// predicates' values at the initial inputs: at `k = 1 / scale` a soft `min` mixes every
-/// operand, so the first level sees every predicate (which region to go to).
-const SHARPNESS_START: f64 = 1.0;
-
-/// Each level multiplies the sharpness by this.
-const SHARPNESS_GROWTH: f64 = 4.0;
-
-/// Levels of sharpness: `1 .. 4^6` in units of `1 / scale`. At the last level the soft
-/// `min` of two operands a hundredth of `scale` apart weighs them about `1 : e^-41`: the
-/// hard robustness for every purpose of a start.
-const SHARPNESS_LEVELS: u32 = 7;
-
-/// Gradient steps per sharpness level.
-const STEPS_PER_LEVEL: usize = 60;
-
-/// The first step of a level, as a fraction of each input's range (the largest coordinate of
-/// the scaled gradient moves this far).
-const INITIAL_STEP: f64 = 0.25;
-
-/// A level ends when its step falls below this fraction of the inputs' ranges: no move that
-/// small changes which region a trajectory reaches.
-const MIN_STEP: f64 = 1e-4;
-
-/// An accepted step grows by this factor, a rejected one shrinks by its inverse squared.
-const STEP_GROWTH: f64 = 1.5;
-
-/// The width given to an input without a finite declared range: steps in its own unit.
-const UNBOUNDED_INPUT_WIDTH: f64 = 1.0;
+/// element (`always[0, end]` over `T` samples: `T^2 / 2`), and an ascent about 10 us per
+/// operation (DoorPuzzle T = 30: 3 769 operations, 0.04 s), so this bounds the ascent to
+/// about a second; beyond it the heuristic gives up (the solve goes on without a start).
+pub(crate) const MAX_TAPE_OPS: usize = 100_000;
 
 /// `sum(coef * u_j) + constant` over the input vector.
 #[derive(Clone, Debug, Default)]
@@ -105,7 +76,8 @@ pub(crate) struct Tape {
     leaves: Vec<Vec<(usize, f64)>>,
     leaf_constants: Vec<f64>,
     root: usize,
-    dim: usize,
+    /// Length of the input vector.
+    pub(super) dim: usize,
 }
 
 struct Builder<'a, S> {
@@ -521,7 +493,7 @@ impl Tape {
     }
 
     /// The spread (largest minus smallest) of the leaves' values at `u`.
-    fn spread(&self, u: &[f64]) -> f64 {
+    pub(super) fn spread(&self, u: &[f64]) -> f64 {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         for (terms, c) in self.leaves.iter().zip(&self.leaf_constants) {
@@ -533,7 +505,7 @@ impl Tape {
     }
 
     /// The value of every operation at `u` with sharpness `k` (`inf`: the hard robustness).
-    fn forward(&self, u: &[f64], k: f64, values: &mut Vec<f64>) -> f64 {
+    pub(super) fn forward(&self, u: &[f64], k: f64, values: &mut Vec<f64>) -> f64 {
         values.clear();
         for op in &self.ops {
             let v = match op {
@@ -556,7 +528,13 @@ impl Tape {
     }
 
     /// The gradient at the point of the last [`Tape::forward`] (`values`) into `grad`.
-    fn backward(&self, values: &[f64], k: f64, adjoint: &mut Vec<f64>, grad: &mut [f64]) {
+    pub(super) fn backward(
+        &self,
+        values: &[f64],
+        k: f64,
+        adjoint: &mut Vec<f64>,
+        grad: &mut [f64],
+    ) {
         adjoint.clear();
         adjoint.resize(self.ops.len(), 0.0);
         grad.iter_mut().for_each(|g| *g = 0.0);
@@ -624,113 +602,6 @@ fn soft_min(values: impl Iterator<Item = f64> + Clone, k: f64) -> f64 {
     }
     let sum: f64 = values.map(|v| (-k * (v - m)).exp()).sum();
     m - sum.ln() / k
-}
-
-/// The outcome of [`ascend`].
-#[derive(Clone, Debug)]
-pub(crate) struct Ascent {
-    /// The inputs with the best hard robustness seen (ranges included).
-    pub u: Vec<f64>,
-    /// Their hard robustness.
-    pub robustness: f64,
-}
-
-/// Projected gradient ascent on the smooth robustness over the box `bounds`, from the box's
-/// centre (0 for an unbounded input), at increasing sharpness, each level from the previous
-/// level's point. Steps are taken in coordinates scaled by each input's range and normalised
-/// by the largest scaled gradient coordinate; a step that does not increase the smooth value
-/// is retried shorter. Deterministic.
-pub(crate) fn ascend(tape: &Tape, bounds: &[(f64, f64)]) -> Ascent {
-    let width: Vec<f64> = bounds
-        .iter()
-        .map(|&(lo, hi)| {
-            if lo.is_finite() && hi.is_finite() {
-                hi - lo
-            } else {
-                UNBOUNDED_INPUT_WIDTH
-            }
-        })
-        .collect();
-    let project = |j: usize, v: f64| {
-        let (lo, hi) = bounds
-            .get(j)
-            .copied()
-            .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-        v.clamp(lo, hi)
-    };
-    let mut u: Vec<f64> = bounds
-        .iter()
-        .enumerate()
-        .map(|(j, &(lo, hi))| {
-            if lo.is_finite() && hi.is_finite() {
-                0.5 * (lo + hi)
-            } else {
-                project(j, 0.0)
-            }
-        })
-        .collect();
-    u.resize(tape.dim, 0.0);
-    let mut values = Vec::with_capacity(tape.len());
-    let mut adjoint = Vec::with_capacity(tape.len());
-    let mut grad = vec![0.0; tape.dim];
-    let spread = tape.spread(&u);
-    let scale = if spread.is_finite() && spread > 0.0 {
-        spread
-    } else {
-        1.0
-    };
-    let mut best_u = u.clone();
-    let mut best = tape.forward(&u, f64::INFINITY, &mut values);
-    let mut k = SHARPNESS_START / scale;
-    for _ in 0..SHARPNESS_LEVELS {
-        let mut value = tape.forward(&u, k, &mut values);
-        let mut step = INITIAL_STEP;
-        let mut steps = 0;
-        while steps < STEPS_PER_LEVEL && step >= MIN_STEP && value.is_finite() {
-            tape.backward(&values, k, &mut adjoint, &mut grad);
-            let largest = grad
-                .iter()
-                .zip(&width)
-                .map(|(g, w)| (g * w).abs())
-                .fold(0.0, f64::max);
-            if !(largest > 0.0 && largest.is_finite()) {
-                break;
-            }
-            // Shorter steps until one increases the smooth value (or the step is too small).
-            loop {
-                steps += 1;
-                let trial: Vec<f64> = u
-                    .iter()
-                    .zip(grad.iter().zip(&width))
-                    .enumerate()
-                    .map(|(j, (&x, (g, w)))| project(j, x + step * w * (g * w) / largest))
-                    .collect();
-                let v = tape.forward(&trial, k, &mut values);
-                if v > value {
-                    u = trial;
-                    value = v;
-                    step *= STEP_GROWTH;
-                    break;
-                }
-                step /= STEP_GROWTH * STEP_GROWTH;
-                if step < MIN_STEP || steps >= STEPS_PER_LEVEL {
-                    // Leave `values` at the accepted point for the caller's next gradient.
-                    value = tape.forward(&u, k, &mut values);
-                    break;
-                }
-            }
-        }
-        let hard = tape.forward(&u, f64::INFINITY, &mut values);
-        if hard > best {
-            best = hard;
-            best_u.clone_from(&u);
-        }
-        k *= SHARPNESS_GROWTH;
-    }
-    Ascent {
-        u: best_u,
-        robustness: best,
-    }
 }
 
 /// The hard robustness of `tape` at `u`.
@@ -912,7 +783,8 @@ mod tests {
             .map(|&v| model.var(v).map(|v| (v.lo, v.hi)).unwrap())
             .collect();
         let centre: Vec<f64> = bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
-        let a = ascend(&tape, &bounds);
+        let far = std::time::Instant::now() + std::time::Duration::from_secs(3600);
+        let a = super::super::ascent::ascend(&tape, &bounds, far);
         assert!(
             a.u.iter()
                 .zip(&bounds)
