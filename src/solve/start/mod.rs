@@ -208,7 +208,12 @@ impl Search<'_> {
         if best_rho < -RHO_IMPROVEMENT_TOL {
             return Ok(None);
         }
-        // The start must solve the MILP itself: the best pattern polished with `rho >= 0`.
+        // The start must solve the MILP itself. With `rho >= 0` the relaxed solution does (the
+        // two models differ only in `rho`'s lower bound); a `rho` a tolerance below 0 is
+        // polished with `rho >= 0`.
+        if best_rho >= 0.0 {
+            return Ok(Some((best, best_rho, rounds)));
+        }
         Ok(polish(self.model, &best, &self.opts())?.map(|v| {
             let rho = value(&v, self.rho);
             (v, rho, rounds)
