@@ -62,6 +62,10 @@ pub enum StartError {
         /// The status.
         status: SolveStatus,
     },
+    /// The start has a non-finite value or the wrong length (HiGHS would reject it).
+    #[error("the start has a non-finite value")]
+    #[diagnostic(code(stlc::solve::start::unusable))]
+    Unusable,
     /// HiGHS failed on a heuristic solve.
     #[error(transparent)]
     #[diagnostic(code(stlc::solve::start::solver))]

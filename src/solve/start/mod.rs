@@ -139,6 +139,10 @@ pub fn find(mpc: &Mpc, problem: &OpenLoop, method: StartMethod) -> Result<Start,
             *x = x.round();
         }
     }
+    // HiGHS rejects a start it cannot read, which would fail the solve itself.
+    if values.len() != model.num_vars() || values.iter().any(|x| !x.is_finite()) {
+        return Err(StartError::Unusable);
+    }
     Ok(Start {
         values,
         rho: start_rho,
