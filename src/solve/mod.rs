@@ -195,7 +195,7 @@ pub struct StartReport {
     /// The candidate's robustness before completion, when one was found.
     pub candidate: Option<f64>,
     /// Why no start was found (the solve went on without one).
-    pub failure: Option<String>,
+    pub failure: Option<StartError>,
 }
 
 impl Solution {
@@ -343,7 +343,7 @@ pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
                     seconds,
                     rho: None,
                     candidate: None,
-                    failure: Some(e.to_string()),
+                    failure: Some(e),
                 },
             }
         });

@@ -135,7 +135,7 @@ impl SolutionReport {
                 seconds: r.seconds,
                 rho: r.rho,
                 candidate: r.candidate,
-                failure: r.failure.clone(),
+                failure: r.failure.as_ref().map(ToString::to_string),
             }),
         }
     }

@@ -7,7 +7,7 @@ use thiserror::Error;
 use crate::milp::SolveStatus;
 
 /// Why [`super::find`] gave no start.
-#[derive(Debug, Error, Diagnostic)]
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
 pub enum StartError {
     /// The smooth robustness would need more operations than the heuristic allows.
     #[error("the smooth robustness would exceed {limit} operations")]
