@@ -795,6 +795,72 @@ impl Mpc {
         self.build_with(k, z0, m, program, pseudo, &BuildOptions::default())
     }
 
+    /// The plan of every bound signal for the encoder (`signals` slots, by [`SignalId`]): the
+    /// inputs as their columns `u_cols`, the disturbances as `forecast`, the predicted signals
+    /// as `predicted` (per predicted binding: the current sample's expression when it feeds
+    /// through, then the prediction), each after its history. The step model
+    /// ([`Mpc::build_with`]) and the start heuristic's input-only source share it.
+    pub(crate) fn signal_plans(
+        &self,
+        signals: usize,
+        u_cols: &[Vec<VarId>],
+        forecast: &[Vec<f64>],
+        predicted: &[(Option<LinExpr>, Vec<LinExpr>)],
+    ) -> Vec<Option<SignalPlan>> {
+        let mut plans: Vec<Option<SignalPlan>> = vec![None; signals];
+        let mut set = |s: SignalId, p: SignalPlan| {
+            if let Some(slot) = plans.get_mut(s.index()) {
+                *slot = Some(p);
+            }
+        };
+        for ((b, history), columns) in self
+            .binding
+            .inputs
+            .iter()
+            .zip(&self.history.applied)
+            .zip(u_cols)
+        {
+            set(
+                b.signal,
+                SignalPlan::Decision {
+                    history: history.clone(),
+                    columns: columns.clone(),
+                },
+            );
+        }
+        for (d, history) in self
+            .binding
+            .disturbances
+            .iter()
+            .zip(&self.history.disturbances)
+        {
+            set(
+                d.signal,
+                SignalPlan::Forecast {
+                    history: history.clone(),
+                    forecast: forecast.get(d.model).cloned().unwrap_or_default(),
+                },
+            );
+        }
+        for ((b, history), (current, exprs)) in self
+            .binding
+            .predicted
+            .iter()
+            .zip(&self.history.measured)
+            .zip(predicted)
+        {
+            set(
+                b.signal,
+                SignalPlan::Predicted {
+                    history: history.clone(),
+                    current: current.clone(),
+                    predicted: exprs.clone(),
+                },
+            );
+        }
+        plans
+    }
+
     /// [`Mpc::build`] with the encoding and the bounds on predictions of `opts`.
     fn build_with(
         &self,
@@ -833,50 +899,8 @@ impl Mpc {
                 (p.exprs, p.bounded)
             }
         };
-        let mut plans: Vec<Option<SignalPlan>> = vec![None; program.signals.len()];
-        let mut set = |s: SignalId, p: SignalPlan| {
-            if let Some(slot) = plans.get_mut(s.index()) {
-                *slot = Some(p);
-            }
-        };
-        for ((b, history), columns) in self
-            .binding
-            .inputs
-            .iter()
-            .zip(&self.history.applied)
-            .zip(&u_cols)
-        {
-            set(
-                b.signal,
-                SignalPlan::Decision {
-                    history: history.clone(),
-                    columns: columns.clone(),
-                },
-            );
-        }
-        for (d, history) in self
-            .binding
-            .disturbances
-            .iter()
-            .zip(&self.history.disturbances)
-        {
-            set(
-                d.signal,
-                SignalPlan::Forecast {
-                    history: history.clone(),
-                    forecast: m.forecast.get(d.model).cloned().unwrap_or_default(),
-                },
-            );
-        }
         let mut signals = Vec::with_capacity(predicted.len());
-        for (((b, history), mut exprs), bounded) in self
-            .binding
-            .predicted
-            .iter()
-            .zip(&self.history.measured)
-            .zip(predicted)
-            .zip(bounded)
-        {
+        for ((b, mut exprs), bounded) in self.binding.predicted.iter().zip(predicted).zip(bounded) {
             let mut current = matches!(b.measure, Measure::Feedthrough)
                 .then(|| self.dense.current(b.index, z0, &u_cols));
             if opts.bound_predictions && !bounded {
@@ -889,16 +913,14 @@ impl Mpc {
                     &mut exprs,
                 );
             }
-            set(
-                b.signal,
-                SignalPlan::Predicted {
-                    history: history.clone(),
-                    current: current.clone(),
-                    predicted: exprs.clone(),
-                },
-            );
             signals.push((current, exprs));
         }
+        let mut plans = self.signal_plans(program.signals.len(), &u_cols, &m.forecast, &signals);
+        let mut set = |s: SignalId, p: SignalPlan| {
+            if let Some(slot) = plans.get_mut(s.index()) {
+                *slot = Some(p);
+            }
+        };
         if let Some(s) = pseudo.margin {
             set(
                 s,

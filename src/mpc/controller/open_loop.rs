@@ -17,7 +17,7 @@ use crate::milp::{
 use crate::mpc::binding::Measure;
 use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
 use crate::mpc::error::MpcError;
-use crate::mpc::predict::{SignalPlan, StepSource};
+use crate::mpc::predict::StepSource;
 use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 
 use super::{Formulation, Mpc, StepModel};
@@ -199,73 +199,27 @@ impl Mpc {
     /// The signals of `problem` as the encoder would read them over the dense prediction:
     /// inputs as their columns, predicted signals as affine expressions in the input columns
     /// alone, disturbances as their forecast, sample 0 as measured. A start heuristic
-    /// evaluates robustness as a function of the inputs through it (`crate::solve`). It
-    /// repeats the signal table of `Mpc::build_with` without the state and range columns, so
-    /// that the controller's step path stays as it is.
+    /// evaluates robustness as a function of the inputs through it (`crate::solve`): the step
+    /// model's signal table ([`Mpc::signal_plans`]) without its state and range columns.
     pub(crate) fn input_source(&self, problem: &OpenLoop) -> StepSource {
         let u_cols = &problem.step.u_cols;
         let z0 = &problem.z0;
         let predicted = self
             .dense
             .expressions(z0, u_cols, &problem.measurement.forecast);
-        let mut plans: Vec<Option<SignalPlan>> = vec![None; self.program.signals.len()];
-        let mut set = |s: SignalId, p: SignalPlan| {
-            if let Some(slot) = plans.get_mut(s.index()) {
-                *slot = Some(p);
-            }
-        };
-        for ((b, history), columns) in self
-            .binding
-            .inputs
-            .iter()
-            .zip(&self.history.applied)
-            .zip(u_cols)
-        {
-            set(
-                b.signal,
-                SignalPlan::Decision {
-                    history: history.clone(),
-                    columns: columns.clone(),
-                },
-            );
-        }
-        for (d, history) in self
-            .binding
-            .disturbances
-            .iter()
-            .zip(&self.history.disturbances)
-        {
-            set(
-                d.signal,
-                SignalPlan::Forecast {
-                    history: history.clone(),
-                    forecast: problem
-                        .measurement
-                        .forecast
-                        .get(d.model)
-                        .cloned()
-                        .unwrap_or_default(),
-                },
-            );
-        }
-        for ((b, history), exprs) in self
+        let signals: Vec<(Option<LinExpr>, Vec<LinExpr>)> = self
             .binding
             .predicted
             .iter()
-            .zip(&self.history.measured)
             .zip(predicted)
-        {
-            let current = matches!(b.measure, Measure::Feedthrough)
-                .then(|| self.dense.current(b.index, z0, u_cols));
-            set(
-                b.signal,
-                SignalPlan::Predicted {
-                    history: history.clone(),
-                    current,
-                    predicted: exprs,
-                },
-            );
-        }
+            .map(|(b, exprs)| {
+                let current = matches!(b.measure, Measure::Feedthrough)
+                    .then(|| self.dense.current(b.index, z0, u_cols));
+                (current, exprs)
+            })
+            .collect();
+        let forecast = &problem.measurement.forecast;
+        let plans = self.signal_plans(self.program.signals.len(), u_cols, forecast, &signals);
         StepSource { k: 0, plans }
     }
 

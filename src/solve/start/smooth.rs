@@ -655,6 +655,24 @@ mod tests {
             .collect()
     }
 
+    /// The tape of `problem`'s spec over its input-only source, and the inputs' bounds.
+    fn tape(
+        spec: &Spec,
+        p: &Problem,
+        inputs: &[VarId],
+        conjuncts: Conjuncts,
+    ) -> (Tape, Vec<(f64, f64)>) {
+        let source = p.mpc.input_source(&p.open_loop);
+        let model = p.open_loop.model();
+        let samples = p.mpc.settings().horizon + 1;
+        let tape = Tape::new(spec, &source, inputs, model.num_vars(), samples, conjuncts).unwrap();
+        let bounds = inputs
+            .iter()
+            .map(|&v| model.var(v).map(|v| (v.lo, v.hi)).unwrap())
+            .collect();
+        (tape, bounds)
+    }
+
     /// At `k = inf` the tape of the requirements alone is the monitor's robustness of the
     /// trajectory the inputs drive (the dense prediction evaluated at them): every operator
     /// the shipped scenarios use, `until` (DoorPuzzle) included, on inputs that satisfy and
@@ -723,21 +741,7 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences() {
         let (spec, p, inputs) = problem("reach_avoid", &[1.0, 2.0, 0.0, 0.0], 10);
-        let source = p.mpc.input_source(&p.open_loop);
-        let model = p.open_loop.model();
-        let tape = Tape::new(
-            &spec,
-            &source,
-            &inputs,
-            model.num_vars(),
-            11,
-            Conjuncts::WithRanges,
-        )
-        .unwrap();
-        let bounds: Vec<(f64, f64)> = inputs
-            .iter()
-            .map(|&v| model.var(v).map(|v| (v.lo, v.hi)).unwrap())
-            .collect();
+        let (tape, bounds) = tape(&spec, &p, &inputs, Conjuncts::WithRanges);
         let u = wandering(&bounds, 0.3);
         let k = 3.0;
         let (mut values, mut adjoint) = (Vec::new(), Vec::new());
@@ -767,21 +771,7 @@ mod tests {
     #[test]
     fn ascent_stays_in_the_box_and_improves() {
         let (spec, p, inputs) = problem("reach_avoid", &[1.0, 2.0, 0.0, 0.0], 20);
-        let source = p.mpc.input_source(&p.open_loop);
-        let model = p.open_loop.model();
-        let tape = Tape::new(
-            &spec,
-            &source,
-            &inputs,
-            model.num_vars(),
-            21,
-            Conjuncts::WithRanges,
-        )
-        .unwrap();
-        let bounds: Vec<(f64, f64)> = inputs
-            .iter()
-            .map(|&v| model.var(v).map(|v| (v.lo, v.hi)).unwrap())
-            .collect();
+        let (tape, bounds) = tape(&spec, &p, &inputs, Conjuncts::WithRanges);
         let centre: Vec<f64> = bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
         let far = std::time::Instant::now() + std::time::Duration::from_secs(3600);
         let a = super::super::ascent::ascend(&tape, &bounds, far);
