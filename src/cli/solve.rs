@@ -298,10 +298,9 @@ fn write_summary(out: &mut dyn Write, s: &Solution, horizon: usize) -> std::io::
         st.binaries, st.predicate_samples, st.columns, st.rows, st.nonzeros
     )?;
     if let Some(start) = &s.start {
-        match (start.rho, &start.failure) {
-            (Some(rho), _) => writeln!(out, "start: rho {rho:.6} in {:.3} s", start.seconds)?,
-            (None, Some(why)) => writeln!(out, "start: none ({why}) in {:.3} s", start.seconds)?,
-            (None, None) => {}
+        match &start.outcome {
+            Ok(found) => writeln!(out, "start: rho {:.6} in {:.3} s", found.rho, start.seconds)?,
+            Err(why) => writeln!(out, "start: none ({why}) in {:.3} s", start.seconds)?,
         }
     }
     writeln!(

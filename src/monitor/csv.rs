@@ -345,35 +345,9 @@ impl<R: BufRead> TraceReader<R> {
     }
 
     fn check_time(&mut self, time: f64) -> Result<(), MonitorError> {
-        let line = self.line_no;
-        let period = self.period;
         if let Some(first) = self.first_time {
-            match time_fault(first, self.previous, self.rows, time, period) {
-                None => {}
-                Some(TimeFault::Unsorted) => {
-                    return Err(UnsortedTime {
-                        path: self.path.clone(),
-                        line,
-                        time,
-                        previous: self.previous,
-                    }
-                    .into());
-                }
-                Some(TimeFault::OffGrid { expected }) => {
-                    return Err(NonUniformTime {
-                        path: self.path.clone(),
-                        line,
-                        time,
-                        expected,
-                        period,
-                        help: format!(
-                            "rows must be {period} s apart (within {} s), starting at the first \
-                             row; resample the trace or fix the spec's `period`",
-                            TIME_TOLERANCE * period
-                        ),
-                    }
-                    .into());
-                }
+            if let Some(fault) = time_fault(first, self.previous, self.rows, time, self.period) {
+                return Err(self.time_error(fault, self.line_no, time, self.previous));
             }
         } else {
             self.first_time = Some(time);
@@ -381,6 +355,33 @@ impl<R: BufRead> TraceReader<R> {
         self.previous = time;
         self.rows += 1;
         Ok(())
+    }
+
+    /// The error of `fault` at `time` on `line`, after a row at `previous`.
+    fn time_error(&self, fault: TimeFault, line: u64, time: f64, previous: f64) -> MonitorError {
+        let period = self.period;
+        match fault {
+            TimeFault::Unsorted => UnsortedTime {
+                path: self.path.clone(),
+                line,
+                time,
+                previous,
+            }
+            .into(),
+            TimeFault::OffGrid { expected } => NonUniformTime {
+                path: self.path.clone(),
+                line,
+                time,
+                expected,
+                period,
+                help: format!(
+                    "rows must be {period} s apart (within {} s), starting at the first row; \
+                     resample the trace or fix the spec's `period`",
+                    TIME_TOLERANCE * period
+                ),
+            }
+            .into(),
+        }
     }
 
     fn malformed(&self, message: &str) -> MonitorError {
@@ -408,11 +409,10 @@ impl TraceReader<&[u8]> {
         let times = &rows.times;
         if let Some(&first) = times.first() {
             let period = self.period;
-            let off_grid = |r: usize| match (times.get(r - 1), times.get(r)) {
-                (Some(&previous), Some(&time)) => {
-                    time_fault(first, previous, r as u64, time, period).is_some()
-                }
-                _ => false,
+            // Row `r >= 1`'s fault, with its time and the time before.
+            let fault_at = |r: usize| {
+                let (&previous, &time) = (times.get(r - 1)?, times.get(r)?);
+                time_fault(first, previous, r as u64, time, period).map(|f| (f, time, previous))
             };
             // Rows 1.. in runs, each scanned in order by one task: the first run with a fault
             // holds the first fault.
@@ -420,17 +420,11 @@ impl TraceReader<&[u8]> {
             let fault = (0..runs).into_par_iter().find_map_first(|run| {
                 let start = (run * TIME_CHECK_ROWS_PER_TASK).max(1);
                 let end = ((run + 1) * TIME_CHECK_ROWS_PER_TASK).min(times.len());
-                (start..end).find(|&r| off_grid(r))
+                (start..end).find_map(|r| fault_at(r).map(|f| (r, f)))
             });
-            self.first_time = Some(first);
-            self.previous = times.last().copied().unwrap_or(first);
-            self.rows = times.len() as u64;
-            if let Some(r) = fault {
-                // The sequential check at the faulty row, for its message.
-                self.previous = times.get(r - 1).copied().unwrap_or(first);
-                self.rows = r as u64;
-                self.line_no = header_line + rows.line_of(r) + 1;
-                self.check_time(times.get(r).copied().unwrap_or(first))?;
+            if let Some((r, (fault, time, previous))) = fault {
+                let line = header_line + rows.line_of(r) + 1;
+                return Err(self.time_error(fault, line, time, previous));
             }
         }
         if let Some(blocks::BadLine { offset, text }) = bad {

@@ -190,12 +190,17 @@ pub struct StartReport {
     pub method: StartMethod,
     /// Seconds in the heuristic (not part of [`ProblemStats::solve_s`]).
     pub seconds: f64,
-    /// The start's `rho`, when one was found.
-    pub rho: Option<f64>,
-    /// The candidate's robustness before completion, when one was found.
-    pub candidate: Option<f64>,
-    /// Why no start was found (the solve went on without one).
-    pub failure: Option<StartError>,
+    /// The start found, or why none was (the solve then went on without one).
+    pub outcome: Result<StartFound, StartError>,
+}
+
+/// The start the heuristic gave the solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StartFound {
+    /// Its `rho`.
+    pub rho: f64,
+    /// The candidate's robustness before completion.
+    pub candidate: f64,
 }
 
 impl Solution {
@@ -326,25 +331,18 @@ pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
             let t = Instant::now();
             let found = start::find(&mpc, &open_loop, start);
             let seconds = t.elapsed().as_secs_f64();
-            match found {
-                Ok(s) => {
-                    let report = StartReport {
-                        method: start,
-                        seconds,
-                        rho: Some(s.rho),
-                        candidate: Some(s.candidate),
-                        failure: None,
-                    };
-                    open_loop.set_start(s.values);
-                    report
-                }
-                Err(e) => StartReport {
-                    method: start,
-                    seconds,
-                    rho: None,
-                    candidate: None,
-                    failure: Some(e),
-                },
+            let outcome = found.map(|s| {
+                let found = StartFound {
+                    rho: s.rho,
+                    candidate: s.candidate,
+                };
+                open_loop.set_start(s.values);
+                found
+            });
+            StartReport {
+                method: start,
+                seconds,
+                outcome,
             }
         });
     let model = open_loop.model();

@@ -82,7 +82,7 @@ pub struct SolutionReport {
 /// The start heuristic in `solution.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct StartSummary {
-    /// `smooth` or `relaxation`.
+    /// The method (`smooth`).
     pub method: StartMethod,
     /// Seconds in the heuristic.
     pub seconds: f64,
@@ -133,9 +133,9 @@ impl SolutionReport {
             start: solution.start.as_ref().map(|r| StartSummary {
                 method: r.method,
                 seconds: r.seconds,
-                rho: r.rho,
-                candidate: r.candidate,
-                failure: r.failure.as_ref().map(ToString::to_string),
+                rho: r.outcome.as_ref().ok().map(|f| f.rho),
+                candidate: r.outcome.as_ref().ok().map(|f| f.candidate),
+                failure: r.outcome.as_ref().err().map(ToString::to_string),
             }),
         }
     }

@@ -6,7 +6,7 @@ use stlc::mpc::{Formulation, StepStatus};
 use stlc::solve::{self, SolveSettings};
 use stlc::{CheckOptions, LinearModel};
 
-use crate::support::{double_integrator, root, scenario};
+use crate::support::{double_integrator, scenario_spec};
 
 /// Two solutions agree on `rho` to within this (both solved to HiGHS' default tolerances on
 /// a problem whose optimum is a box's half width).
@@ -31,11 +31,7 @@ fn solve_with(
 }
 
 fn same_optimum(name: &str, x0: &[f64], horizon: usize) {
-    let opts = CheckOptions {
-        params: vec![("T".to_owned(), horizon as f64)],
-        ..CheckOptions::default()
-    };
-    let spec = stlc::check_file(root().join(scenario(name)), &opts).unwrap();
+    let spec = scenario_spec(name, horizon);
     let model = double_integrator();
     let sparse = solve_with(&spec, &model, x0, horizon, Formulation::Sparse);
     let dense = solve_with(&spec, &model, x0, horizon, Formulation::Dense);

@@ -3,24 +3,20 @@
 //! it is, and a search that finds nothing leaves the solve as it would be without it.
 
 use stlc::hir::SignalId;
+use stlc::hir::Spec;
 use stlc::milp::VarKind;
 use stlc::monitor::{self, Trace};
 use stlc::mpc::StepStatus;
 use stlc::solve::{self, Problem, SolveSettings, StartMethod};
-use stlc::{CheckOptions, hir::Spec};
 
-use crate::support::{double_integrator, root, scenario};
+use crate::support::{double_integrator, scenario_spec};
 
 /// A row or bound may be off by HiGHS's primal feasibility tolerance (1e-7) times the
 /// largest big-M of these scenarios (about 20).
 const FEASIBILITY_TOL: f64 = 1e-5;
 
 fn compiled(name: &str, x0: &[f64], horizon: usize, start: StartMethod) -> (Spec, Problem) {
-    let opts = CheckOptions {
-        params: vec![("T".to_owned(), horizon as f64)],
-        ..CheckOptions::default()
-    };
-    let spec = stlc::check_file(root().join(scenario(name)), &opts).unwrap();
+    let spec = scenario_spec(name, horizon);
     let settings = SolveSettings {
         horizon,
         start,
@@ -131,7 +127,8 @@ fn start_leaves_the_optimum_as_it_is() {
             (a - b).abs() < 1e-6,
             "{name}: rho {a} with the start, {b} without"
         );
-        if let Some(start_rho) = report.rho {
+        if let Ok(found) = &report.outcome {
+            let start_rho = found.rho;
             assert!(start_rho <= a + 1e-6, "{name}: a start above the optimum");
         }
     }
@@ -145,8 +142,5 @@ fn a_start_that_finds_nothing_changes_nothing() {
     let s = solve::solve_problem(problem).unwrap();
     assert_eq!(s.status, StepStatus::Infeasible);
     let report = s.start.expect("the heuristic ran");
-    assert!(
-        report.rho.is_none() && report.failure.is_some(),
-        "{report:?}"
-    );
+    assert!(report.outcome.is_err(), "{report:?}");
 }

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use stlc::hir::Spec;
 use stlc::solve::{self, Solution, SolveSettings};
 use stlc::{CheckOptions, LinearModel};
 
@@ -22,13 +23,18 @@ pub fn double_integrator() -> LinearModel {
     LinearModel::load(root().join("models/double_integrator.toml")).unwrap()
 }
 
-/// Solves scenario `name` from `x0` with `T = horizon` (the param and the horizon).
-pub fn solve_scenario(name: &str, x0: &[f64], horizon: usize) -> Solution {
+/// Shipped scenario `name`, checked with its param `T = horizon`.
+pub fn scenario_spec(name: &str, horizon: usize) -> Spec {
     let opts = CheckOptions {
         params: vec![("T".to_owned(), horizon as f64)],
         ..CheckOptions::default()
     };
-    let spec = stlc::check_file(root().join(scenario(name)), &opts).unwrap();
+    stlc::check_file(root().join(scenario(name)), &opts).unwrap()
+}
+
+/// Solves scenario `name` from `x0` with `T = horizon` (the param and the horizon).
+pub fn solve_scenario(name: &str, x0: &[f64], horizon: usize) -> Solution {
+    let spec = scenario_spec(name, horizon);
     let settings = SolveSettings {
         horizon,
         ..SolveSettings::default()
