@@ -9,10 +9,8 @@
 //! At `k = inf` its value is the monitor's robustness of the same trajectory. The ascent on
 //! it is [`super::ascent`].
 
-use std::collections::BTreeMap;
-
 use crate::hir::{Bound, CmpOp, Formula, FormulaId, Interval, Role, SignalId, Spec};
-use crate::milp::{SampleValue, TrajectorySource, VarId};
+use crate::milp::{LinExpr, SampleValue, TrajectorySource, VarId};
 
 use super::error::StartError;
 
@@ -21,28 +19,6 @@ use super::error::StartError;
 /// operation (DoorPuzzle T = 30: 3 769 operations, 0.04 s), so this bounds the ascent to
 /// about a second; beyond it the heuristic gives up (the solve goes on without a start).
 pub(crate) const MAX_TAPE_OPS: usize = 100_000;
-
-/// `sum(coef * u_j) + constant` over the input vector.
-#[derive(Clone, Debug, Default)]
-struct Affine {
-    terms: BTreeMap<usize, f64>,
-    constant: f64,
-}
-
-impl Affine {
-    fn add_scaled(&mut self, other: &Affine, scale: f64) {
-        for (&j, &c) in &other.terms {
-            *self.terms.entry(j).or_insert(0.0) += scale * c;
-        }
-        self.constant += scale * other.constant;
-    }
-
-    fn negated(&self) -> Affine {
-        let mut out = Affine::default();
-        out.add_scaled(self, -1.0);
-        out
-    }
-}
 
 /// One operation; operands are indices of earlier operations.
 #[derive(Clone, Debug)]
@@ -102,20 +78,25 @@ impl<S: TrajectorySource> Builder<'_, S> {
         Ok(self.ops.len() - 1)
     }
 
-    fn leaf(&mut self, a: Affine) -> Result<usize, StartError> {
-        let terms: Vec<(usize, f64)> = a.terms.into_iter().filter(|(_, c)| *c != 0.0).collect();
+    /// `a` (over input columns only, as [`Builder::signal`] returns them) as an operation.
+    fn leaf(&mut self, a: LinExpr) -> Result<usize, StartError> {
+        let terms: Vec<(usize, f64)> = a
+            .terms()
+            .filter_map(|(var, c)| Some((self.position.get(var.index()).copied().flatten()?, c)))
+            .collect();
         if terms.is_empty() {
-            return self.push(Op::Const(a.constant));
+            return self.push(Op::Const(a.constant_term()));
         }
         self.leaves.push(terms);
-        self.leaf_constants.push(a.constant);
+        self.leaf_constants.push(a.constant_term());
         let index = self.leaves.len() - 1;
         self.push(Op::Leaf(index))
     }
 
     /// `signal` at sample `t` as an affine function of the inputs. After the horizon a
     /// sample is the last planned one held, as the solved trajectory reports it.
-    fn signal(&self, signal: SignalId, t: usize) -> Result<Affine, StartError> {
+    /// Errors: a column of the expression that is not an input.
+    fn signal(&self, signal: SignalId, t: usize) -> Result<LinExpr, StartError> {
         let missing = || StartError::MissingSample {
             signal: self.spec.signal(signal).name.clone(),
             sample: t,
@@ -123,26 +104,16 @@ impl<S: TrajectorySource> Builder<'_, S> {
         let mut j = u32::try_from(t).map_err(|_| missing())?;
         loop {
             match self.source.sample(signal, j) {
-                SampleValue::Known(v) => {
-                    return Ok(Affine {
-                        terms: BTreeMap::new(),
-                        constant: v,
-                    });
-                }
+                SampleValue::Known(v) => return Ok(LinExpr::constant(v)),
                 SampleValue::Affine(e) => {
-                    let mut a = Affine {
-                        terms: BTreeMap::new(),
-                        constant: e.constant_term(),
-                    };
-                    for (var, c) in e.terms() {
-                        let Some(p) = self.position.get(var.index()).copied().flatten() else {
-                            return Err(StartError::NotAffineInInputs {
-                                signal: self.spec.signal(signal).name.clone(),
-                            });
-                        };
-                        *a.terms.entry(p).or_insert(0.0) += c;
+                    let input =
+                        |var: VarId| self.position.get(var.index()).is_some_and(Option::is_some);
+                    if !e.terms().all(|(var, _)| input(var)) {
+                        return Err(StartError::NotAffineInInputs {
+                            signal: self.spec.signal(signal).name.clone(),
+                        });
                     }
-                    return Ok(a);
+                    return Ok(e);
                 }
                 SampleValue::BeyondHorizon if j > 0 => j -= 1,
                 SampleValue::BeyondHorizon | SampleValue::Missing => return Err(missing()),
@@ -151,19 +122,16 @@ impl<S: TrajectorySource> Builder<'_, S> {
     }
 
     fn predicate(&mut self, p: &crate::hir::Predicate, t: usize) -> Result<usize, StartError> {
-        let mut expr = Affine {
-            terms: BTreeMap::new(),
-            constant: p.expr.constant,
-        };
+        let mut expr = LinExpr::constant(p.expr.constant);
         for &(id, coef) in &p.expr.terms {
             let s = self.signal(id, t)?;
             expr.add_scaled(&s, coef);
         }
         match p.op {
             CmpOp::Ge | CmpOp::Gt => self.leaf(expr),
-            CmpOp::Le | CmpOp::Lt => self.leaf(expr.negated()),
+            CmpOp::Le | CmpOp::Lt => self.leaf(expr.scaled(-1.0)),
             CmpOp::Eq => {
-                let neg = expr.negated();
+                let neg = expr.scaled(-1.0);
                 let a = self.leaf(expr)?;
                 let b = self.leaf(neg)?;
                 self.push(Op::Min(vec![a, b]))
@@ -466,13 +434,13 @@ impl Tape {
             for t in 0..samples {
                 // A signal nothing provides is not constrained by the MILP either.
                 let Ok(s) = b.signal(id, t) else { break };
-                if s.terms.is_empty() {
+                if s.is_constant() {
                     continue;
                 }
                 let mut above = s.clone();
-                above.constant -= range.lo;
-                let mut below = s.negated();
-                below.constant += range.hi;
+                above.add_constant(-range.lo);
+                let mut below = s.scaled(-1.0);
+                below.add_constant(range.hi);
                 conjuncts.push(b.leaf(above)?);
                 conjuncts.push(b.leaf(below)?);
             }
