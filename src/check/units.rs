@@ -238,6 +238,11 @@ pub(crate) fn same_unit(spec: Option<&str>, other: &str) -> bool {
     }
 }
 
+/// Whether `text` is a known unit of power (`kW`): an input in one has an energy.
+pub(crate) fn is_power(text: &str) -> bool {
+    lookup(text.trim()).is_some_and(|u| u.dim == POWER)
+}
+
 /// The known unit symbol closest to `text`, for "did you mean".
 pub(crate) fn suggest(text: &str) -> Option<&'static str> {
     let candidates = UNITS

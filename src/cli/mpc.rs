@@ -446,7 +446,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let figure_context = plot::FigureContext::from_spec(
         &loaded.spec,
         &format!("the `{}` plant", plant.name()),
-        Some(config.mpc.reference),
+        Some(
+            config
+                .mpc
+                .reference
+                .unwrap_or(experiment::config::PAPER_REFERENCE),
+        ),
         state_labels,
         &state_unit,
     );

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use super::mpc::{Args, Progress, check_options, default_out, experiment_error};
 use super::simulate::parse_seconds;
-use super::spec_file::load_spec;
+use super::spec_file::{eprint_controller_warnings, load_spec};
 use super::{CliError, Exit};
 use crate::experiment::plot::signal_figure;
 use crate::experiment::report::write_signals_csv;
@@ -108,8 +108,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .0
             .into(),
     };
-    let mut settings = config.mpc_settings(spec);
-    settings.end_s = None;
+    let mut settings = config.user_model_settings(spec);
     if let Some(h) = s.horizon {
         settings.horizon = h;
     }
@@ -149,6 +148,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     let mut mpc = Mpc::new(spec, model, settings)
         .map_err(|e| experiment_error(ExperimentError::Mpc(e), Some(&loaded.source)))?;
+    eprint_controller_warnings(&mpc, &loaded.source);
 
     let Some(forecast) = &s.forecast else {
         return Err(CliError::usage(miette::miette!(
@@ -170,16 +170,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         .x0
         .resolve_for(&plant)
         .map_err(|e| experiment_error(e, None))?;
-    // The number of whole periods in the duration (a partial last period is not run).
-    let samples = (duration_s / spec.period_s).floor();
-    let samples = if samples >= 1.0 && samples <= f64::from(u32::MAX) {
-        samples as u32
-    } else {
-        return Err(CliError::usage(miette::miette!(
-            "`--duration` must be at least one period ({} s)",
-            spec.period_s
-        )));
-    };
+    // A partial last period would silently shorten the run: refused, as `simulate` does.
+    let samples = super::simulate::steps_of(duration_s, spec.period_s).map_err(CliError::usage)?;
+    // INVARIANT: `steps_of` caps the count at a million periods.
+    let samples = u32::try_from(samples).unwrap_or(u32::MAX);
     let label = args.spec.display().to_string();
     let outcome = run_closed_loop(
         &mut mpc,
@@ -206,7 +200,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         plant.name()
     );
     let complete = outcome.termination == Termination::HorizonReached;
-    let all_ok = verdicts.iter().all(|v| v.satisfied) && complete;
+    // A requirement judged at no sample (its window is longer than the run) is not known to
+    // hold: the run does not pass.
+    let all_ok = verdicts.iter().all(|v| v.satisfied && v.samples > 0) && complete;
     if !complete {
         let _ = writeln!(
             text,
@@ -215,6 +211,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         );
     }
     for v in &verdicts {
+        if v.samples == 0 {
+            let window = horizon(spec, v.name.as_str());
+            let _ = writeln!(
+                text,
+                "  {:<16} not judged: its window ({window} samples) is longer than the run ({} samples)",
+                v.name,
+                trace.steps.len().saturating_sub(1)
+            );
+            continue;
+        }
         let _ = writeln!(
             text,
             "  {:<16} {} at all {} samples judged, min robustness {:+.4}{}",
@@ -231,6 +237,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     for (j, name) in trace.input_names.iter().enumerate() {
         let unit = plant.inputs().get(j).map_or("", |v| v.unit.as_str());
+        // The time integral of an input is an energy only for a power.
+        if !crate::check::units::is_power(unit) {
+            continue;
+        }
         let _ = writeln!(
             text,
             "  energy {name}: {:.3} {unit}h",
@@ -304,6 +314,14 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     out.write_all(text.as_bytes())
         .map_err(|e| io_error(Path::new("<stdout>"), e))?;
     Ok(if all_ok { Exit::Success } else { Exit::Failure })
+}
+
+/// The samples requirement `name` of `spec` looks ahead (0 for an unknown name).
+fn horizon(spec: &crate::hir::Spec, name: &str) -> u64 {
+    spec.requirements
+        .iter()
+        .find(|r| r.name == name)
+        .map_or(0, |r| crate::check::horizon(spec, r.formula).future.samples)
 }
 
 fn io_error(path: &Path, source: std::io::Error) -> CliError {

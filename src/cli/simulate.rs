@@ -215,7 +215,7 @@ pub enum DurationError {
 }
 
 /// The number of periods in `duration` (seconds).
-fn steps_of(duration: f64, period: f64) -> Result<usize, DurationError> {
+pub(crate) fn steps_of(duration: f64, period: f64) -> Result<usize, DurationError> {
     let steps = duration / period;
     let nearest = steps.round();
     if nearest < 1.0 {

@@ -59,8 +59,13 @@ pub struct Args {
     #[arg(long, value_name = "T")]
     pub horizon: Option<usize>,
     /// Minimise a cost subject to the spec instead of maximising robustness.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, conflicts_with = "soft")]
     pub cost: Option<CostArg>,
+    /// Maximise robustness without requiring it to be non-negative: when the spec cannot
+    /// hold, the least-violating trajectory (stlpy's `hard_constraint=False`); the exit code
+    /// is then 1 with the trajectory still written.
+    #[arg(long)]
+    pub soft: bool,
     /// A cost weight `NAME=W` (an input, output or state; `NAME=W@REF` for a reference);
     /// repeatable. Default with `--cost`: weight 1 on every input.
     #[arg(long = "weight", value_name = "NAME=W[@REF]")]
@@ -94,6 +99,27 @@ pub struct Args {
     /// benchmarks compare over seeds.
     #[arg(long, value_name = "N")]
     pub seed: Option<i32>,
+}
+
+/// `--soft` found the least-violating trajectory, and it violates the spec.
+#[derive(Debug, Error, Diagnostic)]
+#[error(
+    "no trajectory satisfies the spec; the least-violating one misses `{requirement}` by {miss}"
+)]
+#[diagnostic(
+    code(stlc::solve::violated),
+    help(
+        "the trajectory is written anyway (`--out`); a longer horizon, another initial state or wider ranges may make the spec feasible"
+    )
+)]
+pub struct LeastViolation {
+    /// The first violated requirement.
+    pub requirement: String,
+    /// By how much (minus its robustness).
+    pub miss: f64,
+    /// Its declaration.
+    #[label("violated")]
+    pub at: crate::span::Span,
 }
 
 /// A `--weight` that is not `NAME=W` or `NAME=W@REF`.
@@ -186,6 +212,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         )));
     }
     let (objective, cost, label) = match args.cost {
+        None if args.soft => (
+            OpenLoopObjective::LeastViolation,
+            CostSettings::default(),
+            "least violation",
+        ),
         None => (
             OpenLoopObjective::Robustness,
             CostSettings::default(),
@@ -272,13 +303,33 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             rho: solution.rho.unwrap_or(f64::NEG_INFINITY),
         }));
     }
+    if let Some(v) = solution.verdicts.iter().find(|v| !v.satisfied) {
+        return Err(CliError::input(crate::diag::report(
+            LeastViolation {
+                requirement: v.name.clone(),
+                miss: -v.robustness,
+                at: spec
+                    .requirements
+                    .iter()
+                    .find(|r| r.name == v.name)
+                    .map(|r| r.span)
+                    .unwrap_or_default(),
+            },
+            &loaded.source,
+        )));
+    }
     Ok(Exit::Success)
 }
 
 fn write_summary(out: &mut dyn Write, s: &Solution, horizon: usize) -> std::io::Result<()> {
     let st = &s.stats;
     writeln!(out, "status: {} (horizon {horizon})", s.status.label())?;
-    if let Some(rho) = s.rho {
+    if s.rho == Some(f64::INFINITY) {
+        writeln!(
+            out,
+            "rho: +inf (every requirement holds vacuously: its window is empty)"
+        )?;
+    } else if let Some(rho) = s.rho {
         writeln!(out, "rho: {rho:.6}")?;
     } else if let Some(obj) = s.objective {
         writeln!(out, "objective: {obj:.6}")?;

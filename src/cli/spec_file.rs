@@ -159,6 +159,16 @@ fn eprint_once(diags: &crate::diag::Diagnostics, source: &Source) {
     }
 }
 
+/// Prints what a controller built for the spec in `source` cannot promise (a requirement
+/// looking past the prediction horizon) to stderr, rendered at the requirement, once.
+pub(crate) fn eprint_controller_warnings(mpc: &crate::mpc::Mpc, source: &Source) {
+    let mut diags = crate::diag::Diagnostics::new();
+    for w in mpc.warnings() {
+        diags.warning(w.clone());
+    }
+    eprint_once(&diags, source);
+}
+
 /// Reads and checks a spec file: warnings are printed to stderr, errors become a
 /// [`CliError`] (exit code 1; I/O problems exit 2).
 pub fn load_spec(path: &Path, opts: &CheckOptions) -> Result<LoadedSpec, CliError> {

@@ -23,6 +23,10 @@ use crate::mpc::settings::{
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
 pub const PAPER_REFERENCE: f64 = 40.0;
+/// The paper's output weight `Q` (Section 4.2).
+pub const PAPER_Q: f64 = 1.0;
+/// The paper's input weight `R` (Section 4.2).
+pub const PAPER_R: f64 = 10.0;
 
 /// A complete experiment: controller, plant, predictor and solver settings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -47,16 +51,25 @@ pub struct ControllerConfig {
     pub horizon: usize,
     /// Final time of the closed loop, seconds (the spec's `end`).
     pub end_s: f64,
-    /// Output weight `Q` of the cost.
-    pub q: f64,
-    /// Input weight `R` of the cost.
-    pub r: f64,
-    /// Output reference of the cost, in the output's unit.
-    pub reference: f64,
-    /// Lower input bound, in the input's unit (intersected with the spec's declared range).
-    pub u_min: f64,
-    /// Upper input bound.
-    pub u_max: f64,
+    /// Output weight `Q` of the cost; absent = the paper's 1 in the paper's experiment, 1 with
+    /// a `reference` on a user's model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q: Option<f64>,
+    /// Input weight `R` of the cost; absent = the paper's 10 in the paper's experiment, no
+    /// input term on a user's model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub r: Option<f64>,
+    /// Output reference of the cost, in the output's unit; absent = the paper's 40 degC in the
+    /// paper's experiment, no output term on a user's model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<f64>,
+    /// Lower input bound, in the input's unit, intersected with the spec's declared range;
+    /// absent = the declared range alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub u_min: Option<f64>,
+    /// Upper input bound, as `u_min`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub u_max: Option<f64>,
     /// The cost: the paper's quadratic J solved exactly, or its l1 counterpart.
     pub cost: CostKind,
     /// Relative tolerance of the exact quadratic cost: the plan's true J is within this
@@ -156,11 +169,11 @@ impl Default for ControllerConfig {
         ControllerConfig {
             horizon: 10,
             end_s: 1200.0,
-            q: 1.0,
-            r: 10.0,
-            reference: PAPER_REFERENCE,
-            u_min: 0.0,
-            u_max: 26.5,
+            q: None,
+            r: None,
+            reference: None,
+            u_min: None,
+            u_max: None,
             cost: CostKind::Exact,
             exact_tolerance: DEFAULT_EXACT_TOLERANCE,
             policy: InfeasibilityPolicy::Soften,
@@ -219,34 +232,74 @@ impl ExperimentConfig {
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// The controller settings for `spec`: the paper's cost `Q (y - reference)^2 + R u^2` on
-    /// the spec's first output and every input, the input bounds on every input, the end
+    /// The controller settings of the paper's experiment for `spec`: the paper's cost
+    /// `Q (y - reference)^2 + R u^2` on the spec's first output and every input (the file's
+    /// `q`, `r` and `reference`, or the paper's 1, 10 and 40 degC), the input bounds, the end
     /// time, the policy, margins and solver.
     pub fn mpc_settings(&self, spec: &Spec) -> MpcSettings {
         let m = &self.mpc;
+        self.settings_with_cost(
+            spec,
+            Some(m.q.unwrap_or(PAPER_Q)),
+            Some(m.reference.unwrap_or(PAPER_REFERENCE)),
+            Some(m.r.unwrap_or(PAPER_R)),
+        )
+    }
+
+    /// The controller settings for a user's own model: as [`ExperimentConfig::mpc_settings`],
+    /// but with no end time and none of the paper's defaults. The cost has an output term
+    /// only where the file gives a `reference` (weight `q`, or 1) and an input term only where
+    /// it gives `r`; the inputs are bounded by the spec's declared ranges (and `u_min`,
+    /// `u_max` if given).
+    pub fn user_model_settings(&self, spec: &Spec) -> MpcSettings {
+        let m = &self.mpc;
+        let q = m.reference.map(|_| m.q.unwrap_or(1.0));
+        let mut settings = self.settings_with_cost(spec, q, m.reference, m.r);
+        settings.end_s = None;
+        settings
+    }
+
+    fn settings_with_cost(
+        &self,
+        spec: &Spec,
+        q: Option<f64>,
+        reference: Option<f64>,
+        r: Option<f64>,
+    ) -> MpcSettings {
+        let m = &self.mpc;
         let first_output = spec.signals.iter().find(|s| s.role == Role::Output);
         let inputs = spec.signals.iter().filter(|s| s.role == Role::Input);
+        let output_cost = q.zip(reference).and_then(|(weight, reference)| {
+            first_output.map(|s| OutputCost {
+                signal: s.name.clone(),
+                weight,
+                reference,
+            })
+        });
+        let input_cost = |weight: f64| {
+            inputs.clone().map(move |s| InputCost {
+                input: s.name.clone(),
+                weight,
+            })
+        };
+        let limits = (m.u_min.is_some() || m.u_max.is_some()).then(|| {
+            inputs.clone().map(|s| InputLimit {
+                input: s.name.clone(),
+                lo: m
+                    .u_min
+                    .or(s.range.map(|r| r.lo))
+                    .unwrap_or(f64::NEG_INFINITY),
+                hi: m.u_max.or(s.range.map(|r| r.hi)).unwrap_or(f64::INFINITY),
+            })
+        });
         MpcSettings {
             horizon: m.horizon,
             end_s: Some(m.end_s),
             cost: CostSettings {
                 kind: m.cost,
                 exact_tolerance: Tolerance(m.exact_tolerance),
-                outputs: first_output
-                    .map(|s| OutputCost {
-                        signal: s.name.clone(),
-                        weight: m.q,
-                        reference: m.reference,
-                    })
-                    .into_iter()
-                    .collect(),
-                inputs: inputs
-                    .clone()
-                    .map(|s| InputCost {
-                        input: s.name.clone(),
-                        weight: m.r,
-                    })
-                    .collect(),
+                outputs: output_cost.into_iter().collect(),
+                inputs: r.map(input_cost).into_iter().flatten().collect(),
             },
             policy: m.policy,
             margin: m.margin,
@@ -256,13 +309,7 @@ impl ExperimentConfig {
             safe_input: m.safe_input.clone(),
             // The harness judges the whole plant trace offline (verify.rs).
             monitor: false,
-            input_limits: inputs
-                .map(|s| InputLimit {
-                    input: s.name.clone(),
-                    lo: m.u_min,
-                    hi: m.u_max,
-                })
-                .collect(),
+            input_limits: limits.into_iter().flatten().collect(),
             solver: self.solver.clone(),
         }
     }
@@ -284,10 +331,14 @@ impl ExperimentConfig {
         if !(m.end_s.is_finite() && m.end_s > 0.0) {
             return bad("mpc.end_s", "must be a positive number of seconds");
         }
-        if !(m.q.is_finite() && m.q >= 0.0 && m.r.is_finite() && m.r >= 0.0) {
+        let weight_ok = |w: Option<f64>| w.is_none_or(|w| w.is_finite() && w >= 0.0);
+        if !(weight_ok(m.q) && weight_ok(m.r)) {
             return bad("mpc.q / mpc.r", "weights must be finite and non-negative");
         }
-        if !(m.u_min.is_finite() && m.u_max.is_finite() && m.u_min <= m.u_max) {
+        let bound_ok = |b: Option<f64>| b.is_none_or(f64::is_finite);
+        if !(bound_ok(m.u_min) && bound_ok(m.u_max))
+            || m.u_min.zip(m.u_max).is_some_and(|(lo, hi)| lo > hi)
+        {
             return bad(
                 "mpc.u_min / mpc.u_max",
                 "need finite bounds with u_min <= u_max",
@@ -307,7 +358,7 @@ impl ExperimentConfig {
         {
             return bad("mpc.deadline", "must be a positive number of seconds");
         }
-        if !m.reference.is_finite() || !self.plant.w.is_finite() {
+        if !m.reference.is_none_or(f64::is_finite) || !self.plant.w.is_finite() {
             return bad("mpc.reference / plant.w", "must be finite");
         }
         let s = &self.solver;

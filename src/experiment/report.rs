@@ -234,11 +234,11 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
     w.write_record(&header).map_err(|e| csv_error(path, e))?;
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     let all = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
-    for s in &trace.steps {
+    for (s, inputs) in trace.steps.iter().zip(held_inputs(trace)) {
         let mut row: Vec<String> = vec![format!("{}", s.t_s)];
         row.extend(all(&s.x));
         row.extend(all(&s.y));
-        row.extend(all(&s.u));
+        row.extend(all(&inputs));
         row.extend(all(&s.w));
         row.push(s.status.label().to_owned());
         row.push(opt(s.objective));
@@ -273,15 +273,11 @@ pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exp
         let _ = write!(text, ",{n}");
     }
     text.push_str(",status,plan_ms\n");
-    for s in &trace.steps {
+    let inputs = held_inputs(trace);
+    for (s, inputs) in trace.steps.iter().zip(&inputs) {
         let planned = s.status == StepStatus::Planned;
         let _ = write!(text, "{}", s.t_s);
-        let inputs = if planned {
-            vec![f64::NAN; s.u.len()]
-        } else {
-            s.u.clone()
-        };
-        for v in s.x.iter().chain(&s.y).chain(&inputs).chain(&s.w) {
+        for v in s.x.iter().chain(&s.y).chain(inputs).chain(&s.w) {
             let _ = write!(text, ",{v}");
         }
         if planned {
@@ -291,6 +287,25 @@ pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exp
         }
     }
     std::fs::write(path, text).map_err(|e| io_error(path, e))
+}
+
+/// The inputs of every sample as the monitor reads them ([`super::verify::monitor_trace`]):
+/// a sample that applies nothing (the final one of an open-ended run) holds the last input
+/// applied before it, so that the file is a trace `stlc monitor` reads as the run was judged.
+fn held_inputs(trace: &ClosedLoopTrace) -> Vec<Vec<f64>> {
+    let mut last = vec![0.0; trace.input_names.len()];
+    trace
+        .steps
+        .iter()
+        .map(|s| {
+            for (held, &u) in last.iter_mut().zip(&s.u) {
+                if u.is_finite() {
+                    *held = u;
+                }
+            }
+            last.clone()
+        })
+        .collect()
 }
 
 /// Writes `summary.json` (pretty-printed).

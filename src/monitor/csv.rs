@@ -232,11 +232,18 @@ impl<R: BufRead> TraceReader<R> {
         };
         let mut slots = vec![None; header.len()];
         for (position, name) in names.iter().enumerate() {
+            // stlc's own traces prefix a name by its role where the plant uses it for a state
+            // and an output (`x:t1`, `y:t1`); without a bare column the output is read, as
+            // the closed loop judges it, then the state.
+            let column = [name.clone(), format!("y:{name}"), format!("x:{name}")]
+                .into_iter()
+                .find(|c| header.iter().skip(1).any(|h| h == c))
+                .unwrap_or_else(|| name.clone());
             let mut found = header
                 .iter()
                 .enumerate()
                 .skip(1)
-                .filter(|(_, h)| *h == name)
+                .filter(|(_, h)| **h == column)
                 .map(|(f, _)| f);
             let Some(field) = found.next() else {
                 return Err(MissingColumn {

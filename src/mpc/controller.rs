@@ -31,6 +31,7 @@ use super::step::{
     Budget, CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost,
     branch_and_bound, solve_plan,
 };
+use super::warning::{ShortHorizon, short_horizons};
 use crate::monitor::{self, MonitorOptions, Online};
 
 mod fallback;
@@ -134,6 +135,8 @@ pub struct Mpc {
     budget: Budget,
     /// The hosted monitor of [`MpcSettings::monitor`], and the samples pushed to it.
     online: Option<(Online, u32)>,
+    /// What the controller cannot promise for this spec and these settings.
+    warnings: Vec<ShortHorizon>,
 }
 
 /// What happened at the samples before the next one.
@@ -388,6 +391,7 @@ impl Mpc {
         } else {
             None
         };
+        let warnings = short_horizons(spec, settings.horizon);
         Ok(Mpc {
             spec: spec.clone(),
             program: hard,
@@ -412,7 +416,15 @@ impl Mpc {
             last_plan: None,
             budget: Budget::default(),
             online,
+            warnings,
         })
+    }
+
+    /// What the controller cannot promise for this spec and these settings: each requirement
+    /// that looks further ahead than the prediction horizon (its samples past the horizon
+    /// count as met). Empty when the horizon covers every requirement's window.
+    pub fn warnings(&self) -> &[ShortHorizon] {
+        &self.warnings
     }
 
     /// The checked spec.
@@ -752,15 +764,40 @@ impl Mpc {
     }
 
     /// Adds the columns `u_k .. u_{k+Np-1}` of every spec input to `model` (one list per
-    /// input, declaration order).
-    pub(crate) fn add_plan_columns(&self, model: &mut MilpModel, k: u32) -> Vec<Vec<VarId>> {
+    /// input, declaration order), and `u_{k+Np}` when `input_at_end` and `k + Np` is the run's
+    /// last sample.
+    pub(crate) fn add_plan_columns(
+        &self,
+        model: &mut MilpModel,
+        k: u32,
+        input_at_end: bool,
+    ) -> Vec<Vec<VarId>> {
         let np = self.dense.horizon();
+        // The input at the run's last sample moves nothing, but the spec reads it there: it
+        // is decided like the others (stlpy's `u` has a column at every sample too) rather
+        // than left beyond the horizon, where the encoder would take it as satisfying
+        // anything while the trajectory holds the last applied value.
+        let columns = np
+            + usize::from(
+                input_at_end
+                    && self
+                        .end
+                        .is_some_and(|end| u64::from(k) + np as u64 == u64::from(end)),
+            );
         self.binding
             .inputs
             .iter()
             .map(|b| {
                 let input = self.spec.signal(b.signal);
-                add_input_columns(model, &input.name, b.signal, k, np, b.bounds, input.span)
+                add_input_columns(
+                    model,
+                    &input.name,
+                    b.signal,
+                    k,
+                    columns,
+                    b.bounds,
+                    input.span,
+                )
             })
             .collect()
     }
@@ -872,7 +909,7 @@ impl Mpc {
         opts: &BuildOptions,
     ) -> Result<StepModel, MpcError> {
         let mut model = MilpModel::new();
-        let u_cols = self.add_plan_columns(&mut model, k);
+        let u_cols = self.add_plan_columns(&mut model, k, opts.input_at_end);
         let (predicted, bounded) = match opts.formulation {
             Formulation::Dense => (
                 self.dense.expressions(z0, &u_cols, &m.forecast),
@@ -895,6 +932,7 @@ impl Mpc {
                     &u_cols,
                     &m.forecast,
                     k,
+                    self.dense.horizon(),
                 );
                 (p.exprs, p.bounded)
             }

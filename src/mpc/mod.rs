@@ -21,6 +21,7 @@ pub mod predict;
 pub mod settings;
 mod sparse;
 mod step;
+mod warning;
 
 pub use controller::{
     MAX_END_SAMPLES, MAX_HORIZON, Mpc, OpenLoop, OpenLoopObjective, OpenLoopPlan,
@@ -36,3 +37,4 @@ pub use settings::{
     InputLimit, MpcSettings, OutputCost, SolverBackend, SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
+pub use warning::{ShortHorizon, short_horizons};

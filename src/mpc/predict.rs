@@ -101,6 +101,10 @@ impl DensePredictor {
         u_cols: &[Vec<VarId>],
         w: &[Vec<f64>],
     ) -> Vec<Vec<LinExpr>> {
+        let last_input = u_cols
+            .first()
+            .map_or(self.horizon, Vec::len)
+            .saturating_sub(1);
         self.rows
             .iter()
             .map(|p| {
@@ -127,7 +131,9 @@ impl DensePredictor {
                             }
                             e.add_constant(c);
                         }
-                        add_feedthrough(&mut e, &p.row, u_cols, (i0 + 1).min(self.horizon - 1));
+                        // At offset Np: the input decided there (an open-loop plan to the
+                        // run's end), else the last planned one, held.
+                        add_feedthrough(&mut e, &p.row, u_cols, (i0 + 1).min(last_input));
                         e
                     })
                     .collect()

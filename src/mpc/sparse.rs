@@ -132,6 +132,8 @@ fn reachable_box(
 /// bounds) intersected with the reachable box; every other state column is bounded by the
 /// reachable box. `inputs` are the
 /// model's input columns and bounds in the order of `u_cols`; `w` the disturbance forecast.
+/// `u_cols` has `np` columns per input, or `np + 1` when the plan also decides the input at
+/// its last sample (read there by the feedthrough and the spec, moving no state).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn expressions(
     model: &mut MilpModel,
@@ -143,8 +145,9 @@ pub(crate) fn expressions(
     u_cols: &[Vec<VarId>],
     w: &[Vec<f64>],
     k: u32,
+    np: usize,
 ) -> SparsePrediction {
-    let np = u_cols.first().map_or(0, Vec::len);
+    let last_input = u_cols.first().map_or(0, Vec::len).saturating_sub(1);
     let m = linear.matrices();
     let n = z0.len();
     let states = &linear.signals().states;
@@ -292,9 +295,9 @@ pub(crate) fn expressions(
                                 }
                             }
                         }
-                        // Feedthrough at offset Np uses the last planned input (held), as in
-                        // the dense prediction.
-                        let offset = t.min(np.saturating_sub(1));
+                        // Feedthrough at offset Np uses the input decided there, or the last
+                        // planned one (held), as in the dense prediction.
+                        let offset = t.min(last_input);
                         for (us, &d) in u_cols.iter().zip(&p.row.d) {
                             if d != 0.0
                                 && let Some(&u) = us.get(offset)

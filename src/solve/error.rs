@@ -20,6 +20,37 @@ pub enum SolveError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     Monitor(#[from] MonitorError),
+    /// A requirement reads samples past the trajectory.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    HorizonTooShort(#[from] HorizonTooShort),
+}
+
+/// A requirement whose window reaches past the trajectory: the MILP would take the missing
+/// samples as satisfied and the monitor would judge a clipped window, so "satisfied" would
+/// say nothing.
+///
+/// `spec dwell = always[0 s, 30 s] (h2 >= 15 cm);` at `period 5 s` with `--horizon 5`.
+#[derive(Debug, Error, Diagnostic)]
+#[error(
+    "requirement `{requirement}` reads {needed} samples ahead, past the trajectory of {horizon} samples"
+)]
+#[diagnostic(
+    code(stlc::solve::horizon_too_short),
+    help(
+        "give `--horizon {needed}` or more (`horizon=` in Python), or leave it out for the spec's own horizon"
+    )
+)]
+pub struct HorizonTooShort {
+    /// The requirement.
+    pub requirement: String,
+    /// The samples it reads after sample 0.
+    pub needed: u64,
+    /// The horizon given.
+    pub horizon: usize,
+    /// The requirement's declaration.
+    #[label("reads up to sample {needed}")]
+    pub at: Span,
 }
 
 /// No input sequence within the declared ranges satisfies the spec from `x0`.

@@ -26,7 +26,9 @@ use crate::mpc::{
     StepStatus, Tolerance,
 };
 
-pub use error::{Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit};
+pub use error::{
+    HorizonTooShort, Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit,
+};
 pub use start::{Start, StartError, StartMethod};
 
 /// The monitor's robustness may fall short of the MILP's `rho` by this much before the two
@@ -204,7 +206,9 @@ pub struct StartFound {
 }
 
 impl Solution {
-    /// Whether a trajectory was found and the monitor confirms every requirement.
+    /// Whether a trajectory was found and the monitor confirms every requirement (with the
+    /// least-violation objective, a trajectory that violates the spec is found but not
+    /// verified).
     pub fn verified(&self) -> bool {
         self.trajectory.is_some()
             && !self.verdicts.is_empty()
@@ -214,10 +218,13 @@ impl Solution {
     /// The first requirement the monitor does not confirm: unsatisfied, or robustness below
     /// the MILP's `rho` by more than [`RHO_AGREEMENT_TOL`] (a defect of the encoding).
     pub fn disagreement(&self) -> Option<&Verdict> {
+        // Every objective but the least violation requires the spec to hold; that one holds
+        // it exactly when its optimal `rho` is not negative.
+        let must_hold = self.rho.is_none_or(|rho| rho >= 0.0);
         let rho = self.rho.unwrap_or(f64::NEG_INFINITY);
         self.verdicts
             .iter()
-            .find(|v| !v.satisfied || v.robustness < rho - RHO_AGREEMENT_TOL)
+            .find(|v| (must_hold && !v.satisfied) || v.robustness < rho - RHO_AGREEMENT_TOL)
     }
 
     /// The smallest robustness the monitor computed over the requirements.
@@ -294,6 +301,18 @@ pub fn compile(
     settings: &SolveSettings,
 ) -> Result<Problem, SolveError> {
     let t0 = Instant::now();
+    if let Some(short) = crate::mpc::short_horizons(spec, settings.horizon)
+        .into_iter()
+        .next()
+    {
+        return Err(HorizonTooShort {
+            requirement: short.requirement,
+            needed: short.needed,
+            horizon: settings.horizon,
+            at: short.at,
+        }
+        .into());
+    }
     let mpc_settings = MpcSettings {
         horizon: settings.horizon,
         end_s: Some(settings.horizon as f64 * spec.period_s),
@@ -393,9 +412,10 @@ pub fn solve(
     solve_problem(compile(spec, model, x0, settings)?)
 }
 
-/// The trajectory of a solved decision: predicted signals `0 ..= T`, inputs `0 .. T-1` with
-/// the last one held at `T` (the monitor needs equal lengths; the MILP leaves `u_T` free, as
-/// a sample beyond the horizon), disturbances at their constant value.
+/// The trajectory of a solved decision: predicted signals `0 ..= T`, inputs `0 ..= T` (the
+/// plan decides `u_T` too: it moves no state, but the spec reads it at the last sample, and
+/// the MILP, the monitor and `trajectory.csv` must see the same value), disturbances at their
+/// constant value.
 fn trajectory(mpc: &Mpc, decision: &crate::Decision, measurement: &Measurement) -> Trajectory {
     let spec = mpc.spec();
     let len = mpc.settings().horizon + 1;

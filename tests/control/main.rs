@@ -24,3 +24,4 @@ mod plant_errors;
 mod plant_mimo;
 mod simulate_inputs;
 mod sweep;
+mod user_system;

@@ -330,10 +330,24 @@ fn binding_mismatch_is_a_diagnostic_at_the_declaration() {
 fn config_files() {
     let paper = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml"))
         .unwrap();
-    assert_eq!(
-        ExperimentConfig::from_toml(&paper).unwrap(),
-        ExperimentConfig::default()
+    // The file spells out the paper's cost; the default leaves it to the paper's experiment:
+    // the same controller settings.
+    let from_file = ExperimentConfig::from_toml(&paper).unwrap();
+    let default = ExperimentConfig::default();
+    let spec = spec_with(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl"))
+            .unwrap(),
+        &[],
     );
+    assert_eq!(from_file.mpc_settings(&spec), default.mpc_settings(&spec));
+    assert_eq!(
+        (&from_file.plant, &from_file.predictor, &from_file.solver),
+        (&default.plant, &default.predictor, &default.solver)
+    );
+    // With a user's model none of the paper's cost applies unless the file gives it.
+    assert!(default.user_model_settings(&spec).cost.outputs.is_empty());
+    assert!(default.user_model_settings(&spec).cost.inputs.is_empty());
+    assert_eq!(from_file.user_model_settings(&spec).cost.outputs.len(), 1);
     let c = ExperimentConfig::from_toml(
         "[mpc]\nhorizon = 5\ncost = \"l1\"\n[plant]\nx0 = [1, 2, 3, 4, 5, 6]\n",
     )

@@ -172,3 +172,130 @@ fn l1_cost_solves_subject_to_the_spec() {
 fn quadratic_cost_solves_subject_to_the_spec() {
     cost_objective_solves_subject_to_the_spec("quadratic");
 }
+
+/// Issue 22, item 5: the input at the last sample is decided by the MILP (it used to be
+/// beyond the horizon, +inf, while the monitor held `u_{T-1}`): rho 0.1 is the optimum and
+/// the monitor agrees. On main before: rho 5, monitor -0.9, `monitor_disagrees`.
+#[test]
+fn the_input_at_the_last_sample_is_a_decision() {
+    let dir = temp_dir("input_at_end");
+    let dir_arg = dir.display().to_string();
+    let (stdout, result) = stlc(&[
+        "solve",
+        "tests/fixtures/user/input_at_end.stl",
+        "--model",
+        "tests/fixtures/user/hold.toml",
+        "--x0",
+        "0",
+        "--horizon",
+        "1",
+        "--out",
+        &dir_arg,
+    ]);
+    assert!(matches!(result, Ok(Exit::Success)), "{stdout}");
+    assert!(stdout.contains("rho: 0.100000"), "{stdout}");
+    assert!(
+        stdout.contains("monitor: r satisfied (robustness 0.100000)"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(last[1] >= 0.9, "u_1 = {}", last[1]);
+}
+
+/// Issue 22, item 4: an empty window makes rho unbounded; that is a requirement that holds
+/// vacuously (robustness +inf, as the monitor says), not a solver limit.
+#[test]
+fn an_empty_window_holds_vacuously() {
+    let (stdout, result) = stlc(&[
+        "solve",
+        "tests/fixtures/user/empty_window.stl",
+        "--model",
+        "tests/fixtures/user/hold.toml",
+        "--x0",
+        "0",
+        "--horizon",
+        "2",
+    ]);
+    assert!(matches!(result, Ok(Exit::Success)), "{stdout}");
+    assert!(stdout.contains("status: optimal"), "{stdout}");
+    assert!(
+        stdout.contains("rho: +inf (every requirement holds vacuously"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("monitor: r satisfied (robustness inf)"),
+        "{stdout}"
+    );
+}
+
+/// Issue 22, item 2: a horizon shorter than a requirement's window is refused at the
+/// requirement (the MILP would take the missing samples as met and the monitor would judge a
+/// clipped window).
+#[test]
+fn a_horizon_shorter_than_a_requirement_is_refused() {
+    let (_, result) = stlc(&[
+        "solve",
+        "tests/fixtures/user/dwell.stl",
+        "--model",
+        "tests/fixtures/user/hold.toml",
+        "--x0",
+        "0",
+        "--horizon",
+        "5",
+    ]);
+    let (code, text) = rendered_error(result);
+    assert_eq!(code, 1);
+    assert!(text.contains("stlc::solve::horizon_too_short"), "{text}");
+    assert!(
+        text.contains("requirement `r` reads 30 samples ahead, past the trajectory of 5 samples"),
+        "{text}"
+    );
+    assert!(text.contains("`--horizon 30`"), "{text}");
+}
+
+/// Issue 22, item 6: `--soft` finds the least-violating trajectory of an infeasible spec,
+/// writes it, and exits 1 saying by how much it misses.
+#[test]
+fn soft_finds_the_least_violating_trajectory() {
+    let dir = temp_dir("soft");
+    let dir_arg = dir.display().to_string();
+    let (stdout, result) = stlc(&[
+        "solve",
+        "tests/fixtures/user/dwell.stl",
+        "--model",
+        "tests/fixtures/user/hold.toml",
+        "--x0",
+        "0",
+        "--soft",
+        "--out",
+        &dir_arg,
+    ]);
+    assert!(stdout.contains("rho: -3.000000"), "{stdout}");
+    assert!(
+        stdout.contains("monitor: r violated (robustness -3.000000)"),
+        "{stdout}"
+    );
+    let (code, text) = rendered_error(result);
+    assert_eq!(code, 1);
+    assert!(text.contains("stlc::solve::violated"), "{text}");
+    assert!(text.contains("misses `r` by 3"), "{text}");
+    assert!(dir.join("trajectory.csv").exists());
+    // Without `--soft` the same problem is infeasible.
+    let (_, result) = stlc(&[
+        "solve",
+        "tests/fixtures/user/dwell.stl",
+        "--model",
+        "tests/fixtures/user/hold.toml",
+        "--x0",
+        "0",
+    ]);
+    let (_, text) = rendered_error(result);
+    assert!(text.contains("stlc::solve::infeasible"), "{text}");
+}

@@ -69,11 +69,8 @@ fn start_solves_the_milp_and_the_monitor_confirms_it() {
     let signals = spec.signals.iter().enumerate().map(|(i, s)| {
         let id = SignalId(i as u32);
         let values: Vec<f64> = match ["ax", "ay"].iter().position(|n| *n == s.name) {
-            Some(input) => {
-                let mut v: Vec<f64> = input_columns[input].iter().map(|c| x[c.index()]).collect();
-                v.push(*v.last().unwrap()); // u_T held, as the solved trajectory reports it
-                v
-            }
+            // u_0 ..= u_T: the plan decides the input at the last sample too.
+            Some(input) => input_columns[input].iter().map(|c| x[c.index()]).collect(),
             None => {
                 let state = ["px", "py", "vx", "vy"]
                     .iter()

@@ -51,7 +51,7 @@ impl Mpc {
         inputs: &[Vec<f64>],
     ) -> Evaluation {
         let mut model = MilpModel::new();
-        let u_cols = self.add_plan_columns(&mut model, k);
+        let u_cols = self.add_plan_columns(&mut model, k, false);
         let mut values = vec![0.0; model.num_vars()];
         for (cols, plan) in u_cols.iter().zip(inputs) {
             for (c, &v) in cols.iter().zip(plan) {

@@ -31,6 +31,9 @@ pub(crate) struct BuildOptions {
     pub bound_predictions: bool,
     /// Dense expressions in the inputs, or state columns with dynamics rows.
     pub formulation: Formulation,
+    /// Whether a plan that reaches the run's end decides the input at the end sample too
+    /// (an open-loop plan over the whole run) rather than leaving it beyond the horizon.
+    pub input_at_end: bool,
 }
 
 impl Default for BuildOptions {
@@ -40,6 +43,7 @@ impl Default for BuildOptions {
             encoding: Encoding::Boolean,
             bound_predictions: false,
             formulation: Formulation::Dense,
+            input_at_end: false,
         }
     }
 }
@@ -51,6 +55,10 @@ pub enum OpenLoopObjective {
     /// requirement at sample 0), subject to `rho >= 0`: the spec must hold.
     #[default]
     Robustness,
+    /// Maximise `rho` with no bound below: the least-violating trajectory when the spec
+    /// cannot hold (stlpy's `hard_constraint=False`); the same optimum as `Robustness` when it
+    /// can.
+    LeastViolation,
     /// Minimise the controller's cost ([`crate::MpcSettings::cost`]) subject to the spec
     /// holding with robustness at least `min_robustness` (robust encoding, `rho` bounded
     /// below): a cost optimum lies on a region's boundary, where solver tolerances would
@@ -158,6 +166,8 @@ impl Mpc {
         self.record_measurement(m, &z0);
         let encoding = match objective {
             OpenLoopObjective::Robustness => Encoding::Robust(RobustGoal::AtLeast(0.0)),
+            // The encoder sets the objective.
+            OpenLoopObjective::LeastViolation => Encoding::Robust(RobustGoal::Maximize),
             OpenLoopObjective::Cost { min_robustness } => {
                 Encoding::Robust(RobustGoal::AtLeast(min_robustness))
             }
@@ -166,6 +176,7 @@ impl Mpc {
             encoding,
             bound_predictions: true,
             formulation,
+            input_at_end: true,
         };
         let mut step = self.build_with(0, &z0, m, &self.program, self.pseudo, &opts)?;
         let cost = match objective {
@@ -176,6 +187,7 @@ impl Mpc {
                 }
                 None
             }
+            OpenLoopObjective::LeastViolation => None,
             OpenLoopObjective::Cost { .. } => Some(add_cost(
                 &mut step.model,
                 &self.cost,
@@ -264,24 +276,51 @@ impl Mpc {
                     mip_start: start,
                     ..highs.clone()
                 };
-                let sol = milp::solve(&model, &opts)
-                    .map_err(|source| MpcError::Solver { step: 0, source })?;
+                let solve = |model: &MilpModel| {
+                    milp::solve(model, &opts).map_err(|source| MpcError::Solver { step: 0, source })
+                };
+                let sol = solve(&model)?;
                 let rho = encoded
                     .rho
                     .and_then(|r| sol.values.as_ref()?.get(r.index()).copied());
-                let outcome = match (sol.status, sol.values) {
-                    (SolveStatus::Optimal, Some(values)) => PlanOutcome::Solved(Plan {
-                        cost: sol.objective.unwrap_or(f64::NAN),
-                        values,
-                        solves: 1,
-                        gap: None,
-                    }),
-                    (SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded, _) => {
-                        PlanOutcome::Infeasible { solves: 1 }
+                match (sol.status, sol.values) {
+                    (SolveStatus::Optimal, Some(values)) => (
+                        PlanOutcome::Solved(Plan {
+                            cost: sol.objective.unwrap_or(f64::NAN),
+                            values,
+                            solves: 1,
+                            gap: None,
+                        }),
+                        rho,
+                    ),
+                    (SolveStatus::Infeasible, _) => (PlanOutcome::Infeasible { solves: 1 }, None),
+                    // `rho` is bounded by every finite window's robustness, so an unbounded
+                    // objective means no requirement constrains it: each holds vacuously (an
+                    // empty window), with robustness +inf as the monitor says. HiGHS may not
+                    // tell unbounded from infeasible; the same rows without the objective
+                    // decide it, and give a trajectory.
+                    (SolveStatus::Unbounded | SolveStatus::InfeasibleOrUnbounded, _) => {
+                        let mut feasibility = model.clone();
+                        feasibility.set_objective(Sense::Minimize, LinExpr::default());
+                        let sol = solve(&feasibility)?;
+                        match (sol.status, sol.values) {
+                            (SolveStatus::Optimal, Some(values)) => (
+                                PlanOutcome::Solved(Plan {
+                                    cost: f64::INFINITY,
+                                    values,
+                                    solves: 2,
+                                    gap: None,
+                                }),
+                                Some(f64::INFINITY),
+                            ),
+                            (SolveStatus::Infeasible, _) => {
+                                (PlanOutcome::Infeasible { solves: 2 }, None)
+                            }
+                            _ => (PlanOutcome::Limit { solves: 2 }, None),
+                        }
                     }
-                    _ => PlanOutcome::Limit { solves: 1 },
-                };
-                (outcome, rho)
+                    _ => (PlanOutcome::Limit { solves: 1 }, None),
+                }
             }
             Some(cost) => {
                 let settings = self.plan_settings(&highs);

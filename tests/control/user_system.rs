@@ -1,0 +1,158 @@
+//! A user's own system through `stlc mpc --model`: none of the warm-water defaults leak in,
+//! and nothing is reported satisfied that the run could not know (issue 22).
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use stlc::cli::{Cli, CliError, Exit, run};
+
+const SPEC: &str = "tests/fixtures/user/double_integrator.stl";
+const MODEL: &str = "tests/fixtures/user/double_integrator.toml";
+const PLANT: &str = "tests/fixtures/user/double_integrator_plant.toml";
+const FORECAST: &str = "tests/fixtures/user/calm.csv";
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn stlc(args: &[&str]) -> (Result<Exit, CliError>, String) {
+    std::env::set_current_dir(root()).unwrap();
+    let cli = Cli::try_parse_from(std::iter::once("stlc").chain(args.iter().copied())).unwrap();
+    let mut out = Vec::new();
+    let r = run(&cli, &mut out);
+    (r, String::from_utf8(out).unwrap())
+}
+
+fn out_dir(name: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("stlc-user-system-{}-{name}", std::process::id()));
+    dir.display().to_string()
+}
+
+/// `stlc mpc` of the double integrator from px = 5 over `duration`, extra flags appended.
+fn run_double_integrator(
+    name: &str,
+    duration: &str,
+    extra: &[&str],
+) -> (Result<Exit, CliError>, String, String) {
+    let dir = out_dir(name);
+    let mut args = vec![
+        "mpc",
+        SPEC,
+        "--model",
+        MODEL,
+        "--plant",
+        PLANT,
+        "--forecast",
+        FORECAST,
+        "--x0",
+        "5,0",
+        "--duration",
+        duration,
+        "--no-plots",
+        "--out",
+        &dir,
+    ];
+    args.extend_from_slice(extra);
+    let (r, out) = stlc(&args);
+    (r, out, dir)
+}
+
+fn column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let j = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(j).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Without cost flags and with `ax in [-50, 50]` declared, the controller applies negative
+/// accelerations (the paper's [0, 26.5] kW used to clamp every input) and the plant meets the
+/// spec. Failed on main before: `ax` never went below 0 and `go_left` was violated.
+#[test]
+fn a_user_model_gets_its_declared_input_range_and_no_paper_cost() {
+    let (r, out, dir) = run_double_integrator("negative", "20 s", &[]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(
+        out.contains("go_left          satisfied at all 13 samples judged"),
+        "{out}"
+    );
+    let csv = std::fs::read_to_string(PathBuf::from(&dir).join("signals.csv")).unwrap();
+    let ax = column(&csv, "ax");
+    assert!(ax.iter().any(|&a| a < -1.0), "{ax:?}");
+    assert!(ax.iter().all(|&a| (-50.0..=50.0).contains(&a)), "{ax:?}");
+    // A unitless input has no energy.
+    assert!(!out.contains("energy"), "{out}");
+}
+
+/// The controller core warns, at the requirement, when the horizon is shorter than what the
+/// requirement looks ahead (8 samples here), and not when it covers it.
+#[test]
+fn a_short_horizon_is_a_warning_at_the_requirement() {
+    let source = std::fs::read_to_string(root().join(SPEC)).unwrap();
+    let spec = stlc::check_file(root().join(SPEC), &stlc::CheckOptions::default()).unwrap();
+    let model = stlc::LinearModel::load(root().join(MODEL)).unwrap();
+    let mpc = |horizon| {
+        stlc::Mpc::new(
+            &spec,
+            model.clone(),
+            stlc::MpcSettings {
+                horizon,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let short = mpc(5);
+    let [w] = short.warnings() else {
+        panic!("one warning expected: {:?}", short.warnings());
+    };
+    assert_eq!(w.requirement, "go_left");
+    assert_eq!((w.needed, w.horizon), (8, 5));
+    let at = &source[w.at.start as usize..w.at.end as usize];
+    assert!(at.starts_with("spec go_left"), "{at}");
+    assert!(mpc(8).warnings().is_empty());
+}
+
+/// A duration that is not a whole number of periods is refused (it ran one period short).
+#[test]
+fn a_partial_last_period_is_refused() {
+    let (r, _, _) = run_double_integrator("partial", "20.5 s", &[]);
+    let e = r.unwrap_err();
+    assert_eq!(e.exit_code, 2);
+    assert_eq!(
+        e.report.code().unwrap().to_string(),
+        "stlc::simulate::duration_not_whole"
+    );
+    assert!(format!("{:?}", e.report).contains("`--duration 20 s`"));
+}
+
+/// A run shorter than the requirement's window judges it at no sample: "not judged" and a
+/// failing exit, never "satisfied at all 0 samples".
+#[test]
+fn a_requirement_judged_at_no_sample_is_not_judged() {
+    let (r, out, _) = run_double_integrator("short", "7 s", &[]);
+    assert_eq!(r.unwrap(), Exit::Failure, "{out}");
+    assert!(
+        out.contains(
+            "go_left          not judged: its window (8 samples) is longer than the run (7 samples)"
+        ),
+        "{out}"
+    );
+    assert!(!out.contains("satisfied"), "{out}");
+}
+
+/// `signals.csv` is a trace `stlc monitor` reads for the spec that produced it: role-prefixed
+/// columns resolve, and the final sample holds the last input instead of NaN.
+#[test]
+fn the_signals_file_is_a_monitor_trace() {
+    let (r, out, dir) = run_double_integrator("monitor", "20 s", &[]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    let path = PathBuf::from(&dir).join("signals.csv");
+    let csv = std::fs::read_to_string(&path).unwrap();
+    assert!(!csv.contains("NaN"), "{csv}");
+    let (r, out) = stlc(&["monitor", SPEC, "--trace", &path.display().to_string()]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(out.contains("go_left  yes"), "{out}");
+}
