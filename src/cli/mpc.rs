@@ -137,7 +137,7 @@ impl RunArgs {
             c.predictor.file = Some(p.display().to_string());
         }
         if let Some(p) = &self.plant {
-            c.plant.name.clone_from(p);
+            c.plant.name = Some(p.clone());
         }
         if let Some(v) = self.time_limit {
             c.solver.time_limit_s = v;
@@ -207,10 +207,10 @@ impl Args {
     pub fn config(&self) -> Result<ExperimentConfig, CliError> {
         let mut c = self.run.config()?;
         if let Some(x0) = &self.x0 {
-            c.plant.x0 = match x0.as_slice() {
+            c.plant.x0 = Some(match x0.as_slice() {
                 [v] => experiment::config::InitialState::Uniform(*v),
                 v => experiment::config::InitialState::PerComponent(v.to_vec()),
-            };
+            });
         }
         Ok(c)
     }
@@ -326,7 +326,7 @@ fn run_one(
         .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let x0 = config
         .plant
-        .x0
+        .x0_or_paper()
         .resolve_for(plant)
         .map_err(|e| experiment_error(e, None))?;
     let outcome = exp

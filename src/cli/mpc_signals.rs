@@ -15,7 +15,7 @@ use crate::experiment::report::write_signals_csv;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::trace::distribution;
 use crate::experiment::{
-    ExperimentError, Termination, config::ExperimentConfig, run_closed_loop, verify,
+    ExperimentError, SimulatedPlant, Termination, config::ExperimentConfig, run_closed_loop, verify,
 };
 use crate::model::LinearModel;
 use crate::mpc::settings::{InputCost, OutputCost};
@@ -90,25 +90,61 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &check_options(&args.run.params, &args.run.allow)?,
     )?;
     let spec = &loaded.spec;
-    let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
-    let model: PredictionModel = match &s.model {
-        Some(path) => LinearModel::load(path)
-            .map_err(|e| {
-                let io = e.is_io();
-                let report = miette::Report::new(e);
-                if io {
-                    CliError::usage(report)
-                } else {
-                    CliError::input(report)
-                }
-            })?
-            .into(),
-        None => setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)
-            .map_err(|e| experiment_error(e, None))?
-            .0
-            .into(),
+    // With a user's model and no plant, the model itself is the plant, stepped exactly.
+    let user_model = match &s.model {
+        Some(path) => Some(LinearModel::load(path).map_err(|e| {
+            let io = e.is_io();
+            let report = miette::Report::new(e);
+            if io {
+                CliError::usage(report)
+            } else {
+                CliError::input(report)
+            }
+        })?),
+        None => None,
     };
-    let mut settings = config.user_model_settings(spec);
+    let loaded_plant = if user_model.is_some() && config.plant.name.is_none() {
+        None
+    } else {
+        Some(setup::load_plant(&config).map_err(|e| experiment_error(e, None))?)
+    };
+    let model: PredictionModel = match (&user_model, &loaded_plant) {
+        (Some(m), _) => m.clone().into(),
+        (None, Some(plant)) => {
+            setup::predictor_for(&PredictorChoice::Configured, plant, &config, spec.period_s)
+                .map_err(|e| experiment_error(e, None))?
+                .0
+                .into()
+        }
+        (None, None) => {
+            return Err(CliError::usage(miette::miette!(
+                "no plant and no model to run"
+            )));
+        }
+    };
+    let plant: &dyn SimulatedPlant = match (&loaded_plant, &user_model) {
+        (Some(p), _) => p,
+        (None, Some(m)) => m,
+        (None, None) => {
+            return Err(CliError::usage(miette::miette!(
+                "no plant and no model to run"
+            )));
+        }
+    };
+    let mut settings = if user_model.is_some() {
+        config.user_model_settings(spec)
+    } else {
+        let mut paper = config.mpc_settings(spec);
+        paper.end_s = None;
+        paper
+    };
+    // A spec that mentions `end` runs to the end of the duration.
+    if spec.requirements.iter().any(|r| {
+        let h = crate::check::horizon(spec, r.formula);
+        h.future.end || h.past.end
+    }) {
+        settings.end_s = Some(duration_s);
+    }
     if let Some(h) = s.horizon {
         settings.horizon = h;
     }
@@ -150,25 +186,53 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         .map_err(|e| experiment_error(ExperimentError::Mpc(e), Some(&loaded.source)))?;
     eprint_controller_warnings(&mpc, &loaded.source);
 
-    let Some(forecast) = &s.forecast else {
-        return Err(CliError::usage(miette::miette!(
-            help = "give the disturbances as a CSV with `--forecast FILE`",
-            "an open-ended run needs a disturbance forecast"
-        )));
-    };
     let mut names: Vec<String> = mpc.disturbance_names();
     for d in plant.disturbances() {
         if !names.contains(&d.name) {
             names.push(d.name.clone());
         }
     }
-    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let series = DisturbanceSeries::load(forecast, &refs)
-        .map_err(|e| experiment_error(ExperimentError::Series(e), None))?;
-    let x0 = config
-        .plant
-        .x0
-        .resolve_for(&plant)
+    let series = match &s.forecast {
+        Some(forecast) => {
+            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            DisturbanceSeries::load(forecast, &refs)
+                .map_err(|e| experiment_error(ExperimentError::Series(e), None))?
+        }
+        // Nothing to forecast: no disturbance anywhere.
+        None if names.is_empty() => DisturbanceSeries::constant(&[]),
+        None => {
+            return Err(CliError::usage(miette::miette!(
+                code = "stlc::mpc::no_forecast",
+                help = format!(
+                    "give `{}` as a CSV with `--forecast FILE` (time in seconds, then a column per disturbance)",
+                    names.join("`, `")
+                ),
+                "the run needs a forecast of its disturbances"
+            )));
+        }
+    };
+    let x0 = match (&config.plant.x0, &user_model) {
+        (Some(x0), _) => x0.resolve(plant.states().len()),
+        (None, None) => config.plant.x0_or_paper().resolve(plant.states().len()),
+        (None, Some(_)) => {
+            return Err(CliError::usage(miette::miette!(
+                code = "stlc::mpc::no_initial_state",
+                help = format!(
+                    "give it with `--x0`, one value per state ({}) or one for all",
+                    plant
+                        .states()
+                        .iter()
+                        .map(|q| format!("`{}`", q.name))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                "a run of a user's model needs an initial state"
+            )));
+        }
+    }
+    .map_err(|e| experiment_error(e, None))?;
+    plant
+        .check_state(&x0)
         .map_err(|e| experiment_error(e, None))?;
     // A partial last period would silently shorten the run: refused, as `simulate` does.
     let samples = super::simulate::steps_of(duration_s, spec.period_s).map_err(CliError::usage)?;
@@ -177,7 +241,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let label = args.spec.display().to_string();
     let outcome = run_closed_loop(
         &mut mpc,
-        &plant,
+        plant,
         &x0,
         &series,
         samples,
@@ -185,7 +249,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     )
     .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let trace = &outcome.trace;
-    let verdicts = verify(spec, trace, true).map_err(|e| experiment_error(e, None))?;
+    let verdicts =
+        verify(spec, trace, mpc.end_sample().is_none()).map_err(|e| experiment_error(e, None))?;
 
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
     let mut output = crate::experiment::output::OutputDir::create(&dir)
@@ -193,11 +258,21 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     write_signals_csv(&output.file("signals.csv"), trace).map_err(|e| experiment_error(e, None))?;
     let mut text = String::new();
     let applied = trace.applied_steps();
+    let ends = mpc.end_sample().is_some();
     let _ = writeln!(
         text,
-        "open-ended run: {applied} samples of {} s on plant `{}`",
+        "{}: {applied} samples of {} s on {}",
+        if ends {
+            "run to the spec's end"
+        } else {
+            "open-ended run"
+        },
         trace.period_s,
-        plant.name()
+        if loaded_plant.is_some() {
+            format!("plant `{}`", plant.name())
+        } else {
+            "the model itself (simulated exactly)".to_owned()
+        }
     );
     let complete = outcome.termination == Termination::HorizonReached;
     // A requirement judged at no sample (its window is longer than the run) is not known to
@@ -221,12 +296,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             );
             continue;
         }
+        let judged = if ends {
+            "over the whole run, robustness".to_owned()
+        } else {
+            format!("at all {} samples judged, min robustness", v.samples)
+        };
         let _ = writeln!(
             text,
-            "  {:<16} {} at all {} samples judged, min robustness {:+.4}{}",
+            "  {:<16} {} {judged} {:+.4}{}",
             v.name,
             if v.satisfied { "satisfied" } else { "VIOLATED" },
-            v.samples,
             // `+ 0.0` prints a robustness of -0 (a row met exactly, `3 - q1` at `q1 = 3`)
             // as +0: the sign is not a violation.
             v.robustness + 0.0,
@@ -235,8 +314,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 .unwrap_or_default()
         );
     }
+    let plant_inputs = plant.inputs();
     for (j, name) in trace.input_names.iter().enumerate() {
-        let unit = plant.inputs().get(j).map_or("", |v| v.unit.as_str());
+        let unit = plant_inputs.get(j).map_or("", |v| v.unit.as_str());
         // The time integral of an input is an energy only for a power.
         if !crate::check::units::is_power(unit) {
             continue;
@@ -273,11 +353,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         );
     }
     if !args.no_plots {
-        let unit = |v: Option<&crate::plant::Variable>| v.map_or(String::new(), |q| q.unit.clone());
+        let unit =
+            |v: Vec<crate::model::Quantity>| v.first().map_or(String::new(), |q| q.unit.clone());
         let units = (
-            unit(plant.outputs().first().map(|o| &o.variable)),
-            unit(plant.inputs().first()),
-            unit(plant.disturbances().first()),
+            unit(plant.outputs()),
+            unit(plant.inputs()),
+            unit(plant.disturbances()),
         );
         let marks: Vec<(String, f64)> = s.marks.iter().map(|m| (format!("{m}"), *m)).collect();
         // Recorded before they are drawn: the figure writer names them after this stem.

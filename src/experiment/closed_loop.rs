@@ -12,7 +12,9 @@
 
 use std::time::Instant;
 
+use super::simulated::SimulatedPlant;
 use crate::hir::Spec;
+use crate::model::Quantity;
 use crate::mpc::{Decision, Infeasibility, Measurement, Mpc, PredictionModel, StepStatus};
 use crate::plant::{DisturbanceSeries, Plant};
 
@@ -64,20 +66,24 @@ pub struct MpcOutcome {
 /// Checks that the controller's model measures the plant's states: the same names in the
 /// same order, in the same units. Same names in another unit (a predictor in K against a
 /// plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40 K.
-fn check_states_match(model: &PredictionModel, plant: &Plant) -> Result<(), ExperimentError> {
+fn check_states_match(
+    model: &PredictionModel,
+    plant: &dyn SimulatedPlant,
+) -> Result<(), ExperimentError> {
     let measured: Vec<&str> = model
         .measured_states()
         .iter()
         .map(|q| q.name.as_str())
         .collect();
-    let plant_states: Vec<&str> = plant.states().iter().map(|v| v.name.as_str()).collect();
+    let states = plant.states();
+    let plant_states: Vec<&str> = states.iter().map(|v| v.name.as_str()).collect();
     if measured != plant_states {
         return Err(ExperimentError::StateMismatch {
             predictor: measured.join(", "),
             plant: plant_states.join(", "),
         });
     }
-    for (q, v) in model.measured_states().iter().zip(plant.states()) {
+    for (q, v) in model.measured_states().iter().zip(&states) {
         if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
             return Err(ExperimentError::StateUnitMismatch {
                 state: v.name.clone(),
@@ -90,7 +96,7 @@ fn check_states_match(model: &PredictionModel, plant: &Plant) -> Result<(), Expe
 }
 
 /// The names of `variables`.
-fn names(variables: &[crate::plant::Variable]) -> Vec<String> {
+fn names(variables: &[Quantity]) -> Vec<String> {
     variables.iter().map(|v| v.name.clone()).collect()
 }
 
@@ -136,8 +142,12 @@ struct Wiring {
 }
 
 impl Wiring {
-    fn new(mpc: &Mpc, plant: &Plant, series: &DisturbanceSeries) -> Result<Self, ExperimentError> {
-        let plant_inputs = names(plant.inputs());
+    fn new(
+        mpc: &Mpc,
+        plant: &dyn SimulatedPlant,
+        series: &DisturbanceSeries,
+    ) -> Result<Self, ExperimentError> {
+        let plant_inputs = names(&plant.inputs());
         let plan_to_plant = positions("input", &mpc.input_names(), &plant_inputs)?;
         // A plant input that no controller input drives would be held at an invented value.
         if let Some(free) = plant_inputs
@@ -160,7 +170,7 @@ impl Wiring {
             plan_to_plant,
             plant_from_series: positions(
                 "disturbance",
-                &names(plant.disturbances()),
+                &names(&plant.disturbances()),
                 series_names,
             )?,
             mpc_from_series: positions("disturbance", &mpc.disturbance_names(), series_names)?,
@@ -237,7 +247,7 @@ fn pick(row: &[f64], cols: &[usize]) -> Vec<f64> {
 /// input must be a controller input.
 pub fn run_closed_loop(
     mpc: &mut Mpc,
-    plant: &Plant,
+    plant: &dyn SimulatedPlant,
     x0: &[f64],
     series: &DisturbanceSeries,
     samples: u32,
@@ -252,7 +262,7 @@ pub fn run_closed_loop(
 fn run_wired(
     wiring: &Wiring,
     mpc: &mut Mpc,
-    plant: &Plant,
+    plant: &dyn SimulatedPlant,
     x0: &[f64],
     series: &DisturbanceSeries,
     samples: u32,
@@ -338,13 +348,7 @@ fn run_wired(
             .filter(|_| record_planned)
             .map(|u| wiring.plant_inputs(&u));
         let u = wiring.plant_inputs(&planned);
-        let moved =
-            plant
-                .step_signals(&x, &u, &record.w, h)
-                .map_err(|source| ExperimentError::Plant {
-                    step: k as usize,
-                    source: Box::new(source),
-                })?;
+        let moved = plant.advance(&x, &u, &record.w, h, k as usize)?;
         record.y = plant.outputs_of(&x, &u);
         record.y_min_between = Some(moved.outputs_min);
         record.y_max_between = Some(moved.outputs_max);
@@ -357,14 +361,10 @@ fn run_wired(
     Ok(MpcOutcome {
         trace: ClosedLoopTrace {
             period_s: h,
-            input_names: names(plant.inputs()),
-            output_names: plant
-                .outputs()
-                .iter()
-                .map(|o| o.variable.name.clone())
-                .collect(),
-            state_names: names(plant.states()),
-            disturbance_names: names(plant.disturbances()),
+            input_names: names(&plant.inputs()),
+            output_names: plant.outputs().iter().map(|o| o.name.clone()).collect(),
+            state_names: names(&plant.states()),
+            disturbance_names: names(&plant.disturbances()),
             steps,
         },
         termination,
@@ -372,12 +372,13 @@ fn run_wired(
     })
 }
 
-fn check_x0(plant: &Plant, x0: &[f64]) -> Result<(), ExperimentError> {
-    if x0.len() == plant.dim() {
+fn check_x0(plant: &dyn SimulatedPlant, x0: &[f64]) -> Result<(), ExperimentError> {
+    let n = plant.states().len();
+    if x0.len() == n {
         Ok(())
     } else {
         Err(ExperimentError::InitialStateLength {
-            expected: plant.dim(),
+            expected: n,
             found: x0.len(),
         })
     }

@@ -110,10 +110,15 @@ pub struct ControllerConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlantSettings {
-    /// A preset name (`reconstructed`, `table-a`) or a path to a plant file.
-    pub name: String,
-    /// Initial state: one value for every component, or one per component.
-    pub x0: InitialState,
+    /// A preset name (`reconstructed`, `table-a`) or a path to a plant file; absent = the
+    /// paper's `reconstructed` plant, or with a user's model (`stlc mpc --model`) the model
+    /// itself, simulated exactly.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// Initial state: one value for every component, or one per component; absent = the
+    /// paper's 15 degC in every component (a user's model needs one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x0: Option<InitialState>,
     /// Constant disturbance (outside temperature), in the disturbance's unit.
     pub w: f64,
 }
@@ -190,10 +195,25 @@ impl Default for ControllerConfig {
 impl Default for PlantSettings {
     fn default() -> Self {
         PlantSettings {
-            name: "reconstructed".to_owned(),
-            x0: InitialState::Uniform(15.0),
+            name: None,
+            x0: None,
             w: 10.0,
         }
+    }
+}
+
+/// The paper's initial temperature of every component, degC (Section 4.2).
+pub const PAPER_X0: f64 = 15.0;
+
+impl PlantSettings {
+    /// The plant to load: the configured one, or the paper's.
+    pub fn name_or_paper(&self) -> &str {
+        self.name.as_deref().unwrap_or(crate::plant::DEFAULT_PRESET)
+    }
+
+    /// The initial state: the configured one, or the paper's.
+    pub fn x0_or_paper(&self) -> InitialState {
+        self.x0.clone().unwrap_or(InitialState::Uniform(PAPER_X0))
     }
 }
 

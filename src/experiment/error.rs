@@ -132,6 +132,38 @@ pub enum ExperimentError {
         found: usize,
     },
 
+    /// A linear model simulated as its own plant over a period it was not sampled at.
+    #[error(
+        "the model is sampled every {model_s} s but the loop steps it by {period_s} s (step {step})"
+    )]
+    #[diagnostic(
+        code(stlc::experiment::model_period),
+        help("give the model at the spec's period, or a plant file with `--plant`")
+    )]
+    ModelPeriod {
+        /// Closed-loop step.
+        step: usize,
+        /// The loop's period, s.
+        period_s: f64,
+        /// The model's, s.
+        model_s: f64,
+    },
+
+    /// A linear model simulated as its own plant left the finite numbers.
+    #[error("the model diverged at step {step}: state `{state}` is not finite")]
+    #[diagnostic(
+        code(stlc::experiment::model_diverged),
+        help(
+            "the applied inputs drive an unstable model past f64's range; check the model's `a` matrix and the input ranges"
+        )
+    )]
+    ModelDiverged {
+        /// Closed-loop step.
+        step: usize,
+        /// The first state that is not finite.
+        state: String,
+    },
+
     /// The predictor and the plant have different states.
     #[error("the predictor has states {predictor} but the plant has {plant}")]
     #[diagnostic(

@@ -54,8 +54,9 @@ pub enum PredictorChoice {
 
 /// The plant of the settings: a preset name or a plant file.
 pub fn load_plant(config: &ExperimentConfig) -> Result<Plant, ExperimentError> {
-    Plant::load(&config.plant.name).map_err(|source| ExperimentError::PlantLoad {
-        name: config.plant.name.clone(),
+    let name = config.plant.name_or_paper();
+    Plant::load(name).map_err(|source| ExperimentError::PlantLoad {
+        name: name.to_owned(),
         source: Box::new(source),
     })
 }

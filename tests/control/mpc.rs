@@ -193,7 +193,7 @@ fn infeasible_first_step_names_the_spec_and_sample() {
     let spec = spec_with(WARM_WATER, &[("t_start", 240.0)]);
     let mut config = config();
     config.mpc.policy = InfeasibilityPolicy::Stop;
-    config.plant.x0 = stlc::experiment::config::InitialState::Uniform(5.0);
+    config.plant.x0 = Some(stlc::experiment::config::InitialState::Uniform(5.0));
     let exp = Experiment::new(&spec, plant(), linear(), config).unwrap();
     let outcome = exp.run(&[5.0; 6]).unwrap();
     let Termination::Infeasible { step, explanation } = &outcome.termination else {
@@ -341,9 +341,12 @@ fn config_files() {
     );
     assert_eq!(from_file.mpc_settings(&spec), default.mpc_settings(&spec));
     assert_eq!(
-        (&from_file.plant, &from_file.predictor, &from_file.solver),
-        (&default.plant, &default.predictor, &default.solver)
+        (&from_file.predictor, &from_file.solver),
+        (&default.predictor, &default.solver)
     );
+    assert_eq!(from_file.plant.name_or_paper(), default.plant.name_or_paper());
+    assert_eq!(from_file.plant.x0_or_paper(), default.plant.x0_or_paper());
+    assert_eq!(from_file.plant.w, default.plant.w);
     // With a user's model none of the paper's cost applies unless the file gives it.
     assert!(default.user_model_settings(&spec).cost.outputs.is_empty());
     assert!(default.user_model_settings(&spec).cost.inputs.is_empty());
@@ -354,10 +357,10 @@ fn config_files() {
     .unwrap();
     assert_eq!(c.mpc.horizon, 5);
     assert_eq!(
-        c.plant.x0.resolve(6).unwrap(),
+        c.plant.x0_or_paper().resolve(6).unwrap(),
         vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     );
-    assert!(c.plant.x0.resolve(5).is_err());
+    assert!(c.plant.x0_or_paper().resolve(5).is_err());
     let err = ExperimentConfig::from_toml("[mpc]\nhorizn = 5\n").unwrap_err();
     // The parser's message (with the position) is the cause of "invalid experiment config".
     let cause = std::error::Error::source(&err).map(ToString::to_string);

@@ -50,7 +50,7 @@ fn after_start(trace: &ClosedLoopTrace) -> (Vec<bool>, Vec<f64>) {
 /// settings otherwise.
 fn check_cycling(policy: InfeasibilityPolicy, margin_growth: f64) {
     let mut config = ExperimentConfig::default();
-    config.plant.name = "calibrated".to_owned();
+    config.plant.name = Some("calibrated".to_owned());
     config.mpc.policy = policy;
     config.mpc.margin_growth = margin_growth;
     let plant = setup::load_plant(&config).unwrap();

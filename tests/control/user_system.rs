@@ -156,3 +156,83 @@ fn the_signals_file_is_a_monitor_trace() {
     assert_eq!(r.unwrap(), Exit::Success, "{out}");
     assert!(out.contains("go_left  yes"), "{out}");
 }
+
+/// A linear model alone runs: without `--plant` it is its own plant (stepped exactly), and
+/// without disturbances it needs no forecast.
+#[test]
+fn a_model_alone_is_its_own_plant() {
+    let dir = out_dir("alone");
+    let (r, out) = stlc(&[
+        "mpc",
+        SPEC,
+        "--model",
+        MODEL,
+        "--x0",
+        "5,0",
+        "--duration",
+        "20 s",
+        "--no-plots",
+        "--out",
+        &dir,
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(
+        out.contains("on the model itself (simulated exactly)"),
+        "{out}"
+    );
+    assert!(out.contains("go_left          satisfied"), "{out}");
+}
+
+/// A user's model has no default initial state (the paper's 15 degC is not the user's).
+#[test]
+fn a_model_run_needs_an_initial_state() {
+    let dir = out_dir("no-x0");
+    let (r, _) = stlc(&[
+        "mpc",
+        SPEC,
+        "--model",
+        MODEL,
+        "--duration",
+        "20 s",
+        "--no-plots",
+        "--out",
+        &dir,
+    ]);
+    let e = r.unwrap_err();
+    assert_eq!(e.exit_code, 2);
+    assert_eq!(
+        e.report.code().unwrap().to_string(),
+        "stlc::mpc::no_initial_state"
+    );
+}
+
+/// A spec that mentions `end` runs with a user's model to the end of `--duration`, and is
+/// judged over the whole run.
+#[test]
+fn a_spec_with_end_runs_to_the_duration() {
+    let dir = out_dir("end");
+    let (r, out) = stlc(&[
+        "mpc",
+        "tests/fixtures/user/double_integrator_end.stl",
+        "--model",
+        MODEL,
+        "--x0",
+        "5,0",
+        "--duration",
+        "15 s",
+        "--horizon",
+        "15",
+        "--no-plots",
+        "--out",
+        &dir,
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(
+        out.starts_with("run to the spec's end: 15 samples of 1 s"),
+        "{out}"
+    );
+    assert!(
+        out.contains("settle           satisfied over the whole run"),
+        "{out}"
+    );
+}
