@@ -10,6 +10,9 @@ fn main() -> ExitCode {
     let mut stdout = std::io::stdout().lock();
     match stlc::cli::run(&cli, &mut stdout) {
         Ok(code) => code.into(),
+        // A reader that closed the pipe took what it wanted (`| head`): a quiet success, as
+        // for `cat`.
+        Err(err) if err.is_closed_pipe() => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("{:?}", err.report);
             ExitCode::from(err.exit_code)

@@ -84,6 +84,15 @@ pub struct CliError {
 }
 
 impl CliError {
+    /// Whether the error is a closed standard output (`stlc monitor ... | head`): the reader
+    /// took what it wanted, which is not a failure of the command.
+    pub fn is_closed_pipe(&self) -> bool {
+        self.report.chain().any(|e| {
+            e.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        })
+    }
+
     /// A usage or I/O problem (exit code 2).
     pub fn usage(report: impl Into<miette::Report>) -> Self {
         CliError {

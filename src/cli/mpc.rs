@@ -34,7 +34,7 @@ pub struct Args {
         long,
         value_delimiter = ',',
         num_args = 1,
-        allow_negative_numbers = true,
+        allow_hyphen_values = true,
         value_parser = parse_finite
     )]
     pub x0: Option<Vec<f64>>,
@@ -194,7 +194,7 @@ fn parse_margin(text: &str) -> Result<Margin, String> {
 }
 
 /// A finite number (`nan` and `inf` are refused here, before they reach a solver's rows).
-fn parse_finite(text: &str) -> Result<f64, String> {
+pub(crate) fn parse_finite(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(format!("`{text}` is not a finite number")),

@@ -27,7 +27,7 @@ use crate::plant::DisturbanceSeries;
 pub struct SignalArgs {
     /// Run open-ended (no `end`) for this long (`24 h`, `86400`), with the forecast from
     /// `--forecast`; the spec must not mention `end`.
-    #[arg(long, value_parser = parse_seconds)]
+    #[arg(long, value_parser = parse_seconds, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// The controller's linear model (schema `stlc.model`, docs/model.md); without it the
     /// configured predictor (`--predictor`, or the in-process Koopman fit).

@@ -31,7 +31,9 @@ pub struct Args {
         long,
         value_delimiter = ',',
         default_value = "15",
-        allow_negative_numbers = true
+        num_args = 1,
+        allow_hyphen_values = true,
+        value_parser = super::mpc::parse_finite
     )]
     pub x0: Vec<f64>,
     /// Constant input (kW), held over the whole run (default: the rated 26.5 kW).
@@ -44,11 +46,11 @@ pub struct Args {
     #[arg(long, default_value_t = DEFAULT_W, allow_negative_numbers = true)]
     pub w: f64,
     /// Sampling period, a time with its unit (`60 s`, `1 min`).
-    #[arg(long, default_value = "60 s", value_parser = parse_seconds)]
+    #[arg(long, default_value = "60 s", value_parser = parse_seconds, allow_hyphen_values = true)]
     pub period: f64,
     /// Duration of the run, a time with its unit and a whole number of periods (`1200 s`,
     /// `20 min`); with `--inputs`, the schedule's length decides.
-    #[arg(long, default_value = "1200 s", value_parser = parse_seconds, conflicts_with = "inputs")]
+    #[arg(long, default_value = "1200 s", value_parser = parse_seconds, allow_hyphen_values = true, conflicts_with = "inputs")]
     pub duration: f64,
     /// Write the trace here instead of standard output.
     #[arg(long)]
@@ -59,6 +61,12 @@ pub struct Args {
 /// `1.5 h`, see [`crate::syntax::parse_time_literal`]). Like every time flag (`--end` of check,
 /// compile and monitor), a bare number is refused: elsewhere bare numbers count samples.
 pub fn parse_seconds(text: &str) -> Result<f64, String> {
+    // A negative time (`-5 s`) is a time, but not a duration: say so rather than "not a time".
+    if let Some(magnitude) = text.trim().strip_prefix('-')
+        && crate::syntax::parse_time_literal(magnitude).is_ok()
+    {
+        return Err(format!("`{text}` is negative; a duration must be positive"));
+    }
     let seconds = crate::syntax::parse_time_literal(text).map_err(|e| e.to_string())?;
     if seconds.is_finite() && seconds > 0.0 {
         Ok(seconds)

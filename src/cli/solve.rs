@@ -45,13 +45,16 @@ pub struct Args {
     /// The linear model file (TOML or JSON, schema `stlc.model`).
     #[arg(long, value_name = "FILE")]
     pub model: PathBuf,
-    /// The initial state, one value per model state, comma separated.
+    /// The initial state, one value per model state, comma separated (`--x0 -2,3,0,0`:
+    /// negative values need no `--`).
     #[arg(
         long,
         value_name = "X",
         value_delimiter = ',',
-        allow_negative_numbers = true,
-        required = true
+        num_args = 1,
+        allow_hyphen_values = true,
+        required = true,
+        value_parser = super::mpc::parse_finite
     )]
     pub x0: Vec<f64>,
     /// Samples after the initial one (inputs `0 .. T-1`, trajectory `0 ..= T`, `end` = T);

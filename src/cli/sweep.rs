@@ -13,6 +13,7 @@ use super::mpc::{RunArgs, check_options, default_out, experiment_error};
 use super::spec_file::load_spec;
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
+use crate::experiment::config::InitialState;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::sweep::run_sweep;
 use crate::experiment::table::{self, Criterion, PAPER_T_START, PAPER_X0, SweepCell};
@@ -29,8 +30,17 @@ pub struct Args {
     /// Also sweep the linearized-model MPC (L-MPC).
     #[arg(long)]
     pub compare_linear: bool,
-    /// Initial temperatures (every component), comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = PAPER_X0.to_vec())]
+    /// Initial temperatures (every component), comma-separated (`--x0-grid -5,10`: negative
+    /// values need no `--`) [default: the paper's 5,10,15,20,25,30,35].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 1,
+        allow_hyphen_values = true,
+        value_parser = super::mpc::parse_finite,
+        default_values_t = PAPER_X0.to_vec(),
+        hide_default_value = true
+    )]
     pub x0_grid: Vec<f64>,
     /// The swept parameter of the spec.
     #[arg(long, default_value = "t_start")]
@@ -198,6 +208,14 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     for (name, choice, suffix) in &controllers {
         let t0 = Instant::now();
         let (exps, label) = experiments(args, choice)?;
+        // Each grid value is checked as `stlc mpc --x0` checks it: inside the plant's ranges.
+        for (_, exp) in &exps {
+            for &x0 in &args.x0_grid {
+                InitialState::Uniform(x0)
+                    .resolve_for(exp.plant())
+                    .map_err(|e| experiment_error(e, None))?;
+            }
+        }
         let n = exps.len() * args.x0_grid.len();
         let bar = if args.quiet {
             ProgressBar::hidden()

@@ -14,6 +14,9 @@ use serde::Serialize;
 use crate::span::{Source, Span};
 
 mod source;
+mod text;
+
+pub use text::{TextFileError, read_text};
 
 pub(crate) use source::LineIndex;
 use source::{IndexedSource, Snippet};

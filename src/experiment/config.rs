@@ -23,6 +23,12 @@ use crate::mpc::settings::{
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
 pub const PAPER_REFERENCE: f64 = 40.0;
+/// The largest magnitude of a reference or a disturbance value in a config: the cost squares
+/// the reference (1e300 would overflow), and the solvers take 1e20 as infinite (HiGHS's
+/// `infinite_bound`); 1e15 is far above any physical value in any unit and keeps squares and
+/// solver data finite and meaningful.
+pub const MAX_SETTING_MAGNITUDE: f64 = 1e15;
+
 /// The paper's output weight `Q` (Section 4.2).
 pub const PAPER_Q: f64 = 1.0;
 /// The paper's input weight `R` (Section 4.2).
@@ -137,7 +143,10 @@ pub struct PredictorSettings {
 
 /// An initial plant state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a number (every component) or a list of numbers (one per component)"
+)]
 pub enum InitialState {
     /// The same value in every component.
     Uniform(f64),
@@ -245,10 +254,7 @@ impl ExperimentConfig {
 
     /// Reads and parses a TOML file.
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = crate::diag::read_text(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -378,8 +384,18 @@ impl ExperimentConfig {
         {
             return bad("mpc.deadline", "must be a positive number of seconds");
         }
-        if !m.reference.is_none_or(f64::is_finite) || !self.plant.w.is_finite() {
-            return bad("mpc.reference / plant.w", "must be finite");
+        let sane = |v: f64| v.is_finite() && v.abs() <= MAX_SETTING_MAGNITUDE;
+        if !m.reference.is_none_or(sane) {
+            return bad(
+                "mpc.reference",
+                "must be a finite number of magnitude at most 1e15",
+            );
+        }
+        if !sane(self.plant.w) {
+            return bad(
+                "plant.w",
+                "must be a finite number of magnitude at most 1e15",
+            );
         }
         let s = &self.solver;
         if !(s.time_limit_s.is_finite() && s.time_limit_s > 0.0) {

@@ -61,6 +61,11 @@ pub enum ExperimentError {
         source: Box<PlantError>,
     },
 
+    /// A config file that cannot be read, or is not text.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Text(#[from] crate::diag::TextFileError),
+
     /// A config file that is not valid TOML or has a key of the wrong type.
     #[error("invalid experiment config `{path}`")]
     #[diagnostic(
@@ -245,6 +250,7 @@ impl ExperimentError {
     pub fn is_io(&self) -> bool {
         match self {
             ExperimentError::Io { .. } | ExperimentError::Csv { .. } => true,
+            ExperimentError::Text(e) => e.is_io(),
             ExperimentError::Predictor(e) => e.is_io(),
             // A `--plant` that is neither a preset nor an existing file is a usage error.
             ExperimentError::PlantLoad { source, .. } => {

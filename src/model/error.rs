@@ -110,6 +110,11 @@ impl SyntaxError {
 /// Everything that can be wrong with a model file or a model built in code.
 #[derive(Debug, Error, Diagnostic)]
 pub enum ModelError {
+    /// The file could not be read, or is not text.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Text(#[from] crate::diag::TextFileError),
+
     /// The file could not be read (missing, a directory, no permission).
     #[error("cannot read model file `{path}`")]
     #[diagnostic(code(stlc::model::io))]
@@ -227,12 +232,18 @@ impl ModelError {
             | ModelError::Period { path, .. }
             | ModelError::DuplicateName { path, .. }
             | ModelError::Discretization { path, .. } => *path = name.to_owned(),
+            // Only a file is read as text, and it is named by its own path.
+            ModelError::Text(_) => {}
         }
         self
     }
 
     /// Whether the file could not be read at all (exit code 2), rather than read and rejected.
     pub fn is_io(&self) -> bool {
-        matches!(self, ModelError::Io { .. })
+        match self {
+            ModelError::Io { .. } => true,
+            ModelError::Text(e) => e.is_io(),
+            _ => false,
+        }
     }
 }

@@ -58,10 +58,7 @@ struct ModelFile {
 /// Reads `path` (JSON for a `.json` extension, else TOML).
 pub(super) fn load(path: &Path) -> Result<LinearModel, ModelError> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-        path: name.clone(),
-        source,
-    })?;
+    let text = crate::diag::read_text(path)?;
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
@@ -109,7 +106,7 @@ fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
         given.resolve(origin, key, rows, cols)
     };
     let vec = |key: &'static str, given: Option<Vec<f64>>, len: usize| match given {
-        None => Ok(DVector::zeros(len)),
+        None => Ok::<_, ModelError>(DVector::zeros(len)),
         Some(v) => {
             check_len(origin, key, v.len(), len)?;
             finite(

@@ -344,7 +344,10 @@ fn config_files() {
         (&from_file.predictor, &from_file.solver),
         (&default.predictor, &default.solver)
     );
-    assert_eq!(from_file.plant.name_or_paper(), default.plant.name_or_paper());
+    assert_eq!(
+        from_file.plant.name_or_paper(),
+        default.plant.name_or_paper()
+    );
     assert_eq!(from_file.plant.x0_or_paper(), default.plant.x0_or_paper());
     assert_eq!(from_file.plant.w, default.plant.w);
     // With a user's model none of the paper's cost applies unless the file gives it.
