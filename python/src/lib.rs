@@ -1408,6 +1408,16 @@ impl Mpc {
         let mpc = py
             .allow_threads(|| stlc::Mpc::new(&spec.spec, prediction, settings))
             .map_err(|e| to_py::<MpcError, _>(py, e, Some(&source)))?;
+        for w in mpc.warnings() {
+            let message = std::ffi::CString::new(format!("stlc::mpc::short_horizon: {w}"))
+                .unwrap_or_default();
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+                &message,
+                1,
+            )?;
+        }
         Ok(Mpc { mpc })
     }
 
@@ -1503,6 +1513,18 @@ impl Mpc {
     #[getter]
     fn horizon(&self) -> usize {
         self.mpc.settings().horizon
+    }
+
+    /// What the controller cannot promise: one message per requirement that looks further
+    /// ahead than the horizon (`stlc::mpc::short_horizon`; samples past the horizon count as
+    /// met). Also issued as a Python `UserWarning` when the controller is built.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.mpc
+            .warnings()
+            .iter()
+            .map(|w| format!("stlc::mpc::short_horizon: {w}"))
+            .collect()
     }
 }
 
@@ -1657,6 +1679,14 @@ fn _solve(
             }
             (OpenLoopObjective::Robustness, None)
         }
+        "least_violation" => {
+            if cost.is_some() || !weights.is_empty() {
+                return Err(PyValueError::new_err(
+                    "`cost` and `weights` need objective=\"cost\"",
+                ));
+            }
+            (OpenLoopObjective::LeastViolation, None)
+        }
         "cost" => (
             OpenLoopObjective::Cost {
                 min_robustness: solve::COST_MIN_ROBUSTNESS,
@@ -1665,7 +1695,7 @@ fn _solve(
         ),
         other => {
             return Err(PyValueError::new_err(format!(
-                "unknown objective `{other}`; use \"robustness\" or \"cost\""
+                "unknown objective `{other}`; use \"robustness\", \"least_violation\" or \"cost\""
             )));
         }
     };

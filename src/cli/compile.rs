@@ -19,11 +19,7 @@ use crate::milp::{
     VarKind, compile,
 };
 
-/// The most samples `--horizon` and `--end` may reach. The model has columns for every
-/// sample up to the horizon and rows for every sample up to `end`, so its memory grows
-/// linearly with them; past this (a week of 6 s samples, beyond any model HiGHS would solve
-/// in an MPC step) a request would end in an allocation failure, an abort, not an error.
-pub const MAX_COMPILE_SAMPLES: u32 = 100_000;
+pub use crate::milp::MAX_COMPILE_SAMPLES;
 
 /// `--encoding`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]

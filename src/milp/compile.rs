@@ -47,12 +47,41 @@ pub enum CompileError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     Encode(#[from] EncodeError),
+    /// More samples than a model may have (the horizon or the end).
+    #[error("the {what} reaches sample {samples}, more than the {max} a model may have")]
+    #[diagnostic(
+        code(stlc::compile::too_long),
+        help("give a shorter horizon or end (at most {max} samples, `MAX_COMPILE_SAMPLES`)")
+    )]
+    TooLong {
+        /// `horizon` or `end`.
+        what: &'static str,
+        /// The sample asked for.
+        samples: u32,
+        /// [`MAX_COMPILE_SAMPLES`].
+        max: u32,
+    },
 }
+
+/// The most samples a compiled model may have columns or rows for. The model has columns for
+/// every sample up to the horizon and rows for every sample up to `end`, so its memory grows
+/// linearly with them; past this (a week of 6 s samples, beyond any model HiGHS would solve
+/// in an MPC step) a request would end in an allocation failure, an abort, not an error.
+pub const MAX_COMPILE_SAMPLES: u32 = 100_000;
 
 /// Lowers `spec`, creates one free column per used signal and sample `0 ..= horizon`, and
 /// encodes every requirement at sample 0.
 pub fn compile(spec: &hir::Spec, opts: &CompileOptions) -> Result<Compiled, CompileError> {
     let end = opts.end.unwrap_or(opts.horizon);
+    for (what, samples) in [("horizon", opts.horizon), ("end", end)] {
+        if samples > MAX_COMPILE_SAMPLES {
+            return Err(CompileError::TooLong {
+                what,
+                samples,
+                max: MAX_COMPILE_SAMPLES,
+            });
+        }
+    }
     let program = ir::lower(spec, &LowerOptions { end })?;
     let mut model = MilpModel::new();
     let columns = FreeColumns::new(&mut model, &program, 0, opts.horizon, History::new());

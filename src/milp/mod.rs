@@ -26,7 +26,7 @@ mod options;
 pub mod print;
 pub mod source;
 
-pub use compile::{CompileError, CompileOptions, Compiled, compile};
+pub use compile::{CompileError, CompileOptions, Compiled, MAX_COMPILE_SAMPLES, compile};
 pub use encode::{
     BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
     RobustGoal, STRICT_MARGIN, encode,

@@ -1,0 +1,48 @@
+"""A user's own system from Python (issue 22): the least-violating trajectory of an infeasible
+spec, a short horizon reported as a warning, and the horizon limit of `Spec.compile`."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import stlc
+
+FIXTURES = "tests/fixtures/user"
+
+
+def test_least_violation_finds_the_trajectory_that_misses_least(root):
+    spec = stlc.Spec.load(root / FIXTURES / "dwell.stl")
+    model = stlc.LinearModel.load(root / FIXTURES / "hold.toml")
+    # `y >= 3` from y = 0 with y frozen: infeasible as a hard constraint ...
+    with pytest.raises(stlc.MpcError) as info:
+        stlc.solve(spec, model, [0.0])
+    assert info.value.code == "stlc::solve::infeasible"
+    # ... and missed by exactly 3 at best.
+    solution = stlc.solve(spec, model, [0.0], objective="least_violation")
+    assert solution.status == "optimal"
+    assert solution.rho == pytest.approx(-3.0, abs=1e-6)
+    assert not solution.verified
+    assert solution.verdicts["r"] == (False, pytest.approx(-3.0, abs=1e-6))
+
+
+def test_a_short_horizon_is_a_warning(root):
+    spec = stlc.Spec.load(root / FIXTURES / "double_integrator.stl")
+    model = stlc.LinearModel.load(root / FIXTURES / "double_integrator.toml")
+    with pytest.warns(UserWarning, match="stlc::mpc::short_horizon: requirement `go_left` looks 8"):
+        short = stlc.Mpc(spec, model, horizon=5)
+    assert len(short.warnings) == 1 and "go_left" in short.warnings[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        covering = stlc.Mpc(spec, model, horizon=8)
+    assert covering.warnings == []
+    # The covering controller moves the integrator left (the declared range allows it).
+    decision = covering.plan(0, np.array([5.0, 0.0]))
+    assert decision.inputs[0] < 0
+
+
+def test_compile_refuses_a_horizon_beyond_the_limit(root):
+    spec = stlc.Spec.load(root / FIXTURES / "dwell.stl")
+    with pytest.raises(stlc.StlcError) as info:
+        spec.compile(horizon=10**6)
+    assert info.value.code == "stlc::compile::too_long"
