@@ -5,7 +5,7 @@
 
 CARGO ?= cargo
 
-.PHONY: demo test pytest deps lint bench
+.PHONY: demo test pytest deps lint bench install wheel
 
 deps:
 	@./scripts/ensure-deps.sh
@@ -38,3 +38,22 @@ lint: deps
 
 bench: deps
 	$(CARGO) bench
+
+# Installs `stlc` into PREFIX (default ~/.local): the binary in PREFIX/bin and, when it was
+# linked against the prebuilt HiGHS of .deps/, libhighs.so in PREFIX/lib/stlc, where the
+# binary's second rpath ($ORIGIN/../lib/stlc) finds it once the clone is gone.
+# `make install PREFIX=$HOME/.cargo` is `cargo install --path .` with the library beside it.
+PREFIX ?= $(HOME)/.local
+install: deps
+	$(CARGO) build --release --bin stlc
+	install -D -m 755 target/release/stlc $(PREFIX)/bin/stlc
+	if [ -f .deps/highs/lib/libhighs.so ]; then \
+	  install -D -m 644 .deps/highs/lib/libhighs.so $(PREFIX)/lib/stlc/libhighs.so; fi
+
+# A self-contained wheel of the Python package in dist/: maturin's auditwheel repair copies
+# libhighs.so into the wheel (stlc.libs/) and the extension finds it there, so the wheel
+# installs on another machine with the same or a newer glibc. Uses the venv of `make pytest`.
+wheel: deps
+	./scripts/python-tests.sh --collect-only -q >/dev/null
+	.venv/bin/pip install --quiet --disable-pip-version-check patchelf
+	cd python && PATH="$(CURDIR)/.venv/bin:$$PATH" ../.venv/bin/maturin build --release --auditwheel repair -o ../dist

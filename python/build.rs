@@ -11,5 +11,8 @@ fn main() {
         && !libdir.is_empty()
     {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{libdir}");
+        // After the checkout's copy, the one a repaired wheel carries (maturin's auditwheel
+        // repair puts external libraries in `stlc.libs/` beside the package).
+        println!("cargo:rustc-link-arg=-Wl,-rpath,$ORIGIN/../stlc.libs");
     }
 }
