@@ -1,15 +1,63 @@
 //! `stlc fit`: a plant (and optionally a data file) → a predictor file (EDMD or the
 //! linearized baseline), with the fit diagnostics and validation printed.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::PathBuf;
 
 use super::{CliError, Exit};
 use crate::koopman::{
-    self, DEFAULT_OPERATING_OUTPUT, DataSource, Dictionary, FitOptions, Nominal, PAPER_PERIOD_S,
-    PAPER_SAMPLES, PAPER_W0, Predictor, Sampling, VALIDATION_SEED_OFFSET,
+    self, DEFAULT_EPISODE_LENGTH, DEFAULT_EPISODES, DEFAULT_HOLD, DEFAULT_HOLDOUT,
+    DEFAULT_OPERATING_OUTPUT, DataSource, DesignOptions, Dictionary, EpisodeDesign, Excitation,
+    FitOptions, LogOptions, Nominal, PAPER_PERIOD_S, PAPER_SAMPLES, PAPER_W0, Predictor,
+    RangeSource, Sampling, VALIDATION_SEED_OFFSET,
 };
 use crate::plant::DEFAULT_PRESET;
+
+/// The dictionary of a plant that is not the paper's when `--dictionary` is not given:
+/// every monomial up to degree 2 (the states and their products).
+pub const DEFAULT_DICTIONARY: &str = "degree:2";
+/// The excitation of a plant that is not the paper's when `--excitation` is not given:
+/// random levels held a few periods cover both the range and the slow modes.
+pub const DEFAULT_EXCITATION: Excitation = Excitation::Steps;
+
+/// `--excitation`: the paper's independent draws, or a design over the declared ranges.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExcitationArg {
+    /// [`Sampling::paper`].
+    Paper,
+    /// Episodes of this design.
+    Design(Excitation),
+}
+
+fn parse_excitation(text: &str) -> Result<ExcitationArg, String> {
+    if text == "paper" {
+        return Ok(ExcitationArg::Paper);
+    }
+    text.parse().map(ExcitationArg::Design)
+}
+
+/// `--range NAME=LO,HI`.
+fn parse_range(text: &str) -> Result<(String, [f64; 2]), String> {
+    let bad = || format!("`{text}` is not `NAME=LO,HI` with numbers LO <= HI");
+    let (name, range) = text.split_once('=').ok_or_else(bad)?;
+    let (lo, hi) = range.split_once(',').ok_or_else(bad)?;
+    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi) || name.trim().is_empty() {
+        return Err(bad());
+    }
+    Ok((name.trim().to_owned(), [lo, hi]))
+}
+
+/// `--holdout`: a share in (0, 1).
+fn parse_share(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v > 0.0 && v < 1.0 => Ok(v),
+        _ => Err(format!(
+            "`{text}` is not a share between 0 and 1 (exclusive)"
+        )),
+    }
+}
 
 /// Arguments of `stlc fit`.
 #[derive(Debug, clap::Args)]
@@ -17,39 +65,103 @@ pub struct Args {
     /// A preset (`reconstructed`, `table-a`, `calibrated`) or a plant file (TOML).
     #[arg(long, default_value = DEFAULT_PRESET)]
     pub plant: String,
-    /// Transitions to fit instead of generated data: CSV with header
-    /// `x1_0..x6_0,u,x1_1..x6_1[,w]`.
+    /// Data to fit instead of generated data: a log (CSV with one column per state, input and
+    /// disturbance, named like the plant's, and optional `time` and `episode` columns), or
+    /// the older transition CSV `x1_0,..,u,x1_1,..[,w]`.
     #[arg(long, conflicts_with = "linearize")]
     pub data: Option<PathBuf>,
-    /// Number of generated transitions.
+    /// How to excite the plant: `paper` (the paper's independent draws; the default for the
+    /// warm-water presets), or episodes over the declared ranges: `uniform`, `prbs`, `steps`
+    /// (the default for other plants) or `multisine`.
+    #[arg(long, value_parser = parse_excitation)]
+    pub excitation: Option<ExcitationArg>,
+    /// Number of generated transitions (`--excitation paper`).
     #[arg(long, default_value_t = PAPER_SAMPLES)]
     pub samples: usize,
+    /// Number of generated episodes (designed excitation).
+    #[arg(long, default_value_t = DEFAULT_EPISODES)]
+    pub episodes: usize,
+    /// Transitions per generated episode.
+    #[arg(long, default_value_t = DEFAULT_EPISODE_LENGTH)]
+    pub episode_length: usize,
+    /// Periods a `prbs` or `steps` level is held.
+    #[arg(long, default_value_t = DEFAULT_HOLD)]
+    pub hold: usize,
+    /// The range a signal (state, input or disturbance) is drawn in, `NAME=LO,HI`, instead of
+    /// the plant file's `range` (repeatable).
+    #[arg(long = "range", value_parser = parse_range, allow_negative_numbers = true)]
+    pub ranges: Vec<(String, [f64; 2])>,
     /// Seed of the generated data (the validation uses a seed derived from it).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Observables: `paper` (the 16 of eq. 9), `degree:N` (all monomials up to degree N) or
-    /// a file with one monomial per line.
-    #[arg(long, default_value = "paper")]
-    pub dictionary: String,
+    /// The sampling period of the predictor, a time with its unit (`60 s`, `10 min`).
+    #[arg(long, value_parser = super::simulate::parse_seconds)]
+    pub period: Option<f64>,
+    /// Observables: `paper` (the 16 of the paper's eq. 9; the default for the warm-water
+    /// presets), `degree:N` (every monomial up to degree N; `degree:2` is the default for
+    /// other plants) or a file with one monomial per line.
+    #[arg(long)]
+    pub dictionary: Option<String>,
+    /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
+    /// regressors (0: plain least squares).
+    #[arg(long)]
+    pub ridge: Option<f64>,
+    /// The share of episodes held out for validation (episode data and logs).
+    #[arg(long, default_value_t = DEFAULT_HOLDOUT, value_parser = parse_share)]
+    pub holdout: f64,
     /// Build the linearized baseline (Jacobian at an equilibrium, ZOH) instead of EDMD.
     #[arg(long)]
     pub linearize: bool,
-    /// With `--linearize`: the nominal input (kW); default: the input whose equilibrium
-    /// output is `--y-nominal`.
-    #[arg(long, requires = "linearize", conflicts_with = "y_nominal")]
+    /// With `--linearize`: the nominal input, in the input's unit; default: the input whose
+    /// equilibrium output is `--y-nominal`.
+    #[arg(
+        long,
+        requires = "linearize",
+        conflicts_with = "y_nominal",
+        allow_negative_numbers = true
+    )]
     pub u_nominal: Option<f64>,
-    /// With `--linearize`: the steady output of the operating point (degC).
-    #[arg(long, requires = "linearize")]
+    /// With `--linearize`: the steady output of the operating point, in the output's unit.
+    #[arg(long, requires = "linearize", allow_negative_numbers = true)]
     pub y_nominal: Option<f64>,
-    /// The ambient temperature of the data and the operating point (degC).
-    #[arg(long, default_value_t = PAPER_W0)]
-    pub w0: f64,
-    /// Skip the held-out validation.
+    /// Every disturbance held at this value (the paper's sampling and the operating point:
+    /// default 10, the paper's ambient temperature; designed episodes: default a value per
+    /// episode drawn in the declared range).
+    #[arg(long, allow_negative_numbers = true)]
+    pub w0: Option<f64>,
+    /// Skip the validation.
     #[arg(long)]
     pub no_validate: bool,
     /// Where to write the predictor (JSON).
     #[arg(long)]
     pub out: PathBuf,
+}
+
+fn report_design(out: &mut dyn Write, d: &EpisodeDesign) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "data: {} episodes of {} periods, {} excitation (hold {}), seed {}",
+        d.episodes,
+        d.length,
+        match d.excitation {
+            Excitation::Uniform => "uniform",
+            Excitation::Prbs => "prbs",
+            Excitation::Steps => "steps",
+            Excitation::Multisine => "multisine",
+        },
+        d.hold,
+        d.seed
+    )?;
+    for r in d.states.iter().chain(&d.inputs).chain(&d.disturbances) {
+        let source = match r.source {
+            RangeSource::Declared => "declared",
+            RangeSource::Given => "--range",
+            RangeSource::Constant => "--w0",
+            RangeSource::Equilibria => "equilibria over the input and disturbance ranges",
+        };
+        writeln!(out, "  {} in [{:.6}, {:.6}] ({source})", r.name, r.lo, r.hi)?;
+    }
+    Ok(())
 }
 
 fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io::Result<()> {
@@ -93,7 +205,31 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
             "note: the disturbance is constant in the data, so b_d w acts as a bias fitted at that value"
         )?;
     }
-    if let Some(v) = &p.fit.validation {
+    if let Some(d) = &p.fit.excitation {
+        report_design(out, d)?;
+    }
+    if let Some(r) = p.fit.ridge {
+        writeln!(out, "ridge: {r:e}")?;
+    }
+    if let Some(v) = p.fit.validation.as_ref().filter(|v| !v.outputs.is_empty()) {
+        writeln!(
+            out,
+            "validation ({} held-out episodes, {} used for training): rms and {} % quantile of the error per depth",
+            v.trajectories,
+            p.fit.training_episodes.unwrap_or(0),
+            v.error_quantile.unwrap_or(koopman::ERROR_QUANTILE) * 100.0
+        )?;
+        for o in &v.outputs {
+            let fmt = |x: &[f64]| {
+                x.iter()
+                    .map(|e| format!("{e:.3e}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            writeln!(out, "  {} rms ({}): {}", o.name, o.unit, fmt(&o.rms))?;
+            writeln!(out, "  {} q95 ({}): {}", o.name, o.unit, fmt(&o.quantile))?;
+        }
+    } else if let Some(v) = &p.fit.validation {
         writeln!(
             out,
             "validation ({} held-out trajectories of {} periods): output error 1 step rms {:.4} max {:.4}; {} steps rms {:.4} max {:.4} ({})",
@@ -104,46 +240,116 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
             v.horizon,
             v.horizon_rms,
             v.horizon_max,
-            p.output_map().unit
+            p.output_map().map_or("", |o| o.unit.as_str())
         )?;
     }
     Ok(())
 }
 
+/// The training data `args` ask for.
+fn data_source(
+    args: &Args,
+    plant: &crate::plant::Plant,
+    paper: bool,
+    period_s: f64,
+) -> Result<DataSource, CliError> {
+    if let Some(path) = &args.data {
+        let mut bytes = Vec::new();
+        super::spec_file::open_regular_file(path)?
+            .read_to_end(&mut bytes)
+            .map_err(|source| {
+                CliError::usage(koopman::KoopmanError::Io {
+                    path: path.display().to_string(),
+                    source,
+                })
+            })?;
+        let shown = path.display().to_string();
+        let log = koopman::read_data_from(
+            &bytes,
+            &shown,
+            plant,
+            &LogOptions {
+                period_s: args.period,
+                default_w: args.w0.or(paper.then_some(PAPER_W0)),
+            },
+        )
+        .map_err(CliError::input)?;
+        return Ok(DataSource::Given {
+            data: log.data,
+            file: shown,
+            period_s: log.period_s.unwrap_or(period_s),
+        });
+    }
+    let excitation = match args.excitation {
+        Some(ExcitationArg::Paper) => None,
+        Some(ExcitationArg::Design(e)) => Some(e),
+        None if paper => None,
+        None => Some(DEFAULT_EXCITATION),
+    };
+    Ok(match excitation {
+        None => {
+            let mut sampling = Sampling::paper(args.samples, args.seed);
+            sampling.w0 = args.w0.unwrap_or(PAPER_W0);
+            sampling.period_s = period_s;
+            DataSource::Generate(sampling)
+        }
+        Some(excitation) => {
+            let mut opts = DesignOptions::new(excitation, args.seed, period_s);
+            opts.episodes = args.episodes;
+            opts.length = args.episode_length;
+            opts.hold = args.hold;
+            opts.ranges.clone_from(&args.ranges);
+            opts.constant_disturbance = args.w0;
+            DataSource::Episodes(EpisodeDesign::for_plant(plant, &opts).map_err(CliError::input)?)
+        }
+    })
+}
+
 /// Runs `stlc fit`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let plant = super::load_plant(&args.plant)?;
-    let mut sampling = Sampling::paper(args.samples, args.seed);
-    sampling.w0 = args.w0;
-    let validation = (!args.no_validate).then(|| {
-        (
-            sampling.clone(),
-            args.seed.wrapping_add(VALIDATION_SEED_OFFSET),
-        )
-    });
+    let paper = koopman::is_paper_plant(&plant);
+    let period_s = args.period.unwrap_or(PAPER_PERIOD_S);
+    let w0 = args.w0.unwrap_or(PAPER_W0);
+    let paper_validation = |samples: usize| {
+        let mut sampling = Sampling::paper(samples, args.seed);
+        sampling.w0 = w0;
+        sampling.period_s = period_s;
+        (!args.no_validate).then(|| (sampling, args.seed.wrapping_add(VALIDATION_SEED_OFFSET)))
+    };
     let predictor = if args.linearize {
         let nominal = match args.u_nominal {
             Some(u) => Nominal::Input(u),
             None => Nominal::Output(args.y_nominal.unwrap_or(DEFAULT_OPERATING_OUTPUT)),
         };
-        koopman::fit_linearized(&plant, nominal, args.w0, PAPER_PERIOD_S, validation)
-            .map_err(CliError::input)?
+        koopman::fit_linearized(
+            &plant,
+            nominal,
+            w0,
+            period_s,
+            paper_validation(args.samples),
+        )
+        .map_err(CliError::input)?
     } else {
         let names: Vec<String> = plant.states().iter().map(|s| s.name.clone()).collect();
-        let dictionary =
-            Dictionary::from_spec(&args.dictionary, &names).map_err(CliError::input)?;
-        let data = match &args.data {
-            Some(path) => DataSource::Given {
-                data: koopman::read_csv_from(
-                    super::spec_file::open_regular_file(path)?,
-                    &path.display().to_string(),
-                    &plant,
-                    args.w0,
-                )
-                .map_err(CliError::input)?,
-                file: path.display().to_string(),
-            },
-            None => DataSource::Generate(sampling),
+        let spec =
+            args.dictionary
+                .as_deref()
+                .unwrap_or(if paper { "paper" } else { DEFAULT_DICTIONARY });
+        let dictionary = Dictionary::from_spec(spec, &names).map_err(CliError::input)?;
+        let data = data_source(args, &plant, paper, period_s)?;
+        // Episodes (designed or logged) are validated on held-out episodes; the paper's
+        // independent draws (and transition files) on the paper's held-out trajectories.
+        let by_episode = match &data {
+            DataSource::Episodes(_) => true,
+            DataSource::Given { data, .. } => data.episodes() < data.len(),
+            DataSource::Generate(_) => false,
+        };
+        let (validation, holdout) = match (args.no_validate, by_episode) {
+            (true, _) => (None, None),
+            (false, true) => (None, Some(args.holdout)),
+            (false, false) if paper => (paper_validation(args.samples), None),
+            (false, false) => (None, None),
         };
         koopman::fit(
             &plant,
@@ -151,6 +357,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 dictionary,
                 data,
                 validation,
+                holdout,
+                ridge: args.ridge,
             },
         )
         .map_err(CliError::input)?

@@ -72,6 +72,8 @@ pub fn fit_default_koopman(
             config.predictor.seed,
         )),
         validation: validation_for(config),
+        holdout: None,
+        ridge: None,
     };
     Ok(koopman::fit(plant, &opts)?)
 }

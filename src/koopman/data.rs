@@ -1,12 +1,14 @@
-//! Training data for EDMD: one-step transitions `(x_0, u, w) → x_1`, generated from a plant
-//! as in the paper (Section 4.2) or read from a CSV file.
+//! Training data for EDMD: one-step transitions `(x_0, u, w) → x_1` over named signals,
+//! generated from a plant as in the paper (Section 4.2) or read from the transition CSV
+//! files of earlier versions (logs with named columns: `log.rs`; designed episodes:
+//! `excite.rs`).
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::error::KoopmanError;
+use super::error::{DataError, KoopmanError};
 use crate::plant::{IntegratorOptions, Plant};
 
 /// The paper's number of initial states.
@@ -86,28 +88,148 @@ fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
     lo + (hi - lo) * rng.random::<f64>()
 }
 
-/// One-step transitions, one per entry.
+/// The names of the signals transitions are recorded over, in matrix order.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SignalNames {
+    /// The states (`x1..x6`).
+    pub states: Vec<String>,
+    /// The inputs (`u`), one per column of `B`.
+    pub inputs: Vec<String>,
+    /// The disturbances (`w`), one per column of `E`.
+    pub disturbances: Vec<String>,
+}
+
+impl SignalNames {
+    /// The states, inputs and disturbances of `plant`.
+    pub fn of(plant: &Plant) -> SignalNames {
+        let names = |v: &[crate::plant::Variable]| v.iter().map(|s| s.name.clone()).collect();
+        SignalNames {
+            states: names(plant.states()),
+            inputs: names(plant.inputs()),
+            disturbances: names(plant.disturbances()),
+        }
+    }
+}
+
+/// One-step transitions `(x_0, u, w) → x_1` over named signals, one per entry, grouped into
+/// episodes (runs of consecutive samples): entry `k` has `x0[k]`, `u[k]` (one value per
+/// input), `w[k]` (one per disturbance) and `x1[k]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transitions {
+    /// What the columns are.
+    pub names: SignalNames,
     /// Initial states.
     pub x0: Vec<Vec<f64>>,
-    /// Inputs held over the step.
-    pub u: Vec<f64>,
-    /// Disturbances held over the step.
-    pub w: Vec<f64>,
+    /// Inputs held over the step, one vector per transition.
+    pub u: Vec<Vec<f64>>,
+    /// Disturbances held over the step, one vector per transition.
+    pub w: Vec<Vec<f64>>,
     /// States one period later.
     pub x1: Vec<Vec<f64>>,
+    /// The episode of each transition (non-decreasing): within an episode `x1[k]` is
+    /// `x0[k + 1]`; transitions of independent draws each have their own.
+    pub episode: Vec<usize>,
 }
 
 impl Transitions {
+    /// No transitions over `names`.
+    pub fn new(names: SignalNames) -> Transitions {
+        Transitions {
+            names,
+            x0: Vec::new(),
+            u: Vec::new(),
+            w: Vec::new(),
+            x1: Vec::new(),
+            episode: Vec::new(),
+        }
+    }
+
+    /// Appends one transition of episode `episode`.
+    pub fn push(&mut self, x0: Vec<f64>, u: Vec<f64>, w: Vec<f64>, x1: Vec<f64>, episode: usize) {
+        self.x0.push(x0);
+        self.u.push(u);
+        self.w.push(w);
+        self.x1.push(x1);
+        self.episode.push(episode);
+    }
+
     /// Number of transitions.
     pub fn len(&self) -> usize {
-        self.u.len()
+        self.x0.len()
     }
 
     /// True if there are none.
     pub fn is_empty(&self) -> bool {
-        self.u.is_empty()
+        self.x0.is_empty()
+    }
+
+    /// Number of distinct episodes.
+    pub fn episodes(&self) -> usize {
+        let mut ids: Vec<usize> = self.episode.clone();
+        ids.dedup();
+        ids.len()
+    }
+
+    /// The transitions whose episode satisfies `keep`, in order.
+    pub fn select(&self, keep: impl Fn(usize) -> bool) -> Transitions {
+        let mut out = Transitions::new(self.names.clone());
+        for k in 0..self.len() {
+            let (Some(x0), Some(u), Some(w), Some(x1), Some(&e)) = (
+                self.x0.get(k),
+                self.u.get(k),
+                self.w.get(k),
+                self.x1.get(k),
+                self.episode.get(k),
+            ) else {
+                break;
+            };
+            if keep(e) {
+                out.push(x0.clone(), u.clone(), w.clone(), x1.clone(), e);
+            }
+        }
+        out
+    }
+
+    /// Checks that every entry has one value per named signal and that the lists agree in
+    /// length ([`KoopmanError::DataShape`]).
+    pub fn check_shape(&self) -> Result<(), KoopmanError> {
+        let k = self.len();
+        for (what, len) in [
+            ("u", self.u.len()),
+            ("w", self.w.len()),
+            ("x1", self.x1.len()),
+            ("episode", self.episode.len()),
+        ] {
+            if len != k {
+                return Err(DataError::DataShape {
+                    what,
+                    transition: len.min(k),
+                    expected: k,
+                    got: len,
+                }
+                .into());
+            }
+        }
+        let lists: [(&'static str, &Vec<Vec<f64>>, usize); 4] = [
+            ("x0", &self.x0, self.names.states.len()),
+            ("u", &self.u, self.names.inputs.len()),
+            ("w", &self.w, self.names.disturbances.len()),
+            ("x1", &self.x1, self.names.states.len()),
+        ];
+        for (what, rows, expected) in lists {
+            if let Some((transition, row)) =
+                rows.iter().enumerate().find(|(_, r)| r.len() != expected)
+            {
+                return Err(DataError::DataShape {
+                    what,
+                    transition,
+                    expected,
+                    got: row.len(),
+                }
+                .into());
+            }
+        }
+        Ok(())
     }
 }
 
@@ -143,16 +265,15 @@ pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, Koopm
                 .map(|s| s.x)
         })
         .collect::<Result<_, _>>()?;
-    let (x0, u): (Vec<_>, Vec<_>) = draws.into_iter().unzip();
-    Ok(Transitions {
-        w: vec![sampling.w0; u.len()],
-        x0,
-        u,
-        x1,
-    })
+    let mut data = Transitions::new(SignalNames::of(plant));
+    for (episode, ((x0, u), x1)) in draws.into_iter().zip(x1).enumerate() {
+        data.push(x0, vec![u], vec![sampling.w0], x1, episode);
+    }
+    Ok(data)
 }
 
-/// The expected CSV header for a plant: `x1_0..xn_0, u, x1_1..xn_1` and optionally `w`.
+/// The header of the transition CSV files of earlier versions (still read by
+/// [`read_csv`]; one input, one disturbance): `x1_0..xn_0, u, x1_1..xn_1` and optionally `w`.
 pub fn csv_header(plant: &Plant) -> Vec<String> {
     let s0 = plant.states().iter().map(|s| format!("{}_0", s.name));
     let s1 = plant.states().iter().map(|s| format!("{}_1", s.name));
@@ -212,12 +333,7 @@ pub fn read_csv_from(
             got: header.join(","),
         });
     }
-    let mut data = Transitions {
-        x0: Vec::new(),
-        u: Vec::new(),
-        w: Vec::new(),
-        x1: Vec::new(),
-    };
+    let mut data = Transitions::new(SignalNames::of(plant));
     for record in rdr.records() {
         let record = record.map_err(csv_err)?;
         let line = record.position().map_or(0, |p| p.line());
@@ -246,20 +362,26 @@ pub fn read_csv_from(
             }
             values.push(v);
         }
-        data.x0.push(values.iter().take(n).copied().collect());
-        data.u.push(values.get(n).copied().unwrap_or(0.0));
-        data.x1
-            .push(values.iter().skip(n + 1).take(n).copied().collect());
-        data.w.push(if with_w {
+        let w = if with_w {
             values.get(2 * n + 1).copied().unwrap_or(default_w)
         } else {
             default_w
-        });
+        };
+        let episode = data.len();
+        data.push(
+            values.iter().take(n).copied().collect(),
+            vec![values.get(n).copied().unwrap_or(0.0)],
+            vec![w],
+            values.iter().skip(n + 1).take(n).copied().collect(),
+            episode,
+        );
     }
     Ok(data)
 }
 
-/// Writes transitions as CSV with the full header (including `w`).
+/// Writes transitions as CSV with the full header of [`csv_header`] (including `w`): the
+/// first input and disturbance of each transition (the old, single-input format; see
+/// [`super::log::write_log`] for every signal).
 pub fn write_csv(
     out: &mut dyn std::io::Write,
     plant: &Plant,
@@ -271,9 +393,9 @@ pub fn write_csv(
     for (((x0, u), x1), w) in data.x0.iter().zip(&data.u).zip(&data.x1).zip(&data.w) {
         let fields: Vec<String> = x0
             .iter()
-            .chain(std::iter::once(u))
+            .chain(u.first())
             .chain(x1)
-            .chain(std::iter::once(w))
+            .chain(w.first())
             .map(|v| format!("{v:e}"))
             .collect();
         writeln!(out, "{}", fields.join(","))?;

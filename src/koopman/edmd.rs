@@ -1,16 +1,16 @@
-//! Extended dynamic mode decomposition: [`Transitions`] + [`Dictionary`] → [`Predictor`]
-//! (`[A, b_u, b_d] = X'_lift pinv([X_lift; u; w])`, `C = X pinv(X_lift)`, paper eq. 11),
-//! with an SVD pseudo-inverse whose rank tolerance and conditioning are reported.
+//! Extended dynamic mode decomposition with control: [`Transitions`] + [`Dictionary`] →
+//! [`Predictor`] (`[A, B, E] = X'_lift pinv([X_lift; U; W])` for any number of inputs and
+//! disturbances, `C = X pinv(X_lift)`, paper eq. 11), with an SVD pseudo-inverse (optionally
+//! ridge-regularised) whose rank tolerance and conditioning are reported.
 
-use nalgebra::{DMatrix, DVector, SVD};
+use nalgebra::{DMatrix, SVD};
 
 use super::data::Transitions;
 use super::dictionary::Dictionary;
-use super::error::{KoopmanError, Regression};
+use super::error::{DataError, KoopmanError, Regression, SignalKind};
 use super::predictor::{
-    Conditioning, FitInfo, PlantSignature, Predictor, PredictorKind, PredictorParts,
+    Conditioning, FitInfo, Predictor, PredictorKind, PredictorParts, Signature,
 };
-use crate::plant::Plant;
 
 /// Convergence threshold handed to nalgebra's SVD iterations (machine precision: the SVD
 /// itself should be as accurate as it can be; the rank decision is [`rank_tolerance`]'s).
@@ -29,6 +29,11 @@ pub fn rank_tolerance(rows: usize, cols: usize, sigma_max: f64) -> f64 {
 /// (`samples x m`) and `Y` by its transpose `yt` (`samples x p`), through the SVD of the
 /// column-scaled `zt`.
 ///
+/// With `ridge = Some(lambda)`, `lambda > 0`, the Tikhonov solution of the scaled problem,
+/// `min |Y - G_s Z_s|^2 + lambda K |G_s|^2` (`K` samples, so that `lambda` is relative to the
+/// unit mean square of every scaled regressor): each singular value's `1 / s` becomes
+/// `s / (s^2 + lambda K)`, and a rank below `m` is no longer an error.
+///
 /// Each row of `Z` is scaled to unit RMS before the SVD and the scaling is undone after:
 /// the least-squares solution of a full-rank problem does not change, but monomials of
 /// degree 3 in temperatures of 10..40 degC are 10^4 times larger than the linear ones, and
@@ -37,7 +42,15 @@ pub(crate) fn solve_least_squares(
     zt: DMatrix<f64>,
     yt: &DMatrix<f64>,
     matrix: Regression,
+    ridge: Option<f64>,
 ) -> Result<(DMatrix<f64>, Conditioning), KoopmanError> {
+    let lambda = match ridge {
+        Some(l) if !(l.is_finite() && l >= 0.0) => {
+            return Err(DataError::BadRidge { lambda: l }.into());
+        }
+        Some(l) if l > 0.0 => Some(l),
+        _ => None,
+    };
     let (samples, m) = zt.shape();
     if samples < m {
         return Err(KoopmanError::TooFewSamples {
@@ -81,7 +94,7 @@ pub(crate) fn solve_least_squares(
         condition_scaled: sigma_max / sigma_min,
         condition_raw: raw_sv.max() / raw_sv.min(),
     };
-    if rank < m {
+    if rank < m && lambda.is_none() {
         return Err(KoopmanError::RankDeficient {
             matrix,
             rank,
@@ -95,8 +108,18 @@ pub(crate) fn solve_least_squares(
     // zt = U S V^T, so pinv(zt) = V S^-1 U^T and G^T = pinv(zt) Y^T.
     let uty = u.tr_mul(yt); // m x p
     let mut s_inv_uty = uty;
-    for (mut row, s) in s_inv_uty.row_iter_mut().zip(sv.iter()) {
-        row /= *s;
+    match lambda {
+        None => {
+            for (mut row, s) in s_inv_uty.row_iter_mut().zip(sv.iter()) {
+                row /= *s;
+            }
+        }
+        Some(l) => {
+            let shift = l * samples as f64;
+            for (mut row, s) in s_inv_uty.row_iter_mut().zip(sv.iter()) {
+                row *= *s / (s * s + shift);
+            }
+        }
     }
     let gt_scaled = v_t.tr_mul(&s_inv_uty); // m x p
     let mut gt = gt_scaled;
@@ -129,55 +152,75 @@ fn rms(m: &DMatrix<f64>) -> f64 {
     (m.norm_squared() / (m.len().max(1) as f64)).sqrt()
 }
 
-/// Fits an EDMD predictor of `plant`'s transitions `data` over `dictionary` (period
-/// `period_s`). The returned predictor has no validation yet (see
-/// [`super::validate::validate`]).
+/// Fits an EDMD predictor of the transitions `data` over `dictionary` (period `period_s`),
+/// for the signals of `signature` (a [`crate::plant::Plant`] converts: `fit_edmd(&plant,
+/// ..)`). The returned predictor has no validation yet (see [`super::validate::validate`]).
 pub fn fit_edmd(
-    plant: &Plant,
+    signature: impl Into<Signature>,
     dictionary: &Dictionary,
     data: &Transitions,
     period_s: f64,
 ) -> Result<Predictor, KoopmanError> {
-    let n = plant.dim();
+    fit_edmd_with(signature, dictionary, data, period_s, None)
+}
+
+/// [`fit_edmd`] with an optional ridge parameter for the dynamics regression (see
+/// [`solve_least_squares`]; the output regression `C` stays plain least squares, since the
+/// states are usually observables and `C` then selects them exactly).
+pub fn fit_edmd_with(
+    signature: impl Into<Signature>,
+    dictionary: &Dictionary,
+    data: &Transitions,
+    period_s: f64,
+    ridge: Option<f64>,
+) -> Result<Predictor, KoopmanError> {
+    let signature: Signature = signature.into();
+    check_signals(&signature, data)?;
+    let n = signature.states.len();
+    let (m, p) = (signature.inputs.len(), signature.disturbances.len());
     let big_n = dictionary.len();
     let k = data.len();
     let x_lift = lifted_rows(dictionary, &data.x0)?; // K x N
     let x_lift_next = lifted_rows(dictionary, &data.x1)?; // K x N
 
-    // [X_lift; u; w]^T
-    let mut zt = DMatrix::zeros(k, big_n + 2);
+    // [X_lift; U; W]^T, columns in that order (for the paper's one input and one disturbance
+    // the regressor of eq. 11, entry for entry).
+    let mut zt = DMatrix::zeros(k, big_n + m + p);
     zt.columns_mut(0, big_n).copy_from(&x_lift);
-    zt.column_mut(big_n)
-        .copy_from(&DVector::from_column_slice(&data.u));
-    zt.column_mut(big_n + 1)
-        .copy_from(&DVector::from_column_slice(&data.w));
-    let (g, dynamics) = solve_least_squares(zt.clone(), &x_lift_next, Regression::Dynamics)?;
+    for (i, (u, w)) in data.u.iter().zip(&data.w).enumerate() {
+        for (j, v) in u.iter().chain(w).enumerate() {
+            if let Some(slot) = zt.get_mut((i, big_n + j)) {
+                *slot = *v;
+            }
+        }
+    }
+    let (g, dynamics) = solve_least_squares(zt.clone(), &x_lift_next, Regression::Dynamics, ridge)?;
     let a = g.columns(0, big_n).into_owned();
-    let b_u = g.column(big_n).into_owned();
-    let b_d = g.column(big_n + 1).into_owned();
+    let b = g.columns(big_n, m).into_owned();
+    let e = g.columns(big_n + m, p).into_owned();
 
     let x = state_rows(&data.x0, n);
-    let (c, output) = solve_least_squares(x_lift.clone(), &x, Regression::Output)?;
+    let (c, output) = solve_least_squares(x_lift.clone(), &x, Regression::Output, None)?;
 
     let lifted_residual = &x_lift_next - &zt * g.transpose();
     let state_residual = &x - &x_lift * c.transpose();
-    let w_first = data.w.first().copied().unwrap_or(0.0);
-    let constant_disturbance = data.w.iter().all(|w| *w == w_first);
+    let constant_disturbance = match data.w.first() {
+        Some(first) => p > 0 && data.w.iter().all(|w| w == first),
+        None => false,
+    };
 
-    let signature = PlantSignature::of(plant);
     Predictor::from_parts(
         PredictorParts {
             kind: PredictorKind::Edmd,
             period_s,
-            signature,
             observables: dictionary.clone(),
             a,
-            b_u,
-            b_d,
+            b,
+            e,
             c,
             offset: None,
             fit: FitInfo {
-                plant: plant.name().to_owned(),
+                plant: signature.name.clone(),
                 sampling: None,
                 data_file: None,
                 samples: k,
@@ -188,8 +231,36 @@ pub fn fit_edmd(
                 constant_disturbance,
                 operating_point: None,
                 validation: None,
+                excitation: None,
+                ridge,
+                training_episodes: None,
             },
+            signature,
         },
         "<fit>",
     )
+}
+
+/// The data are over the signature's signals, with one value per signal everywhere.
+fn check_signals(signature: &Signature, data: &Transitions) -> Result<(), KoopmanError> {
+    let want = signature.names();
+    for (kind, expected, got) in [
+        (SignalKind::State, &want.states, &data.names.states),
+        (SignalKind::Input, &want.inputs, &data.names.inputs),
+        (
+            SignalKind::Disturbance,
+            &want.disturbances,
+            &data.names.disturbances,
+        ),
+    ] {
+        if expected != got {
+            return Err(DataError::DataSignals {
+                kind,
+                expected: expected.join(","),
+                got: got.join(","),
+            }
+            .into());
+        }
+    }
+    data.check_shape()
 }

@@ -28,6 +28,11 @@ impl std::fmt::Display for Regression {
 /// Everything that can go wrong when fitting, reading or using a predictor.
 #[derive(Debug, Error, Diagnostic)]
 pub enum KoopmanError {
+    /// Episode design, logs, multi-signal data.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Data(#[from] DataError),
+
     /// The plant failed while generating data or validating.
     #[error(transparent)]
     #[diagnostic(transparent)]
@@ -254,6 +259,38 @@ pub enum KoopmanError {
         version: u32,
     },
 
+    /// A predictor file that gives both or neither spelling of a list (`input` and `inputs`).
+    #[error("`{path}` must give exactly one of `{single}` and `{plural}`")]
+    #[diagnostic(
+        code(stlc::koopman::file_fields),
+        help("one input (disturbance, output) is written `{single}`, several `{plural}`")
+    )]
+    FileFields {
+        /// The path.
+        path: String,
+        /// The single form (`input`).
+        single: &'static str,
+        /// The list form (`inputs`).
+        plural: &'static str,
+    },
+
+    /// The linearized baseline of a plant with several inputs or disturbances.
+    #[error(
+        "the linearized baseline needs one input and one disturbance; the plant has {inputs} and {disturbances}"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::linearize_signals),
+        help(
+            "fit an EDMD predictor (`stlc fit` without `--linearize`, e.g. `--dictionary degree:1`)"
+        )
+    )]
+    LinearizeSignals {
+        /// The plant's inputs.
+        inputs: usize,
+        /// The plant's disturbances.
+        disturbances: usize,
+    },
+
     /// Matrices of inconsistent sizes in a predictor.
     #[error("`{field}` in `{path}` has length {got}, expected {expected}")]
     #[diagnostic(code(stlc::koopman::shape))]
@@ -315,6 +352,237 @@ pub enum KoopmanError {
         #[source]
         #[diagnostic_source]
         source: crate::plant::PlantError,
+    },
+}
+
+/// Where a signal without a declared range is needed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalKind {
+    /// A state (initial states of episodes).
+    State,
+    /// An input (its excitation).
+    Input,
+    /// A disturbance (its value in each episode).
+    Disturbance,
+}
+
+impl std::fmt::Display for SignalKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SignalKind::State => "state",
+            SignalKind::Input => "input",
+            SignalKind::Disturbance => "disturbance",
+        })
+    }
+}
+
+/// Errors of the episode design, the logs and the multi-signal data (kept apart from
+/// [`KoopmanError`]'s older variants only for the size of one enum; they convert into it).
+#[derive(Debug, Error, Diagnostic)]
+pub enum DataError {
+    /// A signal the excitation design needs a range for declares none.
+    ///
+    /// `stlc fit --plant my.toml` where `my.toml` has `[[input]] name = "q"` without `range`.
+    #[error("{kind} `{name}` has no declared range")]
+    #[diagnostic(
+        code(stlc::koopman::no_range),
+        help(
+            "declare one in the plant file (`range = [lo, hi]` under the {kind} `{name}`), or pass `--range {name}=LO,HI`{extra}"
+        )
+    )]
+    NoRange {
+        /// State, input or disturbance.
+        kind: SignalKind,
+        /// The signal's name.
+        name: String,
+        /// More help (why no default was found).
+        extra: String,
+    },
+
+    /// A `--range` for a name that is not a state, input or disturbance of the plant.
+    #[error("`--range {name}=..`: the plant has no state, input or disturbance `{name}`")]
+    #[diagnostic(
+        code(stlc::koopman::unknown_signal),
+        help("the plant's signals are {known}")
+    )]
+    UnknownSignal {
+        /// The name given.
+        name: String,
+        /// The plant's signals, in backticks, comma-separated.
+        known: String,
+    },
+
+    /// An episode design with nothing to draw.
+    #[error("the excitation design has {what} = 0")]
+    #[diagnostic(
+        code(stlc::koopman::empty_design),
+        help("give `--{flag}` a positive number")
+    )]
+    EmptyDesign {
+        /// The parameter (`episodes`).
+        what: &'static str,
+        /// Its flag (`episodes`).
+        flag: &'static str,
+    },
+
+    /// Transitions whose lists or vectors do not match their signal names.
+    #[error("transition {transition}: `{what}` has {got} values, expected {expected}")]
+    #[diagnostic(
+        code(stlc::koopman::data_shape),
+        help("every transition needs one value per named state, input and disturbance")
+    )]
+    DataShape {
+        /// The list (`x0`, `u`, `w`, `x1`, `episode`).
+        what: &'static str,
+        /// 0-based index of the first bad transition.
+        transition: usize,
+        /// Values expected.
+        expected: usize,
+        /// Values found.
+        got: usize,
+    },
+
+    /// Transitions over other signals than the predictor's (a plant mismatch).
+    #[error("the data's {kind}s are `{got}`, the plant's are `{expected}`")]
+    #[diagnostic(
+        code(stlc::koopman::data_signals),
+        help("fit with the plant the data were recorded on, or rename the data's columns")
+    )]
+    DataSignals {
+        /// Which list.
+        kind: SignalKind,
+        /// The plant's names, comma-separated.
+        expected: String,
+        /// The data's names, comma-separated.
+        got: String,
+    },
+
+    /// A log without a column for one of the signals.
+    #[error("`{path}` has no column `{column}` (line 1, the header)")]
+    #[diagnostic(
+        code(stlc::koopman::log_missing_column),
+        help(
+            "a log needs one column per state, input and disturbance, named like the plant's: {expected}"
+        )
+    )]
+    LogMissingColumn {
+        /// The path.
+        path: String,
+        /// The missing signal.
+        column: String,
+        /// Every column needed, in backticks.
+        expected: String,
+    },
+
+    /// A column named twice in a log's header.
+    #[error("`{path}` names the column `{column}` twice (line 1, columns {first} and {second})")]
+    #[diagnostic(code(stlc::koopman::log_duplicate_column))]
+    LogDuplicateColumn {
+        /// The path.
+        path: String,
+        /// The name.
+        column: String,
+        /// 1-based column of the first.
+        first: usize,
+        /// 1-based column of the second.
+        second: usize,
+    },
+
+    /// A sample off the period grid inside an episode (a gap, a repeated or backward time).
+    #[error(
+        "line {line} of `{path}`, column `time`: {time} s follows {previous} s, not one period ({period_s} s) later"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::log_time_grid),
+        help(
+            "samples of one episode must be one period apart; where samples are missing, start a new episode (an `episode` column)"
+        )
+    )]
+    LogTimeGrid {
+        /// The path.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// The time on this line (s).
+        time: f64,
+        /// The time on the previous line of the episode (s).
+        previous: f64,
+        /// The period (s).
+        period_s: f64,
+    },
+
+    /// Fewer transitions in a file than unknowns per row of the regression.
+    #[error(
+        "`{path}` gives {got} transitions, too few to fit {need} unknowns per row ({observables} observables, {inputs} inputs, {disturbances} disturbances)"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::log_too_few_samples),
+        help(
+            "record at least {need} transitions (consecutive samples of one episode), or use fewer observables"
+        )
+    )]
+    LogTooFewSamples {
+        /// The path.
+        path: String,
+        /// Transitions in the file.
+        got: usize,
+        /// Unknowns per row.
+        need: usize,
+        /// Observables of the dictionary.
+        observables: usize,
+        /// Inputs.
+        inputs: usize,
+        /// Disturbances.
+        disturbances: usize,
+    },
+
+    /// A negative or non-finite ridge parameter.
+    #[error("the ridge parameter {lambda} is not a non-negative number")]
+    #[diagnostic(
+        code(stlc::koopman::bad_ridge),
+        help("give `--ridge` a value >= 0 (0 is plain least squares)")
+    )]
+    BadRidge {
+        /// The value.
+        lambda: f64,
+    },
+
+    /// A plant output named like a state but not that state.
+    #[error("the plant's output `{name}` has the name of a state but is not that state")]
+    #[diagnostic(
+        code(stlc::koopman::output_name),
+        help(
+            "rename the output in the plant file: a predictor's outputs are its states, then the other outputs"
+        )
+    )]
+    OutputName {
+        /// The output's name.
+        name: String,
+    },
+
+    /// An input or disturbance vector of the wrong length for a prediction step.
+    #[error("{kind}s have {got} values, the predictor has {expected}")]
+    #[diagnostic(code(stlc::koopman::signal_length))]
+    SignalLength {
+        /// Inputs or disturbances.
+        kind: SignalKind,
+        /// Values needed.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+
+    /// Too few episodes to hold some out for validation.
+    #[error("{episodes} episodes cannot be split into training and validation")]
+    #[diagnostic(
+        code(stlc::koopman::too_few_episodes),
+        help(
+            "give at least 2 episodes (`--episodes`, or an `episode` column), or `--no-validate`"
+        )
+    )]
+    TooFewEpisodes {
+        /// Episodes in the data.
+        episodes: usize,
     },
 }
 

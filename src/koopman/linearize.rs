@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 use super::dictionary::Dictionary;
 use super::error::KoopmanError;
 use super::predictor::{
-    FitInfo, OperatingPoint, PlantSignature, Predictor, PredictorKind, PredictorParts,
+    FitInfo, OperatingPoint, Predictor, PredictorKind, PredictorParts, Signature,
 };
 use crate::plant::Plant;
 
@@ -121,6 +121,12 @@ pub fn linearize(
     op: &OperatingPoint,
     period_s: f64,
 ) -> Result<Predictor, KoopmanError> {
+    if plant.inputs().len() != 1 || plant.disturbances().len() != 1 {
+        return Err(KoopmanError::LinearizeSignals {
+            inputs: plant.inputs().len(),
+            disturbances: plant.disturbances().len(),
+        });
+    }
     let n = plant.dim();
     let jac = plant.jacobian(&op.x, op.u, op.w)?;
     // Zero-order hold of [u, w]: exp([[J, B], [0, 0]] h) = [[e^{Jh}, int_0^h e^{Js} ds B], [0, I]].
@@ -133,7 +139,7 @@ pub fn linearize(
     let xs = DVector::from_column_slice(&op.x);
     // x+ = x* + A (x - x*) + b_u (u - u*) + b_d (w - w*)
     let offset = &xs - &a * &xs - &b_u * op.u - &b_d * op.w;
-    let signature = PlantSignature::of(plant);
+    let signature = Signature::from(plant);
     Predictor::from_parts(
         PredictorParts {
             kind: PredictorKind::Linearized,
@@ -141,8 +147,8 @@ pub fn linearize(
             signature,
             observables: Dictionary::identity(n),
             a,
-            b_u,
-            b_d,
+            b: DMatrix::from_column_slice(n, 1, b_u.as_slice()),
+            e: DMatrix::from_column_slice(n, 1, b_d.as_slice()),
             c: DMatrix::identity(n, n),
             offset: Some(offset),
             fit: FitInfo {
@@ -157,6 +163,9 @@ pub fn linearize(
                 constant_disturbance: false,
                 operating_point: Some(op.clone()),
                 validation: None,
+                excitation: None,
+                ridge: None,
+                training_episodes: None,
             },
         },
         "<fit>",

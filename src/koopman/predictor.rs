@@ -1,13 +1,16 @@
 //! The Koopman predictor: a lifting `z = psi(x)` + a [`LinearModel`] over the lifted state
-//! (`z+ = A z + b_u u + b_d w (+ offset)`, outputs `x_hat = C z` and `y = c_y . x_hat`), and
-//! its JSON file (schema `stlc.predictor` version 1, documented in docs/koopman.md).
+//! (`z+ = A z + B u + E w (+ offset)` for any number of inputs and disturbances, outputs
+//! `x_hat = C z` and `y_i = c_i . x_hat`), and its JSON file (schema `stlc.predictor`
+//! version 1, documented in docs/koopman.md).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use super::data::Sampling;
+use super::data::{Sampling, SignalNames};
 use super::dictionary::{Dictionary, monomial};
 use super::error::KoopmanError;
+use super::error::{DataError, SignalKind};
+use super::excite::EpisodeDesign;
 use crate::model::{LinearModel, Matrices, ModelSignals, SyntaxError};
 use crate::plant::Plant;
 
@@ -37,45 +40,87 @@ pub struct OutputMap {
     pub unit: String,
     /// One weight per state.
     pub coefficients: Vec<f64>,
+    /// One weight per input (`y = c . x_hat + d . u`); empty without feedthrough.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub feedthrough: Vec<f64>,
 }
 
-/// The plant-facing names and units a predictor carries, copied from the plant it models.
-/// Every way of building a [`Predictor`] (EDMD fit, linearization) starts from the same plant
-/// description, so the copy lives here once.
-pub(crate) struct PlantSignature {
-    /// State names.
-    pub(crate) state_names: Vec<String>,
-    /// State units.
-    pub(crate) state_units: Vec<String>,
-    /// The input.
-    pub(crate) input: Quantity,
-    /// The disturbance.
-    pub(crate) disturbance: Quantity,
-    /// The output map over the states.
-    pub(crate) output: OutputMap,
+/// The plant-facing names and units a predictor carries: its measured states, inputs,
+/// disturbances and output maps. Every way of building a [`Predictor`] (EDMD fit,
+/// linearization) starts from one (`Signature::from(&plant)` copies a plant's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Signature {
+    /// The plant's (or system's) name, recorded in the fit metadata.
+    pub name: String,
+    /// The measured states, in order.
+    pub states: Vec<Quantity>,
+    /// The inputs, one per column of `B`.
+    pub inputs: Vec<Quantity>,
+    /// The disturbances, one per column of `E` (may be empty).
+    pub disturbances: Vec<Quantity>,
+    /// The output maps over the states (may be empty: the states are outputs anyway).
+    pub outputs: Vec<OutputMap>,
 }
 
-impl PlantSignature {
-    /// The names, units and output map of `plant`.
-    pub(crate) fn of(plant: &Plant) -> Self {
-        PlantSignature {
-            state_names: plant.states().iter().map(|s| s.name.clone()).collect(),
-            state_units: plant.states().iter().map(|s| s.unit.clone()).collect(),
-            input: Quantity {
-                name: plant.input().name.clone(),
-                unit: plant.input().unit.clone(),
-            },
-            disturbance: Quantity {
-                name: plant.disturbance().name.clone(),
-                unit: plant.disturbance().unit.clone(),
-            },
-            output: OutputMap {
-                name: plant.output().variable.name.clone(),
-                unit: plant.output().variable.unit.clone(),
-                coefficients: plant.output().coefficients.clone(),
-            },
+impl Signature {
+    /// The signal names (what transitions must be recorded over).
+    pub fn names(&self) -> SignalNames {
+        let names = |q: &[Quantity]| q.iter().map(|q| q.name.clone()).collect();
+        SignalNames {
+            states: names(&self.states),
+            inputs: names(&self.inputs),
+            disturbances: names(&self.disturbances),
         }
     }
+}
+
+impl From<&Plant> for Signature {
+    fn from(plant: &Plant) -> Self {
+        let quantities = |v: &[crate::plant::Variable]| {
+            v.iter()
+                .map(|s| Quantity::new(s.name.clone(), s.unit.clone()))
+                .collect()
+        };
+        Signature {
+            name: plant.name().to_owned(),
+            states: quantities(plant.states()),
+            inputs: quantities(plant.inputs()),
+            disturbances: quantities(plant.disturbances()),
+            outputs: plant
+                .outputs()
+                .iter()
+                .map(|o| OutputMap {
+                    name: o.variable.name.clone(),
+                    unit: o.variable.unit.clone(),
+                    coefficients: o.coefficients.clone(),
+                    feedthrough: if o.feedthrough.iter().any(|d| *d != 0.0) {
+                        o.feedthrough.clone()
+                    } else {
+                        Vec::new()
+                    },
+                })
+                .collect(),
+        }
+    }
+}
+
+impl From<&Signature> for Signature {
+    fn from(s: &Signature) -> Self {
+        s.clone()
+    }
+}
+
+/// The multi-step prediction errors of one output on held-out episodes, per depth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutputErrors {
+    /// The output's name.
+    pub name: String,
+    /// Its unit.
+    pub unit: String,
+    /// Per depth `1 ..= horizon`: the RMS of the prediction error.
+    pub rms: Vec<f64>,
+    /// Per depth: the [`Validation::error_quantile`] of the absolute error.
+    pub quantile: Vec<f64>,
 }
 
 /// Prediction errors of the output on held-out trajectories (the plant is the truth).
@@ -106,6 +151,11 @@ pub struct Validation {
     /// tightens each predicted sample by the value at its depth.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub error_quantiles: Vec<f64>,
+    /// Per output of the plant, per depth (validation on held-out episodes; empty for the
+    /// paper's held-out trajectories, whose one output the fields above describe). The
+    /// fields above then describe the first output.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outputs: Vec<OutputErrors>,
 }
 
 /// The equilibrium a linearized predictor was built at.
@@ -169,6 +219,15 @@ pub struct FitInfo {
     pub operating_point: Option<OperatingPoint>,
     /// Held-out validation.
     pub validation: Option<Validation>,
+    /// The episode design of generated data (`None` for the paper's sampling and for files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub excitation: Option<EpisodeDesign>,
+    /// The ridge (Tikhonov) parameter of the regressions, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ridge: Option<f64>,
+    /// Episodes used for training, when the data were split by episode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training_episodes: Option<usize>,
 }
 
 /// The lifting of a Koopman predictor: the measured (plant) state `x` → the model's state
@@ -210,24 +269,26 @@ pub struct Predictor {
     pub fit: FitInfo,
     model: LinearModel,
     lifting: Lifting,
-    /// The output map over the reconstructed states (written back to files).
-    output: OutputMap,
+    /// The signature's inputs and disturbances, and the output maps over the reconstructed
+    /// states (written back to files).
+    outputs: Vec<OutputMap>,
     /// Whether the model has an affine term (the linearized baseline's).
     has_offset: bool,
 }
 
-/// The parts of a predictor as a fit produces them (`N` observables, `n` states).
+/// The parts of a predictor as a fit produces them (`N` observables, `n` states, `m`
+/// inputs, `p` disturbances).
 pub(crate) struct PredictorParts {
     pub(crate) kind: PredictorKind,
     pub(crate) period_s: f64,
-    pub(crate) signature: PlantSignature,
+    pub(crate) signature: Signature,
     pub(crate) observables: Dictionary,
     /// `N x N`.
     pub(crate) a: DMatrix<f64>,
-    /// `N`.
-    pub(crate) b_u: DVector<f64>,
-    /// `N`.
-    pub(crate) b_d: DVector<f64>,
+    /// `N x m`.
+    pub(crate) b: DMatrix<f64>,
+    /// `N x p`.
+    pub(crate) e: DMatrix<f64>,
     /// `n x N`.
     pub(crate) c: DMatrix<f64>,
     /// `N`.
@@ -235,7 +296,10 @@ pub(crate) struct PredictorParts {
     pub(crate) fit: FitInfo,
 }
 
-/// The file form: matrices as arrays of rows.
+/// The file form: matrices as arrays of rows. A predictor with one input writes `input` and
+/// `b_u` (a column), with several `inputs` and `b` (rows); likewise `disturbance`/`b_d`
+/// against `disturbances`/`e`, and `output` against `outputs`. The paper's single-input
+/// files are therefore unchanged.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PredictorFile {
@@ -245,17 +309,74 @@ struct PredictorFile {
     period_s: f64,
     state_names: Vec<String>,
     state_units: Vec<String>,
-    input: Quantity,
-    disturbance: Quantity,
-    output: OutputMap,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    input: Option<Quantity>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    inputs: Option<Vec<Quantity>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    disturbance: Option<Quantity>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    disturbances: Option<Vec<Quantity>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    output: Option<OutputMap>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    outputs: Option<Vec<OutputMap>>,
     observable_names: Vec<String>,
     observables: Vec<Vec<u32>>,
     a: Vec<Vec<f64>>,
-    b_u: Vec<f64>,
-    b_d: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    b_u: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    b: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    b_d: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    e: Option<Vec<Vec<f64>>>,
     c: Vec<Vec<f64>>,
     offset: Option<Vec<f64>>,
     fit: FitInfo,
+}
+
+/// One of a file's two spellings of a list (`input` or `inputs`): exactly one must be given.
+fn one_of<T>(
+    path: &str,
+    single: Option<T>,
+    plural: Option<Vec<T>>,
+    names: (&'static str, &'static str),
+) -> Result<Vec<T>, KoopmanError> {
+    match (single, plural) {
+        (Some(x), None) => Ok(vec![x]),
+        (None, Some(v)) => Ok(v),
+        _ => Err(KoopmanError::FileFields {
+            path: path.to_owned(),
+            single: names.0,
+            plural: names.1,
+        }),
+    }
+}
+
+/// A matrix given as one column (`b_u`) or as rows (`b`), `nrows x ncols`.
+fn column_or_rows(
+    path: &str,
+    column: Option<&[f64]>,
+    rows: Option<&[Vec<f64>]>,
+    names: (&'static str, &'static str),
+    nrows: usize,
+    ncols: usize,
+) -> Result<DMatrix<f64>, KoopmanError> {
+    match (column, rows) {
+        (Some(c), None) if ncols == 1 => Ok(DMatrix::from_column_slice(
+            nrows,
+            1,
+            vector_of(path, names.0, c, nrows)?.as_slice(),
+        )),
+        (None, Some(r)) => matrix_of(path, names.1, r, nrows, ncols),
+        _ => Err(KoopmanError::FileFields {
+            path: path.to_owned(),
+            single: names.0,
+            plural: names.1,
+        }),
+    }
 }
 
 fn rows_of(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -306,6 +427,10 @@ fn vector_of(
 impl Predictor {
     /// Builds the predictor's model and lifting from the parts of a fit; `origin` names the
     /// source in errors.
+    ///
+    /// The model's outputs are the reconstructed states `C z`, then every output map of the
+    /// signature that is not one of the states (an output named like a state must be that
+    /// state, [`DataError::OutputName`]).
     pub(crate) fn from_parts(parts: PredictorParts, origin: &str) -> Result<Self, KoopmanError> {
         let PredictorParts {
             kind,
@@ -313,56 +438,89 @@ impl Predictor {
             signature,
             observables,
             a,
-            b_u,
-            b_d,
+            b,
+            e,
             c,
             offset,
             fit,
         } = parts;
         let big_n = observables.len();
-        let n = signature.state_names.len();
-        let weights = DVector::from_column_slice(&signature.output.coefficients);
-        if weights.len() != c.nrows() {
-            return Err(shape(
-                origin,
-                "output.coefficients",
-                c.nrows(),
-                weights.len(),
-            ));
+        let n = signature.states.len();
+        let m = signature.inputs.len();
+        if c.nrows() != n {
+            return Err(shape(origin, "c", n, c.nrows()));
         }
-        // The output's row over the lifted state, `(c_y^T C)^T`.
-        let y_row = c.transpose() * &weights;
-        let mut c_all = DMatrix::zeros(n + 1, big_n);
+        let mut extra: Vec<&OutputMap> = Vec::new();
+        for o in &signature.outputs {
+            if o.coefficients.len() != n {
+                return Err(shape(
+                    origin,
+                    "output.coefficients",
+                    n,
+                    o.coefficients.len(),
+                ));
+            }
+            if !o.feedthrough.is_empty() && o.feedthrough.len() != m {
+                return Err(shape(origin, "output.feedthrough", m, o.feedthrough.len()));
+            }
+            match signature.states.iter().position(|s| s.name == o.name) {
+                Some(i) => {
+                    let is_state = o
+                        .coefficients
+                        .iter()
+                        .enumerate()
+                        .all(|(j, w)| *w == if i == j { 1.0 } else { 0.0 })
+                        && o.feedthrough.iter().all(|d| *d == 0.0);
+                    if !is_state {
+                        return Err(DataError::OutputName {
+                            name: o.name.clone(),
+                        }
+                        .into());
+                    }
+                }
+                None => extra.push(o),
+            }
+        }
+        let q = n + extra.len();
+        let mut c_all = DMatrix::zeros(q, big_n);
         c_all.view_mut((0, 0), (n, big_n)).copy_from(&c);
-        c_all.row_mut(n).copy_from(&y_row.transpose());
-        let states: Vec<Quantity> = signature
-            .state_names
-            .iter()
-            .zip(&signature.state_units)
-            .map(|(name, unit)| Quantity::new(name.clone(), unit.clone()))
-            .collect();
+        let mut d = DMatrix::zeros(q, m);
+        for (r, o) in extra.iter().enumerate() {
+            // The output's row over the lifted state, `(c_y^T C)^T`.
+            let weights = DVector::from_column_slice(&o.coefficients);
+            let y_row = c.transpose() * &weights;
+            c_all.row_mut(n + r).copy_from(&y_row.transpose());
+            for (j, dj) in o.feedthrough.iter().enumerate() {
+                if let Some(slot) = d.get_mut((n + r, j)) {
+                    *slot = *dj;
+                }
+            }
+        }
+        let states = signature.states.clone();
         let mut outputs = states.clone();
-        outputs.push(Quantity::new(
-            signature.output.name.clone(),
-            signature.output.unit.clone(),
-        ));
-        let observable_names = observables.names(&signature.state_names);
+        outputs.extend(
+            extra
+                .iter()
+                .map(|o| Quantity::new(o.name.clone(), o.unit.clone())),
+        );
+        let state_names: Vec<String> = states.iter().map(|q| q.name.clone()).collect();
+        let observable_names = observables.names(&state_names);
         let has_offset = offset.is_some();
         let signals = ModelSignals {
-            inputs: vec![signature.input.clone()],
+            inputs: signature.inputs.clone(),
             states: observable_names
                 .into_iter()
                 .map(|name| Quantity::new(name, ""))
                 .collect(),
             outputs,
-            disturbances: vec![signature.disturbance.clone()],
+            disturbances: signature.disturbances.clone(),
         };
         let matrices = Matrices {
-            b: DMatrix::from_column_slice(big_n, 1, b_u.as_slice()),
-            e: DMatrix::from_column_slice(big_n, 1, b_d.as_slice()),
+            b,
+            e,
             f: offset.unwrap_or_else(|| DVector::zeros(big_n)),
-            d: DMatrix::zeros(n + 1, 1),
-            g: DVector::zeros(n + 1),
+            d,
+            g: DVector::zeros(q),
             c: c_all,
             a,
         };
@@ -371,7 +529,7 @@ impl Predictor {
         let mut measure: Vec<Vec<f64>> = (0..n)
             .map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
             .collect();
-        measure.push(signature.output.coefficients.clone());
+        measure.extend(extra.iter().map(|o| o.coefficients.clone()));
         Ok(Predictor {
             kind,
             fit,
@@ -381,7 +539,7 @@ impl Predictor {
                 states,
                 measure,
             },
-            output: signature.output,
+            outputs: signature.outputs,
             has_offset,
         })
     }
@@ -416,9 +574,27 @@ impl Predictor {
         &self.lifting.dictionary
     }
 
-    /// The output map over the reconstructed states.
-    pub fn output_map(&self) -> &OutputMap {
-        &self.output
+    /// The (first) output map over the reconstructed states, if the plant has outputs.
+    pub fn output_map(&self) -> Option<&OutputMap> {
+        self.outputs.first()
+    }
+
+    /// Every output map over the reconstructed states, in the plant's order.
+    pub fn output_maps(&self) -> &[OutputMap] {
+        &self.outputs
+    }
+
+    /// The names and units of the predictor's measured states, inputs, disturbances and
+    /// outputs.
+    pub fn signature(&self) -> Signature {
+        let signals = self.model.signals();
+        Signature {
+            name: self.fit.plant.clone(),
+            states: self.lifting.states.clone(),
+            inputs: signals.inputs.clone(),
+            disturbances: signals.disturbances.clone(),
+            outputs: self.outputs.clone(),
+        }
     }
 
     /// Number of lifted coordinates `N`.
@@ -441,14 +617,14 @@ impl Predictor {
         &self.model.matrices().a
     }
 
-    /// `b_u`, the input column.
-    pub fn b_u(&self) -> DVector<f64> {
-        self.model.matrices().b.column(0).into_owned()
+    /// `B`, N x m: one column per input.
+    pub fn b(&self) -> &DMatrix<f64> {
+        &self.model.matrices().b
     }
 
-    /// `b_d`, the disturbance column.
-    pub fn b_d(&self) -> DVector<f64> {
-        self.model.matrices().e.column(0).into_owned()
+    /// `E`, N x p: one column per disturbance.
+    pub fn e(&self) -> &DMatrix<f64> {
+        &self.model.matrices().e
     }
 
     /// `C`, n x N: the reconstructed states from the lifted state.
@@ -465,14 +641,48 @@ impl Predictor {
         self.has_offset.then_some(&self.model.matrices().f)
     }
 
-    /// One prediction step `A z + b_u u + b_d w (+ offset)`.
-    pub fn step(&self, z: &DVector<f64>, u: f64, w: f64) -> DVector<f64> {
+    /// One prediction step `A z + B u + E w (+ offset)`, with one value of `u` per input and
+    /// of `w` per disturbance.
+    ///
+    /// The sum is formed as `A z`, then each input's column, then each disturbance's (for one
+    /// input and one disturbance the order of the paper's `A z + b_u u + b_d w`).
+    pub fn step(
+        &self,
+        z: &DVector<f64>,
+        u: &[f64],
+        w: &[f64],
+    ) -> Result<DVector<f64>, KoopmanError> {
         let m = self.model.matrices();
-        let mut next = &m.a * z + m.b.column(0) * u + m.e.column(0) * w;
+        if z.len() != m.a.ncols() {
+            return Err(KoopmanError::StateLength {
+                expected: m.a.ncols(),
+                got: z.len(),
+            });
+        }
+        for (kind, expected, got) in [
+            (SignalKind::Input, m.b.ncols(), u.len()),
+            (SignalKind::Disturbance, m.e.ncols(), w.len()),
+        ] {
+            if expected != got {
+                return Err(DataError::SignalLength {
+                    kind,
+                    expected,
+                    got,
+                }
+                .into());
+            }
+        }
+        let mut next = &m.a * z;
+        for (col, uj) in m.b.column_iter().zip(u) {
+            next += col * *uj;
+        }
+        for (col, wj) in m.e.column_iter().zip(w) {
+            next += col * *wj;
+        }
         if self.has_offset {
             next += &m.f;
         }
-        next
+        Ok(next)
     }
 
     /// The predicted states `C z`.
@@ -480,13 +690,24 @@ impl Predictor {
         self.c() * z
     }
 
-    /// The row `c_y^T C` with `y = output_row . z`.
+    /// The row `c_y^T C` of the first output (`y = output_row . z`; zeros without outputs).
     pub fn output_row(&self) -> DVector<f64> {
-        let cy = DVector::from_column_slice(&self.output.coefficients);
-        self.c().tr_mul(&cy)
+        self.output_rows()
+            .into_iter()
+            .next()
+            .unwrap_or_else(|| DVector::zeros(self.dim()))
     }
 
-    /// The predicted output `c_y . C z`.
+    /// The rows `c_i^T C` of every output map, in order.
+    pub fn output_rows(&self) -> Vec<DVector<f64>> {
+        let c = self.c();
+        self.outputs
+            .iter()
+            .map(|o| c.tr_mul(&DVector::from_column_slice(&o.coefficients)))
+            .collect()
+    }
+
+    /// The predicted (first) output `c_y . C z`.
     pub fn output_of(&self, z: &DVector<f64>) -> f64 {
         self.output_row().dot(z)
     }
@@ -494,7 +715,13 @@ impl Predictor {
     /// The predictor as JSON text (pretty-printed, stable field order).
     pub fn to_json(&self) -> Result<String, KoopmanError> {
         let m = self.model.matrices();
+        let signals = self.model.signals();
         let state_names = self.state_names();
+        let single = |v: &[Quantity]| (v.len() == 1).then(|| v.first().cloned()).flatten();
+        let plural = |v: &[Quantity]| (v.len() != 1).then(|| v.to_vec());
+        let one_input = signals.inputs.len() == 1;
+        let one_disturbance = signals.disturbances.len() == 1;
+        let one_output = self.outputs.len() == 1;
         let file = PredictorFile {
             schema: PREDICTOR_SCHEMA.to_owned(),
             version: PREDICTOR_VERSION,
@@ -502,26 +729,23 @@ impl Predictor {
             period_s: self.period_s(),
             state_names: state_names.clone(),
             state_units: self.lifting.states.iter().map(|q| q.unit.clone()).collect(),
-            input: self
-                .model
-                .signals()
-                .inputs
-                .first()
-                .cloned()
-                .unwrap_or_else(|| Quantity::new("", "")),
-            disturbance: self
-                .model
-                .signals()
-                .disturbances
-                .first()
-                .cloned()
-                .unwrap_or_else(|| Quantity::new("", "")),
-            output: self.output.clone(),
+            input: single(&signals.inputs),
+            inputs: plural(&signals.inputs),
+            disturbance: single(&signals.disturbances),
+            disturbances: plural(&signals.disturbances),
+            output: if one_output {
+                self.outputs.first().cloned()
+            } else {
+                None
+            },
+            outputs: (!one_output).then(|| self.outputs.clone()),
             observable_names: self.lifting.dictionary.names(&state_names),
             observables: self.lifting.dictionary.observables.clone(),
             a: rows_of(&m.a),
-            b_u: m.b.column(0).iter().copied().collect(),
-            b_d: m.e.column(0).iter().copied().collect(),
+            b_u: one_input.then(|| m.b.column(0).iter().copied().collect()),
+            b: (!one_input).then(|| rows_of(&m.b)),
+            b_d: one_disturbance.then(|| m.e.column(0).iter().copied().collect()),
+            e: (!one_disturbance).then(|| rows_of(&m.e)),
             c: rows_of(&self.c()),
             offset: self.offset().map(|o| o.iter().copied().collect()),
             fit: self.fit.clone(),
@@ -548,28 +772,50 @@ impl Predictor {
         if file.state_units.len() != n {
             return Err(shape(origin, "state_units", n, file.state_units.len()));
         }
-        if file.output.coefficients.len() != n {
-            return Err(shape(
-                origin,
-                "output.coefficients",
-                n,
-                file.output.coefficients.len(),
-            ));
-        }
+        let inputs = one_of(origin, file.input, file.inputs, ("input", "inputs"))?;
+        let disturbances = one_of(
+            origin,
+            file.disturbance,
+            file.disturbances,
+            ("disturbance", "disturbances"),
+        )?;
+        let outputs = one_of(origin, file.output, file.outputs, ("output", "outputs"))?;
+        let b = column_or_rows(
+            origin,
+            file.b_u.as_deref(),
+            file.b.as_deref(),
+            ("b_u", "b"),
+            big_n,
+            inputs.len(),
+        )?;
+        let e = column_or_rows(
+            origin,
+            file.b_d.as_deref(),
+            file.e.as_deref(),
+            ("b_d", "e"),
+            big_n,
+            disturbances.len(),
+        )?;
+        let states = file
+            .state_names
+            .into_iter()
+            .zip(file.state_units)
+            .map(|(name, unit)| Quantity::new(name, unit))
+            .collect();
         let parts = PredictorParts {
             kind: file.kind,
             period_s: file.period_s,
-            signature: PlantSignature {
-                state_names: file.state_names,
-                state_units: file.state_units,
-                input: file.input,
-                disturbance: file.disturbance,
-                output: file.output,
+            signature: Signature {
+                name: file.fit.plant.clone(),
+                states,
+                inputs,
+                disturbances,
+                outputs,
             },
             observables,
             a: matrix_of(origin, "a", &file.a, big_n, big_n)?,
-            b_u: vector_of(origin, "b_u", &file.b_u, big_n)?,
-            b_d: vector_of(origin, "b_d", &file.b_d, big_n)?,
+            b,
+            e,
             c: matrix_of(origin, "c", &file.c, n, big_n)?,
             offset: file
                 .offset

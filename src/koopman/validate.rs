@@ -1,13 +1,16 @@
-//! Validation of a [`Predictor`] against its plant: held-out trajectories under random
-//! admissible inputs → [`Validation`] (output errors one period and one horizon ahead).
+//! Validation of a [`Predictor`]: held-out trajectories of its plant under the paper's
+//! random inputs, or held-out episodes of the data → [`Validation`] (output errors per
+//! prediction depth: RMS, maximum and the 95 % quantile).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::data::Sampling;
+use nalgebra::DVector;
+
+use super::data::{Sampling, Transitions};
 use super::error::KoopmanError;
-use super::predictor::{Predictor, Validation};
+use super::predictor::{OutputErrors, Predictor, Validation};
 use crate::plant::{IntegratorOptions, Plant};
 
 /// Held-out trajectories per validation.
@@ -75,7 +78,7 @@ pub fn validate(
         for (k, start) in t.states.iter().enumerate().take(VALIDATION_STEPS) {
             let mut z = predictor.lift(start)?;
             for (j, u) in t.inputs.iter().skip(k).take(VALIDATION_HORIZON).enumerate() {
-                z = predictor.step(&z, *u, sampling.w0);
+                z = predictor.step(&z, &[*u], &[sampling.w0])?;
                 let Some(truth) = t.states.get(k + j + 1) else {
                     break;
                 };
@@ -108,6 +111,7 @@ pub fn validate(
             .iter_mut()
             .map(|e| nearest_rank(e, ERROR_QUANTILE))
             .collect(),
+        outputs: Vec::new(),
     })
 }
 
@@ -120,4 +124,126 @@ fn nearest_rank(values: &mut [f64], q: f64) -> f64 {
     }
     let rank = ((q * n as f64).ceil() as usize).clamp(1, n);
     values.get(rank - 1).copied().unwrap_or(0.0)
+}
+
+/// One validated output: its name and unit, its row over the lifted state, and its weights
+/// over the measured state.
+struct Checked {
+    name: String,
+    unit: String,
+    row: DVector<f64>,
+    weights: Vec<f64>,
+}
+
+/// The outputs validated: the predictor's output maps, or its states if it has none.
+fn checked_outputs(predictor: &Predictor) -> Vec<Checked> {
+    let maps = predictor.output_maps();
+    if maps.is_empty() {
+        let n = predictor.state_dim();
+        let c = predictor.c();
+        return predictor
+            .lifting()
+            .states
+            .iter()
+            .enumerate()
+            .map(|(i, q)| Checked {
+                name: q.name.clone(),
+                unit: q.unit.clone(),
+                row: c.row(i).transpose(),
+                weights: (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect(),
+            })
+            .collect();
+    }
+    maps.iter()
+        .zip(predictor.output_rows())
+        .map(|(o, row)| Checked {
+            name: o.name.clone(),
+            unit: o.unit.clone(),
+            row,
+            weights: o.coefficients.clone(),
+        })
+        .collect()
+}
+
+/// Validates `predictor` on the held-out episodes `held_out` (transitions of consecutive
+/// samples): from every sample of every episode the predictor is lifted and run open loop
+/// with the recorded inputs and disturbances for up to [`VALIDATION_HORIZON`] periods (not
+/// past the episode's end), and each output's prediction error is collected per depth.
+/// `seed` is recorded (the design's seed, 0 for a log).
+pub fn validate_episodes(
+    predictor: &Predictor,
+    held_out: &Transitions,
+    seed: u64,
+) -> Result<Validation, KoopmanError> {
+    let outputs = checked_outputs(predictor);
+    // errors[output][depth]
+    let mut errors: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); VALIDATION_HORIZON]; outputs.len()];
+    let mut longest = 0;
+    let mut start = 0;
+    let len = held_out.len();
+    while start < len {
+        let episode = held_out.episode.get(start).copied().unwrap_or(0);
+        let end = (start..len)
+            .find(|&k| held_out.episode.get(k) != Some(&episode))
+            .unwrap_or(len);
+        longest = longest.max(end - start);
+        for k in start..end {
+            let Some(x0) = held_out.x0.get(k) else { break };
+            let mut z = predictor.lift(x0)?;
+            for j in 0..VALIDATION_HORIZON.min(end - k) {
+                let (Some(u), Some(w), Some(truth)) = (
+                    held_out.u.get(k + j),
+                    held_out.w.get(k + j),
+                    held_out.x1.get(k + j),
+                ) else {
+                    break;
+                };
+                z = predictor.step(&z, u, w)?;
+                for (o, per_depth) in outputs.iter().zip(errors.iter_mut()) {
+                    let actual: f64 = o.weights.iter().zip(truth).map(|(c, x)| c * x).sum();
+                    if let Some(d) = per_depth.get_mut(j) {
+                        d.push(o.row.dot(&z) - actual);
+                    }
+                }
+            }
+        }
+        start = end;
+    }
+    let rms = |e: &[f64]| (e.iter().map(|v| v * v).sum::<f64>() / (e.len().max(1) as f64)).sqrt();
+    let max = |e: &[f64]| e.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let per_output: Vec<OutputErrors> = outputs
+        .iter()
+        .zip(&errors)
+        .map(|(o, by_depth)| OutputErrors {
+            name: o.name.clone(),
+            unit: o.unit.clone(),
+            rms: by_depth.iter().map(|e| rms(e)).collect(),
+            quantile: by_depth
+                .iter()
+                .map(|e| {
+                    let mut abs: Vec<f64> = e.iter().map(|v| v.abs()).collect();
+                    nearest_rank(&mut abs, ERROR_QUANTILE)
+                })
+                .collect(),
+        })
+        .collect();
+    let first = errors.first();
+    let at =
+        |depth: usize| -> &[f64] { first.and_then(|d| d.get(depth)).map_or(&[], Vec::as_slice) };
+    Ok(Validation {
+        trajectories: held_out.episodes(),
+        steps: longest,
+        seed,
+        horizon: VALIDATION_HORIZON,
+        one_step_rms: rms(at(0)),
+        one_step_max: max(at(0)),
+        horizon_rms: rms(at(VALIDATION_HORIZON - 1)),
+        horizon_max: max(at(VALIDATION_HORIZON - 1)),
+        error_quantile: Some(ERROR_QUANTILE),
+        error_quantiles: per_output
+            .first()
+            .map(|o| o.quantile.clone())
+            .unwrap_or_default(),
+        outputs: per_output,
+    })
 }
