@@ -19,7 +19,7 @@ use pyo3::types::PyDict;
 
 use stlc::diag::JsonDiagnostic;
 use stlc::hir::{self, Role, SignalId};
-use stlc::koopman::{self, Dictionary, Transitions};
+use stlc::koopman::{self, Dictionary, SignalNames, Transitions};
 use stlc::milp::{self, CompileOptions, EncodeOptions, Encoding, MatrixForm, RobustGoal};
 use stlc::model::{Matrices, ModelSignals, Quantity};
 use stlc::monitor::{self, MonitorOptions, Trace};
@@ -1027,7 +1027,17 @@ fn rows_of(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
         .collect())
 }
 
-/// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition).
+/// One row per transition: a matrix (`K x m`), or a vector (`K`) for one signal.
+fn signal_rows(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+    let array = as_f64_array(name, value)?;
+    if array.as_array().ndim() == 1 {
+        return Ok(vector(name, value)?.iter().map(|v| vec![*v]).collect());
+    }
+    rows_of(name, value)
+}
+
+/// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition; `u` and `w`
+/// are matrices with one column per input and disturbance of the plant, or vectors for one).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0))]
@@ -1041,13 +1051,25 @@ fn _fit(
     observables: &str,
     period: f64,
 ) -> PyResult<Predictor> {
-    let data = Transitions {
-        x0: rows_of("x0", x0)?,
-        u: vector("u", u)?.iter().copied().collect(),
-        w: vector("w", w)?.iter().copied().collect(),
-        x1: rows_of("x1", x1)?,
-    };
     let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    let mut data = Transitions::new(SignalNames::of(&plant));
+    let (x0, u, w, x1) = (
+        rows_of("x0", x0)?,
+        signal_rows("u", u)?,
+        signal_rows("w", w)?,
+        rows_of("x1", x1)?,
+    );
+    let k = x0.len();
+    if [u.len(), w.len(), x1.len()].iter().any(|l| *l != k) {
+        return Err(raise::<FitError>(
+            py,
+            Some("stlc::koopman::data_shape".to_owned()),
+            "x0, u, w and x1 need one row per transition each".to_owned(),
+        ));
+    }
+    for (i, (((x0, u), w), x1)) in x0.into_iter().zip(u).zip(w).zip(x1).enumerate() {
+        data.push(x0, u, w, x1, i);
+    }
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {
         Ok(Dictionary::paper())

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 use stlc::koopman::{
     self, DataSource, Dictionary, FitOptions, KoopmanError, Nominal, Predictor, Sampling,
-    Transitions,
+    SignalNames, Transitions,
 };
 use stlc::plant::Plant;
 
@@ -23,21 +23,20 @@ fn linear_data(a: &DMatrix<f64>, bu: &DVector<f64>, bd: &DVector<f64>, k: usize)
             .wrapping_add(1442695040888963407);
         ((state >> 11) as f64) / ((1u64 << 53) as f64)
     };
-    let mut data = Transitions {
-        x0: vec![],
-        u: vec![],
-        w: vec![],
-        x1: vec![],
-    };
+    let mut data = Transitions::new(SignalNames::of(&plant()));
     for _ in 0..k {
         let x = DVector::from_iterator(n, (0..n).map(|_| 10.0 + 30.0 * next()));
         let u = 26.5 * next();
         let w = 5.0 + 10.0 * next();
         let x1 = a * &x + bu * u + bd * w;
-        data.x0.push(x.iter().copied().collect());
-        data.u.push(u);
-        data.w.push(w);
-        data.x1.push(x1.iter().copied().collect());
+        let episode = data.len();
+        data.push(
+            x.iter().copied().collect(),
+            vec![u],
+            vec![w],
+            x1.iter().copied().collect(),
+            episode,
+        );
     }
     data
 }
@@ -58,8 +57,8 @@ fn edmd_recovers_an_exactly_linear_system() {
     let data = linear_data(&a, &bu, &bd, 500);
     let pred = koopman::fit_edmd(&p, &Dictionary::identity(n), &data, 60.0).unwrap();
     assert!((pred.a() - &a).amax() < 1e-9, "{}", (pred.a() - &a).amax());
-    assert!((&pred.b_u() - &bu).amax() < 1e-9);
-    assert!((&pred.b_d() - &bd).amax() < 1e-9);
+    assert!((pred.b().column(0) - &bu).amax() < 1e-9);
+    assert!((pred.e().column(0) - &bd).amax() < 1e-9);
     assert!((&pred.c() - DMatrix::<f64>::identity(n, n)).amax() < 1e-9);
 }
 
@@ -111,6 +110,8 @@ fn small_fit() -> Predictor {
             dictionary: Dictionary::paper(),
             data: DataSource::Generate(s.clone()),
             validation: Some((s, 99)),
+            holdout: None,
+            ridge: None,
         },
     )
     .unwrap()
@@ -160,12 +161,12 @@ fn linearized_baseline_has_the_equilibrium_as_fixed_point() {
     assert!((op.y - 40.0).abs() < 1e-8);
     assert!(op.u > 21.2 && op.u < 26.5);
     let z = pred.lift(&op.x).unwrap();
-    let next = pred.step(&z, op.u, op.w);
+    let next = pred.step(&z, &[op.u], &[op.w]).unwrap();
     assert!((next - &z).amax() < 1e-9);
     // Affine ZOH: from the equilibrium, a step in u moves the state like the plant does to
     // first order.
     let du = 0.5;
-    let lin = pred.states_of(&pred.step(&z, op.u + du, op.w));
+    let lin = pred.states_of(&pred.step(&z, &[op.u + du], &[op.w]).unwrap());
     let true_next = p.step(&op.x, op.u + du, op.w, 60.0).unwrap().x;
     for (a, b) in lin.iter().zip(&true_next) {
         assert!((a - b).abs() < 1e-3, "{a} vs {b}");
@@ -183,9 +184,9 @@ fn data_files_are_checked() {
     let row = "15,15,15,15,15,15,26.5,22,21,20,19,18,17";
     let ok = csv(&format!("{HEADER}\n{row}\n{row}\n")).unwrap();
     assert_eq!(ok.len(), 2);
-    assert_eq!(ok.w, vec![10.0, 10.0]);
+    assert_eq!(ok.w, vec![vec![10.0], vec![10.0]]);
     let with_w = csv(&format!("{HEADER},w\n{row},12\n")).unwrap();
-    assert_eq!(with_w.w, vec![12.0]);
+    assert_eq!(with_w.w, vec![vec![12.0]]);
     assert!(matches!(
         csv(&format!("a,b\n{row}\n")),
         Err(KoopmanError::CsvHeader { .. })

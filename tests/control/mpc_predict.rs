@@ -58,7 +58,7 @@ fn dense_prediction_equals_predictor_steps() {
             .collect();
         let mut z = z0.clone();
         for (i, e) in exprs[0].iter().enumerate() {
-            z = predictor.step(&z, us[i], 10.0);
+            z = predictor.step(&z, &[us[i]], &[10.0]).unwrap();
             let direct = predictor.output_of(&z);
             let dense_value = e.eval(&us).unwrap();
             assert!(
