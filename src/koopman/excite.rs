@@ -231,7 +231,7 @@ impl EpisodeDesign {
             .iter()
             .map(|v| {
                 resolve(v).ok_or_else(|| {
-                    no_range(SignalKind::Input, &v.name, " (the excitation spans it)")
+                    no_range(SignalKind::Input, &v.name, "; the excitation spans it")
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -249,7 +249,7 @@ impl EpisodeDesign {
                     no_range(
                         SignalKind::Disturbance,
                         &v.name,
-                        ", or hold every disturbance constant with `--w0`",
+                        ", or hold every disturbance at one value with `--w0`",
                     )
                 }),
             })
@@ -454,7 +454,7 @@ fn equilibrium_hull(
         .and_then(|k| 1usize.checked_shl(k))
         .filter(|c| *c <= MAX_EQUILIBRIUM_CORNERS)
         .ok_or_else(|| {
-            " (with this many inputs and disturbances no default is searched)".to_owned()
+            "; with this many inputs and disturbances no default is searched".to_owned()
         })?;
     let guess: Vec<f64> = known
         .iter()
@@ -471,7 +471,7 @@ fn equilibrium_hull(
             .collect();
         let (u, w) = values.split_at(inputs.len());
         let x = equilibrium(plant, u, w, &guess).ok_or_else(|| {
-            " (no default either: the plant has no equilibrium at some corner of its input and disturbance ranges)"
+            "; there is no default either: the plant has no equilibrium at some corner of its input and disturbance ranges"
                 .to_owned()
         })?;
         for ((l, h), xi) in lo.iter_mut().zip(hi.iter_mut()).zip(&x) {

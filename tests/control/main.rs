@@ -5,6 +5,8 @@
 
 mod case_two_zones;
 mod koopman;
+mod koopman_cli;
+mod koopman_mimo;
 mod model_files;
 mod mpc;
 mod mpc_calibrated;

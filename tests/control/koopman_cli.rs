@@ -1,0 +1,296 @@
+//! `stlc fit` on a plant that is not the paper's (the two-zone building: two inputs, two
+//! outputs), from its plant file and from logs; the rendered errors of bad logs and missing
+//! ranges (each names the file, line and column, or the signal).
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use stlc::cli::{Cli, CliError, Exit, run};
+use stlc::koopman::{self, DataSource, Dictionary, FitOptions, LogOptions, Predictor};
+use stlc::plant::Plant;
+
+const TWO_ZONES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/two-zones.toml");
+
+fn stlc(args: &[&str]) -> (Result<Exit, CliError>, String) {
+    let cli = Cli::try_parse_from(std::iter::once("stlc").chain(args.iter().copied())).unwrap();
+    let mut out = Vec::new();
+    let r = run(&cli, &mut out);
+    (r, String::from_utf8(out).unwrap())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("stlc-koopman-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn code(r: &Result<Exit, CliError>) -> String {
+    let e = r.as_ref().err().unwrap();
+    e.report.code().map(|c| c.to_string()).unwrap_or_default()
+}
+
+fn render(e: &dyn Diagnostic) -> String {
+    let mut out = String::new();
+    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
+        .with_width(80)
+        .with_links(false)
+        .render_report(&mut out, e)
+        .unwrap();
+    out
+}
+
+#[test]
+fn fit_works_on_the_two_zone_plant_file() {
+    let out = tmp("two-zones-degree2.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        TWO_ZONES,
+        "--dictionary",
+        "degree:2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success);
+    assert!(
+        text.starts_with("EDMD predictor of `two-zones`: 5 observables"),
+        "{text}"
+    );
+    assert!(
+        text.contains("100 episodes of 100 periods, steps excitation"),
+        "{text}"
+    );
+    assert!(
+        text.contains("q1 in [0.000000, 4.000000] (declared)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("t1 in [-50.000000, 107.058824] (equilibria"),
+        "{text}"
+    );
+    assert!(
+        text.contains("20 held-out episodes, 80 used for training"),
+        "{text}"
+    );
+    let p = Predictor::load(&out).unwrap();
+    let inputs: Vec<&str> = p
+        .model()
+        .signals()
+        .inputs
+        .iter()
+        .map(|q| q.name.as_str())
+        .collect();
+    assert_eq!(inputs, ["q1", "q2"]);
+    assert_eq!(p.dim(), 5);
+    assert_eq!(p.b().shape(), (5, 2));
+    // The file spells several inputs as `inputs` and `b`, and keeps the design.
+    let json = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        json.contains("\"inputs\": [") && json.contains("\"b\": [") && !json.contains("\"b_u\"")
+    );
+    assert_eq!(p.fit.excitation.as_ref().unwrap().episodes, 100);
+}
+
+#[test]
+fn fit_options_reach_the_design_and_the_period() {
+    let out = tmp("two-zones-prbs.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        TWO_ZONES,
+        "--dictionary",
+        "degree:1",
+        "--period",
+        "10 min",
+        "--excitation",
+        "prbs",
+        "--episodes",
+        "10",
+        "--episode-length",
+        "20",
+        "--range",
+        "t_out=-10,20",
+        "--ridge",
+        "1e-12",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    assert_eq!(p.period_s(), 600.0);
+    let d = p.fit.excitation.as_ref().unwrap();
+    assert_eq!((d.episodes, d.length), (10, 20));
+    assert_eq!((d.disturbances[0].lo, d.disturbances[0].hi), (-10.0, 20.0));
+    assert_eq!(p.fit.ridge, Some(1e-12));
+    assert!(
+        text.contains("t_out in [-10.000000, 20.000000] (--range)"),
+        "{text}"
+    );
+}
+
+#[test]
+fn fit_reads_a_log_with_episodes() {
+    let plant = Plant::load(TWO_ZONES).unwrap();
+    let mut opts = koopman::DesignOptions::new(koopman::Excitation::Steps, 1, 600.0);
+    opts.episodes = 6;
+    opts.length = 20;
+    let design = koopman::EpisodeDesign::for_plant(&plant, &opts).unwrap();
+    let data = koopman::generate_episodes(&plant, &design).unwrap();
+    let log = tmp("log.csv");
+    let mut f = std::fs::File::create(&log).unwrap();
+    koopman::write_log(&mut f, &data, 600.0).unwrap();
+    let out = tmp("from-log.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        TWO_ZONES,
+        "--data",
+        log.to_str().unwrap(),
+        "--dictionary",
+        "degree:1",
+        "--holdout",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    // The period comes from the log's `time` column.
+    assert_eq!(p.period_s(), 600.0);
+    assert_eq!(p.fit.training_episodes, Some(3));
+    assert_eq!(p.fit.validation.as_ref().unwrap().trajectories, 3);
+    assert_eq!(p.fit.samples, 60);
+}
+
+#[test]
+fn a_missing_range_is_named_with_its_fix() {
+    let text = std::fs::read_to_string(TWO_ZONES).unwrap().replacen(
+        "range = [0, 4] # off to the rated power",
+        "",
+        1,
+    );
+    let plant = tmp("no-range.toml");
+    std::fs::write(&plant, text).unwrap();
+    let out = tmp("never.json");
+    let args = [
+        "fit",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (r, _) = stlc(&args);
+    assert_eq!(code(&r), "stlc::koopman::no_range");
+    let e = r.unwrap_err();
+    let shown = render(e.report.as_ref());
+    insta::assert_snapshot!(shown);
+    // The flag it suggests fixes it.
+    let mut with_range = args.to_vec();
+    with_range.extend([
+        "--range",
+        "q1=0,4",
+        "--episodes",
+        "5",
+        "--episode-length",
+        "10",
+    ]);
+    let (r, _) = stlc(&with_range);
+    assert_eq!(r.unwrap(), Exit::Success);
+    let mut unknown = args.to_vec();
+    unknown.extend(["--range", "q3=0,4"]);
+    assert_eq!(code(&stlc(&unknown).0), "stlc::koopman::unknown_signal");
+}
+
+#[test]
+fn bad_logs_name_the_file_line_and_column() {
+    let plant = Plant::load(TWO_ZONES).unwrap();
+    let read = |text: &str| {
+        koopman::read_data_from(text.as_bytes(), "log.csv", &plant, &LogOptions::default())
+    };
+    let header = "episode,time,t1,t2,q1,q2,t_out";
+    let rows = [
+        "0,0,20,19,1,2,5",
+        "0,600,20.5,19.2,1,2,5",
+        "0,1200,20.9,19.5,1,2,5",
+    ];
+    let good = format!("{header}\n{}\n", rows.join("\n"));
+    assert_eq!(read(&good).unwrap().data.len(), 2);
+    let gap = good.replace("0,1200,", "0,1800,");
+    let nan = good.replace("20.5,19.2", "20.5,NaN");
+    let text = good.replace("20.5,19.2", "20.5,warm");
+    let missing = good.replace(",q2,", ",").replace(",1,2,", ",1,");
+    let duplicate = good.replacen("t_out", "t1", 1);
+    let backwards = good.replace("0,1200,", "0,300,");
+    let few = koopman::fit(
+        &plant,
+        &FitOptions::new(
+            Dictionary::up_to_degree(2, 2),
+            DataSource::Given {
+                data: read(&good).unwrap().data,
+                file: "log.csv".to_owned(),
+                period_s: 600.0,
+            },
+        ),
+    )
+    .unwrap_err();
+    let cases: Vec<(&str, String)> = vec![
+        ("gap in the time grid", render(&read(&gap).unwrap_err())),
+        ("time going back", render(&read(&backwards).unwrap_err())),
+        ("nan", render(&read(&nan).unwrap_err())),
+        ("not a number", render(&read(&text).unwrap_err())),
+        ("missing column", render(&read(&missing).unwrap_err())),
+        ("duplicate column", render(&read(&duplicate).unwrap_err())),
+        ("too few samples for the dictionary", render(&few)),
+        (
+            "one episode cannot be split",
+            render(
+                &koopman::fit(
+                    &plant,
+                    &FitOptions {
+                        holdout: Some(0.2),
+                        ..FitOptions::new(
+                            Dictionary::identity(2),
+                            DataSource::Given {
+                                data: read(&good).unwrap().data,
+                                file: "log.csv".to_owned(),
+                                period_s: 600.0,
+                            },
+                        )
+                    },
+                )
+                .unwrap_err(),
+            ),
+        ),
+    ];
+    let text: String = cases
+        .iter()
+        .map(|(name, r)| format!("----- {name}\n{r}\n"))
+        .collect();
+    insta::assert_snapshot!(text);
+}
+
+#[test]
+fn the_log_period_must_match_a_given_one() {
+    let plant = Plant::load(TWO_ZONES).unwrap();
+    let text = "time,t1,t2,q1,q2,t_out\n0,20,19,1,2,5\n60,20.5,19.2,1,2,5\n";
+    let opts = LogOptions {
+        period_s: Some(600.0),
+        default_w: None,
+    };
+    let err = koopman::read_data_from(text.as_bytes(), "log.csv", &plant, &opts).unwrap_err();
+    assert_eq!(
+        err.code().unwrap().to_string(),
+        "stlc::koopman::log_time_grid"
+    );
+    // A missing disturbance column is taken from the default when one is given.
+    let no_w = "t1,t2,q1,q2\n20,19,1,2\n20.5,19.2,1,2\n";
+    let opts = LogOptions {
+        period_s: None,
+        default_w: Some(7.0),
+    };
+    let log = koopman::read_data_from(no_w.as_bytes(), "log.csv", &plant, &opts).unwrap();
+    assert_eq!(log.data.w, vec![vec![7.0]]);
+    assert_eq!(log.period_s, None);
+}
