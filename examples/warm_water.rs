@@ -29,11 +29,10 @@ fn run() -> miette::Result<bool> {
 
     // The paper's plant and Koopman predictor (16 observables, K = 10 000, seed 0).
     let plant = Plant::load("reconstructed")?;
-    let fit = FitOptions {
-        dictionary: Dictionary::paper(),
-        data: koopman::DataSource::Generate(Sampling::paper(10_000, 0)),
-        validation: None,
-    };
+    let fit = FitOptions::new(
+        Dictionary::paper(),
+        koopman::DataSource::Generate(Sampling::paper(10_000, 0)),
+    );
     let predictor = koopman::fit(&plant, &fit)?;
 
     // The paper's settings: h = 60 s, Np = 10, Q = 1, R = 10, 1200 s.

@@ -41,6 +41,17 @@ pub struct Log {
     pub period_s: Option<f64>,
 }
 
+/// The previous sample of the current episode while a log is read.
+struct Sample {
+    /// Its `episode` value (empty without the column).
+    label: String,
+    /// Its `time` (0 without the column).
+    time: f64,
+    x: Vec<f64>,
+    u: Vec<f64>,
+    w: Vec<f64>,
+}
+
 /// Whether a header is the single-input transition format of earlier versions
 /// (`x1_0,..,u,x1_1,..`), read by [`super::data::read_csv`].
 pub fn is_transition_header(header: &[String], plant: &Plant) -> bool {
@@ -167,8 +178,7 @@ pub fn read_log_from(
 
     let mut data = Transitions::new(names.clone());
     let mut period_s = opts.period_s;
-    // The previous sample of the current episode: (label, time, x, u, w).
-    let mut previous: Option<(String, f64, Vec<f64>, Vec<f64>, Vec<f64>)> = None;
+    let mut previous: Option<Sample> = None;
     let mut episode = 0usize;
     let mut record = csv::StringRecord::new();
     while rdr.read_record(&mut record).map_err(csv_err)? {
@@ -217,9 +227,15 @@ pub fn read_log_from(
             .and_then(|c| record.get(c))
             .unwrap_or_default()
             .to_owned();
-        let continues = previous.as_ref().is_some_and(|(l, ..)| *l == label);
+        let continues = previous.as_ref().is_some_and(|p| p.label == label);
         match previous.take() {
-            Some((_, t_prev, x0, u0, w0)) if continues => {
+            Some(Sample {
+                time: t_prev,
+                x: x0,
+                u: u0,
+                w: w0,
+                ..
+            }) if continues => {
                 if time.is_some() {
                     let dt = t - t_prev;
                     let h = *period_s.get_or_insert(dt);
@@ -239,7 +255,13 @@ pub fn read_log_from(
             Some(_) => episode += 1,
             None => {}
         }
-        previous = Some((label, t, x, u, w));
+        previous = Some(Sample {
+            label,
+            time: t,
+            x,
+            u,
+            w,
+        });
     }
     Ok(Log {
         data,
