@@ -99,7 +99,9 @@ pub struct Args {
     pub period: Option<f64>,
     /// Observables: `paper` (the 16 of the paper's eq. 9; the default for the warm-water
     /// presets), `degree:N` (every monomial up to degree N; `degree:2` is the default for
-    /// other plants) or a file with one monomial per line.
+    /// other plants) or a file with one monomial per line; each optionally followed by
+    /// `+tps:K` or `+gauss:K`, K radial basis functions (thin-plate spline or Gaussian) with
+    /// centres by k-means++ on the training states (`tps:K` alone: the states and K).
     #[arg(long)]
     pub dictionary: Option<String>,
     /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
@@ -336,7 +338,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             args.dictionary
                 .as_deref()
                 .unwrap_or(if paper { "paper" } else { DEFAULT_DICTIONARY });
-        let dictionary = Dictionary::from_spec(spec, &names).map_err(CliError::input)?;
+        let mut dictionary = Dictionary::from_spec(spec, &names).map_err(CliError::input)?;
+        if let Some(rbf) = &mut dictionary.rbf {
+            rbf.seed = args.seed;
+        }
         let data = data_source(args, &plant, paper, period_s)?;
         // Episodes (designed or logged) are validated on held-out episodes; the paper's
         // independent draws (and transition files) on the paper's held-out trajectories.

@@ -1,21 +1,27 @@
-//! Dictionaries of observables: monomials in the states, stored as exponent vectors.
-//! Sources: the paper's 16 (eq. 9), all monomials up to a degree, or a file
-//! (one monomial per line) → [`Dictionary`] → lifted states `psi(x)`.
+//! Dictionaries of observables: monomials in the states, stored as exponent vectors, and
+//! optionally radial basis functions after them (`rbf.rs`). Sources: the paper's 16 (eq. 9),
+//! all monomials up to a degree, a file (one monomial per line), each optionally `+ tps:K` or
+//! `+ gauss:K` → [`Dictionary`] → lifted states `psi(x)`.
 
 use nalgebra::DVector;
 
 use super::error::KoopmanError;
+use super::rbf::{Rbf, RbfKind};
 use crate::plant::MAX_POWER;
 
 /// The largest degree `degree:N` accepts (83 observables for 6 states at degree 3; degree 4
 /// gives 209 and is as far as a 10 000-sample fit stays well posed).
 pub const MAX_DEGREE: u32 = 4;
 
-/// An ordered set of monomial observables over the states.
+/// An ordered set of observables over the states: monomials, then radial basis functions.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dictionary {
-    /// Exponent vectors, one per observable, each of length `n` (the number of states).
+    /// Exponent vectors, one per monomial observable, each of length `n` (the number of
+    /// states).
     pub observables: Vec<Vec<u32>>,
+    /// Radial basis functions after the monomials (their centres chosen on the training
+    /// data by [`Dictionary::placed`]).
+    pub rbf: Option<Rbf>,
 }
 
 impl Dictionary {
@@ -59,7 +65,10 @@ impl Dictionary {
                 });
             }
         }
-        Ok(Dictionary { observables })
+        Ok(Dictionary {
+            observables,
+            rbf: None,
+        })
     }
 
     /// The paper's 16 observables (eq. 9) for the 6-state warm-water plant:
@@ -87,7 +96,10 @@ impl Dictionary {
             mono([0, 0, 0, 3, 0, 0]),
             mono([0, 0, 0, 0, 3, 0]),
         ]);
-        Dictionary { observables }
+        Dictionary {
+            observables,
+            rbf: None,
+        }
     }
 
     /// The identity dictionary `x1..xn` (the linearized baseline's observables).
@@ -96,6 +108,7 @@ impl Dictionary {
             observables: (0..n)
                 .map(|i| (0..n).map(|j| u32::from(i == j)).collect())
                 .collect(),
+            rbf: None,
         }
     }
 
@@ -107,7 +120,10 @@ impl Dictionary {
             let mut current = vec![0u32; n];
             push_degree(&mut observables, &mut current, 0, d);
         }
-        Dictionary { observables }
+        Dictionary {
+            observables,
+            rbf: None,
+        }
     }
 
     /// Reads a dictionary file: one monomial per line, factors `name` or `name^k` joined by
@@ -163,10 +179,50 @@ impl Dictionary {
         Dictionary::new(states.len(), observables)
     }
 
-    /// Resolves a `--dictionary` value: `paper`, `degree:N`, or a file path.
+    /// Resolves a `--dictionary` value: `paper`, `degree:N`, or a file path, optionally
+    /// followed by `+tps:K` or `+gauss:K` (K radial basis functions, thin-plate spline or
+    /// Gaussian, centres by k-means++ on the training states, seed 0; see
+    /// [`Dictionary::placed`]). `tps:K` or `gauss:K` alone keeps the states as the monomials,
+    /// so that the measured states are always observables.
     pub fn from_spec(spec: &str, states: &[String]) -> Result<Dictionary, KoopmanError> {
         let bad = || KoopmanError::DictionarySpec {
             spec: spec.to_owned(),
+            max_degree: MAX_DEGREE,
+        };
+        let (base, rbf) = match spec.rsplit_once('+') {
+            Some((base, tail)) => (Some(base.trim()), Some(tail.trim())),
+            None if spec.starts_with("tps:") || spec.starts_with("gauss:") => {
+                (None, Some(spec.trim()))
+            }
+            None => (Some(spec), None),
+        };
+        let mut dictionary = match base {
+            Some(base) => Dictionary::monomials_from_spec(base, spec, states)?,
+            None => Dictionary::identity(states.len()),
+        };
+        if let Some(tail) = rbf {
+            let (kind, count) = match tail.split_once(':') {
+                Some(("tps", k)) => (RbfKind::ThinPlate, k),
+                Some(("gauss", k)) => (RbfKind::Gaussian, k),
+                _ => return Err(bad()),
+            };
+            let count: usize = count.trim().parse().map_err(|_| bad())?;
+            if !(1..=super::rbf::MAX_RBF).contains(&count) {
+                return Err(bad());
+            }
+            dictionary.rbf = Some(Rbf::pending(kind, count, 0));
+        }
+        Ok(dictionary)
+    }
+
+    /// The monomial part of a `--dictionary` value.
+    fn monomials_from_spec(
+        spec: &str,
+        whole: &str,
+        states: &[String],
+    ) -> Result<Dictionary, KoopmanError> {
+        let bad = || KoopmanError::DictionarySpec {
+            spec: whole.to_owned(),
             max_degree: MAX_DEGREE,
         };
         if spec == "paper" {
@@ -194,14 +250,26 @@ impl Dictionary {
         Dictionary::from_file(path, states)
     }
 
-    /// Number of observables.
+    /// The dictionary with its radial basis centres chosen on `states` (k-means++, the
+    /// functions' seed) if they are not yet; unchanged otherwise.
+    pub fn placed(&self, states: &[Vec<f64>]) -> Result<Dictionary, KoopmanError> {
+        match &self.rbf {
+            Some(r) if !r.is_placed() => Ok(Dictionary {
+                observables: self.observables.clone(),
+                rbf: Some(r.place(states)?),
+            }),
+            _ => Ok(self.clone()),
+        }
+    }
+
+    /// Number of observables (monomials and radial basis functions).
     pub fn len(&self) -> usize {
-        self.observables.len()
+        self.observables.len() + self.rbf.as_ref().map_or(0, |r| r.count)
     }
 
     /// True if there are no observables (never for a validated dictionary).
     pub fn is_empty(&self) -> bool {
-        self.observables.is_empty()
+        self.len() == 0
     }
 
     /// `psi(x)`: the observables at `x`.
@@ -213,17 +281,26 @@ impl Dictionary {
                 got: x.len(),
             });
         }
-        Ok(DVector::from_iterator(
-            self.observables.len(),
-            self.observables.iter().map(|e| monomial(e, x)),
-        ))
+        let monomials = self.observables.iter().map(|e| monomial(e, x));
+        match &self.rbf {
+            None => Ok(DVector::from_iterator(self.observables.len(), monomials)),
+            Some(r) if r.is_placed() => Ok(DVector::from_iterator(
+                self.len(),
+                monomials.chain(r.values(x)),
+            )),
+            Some(_) => Err(KoopmanError::DictionaryInvalid {
+                problem: "has radial basis functions without centres (place them on data first)"
+                    .to_owned(),
+            }),
+        }
     }
 
-    /// Human-readable names (`x3^2*x4`) given the state names.
+    /// Human-readable names (`x3^2*x4`, `tps3`) given the state names.
     pub fn names(&self, states: &[String]) -> Vec<String> {
         self.observables
             .iter()
             .map(|e| format_monomial(e, states))
+            .chain(self.rbf.iter().flat_map(Rbf::names))
             .collect()
     }
 }

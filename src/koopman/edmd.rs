@@ -176,6 +176,8 @@ pub fn fit_edmd_with(
 ) -> Result<Predictor, KoopmanError> {
     let signature: Signature = signature.into();
     check_signals(&signature, data)?;
+    // Radial basis centres not yet chosen are placed on the training states.
+    let dictionary = &dictionary.placed(&data.x0)?;
     let n = signature.states.len();
     let (m, p) = (signature.inputs.len(), signature.disturbances.len());
     let big_n = dictionary.len();

@@ -13,6 +13,7 @@ mod excite;
 mod linearize;
 mod log;
 mod predictor;
+mod rbf;
 mod validate;
 
 pub use data::{
@@ -37,6 +38,7 @@ pub use predictor::{
     Conditioning, FitInfo, Lifting, OperatingPoint, OutputErrors, OutputMap, PREDICTOR_SCHEMA,
     PREDICTOR_VERSION, Predictor, PredictorKind, Quantity, Signature, Validation,
 };
+pub use rbf::{KMEANS_ITERATIONS, MAX_RBF, Rbf, RbfKind};
 pub use validate::{
     ERROR_QUANTILE, VALIDATION_HORIZON, VALIDATION_SEED_OFFSET, VALIDATION_STEPS,
     VALIDATION_TRAJECTORIES, validate, validate_episodes,

@@ -7,10 +7,11 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::data::{Sampling, SignalNames};
-use super::dictionary::{Dictionary, monomial};
+use super::dictionary::Dictionary;
 use super::error::KoopmanError;
 use super::error::{DataError, SignalKind};
 use super::excite::EpisodeDesign;
+use super::rbf::Rbf;
 use crate::model::{LinearModel, Matrices, ModelSignals, SyntaxError};
 use crate::plant::Plant;
 
@@ -252,10 +253,7 @@ impl Lifting {
                 got: x.len(),
             });
         }
-        Ok(DVector::from_iterator(
-            self.dictionary.len(),
-            self.dictionary.observables.iter().map(|e| monomial(e, x)),
-        ))
+        self.dictionary.lift(x)
     }
 }
 
@@ -323,6 +321,8 @@ struct PredictorFile {
     outputs: Option<Vec<OutputMap>>,
     observable_names: Vec<String>,
     observables: Vec<Vec<u32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rbf: Option<Rbf>,
     a: Vec<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     b_u: Option<Vec<f64>>,
@@ -741,6 +741,7 @@ impl Predictor {
             outputs: (!one_output).then(|| self.outputs.clone()),
             observable_names: self.lifting.dictionary.names(&state_names),
             observables: self.lifting.dictionary.observables.clone(),
+            rbf: self.lifting.dictionary.rbf.clone(),
             a: rows_of(&m.a),
             b_u: one_input.then(|| m.b.column(0).iter().copied().collect()),
             b: (!one_input).then(|| rows_of(&m.b)),
@@ -767,8 +768,12 @@ impl Predictor {
             });
         }
         let n = file.state_names.len();
-        let big_n = file.observables.len();
-        let observables = Dictionary::new(n, file.observables)?;
+        let mut observables = Dictionary::new(n, file.observables)?;
+        if let Some(r) = file.rbf {
+            r.check(n)?;
+            observables.rbf = Some(r);
+        }
+        let big_n = observables.len();
         if file.state_units.len() != n {
             return Err(shape(origin, "state_units", n, file.state_units.len()));
         }

@@ -380,3 +380,51 @@ fn an_output_named_like_a_state_must_be_that_state() {
     ));
     assert_eq!(SignalNames::of(&two_zones()).inputs, ["q1", "q2"]);
 }
+
+#[test]
+fn radial_basis_observables_are_placed_on_the_data_and_saved() {
+    let plant = two_zones();
+    let names: Vec<String> = vec!["t1".into(), "t2".into()];
+    let data = koopman::generate_episodes(&plant, &design(Excitation::Steps, 600.0)).unwrap();
+    for (spec, kind) in [
+        ("tps:6", koopman::RbfKind::ThinPlate),
+        ("degree:1+gauss:6", koopman::RbfKind::Gaussian),
+    ] {
+        let d = Dictionary::from_spec(spec, &names).unwrap();
+        // The states stay observables, then the functions.
+        assert_eq!(d.observables, Dictionary::identity(2).observables);
+        assert_eq!(d.len(), 8);
+        assert!(d.lift(&[20.0, 19.0]).is_err(), "no centres yet");
+        let placed = d.placed(&data.x0).unwrap();
+        assert_eq!(placed, d.placed(&data.x0).unwrap(), "seeded");
+        let rbf = placed.rbf.as_ref().unwrap();
+        assert_eq!(rbf.kind, kind);
+        assert_eq!(rbf.centers.len(), 6);
+        let z = placed.lift(&rbf.centers[0]).unwrap();
+        assert_eq!(z.len(), 8);
+        // At its own centre a thin-plate spline is 0 and a Gaussian 1.
+        let at_centre = z[2];
+        match kind {
+            koopman::RbfKind::ThinPlate => assert_eq!(at_centre, 0.0),
+            koopman::RbfKind::Gaussian => assert_eq!(at_centre, 1.0),
+        }
+        let pred = koopman::fit_edmd(&plant, &d, &data, 600.0).unwrap();
+        assert_eq!(pred.dim(), 8);
+        assert_eq!(pred.observables(), &placed);
+        let back = koopman::Predictor::from_json(&pred.to_json().unwrap(), "p.json").unwrap();
+        assert_eq!(back, pred);
+        assert_eq!(
+            back.lift(&[20.0, 19.0]).unwrap(),
+            pred.lift(&[20.0, 19.0]).unwrap()
+        );
+    }
+    for bad in ["tps:0", "gauss:x", "degree:1+rbf:3", "tps:501"] {
+        assert!(
+            matches!(
+                Dictionary::from_spec(bad, &names),
+                Err(KoopmanError::DictionarySpec { .. })
+            ),
+            "{bad}"
+        );
+    }
+}

@@ -1,0 +1,241 @@
+//! Radial-basis observables: a kernel (thin-plate spline or Gaussian) and centres placed by
+//! seeded k-means++ on the training states (or read from a predictor file) → the values
+//! `phi(|x - c_i|)` a [`super::Dictionary`] appends after its monomials.
+//!
+//! Distances are measured after dividing each state by its standard deviation in the
+//! training data, so that states of different units weigh alike.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::error::KoopmanError;
+
+/// Lloyd iterations after the k-means++ seeding: the centres move little after a few
+/// (measured on the warm-water data: under 1 % of the width after 10), and 25 bounds the
+/// cost at `25 K N` distances.
+pub const KMEANS_ITERATIONS: usize = 25;
+/// The most radial-basis observables a dictionary may have (each adds a row to the regression
+/// and a column to `A`).
+pub const MAX_RBF: usize = 500;
+
+/// The radial function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RbfKind {
+    /// `r^2 ln r` (0 at the centre).
+    ThinPlate,
+    /// `exp(-(r / width)^2)`.
+    Gaussian,
+}
+
+/// Radial-basis observables: `count` centres over the `n` states.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rbf {
+    /// The radial function.
+    pub kind: RbfKind,
+    /// Number of centres.
+    pub count: usize,
+    /// Seed of the k-means++ seeding.
+    pub seed: u64,
+    /// Per state: the unit distances are measured in (the training states' standard
+    /// deviation); empty until placed.
+    pub scale: Vec<f64>,
+    /// The centres, `count` vectors of `n` states; empty until placed.
+    pub centers: Vec<Vec<f64>>,
+    /// The Gaussian's width (scaled units): the mean distance from a centre to its nearest
+    /// other centre; 1 until placed, and for one centre.
+    pub width: f64,
+}
+
+fn invalid(problem: String) -> KoopmanError {
+    KoopmanError::DictionaryInvalid { problem }
+}
+
+/// Squared scaled distance.
+fn dist2(x: &[f64], c: &[f64], scale: &[f64]) -> f64 {
+    x.iter()
+        .zip(c)
+        .zip(scale)
+        .map(|((a, b), s)| {
+            let d = (a - b) / s;
+            d * d
+        })
+        .sum()
+}
+
+impl Rbf {
+    /// `count` functions of `kind` whose centres [`Rbf::place`] will choose.
+    pub fn pending(kind: RbfKind, count: usize, seed: u64) -> Rbf {
+        Rbf {
+            kind,
+            count,
+            seed,
+            scale: Vec::new(),
+            centers: Vec::new(),
+            width: 1.0,
+        }
+    }
+
+    /// Whether the centres are chosen.
+    pub fn is_placed(&self) -> bool {
+        self.centers.len() == self.count && self.count > 0
+    }
+
+    /// Checks a placed set over `n` states (from a file): sizes, finite values, positive
+    /// scales and width.
+    pub fn check(&self, n: usize) -> Result<(), KoopmanError> {
+        if self.count == 0 || self.count > MAX_RBF {
+            return Err(invalid(format!(
+                "has {} radial basis functions (1 to {MAX_RBF})",
+                self.count
+            )));
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if self.centers.len() != self.count
+            || self.scale.len() != n
+            || self.centers.iter().any(|c| c.len() != n)
+        {
+            return Err(invalid(format!(
+                "has radial basis centres that are not {} vectors of {n} states with {n} scales",
+                self.count
+            )));
+        }
+        if !self.scale.iter().all(|s| positive(*s))
+            || !positive(self.width)
+            || !self.centers.iter().flatten().all(|v| v.is_finite())
+        {
+            return Err(invalid(
+                "has a radial basis scale, width or centre that is not a finite (positive) number"
+                    .to_owned(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The centres by k-means++ (seeded) and Lloyd's iterations on `states`.
+    pub fn place(&self, states: &[Vec<f64>]) -> Result<Rbf, KoopmanError> {
+        let n = states.first().map_or(0, Vec::len);
+        if self.count == 0 || self.count > MAX_RBF || states.len() < self.count {
+            return Err(invalid(format!(
+                "asks for {} radial basis centres from {} states (1 to {MAX_RBF}, at most one per sample)",
+                self.count,
+                states.len()
+            )));
+        }
+        let k = states.len() as f64;
+        let scale: Vec<f64> = (0..n)
+            .map(|j| {
+                let col = || states.iter().filter_map(|x| x.get(j));
+                let mean = col().sum::<f64>() / k;
+                let var = col().map(|v| (v - mean) * (v - mean)).sum::<f64>() / k;
+                // A state constant in the data: any scale measures it the same.
+                if var > 0.0 { var.sqrt() } else { 1.0 }
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let pick = |rng: &mut ChaCha8Rng| rng.random_range(0..states.len());
+        let mut centers: Vec<Vec<f64>> = Vec::with_capacity(self.count);
+        centers.extend(states.get(pick(&mut rng)).cloned());
+        let mut nearest: Vec<f64> = states
+            .iter()
+            .map(|x| centers.first().map_or(0.0, |c| dist2(x, c, &scale)))
+            .collect();
+        while centers.len() < self.count {
+            let total: f64 = nearest.iter().sum();
+            let next = if total > 0.0 {
+                let mut target = total * rng.random::<f64>();
+                nearest
+                    .iter()
+                    .position(|d| {
+                        target -= d;
+                        target <= 0.0
+                    })
+                    .unwrap_or(states.len() - 1)
+            } else {
+                pick(&mut rng)
+            };
+            let Some(c) = states.get(next) else { break };
+            for (d, x) in nearest.iter_mut().zip(states) {
+                *d = d.min(dist2(x, c, &scale));
+            }
+            centers.push(c.clone());
+        }
+        for _ in 0..KMEANS_ITERATIONS {
+            let mut sums = vec![vec![0.0; n]; centers.len()];
+            let mut counts = vec![0usize; centers.len()];
+            for x in states {
+                let best = centers
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| (i, dist2(x, c, &scale)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map_or(0, |(i, _)| i);
+                if let (Some(s), Some(c)) = (sums.get_mut(best), counts.get_mut(best)) {
+                    for (sj, xj) in s.iter_mut().zip(x) {
+                        *sj += xj;
+                    }
+                    *c += 1;
+                }
+            }
+            for ((c, s), m) in centers.iter_mut().zip(sums).zip(counts) {
+                // An empty cluster keeps its centre.
+                if m > 0 {
+                    *c = s.into_iter().map(|v| v / m as f64).collect();
+                }
+            }
+        }
+        let width = if centers.len() > 1 {
+            let nearest_other: Vec<f64> = centers
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    centers
+                        .iter()
+                        .enumerate()
+                        .filter(|(j, _)| *j != i)
+                        .map(|(_, o)| dist2(c, o, &scale).sqrt())
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect();
+            let mean = nearest_other.iter().sum::<f64>() / nearest_other.len() as f64;
+            if mean.is_finite() && mean > 0.0 {
+                mean
+            } else {
+                1.0
+            }
+        } else {
+            1.0
+        };
+        Ok(Rbf {
+            kind: self.kind,
+            count: self.count,
+            seed: self.seed,
+            scale,
+            centers,
+            width,
+        })
+    }
+
+    /// The value of every function at `x`, in centre order.
+    pub fn values<'a>(&'a self, x: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+        self.centers.iter().map(move |c| {
+            let r2 = dist2(x, c, &self.scale);
+            match self.kind {
+                // r^2 ln r = r^2 ln(r^2) / 2, and its limit 0 at the centre.
+                RbfKind::ThinPlate if r2 > 0.0 => 0.5 * r2 * r2.ln(),
+                RbfKind::ThinPlate => 0.0,
+                RbfKind::Gaussian => (-r2 / (self.width * self.width)).exp(),
+            }
+        })
+    }
+
+    /// Names of the observables (`tps1`, `gauss3`).
+    pub fn names(&self) -> impl Iterator<Item = String> + '_ {
+        let prefix = match self.kind {
+            RbfKind::ThinPlate => "tps",
+            RbfKind::Gaussian => "gauss",
+        };
+        (1..=self.count).map(move |i| format!("{prefix}{i}"))
+    }
+}
