@@ -43,7 +43,14 @@ pub(crate) fn solve_least_squares(
     yt: &DMatrix<f64>,
     matrix: Regression,
     ridge: Option<f64>,
+    names: &[String],
 ) -> Result<(DMatrix<f64>, Conditioning), KoopmanError> {
+    let name = |i: usize| {
+        names
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("row {}", i + 1))
+    };
     let lambda = match ridge {
         Some(l) if !(l.is_finite() && l >= 0.0) => {
             return Err(DataError::BadRidge { lambda: l }.into());
@@ -69,6 +76,12 @@ pub(crate) fn solve_least_squares(
             rank: scales.iter().filter(|s| s.is_finite() && **s > 0.0).count(),
             expected: m,
             tolerance: 0.0,
+            suspect: name(
+                scales
+                    .iter()
+                    .position(|s| !(s.is_finite() && *s > 0.0))
+                    .unwrap_or(0),
+            ),
         });
     }
     let raw_sv = SVD::try_new(zt.clone(), false, false, SVD_EPS, SVD_MAX_ITER)
@@ -95,11 +108,20 @@ pub(crate) fn solve_least_squares(
         condition_raw: raw_sv.max() / raw_sv.min(),
     };
     if rank < m && lambda.is_none() {
+        // The right singular vector of the smallest singular value: its largest entry is the
+        // row the data determine least.
+        let weakest = sv.imin();
+        let suspect = svd
+            .v_t
+            .as_ref()
+            .map(|v| v.row(weakest).iamax_full().1)
+            .map_or_else(|| name(0), name);
         return Err(KoopmanError::RankDeficient {
             matrix,
             rank,
             expected: m,
             tolerance,
+            suspect,
         });
     }
     let (Some(u), Some(v_t)) = (&svd.u, &svd.v_t) else {
@@ -196,13 +218,33 @@ pub fn fit_edmd_with(
             }
         }
     }
-    let (g, dynamics) = solve_least_squares(zt.clone(), &x_lift_next, Regression::Dynamics, ridge)?;
+    let state_names: Vec<String> = signature.states.iter().map(|q| q.name.clone()).collect();
+    let observable_names = dictionary.names(&state_names);
+    let row_names: Vec<String> = observable_names
+        .iter()
+        .cloned()
+        .chain(signature.inputs.iter().map(|q| q.name.clone()))
+        .chain(signature.disturbances.iter().map(|q| q.name.clone()))
+        .collect();
+    let (g, dynamics) = solve_least_squares(
+        zt.clone(),
+        &x_lift_next,
+        Regression::Dynamics,
+        ridge,
+        &row_names,
+    )?;
     let a = g.columns(0, big_n).into_owned();
     let b = g.columns(big_n, m).into_owned();
     let e = g.columns(big_n + m, p).into_owned();
 
     let x = state_rows(&data.x0, n);
-    let (c, output) = solve_least_squares(x_lift.clone(), &x, Regression::Output, None)?;
+    let (c, output) = solve_least_squares(
+        x_lift.clone(),
+        &x,
+        Regression::Output,
+        None,
+        &observable_names,
+    )?;
 
     let lifted_residual = &x_lift_next - &zt * g.transpose();
     let state_residual = &x - &x_lift * c.transpose();

@@ -148,14 +148,14 @@ pub enum KoopmanError {
     },
 
     /// The regression matrix has lower rank than its number of rows: the data cannot tell the
-    /// observables (or the input, or the disturbance) apart.
+    /// observables (or the inputs, or the disturbances) apart.
     #[error(
         "the data matrix {matrix} is singular: rank {rank} of {expected} (tolerance {tolerance:.2e})"
     )]
     #[diagnostic(
         code(stlc::koopman::rank_deficient),
         help(
-            "vary the states and the input more, or drop observables that are functions of others"
+            "the direction the data do not determine is mostly the row `{suspect}`; vary the states and the inputs more, or drop observables that are functions of others"
         )
     )]
     RankDeficient {
@@ -167,6 +167,9 @@ pub enum KoopmanError {
         expected: usize,
         /// The rank tolerance on the singular values.
         tolerance: f64,
+        /// The row (observable, input or disturbance) with the largest weight in the
+        /// singular vector of the smallest singular value (or the first all-zero row).
+        suspect: String,
     },
 
     /// The SVD did not converge.

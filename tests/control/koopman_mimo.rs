@@ -324,9 +324,19 @@ fn ridge_regularises_a_singular_fit() {
             k,
         );
     }
+    // The error names the rows the data cannot tell apart.
     assert!(matches!(
         koopman::fit_edmd(&sig, &Dictionary::identity(2), &data, 1.0),
-        Err(KoopmanError::RankDeficient { .. })
+        Err(KoopmanError::RankDeficient { suspect, .. }) if suspect == "x1" || suspect == "x2"
+    ));
+    let mut idle = data.clone();
+    for (x0, u) in idle.x0.iter_mut().zip(idle.u.iter_mut()) {
+        x0[1] = x0[0] * x0[0];
+        u[0] = 0.0;
+    }
+    assert!(matches!(
+        koopman::fit_edmd(&sig, &Dictionary::identity(2), &idle, 1.0),
+        Err(KoopmanError::RankDeficient { suspect, .. }) if suspect == "u1"
     ));
     let ridge = koopman::fit_edmd_with(&sig, &Dictionary::identity(2), &data, 1.0, Some(1e-8));
     let ridge = ridge.err().map_or(Ok(()), |e| match e {
