@@ -117,7 +117,8 @@ fn held_out(index: usize, holdout: f64) -> bool {
 fn split(data: &Transitions, holdout: f64) -> Result<(Transitions, Transitions), KoopmanError> {
     let mut ids = data.episode.clone();
     ids.dedup();
-    let position = |e: usize| ids.iter().position(|i| *i == e).unwrap_or(0);
+    // INVARIANT: episode ids are non-decreasing, so `ids` is sorted.
+    let position = |e: usize| ids.binary_search(&e).unwrap_or(0);
     let test = data.select(|e| held_out(position(e), holdout));
     let train = data.select(|e| !held_out(position(e), holdout));
     if test.is_empty() || train.is_empty() {
@@ -190,6 +191,12 @@ pub fn fit_linearized(
     period_s: f64,
     validation: Option<(Sampling, u64)>,
 ) -> Result<Predictor, KoopmanError> {
+    if plant.inputs().len() != 1 || plant.disturbances().len() != 1 {
+        return Err(KoopmanError::LinearizeSignals {
+            inputs: plant.inputs().len(),
+            disturbances: plant.disturbances().len(),
+        });
+    }
     let u_guess = 0.5 * (PAPER_U_RANGE.0 + PAPER_U_RANGE.1);
     let op = operating_point(plant, nominal, w, u_guess)?;
     let mut predictor = linearize(plant, &op, period_s)?;

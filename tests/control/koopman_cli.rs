@@ -294,3 +294,17 @@ fn the_log_period_must_match_a_given_one() {
     assert_eq!(log.data.w, vec![vec![7.0]]);
     assert_eq!(log.period_s, None);
 }
+
+#[test]
+fn the_linearized_baseline_needs_one_input() {
+    let out = tmp("lin.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        TWO_ZONES,
+        "--linearize",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::linearize_signals");
+}
