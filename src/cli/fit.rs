@@ -101,7 +101,9 @@ pub struct Args {
     /// presets), `degree:N` (every monomial up to degree N; `degree:2` is the default for
     /// other plants) or a file with one monomial per line; each optionally followed by
     /// `+tps:K` or `+gauss:K`, K radial basis functions (thin-plate spline or Gaussian) with
-    /// centres by k-means++ on the training states (`tps:K` alone: the states and K).
+    /// centres by k-means++ on the training states (`tps:K` alone: the states and K), and/or
+    /// `+delay:D` (every state and input 1..D periods back) or `+delay:D:a,b` (the named ones;
+    /// such a predictor is fitted and validated, but the controller cannot lift it yet).
     #[arg(long)]
     pub dictionary: Option<String>,
     /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
@@ -338,7 +340,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             args.dictionary
                 .as_deref()
                 .unwrap_or(if paper { "paper" } else { DEFAULT_DICTIONARY });
-        let mut dictionary = Dictionary::from_spec(spec, &names).map_err(CliError::input)?;
+        let inputs: Vec<String> = plant.inputs().iter().map(|s| s.name.clone()).collect();
+        let mut dictionary =
+            Dictionary::from_spec_signals(spec, &names, &inputs).map_err(CliError::input)?;
         if let Some(rbf) = &mut dictionary.rbf {
             rbf.seed = args.seed;
         }

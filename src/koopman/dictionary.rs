@@ -5,6 +5,7 @@
 
 use nalgebra::DVector;
 
+use super::delay::{Delays, History};
 use super::error::KoopmanError;
 use super::rbf::{Rbf, RbfKind};
 use crate::plant::MAX_POWER;
@@ -22,6 +23,8 @@ pub struct Dictionary {
     /// Radial basis functions after the monomials (their centres chosen on the training
     /// data by [`Dictionary::placed`]).
     pub rbf: Option<Rbf>,
+    /// Delayed states and inputs, last (lifted with [`Dictionary::lift_with_history`]).
+    pub delays: Option<Delays>,
 }
 
 impl Dictionary {
@@ -68,6 +71,7 @@ impl Dictionary {
         Ok(Dictionary {
             observables,
             rbf: None,
+            delays: None,
         })
     }
 
@@ -99,6 +103,7 @@ impl Dictionary {
         Dictionary {
             observables,
             rbf: None,
+            delays: None,
         }
     }
 
@@ -109,6 +114,7 @@ impl Dictionary {
                 .map(|i| (0..n).map(|j| u32::from(i == j)).collect())
                 .collect(),
             rbf: None,
+            delays: None,
         }
     }
 
@@ -123,6 +129,7 @@ impl Dictionary {
         Dictionary {
             observables,
             rbf: None,
+            delays: None,
         }
     }
 
@@ -185,29 +192,51 @@ impl Dictionary {
     /// [`Dictionary::placed`]). `tps:K` or `gauss:K` alone keeps the states as the monomials,
     /// so that the measured states are always observables.
     pub fn from_spec(spec: &str, states: &[String]) -> Result<Dictionary, KoopmanError> {
+        Dictionary::from_spec_signals(spec, states, &[])
+    }
+
+    /// [`Dictionary::from_spec`] that also knows the inputs, for `+delay:D` (the states and
+    /// the inputs `D` periods back) or `+delay:D:a,b` (the named ones).
+    pub fn from_spec_signals(
+        spec: &str,
+        states: &[String],
+        inputs: &[String],
+    ) -> Result<Dictionary, KoopmanError> {
         let bad = || KoopmanError::DictionarySpec {
             spec: spec.to_owned(),
             max_degree: MAX_DEGREE,
         };
-        let (base, rbf) = match spec.rsplit_once('+') {
-            Some((base, tail)) => (Some(base.trim()), Some(tail.trim())),
-            None if spec.starts_with("tps:") || spec.starts_with("gauss:") => {
-                (None, Some(spec.trim()))
-            }
-            None => (Some(spec), None),
+        let extra = |p: &str| {
+            let p = p.trim();
+            p.starts_with("tps:") || p.starts_with("gauss:") || p.starts_with("delay:")
         };
+        let parts: Vec<&str> = spec.split('+').collect();
+        let (base, tails) = match parts.split_first() {
+            Some((first, rest)) if !extra(first) => (Some(first.trim()), rest),
+            _ => (None, parts.as_slice()),
+        };
+        if tails.iter().any(|t| !extra(t)) {
+            return Err(bad());
+        }
         let mut dictionary = match base {
             Some(base) => Dictionary::monomials_from_spec(base, spec, states)?,
             None => Dictionary::identity(states.len()),
         };
-        if let Some(tail) = rbf {
+        for tail in tails.iter().map(|t| t.trim()) {
+            if let Some(delays) = Delays::parse(tail, states, inputs) {
+                if dictionary.delays.is_some() {
+                    return Err(bad());
+                }
+                dictionary.delays = Some(delays.map_err(|_| bad())?);
+                continue;
+            }
             let (kind, count) = match tail.split_once(':') {
                 Some(("tps", k)) => (RbfKind::ThinPlate, k),
                 Some(("gauss", k)) => (RbfKind::Gaussian, k),
                 _ => return Err(bad()),
             };
             let count: usize = count.trim().parse().map_err(|_| bad())?;
-            if !(1..=super::rbf::MAX_RBF).contains(&count) {
+            if !(1..=super::rbf::MAX_RBF).contains(&count) || dictionary.rbf.is_some() {
                 return Err(bad());
             }
             dictionary.rbf = Some(Rbf::pending(kind, count, 0));
@@ -257,6 +286,7 @@ impl Dictionary {
             Some(r) if !r.is_placed() => Ok(Dictionary {
                 observables: self.observables.clone(),
                 rbf: Some(r.place(states)?),
+                delays: self.delays.clone(),
             }),
             _ => Ok(self.clone()),
         }
@@ -264,7 +294,9 @@ impl Dictionary {
 
     /// Number of observables (monomials and radial basis functions).
     pub fn len(&self) -> usize {
-        self.observables.len() + self.rbf.as_ref().map_or(0, |r| r.count)
+        self.observables.len()
+            + self.rbf.as_ref().map_or(0, |r| r.count)
+            + self.delays.as_ref().map_or(0, Delays::len)
     }
 
     /// True if there are no observables (never for a validated dictionary).
@@ -272,8 +304,40 @@ impl Dictionary {
         self.len() == 0
     }
 
-    /// `psi(x)`: the observables at `x`.
+    /// `psi(x)`: the observables at `x` (a dictionary with delays needs the past:
+    /// [`Dictionary::lift_with_history`]).
     pub fn lift(&self, x: &[f64]) -> Result<DVector<f64>, KoopmanError> {
+        if let Some(d) = &self.delays {
+            return Err(super::error::DataError::History {
+                need: d.depth,
+                got: 0,
+            }
+            .into());
+        }
+        self.lift_current(x)
+    }
+
+    /// `psi(x, past)`: the observables at `x`, the delayed ones from `past`.
+    pub fn lift_with_history(
+        &self,
+        x: &[f64],
+        past: History<'_>,
+    ) -> Result<DVector<f64>, KoopmanError> {
+        let z = self.lift_current(x)?;
+        match &self.delays {
+            None => Ok(z),
+            Some(d) => {
+                let delayed = d.values(past)?;
+                Ok(DVector::from_iterator(
+                    self.len(),
+                    z.iter().copied().chain(delayed),
+                ))
+            }
+        }
+    }
+
+    /// The monomials and radial basis functions at `x`.
+    fn lift_current(&self, x: &[f64]) -> Result<DVector<f64>, KoopmanError> {
         let n = self.observables.first().map_or(0, Vec::len);
         if x.len() != n {
             return Err(KoopmanError::StateLength {
@@ -285,7 +349,7 @@ impl Dictionary {
         match &self.rbf {
             None => Ok(DVector::from_iterator(self.observables.len(), monomials)),
             Some(r) if r.is_placed() => Ok(DVector::from_iterator(
-                self.len(),
+                self.observables.len() + r.count,
                 monomials.chain(r.values(x)),
             )),
             Some(_) => Err(KoopmanError::DictionaryInvalid {
@@ -301,6 +365,7 @@ impl Dictionary {
             .iter()
             .map(|e| format_monomial(e, states))
             .chain(self.rbf.iter().flat_map(Rbf::names))
+            .chain(self.delays.iter().flat_map(|d| d.names(states)))
             .collect()
     }
 }

@@ -6,6 +6,7 @@
 use nalgebra::{DMatrix, SVD};
 
 use super::data::Transitions;
+use super::delay::History;
 use super::dictionary::Dictionary;
 use super::error::{DataError, KoopmanError, Regression, SignalKind};
 use super::predictor::{
@@ -162,6 +163,59 @@ fn lifted_rows(dictionary: &Dictionary, states: &[Vec<f64>]) -> Result<DMatrix<f
     Ok(m)
 }
 
+/// The lifted rows (before and after) of the transitions that have `depth` predecessors in
+/// their episode, whose states and inputs are the delayed observables, and those transitions.
+/// (The first `depth` transitions of every episode have no such past and are left out.)
+fn delayed_rows(
+    dictionary: &Dictionary,
+    depth: usize,
+    data: &Transitions,
+) -> Result<(DMatrix<f64>, DMatrix<f64>, Transitions), KoopmanError> {
+    let mut kept = Transitions::new(data.names.clone());
+    let (mut z0, mut z1) = (Vec::new(), Vec::new());
+    let mut start = 0;
+    for k in 0..data.len() {
+        let (Some(x0), Some(u), Some(w), Some(x1), Some(&e)) = (
+            data.x0.get(k),
+            data.u.get(k),
+            data.w.get(k),
+            data.x1.get(k),
+            data.episode.get(k),
+        ) else {
+            break;
+        };
+        if k > 0 && data.episode.get(k - 1) != Some(&e) {
+            start = k;
+        }
+        if k - start < depth {
+            continue;
+        }
+        // Entry j is j periods before transition k: x1's past starts at x0[k], x0's at x0[k-1].
+        let past_x: Vec<Vec<f64>> = (0..=depth)
+            .filter_map(|j| data.x0.get(k - j).cloned())
+            .collect();
+        let past_u: Vec<Vec<f64>> = (0..=depth)
+            .filter_map(|j| data.u.get(k - j).cloned())
+            .collect();
+        let before = History {
+            states: past_x.get(1..).unwrap_or_default(),
+            inputs: past_u.get(1..).unwrap_or_default(),
+        };
+        let after = History {
+            states: &past_x,
+            inputs: &past_u,
+        };
+        z0.push(dictionary.lift_with_history(x0, before)?);
+        z1.push(dictionary.lift_with_history(x1, after)?);
+        kept.push(x0.clone(), u.clone(), w.clone(), x1.clone(), e);
+    }
+    let big_n = dictionary.len();
+    let rows = |z: &[nalgebra::DVector<f64>]| {
+        DMatrix::from_row_iterator(z.len(), big_n, z.iter().flat_map(|v| v.iter().copied()))
+    };
+    Ok((rows(&z0), rows(&z1), kept))
+}
+
 fn state_rows(states: &[Vec<f64>], n: usize) -> DMatrix<f64> {
     DMatrix::from_row_iterator(
         states.len(),
@@ -203,9 +257,21 @@ pub fn fit_edmd_with(
     let n = signature.states.len();
     let (m, p) = (signature.inputs.len(), signature.disturbances.len());
     let big_n = dictionary.len();
+    let kept;
+    let (x_lift, x_lift_next, data) = match &dictionary.delays {
+        // K x N each.
+        None => (
+            lifted_rows(dictionary, &data.x0)?,
+            lifted_rows(dictionary, &data.x1)?,
+            data,
+        ),
+        Some(d) => {
+            let (z0, z1, t) = delayed_rows(dictionary, d.depth, data)?;
+            kept = t;
+            (z0, z1, &kept)
+        }
+    };
     let k = data.len();
-    let x_lift = lifted_rows(dictionary, &data.x0)?; // K x N
-    let x_lift_next = lifted_rows(dictionary, &data.x1)?; // K x N
 
     // [X_lift; U; W]^T, columns in that order (for the paper's one input and one disturbance
     // the regressor of eq. 11, entry for entry).

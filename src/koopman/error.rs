@@ -575,6 +575,21 @@ pub enum DataError {
         got: usize,
     },
 
+    /// A delay dictionary lifted without (enough of) the recent past.
+    #[error("the delay observables need the last {need} samples, {got} given")]
+    #[diagnostic(
+        code(stlc::koopman::history),
+        help(
+            "lift with the past states and inputs (`lift_with_history`); the controller cannot keep them yet"
+        )
+    )]
+    History {
+        /// Periods of past needed.
+        need: usize,
+        /// Periods given.
+        got: usize,
+    },
+
     /// Too few episodes to hold some out for validation.
     #[error("{episodes} episodes cannot be split into training and validation")]
     #[diagnostic(

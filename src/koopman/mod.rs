@@ -6,6 +6,7 @@
 //! Entry points: [`fit`] and [`fit_linearized`].
 
 mod data;
+mod delay;
 mod dictionary;
 mod edmd;
 mod error;
@@ -21,6 +22,7 @@ pub use data::{
     PAPER_W0, PAPER_X_RANGE, Sampling, SignalNames, Transitions, csv_header, generate, read_csv,
     read_csv_from, write_csv,
 };
+pub use delay::{Delays, History, MAX_DELAY};
 pub use dictionary::{Dictionary, MAX_DEGREE, format_monomial};
 pub use edmd::{fit_edmd, fit_edmd_with, rank_tolerance};
 pub use error::{DataError, KoopmanError, Regression, SignalKind};

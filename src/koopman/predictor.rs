@@ -255,6 +255,22 @@ impl Lifting {
         }
         self.dictionary.lift(x)
     }
+
+    /// `z = psi(x, past)` for a dictionary with delayed observables (see
+    /// [`Dictionary::lift_with_history`]); the same as [`Lifting::lift`] without them.
+    pub fn lift_with_history(
+        &self,
+        x: &[f64],
+        past: super::delay::History<'_>,
+    ) -> Result<DVector<f64>, KoopmanError> {
+        if x.len() != self.states.len() {
+            return Err(KoopmanError::StateLength {
+                expected: self.states.len(),
+                got: x.len(),
+            });
+        }
+        self.dictionary.lift_with_history(x, past)
+    }
 }
 
 /// A linear predictor over lifted states: a [`LinearModel`] (states: the observables;
@@ -323,6 +339,8 @@ struct PredictorFile {
     observables: Vec<Vec<u32>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     rbf: Option<Rbf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    delays: Option<super::delay::Delays>,
     a: Vec<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     b_u: Option<Vec<f64>>,
@@ -612,6 +630,15 @@ impl Predictor {
         self.lifting.lift(x)
     }
 
+    /// `z = psi(x, past)` for a predictor with delayed observables.
+    pub fn lift_with_history(
+        &self,
+        x: &[f64],
+        past: super::delay::History<'_>,
+    ) -> Result<DVector<f64>, KoopmanError> {
+        self.lifting.lift_with_history(x, past)
+    }
+
     /// `A`, N x N.
     pub fn a(&self) -> &DMatrix<f64> {
         &self.model.matrices().a
@@ -742,6 +769,7 @@ impl Predictor {
             observable_names: self.lifting.dictionary.names(&state_names),
             observables: self.lifting.dictionary.observables.clone(),
             rbf: self.lifting.dictionary.rbf.clone(),
+            delays: self.lifting.dictionary.delays.clone(),
             a: rows_of(&m.a),
             b_u: one_input.then(|| m.b.column(0).iter().copied().collect()),
             b: (!one_input).then(|| rows_of(&m.b)),
@@ -772,6 +800,10 @@ impl Predictor {
         if let Some(r) = file.rbf {
             r.check(n)?;
             observables.rbf = Some(r);
+        }
+        if let Some(d) = file.delays {
+            d.check(n)?;
+            observables.delays = Some(d);
         }
         let big_n = observables.len();
         if file.state_units.len() != n {

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use nalgebra::DVector;
 
 use super::data::{Sampling, Transitions};
+use super::delay::History;
 use super::error::KoopmanError;
 use super::predictor::{OutputErrors, Predictor, Validation};
 use crate::plant::{IntegratorOptions, Plant};
@@ -178,6 +179,11 @@ pub fn validate_episodes(
     let outputs = checked_outputs(predictor);
     // errors[output][depth]
     let mut errors: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); VALIDATION_HORIZON]; outputs.len()];
+    let depth = predictor
+        .observables()
+        .delays
+        .as_ref()
+        .map_or(0, |d| d.depth);
     let mut longest = 0;
     let mut start = 0;
     let len = held_out.len();
@@ -188,8 +194,28 @@ pub fn validate_episodes(
             .unwrap_or(len);
         longest = longest.max(end - start);
         for k in start..end {
+            // A delay dictionary lifts with the episode's past, so starts need `depth` of it.
+            if k - start < depth {
+                continue;
+            }
             let Some(x0) = held_out.x0.get(k) else { break };
-            let mut z = predictor.lift(x0)?;
+            let mut z = if depth == 0 {
+                predictor.lift(x0)?
+            } else {
+                let past = |list: &Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+                    (1..=depth)
+                        .filter_map(|j| list.get(k - j).cloned())
+                        .collect()
+                };
+                let (xs, us) = (past(&held_out.x0), past(&held_out.u));
+                predictor.lift_with_history(
+                    x0,
+                    History {
+                        states: &xs,
+                        inputs: &us,
+                    },
+                )?
+            };
             for j in 0..VALIDATION_HORIZON.min(end - k) {
                 let (Some(u), Some(w), Some(truth)) = (
                     held_out.u.get(k + j),

@@ -438,3 +438,95 @@ fn radial_basis_observables_are_placed_on_the_data_and_saved() {
         );
     }
 }
+
+#[test]
+fn delay_observables_recover_an_input_delay() {
+    // x(k+1) = 0.8 x(k) + 0.5 u(k-1): linear in the lift z = (x, u[k-1]).
+    let sig = signature(1, 1, 0);
+    let mut data = Transitions::new(sig.names());
+    let mut t = 0usize;
+    for episode in 0..5 {
+        let mut x = episode as f64 - 2.0;
+        let mut u_prev = 0.0;
+        for k in 0..30 {
+            t += 1;
+            let u = ((t * 7919) % 97) as f64 / 48.5 - 1.0;
+            let next = 0.8 * x + 0.5 * u_prev;
+            // The first sample's "previous input" is not in the data: start the episode after it.
+            if k > 0 {
+                data.push(vec![x], vec![u], Vec::new(), vec![next], episode);
+            }
+            x = next;
+            u_prev = u;
+        }
+    }
+    let d = Dictionary::from_spec_signals("delay:1:u1", &["x1".into()], &["u1".into()]).unwrap();
+    assert_eq!(d.len(), 2);
+    assert_eq!(d.names(&["x1".into()]), ["x1", "u1[k-1]"]);
+    let pred = koopman::fit_edmd(&sig, &d, &data, 1.0).unwrap();
+    // One transition per episode has no past input in the data and is left out.
+    assert_eq!(pred.fit.samples, data.len() - 5);
+    let a = DMatrix::from_row_slice(2, 2, &[0.8, 0.5, 0.0, 0.0]);
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+    assert!((pred.a() - a).amax() < RECOVERY_TOL, "{}", pred.a());
+    assert!((pred.b() - b).amax() < RECOVERY_TOL, "{}", pred.b());
+    // Lifting needs the past; the file keeps the delays.
+    assert!(matches!(
+        pred.lift(&[1.0]),
+        Err(KoopmanError::Data(koopman::DataError::History {
+            need: 1,
+            got: 0
+        }))
+    ));
+    let past = koopman::History {
+        states: &[vec![0.5]],
+        inputs: &[vec![0.25]],
+    };
+    assert_eq!(
+        pred.lift_with_history(&[1.0], past).unwrap().as_slice(),
+        [1.0, 0.25]
+    );
+    let back = koopman::Predictor::from_json(&pred.to_json().unwrap(), "p.json").unwrap();
+    assert_eq!(back, pred);
+    for bad in [
+        "delay:0",
+        "delay:21",
+        "degree:1+delay:1:nope",
+        "delay:1+delay:2",
+    ] {
+        assert!(
+            matches!(
+                Dictionary::from_spec_signals(bad, &["x1".into()], &["u1".into()]),
+                Err(KoopmanError::DictionarySpec { .. })
+            ),
+            "{bad}"
+        );
+    }
+}
+
+#[test]
+fn a_delay_predictor_of_the_two_zone_building_is_validated_on_episodes() {
+    let names: Vec<String> = vec!["t1".into(), "t2".into()];
+    let inputs: Vec<String> = vec!["q1".into(), "q2".into()];
+    let fit = |spec: &str| {
+        let mut opts = FitOptions::new(
+            Dictionary::from_spec_signals(spec, &names, &inputs).unwrap(),
+            DataSource::Episodes(design(Excitation::Uniform, 600.0)),
+        );
+        opts.holdout = Some(0.2);
+        koopman::fit(&two_zones(), &opts)
+    };
+    // The plant is linear: a delayed state is a combination of the state, the delayed
+    // inputs and the disturbance, and the error says which row.
+    assert!(matches!(
+        fit("degree:1+delay:2"),
+        Err(KoopmanError::RankDeficient { suspect, .. }) if suspect.contains("[k-")
+    ));
+    let pred = fit("degree:1+delay:2:q1,q2").unwrap();
+    assert_eq!(pred.dim(), 2 + 2 * 2);
+    let v = pred.fit.validation.as_ref().unwrap();
+    // The delayed inputs add nothing but rounding.
+    for o in &v.outputs {
+        assert!(o.rms.iter().all(|e| *e < 1e-6), "{o:?}");
+    }
+}
