@@ -11,6 +11,7 @@ mod dictionary;
 mod edmd;
 mod error;
 mod excite;
+mod file;
 mod linearize;
 mod log;
 mod predictor;
