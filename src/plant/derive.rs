@@ -4,7 +4,7 @@
 //! ([`Plant::with_balancing_ambient`]) and equations scaled ([`Plant::with_scaled_equations`]).
 
 use super::error::PlantError;
-use super::model::{Plant, Term};
+use super::model::{Compiled, Field, Plant, Term};
 
 /// The ambient scale that maps `table-a` onto `reconstructed` ([`Plant::rebalanced`]): inside
 /// the range 10^-6.8..0 where the paper's conclusions hold, a choice rather than a
@@ -52,10 +52,13 @@ impl Plant {
             })
     }
 
-    /// The same plant with other terms (recompiled).
+    /// The same plant with other terms (recompiled). An expression plant has no terms, and
+    /// keeps its field.
     fn with_terms(&self, terms: Vec<Term>) -> Plant {
         let mut out = self.clone();
-        out.compiled = super::model::Compiled::new(self.dim(), &terms);
+        if matches!(out.field, Field::Polynomial(_)) {
+            out.field = Field::Polynomial(Compiled::new(self.dim(), &terms));
+        }
         out.terms = terms;
         out
     }

@@ -3,6 +3,8 @@
 use miette::{Diagnostic, NamedSource, SourceSpan};
 use thiserror::Error;
 
+pub use super::expr::{DomainFault, ExprError};
+
 /// Everything that can go wrong when loading or simulating a plant.
 #[derive(Debug, Error, Diagnostic)]
 pub enum PlantError {
@@ -391,6 +393,12 @@ pub enum PlantError {
     #[diagnostic(code(stlc::plant::singular_jacobian))]
     SingularJacobian,
 
+    /// An expression plant's expressions (`form = "expr"`): syntax, names, units, output
+    /// maps, and evaluations outside their domain.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Expr(#[from] ExprError),
+
     /// The time grid of a simulation is empty or inconsistent.
     #[error("the simulation has no steps (duration {duration_s} s, period {dt_s} s)")]
     #[diagnostic(
@@ -423,6 +431,15 @@ pub enum IntegratorFailure {
 }
 
 impl PlantError {
+    /// The same error with the time of a domain error moved by `offset_s` (a step's time
+    /// made a run's); other errors unchanged.
+    pub(crate) fn delayed(self, offset_s: f64) -> Self {
+        match self {
+            PlantError::Expr(e) => PlantError::Expr(e.delayed(offset_s)),
+            other => other,
+        }
+    }
+
     /// Whether the plant could not be read at all (a missing file, a directory): a usage
     /// error (exit 2) rather than bad content (exit 1).
     pub fn is_io(&self) -> bool {

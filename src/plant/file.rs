@@ -1,9 +1,10 @@
 //! Plant files (TOML, schema `stlc.plant` version 1, documented in docs/plant.md) and the
 //! built-in presets: text → [`Plant`].
 //!
-//! Two forms share the schema: `form = "polynomial"` (the default: `[[equation]]` tables of
-//! polynomial terms) and `form = "lti"` (matrices `A, B, E, C, D`, read by `lti.rs` into the
-//! same polynomial terms). `[input]`, `[disturbance]` and `[output]` may be written once as a
+//! Three forms share the schema: `form = "polynomial"` (the default: `[[equation]]` tables of
+//! polynomial terms), `form = "lti"` (matrices `A, B, E, C, D`, read by `lti.rs` into the
+//! same polynomial terms) and `form = "expr"` (right-hand sides written as expressions, read
+//! by `expr/file.rs`). `[input]`, `[disturbance]` and `[output]` may be written once as a
 //! table or repeated as `[[input]]` arrays of tables for several signals.
 
 use std::collections::BTreeMap;
@@ -117,7 +118,7 @@ struct FileEquation {
     terms: Vec<FileTerm>,
 }
 
-/// The two forms of a plant file.
+/// The three forms of a plant file.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 enum Form {
@@ -126,6 +127,38 @@ enum Form {
     Polynomial,
     /// `[matrices]` `A, B, E, C, D` of `dx/dt = A x + B u + E w`, `y = C x + D u`.
     Lti,
+    /// `[[equation]]` tables with `der = "..."` expressions (`expr/file.rs`).
+    Expr,
+}
+
+/// The form alone, read first: an expression plant has its own schema (`expr/file.rs`).
+#[derive(Debug, Deserialize)]
+struct FormProbe {
+    #[serde(default)]
+    form: Form,
+}
+
+/// Checks the schema, its version and the time unit of a plant file.
+pub(super) fn check_header(
+    schema: &str,
+    version: u32,
+    time_unit: &str,
+    source: &dyn Fn() -> NamedSource<String>,
+) -> Result<(), PlantError> {
+    if schema != SCHEMA || version != SCHEMA_VERSION {
+        return Err(PlantError::Schema {
+            schema: schema.to_owned(),
+            version,
+        });
+    }
+    if time_unit != "s" {
+        return Err(PlantError::Syntax {
+            message: format!("time unit `{time_unit}` is not supported, use `s`"),
+            src: source(),
+            at: None,
+        });
+    }
+    Ok(())
 }
 
 #[derive(Debug, Deserialize)]
@@ -207,25 +240,18 @@ impl Plant {
 
     /// Parses plant-file text; `origin` names it in diagnostics.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Plant, PlantError> {
-        let file: PlantFile = toml::from_str(text).map_err(|e| PlantError::Syntax {
-            message: e.message().to_owned(),
-            src: NamedSource::new(origin, text.to_owned()),
-            at: e.span().map(SourceSpan::from),
-        })?;
-        if file.schema != SCHEMA || file.version != SCHEMA_VERSION {
-            return Err(PlantError::Schema {
-                schema: file.schema,
-                version: file.version,
-            });
-        }
-        if file.time.unit != "s" {
-            return Err(PlantError::Syntax {
-                message: format!("time unit `{}` is not supported, use `s`", file.time.unit),
-                src: NamedSource::new(origin, text.to_owned()),
-                at: None,
-            });
-        }
         let source = || NamedSource::new(origin, text.to_owned());
+        let syntax = |e: toml::de::Error| PlantError::Syntax {
+            message: e.message().to_owned(),
+            src: source(),
+            at: e.span().map(SourceSpan::from),
+        };
+        let probe: FormProbe = toml::from_str(text).map_err(&syntax)?;
+        if probe.form == Form::Expr {
+            return super::expr::from_file(text, origin);
+        }
+        let file: PlantFile = toml::from_str(text).map_err(&syntax)?;
+        check_header(&file.schema, file.version, &file.time.unit, &source)?;
         match file.form {
             Form::Polynomial => {
                 if let Some(m) = &file.matrices {
@@ -238,6 +264,8 @@ impl Plant {
                 }
                 build(file, &source)
             }
+            // Read above, by `expr/file.rs`.
+            Form::Expr => super::expr::from_file(text, origin),
             Form::Lti => {
                 if let Some(e) = &file.equation {
                     return Err(PlantError::FormMismatch {

@@ -23,8 +23,11 @@ use differential_equations::methods::{DiagonallyImplicitRungeKutta, ExplicitRung
 use differential_equations::ode::{ODE, OrdinaryNumericalMethod, solve_ode};
 use differential_equations::prelude::{ControlFlag, Solout, Solution};
 
+use std::cell::Cell;
+
 use super::error::{IntegratorFailure, PlantError};
-use super::model::{Compiled, Output, Plant};
+use super::expr::EvalFault;
+use super::model::{Field, Output, Plant};
 
 /// Default relative tolerance of the integrator. Chosen so that the 1200 s open-loop run
 /// stays within a relative error of 1e-8 of a reference at [`REFERENCE_RTOL`] (checked by
@@ -117,25 +120,66 @@ pub struct PlantStep {
     pub outputs_max: Vec<f64>,
 }
 
+/// An expression plant's evaluation outside its domain, and the time (s from the start of
+/// the step) at which it was asked for.
+type TimedFault = (EvalFault, f64);
+
 /// The vector field with `u` and `w` held.
 struct Held<'a> {
-    compiled: &'a Compiled,
+    field: &'a Field,
     u: &'a [f64],
     w: &'a [f64],
+    /// The latest evaluation of an expression plant outside its domain at a trial point of
+    /// the method (a stage, a Newton iterate). The method sees NaN there, which rejects the
+    /// step (its error norm is NaN) and retries with a smaller one; if the integration
+    /// fails, this fault is the error (the latest is the one nearest to where the method
+    /// gave up). A fault at an accepted point is reported at once (see [`OutputRange`]).
+    fault: Cell<Option<TimedFault>>,
+}
+
+impl Held<'_> {
+    fn record(&self, fault: EvalFault, t: f64) {
+        self.fault.set(Some((fault, t)));
+    }
+
+    /// `f` at an accepted point, or the fault there.
+    fn derivative<const N: usize>(&self, t: f64, y: &[f64; N]) -> Result<[f64; N], TimedFault> {
+        let mut dydt = [0.0; N];
+        match self.field {
+            Field::Polynomial(c) => c.rhs_split(y, self.u, self.w, &mut dydt),
+            Field::Expr(e) => e.rhs(y, self.u, self.w, &mut dydt).map_err(|f| (f, t))?,
+        }
+        Ok(dydt)
+    }
 }
 
 impl<const N: usize> ODE<f64, [f64; N]> for Held<'_> {
-    fn diff(&self, _t: f64, y: &[f64; N], dydt: &mut [f64; N]) {
-        self.compiled.rhs_split(y, self.u, self.w, dydt);
+    fn diff(&self, t: f64, y: &[f64; N], dydt: &mut [f64; N]) {
+        match self.field {
+            Field::Polynomial(c) => c.rhs_split(y, self.u, self.w, dydt),
+            Field::Expr(e) => {
+                if let Err(fault) = e.rhs(y, self.u, self.w, dydt) {
+                    self.record(fault, t);
+                    dydt.fill(f64::NAN);
+                }
+            }
+        }
     }
 
-    fn jacobian(&self, _t: f64, y: &[f64; N], j: &mut Matrix<f64>) {
+    fn jacobian(&self, t: f64, y: &[f64; N], j: &mut Matrix<f64>) {
         if !matches!(j.storage, MatrixStorage::Full) || j.data.len() != N * N {
             *j = Matrix::zeros(N, N);
         }
         // Dense storage is row-major.
-        self.compiled
-            .jacobian_x_row_major(y, self.u, self.w, &mut j.data);
+        match self.field {
+            Field::Polynomial(c) => c.jacobian_x_row_major(y, self.u, self.w, &mut j.data),
+            Field::Expr(e) => {
+                if let Err(fault) = e.jacobian_x_row_major(y, self.u, self.w, &mut j.data) {
+                    self.record(fault, t);
+                    j.data.fill(f64::NAN);
+                }
+            }
+        }
     }
 }
 
@@ -152,6 +196,8 @@ struct OutputRange<'a, const N: usize> {
     max: Vec<f64>,
     /// Outputs and their slopes at the end of the previous accepted step.
     last: Option<(Vec<f64>, Vec<f64>)>,
+    /// An accepted point outside an expression plant's domain: the integration stops there.
+    fault: Option<TimedFault>,
 }
 
 impl<const N: usize> OutputRange<'_, N> {
@@ -163,10 +209,9 @@ impl<const N: usize> OutputRange<'_, N> {
             .collect()
     }
 
-    fn slopes(&self, x: &[f64; N]) -> Vec<f64> {
-        let mut dx = [0.0; N];
-        self.field.diff(0.0, x, &mut dx);
-        self.outputs.iter().map(|o| o.of_state(&dx)).collect()
+    fn slopes(&self, t: f64, x: &[f64; N]) -> Result<Vec<f64>, TimedFault> {
+        let dx = self.field.derivative(t, x)?;
+        Ok(self.outputs.iter().map(|o| o.of_state(&dx)).collect())
     }
 }
 
@@ -211,7 +256,13 @@ impl<const N: usize> Solout<f64, [f64; N]> for OutputRange<'_, N> {
         I: Interpolation<f64, [f64; N]> + ?Sized,
     {
         let y = self.values(y_curr);
-        let d = self.slopes(y_curr);
+        let d = match self.slopes(t_curr, y_curr) {
+            Ok(d) => d,
+            Err(fault) => {
+                self.fault = Some(fault);
+                return ControlFlag::Terminate;
+            }
+        };
         let h = t_curr - t_prev;
         match &self.last {
             Some((y0, d0)) if h > 0.0 => {
@@ -260,15 +311,21 @@ fn step_n<const N: usize>(
         got: x.len(),
     })?;
     let field = Held {
-        compiled: &plant.compiled,
+        field: &plant.field,
         u,
         w,
+        fault: Cell::new(None),
     };
     let explicit = match opts.method {
         Method::Explicit => true,
         Method::Implicit => false,
         Method::Auto => {
-            let rho = plant.compiled.spectral_bound(x, u, w);
+            let rho = match &plant.field {
+                Field::Polynomial(c) => c.spectral_bound(x, u, w),
+                // A Jacobian that is not finite at the start (`sqrt(h)` at `h = 0`) cannot
+                // judge stiffness, and the implicit method could not use it: explicit.
+                Field::Expr(e) => e.spectral_bound(x, u, w).unwrap_or(0.0),
+            };
             rho * dt_s / EXPLICIT_STABILITY_BOUNDARY <= STIFFNESS_STEP_LIMIT
         }
     };
@@ -308,8 +365,19 @@ where
         min: vec![f64::INFINITY; outputs.len()],
         max: vec![f64::NEG_INFINITY; outputs.len()],
         last: None,
+        fault: None,
     };
-    solve_ode(&mut method, field, 0.0, dt_s, y0, &mut tracker).map_err(|e| failure(&e))?;
+    let solved = solve_ode(&mut method, field, 0.0, dt_s, y0, &mut tracker);
+    if let Field::Expr(e) = field.field {
+        // At an accepted point, or at trial points only when the method gave up there.
+        let fault = tracker
+            .fault
+            .or(solved.as_ref().err().and(field.fault.get()));
+        if let Some((fault, t)) = fault {
+            return Err(e.error(fault, Some(t)));
+        }
+    }
+    solved.map_err(|e| failure(&e))?;
     let end = method.y();
     let extrema_finite = tracker
         .min
@@ -403,8 +471,10 @@ impl Plant {
         let mut output_min = Vec::with_capacity(inputs.len());
         let mut x = x0.to_vec();
         states.push(x.clone());
-        for &(u, w) in inputs {
-            let s = self.step_with(&x, u, w, dt_s, opts)?;
+        for (k, &(u, w)) in inputs.iter().enumerate() {
+            let s = self
+                .step_with(&x, u, w, dt_s, opts)
+                .map_err(|e| e.delayed(k as f64 * dt_s))?;
             x = s.x;
             output_min.push(s.output_min);
             states.push(x.clone());
@@ -415,6 +485,32 @@ impl Plant {
             inputs: inputs.to_vec(),
             output_min,
         })
+    }
+}
+
+impl Plant {
+    /// Simulates `schedule.len()` periods of `dt_s` seconds from `x0` for any number of
+    /// inputs and disturbances, holding each `(u, w)` of `schedule` over its period; returns
+    /// the states at the sampling instants (one more than the periods). A domain error of an
+    /// expression plant names the time from the start of the run.
+    pub fn simulate_signals(
+        &self,
+        x0: &[f64],
+        schedule: &[(Vec<f64>, Vec<f64>)],
+        dt_s: f64,
+        opts: &IntegratorOptions,
+    ) -> Result<Vec<Vec<f64>>, PlantError> {
+        let mut states = Vec::with_capacity(schedule.len() + 1);
+        let mut x = x0.to_vec();
+        states.push(x.clone());
+        for (k, (u, w)) in schedule.iter().enumerate() {
+            x = self
+                .step_signals_with(&x, u, w, dt_s, opts)
+                .map_err(|e| e.delayed(k as f64 * dt_s))?
+                .x;
+            states.push(x.clone());
+        }
+        Ok(states)
     }
 }
 

@@ -1,7 +1,8 @@
 //! The `plant` pass: plant files (TOML) and presets → [`Plant`] (a polynomial ODE
 //! `dx/dt = f(x, u, w)` over any number of inputs `u` and disturbances `w`, with names, units
 //! and output maps; an LTI file `dx/dt = A x + B u + E w`, `y = C x + D u` is read into the
-//! same form) → zero-order-hold steps ([`Plant::step`], [`Plant::step_signals`] →
+//! same form; an expression file, `form = "expr"`, gives right-hand sides as expressions with
+//! `sqrt`, `exp`, `min` and the like, compiled to tapes) → zero-order-hold steps ([`Plant::step`], [`Plant::step_signals`] →
 //! [`PlantStep`]); disturbance time series from CSV ([`DisturbanceSeries`]) for the plant
 //! and the controller's forecast.
 //!
@@ -13,6 +14,7 @@
 mod derive;
 mod equilibrium;
 mod error;
+mod expr;
 mod file;
 mod integrate;
 mod lti;
@@ -24,7 +26,8 @@ pub use derive::{
     TANK_STATES,
 };
 pub use equilibrium::{EQUILIBRIUM_MAX_ITER, EQUILIBRIUM_TOL};
-pub use error::{IntegratorFailure, PlantError, SeriesError};
+pub use error::{DomainFault, ExprError, IntegratorFailure, PlantError, SeriesError};
+pub use expr::{MAX_NESTING, SCALE_TOLERANCE};
 pub use file::{DEFAULT_PRESET, PRESETS, SCHEMA, SCHEMA_VERSION};
 pub use integrate::{
     DEFAULT_ATOL, DEFAULT_RTOL, IntegratorOptions, MAX_STATES, Method, PlantStep, REFERENCE_RTOL,

@@ -1,13 +1,17 @@
-//! The plant as data: a polynomial vector field `dx/dt = f(x, u, w)` given by terms
-//! (coefficient times a monomial over the states, the inputs and the disturbances), with the
-//! names and units of every quantity and linear output maps `y_i = c_i . x + d_i . u`.
+//! The plant as data: a vector field `dx/dt = f(x, u, w)` given by polynomial terms
+//! (coefficient times a monomial over the states, the inputs and the disturbances) or by
+//! compiled expressions (`form = "expr"`, `expr/`), with the names and units of every
+//! quantity and linear output maps `y_i = c_i . x + d_i . u`.
 //!
 //! Variables are ordered `v = (x_1, .., x_n, u_1, .., u_m, w_1, .., w_p)`; the paper's
 //! presets have `m = p = 1`, which is the order `(x, u, w)` they were written in.
 
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, DVector};
 
 use super::error::PlantError;
+use super::expr::ExprField;
 
 /// A named physical quantity: a state, an input, a disturbance or an output.
 #[derive(Clone, Debug, PartialEq)]
@@ -363,10 +367,19 @@ impl Compiled {
     }
 }
 
-/// A plant: states, inputs, disturbances, outputs and the polynomial vector field.
+/// The vector field of a plant.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum Field {
+    /// Polynomial terms (the polynomial and LTI forms).
+    Polynomial(Compiled),
+    /// Compiled expressions (`form = "expr"`).
+    Expr(Arc<ExprField>),
+}
+
+/// A plant: states, inputs, disturbances, outputs and the vector field.
 ///
 /// Build one with [`Plant::preset`], [`Plant::load`] or [`Plant::from_toml_str`] (a
-/// polynomial or an LTI plant file, docs/plant.md), or [`Plant::with_signals`]; integrate it
+/// polynomial, an LTI or an expression plant file, docs/plant.md), or [`Plant::with_signals`]; integrate it
 /// with [`Plant::step`] (one input and one disturbance) or [`Plant::step_signals`] (any
 /// number).
 #[derive(Clone, Debug, PartialEq)]
@@ -379,8 +392,9 @@ pub struct Plant {
     pub(crate) inputs: Vec<Variable>,
     pub(crate) disturbances: Vec<Variable>,
     pub(crate) outputs: Vec<Output>,
+    /// The polynomial terms; empty for an expression plant.
     pub(crate) terms: Vec<Term>,
-    pub(crate) compiled: Compiled,
+    pub(crate) field: Field,
 }
 
 /// The Jacobians of `f` at one point.
@@ -513,7 +527,7 @@ impl Plant {
                 });
             }
         }
-        let compiled = Compiled::new(n, &terms);
+        let field = Field::Polynomial(Compiled::new(n, &terms));
         Ok(Plant {
             name,
             description,
@@ -522,7 +536,7 @@ impl Plant {
             disturbances,
             outputs,
             terms,
-            compiled,
+            field,
         })
     }
 
@@ -584,7 +598,8 @@ impl Plant {
             .any(|o| o.feedthrough.iter().any(|d| *d != 0.0))
     }
 
-    /// The terms of the vector field.
+    /// The terms of the vector field: empty for an expression plant (`form = "expr"`), whose
+    /// field is not polynomial.
     pub fn terms(&self) -> &[Term] {
         &self.terms
     }
@@ -690,12 +705,16 @@ impl Plant {
     pub fn rhs_signals(&self, x: &[f64], u: &[f64], w: &[f64]) -> Result<Vec<f64>, PlantError> {
         self.pack_signals(x, u, w)?;
         let mut out = vec![0.0; self.dim()];
-        self.compiled.rhs_split(x, u, w, &mut out);
+        match &self.field {
+            Field::Polynomial(c) => c.rhs_split(x, u, w, &mut out),
+            Field::Expr(e) => e.rhs(x, u, w, &mut out).map_err(|f| e.error(f, None))?,
+        }
         Ok(out)
     }
 
     /// The Jacobians of `f` with respect to `x`, `u` and `w` at one point (exact: the
-    /// derivatives of the polynomial terms).
+    /// derivatives of the polynomial terms, or of the expressions by automatic
+    /// differentiation).
     pub fn jacobian(&self, x: &[f64], u: f64, w: f64) -> Result<Jacobian, PlantError> {
         self.jacobian_signals(x, &[u], &[w])
     }
@@ -709,7 +728,10 @@ impl Plant {
     ) -> Result<Jacobian, PlantError> {
         let v = self.pack_signals(x, u, w)?;
         let (n, m) = (self.dim(), u.len());
-        let full = self.compiled.jacobian_full(&v);
+        let full = match &self.field {
+            Field::Polynomial(c) => c.jacobian_full(&v),
+            Field::Expr(e) => e.jacobian_full(x, u, w).map_err(|f| e.error(f, None))?,
+        };
         Ok(Jacobian {
             x: full.columns(0, n).into_owned(),
             u: full.column(n).into_owned(),
@@ -749,13 +771,16 @@ mod tests {
     fn fast_rhs_equals_general_rhs() {
         for name in ["reconstructed", "table-a", "calibrated"] {
             let p = Plant::preset(name).unwrap();
-            assert!(p.compiled.fast.is_some());
+            let Field::Polynomial(compiled) = &p.field else {
+                panic!("{name} is polynomial");
+            };
+            assert!(compiled.fast.is_some());
             let x = [12.0, 17.5, 33.0, 21.0, 39.5, 10.5];
             let (mut fast, mut general) = ([0.0; 6], [0.0; 6]);
-            p.compiled.rhs_split(&x, &[23.0], &[11.0], &mut fast);
+            compiled.rhs_split(&x, &[23.0], &[11.0], &mut fast);
             let general_only = Compiled {
                 fast: None,
-                ..p.compiled.clone()
+                ..compiled.clone()
             };
             general_only.rhs_split(&x, &[23.0], &[11.0], &mut general);
             for (a, b) in fast.iter().zip(&general) {
