@@ -101,12 +101,15 @@ pub enum ExprError {
         at: SourceSpan,
     },
 
-    /// `unit = "furlong"` on a signal or a constant of an expression plant.
-    #[error("unknown unit `{unit}`")]
+    /// `unit = "furlong/s"` on a signal or a constant of an expression plant, or a unit
+    /// that is not a product of powers (`cm^`).
+    #[error("unknown unit `{unit}`{}", if written == unit { String::new() } else { format!(" in `{written}`") })]
     #[diagnostic(code(stlc::plant::unknown_unit))]
     UnknownUnit {
-        /// The unit as written.
+        /// The unknown symbol, or the whole text when it is malformed.
         unit: String,
+        /// The unit as written.
+        written: String,
         /// "did you mean" or how units are written.
         #[help]
         help: String,

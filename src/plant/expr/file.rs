@@ -142,6 +142,10 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
 
     let unit_of = |unit: &Spanned<String>| -> Result<Quantity, PlantError> {
         units::parse_unit(unit.get_ref()).map_err(|fault| {
+            let symbol = match &fault {
+                UnitFault::Unknown { symbol, .. } => symbol.clone(),
+                UnitFault::Malformed => unit.get_ref().clone(),
+            };
             let help = match fault {
                 UnitFault::Unknown {
                     suggestion: Some(s),
@@ -156,7 +160,8 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
                 }
             };
             PlantError::from(ExprError::UnknownUnit {
-                unit: shown(unit.get_ref()),
+                unit: shown(&symbol),
+                written: shown(unit.get_ref()),
                 help,
                 src: source(),
                 at: unit.span().into(),
@@ -332,11 +337,7 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
             return Err(PlantError::from(ExprError::EquationUnit {
                 what: format!("`der` of `{}`", shown(state)),
                 found: describe_checked(checked),
-                expected: format!(
-                    "{}/s, {}",
-                    states.get(row).map_or("", |s| s.unit.as_str()),
-                    units::describe(expected)
-                ),
+                expected: units::describe(expected),
                 src: source(),
                 at: eq.der.span().into(),
             }));
@@ -365,7 +366,7 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
             return Err(PlantError::from(ExprError::EquationUnit {
                 what: context,
                 found: describe_checked(checked),
-                expected: format!("{}, {}", out.unit.get_ref(), units::describe(declared)),
+                expected: units::describe(declared),
                 src: source(),
                 at: out.expr.span().into(),
             }));

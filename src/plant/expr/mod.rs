@@ -124,12 +124,23 @@ pub(crate) struct EvalFault {
 
 /// The vector field of an expression plant: one compiled program per state, and the file
 /// the expressions came from (domain errors point into it).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub(crate) struct ExprField {
     equations: Vec<Program>,
     states: Vec<String>,
     origin: String,
     text: Arc<str>,
+}
+
+impl std::fmt::Debug for ExprField {
+    // Without the file's text: a plant's Debug output stays readable.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExprField")
+            .field("equations", &self.equations)
+            .field("states", &self.states)
+            .field("origin", &self.origin)
+            .finish_non_exhaustive()
+    }
 }
 
 impl ExprField {

@@ -34,6 +34,8 @@ fn rule_name(rule: Rule) -> &'static str {
         Rule::mul => "`*`",
         Rule::div => "`/`",
         Rule::pow => "`^`",
+        Rule::close => "`)`",
+        Rule::comma => "`,`",
         Rule::call
         | Rule::atom
         | Rule::paren
@@ -306,7 +308,7 @@ fn build(pair: Pair<'_, Rule>, placement: &Placement<'_>) -> Result<Built, ExprE
             let name_span = span_of(&name_pair, placement);
             let mut args = Vec::new();
             let mut depth = 0;
-            for child in children {
+            for child in children.filter(|c| c.as_rule() == Rule::sum) {
                 let (e, d) = build(child, placement)?;
                 depth = depth.max(d);
                 args.push(e);

@@ -83,9 +83,50 @@ fn same_scale(a: f64, b: f64) -> bool {
     (a - b).abs() <= SCALE_TOLERANCE * a.abs().max(b.abs())
 }
 
-/// A quantity as a message shows it: in base units, with the scale when it is not 1
-/// (`0.01 m`, `1e-06 m^3·s^-1`, `1` for a pure number).
+/// A quantity as a message shows it: as a unit of the table to a power, per second or
+/// second squared, when one matches (`cm`, `cm^3/s`, `cm/s^2`, `1/s`), else in base units
+/// with the scale (`1e-6 m^3·s^-1`); `1` for a pure number.
 pub(crate) fn describe(q: Quantity) -> String {
+    if q.is_one() {
+        return "1 (a pure number)".to_owned();
+    }
+    let second = Quantity {
+        dim: Dim::TIME,
+        scale: 1.0,
+    };
+    for per in 0..=2_i8 {
+        let divisor = second.pow(f64::from(per)).unwrap_or(Quantity::ONE);
+        let per_text = match per {
+            0 => String::new(),
+            1 => "/s".to_owned(),
+            _ => format!("/s^{per}"),
+        };
+        if per > 0 && Quantity::ONE.div(divisor).same(q) {
+            return format!("1{per_text}");
+        }
+        for power in 1..=3_i8 {
+            for unit in table::UNITS {
+                if per > 0 && unit.dim == Dim::TIME {
+                    continue;
+                }
+                let base = Quantity {
+                    dim: unit.dim,
+                    scale: unit.factor,
+                };
+                let Some(candidate) = base.pow(f64::from(power)) else {
+                    continue;
+                };
+                if candidate.div(divisor).same(q) {
+                    let power_text = if power == 1 {
+                        String::new()
+                    } else {
+                        format!("^{power}")
+                    };
+                    return format!("{}{power_text}{per_text}", unit.symbol);
+                }
+            }
+        }
+    }
     let parts = [
         ("m", q.dim.length),
         ("W", q.dim.power),
@@ -106,8 +147,7 @@ pub(crate) fn describe(q: Quantity) -> String {
         .collect();
     let base = base.join("·");
     match (base.is_empty(), same_scale(q.scale, 1.0)) {
-        (true, true) => "1 (a pure number)".to_owned(),
-        (true, false) => format!("{} (a pure number)", show_scale(q.scale)),
+        (true, _) => format!("{} (a pure number)", show_scale(q.scale)),
         (false, true) => base,
         (false, false) => format!("{} {base}", show_scale(q.scale)),
     }
@@ -413,10 +453,15 @@ mod tests {
     }
 
     #[test]
-    fn description_is_in_base_units() {
-        assert_eq!(describe(parse_unit("cm^3/s").unwrap()), "1e-6 m^3·s^-1");
-        assert_eq!(describe(parse_unit("cm").unwrap()), "1e-2 m");
+    fn descriptions_use_the_table_where_they_can() {
+        for unit in ["cm", "m", "cm^3/s", "cm/s^2", "1/s", "kW", "degC/s", "mm^2"] {
+            assert_eq!(describe(parse_unit(unit).unwrap()), unit);
+        }
+        assert_eq!(describe(parse_unit("cm^4/s").unwrap()), "1e-8 m^4·s^-1");
+        assert_eq!(
+            describe(parse_unit("cm/m").unwrap()),
+            "1e-2 (a pure number)"
+        );
         assert_eq!(describe(Quantity::ONE), "1 (a pure number)");
-        assert_eq!(describe(parse_unit("m").unwrap()), "m");
     }
 }
