@@ -11,6 +11,10 @@ Writes tests/fixtures/plant/two-tanks-reference.csv: `t,q1,v,qd,h1,h2`, one row 
 instant; a row's inputs are the ones held from its time on (the last row repeats them).
 The Rust test `tests/plant_expr` compares `Plant::simulate_signals` against it.
 
+Writes tests/fixtures/plant/two-tanks-pump-reference.csv the same way for the valve held
+fully open (`v = 1`, the single-input variant tests/fixtures/plant/two-tanks-pump.toml), which
+the test compares against `stlc simulate --inputs` on the command line.
+
 Usage (from the repository root):
     python3 -m venv /tmp/venv-expr && /tmp/venv-expr/bin/pip install scipy numpy
     /tmp/venv-expr/bin/python scripts/reference-two-tanks.py
@@ -28,6 +32,7 @@ from scipy.integrate import solve_ivp
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PLANT = ROOT / "plants" / "two-tanks.toml"
 OUT = ROOT / "tests" / "fixtures" / "plant" / "two-tanks-reference.csv"
+OUT_PUMP = ROOT / "tests" / "fixtures" / "plant" / "two-tanks-pump-reference.csv"
 
 PERIOD_S = 10.0
 PERIODS = 60
@@ -66,27 +71,33 @@ def main():
         out2 = v * a2 * math.sqrt(2.0 * g * max(h[1], 0.0))
         return [(q1 - out1) / A1, (out1 + qd - out2) / A2]
 
-    rows = schedule()
-    h = np.array(H0, dtype=float)
-    states = [h.copy()]
-    for q1, v, qd in rows:
-        sol = solve_ivp(
-            f, (0.0, PERIOD_S), h, method="Radau", rtol=RTOL, atol=ATOL, args=(q1, v, qd)
-        )
-        if not sol.success:
-            sys.exit(f"solve_ivp failed: {sol.message}")
-        h = sol.y[:, -1].copy()
-        states.append(h.copy())
+    for out, rows in [
+        (OUT, schedule()),
+        (OUT_PUMP, [(q1, 1.0, qd) for q1, _, qd in schedule()]),
+    ]:
+        h = np.array(H0, dtype=float)
+        states = [h.copy()]
+        for q1, v, qd in rows:
+            sol = solve_ivp(
+                f, (0.0, PERIOD_S), h, method="Radau", rtol=RTOL, atol=ATOL, args=(q1, v, qd)
+            )
+            if not sol.success:
+                sys.exit(f"solve_ivp failed: {sol.message}")
+            h = sol.y[:, -1].copy()
+            states.append(h.copy())
+        write(out, rows, states)
 
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    with open(OUT, "w") as out:
+
+def write(path, rows, states):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as out:
         out.write(f"# scripts/reference-two-tanks.py, SciPy {scipy.__version__}, Radau rtol {RTOL} atol {ATOL}\n")
         out.write("t,q1,v,qd,h1,h2\n")
         for k, x in enumerate(states):
             q1, v, qd = rows[min(k, PERIODS - 1)]
             h1, h2 = float(x[0]), float(x[1])
             out.write(f"{k * PERIOD_S!r},{q1!r},{v!r},{qd!r},{h1!r},{h2!r}\n")
-    print(f"wrote {OUT.relative_to(ROOT)}: {len(states)} rows, h at 600 s = {states[-1]}")
+    print(f"wrote {path.relative_to(ROOT)}: {len(states)} rows, h at 600 s = {states[-1]}")
 
 
 if __name__ == "__main__":
