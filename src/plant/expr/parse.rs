@@ -80,20 +80,18 @@ pub(crate) fn parse(text: &str, placement: &Placement<'_>) -> Result<Expr, ExprE
             ErrorVariant::ParsingError { .. } => "unexpected character".to_owned(),
             ErrorVariant::CustomError { message } => message.clone(),
         };
-        let found = text
-            .get(start..)
-            .and_then(|rest| rest.chars().next())
-            .map_or_else(
-                || "the end of the expression".to_owned(),
-                |c| format!("`{c}`"),
-            );
+        let next = text.get(start..).and_then(|rest| rest.chars().next());
+        let found = next.map_or_else(
+            || "the end of the expression".to_owned(),
+            |c| format!("`{c}`"),
+        );
+        // The label covers the character found (whole, if it is not ASCII).
+        let end = end.max(start + next.map_or(0, char::len_utf8));
         ExprError::Syntax {
             message,
             found,
             src: placement.source(),
-            at: placement
-                .span(start, end.max(start + 1).min(text.len().max(start)))
-                .into(),
+            at: placement.span(start, end).into(),
         }
     })?;
     let sum = pairs

@@ -219,6 +219,26 @@ fn spans_point_into_the_file() {
     assert_eq!((at.offset(), at.len()), (start, file.len() - start));
 }
 
+#[test]
+fn multi_line_strings_and_other_characters_are_placed_exactly() {
+    let file = "der = \'\'\'\n1 +\n  sqr(x)\'\'\'";
+    let value = "1 +\n  sqr(x)";
+    let start = file.find('\'').unwrap();
+    let placement = Placement::new("f.toml", file, value, start..file.len());
+    let Err(ExprError::UnknownFunction { at, .. }) = parse(value, &placement) else {
+        panic!("expected an unknown function");
+    };
+    assert_eq!(&file[at.offset()..at.offset() + at.len()], "sqr");
+    let file = "der = \"1 + é\"";
+    let start = file.find('"').unwrap();
+    let placement = Placement::new("f.toml", file, "1 + é", start..file.len());
+    let Err(ExprError::Syntax { at, found, .. }) = parse("1 + é", &placement) else {
+        panic!("expected a syntax error");
+    };
+    assert_eq!(found, "`é`");
+    assert_eq!(&file[at.offset()..at.offset() + at.len()], "é");
+}
+
 /// A one-state plant with `der(h) = der`.
 fn tank(der: &str) -> Result<Plant, PlantError> {
     Plant::from_toml_str(
