@@ -386,3 +386,86 @@ fn a_level_below_zero_is_a_domain_error_naming_the_state_and_time() {
     let last = states.last().unwrap()[0];
     assert!(last.abs() < 1e-6, "h = {last}");
 }
+
+#[test]
+fn declarations_are_checked() {
+    let code = |e: PlantError| {
+        miette::Diagnostic::code(&e)
+            .map(|c| c.to_string())
+            .unwrap_or_default()
+    };
+    let edit = |from: &str, to: &str| {
+        let text = format!(
+            r#"name = "tank"
+schema = "stlc.plant"
+version = 1
+form = "expr"
+[time]
+unit = "s"
+[constants]
+A = 10.0
+[[state]]
+name = "h"
+unit = "cm"
+[input]
+name = "q"
+unit = "cm/s"
+[disturbance]
+name = "d"
+unit = "cm/s"
+[output]
+name = "y"
+unit = "cm"
+expr = "h"
+[[equation]]
+state = "h"
+der = "q + d - q / A"
+"#
+        )
+        .replacen(from, to, 1);
+        Plant::from_toml_str(&text, "tank.toml")
+    };
+    // A plain constant is a pure number in products.
+    assert!(edit("", "").is_ok());
+    assert_eq!(
+        code(edit("A = 10.0", "A = nan").unwrap_err()),
+        "stlc::plant::bad_constant"
+    );
+    assert_eq!(
+        code(edit("A = 10.0", "h = 10.0").unwrap_err()),
+        "stlc::plant::duplicate_variable"
+    );
+    assert_eq!(
+        code(edit("A = 10.0", "\"a b\" = 1.0").unwrap_err()),
+        "stlc::plant::bad_constant"
+    );
+    assert_eq!(
+        code(edit("state = \"h\"", "state = \"hh\"").unwrap_err()),
+        "stlc::plant::unknown_name"
+    );
+    assert_eq!(
+        code(edit("[[equation]]\nstate = \"h\"\nder = \"q + d - q / A\"\n", "").unwrap_err()),
+        "stlc::plant::syntax"
+    );
+    let twice =
+        "[[equation]]\nstate = \"h\"\nder = \"q\"\n[[equation]]\nstate = \"h\"\nder = \"q\"\n";
+    assert_eq!(
+        code(
+            edit(
+                "[[equation]]\nstate = \"h\"\nder = \"q + d - q / A\"\n",
+                twice
+            )
+            .unwrap_err()
+        ),
+        "stlc::plant::equation_count"
+    );
+    // The polynomial form's keys are not read in this one.
+    assert_eq!(
+        code(edit("der = \"q + d - q / A\"", "terms = []").unwrap_err()),
+        "stlc::plant::syntax"
+    );
+    assert_eq!(
+        code(edit("unit = \"cm/s\"", "unit = \"cm^\"").unwrap_err()),
+        "stlc::plant::unknown_unit"
+    );
+}
