@@ -133,13 +133,17 @@ struct Held<'a> {
     /// the method (a stage, a Newton iterate). The method sees NaN there, which rejects the
     /// step (its error norm is NaN) and retries with a smaller one; if the integration
     /// fails, this fault is the error (the latest is the one nearest to where the method
-    /// gave up). A fault at an accepted point is reported at once (see [`OutputRange`]).
+    /// gave up, except that a state made NaN by that NaN does not replace its cause). A
+    /// fault at an accepted point is reported at once (see [`OutputRange`]).
     fault: Cell<Option<TimedFault>>,
 }
 
 impl Held<'_> {
     fn record(&self, fault: EvalFault, t: f64) {
-        self.fault.set(Some((fault, t)));
+        // A state made NaN by an earlier fault's NaN is its consequence: keep the cause.
+        if !(fault.is_non_finite_state() && self.fault.get().is_some()) {
+            self.fault.set(Some((fault, t)));
+        }
     }
 
     /// `f` at an accepted point, or the fault there.
@@ -369,10 +373,17 @@ where
     };
     let solved = solve_ode(&mut method, field, 0.0, dt_s, y0, &mut tracker);
     if let Field::Expr(e) = field.field {
-        // At an accepted point, or at trial points only when the method gave up there.
-        let fault = tracker
-            .fault
-            .or(solved.as_ref().err().and(field.fault.get()));
+        // A fault at an accepted point, or at trial points when the method gave up (or
+        // accepted a NaN step: a state made NaN there is the trial fault's consequence).
+        let trial = field.fault.get();
+        let fault = match tracker.fault {
+            Some(accepted) if accepted.0.is_non_finite_state() => trial.or(Some(accepted)),
+            Some(accepted) => Some(accepted),
+            None => {
+                let failed = solved.is_err() || method.y().iter().any(|v| !v.is_finite());
+                trial.filter(|_| failed)
+            }
+        };
         if let Some((fault, t)) = fault {
             return Err(e.error(fault, Some(t)));
         }

@@ -300,7 +300,7 @@ fn at_time(t_s: Option<f64>) -> String {
 }
 
 /// Why an expression has no value (or no derivative) at a point.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum DomainFault {
     /// `sqrt` of a negative number.
     SqrtNegative {
@@ -331,6 +331,13 @@ pub enum DomainFault {
         /// The operation.
         operation: &'static str,
     },
+    /// A state that is not finite where the expression reads it (the integration diverged).
+    NonFiniteState {
+        /// The state.
+        name: String,
+        /// Its value.
+        value: f64,
+    },
 }
 
 impl std::fmt::Display for DomainFault {
@@ -354,6 +361,9 @@ impl std::fmt::Display for DomainFault {
             }
             DomainFault::NonFiniteDerivative { operation } => {
                 write!(f, "the derivative of `{operation}` is not finite")
+            }
+            DomainFault::NonFiniteState { name, value } => {
+                write!(f, "state `{name}` is not finite ({value})")
             }
         }
     }

@@ -122,6 +122,14 @@ pub(crate) struct EvalFault {
     fault: Fault,
 }
 
+impl EvalFault {
+    /// Whether the fault is a state that is not finite: at a trial point of the
+    /// integrator, the consequence of an earlier fault's NaN rather than a cause.
+    pub(crate) fn is_non_finite_state(&self) -> bool {
+        self.fault.kind == FaultKind::NonFiniteVariable
+    }
+}
+
 /// The vector field of an expression plant: one compiled program per state, and the file
 /// the expressions came from (domain errors point into it).
 #[derive(Clone, PartialEq)]
@@ -236,6 +244,14 @@ impl ExprField {
             FaultKind::NegativeBase => DomainFault::NegativeBase { value },
             FaultKind::NonFinite => DomainFault::NonFinite { operation, value },
             FaultKind::NonFiniteDerivative => DomainFault::NonFiniteDerivative { operation },
+            FaultKind::NonFiniteVariable => DomainFault::NonFiniteState {
+                name: match op {
+                    Some(Op::Var(j)) => self.states.get(j as usize).cloned(),
+                    _ => None,
+                }
+                .unwrap_or_default(),
+                value,
+            },
         };
         PlantError::Expr(ExprError::Domain {
             reason,

@@ -84,6 +84,8 @@ pub(crate) enum FaultKind {
     NonFinite,
     /// A derivative that is not finite (`sqrt` at 0).
     NonFiniteDerivative,
+    /// A variable that is not finite (a state the integrator drove to infinity or NaN).
+    NonFiniteVariable,
 }
 
 /// Where and why one evaluation failed.
@@ -418,7 +420,7 @@ impl Program {
                     if !v.is_finite() {
                         return Err(Fault {
                             op: k,
-                            kind: FaultKind::NonFinite,
+                            kind: FaultKind::NonFiniteVariable,
                             value: v,
                         });
                     }
@@ -450,7 +452,7 @@ impl Program {
                     if !v.is_finite() {
                         return Err(Fault {
                             op: k,
-                            kind: FaultKind::NonFinite,
+                            kind: FaultKind::NonFiniteVariable,
                             value: v,
                         });
                     }

@@ -469,3 +469,38 @@ der = "q + d - q / A"
         "stlc::plant::unknown_unit"
     );
 }
+
+#[test]
+fn an_infinite_derivative_stops_only_the_method_that_needs_it() {
+    use crate::plant::{DomainFault, IntegratorOptions, Method};
+    // `sqrt(h)` at an empty tank: the value is 0, the derivative infinite.
+    let p = tank("(q - a * sqrt(2 * g * h)) / A").unwrap();
+    let filling = [(vec![1.0], vec![0.0])];
+    // The stiffness test cannot use the Jacobian there and takes the explicit method.
+    let states = p
+        .simulate_signals(&[0.0], &filling, 10.0, &IntegratorOptions::default())
+        .unwrap();
+    assert!(states[1][0] > 0.0);
+    // The implicit method needs it: a domain error naming the derivative.
+    let implicit = IntegratorOptions {
+        method: Method::Implicit,
+        ..IntegratorOptions::default()
+    };
+    let err = p
+        .simulate_signals(&[0.0], &filling, 10.0, &implicit)
+        .unwrap_err();
+    let PlantError::Expr(ExprError::Domain { reason, state, .. }) = &err else {
+        panic!("{err:?}");
+    };
+    assert_eq!(state, "h");
+    assert_eq!(
+        *reason,
+        DomainFault::NonFiniteDerivative { operation: "sqrt" }
+    );
+    // With `max`, the derivative at 0 is 0 by convention and both methods run.
+    let p = tank("(q - a * sqrt(2 * g * max(h, 0))) / A").unwrap();
+    assert!(
+        p.simulate_signals(&[0.0], &filling, 10.0, &implicit)
+            .is_ok()
+    );
+}
