@@ -395,8 +395,7 @@ fn declarations_are_checked() {
             .unwrap_or_default()
     };
     let edit = |from: &str, to: &str| {
-        let text = format!(
-            r#"name = "tank"
+        let text = r#"name = "tank"
 schema = "stlc.plant"
 version = 1
 form = "expr"
@@ -421,7 +420,6 @@ expr = "h"
 state = "h"
 der = "q + d - q / A"
 "#
-        )
         .replacen(from, to, 1);
         Plant::from_toml_str(&text, "tank.toml")
     };
