@@ -131,7 +131,15 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )));
         }
     };
-    let mut settings = if user_model.is_some() {
+    // The paper's cost and input bounds belong to the paper's plant: any other plant or a
+    // user's model gets the spec's declared ranges and only the cost it is given.
+    let paper_setup = user_model.is_none()
+        && config
+            .plant
+            .name
+            .as_deref()
+            .is_none_or(|name| crate::plant::Plant::preset_names().any(|p| p == name));
+    let mut settings = if !paper_setup {
         config.user_model_settings(spec)
     } else {
         let mut paper = config.mpc_settings(spec);

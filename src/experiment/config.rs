@@ -420,7 +420,7 @@ mod tests {
         let c = ExperimentConfig::from_toml("").unwrap();
         assert_eq!(c, ExperimentConfig::default());
         assert_eq!(c.mpc.horizon, 10);
-        assert_eq!(c.plant.x0.resolve(6).unwrap(), vec![15.0; 6]);
+        assert_eq!(c.plant.x0_or_paper().resolve(6).unwrap(), vec![15.0; 6]);
     }
 
     #[test]

@@ -236,3 +236,59 @@ fn a_spec_with_end_runs_to_the_duration() {
         "{out}"
     );
 }
+
+/// The two cascaded tanks (an expression plant with square roots, two inputs) under K-MPC
+/// from a Koopman predictor fitted by `stlc fit`: with the default horizon of 10 samples the
+/// band requirement (18 samples ahead) is warned about and violated on the plant; with 18 it
+/// holds at every sample. On main before: every step `optimal`, violated at every sample.
+#[test]
+fn two_tanks_need_a_horizon_that_covers_the_requirement() {
+    let predictor = out_dir("two-tanks-predictor.json");
+    let (r, out) = stlc(&[
+        "fit",
+        "--plant",
+        "plants/two-tanks.toml",
+        "--period",
+        "5 s",
+        "--dictionary",
+        "degree:2+tps:20",
+        "--excitation",
+        "steps",
+        "--episodes",
+        "100",
+        "--episode-length",
+        "60",
+        "--out",
+        &predictor,
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    let run = |horizon: &str| {
+        let dir = out_dir(&format!("two-tanks-{horizon}"));
+        stlc(&[
+            "mpc",
+            "specs/two_tanks.stl",
+            "--plant",
+            "plants/two-tanks.toml",
+            "--predictor",
+            &predictor,
+            "--forecast",
+            "data/two_tanks_inflow.csv",
+            "--duration",
+            "10 min",
+            "--horizon",
+            horizon,
+            "--x0",
+            "10,8",
+            "--no-plots",
+            "--out",
+            &dir,
+        ])
+    };
+    let (r, out) = run("10");
+    assert_eq!(r.unwrap(), Exit::Failure, "{out}");
+    assert!(out.contains("reach_band       VIOLATED"), "{out}");
+    let (r, out) = run("18");
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(out.contains("reach_band       satisfied at all 103 samples judged"), "{out}");
+    assert!(out.contains("no_overflow      satisfied"), "{out}");
+}
