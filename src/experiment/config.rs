@@ -254,7 +254,15 @@ impl ExperimentConfig {
 
     /// Reads and parses a TOML file.
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
-        let text = crate::diag::read_text(path)?;
+        // A file that cannot be read keeps its stable code (`stlc::experiment::io`); one that
+        // is not text is `stlc::io::not_utf8`.
+        let text = crate::diag::read_text(path).map_err(|e| match e {
+            crate::diag::TextFileError::Io { source, .. } => ExperimentError::Io {
+                path: path.display().to_string(),
+                source,
+            },
+            other => ExperimentError::Text(other),
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 

@@ -58,7 +58,15 @@ struct ModelFile {
 /// Reads `path` (JSON for a `.json` extension, else TOML).
 pub(super) fn load(path: &Path) -> Result<LinearModel, ModelError> {
     let name = path.display().to_string();
-    let text = crate::diag::read_text(path)?;
+    // A file that cannot be read keeps its stable code (`stlc::model::io`); one that is not
+    // text is `stlc::io::not_utf8`.
+    let text = crate::diag::read_text(path).map_err(|e| match e {
+        crate::diag::TextFileError::Io { source, .. } => ModelError::Io {
+            path: name.clone(),
+            source,
+        },
+        other => ModelError::Text(other),
+    })?;
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))

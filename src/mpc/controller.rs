@@ -36,6 +36,7 @@ use crate::monitor::{self, MonitorOptions, Online};
 
 mod fallback;
 mod open_loop;
+mod past;
 mod repair;
 mod soften;
 
@@ -153,6 +154,9 @@ struct History {
     disturbances: Vec<Vec<f64>>,
     /// The last measured state, for outputs with feedthrough (their value needs the input).
     last_state: Option<DVector<f64>>,
+    /// The measured states of the last samples, oldest first, as many as a delay-embedded
+    /// predictor reads (none for any other model; `past.rs`).
+    past_states: Vec<Vec<f64>>,
 }
 
 fn mentions_end(spec: &Spec, f: FormulaId) -> bool {
@@ -383,6 +387,7 @@ impl Mpc {
             measured: vec![Vec::new(); binding.predicted.len()],
             disturbances: vec![Vec::new(); binding.disturbances.len()],
             last_state: None,
+            past_states: Vec::new(),
         };
         let online = if settings.monitor {
             let online = Online::all(spec, &MonitorOptions::default())
@@ -480,6 +485,7 @@ impl Mpc {
             measured: vec![Vec::new(); self.binding.predicted.len()],
             disturbances: vec![Vec::new(); self.binding.disturbances.len()],
             last_state: None,
+            past_states: Vec::new(),
         };
         self.warm = WarmPoints::default();
         self.last_plan = None;
@@ -689,11 +695,6 @@ impl Mpc {
         Ok(())
     }
 
-    fn lift(&self, x: &[f64]) -> Result<DVector<f64>, MpcError> {
-        self.model
-            .lift(x)
-            .map_err(|source| MpcError::Lift { source })
-    }
 
     /// Appends the measured signals of sample `k` (those without feedthrough; the others
     /// need the applied input, [`Mpc::record_feedthrough`]) and the realised disturbances.
@@ -727,6 +728,20 @@ impl Mpc {
             );
         }
         self.history.last_state = Some(z0.clone());
+        if let Some(depth) = self.delay_depth() {
+            let past = &mut self.history.past_states;
+            past.push(m.state.clone());
+            let excess = past.len().saturating_sub(depth);
+            past.drain(..excess);
+        }
+    }
+
+    /// How many samples back a delay-embedded predictor reads; `None` for any other model.
+    fn delay_depth(&self) -> Option<usize> {
+        self.model
+            .lifting()
+            .and_then(|l| l.dictionary.delays.as_ref())
+            .map(|d| d.depth)
     }
 
     /// Appends the measured value of every output with feedthrough at the last sample, now
