@@ -216,6 +216,15 @@ impl Transitions {
             ("w", &self.w, self.names.disturbances.len()),
             ("x1", &self.x1, self.names.states.len()),
         ];
+        if let Some(k) = (1..k).find(|&i| self.episode.get(i) < self.episode.get(i - 1)) {
+            // Episodes are runs of consecutive transitions, in order.
+            return Err(DataError::EpisodeOrder {
+                transition: k,
+                previous: self.episode.get(k - 1).copied().unwrap_or(0),
+                episode: self.episode.get(k).copied().unwrap_or(0),
+            }
+            .into());
+        }
         for (what, rows, expected) in lists {
             if let Some((transition, row)) =
                 rows.iter().enumerate().find(|(_, r)| r.len() != expected)

@@ -445,6 +445,22 @@ pub enum DataError {
         got: usize,
     },
 
+    /// Transitions whose episode numbers go down: an episode is a run of consecutive
+    /// transitions.
+    #[error("transition {transition} is of episode {episode}, after one of episode {previous}")]
+    #[diagnostic(
+        code(stlc::koopman::episode_order),
+        help("give the transitions episode by episode, each episode's in time order")
+    )]
+    EpisodeOrder {
+        /// 0-based index of the transition.
+        transition: usize,
+        /// The previous transition's episode.
+        previous: usize,
+        /// Its episode.
+        episode: usize,
+    },
+
     /// Transitions over other signals than the predictor's (a plant mismatch).
     #[error("the data's {kind}s are `{got}`, the plant's are `{expected}`")]
     #[diagnostic(

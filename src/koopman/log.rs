@@ -55,6 +55,10 @@ struct Sample {
 /// Whether a header is the single-input transition format of earlier versions
 /// (`x1_0,..,u,x1_1,..`), read by [`super::data::read_csv`].
 pub fn is_transition_header(header: &[String], plant: &Plant) -> bool {
+    // That format has one input and one disturbance column.
+    if plant.inputs().len() != 1 || plant.disturbances().len() != 1 {
+        return false;
+    }
     let old = csv_header(plant);
     header.len() >= old.len() && header.iter().zip(&old).all(|(a, b)| a == b)
 }

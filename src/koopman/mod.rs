@@ -208,3 +208,18 @@ pub fn fit_linearized(
     }
     Ok(predictor)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::held_out;
+
+    #[test]
+    fn the_held_out_episodes_are_spread_evenly() {
+        let picked: Vec<usize> = (0..20).filter(|&i| held_out(i, 0.2)).collect();
+        assert_eq!(picked, [4, 9, 14, 19]);
+        let half: Vec<usize> = (0..6).filter(|&i| held_out(i, 0.5)).collect();
+        assert_eq!(half, [1, 3, 5]);
+        // A share too small for the data holds nothing out (then the split is an error).
+        assert!((0..3).all(|i| !held_out(i, 0.2)));
+    }
+}

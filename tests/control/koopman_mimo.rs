@@ -554,3 +554,26 @@ fn a_delay_predictor_of_the_two_zone_building_is_validated_on_episodes() {
         assert!(o.rms.iter().all(|e| *e < 1e-6), "{o:?}");
     }
 }
+
+#[test]
+fn episodes_must_come_in_order() {
+    let sig = signature(1, 1, 0);
+    let mut data = Transitions::new(sig.names());
+    for (k, e) in [0, 0, 1, 1, 0].into_iter().enumerate() {
+        data.push(
+            vec![k as f64],
+            vec![1.0],
+            Vec::new(),
+            vec![k as f64 + 1.0],
+            e,
+        );
+    }
+    assert!(matches!(
+        koopman::fit_edmd(&sig, &Dictionary::identity(1), &data, 1.0),
+        Err(KoopmanError::Data(koopman::DataError::EpisodeOrder {
+            transition: 4,
+            previous: 1,
+            episode: 0
+        }))
+    ));
+}
