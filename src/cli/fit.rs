@@ -94,7 +94,9 @@ pub struct Args {
     /// Seed of the generated data (the validation uses a seed derived from it).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// The sampling period of the predictor, a time with its unit (`60 s`, `10 min`).
+    /// The sampling period of the predictor, a time with its unit (`60 s`, `10 min`); it must
+    /// be the spec's period to control with it. Default: the log's `time` step with `--data`,
+    /// else 60 s (the paper's).
     #[arg(long, value_parser = super::simulate::parse_seconds)]
     pub period: Option<f64>,
     /// Observables: `paper` (the 16 of the paper's eq. 9; the default for the warm-water
@@ -125,7 +127,8 @@ pub struct Args {
         allow_negative_numbers = true
     )]
     pub u_nominal: Option<f64>,
-    /// With `--linearize`: the steady output of the operating point, in the output's unit.
+    /// With `--linearize`: the steady output of the operating point, in the output's unit
+    /// (default 40, the paper's reference temperature).
     #[arg(long, requires = "linearize", allow_negative_numbers = true)]
     pub y_nominal: Option<f64>,
     /// Every disturbance held at this value (the paper's sampling and the operating point:
