@@ -695,7 +695,6 @@ impl Mpc {
         Ok(())
     }
 
-
     /// Appends the measured signals of sample `k` (those without feedthrough; the others
     /// need the applied input, [`Mpc::record_feedthrough`]) and the realised disturbances.
     fn record_measurement(&mut self, m: &Measurement, z0: &DVector<f64>) {

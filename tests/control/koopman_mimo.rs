@@ -524,30 +524,42 @@ fn a_delay_predictor_of_the_two_zone_building_is_validated_on_episodes() {
     ));
     let pred = fit("degree:1+delay:2:q1,q2").unwrap();
     assert_eq!(pred.dim(), 2 + 2 * 2);
-    // The controller cannot lift it (it keeps no history yet): a typed error, no panic.
+    // The controller lifts it with the past from its own history (the applied inputs): the
+    // closed loop runs and, the delayed inputs carrying nothing, applies what the predictor
+    // without delays applies.
     let spec = stlc::check_file(file("specs/two_zones.stl"), &CheckOptions::default()).unwrap();
     let settings = MpcSettings {
         horizon: 4,
         ..MpcSettings::default()
     };
     let weather = stlc::plant::DisturbanceSeries::constant(&[("t_out", 5.0)]);
-    let shown = match Mpc::new(&spec, &pred, settings) {
-        Err(e) => format!("new: {e}"),
-        Ok(mut mpc) => format!(
-            "plan: {}",
-            stlc::experiment::run_closed_loop(
-                &mut mpc,
-                &two_zones(),
-                &[16.0, 17.0],
-                &weather,
-                2,
-                &mut ()
-            )
-            .err()
-            .unwrap()
-        ),
+    let applied = |p: &koopman::Predictor| {
+        let mut mpc = Mpc::new(&spec, p, settings.clone()).unwrap();
+        let outcome = stlc::experiment::run_closed_loop(
+            &mut mpc,
+            &two_zones(),
+            &[16.0, 17.0],
+            &weather,
+            6,
+            &mut (),
+        )
+        .unwrap();
+        assert_eq!(outcome.trace.steps.len(), 7);
+        outcome
+            .trace
+            .steps
+            .iter()
+            .take(6)
+            .map(|s| s.u.clone())
+            .collect::<Vec<_>>()
     };
-    assert_eq!(shown, "plan: cannot lift the measured state");
+    let plain = fit("degree:1").unwrap();
+    let (with_delays, without) = (applied(&pred), applied(&plain));
+    for (a, b) in with_delays.iter().zip(&without) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-4, "{with_delays:?} vs {without:?}");
+        }
+    }
     let v = pred.fit.validation.as_ref().unwrap();
     // The delayed inputs add nothing but rounding.
     for o in &v.outputs {

@@ -289,6 +289,9 @@ fn two_tanks_need_a_horizon_that_covers_the_requirement() {
     assert!(out.contains("reach_band       VIOLATED"), "{out}");
     let (r, out) = run("18");
     assert_eq!(r.unwrap(), Exit::Success, "{out}");
-    assert!(out.contains("reach_band       satisfied at all 103 samples judged"), "{out}");
+    assert!(
+        out.contains("reach_band       satisfied at all 103 samples judged"),
+        "{out}"
+    );
     assert!(out.contains("no_overflow      satisfied"), "{out}");
 }
