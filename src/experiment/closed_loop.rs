@@ -63,27 +63,41 @@ pub struct MpcOutcome {
     pub elapsed_s: f64,
 }
 
-/// Checks that the controller's model measures the plant's states: the same names in the
-/// same order, in the same units. Same names in another unit (a predictor in K against a
-/// plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40 K.
+/// What the loop measures on the plant for the controller: its states, or (for a predictor
+/// lifted from outputs alone, e.g. delayed outputs and inputs) its outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Measured {
+    States,
+    Outputs,
+}
+
+/// Checks that the controller's model measures the plant's states, or else its outputs: the
+/// same names in the same order, in the same units. Same names in another unit (a predictor in
+/// K against a plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40
+/// K.
 fn check_states_match(
     model: &PredictionModel,
     plant: &dyn SimulatedPlant,
-) -> Result<(), ExperimentError> {
+) -> Result<Measured, ExperimentError> {
     let measured: Vec<&str> = model
         .measured_states()
         .iter()
         .map(|q| q.name.as_str())
         .collect();
     let states = plant.states();
-    let plant_states: Vec<&str> = states.iter().map(|v| v.name.as_str()).collect();
-    if measured != plant_states {
+    let outputs = plant.outputs();
+    let names = |q: &[Quantity]| q.iter().map(|v| v.name.clone()).collect::<Vec<_>>();
+    let (kind, signals) = if measured == names(&states) {
+        (Measured::States, &states)
+    } else if measured == names(&outputs) && outputs != states {
+        (Measured::Outputs, &outputs)
+    } else {
         return Err(ExperimentError::StateMismatch {
             predictor: measured.join(", "),
-            plant: plant_states.join(", "),
+            plant: names(&states).join(", "),
         });
-    }
-    for (q, v) in model.measured_states().iter().zip(&states) {
+    };
+    for (q, v) in model.measured_states().iter().zip(signals) {
         if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
             return Err(ExperimentError::StateUnitMismatch {
                 state: v.name.clone(),
@@ -92,7 +106,7 @@ fn check_states_match(
             });
         }
     }
-    Ok(())
+    Ok(kind)
 }
 
 /// The names of `variables`.
@@ -139,6 +153,8 @@ struct Wiring {
     horizon: usize,
     /// The sampling period, seconds.
     period_s: f64,
+    /// What the controller is given of the plant at each sample.
+    measured: Measured,
 }
 
 impl Wiring {
@@ -176,6 +192,7 @@ impl Wiring {
             mpc_from_series: positions("disturbance", &mpc.disturbance_names(), series_names)?,
             horizon: mpc.settings().horizon,
             period_s: mpc.spec().period_s,
+            measured: Measured::States,
         })
     }
 
@@ -253,8 +270,9 @@ pub fn run_closed_loop(
     samples: u32,
     observer: &mut dyn Observer,
 ) -> Result<MpcOutcome, ExperimentError> {
-    check_states_match(mpc.model(), plant)?;
-    let wiring = Wiring::new(mpc, plant, series)?;
+    let measured = check_states_match(mpc.model(), plant)?;
+    let mut wiring = Wiring::new(mpc, plant, series)?;
+    wiring.measured = measured;
     run_wired(&wiring, mpc, plant, x0, series, samples, observer)
 }
 
@@ -315,7 +333,11 @@ fn run_wired(
             steps.push(record);
             break;
         }
-        let measurement = wiring.measurement(series, k, &x)?;
+        let measurement = match wiring.measured {
+            Measured::States => wiring.measurement(series, k, &x)?,
+            // The outputs at the sample, with the input the plant holds.
+            Measured::Outputs => wiring.measurement(series, k, &plant.outputs_of(&x, &held))?,
+        };
         let planning = Instant::now();
         let d = mpc.plan(k, &measurement)?;
         record.plan_s = planning.elapsed().as_secs_f64();
@@ -435,9 +457,10 @@ impl Experiment {
     ) -> Result<Self, ExperimentError> {
         config.validate()?;
         let model = model.into();
-        check_states_match(&model, &plant)?;
+        let measured = check_states_match(&model, &plant)?;
         let mpc = Mpc::new(spec, model, config.mpc_settings(spec))?;
-        let wiring = Wiring::new(&mpc, &plant, &disturbances)?;
+        let mut wiring = Wiring::new(&mpc, &plant, &disturbances)?;
+        wiring.measured = measured;
         let end = mpc.end_sample().unwrap_or(0);
         Ok(Experiment {
             plant,
@@ -482,7 +505,15 @@ impl Experiment {
     /// What the controller is given at sample `k` with the plant in state `x`: the state and
     /// the experiment's disturbances over the horizon.
     pub fn measurement(&self, k: u32, x: &[f64]) -> Result<Measurement, ExperimentError> {
-        self.wiring.measurement(&self.disturbances, k, x)
+        match self.wiring.measured {
+            Measured::States => self.wiring.measurement(&self.disturbances, k, x),
+            // Before the first plan the plant holds no input.
+            Measured::Outputs => {
+                let held = vec![0.0; self.wiring.plan_to_plant.len()];
+                let y = SimulatedPlant::outputs_of(&self.plant, x, &held);
+                self.wiring.measurement(&self.disturbances, k, &y)
+            }
+        }
     }
 
     /// A record's inputs (the plant's order) in the controller's order, for

@@ -27,3 +27,4 @@ mod plant_mimo;
 mod simulate_inputs;
 mod sweep;
 mod user_system;
+mod van_der_pol;
