@@ -121,7 +121,7 @@ fn van_der_pol_is_brought_to_rest_from_its_position_alone() {
     // The lift: y, y^2, y^3, then y and u one to three samples back.
     assert_eq!(koopman.dim(), 3 + 3 * 2);
     let (k_mpc, k_ms) = closed_loop(&koopman);
-    let (arx, arx_ms) = closed_loop(&fit("degree:1+delay:4"));
+    let (arx, arx_ms) = closed_loop(fit("degree:1+delay:4"));
     // L-MPC: x' = A x + B u at the origin (mu = 1), the state measured.
     let linearized = LinearModel::from_continuous(
         PERIOD_S,
