@@ -64,6 +64,8 @@ fn parse_number(text: &str, what: &str) -> Result<f64, CliError> {
         .filter(|v| v.is_finite())
         .ok_or_else(|| {
             CliError::usage(miette::miette!(
+                code = "stlc::cli::bad_term",
+                help = "`--track NAME=REF[:W]` (e.g. `--track h2=16:1`), `--effort NAME=W`",
                 "`{text}` is not a finite number for {what}"
             ))
         })
@@ -72,9 +74,37 @@ fn parse_number(text: &str, what: &str) -> Result<f64, CliError> {
 fn split_pair<'a>(text: &'a str, flag: &str) -> Result<(&'a str, &'a str), CliError> {
     text.split_once('=').ok_or_else(|| {
         CliError::usage(miette::miette!(
+            code = "stlc::cli::bad_term",
             help = format!("write `{flag} NAME=VALUE`"),
             "`{text}` is not of the form NAME=VALUE"
         ))
+    })
+}
+
+/// A `--track NAME=REFERENCE[:WEIGHT]` (weight 1 by default), as `stlc mpc` and `stlc solve`
+/// take it.
+pub(crate) fn parse_track(text: &str) -> Result<OutputCost, CliError> {
+    let (name, value) = split_pair(text, "--track")?;
+    let (reference, weight) = match value.split_once(':') {
+        Some((r, w)) => (
+            parse_number(r, "a reference")?,
+            parse_number(w, "a weight")?,
+        ),
+        None => (parse_number(value, "a reference")?, 1.0),
+    };
+    Ok(OutputCost {
+        signal: name.to_owned(),
+        weight,
+        reference,
+    })
+}
+
+/// An `--effort NAME=WEIGHT`, as `stlc mpc` and `stlc solve` take it.
+pub(crate) fn parse_effort(text: &str) -> Result<InputCost, CliError> {
+    let (name, value) = split_pair(text, "--effort")?;
+    Ok(InputCost {
+        input: name.to_owned(),
+        weight: parse_number(value, "a weight")?,
     })
 }
 
@@ -160,34 +190,14 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         settings.cost.outputs = s
             .track
             .iter()
-            .map(|t| {
-                let (name, value) = split_pair(t, "--track")?;
-                let (reference, weight) = match value.split_once(':') {
-                    Some((r, w)) => (
-                        parse_number(r, "a reference")?,
-                        parse_number(w, "a weight")?,
-                    ),
-                    None => (parse_number(value, "a reference")?, 1.0),
-                };
-                Ok(OutputCost {
-                    signal: name.to_owned(),
-                    weight,
-                    reference,
-                })
-            })
+            .map(|t| parse_track(t))
             .collect::<Result<_, CliError>>()?;
     }
     if !s.effort.is_empty() {
         settings.cost.inputs = s
             .effort
             .iter()
-            .map(|t| {
-                let (name, value) = split_pair(t, "--effort")?;
-                Ok(InputCost {
-                    input: name.to_owned(),
-                    weight: parse_number(value, "a weight")?,
-                })
-            })
+            .map(|t| parse_effort(t))
             .collect::<Result<_, CliError>>()?;
     }
     let mut mpc = Mpc::new(spec, model, settings)

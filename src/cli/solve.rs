@@ -71,8 +71,20 @@ pub struct Args {
     pub soft: bool,
     /// A cost weight `NAME=W` (an input, output or state; `NAME=W@REF` for a reference);
     /// repeatable. Default with `--cost`: weight 1 on every input.
-    #[arg(long = "weight", value_name = "NAME=W[@REF]")]
+    #[arg(long = "weight", value_name = "NAME=W[@REF]", requires = "cost")]
     pub weights: Vec<String>,
+    /// A tracking term `NAME=REF[:W]` (weight 1 by default), as `stlc mpc --track` takes it;
+    /// repeatable.
+    #[arg(
+        long = "track",
+        value_name = "NAME=REF[:W]",
+        allow_hyphen_values = true,
+        requires = "cost"
+    )]
+    pub track: Vec<String>,
+    /// An effort term `NAME=W`, as `stlc mpc --effort` takes it; repeatable.
+    #[arg(long = "effort", value_name = "NAME=W", requires = "cost")]
+    pub effort: Vec<String>,
     /// Override a spec parameter, e.g. `--param T=30` (in the param's declared unit).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     pub params: Vec<String>,
@@ -130,7 +142,9 @@ pub struct LeastViolation {
 #[error("`--weight {given}` is not `NAME=W` or `NAME=W@REF`")]
 #[diagnostic(
     code(stlc::solve::bad_weight),
-    help("e.g. `--weight ax=1` or `--weight px=10@5`")
+    help(
+        "e.g. `--weight ax=1` or `--weight px=10@5` (weight 10 towards 5); `--track px=5:10` and `--effort ax=1` say the same in `stlc mpc`'s syntax"
+    )
 )]
 pub struct BadWeight {
     /// The argument.
@@ -161,6 +175,23 @@ fn cost_settings(
             signal,
             weight,
             reference,
+        });
+    }
+    // `--track` and `--effort` are `stlc mpc`'s syntax for the same terms.
+    for arg in &args.track {
+        let t = super::mpc_signals::parse_track(arg)?;
+        weights.push(solve::Weight {
+            signal: t.signal,
+            weight: t.weight,
+            reference: Some(t.reference),
+        });
+    }
+    for arg in &args.effort {
+        let e = super::mpc_signals::parse_effort(arg)?;
+        weights.push(solve::Weight {
+            signal: e.input,
+            weight: e.weight,
+            reference: None,
         });
     }
     Ok(solve::weighted_cost(

@@ -299,3 +299,29 @@ fn soft_finds_the_least_violating_trajectory() {
     let (_, text) = rendered_error(result);
     assert!(text.contains("stlc::solve::infeasible"), "{text}");
 }
+
+/// `stlc solve` takes `stlc mpc`'s cost syntax (`--track NAME=REF[:W]`, `--effort NAME=W`)
+/// for the same terms as `--weight NAME=W[@REF]`.
+#[test]
+fn solve_takes_the_cost_syntax_of_mpc() {
+    let run = |terms: &[&str]| {
+        let mut args = REACH_AVOID.to_vec();
+        args.extend(["--cost", "l1"]);
+        args.extend_from_slice(terms);
+        let (stdout, result) = stlc(&args);
+        assert!(matches!(result, Ok(Exit::Success)), "{stdout}");
+        stdout
+            .lines()
+            .find(|l| l.starts_with("objective:"))
+            .unwrap()
+            .to_owned()
+    };
+    assert_eq!(
+        run(&[
+            "--weight", "ax=1", "--weight", "ay=2", "--weight", "px=0.1@5"
+        ]),
+        run(&[
+            "--effort", "ax=1", "--effort", "ay=2", "--track", "px=5:0.1"
+        ])
+    );
+}
