@@ -22,6 +22,8 @@ pub(crate) struct Dim {
     pub celsius: i8,
     /// Kelvin (absolute).
     pub kelvin: i8,
+    /// Amperes.
+    pub current: i8,
 }
 
 impl Dim {
@@ -32,6 +34,7 @@ impl Dim {
         length: 0,
         celsius: 0,
         kelvin: 0,
+        current: 0,
     };
     /// Time.
     pub const TIME: Dim = Dim {
@@ -51,6 +54,7 @@ impl Dim {
             length: f(self.length, other.length),
             celsius: f(self.celsius, other.celsius),
             kelvin: f(self.kelvin, other.kelvin),
+            current: f(self.current, other.current),
         }
     }
 
@@ -127,6 +131,7 @@ impl fmt::Display for Dim {
             ("m", self.length),
             ("degC", self.celsius),
             ("K", self.kelvin),
+            ("A", self.current),
         ];
         let mut first = true;
         for (sym, exp) in parts.iter().filter(|(_, e)| *e != 0) {
@@ -192,6 +197,37 @@ const KELVIN: Dim = Dim {
     kelvin: 1,
     ..Dim::NONE
 };
+const CURRENT: Dim = Dim {
+    current: 1,
+    ..Dim::NONE
+};
+/// Volt = W / A.
+const VOLTAGE: Dim = Dim {
+    power: 1,
+    current: -1,
+    ..Dim::NONE
+};
+/// Pascal = J / m^3.
+const PRESSURE: Dim = Dim {
+    power: 1,
+    time: 1,
+    length: -3,
+    ..Dim::NONE
+};
+const VOLUME: Dim = Dim {
+    length: 3,
+    ..Dim::NONE
+};
+/// Metres per second.
+const SPEED: Dim = Dim {
+    length: 1,
+    time: -1,
+    ..Dim::NONE
+};
+
+/// Pascals per bar, and cubic metres per litre.
+const BAR_PA: f64 = 1e5;
+const LITRE_M3: f64 = 1e-3;
 
 /// Seconds per minute and per hour.
 const MINUTE_S: f64 = 60.0;
@@ -216,6 +252,22 @@ pub(crate) static UNITS: &[Unit] = &[
     unit("m", &[], LENGTH, 1.0),
     unit("degC", &["°C"], CELSIUS, 1.0),
     unit("K", &[], KELVIN, 1.0),
+    unit("mA", &[], CURRENT, 1e-3),
+    unit("A", &[], CURRENT, 1.0),
+    unit("mV", &[], VOLTAGE, 1e-3),
+    unit("V", &[], VOLTAGE, 1.0),
+    unit("kV", &[], VOLTAGE, 1e3),
+    unit("Pa", &[], PRESSURE, 1.0),
+    unit("kPa", &[], PRESSURE, 1e3),
+    unit("bar", &[], PRESSURE, BAR_PA),
+    unit("mbar", &[], PRESSURE, BAR_PA * 1e-3),
+    unit("L", &["l"], VOLUME, LITRE_M3),
+    // A one-symbol speed: `m/s` cannot be written in a declaration (a unit is one symbol).
+    unit("mps", &[], SPEED, 1.0),
+    // Angles and ratios are numbers (SI); the symbol scales them.
+    unit("rad", &[], Dim::NONE, 1.0),
+    unit("deg", &[], Dim::NONE, std::f64::consts::PI / 180.0),
+    unit("percent", &["pct"], Dim::NONE, 1e-2),
 ];
 
 /// The unit spelled `text`, if known.
@@ -263,6 +315,34 @@ pub(crate) fn all_symbols() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The process units of issue 22: electric, pressure, volume, speed, angle and ratio, each
+    /// scaled to its base as a physicist would.
+    #[test]
+    fn process_units_scale_to_their_base() {
+        let factor = |s: &str| lookup(s).map(|u| u.factor);
+        assert_eq!(factor("mV"), Some(1e-3));
+        assert_eq!(factor("bar"), Some(1e5));
+        assert_eq!(factor("kPa"), Some(1e3));
+        assert_eq!(factor("L"), Some(1e-3));
+        assert_eq!(factor("percent"), Some(1e-2));
+        assert!((factor("deg").unwrap() - std::f64::consts::PI / 180.0).abs() < 1e-15);
+        // V = W / A, Pa = J / m^3: a power is a voltage times a current.
+        let (v, a, w) = (
+            lookup("V").unwrap(),
+            lookup("A").unwrap(),
+            lookup("W").unwrap(),
+        );
+        assert_eq!(v.dim.mul(a.dim), w.dim);
+        let (pa, l, j) = (
+            lookup("Pa").unwrap(),
+            lookup("L").unwrap(),
+            lookup("J").unwrap(),
+        );
+        assert_eq!(pa.dim.mul(l.dim), j.dim);
+        assert!(lookup("rad").unwrap().dim.is_none());
+        assert_eq!(format!("{}", v.dim), "W·A^-1");
+    }
 
     #[test]
     fn aliases_resolve_to_canonical_units() {

@@ -65,6 +65,7 @@ impl Quantity {
                 length: scaled(d.length)?,
                 celsius: scaled(d.celsius)?,
                 kelvin: scaled(d.kelvin)?,
+                current: scaled(d.current)?,
             },
             scale: self.scale.powf(p),
         })
@@ -132,6 +133,7 @@ pub(crate) fn describe(q: Quantity) -> String {
         ("W", q.dim.power),
         ("degC", q.dim.celsius),
         ("K", q.dim.kelvin),
+        ("A", q.dim.current),
         ("s", q.dim.time),
     ];
     let base: Vec<String> = parts
@@ -458,9 +460,11 @@ mod tests {
             assert_eq!(describe(parse_unit(unit).unwrap()), unit);
         }
         assert_eq!(describe(parse_unit("cm^4/s").unwrap()), "1e-8 m^4·s^-1");
+        // A pure number scaled by 1e-2 has a symbol in the table.
+        assert_eq!(describe(parse_unit("cm/m").unwrap()), "percent");
         assert_eq!(
-            describe(parse_unit("cm/m").unwrap()),
-            "1e-2 (a pure number)"
+            describe(parse_unit("mm/cm").unwrap()),
+            "1e-1 (a pure number)"
         );
         assert_eq!(describe(Quantity::ONE), "1 (a pure number)");
     }
