@@ -139,9 +139,12 @@ impl Dictionary {
         path: &std::path::Path,
         states: &[String],
     ) -> Result<Dictionary, KoopmanError> {
-        let text = std::fs::read_to_string(path).map_err(|source| KoopmanError::Io {
-            path: path.display().to_string(),
-            source,
+        let text = crate::diag::read_text(path).map_err(|e| match e {
+            crate::diag::TextFileError::Io { source, .. } => KoopmanError::Io {
+                path: path.display().to_string(),
+                source,
+            },
+            other => KoopmanError::Text(other),
         })?;
         Dictionary::parse(&text, &path.display().to_string(), states)
     }

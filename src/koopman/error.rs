@@ -38,6 +38,11 @@ pub enum KoopmanError {
     #[diagnostic(transparent)]
     Plant(#[from] PlantError),
 
+    /// A predictor or dictionary file is not text (a binary file given as one).
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Text(crate::diag::TextFileError),
+
     /// A file could not be read or written.
     #[error("cannot access `{path}`")]
     #[diagnostic(code(stlc::koopman::io))]

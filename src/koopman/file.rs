@@ -271,9 +271,12 @@ impl Predictor {
 
     /// Reads a predictor file.
     pub fn load(path: &std::path::Path) -> Result<Predictor, KoopmanError> {
-        let text = std::fs::read_to_string(path).map_err(|source| KoopmanError::Io {
-            path: path.display().to_string(),
-            source,
+        let text = crate::diag::read_text(path).map_err(|e| match e {
+            crate::diag::TextFileError::Io { source, .. } => KoopmanError::Io {
+                path: path.display().to_string(),
+                source,
+            },
+            other => KoopmanError::Text(other),
         })?;
         Predictor::from_json(&text, &path.display().to_string())
     }

@@ -21,6 +21,11 @@ pub enum PlantError {
         presets: String,
     },
 
+    /// The plant file is not text (a binary file given as a plant).
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Text(crate::diag::TextFileError),
+
     /// The plant file could not be read.
     #[error("cannot read plant file `{path}`")]
     #[diagnostic(code(stlc::plant::io))]

@@ -231,9 +231,12 @@ impl Plant {
                 source: std::io::Error::from(std::io::ErrorKind::IsADirectory),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|source| PlantError::Io {
-            path: path.display().to_string(),
-            source,
+        let text = crate::diag::read_text(path).map_err(|e| match e {
+            crate::diag::TextFileError::Io { source, .. } => PlantError::Io {
+                path: path.display().to_string(),
+                source,
+            },
+            other => PlantError::Text(other),
         })?;
         Plant::from_toml_str(&text, &path.display().to_string())
     }

@@ -295,3 +295,27 @@ fn two_tanks_need_a_horizon_that_covers_the_requirement() {
     );
     assert!(out.contains("no_overflow      satisfied"), "{out}");
 }
+
+/// A binary file given as a config, plant, predictor or model is bad content (exit 1, "not
+/// UTF-8 text" with the byte offset), not an I/O error (exit 2).
+#[test]
+fn binary_files_are_bad_content_with_the_offset() {
+    let garbage = out_dir("garbage.toml");
+    std::fs::write(&garbage, b"name = \"x\"\n\xff\xfe\x00binary").unwrap();
+    for flags in [
+        vec!["mpc", "specs/warm_water.stl", "--config", &garbage],
+        vec!["mpc", "specs/warm_water.stl", "--plant", &garbage],
+        vec!["mpc", "specs/warm_water.stl", "--predictor", &garbage],
+        vec!["solve", SPEC, "--model", &garbage, "--x0", "0,0"],
+    ] {
+        let (r, _) = stlc(&flags);
+        let e = r.unwrap_err();
+        let text: Vec<String> = e.report.chain().map(ToString::to_string).collect();
+        let text = text.join(": ");
+        assert_eq!(e.exit_code, 1, "{flags:?}: {text}");
+        assert!(
+            text.contains("is not UTF-8 text: invalid byte at offset 11 (line 2, column 1)"),
+            "{flags:?}: {text}"
+        );
+    }
+}
