@@ -8,6 +8,13 @@ if [ "$(id -u)" -ne 0 ] || ! command -v unshare >/dev/null 2>&1; then
   echo "test-install: skipped (needs root and unshare for a private mount)"
   exit 0
 fi
+probe="$(mktemp -d)"
+if ! unshare -m sh -c "mount -t tmpfs none '$probe'" 2>/dev/null; then
+  rmdir "$probe"
+  echo "test-install: skipped (this machine allows no private mount)"
+  exit 0
+fi
+rmdir "$probe"
 prefix="$(mktemp -d)"
 trap 'rm -rf "$prefix"' EXIT
 make --no-print-directory install PREFIX="$prefix" >/dev/null
