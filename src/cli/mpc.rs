@@ -27,7 +27,8 @@ use miette::GraphicalTheme;
 pub struct Args {
     /// The spec file (e.g. `specs/warm_water.stl`).
     pub spec: PathBuf,
-    /// Initial state: one temperature for every component, or a comma-separated list
+    /// Initial state, in the states' units: one value for every component, or a
+    /// comma-separated list; required with `--model`, the paper's 15 degC otherwise
     /// (`--x0 15` or `--x0 15,16,15,15,15,15`; negative values need no `--`). One argument,
     /// so that `--x0 25 SPEC` does not take the spec's path as a second value.
     #[arg(

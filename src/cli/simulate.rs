@@ -25,8 +25,8 @@ pub struct Args {
     /// A preset (`reconstructed`, `table-a`, `calibrated`) or a plant file (TOML).
     #[arg(long, default_value = DEFAULT_PRESET)]
     pub plant: String,
-    /// Initial state (degC): one temperature for every state, or one per state,
-    /// comma-separated.
+    /// Initial state, in the states' units: one value for every state, or one per state,
+    /// comma-separated (default: the warm-water plant's 15 degC).
     #[arg(
         long,
         value_delimiter = ',',
@@ -36,13 +36,15 @@ pub struct Args {
         value_parser = super::mpc::parse_finite
     )]
     pub x0: Vec<f64>,
-    /// Constant input (kW), held over the whole run (default: the rated 26.5 kW).
+    /// Constant input, in the plant's input unit, held over the whole run (default: 26.5, the
+    /// warm-water heat pump's rated kW).
     #[arg(long, conflicts_with = "inputs", allow_negative_numbers = true)]
     pub u: Option<f64>,
     /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period.
     #[arg(long)]
     pub inputs: Option<PathBuf>,
-    /// Constant disturbance (ambient temperature, degC) where the schedule gives none.
+    /// Constant disturbance, in the plant's disturbance unit, where the schedule gives none
+    /// (default: the warm-water plant's outside temperature, 10 degC).
     #[arg(long, default_value_t = DEFAULT_W, allow_negative_numbers = true)]
     pub w: f64,
     /// Sampling period, a time with its unit (`60 s`, `1 min`).
