@@ -81,6 +81,22 @@ fn split_pair<'a>(text: &'a str, flag: &str) -> Result<(&'a str, &'a str), CliEr
     })
 }
 
+/// What the run simulates: a plant file (or preset), or the user's model itself, stepped
+/// exactly.
+enum Simulated {
+    Plant(crate::plant::Plant),
+    Model(LinearModel),
+}
+
+impl Simulated {
+    fn as_dyn(&self) -> &dyn SimulatedPlant {
+        match self {
+            Simulated::Plant(p) => p,
+            Simulated::Model(m) => m,
+        }
+    }
+}
+
 /// A `--track NAME=REFERENCE[:WEIGHT]` (weight 1 by default), as `stlc mpc` and `stlc solve`
 /// take it.
 pub(crate) fn parse_track(text: &str) -> Result<OutputCost, CliError> {
@@ -133,37 +149,23 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         })?),
         None => None,
     };
-    let loaded_plant = if user_model.is_some() && config.plant.name.is_none() {
-        None
-    } else {
-        Some(setup::load_plant(&config).map_err(|e| experiment_error(e, None))?)
-    };
-    let model: PredictionModel = match (&user_model, &loaded_plant) {
-        (Some(m), _) => m.clone().into(),
-        (None, Some(plant)) => {
-            setup::predictor_for(&PredictorChoice::Configured, plant, &config, spec.period_s)
-                .map_err(|e| experiment_error(e, None))?
-                .0
-                .into()
-        }
-        (None, None) => {
-            return Err(CliError::usage(miette::miette!(
-                "no plant and no model to run"
-            )));
+    let load_plant = || setup::load_plant(&config).map_err(|e| experiment_error(e, None));
+    let (model, simulated): (PredictionModel, Simulated) = match user_model {
+        Some(m) if config.plant.name.is_none() => (m.clone().into(), Simulated::Model(m)),
+        Some(m) => (m.into(), Simulated::Plant(load_plant()?)),
+        None => {
+            let plant = load_plant()?;
+            let predictor =
+                setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)
+                    .map_err(|e| experiment_error(e, None))?
+                    .0;
+            (predictor.into(), Simulated::Plant(plant))
         }
     };
-    let plant: &dyn SimulatedPlant = match (&loaded_plant, &user_model) {
-        (Some(p), _) => p,
-        (None, Some(m)) => m,
-        (None, None) => {
-            return Err(CliError::usage(miette::miette!(
-                "no plant and no model to run"
-            )));
-        }
-    };
+    let plant = simulated.as_dyn();
     // The paper's cost and input bounds belong to the paper's plant: any other plant or a
     // user's model gets the spec's declared ranges and only the cost it is given.
-    let paper_setup = user_model.is_none()
+    let paper_setup = s.model.is_none()
         && config
             .plant
             .name
@@ -177,10 +179,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         paper
     };
     // A spec that mentions `end` runs to the end of the duration.
-    if spec.requirements.iter().any(|r| {
-        let h = crate::check::horizon(spec, r.formula);
-        h.future.end || h.past.end
-    }) {
+    if spec
+        .requirements
+        .iter()
+        .any(|r| crate::mpc::mentions_end(spec, r.formula))
+    {
         settings.end_s = Some(duration_s);
     }
     if let Some(h) = s.horizon {
@@ -229,7 +232,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )));
         }
     };
-    let x0 = match (&config.plant.x0, &user_model) {
+    let x0 = match (&config.plant.x0, &s.model) {
         (Some(x0), _) => x0.resolve(plant.states().len()),
         (None, None) => config.plant.x0_or_paper().resolve(plant.states().len()),
         (None, Some(_)) => {
@@ -286,7 +289,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             "open-ended run"
         },
         trace.period_s,
-        if loaded_plant.is_some() {
+        if matches!(simulated, Simulated::Plant(_)) {
             format!("plant `{}`", plant.name())
         } else {
             "the model itself (simulated exactly)".to_owned()

@@ -159,7 +159,8 @@ struct History {
     past_states: Vec<Vec<f64>>,
 }
 
-fn mentions_end(spec: &Spec, f: FormulaId) -> bool {
+/// Whether formula `f` of `spec` reads up to the run's `end` anywhere.
+pub(crate) fn mentions_end(spec: &Spec, f: FormulaId) -> bool {
     let Some(node) = spec.formulas.get(f.index()) else {
         return false;
     };
