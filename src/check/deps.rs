@@ -43,6 +43,8 @@ pub(crate) fn order(
         match &decl.kind {
             DeclKind::Period(e) | DeclKind::Value { value: e, .. } => refs.expr(e),
             DeclKind::Let { body, .. } | DeclKind::Spec { body, .. } => refs.expr(body),
+            // Evaluated before every other declaration; see `Checker::declare_units`.
+            DeclKind::Unit { .. } => {}
             DeclKind::Signal { range, .. } => {
                 if let Some((lo, hi)) = range {
                     refs.expr(lo);
@@ -173,6 +175,13 @@ fn report_cycles(
 }
 
 /// The names an expression refers to, and whether it has a temporal interval.
+/// The first name an expression refers to, if any.
+pub(crate) fn first_name(e: &Expr) -> Option<Span> {
+    let mut refs = Refs::default();
+    refs.expr(e);
+    refs.names.first().copied()
+}
+
 #[derive(Default)]
 struct Refs {
     names: Vec<Span>,

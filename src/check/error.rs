@@ -40,6 +40,10 @@ pub enum CheckError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     UnknownUnit(#[from] UnknownUnit),
+    /// See [`BadUnitDeclaration`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    BadUnitDeclaration(#[from] BadUnitDeclaration),
     /// See [`UnitMismatch`].
     #[error(transparent)]
     #[diagnostic(transparent)]
@@ -224,6 +228,21 @@ pub struct UnknownUnit {
     #[label("not a known unit")]
     pub at: Span,
     /// "did you mean" and the list of units.
+    #[help]
+    pub help: String,
+}
+
+/// `unit h = 60 min;` (a known unit), `unit v = c m;` (a name in the value), `unit z = 0 m;`.
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
+#[error("{problem}")]
+#[diagnostic(code(stlc::check::bad_unit_declaration))]
+pub struct BadUnitDeclaration {
+    /// What is wrong.
+    pub problem: String,
+    /// Where.
+    #[label("here")]
+    pub at: Span,
+    /// How to write it.
     #[help]
     pub help: String,
 }

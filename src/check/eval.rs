@@ -44,6 +44,8 @@ impl Checker<'_> {
                 value,
             } => self.eval_value(i, *overridable, *name, *unit, value),
             DeclKind::Let { body, .. } => self.eval(body),
+            // Evaluated first, by `Checker::declare_units`.
+            DeclKind::Unit { .. } => Value::Poison,
             DeclKind::Spec { name, body } => {
                 if let Some(formula) = self.formula(body) {
                     self.requirements.push(hir::Requirement {
@@ -80,11 +82,11 @@ impl Checker<'_> {
         let Some(id) = self.signal_of.get(i).copied().flatten() else {
             return;
         };
-        let unit = self.signal_units.get(id.index()).copied().flatten();
+        let unit = self.signal_units.get(id.index()).cloned().flatten();
         let signal = Real {
             terms: Vec::new(),
             constant: 0.0,
-            dim: unit.map_or(Dim::NONE, |u| u.dim),
+            dim: unit.as_ref().map_or(Dim::NONE, |u| u.dim),
             unit,
             bare: false,
         };
@@ -138,7 +140,7 @@ impl Checker<'_> {
                 terms: Vec::new(),
                 constant: 0.0,
                 dim: u.dim,
-                unit: Some(u),
+                unit: Some(u.clone()),
                 bare: false,
             };
             v.adopt(&target);
@@ -158,7 +160,7 @@ impl Checker<'_> {
                 hir::Param {
                     name: self.src(name.span).to_owned(),
                     value: v.constant / v.factor(),
-                    unit: v.unit.map(|u| u.symbol.to_owned()),
+                    unit: v.unit.as_ref().map(|u| u.symbol.to_string()),
                     overridden: overridden.is_some(),
                     span: decl_span,
                 },
@@ -318,11 +320,11 @@ impl Checker<'_> {
                 if self.bad_unit.get(sid.index()) == Some(&true) {
                     return Value::Poison;
                 }
-                let unit = self.signal_units.get(sid.index()).copied().flatten();
+                let unit = self.signal_units.get(sid.index()).cloned().flatten();
                 Value::Real(Real {
-                    terms: vec![(sid, unit.map_or(1.0, |u| u.factor))],
+                    terms: vec![(sid, unit.as_ref().map_or(1.0, |u| u.factor))],
                     constant: 0.0,
-                    dim: unit.map_or(Dim::NONE, |u| u.dim),
+                    dim: unit.as_ref().map_or(Dim::NONE, |u| u.dim),
                     unit,
                     bare: false,
                 })
@@ -378,7 +380,7 @@ impl Checker<'_> {
     }
 
     /// Evaluates a constant (no signals).
-    fn constant(&mut self, e: &Expr, what: &str) -> Option<Real> {
+    pub(super) fn constant(&mut self, e: &Expr, what: &str) -> Option<Real> {
         let mut r = self.real(e)?;
         r.normalize();
         if let Some(&(s, _)) = r.terms.first() {
@@ -456,9 +458,9 @@ impl Checker<'_> {
                     (a.clone(), &b)
                 };
                 let unit = if a.dim.is_none() {
-                    b.unit
+                    b.unit.clone()
                 } else if b.dim.is_none() {
-                    a.unit
+                    a.unit.clone()
                 } else {
                     None
                 };
@@ -477,7 +479,11 @@ impl Checker<'_> {
                     self.diags.error(DivisionByZero { at: b_at });
                     return None;
                 }
-                let unit = if b.dim.is_none() { a.unit } else { None };
+                let unit = if b.dim.is_none() {
+                    a.unit.clone()
+                } else {
+                    None
+                };
                 let bare = a.bare && b.bare;
                 let mut r = a.clone().scale(1.0 / b.constant);
                 r.dim = a.dim.div(b.dim);
@@ -537,7 +543,11 @@ impl Checker<'_> {
             return Value::Poison;
         }
         // The comparison's unit: the left side's, else the right side's.
-        let factor = a.unit.or(b.unit).map_or(1.0, |u| u.factor);
+        let factor = a
+            .unit
+            .as_ref()
+            .or(b.unit.as_ref())
+            .map_or(1.0, |u| u.factor);
         let mut diff = a.add(&b, -1.0).scale(1.0 / factor);
         diff.normalize();
         if !diff.is_finite() {
@@ -624,7 +634,7 @@ impl Checker<'_> {
         let k = samples.round();
         if (samples - k).abs() > PERIOD_MULTIPLE_TOLERANCE * samples.abs().max(1.0) {
             let f = v.factor();
-            let sym = v.unit.map_or("s", |u| u.symbol);
+            let sym = v.unit.as_ref().map_or("s", |u| &*u.symbol);
             let (lo, hi) = (samples.floor(), samples.ceil());
             let show = |n: f64| {
                 let word = if n == 1.0 { "sample" } else { "samples" };

@@ -119,7 +119,9 @@ pub(crate) struct Checker<'a> {
     /// Signal id of each signal declaration.
     signal_of: Vec<Option<hir::SignalId>>,
     signals: Vec<hir::Signal>,
-    signal_units: Vec<Option<&'static units::Unit>>,
+    signal_units: Vec<Option<units::Resolved>>,
+    /// The spec's own units (`unit rpm = ...;`), by symbol.
+    declared_units: HashMap<String, units::Resolved>,
     /// Signals whose declared unit is unknown (their uses are not checked further).
     bad_unit: Vec<bool>,
     period_decl: Option<usize>,
@@ -150,6 +152,7 @@ impl<'a> Checker<'a> {
             signal_of: vec![None; decls.len()],
             signals: Vec::new(),
             signal_units: Vec::new(),
+            declared_units: HashMap::default(),
             bad_unit: Vec::new(),
             period_decl: None,
             period_s: None,
@@ -173,6 +176,7 @@ impl<'a> Checker<'a> {
     /// Registers names, signals and the period; reports duplicates.
     fn declare(&mut self) {
         let decls = self.decls;
+        self.declare_units();
         for (i, decl) in decls.iter().enumerate() {
             if let ast::DeclKind::Period(_) = decl.kind {
                 match self.period_decl.and_then(|p| decls.get(p)) {
@@ -209,7 +213,7 @@ impl<'a> Checker<'a> {
                 self.signals.push(hir::Signal {
                     name: text.to_owned(),
                     role: *role,
-                    unit: unit.map(|u| u.symbol.to_owned()),
+                    unit: unit.as_ref().map(|u| u.symbol.to_string()),
                     range: None,
                     span: decl.span,
                 });
@@ -223,22 +227,117 @@ impl<'a> Checker<'a> {
         }
     }
 
-    /// Resolves a unit symbol, reporting unknown ones.
-    fn unit(&mut self, u: ast::UnitName) -> Option<&'static units::Unit> {
+    /// Resolves unit text (a table symbol, a product of powers, or a declared unit),
+    /// reporting unknown symbols and malformed products.
+    fn unit(&mut self, u: ast::UnitName) -> Option<units::Resolved> {
         let text = self.src(u.span);
-        let found = units::lookup(text);
-        if found.is_none() {
-            let help = match units::suggest(text) {
-                Some(s) => format!("did you mean `{s}`? known units: {}", units::all_symbols()),
-                None => format!("known units: {}", units::all_symbols()),
-            };
-            self.diags.error(error::UnknownUnit {
-                unit: text.to_owned(),
-                at: u.span,
-                help,
-            });
+        let declared = &self.declared_units;
+        match units::resolve(text, &|s| declared.get(s).cloned()) {
+            Ok(found) => Some(found),
+            Err(units::UnitFault::Unknown { symbol, suggestion }) => {
+                let mut help = match &suggestion {
+                    Some(s) => format!("did you mean `{s}`? known units: {}", units::all_symbols()),
+                    None => format!("known units: {}", units::all_symbols()),
+                };
+                if symbol != text {
+                    help.push_str(&format!(
+                        "; `{text}` is read as one unit, a product of symbols (to divide by a name, put spaces around `/`)"
+                    ));
+                } else if suggestion.is_none() {
+                    help.push_str(&format!(
+                        "; or declare it in the spec, e.g. `unit {symbol} = 0.3048 m;`"
+                    ));
+                }
+                self.diags.error(error::UnknownUnit {
+                    unit: symbol.clone(),
+                    at: u.span,
+                    help,
+                });
+                None
+            }
+            Err(units::UnitFault::Malformed) => {
+                self.diags.error(error::UnknownUnit {
+                    unit: text.to_owned(),
+                    at: u.span,
+                    help: "a unit is a product of symbols with integer powers, e.g. `m/s`, `cm^3/s` or `kW·h`".to_owned(),
+                });
+                None
+            }
         }
-        found
+    }
+
+    /// Evaluates the spec's `unit` declarations in source order, before any unit is used:
+    /// each is a positive constant in known units or in units declared above it.
+    fn declare_units(&mut self) {
+        let decls = self.decls;
+        for decl in decls {
+            let ast::DeclKind::Unit { name, value } = &decl.kind else {
+                continue;
+            };
+            let symbol = self.src(name.span);
+            let problem = if let Some(known) = units::lookup(symbol) {
+                Some(format!(
+                    "`{symbol}` is already a unit ({}, `{}`)",
+                    known.dim, known.symbol
+                ))
+            } else if symbol.contains(['/', '·', '^']) {
+                Some(format!(
+                    "`{symbol}` is a product of units, not a new symbol"
+                ))
+            } else if self.declared_units.contains_key(symbol) {
+                Some(format!("the unit `{symbol}` is declared twice"))
+            } else {
+                None
+            };
+            if let Some(problem) = problem {
+                self.diags.error(error::BadUnitDeclaration {
+                    problem: problem,
+                    at: name.span,
+                    help: "name the new unit with a symbol of its own, e.g. `unit rpm = 0.10471975512 rad/s;`".to_owned(),
+                });
+                continue;
+            }
+            if let Some(at) = deps::first_name(value) {
+                self.diags.error(error::BadUnitDeclaration {
+                    problem: "a unit's value refers to a name".to_owned(),
+                    at,
+                    help: "write it in numbers and units, e.g. `unit ft = 0.3048 m;`".to_owned(),
+                });
+                continue;
+            }
+            let Some(v) = self.constant(value, "a unit's value") else {
+                continue;
+            };
+            let problem = if !(v.constant > 0.0 && v.constant.is_finite()) {
+                Some((
+                    "a unit's value must be a positive, finite quantity",
+                    "write how much one of the new unit is in known units, e.g. `unit ft = 0.3048 m;`",
+                ))
+            } else if v.dim.celsius != 0 {
+                Some((
+                    "a scale of °C other than °C itself needs an offset, which a linear predicate cannot carry",
+                    "convert the values to a known unit instead (`degC`, `K`)",
+                ))
+            } else {
+                None
+            };
+            if let Some((problem, help)) = problem {
+                self.diags.error(error::BadUnitDeclaration {
+                    problem: problem.to_owned(),
+                    at: value.span,
+                    help: help.to_owned(),
+                });
+                continue;
+            }
+            self.declared_units.insert(
+                symbol.to_owned(),
+                units::Resolved {
+                    symbol: std::borrow::Cow::Owned(symbol.to_owned()),
+                    dim: v.dim,
+                    factor: v.constant,
+                },
+            );
+        }
     }
 
     /// Validates `--param` overrides against the declared params.

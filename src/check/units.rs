@@ -7,6 +7,7 @@
 //! offset, which an affine MILP predicate could carry but a user rarely means; `check`
 //! reports the mix instead.
 
+use std::borrow::Cow;
 use std::fmt;
 
 /// Exponents of the base dimensions.
@@ -66,6 +67,19 @@ impl Dim {
     /// Dimension of a quotient.
     pub fn div(self, other: Dim) -> Dim {
         self.zip(other, i8::saturating_sub)
+    }
+
+    /// Dimension to the integer power `p`, if every exponent stays in range.
+    pub fn powi(self, p: i8) -> Option<Dim> {
+        let scaled = |e: i8| e.checked_mul(p);
+        Some(Dim {
+            time: scaled(self.time)?,
+            power: scaled(self.power)?,
+            length: scaled(self.length)?,
+            celsius: scaled(self.celsius)?,
+            kelvin: scaled(self.kelvin)?,
+            current: scaled(self.current)?,
+        })
     }
 
     /// Whether the two differ only by swapping °C and K (an absolute-scale mix-up).
@@ -225,6 +239,12 @@ const SPEED: Dim = Dim {
     ..Dim::NONE
 };
 
+/// Per second.
+const FREQUENCY: Dim = Dim {
+    time: -1,
+    ..Dim::NONE
+};
+
 /// Pascals per bar, and cubic metres per litre.
 const BAR_PA: f64 = 1e5;
 const LITRE_M3: f64 = 1e-3;
@@ -262,13 +282,144 @@ pub(crate) static UNITS: &[Unit] = &[
     unit("bar", &[], PRESSURE, BAR_PA),
     unit("mbar", &[], PRESSURE, BAR_PA * 1e-3),
     unit("L", &["l"], VOLUME, LITRE_M3),
-    // A one-symbol speed: `m/s` cannot be written in a declaration (a unit is one symbol).
+    // A one-symbol speed, kept beside `m/s` for files written before units could be
+    // compound.
     unit("mps", &[], SPEED, 1.0),
+    unit("Hz", &[], FREQUENCY, 1.0),
     // Angles and ratios are numbers (SI); the symbol scales them.
     unit("rad", &[], Dim::NONE, 1.0),
     unit("deg", &[], Dim::NONE, std::f64::consts::PI / 180.0),
     unit("percent", &["pct"], Dim::NONE, 1e-2),
 ];
+
+/// Relative tolerance within which two unit scales are equal: scales are products of the
+/// table's powers of ten and of user-declared values, exact up to a few roundings.
+pub const SCALE_TOLERANCE: f64 = 1e-12;
+
+/// A unit as a spec or a file resolves it: one of the table's, a product of their powers
+/// (`m/s`, `cm^3/s`), or one the spec declares (`unit rpm = 0.1047 rad/s;`).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Resolved {
+    /// The canonical symbol for a table unit (`degC` for `°C`), the text as written for a
+    /// compound or declared one.
+    pub symbol: Cow<'static, str>,
+    /// Its dimension.
+    pub dim: Dim,
+    /// Value of one of this unit in the dimension's base unit.
+    pub factor: f64,
+}
+
+impl From<&'static Unit> for Resolved {
+    fn from(u: &'static Unit) -> Self {
+        Resolved {
+            symbol: Cow::Borrowed(u.symbol),
+            dim: u.dim,
+            factor: u.factor,
+        }
+    }
+}
+
+impl Resolved {
+    /// Whether the two are the same unit: equal dimensions and scales (`m/s` is `mps`).
+    pub fn same(&self, other: &Resolved) -> bool {
+        self.dim == other.dim
+            && (self.factor - other.factor).abs()
+                <= SCALE_TOLERANCE * self.factor.abs().max(other.factor.abs())
+    }
+}
+
+/// Why unit text was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum UnitFault {
+    /// A symbol neither the table nor the spec knows, with the closest known one.
+    Unknown {
+        /// The symbol.
+        symbol: String,
+        /// The table's closest symbol.
+        suggestion: Option<&'static str>,
+    },
+    /// Not a product of powers (`cm^`, `/s`, `cm^x`), or a power out of range.
+    Malformed,
+}
+
+/// Reads unit text: symbols, each with an optional integer power (`^3`, `^-2`), joined by
+/// `*`, `·` or `/` (each `/` divides by the next factor only); `1` is a pure number (`1/s`).
+/// A symbol is one of the table's or one that `declared` knows (a spec's own units).
+pub(crate) fn resolve(
+    text: &str,
+    declared: &dyn Fn(&str) -> Option<Resolved>,
+) -> Result<Resolved, UnitFault> {
+    let text = text.trim();
+    let symbol = |s: &str| -> Result<Resolved, UnitFault> {
+        if s == "1" {
+            return Ok(Resolved {
+                symbol: Cow::Borrowed("1"),
+                dim: Dim::NONE,
+                factor: 1.0,
+            });
+        }
+        lookup(s)
+            .map(Resolved::from)
+            .or_else(|| declared(s))
+            .ok_or_else(|| UnitFault::Unknown {
+                symbol: s.to_owned(),
+                suggestion: suggest(s),
+            })
+    };
+    if !text.contains(['*', '·', '/', '^']) {
+        return if text.is_empty() {
+            Err(UnitFault::Malformed)
+        } else {
+            symbol(text)
+        };
+    }
+    let (mut dim, mut factor) = (Dim::NONE, 1.0_f64);
+    let mut divide = false;
+    let mut rest = text;
+    loop {
+        let end = rest.find(['*', '·', '/']).unwrap_or(rest.len());
+        let (part, tail) = rest.split_at(end);
+        let part = part.trim();
+        let (name, power) = match part.split_once('^') {
+            Some((s, p)) => (
+                s.trim(),
+                p.trim().parse::<i8>().map_err(|_| UnitFault::Malformed)?,
+            ),
+            None => (part, 1),
+        };
+        if name.is_empty() {
+            return Err(UnitFault::Malformed);
+        }
+        let unit = symbol(name)?;
+        let part_dim = unit.dim.powi(power).ok_or(UnitFault::Malformed)?;
+        let part_factor = unit.factor.powi(i32::from(power));
+        if divide {
+            dim = dim.div(part_dim);
+            factor /= part_factor;
+        } else {
+            dim = dim.mul(part_dim);
+            factor *= part_factor;
+        }
+        let mut chars = tail.chars();
+        match chars.next() {
+            None => break,
+            Some(sep) => {
+                divide = sep == '/';
+                rest = chars.as_str();
+            }
+        }
+    }
+    Ok(Resolved {
+        symbol: Cow::Owned(text.to_owned()),
+        dim,
+        factor,
+    })
+}
+
+/// [`resolve`] with the table's units only (files other than specs).
+pub(crate) fn resolve_known(text: &str) -> Result<Resolved, UnitFault> {
+    resolve(text, &|_| None)
+}
 
 /// The unit spelled `text`, if known.
 pub(crate) fn lookup(text: &str) -> Option<&'static Unit> {
@@ -278,21 +429,21 @@ pub(crate) fn lookup(text: &str) -> Option<&'static Unit> {
 }
 
 /// Whether a spec signal's unit (`None`: unstated, binds to anything) and a model's or
-/// plant's unit text name the same unit: equal symbols after resolving aliases (`°C` is
-/// `degC`), or equal text for units the table does not know.
+/// plant's unit text name the same unit: equal dimensions and scales (`°C` is `degC`, `m/s`
+/// is `mps`), or equal text for units the table does not know (a spec's declared ones).
 pub(crate) fn same_unit(spec: Option<&str>, other: &str) -> bool {
     let Some(spec) = spec else {
         return true;
     };
-    match (lookup(spec.trim()), lookup(other.trim())) {
-        (Some(a), Some(b)) => a.symbol == b.symbol,
+    match (resolve_known(spec), resolve_known(other)) {
+        (Ok(a), Ok(b)) => a.same(&b),
         _ => spec.trim() == other.trim(),
     }
 }
 
 /// Whether `text` is a known unit of power (`kW`): an input in one has an energy.
 pub(crate) fn is_power(text: &str) -> bool {
-    lookup(text.trim()).is_some_and(|u| u.dim == POWER)
+    resolve_known(text).is_ok_and(|u| u.dim == POWER)
 }
 
 /// The known unit symbol closest to `text`, for "did you mean".
@@ -349,6 +500,42 @@ mod tests {
         assert_eq!(lookup("°C").map(|u| u.symbol), Some("degC"));
         assert_eq!(lookup("kW").map(|u| u.factor), Some(1e3));
         assert!(lookup("furlong").is_none());
+    }
+
+    /// Compound units are products of the table's powers, equal to their one-symbol names.
+    #[test]
+    fn compound_units_resolve_to_dimension_and_scale() {
+        let speed = resolve_known("m/s").unwrap();
+        assert!(speed.same(&resolve_known("mps").unwrap()));
+        let flow = resolve_known("cm^3/s").unwrap();
+        assert_eq!(flow.dim, VOLUME.div(Dim::TIME));
+        assert!((flow.factor - 1e-6).abs() < 1e-20);
+        assert!(
+            resolve_known("1/s")
+                .unwrap()
+                .same(&resolve_known("Hz").unwrap())
+        );
+        assert!(
+            resolve_known("kW·h")
+                .unwrap()
+                .same(&resolve_known("kWh").unwrap())
+        );
+        assert!(same_unit(Some("°C"), "degC"));
+        assert!(!same_unit(Some("cm"), "m"));
+        assert_eq!(resolve_known("m/"), Err(UnitFault::Malformed));
+        assert_eq!(resolve_known("m^x"), Err(UnitFault::Malformed));
+        assert!(matches!(
+            resolve_known("furlong/s"),
+            Err(UnitFault::Unknown { symbol, .. }) if symbol == "furlong"
+        ));
+        let rpm = Resolved {
+            symbol: Cow::Borrowed("rpm"),
+            dim: Dim::TIME.powi(-1).unwrap(),
+            factor: 1.0 / 60.0,
+        };
+        let declared = |s: &str| (s == "rpm").then(|| rpm.clone());
+        let per_minute = resolve("rpm/min", &declared).unwrap();
+        assert_eq!(per_minute.dim, Dim::TIME.powi(-2).unwrap());
     }
 
     #[test]

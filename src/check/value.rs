@@ -4,7 +4,7 @@
 //! `1000 · u`, so that sums and comparisons across scales need no further conversion. The
 //! HIR is built by dividing by the unit of the comparison.
 
-use crate::check::units::{Dim, Unit};
+use crate::check::units::{Dim, Resolved};
 use crate::hir::{FormulaId, SignalId};
 
 /// The value of a checked expression.
@@ -29,7 +29,7 @@ pub(crate) struct Real {
     /// Dimension.
     pub dim: Dim,
     /// The unit to display and compare in (the first unit met), if any.
-    pub unit: Option<&'static Unit>,
+    pub unit: Option<Resolved>,
     /// A number written without unit (or built only from such numbers): it takes the unit
     /// of whatever it is added to or compared with.
     pub bare: bool,
@@ -54,7 +54,7 @@ impl Real {
 
     /// Scale of the display unit (1 for base or no unit).
     pub fn factor(&self) -> f64 {
-        self.unit.map_or(1.0, |u| u.factor)
+        self.unit.as_ref().map_or(1.0, |u| u.factor)
     }
 
     /// Gives a bare number the dimension and unit of `other` (its digits are read in
@@ -67,7 +67,7 @@ impl Real {
                 *c *= f;
             }
             self.dim = other.dim;
-            self.unit = other.unit;
+            self.unit = other.unit.clone();
             self.bare = false;
         }
     }
@@ -88,7 +88,9 @@ impl Real {
         self.constant += sign * other.constant;
         self.terms
             .extend(other.terms.iter().map(|&(s, c)| (s, sign * c)));
-        self.unit = self.unit.or(other.unit);
+        if self.unit.is_none() {
+            self.unit = other.unit.clone();
+        }
         self.bare = self.bare && other.bare;
         self
     }
@@ -114,7 +116,7 @@ impl Real {
 
     /// How the value is described in unit errors: "power (`kW`)".
     pub fn describe(&self) -> String {
-        match self.unit {
+        match &self.unit {
             Some(u) => format!("{} (`{}`)", self.dim, u.symbol),
             None if self.dim.is_none() && self.bare => "a number without unit".to_owned(),
             None if self.dim.is_none() => "a dimensionless value".to_owned(),

@@ -384,7 +384,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         names.join(","),
         plant.output().variable.name,
         plant.input().name,
-        plant.disturbance().name
+        plant.disturbance().map_or("w", |d| d.name.as_str())
     ));
     let last = schedule.last().copied().unwrap_or((0.0, args.w));
     for (k, x) in traj.states.iter().enumerate() {

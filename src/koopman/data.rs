@@ -328,8 +328,8 @@ pub fn read_csv_from(
         .map(str::to_owned)
         .collect();
     let with_w = header.len() == expected.len() + 1;
-    if with_w {
-        expected.push(plant.disturbance().name.clone());
+    if let Some(d) = plant.disturbance().filter(|_| with_w) {
+        expected.push(d.name.clone());
     }
     if header != expected {
         return Err(KoopmanError::CsvHeader {
@@ -337,7 +337,7 @@ pub fn read_csv_from(
             expected: format!(
                 "{}[,{}]",
                 csv_header(plant).join(","),
-                plant.disturbance().name
+                plant.disturbance().map_or("w", |d| d.name.as_str())
             ),
             got: header.join(","),
         });
@@ -397,7 +397,9 @@ pub fn write_csv(
     data: &Transitions,
 ) -> std::io::Result<()> {
     let mut header = csv_header(plant);
-    header.push(plant.disturbance().name.clone());
+    if let Some(d) = plant.disturbance() {
+        header.push(d.name.clone());
+    }
     writeln!(out, "{}", header.join(","))?;
     for (((x0, u), x1), w) in data.x0.iter().zip(&data.u).zip(&data.x1).zip(&data.w) {
         let fields: Vec<String> = x0

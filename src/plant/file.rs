@@ -67,6 +67,12 @@ pub(super) struct FileOutput {
 #[derive(Debug)]
 pub(super) struct OneOrMany<T>(pub(super) Vec<T>);
 
+impl<T> Default for OneOrMany<T> {
+    fn default() -> Self {
+        OneOrMany(Vec::new())
+    }
+}
+
 impl<'de, T: Deserialize<'de>> Deserialize<'de> for OneOrMany<T> {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         struct Visitor<T>(std::marker::PhantomData<T>);
@@ -174,6 +180,8 @@ struct PlantFile {
     time: FileTime,
     state: Vec<FileVariable>,
     input: OneOrMany<FileVariable>,
+    /// None for a plant that no outside signal drives.
+    #[serde(default)]
     disturbance: OneOrMany<FileVariable>,
     output: OneOrMany<FileOutput>,
     #[serde(default)]

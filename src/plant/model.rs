@@ -387,8 +387,9 @@ pub struct Plant {
     pub(crate) name: String,
     pub(crate) description: String,
     pub(crate) states: Vec<Variable>,
-    // INVARIANT: `inputs`, `disturbances` and `outputs` are not empty (checked by
-    // `Plant::with_signals`), so the single-signal accessors always have a first element.
+    // INVARIANT: `inputs` and `outputs` are not empty (checked by `Plant::with_signals`), so
+    // the single-signal accessors always have a first element. A plant may have no
+    // disturbance.
     pub(crate) inputs: Vec<Variable>,
     pub(crate) disturbances: Vec<Variable>,
     pub(crate) outputs: Vec<Output>,
@@ -404,7 +405,7 @@ pub struct Jacobian {
     pub x: DMatrix<f64>,
     /// df/du for the first input, length `n`.
     pub u: DVector<f64>,
-    /// df/dw for the first disturbance, length `n`.
+    /// df/dw for the first disturbance, length `n` (zeros for a plant without one).
     pub w: DVector<f64>,
     /// df/du for every input, `n x m` (column `j` is input `j`).
     pub inputs: DMatrix<f64>,
@@ -418,7 +419,7 @@ fn first<T>(items: &[T]) -> &T {
         not(test),
         expect(
             clippy::indexing_slicing,
-            reason = "INVARIANT: `Plant::with_signals` rejects empty input, disturbance and output lists"
+            reason = "INVARIANT: `Plant::with_signals` rejects empty input and output lists"
         )
     )]
     &items[0]
@@ -464,11 +465,7 @@ impl Plant {
         if n == 0 {
             return Err(PlantError::NoStates);
         }
-        for (list, what) in [
-            (inputs.is_empty(), "input"),
-            (disturbances.is_empty(), "disturbance"),
-            (outputs.is_empty(), "output"),
-        ] {
+        for (list, what) in [(inputs.is_empty(), "input"), (outputs.is_empty(), "output")] {
             if list {
                 return Err(PlantError::NoSignal { what });
             }
@@ -570,9 +567,10 @@ impl Plant {
         &self.inputs
     }
 
-    /// The disturbance `w` of a single-disturbance plant (the first one otherwise).
-    pub fn disturbance(&self) -> &Variable {
-        first(&self.disturbances)
+    /// The disturbance `w` of a single-disturbance plant (the first one otherwise), if the
+    /// plant has one.
+    pub fn disturbance(&self) -> Option<&Variable> {
+        self.disturbances.first()
     }
 
     /// The disturbances `w_1, .., w_p`, in order.
@@ -735,7 +733,11 @@ impl Plant {
         Ok(Jacobian {
             x: full.columns(0, n).into_owned(),
             u: full.column(n).into_owned(),
-            w: full.column(n + m).into_owned(),
+            w: if w.is_empty() {
+                DVector::zeros(n)
+            } else {
+                full.column(n + m).into_owned()
+            },
             inputs: full.columns(n, m).into_owned(),
             disturbances: full.columns(n + m, w.len()).into_owned(),
         })

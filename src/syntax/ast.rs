@@ -65,6 +65,14 @@ pub enum DeclKind {
         /// The formula.
         body: Expr,
     },
+    /// `unit rpm = 0.10471975512 rad/s;`: a unit of the spec's own, a constant quantity of
+    /// known units. Units have their own namespace: `rpm` may also name a signal.
+    Unit {
+        /// The new unit's symbol.
+        name: UnitName,
+        /// One of it, in known units.
+        value: Expr,
+    },
 }
 
 /// A name as written (the text is `source[span]`).
@@ -229,7 +237,7 @@ impl Decl {
     /// The declared name, if the declaration has one.
     pub fn name(&self) -> Option<Ident> {
         match &self.kind {
-            DeclKind::Period(_) => None,
+            DeclKind::Period(_) | DeclKind::Unit { .. } => None,
             DeclKind::Signal { name, .. }
             | DeclKind::Value { name, .. }
             | DeclKind::Let { name, .. }

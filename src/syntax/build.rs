@@ -6,13 +6,15 @@ use pest::Parser;
 use pest::error::{ErrorVariant, InputLocation};
 use pest::iterators::{Pair, Pairs};
 
-use super::KEYWORDS;
 use super::ast::{
     ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, Ident, Interval, Temporal1, Temporal2,
     UnitName,
 };
-use super::error::{NumberOutOfRange, ParserLimit, SyntaxError, TooDeeplyNested, UnexpectedToken};
+use super::error::{
+    NameTooLong, NumberOutOfRange, ParserLimit, SyntaxError, TooDeeplyNested, UnexpectedToken,
+};
 use super::grammar::{Rule, StlParser, rule_name};
+use super::{KEYWORDS, MAX_NAME_BYTES};
 use crate::hir::{CmpOp, Role};
 use crate::span::Span;
 
@@ -197,8 +199,39 @@ impl Ctx {
         Span::new(self.base + s.start(), self.base + s.end())
     }
 
+    /// A unit as written; an overlong one is refused (see [`MAX_NAME_BYTES`]).
+    fn unit(&self, pair: &Pair<'_, Rule>) -> Result<UnitName, Failed> {
+        self.not_too_long(pair, "a unit", "unit symbol")?;
+        Ok(UnitName {
+            span: self.span(pair),
+        })
+    }
+
+    fn not_too_long(
+        &self,
+        pair: &Pair<'_, Rule>,
+        what: &'static str,
+        what_short: &'static str,
+    ) -> Result<(), Failed> {
+        let len = pair.as_str().len();
+        if len > MAX_NAME_BYTES {
+            return Err(Box::new(
+                NameTooLong {
+                    what,
+                    what_short,
+                    len,
+                    limit: MAX_NAME_BYTES,
+                    at: self.span(pair),
+                }
+                .into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// A name; keywords are rejected here rather than by a look-ahead in the grammar.
     fn ident(&self, pair: &Pair<'_, Rule>, expected: &str) -> Result<Ident, Failed> {
+        self.not_too_long(pair, "a name", "name")?;
         let text = pair.as_str();
         if KEYWORDS.contains(&text) {
             return Err(Box::new(
@@ -230,6 +263,14 @@ impl Ctx {
                 span,
             });
         }
+        if rule == Rule::fast_unit_decl {
+            let name = self.unit(&child(&mut inner, span)?)?;
+            let value = self.expr(child(&mut inner, span)?)?.0;
+            return Ok(Decl {
+                kind: DeclKind::Unit { name, value },
+                span,
+            });
+        }
         let name = self.ident(&child(&mut inner, span)?, "a name")?;
         let kind = match rule {
             Rule::fast_signal => {
@@ -244,11 +285,7 @@ impl Ctx {
                 let mut range = None;
                 while let Some(p) = inner.next() {
                     match p.as_rule() {
-                        Rule::fast_unit => {
-                            unit = Some(UnitName {
-                                span: self.span(&p),
-                            });
-                        }
+                        Rule::fast_unit => unit = Some(self.unit(&p)?),
                         Rule::kw_in => {
                             let lo = self.expr(child(&mut inner, span)?)?.0;
                             let hi = self.expr(child(&mut inner, span)?)?.0;
@@ -268,9 +305,7 @@ impl Ctx {
                 let mut p = child(&mut inner, span)?;
                 let mut unit = None;
                 if p.as_rule() == Rule::fast_unit {
-                    unit = Some(UnitName {
-                        span: self.span(&p),
-                    });
+                    unit = Some(self.unit(&p)?);
                     p = child(&mut inner, span)?;
                 }
                 DeclKind::Value {
@@ -373,9 +408,7 @@ impl Ctx {
                 ExprKind::Number {
                     value,
                     digits: self.span(&digits),
-                    unit: inner.next().map(|u| UnitName {
-                        span: self.span(&u),
-                    }),
+                    unit: inner.next().map(|u| self.unit(&u)).transpose()?,
                 }
             }
             Rule::fast_ident => match pair.as_str() {
@@ -696,7 +729,7 @@ fn hint(token: &str, before: &str, expected: &str) -> Option<String> {
             Some("the previous declaration is probably missing its `;`".to_owned())
         }
         _ if expected == "a declaration" => Some(
-            "a declaration starts with `period`, `input`, `output`, `state`, `disturbance`, `param`, `const`, `let` or `spec`"
+            "a declaration starts with `period`, `input`, `output`, `state`, `disturbance`, `param`, `const`, `let`, `spec` or `unit`"
                 .to_owned(),
         ),
         _ => None,
@@ -715,6 +748,7 @@ mod tests {
         "x", "_y2", "s", "kW", "°C", "°", "e", "E", "0", "12", "1.5", ".5", "1.", "3e2", "1e-3",
         "2E+1", "3e", "=", "==", "<", "<=", "<-", "<->", "->", "-", ">", ">=", "+", "*", "/", "!",
         "!=", "&&", "&", "||", "|", "(", ")", "[", "]", ",", ":", ";", "\u{feff}", "é", "\t", "\n",
+        "unit", "m/s", "/s", "^2", "^-1", "^", "·",
     ];
 
     /// Every keyword and every extra piece.

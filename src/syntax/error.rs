@@ -36,6 +36,32 @@ pub enum SyntaxError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     ParserLimit(#[from] ParserLimit),
+    /// See [`NameTooLong`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    NameTooLong(#[from] NameTooLong),
+}
+
+/// A name or unit symbol of a million characters: refused here so that no later message
+/// echoes it whole.
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
+#[error("{what} of {len} bytes is longer than the limit of {limit}")]
+#[diagnostic(
+    code(stlc::syntax::name_too_long),
+    help("choose a shorter {what_short}")
+)]
+pub struct NameTooLong {
+    /// "a name" or "a unit".
+    pub what: &'static str,
+    /// "name" or "unit symbol".
+    pub what_short: &'static str,
+    /// Its length in bytes.
+    pub len: usize,
+    /// [`crate::syntax::MAX_NAME_BYTES`].
+    pub limit: usize,
+    /// Where.
+    #[label("this {what_short}")]
+    pub at: Span,
 }
 
 /// `spec s = always[0 s, 1 s] (x > );`: the parser expected something else here.

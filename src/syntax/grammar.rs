@@ -13,7 +13,7 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         Rule::WHITESPACE => "whitespace",
         Rule::ident_char | Rule::ident => "a name",
         Rule::infix_keyword => "a keyword",
-        Rule::unit | Rule::unit_annot => "a unit",
+        Rule::unit | Rule::unit_factor | Rule::unit_power | Rule::unit_annot => "a unit",
         Rule::number | Rule::literal => "a number",
         Rule::decl_chunk
         | Rule::decl
@@ -23,6 +23,8 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         | Rule::const_decl
         | Rule::let_decl
         | Rule::spec_decl
+        | Rule::unit_decl
+        | Rule::kw_unit
         | Rule::kw_period
         | Rule::kw_input
         | Rule::kw_output
@@ -96,9 +98,10 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         | Rule::fast_let
         | Rule::fast_signal
         | Rule::fast_value
-        | Rule::fast_period => "a declaration",
+        | Rule::fast_period
+        | Rule::fast_unit_decl => "a declaration",
         Rule::fast_ident | Rule::fast_ident_char => "a name",
-        Rule::fast_unit => "a unit",
+        Rule::fast_unit | Rule::fast_unit_factor => "a unit",
         Rule::fast_number | Rule::fast_literal => "a number",
         Rule::fast_expr
         | Rule::fast_prefix

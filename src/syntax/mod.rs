@@ -16,6 +16,10 @@ pub use error::{SyntaxError, TimeLiteralError};
 
 use crate::span::{Source, Span};
 
+/// The longest name or unit symbol, in bytes. Names are echoed in messages and help lines;
+/// a longer one is a generated or corrupted file, refused before it fills a terminal.
+pub const MAX_NAME_BYTES: usize = 256;
+
 /// The reserved words of the spec language: none of them can name a declaration (the
 /// grammar's keyword rules and the parser's name check agree on this list).
 pub const KEYWORDS: [&str; 25] = [

@@ -190,6 +190,12 @@ impl Printer<'_> {
                 out.push_str(" = ");
                 self.expr(out, value);
             }
+            DeclKind::Unit { name, value } => {
+                out.push_str("unit ");
+                out.push_str(self.src(name.span));
+                out.push_str(" = ");
+                self.expr(out, value);
+            }
             DeclKind::Let { name, body } | DeclKind::Spec { name, body } => {
                 out.push_str(if matches!(d.kind, DeclKind::Let { .. }) {
                     "let "
@@ -335,6 +341,10 @@ impl Printer<'_> {
                     let _ = write!(out, " :{}", self.src(u.span));
                 }
                 out.push(' ');
+                self.dump(out, value);
+            }
+            DeclKind::Unit { name, value } => {
+                let _ = write!(out, "(unit {} ", self.src(name.span));
                 self.dump(out, value);
             }
             DeclKind::Let { name, body } | DeclKind::Spec { name, body } => {

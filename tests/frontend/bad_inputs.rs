@@ -269,3 +269,23 @@ fn control_bytes_are_never_printed_raw() {
     assert!(err.contains("\\u{1b}[31mred"), "{err}");
     assert!(!err.contains('\x1b'), "{err:?}");
 }
+
+/// A name of a million characters (a generated or corrupted file) is refused by the parser
+/// with its length, and no message echoes it whole: the report stays a few lines long.
+#[test]
+fn a_megabyte_name_is_refused_without_echoing_it() {
+    let dir = tmp_dir("long-name");
+    let spec = dir.join("long.stl");
+    let name = "a".repeat(1_000_000);
+    std::fs::write(
+        &spec,
+        format!("period 1 s;\noutput y in [0, 10];\nspec r = always[0 s, 2 s] ({name} >= 1);\n"),
+    )
+    .unwrap();
+    let o = stlc(&["check", spec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let shown = format!("{}{}", stdout(&o), stderr(&o));
+    assert!(shown.contains("stlc::syntax::name_too_long"), "{shown}");
+    assert!(shown.contains("a name of 1000000 bytes"), "{shown}");
+    assert!(shown.len() < 4_000, "{} bytes of output", shown.len());
+}

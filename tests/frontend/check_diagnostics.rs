@@ -106,6 +106,8 @@ const CODES: &[&str] = &[
     "stlc::check::expected_formula",
     "stlc::check::expected_real",
     "stlc::check::unknown_unit",
+    "stlc::check::bad_unit_declaration",
+    "stlc::syntax::name_too_long",
     "stlc::check::unit_mismatch",
     "stlc::check::temperature_scale",
     "stlc::check::nonlinear",

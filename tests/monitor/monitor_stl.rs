@@ -102,3 +102,43 @@ fn warm_water_specs() {
     // At u = 0: off scores min(0 - 0.001, 0.01 - 0) = -0.001, on scores 0 - 21.2.
     approx::assert_relative_eq!(v[1].robustness, -0.001, epsilon = 1e-12);
 }
+
+/// Compound units (`m/s`, `m/s^2`) and the spec's own (`unit rpm = ...;`) convert as the
+/// table's do: robustness is in the comparison's left unit, whatever unit the right side
+/// is written in.
+#[test]
+fn compound_and_declared_units_convert() {
+    let spec = check(
+        "period 1 s;\n\
+         unit rpm = 0.10471975512 rad/s;\n\
+         unit ft = 0.3048 m;\n\
+         output w : rad/s;\n\
+         output v : m/s;\n\
+         output h : ft;\n\
+         spec fast = w >= 300 rpm;\n\
+         spec slow = v <= 3.6 m/s && v <= 1 mps;\n\
+         spec deep = h >= 3 m;\n",
+    );
+    let id = |n: &str| spec.signal_by_name(n).unwrap();
+    let trace = Trace::new([
+        (id("w"), vec![32.0, 31.0]),
+        (id("v"), vec![0.5, 2.0]),
+        (id("h"), vec![11.0, 9.0]),
+    ])
+    .unwrap();
+    let rob = |i: usize| monitor::robustness(&spec, spec.requirements[i].formula, &trace).unwrap();
+    let rpm_300 = 300.0 * 0.10471975512;
+    let fast = rob(0);
+    assert!((fast[0] - (32.0 - rpm_300)).abs() < 1e-9, "{fast:?}");
+    assert!(fast[1] < 0.0);
+    let slow = rob(1);
+    assert!(
+        (slow[0] - 0.5).abs() < 1e-12 && (slow[1] + 1.0).abs() < 1e-12,
+        "{slow:?}"
+    );
+    // 3 m is 9.8425 ft.
+    let deep = rob(2);
+    assert!((deep[0] - (11.0 - 3.0 / 0.3048)).abs() < 1e-9, "{deep:?}");
+    assert!(deep[1] < 0.0);
+    assert_eq!(spec.signal(id("v")).unit.as_deref(), Some("m/s"));
+}

@@ -122,6 +122,7 @@ struct ExprPlantFile {
     constants: BTreeMap<String, Spanned<FileConstant>>,
     state: Vec<ExprVariable>,
     input: OneOrMany<ExprVariable>,
+    #[serde(default)]
     disturbance: OneOrMany<ExprVariable>,
     output: OneOrMany<ExprOutput>,
     equation: Vec<ExprEquation>,

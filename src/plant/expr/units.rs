@@ -13,9 +13,8 @@ use super::{Placement, Resolved};
 use crate::check::units::{self as table, Dim};
 use crate::span::Span;
 
-/// Relative tolerance within which two scales are equal: scales are products of the table's
-/// powers of ten, exact up to a few roundings.
-pub const SCALE_TOLERANCE: f64 = 1e-12;
+pub use crate::check::units::SCALE_TOLERANCE;
+pub(crate) use crate::check::units::UnitFault;
 
 /// A dimension and the value of one unit in the base units.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -107,7 +106,8 @@ pub(crate) fn describe(q: Quantity) -> String {
         }
         for power in 1..=3_i8 {
             for unit in table::UNITS {
-                if per > 0 && unit.dim == Dim::TIME {
+                // Rates read best as `/s` (`m/s`, `1/s`), not as `mps` or `Hz`.
+                if (per > 0 && unit.dim == Dim::TIME) || unit.dim.time < 0 {
                     continue;
                 }
                 let base = Quantity {
@@ -168,71 +168,13 @@ fn show_scale(scale: f64) -> String {
     }
 }
 
-/// Why unit text was refused.
-#[derive(Debug, PartialEq)]
-pub(crate) enum UnitFault {
-    /// A symbol the table does not know, with the closest one.
-    Unknown {
-        /// The symbol.
-        symbol: String,
-        /// The table's closest symbol.
-        suggestion: Option<&'static str>,
-    },
-    /// Not a product of powers (`cm^`, `/s`, `cm^x`).
-    Malformed,
-}
-
-/// Reads unit text: symbols of the table, each with an optional integer power
-/// (`^3`, `^-2`), joined by `*`, `·` or `/` (each `/` divides by the next factor only);
-/// `1` is a pure number (`1/s`).
+/// Reads unit text with the table's units (`cm^3/s`, `1/s`; see
+/// [`crate::check::units::resolve`]).
 pub(crate) fn parse_unit(text: &str) -> Result<Quantity, UnitFault> {
-    let text = text.trim();
-    if text.is_empty() {
-        return Err(UnitFault::Malformed);
-    }
-    let mut q = Quantity::ONE;
-    let mut divide = false;
-    let mut rest = text;
-    loop {
-        let end = rest.find(['*', '·', '/']).unwrap_or(rest.len());
-        let (factor, tail) = rest.split_at(end);
-        let factor = factor.trim();
-        let (symbol, power) = match factor.split_once('^') {
-            Some((s, p)) => (
-                s.trim(),
-                p.trim().parse::<i8>().map_err(|_| UnitFault::Malformed)?,
-            ),
-            None => (factor, 1),
-        };
-        let unit = if symbol == "1" {
-            Quantity::ONE
-        } else if symbol.is_empty() {
-            return Err(UnitFault::Malformed);
-        } else {
-            let u = table::lookup(symbol).ok_or_else(|| UnitFault::Unknown {
-                symbol: symbol.to_owned(),
-                suggestion: table::suggest(symbol),
-            })?;
-            Quantity {
-                dim: u.dim,
-                scale: u.factor,
-            }
-        };
-        let powered = unit.pow(f64::from(power)).ok_or(UnitFault::Malformed)?;
-        q = if divide {
-            q.div(powered)
-        } else {
-            q.mul(powered)
-        };
-        let mut chars = tail.chars();
-        match chars.next() {
-            None => return Ok(q),
-            Some(sep) => {
-                divide = sep == '/';
-                rest = chars.as_str();
-            }
-        }
-    }
+    table::resolve_known(text).map(|u| Quantity {
+        dim: u.dim,
+        scale: u.factor,
+    })
 }
 
 /// The quantity of an expression's value: a [`Quantity`], or `Free` for a number written
@@ -456,7 +398,9 @@ mod tests {
 
     #[test]
     fn descriptions_use_the_table_where_they_can() {
-        for unit in ["cm", "m", "cm^3/s", "cm/s^2", "1/s", "kW", "degC/s", "mm^2"] {
+        for unit in [
+            "cm", "m", "cm^3/s", "cm/s^2", "1/s", "kW", "degC/s", "mm^2", "m/s",
+        ] {
             assert_eq!(describe(parse_unit(unit).unwrap()), unit);
         }
         assert_eq!(describe(parse_unit("cm^4/s").unwrap()), "1e-8 m^4·s^-1");
