@@ -437,8 +437,15 @@ pub(crate) fn fmt_num(v: f64) -> String {
     if v.fract() == 0.0 && v.abs() < EXACT_INTEGER {
         return format!("{v:.0}");
     }
+    /// Beyond these magnitudes a number prints in exponent form (`1e300`, not 301 digits).
+    const PLAIN_MAX: f64 = 1e15;
+    const PLAIN_MIN: f64 = 1e-6;
     let s = format!("{v:.10e}");
-    s.parse::<f64>().map_or(s, |r| format!("{r}"))
+    match s.parse::<f64>() {
+        Ok(r) if r != 0.0 && (r.abs() >= PLAIN_MAX || r.abs() < PLAIN_MIN) => format!("{r:e}"),
+        Ok(r) => format!("{r}"),
+        Err(_) => s,
+    }
 }
 
 #[cfg(test)]
@@ -447,6 +454,8 @@ mod tests {
 
     #[test]
     fn numbers_print_short() {
+        assert_eq!(fmt_num(1e300), "1e300");
+        assert_eq!(fmt_num(-2.5e-9), "-2.5e-9");
         assert_eq!(fmt_num(120.0), "120");
         assert_eq!(fmt_num(0.1 + 0.2), "0.3");
         assert_eq!(fmt_num(-1.5), "-1.5");

@@ -421,6 +421,30 @@ pub(crate) fn resolve_known(text: &str) -> Result<Resolved, UnitFault> {
     resolve(text, &|_| None)
 }
 
+/// Why `unit` cannot be a file's unit, as a help line (the closest known symbol and the known
+/// ones), or `None` when it can: empty (no unit), a table unit or a product of their powers.
+pub(crate) fn file_unit_problem(unit: &str) -> Option<String> {
+    if unit.trim().is_empty() {
+        return None;
+    }
+    match resolve_known(unit) {
+        Ok(_) => None,
+        Err(UnitFault::Unknown { symbol, suggestion }) => Some(match suggestion {
+            Some(s) => format!(
+                "`{symbol}` is not a known unit; did you mean `{s}`? known units: {} and products of their powers (`m/s`, `cm^3/s`); leave it empty for none",
+                all_symbols()
+            ),
+            None => format!(
+                "`{symbol}` is not a known unit; known units: {} and products of their powers (`m/s`, `cm^3/s`); leave it empty for none",
+                all_symbols()
+            ),
+        }),
+        Err(UnitFault::Malformed) => Some(
+            "a unit is a product of symbols with integer powers, e.g. `m/s`, `cm^3/s` or `kW·h`; leave it empty for none".to_owned(),
+        ),
+    }
+}
+
 /// The unit spelled `text`, if known.
 pub(crate) fn lookup(text: &str) -> Option<&'static Unit> {
     UNITS

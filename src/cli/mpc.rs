@@ -265,36 +265,48 @@ fn io(path: &Path, source: std::io::Error) -> CliError {
 
 /// A progress bar over a run's samples on stderr. indicatif draws nothing when stderr is not a
 /// terminal (a pipe, CI, the tests), and the bar appears only after a second, so the paper's
-/// 20-step loop stays quiet while a long run (a day at one second) shows how far it is.
+/// 20-step loop stays quiet while a long run (a day at one second) shows how far it is. Once
+/// shown it ticks on its own, so that one long step (a spec of a thousand disjuncts) still
+/// shows the time going by and the solve limit that bounds it.
 pub(crate) struct Progress {
     bar: ProgressBar,
-    shown: bool,
 }
 
 /// How long a run goes before its progress bar appears.
 const PROGRESS_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
+/// How often a shown bar redraws while a step is running.
+const PROGRESS_TICK: std::time::Duration = std::time::Duration::from_millis(250);
 
 impl Progress {
-    /// A bar over `periods` periods (`periods + 1` samples, the last a measurement).
-    pub(crate) fn new(periods: u32, label: &str) -> Self {
+    /// A bar over `periods` periods (`periods + 1` samples, the last a measurement), whose
+    /// MILP solves stop at `time_limit_s` each.
+    pub(crate) fn new(periods: u32, label: &str, time_limit_s: f64) -> Self {
         let samples = u64::from(periods) + 1;
         let bar = ProgressBar::with_draw_target(Some(samples), ProgressDrawTarget::hidden());
-        if let Ok(style) =
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} samples, {eta} left")
-        {
+        if let Ok(style) = ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} samples, {elapsed} so far, {eta} left; {msg}",
+        ) {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_prefix(label.to_owned());
-        Progress { bar, shown: false }
+        bar.set_message(format!(
+            "each MILP solve stops at {time_limit_s} s (--time-limit)"
+        ));
+        let reveal = bar.clone();
+        // Detached: it sleeps once, and does nothing if the run finished meanwhile.
+        std::thread::spawn(move || {
+            std::thread::sleep(PROGRESS_AFTER);
+            if !reveal.is_finished() {
+                reveal.set_draw_target(ProgressDrawTarget::stderr());
+                reveal.enable_steady_tick(PROGRESS_TICK);
+            }
+        });
+        Progress { bar }
     }
 }
 
 impl experiment::Observer for Progress {
     fn observe(&mut self, _record: &experiment::StepRecord) {
-        if !self.shown && self.bar.elapsed() >= PROGRESS_AFTER {
-            self.bar.set_draw_target(ProgressDrawTarget::stderr());
-            self.shown = true;
-        }
         self.bar.inc(1);
     }
 }
@@ -331,7 +343,10 @@ fn run_one(
         .resolve_for(plant)
         .map_err(|e| experiment_error(e, None))?;
     let outcome = exp
-        .run_observed(&x0, &mut Progress::new(exp.end_sample(), spec_label))
+        .run_observed(
+            &x0,
+            &mut Progress::new(exp.end_sample(), spec_label, config.solver.time_limit_s),
+        )
         .map_err(|e| experiment_error(e, None))?;
     let summary =
         summarize(&exp, &outcome, spec_label, &label).map_err(|e| experiment_error(e, None))?;

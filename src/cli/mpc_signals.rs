@@ -266,7 +266,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &x0,
         &series,
         samples,
-        &mut Progress::new(samples, &label),
+        &mut Progress::new(samples, &label, config.solver.time_limit_s),
     )
     .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let trace = &outcome.trace;

@@ -365,9 +365,20 @@ impl ExperimentConfig {
         if !(m.end_s.is_finite() && m.end_s > 0.0) {
             return bad("mpc.end_s", "must be a positive number of seconds");
         }
-        let weight_ok = |w: Option<f64>| w.is_none_or(|w| w.is_finite() && w >= 0.0);
-        if !(weight_ok(m.q) && weight_ok(m.r)) {
-            return bad("mpc.q / mpc.r", "weights must be finite and non-negative");
+        let weight_ok = |w: Option<f64>| {
+            w.is_none_or(|w| w.is_finite() && (0.0..=MAX_SETTING_MAGNITUDE).contains(&w))
+        };
+        if !weight_ok(m.q) {
+            return bad(
+                "mpc.q",
+                "must be a finite, non-negative weight of at most 1e15",
+            );
+        }
+        if !weight_ok(m.r) {
+            return bad(
+                "mpc.r",
+                "must be a finite, non-negative weight of at most 1e15",
+            );
         }
         let bound_ok = |b: Option<f64>| b.is_none_or(f64::is_finite);
         if !(bound_ok(m.u_min) && bound_ok(m.u_max))

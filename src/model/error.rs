@@ -184,6 +184,40 @@ pub enum ModelError {
         value: f64,
     },
 
+    /// A matrix entry so large that a prediction over a horizon overflows.
+    #[error("`{key}` in `{path}` is {value:e}, beyond the largest entry allowed ({limit:e})")]
+    #[diagnostic(
+        code(stlc::model::entry_too_large),
+        help(
+            "check the units of the matrices; entries this large overflow the condensed prediction"
+        )
+    )]
+    EntryTooLarge {
+        /// The path.
+        path: String,
+        /// The entry, e.g. `a[1][0]`.
+        key: String,
+        /// The value.
+        value: f64,
+        /// [`crate::model::MAX_ENTRY_MAGNITUDE`].
+        limit: f64,
+    },
+
+    /// A signal in a unit the unit table cannot read.
+    #[error("`{key}` in `{path}` is in `{unit}`, which is not a known unit")]
+    #[diagnostic(code(stlc::model::unknown_unit))]
+    UnknownUnit {
+        /// The path.
+        path: String,
+        /// The signal, e.g. `states[1]`.
+        key: String,
+        /// The unit as written.
+        unit: String,
+        /// The known units, and the closest one.
+        #[help]
+        help: String,
+    },
+
     /// A sampling period that is not a positive number.
     #[error("the sampling period of `{path}` is {period_s} s; it must be positive")]
     #[diagnostic(code(stlc::model::period))]
@@ -229,6 +263,8 @@ impl ModelError {
             | ModelError::Schema { path, .. }
             | ModelError::Shape { path, .. }
             | ModelError::NonFinite { path, .. }
+            | ModelError::EntryTooLarge { path, .. }
+            | ModelError::UnknownUnit { path, .. }
             | ModelError::Period { path, .. }
             | ModelError::DuplicateName { path, .. }
             | ModelError::Discretization { path, .. } => *path = name.to_owned(),

@@ -248,15 +248,26 @@ fn finite(
     matrix: bool,
 ) -> Result<(), ModelError> {
     for ([i, j], v) in values {
+        let key = || {
+            if matrix {
+                format!("{key}[{i}][{j}]")
+            } else {
+                format!("{key}[{i}]")
+            }
+        };
         if !v.is_finite() {
             return Err(ModelError::NonFinite {
                 path: origin.to_owned(),
-                key: if matrix {
-                    format!("{key}[{i}][{j}]")
-                } else {
-                    format!("{key}[{i}]")
-                },
+                key: key(),
                 value: v,
+            });
+        }
+        if v.abs() > super::MAX_ENTRY_MAGNITUDE {
+            return Err(ModelError::EntryTooLarge {
+                path: origin.to_owned(),
+                key: key(),
+                value: v,
+                limit: super::MAX_ENTRY_MAGNITUDE,
             });
         }
     }
@@ -340,6 +351,14 @@ pub(super) fn validate(
         ("disturbances", &signals.disturbances),
     ] {
         for (i, s) in list.iter().enumerate() {
+            if let Some(help) = crate::check::units::file_unit_problem(&s.unit) {
+                return Err(ModelError::UnknownUnit {
+                    path: origin.to_owned(),
+                    key: format!("{key}[{i}]"),
+                    unit: s.unit.clone(),
+                    help,
+                });
+            }
             if list.iter().take(i).any(|t| t.name == s.name) {
                 return Err(ModelError::DuplicateName {
                     path: origin.to_owned(),

@@ -15,6 +15,12 @@ use serde::{Deserialize, Serialize};
 pub use error::{ModelError, SyntaxError};
 pub use file::{MODEL_SCHEMA, MODEL_VERSION};
 
+/// The largest magnitude of a matrix or offset entry. A finite entry near `f64::MAX` (1e308)
+/// overflows the condensed prediction (`A^k` over a horizon) to infinity inside the solver;
+/// 1e15 leaves that margin while being far beyond any physical coefficient in SI-scaled
+/// units.
+pub const MAX_ENTRY_MAGNITUDE: f64 = 1e15;
+
 /// A named quantity with a unit (an input, state, output or disturbance of a model).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Quantity {

@@ -254,18 +254,31 @@ pub enum PlantError {
         got: usize,
     },
 
-    /// A plant file (or [`crate::plant::Plant::with_signals`]) without any `[[input]]`,
-    /// `[[disturbance]]` or `[[output]]`.
+    /// A plant file (or [`crate::plant::Plant::with_signals`]) without any `[[input]]` or
+    /// `[[output]]`.
     #[error("the plant has no {what}")]
     #[diagnostic(
         code(stlc::plant::no_signal),
-        help(
-            "declare at least one `[{what}]`; a plant without a physical disturbance can declare one it ignores"
-        )
+        help("declare at least one `[[{what}]]`")
     )]
     NoSignal {
-        /// `input`, `disturbance` or `output`.
+        /// `input` or `output`.
         what: &'static str,
+    },
+
+    /// A state, input, disturbance or output in a unit the unit table cannot read.
+    #[error("the {kind} `{name}` is in `{unit}`, which is not a known unit")]
+    #[diagnostic(code(stlc::plant::unknown_unit))]
+    UnknownUnit {
+        /// `state`, `input`, `disturbance` or `output`.
+        kind: &'static str,
+        /// The signal's name.
+        name: String,
+        /// The unit as written.
+        unit: String,
+        /// The known units, and the closest one.
+        #[help]
+        help: String,
     },
 
     /// `step_signals` called with the wrong number of inputs or disturbances, or an output
@@ -295,7 +308,10 @@ pub enum PlantError {
     },
 
     /// A value outside the range its plant file declares for it.
-    #[error("{kind} `{name}` = {value} {unit} is outside the plant's range [{lo}, {hi}] {unit}")]
+    #[error(
+        "{kind} `{name}` = {} {unit} is outside the plant's range [{lo}, {hi}] {unit}",
+        crate::check::fmt_num(*.value)
+    )]
     #[diagnostic(
         code(stlc::plant::out_of_range),
         help(

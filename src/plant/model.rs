@@ -470,6 +470,22 @@ impl Plant {
                 return Err(PlantError::NoSignal { what });
             }
         }
+        let kinds = states
+            .iter()
+            .map(|v| ("state", v))
+            .chain(inputs.iter().map(|v| ("input", v)))
+            .chain(disturbances.iter().map(|v| ("disturbance", v)))
+            .chain(outputs.iter().map(|o| ("output", &o.variable)));
+        for (kind, v) in kinds {
+            if let Some(help) = crate::check::units::file_unit_problem(&v.unit) {
+                return Err(PlantError::UnknownUnit {
+                    kind,
+                    name: v.name.clone(),
+                    unit: v.unit.clone(),
+                    help,
+                });
+            }
+        }
         for v in states.iter().chain(&inputs).chain(&disturbances) {
             if let Some([lo, hi]) = v.range
                 && !(lo.is_finite() && hi.is_finite() && lo <= hi)

@@ -319,3 +319,117 @@ fn binary_files_are_bad_content_with_the_offset() {
         );
     }
 }
+
+/// The error of a CLI run: its exit code, its stable code and its message chain.
+fn failure(args: &[&str]) -> (u8, String, String) {
+    let (r, _) = stlc(args);
+    let e = r.expect_err("the run should fail");
+    let code = e.report.code().map(|c| c.to_string()).unwrap_or_default();
+    let text: Vec<String> = e.report.chain().map(ToString::to_string).collect();
+    let help = e.report.help().map(|h| h.to_string()).unwrap_or_default();
+    (e.exit_code, code, format!("{} | {help}", text.join(": ")))
+}
+
+/// Hostile model, plant and config files of issue 22: each is refused at load with a stable
+/// code, exit 1, and a message that names the key and the value (no solver status later).
+#[test]
+fn hostile_files_are_refused_at_load() {
+    let write = |name: &str, text: String| {
+        let path = out_dir(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let model = std::fs::read_to_string(MODEL).unwrap();
+    let furlong = write(
+        "furlong-model.toml",
+        model.replacen(
+            "{ name = \"px\", unit = \"\" }",
+            "{ name = \"px\", unit = \"furlong\" }",
+            1,
+        ),
+    );
+    assert_ne!(std::fs::read_to_string(&furlong).unwrap(), model);
+    let (exit, code, text) = failure(&["solve", SPEC, "--model", &furlong, "--x0", "0,0"]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::model::unknown_unit"),
+        "{text}"
+    );
+    assert!(
+        text.contains("`states[0]`") && text.contains("`furlong`"),
+        "{text}"
+    );
+
+    let huge = write(
+        "huge-model.toml",
+        model.replacen("a = [[0.0, 1.0]", "a = [[1e308, 1.0]", 1),
+    );
+    let (exit, code, text) = failure(&["solve", SPEC, "--model", &huge, "--x0", "0,0"]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::model::entry_too_large"),
+        "{text}"
+    );
+    assert!(
+        text.contains("`a[0][0]`") && text.contains("1e308"),
+        "{text}"
+    );
+
+    let plant = std::fs::read_to_string("plants/two-zones.toml").unwrap();
+    let degc = write(
+        "degc-plant.toml",
+        plant.replacen("unit = \"degC\"", "unit = \"degc\"", 1),
+    );
+    let (exit, code, text) = failure(&["simulate", "--plant", &degc, "--x0", "20,20"]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::plant::unknown_unit"),
+        "{text}"
+    );
+    assert!(text.contains("did you mean `degC`?"), "{text}");
+
+    for (line, key) in [
+        ("[mpc]\nq = 1e300\n", "mpc.q"),
+        ("[mpc]\nr = -1\n", "mpc.r"),
+        ("[mpc]\nreference = 1e300\n", "mpc.reference"),
+        ("[plant]\nw = 1e300\n", "plant.w"),
+    ] {
+        let config = write("hostile-config.toml", line.to_owned());
+        let (exit, code, text) = failure(&["mpc", "specs/warm_water.stl", "--config", &config]);
+        assert_eq!(
+            (exit, code.as_str()),
+            (1, "stlc::experiment::config_value"),
+            "{line}: {text}"
+        );
+        assert!(text.contains(key), "{line}: {text}");
+    }
+}
+
+/// A plant file may leave out `[[disturbance]]`: the plant is fitted and simulated with no
+/// outside signal (it used to need a dummy one).
+#[test]
+fn a_plant_without_disturbance_fits() {
+    let plant = out_dir("calm-plant.toml");
+    std::fs::write(
+        &plant,
+        "name = \"calm\"\nschema = \"stlc.plant\"\nversion = 1\nform = \"lti\"\n[time]\nunit = \"s\"\n\
+         [[state]]\nname = \"y\"\nunit = \"degC\"\n[[input]]\nname = \"u\"\nunit = \"kW\"\nrange = [0, 1]\n\
+         [[output]]\nname = \"y\"\nunit = \"degC\"\n[matrices]\nA = [[-0.01]]\nB = [[0.1]]\nC = [[1.0]]\n",
+    )
+    .unwrap();
+    let predictor = out_dir("calm-predictor.json");
+    let (r, out) = stlc(&[
+        "fit",
+        "--plant",
+        &plant,
+        "--dictionary",
+        "degree:2",
+        "--period",
+        "10 s",
+        "--out",
+        &predictor,
+    ]);
+    assert!(r.is_ok(), "{out}");
+    let fitted = stlc::koopman::Predictor::load(std::path::Path::new(&predictor)).unwrap();
+    assert!(fitted.model().signals().disturbances.is_empty());
+}
