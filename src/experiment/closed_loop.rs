@@ -458,7 +458,14 @@ impl Experiment {
         config.validate()?;
         let model = model.into();
         let measured = check_states_match(&model, &plant)?;
-        let mpc = Mpc::new(spec, model, config.mpc_settings(spec))?;
+        // The paper's cost and reference (40 degC) are the warm-water plant's; another plant
+        // gets only the cost its config gives.
+        let settings = if crate::koopman::is_paper_plant(&plant) {
+            config.mpc_settings(spec)
+        } else {
+            config.own_cost_settings(spec)
+        };
+        let mpc = Mpc::new(spec, model, settings)?;
         let mut wiring = Wiring::new(&mpc, &plant, &disturbances)?;
         wiring.measured = measured;
         let end = mpc.end_sample().unwrap_or(0);

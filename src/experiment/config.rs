@@ -286,11 +286,17 @@ impl ExperimentConfig {
     /// it gives `r`; the inputs are bounded by the spec's declared ranges (and `u_min`,
     /// `u_max` if given).
     pub fn user_model_settings(&self, spec: &Spec) -> MpcSettings {
-        let m = &self.mpc;
-        let q = m.reference.map(|_| m.q.unwrap_or(1.0));
-        let mut settings = self.settings_with_cost(spec, q, m.reference, m.r);
+        let mut settings = self.own_cost_settings(spec);
         settings.end_s = None;
         settings
+    }
+
+    /// The settings of a closed loop to `end_s` on a plant that is not the paper's: the
+    /// file's cost only, as [`ExperimentConfig::user_model_settings`], with the end time.
+    pub fn own_cost_settings(&self, spec: &Spec) -> MpcSettings {
+        let m = &self.mpc;
+        let q = m.reference.map(|_| m.q.unwrap_or(1.0));
+        self.settings_with_cost(spec, q, m.reference, m.r)
     }
 
     fn settings_with_cost(

@@ -3,13 +3,20 @@
 //! baseline).
 
 use crate::koopman::{
-    self, DEFAULT_OPERATING_OUTPUT, DataSource, Dictionary, FitOptions, Nominal, Predictor,
-    Sampling,
+    self, DEFAULT_OPERATING_OUTPUT, DataSource, DesignOptions, Dictionary, EpisodeDesign,
+    Excitation, FitOptions, Nominal, Predictor, Sampling,
 };
 use crate::plant::Plant;
 
 use super::config::ExperimentConfig;
 use super::error::ExperimentError;
+
+/// The monomial degree of the in-process fit of a plant that is not the paper's: `stlc fit`'s
+/// default dictionary (`degree:2`, the states and their products).
+pub const USER_PLANT_DEGREE: u32 = 2;
+/// The excitation of that fit: `stlc fit`'s default for such plants (random levels held a
+/// few periods, over the declared ranges).
+pub const USER_PLANT_EXCITATION: Excitation = Excitation::Steps;
 
 /// The held-out validation of an in-process fit: only `--margin auto` needs it (its error
 /// quantiles), drawn as `stlc fit` draws them.
@@ -79,6 +86,32 @@ pub fn fit_default_koopman(
     Ok(koopman::fit(plant, &opts)?)
 }
 
+/// The in-process Koopman predictor of a plant that is not the paper's, as `stlc fit` fits
+/// it by default: every monomial up to degree [`USER_PLANT_DEGREE`], episodes of a
+/// [`USER_PLANT_EXCITATION`] design over the plant's declared ranges at the spec's period,
+/// validated on held-out episodes. The paper's dictionary and sampling (six states, its
+/// input and temperature ranges) would be wrong for such a plant.
+pub fn fit_user_plant(
+    plant: &Plant,
+    config: &ExperimentConfig,
+    period_s: f64,
+) -> Result<Predictor, ExperimentError> {
+    let mut design_options =
+        DesignOptions::new(USER_PLANT_EXCITATION, config.predictor.seed, period_s);
+    // A disturbance without a declared range is held at the run's own value.
+    if plant.disturbances().iter().any(|d| d.range.is_none()) {
+        design_options.constant_disturbance = Some(config.plant.w);
+    }
+    let opts = FitOptions {
+        dictionary: Dictionary::up_to_degree(plant.dim(), USER_PLANT_DEGREE),
+        data: DataSource::Episodes(EpisodeDesign::for_plant(plant, &design_options)?),
+        validation: None,
+        holdout: Some(koopman::DEFAULT_HOLDOUT),
+        ridge: None,
+    };
+    Ok(koopman::fit(plant, &opts)?)
+}
+
 /// The linearized baseline: the plant's Jacobian at the equilibrium whose output is
 /// [`DEFAULT_OPERATING_OUTPUT`] (40 degC) at the config's disturbance, discretized with the
 /// spec's period.
@@ -112,12 +145,21 @@ pub fn predictor_for(
             Predictor::load(std::path::Path::new(file))?,
             format!("predictor `{file}`"),
         )),
-        (PredictorChoice::Configured, None) => Ok((
+        (PredictorChoice::Configured, None) if koopman::is_paper_plant(plant) => Ok((
             fit_default_koopman(plant, config)?,
             format!(
                 "Koopman predictor (16 observables, K = {}, seed {}, fitted in-process) (K-MPC)",
                 config.predictor.samples, config.predictor.seed
             ),
         )),
+        (PredictorChoice::Configured, None) => {
+            let predictor = fit_user_plant(plant, config, period_s)?;
+            let label = format!(
+                "Koopman predictor ({} observables: monomials up to degree {USER_PLANT_DEGREE} over a steps design on the declared ranges, seed {}, fitted in-process) (K-MPC)",
+                Dictionary::up_to_degree(plant.dim(), USER_PLANT_DEGREE).len(),
+                config.predictor.seed
+            );
+            Ok((predictor, label))
+        }
     }
 }

@@ -176,7 +176,29 @@ impl Dictionary {
                     Some((name, p)) => (name, p.parse::<u32>().map_err(|_| bad())?),
                     None => (factor, 1),
                 };
-                let j = states.iter().position(|s| s == name).ok_or_else(bad)?;
+                let is_name = name.starts_with(|c: char| c.is_alphabetic() || c == '_')
+                    && name.chars().all(|c| c.is_alphanumeric() || c == '_');
+                let Some(j) = states.iter().position(|s| s == name) else {
+                    if !is_name {
+                        return Err(bad());
+                    }
+                    let known = states
+                        .iter()
+                        .map(|s| format!("`{s}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ");
+                    let closest =
+                        crate::check::suggest::closest(name, states.iter().map(String::as_str));
+                    return Err(KoopmanError::DictionaryState {
+                        path: origin.to_owned(),
+                        line: i + 1,
+                        name: name.to_owned(),
+                        help: match closest {
+                            Some(c) => format!("did you mean `{c}`? the plant's states: {known}"),
+                            None => format!("the plant's states: {known}"),
+                        },
+                    });
+                };
                 if power == 0 {
                     return Err(bad());
                 }
@@ -259,11 +281,8 @@ impl Dictionary {
         };
         if spec == "paper" {
             if states.len() != 6 {
-                return Err(KoopmanError::Shape {
-                    path: "<dictionary>".to_owned(),
-                    field: "states (the paper's dictionary is for 6)".to_owned(),
-                    expected: 6,
-                    got: states.len(),
+                return Err(KoopmanError::PaperDictionary {
+                    states: states.len(),
                 });
             }
             return Ok(Dictionary::paper());

@@ -185,6 +185,36 @@ pub enum KoopmanError {
         matrix: Regression,
     },
 
+    /// A dictionary file line that names a state the plant does not have.
+    #[error("line {line} of dictionary `{path}`: `{name}` is not a state of the plant")]
+    #[diagnostic(code(stlc::koopman::dictionary_state))]
+    DictionaryState {
+        /// The path.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// The name as written.
+        name: String,
+        /// The closest state and the known ones.
+        #[help]
+        help: String,
+    },
+
+    /// `--dictionary paper` for a plant that is not the warm-water plant's six states.
+    #[error(
+        "the paper's dictionary is for the warm-water plant's 6 states; this plant has {states}"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::paper_dictionary),
+        help(
+            "choose observables for this plant: `--dictionary degree:2` (every monomial up to degree 2), `degree:N` or a dictionary file (docs/koopman.md)"
+        )
+    )]
+    PaperDictionary {
+        /// The plant's number of states.
+        states: usize,
+    },
+
     /// A dictionary file line that is not a monomial.
     #[error("line {line} of dictionary `{path}`: `{text}` is not a monomial")]
     #[diagnostic(

@@ -433,3 +433,33 @@ fn a_plant_without_disturbance_fits() {
     let fitted = stlc::koopman::Predictor::load(std::path::Path::new(&predictor)).unwrap();
     assert!(fitted.model().signals().disturbances.is_empty());
 }
+
+/// `stlc mpc --plant` a plant file that is not the paper's, without a predictor: the
+/// in-process fit is `stlc fit`'s default for such a plant (its declared ranges, degree 2),
+/// not the paper's dictionary and input range (which drove `q` to 24.9 kW, outside the
+/// plant's [0, 1]).
+#[test]
+fn a_user_plant_is_fitted_on_its_own_ranges() {
+    let dir = out_dir("heater");
+    let (r, out) = stlc(&[
+        "mpc",
+        "tests/fixtures/user/heater.stl",
+        "--plant",
+        "tests/fixtures/user/heater.toml",
+        "--x0",
+        "10",
+        "--out",
+        &dir,
+    ]);
+    assert!(r.is_ok(), "{out}");
+    assert!(out.contains("monomials up to degree 2"), "{out}");
+    assert!(out.contains("warm   satisfied"), "{out}");
+    assert!(out.contains("cap    satisfied"), "{out}");
+    let trace = std::fs::read_to_string(PathBuf::from(&dir).join("trace.csv")).unwrap();
+    let q = column(&trace, "u");
+    assert!(!q.is_empty());
+    assert!(
+        q.iter().all(|v| v.is_nan() || (0.0..=1.0).contains(v)),
+        "{q:?}"
+    );
+}
