@@ -84,7 +84,7 @@ fn paper_dictionary_has_sixteen_observables() {
     );
     assert!(matches!(
         Dictionary::parse("x1\nx9^2\n", "d.txt", &names),
-        Err(KoopmanError::DictionaryLine { line: 2, .. })
+        Err(KoopmanError::DictionaryState { line: 2, ref name, .. }) if name == "x9"
     ));
     assert!(matches!(
         Dictionary::parse("x1\nx1\n", "d.txt", &names),

@@ -456,7 +456,7 @@ fn a_user_plant_is_fitted_on_its_own_ranges() {
     assert!(out.contains("warm   satisfied"), "{out}");
     assert!(out.contains("cap    satisfied"), "{out}");
     let trace = std::fs::read_to_string(PathBuf::from(&dir).join("trace.csv")).unwrap();
-    let q = column(&trace, "u");
+    let q = column(&trace, "q");
     assert!(!q.is_empty());
     assert!(
         q.iter().all(|v| v.is_nan() || (0.0..=1.0).contains(v)),
