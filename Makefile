@@ -35,6 +35,7 @@ pytest: deps
 lint: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
+	PYO3_PYTHON=$${PYO3_PYTHON:-python3} $(CARGO) clippy --release -p stlc-python --all-targets -- -D warnings
 
 bench: deps
 	$(CARGO) bench

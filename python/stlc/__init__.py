@@ -4,21 +4,22 @@ A thin Python layer over the Rust library `stlc` (see docs/python.md):
 
 - ``stlc.check(path_or_text)`` lists diagnostics; ``stlc.Spec.load(path)`` /
   ``stlc.Spec.parse(text)`` check a spec or raise ``stlc.SpecError``.
-- ``spec.monitor(trace)`` evaluates every requirement over a trace (a dict of numpy arrays or
-  a pandas DataFrame) and returns a ``Verdict`` per requirement.
+- ``spec.monitor(trace)`` evaluates every requirement over a trace (a dict of arrays, a pandas
+  DataFrame, a numpy structured array or a list of row dicts; a ``time`` column or time index
+  is checked against the spec's period) and returns a ``Verdict`` per requirement.
+- ``spec.online()`` monitors sample by sample: ``update(t, {"y": value})`` returns the
+  verdicts decided so far, ``finish()`` the rest (RTAMT's online interface).
 - ``spec.compile(horizon)`` builds the MILP: ``.to_lp()``, ``.to_mps()``, ``.to_scipy()``.
-- ``stlc.LinearModel``, ``stlc.Predictor``, ``stlc.fit`` (EDMD), ``stlc.Mpc`` (``.plan``;
-  ``monitor=True`` hosts a streaming monitor: ``Decision.verdicts``, ``Mpc.finish_monitor()``).
+- ``stlc.LinearModel``, ``stlc.Predictor``, ``stlc.fit`` (EDMD), ``stlc.Mpc`` (``.plan``,
+  ``.set_applied``, ``.finish_run``; ``monitor=True`` hosts a streaming monitor:
+  ``Decision.verdicts``, ``Mpc.finish_monitor()``).
 - ``stlc.solve(spec, model, x0)`` synthesises a trajectory (``stlc solve``): a ``Solution``.
 
 Every error is a ``stlc.StlcError`` (a ``ValueError``) whose ``code`` is the library's stable
 ``stlc::`` code and whose message is the rendered report.
 """
 
-from __future__ import annotations
-
-import os
-from typing import List, Mapping, Optional, Union
+import os as _os
 
 from . import _stlc
 from ._stlc import (
@@ -33,12 +34,14 @@ from ._stlc import (
     MonitorError,
     Mpc,
     MpcError,
+    OnlineMonitor,
     Predictor,
     Solution,
     Spec,
     SpecError,
     StlcError,
     Verdict,
+    __version__,
 )
 from ._stlc import _fit as fit
 from ._stlc import _solve as solve
@@ -55,32 +58,34 @@ __all__ = [
     "MonitorError",
     "Mpc",
     "MpcError",
+    "OnlineMonitor",
     "Predictor",
     "Solution",
     "Spec",
     "SpecError",
     "StlcError",
     "Verdict",
+    "__version__",
     "check",
     "fit",
     "solve",
 ]
 
 
-def _is_path(path_or_text: Union[str, "os.PathLike[str]"]) -> bool:
+def _is_path(path_or_text: "str | _os.PathLike[str]") -> bool:
     """A ``PathLike`` is a path; a string is a path when it is one line naming a file."""
-    if isinstance(path_or_text, os.PathLike):
+    if isinstance(path_or_text, _os.PathLike):
         return True
-    return "\n" not in path_or_text and os.path.isfile(path_or_text)
+    return "\n" not in path_or_text and _os.path.isfile(path_or_text)
 
 
-def check(path_or_text: Union[str, "os.PathLike[str]"], *, name: str = "<text>",
-          params: Optional[Mapping[str, float]] = None) -> List[Diagnostic]:
+def check(path_or_text: "str | _os.PathLike[str]", *, name: str = "<text>",
+          params: "dict[str, float] | None" = None) -> "list[Diagnostic]":
     """Checks a spec file (a path, or a one-line string naming an existing file) or spec
     text; returns every diagnostic, errors and warnings, sorted by position. A bad spec does
     not raise (``Spec.load`` does); an unreadable file raises ``SpecError``
     (``stlc::io::read_failed``). ``params`` overrides ``param`` values."""
     p = {str(k): float(v) for k, v in params.items()} if params else None
     if _is_path(path_or_text):
-        return _stlc._check(path=os.fspath(path_or_text), params=p)
+        return _stlc._check(path=_os.fspath(path_or_text), params=p)
     return _stlc._check(text=str(path_or_text), name=name, params=p)

@@ -9,6 +9,8 @@ def test_the_worked_example_of_docs_python_md_runs(root, capsys):
     text = (root / "docs" / "python.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert len(blocks) >= 5
+    # Everything the page runs is bound; it once said `stlc.solve` was not (issue 26).
+    assert "not bound yet" not in text
     namespace: dict = {}
     cwd = os.getcwd()
     os.chdir(root)
@@ -23,3 +25,5 @@ def test_the_worked_example_of_docs_python_md_runs(root, capsys):
     assert namespace["closed"]["comfort"].satisfied
     assert "optimal 0.5" in out
     assert namespace["solution"].verified
+    assert "stlc::monitor::period_mismatch" in out
+    assert max(d.sample for d in namespace["hosted"]) == 10

@@ -57,8 +57,13 @@ def test_signals_of_different_lengths():
 
 def test_missing_signal_and_empty_trace():
     spec = stlc.Spec.parse(SPEC)
+    # A trace without the spec's signal names the one missing, not "no samples" (issue 26).
     with pytest.raises(stlc.MonitorError) as info:
         spec.monitor({"z": [1.0]})
+    assert info.value.code == "stlc::monitor::missing_signal"
+    assert "no column `x`" in str(info.value) and "`z`" in str(info.value)
+    with pytest.raises(stlc.MonitorError) as info:
+        spec.monitor({"x": []})
     assert info.value.code == "stlc::monitor::empty_trace"
     spec2 = stlc.Spec.parse("period 1 s;\noutput x;\noutput y;\nspec a = always[0 s, 1 s] (x >= y);")
     with pytest.raises(stlc.MonitorError) as info:

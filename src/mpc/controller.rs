@@ -561,6 +561,81 @@ impl Mpc {
         Ok(decided)
     }
 
+    /// Takes the run's last measurement, at sample `k`, and ends the run. `k` is the sample
+    /// after the last planned one: `end / h` for a run with an end, which [`Mpc::plan`]
+    /// refuses as past the end, so that without this call the hosted monitor never sees the
+    /// last sample the spec judges. The sample's input is what the last plan planned for it
+    /// with an end (the closed loop records the same), the last applied input held without
+    /// one. The hosted monitor then closes its trace as [`Mpc::finish_monitor`] does, and the
+    /// returned verdicts are every one not decided yet; the controller starts a new run, as
+    /// after [`Mpc::reset`]. Only the first value of each forecast row is read (the realised
+    /// disturbance). At sample 0 nothing was planned: the run is reset and no verdict returned.
+    ///
+    /// Errors: `k` is not the next sample, the last sample had no plan and no
+    /// [`Mpc::set_applied`], or the state or the forecast's first values are of the wrong
+    /// length or not finite.
+    pub fn finish_run(
+        &mut self,
+        k: u32,
+        measurement: &Measurement,
+    ) -> Result<Vec<monitor::Decided>, MpcError> {
+        let h = &self.history;
+        if k != h.next {
+            return Err(MpcError::SampleOrder {
+                expected: h.next,
+                found: k,
+            });
+        }
+        let Some(last) = k.checked_sub(1) else {
+            self.reset();
+            return Ok(Vec::new());
+        };
+        if h.applied.iter().any(|a| a.len() < k as usize) {
+            return Err(MpcError::NoAppliedInput { sample: last });
+        }
+        self.check_state(measurement)?;
+        let p = self.model.linear().signals().disturbances.len();
+        if measurement.forecast.len() != p {
+            return Err(MpcError::Length {
+                what: "forecast (disturbances)",
+                expected: p,
+                found: measurement.forecast.len(),
+            });
+        }
+        for (d, f) in measurement.forecast.iter().enumerate() {
+            if !f.first().is_some_and(|v| v.is_finite()) {
+                return Err(MpcError::NonFinite {
+                    what: "forecast of disturbance",
+                    index: d,
+                });
+            }
+        }
+        let z0 = self.lift(&measurement.state)?;
+        // planned_inputs has one row per input, one column per sample from the planned one.
+        let planned: Option<Vec<f64>> = match &self.last_plan {
+            Some((sample, rows)) if *sample == last && self.end.is_some() => {
+                rows.iter().map(|row| row.get(1).copied()).collect()
+            }
+            _ => None,
+        };
+        let held: Vec<f64> = self
+            .history
+            .applied
+            .iter()
+            .map(|a| a.last().copied().unwrap_or(f64::NAN))
+            .collect();
+        let input = planned.unwrap_or(held);
+        self.record_measurement(measurement, &z0);
+        for (h, v) in self.history.applied.iter_mut().zip(input) {
+            h.push(v);
+        }
+        self.history.next = k + 1;
+        self.record_feedthrough();
+        let decided = self.finish_monitor();
+        self.reset();
+        decided
+    }
+
     /// The prediction horizon Np, in samples (the deepest tightening).
     fn horizon_samples(&self) -> u32 {
         u32::try_from(self.dense.horizon()).unwrap_or(u32::MAX)
@@ -656,20 +731,7 @@ impl Mpc {
         {
             return Err(MpcError::NoAppliedInput { sample: last });
         }
-        let n = self.model.measured_dim();
-        if m.state.len() != n {
-            return Err(MpcError::Length {
-                what: "measured state",
-                expected: n,
-                found: m.state.len(),
-            });
-        }
-        if let Some(i) = m.state.iter().position(|v| !v.is_finite()) {
-            return Err(MpcError::NonFinite {
-                what: "state component",
-                index: i,
-            });
-        }
+        self.check_state(m)?;
         let p = self.model.linear().signals().disturbances.len();
         if m.forecast.len() != p {
             return Err(MpcError::Length {
@@ -692,6 +754,25 @@ impl Mpc {
                     index: d,
                 });
             }
+        }
+        Ok(())
+    }
+
+    /// The measured state has the model's length and is finite.
+    fn check_state(&self, m: &Measurement) -> Result<(), MpcError> {
+        let n = self.model.measured_dim();
+        if m.state.len() != n {
+            return Err(MpcError::Length {
+                what: "measured state",
+                expected: n,
+                found: m.state.len(),
+            });
+        }
+        if let Some(i) = m.state.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::NonFinite {
+                what: "state component",
+                index: i,
+            });
         }
         Ok(())
     }

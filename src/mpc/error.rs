@@ -177,7 +177,10 @@ pub enum MpcError {
 
     /// `plan` was called at or after the end of the run.
     #[error("sample {sample} is not before the end of the run (sample {end})")]
-    #[diagnostic(code(stlc::mpc::past_end))]
+    #[diagnostic(
+        code(stlc::mpc::past_end),
+        help("the run's last sample is measured, not planned: take it with `Mpc::finish_run`")
+    )]
     PastEnd {
         /// The sample given.
         sample: u32,

@@ -1,0 +1,123 @@
+//! The bindings' argument checks: Python values → counts and finite values, or a typed
+//! `stlc.StlcError` (a stable code, what is wrong, how to fix it) before the library sees
+//! them. The library checks what it can name (sizes against the model, settings); these
+//! checks cover what only the binding sees: Python integers beyond the library's integer
+//! types, and values the library would take in silently.
+
+use miette::MietteDiagnostic;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyInt};
+
+use crate::{raise, rendered};
+
+/// Exception `E` with a stable `code`, rendered as the library's reports are.
+pub(crate) fn error<E: pyo3::PyTypeInfo>(
+    py: Python<'_>,
+    code: &'static str,
+    message: String,
+    help: impl Into<String>,
+) -> PyErr {
+    let diagnostic = MietteDiagnostic::new(message)
+        .with_code(code)
+        .with_help(help);
+    raise::<E>(py, Some(code.to_owned()), rendered(&diagnostic))
+}
+
+/// A limit on a count argument: the largest value, and what to say past it.
+pub(crate) struct Limit {
+    /// The largest value accepted.
+    pub max: u64,
+    /// The code of the error past it.
+    pub code: &'static str,
+    /// Why there is a limit and how to stay within it.
+    pub help: &'static str,
+}
+
+/// `value` as a count `0 ..= limit.max`: a Python `int` (not a `bool`) that the library's
+/// integer types hold. Errors are exceptions `E`: `stlc::python::not_an_integer` for
+/// another type, `limit.code` for a negative or too large value (a Python `int` has no
+/// bound, so `10**30` reaches here rather than overflowing in a conversion).
+pub(crate) fn count<E: pyo3::PyTypeInfo>(
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    limit: &Limit,
+) -> PyResult<u64> {
+    let py = value.py();
+    if value.is_instance_of::<PyBool>() || !value.is_instance_of::<PyInt>() {
+        let type_name = value
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default();
+        return Err(error::<E>(
+            py,
+            "stlc::python::not_an_integer",
+            format!("`{name}` is a `{type_name}`, not an integer"),
+            format!("give `{name}` as a Python int, e.g. `{name}=10`"),
+        ));
+    }
+    let shown = value.str().map(|s| s.to_string()).unwrap_or_default();
+    match value.extract::<u64>() {
+        Ok(n) if n <= limit.max => Ok(n),
+        _ => Err(error::<E>(
+            py,
+            limit.code,
+            format!("`{name}` is {shown}, outside 0 ..= {max}", max = limit.max),
+            limit.help,
+        )),
+    }
+}
+
+/// `value` as a finite float (a Python float or int, a numpy scalar); exception `E` with
+/// `code` otherwise.
+pub(crate) fn finite<E: pyo3::PyTypeInfo>(
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    code: &'static str,
+) -> PyResult<f64> {
+    let py = value.py();
+    match value.extract::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(error::<E>(
+            py,
+            code,
+            format!("`{name}` is {v}, not a finite number"),
+            "give a finite number",
+        )),
+        Err(_) => {
+            let type_name = value
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default();
+            Err(error::<E>(
+                py,
+                code,
+                format!("`{name}` is a `{type_name}`, not a number"),
+                "give a float",
+            ))
+        }
+    }
+}
+
+/// The first non-finite value of `values` (position, value), if any.
+pub(crate) fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
+    values
+        .iter()
+        .copied()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+}
+
+/// `stlc::python::bad_option`: an option given a value it does not take (an unknown name,
+/// two exclusive options), as exception `E`.
+pub(crate) fn bad_option<E: pyo3::PyTypeInfo>(message: impl Into<String>) -> PyErr {
+    Python::with_gil(|py| {
+        error::<E>(
+            py,
+            "stlc::python::bad_option",
+            message.into(),
+            "docs/python.md lists each option's values",
+        )
+    })
+}

@@ -1,0 +1,451 @@
+//! `LinearModel`, `Predictor` and `fit`: numpy arrays → the library's linear model and EDMD predictor.
+
+use crate::args::{error, first_non_finite};
+use crate::convert::{finite_vector, matrix, rows, to_numpy, vector};
+use crate::{FitError, ModelError, to_py};
+use nalgebra::DMatrix;
+use nalgebra::DVector;
+use numpy::IntoPyArray;
+use numpy::PyArray1;
+use numpy::PyArrayDyn;
+use pyo3::prelude::*;
+use std::path::PathBuf;
+use stlc::koopman;
+use stlc::koopman::Dictionary;
+use stlc::koopman::SignalNames;
+use stlc::koopman::Transitions;
+use stlc::model::Matrices;
+use stlc::model::ModelSignals;
+use stlc::model::Quantity;
+
+/// A model signal given from Python: a name, or a `(name, unit)` pair.
+#[derive(FromPyObject)]
+pub(crate) enum NameUnit {
+    Pair(String, String),
+    Name(String),
+}
+
+/// The quantities of `given`, or `prefix1 .. prefixN` without units.
+pub(crate) fn named(given: Option<Vec<NameUnit>>, prefix: &str, n: usize) -> Vec<Quantity> {
+    match given {
+        Some(list) => list
+            .into_iter()
+            .map(|q| match q {
+                NameUnit::Pair(name, unit) => Quantity::new(name, unit),
+                NameUnit::Name(name) => Quantity::new(name, ""),
+            })
+            .collect(),
+        None => (1..=n)
+            .map(|i| Quantity::new(format!("{prefix}{i}"), ""))
+            .collect(),
+    }
+}
+
+/// A discrete-time linear model `x+ = A x + B u + E w + f`, `y = C x + D u + g`.
+#[pyclass(module = "stlc", frozen)]
+#[derive(Clone)]
+pub(crate) struct LinearModel {
+    pub(crate) model: stlc::LinearModel,
+}
+
+#[pymethods]
+impl LinearModel {
+    /// `x+ = A x + B u + E w + f`, `y = C x + D u + g` sampled every `period` seconds
+    /// (`continuous=True`: `x' = ...`, sampled by zero-order hold). Missing parts are zero;
+    /// without `C` the outputs are the states. Names are strings or `(name, unit)` pairs
+    /// (default `x1.., u1.., y1.., w1..`, no unit); the controller binds spec signals to them
+    /// by name and unit. Shapes and finiteness are checked by the library.
+    #[new]
+    #[allow(clippy::too_many_arguments, non_snake_case)]
+    #[pyo3(signature = (A, B, C=None, D=None, *, E=None, f=None, g=None, period, states=None, inputs=None, outputs=None, disturbances=None, continuous=false))]
+    fn new(
+        py: Python<'_>,
+        A: &Bound<'_, PyAny>,
+        B: &Bound<'_, PyAny>,
+        C: Option<&Bound<'_, PyAny>>,
+        D: Option<&Bound<'_, PyAny>>,
+        E: Option<&Bound<'_, PyAny>>,
+        f: Option<&Bound<'_, PyAny>>,
+        g: Option<&Bound<'_, PyAny>>,
+        period: f64,
+        states: Option<Vec<NameUnit>>,
+        inputs: Option<Vec<NameUnit>>,
+        outputs: Option<Vec<NameUnit>>,
+        disturbances: Option<Vec<NameUnit>>,
+        continuous: bool,
+    ) -> PyResult<Self> {
+        let a = matrix::<ModelError>("A", A)?;
+        let b = matrix::<ModelError>("B", B)?;
+        let c = C.map(|c| matrix::<ModelError>("C", c)).transpose()?;
+        let e = E.map(|e| matrix::<ModelError>("E", e)).transpose()?;
+        // Each name list against the matrix dimension it names, before the library compares
+        // the matrices with each other (it would blame `a` for a list of three state names
+        // given with a 2 x 2 `A`).
+        let dims = [
+            ("states", states.as_ref(), a.nrows(), "rows of `A`"),
+            ("inputs", inputs.as_ref(), b.ncols(), "columns of `B`"),
+            (
+                "outputs",
+                outputs.as_ref(),
+                c.as_ref().map_or(a.nrows(), DMatrix::nrows),
+                "rows of `C`",
+            ),
+            (
+                "disturbances",
+                disturbances.as_ref(),
+                e.as_ref().map_or(usize::MAX, DMatrix::ncols),
+                "columns of `E`",
+            ),
+        ];
+        for (what, given, n, dim) in dims {
+            if let Some(list) = given
+                && n != usize::MAX
+                && list.len() != n
+            {
+                return Err(error::<ModelError>(
+                    py,
+                    "stlc::model::shape",
+                    format!(
+                        "`{what}` names {} {what}, but there are {n} ({dim})",
+                        list.len()
+                    ),
+                    format!("give one name per {dim}, or leave `{what}` out for default names"),
+                ));
+            }
+        }
+        let n = a.nrows();
+        let m = b.ncols();
+        let c = c.unwrap_or_else(|| DMatrix::identity(n, n));
+        let q = c.nrows();
+        let e = e.unwrap_or_else(|| DMatrix::zeros(n, disturbances.as_ref().map_or(0, Vec::len)));
+        let p = e.ncols();
+        let states = named(states, "x", n);
+        let outputs = match (outputs, C) {
+            (Some(o), _) => named(Some(o), "y", q),
+            (None, None) => states.clone(),
+            (None, Some(_)) => named(None, "y", q),
+        };
+        let mats = Matrices {
+            a,
+            b,
+            e,
+            f: f.map_or_else(|| Ok(DVector::zeros(n)), |v| vector::<ModelError>("f", v))?,
+            c,
+            d: D.map_or_else(
+                || Ok(DMatrix::zeros(q, m)),
+                |v| matrix::<ModelError>("D", v),
+            )?,
+            g: g.map_or_else(|| Ok(DVector::zeros(q)), |v| vector::<ModelError>("g", v))?,
+        };
+        let signals = ModelSignals {
+            inputs: named(inputs, "u", m),
+            states,
+            outputs,
+            disturbances: named(disturbances, "w", p),
+        };
+        let model = if continuous {
+            stlc::LinearModel::from_continuous(period, signals, mats)
+        } else {
+            stlc::LinearModel::new(period, signals, mats)
+        }
+        .map_err(|e| to_py::<ModelError, _>(py, e, None))?;
+        Ok(LinearModel { model })
+    }
+
+    /// Reads a model file (TOML, or JSON for `.json`; docs/model.md).
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let model =
+            stlc::LinearModel::load(&path).map_err(|e| to_py::<ModelError, _>(py, e, None))?;
+        Ok(LinearModel { model })
+    }
+
+    /// The sampling period, seconds.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.model.period_s()
+    }
+
+    /// The state matrix `A` (states x states).
+    #[getter(A)]
+    fn a<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        to_numpy(py, &self.model.matrices().a)
+    }
+    /// The input matrix `B` (states x inputs).
+    #[getter(B)]
+    fn b<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        to_numpy(py, &self.model.matrices().b)
+    }
+    /// The output matrix `C` (outputs x states).
+    #[getter(C)]
+    fn c<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        to_numpy(py, &self.model.matrices().c)
+    }
+    /// The feedthrough matrix `D` (outputs x inputs).
+    #[getter(D)]
+    fn d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        to_numpy(py, &self.model.matrices().d)
+    }
+    /// The disturbance matrix `E` (states x disturbances).
+    #[getter(E)]
+    fn e<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        to_numpy(py, &self.model.matrices().e)
+    }
+
+    /// The state equation's constant term `f` (one value per state).
+    #[getter]
+    fn f<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.model.matrices().f.as_slice().to_vec().into_pyarray(py)
+    }
+    /// The output equation's constant term `g` (one value per output).
+    #[getter]
+    fn g<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.model.matrices().g.as_slice().to_vec().into_pyarray(py)
+    }
+
+    /// State names.
+    #[getter]
+    fn states(&self) -> Vec<String> {
+        names(&self.model.signals().states)
+    }
+    /// Input names.
+    #[getter]
+    fn inputs(&self) -> Vec<String> {
+        names(&self.model.signals().inputs)
+    }
+    /// Output names.
+    #[getter]
+    fn outputs(&self) -> Vec<String> {
+        names(&self.model.signals().outputs)
+    }
+    /// Disturbance names.
+    #[getter]
+    fn disturbances(&self) -> Vec<String> {
+        names(&self.model.signals().disturbances)
+    }
+
+    /// One step `A x + B u + E w + f`.
+    #[pyo3(signature = (x, u, w=None))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        w: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let code = "stlc::model::non_finite";
+        let x = DVector::from_vec(finite_vector::<ModelError>("x", x, code)?);
+        let u = DVector::from_vec(finite_vector::<ModelError>("u", u, code)?);
+        let w = match w {
+            Some(w) => DVector::from_vec(finite_vector::<ModelError>("w", w, code)?),
+            None => DVector::zeros(self.model.signals().disturbances.len()),
+        };
+        let m = self.model.matrices();
+        let ok = x.len() == m.a.ncols() && u.len() == m.b.ncols() && w.len() == m.e.ncols();
+        if !ok {
+            return Err(error::<ModelError>(
+                py,
+                "stlc::model::shape",
+                format!(
+                    "step needs x of {}, u of {} and w of {} values; got {}, {} and {}",
+                    m.a.ncols(),
+                    m.b.ncols(),
+                    m.e.ncols(),
+                    x.len(),
+                    u.len(),
+                    w.len()
+                ),
+                "give one value per state, input and disturbance of the model",
+            ));
+        }
+        Ok(self
+            .model
+            .step(&x, &u, &w)
+            .iter()
+            .copied()
+            .collect::<Vec<f64>>()
+            .into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.model.signals();
+        format!(
+            "LinearModel({} states, {} inputs, {} outputs, {} disturbances, period={} s)",
+            s.states.len(),
+            s.inputs.len(),
+            s.outputs.len(),
+            s.disturbances.len(),
+            self.model.period_s()
+        )
+    }
+}
+
+pub(crate) fn names(q: &[Quantity]) -> Vec<String> {
+    q.iter().map(|q| q.name.clone()).collect()
+}
+
+/// A Koopman (EDMD) or linearized predictor: a linear model over lifted states.
+#[pyclass(module = "stlc", frozen)]
+#[derive(Clone)]
+pub(crate) struct Predictor {
+    pub(crate) predictor: koopman::Predictor,
+}
+
+#[pymethods]
+impl Predictor {
+    /// Reads a predictor file (JSON, from `stlc fit` or `Predictor.save`).
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let predictor =
+            koopman::Predictor::load(&path).map_err(|e| to_py::<ModelError, _>(py, e, None))?;
+        Ok(Predictor { predictor })
+    }
+
+    /// Writes the predictor file.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        self.predictor
+            .save(&path)
+            .map_err(|e| to_py::<ModelError, _>(py, e, None))
+    }
+
+    /// The linear model over the lifted state.
+    #[getter]
+    fn model(&self) -> LinearModel {
+        LinearModel {
+            model: self.predictor.model().clone(),
+        }
+    }
+
+    /// The measured (plant) state names.
+    #[getter]
+    fn states(&self) -> Vec<String> {
+        self.predictor.state_names()
+    }
+
+    /// The sampling period, seconds.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.predictor.period_s()
+    }
+
+    /// The lifted state `psi(x)` of a measured state.
+    fn lift<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = vector::<ModelError>("x", x)?;
+        let z = self
+            .predictor
+            .lift(x.as_slice())
+            .map_err(|e| to_py::<ModelError, _>(py, e, None))?;
+        Ok(z.iter().copied().collect::<Vec<f64>>().into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Predictor({} observables over {:?}, period={} s)",
+            self.predictor.dim(),
+            self.predictor.state_names(),
+            self.predictor.period_s()
+        )
+    }
+}
+
+/// The transitions' rows of `name`: `width` finite values each (the plant's states,
+/// inputs or disturbances); a vector is one value per row when `width` is 1.
+fn transition_rows(
+    py: Python<'_>,
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    width: usize,
+    what: &str,
+) -> PyResult<Vec<Vec<f64>>> {
+    let rows = rows::<FitError>(name, value, width == 1)?;
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() != width {
+            return Err(error::<FitError>(
+                py,
+                "stlc::koopman::data_shape",
+                format!(
+                    "`{name}` has {} columns, but the plant has {width} {what}",
+                    row.len()
+                ),
+                format!("give `{name}` one row per transition and {width} columns"),
+            ));
+        }
+        if let Some((j, v)) = first_non_finite(row) {
+            return Err(error::<FitError>(
+                py,
+                "stlc::koopman::non_finite",
+                format!("`{name}` is {v} at row {i}, column {j}"),
+                "drop or repair the transitions with NaN or infinite values",
+            ));
+        }
+    }
+    Ok(rows)
+}
+
+/// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition; `u` and `w`
+/// are matrices with one column per input and disturbance of the plant, or vectors for one).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0))]
+pub(crate) fn _fit(
+    py: Python<'_>,
+    x0: &Bound<'_, PyAny>,
+    u: &Bound<'_, PyAny>,
+    w: &Bound<'_, PyAny>,
+    x1: &Bound<'_, PyAny>,
+    plant: &str,
+    observables: &str,
+    period: f64,
+) -> PyResult<Predictor> {
+    let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    let names = SignalNames::of(&plant);
+    let (n, m, p) = (
+        names.states.len(),
+        names.inputs.len(),
+        names.disturbances.len(),
+    );
+    let (x0, u, w, x1) = (
+        transition_rows(py, "x0", x0, n, "states")?,
+        transition_rows(py, "u", u, m, "inputs")?,
+        transition_rows(py, "w", w, p, "disturbances")?,
+        transition_rows(py, "x1", x1, n, "states")?,
+    );
+    let k = x0.len();
+    for (name, rows) in [("u", &u), ("w", &w), ("x1", &x1)] {
+        if rows.len() != k {
+            return Err(error::<FitError>(
+                py,
+                "stlc::koopman::data_shape",
+                format!("`{name}` has {} rows but `x0` has {k}", rows.len()),
+                "give x0, u, w and x1 one row per transition each",
+            ));
+        }
+    }
+    if !(period.is_finite() && period > 0.0) {
+        return Err(error::<FitError>(
+            py,
+            "stlc::koopman::period",
+            format!("`period` is {period}; it must be a positive number of seconds"),
+            "give the sampling period of the transitions, e.g. `period=60.0`",
+        ));
+    }
+    let mut data = Transitions::new(names);
+    for (i, (((x0, u), w), x1)) in x0.into_iter().zip(u).zip(w).zip(x1).enumerate() {
+        data.push(x0, u, w, x1, i);
+    }
+    let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
+    let dictionary = if observables == "paper" {
+        Ok(Dictionary::paper())
+    } else {
+        Dictionary::from_spec(observables, &states)
+    }
+    .map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    let predictor = py
+        .allow_threads(|| koopman::fit_edmd(&plant, &dictionary, &data, period))
+        .map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    Ok(Predictor { predictor })
+}

@@ -1,0 +1,426 @@
+//! `Spec` (spec text or file → checked HIR), `check`, and the offline monitor's `Verdict`.
+
+use crate::args::{Limit, bad_option, count, finite};
+use crate::milp::Milp;
+use crate::online::OnlineMonitor;
+use crate::trace::{named_signal, read_trace};
+use crate::{CompileError, MonitorError, SpecError, raise, to_py};
+use numpy::IntoPyArray;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use stlc::CheckOptions;
+use stlc::diag::JsonDiagnostic;
+use stlc::hir;
+use stlc::hir::Role;
+use stlc::milp;
+use stlc::milp::CompileOptions;
+use stlc::milp::EncodeOptions;
+use stlc::milp::Encoding;
+use stlc::milp::MatrixForm;
+use stlc::milp::RobustGoal;
+use stlc::monitor;
+use stlc::monitor::MonitorOptions;
+use stlc::span::Source;
+
+/// The horizon and end of `Spec.compile`: the library's cap, as for `stlc compile`.
+const COMPILE_LIMIT: Limit = Limit {
+    max: milp::MAX_COMPILE_SAMPLES as u64,
+    code: "stlc::compile::too_long",
+    help: "give a shorter horizon or end (`MAX_COMPILE_SAMPLES`): a model's memory \
+           grows with them",
+};
+
+/// A diagnostic of `stlc check`: code, severity, message, help and position.
+#[pyclass(module = "stlc", frozen, get_all)]
+#[derive(Clone)]
+pub(crate) struct Diagnostic {
+    /// The stable code (`stlc::check::unknown_signal`).
+    code: String,
+    /// `"error"` or `"warning"`.
+    severity: String,
+    /// The message.
+    message: String,
+    /// The help line, if any.
+    help: Option<String>,
+    /// The file name (or the name given to the text).
+    file: String,
+    /// 1-based line of the primary span.
+    line: Option<usize>,
+    /// 1-based column (in characters) of the primary span.
+    column: Option<usize>,
+}
+
+#[pymethods]
+impl Diagnostic {
+    fn __repr__(&self) -> String {
+        let at = match (self.line, self.column) {
+            (Some(l), Some(c)) => format!(" at {}:{l}:{c}", self.file),
+            _ => String::new(),
+        };
+        format!(
+            "Diagnostic({} {}{at}: {})",
+            self.severity, self.code, self.message
+        )
+    }
+}
+
+impl From<JsonDiagnostic> for Diagnostic {
+    fn from(d: JsonDiagnostic) -> Self {
+        Diagnostic {
+            code: d.code,
+            severity: match d.severity {
+                stlc::diag::Severity::Error => "error".to_owned(),
+                stlc::diag::Severity::Warning => "warning".to_owned(),
+            },
+            message: d.message,
+            help: d.help,
+            file: d.file,
+            line: d.line,
+            column: d.column,
+        }
+    }
+}
+
+pub(crate) fn check_options(params: Option<BTreeMap<String, f64>>) -> CheckOptions {
+    CheckOptions {
+        params: params.unwrap_or_default().into_iter().collect(),
+        ..CheckOptions::default()
+    }
+}
+
+/// Reads a spec file as the CLI does (UTF-8 errors become a diagnostic).
+pub(crate) fn read_source(
+    py: Python<'_>,
+    path: &PathBuf,
+) -> PyResult<(Source, stlc::diag::Diagnostics)> {
+    let bytes = std::fs::read(path).map_err(|source| {
+        to_py::<SpecError, _>(
+            py,
+            stlc::SpecError::Io {
+                path: path.display().to_string(),
+                source,
+            },
+            None,
+        )
+    })?;
+    let (source, utf8) = stlc::syntax::decode(&path.display().to_string(), bytes);
+    let mut diags = stlc::diag::Diagnostics::new();
+    if let Some(e) = utf8 {
+        diags.error(e);
+    }
+    Ok((source, diags))
+}
+
+/// Checks `source`; the spec when it has no errors, and every diagnostic.
+pub(crate) fn check_source(
+    source: &Source,
+    mut diags: stlc::diag::Diagnostics,
+    opts: &CheckOptions,
+) -> (Option<hir::Spec>, stlc::diag::Diagnostics) {
+    if diags.has_errors() {
+        return (None, diags);
+    }
+    let checked = stlc::check_source(source, opts);
+    diags.extend(checked.diagnostics);
+    (checked.spec, diags)
+}
+
+/// Checks a spec file (`path`) or spec text (`text`); every diagnostic, errors and warnings.
+#[pyfunction]
+#[pyo3(signature = (*, path=None, text=None, name="<text>", params=None))]
+pub(crate) fn _check(
+    py: Python<'_>,
+    path: Option<PathBuf>,
+    text: Option<String>,
+    name: &str,
+    params: Option<BTreeMap<String, f64>>,
+) -> PyResult<Vec<Diagnostic>> {
+    let (source, diags) = match (path, text) {
+        (Some(path), None) => read_source(py, &path)?,
+        (None, Some(text)) => (Source::new(name, text), stlc::diag::Diagnostics::new()),
+        _ => {
+            return Err(bad_option::<SpecError>(
+                "give exactly one of `path` and `text`",
+            ));
+        }
+    };
+    let opts = check_options(params);
+    let (_, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
+    Ok(diags.to_json(&source).into_iter().map(Into::into).collect())
+}
+
+/// A checked spec: `Spec.load(path)` or `Spec.parse(text)`.
+#[pyclass(module = "stlc", frozen)]
+pub(crate) struct Spec {
+    pub(crate) spec: hir::Spec,
+    pub(crate) source: Source,
+}
+
+pub(crate) fn spec_from(
+    py: Python<'_>,
+    source: Source,
+    diags: stlc::diag::Diagnostics,
+    params: Option<BTreeMap<String, f64>>,
+) -> PyResult<Spec> {
+    let opts = check_options(params);
+    let (spec, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
+    match spec {
+        Some(spec) => Ok(Spec { spec, source }),
+        None => {
+            let message = format!(
+                "`{}` has {} error(s)\n{}",
+                source.name,
+                diags.error_count(),
+                diags.render_plain(&source).trim_end()
+            );
+            let list: Vec<Diagnostic> =
+                diags.to_json(&source).into_iter().map(Into::into).collect();
+            let code = list
+                .iter()
+                .find(|d| d.severity == "error")
+                .map(|d| d.code.clone());
+            let err = raise::<SpecError>(py, code, message);
+            err.value(py).setattr("diagnostics", list)?;
+            Err(err)
+        }
+    }
+}
+
+/// A verdict of one requirement: at sample 0 and at every sample.
+#[pyclass(module = "stlc", frozen)]
+pub(crate) struct Verdict {
+    #[pyo3(get)]
+    name: String,
+    #[pyo3(get)]
+    satisfied: bool,
+    #[pyo3(get)]
+    robustness: f64,
+    per_sample: Py<PyArray1<f64>>,
+    satisfied_per_sample: Py<PyArray1<bool>>,
+}
+
+#[pymethods]
+impl Verdict {
+    /// Robustness at every sample (numpy, float64).
+    #[getter]
+    fn robustness_per_sample(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        self.per_sample.clone_ref(py)
+    }
+
+    /// Satisfaction at every sample (numpy, bool).
+    #[getter]
+    fn satisfied_per_sample(&self, py: Python<'_>) -> Py<PyArray1<bool>> {
+        self.satisfied_per_sample.clone_ref(py)
+    }
+
+    fn __bool__(&self) -> bool {
+        self.satisfied
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Verdict(name={:?}, satisfied={}, robustness={})",
+            self.name,
+            if self.satisfied { "True" } else { "False" },
+            self.robustness
+        )
+    }
+}
+
+pub(crate) fn encoding_of(encoding: &str) -> PyResult<Encoding> {
+    match encoding {
+        "boolean" => Ok(Encoding::Boolean),
+        "robust" => Ok(Encoding::Robust(RobustGoal::Maximize)),
+        other => Err(bad_option::<CompileError>(format!(
+            "unknown encoding `{other}`; use \"boolean\" or \"robust\""
+        ))),
+    }
+}
+
+#[pymethods]
+impl Spec {
+    /// Reads and checks the spec file `path`; raises `SpecError`.
+    #[staticmethod]
+    #[pyo3(signature = (path, *, params=None))]
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        params: Option<BTreeMap<String, f64>>,
+    ) -> PyResult<Spec> {
+        let (source, diags) = read_source(py, &path)?;
+        spec_from(py, source, diags, params)
+    }
+
+    /// Checks spec text (`name` names it in diagnostics); raises `SpecError`.
+    #[staticmethod]
+    #[pyo3(signature = (text, *, name="<text>", params=None))]
+    fn parse(
+        py: Python<'_>,
+        text: String,
+        name: &str,
+        params: Option<BTreeMap<String, f64>>,
+    ) -> PyResult<Spec> {
+        spec_from(
+            py,
+            Source::new(name, text),
+            stlc::diag::Diagnostics::new(),
+            params,
+        )
+    }
+
+    /// The sampling period, seconds.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.spec.period_s
+    }
+
+    /// The declared signals: name → role (`input`, `output`, `state`, `disturbance`).
+    #[getter]
+    fn signals(&self) -> Vec<(String, &'static str)> {
+        self.spec
+            .signals
+            .iter()
+            .map(|s| {
+                let role = match s.role {
+                    Role::Input => "input",
+                    Role::Output => "output",
+                    Role::State => "state",
+                    Role::Disturbance => "disturbance",
+                };
+                (s.name.clone(), role)
+            })
+            .collect()
+    }
+
+    /// The requirement names, in the order they are written.
+    #[getter]
+    fn requirements(&self) -> Vec<String> {
+        monitor::in_source_order(&self.spec)
+            .into_iter()
+            .filter_map(|i| self.spec.requirements.get(i).map(|r| r.name.clone()))
+            .collect()
+    }
+
+    /// Evaluates every requirement over `trace`: signal name -> values, one per sample, as
+    /// a dict of arrays, a pandas DataFrame, a numpy structured array or a list of row
+    /// dicts. Columns that are not signals of the spec are ignored; a `time` column (or a
+    /// DataFrame's `TimedeltaIndex`, `DatetimeIndex` or index named `time`) is checked
+    /// against the spec's period, as `stlc monitor` checks a CSV trace. `period` is the
+    /// trace's sampling period in seconds, checked against the spec's when given. Returns
+    /// name -> `Verdict`, in the order the requirements are written.
+    #[pyo3(signature = (trace, period=None))]
+    fn monitor<'py>(
+        &self,
+        py: Python<'py>,
+        trace: &Bound<'py, PyAny>,
+        period: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if let Some(period) = period {
+            let period =
+                finite::<MonitorError>("period", period, "stlc::monitor::period_mismatch")?;
+            monitor::check_period(&self.spec, period)
+                .map_err(|e| to_py::<MonitorError, _>(py, e, None))?;
+        }
+        let trace = read_trace(&self.spec, trace)?;
+        let spec = &self.spec;
+        let source = &self.source;
+        let verdicts = py
+            .allow_threads(|| {
+                monitor::evaluate_full(
+                    spec,
+                    &monitor::in_source_order(spec),
+                    &trace,
+                    &MonitorOptions::default(),
+                )
+            })
+            .map_err(|e| {
+                // Traces name signals by id; say which signal by name.
+                let e = named_signal(spec, e);
+                to_py::<MonitorError, _>(py, e, Some(source))
+            })?;
+        let out = PyDict::new(py);
+        for v in verdicts {
+            let name = v.name.clone();
+            let verdict = Verdict {
+                satisfied: v.satisfied.first().copied().unwrap_or(false),
+                robustness: v.robustness.first().copied().unwrap_or(f64::NEG_INFINITY),
+                name: v.name,
+                per_sample: v.robustness.into_pyarray(py).unbind(),
+                satisfied_per_sample: v.satisfied.into_pyarray(py).unbind(),
+            };
+            out.set_item(name, Py::new(py, verdict)?)?;
+        }
+        Ok(out)
+    }
+
+    /// A streaming monitor of every requirement (RTAMT's `update` per sample): see
+    /// `OnlineMonitor`.
+    fn online(&self, py: Python<'_>) -> PyResult<OnlineMonitor> {
+        OnlineMonitor::new(py, &self.spec)
+    }
+
+    /// Compiles the spec to a MILP over free signal columns at samples `0 ..= horizon`.
+    /// `end` is the run's last sample (default: the horizon); both are at most
+    /// `MAX_COMPILE_SAMPLES` (`stlc::compile::too_long`), as for `stlc compile`.
+    #[pyo3(signature = (horizon, end=None, encoding="boolean"))]
+    fn compile(
+        &self,
+        py: Python<'_>,
+        horizon: &Bound<'_, PyAny>,
+        end: Option<&Bound<'_, PyAny>>,
+        encoding: &str,
+    ) -> PyResult<Milp> {
+        let samples = |name: &str, v: &Bound<'_, PyAny>| -> PyResult<u32> {
+            let n = count::<CompileError>(name, v, &COMPILE_LIMIT)?;
+            Ok(u32::try_from(n).unwrap_or(u32::MAX))
+        };
+        let opts = CompileOptions {
+            horizon: samples("horizon", horizon)?,
+            end: end.map(|e| samples("end", e)).transpose()?,
+            encode: EncodeOptions {
+                encoding: encoding_of(encoding)?,
+                ..EncodeOptions::default()
+            },
+        };
+        let spec = &self.spec;
+        let compiled = py
+            .allow_threads(|| milp::compile(spec, &opts))
+            .map_err(|e| to_py::<CompileError, _>(py, e, Some(&self.source)))?;
+        let mut signal_columns: BTreeMap<String, Vec<Option<usize>>> = BTreeMap::new();
+        for (index, var) in compiled.model.vars().iter().enumerate() {
+            let Some((signal, sample)) = var.signal else {
+                continue;
+            };
+            let Some(declared) = spec.signals.get(signal.index()) else {
+                continue;
+            };
+            let slot = signal_columns.entry(declared.name.clone()).or_default();
+            let sample = sample as usize;
+            if slot.len() <= sample {
+                slot.resize(sample + 1, None);
+            }
+            if let Some(column) = slot.get_mut(sample) {
+                *column = Some(index);
+            }
+        }
+        Ok(Milp {
+            title: self.source.name.to_string(),
+            matrix: MatrixForm::new(&compiled.model),
+            rho: compiled.encoded.rho.map(|v| v.index()),
+            model: compiled.model,
+            signal_columns,
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Spec({:?}, period={} s, requirements={:?})",
+            &*self.source.name,
+            self.spec.period_s,
+            self.requirements()
+        )
+    }
+}
