@@ -23,6 +23,7 @@ use stlc::mpc::InfeasibilityPolicy;
 use stlc::mpc::InputCost;
 use stlc::mpc::InputLimit;
 use stlc::mpc::OutputCost;
+use stlc::mpc::RateLimit;
 use stlc::mpc::SolverBackend;
 use stlc::mpc::StepStatus;
 use stlc::mpc::Tolerance;
@@ -197,7 +198,7 @@ fn py_list(values: Option<&[f64]>) -> String {
 }
 
 /// The shape `Mpc`'s `cost` argument has, for messages.
-const COST_SHAPE: &str = "`cost` is `{\"outputs\": {name: (weight, reference)}, \"inputs\": {name: weight}, \
+const COST_SHAPE: &str = "`cost` is `{\"outputs\": {name: (weight, reference)}, \"inputs\": {name: weight}, \"rates\": {name: weight}, \
      \"kind\": \"exact\" | \"l1\", \"tolerance\": float}`";
 
 /// `stlc::mpc::cost` for a `cost` argument of the wrong shape.
@@ -210,6 +211,7 @@ fn cost_error(py: Python<'_>, message: String) -> PyErr {
 pub(crate) struct CostArg {
     outputs: Option<BTreeMap<String, (f64, f64)>>,
     inputs: Option<BTreeMap<String, f64>>,
+    rates: Option<BTreeMap<String, f64>>,
     kind: Option<String>,
     tolerance: Option<f64>,
 }
@@ -239,22 +241,27 @@ impl CostArg {
                     }
                     cost.outputs = Some(outputs);
                 }
-                "inputs" => {
-                    let mut inputs = BTreeMap::new();
-                    for (name, term) in mapping(py, "inputs", &value)? {
+                "inputs" | "rates" => {
+                    let mut weights = BTreeMap::new();
+                    for (name, term) in mapping(py, &key, &value)? {
                         let weight = term.extract::<f64>().map_err(|_| {
                             let shown = term.repr().map(|r| r.to_string()).unwrap_or_default();
                             cost_error(
                                 py,
                                 format!(
-                                    "`cost[\"inputs\"][\"{name}\"]` is `{shown}`; an input's \
-                                     cost is one weight, e.g. `{{\"{name}\": 0.1}}`"
+                                    "`cost[\"{key}\"][\"{name}\"]` is `{shown}`; an input's \
+                                     {} is one weight, e.g. `{{\"{name}\": 0.1}}`",
+                                    if key == "rates" { "rate cost" } else { "cost" }
                                 ),
                             )
                         })?;
-                        inputs.insert(name, weight);
+                        weights.insert(name, weight);
                     }
-                    cost.inputs = Some(inputs);
+                    if key == "rates" {
+                        cost.rates = Some(weights);
+                    } else {
+                        cost.inputs = Some(weights);
+                    }
                 }
                 "kind" => {
                     cost.kind = Some(value.extract().map_err(|_| {
@@ -267,7 +274,8 @@ impl CostArg {
                     })?)
                 }
                 other => {
-                    let keys = ["outputs", "inputs", "kind", "tolerance"].map(String::from);
+                    let keys =
+                        ["outputs", "inputs", "rates", "kind", "tolerance"].map(String::from);
                     let close = near_miss(py, other, &keys);
                     let hint = close
                         .map(|k| format!(" (did you mean `{k}`?)"))
@@ -399,7 +407,9 @@ impl Mpc {
 impl Mpc {
     /// The controller of `spec` over `model` (a `LinearModel` or a `Predictor`), compiled
     /// once. `cost`: `{"outputs": {name: (weight, reference)}, "inputs": {name: weight},
-    /// "kind": "exact" | "l1", "tolerance": float}`; `input_limits`: `{name: (lo, hi)}`;
+    /// "rates": {name: weight}, "kind": "exact" | "l1", "tolerance": float}` (`rates`:
+    /// do-mpc's `rterm`, a weight on each planned move `u(k) - u(k-1)`); `input_limits`:
+    /// `{name: (lo, hi)}`; `rate_limits`: `{name: max}`, the largest move per sample;
     /// `end`: the run's end in seconds (None: open-ended); `policy`: "soften" or "stop";
     /// `backend`: "branch-and-bound" or "highs"; `monitor`: host a streaming monitor of
     /// the measured signals (`Decision.verdicts`, `finish_monitor`). A per-step deadline,
@@ -410,7 +420,7 @@ impl Mpc {
     /// "safe_input". `warm_start`: seed each step with the previous plan's binaries.
     #[new]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (spec, model, *, horizon=None, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound", monitor=false, deadline=None, relaxation_budget=None, safe_input=None, warm_start=false))]
+    #[pyo3(signature = (spec, model, *, horizon=None, cost=None, end=None, policy="soften", margin=0.0, margin_growth=0.0, input_limits=None, rate_limits=None, time_limit=None, mip_gap=None, backend="branch-and-bound", monitor=false, deadline=None, relaxation_budget=None, safe_input=None, warm_start=false))]
     fn new(
         py: Python<'_>,
         spec: &Spec,
@@ -422,6 +432,7 @@ impl Mpc {
         margin: f64,
         margin_growth: f64,
         input_limits: Option<BTreeMap<String, (f64, f64)>>,
+        rate_limits: Option<BTreeMap<String, f64>>,
         time_limit: Option<f64>,
         mip_gap: Option<f64>,
         backend: &str,
@@ -469,6 +480,7 @@ impl Mpc {
             .map(|(k, (w, r))| (k, w, r))
             .collect();
         let inputs: Vec<(String, f64)> = cost.inputs.unwrap_or_default().into_iter().collect();
+        let rates: Vec<(String, f64)> = cost.rates.unwrap_or_default().into_iter().collect();
         let spec_inputs: Vec<String> = spec
             .spec
             .signals
@@ -476,10 +488,15 @@ impl Mpc {
             .filter(|s| s.role == stlc::hir::Role::Input)
             .map(|s| s.name.clone())
             .collect();
-        if let Some(unknown) = input_limits
+        let limited = input_limits
             .iter()
-            .flat_map(|l| l.keys())
-            .find(|k| !spec_inputs.contains(k))
+            .flat_map(|l| l.keys().map(|k| ("input_limits", k)))
+            .chain(
+                rate_limits
+                    .iter()
+                    .flat_map(|l| l.keys().map(|k| ("rate_limits", k))),
+            );
+        if let Some((option, unknown)) = limited.into_iter().find(|(_, k)| !spec_inputs.contains(k))
         {
             let hint = near_miss(py, unknown, &spec_inputs)
                 .map(|c| format!("; did you mean `{c}`?"))
@@ -487,9 +504,7 @@ impl Mpc {
             return Err(error::<MpcError>(
                 py,
                 "stlc::mpc::unknown_input",
-                format!(
-                    "`input_limits` names `{unknown}`, which is not an input of the spec{hint}"
-                ),
+                format!("`{option}` names `{unknown}`, which is not an input of the spec{hint}"),
                 format!("the spec's inputs are {}", spec_inputs.join(", ")),
             ));
         }
@@ -530,6 +545,10 @@ impl Mpc {
                     .into_iter()
                     .map(|(input, weight)| InputCost { input, weight })
                     .collect(),
+                rates: rates
+                    .into_iter()
+                    .map(|(input, weight)| InputCost { input, weight })
+                    .collect(),
             },
             policy: self::policy(policy)?,
             margin,
@@ -537,6 +556,11 @@ impl Mpc {
             input_limits: input_limits
                 .into_iter()
                 .map(|(input, lo, hi)| InputLimit { input, lo, hi })
+                .collect(),
+            rate_limits: rate_limits
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(input, max)| RateLimit { input, max })
                 .collect(),
             solver,
             monitor,

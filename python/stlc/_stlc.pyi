@@ -181,12 +181,15 @@ class Mpc:
                  end: Optional[float] = None, policy: str = "soften", margin: float = 0.0,
                  margin_growth: float = 0.0,
                  input_limits: Optional[Mapping[str, Tuple[float, float]]] = None,
+                 rate_limits: Optional[Mapping[str, float]] = None,
                  time_limit: Optional[float] = None, mip_gap: Optional[float] = None,
                  backend: str = "branch-and-bound", monitor: bool = False,
                  deadline: Optional[float] = None, relaxation_budget: Optional[int] = None,
                  safe_input: Optional[Sequence[float]] = None,
                  warm_start: bool = False) -> None:
-        """`horizon`: samples (default 10)."""
+        """`horizon`: samples (default 10). `cost`: {"outputs": {name: (weight, reference)},
+        "inputs": {name: weight}, "rates": {name: weight}, "kind": "exact" | "l1",
+        "tolerance": float}; `rate_limits`: {name: largest move per sample}."""
         ...
     def plan(self, k: int, state: _Array, forecast: Optional[_Array] = None) -> Decision: ...
     def set_applied(self, inputs: _Array) -> None: ...

@@ -334,6 +334,7 @@ impl ExperimentConfig {
                 exact_tolerance: Tolerance(m.exact_tolerance),
                 outputs: output_cost.into_iter().collect(),
                 inputs: r.map(input_cost).into_iter().flatten().collect(),
+                rates: Vec::new(),
             },
             policy: m.policy,
             margin: m.margin,
@@ -344,6 +345,7 @@ impl ExperimentConfig {
             // The harness judges the whole plant trace offline (verify.rs).
             monitor: false,
             input_limits: limits.into_iter().flatten().collect(),
+            rate_limits: Vec::new(),
             solver: self.solver.clone(),
         }
     }

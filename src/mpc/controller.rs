@@ -29,7 +29,7 @@ use super::settings::Deadline;
 use super::settings::{InfeasibilityPolicy, MpcSettings};
 use super::step::{
     Budget, CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost,
-    branch_and_bound, solve_plan,
+    add_rate_limits, branch_and_bound, solve_plan,
 };
 use super::warning::{ShortHorizon, short_horizons};
 use crate::monitor::{self, MonitorOptions, Online};
@@ -236,6 +236,22 @@ fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
         .any(|l| !(l.lo.is_finite() && l.hi.is_finite() && l.lo <= l.hi))
     {
         return bad("mpc.u_min / mpc.u_max", "need finite bounds with lo <= hi");
+    }
+    if s.cost
+        .rates
+        .iter()
+        .any(|c| !(c.weight.is_finite() && c.weight >= 0.0))
+    {
+        return bad("mpc.rates", "rate weights must be finite and non-negative");
+    }
+    if s.rate_limits
+        .iter()
+        .any(|l| !(l.max.is_finite() && l.max > 0.0))
+    {
+        return bad(
+            "mpc.rate_limits",
+            "a rate limit must be a positive finite move per sample",
+        );
     }
     let sv = &s.solver;
     if !(sv.time_limit_s.is_finite() && sv.time_limit_s > 0.0) {
@@ -758,6 +774,17 @@ impl Mpc {
         Ok(())
     }
 
+    /// Each spec input's value applied at sample `k - 1` (None at sample 0, or when it was
+    /// not applied): what the first planned move of a rate term or limit is measured from.
+    pub(crate) fn previous_inputs(&self, k: u32) -> Vec<Option<f64>> {
+        let before = k.checked_sub(1).map(|b| b as usize);
+        self.history
+            .applied
+            .iter()
+            .map(|a| before.and_then(|b| a.get(b).copied()))
+            .collect()
+    }
+
     /// The measured state has the model's length and is finite.
     fn check_state(&self, m: &Measurement) -> Result<(), MpcError> {
         let n = self.model.measured_dim();
@@ -1006,6 +1033,7 @@ impl Mpc {
     ) -> Result<StepModel, MpcError> {
         let mut model = MilpModel::new();
         let u_cols = self.add_plan_columns(&mut model, k, opts.input_at_end);
+        add_rate_limits(&mut model, &self.cost, &u_cols, &self.previous_inputs(k), k);
         let (predicted, bounded) = match opts.formulation {
             Formulation::Dense => (
                 self.dense.expressions(z0, &u_cols, &m.forecast),
@@ -1147,7 +1175,8 @@ impl Mpc {
         u_cols: &[Vec<VarId>],
         k: u32,
     ) -> Result<PlanOutcome, MpcError> {
-        let cost = add_cost(model, &self.cost, signals, u_cols, k);
+        let previous = self.previous_inputs(k);
+        let cost = add_cost(model, &self.cost, signals, u_cols, &previous, k);
         let highs = self.solve_options();
         let settings = self.plan_settings(&highs);
         let outcome = solve_plan(model, cost, &settings, &mut self.warm, k)?;

@@ -92,6 +92,19 @@ pub enum MpcError {
         what: &'static str,
     },
 
+    /// A setting on an input (a rate limit) names something that is not a spec input.
+    #[error("`{key}` names `{name}`, which is not an input of the spec")]
+    #[diagnostic(
+        code(stlc::mpc::unknown_input),
+        help("name one of the spec's `input` signals")
+    )]
+    UnknownInput {
+        /// The setting.
+        key: &'static str,
+        /// The name given.
+        name: String,
+    },
+
     /// The spec's period differs from the model's sampling period.
     #[error("the spec's period is {spec_s} s but the model samples every {model_s} s")]
     #[diagnostic(

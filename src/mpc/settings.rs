@@ -34,6 +34,11 @@ pub struct MpcSettings {
     /// Extra bounds on inputs, intersected with their declared ranges. An input without a
     /// declared range needs one here.
     pub input_limits: Vec<InputLimit>,
+    /// Rate limits: `|u(k+i) - u(k+i-1)| <= max` for every planned input (and the first one
+    /// against the input applied at the previous sample), in the input's unit per sample.
+    /// Hard constraints of every step's problem, softened or not; the deadline's fallbacks
+    /// (a shifted plan, the safe input) are not held to them.
+    pub rate_limits: Vec<RateLimit>,
     /// The solver.
     pub solver: SolverSettings,
     /// When a step must have an input by: `None` (the default) solves every step to the end
@@ -87,6 +92,7 @@ impl Default for MpcSettings {
             margin_growth: 0.0,
             margin_per_depth: Vec::new(),
             input_limits: Vec::new(),
+            rate_limits: Vec::new(),
             solver: SolverSettings::default(),
             deadline: None,
             safe_input: None,
@@ -106,6 +112,15 @@ pub struct InputLimit {
     pub hi: f64,
 }
 
+/// The largest move `|u(k) - u(k-1)|` of one input per sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RateLimit {
+    /// The input's name in the spec.
+    pub input: String,
+    /// The largest move per sample, in the input's unit (positive).
+    pub max: f64,
+}
+
 /// The cost `sum_i sum_o q_o (y_o(k+i+1) - r_o)^2 + sum_i sum_u r_u u(k+i)^2` (or its l1
 /// form) over the horizon.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -119,6 +134,10 @@ pub struct CostSettings {
     pub outputs: Vec<OutputCost>,
     /// Input effort terms.
     pub inputs: Vec<InputCost>,
+    /// Input rate terms (do-mpc's `rterm`): `weight * (u(k+i) - u(k+i-1))^2` (or its l1
+    /// form) at every planned sample, `u(k-1)` being the input applied at the previous
+    /// sample (no term for the first planned input before any sample was applied).
+    pub rates: Vec<InputCost>,
 }
 
 /// The exact cost's relative tolerance, [`DEFAULT_EXACT_TOLERANCE`] by default.
@@ -153,6 +172,7 @@ impl CostSettings {
                     weight,
                 })
                 .collect(),
+            rates: Vec::new(),
         }
     }
 }

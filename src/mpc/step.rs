@@ -25,6 +25,8 @@ pub(crate) enum TermKind {
     Output(usize),
     /// `R u_i^2` of cost entry `.0`.
     Input(usize),
+    /// `S (u_i - u_{i-1})^2` of rate entry `.0`.
+    Rate(usize),
 }
 
 /// The cost of a controller, resolved against its binding: which predicted signal or input
@@ -36,6 +38,10 @@ pub(crate) struct CostSpec {
     outputs: Vec<(usize, f64, f64)>,
     /// `(input index, weight)`.
     inputs: Vec<(usize, f64)>,
+    /// `(input index, weight)` of the rate terms.
+    rates: Vec<(usize, f64)>,
+    /// `(input index, largest move per sample)` of the rate limits.
+    rate_limits: Vec<(usize, f64)>,
 }
 
 impl CostSpec {
@@ -61,28 +67,46 @@ impl CostSpec {
                     })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let input = |name: &str| {
+            binding
+                .inputs
+                .iter()
+                .position(|b| {
+                    let s = spec.signal(b.signal);
+                    s.name == name && s.role == Role::Input
+                })
+                .ok_or_else(|| MpcError::CostSignal {
+                    name: name.to_owned(),
+                    what: "an input",
+                })
+        };
         let inputs = c
             .inputs
             .iter()
-            .map(|u| {
-                binding
-                    .inputs
-                    .iter()
-                    .position(|b| {
-                        let s = spec.signal(b.signal);
-                        s.name == u.input && s.role == Role::Input
-                    })
-                    .map(|i| (i, u.weight))
-                    .ok_or_else(|| MpcError::CostSignal {
-                        name: u.input.clone(),
-                        what: "an input",
-                    })
+            .map(|u| Ok((input(&u.input)?, u.weight)))
+            .collect::<Result<Vec<_>, MpcError>>()?;
+        let rates = c
+            .rates
+            .iter()
+            .map(|u| Ok((input(&u.input)?, u.weight)))
+            .collect::<Result<Vec<_>, MpcError>>()?;
+        let rate_limits = settings
+            .rate_limits
+            .iter()
+            .map(|l| {
+                let i = input(&l.input).map_err(|_| MpcError::UnknownInput {
+                    key: "mpc.rate_limits",
+                    name: l.input.clone(),
+                })?;
+                Ok((i, l.max))
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, MpcError>>()?;
         Ok(CostSpec {
             kind: c.kind,
             outputs,
             inputs,
+            rates,
+            rate_limits,
         })
     }
 }
@@ -193,6 +217,56 @@ fn tag(kind: TermKind) -> &'static str {
     match kind {
         TermKind::Output(_) => "y",
         TermKind::Input(_) => "u",
+        TermKind::Rate(_) => "du",
+    }
+}
+
+/// The move `u_i - u_{i-1}` of planned input columns `cols` at each planned offset `i`: the
+/// first against `previous` (the input applied at the sample before, a constant), none for
+/// it when there is no previous input. Pairs of (offset, expression).
+fn moves(cols: &[VarId], previous: Option<f64>) -> Vec<(usize, LinExpr)> {
+    let first = previous
+        .filter(|p| p.is_finite())
+        .zip(cols.first())
+        .map(|(p, &u)| {
+            let mut e = LinExpr::term(u, 1.0);
+            e.add_constant(-p);
+            (0, e)
+        });
+    let rest = cols.windows(2).enumerate().filter_map(|(i, pair)| {
+        let &[before, now] = pair else { return None };
+        let mut e = LinExpr::term(now, 1.0);
+        e.add_term(before, -1.0);
+        Some((i + 1, e))
+    });
+    first.into_iter().chain(rest).collect()
+}
+
+/// The rate limits of `spec` on the input columns `inputs` (per input: offsets 0..),
+/// `previous` holding each input's value at the sample before `k` (None at the first):
+/// rows `-max <= u_i - u_{i-1} <= max`.
+pub(crate) fn add_rate_limits(
+    model: &mut MilpModel,
+    spec: &CostSpec,
+    inputs: &[Vec<VarId>],
+    previous: &[Option<f64>],
+    k: u32,
+) {
+    for &(index, max) in &spec.rate_limits {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        let before = previous.get(index).copied().flatten();
+        for (offset, e) in moves(cols, before) {
+            let sample = u64::from(k) + offset as u64;
+            model.add_row(
+                format!("rate.u{index}.t{sample}"),
+                -max,
+                e,
+                max,
+                Origin::default(),
+            );
+        }
     }
 }
 
@@ -218,6 +292,7 @@ pub(crate) fn add_cost(
     spec: &CostSpec,
     signals: &[(Option<LinExpr>, Vec<LinExpr>)],
     inputs: &[Vec<VarId>],
+    previous: &[Option<f64>],
     k: u32,
 ) -> Cost {
     let kind = spec.kind;
@@ -248,6 +323,21 @@ pub(crate) fn add_cost(
                 sample,
                 weight: r,
                 expr: LinExpr::term(u, 1.0),
+                epi: None,
+            });
+        }
+    }
+    for (entry, &(index, weight)) in spec.rates.iter().enumerate() {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        let before = previous.get(index).copied().flatten();
+        for (offset, expr) in moves(cols, before) {
+            terms.push(CostTerm {
+                kind: TermKind::Rate(entry),
+                sample: k + u32::try_from(offset).unwrap_or(u32::MAX),
+                weight,
+                expr,
                 epi: None,
             });
         }
@@ -755,8 +845,10 @@ mod tests {
                 kind: CostKind::Exact,
                 outputs: vec![(0, self.q, self.reference)],
                 inputs: vec![(0, self.r)],
+                rates: Vec::new(),
+                rate_limits: Vec::new(),
             };
-            let cost = add_cost(&mut model, &spec, &[(None, ys)], &[u], 0);
+            let cost = add_cost(&mut model, &spec, &[(None, ys)], &[u], &[], 0);
             let highs = SolveOptions {
                 time_limit_s: Some(30.0),
                 mip_rel_gap: Some(1e-9),

@@ -17,6 +17,7 @@ mod mpc_margin_auto;
 mod mpc_monitor;
 mod mpc_predict;
 mod mpc_prop;
+mod mpc_rates;
 mod mpc_report;
 mod out_dir;
 mod plant;

@@ -193,6 +193,7 @@ impl Mpc {
                 &self.cost,
                 &step.signals,
                 &step.u_cols,
+                &[],
                 0,
             )),
         };
