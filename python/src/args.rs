@@ -43,7 +43,17 @@ pub(crate) fn count<E: pyo3::PyTypeInfo>(
     limit: &Limit,
 ) -> PyResult<u64> {
     let py = value.py();
-    if value.is_instance_of::<PyBool>() || !value.is_instance_of::<PyInt>() {
+    // `operator.index` takes what Python takes as an integer: `int` and numpy's integers
+    // (`k` from `numpy.arange`), not floats.
+    let index = if value.is_instance_of::<PyBool>() {
+        None
+    } else {
+        py.import("operator")
+            .and_then(|o| o.call_method1("index", (value,)))
+            .ok()
+            .filter(|i| i.is_instance_of::<PyInt>())
+    };
+    let Some(value) = index else {
         let type_name = value
             .get_type()
             .name()
@@ -55,7 +65,7 @@ pub(crate) fn count<E: pyo3::PyTypeInfo>(
             format!("`{name}` is a `{type_name}`, not an integer"),
             format!("give `{name}` as a Python int, e.g. `{name}=10`"),
         ));
-    }
+    };
     let shown = value.str().map(|s| s.to_string()).unwrap_or_default();
     match value.extract::<u64>() {
         Ok(n) if n <= limit.max => Ok(n),

@@ -174,3 +174,15 @@ def test_an_input_limit_on_a_name_that_is_no_input_is_refused():
     assert info.value.code == "stlc::mpc::unknown_input"
     assert "`Q`" in str(info.value) and "did you mean `q`" in str(info.value)
     assert stlc.Mpc(spec, room_model(), input_limits={"q": (0.0, 3.0)}).input_names == ["q"]
+
+
+def test_numpy_integers_are_counts():
+    """`k` from `numpy.arange` is an integer to Python (`operator.index`), and so here."""
+    spec = stlc.Spec.parse(ROOM)
+    assert spec.compile(np.int64(5)).to_lp()
+    mpc = stlc.Mpc(spec, room_model(), horizon=np.int32(6), cost=COST)
+    for k in np.arange(3):
+        assert mpc.plan(k, [21.0], [5.0]).sample == k
+    with pytest.raises(stlc.MpcError) as info:
+        mpc.plan(np.float64(3.0), [21.0], [5.0])
+    assert info.value.code == "stlc::python::not_an_integer"
