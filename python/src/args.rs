@@ -47,6 +47,8 @@ pub(crate) fn count<E: pyo3::PyTypeInfo>(
     // (`k` from `numpy.arange`), not floats.
     let index = if value.is_instance_of::<PyBool>() {
         None
+    } else if value.is_instance_of::<PyInt>() {
+        Some(value.clone())
     } else {
         py.import("operator")
             .and_then(|o| o.call_method1("index", (value,)))
@@ -66,15 +68,17 @@ pub(crate) fn count<E: pyo3::PyTypeInfo>(
             format!("give `{name}` as a Python int, e.g. `{name}=10`"),
         ));
     };
-    let shown = value.str().map(|s| s.to_string()).unwrap_or_default();
     match value.extract::<u64>() {
         Ok(n) if n <= limit.max => Ok(n),
-        _ => Err(error::<E>(
-            py,
-            limit.code,
-            format!("`{name}` is {shown}, outside 0 ..= {max}", max = limit.max),
-            limit.help,
-        )),
+        _ => {
+            let shown = value.str().map(|s| s.to_string()).unwrap_or_default();
+            Err(error::<E>(
+                py,
+                limit.code,
+                format!("`{name}` is {shown}, outside 0 ..= {max}", max = limit.max),
+                limit.help,
+            ))
+        }
     }
 }
 
