@@ -2,7 +2,13 @@
 //! `python/stlc/` re-exports them). A thin layer: every function converts its arguments,
 //! calls the library's public API (with the GIL released around monitoring, compiling and
 //! solving), and converts the result. Errors become `stlc.StlcError` subclasses carrying the
-//! library's stable `stlc::` code.
+//! library's stable `stlc::` code; what only the binding can see (Python integers past the
+//! library's types, arrays numpy cannot convert, a trace's columns and time grid) is checked
+//! before the library is called (`args`, `convert`, `trace`).
+//!
+//! One module per API: `spec` (`Spec`, `check`, `Verdict`), `trace` (Python traces), `online`
+//! (`OnlineMonitor`), `milp` (`Milp`), `model` (`LinearModel`, `Predictor`, `fit`), `mpc`
+//! (`Mpc`, `Decision`, `Decided`), `solve` (`solve`, `Solution`).
 
 // No panic may reach Python (a `PanicException` escapes `except Exception`): user data is
 // validated, never unwrapped or indexed (python/tests/test_panics.py scans for the same).
