@@ -29,7 +29,7 @@ use super::settings::Deadline;
 use super::settings::{InfeasibilityPolicy, MpcSettings};
 use super::step::{
     Budget, CostSpec, Decided, Plan, PlanOutcome, PlanSettings, WarmPoints, add_cost,
-    branch_and_bound, solve_plan,
+    add_rate_limits, branch_and_bound, solve_plan,
 };
 use super::warning::{ShortHorizon, short_horizons};
 use crate::monitor::{self, MonitorOptions, Online};
@@ -236,6 +236,22 @@ fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
         .any(|l| !(l.lo.is_finite() && l.hi.is_finite() && l.lo <= l.hi))
     {
         return bad("mpc.u_min / mpc.u_max", "need finite bounds with lo <= hi");
+    }
+    if s.cost
+        .rates
+        .iter()
+        .any(|c| !(c.weight.is_finite() && c.weight >= 0.0))
+    {
+        return bad("mpc.rates", "rate weights must be finite and non-negative");
+    }
+    if s.rate_limits
+        .iter()
+        .any(|l| !(l.max.is_finite() && l.max > 0.0))
+    {
+        return bad(
+            "mpc.rate_limits",
+            "a rate limit must be a positive finite move per sample",
+        );
     }
     let sv = &s.solver;
     if !(sv.time_limit_s.is_finite() && sv.time_limit_s > 0.0) {
@@ -561,6 +577,81 @@ impl Mpc {
         Ok(decided)
     }
 
+    /// Takes the run's last measurement, at sample `k`, and ends the run. `k` is the sample
+    /// after the last planned one: `end / h` for a run with an end, which [`Mpc::plan`]
+    /// refuses as past the end, so that without this call the hosted monitor never sees the
+    /// last sample the spec judges. The sample's input is what the last plan planned for it
+    /// with an end (the closed loop records the same), the last applied input held without
+    /// one. The hosted monitor then closes its trace as [`Mpc::finish_monitor`] does, and the
+    /// returned verdicts are every one not decided yet; the controller starts a new run, as
+    /// after [`Mpc::reset`]. Only the first value of each forecast row is read (the realised
+    /// disturbance). At sample 0 nothing was planned: the run is reset and no verdict returned.
+    ///
+    /// Errors: `k` is not the next sample, the last sample had no plan and no
+    /// [`Mpc::set_applied`], or the state or the forecast's first values are of the wrong
+    /// length or not finite.
+    pub fn finish_run(
+        &mut self,
+        k: u32,
+        measurement: &Measurement,
+    ) -> Result<Vec<monitor::Decided>, MpcError> {
+        let h = &self.history;
+        if k != h.next {
+            return Err(MpcError::SampleOrder {
+                expected: h.next,
+                found: k,
+            });
+        }
+        let Some(last) = k.checked_sub(1) else {
+            self.reset();
+            return Ok(Vec::new());
+        };
+        if h.applied.iter().any(|a| a.len() < k as usize) {
+            return Err(MpcError::NoAppliedInput { sample: last });
+        }
+        self.check_state(measurement)?;
+        let p = self.model.linear().signals().disturbances.len();
+        if measurement.forecast.len() != p {
+            return Err(MpcError::Length {
+                what: "forecast (disturbances)",
+                expected: p,
+                found: measurement.forecast.len(),
+            });
+        }
+        for (d, f) in measurement.forecast.iter().enumerate() {
+            if !f.first().is_some_and(|v| v.is_finite()) {
+                return Err(MpcError::NonFinite {
+                    what: "forecast of disturbance",
+                    index: d,
+                });
+            }
+        }
+        let z0 = self.lift(&measurement.state)?;
+        // planned_inputs has one row per input, one column per sample from the planned one.
+        let planned: Option<Vec<f64>> = match &self.last_plan {
+            Some((sample, rows)) if *sample == last && self.end.is_some() => {
+                rows.iter().map(|row| row.get(1).copied()).collect()
+            }
+            _ => None,
+        };
+        let held: Vec<f64> = self
+            .history
+            .applied
+            .iter()
+            .map(|a| a.last().copied().unwrap_or(f64::NAN))
+            .collect();
+        let input = planned.unwrap_or(held);
+        self.record_measurement(measurement, &z0);
+        for (h, v) in self.history.applied.iter_mut().zip(input) {
+            h.push(v);
+        }
+        self.history.next = k + 1;
+        self.record_feedthrough();
+        let decided = self.finish_monitor();
+        self.reset();
+        decided
+    }
+
     /// The prediction horizon Np, in samples (the deepest tightening).
     fn horizon_samples(&self) -> u32 {
         u32::try_from(self.dense.horizon()).unwrap_or(u32::MAX)
@@ -656,20 +747,7 @@ impl Mpc {
         {
             return Err(MpcError::NoAppliedInput { sample: last });
         }
-        let n = self.model.measured_dim();
-        if m.state.len() != n {
-            return Err(MpcError::Length {
-                what: "measured state",
-                expected: n,
-                found: m.state.len(),
-            });
-        }
-        if let Some(i) = m.state.iter().position(|v| !v.is_finite()) {
-            return Err(MpcError::NonFinite {
-                what: "state component",
-                index: i,
-            });
-        }
+        self.check_state(m)?;
         let p = self.model.linear().signals().disturbances.len();
         if m.forecast.len() != p {
             return Err(MpcError::Length {
@@ -692,6 +770,36 @@ impl Mpc {
                     index: d,
                 });
             }
+        }
+        Ok(())
+    }
+
+    /// Each spec input's value applied at sample `k - 1` (None at sample 0, or when it was
+    /// not applied): what the first planned move of a rate term or limit is measured from.
+    pub(crate) fn previous_inputs(&self, k: u32) -> Vec<Option<f64>> {
+        let before = k.checked_sub(1).map(|b| b as usize);
+        self.history
+            .applied
+            .iter()
+            .map(|a| before.and_then(|b| a.get(b).copied()))
+            .collect()
+    }
+
+    /// The measured state has the model's length and is finite.
+    fn check_state(&self, m: &Measurement) -> Result<(), MpcError> {
+        let n = self.model.measured_dim();
+        if m.state.len() != n {
+            return Err(MpcError::Length {
+                what: "measured state",
+                expected: n,
+                found: m.state.len(),
+            });
+        }
+        if let Some(i) = m.state.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::NonFinite {
+                what: "state component",
+                index: i,
+            });
         }
         Ok(())
     }
@@ -925,6 +1033,7 @@ impl Mpc {
     ) -> Result<StepModel, MpcError> {
         let mut model = MilpModel::new();
         let u_cols = self.add_plan_columns(&mut model, k, opts.input_at_end);
+        add_rate_limits(&mut model, &self.cost, &u_cols, &self.previous_inputs(k), k);
         let (predicted, bounded) = match opts.formulation {
             Formulation::Dense => (
                 self.dense.expressions(z0, &u_cols, &m.forecast),
@@ -1066,7 +1175,8 @@ impl Mpc {
         u_cols: &[Vec<VarId>],
         k: u32,
     ) -> Result<PlanOutcome, MpcError> {
-        let cost = add_cost(model, &self.cost, signals, u_cols, k);
+        let previous = self.previous_inputs(k);
+        let cost = add_cost(model, &self.cost, signals, u_cols, &previous, k);
         let highs = self.solve_options();
         let settings = self.plan_settings(&highs);
         let outcome = solve_plan(model, cost, &settings, &mut self.warm, k)?;

@@ -92,6 +92,19 @@ pub enum MpcError {
         what: &'static str,
     },
 
+    /// A setting on an input (a rate limit) names something that is not a spec input.
+    #[error("`{key}` names `{name}`, which is not an input of the spec")]
+    #[diagnostic(
+        code(stlc::mpc::unknown_input),
+        help("name one of the spec's `input` signals")
+    )]
+    UnknownInput {
+        /// The setting.
+        key: &'static str,
+        /// The name given.
+        name: String,
+    },
+
     /// The spec's period differs from the model's sampling period.
     #[error("the spec's period is {spec_s} s but the model samples every {model_s} s")]
     #[diagnostic(
@@ -177,7 +190,10 @@ pub enum MpcError {
 
     /// `plan` was called at or after the end of the run.
     #[error("sample {sample} is not before the end of the run (sample {end})")]
-    #[diagnostic(code(stlc::mpc::past_end))]
+    #[diagnostic(
+        code(stlc::mpc::past_end),
+        help("the run's last sample is measured, not planned: take it with `Mpc::finish_run`")
+    )]
     PastEnd {
         /// The sample given.
         sample: u32,
