@@ -97,6 +97,38 @@ impl Simulated {
     }
 }
 
+/// A model file, an I/O failure as usage (exit 2) and bad content as input (exit 1).
+fn load_model(path: &Path) -> Result<LinearModel, CliError> {
+    LinearModel::load(path).map_err(|e| {
+        if e.is_io() {
+            CliError::usage(e)
+        } else {
+            CliError::input(e)
+        }
+    })
+}
+
+/// Whether `path` is a readable linear model file (`schema = "stlc.model"`, TOML or JSON)
+/// rather than a plant file or preset name.
+fn is_model_file(path: &Path) -> bool {
+    #[derive(serde::Deserialize)]
+    struct Probe {
+        schema: Option<String>,
+    }
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    let probe: Option<Probe> = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        serde_json::from_str(&text).ok()
+    } else {
+        toml::from_str(&text).ok()
+    };
+    probe.and_then(|p| p.schema).as_deref() == Some(crate::model::MODEL_SCHEMA)
+}
+
 /// A `--track NAME=REFERENCE[:WEIGHT]` (weight 1 by default), as `stlc mpc` and `stlc solve`
 /// take it.
 pub(crate) fn parse_track(text: &str) -> Result<OutputCost, CliError> {
@@ -137,23 +169,20 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     )?;
     let spec = &loaded.spec;
     // With a user's model and no plant, the model itself is the plant, stepped exactly.
-    let user_model = match &s.model {
-        Some(path) => Some(LinearModel::load(path).map_err(|e| {
-            let io = e.is_io();
-            let report = miette::Report::new(e);
-            if io {
-                CliError::usage(report)
-            } else {
-                CliError::input(report)
-            }
-        })?),
-        None => None,
-    };
+    let user_model = s.model.as_deref().map(load_model).transpose()?;
     let load_plant = || setup::load_plant(&config).map_err(|e| experiment_error(e, None));
-    let (model, simulated): (PredictionModel, Simulated) = match user_model {
-        Some(m) if config.plant.name.is_none() => (m.clone().into(), Simulated::Model(m)),
-        Some(m) => (m.into(), Simulated::Plant(load_plant()?)),
-        None => {
+    // A model file given as `--plant` is simulated as that model, exactly (one schema: a model
+    // file is a valid plant).
+    let plant_model = match config.plant.name.as_deref() {
+        Some(name) if is_model_file(Path::new(name)) => Some(load_model(Path::new(name))?),
+        _ => None,
+    };
+    let (model, simulated): (PredictionModel, Simulated) = match (user_model, plant_model) {
+        (Some(m), Some(p)) => (m.into(), Simulated::Model(p)),
+        (None, Some(p)) => (p.clone().into(), Simulated::Model(p)),
+        (Some(m), None) if config.plant.name.is_none() => (m.clone().into(), Simulated::Model(m)),
+        (Some(m), None) => (m.into(), Simulated::Plant(load_plant()?)),
+        (None, None) => {
             let plant = load_plant()?;
             let predictor =
                 setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)
@@ -364,7 +393,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )
         }
     );
-    if let Some(d) = distribution(&trace.plan_times()) {
+    let plan_time = distribution(&trace.plan_times());
+    if let Some(d) = plan_time {
         let _ = writeln!(
             text,
             "  plan time per step: median {:.3} ms, p95 {:.3} ms, max {:.3} ms",
@@ -373,6 +403,39 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             d.max * 1e3
         );
     }
+    let summary = RunSummary {
+        spec: args.spec.display().to_string(),
+        plant: if matches!(simulated, Simulated::Plant(_)) {
+            plant.name().to_owned()
+        } else {
+            "the model itself (simulated exactly)".to_owned()
+        },
+        period_s: trace.period_s,
+        samples: applied,
+        to_end: ends,
+        completed: complete,
+        passed: all_ok,
+        requirements: verdicts
+            .iter()
+            .map(|v| RequirementSummary {
+                name: v.name.clone(),
+                judged_samples: v.samples,
+                verdict: match (v.samples, v.satisfied) {
+                    (0, _) => "not judged",
+                    (_, true) => "satisfied",
+                    (_, false) => "violated",
+                },
+                robustness: (v.samples > 0).then_some(v.robustness + 0.0),
+                first_violation: v.first_violation,
+            })
+            .collect(),
+        softened_steps: softened.clone(),
+        plan_time_s: plan_time,
+    };
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|e| CliError::usage(miette::miette!("cannot write the summary: {e}")))?;
+    let summary_path = output.file("summary.json");
+    std::fs::write(&summary_path, json + "\n").map_err(|e| io_error(&summary_path, e))?;
     if !args.no_plots {
         let unit =
             |v: Vec<crate::model::Quantity>| v.first().map_or(String::new(), |q| q.unit.clone());
@@ -405,7 +468,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     let _ = writeln!(
         text,
-        "wrote {} (signals.csv{})",
+        "wrote {} (signals.csv, summary.json{})",
         dir.display(),
         if args.no_plots {
             ""
@@ -416,6 +479,38 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     out.write_all(text.as_bytes())
         .map_err(|e| io_error(Path::new("<stdout>"), e))?;
     Ok(if all_ok { Exit::Success } else { Exit::Failure })
+}
+
+/// `summary.json` of a `--duration` run: what ran, each requirement's verdict on the plant,
+/// the softened steps and the plan times (the figures the run prints).
+#[derive(serde::Serialize)]
+struct RunSummary {
+    spec: String,
+    plant: String,
+    period_s: f64,
+    /// Samples with an applied input.
+    samples: usize,
+    /// Whether the run went to the spec's `end` (else open-ended, `--duration`).
+    to_end: bool,
+    /// Whether every step had a plan.
+    completed: bool,
+    /// Whether every requirement was judged and held, and the run completed (exit 0).
+    passed: bool,
+    requirements: Vec<RequirementSummary>,
+    softened_steps: Vec<usize>,
+    plan_time_s: Option<crate::experiment::trace::Distribution>,
+}
+
+/// One requirement in [`RunSummary`].
+#[derive(serde::Serialize)]
+struct RequirementSummary {
+    name: String,
+    judged_samples: usize,
+    /// `satisfied`, `violated` or `not judged` (its window is longer than the run).
+    verdict: &'static str,
+    /// The smallest robustness over the judged samples (absent when none was judged).
+    robustness: Option<f64>,
+    first_violation: Option<usize>,
 }
 
 /// The samples requirement `name` of `spec` looks ahead (0 for an unknown name).

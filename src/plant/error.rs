@@ -158,6 +158,19 @@ pub enum PlantError {
         at: SourceSpan,
     },
 
+    /// A linear model file (`schema = "stlc.model"`) given where a plant file is read.
+    #[error("`{path}` is a linear model file (`schema = \"stlc.model\"`), not a plant file")]
+    #[diagnostic(
+        code(stlc::plant::model_file),
+        help(
+            "`stlc mpc SPEC --model FILE --duration D` runs a model as its own plant (stepped exactly), and `--plant FILE` with `--duration` does too; elsewhere write it as an LTI plant file, `form = \"lti\"` with `[matrices]` A, B, E, C, D (docs/plant.md)"
+        )
+    )]
+    ModelFile {
+        /// The file.
+        path: String,
+    },
+
     /// A plant file whose `schema`/`version` this build does not read.
     #[error("unsupported plant file schema `{schema}` version {version}")]
     #[diagnostic(

@@ -142,6 +142,8 @@ enum Form {
 struct FormProbe {
     #[serde(default)]
     form: Form,
+    #[serde(default)]
+    schema: Option<String>,
 }
 
 /// Checks the schema, its version and the time unit of a plant file.
@@ -258,6 +260,11 @@ impl Plant {
             at: e.span().map(SourceSpan::from),
         };
         let probe: FormProbe = toml::from_str(text).map_err(&syntax)?;
+        if probe.schema.as_deref() == Some(crate::model::MODEL_SCHEMA) {
+            return Err(PlantError::ModelFile {
+                path: origin.to_owned(),
+            });
+        }
         if probe.form == Form::Expr {
             return super::expr::from_file(text, origin);
         }

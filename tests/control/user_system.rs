@@ -463,3 +463,46 @@ fn a_user_plant_is_fitted_on_its_own_ranges() {
         "{q:?}"
     );
 }
+
+/// An open-ended run writes `summary.json` with each requirement's verdict, and a model file
+/// given as `--plant` is simulated as that model (one schema: a model file is a valid plant);
+/// where a plant file is needed, a model file gets a message saying so.
+#[test]
+fn open_ended_runs_write_a_summary_and_a_model_is_a_plant() {
+    let dir = out_dir("model-as-plant");
+    let (r, out) = stlc(&[
+        "mpc",
+        SPEC,
+        "--plant",
+        MODEL,
+        "--x0",
+        "5,0",
+        "--duration",
+        "10 s",
+        "--out",
+        &dir,
+    ]);
+    assert!(r.is_ok(), "{out}");
+    assert!(
+        out.contains("on the model itself (simulated exactly)"),
+        "{out}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(PathBuf::from(&dir).join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["passed"], true, "{summary}");
+    assert_eq!(summary["samples"], 10, "{summary}");
+    let requirement = &summary["requirements"][0];
+    assert_eq!(requirement["name"], "go_left");
+    assert_eq!(requirement["verdict"], "satisfied");
+    assert!(requirement["robustness"].as_f64().unwrap() > 0.0);
+
+    let (exit, code, text) = failure(&["simulate", "--plant", MODEL]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::plant::model_file"),
+        "{text}"
+    );
+    assert!(text.contains("--model FILE --duration D"), "{text}");
+}
