@@ -105,7 +105,7 @@ pub struct Args {
     /// `+tps:K` or `+gauss:K`, K radial basis functions (thin-plate spline or Gaussian) with
     /// centres by k-means++ on the training states (`tps:K` alone: the states and K), and/or
     /// `+delay:D` (every state and input 1..D periods back) or `+delay:D:a,b` (the named ones;
-    /// such a predictor is fitted and validated, but the controller cannot lift it yet).
+    /// the controller keeps the past such a predictor lifts with).
     #[arg(long)]
     pub dictionary: Option<String>,
     /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
@@ -136,6 +136,13 @@ pub struct Args {
     /// episode drawn in the declared range).
     #[arg(long, allow_negative_numbers = true)]
     pub w0: Option<f64>,
+    /// Fit from a log of these signals alone (states or outputs of the plant, comma-separated,
+    /// e.g. `--measured y`), not of the whole state: the predictor's measured signals are
+    /// these, lifted with the dictionary over them (`degree:1+delay:3`: output-only K-MPC).
+    /// Needs `--data`, whose columns are these signals, the inputs and optionally the
+    /// disturbances (one the log does not record is unmeasured and left out).
+    #[arg(long, value_delimiter = ',', conflicts_with = "linearize")]
+    pub measured: Vec<String>,
     /// Skip the validation.
     #[arg(long)]
     pub no_validate: bool,
@@ -253,6 +260,73 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
     Ok(())
 }
 
+/// The bytes of the data file at `path`, and its name as shown in errors.
+fn read_bytes(path: &std::path::Path) -> Result<(Vec<u8>, String), CliError> {
+    let mut bytes = Vec::new();
+    super::spec_file::open_regular_file(path)?
+        .read_to_end(&mut bytes)
+        .map_err(|source| {
+            CliError::usage(koopman::KoopmanError::Io {
+                path: path.display().to_string(),
+                source,
+            })
+        })?;
+    Ok((bytes, path.display().to_string()))
+}
+
+/// `stlc fit --measured ..`: a predictor over the measured signals of a log, fitted and
+/// validated on its held-out episodes.
+fn fit_measured(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, CliError> {
+    let Some(path) = &args.data else {
+        return Err(CliError::input(koopman::KoopmanError::from(
+            koopman::DataError::MeasuredNeedsData,
+        )));
+    };
+    let (bytes, shown) = read_bytes(path)?;
+    let first_line = bytes.split(|b| *b == b'\n').next().unwrap_or_default();
+    let columns: Vec<String> = String::from_utf8_lossy(first_line)
+        .split(',')
+        .map(|s| s.trim().to_owned())
+        .collect();
+    let signature =
+        koopman::measured_signature(plant, &args.measured, &columns).map_err(CliError::input)?;
+    let names = signature.names();
+    let spec = args.dictionary.as_deref().unwrap_or(DEFAULT_DICTIONARY);
+    let mut dictionary = Dictionary::from_spec_signals(spec, &names.states, &names.inputs)
+        .map_err(CliError::input)?;
+    if let Some(rbf) = &mut dictionary.rbf {
+        rbf.seed = args.seed;
+    }
+    let log = koopman::read_log_from(
+        bytes.as_slice(),
+        &shown,
+        &names,
+        &LogOptions {
+            period_s: args.period,
+            default_w: None,
+        },
+    )
+    .map_err(CliError::input)?;
+    let holdout =
+        (!args.no_validate && log.data.episodes() < log.data.len()).then_some(args.holdout);
+    let data = DataSource::Given {
+        data: log.data,
+        file: shown,
+        period_s: log.period_s.or(args.period).unwrap_or(PAPER_PERIOD_S),
+    };
+    koopman::fit_measured(
+        signature,
+        &FitOptions {
+            dictionary,
+            data,
+            validation: None,
+            holdout,
+            ridge: args.ridge,
+        },
+    )
+    .map_err(CliError::input)
+}
+
 /// The training data `args` ask for.
 fn data_source(
     args: &Args,
@@ -261,16 +335,7 @@ fn data_source(
     period_s: f64,
 ) -> Result<DataSource, CliError> {
     if let Some(path) = &args.data {
-        let mut bytes = Vec::new();
-        super::spec_file::open_regular_file(path)?
-            .read_to_end(&mut bytes)
-            .map_err(|source| {
-                CliError::usage(koopman::KoopmanError::Io {
-                    path: path.display().to_string(),
-                    source,
-                })
-            })?;
-        let shown = path.display().to_string();
+        let (bytes, shown) = read_bytes(path)?;
         let log = koopman::read_data_from(
             &bytes,
             &shown,
@@ -337,6 +402,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             paper_validation(args.samples),
         )
         .map_err(CliError::input)?
+    } else if !args.measured.is_empty() {
+        fit_measured(args, &plant)?
     } else {
         let names: Vec<String> = plant.states().iter().map(|s| s.name.clone()).collect();
         let spec =

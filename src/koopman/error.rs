@@ -420,6 +420,32 @@ pub enum DataError {
         known: String,
     },
 
+    /// A `--measured` name that is neither a state nor an output of the plant.
+    ///
+    /// `stlc fit --plant plants/van-der-pol.toml --data log.csv --measured speed`.
+    #[error("`--measured {name}`: the plant has no state or output `{name}`")]
+    #[diagnostic(
+        code(stlc::koopman::unknown_measured),
+        help("the plant's states and outputs are {known}")
+    )]
+    UnknownMeasured {
+        /// The name given.
+        name: String,
+        /// The plant's states and outputs, in backticks, comma-separated.
+        known: String,
+    },
+
+    /// `--measured` without a log: measured signals alone are what a log records, and the
+    /// generated designs record every state.
+    ///
+    /// `stlc fit --plant plants/van-der-pol.toml --measured y`.
+    #[error("`--measured` fits a log of the measured signals, and no `--data` is given")]
+    #[diagnostic(
+        code(stlc::koopman::measured_needs_data),
+        help("pass the log with `--data log.csv` (columns: the measured signals and the inputs)")
+    )]
+    MeasuredNeedsData,
+
     /// An episode design with nothing to draw.
     #[error("the excitation design has {what} = 0")]
     #[diagnostic(

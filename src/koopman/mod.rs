@@ -150,6 +150,103 @@ pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> 
             period_s,
         } => (data.clone(), None, None, Some(file.clone()), *period_s),
     };
+    let seed = design.as_ref().map_or(0, |d| d.seed);
+    let (mut predictor, validated) = fit_split(
+        Signature::from(plant),
+        opts,
+        data,
+        file.as_deref(),
+        period,
+        seed,
+    )?;
+    predictor.fit.sampling = sampling;
+    if !validated && let Some((s, seed)) = &opts.validation {
+        predictor.fit.validation = Some(validate(&predictor, plant, s, *seed)?);
+    }
+    predictor.fit.excitation = design;
+    Ok(predictor)
+}
+
+/// The signature of a predictor fitted from a log of measured signals alone (output-only
+/// K-MPC, Korda and Mezic 2018): its states are the `measured` signals (states or outputs of
+/// `plant`, by name, with their units, in the order given), its inputs are the plant's, and
+/// its disturbances are those of the plant that the log records (`columns`, its header). A
+/// disturbance the log does not record is unmeasured: the fit leaves its effect to the
+/// dynamics (a constant one, to the bias of the measured signals' regression).
+pub fn measured_signature(
+    plant: &Plant,
+    measured: &[String],
+    columns: &[String],
+) -> Result<Signature, KoopmanError> {
+    let quantity = |v: &crate::plant::Variable| Quantity::new(v.name.clone(), v.unit.clone());
+    let states = measured
+        .iter()
+        .map(|name| {
+            plant
+                .states()
+                .iter()
+                .find(|s| &s.name == name)
+                .or_else(|| {
+                    plant
+                        .outputs()
+                        .iter()
+                        .map(|o| &o.variable)
+                        .find(|o| &o.name == name)
+                })
+                .map(quantity)
+                .ok_or_else(|| DataError::UnknownMeasured {
+                    name: name.clone(),
+                    known: plant
+                        .states()
+                        .iter()
+                        .chain(plant.outputs().iter().map(|o| &o.variable))
+                        .map(|v| format!("`{}`", v.name))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Signature {
+        name: plant.name().to_owned(),
+        states,
+        inputs: plant.inputs().iter().map(quantity).collect(),
+        disturbances: plant
+            .disturbances()
+            .iter()
+            .filter(|d| columns.contains(&d.name))
+            .map(quantity)
+            .collect(),
+        outputs: Vec::new(),
+    })
+}
+
+/// Fits an EDMD predictor over `signature`'s signals (see [`measured_signature`]) from the
+/// log in `opts.data` (which must be [`DataSource::Given`]: generated data record every state)
+/// and validates it on held-out episodes when `opts.holdout` is set.
+pub fn fit_measured(signature: Signature, opts: &FitOptions) -> Result<Predictor, KoopmanError> {
+    let DataSource::Given {
+        data,
+        file,
+        period_s,
+    } = &opts.data
+    else {
+        return Err(DataError::MeasuredNeedsData.into());
+    };
+    let (predictor, _) = fit_split(signature, opts, data.clone(), Some(file), *period_s, 0)?;
+    Ok(predictor)
+}
+
+/// What [`fit`] and [`fit_measured`] share: the split by episode (`opts.holdout`), the fit of
+/// the training part over `signature` and its validation on the held-out episodes (`seed` is
+/// recorded with it). Returns the predictor and whether it was validated.
+fn fit_split(
+    signature: Signature,
+    opts: &FitOptions,
+    data: Transitions,
+    file: Option<&str>,
+    period: f64,
+    seed: u64,
+) -> Result<(Predictor, bool), KoopmanError> {
     let (train, test) = match opts.holdout {
         Some(h) => {
             let (train, test) = split(&data, h)?;
@@ -157,32 +254,29 @@ pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> 
         }
         None => (data, None),
     };
-    if let Some(path) = &file {
-        let need = opts.dictionary.len() + plant.inputs().len() + plant.disturbances().len();
+    if let Some(path) = file {
+        let (inputs, disturbances) = (signature.inputs.len(), signature.disturbances.len());
+        let need = opts.dictionary.len() + inputs + disturbances;
         if train.len() < need {
             return Err(DataError::LogTooFewSamples {
-                path: path.clone(),
+                path: path.to_owned(),
                 got: train.len(),
                 need,
                 observables: opts.dictionary.len(),
-                inputs: plant.inputs().len(),
-                disturbances: plant.disturbances().len(),
+                inputs,
+                disturbances,
             }
             .into());
         }
     }
-    let mut predictor = fit_edmd_with(plant, &opts.dictionary, &train, period, opts.ridge)?;
-    predictor.fit.sampling = sampling;
-    predictor.fit.data_file = file;
-    if let Some(test) = &test {
-        predictor.fit.training_episodes = Some(train.episodes());
-        let seed = design.as_ref().map_or(0, |d| d.seed);
-        predictor.fit.validation = Some(validate_episodes(&predictor, test, seed)?);
-    } else if let Some((s, seed)) = &opts.validation {
-        predictor.fit.validation = Some(validate(&predictor, plant, s, *seed)?);
-    }
-    predictor.fit.excitation = design;
-    Ok(predictor)
+    let mut predictor = fit_edmd_with(signature, &opts.dictionary, &train, period, opts.ridge)?;
+    predictor.fit.data_file = file.map(str::to_owned);
+    let Some(test) = &test else {
+        return Ok((predictor, false));
+    };
+    predictor.fit.training_episodes = Some(train.episodes());
+    predictor.fit.validation = Some(validate_episodes(&predictor, test, seed)?);
+    Ok((predictor, true))
 }
 
 /// The linearized baseline of `plant` at the operating point for `nominal` (disturbance

@@ -308,3 +308,89 @@ fn the_linearized_baseline_needs_one_input() {
     ]);
     assert_eq!(code(&r), "stlc::koopman::linearize_signals");
 }
+
+const VAN_DER_POL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/van-der-pol.toml");
+
+/// A log of the Van der Pol oscillator that records the position `y` and the force `u`
+/// only (no velocity, no disturbance column): 8 episodes of 20 samples at 0.5 s.
+fn position_log() -> PathBuf {
+    let plant = Plant::load(VAN_DER_POL).unwrap();
+    let mut text = String::from("time,episode,y,u\n");
+    for episode in 0..8 {
+        let mut x = vec![-1.5 + 0.4 * f64::from(episode), 1.0];
+        for k in 0..=20 {
+            // A force that changes every 3 samples, spread over [-2, 2].
+            let u = 2.0 * ((f64::from(k / 3) * 1.7 + f64::from(episode)).sin());
+            text.push_str(&format!("{},{episode},{},{u}\n", f64::from(k) * 0.5, x[0]));
+            x = plant.step_signals(&x, &[u], &[0.0], 0.5).unwrap().x;
+        }
+    }
+    let log = tmp("position.csv");
+    std::fs::write(&log, text).unwrap();
+    log
+}
+
+/// Output-only fitting from the command line: `--measured y` fits a predictor over the
+/// position alone, lifted with its delays and the force's, from a log without the velocity.
+#[test]
+fn fit_measured_fits_a_log_of_the_outputs_alone() {
+    let log = position_log();
+    let out = tmp("position.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--dictionary",
+        "degree:1+delay:3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    let sig = p.signature();
+    let names = |q: &[koopman::Quantity]| q.iter().map(|q| q.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&sig.states), ["y"]);
+    assert_eq!(names(&sig.inputs), ["u"]);
+    // The log records no disturbance: the predictor has none.
+    assert!(sig.disturbances.is_empty());
+    // y, then y and u one to three samples back.
+    assert_eq!(p.dim(), 1 + 3 * 2);
+    assert_eq!(p.period_s(), 0.5);
+    // Every fifth episode held out: 1 of 8; the first 3 samples of each have no past.
+    assert_eq!(p.fit.training_episodes, Some(7));
+    assert_eq!(p.fit.samples, 7 * (20 - 3));
+    assert!(p.fit.validation.is_some());
+}
+
+#[test]
+fn fit_measured_names_unknown_signals_and_needs_a_log() {
+    let log = position_log();
+    let out = tmp("never-measured.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "speed",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::unknown_measured");
+    insta::assert_snapshot!(render(r.unwrap_err().report.as_ref()));
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--measured",
+        "y",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::measured_needs_data");
+}
