@@ -49,6 +49,32 @@ fn parse_range(text: &str) -> Result<(String, [f64; 2]), String> {
     Ok((name.trim().to_owned(), [lo, hi]))
 }
 
+/// `--u-nominal`: one number (a plant with one input), or every input by name.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InputNominal {
+    /// `--u-nominal 24`.
+    One(f64),
+    /// `--u-nominal v1=3,v2=3`, in the order given.
+    Named(Vec<(String, f64)>),
+}
+
+fn parse_u_nominal(text: &str) -> Result<InputNominal, String> {
+    if let Ok(u) = text.trim().parse::<f64>() {
+        return Ok(InputNominal::One(u));
+    }
+    let bad = || format!("`{text}` is not a number nor `NAME=VALUE,..` with numbers");
+    text.split(',')
+        .map(|pair| {
+            let (name, value) = pair.split_once('=').ok_or_else(bad)?;
+            let value: f64 = value.trim().parse().map_err(|_| bad())?;
+            (!name.trim().is_empty())
+                .then(|| (name.trim().to_owned(), value))
+                .ok_or_else(bad)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(InputNominal::Named)
+}
+
 /// `--holdout`: a share in (0, 1).
 fn parse_share(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
@@ -119,14 +145,17 @@ pub struct Args {
     #[arg(long)]
     pub linearize: bool,
     /// With `--linearize`: the nominal input, in the input's unit; default: the input whose
-    /// equilibrium output is `--y-nominal`.
+    /// equilibrium output is `--y-nominal`. A plant with several inputs needs every one by
+    /// name, `--u-nominal v1=3,v2=3` (its disturbances at `--w0`, default 0 within their
+    /// ranges).
     #[arg(
         long,
         requires = "linearize",
         conflicts_with = "y_nominal",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = parse_u_nominal
     )]
-    pub u_nominal: Option<f64>,
+    pub u_nominal: Option<InputNominal>,
     /// With `--linearize`: the steady output of the operating point, in the output's unit
     /// (default 40, the paper's reference temperature).
     #[arg(long, requires = "linearize", allow_negative_numbers = true)]
@@ -191,11 +220,31 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
         p.period_s(),
         path.display()
     )?;
-    if let Some(op) = &p.fit.operating_point {
+    if let Some(op) = p
+        .fit
+        .operating_point
+        .as_ref()
+        .filter(|op| op.inputs.is_empty())
+    {
         writeln!(
             out,
             "operating point: u = {:.6}, w = {}, y = {:.6} ({})",
             op.u, op.w, op.y, op.choice
+        )?;
+    } else if let Some(op) = &p.fit.operating_point {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        writeln!(
+            out,
+            "operating point: x = [{}], inputs [{}], disturbances [{}] ({})",
+            list(&op.x),
+            list(&op.inputs),
+            list(&op.disturbances),
+            op.choice
         )?;
     }
     for (name, c) in [
@@ -327,6 +376,88 @@ fn fit_measured(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, C
     .map_err(CliError::input)
 }
 
+/// The nominal inputs `--u-nominal` gives, in the plant's order: one number for a plant with
+/// one input, else every input by name, once.
+fn nominal_inputs(given: &InputNominal, plant: &crate::plant::Plant) -> Result<Vec<f64>, CliError> {
+    let inputs = plant.inputs();
+    let error = |shown: String| {
+        CliError::input(koopman::KoopmanError::NominalInputs {
+            given: shown,
+            expected: inputs
+                .iter()
+                .map(|v| format!("`{}`", v.name))
+                .collect::<Vec<_>>()
+                .join(", "),
+            example: inputs
+                .iter()
+                .map(|v| {
+                    let mid = v.range.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi));
+                    format!("{}={mid}", v.name)
+                })
+                .collect::<Vec<_>>()
+                .join(","),
+        })
+    };
+    match given {
+        InputNominal::One(u) if inputs.len() == 1 => Ok(vec![*u]),
+        InputNominal::One(u) => Err(error(u.to_string())),
+        InputNominal::Named(pairs) => {
+            let shown = pairs
+                .iter()
+                .map(|(n, v)| format!("{n}={v}"))
+                .collect::<Vec<_>>()
+                .join(",");
+            let unique = pairs
+                .iter()
+                .enumerate()
+                .all(|(i, (n, _))| pairs.iter().skip(i + 1).all(|(o, _)| o != n));
+            if pairs.len() != inputs.len() || !unique {
+                return Err(error(shown));
+            }
+            inputs
+                .iter()
+                .map(|v| {
+                    pairs
+                        .iter()
+                        .find(|(n, _)| *n == v.name)
+                        .map(|(_, value)| *value)
+                        .ok_or_else(|| error(shown.clone()))
+                })
+                .collect()
+        }
+    }
+}
+
+/// `stlc fit --linearize` for a plant with several inputs or disturbances: at the
+/// equilibrium for `--u-nominal` (every input by name), each disturbance at `--w0` or else
+/// at 0 within its declared range. Not validated (the paper's held-out draws are for the
+/// paper's plant).
+fn linearize_signals(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, CliError> {
+    let Some(given) = &args.u_nominal else {
+        return Err(CliError::input(koopman::KoopmanError::LinearizeSignals {
+            inputs: plant.inputs().len(),
+            disturbances: plant.disturbances().len(),
+        }));
+    };
+    let u = nominal_inputs(given, plant)?;
+    let w: Vec<f64> = plant
+        .disturbances()
+        .iter()
+        .map(|d| {
+            let w = args.w0.unwrap_or(0.0);
+            d.range.map_or(w, |[lo, hi]| {
+                if args.w0.is_some() {
+                    w
+                } else {
+                    w.clamp(lo, hi)
+                }
+            })
+        })
+        .collect();
+    koopman::linearize_signals(plant, &u, &w, args.period.unwrap_or(PAPER_PERIOD_S))
+        .map_err(CliError::input)
+}
+
 /// The training data `args` ask for.
 fn data_source(
     args: &Args,
@@ -389,9 +520,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         sampling.period_s = period_s;
         (!args.no_validate).then(|| (sampling, args.seed.wrapping_add(VALIDATION_SEED_OFFSET)))
     };
-    let predictor = if args.linearize {
-        let nominal = match args.u_nominal {
-            Some(u) => Nominal::Input(u),
+    let single = plant.inputs().len() == 1 && plant.disturbances().len() == 1;
+    let predictor = if args.linearize && !single {
+        linearize_signals(args, &plant)?
+    } else if args.linearize {
+        let nominal = match &args.u_nominal {
+            Some(InputNominal::One(u)) => Nominal::Input(*u),
+            Some(named @ InputNominal::Named(_)) => Nominal::Input(
+                nominal_inputs(named, &plant)?
+                    .first()
+                    .copied()
+                    .unwrap_or(0.0),
+            ),
             None => Nominal::Output(args.y_nominal.unwrap_or(DEFAULT_OPERATING_OUTPUT)),
         };
         koopman::fit_linearized(

@@ -289,7 +289,8 @@ pub enum KoopmanError {
     #[diagnostic(
         code(stlc::koopman::linearize_signals),
         help(
-            "fit an EDMD predictor (`stlc fit` without `--linearize`, e.g. `--dictionary degree:1`)"
+            "give every nominal input by name (`--u-nominal v1=3,v2=3`), or fit an EDMD \
+             predictor (`stlc fit` without `--linearize`, e.g. `--dictionary degree:1`)"
         )
     )]
     LinearizeSignals {
@@ -326,6 +327,38 @@ pub enum KoopmanError {
         expected: usize,
         /// Length given.
         got: usize,
+    },
+
+    /// `--u-nominal` names that are not the plant's inputs, each once.
+    ///
+    /// `stlc fit --plant plants/quadruple-tank.toml --linearize --u-nominal v1=3`.
+    #[error("`--u-nominal {given}` must give every input of the plant once: {expected}")]
+    #[diagnostic(
+        code(stlc::koopman::nominal_inputs),
+        help("e.g. `--u-nominal {example}`")
+    )]
+    NominalInputs {
+        /// What was given.
+        given: String,
+        /// The plant's inputs, in backticks, comma-separated.
+        expected: String,
+        /// A valid spelling.
+        example: String,
+    },
+
+    /// Newton's method found no equilibrium for the nominal inputs of a plant with several.
+    ///
+    /// `stlc fit --plant p.toml --linearize --u-nominal q1=0,q2=0` where nothing drains.
+    #[error("no {choice} (disturbances {disturbances}) was found")]
+    #[diagnostic(
+        code(stlc::koopman::no_equilibrium),
+        help("choose nominal inputs the plant can be held at (`--u-nominal NAME=VALUE,..`)")
+    )]
+    NoEquilibrium {
+        /// How the point was chosen (`equilibrium for the nominal inputs v1 = 3, v2 = 3`).
+        choice: String,
+        /// The disturbances, `name = value` comma-separated.
+        disturbances: String,
     },
 
     /// The operating point's output cannot be reached by any input.

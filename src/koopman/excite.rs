@@ -421,7 +421,7 @@ pub fn generate_episodes(
 }
 
 /// `f(x, u, w) = 0` by Newton's method from `guess` (any number of inputs).
-fn equilibrium(plant: &Plant, u: &[f64], w: &[f64], guess: &[f64]) -> Option<Vec<f64>> {
+pub(crate) fn equilibrium(plant: &Plant, u: &[f64], w: &[f64], guess: &[f64]) -> Option<Vec<f64>> {
     let mut x = guess.to_vec();
     for _ in 0..EQUILIBRIUM_MAX_ITER {
         let f = plant.rhs_signals(&x, u, w).ok()?;

@@ -6,7 +6,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::dictionary::Dictionary;
-use super::error::KoopmanError;
+use super::error::{DataError, KoopmanError, SignalKind};
 use super::predictor::{
     FitInfo, OperatingPoint, Predictor, PredictorKind, PredictorParts, Signature,
 };
@@ -17,6 +17,11 @@ const OPERATING_POINT_MAX_ITER: usize = 50;
 /// Stop when the steady output is this close to the target (output unit, degC): far below
 /// any temperature that matters, far above the equilibrium solver's tolerance.
 const OPERATING_POINT_TOL: f64 = 1e-9;
+
+/// Periods the plant is held at the nominal inputs before Newton's method is tried again from
+/// where it settled, when it fails from the middle of the ranges (multi-signal linearization):
+/// a plant whose slowest time constant is up to 100 periods is then within e^-10 of rest.
+const EQUILIBRIUM_SETTLE_PERIODS: usize = 1000;
 
 /// The default steady output of the operating point: the paper's reference temperature
 /// (the 40 degC of the cost J and of phi1), where the controller regulates.
@@ -68,6 +73,8 @@ fn search_operating_point(
                 w,
                 y,
                 choice: format!("equilibrium for the nominal input u = {u}"),
+                inputs: Vec::new(),
+                disturbances: Vec::new(),
             })
         }
         Nominal::Output(target) => {
@@ -89,6 +96,8 @@ fn search_operating_point(
                         choice: format!(
                             "equilibrium whose steady output is {target} (the reference temperature)"
                         ),
+                        inputs: Vec::new(),
+                        disturbances: Vec::new(),
                     });
                 }
                 let jac = plant.jacobian(&x, u, w)?;
@@ -151,22 +160,109 @@ pub fn linearize(
             e: DMatrix::from_column_slice(n, 1, b_d.as_slice()),
             c: DMatrix::identity(n, n),
             offset: Some(offset),
-            fit: FitInfo {
-                plant: plant.name().to_owned(),
-                sampling: None,
-                data_file: None,
-                samples: 0,
-                dynamics: None,
-                output: None,
-                lifted_residual_rms: None,
-                state_residual_rms: None,
-                constant_disturbance: false,
-                operating_point: Some(op.clone()),
-                validation: None,
-                excitation: None,
-                ridge: None,
-                training_episodes: None,
-            },
+            fit: FitInfo::linearized(plant, op.clone()),
+        },
+        "<fit>",
+    )
+}
+
+/// The linearized baseline of a plant with any number of inputs and disturbances, at the
+/// equilibrium for the nominal inputs `u` and disturbances `w` (one value each, in the
+/// plant's order): `[B E] = int_0^h e^{J_x s} ds [J_u J_w]` and the affine offset that keeps
+/// the equilibrium at rest, as [`linearize`] for one input. The equilibrium is found by
+/// Newton's method from the middle of the states' declared ranges (0 where none is declared).
+pub fn linearize_signals(
+    plant: &Plant,
+    u: &[f64],
+    w: &[f64],
+    period_s: f64,
+) -> Result<Predictor, KoopmanError> {
+    let (m, p) = (plant.inputs().len(), plant.disturbances().len());
+    for (kind, expected, got) in [
+        (SignalKind::Input, m, u.len()),
+        (SignalKind::Disturbance, p, w.len()),
+    ] {
+        if got != expected {
+            return Err(DataError::SignalLength {
+                kind,
+                expected,
+                got,
+            }
+            .into());
+        }
+    }
+    let named = |vars: &[crate::plant::Variable], values: &[f64]| {
+        vars.iter()
+            .zip(values)
+            .map(|(v, x)| format!("{} = {x}", v.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let choice = format!(
+        "equilibrium for the nominal inputs {}",
+        named(plant.inputs(), u)
+    );
+    let guess: Vec<f64> = plant
+        .states()
+        .iter()
+        .map(|s| s.range.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi)))
+        .collect();
+    // Newton from the middle of the ranges can leave the domain of a square root (a tank's
+    // outflow); a stable plant held at the inputs settles near its equilibrium, a better
+    // start.
+    let settled = || {
+        let mut x = guess.clone();
+        for _ in 0..EQUILIBRIUM_SETTLE_PERIODS {
+            x = plant.step_signals(&x, u, w, period_s).ok()?.x;
+        }
+        Some(x)
+    };
+    let x = super::excite::equilibrium(plant, u, w, &guess)
+        .or_else(|| super::excite::equilibrium(plant, u, w, &settled()?));
+    let x = x.ok_or_else(|| KoopmanError::NoEquilibrium {
+        choice: choice.clone(),
+        disturbances: named(plant.disturbances(), w),
+    })?;
+    plant
+        .check_signal_ranges(u, w)
+        .and_then(|()| plant.check_state(&x))
+        .map_err(|source| KoopmanError::OperatingPointRange {
+            choice: choice.clone(),
+            source,
+        })?;
+    let n = plant.dim();
+    let jac = plant.jacobian_signals(&x, u, w)?;
+    let mut held = DMatrix::zeros(n, m + p);
+    held.columns_mut(0, m).copy_from(&jac.inputs);
+    held.columns_mut(m, p).copy_from(&jac.disturbances);
+    let (a, gamma) = crate::model::zoh(&jac.x, &held, period_s);
+    let b = gamma.columns(0, m).into_owned();
+    let e = gamma.columns(m, p).into_owned();
+    let xs = DVector::from_column_slice(&x);
+    let offset =
+        &xs - &a * &xs - &b * DVector::from_column_slice(u) - &e * DVector::from_column_slice(w);
+    let y = plant.outputs_of(&x, u).first().copied().unwrap_or(f64::NAN);
+    let op = OperatingPoint {
+        x,
+        u: u.first().copied().unwrap_or(0.0),
+        w: w.first().copied().unwrap_or(0.0),
+        y,
+        choice,
+        inputs: u.to_vec(),
+        disturbances: w.to_vec(),
+    };
+    Predictor::from_parts(
+        PredictorParts {
+            kind: PredictorKind::Linearized,
+            period_s,
+            signature: Signature::from(plant),
+            observables: Dictionary::identity(n),
+            a,
+            b,
+            e,
+            c: DMatrix::identity(n, n),
+            offset: Some(offset),
+            fit: FitInfo::linearized(plant, op),
         },
         "<fit>",
     )

@@ -32,7 +32,9 @@ pub use excite::{
     Excitation, MAX_EQUILIBRIUM_CORNERS, MULTISINE_HARMONICS, RangeSource, SignalRange,
     generate_episodes,
 };
-pub use linearize::{DEFAULT_OPERATING_OUTPUT, Nominal, linearize, operating_point};
+pub use linearize::{
+    DEFAULT_OPERATING_OUTPUT, Nominal, linearize, linearize_signals, operating_point,
+};
 pub use log::{
     EPISODE_COLUMN, Log, LogOptions, TIME_COLUMN, TIME_GRID_TOLERANCE, is_transition_header,
     read_data, read_data_from, read_log_from, write_log,

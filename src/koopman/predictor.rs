@@ -170,6 +170,13 @@ pub struct OperatingPoint {
     pub y: f64,
     /// How it was chosen.
     pub choice: String,
+    /// Every nominal input, for a plant with several (`u` is the first); empty, and not
+    /// written, for one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<f64>,
+    /// Every nominal disturbance, likewise (`w` is the first).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub disturbances: Vec<f64>,
 }
 
 /// The conditioning of one least-squares problem.
@@ -227,6 +234,28 @@ pub struct FitInfo {
     /// Episodes used for training, when the data were split by episode.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub training_episodes: Option<usize>,
+}
+
+impl FitInfo {
+    /// The metadata of a linearized baseline of `plant` at `op`: no data, no regression.
+    pub(crate) fn linearized(plant: &Plant, op: OperatingPoint) -> FitInfo {
+        FitInfo {
+            plant: plant.name().to_owned(),
+            sampling: None,
+            data_file: None,
+            samples: 0,
+            dynamics: None,
+            output: None,
+            lifted_residual_rms: None,
+            state_residual_rms: None,
+            constant_disturbance: false,
+            operating_point: Some(op),
+            validation: None,
+            excitation: None,
+            ridge: None,
+            training_episodes: None,
+        }
+    }
 }
 
 /// The lifting of a Koopman predictor: the measured (plant) state `x` → the model's state

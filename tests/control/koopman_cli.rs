@@ -394,3 +394,42 @@ fn fit_measured_names_unknown_signals_and_needs_a_log() {
     ]);
     assert_eq!(code(&r), "stlc::koopman::measured_needs_data");
 }
+
+const QUADRUPLE_TANK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/quadruple-tank.toml");
+
+/// `--linearize` with several inputs: every nominal input by name; the equilibrium and the
+/// per-signal operating point are in the file.
+#[test]
+fn the_linearized_baseline_of_a_plant_with_two_inputs_takes_them_by_name() {
+    let out = tmp("qt-lin.json");
+    let args = |nominal: &'static str| {
+        [
+            "fit",
+            "--plant",
+            QUADRUPLE_TANK,
+            "--linearize",
+            "--u-nominal",
+            nominal,
+            "--period",
+            "15 s",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(str::to_owned)
+    };
+    let run_args = |a: [String; 10]| stlc(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let (r, text) = run_args(args("v2=3,v1=3"));
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    let op = p.fit.operating_point.as_ref().unwrap();
+    assert_eq!(op.inputs, [3.0, 3.0]);
+    assert_eq!(op.disturbances, [0.0]);
+    assert_eq!(p.b().shape(), (4, 2));
+    // The equilibrium is a fixed point of the affine model.
+    let z = p.lift(&op.x).unwrap();
+    let next = p.step(&z, &op.inputs, &op.disturbances).unwrap();
+    assert!((next - z).amax() < 1e-9);
+    let (r, _) = run_args(args("v1=3"));
+    assert_eq!(code(&r), "stlc::koopman::nominal_inputs");
+    insta::assert_snapshot!(render(r.unwrap_err().report.as_ref()));
+}

@@ -24,6 +24,7 @@ mod plant_calibrated;
 mod plant_cli;
 mod plant_errors;
 mod plant_mimo;
+mod quadruple_tank;
 mod simulate_inputs;
 mod sweep;
 mod user_system;
