@@ -207,7 +207,7 @@ fn the_quadruple_tank_is_filled_from_its_lower_levels_alone() {
     assert_eq!(koopman.dim(), 5 + 3 * 4);
     let k_mpc = closed_loop(&koopman);
     let arx = closed_loop(fit("degree:1+delay:3"));
-    let l_mpc = closed_loop(&linearized(&plant));
+    let l_mpc = closed_loop(linearized(&plant));
     eprintln!("{}", show("K-MPC (lower levels)", &k_mpc));
     eprintln!("{}", show("linear input-output model (lower levels)", &arx));
     eprintln!("{}", show("L-MPC (all four levels)", &l_mpc));
