@@ -37,16 +37,32 @@ pub struct Args {
     )]
     pub x0: Vec<f64>,
     /// Constant input, in the plant's input unit, held over the whole run (default: 26.5, the
-    /// warm-water heat pump's rated kW).
-    #[arg(long, conflicts_with = "inputs", allow_negative_numbers = true)]
-    pub u: Option<f64>,
-    /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period.
+    /// warm-water heat pump's rated kW): one value for every input, or each input by name,
+    /// `--u v1=3,v2=2` (a plant with several inputs needs every one).
+    #[arg(
+        long,
+        conflicts_with = "inputs",
+        allow_negative_numbers = true,
+        value_delimiter = ',',
+        value_parser = parse_signal_value
+    )]
+    pub u: Vec<SignalValue>,
+    /// Input schedule: CSV with a column `u` (and optionally `w`), one row per period; for a
+    /// plant with several inputs or disturbances, a column per input named like it (and
+    /// optionally per disturbance), e.g. `t,v1,v2`.
     #[arg(long)]
     pub inputs: Option<PathBuf>,
     /// Constant disturbance, in the plant's disturbance unit, where the schedule gives none
-    /// (default: the warm-water plant's outside temperature, 10 degC).
-    #[arg(long, default_value_t = DEFAULT_W, allow_negative_numbers = true)]
-    pub w: f64,
+    /// (default: the warm-water plant's outside temperature, 10 degC): one value for every
+    /// disturbance, or each by name, `--w qd=0`.
+    #[arg(
+        long,
+        default_value = "10",
+        allow_negative_numbers = true,
+        value_delimiter = ',',
+        value_parser = parse_signal_value
+    )]
+    pub w: Vec<SignalValue>,
     /// Sampling period, a time with its unit (`60 s`, `1 min`).
     #[arg(long, default_value = "60 s", value_parser = parse_seconds, allow_hyphen_values = true)]
     pub period: f64,
@@ -57,6 +73,127 @@ pub struct Args {
     /// Write the trace here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// A value of `--u` or `--w`: for every signal, or for the named one (`v1=3`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SignalValue {
+    /// The signal, or `None` for every one.
+    pub name: Option<String>,
+    /// Its value, in its unit.
+    pub value: f64,
+}
+
+fn parse_signal_value(text: &str) -> Result<SignalValue, String> {
+    let number = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{text}` is not a finite number nor `NAME=VALUE`"))
+    };
+    match text.split_once('=') {
+        Some((name, value)) if !name.trim().is_empty() => Ok(SignalValue {
+            name: Some(name.trim().to_owned()),
+            value: number(value)?,
+        }),
+        Some(_) => Err(format!("`{text}` names no signal")),
+        None => Ok(SignalValue {
+            name: None,
+            value: number(text)?,
+        }),
+    }
+}
+
+/// Why the values of `--u` or `--w` do not fit the plant's signals.
+#[derive(Debug, Error, Diagnostic)]
+pub enum SignalValueError {
+    /// A name that is not one of the plant's inputs (disturbances).
+    ///
+    /// `stlc simulate --plant plants/quadruple-tank.toml --u v3=1`.
+    #[error("`--{flag} {name}=..`: the plant has no {kind} `{name}`")]
+    #[diagnostic(code(stlc::simulate::unknown_signal), help("its {kind}s are {known}"))]
+    Unknown {
+        /// `u` or `w`.
+        flag: &'static str,
+        /// `input` or `disturbance`.
+        kind: &'static str,
+        /// The name given.
+        name: String,
+        /// The plant's, in backticks.
+        known: String,
+    },
+    /// A signal without a value (named values given for others, or several inputs and no
+    /// `--u`).
+    ///
+    /// `stlc simulate --plant plants/quadruple-tank.toml --u v1=3`.
+    #[error("`--{flag}` gives no value for the {kind} `{name}`")]
+    #[diagnostic(
+        code(stlc::simulate::missing_signal),
+        help("give every {kind} by name, e.g. `--{flag} {example}`")
+    )]
+    Missing {
+        /// `u` or `w`.
+        flag: &'static str,
+        /// `input` or `disturbance`.
+        kind: &'static str,
+        /// The signal without a value.
+        name: String,
+        /// A spelling that gives every one.
+        example: String,
+    },
+}
+
+/// The value of every signal of `vars` from `--{flag}`'s `given` values (one for all, or by
+/// name), or `default` for all when none is given and a default applies.
+fn signal_values(
+    given: &[SignalValue],
+    vars: &[crate::plant::Variable],
+    default: Option<f64>,
+    (flag, kind): (&'static str, &'static str),
+) -> Result<Vec<f64>, SignalValueError> {
+    let mut values: Vec<Option<f64>> = vec![default.filter(|_| given.is_empty()); vars.len()];
+    for g in given {
+        match &g.name {
+            None => values.iter_mut().for_each(|v| *v = Some(g.value)),
+            Some(name) => {
+                let i = vars.iter().position(|v| &v.name == name).ok_or_else(|| {
+                    SignalValueError::Unknown {
+                        flag,
+                        kind,
+                        name: name.clone(),
+                        known: vars
+                            .iter()
+                            .map(|v| format!("`{}`", v.name))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    }
+                })?;
+                if let Some(slot) = values.get_mut(i) {
+                    *slot = Some(g.value);
+                }
+            }
+        }
+    }
+    values
+        .iter()
+        .zip(vars)
+        .map(|(v, var)| {
+            v.ok_or_else(|| SignalValueError::Missing {
+                flag,
+                kind,
+                name: var.name.clone(),
+                example: vars
+                    .iter()
+                    .map(|v| {
+                        let mid = v.range.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi));
+                        format!("{}={mid}", v.name)
+                    })
+                    .collect::<Vec<_>>()
+                    .join(","),
+            })
+        })
+        .collect()
 }
 
 /// Parses a positive duration: a time literal of the spec language (`1200 s`, `20 min`,
@@ -129,7 +266,7 @@ pub enum ScheduleError {
         /// 1-based line.
         line: u64,
         /// The column.
-        column: &'static str,
+        column: String,
         /// The field as written.
         text: String,
     },
@@ -154,6 +291,41 @@ pub enum ScheduleError {
         row: usize,
         /// `--period` in seconds.
         period: f64,
+    },
+    /// A named schedule (a plant with several inputs or disturbances) with a column that is
+    /// not `t`, an input or a disturbance, or one of them twice.
+    #[error("input schedule `{path}` has {what} column `{column}`")]
+    #[diagnostic(
+        code(stlc::simulate::schedule_column),
+        help(
+            "this plant's schedule has a column per input ({expected}), optionally per disturbance, and `t`, each once"
+        )
+    )]
+    NamedColumn {
+        /// The schedule file.
+        path: String,
+        /// `an unknown` or `a duplicated`.
+        what: &'static str,
+        /// The column.
+        column: String,
+        /// The inputs, in backticks.
+        expected: String,
+    },
+    /// A named schedule without an input's column.
+    #[error("input schedule `{path}` has no column `{column}`")]
+    #[diagnostic(
+        code(stlc::simulate::schedule_no_u),
+        help(
+            "this plant's schedule has a column per input ({expected}), optionally per disturbance, and `t`"
+        )
+    )]
+    NoNamedInput {
+        /// The schedule file.
+        path: String,
+        /// The input without a column.
+        column: String,
+        /// The inputs, in backticks.
+        expected: String,
     },
     /// No rows.
     #[error("input schedule `{path}` has no rows")]
@@ -305,7 +477,7 @@ fn read_schedule(path: &Path, default_w: f64, period: f64) -> Result<Vec<(f64, f
                     CliError::input(ScheduleError::NotANumber {
                         path: shown.clone(),
                         line,
-                        column,
+                        column: column.to_owned(),
                         text: text.to_owned(),
                     })
                 })
@@ -344,6 +516,190 @@ fn read_schedule(path: &Path, default_w: f64, period: f64) -> Result<Vec<(f64, f
     Ok(schedule)
 }
 
+/// One row of a named schedule: the inputs, then the disturbances, held over a period.
+type SignalRow = (Vec<f64>, Vec<f64>);
+
+/// Reads the schedule of a plant with several inputs or disturbances: a column per input,
+/// named like it, optionally per disturbance (else `default_w`) and `t`, one row per period.
+fn read_named_schedule(
+    path: &Path,
+    plant: &crate::plant::Plant,
+    default_w: &[f64],
+    period: f64,
+) -> Result<Vec<SignalRow>, CliError> {
+    let shown = path.display().to_string();
+    let file = super::spec_file::open_regular_file(path)?;
+    let csv_err = |source| {
+        CliError::input(ScheduleError::Csv {
+            path: shown.clone(),
+            source,
+        })
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(std::io::BufReader::new(file));
+    let header = rdr.headers().map_err(csv_err)?.clone();
+    let expected = plant
+        .inputs()
+        .iter()
+        .map(|v| format!("`{}`", v.name))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let (inputs, disturbances) = (plant.inputs(), plant.disturbances());
+    let mut t_col = None;
+    let mut u_cols: Vec<Option<usize>> = vec![None; inputs.len()];
+    let mut w_cols: Vec<Option<usize>> = vec![None; disturbances.len()];
+    for (i, h) in header.iter().enumerate() {
+        let slot = if h == "t" {
+            Some(&mut t_col)
+        } else if let Some(j) = inputs.iter().position(|v| v.name == h) {
+            u_cols.get_mut(j)
+        } else if let Some(j) = disturbances.iter().position(|v| v.name == h) {
+            w_cols.get_mut(j)
+        } else {
+            None
+        };
+        let bad = |what| {
+            CliError::input(ScheduleError::NamedColumn {
+                path: shown.clone(),
+                what,
+                column: h.to_owned(),
+                expected: expected.clone(),
+            })
+        };
+        let Some(slot) = slot else {
+            return Err(bad("an unknown"));
+        };
+        if slot.replace(i).is_some() {
+            return Err(bad("a duplicated"));
+        }
+    }
+    let u_cols: Vec<usize> = u_cols
+        .iter()
+        .zip(inputs)
+        .map(|(c, v)| {
+            c.ok_or_else(|| {
+                CliError::input(ScheduleError::NoNamedInput {
+                    path: shown.clone(),
+                    column: v.name.clone(),
+                    expected: expected.clone(),
+                })
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let mut schedule = Vec::new();
+    for record in rdr.records() {
+        let record = record.map_err(csv_err)?;
+        let line = record.position().map_or(0, |p| p.line());
+        let field = |i: usize| -> Result<f64, CliError> {
+            let text = record.get(i).unwrap_or("");
+            text.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    CliError::input(ScheduleError::NotANumber {
+                        path: shown.clone(),
+                        line,
+                        column: header.get(i).unwrap_or_default().to_owned(),
+                        text: text.to_owned(),
+                    })
+                })
+        };
+        let row = schedule.len();
+        if let Some(i) = t_col {
+            let t = field(i)?;
+            let expected = row as f64 * period;
+            if (t - expected).abs() > PERIOD_TOLERANCE * expected.abs().max(period) {
+                return Err(CliError::input(ScheduleError::TimeOffGrid {
+                    path: shown,
+                    line,
+                    t,
+                    expected,
+                    row,
+                    period,
+                }));
+            }
+        }
+        if row as f64 >= MAX_SIMULATION_STEPS {
+            return Err(CliError::input(ScheduleError::TooLong {
+                path: shown,
+                max: MAX_SIMULATION_STEPS,
+            }));
+        }
+        let u = u_cols
+            .iter()
+            .map(|&c| field(c))
+            .collect::<Result<Vec<_>, _>>()?;
+        let w = w_cols
+            .iter()
+            .zip(default_w)
+            .map(|(c, d)| c.map_or(Ok(*d), field))
+            .collect::<Result<Vec<_>, _>>()?;
+        schedule.push((u, w));
+    }
+    if schedule.is_empty() {
+        return Err(CliError::input(ScheduleError::Empty { path: shown }));
+    }
+    Ok(schedule)
+}
+
+/// `stlc simulate` of a plant with several inputs or disturbances: the trace `t`, every
+/// state, every output, every input, every disturbance.
+fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<String, CliError> {
+    let w = signal_values(&args.w, plant.disturbances(), None, ("w", "disturbance"))
+        .map_err(CliError::usage)?;
+    let schedule = match &args.inputs {
+        Some(path) => read_named_schedule(path, plant, &w, args.period)?,
+        None => {
+            let u = signal_values(&args.u, plant.inputs(), None, ("u", "input"))
+                .map_err(CliError::usage)?;
+            plant.check_signal_ranges(&u, &w).map_err(CliError::usage)?;
+            let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
+            vec![(u, w); steps]
+        }
+    };
+    let states = plant
+        .simulate_signals(x0, &schedule, args.period, &IntegratorOptions::default())
+        .map_err(CliError::input)?;
+    let names = |vars: &mut dyn Iterator<Item = &crate::plant::Variable>| {
+        vars.map(|v| v.name.as_str()).collect::<Vec<_>>().join(",")
+    };
+    let mut text = format!(
+        "t,{},{},{},{}\n",
+        names(&mut plant.states().iter()),
+        names(&mut plant.outputs().iter().map(|o| &o.variable)),
+        names(&mut plant.inputs().iter()),
+        names(&mut plant.disturbances().iter()),
+    );
+    let join = |v: &[f64], fixed: bool| {
+        v.iter()
+            .map(|x| {
+                if fixed {
+                    format!("{x:.6}")
+                } else {
+                    x.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    for (k, x) in states.iter().enumerate() {
+        // The input of row k is the one held from t_k on; the last row repeats the last one.
+        let Some((u, w)) = schedule.get(k).or(schedule.last()) else {
+            break;
+        };
+        text.push_str(&format!(
+            "{},{},{},{},{}\n",
+            k as f64 * args.period,
+            join(x, true),
+            join(&plant.outputs_of(x, u), true),
+            join(u, false),
+            join(w, false)
+        ));
+    }
+    Ok(text)
+}
+
 /// Runs `stlc simulate`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let plant = super::load_plant(&args.plant)?;
@@ -360,17 +716,32 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         }
     };
     plant.check_state(&x0).map_err(CliError::usage)?;
-    if let Some(u) = args.u {
+    if plant.inputs().len() != 1 || plant.disturbances().len() != 1 {
+        let text = run_signals(args, &plant, &x0)?;
+        return write_trace(args, &text, out);
+    }
+    let single = |given: &[SignalValue], vars, flag| {
+        signal_values(given, vars, None, flag)
+            .map(|v| v.first().copied())
+            .map_err(CliError::usage)
+    };
+    let u = if args.u.is_empty() {
+        None
+    } else {
+        single(&args.u, plant.inputs(), ("u", "input"))?
+    };
+    let w = single(&args.w, plant.disturbances(), ("w", "disturbance"))?.unwrap_or(DEFAULT_W);
+    if let Some(u) = u {
         // Flags out of the plant's ranges are usage errors; a schedule's values are content.
         plant
-            .check_signal_ranges(&[u], &[args.w])
+            .check_signal_ranges(&[u], &[w])
             .map_err(CliError::usage)?;
     }
     let schedule = match &args.inputs {
-        Some(path) => read_schedule(path, args.w, args.period)?,
+        Some(path) => read_schedule(path, w, args.period)?,
         None => {
             let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
-            vec![(args.u.unwrap_or(DEFAULT_U), args.w); steps]
+            vec![(u.unwrap_or(DEFAULT_U), w); steps]
         }
     };
     let traj = plant
@@ -386,7 +757,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         plant.input().name,
         plant.disturbance().name
     ));
-    let last = schedule.last().copied().unwrap_or((0.0, args.w));
+    let last = schedule.last().copied().unwrap_or((0.0, w));
     for (k, x) in traj.states.iter().enumerate() {
         // The input of row k is the one held from t_k on; the last row repeats the last one.
         let (u, w) = schedule.get(k).copied().unwrap_or(last);
@@ -398,6 +769,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             plant.output_of(x)
         ));
     }
+    write_trace(args, &text, out)
+}
+
+/// Writes the trace to `--out` or to `out`.
+fn write_trace(args: &Args, text: &str, out: &mut dyn Write) -> Result<Exit, CliError> {
     match &args.out {
         Some(path) => std::fs::write(path, text).map_err(|source| {
             CliError::usage(WriteFailed {

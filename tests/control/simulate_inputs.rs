@@ -191,3 +191,64 @@ fn mpc_x0_is_one_finite_list() {
         &["`inf` is not a finite number"],
     );
 }
+
+/// A plant with two inputs: `--u` by name, a schedule with a column per input, and the trace
+/// over every state, output, input and disturbance.
+#[test]
+fn simulate_takes_every_input_by_name() {
+    let plant = "plants/quadruple-tank.toml";
+    let common = ["--x0", "2,2,0.5,0.5", "--period", "15 s", "--w", "qd=0"];
+    let mut args = vec![
+        "simulate",
+        "--plant",
+        plant,
+        "--u",
+        "v2=3,v1=3",
+        "--duration",
+        "60 s",
+    ];
+    args.extend(common);
+    let o = stlc(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,h1,h2,h3,h4,y1,y2,v1,v2,qd");
+    assert_eq!(lines.len(), 1 + 5);
+    assert!(lines[1].ends_with(",3,3,0"), "{}", lines[1]);
+
+    // The same inputs from a schedule: the same trace.
+    let schedule = tmp("two-pumps.csv", "t,v1,v2\n0,3,3\n15,3,3\n30,3,3\n45,3,3\n");
+    let mut args = vec![
+        "simulate",
+        "--plant",
+        plant,
+        "--inputs",
+        schedule.to_str().unwrap(),
+    ];
+    args.extend(common);
+    let from_schedule = stlc(&args);
+    assert!(from_schedule.status.success(), "{}", stderr(&from_schedule));
+    assert_eq!(String::from_utf8(from_schedule.stdout).unwrap(), text);
+
+    // Every input needs a value, and a name must be an input's.
+    let mut missing = vec!["simulate", "--plant", plant, "--u", "v1=3"];
+    missing.extend(common);
+    assert_fails(
+        &missing,
+        2,
+        &["`--u` gives no value for the input `v2`", "v1=2.5,v2=2.5"],
+    );
+    let mut unknown = vec!["simulate", "--plant", plant, "--u", "v1=3,v3=1"];
+    unknown.extend(common);
+    assert_fails(&unknown, 2, &["the plant has no input `v3`", "`v1`, `v2`"]);
+    let bad = tmp("bad-pumps.csv", "t,v1,pump\n0,3,3\n");
+    let mut bad_args = vec![
+        "simulate",
+        "--plant",
+        plant,
+        "--inputs",
+        bad.to_str().unwrap(),
+    ];
+    bad_args.extend(common);
+    assert_fails(&bad_args, 1, &["an unknown column `pump`", "`v1`, `v2`"]);
+}
