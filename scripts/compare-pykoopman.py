@@ -455,13 +455,21 @@ def main() -> None:
             model.fit(data[0], y=data[1], u=uu)
             times.append(time.perf_counter() - start)
         t_pk = statistics.median(times)
+        # The same fit at this size (stlc's chunked QR, beyond DIRECT_SVD_MAX_SAMPLES).
+        a_stlc = np.array(d["a"])
+        if d.get("rbf"):  # pykoopman's lifted states are x / scale
+            t = np.diag(np.concatenate([1 / scale, np.ones(n - 2)]))
+            a_stlc = t @ a_stlc @ np.linalg.inv(t)
+        agree = relative(a_stlc, model.A)
         print(
             f"    {label:22} N={n:2}  stlc {t_stlc:.3f} s (whole command)  pykoopman "
-            f"{t_pk:.3f} s (Koopman.fit)  ratio {t_pk / t_stlc:.1f}x"
+            f"{t_pk:.3f} s (Koopman.fit)  ratio {t_pk / t_stlc:.2f}x  "
+            f"(A agrees to {agree:.1e})"
         )
         results["c"].append(
             {"dictionary": label, "observables": n, "samples": x0.shape[0],
-             "stlc_s": t_stlc, "pykoopman_s": t_pk, "ratio": t_pk / t_stlc}
+             "stlc_s": t_stlc, "pykoopman_s": t_pk, "ratio": t_pk / t_stlc,
+             "A_relative": agree}
         )
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

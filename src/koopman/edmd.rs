@@ -20,6 +20,58 @@ const SVD_EPS: f64 = f64::EPSILON;
 /// every finite matrix, and a cap would only turn a slow case into a failure).
 const SVD_MAX_ITER: usize = 0;
 
+/// Up to this many samples the regression takes the SVD of the whole (scaled) regressor;
+/// above it, the SVD of the triangle of its QR decomposition, built chunk by chunk
+/// ([`triangle_by_chunks`]). The two give the same solution to rounding (test
+/// `the_chunked_qr_solves_like_the_direct_svd`), but not the same bits, and every fit
+/// published so far (the paper's 10 000 transitions, the case studies, the documented tables)
+/// is at or below this size, so their predictor files are unchanged. Above it the tall SVD,
+/// its `samples x m` factor `U` and the copy for the raw condition number dominate the cost
+/// and memory of a fit (docs/koopman.md, "Beside pykoopman").
+pub const DIRECT_SVD_MAX_SAMPLES: usize = 20_000;
+
+/// Rows of the regressor added to the triangle per QR step of [`triangle_by_chunks`]: large
+/// against the at most a few hundred unknowns (so the repeated triangle costs a few per cent),
+/// small against the samples (so no step holds more than a few MB).
+const QR_CHUNK_ROWS: usize = 2048;
+
+/// The triangle `R` (`m x m`) of the QR decomposition of `zt D^-1` (`D` = the column
+/// `scales`) and the first `m` rows of `Q^T yt`, by Householder QR of the running triangle
+/// stacked on [`QR_CHUNK_ROWS`] new rows at a time: `zt D^-1 = Q R`, so the singular values
+/// and right singular vectors of `R` are those of the scaled regressor and
+/// `pinv(zt D^-1) yt = pinv(R) (Q^T yt)`. Needs `samples >= m` (checked by the caller).
+fn triangle_by_chunks(
+    zt: &DMatrix<f64>,
+    yt: &DMatrix<f64>,
+    scales: &[f64],
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (samples, m) = zt.shape();
+    let p = yt.ncols();
+    let mut r = DMatrix::zeros(0, m);
+    let mut qty = DMatrix::zeros(0, p);
+    let mut start = 0;
+    while start < samples {
+        let rows = QR_CHUNK_ROWS.min(samples - start);
+        let top = r.nrows();
+        let mut stack = DMatrix::zeros(top + rows, m);
+        stack.rows_mut(0, top).copy_from(&r);
+        stack.rows_mut(top, rows).copy_from(&zt.rows(start, rows));
+        for (mut col, s) in stack.columns_mut(0, m).column_iter_mut().zip(scales) {
+            col.rows_mut(top, rows).scale_mut(1.0 / *s);
+        }
+        let mut rhs = DMatrix::zeros(top + rows, p);
+        rhs.rows_mut(0, top).copy_from(&qty);
+        rhs.rows_mut(top, rows).copy_from(&yt.rows(start, rows));
+        let qr = stack.qr();
+        qr.q_tr_mul(&mut rhs);
+        r = qr.r();
+        let kept = r.nrows();
+        qty = rhs.rows(0, kept).into_owned();
+        start += rows;
+    }
+    (r, qty)
+}
+
 /// The rank tolerance on singular values: `max(rows, cols) * eps * sigma_max`, the default of
 /// MATLAB's `pinv` and NumPy's `matrix_rank`: singular values below it are rounding noise.
 pub fn rank_tolerance(rows: usize, cols: usize, sigma_max: f64) -> f64 {
@@ -45,6 +97,17 @@ pub(crate) fn solve_least_squares(
     matrix: Regression,
     ridge: Option<f64>,
     names: &[String],
+) -> Result<(DMatrix<f64>, Conditioning), KoopmanError> {
+    let direct = zt.nrows() <= DIRECT_SVD_MAX_SAMPLES;
+    least_squares(zt, yt, (matrix, ridge, names), direct)
+}
+
+/// [`solve_least_squares`] by the direct SVD (`direct`) or the chunked QR.
+fn least_squares(
+    zt: DMatrix<f64>,
+    yt: &DMatrix<f64>,
+    (matrix, ridge, names): (Regression, Option<f64>, &[String]),
+    direct: bool,
 ) -> Result<(DMatrix<f64>, Conditioning), KoopmanError> {
     let name = |i: usize| {
         names
@@ -85,15 +148,37 @@ pub(crate) fn solve_least_squares(
             ),
         });
     }
-    let raw_sv = SVD::try_new(zt.clone(), false, false, SVD_EPS, SVD_MAX_ITER)
-        .ok_or(KoopmanError::Svd { matrix })?
-        .singular_values;
-    let mut scaled = zt;
-    for (mut col, s) in scaled.column_iter_mut().zip(&scales) {
-        col /= *s;
-    }
-    let svd = SVD::try_new(scaled, true, true, SVD_EPS, SVD_MAX_ITER)
-        .ok_or(KoopmanError::Svd { matrix })?;
+    // Either the SVD of the whole scaled regressor, with `U^T Y` from its `U`, or that of the
+    // triangle of its QR decomposition, with `U_R^T (Q^T Y)`: the same singular values,
+    // right singular vectors and `U^T Y` (see `DIRECT_SVD_MAX_SAMPLES`).
+    let (raw_sv, svd, uty) = if direct {
+        let raw_sv = SVD::try_new(zt.clone(), false, false, SVD_EPS, SVD_MAX_ITER)
+            .ok_or(KoopmanError::Svd { matrix })?
+            .singular_values;
+        let mut scaled = zt;
+        for (mut col, s) in scaled.column_iter_mut().zip(&scales) {
+            col /= *s;
+        }
+        let svd = SVD::try_new(scaled, true, true, SVD_EPS, SVD_MAX_ITER)
+            .ok_or(KoopmanError::Svd { matrix })?;
+        let uty = svd.u.as_ref().map(|u| u.tr_mul(yt));
+        (raw_sv, svd, uty)
+    } else {
+        let (r, qty) = triangle_by_chunks(&zt, yt, &scales);
+        drop(zt);
+        // zt = Q R D: the raw singular values are those of R D.
+        let mut raw = r.clone();
+        for (mut col, s) in raw.column_iter_mut().zip(&scales) {
+            col *= *s;
+        }
+        let raw_sv = SVD::try_new(raw, false, false, SVD_EPS, SVD_MAX_ITER)
+            .ok_or(KoopmanError::Svd { matrix })?
+            .singular_values;
+        let svd = SVD::try_new(r, true, true, SVD_EPS, SVD_MAX_ITER)
+            .ok_or(KoopmanError::Svd { matrix })?;
+        let uty = svd.u.as_ref().map(|u| u.tr_mul(&qty));
+        (raw_sv, svd, uty)
+    };
     let sv = &svd.singular_values;
     let sigma_max = sv.max();
     let sigma_min = sv.min();
@@ -125,11 +210,10 @@ pub(crate) fn solve_least_squares(
             suspect,
         });
     }
-    let (Some(u), Some(v_t)) = (&svd.u, &svd.v_t) else {
+    let (Some(uty), Some(v_t)) = (uty, &svd.v_t) else {
         return Err(KoopmanError::Svd { matrix });
     };
-    // zt = U S V^T, so pinv(zt) = V S^-1 U^T and G^T = pinv(zt) Y^T.
-    let uty = u.tr_mul(yt); // m x p
+    // zt = U S V^T, so pinv(zt) = V S^-1 U^T and G^T = pinv(zt) Y^T; uty is U^T Y^T (m x p).
     let mut s_inv_uty = uty;
     match lambda {
         None => {
@@ -373,4 +457,95 @@ fn check_signals(signature: &Signature, data: &Transitions) -> Result<(), Koopma
         }
     }
     data.check_shape()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+
+    use nalgebra::DMatrix;
+
+    use super::{QR_CHUNK_ROWS, Regression, least_squares};
+    use crate::koopman::KoopmanError;
+
+    /// A regressor with columns of very different sizes (1, x, x^2, x^3, w, w x of x and w in
+    /// [10, 40], as the warm-water monomials) and outputs that are a known map of it plus a little noise.
+    fn problem(samples: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut seed = 0.25_f64;
+        let mut next = || {
+            seed = (seed * 9301.0 + 0.2113).fract();
+            seed
+        };
+        let mut zt = DMatrix::zeros(samples, 6);
+        for mut row in zt.row_iter_mut() {
+            let (x, w) = (10.0 + 30.0 * next(), 10.0 + 30.0 * next());
+            row.copy_from_slice(&[1.0, x, x * x, x * x * x, w, w * x]);
+        }
+        let g = DMatrix::from_fn(3, 6, |i, j| ((i + 2 * j) as f64).sin());
+        let noise = DMatrix::from_fn(samples, 3, |_, _| 1e-3 * (next() - 0.5));
+        let yt = &zt * g.transpose() + noise;
+        (zt, yt)
+    }
+
+    #[test]
+    fn the_chunked_qr_solves_like_the_direct_svd() {
+        // Several chunks and a partial last one.
+        let samples = 2 * QR_CHUNK_ROWS + 77;
+        let (zt, yt) = problem(samples);
+        let names: Vec<String> = (0..6).map(|i| format!("z{i}")).collect();
+        for ridge in [None, Some(1e-6)] {
+            let fit = |direct| {
+                least_squares(
+                    zt.clone(),
+                    &yt,
+                    (Regression::Dynamics, ridge, &names),
+                    direct,
+                )
+                .unwrap()
+            };
+            let ((g_svd, c_svd), (g_qr, c_qr)) = (fit(true), fit(false));
+            let error = (&g_qr - &g_svd).norm() / g_svd.norm();
+            assert!(
+                error < 1e-10,
+                "relative difference {error:e} (ridge {ridge:?})"
+            );
+            assert_eq!(c_qr.rank, c_svd.rank);
+            for (a, b) in [
+                (c_qr.condition_scaled, c_svd.condition_scaled),
+                (c_qr.condition_raw, c_svd.condition_raw),
+                (c_qr.sigma_max, c_svd.sigma_max),
+            ] {
+                assert!((a - b).abs() <= 1e-8 * b, "{a} against {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_chunked_qr_reports_a_rank_deficiency_like_the_direct_svd() {
+        let (mut zt, yt) = problem(QR_CHUNK_ROWS + 5);
+        // Column 5 a combination of columns 1 and 2.
+        let combination = zt.column(1) * 2.0 - zt.column(2) * 0.5;
+        zt.column_mut(5).copy_from(&combination);
+        let names: Vec<String> = (0..6).map(|i| format!("z{i}")).collect();
+        for direct in [true, false] {
+            let e = least_squares(
+                zt.clone(),
+                &yt,
+                (Regression::Dynamics, None, &names),
+                direct,
+            )
+            .unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    KoopmanError::RankDeficient {
+                        rank: 5,
+                        expected: 6,
+                        ..
+                    }
+                ),
+                "{e:?}"
+            );
+        }
+    }
 }

@@ -7,6 +7,7 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::error::KoopmanError;
@@ -156,21 +157,36 @@ impl Rbf {
                 pick(&mut rng)
             };
             let Some(c) = states.get(next) else { break };
-            for (d, x) in nearest.iter_mut().zip(states) {
-                *d = d.min(dist2(x, c, &scale));
-            }
+            // Each sample's distance on its own (rayon): the same numbers on any thread count.
+            nearest
+                .par_iter_mut()
+                .zip(states.par_iter())
+                .for_each(|(d, x)| *d = d.min(dist2(x, c, &scale)));
             centers.push(c.clone());
         }
+        let mut previous: Vec<usize> = Vec::new();
         for _ in 0..KMEANS_ITERATIONS {
             let mut sums = vec![vec![0.0; n]; centers.len()];
             let mut counts = vec![0usize; centers.len()];
-            for x in states {
-                let best = centers
-                    .iter()
-                    .enumerate()
-                    .map(|(i, c)| (i, dist2(x, c, &scale)))
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map_or(0, |(i, _)| i);
+            // The nearest centre of each sample in parallel (the costly part, K distances a
+            // sample); the sums in sample order, so the centres do not depend on the threads.
+            let assigned: Vec<usize> = states
+                .par_iter()
+                .map(|x| {
+                    centers
+                        .iter()
+                        .enumerate()
+                        .map(|(i, c)| (i, dist2(x, c, &scale)))
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(0, |(i, _)| i)
+                })
+                .collect();
+            // The same assignment gives the same sums, hence the same centres, bit for bit:
+            // the remaining iterations would change nothing.
+            if assigned == previous {
+                break;
+            }
+            for (x, &best) in states.iter().zip(&assigned) {
                 if let (Some(s), Some(c)) = (sums.get_mut(best), counts.get_mut(best)) {
                     for (sj, xj) in s.iter_mut().zip(x) {
                         *sj += xj;
@@ -184,6 +200,7 @@ impl Rbf {
                     *c = s.into_iter().map(|v| v / m as f64).collect();
                 }
             }
+            previous = assigned;
         }
         let width = if centers.len() > 1 {
             let nearest_other: Vec<f64> = centers
