@@ -49,6 +49,50 @@ fn parse_range(text: &str) -> Result<(String, [f64; 2]), String> {
     Ok((name.trim().to_owned(), [lo, hi]))
 }
 
+/// `--ridge`: a value, or `auto` (chosen by validation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RidgeArg {
+    /// This parameter.
+    Value(f64),
+    /// The candidate with the smallest validation error ([`koopman::RIDGE_CANDIDATES`]).
+    Auto,
+}
+
+fn parse_ridge(text: &str) -> Result<RidgeArg, String> {
+    if text == "auto" {
+        return Ok(RidgeArg::Auto);
+    }
+    text.parse()
+        .map(RidgeArg::Value)
+        .map_err(|_| format!("`{text}` is not a number nor `auto`"))
+}
+
+impl Args {
+    /// The fixed ridge parameter (none for `auto`, which chooses its own).
+    fn ridge_value(&self) -> Option<f64> {
+        match self.ridge {
+            Some(RidgeArg::Value(v)) => Some(v),
+            Some(RidgeArg::Auto) | None => None,
+        }
+    }
+}
+
+/// Prints the trials of `--ridge auto`.
+fn report_ridge(out: &mut dyn Write, trials: &[koopman::RidgeTrial]) -> std::io::Result<()> {
+    let shown: Vec<String> = trials
+        .iter()
+        .map(|t| match t.score {
+            Some(s) => format!("{:e}: {s:.4e}", t.lambda),
+            None => format!("{:e}: failed", t.lambda),
+        })
+        .collect();
+    writeln!(
+        out,
+        "ridge auto (validation score per lambda): {}",
+        shown.join(", ")
+    )
+}
+
 /// `--u-nominal`: one number (a plant with one input), or every input by name.
 #[derive(Clone, Debug, PartialEq)]
 pub enum InputNominal {
@@ -135,9 +179,10 @@ pub struct Args {
     #[arg(long)]
     pub dictionary: Option<String>,
     /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
-    /// regressors (0: plain least squares).
-    #[arg(long)]
-    pub ridge: Option<f64>,
+    /// regressors (0: plain least squares), or `auto`: the one of 0 and 1e-12 .. 1e-2 (by
+    /// decades) with the smallest validation error.
+    #[arg(long, value_parser = parse_ridge)]
+    pub ridge: Option<RidgeArg>,
     /// The share of episodes held out for validation (episode data and logs).
     #[arg(long, default_value_t = DEFAULT_HOLDOUT, value_parser = parse_share)]
     pub holdout: f64,
@@ -325,7 +370,10 @@ fn read_bytes(path: &std::path::Path) -> Result<(Vec<u8>, String), CliError> {
 
 /// `stlc fit --measured ..`: a predictor over the measured signals of a log, fitted and
 /// validated on its held-out episodes.
-fn fit_measured(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, CliError> {
+fn fit_measured(
+    args: &Args,
+    plant: &crate::plant::Plant,
+) -> Result<(Predictor, Vec<koopman::RidgeTrial>), CliError> {
     let Some(path) = &args.data else {
         return Err(CliError::input(koopman::KoopmanError::from(
             koopman::DataError::MeasuredNeedsData,
@@ -363,17 +411,22 @@ fn fit_measured(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, C
         file: shown,
         period_s: log.period_s.or(args.period).unwrap_or(PAPER_PERIOD_S),
     };
-    koopman::fit_measured(
-        signature,
-        &FitOptions {
-            dictionary,
-            data,
-            validation: None,
-            holdout,
-            ridge: args.ridge,
-        },
-    )
-    .map_err(CliError::input)
+    let opts = FitOptions {
+        dictionary,
+        data,
+        validation: None,
+        holdout,
+        ridge: args.ridge_value(),
+    };
+    if args.ridge == Some(RidgeArg::Auto) {
+        let (p, trials) =
+            koopman::fit_measured_choosing_ridge(&signature, &opts, &koopman::RIDGE_CANDIDATES)
+                .map_err(CliError::input)?;
+        return Ok((p, trials));
+    }
+    koopman::fit_measured(signature, &opts)
+        .map(|p| (p, Vec::new()))
+        .map_err(CliError::input)
 }
 
 /// The nominal inputs `--u-nominal` gives, in the plant's order: one number for a plant with
@@ -521,8 +574,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         (!args.no_validate).then(|| (sampling, args.seed.wrapping_add(VALIDATION_SEED_OFFSET)))
     };
     let single = plant.inputs().len() == 1 && plant.disturbances().len() == 1;
-    let predictor = if args.linearize && !single {
-        linearize_signals(args, &plant)?
+    let (predictor, trials) = if args.linearize && !single {
+        (linearize_signals(args, &plant)?, Vec::new())
     } else if args.linearize {
         let nominal = match &args.u_nominal {
             Some(InputNominal::One(u)) => Nominal::Input(*u),
@@ -534,14 +587,15 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             ),
             None => Nominal::Output(args.y_nominal.unwrap_or(DEFAULT_OPERATING_OUTPUT)),
         };
-        koopman::fit_linearized(
+        let p = koopman::fit_linearized(
             &plant,
             nominal,
             w0,
             period_s,
             paper_validation(args.samples),
         )
-        .map_err(CliError::input)?
+        .map_err(CliError::input)?;
+        (p, Vec::new())
     } else if !args.measured.is_empty() {
         fit_measured(args, &plant)?
     } else {
@@ -570,20 +624,32 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             (false, false) if paper => (paper_validation(args.samples), None),
             (false, false) => (None, None),
         };
-        koopman::fit(
-            &plant,
-            &FitOptions {
-                dictionary,
-                data,
-                validation,
-                holdout,
-                ridge: args.ridge,
-            },
-        )
-        .map_err(CliError::input)?
+        let opts = FitOptions {
+            dictionary,
+            data,
+            validation,
+            holdout,
+            ridge: args.ridge_value(),
+        };
+        if args.ridge == Some(RidgeArg::Auto) {
+            koopman::fit_choosing_ridge(&plant, &opts, &koopman::RIDGE_CANDIDATES)
+                .map_err(CliError::input)?
+        } else {
+            (
+                koopman::fit(&plant, &opts).map_err(CliError::input)?,
+                Vec::new(),
+            )
+        }
     };
     predictor.save(&args.out).map_err(CliError::usage)?;
     report(out, &predictor, &args.out)
+        .and_then(|()| {
+            if trials.is_empty() {
+                Ok(())
+            } else {
+                report_ridge(out, &trials)
+            }
+        })
         .map_err(|e| CliError::usage(miette::miette!("cannot write the report: {e}")))?;
     Ok(Exit::Success)
 }

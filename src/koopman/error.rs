@@ -453,6 +453,16 @@ pub enum DataError {
         known: String,
     },
 
+    /// `--ridge auto` without a validation to choose by.
+    ///
+    /// `stlc fit --plant plants/two-zones.toml --ridge auto --no-validate`.
+    #[error("`--ridge auto` chooses by the validation error, and the fit is not validated")]
+    #[diagnostic(
+        code(stlc::koopman::ridge_needs_validation),
+        help("drop `--no-validate`, or give `--ridge` a value")
+    )]
+    RidgeNeedsValidation,
+
     /// A `--measured` name that is neither a state nor an output of the plant.
     ///
     /// `stlc fit --plant plants/van-der-pol.toml --data log.csv --measured speed`.

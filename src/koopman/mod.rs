@@ -135,9 +135,37 @@ fn split(data: &Transitions, holdout: f64) -> Result<(Transitions, Transitions),
     Ok((train, test))
 }
 
-/// Fits an EDMD predictor of `plant` and validates it.
-pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> {
-    let (data, sampling, design, file, period) = match &opts.data {
+/// The ridge parameters `--ridge auto` tries ([`fit_choosing_ridge`]): plain least squares,
+/// then every decade from 1e-12 (about the rounding of a well-scaled regression) to 1e-2
+/// (where the penalty is a hundredth of a scaled regressor's mean square, far past any
+/// regularisation that keeps the fit).
+pub const RIDGE_CANDIDATES: [f64; 12] = [
+    0.0, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2,
+];
+
+/// One ridge parameter tried by [`fit_choosing_ridge`] and its validation score.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RidgeTrial {
+    /// The ridge parameter (0: plain least squares).
+    pub lambda: f64,
+    /// Its score: the validation RMS error averaged over the depths, summed over the outputs
+    /// (episode validation), or the RMS error at the horizon (the paper's validation); `None`
+    /// when that fit failed (a rank-deficient regression without ridge).
+    pub score: Option<f64>,
+}
+
+/// The data `opts` describe, drawn once: the transitions, the paper's sampling or the design
+/// they came from, the file they were read from, and their period.
+type Drawn = (
+    Transitions,
+    Option<Sampling>,
+    Option<EpisodeDesign>,
+    Option<String>,
+    f64,
+);
+
+fn draw(plant: &Plant, opts: &FitOptions) -> Result<Drawn, KoopmanError> {
+    Ok(match &opts.data {
         DataSource::Generate(s) => (generate(plant, s)?, Some(s.clone()), None, None, s.period_s),
         DataSource::Episodes(d) => (
             generate_episodes(plant, d)?,
@@ -151,7 +179,21 @@ pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> 
             file,
             period_s,
         } => (data.clone(), None, None, Some(file.clone()), *period_s),
-    };
+    })
+}
+
+/// Fits an EDMD predictor of `plant` and validates it.
+pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> {
+    let drawn = draw(plant, opts)?;
+    fit_drawn(plant, opts, drawn)
+}
+
+/// [`fit`] on data already drawn.
+fn fit_drawn(
+    plant: &Plant,
+    opts: &FitOptions,
+    (data, sampling, design, file, period): Drawn,
+) -> Result<Predictor, KoopmanError> {
     let seed = design.as_ref().map_or(0, |d| d.seed);
     let (mut predictor, validated) = fit_split(
         Signature::from(plant),
@@ -167,6 +209,92 @@ pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> 
     }
     predictor.fit.excitation = design;
     Ok(predictor)
+}
+
+/// [`fit`] with the ridge parameter chosen by validation: the data are drawn once, fitted
+/// with every one of `candidates` (e.g. [`RIDGE_CANDIDATES`]; `opts.ridge` is ignored) and
+/// validated as `opts` asks (held-out episodes or the paper's trajectories, which must be
+/// asked for); the predictor with the smallest score ([`RidgeTrial`]) is returned, the first
+/// of equal ones, with every trial. A candidate whose fit fails is skipped (a rank-deficient
+/// problem fits only with some ridge); if all fail, the last error is returned.
+pub fn fit_choosing_ridge(
+    plant: &Plant,
+    opts: &FitOptions,
+    candidates: &[f64],
+) -> Result<(Predictor, Vec<RidgeTrial>), KoopmanError> {
+    if opts.holdout.is_none() && opts.validation.is_none() {
+        return Err(DataError::RidgeNeedsValidation.into());
+    }
+    let drawn = draw(plant, opts)?;
+    choose_ridge(candidates, |lambda| {
+        let mut trial = opts.clone();
+        trial.ridge = (lambda > 0.0).then_some(lambda);
+        // Each trial fits a copy of the one draw.
+        fit_drawn(plant, &trial, drawn.clone())
+    })
+}
+
+/// [`fit_measured`] with the ridge parameter chosen by validation on held-out episodes, as
+/// [`fit_choosing_ridge`] does.
+pub fn fit_measured_choosing_ridge(
+    signature: &Signature,
+    opts: &FitOptions,
+    candidates: &[f64],
+) -> Result<(Predictor, Vec<RidgeTrial>), KoopmanError> {
+    if opts.holdout.is_none() {
+        return Err(DataError::RidgeNeedsValidation.into());
+    }
+    choose_ridge(candidates, |lambda| {
+        let mut trial = opts.clone();
+        trial.ridge = (lambda > 0.0).then_some(lambda);
+        fit_measured(signature.clone(), &trial)
+    })
+}
+
+/// The fit of the candidate with the smallest validation score, and every trial.
+fn choose_ridge(
+    candidates: &[f64],
+    mut fit: impl FnMut(f64) -> Result<Predictor, KoopmanError>,
+) -> Result<(Predictor, Vec<RidgeTrial>), KoopmanError> {
+    let mut best: Option<(f64, Predictor)> = None;
+    let mut trials = Vec::with_capacity(candidates.len());
+    let mut last_error = None;
+    for &lambda in candidates {
+        match fit(lambda) {
+            Ok(p) => {
+                let score = p.fit.validation.as_ref().map(validation_score);
+                trials.push(RidgeTrial { lambda, score });
+                if let Some(score) = score
+                    && best.as_ref().is_none_or(|(b, _)| score < *b)
+                {
+                    best = Some((score, p));
+                }
+            }
+            Err(e) => {
+                trials.push(RidgeTrial {
+                    lambda,
+                    score: None,
+                });
+                last_error = Some(e);
+            }
+        }
+    }
+    match (best, last_error) {
+        (Some((_, p)), _) => Ok((p, trials)),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(DataError::RidgeNeedsValidation.into()),
+    }
+}
+
+/// The score [`fit_choosing_ridge`] minimises (see [`RidgeTrial::score`]).
+fn validation_score(v: &Validation) -> f64 {
+    if v.outputs.is_empty() {
+        return v.horizon_rms;
+    }
+    v.outputs
+        .iter()
+        .map(|o| o.rms.iter().sum::<f64>() / o.rms.len().max(1) as f64)
+        .sum()
 }
 
 /// The signature of a predictor fitted from a log of measured signals alone (output-only

@@ -433,3 +433,86 @@ fn the_linearized_baseline_of_a_plant_with_two_inputs_takes_them_by_name() {
     assert_eq!(code(&r), "stlc::koopman::nominal_inputs");
     insta::assert_snapshot!(render(r.unwrap_err().report.as_ref()));
 }
+
+/// `--ridge auto` fits every candidate on the same data, validates each on the held-out
+/// episodes and keeps the best; without a validation it is refused.
+#[test]
+fn ridge_auto_keeps_the_best_validated_candidate() {
+    let log = position_log();
+    let out = tmp("ridge-auto.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--dictionary",
+        "degree:3+delay:2",
+        "--ridge",
+        "auto",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    assert!(
+        text.contains("ridge auto (validation score per lambda): 0e0: "),
+        "{text}"
+    );
+    let p = Predictor::load(&out).unwrap();
+    // The kept predictor's own score is the smallest of the trials: refit every candidate.
+    let plant = Plant::load(VAN_DER_POL).unwrap();
+    let bytes = std::fs::read(&log).unwrap();
+    let names = koopman::SignalNames {
+        states: vec!["y".into()],
+        inputs: vec!["u".into()],
+        disturbances: Vec::new(),
+    };
+    let data = koopman::read_log_from(bytes.as_slice(), "log", &names, &LogOptions::default())
+        .unwrap()
+        .data;
+    let signature = koopman::measured_signature(&plant, &["y".into()], &[]).unwrap();
+    let opts = FitOptions {
+        holdout: Some(koopman::DEFAULT_HOLDOUT),
+        ..FitOptions::new(
+            Dictionary::from_spec_signals("degree:3+delay:2", &names.states, &names.inputs)
+                .unwrap(),
+            DataSource::Given {
+                data,
+                file: "log".into(),
+                period_s: 0.5,
+            },
+        )
+    };
+    let (best, trials) =
+        koopman::fit_measured_choosing_ridge(&signature, &opts, &koopman::RIDGE_CANDIDATES)
+            .unwrap();
+    assert_eq!(trials.len(), koopman::RIDGE_CANDIDATES.len());
+    let scores: Vec<f64> = trials.iter().filter_map(|t| t.score).collect();
+    let min = scores.iter().copied().fold(f64::INFINITY, f64::min);
+    let kept = trials
+        .iter()
+        .find(|t| t.score == Some(min))
+        .map(|t| t.lambda)
+        .unwrap();
+    assert_eq!(best.fit.ridge, (kept > 0.0).then_some(kept));
+    assert_eq!(p.fit.ridge, best.fit.ridge);
+    assert_eq!(p.a(), best.a());
+
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--ridge",
+        "auto",
+        "--no-validate",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::ridge_needs_validation");
+}
