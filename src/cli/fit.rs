@@ -49,6 +49,76 @@ fn parse_range(text: &str) -> Result<(String, [f64; 2]), String> {
     Ok((name.trim().to_owned(), [lo, hi]))
 }
 
+/// `--ridge`: a value, or `auto` (chosen by validation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RidgeArg {
+    /// This parameter.
+    Value(f64),
+    /// The candidate with the smallest validation error ([`koopman::RIDGE_CANDIDATES`]).
+    Auto,
+}
+
+fn parse_ridge(text: &str) -> Result<RidgeArg, String> {
+    if text == "auto" {
+        return Ok(RidgeArg::Auto);
+    }
+    text.parse()
+        .map(RidgeArg::Value)
+        .map_err(|_| format!("`{text}` is not a number nor `auto`"))
+}
+
+impl Args {
+    /// The fixed ridge parameter (none for `auto`, which chooses its own).
+    fn ridge_value(&self) -> Option<f64> {
+        match self.ridge {
+            Some(RidgeArg::Value(v)) => Some(v),
+            Some(RidgeArg::Auto) | None => None,
+        }
+    }
+}
+
+/// Prints the trials of `--ridge auto`.
+fn report_ridge(out: &mut dyn Write, trials: &[koopman::RidgeTrial]) -> std::io::Result<()> {
+    let shown: Vec<String> = trials
+        .iter()
+        .map(|t| match t.score {
+            Some(s) => format!("{:e}: {s:.4e}", t.lambda),
+            None => format!("{:e}: failed", t.lambda),
+        })
+        .collect();
+    writeln!(
+        out,
+        "ridge auto (validation score per lambda): {}",
+        shown.join(", ")
+    )
+}
+
+/// `--u-nominal`: one number (a plant with one input), or every input by name.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InputNominal {
+    /// `--u-nominal 24`.
+    One(f64),
+    /// `--u-nominal v1=3,v2=3`, in the order given.
+    Named(Vec<(String, f64)>),
+}
+
+fn parse_u_nominal(text: &str) -> Result<InputNominal, String> {
+    if let Ok(u) = text.trim().parse::<f64>() {
+        return Ok(InputNominal::One(u));
+    }
+    let bad = || format!("`{text}` is not a number nor `NAME=VALUE,..` with numbers");
+    text.split(',')
+        .map(|pair| {
+            let (name, value) = pair.split_once('=').ok_or_else(bad)?;
+            let value: f64 = value.trim().parse().map_err(|_| bad())?;
+            (!name.trim().is_empty())
+                .then(|| (name.trim().to_owned(), value))
+                .ok_or_else(bad)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(InputNominal::Named)
+}
+
 /// `--holdout`: a share in (0, 1).
 fn parse_share(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
@@ -105,13 +175,14 @@ pub struct Args {
     /// `+tps:K` or `+gauss:K`, K radial basis functions (thin-plate spline or Gaussian) with
     /// centres by k-means++ on the training states (`tps:K` alone: the states and K), and/or
     /// `+delay:D` (every state and input 1..D periods back) or `+delay:D:a,b` (the named ones;
-    /// such a predictor is fitted and validated, but the controller cannot lift it yet).
+    /// the controller keeps the past such a predictor lifts with).
     #[arg(long)]
     pub dictionary: Option<String>,
     /// Ridge (Tikhonov) parameter of the dynamics regression, relative to the scaled
-    /// regressors (0: plain least squares).
-    #[arg(long)]
-    pub ridge: Option<f64>,
+    /// regressors (0: plain least squares), or `auto`: the one of 0 and 1e-12 .. 1e-2 (by
+    /// decades) with the smallest validation error.
+    #[arg(long, value_parser = parse_ridge)]
+    pub ridge: Option<RidgeArg>,
     /// The share of episodes held out for validation (episode data and logs).
     #[arg(long, default_value_t = DEFAULT_HOLDOUT, value_parser = parse_share)]
     pub holdout: f64,
@@ -119,14 +190,17 @@ pub struct Args {
     #[arg(long)]
     pub linearize: bool,
     /// With `--linearize`: the nominal input, in the input's unit; default: the input whose
-    /// equilibrium output is `--y-nominal`.
+    /// equilibrium output is `--y-nominal`. A plant with several inputs needs every one by
+    /// name, `--u-nominal v1=3,v2=3` (its disturbances at `--w0`, default 0 within their
+    /// ranges).
     #[arg(
         long,
         requires = "linearize",
         conflicts_with = "y_nominal",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = parse_u_nominal
     )]
-    pub u_nominal: Option<f64>,
+    pub u_nominal: Option<InputNominal>,
     /// With `--linearize`: the steady output of the operating point, in the output's unit
     /// (default 40, the paper's reference temperature).
     #[arg(long, requires = "linearize", allow_negative_numbers = true)]
@@ -136,6 +210,13 @@ pub struct Args {
     /// episode drawn in the declared range).
     #[arg(long, allow_negative_numbers = true)]
     pub w0: Option<f64>,
+    /// Fit from a log of these signals alone (states or outputs of the plant, comma-separated,
+    /// e.g. `--measured y`), not of the whole state: the predictor's measured signals are
+    /// these, lifted with the dictionary over them (`degree:1+delay:3`: output-only K-MPC).
+    /// Needs `--data`, whose columns are these signals, the inputs and optionally the
+    /// disturbances (one the log does not record is unmeasured and left out).
+    #[arg(long, value_delimiter = ',', conflicts_with = "linearize")]
+    pub measured: Vec<String>,
     /// Skip the validation.
     #[arg(long)]
     pub no_validate: bool,
@@ -184,11 +265,31 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
         p.period_s(),
         path.display()
     )?;
-    if let Some(op) = &p.fit.operating_point {
+    if let Some(op) = p
+        .fit
+        .operating_point
+        .as_ref()
+        .filter(|op| op.inputs.is_empty())
+    {
         writeln!(
             out,
             "operating point: u = {:.6}, w = {}, y = {:.6} ({})",
             op.u, op.w, op.y, op.choice
+        )?;
+    } else if let Some(op) = &p.fit.operating_point {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        writeln!(
+            out,
+            "operating point: x = [{}], inputs [{}], disturbances [{}] ({})",
+            list(&op.x),
+            list(&op.inputs),
+            list(&op.disturbances),
+            op.choice
         )?;
     }
     for (name, c) in [
@@ -253,6 +354,163 @@ fn report(out: &mut dyn Write, p: &Predictor, path: &std::path::Path) -> std::io
     Ok(())
 }
 
+/// The bytes of the data file at `path`, and its name as shown in errors.
+fn read_bytes(path: &std::path::Path) -> Result<(Vec<u8>, String), CliError> {
+    let mut bytes = Vec::new();
+    super::spec_file::open_regular_file(path)?
+        .read_to_end(&mut bytes)
+        .map_err(|source| {
+            CliError::usage(koopman::KoopmanError::Io {
+                path: path.display().to_string(),
+                source,
+            })
+        })?;
+    Ok((bytes, path.display().to_string()))
+}
+
+/// `stlc fit --measured ..`: a predictor over the measured signals of a log, fitted and
+/// validated on its held-out episodes.
+fn fit_measured(
+    args: &Args,
+    plant: &crate::plant::Plant,
+) -> Result<(Predictor, Vec<koopman::RidgeTrial>), CliError> {
+    let Some(path) = &args.data else {
+        return Err(CliError::input(koopman::KoopmanError::from(
+            koopman::DataError::MeasuredNeedsData,
+        )));
+    };
+    let (bytes, shown) = read_bytes(path)?;
+    let first_line = bytes.split(|b| *b == b'\n').next().unwrap_or_default();
+    let columns: Vec<String> = String::from_utf8_lossy(first_line)
+        .split(',')
+        .map(|s| s.trim().to_owned())
+        .collect();
+    let signature =
+        koopman::measured_signature(plant, &args.measured, &columns).map_err(CliError::input)?;
+    let names = signature.names();
+    let spec = args.dictionary.as_deref().unwrap_or(DEFAULT_DICTIONARY);
+    let mut dictionary = Dictionary::from_spec_signals(spec, &names.states, &names.inputs)
+        .map_err(CliError::input)?;
+    if let Some(rbf) = &mut dictionary.rbf {
+        rbf.seed = args.seed;
+    }
+    let log = koopman::read_log_from(
+        bytes.as_slice(),
+        &shown,
+        &names,
+        &LogOptions {
+            period_s: args.period,
+            default_w: None,
+        },
+    )
+    .map_err(CliError::input)?;
+    let holdout =
+        (!args.no_validate && log.data.episodes() < log.data.len()).then_some(args.holdout);
+    let data = DataSource::Given {
+        data: log.data,
+        file: shown,
+        period_s: log.period_s.or(args.period).unwrap_or(PAPER_PERIOD_S),
+    };
+    let opts = FitOptions {
+        dictionary,
+        data,
+        validation: None,
+        holdout,
+        ridge: args.ridge_value(),
+    };
+    if args.ridge == Some(RidgeArg::Auto) {
+        let (p, trials) =
+            koopman::fit_measured_choosing_ridge(&signature, &opts, &koopman::RIDGE_CANDIDATES)
+                .map_err(CliError::input)?;
+        return Ok((p, trials));
+    }
+    koopman::fit_measured(signature, &opts)
+        .map(|p| (p, Vec::new()))
+        .map_err(CliError::input)
+}
+
+/// The nominal inputs `--u-nominal` gives, in the plant's order: one number for a plant with
+/// one input, else every input by name, once.
+fn nominal_inputs(given: &InputNominal, plant: &crate::plant::Plant) -> Result<Vec<f64>, CliError> {
+    let inputs = plant.inputs();
+    let error = |shown: String| {
+        CliError::input(koopman::KoopmanError::NominalInputs {
+            given: shown,
+            expected: inputs
+                .iter()
+                .map(|v| format!("`{}`", v.name))
+                .collect::<Vec<_>>()
+                .join(", "),
+            example: inputs
+                .iter()
+                .map(|v| {
+                    let mid = v.range.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi));
+                    format!("{}={mid}", v.name)
+                })
+                .collect::<Vec<_>>()
+                .join(","),
+        })
+    };
+    match given {
+        InputNominal::One(u) if inputs.len() == 1 => Ok(vec![*u]),
+        InputNominal::One(u) => Err(error(u.to_string())),
+        InputNominal::Named(pairs) => {
+            let shown = pairs
+                .iter()
+                .map(|(n, v)| format!("{n}={v}"))
+                .collect::<Vec<_>>()
+                .join(",");
+            let unique = pairs
+                .iter()
+                .enumerate()
+                .all(|(i, (n, _))| pairs.iter().skip(i + 1).all(|(o, _)| o != n));
+            if pairs.len() != inputs.len() || !unique {
+                return Err(error(shown));
+            }
+            inputs
+                .iter()
+                .map(|v| {
+                    pairs
+                        .iter()
+                        .find(|(n, _)| *n == v.name)
+                        .map(|(_, value)| *value)
+                        .ok_or_else(|| error(shown.clone()))
+                })
+                .collect()
+        }
+    }
+}
+
+/// `stlc fit --linearize` for a plant with several inputs or disturbances: at the
+/// equilibrium for `--u-nominal` (every input by name), each disturbance at `--w0` or else
+/// at 0 within its declared range. Not validated (the paper's held-out draws are for the
+/// paper's plant).
+fn linearize_signals(args: &Args, plant: &crate::plant::Plant) -> Result<Predictor, CliError> {
+    let Some(given) = &args.u_nominal else {
+        return Err(CliError::input(koopman::KoopmanError::LinearizeSignals {
+            inputs: plant.inputs().len(),
+            disturbances: plant.disturbances().len(),
+        }));
+    };
+    let u = nominal_inputs(given, plant)?;
+    let w: Vec<f64> = plant
+        .disturbances()
+        .iter()
+        .map(|d| {
+            let w = args.w0.unwrap_or(0.0);
+            d.range.map_or(w, |[lo, hi]| {
+                if args.w0.is_some() {
+                    w
+                } else {
+                    w.clamp(lo, hi)
+                }
+            })
+        })
+        .collect();
+    koopman::linearize_signals(plant, &u, &w, args.period.unwrap_or(PAPER_PERIOD_S))
+        .map_err(CliError::input)
+}
+
 /// The training data `args` ask for.
 fn data_source(
     args: &Args,
@@ -261,16 +519,7 @@ fn data_source(
     period_s: f64,
 ) -> Result<DataSource, CliError> {
     if let Some(path) = &args.data {
-        let mut bytes = Vec::new();
-        super::spec_file::open_regular_file(path)?
-            .read_to_end(&mut bytes)
-            .map_err(|source| {
-                CliError::usage(koopman::KoopmanError::Io {
-                    path: path.display().to_string(),
-                    source,
-                })
-            })?;
-        let shown = path.display().to_string();
+        let (bytes, shown) = read_bytes(path)?;
         let log = koopman::read_data_from(
             &bytes,
             &shown,
@@ -324,19 +573,31 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         sampling.period_s = period_s;
         (!args.no_validate).then(|| (sampling, args.seed.wrapping_add(VALIDATION_SEED_OFFSET)))
     };
-    let predictor = if args.linearize {
-        let nominal = match args.u_nominal {
-            Some(u) => Nominal::Input(u),
+    let single = plant.inputs().len() == 1 && plant.disturbances().len() == 1;
+    let (predictor, trials) = if args.linearize && !single {
+        (linearize_signals(args, &plant)?, Vec::new())
+    } else if args.linearize {
+        let nominal = match &args.u_nominal {
+            Some(InputNominal::One(u)) => Nominal::Input(*u),
+            Some(named @ InputNominal::Named(_)) => Nominal::Input(
+                nominal_inputs(named, &plant)?
+                    .first()
+                    .copied()
+                    .unwrap_or(0.0),
+            ),
             None => Nominal::Output(args.y_nominal.unwrap_or(DEFAULT_OPERATING_OUTPUT)),
         };
-        koopman::fit_linearized(
+        let p = koopman::fit_linearized(
             &plant,
             nominal,
             w0,
             period_s,
             paper_validation(args.samples),
         )
-        .map_err(CliError::input)?
+        .map_err(CliError::input)?;
+        (p, Vec::new())
+    } else if !args.measured.is_empty() {
+        fit_measured(args, &plant)?
     } else {
         let names: Vec<String> = plant.states().iter().map(|s| s.name.clone()).collect();
         let spec =
@@ -363,20 +624,32 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             (false, false) if paper => (paper_validation(args.samples), None),
             (false, false) => (None, None),
         };
-        koopman::fit(
-            &plant,
-            &FitOptions {
-                dictionary,
-                data,
-                validation,
-                holdout,
-                ridge: args.ridge,
-            },
-        )
-        .map_err(CliError::input)?
+        let opts = FitOptions {
+            dictionary,
+            data,
+            validation,
+            holdout,
+            ridge: args.ridge_value(),
+        };
+        if args.ridge == Some(RidgeArg::Auto) {
+            koopman::fit_choosing_ridge(&plant, &opts, &koopman::RIDGE_CANDIDATES)
+                .map_err(CliError::input)?
+        } else {
+            (
+                koopman::fit(&plant, &opts).map_err(CliError::input)?,
+                Vec::new(),
+            )
+        }
     };
     predictor.save(&args.out).map_err(CliError::usage)?;
     report(out, &predictor, &args.out)
+        .and_then(|()| {
+            if trials.is_empty() {
+                Ok(())
+            } else {
+                report_ridge(out, &trials)
+            }
+        })
         .map_err(|e| CliError::usage(miette::miette!("cannot write the report: {e}")))?;
     Ok(Exit::Success)
 }

@@ -319,7 +319,8 @@ pub enum KoopmanError {
     #[diagnostic(
         code(stlc::koopman::linearize_signals),
         help(
-            "fit an EDMD predictor (`stlc fit` without `--linearize`, e.g. `--dictionary degree:1`)"
+            "give every nominal input by name (`--u-nominal v1=3,v2=3`), or fit an EDMD \
+             predictor (`stlc fit` without `--linearize`, e.g. `--dictionary degree:1`)"
         )
     )]
     LinearizeSignals {
@@ -356,6 +357,38 @@ pub enum KoopmanError {
         expected: usize,
         /// Length given.
         got: usize,
+    },
+
+    /// `--u-nominal` names that are not the plant's inputs, each once.
+    ///
+    /// `stlc fit --plant plants/quadruple-tank.toml --linearize --u-nominal v1=3`.
+    #[error("`--u-nominal {given}` must give every input of the plant once: {expected}")]
+    #[diagnostic(
+        code(stlc::koopman::nominal_inputs),
+        help("e.g. `--u-nominal {example}`")
+    )]
+    NominalInputs {
+        /// What was given.
+        given: String,
+        /// The plant's inputs, in backticks, comma-separated.
+        expected: String,
+        /// A valid spelling.
+        example: String,
+    },
+
+    /// Newton's method found no equilibrium for the nominal inputs of a plant with several.
+    ///
+    /// `stlc fit --plant p.toml --linearize --u-nominal q1=0,q2=0` where nothing drains.
+    #[error("no {choice} (disturbances {disturbances}) was found")]
+    #[diagnostic(
+        code(stlc::koopman::no_equilibrium),
+        help("choose nominal inputs the plant can be held at (`--u-nominal NAME=VALUE,..`)")
+    )]
+    NoEquilibrium {
+        /// How the point was chosen (`equilibrium for the nominal inputs v1 = 3, v2 = 3`).
+        choice: String,
+        /// The disturbances, `name = value` comma-separated.
+        disturbances: String,
     },
 
     /// The operating point's output cannot be reached by any input.
@@ -449,6 +482,42 @@ pub enum DataError {
         /// The plant's signals, in backticks, comma-separated.
         known: String,
     },
+
+    /// `--ridge auto` without a validation to choose by.
+    ///
+    /// `stlc fit --plant plants/two-zones.toml --ridge auto --no-validate`.
+    #[error("`--ridge auto` chooses by the validation error, and the fit is not validated")]
+    #[diagnostic(
+        code(stlc::koopman::ridge_needs_validation),
+        help("drop `--no-validate`, or give `--ridge` a value")
+    )]
+    RidgeNeedsValidation,
+
+    /// A `--measured` name that is neither a state nor an output of the plant.
+    ///
+    /// `stlc fit --plant plants/van-der-pol.toml --data log.csv --measured speed`.
+    #[error("`--measured {name}`: the plant has no state or output `{name}`")]
+    #[diagnostic(
+        code(stlc::koopman::unknown_measured),
+        help("the plant's states and outputs are {known}")
+    )]
+    UnknownMeasured {
+        /// The name given.
+        name: String,
+        /// The plant's states and outputs, in backticks, comma-separated.
+        known: String,
+    },
+
+    /// `--measured` without a log: measured signals alone are what a log records, and the
+    /// generated designs record every state.
+    ///
+    /// `stlc fit --plant plants/van-der-pol.toml --measured y`.
+    #[error("`--measured` fits a log of the measured signals, and no `--data` is given")]
+    #[diagnostic(
+        code(stlc::koopman::measured_needs_data),
+        help("pass the log with `--data log.csv` (columns: the measured signals and the inputs)")
+    )]
+    MeasuredNeedsData,
 
     /// An episode design with nothing to draw.
     #[error("the excitation design has {what} = 0")]

@@ -308,3 +308,211 @@ fn the_linearized_baseline_needs_one_input() {
     ]);
     assert_eq!(code(&r), "stlc::koopman::linearize_signals");
 }
+
+const VAN_DER_POL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/van-der-pol.toml");
+
+/// A log of the Van der Pol oscillator that records the position `y` and the force `u`
+/// only (no velocity, no disturbance column): 8 episodes of 20 samples at 0.5 s.
+fn position_log() -> PathBuf {
+    let plant = Plant::load(VAN_DER_POL).unwrap();
+    let mut text = String::from("time,episode,y,u\n");
+    for episode in 0..8 {
+        let mut x = vec![-1.5 + 0.4 * f64::from(episode), 1.0];
+        for k in 0..=20 {
+            // A force that changes every 3 samples, spread over [-2, 2].
+            let u = 2.0 * ((f64::from(k / 3) * 1.7 + f64::from(episode)).sin());
+            text.push_str(&format!("{},{episode},{},{u}\n", f64::from(k) * 0.5, x[0]));
+            x = plant.step_signals(&x, &[u], &[0.0], 0.5).unwrap().x;
+        }
+    }
+    let log = tmp("position.csv");
+    std::fs::write(&log, text).unwrap();
+    log
+}
+
+/// Output-only fitting from the command line: `--measured y` fits a predictor over the
+/// position alone, lifted with its delays and the force's, from a log without the velocity.
+#[test]
+fn fit_measured_fits_a_log_of_the_outputs_alone() {
+    let log = position_log();
+    let out = tmp("position.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--dictionary",
+        "degree:1+delay:3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    let sig = p.signature();
+    let names = |q: &[koopman::Quantity]| q.iter().map(|q| q.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&sig.states), ["y"]);
+    assert_eq!(names(&sig.inputs), ["u"]);
+    // The log records no disturbance: the predictor has none.
+    assert!(sig.disturbances.is_empty());
+    // y, then y and u one to three samples back.
+    assert_eq!(p.dim(), 1 + 3 * 2);
+    assert_eq!(p.period_s(), 0.5);
+    // Every fifth episode held out: 1 of 8; the first 3 samples of each have no past.
+    assert_eq!(p.fit.training_episodes, Some(7));
+    assert_eq!(p.fit.samples, 7 * (20 - 3));
+    assert!(p.fit.validation.is_some());
+}
+
+#[test]
+fn fit_measured_names_unknown_signals_and_needs_a_log() {
+    let log = position_log();
+    let out = tmp("never-measured.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "speed",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::unknown_measured");
+    insta::assert_snapshot!(render(r.unwrap_err().report.as_ref()));
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--measured",
+        "y",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::measured_needs_data");
+}
+
+const QUADRUPLE_TANK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/quadruple-tank.toml");
+
+/// `--linearize` with several inputs: every nominal input by name; the equilibrium and the
+/// per-signal operating point are in the file.
+#[test]
+fn the_linearized_baseline_of_a_plant_with_two_inputs_takes_them_by_name() {
+    let out = tmp("qt-lin.json");
+    let args = |nominal: &'static str| {
+        [
+            "fit",
+            "--plant",
+            QUADRUPLE_TANK,
+            "--linearize",
+            "--u-nominal",
+            nominal,
+            "--period",
+            "15 s",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(str::to_owned)
+    };
+    let run_args = |a: [String; 10]| stlc(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let (r, text) = run_args(args("v2=3,v1=3"));
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    let op = p.fit.operating_point.as_ref().unwrap();
+    assert_eq!(op.inputs, [3.0, 3.0]);
+    assert_eq!(op.disturbances, [0.0]);
+    assert_eq!(p.b().shape(), (4, 2));
+    // The equilibrium is a fixed point of the affine model.
+    let z = p.lift(&op.x).unwrap();
+    let next = p.step(&z, &op.inputs, &op.disturbances).unwrap();
+    assert!((next - z).amax() < 1e-9);
+    let (r, _) = run_args(args("v1=3"));
+    assert_eq!(code(&r), "stlc::koopman::nominal_inputs");
+    insta::assert_snapshot!(render(r.unwrap_err().report.as_ref()));
+}
+
+/// `--ridge auto` fits every candidate on the same data, validates each on the held-out
+/// episodes and keeps the best; without a validation it is refused.
+#[test]
+fn ridge_auto_keeps_the_best_validated_candidate() {
+    let log = position_log();
+    let out = tmp("ridge-auto.json");
+    let (r, text) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--dictionary",
+        "degree:3+delay:2",
+        "--ridge",
+        "auto",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    assert!(
+        text.contains("ridge auto (validation score per lambda): 0e0: "),
+        "{text}"
+    );
+    let p = Predictor::load(&out).unwrap();
+    // The kept predictor's own score is the smallest of the trials: refit every candidate.
+    let plant = Plant::load(VAN_DER_POL).unwrap();
+    let bytes = std::fs::read(&log).unwrap();
+    let names = koopman::SignalNames {
+        states: vec!["y".into()],
+        inputs: vec!["u".into()],
+        disturbances: Vec::new(),
+    };
+    let data = koopman::read_log_from(bytes.as_slice(), "log", &names, &LogOptions::default())
+        .unwrap()
+        .data;
+    let signature = koopman::measured_signature(&plant, &["y".into()], &[]).unwrap();
+    let opts = FitOptions {
+        holdout: Some(koopman::DEFAULT_HOLDOUT),
+        ..FitOptions::new(
+            Dictionary::from_spec_signals("degree:3+delay:2", &names.states, &names.inputs)
+                .unwrap(),
+            DataSource::Given {
+                data,
+                file: "log".into(),
+                period_s: 0.5,
+            },
+        )
+    };
+    let (best, trials) =
+        koopman::fit_measured_choosing_ridge(&signature, &opts, &koopman::RIDGE_CANDIDATES)
+            .unwrap();
+    assert_eq!(trials.len(), koopman::RIDGE_CANDIDATES.len());
+    let scores: Vec<f64> = trials.iter().filter_map(|t| t.score).collect();
+    let min = scores.iter().copied().fold(f64::INFINITY, f64::min);
+    let kept = trials
+        .iter()
+        .find(|t| t.score == Some(min))
+        .map(|t| t.lambda)
+        .unwrap();
+    assert_eq!(best.fit.ridge, (kept > 0.0).then_some(kept));
+    assert_eq!(p.fit.ridge, best.fit.ridge);
+    assert_eq!(p.a(), best.a());
+
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        VAN_DER_POL,
+        "--data",
+        log.to_str().unwrap(),
+        "--measured",
+        "y",
+        "--ridge",
+        "auto",
+        "--no-validate",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), "stlc::koopman::ridge_needs_validation");
+}
