@@ -257,6 +257,19 @@ pub enum ScheduleError {
         /// The column.
         column: String,
     },
+    /// A row whose input or disturbance lies outside the plant's declared range.
+    #[error("line {line} of `{path}`: a value outside the plant's range")]
+    #[diagnostic(code(stlc::simulate::schedule_range))]
+    OutOfRange {
+        /// The schedule file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// Which value, and the range.
+        #[source]
+        #[diagnostic_source]
+        source: crate::plant::PlantError,
+    },
     /// A field that is not a finite number.
     #[error("line {line} of `{path}`: `{text}` is not a finite number for `{column}`")]
     #[diagnostic(code(stlc::simulate::schedule_value))]
@@ -424,7 +437,12 @@ pub(crate) fn steps_of(duration: f64, period: f64) -> Result<usize, DurationErro
 }
 
 /// Reads an input schedule: a header with `u` and optionally `w` and `t`, one row per period.
-fn read_schedule(path: &Path, default_w: f64, period: f64) -> Result<Vec<(f64, f64)>, CliError> {
+fn read_schedule(
+    path: &Path,
+    plant: &crate::plant::Plant,
+    default_w: f64,
+    period: f64,
+) -> Result<Vec<(f64, f64)>, CliError> {
     let shown = path.display().to_string();
     let file = super::spec_file::open_regular_file(path)?;
     let csv_err = |source| {
@@ -508,12 +526,24 @@ fn read_schedule(path: &Path, default_w: f64, period: f64) -> Result<Vec<(f64, f
                 max: MAX_SIMULATION_STEPS,
             }));
         }
+        plant
+            .check_signal_ranges(&[u], &[w])
+            .map_err(|e| out_of_range(&shown, line, e))?;
         schedule.push((u, w));
     }
     if schedule.is_empty() {
         return Err(CliError::input(ScheduleError::Empty { path: shown }));
     }
     Ok(schedule)
+}
+
+/// A schedule row's value outside the plant's range, at its file and line.
+fn out_of_range(path: &str, line: u64, source: crate::plant::PlantError) -> CliError {
+    CliError::input(ScheduleError::OutOfRange {
+        path: path.to_owned(),
+        line,
+        source,
+    })
 }
 
 /// One row of a named schedule: the inputs, then the disturbances, held over a period.
@@ -635,6 +665,9 @@ fn read_named_schedule(
             .zip(default_w)
             .map(|(c, d)| c.map_or(Ok(*d), field))
             .collect::<Result<Vec<_>, _>>()?;
+        plant
+            .check_signal_ranges(&u, &w)
+            .map_err(|e| out_of_range(&shown, line, e))?;
         schedule.push((u, w));
     }
     if schedule.is_empty() {
@@ -664,13 +697,37 @@ fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<S
     let names = |vars: &mut dyn Iterator<Item = &crate::plant::Variable>| {
         vars.map(|v| v.name.as_str()).collect::<Vec<_>>().join(",")
     };
-    let mut text = format!(
-        "t,{},{},{},{}\n",
-        names(&mut plant.states().iter()),
-        names(&mut plant.outputs().iter().map(|o| &o.variable)),
+    // A state and an output of one name are told apart as `x:NAME` and `y:NAME`, the
+    // prefixes `stlc monitor` reads.
+    let shared = |name: &str| {
+        plant.states().iter().any(|v| v.name == name)
+            && plant.outputs().iter().any(|o| o.variable.name == name)
+    };
+    let prefixed = |prefix: &str, vars: &mut dyn Iterator<Item = &crate::plant::Variable>| {
+        vars.map(|v| {
+            if shared(&v.name) {
+                format!("{prefix}{}", v.name)
+            } else {
+                v.name.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+    };
+    let header = [
+        "t".to_owned(),
+        prefixed("x:", &mut plant.states().iter()),
+        prefixed("y:", &mut plant.outputs().iter().map(|o| &o.variable)),
         names(&mut plant.inputs().iter()),
         names(&mut plant.disturbances().iter()),
-    );
+    ];
+    let mut text = header
+        .iter()
+        .filter(|g| !g.is_empty())
+        .cloned()
+        .collect::<Vec<_>>()
+        .join(",");
+    text.push('\n');
     let join = |v: &[f64], fixed: bool| {
         v.iter()
             .map(|x| {
@@ -688,14 +745,22 @@ fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<S
         let Some((u, w)) = schedule.get(k).or(schedule.last()) else {
             break;
         };
-        text.push_str(&format!(
-            "{},{},{},{},{}\n",
-            k as f64 * args.period,
+        let groups = [
+            (k as f64 * args.period).to_string(),
             join(x, true),
             join(&plant.outputs_of(x, u), true),
             join(u, false),
-            join(w, false)
-        ));
+            join(w, false),
+        ];
+        text.push_str(
+            &groups
+                .iter()
+                .filter(|g| !g.is_empty())
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(","),
+        );
+        text.push('\n');
     }
     Ok(text)
 }
@@ -738,7 +803,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map_err(CliError::usage)?;
     }
     let schedule = match &args.inputs {
-        Some(path) => read_schedule(path, w, args.period)?,
+        Some(path) => read_schedule(path, &plant, w, args.period)?,
         None => {
             let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
             vec![(u.unwrap_or(DEFAULT_U), w); steps]

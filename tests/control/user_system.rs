@@ -506,3 +506,51 @@ fn open_ended_runs_write_a_summary_and_a_model_is_a_plant() {
     );
     assert!(text.contains("--model FILE --duration D"), "{text}");
 }
+
+/// A schedule value outside the plant's range names the schedule file and line; a plant
+/// without disturbances simulates to a trace without an empty column, its state and output
+/// of one name told apart as the monitor reads them.
+#[test]
+fn schedules_name_their_line_and_traces_their_columns() {
+    let schedule = out_dir("hot-schedule.csv");
+    std::fs::write(&schedule, "u,w\n5,10\n99,10\n5,10\n").unwrap();
+    let (exit, code, text) = failure(&["simulate", "--inputs", &schedule]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::simulate::schedule_range"),
+        "{text}"
+    );
+    assert!(
+        text.contains("line 3 of") && text.contains("`u` = 99 kW"),
+        "{text}"
+    );
+
+    let plant = out_dir("still-plant.toml");
+    std::fs::write(
+        &plant,
+        "name = \"still\"\nschema = \"stlc.plant\"\nversion = 1\nform = \"lti\"\n[time]\nunit = \"s\"\n\
+         [[state]]\nname = \"y\"\nunit = \"degC\"\n[[input]]\nname = \"u\"\nunit = \"kW\"\nrange = [0, 1]\n\
+         [[output]]\nname = \"y\"\nunit = \"degC\"\n[matrices]\nA = [[-0.01]]\nB = [[0.1]]\nC = [[1.0]]\n",
+    )
+    .unwrap();
+    let (r, out) = stlc(&[
+        "simulate",
+        "--plant",
+        &plant,
+        "--x0",
+        "20",
+        "--u",
+        "u=0.5",
+        "--duration",
+        "30 s",
+        "--period",
+        "10 s",
+    ]);
+    assert!(r.is_ok(), "{out}");
+    let mut lines = out.lines();
+    assert_eq!(lines.next(), Some("t,x:y,y:y,u"), "{out}");
+    assert!(
+        lines.all(|l| l.split(',').count() == 4 && !l.ends_with(',')),
+        "{out}"
+    );
+}
