@@ -291,7 +291,7 @@ impl<'a> Checker<'a> {
             };
             if let Some(problem) = problem {
                 self.diags.error(error::BadUnitDeclaration {
-                    problem: problem,
+                    problem,
                     at: name.span,
                     help: "name the new unit with a symbol of its own, e.g. `unit rpm = 0.10471975512 rad/s;`".to_owned(),
                 });
