@@ -184,6 +184,21 @@ pub enum ModelError {
         value: f64,
     },
 
+    /// Matrices given both as top-level keys (`a = ...`) and in `[matrices]` (`A = ...`).
+    #[error("`{path}` gives its matrices twice: `{key}` at the top level and a `[matrices]` table")]
+    #[diagnostic(
+        code(stlc::model::two_spellings),
+        help(
+            "write every matrix one way: `a, b, e, c, d` at the top level, or `A, B, E, C, D` under `[matrices]`"
+        )
+    )]
+    TwoSpellings {
+        /// The path.
+        path: String,
+        /// The first top-level key found.
+        key: String,
+    },
+
     /// A matrix entry so large that a prediction over a horizon overflows.
     #[error("`{key}` in `{path}` is {value:e}, beyond the largest entry allowed ({limit:e})")]
     #[diagnostic(
@@ -264,6 +279,7 @@ impl ModelError {
             | ModelError::Shape { path, .. }
             | ModelError::NonFinite { path, .. }
             | ModelError::EntryTooLarge { path, .. }
+            | ModelError::TwoSpellings { path, .. }
             | ModelError::UnknownUnit { path, .. }
             | ModelError::Period { path, .. }
             | ModelError::DuplicateName { path, .. }

@@ -33,14 +33,22 @@ struct ModelFile {
     #[serde(default)]
     time: TimeDomain,
     period_s: f64,
-    #[serde(default)]
+    // The plant file's spelling (`[[input]]` tables) is read too: one schema for a linear
+    // system.
+    #[serde(default, alias = "input")]
     inputs: Vec<Quantity>,
+    #[serde(alias = "state")]
     states: Vec<Quantity>,
-    #[serde(default)]
+    #[serde(default, alias = "output")]
     outputs: Vec<Quantity>,
-    #[serde(default)]
+    #[serde(default, alias = "disturbance")]
     disturbances: Vec<Quantity>,
-    a: Vec<Vec<f64>>,
+    /// The plant file's `[matrices]` table (`A, B, E, C, D` and the offsets `F, G`), instead
+    /// of the lower-case top-level keys.
+    #[serde(default)]
+    matrices: Option<UpperMatrices>,
+    #[serde(default)]
+    a: Option<Vec<Vec<f64>>>,
     #[serde(default)]
     b: Option<Vec<Vec<f64>>>,
     #[serde(default)]
@@ -53,6 +61,67 @@ struct ModelFile {
     d: Option<Vec<Vec<f64>>>,
     #[serde(default)]
     g: Option<Vec<f64>>,
+}
+
+/// The `[matrices]` table of the plant file's spelling.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UpperMatrices {
+    #[serde(rename = "A")]
+    a: Vec<Vec<f64>>,
+    #[serde(rename = "B", default)]
+    b: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "E", default)]
+    e: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "F", default)]
+    f: Option<Vec<f64>>,
+    #[serde(rename = "C", default)]
+    c: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "D", default)]
+    d: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "G", default)]
+    g: Option<Vec<f64>>,
+}
+
+impl ModelFile {
+    /// The file with its matrices in the top-level keys, whichever spelling it used; an
+    /// error when it uses both, or gives no `A`.
+    fn with_top_level_matrices(mut self, origin: &str) -> Result<ModelFile, ModelError> {
+        let Some(m) = self.matrices.take() else {
+            if self.a.is_none() {
+                return Err(ModelError::Shape {
+                    path: origin.to_owned(),
+                    key: "a".to_owned(),
+                    expected: "an n x n matrix (`a = [[...]]` or `[matrices]` `A`)".to_owned(),
+                    found: "none".to_owned(),
+                });
+            }
+            return Ok(self);
+        };
+        let top = [
+            ("a", self.a.is_some()),
+            ("b", self.b.is_some()),
+            ("e", self.e.is_some()),
+            ("f", self.f.is_some()),
+            ("c", self.c.is_some()),
+            ("d", self.d.is_some()),
+            ("g", self.g.is_some()),
+        ];
+        if let Some((key, _)) = top.iter().find(|(_, given)| *given) {
+            return Err(ModelError::TwoSpellings {
+                path: origin.to_owned(),
+                key: (*key).to_owned(),
+            });
+        }
+        self.a = Some(m.a);
+        self.b = m.b;
+        self.e = m.e;
+        self.f = m.f;
+        self.c = m.c;
+        self.d = m.d;
+        self.g = m.g;
+        Ok(self)
+    }
 }
 
 /// Reads `path` (JSON for a `.json` extension, else TOML).
@@ -94,6 +163,7 @@ pub(super) fn from_json(text: &str, origin: &str) -> Result<LinearModel, ModelEr
 }
 
 fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
+    let file = file.with_top_level_matrices(origin)?;
     if file.schema != MODEL_SCHEMA || file.version != MODEL_VERSION {
         return Err(ModelError::Schema {
             path: origin.to_owned(),
@@ -127,7 +197,7 @@ fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
         }
     };
     let matrices = Matrices {
-        a: mat("a", Matrix::Required(file.a), n, n)?,
+        a: mat("a", Matrix::rows(file.a), n, n)?,
         b: mat("b", Matrix::rows(file.b), n, m)?,
         e: mat("e", Matrix::rows(file.e), n, p)?,
         f: vec("f", file.f, n)?,
@@ -155,9 +225,8 @@ fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
 
 /// A matrix as the file gives it.
 enum Matrix {
-    /// A required key (always present after parsing).
-    Required(Vec<Vec<f64>>),
-    /// An optional key, zero when absent.
+    /// A key of the file (`a` is checked to be present by `with_top_level_matrices`); an
+    /// optional key, zero when absent.
     Optional(Option<Vec<Vec<f64>>>),
     /// Computed, not from the file.
     Given(DMatrix<f64>),
@@ -178,7 +247,7 @@ impl Matrix {
         let given = match self {
             Matrix::Given(m) => return Ok(m),
             Matrix::Optional(None) => return Ok(DMatrix::zeros(rows, cols)),
-            Matrix::Optional(Some(v)) | Matrix::Required(v) => v,
+            Matrix::Optional(Some(v)) => v,
         };
         // A matrix with no columns may be written `[]` or as empty rows.
         if cols == 0 && given.iter().all(Vec::is_empty) {

@@ -554,3 +554,66 @@ fn schedules_name_their_line_and_traces_their_columns() {
         "{out}"
     );
 }
+
+/// One schema for a linear system: a model file may be written in the LTI plant file's
+/// spelling (`[[state]]` tables, `[matrices]` with `A, B, E, C`) and reads as the same
+/// model; both spellings at once are refused.
+#[test]
+fn a_model_file_reads_the_plant_files_spelling() {
+    let plant_spelling = r#"
+schema = "stlc.model"
+version = 1
+time = "continuous"
+period_s = 600.0
+
+[[state]]
+name = "t1"
+unit = "degC"
+description = "zone 1"
+
+[[state]]
+name = "t2"
+unit = "degC"
+
+[[input]]
+name = "q1"
+unit = "kW"
+range = [0, 4]
+
+[[input]]
+name = "q2"
+unit = "kW"
+
+[[disturbance]]
+name = "t_out"
+unit = "degC"
+
+[matrices]
+A = [[-0.00010833333333333334, 4.166666666666667e-05], [2.777777777777778e-05, -8.333333333333334e-05]]
+B = [[0.0008333333333333334, 0.0], [0.0, 0.0005555555555555556]]
+E = [[6.666666666666667e-05], [5.555555555555556e-05]]
+"#;
+    let path = out_dir("plant-spelling.toml");
+    std::fs::write(&path, plant_spelling).unwrap();
+    let read = stlc::model::LinearModel::load(std::path::Path::new(&path)).unwrap();
+    let shipped =
+        stlc::model::LinearModel::load(std::path::Path::new("models/two_zones.toml")).unwrap();
+    assert_eq!(read.matrices(), shipped.matrices());
+    assert_eq!(read.signals(), shipped.signals());
+
+    let both = out_dir("both-spellings.toml");
+    std::fs::write(
+        &both,
+        plant_spelling.replace(
+            "period_s = 600.0",
+            "period_s = 600.0\nb = [[1.0, 0.0], [0.0, 1.0]]",
+        ),
+    )
+    .unwrap();
+    let (exit, code, text) = failure(&["solve", SPEC, "--model", &both, "--x0", "0,0"]);
+    assert_eq!(
+        (exit, code.as_str()),
+        (1, "stlc::model::two_spellings"),
+        "{text}"
+    );
+}
