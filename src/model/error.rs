@@ -141,6 +141,18 @@ pub enum ModelError {
         error: SyntaxError,
     },
 
+    /// No state matrix, in either spelling (a missing key, as [`ModelError::Syntax`] reports
+    /// the others, under its code).
+    #[error("invalid model file `{path}`: missing field `a` (or `A` under `[matrices]`)")]
+    #[diagnostic(
+        code(stlc::model::parse),
+        help("see docs/model.md for the keys of a model file")
+    )]
+    MissingStateMatrix {
+        /// The path.
+        path: String,
+    },
+
     /// Another schema or version.
     #[error("`{path}` is schema `{schema}` version {version}, expected `stlc.model` version 1")]
     #[diagnostic(code(stlc::model::schema))]
@@ -280,6 +292,7 @@ impl ModelError {
             | ModelError::NonFinite { path, .. }
             | ModelError::EntryTooLarge { path, .. }
             | ModelError::TwoSpellings { path, .. }
+            | ModelError::MissingStateMatrix { path, .. }
             | ModelError::UnknownUnit { path, .. }
             | ModelError::Period { path, .. }
             | ModelError::DuplicateName { path, .. }

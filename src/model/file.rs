@@ -89,11 +89,8 @@ impl ModelFile {
     fn with_top_level_matrices(mut self, origin: &str) -> Result<ModelFile, ModelError> {
         let Some(m) = self.matrices.take() else {
             if self.a.is_none() {
-                return Err(ModelError::Shape {
+                return Err(ModelError::MissingStateMatrix {
                     path: origin.to_owned(),
-                    key: "a".to_owned(),
-                    expected: "an n x n matrix (`a = [[...]]` or `[matrices]` `A`)".to_owned(),
-                    found: "none".to_owned(),
                 });
             }
             return Ok(self);
