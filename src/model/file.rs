@@ -160,6 +160,37 @@ pub(super) fn from_json(text: &str, origin: &str) -> Result<LinearModel, ModelEr
 }
 
 fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
+    let (time, period_s, signals, matrices) = parts(origin, file)?;
+    let matrices = match time {
+        TimeDomain::Discrete => matrices,
+        TimeDomain::Continuous => sample_zoh(origin, period_s, matrices)?,
+    };
+    Ok(LinearModel {
+        period_s,
+        signals,
+        m: matrices,
+    })
+}
+
+/// The signals and matrices of a continuous-time model file as written (not sampled), or
+/// `None` for a discrete-time one: what an LTI plant is built from.
+pub(crate) fn continuous_parts(
+    text: &str,
+    origin: &str,
+) -> Result<Option<(ModelSignals, Matrices)>, ModelError> {
+    let file: ModelFile = toml::from_str(text).map_err(|e| ModelError::Syntax {
+        path: origin.to_owned(),
+        error: SyntaxError::toml(origin, text, e),
+    })?;
+    let (time, _, signals, matrices) = parts(origin, file)?;
+    Ok((time == TimeDomain::Continuous).then_some((signals, matrices)))
+}
+
+/// The checked signals and matrices of a file, before any sampling.
+fn parts(
+    origin: &str,
+    file: ModelFile,
+) -> Result<(TimeDomain, f64, ModelSignals, Matrices), ModelError> {
     let file = file.with_top_level_matrices(origin)?;
     if file.schema != MODEL_SCHEMA || file.version != MODEL_VERSION {
         return Err(ModelError::Schema {
@@ -209,15 +240,7 @@ fn build(origin: &str, file: ModelFile) -> Result<LinearModel, ModelError> {
         disturbances: file.disturbances,
     };
     validate(origin, file.period_s, &signals, &matrices)?;
-    let matrices = match file.time {
-        TimeDomain::Discrete => matrices,
-        TimeDomain::Continuous => sample_zoh(origin, file.period_s, matrices)?,
-    };
-    Ok(LinearModel {
-        period_s: file.period_s,
-        signals,
-        m: matrices,
-    })
+    Ok((file.time, file.period_s, signals, matrices))
 }
 
 /// A matrix as the file gives it.

@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 pub use error::{ModelError, SyntaxError};
+pub(crate) use file::continuous_parts;
 pub use file::{MODEL_SCHEMA, MODEL_VERSION};
 
 /// The largest magnitude of a matrix or offset entry. A finite entry near `f64::MAX` (1e308)

@@ -158,17 +158,30 @@ pub enum PlantError {
         at: SourceSpan,
     },
 
-    /// A linear model file (`schema = "stlc.model"`) given where a plant file is read.
-    #[error("`{path}` is a linear model file (`schema = \"stlc.model\"`), not a plant file")]
+    /// A linear model file (`schema = "stlc.model"`) that is no LTI plant: discrete-time, or
+    /// with the offsets `f`, `g`.
+    #[error(
+        "`{path}` is a discrete-time (or offset) linear model file, which is no continuous-time plant"
+    )]
     #[diagnostic(
         code(stlc::plant::model_file),
         help(
-            "`stlc mpc SPEC --model FILE --duration D` runs a model as its own plant (stepped exactly), and `--plant FILE` with `--duration` does too; elsewhere write it as an LTI plant file, `form = \"lti\"` with `[matrices]` A, B, E, C, D (docs/plant.md)"
+            "`stlc mpc SPEC --model FILE --duration D` (or `--plant FILE --duration D`) runs it as its own plant, stepped exactly; a continuous-time model file without `f` and `g` is read as an LTI plant everywhere"
         )
     )]
     ModelFile {
         /// The file.
         path: String,
+    },
+
+    /// A model file given as a plant that is not a valid model file.
+    #[error("invalid model file given as a plant")]
+    #[diagnostic(code(stlc::plant::invalid_model_file))]
+    InvalidModelFile {
+        /// Why the model file was refused.
+        #[source]
+        #[diagnostic_source]
+        source: crate::model::ModelError,
     },
 
     /// A plant file whose `schema`/`version` this build does not read.

@@ -146,6 +146,60 @@ struct FormProbe {
     schema: Option<String>,
 }
 
+/// A continuous-time model file as the LTI plant `dx/dt = A x + B u + E w`, `y = C x + D u`
+/// (one schema for a linear system). A discrete-time model, or one with the offsets `f`,
+/// `g`, has no such plant: [`PlantError::ModelFile`] says how to run it instead.
+fn model_plant(text: &str, origin: &str) -> Result<Plant, PlantError> {
+    let refused = || PlantError::ModelFile {
+        path: origin.to_owned(),
+    };
+    let parts = crate::model::continuous_parts(text, origin)
+        .map_err(|source| PlantError::InvalidModelFile { source })?;
+    let Some((signals, m)) = parts else {
+        return Err(refused());
+    };
+    if m.f.iter().chain(m.g.iter()).any(|v| *v != 0.0) {
+        return Err(refused());
+    }
+    let rows = |mat: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        mat.row_iter()
+            .map(|r| r.iter().copied().collect())
+            .collect()
+    };
+    let variables = |qs: &[crate::model::Quantity]| -> Vec<Variable> {
+        qs.iter()
+            .map(|q| Variable {
+                name: q.name.clone(),
+                unit: q.unit.clone(),
+                description: String::new(),
+                range: None,
+            })
+            .collect()
+    };
+    let outputs = variables(&signals.outputs)
+        .into_iter()
+        .zip(rows(&m.c).into_iter().zip(rows(&m.d)))
+        .map(|(variable, (coefficients, feedthrough))| Output {
+            variable,
+            coefficients,
+            feedthrough,
+        })
+        .collect();
+    let name = Path::new(origin)
+        .file_stem()
+        .map_or_else(|| origin.to_owned(), |s| s.to_string_lossy().into_owned());
+    super::lti::assemble(
+        (name, format!("the continuous-time model `{origin}`")),
+        [
+            variables(&signals.states),
+            variables(&signals.inputs),
+            variables(&signals.disturbances),
+        ],
+        outputs,
+        [&rows(&m.a), &rows(&m.b), &rows(&m.e)],
+    )
+}
+
 /// Checks the schema, its version and the time unit of a plant file.
 pub(super) fn check_header(
     schema: &str,
@@ -261,9 +315,7 @@ impl Plant {
         };
         let probe: FormProbe = toml::from_str(text).map_err(&syntax)?;
         if probe.schema.as_deref() == Some(crate::model::MODEL_SCHEMA) {
-            return Err(PlantError::ModelFile {
-                path: origin.to_owned(),
-            });
+            return model_plant(text, origin);
         }
         if probe.form == Form::Expr {
             return super::expr::from_file(text, origin);

@@ -141,9 +141,41 @@ pub(super) fn build(
         }
     }
 
-    let vars = n + m + p;
+    let outputs = declared
+        .outputs
+        .into_iter()
+        .zip(c.into_iter().zip(d))
+        .map(|(out, (coefficients, feedthrough))| Output {
+            variable: Variable {
+                name: out.name,
+                unit: out.unit,
+                description: out.description,
+                range: None,
+            },
+            coefficients,
+            feedthrough,
+        })
+        .collect();
+    assemble(
+        (declared.name, declared.description),
+        [states, inputs, disturbances],
+        outputs,
+        [&a, &b, &e],
+    )
+}
+
+/// The plant of `dx/dt = A x + B u + E w` with the given outputs: one degree-one term per
+/// nonzero entry of `A`, `B`, `E` (rows of the three, in that order).
+pub(super) fn assemble(
+    (name, description): (String, String),
+    [states, inputs, disturbances]: [Vec<Variable>; 3],
+    outputs: Vec<Output>,
+    [a, b, e]: [&[Vec<f64>]; 3],
+) -> Result<Plant, PlantError> {
+    let (n, m) = (states.len(), inputs.len());
+    let vars = n + m + disturbances.len();
     let mut terms = Vec::new();
-    for (i, (a_row, (b_row, e_row))) in a.iter().zip(b.iter().zip(&e)).enumerate() {
+    for (i, (a_row, (b_row, e_row))) in a.iter().zip(b.iter().zip(e)).enumerate() {
         let columns = a_row
             .iter()
             .map(|v| ("A", *v))
@@ -171,24 +203,9 @@ pub(super) fn build(
             });
         }
     }
-    let outputs = declared
-        .outputs
-        .into_iter()
-        .zip(c.into_iter().zip(d))
-        .map(|(out, (coefficients, feedthrough))| Output {
-            variable: Variable {
-                name: out.name,
-                unit: out.unit,
-                description: out.description,
-                range: None,
-            },
-            coefficients,
-            feedthrough,
-        })
-        .collect();
     Plant::with_signals(
-        declared.name,
-        declared.description,
+        name,
+        description,
         states,
         inputs,
         disturbances,

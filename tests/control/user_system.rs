@@ -498,7 +498,32 @@ fn open_ended_runs_write_a_summary_and_a_model_is_a_plant() {
     assert_eq!(requirement["verdict"], "satisfied");
     assert!(requirement["robustness"].as_f64().unwrap() > 0.0);
 
-    let (exit, code, text) = failure(&["simulate", "--plant", MODEL]);
+    // A continuous-time model file is an LTI plant everywhere: the shipped two-zone model
+    // simulates exactly as the two-zone plant file; a discrete-time one cannot be.
+    let simulate = |plant: &str| {
+        let (r, out) = stlc(&[
+            "simulate",
+            "--plant",
+            plant,
+            "--x0",
+            "18,20",
+            "--u",
+            "q1=2,q2=1",
+            "--w",
+            "t_out=5",
+            "--duration",
+            "2 h",
+            "--period",
+            "600 s",
+        ]);
+        assert!(r.is_ok(), "{out}");
+        out
+    };
+    assert_eq!(
+        simulate("models/two_zones.toml"),
+        simulate("plants/two-zones.toml")
+    );
+    let (exit, code, text) = failure(&["simulate", "--plant", "models/double_integrator.toml"]);
     assert_eq!(
         (exit, code.as_str()),
         (1, "stlc::plant::model_file"),
