@@ -676,29 +676,13 @@ fn read_named_schedule(
     Ok(schedule)
 }
 
-/// `stlc simulate` of a plant with several inputs or disturbances: the trace `t`, every
-/// state, every output, every input, every disturbance.
-fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<String, CliError> {
-    let w = signal_values(&args.w, plant.disturbances(), None, ("w", "disturbance"))
-        .map_err(CliError::usage)?;
-    let schedule = match &args.inputs {
-        Some(path) => read_named_schedule(path, plant, &w, args.period)?,
-        None => {
-            let u = signal_values(&args.u, plant.inputs(), None, ("u", "input"))
-                .map_err(CliError::usage)?;
-            plant.check_signal_ranges(&u, &w).map_err(CliError::usage)?;
-            let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
-            vec![(u, w); steps]
-        }
-    };
-    let states = plant
-        .simulate_signals(x0, &schedule, args.period, &IntegratorOptions::default())
-        .map_err(CliError::input)?;
+/// The header of a simulated trace: `t`, the states, the outputs, the inputs and the
+/// disturbances by name, then a line break. A state and an output of one name are told apart
+/// as `x:NAME` and `y:NAME`, the prefixes `stlc monitor` reads.
+fn trace_header(plant: &crate::plant::Plant) -> String {
     let names = |vars: &mut dyn Iterator<Item = &crate::plant::Variable>| {
         vars.map(|v| v.name.as_str()).collect::<Vec<_>>().join(",")
     };
-    // A state and an output of one name are told apart as `x:NAME` and `y:NAME`, the
-    // prefixes `stlc monitor` reads.
     let shared = |name: &str| {
         plant.states().iter().any(|v| v.name == name)
             && plant.outputs().iter().any(|o| o.variable.name == name)
@@ -728,6 +712,28 @@ fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<S
         .collect::<Vec<_>>()
         .join(",");
     text.push('\n');
+    text
+}
+
+/// `stlc simulate` of a plant with several inputs or disturbances: the trace `t`, every
+/// state, every output, every input, every disturbance.
+fn run_signals(args: &Args, plant: &crate::plant::Plant, x0: &[f64]) -> Result<String, CliError> {
+    let w = signal_values(&args.w, plant.disturbances(), None, ("w", "disturbance"))
+        .map_err(CliError::usage)?;
+    let schedule = match &args.inputs {
+        Some(path) => read_named_schedule(path, plant, &w, args.period)?,
+        None => {
+            let u = signal_values(&args.u, plant.inputs(), None, ("u", "input"))
+                .map_err(CliError::usage)?;
+            plant.check_signal_ranges(&u, &w).map_err(CliError::usage)?;
+            let steps = steps_of(args.duration, args.period).map_err(CliError::usage)?;
+            vec![(u, w); steps]
+        }
+    };
+    let states = plant
+        .simulate_signals(x0, &schedule, args.period, &IntegratorOptions::default())
+        .map_err(CliError::input)?;
+    let mut text = trace_header(plant);
     let join = |v: &[f64], fixed: bool| {
         v.iter()
             .map(|x| {
@@ -781,7 +787,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         }
     };
     plant.check_state(&x0).map_err(CliError::usage)?;
-    if plant.inputs().len() != 1 || plant.disturbances().len() != 1 {
+    // The one-signal route below writes one output per row.
+    let one_signal =
+        plant.inputs().len() == 1 && plant.disturbances().len() == 1 && plant.outputs().len() == 1;
+    if !one_signal {
         let text = run_signals(args, &plant, &x0)?;
         return write_trace(args, &text, out);
     }
@@ -813,15 +822,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         .simulate(&x0, &schedule, args.period, &IntegratorOptions::default())
         .map_err(CliError::input)?;
 
-    let mut text = String::new();
-    let names: Vec<&str> = plant.states().iter().map(|s| s.name.as_str()).collect();
-    text.push_str(&format!(
-        "t,{},{},{},{}\n",
-        names.join(","),
-        plant.output().variable.name,
-        plant.input().name,
-        plant.disturbance().map_or("w", |d| d.name.as_str())
-    ));
+    let mut text = trace_header(&plant);
     let last = schedule.last().copied().unwrap_or((0.0, w));
     for (k, x) in traj.states.iter().enumerate() {
         // The input of row k is the one held from t_k on; the last row repeats the last one.

@@ -2,10 +2,10 @@
 //! and nothing is reported satisfied that the run could not know (issue 22).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
+use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
-use clap::Parser;
-use stlc::cli::{Cli, CliError, Exit, run};
+use stlc::cli::{CliError, Exit};
 
 const SPEC: &str = "tests/fixtures/user/double_integrator.stl";
 const MODEL: &str = "tests/fixtures/user/double_integrator.toml";
@@ -14,14 +14,6 @@ const FORECAST: &str = "tests/fixtures/user/calm.csv";
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stlc(args: &[&str]) -> (Result<Exit, CliError>, String) {
-    std::env::set_current_dir(root()).unwrap();
-    let cli = Cli::try_parse_from(std::iter::once("stlc").chain(args.iter().copied())).unwrap();
-    let mut out = Vec::new();
-    let r = run(&cli, &mut out);
-    (r, String::from_utf8(out).unwrap())
 }
 
 fn out_dir(name: &str) -> String {
@@ -155,6 +147,55 @@ fn the_signals_file_is_a_monitor_trace() {
     let (r, out) = stlc(&["monitor", SPEC, "--trace", &path.display().to_string()]);
     assert_eq!(r.unwrap(), Exit::Success, "{out}");
     assert!(out.contains("go_left  yes"), "{out}");
+}
+
+/// `stlc simulate`'s trace is a trace `stlc monitor` reads for a spec over the plant's
+/// signals: the heater warmed from 10 degC at full power reaches 18 degC after about 161 s
+/// (`T = 20 - 10 exp(-0.01 t)`) and stays there, below the cap; at no power it never warms.
+#[test]
+fn the_simulated_trace_is_a_monitor_trace() {
+    let dir = PathBuf::from(out_dir("simulate-monitor"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let monitor = |power: &str| {
+        let trace = dir
+            .join(format!("heater-{power}.csv"))
+            .display()
+            .to_string();
+        let u = format!("q={power}");
+        let (r, out) = stlc(&[
+            "simulate",
+            "--plant",
+            "tests/fixtures/user/heater.toml",
+            "--x0",
+            "10",
+            "--u",
+            &u,
+            "--w",
+            "Ta=10",
+            "--period",
+            "60 s",
+            "--duration",
+            "900 s",
+            "--out",
+            &trace,
+        ]);
+        assert_eq!(r.unwrap(), Exit::Success, "{out}");
+        let header = std::fs::read_to_string(&trace).unwrap();
+        assert!(!header.contains("NaN"), "{header}");
+        stlc(&[
+            "monitor",
+            "tests/fixtures/user/heater.stl",
+            "--trace",
+            &trace,
+        ])
+    };
+    let (r, out) = monitor("1");
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(out.contains("warm  yes"), "{out}");
+    assert!(out.contains("cap   yes"), "{out}");
+    let (r, out) = monitor("0");
+    assert_eq!(r.unwrap(), Exit::Failure, "{out}");
+    assert!(out.contains("warm  no"), "{out}");
 }
 
 /// A linear model alone runs: without `--plant` it is its own plant (stepped exactly), and
