@@ -4,7 +4,7 @@
 use miette::Diagnostic;
 use thiserror::Error;
 
-use crate::model::{ModelError, SyntaxError};
+use crate::model::{FileSyntaxError, ModelError};
 use crate::plant::PlantError;
 
 /// Which least-squares problem of the EDMD fit.
@@ -270,7 +270,7 @@ pub enum KoopmanError {
         /// The parser's error with its line and column.
         #[source]
         #[diagnostic_source]
-        error: SyntaxError,
+        error: FileSyntaxError,
     },
 
     /// A predictor could not be written as JSON.

@@ -13,7 +13,7 @@ use super::predictor::{
     PredictorParts, Quantity, Signature, shape,
 };
 use super::rbf::Rbf;
-use crate::model::SyntaxError;
+use crate::model::FileSyntaxError;
 
 /// The file form: matrices as arrays of rows. A predictor with one input writes `input` and
 /// `b_u` (a column), with several `inputs` and `b` (rows); likewise `disturbance`/`b_d`
@@ -191,7 +191,7 @@ impl Predictor {
     pub fn from_json(text: &str, origin: &str) -> Result<Predictor, KoopmanError> {
         let file: PredictorFile = serde_json::from_str(text).map_err(|e| KoopmanError::Json {
             path: origin.to_owned(),
-            error: SyntaxError::json(origin, text, e),
+            error: FileSyntaxError::json(origin, text, e),
         })?;
         if file.schema != PREDICTOR_SCHEMA || file.version != PREDICTOR_VERSION {
             return Err(KoopmanError::Schema {

@@ -16,6 +16,7 @@ mod linearize;
 mod log;
 mod predictor;
 mod rbf;
+mod regression;
 mod validate;
 
 pub use data::{
@@ -25,7 +26,7 @@ pub use data::{
 };
 pub use delay::{Delays, History, MAX_DELAY};
 pub use dictionary::{Dictionary, MAX_DEGREE, format_monomial};
-pub use edmd::{fit_edmd, fit_edmd_with, rank_tolerance};
+pub use edmd::{fit_edmd, fit_edmd_with};
 pub use error::{DataError, KoopmanError, Regression, SignalKind};
 pub use excite::{
     DEFAULT_EPISODE_LENGTH, DEFAULT_EPISODES, DEFAULT_HOLD, DesignOptions, EpisodeDesign,
@@ -43,7 +44,8 @@ pub use predictor::{
     Conditioning, FitInfo, Lifting, OperatingPoint, OutputErrors, OutputMap, PREDICTOR_SCHEMA,
     PREDICTOR_VERSION, Predictor, PredictorKind, Quantity, Signature, Validation,
 };
-pub use rbf::{KMEANS_ITERATIONS, MAX_RBF, Rbf, RbfKind};
+pub use rbf::{KMEANS_ITERATIONS, KMEANS_MAX_SAMPLES, MAX_RBF, Rbf, RbfKind};
+pub use regression::{DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, rank_tolerance};
 pub use validate::{
     ERROR_QUANTILE, VALIDATION_HORIZON, VALIDATION_SEED_OFFSET, VALIDATION_STEPS,
     VALIDATION_TRAJECTORIES, validate, validate_episodes,

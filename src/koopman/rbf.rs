@@ -19,6 +19,12 @@ pub const KMEANS_ITERATIONS: usize = 25;
 /// The most radial-basis observables a dictionary may have (each adds a row to the regression
 /// and a column to `A`).
 pub const MAX_RBF: usize = 500;
+/// The most training states k-means places centres on: above it, a seeded sample of this many
+/// (in their order). Centres need the shape of the data, not every sample of it: this size
+/// is 40 samples per centre at [`MAX_RBF`], and it bounds the placement at
+/// `(count + KMEANS_ITERATIONS) * KMEANS_MAX_SAMPLES` distances whatever the data's length.
+/// The distance scale is still measured on every state.
+pub const KMEANS_MAX_SAMPLES: usize = 20_000;
 
 /// The radial function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -135,6 +141,19 @@ impl Rbf {
             })
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let thinned: Vec<Vec<f64>>;
+        let states = if states.len() > KMEANS_MAX_SAMPLES {
+            let mut picked =
+                rand::seq::index::sample(&mut rng, states.len(), KMEANS_MAX_SAMPLES).into_vec();
+            picked.sort_unstable();
+            thinned = picked
+                .into_iter()
+                .filter_map(|i| states.get(i).cloned())
+                .collect();
+            &thinned
+        } else {
+            states
+        };
         let pick = |rng: &mut ChaCha8Rng| rng.random_range(0..states.len());
         let mut centers: Vec<Vec<f64>> = Vec::with_capacity(self.count);
         centers.extend(states.get(pick(&mut rng)).cloned());
