@@ -16,7 +16,6 @@ mod value;
 
 use rustc_hash::FxHashMap as HashMap;
 
-pub use error::CheckError;
 pub(crate) use horizon::ShowReach;
 pub use horizon::{Horizon, Reach, horizon, horizons};
 

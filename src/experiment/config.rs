@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::ExperimentError;
 use crate::hir::{Role, Spec};
-use crate::model::SyntaxError;
+use crate::model::FileSyntaxError;
 pub use crate::mpc::settings::Deadline;
 pub use crate::mpc::settings::{
     CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
@@ -246,7 +246,7 @@ impl ExperimentConfig {
         let config: ExperimentConfig =
             toml::from_str(text).map_err(|e| ExperimentError::ConfigParse {
                 path: origin.to_owned(),
-                error: SyntaxError::toml(origin, text, e),
+                error: FileSyntaxError::toml(origin, text, e),
             })?;
         config.validate()?;
         Ok(config)

@@ -5,7 +5,7 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use crate::koopman::KoopmanError;
-use crate::model::SyntaxError;
+use crate::model::FileSyntaxError;
 use crate::monitor::MonitorError;
 use crate::mpc::MpcError;
 use crate::plant::{PlantError, SeriesError};
@@ -78,7 +78,7 @@ pub enum ExperimentError {
         /// The parser's error with its position.
         #[source]
         #[diagnostic_source]
-        error: SyntaxError,
+        error: FileSyntaxError,
     },
 
     /// A config value outside its domain.

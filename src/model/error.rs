@@ -7,7 +7,7 @@ use thiserror::Error;
 /// text (the file is shown with the position labelled).
 #[derive(Debug, Error)]
 #[error("{}", .0.message)]
-pub struct SyntaxError(Box<SyntaxInner>);
+pub struct FileSyntaxError(Box<SyntaxInner>);
 
 #[derive(Debug)]
 struct SyntaxInner {
@@ -18,7 +18,7 @@ struct SyntaxInner {
     at: Option<SourceSpan>,
 }
 
-impl Diagnostic for SyntaxError {
+impl Diagnostic for FileSyntaxError {
     fn code<'a>(&'a self) -> Option<Box<dyn std::fmt::Display + 'a>> {
         Some(Box::new("stlc::model::syntax"))
     }
@@ -39,7 +39,7 @@ impl Diagnostic for SyntaxError {
     }
 }
 
-impl SyntaxError {
+impl FileSyntaxError {
     /// The parser's message (names the key for a missing or mistyped field).
     pub fn message(&self) -> &str {
         &self.0.message
@@ -63,7 +63,7 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-impl SyntaxError {
+impl FileSyntaxError {
     /// From a TOML error (its span gives the line and column).
     pub(crate) fn toml(origin: &str, text: &str, e: toml::de::Error) -> Self {
         let span = e.span();
@@ -71,7 +71,7 @@ impl SyntaxError {
             .as_ref()
             .map(|s| line_col(text, s.start))
             .map_or((None, None), |(l, c)| (Some(l), Some(c)));
-        SyntaxError(Box::new(SyntaxInner {
+        FileSyntaxError(Box::new(SyntaxInner {
             message: e.message().trim().to_owned(),
             line,
             column,
@@ -97,7 +97,7 @@ impl SyntaxError {
             .rsplit_once(" at line ")
             .map_or(full.as_str(), |(m, _)| m)
             .to_owned();
-        SyntaxError(Box::new(SyntaxInner {
+        FileSyntaxError(Box::new(SyntaxInner {
             message,
             line: known.then_some(line),
             column: known.then_some(column),
@@ -138,7 +138,7 @@ pub enum ModelError {
         /// The parser's error with its position.
         #[source]
         #[diagnostic_source]
-        error: SyntaxError,
+        error: FileSyntaxError,
     },
 
     /// No state matrix, in either spelling (a missing key, as [`ModelError::Syntax`] reports

@@ -7,7 +7,7 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 
-use super::error::{ModelError, SyntaxError};
+use super::error::{FileSyntaxError, ModelError};
 use super::{LinearModel, Matrices, ModelSignals, Quantity, sample_zoh};
 
 /// The schema name of model files.
@@ -146,7 +146,7 @@ pub(super) fn load(path: &Path) -> Result<LinearModel, ModelError> {
 pub(super) fn from_toml(text: &str, origin: &str) -> Result<LinearModel, ModelError> {
     let file: ModelFile = toml::from_str(text).map_err(|e| ModelError::Syntax {
         path: origin.to_owned(),
-        error: SyntaxError::toml(origin, text, e),
+        error: FileSyntaxError::toml(origin, text, e),
     })?;
     build(origin, file)
 }
@@ -154,7 +154,7 @@ pub(super) fn from_toml(text: &str, origin: &str) -> Result<LinearModel, ModelEr
 pub(super) fn from_json(text: &str, origin: &str) -> Result<LinearModel, ModelError> {
     let file: ModelFile = serde_json::from_str(text).map_err(|e| ModelError::Syntax {
         path: origin.to_owned(),
-        error: SyntaxError::json(origin, text, e),
+        error: FileSyntaxError::json(origin, text, e),
     })?;
     build(origin, file)
 }
@@ -180,7 +180,7 @@ pub(crate) fn continuous_parts(
 ) -> Result<Option<(ModelSignals, Matrices)>, ModelError> {
     let file: ModelFile = toml::from_str(text).map_err(|e| ModelError::Syntax {
         path: origin.to_owned(),
-        error: SyntaxError::toml(origin, text, e),
+        error: FileSyntaxError::toml(origin, text, e),
     })?;
     let (time, _, signals, matrices) = parts(origin, file)?;
     Ok((time == TimeDomain::Continuous).then_some((signals, matrices)))

@@ -12,7 +12,7 @@ mod file;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-pub use error::{ModelError, SyntaxError};
+pub use error::{FileSyntaxError, ModelError};
 pub(crate) use file::continuous_parts;
 pub use file::{MODEL_SCHEMA, MODEL_VERSION};
 

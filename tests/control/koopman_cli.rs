@@ -3,22 +3,16 @@
 //! ranges (each names the file, line and column, or the signal).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
+use crate::common::render;
+use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
-use clap::Parser;
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
-use stlc::cli::{Cli, CliError, Exit, run};
+use miette::Diagnostic;
+use stlc::cli::{CliError, Exit};
 use stlc::koopman::{self, DataSource, Dictionary, FitOptions, LogOptions, Predictor};
 use stlc::plant::Plant;
 
 const TWO_ZONES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/two-zones.toml");
-
-fn stlc(args: &[&str]) -> (Result<Exit, CliError>, String) {
-    let cli = Cli::try_parse_from(std::iter::once("stlc").chain(args.iter().copied())).unwrap();
-    let mut out = Vec::new();
-    let r = run(&cli, &mut out);
-    (r, String::from_utf8(out).unwrap())
-}
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stlc-koopman-cli-{}", std::process::id()));
@@ -29,16 +23,6 @@ fn tmp(name: &str) -> PathBuf {
 fn code(r: &Result<Exit, CliError>) -> String {
     let e = r.as_ref().err().unwrap();
     e.report.code().map(|c| c.to_string()).unwrap_or_default()
-}
-
-fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(80)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
 }
 
 #[test]

@@ -4,6 +4,8 @@
 //! the library (and HiGHS) once.
 
 mod case_two_zones;
+#[path = "../common/mod.rs"]
+mod common;
 mod koopman;
 mod koopman_cli;
 mod koopman_mimo;

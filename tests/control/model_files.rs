@@ -5,19 +5,9 @@
 //! and a continuous-time model sampled by zero-order hold.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
 
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use crate::common::render;
 use stlc::LinearModel;
 use stlc::koopman::Predictor;
-
-fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(80)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
-}
 
 const GOOD: &str = r#"schema = "stlc.model"
 version = 1

@@ -106,7 +106,7 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
         );
     }
     let summary = summarize(&exp, &outcome, "warm_water.stl", "koopman").unwrap();
-    assert!(summary.all_satisfied() || !summary.infeasible_steps.is_empty());
+    assert!(summary.all_satisfied(), "{summary:?}");
     assert!(summary.y_min_constrained.unwrap() >= 40.0);
     // Between samples the plant may dip below the sampled minimum; the summary reports it.
     assert!(summary.y_min_between.unwrap() <= summary.y_min_constrained.unwrap());

@@ -137,13 +137,42 @@ fn trace_csv_summary_and_figures() {
     let ctx = context(WARM_WATER);
     let files = plot::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
     let files2 = plot::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
-    for f in files.iter().chain(&files2) {
-        assert!(
-            std::fs::metadata(f).unwrap().len() > 1000,
-            "{}",
-            f.display()
-        );
+    let names: Vec<String> = files
+        .iter()
+        .chain(&files2)
+        .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "fig2_states.svg",
+            "fig2_states.png",
+            "fig3_output_input.svg",
+            "fig3_output_input.png",
+            "fig4_compare_output.svg",
+            "fig4_compare_output.png",
+            "fig5_compare_input.svg",
+            "fig5_compare_input.png",
+        ]
+    );
+    for pair in files.iter().chain(&files2).collect::<Vec<_>>().chunks(2) {
+        let svg = std::fs::read_to_string(pair[0]).unwrap();
+        // Each figure draws its time axis and a line per plotted signal.
+        assert!(svg.contains("time [s]"), "{}", pair[0].display());
+        assert!(svg.contains("<polyline"), "{}", pair[0].display());
+        // The PNG is the same figure: a PNG of the SVG's size.
+        let png = std::fs::read(pair[1]).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{}", pair[1].display());
+        let dimension = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
+        let size = format!("width=\"{}\" height=\"{}\"", dimension(16), dimension(20));
+        assert!(svg.contains(&size), "{} is not {size}", pair[0].display());
     }
+    let states = std::fs::read_to_string(&files[0]).unwrap();
+    for label in &ctx.state_labels {
+        assert!(states.contains(label.as_str()), "no `{label}` in Fig. 2");
+    }
+    let compare = std::fs::read_to_string(&files2[0]).unwrap();
+    assert!(compare.contains("K-MPC") && compare.contains("L-MPC"));
 }
 
 #[test]

@@ -3,17 +3,8 @@
 //! files stay).
 #![allow(clippy::unwrap_used)]
 
+use crate::common::stlc_binary as stlc;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn stlc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stlc"))
-        .args(args)
-        .env("NO_COLOR", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stlc-out-dir-{}-{name}", std::process::id()));

@@ -1,18 +1,12 @@
 //! `stlc simulate` and `stlc fit` through the library entry point (no process).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
+use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
 use clap::Parser;
-use stlc::cli::{Cli, CliError, Exit, run};
+use stlc::cli::{Cli, CliError, Exit};
 use stlc::koopman::{Predictor, PredictorKind};
-
-fn stlc(args: &[&str]) -> (Result<Exit, CliError>, String) {
-    let cli = Cli::try_parse_from(std::iter::once("stlc").chain(args.iter().copied())).unwrap();
-    let mut out = Vec::new();
-    let r = run(&cli, &mut out);
-    (r, String::from_utf8(out).unwrap())
-}
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stlc-plant-cli-{}", std::process::id()));

@@ -2,19 +2,9 @@
 //! plain, colourless miette rendering a user sees).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use crate::common::render;
 use stlc::koopman::{self, Dictionary};
 use stlc::plant::Plant;
-
-fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(80)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
-}
 
 const HEADER: &str = "x1_0,x2_0,x3_0,x4_0,x5_0,x6_0,u,x1_1,x2_1,x3_1,x4_1,x5_1,x6_1";
 const ROW: &str = "15,15,15,15,15,15,26.5,22,21,20,19,18,17";

@@ -3,20 +3,10 @@
 //! errors (rendered, with file and line), and the disturbance series from CSV.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
+use crate::common::render;
 use approx::assert_relative_eq;
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
 use nalgebra::{DMatrix, DVector};
 use stlc::plant::{DisturbanceSeries, Extrapolation, Plant, PlantError, SeriesError};
-
-fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(80)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
-}
 
 /// Two states, two inputs, two disturbances, written in the polynomial form.
 const POLY: &str = r#"

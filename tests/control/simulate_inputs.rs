@@ -2,17 +2,9 @@
 //! bad content exits 1 naming the file, the line and the column.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
 
+use crate::common::stlc_binary as stlc;
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn stlc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stlc"))
-        .args(args)
-        .env("NO_COLOR", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
+use std::process::Output;
 
 /// Standard error with miette's line wrapping undone, lowercased, so that needles may span a
 /// wrapped line.

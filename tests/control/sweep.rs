@@ -111,7 +111,14 @@ fn mpc_cli_writes_trace_summary_and_figures() {
     let exit = run(&cli, &mut stdout).unwrap();
     let text = String::from_utf8(stdout).unwrap();
     assert!(text.contains("closed loop: reached the end"), "{text}");
-    assert!(matches!(exit, Exit::Success | Exit::Failure));
+    // The exit status is the plant's verdicts: success exactly when every spec held.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let verdicts = summary["plant_verdicts"].as_array().unwrap();
+    assert!(!verdicts.is_empty(), "{summary}");
+    let held = verdicts.iter().all(|v| v["satisfied"] == true);
+    let expected = if held { Exit::Success } else { Exit::Failure };
+    assert_eq!(exit, expected, "{text}");
     for f in [
         "trace.csv",
         "summary.json",

@@ -2,17 +2,9 @@
 //! issue): each gets the documented exit code and a message that names what is wrong.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
 
+use crate::common::stlc_binary as stlc;
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn stlc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stlc"))
-        .args(args)
-        .env("NO_COLOR", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
+use std::process::Output;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -7,6 +7,8 @@ mod bad_inputs;
 mod check;
 mod check_diagnostics;
 mod cli_check;
+#[path = "../common/mod.rs"]
+mod common;
 mod fmt;
 mod long_lines;
 mod syntax_robust;

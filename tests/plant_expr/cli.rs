@@ -3,23 +3,15 @@
 //! it, which holds the lower tank's level in its band.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
+use crate::common::stlc_binary as stlc;
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 const PLANT: &str = "tests/fixtures/plant/two-tanks-pump.toml";
 
 /// The agreement required (cm): the 1e-6. `stlc simulate` prints states to 6
 /// decimals, so up to 5e-7 of it is the trace's rounding.
 const AGREEMENT_CM: f64 = 1e-6;
-
-fn stlc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stlc"))
-        .args(args)
-        .env("NO_COLOR", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
 
 fn ok(o: &Output) -> String {
     assert!(

@@ -3,20 +3,16 @@
 //! into a real file.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
+use crate::common::render_at;
+use miette::Diagnostic;
 use stlc::plant::{ExprError, IntegratorOptions, Plant, PlantError};
 
 const TWO_TANKS: &str = include_str!("../../plants/two-tanks.toml");
 const H1_EQUATION: &str = "der = \"(q1 - a1 * sqrt(2 * g * max(h1, 0))) / A1\"";
 
 fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(100)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
+    // The equations make long source lines: a wider page keeps them on one line.
+    render_at(e, 100)
 }
 
 /// The two-tank file with `old` replaced by `new` (which must occur once).

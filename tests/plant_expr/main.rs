@@ -2,5 +2,7 @@
 //! SciPy reference, and the rendered diagnostics of bad expressions and domain errors.
 
 mod cli;
+#[path = "../common/mod.rs"]
+mod common;
 mod errors;
 mod reference;

@@ -2,6 +2,8 @@
 //! binding diagnostics, the CLI's files, and snapshots of generated constraints.
 
 mod cli;
+#[path = "../common/mod.rs"]
+mod common;
 mod constraints;
 mod formulation;
 mod scenarios;

@@ -1,8 +1,8 @@
 //! Shared helpers: loading a shipped scenario, solving it, rendering diagnostics.
 
+pub use crate::common::render;
 use std::path::{Path, PathBuf};
 
-use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme};
 use stlc::hir::Spec;
 use stlc::solve::{self, Solution, SolveSettings};
 use stlc::{CheckOptions, LinearModel};
@@ -40,17 +40,6 @@ pub fn solve_scenario(name: &str, x0: &[f64], horizon: usize) -> Solution {
         ..SolveSettings::default()
     };
     solve::solve(&spec, double_integrator(), x0, &settings).unwrap()
-}
-
-/// A diagnostic as the snapshots show it (no colour, 80 columns, no links).
-pub fn render(e: &dyn Diagnostic) -> String {
-    let mut out = String::new();
-    GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
-        .with_width(80)
-        .with_links(false)
-        .render_report(&mut out, e)
-        .unwrap();
-    out
 }
 
 /// A fresh directory under cargo's temporary directory for integration tests.
