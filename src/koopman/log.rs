@@ -195,13 +195,15 @@ pub fn read_log_from(
                 got: record.len(),
             });
         }
+        // The column's name is copied only into an error: a log has millions of cells.
+        let column = |c: usize| header.get(c).cloned().unwrap_or_default();
         let number = |c: usize| -> Result<f64, KoopmanError> {
             let text = record.get(c).unwrap_or_default();
-            let column = header.get(c).cloned().unwrap_or_default();
-            let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
+            // fast-float2 rounds correctly, as `str::parse` does: the same value, faster.
+            let v: f64 = fast_float2::parse(text).map_err(|_| KoopmanError::CsvValue {
                 path: origin.to_owned(),
                 line,
-                column: column.clone(),
+                column: column(c),
                 text: text.to_owned(),
             })?;
             if v.is_finite() {
@@ -210,7 +212,7 @@ pub fn read_log_from(
                 Err(KoopmanError::NonFinite {
                     path: origin.to_owned(),
                     line,
-                    column,
+                    column: column(c),
                 })
             }
         };
@@ -227,11 +229,13 @@ pub fn read_log_from(
             .map(|c| c.map_or(Ok(default_w), number))
             .collect::<Result<Vec<_>, _>>()?;
         let t = time.map(number).transpose()?.unwrap_or(0.0);
-        let label = episode_col
-            .and_then(|c| record.get(c))
-            .unwrap_or_default()
-            .to_owned();
+        let label = episode_col.and_then(|c| record.get(c)).unwrap_or_default();
         let continues = previous.as_ref().is_some_and(|p| p.label == label);
+        // The label is copied only where an episode starts.
+        let label = match &mut previous {
+            Some(p) if continues => std::mem::take(&mut p.label),
+            _ => label.to_owned(),
+        };
         match previous.take() {
             Some(Sample {
                 time: t_prev,

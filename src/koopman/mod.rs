@@ -51,6 +51,8 @@ pub use validate::{
     VALIDATION_TRAJECTORIES, validate, validate_episodes,
 };
 
+use std::borrow::Cow;
+
 use crate::plant::Plant;
 
 /// The share of episodes held out for validation by default (every fifth).
@@ -200,7 +202,7 @@ fn fit_drawn(
     let (mut predictor, validated) = fit_split(
         Signature::from(plant),
         opts,
-        data,
+        &data,
         file.as_deref(),
         period,
         seed,
@@ -364,7 +366,7 @@ pub fn fit_measured(signature: Signature, opts: &FitOptions) -> Result<Predictor
     else {
         return Err(DataError::MeasuredNeedsData.into());
     };
-    let (predictor, _) = fit_split(signature, opts, data.clone(), Some(file), *period_s, 0)?;
+    let (predictor, _) = fit_split(signature, opts, data, Some(file), *period_s, 0)?;
     Ok(predictor)
 }
 
@@ -374,17 +376,19 @@ pub fn fit_measured(signature: Signature, opts: &FitOptions) -> Result<Predictor
 fn fit_split(
     signature: Signature,
     opts: &FitOptions,
-    data: Transitions,
+    data: &Transitions,
     file: Option<&str>,
     period: f64,
     seed: u64,
 ) -> Result<(Predictor, bool), KoopmanError> {
+    // Without a held-out share the data are fitted where they are (a log of 10^6
+    // transitions is not copied).
     let (train, test) = match opts.holdout {
         Some(h) => {
-            let (train, test) = split(&data, h)?;
-            (train, Some(test))
+            let (train, test) = split(data, h)?;
+            (Cow::Owned(train), Some(test))
         }
-        None => (data, None),
+        None => (Cow::Borrowed(data), None),
     };
     if let Some(path) = file {
         let (inputs, disturbances) = (signature.inputs.len(), signature.disturbances.len());
