@@ -2,7 +2,7 @@
 //! its ingredients ([`setup`]: plant, predictor fits), the one simulated closed loop
 //! ([`run_closed_loop`]: the user's loop with a simulator in it, calling only
 //! [`crate::Mpc::plan`], with an [`Observer`], over named signals and a disturbance series;
-//! [`Experiment::run`] is the paper's setup around it), plant-side verification ([`verify`]),
+//! [`Experiment::run`] is the paper's setup around it), plant-side verification ([`verify()`]),
 //! summaries and reports ([`summary`], [`report`]), figures ([`plot`]) and the Table 2 sweep
 //! ([`sweep`], [`table`]).
 

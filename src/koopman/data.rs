@@ -191,7 +191,7 @@ impl Transitions {
     }
 
     /// Checks that every entry has one value per named signal and that the lists agree in
-    /// length ([`KoopmanError::DataShape`]).
+    /// length ([`DataError::DataShape`]).
     pub fn check_shape(&self) -> Result<(), KoopmanError> {
         let k = self.len();
         for (what, len) in [

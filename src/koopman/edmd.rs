@@ -325,7 +325,7 @@ pub fn fit_edmd(
 }
 
 /// [`fit_edmd`] with an optional ridge parameter for the dynamics regression (see
-/// [`solve_least_squares`]; the output regression `C` stays plain least squares, since the
+/// `solve_least_squares`; the output regression `C` stays plain least squares, since the
 /// states are usually observables and `C` then selects them exactly).
 pub fn fit_edmd_with(
     signature: impl Into<Signature>,

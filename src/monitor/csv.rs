@@ -115,7 +115,7 @@ pub fn read_csv_file(
 }
 
 /// [`read_csv`] of text already in memory: the header read by [`TraceReader`], the rows of a
-/// CSV trace parsed on every core ([`blocks`]), those of JSON lines one by one.
+/// CSV trace parsed on every core (`blocks.rs`), those of JSON lines one by one.
 ///
 /// Errors: as [`read_csv`].
 pub fn read_csv_bytes(
