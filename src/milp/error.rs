@@ -1,5 +1,5 @@
 //! The errors of the MILP pass: [`EncodeError`] (encoding, codes `stlc::lower::*`) and
-//! [`SolveError`] (backend, codes `stlc::solve::*`).
+//! [`BackendError`] (the solver backends, codes `stlc::milp::*`).
 
 use miette::Diagnostic;
 use thiserror::Error;
@@ -109,11 +109,11 @@ impl std::fmt::Display for SolverStage {
 /// A solve that failed (as opposed to one that ended infeasible or at a limit, which is a
 /// [`crate::milp::SolveStatus`]).
 #[derive(Debug, Error, Diagnostic, Clone, PartialEq)]
-pub enum SolveError {
+pub enum BackendError {
     /// HiGHS returned an error status.
     #[error("highs returned an error while {stage}")]
     #[diagnostic(
-        code(stlc::solve::rejected),
+        code(stlc::milp::rejected),
         help("run with `--emit lp` and inspect the model")
     )]
     Rejected {
@@ -122,14 +122,14 @@ pub enum SolveError {
     },
     /// HiGHS ended in an error model status.
     #[error("highs failed with model status `{status}`")]
-    #[diagnostic(code(stlc::solve::failed))]
+    #[diagnostic(code(stlc::milp::failed))]
     Failed {
         /// The HiGHS model status.
         status: &'static str,
     },
     /// A bound or coefficient is NaN or a coefficient is infinite.
     #[error("{what} of `{name}` is not a finite number")]
-    #[diagnostic(code(stlc::solve::non_finite))]
+    #[diagnostic(code(stlc::milp::non_finite))]
     NonFinite {
         /// Column or row name.
         name: String,
@@ -138,14 +138,14 @@ pub enum SolveError {
     },
     /// A row refers to a column of another model.
     #[error("row `{row}` refers to a column that is not in the model")]
-    #[diagnostic(code(stlc::solve::foreign_column))]
+    #[diagnostic(code(stlc::milp::foreign_column))]
     ForeignColumn {
         /// The row.
         row: String,
     },
     /// The MIP start has the wrong number of values.
     #[error("the mip start has {found} values, the model has {expected} columns")]
-    #[diagnostic(code(stlc::solve::start_length))]
+    #[diagnostic(code(stlc::milp::start_length))]
     StartLength {
         /// Number of columns.
         expected: usize,
@@ -154,22 +154,22 @@ pub enum SolveError {
     },
     /// The QP backend (Clarabel, for the mixed-integer QP) refused the problem.
     #[error("the qp solver refused the problem: {reason}")]
-    #[diagnostic(code(stlc::solve::qp_setup))]
+    #[diagnostic(code(stlc::milp::qp_setup))]
     QpSetup {
         /// What it said.
         reason: String,
     },
 }
 
-impl SolveError {
+impl BackendError {
     /// HiGHS refused the call made at `stage`.
     pub(crate) fn rejected(stage: SolverStage) -> Self {
-        SolveError::Rejected { stage }
+        BackendError::Rejected { stage }
     }
 
     /// The `what` (bound, coefficient) of column or row `name` is not finite.
     pub(crate) fn non_finite(name: &str, what: &'static str) -> Self {
-        SolveError::NonFinite {
+        BackendError::NonFinite {
             name: name.to_owned(),
             what,
         }

@@ -1,7 +1,7 @@
 //! The HiGHS backend: [`MilpModel`] + [`SolveOptions`] → [`MilpSolution`].
 //!
 //! This is the only module that sees the `highs` crate. Every call is a `try_` form and every
-//! HiGHS failure becomes a [`SolveError`] value; statuses map to our own [`SolveStatus`].
+//! HiGHS failure becomes a [`BackendError`] value; statuses map to our own [`SolveStatus`].
 
 use std::cell::Cell;
 use std::ffi::CString;
@@ -10,7 +10,7 @@ use std::path::Path;
 
 use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense, SolvedModel};
 
-use super::error::{SolveError, SolverStage};
+use super::error::{BackendError, SolverStage};
 use super::model::{LinExpr, MilpModel, Sense, VarId, VarKind};
 
 /// `primal_solution_status` value meaning "a feasible primal solution exists" (HiGHS C API
@@ -144,7 +144,7 @@ impl MilpSolution {
 /// A MILP solver behind one boundary (HiGHS here; tests may substitute another).
 pub trait MilpSolver {
     /// Solves the current state of `model`.
-    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError>;
+    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError>;
 }
 
 /// The HiGHS solver, quiet, one fresh HiGHS instance per call.
@@ -152,21 +152,21 @@ pub trait MilpSolver {
 pub struct Highs;
 
 impl MilpSolver for Highs {
-    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError> {
         solve_with_highs(model, opts)
     }
 }
 
-fn check_finite(name: &str, what: &'static str, value: f64) -> Result<(), SolveError> {
+fn check_finite(name: &str, what: &'static str, value: f64) -> Result<(), BackendError> {
     if value.is_nan() {
-        Err(SolveError::non_finite(name, what))
+        Err(BackendError::non_finite(name, what))
     } else {
         Ok(())
     }
 }
 
 /// Checks the model for NaN data and for rows/bounds HiGHS (or Clarabel) would reject.
-pub(crate) fn validate(model: &MilpModel) -> Result<(), SolveError> {
+pub(crate) fn validate(model: &MilpModel) -> Result<(), BackendError> {
     for v in model.vars() {
         check_finite(&v.name, "bound", v.lo)?;
         check_finite(&v.name, "bound", v.hi)?;
@@ -176,13 +176,13 @@ pub(crate) fn validate(model: &MilpModel) -> Result<(), SolveError> {
         check_finite(&r.name, "bound", r.hi)?;
         for (_, c) in r.expr.terms() {
             if !c.is_finite() {
-                return Err(SolveError::non_finite(&r.name, "coefficient"));
+                return Err(BackendError::non_finite(&r.name, "coefficient"));
             }
         }
     }
     for (_, c) in model.objective().terms() {
         if !c.is_finite() {
-            return Err(SolveError::non_finite("objective", "coefficient"));
+            return Err(BackendError::non_finite("objective", "coefficient"));
         }
     }
     Ok(())
@@ -203,7 +203,7 @@ fn solve_without_columns(model: &MilpModel) -> MilpSolution {
     }
 }
 
-fn to_highs(model: &MilpModel) -> Result<Model, SolveError> {
+fn to_highs(model: &MilpModel) -> Result<Model, BackendError> {
     let mut problem = ColProblem::default();
     let rows: Vec<_> = model
         .rows()
@@ -215,7 +215,7 @@ fn to_highs(model: &MilpModel) -> Result<Model, SolveError> {
     for (row, r) in rows.iter().zip(model.rows()) {
         for (var, coef) in r.expr.terms() {
             let Some(column) = columns.get_mut(var.index()) else {
-                return Err(SolveError::ForeignColumn {
+                return Err(BackendError::ForeignColumn {
                     row: r.name.clone(),
                 });
             };
@@ -236,10 +236,10 @@ fn to_highs(model: &MilpModel) -> Result<Model, SolveError> {
     };
     problem
         .try_optimise(sense)
-        .map_err(|_| SolveError::rejected(SolverStage::PassModel))
+        .map_err(|_| BackendError::rejected(SolverStage::PassModel))
 }
 
-fn map_status(status: HighsModelStatus) -> Result<SolveStatus, SolveError> {
+fn map_status(status: HighsModelStatus) -> Result<SolveStatus, BackendError> {
     use HighsModelStatus as H;
     Ok(match status {
         H::Optimal => SolveStatus::Optimal,
@@ -259,12 +259,12 @@ fn map_status(status: HighsModelStatus) -> Result<SolveStatus, SolveError> {
         | H::SolveError
         | H::PostsolveError
         | H::ModelEmpty => {
-            return Err(SolveError::Failed {
+            return Err(BackendError::Failed {
                 status: status_name(status),
             });
         }
         _ => {
-            return Err(SolveError::Failed {
+            return Err(BackendError::Failed {
                 status: "unrecognised",
             });
         }
@@ -289,66 +289,66 @@ fn apply_options(
     highs: &mut Model,
     model: &MilpModel,
     opts: &SolveOptions,
-) -> Result<(), SolveError> {
+) -> Result<(), BackendError> {
     if let Some(limit) = opts.time_limit_s {
         highs
             .try_set_option("time_limit", limit)
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption("time_limit")))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption("time_limit")))?;
     }
     if let Some(gap) = opts.mip_rel_gap {
         highs
             .try_set_option("mip_rel_gap", gap)
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption("mip_rel_gap")))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption("mip_rel_gap")))?;
     }
     if let Some(tol) = opts.feasibility_tolerance {
         for name in ["primal_feasibility_tolerance", "mip_feasibility_tolerance"] {
             highs
                 .try_set_option(name, tol)
-                .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
+                .map_err(|_| BackendError::rejected(SolverStage::SetOption(name)))?;
         }
     }
     if let Some(threads) = opts.threads {
         let threads = i32::try_from(threads.get()).unwrap_or(i32::MAX);
         highs
             .try_set_option("threads", threads)
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption("threads")))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption("threads")))?;
     }
     if let Some(presolve) = opts.presolve {
         highs
             .try_set_option("presolve", if presolve { "on" } else { "off" })
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption("presolve")))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption("presolve")))?;
     }
     if let Some(jump) = opts.feasibility_jump {
         let name = "mip_heuristic_run_feasibility_jump";
         highs
             .try_set_option(name, jump)
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption(name)))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption(name)))?;
     }
     if let Some(seed) = opts.random_seed {
         highs
             .try_set_option("random_seed", seed)
-            .map_err(|_| SolveError::rejected(SolverStage::SetOption("random_seed")))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetOption("random_seed")))?;
     }
     if let Some(start) = &opts.mip_start {
         if start.len() != model.num_vars() {
-            return Err(SolveError::StartLength {
+            return Err(BackendError::StartLength {
                 expected: model.num_vars(),
                 found: start.len(),
             });
         }
         highs
             .try_set_solution(Some(start), None, None, None)
-            .map_err(|_| SolveError::rejected(SolverStage::SetStart))?;
+            .map_err(|_| BackendError::rejected(SolverStage::SetStart))?;
     }
     Ok(())
 }
 
 /// Runs HiGHS on a passed model: the solved model, its status, and whether HiGHS holds a
 /// feasible primal solution (a time-limited MIP may have one without being optimal).
-fn run(highs: Model) -> Result<(SolvedModel, SolveStatus, bool), SolveError> {
+fn run(highs: Model) -> Result<(SolvedModel, SolveStatus, bool), BackendError> {
     let solved = highs
         .try_solve()
-        .map_err(|_| SolveError::rejected(SolverStage::Run))?;
+        .map_err(|_| BackendError::rejected(SolverStage::Run))?;
     let status = map_status(solved.status())?;
     let has_primal = solved
         .int_info_value(c"primal_solution_status")
@@ -357,7 +357,7 @@ fn run(highs: Model) -> Result<(SolvedModel, SolveStatus, bool), SolveError> {
     Ok((solved, status, has_primal))
 }
 
-fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+fn solve_with_highs(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError> {
     validate(model)?;
     if model.num_vars() == 0 {
         return Ok(solve_without_columns(model));
@@ -404,19 +404,19 @@ pub struct FileSolution {
 
 /// Has HiGHS read a model file (`.lp` or `.mps`) and solve it: checks that the files the
 /// printers write are what HiGHS understands.
-pub fn solve_file(path: &Path) -> Result<FileSolution, SolveError> {
+pub fn solve_file(path: &Path) -> Result<FileSolution, BackendError> {
     let c_path = path
         .to_str()
         .and_then(|p| CString::new(p).ok())
-        .ok_or_else(|| SolveError::rejected(SolverStage::ReadFile))?;
+        .ok_or_else(|| BackendError::rejected(SolverStage::ReadFile))?;
     let mut highs = Model::try_new(ColProblem::default())
-        .map_err(|_| SolveError::rejected(SolverStage::PassModel))?;
+        .map_err(|_| BackendError::rejected(SolverStage::PassModel))?;
     // SAFETY: `highs` owns a live HiGHS instance for the whole call and `c_path` is a valid
     // NUL-terminated string that outlives it; the highs crate has no safe wrapper for
     // `Highs_readModel`.
     let read = unsafe { highs_sys::Highs_readModel(highs.as_mut_ptr(), c_path.as_ptr()) };
     if read == highs_sys::STATUS_ERROR {
-        return Err(SolveError::rejected(SolverStage::ReadFile));
+        return Err(BackendError::rejected(SolverStage::ReadFile));
     }
     let num_cols = highs.num_cols();
     let num_rows = highs.num_rows();
@@ -512,7 +512,7 @@ mod tests {
         };
         assert!(matches!(
             Highs.solve(&m, &opts),
-            Err(SolveError::StartLength {
+            Err(BackendError::StartLength {
                 expected: 1,
                 found: 2
             })

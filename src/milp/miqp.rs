@@ -23,7 +23,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::error::SolveError;
+use super::error::BackendError;
 use super::highs::SolveStatus;
 use super::model::{LinExpr, MilpModel, Sense, VarKind};
 
@@ -114,7 +114,7 @@ enum Relaxed {
     Failed,
 }
 
-fn settings() -> Result<DefaultSettings<f64>, SolveError> {
+fn settings() -> Result<DefaultSettings<f64>, BackendError> {
     // Data updates (the node bounds) need presolve off: it would drop rows with infinite
     // right-hand sides and renumber the rest. Iterative refinement of the KKT solves is off:
     // on these ~100-row systems it took 45% of the sweep's CPU time (measured: 1.28 s -> 0.73 s
@@ -126,13 +126,13 @@ fn settings() -> Result<DefaultSettings<f64>, SolveError> {
         .iterative_refinement_enable(false)
         .max_threads(1)
         .build()
-        .map_err(|e| SolveError::QpSetup {
+        .map_err(|e| BackendError::QpSetup {
             reason: e.to_string(),
         })
 }
 
 impl Relaxation {
-    fn new(model: &MilpModel, squares: &[Square]) -> Result<Self, SolveError> {
+    fn new(model: &MilpModel, squares: &[Square]) -> Result<Self, BackendError> {
         let n = model.num_vars();
         // P = 2 sum w a a' (upper triangle), q = c + 2 sum w c0 a, constant = sum w c0^2.
         let objective = model.objective();
@@ -147,7 +147,7 @@ impl Relaxation {
         let mut upper: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
         for s in squares {
             if !(s.weight.is_finite() && s.weight >= 0.0) {
-                return Err(SolveError::non_finite("a square's weight", "coefficient"));
+                return Err(BackendError::non_finite("a square's weight", "coefficient"));
             }
             let c0 = s.expr.constant_term();
             constant += s.weight * c0 * c0;
@@ -198,7 +198,7 @@ impl Relaxation {
         for (j, v) in model.vars().iter().enumerate() {
             let integer = v.kind != VarKind::Continuous;
             if integer && !(v.lo.is_finite() && v.hi.is_finite()) {
-                return Err(SolveError::QpSetup {
+                return Err(BackendError::QpSetup {
                     reason: format!("integer column `{}` needs finite bounds", v.name),
                 });
             }
@@ -228,7 +228,7 @@ impl Relaxation {
             .map(|(j, hi, lo)| (j, hi + n_eq, lo + n_eq))
             .collect();
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings()?).map_err(|e| {
-            SolveError::QpSetup {
+            BackendError::QpSetup {
                 reason: e.to_string(),
             }
         })?;
@@ -250,7 +250,7 @@ impl Relaxation {
             .collect()
     }
 
-    fn solve(&mut self, bounds: &NodeBounds) -> Result<Relaxed, SolveError> {
+    fn solve(&mut self, bounds: &NodeBounds) -> Result<Relaxed, BackendError> {
         let mut b = self.b.clone();
         for (&(_, hi_row, lo_row), &(lo, hi)) in self.integer_rows.iter().zip(bounds) {
             if let Some(slot) = b.get_mut(hi_row) {
@@ -260,9 +260,11 @@ impl Relaxation {
                 *slot = -lo;
             }
         }
-        self.solver.update_b(&b).map_err(|e| SolveError::QpSetup {
-            reason: e.to_string(),
-        })?;
+        self.solver
+            .update_b(&b)
+            .map_err(|e| BackendError::QpSetup {
+                reason: e.to_string(),
+            })?;
         self.solver.solve();
         let sol = &self.solver.solution;
         Ok(match sol.status {
@@ -417,16 +419,16 @@ pub fn solve_miqp(
     model: &MilpModel,
     squares: &[Square],
     opts: &MiqpOptions,
-) -> Result<MiqpSolution, SolveError> {
+) -> Result<MiqpSolution, BackendError> {
     if model.sense() != Sense::Minimize {
-        return Err(SolveError::QpSetup {
+        return Err(BackendError::QpSetup {
             reason: "a sum of squares can only be minimised".to_owned(),
         });
     }
     super::highs::validate(model)?;
     for s in squares {
         if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
-            return Err(SolveError::non_finite("a square", "coefficient"));
+            return Err(BackendError::non_finite("a square", "coefficient"));
         }
     }
     let started = Instant::now();
@@ -613,11 +615,11 @@ mod tests {
             expr: LinExpr::term(x, f64::NAN),
         }];
         let err = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap_err();
-        assert!(matches!(err, SolveError::NonFinite { .. }), "{err:?}");
+        assert!(matches!(err, BackendError::NonFinite { .. }), "{err:?}");
         let b = var(&mut m, "n", VarKind::Integer, 0.0, f64::INFINITY);
         m.add_row("r", 0.0, LinExpr::term(b, 1.0), 3.0, Origin::default());
         let err = solve_miqp(&m, &[], &MiqpOptions::default()).unwrap_err();
-        assert!(matches!(err, SolveError::QpSetup { .. }), "{err:?}");
+        assert!(matches!(err, BackendError::QpSetup { .. }), "{err:?}");
     }
 
     #[test]

@@ -31,7 +31,7 @@ pub use encode::{
     BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
     RobustGoal, STRICT_MARGIN, encode,
 };
-pub use error::{EncodeError, SolveError};
+pub use error::{BackendError, EncodeError};
 pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
 pub use matrix::MatrixForm;
 pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
@@ -39,6 +39,6 @@ pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKi
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};
 
 /// Solves the current state of `model` with HiGHS.
-pub fn solve(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, SolveError> {
+pub fn solve(model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError> {
     highs::Highs.solve(model, opts)
 }

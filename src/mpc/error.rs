@@ -9,7 +9,7 @@ use thiserror::Error;
 
 use crate::ir::LowerError;
 use crate::koopman::KoopmanError;
-use crate::milp::{EncodeError, SolveError, SolveStatus};
+use crate::milp::{BackendError, EncodeError, SolveStatus};
 use crate::span::Span;
 
 /// Everything that can stop [`super::Mpc::new`] or [`super::Mpc::plan`].
@@ -262,7 +262,7 @@ pub enum MpcError {
         /// The backend's error.
         #[source]
         #[diagnostic_source]
-        source: SolveError,
+        source: BackendError,
     },
 
     /// HiGHS ended a step's solve with a status the controller does not handle.

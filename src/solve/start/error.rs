@@ -69,5 +69,5 @@ pub enum StartError {
     /// HiGHS failed on a heuristic solve.
     #[error(transparent)]
     #[diagnostic(code(stlc::solve::start::solver))]
-    Solver(#[from] crate::milp::SolveError),
+    Solver(#[from] crate::milp::BackendError),
 }
