@@ -40,7 +40,8 @@ pub struct MiqpOptions {
     pub gap: f64,
     /// The search gives up (status [`SolveStatus::IterationLimit`]) after this many nodes.
     pub max_nodes: usize,
-    /// Wall-clock limit in seconds for the whole search.
+    /// Wall-clock limit in seconds for the whole search (status [`SolveStatus::TimeLimit`],
+    /// with its incumbent if it has one).
     pub time_limit_s: Option<f64>,
     /// The search stops (status [`SolveStatus::IterationLimit`], with its incumbent if it has
     /// one) before a relaxation solve that would exceed this many: a deterministic budget.
@@ -75,8 +76,9 @@ pub struct Square {
 /// The outcome of [`solve_miqp`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct MiqpSolution {
-    /// `Optimal`, `Infeasible`, or a limit (node or time limit, or a relaxation Clarabel
-    /// could not solve: then [`SolveStatus::Unknown`]).
+    /// `Optimal`, `Infeasible`, or a limit: [`SolveStatus::IterationLimit`] for the node limit
+    /// or the relaxation budget, [`SolveStatus::TimeLimit`] for the clock, and
+    /// [`SolveStatus::Unknown`] for a relaxation Clarabel could not solve.
     pub status: SolveStatus,
     /// The objective (linear part + squares, constant included) of `values`.
     pub objective: Option<f64>,
@@ -456,14 +458,22 @@ pub fn solve_miqp(
             *incumbent = Some((obj, x));
         }
     };
+    // The limit that stops the search before another relaxation, if one does: the
+    // relaxation budget is counted in solves (an iteration limit), the clock in seconds.
     let out_of_budget = |qp_solves: usize| {
-        opts.max_relaxations.is_some_and(|m| qp_solves >= m)
-            || opts
-                .time_limit_s
-                .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+        if opts.max_relaxations.is_some_and(|m| qp_solves >= m) {
+            Some(SolveStatus::IterationLimit)
+        } else if opts
+            .time_limit_s
+            .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+        {
+            Some(SolveStatus::TimeLimit)
+        } else {
+            None
+        }
     };
     if let Some(start) = &opts.start
-        && !out_of_budget(qp_solves)
+        && out_of_budget(qp_solves).is_none()
     {
         let fixed = fixed_at(&relax.integer_rows, &root, start);
         qp_solves += 1;
@@ -483,15 +493,14 @@ pub fn solve_miqp(
             .filter(|b| b.is_finite())
     };
     while let Some((bounds, parent_bound)) = stack.pop() {
-        if nodes >= opts.max_nodes || out_of_budget(qp_solves) {
+        let limit = if nodes >= opts.max_nodes {
+            Some(SolveStatus::IterationLimit)
+        } else {
+            out_of_budget(qp_solves)
+        };
+        if let Some(status) = limit {
             let lower = open_bound(&stack, Some(parent_bound));
-            return done(
-                SolveStatus::IterationLimit,
-                incumbent,
-                lower,
-                nodes,
-                qp_solves,
-            );
+            return done(status, incumbent, lower, nodes, qp_solves);
         }
         nodes += 1;
         qp_solves += 1;
@@ -516,15 +525,9 @@ pub fn solve_miqp(
         let rounded = rounding.round(&relax.integer_rows, &bounds, &x);
         if rounding.feasible(model, &rounded, None) {
             offer(rounded, &mut incumbent);
-        } else if out_of_budget(qp_solves) {
+        } else if let Some(status) = out_of_budget(qp_solves) {
             let lower = open_bound(&stack, Some(bound));
-            return done(
-                SolveStatus::IterationLimit,
-                incumbent,
-                lower,
-                nodes,
-                qp_solves,
-            );
+            return done(status, incumbent, lower, nodes, qp_solves);
         } else {
             qp_solves += 1;
             match relax.solve(&fixed_at(&relax.integer_rows, &bounds, &x))? {
@@ -635,5 +638,35 @@ mod tests {
         let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
         assert_eq!(sol.status, SolveStatus::Infeasible);
         assert_eq!(sol.nodes, 3);
+    }
+
+    /// The clock and the relaxation budget stop the search with their own statuses.
+    #[test]
+    fn a_time_limit_is_a_time_limit() {
+        let mut m = MilpModel::new();
+        let x = var(&mut m, "x", VarKind::Continuous, -10.0, 10.0);
+        let b = var(&mut m, "b", VarKind::Binary, 0.0, 1.0);
+        let mut row = LinExpr::term(x, 1.0);
+        row.add_term(b, -3.0);
+        m.add_row("link", 0.0, row, 0.0, Origin::default());
+        let mut e = LinExpr::term(x, 1.0);
+        e.add_constant(-2.6);
+        let squares = [Square {
+            weight: 1.0,
+            expr: e,
+        }];
+        // A limit of no time at all has passed before the root node.
+        let clock = MiqpOptions {
+            time_limit_s: Some(0.0),
+            ..MiqpOptions::default()
+        };
+        let sol = solve_miqp(&m, &squares, &clock).unwrap();
+        assert_eq!(sol.status, SolveStatus::TimeLimit);
+        let budget = MiqpOptions {
+            max_relaxations: Some(0),
+            ..MiqpOptions::default()
+        };
+        let sol = solve_miqp(&m, &squares, &budget).unwrap();
+        assert_eq!(sol.status, SolveStatus::IterationLimit);
     }
 }
