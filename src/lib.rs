@@ -8,7 +8,7 @@
 //! | check | [`check`] | AST → [`hir::Spec`] (resolved, typed, units, lints) |
 //! | IR | [`ir`] | HIR → discrete-time negation normal form |
 //! | MILP encoding | [`milp`] | IR + trajectory source → solver-agnostic MILP model |
-//! | solver backend | [`milp::highs`] (HiGHS), [`milp::miqp`] (Clarabel) | MILP (+ squares) → solution |
+//! | solve | [`milp::solve_with`]: [`milp::highs`] (HiGHS), [`milp::miqp`] (Clarabel), [`milp::kelley`] | MILP (+ squares) → solution |
 //!
 //! Beside the compiler: [`monitor`] (the reference semantics: satisfaction and robustness over
 //! traces), [`model`] (linear models as data: [`LinearModel`]), [`koopman`] (EDMD linear

@@ -11,7 +11,8 @@ use std::path::Path;
 use highs::{ColProblem, HighsModelStatus, Model, Sense as HighsSense, SolvedModel};
 
 use super::error::{BackendError, SolverStage};
-use super::model::{LinExpr, MilpModel, Sense, VarId, VarKind};
+use super::model::{MilpModel, Sense, VarId, VarKind};
+use super::solver::{MilpSolution, MilpSolver, SolveStatus, validate};
 
 /// `primal_solution_status` value meaning "a feasible primal solution exists" (HiGHS C API
 /// `kHighsSolutionStatusFeasible`).
@@ -71,82 +72,6 @@ pub struct SolveOptions {
     pub random_seed: Option<i32>,
 }
 
-/// How a solve ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SolveStatus {
-    /// Proven optimal (within the MIP gap).
-    Optimal,
-    /// Proven infeasible.
-    Infeasible,
-    /// Proven unbounded.
-    Unbounded,
-    /// Infeasible or unbounded; HiGHS did not decide which.
-    InfeasibleOrUnbounded,
-    /// Stopped at the time limit.
-    TimeLimit,
-    /// Stopped at an iteration limit.
-    IterationLimit,
-    /// Stopped at a solution-count limit.
-    SolutionLimit,
-    /// Stopped by an objective bound or target.
-    ObjectiveLimit,
-    /// Interrupted by the user or ran out of memory.
-    Interrupted,
-    /// Finished without a definite status.
-    Unknown,
-}
-
-impl SolveStatus {
-    /// Whether the solver stopped at a limit rather than with a proof.
-    pub fn is_limit(self) -> bool {
-        matches!(
-            self,
-            SolveStatus::TimeLimit
-                | SolveStatus::IterationLimit
-                | SolveStatus::SolutionLimit
-                | SolveStatus::ObjectiveLimit
-                | SolveStatus::Interrupted
-        )
-    }
-}
-
-/// The outcome of a solve.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MilpSolution {
-    /// How the solve ended.
-    pub status: SolveStatus,
-    /// Objective value (constant included) of the primal solution, if there is one.
-    pub objective: Option<f64>,
-    /// Column values indexed by [`VarId`], if a feasible primal solution exists (also after a
-    /// limit, when HiGHS has an incumbent).
-    pub values: Option<Vec<f64>>,
-    /// Relative MIP gap reported by HiGHS (for MIPs with an incumbent).
-    pub mip_gap: Option<f64>,
-}
-
-impl MilpSolution {
-    /// The value of a column in the primal solution.
-    pub fn value(&self, var: VarId) -> Option<f64> {
-        self.values.as_ref()?.get(var.index()).copied()
-    }
-
-    /// The value of an expression in the primal solution.
-    pub fn eval(&self, expr: &LinExpr) -> Option<f64> {
-        expr.eval(self.values.as_ref()?)
-    }
-
-    /// Whether the solve proved optimality.
-    pub fn is_optimal(&self) -> bool {
-        self.status == SolveStatus::Optimal
-    }
-}
-
-/// A MILP solver behind one boundary (HiGHS here; tests may substitute another).
-pub trait MilpSolver {
-    /// Solves the current state of `model`.
-    fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError>;
-}
-
 /// The HiGHS solver, quiet, one fresh HiGHS instance per call.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Highs;
@@ -155,37 +80,6 @@ impl MilpSolver for Highs {
     fn solve(&self, model: &MilpModel, opts: &SolveOptions) -> Result<MilpSolution, BackendError> {
         solve_with_highs(model, opts)
     }
-}
-
-fn check_finite(name: &str, what: &'static str, value: f64) -> Result<(), BackendError> {
-    if value.is_nan() {
-        Err(BackendError::non_finite(name, what))
-    } else {
-        Ok(())
-    }
-}
-
-/// Checks the model for NaN data and for rows/bounds HiGHS (or Clarabel) would reject.
-pub(crate) fn validate(model: &MilpModel) -> Result<(), BackendError> {
-    for v in model.vars() {
-        check_finite(&v.name, "bound", v.lo)?;
-        check_finite(&v.name, "bound", v.hi)?;
-    }
-    for r in model.rows() {
-        check_finite(&r.name, "bound", r.lo)?;
-        check_finite(&r.name, "bound", r.hi)?;
-        for (_, c) in r.expr.terms() {
-            if !c.is_finite() {
-                return Err(BackendError::non_finite(&r.name, "coefficient"));
-            }
-        }
-    }
-    for (_, c) in model.objective().terms() {
-        if !c.is_finite() {
-            return Err(BackendError::non_finite("objective", "coefficient"));
-        }
-    }
-    Ok(())
 }
 
 /// A model without columns: decided here, since HiGHS reports such models as "empty".
@@ -432,7 +326,7 @@ pub fn solve_file(path: &Path) -> Result<FileSolution, BackendError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::milp::model::Origin;
+    use crate::milp::model::{LinExpr, Origin};
 
     /// max x + 2y s.t. x + y <= 3.5, x - y >= 1, x >= 0, y integer >= 0: (2.5, 1), objective 4.5.
     #[test]

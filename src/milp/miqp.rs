@@ -24,8 +24,8 @@ use clarabel::solver::{
 };
 
 use super::error::BackendError;
-use super::highs::SolveStatus;
 use super::model::{LinExpr, MilpModel, Sense, VarKind};
+use super::solver::SolveStatus;
 
 /// A relaxation value within this distance of an integer counts as that integer. Clarabel
 /// solves to ~1e-8; a looser test would accept a binary at 1e-5, which a big-M of 100 turns
@@ -71,6 +71,12 @@ pub struct Square {
     pub weight: f64,
     /// The squared affine expression.
     pub expr: LinExpr,
+    /// The square's name in the rows and columns the HiGHS path adds for it (`cost.<name>`,
+    /// `cost.cut.<name>.<c>`); branch and bound adds none.
+    pub name: String,
+    /// Where the HiGHS path puts one more tangent besides the seeds: where the caller expects
+    /// `expr` to end up (the previous plan's value), if anywhere.
+    pub tangent: Option<f64>,
 }
 
 /// The outcome of [`solve_miqp`].
@@ -427,7 +433,7 @@ pub fn solve_miqp(
             reason: "a sum of squares can only be minimised".to_owned(),
         });
     }
-    super::highs::validate(model)?;
+    super::solver::validate(model)?;
     for s in squares {
         if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
             return Err(BackendError::non_finite("a square", "coefficient"));
@@ -600,6 +606,8 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: e,
+            name: String::new(),
+            tangent: None,
         }];
         let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
         assert_eq!(sol.status, SolveStatus::Optimal);
@@ -616,6 +624,8 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: LinExpr::term(x, f64::NAN),
+            name: String::new(),
+            tangent: None,
         }];
         let err = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap_err();
         assert!(matches!(err, BackendError::NonFinite { .. }), "{err:?}");
@@ -634,6 +644,8 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: LinExpr::term(b, 1.0),
+            name: String::new(),
+            tangent: None,
         }];
         let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
         assert_eq!(sol.status, SolveStatus::Infeasible);
@@ -654,6 +666,8 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: e,
+            name: String::new(),
+            tangent: None,
         }];
         // A limit of no time at all has passed before the root node.
         let clock = MiqpOptions {

@@ -7,23 +7,28 @@
 //! - [`encode`](mod@encode): the boolean and robust STL encodings; [`big_m`]: bounds and big-M.
 //! - [`print`](mod@print): listing, LP and MPS text; [`matrix`]: the same model as arrays
 //!   (CSR rows, bounds, integrality) for array-based solvers.
-//! - [`highs`]: the only module that talks to HiGHS ([`solve`]); [`miqp`]: branch and bound
-//!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]).
+//! - [`solve_with`]: the one solve boundary (statuses, solutions, budget, and the policy:
+//!   branch and bound, the HiGHS fallback, Kelley's loop). Behind it, one file per backend:
+//!   [`highs`], the only module that talks to HiGHS ([`solve`]); [`miqp`], branch and bound
+//!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]); and
+//!   [`kelley`], the squares by outer approximation on HiGHS.
 //!
 //! The MPC lowers a spec once, then per step builds a fresh [`MilpModel`] and a trajectory
 //! source (new state, history and sample), calls [`encode()`], adds its own cost rows and
-//! columns, and calls [`solve`].
+//! columns, and calls [`solve_with`].
 
 pub mod big_m;
 mod compile;
 pub mod encode;
 pub mod error;
 pub mod highs;
+pub mod kelley;
 pub mod matrix;
 pub mod miqp;
 pub mod model;
 mod options;
 pub mod print;
+mod solver;
 pub mod source;
 
 pub use compile::{CompileError, CompileOptions, Compiled, MAX_COMPILE_SAMPLES, compile};
@@ -32,10 +37,14 @@ pub use encode::{
     RobustGoal, STRICT_MARGIN, encode,
 };
 pub use error::{BackendError, EncodeError};
-pub use highs::{MilpSolution, MilpSolver, SolveOptions, SolveStatus};
+pub use highs::SolveOptions;
 pub use matrix::MatrixForm;
 pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
+pub use solver::{
+    Backend, Budget, Incumbent, Method, MilpSolution, MilpSolver, Outcome, SolveStatus, solve_with,
+};
+pub(crate) use solver::{epigraph_column, expr_bounds};
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};
 
 /// Solves the current state of `model` with HiGHS.

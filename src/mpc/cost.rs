@@ -1,102 +1,96 @@
-//! The MPC cost on a MILP: the paper's quadratic J by outer approximation, or its l1 form.
-//!
-//! HiGHS solves MILPs, not MIQPs. `J = sum_i Q (y_{i+1} - ref)^2 + R u_i^2` is a sum of
-//! weighted squares of affine expressions `e_j` of the MILP's columns, so we give each square an
-//! epigraph column `t_j >= e_j^2` and describe the epigraph by tangent cuts
-//! `t_j >= 2 a e_j - a^2` (each valid everywhere, since the square is convex). The MILP then
-//! minimises `sum_j w_j t_j`, a lower bound of J that is exact at the tangent points.
-//!
-//! Kelley's cutting-plane loop: solve, evaluate the true J of the plan, and if
-//! `J_true - J_milp > tolerance * max(1, J_true)` add a tangent at each `e_j` whose square the
-//! epigraph misses, and solve again. At termination the plan's true J is within the stated
-//! tolerance of the MILP lower bound, hence of the true optimum (up to HiGHS's MIP gap, which
-//! the caller sets tighter than this tolerance).
-//!
-//! Few rounds are needed because the tangents are pre-seeded: [`SEED_POINTS`] points across
-//! each expression's bounds, and a tangent at the value the previous step's plan gave the same
-//! term (the next optimum is usually close to the shifted plan).
+//! The MPC cost: the settings' cost terms resolved against the binding (`CostSpec`: which
+//! predicted signal or input each term is on), and the tangent arithmetic of its exact form,
+//! which lives with Kelley's outer approximation in [`crate::milp::kelley`] (re-exported here).
+//! The step adds the terms to its model (the paper's quadratic J as squares, or its l1 form).
 
-/// Tangent points seeded uniformly across an expression's bound interval. With `n` points over a
-/// width `d` the epigraph misses the square by at most `(d / (2 (n - 1)))^2` before any round;
-/// 9 points over the output error range ([-40, 60] degC) leave at most 39 degC^2, and the rounds
-/// close the rest where the optimum actually is.
-pub const SEED_POINTS: usize = 9;
+use crate::hir::{Role, Spec};
 
-/// Most cut rounds of one step before the exact cost gives up (an error, never a silent
-/// approximation). Kelley's loop on these problems needs 1-4.
-pub const MAX_ROUNDS: usize = 50;
+use super::binding::Binding;
+use super::error::MpcError;
+use super::settings::{CostKind, MpcSettings};
 
-/// A tangent of `x^2` at `a`: `t >= slope x + intercept`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tangent {
-    /// `2 a`.
-    pub slope: f64,
-    /// `-a^2`.
-    pub intercept: f64,
+pub use crate::milp::kelley::{
+    MAX_ROUNDS, SEED_POINTS, Tangent, converged, relative_gap, seed_points, tangent,
+};
+
+/// The cost of a controller, resolved against its binding: which predicted signal or input
+/// each term is on.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct CostSpec {
+    pub(super) kind: CostKind,
+    /// `(predicted binding index, weight, reference)`.
+    pub(super) outputs: Vec<(usize, f64, f64)>,
+    /// `(input index, weight)`.
+    pub(super) inputs: Vec<(usize, f64)>,
+    /// `(input index, weight)` of the rate terms.
+    pub(super) rates: Vec<(usize, f64)>,
+    /// `(input index, largest move per sample)` of the rate limits.
+    pub(super) rate_limits: Vec<(usize, f64)>,
 }
 
-/// The tangent of `x^2` at `a`.
-pub fn tangent(a: f64) -> Tangent {
-    Tangent {
-        slope: 2.0 * a,
-        intercept: -a * a,
-    }
-}
-
-/// `n` points spread uniformly over `[lo, hi]` (both ends included); one point when the
-/// interval is degenerate or `n < 2`.
-pub fn seed_points(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    if !(lo.is_finite() && hi.is_finite()) || hi <= lo || n < 2 {
-        let mid = if lo.is_finite() && hi.is_finite() {
-            0.5 * (lo + hi)
-        } else {
-            0.0
-        };
-        return vec![mid];
-    }
-    let step = (hi - lo) / (n - 1) as f64;
-    (0..n).map(|i| lo + step * i as f64).collect()
-}
-
-/// Whether the outer approximation has converged: `true_cost - lower_bound` within
-/// `tolerance * max(1, |true_cost|)`.
-pub fn converged(true_cost: f64, lower_bound: f64, tolerance: f64) -> bool {
-    true_cost - lower_bound <= tolerance * true_cost.abs().max(1.0)
-}
-
-/// The relative gap used in [`converged`] and in error reports.
-pub fn relative_gap(true_cost: f64, lower_bound: f64) -> f64 {
-    (true_cost - lower_bound) / true_cost.abs().max(1.0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tangents_underestimate_and_touch() {
-        for a in [-3.0, 0.0, 2.5] {
-            let t = tangent(a);
-            for x in [-5.0, -1.0, 0.0, 1.0, 4.0] {
-                assert!(t.slope * x + t.intercept <= x * x + 1e-12);
-            }
-            assert!((t.slope * a + t.intercept - a * a).abs() < 1e-12);
-        }
-    }
-
-    #[test]
-    fn seeded_gap_bound() {
-        let points = seed_points(-40.0, 60.0, SEED_POINTS);
-        let gap_at = |x: f64| {
-            points
+impl CostSpec {
+    /// Resolves the settings' cost against `binding`.
+    pub(crate) fn new(
+        spec: &Spec,
+        binding: &Binding,
+        settings: &MpcSettings,
+    ) -> Result<Self, MpcError> {
+        let c = &settings.cost;
+        let outputs = c
+            .outputs
+            .iter()
+            .map(|o| {
+                binding
+                    .predicted
+                    .iter()
+                    .position(|p| spec.signal(p.signal).name == o.signal)
+                    .map(|i| (i, o.weight, o.reference))
+                    .ok_or_else(|| MpcError::CostSignal {
+                        name: o.signal.clone(),
+                        what: "an output or state",
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let input = |name: &str| {
+            binding
+                .inputs
                 .iter()
-                .map(|a| (x - a) * (x - a))
-                .fold(f64::INFINITY, f64::min)
+                .position(|b| {
+                    let s = spec.signal(b.signal);
+                    s.name == name && s.role == Role::Input
+                })
+                .ok_or_else(|| MpcError::CostSignal {
+                    name: name.to_owned(),
+                    what: "an input",
+                })
         };
-        let bound = (100.0 / (2.0 * (SEED_POINTS - 1) as f64)).powi(2);
-        for i in 0..=1000 {
-            let x = -40.0 + 0.1 * i as f64;
-            assert!(gap_at(x) <= bound + 1e-9);
-        }
+        let inputs = c
+            .inputs
+            .iter()
+            .map(|u| Ok((input(&u.input)?, u.weight)))
+            .collect::<Result<Vec<_>, MpcError>>()?;
+        let rates = c
+            .rates
+            .iter()
+            .map(|u| Ok((input(&u.input)?, u.weight)))
+            .collect::<Result<Vec<_>, MpcError>>()?;
+        let rate_limits = settings
+            .rate_limits
+            .iter()
+            .map(|l| {
+                let i = input(&l.input).map_err(|_| MpcError::UnknownInput {
+                    key: "mpc.rate_limits",
+                    name: l.input.clone(),
+                })?;
+                Ok((i, l.max))
+            })
+            .collect::<Result<Vec<_>, MpcError>>()?;
+        Ok(CostSpec {
+            kind: c.kind,
+            outputs,
+            inputs,
+            rates,
+            rate_limits,
+        })
     }
 }

@@ -266,7 +266,7 @@ pub enum MpcError {
     },
 
     /// HiGHS ended a step's solve with a status the controller does not handle.
-    #[error("the solver ended step {step} with status {status:?}")]
+    #[error("the solver ended step {step} with status `{status}`")]
     #[diagnostic(code(stlc::mpc::solver_status))]
     SolverStatus {
         /// The step.

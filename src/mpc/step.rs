@@ -1,22 +1,19 @@
 //! One receding-horizon step: the encoded spec (a [`MilpModel`]) + the cost → a solved plan.
 //!
-//! [`add_cost`] adds the paper's J (exact, by tangent cuts; see [`super::cost`]) or its l1 form;
-//! [`solve_plan`] runs the cut rounds. Infeasibility is an outcome ([`PlanOutcome`]), not an
-//! error; errors are solver failures.
+//! [`add_cost`] adds the paper's J (exact: a list of squares, for branch and bound as they are
+//! or for Kelley's tangent cuts, [`crate::milp::kelley`]) or its l1 form (epigraph rows);
+//! [`solve_plan`] hands the model and the squares to [`milp::solve_with`]. Infeasibility is an
+//! outcome ([`PlanOutcome`]), not an error; errors are solver failures.
 
 use std::collections::BTreeMap;
-use std::time::Instant;
 
-use crate::hir::{Role, Spec};
 use crate::milp::{
-    self, LinExpr, MilpModel, MiqpOptions, Origin, SolveOptions, SolveStatus, Square, VarId,
-    VarKind,
+    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, Square, VarId, VarKind,
 };
 
-use super::binding::Binding;
-use super::cost::{self, seed_points, tangent};
+use super::cost::CostSpec;
 use super::error::MpcError;
-use super::settings::{CostKind, MpcSettings, SolverBackend};
+use super::settings::CostKind;
 
 /// Which pool a square term draws its tangents from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -29,90 +26,8 @@ pub(crate) enum TermKind {
     Rate(usize),
 }
 
-/// The cost of a controller, resolved against its binding: which predicted signal or input
-/// each term is on.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) struct CostSpec {
-    kind: CostKind,
-    /// `(predicted binding index, weight, reference)`.
-    outputs: Vec<(usize, f64, f64)>,
-    /// `(input index, weight)`.
-    inputs: Vec<(usize, f64)>,
-    /// `(input index, weight)` of the rate terms.
-    rates: Vec<(usize, f64)>,
-    /// `(input index, largest move per sample)` of the rate limits.
-    rate_limits: Vec<(usize, f64)>,
-}
-
-impl CostSpec {
-    /// Resolves the settings' cost against `binding`.
-    pub(crate) fn new(
-        spec: &Spec,
-        binding: &Binding,
-        settings: &MpcSettings,
-    ) -> Result<Self, MpcError> {
-        let c = &settings.cost;
-        let outputs = c
-            .outputs
-            .iter()
-            .map(|o| {
-                binding
-                    .predicted
-                    .iter()
-                    .position(|p| spec.signal(p.signal).name == o.signal)
-                    .map(|i| (i, o.weight, o.reference))
-                    .ok_or_else(|| MpcError::CostSignal {
-                        name: o.signal.clone(),
-                        what: "an output or state",
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let input = |name: &str| {
-            binding
-                .inputs
-                .iter()
-                .position(|b| {
-                    let s = spec.signal(b.signal);
-                    s.name == name && s.role == Role::Input
-                })
-                .ok_or_else(|| MpcError::CostSignal {
-                    name: name.to_owned(),
-                    what: "an input",
-                })
-        };
-        let inputs = c
-            .inputs
-            .iter()
-            .map(|u| Ok((input(&u.input)?, u.weight)))
-            .collect::<Result<Vec<_>, MpcError>>()?;
-        let rates = c
-            .rates
-            .iter()
-            .map(|u| Ok((input(&u.input)?, u.weight)))
-            .collect::<Result<Vec<_>, MpcError>>()?;
-        let rate_limits = settings
-            .rate_limits
-            .iter()
-            .map(|l| {
-                let i = input(&l.input).map_err(|_| MpcError::UnknownInput {
-                    key: "mpc.rate_limits",
-                    name: l.input.clone(),
-                })?;
-                Ok((i, l.max))
-            })
-            .collect::<Result<Vec<_>, MpcError>>()?;
-        Ok(CostSpec {
-            kind: c.kind,
-            outputs,
-            inputs,
-            rates,
-            rate_limits,
-        })
-    }
-}
-
 /// One weighted term `w f(e)` of the cost, with `f` the square (exact) or the absolute
-/// value (l1), and its epigraph column once it has one (l1 and outer approximation).
+/// value (l1).
 #[derive(Clone, Debug)]
 pub(crate) struct CostTerm {
     kind: TermKind,
@@ -120,7 +35,6 @@ pub(crate) struct CostTerm {
     sample: u32,
     weight: f64,
     expr: LinExpr,
-    epi: Option<VarId>,
 }
 
 /// The cost of a step as added to its model.
@@ -191,28 +105,6 @@ impl WarmPoints {
     }
 }
 
-/// Interval bounds of an affine expression from its columns' bounds.
-pub(crate) fn expr_bounds(model: &MilpModel, e: &LinExpr) -> (f64, f64) {
-    e.terms().fold(
-        (e.constant_term(), e.constant_term()),
-        |(lo, hi), (v, c)| match model.var(v) {
-            Some(var) => {
-                let (a, b) = (c * var.lo, c * var.hi);
-                (lo + a.min(b), hi + a.max(b))
-            }
-            None => (f64::NEG_INFINITY, f64::INFINITY),
-        },
-    )
-}
-
-fn add_cut(model: &mut MilpModel, term: &CostTerm, epi: VarId, a: f64, name: &str) {
-    // t >= 2 a e - a^2, written as t - 2 a e >= -a^2 (the constant of e moves to the bound).
-    let tg = tangent(a);
-    let mut row = LinExpr::term(epi, 1.0);
-    row.add_scaled(&term.expr, -tg.slope);
-    model.add_ge(name, row, tg.intercept, Origin::default());
-}
-
 fn tag(kind: TermKind) -> &'static str {
     match kind {
         TermKind::Output(_) => "y",
@@ -270,19 +162,6 @@ pub(crate) fn add_rate_limits(
     }
 }
 
-/// An epigraph column `0 <= t <= top` for term `i`, weighted into the objective.
-fn add_epigraph_column(model: &mut MilpModel, term: &CostTerm, i: usize, top: f64) -> VarId {
-    let epi = model.add_var(
-        format!("cost.{}{i}", tag(term.kind)),
-        VarKind::Continuous,
-        0.0,
-        if top.is_finite() { top } else { f64::INFINITY },
-        Origin::default(),
-    );
-    model.add_objective_term(epi, term.weight);
-    epi
-}
-
 /// The cost of `spec` over the predicted signals `signals` (per predicted binding: the
 /// expressions at offsets 1..=Np) and the input columns `inputs` (per input: offsets
 /// 0..Np-1). The l1 form is added to `model` at once (epigraph columns and rows); the exact
@@ -309,7 +188,6 @@ pub(crate) fn add_cost(
                 sample,
                 weight: q,
                 expr,
-                epi: None,
             });
         }
     }
@@ -323,7 +201,6 @@ pub(crate) fn add_cost(
                 sample,
                 weight: r,
                 expr: LinExpr::term(u, 1.0),
-                epi: None,
             });
         }
     }
@@ -338,15 +215,15 @@ pub(crate) fn add_cost(
                 sample: k + u32::try_from(offset).unwrap_or(u32::MAX),
                 weight,
                 expr,
-                epi: None,
             });
         }
     }
     terms.retain(|t| t.weight != 0.0);
     if kind == CostKind::L1 {
-        for (i, term) in terms.iter_mut().enumerate() {
-            let (lo, hi) = expr_bounds(model, &term.expr);
-            let epi = add_epigraph_column(model, term, i, lo.abs().max(hi.abs()));
+        for (i, term) in terms.iter().enumerate() {
+            let (lo, hi) = milp::expr_bounds(model, &term.expr);
+            let name = format!("cost.{}{i}", tag(term.kind));
+            let epi = milp::epigraph_column(model, name, term.weight, lo.abs().max(hi.abs()));
             let t = tag(term.kind);
             let mut plus = LinExpr::term(epi, 1.0);
             plus.add_scaled(&term.expr, -1.0);
@@ -354,39 +231,9 @@ pub(crate) fn add_cost(
             let mut minus = LinExpr::term(epi, 1.0);
             minus.add_scaled(&term.expr, 1.0);
             model.add_ge(format!("cost.abs-.{t}{i}"), minus, 0.0, Origin::default());
-            term.epi = Some(epi);
         }
     }
     Cost { kind, terms }
-}
-
-/// Outer approximation of the exact cost: an epigraph column per square with the seed
-/// tangents and the warm point (no-op for terms that already have one).
-fn add_epigraph(model: &mut MilpModel, cost: &mut Cost, warm: &WarmPoints) {
-    for (i, term) in cost.terms.iter_mut().enumerate() {
-        if term.epi.is_some() {
-            continue;
-        }
-        let (lo, hi) = expr_bounds(model, &term.expr);
-        let epi = add_epigraph_column(model, term, i, lo.abs().max(hi.abs()).powi(2));
-        // A warm point outside [lo, hi] is dominated there by the tangent at the nearer end,
-        // which the seed includes.
-        let mut points = seed_points(lo, hi, cost::SEED_POINTS);
-        points.extend(
-            warm.point(term.kind, term.sample)
-                .filter(|&a| a > lo && a < hi),
-        );
-        for (c, a) in points.into_iter().enumerate() {
-            add_cut(
-                model,
-                term,
-                epi,
-                a,
-                &format!("cost.cut.{}{i}.{c}", tag(term.kind)),
-            );
-        }
-        term.epi = Some(epi);
-    }
 }
 
 impl Cost {
@@ -405,17 +252,20 @@ impl Cost {
             .sum()
     }
 
-    /// The exact cost's terms as squares for the MIQP backend (none for l1, which is in the
-    /// model's rows and objective already).
-    fn squares(&self) -> Vec<Square> {
+    /// The exact cost's terms as squares for [`milp::solve_with`], each with its expected
+    /// point from `warm` (none for l1, which is in the model's rows and objective already).
+    fn squares(&self, warm: &WarmPoints) -> Vec<Square> {
         if self.kind != CostKind::Exact {
             return Vec::new();
         }
         self.terms
             .iter()
-            .map(|t| Square {
+            .enumerate()
+            .map(|(i, t)| Square {
                 weight: t.weight,
                 expr: t.expr.clone(),
+                name: format!("{}{i}", tag(t.kind)),
+                tangent: warm.point(t.kind, t.sample),
             })
             .collect()
     }
@@ -446,251 +296,65 @@ pub(crate) enum PlanOutcome {
     Limit { solves: usize },
 }
 
+impl PlanOutcome {
+    /// Solver calls made.
+    pub(crate) fn solves(&self) -> usize {
+        match self {
+            PlanOutcome::Solved(p) => p.solves,
+            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves, .. } => *solves,
+        }
+    }
+}
+
 /// How [`solve_plan`] solves a step.
 #[derive(Clone, Debug)]
-pub(crate) struct PlanSettings<'a> {
-    /// HiGHS options (l1 cost, outer approximation).
-    pub highs: &'a SolveOptions,
-    /// Relative tolerance of the exact cost.
-    pub tolerance: f64,
-    /// What solves the step.
-    pub backend: SolverBackend,
+pub(crate) struct PlanSettings {
+    /// The solver and its options ([`milp::solve_with`]); its start is the warm start's.
+    pub backend: Backend,
     /// What is left of the step's deadline.
     pub budget: Budget,
     /// Seed branch and bound with the last plan's integer columns.
     pub warm_start: bool,
 }
 
-/// What is left of a step's deadline ([`super::settings::Deadline`]); the default is none.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct Budget {
-    /// Relaxation solves left (a `Relaxations` deadline).
-    pub relaxations: Option<usize>,
-    /// The wall-clock deadline (a `Seconds` deadline).
-    pub until: Option<Instant>,
-}
-
-impl Budget {
-    /// Whether the step has a deadline at all.
-    pub(crate) fn is_set(&self) -> bool {
-        self.relaxations.is_some() || self.until.is_some()
-    }
-
-    /// Seconds left before the wall-clock deadline (0 once past it).
-    pub(crate) fn seconds_left(&self) -> Option<f64> {
-        self.until
-            .map(|t| t.saturating_duration_since(Instant::now()).as_secs_f64())
-    }
-
-    /// Whether nothing is left.
-    pub(crate) fn exhausted(&self) -> bool {
-        self.relaxations == Some(0) || self.seconds_left().is_some_and(|s| s <= 0.0)
-    }
-
-    /// The budget after `solves` more solver calls.
-    pub(crate) fn after(self, solves: usize) -> Budget {
-        Budget {
-            relaxations: self.relaxations.map(|r| r.saturating_sub(solves)),
-            until: self.until,
-        }
-    }
-
-    /// The HiGHS options `highs` within the budget: its time limit capped by the time left;
-    /// `None` when HiGHS may not run (a relaxation budget, or no time left).
-    pub(crate) fn highs_options(&self, highs: &SolveOptions) -> Option<SolveOptions> {
-        if self.relaxations.is_some() {
-            return None;
-        }
-        match self.seconds_left() {
-            None => Some(highs.clone()),
-            Some(left) if left > 0.0 => Some(SolveOptions {
-                time_limit_s: Some(highs.time_limit_s.map_or(left, |t| t.min(left))),
-                ..highs.clone()
-            }),
-            Some(_) => None,
-        }
-    }
-}
-
-/// Solves `model` with its cost: by branch and bound over Clarabel relaxations (the exact
-/// cost's squares as they are), or with HiGHS (by `settings.backend`, and as the fallback when
-/// the search gives up), where the exact cost is solved by outer approximation: tangent cuts
-/// until it is within the tolerance (Kelley's cutting planes on the MILP). The solved plan's term values go into `warm` for the next step's tangents.
+/// Solves `model` with its cost through [`milp::solve_with`]: branch and bound over Clarabel
+/// relaxations (the exact cost's squares as they are), or HiGHS (by the backend, and as the
+/// fallback when the search gives up), where the exact cost is solved by outer approximation.
+/// The solved plan's term values go into `warm` for the next step's tangents.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
-    mut cost: Cost,
-    settings: &PlanSettings<'_>,
+    cost: Cost,
+    settings: &PlanSettings,
     warm: &mut WarmPoints,
     step: u32,
 ) -> Result<PlanOutcome, MpcError> {
-    let start = settings.warm_start.then(|| warm.start(model)).flatten();
-    let (decided, solves) = branch_and_bound(model, &cost.squares(), settings, step, start)?;
-    match decided {
-        Decided::Optimal(values) => {
-            warm.record(&cost, model, &values);
-            return Ok(PlanOutcome::Solved(Plan {
-                cost: cost.evaluate(&values),
-                values,
-                solves,
-                gap: None,
-            }));
-        }
-        Decided::Incumbent { values, gap } => {
-            warm.record(&cost, model, &values);
-            return Ok(PlanOutcome::Solved(Plan {
-                cost: cost.evaluate(&values),
-                values,
-                solves,
-                gap: Some(gap),
-            }));
-        }
-        Decided::Infeasible => return Ok(PlanOutcome::Infeasible { solves }),
-        Decided::Undecided => {}
-    }
-    if settings.budget.highs_options(settings.highs).is_none() {
-        return Ok(PlanOutcome::Limit { solves });
-    }
-    if cost.kind == CostKind::Exact {
-        add_epigraph(model, &mut cost, warm);
-    }
-    outer_approximation(model, &cost, settings, warm, step, solves)
-}
-
-/// What branch and bound decided about a step's problem.
-pub(crate) enum Decided {
-    /// Optimal: the column values.
-    Optimal(Vec<f64>),
-    /// Proven infeasible.
-    Infeasible,
-    /// The step's deadline stopped the search with this incumbent, `gap` from its lower bound.
-    Incumbent {
-        /// Column values of the incumbent.
-        values: Vec<f64>,
-        /// Relative gap `(J - bound) / max(1, |J|)` (infinite without a bound).
-        gap: f64,
-    },
-    /// Not run (backend `highs`), or it gave up (a node or time limit, or a relaxation Clarabel
-    /// could not solve): HiGHS decides instead.
-    Undecided,
-}
-
-/// Runs branch and bound on `model` plus `squares` when that is the backend: what it decided
-/// and the QP/LP relaxations it solved.
-pub(crate) fn branch_and_bound(
-    model: &MilpModel,
-    squares: &[Square],
-    settings: &PlanSettings<'_>,
-    step: u32,
-    start: Option<Vec<f64>>,
-) -> Result<(Decided, usize), MpcError> {
-    if settings.backend != SolverBackend::BranchAndBound {
-        return Ok((Decided::Undecided, 0));
-    }
-    let budget = &settings.budget;
-    let time_limit_s = match (settings.highs.time_limit_s, budget.seconds_left()) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
+    let backend = Backend {
+        start: settings.warm_start.then(|| warm.start(model)).flatten(),
+        ..settings.backend.clone()
     };
-    let opts = MiqpOptions {
-        gap: settings.tolerance,
-        time_limit_s,
-        max_relaxations: budget.relaxations,
-        start,
-        ..MiqpOptions::default()
-    };
-    let sol = milp::solve_miqp(model, squares, &opts)
+    let squares = cost.squares(warm);
+    let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
         .map_err(|source| MpcError::Solver { step, source })?;
-    let decided = match (sol.status, sol.values) {
-        (SolveStatus::Optimal, Some(values)) => Decided::Optimal(values),
-        (SolveStatus::Infeasible, _) => Decided::Infeasible,
-        // Without a deadline a limit hands the step to HiGHS, which finishes it; with one,
-        // the incumbent is the answer.
-        (_, Some(values)) if budget.is_set() => {
-            let gap = match (sol.objective, sol.lower_bound) {
-                (Some(j), Some(lb)) => (j - lb.min(j)) / j.abs().max(1.0),
-                _ => f64::INFINITY,
-            };
-            Decided::Incumbent { values, gap }
-        }
-        _ => Decided::Undecided,
-    };
-    Ok((decided, sol.qp_solves))
-}
-
-/// Kelley's loop over HiGHS MILPs (see [`super::cost`]); `solves` counts earlier solver calls.
-fn outer_approximation(
-    model: &mut MilpModel,
-    cost: &Cost,
-    settings: &PlanSettings<'_>,
-    warm: &mut WarmPoints,
-    step: u32,
-    solves: usize,
-) -> Result<PlanOutcome, MpcError> {
-    let tolerance = settings.tolerance;
-    let mut last_gap = f64::INFINITY;
-    for round in 1..=cost::MAX_ROUNDS {
-        let Some(highs) = settings.budget.highs_options(settings.highs) else {
-            return Ok(PlanOutcome::Limit {
-                solves: solves + round - 1,
-            });
-        };
-        let solves = solves + round;
-        let sol = milp::solve(model, &highs).map_err(|source| MpcError::Solver { step, source })?;
-        match sol.status {
-            SolveStatus::Optimal => {}
-            SolveStatus::Infeasible | SolveStatus::InfeasibleOrUnbounded => {
-                return Ok(PlanOutcome::Infeasible { solves });
-            }
-            s if s.is_limit() => return Ok(PlanOutcome::Limit { solves }),
-            s => {
-                return Err(MpcError::SolverStatus { step, status: s });
-            }
-        }
-        let (Some(values), Some(lower)) = (sol.values, sol.objective) else {
-            return Ok(PlanOutcome::Limit { solves });
-        };
-        let true_cost = cost.evaluate(&values);
-        if cost.kind == CostKind::L1 || cost::converged(true_cost, lower, tolerance) {
-            warm.record(cost, model, &values);
-            return Ok(PlanOutcome::Solved(Plan {
+    Ok(match outcome {
+        Outcome::Solved {
+            values,
+            incumbent,
+            solves,
+        } => {
+            warm.record(&cost, model, &values);
+            PlanOutcome::Solved(Plan {
+                cost: cost.evaluate(&values),
                 values,
-                cost: true_cost,
                 solves,
-                gap: None,
-            }));
-        }
-        last_gap = cost::relative_gap(true_cost, lower);
-        // Cut every term whose epigraph misses its square by more than its share of the
-        // tolerance; the sum of the misses is what keeps the loop from converging.
-        let share = tolerance * true_cost.abs().max(1.0) / cost.terms.len().max(1) as f64;
-        let misses: Vec<(usize, f64, bool)> = cost
-            .terms
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let e = t.expr.eval(&values).unwrap_or(f64::NAN);
-                let epi = t
-                    .epi
-                    .and_then(|c| values.get(c.index()).copied())
-                    .unwrap_or(f64::NAN);
-                (i, e, t.weight * (e * e - epi) > share)
+                gap: incumbent.map(|i| i.gap),
             })
-            .collect();
-        // Every term within its share but the sum not (rounding): cut them all.
-        let all = !misses.iter().any(|m| m.2);
-        for (i, e, missed) in misses {
-            if let Some(t) = cost.terms.get(i)
-                && let Some(epi) = t.epi
-                && (missed || all)
-            {
-                add_cut(model, t, epi, e, &format!("cost.oa{round}.{i}"));
-            }
         }
-    }
-    Err(MpcError::CostNotConverged {
-        step,
-        rounds: cost::MAX_ROUNDS,
-        gap: last_gap,
+        Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
+        Outcome::Limit { solves, .. } => PlanOutcome::Limit { solves },
+        Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
+        Outcome::NotConverged { rounds, gap, .. } => {
+            return Err(MpcError::CostNotConverged { step, rounds, gap });
+        }
     })
 }
 
@@ -703,6 +367,7 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     use super::*;
+    use crate::milp::{Method, SolveOptions};
 
     const N: usize = 3;
     const OFF: (f64, f64) = (0.001, 0.01);
@@ -797,7 +462,7 @@ mod tests {
             best
         }
 
-        fn solve(&self, tolerance: f64, backend: SolverBackend) -> Option<f64> {
+        fn solve(&self, tolerance: f64, method: Method) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -855,9 +520,13 @@ mod tests {
                 ..SolveOptions::default()
             };
             let settings = PlanSettings {
-                highs: &highs,
-                tolerance,
-                backend,
+                backend: Backend {
+                    method,
+                    highs,
+                    tolerance,
+                    start: None,
+                    keep_incumbent: true,
+                },
                 budget: Budget::default(),
                 warm_start: false,
             };
@@ -899,12 +568,12 @@ mod tests {
         v
     }
 
-    fn exact_cost_matches_brute_force(backend: SolverBackend) {
+    fn exact_cost_matches_brute_force(method: Method) {
         let tol = 1e-6;
         let mut feasible = 0;
         for (i, toy) in toys().iter().enumerate() {
             let brute = toy.brute_force();
-            let oa = toy.solve(tol, backend);
+            let oa = toy.solve(tol, method);
             match (brute, oa) {
                 (Some(b), Some(o)) => {
                     feasible += 1;
@@ -946,7 +615,7 @@ mod tests {
                 reference: 40.0,
             };
             let tol = 1e-6;
-            match (toy.brute_force(), toy.solve(tol, SolverBackend::BranchAndBound)) {
+            match (toy.brute_force(), toy.solve(tol, Method::BranchAndBound)) {
                 (Some(b), Some(o)) => {
                     proptest::prop_assert!(o >= b - 1e-6 * b.max(1.0), "bnb {} below optimum {}", o, b);
                     proptest::prop_assert!(o <= b + 2.0 * tol * b.max(1.0), "bnb {} vs brute {}", o, b);
@@ -959,11 +628,11 @@ mod tests {
 
     #[test]
     fn branch_and_bound_matches_brute_force() {
-        exact_cost_matches_brute_force(SolverBackend::BranchAndBound);
+        exact_cost_matches_brute_force(Method::BranchAndBound);
     }
 
     #[test]
     fn outer_approximation_matches_brute_force() {
-        exact_cost_matches_brute_force(SolverBackend::Highs);
+        exact_cost_matches_brute_force(Method::Highs);
     }
 }

@@ -3,16 +3,15 @@
 //! horizon covering the run, and either the robust encoding's `rho` or the controller's cost
 //! as the objective. Same binding, same dense prediction, same encoder and cost as
 //! [`Mpc::plan`]; what differs is the objective and that the declared ranges of predicted
-//! signals are constraints ([`bound_prediction`]).
+//! signals are constraints ([`super::step_model::bound_prediction`]).
 
 use std::time::Instant;
 
 use nalgebra::DVector;
 
-use crate::hir::{Signal, SignalId};
 use crate::milp::{
-    self, Encoded, Encoding, LinExpr, MilpModel, Origin, RobustGoal, Sense, SolveOptions,
-    SolveStatus, VarId,
+    self, Encoded, Encoding, LinExpr, MilpModel, RobustGoal, Sense, SolveOptions, SolveStatus,
+    VarId,
 };
 use crate::mpc::binding::Measure;
 use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
@@ -20,33 +19,10 @@ use crate::mpc::error::MpcError;
 use crate::mpc::predict::StepSource;
 use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
 
-use super::{Formulation, Mpc, StepModel};
-
-/// How [`Mpc::build_with`] builds a step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct BuildOptions {
-    /// Boolean (the controller's) or robust (the open-loop robustness objective).
-    pub encoding: Encoding,
-    /// Whether the declared range of a predicted signal is a constraint on its predictions.
-    pub bound_predictions: bool,
-    /// Dense expressions in the inputs, or state columns with dynamics rows.
-    pub formulation: Formulation,
-    /// Whether a plan that reaches the run's end decides the input at the end sample too
-    /// (an open-loop plan over the whole run) rather than leaving it beyond the horizon.
-    pub input_at_end: bool,
-}
-
-impl Default for BuildOptions {
-    /// The controller's step: boolean encoding, predictions bounded only through the inputs.
-    fn default() -> Self {
-        BuildOptions {
-            encoding: Encoding::Boolean,
-            bound_predictions: false,
-            formulation: Formulation::Dense,
-            input_at_end: false,
-        }
-    }
-}
+use super::Mpc;
+use super::decide::{PlanView, StepView};
+use super::step_model::{BuildOptions, StepModel};
+use crate::mpc::sparse::Formulation;
 
 /// What an open-loop plan optimises.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -324,7 +300,7 @@ impl Mpc {
                 }
             }
             Some(cost) => {
-                let settings = self.plan_settings(&highs);
+                let settings = self.plan_settings(highs);
                 let mut warm = WarmPoints::default();
                 let outcome = solve_plan(&mut model, cost, &settings, &mut warm, 0)?;
                 // `rho` is only bounded below here: its value means nothing.
@@ -338,71 +314,33 @@ impl Mpc {
             binaries: model.num_integer_vars(),
             solves,
         };
+        // The problem's own prediction is in state columns: the monitor scores the plan on
+        // the dense one.
+        let (dense_cols, dense) = self.dense_prediction(0, &z0, m);
+        let view = StepView {
+            k: 0,
+            m,
+            u_cols: &dense_cols,
+            dense: &dense,
+        };
         let decision = match outcome {
-            PlanOutcome::Solved(plan) => self.decision(
-                0,
-                (&z0, m),
-                StepStatus::Optimal,
-                Some((&plan, &u_cols, &signals)),
-                None,
-                stats(plan.solves),
-            ),
-            PlanOutcome::Infeasible { solves } => self.decision(
-                0,
-                (&z0, m),
-                StepStatus::Infeasible,
-                None,
-                None,
-                stats(solves),
-            ),
-            PlanOutcome::Limit { solves } => self.decision(
-                0,
-                (&z0, m),
-                StepStatus::SolverLimit,
-                None,
-                None,
-                stats(solves),
-            ),
+            PlanOutcome::Solved(plan) => {
+                let plan = PlanView {
+                    plan: &plan,
+                    u_cols: &u_cols,
+                    signals: &signals,
+                };
+                let stats = stats(plan.plan.solves);
+                self.decision(&view, StepStatus::Optimal, Some(plan), None, stats)
+            }
+            PlanOutcome::Infeasible { solves } => {
+                self.decision(&view, StepStatus::Infeasible, None, None, stats(solves))
+            }
+            PlanOutcome::Limit { solves, .. } => {
+                self.decision(&view, StepStatus::SolverLimit, None, None, stats(solves))
+            }
         };
         let rho = rho.filter(|_| decision.is_feasible());
         Ok(OpenLoopPlan { decision, rho })
-    }
-}
-
-/// Makes the declared range `[lo, hi]` of `signal` a constraint on its predictions (stlpy's
-/// state bounds): each prediction `e` at sample `k + i` becomes a column `<name>_<k+i>` in
-/// `[lo, hi]` with the row `<name>_<k+i>.def: col - e = 0`, and the encoder reads the column.
-/// Its big-M constants then come from the declared range instead of the input ranges
-/// propagated through the prediction (which grow with the depth: `i^2 / 2 * u_max` for a
-/// double integrator's position). A signal without a range is left as it is.
-pub(crate) fn bound_prediction(
-    model: &mut MilpModel,
-    signal: &Signal,
-    id: SignalId,
-    k: u32,
-    current: &mut Option<LinExpr>,
-    predicted: &mut [LinExpr],
-) {
-    let Some(range) = signal.range else {
-        return;
-    };
-    let mut bound = |e: &mut LinExpr, sample: u32| {
-        let origin = Origin {
-            span: signal.span,
-            sample: Some(sample),
-            ..Origin::default()
-        };
-        let name = format!("{}_{sample}", signal.name);
-        let col = model.add_signal_var(&name, (id, sample), range.lo, range.hi, origin);
-        let mut def = LinExpr::term(col, 1.0);
-        def.add_scaled(e, -1.0);
-        model.add_row(format!("{name}.def"), 0.0, def, 0.0, origin);
-        *e = LinExpr::term(col, 1.0);
-    };
-    if let Some(e) = current.as_mut() {
-        bound(e, k);
-    }
-    for (e, sample) in predicted.iter_mut().zip(k + 1..) {
-        bound(e, sample);
     }
 }

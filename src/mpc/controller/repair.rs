@@ -3,13 +3,13 @@
 //! A solver meets its rows to a feasibility tolerance: HiGHS to 1e-7, the QP relaxations of
 //! branch and bound to [`crate::milp::miqp::ROW_TOL`]. A plan with `q1 = 3`, `q2 = 2.00000005`
 //! against `q1 + q2 <= 5` is optimal for the solver and violated for the monitor, which is the
-//! one semantics. Single-input thresholds are snapped per input ([`super::snap`]); a row over
+//! one semantics. Single-input thresholds are snapped per input ([`super::decide::snap`]); a row over
 //! several inputs is repaired here, by moving one of its inputs onto the row's boundary.
 
 use crate::hir::SignalId;
 use crate::ir::{NodeKind, Program};
 
-use super::INPUT_SNAP_TOL;
+use super::decide::INPUT_SNAP_TOL;
 use crate::mpc::binding::BoundInput;
 
 /// How many times the rows are swept: repairing one row can move another near-active row

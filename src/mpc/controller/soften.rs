@@ -8,7 +8,9 @@ use nalgebra::DVector;
 use crate::ir::{self, NodeKind, Program};
 use crate::milp::{self, LinExpr};
 
-use super::{Mpc, SOFTEN_SLACK_TOL, SoftPlan, Softened, StepModel};
+use super::Mpc;
+use super::decide::{SOFTEN_SLACK_TOL, SoftPlan, Softened};
+use super::step_model::StepModel;
 use crate::mpc::decision::{Infeasibility, Measurement};
 use crate::mpc::error::MpcError;
 use crate::mpc::step::PlanOutcome;
@@ -39,7 +41,7 @@ impl Mpc {
             return Ok((unknown, 0));
         };
         model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
-        let (values, phase1_solves) = self.solve_linear(&model, k)?;
+        let (values, phase1_solves) = self.solve_linear(&mut model, k)?;
         self.budget = self.budget.after(phase1_solves);
         let Some((values, v)) = values.and_then(|x| Some((x.clone(), *x.get(future.index())?)))
         else {
@@ -74,7 +76,7 @@ impl Mpc {
                     solves,
                 )
             }
-            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves } => (
+            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves, .. } => (
                 Softened {
                     plan: None,
                     explanation,

@@ -1,0 +1,532 @@
+//! What a step decides: its model → the solve (softened if infeasible, a fallback at a
+//! deadline) → a [`Decision`] with the inputs to apply (snapped onto bounds and thresholds,
+//! repaired), the predicted trajectory, and the monitor's score of the plan ([`Mpc::score`]).
+
+use std::time::Instant;
+
+use nalgebra::DVector;
+
+use crate::hir::SignalId;
+use crate::ir::{NodeKind, Program};
+use crate::milp::VarId;
+use crate::milp::{self, Backend, Budget, LinExpr, Method, MilpModel, Outcome, SolveOptions};
+use crate::monitor::{self, MonitorOptions, Trace};
+use crate::mpc::decision::{
+    Decision, Infeasibility, Measurement, PredictedSignal, SolveStats, StepStatus,
+};
+use crate::mpc::error::MpcError;
+use crate::mpc::settings::{Deadline, InfeasibilityPolicy, SolverBackend};
+use crate::mpc::step::{Plan, PlanOutcome, PlanSettings, add_cost, solve_plan};
+
+use super::step_model::{PredictedExprs, StepModel};
+use super::{Mpc, repair};
+
+/// An applied input within this distance (input unit) of a non-strict threshold of an
+/// input-only predicate is moved onto the threshold. HiGHS returns values up to its primal
+/// feasibility tolerance (1e-7) outside a row; `u = 21.2 - 1e-13` would make `u >= 21.2` false
+/// in the measured history, and the spec unsatisfiable for the rest of the run.
+pub(super) const INPUT_SNAP_TOL: f64 = 1e-6;
+
+/// After softening, the second phase may exceed the smallest largest violation by this much
+/// (output unit): HiGHS' feasibility tolerance is 1e-7 and the two phases are separate solves.
+pub(super) const SOFTEN_SLACK_TOL: f64 = 1e-6;
+
+/// A requirement on predicted outputs counts as met when the monitor's robustness is at least
+/// minus this (output unit): the solvers meet rows to their primal feasibility tolerance
+/// (1e-7 for HiGHS, 1e-8 for Clarabel), so a plan that holds an output predicate at its
+/// threshold may read slightly below it. Requirements on inputs alone are judged exactly.
+pub(crate) const PREDICTED_CHECK_TOL: f64 = 1e-6;
+
+/// A solved plan with the handles to read it: input columns and predicted expressions.
+#[derive(Clone, Copy)]
+pub(super) struct PlanView<'p> {
+    pub(super) plan: &'p Plan,
+    pub(super) u_cols: &'p [Vec<VarId>],
+    pub(super) signals: &'p [(Option<LinExpr>, Vec<LinExpr>)],
+}
+
+/// The step a decision is about: its sample, its measurement, and the dense prediction in
+/// its input columns, on which the monitor scores every plan of the step.
+#[derive(Clone, Copy)]
+pub(super) struct StepView<'a> {
+    pub(super) k: u32,
+    pub(super) m: &'a Measurement,
+    /// Per input: the columns `u_k .. u_{k+Np-1}` the prediction is written in.
+    pub(super) u_cols: &'a [Vec<VarId>],
+    /// The dense prediction (per predicted binding, as [`StepModel::signals`] of a dense
+    /// step): affine in `u_cols` alone.
+    pub(super) dense: &'a [(Option<LinExpr>, Vec<LinExpr>)],
+}
+
+/// A solved softened plan with its handles.
+pub(super) struct SoftPlan {
+    pub(super) plan: Plan,
+    pub(super) u_cols: Vec<Vec<VarId>>,
+    pub(super) signals: PredictedExprs,
+}
+
+/// The outcome of the softened problem.
+pub(super) struct Softened {
+    /// The phase-2 plan, if computed and solved.
+    pub(super) plan: Option<SoftPlan>,
+    /// What could not be met.
+    pub(super) explanation: Infeasibility,
+}
+
+/// The monitor's reading of a plan: its predicted signals and the spec's robustness on the
+/// trajectory (history, then the plan).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Evaluation {
+    /// Every predicted spec signal at `k ..= k + Np`.
+    pub predicted: Vec<PredictedSignal>,
+    /// The smallest robustness over the requirements, `None` if the monitor could not read
+    /// the trajectory.
+    pub robustness: Option<f64>,
+    /// Every requirement that reads only inputs holds (exactly).
+    pub inputs_ok: bool,
+    /// Every requirement holds (those on predicted signals to [`PREDICTED_CHECK_TOL`]).
+    pub all_ok: bool,
+}
+
+impl Mpc {
+    /// HiGHS options for the MPC's tiny MILPs (~10 binaries, a few hundred rows; 3-8 solves a
+    /// step). Measured on `stlc mpc specs/warm_water.stl` (77 solves, 2 shared cores, load ~9),
+    /// total HiGHS run time, same session: defaults 1230-1305 ms; `threads` 1: 727 ms (HiGHS
+    /// otherwise starts 2 workers, which also fight rayon's in the sweep); feasibility jump off
+    /// as well: 207-270 ms (its start-up effort dominates a 1-node B&B). Presolve off saved
+    /// ~15% more but cost 2-3x without the other two, so it stays at HiGHS's default.
+    pub(super) fn solve_options(&self) -> SolveOptions {
+        let s = &self.settings.solver;
+        SolveOptions {
+            time_limit_s: Some(s.time_limit_s),
+            mip_rel_gap: Some(s.mip_gap),
+            threads: std::num::NonZeroU32::new(1),
+            feasibility_jump: Some(false),
+            ..SolveOptions::default()
+        }
+    }
+
+    /// How a step is solved, with the HiGHS options `highs`.
+    pub(super) fn plan_settings(&self, highs: SolveOptions) -> PlanSettings {
+        let s = &self.settings.solver;
+        let method = match s.backend {
+            SolverBackend::BranchAndBound => Method::BranchAndBound,
+            SolverBackend::Highs => Method::Highs,
+        };
+        PlanSettings {
+            backend: Backend {
+                method,
+                highs,
+                tolerance: self.settings.cost.exact_tolerance.0,
+                start: None,
+                keep_incumbent: true,
+            },
+            budget: self.budget,
+            warm_start: s.warm_start,
+        }
+    }
+
+    /// Adds the cost to the model of step `k` and solves it.
+    pub(super) fn solve_step(
+        &mut self,
+        model: &mut MilpModel,
+        signals: &[(Option<LinExpr>, Vec<LinExpr>)],
+        u_cols: &[Vec<VarId>],
+        k: u32,
+    ) -> Result<PlanOutcome, MpcError> {
+        let previous = self.previous_inputs(k);
+        let cost = add_cost(model, &self.cost, signals, u_cols, &previous, k);
+        let settings = self.plan_settings(self.solve_options());
+        let outcome = solve_plan(model, cost, &settings, &mut self.warm, k)?;
+        self.budget = self.budget.after(outcome.solves());
+        Ok(outcome)
+    }
+
+    /// Solves a linear-objective MILP of step `k` (the softened problem's phase 1): the
+    /// optimal column values if it has them, and the solver calls made. Branch and bound over
+    /// Clarabel LP relaxations when that is the configured backend (HiGHS decides if it gives
+    /// up), else HiGHS.
+    pub(super) fn solve_linear(
+        &self,
+        model: &mut MilpModel,
+        k: u32,
+    ) -> Result<(Option<Vec<f64>>, usize), MpcError> {
+        let backend = Backend {
+            // An incumbent of phase 1 is not the smallest violation: not an explanation.
+            keep_incumbent: false,
+            ..self.plan_settings(self.solve_options()).backend
+        };
+        let outcome = milp::solve_with(model, &[], &backend, &self.budget)
+            .map_err(|source| MpcError::Solver { step: k, source })?;
+        let solves = outcome.solves();
+        match outcome {
+            Outcome::Solved { values, .. } => Ok((Some(values), solves)),
+            _ => Ok((None, solves)),
+        }
+    }
+
+    /// The deadline of a step that starts at `t0`.
+    fn step_budget(&self, t0: Instant) -> Budget {
+        match self.settings.deadline {
+            None => Budget::default(),
+            Some(Deadline::Seconds(s)) => Budget {
+                relaxations: None,
+                until: t0.checked_add(std::time::Duration::from_secs_f64(s)),
+            },
+            Some(Deadline::Relaxations(n)) => Budget {
+                relaxations: Some(n),
+                until: None,
+            },
+        }
+    }
+
+    /// Builds and solves step `k` from the lifted state `z0` and the measurement `m`, and
+    /// decides what to apply.
+    pub(super) fn decide(
+        &mut self,
+        k: u32,
+        z0: &DVector<f64>,
+        m: &Measurement,
+    ) -> Result<Decision, MpcError> {
+        let t0 = Instant::now();
+        self.budget = self.step_budget(t0);
+        let deadline = self.budget.is_set();
+        let StepModel {
+            mut model,
+            u_cols,
+            signals,
+            ..
+        } = self.build(k, z0, m, &self.program, self.pseudo)?;
+        let build_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
+        let solve_s = t1.elapsed().as_secs_f64();
+        let stats = |solves: usize| SolveStats {
+            build_s,
+            solve_s,
+            rows: model.num_rows(),
+            binaries: model.num_integer_vars(),
+            solves,
+        };
+        // The step's own prediction is the dense one (the closed loop's default build), so
+        // the monitor scores every plan of the step on it.
+        let step = StepView {
+            k,
+            m,
+            u_cols: &u_cols,
+            dense: &signals,
+        };
+        Ok(match outcome {
+            PlanOutcome::Solved(plan) => {
+                let status = match plan.gap {
+                    None => StepStatus::Optimal,
+                    Some(gap) => StepStatus::Incumbent { gap },
+                };
+                let view = PlanView {
+                    plan: &plan,
+                    u_cols: &u_cols,
+                    signals: &signals,
+                };
+                self.decision(&step, status, Some(view), None, stats(plan.solves))
+            }
+            PlanOutcome::Limit { solves, .. } if deadline => {
+                self.fallback(&step, None, stats(solves))
+            }
+            PlanOutcome::Limit { solves, .. } => {
+                self.decision(&step, StepStatus::SolverLimit, None, None, stats(solves))
+            }
+            PlanOutcome::Infeasible { solves } => {
+                self.decide_infeasible(&step, z0, deadline, stats(solves))?
+            }
+        })
+    }
+
+    /// The decision of an infeasible step: the softened plan under the policy `soften` (a
+    /// fallback if the deadline came inside it), else the explanation alone.
+    fn decide_infeasible(
+        &mut self,
+        step: &StepView<'_>,
+        z0: &DVector<f64>,
+        deadline: bool,
+        mut stats: SolveStats,
+    ) -> Result<Decision, MpcError> {
+        let t2 = Instant::now();
+        let soften = self.settings.policy == InfeasibilityPolicy::Soften;
+        let (soft, extra) = if deadline && self.budget.exhausted() {
+            let none = Softened {
+                plan: None,
+                explanation: Infeasibility::unknown(),
+            };
+            (none, 0)
+        } else {
+            self.soften(step.k, z0, step.m, soften)?
+        };
+        stats.solve_s += t2.elapsed().as_secs_f64();
+        stats.solves += extra;
+        Ok(match soft {
+            Softened {
+                plan: Some(p),
+                explanation,
+            } if soften => {
+                let status = StepStatus::Softened {
+                    violation: explanation.violation.unwrap_or(f64::NAN),
+                };
+                let view = PlanView {
+                    plan: &p.plan,
+                    u_cols: &p.u_cols,
+                    signals: &p.signals,
+                };
+                self.decision(step, status, Some(view), Some(explanation), stats)
+            }
+            // The deadline came inside the softened problem (phase 2 keeps the violation
+            // phase 1 found, so even its incumbent is a softened plan).
+            Softened { explanation, .. } if soften && deadline => {
+                self.fallback(step, Some(explanation), stats)
+            }
+            Softened { explanation, .. } => {
+                self.decision(step, StepStatus::Infeasible, None, Some(explanation), stats)
+            }
+        })
+    }
+
+    /// The decision of `step` from a solved plan (if any): its inputs snapped and repaired,
+    /// its prediction at the solver's values, and the monitor's score of the inputs applied.
+    pub(super) fn decision(
+        &self,
+        step: &StepView<'_>,
+        status: StepStatus,
+        plan: Option<PlanView<'_>>,
+        infeasibility: Option<Infeasibility>,
+        stats: SolveStats,
+    ) -> Decision {
+        let mut planned_inputs = Vec::new();
+        let mut predicted = Vec::new();
+        let mut objective = None;
+        if let Some(view) = plan {
+            objective = Some(view.plan.cost);
+            planned_inputs = self.applied_inputs(&view);
+            predicted = self.predicted_at(step.k, view.signals, &view.plan.values);
+        }
+        // The inputs applied differ from the solver's by the snap and the repair, so the
+        // monitor reads the prediction under them, not the solver's.
+        let predicted_robustness = if planned_inputs.is_empty() {
+            None
+        } else {
+            self.evaluate(step, &planned_inputs).robustness
+        };
+        Decision {
+            sample: step.k,
+            status,
+            objective,
+            infeasibility,
+            stats,
+            input_names: self.input_names(),
+            planned_inputs,
+            predicted,
+            predicted_robustness,
+            verdicts: Vec::new(),
+        }
+    }
+
+    /// The inputs to apply from a solved plan: each column's value snapped onto its bounds and
+    /// thresholds, then the rows over several inputs repaired.
+    fn applied_inputs(&self, view: &PlanView<'_>) -> Vec<Vec<f64>> {
+        let mut inputs: Vec<Vec<f64>> = self
+            .binding
+            .inputs
+            .iter()
+            .zip(view.u_cols)
+            .map(|(b, cols)| {
+                cols.iter()
+                    .map(|c| b.snap(view.plan.values.get(c.index()).copied().unwrap_or(f64::NAN)))
+                    .collect()
+            })
+            .collect();
+        repair::repair(&mut inputs, &self.input_rows, &self.binding.inputs);
+        inputs
+    }
+
+    /// Every predicted spec signal at `k ..= k + Np` for the column values `values`: the
+    /// measured value at `k` (or, with feedthrough, its expression), then the prediction.
+    fn predicted_at(
+        &self,
+        k: u32,
+        signals: &[(Option<LinExpr>, Vec<LinExpr>)],
+        values: &[f64],
+    ) -> Vec<PredictedSignal> {
+        self.binding
+            .predicted
+            .iter()
+            .zip(&self.history.measured)
+            .zip(signals)
+            .map(|((b, history), (current, exprs))| {
+                let now = match current {
+                    Some(e) => e.eval(values).unwrap_or(f64::NAN),
+                    None => history.get(k as usize).copied().unwrap_or(f64::NAN),
+                };
+                let mut v = Vec::with_capacity(exprs.len() + 1);
+                v.push(now);
+                v.extend(exprs.iter().map(|e| e.eval(values).unwrap_or(f64::NAN)));
+                PredictedSignal {
+                    name: self.spec.signal(b.signal).name.clone(),
+                    values: v,
+                }
+            })
+            .collect()
+    }
+
+    /// The dense prediction of step `k` in fresh input columns: the [`StepView`] of a step
+    /// whose own model predicts otherwise (the open-loop problem's state columns).
+    pub(super) fn dense_prediction(
+        &self,
+        k: u32,
+        z0: &DVector<f64>,
+        m: &Measurement,
+    ) -> (Vec<Vec<VarId>>, PredictedExprs) {
+        let mut model = MilpModel::new();
+        let u_cols = self.add_plan_columns(&mut model, k, false);
+        let exprs = self.dense.expressions(z0, &u_cols, &m.forecast);
+        let signals = self
+            .binding
+            .predicted
+            .iter()
+            .zip(exprs)
+            .map(|(b, future)| {
+                let current = matches!(b.measure, crate::mpc::binding::Measure::Feedthrough)
+                    .then(|| self.dense.current(b.index, z0, &u_cols));
+                (current, future)
+            })
+            .collect();
+        (u_cols, signals)
+    }
+
+    /// The monitor's reading of the inputs `inputs` (per spec input, the values at samples
+    /// `k .. k + Np - 1`) on the dense prediction of `step`.
+    pub(super) fn evaluate(&self, step: &StepView<'_>, inputs: &[Vec<f64>]) -> Evaluation {
+        let columns = step
+            .u_cols
+            .iter()
+            .flatten()
+            .map(|c| c.index() + 1)
+            .max()
+            .unwrap_or(0);
+        let mut values = vec![0.0; columns];
+        for (cols, plan) in step.u_cols.iter().zip(inputs) {
+            for (c, &v) in cols.iter().zip(plan) {
+                if let Some(slot) = values.get_mut(c.index()) {
+                    *slot = v;
+                }
+            }
+        }
+        let predicted = self.predicted_at(step.k, step.dense, &values);
+        let (robustness, inputs_ok, all_ok) = self.score(step.k, inputs, &predicted, step.m);
+        Evaluation {
+            predicted,
+            robustness,
+            inputs_ok,
+            all_ok,
+        }
+    }
+
+    /// The spec on the trajectory of samples `0 .. min(k + Np, end + 1)`: the history up to
+    /// `k - 1`, then the plan's inputs, the predicted signals and the forecast.
+    fn score(
+        &self,
+        k: u32,
+        inputs: &[Vec<f64>],
+        predicted: &[PredictedSignal],
+        m: &Measurement,
+    ) -> (Option<f64>, bool, bool) {
+        let np = self.dense.horizon();
+        let kk = k as usize;
+        let len = self.end.map_or(kk + np, |e| (kk + np).min(e as usize + 1));
+        let past = |h: &[f64]| h.get(..kk).map(<[f64]>::to_vec).unwrap_or_default();
+        let series = |history: &[f64], future: &[f64]| {
+            let mut v = past(history);
+            v.extend_from_slice(future);
+            v.truncate(len);
+            v
+        };
+        let mut signals = Vec::new();
+        for ((b, history), plan) in self
+            .binding
+            .inputs
+            .iter()
+            .zip(&self.history.applied)
+            .zip(inputs)
+        {
+            signals.push((b.signal, series(history, plan)));
+        }
+        for ((b, history), p) in self
+            .binding
+            .predicted
+            .iter()
+            .zip(&self.history.measured)
+            .zip(predicted)
+        {
+            signals.push((b.signal, series(history, &p.values)));
+        }
+        for (d, history) in self
+            .binding
+            .disturbances
+            .iter()
+            .zip(&self.history.disturbances)
+        {
+            let forecast = m.forecast.get(d.model).map_or(&[][..], Vec::as_slice);
+            signals.push((d.signal, series(history, forecast)));
+        }
+        let Ok(trace) = Trace::with_len(len, signals) else {
+            return (None, false, false);
+        };
+        let all: Vec<usize> = (0..self.spec.requirements.len()).collect();
+        let Ok(verdicts) =
+            monitor::evaluate_full(&self.spec, &all, &trace, &MonitorOptions::default())
+        else {
+            return (None, false, false);
+        };
+        // Open-ended: every requirement is judged at the current sample (as the MILP is).
+        let root = if self.end.is_some() { 0 } else { kk };
+        let (mut worst, mut inputs_ok, mut all_ok) = (f64::INFINITY, true, true);
+        for (v, &input_only) in verdicts.iter().zip(&self.input_only) {
+            let rho = v.robustness.get(root).copied().unwrap_or(f64::NEG_INFINITY);
+            let sat = v.satisfied.get(root).copied().unwrap_or(false);
+            worst = worst.min(rho);
+            if input_only {
+                inputs_ok &= sat;
+                all_ok &= sat;
+            } else {
+                all_ok &= sat || rho >= -PREDICTED_CHECK_TOL;
+            }
+        }
+        (Some(worst), inputs_ok, all_ok)
+    }
+}
+
+/// Thresholds `t` of the non-strict predicates `a u + c >= 0` on the input `u` alone.
+pub(crate) fn input_thresholds(program: &Program, input: SignalId) -> Vec<f64> {
+    let mut out: Vec<f64> = program
+        .nodes
+        .iter()
+        .filter_map(|n| match &n.kind {
+            NodeKind::Pred(p) if !p.strict => match p.terms.as_slice() {
+                [(s, a)] if *s == input && *a != 0.0 => Some(-p.constant / a),
+                _ => None,
+            },
+            _ => None,
+        })
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
+/// The snap of a solver value onto the bounds and the thresholds (see [`INPUT_SNAP_TOL`]).
+pub(crate) fn snap(u: f64, bounds: (f64, f64), thresholds: &[f64]) -> f64 {
+    let u = u.clamp(bounds.0, bounds.1);
+    thresholds
+        .iter()
+        .copied()
+        .filter(|t| (t - u).abs() <= INPUT_SNAP_TOL)
+        .min_by(|a, b| (a - u).abs().total_cmp(&(b - u).abs()))
+        .unwrap_or(u)
+}
