@@ -243,6 +243,7 @@ pub(crate) fn _solve(
             _ => {
                 let err = stlc::solve::SolverLimit {
                     limit_s: time_limit_s,
+                    limit: solution.limit,
                 };
                 return Err(to_py::<MpcError, _>(py, err, None));
             }

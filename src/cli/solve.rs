@@ -327,6 +327,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         _ => {
             return Err(CliError::input(SolverLimit {
                 limit_s: args.time_limit,
+                limit: solution.limit,
             }));
         }
     }

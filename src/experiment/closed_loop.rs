@@ -49,6 +49,8 @@ pub enum Termination {
     SolverLimit {
         /// The step.
         step: usize,
+        /// Which limit ([`crate::mpc::Decision::limit`]): its time limit, or an iteration limit.
+        limit: Option<crate::milp::SolveStatus>,
     },
 }
 
@@ -357,7 +359,10 @@ fn run_wired(
             observer.observe(&record);
             steps.push(record);
             termination = match d.status {
-                StepStatus::SolverLimit => Termination::SolverLimit { step: k as usize },
+                StepStatus::SolverLimit => Termination::SolverLimit {
+                    step: k as usize,
+                    limit: d.limit,
+                },
                 _ => Termination::Infeasible {
                     step: k as usize,
                     explanation: d.infeasibility.unwrap_or_else(Infeasibility::unknown),

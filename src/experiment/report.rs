@@ -40,6 +40,9 @@ pub enum TerminationReport {
     SolverLimit {
         /// Closed-loop step.
         step: usize,
+        /// Which limit, in words (`time limit`, `iteration limit`), when known.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        limit: Option<String>,
     },
 }
 
@@ -336,7 +339,10 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
         TerminationReport::Infeasible { step, explanation } => {
             format!("stopped: step {step} infeasible ({explanation})")
         }
-        TerminationReport::SolverLimit { step } => format!("stopped: solver limit at step {step}"),
+        TerminationReport::SolverLimit { step, limit } => match limit {
+            Some(limit) => format!("stopped: solver limit ({limit}) at step {step}"),
+            None => format!("stopped: solver limit at step {step}"),
+        },
     };
     let _ = writeln!(s, "  closed loop: {term}");
     for v in &summary.plant_verdicts {

@@ -46,7 +46,10 @@ pub fn summarize(
             step: *step,
             explanation: explanation.describe(exp.spec().period_s),
         },
-        Termination::SolverLimit { step } => TerminationReport::SolverLimit { step: *step },
+        Termination::SolverLimit { step, limit } => TerminationReport::SolverLimit {
+            step: *step,
+            limit: limit.map(|l| l.to_string()),
+        },
     };
     let infeasible_steps = trace.infeasible_steps();
     let fallback_steps = trace

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::milp::SolveStatus;
 use crate::span::Span;
 
 /// What the controller knows at a sample: the model's state and the disturbance forecast.
@@ -40,7 +41,8 @@ pub enum StepStatus {
     },
     /// The spec was infeasible (policy `stop`, or the softened problem had no solution).
     Infeasible,
-    /// The solver hit its time limit without a usable solution.
+    /// The solver stopped at a limit without a usable solution ([`Decision::limit`] says
+    /// which: its time limit, or an iteration limit).
     SolverLimit,
     /// No MILP was solved: the final sample of a run, whose input is the last plan's.
     Planned,
@@ -232,6 +234,10 @@ pub struct Decision {
     pub infeasibility: Option<Infeasibility>,
     /// Solver statistics.
     pub stats: SolveStats,
+    /// The limit the solver stopped at without a usable plan ([`StepStatus::SolverLimit`],
+    /// or a deadline's fallback): a time limit ([`SolveStatus::TimeLimit`]) or an iteration
+    /// limit such as a relaxation budget. `None` otherwise, and when no single limit is known.
+    pub limit: Option<SolveStatus>,
     /// The spec's input names, in declaration order (the order of [`Decision::inputs`]).
     pub input_names: Vec<String>,
     /// Per input: the planned values at samples `k .. k + Np - 1` (empty without a plan).

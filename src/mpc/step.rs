@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use crate::milp::{
-    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, Square, VarId, VarKind,
+    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, SolveStatus, Square, VarId, VarKind,
 };
 
 use super::cost::CostSpec;
@@ -292,8 +292,9 @@ pub(crate) enum PlanOutcome {
     Solved(Plan),
     /// The MILP has no solution.
     Infeasible { solves: usize },
-    /// The solver stopped at a limit without a usable solution.
-    Limit { solves: usize },
+    /// The solver stopped at a limit without a usable solution: `status` says which (a time
+    /// limit, or an iteration limit such as a relaxation budget).
+    Limit { solves: usize, status: SolveStatus },
 }
 
 impl PlanOutcome {
@@ -350,7 +351,7 @@ pub(crate) fn solve_plan(
             })
         }
         Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
-        Outcome::Limit { solves, .. } => PlanOutcome::Limit { solves },
+        Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
         Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
         Outcome::NotConverged { rounds, gap, .. } => {
             return Err(MpcError::CostNotConverged { step, rounds, gap });

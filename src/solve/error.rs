@@ -75,7 +75,7 @@ pub struct Infeasible {
 
 /// The solver stopped at a limit without a proven optimum.
 #[derive(Debug, Error, Diagnostic)]
-#[error("the solver stopped at its limit ({limit_s} s) without a proven optimum")]
+#[error("the solver stopped at {} without a proven optimum", self.which())]
 #[diagnostic(
     code(stlc::solve::solver_limit),
     help("raise the time limit (`--time-limit`), or accept a larger gap (`--mip-gap`)")
@@ -83,6 +83,20 @@ pub struct Infeasible {
 pub struct SolverLimit {
     /// The time limit.
     pub limit_s: f64,
+    /// The limit it stopped at ([`crate::solve::Solution::limit`]); `None` when unknown.
+    pub limit: Option<crate::milp::SolveStatus>,
+}
+
+impl SolverLimit {
+    /// The limit in words: the time limit with its value, or the other limit by name.
+    fn which(&self) -> String {
+        use crate::milp::SolveStatus;
+        match self.limit {
+            Some(SolveStatus::TimeLimit) => format!("its time limit ({} s)", self.limit_s),
+            Some(other) if other.is_limit() => format!("its {other}"),
+            _ => format!("its limit ({} s)", self.limit_s),
+        }
+    }
 }
 
 /// The monitor does not confirm a solved trajectory: a defect of the encoding.

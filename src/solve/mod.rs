@@ -171,6 +171,8 @@ pub fn backend_for(cost: Option<CostKind>) -> SolverBackend {
 pub struct Solution {
     /// Optimal, infeasible or a solver limit.
     pub status: StepStatus,
+    /// Which limit stopped the solver (a solver limit): its time limit, or an iteration limit.
+    pub limit: Option<crate::milp::SolveStatus>,
     /// The objective value (robustness objective: `rho`).
     pub objective: Option<f64>,
     /// The MILP's `rho` (robustness objective).
@@ -387,6 +389,7 @@ pub fn solve_problem(problem: Problem) -> Result<Solution, SolveError> {
     };
     Ok(Solution {
         status: plan.decision.status,
+        limit: plan.decision.limit,
         objective: plan.decision.objective,
         rho: plan.rho,
         trajectory,

@@ -229,11 +229,14 @@ impl Mpc {
                 };
                 self.decision(&step, status, Some(view), None, stats(plan.solves))
             }
-            PlanOutcome::Limit { solves, .. } if deadline => {
-                self.fallback(&step, None, stats(solves))
+            PlanOutcome::Limit { solves, status } if deadline => {
+                self.fallback(&step, None, stats(solves), Some(status))
             }
-            PlanOutcome::Limit { solves, .. } => {
-                self.decision(&step, StepStatus::SolverLimit, None, None, stats(solves))
+            PlanOutcome::Limit { solves, status } => {
+                let mut d =
+                    self.decision(&step, StepStatus::SolverLimit, None, None, stats(solves));
+                d.limit = Some(status);
+                d
             }
             PlanOutcome::Infeasible { solves } => {
                 self.decide_infeasible(&step, z0, deadline, stats(solves))?
@@ -281,7 +284,7 @@ impl Mpc {
             // The deadline came inside the softened problem (phase 2 keeps the violation
             // phase 1 found, so even its incumbent is a softened plan).
             Softened { explanation, .. } if soften && deadline => {
-                self.fallback(step, Some(explanation), stats)
+                self.fallback(step, Some(explanation), stats, None)
             }
             Softened { explanation, .. } => {
                 self.decision(step, StepStatus::Infeasible, None, Some(explanation), stats)
@@ -320,6 +323,7 @@ impl Mpc {
             objective,
             infeasibility,
             stats,
+            limit: None,
             input_names: self.input_names(),
             planned_inputs,
             predicted,

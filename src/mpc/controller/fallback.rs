@@ -5,6 +5,7 @@
 
 use crate::hir::Role;
 use crate::ir::NodeKind;
+use crate::milp::SolveStatus;
 use crate::monitor;
 
 use super::Mpc;
@@ -136,12 +137,14 @@ impl Mpc {
         out
     }
 
-    /// The decision of a step whose deadline came without a solved plan.
+    /// The decision of a step whose deadline came without a solved plan (`limit`: the limit
+    /// the solver stopped at, if known).
     pub(super) fn fallback(
         &self,
         step: &StepView<'_>,
         infeasibility: Option<Infeasibility>,
         stats: SolveStats,
+        limit: Option<SolveStatus>,
     ) -> Decision {
         let shifted = self.shifted_plan(step.k).and_then(|plan| {
             let eval = self.evaluate(step, &plan);
@@ -157,6 +160,7 @@ impl Mpc {
             objective: None,
             infeasibility,
             stats,
+            limit,
             input_names: self.input_names(),
             planned_inputs: plan,
             predicted: eval.predicted,

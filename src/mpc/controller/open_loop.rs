@@ -293,10 +293,10 @@ impl Mpc {
                             (SolveStatus::Infeasible, _) => {
                                 (PlanOutcome::Infeasible { solves: 2 }, None)
                             }
-                            _ => (PlanOutcome::Limit { solves: 2 }, None),
+                            (status, _) => (PlanOutcome::Limit { solves: 2, status }, None),
                         }
                     }
-                    _ => (PlanOutcome::Limit { solves: 1 }, None),
+                    (status, _) => (PlanOutcome::Limit { solves: 1, status }, None),
                 }
             }
             Some(cost) => {
@@ -336,8 +336,11 @@ impl Mpc {
             PlanOutcome::Infeasible { solves } => {
                 self.decision(&view, StepStatus::Infeasible, None, None, stats(solves))
             }
-            PlanOutcome::Limit { solves, .. } => {
-                self.decision(&view, StepStatus::SolverLimit, None, None, stats(solves))
+            PlanOutcome::Limit { solves, status } => {
+                let mut d =
+                    self.decision(&view, StepStatus::SolverLimit, None, None, stats(solves));
+                d.limit = Some(status);
+                d
             }
         };
         let rho = rho.filter(|_| decision.is_feasible());
