@@ -23,9 +23,9 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::error::SolveError;
-use super::highs::SolveStatus;
+use super::error::BackendError;
 use super::model::{LinExpr, MilpModel, Sense, VarKind};
+use super::solver::SolveStatus;
 
 /// A relaxation value within this distance of an integer counts as that integer. Clarabel
 /// solves to ~1e-8; a looser test would accept a binary at 1e-5, which a big-M of 100 turns
@@ -40,7 +40,8 @@ pub struct MiqpOptions {
     pub gap: f64,
     /// The search gives up (status [`SolveStatus::IterationLimit`]) after this many nodes.
     pub max_nodes: usize,
-    /// Wall-clock limit in seconds for the whole search.
+    /// Wall-clock limit in seconds for the whole search (status [`SolveStatus::TimeLimit`],
+    /// with its incumbent if it has one).
     pub time_limit_s: Option<f64>,
     /// The search stops (status [`SolveStatus::IterationLimit`], with its incumbent if it has
     /// one) before a relaxation solve that would exceed this many: a deterministic budget.
@@ -70,13 +71,20 @@ pub struct Square {
     pub weight: f64,
     /// The squared affine expression.
     pub expr: LinExpr,
+    /// The square's name in the rows and columns the HiGHS path adds for it (`cost.<name>`,
+    /// `cost.cut.<name>.<c>`); branch and bound adds none.
+    pub name: String,
+    /// Where the HiGHS path puts one more tangent besides the seeds: where the caller expects
+    /// `expr` to end up (the previous plan's value), if anywhere.
+    pub tangent: Option<f64>,
 }
 
 /// The outcome of [`solve_miqp`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct MiqpSolution {
-    /// `Optimal`, `Infeasible`, or a limit (node or time limit, or a relaxation Clarabel
-    /// could not solve: then [`SolveStatus::Unknown`]).
+    /// `Optimal`, `Infeasible`, or a limit: [`SolveStatus::IterationLimit`] for the node limit
+    /// or the relaxation budget, [`SolveStatus::TimeLimit`] for the clock, and
+    /// [`SolveStatus::Unknown`] for a relaxation Clarabel could not solve.
     pub status: SolveStatus,
     /// The objective (linear part + squares, constant included) of `values`.
     pub objective: Option<f64>,
@@ -114,7 +122,7 @@ enum Relaxed {
     Failed,
 }
 
-fn settings() -> Result<DefaultSettings<f64>, SolveError> {
+fn settings() -> Result<DefaultSettings<f64>, BackendError> {
     // Data updates (the node bounds) need presolve off: it would drop rows with infinite
     // right-hand sides and renumber the rest. Iterative refinement of the KKT solves is off:
     // on these ~100-row systems it took 45% of the sweep's CPU time (measured: 1.28 s -> 0.73 s
@@ -126,13 +134,13 @@ fn settings() -> Result<DefaultSettings<f64>, SolveError> {
         .iterative_refinement_enable(false)
         .max_threads(1)
         .build()
-        .map_err(|e| SolveError::QpSetup {
+        .map_err(|e| BackendError::QpSetup {
             reason: e.to_string(),
         })
 }
 
 impl Relaxation {
-    fn new(model: &MilpModel, squares: &[Square]) -> Result<Self, SolveError> {
+    fn new(model: &MilpModel, squares: &[Square]) -> Result<Self, BackendError> {
         let n = model.num_vars();
         // P = 2 sum w a a' (upper triangle), q = c + 2 sum w c0 a, constant = sum w c0^2.
         let objective = model.objective();
@@ -147,7 +155,7 @@ impl Relaxation {
         let mut upper: std::collections::BTreeMap<(usize, usize), f64> = Default::default();
         for s in squares {
             if !(s.weight.is_finite() && s.weight >= 0.0) {
-                return Err(SolveError::non_finite("a square's weight", "coefficient"));
+                return Err(BackendError::non_finite("a square's weight", "coefficient"));
             }
             let c0 = s.expr.constant_term();
             constant += s.weight * c0 * c0;
@@ -198,7 +206,7 @@ impl Relaxation {
         for (j, v) in model.vars().iter().enumerate() {
             let integer = v.kind != VarKind::Continuous;
             if integer && !(v.lo.is_finite() && v.hi.is_finite()) {
-                return Err(SolveError::QpSetup {
+                return Err(BackendError::QpSetup {
                     reason: format!("integer column `{}` needs finite bounds", v.name),
                 });
             }
@@ -228,7 +236,7 @@ impl Relaxation {
             .map(|(j, hi, lo)| (j, hi + n_eq, lo + n_eq))
             .collect();
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings()?).map_err(|e| {
-            SolveError::QpSetup {
+            BackendError::QpSetup {
                 reason: e.to_string(),
             }
         })?;
@@ -250,7 +258,7 @@ impl Relaxation {
             .collect()
     }
 
-    fn solve(&mut self, bounds: &NodeBounds) -> Result<Relaxed, SolveError> {
+    fn solve(&mut self, bounds: &NodeBounds) -> Result<Relaxed, BackendError> {
         let mut b = self.b.clone();
         for (&(_, hi_row, lo_row), &(lo, hi)) in self.integer_rows.iter().zip(bounds) {
             if let Some(slot) = b.get_mut(hi_row) {
@@ -260,9 +268,11 @@ impl Relaxation {
                 *slot = -lo;
             }
         }
-        self.solver.update_b(&b).map_err(|e| SolveError::QpSetup {
-            reason: e.to_string(),
-        })?;
+        self.solver
+            .update_b(&b)
+            .map_err(|e| BackendError::QpSetup {
+                reason: e.to_string(),
+            })?;
         self.solver.solve();
         let sol = &self.solver.solution;
         Ok(match sol.status {
@@ -417,16 +427,16 @@ pub fn solve_miqp(
     model: &MilpModel,
     squares: &[Square],
     opts: &MiqpOptions,
-) -> Result<MiqpSolution, SolveError> {
+) -> Result<MiqpSolution, BackendError> {
     if model.sense() != Sense::Minimize {
-        return Err(SolveError::QpSetup {
+        return Err(BackendError::QpSetup {
             reason: "a sum of squares can only be minimised".to_owned(),
         });
     }
-    super::highs::validate(model)?;
+    super::solver::validate(model)?;
     for s in squares {
         if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
-            return Err(SolveError::non_finite("a square", "coefficient"));
+            return Err(BackendError::non_finite("a square", "coefficient"));
         }
     }
     let started = Instant::now();
@@ -454,14 +464,22 @@ pub fn solve_miqp(
             *incumbent = Some((obj, x));
         }
     };
+    // The limit that stops the search before another relaxation, if one does: the
+    // relaxation budget is counted in solves (an iteration limit), the clock in seconds.
     let out_of_budget = |qp_solves: usize| {
-        opts.max_relaxations.is_some_and(|m| qp_solves >= m)
-            || opts
-                .time_limit_s
-                .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+        if opts.max_relaxations.is_some_and(|m| qp_solves >= m) {
+            Some(SolveStatus::IterationLimit)
+        } else if opts
+            .time_limit_s
+            .is_some_and(|t| started.elapsed().as_secs_f64() > t)
+        {
+            Some(SolveStatus::TimeLimit)
+        } else {
+            None
+        }
     };
     if let Some(start) = &opts.start
-        && !out_of_budget(qp_solves)
+        && out_of_budget(qp_solves).is_none()
     {
         let fixed = fixed_at(&relax.integer_rows, &root, start);
         qp_solves += 1;
@@ -481,15 +499,14 @@ pub fn solve_miqp(
             .filter(|b| b.is_finite())
     };
     while let Some((bounds, parent_bound)) = stack.pop() {
-        if nodes >= opts.max_nodes || out_of_budget(qp_solves) {
+        let limit = if nodes >= opts.max_nodes {
+            Some(SolveStatus::IterationLimit)
+        } else {
+            out_of_budget(qp_solves)
+        };
+        if let Some(status) = limit {
             let lower = open_bound(&stack, Some(parent_bound));
-            return done(
-                SolveStatus::IterationLimit,
-                incumbent,
-                lower,
-                nodes,
-                qp_solves,
-            );
+            return done(status, incumbent, lower, nodes, qp_solves);
         }
         nodes += 1;
         qp_solves += 1;
@@ -514,15 +531,9 @@ pub fn solve_miqp(
         let rounded = rounding.round(&relax.integer_rows, &bounds, &x);
         if rounding.feasible(model, &rounded, None) {
             offer(rounded, &mut incumbent);
-        } else if out_of_budget(qp_solves) {
+        } else if let Some(status) = out_of_budget(qp_solves) {
             let lower = open_bound(&stack, Some(bound));
-            return done(
-                SolveStatus::IterationLimit,
-                incumbent,
-                lower,
-                nodes,
-                qp_solves,
-            );
+            return done(status, incumbent, lower, nodes, qp_solves);
         } else {
             qp_solves += 1;
             match relax.solve(&fixed_at(&relax.integer_rows, &bounds, &x))? {
@@ -595,6 +606,8 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: e,
+            name: String::new(),
+            tangent: None,
         }];
         let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
         assert_eq!(sol.status, SolveStatus::Optimal);
@@ -611,13 +624,15 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: LinExpr::term(x, f64::NAN),
+            name: String::new(),
+            tangent: None,
         }];
         let err = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap_err();
-        assert!(matches!(err, SolveError::NonFinite { .. }), "{err:?}");
+        assert!(matches!(err, BackendError::NonFinite { .. }), "{err:?}");
         let b = var(&mut m, "n", VarKind::Integer, 0.0, f64::INFINITY);
         m.add_row("r", 0.0, LinExpr::term(b, 1.0), 3.0, Origin::default());
         let err = solve_miqp(&m, &[], &MiqpOptions::default()).unwrap_err();
-        assert!(matches!(err, SolveError::QpSetup { .. }), "{err:?}");
+        assert!(matches!(err, BackendError::QpSetup { .. }), "{err:?}");
     }
 
     #[test]
@@ -629,9 +644,43 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: LinExpr::term(b, 1.0),
+            name: String::new(),
+            tangent: None,
         }];
         let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
         assert_eq!(sol.status, SolveStatus::Infeasible);
         assert_eq!(sol.nodes, 3);
+    }
+
+    /// The clock and the relaxation budget stop the search with their own statuses.
+    #[test]
+    fn a_time_limit_is_a_time_limit() {
+        let mut m = MilpModel::new();
+        let x = var(&mut m, "x", VarKind::Continuous, -10.0, 10.0);
+        let b = var(&mut m, "b", VarKind::Binary, 0.0, 1.0);
+        let mut row = LinExpr::term(x, 1.0);
+        row.add_term(b, -3.0);
+        m.add_row("link", 0.0, row, 0.0, Origin::default());
+        let mut e = LinExpr::term(x, 1.0);
+        e.add_constant(-2.6);
+        let squares = [Square {
+            weight: 1.0,
+            expr: e,
+            name: String::new(),
+            tangent: None,
+        }];
+        // A limit of no time at all has passed before the root node.
+        let clock = MiqpOptions {
+            time_limit_s: Some(0.0),
+            ..MiqpOptions::default()
+        };
+        let sol = solve_miqp(&m, &squares, &clock).unwrap();
+        assert_eq!(sol.status, SolveStatus::TimeLimit);
+        let budget = MiqpOptions {
+            max_relaxations: Some(0),
+            ..MiqpOptions::default()
+        };
+        let sol = solve_miqp(&m, &squares, &budget).unwrap();
+        assert_eq!(sol.status, SolveStatus::IterationLimit);
     }
 }
