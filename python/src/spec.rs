@@ -84,48 +84,30 @@ impl From<JsonDiagnostic> for Diagnostic {
     }
 }
 
-pub(crate) fn check_options(params: Option<BTreeMap<String, f64>>) -> CheckOptions {
+fn check_options(params: Option<BTreeMap<String, f64>>) -> CheckOptions {
     CheckOptions {
         params: params.unwrap_or_default().into_iter().collect(),
         ..CheckOptions::default()
     }
 }
 
-/// Reads a spec file as the CLI does (UTF-8 errors become a diagnostic).
-pub(crate) fn read_source(
+/// Loads the spec file `path` or the spec text `text` (named `name`) with the library's one
+/// loader ([`stlc::load_spec`], [`stlc::load_str`]), the GIL released.
+fn load(
     py: Python<'_>,
-    path: &PathBuf,
-) -> PyResult<(Source, stlc::diag::Diagnostics)> {
-    let bytes = std::fs::read(path).map_err(|source| {
-        to_py::<SpecError, _>(
-            py,
-            stlc::SpecError::Io {
-                path: path.display().to_string(),
-                source,
-            },
-            None,
-        )
-    })?;
-    let (source, utf8) = stlc::syntax::decode(&path.display().to_string(), bytes);
-    let mut diags = stlc::diag::Diagnostics::new();
-    if let Some(e) = utf8 {
-        diags.error(e);
+    path: Option<PathBuf>,
+    text: Option<String>,
+    name: &str,
+    params: Option<BTreeMap<String, f64>>,
+) -> PyResult<Result<stlc::LoadedSpec, stlc::SpecError>> {
+    let opts = check_options(params);
+    match (path, text) {
+        (Some(path), None) => Ok(py.allow_threads(|| stlc::load_spec(&path, &opts))),
+        (None, Some(text)) => Ok(py.allow_threads(|| stlc::load_str(name, &text, &opts))),
+        _ => Err(bad_option::<SpecError>(
+            "give exactly one of `path` and `text`",
+        )),
     }
-    Ok((source, diags))
-}
-
-/// Checks `source`; the spec when it has no errors, and every diagnostic.
-pub(crate) fn check_source(
-    source: &Source,
-    mut diags: stlc::diag::Diagnostics,
-    opts: &CheckOptions,
-) -> (Option<hir::Spec>, stlc::diag::Diagnostics) {
-    if diags.has_errors() {
-        return (None, diags);
-    }
-    let checked = stlc::check_source(source, opts);
-    diags.extend(checked.diagnostics);
-    (checked.spec, diags)
 }
 
 /// Checks a spec file (`path`) or spec text (`text`); every diagnostic, errors and warnings.
@@ -138,17 +120,14 @@ pub(crate) fn _check(
     name: &str,
     params: Option<BTreeMap<String, f64>>,
 ) -> PyResult<Vec<Diagnostic>> {
-    let (source, diags) = match (path, text) {
-        (Some(path), None) => read_source(py, &path)?,
-        (None, Some(text)) => (Source::new(name, text), stlc::diag::Diagnostics::new()),
-        _ => {
-            return Err(bad_option::<SpecError>(
-                "give exactly one of `path` and `text`",
-            ));
-        }
+    let (source, diags) = match load(py, path, text, name, params)? {
+        Ok(loaded) => (loaded.source, loaded.warnings),
+        Err(stlc::SpecError::Invalid {
+            source_text,
+            diagnostics,
+        }) => (source_text, diagnostics),
+        Err(stlc::SpecError::Read(e)) => return Err(to_py::<SpecError, _>(py, e, None)),
     };
-    let opts = check_options(params);
-    let (_, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
     Ok(diags.to_json(&source).into_iter().map(Into::into).collect())
 }
 
@@ -159,34 +138,35 @@ pub(crate) struct Spec {
     pub(crate) source: Source,
 }
 
-pub(crate) fn spec_from(
-    py: Python<'_>,
-    source: Source,
-    diags: stlc::diag::Diagnostics,
-    params: Option<BTreeMap<String, f64>>,
-) -> PyResult<Spec> {
-    let opts = check_options(params);
-    let (spec, diags) = py.allow_threads(|| check_source(&source, diags, &opts));
-    match spec {
-        Some(spec) => Ok(Spec { spec, source }),
-        None => {
-            let message = format!(
-                "`{}` has {} error(s)\n{}",
-                source.name,
-                diags.error_count(),
-                diags.render_plain(&source).trim_end()
-            );
-            let list: Vec<Diagnostic> =
-                diags.to_json(&source).into_iter().map(Into::into).collect();
-            let code = list
-                .iter()
-                .find(|d| d.severity == "error")
-                .map(|d| d.code.clone());
-            let err = raise::<SpecError>(py, code, message);
-            err.value(py).setattr("diagnostics", list)?;
-            Err(err)
+/// The `Spec` loaded, or `SpecError` with every diagnostic in `diagnostics`.
+fn spec_from(py: Python<'_>, loaded: Result<stlc::LoadedSpec, stlc::SpecError>) -> PyResult<Spec> {
+    let (source, diags) = match loaded {
+        Ok(loaded) => {
+            return Ok(Spec {
+                spec: loaded.spec,
+                source: loaded.source,
+            });
         }
-    }
+        Err(stlc::SpecError::Read(e)) => return Err(to_py::<SpecError, _>(py, e, None)),
+        Err(stlc::SpecError::Invalid {
+            source_text,
+            diagnostics,
+        }) => (source_text, diagnostics),
+    };
+    let message = format!(
+        "`{}` has {} error(s)\n{}",
+        source.name,
+        diags.error_count(),
+        diags.render_plain(&source).trim_end()
+    );
+    let list: Vec<Diagnostic> = diags.to_json(&source).into_iter().map(Into::into).collect();
+    let code = list
+        .iter()
+        .find(|d| d.severity == "error")
+        .map(|d| d.code.clone());
+    let err = raise::<SpecError>(py, code, message);
+    err.value(py).setattr("diagnostics", list)?;
+    Err(err)
 }
 
 /// A verdict of one requirement: at sample 0 and at every sample.
@@ -250,8 +230,8 @@ impl Spec {
         path: PathBuf,
         params: Option<BTreeMap<String, f64>>,
     ) -> PyResult<Spec> {
-        let (source, diags) = read_source(py, &path)?;
-        spec_from(py, source, diags, params)
+        let loaded = load(py, Some(path), None, "", params)?;
+        spec_from(py, loaded)
     }
 
     /// Checks spec text (`name` names it in diagnostics); raises `SpecError`.
@@ -263,12 +243,8 @@ impl Spec {
         name: &str,
         params: Option<BTreeMap<String, f64>>,
     ) -> PyResult<Spec> {
-        spec_from(
-            py,
-            Source::new(name, text),
-            stlc::diag::Diagnostics::new(),
-            params,
-        )
+        let loaded = load(py, None, Some(text), name, params)?;
+        spec_from(py, loaded)
     }
 
     /// The sampling period, seconds.

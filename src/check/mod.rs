@@ -34,6 +34,9 @@ pub struct CheckOptions {
     /// [`allow::lint_name`] turns a code as written into one. Declarations allow lints with a
     /// `// stlc: allow(...)` comment ([`allow`]).
     pub allow: Vec<&'static str>,
+    /// The run length in seconds (`--end`), for the lint that compares spec horizons with
+    /// it; `None` when there is no run to compare with.
+    pub end_s: Option<f64>,
 }
 
 /// The result of a check: the spec when there are no errors, and all diagnostics.
@@ -47,19 +50,13 @@ pub struct Checked {
 
 /// Parses and checks `src`.
 pub fn check_source(src: &Source, opts: &CheckOptions) -> Checked {
-    check_source_with_end(src, opts, None)
-}
-
-/// [`check_source`], knowing the run length `end_s` (seconds) for the lint that compares
-/// spec horizons with it.
-pub fn check_source_with_end(src: &Source, opts: &CheckOptions, end_s: Option<f64>) -> Checked {
     let parsed = syntax::parse(src);
     let mut diagnostics = Diagnostics::new();
     let syntax_ok = parsed.errors.is_empty();
     for e in parsed.errors {
         diagnostics.error(e);
     }
-    let (spec, more) = check_file(&src.text, &parsed.file, opts, end_s, syntax_ok);
+    let (spec, more) = check_file(&src.text, &parsed.file, opts, syntax_ok);
     diagnostics.extend(more);
     diagnostics.sort();
     let spec = if diagnostics.has_errors() { None } else { spec };
@@ -71,7 +68,6 @@ fn check_file(
     text: &str,
     file: &ast::File,
     opts: &CheckOptions,
-    end_s: Option<f64>,
     lint: bool,
 ) -> (Option<hir::Spec>, Diagnostics) {
     let mut c = Checker::new(text, &file.decls);
@@ -91,7 +87,7 @@ fn check_file(
             spec: &spec,
             used: &order.used,
             interval_spans: &c.interval_spans,
-            end_s,
+            end_s: opts.end_s,
         };
         lint::run(&ctx, &mut diags);
         allow::apply(text, &file.decls, &opts.allow, &mut diags);

@@ -7,10 +7,9 @@ use std::path::PathBuf;
 use miette::GraphicalTheme;
 use serde::Serialize;
 
-use super::spec_file::{
-    ReadFailed, check_bytes, parse_lint_allow, parse_param_override, read_bytes,
-};
+use super::spec_file::{ReadFailed, parse_lint_allow, parse_param_override};
 use super::{CliError, Exit};
+use crate::SpecError;
 use crate::check::{CheckOptions, horizons};
 use crate::diag::{self, Diagnostics, JsonDiagnostic, Severity};
 use crate::hir;
@@ -106,6 +105,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let opts = CheckOptions {
         params: args.params.clone(),
         allow: args.allow.clone(),
+        end_s: args.end,
     };
     let handler = match args.color {
         Color::Always => diag::cli_handler(GraphicalTheme::unicode()),
@@ -123,9 +123,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     for path in &args.files {
         // An unreadable file does not stop the others from being checked; it is reported at
         // the end (exit 2), and in the JSON report as a diagnostic.
-        let bytes = match read_bytes(path) {
-            Ok(bytes) => bytes,
-            Err(e) => {
+        let (source, mut diags, spec) = match crate::load_spec(path, &opts) {
+            Ok(loaded) => (loaded.source, loaded.warnings, Some(loaded.spec)),
+            Err(SpecError::Invalid {
+                source_text,
+                diagnostics,
+            }) => (source_text, diagnostics, None),
+            Err(SpecError::Read(e)) => {
                 if args.format == Format::Json {
                     json.push(JsonDiagnostic {
                         code: "stlc::io::read_failed".to_owned(),
@@ -142,8 +146,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                 continue;
             }
         };
-        let (source, checked) = check_bytes(path, bytes, &opts, args.end);
-        let mut diags = checked.diagnostics;
         if args.deny_warnings {
             diags.deny_warnings();
         }
@@ -152,11 +154,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             Format::Json => json.extend(diags.to_json(&source)),
             Format::Human => {
                 write_out(out, &diags.render_with(&source, &handler))?;
-                write_out(out, &summary(&source, &diags, checked.spec.as_ref()))?;
+                write_out(out, &summary(&source, &diags, spec.as_ref()))?;
             }
         }
         if args.explain
-            && let Some(spec) = &checked.spec
+            && let Some(spec) = &spec
         {
             let infos = explain(&source, spec);
             if args.format == Format::Human {

@@ -9,7 +9,7 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::spec_file::end_sample;
-use super::spec_file::{check_file, parse_lint_allow, parse_param_override};
+use super::spec_file::{parse_lint_allow, parse_param_override, spec_error};
 use super::{CliError, Exit};
 use crate::check::CheckOptions;
 use crate::diag::Diagnostics;
@@ -133,12 +133,14 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let opts = CheckOptions {
         params: args.params.clone(),
         allow: args.allow.clone(),
+        end_s: args.end,
     };
-    let (source, checked) = check_file(&args.spec, &opts, args.end)?;
-    let Some(spec) = checked.spec else {
-        return Err(CliError::input(checked.diagnostics.into_report(&source)));
-    };
-    checked.diagnostics.eprint(&source);
+    let crate::LoadedSpec {
+        source,
+        spec,
+        warnings,
+    } = crate::load_spec(&args.spec, &opts).map_err(spec_error)?;
+    warnings.eprint(&source);
     let end = args.end.map(|e| end_sample(e, spec.period_s));
     if let Some(end) = end.filter(|e| *e > MAX_COMPILE_SAMPLES) {
         let help = format!(

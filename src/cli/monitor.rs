@@ -168,6 +168,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &CheckOptions {
             params: args.params.clone(),
             allow: args.allow.clone(),
+            end_s: None,
         },
     )?;
     let spec = &loaded.spec;

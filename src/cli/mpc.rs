@@ -245,6 +245,7 @@ pub(crate) fn check_options(
     Ok(CheckOptions {
         params,
         allow: allow.to_vec(),
+        end_s: None,
     })
 }
 

@@ -1,5 +1,6 @@
-//! Reading and checking spec files for the commands (path → [`LoadedSpec`] or a
-//! [`CliError`]), the clap value parser for `--param NAME=VALUE`, and `--end` in samples.
+//! Loading spec files for the commands ([`crate::load_spec`]: its warnings printed once, its
+//! errors a [`CliError`]), opening input files, the clap value parsers for `--param` and
+//! `--allow`, and `--end` in samples.
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -9,37 +10,15 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::CliError;
-use crate::check::{self, CheckOptions, Checked};
-use crate::hir;
+use crate::SpecError;
+use crate::check::CheckOptions;
 use crate::span::Source;
+
+pub use crate::spec::{LoadedSpec, ReadFailed};
 
 /// Tolerance, relative to the sample count, within which `--end` counts as a whole number of
 /// samples (time literals such as `20 min` at `period 60 s` divide exactly up to rounding).
 const END_SAMPLE_TOLERANCE: f64 = 1e-9;
-
-/// A spec file that checked without errors.
-#[derive(Clone, Debug)]
-pub struct LoadedSpec {
-    /// The file's text (for rendering later diagnostics).
-    pub source: Source,
-    /// The checked spec.
-    pub spec: hir::Spec,
-}
-
-/// A file that could not be read.
-#[derive(Debug, Error, Diagnostic)]
-#[error("cannot read `{path}`")]
-#[diagnostic(
-    code(stlc::io::read_failed),
-    help("check the path and its permissions")
-)]
-pub struct ReadFailed {
-    /// The path.
-    pub path: String,
-    /// The I/O error.
-    #[source]
-    pub source: std::io::Error,
-}
 
 /// A path that names a directory, a device or a pipe where a file is expected.
 #[derive(Debug, Error, Diagnostic)]
@@ -98,45 +77,6 @@ pub struct WriteFailed {
     pub source: std::io::Error,
 }
 
-/// The bytes of a file; a directory is refused with the OS's reason.
-pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadFailed> {
-    std::fs::read(path).map_err(|source| ReadFailed {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-/// Reads and checks a file; I/O problems are a [`CliError`] with exit code 2.
-pub fn check_file(
-    path: &Path,
-    opts: &CheckOptions,
-    end_s: Option<f64>,
-) -> Result<(Source, Checked), CliError> {
-    let bytes = read_bytes(path).map_err(CliError::usage)?;
-    Ok(check_bytes(path, bytes, opts, end_s))
-}
-
-/// Checks the bytes read from `path`.
-pub fn check_bytes(
-    path: &Path,
-    bytes: Vec<u8>,
-    opts: &CheckOptions,
-    end_s: Option<f64>,
-) -> (Source, Checked) {
-    let (source, utf8) = crate::syntax::decode(&path.display().to_string(), bytes);
-    let mut checked = check::check_source_with_end(&source, opts, end_s);
-    if let Some(e) = utf8 {
-        // First, so that it precedes the syntax errors the replacement characters cause.
-        let mut diags = crate::diag::Diagnostics::new();
-        diags.error(e);
-        diags.extend(checked.diagnostics);
-        diags.sort();
-        checked.diagnostics = diags;
-        checked.spec = None;
-    }
-    (source, checked)
-}
-
 /// Warning blocks this process has printed. A command that loads one spec several times (the
 /// sweep loads it once per grid value) prints its warnings once.
 static PRINTED: LazyLock<Mutex<HashSet<String>>> = LazyLock::new(Mutex::default);
@@ -169,17 +109,21 @@ pub(crate) fn eprint_controller_warnings(mpc: &crate::mpc::Mpc, source: &Source)
     eprint_once(&diags, source);
 }
 
-/// Reads and checks a spec file: warnings are printed to stderr, errors become a
-/// [`CliError`] (exit code 1; I/O problems exit 2).
-pub fn load_spec(path: &Path, opts: &CheckOptions) -> Result<LoadedSpec, CliError> {
-    let (source, checked) = check_file(path, opts, None)?;
-    match checked.spec {
-        Some(spec) => {
-            eprint_once(&checked.diagnostics, &source);
-            Ok(LoadedSpec { source, spec })
-        }
-        None => Err(CliError::input(checked.diagnostics.into_report(&source))),
+/// A [`SpecError`] as a [`CliError`]: a file that cannot be read exits 2, a spec with
+/// errors 1.
+pub fn spec_error(e: SpecError) -> CliError {
+    match e {
+        SpecError::Read(e) => CliError::usage(e),
+        invalid @ SpecError::Invalid { .. } => CliError::input(invalid.report()),
     }
+}
+
+/// Loads a spec file ([`crate::load_spec`]): warnings are printed to stderr once, errors
+/// become a [`CliError`] ([`spec_error`]).
+pub fn load_spec(path: &Path, opts: &CheckOptions) -> Result<LoadedSpec, CliError> {
+    let loaded = crate::load_spec(path, opts).map_err(spec_error)?;
+    eprint_once(&loaded.warnings, &loaded.source);
+    Ok(loaded)
 }
 
 /// Parses a lint name for `--allow` (`strict_inequality` or `stlc::lint::strict_inequality`).

@@ -185,6 +185,7 @@ fn experiments(
             &CheckOptions {
                 params,
                 allow: base.allow.clone(),
+                end_s: None,
             },
         )?;
         let exp = Experiment::new(&loaded.spec, plant.clone(), &predictor, config.clone())

@@ -11,7 +11,7 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use stlc::check::{CheckOptions, check_source_with_end};
+use stlc::check::{CheckOptions, check_source};
 use stlc::cli::spec_file::parse_param_override;
 use stlc::diag::{Diagnostics, Severity};
 use stlc::syntax::{decode, parse_time_literal};
@@ -30,7 +30,6 @@ fn check_fixture(path: &Path) -> (String, Diagnostics) {
     );
     let (src, utf8) = decode(&name, bytes);
     let mut opts = CheckOptions::default();
-    let mut end = None;
     for line in src.text.lines().take_while(|l| l.starts_with("//")) {
         if let Some(p) = line.strip_prefix("// params: ") {
             opts.params = p
@@ -39,10 +38,10 @@ fn check_fixture(path: &Path) -> (String, Diagnostics) {
                 .collect();
         }
         if let Some(e) = line.strip_prefix("// end: ") {
-            end = Some(parse_time_literal(e).unwrap());
+            opts.end_s = Some(parse_time_literal(e).unwrap());
         }
     }
-    let checked = check_source_with_end(&src, &opts, end);
+    let checked = check_source(&src, &opts);
     let mut diags = Diagnostics::new();
     if let Some(e) = utf8 {
         diags.error(e);
