@@ -13,7 +13,6 @@ use std::collections::BTreeMap;
 use stlc::mpc::CostKind;
 use stlc::mpc::CostSettings;
 use stlc::mpc::OpenLoopObjective;
-use stlc::mpc::StepStatus;
 use stlc::mpc::Tolerance;
 use stlc::solve;
 use stlc::solve::SolveSettings;
@@ -144,12 +143,11 @@ pub(crate) fn _solve(
         help: "a trajectory of more samples than `MAX_HORIZON` cannot be planned in one MILP",
     };
     let horizon = match horizon {
-        Some(h) => count::<MpcError>("horizon", h, &LIMIT)? as usize,
-        None => solve::spec_horizon(&spec.spec),
+        Some(h) => Some(count::<MpcError>("horizon", h, &LIMIT)? as usize),
+        None => None,
     };
-    if horizon == 0 {
-        return Err(to_py::<MpcError, _>(py, stlc::solve::NoHorizon, None));
-    }
+    let horizon = solve::resolve_horizon(&spec.spec, horizon)
+        .map_err(|e| to_py::<MpcError, _>(py, e, None))?;
     let defaults = SolveSettings::default();
     let mip_gap = mip_gap.unwrap_or(defaults.solver.mip_gap);
     let weights: Vec<solve::Weight> = weights
@@ -231,31 +229,9 @@ pub(crate) fn _solve(
         .allow_threads(|| solve::solve(checked, linear, &x0, &settings))
         .map_err(|e| to_py::<MpcError, _>(py, e, Some(&spec.source)))?;
     if strict {
-        match solution.status {
-            StepStatus::Optimal => {}
-            StepStatus::Infeasible => {
-                let err = stlc::solve::Infeasible {
-                    horizon,
-                    requirements: checked.requirements.iter().map(|r| r.span).collect(),
-                };
-                return Err(to_py::<MpcError, _>(py, err, Some(&spec.source)));
-            }
-            _ => {
-                let err = stlc::solve::SolverLimit {
-                    limit_s: time_limit_s,
-                    limit: solution.limit,
-                };
-                return Err(to_py::<MpcError, _>(py, err, None));
-            }
-        }
-        if let Some(v) = solution.disagreement() {
-            let err = stlc::solve::MonitorDisagrees {
-                requirement: v.name.clone(),
-                robustness: v.robustness,
-                rho: solution.rho.unwrap_or(f64::NEG_INFINITY),
-            };
-            return Err(to_py::<MpcError, _>(py, err, None));
-        }
+        solution
+            .check(checked, &settings)
+            .map_err(|e| to_py::<MpcError, _>(py, e, Some(&spec.source)))?;
     }
     Ok(Solution {
         status: solution.status.label(),

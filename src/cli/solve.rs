@@ -16,17 +16,9 @@ use super::spec_file::{LoadedSpec, load_spec};
 use super::{CliError, Exit};
 use crate::milp::print;
 use crate::model::LinearModel;
-use crate::mpc::{CostKind, CostSettings, Formulation, OpenLoopObjective, StepStatus};
+use crate::mpc::{CostKind, CostSettings, Formulation, OpenLoopObjective};
 use crate::solve::output::{SolutionReport, trajectory_csv};
-use crate::solve::{
-    self, Infeasible, MonitorDisagrees, NoHorizon, Solution, SolveSettings, SolverLimit,
-    StartMethod,
-};
-
-/// The most samples `--horizon` may give (the dense prediction, computed by the controller
-/// whatever the formulation, has `T^2` coefficients per predicted signal; far beyond any
-/// problem HiGHS solves in minutes).
-pub const MAX_SOLVE_HORIZON: usize = 10_000;
+use crate::solve::{self, Solution, SolveSettings, StartMethod};
 
 /// `--cost`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -234,17 +226,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let loaded = load_spec(&args.spec, &check_options(&args.params, &[])?)?;
     let spec = &loaded.spec;
     let model = load_model(&args.model)?;
-    let horizon = args.horizon.unwrap_or_else(|| solve::spec_horizon(spec));
-    if horizon == 0 {
-        return Err(CliError::usage(NoHorizon));
-    }
-    if horizon > MAX_SOLVE_HORIZON {
-        return Err(CliError::usage(miette::miette!(
-            code = "stlc::solve::horizon",
-            help = "give a smaller `--horizon`",
-            "`--horizon {horizon}` is above the limit of {MAX_SOLVE_HORIZON} samples"
-        )));
-    }
+    let horizon = solve::resolve_horizon(spec, args.horizon).map_err(CliError::usage)?;
     let (objective, cost, label) = match args.cost {
         None if args.soft => (
             OpenLoopObjective::LeastViolation,
@@ -313,31 +295,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if let Some(dir) = &args.out {
         write_files(dir, args, spec, &solution, label, horizon)?;
     }
-    match solution.status {
-        StepStatus::Optimal => {}
-        StepStatus::Infeasible => {
-            return Err(CliError::input(crate::diag::report(
-                Infeasible {
-                    horizon,
-                    requirements: spec.requirements.iter().map(|r| r.span).collect(),
-                },
-                &loaded.source,
-            )));
-        }
-        _ => {
-            return Err(CliError::input(SolverLimit {
-                limit_s: args.time_limit,
-                limit: solution.limit,
-            }));
-        }
-    }
-    if let Some(v) = solution.disagreement() {
-        return Err(CliError::input(MonitorDisagrees {
-            requirement: v.name.clone(),
-            robustness: v.robustness,
-            rho: solution.rho.unwrap_or(f64::NEG_INFINITY),
-        }));
-    }
+    solution
+        .check(spec, &settings)
+        .map_err(|e| CliError::input(crate::diag::report(e, &loaded.source)))?;
     if let Some(v) = solution.verdicts.iter().find(|v| !v.satisfied) {
         return Err(CliError::input(crate::diag::report(
             LeastViolation {

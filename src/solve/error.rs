@@ -24,6 +24,33 @@ pub enum SolveError {
     #[error(transparent)]
     #[diagnostic(transparent)]
     HorizonTooShort(#[from] HorizonTooShort),
+    /// The requirements read no sample after the first, and no horizon was given.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    NoHorizon(#[from] NoHorizon),
+    /// The horizon is above [`super::MAX_SOLVE_HORIZON`].
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    HorizonTooLong(#[from] HorizonTooLong),
+}
+
+/// Why a solved problem is not a trajectory the spec holds on ([`super::Solution::check`]):
+/// the outcomes that are not errors of [`super::solve`] but are failures to the CLI's exit
+/// code and to Python's `strict=True`.
+#[derive(Debug, Error, Diagnostic)]
+pub enum SolveFailure {
+    /// The problem is proven infeasible.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Infeasible(#[from] Infeasible),
+    /// The solver stopped at a limit without a proven optimum.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    SolverLimit(#[from] SolverLimit),
+    /// The monitor does not confirm the solved trajectory.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    MonitorDisagrees(#[from] MonitorDisagrees),
 }
 
 /// A requirement whose window reaches past the trajectory: the MILP would take the missing
@@ -125,3 +152,19 @@ pub struct MonitorDisagrees {
     help("give a horizon in samples (`--horizon T`, `horizon=` in Python)")
 )]
 pub struct NoHorizon;
+
+/// A horizon above the limit of one synthesis problem.
+///
+/// `stlc solve spec.stl --horizon 5000`.
+#[derive(Debug, Error, Diagnostic)]
+#[error("`--horizon {horizon}` is above the limit of {max} samples")]
+#[diagnostic(
+    code(stlc::solve::horizon),
+    help("give a smaller `--horizon` (`horizon=` in Python)")
+)]
+pub struct HorizonTooLong {
+    /// The horizon given.
+    pub horizon: usize,
+    /// The limit, [`super::MAX_SOLVE_HORIZON`].
+    pub max: usize,
+}

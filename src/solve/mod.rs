@@ -27,7 +27,8 @@ use crate::mpc::{
 };
 
 pub use error::{
-    HorizonTooShort, Infeasible, MonitorDisagrees, NoHorizon, SolveError, SolverLimit,
+    HorizonTooLong, HorizonTooShort, Infeasible, MonitorDisagrees, NoHorizon, SolveError,
+    SolveFailure, SolverLimit,
 };
 pub use start::{Start, StartError, StartMethod};
 
@@ -45,6 +46,10 @@ pub const COST_MIN_ROBUSTNESS: f64 = 1e-5;
 /// HiGHS' relative MIP gap for synthesis: stlpy's benchmarks (and the baseline script,
 /// `scripts/bench-stlpy.py`) use 1e-4.
 pub const DEFAULT_MIP_GAP: f64 = 1e-4;
+
+/// The most samples a synthesis problem may have: the controller core's limit
+/// ([`crate::mpc::MAX_HORIZON`]), since the problem is built by the core.
+pub const MAX_SOLVE_HORIZON: usize = crate::mpc::MAX_HORIZON;
 
 /// What to solve.
 #[derive(Clone, Debug, PartialEq)]
@@ -229,6 +234,39 @@ impl Solution {
             .find(|v| (must_hold && !v.satisfied) || v.robustness < rho - RHO_AGREEMENT_TOL)
     }
 
+    /// `Ok` when a trajectory was found and the monitor confirms it; else why not: the
+    /// problem is infeasible (at `spec`'s requirements), a solver limit (of `settings`) was
+    /// hit, or the monitor disagrees with the MILP ([`Solution::disagreement`]). A
+    /// least-violation trajectory that violates the spec is `Ok` (its verdicts say so).
+    pub fn check(&self, spec: &Spec, settings: &SolveSettings) -> Result<(), SolveFailure> {
+        match self.status {
+            StepStatus::Optimal => {}
+            StepStatus::Infeasible => {
+                return Err(Infeasible {
+                    horizon: settings.horizon,
+                    requirements: spec.requirements.iter().map(|r| r.span).collect(),
+                }
+                .into());
+            }
+            _ => {
+                return Err(SolverLimit {
+                    limit_s: settings.solver.time_limit_s,
+                    limit: self.limit,
+                }
+                .into());
+            }
+        }
+        match self.disagreement() {
+            Some(v) => Err(MonitorDisagrees {
+                requirement: v.name.clone(),
+                robustness: v.robustness,
+                rho: self.rho.unwrap_or(f64::NEG_INFINITY),
+            }
+            .into()),
+            None => Ok(()),
+        }
+    }
+
     /// The smallest robustness the monitor computed over the requirements.
     pub fn monitor_robustness(&self) -> Option<f64> {
         self.verdicts.iter().map(|v| v.robustness).reduce(f64::min)
@@ -292,6 +330,28 @@ impl Problem {
     }
 }
 
+/// The horizon of a synthesis problem: `given`, else [`spec_horizon`]. Errors: a horizon of
+/// 0 ([`NoHorizon`]) or above [`MAX_SOLVE_HORIZON`] ([`HorizonTooLong`]).
+pub fn resolve_horizon(spec: &Spec, given: Option<usize>) -> Result<usize, SolveError> {
+    let horizon = given.unwrap_or_else(|| spec_horizon(spec));
+    check_horizon(horizon)?;
+    Ok(horizon)
+}
+
+fn check_horizon(horizon: usize) -> Result<(), SolveError> {
+    if horizon == 0 {
+        return Err(NoHorizon.into());
+    }
+    if horizon > MAX_SOLVE_HORIZON {
+        return Err(HorizonTooLong {
+            horizon,
+            max: MAX_SOLVE_HORIZON,
+        }
+        .into());
+    }
+    Ok(())
+}
+
 /// Binds `spec` to `model`, and builds the synthesis problem from `x0`.
 ///
 /// Errors: every binding and setting error of [`Mpc::new`] (a diagnostic at the spec's
@@ -303,6 +363,7 @@ pub fn compile(
     settings: &SolveSettings,
 ) -> Result<Problem, SolveError> {
     let t0 = Instant::now();
+    check_horizon(settings.horizon)?;
     if let Some(short) = crate::mpc::short_horizons(spec, settings.horizon)
         .into_iter()
         .next()
