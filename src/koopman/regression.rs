@@ -28,7 +28,7 @@ const SVD_EPS: f64 = f64::EPSILON;
 const SVD_MAX_ITER: usize = 0;
 
 /// Up to this many samples a fit takes the SVD of the whole (scaled) regressor
-/// ([`solve_least_squares`]); above it, the chunked triangle ([`Triangle`]). Above it the tall
+/// (`solve_least_squares`); above it, the chunked triangle (`Triangle`). Above it the tall
 /// SVD, its `samples x m` factor `U` and the lifted matrices themselves dominate the cost and
 /// memory of a fit (docs/koopman.md, "Beside pykoopman").
 pub const DIRECT_SVD_MAX_SAMPLES: usize = 20_000;
