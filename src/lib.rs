@@ -14,7 +14,8 @@
 //! traces), [`model`] (linear models as data: [`LinearModel`]), [`koopman`] (EDMD linear
 //! predictors: a linear model plus a lifting), [`mpc`] (the controller core: [`Mpc`], one
 //! [`Mpc::plan`] per sample), [`plant`] (simulated nonlinear plants) and [`experiment`] (the
-//! paper's closed loop, sweep and figures, a harness over the core). [`cli`] is the thin
+//! paper's closed loop, sweep and figures, a harness over the core). `plot` (feature `plots`)
+//! draws the figures of `experiment` and `solve`; `cli` (feature `cli`) is the thin
 //! command-line front.
 //!
 //! The entry points are re-exported here. A controller, compiled once, planned per sample:
@@ -75,6 +76,7 @@
 )]
 
 pub mod check;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod diag;
 pub mod experiment;
@@ -87,6 +89,8 @@ pub mod model;
 pub mod monitor;
 pub mod mpc;
 pub mod plant;
+#[cfg(feature = "plots")]
+pub mod plot;
 pub mod solve;
 pub mod span;
 pub mod syntax;

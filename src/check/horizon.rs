@@ -3,6 +3,7 @@
 //! A formula evaluated at sample `i` depends on samples `i - past ..= i + future`. With
 //! `end` bounds the reach is symbolic: "up to `end` plus k samples".
 
+#[cfg(feature = "cli")]
 use std::fmt;
 
 use crate::hir::{Bound, Formula, FormulaId, Interval, Spec};
@@ -121,7 +122,8 @@ fn horizons_upto(spec: &Spec, n: usize) -> Vec<Horizon> {
     h
 }
 
-/// Formats a reach with the period: `end + 600 s (end + 10 samples)`.
+/// Formats a reach with the period: `end + 600 s (end + 10 samples)` (for `stlc check`).
+#[cfg(feature = "cli")]
 pub(crate) struct ShowReach {
     /// The reach.
     pub reach: Reach,
@@ -131,6 +133,7 @@ pub(crate) struct ShowReach {
     pub end_word: &'static str,
 }
 
+#[cfg(feature = "cli")]
 impl fmt::Display for ShowReach {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let secs = super::fmt_num(self.reach.samples as f64 * self.period_s);

@@ -16,6 +16,7 @@ mod value;
 
 use rustc_hash::FxHashMap as HashMap;
 
+#[cfg(feature = "cli")]
 pub(crate) use horizon::ShowReach;
 pub use horizon::{Horizon, Reach, horizon, horizons};
 

@@ -15,7 +15,7 @@ use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::summary::summarize;
 use crate::experiment::{
     self, CostKind, Experiment, ExperimentConfig, ExperimentError, InfeasibilityPolicy, MpcOutcome,
-    SolverBackend, plot, report,
+    SolverBackend, figures, report,
 };
 use crate::plant::Plant;
 use crate::span::Source;
@@ -459,7 +459,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         [first, rest @ ..] if rest.iter().all(|s| s.unit == first.unit) => first.unit.clone(),
         _ => String::new(),
     };
-    let figure_context = plot::FigureContext::from_spec(
+    let figure_context = crate::plot::FigureContext::from_spec(
         &loaded.spec,
         &format!("the `{}` plant", plant.name()),
         Some(
@@ -476,7 +476,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         && let Some(ctx) = &figure_context
     {
         figures.extend(
-            plot::write_closed_loop_figures(&dir, &k.outcome.trace, ctx)
+            figures::write_closed_loop_figures(&dir, &k.outcome.trace, ctx)
                 .map_err(CliError::usage)?,
         );
     }
@@ -490,7 +490,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             && let Some(ctx) = &figure_context
         {
             figures.extend(
-                plot::write_comparison_figures(&dir, &k.outcome.trace, &l.outcome.trace, ctx)
+                figures::write_comparison_figures(&dir, &k.outcome.trace, &l.outcome.trace, ctx)
                     .map_err(CliError::usage)?,
             );
         }

@@ -10,7 +10,7 @@ use super::mpc::{Args, Progress, check_options, default_out, experiment_error};
 use super::simulate::parse_seconds;
 use super::spec_file::{eprint_controller_warnings, load_spec};
 use super::{CliError, Exit};
-use crate::experiment::plot::signal_figure;
+use crate::experiment::figures::signal_figure;
 use crate::experiment::report::write_signals_csv;
 use crate::experiment::setup::{self, PredictorChoice};
 use crate::experiment::trace::distribution;

@@ -3,15 +3,16 @@
 //! ([`run_closed_loop`]: the user's loop with a simulator in it, calling only
 //! [`crate::Mpc::plan`], with an [`Observer`], over named signals and a disturbance series;
 //! [`Experiment::run`] is the paper's setup around it), plant-side verification ([`verify()`]),
-//! summaries and reports ([`summary`], [`report`]), figures ([`plot`]) and the Table 2 sweep
-//! ([`sweep`], [`table`]).
+//! summaries and reports ([`summary`], [`report`]), the paper's figures (`figures`, drawn with
+//! `crate::plot`; the `plots` feature) and the Table 2 sweep ([`sweep`], [`table`]).
 
 mod closed_loop;
 pub mod config;
 mod error;
 pub mod explain;
+#[cfg(feature = "plots")]
+pub mod figures;
 pub mod output;
-pub mod plot;
 pub mod report;
 pub mod setup;
 mod simulated;

@@ -227,7 +227,8 @@ impl Default for SolverSettings {
 
 /// What solves a step's problem (the spec's MILP plus the cost). Both give the same optimum
 /// (the exact cost to its tolerance); they differ in speed (`docs/experiments.md`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverBackend {
     /// Branch and bound over the binaries with convex relaxations solved by Clarabel (QPs for
@@ -241,7 +242,8 @@ pub enum SolverBackend {
 }
 
 /// The cost function of the MPC.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum CostKind {
     /// The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: see
@@ -253,7 +255,8 @@ pub enum CostKind {
 }
 
 /// What the controller does when a step's MILP is infeasible.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum InfeasibilityPolicy {
     /// Report the step as infeasible, with no input (the caller decides what to apply).

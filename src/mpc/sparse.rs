@@ -17,17 +17,8 @@ use crate::model::LinearModel;
 use super::binding::PredictedBinding;
 
 /// How the open-loop problem states the dynamics.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Formulation {
     /// State columns per sample with banded dynamics rows (stlpy's form).

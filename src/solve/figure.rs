@@ -3,11 +3,14 @@
 //! be inside, a disjunction of bounds one to stay out of); otherwise one time panel per signal
 //! with the thresholds of its single-signal predicates.
 
+#[cfg(feature = "plots")]
 use std::path::{Path, PathBuf};
 
-use crate::experiment::plot::{self, Panel, Planar, PlanarRegion, PlotError};
 use crate::hir::{CmpOp, Formula, FormulaId, Predicate, SignalId, Spec};
+#[cfg(feature = "plots")]
+use crate::plot::{self, Panel, Planar, PlanarRegion, PlotError};
 
+#[cfg(feature = "plots")]
 use super::Trajectory;
 
 /// A box over two signals and whether the spec wants the trajectory inside it.
@@ -84,7 +87,8 @@ pub fn regions(spec: &Spec) -> Vec<Region> {
 }
 
 /// Writes `<stem>.svg` and `<stem>.png`: planar when every box of the spec is over the same
-/// two signals, time panels otherwise.
+/// two signals, time panels otherwise (the `plots` feature).
+#[cfg(feature = "plots")]
 pub fn write(
     stem: &Path,
     spec: &Spec,

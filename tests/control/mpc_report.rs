@@ -6,9 +6,10 @@ use std::path::PathBuf;
 
 use stlc::check::{CheckOptions, check_source};
 use stlc::experiment::config::ExperimentConfig;
-use stlc::experiment::plot;
+use stlc::experiment::figures;
 use stlc::experiment::report::{self, Summary, TerminationReport};
 use stlc::experiment::{ClosedLoopTrace, StepRecord, StepStatus};
+use stlc::plot;
 use stlc::span::Source;
 
 const WARM_WATER: &str = include_str!("../../specs/warm_water.stl");
@@ -135,8 +136,8 @@ fn trace_csv_summary_and_figures() {
     assert!(!human.contains("whole run"), "{human}");
 
     let ctx = context(WARM_WATER);
-    let files = plot::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
-    let files2 = plot::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
+    let files = figures::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
+    let files2 = figures::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
     let names: Vec<String> = files
         .iter()
         .chain(&files2)
@@ -179,7 +180,7 @@ fn trace_csv_summary_and_figures() {
 fn unwritable_figure_directory_is_a_typed_error() {
     let missing = scratch("plot-missing").join("no").join("such").join("dir");
     let err =
-        plot::write_closed_loop_figures(&missing, &trace(), &context(WARM_WATER)).unwrap_err();
+        figures::write_closed_loop_figures(&missing, &trace(), &context(WARM_WATER)).unwrap_err();
     match err {
         plot::PlotError::Draw { path, .. } => assert!(path.ends_with("fig2_states.svg"), "{path}"),
         other => panic!("unexpected error: {other}"),
@@ -229,8 +230,8 @@ fn figures_are_drawn_from_the_spec() {
     let mut tr = trace();
     tr.steps[4].status = StepStatus::Softened { violation: 0.01 };
     tr.steps[5].status = StepStatus::Softened { violation: 0.02 };
-    plot::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
-    plot::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
+    figures::write_closed_loop_figures(&dir, &tr, &ctx).unwrap();
+    figures::write_comparison_figures(&dir, &tr, &tr, &ctx).unwrap();
     let fig3 = std::fs::read_to_string(dir.join("fig3_output_input.svg")).unwrap();
     assert!(
         fig3.contains("phi1: y &gt;= 42 degC from 420 s"),

@@ -29,17 +29,8 @@ use crate::mpc::{Mpc, OpenLoop};
 pub use error::StartError;
 
 /// How `stlc solve` looks for a MIP start (robustness objective).
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum StartMethod {
     /// No start: HiGHS searches alone.
