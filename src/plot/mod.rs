@@ -1,6 +1,6 @@
 //! Plotting, below `experiment` and `solve` (both draw with it): SVG and PNG figures through
 //! plotters, or a [`PlotError`]. Every time panel is a `time_chart` with the same margins, mesh
-//! and legend style ([`render`]); [`guides`] turns a spec's bands into the lines a figure
+//! and legend style (`render`); [`guides`] turns a spec's bands into the lines a figure
 //! draws; [`write_panels`] stacks time panels and [`write_planar`] draws a path in the plane.
 //! The paper's closed-loop figures (Figs. 2-5) are `crate::experiment::figures`, over these.
 //! Compiled with the `plots` feature only.
