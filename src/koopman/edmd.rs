@@ -89,24 +89,37 @@ impl Sizes {
     }
 }
 
-/// Writes transition `k`'s regressor row `[z0, u, w]` into `regressor` and its targets
-/// `[z1, x0]` into `targets` (either may be `None`).
-fn write_row(
+/// The regressor rows `[z0, u, w]` (`[X_lift; U; W]^T`, columns in that order: for the
+/// paper's one input and one disturbance the regressor of eq. 11, entry for entry) and the
+/// target rows `[z1, x0]` (`[X'_lift; X]^T`) of `transitions`, one row each.
+fn lifted_rows(
+    lift: &impl Fn(usize) -> Result<(DVector<f64>, DVector<f64>), KoopmanError>,
     data: &Transitions,
-    k: usize,
-    (z0, z1): (&DVector<f64>, &DVector<f64>),
-    mut regressor: impl FnMut(usize, f64),
-    mut target: impl FnMut(usize, f64),
-) {
-    let inputs = data.u.get(k).into_iter().flatten();
-    let disturbances = data.w.get(k).into_iter().flatten();
-    for (j, v) in z0.iter().chain(inputs).chain(disturbances).enumerate() {
-        regressor(j, *v);
+    transitions: &[usize],
+    sizes: Sizes,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), KoopmanError> {
+    let mut zt = DMatrix::zeros(transitions.len(), sizes.regressors());
+    let mut targets = DMatrix::zeros(transitions.len(), sizes.observables + sizes.states);
+    for ((mut regressor, mut target), &k) in zt
+        .row_iter_mut()
+        .zip(targets.row_iter_mut())
+        .zip(transitions)
+    {
+        let (z0, z1) = lift(k)?;
+        let inputs = data.u.get(k).into_iter().flatten();
+        let disturbances = data.w.get(k).into_iter().flatten();
+        for (slot, v) in regressor
+            .iter_mut()
+            .zip(z0.iter().chain(inputs).chain(disturbances))
+        {
+            *slot = *v;
+        }
+        let state = data.x0.get(k).into_iter().flatten();
+        for (slot, v) in target.iter_mut().zip(z1.iter().chain(state)) {
+            *slot = *v;
+        }
     }
-    let state = data.x0.get(k).into_iter().flatten();
-    for (j, v) in z1.iter().chain(state).enumerate() {
-        target(j, *v);
-    }
+    Ok((zt, targets))
 }
 
 /// What the two regressions of a fit give: `G = [A, B, E]`, `C`, their conditioning and the
@@ -118,12 +131,6 @@ struct Regressions {
     output: Conditioning,
     lifted_residual_rms: f64,
     state_residual_rms: f64,
-}
-
-fn set(m: &mut DMatrix<f64>, at: (usize, usize), value: f64) {
-    if let Some(slot) = m.get_mut(at) {
-        *slot = value;
-    }
 }
 
 fn rms(m: &DMatrix<f64>) -> f64 {
@@ -139,21 +146,8 @@ fn regress_directly(
     sizes: Sizes,
     (dynamics_setup, output_setup): (Setup<'_>, Setup<'_>),
 ) -> Result<Regressions, KoopmanError> {
-    let (samples, big_n, n) = (usable.len(), sizes.observables, sizes.states);
-    // [X_lift; U; W]^T, columns in that order (for the paper's one input and one disturbance
-    // the regressor of eq. 11, entry for entry), and [X'_lift; X]^T.
-    let mut zt = DMatrix::zeros(samples, sizes.regressors());
-    let mut targets = DMatrix::zeros(samples, big_n + n);
-    for (row, &k) in usable.iter().enumerate() {
-        let lifted = lift(k)?;
-        write_row(
-            data,
-            k,
-            (&lifted.0, &lifted.1),
-            |j, v| set(&mut zt, (row, j), v),
-            |j, v| set(&mut targets, (row, j), v),
-        );
-    }
+    let (big_n, n) = (sizes.observables, sizes.states);
+    let (zt, targets) = lifted_rows(&lift, data, usable, sizes)?;
     let x_lift_next = targets.columns(0, big_n).into_owned();
     let x = targets.columns(big_n, n).into_owned();
     drop(targets);
@@ -191,18 +185,7 @@ fn regress_by_chunks(
     let triangles = usable
         .par_chunks(QR_CHUNK_ROWS)
         .map(|chunk| {
-            let mut zt = DMatrix::zeros(chunk.len(), m);
-            let mut targets = DMatrix::zeros(chunk.len(), big_n + n);
-            for (row, &k) in chunk.iter().enumerate() {
-                let lifted = lift(k)?;
-                write_row(
-                    data,
-                    k,
-                    (&lifted.0, &lifted.1),
-                    |j, v| set(&mut zt, (row, j), v),
-                    |j, v| set(&mut targets, (row, j), v),
-                );
-            }
+            let (zt, targets) = lifted_rows(&lift, data, chunk, sizes)?;
             let mut triangle = Triangle::empty(m, big_n + n);
             triangle.absorb(zt.as_view(), targets.as_view());
             Ok(triangle)

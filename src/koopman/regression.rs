@@ -182,6 +182,30 @@ fn svd(
     SVD::try_new(m, vectors, vectors, SVD_EPS, SVD_MAX_ITER).ok_or(KoopmanError::Svd { matrix })
 }
 
+/// The SVDs of `regressor` (rows = samples, or its triangle) unscaled and with its columns
+/// divided by `scales`, and `U^T targets`.
+fn factor(
+    regressor: DMatrix<f64>,
+    scales: &[f64],
+    targets: DMatrixView<'_, f64>,
+    matrix: Regression,
+) -> Result<Factored, KoopmanError> {
+    let raw_singular_values = svd(regressor.clone(), false, matrix)?.singular_values;
+    let mut scaled = regressor;
+    for (mut col, s) in scaled.column_iter_mut().zip(scales) {
+        col /= *s;
+    }
+    let svd = svd(scaled, true, matrix)?;
+    let Some(uty) = svd.u.as_ref().map(|u| u.tr_mul(&targets)) else {
+        return Err(KoopmanError::Svd { matrix });
+    };
+    Ok(Factored {
+        svd,
+        raw_singular_values,
+        uty,
+    })
+}
+
 /// The least-squares solution `G` of `G Z ≈ Y` for `Z` given by its transpose `zt`
 /// (`samples x m`) and `Y` by its transpose `yt` (`samples x p`), through the SVD of the
 /// column-scaled `zt`.
@@ -203,20 +227,7 @@ pub(crate) fn solve_least_squares(
     let matrix = setup.0;
     let samples = zt.nrows();
     let (lambda, scales) = prepare(samples, zt.column_iter().map(|c| c.norm_squared()), setup)?;
-    let raw_singular_values = svd(zt.clone(), false, matrix)?.singular_values;
-    let mut scaled = zt;
-    for (mut col, s) in scaled.column_iter_mut().zip(&scales) {
-        col /= *s;
-    }
-    let svd = svd(scaled, true, matrix)?;
-    let Some(uty) = svd.u.as_ref().map(|u| u.tr_mul(yt)) else {
-        return Err(KoopmanError::Svd { matrix });
-    };
-    let factored = Factored {
-        svd,
-        raw_singular_values,
-        uty,
-    };
+    let factored = factor(zt, &scales, yt.as_view(), matrix)?;
     finish(factored, samples, (lambda, &scales), setup)
 }
 
@@ -316,20 +327,7 @@ pub(crate) fn solve_triangle(
     let qty = triangle
         .qty
         .view((0, targets.start), (columns, targets.len()));
-    let raw_singular_values = svd(r.clone(), false, matrix)?.singular_values;
-    let mut scaled = r.clone();
-    for (mut col, s) in scaled.column_iter_mut().zip(&scales) {
-        col /= *s;
-    }
-    let svd = svd(scaled, true, matrix)?;
-    let Some(uty) = svd.u.as_ref().map(|u| u.tr_mul(&qty)) else {
-        return Err(KoopmanError::Svd { matrix });
-    };
-    let factored = Factored {
-        svd,
-        raw_singular_values,
-        uty,
-    };
+    let factored = factor(r.clone(), &scales, qty, matrix)?;
     let (g, conditioning) = finish(factored, samples, (lambda, &scales), setup)?;
     // Y^T = Q [qty; rest]: the residual is the misfit within the leading columns' span, the
     // part in the other regressors' span and the part orthogonal to all of them.
