@@ -3,6 +3,7 @@
 
 use std::io::{Read, Write};
 use std::path::PathBuf;
+use std::time::Instant;
 
 use super::{CliError, Exit};
 use crate::koopman::{
@@ -220,6 +221,15 @@ pub struct Args {
     /// Skip the validation.
     #[arg(long)]
     pub no_validate: bool,
+    /// Radial basis centres instead of k-means: a CSV file with a header naming each fitted
+    /// state once and one row per centre of the dictionary's `tps:K` or `gauss:K`, in the
+    /// states' units.
+    #[arg(long, value_name = "FILE")]
+    pub centres: Option<PathBuf>,
+    /// Print how long reading (or generating) the data, fitting (validation included) and
+    /// writing took, on stderr.
+    #[arg(long)]
+    pub timings: bool,
     /// Where to write the predictor (JSON).
     #[arg(long)]
     pub out: PathBuf,
@@ -373,6 +383,7 @@ fn read_bytes(path: &std::path::Path) -> Result<(Vec<u8>, String), CliError> {
 fn fit_measured(
     args: &Args,
     plant: &crate::plant::Plant,
+    timings: &mut Timings,
 ) -> Result<(Predictor, Vec<koopman::RidgeTrial>), CliError> {
     let Some(path) = &args.data else {
         return Err(CliError::input(koopman::KoopmanError::from(
@@ -391,9 +402,7 @@ fn fit_measured(
     let spec = args.dictionary.as_deref().unwrap_or(DEFAULT_DICTIONARY);
     let mut dictionary = Dictionary::from_spec_signals(spec, &names.states, &names.inputs)
         .map_err(CliError::input)?;
-    if let Some(rbf) = &mut dictionary.rbf {
-        rbf.seed = args.seed;
-    }
+    configure_rbf(args, &mut dictionary, &names.states)?;
     let log = koopman::read_log_from(
         bytes.as_slice(),
         &shown,
@@ -406,6 +415,7 @@ fn fit_measured(
     .map_err(CliError::input)?;
     let holdout =
         (!args.no_validate && log.data.episodes() < log.data.len()).then_some(args.holdout);
+    timings.lap(Phase::Data);
     let data = DataSource::Given {
         data: log.data,
         file: shown,
@@ -427,6 +437,45 @@ fn fit_measured(
     koopman::fit_measured(signature, &opts)
         .map(|p| (p, Vec::new()))
         .map_err(CliError::input)
+}
+
+/// The radial basis part of `dictionary` as the arguments ask: placed on the data with the
+/// seed `--seed`, or around the centres of `--centres` (over the fitted `states`).
+fn configure_rbf(
+    args: &Args,
+    dictionary: &mut Dictionary,
+    states: &[String],
+) -> Result<(), CliError> {
+    let Some(path) = &args.centres else {
+        if let Some(rbf) = &mut dictionary.rbf {
+            rbf.seed = args.seed;
+        }
+        return Ok(());
+    };
+    let shown = path.display().to_string();
+    let Some(rbf) = &mut dictionary.rbf else {
+        return Err(CliError::input(koopman::KoopmanError::from(
+            koopman::DataError::CentresWithoutRbf { path: shown },
+        )));
+    };
+    let centres = koopman::read_centres(path, states).map_err(|e| {
+        if e.is_io() {
+            CliError::usage(e)
+        } else {
+            CliError::input(e)
+        }
+    })?;
+    if centres.len() != rbf.count {
+        return Err(CliError::input(koopman::KoopmanError::from(
+            koopman::DataError::CentresCount {
+                path: shown,
+                got: centres.len(),
+                want: rbf.count,
+            },
+        )));
+    }
+    *rbf = koopman::Rbf::around(rbf.kind, centres);
+    Ok(())
 }
 
 /// The nominal inputs `--u-nominal` gives, in the plant's order: one number for a plant with
@@ -561,8 +610,48 @@ fn data_source(
     })
 }
 
+/// The phases `--timings` reports.
+#[derive(Clone, Copy)]
+enum Phase {
+    Data,
+    Fit,
+    Write,
+}
+
+/// Wall-clock time per [`Phase`], each lap ending the phase it names.
+struct Timings {
+    last: Instant,
+    seconds: [f64; 3],
+}
+
+impl Timings {
+    fn start() -> Timings {
+        Timings {
+            last: Instant::now(),
+            seconds: [0.0; 3],
+        }
+    }
+
+    fn lap(&mut self, phase: Phase) {
+        let now = Instant::now();
+        if let Some(s) = self.seconds.get_mut(phase as usize) {
+            *s += (now - self.last).as_secs_f64();
+        }
+        self.last = now;
+    }
+
+    fn report(&self) -> String {
+        let [data, fit, write] = self.seconds;
+        format!(
+            "timings: data {data:.4} s (read, parsed or generated), fit {fit:.4} s \
+             (validation included), write {write:.4} s"
+        )
+    }
+}
+
 /// Runs `stlc fit`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
+    let mut timings = Timings::start();
     let plant = super::load_plant(&args.plant)?;
     let paper = koopman::is_paper_plant(&plant);
     let period_s = args.period.unwrap_or(PAPER_PERIOD_S);
@@ -597,7 +686,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         .map_err(CliError::input)?;
         (p, Vec::new())
     } else if !args.measured.is_empty() {
-        fit_measured(args, &plant)?
+        fit_measured(args, &plant, &mut timings)?
     } else {
         let names: Vec<String> = plant.states().iter().map(|s| s.name.clone()).collect();
         let spec =
@@ -607,10 +696,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         let inputs: Vec<String> = plant.inputs().iter().map(|s| s.name.clone()).collect();
         let mut dictionary =
             Dictionary::from_spec_signals(spec, &names, &inputs).map_err(CliError::input)?;
-        if let Some(rbf) = &mut dictionary.rbf {
-            rbf.seed = args.seed;
-        }
+        configure_rbf(args, &mut dictionary, &names)?;
         let data = data_source(args, &plant, paper, period_s)?;
+        timings.lap(Phase::Data);
         // Episodes (designed or logged) are validated on held-out episodes; the paper's
         // independent draws (and transition files) on the paper's held-out trajectories.
         let by_episode = match &data {
@@ -641,7 +729,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )
         }
     };
+    timings.lap(Phase::Fit);
     predictor.save(&args.out).map_err(CliError::usage)?;
+    timings.lap(Phase::Write);
+    if args.timings {
+        eprintln!("{}", timings.report());
+    }
     report(out, &predictor, &args.out)
         .and_then(|()| {
             if trials.is_empty() {

@@ -107,6 +107,24 @@ impl Delays {
 
     /// The delayed values, period by period (`k-1` first), states then inputs.
     pub(crate) fn values(&self, past: History<'_>) -> Result<Vec<f64>, KoopmanError> {
+        let mut out = vec![0.0; self.len()];
+        self.write(
+            |j| past.states.get(j).map(Vec::as_slice),
+            |j| past.inputs.get(j).map(Vec::as_slice),
+            &mut out,
+        )?;
+        Ok(out)
+    }
+
+    /// [`Delays::values`] into `out` (`self.len()` entries) from the states and inputs
+    /// `j + 1` periods ago (`state_ago(j)`, `input_ago(j)`), without allocating: the fit lifts
+    /// every transition of its data this way, straight from where the data are held.
+    pub(crate) fn write<'a>(
+        &self,
+        state_ago: impl Fn(usize) -> Option<&'a [f64]>,
+        input_ago: impl Fn(usize) -> Option<&'a [f64]>,
+        out: &mut [f64],
+    ) -> Result<(), KoopmanError> {
         let short = |got: usize| -> KoopmanError {
             DataError::History {
                 need: self.depth,
@@ -114,25 +132,31 @@ impl Delays {
             }
             .into()
         };
-        let mut out = Vec::with_capacity(self.len());
+        let mut slots = out.iter_mut();
         for j in 0..self.depth {
-            let x = past.states.get(j).ok_or_else(|| short(past.states.len()))?;
-            let u = past.inputs.get(j).ok_or_else(|| short(past.inputs.len()))?;
+            let x = state_ago(j).ok_or_else(|| short(j))?;
+            let u = input_ago(j).ok_or_else(|| short(j))?;
             for i in &self.states {
-                out.push(*x.get(*i).ok_or(KoopmanError::StateLength {
+                let v = *x.get(*i).ok_or(KoopmanError::StateLength {
                     expected: i + 1,
                     got: x.len(),
-                })?);
+                })?;
+                if let Some(slot) = slots.next() {
+                    *slot = v;
+                }
             }
             for i in &self.inputs {
-                out.push(*u.get(*i).ok_or_else(|| DataError::SignalLength {
+                let v = *u.get(*i).ok_or_else(|| DataError::SignalLength {
                     kind: super::error::SignalKind::Input,
                     expected: i + 1,
                     got: u.len(),
-                })?);
+                })?;
+                if let Some(slot) = slots.next() {
+                    *slot = v;
+                }
             }
         }
-        Ok(out)
+        Ok(())
     }
 
     /// Names of the observables (`x1[k-1]`, `u[k-2]`).

@@ -374,10 +374,46 @@ impl Dictionary {
                 self.observables.len() + r.count,
                 monomials.chain(r.values(x)),
             )),
-            Some(_) => Err(KoopmanError::DictionaryInvalid {
-                problem: "has radial basis functions without centres (place them on data first)"
-                    .to_owned(),
-            }),
+            Some(_) => Err(unplaced()),
+        }
+    }
+
+    /// `psi(x, past)` into `out` (`self.len()` entries) without allocating, the past given
+    /// as the states and inputs `j + 1` periods ago (`state_ago(j)`, `input_ago(j)`; never
+    /// called without delays): the fit's lifting of every transition of its data.
+    pub(crate) fn lift_into<'a>(
+        &self,
+        x: &[f64],
+        state_ago: impl Fn(usize) -> Option<&'a [f64]>,
+        input_ago: impl Fn(usize) -> Option<&'a [f64]>,
+        out: &mut [f64],
+    ) -> Result<(), KoopmanError> {
+        let n = self.observables.first().map_or(0, Vec::len);
+        if x.len() != n {
+            return Err(KoopmanError::StateLength {
+                expected: n,
+                got: x.len(),
+            });
+        }
+        debug_assert_eq!(out.len(), self.len(), "lift_into's buffer");
+        let undelayed = self.len() - self.delays.as_ref().map_or(0, Delays::len);
+        let (current, delayed) = out.split_at_mut(undelayed.min(out.len()));
+        let (monomials, radial) = current.split_at_mut(self.observables.len().min(current.len()));
+        for (slot, e) in monomials.iter_mut().zip(&self.observables) {
+            *slot = monomial(e, x);
+        }
+        match &self.rbf {
+            None => {}
+            Some(r) if r.is_placed() => {
+                for (slot, v) in radial.iter_mut().zip(r.values(x)) {
+                    *slot = v;
+                }
+            }
+            Some(_) => return Err(unplaced()),
+        }
+        match &self.delays {
+            None => Ok(()),
+            Some(d) => d.write(state_ago, input_ago, delayed),
         }
     }
 
@@ -392,16 +428,38 @@ impl Dictionary {
     }
 }
 
+fn unplaced() -> KoopmanError {
+    KoopmanError::DictionaryInvalid {
+        problem: "has radial basis functions without centres (place them on data first)".to_owned(),
+    }
+}
+
 /// `prod_j x_j^e_j`.
 pub(crate) fn monomial(exponents: &[u32], x: &[f64]) -> f64 {
     exponents
         .iter()
         .zip(x)
         .filter(|(p, _)| **p > 0)
-        .fold(1.0, |acc, (p, xi)| {
-            // INVARIANT: `Dictionary::new` bounds every power by `MAX_POWER`, far inside `i32`.
-            acc * xi.powi(i32::try_from(*p).unwrap_or(i32::MAX))
-        })
+        .fold(1.0, |acc, (p, xi)| acc * power(*xi, *p))
+}
+
+/// `x^p` by the square-and-multiply of `f64::powi` (compiler-builtins' `__powidf2`), the same
+/// products in the same order and so the same bits, inlined: `powi` with an exponent known
+/// only at run time is a library call, and at 10^5 transitions the calls were most of the
+/// lifting of a polynomial dictionary.
+#[inline]
+fn power(mut x: f64, mut p: u32) -> f64 {
+    let mut result = 1.0;
+    loop {
+        if p & 1 == 1 {
+            result *= x;
+        }
+        p >>= 1;
+        if p == 0 {
+            return result;
+        }
+        x *= x;
+    }
 }
 
 fn push_degree(out: &mut Vec<Vec<u32>>, current: &mut Vec<u32>, from: usize, remaining: u32) {
@@ -439,4 +497,24 @@ pub fn format_monomial(exponents: &[u32], states: &[String]) -> String {
         })
         .collect::<Vec<_>>()
         .join("*")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::power;
+    use crate::plant::MAX_POWER;
+
+    #[test]
+    fn the_inlined_power_is_powi_bit_for_bit() {
+        // Temperatures, small and negative values, and awkward mantissas.
+        let values: [f64; 13] = [
+            0.0, -0.0, 1.0, -1.0, 0.1, -2.5, 3.0, 10.0, 23.456_789, 40.0, -17.25, 1e-3, 7e5,
+        ];
+        for &x in &values {
+            for p in 0..=MAX_POWER {
+                let exact = x.powi(i32::try_from(p).unwrap_or(i32::MAX));
+                assert_eq!(power(x, p).to_bits(), exact.to_bits(), "{x}^{p}");
+            }
+        }
+    }
 }

@@ -4,13 +4,13 @@
 //! [`DIRECT_SVD_MAX_SAMPLES`] transitions, above it
 //! lifted and reduced chunk by chunk in parallel, never held whole.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::data::Transitions;
-use super::delay::History;
 use super::dictionary::Dictionary;
 use super::error::{DataError, KoopmanError, Regression, SignalKind};
+use super::gram::{Gram, NormalEquations, Residuals, Rows};
 use super::predictor::{
     Conditioning, FitInfo, Predictor, PredictorKind, PredictorParts, Signature,
 };
@@ -35,44 +35,6 @@ fn usable_transitions(depth: usize, data: &Transitions) -> Vec<usize> {
     usable
 }
 
-/// The lifted states before and after transition `k` (which has `depth` predecessors in its
-/// episode when the dictionary has delays: [`usable_transitions`]).
-fn lift_transition(
-    dictionary: &Dictionary,
-    depth: usize,
-    data: &Transitions,
-    k: usize,
-) -> Result<(DVector<f64>, DVector<f64>), KoopmanError> {
-    let (Some(x0), Some(x1)) = (data.x0.get(k), data.x1.get(k)) else {
-        return Err(KoopmanError::StateLength {
-            expected: data.names.states.len(),
-            got: 0,
-        });
-    };
-    if dictionary.delays.is_none() {
-        return Ok((dictionary.lift(x0)?, dictionary.lift(x1)?));
-    }
-    // Entry j is j periods before transition k: x1's past starts at x0[k], x0's at x0[k-1].
-    let past_x: Vec<Vec<f64>> = (0..=depth)
-        .filter_map(|j| data.x0.get(k - j).cloned())
-        .collect();
-    let past_u: Vec<Vec<f64>> = (0..=depth)
-        .filter_map(|j| data.u.get(k - j).cloned())
-        .collect();
-    let before = History {
-        states: past_x.get(1..).unwrap_or_default(),
-        inputs: past_u.get(1..).unwrap_or_default(),
-    };
-    let after = History {
-        states: &past_x,
-        inputs: &past_u,
-    };
-    Ok((
-        dictionary.lift_with_history(x0, before)?,
-        dictionary.lift_with_history(x1, after)?,
-    ))
-}
-
 /// The sizes of a fit: observables, inputs, disturbances and measured states.
 #[derive(Clone, Copy)]
 struct Sizes {
@@ -87,39 +49,136 @@ impl Sizes {
     fn regressors(&self) -> usize {
         self.observables + self.inputs + self.disturbances
     }
+
+    /// Columns of the targets `[X'_lift; X]^T`.
+    fn targets(&self) -> usize {
+        self.observables + self.states
+    }
 }
 
-/// The regressor rows `[z0, u, w]` (`[X_lift; U; W]^T`, columns in that order: for the
-/// paper's one input and one disturbance the regressor of eq. 11, entry for entry) and the
-/// target rows `[z1, x0]` (`[X'_lift; X]^T`) of `transitions`, one row each.
-fn lifted_rows(
-    lift: &impl Fn(usize) -> Result<(DVector<f64>, DVector<f64>), KoopmanError>,
-    data: &Transitions,
-    transitions: &[usize],
-    sizes: Sizes,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), KoopmanError> {
-    let mut zt = DMatrix::zeros(transitions.len(), sizes.regressors());
-    let mut targets = DMatrix::zeros(transitions.len(), sizes.observables + sizes.states);
-    for ((mut regressor, mut target), &k) in zt
-        .row_iter_mut()
-        .zip(targets.row_iter_mut())
-        .zip(transitions)
-    {
-        let (z0, z1) = lift(k)?;
-        let inputs = data.u.get(k).into_iter().flatten();
-        let disturbances = data.w.get(k).into_iter().flatten();
-        for (slot, v) in regressor
-            .iter_mut()
-            .zip(z0.iter().chain(inputs).chain(disturbances))
-        {
-            *slot = *v;
-        }
-        let state = data.x0.get(k).into_iter().flatten();
-        for (slot, v) in target.iter_mut().zip(z1.iter().chain(state)) {
-            *slot = *v;
+/// The lifted rows of some transitions, row-major (one row per transition): the regressors
+/// `[z0, u, w]` (`[X_lift; U; W]^T`, columns in that order: for the paper's one input and
+/// one disturbance the regressor of eq. 11, entry for entry) and the targets `[z1, x0]`
+/// (`[X'_lift; X]^T`).
+struct LiftedRows {
+    regressors: Vec<f64>,
+    targets: Vec<f64>,
+}
+
+impl LiftedRows {
+    fn regressors(&self, sizes: Sizes) -> Rows<'_> {
+        Rows {
+            values: &self.regressors,
+            width: sizes.regressors(),
         }
     }
-    Ok((zt, targets))
+
+    fn targets(&self, sizes: Sizes) -> Rows<'_> {
+        Rows {
+            values: &self.targets,
+            width: sizes.targets(),
+        }
+    }
+
+    /// Both as column-major matrices, for the factorisations of whole matrices.
+    fn matrices(&self, sizes: Sizes) -> (DMatrix<f64>, DMatrix<f64>) {
+        let rows = self.regressors.len() / sizes.regressors().max(1);
+        (
+            DMatrix::from_row_slice(rows, sizes.regressors(), &self.regressors),
+            DMatrix::from_row_slice(rows, sizes.targets(), &self.targets),
+        )
+    }
+}
+
+/// Lifts the transitions of the data over a dictionary, straight into the rows the
+/// regressions take, without allocating per transition.
+struct Lifter<'a> {
+    dictionary: &'a Dictionary,
+    data: &'a Transitions,
+    sizes: Sizes,
+}
+
+impl Lifter<'_> {
+    /// `psi` of the state before transition `k` into `out`. With delays, `k` has `depth`
+    /// predecessors in its episode ([`usable_transitions`]): `j + 1` periods before `x0[k]`
+    /// are `x0[k - 1 - j]` and `u[k - 1 - j]`.
+    fn before(&self, k: usize, out: &mut [f64]) -> Result<(), KoopmanError> {
+        let data = self.data;
+        let ago = |j: usize| k.checked_sub(j + 1);
+        self.dictionary.lift_into(
+            self.state(&data.x0, k)?,
+            |j| ago(j).and_then(|i| data.x0.get(i)).map(Vec::as_slice),
+            |j| ago(j).and_then(|i| data.u.get(i)).map(Vec::as_slice),
+            out,
+        )
+    }
+
+    /// `psi` of the state after transition `k`: its past starts at `x0[k]`, `u[k]`.
+    fn after(&self, k: usize, out: &mut [f64]) -> Result<(), KoopmanError> {
+        let data = self.data;
+        let ago = |j: usize| k.checked_sub(j);
+        self.dictionary.lift_into(
+            self.state(&data.x1, k)?,
+            |j| ago(j).and_then(|i| data.x0.get(i)).map(Vec::as_slice),
+            |j| ago(j).and_then(|i| data.u.get(i)).map(Vec::as_slice),
+            out,
+        )
+    }
+
+    fn state<'v>(&self, states: &'v [Vec<f64>], k: usize) -> Result<&'v [f64], KoopmanError> {
+        states
+            .get(k)
+            .map(Vec::as_slice)
+            .ok_or(KoopmanError::StateLength {
+                expected: self.sizes.states,
+                got: 0,
+            })
+    }
+
+    /// The rows of `transitions` (increasing). Where transition `k + 1` continues `k`'s
+    /// episode from the very state `k` ended in (a log's consecutive rows), `k`'s lifted
+    /// successor is `k + 1`'s lifted state, copied rather than lifted again: the same function
+    /// of the same values (with delays, of the same past too), so the same bits, for half
+    /// the lifting.
+    fn rows(&self, transitions: &[usize]) -> Result<LiftedRows, KoopmanError> {
+        let sizes = self.sizes;
+        let (m, t, big_n) = (sizes.regressors(), sizes.targets(), sizes.observables);
+        let data = self.data;
+        let mut regressors = vec![0.0; transitions.len() * m];
+        let mut targets = vec![0.0; transitions.len() * t];
+        for (row, &k) in regressors.chunks_exact_mut(m).zip(transitions) {
+            let (z0, signals) = row.split_at_mut(big_n);
+            self.before(k, z0)?;
+            let inputs = data.u.get(k).into_iter().flatten();
+            let disturbances = data.w.get(k).into_iter().flatten();
+            for (slot, v) in signals.iter_mut().zip(inputs.chain(disturbances)) {
+                *slot = *v;
+            }
+        }
+        for (i, (row, &k)) in targets.chunks_exact_mut(t).zip(transitions).enumerate() {
+            let (z1, state) = row.split_at_mut(big_n);
+            let continues = transitions.get(i + 1) == Some(&(k + 1))
+                && data.episode.get(k + 1) == data.episode.get(k)
+                && data
+                    .x0
+                    .get(k + 1)
+                    .is_some_and(|next| Some(next) == data.x1.get(k));
+            let next_z0 = regressors
+                .get((i + 1) * m..(i + 1) * m + big_n)
+                .filter(|_| continues);
+            match next_z0 {
+                Some(lifted) => z1.copy_from_slice(lifted),
+                None => self.after(k, z1)?,
+            }
+            for (slot, v) in state.iter_mut().zip(data.x0.get(k).into_iter().flatten()) {
+                *slot = *v;
+            }
+        }
+        Ok(LiftedRows {
+            regressors,
+            targets,
+        })
+    }
 }
 
 /// What the two regressions of a fit give: `G = [A, B, E]`, `C`, their conditioning and the
@@ -137,17 +196,19 @@ fn rms(m: &DMatrix<f64>) -> f64 {
     (m.norm_squared() / (m.len().max(1) as f64)).sqrt()
 }
 
-/// Both regressions over the whole lifted matrices (see
-/// [`DIRECT_SVD_MAX_SAMPLES`]).
+/// `sqrt(sq / (samples * columns))`: the RMS of a residual from its squared norm.
+fn mean_sqrt(sq: f64, samples: usize, columns: usize) -> f64 {
+    (sq / (samples * columns).max(1) as f64).sqrt()
+}
+
+/// Both regressions over the whole lifted matrices (see [`DIRECT_SVD_MAX_SAMPLES`]).
 fn regress_directly(
-    lift: impl Fn(usize) -> Result<(DVector<f64>, DVector<f64>), KoopmanError>,
-    data: &Transitions,
+    lifter: &Lifter<'_>,
     usable: &[usize],
-    sizes: Sizes,
     (dynamics_setup, output_setup): (Setup<'_>, Setup<'_>),
 ) -> Result<Regressions, KoopmanError> {
-    let (big_n, n) = (sizes.observables, sizes.states);
-    let (zt, targets) = lifted_rows(&lift, data, usable, sizes)?;
+    let (big_n, n) = (lifter.sizes.observables, lifter.sizes.states);
+    let (zt, targets) = lifter.rows(usable)?.matrices(lifter.sizes);
     let x_lift_next = targets.columns(0, big_n).into_owned();
     let x = targets.columns(big_n, n).into_owned();
     drop(targets);
@@ -166,16 +227,133 @@ fn regress_directly(
     })
 }
 
+/// The most memory the lifted rows of a fit by the normal equations may take to be kept
+/// between its two passes (256 MiB: 10^6 transitions of the 9 cubic monomials of the Van der
+/// Pol case take 168 MB); above it the second pass lifts them again, which costs as much time
+/// as the first pass's lifting and no memory.
+const LIFTED_CACHE_BYTES: usize = 256 << 20;
+
+/// Both regressions by the normal equations (`gram.rs`), lifted and accumulated
+/// [`QR_CHUNK_ROWS`] transitions at a time in parallel and merged in sample order (the same
+/// bits on any number of threads), with a second pass for the residuals and, where the
+/// conditioning calls for it, the correction. `None` when either regression is too
+/// ill-conditioned for them ([`super::gram::GRAM_MAX_CONDITION`]).
+fn regress_by_normal_equations(
+    lifter: &Lifter<'_>,
+    usable: &[usize],
+    (dynamics_setup, output_setup): (Setup<'_>, Setup<'_>),
+) -> Result<Option<Regressions>, KoopmanError> {
+    let sizes = lifter.sizes;
+    let (big_n, n, m, t) = (
+        sizes.observables,
+        sizes.states,
+        sizes.regressors(),
+        sizes.targets(),
+    );
+    // The lifted rows are kept for the second pass when they fit in LIFTED_CACHE_BYTES, and
+    // lifted again otherwise.
+    let keep = usable.len() * (m + t) * std::mem::size_of::<f64>() <= LIFTED_CACHE_BYTES;
+    let chunks = usable
+        .par_chunks(QR_CHUNK_ROWS)
+        .map(|chunk| {
+            let rows = lifter.rows(chunk)?;
+            let mut gram = Gram::empty(m, t);
+            gram.absorb(rows.regressors(sizes), rows.targets(sizes));
+            Ok((gram, keep.then_some(rows)))
+        })
+        .collect::<Result<Vec<(Gram, Option<LiftedRows>)>, KoopmanError>>()?;
+    let mut gram = Gram::empty(m, t);
+    for (g, _) in &chunks {
+        gram.merge(g);
+    }
+    let Some(dynamics) = NormalEquations::factor(&gram, m, dynamics_setup)? else {
+        return Ok(None);
+    };
+    let Some(output) = NormalEquations::factor(&gram, big_n, output_setup)? else {
+        return Ok(None);
+    };
+    let gt = dynamics.solve(gram.products(m, 0..big_n));
+    let ct = output.solve(gram.products(big_n, big_n..t));
+    // The second pass: each target's residual under both first solutions, `W = [G; C 0]`
+    // (`t x m`) at once, and `Z E^T` for the corrections.
+    let mut w = DMatrix::zeros(t, m);
+    w.view_mut((0, 0), (big_n, m)).copy_from(&gt.transpose());
+    w.view_mut((big_n, 0), (n, big_n))
+        .copy_from(&ct.transpose());
+    let residuals = usable
+        .par_chunks(QR_CHUNK_ROWS)
+        .zip(chunks.par_iter())
+        .map(|(chunk, (_, kept))| {
+            let lifted;
+            let rows = match kept {
+                Some(rows) => rows,
+                None => {
+                    lifted = lifter.rows(chunk)?;
+                    &lifted
+                }
+            };
+            Ok(Residuals::of(
+                &rows.regressors(sizes),
+                &rows.targets(sizes),
+                &w,
+            ))
+        })
+        .collect::<Result<Vec<Residuals>, KoopmanError>>()?;
+    let mut residual = Residuals::empty(m, t);
+    for r in &residuals {
+        residual.merge(r);
+    }
+    let squared = |columns: std::ops::Range<usize>| -> f64 {
+        residual
+            .column_sq
+            .get(columns)
+            .map_or(0.0, |c| c.iter().sum())
+    };
+    let ze = |rows: usize, columns: std::ops::Range<usize>| {
+        residual
+            .ze
+            .view((0, columns.start), (rows, columns.len()))
+            .into_owned()
+    };
+    let ((gt, lifted_sq), (ct, state_sq)) = (
+        corrected(&dynamics, gt, ze(m, 0..big_n), squared(0..big_n)),
+        corrected(&output, ct, ze(big_n, big_n..t), squared(big_n..t)),
+    );
+    let samples = gram.samples();
+    Ok(Some(Regressions {
+        g: gt.transpose(),
+        dynamics: dynamics.conditioning,
+        c: ct.transpose(),
+        output: output.conditioning,
+        lifted_residual_rms: mean_sqrt(lifted_sq, samples, big_n),
+        state_residual_rms: mean_sqrt(state_sq, samples, n),
+    }))
+}
+
+/// The solution after the correction step when the normal equations need it, and the squared
+/// residual of what is returned.
+fn corrected(
+    normal: &NormalEquations,
+    gt: DMatrix<f64>,
+    ze: DMatrix<f64>,
+    e_sq: f64,
+) -> (DMatrix<f64>, f64) {
+    if normal.needs_correction() {
+        normal.correct(&gt, ze, e_sq)
+    } else {
+        (gt, e_sq)
+    }
+}
+
 /// Both regressions from one [`Triangle`] of `[X_lift; U; W]^T` with the targets
 /// `[X'_lift; X]^T`, lifted and reduced [`QR_CHUNK_ROWS`] transitions at a time in parallel
 /// and merged in sample order (the same bits on any number of threads).
-fn regress_by_chunks(
-    lift: impl Fn(usize) -> Result<(DVector<f64>, DVector<f64>), KoopmanError> + Sync,
-    data: &Transitions,
+fn regress_by_triangles(
+    lifter: &Lifter<'_>,
     usable: &[usize],
-    sizes: Sizes,
     (dynamics_setup, output_setup): (Setup<'_>, Setup<'_>),
 ) -> Result<Regressions, KoopmanError> {
+    let sizes = lifter.sizes;
     let (samples, big_n, n, m) = (
         usable.len(),
         sizes.observables,
@@ -185,7 +363,7 @@ fn regress_by_chunks(
     let triangles = usable
         .par_chunks(QR_CHUNK_ROWS)
         .map(|chunk| {
-            let (zt, targets) = lifted_rows(&lift, data, chunk, sizes)?;
+            let (zt, targets) = lifter.rows(chunk)?.matrices(sizes);
             let mut triangle = Triangle::empty(m, big_n + n);
             triangle.absorb(zt.as_view(), targets.as_view());
             Ok(triangle)
@@ -198,14 +376,13 @@ fn regress_by_chunks(
     drop(triangles);
     let (g, dynamics, lifted_sq) = solve_triangle(&whole, m, 0..big_n, dynamics_setup)?;
     let (c, output, state_sq) = solve_triangle(&whole, big_n, big_n..big_n + n, output_setup)?;
-    let mean_sqrt = |sq: f64, columns: usize| (sq / (samples * columns).max(1) as f64).sqrt();
     Ok(Regressions {
         g,
         dynamics,
         c,
         output,
-        lifted_residual_rms: mean_sqrt(lifted_sq, big_n),
-        state_residual_rms: mean_sqrt(state_sq, n),
+        lifted_residual_rms: mean_sqrt(lifted_sq, samples, big_n),
+        state_residual_rms: mean_sqrt(state_sq, samples, n),
     })
 }
 
@@ -255,11 +432,18 @@ pub fn fit_edmd_with(
         (Regression::Dynamics, ridge, row_names.as_slice()),
         (Regression::Output, None, observable_names.as_slice()),
     );
-    let lift = |k| lift_transition(dictionary, depth, data, k);
+    let lifter = Lifter {
+        dictionary,
+        data,
+        sizes,
+    };
     let regressions = if usable.len() <= DIRECT_SVD_MAX_SAMPLES {
-        regress_directly(lift, data, &usable, sizes, setups)?
+        regress_directly(&lifter, &usable, setups)?
     } else {
-        regress_by_chunks(lift, data, &usable, sizes, setups)?
+        match regress_by_normal_equations(&lifter, &usable, setups)? {
+            Some(regressions) => regressions,
+            None => regress_by_triangles(&lifter, &usable, setups)?,
+        }
     };
     let Regressions {
         g,
@@ -333,4 +517,175 @@ fn check_signals(signature: &Signature, data: &Transitions) -> Result<(), Koopma
         }
     }
     data.check_shape()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+
+    use nalgebra::DMatrix;
+
+    use super::{
+        Lifter, Regressions, Sizes, regress_by_normal_equations, regress_by_triangles,
+        usable_transitions,
+    };
+    use crate::koopman::data::{SignalNames, Transitions};
+    use crate::koopman::delay::History;
+    use crate::koopman::{Dictionary, Regression};
+
+    /// Episodes of a forced Van der Pol-like map (explicit Euler, so no integrator is
+    /// needed), two states, two inputs, one disturbance, each sample continuing the last.
+    fn episodes(count: usize, length: usize) -> Transitions {
+        let names = SignalNames {
+            states: vec!["p".into(), "v".into()],
+            inputs: vec!["f".into(), "g".into()],
+            disturbances: vec!["d".into()],
+        };
+        let mut data = Transitions::new(names);
+        let mut seed = 0.375_f64;
+        let mut next = || {
+            seed = (seed * 9301.0 + 0.2113).fract();
+            seed
+        };
+        for episode in 0..count {
+            let mut x = vec![4.0 * next() - 2.0, 6.0 * next() - 3.0];
+            for _ in 0..length {
+                let (f, g, d) = (4.0 * next() - 2.0, next(), 0.5 * next());
+                let h = 0.1;
+                let x1 = vec![
+                    x[0] + h * x[1],
+                    x[1] + h * ((1.0 - x[0] * x[0]) * x[1] - x[0] + f + 0.5 * g * x[0] + d),
+                ];
+                data.push(x.clone(), vec![f, g], vec![d], x1.clone(), episode);
+                x = x1;
+            }
+        }
+        data
+    }
+
+    fn dictionary(spec: &str, data: &Transitions) -> Dictionary {
+        let d =
+            Dictionary::from_spec_signals(spec, &data.names.states, &data.names.inputs).unwrap();
+        d.placed(&data.x0).unwrap()
+    }
+
+    fn sizes(d: &Dictionary) -> Sizes {
+        Sizes {
+            observables: d.len(),
+            inputs: 2,
+            disturbances: 1,
+            states: 2,
+        }
+    }
+
+    fn relative(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+        (a - b).norm() / b.norm()
+    }
+
+    #[test]
+    fn the_lifted_rows_are_each_transitions_own_lifting() {
+        // With delays and radial basis functions: the copy of the next row's lifted state
+        // must be what lifting the transition's end gives, past included.
+        let data = episodes(5, 40);
+        for spec in [
+            "degree:2+tps:6",
+            "degree:1+delay:3",
+            "degree:3+gauss:4+delay:2:p",
+        ] {
+            let d = dictionary(spec, &data);
+            let depth = d.delays.as_ref().map_or(0, |x| x.depth);
+            let usable = usable_transitions(depth, &data);
+            let lifter = Lifter {
+                dictionary: &d,
+                data: &data,
+                sizes: sizes(&d),
+            };
+            let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
+            for (row, &k) in usable.iter().enumerate() {
+                let past_x: Vec<Vec<f64>> = (0..=depth).map(|j| data.x0[k - j].clone()).collect();
+                let past_u: Vec<Vec<f64>> = (0..=depth).map(|j| data.u[k - j].clone()).collect();
+                let (z0, z1) = if depth == 0 {
+                    (d.lift(&data.x0[k]).unwrap(), d.lift(&data.x1[k]).unwrap())
+                } else {
+                    let before = History {
+                        states: &past_x[1..],
+                        inputs: &past_u[1..],
+                    };
+                    let after = History {
+                        states: &past_x,
+                        inputs: &past_u,
+                    };
+                    (
+                        d.lift_with_history(&data.x0[k], before).unwrap(),
+                        d.lift_with_history(&data.x1[k], after).unwrap(),
+                    )
+                };
+                for i in 0..d.len() {
+                    assert_eq!(zt[(row, i)].to_bits(), z0[i].to_bits(), "{spec} z0 {k} {i}");
+                    assert_eq!(
+                        targets[(row, i)].to_bits(),
+                        z1[i].to_bits(),
+                        "{spec} z1 {k} {i}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_normal_equations_give_the_householder_triangles_regressions() {
+        let data = episodes(60, 400);
+        let names: Vec<String> = (0..60).map(|i| format!("r{i}")).collect();
+        for (spec, ridge, corrected) in [
+            ("degree:3", None, false),
+            ("degree:2+tps:12", None, true),
+            ("degree:2+tps:12", Some(1e-7), true),
+        ] {
+            let d = dictionary(spec, &data);
+            let usable = usable_transitions(0, &data);
+            let lifter = Lifter {
+                dictionary: &d,
+                data: &data,
+                sizes: sizes(&d),
+            };
+            let setups = (
+                (Regression::Dynamics, ridge, names.as_slice()),
+                (Regression::Output, None, names.as_slice()),
+            );
+            let normal: Regressions = regress_by_normal_equations(&lifter, &usable, setups)
+                .unwrap()
+                .unwrap();
+            let householder = regress_by_triangles(&lifter, &usable, setups).unwrap();
+            let needs = normal.dynamics.condition_scaled.powi(2) * f64::EPSILON
+                > super::super::gram::CORRECTION_THRESHOLD;
+            assert_eq!(needs, corrected, "{spec}: {:?}", normal.dynamics);
+            for (a, b, what) in [
+                (&normal.g, &householder.g, "G"),
+                (&normal.c, &householder.c, "C"),
+            ] {
+                let e = relative(a, b);
+                assert!(e < 1e-10, "{spec} {ridge:?}: {what} differs by {e:e}");
+            }
+            for (a, b) in [
+                (
+                    normal.dynamics.condition_scaled,
+                    householder.dynamics.condition_scaled,
+                ),
+                (
+                    normal.dynamics.condition_raw,
+                    householder.dynamics.condition_raw,
+                ),
+                (normal.output.sigma_min, householder.output.sigma_min),
+                (normal.lifted_residual_rms, householder.lifted_residual_rms),
+            ] {
+                assert!((a - b).abs() <= 1e-6 * b, "{spec}: {a} against {b}");
+            }
+            // The states are observables: both reconstruct them to rounding.
+            assert!(
+                normal.state_residual_rms < 1e-12,
+                "{}",
+                normal.state_residual_rms
+            );
+        }
+    }
 }

@@ -597,6 +597,47 @@ pub enum DataError {
         expected: String,
     },
 
+    /// A centres file whose header is not the fitted states (`stlc fit --centres`).
+    #[error("`{path}` (line 1) names the columns `{got}`, not the fitted states")]
+    #[diagnostic(
+        code(stlc::koopman::centres_header),
+        help("name each of the fitted states once, in any order: {expected}")
+    )]
+    CentresHeader {
+        /// The path.
+        path: String,
+        /// The states, in backticks.
+        expected: String,
+        /// The header found.
+        got: String,
+    },
+
+    /// A centres file with another number of centres than the dictionary's radial part.
+    #[error("`{path}` has {got} centres, but the dictionary asks for {want}")]
+    #[diagnostic(
+        code(stlc::koopman::centres_count),
+        help("give one row per centre, or write `tps:{got}` / `gauss:{got}` in the dictionary")
+    )]
+    CentresCount {
+        /// The path.
+        path: String,
+        /// Rows found.
+        got: usize,
+        /// The count of the dictionary's `tps:K` or `gauss:K`.
+        want: usize,
+    },
+
+    /// Centres given for a dictionary without radial basis functions.
+    #[error("centres are given (`{path}`), but the dictionary has no radial basis functions")]
+    #[diagnostic(
+        code(stlc::koopman::centres_without_rbf),
+        help("add `+tps:K` or `+gauss:K` to the dictionary, or leave out `--centres`")
+    )]
+    CentresWithoutRbf {
+        /// The path.
+        path: String,
+    },
+
     /// A column named twice in a log's header.
     #[error("`{path}` names the column `{column}` twice (line 1, columns {first} and {second})")]
     #[diagnostic(code(stlc::koopman::log_duplicate_column))]

@@ -12,6 +12,7 @@ mod edmd;
 mod error;
 mod excite;
 mod file;
+mod gram;
 mod linearize;
 mod log;
 mod predictor;
@@ -44,7 +45,9 @@ pub use predictor::{
     Conditioning, FitInfo, Lifting, OperatingPoint, OutputErrors, OutputMap, PREDICTOR_SCHEMA,
     PREDICTOR_VERSION, Predictor, PredictorKind, Quantity, Signature, Validation,
 };
-pub use rbf::{KMEANS_ITERATIONS, KMEANS_MAX_SAMPLES, MAX_RBF, Rbf, RbfKind};
+pub use rbf::{
+    KMEANS_ITERATIONS, KMEANS_MAX_SAMPLES, MAX_RBF, Rbf, RbfKind, read_centres, read_centres_from,
+};
 pub use regression::{DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, rank_tolerance};
 pub use validate::{
     ERROR_QUANTILE, VALIDATION_HORIZON, VALIDATION_SEED_OFFSET, VALIDATION_STEPS,

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::error::KoopmanError;
+use super::error::{DataError, KoopmanError};
 
 /// Lloyd iterations after the k-means++ seeding: the centres move little after a few
 /// (measured on the warm-water data: under 1 % of the width after 10), and 25 bounds the
@@ -84,8 +84,26 @@ impl Rbf {
         }
     }
 
-    /// Whether the centres are chosen.
+    /// `kind` functions around the given `centres` (in the states' units; one per function),
+    /// whose distance scale and width [`Rbf::place`] measures on the training states.
+    pub fn around(kind: RbfKind, centres: Vec<Vec<f64>>) -> Rbf {
+        Rbf {
+            kind,
+            count: centres.len(),
+            seed: 0,
+            scale: Vec::new(),
+            centers: centres,
+            width: 1.0,
+        }
+    }
+
+    /// Whether the centres are chosen and the distance scale measured.
     pub fn is_placed(&self) -> bool {
+        self.centers.len() == self.count && self.count > 0 && !self.scale.is_empty()
+    }
+
+    /// Whether the centres were given ([`Rbf::around`]) and only the scale and width remain.
+    fn has_centres(&self) -> bool {
         self.centers.len() == self.count && self.count > 0
     }
 
@@ -120,7 +138,8 @@ impl Rbf {
         Ok(())
     }
 
-    /// The centres by k-means++ (seeded) and Lloyd's iterations on `states`.
+    /// The centres by k-means++ (seeded) and Lloyd's iterations on `states` (unless given:
+    /// [`Rbf::around`]), the distance scale and the width.
     pub fn place(&self, states: &[Vec<f64>]) -> Result<Rbf, KoopmanError> {
         let n = states.first().map_or(0, Vec::len);
         if self.count == 0 || self.count > MAX_RBF || states.len() < self.count {
@@ -140,87 +159,16 @@ impl Rbf {
                 if var > 0.0 { var.sqrt() } else { 1.0 }
             })
             .collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let thinned: Vec<Vec<f64>>;
-        let states = if states.len() > KMEANS_MAX_SAMPLES {
-            let mut picked =
-                rand::seq::index::sample(&mut rng, states.len(), KMEANS_MAX_SAMPLES).into_vec();
-            picked.sort_unstable();
-            thinned = picked
-                .into_iter()
-                .filter_map(|i| states.get(i).cloned())
-                .collect();
-            &thinned
+        if self.has_centres() && self.centers.iter().any(|c| c.len() != n) {
+            return Err(invalid(format!(
+                "has radial basis centres that are not vectors of the {n} fitted states"
+            )));
+        }
+        let centers = if self.has_centres() {
+            self.centers.clone()
         } else {
-            states
+            self.k_means(states, &scale)
         };
-        let pick = |rng: &mut ChaCha8Rng| rng.random_range(0..states.len());
-        let mut centers: Vec<Vec<f64>> = Vec::with_capacity(self.count);
-        centers.extend(states.get(pick(&mut rng)).cloned());
-        let mut nearest: Vec<f64> = states
-            .iter()
-            .map(|x| centers.first().map_or(0.0, |c| dist2(x, c, &scale)))
-            .collect();
-        while centers.len() < self.count {
-            let total: f64 = nearest.iter().sum();
-            let next = if total > 0.0 {
-                let mut target = total * rng.random::<f64>();
-                nearest
-                    .iter()
-                    .position(|d| {
-                        target -= d;
-                        target <= 0.0
-                    })
-                    .unwrap_or(states.len() - 1)
-            } else {
-                pick(&mut rng)
-            };
-            let Some(c) = states.get(next) else { break };
-            // Each sample's distance on its own (rayon): the same numbers on any thread count.
-            nearest
-                .par_iter_mut()
-                .zip(states.par_iter())
-                .for_each(|(d, x)| *d = d.min(dist2(x, c, &scale)));
-            centers.push(c.clone());
-        }
-        let mut previous: Vec<usize> = Vec::new();
-        for _ in 0..KMEANS_ITERATIONS {
-            let mut sums = vec![vec![0.0; n]; centers.len()];
-            let mut counts = vec![0usize; centers.len()];
-            // The nearest centre of each sample in parallel (the costly part, K distances a
-            // sample); the sums in sample order, so the centres do not depend on the threads.
-            let assigned: Vec<usize> = states
-                .par_iter()
-                .map(|x| {
-                    centers
-                        .iter()
-                        .enumerate()
-                        .map(|(i, c)| (i, dist2(x, c, &scale)))
-                        .min_by(|a, b| a.1.total_cmp(&b.1))
-                        .map_or(0, |(i, _)| i)
-                })
-                .collect();
-            // The same assignment gives the same sums, hence the same centres, bit for bit:
-            // the remaining iterations would change nothing.
-            if assigned == previous {
-                break;
-            }
-            for (x, &best) in states.iter().zip(&assigned) {
-                if let (Some(s), Some(c)) = (sums.get_mut(best), counts.get_mut(best)) {
-                    for (sj, xj) in s.iter_mut().zip(x) {
-                        *sj += xj;
-                    }
-                    *c += 1;
-                }
-            }
-            for ((c, s), m) in centers.iter_mut().zip(sums).zip(counts) {
-                // An empty cluster keeps its centre.
-                if m > 0 {
-                    *c = s.into_iter().map(|v| v / m as f64).collect();
-                }
-            }
-            previous = assigned;
-        }
         let width = if centers.len() > 1 {
             let nearest_other: Vec<f64> = centers
                 .iter()
@@ -253,6 +201,94 @@ impl Rbf {
         })
     }
 
+    /// `count` centres by k-means++ (seeded) and Lloyd's iterations on `states` (a seeded
+    /// sample of [`KMEANS_MAX_SAMPLES`] of them above that many), distances in `scale`.
+    fn k_means(&self, states: &[Vec<f64>], scale: &[f64]) -> Vec<Vec<f64>> {
+        let n = states.first().map_or(0, Vec::len);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let thinned: Vec<Vec<f64>>;
+        let states = if states.len() > KMEANS_MAX_SAMPLES {
+            let mut picked =
+                rand::seq::index::sample(&mut rng, states.len(), KMEANS_MAX_SAMPLES).into_vec();
+            picked.sort_unstable();
+            thinned = picked
+                .into_iter()
+                .filter_map(|i| states.get(i).cloned())
+                .collect();
+            &thinned
+        } else {
+            states
+        };
+        let pick = |rng: &mut ChaCha8Rng| rng.random_range(0..states.len());
+        let mut centers: Vec<Vec<f64>> = Vec::with_capacity(self.count);
+        centers.extend(states.get(pick(&mut rng)).cloned());
+        let mut nearest: Vec<f64> = states
+            .iter()
+            .map(|x| centers.first().map_or(0.0, |c| dist2(x, c, scale)))
+            .collect();
+        while centers.len() < self.count {
+            let total: f64 = nearest.iter().sum();
+            let next = if total > 0.0 {
+                let mut target = total * rng.random::<f64>();
+                nearest
+                    .iter()
+                    .position(|d| {
+                        target -= d;
+                        target <= 0.0
+                    })
+                    .unwrap_or(states.len() - 1)
+            } else {
+                pick(&mut rng)
+            };
+            let Some(c) = states.get(next) else { break };
+            // Each sample's distance on its own (rayon): the same numbers on any thread count.
+            nearest
+                .par_iter_mut()
+                .zip(states.par_iter())
+                .for_each(|(d, x)| *d = d.min(dist2(x, c, scale)));
+            centers.push(c.clone());
+        }
+        let mut previous: Vec<usize> = Vec::new();
+        for _ in 0..KMEANS_ITERATIONS {
+            let mut sums = vec![vec![0.0; n]; centers.len()];
+            let mut counts = vec![0usize; centers.len()];
+            // The nearest centre of each sample in parallel (the costly part, K distances a
+            // sample); the sums in sample order, so the centres do not depend on the threads.
+            let assigned: Vec<usize> = states
+                .par_iter()
+                .map(|x| {
+                    centers
+                        .iter()
+                        .enumerate()
+                        .map(|(i, c)| (i, dist2(x, c, scale)))
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(0, |(i, _)| i)
+                })
+                .collect();
+            // The same assignment gives the same sums, hence the same centres, bit for bit:
+            // the remaining iterations would change nothing.
+            if assigned == previous {
+                break;
+            }
+            for (x, &best) in states.iter().zip(&assigned) {
+                if let (Some(s), Some(c)) = (sums.get_mut(best), counts.get_mut(best)) {
+                    for (sj, xj) in s.iter_mut().zip(x) {
+                        *sj += xj;
+                    }
+                    *c += 1;
+                }
+            }
+            for ((c, s), m) in centers.iter_mut().zip(sums).zip(counts) {
+                // An empty cluster keeps its centre.
+                if m > 0 {
+                    *c = s.into_iter().map(|v| v / m as f64).collect();
+                }
+            }
+            previous = assigned;
+        }
+        centers
+    }
+
     /// The value of every function at `x`, in centre order.
     pub fn values<'a>(&'a self, x: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
         self.centers.iter().map(move |c| {
@@ -274,4 +310,94 @@ impl Rbf {
         };
         (1..=self.count).map(move |i| format!("{prefix}{i}"))
     }
+}
+
+/// Reads radial basis centres (`stlc fit --centres`): CSV with a header naming each of
+/// `states` once, in any order, and one row per centre in the states' units. The centres
+/// come back in the states' order.
+pub fn read_centres(
+    path: &std::path::Path,
+    states: &[String],
+) -> Result<Vec<Vec<f64>>, KoopmanError> {
+    let shown = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| KoopmanError::Io {
+        path: shown.clone(),
+        source,
+    })?;
+    read_centres_from(file, &shown, states)
+}
+
+/// [`read_centres`] from any reader; `origin` names it in errors.
+pub fn read_centres_from(
+    reader: impl std::io::Read,
+    origin: &str,
+    states: &[String],
+) -> Result<Vec<Vec<f64>>, KoopmanError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(reader);
+    let csv_err = |source| KoopmanError::Csv {
+        path: origin.to_owned(),
+        source,
+    };
+    let header: Vec<String> = rdr
+        .headers()
+        .map_err(csv_err)?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    // Column of each state; the header must be a permutation of the states.
+    let columns: Option<Vec<usize>> = states
+        .iter()
+        .map(|s| header.iter().position(|h| h == s))
+        .collect();
+    let columns = match columns {
+        Some(c) if header.len() == states.len() => c,
+        _ => {
+            return Err(DataError::CentresHeader {
+                path: origin.to_owned(),
+                expected: states
+                    .iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                got: header.join(","),
+            }
+            .into());
+        }
+    };
+    let mut centres = Vec::new();
+    for record in rdr.records() {
+        let record = record.map_err(csv_err)?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() != header.len() {
+            return Err(KoopmanError::CsvColumns {
+                path: origin.to_owned(),
+                line,
+                expected: header.len(),
+                got: record.len(),
+            });
+        }
+        let mut centre = Vec::with_capacity(states.len());
+        for (&column, state) in columns.iter().zip(states) {
+            let text = record.get(column).unwrap_or_default();
+            let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
+                path: origin.to_owned(),
+                line,
+                column: state.clone(),
+                text: text.to_owned(),
+            })?;
+            if !v.is_finite() {
+                return Err(KoopmanError::NonFinite {
+                    path: origin.to_owned(),
+                    line,
+                    column: state.clone(),
+                });
+            }
+            centre.push(v);
+        }
+        centres.push(centre);
+    }
+    Ok(centres)
 }

@@ -52,7 +52,7 @@ pub(crate) type Setup<'a> = (Regression, Option<f64>, &'a [String]);
 /// The ridge parameter and the column scales of a regression with `samples` rows whose
 /// columns have squared norms `column_sq`, after the checks every route makes: a valid
 /// ridge, at least as many samples as unknowns, and no column identically zero.
-fn prepare(
+pub(crate) fn prepare(
     samples: usize,
     column_sq: impl Iterator<Item = f64>,
     (matrix, ridge, names): Setup<'_>,

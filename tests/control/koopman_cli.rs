@@ -500,3 +500,82 @@ fn ridge_auto_keeps_the_best_validated_candidate() {
     ]);
     assert_eq!(code(&r), "stlc::koopman::ridge_needs_validation");
 }
+
+/// `--centres`: the radial basis functions sit where the file says (no k-means), in the
+/// states' order whatever the file's column order; every bad file is named with its line and
+/// column, or with the fix.
+#[test]
+fn fit_places_radial_basis_functions_on_given_centres() {
+    let log = position_log();
+    let centres = tmp("centres.csv");
+    std::fs::write(&centres, "y\n-1.5\n0.25\n1.75\n").unwrap();
+    let out = tmp("centred.json");
+    let fit = |dictionary: &str, centres: &PathBuf| {
+        stlc(&[
+            "fit",
+            "--plant",
+            VAN_DER_POL,
+            "--data",
+            log.to_str().unwrap(),
+            "--measured",
+            "y",
+            "--dictionary",
+            dictionary,
+            "--centres",
+            centres.to_str().unwrap(),
+            "--timings",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let (r, text) = fit("degree:1+tps:3+delay:2", &centres);
+    assert_eq!(r.unwrap(), Exit::Success, "{text}");
+    let p = Predictor::load(&out).unwrap();
+    let rbf = p.lifting().dictionary.rbf.clone().unwrap();
+    assert_eq!(rbf.centers, [[-1.5], [0.25], [1.75]]);
+    assert!(rbf.scale[0] > 0.0 && rbf.is_placed());
+    assert_eq!(p.dim(), 1 + 3 + 2 * 2);
+
+    // Two states, the file's columns swapped.
+    let states = ["t1".to_owned(), "t2".to_owned()];
+    let read = |text: &str| koopman::read_centres_from(text.as_bytes(), "c.csv", &states);
+    assert_eq!(read("t2,t1\n1,2\n3,4\n").unwrap(), [[2.0, 1.0], [4.0, 3.0]]);
+
+    let write = |name: &str, text: &str| {
+        let path = tmp(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let cases = [
+        (
+            "a column that is not a state",
+            "degree:1+tps:3",
+            write("c1.csv", "x\n1\n2\n3\n"),
+        ),
+        (
+            "too few centres",
+            "degree:1+tps:3",
+            write("c2.csv", "y\n1\n2\n"),
+        ),
+        (
+            "not a number",
+            "degree:1+gauss:2",
+            write("c3.csv", "y\n1\nfar\n"),
+        ),
+        (
+            "not finite",
+            "degree:1+gauss:2",
+            write("c4.csv", "y\n1\ninf\n"),
+        ),
+        ("no radial basis functions", "degree:2", centres.clone()),
+    ];
+    let mut shown = String::new();
+    for (name, dictionary, path) in &cases {
+        let (r, _) = fit(dictionary, path);
+        let e = r.unwrap_err();
+        assert_eq!(e.exit_code, 1, "{name}");
+        let text = render(e.report.as_ref()).replace(path.to_str().unwrap(), "<centres>");
+        shown.push_str(&format!("----- {name}\n{text}\n"));
+    }
+    insta::assert_snapshot!(shown);
+}
