@@ -28,7 +28,9 @@ Parts:
       the observables are the same functions) and time delays of the measured position only
       (`--measured y`, output-only): the multi-step prediction error of both.
   (c) Fit time at --samples transitions: stlc's whole command (process start, CSV parse, fit,
-      file) against pykoopman's `Koopman.fit` on arrays already in memory.
+      file) and its fit phase alone (`stlc fit --timings`: the data in memory, as pykoopman's
+      are), with k-means and, for the radial basis functions, on the centres pykoopman is
+      given; against pykoopman's `Koopman.fit` on arrays already in memory.
 """
 from __future__ import annotations
 
@@ -157,6 +159,22 @@ def stlc_fit(stlc: Path, log: Path, out: Path, *extra: str) -> float:
     start = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
+
+
+def stlc_fit_timed(stlc: Path, log: Path, out: Path, *extra: str) -> tuple[float, float]:
+    """Runs `stlc fit --timings`; returns the wall time of the command and of its fit phase
+    (the regression on the data in memory, after the log is read and before the file is
+    written) (s)."""
+    cmd = [
+        str(stlc), "fit", "--plant", str(ROOT / "plants" / "van-der-pol.toml"),
+        "--data", str(log), "--period", "0.5 s", "--out", str(out), "--timings", *extra,
+    ]
+    start = time.perf_counter()
+    run = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         text=True)
+    wall = time.perf_counter() - start
+    fit = float(run.stderr.split(", fit ")[1].split(" s")[0])
+    return wall, fit
 
 
 class StlcModel:
@@ -431,14 +449,23 @@ def main() -> None:
     print(f"(c) fit of {x0.shape[0]} transitions, median of {args.repeats} runs")
     for label, spec in [("monomials, degree 3", str(poly)), ("`tps:48`", "tps:48")]:
         out = tmp / "big.json"
-        t_stlc = statistics.median(
-            stlc_fit(stlc, big, out, "--measured", "x1,x2", "--dictionary", spec,
-                     "--no-validate")
-            for _ in range(args.repeats)
-        )
+        base = ["--measured", "x1,x2", "--dictionary", spec, "--no-validate"]
+        runs = [stlc_fit_timed(stlc, big, out, *base) for _ in range(args.repeats)]
+        t_stlc = statistics.median(w for w, _ in runs)
+        t_stlc_fit = statistics.median(f for _, f in runs)
         d = json.loads(out.read_text())
         n = len(d["a"])
+        t_stlc_given = None
         if d.get("rbf"):
+            # The same fit on the centres k-means placed (pykoopman is given them too).
+            centres = tmp / "centres.csv"
+            centres.write_text(
+                "x1,x2\n" + "".join(f"{c[0]!r},{c[1]!r}\n" for c in d["rbf"]["centers"])
+            )
+            t_stlc_given = statistics.median(
+                stlc_fit_timed(stlc, big, out, *base, "--centres", str(centres))[1]
+                for _ in range(args.repeats)
+            )
             rbf = d["rbf"]
             scale = np.array(rbf["scale"])
             obs = lambda: pk.observables.RadialBasisFunction(  # noqa: E731
@@ -455,21 +482,26 @@ def main() -> None:
             model.fit(data[0], y=data[1], u=uu)
             times.append(time.perf_counter() - start)
         t_pk = statistics.median(times)
-        # The same fit at this size (stlc's chunked QR, beyond DIRECT_SVD_MAX_SAMPLES).
+        # The same fit at this size (stlc's large-data route, beyond DIRECT_SVD_MAX_SAMPLES).
         a_stlc = np.array(d["a"])
         if d.get("rbf"):  # pykoopman's lifted states are x / scale
             t = np.diag(np.concatenate([1 / scale, np.ones(n - 2)]))
             a_stlc = t @ a_stlc @ np.linalg.inv(t)
         agree = relative(a_stlc, model.A)
+        like_for_like = t_stlc_given if t_stlc_given is not None else t_stlc_fit
+        given = (
+            f", {t_stlc_given:.4f} s on the given centres" if t_stlc_given is not None else ""
+        )
         print(
-            f"    {label:22} N={n:2}  stlc {t_stlc:.3f} s (whole command)  pykoopman "
-            f"{t_pk:.3f} s (Koopman.fit)  ratio {t_pk / t_stlc:.2f}x  "
-            f"(A agrees to {agree:.1e})"
+            f"    {label:22} N={n:2}  stlc {t_stlc:.3f} s (whole command), fit "
+            f"{t_stlc_fit:.4f} s{given}  pykoopman {t_pk:.4f} s (Koopman.fit)  "
+            f"ratio {t_pk / like_for_like:.1f}x  (A agrees to {agree:.1e})"
         )
         results["c"].append(
             {"dictionary": label, "observables": n, "samples": x0.shape[0],
-             "stlc_s": t_stlc, "pykoopman_s": t_pk, "ratio": t_pk / t_stlc,
-             "A_relative": agree}
+             "stlc_command_s": t_stlc, "stlc_fit_s": t_stlc_fit,
+             "stlc_fit_given_centres_s": t_stlc_given, "pykoopman_s": t_pk,
+             "ratio": t_pk / like_for_like, "A_relative": agree}
         )
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

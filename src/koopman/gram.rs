@@ -147,14 +147,24 @@ impl Residuals {
 
     /// The residuals of the samples `z`, `y` under `w`.
     pub(crate) fn of(z: &Rows<'_>, y: &Rows<'_>, w: &DMatrix<f64>) -> Residuals {
-        let mut e = y.by_sample().into_owned();
-        e.gemm(-1.0, &z.by_sample(), &w.transpose(), 1.0);
+        // `E^T` (`t x rows`, one column per sample: the row-major layout of the rows, copied
+        // as one slice), then `E^T -= W Z^T` and `Z E^T` through strided views of it.
+        let samples = y.count();
+        let mut e = DMatrix::from_column_slice(y.width, samples, y.values);
+        e.gemm(-1.0, w, &z.by_signal(), 1.0);
+        let by_sample = Rows {
+            values: e.as_slice(),
+            width: y.width,
+        };
         let mut ze = DMatrix::zeros(z.width, y.width);
-        ze.gemm(1.0, &z.by_signal(), &e, 0.0);
-        Residuals {
-            ze,
-            column_sq: e.column_iter().map(|c| c.norm_squared()).collect(),
+        ze.gemm(1.0, &z.by_signal(), &by_sample.by_sample(), 0.0);
+        let mut column_sq = vec![0.0; y.width];
+        for sample in e.column_iter() {
+            for (sq, v) in column_sq.iter_mut().zip(sample.iter()) {
+                *sq += v * v;
+            }
         }
+        Residuals { ze, column_sq }
     }
 
     /// Adds the residuals of the samples of `other`.
