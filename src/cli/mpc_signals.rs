@@ -18,7 +18,7 @@ use crate::experiment::{
     ExperimentError, SimulatedPlant, Termination, config::ExperimentConfig, run_closed_loop, verify,
 };
 use crate::model::LinearModel;
-use crate::mpc::settings::{InputCost, OutputCost};
+use crate::mpc::settings::{InputCost, OutputCost, RateLimit};
 use crate::mpc::{Mpc, PredictionModel};
 use crate::plant::DisturbanceSeries;
 
@@ -47,6 +47,14 @@ pub struct SignalArgs {
     /// An effort term `NAME=WEIGHT`; replaces the config's input cost. Repeatable.
     #[arg(long = "effort", value_name = "NAME=W", requires = "duration")]
     pub effort: Vec<String>,
+    /// A rate penalty `NAME=WEIGHT` on the input's moves (do-mpc's `rterm`:
+    /// `weight * (u(k) - u(k-1))^2`); replaces the config's `rates`. Repeatable.
+    #[arg(long = "rate", value_name = "NAME=W", requires = "duration")]
+    pub rate: Vec<String>,
+    /// A rate limit `NAME=MAX`: the input moves at most MAX (its unit) per sample; replaces
+    /// the config's `max_moves`. Repeatable.
+    #[arg(long = "max-move", value_name = "NAME=MAX", requires = "duration")]
+    pub max_move: Vec<String>,
     /// A horizontal line `VALUE` on the outputs' panel (limits, thresholds). Repeatable.
     #[arg(
         long = "mark",
@@ -65,7 +73,7 @@ fn parse_number(text: &str, what: &str) -> Result<f64, CliError> {
         .ok_or_else(|| {
             CliError::usage(miette::miette!(
                 code = "stlc::cli::bad_term",
-                help = "`--track NAME=REF[:W]` (e.g. `--track h2=16:1`), `--effort NAME=W`",
+                help = "`--track NAME=REF[:W]` (e.g. `--track h2=16:1`), `--effort NAME=W`, `--rate NAME=W`, `--max-move NAME=MAX`",
                 "`{text}` is not a finite number for {what}"
             ))
         })
@@ -149,11 +157,14 @@ pub(crate) fn parse_track(text: &str) -> Result<OutputCost, CliError> {
 
 /// An `--effort NAME=WEIGHT`, as `stlc mpc` and `stlc solve` take it.
 pub(crate) fn parse_effort(text: &str) -> Result<InputCost, CliError> {
-    let (name, value) = split_pair(text, "--effort")?;
-    Ok(InputCost {
-        input: name.to_owned(),
-        weight: parse_number(value, "a weight")?,
-    })
+    let (input, weight) = parse_pair(text, "--effort")?;
+    Ok(InputCost { input, weight })
+}
+
+/// A `NAME=NUMBER` of `flag` (`--effort`, `--rate`, `--max-move`).
+fn parse_pair(text: &str, flag: &str) -> Result<(String, f64), CliError> {
+    let (name, value) = split_pair(text, flag)?;
+    Ok((name.to_owned(), parse_number(value, "a weight or a bound")?))
 }
 
 /// Runs an open-ended `stlc mpc --duration` run.
@@ -230,6 +241,22 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .effort
             .iter()
             .map(|t| parse_effort(t))
+            .collect::<Result<_, CliError>>()?;
+    }
+    if !s.rate.is_empty() {
+        settings.cost.rates = s
+            .rate
+            .iter()
+            .map(|t| parse_pair(t, "--rate"))
+            .map(|t| t.map(|(input, weight)| InputCost { input, weight }))
+            .collect::<Result<_, CliError>>()?;
+    }
+    if !s.max_move.is_empty() {
+        settings.rate_limits = s
+            .max_move
+            .iter()
+            .map(|t| parse_pair(t, "--max-move"))
+            .map(|t| t.map(|(input, max)| RateLimit { input, max }))
             .collect::<Result<_, CliError>>()?;
     }
     let mut mpc = Mpc::new(spec, model, settings)

@@ -6,6 +6,7 @@
 //! w = 10 degC, the `reconstructed` plant, the paper's 16 observables, u in [0, 26.5] kW.
 //! `configs/paper.toml` is the documented example; `docs/experiments.md` explains each key.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -18,7 +19,7 @@ pub use crate::mpc::settings::{
     CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
 };
 use crate::mpc::settings::{
-    CostSettings, InputCost, InputLimit, MpcSettings, OutputCost, Tolerance,
+    CostSettings, InputCost, InputLimit, MpcSettings, OutputCost, RateLimit, Tolerance,
 };
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
@@ -110,6 +111,15 @@ pub struct ControllerConfig {
     /// chosen by the monitor ([`MpcSettings::safe_input`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safe_input: Option<Vec<f64>>,
+    /// Rate penalties on input moves by input name (do-mpc's `rterm`,
+    /// `rates = { q1 = 0.5 }`): `weight * (u(k+i) - u(k+i-1))^2` in the cost at every planned
+    /// sample ([`crate::mpc::CostSettings::rates`]).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub rates: BTreeMap<String, f64>,
+    /// Rate limits by input name (`max_moves = { q1 = 1.0 }`): `|u(k) - u(k-1)|` at most this
+    /// per sample, in the input's unit ([`MpcSettings::rate_limits`]).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub max_moves: BTreeMap<String, f64>,
 }
 
 /// The plant that is simulated in the loop.
@@ -197,6 +207,8 @@ impl Default for ControllerConfig {
             margin_per_depth: Vec::new(),
             deadline: None,
             safe_input: None,
+            rates: BTreeMap::new(),
+            max_moves: BTreeMap::new(),
         }
     }
 }
@@ -340,7 +352,14 @@ impl ExperimentConfig {
                 exact_tolerance: Tolerance(m.exact_tolerance),
                 outputs: output_cost.into_iter().collect(),
                 inputs: r.map(input_cost).into_iter().flatten().collect(),
-                rates: Vec::new(),
+                rates: m
+                    .rates
+                    .iter()
+                    .map(|(input, &weight)| InputCost {
+                        input: input.clone(),
+                        weight,
+                    })
+                    .collect(),
             },
             policy: m.policy,
             margin: m.margin,
@@ -351,7 +370,14 @@ impl ExperimentConfig {
             // The harness judges the whole plant trace offline (verify.rs).
             monitor: false,
             input_limits: limits.into_iter().flatten().collect(),
-            rate_limits: Vec::new(),
+            rate_limits: m
+                .max_moves
+                .iter()
+                .map(|(input, &max)| RateLimit {
+                    input: input.clone(),
+                    max,
+                })
+                .collect(),
             solver: self.solver.clone(),
         }
     }
@@ -410,6 +436,22 @@ impl ExperimentConfig {
             && !(t.is_finite() && t > 0.0)
         {
             return bad("mpc.deadline", "must be a positive number of seconds");
+        }
+        if !m.rates.values().all(|w| weight_ok(Some(*w))) {
+            return bad(
+                "mpc.rates",
+                "rate weights must be finite and non-negative, at most 1e15",
+            );
+        }
+        if !m
+            .max_moves
+            .values()
+            .all(|v| v.is_finite() && *v > 0.0 && *v <= MAX_SETTING_MAGNITUDE)
+        {
+            return bad(
+                "mpc.max_moves",
+                "each largest move must be a positive number of the input's unit, at most 1e15",
+            );
         }
         let sane = |v: f64| v.is_finite() && v.abs() <= MAX_SETTING_MAGNITUDE;
         if !m.reference.is_none_or(sane) {

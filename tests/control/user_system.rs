@@ -683,3 +683,100 @@ E = [[6.666666666666667e-05], [5.555555555555556e-05]]
         "{text}"
     );
 }
+
+/// The two-zone day of docs/case-two-zones.md from the command line, extra flags appended:
+/// (`stlc` output, the signals trace).
+fn two_zone_day(name: &str, extra: &[&str]) -> (String, String) {
+    let dir = out_dir(name);
+    let mut args = vec![
+        "mpc",
+        "specs/two_zones.stl",
+        "--plant",
+        "plants/two-zones.toml",
+        "--model",
+        "models/two_zones.toml",
+        "--forecast",
+        "data/outside_24h.csv",
+        "--duration",
+        "24 h",
+        "--horizon",
+        "12",
+        "--x0",
+        "16,17",
+        "--track",
+        "t1=21",
+        "--track",
+        "t2=21",
+        "--effort",
+        "q1=0.01",
+        "--effort",
+        "q2=0.01",
+        "--no-plots",
+        "--out",
+        &dir,
+    ];
+    args.extend_from_slice(extra);
+    let (r, out) = stlc(&args);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    let csv = std::fs::read_to_string(PathBuf::from(&dir).join("signals.csv")).unwrap();
+    (out, csv)
+}
+
+/// The moves of an input over the applied samples (the last row applies none).
+fn moves(csv: &str, input: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let j = header.iter().position(|h| *h == input).unwrap();
+    let u: Vec<f64> = lines
+        .filter_map(|l| l.split(',').nth(j).and_then(|v| v.parse().ok()))
+        .collect();
+    u.windows(2).map(|w| (w[1] - w[0]).abs()).collect()
+}
+
+/// do-mpc's `rterm` and rate limits from the command line and from the config file: a rate
+/// penalty lowers the inputs' total variation, a rate limit bounds every move, and the spec
+/// still holds on the plant.
+#[test]
+fn rate_penalties_and_limits_smooth_the_inputs_and_keep_the_spec() {
+    let (plain_out, plain) = two_zone_day("rate-plain", &[]);
+    let (rate_out, rated) = two_zone_day("rate-weight", &["--rate", "q1=0.5", "--rate", "q2=0.5"]);
+    for out in [&plain_out, &rate_out] {
+        for requirement in ["shared_source", "warm_up", "not_too_warm", "priority"] {
+            assert!(
+                out.lines()
+                    .any(|l| l.contains(requirement) && l.contains("satisfied at all")),
+                "{requirement}: {out}"
+            );
+        }
+    }
+    for input in ["q1", "q2"] {
+        let (before, after): (f64, f64) = (
+            moves(&plain, input).iter().sum(),
+            moves(&rated, input).iter().sum(),
+        );
+        assert!(
+            after < 0.9 * before,
+            "{input}: total variation {before} -> {after}"
+        );
+    }
+
+    // A limit of 0.2 kW a sample on q1, from the flag and from the config's `max_moves`.
+    let config = std::env::temp_dir().join(format!("stlc-rates-{}.toml", std::process::id()));
+    std::fs::write(&config, "[mpc]\nmax_moves = { q1 = 0.2 }\n").unwrap();
+    let config = config.display().to_string();
+    let (_, limited) = two_zone_day("rate-limit", &["--max-move", "q1=0.2"]);
+    let (_, configured) = two_zone_day("rate-config", &["--config", &config]);
+    // The same closed loop, but for the plan times.
+    let without_times = |csv: &str| -> Vec<String> {
+        csv.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
+            .collect()
+    };
+    assert!(
+        without_times(&limited) == without_times(&configured),
+        "the flag and the config give different loops"
+    );
+    let largest = moves(&limited, "q1").into_iter().fold(0.0, f64::max);
+    assert!(largest <= 0.2 + 1e-7, "largest move {largest}");
+    assert!(moves(&plain, "q1").into_iter().fold(0.0, f64::max) > 0.4);
+}
