@@ -6,6 +6,7 @@
 //! Entry points: [`fit`] and [`fit_linearized`].
 
 mod data;
+mod data_error;
 mod delay;
 mod dictionary;
 mod edmd;
