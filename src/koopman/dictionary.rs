@@ -9,6 +9,7 @@ use super::delay::{Delays, History};
 use super::error::KoopmanError;
 use super::rbf::{Rbf, RbfKind};
 use crate::plant::MAX_POWER;
+use crate::plant::power;
 
 /// The largest degree `degree:N` accepts (83 observables for 6 states at degree 3; degree 4
 /// gives 209 and is as far as a 10 000-sample fit stays well posed).
@@ -443,25 +444,6 @@ pub(crate) fn monomial(exponents: &[u32], x: &[f64]) -> f64 {
         .fold(1.0, |acc, (p, xi)| acc * power(*xi, *p))
 }
 
-/// `x^p` by the square-and-multiply of `f64::powi` (compiler-builtins' `__powidf2`), the same
-/// products in the same order and so the same bits, inlined: `powi` with an exponent known
-/// only at run time is a library call, and at 10^5 transitions the calls were most of the
-/// lifting of a polynomial dictionary.
-#[inline]
-fn power(mut x: f64, mut p: u32) -> f64 {
-    let mut result = 1.0;
-    loop {
-        if p & 1 == 1 {
-            result *= x;
-        }
-        p >>= 1;
-        if p == 0 {
-            return result;
-        }
-        x *= x;
-    }
-}
-
 fn push_degree(out: &mut Vec<Vec<u32>>, current: &mut Vec<u32>, from: usize, remaining: u32) {
     if remaining == 0 {
         out.push(current.clone());
@@ -497,24 +479,4 @@ pub fn format_monomial(exponents: &[u32], states: &[String]) -> String {
         })
         .collect::<Vec<_>>()
         .join("*")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::power;
-    use crate::plant::MAX_POWER;
-
-    #[test]
-    fn the_inlined_power_is_powi_bit_for_bit() {
-        // Temperatures, small and negative values, and awkward mantissas.
-        let values: [f64; 13] = [
-            0.0, -0.0, 1.0, -1.0, 0.1, -2.5, 3.0, 10.0, 23.456_789, 40.0, -17.25, 1e-3, 7e5,
-        ];
-        for &x in &values {
-            for p in 0..=MAX_POWER {
-                let exact = x.powi(i32::try_from(p).unwrap_or(i32::MAX));
-                assert_eq!(power(x, p).to_bits(), exact.to_bits(), "{x}^{p}");
-            }
-        }
-    }
 }

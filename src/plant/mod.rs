@@ -19,6 +19,8 @@ mod file;
 mod integrate;
 mod lti;
 mod model;
+mod polynomial;
+pub(crate) use polynomial::power;
 mod series;
 
 pub use derive::{
