@@ -393,6 +393,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             )
         }
     );
+    let overrun = trace.overrun_steps();
+    if !overrun.is_empty() {
+        let _ = writeln!(
+            text,
+            "  warning: {} steps took longer than the sampling period (samples {} to {})",
+            overrun.len(),
+            overrun.first().copied().unwrap_or_default(),
+            overrun.last().copied().unwrap_or_default()
+        );
+    }
     let plan_time = distribution(&trace.plan_times());
     if let Some(d) = plan_time {
         let _ = writeln!(
@@ -430,6 +440,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             })
             .collect(),
         softened_steps: softened.clone(),
+        overrun_steps: overrun,
         plan_time_s: plan_time,
     };
     let json = serde_json::to_string_pretty(&summary)
@@ -498,6 +509,9 @@ struct RunSummary {
     passed: bool,
     requirements: Vec<RequirementSummary>,
     softened_steps: Vec<usize>,
+    /// Samples whose `plan` took longer than the sampling period.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    overrun_steps: Vec<usize>,
     plan_time_s: Option<crate::experiment::trace::Distribution>,
 }
 

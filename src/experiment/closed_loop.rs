@@ -325,6 +325,7 @@ fn run_wired(
             y_max_between: None,
             predicted_robustness: None,
             infeasibility: None,
+            overrun: None,
         };
         if i == samples {
             if let Some(u) = next_planned.take() {
@@ -352,6 +353,7 @@ fn run_wired(
         record.solves = d.stats.solves;
         record.predicted_robustness = d.predicted_robustness;
         record.infeasibility.clone_from(&d.infeasibility);
+        record.overrun.clone_from(&d.overrun);
         let Some(planned) = d.inputs() else {
             // No plan: the run ends here; record the sample with what was decided.
             record.objective = None;

@@ -350,6 +350,7 @@ impl ExperimentConfig {
             safe_input: m.safe_input.clone(),
             // The harness judges the whole plant trace offline (verify.rs).
             monitor: false,
+            step_time_budget_s: None,
             input_limits: limits.into_iter().flatten().collect(),
             rate_limits: Vec::new(),
             solver: self.solver.clone(),

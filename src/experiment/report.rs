@@ -92,6 +92,10 @@ pub struct Summary {
     /// Steps whose input was a fallback of the deadline, in order (empty without one).
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub fallback_steps: Vec<FallbackStep>,
+    /// Steps whose `plan` took longer than the sampling period, in order (empty when every
+    /// step was in time).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub overrun_steps: Vec<usize>,
     /// Timing of the run.
     pub timing: Timing,
 }
@@ -203,7 +207,8 @@ fn column_names(trace: &ClosedLoopTrace) -> [Vec<String>; 4] {
 
 /// Writes `trace.csv`: `t`, the states, outputs, inputs and disturbances by name, then
 /// `status, objective, build_ms, solve_ms, rows, binaries, solves`, the minimum of every output
-/// between samples (`<output>_min_between`) and `predicted_robustness`. For the paper's plant:
+/// between samples (`<output>_min_between`), `predicted_robustness` and `overrun` (1 when the
+/// step's `plan` took longer than the sampling period, else 0). For the paper's plant:
 /// `t, x1..x6, y, u, w, status, .., y_min_between, predicted_robustness`.
 pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| csv_error(path, e))?;
@@ -234,6 +239,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
             .map(|y| format!("{y}_min_between")),
     );
     header.push("predicted_robustness".to_owned());
+    header.push("overrun".to_owned());
     w.write_record(&header).map_err(|e| csv_error(path, e))?;
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     let all = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
@@ -255,6 +261,7 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
                 .map(|j| opt(s.y_min_between.as_ref().and_then(|m| m.get(j).copied()))),
         );
         row.push(opt(s.predicted_robustness));
+        row.push(u8::from(s.overrun.is_some()).to_string());
         w.write_record(&row).map_err(|e| csv_error(path, e))?;
     }
     w.flush().map_err(|e| io_error(path, e))
@@ -388,6 +395,13 @@ pub fn render_summary(summary: &Summary, label: &str) -> String {
             s,
             "  deadline fallbacks: {}",
             fallback_line(&summary.fallback_steps)
+        );
+    }
+    if !summary.overrun_steps.is_empty() {
+        let _ = writeln!(
+            s,
+            "  warning: steps that took longer than the sampling period: {:?}",
+            summary.overrun_steps
         );
     }
     if let Some(d) = summary.timing.per_step {

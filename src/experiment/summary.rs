@@ -105,6 +105,7 @@ pub fn summarize(
         energy: trace.energy_hours(u),
         infeasible_steps,
         fallback_steps,
+        overrun_steps: trace.overrun_steps(),
         timing: timing_of(trace, outcome.elapsed_s),
     })
 }

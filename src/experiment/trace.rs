@@ -58,6 +58,9 @@ pub struct StepRecord {
     /// What could not be met, at an infeasible or softened step (not in `trace.csv`).
     #[serde(skip)]
     pub infeasibility: Option<crate::mpc::Infeasibility>,
+    /// The warning of a step whose `plan` took longer than the sampling period
+    /// ([`crate::Decision::overrun`]); `trace.csv` holds it as its `overrun` column.
+    pub overrun: Option<crate::mpc::StepOverrun>,
 }
 
 impl StepRecord {
@@ -174,6 +177,16 @@ impl ClosedLoopTrace {
                     StepStatus::Softened { .. } | StepStatus::Infeasible
                 )
             })
+            .map(|s| s.step)
+            .collect()
+    }
+
+    /// The steps whose `plan` took longer than the sampling period (their
+    /// [`StepRecord::overrun`]).
+    pub fn overrun_steps(&self) -> Vec<usize> {
+        self.steps
+            .iter()
+            .filter(|s| s.overrun.is_some())
             .map(|s| s.step)
             .collect()
     }

@@ -32,6 +32,11 @@ use super::solver::SolveStatus;
 /// into a 1e-3 error in a guarded row (the final polish solve removes even that).
 pub const INTEGRALITY_TOL: f64 = 1e-6;
 
+/// Default node limit of [`MiqpOptions::max_nodes`]: the two-zone day's hardest step
+/// (`docs/case-two-zones.md`) needed 2011 relaxations to prove a 1e-6 gap, so a step
+/// that needs more hands its problem to HiGHS rather than search on.
+pub const DEFAULT_MAX_NODES: usize = 2_000;
+
 /// Options of [`solve_miqp`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct MiqpOptions {
@@ -56,7 +61,7 @@ impl Default for MiqpOptions {
     fn default() -> Self {
         MiqpOptions {
             gap: 1e-6,
-            max_nodes: 2_000,
+            max_nodes: DEFAULT_MAX_NODES,
             time_limit_s: None,
             max_relaxations: None,
             start: None,

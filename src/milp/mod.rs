@@ -39,7 +39,7 @@ pub use encode::{
 pub use error::{BackendError, EncodeError};
 pub use highs::SolveOptions;
 pub use matrix::MatrixForm;
-pub use miqp::{MiqpOptions, MiqpSolution, Square, solve_miqp};
+pub use miqp::{DEFAULT_MAX_NODES, MiqpOptions, MiqpSolution, Square, solve_miqp};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use solver::{
     Backend, Budget, Incumbent, Method, MilpSolution, MilpSolver, Outcome, SolveStatus, solve_with,

@@ -222,6 +222,13 @@ pub struct Backend {
     /// Relative tolerance of the objective: branch and bound's pruning gap and the test that
     /// ends Kelley's loop.
     pub tolerance: f64,
+    /// The relative MIP gap the caller accepts: branch and bound prunes at the larger of it
+    /// and [`Backend::tolerance`], as HiGHS stops at it (`highs.mip_rel_gap`). A gap below
+    /// the tolerance changes nothing; a larger one (`1e-2`) ends a search on a flat cost early.
+    pub mip_gap: f64,
+    /// Branch and bound gives up after this many nodes (HiGHS then decides, as after any other
+    /// limit of the search).
+    pub max_nodes: usize,
     /// Integer column values for branch and bound to try first (a full column vector).
     pub start: Option<Vec<f64>>,
     /// Whether the incumbent branch and bound holds when a set budget stops it is the answer
@@ -374,7 +381,8 @@ fn branch_and_bound(
         (a, b) => a.or(b),
     };
     let opts = MiqpOptions {
-        gap: backend.tolerance,
+        gap: backend.tolerance.max(backend.mip_gap),
+        max_nodes: backend.max_nodes,
         time_limit_s,
         max_relaxations: budget.relaxations,
         start: backend.start.clone(),

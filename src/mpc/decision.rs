@@ -256,6 +256,9 @@ pub struct Decision {
     /// A past-only requirement is decided at once; one that looks ahead `d` samples is
     /// decided `d` samples later. Empty without the setting.
     pub verdicts: Vec<crate::monitor::Decided>,
+    /// The warning of a step whose `plan` call took longer than the sampling period (or
+    /// [`crate::MpcSettings::step_time_budget_s`]): its input is late on a real plant.
+    pub overrun: Option<super::warning::StepOverrun>,
 }
 
 impl Decision {

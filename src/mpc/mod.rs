@@ -39,4 +39,4 @@ pub use settings::{
     InputLimit, MpcSettings, OutputCost, RateLimit, SolverBackend, SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
-pub use warning::{ShortHorizon, short_horizons};
+pub use warning::{ShortHorizon, StepOverrun, short_horizons, step_overrun};

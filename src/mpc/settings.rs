@@ -63,6 +63,12 @@ pub struct MpcSettings {
     /// run, so that a deployed controller reports the plant-side verdict as it goes, in
     /// memory bounded by the formulas' horizons. Off by default (it costs a push per sample).
     pub monitor: bool,
+    /// Wall-clock seconds a [`crate::Mpc::plan`] call may take before its decision carries a
+    /// [`crate::mpc::StepOverrun`] warning ([`crate::Decision::overrun`]). `None` (the
+    /// default) is the spec's sampling period: a plan that takes longer delivers its input
+    /// after the sample it was planned for. A smaller budget leaves room for the rest of the
+    /// user's loop (measuring, actuating).
+    pub step_time_budget_s: Option<f64>,
 }
 
 /// A per-step deadline of [`MpcSettings::deadline`].
@@ -97,6 +103,7 @@ impl Default for MpcSettings {
             deadline: None,
             safe_input: None,
             monitor: false,
+            step_time_budget_s: None,
         }
     }
 }
@@ -203,8 +210,16 @@ pub struct InputCost {
 pub struct SolverSettings {
     /// Wall-clock limit of one MILP solve, seconds.
     pub time_limit_s: f64,
-    /// Relative MIP gap at which HiGHS may stop.
+    /// Relative MIP gap at which the step's search may stop: HiGHS's `mip_rel_gap`, and branch
+    /// and bound prunes at the larger of it and the exact cost's tolerance
+    /// ([`CostSettings::exact_tolerance`]). The default is below that tolerance, so only a
+    /// larger gap (`1e-2`) changes what branch and bound does.
     pub mip_gap: f64,
+    /// Nodes branch and bound may explore in one solve before it gives up and HiGHS decides
+    /// ([`crate::milp::DEFAULT_MAX_NODES`] by default). A deterministic cap on a step's
+    /// search besides [`MpcSettings::deadline`].
+    #[serde(skip_serializing_if = "is_default_max_nodes")]
+    pub max_nodes: usize,
     /// What solves the step problems.
     pub backend: SolverBackend,
     /// Seed each step's branch and bound with the previous plan's binaries (matched by
@@ -219,10 +234,16 @@ impl Default for SolverSettings {
         SolverSettings {
             time_limit_s: 10.0,
             mip_gap: 1e-9,
+            max_nodes: crate::milp::DEFAULT_MAX_NODES,
             backend: SolverBackend::default(),
             warm_start: false,
         }
     }
+}
+
+/// Whether `n` is the default node limit (left out of printed configurations).
+fn is_default_max_nodes(n: &usize) -> bool {
+    *n == crate::milp::DEFAULT_MAX_NODES
 }
 
 /// What solves a step's problem (the spec's MILP plus the cost). Both give the same optimum

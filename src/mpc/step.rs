@@ -525,6 +525,8 @@ mod tests {
                     method,
                     highs,
                     tolerance,
+                    mip_gap: 0.0,
+                    max_nodes: crate::milp::DEFAULT_MAX_NODES,
                     start: None,
                     keep_incumbent: true,
                 },

@@ -1,5 +1,7 @@
-//! Warnings of [`super::Mpc::new`] (checked spec + settings → what the controller cannot
-//! promise): a requirement whose window reaches past the prediction horizon.
+//! Warnings of the controller: of [`super::Mpc::new`] (checked spec + settings → what the
+//! controller cannot promise), a requirement whose window reaches past the prediction horizon;
+//! of [`super::Mpc::plan`] (a step's wall time → [`StepOverrun`]), a step that took longer
+//! than the sampling period.
 //!
 //! Samples beyond the horizon are unknown to a step's MILP, and the encoder takes them as
 //! satisfied ([`crate::milp::BeyondHorizon::Optimistic`]). A requirement that looks further
@@ -68,4 +70,67 @@ pub fn short_horizons(spec: &Spec, horizon_samples: usize) -> Vec<ShortHorizon> 
             })
         })
         .collect()
+}
+
+/// A step whose [`super::Mpc::plan`] took longer than the sampling period (or the
+/// [`super::MpcSettings::step_time_budget_s`] when one is set): on a real plant its input
+/// arrives after the sample it was planned for.
+///
+/// The two-zone day (`docs/case-two-zones.md`) with `period 600 s` never triggers it; a
+/// branch and bound that needs 2000 relaxations at a 5 s period does.
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq, serde::Serialize)]
+#[error(
+    "step {sample} took {elapsed_ms:.1} ms to plan, longer than its budget of {budget_ms:.1} ms",
+    elapsed_ms = elapsed_s * 1e3,
+    budget_ms = budget_s * 1e3
+)]
+#[diagnostic(
+    code(stlc::mpc::step_overrun),
+    severity(Warning),
+    help(
+        "the input was applied late; set a deadline (`--deadline`) so that every step returns \
+         in time, or a smaller horizon"
+    )
+)]
+pub struct StepOverrun {
+    /// The sample whose plan was late.
+    pub sample: u32,
+    /// Wall-clock seconds the `plan` call took.
+    pub elapsed_s: f64,
+    /// What it was allowed: the sampling period, or the configured step time budget.
+    pub budget_s: f64,
+}
+
+/// The warning of sample `sample` when its plan took `elapsed_s` seconds against a budget of
+/// `budget_s` seconds, `None` when it was in time. A pure function, so that the rule is
+/// tested apart from the clock.
+pub fn step_overrun(sample: u32, elapsed_s: f64, budget_s: f64) -> Option<StepOverrun> {
+    // A NaN on either side is no evidence of lateness.
+    (elapsed_s > budget_s).then_some(StepOverrun {
+        sample,
+        elapsed_s,
+        budget_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_is_late_only_when_it_took_longer_than_its_budget() {
+        assert_eq!(step_overrun(3, 0.5, 1.0), None);
+        assert_eq!(
+            step_overrun(3, 1.0, 1.0),
+            None,
+            "exactly the period is in time"
+        );
+        let late = step_overrun(3, 1.5, 1.0).unwrap();
+        assert_eq!(late.sample, 3);
+        assert_eq!(
+            late.to_string(),
+            "step 3 took 1500.0 ms to plan, longer than its budget of 1000.0 ms"
+        );
+        assert_eq!(step_overrun(3, f64::NAN, 1.0), None);
+    }
 }

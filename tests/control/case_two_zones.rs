@@ -188,3 +188,31 @@ fn an_open_ended_run_ends_with_a_measurement_and_no_planned_input() {
     let column = monitored.signal(q1).unwrap();
     assert_eq!(column[3], trace.steps[2].u[0]);
 }
+
+/// A step that takes longer than its time budget carries a typed warning in its decision and
+/// in the trace. A budget of zero forces it: every `plan` takes some time. With the default
+/// budget (the 600 s period) no step of the building is late.
+#[test]
+fn a_plan_slower_than_its_budget_is_warned_in_the_decision_and_the_trace() {
+    let (plant, weather) = plant_and_weather();
+    let mut mpc = controller(SolverBackend::BranchAndBound);
+    let on_time = run(&mut mpc, &plant, &weather, 3);
+    assert!(on_time.overrun_steps().is_empty());
+
+    let mut strict = controller(SolverBackend::BranchAndBound);
+    let settings = MpcSettings {
+        step_time_budget_s: Some(0.0),
+        ..strict.settings().clone()
+    };
+    strict = Mpc::new(strict.spec(), strict.model().clone(), settings).unwrap();
+    let forecast = stlc::Measurement::constant(vec![16.0, 17.0], &[5.0], 12);
+    let d = strict.plan(0, &forecast).unwrap();
+    let late = d.overrun.expect("a zero budget is always overrun");
+    assert_eq!(late.sample, 0);
+    assert_eq!(late.budget_s, 0.0);
+    assert!(late.elapsed_s > 0.0);
+    assert!(late.to_string().starts_with("step 0 took "), "{late}");
+    strict.reset();
+    let trace = run(&mut strict, &plant, &weather, 3);
+    assert_eq!(trace.overrun_steps(), vec![0, 1, 2]);
+}

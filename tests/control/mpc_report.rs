@@ -57,6 +57,12 @@ fn trace() -> ClosedLoopTrace {
                 y_max_between: (k < 20).then(|| vec![y + 0.1]),
                 predicted_robustness: None,
                 infeasibility: None,
+                // Step 5 took longer than its period: the `overrun` column says so.
+                overrun: (k == 5).then(|| stlc::mpc::StepOverrun {
+                    sample: 5,
+                    elapsed_s: 61.0,
+                    budget_s: 60.0,
+                }),
             }
         })
         .collect();
@@ -80,9 +86,16 @@ fn trace_csv_summary_and_figures() {
     let header = text.lines().next().unwrap();
     assert_eq!(
         header,
-        "t,x1,x2,x3,x4,x5,x6,y,u,w,status,objective,build_ms,solve_ms,rows,binaries,solves,y_min_between,predicted_robustness"
+        "t,x1,x2,x3,x4,x5,x6,y,u,w,status,objective,build_ms,solve_ms,rows,binaries,solves,y_min_between,predicted_robustness,overrun"
     );
     assert_eq!(text.lines().count(), 22);
+    let overrun: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap())
+        .collect();
+    assert_eq!(overrun.iter().filter(|&&c| c == "1").count(), 1);
+    assert_eq!(overrun[5], "1", "step 5 overran its period");
 
     let summary = Summary {
         spec: "specs/warm_water.stl".into(),
@@ -106,6 +119,7 @@ fn trace_csv_summary_and_figures() {
         energy: tr.energy_hours(0),
         infeasible_steps: vec![],
         fallback_steps: vec![],
+        overrun_steps: tr.overrun_steps(),
         timing: report::timing_of(&tr, 0.02),
     };
     report::write_summary_json(&dir.join("summary.json"), &summary).unwrap();
@@ -115,8 +129,13 @@ fn trace_csv_summary_and_figures() {
     assert_eq!(json["settings"]["mpc"]["horizon"], 10);
     assert_eq!(json["params"][0]["name"], "t_start");
     assert_eq!(json["params"][0]["overridden"], true);
+    assert_eq!(json["overrun_steps"][0], 5);
     let human = report::render_summary(&summary, "K-MPC");
     assert!(human.contains("phi1   satisfied"), "{human}");
+    assert!(
+        human.contains("warning: steps that took longer than the sampling period: [5]"),
+        "{human}"
+    );
     // No constrained window: the whole-run minimum is all there is, labelled as such.
     assert!(
         human.contains("min y between samples over the whole run (integrator): 14.900"),
@@ -316,6 +335,7 @@ fn two_zone_trace() -> ClosedLoopTrace {
                 y_max_between: (!last).then(|| vec![t + 1.0, t + 2.0]),
                 predicted_robustness: Some(0.5),
                 infeasibility: None,
+                overrun: None,
             }
         })
         .collect();
@@ -342,15 +362,15 @@ fn csv_columns_of_a_multi_signal_trace_are_the_plants_names() {
     assert_eq!(
         lines[0],
         "t,x:t1,x:t2,y:t1,y:t2,q1,q2,t_out,status,objective,build_ms,solve_ms,rows,binaries,\
-         solves,t1_min_between,t2_min_between,predicted_robustness"
+         solves,t1_min_between,t2_min_between,predicted_robustness,overrun"
     );
     assert_eq!(
         lines[1],
-        "0,16,17,16,17,3,2,-2,optimal,5,0.1000,0.2000,10,4,3,15.5,16.5,0.5"
+        "0,16,17,16,17,3,2,-2,optimal,5,0.1000,0.2000,10,4,3,15.5,16.5,0.5,0"
     );
     assert_eq!(
         lines[3],
-        "1200,18,19,18,19,3,2,-2,planned,,0.1000,0.2000,10,4,3,,,0.5"
+        "1200,18,19,18,19,3,2,-2,planned,,0.1000,0.2000,10,4,3,,,0.5,0"
     );
 
     report::write_signals_csv(&dir.join("signals.csv"), &tr).unwrap();

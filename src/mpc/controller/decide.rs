@@ -118,6 +118,8 @@ impl Mpc {
                 method,
                 highs,
                 tolerance: self.settings.cost.exact_tolerance.0,
+                mip_gap: s.mip_gap,
+                max_nodes: s.max_nodes,
                 start: None,
                 keep_incumbent: true,
             },
@@ -329,6 +331,7 @@ impl Mpc {
             predicted,
             predicted_robustness,
             verdicts: Vec::new(),
+            overrun: None,
         }
     }
 

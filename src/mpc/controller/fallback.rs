@@ -166,6 +166,7 @@ impl Mpc {
             predicted: eval.predicted,
             predicted_robustness: eval.robustness,
             verdicts: Vec::new(),
+            overrun: None,
         }
     }
 }

@@ -27,7 +27,7 @@ use super::model::PredictionModel;
 use super::predict::DensePredictor;
 use super::settings::MpcSettings;
 use super::step::WarmPoints;
-use super::warning::{ShortHorizon, short_horizons};
+use super::warning::{ShortHorizon, short_horizons, step_overrun};
 use crate::milp::Budget;
 
 mod decide;
@@ -371,7 +371,12 @@ impl Mpc {
     /// Plans sample `k`: records the measurement, builds and solves the step's problem
     /// (softened if infeasible under `soften`), records the decision's input as applied, and
     /// returns the decision. `k` must be the next sample (0, 1, 2, ...).
+    ///
+    /// A call that takes longer than the sampling period (or
+    /// [`MpcSettings::step_time_budget_s`]) returns its decision with
+    /// [`Decision::overrun`] set: the plan is still the plan, but on a real plant it came late.
     pub fn plan(&mut self, k: u32, measurement: &Measurement) -> Result<Decision, MpcError> {
+        let started = std::time::Instant::now();
         self.check_measurement(k, measurement)?;
         // Sample k - 1 is complete now: its applied input can no longer change.
         let verdicts = self.push_completed()?;
@@ -393,6 +398,11 @@ impl Mpc {
         if let Some(u) = decision.inputs() {
             self.history.push_applied(&self.binding, u);
         }
+        let budget = self
+            .settings
+            .step_time_budget_s
+            .unwrap_or(self.spec.period_s);
+        decision.overrun = step_overrun(k, started.elapsed().as_secs_f64(), budget);
         Ok(decision)
     }
 }

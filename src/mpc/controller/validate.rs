@@ -107,6 +107,9 @@ fn check_solver(s: &MpcSettings) -> Result<(), MpcError> {
     if !(sv.mip_gap.is_finite() && sv.mip_gap >= 0.0) {
         return bad("solver.mip_gap", "must be finite and non-negative");
     }
+    if sv.max_nodes == 0 {
+        return bad("solver.max_nodes", "must be at least 1");
+    }
     if let Some(Deadline::Seconds(t)) = s.deadline
         && !(t.is_finite() && t > 0.0)
     {
@@ -117,6 +120,14 @@ fn check_solver(s: &MpcSettings) -> Result<(), MpcError> {
         .is_some_and(|u| u.iter().any(|v| !v.is_finite()))
     {
         return bad("mpc.safe_input", "must be finite");
+    }
+    if s.step_time_budget_s
+        .is_some_and(|b| !(b.is_finite() && b >= 0.0))
+    {
+        return bad(
+            "mpc.step_time_budget_s",
+            "must be a finite, non-negative number of seconds",
+        );
     }
     Ok(())
 }
