@@ -125,6 +125,16 @@ pub struct RunArgs {
     /// Seed each step's branch and bound with the previous plan's binaries.
     #[arg(long)]
     pub warm_start: bool,
+    /// Nodes branch and bound may explore per solve before HiGHS decides.
+    #[arg(long, value_name = "N")]
+    pub max_nodes: Option<usize>,
+    /// What solves branch and bound's QP relaxations: `clarabel` (interior point, every node
+    /// from scratch) or `dual-active-set` (dense, each node from its parent's working set).
+    #[arg(long, value_enum)]
+    pub relaxations: Option<crate::milp::QpSolver>,
+    /// Which fractional binary a node branches on: `most-fractional` or `earliest-sample`.
+    #[arg(long, value_enum)]
+    pub branching: Option<crate::milp::Branching>,
 }
 
 impl RunArgs {
@@ -168,6 +178,15 @@ impl RunArgs {
         }
         if self.warm_start {
             c.solver.warm_start = true;
+        }
+        if let Some(v) = self.max_nodes {
+            c.solver.max_nodes = v;
+        }
+        if let Some(v) = self.relaxations {
+            c.solver.relaxations = v;
+        }
+        if let Some(v) = self.branching {
+            c.solver.branching = v;
         }
         if let Some(v) = self.relaxation_budget {
             c.mpc.deadline = Some(experiment::config::Deadline::Relaxations(v));

@@ -16,6 +16,7 @@
 //! Clarabel cannot solve ends the search with a limit status: callers fall back to another
 //! method rather than trust a partial answer.
 
+use std::rc::Rc;
 use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
@@ -23,6 +24,8 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
+use super::active_set::WarmStart;
+use super::dense_relax::{DenseRelaxation, DenseRelaxed};
 use super::error::BackendError;
 use super::model::{LinExpr, MilpModel, Sense, VarKind};
 use super::solver::SolveStatus;
@@ -55,6 +58,40 @@ pub struct MiqpOptions {
     /// [`VarId`](super::VarId); continuous entries are ignored): a good incumbent prunes most
     /// of the tree.
     pub start: Option<Vec<f64>>,
+    /// What solves the QP relaxations.
+    pub relaxations: QpSolver,
+    /// Which fractional integer column a node branches on.
+    pub branching: Branching,
+}
+
+/// The solver of branch and bound's QP relaxations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// Clarabel's interior-point method for every node: each node solves from scratch (one
+    /// symbolic factorisation shared by all nodes).
+    #[default]
+    Clarabel,
+    /// The dense dual active-set method ([`super::active_set`]) for steps small enough
+    /// ([`super::dense_relax::fits`]), each node warm-started from its parent's working
+    /// set; Clarabel for larger steps, LP relaxations, and any node the dense solver gives
+    /// up on.
+    DualActiveSet,
+}
+
+/// Which fractional integer column a node branches on (among those whose rounding alone
+/// breaks one of their rows, else among all fractional ones).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum Branching {
+    /// The value farthest from an integer.
+    #[default]
+    MostFractional,
+    /// The column of the earliest sample (`.t<k>` in its name: the STL structure decides
+    /// early samples first, whose inputs are applied), most fractional among equals.
+    EarliestSample,
 }
 
 impl Default for MiqpOptions {
@@ -65,6 +102,8 @@ impl Default for MiqpOptions {
             time_limit_s: None,
             max_relaxations: None,
             start: None,
+            relaxations: QpSolver::default(),
+            branching: Branching::default(),
         }
     }
 }
@@ -117,10 +156,18 @@ struct Relaxation {
 /// Bounds of the integer columns at a node, in [`Relaxation::integer_rows`] order.
 type NodeBounds = Vec<(f64, f64)>;
 
+/// An open node: its bounds, its parent's relaxation bound, its parent's working set.
+type Node = (NodeBounds, f64, Option<Rc<WarmStart>>);
+
 /// What a relaxation solve gave.
 enum Relaxed {
-    /// Solved: the lower bound and the point.
-    Solved { bound: f64, x: Vec<f64> },
+    /// Solved: the lower bound, the point and (dense solver) the working set its children
+    /// start from.
+    Solved {
+        bound: f64,
+        x: Vec<f64>,
+        warm: Option<Rc<WarmStart>>,
+    },
     /// Primal infeasible (certificate).
     Infeasible,
     /// Clarabel could not decide.
@@ -284,12 +331,90 @@ impl Relaxation {
             SolverStatus::Solved => Relaxed::Solved {
                 bound: sol.obj_val.min(sol.obj_val_dual) + self.constant,
                 x: sol.x.clone(),
+                warm: None,
             },
             SolverStatus::PrimalInfeasible => Relaxed::Infeasible,
             // `Almost*` statuses meet only Clarabel's reduced tolerances: not a bound to prune
             // with, so the search gives up and the caller falls back.
             _ => Relaxed::Failed,
         })
+    }
+}
+
+/// The relaxations of one search: Clarabel's, or the dense dual active-set solver's with
+/// Clarabel built on demand for a node it gives up on.
+enum Relaxer {
+    Interior(Relaxation),
+    Dense {
+        dense: DenseRelaxation,
+        fallback: Option<Relaxation>,
+    },
+}
+
+impl Relaxer {
+    /// The relaxer `opts` asks for: dense only for QPs (squares) of a small step.
+    fn new(
+        model: &MilpModel,
+        squares: &[Square],
+        opts: &MiqpOptions,
+    ) -> Result<Self, BackendError> {
+        // LP relaxations (l1 cost, the softened phase 1) stay on Clarabel: with no curvature at
+        // all, every direction of the dense solver is a proximal one.
+        if opts.relaxations == QpSolver::DualActiveSet && !squares.is_empty() {
+            // A dense setup that fails (a non-finite weight) is Clarabel's to report.
+            if let Ok(Some(dense)) = DenseRelaxation::new(model, squares) {
+                return Ok(Relaxer::Dense {
+                    dense,
+                    fallback: None,
+                });
+            }
+        }
+        Relaxation::new(model, squares).map(Relaxer::Interior)
+    }
+
+    /// The integer columns, in node-bounds order.
+    fn integer_cols(&self) -> Vec<usize> {
+        match self {
+            Relaxer::Interior(r) => r.integer_rows.iter().map(|&(j, _, _)| j).collect(),
+            Relaxer::Dense { dense, .. } => dense.integer.iter().map(|&(j, _)| j).collect(),
+        }
+    }
+
+    fn root_bounds(&self) -> NodeBounds {
+        match self {
+            Relaxer::Interior(r) => r.root_bounds(),
+            Relaxer::Dense { dense, .. } => dense.root.clone(),
+        }
+    }
+
+    fn solve(
+        &mut self,
+        model: &MilpModel,
+        squares: &[Square],
+        bounds: &NodeBounds,
+        warm: Option<&WarmStart>,
+    ) -> Result<Relaxed, BackendError> {
+        match self {
+            Relaxer::Interior(r) => r.solve(bounds),
+            Relaxer::Dense { dense, fallback } => match dense.solve(bounds, warm) {
+                Ok(DenseRelaxed::Solved { bound, x, warm }) => Ok(Relaxed::Solved {
+                    bound,
+                    x,
+                    warm: Some(Rc::new(warm)),
+                }),
+                Ok(DenseRelaxed::Infeasible) => Ok(Relaxed::Infeasible),
+                // Cycling or an iteration limit: this node is Clarabel's.
+                Err(_) => {
+                    if fallback.is_none() {
+                        *fallback = Some(Relaxation::new(model, squares)?);
+                    }
+                    match fallback {
+                        Some(r) => r.solve(bounds),
+                        None => Ok(Relaxed::Failed),
+                    }
+                }
+            },
+        }
     }
 }
 
@@ -305,21 +430,32 @@ fn objective_of(model: &MilpModel, squares: &[Square], x: &[f64]) -> Option<f64>
 /// tolerance, relative to `max(1, |bound|)`: HiGHS's default primal feasibility tolerance.
 pub const ROW_TOL: f64 = 1e-7;
 
-/// Which rows hold each integer column, for rounding without a QP solve.
+/// Which rows hold each integer column, for rounding without a QP solve, and each integer
+/// column's sample (for [`Branching::EarliestSample`]).
 struct Rounding {
-    /// Per integer column (in `integer_rows` order): indices of the model rows holding it.
+    /// The integer columns, in node-bounds order.
+    cols: Vec<usize>,
+    /// Per integer column: indices of the model rows holding it.
     rows_of: Vec<Vec<usize>>,
+    /// Per integer column: the absolute sample its name ends in (`b.and4.t3`), if any.
+    samples: Vec<Option<u32>>,
+    branching: Branching,
+}
+
+/// The sample of a column named `<node>.t<k>` (the encoder's names: node, then sample).
+fn sample_of(name: &str) -> Option<u32> {
+    name.rsplit('.').next()?.strip_prefix('t')?.parse().ok()
 }
 
 impl Rounding {
-    fn new(model: &MilpModel, integer_rows: &[(usize, usize, usize)]) -> Self {
+    fn new(model: &MilpModel, cols: Vec<usize>, branching: Branching) -> Self {
         let mut slot = vec![None; model.num_vars()];
-        for (k, &(j, _, _)) in integer_rows.iter().enumerate() {
+        for (k, &j) in cols.iter().enumerate() {
             if let Some(s) = slot.get_mut(j) {
                 *s = Some(k);
             }
         }
-        let mut rows_of = vec![Vec::new(); integer_rows.len()];
+        let mut rows_of = vec![Vec::new(); cols.len()];
         for (r, row) in model.rows().iter().enumerate() {
             for (v, _) in row.expr.terms() {
                 if let Some(list) = slot
@@ -332,23 +468,39 @@ impl Rounding {
                 }
             }
         }
-        Rounding { rows_of }
+        let samples = cols
+            .iter()
+            .map(|&j| model.vars().get(j).and_then(|v| sample_of(&v.name)))
+            .collect();
+        Rounding {
+            cols,
+            rows_of,
+            samples,
+            branching,
+        }
     }
 
     /// `x` with every integer column rounded into its node bounds.
-    fn round(
-        &self,
-        integer_rows: &[(usize, usize, usize)],
-        bounds: &NodeBounds,
-        x: &[f64],
-    ) -> Vec<f64> {
+    fn round(&self, bounds: &NodeBounds, x: &[f64]) -> Vec<f64> {
         let mut out = x.to_vec();
-        for (&(j, _, _), &(lo, hi)) in integer_rows.iter().zip(bounds) {
+        for (&j, &(lo, hi)) in self.cols.iter().zip(bounds) {
             if let Some(v) = out.get_mut(j) {
                 *v = v.round().clamp(lo, hi);
             }
         }
         out
+    }
+
+    /// Bounds fixing every integer column at its rounded value in `x`, clamped to `bounds`.
+    fn fixed_at(&self, bounds: &NodeBounds, x: &[f64]) -> NodeBounds {
+        self.cols
+            .iter()
+            .zip(bounds)
+            .map(|(&j, &(lo, hi))| {
+                let v = x.get(j).map_or(lo, |v| v.round().clamp(lo, hi));
+                (v, v)
+            })
+            .collect()
     }
 
     /// Whether `point` meets the rows holding integer column `only` (all integer columns
@@ -368,19 +520,16 @@ impl Rounding {
         })
     }
 
-    /// The integer column to branch on at `x`: the most fractional of those whose rounding
-    /// alone breaks one of their rows (a column that can be rounded without touching the rest
-    /// of the solution only costs nodes), else the most fractional; `None` if `x` is integral.
-    fn branching_column(
-        &self,
-        model: &MilpModel,
-        integer_rows: &[(usize, usize, usize)],
-        x: &[f64],
-    ) -> Option<(usize, f64)> {
-        let fractional: Vec<(usize, f64, f64)> = integer_rows
+    /// The integer column to branch on at `x`: by the branching rule among those whose
+    /// rounding alone breaks one of their rows (a column that can be rounded without touching
+    /// the rest of the solution only costs nodes), else among all fractional ones; `None` if
+    /// `x` is integral.
+    fn branching_column(&self, model: &MilpModel, x: &[f64]) -> Option<(usize, f64)> {
+        let fractional: Vec<(usize, f64, f64)> = self
+            .cols
             .iter()
             .enumerate()
-            .filter_map(|(k, &(j, _, _))| {
+            .filter_map(|(k, &j)| {
                 let v = *x.get(j)?;
                 let frac = (v - v.round()).abs();
                 (frac > INTEGRALITY_TOL).then_some((k, v, frac))
@@ -390,40 +539,37 @@ impl Rounding {
         let essential: Vec<&(usize, f64, f64)> = fractional
             .iter()
             .filter(|&&(k, v, _)| {
-                let Some(slot) = integer_rows.get(k).and_then(|&(j, _, _)| point.get_mut(j)) else {
+                let Some(slot) = self.cols.get(k).and_then(|&j| point.get_mut(j)) else {
                     return false;
                 };
                 *slot = v.round();
                 let breaks = !self.feasible(model, &point, Some(k));
-                if let Some(slot) = integer_rows.get(k).and_then(|&(j, _, _)| point.get_mut(j)) {
+                if let Some(slot) = self.cols.get(k).and_then(|&j| point.get_mut(j)) {
                     *slot = v;
                 }
                 breaks
             })
             .collect();
-        most_fractional(essential).or_else(|| most_fractional(&fractional))
+        self.pick(essential).or_else(|| self.pick(&fractional))
     }
-}
 
-/// The most fractional of `(integer column, value, fractionality)` candidates.
-fn most_fractional<'a>(
-    candidates: impl IntoIterator<Item = &'a (usize, f64, f64)>,
-) -> Option<(usize, f64)> {
-    candidates
-        .into_iter()
-        .max_by(|a, b| a.2.total_cmp(&b.2))
-        .map(|&(k, v, _)| (k, v))
-}
-
-/// Bounds fixing every integer column at its rounded value in `x`, clamped to `bounds`.
-fn fixed_at(rows: &[(usize, usize, usize)], bounds: &NodeBounds, x: &[f64]) -> NodeBounds {
-    rows.iter()
-        .zip(bounds)
-        .map(|(&(j, _, _), &(lo, hi))| {
-            let v = x.get(j).map_or(lo, |v| v.round().clamp(lo, hi));
-            (v, v)
-        })
-        .collect()
+    /// The candidate the branching rule picks among `(integer column, value, fractionality)`.
+    fn pick<'a>(
+        &self,
+        candidates: impl IntoIterator<Item = &'a (usize, f64, f64)>,
+    ) -> Option<(usize, f64)> {
+        let sample = |k: usize| self.samples.get(k).copied().flatten().unwrap_or(u32::MAX);
+        candidates
+            .into_iter()
+            .max_by(|a, b| match self.branching {
+                Branching::MostFractional => a.2.total_cmp(&b.2),
+                // Earliest first: a larger sample ranks lower.
+                Branching::EarliestSample => {
+                    sample(b.0).cmp(&sample(a.0)).then(a.2.total_cmp(&b.2))
+                }
+            })
+            .map(|&(k, v, _)| (k, v))
+    }
 }
 
 /// Solves `min objective(model) + sum squares` over the rows, bounds and integrality of
@@ -445,8 +591,8 @@ pub fn solve_miqp(
         }
     }
     let started = Instant::now();
-    let mut relax = Relaxation::new(model, squares)?;
-    let rounding = Rounding::new(model, &relax.integer_rows);
+    let mut relax = Relaxer::new(model, squares, opts)?;
+    let rounding = Rounding::new(model, relax.integer_cols(), opts.branching);
     let root = relax.root_bounds();
     let mut incumbent: Option<(f64, Vec<f64>)> = None;
     let mut qp_solves = 0;
@@ -486,24 +632,25 @@ pub fn solve_miqp(
     if let Some(start) = &opts.start
         && out_of_budget(qp_solves).is_none()
     {
-        let fixed = fixed_at(&relax.integer_rows, &root, start);
+        let fixed = rounding.fixed_at(&root, start);
         qp_solves += 1;
-        if let Relaxed::Solved { x, .. } = relax.solve(&fixed)? {
+        if let Relaxed::Solved { x, .. } = relax.solve(model, squares, &fixed, None)? {
             offer(x, &mut incumbent);
         }
     }
-    // Each open node with the bound of its parent's relaxation (a lower bound on it).
-    let mut stack: Vec<(NodeBounds, f64)> = vec![(root, f64::NEG_INFINITY)];
+    // Each open node with the bound of its parent's relaxation (a lower bound on it) and the
+    // parent's working set (dense relaxations start from it).
+    let mut stack: Vec<Node> = vec![(root, f64::NEG_INFINITY, None)];
     // The smallest bound of the open nodes and `pending` (a node being worked on), if any.
-    let open_bound = |stack: &[(NodeBounds, f64)], pending: Option<f64>| {
+    let open_bound = |stack: &[Node], pending: Option<f64>| {
         stack
             .iter()
-            .map(|(_, b)| *b)
+            .map(|(_, b, _)| *b)
             .chain(pending)
             .reduce(f64::min)
             .filter(|b| b.is_finite())
     };
-    while let Some((bounds, parent_bound)) = stack.pop() {
+    while let Some((bounds, parent_bound, parent_warm)) = stack.pop() {
         let limit = if nodes >= opts.max_nodes {
             Some(SolveStatus::IterationLimit)
         } else {
@@ -515,8 +662,8 @@ pub fn solve_miqp(
         }
         nodes += 1;
         qp_solves += 1;
-        let (bound, x) = match relax.solve(&bounds)? {
-            Relaxed::Solved { bound, x } => (bound, x),
+        let (bound, x, warm) = match relax.solve(model, squares, &bounds, parent_warm.as_deref())? {
+            Relaxed::Solved { bound, x, warm } => (bound, x, warm),
             Relaxed::Infeasible => continue,
             Relaxed::Failed => {
                 let lower = open_bound(&stack, Some(parent_bound));
@@ -533,7 +680,7 @@ pub fn solve_miqp(
         // (`u = 23.7` leaves an on/off binary anywhere in [0.9, 1]). Rounding every integer
         // column and checking the rows that hold them is free; only when that breaks a row is
         // the QP re-solved with the integers fixed.
-        let rounded = rounding.round(&relax.integer_rows, &bounds, &x);
+        let rounded = rounding.round(&bounds, &x);
         if rounding.feasible(model, &rounded, None) {
             offer(rounded, &mut incumbent);
         } else if let Some(status) = out_of_budget(qp_solves) {
@@ -541,7 +688,8 @@ pub fn solve_miqp(
             return done(status, incumbent, lower, nodes, qp_solves);
         } else {
             qp_solves += 1;
-            match relax.solve(&fixed_at(&relax.integer_rows, &bounds, &x))? {
+            let fixed = rounding.fixed_at(&bounds, &x);
+            match relax.solve(model, squares, &fixed, warm.as_deref())? {
                 Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
                 Relaxed::Infeasible => {}
                 Relaxed::Failed => {
@@ -555,7 +703,7 @@ pub fn solve_miqp(
         {
             continue;
         }
-        let Some((k, v)) = rounding.branching_column(model, &relax.integer_rows, &x) else {
+        let Some((k, v)) = rounding.branching_column(model, &x) else {
             // Integral, and its rounding (or polish) was offered above.
             continue;
         };
@@ -571,11 +719,11 @@ pub fn solve_miqp(
         }
         // Depth first, nearer child first (pushed last).
         if v - v.floor() < 0.5 {
-            stack.push((up, bound));
-            stack.push((down, bound));
+            stack.push((up, bound, warm.clone()));
+            stack.push((down, bound, warm));
         } else {
-            stack.push((down, bound));
-            stack.push((up, bound));
+            stack.push((down, bound, warm.clone()));
+            stack.push((up, bound, warm));
         }
     }
     let (status, lower) = match &incumbent {

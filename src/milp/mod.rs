@@ -17,8 +17,10 @@
 //! source (new state, history and sample), calls [`encode()`], adds its own cost rows and
 //! columns, and calls [`solve_with`].
 
+pub mod active_set;
 pub mod big_m;
 mod compile;
+pub mod dense_relax;
 pub mod encode;
 pub mod error;
 pub mod highs;
@@ -39,7 +41,9 @@ pub use encode::{
 pub use error::{BackendError, EncodeError};
 pub use highs::SolveOptions;
 pub use matrix::MatrixForm;
-pub use miqp::{DEFAULT_MAX_NODES, MiqpOptions, MiqpSolution, Square, solve_miqp};
+pub use miqp::{
+    Branching, DEFAULT_MAX_NODES, MiqpOptions, MiqpSolution, QpSolver, Square, solve_miqp,
+};
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use solver::{
     Backend, Budget, Incumbent, Method, MilpSolution, MilpSolver, Outcome, SolveStatus, solve_with,

@@ -229,6 +229,10 @@ pub struct Backend {
     /// Branch and bound gives up after this many nodes (HiGHS then decides, as after any other
     /// limit of the search).
     pub max_nodes: usize,
+    /// What solves branch and bound's QP relaxations.
+    pub relaxations: super::miqp::QpSolver,
+    /// Which fractional column a node branches on.
+    pub branching: super::miqp::Branching,
     /// Integer column values for branch and bound to try first (a full column vector).
     pub start: Option<Vec<f64>>,
     /// Whether the incumbent branch and bound holds when a set budget stops it is the answer
@@ -383,6 +387,8 @@ fn branch_and_bound(
     let opts = MiqpOptions {
         gap: backend.tolerance.max(backend.mip_gap),
         max_nodes: backend.max_nodes,
+        relaxations: backend.relaxations,
+        branching: backend.branching,
         time_limit_s,
         max_relaxations: budget.relaxations,
         start: backend.start.clone(),

@@ -227,6 +227,13 @@ pub struct SolverSettings {
     /// Off by default; its effect is measured in `benches/mpc.rs` (`docs/experiments.md`).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub warm_start: bool,
+    /// What solves branch and bound's QP relaxations (Clarabel by default; the dense dual
+    /// active-set solver warm-starts each node from its parent, `docs/benchmarks.md`).
+    #[serde(skip_serializing_if = "is_default")]
+    pub relaxations: crate::milp::QpSolver,
+    /// Which fractional binary a branch-and-bound node branches on.
+    #[serde(skip_serializing_if = "is_default")]
+    pub branching: crate::milp::Branching,
 }
 
 impl Default for SolverSettings {
@@ -237,8 +244,15 @@ impl Default for SolverSettings {
             max_nodes: crate::milp::DEFAULT_MAX_NODES,
             backend: SolverBackend::default(),
             warm_start: false,
+            relaxations: crate::milp::QpSolver::default(),
+            branching: crate::milp::Branching::default(),
         }
     }
+}
+
+/// Whether `v` is its type's default (left out of printed configurations).
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// Whether `n` is the default node limit (left out of printed configurations).

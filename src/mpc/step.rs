@@ -464,6 +464,15 @@ mod tests {
         }
 
         fn solve(&self, tolerance: f64, method: Method) -> Option<f64> {
+            self.solve_with(tolerance, method, crate::milp::QpSolver::default())
+        }
+
+        fn solve_with(
+            &self,
+            tolerance: f64,
+            method: Method,
+            relaxations: crate::milp::QpSolver,
+        ) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -527,6 +536,8 @@ mod tests {
                     tolerance,
                     mip_gap: 0.0,
                     max_nodes: crate::milp::DEFAULT_MAX_NODES,
+                    relaxations,
+                    branching: crate::milp::Branching::default(),
                     start: None,
                     keep_incumbent: true,
                 },
@@ -624,6 +635,39 @@ mod tests {
                     proptest::prop_assert!(o <= b + 2.0 * tol * b.max(1.0), "bnb {} vs brute {}", o, b);
                 }
                 (None, None) => {}
+                other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+            }
+        }
+
+        /// The same with the dense dual active-set relaxations, warm-started from the parent
+        /// node: at a gap of 1e-10 the branch and bound's optimum is brute force's, and the
+        /// Clarabel relaxations', to 1e-7 (relative). Measured: most cases agree to 1e-9; the
+        /// worst seen, 1.2e-8, is a plan on a big-M row's boundary, where both relaxation
+        /// solvers meet rows only to their feasibility tolerances (1e-9 and 1e-8).
+        #[test]
+        fn dual_active_set_branch_and_bound_matches_brute_force(
+            g in proptest::array::uniform3(0.05f64..2.0),
+            c in proptest::array::uniform3(5.0f64..45.0),
+            constrained in proptest::array::uniform3(proptest::bool::ANY),
+            r in 0.05f64..20.0,
+        ) {
+            let toy = Toy {
+                g,
+                c,
+                y_min: constrained.map(|on| on.then_some(40.0)),
+                q: 1.0,
+                r,
+                reference: 40.0,
+            };
+            let tol = 1e-10;
+            let dense = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
+            let interior = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::Clarabel);
+            match (toy.brute_force(), dense, interior) {
+                (Some(b), Some(o), Some(i)) => {
+                    proptest::prop_assert!((o - b).abs() <= 1e-7 * b.max(1.0), "dense bnb {} vs brute {} (clarabel bnb {})", o, b, i);
+                    proptest::prop_assert!((o - i).abs() <= 1e-7 * b.max(1.0), "dense bnb {} vs clarabel bnb {}", o, i);
+                }
+                (None, None, None) => {}
                 other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
             }
         }

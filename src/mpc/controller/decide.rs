@@ -120,6 +120,8 @@ impl Mpc {
                 tolerance: self.settings.cost.exact_tolerance.0,
                 mip_gap: s.mip_gap,
                 max_nodes: s.max_nodes,
+                relaxations: s.relaxations,
+                branching: s.branching,
                 start: None,
                 keep_incumbent: true,
             },

@@ -1,0 +1,1026 @@
+//! Dense dual active-set QP: a [`DenseQp`] (`min 1/2 x'Hx + f'x` over `lo <= A x <= hi`, `H`
+//! positive semidefinite) → [`ActiveSet::solve`] → a [`QpOutcome`] with a [`WarmStart`] that
+//! the next, slightly different QP (a branch-and-bound child) starts from.
+//!
+//! The method is Goldfarb and Idnani's dual active-set method in the form of DAQP (Arnstrom,
+//! Bemporad and Axehill, "A dual active-set solver for embedded quadratic programming using
+//! recursive LDL' updates", IEEE TAC 2022): with `H = L L'` and `v = L'x + L^{-1} f`, the QP is
+//! a least-distance problem `min 1/2 |v|^2` s.t. `M v <= d` (`M = A L^{-T}`), whose dual has
+//! only sign constraints, so any `lambda >= 0` is a dual feasible start. Each iteration either
+//! adds the most violated constraint to the working set or steps the multipliers towards the
+//! working set's unconstrained dual optimum and drops the constraint that blocks; the Gram
+//! matrix `M_W M_W'` of the working set is kept as an `LDL'` factorisation, extended by one row
+//! when a constraint is added and repaired by a rank-one update when one is dropped. A
+//! constraint that is linearly dependent on the working set makes the dual linear along a
+//! direction: stepping along it either drops a constraint or proves the QP infeasible.
+//!
+//! The step problems of the MPC have binaries and slacks without quadratic weight, so `H` is
+//! only semidefinite. As in DAQP, the solver adds a proximal term `eps/2 |x - x_c|^2` and
+//! re-centres `x_c` at each solution until it stops moving (proximal-point iterations); each
+//! of them is a strictly convex QP warm-started from the previous one's working set, and
+//! on a face where the objective is linear the iterations end after a few re-centrings.
+//!
+//! Why warm starts pay: a branch-and-bound child differs from its parent by one bound of one
+//! column. The parent's working set and multipliers are dual feasible for the child, so the
+//! child's solve usually adds the new bound and drops a constraint or two, where an
+//! interior-point solve starts over.
+
+use nalgebra::{Cholesky, DMatrix, DVector};
+use thiserror::Error;
+
+/// A relative proximal weight: `eps = PROX_WEIGHT * max(1, max_i H_ii)`. Larger makes each
+/// proximal iteration move less along a direction of zero curvature (more iterations on a
+/// linear face); smaller makes `H + eps I` and the Gram matrices worse conditioned (rows on
+/// binaries are scaled by `1/sqrt(eps)`). 1e-6 keeps the Gram matrices of the two-zone and
+/// warm-water steps within ~1e10 of condition, where the property tests agree with Clarabel to
+/// 1e-8.
+pub const PROX_WEIGHT: f64 = 1e-6;
+
+/// The proximal iterations end when the solution moved by at most this (relative to
+/// `max(1, |x|_inf)`): the proximal term then changes the objective by less than
+/// `eps * 1e-20`, far below any tolerance of the branch and bound.
+pub const PROX_STEP_TOL: f64 = 1e-10;
+
+/// The rounding floor of a proximal step, relative to `|u|_inf` (`u = (H + eps I)^{-1}
+/// (f - eps x_c)`): the point is `x = L^{-T} v - u`, and along a direction without curvature
+/// `u` is `gradient / eps`, so `x` carries an absolute rounding error of about
+/// `|u| * 1e3 * machine epsilon` that no further iteration removes.
+pub const PROX_ROUNDING: f64 = 1e3 * f64::EPSILON;
+
+/// A constraint counts as met when it is violated by at most this (relative to
+/// `max(1, |bound|)`, rows scaled to unit norm): tighter than Clarabel's 1e-8, so the two agree
+/// on which points are feasible.
+pub const PRIMAL_TOL: f64 = 1e-9;
+
+/// A multiplier of the working set's dual optimum counts as negative below minus this
+/// (relative to `max(1, |lambda*|_inf)`): the dual optimum is computed through the
+/// factorisation and is exact only to rounding, and a degenerate constraint whose multiplier
+/// is rounding noise would otherwise be dropped and added back forever.
+pub const DUAL_TOL: f64 = 1e-10;
+
+/// A constraint whose row is this close (relative pivot of the Gram matrix) to the span of the
+/// working set's rows is treated as linearly dependent on it.
+pub const SINGULAR_TOL: f64 = 1e-10;
+
+/// The working set's constraints must hold at its point to this (relative to
+/// `max(1, |d|)` in the scaled rows) when a subproblem ends; more means the factorisation lost
+/// its accuracy ([`ActiveSetError::Inaccurate`]).
+pub const WORKING_SET_TOL: f64 = 1e-7;
+
+/// Proximal iterations before the solver gives up ([`ActiveSetError::IterationLimit`]).
+pub const MAX_PROX_ITERATIONS: usize = 200;
+
+/// Typed failures of the dense solver; the caller falls back to another solver.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum ActiveSetError {
+    /// The matrices do not fit each other.
+    #[error("the dense qp has {what} of length {got}, expected {expected}")]
+    Dimensions {
+        /// Which part.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length the other parts imply.
+        expected: usize,
+    },
+    /// A coefficient or a bound is NaN (or a coefficient infinite).
+    #[error("the dense qp has a non-finite {what}")]
+    NonFinite {
+        /// Which part.
+        what: &'static str,
+    },
+    /// `H + eps I` has no Cholesky factor: `H` is not positive semidefinite.
+    #[error("the hessian is not positive semidefinite")]
+    NotConvex,
+    /// The factorisation of the working set lost its accuracy: its constraints miss by
+    /// `residual` at the working set's point.
+    #[error("the active-set factorisation is inaccurate (residual {residual:e})")]
+    Inaccurate {
+        /// The largest relative residual of the working set's constraints.
+        residual: f64,
+    },
+    /// The active-set or proximal iterations did not end (cycling, or an unbounded QP).
+    #[error("the active-set solver stopped after {iterations} iterations")]
+    IterationLimit {
+        /// Iterations made.
+        iterations: usize,
+    },
+}
+
+/// `min 1/2 x'Hx + f'x + constant` s.t. `lo <= A x <= hi` (a row with `lo == hi` is an
+/// equality; infinite bounds are absent sides). Column bounds are rows of `A` too.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DenseQp {
+    /// `H`, symmetric positive semidefinite, `n x n`.
+    pub hessian: DMatrix<f64>,
+    /// `f`, length `n`.
+    pub linear: DVector<f64>,
+    /// The objective's constant.
+    pub constant: f64,
+    /// `A`, `m x n`.
+    pub rows: DMatrix<f64>,
+    /// Lower bounds of the rows, length `m` (`-inf` for none).
+    pub lo: Vec<f64>,
+    /// Upper bounds of the rows, length `m` (`+inf` for none).
+    pub hi: Vec<f64>,
+}
+
+/// Which side of a row a working-set constraint is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Side {
+    /// `a'x <= hi`.
+    Upper,
+    /// `a'x >= lo`, held as `-a'x <= -lo`.
+    Lower,
+    /// `a'x = hi`: a free multiplier, never dropped.
+    Equal,
+}
+
+impl Side {
+    fn sign(self) -> f64 {
+        match self {
+            Side::Upper | Side::Equal => 1.0,
+            Side::Lower => -1.0,
+        }
+    }
+}
+
+/// The working set a solve ended with and its point: the start of a related solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WarmStart {
+    /// Inequality constraints of the working set: (row, upper side?) with its multiplier.
+    active: Vec<(usize, bool, f64)>,
+    /// The solution (the first proximal centre of the next solve).
+    x: DVector<f64>,
+}
+
+/// The outcome of [`ActiveSet::solve`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum QpOutcome {
+    /// Optimal: the point, its objective (constant included) and the start for a related QP.
+    Solved {
+        /// The minimiser.
+        x: DVector<f64>,
+        /// `1/2 x'Hx + f'x + constant` at `x`.
+        objective: f64,
+        /// The working set, for [`ActiveSet::solve`] of a child problem.
+        warm: WarmStart,
+        /// Active-set iterations over all proximal iterations.
+        iterations: usize,
+    },
+    /// The constraints have no common point (the dual is unbounded along a direction).
+    Infeasible {
+        /// Active-set iterations made.
+        iterations: usize,
+    },
+}
+
+/// One constraint of the working set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Member {
+    row: usize,
+    side: Side,
+}
+
+/// The working set with its multipliers and the `LDL'` factor of its Gram matrix
+/// `G_jk = s_j s_k M_j . M_k` (unit lower `l`, row `j` holding `j` entries; diagonal `dd`).
+#[derive(Clone, Debug, Default)]
+struct Working {
+    members: Vec<Member>,
+    lambda: Vec<f64>,
+    l: Vec<Vec<f64>>,
+    dd: Vec<f64>,
+}
+
+/// Adding a constraint found it dependent on the working set: `s_c M_c = sum_j z_j s_j M_j`.
+struct Dependent {
+    z: Vec<f64>,
+}
+
+/// How one strictly convex (proximal) subproblem ended.
+enum Inner {
+    Optimal,
+    Infeasible,
+}
+
+/// A dense QP prepared for repeated solves with changing row bounds (see the module docs).
+#[derive(Clone, Debug)]
+pub struct ActiveSet {
+    qp: DenseQp,
+    /// Row norms of `A`: rows are compared in unit-norm units.
+    norms: Vec<f64>,
+    /// The factor of `H + eps I`.
+    chol: Cholesky<f64, nalgebra::Dyn>,
+    eps: f64,
+    /// `M' = L^{-1} A'` with unit columns, `n x m`: column `i` is row `i` of `M` scaled to
+    /// unit norm (contiguous). The scaling makes the Gram matrix's diagonal one: rows on
+    /// binaries are `1/sqrt(eps)` longer than the others, and unscaled their Gram matrix
+    /// loses most of its digits to that ratio alone.
+    mt: DMatrix<f64>,
+    /// The norm of each row of `M` before the scaling.
+    mn: Vec<f64>,
+    /// `|M_i|^2`.
+    mt_sq: Vec<f64>,
+}
+
+impl ActiveSet {
+    /// Prepares `qp`: checks its dimensions and data, factors `H + eps I`.
+    pub fn new(qp: DenseQp) -> Result<Self, ActiveSetError> {
+        let n = qp.hessian.nrows();
+        let m = qp.rows.nrows();
+        let dims = [
+            ("hessian columns", qp.hessian.ncols(), n),
+            ("linear term", qp.linear.len(), n),
+            ("row columns", qp.rows.ncols(), n),
+            ("lower bounds", qp.lo.len(), m),
+            ("upper bounds", qp.hi.len(), m),
+        ];
+        if let Some(&(what, got, expected)) = dims.iter().find(|(_, got, e)| got != e) {
+            return Err(ActiveSetError::Dimensions {
+                what,
+                got,
+                expected,
+            });
+        }
+        let finite = |what, ok: bool| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ActiveSetError::NonFinite { what })
+            }
+        };
+        finite("hessian", qp.hessian.iter().all(|v| v.is_finite()))?;
+        finite("linear term", qp.linear.iter().all(|v| v.is_finite()))?;
+        finite("constant", qp.constant.is_finite())?;
+        finite("row", qp.rows.iter().all(|v| v.is_finite()))?;
+        finite("bound", qp.lo.iter().chain(&qp.hi).all(|v| !v.is_nan()))?;
+        let scale = qp.hessian.diagonal().iter().copied().fold(1.0, f64::max);
+        let eps = PROX_WEIGHT * scale;
+        let mut h = qp.hessian.clone();
+        for i in 0..n {
+            if let Some(d) = h.get_mut((i, i)) {
+                *d += eps;
+            }
+        }
+        let chol = Cholesky::new(h).ok_or(ActiveSetError::NotConvex)?;
+        let norms: Vec<f64> = qp
+            .rows
+            .row_iter()
+            .map(|r| {
+                let nrm = r.norm();
+                if nrm > 0.0 { nrm } else { 1.0 }
+            })
+            .collect();
+        let mut mt = chol
+            .l()
+            .solve_lower_triangular(&qp.rows.transpose())
+            .ok_or(ActiveSetError::NotConvex)?;
+        let mut mn = Vec::with_capacity(m);
+        for mut c in mt.column_iter_mut() {
+            let nrm = c.norm();
+            if nrm > 0.0 {
+                c /= nrm;
+                mn.push(nrm);
+            } else {
+                mn.push(1.0);
+            }
+        }
+        let mt_sq = mt.column_iter().map(|c| c.norm_squared()).collect();
+        Ok(ActiveSet {
+            qp,
+            norms,
+            chol,
+            eps,
+            mt,
+            mn,
+            mt_sq,
+        })
+    }
+
+    /// Columns of the QP.
+    pub fn num_columns(&self) -> usize {
+        self.qp.hessian.nrows()
+    }
+
+    /// Moves the bounds of row `row` (a branch-and-bound node fixes a column's bound row);
+    /// out-of-range rows are ignored.
+    pub fn set_row_bounds(&mut self, row: usize, lo: f64, hi: f64) {
+        if let (Some(l), Some(h)) = (self.qp.lo.get_mut(row), self.qp.hi.get_mut(row)) {
+            *l = lo;
+            *h = hi;
+        }
+    }
+
+    /// The objective `1/2 x'Hx + f'x + constant` of `x`.
+    pub fn objective(&self, x: &DVector<f64>) -> f64 {
+        0.5 * x.dot(&(&self.qp.hessian * x)) + self.qp.linear.dot(x) + self.qp.constant
+    }
+
+    /// Solves the QP with its current row bounds, from `warm` (a related solve's working set
+    /// and point) when given.
+    pub fn solve(&self, warm: Option<&WarmStart>) -> Result<QpOutcome, ActiveSetError> {
+        let n = self.num_columns();
+        let m = self.qp.lo.len();
+        let mut ws = Working::default();
+        let mut iterations = 0;
+        // Equalities first, while the working set holds nothing else: a dependent equality is
+        // then redundant or contradictory, never a reason to drop another constraint.
+        let mut in_set = vec![false; m];
+        let mut x_c = warm.map_or_else(|| DVector::zeros(n), |w| w.x.clone());
+        if x_c.len() != n {
+            x_c = DVector::zeros(n);
+        }
+        let mut d = self.offsets(&x_c);
+        for row in 0..m {
+            if self.qp.lo.get(row) == self.qp.hi.get(row)
+                && self.qp.hi.get(row).is_some_and(|h| h.is_finite())
+            {
+                let c = Member {
+                    row,
+                    side: Side::Equal,
+                };
+                match self.add(&mut ws, c) {
+                    Ok(()) => {
+                        ws.lambda.push(0.0);
+                        if let Some(s) = in_set.get_mut(row) {
+                            *s = true;
+                        }
+                    }
+                    Err(dep) => {
+                        // Redundant if the equality's offset is the combination's.
+                        let combo: f64 = dep
+                            .z
+                            .iter()
+                            .zip(&ws.members)
+                            .map(|(z, &mj)| z * self.offset(&d, mj))
+                            .sum();
+                        let gap = self.offset(&d, c) - combo;
+                        if gap.abs() > PRIMAL_TOL * self.offset(&d, c).abs().max(1.0) {
+                            return Ok(QpOutcome::Infeasible { iterations });
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(w) = warm {
+            for &(row, upper, lambda) in &w.active {
+                let side = if upper { Side::Upper } else { Side::Lower };
+                let bound = match side {
+                    Side::Upper => self.qp.hi.get(row),
+                    _ => self.qp.lo.get(row),
+                };
+                // A warm constraint whose side vanished (a moved bound) is left out.
+                if in_set.get(row) != Some(&false) || !bound.is_some_and(|b| b.is_finite()) {
+                    continue;
+                }
+                if self.add(&mut ws, Member { row, side }).is_ok() {
+                    ws.lambda.push(lambda.max(0.0));
+                    if let Some(s) = in_set.get_mut(row) {
+                        *s = true;
+                    }
+                }
+            }
+        }
+        // Each proximal iteration may add and drop every constraint a few times; more means
+        // cycling.
+        let per_iteration = 10 * (n + m) + 100;
+        for _ in 0..MAX_PROX_ITERATIONS {
+            let limit = iterations + per_iteration;
+            match self.inner(&mut ws, &mut in_set, &d, &mut iterations, limit)? {
+                Inner::Infeasible => return Ok(QpOutcome::Infeasible { iterations }),
+                Inner::Optimal => {}
+            }
+            let x = self.primal(&ws, &d);
+            let moved = (&x - &x_c).amax();
+            let size = x.amax().max(1.0);
+            if moved <= PROX_STEP_TOL * size + PROX_ROUNDING * d.1.amax() {
+                let x = self.polish(&ws, x);
+                let objective = self.objective(&x);
+                let active = ws
+                    .members
+                    .iter()
+                    .zip(&ws.lambda)
+                    .filter(|(c, _)| c.side != Side::Equal)
+                    .map(|(c, &l)| (c.row, c.side == Side::Upper, l))
+                    .collect();
+                return Ok(QpOutcome::Solved {
+                    warm: WarmStart {
+                        active,
+                        x: x.clone(),
+                    },
+                    x,
+                    objective,
+                    iterations,
+                });
+            }
+            x_c = x;
+            d = self.offsets(&x_c);
+        }
+        Err(ActiveSetError::IterationLimit { iterations })
+    }
+
+    /// The working set's KKT point in the original variables, `H x + f + A_W' mu = 0`,
+    /// `A_W x = b_W`, when it is feasible and no worse than `x`; else `x`. The proximal point
+    /// is reconstructed through `L^{-T}`, which amplifies rounding by `1/sqrt(eps)` along
+    /// columns without curvature (a binary fixed at 0 comes back as -3e-9, and its big-M row
+    /// misses by 1e-7); the KKT solve has no such factor.
+    fn polish(&self, ws: &Working, x: DVector<f64>) -> DVector<f64> {
+        let n = self.num_columns();
+        let k = ws.members.len();
+        let mut kkt = DMatrix::zeros(n + k, n + k);
+        kkt.view_mut((0, 0), (n, n)).copy_from(&self.qp.hessian);
+        let mut rhs = DVector::zeros(n + k);
+        rhs.rows_mut(0, n).copy_from(&(-&self.qp.linear));
+        for (r, c) in ws.members.iter().enumerate() {
+            let a = self.qp.rows.row(c.row);
+            kkt.view_mut((n + r, 0), (1, n)).copy_from(&a);
+            kkt.view_mut((0, n + r), (n, 1)).copy_from(&a.transpose());
+            let bound = match c.side {
+                Side::Upper | Side::Equal => self.qp.hi.get(c.row),
+                Side::Lower => self.qp.lo.get(c.row),
+            };
+            if let Some(slot) = rhs.get_mut(n + r) {
+                *slot = bound.copied().unwrap_or(0.0);
+            }
+        }
+        let Some(sol) = kkt.lu().solve(&rhs) else {
+            return x;
+        };
+        let polished = sol.rows(0, n).into_owned();
+        if !polished.iter().all(|v| v.is_finite()) {
+            return x;
+        }
+        let violation = |p: &DVector<f64>| {
+            let ax = &self.qp.rows * p;
+            ax.iter()
+                .zip(&self.qp.lo)
+                .zip(&self.qp.hi)
+                .zip(&self.norms)
+                .map(|(((&v, &lo), &hi), &nrm)| {
+                    let over = (v - hi).max(lo - v).max(0.0);
+                    over / nrm / (hi.abs().min(lo.abs()) / nrm).max(1.0)
+                })
+                .fold(0.0, f64::max)
+        };
+        let better = self.objective(&polished)
+            <= self.objective(&x) + PRIMAL_TOL * self.objective(&x).abs().max(1.0);
+        // No more infeasible than the proximal point: a KKT point a hair outside a big-M row
+        // (multipliers of 1e4) would buy a lower objective with its infeasibility.
+        if better && violation(&polished) <= violation(&x) {
+            polished
+        } else {
+            x
+        }
+    }
+
+    /// `A u` with `u = (H + eps I)^{-1} (f - eps x_c)`: the offsets of the least-distance
+    /// problem's right-hand sides (`d = b + A u`), with `u` itself last.
+    fn offsets(&self, x_c: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
+        let f = &self.qp.linear - x_c * self.eps;
+        let u = self.chol.solve(&f);
+        (&self.qp.rows * &u, u)
+    }
+
+    /// The right-hand side `d_c` of constraint `c`, in the scaled row's units.
+    fn offset(&self, d: &(DVector<f64>, DVector<f64>), c: Member) -> f64 {
+        let au = d.0.get(c.row).copied().unwrap_or(0.0);
+        let scale = self.mn.get(c.row).copied().unwrap_or(1.0);
+        let raw = match c.side {
+            Side::Upper | Side::Equal => self.qp.hi.get(c.row).copied().unwrap_or(0.0) + au,
+            Side::Lower => -self.qp.lo.get(c.row).copied().unwrap_or(0.0) - au,
+        };
+        raw / scale
+    }
+
+    /// `x = L^{-T} v - u` with `v = -sum_j lambda_j s_j M_j`: the primal point of the working
+    /// set's multipliers, for the proximal centre whose offsets are `d`.
+    fn primal(&self, ws: &Working, d: &(DVector<f64>, DVector<f64>)) -> DVector<f64> {
+        let v = self.v_of(ws);
+        let u = &d.1;
+        let lt = self.chol.l().transpose();
+        let w = lt.solve_upper_triangular(&v).unwrap_or_else(|| v.clone());
+        w - u
+    }
+
+    fn v_of(&self, ws: &Working) -> DVector<f64> {
+        let mut v = DVector::zeros(self.num_columns());
+        for (c, &l) in ws.members.iter().zip(&ws.lambda) {
+            if l != 0.0 {
+                v.axpy(-l * c.side.sign(), &self.mt.column(c.row), 1.0);
+            }
+        }
+        v
+    }
+
+    /// `s_a s_b M_a . M_b`.
+    fn gram(&self, a: Member, b: Member) -> f64 {
+        a.side.sign() * b.side.sign() * self.mt.column(a.row).dot(&self.mt.column(b.row))
+    }
+
+    /// Extends the factor by constraint `c` (its multiplier is the caller's to push), or
+    /// reports it dependent on the working set.
+    fn add(&self, ws: &mut Working, c: Member) -> Result<(), Dependent> {
+        let g: Vec<f64> = ws.members.iter().map(|&mj| self.gram(mj, c)).collect();
+        let y = forward(&ws.l, &g);
+        let row: Vec<f64> = y.iter().zip(&ws.dd).map(|(yj, dj)| yj / dj).collect();
+        let own = self.mt_sq.get(c.row).copied().unwrap_or(0.0);
+        let pivot = own - row.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+        // `n` independent rows span the space: any further row depends on them, whatever
+        // rounding makes of its pivot.
+        let full = ws.members.len() >= self.num_columns();
+        if full || pivot <= SINGULAR_TOL * own.max(f64::MIN_POSITIVE) {
+            let scaled: Vec<f64> = row;
+            return Err(Dependent {
+                z: backward(&ws.l, &scaled),
+            });
+        }
+        ws.members.push(c);
+        ws.l.push(row);
+        ws.dd.push(pivot);
+        Ok(())
+    }
+
+    /// Drops working-set entry `j`: the factor of the remaining Gram matrix by a rank-one
+    /// update of the trailing block (Gill, Golub, Murray and Saunders, method C1).
+    fn remove(ws: &mut Working, j: usize) {
+        let k = ws.members.len();
+        if j >= k {
+            return;
+        }
+        let mut w: Vec<f64> = (j + 1..k)
+            .map(|i| ws.l.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0))
+            .collect();
+        let mut alpha = ws.dd.get(j).copied().unwrap_or(0.0);
+        for row in ws.l.iter_mut().skip(j + 1) {
+            row.remove(j);
+        }
+        ws.l.remove(j);
+        ws.dd.remove(j);
+        ws.members.remove(j);
+        ws.lambda.remove(j);
+        let r = w.len();
+        for t in 0..r {
+            let i = j + t;
+            let p = w.get(t).copied().unwrap_or(0.0);
+            let Some(di) = ws.dd.get_mut(i) else { break };
+            let dn = *di + alpha * p * p;
+            let beta = p * alpha / dn;
+            alpha = *di * alpha / dn;
+            *di = dn;
+            for s in t + 1..r {
+                let q = j + s;
+                let Some(lqi) = ws.l.get_mut(q).and_then(|row| row.get_mut(i)) else {
+                    continue;
+                };
+                if let Some(ws_s) = w.get_mut(s) {
+                    *ws_s -= p * *lqi;
+                    *lqi += beta * *ws_s;
+                }
+            }
+        }
+    }
+
+    /// The working set's unconstrained dual optimum `G lambda* = -d_W`.
+    fn dual_optimum(&self, ws: &Working, d: &(DVector<f64>, DVector<f64>)) -> Vec<f64> {
+        let rhs: Vec<f64> = ws.members.iter().map(|&c| -self.offset(d, c)).collect();
+        let y: Vec<f64> = forward(&ws.l, &rhs)
+            .iter()
+            .zip(&ws.dd)
+            .map(|(y, dj)| y / dj)
+            .collect();
+        backward(&ws.l, &y)
+    }
+
+    /// The most violated constraint outside the working set at the working set's point (in
+    /// unit-row units), if any is violated beyond [`PRIMAL_TOL`].
+    fn most_violated(
+        &self,
+        ws: &Working,
+        in_set: &[bool],
+        d: &(DVector<f64>, DVector<f64>),
+    ) -> Option<Member> {
+        let v = self.v_of(ws);
+        let mv = self.mt.tr_mul(&v);
+        let mut best: Option<(f64, Member)> = None;
+        for (row, (((&mvi, &aui), &norm), &scale)) in mv
+            .iter()
+            .zip(d.0.iter())
+            .zip(&self.norms)
+            .zip(&self.mn)
+            .enumerate()
+        {
+            if in_set.get(row) != Some(&false) {
+                continue;
+            }
+            let ax = scale * mvi - aui;
+            let (lo, hi) = (
+                self.qp.lo.get(row).copied().unwrap_or(f64::NEG_INFINITY),
+                self.qp.hi.get(row).copied().unwrap_or(f64::INFINITY),
+            );
+            let sides = [(ax - hi, hi, Side::Upper), (lo - ax, lo, Side::Lower)];
+            for (excess, bound, side) in sides {
+                if !bound.is_finite() {
+                    continue;
+                }
+                let scaled = excess / norm;
+                // `ax` is a difference of two terms as large as `A u`: its rounding floor.
+                let tol =
+                    PRIMAL_TOL * (bound / norm).abs().max(1.0) + PROX_ROUNDING * aui.abs() / norm;
+                if scaled > tol && best.is_none_or(|(b, _)| scaled > b) {
+                    best = Some((scaled, Member { row, side }));
+                }
+            }
+        }
+        best.map(|(_, c)| c)
+    }
+
+    /// One strictly convex subproblem from the working set `ws` (dual feasible: every
+    /// inequality multiplier is non-negative).
+    fn inner(
+        &self,
+        ws: &mut Working,
+        in_set: &mut [bool],
+        d: &(DVector<f64>, DVector<f64>),
+        iterations: &mut usize,
+        limit: usize,
+    ) -> Result<Inner, ActiveSetError> {
+        loop {
+            *iterations += 1;
+            if *iterations > limit {
+                return Err(ActiveSetError::IterationLimit {
+                    iterations: *iterations,
+                });
+            }
+            let star = self.dual_optimum(ws, d);
+            let floor = -DUAL_TOL * star.iter().fold(1.0, |m: f64, s| m.max(s.abs()));
+            let negative = ws
+                .members
+                .iter()
+                .zip(&star)
+                .any(|(c, &s)| c.side != Side::Equal && s < floor);
+            if negative {
+                // Step from the dual feasible multipliers towards the optimum; the first
+                // inequality multiplier to reach zero leaves.
+                let mut alpha = 1.0;
+                let mut block = None;
+                for (j, ((c, &l), &s)) in ws.members.iter().zip(&ws.lambda).zip(&star).enumerate() {
+                    let p = s - l;
+                    if c.side != Side::Equal && p < 0.0 {
+                        let ratio = (-l / p).max(0.0);
+                        if ratio < alpha || block.is_none() && ratio <= alpha {
+                            alpha = ratio;
+                            block = Some(j);
+                        }
+                    }
+                }
+                for (l, &s) in ws.lambda.iter_mut().zip(&star) {
+                    *l += alpha * (s - *l);
+                }
+                if let Some(j) = block {
+                    if let Some(c) = ws.members.get(j)
+                        && let Some(slot) = in_set.get_mut(c.row)
+                    {
+                        *slot = false;
+                    }
+                    Self::remove(ws, j);
+                }
+                continue;
+            }
+            ws.lambda = star;
+            let Some(c) = self.most_violated(ws, in_set, d) else {
+                // The working set's own constraints are not re-checked above: check that the
+                // factorisation still solves them (a near-dependent row that slipped past
+                // the pivot test shows here), and give up rather than return a wrong point.
+                let v = self.v_of(ws);
+                let residual = ws
+                    .members
+                    .iter()
+                    .map(|&c| {
+                        let d_c = self.offset(d, c);
+                        (self.mt.column(c.row).dot(&v) * c.side.sign() - d_c).abs()
+                            / d_c.abs().max(1.0)
+                    })
+                    .fold(0.0, f64::max);
+                if residual > WORKING_SET_TOL {
+                    return Err(ActiveSetError::Inaccurate { residual });
+                }
+                return Ok(Inner::Optimal);
+            };
+            // Add `c`, stepping along dependent directions until it fits.
+            let mut lambda_c = 0.0;
+            loop {
+                match self.add(ws, c) {
+                    Ok(()) => {
+                        ws.lambda.push(lambda_c);
+                        if let Some(slot) = in_set.get_mut(c.row) {
+                            *slot = true;
+                        }
+                        break;
+                    }
+                    Err(dep) => {
+                        let mut t = f64::INFINITY;
+                        let mut block = None;
+                        for (j, ((cj, &l), &z)) in
+                            ws.members.iter().zip(&ws.lambda).zip(&dep.z).enumerate()
+                        {
+                            if cj.side != Side::Equal && z > 0.0 {
+                                let ratio = l / z;
+                                if ratio < t {
+                                    t = ratio;
+                                    block = Some(j);
+                                }
+                            }
+                        }
+                        let Some(j) = block else {
+                            return Ok(Inner::Infeasible);
+                        };
+                        for (l, &z) in ws.lambda.iter_mut().zip(&dep.z) {
+                            *l -= t * z;
+                        }
+                        lambda_c += t;
+                        if let Some(cj) = ws.members.get(j)
+                            && let Some(slot) = in_set.get_mut(cj.row)
+                        {
+                            *slot = false;
+                        }
+                        Self::remove(ws, j);
+                        *iterations += 1;
+                        if *iterations > limit {
+                            return Err(ActiveSetError::IterationLimit {
+                                iterations: *iterations,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Solves `L y = b` for the unit lower-triangular `L` (row `i` holds its `i` entries).
+fn forward(l: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
+    let mut y: Vec<f64> = Vec::with_capacity(b.len());
+    for (row, &bi) in l.iter().zip(b) {
+        let s: f64 = row.iter().zip(&y).map(|(a, yj)| a * yj).sum();
+        y.push(bi - s);
+    }
+    y
+}
+
+/// Solves `L' x = y` for the unit lower-triangular `L` of [`forward`].
+fn backward(l: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
+    let mut x = y.to_vec();
+    for i in (0..x.len()).rev() {
+        let xi = x.get(i).copied().unwrap_or(0.0);
+        if let Some(row) = l.get(i) {
+            for (j, &lij) in row.iter().enumerate() {
+                if let Some(xj) = x.get_mut(j) {
+                    *xj -= lij * xi;
+                }
+            }
+        }
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min 1/2 (x1^2 + x2^2) - x1 - x2` s.t. `x1 + x2 <= 1`: the optimum is (0.5, 0.5).
+    #[test]
+    fn a_small_qp_meets_its_kkt_point() {
+        let qp = DenseQp {
+            hessian: DMatrix::identity(2, 2),
+            linear: DVector::from_vec(vec![-1.0, -1.0]),
+            constant: 0.0,
+            rows: DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+            lo: vec![f64::NEG_INFINITY],
+            hi: vec![1.0],
+        };
+        let solver = ActiveSet::new(qp).unwrap();
+        let QpOutcome::Solved { x, objective, .. } = solver.solve(None).unwrap() else {
+            panic!("infeasible");
+        };
+        assert!(
+            (x[0] - 0.5).abs() < 1e-9 && (x[1] - 0.5).abs() < 1e-9,
+            "{x}"
+        );
+        assert!((objective + 0.75).abs() < 1e-9);
+    }
+
+    /// A linear objective (no curvature at all) over a box: the proximal iterations find the
+    /// vertex; contradictory bounds are infeasible.
+    #[test]
+    fn a_linear_program_and_an_infeasible_one() {
+        let qp = DenseQp {
+            hessian: DMatrix::zeros(2, 2),
+            linear: DVector::from_vec(vec![1.0, -2.0]),
+            constant: 0.5,
+            rows: DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 1.0, 1.0]),
+            lo: vec![0.0, 0.0, f64::NEG_INFINITY],
+            hi: vec![1.0, 1.0, 1.5],
+        };
+        let mut solver = ActiveSet::new(qp).unwrap();
+        let QpOutcome::Solved { x, objective, .. } = solver.solve(None).unwrap() else {
+            panic!("infeasible");
+        };
+        assert!(x[0].abs() < 1e-8 && (x[1] - 1.0).abs() < 1e-8, "{x}");
+        assert!((objective + 1.5).abs() < 1e-8);
+        solver.set_row_bounds(2, 2.5, 3.0);
+        assert!(matches!(
+            solver.solve(None).unwrap(),
+            QpOutcome::Infeasible { .. }
+        ));
+    }
+
+    #[test]
+    fn bad_data_is_an_error_not_a_panic() {
+        let qp = DenseQp {
+            hessian: DMatrix::identity(2, 2) * -1.0,
+            linear: DVector::zeros(2),
+            constant: 0.0,
+            rows: DMatrix::zeros(0, 2),
+            lo: vec![],
+            hi: vec![],
+        };
+        assert_eq!(ActiveSet::new(qp).unwrap_err(), ActiveSetError::NotConvex);
+        let qp = DenseQp {
+            hessian: DMatrix::identity(2, 2),
+            linear: DVector::zeros(3),
+            constant: 0.0,
+            rows: DMatrix::zeros(0, 2),
+            lo: vec![],
+            hi: vec![],
+        };
+        assert!(matches!(
+            ActiveSet::new(qp).unwrap_err(),
+            ActiveSetError::Dimensions { .. }
+        ));
+    }
+
+    /// Clarabel's optimum of `qp` at tight tolerances, `None` if it is not `Solved`.
+    fn clarabel(qp: &DenseQp) -> Option<f64> {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::SupportedConeT::{NonnegativeConeT, ZeroConeT};
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus};
+        let n = qp.hessian.nrows();
+        let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
+        for j in 0..n {
+            for i in 0..=j {
+                pi.push(i);
+                pj.push(j);
+                pv.push(qp.hessian[(i, j)]);
+            }
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+        let (mut ai, mut aj, mut av, mut b) = (vec![], vec![], vec![], vec![]);
+        // Equalities in the zero cone: as two inequalities they leave no interior, and
+        // Clarabel's accuracy drops with it.
+        let mut n_eq = 0;
+        for (r, row) in qp.rows.row_iter().enumerate() {
+            if qp.lo[r] == qp.hi[r] {
+                for (j, &a) in row.iter().enumerate() {
+                    ai.push(b.len());
+                    aj.push(j);
+                    av.push(a);
+                }
+                b.push(qp.hi[r]);
+                n_eq += 1;
+            }
+        }
+        for (r, row) in qp.rows.row_iter().enumerate() {
+            if qp.lo[r] == qp.hi[r] {
+                continue;
+            }
+            for (sign, bound) in [(1.0, qp.hi[r]), (-1.0, -qp.lo[r])] {
+                if bound.is_finite() {
+                    for (j, &a) in row.iter().enumerate() {
+                        ai.push(b.len());
+                        aj.push(j);
+                        av.push(sign * a);
+                    }
+                    b.push(bound);
+                }
+            }
+        }
+        let m = b.len();
+        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .build()
+            .unwrap();
+        let q: Vec<f64> = qp.linear.iter().copied().collect();
+        let mut solver = DefaultSolver::new(
+            &p,
+            &q,
+            &a,
+            &b,
+            &[ZeroConeT(n_eq), NonnegativeConeT(m - n_eq)],
+            settings,
+        )
+        .unwrap();
+        solver.solve();
+        matches!(solver.solution.status, SolverStatus::Solved)
+            .then(|| solver.solution.obj_val + qp.constant)
+    }
+
+    /// A random feasible QP: `H = B B'` of rank `rank` (semidefinite below `n`), rows around a
+    /// feasible point `x0`, a box on every column.
+    fn random_qp(
+        n: usize,
+        rank: usize,
+        entries: &[f64],
+        x0: &[f64],
+        widths: &[f64],
+        rows: usize,
+    ) -> DenseQp {
+        let b = DMatrix::from_fn(n, rank, |i, j| entries[(i * 7 + j * 3) % entries.len()]);
+        let hessian = &b * b.transpose();
+        let linear = DVector::from_fn(n, |i, _| entries[(i * 5 + 1) % entries.len()] * 3.0);
+        let general = DMatrix::from_fn(rows, n, |i, j| {
+            entries[(i * 11 + j * 13 + 2) % entries.len()]
+        });
+        let x0 = DVector::from_column_slice(&x0[..n]);
+        let ax = &general * &x0;
+        let mut a = DMatrix::zeros(rows + n, n);
+        a.view_mut((0, 0), (rows, n)).copy_from(&general);
+        for j in 0..n {
+            a[(rows + j, j)] = 1.0;
+        }
+        let mut lo = Vec::new();
+        let mut hi = Vec::new();
+        for i in 0..rows {
+            let w = widths[i % widths.len()];
+            // Every third row one-sided, every fifth an equality.
+            lo.push(if i % 5 == 4 { ax[i] } else { ax[i] - w });
+            hi.push(if i % 5 == 4 {
+                ax[i]
+            } else if i % 3 == 0 {
+                f64::INFINITY
+            } else {
+                ax[i] + 0.5 * w
+            });
+        }
+        for j in 0..n {
+            lo.push(x0[j] - 1.0 - widths[j % widths.len()]);
+            hi.push(x0[j] + 1.0);
+        }
+        DenseQp {
+            hessian,
+            linear,
+            constant: 1.5,
+            rows: a,
+            lo,
+            hi,
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        /// On random small QPs (semidefinite Hessians included) the dual active-set optimum is
+        /// Clarabel's to 1e-8 (relative to `max(1, |J|)`) cold; warm-started from a
+        /// neighbouring QP's working set to 1e-7 (the worst seen, 1.7e-8 on a rank-one Hessian
+        /// with a zero-width row, is inside Clarabel's own feasibility tolerance).
+        #[test]
+        fn the_optimum_is_clarabels(
+            n in 1usize..7,
+            rank in 0usize..7,
+            entries in proptest::collection::vec(-2.0f64..2.0, 16),
+            x0 in proptest::collection::vec(-3.0f64..3.0, 7),
+            widths in proptest::collection::vec(0.0f64..2.0, 4),
+            rows in 0usize..9,
+        ) {
+            let qp = random_qp(n, rank.min(n), &entries, &x0, &widths, rows);
+            let Some(reference) = clarabel(&qp) else { return Ok(()) };
+            let mut solver = ActiveSet::new(qp.clone()).unwrap();
+            let QpOutcome::Solved { objective, warm, .. } = solver.solve(None).unwrap() else {
+                proptest::prop_assert!(false, "infeasible, clarabel {}", reference);
+                unreachable!()
+            };
+            let tol = 1e-8 * reference.abs().max(1.0);
+            proptest::prop_assert!((objective - reference).abs() <= tol,
+                "active set {} vs clarabel {}", objective, reference);
+            // A child: the last column's box moved to its upper half.
+            let last = qp.rows.nrows() - 1;
+            let (lo, hi) = (qp.lo[last], qp.hi[last]);
+            let mid = 0.5 * (lo + hi);
+            solver.set_row_bounds(last, mid, hi);
+            let mut child = qp.clone();
+            child.lo[last] = mid;
+            match (clarabel(&child), solver.solve(Some(&warm)).unwrap()) {
+                (Some(r), QpOutcome::Solved { objective, .. }) => {
+                    proptest::prop_assert!((objective - r).abs() <= 1e-7 * r.abs().max(1.0),
+                        "warm child {} vs clarabel {}", objective, r);
+                }
+                (None, _) => {}
+                (Some(r), QpOutcome::Infeasible { .. }) => {
+                    proptest::prop_assert!(false, "warm child infeasible, clarabel {}", r);
+                }
+            }
+        }
+    }
+}

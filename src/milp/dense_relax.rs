@@ -1,0 +1,164 @@
+//! A step's QP relaxation in dense form: a [`MilpModel`] plus its squares → a [`DenseQp`] for
+//! the dual active-set solver ([`super::active_set`]), with one bound row per integer column
+//! that branch-and-bound nodes move.
+//!
+//! Used for small steps only ([`fits`]): the dense rows cost `m x n` memory and the setup a
+//! triangular solve with `m` right-hand sides, which on a horizon-30 process with ~5000 rows is
+//! slower than Clarabel's sparse factorisation.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::active_set::{ActiveSet, ActiveSetError, DenseQp, QpOutcome, WarmStart};
+use super::miqp::Square;
+use super::model::{MilpModel, VarKind};
+
+/// Steps with at most this many columns are solved densely. The two-zone day has 24 input
+/// columns and 22 binaries at horizon 12; the paper's loop ~20 columns. Beyond a few hundred
+/// columns a dense `n x n` factor and `n x m` row image stop being small.
+pub const DENSE_MAX_COLUMNS: usize = 300;
+
+/// Steps with at most this many rows times columns (the dense row image `M`) are solved
+/// densely: 3e5 doubles (2.4 MB), whose setup (a triangular solve per row) stays well under a
+/// Clarabel solve of the same step.
+pub const DENSE_MAX_ENTRIES: usize = 300_000;
+
+/// Whether a model of `columns` columns and `rows` rows (model rows and column bounds) is
+/// small enough to be solved densely.
+pub fn fits(columns: usize, rows: usize) -> bool {
+    columns <= DENSE_MAX_COLUMNS && columns.saturating_mul(rows) <= DENSE_MAX_ENTRIES
+}
+
+/// The dense relaxation: the solver and where each integer column's bounds are.
+pub(crate) struct DenseRelaxation {
+    pub(crate) solver: ActiveSet,
+    /// Per integer column: (column index, its bound row).
+    pub(crate) integer: Vec<(usize, usize)>,
+    /// The declared bounds of the integer columns.
+    pub(crate) root: Vec<(f64, f64)>,
+}
+
+/// What a dense solve gave.
+pub(crate) enum DenseRelaxed {
+    /// Optimal: its objective, point and working set.
+    Solved {
+        bound: f64,
+        x: Vec<f64>,
+        warm: WarmStart,
+    },
+    /// Infeasible.
+    Infeasible,
+}
+
+impl DenseRelaxation {
+    /// The relaxation of `model` plus `squares`, `None` when the model is too large
+    /// ([`fits`]) or an integer column has an infinite bound.
+    pub(crate) fn new(
+        model: &MilpModel,
+        squares: &[Square],
+    ) -> Result<Option<Self>, ActiveSetError> {
+        let n = model.num_vars();
+        let bounded: Vec<usize> = model
+            .vars()
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
+            .map(|(j, _)| j)
+            .collect();
+        let m = model.num_rows() + bounded.len();
+        if !fits(n, m) {
+            return Ok(None);
+        }
+        let objective = model.objective();
+        let mut linear = DVector::from_fn(n, |j, _| {
+            u32::try_from(j)
+                .map(|j| objective.coef(super::VarId(j)))
+                .unwrap_or(0.0)
+        });
+        let mut constant = objective.constant_term();
+        let mut hessian = DMatrix::zeros(n, n);
+        for s in squares {
+            let c0 = s.expr.constant_term();
+            constant += s.weight * c0 * c0;
+            let terms: Vec<(usize, f64)> = s.expr.terms().map(|(v, a)| (v.index(), a)).collect();
+            for &(i, ai) in &terms {
+                if let Some(fi) = linear.get_mut(i) {
+                    *fi += 2.0 * s.weight * c0 * ai;
+                }
+                for &(j, aj) in &terms {
+                    if let Some(h) = hessian.get_mut((i, j)) {
+                        *h += 2.0 * s.weight * ai * aj;
+                    }
+                }
+            }
+        }
+        let mut rows = DMatrix::zeros(m, n);
+        let mut lo = Vec::with_capacity(m);
+        let mut hi = Vec::with_capacity(m);
+        for (r, row) in model.rows().iter().enumerate() {
+            for (v, a) in row.expr.terms() {
+                if let Some(slot) = rows.get_mut((r, v.index())) {
+                    *slot += a;
+                }
+            }
+            // The row's constant moves to its bounds.
+            let c = row.expr.constant_term();
+            lo.push(row.lo - c);
+            hi.push(row.hi - c);
+        }
+        let mut integer = Vec::new();
+        let mut root = Vec::new();
+        for (k, &j) in bounded.iter().enumerate() {
+            let r = model.num_rows() + k;
+            if let Some(slot) = rows.get_mut((r, j)) {
+                *slot = 1.0;
+            }
+            let Some(v) = model.vars().get(j) else {
+                continue;
+            };
+            lo.push(v.lo);
+            hi.push(v.hi);
+            if v.kind != VarKind::Continuous {
+                if !(v.lo.is_finite() && v.hi.is_finite()) {
+                    return Ok(None);
+                }
+                integer.push((j, r));
+                root.push((v.lo, v.hi));
+            }
+        }
+        let qp = DenseQp {
+            hessian,
+            linear,
+            constant,
+            rows,
+            lo,
+            hi,
+        };
+        Ok(Some(DenseRelaxation {
+            solver: ActiveSet::new(qp)?,
+            integer,
+            root,
+        }))
+    }
+
+    /// Solves the node whose integer bounds are `bounds` (in [`DenseRelaxation::integer`]
+    /// order), from the parent's working set `warm`.
+    pub(crate) fn solve(
+        &mut self,
+        bounds: &[(f64, f64)],
+        warm: Option<&WarmStart>,
+    ) -> Result<DenseRelaxed, ActiveSetError> {
+        for (&(_, row), &(lo, hi)) in self.integer.iter().zip(bounds) {
+            self.solver.set_row_bounds(row, lo, hi);
+        }
+        Ok(match self.solver.solve(warm)? {
+            QpOutcome::Solved {
+                x, objective, warm, ..
+            } => DenseRelaxed::Solved {
+                bound: objective,
+                x: x.iter().copied().collect(),
+                warm,
+            },
+            QpOutcome::Infeasible { .. } => DenseRelaxed::Infeasible,
+        })
+    }
+}
