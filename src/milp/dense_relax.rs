@@ -141,16 +141,18 @@ impl DenseRelaxation {
     }
 
     /// Solves the node whose integer bounds are `bounds` (in [`DenseRelaxation::integer`]
-    /// order), from the parent's working set `warm`.
+    /// order), from the parent's working set `warm`; `polish` for a point that is returned
+    /// as a plan ([`ActiveSet::solve_with`]).
     pub(crate) fn solve(
         &mut self,
         bounds: &[(f64, f64)],
         warm: Option<&WarmStart>,
+        polish: bool,
     ) -> Result<DenseRelaxed, ActiveSetError> {
         for (&(_, row), &(lo, hi)) in self.integer.iter().zip(bounds) {
             self.solver.set_row_bounds(row, lo, hi);
         }
-        Ok(match self.solver.solve(warm)? {
+        Ok(match self.solver.solve_with(warm, polish)? {
             QpOutcome::Solved {
                 x, objective, warm, ..
             } => DenseRelaxed::Solved {

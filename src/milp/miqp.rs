@@ -73,10 +73,9 @@ pub enum QpSolver {
     /// symbolic factorisation shared by all nodes).
     #[default]
     Clarabel,
-    /// The dense dual active-set method ([`super::active_set`]) for steps small enough
-    /// ([`super::dense_relax::fits`]), each node warm-started from its parent's working
-    /// set; Clarabel for larger steps, LP relaxations, and any node the dense solver gives
-    /// up on.
+    /// The dense dual active-set method (`milp::active_set`) for steps small enough
+    /// (`milp::dense_relax::fits`), each node warm-started from its parent's working set;
+    /// Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on.
     DualActiveSet,
 }
 
@@ -372,6 +371,11 @@ impl Relaxer {
         Relaxation::new(model, squares).map(Relaxer::Interior)
     }
 
+    /// Whether the relaxations are the dense solver's.
+    fn is_dense(&self) -> bool {
+        matches!(self, Relaxer::Dense { .. })
+    }
+
     /// The integer columns, in node-bounds order.
     fn integer_cols(&self) -> Vec<usize> {
         match self {
@@ -387,16 +391,20 @@ impl Relaxer {
         }
     }
 
+    /// Solves the relaxation at `bounds`, from the parent's working set `warm` (dense only);
+    /// `incumbent` when the point may become the answer (integers fixed), which the dense
+    /// solver then polishes.
     fn solve(
         &mut self,
         model: &MilpModel,
         squares: &[Square],
         bounds: &NodeBounds,
         warm: Option<&WarmStart>,
+        incumbent: bool,
     ) -> Result<Relaxed, BackendError> {
         match self {
             Relaxer::Interior(r) => r.solve(bounds),
-            Relaxer::Dense { dense, fallback } => match dense.solve(bounds, warm) {
+            Relaxer::Dense { dense, fallback } => match dense.solve(bounds, warm, incumbent) {
                 Ok(DenseRelaxed::Solved { bound, x, warm }) => Ok(Relaxed::Solved {
                     bound,
                     x,
@@ -634,7 +642,7 @@ pub fn solve_miqp(
     {
         let fixed = rounding.fixed_at(&root, start);
         qp_solves += 1;
-        if let Relaxed::Solved { x, .. } = relax.solve(model, squares, &fixed, None)? {
+        if let Relaxed::Solved { x, .. } = relax.solve(model, squares, &fixed, None, true)? {
             offer(x, &mut incumbent);
         }
     }
@@ -662,14 +670,15 @@ pub fn solve_miqp(
         }
         nodes += 1;
         qp_solves += 1;
-        let (bound, x, warm) = match relax.solve(model, squares, &bounds, parent_warm.as_deref())? {
-            Relaxed::Solved { bound, x, warm } => (bound, x, warm),
-            Relaxed::Infeasible => continue,
-            Relaxed::Failed => {
-                let lower = open_bound(&stack, Some(parent_bound));
-                return done(SolveStatus::Unknown, incumbent, lower, nodes, qp_solves);
-            }
-        };
+        let (bound, x, warm) =
+            match relax.solve(model, squares, &bounds, parent_warm.as_deref(), false)? {
+                Relaxed::Solved { bound, x, warm } => (bound, x, warm),
+                Relaxed::Infeasible => continue,
+                Relaxed::Failed => {
+                    let lower = open_bound(&stack, Some(parent_bound));
+                    return done(SolveStatus::Unknown, incumbent, lower, nodes, qp_solves);
+                }
+            };
         if let Some((best, _)) = &incumbent
             && bound >= best - opts.gap * best.abs().max(1.0)
         {
@@ -679,9 +688,13 @@ pub fn solve_miqp(
         // face, so an integer column that does not change the objective comes back fractional
         // (`u = 23.7` leaves an on/off binary anywhere in [0.9, 1]). Rounding every integer
         // column and checking the rows that hold them is free; only when that breaks a row is
-        // the QP re-solved with the integers fixed.
+        // the QP re-solved with the integers fixed. The dense solver's points sit on their
+        // face's boundary instead: a binary 5e-8 short of 1 (integral to the tolerance) there
+        // buys `u = 21.2 - 1e-6` in a big-M row, which rounding accepts to `ROW_TOL` and the
+        // measured history then reads as `u < 21.2`. So its integers are always fixed and
+        // re-solved (a warm-started solve, cheap).
         let rounded = rounding.round(&bounds, &x);
-        if rounding.feasible(model, &rounded, None) {
+        if !relax.is_dense() && rounding.feasible(model, &rounded, None) {
             offer(rounded, &mut incumbent);
         } else if let Some(status) = out_of_budget(qp_solves) {
             let lower = open_bound(&stack, Some(bound));
@@ -689,7 +702,7 @@ pub fn solve_miqp(
         } else {
             qp_solves += 1;
             let fixed = rounding.fixed_at(&bounds, &x);
-            match relax.solve(model, squares, &fixed, warm.as_deref())? {
+            match relax.solve(model, squares, &fixed, warm.as_deref(), true)? {
                 Relaxed::Solved { x, .. } => offer(x, &mut incumbent),
                 Relaxed::Infeasible => {}
                 Relaxed::Failed => {
