@@ -31,9 +31,8 @@ use thiserror::Error;
 /// A relative proximal weight: `eps = PROX_WEIGHT * max(1, max_i H_ii)`. Larger makes each
 /// proximal iteration move less along a direction of zero curvature (more iterations on a
 /// linear face); smaller makes `H + eps I` and the Gram matrices worse conditioned (rows on
-/// binaries are scaled by `1/sqrt(eps)`). 1e-6 keeps the Gram matrices of the two-zone and
-/// warm-water steps within ~1e10 of condition, where the property tests agree with Clarabel to
-/// 1e-8.
+/// binaries are scaled by `1/sqrt(eps)`, which the row scaling of [`ActiveSet`] takes out of
+/// the Gram matrix but not out of the reconstruction `x = L^{-T} v - u`).
 pub const PROX_WEIGHT: f64 = 1e-6;
 
 /// The proximal iterations end when the solution moved by at most this (relative to

@@ -13,13 +13,13 @@ use super::miqp::Square;
 use super::model::{MilpModel, VarKind};
 
 /// Steps with at most this many columns are solved densely. The two-zone day has 24 input
-/// columns and 22 binaries at horizon 12; the paper's loop ~20 columns. Beyond a few hundred
-/// columns a dense `n x n` factor and `n x m` row image stop being small.
+/// columns and 22 binaries at horizon 12. Beyond a few hundred columns a dense `n x n` factor
+/// and `n x m` row image stop being small (a size bound, not a measured crossover).
 pub const DENSE_MAX_COLUMNS: usize = 300;
 
 /// Steps with at most this many rows times columns (the dense row image `M`) are solved
-/// densely: 3e5 doubles (2.4 MB), whose setup (a triangular solve per row) stays well under a
-/// Clarabel solve of the same step.
+/// densely: 3e5 doubles (2.4 MB); the setup is a triangular solve per row (a size bound, not a
+/// measured crossover).
 pub const DENSE_MAX_ENTRIES: usize = 300_000;
 
 /// Whether a model of `columns` columns and `rows` rows (model rows and column bounds) is
