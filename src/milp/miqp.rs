@@ -342,11 +342,12 @@ impl Relaxation {
 
 /// The relaxations of one search: Clarabel's, or the dense dual active-set solver's with
 /// Clarabel built on demand for a node it gives up on.
+/// Boxed: a Clarabel solver is about 2 kB, the dense relaxation a few pointers.
 enum Relaxer {
-    Interior(Relaxation),
+    Interior(Box<Relaxation>),
     Dense {
-        dense: DenseRelaxation,
-        fallback: Option<Relaxation>,
+        dense: Box<DenseRelaxation>,
+        fallback: Option<Box<Relaxation>>,
     },
 }
 
@@ -363,12 +364,12 @@ impl Relaxer {
             // A dense setup that fails (a non-finite weight) is Clarabel's to report.
             if let Ok(Some(dense)) = DenseRelaxation::new(model, squares) {
                 return Ok(Relaxer::Dense {
-                    dense,
+                    dense: Box::new(dense),
                     fallback: None,
                 });
             }
         }
-        Relaxation::new(model, squares).map(Relaxer::Interior)
+        Relaxation::new(model, squares).map(|r| Relaxer::Interior(Box::new(r)))
     }
 
     /// Whether the relaxations are the dense solver's.
@@ -414,7 +415,7 @@ impl Relaxer {
                 // Cycling or an iteration limit: this node is Clarabel's.
                 Err(_) => {
                     if fallback.is_none() {
-                        *fallback = Some(Relaxation::new(model, squares)?);
+                        *fallback = Some(Box::new(Relaxation::new(model, squares)?));
                     }
                     match fallback {
                         Some(r) => r.solve(bounds),

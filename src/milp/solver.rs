@@ -392,7 +392,6 @@ fn branch_and_bound(
         time_limit_s,
         max_relaxations: budget.relaxations,
         start: backend.start.clone(),
-        ..MiqpOptions::default()
     };
     let sol = solve_miqp(model, squares, &opts)?;
     let decided = match (sol.status, sol.values) {
@@ -440,4 +439,79 @@ pub(crate) fn epigraph_column(model: &mut MilpModel, name: String, weight: f64, 
     );
     model.add_objective_term(epi, weight);
     epi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::{Origin, VarKind};
+
+    /// `min (x - 2.6)^2` over `x = 3 b + y`, `b` binary, `y` in `[0, 0.5]`: the root
+    /// relaxation (bound 0) is fractional, rounding it gives the optimum 0.16.
+    fn flat_gap_problem() -> (MilpModel, Vec<Square>) {
+        let mut m = MilpModel::new();
+        let x = m.add_var("x", VarKind::Continuous, -10.0, 10.0, Origin::default());
+        let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
+        let y = m.add_var("y", VarKind::Continuous, 0.0, 0.5, Origin::default());
+        let mut row = LinExpr::term(x, 1.0);
+        row.add_term(b, -3.0);
+        row.add_term(y, -1.0);
+        m.add_row("link", 0.0, row, 0.0, Origin::default());
+        let mut e = LinExpr::term(x, 1.0);
+        e.add_constant(-2.6);
+        let squares = vec![Square {
+            weight: 1.0,
+            expr: e,
+            name: String::new(),
+            tangent: None,
+        }];
+        (m, squares)
+    }
+
+    fn backend(mip_gap: f64, relaxations: super::super::miqp::QpSolver) -> Backend {
+        Backend {
+            method: Method::BranchAndBound,
+            highs: SolveOptions::default(),
+            tolerance: 1e-6,
+            mip_gap,
+            max_nodes: super::super::miqp::DEFAULT_MAX_NODES,
+            relaxations,
+            branching: super::super::miqp::Branching::default(),
+            start: None,
+            keep_incumbent: true,
+        }
+    }
+
+    /// A MIP gap larger than the incumbent's distance to the root bound ends the search at
+    /// the root (one node, and its rounding); the default gap explores the children. Both
+    /// relaxation solvers.
+    #[test]
+    fn branch_and_bound_honours_the_mip_gap() {
+        use super::super::miqp::QpSolver;
+        for relaxations in [QpSolver::Clarabel, QpSolver::DualActiveSet] {
+            let (mut m, squares) = flat_gap_problem();
+            let tight = solve_with(
+                &mut m,
+                &squares,
+                &backend(0.0, relaxations),
+                &Budget::default(),
+            )
+            .unwrap();
+            let (mut m, squares) = flat_gap_problem();
+            let loose = solve_with(
+                &mut m,
+                &squares,
+                &backend(0.5, relaxations),
+                &Budget::default(),
+            )
+            .unwrap();
+            assert!(
+                loose.solves() < tight.solves(),
+                "{relaxations:?}: gap 0.5 took {} solves, gap 0 {}",
+                loose.solves(),
+                tight.solves()
+            );
+            assert!(matches!(loose, Outcome::Solved { .. }), "{loose:?}");
+        }
+    }
 }

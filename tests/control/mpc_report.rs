@@ -58,7 +58,7 @@ fn trace() -> ClosedLoopTrace {
                 predicted_robustness: None,
                 infeasibility: None,
                 // Step 5 took longer than its period: the `overrun` column says so.
-                overrun: (k == 5).then(|| stlc::mpc::StepOverrun {
+                overrun: (k == 5).then_some(stlc::mpc::StepOverrun {
                     sample: 5,
                     elapsed_s: 61.0,
                     budget_s: 60.0,
