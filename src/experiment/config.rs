@@ -369,6 +369,7 @@ impl ExperimentConfig {
             safe_input: m.safe_input.clone(),
             // The harness judges the whole plant trace offline (verify.rs).
             monitor: false,
+            step_time_budget_s: None,
             input_limits: limits.into_iter().flatten().collect(),
             rate_limits: m
                 .max_moves

@@ -464,6 +464,15 @@ mod tests {
         }
 
         fn solve(&self, tolerance: f64, method: Method) -> Option<f64> {
+            self.solve_with(tolerance, method, crate::milp::QpSolver::default())
+        }
+
+        fn solve_with(
+            &self,
+            tolerance: f64,
+            method: Method,
+            relaxations: crate::milp::QpSolver,
+        ) -> Option<f64> {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -525,6 +534,10 @@ mod tests {
                     method,
                     highs,
                     tolerance,
+                    mip_gap: 0.0,
+                    max_nodes: crate::milp::DEFAULT_MAX_NODES,
+                    relaxations,
+                    branching: crate::milp::Branching::default(),
                     start: None,
                     keep_incumbent: true,
                 },
@@ -622,6 +635,44 @@ mod tests {
                     proptest::prop_assert!(o <= b + 2.0 * tol * b.max(1.0), "bnb {} vs brute {}", o, b);
                 }
                 (None, None) => {}
+                other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+            }
+        }
+
+        /// The same with the dense dual active-set relaxations, warm-started from the parent
+        /// node, at a gap of 1e-10: the branch and bound's optimum against brute force and
+        /// the Clarabel relaxations' to issue 25's 1e-8 (relative). Ignored: the opt-in dense
+        /// solver does not meet it. Most cases agree to 1e-9, but the saved regressions
+        /// (`proptest-regressions/mpc/step.txt`) reach 1e-6, always below brute force: a plan
+        /// that meets a big-M row only to the dense solver's rounding floor along directions
+        /// without curvature ([`crate::milp::active_set::PROX_ROUNDING`]), the same miss that
+        /// makes the calibrated warm-water run differ (`docs/benchmarks.md`).
+        #[test]
+        #[ignore = "known accuracy gap of the opt-in dense relaxations (docs/benchmarks.md); \
+                    `cargo test --release --lib -- --ignored dual_active_set`"]
+        fn dual_active_set_branch_and_bound_matches_brute_force(
+            g in proptest::array::uniform3(0.05f64..2.0),
+            c in proptest::array::uniform3(5.0f64..45.0),
+            constrained in proptest::array::uniform3(proptest::bool::ANY),
+            r in 0.05f64..20.0,
+        ) {
+            let toy = Toy {
+                g,
+                c,
+                y_min: constrained.map(|on| on.then_some(40.0)),
+                q: 1.0,
+                r,
+                reference: 40.0,
+            };
+            let tol = 1e-10;
+            let dense = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
+            let interior = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::Clarabel);
+            match (toy.brute_force(), dense, interior) {
+                (Some(b), Some(o), Some(i)) => {
+                    proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs brute {} (clarabel bnb {})", o, b, i);
+                    proptest::prop_assert!((o - i).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs clarabel bnb {}", o, i);
+                }
+                (None, None, None) => {}
                 other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
             }
         }
