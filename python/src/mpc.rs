@@ -549,6 +549,7 @@ impl Mpc {
                     .into_iter()
                     .map(|(input, weight)| InputCost { input, weight })
                     .collect(),
+                reference_schedules: Vec::new(),
             },
             policy: self::policy(policy)?,
             margin,

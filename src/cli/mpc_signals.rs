@@ -18,9 +18,9 @@ use crate::experiment::{
     ExperimentError, SimulatedPlant, Termination, config::ExperimentConfig, run_closed_loop, verify,
 };
 use crate::model::LinearModel;
-use crate::mpc::settings::{InputCost, OutputCost, RateLimit};
+use crate::mpc::settings::{InputCost, OutputCost, RateLimit, ReferenceSchedule};
 use crate::mpc::{Mpc, PredictionModel};
-use crate::plant::DisturbanceSeries;
+use crate::plant::{DisturbanceSeries, Extrapolation};
 
 /// The options of an open-ended run over named signals (`stlc mpc --duration`).
 #[derive(Debug, Default, clap::Args)]
@@ -47,6 +47,12 @@ pub struct SignalArgs {
     /// An effort term `NAME=WEIGHT`; replaces the config's input cost. Repeatable.
     #[arg(long = "effort", value_name = "NAME=W", requires = "duration")]
     pub effort: Vec<String>,
+    /// Time-varying references (do-mpc's `tvp` for setpoints): a CSV with the time in
+    /// seconds, then one column per tracked output (a `--track` term) by name; the tracking
+    /// term of sample `k` compares with the file's value at `k * period` (interpolated
+    /// linearly between rows, the last row held after the end).
+    #[arg(long, value_name = "FILE", requires = "duration")]
+    pub references: Option<PathBuf>,
     /// A rate penalty `NAME=WEIGHT` on the input's moves (do-mpc's `rterm`:
     /// `weight * (u(k) - u(k-1))^2`); replaces the config's `rates`. Repeatable.
     #[arg(long = "rate", value_name = "NAME=W", requires = "duration")]
@@ -161,6 +167,55 @@ pub(crate) fn parse_effort(text: &str) -> Result<InputCost, CliError> {
     Ok(InputCost { input, weight })
 }
 
+/// The reference schedules of `--references`: every column after the time names a tracked
+/// output; each is sampled at every sample of the run and of the last plan's horizon.
+fn reference_schedules(
+    path: &std::path::Path,
+    settings: &crate::mpc::MpcSettings,
+    period_s: f64,
+    duration_s: f64,
+) -> Result<Vec<ReferenceSchedule>, CliError> {
+    let shown = path.display().to_string();
+    let text = crate::diag::read_text(path).map_err(|e| CliError::usage(miette::Report::new(e)))?;
+    let header = text.lines().next().unwrap_or_default();
+    let names: Vec<&str> = header.split(',').skip(1).map(str::trim).collect();
+    if let Some(stray) = names
+        .iter()
+        .find(|n| !settings.cost.outputs.iter().any(|o| o.signal == **n))
+    {
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::mpc::reference_without_track",
+            help = format!(
+                "give `{stray}` a tracking term (`--track {stray}=REF[:W]`), or drop its column"
+            ),
+            "`{shown}` has a reference column `{stray}`, which is not a tracked output"
+        )));
+    }
+    let series = DisturbanceSeries::from_reader(text.as_bytes(), &shown, &names)
+        .map_err(|e| experiment_error(ExperimentError::Series(e), None))?
+        .with_extrapolation(Extrapolation::Hold);
+    // Samples 0 ..= the run's last, plus a horizon beyond it for the last plans.
+    let periods = super::simulate::steps_of(duration_s, period_s).map_err(CliError::usage)?;
+    let count = periods + settings.horizon + 1;
+    let mut values = vec![Vec::with_capacity(count); names.len()];
+    for k in 0..count {
+        let row = series
+            .at(k as f64 * period_s)
+            .map_err(|e| experiment_error(ExperimentError::Series(e), None))?;
+        for (column, v) in values.iter_mut().zip(row) {
+            column.push(v);
+        }
+    }
+    Ok(names
+        .iter()
+        .zip(values)
+        .map(|(name, values)| ReferenceSchedule {
+            signal: (*name).to_owned(),
+            values,
+        })
+        .collect())
+}
+
 /// A `NAME=NUMBER` of `flag` (`--effort`, `--rate`, `--max-move`).
 fn parse_pair(text: &str, flag: &str) -> Result<(String, f64), CliError> {
     let (name, value) = split_pair(text, flag)?;
@@ -242,6 +297,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .iter()
             .map(|t| parse_effort(t))
             .collect::<Result<_, CliError>>()?;
+    }
+    if let Some(path) = &s.references {
+        settings.cost.reference_schedules =
+            reference_schedules(path, &settings, spec.period_s, duration_s)?;
     }
     if !s.rate.is_empty() {
         settings.cost.rates = s

@@ -360,6 +360,7 @@ impl ExperimentConfig {
                         weight,
                     })
                     .collect(),
+                reference_schedules: Vec::new(),
             },
             policy: m.policy,
             margin: m.margin,

@@ -7,7 +7,7 @@ use crate::hir::{Role, Spec};
 
 use super::binding::Binding;
 use super::error::MpcError;
-use super::settings::{CostKind, MpcSettings};
+use super::settings::{CostKind, MpcSettings, ReferenceSchedule};
 
 pub use crate::milp::kelley::{
     MAX_ROUNDS, SEED_POINTS, Tangent, converged, relative_gap, seed_points, tangent,
@@ -20,6 +20,8 @@ pub(crate) struct CostSpec {
     pub(super) kind: CostKind,
     /// `(predicted binding index, weight, reference)`.
     pub(super) outputs: Vec<(usize, f64, f64)>,
+    /// Per entry of `outputs`: its time-varying reference, if it has one.
+    pub(super) schedules: Vec<Option<ReferenceSchedule>>,
     /// `(input index, weight)`.
     pub(super) inputs: Vec<(usize, f64)>,
     /// `(input index, weight)` of the rate terms.
@@ -29,6 +31,16 @@ pub(crate) struct CostSpec {
 }
 
 impl CostSpec {
+    /// The reference of output term `entry` at predicted sample `sample`: its schedule's,
+    /// else the constant one.
+    pub(super) fn reference_at(&self, entry: usize, sample: u32, constant: f64) -> f64 {
+        self.schedules
+            .get(entry)
+            .and_then(Option::as_ref)
+            .and_then(|s| s.at(sample))
+            .unwrap_or(constant)
+    }
+
     /// Resolves the settings' cost against `binding`.
     pub(crate) fn new(
         spec: &Spec,
@@ -85,9 +97,28 @@ impl CostSpec {
                 Ok((i, l.max))
             })
             .collect::<Result<Vec<_>, MpcError>>()?;
+        for r in &c.reference_schedules {
+            if !c.outputs.iter().any(|o| o.signal == r.signal) {
+                return Err(MpcError::CostSignal {
+                    name: r.signal.clone(),
+                    what: "a tracked output (a reference schedule needs its tracking term)",
+                });
+            }
+        }
+        let schedules = c
+            .outputs
+            .iter()
+            .map(|o| {
+                c.reference_schedules
+                    .iter()
+                    .find(|r| r.signal == o.signal)
+                    .cloned()
+            })
+            .collect();
         Ok(CostSpec {
             kind: c.kind,
             outputs,
+            schedules,
             inputs,
             rates,
             rate_limits,

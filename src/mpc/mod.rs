@@ -36,7 +36,8 @@ pub use model::PredictionModel;
 pub use predict::{DensePredictor, PredictorRow, SignalPlan, StepSource, add_input_columns};
 pub use settings::{
     CostKind, CostSettings, DEFAULT_EXACT_TOLERANCE, Deadline, InfeasibilityPolicy, InputCost,
-    InputLimit, MpcSettings, OutputCost, RateLimit, SolverBackend, SolverSettings, Tolerance,
+    InputLimit, MpcSettings, OutputCost, RateLimit, ReferenceSchedule, SolverBackend,
+    SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
 pub use warning::{ShortHorizon, StepOverrun, short_horizons, step_overrun};

@@ -145,6 +145,28 @@ pub struct CostSettings {
     /// form) at every planned sample, `u(k-1)` being the input applied at the previous
     /// sample (no term for the first planned input before any sample was applied).
     pub rates: Vec<InputCost>,
+    /// Time-varying references of tracked outputs (do-mpc's `tvp` for a setpoint): each
+    /// replaces the constant [`OutputCost::reference`] of its signal's tracking term.
+    pub reference_schedules: Vec<ReferenceSchedule>,
+}
+
+/// The reference of one tracked output at every sample of a run: the tracking term of
+/// `signal` compares the prediction of sample `k` with `values[k]` (`k` counted from the
+/// run's sample 0), and with the last value after the end of the list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceSchedule {
+    /// A signal with an [`OutputCost`] term.
+    pub signal: String,
+    /// One reference per sample, in the signal's unit (at least one).
+    pub values: Vec<f64>,
+}
+
+impl ReferenceSchedule {
+    /// The reference at sample `k`: `values[k]`, the last value after the end.
+    pub fn at(&self, k: u32) -> Option<f64> {
+        let k = usize::try_from(k).unwrap_or(usize::MAX);
+        self.values.get(k).or(self.values.last()).copied()
+    }
 }
 
 /// The exact cost's relative tolerance, [`DEFAULT_EXACT_TOLERANCE`] by default.
@@ -180,6 +202,7 @@ impl CostSettings {
                 })
                 .collect(),
             rates: Vec::new(),
+            reference_schedules: Vec::new(),
         }
     }
 }

@@ -182,7 +182,7 @@ pub(crate) fn add_cost(
         };
         for (y, sample) in outputs.iter().zip(k + 1..) {
             let mut expr = y.clone();
-            expr.add_constant(-reference);
+            expr.add_constant(-spec.reference_at(entry, sample, reference));
             terms.push(CostTerm {
                 kind: TermKind::Output(entry),
                 sample,

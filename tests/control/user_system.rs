@@ -5,6 +5,8 @@
 use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
+use miette::Diagnostic;
+
 use stlc::cli::{CliError, Exit};
 
 const SPEC: &str = "tests/fixtures/user/double_integrator.stl";
@@ -779,4 +781,71 @@ fn rate_penalties_and_limits_smooth_the_inputs_and_keep_the_spec() {
     let largest = moves(&limited, "q1").into_iter().fold(0.0, f64::max);
     assert!(largest <= 0.2 + 1e-7, "largest move {largest}");
     assert!(moves(&plain, "q1").into_iter().fold(0.0, f64::max) > 0.4);
+}
+
+/// Time-varying references (do-mpc's `tvp` for a setpoint): `--references` moves the first
+/// zone's setpoint from 21 to 22.5 degC at noon, and the closed loop follows it on the plant;
+/// a reference for an output without a tracking term is refused with its fix.
+#[test]
+fn a_reference_schedule_moves_the_setpoint_during_the_run() {
+    let refs = std::env::temp_dir().join(format!("stlc-refs-{}.csv", std::process::id()));
+    std::fs::write(&refs, "time,t1\n0,21\n43200,21\n43201,22.5\n").unwrap();
+    let refs = refs.display().to_string();
+    let (out, csv) = two_zone_day("references", &["--references", &refs]);
+    assert!(out.contains("softened steps: none"), "{out}");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (t, y) = (
+        header.iter().position(|h| *h == "t").unwrap(),
+        header.iter().position(|h| *h == "y:t1").unwrap(),
+    );
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[t].parse().unwrap(), f[y].parse().unwrap())
+        })
+        .collect();
+    let mean = |from_h: f64, to_h: f64| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|(t, _)| (from_h * 3600.0..to_h * 3600.0).contains(t))
+            .map(|(_, y)| *y)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    assert!((mean(6.0, 12.0) - 21.0).abs() < 0.05, "{}", mean(6.0, 12.0));
+    assert!(
+        (mean(18.0, 24.1) - 22.5).abs() < 0.05,
+        "{}",
+        mean(18.0, 24.1)
+    );
+
+    let stray = std::env::temp_dir().join(format!("stlc-refs-q-{}.csv", std::process::id()));
+    std::fs::write(&stray, "time,q1\n0,1\n").unwrap();
+    let dir = out_dir("references-stray");
+    let (r, _) = stlc(&[
+        "mpc",
+        "specs/two_zones.stl",
+        "--model",
+        "models/two_zones.toml",
+        "--forecast",
+        "data/outside_24h.csv",
+        "--duration",
+        "1 h",
+        "--x0",
+        "16,17",
+        "--track",
+        "t1=21",
+        "--references",
+        stray.to_str().unwrap(),
+        "--no-plots",
+        "--out",
+        &dir,
+    ]);
+    let e = r.unwrap_err();
+    assert_eq!(e.exit_code, 2);
+    assert_eq!(
+        e.report.code().unwrap().to_string(),
+        "stlc::mpc::reference_without_track"
+    );
 }

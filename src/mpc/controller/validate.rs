@@ -49,6 +49,17 @@ pub(super) fn check_settings(s: &MpcSettings) -> Result<(), MpcError> {
             "weights must be finite and non-negative, references finite",
         );
     }
+    if !s
+        .cost
+        .reference_schedules
+        .iter()
+        .all(|r| !r.values.is_empty() && r.values.iter().all(|v| v.is_finite()))
+    {
+        return bad(
+            "mpc.reference_schedules",
+            "each schedule needs at least one value, all finite",
+        );
+    }
     let tol = s.cost.exact_tolerance.0;
     if !(tol.is_finite() && tol > 0.0) {
         return bad("mpc.exact_tolerance", "must be positive");
