@@ -83,6 +83,8 @@ pub mod experiment;
 pub mod hir;
 pub mod ir;
 pub mod koopman;
+#[cfg(feature = "cli")]
+pub mod lsp;
 pub mod milp;
 pub mod model;
 pub mod monitor;

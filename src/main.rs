@@ -7,8 +7,13 @@ use clap::Parser;
 fn main() -> ExitCode {
     let cli = stlc::cli::Cli::parse();
     stlc::diag::install_cli_hook();
-    let mut stdout = std::io::stdout().lock();
-    match stlc::cli::run(&cli, &mut stdout) {
+    // `stlc lsp` writes to stdout from its own thread, which a lock held here would block.
+    let result = if let stlc::cli::Command::Lsp(args) = &cli.command {
+        stlc::cli::lsp::run(args)
+    } else {
+        stlc::cli::run(&cli, &mut std::io::stdout().lock())
+    };
+    match result {
         Ok(code) => code.into(),
         // A reader that closed the pipe took what it wanted (`| head`): a quiet success, as
         // for `cat`.

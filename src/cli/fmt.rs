@@ -39,7 +39,7 @@ pub fn format_source(src: &crate::span::Source) -> Result<String, Diagnostics> {
 
 /// The formatted text with the line endings of the original: a file written with CRLF keeps
 /// CRLF (the printer itself writes `\n`).
-fn with_line_endings_of(original: &str, formatted: String) -> String {
+pub(crate) fn with_line_endings_of(original: &str, formatted: String) -> String {
     if original.contains("\r\n") {
         formatted.replace("\r\n", "\n").replace('\n', "\r\n")
     } else {

@@ -13,6 +13,7 @@ pub mod compile;
 pub mod explain;
 pub mod fit;
 pub mod fmt;
+pub mod lsp;
 pub mod monitor;
 pub mod mpc;
 pub mod mpc_signals;
@@ -53,6 +54,8 @@ pub enum Command {
     Sweep(sweep::Args),
     /// Synthesise a trajectory of a linear model that satisfies a spec.
     Solve(solve::Args),
+    /// Run the language server over standard input and output (for editors).
+    Lsp(lsp::Args),
 }
 
 /// Exit status of a command that ran to completion.
@@ -134,5 +137,7 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
         Command::Mpc(args) => mpc::run(args, out),
         Command::Sweep(args) => sweep::run(args, out),
         Command::Solve(args) => solve::run(args, out),
+        // The server's transport threads own stdin and stdout; `out` goes unused.
+        Command::Lsp(args) => lsp::run(args),
     }
 }

@@ -93,6 +93,28 @@ impl Diag {
         primary_label(self.inner.as_ref()).map(|l| Span::new(l.offset(), l.offset() + l.len()))
     }
 
+    /// The labels other than the primary one, with their text (an editor shows them as
+    /// related information beside the primary range).
+    pub fn secondary_labels(&self) -> Vec<(Span, Option<String>)> {
+        let primary = self.span();
+        let mut seen_primary = false;
+        self.inner
+            .labels()
+            .map(Iterator::collect::<Vec<_>>)
+            .unwrap_or_default()
+            .into_iter()
+            .filter_map(|l| {
+                let span = Span::new(l.offset(), l.offset() + l.len());
+                // The primary label is skipped once; another label on the same span is kept.
+                if !seen_primary && Some(span) == primary {
+                    seen_primary = true;
+                    return None;
+                }
+                Some((span, l.label().map(str::to_owned)))
+            })
+            .collect()
+    }
+
     /// The diagnostic with `src` attached, ready for any miette handler (long lines clipped
     /// around the labels). Indexes the lines of `src`: to render many, use
     /// [`Diagnostics::render_with`].
