@@ -332,7 +332,7 @@ pub(crate) fn symbols(doc: &Document, src: &Source) -> Vec<DocumentSymbol> {
         .iter()
         .filter_map(|decl| {
             let (name_span, kind, detail) = match &decl.kind {
-                DeclKind::Period(e) => (e.span, SymbolKind::PROPERTY, "period".to_owned()),
+                DeclKind::Period(e) => (e.span, SymbolKind::PROPERTY, text(src, e.span).to_owned()),
                 DeclKind::Signal { name, .. } => {
                     (name.span, SymbolKind::VARIABLE, signal_detail(src, decl))
                 }
