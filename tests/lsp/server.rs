@@ -129,3 +129,48 @@ fn a_session_from_initialize_to_exit() {
     );
     client.shutdown();
 }
+
+/// One framed JSON-RPC message, as a client writes it to the server's stdin.
+fn frame(message: &Value) -> Vec<u8> {
+    let body = message.to_string();
+    format!("Content-Length: {}\r\n\r\n{body}", body.len()).into_bytes()
+}
+
+#[test]
+fn the_binary_serves_over_stdio_and_exits_cleanly() {
+    use std::io::{Read, Write};
+    use std::process::{Command, Stdio};
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stlc"))
+        .arg("lsp")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    let text = "period 60 s;\noutput y : degC;\nspec p = always[0 s, 1 min] (y >= zz);\n";
+    let session = [
+        json!({ "jsonrpc": "2.0", "id": 1, "method": "initialize", "params": { "capabilities": {} } }),
+        json!({ "jsonrpc": "2.0", "method": "initialized", "params": {} }),
+        json!({ "jsonrpc": "2.0", "method": "textDocument/didOpen", "params": { "textDocument": {
+            "uri": uri(), "languageId": "stl", "version": 1, "text": text } } }),
+        json!({ "jsonrpc": "2.0", "id": 2, "method": "shutdown" }),
+        json!({ "jsonrpc": "2.0", "method": "exit" }),
+    ];
+    let mut stdin = child.stdin.take().expect("piped");
+    for message in &session {
+        stdin.write_all(&frame(message)).expect("the server reads");
+    }
+    drop(stdin);
+    let mut out = String::new();
+    child
+        .stdout
+        .take()
+        .expect("piped")
+        .read_to_string(&mut out)
+        .expect("the server writes UTF-8");
+    let status = child.wait().expect("the server exits");
+    assert!(status.success(), "exit status {status}");
+    // The initialize result, the diagnostics of the open file, the shutdown result.
+    assert_eq!(out.matches("Content-Length").count(), 3, "{out}");
+    assert!(out.contains("stlc::check::unknown_name"), "{out}");
+}
