@@ -24,6 +24,7 @@ use stlc::mpc::InputCost;
 use stlc::mpc::InputLimit;
 use stlc::mpc::OutputCost;
 use stlc::mpc::RateLimit;
+use stlc::mpc::ReferenceSchedule;
 use stlc::mpc::SolverBackend;
 use stlc::mpc::StepStatus;
 use stlc::mpc::Tolerance;
@@ -198,7 +199,7 @@ fn py_list(values: Option<&[f64]>) -> String {
 }
 
 /// The shape `Mpc`'s `cost` argument has, for messages.
-const COST_SHAPE: &str = "`cost` is `{\"outputs\": {name: (weight, reference)}, \"inputs\": {name: weight}, \"rates\": {name: weight}, \
+const COST_SHAPE: &str = "`cost` is `{\"outputs\": {name: (weight, reference)}, \"inputs\": {name: weight}, \"rates\": {name: weight}, \"references\": {name: [reference per sample]}, \
      \"kind\": \"exact\" | \"l1\", \"tolerance\": float}`";
 
 /// `stlc::mpc::cost` for a `cost` argument of the wrong shape.
@@ -212,6 +213,7 @@ pub(crate) struct CostArg {
     outputs: Option<BTreeMap<String, (f64, f64)>>,
     inputs: Option<BTreeMap<String, f64>>,
     rates: Option<BTreeMap<String, f64>>,
+    references: Option<BTreeMap<String, Vec<f64>>>,
     kind: Option<String>,
     tolerance: Option<f64>,
 }
@@ -263,6 +265,24 @@ impl CostArg {
                         cost.inputs = Some(weights);
                     }
                 }
+                "references" => {
+                    let mut schedules = BTreeMap::new();
+                    for (name, term) in mapping(py, "references", &value)? {
+                        let values = term.extract::<Vec<f64>>().map_err(|_| {
+                            let shown = term.repr().map(|r| r.to_string()).unwrap_or_default();
+                            cost_error(
+                                py,
+                                format!(
+                                    "`cost[\"references\"][\"{name}\"]` is `{shown}`; a \
+                                     reference schedule is a list of numbers, one per sample \
+                                     from sample 0, e.g. `{{\"{name}\": [21.0, 21.0, 22.5]}}`"
+                                ),
+                            )
+                        })?;
+                        schedules.insert(name, values);
+                    }
+                    cost.references = Some(schedules);
+                }
                 "kind" => {
                     cost.kind = Some(value.extract().map_err(|_| {
                         cost_error(py, "`cost[\"kind\"]` is not a string".to_owned())
@@ -275,7 +295,8 @@ impl CostArg {
                 }
                 other => {
                     let keys =
-                        ["outputs", "inputs", "rates", "kind", "tolerance"].map(String::from);
+                        ["outputs", "inputs", "rates", "references", "kind", "tolerance"]
+                            .map(String::from);
                     let close = near_miss(py, other, &keys);
                     let hint = close
                         .map(|k| format!(" (did you mean `{k}`?)"))
@@ -481,6 +502,12 @@ impl Mpc {
             .collect();
         let inputs: Vec<(String, f64)> = cost.inputs.unwrap_or_default().into_iter().collect();
         let rates: Vec<(String, f64)> = cost.rates.unwrap_or_default().into_iter().collect();
+        let references: Vec<ReferenceSchedule> = cost
+            .references
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(signal, values)| ReferenceSchedule { signal, values })
+            .collect();
         let spec_inputs: Vec<String> = spec
             .spec
             .signals
@@ -549,7 +576,7 @@ impl Mpc {
                     .into_iter()
                     .map(|(input, weight)| InputCost { input, weight })
                     .collect(),
-                reference_schedules: Vec::new(),
+                reference_schedules: references,
             },
             policy: self::policy(policy)?,
             margin,

@@ -188,8 +188,9 @@ class Mpc:
                  safe_input: Optional[Sequence[float]] = None,
                  warm_start: bool = False) -> None:
         """`horizon`: samples (default 10). `cost`: {"outputs": {name: (weight, reference)},
-        "inputs": {name: weight}, "rates": {name: weight}, "kind": "exact" | "l1",
-        "tolerance": float}; `rate_limits`: {name: largest move per sample}."""
+        "inputs": {name: weight}, "rates": {name: weight}, "references": {name: [reference
+        per sample]}, "kind": "exact" | "l1", "tolerance": float}; `rate_limits`: {name:
+        largest move per sample}."""
         ...
     def plan(self, k: int, state: _Array, forecast: Optional[_Array] = None) -> Decision: ...
     def set_applied(self, inputs: _Array) -> None: ...

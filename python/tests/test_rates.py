@@ -108,3 +108,38 @@ def test_rate_settings_are_checked():
     with pytest.raises(stlc.MpcError) as info:
         stlc.Mpc(spec, model(), cost={"rates": {"t": 1.0}})
     assert info.value.code == "stlc::mpc::cost_signal"
+
+
+def test_a_reference_schedule_is_tracked_sample_by_sample():
+    """do-mpc's `tvp` for a setpoint: `cost={"references": {"t": [...]}}` replaces the
+    constant reference at every predicted sample (sample k + i + 1 of a plan at k compares
+    with the schedule's entry k + i + 1, the last entry held beyond it)."""
+    schedule = [21.0, 21.0, 20.5, 20.0, 20.0, 19.5]
+    cost = {"outputs": {"t": (Q, REF)}, "inputs": {"q": R}, "references": {"t": schedule},
+            "tolerance": 1e-10}
+    mpc = stlc.Mpc(stlc.Spec.parse(SPEC), model(), horizon=NP, cost=cost)
+    first = mpc.plan(0, [20.5])
+    refs = [schedule[min(i + 1, len(schedule) - 1)] for i in range(NP)]
+    rows, rhs = [], []
+    for i in range(NP):
+        row = np.zeros(NP)
+        for j in range(i + 1):
+            row[j] = A ** (i - j) * B
+        rows.append(np.sqrt(Q) * row)
+        rhs.append(np.sqrt(Q) * (refs[i] - A ** (i + 1) * 20.5))
+    for i in range(NP):
+        row = np.zeros(NP)
+        row[i] = np.sqrt(R)
+        rows.append(row)
+        rhs.append(0.0)
+    expected = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+    assert np.all((expected > 0) & (expected < 5))
+    np.testing.assert_allclose(first.planned_inputs[0], expected, atol=1e-6)
+    constant = stlc.Mpc(stlc.Spec.parse(SPEC), model(), horizon=NP,
+                        cost={"outputs": {"t": (Q, REF)}, "inputs": {"q": R}}).plan(0, [20.5])
+    assert abs(first.planned_inputs[0][-1] - constant.planned_inputs[0][-1]) > 0.1
+
+    with pytest.raises(stlc.MpcError) as bad:
+        stlc.Mpc(stlc.Spec.parse(SPEC), model(), horizon=NP,
+                 cost={"outputs": {"t": (Q, REF)}, "references": {"t": "warm"}})
+    assert bad.value.code == "stlc::mpc::cost"
