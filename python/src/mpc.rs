@@ -294,9 +294,15 @@ impl CostArg {
                     })?)
                 }
                 other => {
-                    let keys =
-                        ["outputs", "inputs", "rates", "references", "kind", "tolerance"]
-                            .map(String::from);
+                    let keys = [
+                        "outputs",
+                        "inputs",
+                        "rates",
+                        "references",
+                        "kind",
+                        "tolerance",
+                    ]
+                    .map(String::from);
                     let close = near_miss(py, other, &keys);
                     let hint = close
                         .map(|k| format!(" (did you mean `{k}`?)"))
