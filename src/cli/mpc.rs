@@ -383,6 +383,14 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         return super::mpc_signals::run(args, out);
     }
     let config = args.config()?;
+    if config.mpc.references.is_some() {
+        // The paper's experiment tracks its constant reference; a schedule would be ignored.
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::mpc::references_need_duration",
+            help = "run the loop with `--duration` (and `--track` terms for the scheduled outputs), or drop `mpc.references`",
+            "`mpc.references` applies to the open-ended runs of `stlc mpc --duration`"
+        )));
+    }
     let loaded = load_spec(
         &args.spec,
         &check_options(&args.run.params, &args.run.allow)?,

@@ -298,7 +298,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map(|t| parse_effort(t))
             .collect::<Result<_, CliError>>()?;
     }
-    if let Some(path) = &s.references {
+    let references = s
+        .references
+        .clone()
+        .or_else(|| config.mpc.references.as_ref().map(PathBuf::from));
+    if let Some(path) = &references {
         settings.cost.reference_schedules =
             reference_schedules(path, &settings, spec.period_s, duration_s)?;
     }

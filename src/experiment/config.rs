@@ -120,6 +120,11 @@ pub struct ControllerConfig {
     /// per sample, in the input's unit ([`MpcSettings::rate_limits`]).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub max_moves: BTreeMap<String, f64>,
+    /// Time-varying references of tracked outputs (do-mpc's `tvp` for setpoints): a CSV file,
+    /// as `stlc mpc --references` takes it (relative to the working directory, as the other
+    /// paths of the file); the flag replaces it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub references: Option<String>,
 }
 
 /// The plant that is simulated in the loop.
@@ -209,6 +214,7 @@ impl Default for ControllerConfig {
             safe_input: None,
             rates: BTreeMap::new(),
             max_moves: BTreeMap::new(),
+            references: None,
         }
     }
 }

@@ -519,6 +519,7 @@ mod tests {
             let spec = CostSpec {
                 kind: CostKind::Exact,
                 outputs: vec![(0, self.q, self.reference)],
+                schedules: vec![None],
                 inputs: vec![(0, self.r)],
                 rates: Vec::new(),
                 rate_limits: Vec::new(),

@@ -792,6 +792,29 @@ fn a_reference_schedule_moves_the_setpoint_during_the_run() {
     std::fs::write(&refs, "time,t1\n0,21\n43200,21\n43201,22.5\n").unwrap();
     let refs = refs.display().to_string();
     let (out, csv) = two_zone_day("references", &["--references", &refs]);
+    // The same schedule from the config file.
+    let config = std::env::temp_dir().join(format!("stlc-refs-{}.toml", std::process::id()));
+    std::fs::write(&config, format!("[mpc]\nreferences = {refs:?}\n")).unwrap();
+    let config = config.display().to_string();
+    let (_, configured) = two_zone_day("references-config", &["--config", &config]);
+    let without_times = |csv: &str| -> Vec<String> {
+        csv.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
+            .collect()
+    };
+    assert!(without_times(&csv) == without_times(&configured));
+    // The paper's experiment refuses it rather than ignore it.
+    let (r, _) = stlc(&[
+        "mpc",
+        "specs/warm_water.stl",
+        "--config",
+        &config,
+        "--no-plots",
+    ]);
+    assert_eq!(
+        r.unwrap_err().report.code().unwrap().to_string(),
+        "stlc::mpc::references_need_duration"
+    );
     assert!(out.contains("softened steps: none"), "{out}");
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
