@@ -5,8 +5,6 @@
 use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
-use miette::Diagnostic;
-
 use stlc::cli::{CliError, Exit};
 
 const SPEC: &str = "tests/fixtures/user/double_integrator.stl";
