@@ -91,7 +91,8 @@ pub struct RunArgs {
     /// Time limit of one MILP solve, seconds.
     #[arg(long)]
     pub time_limit: Option<f64>,
-    /// Relative MIP gap of HiGHS.
+    /// Relative MIP gap: HiGHS stops at it, and branch and bound prunes at the larger of it and
+    /// the exact cost's tolerance.
     #[arg(long)]
     pub mip_gap: Option<f64>,
     /// What to do on an infeasible step.
