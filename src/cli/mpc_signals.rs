@@ -179,6 +179,14 @@ fn reference_schedules(
     let text = crate::diag::read_text(path).map_err(|e| CliError::usage(miette::Report::new(e)))?;
     let header = text.lines().next().unwrap_or_default();
     let names: Vec<&str> = header.split(',').skip(1).map(str::trim).collect();
+    if names.is_empty() {
+        // A file of times alone would change no reference: refused rather than ignored.
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::mpc::reference_without_track",
+            help = "after the time, give one column per tracked output (`time,t1`)",
+            "`{shown}` has no reference column"
+        )));
+    }
     if let Some(stray) = names
         .iter()
         .find(|n| !settings.cost.outputs.iter().any(|o| o.signal == **n))

@@ -313,20 +313,11 @@ pub fn read_csv_from(
 ) -> Result<Transitions, KoopmanError> {
     let n = plant.dim();
     let mut expected = csv_header(plant);
-    let mut rdr = csv::ReaderBuilder::new()
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(reader);
+    let (mut rdr, header) = open_csv(reader, origin)?;
     let csv_err = |source| KoopmanError::Csv {
         path: origin.to_owned(),
         source,
     };
-    let header: Vec<String> = rdr
-        .headers()
-        .map_err(csv_err)?
-        .iter()
-        .map(str::to_owned)
-        .collect();
     let with_w = header.len() == expected.len() + 1;
     if let Some(d) = plant.disturbance().filter(|_| with_w) {
         expected.push(d.name.clone());
@@ -356,20 +347,7 @@ pub fn read_csv_from(
         }
         let mut values = Vec::with_capacity(record.len());
         for (text, column) in record.iter().zip(&expected) {
-            let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
-                path: origin.to_owned(),
-                line,
-                column: column.clone(),
-                text: text.to_owned(),
-            })?;
-            if !v.is_finite() {
-                return Err(KoopmanError::NonFinite {
-                    path: origin.to_owned(),
-                    line,
-                    column: column.clone(),
-                });
-            }
-            values.push(v);
+            values.push(finite_field(text, origin, line, column)?);
         }
         let w = if with_w {
             values.get(2 * n + 1).copied().unwrap_or(default_w)
@@ -386,6 +364,53 @@ pub fn read_csv_from(
         );
     }
     Ok(data)
+}
+
+/// A CSV reader over `reader` (fields trimmed, rows of any length: each reader checks them)
+/// and its header; `origin` names the file in errors. The data files, logs and centre files
+/// are all read through it.
+pub(crate) fn open_csv<R: std::io::Read>(
+    reader: R,
+    origin: &str,
+) -> Result<(csv::Reader<R>, Vec<String>), KoopmanError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let header = rdr
+        .headers()
+        .map_err(|source| KoopmanError::Csv {
+            path: origin.to_owned(),
+            source,
+        })?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    Ok((rdr, header))
+}
+
+/// The field `text` at `line`, `column` of `origin` as a finite number, or the error that
+/// names where it is.
+pub(crate) fn finite_field(
+    text: &str,
+    origin: &str,
+    line: u64,
+    column: &str,
+) -> Result<f64, KoopmanError> {
+    let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
+        path: origin.to_owned(),
+        line,
+        column: column.to_owned(),
+        text: text.to_owned(),
+    })?;
+    if !v.is_finite() {
+        return Err(KoopmanError::NonFinite {
+            path: origin.to_owned(),
+            line,
+            column: column.to_owned(),
+        });
+    }
+    Ok(v)
 }
 
 /// Writes transitions as CSV with the full header of [`csv_header`] (including `w`): the

@@ -330,25 +330,7 @@ mod tests {
     use super::{Gram, NormalEquations, Rows};
     use crate::koopman::Regression;
     use crate::koopman::regression::solve_least_squares;
-
-    /// The regressors of regression.rs's tests: 1, x, x^2, x^3, w, w x for x and w in
-    /// [10, 40], and targets a known map of them plus a little noise.
-    fn problem(samples: usize) -> (DMatrix<f64>, DMatrix<f64>) {
-        let mut seed = 0.25_f64;
-        let mut next = || {
-            seed = (seed * 9301.0 + 0.2113).fract();
-            seed
-        };
-        let mut zt = DMatrix::zeros(samples, 6);
-        for mut row in zt.row_iter_mut() {
-            let (x, w) = (10.0 + 30.0 * next(), 10.0 + 30.0 * next());
-            row.copy_from_slice(&[1.0, x, x * x, x * x * x, w, w * x]);
-        }
-        let g = DMatrix::from_fn(3, 6, |i, j| ((i + 2 * j) as f64).sin());
-        let noise = DMatrix::from_fn(samples, 3, |_, _| 1e-3 * (next() - 0.5));
-        let yt = &zt * g.transpose() + noise;
-        (zt, yt)
-    }
+    use crate::koopman::regression::tests::problem;
 
     fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
         m.transpose().as_slice().to_vec()

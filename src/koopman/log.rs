@@ -111,20 +111,11 @@ pub fn read_log_from(
     names: &SignalNames,
     opts: &LogOptions,
 ) -> Result<Log, KoopmanError> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(reader);
+    let (mut rdr, header) = super::data::open_csv(reader, origin)?;
     let csv_err = |source| KoopmanError::Csv {
         path: origin.to_owned(),
         source,
     };
-    let header: Vec<String> = rdr
-        .headers()
-        .map_err(csv_err)?
-        .iter()
-        .map(str::to_owned)
-        .collect();
     for (i, h) in header.iter().enumerate() {
         if let Some(j) = header.iter().skip(i + 1).position(|o| o == h) {
             return Err(DataError::LogDuplicateColumn {

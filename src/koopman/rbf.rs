@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::data::{finite_field, open_csv};
 use super::error::{DataError, KoopmanError};
 
 /// Lloyd iterations after the k-means++ seeding: the centres move little after a few
@@ -333,20 +334,11 @@ pub fn read_centres_from(
     origin: &str,
     states: &[String],
 ) -> Result<Vec<Vec<f64>>, KoopmanError> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_reader(reader);
+    let (mut rdr, header) = open_csv(reader, origin)?;
     let csv_err = |source| KoopmanError::Csv {
         path: origin.to_owned(),
         source,
     };
-    let header: Vec<String> = rdr
-        .headers()
-        .map_err(csv_err)?
-        .iter()
-        .map(str::to_owned)
-        .collect();
     // Column of each state; the header must be a permutation of the states.
     let columns: Option<Vec<usize>> = states
         .iter()
@@ -379,24 +371,13 @@ pub fn read_centres_from(
                 got: record.len(),
             });
         }
-        let mut centre = Vec::with_capacity(states.len());
-        for (&column, state) in columns.iter().zip(states) {
-            let text = record.get(column).unwrap_or_default();
-            let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
-                path: origin.to_owned(),
-                line,
-                column: state.clone(),
-                text: text.to_owned(),
-            })?;
-            if !v.is_finite() {
-                return Err(KoopmanError::NonFinite {
-                    path: origin.to_owned(),
-                    line,
-                    column: state.clone(),
-                });
-            }
-            centre.push(v);
-        }
+        let centre = columns
+            .iter()
+            .zip(states)
+            .map(|(&column, state)| {
+                finite_field(record.get(column).unwrap_or_default(), origin, line, state)
+            })
+            .collect::<Result<Vec<f64>, KoopmanError>>()?;
         centres.push(centre);
     }
     Ok(centres)

@@ -345,7 +345,7 @@ pub(crate) fn solve_triangle(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
     use nalgebra::DMatrix;
@@ -356,7 +356,7 @@ mod tests {
     /// A regressor with columns of very different sizes (1, x, x^2, x^3, w, w x of x and w in
     /// [10, 40], as the warm-water monomials) and targets that are a known map of it plus a
     /// little noise.
-    fn problem(samples: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub(crate) fn problem(samples: usize) -> (DMatrix<f64>, DMatrix<f64>) {
         let mut seed = 0.25_f64;
         let mut next = || {
             seed = (seed * 9301.0 + 0.2113).fract();

@@ -610,6 +610,21 @@ mod tests {
         assert!(feasible >= 10, "only {feasible} feasible toys");
     }
 
+    impl Toy {
+        /// The problem the property tests draw: output bounds of 40 where `constrained`,
+        /// tracking 40 with weight 1.
+        fn random(g: [f64; N], c: [f64; N], constrained: [bool; N], r: f64) -> Toy {
+            Toy {
+                g,
+                c,
+                y_min: constrained.map(|on| on.then_some(40.0)),
+                q: 1.0,
+                r,
+                reference: 40.0,
+            }
+        }
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
         /// Random 3-step problems: branch and bound and brute force agree on feasibility
@@ -621,14 +636,7 @@ mod tests {
             constrained in proptest::array::uniform3(proptest::bool::ANY),
             r in 0.05f64..20.0,
         ) {
-            let toy = Toy {
-                g,
-                c,
-                y_min: constrained.map(|on| on.then_some(40.0)),
-                q: 1.0,
-                r,
-                reference: 40.0,
-            };
+            let toy = Toy::random(g, c, constrained, r);
             let tol = 1e-6;
             match (toy.brute_force(), toy.solve(tol, Method::BranchAndBound)) {
                 (Some(b), Some(o)) => {
@@ -657,14 +665,7 @@ mod tests {
             constrained in proptest::array::uniform3(proptest::bool::ANY),
             r in 0.05f64..20.0,
         ) {
-            let toy = Toy {
-                g,
-                c,
-                y_min: constrained.map(|on| on.then_some(40.0)),
-                q: 1.0,
-                r,
-                reference: 40.0,
-            };
+            let toy = Toy::random(g, c, constrained, r);
             let tol = 1e-10;
             let dense = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
             let interior = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::Clarabel);

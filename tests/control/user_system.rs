@@ -724,13 +724,18 @@ fn two_zone_day(name: &str, extra: &[&str]) -> (String, String) {
 
 /// The moves of an input over the applied samples (the last row applies none).
 fn moves(csv: &str, input: &str) -> Vec<f64> {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let j = header.iter().position(|h| *h == input).unwrap();
-    let u: Vec<f64> = lines
-        .filter_map(|l| l.split(',').nth(j).and_then(|v| v.parse().ok()))
-        .collect();
-    u.windows(2).map(|w| (w[1] - w[0]).abs()).collect()
+    column(csv, input)
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .collect()
+}
+
+/// The rows of a signals trace without their last field (the plan time, which differs
+/// between runs of the same loop).
+fn without_plan_times(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
+        .collect()
 }
 
 /// do-mpc's `rterm` and rate limits from the command line and from the config file: a rate
@@ -767,13 +772,8 @@ fn rate_penalties_and_limits_smooth_the_inputs_and_keep_the_spec() {
     let (_, limited) = two_zone_day("rate-limit", &["--max-move", "q1=0.2"]);
     let (_, configured) = two_zone_day("rate-config", &["--config", &config]);
     // The same closed loop, but for the plan times.
-    let without_times = |csv: &str| -> Vec<String> {
-        csv.lines()
-            .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
-            .collect()
-    };
     assert!(
-        without_times(&limited) == without_times(&configured),
+        without_plan_times(&limited) == without_plan_times(&configured),
         "the flag and the config give different loops"
     );
     let largest = moves(&limited, "q1").into_iter().fold(0.0, f64::max);
@@ -795,12 +795,7 @@ fn a_reference_schedule_moves_the_setpoint_during_the_run() {
     std::fs::write(&config, format!("[mpc]\nreferences = {refs:?}\n")).unwrap();
     let config = config.display().to_string();
     let (_, configured) = two_zone_day("references-config", &["--config", &config]);
-    let without_times = |csv: &str| -> Vec<String> {
-        csv.lines()
-            .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
-            .collect()
-    };
-    assert!(without_times(&csv) == without_times(&configured));
+    assert!(without_plan_times(&csv) == without_plan_times(&configured));
     // The paper's experiment refuses it rather than ignore it.
     let (r, _) = stlc(&[
         "mpc",
@@ -814,17 +809,9 @@ fn a_reference_schedule_moves_the_setpoint_during_the_run() {
         "stlc::mpc::references_need_duration"
     );
     assert!(out.contains("softened steps: none"), "{out}");
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let (t, y) = (
-        header.iter().position(|h| *h == "t").unwrap(),
-        header.iter().position(|h| *h == "y:t1").unwrap(),
-    );
-    let rows: Vec<(f64, f64)> = lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[t].parse().unwrap(), f[y].parse().unwrap())
-        })
+    let rows: Vec<(f64, f64)> = column(&csv, "t")
+        .into_iter()
+        .zip(column(&csv, "y:t1"))
         .collect();
     let mean = |from_h: f64, to_h: f64| {
         let v: Vec<f64> = rows
