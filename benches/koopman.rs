@@ -72,7 +72,7 @@ fn transitions(plant: &Plant, episodes: usize, length: usize, states: &[&str]) -
             } else {
                 (x.clone(), step.x.clone())
             };
-            data.push(x0, vec![u], Vec::new(), x1, episode);
+            data.push(x0, vec![u], Vec::new(), x1, episode).unwrap();
             x = step.x;
         }
     }

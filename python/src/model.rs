@@ -435,7 +435,8 @@ pub(crate) fn _fit(
     }
     let mut data = Transitions::new(names);
     for (i, (((x0, u), w), x1)) in x0.into_iter().zip(u).zip(w).zip(x1).enumerate() {
-        data.push(x0, u, w, x1, i);
+        data.push(x0, u, w, x1, i)
+            .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     }
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::error::{DataError, KoopmanError};
+use super::samples::SampleRows;
 use crate::plant::{IntegratorOptions, Plant};
 
 /// The paper's number of initial states.
@@ -119,13 +120,13 @@ pub struct Transitions {
     /// What the columns are.
     pub names: SignalNames,
     /// Initial states.
-    pub x0: Vec<Vec<f64>>,
-    /// Inputs held over the step, one vector per transition.
-    pub u: Vec<Vec<f64>>,
-    /// Disturbances held over the step, one vector per transition.
-    pub w: Vec<Vec<f64>>,
+    pub x0: SampleRows,
+    /// Inputs held over the step, one row per transition.
+    pub u: SampleRows,
+    /// Disturbances held over the step, one row per transition.
+    pub w: SampleRows,
     /// States one period later.
-    pub x1: Vec<Vec<f64>>,
+    pub x1: SampleRows,
     /// The episode of each transition (non-decreasing): within an episode `x1[k]` is
     /// `x0[k + 1]`; transitions of independent draws each have their own.
     pub episode: Vec<usize>,
@@ -135,22 +136,59 @@ impl Transitions {
     /// No transitions over `names`.
     pub fn new(names: SignalNames) -> Transitions {
         Transitions {
-            names,
-            x0: Vec::new(),
-            u: Vec::new(),
-            w: Vec::new(),
-            x1: Vec::new(),
+            x0: SampleRows::with_width(names.states.len()),
+            u: SampleRows::with_width(names.inputs.len()),
+            w: SampleRows::with_width(names.disturbances.len()),
+            x1: SampleRows::with_width(names.states.len()),
             episode: Vec::new(),
+            names,
         }
     }
 
-    /// Appends one transition of episode `episode`.
-    pub fn push(&mut self, x0: Vec<f64>, u: Vec<f64>, w: Vec<f64>, x1: Vec<f64>, episode: usize) {
-        self.x0.push(x0);
-        self.u.push(u);
-        self.w.push(w);
-        self.x1.push(x1);
+    /// Appends one transition of episode `episode`: one value per named state (`x0`, `x1`),
+    /// input (`u`) and disturbance (`w`), or [`DataError::DataShape`] naming the first list
+    /// that does not fit (and nothing is appended).
+    pub fn push(
+        &mut self,
+        x0: impl AsRef<[f64]>,
+        u: impl AsRef<[f64]>,
+        w: impl AsRef<[f64]>,
+        x1: impl AsRef<[f64]>,
+        episode: usize,
+    ) -> Result<(), KoopmanError> {
+        let transition = self.len();
+        for (what, rows, row) in [
+            ("x0", &self.x0, x0.as_ref()),
+            ("u", &self.u, u.as_ref()),
+            ("w", &self.w, w.as_ref()),
+            ("x1", &self.x1, x1.as_ref()),
+        ] {
+            if row.len() != rows.width() {
+                return Err(DataError::DataShape {
+                    what,
+                    transition,
+                    expected: rows.width(),
+                    got: row.len(),
+                }
+                .into());
+            }
+        }
+        // Each push below is of a row just checked to have its list's width.
+        let appended = self.x0.push(x0.as_ref())
+            & self.u.push(u.as_ref())
+            & self.w.push(w.as_ref())
+            & self.x1.push(x1.as_ref());
+        debug_assert!(appended);
         self.episode.push(episode);
+        Ok(())
+    }
+
+    /// Room for `additional` more transitions without reallocating.
+    pub fn reserve(&mut self, additional: usize) {
+        for rows in [&mut self.x0, &mut self.u, &mut self.w, &mut self.x1] {
+            rows.reserve(additional);
+        }
+        self.episode.reserve(additional);
     }
 
     /// Number of transitions.
@@ -183,15 +221,16 @@ impl Transitions {
             ) else {
                 break;
             };
-            if keep(e) {
-                out.push(x0.clone(), u.clone(), w.clone(), x1.clone(), e);
+            // Rows of `self`'s lists have the widths of `out`'s, which has the same names.
+            if keep(e) && out.push(x0, u, w, x1, e).is_err() {
+                break;
             }
         }
         out
     }
 
-    /// Checks that every entry has one value per named signal and that the lists agree in
-    /// length ([`DataError::DataShape`]).
+    /// Checks that every list has one value per named signal in each entry and that the lists
+    /// agree in length ([`DataError::DataShape`]), and that episodes are runs in order.
     pub fn check_shape(&self) -> Result<(), KoopmanError> {
         let k = self.len();
         for (what, len) in [
@@ -210,12 +249,22 @@ impl Transitions {
                 .into());
             }
         }
-        let lists: [(&'static str, &Vec<Vec<f64>>, usize); 4] = [
+        for (what, rows, expected) in [
             ("x0", &self.x0, self.names.states.len()),
             ("u", &self.u, self.names.inputs.len()),
             ("w", &self.w, self.names.disturbances.len()),
             ("x1", &self.x1, self.names.states.len()),
-        ];
+        ] {
+            if rows.width() != expected && !rows.is_empty() {
+                return Err(DataError::DataShape {
+                    what,
+                    transition: 0,
+                    expected,
+                    got: rows.width(),
+                }
+                .into());
+            }
+        }
         if let Some(k) = (1..k).find(|&i| self.episode.get(i) < self.episode.get(i - 1)) {
             // Episodes are runs of consecutive transitions, in order.
             return Err(DataError::EpisodeOrder {
@@ -224,19 +273,6 @@ impl Transitions {
                 episode: self.episode.get(k).copied().unwrap_or(0),
             }
             .into());
-        }
-        for (what, rows, expected) in lists {
-            if let Some((transition, row)) =
-                rows.iter().enumerate().find(|(_, r)| r.len() != expected)
-            {
-                return Err(DataError::DataShape {
-                    what,
-                    transition,
-                    expected,
-                    got: row.len(),
-                }
-                .into());
-            }
         }
         Ok(())
     }
@@ -275,8 +311,9 @@ pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, Koopm
         })
         .collect::<Result<_, _>>()?;
     let mut data = Transitions::new(SignalNames::of(plant));
+    data.reserve(draws.len());
     for (episode, ((x0, u), x1)) in draws.into_iter().zip(x1).enumerate() {
-        data.push(x0, vec![u], vec![sampling.w0], x1, episode);
+        data.push(x0, [u], [sampling.w0], x1, episode)?;
     }
     Ok(data)
 }
@@ -334,7 +371,7 @@ pub fn read_csv_from(
         });
     }
     let mut data = Transitions::new(SignalNames::of(plant));
-    for record in rdr.records() {
+    for record in rdr.byte_records() {
         let record = record.map_err(csv_err)?;
         let line = record.position().map_or(0, |p| p.line());
         if record.len() != expected.len() {
@@ -355,27 +392,24 @@ pub fn read_csv_from(
             default_w
         };
         let episode = data.len();
-        data.push(
-            values.iter().take(n).copied().collect(),
-            vec![values.get(n).copied().unwrap_or(0.0)],
-            vec![w],
-            values.iter().skip(n + 1).take(n).copied().collect(),
-            episode,
-        );
+        let (x0, rest) = values.split_at(n.min(values.len()));
+        let (u, x1) = rest.split_at(1.min(rest.len()));
+        data.push(x0, u, [w], x1.get(..n).unwrap_or(x1), episode)?;
     }
     Ok(data)
 }
 
-/// A CSV reader over `reader` (fields trimmed, rows of any length: each reader checks them)
-/// and its header; `origin` names the file in errors. The data files, logs and centre files
-/// are all read through it.
+/// A CSV reader over `reader` (rows of any length: each reader checks them) and its header,
+/// trimmed; `origin` names the file in errors. The data files, logs and centre files are all
+/// read through it. Fields are trimmed where they are read ([`finite_field`]): the reader's
+/// own trimming copies every record.
 pub(crate) fn open_csv<R: std::io::Read>(
     reader: R,
     origin: &str,
 ) -> Result<(csv::Reader<R>, Vec<String>), KoopmanError> {
     let mut rdr = csv::ReaderBuilder::new()
         .flexible(true)
-        .trim(csv::Trim::All)
+        .trim(csv::Trim::Headers)
         .from_reader(reader);
     let header = rdr
         .headers()
@@ -389,19 +423,21 @@ pub(crate) fn open_csv<R: std::io::Read>(
     Ok((rdr, header))
 }
 
-/// The field `text` at `line`, `column` of `origin` as a finite number, or the error that
-/// names where it is.
+/// The field `field` at `line`, `column` of `origin`, trimmed, as a finite number, or the
+/// error that names where it is.
 pub(crate) fn finite_field(
-    text: &str,
+    field: &[u8],
     origin: &str,
     line: u64,
     column: &str,
 ) -> Result<f64, KoopmanError> {
-    let v: f64 = text.parse().map_err(|_| KoopmanError::CsvValue {
+    let text = field.trim_ascii();
+    // fast-float2 rounds correctly, as `str::parse` does: the same value, faster.
+    let v: f64 = fast_float2::parse(text).map_err(|_| KoopmanError::CsvValue {
         path: origin.to_owned(),
         line,
         column: column.to_owned(),
-        text: text.to_owned(),
+        text: String::from_utf8_lossy(text).into_owned(),
     })?;
     if !v.is_finite() {
         return Err(KoopmanError::NonFinite {
@@ -426,7 +462,13 @@ pub fn write_csv(
         header.push(d.name.clone());
     }
     writeln!(out, "{}", header.join(","))?;
-    for (((x0, u), x1), w) in data.x0.iter().zip(&data.u).zip(&data.x1).zip(&data.w) {
+    for (((x0, u), x1), w) in data
+        .x0
+        .iter()
+        .zip(data.u.iter())
+        .zip(data.x1.iter())
+        .zip(data.w.iter())
+    {
         let fields: Vec<String> = x0
             .iter()
             .chain(u.first())

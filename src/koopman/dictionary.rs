@@ -8,6 +8,7 @@ use nalgebra::DVector;
 use super::delay::{Delays, History};
 use super::error::KoopmanError;
 use super::rbf::{Rbf, RbfKind};
+use super::samples::SampleRows;
 use crate::plant::MAX_POWER;
 use crate::plant::power;
 
@@ -304,7 +305,7 @@ impl Dictionary {
 
     /// The dictionary with its radial basis centres chosen on `states` (k-means++, the
     /// functions' seed) if they are not yet; unchanged otherwise.
-    pub fn placed(&self, states: &[Vec<f64>]) -> Result<Dictionary, KoopmanError> {
+    pub fn placed(&self, states: &SampleRows) -> Result<Dictionary, KoopmanError> {
         match &self.rbf {
             Some(r) if !r.is_placed() => Ok(Dictionary {
                 observables: self.observables.clone(),
@@ -379,45 +380,6 @@ impl Dictionary {
         }
     }
 
-    /// `psi(x, past)` into `out` (`self.len()` entries) without allocating, the past given
-    /// as the states and inputs `j + 1` periods ago (`state_ago(j)`, `input_ago(j)`; never
-    /// called without delays): the fit's lifting of every transition of its data.
-    pub(crate) fn lift_into<'a>(
-        &self,
-        x: &[f64],
-        state_ago: impl Fn(usize) -> Option<&'a [f64]>,
-        input_ago: impl Fn(usize) -> Option<&'a [f64]>,
-        out: &mut [f64],
-    ) -> Result<(), KoopmanError> {
-        let n = self.observables.first().map_or(0, Vec::len);
-        if x.len() != n {
-            return Err(KoopmanError::StateLength {
-                expected: n,
-                got: x.len(),
-            });
-        }
-        debug_assert_eq!(out.len(), self.len(), "lift_into's buffer");
-        let undelayed = self.len() - self.delays.as_ref().map_or(0, Delays::len);
-        let (current, delayed) = out.split_at_mut(undelayed.min(out.len()));
-        let (monomials, radial) = current.split_at_mut(self.observables.len().min(current.len()));
-        for (slot, e) in monomials.iter_mut().zip(&self.observables) {
-            *slot = monomial(e, x);
-        }
-        match &self.rbf {
-            None => {}
-            Some(r) if r.is_placed() => {
-                for (slot, v) in radial.iter_mut().zip(r.values(x)) {
-                    *slot = v;
-                }
-            }
-            Some(_) => return Err(unplaced()),
-        }
-        match &self.delays {
-            None => Ok(()),
-            Some(d) => d.write(state_ago, input_ago, delayed),
-        }
-    }
-
     /// Human-readable names (`x3^2*x4`, `tps3`) given the state names.
     pub fn names(&self, states: &[String]) -> Vec<String> {
         self.observables
@@ -426,6 +388,105 @@ impl Dictionary {
             .chain(self.rbf.iter().flat_map(Rbf::names))
             .chain(self.delays.iter().flat_map(|d| d.names(states)))
             .collect()
+    }
+}
+
+/// A dictionary prepared to lift many states (the fit's data) without allocating: its
+/// monomials as products of entries of a table of powers, `power(x_j, p)` for each
+/// `(state, power)` pair any monomial uses, computed once per state. The entries are the
+/// values [`monomial`] multiplies in, multiplied in its order from 1.0, so every lifted value
+/// is bit for bit [`Dictionary::lift`]'s; what goes is the per-monomial walk over every
+/// exponent, zero or not, with a square-and-multiply loop per factor, which was the largest
+/// single cost of a fit's pass over 10^5 transitions (docs/koopman.md, "Large data").
+pub(crate) struct PreparedLift<'a> {
+    dictionary: &'a Dictionary,
+    /// The table's entries: `(state, power)`, each once.
+    entries: Vec<(usize, u32)>,
+    /// Every monomial's factors as table indices, monomial after monomial.
+    factors: Vec<usize>,
+    /// Where each monomial's factors end in `factors`.
+    ends: Vec<usize>,
+}
+
+impl<'a> PreparedLift<'a> {
+    /// `dictionary`, prepared.
+    pub(crate) fn new(dictionary: &'a Dictionary) -> PreparedLift<'a> {
+        let mut entries: Vec<(usize, u32)> = Vec::new();
+        let mut factors = Vec::new();
+        let mut ends = Vec::with_capacity(dictionary.observables.len());
+        for exponents in &dictionary.observables {
+            for (j, &p) in exponents.iter().enumerate().filter(|(_, p)| **p > 0) {
+                let index = match entries.iter().position(|&e| e == (j, p)) {
+                    Some(i) => i,
+                    None => {
+                        entries.push((j, p));
+                        entries.len() - 1
+                    }
+                };
+                factors.push(index);
+            }
+            ends.push(factors.len());
+        }
+        PreparedLift {
+            dictionary,
+            entries,
+            factors,
+            ends,
+        }
+    }
+
+    /// The length of the scratch table [`PreparedLift::lift_into`] fills (one per thread).
+    pub(crate) fn table_len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// `psi(x, past)` into `out` (`self.len()` entries), the past given as the states and
+    /// inputs `j + 1` periods ago (`state_ago(j)`, `input_ago(j)`; never called without
+    /// delays); `table` is scratch of [`PreparedLift::table_len`] values.
+    pub(crate) fn lift_into<'v>(
+        &self,
+        x: &[f64],
+        state_ago: impl Fn(usize) -> Option<&'v [f64]>,
+        input_ago: impl Fn(usize) -> Option<&'v [f64]>,
+        table: &mut [f64],
+        out: &mut [f64],
+    ) -> Result<(), KoopmanError> {
+        let d = self.dictionary;
+        let n = d.observables.first().map_or(0, Vec::len);
+        if x.len() != n {
+            return Err(KoopmanError::StateLength {
+                expected: n,
+                got: x.len(),
+            });
+        }
+        debug_assert_eq!(out.len(), d.len(), "lift_into's buffer");
+        for (slot, &(j, p)) in table.iter_mut().zip(&self.entries) {
+            *slot = x.get(j).map_or(0.0, |&v| power(v, p));
+        }
+        let undelayed = d.len() - d.delays.as_ref().map_or(0, Delays::len);
+        let (current, delayed) = out.split_at_mut(undelayed.min(out.len()));
+        let (monomials, radial) = current.split_at_mut(d.observables.len().min(current.len()));
+        let mut start = 0;
+        for (slot, &end) in monomials.iter_mut().zip(&self.ends) {
+            let factors = self.factors.get(start..end).unwrap_or_default();
+            *slot = factors
+                .iter()
+                .fold(1.0, |acc, &i| acc * table.get(i).copied().unwrap_or(0.0));
+            start = end;
+        }
+        match &d.rbf {
+            None => {}
+            Some(r) if r.is_placed() => {
+                for (slot, v) in radial.iter_mut().zip(r.values(x)) {
+                    *slot = v;
+                }
+            }
+            Some(_) => return Err(unplaced()),
+        }
+        match &d.delays {
+            None => Ok(()),
+            Some(delays) => delays.write(state_ago, input_ago, delayed),
+        }
     }
 }
 

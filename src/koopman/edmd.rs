@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::data::Transitions;
-use super::dictionary::Dictionary;
+use super::dictionary::{Dictionary, PreparedLift};
 use super::error::{DataError, KoopmanError, Regression, SignalKind};
 use super::gram::{Gram, NormalEquations, Residuals, Rows};
 use super::predictor::{
@@ -17,6 +17,7 @@ use super::predictor::{
 use super::regression::{
     DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, Setup, Triangle, solve_least_squares, solve_triangle,
 };
+use super::samples::SampleRows;
 
 /// The transitions the regression uses: all of them without delays; with a delay of `depth`,
 /// those with `depth` predecessors in their episode (the first `depth` of every episode have
@@ -60,9 +61,12 @@ impl Sizes {
 /// `[z0, u, w]` (`[X_lift; U; W]^T`, columns in that order: for the paper's one input and
 /// one disturbance the regressor of eq. 11, entry for entry) and the targets `[z1, x0]`
 /// (`[X'_lift; X]^T`).
+#[derive(Default)]
 struct LiftedRows {
     regressors: Vec<f64>,
     targets: Vec<f64>,
+    /// The lifting's scratch ([`PreparedLift::table_len`] values).
+    table: Vec<f64>,
 }
 
 impl LiftedRows {
@@ -93,7 +97,7 @@ impl LiftedRows {
 /// Lifts the transitions of the data over a dictionary, straight into the rows the
 /// regressions take, without allocating per transition.
 struct Lifter<'a> {
-    dictionary: &'a Dictionary,
+    dictionary: PreparedLift<'a>,
     data: &'a Transitions,
     sizes: Sizes,
 }
@@ -102,37 +106,36 @@ impl Lifter<'_> {
     /// `psi` of the state before transition `k` into `out`. With delays, `k` has `depth`
     /// predecessors in its episode ([`usable_transitions`]): `j + 1` periods before `x0[k]`
     /// are `x0[k - 1 - j]` and `u[k - 1 - j]`.
-    fn before(&self, k: usize, out: &mut [f64]) -> Result<(), KoopmanError> {
+    fn before(&self, k: usize, table: &mut [f64], out: &mut [f64]) -> Result<(), KoopmanError> {
         let data = self.data;
         let ago = |j: usize| k.checked_sub(j + 1);
         self.dictionary.lift_into(
             self.state(&data.x0, k)?,
-            |j| ago(j).and_then(|i| data.x0.get(i)).map(Vec::as_slice),
-            |j| ago(j).and_then(|i| data.u.get(i)).map(Vec::as_slice),
+            |j| ago(j).and_then(|i| data.x0.get(i)),
+            |j| ago(j).and_then(|i| data.u.get(i)),
+            table,
             out,
         )
     }
 
     /// `psi` of the state after transition `k`: its past starts at `x0[k]`, `u[k]`.
-    fn after(&self, k: usize, out: &mut [f64]) -> Result<(), KoopmanError> {
+    fn after(&self, k: usize, table: &mut [f64], out: &mut [f64]) -> Result<(), KoopmanError> {
         let data = self.data;
         let ago = |j: usize| k.checked_sub(j);
         self.dictionary.lift_into(
             self.state(&data.x1, k)?,
-            |j| ago(j).and_then(|i| data.x0.get(i)).map(Vec::as_slice),
-            |j| ago(j).and_then(|i| data.u.get(i)).map(Vec::as_slice),
+            |j| ago(j).and_then(|i| data.x0.get(i)),
+            |j| ago(j).and_then(|i| data.u.get(i)),
+            table,
             out,
         )
     }
 
-    fn state<'v>(&self, states: &'v [Vec<f64>], k: usize) -> Result<&'v [f64], KoopmanError> {
-        states
-            .get(k)
-            .map(Vec::as_slice)
-            .ok_or(KoopmanError::StateLength {
-                expected: self.sizes.states,
-                got: 0,
-            })
+    fn state<'v>(&self, states: &'v SampleRows, k: usize) -> Result<&'v [f64], KoopmanError> {
+        states.get(k).ok_or(KoopmanError::StateLength {
+            expected: self.sizes.states,
+            got: 0,
+        })
     }
 
     /// The rows of `transitions` (increasing). Where transition `k + 1` continues `k`'s
@@ -141,14 +144,30 @@ impl Lifter<'_> {
     /// of the same values (with delays, of the same past too), so the same bits, for half
     /// the lifting.
     fn rows(&self, transitions: &[usize]) -> Result<LiftedRows, KoopmanError> {
+        let mut rows = LiftedRows::default();
+        self.rows_into(transitions, &mut rows)?;
+        Ok(rows)
+    }
+
+    /// [`Lifter::rows`] into `out`, reusing its memory: a chunk's rows are lifted into the
+    /// buffers of the chunk before, still in the core's cache, rather than into fresh pages.
+    fn rows_into(&self, transitions: &[usize], out: &mut LiftedRows) -> Result<(), KoopmanError> {
         let sizes = self.sizes;
         let (m, t, big_n) = (sizes.regressors(), sizes.targets(), sizes.observables);
         let data = self.data;
-        let mut regressors = vec![0.0; transitions.len() * m];
-        let mut targets = vec![0.0; transitions.len() * t];
+        let LiftedRows {
+            regressors,
+            targets,
+            table,
+        } = out;
+        table.resize(self.dictionary.table_len(), 0.0);
+        regressors.clear();
+        regressors.resize(transitions.len() * m, 0.0);
+        targets.clear();
+        targets.resize(transitions.len() * t, 0.0);
         for (row, &k) in regressors.chunks_exact_mut(m).zip(transitions) {
             let (z0, signals) = row.split_at_mut(big_n);
-            self.before(k, z0)?;
+            self.before(k, table, z0)?;
             let inputs = data.u.get(k).into_iter().flatten();
             let disturbances = data.w.get(k).into_iter().flatten();
             for (slot, v) in signals.iter_mut().zip(inputs.chain(disturbances)) {
@@ -168,16 +187,13 @@ impl Lifter<'_> {
                 .filter(|_| continues);
             match next_z0 {
                 Some(lifted) => z1.copy_from_slice(lifted),
-                None => self.after(k, z1)?,
+                None => self.after(k, table, z1)?,
             }
             for (slot, v) in state.iter_mut().zip(data.x0.get(k).into_iter().flatten()) {
                 *slot = *v;
             }
         }
-        Ok(LiftedRows {
-            regressors,
-            targets,
-        })
+        Ok(())
     }
 }
 
@@ -251,15 +267,17 @@ fn regress_by_normal_equations(
         sizes.targets(),
     );
     // The lifted rows are kept for the second pass when they fit in LIFTED_CACHE_BYTES, and
-    // lifted again otherwise.
+    // lifted again otherwise (into one reused buffer per thread).
     let keep = usable.len() * (m + t) * std::mem::size_of::<f64>() <= LIFTED_CACHE_BYTES;
     let chunks = usable
         .par_chunks(QR_CHUNK_ROWS)
-        .map(|chunk| {
-            let rows = lifter.rows(chunk)?;
+        .map_init(LiftedRows::default, |buffer, chunk| {
+            let mut kept = LiftedRows::default();
+            let rows = if keep { &mut kept } else { &mut *buffer };
+            lifter.rows_into(chunk, rows)?;
             let mut gram = Gram::empty(m, t);
             gram.absorb(rows.regressors(sizes), rows.targets(sizes));
-            Ok((gram, keep.then_some(rows)))
+            Ok((gram, keep.then_some(kept)))
         })
         .collect::<Result<Vec<(Gram, Option<LiftedRows>)>, KoopmanError>>()?;
     let mut gram = Gram::empty(m, t);
@@ -283,13 +301,12 @@ fn regress_by_normal_equations(
     let residuals = usable
         .par_chunks(QR_CHUNK_ROWS)
         .zip(chunks.par_iter())
-        .map(|(chunk, (_, kept))| {
-            let lifted;
+        .map_init(LiftedRows::default, |buffer, (chunk, (_, kept))| {
             let rows = match kept {
                 Some(rows) => rows,
                 None => {
-                    lifted = lifter.rows(chunk)?;
-                    &lifted
+                    lifter.rows_into(chunk, buffer)?;
+                    &*buffer
                 }
             };
             Ok(Residuals::of(
@@ -433,7 +450,7 @@ pub fn fit_edmd_with(
         (Regression::Output, None, observable_names.as_slice()),
     );
     let lifter = Lifter {
-        dictionary,
+        dictionary: PreparedLift::new(dictionary),
         data,
         sizes,
     };
@@ -531,6 +548,7 @@ mod tests {
     };
     use crate::koopman::data::{SignalNames, Transitions};
     use crate::koopman::delay::History;
+    use crate::koopman::dictionary::PreparedLift;
     use crate::koopman::{Dictionary, Regression};
 
     /// Episodes of a forced Van der Pol-like map (explicit Euler, so no integrator is
@@ -556,7 +574,7 @@ mod tests {
                     x[0] + h * x[1],
                     x[1] + h * ((1.0 - x[0] * x[0]) * x[1] - x[0] + f + 0.5 * g * x[0] + d),
                 ];
-                data.push(x.clone(), vec![f, g], vec![d], x1.clone(), episode);
+                data.push(&x, [f, g], [d], &x1, episode).unwrap();
                 x = x1;
             }
         }
@@ -596,16 +614,23 @@ mod tests {
             let depth = d.delays.as_ref().map_or(0, |x| x.depth);
             let usable = usable_transitions(depth, &data);
             let lifter = Lifter {
-                dictionary: &d,
+                dictionary: PreparedLift::new(&d),
                 data: &data,
                 sizes: sizes(&d),
             };
             let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
             for (row, &k) in usable.iter().enumerate() {
-                let past_x: Vec<Vec<f64>> = (0..=depth).map(|j| data.x0[k - j].clone()).collect();
-                let past_u: Vec<Vec<f64>> = (0..=depth).map(|j| data.u[k - j].clone()).collect();
+                let past_x: Vec<Vec<f64>> = (0..=depth)
+                    .map(|j| data.x0.get(k - j).unwrap().to_vec())
+                    .collect();
+                let past_u: Vec<Vec<f64>> = (0..=depth)
+                    .map(|j| data.u.get(k - j).unwrap().to_vec())
+                    .collect();
                 let (z0, z1) = if depth == 0 {
-                    (d.lift(&data.x0[k]).unwrap(), d.lift(&data.x1[k]).unwrap())
+                    (
+                        d.lift(data.x0.get(k).unwrap()).unwrap(),
+                        d.lift(data.x1.get(k).unwrap()).unwrap(),
+                    )
                 } else {
                     let before = History {
                         states: &past_x[1..],
@@ -616,8 +641,9 @@ mod tests {
                         inputs: &past_u,
                     };
                     (
-                        d.lift_with_history(&data.x0[k], before).unwrap(),
-                        d.lift_with_history(&data.x1[k], after).unwrap(),
+                        d.lift_with_history(data.x0.get(k).unwrap(), before)
+                            .unwrap(),
+                        d.lift_with_history(data.x1.get(k).unwrap(), after).unwrap(),
                     )
                 };
                 for i in 0..d.len() {
@@ -644,7 +670,7 @@ mod tests {
             let d = dictionary(spec, &data);
             let usable = usable_transitions(0, &data);
             let lifter = Lifter {
-                dictionary: &d,
+                dictionary: PreparedLift::new(&d),
                 data: &data,
                 sizes: sizes(&d),
             };

@@ -410,10 +410,15 @@ pub fn generate_episodes(
         })
         .collect::<Result<_, KoopmanError>>()?;
     let mut data = Transitions::new(SignalNames::of(plant));
+    data.reserve(
+        runs.iter()
+            .map(|states| states.len().saturating_sub(1))
+            .sum(),
+    );
     for (episode, (d, states)) in draws.into_iter().zip(runs).enumerate() {
         for (u, pair) in d.inputs.into_iter().zip(states.windows(2)) {
             if let [x0, x1] = pair {
-                data.push(x0.clone(), u, d.w.clone(), x1.clone(), episode);
+                data.push(x0, u, &d.w, x1, episode)?;
             }
         }
     }

@@ -42,9 +42,10 @@ pub struct Log {
 }
 
 /// The previous sample of the current episode while a log is read.
+#[derive(Default)]
 struct Sample {
     /// Its `episode` value (empty without the column).
-    label: String,
+    label: Vec<u8>,
     /// Its `time` (0 without the column).
     time: f64,
     x: Vec<f64>,
@@ -173,10 +174,12 @@ pub fn read_log_from(
 
     let mut data = Transitions::new(names.clone());
     let mut period_s = opts.period_s;
+    // Two samples' buffers, swapped row by row: reading allocates nothing per row.
     let mut previous: Option<Sample> = None;
+    let mut current = Sample::default();
     let mut episode = 0usize;
-    let mut record = csv::StringRecord::new();
-    while rdr.read_record(&mut record).map_err(csv_err)? {
+    let mut record = csv::ByteRecord::new();
+    while rdr.read_byte_record(&mut record).map_err(csv_err)? {
         let line = record.position().map_or(0, |p| p.line());
         if record.len() != header.len() {
             return Err(KoopmanError::CsvColumns {
@@ -187,55 +190,39 @@ pub fn read_log_from(
             });
         }
         // The column's name is copied only into an error: a log has millions of cells.
-        let column = |c: usize| header.get(c).cloned().unwrap_or_default();
         let number = |c: usize| -> Result<f64, KoopmanError> {
-            let text = record.get(c).unwrap_or_default();
-            // fast-float2 rounds correctly, as `str::parse` does: the same value, faster.
-            let v: f64 = fast_float2::parse(text).map_err(|_| KoopmanError::CsvValue {
-                path: origin.to_owned(),
-                line,
-                column: column(c),
-                text: text.to_owned(),
-            })?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(KoopmanError::NonFinite {
-                    path: origin.to_owned(),
-                    line,
-                    column: column(c),
-                })
+            let column = header.get(c).map_or("", String::as_str);
+            super::data::finite_field(record.get(c).unwrap_or_default(), origin, line, column)
+        };
+        let fill = |out: &mut Vec<f64>, columns: &[usize]| -> Result<(), KoopmanError> {
+            out.clear();
+            for c in columns {
+                out.push(number(*c)?);
             }
+            Ok(())
         };
-        let x = states
-            .iter()
-            .map(|c| number(*c))
-            .collect::<Result<Vec<_>, _>>()?;
-        let u = inputs
-            .iter()
-            .map(|c| number(*c))
-            .collect::<Result<Vec<_>, _>>()?;
-        let w = disturbances
-            .iter()
-            .map(|c| c.map_or(Ok(default_w), number))
-            .collect::<Result<Vec<_>, _>>()?;
-        let t = time.map(number).transpose()?.unwrap_or(0.0);
-        let label = episode_col.and_then(|c| record.get(c)).unwrap_or_default();
+        fill(&mut current.x, &states)?;
+        fill(&mut current.u, &inputs)?;
+        current.w.clear();
+        for c in &disturbances {
+            current.w.push(c.map_or(Ok(default_w), number)?);
+        }
+        current.time = time.map(number).transpose()?.unwrap_or(0.0);
+        let label = episode_col
+            .and_then(|c| record.get(c))
+            .unwrap_or_default()
+            .trim_ascii();
         let continues = previous.as_ref().is_some_and(|p| p.label == label);
-        // The label is copied only where an episode starts.
-        let label = match &mut previous {
-            Some(p) if continues => std::mem::take(&mut p.label),
-            _ => label.to_owned(),
-        };
-        match previous.take() {
-            Some(Sample {
-                time: t_prev,
-                x: x0,
-                u: u0,
-                w: w0,
-                ..
-            }) if continues => {
+        if !continues {
+            // The label is copied only where an episode starts.
+            current.label.clear();
+            current.label.extend_from_slice(label);
+        }
+        match &mut previous {
+            Some(p) if continues => {
+                std::mem::swap(&mut current.label, &mut p.label);
                 if time.is_some() {
+                    let (t, t_prev) = (current.time, p.time);
                     let dt = t - t_prev;
                     let h = *period_s.get_or_insert(dt);
                     if !(h > 0.0 && (dt - h).abs() <= TIME_GRID_TOLERANCE * h) {
@@ -249,18 +236,15 @@ pub fn read_log_from(
                         .into());
                     }
                 }
-                data.push(x0, u0, w0, x.clone(), episode);
+                data.push(&p.x, &p.u, &p.w, &current.x, episode)?;
             }
             Some(_) => episode += 1,
             None => {}
         }
-        previous = Some(Sample {
-            label,
-            time: t,
-            x,
-            u,
-            w,
-        });
+        match &mut previous {
+            Some(p) => std::mem::swap(p, &mut current),
+            None => previous = Some(std::mem::take(&mut current)),
+        }
     }
     Ok(Log {
         data,

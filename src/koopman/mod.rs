@@ -19,6 +19,7 @@ mod log;
 mod predictor;
 mod rbf;
 mod regression;
+mod samples;
 mod validate;
 
 pub use data::{
@@ -50,6 +51,7 @@ pub use rbf::{
     KMEANS_ITERATIONS, KMEANS_MAX_SAMPLES, MAX_RBF, Rbf, RbfKind, read_centres, read_centres_from,
 };
 pub use regression::{DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, rank_tolerance};
+pub use samples::SampleRows;
 pub use validate::{
     ERROR_QUANTILE, VALIDATION_HORIZON, VALIDATION_SEED_OFFSET, VALIDATION_STEPS,
     VALIDATION_TRAJECTORIES, validate, validate_episodes,
@@ -162,21 +164,28 @@ pub struct RidgeTrial {
     pub score: Option<f64>,
 }
 
-/// The data `opts` describe, drawn once: the transitions, the paper's sampling or the design
-/// they came from, the file they were read from, and their period.
-type Drawn = (
-    Transitions,
+/// The data `opts` describe, drawn once: the transitions (given ones borrowed, not copied),
+/// the paper's sampling or the design they came from, the file they were read from, and their
+/// period.
+type Drawn<'a> = (
+    Cow<'a, Transitions>,
     Option<Sampling>,
     Option<EpisodeDesign>,
     Option<String>,
     f64,
 );
 
-fn draw(plant: &Plant, opts: &FitOptions) -> Result<Drawn, KoopmanError> {
+fn draw<'a>(plant: &Plant, opts: &'a FitOptions) -> Result<Drawn<'a>, KoopmanError> {
     Ok(match &opts.data {
-        DataSource::Generate(s) => (generate(plant, s)?, Some(s.clone()), None, None, s.period_s),
+        DataSource::Generate(s) => (
+            Cow::Owned(generate(plant, s)?),
+            Some(s.clone()),
+            None,
+            None,
+            s.period_s,
+        ),
         DataSource::Episodes(d) => (
-            generate_episodes(plant, d)?,
+            Cow::Owned(generate_episodes(plant, d)?),
             None,
             Some(d.clone()),
             None,
@@ -186,7 +195,13 @@ fn draw(plant: &Plant, opts: &FitOptions) -> Result<Drawn, KoopmanError> {
             data,
             file,
             period_s,
-        } => (data.clone(), None, None, Some(file.clone()), *period_s),
+        } => (
+            Cow::Borrowed(data),
+            None,
+            None,
+            Some(file.clone()),
+            *period_s,
+        ),
     })
 }
 
@@ -200,7 +215,7 @@ pub fn fit(plant: &Plant, opts: &FitOptions) -> Result<Predictor, KoopmanError> 
 fn fit_drawn(
     plant: &Plant,
     opts: &FitOptions,
-    (data, sampling, design, file, period): Drawn,
+    (data, sampling, design, file, period): Drawn<'_>,
 ) -> Result<Predictor, KoopmanError> {
     let seed = design.as_ref().map_or(0, |d| d.seed);
     let (mut predictor, validated) = fit_split(

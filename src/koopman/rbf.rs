@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{finite_field, open_csv};
 use super::error::{DataError, KoopmanError};
+use super::samples::SampleRows;
 
 /// Lloyd iterations after the k-means++ seeding: the centres move little after a few
 /// (measured on the warm-water data: under 1 % of the width after 10), and 25 bounds the
@@ -141,8 +142,8 @@ impl Rbf {
 
     /// The centres by k-means++ (seeded) and Lloyd's iterations on `states` (unless given:
     /// [`Rbf::around`]), the distance scale and the width.
-    pub fn place(&self, states: &[Vec<f64>]) -> Result<Rbf, KoopmanError> {
-        let n = states.first().map_or(0, Vec::len);
+    pub fn place(&self, states: &SampleRows) -> Result<Rbf, KoopmanError> {
+        let n = states.width();
         if self.count == 0 || self.count > MAX_RBF || states.len() < self.count {
             return Err(invalid(format!(
                 "asks for {} radial basis centres from {} states (1 to {MAX_RBF}, at most one per sample)",
@@ -168,7 +169,7 @@ impl Rbf {
         let centers = if self.has_centres() {
             self.centers.clone()
         } else {
-            self.k_means(states, &scale)
+            self.k_means(&states.iter().collect::<Vec<_>>(), &scale)
         };
         let width = if centers.len() > 1 {
             let nearest_other: Vec<f64> = centers
@@ -204,17 +205,17 @@ impl Rbf {
 
     /// `count` centres by k-means++ (seeded) and Lloyd's iterations on `states` (a seeded
     /// sample of [`KMEANS_MAX_SAMPLES`] of them above that many), distances in `scale`.
-    fn k_means(&self, states: &[Vec<f64>], scale: &[f64]) -> Vec<Vec<f64>> {
-        let n = states.first().map_or(0, Vec::len);
+    fn k_means(&self, states: &[&[f64]], scale: &[f64]) -> Vec<Vec<f64>> {
+        let n = states.first().map_or(0, |x| x.len());
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let thinned: Vec<Vec<f64>>;
+        let thinned: Vec<&[f64]>;
         let states = if states.len() > KMEANS_MAX_SAMPLES {
             let mut picked =
                 rand::seq::index::sample(&mut rng, states.len(), KMEANS_MAX_SAMPLES).into_vec();
             picked.sort_unstable();
             thinned = picked
                 .into_iter()
-                .filter_map(|i| states.get(i).cloned())
+                .filter_map(|i| states.get(i).copied())
                 .collect();
             &thinned
         } else {
@@ -222,7 +223,7 @@ impl Rbf {
         };
         let pick = |rng: &mut ChaCha8Rng| rng.random_range(0..states.len());
         let mut centers: Vec<Vec<f64>> = Vec::with_capacity(self.count);
-        centers.extend(states.get(pick(&mut rng)).cloned());
+        centers.extend(states.get(pick(&mut rng)).map(|c| c.to_vec()));
         let mut nearest: Vec<f64> = states
             .iter()
             .map(|x| centers.first().map_or(0.0, |c| dist2(x, c, scale)))
@@ -247,7 +248,7 @@ impl Rbf {
                 .par_iter_mut()
                 .zip(states.par_iter())
                 .for_each(|(d, x)| *d = d.min(dist2(x, c, scale)));
-            centers.push(c.clone());
+            centers.push(c.to_vec());
         }
         let mut previous: Vec<usize> = Vec::new();
         for _ in 0..KMEANS_ITERATIONS {
@@ -273,7 +274,7 @@ impl Rbf {
             }
             for (x, &best) in states.iter().zip(&assigned) {
                 if let (Some(s), Some(c)) = (sums.get_mut(best), counts.get_mut(best)) {
-                    for (sj, xj) in s.iter_mut().zip(x) {
+                    for (sj, xj) in s.iter_mut().zip(x.iter()) {
                         *sj += xj;
                     }
                     *c += 1;
@@ -375,7 +376,12 @@ pub fn read_centres_from(
             .iter()
             .zip(states)
             .map(|(&column, state)| {
-                finite_field(record.get(column).unwrap_or_default(), origin, line, state)
+                finite_field(
+                    record.get(column).unwrap_or_default().as_bytes(),
+                    origin,
+                    line,
+                    state,
+                )
             })
             .collect::<Result<Vec<f64>, KoopmanError>>()?;
         centres.push(centre);

@@ -12,6 +12,7 @@ use super::data::{Sampling, Transitions};
 use super::delay::History;
 use super::error::KoopmanError;
 use super::predictor::{OutputErrors, Predictor, Validation};
+use super::samples::SampleRows;
 use crate::plant::{IntegratorOptions, Plant};
 
 /// Held-out trajectories per validation.
@@ -202,9 +203,9 @@ pub fn validate_episodes(
             let mut z = if depth == 0 {
                 predictor.lift(x0)?
             } else {
-                let past = |list: &Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+                let past = |list: &SampleRows| -> Vec<Vec<f64>> {
                     (1..=depth)
-                        .filter_map(|j| list.get(k - j).cloned())
+                        .filter_map(|j| list.get(k - j).map(<[f64]>::to_vec))
                         .collect()
                 };
                 let (xs, us) = (past(&held_out.x0), past(&held_out.u));

@@ -30,13 +30,8 @@ fn linear_data(a: &DMatrix<f64>, bu: &DVector<f64>, bd: &DVector<f64>, k: usize)
         let w = 5.0 + 10.0 * next();
         let x1 = a * &x + bu * u + bd * w;
         let episode = data.len();
-        data.push(
-            x.iter().copied().collect(),
-            vec![u],
-            vec![w],
-            x1.iter().copied().collect(),
-            episode,
-        );
+        data.push(x.as_slice(), [u], [w], x1.as_slice(), episode)
+            .unwrap();
     }
     data
 }
@@ -184,9 +179,9 @@ fn data_files_are_checked() {
     let row = "15,15,15,15,15,15,26.5,22,21,20,19,18,17";
     let ok = csv(&format!("{HEADER}\n{row}\n{row}\n")).unwrap();
     assert_eq!(ok.len(), 2);
-    assert_eq!(ok.w, vec![vec![10.0], vec![10.0]]);
+    assert_eq!(ok.w.to_rows(), vec![vec![10.0], vec![10.0]]);
     let with_w = csv(&format!("{HEADER},w\n{row},12\n")).unwrap();
-    assert_eq!(with_w.w, vec![vec![12.0]]);
+    assert_eq!(with_w.w.to_rows(), vec![vec![12.0]]);
     assert!(matches!(
         csv(&format!("a,b\n{row}\n")),
         Err(KoopmanError::CsvHeader { .. })

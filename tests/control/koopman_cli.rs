@@ -275,7 +275,7 @@ fn the_log_period_must_match_a_given_one() {
         default_w: Some(7.0),
     };
     let log = koopman::read_data_from(no_w.as_bytes(), "log.csv", &plant, &opts).unwrap();
-    assert_eq!(log.data.w, vec![vec![7.0]]);
+    assert_eq!(log.data.w.to_rows(), vec![vec![7.0]]);
     assert_eq!(log.period_s, None);
 }
 
@@ -297,7 +297,9 @@ const VAN_DER_POL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/plants/van-der-p
 
 /// A log of the Van der Pol oscillator that records the position `y` and the force `u`
 /// only (no velocity, no disturbance column): 8 episodes of 20 samples at 0.5 s.
-fn position_log() -> PathBuf {
+/// The log in a file of its own per test (`name`): tests run in parallel, and one rewriting a
+/// shared file would truncate it under another's reader.
+fn position_log(name: &str) -> PathBuf {
     let plant = Plant::load(VAN_DER_POL).unwrap();
     let mut text = String::from("time,episode,y,u\n");
     for episode in 0..8 {
@@ -309,7 +311,7 @@ fn position_log() -> PathBuf {
             x = plant.step_signals(&x, &[u], &[0.0], 0.5).unwrap().x;
         }
     }
-    let log = tmp("position.csv");
+    let log = tmp(&format!("{name}.csv"));
     std::fs::write(&log, text).unwrap();
     log
 }
@@ -318,7 +320,7 @@ fn position_log() -> PathBuf {
 /// position alone, lifted with its delays and the force's, from a log without the velocity.
 #[test]
 fn fit_measured_fits_a_log_of_the_outputs_alone() {
-    let log = position_log();
+    let log = position_log("fit_measured_fits_a_log_of_the_outputs_alone");
     let out = tmp("position.json");
     let (r, text) = stlc(&[
         "fit",
@@ -352,7 +354,7 @@ fn fit_measured_fits_a_log_of_the_outputs_alone() {
 
 #[test]
 fn fit_measured_names_unknown_signals_and_needs_a_log() {
-    let log = position_log();
+    let log = position_log("fit_measured_names_unknown_signals_and_needs_a_log");
     let out = tmp("never-measured.json");
     let (r, _) = stlc(&[
         "fit",
@@ -422,7 +424,7 @@ fn the_linearized_baseline_of_a_plant_with_two_inputs_takes_them_by_name() {
 /// episodes and keeps the best; without a validation it is refused.
 #[test]
 fn ridge_auto_keeps_the_best_validated_candidate() {
-    let log = position_log();
+    let log = position_log("ridge_auto_keeps_the_best_validated_candidate");
     let out = tmp("ridge-auto.json");
     let (r, text) = stlc(&[
         "fit",
@@ -506,7 +508,7 @@ fn ridge_auto_keeps_the_best_validated_candidate() {
 /// column, or with the fix.
 #[test]
 fn fit_places_radial_basis_functions_on_given_centres() {
-    let log = position_log();
+    let log = position_log("fit_places_radial_basis_functions_on_given_centres");
     let centres = tmp("centres.csv");
     std::fs::write(&centres, "y\n-1.5\n0.25\n1.75\n").unwrap();
     let out = tmp("centred.json");

@@ -83,13 +83,8 @@ fn transitions(
         let u = DVector::from_column_slice(&row[n..n + m]);
         let w = DVector::from_column_slice(&row[n + m..]);
         let x1 = a * &x + b * &u + e * &w;
-        data.push(
-            x.as_slice().to_vec(),
-            u.as_slice().to_vec(),
-            w.as_slice().to_vec(),
-            x1.as_slice().to_vec(),
-            k,
-        );
+        data.push(x.as_slice(), u.as_slice(), w.as_slice(), x1.as_slice(), k)
+            .unwrap();
     }
     data
 }
@@ -269,7 +264,7 @@ fn excitation_designs_stay_in_the_declared_ranges() {
         // Within an episode each transition starts where the last ended.
         for k in 1..data.len() {
             if data.episode[k] == data.episode[k - 1] {
-                assert_eq!(data.x0[k], data.x1[k - 1]);
+                assert_eq!(data.x0.get(k).unwrap(), data.x1.get(k - 1).unwrap());
             }
         }
         let u1: Vec<f64> = data.u.iter().take(30).map(|u| u[0]).collect();
@@ -303,9 +298,9 @@ fn a_log_round_trips_and_fits_like_its_transitions() {
     let shuffled = "note,q2,t_out,t2,q1,t1\na,1,5,20,2,21\nb,1,5,20.5,2,21.5\n";
     let log = koopman::read_data_from(shuffled.as_bytes(), "s.csv", &plant, &LogOptions::default())
         .unwrap();
-    assert_eq!(log.data.x0, vec![vec![21.0, 20.0]]);
-    assert_eq!(log.data.u, vec![vec![2.0, 1.0]]);
-    assert_eq!(log.data.x1, vec![vec![21.5, 20.5]]);
+    assert_eq!(log.data.x0.to_rows(), vec![vec![21.0, 20.0]]);
+    assert_eq!(log.data.u.to_rows(), vec![vec![2.0, 1.0]]);
+    assert_eq!(log.data.x1.to_rows(), vec![vec![21.5, 20.5]]);
 }
 
 #[test]
@@ -322,7 +317,8 @@ fn ridge_regularises_a_singular_fit() {
             Vec::new(),
             vec![0.5 * x + u, x + 2.0 * u],
             k,
-        );
+        )
+        .unwrap();
     }
     // The error names the rows the data cannot tell apart.
     assert!(matches!(
@@ -454,7 +450,8 @@ fn delay_observables_recover_an_input_delay() {
             let next = 0.8 * x + 0.5 * u_prev;
             // The first sample's "previous input" is not in the data: start the episode after it.
             if k > 0 {
-                data.push(vec![x], vec![u], Vec::new(), vec![next], episode);
+                data.push(vec![x], vec![u], Vec::new(), vec![next], episode)
+                    .unwrap();
             }
             x = next;
             u_prev = u;
@@ -578,7 +575,8 @@ fn episodes_must_come_in_order() {
             Vec::new(),
             vec![k as f64 + 1.0],
             e,
-        );
+        )
+        .unwrap();
     }
     assert!(matches!(
         koopman::fit_edmd(&sig, &Dictionary::identity(1), &data, 1.0),

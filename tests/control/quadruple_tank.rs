@@ -63,11 +63,12 @@ fn output_log(plant: &Plant) -> Transitions {
             }
             data.push(
                 vec![x[0], x[1]],
-                v.to_vec(),
+                v,
                 Vec::new(),
                 vec![step.x[0], step.x[1]],
                 episode,
-            );
+            )
+            .unwrap();
             x = step.x;
         }
     }

@@ -50,7 +50,8 @@ fn output_log(plant: &Plant) -> Transitions {
             if !inside {
                 break;
             }
-            data.push(vec![x[0]], vec![u], Vec::new(), vec![step.x[0]], episode);
+            data.push(vec![x[0]], vec![u], Vec::new(), vec![step.x[0]], episode)
+                .unwrap();
             x = step.x;
         }
     }

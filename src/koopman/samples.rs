@@ -1,0 +1,140 @@
+//! [`SampleRows`]: one signal group (states, inputs or disturbances) of many samples, every
+//! sample the same number of values, held in one flat vector.
+//!
+//! A fit's data are up to 10^6 transitions of a handful of signals each. A vector per sample
+//! cost an allocation per row while reading a log and a free per row afterwards, which at
+//! 10^5 transitions was a quarter of a cubic-monomial fit (docs/koopman.md, "Large data"); one
+//! vector per group costs neither, and its rows are contiguous for the lifting.
+
+/// Rows of `width` values each, stored row after row.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SampleRows {
+    values: Vec<f64>,
+    width: usize,
+    /// Kept apart from `values.len() / width` so that rows of no values (no disturbances)
+    /// are still counted.
+    rows: usize,
+}
+
+impl SampleRows {
+    /// No rows, each of `width` values.
+    pub fn with_width(width: usize) -> SampleRows {
+        SampleRows {
+            values: Vec::new(),
+            width,
+            rows: 0,
+        }
+    }
+
+    /// `rows` of `width` values, given row after row; `None` unless `values` holds exactly
+    /// `rows * width` values.
+    pub fn from_flat(values: Vec<f64>, width: usize, rows: usize) -> Option<SampleRows> {
+        (values.len() == rows * width).then_some(SampleRows {
+            values,
+            width,
+            rows,
+        })
+    }
+
+    /// Values per row.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.rows
+    }
+
+    /// True if there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0
+    }
+
+    /// Row `k`, if there is one.
+    pub fn get(&self, k: usize) -> Option<&[f64]> {
+        let w = self.width;
+        if k < self.rows {
+            self.values.get(k * w..(k + 1) * w)
+        } else {
+            None
+        }
+    }
+
+    /// The rows in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &[f64]> + DoubleEndedIterator + '_ {
+        (0..self.rows).map(|k| self.get(k).unwrap_or_default())
+    }
+
+    /// The rows in order, to change in place.
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut [f64]> + '_ {
+        let (width, rows) = (self.width, self.rows);
+        // `chunks_exact_mut(0)` is not defined: rows of no values are yielded on their own.
+        let empty = if width == 0 { rows } else { 0 };
+        self.values
+            .chunks_exact_mut(width.max(1))
+            .chain(std::iter::repeat_with(<&mut [f64]>::default).take(empty))
+    }
+
+    /// The rows as vectors (a copy).
+    pub fn to_rows(&self) -> Vec<Vec<f64>> {
+        self.iter().map(<[f64]>::to_vec).collect()
+    }
+
+    /// Every value, row after row.
+    pub fn as_flat(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Every value, row after row, to change in place.
+    pub fn as_flat_mut(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
+    /// Appends `row`; returns false, and appends nothing, unless it has `width` values.
+    #[must_use]
+    pub fn push(&mut self, row: &[f64]) -> bool {
+        if row.len() != self.width {
+            return false;
+        }
+        self.values.extend_from_slice(row);
+        self.rows += 1;
+        true
+    }
+
+    /// Room for `additional` more rows without reallocating.
+    pub fn reserve(&mut self, additional: usize) {
+        self.values.reserve(additional * self.width);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_of_the_wrong_width_are_refused_and_empty_rows_are_counted() {
+        let mut rows = SampleRows::with_width(2);
+        assert!(rows.push(&[1.0, 2.0]));
+        assert!(!rows.push(&[3.0]));
+        assert!(rows.push(&[4.0, 5.0]));
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows.get(1), Some(&[4.0, 5.0][..]));
+        assert_eq!(rows.get(2), None);
+        assert_eq!(
+            rows.iter().collect::<Vec<_>>(),
+            [&[1.0, 2.0][..], &[4.0, 5.0]]
+        );
+
+        let mut none = SampleRows::with_width(0);
+        assert!(none.push(&[]));
+        assert!(none.push(&[]));
+        assert_eq!((none.len(), none.get(1)), (2, Some(&[][..])));
+        assert_eq!(none.iter_mut().count(), 2);
+        assert!(SampleRows::from_flat(vec![1.0; 5], 2, 2).is_none());
+        for row in rows.iter_mut() {
+            row[0] = -row[0];
+        }
+        assert_eq!(rows.to_rows(), [vec![-1.0, 2.0], vec![-4.0, 5.0]]);
+    }
+}
