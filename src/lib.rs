@@ -18,6 +18,11 @@
 //! draws the figures of `experiment` and `solve`; `cli` (feature `cli`) is the thin
 //! command-line front.
 //!
+//! Under every pass: [`span`] (source positions), `units` (the one table of unit symbols,
+//! dimensions and scales) and `text` (message helpers: "did you mean" suggestions, numbers
+//! printed short). They depend on nothing else in the crate, so any pass, the plants, the
+//! models and the fronts use them without depending on one another.
+//!
 //! The entry points are re-exported here. A controller, compiled once, planned per sample:
 //!
 //! ```
@@ -96,6 +101,8 @@ pub mod solve;
 pub mod span;
 mod spec;
 pub mod syntax;
+pub(crate) mod text;
+pub(crate) mod units;
 
 pub use check::{CheckOptions, check_source};
 pub use koopman::Predictor;

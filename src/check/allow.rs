@@ -67,7 +67,7 @@ pub fn unknown_lint_help(name: &str) -> String {
         .iter()
         .filter_map(|(c, _)| c.strip_prefix("stlc::lint::"))
         .collect();
-    match crate::check::suggest::closest(name, names.iter().copied()) {
+    match crate::text::closest(name, names.iter().copied()) {
         Some(best) => format!("did you mean `{best}`?"),
         None => format!("the lints are {}", names.join(", ")),
     }

@@ -7,14 +7,15 @@ use super::error::{
     NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
     UnknownName,
 };
-use super::units::Dim;
 use super::value::{Real, Value};
-use super::{Checker, State, fmt_num, suggest};
+use super::{Checker, State};
 use crate::hir::{self, Affine, Bound, Formula, FormulaId, Predicate};
 use crate::span::Span;
 use crate::syntax::ast::{
     self, ArithOp, BoundExpr, DeclKind, Expr, ExprKind, Temporal1, Temporal2,
 };
+use crate::text::{closest, fmt_num};
+use crate::units::Dim;
 
 /// Relative tolerance when checking that a bound is a whole number of periods: bounds
 /// written in another unit than the period (`1 min` with `period 60 s`, `0.1 s` with
@@ -296,7 +297,7 @@ impl Checker<'_> {
                 let referable = self.names.iter().filter(|&(_, &i)| {
                     !matches!(decls.get(i).map(|d| &d.kind), Some(DeclKind::Spec { .. }))
                 });
-                suggest::closest(text, referable.map(|(n, _)| *n))
+                closest(text, referable.map(|(n, _)| *n))
             } else {
                 None
             };

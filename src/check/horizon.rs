@@ -136,7 +136,7 @@ pub(crate) struct ShowReach {
 #[cfg(feature = "cli")]
 impl fmt::Display for ShowReach {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let secs = super::fmt_num(self.reach.samples as f64 * self.period_s);
+        let secs = crate::text::fmt_num(self.reach.samples as f64 * self.period_s);
         match (self.reach.end, self.reach.samples) {
             (true, 0) => write!(f, "{}", self.end_word),
             (true, n) => write!(f, "{w} + {secs} s ({w} + {n} samples)", w = self.end_word),

@@ -10,8 +10,6 @@ pub mod error;
 mod eval;
 mod horizon;
 pub mod lint;
-pub(crate) mod suggest;
-pub(crate) mod units;
 mod value;
 
 use rustc_hash::FxHashMap as HashMap;
@@ -24,6 +22,8 @@ use crate::diag::Diagnostics;
 use crate::hir;
 use crate::span::{Source, Span};
 use crate::syntax::{self, ast};
+use crate::text::closest;
+use crate::units;
 use value::Value;
 
 /// Options of a check.
@@ -355,7 +355,7 @@ impl<'a> Checker<'a> {
                 }
                 found => {
                     let params = self.param_names();
-                    let help = match suggest::closest(name, params.iter().copied()) {
+                    let help = match closest(name, params.iter().copied()) {
                         _ if found.is_some() => {
                             format!("declare it as `param {name} = ...;` to make it overridable")
                         }
@@ -422,38 +422,5 @@ impl<'a> Checker<'a> {
             formulas: std::mem::take(&mut self.formulas),
             requirements: std::mem::take(&mut self.requirements),
         }
-    }
-}
-
-/// A number for messages: integers without a fraction, others with up to 10 significant
-/// digits (so that `0.1 + 0.2` prints as `0.3`).
-pub(crate) fn fmt_num(v: f64) -> String {
-    /// Below this magnitude an integral float prints exactly as an integer.
-    const EXACT_INTEGER: f64 = 1e15;
-    if v.fract() == 0.0 && v.abs() < EXACT_INTEGER {
-        return format!("{v:.0}");
-    }
-    /// Beyond these magnitudes a number prints in exponent form (`1e300`, not 301 digits).
-    const PLAIN_MAX: f64 = 1e15;
-    const PLAIN_MIN: f64 = 1e-6;
-    let s = format!("{v:.10e}");
-    match s.parse::<f64>() {
-        Ok(r) if r != 0.0 && (r.abs() >= PLAIN_MAX || r.abs() < PLAIN_MIN) => format!("{r:e}"),
-        Ok(r) => format!("{r}"),
-        Err(_) => s,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::fmt_num;
-
-    #[test]
-    fn numbers_print_short() {
-        assert_eq!(fmt_num(1e300), "1e300");
-        assert_eq!(fmt_num(-2.5e-9), "-2.5e-9");
-        assert_eq!(fmt_num(120.0), "120");
-        assert_eq!(fmt_num(0.1 + 0.2), "0.3");
-        assert_eq!(fmt_num(-1.5), "-1.5");
     }
 }

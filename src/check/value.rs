@@ -4,8 +4,8 @@
 //! `1000 · u`, so that sums and comparisons across scales need no further conversion. The
 //! HIR is built by dividing by the unit of the comparison.
 
-use crate::check::units::{Dim, Resolved};
 use crate::hir::{FormulaId, SignalId};
+use crate::units::{Dim, Resolved};
 
 /// The value of a checked expression.
 #[derive(Clone, Debug)]

@@ -262,7 +262,7 @@ fn explain_line(i: &SpecInfo, period_s: f64, end_s: Option<f64>) -> String {
         let total = end_samples.saturating_add(i.horizon_samples);
         line.push_str(&format!(
             " = {} s ({total} samples) with `--end`",
-            crate::check::fmt_num(total as f64 * period_s)
+            crate::text::fmt_num(total as f64 * period_s)
         ));
     }
     if i.history_start || i.history_samples > 0 {

@@ -145,8 +145,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if let Some(end) = end.filter(|e| *e > MAX_COMPILE_SAMPLES) {
         let help = format!(
             "shorten `--end` (at the spec's period of {} s, at most {} s)",
-            crate::check::fmt_num(spec.period_s),
-            crate::check::fmt_num(f64::from(MAX_COMPILE_SAMPLES) * spec.period_s)
+            crate::text::fmt_num(spec.period_s),
+            crate::text::fmt_num(f64::from(MAX_COMPILE_SAMPLES) * spec.period_s)
         );
         return Err(CliError::usage(miette::miette!(
             code = "stlc::compile::end_too_long",

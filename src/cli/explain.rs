@@ -34,7 +34,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
                     .iter()
                     .filter_map(|(c, _)| c.strip_prefix("stlc::lint::"));
                 let short = code.strip_prefix("stlc::lint::").unwrap_or(code);
-                let help = match crate::check::suggest::closest(short, names) {
+                let help = match crate::text::closest(short, names) {
                     Some(s) => format!("did you mean `stlc::lint::{s}`?"),
                     None => "run `stlc explain` for the list of lints".to_owned(),
                 };

@@ -283,7 +283,7 @@ fn unknown_requirement_help(spec: &Spec, name: &str) -> String {
         .map(|n| format!("`{n}`"))
         .collect::<Vec<_>>()
         .join(", ");
-    let closest = crate::check::suggest::closest(name, names.iter().copied());
+    let closest = crate::text::closest(name, names.iter().copied());
     match closest {
         Some(n) => format!("did you mean `{n}`? the declared specs are {list}"),
         None => format!("the declared specs are {list}"),

@@ -466,7 +466,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     for (j, name) in trace.input_names.iter().enumerate() {
         let unit = plant_inputs.get(j).map_or("", |v| v.unit.as_str());
         // The time integral of an input is an energy only for a power.
-        if !crate::check::units::is_power(unit) {
+        if !crate::units::is_power(unit) {
             continue;
         }
         let _ = writeln!(

@@ -100,7 +100,7 @@ fn check_states_match(
         });
     };
     for (q, v) in model.measured_states().iter().zip(signals) {
-        if !crate::check::units::same_unit(Some(&q.unit), &v.unit) {
+        if !crate::units::same_unit(Some(&q.unit), &v.unit) {
             return Err(ExperimentError::StateUnitMismatch {
                 state: v.name.clone(),
                 predictor: q.unit.clone(),

@@ -10,6 +10,9 @@
 //! directly, and the MILP lowering pushes negation to the predicates itself.
 
 use crate::span::Span;
+/// The comparison and the signal roles are the language's own words, defined where they are
+/// parsed (`syntax::ast`) and kept by the HIR as they are.
+pub use crate::syntax::ast::{CmpOp, Role};
 
 pub mod bands;
 
@@ -48,19 +51,6 @@ pub struct Spec {
     pub formulas: Vec<FormulaNode>,
     /// The `spec NAME = formula;` declarations, in source order.
     pub requirements: Vec<Requirement>,
-}
-
-/// The role a signal plays for a controller.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Role {
-    /// A decision variable of the controller (`input u : kW`).
-    Input,
-    /// A measured output of the plant (`output y : degC`).
-    Output,
-    /// An internal state of the plant (`state x3 : degC`).
-    State,
-    /// An exogenous signal with a known forecast (`disturbance w : degC`).
-    Disturbance,
 }
 
 /// A declared signal.
@@ -188,21 +178,6 @@ pub struct Predicate {
     pub expr: Affine,
     /// The comparison.
     pub op: CmpOp,
-}
-
-/// A comparison operator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum CmpOp {
-    /// `<`
-    Lt,
-    /// `<=`
-    Le,
-    /// `>`
-    Gt,
-    /// `>=`
-    Ge,
-    /// `==`
-    Eq,
 }
 
 /// An affine expression `sum(coef * signal) + constant` over signals at one sample.

@@ -189,8 +189,7 @@ impl Dictionary {
                         .map(|s| format!("`{s}`"))
                         .collect::<Vec<_>>()
                         .join(", ");
-                    let closest =
-                        crate::check::suggest::closest(name, states.iter().map(String::as_str));
+                    let closest = crate::text::closest(name, states.iter().map(String::as_str));
                     return Err(KoopmanError::DictionaryState {
                         path: origin.to_owned(),
                         line: i + 1,

@@ -291,7 +291,7 @@ fn describe(src: &Source, options: &CheckOptions, decl: &Decl) -> String {
                 };
                 s.push_str(&format!(
                     "; in this check: `{}{unit}` ({how})",
-                    check::fmt_num(p.value)
+                    crate::text::fmt_num(p.value)
                 ));
             }
             s

@@ -440,7 +440,7 @@ pub(super) fn validate(
         ("disturbances", &signals.disturbances),
     ] {
         for (i, s) in list.iter().enumerate() {
-            if let Some(help) = crate::check::units::file_unit_problem(&s.unit) {
+            if let Some(help) = crate::units::file_unit_problem(&s.unit) {
                 return Err(ModelError::UnknownUnit {
                     path: origin.to_owned(),
                     key: format!("{key}[{i}]"),

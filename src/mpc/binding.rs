@@ -4,9 +4,9 @@
 
 use nalgebra::DVector;
 
-use crate::check::units::same_unit;
 use crate::hir::{Role, SignalId, Spec};
 use crate::model::Quantity;
+use crate::units::same_unit;
 
 use super::error::MpcError;
 use super::model::PredictionModel;

@@ -336,7 +336,7 @@ pub enum PlantError {
     /// A value outside the range its plant file declares for it.
     #[error(
         "{kind} `{name}` = {} {unit} is outside the plant's range [{lo}, {hi}] {unit}",
-        crate::check::fmt_num(*.value)
+        crate::text::fmt_num(*.value)
     )]
     #[diagnostic(
         code(stlc::plant::out_of_range),

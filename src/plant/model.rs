@@ -176,7 +176,7 @@ impl Plant {
             .chain(disturbances.iter().map(|v| ("disturbance", v)))
             .chain(outputs.iter().map(|o| ("output", &o.variable)));
         for (kind, v) in kinds {
-            if let Some(help) = crate::check::units::file_unit_problem(&v.unit) {
+            if let Some(help) = crate::units::file_unit_problem(&v.unit) {
                 return Err(PlantError::UnknownUnit {
                     kind,
                     name: v.name.clone(),

@@ -32,7 +32,7 @@ pub enum DeclKind {
     /// `input u : kW in [0, 26.5];`
     Signal {
         /// `input`, `output`, `state` or `disturbance`.
-        role: crate::hir::Role,
+        role: Role,
         /// The signal's name.
         name: Ident,
         /// `: kW`.
@@ -167,7 +167,7 @@ pub enum ExprKind {
         /// Left side.
         lhs: Box<Expr>,
         /// The comparison.
-        op: crate::hir::CmpOp,
+        op: CmpOp,
         /// Right side.
         rhs: Box<Expr>,
     },
@@ -244,4 +244,32 @@ impl Decl {
             | DeclKind::Spec { name, .. } => Some(*name),
         }
     }
+}
+
+/// The role a signal plays for a controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// A decision variable of the controller (`input u : kW`).
+    Input,
+    /// A measured output of the plant (`output y : degC`).
+    Output,
+    /// An internal state of the plant (`state x3 : degC`).
+    State,
+    /// An exogenous signal with a known forecast (`disturbance w : degC`).
+    Disturbance,
+}
+
+/// A comparison operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CmpOp {
+    /// `<`
+    Lt,
+    /// `<=`
+    Le,
+    /// `>`
+    Gt,
+    /// `>=`
+    Ge,
+    /// `==`
+    Eq,
 }

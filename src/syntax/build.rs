@@ -10,12 +10,12 @@ use super::ast::{
     ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, Ident, Interval, Temporal1, Temporal2,
     UnitName,
 };
+use super::ast::{CmpOp, Role};
 use super::error::{
     NameTooLong, NumberOutOfRange, ParserLimit, SyntaxError, TooDeeplyNested, UnexpectedToken,
 };
 use super::grammar::{Rule, StlParser, rule_name};
 use super::{KEYWORDS, MAX_NAME_BYTES};
-use crate::hir::{CmpOp, Role};
 use crate::span::Span;
 
 /// Deepest syntax tree accepted (prefix operators, `->` chains and brackets all count).

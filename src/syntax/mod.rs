@@ -190,8 +190,8 @@ pub fn parse_time_literal(text: &str) -> Result<f64, TimeLiteralError> {
     let (value, unit) = build::parse_literal(trimmed)
         .ok_or_else(|| TimeLiteralError::Syntax(trimmed.to_owned()))?;
     let unit = unit.ok_or_else(|| TimeLiteralError::NoUnit(trimmed.to_owned()))?;
-    let known = crate::check::units::lookup(unit)
-        .filter(|u| u.dim == crate::check::units::Dim::TIME)
+    let known = crate::units::lookup(unit)
+        .filter(|u| u.dim == crate::units::Dim::TIME)
         .ok_or_else(|| TimeLiteralError::NotTime(unit.to_owned()))?;
     let seconds = value * known.factor;
     if seconds.is_finite() && seconds >= 0.0 {

@@ -13,7 +13,7 @@ use super::Parsed;
 use super::ast::{
     ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, File, Interval, Temporal1, Temporal2,
 };
-use crate::hir::{CmpOp, Role};
+use super::ast::{CmpOp, Role};
 use crate::span::Span;
 
 /// Formats a parsed file (which must have no syntax errors) in canonical form.

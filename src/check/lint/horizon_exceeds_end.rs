@@ -4,9 +4,10 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::LintContext;
-use crate::check::{fmt_num, horizons};
+use crate::check::horizons;
 use crate::diag::Diagnostics;
 use crate::span::Span;
+use crate::text::fmt_num;
 
 declare_lint! {
     doc = r#"## What it does

@@ -5,10 +5,10 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::{LintContext, predicate_ranges};
-use crate::check::fmt_num;
 use crate::diag::Diagnostics;
 use crate::hir::CmpOp;
 use crate::span::Span;
+use crate::text::fmt_num;
 
 declare_lint! {
     doc = r#"## What it does

@@ -487,7 +487,7 @@ fn missing_column_help(spec: &Spec, name: &str, header: &[String]) -> String {
         .iter()
         .map(|h| h.as_str())
         .filter(|h| spec.signal_by_name(h).is_none());
-    let closest = crate::check::suggest::closest(name, unclaimed);
+    let closest = crate::text::closest(name, unclaimed);
     let list = signals
         .iter()
         .map(|h| format!("`{}`", crate::diag::printable(h)))

@@ -154,7 +154,7 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
                 } => format!("did you mean `{s}`?"),
                 UnitFault::Unknown { .. } => format!(
                     "a unit is a product of powers of {} (e.g. `cm^3/s`), or `1` for a pure number",
-                    crate::check::units::all_symbols()
+                    crate::units::all_symbols()
                 ),
                 UnitFault::Malformed => {
                     "write a product of powers of known units, e.g. `cm^3/s`, `cm/s^2`, `1/s`, or `1` for a pure number".to_owned()
@@ -246,7 +246,7 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
     }
     let resolve = |name: &str| table.get(name).copied();
     let help_for = |name: &str| -> String {
-        match crate::check::suggest::closest(name, table.keys().copied()) {
+        match crate::text::closest(name, table.keys().copied()) {
             Some(s) => format!("did you mean `{s}`?"),
             None => {
                 let list = |range: std::ops::Range<usize>| {
@@ -304,7 +304,7 @@ pub(crate) fn build(text: &str, origin: &str) -> Result<Plant, PlantError> {
             return Err(PlantError::from(ExprError::UnknownName {
                 name: shown(state),
                 context: "the `state` of an `[[equation]]`".to_owned(),
-                help: match crate::check::suggest::closest(state, names.iter().take(n).copied()) {
+                help: match crate::text::closest(state, names.iter().take(n).copied()) {
                     Some(s) => format!("did you mean `{s}`?"),
                     None => format!(
                         "the states are {}",

@@ -374,7 +374,7 @@ fn single_or<T>(
 /// "did you mean" for an unknown function, or the list of functions.
 fn unknown_function_help(name: &str) -> String {
     let names = Func::ALL.map(Func::name);
-    match crate::check::suggest::closest(name, names) {
+    match crate::text::closest(name, names) {
         Some(f) => format!("did you mean `{f}`?"),
         None => format!(
             "the functions are {}",

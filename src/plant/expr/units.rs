@@ -1,5 +1,5 @@
 //! Units of expression plants: unit text (`cm^3/s`) → [`Quantity`] over the project's one
-//! unit table (`crate::check::units`), and the dimension check of an [`Expr`] → the
+//! unit table (`crate::units`), and the dimension check of an [`Expr`] → the
 //! quantity of its value.
 //!
 //! A unit is a product of powers of the table's symbols (`cm^3/s`, `cm/s^2`, `1/s`, `1` for
@@ -10,11 +10,11 @@
 use super::ast::{Expr, ExprKind, Func, MulOp, Sign};
 use super::error::ExprError;
 use super::{Placement, Resolved};
-use crate::check::units::{self as table, Dim};
 use crate::span::Span;
+use crate::units::{self as table, Dim};
 
-pub use crate::check::units::SCALE_TOLERANCE;
-pub(crate) use crate::check::units::UnitFault;
+pub use crate::units::SCALE_TOLERANCE;
+pub(crate) use crate::units::UnitFault;
 
 /// A dimension and the value of one unit in the base units.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,7 +169,7 @@ fn show_scale(scale: f64) -> String {
 }
 
 /// Reads unit text with the table's units (`cm^3/s`, `1/s`; see
-/// [`crate::check::units::resolve`]).
+/// [`crate::units::resolve`]).
 pub(crate) fn parse_unit(text: &str) -> Result<Quantity, UnitFault> {
     table::resolve_known(text).map(|u| Quantity {
         dim: u.dim,

@@ -476,7 +476,7 @@ pub(crate) fn suggest(text: &str) -> Option<&'static str> {
     let candidates = UNITS
         .iter()
         .flat_map(|u| std::iter::once(u.symbol).chain(u.aliases.iter().copied()));
-    crate::check::suggest::closest(text, candidates)
+    crate::text::closest(text, candidates)
 }
 
 /// Every unit symbol, for help lines.
