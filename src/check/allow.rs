@@ -15,7 +15,7 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::lint::LINTS;
-use crate::diag::{Diagnostics, Severity};
+use crate::diag::{Diag, Diagnostics, Severity, Suggestion};
 use crate::span::Span;
 use crate::syntax::ast::Decl;
 
@@ -105,7 +105,44 @@ pub(crate) fn apply(text: &str, decls: &[Decl], allow: &[&'static str], diags: &
                     .is_some_and(|decl| decl.span.start <= span.start && span.end <= decl.span.end)
         })
     });
+    for d in diags.iter_mut() {
+        if let Some(directive) = allow_directive(text, decls, d) {
+            d.set_allow_directive(directive);
+        }
+    }
     diags.extend(errors);
+}
+
+/// The directive that would allow the lint `d` in its declaration: a line
+/// `// stlc: allow(name)` inserted above the declaration, indented as it is and ended as the
+/// file's lines are. `None` for a diagnostic that is not a lint, lies in no declaration, or
+/// lies in one that does not start its line.
+fn allow_directive(text: &str, decls: &[Decl], d: &Diag) -> Option<Suggestion> {
+    if d.severity != Severity::Warning {
+        return None;
+    }
+    let name = lint_name(&d.code())?;
+    let span = d.span()?;
+    let decl = decls
+        .iter()
+        .find(|decl| decl.span.start <= span.start && span.end <= decl.span.end)?;
+    let decl_start = decl.span.start as usize;
+    let before = text.get(..decl_start)?;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let indent = before.get(line_start..)?;
+    // After other code on its line, a directive line above would apply to that code's
+    // declaration instead.
+    if !indent.chars().all(char::is_whitespace) {
+        return None;
+    }
+    let line_break = match text.get(decl_start..).and_then(|rest| rest.find('\n')) {
+        Some(i) if text.get(..decl_start + i)?.ends_with('\r') => "\r\n",
+        _ => "\n",
+    };
+    Some(Suggestion {
+        span: Span::new(line_start, line_start),
+        replacement: format!("{indent}// {DIRECTIVE} allow({name}){line_break}"),
+    })
 }
 
 /// Every directive of the text, with the declaration it applies to.

@@ -7,9 +7,10 @@ use super::error::{
     NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
     UnknownName,
 };
-use super::units::Dim;
+use super::units::{self, Dim};
 use super::value::{Real, Value};
 use super::{Checker, State, fmt_num, suggest};
+use crate::diag::Suggestion;
 use crate::hir::{self, Affine, Bound, Formula, FormulaId, Predicate};
 use crate::span::Span;
 use crate::syntax::ast::{
@@ -96,7 +97,7 @@ impl Checker<'_> {
                 return;
             };
             v.adopt(&signal);
-            if !self.same_dim(&v, e.span, &signal, name.span, "the range of") {
+            if !self.same_dim(&v, e.span, &signal, name.span, "the range of", true) {
                 return;
             }
             *slot = v.constant / signal.factor();
@@ -144,7 +145,14 @@ impl Checker<'_> {
                 bare: false,
             };
             v.adopt(&target);
-            if !self.same_dim(&v, value.span, &target, name.span, "the declared unit of") {
+            if !self.same_dim(
+                &v,
+                value.span,
+                &target,
+                name.span,
+                "the declared unit of",
+                true,
+            ) {
                 return Value::Poison;
             }
             v.unit = Some(u);
@@ -184,7 +192,12 @@ impl Checker<'_> {
                 None => Value::Poison,
             },
             ExprKind::Arith { first, rest } => self.arith(first, rest),
-            ExprKind::Compare { lhs, op, rhs } => self.compare(lhs, *op, rhs, e.span),
+            ExprKind::Compare {
+                lhs,
+                op,
+                op_at,
+                rhs,
+            } => self.compare(lhs, *op, *op_at, rhs, e.span),
             ExprKind::Not(x) => match self.formula(x) {
                 Some(f) => Value::Formula(self.push(Formula::Not(f), e.span)),
                 None => Value::Poison,
@@ -304,11 +317,21 @@ impl Checker<'_> {
                 Some(s) => format!("did you mean `{s}`?"),
                 None => format!("declare it, e.g. `output {text} : degC;` or `let {text} = ...;`"),
             };
-            self.diags.error(UnknownName {
-                name: text.to_owned(),
-                at: id.span,
-                help,
-            });
+            let fixes = suggestion
+                .map(|s| Suggestion {
+                    span: id.span,
+                    replacement: s.to_owned(),
+                })
+                .into_iter()
+                .collect();
+            self.diags.error_suggesting(
+                UnknownName {
+                    name: text.to_owned(),
+                    at: id.span,
+                    help,
+                },
+                fixes,
+            );
             return Value::Poison;
         };
         let decl = self.decls.get(i);
@@ -442,7 +465,7 @@ impl Checker<'_> {
                 } else {
                     "cannot subtract"
                 };
-                if !self.same_dim(&a, a_at, &b, b_at, verb) {
+                if !self.same_dim(&a, a_at, &b, b_at, verb, false) {
                     return None;
                 }
                 Some(a.add(&b, if op == ArithOp::Add { 1.0 } else { -1.0 }))
@@ -502,18 +525,39 @@ impl Checker<'_> {
         });
     }
 
-    /// Reports a dimension mismatch between two values; `true` when they agree.
-    fn same_dim(&mut self, a: &Real, a_at: Span, b: &Real, b_at: Span, verb: &str) -> bool {
+    /// Reports a dimension mismatch between two values; `true` when they agree. `absolute`:
+    /// the values are temperatures on a scale, not differences (a comparison, a range), so a
+    /// constant in K can be rewritten in °C as a quick fix.
+    fn same_dim(
+        &mut self,
+        a: &Real,
+        a_at: Span,
+        b: &Real,
+        b_at: Span,
+        verb: &str,
+        absolute: bool,
+    ) -> bool {
         if a.dim == b.dim || (a.bare && b.bare) {
             return true;
         }
         if a.dim.is_temperature_scale_mix(b.dim) {
-            self.diags.error(TemperatureScale {
-                left_at: a_at,
-                left: a.describe(),
-                right_at: b_at,
-                right: b.describe(),
-            });
+            let fixes = if absolute {
+                temperature_conversion(a, a_at, b)
+                    .or_else(|| temperature_conversion(b, b_at, a))
+                    .into_iter()
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            self.diags.error_suggesting(
+                TemperatureScale {
+                    left_at: a_at,
+                    left: a.describe(),
+                    right_at: b_at,
+                    right: b.describe(),
+                },
+                fixes,
+            );
             return false;
         }
         let help = if a.dim.is_none() || b.dim.is_none() {
@@ -532,14 +576,21 @@ impl Checker<'_> {
         false
     }
 
-    fn compare(&mut self, lhs: &Expr, op: hir::CmpOp, rhs: &Expr, span: Span) -> Value {
+    fn compare(
+        &mut self,
+        lhs: &Expr,
+        op: hir::CmpOp,
+        op_at: Span,
+        rhs: &Expr,
+        span: Span,
+    ) -> Value {
         let (a, b) = (self.real(lhs), self.real(rhs));
         let (Some(mut a), Some(mut b)) = (a, b) else {
             return Value::Poison;
         };
         a.adopt(&b);
         b.adopt(&a);
-        if !self.same_dim(&a, lhs.span, &b, rhs.span, "cannot compare") {
+        if !self.same_dim(&a, lhs.span, &b, rhs.span, "cannot compare", true) {
             return Value::Poison;
         }
         // The comparison's unit: the left side's, else the right side's.
@@ -561,7 +612,9 @@ impl Checker<'_> {
             },
             op,
         };
-        Value::Formula(self.push(Formula::Predicate(p), span))
+        let id = self.push(Formula::Predicate(p), span);
+        self.operator_spans.push((id, op_at));
+        Value::Formula(id)
     }
 
     fn interval(&mut self, iv: &ast::Interval) -> Option<hir::Interval> {
@@ -608,11 +661,25 @@ impl Checker<'_> {
                 ),
                 None => format!("write a time, e.g. `{text} s`"),
             };
-            self.diags.error(BoundWithoutUnit {
-                text: text.to_owned(),
-                at: e.span,
-                help,
-            });
+            // The two readings of the help line: seconds, or samples converted to seconds.
+            let mut fixes = vec![Suggestion {
+                span: e.span,
+                replacement: format!("{text} s"),
+            }];
+            if let Some(h) = period {
+                fixes.push(Suggestion {
+                    span: e.span,
+                    replacement: format!("{} s", fmt_num(v.constant * h)),
+                });
+            }
+            self.diags.error_suggesting(
+                BoundWithoutUnit {
+                    text: text.to_owned(),
+                    at: e.span,
+                    help,
+                },
+                fixes,
+            );
             return None;
         }
         if v.dim != Dim::TIME {
@@ -636,9 +703,10 @@ impl Checker<'_> {
             let f = v.factor();
             let sym = v.unit.as_ref().map_or("s", |u| &*u.symbol);
             let (lo, hi) = (samples.floor(), samples.ceil());
+            let written = |n: f64| format!("{} {sym}", fmt_num(n * h / f));
             let show = |n: f64| {
                 let word = if n == 1.0 { "sample" } else { "samples" };
-                format!("`{} {sym}` ({} {word})", fmt_num(n * h / f), fmt_num(n))
+                format!("`{}` ({} {word})", written(n), fmt_num(n))
             };
             let period_text = self
                 .period_decl
@@ -648,13 +716,22 @@ impl Checker<'_> {
                     _ => None,
                 })
                 .unwrap_or("");
-            self.diags.error(NotMultipleOfPeriod {
-                text: text.to_owned(),
-                period: period_text.to_owned(),
-                samples: fmt_num(samples),
-                at: e.span,
-                help: format!("the nearest multiples are {} and {}", show(lo), show(hi)),
-            });
+            let fixes = [lo, hi]
+                .map(|n| Suggestion {
+                    span: e.span,
+                    replacement: written(n),
+                })
+                .into();
+            self.diags.error_suggesting(
+                NotMultipleOfPeriod {
+                    text: text.to_owned(),
+                    period: period_text.to_owned(),
+                    samples: fmt_num(samples),
+                    at: e.span,
+                    help: format!("the nearest multiples are {} and {}", show(lo), show(hi)),
+                },
+                fixes,
+            );
             return None;
         }
         match u32::try_from(k as i64) {
@@ -669,6 +746,20 @@ impl Checker<'_> {
             }
         }
     }
+}
+
+/// The constant absolute temperature `constant` (at `at`) rewritten on the scale of `other`,
+/// as the quick fix of [`TemperatureScale`]; `None` unless `constant` is a constant in °C or
+/// K and `other` is on the other scale.
+fn temperature_conversion(constant: &Real, at: Span, other: &Real) -> Option<Suggestion> {
+    if !constant.is_constant() {
+        return None;
+    }
+    let (value, symbol) = units::on_other_temperature_scale(constant.constant, constant.dim)?;
+    (units::lookup(symbol)?.dim == other.dim).then(|| Suggestion {
+        span: at,
+        replacement: format!("{} {symbol}", fmt_num(value)),
+    })
 }
 
 /// The expression inside any parentheses.

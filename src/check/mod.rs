@@ -20,7 +20,7 @@ use rustc_hash::FxHashMap as HashMap;
 pub(crate) use horizon::ShowReach;
 pub use horizon::{Horizon, Reach, horizon, horizons};
 
-use crate::diag::Diagnostics;
+use crate::diag::{Diagnostics, Suggestion};
 use crate::hir;
 use crate::span::{Source, Span};
 use crate::syntax::{self, ast};
@@ -88,6 +88,7 @@ fn check_file(
             spec: &spec,
             used: &order.used,
             interval_spans: &c.interval_spans,
+            operator_spans: &c.operator_spans,
             end_s: opts.end_s,
         };
         lint::run(&ctx, &mut diags);
@@ -129,6 +130,8 @@ pub(crate) struct Checker<'a> {
     requirements: Vec<hir::Requirement>,
     /// The written interval of each temporal node (for lints).
     interval_spans: Vec<(hir::FormulaId, Span)>,
+    /// The written operator of each predicate, in formula order (for lints' quick fixes).
+    operator_spans: Vec<(hir::FormulaId, Span)>,
     diags: Diagnostics,
     /// How many more unknown names get a "did you mean" (see [`MAX_SUGGESTIONS`]).
     suggestions_left: usize,
@@ -157,6 +160,7 @@ impl<'a> Checker<'a> {
             formulas: Vec::new(),
             requirements: Vec::new(),
             interval_spans: Vec::new(),
+            operator_spans: Vec::new(),
             diags: Diagnostics::new(),
             suggestions_left: MAX_SUGGESTIONS,
         }
@@ -244,11 +248,24 @@ impl<'a> Checker<'a> {
                         "; or declare it in the spec, e.g. `unit {symbol} = 0.3048 m;`"
                     ));
                 }
-                self.diags.error(error::UnknownUnit {
-                    unit: symbol.clone(),
-                    at: u.span,
-                    help,
-                });
+                // A machine fix only when the whole unit is the unknown symbol: in a product
+                // the help names the factor, not an edit of the written text.
+                let fixes = suggestion
+                    .filter(|_| symbol == text)
+                    .map(|s| Suggestion {
+                        span: u.span,
+                        replacement: s.to_owned(),
+                    })
+                    .into_iter()
+                    .collect();
+                self.diags.error_suggesting(
+                    error::UnknownUnit {
+                        unit: symbol.clone(),
+                        at: u.span,
+                        help,
+                    },
+                    fixes,
+                );
                 None
             }
             Err(units::UnitFault::Malformed) => {

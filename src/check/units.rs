@@ -471,6 +471,23 @@ pub(crate) fn is_power(text: &str) -> bool {
     resolve_known(text).is_ok_and(|u| u.dim == POWER)
 }
 
+/// Kelvin at 0 °C: the offset between the two absolute temperature scales (the help of
+/// `stlc::check::temperature_scale` states it).
+pub(crate) const CELSIUS_ZERO_K: f64 = 273.15;
+
+/// An absolute temperature `value` in the base unit of `from` (°C or K) written on the other
+/// scale: the value there and the table's symbol for it. `None` when `from` is not exactly
+/// an absolute temperature (a rate in K/s converts without an offset, so not by this).
+pub(crate) fn on_other_temperature_scale(value: f64, from: Dim) -> Option<(f64, &'static str)> {
+    if from == CELSIUS {
+        Some((value + CELSIUS_ZERO_K, "K"))
+    } else if from == KELVIN {
+        Some((value - CELSIUS_ZERO_K, "degC"))
+    } else {
+        None
+    }
+}
+
 /// The known unit symbol closest to `text`, for "did you mean".
 pub(crate) fn suggest(text: &str) -> Option<&'static str> {
     let candidates = UNITS

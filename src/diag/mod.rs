@@ -38,6 +38,16 @@ pub enum Severity {
     Warning,
 }
 
+/// An edit that a diagnostic's help proposes, exact enough for a tool to apply: `span`
+/// replaced by `replacement` (an empty span inserts). Editors offer it as a quick fix.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Suggestion {
+    /// The bytes to replace.
+    pub span: Span,
+    /// What to write instead.
+    pub replacement: String,
+}
+
 /// One diagnostic with its severity.
 #[derive(Clone)]
 pub struct Diag {
@@ -45,6 +55,10 @@ pub struct Diag {
     pub severity: Severity,
     inner: Arc<dyn Diagnostic + Send + Sync>,
     key: (u32, u32),
+    /// The edits the help proposes, each one alternative (usually none or one).
+    suggestions: Vec<Suggestion>,
+    /// For a lint: the `// stlc: allow(...)` line that would allow it where it is.
+    allow_directive: Option<Suggestion>,
 }
 
 impl fmt::Debug for Diag {
@@ -70,7 +84,25 @@ impl Diag {
             severity,
             inner: Arc::new(inner),
             key,
+            suggestions: Vec::new(),
+            allow_directive: None,
         }
+    }
+
+    /// The edits the help line proposes, each one alternative (`did you mean `t_start`?` is
+    /// one edit; the two nearest multiples of the period are two).
+    pub fn suggestions(&self) -> &[Suggestion] {
+        &self.suggestions
+    }
+
+    /// For a lint warning: the directive comment that would allow it in its declaration.
+    pub fn allow_directive(&self) -> Option<&Suggestion> {
+        self.allow_directive.as_ref()
+    }
+
+    /// Sets [`Self::allow_directive`] (the allow pass knows where directives go).
+    pub(crate) fn set_allow_directive(&mut self, directive: Suggestion) {
+        self.allow_directive = Some(directive);
     }
 
     /// The stable code, e.g. `stlc::check::unknown_name`.
@@ -153,6 +185,33 @@ impl Diagnostics {
     /// Adds a warning.
     pub fn warning(&mut self, d: impl Diagnostic + Send + Sync + 'static) {
         self.items.push(Diag::new(Severity::Warning, d));
+    }
+
+    /// Adds an error whose help proposes `suggestions`.
+    pub fn error_suggesting(
+        &mut self,
+        d: impl Diagnostic + Send + Sync + 'static,
+        suggestions: Vec<Suggestion>,
+    ) {
+        let mut diag = Diag::new(Severity::Error, d);
+        diag.suggestions = suggestions;
+        self.items.push(diag);
+    }
+
+    /// Adds a warning whose help proposes `suggestions`.
+    pub fn warning_suggesting(
+        &mut self,
+        d: impl Diagnostic + Send + Sync + 'static,
+        suggestions: Vec<Suggestion>,
+    ) {
+        let mut diag = Diag::new(Severity::Warning, d);
+        diag.suggestions = suggestions;
+        self.items.push(diag);
+    }
+
+    /// The diagnostics in order, to amend.
+    pub(crate) fn iter_mut(&mut self) -> impl Iterator<Item = &mut Diag> {
+        self.items.iter_mut()
     }
 
     /// Appends all of `other`.

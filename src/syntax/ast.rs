@@ -168,6 +168,8 @@ pub enum ExprKind {
         lhs: Box<Expr>,
         /// The comparison.
         op: crate::hir::CmpOp,
+        /// The operator as written (`<=`), for a quick fix that changes it.
+        op_at: Span,
         /// Right side.
         rhs: Box<Expr>,
     },

@@ -495,7 +495,7 @@ impl Ctx {
         let depth = dl.max(dr + 1);
         let kind = match op {
             Op::Binary(BinOp::Arith(aop)) => arith_chain(lhs, aop, rhs),
-            Op::Binary(BinOp::Cmp(cop)) => compare(lhs, cop, rhs),
+            Op::Binary(BinOp::Cmp(cop)) => compare(lhs, cop, self.span(&op_pair), rhs),
             Op::Binary(BinOp::And) => match lhs.kind {
                 ExprKind::And(mut v) => {
                     v.push(rhs);
@@ -574,10 +574,11 @@ fn arith_chain(lhs: Expr, aop: ArithOp, rhs: Expr) -> ExprKind {
     }
 }
 
-fn compare(lhs: Expr, op: CmpOp, rhs: Expr) -> ExprKind {
+fn compare(lhs: Expr, op: CmpOp, op_at: Span, rhs: Expr) -> ExprKind {
     ExprKind::Compare {
         lhs: Box::new(lhs),
         op,
+        op_at,
         rhs: Box::new(rhs),
     }
 }

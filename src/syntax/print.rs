@@ -241,7 +241,7 @@ impl Printer<'_> {
                     self.expr(out, x);
                 }
             }
-            ExprKind::Compare { lhs, op, rhs } => {
+            ExprKind::Compare { lhs, op, rhs, .. } => {
                 self.expr(out, lhs);
                 out.push_str(cmp_word(*op));
                 self.expr(out, rhs);
@@ -390,7 +390,7 @@ impl Printer<'_> {
                 }
                 out.push(')');
             }
-            ExprKind::Compare { lhs, op, rhs } => {
+            ExprKind::Compare { lhs, op, rhs, .. } => {
                 list(self, out, cmp_word(*op).trim(), &[lhs, rhs])
             }
             ExprKind::And(xs) => list(self, out, "and", &xs.iter().collect::<Vec<_>>()),

@@ -39,11 +39,23 @@ pub(crate) struct LintContext<'a> {
     pub used: &'a [bool],
     /// The written interval of each temporal node.
     pub interval_spans: &'a [(FormulaId, Span)],
+    /// The written operator of each predicate, sorted by formula id.
+    pub operator_spans: &'a [(FormulaId, Span)],
     /// The run length in seconds, when known.
     pub end_s: Option<f64>,
 }
 
 impl LintContext<'_> {
+    /// Where the operator of predicate `id` is written.
+    pub fn operator_span(&self, id: FormulaId) -> Option<Span> {
+        // INVARIANT: formula ids are pushed in increasing order, so the list is sorted.
+        let at = self
+            .operator_spans
+            .binary_search_by_key(&id, |&(f, _)| f)
+            .ok()?;
+        self.operator_spans.get(at).map(|&(_, s)| s)
+    }
+
     /// The source text of a span.
     pub fn src(&self, span: Span) -> &str {
         self.text

@@ -4,8 +4,8 @@ use miette::Diagnostic;
 use thiserror::Error;
 
 use super::LintContext;
-use crate::diag::Diagnostics;
-use crate::hir::{CmpOp, Formula};
+use crate::diag::{Diagnostics, Suggestion};
+use crate::hir::{CmpOp, Formula, FormulaId};
 use crate::span::Span;
 
 declare_lint! {
@@ -50,7 +50,7 @@ spec s = always[0 s, end] (u >= 0.001 kW);
 
 /// Reports every strict predicate over signals.
 pub(crate) fn check(ctx: &LintContext<'_>, out: &mut Diagnostics) {
-    for node in &ctx.spec.formulas {
+    for (index, node) in ctx.spec.formulas.iter().enumerate() {
         let Formula::Predicate(p) = &node.kind else {
             continue;
         };
@@ -67,11 +67,23 @@ pub(crate) fn check(ctx: &LintContext<'_>, out: &mut Diagnostics) {
             .signals
             .get(s.index())
             .map_or(String::new(), |s| s.name.clone());
-        out.warning(StrictInequality {
-            signal,
-            op: op.to_owned(),
-            fix: fix.to_owned(),
-            at: node.span,
-        });
+        let id = FormulaId(u32::try_from(index).unwrap_or(u32::MAX));
+        let fixes = ctx
+            .operator_span(id)
+            .map(|span| Suggestion {
+                span,
+                replacement: fix.to_owned(),
+            })
+            .into_iter()
+            .collect();
+        out.warning_suggesting(
+            StrictInequality {
+                signal,
+                op: op.to_owned(),
+                fix: fix.to_owned(),
+                at: node.span,
+            },
+            fixes,
+        );
     }
 }
