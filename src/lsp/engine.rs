@@ -9,23 +9,23 @@
 use std::collections::BTreeMap;
 
 use lsp_types::{
-    Diagnostic, DiagnosticRelatedInformation, DiagnosticSeverity, DocumentSymbol, Hover, Location,
-    NumberOrString, Position, Range, TextDocumentContentChangeEvent, TextEdit, Uri,
+    CodeActionKind, CodeActionOrCommand, CompletionItem, Diagnostic, DocumentSymbol, Hover,
+    Location, Position, Range, SemanticTokens, TextDocumentContentChangeEvent, TextEdit, Uri,
+    WorkspaceEdit,
 };
 
+use super::config::{self, Levels};
 use super::error::LspError;
-use super::navigate;
 use super::position::LineIndex;
+use super::{complete, diagnostics, format, navigate, rename, tokens};
 use crate::check::{self, CheckOptions};
-use crate::diag::Severity;
-use crate::span::Source;
-
-/// The `source` field of every diagnostic: which tool produced it, as clients display it.
-const DIAGNOSTIC_SOURCE: &str = "stlc";
+use crate::span::{Source, Span};
 
 /// One open document and what was computed from its current text.
 #[derive(Debug)]
 pub(crate) struct Document {
+    /// Where the client has it.
+    pub(crate) uri: Uri,
     /// The client's version of the text (from `didOpen` and each `didChange`).
     pub(crate) version: i32,
     /// The text, as the client has it.
@@ -35,9 +35,10 @@ pub(crate) struct Document {
 }
 
 impl Document {
-    fn new(text: String, version: i32) -> Self {
+    fn new(uri: Uri, text: String, version: i32) -> Self {
         let lines = LineIndex::new(&text);
         Document {
+            uri,
             version,
             text,
             lines,
@@ -60,6 +61,14 @@ impl Document {
         self.lines = LineIndex::new(&self.text);
     }
 
+    /// The location of a byte span of this document.
+    pub(crate) fn location(&self, uri: &Uri, span: Span) -> Location {
+        Location {
+            uri: uri.clone(),
+            range: self.lines.range(&self.text, span),
+        }
+    }
+
     /// The source that the checker and the parser read.
     pub(crate) fn source(&self, uri: &Uri) -> Source {
         Source::new(uri.as_str(), self.text.as_str())
@@ -70,7 +79,15 @@ impl Document {
 #[derive(Debug, Default)]
 pub struct Engine {
     docs: BTreeMap<String, Document>,
+    /// The command line's options (`stlc lsp --param ...`), which the client's settings
+    /// amend.
+    base: CheckOptions,
+    /// The options in force: `base` with the client's settings applied.
     options: CheckOptions,
+    /// Lint levels beyond allowed or not.
+    levels: Levels,
+    /// Whether the client takes snippets in completions.
+    snippets: bool,
 }
 
 impl Engine {
@@ -79,14 +96,41 @@ impl Engine {
     pub fn new(options: CheckOptions) -> Self {
         Engine {
             docs: BTreeMap::new(),
+            base: options.clone(),
             options,
+            levels: Levels::default(),
+            snippets: false,
         }
+    }
+
+    /// Applies the client's settings (`initializationOptions`, or the `settings` of
+    /// `workspace/didChangeConfiguration`) on top of the command line's options. Refused
+    /// settings leave the ones in force unchanged.
+    pub fn configure(&mut self, settings: &serde_json::Value) -> Result<(), LspError> {
+        let (options, levels) = config::resolve(&self.base, settings)?;
+        self.options = options;
+        self.levels = levels;
+        Ok(())
+    }
+
+    /// Whether completions may use snippet syntax (the client's
+    /// `completionItem.snippetSupport`).
+    pub fn set_snippet_support(&mut self, snippets: bool) {
+        self.snippets = snippets;
+    }
+
+    /// The URIs of the open documents (to publish their diagnostics again after the
+    /// settings changed).
+    pub fn open_uris(&self) -> Vec<Uri> {
+        self.docs.values().map(|d| d.uri.clone()).collect()
     }
 
     /// Opens (or reopens, replacing its text) a document.
     pub fn open(&mut self, uri: &Uri, text: String, version: i32) {
-        self.docs
-            .insert(uri.as_str().to_owned(), Document::new(text, version));
+        self.docs.insert(
+            uri.as_str().to_owned(),
+            Document::new(uri.clone(), text, version),
+        );
     }
 
     /// Applies `didChange` edits in order (incremental or whole-text).
@@ -131,40 +175,52 @@ impl Engine {
         Ok(checked
             .diagnostics
             .iter()
-            .map(|d| {
-                let range = d
-                    .span()
-                    .map_or_else(Range::default, |s| doc.lines.range(&doc.text, s));
-                let related: Vec<DiagnosticRelatedInformation> = d
-                    .secondary_labels()
-                    .into_iter()
-                    .map(|(span, label)| DiagnosticRelatedInformation {
-                        location: Location {
-                            uri: uri.clone(),
-                            range: doc.lines.range(&doc.text, span),
-                        },
-                        message: label.unwrap_or_else(|| d.message()),
-                    })
-                    .collect();
-                // LSP has no help field; rust-analyzer and ruff append it to the message.
-                let message = match d.help() {
-                    Some(help) => format!("{}\nhelp: {help}", d.message()),
-                    None => d.message(),
-                };
-                Diagnostic {
-                    range,
-                    severity: Some(match d.severity {
-                        Severity::Error => DiagnosticSeverity::ERROR,
-                        Severity::Warning => DiagnosticSeverity::WARNING,
-                    }),
-                    code: Some(NumberOrString::String(d.code())),
-                    source: Some(DIAGNOSTIC_SOURCE.to_owned()),
-                    message,
-                    related_information: (!related.is_empty()).then_some(related),
-                    ..Diagnostic::default()
-                }
-            })
+            .map(|d| diagnostics::to_lsp(doc, uri, d, &self.levels))
             .collect())
+    }
+
+    /// The quick fixes for the diagnostics in `range`: the edits their help proposes (the
+    /// name or unit meant, `<=` for `<`, a bound in the other unit or a multiple of the
+    /// period) and, for a lint, an `// stlc: allow(...)` comment. Empty when `only` asks
+    /// for other kinds of action.
+    pub fn code_actions(
+        &self,
+        uri: &Uri,
+        range: Range,
+        only: Option<&[CodeActionKind]>,
+    ) -> Result<Vec<CodeActionOrCommand>, LspError> {
+        let doc = self.document(uri)?;
+        let wanted = only.is_none_or(|kinds| {
+            kinds
+                .iter()
+                .any(|k| CodeActionKind::QUICKFIX.as_str().starts_with(k.as_str()))
+        });
+        if !wanted {
+            return Ok(Vec::new());
+        }
+        let checked = check::check_source(&doc.source(uri), &self.options);
+        let bytes = doc.lines.byte_range(&doc.text, range);
+        Ok(diagnostics::code_actions(
+            doc,
+            uri,
+            checked.diagnostics.iter(),
+            bytes,
+            &self.levels,
+        ))
+    }
+
+    /// The completions at `pos`: declared names, temporal operators with their interval,
+    /// and units of the dimension the place needs.
+    pub fn completion(&self, uri: &Uri, pos: Position) -> Result<Vec<CompletionItem>, LspError> {
+        let doc = self.document(uri)?;
+        let offset = doc.lines.offset(&doc.text, pos);
+        Ok(complete::complete(&doc.source(uri), offset, self.snippets))
+    }
+
+    /// The semantic tokens of the whole document.
+    pub fn semantic_tokens(&self, uri: &Uri) -> Result<SemanticTokens, LspError> {
+        let doc = self.document(uri)?;
+        Ok(tokens::tokens(doc, &doc.source(uri)))
     }
 
     /// The hover at `pos`: a name's declaration (role, unit, range, value) or an operator's
@@ -198,27 +254,72 @@ impl Engine {
         )
     }
 
+    /// Every place that names the declaration under `pos` (its own name too when
+    /// `include_declaration`); `None` when no declared name is there.
+    pub fn references(
+        &self,
+        uri: &Uri,
+        pos: Position,
+        include_declaration: bool,
+    ) -> Result<Option<Vec<Location>>, LspError> {
+        let doc = self.document(uri)?;
+        let offset = doc.lines.offset(&doc.text, pos);
+        Ok(
+            rename::references(&doc.source(uri), offset, include_declaration)
+                .map(|spans| spans.into_iter().map(|s| doc.location(uri, s)).collect()),
+        )
+    }
+
+    /// The range of the name a rename at `pos` would change; `None` where nothing can be
+    /// renamed.
+    pub fn prepare_rename(&self, uri: &Uri, pos: Position) -> Result<Option<Range>, LspError> {
+        let doc = self.document(uri)?;
+        let offset = doc.lines.offset(&doc.text, pos);
+        Ok(rename::prepare(&doc.source(uri), offset).map(|s| doc.lines.range(&doc.text, s)))
+    }
+
+    /// The edit renaming the declaration under `pos` and all its uses to `new_name`;
+    /// [`LspError::RenameRefused`] when the new name is a keyword, not a name, or declared
+    /// already, or when nothing declared is under `pos`.
+    pub fn rename(
+        &self,
+        uri: &Uri,
+        pos: Position,
+        new_name: &str,
+    ) -> Result<WorkspaceEdit, LspError> {
+        let doc = self.document(uri)?;
+        let offset = doc.lines.offset(&doc.text, pos);
+        let spans = rename::rename(&doc.source(uri), offset, new_name).map_err(|reason| {
+            LspError::RenameRefused {
+                new_name: new_name.to_owned(),
+                reason,
+            }
+        })?;
+        let edits = spans
+            .into_iter()
+            .map(|s| TextEdit {
+                range: doc.lines.range(&doc.text, s),
+                new_text: new_name.to_owned(),
+            })
+            .collect();
+        Ok(WorkspaceEdit {
+            changes: Some([(uri.clone(), edits)].into_iter().collect()),
+            ..WorkspaceEdit::default()
+        })
+    }
+
     /// The edits that turn the document into `stlc fmt`'s output: none when it is formatted
     /// already, and none when it has syntax errors (the formatter needs a whole tree).
     pub fn format(&self, uri: &Uri) -> Result<Vec<TextEdit>, LspError> {
         let doc = self.document(uri)?;
-        // Syntax errors: no edits, since the formatter needs a whole tree.
-        let Ok(formatted) = crate::cli::fmt::format_source(&doc.source(uri)) else {
-            return Ok(Vec::new());
-        };
-        let formatted = crate::cli::fmt::with_line_endings_of(&doc.text, formatted);
-        if formatted == doc.text {
-            return Ok(Vec::new());
-        }
-        // One edit replacing the whole text: the formatter's output is small, and clients
-        // keep the cursor close enough (ruff's first formatter did the same).
-        Ok(vec![TextEdit {
-            range: Range {
-                start: Position::default(),
-                end: doc.lines.position(&doc.text, doc.text.len()),
-            },
-            new_text: formatted,
-        }])
+        Ok(format::whole(doc, &doc.source(uri)))
+    }
+
+    /// The edits that format the declarations `range` touches, as `stlc fmt` would.
+    pub fn format_range(&self, uri: &Uri, range: Range) -> Result<Vec<TextEdit>, LspError> {
+        let doc = self.document(uri)?;
+        let bytes = doc.lines.byte_range(&doc.text, range);
+        Ok(format::range(doc, &doc.source(uri), bytes))
     }
 
     fn document(&self, uri: &Uri) -> Result<&Document, LspError> {

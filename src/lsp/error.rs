@@ -18,6 +18,16 @@ pub enum LspError {
         uri: String,
     },
 
+    /// `textDocument/rename` of `y` to `u` where `u` is declared too, or to `always`.
+    #[error("cannot rename to `{new_name}`: {reason}")]
+    #[diagnostic(code(stlc::lsp::rename_refused))]
+    RenameRefused {
+        /// The name the client asked for.
+        new_name: String,
+        /// Why the rename would change what the file means, or break it.
+        reason: RenameRefusal,
+    },
+
     /// `{"method": "textDocument/hover", "params": 3}`.
     #[error("invalid parameters for `{method}`")]
     #[diagnostic(code(stlc::lsp::invalid_params))]
@@ -28,6 +38,12 @@ pub enum LspError {
         #[source]
         source: serde_json::Error,
     },
+
+    /// `initializationOptions` or `workspace/didChangeConfiguration` settings that do not
+    /// apply, e.g. `{"stlc": {"end": "20"}}` (no unit).
+    #[error("invalid `stlc` settings")]
+    #[diagnostic(code(stlc::lsp::settings))]
+    Settings(#[from] super::config::SettingsError),
 
     /// The client broke the protocol (no `initialize` first, a malformed message).
     #[error("protocol error")]
@@ -48,4 +64,21 @@ pub enum LspError {
     #[error("cannot encode a message")]
     #[diagnostic(code(stlc::lsp::encode))]
     Encode(#[source] serde_json::Error),
+}
+
+/// Why a rename is refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Error)]
+pub enum RenameRefusal {
+    /// The cursor is not on a declared name (a keyword, a number, an unknown name).
+    #[error("there is no declared name at this position")]
+    NothingHere,
+    /// The new name is a keyword of the language.
+    #[error("it is a keyword")]
+    Keyword,
+    /// The new name is not what the grammar reads as one name.
+    #[error("it is not a name (a letter or `_`, then letters, digits or `_`)")]
+    NotAName,
+    /// Another declaration has the new name already (one namespace for all declarations).
+    #[error("a declaration of that name exists already")]
+    Clash,
 }

@@ -6,12 +6,19 @@
 //! message loop) that decodes messages, calls the engine and sends its answers. Tests drive
 //! the engine without a transport.
 
+mod complete;
+mod config;
+mod diagnostics;
 mod engine;
 mod error;
+mod format;
 mod navigate;
 mod position;
+mod rename;
 pub mod server;
+mod tokens;
 
+pub use config::SettingsError;
 pub use engine::Engine;
-pub use error::LspError;
+pub use error::{LspError, RenameRefusal};
 pub use server::{serve, serve_stdio};

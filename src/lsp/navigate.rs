@@ -17,25 +17,36 @@ use crate::syntax::{self, Parsed};
 
 /// A place in the tree that a query can land on.
 #[derive(Clone, Copy, Debug)]
-enum Hit {
+pub(crate) enum Hit {
     /// A name: a declaration's own name or a use of one.
     Name(Span),
     /// A temporal operator's keyword.
     Unary(Temporal1, Span),
     /// A binary temporal operator's keyword.
     Binary(Temporal2, Span),
+    /// A number's digits.
+    Number(Span),
+    /// A unit symbol: after a number, a signal's or value's unit, a `unit` declaration's name.
+    Unit(Span),
+    /// A declaration's keyword, `end`, `true` or `false`.
+    Keyword(Span),
 }
 
 impl Hit {
-    fn span(self) -> Span {
+    pub(crate) fn span(self) -> Span {
         match self {
-            Hit::Name(s) | Hit::Unary(_, s) | Hit::Binary(_, s) => s,
+            Hit::Name(s)
+            | Hit::Unary(_, s)
+            | Hit::Binary(_, s)
+            | Hit::Number(s)
+            | Hit::Unit(s)
+            | Hit::Keyword(s) => s,
         }
     }
 }
 
 /// The keyword of a unary temporal operator as the grammar spells it.
-fn unary_keyword(op: Temporal1) -> &'static str {
+pub(crate) fn unary_keyword(op: Temporal1) -> &'static str {
     match op {
         Temporal1::Always => "always",
         Temporal1::Eventually => "eventually",
@@ -45,7 +56,7 @@ fn unary_keyword(op: Temporal1) -> &'static str {
 }
 
 /// The keyword of a binary temporal operator as the grammar spells it.
-fn binary_keyword(op: Temporal2) -> &'static str {
+pub(crate) fn binary_keyword(op: Temporal2) -> &'static str {
     match op {
         Temporal2::Until => "until",
         Temporal2::Release => "release",
@@ -55,7 +66,7 @@ fn binary_keyword(op: Temporal2) -> &'static str {
 
 /// An operator's quantitative semantics in one line: the table of `docs/semantics.md`, where
 /// `W(i) = [i + a, i + b]` and `P(i) = [i − b, i − a]` in samples.
-fn unary_semantics(op: Temporal1) -> &'static str {
+pub(crate) fn unary_semantics(op: Temporal1) -> &'static str {
     match op {
         Temporal1::Always => {
             "`always[a, b] φ`: φ holds at every sample of `[i + a, i + b]`; ρ = `min_{t ∈ W(i)} ρ(φ, t)`"
@@ -73,7 +84,7 @@ fn unary_semantics(op: Temporal1) -> &'static str {
 }
 
 /// [`unary_semantics`] for the binary operators.
-fn binary_semantics(op: Temporal2) -> &'static str {
+pub(crate) fn binary_semantics(op: Temporal2) -> &'static str {
     match op {
         Temporal2::Until => {
             "`φ until[a, b] ψ`: ψ holds at some `t ∈ [i + a, i + b]` and φ at every sample of `[i, t − 1]`; ρ = `max_{t ∈ W(i)} min(ρ(ψ, t), min_{s ∈ [i, t−1]} ρ(φ, s))`"
@@ -98,40 +109,67 @@ fn role_meaning(role: Role) -> (&'static str, &'static str) {
 }
 
 /// The text of `span` in `src` (empty for a span outside it).
-fn text(src: &Source, span: Span) -> &str {
+pub(crate) fn text(src: &Source, span: Span) -> &str {
     src.text
         .get(span.start as usize..span.end as usize)
         .unwrap_or_default()
 }
 
-/// The bounds of an interval that are expressions (not `end`).
-fn bounds(i: &ast::Interval) -> impl Iterator<Item = &Expr> {
+/// The bounds of an interval that are expressions; an `end` is a keyword hit.
+fn bounds<'a>(i: &'a ast::Interval, out: &mut Vec<Hit>) -> impl Iterator<Item = &'a Expr> {
+    for b in [&i.lo, &i.hi] {
+        if let BoundExpr::End(at) = b {
+            out.push(Hit::Keyword(*at));
+        }
+    }
     [&i.lo, &i.hi].into_iter().filter_map(|b| match b {
         BoundExpr::Expr(e) => Some(e),
         BoundExpr::End(_) => None,
     })
 }
 
-/// Every [`Hit`] of one declaration, its own name first.
-fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
+/// The span of the word a declaration starts with (`period`, `input`, `spec`, ...).
+fn keyword_span(src: &Source, decl: &Decl) -> Span {
+    let start = decl.span.start as usize;
+    let len = text(src, decl.span)
+        .find(|c: char| !c.is_ascii_alphabetic())
+        .unwrap_or(decl.span.len());
+    Span::new(start, start + len)
+}
+
+/// Every [`Hit`] of one declaration: its keyword and its own name first, then the rest.
+pub(crate) fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
+    out.push(Hit::Keyword(keyword_span(src, decl)));
     if let Some(name) = decl.name() {
         out.push(Hit::Name(name.span));
     }
     let mut stack: Vec<&Expr> = Vec::new();
     match &decl.kind {
-        DeclKind::Period(e) | DeclKind::Unit { value: e, .. } => stack.push(e),
-        DeclKind::Signal { range, .. } => {
+        DeclKind::Period(e) => stack.push(e),
+        DeclKind::Unit { name, value } => {
+            out.push(Hit::Unit(name.span));
+            stack.push(value);
+        }
+        DeclKind::Signal { unit, range, .. } => {
+            out.extend(unit.map(|u| Hit::Unit(u.span)));
             if let Some((lo, hi)) = range {
                 stack.extend([lo, hi]);
             }
         }
-        DeclKind::Value { value, .. } => stack.push(value),
+        DeclKind::Value { unit, value, .. } => {
+            out.extend(unit.map(|u| Hit::Unit(u.span)));
+            stack.push(value);
+        }
         DeclKind::Let { body, .. } | DeclKind::Spec { body, .. } => stack.push(body),
     }
     // An explicit stack, not recursion: a formula nested thousands deep is valid input.
     while let Some(e) = stack.pop() {
         match &e.kind {
-            ExprKind::Number { .. } | ExprKind::Bool(_) => {}
+            ExprKind::Number { digits, unit, .. } => {
+                out.push(Hit::Number(*digits));
+                out.extend(unit.map(|u| Hit::Unit(u.span)));
+            }
+            ExprKind::Bool(_) => out.push(Hit::Keyword(e.span)),
             ExprKind::Name(id) => out.push(Hit::Name(id.span)),
             ExprKind::Paren(x) | ExprKind::Neg(x) | ExprKind::Not(x) => stack.push(x),
             ExprKind::Arith { first, rest } => {
@@ -148,7 +186,7 @@ fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
                     *op,
                     Span::new(e.span.start as usize, e.span.start as usize + kw.len()),
                 ));
-                stack.extend(bounds(interval));
+                stack.extend(bounds(interval, out));
                 stack.push(body);
             }
             ExprKind::Temporal2 {
@@ -166,7 +204,7 @@ fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
                         Span::new(gap_start + at, gap_start + at + kw.len()),
                     ));
                 }
-                stack.extend(bounds(interval));
+                stack.extend(bounds(interval, out));
                 stack.extend([lhs.as_ref(), rhs.as_ref()]);
             }
         }
@@ -174,7 +212,7 @@ fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
 }
 
 /// The hit under `offset` (a cursor just after a name still counts, as editors place it).
-fn hit_at(src: &Source, parsed: &Parsed, offset: usize) -> Option<Hit> {
+pub(crate) fn hit_at(src: &Source, parsed: &Parsed, offset: usize) -> Option<Hit> {
     let offset = u32::try_from(offset).ok()?;
     let decl = parsed
         .file
@@ -188,7 +226,7 @@ fn hit_at(src: &Source, parsed: &Parsed, offset: usize) -> Option<Hit> {
 }
 
 /// The declaration that declares the name `name` (units have their own namespace).
-fn declaration<'a>(src: &Source, parsed: &'a Parsed, name: &str) -> Option<&'a Decl> {
+pub(crate) fn declaration<'a>(src: &Source, parsed: &'a Parsed, name: &str) -> Option<&'a Decl> {
     parsed
         .file
         .decls
@@ -223,6 +261,7 @@ pub(crate) fn hover(
             let decl = declaration(src, &parsed, text(src, at))?;
             describe(src, options, decl)
         }
+        Hit::Number(_) | Hit::Unit(_) | Hit::Keyword(_) => return None,
     };
     Some(Hover {
         contents: HoverContents::Markup(MarkupContent {
@@ -234,7 +273,7 @@ pub(crate) fn hover(
 }
 
 /// `: kW` and `in [0, 26.5]` as written, for hovers and symbol details.
-fn signal_detail(src: &Source, decl: &Decl) -> String {
+pub(crate) fn signal_detail(src: &Source, decl: &Decl) -> String {
     let DeclKind::Signal {
         role, unit, range, ..
     } = &decl.kind

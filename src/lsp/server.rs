@@ -6,16 +6,21 @@
 
 use lsp_server::{Connection, ErrorCode, Message, Notification, Request, RequestId, Response};
 use lsp_types::notification::{
-    DidChangeTextDocument, DidCloseTextDocument, DidOpenTextDocument, LogMessage,
-    Notification as _, PublishDiagnostics,
+    DidChangeConfiguration, DidChangeTextDocument, DidCloseTextDocument, DidOpenTextDocument,
+    LogMessage, Notification as _, PublishDiagnostics,
 };
 use lsp_types::request::{
-    DocumentSymbolRequest, Formatting, GotoDefinition, HoverRequest, Request as _,
+    CodeActionRequest, Completion, DocumentSymbolRequest, Formatting, GotoDefinition, HoverRequest,
+    PrepareRenameRequest, RangeFormatting, References, Rename, Request as _,
+    SemanticTokensFullRequest,
 };
 use lsp_types::{
-    DocumentSymbolResponse, GotoDefinitionResponse, HoverProviderCapability, LogMessageParams,
-    MessageType, OneOf, PublishDiagnosticsParams, ServerCapabilities, ServerInfo,
-    TextDocumentSyncCapability, TextDocumentSyncKind, Uri,
+    CodeActionProviderCapability, CompletionOptions, DocumentSymbolResponse,
+    GotoDefinitionResponse, HoverProviderCapability, InitializeParams, LogMessageParams,
+    MessageType, OneOf, PrepareRenameResponse, PublishDiagnosticsParams, RenameOptions,
+    SemanticTokensFullOptions, SemanticTokensOptions, SemanticTokensResult,
+    SemanticTokensServerCapabilities, ServerCapabilities, ServerInfo, TextDocumentSyncCapability,
+    TextDocumentSyncKind, Uri,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -33,7 +38,27 @@ pub fn capabilities() -> ServerCapabilities {
         hover_provider: Some(HoverProviderCapability::Simple(true)),
         document_symbol_provider: Some(OneOf::Left(true)),
         definition_provider: Some(OneOf::Left(true)),
+        references_provider: Some(OneOf::Left(true)),
+        rename_provider: Some(OneOf::Right(RenameOptions {
+            prepare_provider: Some(true),
+            work_done_progress_options: Default::default(),
+        })),
         document_formatting_provider: Some(OneOf::Left(true)),
+        document_range_formatting_provider: Some(OneOf::Left(true)),
+        code_action_provider: Some(CodeActionProviderCapability::Simple(true)),
+        completion_provider: Some(CompletionOptions {
+            // `[` opens an interval, `:` a signal's unit; a space follows a number.
+            trigger_characters: Some(vec![":".to_owned(), " ".to_owned()]),
+            ..CompletionOptions::default()
+        }),
+        semantic_tokens_provider: Some(SemanticTokensServerCapabilities::SemanticTokensOptions(
+            SemanticTokensOptions {
+                legend: super::tokens::legend(),
+                full: Some(SemanticTokensFullOptions::Bool(true)),
+                range: None,
+                work_done_progress_options: Default::default(),
+            },
+        )),
         ..ServerCapabilities::default()
     }
 }
@@ -48,8 +73,9 @@ pub fn serve_stdio(options: CheckOptions) -> Result<(), LspError> {
     Ok(())
 }
 
-/// Runs the `initialize` handshake, then the message loop until `shutdown` and `exit` (or
-/// until the client disconnects).
+/// Runs the `initialize` handshake (the client's `initializationOptions` are its first
+/// settings), then the message loop until `shutdown` and `exit` (or until the client
+/// disconnects).
 pub fn serve(connection: &Connection, options: CheckOptions) -> Result<(), LspError> {
     let init = serde_json::json!({
         "capabilities": capabilities(),
@@ -58,8 +84,12 @@ pub fn serve(connection: &Connection, options: CheckOptions) -> Result<(), LspEr
             version: Some(env!("CARGO_PKG_VERSION").to_owned()),
         },
     });
-    connection.initialize_finish(connection.initialize_start()?.0, init)?;
+    let (id, init_params) = connection.initialize_start()?;
+    connection.initialize_finish(id, init)?;
     let mut engine = Engine::new(options);
+    for out in initialize(&mut engine, init_params) {
+        send(connection, out)?;
+    }
     for message in &connection.receiver {
         match message {
             Message::Request(req) => {
@@ -81,6 +111,32 @@ pub fn serve(connection: &Connection, options: CheckOptions) -> Result<(), LspEr
     Ok(())
 }
 
+/// Reads what the engine needs of the `initialize` parameters: the client's snippet support
+/// and its `initializationOptions`; a log message when the options are refused.
+pub fn initialize(engine: &mut Engine, init_params: serde_json::Value) -> Vec<Message> {
+    let params = match params::<InitializeParams>("initialize", init_params) {
+        Ok(p) => p,
+        Err(e) => return vec![log_warning(&e)],
+    };
+    let snippets = params
+        .capabilities
+        .text_document
+        .and_then(|t| t.completion)
+        .and_then(|c| c.completion_item)
+        .and_then(|i| i.snippet_support)
+        .unwrap_or(false);
+    engine.set_snippet_support(snippets);
+    match params.initialization_options {
+        Some(settings) => engine
+            .configure(&settings)
+            .err()
+            .map(|e| log_warning(&e))
+            .into_iter()
+            .collect(),
+        None => Vec::new(),
+    }
+}
+
 fn send(connection: &Connection, message: Message) -> Result<(), LspError> {
     connection
         .sender
@@ -96,6 +152,15 @@ fn params<P: DeserializeOwned>(method: &str, value: serde_json::Value) -> Result
     })
 }
 
+/// Decodes the parameters of request `R`, answers them with `f` and encodes the result.
+fn on<R: lsp_types::request::Request>(
+    value: serde_json::Value,
+    f: impl FnOnce(R::Params) -> Result<R::Result, LspError>,
+) -> Result<serde_json::Value, LspError> {
+    let p = params::<R::Params>(R::METHOD, value)?;
+    f(p).and_then(encode)
+}
+
 /// The response to one request.
 pub fn answer(engine: &Engine, req: Request) -> Response {
     let Request {
@@ -104,29 +169,62 @@ pub fn answer(engine: &Engine, req: Request) -> Response {
         params: value,
     } = req;
     let result = match method.as_str() {
-        HoverRequest::METHOD => params::<lsp_types::HoverParams>(&method, value).and_then(|p| {
+        HoverRequest::METHOD => on::<HoverRequest>(value, |p| {
+            let at = p.text_document_position_params;
+            engine.hover(&at.text_document.uri, at.position)
+        }),
+        DocumentSymbolRequest::METHOD => on::<DocumentSymbolRequest>(value, |p| {
+            engine
+                .document_symbols(&p.text_document.uri)
+                .map(|s| Some(DocumentSymbolResponse::Nested(s)))
+        }),
+        GotoDefinition::METHOD => on::<GotoDefinition>(value, |p| {
             let at = p.text_document_position_params;
             engine
-                .hover(&at.text_document.uri, at.position)
-                .and_then(encode)
+                .definition(&at.text_document.uri, at.position)
+                .map(|l| l.map(GotoDefinitionResponse::Scalar))
         }),
-        DocumentSymbolRequest::METHOD => params::<lsp_types::DocumentSymbolParams>(&method, value)
-            .and_then(|p| {
-                engine
-                    .document_symbols(&p.text_document.uri)
-                    .map(DocumentSymbolResponse::Nested)
-                    .and_then(encode)
-            }),
-        GotoDefinition::METHOD => params::<lsp_types::GotoDefinitionParams>(&method, value)
-            .and_then(|p| {
-                let at = p.text_document_position_params;
-                engine
-                    .definition(&at.text_document.uri, at.position)
-                    .map(|l| l.map(GotoDefinitionResponse::Scalar))
-                    .and_then(encode)
-            }),
-        Formatting::METHOD => params::<lsp_types::DocumentFormattingParams>(&method, value)
-            .and_then(|p| engine.format(&p.text_document.uri).and_then(encode)),
+        References::METHOD => on::<References>(value, |p| {
+            let at = p.text_document_position;
+            engine.references(
+                &at.text_document.uri,
+                at.position,
+                p.context.include_declaration,
+            )
+        }),
+        PrepareRenameRequest::METHOD => on::<PrepareRenameRequest>(value, |p| {
+            engine
+                .prepare_rename(&p.text_document.uri, p.position)
+                .map(|r| r.map(PrepareRenameResponse::Range))
+        }),
+        Rename::METHOD => on::<Rename>(value, |p| {
+            let at = p.text_document_position;
+            engine
+                .rename(&at.text_document.uri, at.position, &p.new_name)
+                .map(Some)
+        }),
+        CodeActionRequest::METHOD => on::<CodeActionRequest>(value, |p| {
+            engine
+                .code_actions(&p.text_document.uri, p.range, p.context.only.as_deref())
+                .map(Some)
+        }),
+        Completion::METHOD => on::<Completion>(value, |p| {
+            let at = p.text_document_position;
+            engine
+                .completion(&at.text_document.uri, at.position)
+                .map(|items| Some(lsp_types::CompletionResponse::Array(items)))
+        }),
+        SemanticTokensFullRequest::METHOD => on::<SemanticTokensFullRequest>(value, |p| {
+            engine
+                .semantic_tokens(&p.text_document.uri)
+                .map(|t| Some(SemanticTokensResult::Tokens(t)))
+        }),
+        Formatting::METHOD => {
+            on::<Formatting>(value, |p| engine.format(&p.text_document.uri).map(Some))
+        }
+        RangeFormatting::METHOD => on::<RangeFormatting>(value, |p| {
+            engine.format_range(&p.text_document.uri, p.range).map(Some)
+        }),
         _ => {
             return error_response(
                 id,
@@ -139,6 +237,11 @@ pub fn answer(engine: &Engine, req: Request) -> Response {
         Ok(value) => Response::new_ok(id, value),
         Err(e @ (LspError::Params { .. } | LspError::NotOpen { .. })) => {
             error_response(id, ErrorCode::InvalidParams, message_chain(&e))
+        }
+        // The request was valid, but doing it would break the file: the protocol's code
+        // for a refused rename.
+        Err(e @ LspError::RenameRefused { .. }) => {
+            error_response(id, ErrorCode::RequestFailed, message_chain(&e))
         }
         Err(e) => error_response(id, ErrorCode::InternalError, message_chain(&e)),
     }
@@ -168,11 +271,16 @@ fn message_chain(e: &dyn std::error::Error) -> String {
 pub fn notify(engine: &mut Engine, note: Notification) -> Vec<Message> {
     match handle_notification(engine, note) {
         Ok(out) => out,
-        Err(e) => vec![notification::<LogMessage>(LogMessageParams {
-            typ: MessageType::WARNING,
-            message: message_chain(&e),
-        })],
+        Err(e) => vec![log_warning(&e)],
     }
+}
+
+/// A `window/logMessage` warning with the error and its causes.
+fn log_warning(e: &dyn std::error::Error) -> Message {
+    notification::<LogMessage>(LogMessageParams {
+        typ: MessageType::WARNING,
+        message: message_chain(e),
+    })
 }
 
 fn handle_notification(engine: &mut Engine, note: Notification) -> Result<Vec<Message>, LspError> {
@@ -201,6 +309,18 @@ fn handle_notification(engine: &mut Engine, note: Notification) -> Result<Vec<Me
             engine.close(&p.text_document.uri)?;
             // Clears the closed file's diagnostics in the client's problem list.
             return Ok(vec![publish(p.text_document.uri, Vec::new(), None)]);
+        }
+        DidChangeConfiguration::METHOD => {
+            let p: lsp_types::DidChangeConfigurationParams = params(&method, value)?;
+            engine.configure(&p.settings)?;
+            // Every open document is checked again with the new options.
+            let mut out = Vec::new();
+            for uri in engine.open_uris() {
+                let diagnostics = engine.diagnostics(&uri)?;
+                let version = engine.version(&uri);
+                out.push(publish(uri, diagnostics, version));
+            }
+            return Ok(out);
         }
         // `initialized`, `$/cancelRequest`, `didSave` and others need no answer.
         _ => return Ok(Vec::new()),

@@ -2,6 +2,8 @@
 //! snapshots of its responses), random edit sequences, and the transport over an in-memory
 //! connection.
 
+mod assist;
+mod edit;
 mod engine;
 mod robust;
 mod server;

@@ -17,6 +17,11 @@ struct Client {
 
 impl Client {
     fn start() -> Client {
+        Client::start_with(json!({ "capabilities": {} }))
+    }
+
+    /// A client whose `initialize` request has `init` as its parameters.
+    fn start_with(init: Value) -> Client {
         let (server_side, conn) = Connection::memory();
         let server =
             std::thread::spawn(move || stlc::lsp::serve(&server_side, CheckOptions::default()));
@@ -25,7 +30,7 @@ impl Client {
             server,
             next_id: 0,
         };
-        let init = client.request("initialize", json!({ "capabilities": {} }));
+        let init = client.request("initialize", init);
         assert!(init.response_result.is_ok());
         client.notify("initialized", json!({}));
         client
@@ -123,6 +128,54 @@ fn a_session_from_initialize_to_exit() {
             ("close", pretty(&closed)),
             ("close twice", pretty(&twice)),
             ("request after close", pretty(&not_open)),
+        ]
+        .map(|(what, body)| format!("----- {what}\n{body}\n"))
+        .concat()
+    );
+    client.shutdown();
+}
+
+#[test]
+fn settings_come_from_initialization_options_and_configuration_changes() {
+    let mut client = Client::start_with(json!({
+        "capabilities": {},
+        "initializationOptions": { "stlc": { "lints": { "strict_inequality": "deny" } } },
+    }));
+    let uri = uri();
+    let text =
+        "period 60 s;\ninput u : kW in [0, 26.5];\nspec s = always[0 s, 10 min] (u > 0.001 kW);\n";
+    client.notify(
+        "textDocument/didOpen",
+        json!({ "textDocument": { "uri": uri, "languageId": "stl", "version": 1, "text": text } }),
+    );
+    let denied = client.next_notification();
+    assert_eq!(denied.params["diagnostics"][0]["severity"], json!(1));
+    client.notify(
+        "workspace/didChangeConfiguration",
+        json!({ "settings": { "stlc": { "lints": { "strict_inequality": "allow" } } } }),
+    );
+    let allowed = client.next_notification();
+    assert_eq!(allowed.method, "textDocument/publishDiagnostics");
+    assert_eq!(allowed.params["diagnostics"], json!([]));
+    client.notify(
+        "workspace/didChangeConfiguration",
+        json!({ "settings": { "stlc": { "end": "soon" } } }),
+    );
+    let refused = client.next_notification();
+    let rename = client.request(
+        "textDocument/rename",
+        json!({ "textDocument": { "uri": uri }, "position": { "line": 2, "character": 30 }, "newName": "s" }),
+    );
+    let tokens = client.request(
+        "textDocument/semanticTokens/full",
+        json!({ "textDocument": { "uri": uri } }),
+    );
+    let data = tokens.response_result.expect("tokens");
+    assert!(data["data"].as_array().is_some_and(|d| !d.is_empty()));
+    insta::assert_snapshot!(
+        [
+            ("refused settings", pretty(&refused)),
+            ("refused rename", pretty(&rename))
         ]
         .map(|(what, body)| format!("----- {what}\n{body}\n"))
         .concat()
