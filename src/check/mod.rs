@@ -51,11 +51,16 @@ pub struct Checked {
 
 /// Parses and checks `src`.
 pub fn check_source(src: &Source, opts: &CheckOptions) -> Checked {
-    let parsed = syntax::parse(src);
+    check_parsed(src, &syntax::parse(src), opts)
+}
+
+/// Checks `src` as [`check_source`] does, from its parse (kept by a caller that parses
+/// again after each edit, [`syntax::reparse`]).
+pub fn check_parsed(src: &Source, parsed: &syntax::Parsed, opts: &CheckOptions) -> Checked {
     let mut diagnostics = Diagnostics::new();
     let syntax_ok = parsed.errors.is_empty();
-    for e in parsed.errors {
-        diagnostics.error(e);
+    for e in &parsed.errors {
+        diagnostics.error(e.clone());
     }
     let (spec, more) = check_file(&src.text, &parsed.file, opts, syntax_ok);
     diagnostics.extend(more);

@@ -13,8 +13,8 @@ use lsp_types::{CompletionItem, CompletionItemKind, InsertTextFormat};
 use super::navigate;
 use crate::check::units::{self, Dim};
 use crate::span::Source;
+use crate::syntax::Parsed;
 use crate::syntax::ast::{Decl, DeclKind, Temporal1, Temporal2};
-use crate::syntax::{self, Parsed};
 
 /// The unary temporal operators, in the order a user reaches for them.
 const UNARY: [Temporal1; 4] = [
@@ -45,7 +45,12 @@ fn is_word_char(c: char) -> bool {
 
 /// The completions at `offset`; `snippets`: the client accepts snippet syntax (tab stops in
 /// the interval of an operator).
-pub(crate) fn complete(src: &Source, offset: usize, snippets: bool) -> Vec<CompletionItem> {
+pub(crate) fn complete(
+    src: &Source,
+    parsed: &Parsed,
+    offset: usize,
+    snippets: bool,
+) -> Vec<CompletionItem> {
     let text: &str = &src.text;
     let mut offset = offset.min(text.len());
     while !text.is_char_boundary(offset) {
@@ -65,13 +70,12 @@ pub(crate) fn complete(src: &Source, offset: usize, snippets: bool) -> Vec<Compl
     let decl_text = head
         .rfind(';')
         .map_or(head, |i| head.get(i + 1..).unwrap_or_default());
-    let parsed = syntax::parse(src);
-    let place = place(src, &parsed, decl_text, head);
+    let place = place(src, parsed, decl_text, head);
     let mut items = match place {
         Place::Comment => Vec::new(),
         Place::Unit(dim) => unit_items(dim),
         Place::Formula { in_interval } => {
-            let mut items = name_items(src, &parsed, offset);
+            let mut items = name_items(src, parsed, offset);
             items.extend(operator_items(snippets));
             let literals: &[&str] = if in_interval {
                 &["end"]

@@ -1,10 +1,12 @@
-//! The document engine: open documents and edits in, LSP responses (diagnostics, hover,
-//! symbols, definitions, formatting edits) out. No transport: [`super::server`] feeds it
-//! messages, and tests drive it directly.
+//! The document engine: open documents and edits in, LSP responses (diagnostics, quick
+//! fixes, hover, symbols, definitions, references, renames, completions, semantic tokens,
+//! formatting edits) out. No transport: [`super::server`] feeds it messages, and tests drive
+//! it directly.
 //!
-//! Every document is checked by [`crate::check_source`], the function behind `stlc check`,
+//! Every document is checked by [`check::check_parsed`], the checker behind `stlc check`,
 //! so the editor shows the same codes, spans, severities and help lines, lints and
-//! `// stlc: allow(...)` comments included.
+//! `// stlc: allow(...)` comments included. The parse is kept between edits and updated by
+//! [`syntax::reparse`], which gives pest only the declarations an edit touched.
 
 use std::collections::BTreeMap;
 
@@ -20,6 +22,7 @@ use super::position::LineIndex;
 use super::{complete, diagnostics, format, navigate, rename, tokens};
 use crate::check::{self, CheckOptions};
 use crate::span::{Source, Span};
+use crate::syntax::{self, Parsed};
 
 /// One open document and what was computed from its current text.
 #[derive(Debug)]
@@ -32,17 +35,27 @@ pub(crate) struct Document {
     pub(crate) text: String,
     /// Line starts of `text`.
     pub(crate) lines: LineIndex,
+    /// The parse of `text`, updated after each change by [`syntax::reparse`] (which parses
+    /// again only the declarations the change touched).
+    pub(crate) parsed: Parsed,
 }
 
 impl Document {
     fn new(uri: Uri, text: String, version: i32) -> Self {
         let lines = LineIndex::new(&text);
+        let parsed = syntax::parse(&Source::new(uri.as_str(), text.as_str()));
         Document {
             uri,
             version,
             text,
             lines,
+            parsed,
         }
+    }
+
+    /// The document checked as `stlc check` checks its text, from the kept parse.
+    fn check(&self, options: &CheckOptions) -> check::Checked {
+        check::check_parsed(&self.source(&self.uri), &self.parsed, options)
     }
 
     /// Applies one change: a range replaced, or (without a range) the whole text.
@@ -141,10 +154,13 @@ impl Engine {
         changes: &[TextDocumentContentChangeEvent],
     ) -> Result<(), LspError> {
         let doc = self.document_mut(uri)?;
+        let before = doc.text.clone();
         for change in changes {
             doc.apply(change);
         }
         doc.version = version;
+        let src = doc.source(uri);
+        doc.parsed = syntax::reparse(&src, std::mem::take(&mut doc.parsed), &before);
         Ok(())
     }
 
@@ -171,7 +187,7 @@ impl Engine {
     /// The diagnostics of a document, as `stlc check` reports them for its text.
     pub fn diagnostics(&self, uri: &Uri) -> Result<Vec<Diagnostic>, LspError> {
         let doc = self.document(uri)?;
-        let checked = check::check_source(&doc.source(uri), &self.options);
+        let checked = doc.check(&self.options);
         Ok(checked
             .diagnostics
             .iter()
@@ -198,7 +214,7 @@ impl Engine {
         if !wanted {
             return Ok(Vec::new());
         }
-        let checked = check::check_source(&doc.source(uri), &self.options);
+        let checked = doc.check(&self.options);
         let bytes = doc.lines.byte_range(&doc.text, range);
         Ok(diagnostics::code_actions(
             doc,
@@ -214,13 +230,18 @@ impl Engine {
     pub fn completion(&self, uri: &Uri, pos: Position) -> Result<Vec<CompletionItem>, LspError> {
         let doc = self.document(uri)?;
         let offset = doc.lines.offset(&doc.text, pos);
-        Ok(complete::complete(&doc.source(uri), offset, self.snippets))
+        Ok(complete::complete(
+            &doc.source(uri),
+            &doc.parsed,
+            offset,
+            self.snippets,
+        ))
     }
 
     /// The semantic tokens of the whole document.
     pub fn semantic_tokens(&self, uri: &Uri) -> Result<SemanticTokens, LspError> {
         let doc = self.document(uri)?;
-        Ok(tokens::tokens(doc, &doc.source(uri)))
+        Ok(tokens::tokens(doc, &doc.source(uri), &doc.parsed))
     }
 
     /// The hover at `pos`: a name's declaration (role, unit, range, value) or an operator's
@@ -231,6 +252,7 @@ impl Engine {
         Ok(navigate::hover(
             doc,
             &doc.source(uri),
+            &doc.parsed,
             &self.options,
             offset,
         ))
@@ -239,7 +261,7 @@ impl Engine {
     /// The declarations and requirements of a document, in source order.
     pub fn document_symbols(&self, uri: &Uri) -> Result<Vec<DocumentSymbol>, LspError> {
         let doc = self.document(uri)?;
-        Ok(navigate::symbols(doc, &doc.source(uri)))
+        Ok(navigate::symbols(doc, &doc.source(uri), &doc.parsed))
     }
 
     /// Where the name at `pos` is declared.
@@ -247,7 +269,7 @@ impl Engine {
         let doc = self.document(uri)?;
         let offset = doc.lines.offset(&doc.text, pos);
         Ok(
-            navigate::definition(&doc.source(uri), offset).map(|span| Location {
+            navigate::definition(&doc.source(uri), &doc.parsed, offset).map(|span| Location {
                 uri: uri.clone(),
                 range: doc.lines.range(&doc.text, span),
             }),
@@ -265,7 +287,7 @@ impl Engine {
         let doc = self.document(uri)?;
         let offset = doc.lines.offset(&doc.text, pos);
         Ok(
-            rename::references(&doc.source(uri), offset, include_declaration)
+            rename::references(&doc.source(uri), &doc.parsed, offset, include_declaration)
                 .map(|spans| spans.into_iter().map(|s| doc.location(uri, s)).collect()),
         )
     }
@@ -275,7 +297,8 @@ impl Engine {
     pub fn prepare_rename(&self, uri: &Uri, pos: Position) -> Result<Option<Range>, LspError> {
         let doc = self.document(uri)?;
         let offset = doc.lines.offset(&doc.text, pos);
-        Ok(rename::prepare(&doc.source(uri), offset).map(|s| doc.lines.range(&doc.text, s)))
+        Ok(rename::prepare(&doc.source(uri), &doc.parsed, offset)
+            .map(|s| doc.lines.range(&doc.text, s)))
     }
 
     /// The edit renaming the declaration under `pos` and all its uses to `new_name`;
@@ -289,12 +312,13 @@ impl Engine {
     ) -> Result<WorkspaceEdit, LspError> {
         let doc = self.document(uri)?;
         let offset = doc.lines.offset(&doc.text, pos);
-        let spans = rename::rename(&doc.source(uri), offset, new_name).map_err(|reason| {
-            LspError::RenameRefused {
-                new_name: new_name.to_owned(),
-                reason,
-            }
-        })?;
+        let spans =
+            rename::rename(&doc.source(uri), &doc.parsed, offset, new_name).map_err(|reason| {
+                LspError::RenameRefused {
+                    new_name: new_name.to_owned(),
+                    reason,
+                }
+            })?;
         let edits = spans
             .into_iter()
             .map(|s| TextEdit {
@@ -319,7 +343,7 @@ impl Engine {
     pub fn format_range(&self, uri: &Uri, range: Range) -> Result<Vec<TextEdit>, LspError> {
         let doc = self.document(uri)?;
         let bytes = doc.lines.byte_range(&doc.text, range);
-        Ok(format::range(doc, &doc.source(uri), bytes))
+        Ok(format::range(doc, &doc.source(uri), &doc.parsed, bytes))
     }
 
     fn document(&self, uri: &Uri) -> Result<&Document, LspError> {

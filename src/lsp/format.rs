@@ -11,7 +11,7 @@ use miette::Diagnostic as _;
 use super::engine::Document;
 use crate::cli::fmt::{format_source, with_line_endings_of};
 use crate::span::Source;
-use crate::syntax;
+use crate::syntax::Parsed;
 
 /// The edit to `stlc fmt`'s output for the whole document: none when it is formatted, or
 /// when it has a syntax error.
@@ -37,8 +37,12 @@ pub(crate) fn whole(doc: &Document, src: &Source) -> Vec<TextEdit> {
 /// The edit formatting the declarations that the byte range `start..end` touches, from the
 /// first one's keyword to the last one's `;`: none when they are formatted already, when
 /// they do not parse, or when the range touches no declaration.
-pub(crate) fn range(doc: &Document, src: &Source, (start, end): (usize, usize)) -> Vec<TextEdit> {
-    let parsed = syntax::parse(src);
+pub(crate) fn range(
+    doc: &Document,
+    src: &Source,
+    parsed: &Parsed,
+    (start, end): (usize, usize),
+) -> Vec<TextEdit> {
     let touched = |d: &&crate::syntax::ast::Decl| {
         d.span.start as usize <= end && start <= d.span.end as usize
     };

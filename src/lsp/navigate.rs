@@ -12,8 +12,8 @@ use super::engine::Document;
 use crate::check::{self, CheckOptions, ShowReach};
 use crate::hir::Role;
 use crate::span::{Source, Span};
+use crate::syntax::Parsed;
 use crate::syntax::ast::{self, BoundExpr, Decl, DeclKind, Expr, ExprKind, Temporal1, Temporal2};
-use crate::syntax::{self, Parsed};
 
 /// A place in the tree that a query can land on.
 #[derive(Clone, Copy, Debug)]
@@ -235,12 +235,11 @@ pub(crate) fn declaration<'a>(src: &Source, parsed: &'a Parsed, name: &str) -> O
 }
 
 /// The span of the declaration's name that the name under `offset` refers to.
-pub(crate) fn definition(src: &Source, offset: usize) -> Option<Span> {
-    let parsed = syntax::parse(src);
-    let Hit::Name(at) = hit_at(src, &parsed, offset)? else {
+pub(crate) fn definition(src: &Source, parsed: &Parsed, offset: usize) -> Option<Span> {
+    let Hit::Name(at) = hit_at(src, parsed, offset)? else {
         return None;
     };
-    declaration(src, &parsed, text(src, at))?
+    declaration(src, parsed, text(src, at))?
         .name()
         .map(|n| n.span)
 }
@@ -249,17 +248,17 @@ pub(crate) fn definition(src: &Source, offset: usize) -> Option<Span> {
 pub(crate) fn hover(
     doc: &Document,
     src: &Source,
+    parsed: &Parsed,
     options: &CheckOptions,
     offset: usize,
 ) -> Option<Hover> {
-    let parsed = syntax::parse(src);
-    let hit = hit_at(src, &parsed, offset)?;
+    let hit = hit_at(src, parsed, offset)?;
     let value = match hit {
         Hit::Unary(op, _) => unary_semantics(op).to_owned(),
         Hit::Binary(op, _) => binary_semantics(op).to_owned(),
         Hit::Name(at) => {
-            let decl = declaration(src, &parsed, text(src, at))?;
-            describe(src, options, decl)
+            let decl = declaration(src, parsed, text(src, at))?;
+            describe(src, parsed, options, decl)
         }
         Hit::Number(_) | Hit::Unit(_) | Hit::Keyword(_) => return None,
     };
@@ -296,7 +295,7 @@ pub(crate) fn signal_detail(src: &Source, decl: &Decl) -> String {
 
 /// A declaration described for a hover: the declaration as written in a code block, then
 /// what the checker knows of it.
-fn describe(src: &Source, options: &CheckOptions, decl: &Decl) -> String {
+fn describe(src: &Source, parsed: &Parsed, options: &CheckOptions, decl: &Decl) -> String {
     let code = format!("```stl\n{}\n```", text(src, decl.span));
     let name = decl.name().map_or("", |n| text(src, n.span));
     let about = match &decl.kind {
@@ -319,7 +318,7 @@ fn describe(src: &Source, options: &CheckOptions, decl: &Decl) -> String {
         } => {
             let word = if *overridable { "param" } else { "const" };
             let mut s = format!("{word} `{name}` = `{}`", text(src, value.span));
-            if let Some(p) = checked(src, options)
+            if let Some(p) = checked(src, parsed, options)
                 .and_then(|spec| spec.params.into_iter().find(|p| p.name == name))
             {
                 let unit = p.unit.map(|u| format!(" {u}")).unwrap_or_default();
@@ -338,7 +337,7 @@ fn describe(src: &Source, options: &CheckOptions, decl: &Decl) -> String {
         DeclKind::Let { .. } => format!("let `{name}`: a named formula, inlined where it is used"),
         DeclKind::Spec { .. } => {
             let mut s = format!("spec `{name}`: a requirement, evaluated at sample 0");
-            if let Some(spec) = checked(src, options) {
+            if let Some(spec) = checked(src, parsed, options) {
                 let all = check::horizons(&spec);
                 if let Some(r) = spec.requirements.iter().find(|r| r.name == name) {
                     let h = all.get(r.formula.index()).copied().unwrap_or_default();
@@ -358,13 +357,12 @@ fn describe(src: &Source, options: &CheckOptions, decl: &Decl) -> String {
 }
 
 /// The checked spec, when the document has no errors.
-fn checked(src: &Source, options: &CheckOptions) -> Option<crate::hir::Spec> {
-    check::check_source(src, options).spec
+fn checked(src: &Source, parsed: &Parsed, options: &CheckOptions) -> Option<crate::hir::Spec> {
+    check::check_parsed(src, parsed, options).spec
 }
 
 /// The declarations as document symbols, in source order.
-pub(crate) fn symbols(doc: &Document, src: &Source) -> Vec<DocumentSymbol> {
-    let parsed = syntax::parse(src);
+pub(crate) fn symbols(doc: &Document, src: &Source, parsed: &Parsed) -> Vec<DocumentSymbol> {
     parsed
         .file
         .decls

@@ -40,12 +40,12 @@ fn occurrences(src: &Source, parsed: &Parsed, name: &str) -> Vec<Span> {
 /// declaration's own name when `include_declaration`; `None` when no declared name is there.
 pub(crate) fn references(
     src: &Source,
+    parsed: &Parsed,
     offset: usize,
     include_declaration: bool,
 ) -> Option<Vec<Span>> {
-    let parsed = syntax::parse(src);
-    let (at, declared) = declared_name_at(src, &parsed, offset)?;
-    let mut spans = occurrences(src, &parsed, navigate::text(src, at));
+    let (at, declared) = declared_name_at(src, parsed, offset)?;
+    let mut spans = occurrences(src, parsed, navigate::text(src, at));
     if !include_declaration {
         spans.retain(|s| *s != declared);
     }
@@ -53,9 +53,8 @@ pub(crate) fn references(
 }
 
 /// The span of the name a rename at `offset` would change.
-pub(crate) fn prepare(src: &Source, offset: usize) -> Option<Span> {
-    let parsed = syntax::parse(src);
-    declared_name_at(src, &parsed, offset).map(|(at, _)| at)
+pub(crate) fn prepare(src: &Source, parsed: &Parsed, offset: usize) -> Option<Span> {
+    declared_name_at(src, parsed, offset).map(|(at, _)| at)
 }
 
 /// The spans to replace with `new_name` to rename the declaration under `offset`.
@@ -65,11 +64,11 @@ pub(crate) fn prepare(src: &Source, offset: usize) -> Option<Span> {
 /// renamed file would not mean the same, or would not parse.
 pub(crate) fn rename(
     src: &Source,
+    parsed: &Parsed,
     offset: usize,
     new_name: &str,
 ) -> Result<Vec<Span>, RenameRefusal> {
-    let parsed = syntax::parse(src);
-    let (at, _) = declared_name_at(src, &parsed, offset).ok_or(RenameRefusal::NothingHere)?;
+    let (at, _) = declared_name_at(src, parsed, offset).ok_or(RenameRefusal::NothingHere)?;
     let old = navigate::text(src, at);
     if new_name == old {
         return Ok(Vec::new());
@@ -80,10 +79,10 @@ pub(crate) fn rename(
     if !is_name(new_name) {
         return Err(RenameRefusal::NotAName);
     }
-    if navigate::declaration(src, &parsed, new_name).is_some() {
+    if navigate::declaration(src, parsed, new_name).is_some() {
         return Err(RenameRefusal::Clash);
     }
-    Ok(occurrences(src, &parsed, old))
+    Ok(occurrences(src, parsed, old))
 }
 
 /// Whether the parser reads `text` as one name: the grammar's own judgement (its `ident` rule,

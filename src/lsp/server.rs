@@ -47,8 +47,9 @@ pub fn capabilities() -> ServerCapabilities {
         document_range_formatting_provider: Some(OneOf::Left(true)),
         code_action_provider: Some(CodeActionProviderCapability::Simple(true)),
         completion_provider: Some(CompletionOptions {
-            // `[` opens an interval, `:` a signal's unit; a space follows a number.
-            trigger_characters: Some(vec![":".to_owned(), " ".to_owned()]),
+            // After `:` comes a unit; elsewhere the client asks as letters are typed (a
+            // space trigger would open the list after every word).
+            trigger_characters: Some(vec![":".to_owned()]),
             ..CompletionOptions::default()
         }),
         semantic_tokens_provider: Some(SemanticTokensServerCapabilities::SemanticTokensOptions(

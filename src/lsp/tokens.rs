@@ -12,8 +12,8 @@ use lsp_types::{
 use super::engine::Document;
 use super::navigate::{self, Hit};
 use crate::span::{Source, Span};
+use crate::syntax::Parsed;
 use crate::syntax::ast::DeclKind;
-use crate::syntax::{self, Parsed};
 
 /// The token types, in the order of the legend (a token's type is its index here).
 const TYPES: [SemanticTokenType; 8] = [
@@ -77,8 +77,7 @@ fn name_kind(src: &Source, parsed: &Parsed, at: Span) -> Option<(Kind, u32)> {
 }
 
 /// Every token of the document, in order.
-pub(crate) fn tokens(doc: &Document, src: &Source) -> SemanticTokens {
-    let parsed = syntax::parse(src);
+pub(crate) fn tokens(doc: &Document, src: &Source, parsed: &Parsed) -> SemanticTokens {
     let mut hits = Vec::new();
     for decl in &parsed.file.decls {
         navigate::hits(src, decl, &mut hits);
@@ -86,7 +85,7 @@ pub(crate) fn tokens(doc: &Document, src: &Source) -> SemanticTokens {
     let mut spans: Vec<(Span, Kind, u32)> = hits
         .into_iter()
         .filter_map(|hit| match hit {
-            Hit::Name(at) => name_kind(src, &parsed, at).map(|(k, m)| (at, k, m)),
+            Hit::Name(at) => name_kind(src, parsed, at).map(|(k, m)| (at, k, m)),
             Hit::Unary(_, at) | Hit::Binary(_, at) => Some((at, Kind::Operator, 0)),
             Hit::Number(at) => Some((at, Kind::Number, 0)),
             Hit::Unit(at) => Some((at, Kind::Unit, 0)),

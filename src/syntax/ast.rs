@@ -9,7 +9,7 @@
 use crate::span::Span;
 
 /// A parsed file: its declarations in source order.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct File {
     /// The declarations.
     pub decls: Vec<Decl>,

@@ -10,9 +10,11 @@ mod build;
 pub mod error;
 mod grammar;
 pub mod print;
+mod reparse;
 pub(crate) mod split;
 
 pub use error::{SyntaxError, TimeLiteralError};
+pub use reparse::reparse;
 
 use crate::span::{Source, Span};
 
@@ -51,7 +53,7 @@ pub const KEYWORDS: [&str; 25] = [
 ];
 
 /// A parsed file: the declarations that parsed, and the errors of those that did not.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub struct Parsed {
     /// The declarations that parsed, in source order.
     pub file: ast::File,
@@ -59,6 +61,46 @@ pub struct Parsed {
     pub errors: Vec<SyntaxError>,
     /// The comments (the formatter re-attaches them).
     pub(crate) comments: Vec<split::Comment>,
+    /// What each chunk of the split parsed to, in order ([`reparse`] reuses them).
+    pub(crate) chunks: Vec<ChunkParse>,
+}
+
+/// What one chunk of the split (one declaration's text) parsed to.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ChunkParse {
+    /// The chunk's bytes.
+    pub(crate) span: Span,
+    /// The index of its declaration in [`Parsed::file`], when it parsed to exactly one
+    /// without errors.
+    pub(crate) decl: Option<u32>,
+}
+
+/// The [`ChunkParse`] of each parsable chunk, from the declarations (in order) and the errors
+/// (sorted by position) they produced.
+fn chunk_parses(
+    chunks: &[split::Chunk],
+    decls: &[ast::Decl],
+    errors: &[SyntaxError],
+) -> Vec<ChunkParse> {
+    let error_starts: Vec<u32> = errors.iter().map(error_start).collect();
+    let mut next_decl = 0usize;
+    chunks
+        .iter()
+        .filter(|c| c.has_code && !c.too_deep)
+        .map(|c| {
+            let inside = |start: u32| c.span.start <= start && start < c.span.end;
+            let first = next_decl;
+            while decls.get(next_decl).is_some_and(|d| inside(d.span.start)) {
+                next_decl += 1;
+            }
+            let errors_from = error_starts.partition_point(|&e| e < c.span.start);
+            let has_error = error_starts.get(errors_from).is_some_and(|&e| inside(e));
+            let decl = (next_decl == first + 1 && !has_error)
+                .then(|| u32::try_from(first).ok())
+                .flatten();
+            ChunkParse { span: c.span, decl }
+        })
+        .collect()
 }
 
 /// Source bytes parsed per call of the fast rules: enough that pest's set-up per call is
@@ -78,6 +120,7 @@ pub fn parse(src: &Source) -> Parsed {
             file: ast::File { decls: Vec::new() },
             errors: vec![error::FileTooLarge { bytes: text.len() }.into()],
             comments: Vec::new(),
+            chunks: Vec::new(),
         };
     }
     let split = split::split(text);
@@ -121,10 +164,12 @@ pub fn parse(src: &Source) -> Parsed {
         }
     }
     errors.sort_by_key(error_start);
+    let chunks = chunk_parses(&split.chunks, &decls, &errors);
     Parsed {
         file: ast::File { decls },
         errors,
         comments: split.comments,
+        chunks,
     }
 }
 

@@ -113,3 +113,71 @@ proptest! {
         prop_assert!(engine.close(&uri()).is_err());
     }
 }
+
+/// Pieces that change where declarations split: `;`, comment openers and closers.
+const SPLITTERS: &[&str] = &[";", "/*", "*/", "//", "\n", "spec", "let a = ", "(", "]"];
+
+/// A byte offset of `text` on a character boundary, from a random number.
+fn boundary(text: &str, pick: usize) -> usize {
+    let mut at = pick % (text.len() + 1);
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    at
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    /// `syntax::reparse` after any sequence of edits gives what a fresh parse gives: the
+    /// same declarations (spans included) and the same errors.
+    #[test]
+    fn reparse_equals_a_fresh_parse(
+        edits in proptest::collection::vec(
+            (any::<usize>(), 0usize..12, 0..PIECES.len() + SPLITTERS.len()),
+            1..16,
+        ),
+    ) {
+        let mut text = warm_water();
+        let mut parsed = stlc::syntax::parse(&Source::new("x", text.as_str()));
+        for (pick, len, piece) in edits {
+            let piece = PIECES
+                .iter()
+                .chain(SPLITTERS)
+                .nth(piece)
+                .copied()
+                .unwrap_or_default();
+            let start = boundary(&text, pick);
+            let end = boundary(&text, start + len);
+            let before = text.clone();
+            text.replace_range(start..end.max(start), piece);
+            let src = Source::new("x", text.as_str());
+            parsed = stlc::syntax::reparse(&src, parsed, &before);
+            let fresh = stlc::syntax::parse(&src);
+            prop_assert_eq!(&parsed.file, &fresh.file);
+            prop_assert_eq!(&parsed.errors, &fresh.errors);
+        }
+    }
+}
+
+#[test]
+fn reparse_of_a_large_spec_after_a_keystroke_in_the_middle_equals_a_fresh_parse() {
+    let mut text = String::from("period 60 s;\noutput y : degC in [0, 100];\n");
+    for i in 0..2000 {
+        text.push_str(&format!(
+            "spec s{i} = always[0 s, 10 min] (y >= {} degC);\n",
+            i % 100
+        ));
+    }
+    let parsed = stlc::syntax::parse(&Source::new("x", text.as_str()));
+    let before = text.clone();
+    // `s1000` becomes `s10000`: a declaration in the middle changes, the rest move by one.
+    let at = text.find("s1000 ").expect("present") + 1;
+    text.insert(at, '0');
+    let src = Source::new("x", text.as_str());
+    let reparsed = stlc::syntax::reparse(&src, parsed, &before);
+    let fresh = stlc::syntax::parse(&src);
+    assert_eq!(reparsed.file, fresh.file);
+    assert!(reparsed.errors.is_empty());
+    assert_eq!(reparsed.file.decls.len(), 2002);
+}
