@@ -5,6 +5,7 @@
 //! Entry point: [`check_source`] (parse and check one source text).
 
 pub mod allow;
+mod bounds;
 mod deps;
 pub mod error;
 mod eval;
