@@ -27,4 +27,6 @@ if ! (cd python && VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" PYO3_PYTHON="$venv
 fi
 cargo build --release --quiet --bin stlc
 target="${CARGO_TARGET_DIR:-$PWD/target}"
-STLC_BIN="$target/release/stlc" "$venv/bin/python" -m pytest python/tests -q "$@"
+# The language-server tests' async fixtures (pytest-lsp) each run in their own event loop.
+STLC_BIN="$target/release/stlc" "$venv/bin/python" -m pytest python/tests -q \
+  -o asyncio_default_fixture_loop_scope=function "$@"
