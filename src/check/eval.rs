@@ -1,26 +1,18 @@
 //! Evaluation of declarations and expressions (AST → values and HIR formula nodes), with
-//! the type, unit, linearity and interval checks.
+//! the type, unit and linearity checks (the interval bounds' are in `bounds.rs`).
 
 use super::error::{
-    BoundNotTime, BoundWithoutUnit, DivisionByZero, EmptyRange, EndAsLowerBound, ExpectedFormula,
-    ExpectedReal, IntervalTooLong, InvalidPeriod, NegativeBound, NonFinite, Nonlinear, NotConstant,
-    NotMultipleOfPeriod, ReversedInterval, SpecReference, TemperatureScale, UnitMismatch,
-    UnknownName,
+    DivisionByZero, EmptyRange, ExpectedFormula, ExpectedReal, InvalidPeriod, NonFinite, Nonlinear,
+    NotConstant, SpecReference, TemperatureScale, UnitMismatch, UnknownName,
 };
 use super::value::{Real, Value};
 use super::{Checker, State};
-use crate::hir::{self, Affine, Bound, Formula, FormulaId, Predicate};
+use crate::diag::Suggestion;
+use crate::hir::{self, Affine, Formula, FormulaId, Predicate};
 use crate::span::Span;
-use crate::syntax::ast::{
-    self, ArithOp, BoundExpr, DeclKind, Expr, ExprKind, Temporal1, Temporal2,
-};
+use crate::syntax::ast::{self, ArithOp, DeclKind, Expr, ExprKind, Temporal1, Temporal2};
 use crate::text::{closest, fmt_num};
-use crate::units::Dim;
-
-/// Relative tolerance when checking that a bound is a whole number of periods: bounds
-/// written in another unit than the period (`1 min` with `period 60 s`, `0.1 s` with
-/// `period 100 ms`) carry float rounding of a few ulps.
-const PERIOD_MULTIPLE_TOLERANCE: f64 = 1e-9;
+use crate::units::{self, Dim};
 
 impl Checker<'_> {
     /// Evaluates declaration `i` (its dependencies were evaluated before).
@@ -97,7 +89,7 @@ impl Checker<'_> {
                 return;
             };
             v.adopt(&signal);
-            if !self.same_dim(&v, e.span, &signal, name.span, "the range of") {
+            if !self.same_dim(&v, e.span, &signal, name.span, "the range of", true) {
                 return;
             }
             *slot = v.constant / signal.factor();
@@ -145,7 +137,14 @@ impl Checker<'_> {
                 bare: false,
             };
             v.adopt(&target);
-            if !self.same_dim(&v, value.span, &target, name.span, "the declared unit of") {
+            if !self.same_dim(
+                &v,
+                value.span,
+                &target,
+                name.span,
+                "the declared unit of",
+                true,
+            ) {
                 return Value::Poison;
             }
             v.unit = Some(u);
@@ -185,7 +184,12 @@ impl Checker<'_> {
                 None => Value::Poison,
             },
             ExprKind::Arith { first, rest } => self.arith(first, rest),
-            ExprKind::Compare { lhs, op, rhs } => self.compare(lhs, *op, rhs, e.span),
+            ExprKind::Compare {
+                lhs,
+                op,
+                op_at,
+                rhs,
+            } => self.compare(lhs, *op, *op_at, rhs, e.span),
             ExprKind::Not(x) => match self.formula(x) {
                 Some(f) => Value::Formula(self.push(Formula::Not(f), e.span)),
                 None => Value::Poison,
@@ -305,11 +309,21 @@ impl Checker<'_> {
                 Some(s) => format!("did you mean `{s}`?"),
                 None => format!("declare it, e.g. `output {text} : degC;` or `let {text} = ...;`"),
             };
-            self.diags.error(UnknownName {
-                name: text.to_owned(),
-                at: id.span,
-                help,
-            });
+            let fixes = suggestion
+                .map(|s| Suggestion {
+                    span: id.span,
+                    replacement: s.to_owned(),
+                })
+                .into_iter()
+                .collect();
+            self.diags.error_suggesting(
+                UnknownName {
+                    name: text.to_owned(),
+                    at: id.span,
+                    help,
+                },
+                fixes,
+            );
             return Value::Poison;
         };
         let decl = self.decls.get(i);
@@ -443,7 +457,7 @@ impl Checker<'_> {
                 } else {
                     "cannot subtract"
                 };
-                if !self.same_dim(&a, a_at, &b, b_at, verb) {
+                if !self.same_dim(&a, a_at, &b, b_at, verb, false) {
                     return None;
                 }
                 Some(a.add(&b, if op == ArithOp::Add { 1.0 } else { -1.0 }))
@@ -503,18 +517,39 @@ impl Checker<'_> {
         });
     }
 
-    /// Reports a dimension mismatch between two values; `true` when they agree.
-    fn same_dim(&mut self, a: &Real, a_at: Span, b: &Real, b_at: Span, verb: &str) -> bool {
+    /// Reports a dimension mismatch between two values; `true` when they agree. `absolute`:
+    /// the values are temperatures on a scale, not differences (a comparison, a range), so a
+    /// constant in K can be rewritten in °C as a quick fix.
+    fn same_dim(
+        &mut self,
+        a: &Real,
+        a_at: Span,
+        b: &Real,
+        b_at: Span,
+        verb: &str,
+        absolute: bool,
+    ) -> bool {
         if a.dim == b.dim || (a.bare && b.bare) {
             return true;
         }
         if a.dim.is_temperature_scale_mix(b.dim) {
-            self.diags.error(TemperatureScale {
-                left_at: a_at,
-                left: a.describe(),
-                right_at: b_at,
-                right: b.describe(),
-            });
+            let fixes = if absolute {
+                temperature_conversion(a, a_at, b)
+                    .or_else(|| temperature_conversion(b, b_at, a))
+                    .into_iter()
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            self.diags.error_suggesting(
+                TemperatureScale {
+                    left_at: a_at,
+                    left: a.describe(),
+                    right_at: b_at,
+                    right: b.describe(),
+                },
+                fixes,
+            );
             return false;
         }
         let help = if a.dim.is_none() || b.dim.is_none() {
@@ -533,14 +568,21 @@ impl Checker<'_> {
         false
     }
 
-    fn compare(&mut self, lhs: &Expr, op: hir::CmpOp, rhs: &Expr, span: Span) -> Value {
+    fn compare(
+        &mut self,
+        lhs: &Expr,
+        op: hir::CmpOp,
+        op_at: Span,
+        rhs: &Expr,
+        span: Span,
+    ) -> Value {
         let (a, b) = (self.real(lhs), self.real(rhs));
         let (Some(mut a), Some(mut b)) = (a, b) else {
             return Value::Poison;
         };
         a.adopt(&b);
         b.adopt(&a);
-        if !self.same_dim(&a, lhs.span, &b, rhs.span, "cannot compare") {
+        if !self.same_dim(&a, lhs.span, &b, rhs.span, "cannot compare", true) {
             return Value::Poison;
         }
         // The comparison's unit: the left side's, else the right side's.
@@ -562,114 +604,24 @@ impl Checker<'_> {
             },
             op,
         };
-        Value::Formula(self.push(Formula::Predicate(p), span))
+        let id = self.push(Formula::Predicate(p), span);
+        self.operator_spans.push((id, op_at));
+        Value::Formula(id)
     }
+}
 
-    fn interval(&mut self, iv: &ast::Interval) -> Option<hir::Interval> {
-        let lo = self.bound(&iv.lo, true);
-        let hi = self.bound(&iv.hi, false);
-        let (Some(Bound::Samples(lo)), Some(hi)) = (lo, hi) else {
-            return None;
-        };
-        if let Bound::Samples(h) = hi
-            && lo > h
-        {
-            self.diags.error(ReversedInterval {
-                lo: self.src(iv.lo.span()).to_owned(),
-                hi: self.src(iv.hi.span()).to_owned(),
-                at: iv.span,
-            });
-            return None;
-        }
-        Some(hir::Interval { lo, hi })
+/// The constant absolute temperature `constant` (at `at`) rewritten on the scale of `other`,
+/// as the quick fix of [`TemperatureScale`]; `None` unless `constant` is a constant in °C or
+/// K and `other` is on the other scale.
+fn temperature_conversion(constant: &Real, at: Span, other: &Real) -> Option<Suggestion> {
+    if !constant.is_constant() {
+        return None;
     }
-
-    fn bound(&mut self, b: &BoundExpr, is_lo: bool) -> Option<Bound> {
-        let e = match b {
-            BoundExpr::End(at) => {
-                if is_lo {
-                    self.diags.error(EndAsLowerBound { at: *at });
-                    return None;
-                }
-                return Some(Bound::End);
-            }
-            BoundExpr::Expr(e) => e,
-        };
-        let v = self.constant(e, "an interval bound")?;
-        let text = self.src(e.span);
-        if v.bare && v.constant == 0.0 {
-            return Some(Bound::Samples(0));
-        }
-        let period = self.period_s;
-        if v.bare {
-            let help = match period {
-                Some(h) => format!(
-                    "write a time, e.g. `{text} s`; {text} samples of the period would be `{} s`",
-                    fmt_num(v.constant * h)
-                ),
-                None => format!("write a time, e.g. `{text} s`"),
-            };
-            self.diags.error(BoundWithoutUnit {
-                text: text.to_owned(),
-                at: e.span,
-                help,
-            });
-            return None;
-        }
-        if v.dim != Dim::TIME {
-            self.diags.error(BoundNotTime {
-                found: v.describe(),
-                at: e.span,
-            });
-            return None;
-        }
-        if v.constant < 0.0 {
-            self.diags.error(NegativeBound {
-                value: v.constant,
-                at: e.span,
-            });
-            return None;
-        }
-        let h = period?;
-        let samples = v.constant / h;
-        let k = samples.round();
-        if (samples - k).abs() > PERIOD_MULTIPLE_TOLERANCE * samples.abs().max(1.0) {
-            let f = v.factor();
-            let sym = v.unit.as_ref().map_or("s", |u| &*u.symbol);
-            let (lo, hi) = (samples.floor(), samples.ceil());
-            let show = |n: f64| {
-                let word = if n == 1.0 { "sample" } else { "samples" };
-                format!("`{} {sym}` ({} {word})", fmt_num(n * h / f), fmt_num(n))
-            };
-            let period_text = self
-                .period_decl
-                .and_then(|p| self.decls.get(p))
-                .and_then(|d| match &d.kind {
-                    DeclKind::Period(e) => Some(self.src(e.span)),
-                    _ => None,
-                })
-                .unwrap_or("");
-            self.diags.error(NotMultipleOfPeriod {
-                text: text.to_owned(),
-                period: period_text.to_owned(),
-                samples: fmt_num(samples),
-                at: e.span,
-                help: format!("the nearest multiples are {} and {}", show(lo), show(hi)),
-            });
-            return None;
-        }
-        match u32::try_from(k as i64) {
-            Ok(n) if k <= f64::from(u32::MAX) => Some(Bound::Samples(n)),
-            _ => {
-                self.diags.error(IntervalTooLong {
-                    samples: k,
-                    max: u32::MAX,
-                    at: e.span,
-                });
-                None
-            }
-        }
-    }
+    let (value, symbol) = units::on_other_temperature_scale(constant.constant, constant.dim)?;
+    (units::lookup(symbol)?.dim == other.dim).then(|| Suggestion {
+        span: at,
+        replacement: format!("{} {symbol}", fmt_num(value)),
+    })
 }
 
 /// The expression inside any parentheses.

@@ -5,6 +5,7 @@
 //! Entry point: [`check_source`] (parse and check one source text).
 
 pub mod allow;
+mod bounds;
 mod deps;
 pub mod error;
 mod eval;
@@ -18,7 +19,7 @@ use rustc_hash::FxHashMap as HashMap;
 pub(crate) use horizon::ShowReach;
 pub use horizon::{Horizon, Reach, horizon, horizons};
 
-use crate::diag::Diagnostics;
+use crate::diag::{Diagnostics, Suggestion};
 use crate::hir;
 use crate::span::{Source, Span};
 use crate::syntax::{self, ast};
@@ -51,11 +52,16 @@ pub struct Checked {
 
 /// Parses and checks `src`.
 pub fn check_source(src: &Source, opts: &CheckOptions) -> Checked {
-    let parsed = syntax::parse(src);
+    check_parsed(src, &syntax::parse(src), opts)
+}
+
+/// Checks `src` as [`check_source`] does, from its parse (kept by a caller that parses
+/// again after each edit, [`syntax::reparse`]).
+pub fn check_parsed(src: &Source, parsed: &syntax::Parsed, opts: &CheckOptions) -> Checked {
     let mut diagnostics = Diagnostics::new();
     let syntax_ok = parsed.errors.is_empty();
-    for e in parsed.errors {
-        diagnostics.error(e);
+    for e in &parsed.errors {
+        diagnostics.error(e.clone());
     }
     let (spec, more) = check_file(&src.text, &parsed.file, opts, syntax_ok);
     diagnostics.extend(more);
@@ -88,6 +94,7 @@ fn check_file(
             spec: &spec,
             used: &order.used,
             interval_spans: &c.interval_spans,
+            operator_spans: &c.operator_spans,
             end_s: opts.end_s,
         };
         lint::run(&ctx, &mut diags);
@@ -129,6 +136,8 @@ pub(crate) struct Checker<'a> {
     requirements: Vec<hir::Requirement>,
     /// The written interval of each temporal node (for lints).
     interval_spans: Vec<(hir::FormulaId, Span)>,
+    /// The written operator of each predicate, in formula order (for lints' quick fixes).
+    operator_spans: Vec<(hir::FormulaId, Span)>,
     diags: Diagnostics,
     /// How many more unknown names get a "did you mean" (see [`MAX_SUGGESTIONS`]).
     suggestions_left: usize,
@@ -157,6 +166,7 @@ impl<'a> Checker<'a> {
             formulas: Vec::new(),
             requirements: Vec::new(),
             interval_spans: Vec::new(),
+            operator_spans: Vec::new(),
             diags: Diagnostics::new(),
             suggestions_left: MAX_SUGGESTIONS,
         }
@@ -244,11 +254,24 @@ impl<'a> Checker<'a> {
                         "; or declare it in the spec, e.g. `unit {symbol} = 0.3048 m;`"
                     ));
                 }
-                self.diags.error(error::UnknownUnit {
-                    unit: symbol.clone(),
-                    at: u.span,
-                    help,
-                });
+                // A machine fix only when the whole unit is the unknown symbol: in a product
+                // the help names the factor, not an edit of the written text.
+                let fixes = suggestion
+                    .filter(|_| symbol == text)
+                    .map(|s| Suggestion {
+                        span: u.span,
+                        replacement: s.to_owned(),
+                    })
+                    .into_iter()
+                    .collect();
+                self.diags.error_suggesting(
+                    error::UnknownUnit {
+                        unit: symbol.clone(),
+                        at: u.span,
+                        help,
+                    },
+                    fixes,
+                );
                 None
             }
             Err(units::UnitFault::Malformed) => {

@@ -9,7 +9,7 @@
 use crate::span::Span;
 
 /// A parsed file: its declarations in source order.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct File {
     /// The declarations.
     pub decls: Vec<Decl>,
@@ -168,6 +168,8 @@ pub enum ExprKind {
         lhs: Box<Expr>,
         /// The comparison.
         op: CmpOp,
+        /// The operator as written (`<=`), for a quick fix that changes it.
+        op_at: Span,
         /// Right side.
         rhs: Box<Expr>,
     },
