@@ -9,6 +9,7 @@ pub mod ast;
 mod build;
 pub mod error;
 mod grammar;
+mod pest_error;
 pub mod print;
 mod reparse;
 pub(crate) mod split;
