@@ -3,7 +3,10 @@
 //! ranges (each names the file, line and column, or the signal).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::expect_used)]
 
-use crate::common::render;
+use crate::common::{render, render_at};
+
+/// A report width no message line reaches.
+const UNWRAPPED: usize = 1000;
 use crate::common::stlc_in_process as stlc;
 use std::path::PathBuf;
 
@@ -576,7 +579,10 @@ fn fit_places_radial_basis_functions_on_given_centres() {
         let (r, _) = fit(dictionary, path);
         let e = r.unwrap_err();
         assert_eq!(e.exit_code, 1, "{name}");
-        let text = render(e.report.as_ref()).replace(path.to_str().unwrap(), "<centres>");
+        // Unwrapped, so that the temporary path (its length varies with the process id) is
+        // replaced whole wherever it falls.
+        let text =
+            render_at(e.report.as_ref(), UNWRAPPED).replace(path.to_str().unwrap(), "<centres>");
         shown.push_str(&format!("----- {name}\n{text}\n"));
     }
     insta::assert_snapshot!(shown);
