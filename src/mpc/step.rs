@@ -625,8 +625,14 @@ mod tests {
         }
     }
 
+    /// How close Clarabel's branch and bound comes to the exact optimum: its relaxations stop
+    /// at a relative duality gap and feasibility of 1e-8 of the QP without its constant, which
+    /// on these problems (J in the hundreds, the constant in the thousands) is up to ~3e-8
+    /// of J (measured: 457.967508 against brute force's 457.967494).
+    const CLARABEL_AGREEMENT: f64 = 1e-6;
+
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
         /// Random 3-step problems: branch and bound and brute force agree on feasibility
         /// and on the optimal J.
         #[test]
@@ -649,16 +655,10 @@ mod tests {
         }
 
         /// The same with the dense dual active-set relaxations, warm-started from the parent
-        /// node, at a gap of 1e-10: the branch and bound's optimum against brute force and
-        /// the Clarabel relaxations' to issue 25's 1e-8 (relative). Ignored: the opt-in dense
-        /// solver does not meet it. Most cases agree to 1e-9, but the saved regressions
-        /// (`proptest-regressions/mpc/step.txt`) reach 1e-6, always below brute force: a plan
-        /// that meets a big-M row only to the dense solver's rounding floor along directions
-        /// without curvature ([`crate::milp::active_set::PROX_ROUNDING`]), the same miss that
-        /// makes the calibrated warm-water run differ (`docs/benchmarks.md`).
+        /// node, at a gap of 1e-10: the branch and bound's optimum is brute force's to issue
+        /// 25's 1e-8 (relative), and the Clarabel relaxations' to Clarabel's own accuracy
+        /// ([`CLARABEL_AGREEMENT`]).
         #[test]
-        #[ignore = "known accuracy gap of the opt-in dense relaxations (docs/benchmarks.md); \
-                    `cargo test --release --lib -- --ignored dual_active_set`"]
         fn dual_active_set_branch_and_bound_matches_brute_force(
             g in proptest::array::uniform3(0.05f64..2.0),
             c in proptest::array::uniform3(5.0f64..45.0),
@@ -672,7 +672,7 @@ mod tests {
             match (toy.brute_force(), dense, interior) {
                 (Some(b), Some(o), Some(i)) => {
                     proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs brute {} (clarabel bnb {})", o, b, i);
-                    proptest::prop_assert!((o - i).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs clarabel bnb {}", o, i);
+                    proptest::prop_assert!((o - i).abs() <= CLARABEL_AGREEMENT * b.max(1.0), "dense bnb {} vs clarabel bnb {} (brute {})", o, i, b);
                 }
                 (None, None, None) => {}
                 other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),

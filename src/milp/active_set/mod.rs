@@ -28,6 +28,13 @@
 use nalgebra::{Cholesky, DMatrix, DVector};
 use thiserror::Error;
 
+mod factor;
+mod polish;
+#[cfg(test)]
+mod tests;
+
+use factor::{Member, Side, Working, backward, forward};
+
 /// A relative proximal weight: `eps = PROX_WEIGHT * max(1, max_i H_ii)`. Larger makes each
 /// proximal iteration move less along a direction of zero curvature (more iterations on a
 /// linear face); smaller makes `H + eps I` and the Gram matrices worse conditioned (rows on
@@ -58,8 +65,16 @@ pub const PRIMAL_TOL: f64 = 1e-9;
 pub const DUAL_TOL: f64 = 1e-10;
 
 /// A constraint whose row is this close (relative pivot of the Gram matrix) to the span of the
-/// working set's rows is treated as linearly dependent on it.
+/// working set's rows is a candidate for a linear dependence on it, which
+/// [`DEPENDENCE_TOL`] then decides in the original rows.
 pub const SINGULAR_TOL: f64 = 1e-10;
+
+/// A candidate dependence `s_c a_c = sum z_j s_j a_j` (rows scaled as in the Gram matrix)
+/// holds when its residual is at most this times the size of its terms. A pivot below
+/// [`SINGULAR_TOL`] with a residual above this is an independent row that the scaling made
+/// look parallel (a big-M row beside a fixed binary's bound, pivot ~`eps / M^2`): it joins
+/// the working set with its small, but exactly representable, pivot.
+pub const DEPENDENCE_TOL: f64 = 1e-9;
 
 /// The working set's constraints must hold at its point to this (relative to
 /// `max(1, |d|)` in the scaled rows) when a subproblem ends; more means the factorisation lost
@@ -135,25 +150,6 @@ pub struct DenseQp {
     pub hi: Vec<f64>,
 }
 
-/// Which side of a row a working-set constraint is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Side {
-    /// `a'x <= hi`.
-    Upper,
-    /// `a'x >= lo`, held as `-a'x <= -lo`.
-    Lower,
-    /// `a'x = hi`: a free multiplier, never dropped.
-    Equal,
-}
-
-impl Side {
-    fn sign(self) -> f64 {
-        match self {
-            Side::Upper | Side::Equal => 1.0,
-            Side::Lower => -1.0,
-        }
-    }
-}
 
 /// The working set a solve ended with and its point: the start of a related solve.
 #[derive(Clone, Debug, PartialEq)]
@@ -185,27 +181,6 @@ pub enum QpOutcome {
     },
 }
 
-/// One constraint of the working set.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Member {
-    row: usize,
-    side: Side,
-}
-
-/// The working set with its multipliers and the `LDL'` factor of its Gram matrix
-/// `G_jk = s_j s_k M_j . M_k` (unit lower `l`, row `j` holding `j` entries; diagonal `dd`).
-#[derive(Clone, Debug, Default)]
-struct Working {
-    members: Vec<Member>,
-    lambda: Vec<f64>,
-    l: Vec<Vec<f64>>,
-    dd: Vec<f64>,
-}
-
-/// Adding a constraint found it dependent on the working set: `s_c M_c = sum_j z_j s_j M_j`.
-struct Dependent {
-    z: Vec<f64>,
-}
 
 /// How one strictly convex (proximal) subproblem ended.
 enum Inner {
@@ -443,49 +418,6 @@ impl ActiveSet {
     }
 
     /// The working set's KKT point in the original variables, `H x + f + A_W' mu = 0`,
-    /// `A_W x = b_W`, when it is feasible and no worse than `x`; else `x`. The proximal point
-    /// is reconstructed through `L^{-T}`, which amplifies rounding by `1/sqrt(eps)` along
-    /// columns without curvature (a binary fixed at 0 comes back as -3e-9, and its big-M row
-    /// misses by 1e-7); the KKT solve has no such factor.
-    fn polish(&self, ws: &Working, x: DVector<f64>) -> DVector<f64> {
-        let n = self.num_columns();
-        let k = ws.members.len();
-        let mut kkt = DMatrix::zeros(n + k, n + k);
-        kkt.view_mut((0, 0), (n, n)).copy_from(&self.qp.hessian);
-        let mut rhs = DVector::zeros(n + k);
-        rhs.rows_mut(0, n).copy_from(&(-&self.qp.linear));
-        for (r, c) in ws.members.iter().enumerate() {
-            let a = self.qp.rows.row(c.row);
-            kkt.view_mut((n + r, 0), (1, n)).copy_from(&a);
-            kkt.view_mut((0, n + r), (n, 1)).copy_from(&a.transpose());
-            let bound = match c.side {
-                Side::Upper | Side::Equal => self.qp.hi.get(c.row),
-                Side::Lower => self.qp.lo.get(c.row),
-            };
-            if let Some(slot) = rhs.get_mut(n + r) {
-                *slot = bound.copied().unwrap_or(0.0);
-            }
-        }
-        let Some(sol) = kkt.lu().solve(&rhs) else {
-            return x;
-        };
-        let polished = sol.rows(0, n).into_owned();
-        if !polished.iter().all(|v| v.is_finite()) {
-            return x;
-        }
-        let violation = |p: &DVector<f64>| self.violation(p);
-        let better = self.objective(&polished)
-            <= self.objective(&x) + PRIMAL_TOL * self.objective(&x).abs().max(1.0);
-        // No more infeasible than the proximal point: a KKT point a hair outside a big-M row
-        // (multipliers of 1e4) would buy a lower objective with its infeasibility.
-        if better && violation(&polished) <= violation(&x) {
-            polished
-        } else {
-            x
-        }
-    }
-
-    /// The largest violation of a row at `p`, in unit-row units relative to
     /// `max(1, |bound| / |a|)` (the measure of [`PRIMAL_TOL`]).
     pub fn violation(&self, p: &DVector<f64>) -> f64 {
         let ax = &self.qp.rows * p;
@@ -537,74 +469,6 @@ impl ActiveSet {
             }
         }
         v
-    }
-
-    /// `s_a s_b M_a . M_b`.
-    fn gram(&self, a: Member, b: Member) -> f64 {
-        a.side.sign() * b.side.sign() * self.mt.column(a.row).dot(&self.mt.column(b.row))
-    }
-
-    /// Extends the factor by constraint `c` (its multiplier is the caller's to push), or
-    /// reports it dependent on the working set.
-    fn add(&self, ws: &mut Working, c: Member) -> Result<(), Dependent> {
-        let g: Vec<f64> = ws.members.iter().map(|&mj| self.gram(mj, c)).collect();
-        let y = forward(&ws.l, &g);
-        let row: Vec<f64> = y.iter().zip(&ws.dd).map(|(yj, dj)| yj / dj).collect();
-        let own = self.mt_sq.get(c.row).copied().unwrap_or(0.0);
-        let pivot = own - row.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
-        // `n` independent rows span the space: any further row depends on them, whatever
-        // rounding makes of its pivot.
-        let full = ws.members.len() >= self.num_columns();
-        if full || pivot <= SINGULAR_TOL * own.max(f64::MIN_POSITIVE) {
-            let scaled: Vec<f64> = row;
-            return Err(Dependent {
-                z: backward(&ws.l, &scaled),
-            });
-        }
-        ws.members.push(c);
-        ws.l.push(row);
-        ws.dd.push(pivot);
-        Ok(())
-    }
-
-    /// Drops working-set entry `j`: the factor of the remaining Gram matrix by a rank-one
-    /// update of the trailing block (Gill, Golub, Murray and Saunders, method C1).
-    fn remove(ws: &mut Working, j: usize) {
-        let k = ws.members.len();
-        if j >= k {
-            return;
-        }
-        let mut w: Vec<f64> = (j + 1..k)
-            .map(|i| ws.l.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0))
-            .collect();
-        let mut alpha = ws.dd.get(j).copied().unwrap_or(0.0);
-        for row in ws.l.iter_mut().skip(j + 1) {
-            row.remove(j);
-        }
-        ws.l.remove(j);
-        ws.dd.remove(j);
-        ws.members.remove(j);
-        ws.lambda.remove(j);
-        let r = w.len();
-        for t in 0..r {
-            let i = j + t;
-            let p = w.get(t).copied().unwrap_or(0.0);
-            let Some(di) = ws.dd.get_mut(i) else { break };
-            let dn = *di + alpha * p * p;
-            let beta = p * alpha / dn;
-            alpha = *di * alpha / dn;
-            *di = dn;
-            for s in t + 1..r {
-                let q = j + s;
-                let Some(lqi) = ws.l.get_mut(q).and_then(|row| row.get_mut(i)) else {
-                    continue;
-                };
-                if let Some(ws_s) = w.get_mut(s) {
-                    *ws_s -= p * *lqi;
-                    *lqi += beta * *ws_s;
-                }
-            }
-        }
     }
 
     /// Whether the dependent direction of `c` on the working set (`s_c M_c = sum z_j s_j M_j`,
@@ -812,277 +676,6 @@ impl ActiveSet {
                             });
                         }
                     }
-                }
-            }
-        }
-    }
-}
-
-/// Solves `L y = b` for the unit lower-triangular `L` (row `i` holds its `i` entries).
-fn forward(l: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
-    let mut y: Vec<f64> = Vec::with_capacity(b.len());
-    for (row, &bi) in l.iter().zip(b) {
-        let s: f64 = row.iter().zip(&y).map(|(a, yj)| a * yj).sum();
-        y.push(bi - s);
-    }
-    y
-}
-
-/// Solves `L' x = y` for the unit lower-triangular `L` of [`forward`].
-fn backward(l: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
-    let mut x = y.to_vec();
-    for i in (0..x.len()).rev() {
-        let xi = x.get(i).copied().unwrap_or(0.0);
-        if let Some(row) = l.get(i) {
-            for (j, &lij) in row.iter().enumerate() {
-                if let Some(xj) = x.get_mut(j) {
-                    *xj -= lij * xi;
-                }
-            }
-        }
-    }
-    x
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// `min 1/2 (x1^2 + x2^2) - x1 - x2` s.t. `x1 + x2 <= 1`: the optimum is (0.5, 0.5).
-    #[test]
-    fn a_small_qp_meets_its_kkt_point() {
-        let qp = DenseQp {
-            hessian: DMatrix::identity(2, 2),
-            linear: DVector::from_vec(vec![-1.0, -1.0]),
-            constant: 0.0,
-            rows: DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
-            lo: vec![f64::NEG_INFINITY],
-            hi: vec![1.0],
-        };
-        let solver = ActiveSet::new(qp).unwrap();
-        let QpOutcome::Solved { x, objective, .. } = solver.solve(None).unwrap() else {
-            panic!("infeasible");
-        };
-        assert!(
-            (x[0] - 0.5).abs() < 1e-9 && (x[1] - 0.5).abs() < 1e-9,
-            "{x}"
-        );
-        assert!((objective + 0.75).abs() < 1e-9);
-    }
-
-    /// A linear objective (no curvature at all) over a box: the proximal iterations find the
-    /// vertex; contradictory bounds are infeasible.
-    #[test]
-    fn a_linear_program_and_an_infeasible_one() {
-        let qp = DenseQp {
-            hessian: DMatrix::zeros(2, 2),
-            linear: DVector::from_vec(vec![1.0, -2.0]),
-            constant: 0.5,
-            rows: DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 1.0, 1.0]),
-            lo: vec![0.0, 0.0, f64::NEG_INFINITY],
-            hi: vec![1.0, 1.0, 1.5],
-        };
-        let mut solver = ActiveSet::new(qp).unwrap();
-        let QpOutcome::Solved { x, objective, .. } = solver.solve(None).unwrap() else {
-            panic!("infeasible");
-        };
-        assert!(x[0].abs() < 1e-8 && (x[1] - 1.0).abs() < 1e-8, "{x}");
-        assert!((objective + 1.5).abs() < 1e-8);
-        solver.set_row_bounds(2, 2.5, 3.0);
-        assert!(matches!(
-            solver.solve(None).unwrap(),
-            QpOutcome::Infeasible { .. }
-        ));
-    }
-
-    #[test]
-    fn bad_data_is_an_error_not_a_panic() {
-        let qp = DenseQp {
-            hessian: DMatrix::identity(2, 2) * -1.0,
-            linear: DVector::zeros(2),
-            constant: 0.0,
-            rows: DMatrix::zeros(0, 2),
-            lo: vec![],
-            hi: vec![],
-        };
-        assert_eq!(ActiveSet::new(qp).unwrap_err(), ActiveSetError::NotConvex);
-        let qp = DenseQp {
-            hessian: DMatrix::identity(2, 2),
-            linear: DVector::zeros(3),
-            constant: 0.0,
-            rows: DMatrix::zeros(0, 2),
-            lo: vec![],
-            hi: vec![],
-        };
-        assert!(matches!(
-            ActiveSet::new(qp).unwrap_err(),
-            ActiveSetError::Dimensions { .. }
-        ));
-    }
-
-    /// Clarabel's optimum of `qp` at tight tolerances, `None` if it is not `Solved`.
-    fn clarabel(qp: &DenseQp) -> Option<f64> {
-        use clarabel::algebra::CscMatrix;
-        use clarabel::solver::SupportedConeT::{NonnegativeConeT, ZeroConeT};
-        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus};
-        let n = qp.hessian.nrows();
-        let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
-        for j in 0..n {
-            for i in 0..=j {
-                pi.push(i);
-                pj.push(j);
-                pv.push(qp.hessian[(i, j)]);
-            }
-        }
-        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-        let (mut ai, mut aj, mut av, mut b) = (vec![], vec![], vec![], vec![]);
-        // Equalities in the zero cone: as two inequalities they leave no interior, and
-        // Clarabel's accuracy drops with it.
-        let mut n_eq = 0;
-        for (r, row) in qp.rows.row_iter().enumerate() {
-            if qp.lo[r] == qp.hi[r] {
-                for (j, &a) in row.iter().enumerate() {
-                    ai.push(b.len());
-                    aj.push(j);
-                    av.push(a);
-                }
-                b.push(qp.hi[r]);
-                n_eq += 1;
-            }
-        }
-        for (r, row) in qp.rows.row_iter().enumerate() {
-            if qp.lo[r] == qp.hi[r] {
-                continue;
-            }
-            for (sign, bound) in [(1.0, qp.hi[r]), (-1.0, -qp.lo[r])] {
-                if bound.is_finite() {
-                    for (j, &a) in row.iter().enumerate() {
-                        ai.push(b.len());
-                        aj.push(j);
-                        av.push(sign * a);
-                    }
-                    b.push(bound);
-                }
-            }
-        }
-        let m = b.len();
-        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .tol_gap_abs(1e-12)
-            .tol_gap_rel(1e-12)
-            .tol_feas(1e-12)
-            .build()
-            .unwrap();
-        let q: Vec<f64> = qp.linear.iter().copied().collect();
-        let mut solver = DefaultSolver::new(
-            &p,
-            &q,
-            &a,
-            &b,
-            &[ZeroConeT(n_eq), NonnegativeConeT(m - n_eq)],
-            settings,
-        )
-        .unwrap();
-        solver.solve();
-        matches!(solver.solution.status, SolverStatus::Solved)
-            .then(|| solver.solution.obj_val + qp.constant)
-    }
-
-    /// A random feasible QP: `H = B B'` of rank `rank` (semidefinite below `n`), rows around a
-    /// feasible point `x0`, a box on every column.
-    fn random_qp(
-        n: usize,
-        rank: usize,
-        entries: &[f64],
-        x0: &[f64],
-        widths: &[f64],
-        rows: usize,
-    ) -> DenseQp {
-        let b = DMatrix::from_fn(n, rank, |i, j| entries[(i * 7 + j * 3) % entries.len()]);
-        let hessian = &b * b.transpose();
-        let linear = DVector::from_fn(n, |i, _| entries[(i * 5 + 1) % entries.len()] * 3.0);
-        let general = DMatrix::from_fn(rows, n, |i, j| {
-            entries[(i * 11 + j * 13 + 2) % entries.len()]
-        });
-        let x0 = DVector::from_column_slice(&x0[..n]);
-        let ax = &general * &x0;
-        let mut a = DMatrix::zeros(rows + n, n);
-        a.view_mut((0, 0), (rows, n)).copy_from(&general);
-        for j in 0..n {
-            a[(rows + j, j)] = 1.0;
-        }
-        let mut lo = Vec::new();
-        let mut hi = Vec::new();
-        for i in 0..rows {
-            let w = widths[i % widths.len()];
-            // Every third row one-sided, every fifth an equality.
-            lo.push(if i % 5 == 4 { ax[i] } else { ax[i] - w });
-            hi.push(if i % 5 == 4 {
-                ax[i]
-            } else if i % 3 == 0 {
-                f64::INFINITY
-            } else {
-                ax[i] + 0.5 * w
-            });
-        }
-        for j in 0..n {
-            lo.push(x0[j] - 1.0 - widths[j % widths.len()]);
-            hi.push(x0[j] + 1.0);
-        }
-        DenseQp {
-            hessian,
-            linear,
-            constant: 1.5,
-            rows: a,
-            lo,
-            hi,
-        }
-    }
-
-    proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
-        /// On random small QPs (semidefinite Hessians included) the dual active-set optimum is
-        /// Clarabel's (at 1e-12 tolerances), cold and warm-started from a neighbouring QP's
-        /// working set, to 1e-7 relative to `max(1, |J|)`. Not the 1e-8 of issue 25: most
-        /// cases agree to 1e-10, but the saved regressions (`proptest-regressions/`) reach
-        /// 1.2e-8, the active set below Clarabel: along a direction without curvature the
-        /// proximal point is `x = L^{-T} v - u` with `|u| = |gradient| / eps`, and its rows
-        /// are met only to that difference's rounding ([`PROX_ROUNDING`]).
-        #[test]
-        fn the_optimum_is_clarabels(
-            n in 1usize..7,
-            rank in 0usize..7,
-            entries in proptest::collection::vec(-2.0f64..2.0, 16),
-            x0 in proptest::collection::vec(-3.0f64..3.0, 7),
-            widths in proptest::collection::vec(0.0f64..2.0, 4),
-            rows in 0usize..9,
-        ) {
-            let qp = random_qp(n, rank.min(n), &entries, &x0, &widths, rows);
-            let Some(reference) = clarabel(&qp) else { return Ok(()) };
-            let mut solver = ActiveSet::new(qp.clone()).unwrap();
-            let QpOutcome::Solved { objective, warm, .. } = solver.solve(None).unwrap() else {
-                proptest::prop_assert!(false, "infeasible, clarabel {}", reference);
-                unreachable!()
-            };
-            let tol = 1e-7 * reference.abs().max(1.0);
-            proptest::prop_assert!((objective - reference).abs() <= tol,
-                "active set {} vs clarabel {}", objective, reference);
-            // A child: the last column's box moved to its upper half.
-            let last = qp.rows.nrows() - 1;
-            let (lo, hi) = (qp.lo[last], qp.hi[last]);
-            let mid = 0.5 * (lo + hi);
-            solver.set_row_bounds(last, mid, hi);
-            let mut child = qp.clone();
-            child.lo[last] = mid;
-            match (clarabel(&child), solver.solve(Some(&warm)).unwrap()) {
-                (Some(r), QpOutcome::Solved { objective, .. }) => {
-                    proptest::prop_assert!((objective - r).abs() <= 1e-7 * r.abs().max(1.0),
-                        "warm child {} vs clarabel {}", objective, r);
-                }
-                (None, _) => {}
-                (Some(r), QpOutcome::Infeasible { .. }) => {
-                    proptest::prop_assert!(false, "warm child infeasible, clarabel {}", r);
                 }
             }
         }
