@@ -30,8 +30,9 @@ use super::solver::{Budget, Outcome, SolveStatus, epigraph_column, expr_bounds};
 /// close the rest where the optimum actually is.
 pub const SEED_POINTS: usize = 9;
 
-/// Most cut rounds of one step before the exact cost gives up (an error, never a silent
-/// approximation). Kelley's loop on these problems needs 1-4.
+/// Most cut rounds of one step before the exact cost stops at its last plan, which meets
+/// every row and is returned as an incumbent with its gap (never silently as optimal).
+/// Kelley's loop on these problems needs 1-4.
 pub const MAX_ROUNDS: usize = 50;
 
 /// A tangent of `x^2` at `a`: `t >= slope x + intercept`.
@@ -118,6 +119,8 @@ pub(crate) struct Problem<'a> {
     pub linear: &'a LinExpr,
     /// Relative tolerance of the true objective against the MILP's bound.
     pub tolerance: f64,
+    /// Cut rounds before the loop returns its last plan unconverged.
+    pub max_rounds: usize,
 }
 
 impl Problem<'_> {
@@ -173,8 +176,9 @@ pub(crate) fn outer_approximation(
     budget: &Budget,
     solves: usize,
 ) -> Result<Outcome, BackendError> {
-    let mut last_gap = f64::INFINITY;
-    for round in 1..=MAX_ROUNDS {
+    // The last round's plan and its gap: what the loop returns when the rounds run out.
+    let mut last: Option<(Vec<f64>, f64)> = None;
+    for round in 1..=problem.max_rounds {
         let Some(opts) = budget.highs_options(highs) else {
             return Ok(Outcome::Limit {
                 status: budget.limit(),
@@ -212,13 +216,20 @@ pub(crate) fn outer_approximation(
                 solves,
             });
         }
-        last_gap = relative_gap(true_cost, lower);
         problem.cut(model, &values, true_cost, round);
+        last = Some((values, relative_gap(true_cost, lower)));
     }
-    Ok(Outcome::NotConverged {
-        rounds: MAX_ROUNDS,
-        gap: last_gap,
-        solves: solves + MAX_ROUNDS,
+    Ok(match last {
+        Some((values, gap)) => Outcome::NotConverged {
+            rounds: problem.max_rounds,
+            gap,
+            values,
+            solves: solves + problem.max_rounds,
+        },
+        None => Outcome::Limit {
+            status: SolveStatus::Unknown,
+            solves,
+        },
     })
 }
 

@@ -238,6 +238,9 @@ pub struct Backend {
     /// Whether the incumbent branch and bound holds when a set budget stops it is the answer
     /// (with its gap); otherwise HiGHS decides, as after any other limit.
     pub keep_incumbent: bool,
+    /// Cut rounds of Kelley's loop before it returns its last plan as
+    /// [`Outcome::NotConverged`] ([`super::kelley::MAX_ROUNDS`] by default).
+    pub max_cut_rounds: usize,
 }
 
 /// The incumbent a budget stopped branch and bound with.
@@ -282,12 +285,16 @@ pub enum Outcome {
         /// Solver calls.
         solves: usize,
     },
-    /// Kelley's loop ran out of rounds.
+    /// Kelley's loop ran out of rounds. Its last MILP's solution meets every row of the
+    /// model (only its cost is uncertain): an incumbent whose true objective is within `gap`
+    /// of a proven lower bound.
     NotConverged {
         /// Rounds run.
         rounds: usize,
-        /// The relative gap of the last round.
+        /// The relative gap `(J_true - lower bound) / max(1, |J_true|)` of the last round.
         gap: f64,
+        /// Column values of the last round's solution.
+        values: Vec<f64>,
         /// Solver calls.
         solves: usize,
     },
@@ -350,6 +357,7 @@ pub fn solve_with(
         epigraphs: &epigraphs,
         linear: &linear,
         tolerance: backend.tolerance,
+        max_rounds: backend.max_cut_rounds,
     };
     kelley::outer_approximation(model, &problem, &backend.highs, budget, solves)
 }
@@ -479,6 +487,7 @@ mod tests {
             branching: super::super::miqp::Branching::default(),
             start: None,
             keep_incumbent: true,
+            max_cut_rounds: super::super::kelley::MAX_ROUNDS,
         }
     }
 

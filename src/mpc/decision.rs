@@ -46,7 +46,8 @@ pub enum StepStatus {
     SolverLimit,
     /// No MILP was solved: the final sample of a run, whose input is the last plan's.
     Planned,
-    /// The deadline ended branch and bound with an incumbent that meets the spec (its MILP's
+    /// The deadline ended branch and bound, or the exact cost's cut rounds ran out
+    /// ([`Decision::cost_not_converged`]), with an incumbent that meets the spec (its MILP's
     /// rows), not proven optimal.
     Incumbent {
         /// Relative gap `(J - lower bound) / max(1, |J|)` of the incumbent at the deadline.
@@ -259,6 +260,9 @@ pub struct Decision {
     /// The warning of a step whose `plan` call took longer than the sampling period (or
     /// [`crate::MpcSettings::step_time_budget_s`]): its input is late on a real plant.
     pub overrun: Option<super::warning::StepOverrun>,
+    /// The warning of a step whose exact cost's cutting-plane loop ran out of rounds: the
+    /// plan meets the spec and is applied as an incumbent with its gap.
+    pub cost_not_converged: Option<super::warning::CostNotConverged>,
 }
 
 impl Decision {

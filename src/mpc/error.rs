@@ -274,21 +274,4 @@ pub enum MpcError {
         /// The status.
         status: SolveStatus,
     },
-
-    /// The outer approximation of the quadratic cost did not reach its tolerance.
-    #[error(
-        "the exact cost did not converge at step {step} after {rounds} cut rounds (gap {gap:e})"
-    )]
-    #[diagnostic(
-        code(stlc::mpc::cost_not_converged),
-        help("raise the exact-cost tolerance (`mpc.exact_tolerance`), or use `--cost l1`")
-    )]
-    CostNotConverged {
-        /// The step.
-        step: u32,
-        /// Rounds done.
-        rounds: usize,
-        /// Relative gap left.
-        gap: f64,
-    },
 }

@@ -40,4 +40,4 @@ pub use settings::{
     SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
-pub use warning::{ShortHorizon, StepOverrun, short_horizons, step_overrun};
+pub use warning::{CostNotConverged, ShortHorizon, StepOverrun, short_horizons, step_overrun};

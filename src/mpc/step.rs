@@ -281,8 +281,11 @@ pub(crate) struct Plan {
     /// Solver calls made: HiGHS MILP solves, plus QP relaxations of branch and bound.
     pub solves: usize,
     /// `None` when solved to the tolerance; the relative gap of branch and bound's incumbent
-    /// when the step's deadline stopped the search.
+    /// when the step's deadline stopped the search, or of Kelley's last plan when its cut
+    /// rounds ran out ([`Plan::unconverged`]).
     pub gap: Option<f64>,
+    /// Kelley's loop ran out of cut rounds: the rounds run (the plan is its last round's).
+    pub unconverged: Option<usize>,
 }
 
 /// How solving a step ended.
@@ -348,13 +351,28 @@ pub(crate) fn solve_plan(
                 values,
                 solves,
                 gap: incumbent.map(|i| i.gap),
+                unconverged: None,
             })
         }
         Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
         Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
         Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
-        Outcome::NotConverged { rounds, gap, .. } => {
-            return Err(MpcError::CostNotConverged { step, rounds, gap });
+        // The last round's plan meets every row of the step's MILP; only its cost is within
+        // `gap` of the optimum instead of the tolerance: an incumbent, not an error.
+        Outcome::NotConverged {
+            rounds,
+            gap,
+            values,
+            solves,
+        } => {
+            warm.record(&cost, model, &values);
+            PlanOutcome::Solved(Plan {
+                cost: cost.evaluate(&values),
+                values,
+                solves,
+                gap: Some(gap),
+                unconverged: Some(rounds),
+            })
         }
     })
 }
@@ -473,6 +491,26 @@ mod tests {
             method: Method,
             relaxations: crate::milp::QpSolver,
         ) -> Option<f64> {
+            match self.plan(
+                tolerance,
+                method,
+                relaxations,
+                crate::milp::kelley::MAX_ROUNDS,
+            ) {
+                PlanOutcome::Solved(p) => Some(p.cost),
+                PlanOutcome::Infeasible { .. } => None,
+                PlanOutcome::Limit { .. } => panic!("limit"),
+            }
+        }
+
+        /// The step's outcome, Kelley's loop limited to `max_cut_rounds`.
+        fn plan(
+            &self,
+            tolerance: f64,
+            method: Method,
+            relaxations: crate::milp::QpSolver,
+            max_cut_rounds: usize,
+        ) -> PlanOutcome {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -541,15 +579,12 @@ mod tests {
                     branching: crate::milp::Branching::default(),
                     start: None,
                     keep_incumbent: true,
+                    max_cut_rounds,
                 },
                 budget: Budget::default(),
                 warm_start: false,
             };
-            match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
-                PlanOutcome::Solved(p) => Some(p.cost),
-                PlanOutcome::Infeasible { .. } => None,
-                PlanOutcome::Limit { .. } => panic!("limit"),
-            }
+            solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap()
         }
     }
 
@@ -678,6 +713,44 @@ mod tests {
                 other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
             }
         }
+    }
+
+    /// Kelley's loop stopped after one cut round: the step is not an error but a plan, the
+    /// last round's, marked unconverged with its gap; it meets the spec's rows (its cost is
+    /// at least brute force's optimum, which it would undercut if it broke one) and its gap
+    /// is a true bound (the optimum is at least `J (1 - gap)`).
+    #[test]
+    fn an_unconverged_cost_is_an_incumbent_with_its_gap() {
+        let mut unconverged = 0;
+        for (i, toy) in toys().iter().enumerate() {
+            let Some(brute) = toy.brute_force() else {
+                continue;
+            };
+            let outcome = toy.plan(1e-9, Method::Highs, crate::milp::QpSolver::default(), 1);
+            let PlanOutcome::Solved(plan) = outcome else {
+                panic!("toy {i}: {outcome:?}");
+            };
+            let Some(rounds) = plan.unconverged else {
+                // One round sufficed (the seed tangents met the tolerance).
+                assert_eq!(plan.gap, None, "toy {i}");
+                continue;
+            };
+            unconverged += 1;
+            assert_eq!(rounds, 1, "toy {i}");
+            let gap = plan.gap.unwrap();
+            assert!(gap > 1e-9, "toy {i}: gap {gap}");
+            assert!(
+                plan.cost >= brute - 1e-6 * brute.max(1.0),
+                "toy {i}: {} below {brute}",
+                plan.cost
+            );
+            assert!(
+                brute >= plan.cost - gap * plan.cost.max(1.0) - 1e-6 * brute.max(1.0),
+                "toy {i}: optimum {brute} below the bound of {} (gap {gap})",
+                plan.cost
+            );
+        }
+        assert!(unconverged >= 5, "only {unconverged} toys left unconverged");
     }
 
     #[test]

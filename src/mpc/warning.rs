@@ -1,7 +1,8 @@
 //! Warnings of the controller: of [`super::Mpc::new`] (checked spec + settings → what the
 //! controller cannot promise), a requirement whose window reaches past the prediction horizon;
 //! of [`super::Mpc::plan`] (a step's wall time → [`StepOverrun`]), a step that took longer
-//! than the sampling period.
+//! than the sampling period; of a step's exact cost (Kelley's loop out of cut rounds →
+//! [`CostNotConverged`]), a plan applied as an incumbent.
 //!
 //! Samples beyond the horizon are unknown to a step's MILP, and the encoder takes them as
 //! satisfied ([`crate::milp::BeyondHorizon::Optimistic`]). A requirement that looks further
@@ -111,6 +112,36 @@ pub fn step_overrun(sample: u32, elapsed_s: f64, budget_s: f64) -> Option<StepOv
         elapsed_s,
         budget_s,
     })
+}
+
+/// A step whose exact (quadratic) cost was solved by Kelley's cutting planes on HiGHS and
+/// whose loop ran out of cut rounds ([`crate::milp::kelley::MAX_ROUNDS`]) before the true cost
+/// came within the tolerance of the MILP's lower bound. Its last plan meets every row of the
+/// step's MILP (the spec, the bounds), so it is applied as an incumbent
+/// ([`super::StepStatus::Incumbent`] with this gap) rather than failing the step.
+///
+/// Seen on random models and specs where branch and bound gave a step to HiGHS: the loop
+/// ended 2e-6 from a 1e-6 tolerance after 50 rounds.
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq, serde::Serialize)]
+#[error(
+    "the exact cost of step {sample} did not converge after {rounds} cut rounds; its plan is an \
+     incumbent {gap:e} (relative) above the proven lower bound"
+)]
+#[diagnostic(
+    code(stlc::mpc::cost_not_converged),
+    severity(Warning),
+    help(
+        "the plan meets the spec but may cost more than the optimum; raise the exact-cost \
+         tolerance (`mpc.exact_tolerance`), or use branch and bound (`--backend branch-and-bound`)"
+    )
+)]
+pub struct CostNotConverged {
+    /// The sample whose plan is unconverged.
+    pub sample: u32,
+    /// Cut rounds run.
+    pub rounds: usize,
+    /// Relative gap `(J - lower bound) / max(1, |J|)` of the plan.
+    pub gap: f64,
 }
 
 #[cfg(test)]

@@ -231,11 +231,11 @@ fn check(case: &Case) -> Result<Option<Vec<stlc::Verdict>>, TestCaseError> {
 
 #[test]
 fn a_feasible_plan_satisfies_the_spec_per_the_monitor() {
-    // A fixed seed unless PROPTEST_RNG_SEED asks for another: on random seeds, about one run
-    // in fifteen here met a case whose plan fails with `CostNotConverged` (branch and bound gave
-    // the step to HiGHS, and Kelley's loop ended 2e-6 from its 1e-6 gap after 50 rounds), an
-    // error of the plan, not a plan that breaks the spec (docs/experiments.md, "Known limit"); a landing
-    // must not depend on drawing it.
+    // A fixed seed unless PROPTEST_RNG_SEED asks for another, so that a landing does not
+    // depend on what it draws. On random seeds about one run in fifteen met a step whose
+    // Kelley loop ended 2e-6 from its 1e-6 gap after 50 rounds (branch and bound had given the
+    // step to HiGHS); that step was an error then and is an incumbent now
+    // (`Decision::cost_not_converged`, docs/experiments.md).
     let config = Config::default();
     let rng_seed = match config.rng_seed {
         RngSeed::Random if std::env::var_os("PROPTEST_RNG_SEED").is_none() => RngSeed::Fixed(1),

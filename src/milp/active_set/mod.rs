@@ -150,7 +150,6 @@ pub struct DenseQp {
     pub hi: Vec<f64>,
 }
 
-
 /// The working set a solve ended with and its point: the start of a related solve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WarmStart {
@@ -180,7 +179,6 @@ pub enum QpOutcome {
         iterations: usize,
     },
 }
-
 
 /// How one strictly convex (proximal) subproblem ended.
 enum Inner {

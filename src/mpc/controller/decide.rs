@@ -17,6 +17,7 @@ use crate::mpc::decision::{
 use crate::mpc::error::MpcError;
 use crate::mpc::settings::{Deadline, InfeasibilityPolicy, SolverBackend};
 use crate::mpc::step::{Plan, PlanOutcome, PlanSettings, add_cost, solve_plan};
+use crate::mpc::warning::CostNotConverged;
 
 use super::step_model::{PredictedExprs, StepModel};
 use super::{Mpc, repair};
@@ -124,6 +125,7 @@ impl Mpc {
                 branching: s.branching,
                 start: None,
                 keep_incumbent: true,
+                max_cut_rounds: crate::milp::kelley::MAX_ROUNDS,
             },
             budget: self.budget,
             warm_start: s.warm_start,
@@ -231,7 +233,9 @@ impl Mpc {
                     u_cols: &u_cols,
                     signals: &signals,
                 };
-                self.decision(&step, status, Some(view), None, stats(plan.solves))
+                let mut d = self.decision(&step, status, Some(view), None, stats(plan.solves));
+                d.cost_not_converged = unconverged(k, &plan);
+                d
             }
             PlanOutcome::Limit { solves, status } if deadline => {
                 self.fallback(&step, None, stats(solves), Some(status))
@@ -283,7 +287,9 @@ impl Mpc {
                     u_cols: &p.u_cols,
                     signals: &p.signals,
                 };
-                self.decision(step, status, Some(view), Some(explanation), stats)
+                let mut d = self.decision(step, status, Some(view), Some(explanation), stats);
+                d.cost_not_converged = unconverged(step.k, &p.plan);
+                d
             }
             // The deadline came inside the softened problem (phase 2 keeps the violation
             // phase 1 found, so even its incumbent is a softened plan).
@@ -334,6 +340,7 @@ impl Mpc {
             predicted_robustness,
             verdicts: Vec::new(),
             overrun: None,
+            cost_not_converged: None,
         }
     }
 
@@ -538,4 +545,13 @@ pub(crate) fn snap(u: f64, bounds: (f64, f64), thresholds: &[f64]) -> f64 {
         .filter(|t| (t - u).abs() <= INPUT_SNAP_TOL)
         .min_by(|a, b| (a - u).abs().total_cmp(&(b - u).abs()))
         .unwrap_or(u)
+}
+
+/// The warning of a plan that Kelley's loop returned at its round limit, if it is one.
+fn unconverged(sample: u32, plan: &Plan) -> Option<CostNotConverged> {
+    plan.unconverged.map(|rounds| CostNotConverged {
+        sample,
+        rounds,
+        gap: plan.gap.unwrap_or(f64::NAN),
+    })
 }

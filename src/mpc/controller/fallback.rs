@@ -167,6 +167,7 @@ impl Mpc {
             predicted_robustness: eval.robustness,
             verdicts: Vec::new(),
             overrun: None,
+            cost_not_converged: None,
         }
     }
 }
