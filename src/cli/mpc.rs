@@ -129,8 +129,9 @@ pub struct RunArgs {
     /// Nodes branch and bound may explore per solve before HiGHS decides.
     #[arg(long, value_name = "N")]
     pub max_nodes: Option<usize>,
-    /// What solves branch and bound's QP relaxations: `clarabel` (interior point, every node
-    /// from scratch) or `dual-active-set` (dense, each node from its parent's working set).
+    /// What solves branch and bound's QP relaxations: `dual-active-set` (the default: dense,
+    /// each node from its parent's working set; Clarabel for large steps) or `clarabel`
+    /// (interior point, every node from scratch).
     #[arg(long, value_enum)]
     pub relaxations: Option<crate::milp::QpSolver>,
     /// Which fractional binary a node branches on: `most-fractional` or `earliest-sample`.

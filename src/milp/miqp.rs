@@ -65,17 +65,23 @@ pub struct MiqpOptions {
 }
 
 /// The solver of branch and bound's QP relaxations.
+///
+/// The default is the dual active set since issue 25's second slice: with its final KKT
+/// solve it meets brute force to 1e-8 (the property tests of `mpc::step`), `make demo` and
+/// the sweep are unchanged with it, and it is faster on every measured loop
+/// (`docs/benchmarks.md`: the two-zone day's and the two tanks' worst steps from 1-3.7 s to
+/// under 10 ms, the paper's loop at least as fast at the median).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum QpSolver {
     /// Clarabel's interior-point method for every node: each node solves from scratch (one
     /// symbolic factorisation shared by all nodes).
-    #[default]
     Clarabel,
     /// The dense dual active-set method (`milp::active_set`) for steps small enough
     /// (`milp::dense_relax::fits`), each node warm-started from its parent's working set;
     /// Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on.
+    #[default]
     DualActiveSet,
 }
 

@@ -250,8 +250,9 @@ pub struct SolverSettings {
     /// Off by default; its effect is measured in `benches/mpc.rs` (`docs/experiments.md`).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub warm_start: bool,
-    /// What solves branch and bound's QP relaxations (Clarabel by default; the dense dual
-    /// active-set solver warm-starts each node from its parent, `docs/benchmarks.md`).
+    /// What solves branch and bound's QP relaxations (by default the dense dual active-set
+    /// solver, which warm-starts each node from its parent, for steps small enough, and
+    /// Clarabel for the rest; `docs/benchmarks.md`).
     #[serde(skip_serializing_if = "is_default")]
     pub relaxations: crate::milp::QpSolver,
     /// Which fractional binary a branch-and-bound node branches on.
