@@ -51,6 +51,11 @@ pub struct Args {
     /// Do not write figures (trace and summary are still written).
     #[arg(long)]
     pub no_plots: bool,
+    /// Write every step's mixed-integer QP in dense form to `steps.jsonl` in the output
+    /// directory, one step a line with stlc's objective and times, for other solvers
+    /// (`scripts/peers.sh`). Runs on a model or predictor (`--model`, `--predictor`) only.
+    #[arg(long)]
+    pub emit_steps: bool,
     /// Explain the first infeasible step at the spec: the requirement and predicate that
     /// cannot be met, the miss, and a computed fix (the earliest feasible time param, or the
     /// margin needed; a minimal infeasible set of requirements).

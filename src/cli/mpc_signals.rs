@@ -330,6 +330,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map(|t| t.map(|(input, max)| RateLimit { input, max }))
             .collect::<Result<_, CliError>>()?;
     }
+    settings.solver.record_problems = args.emit_steps;
     let mut mpc = Mpc::new(spec, model, settings)
         .map_err(|e| experiment_error(ExperimentError::Mpc(e), Some(&loaded.source)))?;
     eprint_controller_warnings(&mpc, &loaded.source);
@@ -404,6 +405,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut output = crate::experiment::output::OutputDir::create(&dir)
         .map_err(|e| experiment_error(e, None))?;
     write_signals_csv(&output.file("signals.csv"), trace).map_err(|e| experiment_error(e, None))?;
+    if args.emit_steps {
+        write_steps(&output.file("steps.jsonl"), trace).map_err(|e| experiment_error(e, None))?;
+    }
     let mut text = String::new();
     let applied = trace.applied_steps();
     let ends = mpc.end_sample().is_some();
@@ -638,4 +642,46 @@ fn io_error(path: &Path, source: std::io::Error) -> CliError {
         path: path.display().to_string(),
         source,
     })
+}
+
+/// One line of `steps.jsonl`: a step's problem with what stlc made of it.
+#[derive(serde::Serialize)]
+struct EmittedStep<'a> {
+    /// The sample.
+    step: usize,
+    /// The step's status (`optimal`, `softened`, ...).
+    status: &'static str,
+    /// stlc's objective of the applied plan (the problem's objective at stlc's solution).
+    objective: Option<f64>,
+    /// The solver's seconds for the step (all its solves).
+    solve_s: f64,
+    /// The problem.
+    problem: &'a crate::milp::dense_relax::StepProblem,
+}
+
+/// `steps.jsonl` (`--emit-steps`): one line per step that recorded a problem. Infinite row
+/// bounds are written as `null` (JSON has no infinity).
+fn write_steps(
+    path: &std::path::Path,
+    trace: &crate::experiment::ClosedLoopTrace,
+) -> Result<(), ExperimentError> {
+    let io = |source: std::io::Error| ExperimentError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut out = std::io::BufWriter::new(file);
+    for s in &trace.steps {
+        let Some(problem) = &s.problem else { continue };
+        let line = EmittedStep {
+            step: s.step,
+            status: s.status.label(),
+            objective: s.objective,
+            solve_s: s.solve_s,
+            problem,
+        };
+        serde_json::to_writer(&mut out, &line).map_err(|e| io(e.into()))?;
+        writeln!(out).map_err(io)?;
+    }
+    out.flush().map_err(io)
 }

@@ -326,6 +326,7 @@ fn run_wired(
             predicted_robustness: None,
             infeasibility: None,
             overrun: None,
+            problem: None,
         };
         if i == samples {
             if let Some(u) = next_planned.take() {
@@ -354,6 +355,7 @@ fn run_wired(
         record.predicted_robustness = d.predicted_robustness;
         record.infeasibility.clone_from(&d.infeasibility);
         record.overrun.clone_from(&d.overrun);
+        record.problem.clone_from(&d.problem);
         let Some(planned) = d.inputs() else {
             // No plan: the run ends here; record the sample with what was decided.
             record.objective = None;

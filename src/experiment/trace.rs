@@ -61,6 +61,9 @@ pub struct StepRecord {
     /// The warning of a step whose `plan` took longer than the sampling period
     /// ([`crate::Decision::overrun`]); `trace.csv` holds it as its `overrun` column.
     pub overrun: Option<crate::mpc::StepOverrun>,
+    /// The step's problem in dense form ([`crate::Decision::problem`]; not in `trace.csv`).
+    #[serde(skip)]
+    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::StepProblem>>,
 }
 
 impl StepRecord {

@@ -49,6 +49,139 @@ pub(crate) enum DenseRelaxed {
     Infeasible,
 }
 
+/// A step's mixed-integer QP in dense form, for other solvers (`stlc mpc --emit-steps`,
+/// `scripts/peers.py`): `min 1/2 x'Hx + f'x + constant` s.t. `lo <= A x <= hi`, every column
+/// bound a row of `A`, and the columns in `integer` integral (their bound rows are
+/// `bound_rows`, in the same order).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StepProblem {
+    /// `H`, rows.
+    pub hessian: Vec<Vec<f64>>,
+    /// `f`.
+    pub linear: Vec<f64>,
+    /// The objective's constant.
+    pub constant: f64,
+    /// `A`, rows.
+    pub rows: Vec<Vec<f64>>,
+    /// Lower bounds of the rows (`null` in JSON for none).
+    pub lo: Vec<f64>,
+    /// Upper bounds of the rows (`null` in JSON for none).
+    pub hi: Vec<f64>,
+    /// The integer columns.
+    pub integer: Vec<usize>,
+    /// Per integer column: the row of `A` that holds its bounds.
+    pub bound_rows: Vec<usize>,
+    /// The column names, in column order.
+    pub columns: Vec<String>,
+}
+
+/// `model` plus `squares` as a [`StepProblem`] (no size limit), `None` when an integer
+/// column has an infinite bound.
+pub fn export(model: &MilpModel, squares: &[Square]) -> Option<StepProblem> {
+    let (qp, integer, _) = dense_qp(model, squares)?;
+    let matrix = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+        m.row_iter().map(|r| r.iter().copied().collect()).collect()
+    };
+    Some(StepProblem {
+        hessian: matrix(&qp.hessian),
+        linear: qp.linear.iter().copied().collect(),
+        constant: qp.constant,
+        rows: matrix(&qp.rows),
+        lo: qp.lo,
+        hi: qp.hi,
+        integer: integer.iter().map(|&(j, _)| j).collect(),
+        bound_rows: integer.iter().map(|&(_, r)| r).collect(),
+        columns: model.vars().iter().map(|v| v.name.clone()).collect(),
+    })
+}
+
+/// The dense QP of `model` plus `squares`, its integer columns with their bound rows and their
+/// declared bounds; `None` when an integer column has an infinite bound.
+#[expect(
+    clippy::type_complexity,
+    reason = "a private builder's three results, named at its two callers"
+)]
+fn dense_qp(
+    model: &MilpModel,
+    squares: &[Square],
+) -> Option<(DenseQp, Vec<(usize, usize)>, Vec<(f64, f64)>)> {
+    let n = model.num_vars();
+    let bounded: Vec<usize> = model
+        .vars()
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
+        .map(|(j, _)| j)
+        .collect();
+    let m = model.num_rows() + bounded.len();
+    let objective = model.objective();
+    let mut linear = DVector::from_fn(n, |j, _| {
+        u32::try_from(j)
+            .map(|j| objective.coef(super::VarId(j)))
+            .unwrap_or(0.0)
+    });
+    let mut constant = objective.constant_term();
+    let mut hessian = DMatrix::zeros(n, n);
+    for s in squares {
+        let c0 = s.expr.constant_term();
+        constant += s.weight * c0 * c0;
+        let terms: Vec<(usize, f64)> = s.expr.terms().map(|(v, a)| (v.index(), a)).collect();
+        for &(i, ai) in &terms {
+            if let Some(fi) = linear.get_mut(i) {
+                *fi += 2.0 * s.weight * c0 * ai;
+            }
+            for &(j, aj) in &terms {
+                if let Some(h) = hessian.get_mut((i, j)) {
+                    *h += 2.0 * s.weight * ai * aj;
+                }
+            }
+        }
+    }
+    let mut rows = DMatrix::zeros(m, n);
+    let mut lo = Vec::with_capacity(m);
+    let mut hi = Vec::with_capacity(m);
+    for (r, row) in model.rows().iter().enumerate() {
+        for (v, a) in row.expr.terms() {
+            if let Some(slot) = rows.get_mut((r, v.index())) {
+                *slot += a;
+            }
+        }
+        // The row's constant moves to its bounds.
+        let c = row.expr.constant_term();
+        lo.push(row.lo - c);
+        hi.push(row.hi - c);
+    }
+    let mut integer = Vec::new();
+    let mut root = Vec::new();
+    for (k, &j) in bounded.iter().enumerate() {
+        let r = model.num_rows() + k;
+        if let Some(slot) = rows.get_mut((r, j)) {
+            *slot = 1.0;
+        }
+        let Some(v) = model.vars().get(j) else {
+            continue;
+        };
+        lo.push(v.lo);
+        hi.push(v.hi);
+        if v.kind != VarKind::Continuous {
+            if !(v.lo.is_finite() && v.hi.is_finite()) {
+                return None;
+            }
+            integer.push((j, r));
+            root.push((v.lo, v.hi));
+        }
+    }
+    let qp = DenseQp {
+        hessian,
+        linear,
+        constant,
+        rows,
+        lo,
+        hi,
+    };
+    Some((qp, integer, root))
+}
+
 impl DenseRelaxation {
     /// The relaxation of `model` plus `squares`, `None` when the model is too large
     /// ([`fits`]) or an integer column has an infinite bound.
@@ -56,82 +189,16 @@ impl DenseRelaxation {
         model: &MilpModel,
         squares: &[Square],
     ) -> Result<Option<Self>, ActiveSetError> {
-        let n = model.num_vars();
-        let bounded: Vec<usize> = model
+        let bounded = model
             .vars()
             .iter()
-            .enumerate()
-            .filter(|(_, v)| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
-            .map(|(j, _)| j)
-            .collect();
-        let m = model.num_rows() + bounded.len();
-        if !fits(n, m) {
+            .filter(|v| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
+            .count();
+        if !fits(model.num_vars(), model.num_rows() + bounded) {
             return Ok(None);
         }
-        let objective = model.objective();
-        let mut linear = DVector::from_fn(n, |j, _| {
-            u32::try_from(j)
-                .map(|j| objective.coef(super::VarId(j)))
-                .unwrap_or(0.0)
-        });
-        let mut constant = objective.constant_term();
-        let mut hessian = DMatrix::zeros(n, n);
-        for s in squares {
-            let c0 = s.expr.constant_term();
-            constant += s.weight * c0 * c0;
-            let terms: Vec<(usize, f64)> = s.expr.terms().map(|(v, a)| (v.index(), a)).collect();
-            for &(i, ai) in &terms {
-                if let Some(fi) = linear.get_mut(i) {
-                    *fi += 2.0 * s.weight * c0 * ai;
-                }
-                for &(j, aj) in &terms {
-                    if let Some(h) = hessian.get_mut((i, j)) {
-                        *h += 2.0 * s.weight * ai * aj;
-                    }
-                }
-            }
-        }
-        let mut rows = DMatrix::zeros(m, n);
-        let mut lo = Vec::with_capacity(m);
-        let mut hi = Vec::with_capacity(m);
-        for (r, row) in model.rows().iter().enumerate() {
-            for (v, a) in row.expr.terms() {
-                if let Some(slot) = rows.get_mut((r, v.index())) {
-                    *slot += a;
-                }
-            }
-            // The row's constant moves to its bounds.
-            let c = row.expr.constant_term();
-            lo.push(row.lo - c);
-            hi.push(row.hi - c);
-        }
-        let mut integer = Vec::new();
-        let mut root = Vec::new();
-        for (k, &j) in bounded.iter().enumerate() {
-            let r = model.num_rows() + k;
-            if let Some(slot) = rows.get_mut((r, j)) {
-                *slot = 1.0;
-            }
-            let Some(v) = model.vars().get(j) else {
-                continue;
-            };
-            lo.push(v.lo);
-            hi.push(v.hi);
-            if v.kind != VarKind::Continuous {
-                if !(v.lo.is_finite() && v.hi.is_finite()) {
-                    return Ok(None);
-                }
-                integer.push((j, r));
-                root.push((v.lo, v.hi));
-            }
-        }
-        let qp = DenseQp {
-            hessian,
-            linear,
-            constant,
-            rows,
-            lo,
-            hi,
+        let Some((qp, integer, root)) = dense_qp(model, squares) else {
+            return Ok(None);
         };
         Ok(Some(DenseRelaxation {
             solver: ActiveSet::new(qp)?,

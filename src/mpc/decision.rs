@@ -263,6 +263,9 @@ pub struct Decision {
     /// The warning of a step whose exact cost's cutting-plane loop ran out of rounds: the
     /// plan meets the spec and is applied as an incumbent with its gap.
     pub cost_not_converged: Option<super::warning::CostNotConverged>,
+    /// With [`crate::mpc::SolverSettings::record_problems`]: the mixed-integer QP this step
+    /// solved (the softened phase 2's for a softened step), in dense form.
+    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::StepProblem>>,
 }
 
 impl Decision {

@@ -258,6 +258,11 @@ pub struct SolverSettings {
     /// Which fractional binary a branch-and-bound node branches on.
     #[serde(skip_serializing_if = "is_default")]
     pub branching: crate::milp::Branching,
+    /// Keep each step's mixed-integer QP in dense form in its decision
+    /// ([`crate::Decision::problem`]), for other solvers (`stlc mpc --emit-steps`). Off by
+    /// default: a copy of the dense matrices per step.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub record_problems: bool,
 }
 
 impl Default for SolverSettings {
@@ -270,6 +275,7 @@ impl Default for SolverSettings {
             warm_start: false,
             relaxations: crate::milp::QpSolver::default(),
             branching: crate::milp::Branching::default(),
+            record_problems: false,
         }
     }
 }

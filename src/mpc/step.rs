@@ -286,6 +286,8 @@ pub(crate) struct Plan {
     pub gap: Option<f64>,
     /// Kelley's loop ran out of cut rounds: the rounds run (the plan is its last round's).
     pub unconverged: Option<usize>,
+    /// The step's problem in dense form, with [`PlanSettings::record_problem`].
+    pub problem: Option<std::sync::Arc<milp::dense_relax::StepProblem>>,
 }
 
 /// How solving a step ended.
@@ -319,6 +321,8 @@ pub(crate) struct PlanSettings {
     pub budget: Budget,
     /// Seed branch and bound with the last plan's integer columns.
     pub warm_start: bool,
+    /// Keep the step's problem in dense form in the plan ([`Plan::problem`]).
+    pub record_problem: bool,
 }
 
 /// Solves `model` with its cost through [`milp::solve_with`]: branch and bound over Clarabel
@@ -337,6 +341,12 @@ pub(crate) fn solve_plan(
         ..settings.backend.clone()
     };
     let squares = cost.squares(warm);
+    // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
+    let problem = settings
+        .record_problem
+        .then(|| milp::dense_relax::export(model, &squares))
+        .flatten()
+        .map(std::sync::Arc::new);
     let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
         .map_err(|source| MpcError::Solver { step, source })?;
     Ok(match outcome {
@@ -352,6 +362,7 @@ pub(crate) fn solve_plan(
                 solves,
                 gap: incumbent.map(|i| i.gap),
                 unconverged: None,
+                problem,
             })
         }
         Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
@@ -372,6 +383,7 @@ pub(crate) fn solve_plan(
                 solves,
                 gap: Some(gap),
                 unconverged: Some(rounds),
+                problem,
             })
         }
     })
@@ -583,6 +595,7 @@ mod tests {
                 },
                 budget: Budget::default(),
                 warm_start: false,
+                record_problem: false,
             };
             solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap()
         }

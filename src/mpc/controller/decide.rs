@@ -129,6 +129,7 @@ impl Mpc {
             },
             budget: self.budget,
             warm_start: s.warm_start,
+            record_problem: s.record_problems,
         }
     }
 
@@ -235,6 +236,7 @@ impl Mpc {
                 };
                 let mut d = self.decision(&step, status, Some(view), None, stats(plan.solves));
                 d.cost_not_converged = unconverged(k, &plan);
+                d.problem.clone_from(&plan.problem);
                 d
             }
             PlanOutcome::Limit { solves, status } if deadline => {
@@ -289,6 +291,7 @@ impl Mpc {
                 };
                 let mut d = self.decision(step, status, Some(view), Some(explanation), stats);
                 d.cost_not_converged = unconverged(step.k, &p.plan);
+                d.problem.clone_from(&p.plan.problem);
                 d
             }
             // The deadline came inside the softened problem (phase 2 keeps the violation
@@ -341,6 +344,7 @@ impl Mpc {
             verdicts: Vec::new(),
             overrun: None,
             cost_not_converged: None,
+            problem: None,
         }
     }
 

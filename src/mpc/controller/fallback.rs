@@ -168,6 +168,7 @@ impl Mpc {
             verdicts: Vec::new(),
             overrun: None,
             cost_not_converged: None,
+            problem: None,
         }
     }
 }

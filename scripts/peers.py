@@ -1,0 +1,162 @@
+#!/usr/bin/env python3
+"""Solve the step problems of `stlc mpc --emit-steps` with DAQP and Gurobi, beside stlc.
+
+Reads `steps.jsonl` (one step a line: stlc's objective and solve seconds, and the step's
+mixed-integer QP in dense form, `min 1/2 x'Hx + f'x + constant` s.t. `lo <= A x <= hi`, the
+columns in `integer` binary with their bound rows `bound_rows`; `null` for an infinite bound)
+and solves each problem with:
+
+- `daqp` (PyPI): its branch and bound over binary constraints (`sense` 16 on the binaries'
+  bound rows, 5 on equalities), proximal weight `eps_prox` for the semidefinite Hessians;
+- `gurobipy`, if it imports and its size-limited licence takes the problem: a MIQP.
+
+Prints per case the worst relative difference of the optimal costs against stlc's and the
+times: stlc's whole-step solve seconds against each peer's solve time (DAQP's own
+`solve_time`; Gurobi's `Runtime`), median and max over the steps, and the ratio stlc / peer
+(below 1: stlc is faster). The machine and its load average are printed first.
+
+Usage: python scripts/peers.py NAME=out/two_tanks/steps.jsonl [NAME=...]
+"""
+
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+
+import numpy as np
+import daqp
+
+try:
+    import gurobipy as gp
+
+    HAVE_GUROBI = True
+except ImportError:
+    HAVE_GUROBI = False
+
+# DAQP's infinity and sense flags (types.h): an absent side, an equality (active and
+# immutable), a binary constraint (`A x` in {lo, hi}).
+DAQP_INF = 1e30
+SENSE_EQUALITY = 1 | 4
+SENSE_BINARY = 16
+# The proximal weight for semidefinite Hessians, as stlc's (PROX_WEIGHT, relative).
+EPS_PROX = 1e-6
+# DAQP's branch and bound prunes at these suboptimalities (relative and absolute); stlc's
+# default gap is 1e-9 (`solver.mip_gap`) and its exact-cost tolerance 1e-6, so DAQP gets
+# the same 1e-9.
+SUBOPT = 1e-9
+
+
+def bounds(values, sign):
+    return np.array([sign * DAQP_INF if v is None or not math.isfinite(v) else v for v in values])
+
+
+def solve_daqp(p):
+    H = np.array(p["hessian"], dtype=float)
+    f = np.array(p["linear"], dtype=float)
+    A = np.array(p["rows"], dtype=float).reshape(-1, len(f))
+    hi = bounds(p["hi"], 1.0)
+    lo = bounds(p["lo"], -1.0)
+    sense = np.zeros(len(hi), dtype=np.intc)
+    sense[lo == hi] = SENSE_EQUALITY
+    for r in p["bound_rows"]:
+        sense[r] = SENSE_BINARY
+    eps = EPS_PROX * max(1.0, float(np.max(np.diag(H)))) if len(f) else 0.0
+    x, fval, flag, info = daqp.solve(
+        H, f, A, hi, lo, sense, eps_prox=eps, rel_subopt=SUBOPT, abs_subopt=SUBOPT
+    )
+    if flag < 1:
+        return None, flag, info.get("solve_time", float("nan"))
+    x = np.asarray(x)
+    cost = 0.5 * x @ H @ x + f @ x + p["constant"]
+    return cost, flag, info.get("solve_time", float("nan"))
+
+
+def solve_gurobi(p):
+    n = len(p["linear"])
+    env = gp.Env(empty=True)
+    env.setParam("OutputFlag", 0)
+    env.setParam("Threads", 1)
+    env.start()
+    m = gp.Model(env=env)
+    x = m.addMVar(n, lb=-gp.GRB.INFINITY, ub=gp.GRB.INFINITY)
+    integer = set(p["integer"])
+    for j in integer:
+        x[j].VType = gp.GRB.BINARY
+    H = np.array(p["hessian"], dtype=float)
+    f = np.array(p["linear"], dtype=float)
+    m.setObjective(0.5 * x @ H @ x + f @ x + p["constant"])
+    A = np.array(p["rows"], dtype=float).reshape(-1, n)
+    for r in range(A.shape[0]):
+        lo, hi = p["lo"][r], p["hi"][r]
+        if lo is not None and hi is not None and lo == hi:
+            m.addConstr(A[r] @ x == hi)
+            continue
+        if hi is not None and math.isfinite(hi):
+            m.addConstr(A[r] @ x <= hi)
+        if lo is not None and math.isfinite(lo):
+            m.addConstr(A[r] @ x >= lo)
+    m.setParam("MIPGap", 1e-9)
+    try:
+        m.optimize()
+    except gp.GurobiError as e:
+        return None, str(e), float("nan")
+    if m.Status != gp.GRB.OPTIMAL:
+        return None, m.Status, m.Runtime
+    return m.ObjVal, m.Status, m.Runtime
+
+
+def summary(times):
+    times = [t for t in times if math.isfinite(t)]
+    if not times:
+        return "-"
+    return f"{statistics.median(times) * 1e3:.3f} / {max(times) * 1e3:.3f} ms"
+
+
+def main(args):
+    load = os.getloadavg()
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+          f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; daqp {getattr(daqp, '__version__', '?')}, "
+          f"gurobipy {gp.gurobi.version() if HAVE_GUROBI else 'not installed'}")
+    print("| case | steps | stlc median / max | daqp median / max | stlc / daqp (median, max) | worst cost diff, daqp | gurobi median / max | stlc / gurobi (median, max) | worst cost diff, gurobi |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for arg in args:
+        name, path = arg.split("=", 1)
+        steps = [json.loads(line) for line in open(path)]
+        steps = [s for s in steps if s["objective"] is not None and s["status"] == "optimal"]
+        stlc_t, daqp_t, gurobi_t = [], [], []
+        daqp_diff, gurobi_diff = 0.0, 0.0
+        ratios_d, ratios_g = [], []
+        failures = []
+        for s in steps:
+            p = s["problem"]
+            ref = s["objective"]
+            stlc_t.append(s["solve_s"])
+            cost, flag, t = solve_daqp(p)
+            daqp_t.append(t)
+            if cost is None:
+                failures.append(f"daqp step {s['step']}: exit flag {flag}")
+            else:
+                daqp_diff = max(daqp_diff, abs(cost - ref) / max(1.0, abs(ref)))
+                ratios_d.append(s["solve_s"] / t if t > 0 else float("nan"))
+            if HAVE_GUROBI:
+                cost, status, t = solve_gurobi(p)
+                gurobi_t.append(t)
+                if cost is None:
+                    failures.append(f"gurobi step {s['step']}: {status}")
+                else:
+                    gurobi_diff = max(gurobi_diff, abs(cost - ref) / max(1.0, abs(ref)))
+                    ratios_g.append(s["solve_s"] / t if t > 0 else float("nan"))
+        rd = f"{statistics.median(ratios_d):.2f}x, {max(ratios_d):.2f}x" if ratios_d else "-"
+        rg = f"{statistics.median(ratios_g):.2f}x, {max(ratios_g):.2f}x" if ratios_g else "-"
+        print(f"| {name} | {len(steps)} | {summary(stlc_t)} | {summary(daqp_t)} | {rd} | {daqp_diff:.1e} | "
+              f"{summary(gurobi_t) if HAVE_GUROBI else '-'} | {rg} | {gurobi_diff:.1e} |")
+        for f in failures[:10]:
+            print(f"  {name}: {f}")
+        if len(failures) > 10:
+            print(f"  {name}: ... {len(failures) - 10} more failures")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
