@@ -53,7 +53,7 @@ pub struct Args {
     pub no_plots: bool,
     /// Write every step's mixed-integer QP in dense form to `steps.jsonl` in the output
     /// directory, one step a line with stlc's objective and times, for other solvers
-    /// (`scripts/peers.sh`). Runs on a model or predictor (`--model`, `--predictor`) only.
+    /// (`scripts/peers.sh`). Open-ended runs (`--duration`) only.
     #[arg(long)]
     pub emit_steps: bool,
     /// Explain the first infeasible step at the spec: the requirement and predicate that
@@ -388,6 +388,14 @@ fn run_one(
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if args.signals.duration.is_some() {
         return super::mpc_signals::run(args, out);
+    }
+    if args.emit_steps {
+        // The paper's experiment has its own runner, which records no step problems.
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::mpc::emit_steps_need_duration",
+            help = "run the loop with `--duration`",
+            "`--emit-steps` applies to the open-ended runs of `stlc mpc --duration`"
+        )));
     }
     let config = args.config()?;
     if config.mpc.references.is_some() {

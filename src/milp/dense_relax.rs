@@ -231,3 +231,70 @@ impl DenseRelaxation {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::{LinExpr, Origin};
+
+    /// The exported problem is the model plus its squares: at any point its objective is the
+    /// model's objective plus the squares, and its rows hold exactly where the model's rows
+    /// and bounds do.
+    #[test]
+    fn the_export_is_the_model_and_its_squares() {
+        let mut m = MilpModel::new();
+        let x = m.add_var("x", VarKind::Continuous, -10.0, 10.0, Origin::default());
+        let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
+        let y = m.add_var("y", VarKind::Continuous, 0.0, 0.5, Origin::default());
+        let mut row = LinExpr::term(x, 1.0);
+        row.add_term(b, -3.0);
+        row.add_term(y, -1.0);
+        row.add_constant(0.25);
+        m.add_row("link", 0.0, row, 0.0, Origin::default());
+        let mut objective = LinExpr::term(y, 2.0);
+        objective.add_constant(1.0);
+        m.set_objective(crate::milp::Sense::Minimize, objective);
+        let mut e = LinExpr::term(x, 1.0);
+        e.add_term(y, 0.5);
+        e.add_constant(-2.6);
+        let squares = [Square {
+            weight: 1.5,
+            expr: e.clone(),
+            name: String::new(),
+            tangent: None,
+        }];
+        let p = export(&m, &squares).unwrap();
+        assert_eq!(p.integer, vec![b.index()]);
+        assert_eq!(p.columns, ["x", "b", "y"]);
+        let bound_row = p.bound_rows[0];
+        assert_eq!((p.lo[bound_row], p.hi[bound_row]), (0.0, 1.0));
+        for point in [[2.75, 1.0, 0.0], [0.1, 0.0, 0.35], [-4.0, 1.0, 0.7]] {
+            let quadratic: f64 = (0..3)
+                .flat_map(|i| (0..3).map(move |j| (i, j)))
+                .map(|(i, j)| 0.5 * point[i] * p.hessian[i][j] * point[j])
+                .sum();
+            let linear: f64 = p.linear.iter().zip(&point).map(|(f, v)| f * v).sum();
+            let dense = quadratic + linear + p.constant;
+            let direct =
+                m.objective().eval(&point).unwrap() + 1.5 * e.eval(&point).unwrap().powi(2);
+            assert!((dense - direct).abs() < 1e-12, "{dense} vs {direct}");
+            let meets = p
+                .rows
+                .iter()
+                .zip(p.lo.iter().zip(&p.hi))
+                .all(|(a, (&lo, &hi))| {
+                    let v: f64 = a.iter().zip(&point).map(|(a, v)| a * v).sum();
+                    v >= lo - 1e-12 && v <= hi + 1e-12
+                });
+            let model_meets = m.rows().iter().all(|r| {
+                let v = r.expr.eval(&point).unwrap();
+                v >= r.lo - 1e-12 && v <= r.hi + 1e-12
+            }) && m
+                .vars()
+                .iter()
+                .zip(&point)
+                .all(|(var, &v)| v >= var.lo && v <= var.hi);
+            assert_eq!(meets, model_meets, "{point:?}");
+        }
+    }
+}

@@ -63,6 +63,7 @@ fn trace() -> ClosedLoopTrace {
                     elapsed_s: 61.0,
                     budget_s: 60.0,
                 }),
+                problem: None,
             }
         })
         .collect();
@@ -336,6 +337,7 @@ fn two_zone_trace() -> ClosedLoopTrace {
                 predicted_robustness: Some(0.5),
                 infeasibility: None,
                 overrun: None,
+                problem: None,
             }
         })
         .collect();

@@ -20,6 +20,13 @@
 //! of them is a strictly convex QP warm-started from the previous one's working set, and
 //! on a face where the objective is linear the iterations end after a few re-centrings.
 //!
+//! The files: this one holds the iterations; `factor.rs` the working set's `LDL'` factor
+//! (extended by a constraint, repaired after a drop, and the test of a linear dependence);
+//! `polish.rs` the final solve of the working set's KKT system in the original variables,
+//! whose point is returned when it is the QP's optimum (the proximal point's reconstruction
+//! through `L^{-T}` is exact only to `1/sqrt(eps)` times rounding); `tests.rs` the property
+//! tests against Clarabel and against enumeration of the faces.
+//!
 //! Why warm starts pay: a branch-and-bound child differs from its parent by one bound of one
 //! column. The parent's working set and multipliers are dual feasible for the child, so the
 //! child's solve usually adds the new bound and drops a constraint or two, where an
