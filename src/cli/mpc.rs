@@ -51,6 +51,11 @@ pub struct Args {
     /// Do not write figures (trace and summary are still written).
     #[arg(long)]
     pub no_plots: bool,
+    /// Write every step's mixed-integer QP in dense form to `steps.jsonl` in the output
+    /// directory, one step a line with stlc's objective and times, for other solvers
+    /// (`scripts/peers.sh`). Open-ended runs (`--duration`) only.
+    #[arg(long)]
+    pub emit_steps: bool,
     /// Explain the first infeasible step at the spec: the requirement and predicate that
     /// cannot be met, the miss, and a computed fix (the earliest feasible time param, or the
     /// margin needed; a minimal infeasible set of requirements).
@@ -129,8 +134,9 @@ pub struct RunArgs {
     /// Nodes branch and bound may explore per solve before HiGHS decides.
     #[arg(long, value_name = "N")]
     pub max_nodes: Option<usize>,
-    /// What solves branch and bound's QP relaxations: `clarabel` (interior point, every node
-    /// from scratch) or `dual-active-set` (dense, each node from its parent's working set).
+    /// What solves branch and bound's QP relaxations: `dual-active-set` (the default: dense,
+    /// each node from its parent's working set; Clarabel for large steps) or `clarabel`
+    /// (interior point, every node from scratch).
     #[arg(long, value_enum)]
     pub relaxations: Option<crate::milp::QpSolver>,
     /// Which fractional binary a node branches on: `most-fractional` or `earliest-sample`.
@@ -382,6 +388,14 @@ fn run_one(
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if args.signals.duration.is_some() {
         return super::mpc_signals::run(args, out);
+    }
+    if args.emit_steps {
+        // The paper's experiment has its own runner, which records no step problems.
+        return Err(CliError::usage(miette::miette!(
+            code = "stlc::mpc::emit_steps_need_duration",
+            help = "run the loop with `--duration`",
+            "`--emit-steps` applies to the open-ended runs of `stlc mpc --duration`"
+        )));
     }
     let config = args.config()?;
     if config.mpc.references.is_some() {

@@ -250,13 +250,19 @@ pub struct SolverSettings {
     /// Off by default; its effect is measured in `benches/mpc.rs` (`docs/experiments.md`).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub warm_start: bool,
-    /// What solves branch and bound's QP relaxations (Clarabel by default; the dense dual
-    /// active-set solver warm-starts each node from its parent, `docs/benchmarks.md`).
+    /// What solves branch and bound's QP relaxations (by default the dense dual active-set
+    /// solver, which warm-starts each node from its parent, for steps small enough, and
+    /// Clarabel for the rest; `docs/benchmarks.md`).
     #[serde(skip_serializing_if = "is_default")]
     pub relaxations: crate::milp::QpSolver,
     /// Which fractional binary a branch-and-bound node branches on.
     #[serde(skip_serializing_if = "is_default")]
     pub branching: crate::milp::Branching,
+    /// Keep each step's mixed-integer QP in dense form in its decision
+    /// ([`crate::Decision::problem`]), for other solvers (`stlc mpc --emit-steps`). Off by
+    /// default: a copy of the dense matrices per step.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub record_problems: bool,
 }
 
 impl Default for SolverSettings {
@@ -269,6 +275,7 @@ impl Default for SolverSettings {
             warm_start: false,
             relaxations: crate::milp::QpSolver::default(),
             branching: crate::milp::Branching::default(),
+            record_problems: false,
         }
     }
 }

@@ -281,8 +281,13 @@ pub(crate) struct Plan {
     /// Solver calls made: HiGHS MILP solves, plus QP relaxations of branch and bound.
     pub solves: usize,
     /// `None` when solved to the tolerance; the relative gap of branch and bound's incumbent
-    /// when the step's deadline stopped the search.
+    /// when the step's deadline stopped the search, or of Kelley's last plan when its cut
+    /// rounds ran out ([`Plan::unconverged`]).
     pub gap: Option<f64>,
+    /// Kelley's loop ran out of cut rounds: the rounds run (the plan is its last round's).
+    pub unconverged: Option<usize>,
+    /// The step's problem in dense form, with [`PlanSettings::record_problem`].
+    pub problem: Option<std::sync::Arc<milp::dense_relax::StepProblem>>,
 }
 
 /// How solving a step ended.
@@ -316,6 +321,8 @@ pub(crate) struct PlanSettings {
     pub budget: Budget,
     /// Seed branch and bound with the last plan's integer columns.
     pub warm_start: bool,
+    /// Keep the step's problem in dense form in the plan ([`Plan::problem`]).
+    pub record_problem: bool,
 }
 
 /// Solves `model` with its cost through [`milp::solve_with`]: branch and bound over Clarabel
@@ -334,6 +341,12 @@ pub(crate) fn solve_plan(
         ..settings.backend.clone()
     };
     let squares = cost.squares(warm);
+    // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
+    let problem = settings
+        .record_problem
+        .then(|| milp::dense_relax::export(model, &squares))
+        .flatten()
+        .map(std::sync::Arc::new);
     let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
         .map_err(|source| MpcError::Solver { step, source })?;
     Ok(match outcome {
@@ -348,13 +361,30 @@ pub(crate) fn solve_plan(
                 values,
                 solves,
                 gap: incumbent.map(|i| i.gap),
+                unconverged: None,
+                problem,
             })
         }
         Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
         Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
         Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
-        Outcome::NotConverged { rounds, gap, .. } => {
-            return Err(MpcError::CostNotConverged { step, rounds, gap });
+        // The last round's plan meets every row of the step's MILP; only its cost is within
+        // `gap` of the optimum instead of the tolerance: an incumbent, not an error.
+        Outcome::NotConverged {
+            rounds,
+            gap,
+            values,
+            solves,
+        } => {
+            warm.record(&cost, model, &values);
+            PlanOutcome::Solved(Plan {
+                cost: cost.evaluate(&values),
+                values,
+                solves,
+                gap: Some(gap),
+                unconverged: Some(rounds),
+                problem,
+            })
         }
     })
 }
@@ -473,6 +503,26 @@ mod tests {
             method: Method,
             relaxations: crate::milp::QpSolver,
         ) -> Option<f64> {
+            match self.plan(
+                tolerance,
+                method,
+                relaxations,
+                crate::milp::kelley::MAX_ROUNDS,
+            ) {
+                PlanOutcome::Solved(p) => Some(p.cost),
+                PlanOutcome::Infeasible { .. } => None,
+                PlanOutcome::Limit { .. } => panic!("limit"),
+            }
+        }
+
+        /// The step's outcome, Kelley's loop limited to `max_cut_rounds`.
+        fn plan(
+            &self,
+            tolerance: f64,
+            method: Method,
+            relaxations: crate::milp::QpSolver,
+            max_cut_rounds: usize,
+        ) -> PlanOutcome {
             let mut model = MilpModel::new();
             let u: Vec<VarId> = (0..N)
                 .map(|j| {
@@ -541,15 +591,13 @@ mod tests {
                     branching: crate::milp::Branching::default(),
                     start: None,
                     keep_incumbent: true,
+                    max_cut_rounds,
                 },
                 budget: Budget::default(),
                 warm_start: false,
+                record_problem: false,
             };
-            match solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap() {
-                PlanOutcome::Solved(p) => Some(p.cost),
-                PlanOutcome::Infeasible { .. } => None,
-                PlanOutcome::Limit { .. } => panic!("limit"),
-            }
+            solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap()
         }
     }
 
@@ -625,8 +673,14 @@ mod tests {
         }
     }
 
+    /// How close Clarabel's branch and bound comes to the exact optimum: its relaxations stop
+    /// at a relative duality gap and feasibility of 1e-8 of the QP without its constant, which
+    /// on these problems (J in the hundreds, the constant in the thousands) is up to ~3e-8
+    /// of J (measured: 457.967508 against brute force's 457.967494).
+    const CLARABEL_AGREEMENT: f64 = 1e-6;
+
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
         /// Random 3-step problems: branch and bound and brute force agree on feasibility
         /// and on the optimal J.
         #[test]
@@ -649,16 +703,10 @@ mod tests {
         }
 
         /// The same with the dense dual active-set relaxations, warm-started from the parent
-        /// node, at a gap of 1e-10: the branch and bound's optimum against brute force and
-        /// the Clarabel relaxations' to issue 25's 1e-8 (relative). Ignored: the opt-in dense
-        /// solver does not meet it. Most cases agree to 1e-9, but the saved regressions
-        /// (`proptest-regressions/mpc/step.txt`) reach 1e-6, always below brute force: a plan
-        /// that meets a big-M row only to the dense solver's rounding floor along directions
-        /// without curvature ([`crate::milp::active_set::PROX_ROUNDING`]), the same miss that
-        /// makes the calibrated warm-water run differ (`docs/benchmarks.md`).
+        /// node, at a gap of 1e-10: the branch and bound's optimum is brute force's to issue
+        /// 25's 1e-8 (relative), and the Clarabel relaxations' to Clarabel's own accuracy
+        /// ([`CLARABEL_AGREEMENT`]).
         #[test]
-        #[ignore = "known accuracy gap of the opt-in dense relaxations (docs/benchmarks.md); \
-                    `cargo test --release --lib -- --ignored dual_active_set`"]
         fn dual_active_set_branch_and_bound_matches_brute_force(
             g in proptest::array::uniform3(0.05f64..2.0),
             c in proptest::array::uniform3(5.0f64..45.0),
@@ -672,12 +720,50 @@ mod tests {
             match (toy.brute_force(), dense, interior) {
                 (Some(b), Some(o), Some(i)) => {
                     proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs brute {} (clarabel bnb {})", o, b, i);
-                    proptest::prop_assert!((o - i).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs clarabel bnb {}", o, i);
+                    proptest::prop_assert!((o - i).abs() <= CLARABEL_AGREEMENT * b.max(1.0), "dense bnb {} vs clarabel bnb {} (brute {})", o, i, b);
                 }
                 (None, None, None) => {}
                 other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
             }
         }
+    }
+
+    /// Kelley's loop stopped after one cut round: the step is not an error but a plan, the
+    /// last round's, marked unconverged with its gap; it meets the spec's rows (its cost is
+    /// at least brute force's optimum, which it would undercut if it broke one) and its gap
+    /// is a true bound (the optimum is at least `J (1 - gap)`).
+    #[test]
+    fn an_unconverged_cost_is_an_incumbent_with_its_gap() {
+        let mut unconverged = 0;
+        for (i, toy) in toys().iter().enumerate() {
+            let Some(brute) = toy.brute_force() else {
+                continue;
+            };
+            let outcome = toy.plan(1e-9, Method::Highs, crate::milp::QpSolver::default(), 1);
+            let PlanOutcome::Solved(plan) = outcome else {
+                panic!("toy {i}: {outcome:?}");
+            };
+            let Some(rounds) = plan.unconverged else {
+                // One round sufficed (the seed tangents met the tolerance).
+                assert_eq!(plan.gap, None, "toy {i}");
+                continue;
+            };
+            unconverged += 1;
+            assert_eq!(rounds, 1, "toy {i}");
+            let gap = plan.gap.unwrap();
+            assert!(gap > 1e-9, "toy {i}: gap {gap}");
+            assert!(
+                plan.cost >= brute - 1e-6 * brute.max(1.0),
+                "toy {i}: {} below {brute}",
+                plan.cost
+            );
+            assert!(
+                brute >= plan.cost - gap * plan.cost.max(1.0) - 1e-6 * brute.max(1.0),
+                "toy {i}: optimum {brute} below the bound of {} (gap {gap})",
+                plan.cost
+            );
+        }
+        assert!(unconverged >= 5, "only {unconverged} toys left unconverged");
     }
 
     #[test]
