@@ -349,22 +349,24 @@ pub(crate) fn solve_plan(
         .map(std::sync::Arc::new);
     let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
         .map_err(|source| MpcError::Solver { step, source })?;
+    // A plan of the step: its values recorded for the next step's tangents.
+    let solved = |values: Vec<f64>, solves: usize, gap: Option<f64>, unconverged| {
+        warm.record(&cost, model, &values);
+        PlanOutcome::Solved(Plan {
+            cost: cost.evaluate(&values),
+            values,
+            solves,
+            gap,
+            unconverged,
+            problem,
+        })
+    };
     Ok(match outcome {
         Outcome::Solved {
             values,
             incumbent,
             solves,
-        } => {
-            warm.record(&cost, model, &values);
-            PlanOutcome::Solved(Plan {
-                cost: cost.evaluate(&values),
-                values,
-                solves,
-                gap: incumbent.map(|i| i.gap),
-                unconverged: None,
-                problem,
-            })
-        }
+        } => solved(values, solves, incumbent.map(|i| i.gap), None),
         Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
         Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
         Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
@@ -375,17 +377,7 @@ pub(crate) fn solve_plan(
             gap,
             values,
             solves,
-        } => {
-            warm.record(&cost, model, &values);
-            PlanOutcome::Solved(Plan {
-                cost: cost.evaluate(&values),
-                values,
-                solves,
-                gap: Some(gap),
-                unconverged: Some(rounds),
-                problem,
-            })
-        }
+        } => solved(values, solves, Some(gap), Some(rounds)),
     })
 }
 
