@@ -26,16 +26,6 @@ impl SampleRows {
         }
     }
 
-    /// `rows` of `width` values, given row after row; `None` unless `values` holds exactly
-    /// `rows * width` values.
-    pub fn from_flat(values: Vec<f64>, width: usize, rows: usize) -> Option<SampleRows> {
-        (values.len() == rows * width).then_some(SampleRows {
-            values,
-            width,
-            rows,
-        })
-    }
-
     /// Values per row.
     pub fn width(&self) -> usize {
         self.width
@@ -81,16 +71,6 @@ impl SampleRows {
         self.iter().map(<[f64]>::to_vec).collect()
     }
 
-    /// Every value, row after row.
-    pub fn as_flat(&self) -> &[f64] {
-        &self.values
-    }
-
-    /// Every value, row after row, to change in place.
-    pub fn as_flat_mut(&mut self) -> &mut [f64] {
-        &mut self.values
-    }
-
     /// Appends `row`; returns false, and appends nothing, unless it has `width` values.
     #[must_use]
     pub fn push(&mut self, row: &[f64]) -> bool {
@@ -131,7 +111,6 @@ mod tests {
         assert!(none.push(&[]));
         assert_eq!((none.len(), none.get(1)), (2, Some(&[][..])));
         assert_eq!(none.iter_mut().count(), 2);
-        assert!(SampleRows::from_flat(vec![1.0; 5], 2, 2).is_none());
         for row in rows.iter_mut() {
             row[0] = -row[0];
         }

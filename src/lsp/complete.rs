@@ -269,13 +269,10 @@ fn name_items(src: &Source, parsed: &Parsed, offset: usize) -> Vec<CompletionIte
 fn operator_items(snippets: bool) -> Vec<CompletionItem> {
     let unary = UNARY
         .iter()
-        .map(|op| (navigate::unary_keyword(*op), navigate::unary_semantics(*op)));
-    let binary = BINARY.iter().map(|op| {
-        (
-            navigate::binary_keyword(*op),
-            navigate::binary_semantics(*op),
-        )
-    });
+        .map(|op| (op.keyword(), navigate::unary_semantics(*op)));
+    let binary = BINARY
+        .iter()
+        .map(|op| (op.keyword(), navigate::binary_semantics(*op)));
     unary
         .chain(binary)
         .map(|(keyword, semantics)| {

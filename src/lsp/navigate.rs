@@ -45,25 +45,6 @@ impl Hit {
     }
 }
 
-/// The keyword of a unary temporal operator as the grammar spells it.
-pub(crate) fn unary_keyword(op: Temporal1) -> &'static str {
-    match op {
-        Temporal1::Always => "always",
-        Temporal1::Eventually => "eventually",
-        Temporal1::Historically => "historically",
-        Temporal1::Once => "once",
-    }
-}
-
-/// The keyword of a binary temporal operator as the grammar spells it.
-pub(crate) fn binary_keyword(op: Temporal2) -> &'static str {
-    match op {
-        Temporal2::Until => "until",
-        Temporal2::Release => "release",
-        Temporal2::Since => "since",
-    }
-}
-
 /// An operator's quantitative semantics in one line: the table of `docs/semantics.md`, where
 /// `W(i) = [i + a, i + b]` and `P(i) = [i − b, i − a]` in samples.
 pub(crate) fn unary_semantics(op: Temporal1) -> &'static str {
@@ -181,7 +162,7 @@ pub(crate) fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
             | ExprKind::Iff(lhs, rhs) => stack.extend([lhs.as_ref(), rhs.as_ref()]),
             ExprKind::And(xs) | ExprKind::Or(xs) => stack.extend(xs.iter()),
             ExprKind::Temporal1 { op, interval, body } => {
-                let kw = unary_keyword(*op);
+                let kw = op.keyword();
                 out.push(Hit::Unary(
                     *op,
                     Span::new(e.span.start as usize, e.span.start as usize + kw.len()),
@@ -195,7 +176,7 @@ pub(crate) fn hits(src: &Source, decl: &Decl, out: &mut Vec<Hit>) {
                 lhs,
                 rhs,
             } => {
-                let kw = binary_keyword(*op);
+                let kw = op.keyword();
                 // The keyword lies between the left operand and the interval.
                 let (gap_start, gap_end) = (lhs.span.end as usize, interval.span.start as usize);
                 if let Some(at) = src.text.get(gap_start..gap_end).and_then(|g| g.find(kw)) {

@@ -135,6 +135,29 @@ pub enum Temporal2 {
     Since,
 }
 
+impl Temporal1 {
+    /// The keyword as the grammar spells it (the formatter and the language server print it).
+    pub fn keyword(self) -> &'static str {
+        match self {
+            Temporal1::Always => "always",
+            Temporal1::Eventually => "eventually",
+            Temporal1::Historically => "historically",
+            Temporal1::Once => "once",
+        }
+    }
+}
+
+impl Temporal2 {
+    /// The keyword as the grammar spells it.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            Temporal2::Until => "until",
+            Temporal2::Release => "release",
+            Temporal2::Since => "since",
+        }
+    }
+}
+
 /// The constructs.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExprKind {

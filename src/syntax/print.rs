@@ -10,9 +10,7 @@
 use std::fmt::Write;
 
 use super::Parsed;
-use super::ast::{
-    ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, File, Interval, Temporal1, Temporal2,
-};
+use super::ast::{ArithOp, BoundExpr, Decl, DeclKind, Expr, ExprKind, File, Interval};
 use super::ast::{CmpOp, Role};
 use crate::span::Span;
 
@@ -269,7 +267,7 @@ impl Printer<'_> {
                 self.expr(out, b);
             }
             ExprKind::Temporal1 { op, interval, body } => {
-                out.push_str(t1_word(*op));
+                out.push_str(op.keyword());
                 self.interval(out, interval);
                 out.push(' ');
                 self.expr(out, body);
@@ -282,7 +280,7 @@ impl Printer<'_> {
             } => {
                 self.expr(out, lhs);
                 out.push(' ');
-                out.push_str(t2_word(*op));
+                out.push_str(op.keyword());
                 self.interval(out, interval);
                 out.push(' ');
                 self.expr(out, rhs);
@@ -398,7 +396,7 @@ impl Printer<'_> {
             ExprKind::Implies(a, b) => list(self, out, "implies", &[a, b]),
             ExprKind::Iff(a, b) => list(self, out, "iff", &[a, b]),
             ExprKind::Temporal1 { op, interval, body } => {
-                let _ = write!(out, "({}", t1_word(*op));
+                let _ = write!(out, "({}", op.keyword());
                 self.dump_interval(out, interval);
                 out.push(' ');
                 self.dump(out, body);
@@ -410,7 +408,7 @@ impl Printer<'_> {
                 lhs,
                 rhs,
             } => {
-                let _ = write!(out, "({}", t2_word(*op));
+                let _ = write!(out, "({}", op.keyword());
                 self.dump_interval(out, interval);
                 out.push(' ');
                 self.dump(out, lhs);
@@ -461,22 +459,5 @@ fn cmp_word(op: CmpOp) -> &'static str {
         CmpOp::Gt => " > ",
         CmpOp::Ge => " >= ",
         CmpOp::Eq => " == ",
-    }
-}
-
-fn t1_word(op: Temporal1) -> &'static str {
-    match op {
-        Temporal1::Always => "always",
-        Temporal1::Eventually => "eventually",
-        Temporal1::Historically => "historically",
-        Temporal1::Once => "once",
-    }
-}
-
-fn t2_word(op: Temporal2) -> &'static str {
-    match op {
-        Temporal2::Until => "until",
-        Temporal2::Release => "release",
-        Temporal2::Since => "since",
     }
 }
