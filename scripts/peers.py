@@ -13,7 +13,9 @@ and solves each problem with:
 Prints per case the worst relative difference of the optimal costs against stlc's and the
 times: stlc's whole-step solve seconds against each peer's solve time (DAQP's own
 `solve_time`; Gurobi's `Runtime`), median and max over the steps, and the ratio stlc / peer
-(below 1: stlc is faster). The machine and its load average are printed first.
+(below 1: stlc is faster). The machine and its load average are printed first. With Gurobi,
+DAQP also solves each step's QP with the binaries fixed at Gurobi's assignment: a cost that
+differs there is DAQP's QP accuracy, one that differs only in its branch and bound is its search.
 
 Usage: python scripts/peers.py NAME=out/two_tanks/steps.jsonl [NAME=...]
 """
@@ -52,7 +54,9 @@ def bounds(values, sign):
     return np.array([sign * DAQP_INF if v is None or not math.isfinite(v) else v for v in values])
 
 
-def solve_daqp(p):
+def solve_daqp(p, fixed=None):
+    """DAQP's branch and bound on the step problem; with `fixed` (binary values by column),
+    the QP with those binaries fixed instead (their bound rows as equalities)."""
     H = np.array(p["hessian"], dtype=float)
     f = np.array(p["linear"], dtype=float)
     A = np.array(p["rows"], dtype=float).reshape(-1, len(f))
@@ -60,8 +64,12 @@ def solve_daqp(p):
     lo = bounds(p["lo"], -1.0)
     sense = np.zeros(len(hi), dtype=np.intc)
     sense[lo == hi] = SENSE_EQUALITY
-    for r in p["bound_rows"]:
-        sense[r] = SENSE_BINARY
+    for j, r in zip(p["integer"], p["bound_rows"]):
+        if fixed is None:
+            sense[r] = SENSE_BINARY
+        else:
+            lo[r] = hi[r] = round(fixed[j])
+            sense[r] = SENSE_EQUALITY
     eps = EPS_PROX * max(1.0, float(np.max(np.diag(H)))) if len(f) else 0.0
     x, fval, flag, info = daqp.solve(
         H, f, A, hi, lo, sense, eps_prox=eps, rel_subopt=SUBOPT, abs_subopt=SUBOPT
@@ -101,10 +109,10 @@ def solve_gurobi(p):
     try:
         m.optimize()
     except gp.GurobiError as e:
-        return None, str(e), float("nan")
+        return None, str(e), float("nan"), None
     if m.Status != gp.GRB.OPTIMAL:
-        return None, m.Status, m.Runtime
-    return m.ObjVal, m.Status, m.Runtime
+        return None, m.Status, m.Runtime, None
+    return m.ObjVal, m.Status, m.Runtime, x.X
 
 
 def summary(times):
@@ -121,12 +129,13 @@ def main(args):
           f"gurobipy {gp.gurobi.version() if HAVE_GUROBI else 'not installed'}")
     print("| case | steps | stlc median / max | daqp median / max | stlc / daqp (median, max) | worst cost diff, daqp | gurobi median / max | stlc / gurobi (median, max) | worst cost diff, gurobi |")
     print("|---|---|---|---|---|---|---|---|---|")
+    notes = []
     for arg in args:
         name, path = arg.split("=", 1)
         steps = [json.loads(line) for line in open(path)]
         steps = [s for s in steps if s["objective"] is not None and s["status"] == "optimal"]
         stlc_t, daqp_t, gurobi_t = [], [], []
-        daqp_diff, gurobi_diff = 0.0, 0.0
+        daqp_diff, gurobi_diff, fixed_diff = 0.0, 0.0, 0.0
         ratios_d, ratios_g = [], []
         failures = []
         for s in steps:
@@ -141,21 +150,30 @@ def main(args):
                 daqp_diff = max(daqp_diff, abs(cost - ref) / max(1.0, abs(ref)))
                 ratios_d.append(s["solve_s"] / t if t > 0 else float("nan"))
             if HAVE_GUROBI:
-                cost, status, t = solve_gurobi(p)
+                cost, status, t, x = solve_gurobi(p)
                 gurobi_t.append(t)
                 if cost is None:
                     failures.append(f"gurobi step {s['step']}: {status}")
                 else:
                     gurobi_diff = max(gurobi_diff, abs(cost - ref) / max(1.0, abs(ref)))
                     ratios_g.append(s["solve_s"] / t if t > 0 else float("nan"))
+                    # Tells DAQP's QP accuracy from its search: its QP with the binaries
+                    # fixed at Gurobi's, against Gurobi's optimum.
+                    fixed_cost, _, _ = solve_daqp(p, fixed=x)
+                    if fixed_cost is not None:
+                        fixed_diff = max(fixed_diff, abs(fixed_cost - cost) / max(1.0, abs(cost)))
         rd = f"{statistics.median(ratios_d):.2f}x, {max(ratios_d):.2f}x" if ratios_d else "-"
         rg = f"{statistics.median(ratios_g):.2f}x, {max(ratios_g):.2f}x" if ratios_g else "-"
         print(f"| {name} | {len(steps)} | {summary(stlc_t)} | {summary(daqp_t)} | {rd} | {daqp_diff:.1e} | "
               f"{summary(gurobi_t) if HAVE_GUROBI else '-'} | {rg} | {gurobi_diff:.1e} |")
-        for f in failures[:10]:
-            print(f"  {name}: {f}")
+        if HAVE_GUROBI:
+            notes.append(f"{name}: DAQP's QP with the binaries fixed at Gurobi's: worst cost "
+                         f"diff {fixed_diff:.1e} against Gurobi's optimum")
+        notes.extend(f"{name}: {f}" for f in failures[:10])
         if len(failures) > 10:
-            print(f"  {name}: ... {len(failures) - 10} more failures")
+            notes.append(f"{name}: ... {len(failures) - 10} more failures")
+    for note in notes:
+        print(note)
 
 
 if __name__ == "__main__":
