@@ -167,6 +167,51 @@ fn eventually_shares_predicate_literals() {
 }
 
 #[test]
+fn always_to_end_in_eventually_takes_rows_per_sample_not_per_pair() {
+    // eventually[0, 10] always[0, end] (x >= 1) at end = 30. The always at sample t is the
+    // predicate at t and the always at t + 1: made latest first, each instance's own literal
+    // takes the one new sample's row and a link to the next instance's literal. Binaries
+    // b0..b9 (the instance at 10 is the disjunction's remainder); rows: 10..=30 under the
+    // remainder (21), 9..=30 under b9, made first (22), two for each of b0..b8 (18). With a
+    // row per (instance, sample), as before, it was 286.
+    let mut b = SpecBuilder::new(1.0);
+    let x = b.signal("x", Role::Output, Some((0.0, 2.0)));
+    let p = b.pred(&[(x, 1.0)], -1.0, CmpOp::Ge);
+    let al = b.push(Formula::Always(interval(0, None), p));
+    let ev = b.push(Formula::Eventually(interval(0, Some(10)), al));
+    b.require("settle", ev);
+    let end = 30;
+    let program = lower(&b.spec, &LowerOptions { end }).unwrap();
+    let mut model = MilpModel::new();
+    let source = FreeColumns::new(&mut model, &program, 0, end, History::new());
+    let enc = encode(&program, &source, &mut model, &boolean()).unwrap();
+    let settle = &enc.requirements[0];
+    assert_eq!((settle.binaries, settle.rows), (10, 61), "{settle:?}");
+    // The spec holds exactly when x >= 1 from some sample in 0..=10 to the end: below 1
+    // until `from` and above it after, the MILP is feasible for `from` up to 10 and not for
+    // 11; a dip at the last sample makes it infeasible.
+    let fixed = |from: u32, dip_at_end: bool| {
+        let mut m = model.clone();
+        for k in 0..=end {
+            let v = m.var_by_name(&format!("x_{k}")).unwrap();
+            let low = k < from || (dip_at_end && k == end);
+            let value = if low { 0.5 } else { 1.5 };
+            m.set_bounds(v, value, value);
+        }
+        solve(&m, &SolveOptions::default()).unwrap().status
+    };
+    for from in 0..=10 {
+        assert_eq!(
+            fixed(from, false),
+            SolveStatus::Optimal,
+            "x >= 1 from {from}"
+        );
+    }
+    assert_eq!(fixed(11, false), SolveStatus::Infeasible);
+    assert_eq!(fixed(3, true), SolveStatus::Infeasible);
+}
+
+#[test]
 fn dense_predictor_source_encodes_predicted_outputs() {
     // z+ = 0.9 z + 0.1 u, y = z; from z0 = 0 with u in [0, 10], eventually[1, 3] (y >= 0.5).
     let mut b = SpecBuilder::new(1.0);

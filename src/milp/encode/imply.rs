@@ -34,7 +34,7 @@ impl Encoder<'_> {
             self.add_ge(item, row, 0.0);
             return Ok(());
         }
-        match self.shape(item) {
+        match self.split_shape(item) {
             Shape::Const(_) => Ok(()),
             Shape::Pred(node, k) => {
                 let PredVal::Expr(e, _, _) = self.pred_value(node, k)? else {
@@ -56,6 +56,15 @@ impl Encoder<'_> {
             }
             Shape::Any(items) => self.disjunction(lit, item, &items),
         }
+    }
+
+    /// Whether `items` are instances of one `always` at consecutive samples, each but the last
+    /// the conjunction of a sample and the next ([`Encoder::suffix_split`]).
+    fn chains_at_end(&self, items: &[Item]) -> bool {
+        items.len() > 1
+            && items
+                .windows(2)
+                .all(|pair| matches!(pair, [a, b] if self.suffix_split(*a).is_some_and(|(_, next)| next == *b)))
     }
 
     /// `lit <= 0`: the item is false. For the constant literal 1 this is an infeasible row,
@@ -122,9 +131,18 @@ impl Encoder<'_> {
                 pushed = Some(i);
             }
         }
+        // The own literals are made latest sample first where the operands are instances of
+        // one `always[.., end]`, so that each can take the next one's literal
+        // ([`Encoder::split_shape`]); in order otherwise.
         let mut sum = LinExpr::new();
-        for (i, &child) in open.iter().enumerate() {
-            if Some(i) != pushed {
+        let mut order: Vec<usize> = (0..open.len()).collect();
+        if self.chains_at_end(&open) {
+            order.reverse();
+        }
+        for i in order {
+            if Some(i) != pushed
+                && let Some(&child) = open.get(i)
+            {
                 let l = self.choice(child)?;
                 sum.add_scaled(&l.expr, 1.0);
             }

@@ -49,7 +49,7 @@ impl Encoder<'_> {
         if self.is_disjunctive(item) {
             return Ok(3);
         }
-        Ok(match self.shape(item) {
+        Ok(match self.split_shape(item) {
             Shape::All(items) if self.all_have_cheap_literals(&items)? => 1,
             _ => 2,
         })
@@ -82,7 +82,7 @@ impl Encoder<'_> {
         let lit = match self.fold(item)? {
             Fold::Const(c) if c == f64::INFINITY => Lit::one(),
             Fold::Const(c) if c == f64::NEG_INFINITY => Lit::zero(),
-            _ => match self.shape(item) {
+            _ => match self.split_shape(item) {
                 Shape::Any(items) => {
                     // Continuous: z <= sum of the operands' literals.
                     let z = self.literal_column(item, VarKind::Continuous);

@@ -26,6 +26,43 @@ impl Encoder<'_> {
         }
     }
 
+    /// The shape the rows and own literals of `item` are built from: [`Encoder::shape`], except
+    /// for an `always` whose window runs to `end` at this sample and the next, when the next
+    /// sample's instance already has an own literal. Then `always[lo, hi] c` at `i` is `c` at
+    /// `i + lo` and the same `always` at `i + 1` (the same samples, split differently), and
+    /// its rows are that one sample's and the next instance's literal instead of one per
+    /// sample of the window: an `always[.., end]` in an `eventually` or `until` window of `T`
+    /// samples takes `O(T + end)` rows instead of `O(T * end)` (issue 25). The fold keeps the
+    /// whole window ([`Encoder::shape`]), so the bounds do not depend on which literals exist.
+    pub(super) fn split_shape(&self, item: Item) -> Shape {
+        if let Some((head, next)) = self.suffix_split(item)
+            && self.choices.contains_key(&next)
+        {
+            return Shape::All(vec![head, next]);
+        }
+        self.shape(item)
+    }
+
+    /// For `always[lo, hi] c` at `i` whose window is truncated at `end` at `i` and at `i + 1`
+    /// (`i + hi >= end`) and still holds a sample at `i + 1`: `c` at `i + lo` and the `always`
+    /// at `i + 1`, whose conjunction it is.
+    pub(super) fn suffix_split(&self, item: Item) -> Option<(Item, Item)> {
+        let Item::At(node, i) = item else {
+            return None;
+        };
+        let Some(NodeKind::Always(w, c)) = self.node_kind(node) else {
+            return None;
+        };
+        let end = u64::from(self.program.end);
+        let (i, lo, hi) = (u64::from(i), u64::from(w.lo), u64::from(w.hi));
+        if i + hi < end || i + 1 + lo > end {
+            return None;
+        }
+        let head = u32::try_from(i + lo).ok()?;
+        let next = u32::try_from(i + 1).ok()?;
+        Some((Item::At(*c, head), Item::At(node, next)))
+    }
+
     pub(super) fn shape(&self, item: Item) -> Shape {
         // Samples are at most `end`, a `u32`: the conversions never fail.
         let at = |node: NodeId, ts: Range<u64>| -> Vec<Item> {
