@@ -14,6 +14,7 @@ mod error;
 mod excite;
 mod file;
 mod gram;
+mod lifted;
 mod linearize;
 mod log;
 mod predictor;

@@ -1,0 +1,192 @@
+//! The lifted rows of a fit: which transitions it uses ([`usable_transitions`]) and their
+//! liftings over a dictionary ([`Lifter`]), row-major, straight into the buffers the
+//! regressions of `edmd.rs` take.
+
+use super::data::Transitions;
+use super::dictionary::PreparedLift;
+use super::error::KoopmanError;
+use super::gram::Rows;
+use super::samples::SampleRows;
+use nalgebra::DMatrix;
+
+/// The transitions the regression uses: all of them without delays; with a delay of `depth`,
+/// those with `depth` predecessors in their episode (the first `depth` of every episode have
+/// no such past and are left out).
+pub(super) fn usable_transitions(depth: usize, data: &Transitions) -> Vec<usize> {
+    let mut start = 0;
+    let mut usable = Vec::with_capacity(data.len());
+    for (k, e) in data.episode.iter().enumerate() {
+        if k > 0 && data.episode.get(k - 1) != Some(e) {
+            start = k;
+        }
+        if k - start >= depth {
+            usable.push(k);
+        }
+    }
+    usable
+}
+
+/// The sizes of a fit: observables, inputs, disturbances and measured states.
+#[derive(Clone, Copy)]
+pub(super) struct Sizes {
+    pub(super) observables: usize,
+    pub(super) inputs: usize,
+    pub(super) disturbances: usize,
+    pub(super) states: usize,
+}
+
+impl Sizes {
+    /// Columns of the dynamics regressor `[X_lift; U; W]^T`.
+    pub(super) fn regressors(&self) -> usize {
+        self.observables + self.inputs + self.disturbances
+    }
+
+    /// Columns of the targets `[X'_lift; X]^T`.
+    pub(super) fn targets(&self) -> usize {
+        self.observables + self.states
+    }
+}
+
+/// The lifted rows of some transitions, row-major (one row per transition): the regressors
+/// `[z0, u, w]` (`[X_lift; U; W]^T`, columns in that order: for the paper's one input and
+/// one disturbance the regressor of eq. 11, entry for entry) and the targets `[z1, x0]`
+/// (`[X'_lift; X]^T`).
+#[derive(Default)]
+pub(super) struct LiftedRows {
+    pub(super) regressors: Vec<f64>,
+    pub(super) targets: Vec<f64>,
+    /// The lifting's scratch ([`PreparedLift::table_len`] values).
+    pub(super) table: Vec<f64>,
+}
+
+impl LiftedRows {
+    pub(super) fn regressors(&self, sizes: Sizes) -> Rows<'_> {
+        Rows {
+            values: &self.regressors,
+            width: sizes.regressors(),
+        }
+    }
+
+    pub(super) fn targets(&self, sizes: Sizes) -> Rows<'_> {
+        Rows {
+            values: &self.targets,
+            width: sizes.targets(),
+        }
+    }
+
+    /// Both as column-major matrices, for the factorisations of whole matrices.
+    pub(super) fn matrices(&self, sizes: Sizes) -> (DMatrix<f64>, DMatrix<f64>) {
+        let rows = self.regressors.len() / sizes.regressors().max(1);
+        (
+            DMatrix::from_row_slice(rows, sizes.regressors(), &self.regressors),
+            DMatrix::from_row_slice(rows, sizes.targets(), &self.targets),
+        )
+    }
+}
+
+/// Lifts the transitions of the data over a dictionary, straight into the rows the
+/// regressions take, without allocating per transition.
+pub(super) struct Lifter<'a> {
+    pub(super) dictionary: PreparedLift<'a>,
+    pub(super) data: &'a Transitions,
+    pub(super) sizes: Sizes,
+}
+
+impl Lifter<'_> {
+    /// `psi` of the state before transition `k` into `out`. With delays, `k` has `depth`
+    /// predecessors in its episode ([`usable_transitions`]): `j + 1` periods before `x0[k]`
+    /// are `x0[k - 1 - j]` and `u[k - 1 - j]`.
+    fn before(&self, k: usize, table: &mut [f64], out: &mut [f64]) -> Result<(), KoopmanError> {
+        let data = self.data;
+        let ago = |j: usize| k.checked_sub(j + 1);
+        self.dictionary.lift_into(
+            self.state(&data.x0, k)?,
+            |j| ago(j).and_then(|i| data.x0.get(i)),
+            |j| ago(j).and_then(|i| data.u.get(i)),
+            table,
+            out,
+        )
+    }
+
+    /// `psi` of the state after transition `k`: its past starts at `x0[k]`, `u[k]`.
+    fn after(&self, k: usize, table: &mut [f64], out: &mut [f64]) -> Result<(), KoopmanError> {
+        let data = self.data;
+        let ago = |j: usize| k.checked_sub(j);
+        self.dictionary.lift_into(
+            self.state(&data.x1, k)?,
+            |j| ago(j).and_then(|i| data.x0.get(i)),
+            |j| ago(j).and_then(|i| data.u.get(i)),
+            table,
+            out,
+        )
+    }
+
+    fn state<'v>(&self, states: &'v SampleRows, k: usize) -> Result<&'v [f64], KoopmanError> {
+        states.get(k).ok_or(KoopmanError::StateLength {
+            expected: self.sizes.states,
+            got: 0,
+        })
+    }
+
+    /// The rows of `transitions` (increasing). Where transition `k + 1` continues `k`'s
+    /// episode from the very state `k` ended in (a log's consecutive rows), `k`'s lifted
+    /// successor is `k + 1`'s lifted state, copied rather than lifted again: the same function
+    /// of the same values (with delays, of the same past too), so the same bits, for half
+    /// the lifting.
+    pub(super) fn rows(&self, transitions: &[usize]) -> Result<LiftedRows, KoopmanError> {
+        let mut rows = LiftedRows::default();
+        self.rows_into(transitions, &mut rows)?;
+        Ok(rows)
+    }
+
+    /// [`Lifter::rows`] into `out`, reusing its memory: a chunk's rows are lifted into the
+    /// buffers of the chunk before, still in the core's cache, rather than into fresh pages.
+    pub(super) fn rows_into(
+        &self,
+        transitions: &[usize],
+        out: &mut LiftedRows,
+    ) -> Result<(), KoopmanError> {
+        let sizes = self.sizes;
+        let (m, t, big_n) = (sizes.regressors(), sizes.targets(), sizes.observables);
+        let data = self.data;
+        let LiftedRows {
+            regressors,
+            targets,
+            table,
+        } = out;
+        table.resize(self.dictionary.table_len(), 0.0);
+        regressors.clear();
+        regressors.resize(transitions.len() * m, 0.0);
+        targets.clear();
+        targets.resize(transitions.len() * t, 0.0);
+        for (row, &k) in regressors.chunks_exact_mut(m).zip(transitions) {
+            let (z0, signals) = row.split_at_mut(big_n);
+            self.before(k, table, z0)?;
+            let inputs = data.u.get(k).into_iter().flatten();
+            let disturbances = data.w.get(k).into_iter().flatten();
+            for (slot, v) in signals.iter_mut().zip(inputs.chain(disturbances)) {
+                *slot = *v;
+            }
+        }
+        for (i, (row, &k)) in targets.chunks_exact_mut(t).zip(transitions).enumerate() {
+            let (z1, state) = row.split_at_mut(big_n);
+            let continues = transitions.get(i + 1) == Some(&(k + 1))
+                && data.episode.get(k + 1) == data.episode.get(k)
+                && data
+                    .x0
+                    .get(k + 1)
+                    .is_some_and(|next| Some(next) == data.x1.get(k));
+            let next_z0 = regressors
+                .get((i + 1) * m..(i + 1) * m + big_n)
+                .filter(|_| continues);
+            match next_z0 {
+                Some(lifted) => z1.copy_from_slice(lifted),
+                None => self.after(k, table, z1)?,
+            }
+            for (slot, v) in state.iter_mut().zip(data.x0.get(k).into_iter().flatten()) {
+                *slot = *v;
+            }
+        }
+        Ok(())
+    }
+}
