@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The Python package's test suite (called by `make test` through `make pytest`): makes the venv
-# `.venv/` on first use (maturin, pytest, numpy, scipy, pandas, rtamt, pytest-lsp from PyPI),
+# `.venv/` on first use (maturin, pytest, numpy, scipy, pandas, rtamt, pytest-lsp, and for the
+# studies of `stlc.study` dask, distributed, pyarrow and cma, from PyPI),
 # builds the package into it with maturin (release profile: it shares target/ and the compiled
 # dependencies with the Rust build), builds the `stlc` binary that the parity test compares
 # against and the language-server tests start, and runs `pytest python/tests`. Extra
@@ -14,8 +15,9 @@ python="${PYTHON:-python3}"
 if [ ! -x "$venv/bin/python" ]; then
   "$python" -m venv "$venv"
 fi
-if ! "$venv/bin/python" -c "import pytest, numpy, scipy, pandas, rtamt, pytest_lsp" 2>/dev/null || [ ! -x "$venv/bin/maturin" ]; then
-  "$venv/bin/pip" install --quiet --disable-pip-version-check maturin pytest numpy scipy pandas rtamt pytest-lsp
+if ! "$venv/bin/python" -c "import pytest, numpy, scipy, pandas, rtamt, pytest_lsp, dask, distributed, pyarrow, cma" 2>/dev/null || [ ! -x "$venv/bin/maturin" ]; then
+  "$venv/bin/pip" install --quiet --disable-pip-version-check maturin pytest numpy scipy pandas rtamt pytest-lsp \
+    dask distributed pyarrow cma
 fi
 # maturin talks a lot even with --quiet: its output is shown only when the build fails.
 log="$(mktemp)"

@@ -8,7 +8,8 @@
 //!
 //! One module per API: `spec` (`Spec`, `check`, `Verdict`), `trace` (Python traces), `online`
 //! (`OnlineMonitor`), `milp` (`Milp`), `model` (`LinearModel`, `Predictor`, `fit`), `mpc`
-//! (`Mpc`, `Decision`, `Decided`), `solve` (`solve`, `Solution`).
+//! (`Mpc`, `Decision`, `Decided`), `solve` (`solve`, `Solution`), `study` (`Plant`, the
+//! batch of closed loops under `stlc.study`).
 
 // No panic may reach Python (a `PanicException` escapes `except Exception`): user data is
 // validated, never unwrapped or indexed (python/tests/test_panics.py scans for the same).
@@ -28,6 +29,7 @@ mod mpc;
 mod online;
 mod solve;
 mod spec;
+mod study;
 mod trace;
 
 use miette::{GraphicalReportHandler, GraphicalTheme};
@@ -43,6 +45,7 @@ use crate::mpc::{Decided, Decision, Mpc};
 use crate::online::OnlineMonitor;
 use crate::solve::{_solve, Solution};
 use crate::spec::{_check, Diagnostic, Spec, Verdict};
+use crate::study::{_closed_loops, Plant};
 
 create_exception!(
     _stlc,
@@ -80,6 +83,19 @@ create_exception!(
     MpcError,
     StlcError,
     "A controller that cannot be built, or a step that cannot be planned."
+);
+
+create_exception!(
+    _stlc,
+    PlantError,
+    StlcError,
+    "A plant file or preset that cannot be read."
+);
+create_exception!(
+    _stlc,
+    StudyError,
+    StlcError,
+    "A study (closed loops over scenarios) that cannot run, or a scenario that failed."
 );
 
 /// The plain (colourless, unwrapped) report of `err`.
@@ -136,6 +152,8 @@ fn _stlc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ModelError", py.get_type::<ModelError>())?;
     m.add("FitError", py.get_type::<FitError>())?;
     m.add("MpcError", py.get_type::<MpcError>())?;
+    m.add("PlantError", py.get_type::<PlantError>())?;
+    m.add("StudyError", py.get_type::<StudyError>())?;
     m.add_class::<Diagnostic>()?;
     m.add_class::<Spec>()?;
     m.add_class::<Verdict>()?;
@@ -147,9 +165,11 @@ fn _stlc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Decided>()?;
     m.add_class::<Solution>()?;
     m.add_class::<OnlineMonitor>()?;
+    m.add_class::<Plant>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(_solve, m)?)?;
     m.add_function(wrap_pyfunction!(_check, m)?)?;
     m.add_function(wrap_pyfunction!(_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(_closed_loops, m)?)?;
     Ok(())
 }

@@ -224,6 +224,39 @@ impl LinearModel {
         names(&self.model.signals().disturbances)
     }
 
+    /// Pickles through the constructor: the discrete matrices and the named signals (with
+    /// units) give an equal model on unpickling.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let restore = py.import("stlc._pickle")?.getattr("linear_model")?;
+        let kwargs = pyo3::types::PyDict::new(py);
+        let pairs = |q: &[Quantity]| -> Vec<(String, String)> {
+            q.iter().map(|q| (q.name.clone(), q.unit.clone())).collect()
+        };
+        let s = self.model.signals();
+        kwargs.set_item("A", self.a(py)?)?;
+        kwargs.set_item("B", self.b(py)?)?;
+        kwargs.set_item("C", self.c(py)?)?;
+        kwargs.set_item("D", self.d(py)?)?;
+        if !s.disturbances.is_empty() {
+            kwargs.set_item("E", self.e(py)?)?;
+        }
+        kwargs.set_item("f", self.f(py))?;
+        kwargs.set_item("g", self.g(py))?;
+        kwargs.set_item("period", self.model.period_s())?;
+        kwargs.set_item("states", pairs(&s.states))?;
+        kwargs.set_item("inputs", pairs(&s.inputs))?;
+        kwargs.set_item("outputs", pairs(&s.outputs))?;
+        kwargs.set_item("disturbances", pairs(&s.disturbances))?;
+        Ok((restore, (kwargs,).into_pyobject(py)?.into_any()))
+    }
+
+    /// Equal models have equal period, signals (names and units) and matrices.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .downcast::<LinearModel>()
+            .is_ok_and(|o| o.get().model == self.model)
+    }
+
     /// One step `A x + B u + E w + f`.
     #[pyo3(signature = (x, u, w=None))]
     fn step<'py>(
@@ -306,6 +339,35 @@ impl Predictor {
         self.predictor
             .save(&path)
             .map_err(|e| to_py::<ModelError, _>(py, e, None))
+    }
+
+    /// The predictor file's text (JSON, as `save` writes it).
+    fn to_json(&self, py: Python<'_>) -> PyResult<String> {
+        self.predictor
+            .to_json()
+            .map_err(|e| to_py::<ModelError, _>(py, e, None))
+    }
+
+    /// A predictor from the text of a predictor file (`origin` names it in errors).
+    #[staticmethod]
+    #[pyo3(signature = (text, *, origin="<text>"))]
+    fn from_json(py: Python<'_>, text: &str, origin: &str) -> PyResult<Self> {
+        let predictor = koopman::Predictor::from_json(text, origin)
+            .map_err(|e| to_py::<ModelError, _>(py, e, None))?;
+        Ok(Predictor { predictor })
+    }
+
+    /// Pickles through the predictor file format (`to_json`, `from_json`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let restore = py.import("stlc._pickle")?.getattr("predictor")?;
+        Ok((restore, (self.to_json(py)?,).into_pyobject(py)?.into_any()))
+    }
+
+    /// Equal predictors have equal models, liftings and names.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .downcast::<Predictor>()
+            .is_ok_and(|o| o.get().predictor == self.predictor)
     }
 
     /// The linear model over the lifted state.

@@ -336,7 +336,7 @@ fn mapping<'py>(
 /// The receding-horizon controller: compiled once, `plan` per sample.
 #[pyclass(module = "stlc")]
 pub(crate) struct Mpc {
-    mpc: stlc::Mpc,
+    pub(crate) mpc: stlc::Mpc,
 }
 
 pub(crate) fn cost_kind(kind: &str) -> PyResult<CostKind> {

@@ -391,6 +391,55 @@ impl Spec {
         })
     }
 
+    /// The spec's source text, as checked.
+    #[getter]
+    fn source(&self) -> String {
+        self.source.text.to_string()
+    }
+
+    /// The name of the source in diagnostics (the path of a loaded file).
+    #[getter]
+    fn name(&self) -> String {
+        self.source.name.to_string()
+    }
+
+    /// The `param` values overridden when the spec was checked (`params=`), by name.
+    #[getter]
+    fn params(&self) -> BTreeMap<String, f64> {
+        self.spec
+            .params
+            .iter()
+            .filter(|p| p.overridden)
+            .map(|p| (p.name.clone(), p.value))
+            .collect()
+    }
+
+    /// Pickles through the source text: `Spec.parse(source, name=name, params=params)`
+    /// checks it again on unpickling (a worker gets an equal spec).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let restore = py.import("stlc._pickle")?.getattr("spec")?;
+        let args = (self.source(), self.name(), self.params()).into_pyobject(py)?;
+        Ok((restore, args.into_any()))
+    }
+
+    /// Equal specs have the same source text, name and overrides (hence the same HIR).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.downcast::<Spec>().is_ok_and(|o| {
+            let o = o.get();
+            o.source.text == self.source.text
+                && o.source.name == self.source.name
+                && o.spec == self.spec
+        })
+    }
+
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        self.source.text.hash(&mut h);
+        self.source.name.hash(&mut h);
+        h.finish()
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Spec({:?}, period={} s, requirements={:?})",

@@ -14,6 +14,9 @@ A thin Python layer over the Rust library `stlc` (see docs/python.md):
   ``.set_applied``, ``.finish_run``; ``monitor=True`` hosts a streaming monitor:
   ``Decision.verdicts``, ``Mpc.finish_monitor()``).
 - ``stlc.solve(spec, model, x0)`` synthesises a trajectory (``stlc solve``): a ``Solution``.
+- ``stlc.Plant.load(path_or_preset)`` and ``stlc.study``: closed loops over many scenarios,
+  in-process or on a Dask / process-pool executor, falsification (docs/studies.md). Specs,
+  models, predictors, plants and ``study.Settings`` pickle.
 
 Every error is a ``stlc.StlcError`` (a ``ValueError``) whose ``code`` is the library's stable
 ``stlc::`` code and whose message is the rendered report.
@@ -35,16 +38,20 @@ from ._stlc import (
     Mpc,
     MpcError,
     OnlineMonitor,
+    Plant,
+    PlantError,
     Predictor,
     Solution,
     Spec,
     SpecError,
     StlcError,
+    StudyError,
     Verdict,
     __version__,
 )
 from ._stlc import _fit as fit
 from ._stlc import _solve as solve
+from . import study
 
 __all__ = [
     "CompileError",
@@ -59,16 +66,20 @@ __all__ = [
     "Mpc",
     "MpcError",
     "OnlineMonitor",
+    "Plant",
+    "PlantError",
     "Predictor",
     "Solution",
     "Spec",
     "SpecError",
     "StlcError",
+    "StudyError",
     "Verdict",
     "__version__",
     "check",
     "fit",
     "solve",
+    "study",
 ]
 
 
