@@ -55,6 +55,8 @@ _MPC_KEYS = (
     "relaxation_budget", "safe_input", "warm_start",
 )
 _SCENARIO_KEYS = ("x0", "params", "disturbance", "forecast_error")
+# Scenarios of the probe that sizes an executor's batches.
+PROBE = 4
 # Columns that measure time, not behaviour: they differ between two runs of one study.
 TIMING_COLUMNS = ("plan_s_mean", "plan_s_max", "loop_s")
 
@@ -367,13 +369,18 @@ def closed_loops(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, scenarios: It
         rows = _run_batch(spec, model, plant, settings, items, threads)
         stats["batches"] = 1 if items else 0
     else:
-        # The probe runs here, one thread, as a worker would: its rows are results too.
-        probe = items[:min(len(items), 3)]
+        # The probe runs here, one thread, as a worker would: a few scenarios spread over the
+        # study (neighbours are often alike), whose rows are results too.
+        picked = set(np.linspace(0, len(items) - 1, min(len(items), PROBE)).astype(int).tolist())
+        probe = [items[i] for i in sorted(picked)]
         started = time.perf_counter()
         rows = _run_batch(spec, model, plant, settings, probe, 1)
         per = (time.perf_counter() - started) / len(probe)
         size = max(1, int(batch_seconds / per)) if per > 0 else len(items)
-        rest = items[len(probe):]
+        # Scenarios with the same overrides share a batch where they can: one spec check and
+        # one controller per batch and set of overrides.
+        rest = sorted((it for i, it in enumerate(items) if i not in picked),
+                      key=lambda it: it[1])
         batches = [rest[i:i + size] for i in range(0, len(rest), size)]
         stats.update(batches=len(batches), batch_size=size, probe_s_per_scenario=per)
         rows += _gather(executor, (spec, model, plant, settings, 1, False), batches, retries,

@@ -178,7 +178,7 @@ def client():
 
 def test_dask_gives_the_in_process_frame_row_for_row(paper, reference, client):
     spec, model, plant, settings, _ = paper
-    df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.05)
+    df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.001)
     assert df.attrs["stlc"]["batches"] >= 2  # several tasks, not one
     pd.testing.assert_frame_equal(behaviour(df), behaviour(reference))
 
@@ -193,7 +193,7 @@ def test_a_restart_mid_study_loses_and_duplicates_no_scenario(paper, reference, 
             client.restart()
             restarts.append(done)
 
-    df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.02,
+    df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.001,
                             progress=restart_once)
     assert restarts and df.attrs["stlc"]["resubmitted"] >= 1
     assert df["scenario"].is_unique and list(df["scenario"]) == list(range(len(grid())))
