@@ -235,3 +235,21 @@ def test_falsification_finds_the_worst_scenario_it_reports(paper):
                        samples=4, method="nelder-mead", generations=2, population=4, seed=1)
     assert set(nm.evaluations["stage"]) == {"random", "nelder-mead"}
     assert len(nm.evaluations) <= 4 + 8 + 1
+
+
+def test_the_table2_study_is_the_sweep_of_stlc(root, stlc_bin, paper, tmp_path):
+    """The paper's Table 2 as a study of 42 scenarios gives `stlc sweep`'s table: (c) the
+    plant satisfies phi1 and phi2, and (b) no step was softened."""
+    spec, model, plant, settings, _ = paper
+    predictor = tmp_path / "predictor.json"
+    model.save(predictor)
+    subprocess.run([stlc_bin, "sweep", str(root / "specs" / "warm_water.stl"), "--predictor",
+                    str(predictor), "--out", str(tmp_path / "sweep")], check=True,
+                   capture_output=True)
+    table = pd.read_csv(tmp_path / "sweep" / "table2.csv")
+    scenarios = [{"x0": float(r.x0), "params": {"t_start": float(r.t_start)}, "disturbance": W}
+                 for r in table.itertuples()]
+    df = study.closed_loops(spec, model, plant, scenarios, settings)
+    assert df["satisfied"].astype(int).tolist() == table["plant_satisfied"].tolist()
+    assert (df["softened_steps"] == 0).astype(int).tolist() == table["loop_feasible"].tolist()
+    assert 0 < table["plant_satisfied"].sum() < len(table)  # both verdicts occur
