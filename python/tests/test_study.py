@@ -8,7 +8,9 @@ scenario it reports."""
 import concurrent.futures
 import json
 import multiprocessing
+import os
 import pickle
+import signal
 import subprocess
 
 import numpy as np
@@ -198,6 +200,41 @@ def test_a_restart_mid_study_loses_and_duplicates_no_scenario(paper, reference, 
     assert restarts and df.attrs["stlc"]["resubmitted"] >= 1
     assert df["scenario"].is_unique and list(df["scenario"]) == list(range(len(grid())))
     pd.testing.assert_frame_equal(behaviour(df), behaviour(reference))
+
+
+def test_a_killed_worker_process_loses_and_duplicates_no_scenario(paper, reference, client):
+    spec, model, plant, settings, _ = paper
+    client.wait_for_workers(2, timeout=60)
+    before = client.run(os.getpid)
+    victim = sorted(before)[0]
+    killed = []
+
+    def kill_once(done, total):
+        if not killed:
+            assert done < total
+            # The worker processes are this machine's: the nanny restarts the one killed.
+            os.kill(before[victim], signal.SIGKILL)
+            killed.append(before[victim])
+
+    df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.001,
+                            progress=kill_once)
+    assert killed
+    assert df["scenario"].is_unique and list(df["scenario"]) == list(range(len(grid())))
+    pd.testing.assert_frame_equal(behaviour(df), behaviour(reference))
+    assert _dead(killed[0])  # the process did die
+
+
+def _dead(pid):
+    """Whether process `pid` has exited (gone, or a zombie its nanny has not reaped yet)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return any(line.startswith("State:") and "Z" in line for line in f)
+    except FileNotFoundError:
+        return True
 
 
 def test_a_process_pool_gives_the_same_frame(paper, reference):
