@@ -168,7 +168,10 @@ def metadata(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, settings: Setting
 
 def _per_sample(name: str, value: Any, index: int) -> list[float]:
     """A number, or one value per sample, as a non-empty list of floats."""
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        arr = np.empty((0, 0))
     if arr.ndim != 1 or arr.size == 0:
         raise _error("stlc::study::scenario",
                      f"scenario {index}: `{name}` must be a number or one value per sample")
@@ -217,8 +220,15 @@ def _normalise(plant: _stlc.Plant, scenarios: Iterable[Any], base: dict | None) 
         x0 = s.get("x0")
         if x0 is None:
             raise _error("stlc::study::scenario", f"scenario {i} gives no `x0`")
-        x0 = np.asarray(x0, dtype=float)
+        try:
+            x0 = np.asarray(x0, dtype=float)
+        except (TypeError, ValueError):
+            raise _error("stlc::study::scenario",
+                         f"scenario {i}: `x0` is not a number or a list of numbers") from None
         x0 = np.full(len(states), float(x0)) if x0.ndim == 0 else x0.ravel()
+        if not np.all(np.isfinite(x0)):
+            raise _error("stlc::study::non_finite",
+                         f"scenario {i}: `x0` has a value that is not finite")
         if x0.size != len(states):
             raise _error("stlc::study::scenario",
                          f"scenario {i}: `x0` has {x0.size} values; the plant has "

@@ -136,6 +136,15 @@ def test_bad_scenarios_raise_typed_errors(paper):
     with pytest.raises(stlc.StudyError) as e:
         study.closed_loops(spec, model, plant, [{"x0": 15.0, "disturbance": W}], open_ended)
     assert e.value.code == "stlc::study::open_ended"
+    for bad, code in (({"x0": "warm", "disturbance": W}, "stlc::study::scenario"),
+                      ({"x0": float("nan"), "disturbance": W}, "stlc::study::non_finite"),
+                      ({"x0": 15.0, "disturbance": [W, None]}, "stlc::study::non_finite"),
+                      ({"x0": 15.0, "disturbance": [[W]]}, "stlc::study::scenario"),
+                      ({"x0": 15.0, "disturbance": W, "forecast_eror": 1.0},
+                       "stlc::study::scenario")):
+        with pytest.raises(stlc.StudyError) as e:
+            study.closed_loops(spec, model, plant, [bad], settings)
+        assert e.value.code == code, bad
     with pytest.raises(stlc.StudyError):
         study.Settings(horizn=10)
     with pytest.raises(stlc.PlantError):
