@@ -5,7 +5,7 @@
 
 CARGO ?= cargo
 
-.PHONY: demo test pytest deps lint bench install wheel
+.PHONY: demo test pytest serve-test deps lint bench install wheel
 
 deps:
 	@./scripts/ensure-deps.sh
@@ -31,6 +31,13 @@ test: deps
 # built into it with maturin, then its pytest suite.
 pytest: deps
 	./scripts/python-tests.sh
+
+# `stlc serve` end to end (docs/deploy.md): the binary with `--features opcua`, against the
+# OPC UA test plant (scripts/serve-plant.py, asyncua in .venv-serve/) on loopback: a clean
+# 20-period run compared with `stlc mpc`, a secure one, and the fault cases. Not in `make test`
+# (the OPC UA client's build is heavy). `make serve-test CASES=day144` runs the 144-period day.
+serve-test: deps
+	./scripts/serve-tests.sh $(CASES)
 
 lint: deps
 	$(CARGO) fmt --all -- --check

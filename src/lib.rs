@@ -97,6 +97,7 @@ pub mod mpc;
 pub mod plant;
 #[cfg(feature = "plots")]
 pub mod plot;
+pub mod serve;
 pub mod solve;
 pub mod span;
 mod spec;

@@ -17,6 +17,8 @@ pub mod lsp;
 pub mod monitor;
 pub mod mpc;
 pub mod mpc_signals;
+#[cfg(feature = "opcua")]
+pub mod serve;
 pub mod simulate;
 pub mod solve;
 pub mod spec_file;
@@ -56,6 +58,9 @@ pub enum Command {
     Solve(solve::Args),
     /// Run the language server over standard input and output (for editors).
     Lsp(lsp::Args),
+    /// Run the controller against an OPC UA server (feature `opcua`).
+    #[cfg(feature = "opcua")]
+    Serve(serve::Args),
 }
 
 /// Exit status of a command that ran to completion.
@@ -139,5 +144,7 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<Exit, CliError> {
         Command::Solve(args) => solve::run(args, out),
         // The server's transport threads own stdin and stdout; `out` goes unused.
         Command::Lsp(args) => lsp::run(args),
+        #[cfg(feature = "opcua")]
+        Command::Serve(args) => serve::run(args, out),
     }
 }
