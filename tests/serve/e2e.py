@@ -211,13 +211,13 @@ def out_of_range(served, server, run):
     expect(served[5]["fault"].startswith("out_of_range t1: 99"), served[5]["fault"])
     expect(server[5]["status"] == "fault", "the status node")
     expect(all(r["fault"] == "" for i, r in enumerate(served) if i != 5), "one fault")
-    return "out_of_range at cycle 5, resumed at 6"
+    return f"`{served[5]['fault']}` at cycle 5, resumed at 6"
 
 
 def bad_status(served, server, run):
     expect(served[5]["fault"].startswith("bad_status t2: 0x"), served[5]["fault"])
     expect(all(r["fault"] == "" for i, r in enumerate(served) if i != 5), "one fault")
-    return "bad_status at cycle 5, resumed at 6"
+    return f"`{served[5]['fault']}` at cycle 5, resumed at 6"
 
 
 def refused(served, server, run):
