@@ -25,7 +25,7 @@ const MODEL: &str = r#"schema = "stlc.model"
     e = [[0.1]]"#;
 
 /// A wall period short enough for a fast test, long enough for a plan on a loaded machine.
-const PERIOD_S: f64 = 0.03;
+const PERIOD_S: f64 = 0.05;
 
 fn config(extra: &str) -> ServeConfig {
     let text = format!(
