@@ -16,6 +16,44 @@ use super::trace::TraceWriter;
 use super::transport::{Quality, Reading, Transport, Value, WriteStatus};
 use crate::mpc::{Measurement, Mpc};
 
+/// The loop's time: monotonic, counted from the clock's origin. The loop reads it for its grid,
+/// its lags, its plan times and its backoff, and waits on it, so that a test can drive the loop
+/// on a virtual clock (no wall-clock margins in assertions).
+pub trait Clock {
+    /// The time since the clock's origin.
+    fn now(&mut self) -> Duration;
+    /// Returns at `t` or later; at once when `t` has passed.
+    fn sleep_until(&mut self, t: Duration);
+}
+
+/// The wall clock: [`Instant`] since [`MonotonicClock::start`].
+#[derive(Clone, Copy, Debug)]
+pub struct MonotonicClock {
+    origin: Instant,
+}
+
+impl MonotonicClock {
+    /// A clock whose origin is now.
+    pub fn start() -> Self {
+        MonotonicClock {
+            origin: Instant::now(),
+        }
+    }
+}
+
+impl Clock for MonotonicClock {
+    fn now(&mut self) -> Duration {
+        self.origin.elapsed()
+    }
+
+    fn sleep_until(&mut self, t: Duration) {
+        let now = self.now();
+        if t > now {
+            std::thread::sleep(t - now);
+        }
+    }
+}
+
 /// What went wrong in a cycle, if anything: the cause of a safe input.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Fault {
@@ -191,7 +229,7 @@ pub struct LoopTiming {
 /// The state of the connection between cycles.
 struct Link {
     /// When the next connection attempt may start.
-    next_attempt: Instant,
+    next_attempt: Duration,
     /// The wait after the next failed attempt.
     backoff: Duration,
     /// The message of the last failure.
@@ -240,9 +278,10 @@ pub(crate) fn run_loop(
     timing: LoopTiming,
     trace: &mut TraceWriter,
     observer: &mut dyn CycleObserver,
+    clock: &mut dyn Clock,
 ) -> Result<ServeOutcome, ServeError> {
     let horizon = mpc.settings().horizon;
-    let start = Instant::now();
+    let start = clock.now();
     let mut outcome = ServeOutcome::default();
     let mut link = Link {
         next_attempt: start,
@@ -265,12 +304,9 @@ pub(crate) fn run_loop(
             + timing
                 .period
                 .saturating_mul(u32::try_from(cycle).unwrap_or(u32::MAX));
-        let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
-        }
-        let began = Instant::now();
-        let lag_s = began.saturating_duration_since(due).as_secs_f64();
+        clock.sleep_until(due);
+        let began = clock.now();
+        let lag_s = began.saturating_sub(due).as_secs_f64();
         let mut states = vec![f64::NAN; bound.states.len()];
         let mut disturbances = vec![f64::NAN; bound.disturbances.len()];
         let mut forecast: Vec<Vec<f64>> = Vec::new();
@@ -284,7 +320,7 @@ pub(crate) fn run_loop(
                         link.last_error = None;
                     }
                     Err(e) => {
-                        link.next_attempt = Instant::now() + link.backoff;
+                        link.next_attempt = clock.now() + link.backoff;
                         link.backoff = (link.backoff * 2).min(timing.backoff.1);
                         link.last_error = Some(e.message);
                     }
@@ -314,7 +350,7 @@ pub(crate) fn run_loop(
                 }
                 Err(e) => {
                     // Retry at the next cycle at once, then with backoff.
-                    link.next_attempt = Instant::now();
+                    link.next_attempt = clock.now();
                     link.backoff = timing.backoff.0;
                     link.last_error = Some(e.message.clone());
                     fault = Some(Fault::Connection { message: e.message });
@@ -334,10 +370,10 @@ pub(crate) fn run_loop(
                 state: states.clone(),
                 forecast,
             };
-            let t0 = Instant::now();
+            let t0 = clock.now();
             match mpc.plan(k, &measurement) {
                 Ok(decision) => {
-                    plan_s = t0.elapsed().as_secs_f64();
+                    plan_s = clock.now().saturating_sub(t0).as_secs_f64();
                     status = decision.status.label().to_owned();
                     predicted_robustness = decision.predicted_robustness;
                     verdicts = decision
@@ -359,7 +395,7 @@ pub(crate) fn run_loop(
                     }
                 }
                 Err(e) => {
-                    plan_s = t0.elapsed().as_secs_f64();
+                    plan_s = clock.now().saturating_sub(t0).as_secs_f64();
                     fault = Some(Fault::Controller {
                         message: e.to_string(),
                     });
@@ -419,7 +455,7 @@ pub(crate) fn run_loop(
                     }
                 }
                 Err(e) => {
-                    link.next_attempt = Instant::now();
+                    link.next_attempt = clock.now();
                     link.last_error = Some(e.message.clone());
                     if fault.is_none() {
                         fault = Some(Fault::Connection { message: e.message });
@@ -430,7 +466,7 @@ pub(crate) fn run_loop(
         } else {
             WriteOutcome::NotSent
         };
-        let ended = Instant::now();
+        let ended = clock.now();
         let next_due = due + timing.period;
         let record = CycleRecord {
             cycle,
@@ -444,8 +480,8 @@ pub(crate) fn run_loop(
             fault,
             write,
             lag_s,
-            cycle_s: ended.duration_since(began).as_secs_f64(),
-            wall_s: began.duration_since(start).as_secs_f64(),
+            cycle_s: ended.saturating_sub(began).as_secs_f64(),
+            wall_s: began.saturating_sub(start).as_secs_f64(),
         };
         trace.append(&record, timing.spec_period_s)?;
         outcome.cycles += 1;

@@ -23,7 +23,10 @@ use std::time::Duration;
 
 pub use bind::loop_settings;
 pub use config::ServeConfig;
-pub use cycle::{CycleObserver, CycleRecord, Fault, LoopTiming, ServeOutcome, WriteOutcome};
+pub use cycle::{
+    Clock, CycleObserver, CycleRecord, Fault, LoopTiming, MonotonicClock, ServeOutcome,
+    WriteOutcome,
+};
 pub use error::ServeError;
 pub use transport::{Quality, Reading, Transport, TransportError, Value, WriteStatus};
 
@@ -55,6 +58,29 @@ pub fn serve(
     options: &ServeOptions,
     observer: &mut dyn CycleObserver,
 ) -> Result<ServeOutcome, ServeError> {
+    let mut clock = MonotonicClock::start();
+    serve_on(
+        mpc,
+        config,
+        config_path,
+        transport,
+        options,
+        observer,
+        &mut clock,
+    )
+}
+
+/// [`serve`] on a given [`Clock`] (the tests' virtual one; [`serve`] takes the monotonic
+/// wall clock).
+pub fn serve_on(
+    mpc: &mut Mpc,
+    config: &ServeConfig,
+    config_path: &str,
+    transport: &mut dyn Transport,
+    options: &ServeOptions,
+    observer: &mut dyn CycleObserver,
+    clock: &mut dyn Clock,
+) -> Result<ServeOutcome, ServeError> {
     let bound = bind::bind(config, mpc, config_path, options.insecure)?;
     let spec_period_s = mpc.spec().period_s;
     let timing = LoopTiming {
@@ -67,7 +93,7 @@ pub fn serve(
         ),
     };
     let mut trace = trace::TraceWriter::create(&options.trace, &bound)?;
-    cycle::run_loop(mpc, transport, &bound, timing, &mut trace, observer)
+    cycle::run_loop(mpc, transport, &bound, timing, &mut trace, observer, clock)
 }
 
 /// The `q`-quantile (0 to 1) of `values` by the nearest rank, `None` when empty.

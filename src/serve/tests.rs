@@ -1,7 +1,11 @@
-//! The loop over a fake plant: timing (a late cycle does not shift the next), faults (stale,
-//! bad status, out of range, lost connection, refused write) and recovery.
+//! The loop over a fake plant on a virtual clock: timing (a late cycle does not shift the
+//! next), faults (stale, bad status, out of range, lost connection, refused write) and
+//! recovery. The clock advances only when the loop waits or the fake plant is slow, so no
+//! assertion depends on how loaded the machine is.
 
+use std::cell::Cell;
 use std::collections::VecDeque;
+use std::rc::Rc;
 use std::time::Duration;
 
 use super::*;
@@ -24,8 +28,32 @@ const MODEL: &str = r#"schema = "stlc.model"
     b = [[0.5]]
     e = [[0.1]]"#;
 
-/// A wall period short enough for a fast test, long enough for a plan on a loaded machine.
-const PERIOD_S: f64 = 0.05;
+/// The loop's period on the virtual clock: the spec's, so that the plan's own deadline (a
+/// share of it, on the wall clock) is never what a test meets.
+const PERIOD_S: f64 = 60.0;
+
+/// A clock that moves only when told: by the loop's waits, and by a slow read of the fake
+/// plant (which shares its time).
+#[derive(Clone, Default)]
+struct VirtualClock(Rc<Cell<Duration>>);
+
+impl VirtualClock {
+    fn advance(&self, by: Duration) {
+        self.0.set(self.0.get() + by);
+    }
+}
+
+impl Clock for VirtualClock {
+    fn now(&mut self) -> Duration {
+        self.0.get()
+    }
+
+    fn sleep_until(&mut self, t: Duration) {
+        if t > self.0.get() {
+            self.0.set(t);
+        }
+    }
+}
 
 fn config(extra: &str) -> ServeConfig {
     let text = format!(
@@ -103,6 +131,8 @@ struct FakePlant {
     writes: Vec<Vec<(String, Value)>>,
     connects: usize,
     down_for: usize,
+    /// The loop's clock, which a slow read moves on.
+    clock: VirtualClock,
 }
 
 impl FakePlant {
@@ -117,6 +147,7 @@ impl FakePlant {
             writes: Vec::new(),
             connects: 0,
             down_for: 0,
+            clock: VirtualClock::default(),
         }
     }
 
@@ -165,7 +196,7 @@ impl Transport for FakePlant {
                 return Err(TransportError::new("connection reset"));
             }
             Script::Slow(s) => {
-                std::thread::sleep(Duration::from_secs_f64(s));
+                self.clock.advance(Duration::from_secs_f64(s));
                 Reading::good(self.t)
             }
             Script::Bad => Reading {
@@ -236,7 +267,17 @@ fn run(
         insecure: true,
     };
     let mut rows = Rows(Vec::new());
-    let outcome = serve(&mut mpc, &config, "plant.toml", plant, &options, &mut rows).unwrap();
+    let mut clock = plant.clock.clone();
+    let outcome = serve_on(
+        &mut mpc,
+        &config,
+        "plant.toml",
+        plant,
+        &options,
+        &mut rows,
+        &mut clock,
+    )
+    .unwrap();
     let text = std::fs::read_to_string(&trace).unwrap();
     (outcome, rows.0, text)
 }
@@ -289,16 +330,12 @@ fn a_late_cycle_is_recorded_and_the_next_is_not_shifted() {
     let mut plant = FakePlant::new(script);
     let (outcome, rows, _) = run(&mut plant, 6, "");
     assert!(rows[2].late, "{:?}", rows[2]);
-    assert!(outcome.late >= 1);
-    // Cycle 3 starts at once, behind its grid time; cycle 4 is back on the grid.
-    assert!(rows[3].lag_s > 0.25 * PERIOD_S, "{:?}", rows[3]);
-    assert!(rows[4].lag_s < 0.25 * PERIOD_S, "{:?}", rows[4]);
-    let grid = 4.0 * PERIOD_S;
-    assert!(
-        (rows[4].wall_s - grid).abs() < 0.25 * PERIOD_S,
-        "{:?}",
-        rows[4]
-    );
+    assert_eq!(outcome.late, 1);
+    // Cycle 3 starts at once, half a period behind its grid time; cycle 4 is back on the grid.
+    assert!(!rows[3].late && !rows[4].late);
+    assert_eq!(rows[3].lag_s, 0.5 * PERIOD_S, "{:?}", rows[3]);
+    assert_eq!(rows[4].lag_s, 0.0, "{:?}", rows[4]);
+    assert_eq!(rows[4].wall_s, 4.0 * PERIOD_S, "{:?}", rows[4]);
 }
 
 #[test]
