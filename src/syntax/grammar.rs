@@ -118,3 +118,6 @@ pub(crate) fn rule_name(rule: Rule) -> &'static str {
         Rule::fast_interval => "an interval `[a, b]`",
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,385 @@
+//! One receding-horizon step: the encoded spec (a [`MilpModel`]) + the cost → a solved plan.
+//!
+//! [`add_cost`] adds the paper's J (exact: a list of squares, for branch and bound as they are
+//! or for Kelley's tangent cuts, [`crate::milp::kelley`]) or its l1 form (epigraph rows);
+//! [`solve_plan`] hands the model and the squares to [`milp::solve_with`]. Infeasibility is an
+//! outcome ([`PlanOutcome`]), not an error; errors are solver failures.
+
+use std::collections::BTreeMap;
+
+use crate::milp::{
+    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, SolveStatus, Square, VarId, VarKind,
+};
+
+use super::cost::CostSpec;
+use super::error::MpcError;
+use super::settings::CostKind;
+
+/// Which pool a square term draws its tangents from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum TermKind {
+    /// `Q (y_{i+1} - ref)^2` of cost entry `.0`.
+    Output(usize),
+    /// `R u_i^2` of cost entry `.0`.
+    Input(usize),
+    /// `S (u_i - u_{i-1})^2` of rate entry `.0`.
+    Rate(usize),
+}
+
+/// One weighted term `w f(e)` of the cost, with `f` the square (exact) or the absolute
+/// value (l1).
+#[derive(Clone, Debug)]
+pub(crate) struct CostTerm {
+    kind: TermKind,
+    /// The absolute sample the term is about (`k + i + 1` for outputs, `k + i` for inputs).
+    sample: u32,
+    weight: f64,
+    expr: LinExpr,
+}
+
+/// The cost of a step as added to its model.
+#[derive(Clone, Debug)]
+pub(crate) struct Cost {
+    kind: CostKind,
+    terms: Vec<CostTerm>,
+}
+
+/// Tangent points carried from step to step: the last plan's value of every cost term, by
+/// term and absolute sample. The next step's optimum is usually close to the shifted plan, so
+/// a tangent there makes the first round nearly exact.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct WarmPoints {
+    points: BTreeMap<(TermKind, u32), f64>,
+    /// The last plan's integer columns by name. Names hold the node and the absolute sample
+    /// (`b.n7.t3`), so the same literal of the next step's model has the same name: the
+    /// shifted plan's binaries, the warm start of branch and bound
+    /// ([`super::settings::SolverSettings::warm_start`]).
+    integers: BTreeMap<String, f64>,
+}
+
+impl WarmPoints {
+    /// The point for a term: its own sample's, else the latest earlier sample's of the same
+    /// term (the newest sample of a horizon has no previous plan).
+    fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
+        self.points
+            .range((kind, 0)..=(kind, sample))
+            .next_back()
+            .map(|(_, &v)| v)
+    }
+
+    fn record(&mut self, cost: &Cost, model: &MilpModel, values: &[f64]) {
+        self.points.clear();
+        for t in &cost.terms {
+            if let Some(e) = t.expr.eval(values) {
+                self.points.insert((t.kind, t.sample), e);
+            }
+        }
+        self.integers.clear();
+        for (v, x) in model.vars().iter().zip(values) {
+            if v.kind != VarKind::Continuous {
+                self.integers.insert(v.name.clone(), x.round());
+            }
+        }
+    }
+
+    /// A start for branch and bound on `model`: the last plan's value of every integer column
+    /// of the same name (a literal new to this step, at the end of the horizon, starts at 0).
+    /// `None` before the first plan.
+    fn start(&self, model: &MilpModel) -> Option<Vec<f64>> {
+        if self.integers.is_empty() {
+            return None;
+        }
+        Some(
+            model
+                .vars()
+                .iter()
+                .map(|v| {
+                    if v.kind == VarKind::Continuous {
+                        0.0
+                    } else {
+                        self.integers.get(&v.name).copied().unwrap_or(0.0)
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
+fn tag(kind: TermKind) -> &'static str {
+    match kind {
+        TermKind::Output(_) => "y",
+        TermKind::Input(_) => "u",
+        TermKind::Rate(_) => "du",
+    }
+}
+
+/// The move `u_i - u_{i-1}` of planned input columns `cols` at each planned offset `i`: the
+/// first against `previous` (the input applied at the sample before, a constant), none for
+/// it when there is no previous input. Pairs of (offset, expression).
+fn moves(cols: &[VarId], previous: Option<f64>) -> Vec<(usize, LinExpr)> {
+    let first = previous
+        .filter(|p| p.is_finite())
+        .zip(cols.first())
+        .map(|(p, &u)| {
+            let mut e = LinExpr::term(u, 1.0);
+            e.add_constant(-p);
+            (0, e)
+        });
+    let rest = cols.windows(2).enumerate().filter_map(|(i, pair)| {
+        let &[before, now] = pair else { return None };
+        let mut e = LinExpr::term(now, 1.0);
+        e.add_term(before, -1.0);
+        Some((i + 1, e))
+    });
+    first.into_iter().chain(rest).collect()
+}
+
+/// The rate limits of `spec` on the input columns `inputs` (per input: offsets 0..),
+/// `previous` holding each input's value at the sample before `k` (None at the first):
+/// rows `-max <= u_i - u_{i-1} <= max`.
+pub(crate) fn add_rate_limits(
+    model: &mut MilpModel,
+    spec: &CostSpec,
+    inputs: &[Vec<VarId>],
+    previous: &[Option<f64>],
+    k: u32,
+) {
+    for &(index, max) in &spec.rate_limits {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        let before = previous.get(index).copied().flatten();
+        for (offset, e) in moves(cols, before) {
+            let sample = u64::from(k) + offset as u64;
+            model.add_row(
+                format!("rate.u{index}.t{sample}"),
+                -max,
+                e,
+                max,
+                Origin::default(),
+            );
+        }
+    }
+}
+
+/// The cost of `spec` over the predicted signals `signals` (per predicted binding: the
+/// expressions at offsets 1..=Np) and the input columns `inputs` (per input: offsets
+/// 0..Np-1). The l1 form is added to `model` at once (epigraph columns and rows); the exact
+/// form stays a list of squares until [`solve_plan`] decides how to solve it.
+pub(crate) fn add_cost(
+    model: &mut MilpModel,
+    spec: &CostSpec,
+    signals: &[(Option<LinExpr>, Vec<LinExpr>)],
+    inputs: &[Vec<VarId>],
+    previous: &[Option<f64>],
+    k: u32,
+) -> Cost {
+    let kind = spec.kind;
+    let mut terms = Vec::new();
+    for (entry, &(index, q, reference)) in spec.outputs.iter().enumerate() {
+        let Some((_, outputs)) = signals.get(index) else {
+            continue;
+        };
+        for (y, sample) in outputs.iter().zip(k + 1..) {
+            let mut expr = y.clone();
+            expr.add_constant(-spec.reference_at(entry, sample, reference));
+            terms.push(CostTerm {
+                kind: TermKind::Output(entry),
+                sample,
+                weight: q,
+                expr,
+            });
+        }
+    }
+    for (entry, &(index, r)) in spec.inputs.iter().enumerate() {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        for (&u, sample) in cols.iter().zip(k..) {
+            terms.push(CostTerm {
+                kind: TermKind::Input(entry),
+                sample,
+                weight: r,
+                expr: LinExpr::term(u, 1.0),
+            });
+        }
+    }
+    for (entry, &(index, weight)) in spec.rates.iter().enumerate() {
+        let Some(cols) = inputs.get(index) else {
+            continue;
+        };
+        let before = previous.get(index).copied().flatten();
+        for (offset, expr) in moves(cols, before) {
+            terms.push(CostTerm {
+                kind: TermKind::Rate(entry),
+                sample: k + u32::try_from(offset).unwrap_or(u32::MAX),
+                weight,
+                expr,
+            });
+        }
+    }
+    terms.retain(|t| t.weight != 0.0);
+    if kind == CostKind::L1 {
+        for (i, term) in terms.iter().enumerate() {
+            let (lo, hi) = milp::expr_bounds(model, &term.expr);
+            let name = format!("cost.{}{i}", tag(term.kind));
+            let epi = milp::epigraph_column(model, name, term.weight, lo.abs().max(hi.abs()));
+            let t = tag(term.kind);
+            let mut plus = LinExpr::term(epi, 1.0);
+            plus.add_scaled(&term.expr, -1.0);
+            model.add_ge(format!("cost.abs+.{t}{i}"), plus, 0.0, Origin::default());
+            let mut minus = LinExpr::term(epi, 1.0);
+            minus.add_scaled(&term.expr, 1.0);
+            model.add_ge(format!("cost.abs-.{t}{i}"), minus, 0.0, Origin::default());
+        }
+    }
+    Cost { kind, terms }
+}
+
+impl Cost {
+    /// The true cost of column values `values`.
+    pub(crate) fn evaluate(&self, values: &[f64]) -> f64 {
+        self.terms
+            .iter()
+            .map(|t| {
+                let e = t.expr.eval(values).unwrap_or(f64::NAN);
+                t.weight
+                    * match self.kind {
+                        CostKind::Exact => e * e,
+                        CostKind::L1 => e.abs(),
+                    }
+            })
+            .sum()
+    }
+
+    /// The exact cost's terms as squares for [`milp::solve_with`], each with its expected
+    /// point from `warm` (none for l1, which is in the model's rows and objective already).
+    fn squares(&self, warm: &WarmPoints) -> Vec<Square> {
+        if self.kind != CostKind::Exact {
+            return Vec::new();
+        }
+        self.terms
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Square {
+                weight: t.weight,
+                expr: t.expr.clone(),
+                name: format!("{}{i}", tag(t.kind)),
+                tangent: warm.point(t.kind, t.sample),
+            })
+            .collect()
+    }
+}
+
+/// A solved plan.
+#[derive(Clone, Debug)]
+pub(crate) struct Plan {
+    /// Column values.
+    pub values: Vec<f64>,
+    /// The true cost of the plan.
+    pub cost: f64,
+    /// Solver calls made: HiGHS MILP solves, plus QP relaxations of branch and bound.
+    pub solves: usize,
+    /// `None` when solved to the tolerance; the relative gap of branch and bound's incumbent
+    /// when the step's deadline stopped the search, or of Kelley's last plan when its cut
+    /// rounds ran out ([`Plan::unconverged`]).
+    pub gap: Option<f64>,
+    /// Kelley's loop ran out of cut rounds: the rounds run (the plan is its last round's).
+    pub unconverged: Option<usize>,
+    /// The step's problem in dense form, with [`PlanSettings::record_problem`].
+    pub problem: Option<std::sync::Arc<milp::dense_relax::StepProblem>>,
+}
+
+/// How solving a step ended.
+#[derive(Clone, Debug)]
+pub(crate) enum PlanOutcome {
+    /// Solved (exact cost: within the tolerance).
+    Solved(Plan),
+    /// The MILP has no solution.
+    Infeasible { solves: usize },
+    /// The solver stopped at a limit without a usable solution: `status` says which (a time
+    /// limit, or an iteration limit such as a relaxation budget).
+    Limit { solves: usize, status: SolveStatus },
+}
+
+impl PlanOutcome {
+    /// Solver calls made.
+    pub(crate) fn solves(&self) -> usize {
+        match self {
+            PlanOutcome::Solved(p) => p.solves,
+            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves, .. } => *solves,
+        }
+    }
+}
+
+/// How [`solve_plan`] solves a step.
+#[derive(Clone, Debug)]
+pub(crate) struct PlanSettings {
+    /// The solver and its options ([`milp::solve_with`]); its start is the warm start's.
+    pub backend: Backend,
+    /// What is left of the step's deadline.
+    pub budget: Budget,
+    /// Seed branch and bound with the last plan's integer columns.
+    pub warm_start: bool,
+    /// Keep the step's problem in dense form in the plan ([`Plan::problem`]).
+    pub record_problem: bool,
+}
+
+/// Solves `model` with its cost through [`milp::solve_with`]: branch and bound over Clarabel
+/// relaxations (the exact cost's squares as they are), or HiGHS (by the backend, and as the
+/// fallback when the search gives up), where the exact cost is solved by outer approximation.
+/// The solved plan's term values go into `warm` for the next step's tangents.
+pub(crate) fn solve_plan(
+    model: &mut MilpModel,
+    cost: Cost,
+    settings: &PlanSettings,
+    warm: &mut WarmPoints,
+    step: u32,
+) -> Result<PlanOutcome, MpcError> {
+    let backend = Backend {
+        start: settings.warm_start.then(|| warm.start(model)).flatten(),
+        ..settings.backend.clone()
+    };
+    let squares = cost.squares(warm);
+    // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
+    let problem = settings
+        .record_problem
+        .then(|| milp::dense_relax::export(model, &squares))
+        .flatten()
+        .map(std::sync::Arc::new);
+    let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
+        .map_err(|source| MpcError::Solver { step, source })?;
+    // A plan of the step: its values recorded for the next step's tangents.
+    let solved = |values: Vec<f64>, solves: usize, gap: Option<f64>, unconverged| {
+        warm.record(&cost, model, &values);
+        PlanOutcome::Solved(Plan {
+            cost: cost.evaluate(&values),
+            values,
+            solves,
+            gap,
+            unconverged,
+            problem,
+        })
+    };
+    Ok(match outcome {
+        Outcome::Solved {
+            values,
+            incumbent,
+            solves,
+        } => solved(values, solves, incumbent.map(|i| i.gap), None),
+        Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
+        Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
+        Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
+        // The last round's plan meets every row of the step's MILP; only its cost is within
+        // `gap` of the optimum instead of the tolerance: an incumbent, not an error.
+        Outcome::NotConverged {
+            rounds,
+            gap,
+            values,
+            solves,
+        } => solved(values, solves, Some(gap), Some(rounds)),
+    })
+}
+
+#[cfg(test)]
+mod tests;

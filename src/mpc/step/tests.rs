@@ -1,0 +1,383 @@
+//! The exact cost against brute force: enumerate the binaries, solve each convex QP
+//! subproblem exactly by active-set enumeration (every subset of at most `n` active
+//! constraints, its KKT system, feasibility), take the best.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::*;
+use crate::milp::{Method, SolveOptions};
+
+const N: usize = 3;
+const OFF: (f64, f64) = (0.001, 0.01);
+const ON: (f64, f64) = (21.2, 26.5);
+
+struct Toy {
+    g: [f64; N],
+    c: [f64; N],
+    y_min: [Option<f64>; N],
+    q: f64,
+    r: f64,
+    reference: f64,
+}
+
+impl Toy {
+    /// `y_{i+1} = c_i + sum_{j <= i} g_{i-j} u_j`: the rows of the map u -> y.
+    fn gmat(&self) -> DMatrix<f64> {
+        DMatrix::from_fn(N, N, |i, j| if j <= i { self.g[i - j] } else { 0.0 })
+    }
+
+    fn cost(&self, u: &DVector<f64>) -> f64 {
+        let y = self.gmat() * u + DVector::from_column_slice(&self.c);
+        y.iter()
+            .map(|v| self.q * (v - self.reference).powi(2))
+            .sum::<f64>()
+            + u.iter().map(|v| self.r * v * v).sum::<f64>()
+    }
+
+    /// Constraints `A u <= b` for a binary assignment.
+    fn constraints(&self, on: [bool; N]) -> (Vec<DVector<f64>>, Vec<f64>) {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for (j, &is_on) in on.iter().enumerate() {
+            let (lo, hi) = if is_on { ON } else { OFF };
+            let mut e = DVector::zeros(N);
+            e[j] = 1.0;
+            a.push(e.clone());
+            b.push(hi);
+            a.push(-e);
+            b.push(-lo);
+        }
+        let gm = self.gmat();
+        for (i, ymin) in self.y_min.iter().enumerate() {
+            if let Some(ymin) = ymin {
+                // y_i >= ymin  <=>  -G_i u <= c_i - ymin
+                a.push(-gm.row(i).transpose());
+                b.push(self.c[i] - ymin);
+            }
+        }
+        (a, b)
+    }
+
+    fn brute_force(&self) -> Option<f64> {
+        let gm = self.gmat();
+        let h = (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r);
+        let lin = gm.transpose()
+            * (DVector::from_column_slice(&self.c).add_scalar(-self.reference))
+            * (2.0 * self.q);
+        let mut best: Option<f64> = None;
+        for mask in 0..(1u32 << N) {
+            let on = [mask & 1 != 0, mask & 2 != 0, mask & 4 != 0];
+            let (a, b) = self.constraints(on);
+            let m = a.len();
+            for subset in 0u32..(1u32 << m) {
+                let active: Vec<usize> = (0..m).filter(|i| subset & (1 << i) != 0).collect();
+                if active.len() > N {
+                    continue;
+                }
+                let k = active.len();
+                let mut kkt = DMatrix::zeros(N + k, N + k);
+                kkt.view_mut((0, 0), (N, N)).copy_from(&h);
+                let mut rhs = DVector::zeros(N + k);
+                rhs.rows_mut(0, N).copy_from(&(-&lin));
+                for (r, &ci) in active.iter().enumerate() {
+                    for j in 0..N {
+                        kkt[(N + r, j)] = a[ci][j];
+                        kkt[(j, N + r)] = a[ci][j];
+                    }
+                    rhs[N + r] = b[ci];
+                }
+                let Some(sol) = kkt.lu().solve(&rhs) else {
+                    continue;
+                };
+                let u = sol.rows(0, N).into_owned();
+                if a.iter().zip(&b).all(|(ai, bi)| ai.dot(&u) <= bi + 1e-9) {
+                    let c = self.cost(&u);
+                    best = Some(best.map_or(c, |b: f64| b.min(c)));
+                }
+            }
+        }
+        best
+    }
+
+    fn solve(&self, tolerance: f64, method: Method) -> Option<f64> {
+        self.solve_with(tolerance, method, crate::milp::QpSolver::default())
+    }
+
+    fn solve_with(
+        &self,
+        tolerance: f64,
+        method: Method,
+        relaxations: crate::milp::QpSolver,
+    ) -> Option<f64> {
+        match self.plan(
+            tolerance,
+            method,
+            relaxations,
+            crate::milp::kelley::MAX_ROUNDS,
+        ) {
+            PlanOutcome::Solved(p) => Some(p.cost),
+            PlanOutcome::Infeasible { .. } => None,
+            PlanOutcome::Limit { .. } => panic!("limit"),
+        }
+    }
+
+    /// The step's outcome, Kelley's loop limited to `max_cut_rounds`.
+    fn plan(
+        &self,
+        tolerance: f64,
+        method: Method,
+        relaxations: crate::milp::QpSolver,
+        max_cut_rounds: usize,
+    ) -> PlanOutcome {
+        let mut model = MilpModel::new();
+        let u: Vec<VarId> = (0..N)
+            .map(|j| {
+                model.add_var(
+                    format!("u{j}"),
+                    VarKind::Continuous,
+                    0.0,
+                    ON.1,
+                    Origin::default(),
+                )
+            })
+            .collect();
+        for (j, &uj) in u.iter().enumerate() {
+            let b = model.add_var(
+                format!("b{j}"),
+                VarKind::Binary,
+                0.0,
+                1.0,
+                Origin::default(),
+            );
+            // u >= OFF.0 + (ON.0 - OFF.0) b and u <= OFF.1 + (ON.1 - OFF.1) b.
+            let mut lo = LinExpr::term(uj, 1.0);
+            lo.add_term(b, -(ON.0 - OFF.0));
+            model.add_ge(format!("lo{j}"), lo, OFF.0, Origin::default());
+            let mut hi = LinExpr::term(uj, 1.0);
+            hi.add_term(b, -(ON.1 - OFF.1));
+            model.add_le(format!("hi{j}"), hi, OFF.1, Origin::default());
+        }
+        let ys: Vec<LinExpr> = (0..N)
+            .map(|i| {
+                let mut e = LinExpr::constant(self.c[i]);
+                for (j, &uj) in u.iter().enumerate().take(i + 1) {
+                    e.add_term(uj, self.g[i - j]);
+                }
+                e
+            })
+            .collect();
+        for (i, ymin) in self.y_min.iter().enumerate() {
+            if let Some(ymin) = ymin {
+                model.add_ge(format!("y{i}"), ys[i].clone(), *ymin, Origin::default());
+            }
+        }
+        let mut warm = WarmPoints::default();
+        let spec = CostSpec {
+            kind: CostKind::Exact,
+            outputs: vec![(0, self.q, self.reference)],
+            schedules: vec![None],
+            inputs: vec![(0, self.r)],
+            rates: Vec::new(),
+            rate_limits: Vec::new(),
+        };
+        let cost = add_cost(&mut model, &spec, &[(None, ys)], &[u], &[], 0);
+        let highs = SolveOptions {
+            time_limit_s: Some(30.0),
+            mip_rel_gap: Some(1e-9),
+            ..SolveOptions::default()
+        };
+        let settings = PlanSettings {
+            backend: Backend {
+                method,
+                highs,
+                tolerance,
+                mip_gap: 0.0,
+                max_nodes: crate::milp::DEFAULT_MAX_NODES,
+                relaxations,
+                branching: crate::milp::Branching::default(),
+                start: None,
+                keep_incumbent: true,
+                max_cut_rounds,
+            },
+            budget: Budget::default(),
+            warm_start: false,
+            record_problem: false,
+        };
+        solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap()
+    }
+}
+
+fn toys() -> Vec<Toy> {
+    let mut v = Vec::new();
+    for (gi, g) in [[1.2, 0.8, 0.5], [0.3, 0.9, 0.4], [2.0, 0.1, 0.05]]
+        .into_iter()
+        .enumerate()
+    {
+        for (ci, c) in [[20.0, 22.0, 23.0], [38.0, 39.0, 41.0], [10.0, 12.0, 15.0]]
+            .into_iter()
+            .enumerate()
+        {
+            for r in [10.0, 0.1] {
+                let y_min = match (gi + ci) % 3 {
+                    0 => [None, None, Some(40.0)],
+                    1 => [None, Some(40.0), Some(40.0)],
+                    _ => [None, None, None],
+                };
+                v.push(Toy {
+                    g,
+                    c,
+                    y_min,
+                    q: 1.0,
+                    r,
+                    reference: 40.0,
+                });
+            }
+        }
+    }
+    v
+}
+
+fn exact_cost_matches_brute_force(method: Method) {
+    let tol = 1e-6;
+    let mut feasible = 0;
+    for (i, toy) in toys().iter().enumerate() {
+        let brute = toy.brute_force();
+        let oa = toy.solve(tol, method);
+        match (brute, oa) {
+            (Some(b), Some(o)) => {
+                feasible += 1;
+                // The plan's true J is within the tolerance of the optimum (plus HiGHS's
+                // gap and feasibility slack).
+                assert!(
+                    o >= b - 1e-6 * b.max(1.0),
+                    "toy {i}: oa {o} below optimum {b}"
+                );
+                assert!(
+                    o <= b + 2.0 * tol * b.max(1.0),
+                    "toy {i}: oa {o} vs brute {b}"
+                );
+            }
+            (None, None) => {}
+            other => panic!("toy {i}: feasibility differs: {other:?}"),
+        }
+    }
+    assert!(feasible >= 10, "only {feasible} feasible toys");
+}
+
+impl Toy {
+    /// The problem the property tests draw: output bounds of 40 where `constrained`,
+    /// tracking 40 with weight 1.
+    fn random(g: [f64; N], c: [f64; N], constrained: [bool; N], r: f64) -> Toy {
+        Toy {
+            g,
+            c,
+            y_min: constrained.map(|on| on.then_some(40.0)),
+            q: 1.0,
+            r,
+            reference: 40.0,
+        }
+    }
+}
+
+/// How close Clarabel's branch and bound comes to the exact optimum: its relaxations stop
+/// at a relative duality gap and feasibility of 1e-8 of the QP without its constant, which
+/// on these problems (J in the hundreds, the constant in the thousands) is up to ~3e-8
+/// of J (measured: 457.967508 against brute force's 457.967494).
+const CLARABEL_AGREEMENT: f64 = 1e-6;
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+    /// Random 3-step problems: branch and bound and brute force agree on feasibility
+    /// and on the optimal J.
+    #[test]
+    fn branch_and_bound_matches_brute_force_on_random_problems(
+        g in proptest::array::uniform3(0.05f64..2.0),
+        c in proptest::array::uniform3(5.0f64..45.0),
+        constrained in proptest::array::uniform3(proptest::bool::ANY),
+        r in 0.05f64..20.0,
+    ) {
+        let toy = Toy::random(g, c, constrained, r);
+        let tol = 1e-6;
+        match (toy.brute_force(), toy.solve(tol, Method::BranchAndBound)) {
+            (Some(b), Some(o)) => {
+                proptest::prop_assert!(o >= b - 1e-6 * b.max(1.0), "bnb {} below optimum {}", o, b);
+                proptest::prop_assert!(o <= b + 2.0 * tol * b.max(1.0), "bnb {} vs brute {}", o, b);
+            }
+            (None, None) => {}
+            other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+        }
+    }
+
+    /// The same with the dense dual active-set relaxations, warm-started from the parent
+    /// node, at a gap of 1e-10: the branch and bound's optimum is brute force's to issue
+    /// 25's 1e-8 (relative), and the Clarabel relaxations' to Clarabel's own accuracy
+    /// ([`CLARABEL_AGREEMENT`]).
+    #[test]
+    fn dual_active_set_branch_and_bound_matches_brute_force(
+        g in proptest::array::uniform3(0.05f64..2.0),
+        c in proptest::array::uniform3(5.0f64..45.0),
+        constrained in proptest::array::uniform3(proptest::bool::ANY),
+        r in 0.05f64..20.0,
+    ) {
+        let toy = Toy::random(g, c, constrained, r);
+        let tol = 1e-10;
+        let dense = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
+        let interior = toy.solve_with(tol, Method::BranchAndBound, crate::milp::QpSolver::Clarabel);
+        match (toy.brute_force(), dense, interior) {
+            (Some(b), Some(o), Some(i)) => {
+                proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "dense bnb {} vs brute {} (clarabel bnb {})", o, b, i);
+                proptest::prop_assert!((o - i).abs() <= CLARABEL_AGREEMENT * b.max(1.0), "dense bnb {} vs clarabel bnb {} (brute {})", o, i, b);
+            }
+            (None, None, None) => {}
+            other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+        }
+    }
+}
+
+/// Kelley's loop stopped after one cut round: the step is not an error but a plan, the
+/// last round's, marked unconverged with its gap; it meets the spec's rows (its cost is
+/// at least brute force's optimum, which it would undercut if it broke one) and its gap
+/// is a true bound (the optimum is at least `J (1 - gap)`).
+#[test]
+fn an_unconverged_cost_is_an_incumbent_with_its_gap() {
+    let mut unconverged = 0;
+    for (i, toy) in toys().iter().enumerate() {
+        let Some(brute) = toy.brute_force() else {
+            continue;
+        };
+        let outcome = toy.plan(1e-9, Method::Highs, crate::milp::QpSolver::default(), 1);
+        let PlanOutcome::Solved(plan) = outcome else {
+            panic!("toy {i}: {outcome:?}");
+        };
+        let Some(rounds) = plan.unconverged else {
+            // One round sufficed (the seed tangents met the tolerance).
+            assert_eq!(plan.gap, None, "toy {i}");
+            continue;
+        };
+        unconverged += 1;
+        assert_eq!(rounds, 1, "toy {i}");
+        let gap = plan.gap.unwrap();
+        assert!(gap > 1e-9, "toy {i}: gap {gap}");
+        assert!(
+            plan.cost >= brute - 1e-6 * brute.max(1.0),
+            "toy {i}: {} below {brute}",
+            plan.cost
+        );
+        assert!(
+            brute >= plan.cost - gap * plan.cost.max(1.0) - 1e-6 * brute.max(1.0),
+            "toy {i}: optimum {brute} below the bound of {} (gap {gap})",
+            plan.cost
+        );
+    }
+    assert!(unconverged >= 5, "only {unconverged} toys left unconverged");
+}
+
+#[test]
+fn branch_and_bound_matches_brute_force() {
+    exact_cost_matches_brute_force(Method::BranchAndBound);
+}
+
+#[test]
+fn outer_approximation_matches_brute_force() {
+    exact_cost_matches_brute_force(Method::Highs);
+}
