@@ -12,15 +12,12 @@ use super::spec_file::{eprint_controller_warnings, load_spec};
 use super::{CliError, Exit};
 use crate::experiment::figures::signal_figure;
 use crate::experiment::report::write_signals_csv;
-use crate::experiment::setup::{self, PredictorChoice};
+use crate::experiment::signals::Simulated;
 use crate::experiment::trace::distribution;
 use crate::experiment::{
-    ExperimentError, SimulatedPlant, Termination, config::ExperimentConfig, run_closed_loop, verify,
+    ExperimentError, SignalExperiment, SignalOptions, Termination, config::ExperimentConfig, verify,
 };
-use crate::model::LinearModel;
-use crate::mpc::settings::{InputCost, OutputCost, RateLimit, ReferenceSchedule};
-use crate::mpc::{Mpc, PredictionModel};
-use crate::plant::{DisturbanceSeries, Extrapolation};
+use crate::mpc::settings::{InputCost, OutputCost, RateLimit};
 
 /// The options of an open-ended run over named signals (`stlc mpc --duration`).
 #[derive(Debug, Default, clap::Args)]
@@ -95,54 +92,6 @@ fn split_pair<'a>(text: &'a str, flag: &str) -> Result<(&'a str, &'a str), CliEr
     })
 }
 
-/// What the run simulates: a plant file (or preset), or the user's model itself, stepped
-/// exactly.
-enum Simulated {
-    Plant(crate::plant::Plant),
-    Model(LinearModel),
-}
-
-impl Simulated {
-    fn as_dyn(&self) -> &dyn SimulatedPlant {
-        match self {
-            Simulated::Plant(p) => p,
-            Simulated::Model(m) => m,
-        }
-    }
-}
-
-/// A model file, an I/O failure as usage (exit 2) and bad content as input (exit 1).
-fn load_model(path: &Path) -> Result<LinearModel, CliError> {
-    LinearModel::load(path).map_err(|e| {
-        if e.is_io() {
-            CliError::usage(e)
-        } else {
-            CliError::input(e)
-        }
-    })
-}
-
-/// Whether `path` is a readable linear model file (`schema = "stlc.model"`, TOML or JSON)
-/// rather than a plant file or preset name.
-fn is_model_file(path: &Path) -> bool {
-    #[derive(serde::Deserialize)]
-    struct Probe {
-        schema: Option<String>,
-    }
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return false;
-    };
-    let probe: Option<Probe> = if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-    {
-        serde_json::from_str(&text).ok()
-    } else {
-        toml::from_str(&text).ok()
-    };
-    probe.and_then(|p| p.schema).as_deref() == Some(crate::model::MODEL_SCHEMA)
-}
-
 /// A `--track NAME=REFERENCE[:WEIGHT]` (weight 1 by default), as `stlc mpc` and `stlc solve`
 /// take it.
 pub(crate) fn parse_track(text: &str) -> Result<OutputCost, CliError> {
@@ -167,63 +116,6 @@ pub(crate) fn parse_effort(text: &str) -> Result<InputCost, CliError> {
     Ok(InputCost { input, weight })
 }
 
-/// The reference schedules of `--references`: every column after the time names a tracked
-/// output; each is sampled at every sample of the run and of the last plan's horizon.
-fn reference_schedules(
-    path: &std::path::Path,
-    settings: &crate::mpc::MpcSettings,
-    period_s: f64,
-    duration_s: f64,
-) -> Result<Vec<ReferenceSchedule>, CliError> {
-    let shown = path.display().to_string();
-    let text = crate::diag::read_text(path).map_err(|e| CliError::usage(miette::Report::new(e)))?;
-    let header = text.lines().next().unwrap_or_default();
-    let names: Vec<&str> = header.split(',').skip(1).map(str::trim).collect();
-    if names.is_empty() {
-        // A file of times alone would change no reference: refused rather than ignored.
-        return Err(CliError::usage(miette::miette!(
-            code = "stlc::mpc::reference_without_track",
-            help = "after the time, give one column per tracked output (`time,t1`)",
-            "`{shown}` has no reference column"
-        )));
-    }
-    if let Some(stray) = names
-        .iter()
-        .find(|n| !settings.cost.outputs.iter().any(|o| o.signal == **n))
-    {
-        return Err(CliError::usage(miette::miette!(
-            code = "stlc::mpc::reference_without_track",
-            help = format!(
-                "give `{stray}` a tracking term (`--track {stray}=REF[:W]`), or drop its column"
-            ),
-            "`{shown}` has a reference column `{stray}`, which is not a tracked output"
-        )));
-    }
-    let series = DisturbanceSeries::from_reader(text.as_bytes(), &shown, &names)
-        .map_err(|e| experiment_error(ExperimentError::Series(e), None))?
-        .with_extrapolation(Extrapolation::Hold);
-    // Samples 0 ..= the run's last, plus a horizon beyond it for the last plans.
-    let periods = super::simulate::steps_of(duration_s, period_s).map_err(CliError::usage)?;
-    let count = periods + settings.horizon + 1;
-    let mut values = vec![Vec::with_capacity(count); names.len()];
-    for k in 0..count {
-        let row = series
-            .at(k as f64 * period_s)
-            .map_err(|e| experiment_error(ExperimentError::Series(e), None))?;
-        for (column, v) in values.iter_mut().zip(row) {
-            column.push(v);
-        }
-    }
-    Ok(names
-        .iter()
-        .zip(values)
-        .map(|(name, values)| ReferenceSchedule {
-            signal: (*name).to_owned(),
-            values,
-        })
-        .collect())
-}
-
 /// A `NAME=NUMBER` of `flag` (`--effort`, `--rate`, `--max-move`).
 fn parse_pair(text: &str, flag: &str) -> Result<(String, f64), CliError> {
     let (name, value) = split_pair(text, flag)?;
@@ -242,161 +134,57 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &check_options(&args.run.params, &args.run.allow)?,
     )?;
     let spec = &loaded.spec;
-    // With a user's model and no plant, the model itself is the plant, stepped exactly.
-    let user_model = s.model.as_deref().map(load_model).transpose()?;
-    let load_plant = || setup::load_plant(&config).map_err(|e| experiment_error(e, None));
-    // A model file given as `--plant` is simulated as that model, exactly (one schema: a model
-    // file is a valid plant).
-    let plant_model = match config.plant.name.as_deref() {
-        Some(name) if is_model_file(Path::new(name)) => Some(load_model(Path::new(name))?),
-        _ => None,
-    };
-    let (model, simulated): (PredictionModel, Simulated) = match (user_model, plant_model) {
-        (Some(m), Some(p)) => (m.into(), Simulated::Model(p)),
-        (None, Some(p)) => (p.clone().into(), Simulated::Model(p)),
-        (Some(m), None) if config.plant.name.is_none() => (m.clone().into(), Simulated::Model(m)),
-        (Some(m), None) => (m.into(), Simulated::Plant(load_plant()?)),
-        (None, None) => {
-            let plant = load_plant()?;
-            let predictor =
-                setup::predictor_for(&PredictorChoice::Configured, &plant, &config, spec.period_s)
-                    .map_err(|e| experiment_error(e, None))?
-                    .0;
-            (predictor.into(), Simulated::Plant(plant))
-        }
-    };
-    let plant = simulated.as_dyn();
-    // The paper's cost and input bounds belong to the paper's plant: any other plant or a
-    // user's model gets the spec's declared ranges and only the cost it is given.
-    let paper_setup = s.model.is_none()
-        && config
-            .plant
-            .name
-            .as_deref()
-            .is_none_or(|name| crate::plant::Plant::preset_names().any(|p| p == name));
-    let mut settings = if !paper_setup {
-        config.user_model_settings(spec)
-    } else {
-        let mut paper = config.mpc_settings(spec);
-        paper.end_s = None;
-        paper
-    };
-    // A spec that mentions `end` runs to the end of the duration.
-    if spec
-        .requirements
-        .iter()
-        .any(|r| crate::mpc::mentions_end(spec, r.formula))
-    {
-        settings.end_s = Some(duration_s);
-    }
-    if let Some(h) = s.horizon {
-        settings.horizon = h;
-    }
-    if !s.track.is_empty() {
-        settings.cost.outputs = s
-            .track
-            .iter()
-            .map(|t| parse_track(t))
-            .collect::<Result<_, CliError>>()?;
-    }
-    if !s.effort.is_empty() {
-        settings.cost.inputs = s
-            .effort
-            .iter()
-            .map(|t| parse_effort(t))
-            .collect::<Result<_, CliError>>()?;
-    }
-    let references = s
-        .references
-        .clone()
-        .or_else(|| config.mpc.references.as_ref().map(PathBuf::from));
-    if let Some(path) = &references {
-        settings.cost.reference_schedules =
-            reference_schedules(path, &settings, spec.period_s, duration_s)?;
-    }
-    if !s.rate.is_empty() {
-        settings.cost.rates = s
-            .rate
-            .iter()
-            .map(|t| parse_pair(t, "--rate"))
-            .map(|t| t.map(|(input, weight)| InputCost { input, weight }))
-            .collect::<Result<_, CliError>>()?;
-    }
-    if !s.max_move.is_empty() {
-        settings.rate_limits = s
-            .max_move
-            .iter()
-            .map(|t| parse_pair(t, "--max-move"))
-            .map(|t| t.map(|(input, max)| RateLimit { input, max }))
-            .collect::<Result<_, CliError>>()?;
-    }
-    settings.solver.record_problems = args.emit_steps;
-    let mut mpc = Mpc::new(spec, model, settings)
-        .map_err(|e| experiment_error(ExperimentError::Mpc(e), Some(&loaded.source)))?;
-    eprint_controller_warnings(&mpc, &loaded.source);
-
-    let mut names: Vec<String> = mpc.disturbance_names();
-    for d in plant.disturbances() {
-        if !names.contains(&d.name) {
-            names.push(d.name.clone());
-        }
-    }
-    let series = match &s.forecast {
-        Some(forecast) => {
-            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-            DisturbanceSeries::load(forecast, &refs)
-                .map_err(|e| experiment_error(ExperimentError::Series(e), None))?
-        }
-        // Nothing to forecast: no disturbance anywhere.
-        None if names.is_empty() => DisturbanceSeries::constant(&[]),
-        None => {
-            return Err(CliError::usage(miette::miette!(
-                code = "stlc::mpc::no_forecast",
-                help = format!(
-                    "give `{}` as a CSV with `--forecast FILE` (time in seconds, then a column per disturbance)",
-                    names.join("`, `")
-                ),
-                "the run needs a forecast of its disturbances"
-            )));
-        }
-    };
-    let x0 = match (&config.plant.x0, &s.model) {
-        (Some(x0), _) => x0.resolve(plant.states().len()),
-        (None, None) => config.plant.x0_or_paper().resolve(plant.states().len()),
-        (None, Some(_)) => {
-            return Err(CliError::usage(miette::miette!(
-                code = "stlc::mpc::no_initial_state",
-                help = format!(
-                    "give it with `--x0`, one value per state ({}) or one for all",
-                    plant
-                        .states()
-                        .iter()
-                        .map(|q| format!("`{}`", q.name))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-                "a run of a user's model needs an initial state"
-            )));
-        }
-    }
-    .map_err(|e| experiment_error(e, None))?;
-    plant
-        .check_state(&x0)
-        .map_err(|e| experiment_error(e, None))?;
     // A partial last period would silently shorten the run: refused, as `simulate` does.
     let samples = super::simulate::steps_of(duration_s, spec.period_s).map_err(CliError::usage)?;
     // INVARIANT: `steps_of` caps the count at a million periods.
     let samples = u32::try_from(samples).unwrap_or(u32::MAX);
-    let label = args.spec.display().to_string();
-    let outcome = run_closed_loop(
-        &mut mpc,
-        plant,
-        &x0,
-        &series,
+    let opts = SignalOptions {
+        duration_s,
         samples,
-        &mut Progress::new(samples, &label, config.solver.time_limit_s),
-    )
-    .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
+        model: s.model.clone(),
+        forecast: s.forecast.clone(),
+        horizon: s.horizon,
+        track: s
+            .track
+            .iter()
+            .map(|t| parse_track(t))
+            .collect::<Result<_, _>>()?,
+        effort: s
+            .effort
+            .iter()
+            .map(|t| parse_effort(t))
+            .collect::<Result<_, _>>()?,
+        references: s.references.clone(),
+        rates: s
+            .rate
+            .iter()
+            .map(|t| parse_pair(t, "--rate").map(|(input, weight)| InputCost { input, weight }))
+            .collect::<Result<_, _>>()?,
+        max_moves: s
+            .max_move
+            .iter()
+            .map(|t| parse_pair(t, "--max-move").map(|(input, max)| RateLimit { input, max }))
+            .collect::<Result<_, _>>()?,
+        record_problems: args.emit_steps,
+    };
+    // The controller's errors point into the spec.
+    let error = |e: ExperimentError| {
+        let source = matches!(e, ExperimentError::Mpc(_)).then_some(&loaded.source);
+        experiment_error(e, source)
+    };
+    let mut experiment = SignalExperiment::new(spec, &config, &opts).map_err(error)?;
+    eprint_controller_warnings(experiment.controller(), &loaded.source);
+    let label = args.spec.display().to_string();
+    let outcome = experiment
+        .run_observed(&mut Progress::new(
+            samples,
+            &label,
+            config.solver.time_limit_s,
+        ))
+        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
+    let mpc = experiment.controller();
+    let simulated = experiment.simulated();
+    let plant = simulated.as_dyn();
     let trace = &outcome.trace;
     let verdicts =
         verify(spec, trace, mpc.end_sample().is_none()).map_err(|e| experiment_error(e, None))?;
@@ -420,10 +208,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             "open-ended run"
         },
         trace.period_s,
-        if matches!(simulated, Simulated::Plant(_)) {
-            format!("plant `{}`", plant.name())
-        } else {
-            "the model itself (simulated exactly)".to_owned()
+        match simulated {
+            Simulated::Plant(_) => format!("plant `{}`", plant.name()),
+            Simulated::Model(_) => simulated.describe(),
         }
     );
     let complete = outcome.termination == Termination::HorizonReached;
@@ -517,11 +304,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     }
     let summary = RunSummary {
         spec: args.spec.display().to_string(),
-        plant: if matches!(simulated, Simulated::Plant(_)) {
-            plant.name().to_owned()
-        } else {
-            "the model itself (simulated exactly)".to_owned()
-        },
+        plant: simulated.describe(),
         period_s: trace.period_s,
         samples: applied,
         to_end: ends,

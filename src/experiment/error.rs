@@ -242,6 +242,66 @@ pub enum ExperimentError {
         /// The controller's inputs, comma-separated.
         controller: String,
     },
+
+    /// A run over named signals (`stlc mpc --duration`) whose controller or plant has
+    /// disturbances and no `--forecast` of them.
+    #[error("the run needs a forecast of its disturbances")]
+    #[diagnostic(
+        code(stlc::mpc::no_forecast),
+        help(
+            "give `{names}` as a CSV with `--forecast FILE` (time in seconds, then a column per disturbance)"
+        )
+    )]
+    NoForecast {
+        /// The disturbances, joined by `` `, ` ``.
+        names: String,
+    },
+
+    /// A run of a user's model (`--model`) with no initial state: the model's states have no
+    /// paper default.
+    #[error("a run of a user's model needs an initial state")]
+    #[diagnostic(
+        code(stlc::mpc::no_initial_state),
+        help("give it with `--x0`, one value per state ({states}) or one for all")
+    )]
+    NoInitialState {
+        /// The model's states, each in backticks, comma-separated.
+        states: String,
+    },
+
+    /// A `--references` file with a time column alone: it would change no reference.
+    #[error("`{path}` has no reference column")]
+    #[diagnostic(
+        code(stlc::mpc::reference_without_track),
+        help("after the time, give one column per tracked output (`time,t1`)")
+    )]
+    NoReferenceColumn {
+        /// The file.
+        path: String,
+    },
+
+    /// A `--references` column that names no tracked output.
+    #[error("`{path}` has a reference column `{column}`, which is not a tracked output")]
+    #[diagnostic(
+        code(stlc::mpc::reference_without_track),
+        help("give `{column}` a tracking term (`--track {column}=REF[:W]`), or drop its column")
+    )]
+    UntrackedReference {
+        /// The file.
+        path: String,
+        /// The column.
+        column: String,
+    },
+
+    /// A `--references` file that cannot be read as text.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    ReferenceFile(crate::diag::TextFileError),
+
+    /// The controller's linear model file (`--model`, or a model given as the plant).
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    Model(Box<crate::model::ModelError>),
 }
 
 impl ExperimentError {
@@ -259,6 +319,13 @@ impl ExperimentError {
             ExperimentError::Series(e) => e.is_io(),
             // Like `--x0 NaN`: a value the user gave that cannot be used at all.
             ExperimentError::InitialStateRange(_) => true,
+            ExperimentError::Model(e) => e.is_io(),
+            // A flag the run needs and was not given, or a file of the wrong shape for it.
+            ExperimentError::NoForecast { .. }
+            | ExperimentError::NoInitialState { .. }
+            | ExperimentError::NoReferenceColumn { .. }
+            | ExperimentError::UntrackedReference { .. }
+            | ExperimentError::ReferenceFile(_) => true,
             _ => false,
         }
     }

@@ -1,0 +1,341 @@
+//! The harness of an open-ended run over named signals (`stlc mpc --duration`): an
+//! [`ExperimentConfig`], a checked [`Spec`] and the run's [`SignalOptions`] → a
+//! [`SignalExperiment`] (the controller, what it simulates, the disturbance series and the
+//! initial state) → its closed loop, the same [`run_closed_loop`] as `stlc mpc`'s.
+//!
+//! The CLI only parses flags into [`SignalOptions`] and prints; the choices of which plant,
+//! which cost and which forecast live here, so every front door makes them the same way.
+
+use std::path::{Path, PathBuf};
+
+use super::closed_loop::{MpcOutcome, Observer, run_closed_loop};
+use super::config::ExperimentConfig;
+use super::error::ExperimentError;
+use super::setup::{self, PredictorChoice};
+use super::simulated::SimulatedPlant;
+use crate::hir::Spec;
+use crate::model::LinearModel;
+use crate::mpc::settings::{InputCost, OutputCost, RateLimit, ReferenceSchedule};
+use crate::mpc::{Mpc, MpcSettings, PredictionModel};
+use crate::plant::{DisturbanceSeries, Extrapolation, Plant};
+
+/// What a run over named signals is asked for beyond its config: each field a flag of
+/// `stlc mpc --duration`. A cost list that is empty keeps the config's.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SignalOptions {
+    /// How long the run lasts, seconds.
+    pub duration_s: f64,
+    /// The closed loop's samples: `duration_s` in whole periods of the spec (the caller
+    /// counts them, refusing a partial last period).
+    pub samples: u32,
+    /// The controller's linear model file; `None` = the configured predictor.
+    pub model: Option<PathBuf>,
+    /// The disturbance series (CSV) of the plant and of the controller's forecast.
+    pub forecast: Option<PathBuf>,
+    /// Prediction horizon in samples; `None` = the config's.
+    pub horizon: Option<usize>,
+    /// Tracking terms; they replace the config's output cost.
+    pub track: Vec<OutputCost>,
+    /// Effort terms; they replace the config's input cost.
+    pub effort: Vec<InputCost>,
+    /// Time-varying references of tracked outputs (CSV); `None` = the config's
+    /// `mpc.references`.
+    pub references: Option<PathBuf>,
+    /// Rate penalties; they replace the config's `rates`.
+    pub rates: Vec<InputCost>,
+    /// Rate limits; they replace the config's `max_moves`.
+    pub max_moves: Vec<RateLimit>,
+    /// Whether each step records its problem (`--emit-steps`).
+    pub record_problems: bool,
+}
+
+/// What the run simulates: a plant file (or preset), or the user's model itself, stepped
+/// exactly.
+#[derive(Clone, Debug)]
+pub enum Simulated {
+    /// A plant file or preset.
+    Plant(Plant),
+    /// A linear model simulated as its own plant.
+    Model(LinearModel),
+}
+
+impl Simulated {
+    /// The simulated plant, whichever it is.
+    pub fn as_dyn(&self) -> &dyn SimulatedPlant {
+        match self {
+            Simulated::Plant(p) => p,
+            Simulated::Model(m) => m,
+        }
+    }
+
+    /// How a report names it: the plant's name, or the model itself.
+    pub fn describe(&self) -> String {
+        match self {
+            Simulated::Plant(p) => SimulatedPlant::name(p).to_owned(),
+            Simulated::Model(_) => "the model itself (simulated exactly)".to_owned(),
+        }
+    }
+}
+
+/// A run over named signals, ready to run: the controller with an empty history, what it
+/// simulates, the disturbances and the initial state.
+#[derive(Clone, Debug)]
+pub struct SignalExperiment {
+    mpc: Mpc,
+    simulated: Simulated,
+    disturbances: DisturbanceSeries,
+    x0: Vec<f64>,
+    samples: u32,
+}
+
+impl SignalExperiment {
+    /// Assembles the run of `spec` under `config` and `opts`. With a user's model and no
+    /// plant, the model itself is the plant; the paper's cost and input bounds apply only to
+    /// the paper's plants, any other plant or model gets the cost it is given.
+    pub fn new(
+        spec: &Spec,
+        config: &ExperimentConfig,
+        opts: &SignalOptions,
+    ) -> Result<Self, ExperimentError> {
+        let user_model = opts.model.as_deref().map(load_model).transpose()?;
+        // A model file given as `--plant` is simulated as that model, exactly (one schema: a
+        // model file is a valid plant).
+        let plant_model = match config.plant.name.as_deref() {
+            Some(name) if is_model_file(Path::new(name)) => Some(load_model(Path::new(name))?),
+            _ => None,
+        };
+        let (model, simulated): (PredictionModel, Simulated) = match (user_model, plant_model) {
+            (Some(m), Some(p)) => (m.into(), Simulated::Model(p)),
+            (None, Some(p)) => (p.clone().into(), Simulated::Model(p)),
+            (Some(m), None) if config.plant.name.is_none() => {
+                (m.clone().into(), Simulated::Model(m))
+            }
+            (Some(m), None) => (m.into(), Simulated::Plant(setup::load_plant(config)?)),
+            (None, None) => {
+                let plant = setup::load_plant(config)?;
+                let predictor = setup::predictor_for(
+                    &PredictorChoice::Configured,
+                    &plant,
+                    config,
+                    spec.period_s,
+                )?
+                .0;
+                (predictor.into(), Simulated::Plant(plant))
+            }
+        };
+        let settings = settings(spec, config, opts)?;
+        let mpc = Mpc::new(spec, model, settings)?;
+        let plant = simulated.as_dyn();
+        let disturbances = disturbances(&mpc, plant, opts.forecast.as_deref())?;
+        let x0 = match (&config.plant.x0, &opts.model) {
+            (Some(x0), _) => x0.resolve(plant.states().len())?,
+            (None, None) => config.plant.x0_or_paper().resolve(plant.states().len())?,
+            (None, Some(_)) => {
+                return Err(ExperimentError::NoInitialState {
+                    states: plant
+                        .states()
+                        .iter()
+                        .map(|q| format!("`{}`", q.name))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                });
+            }
+        };
+        plant.check_state(&x0)?;
+        Ok(SignalExperiment {
+            mpc,
+            simulated,
+            disturbances,
+            x0,
+            samples: opts.samples,
+        })
+    }
+
+    /// The controller, with an empty history.
+    pub fn controller(&self) -> &Mpc {
+        &self.mpc
+    }
+
+    /// What the run simulates.
+    pub fn simulated(&self) -> &Simulated {
+        &self.simulated
+    }
+
+    /// The initial state of the simulated plant.
+    pub fn x0(&self) -> &[f64] {
+        &self.x0
+    }
+
+    /// The closed loop's samples.
+    pub fn samples(&self) -> u32 {
+        self.samples
+    }
+
+    /// Runs the closed loop from the initial state, reporting each step to `observer`; the
+    /// controller afterwards holds the run's history (for its end sample and monitor).
+    pub fn run_observed(
+        &mut self,
+        observer: &mut dyn Observer,
+    ) -> Result<MpcOutcome, ExperimentError> {
+        run_closed_loop(
+            &mut self.mpc,
+            self.simulated.as_dyn(),
+            &self.x0,
+            &self.disturbances,
+            self.samples,
+            observer,
+        )
+    }
+}
+
+/// The controller settings of the run: the config's (the paper's cost only on the paper's
+/// plants), with no end unless the spec mentions `end` (then the run's duration), and the
+/// options' horizon and cost terms in place of the config's.
+fn settings(
+    spec: &Spec,
+    config: &ExperimentConfig,
+    opts: &SignalOptions,
+) -> Result<MpcSettings, ExperimentError> {
+    let paper_setup = opts.model.is_none()
+        && config
+            .plant
+            .name
+            .as_deref()
+            .is_none_or(|name| Plant::preset_names().any(|p| p == name));
+    let mut settings = if paper_setup {
+        let mut paper = config.mpc_settings(spec);
+        paper.end_s = None;
+        paper
+    } else {
+        config.user_model_settings(spec)
+    };
+    if spec
+        .requirements
+        .iter()
+        .any(|r| crate::mpc::mentions_end(spec, r.formula))
+    {
+        settings.end_s = Some(opts.duration_s);
+    }
+    if let Some(h) = opts.horizon {
+        settings.horizon = h;
+    }
+    if !opts.track.is_empty() {
+        settings.cost.outputs.clone_from(&opts.track);
+    }
+    if !opts.effort.is_empty() {
+        settings.cost.inputs.clone_from(&opts.effort);
+    }
+    let references = opts
+        .references
+        .clone()
+        .or_else(|| config.mpc.references.as_ref().map(PathBuf::from));
+    if let Some(path) = &references {
+        settings.cost.reference_schedules =
+            reference_schedules(path, &settings, spec.period_s, opts.samples)?;
+    }
+    if !opts.rates.is_empty() {
+        settings.cost.rates.clone_from(&opts.rates);
+    }
+    if !opts.max_moves.is_empty() {
+        settings.rate_limits.clone_from(&opts.max_moves);
+    }
+    settings.solver.record_problems = opts.record_problems;
+    Ok(settings)
+}
+
+/// The series of the controller's disturbances and the plant's, from `forecast`; a run with
+/// no disturbance anywhere needs none.
+fn disturbances(
+    mpc: &Mpc,
+    plant: &dyn SimulatedPlant,
+    forecast: Option<&Path>,
+) -> Result<DisturbanceSeries, ExperimentError> {
+    let mut names: Vec<String> = mpc.disturbance_names();
+    for d in plant.disturbances() {
+        if !names.contains(&d.name) {
+            names.push(d.name.clone());
+        }
+    }
+    match forecast {
+        Some(forecast) => {
+            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            Ok(DisturbanceSeries::load(forecast, &refs)?)
+        }
+        None if names.is_empty() => Ok(DisturbanceSeries::constant(&[])),
+        None => Err(ExperimentError::NoForecast {
+            names: names.join("`, `"),
+        }),
+    }
+}
+
+/// A linear model file.
+fn load_model(path: &Path) -> Result<LinearModel, ExperimentError> {
+    LinearModel::load(path).map_err(|e| ExperimentError::Model(Box::new(e)))
+}
+
+/// Whether `path` is a readable linear model file (`schema = "stlc.model"`, TOML or JSON)
+/// rather than a plant file or preset name.
+fn is_model_file(path: &Path) -> bool {
+    #[derive(serde::Deserialize)]
+    struct Probe {
+        schema: Option<String>,
+    }
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    let probe: Option<Probe> = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        serde_json::from_str(&text).ok()
+    } else {
+        toml::from_str(&text).ok()
+    };
+    probe.and_then(|p| p.schema).as_deref() == Some(crate::model::MODEL_SCHEMA)
+}
+
+/// The reference schedules of `--references`: every column after the time names a tracked
+/// output; each is sampled at every sample of the run and of the last plan's horizon.
+fn reference_schedules(
+    path: &Path,
+    settings: &MpcSettings,
+    period_s: f64,
+    samples: u32,
+) -> Result<Vec<ReferenceSchedule>, ExperimentError> {
+    let shown = path.display().to_string();
+    let text = crate::diag::read_text(path).map_err(ExperimentError::ReferenceFile)?;
+    let header = text.lines().next().unwrap_or_default();
+    let names: Vec<&str> = header.split(',').skip(1).map(str::trim).collect();
+    if names.is_empty() {
+        // A file of times alone would change no reference: refused rather than ignored.
+        return Err(ExperimentError::NoReferenceColumn { path: shown });
+    }
+    if let Some(stray) = names
+        .iter()
+        .find(|n| !settings.cost.outputs.iter().any(|o| o.signal == **n))
+    {
+        return Err(ExperimentError::UntrackedReference {
+            path: shown,
+            column: (*stray).to_owned(),
+        });
+    }
+    let series = DisturbanceSeries::from_reader(text.as_bytes(), &shown, &names)?
+        .with_extrapolation(Extrapolation::Hold);
+    // Samples 0 ..= the run's last, plus a horizon beyond it for the last plans.
+    let count = samples as usize + settings.horizon + 1;
+    let mut values = vec![Vec::with_capacity(count); names.len()];
+    for k in 0..count {
+        let row = series.at(k as f64 * period_s)?;
+        for (column, v) in values.iter_mut().zip(row) {
+            column.push(v);
+        }
+    }
+    Ok(names
+        .iter()
+        .zip(values)
+        .map(|(name, values)| ReferenceSchedule {
+            signal: (*name).to_owned(),
+            values,
+        })
+        .collect())
+}
