@@ -33,7 +33,7 @@ fn benches(c: &mut Criterion) {
         let plant = Plant::preset(name).unwrap_or_else(|e| panic!("{e}"));
         let x0 = [15.0; 6];
         c.bench_function(&format!("plant_step_60s/{name}"), |b| {
-            b.iter(|| black_box(plant.step(black_box(&x0), 26.5, 10.0, 60.0)))
+            b.iter(|| black_box(plant.step_signals(black_box(&x0), &[26.5], &[10.0], 60.0)))
         });
     }
 

@@ -68,7 +68,7 @@ fn run() -> miette::Result<bool> {
         );
         ys.push(plant.output_of(&x));
         us.push(u);
-        x = plant.step(&x, u, w, h)?.x;
+        x = plant.step_signals(&x, &[u], &[w], h)?.x;
     }
     // The last sample: measured, and the last plan's input held (the monitor needs one).
     ys.push(plant.output_of(&x));

@@ -17,7 +17,7 @@ impl Plant {
         let mut x = guess.to_vec();
         let mut residual = f64::INFINITY;
         for _ in 0..EQUILIBRIUM_MAX_ITER {
-            let f = self.rhs(&x, u, w)?;
+            let f = self.rhs_signals(&x, &[u], &[w])?;
             residual = f.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             if residual < EQUILIBRIUM_TOL {
                 return Ok(x);

@@ -407,13 +407,8 @@ where
 }
 
 impl Plant {
-    /// Integrates one period of length `dt_s` seconds with `u` and `w` held constant (zero-order
-    /// hold), at the default tolerances.
-    pub fn step(&self, x: &[f64], u: f64, w: f64, dt_s: f64) -> Result<PlantStep, PlantError> {
-        self.step_with(x, u, w, dt_s, &IntegratorOptions::default())
-    }
-
-    /// [`Plant::step`] with explicit integrator settings.
+    /// One zero-order-hold period of a single-input, single-disturbance plant at explicit
+    /// integrator settings: [`Plant::step_signals_with`] with `[u]` and `[w]`.
     pub fn step_with(
         &self,
         x: &[f64],
@@ -477,7 +472,7 @@ impl Plant {
         dt_s: f64,
         opts: &IntegratorOptions,
     ) -> Result<Trajectory, PlantError> {
-        self.pack(x0, 0.0, 0.0)?;
+        self.pack_signals(x0, &[0.0], &[0.0])?;
         let mut states = Vec::with_capacity(inputs.len() + 1);
         let mut output_min = Vec::with_capacity(inputs.len());
         let mut x = x0.to_vec();

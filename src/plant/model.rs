@@ -330,11 +330,6 @@ impl Plant {
             .collect()
     }
 
-    /// Checks a state, input and disturbance and packs them into `v = (x, u, w)`.
-    pub(crate) fn pack(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
-        self.pack_signals(x, &[u], &[w])
-    }
-
     /// Checks a state, inputs and disturbances (lengths, finiteness) and packs them into
     /// `v = (x, u, w)`.
     pub(crate) fn pack_signals(
@@ -409,12 +404,8 @@ impl Plant {
         out_of_range(self.states.iter().zip(x).map(|(v, x)| ("state", v, *x)))
     }
 
-    /// `f(x, u, w)`, the time derivative of the state (state units per second).
-    pub fn rhs(&self, x: &[f64], u: f64, w: f64) -> Result<Vec<f64>, PlantError> {
-        self.rhs_signals(x, &[u], &[w])
-    }
-
-    /// `f(x, u, w)` for any number of inputs and disturbances.
+    /// `f(x, u, w)`, the time derivative of the state (state units per second), for any
+    /// number of inputs and disturbances.
     pub fn rhs_signals(&self, x: &[f64], u: &[f64], w: &[f64]) -> Result<Vec<f64>, PlantError> {
         self.pack_signals(x, u, w)?;
         let mut out = vec![0.0; self.dim()];

@@ -162,7 +162,10 @@ fn linearized_baseline_has_the_equilibrium_as_fixed_point() {
     // first order.
     let du = 0.5;
     let lin = pred.states_of(&pred.step(&z, &[op.u + du], &[op.w]).unwrap());
-    let true_next = p.step(&op.x, op.u + du, op.w, 60.0).unwrap().x;
+    let true_next = p
+        .step_signals(&op.x, &[op.u + du], &[op.w], 60.0)
+        .unwrap()
+        .x;
     for (a, b) in lin.iter().zip(&true_next) {
         assert!((a - b).abs() < 1e-3, "{a} vs {b}");
     }

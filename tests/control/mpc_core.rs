@@ -84,7 +84,7 @@ fn plan_per_sample_equals_stlc_mpc_on_the_paper_setup() {
         let (cli_u, cli_status) = &cli_rows[k as usize];
         assert_eq!(&format!("{u}"), cli_u, "input at step {k}");
         assert_eq!(decision.status.label(), cli_status, "status at step {k}");
-        x = plant.step(&x, u, 10.0, 60.0).unwrap().x;
+        x = plant.step_signals(&x, &[u], &[10.0], 60.0).unwrap().x;
     }
     assert_eq!(cli_rows.len(), 21);
     assert_eq!(softened, vec![4, 5, 6]);
@@ -224,7 +224,7 @@ fn open_ended_controller_enforces_the_window_at_every_sample() {
             assert!(*v >= 20.0 - 1e-6, "step {k}, offset {i}: {v}");
         }
         let u = d.inputs().unwrap()[0];
-        x = plant.step(&x, u, 10.0, 60.0).unwrap().x;
+        x = plant.step_signals(&x, &[u], &[10.0], 60.0).unwrap().x;
         assert!(plant.output_of(&x) >= 20.0 - 0.05, "step {k}");
     }
 }

@@ -197,7 +197,7 @@ fn fallbacks_meet_the_hard_constraints() {
                     }
                     let Some(u) = d.inputs() else { break };
                     history.push(u[0]);
-                    x = plant.step(&x, u[0], 10.0, 60.0).unwrap().x;
+                    x = plant.step_signals(&x, &[u[0]], &[10.0], 60.0).unwrap().x;
                 }
                 Ok(())
             },

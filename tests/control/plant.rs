@@ -40,7 +40,7 @@ fn crossing_time(p: &Plant, u: f64, level: f64) -> Option<f64> {
     let mut x = vec![X0; p.dim()];
     let mut y = p.output_of(&x);
     for k in 0..3600 {
-        let next = p.step(&x, u, W0, 1.0).unwrap().x;
+        let next = p.step_signals(&x, &[u], &[W0], 1.0).unwrap().x;
         let y_next = p.output_of(&next);
         if y_next >= level {
             return Some(k as f64 + (level - y) / (y_next - y));
@@ -56,7 +56,7 @@ fn table_a_pins_every_temperature_to_the_ambient() {
     let p = Plant::preset("table-a").unwrap();
     let mut x = vec![X0; 6];
     for _ in 0..20 {
-        let s = p.step(&x, U_FULL, W0, H).unwrap();
+        let s = p.step_signals(&x, &[U_FULL], &[W0], H).unwrap();
         assert!((s.output_min - 10.004).abs() < 1e-3, "{}", s.output_min);
         x = s.x;
         assert!((p.output_of(&x) - 10.004).abs() < 1e-3);
@@ -101,7 +101,7 @@ fn nonlinear_terms_are_temperature_dependent_conduction() {
         let p = Plant::preset(name).unwrap();
         let linear_only = |x: &[f64]| {
             // f minus its terms of degree 1 (and the input): the nonlinear part.
-            let mut f = p.rhs(x, 0.0, 0.0).unwrap();
+            let mut f = p.rhs_signals(x, &[0.0], &[0.0]).unwrap();
             for t in p.terms() {
                 if t.exponents.iter().sum::<u32>() == 1 {
                     let (j, _) = t
@@ -238,7 +238,7 @@ fn output_min_sees_the_dip_inside_a_step() {
     // Heat pump off from a hot tank over cold pipes: the output falls within the period.
     let p = Plant::preset("reconstructed").unwrap();
     let x = [40.0, 10.0, 40.0, 40.0, 40.0, 10.0];
-    let s = p.step(&x, 0.0, W0, H).unwrap();
+    let s = p.step_signals(&x, &[0.0], &[W0], H).unwrap();
     assert!(s.output_min <= p.output_of(&s.x) + 1e-12);
     assert!(s.output_min <= 40.0);
     let fine = p
@@ -257,26 +257,31 @@ fn output_min_sees_the_dip_inside_a_step() {
 fn step_rejects_bad_calls() {
     let p = Plant::preset("reconstructed").unwrap();
     assert!(matches!(
-        p.step(&[15.0; 5], 26.5, 10.0, 60.0),
+        p.step_signals(&[15.0; 5], &[26.5], &[10.0], 60.0),
         Err(PlantError::StateLength {
             expected: 6,
             got: 5
         })
     ));
     assert!(matches!(
-        p.step(&[15.0, f64::NAN, 15.0, 15.0, 15.0, 15.0], 26.5, 10.0, 60.0),
+        p.step_signals(
+            &[15.0, f64::NAN, 15.0, 15.0, 15.0, 15.0],
+            &[26.5],
+            &[10.0],
+            60.0
+        ),
         Err(PlantError::NonFiniteInput { .. })
     ));
     assert!(matches!(
-        p.step(&[15.0; 6], f64::INFINITY, 10.0, 60.0),
+        p.step_signals(&[15.0; 6], &[f64::INFINITY], &[10.0], 60.0),
         Err(PlantError::NonFiniteInput { .. })
     ));
     assert!(matches!(
-        p.step(&[15.0; 6], 26.5, 10.0, 0.0),
+        p.step_signals(&[15.0; 6], &[26.5], &[10.0], 0.0),
         Err(PlantError::BadStep { .. })
     ));
     assert!(matches!(
-        p.step(&[15.0; 6], 26.5, 10.0, f64::NAN),
+        p.step_signals(&[15.0; 6], &[26.5], &[10.0], f64::NAN),
         Err(PlantError::BadStep { .. })
     ));
 }
@@ -314,7 +319,7 @@ fn a_plant_file_is_data() {
     // dT/dt = -0.1 (T - Ta) + 0.5 q: exact solution T(t) = T* + (T0 - T*) e^{-0.1 t}.
     let p = Plant::from_toml_str(MINIMAL, "tiny.toml").unwrap();
     assert_eq!(p.dim(), 1);
-    let s = p.step(&[20.0], 1.0, 10.0, 30.0).unwrap();
+    let s = p.step_signals(&[20.0], &[1.0], &[10.0], 30.0).unwrap();
     let t_star = 10.0 + 5.0;
     let exact = t_star + (20.0 - t_star) * (-3.0f64).exp();
     assert_relative_eq!(s.x[0], exact, max_relative = 1e-9);

@@ -140,9 +140,9 @@ fn every_row_but_the_printed_heat_pump_is_balanced() {
     for row in 0..6 {
         assert!(imbalance(&calibrated, row).abs() < 1e-12, "row {row}");
     }
-    let rest = calibrated.rhs(&[W0; 6], 0.0, W0).unwrap();
+    let rest = calibrated.rhs_signals(&[W0; 6], &[0.0], &[W0]).unwrap();
     assert!(rest.iter().all(|f| f.abs() < 1e-12), "{rest:?}");
-    let rest = reconstructed.rhs(&[W0; 6], 0.0, W0).unwrap();
+    let rest = reconstructed.rhs_signals(&[W0; 6], &[0.0], &[W0]).unwrap();
     assert_relative_eq!(rest[0], -0.058 * W0, max_relative = 1e-12);
 }
 
@@ -184,7 +184,7 @@ fn conduction_is_scaled_by_the_tank_factor() {
         [40.0, 12.0, 33.0, 18.0, 27.0, 10.0],
     ] {
         // f at u = w = 0 minus its linear terms: the nonlinear part.
-        let mut nl = p.rhs(&x, 0.0, 0.0).unwrap();
+        let mut nl = p.rhs_signals(&x, &[0.0], &[0.0]).unwrap();
         for t in p.terms() {
             if t.exponents.iter().sum::<u32>() == 1 {
                 let j = t.exponents.iter().position(|e| *e == 1).unwrap();
@@ -261,7 +261,7 @@ fn crossing_time(p: &Plant, x0: f64, u: f64, level: f64) -> Option<f64> {
     let mut x = vec![x0; p.dim()];
     let mut y = p.output_of(&x);
     for k in 0..3600 {
-        let next = p.step(&x, u, W0, 1.0).unwrap().x;
+        let next = p.step_signals(&x, &[u], &[W0], 1.0).unwrap().x;
         let y_next = p.output_of(&next);
         if y_next >= level {
             return Some(k as f64 + (level - y) / (y_next - y));
@@ -298,7 +298,7 @@ fn reach_times_at_full_power() {
 fn state_crossing(p: &Plant, i: usize, level: f64) -> f64 {
     let mut x = vec![15.0; p.dim()];
     for k in 0..3600 {
-        x = p.step(&x, U_FULL, W0, 1.0).unwrap().x;
+        x = p.step_signals(&x, &[U_FULL], &[W0], 1.0).unwrap().x;
         if x[i] >= level {
             return k as f64 + 1.0;
         }

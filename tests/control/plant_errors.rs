@@ -48,7 +48,12 @@ fn rendered_errors() {
             "non-finite state",
             render(
                 &plant
-                    .step(&[15.0, f64::NAN, 15.0, 15.0, 15.0, 15.0], 26.5, 10.0, 60.0)
+                    .step_signals(
+                        &[15.0, f64::NAN, 15.0, 15.0, 15.0, 15.0],
+                        &[26.5],
+                        &[10.0],
+                        60.0,
+                    )
                     .unwrap_err(),
             ),
         ),

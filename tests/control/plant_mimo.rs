@@ -97,9 +97,11 @@ fn polynomial_plant_with_several_inputs_and_disturbances() {
 }
 
 #[test]
-fn single_signal_calls_on_a_multi_signal_plant_are_typed_errors() {
+fn too_few_signals_on_a_multi_signal_plant_are_typed_errors() {
     let p = Plant::from_toml_str(POLY, "mixer.toml").unwrap();
-    let e = p.step(&[1.0, 1.0], 1.0, 1.0, 1.0).unwrap_err();
+    let e = p
+        .step_signals(&[1.0, 1.0], &[1.0], &[1.0], 1.0)
+        .unwrap_err();
     assert!(
         matches!(
             e,
