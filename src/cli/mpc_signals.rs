@@ -15,7 +15,8 @@ use crate::experiment::report::write_signals_csv;
 use crate::experiment::signals::Simulated;
 use crate::experiment::trace::distribution;
 use crate::experiment::{
-    ExperimentError, SignalExperiment, SignalOptions, Termination, config::ExperimentConfig, verify,
+    ExperimentError, MpcOutcome, SampleVerdict, SignalExperiment, SignalOptions, Termination,
+    config::ExperimentConfig, verify,
 };
 use crate::mpc::settings::{InputCost, OutputCost, RateLimit};
 
@@ -138,7 +139,71 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let samples = super::simulate::steps_of(duration_s, spec.period_s).map_err(CliError::usage)?;
     // INVARIANT: `steps_of` caps the count at a million periods.
     let samples = u32::try_from(samples).unwrap_or(u32::MAX);
-    let opts = SignalOptions {
+    let opts = options(args, duration_s, samples)?;
+    // The controller's errors point into the spec.
+    let error = |e: ExperimentError| {
+        let source = matches!(e, ExperimentError::Mpc(_)).then_some(&loaded.source);
+        experiment_error(e, source)
+    };
+    let mut experiment = SignalExperiment::new(spec, &config, &opts).map_err(error)?;
+    eprint_controller_warnings(experiment.controller(), &loaded.source);
+    let label = args.spec.display().to_string();
+    let outcome = experiment
+        .run_observed(&mut Progress::new(
+            samples,
+            &label,
+            config.solver.time_limit_s,
+        ))
+        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
+    let trace = &outcome.trace;
+    let ends = experiment.controller().end_sample().is_some();
+    let verdicts = verify(spec, trace, !ends).map_err(|e| experiment_error(e, None))?;
+
+    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
+    let mut output = crate::experiment::output::OutputDir::create(&dir)
+        .map_err(|e| experiment_error(e, None))?;
+    write_signals_csv(&output.file("signals.csv"), trace).map_err(|e| experiment_error(e, None))?;
+    if args.emit_steps {
+        write_steps(&output.file("steps.jsonl"), trace).map_err(|e| experiment_error(e, None))?;
+    }
+    let (mut text, summary) = report(args, spec, &experiment, &outcome, &verdicts);
+    let all_ok = summary.passed;
+    let plant = experiment.simulated().as_dyn();
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|e| CliError::usage(miette::miette!("cannot write the summary: {e}")))?;
+    let summary_path = output.file("summary.json");
+    std::fs::write(&summary_path, json + "\n").map_err(|e| io_error(&summary_path, e))?;
+    if !args.no_plots {
+        draw(&dir, &mut output, trace, plant, &s.marks)?;
+    }
+    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
+    if !removed.is_empty() {
+        let _ = writeln!(
+            text,
+            "removed from an earlier run into {}: {}",
+            dir.display(),
+            removed.join(", ")
+        );
+    }
+    let _ = writeln!(
+        text,
+        "wrote {} (signals.csv, summary.json{})",
+        dir.display(),
+        if args.no_plots {
+            ""
+        } else {
+            ", signals.svg, signals.png"
+        }
+    );
+    out.write_all(text.as_bytes())
+        .map_err(|e| io_error(Path::new("<stdout>"), e))?;
+    Ok(if all_ok { Exit::Success } else { Exit::Failure })
+}
+
+/// The run's options from its flags; the samples are counted by the caller.
+fn options(args: &Args, duration_s: f64, samples: u32) -> Result<SignalOptions, CliError> {
+    let s = &args.signals;
+    Ok(SignalOptions {
         duration_s,
         samples,
         model: s.model.clone(),
@@ -166,39 +231,23 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             .map(|t| parse_pair(t, "--max-move").map(|(input, max)| RateLimit { input, max }))
             .collect::<Result<_, _>>()?,
         record_problems: args.emit_steps,
-    };
-    // The controller's errors point into the spec.
-    let error = |e: ExperimentError| {
-        let source = matches!(e, ExperimentError::Mpc(_)).then_some(&loaded.source);
-        experiment_error(e, source)
-    };
-    let mut experiment = SignalExperiment::new(spec, &config, &opts).map_err(error)?;
-    eprint_controller_warnings(experiment.controller(), &loaded.source);
-    let label = args.spec.display().to_string();
-    let outcome = experiment
-        .run_observed(&mut Progress::new(
-            samples,
-            &label,
-            config.solver.time_limit_s,
-        ))
-        .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
-    let mpc = experiment.controller();
+    })
+}
+
+/// The text `stlc mpc --duration` prints about a finished run, and its `summary.json`.
+fn report(
+    args: &Args,
+    spec: &crate::hir::Spec,
+    experiment: &SignalExperiment,
+    outcome: &MpcOutcome,
+    verdicts: &[SampleVerdict],
+) -> (String, RunSummary) {
+    let trace = &outcome.trace;
     let simulated = experiment.simulated();
     let plant = simulated.as_dyn();
-    let trace = &outcome.trace;
-    let verdicts =
-        verify(spec, trace, mpc.end_sample().is_none()).map_err(|e| experiment_error(e, None))?;
-
-    let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
-    let mut output = crate::experiment::output::OutputDir::create(&dir)
-        .map_err(|e| experiment_error(e, None))?;
-    write_signals_csv(&output.file("signals.csv"), trace).map_err(|e| experiment_error(e, None))?;
-    if args.emit_steps {
-        write_steps(&output.file("steps.jsonl"), trace).map_err(|e| experiment_error(e, None))?;
-    }
     let mut text = String::new();
     let applied = trace.applied_steps();
-    let ends = mpc.end_sample().is_some();
+    let ends = experiment.controller().end_sample().is_some();
     let _ = writeln!(
         text,
         "{}: {applied} samples of {} s on {}",
@@ -224,7 +273,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             trace.steps.last().map_or("no plan", |s| s.status.label())
         );
     }
-    for v in &verdicts {
+    for v in verdicts {
         if v.samples == 0 {
             let window = horizon(spec, v.name.as_str());
             let _ = writeln!(
@@ -328,53 +377,37 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         overrun_steps: overrun,
         plan_time_s: plan_time,
     };
-    let json = serde_json::to_string_pretty(&summary)
-        .map_err(|e| CliError::usage(miette::miette!("cannot write the summary: {e}")))?;
-    let summary_path = output.file("summary.json");
-    std::fs::write(&summary_path, json + "\n").map_err(|e| io_error(&summary_path, e))?;
-    if !args.no_plots {
-        let unit =
-            |v: Vec<crate::model::Quantity>| v.first().map_or(String::new(), |q| q.unit.clone());
-        let units = (
-            unit(plant.outputs()),
-            unit(plant.inputs()),
-            unit(plant.disturbances()),
-        );
-        let marks: Vec<(String, f64)> = s.marks.iter().map(|m| (format!("{m}"), *m)).collect();
-        // Recorded before they are drawn: the figure writer names them after this stem.
-        output.file("signals.svg");
-        output.file("signals.png");
-        signal_figure(
-            &dir,
-            "signals",
-            trace,
-            (&units.0, &units.1, &units.2),
-            &marks,
-        )
-        .map_err(CliError::usage)?;
-    }
-    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
-    if !removed.is_empty() {
-        let _ = writeln!(
-            text,
-            "removed from an earlier run into {}: {}",
-            dir.display(),
-            removed.join(", ")
-        );
-    }
-    let _ = writeln!(
-        text,
-        "wrote {} (signals.csv, summary.json{})",
-        dir.display(),
-        if args.no_plots {
-            ""
-        } else {
-            ", signals.svg, signals.png"
-        }
+    (text, summary)
+}
+
+/// `signals.svg` and `signals.png`: the run's outputs, inputs and disturbances, with the
+/// `--mark` lines on the outputs' panel.
+fn draw(
+    dir: &Path,
+    output: &mut crate::experiment::output::OutputDir,
+    trace: &crate::experiment::ClosedLoopTrace,
+    plant: &dyn crate::experiment::SimulatedPlant,
+    marks: &[f64],
+) -> Result<(), CliError> {
+    let unit = |v: Vec<crate::model::Quantity>| v.first().map_or(String::new(), |q| q.unit.clone());
+    let units = (
+        unit(plant.outputs()),
+        unit(plant.inputs()),
+        unit(plant.disturbances()),
     );
-    out.write_all(text.as_bytes())
-        .map_err(|e| io_error(Path::new("<stdout>"), e))?;
-    Ok(if all_ok { Exit::Success } else { Exit::Failure })
+    let marks: Vec<(String, f64)> = marks.iter().map(|m| (format!("{m}"), *m)).collect();
+    // Recorded before they are drawn: the figure writer names them after this stem.
+    output.file("signals.svg");
+    output.file("signals.png");
+    signal_figure(
+        dir,
+        "signals",
+        trace,
+        (&units.0, &units.1, &units.2),
+        &marks,
+    )
+    .map(drop)
+    .map_err(CliError::usage)
 }
 
 /// `summary.json` of a `--duration` run: what ran, each requirement's verdict on the plant,
