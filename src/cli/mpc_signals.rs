@@ -273,6 +273,32 @@ fn report(
             trace.steps.last().map_or("no plan", |s| s.status.label())
         );
     }
+    write_verdicts(&mut text, spec, trace, verdicts, ends);
+    let (softened, overrun, plan_time) = write_figures(&mut text, plant, trace);
+    let summary = RunSummary {
+        spec: args.spec.display().to_string(),
+        plant: simulated.describe(),
+        period_s: trace.period_s,
+        samples: applied,
+        to_end: ends,
+        completed: complete,
+        passed: all_ok,
+        requirements: verdicts.iter().map(RequirementSummary::of).collect(),
+        softened_steps: softened,
+        overrun_steps: overrun,
+        plan_time_s: plan_time,
+    };
+    (text, summary)
+}
+
+/// One line per requirement: its verdict on the plant, or why it was not judged.
+fn write_verdicts(
+    text: &mut String,
+    spec: &crate::hir::Spec,
+    trace: &crate::experiment::ClosedLoopTrace,
+    verdicts: &[SampleVerdict],
+    ends: bool,
+) {
     for v in verdicts {
         if v.samples == 0 {
             let window = horizon(spec, v.name.as_str());
@@ -302,6 +328,19 @@ fn report(
                 .unwrap_or_default()
         );
     }
+}
+
+/// The energy of every power input, the softened and overrun steps and the plan times;
+/// returns the last three for `summary.json`.
+fn write_figures(
+    text: &mut String,
+    plant: &dyn crate::experiment::SimulatedPlant,
+    trace: &crate::experiment::ClosedLoopTrace,
+) -> (
+    Vec<usize>,
+    Vec<usize>,
+    Option<crate::experiment::trace::Distribution>,
+) {
     let plant_inputs = plant.inputs();
     for (j, name) in trace.input_names.iter().enumerate() {
         let unit = plant_inputs.get(j).map_or("", |v| v.unit.as_str());
@@ -351,33 +390,7 @@ fn report(
             d.max * 1e3
         );
     }
-    let summary = RunSummary {
-        spec: args.spec.display().to_string(),
-        plant: simulated.describe(),
-        period_s: trace.period_s,
-        samples: applied,
-        to_end: ends,
-        completed: complete,
-        passed: all_ok,
-        requirements: verdicts
-            .iter()
-            .map(|v| RequirementSummary {
-                name: v.name.clone(),
-                judged_samples: v.samples,
-                verdict: match (v.samples, v.satisfied) {
-                    (0, _) => "not judged",
-                    (_, true) => "satisfied",
-                    (_, false) => "violated",
-                },
-                robustness: (v.samples > 0).then_some(v.robustness + 0.0),
-                first_violation: v.first_violation,
-            })
-            .collect(),
-        softened_steps: softened.clone(),
-        overrun_steps: overrun,
-        plan_time_s: plan_time,
-    };
-    (text, summary)
+    (softened, overrun, plan_time)
 }
 
 /// `signals.svg` and `signals.png`: the run's outputs, inputs and disturbances, with the
@@ -443,6 +456,23 @@ struct RequirementSummary {
     /// The smallest robustness over the judged samples (absent when none was judged).
     robustness: Option<f64>,
     first_violation: Option<usize>,
+}
+
+impl RequirementSummary {
+    /// The summary of one requirement's verdict.
+    fn of(v: &SampleVerdict) -> Self {
+        RequirementSummary {
+            name: v.name.clone(),
+            judged_samples: v.samples,
+            verdict: match (v.samples, v.satisfied) {
+                (0, _) => "not judged",
+                (_, true) => "satisfied",
+                (_, false) => "violated",
+            },
+            robustness: (v.samples > 0).then_some(v.robustness + 0.0),
+            first_violation: v.first_violation,
+        }
+    }
 }
 
 /// The samples requirement `name` of `spec` looks ahead (0 for an unknown name).
