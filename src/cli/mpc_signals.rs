@@ -1,6 +1,7 @@
-//! `stlc mpc --duration TIME`: an open-ended run over named signals (any number of inputs,
-//! outputs and disturbances) → the simulated closed loop ([`run_closed_loop`], the same loop as
-//! `stlc mpc`'s) → `signals.csv`, figure, and the monitor's verdict at every sample.
+//! `stlc mpc --duration TIME`: flags → [`SignalOptions`] → the library's [`SignalExperiment`]
+//! (an open-ended run over named signals, any number of inputs, outputs and disturbances, on
+//! the same closed loop as `stlc mpc`'s) → `signals.csv`, figure, and the monitor's verdict at
+//! every sample.
 
 use std::fmt::Write as _;
 use std::io::Write;

@@ -23,7 +23,6 @@ mod sparse;
 mod step;
 mod warning;
 
-#[cfg(feature = "cli")]
 pub(crate) use controller::mentions_end;
 pub use controller::{
     MAX_END_SAMPLES, MAX_HORIZON, Mpc, OpenLoop, OpenLoopObjective, OpenLoopPlan,

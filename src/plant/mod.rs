@@ -2,7 +2,7 @@
 //! `dx/dt = f(x, u, w)` over any number of inputs `u` and disturbances `w`, with names, units
 //! and output maps; an LTI file `dx/dt = A x + B u + E w`, `y = C x + D u` is read into the
 //! same form; an expression file, `form = "expr"`, gives right-hand sides as expressions with
-//! `sqrt`, `exp`, `min` and the like, compiled to tapes) → zero-order-hold steps ([`Plant::step`], [`Plant::step_signals`] →
+//! `sqrt`, `exp`, `min` and the like, compiled to tapes) → zero-order-hold steps ([`Plant::step_signals`] →
 //! [`PlantStep`]); disturbance time series from CSV ([`DisturbanceSeries`]) for the plant
 //! and the controller's forecast.
 //!

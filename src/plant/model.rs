@@ -79,8 +79,7 @@ pub(crate) enum Field {
 ///
 /// Build one with [`Plant::preset`], [`Plant::load`] or [`Plant::from_toml_str`] (a
 /// polynomial, an LTI or an expression plant file, docs/plant.md), or [`Plant::with_signals`]; integrate it
-/// with [`Plant::step`] (one input and one disturbance) or [`Plant::step_signals`] (any
-/// number).
+/// with [`Plant::step_signals`] (every input and disturbance as a slice).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plant {
     pub(crate) name: String,
