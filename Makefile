@@ -50,10 +50,13 @@ bench: deps
 # Installs `stlc` into PREFIX (default ~/.local): the binary in PREFIX/bin and, when it was
 # linked against the prebuilt HiGHS of .deps/, libhighs.so in PREFIX/lib/stlc, where the
 # binary's second rpath ($ORIGIN/../lib/stlc) finds it once the clone is gone.
-# `make install PREFIX=$HOME/.cargo` is `cargo install --path .` with the library beside it.
+# The installed binary is the release binary, with `stlc serve`'s OPC UA client (feature
+# `opcua`, docs/deploy.md); `make demo` and `make test` build without it, for their time.
+# `make install PREFIX=$HOME/.cargo` is `cargo install --path . --features opcua` with the
+# library beside it.
 PREFIX ?= $(HOME)/.local
 install: deps
-	$(CARGO) build --release --bin stlc
+	$(CARGO) build --release --features opcua --bin stlc
 	install -D -m 755 target/release/stlc $(PREFIX)/bin/stlc
 	if [ -f .deps/highs/lib/libhighs.so ]; then \
 	  install -D -m 644 .deps/highs/lib/libhighs.so $(PREFIX)/lib/stlc/libhighs.so; fi

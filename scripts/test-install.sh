@@ -25,6 +25,7 @@ unshare -m bash -c "
   set -e
   if [ -d .deps ]; then mount -t tmpfs none '$PWD/.deps'; fi
   '$prefix/bin/stlc' --version >/dev/null
+  '$prefix/bin/stlc' serve --help >/dev/null
   '$prefix/bin/stlc' check specs/warm_water.stl >/dev/null
   '$prefix/bin/stlc' solve specs/stlpy/reach_avoid.stl --model models/double_integrator.toml --x0 1,2,0,0 >/dev/null
 "
