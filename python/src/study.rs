@@ -4,7 +4,6 @@
 //! released → one row per scenario (the package's `stlc.study` builds its DataFrame from them).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -14,7 +13,7 @@ use stlc::experiment::{
     ClosedLoopTrace, ExperimentError, SimulatedPlant, Termination, run_closed_loop, verify,
 };
 use stlc::model::Quantity;
-use stlc::plant::{DisturbanceSeries, Extrapolation, PlantStep};
+use stlc::plant::{DisturbanceSeries, PlantStep};
 
 use crate::args::bad_option;
 use crate::mpc::Mpc;
@@ -217,37 +216,23 @@ struct Row {
 }
 
 /// The series of a scenario: at sample `k` (time `k h`) the forecast columns under the
-/// disturbances' names and the realised ones under `actual:` names. CSV text is the
-/// library's one way in; Rust prints floats so that they parse back exactly.
+/// disturbances' names and the realised ones under `actual:` names
+/// ([`DisturbanceSeries::per_sample`]).
 fn series(
     names: &[String],
     actual: &[Vec<f64>],
     forecast: &[Vec<f64>],
     period_s: f64,
 ) -> Result<DisturbanceSeries, ExperimentError> {
-    let columns: Vec<&Vec<f64>> = forecast.iter().chain(actual).collect();
-    let len = columns.iter().map(|c| c.len()).max().unwrap_or(1).max(1);
-    let mut text = String::from("t");
     let mut header: Vec<String> = names.to_vec();
     header.extend(names.iter().map(|n| format!("{ACTUAL}{n}")));
-    for h in &header {
-        text.push(',');
-        text.push_str(h);
-    }
-    text.push('\n');
-    for k in 0..len {
-        let _ = write!(text, "{}", k as f64 * period_s);
-        for c in &columns {
-            let v = c.get(k).or(c.last()).copied().unwrap_or(f64::NAN);
-            let _ = write!(text, ",{v}");
-        }
-        text.push('\n');
-    }
-    let names: Vec<&str> = header.iter().map(String::as_str).collect();
-    Ok(
-        DisturbanceSeries::from_reader(text.as_bytes(), "<scenario disturbances>", &names)?
-            .with_extrapolation(Extrapolation::Hold),
-    )
+    let columns: Vec<Vec<f64>> = forecast.iter().chain(actual).cloned().collect();
+    Ok(DisturbanceSeries::per_sample(
+        &header,
+        &columns,
+        period_s,
+        "<scenario disturbances>",
+    )?)
 }
 
 /// One closed loop of `mpc` (fresh) on `plant` for scenario `s`, `samples` periods long.

@@ -583,6 +583,19 @@ pub enum SeriesError {
         text: String,
     },
 
+    /// A value of a series given per sample ([`crate::plant::DisturbanceSeries::per_sample`])
+    /// that is NaN or infinite.
+    #[error("disturbance `{name}` is {value} at sample {sample}, not a finite number")]
+    #[diagnostic(code(stlc::series::non_finite_sample))]
+    NonFiniteSample {
+        /// The disturbance.
+        name: String,
+        /// The sample.
+        sample: usize,
+        /// The value given.
+        value: f64,
+    },
+
     /// A header without rows.
     #[error("disturbance series `{path}` has no rows")]
     #[diagnostic(code(stlc::series::empty))]

@@ -151,6 +151,62 @@ impl DisturbanceSeries {
         }
     }
 
+    /// Disturbances given per sample: `columns[d][k]` is `names[d]` at time `k * period_s`
+    /// (`period_s > 0`). A column shorter than the longest holds its last value to the end,
+    /// and the series holds its end values beyond ([`Extrapolation::Hold`]), as a scenario of
+    /// a study gives them; columns beyond `names` are ignored. Errors: a name without a
+    /// column ([`SeriesError::MissingColumn`], `origin` naming the data), a column without
+    /// values ([`SeriesError::Empty`], named after the disturbance), a value that is not
+    /// finite.
+    pub fn per_sample(
+        names: &[String],
+        columns: &[Vec<f64>],
+        period_s: f64,
+        origin: &str,
+    ) -> Result<DisturbanceSeries, SeriesError> {
+        if let Some(name) = names.get(columns.len()) {
+            return Err(SeriesError::MissingColumn {
+                path: origin.to_owned(),
+                name: name.clone(),
+                available: names
+                    .iter()
+                    .take(columns.len())
+                    .map(|n| format!("`{n}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        let columns = columns.get(..names.len()).unwrap_or(columns);
+        for (name, column) in names.iter().zip(columns) {
+            if column.is_empty() {
+                return Err(SeriesError::Empty { path: name.clone() });
+            }
+            if let Some((sample, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite())
+            {
+                return Err(SeriesError::NonFiniteSample {
+                    name: name.clone(),
+                    sample,
+                    value,
+                });
+            }
+        }
+        let len = columns.iter().map(Vec::len).max().unwrap_or(0).max(1);
+        let rows = (0..len)
+            .map(|k| {
+                columns
+                    .iter()
+                    .map(|c| c.get(k).or(c.last()).copied().unwrap_or(0.0))
+                    .collect()
+            })
+            .collect();
+        Ok(DisturbanceSeries {
+            names: names.to_vec(),
+            times_s: (0..len).map(|k| k as f64 * period_s).collect(),
+            rows,
+            extrapolation: Extrapolation::Hold,
+        })
+    }
+
     /// The same series with another rule outside its time span.
     pub fn with_extrapolation(mut self, extrapolation: Extrapolation) -> DisturbanceSeries {
         self.extrapolation = extrapolation;

@@ -278,6 +278,34 @@ fn series_interpolates_linearly_and_samples_per_period() {
 }
 
 #[test]
+fn a_series_given_per_sample_holds_short_columns_and_its_ends() {
+    let names = ["w".to_owned(), "t_out".to_owned()];
+    let columns = [vec![1.0, 2.0, 3.0], vec![5.0]];
+    let s = DisturbanceSeries::per_sample(&names, &columns, 60.0, "scenario").unwrap();
+    assert_eq!(s.at(0.0).unwrap(), vec![1.0, 5.0]);
+    assert_eq!(s.at(120.0).unwrap(), vec![3.0, 5.0]);
+    assert_relative_eq!(s.at(30.0).unwrap()[0], 1.5);
+    assert_eq!(s.at(1e6).unwrap(), vec![3.0, 5.0]);
+    let e = DisturbanceSeries::per_sample(&names, &columns[..1], 60.0, "scenario").unwrap_err();
+    assert!(
+        matches!(&e, SeriesError::MissingColumn { name, .. } if name == "t_out"),
+        "{e:?}"
+    );
+    let e =
+        DisturbanceSeries::per_sample(&names, &[vec![1.0], vec![]], 60.0, "scenario").unwrap_err();
+    assert!(
+        matches!(&e, SeriesError::Empty { path } if path == "t_out"),
+        "{e:?}"
+    );
+    let e = DisturbanceSeries::per_sample(&names, &[vec![1.0, f64::NAN], vec![2.0]], 60.0, "s")
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "disturbance `w` is NaN at sample 1, not a finite number"
+    );
+}
+
+#[test]
 fn series_errors_name_the_file_line_and_column() {
     let read = |text: &str| {
         DisturbanceSeries::from_reader(text.as_bytes(), "weather.csv", &["t_out"]).unwrap_err()
