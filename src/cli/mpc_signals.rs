@@ -313,8 +313,13 @@ fn write_verdicts(
         }
         let judged = if ends {
             "over the whole run, robustness".to_owned()
-        } else {
+        } else if v.satisfied {
             format!("at all {} samples judged, min robustness", v.samples)
+        } else {
+            format!(
+                "at {} of {} samples judged, min robustness",
+                v.violations, v.samples
+            )
         };
         let _ = writeln!(
             text,
@@ -456,6 +461,8 @@ struct RequirementSummary {
     verdict: &'static str,
     /// The smallest robustness over the judged samples (absent when none was judged).
     robustness: Option<f64>,
+    /// The judged samples it failed at.
+    violated_samples: usize,
     first_violation: Option<usize>,
 }
 
@@ -471,6 +478,7 @@ impl RequirementSummary {
                 (_, false) => "violated",
             },
             robustness: (v.samples > 0).then_some(v.robustness + 0.0),
+            violated_samples: v.violations,
             first_violation: v.first_violation,
         }
     }

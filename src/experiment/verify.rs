@@ -19,6 +19,8 @@ pub struct SampleVerdict {
     pub samples: usize,
     /// Whether it held at every one of them.
     pub satisfied: bool,
+    /// How many of them it failed at.
+    pub violations: usize,
     /// The smallest robustness over them.
     pub robustness: f64,
     /// The first sample where it failed, if any.
@@ -107,6 +109,7 @@ pub fn verify(
                 name: v.name.clone(),
                 samples: judged.min(len),
                 satisfied: v.satisfied.iter().take(judged).all(|s| *s),
+                violations: v.satisfied.iter().take(judged).filter(|s| !**s).count(),
                 robustness: rob.copied().fold(f64::INFINITY, f64::min),
                 first_violation: v.satisfied.iter().take(judged).position(|s| !*s),
             }

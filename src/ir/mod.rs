@@ -104,6 +104,13 @@ pub struct Node {
     pub negated: bool,
     /// Source span of that formula.
     pub span: Span,
+    /// At most how many samples before its evaluation sample it reads (that formula's reach,
+    /// [`crate::check::horizon`], with an `end` bound counted as [`Program::end`]).
+    pub past: u32,
+    /// At most how many samples after its evaluation sample it reads, the same way. An
+    /// open-ended controller carries a requirement's instances of the last `future` samples
+    /// whose outcome the past has not decided.
+    pub future: u32,
 }
 
 /// A requirement: a named root formula, evaluated at sample 0.
@@ -201,6 +208,7 @@ const MAX_FLATTENED_OPERANDS: usize = 256;
 pub fn lower(spec: &hir::Spec, opts: &LowerOptions) -> Result<Program, LowerError> {
     let mut lowerer = Lowerer {
         spec,
+        horizons: crate::check::horizons(spec),
         end: opts.end,
         nodes: Vec::new(),
         memo: vec![[None; 2]; spec.formulas.len()],
@@ -230,6 +238,8 @@ pub fn lower(spec: &hir::Spec, opts: &LowerOptions) -> Result<Program, LowerErro
 
 struct Lowerer<'a> {
     spec: &'a hir::Spec,
+    /// The reach of every formula (indexed by [`FormulaId`]).
+    horizons: Vec<crate::check::Horizon>,
     end: u32,
     nodes: Vec<Node>,
     /// Lowered node per formula, for the positive `[0]` and negated `[1]` polarity.
@@ -255,11 +265,29 @@ impl Lowerer<'_> {
             .formulas
             .get(formula.index())
             .map_or(Span::default(), |f| f.span);
+        let horizon = self
+            .horizons
+            .get(formula.index())
+            .copied()
+            .unwrap_or_default();
+        // The nodes a formula expands to (junctions of `->` and `<->`, shared constants) get
+        // its reach: at least theirs, which is all the encoder needs of it.
+        let resolve = |reach: crate::check::Reach| {
+            let samples = u32::try_from(reach.samples).unwrap_or(u32::MAX);
+            if reach.end {
+                self.end.saturating_add(samples)
+            } else {
+                samples
+            }
+        };
+        let (past, future) = (resolve(horizon.past), resolve(horizon.future));
         self.nodes.push(Node {
             kind,
             formula,
             negated,
             span,
+            past,
+            future,
         });
         id
     }

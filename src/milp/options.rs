@@ -47,6 +47,12 @@ pub struct EncodeOptions {
     /// The sample every requirement is evaluated at: 0 for a run with an end (the whole run),
     /// the current sample for an open-ended controller (docs/model.md).
     pub root_sample: u32,
+    /// Also require each requirement at the earlier samples whose window still reaches
+    /// `root_sample` ([`Node::future`](crate::ir::Node::future) of its root): the pending instances an
+    /// open-ended controller carries from step to step, so that an `eventually` is not
+    /// postponed forever. An instance the measured past already decided is left out: a
+    /// satisfied one needs nothing, a violated one is lost (the monitor reports it).
+    pub carry_pending: bool,
 }
 
 impl Default for EncodeOptions {
@@ -55,6 +61,7 @@ impl Default for EncodeOptions {
             encoding: Encoding::Boolean,
             beyond: BeyondHorizon::Optimistic,
             root_sample: 0,
+            carry_pending: false,
         }
     }
 }
@@ -72,6 +79,11 @@ pub struct RequirementStats {
     pub binaries: usize,
     /// Continuous columns added.
     pub continuous: usize,
+    /// The earlier samples at which it was also required
+    /// ([`EncodeOptions::carry_pending`]), ascending; empty otherwise.
+    pub pending: Vec<u32>,
+    /// Earlier instances the measured past already violated, left out.
+    pub lost: usize,
 }
 
 /// The big-M constants used, smallest and largest.

@@ -31,6 +31,15 @@ pub enum SampleValue {
 pub trait TrajectorySource {
     /// The value of `signal` at absolute sample `k`.
     fn sample(&self, signal: SignalId, k: u32) -> SampleValue;
+
+    /// A sample after which every predicate is [`SampleValue::BeyondHorizon`] (some term of
+    /// each is), if there is one. Then a subformula that reads only later samples has the
+    /// same value at each of them, and the encoder builds it once for a whole window instead
+    /// of once per sample: an open-ended `always[0 s, 10 h]` at a 60 s period is 600 samples,
+    /// of which a horizon of 10 predicts 10. `None` (the default): no such sample.
+    fn last_known(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// Known samples of signals from sample 0 on (the measured past of a receding-horizon run, or
@@ -178,6 +187,10 @@ impl TrajectorySource for FreeColumns {
         self.column(signal, k).map_or(SampleValue::Missing, |v| {
             SampleValue::Affine(LinExpr::term(v, 1.0))
         })
+    }
+
+    fn last_known(&self) -> Option<u32> {
+        Some(self.last)
     }
 }
 

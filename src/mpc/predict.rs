@@ -280,6 +280,32 @@ impl TrajectorySource for StepSource {
             },
         }
     }
+
+    /// The last sample a declared signal has a value at. The pseudo-signals (`Split`,
+    /// `Tightening`) have values at every sample, but a program adds them only to predicates
+    /// on a declared output or state (`ir::Program::add_pseudo_signal`), which are beyond
+    /// the horizon after it.
+    fn last_known(&self) -> Option<u32> {
+        let len = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        let last = self
+            .plans
+            .iter()
+            .flatten()
+            .filter_map(|plan| match plan {
+                SignalPlan::Decision { columns, .. } => Some(len(columns.len())),
+                SignalPlan::Forecast { forecast, .. } => Some(len(forecast.len())),
+                // Samples `k + 1 ..= k + len`: one further than the others' `k .. k + len`.
+                SignalPlan::Predicted { predicted, .. } => {
+                    Some(len(predicted.len()).saturating_add(1))
+                }
+                SignalPlan::Split { .. } | SignalPlan::Tightening { .. } => None,
+            })
+            .max()
+            .unwrap_or(0);
+        // `k + last` is past the last value of each (`k + len` for `k .. k + len - 1`);
+        // samples before `k` are history, known or missing, never beyond.
+        Some(self.k.saturating_add(last).saturating_sub(1).max(self.k))
+    }
 }
 
 /// The tightening of an output predicate `depth` samples ahead of the current step:

@@ -32,9 +32,9 @@ use crate::span::Span;
     code(stlc::mpc::short_horizon),
     severity(Warning),
     help(
-        "samples past the horizon count as satisfied, so a plan can be `optimal` at every step \
-         while the plant never meets the requirement; use a horizon of at least {needed} \
-         samples (`--horizon {needed}`)"
+        "samples past the horizon count as satisfied until they come within it, so a plan can \
+         be `optimal` on a future it cannot keep; use a horizon of at least {needed} samples \
+         (`--horizon {needed}`)"
     )
 )]
 pub struct ShortHorizon {

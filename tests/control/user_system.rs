@@ -107,6 +107,66 @@ fn a_short_horizon_is_a_warning_at_the_requirement() {
     assert!(mpc(8).warnings().is_empty());
 }
 
+/// An open-ended `eventually` is kept, not postponed: each step also requires the instances of
+/// the earlier samples whose window is still open, so the obligation of sample 0 still binds
+/// at sample 5 (docs/model.md). Failed before: every plan was `optimal`, each moving the goal
+/// one sample later, and the plant violated `reach` at all 25 judged samples.
+#[test]
+fn an_open_ended_eventually_is_not_postponed() {
+    let dir = out_dir("reach-left");
+    let (r, out) = stlc(&[
+        "mpc",
+        "tests/fixtures/user/reach_left.stl",
+        "--model",
+        "models/double_integrator.toml",
+        "--x0",
+        "0,0,0,0",
+        "--duration",
+        "30 s",
+        "--horizon",
+        "10",
+        "--no-plots",
+        "--out",
+        &dir,
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(
+        out.contains("reach            satisfied at all 25 samples judged"),
+        "{out}"
+    );
+    let csv = std::fs::read_to_string(PathBuf::from(&dir).join("signals.csv")).unwrap();
+    let px = column(&csv, "x:px");
+    // Sample 0's window ends at sample 6.
+    assert!(px.iter().take(7).any(|&p| p <= -10.0), "{px:?}");
+}
+
+/// A pending instance the measured past already violated is lost, not required: only step 0
+/// (whose own instance reads the measured px = -1) is softened, not the three steps after it
+/// while that instance's window is still open. The report counts the one violated sample.
+#[test]
+fn a_lost_instance_does_not_soften_the_steps_after_it() {
+    let (r, out) = stlc(&[
+        "mpc",
+        "tests/fixtures/user/stay_right.stl",
+        "--model",
+        MODEL,
+        "--x0",
+        "-1,0",
+        "--duration",
+        "12 s",
+        "--no-plots",
+        "--out",
+        &out_dir("stay-right"),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Failure, "{out}");
+    assert!(
+        out.contains("stay             VIOLATED at 1 of 10 samples judged"),
+        "{out}"
+    );
+    assert!(out.contains("(first violation at sample 0)"), "{out}");
+    assert!(out.contains("softened steps: 1 (samples 0 to 0)"), "{out}");
+}
+
 /// A duration that is not a whole number of periods is refused (it ran one period short).
 #[test]
 fn a_partial_last_period_is_refused() {
@@ -279,11 +339,15 @@ fn a_spec_with_end_runs_to_the_duration() {
 }
 
 /// The two cascaded tanks (an expression plant with square roots, two inputs) under K-MPC
-/// from a Koopman predictor fitted by `stlc fit`: with the default horizon of 10 samples the
-/// band requirement (18 samples ahead) is warned about and violated on the plant; with 18 it
-/// holds at every sample. On main before: every step `optimal`, violated at every sample.
+/// from a Koopman predictor fitted by `stlc fit`: with the default horizon of 10 samples (the
+/// band requirement looks 18 samples ahead, `stlc::mpc::short_horizon`, tested in
+/// `a_short_horizon_is_a_warning_at_the_requirement`) and with 18, it holds at every sample
+/// on the plant: each step carries the earlier instances of `reach_band` still open,
+/// so their deadlines come within the short horizon before they pass. (Before issue 22 every
+/// step was `optimal` and the plant violated it at every sample; before the pending
+/// instances, the short horizon still violated it.)
 #[test]
-fn two_tanks_need_a_horizon_that_covers_the_requirement() {
+fn two_tanks_hold_their_band_with_a_short_horizon_too() {
     let predictor = out_dir("two-tanks-predictor.json");
     let (r, out) = stlc(&[
         "fit",
@@ -326,8 +390,11 @@ fn two_tanks_need_a_horizon_that_covers_the_requirement() {
         ])
     };
     let (r, out) = run("10");
-    assert_eq!(r.unwrap(), Exit::Failure, "{out}");
-    assert!(out.contains("reach_band       VIOLATED"), "{out}");
+    assert_eq!(r.unwrap(), Exit::Success, "{out}");
+    assert!(
+        out.contains("reach_band       satisfied at all 103 samples judged"),
+        "{out}"
+    );
     let (r, out) = run("18");
     assert_eq!(r.unwrap(), Exit::Success, "{out}");
     assert!(

@@ -59,7 +59,8 @@ use literal::Lit;
 const MAX_PRESIZE: usize = 1 << 14;
 
 /// Encodes every requirement of `program`, evaluated at sample `opts.root_sample` (0 by
-/// default), over `source` into `model`.
+/// default) and, with `opts.carry_pending`, at its pending earlier samples, over `source`
+/// into `model`.
 pub fn encode(
     program: &Program,
     source: &dyn TrajectorySource,
@@ -144,16 +145,37 @@ struct Encoder<'a> {
 impl Encoder<'_> {
     fn run(&mut self) -> Result<Encoded, EncodeError> {
         let program = self.program;
+        let root = self.opts.root_sample;
+        // Per requirement, the earlier instances still open (see `carry_pending`), and how
+        // many the past already violated.
+        let mut pending = Vec::with_capacity(program.requirements.len());
+        for req in &program.requirements {
+            let (mut open, mut lost) = (Vec::new(), 0);
+            let future = program.node(req.node).map_or(0, |n| n.future);
+            if self.opts.carry_pending {
+                for sample in root.saturating_sub(future)..root {
+                    match self.fold(Item::At(req.node, sample))? {
+                        Fold::Const(c) if c == f64::NEG_INFINITY => lost += 1,
+                        Fold::Const(_) => {}
+                        Fold::Open { .. } => open.push(sample),
+                    }
+                }
+            }
+            pending.push((open, lost));
+        }
         if let Encoding::Robust(goal) = self.opts.encoding {
             let mut hi = f64::INFINITY;
-            for root in &program.requirements {
-                let h = match self.fold(Item::At(root.node, self.opts.root_sample))? {
-                    // A false root gets its infeasible row; it must not make the bound `-inf`.
-                    Fold::Const(c) if c == f64::NEG_INFINITY => continue,
-                    Fold::Const(c) => c,
-                    Fold::Open { hi, .. } => hi,
-                };
-                hi = hi.min(h);
+            for (req, (open, _)) in program.requirements.iter().zip(&pending) {
+                for &sample in open.iter().chain(std::iter::once(&root)) {
+                    let h = match self.fold(Item::At(req.node, sample))? {
+                        // A false root gets its infeasible row; it must not make the bound
+                        // `-inf`.
+                        Fold::Const(c) if c == f64::NEG_INFINITY => continue,
+                        Fold::Const(c) => c,
+                        Fold::Open { hi, .. } => hi,
+                    };
+                    hi = hi.min(h);
+                }
             }
             let lo = match goal {
                 RobustGoal::Maximize => f64::NEG_INFINITY,
@@ -169,11 +191,13 @@ impl Encoder<'_> {
             self.rho = Some(rho);
         }
         let mut requirements = Vec::with_capacity(program.requirements.len());
-        for (index, root) in program.requirements.iter().enumerate() {
+        for (index, (req, (open, lost))) in program.requirements.iter().zip(pending).enumerate() {
             self.requirement = index;
             let (rows0, vars0) = (self.model.num_rows(), self.model.num_vars());
             let bins0 = self.model.num_integer_vars();
-            self.imply(&Lit::one(), Item::At(root.node, self.opts.root_sample))?;
+            for &sample in open.iter().chain(std::iter::once(&root)) {
+                self.imply(&Lit::one(), Item::At(req.node, sample))?;
+            }
             let binaries = self.model.num_integer_vars() - bins0;
             let nonzeros = self
                 .model
@@ -181,11 +205,13 @@ impl Encoder<'_> {
                 .get(rows0..)
                 .map_or(0, |rows| rows.iter().map(|r| r.expr.len()).sum());
             requirements.push(RequirementStats {
-                name: root.name.clone(),
+                name: req.name.clone(),
                 rows: self.model.num_rows() - rows0,
                 nonzeros,
                 binaries,
                 continuous: self.model.num_vars() - vars0 - binaries,
+                pending: open,
+                lost,
             });
         }
         Ok(Encoded {

@@ -17,6 +17,33 @@ impl Encoder<'_> {
         first..(last + 1).max(first)
     }
 
+    /// The samples of `ts` at which `child` is needed in a conjunction or disjunction over
+    /// them: all of them, except that those at which it reads only samples after the
+    /// source's [`last_known`](crate::milp::TrajectorySource::last_known) (and no window
+    /// truncated at `end`) have one value, so the first of them stands for the rest. Where the
+    /// window starts there, the range is that one sample.
+    pub(super) fn collapse_beyond(&self, child: NodeId, ts: Range<u64>) -> Range<u64> {
+        let (Some(last), Some(node)) = (self.source.last_known(), self.program.node(child)) else {
+            return ts;
+        };
+        // From here on `child` reads nothing at or before `last`...
+        let first = u64::from(last) + 1 + u64::from(node.past);
+        // ...and up to here none of its windows is cut short by `end`.
+        let Some(upto) = u64::from(self.program.end).checked_sub(u64::from(node.future)) else {
+            return ts;
+        };
+        let from = first.max(ts.start);
+        if from >= ts.end || from > upto {
+            return ts;
+        }
+        // Past `upto` the samples differ again (truncated windows); only a window that does
+        // not reach there collapses.
+        if ts.end > upto + 1 {
+            return ts;
+        }
+        ts.start..from + 1
+    }
+
     /// Samples `max(i - hi, 0) ..= i - lo` (as a half-open range).
     pub(super) fn past(i: u32, w: Window) -> Range<u64> {
         match i.checked_sub(w.lo) {
@@ -82,8 +109,12 @@ impl Encoder<'_> {
                 Some(NodeKind::Pred(_)) => Shape::Pred(node, i),
                 Some(NodeKind::And(cs)) => Shape::All(cs.iter().map(|&c| Item::At(c, i)).collect()),
                 Some(NodeKind::Or(cs)) => Shape::Any(cs.iter().map(|&c| Item::At(c, i)).collect()),
-                Some(NodeKind::Always(w, c)) => Shape::All(at(*c, self.future(i, *w))),
-                Some(NodeKind::Eventually(w, c)) => Shape::Any(at(*c, self.future(i, *w))),
+                Some(NodeKind::Always(w, c)) => {
+                    Shape::All(at(*c, self.collapse_beyond(*c, self.future(i, *w))))
+                }
+                Some(NodeKind::Eventually(w, c)) => {
+                    Shape::Any(at(*c, self.collapse_beyond(*c, self.future(i, *w))))
+                }
                 Some(NodeKind::Historically(w, c)) => Shape::All(at(*c, Self::past(i, *w))),
                 Some(NodeKind::Once(w, c)) => Shape::Any(at(*c, Self::past(i, *w))),
                 Some(NodeKind::Until(w, ..)) => Shape::Any(terms(node, i, self.future(i, *w))),

@@ -57,6 +57,9 @@ pub(super) struct StepView<'a> {
     /// The dense prediction (per predicted binding, as [`StepModel::signals`] of a dense
     /// step): affine in `u_cols` alone.
     pub(super) dense: &'a [(Option<LinExpr>, Vec<LinExpr>)],
+    /// Per requirement, the earlier samples it is still required at (its open pending
+    /// instances, [`RequirementStats::pending`](crate::milp::RequirementStats::pending)).
+    pub(super) pending: &'a [Vec<u32>],
 }
 
 /// A solved softened plan with its handles.
@@ -202,8 +205,14 @@ impl Mpc {
             mut model,
             u_cols,
             signals,
+            encoded,
             ..
         } = self.build(k, z0, m, &self.program, self.pseudo)?;
+        let pending: Vec<Vec<u32>> = encoded
+            .requirements
+            .into_iter()
+            .map(|r| r.pending)
+            .collect();
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
@@ -222,6 +231,7 @@ impl Mpc {
             m,
             u_cols: &u_cols,
             dense: &signals,
+            pending: &pending,
         };
         Ok(match outcome {
             PlanOutcome::Solved(plan) => {
@@ -439,7 +449,7 @@ impl Mpc {
             }
         }
         let predicted = self.predicted_at(step.k, step.dense, &values);
-        let (robustness, inputs_ok, all_ok) = self.score(step.k, inputs, &predicted, step.m);
+        let (robustness, inputs_ok, all_ok) = self.score(step, inputs, &predicted);
         Evaluation {
             predicted,
             robustness,
@@ -449,14 +459,15 @@ impl Mpc {
     }
 
     /// The spec on the trajectory of samples `0 .. min(k + Np, end + 1)`: the history up to
-    /// `k - 1`, then the plan's inputs, the predicted signals and the forecast.
+    /// `k - 1`, then the plan's inputs, the predicted signals and the forecast; each
+    /// requirement judged where the step requires it.
     fn score(
         &self,
-        k: u32,
+        step: &StepView<'_>,
         inputs: &[Vec<f64>],
         predicted: &[PredictedSignal],
-        m: &Measurement,
     ) -> (Option<f64>, bool, bool) {
+        let (k, m) = (step.k, step.m);
         let np = self.dense.horizon();
         let kk = k as usize;
         let len = self.end.map_or(kk + np, |e| (kk + np).min(e as usize + 1));
@@ -504,18 +515,23 @@ impl Mpc {
         else {
             return (None, false, false);
         };
-        // Open-ended: every requirement is judged at the current sample (as the MILP is).
-        let root = if self.end.is_some() { 0 } else { kk };
+        // Open-ended: every requirement is judged at the current sample and its open pending
+        // ones (as the MILP requires it).
+        let root = if self.end.is_some() { 0 } else { k };
         let (mut worst, mut inputs_ok, mut all_ok) = (f64::INFINITY, true, true);
-        for (v, &input_only) in verdicts.iter().zip(&self.input_only) {
-            let rho = v.robustness.get(root).copied().unwrap_or(f64::NEG_INFINITY);
-            let sat = v.satisfied.get(root).copied().unwrap_or(false);
-            worst = worst.min(rho);
-            if input_only {
-                inputs_ok &= sat;
-                all_ok &= sat;
-            } else {
-                all_ok &= sat || rho >= -PREDICTED_CHECK_TOL;
+        for (index, (v, &input_only)) in verdicts.iter().zip(&self.input_only).enumerate() {
+            let pending = step.pending.get(index).map_or(&[][..], Vec::as_slice);
+            for &sample in pending.iter().chain(std::iter::once(&root)) {
+                let at = sample as usize;
+                let rho = v.robustness.get(at).copied().unwrap_or(f64::NEG_INFINITY);
+                let sat = v.satisfied.get(at).copied().unwrap_or(false);
+                worst = worst.min(rho);
+                if input_only {
+                    inputs_ok &= sat;
+                    all_ok &= sat;
+                } else {
+                    all_ok &= sat || rho >= -PREDICTED_CHECK_TOL;
+                }
             }
         }
         (Some(worst), inputs_ok, all_ok)

@@ -326,6 +326,7 @@ impl Mpc {
             m,
             u_cols: &dense_cols,
             dense: &dense,
+            pending: &[],
         };
         let decision = match outcome {
             PlanOutcome::Solved(plan) => {

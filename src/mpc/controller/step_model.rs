@@ -201,9 +201,11 @@ impl Mpc {
         let slack = self.plan_pseudo_signals(&mut model, &mut plans, pseudo);
         let source = StepSource { k, plans };
         let encode = EncodeOptions {
-            // Open-ended: every requirement is enforced at the current sample (the receding-
-            // horizon reading, docs/model.md); with an end, at sample 0 over the whole run.
+            // Open-ended: every requirement is enforced at the current sample and at the
+            // earlier ones whose window is still open (the receding-horizon reading,
+            // docs/model.md); with an end, at sample 0 over the whole run.
             root_sample: if self.end.is_some() { 0 } else { k },
+            carry_pending: self.end.is_none(),
             encoding: opts.encoding,
             ..EncodeOptions::default()
         };
