@@ -1,14 +1,19 @@
 """A simulated plant behind an OPC UA server (asyncua), for `stlc serve`'s end-to-end tests.
 
-The plant is a linear model file (schema `stlc.model`, e.g. models/two_zones.toml), sampled
-by zero-order hold at its period, so that it is the plant `stlc mpc --plant MODEL` simulates
-exactly. Time is compressed in lockstep with the client: the plant advances one period each
-time the client ends a cycle (its write of the `status` node, the last node of its write
-request), before the write is answered, so that the next read sees the next sample
-whatever the wall clock does. Disturbances come from a CSV series (time in seconds, then a
-column per disturbance), interpolated linearly between rows as `stlc` does; each
-disturbance has a scalar node (the value now) and a `<name>_forecast` array node (the next
-`--horizon` samples).
+The plant is either a linear model file (`--model`, schema `stlc.model`, e.g.
+models/two_zones.toml), sampled by zero-order hold at its period, so that it is the plant
+`stlc mpc --plant MODEL` simulates exactly; or one of stlc's simulated plants (`--plant`, a
+preset such as `reconstructed`, the paper's warm-water plant, or a plant file), stepped by
+the library itself through the Python package (`stlc.Plant.step`, the integrator `stlc mpc`
+steps it with), one `--period` per cycle; its outputs are published and traced too.
+
+Time is compressed in lockstep with the client: the plant advances one period each time the
+client ends a cycle (its write of the `status` node, the last node of its write request;
+another node with `--advance-on`), before the write is answered, so that the next read sees
+the next sample whatever the wall clock does. Disturbances come from a CSV series (time in
+seconds, then a column per disturbance), interpolated linearly between rows as `stlc` does;
+each disturbance has a scalar node (the value now) and a `<name>_forecast` array node (the
+next `--horizon` samples).
 
 Nodes (namespace 2, string ids): every state, every disturbance and its forecast, every
 input (writable doubles), `status` and `fault` (writable strings), `robustness` (writable
@@ -19,8 +24,8 @@ cycles), `--out-of-range K:NAME:VALUE`, `--bad-status K:NAME`, `--refuse NAME` (
 node is not writable), `--restart K:SECONDS` (the server stops at cycle K and comes back
 after SECONDS with the plant as it was).
 
-The server-side trace (`--trace`): one row per cycle, `t`, the states, inputs and
-disturbances by name, and the client's status, in the format `stlc monitor` reads.
+The server-side trace (`--trace`): one row per cycle, `t`, the states, outputs (`--plant`),
+inputs and disturbances by name, and the client's status, in the format `stlc monitor` reads.
 """
 
 import argparse
@@ -95,6 +100,27 @@ class Model:
         ]
 
 
+class LibraryPlant:
+    """One of stlc's plants (a preset or a plant file), stepped by the library: `stlc mpc`'s
+    plant, not a re-implementation of it."""
+
+    def __init__(self, name, period_s):
+        import stlc  # the Python package (scripts/serve-tests.sh builds it into the venv)
+
+        self.plant = stlc.Plant.load(name)
+        self.states = self.plant.states
+        self.inputs = self.plant.inputs
+        self.disturbances = self.plant.disturbances
+        self.outputs = self.plant.outputs
+        self.period_s = period_s
+
+    def step(self, x, u, w):
+        return [float(v) for v in self.plant.step(x, u, w, dt=self.period_s)]
+
+    def outputs_of(self, x, u):
+        return [float(v) for v in self.plant.outputs_of(x, u)]
+
+
 class Series:
     """Disturbance values over time, linear between rows, the end rows held outside."""
 
@@ -122,7 +148,14 @@ class Series:
 class Plant:
     def __init__(self, args):
         self.args = args
-        self.model = Model(args.model)
+        if args.plant:
+            if args.period is None:
+                raise SystemExit("--plant needs --period (seconds): a plant has no period of its own")
+            self.model = LibraryPlant(args.plant, args.period)
+        else:
+            self.model = Model(args.model)
+            self.model.outputs = []
+            self.model.outputs_of = lambda x, u: []
         self.series = Series(args.forecast, self.model.disturbances) if self.model.disturbances else None
         self.x = [float(v) for v in args.x0.split(",")]
         if len(self.x) == 1:
@@ -132,7 +165,8 @@ class Plant:
         self.nodes = {}
         self.trace = open(args.trace, "w", newline="") if args.trace else None
         if self.trace:
-            cols = ["t"] + self.model.states + self.model.inputs + self.model.disturbances + ["status", "wall_s"]
+            cols = (["t"] + self.model.states + self.model.outputs + self.model.inputs
+                    + self.model.disturbances + ["status", "wall_s"])
             self.trace.write(",".join(cols) + "\n")
             self.trace.flush()
         self.freeze = parse_window(args.freeze)
@@ -152,6 +186,8 @@ class Plant:
             return node
 
         for name, v in zip(self.model.states, self.x):
+            await var(name, v, False)
+        for name, v in zip(self.model.outputs, self.model.outputs_of(self.x, self.u)):
             await var(name, v, False)
         w = self.w(0)
         for j, name in enumerate(self.model.disturbances):
@@ -174,6 +210,8 @@ class Plant:
         if not frozen:
             for name, v in zip(self.model.states, self.x):
                 await self.nodes[name].write_value(v)
+            for name, v in zip(self.model.outputs, self.model.outputs_of(self.x, self.u)):
+                await self.nodes[name].write_value(v)
         for spec in self.args.out_of_range:
             at, name, value = spec.split(":")
             if int(at) == k:
@@ -193,21 +231,27 @@ class Plant:
     async def on_write(self, event, _dispatcher):
         written = {}
         for wv in event.request_params.NodesToWrite:
-            written[wv.NodeId.Identifier] = wv.Value.Value.Value
-        if "status" not in written:
+            value = wv.Value.Value.Value
+            # A client may write a scalar as a one-element array (do-mpc's `set_value([v])`).
+            if isinstance(value, list) and len(value) == 1:
+                value = value[0]
+            written[wv.NodeId.Identifier] = value
+        # The inputs written (a refused one keeps its value), in this request or an earlier
+        # one of the same cycle (a client that writes one node per request).
+        for i, name in enumerate(self.model.inputs):
+            if name in written and name not in self.args.refuse:
+                self.u[i] = float(written[name])
+        if self.args.advance_on not in written:
             return
         loop = asyncio.get_running_loop()
         if self.loop_start is None:
             self.loop_start = loop.time()
-        # The inputs this cycle applied: the ones just written (a refused one keeps its value).
-        for i, name in enumerate(self.model.inputs):
-            if name in written and name not in self.args.refuse:
-                self.u[i] = float(written[name])
         w = self.w(self.k)
         if self.trace:
-            row = [self.k * self.model.period_s] + self.x + self.u + w
+            y = self.model.outputs_of(self.x, self.u)
+            row = [self.k * self.model.period_s] + self.x + y + self.u + w
             self.trace.write(",".join(repr(float(v)) for v in row)
-                             + f",{written['status']},{loop.time() - self.loop_start:.6f}\n")
+                             + f",{written.get('status', '')},{loop.time() - self.loop_start:.6f}\n")
             self.trace.flush()
         self.x = self.model.step(self.x, self.u, w)
         self.k += 1
@@ -307,7 +351,13 @@ def make_certificate(directory):
 
 async def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--model", required=True)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--model", help="a linear model file (schema `stlc.model`)")
+    source.add_argument("--plant", help="an stlc plant: a preset (`reconstructed`) or a plant file")
+    p.add_argument("--period", type=float, help="seconds per cycle (with --plant)")
+    p.add_argument("--advance-on", default="status",
+                   help="the node whose write ends a cycle (default `status`, the last node of "
+                        "`stlc serve`'s write; `q2` for a client that writes only its inputs)")
     p.add_argument("--forecast")
     p.add_argument("--x0", required=True)
     p.add_argument("--horizon", type=int, default=12)

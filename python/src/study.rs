@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
@@ -16,6 +17,7 @@ use stlc::model::Quantity;
 use stlc::plant::{DisturbanceSeries, PlantStep};
 
 use crate::args::bad_option;
+use crate::convert::finite_vector;
 use crate::mpc::Mpc;
 use crate::{PlantError, StudyError, to_py};
 
@@ -38,6 +40,46 @@ impl Plant {
             text,
             origin,
         })
+    }
+}
+
+impl Plant {
+    /// `x`, `u` and `w` (zeros for every disturbance when `None`) as vectors of the plant's
+    /// lengths; a wrong length is the library's own `PlantError`.
+    fn signals(
+        &self,
+        x: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
+        w: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let py = x.py();
+        let code = "stlc::plant::non_finite_input";
+        let x = finite_vector::<PlantError>("x", x, code)?;
+        let u = finite_vector::<PlantError>("u", u, code)?;
+        let w = match w {
+            Some(w) => finite_vector::<PlantError>("w", w, code)?,
+            None => vec![0.0; self.plant.disturbances().len()],
+        };
+        let fail = |e: stlc::plant::PlantError| to_py::<PlantError, _>(py, e, None);
+        if x.len() != self.plant.dim() {
+            return Err(fail(stlc::plant::PlantError::StateLength {
+                expected: self.plant.dim(),
+                got: x.len(),
+            }));
+        }
+        for (what, values, expected) in [
+            ("inputs", &u, self.plant.inputs().len()),
+            ("disturbances", &w, self.plant.disturbances().len()),
+        ] {
+            if values.len() != expected {
+                return Err(fail(stlc::plant::PlantError::InputLength {
+                    what,
+                    expected,
+                    got: values.len(),
+                }));
+            }
+        }
+        Ok((x, u, w))
     }
 }
 
@@ -118,6 +160,40 @@ impl Plant {
             .iter()
             .map(|v| v.name.clone())
             .collect()
+    }
+
+    /// One zero-order-hold period of `dt` seconds from state `x` with the inputs `u` and the
+    /// disturbances `w` held (each in the plant's order; `w` may be omitted when the plant has
+    /// none): the next state, as `stlc mpc` steps the plant between two samples (the
+    /// library's `Plant::step_signals`, default integrator tolerances). Errors are
+    /// `PlantError` (`stlc::plant::state_length`, `signal_length`, `non_finite_input`, `bad_step`,
+    /// a signal outside its declared range, an integrator failure).
+    #[pyo3(signature = (x, u, w=None, *, dt))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        w: Option<&Bound<'py, PyAny>>,
+        dt: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (x, u, w) = self.signals(x, u, w)?;
+        let plant = &self.plant;
+        let step = py
+            .allow_threads(|| plant.step_signals(&x, &u, &w, dt))
+            .map_err(|e| to_py::<PlantError, _>(py, e, None))?;
+        Ok(step.x.into_pyarray(py))
+    }
+
+    /// The outputs (in the order of `outputs`) at state `x` with inputs `u` applied.
+    fn outputs_of<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (x, u, _) = self.signals(x, u, None)?;
+        Ok(self.plant.outputs_of(&x, &u).into_pyarray(py))
     }
 
     /// Pickles through the plant file's text.

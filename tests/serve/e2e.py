@@ -1,5 +1,6 @@
 """End-to-end tests of `stlc serve` against the OPC UA test plant of scripts/serve-plant.py
-(asyncua, loopback): the two-zone building, a 600 s sample in 0.2 s.
+(asyncua, loopback): the two-zone building, a 600 s sample in 0.2 s, and the paper's
+warm-water plant (`warm_water20`), a 60 s sample in 0.2 s.
 
 Each case starts the plant, runs `stlc serve` for a number of periods, and checks the client's
 trace, the server-side trace and `stlc monitor`'s verdicts; the clean runs are compared with
@@ -45,11 +46,12 @@ def rows(path):
 
 
 class Plant:
-    def __init__(self, work, port, *extra, secure=None):
+    def __init__(self, work, port, *extra, secure=None, source=("--model", MODEL),
+                 forecast=FORECAST, x0=X0, horizon=HORIZON, requirements=REQUIREMENTS):
         self.trace = os.path.join(work, "server.csv")
-        cmd = [PYTHON, PLANT, "--model", MODEL, "--forecast", FORECAST, "--x0", X0,
-               "--horizon", HORIZON, "--port", str(port), "--trace", self.trace]
-        cmd += [a for r in REQUIREMENTS for a in ("--verdict", r)]
+        cmd = [PYTHON, PLANT, *source, "--forecast", forecast, "--x0", x0,
+               "--horizon", horizon, "--port", str(port), "--trace", self.trace]
+        cmd += [a for r in requirements for a in ("--verdict", r)]
         cmd += list(extra)
         if secure:
             cmd += ["--secure", secure]
@@ -66,8 +68,8 @@ class Plant:
         self.log.close()
 
 
-def config(work, port, security):
-    with open(CONFIG) as f:
+def config(work, port, security, template=CONFIG):
+    with open(template) as f:
         text = f.read().replace("127.0.0.1:48400", f"127.0.0.1:{port}")
     path = os.path.join(work, "plant.toml")
     with open(path, "w") as f:
@@ -243,6 +245,74 @@ def wrong_certificate(served, server, run):
     return f"every cycle a connection fault: {served[0]['fault'][:90]}"
 
 
+# The paper's warm-water plant (docs/plant.md: `reconstructed`, heat pump, two pipes and a
+# three-layer tank; nonlinear) behind the server, stepped by the library through the Python
+# package, a 60 s sample in 0.2 s; the controller is the paper's: its Koopman predictor
+# (`stlc fit`'s default, 16 observables), cost and horizon (configs/paper.toml), and its
+# requirements for an open-ended loop (specs/warm_water_open.stl: a server loop has no `end`,
+# and `specs/warm_water.stl`'s `always[t_start, end]` is refused without one).
+WW_SPEC = os.path.join(ROOT, "specs", "warm_water_open.stl")
+WW_CONFIG = os.path.join(ROOT, "tests", "serve", "warm_water.toml")
+WW_MPC = os.path.join(ROOT, "configs", "paper.toml")
+WW_X0 = "15"  # degC in every component, the paper's
+WW_W = 10.0  # degC, the paper's outside temperature
+WW_STATES = ["x1", "x2", "x3", "x4", "x5", "x6"]
+
+
+def warm_water(work, port, periods):
+    predictor = os.path.join(work, "predictor.json")
+    subprocess.run([STLC, "fit", "--no-validate", "--out", predictor], check=True,
+                   capture_output=True, text=True)
+    outside = os.path.join(work, "outside.csv")
+    with open(outside, "w") as f:
+        f.write(f"t,w\n0,{WW_W}\n{60 * (periods + 20)},{WW_W}\n")
+    plant = Plant(work, port, source=("--plant", "reconstructed", "--period", "60"),
+                  forecast=outside, x0=WW_X0, horizon="10", requirements=["phi1", "phi2"])
+    trace = os.path.join(work, "serve.csv")
+    try:
+        cmd = [STLC, "serve", WW_SPEC, "--model", predictor, "--mpc-config", WW_MPC,
+               "--config", config(work, port, INSECURE, WW_CONFIG), "--periods", str(periods),
+               "--trace", trace, "--insecure"]
+        started = time.monotonic()
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        took = time.monotonic() - started
+    finally:
+        plant.stop()
+    expect(run.returncode == 0, f"stlc serve exited {run.returncode}: {run.stderr}{run.stdout}")
+    served, server = rows(trace), rows(plant.trace)
+    expect(len(served) == periods and len(server) == periods, f"{len(served)}, {len(server)} rows")
+    expect(all(r["fault"] == "" and r["write"] == "ok" for r in served), "a fault in a clean run")
+    # The client's trace has the predictor's measured states, not the output `y` the spec
+    # reads; the server's has the plant's output: that is the trace the monitor judges.
+    m = monitor_spec(WW_SPEC, plant.trace)
+    expect(m.returncode == 0, f"stlc monitor on the server's trace: {m.returncode}\n{m.stdout}{m.stderr}")
+    verdict = ", ".join(f"{name} {'satisfied' if ok == 'yes' else 'violated'} (robustness {rho})"
+                        for name, ok, rho in (line.split()[:3] for line in m.stdout.splitlines()[1:]))
+    for s, c in zip(server, served):
+        for col in WW_STATES + ["u"]:
+            expect(abs(float(s[col]) - float(c[col])) <= 1e-12, f"server and client differ in {col}")
+    out = os.path.join(work, "reference")
+    subprocess.run([STLC, "mpc", WW_SPEC, "--config", WW_MPC, "--predictor", predictor,
+                    "--forecast", outside, "--duration", f"{60 * periods} s",
+                    "--deadline", DEADLINE, "--no-plots", "--out", out],
+                   check=True, capture_output=True, text=True)
+    ref = rows(os.path.join(out, "signals.csv"))
+    worst = 0.0
+    for k in range(periods):
+        for col, rcol in [(c, f"x:{c}") for c in WW_STATES] + [("y", "y:y"), ("u", "u")]:
+            d = abs(float(server[k][col]) - float(ref[k][rcol]))
+            worst = max(worst, d)
+            expect(d <= TOLERANCE, f"sample {k}, `{col}`: served {server[k][col]}, stlc mpc {ref[k][rcol]}")
+    statuses = sorted({r["status"] for r in served})
+    late = sum(r["late"] == "1" for r in served)
+    return (f"{periods} periods in {took:.1f} s, {late} late, statuses {statuses}; server trace: "
+            f"{verdict}; largest difference from stlc mpc (x1..x6, y, u) {worst:.1e}")
+
+
+def monitor_spec(spec, trace):
+    return subprocess.run([STLC, "monitor", spec, "--trace", trace], capture_output=True, text=True)
+
+
 def quantile(values, q):
     """Nearest rank, as `stlc serve` reports it."""
     v = sorted(values)
@@ -286,6 +356,7 @@ CASES = {
     "wrong_certificate": lambda w, p: faulty(w, p, 5, [], wrong_certificate, secure=True, trust=False),
     "wrong_password": lambda w, p: faulty(w, p, 5, [], wrong_certificate, secure=True,
                                           password="not the password"),
+    "warm_water20": lambda w, p: warm_water(w, p, 20),
     "day144": lambda w, p: clean(w, p, 144),
     "timing1000": lambda w, p: timing(w, p, 1000),
 }
