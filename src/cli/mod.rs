@@ -70,14 +70,29 @@ pub enum Exit {
     Success,
     /// The command ran but found errors or violations (exit code 1).
     Failure,
+    /// A long-running command (`stlc serve`) was stopped by a signal and ended cleanly: exit
+    /// code 128 + the signal's number (130 for SIGINT, 143 for SIGTERM), as a shell reports
+    /// a command ended by that signal.
+    Stopped {
+        /// The exit code.
+        code: u8,
+    },
+}
+
+impl Exit {
+    /// The process exit code: 0, 1, or a stopped command's.
+    pub fn code(self) -> u8 {
+        match self {
+            Exit::Success => 0,
+            Exit::Failure => 1,
+            Exit::Stopped { code } => code,
+        }
+    }
 }
 
 impl From<Exit> for std::process::ExitCode {
     fn from(exit: Exit) -> Self {
-        match exit {
-            Exit::Success => std::process::ExitCode::SUCCESS,
-            Exit::Failure => std::process::ExitCode::from(1),
-        }
+        std::process::ExitCode::from(exit.code())
     }
 }
 

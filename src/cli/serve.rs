@@ -2,6 +2,10 @@
 //! ([`crate::serve`]), one cycle per period, a trace row per cycle, the run's timing printed at
 //! the end. The controller's settings are those of `stlc mpc --duration` with a user's model
 //! (`--mpc-config`, `--horizon`, `--track`, `--effort`), with the loop's deadline.
+//!
+//! SIGINT (Ctrl-C) and SIGTERM stop the run after its current cycle ([`crate::serve::Stop`]):
+//! the safe input is written, the trace and the session closed, and the exit code is 128 +
+//! the signal's number (130, 143); a second signal exits at once with that code.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -14,7 +18,7 @@ use crate::experiment::config::ExperimentConfig;
 use crate::koopman::Predictor;
 use crate::model::LinearModel;
 use crate::mpc::{Mpc, PredictionModel};
-use crate::serve::{self, ServeConfig, ServeError, ServeOptions};
+use crate::serve::{self, ServeConfig, ServeError, ServeOptions, Stop, StopCause};
 
 /// The options of `stlc serve`.
 #[derive(Debug, clap::Args)]
@@ -41,7 +45,8 @@ pub struct Args {
     /// An effort term `NAME=WEIGHT`; replaces the config's input cost.
     #[arg(long = "effort", value_name = "NAME=W")]
     pub effort: Vec<String>,
-    /// Periods to run (default: until the process is stopped).
+    /// Periods to run (default: until the process is stopped; SIGINT or SIGTERM stops it
+    /// after the current cycle, writes the safe input and exits 130 or 143).
     #[arg(long)]
     pub periods: Option<u64>,
     /// The trace file (default `out/<spec-name>/serve.csv`).
@@ -157,10 +162,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
             })
         })?;
     }
+    let stop = Stop::new();
+    listen_for_signals(&stop).map_err(serve_error)?;
     let options = ServeOptions {
         periods: args.periods,
         trace: trace.clone(),
         insecure: args.insecure,
+        stop,
     };
     let outcome = run_transport(&mut mpc, &config, &config_path, &options)?;
     let ms = |q: f64, v: &[f64]| serve::quantile(v, q).map_or(f64::NAN, |x| x * 1e3);
@@ -185,11 +193,83 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         ms(0.5, &outcome.cycle_s),
         ms(1.0, &outcome.cycle_s),
     );
+    if let Some(stopped) = &outcome.stopped {
+        let safe = match &stopped.safe_input {
+            None => "not written (`[stop] write_safe = false`)".to_owned(),
+            Some(serve::WriteOutcome::Written) => "written".to_owned(),
+            Some(serve::WriteOutcome::NotSent) => "not sent (no connection)".to_owned(),
+            Some(w) => w.to_string(),
+        };
+        let _ = writeln!(
+            out,
+            "  stopped by {} after {} cycles; safe input {safe}; trace and session closed",
+            stopped.cause.label(),
+            stopped.cycles,
+        );
+        if let Some(n) = stopped.cause.signal_number() {
+            return Ok(Exit::Stopped { code: 128 + n });
+        }
+    }
     Ok(if outcome.faults == 0 && outcome.refused == 0 {
         Exit::Success
     } else {
         Exit::Failure
     })
+}
+
+/// Listens for SIGINT and SIGTERM (Ctrl-C elsewhere than on Unix) on a thread of its own,
+/// on a small tokio runtime (the OPC UA client's runtime crate): the first signal asks `stop`
+/// (the loop ends after its current cycle), a second exits at once with 128 + its number
+/// (every finished cycle is in the trace: rows are flushed as they are written). The
+/// handlers are installed before this returns, so no signal is lost to the default action.
+fn listen_for_signals(stop: &Stop) -> Result<(), ServeError> {
+    let fail = |what: &str, e: std::io::Error| ServeError::Signals {
+        message: format!("{what}: {e}"),
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| fail("cannot start its runtime", e))?;
+    #[cfg(unix)]
+    let (mut interrupt, mut terminate) = {
+        use tokio::signal::unix::{SignalKind, signal};
+        let _entered = runtime.enter();
+        (
+            signal(SignalKind::interrupt()).map_err(|e| fail("SIGINT", e))?,
+            signal(SignalKind::terminate()).map_err(|e| fail("SIGTERM", e))?,
+        )
+    };
+    let stop = stop.clone();
+    std::thread::Builder::new()
+        .name("stlc-serve-signals".into())
+        .spawn(move || {
+            runtime.block_on(async move {
+                loop {
+                    #[cfg(unix)]
+                    let cause = tokio::select! {
+                        _ = interrupt.recv() => StopCause::Interrupt,
+                        _ = terminate.recv() => StopCause::Terminate,
+                    };
+                    #[cfg(not(unix))]
+                    let cause = match tokio::signal::ctrl_c().await {
+                        Ok(()) => StopCause::Interrupt,
+                        Err(_) => return,
+                    };
+                    let code = 128 + cause.signal_number().unwrap_or(2);
+                    if stop.requested().is_some() {
+                        eprintln!("stlc serve: {} again: exiting now", cause.label());
+                        std::process::exit(i32::from(code));
+                    }
+                    eprintln!(
+                        "stlc serve: {}: stopping after the current cycle (again to exit now)",
+                        cause.label()
+                    );
+                    stop.request(cause);
+                }
+            });
+        })
+        .map_err(|e| fail("cannot start its thread", e))?;
+    Ok(())
 }
 
 fn run_transport(

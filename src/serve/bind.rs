@@ -55,6 +55,8 @@ pub(crate) struct Bound {
     pub robustness: Option<String>,
     /// Per monitored requirement (`Mpc::monitored_requirements` order), its verdict node.
     pub verdicts: Vec<Option<String>>,
+    /// Whether a stop writes the safe input (`[stop] write_safe`).
+    pub safe_on_stop: bool,
 }
 
 /// The controller's settings for a loop over `config`: a plan deadline of the wall period
@@ -215,6 +217,7 @@ pub(crate) fn bind(
         fault: config.publish.fault.clone(),
         robustness: config.publish.robustness.clone(),
         verdicts,
+        safe_on_stop: config.stop.write_safe,
     })
 }
 

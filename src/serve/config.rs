@@ -56,6 +56,29 @@ pub struct ServeConfig {
     /// The nodes the loop publishes to.
     #[serde(default)]
     pub publish: PublishConfig,
+    /// What a stop (Ctrl-C, SIGTERM) writes before the session is closed.
+    #[serde(default)]
+    pub stop: StopConfig,
+}
+
+/// `[stop]`: the end of a run that is stopped (Ctrl-C, SIGTERM).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StopConfig {
+    /// Write every input's `safe` value (and the status `stopped`) after the last cycle
+    /// (default true); false leaves the last written inputs on the plant.
+    #[serde(default = "yes")]
+    pub write_safe: bool,
+}
+
+impl Default for StopConfig {
+    fn default() -> Self {
+        StopConfig { write_safe: true }
+    }
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// `[server]`.
@@ -214,7 +237,7 @@ pub struct InputNode {
     /// The offset added after scaling.
     #[serde(default)]
     pub offset: f64,
-    /// The safe input, in `unit`: applied at a fault.
+    /// The safe input, in `unit`: applied at a fault, and when the run is stopped.
     pub safe: f64,
 }
 

@@ -6,12 +6,16 @@
 //! staleness), call [`Mpc::plan`], write the inputs and publish the status, robustness and
 //! verdicts, record the row. A fault (a bad, stale or out-of-range value, a lost connection,
 //! a plan that fails) applies the safe input, restarts the controller's run, and is recorded;
-//! the loop keeps going and reconnects with exponential backoff.
+//! the loop keeps going and reconnects with exponential backoff. A stop request ends the loop
+//! after its current cycle (a cycle is bounded: the plan by its deadline, each request by the
+//! transport's timeout): the safe input and the status `stopped` are written, the trace and
+//! the session closed.
 
 use std::time::{Duration, Instant};
 
 use super::ServeError;
 use super::bind::Bound;
+use super::stop::{Stop, Stopped};
 use super::trace::TraceWriter;
 use super::transport::{Quality, Reading, Transport, Value, WriteStatus};
 use crate::mpc::{Measurement, Mpc};
@@ -22,8 +26,9 @@ use crate::mpc::{Measurement, Mpc};
 pub trait Clock {
     /// The time since the clock's origin.
     fn now(&mut self) -> Duration;
-    /// Returns at `t` or later; at once when `t` has passed.
-    fn sleep_until(&mut self, t: Duration);
+    /// Returns at `t` or later, or as soon as `stop` is requested; at once when `t` has
+    /// passed or a stop was requested before.
+    fn sleep_until(&mut self, t: Duration, stop: &Stop);
 }
 
 /// The wall clock: [`Instant`] since [`MonotonicClock::start`].
@@ -46,11 +51,8 @@ impl Clock for MonotonicClock {
         self.origin.elapsed()
     }
 
-    fn sleep_until(&mut self, t: Duration) {
-        let now = self.now();
-        if t > now {
-            std::thread::sleep(t - now);
-        }
+    fn sleep_until(&mut self, t: Duration, stop: &Stop) {
+        let _ = stop.wait_until(self.origin + t);
     }
 }
 
@@ -210,6 +212,9 @@ pub struct ServeOutcome {
     pub lags_s: Vec<f64>,
     /// Every cycle's duration, seconds.
     pub cycle_s: Vec<f64>,
+    /// How the run ended when it was stopped before its periods were done (or, without
+    /// `periods`, at all).
+    pub stopped: Option<Stopped>,
 }
 
 /// The run: how many periods (`None`: until the process is stopped), the wall period, and
@@ -267,18 +272,23 @@ impl Staleness {
     }
 }
 
-/// Runs the loop: `periods` cycles (or forever) of read, plan, write, publish, record.
+/// Runs the loop: `periods` cycles (or until `stop`) of read, plan, write, publish, record.
 ///
 /// Errors: only what stops the run: a trace that cannot be written. Faults of the plant, a
 /// lost connection and refused writes are recorded and the loop goes on.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the loop's parts, each from its own owner; `serve_on` is the public entry"
+)]
 pub(crate) fn run_loop(
     mpc: &mut Mpc,
     transport: &mut dyn Transport,
     bound: &Bound,
     timing: LoopTiming,
-    trace: &mut TraceWriter,
+    mut trace: TraceWriter,
     observer: &mut dyn CycleObserver,
     clock: &mut dyn Clock,
+    stop: &Stop,
 ) -> Result<ServeOutcome, ServeError> {
     let horizon = mpc.settings().horizon;
     let start = clock.now();
@@ -304,7 +314,11 @@ pub(crate) fn run_loop(
             + timing
                 .period
                 .saturating_mul(u32::try_from(cycle).unwrap_or(u32::MAX));
-        clock.sleep_until(due);
+        clock.sleep_until(due, stop);
+        // A stop asked for while waiting (or during the last cycle): no new cycle.
+        if stop.requested().is_some() {
+            break;
+        }
         let began = clock.now();
         let lag_s = began.saturating_sub(due).as_secs_f64();
         let mut states = vec![f64::NAN; bound.states.len()];
@@ -439,21 +453,7 @@ pub(crate) fn run_loop(
                 }
             }
             match transport.write(&values) {
-                Ok(statuses) => {
-                    let refused: Vec<(String, u32)> = values
-                        .iter()
-                        .zip(&statuses)
-                        .filter_map(|((node, _), s)| match s {
-                            WriteStatus::Refused { code } => Some(((*node).to_owned(), *code)),
-                            WriteStatus::Accepted => None,
-                        })
-                        .collect();
-                    if refused.is_empty() {
-                        WriteOutcome::Written
-                    } else {
-                        WriteOutcome::Refused(refused)
-                    }
-                }
+                Ok(statuses) => written(&values, &statuses),
                 Err(e) => {
                     link.next_attempt = clock.now();
                     link.last_error = Some(e.message.clone());
@@ -493,9 +493,71 @@ pub(crate) fn run_loop(
         observer.observe(&record);
         cycle += 1;
     }
+    if let Some(cause) = stop.requested() {
+        let safe_input = if bound.safe_on_stop {
+            Some(write_stopped(transport, bound, &safe))
+        } else {
+            None
+        };
+        outcome.stopped = Some(Stopped {
+            cause,
+            cycles: cycle,
+            safe_input,
+        });
+    }
     transport.disconnect();
+    trace.close()?;
     Ok(outcome)
 }
+
+/// After a stop: the safe input and the status `stopped` (the fault node cleared), in one
+/// write, when the session is open.
+fn write_stopped(transport: &mut dyn Transport, bound: &Bound, safe: &[f64]) -> WriteOutcome {
+    if !transport.is_connected() {
+        return WriteOutcome::NotSent;
+    }
+    let mut values: Vec<(&str, Value)> = bound
+        .inputs
+        .iter()
+        .zip(safe)
+        .map(|(slot, &u)| {
+            (
+                slot.node.as_str(),
+                Value::Double(u * slot.scale + slot.offset),
+            )
+        })
+        .collect();
+    if let Some(node) = &bound.fault {
+        values.push((node.as_str(), Value::Text(String::new())));
+    }
+    if let Some(node) = &bound.status {
+        values.push((node.as_str(), Value::Text(STOPPED_STATUS.to_owned())));
+    }
+    match transport.write(&values) {
+        Ok(statuses) => written(&values, &statuses),
+        Err(_) => WriteOutcome::NotSent,
+    }
+}
+
+/// A write's outcome from the server's status per node.
+fn written(values: &[(&str, Value)], statuses: &[WriteStatus]) -> WriteOutcome {
+    let refused: Vec<(String, u32)> = values
+        .iter()
+        .zip(statuses)
+        .filter_map(|((node, _), s)| match s {
+            WriteStatus::Refused { code } => Some(((*node).to_owned(), *code)),
+            WriteStatus::Accepted => None,
+        })
+        .collect();
+    if refused.is_empty() {
+        WriteOutcome::Written
+    } else {
+        WriteOutcome::Refused(refused)
+    }
+}
+
+/// The status node's text after a stop.
+pub(crate) const STOPPED_STATUS: &str = "stopped";
 
 /// Scales and checks a cycle's readings into `states`, `disturbances` and the forecast;
 /// returns the first fault.

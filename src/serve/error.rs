@@ -125,6 +125,15 @@ pub enum ServeError {
         message: String,
     },
 
+    /// The listener for SIGINT and SIGTERM cannot be set up (`stlc serve` would not stop
+    /// cleanly, so it does not start).
+    #[error("cannot listen for stop signals: {message}")]
+    #[diagnostic(code(stlc::serve::signals))]
+    Signals {
+        /// What failed, lowercase.
+        message: String,
+    },
+
     /// The trace file cannot be written.
     #[error("cannot write the trace `{path}`")]
     #[diagnostic(code(stlc::serve::trace))]

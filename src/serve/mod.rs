@@ -3,6 +3,10 @@
 //! clock (read, plan, write, publish), a trace row per cycle in the format `stlc monitor`
 //! reads, and a [`ServeOutcome`] with the run's timing.
 //!
+//! A [`Stop`] (the CLI's Ctrl-C and SIGTERM, or a caller's request) ends the run after its
+//! current cycle: the safe input is written (unless `[stop] write_safe = false`), the trace
+//! closed and the session closed, and [`ServeOutcome::stopped`] says so.
+//!
 //! The loop is transport-agnostic: the OPC UA client (feature `opcua`, [`opcua`]) is one
 //! [`Transport`]; the tests drive the loop with a fake plant. [`Mpc`] knows nothing of either.
 
@@ -12,6 +16,7 @@ mod cycle;
 mod error;
 #[cfg(feature = "opcua")]
 pub mod opcua;
+mod stop;
 mod trace;
 pub mod transport;
 
@@ -28,11 +33,13 @@ pub use cycle::{
     WriteOutcome,
 };
 pub use error::ServeError;
+pub use stop::{Stop, StopCause, Stopped};
 pub use transport::{Quality, Reading, Transport, TransportError, Value, WriteStatus};
 
 use crate::Mpc;
 
-/// How a run goes: its length, its trace file, and whether security mode `None` is allowed.
+/// How a run goes: its length, its trace file, whether security mode `None` is allowed, and
+/// the stop request it obeys.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServeOptions {
     /// Periods to run (`None`: until the process is stopped).
@@ -41,6 +48,9 @@ pub struct ServeOptions {
     pub trace: PathBuf,
     /// Accept security mode `None` (`--insecure`).
     pub insecure: bool,
+    /// The run ends after its current cycle once this is requested (a clone of it is kept
+    /// by whoever may ask: a signal listener, another thread).
+    pub stop: Stop,
 }
 
 /// Runs `mpc` against the plant behind `transport`, as `config` (read from `config_path`)
@@ -49,7 +59,8 @@ pub struct ServeOptions {
 /// Errors: the config does not fit the controller (a signal without a node, a node for no
 /// signal, a unit that differs), security mode `None` without `insecure`, or the trace cannot
 /// be written. A fault of the plant, a lost connection or a refused write is recorded in the
-/// trace and the run goes on.
+/// trace and the run goes on. A stop request ([`ServeOptions::stop`]) is not an error: the
+/// outcome's `stopped` says how the run ended.
 pub fn serve(
     mpc: &mut Mpc,
     config: &ServeConfig,
@@ -92,8 +103,17 @@ pub fn serve_on(
             Duration::from_secs_f64(config.faults.backoff_max_s),
         ),
     };
-    let mut trace = trace::TraceWriter::create(&options.trace, &bound)?;
-    cycle::run_loop(mpc, transport, &bound, timing, &mut trace, observer, clock)
+    let trace = trace::TraceWriter::create(&options.trace, &bound)?;
+    cycle::run_loop(
+        mpc,
+        transport,
+        &bound,
+        timing,
+        trace,
+        observer,
+        clock,
+        &options.stop,
+    )
 }
 
 /// The `q`-quantile (0 to 1) of `values` by the nearest rank, `None` when empty.

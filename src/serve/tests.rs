@@ -1,9 +1,9 @@
 //! The loop over a fake plant on a virtual clock: timing (a late cycle does not shift the
-//! next), faults (stale, bad status, out of range, lost connection, refused write) and
-//! recovery. The clock advances only when the loop waits or the fake plant is slow, so no
+//! next), faults (stale, bad status, out of range, lost connection, refused write),
+//! recovery, and a stop (during a cycle, while waiting, without a connection). The clock advances only when the loop waits or the fake plant is slow, so no
 //! assertion depends on how loaded the machine is.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
 use std::rc::Rc;
 use std::time::Duration;
@@ -33,24 +33,37 @@ const MODEL: &str = r#"schema = "stlc.model"
 const PERIOD_S: f64 = 60.0;
 
 /// A clock that moves only when told: by the loop's waits, and by a slow read of the fake
-/// plant (which shares its time).
+/// plant (which shares its time). A stop can be scheduled at a time: a wait past it ends
+/// there, with the stop requested (a signal while the loop waits).
 #[derive(Clone, Default)]
-struct VirtualClock(Rc<Cell<Duration>>);
+struct VirtualClock {
+    now: Rc<Cell<Duration>>,
+    stop_at: Rc<RefCell<Option<(Duration, Stop)>>>,
+}
 
 impl VirtualClock {
     fn advance(&self, by: Duration) {
-        self.0.set(self.0.get() + by);
+        self.now.set(self.now.get() + by);
     }
 }
 
 impl Clock for VirtualClock {
     fn now(&mut self) -> Duration {
-        self.0.get()
+        self.now.get()
     }
 
-    fn sleep_until(&mut self, t: Duration) {
-        if t > self.0.get() {
-            self.0.set(t);
+    fn sleep_until(&mut self, t: Duration, stop: &Stop) {
+        if stop.requested().is_some() {
+            return;
+        }
+        let scheduled = self.stop_at.borrow_mut().take_if(|(at, _)| *at < t);
+        if let Some((at, s)) = scheduled {
+            self.now.set(self.now.get().max(at));
+            s.request(StopCause::Terminate);
+            return;
+        }
+        if t > self.now.get() {
+            self.now.set(t);
         }
     }
 }
@@ -133,6 +146,8 @@ struct FakePlant {
     down_for: usize,
     /// The loop's clock, which a slow read moves on.
     clock: VirtualClock,
+    /// A stop asked for during this read (by its count from 0): a signal in mid-cycle.
+    stop_on_read: Option<(usize, Stop)>,
 }
 
 impl FakePlant {
@@ -148,6 +163,7 @@ impl FakePlant {
             connects: 0,
             down_for: 0,
             clock: VirtualClock::default(),
+            stop_on_read: None,
         }
     }
 
@@ -183,6 +199,11 @@ impl Transport for FakePlant {
 
     fn read(&mut self, nodes: &[&str]) -> Result<Vec<Reading>, TransportError> {
         assert_eq!(nodes, ["ns=2;s=t", "ns=2;s=t_out"]);
+        if let Some((at, stop)) = &self.stop_on_read
+            && *at == self.reads
+        {
+            stop.request(StopCause::Interrupt);
+        }
         let step = self.script.pop_front().unwrap_or(Script::Normal);
         let frozen = step == Script::Frozen;
         if self.reads > 0 && !frozen {
@@ -249,6 +270,16 @@ fn run(
     periods: u64,
     extra: &str,
 ) -> (ServeOutcome, Vec<CycleRecord>, String) {
+    run_until(plant, Some(periods), extra, Stop::new())
+}
+
+/// [`run`] for `periods` (`None`: until `stop`).
+fn run_until(
+    plant: &mut FakePlant,
+    periods: Option<u64>,
+    extra: &str,
+    stop: Stop,
+) -> (ServeOutcome, Vec<CycleRecord>, String) {
     let config = config(extra);
     let mut mpc = controller(&config);
     let dir = std::env::temp_dir().join(format!(
@@ -262,9 +293,10 @@ fn run(
     std::fs::create_dir_all(&dir).unwrap();
     let trace = dir.join("trace.csv");
     let options = ServeOptions {
-        periods: Some(periods),
+        periods,
         trace: trace.clone(),
         insecure: true,
+        stop,
     };
     let mut rows = Rows(Vec::new());
     let mut clock = plant.clock.clone();
@@ -446,6 +478,108 @@ fn the_deadline_leaves_the_write_reserve() {
     assert_eq!(s.deadline, Some(crate::mpc::Deadline::Seconds(budget)));
     assert_eq!(s.step_time_budget_s, Some(budget));
     assert!(s.monitor);
+}
+
+/// The writes of the fake plant after its first `n`: (node, value) lists.
+fn writes_after(plant: &FakePlant, n: usize) -> &[Vec<(String, Value)>] {
+    plant.writes.get(n..).unwrap_or_default()
+}
+
+#[test]
+fn a_stop_in_mid_cycle_finishes_it_then_writes_the_safe_input_and_closes() {
+    let stop = Stop::new();
+    let mut plant = FakePlant::new(vec![]);
+    // SIGINT arrives during cycle 3's read; the run has no length of its own.
+    plant.stop_on_read = Some((3, stop.clone()));
+    let (outcome, rows, text) = run_until(&mut plant, None, "", stop);
+    // Cycle 3 ran to its end (planned and written), and no cycle after it.
+    assert_eq!(outcome.cycles, 4);
+    assert!(
+        rows.iter()
+            .all(|r| r.status == "optimal" && r.fault.is_none())
+    );
+    assert_eq!(text.lines().count(), 5, "{text}");
+    assert!(text.ends_with('\n'));
+    assert_eq!(
+        outcome.stopped,
+        Some(Stopped {
+            cause: StopCause::Interrupt,
+            cycles: 4,
+            safe_input: Some(WriteOutcome::Written),
+        })
+    );
+    // One more write after the cycles': the safe input, the fault cleared, `stopped`.
+    let after = writes_after(&plant, 4);
+    assert_eq!(
+        after,
+        [vec![
+            ("ns=2;s=q".to_owned(), Value::Double(1.5)),
+            ("ns=2;s=fault".to_owned(), Value::Text(String::new())),
+            ("ns=2;s=status".to_owned(), Value::Text("stopped".into())),
+        ]]
+    );
+    assert_eq!(plant.q, 1.5);
+    assert!(!plant.connected, "the session is closed");
+}
+
+#[test]
+fn a_stop_while_waiting_starts_no_new_cycle() {
+    let stop = Stop::new();
+    let mut plant = FakePlant::new(vec![]);
+    // SIGTERM half-way between cycle 2's grid time and cycle 3's.
+    let at = Duration::from_secs_f64(2.5 * PERIOD_S);
+    *plant.clock.stop_at.borrow_mut() = Some((at, stop.clone()));
+    let (outcome, rows, _) = run_until(&mut plant, Some(10), "", stop);
+    assert_eq!(outcome.cycles, 3);
+    assert_eq!(rows.len(), 3);
+    let stopped = outcome.stopped.unwrap();
+    assert_eq!(stopped.cause, StopCause::Terminate);
+    assert_eq!(stopped.safe_input, Some(WriteOutcome::Written));
+    // The wait ended at the signal, not at the next grid time.
+    assert_eq!(plant.clock.now.get(), at);
+    assert_eq!(plant.inputs().last(), Some(&1.5));
+}
+
+#[test]
+fn a_stop_without_write_safe_leaves_the_last_input() {
+    let stop = Stop::new();
+    let mut plant = FakePlant::new(vec![]);
+    plant.stop_on_read = Some((2, stop.clone()));
+    let (outcome, rows, _) = run_until(&mut plant, None, "[stop]\nwrite_safe = false", stop);
+    assert_eq!(outcome.cycles, 3);
+    assert_eq!(outcome.stopped.unwrap().safe_input, None);
+    // Only the cycles' writes: the plant keeps the last planned input.
+    assert_eq!(plant.writes.len(), 3);
+    assert_eq!(plant.q, rows[2].inputs[0]);
+    assert!(!plant.connected);
+}
+
+#[test]
+fn a_stop_without_a_connection_cannot_write_the_safe_input() {
+    let stop = Stop::new();
+    let mut plant = FakePlant::new(vec![]);
+    plant.down_for = 100;
+    *plant.clock.stop_at.borrow_mut() =
+        Some((Duration::from_secs_f64(1.5 * PERIOD_S), stop.clone()));
+    let (outcome, rows, _) = run_until(&mut plant, None, "", stop);
+    assert_eq!(outcome.cycles, 2);
+    assert!(rows.iter().all(|r| r.write == WriteOutcome::NotSent));
+    assert_eq!(
+        outcome.stopped.unwrap().safe_input,
+        Some(WriteOutcome::NotSent)
+    );
+    assert!(plant.writes.is_empty());
+}
+
+#[test]
+fn the_stop_table_is_checked() {
+    let e = ServeConfig::from_toml(
+        "[server]\nendpoint = \"opc.tcp://h:1/\"\n[stop]\nwrite_saef = true\n",
+        "plant.toml",
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("unknown field `write_saef`"), "{e}");
+    assert!(config("").stop.write_safe);
 }
 
 #[test]

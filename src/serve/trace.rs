@@ -85,6 +85,15 @@ impl TraceWriter {
             })
     }
 
+    /// Flushes the file to the disk and closes it (the end of a run, stopped or not).
+    pub(crate) fn close(mut self) -> Result<(), ServeError> {
+        let path = self.path.display().to_string();
+        self.file
+            .flush()
+            .and_then(|()| self.file.get_ref().sync_all())
+            .map_err(|source| ServeError::Trace { path, source })
+    }
+
     /// Appends and flushes the row of `record`; its time is `cycle * spec_period_s`.
     pub(crate) fn append(
         &mut self,

@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 
 use clap::Parser;
-use stlc::cli::{Cli, Exit, run};
+use stlc::cli::{Cli, run};
 
 /// Runs a command line in-process: exit code (0, 1, 2) and stdout.
 fn stlc(args: &[&str]) -> (u8, String) {
@@ -22,8 +22,7 @@ fn stlc(args: &[&str]) -> (u8, String) {
     };
     let mut out = Vec::new();
     let code = match run(&cli, &mut out) {
-        Ok(Exit::Success) => 0,
-        Ok(Exit::Failure) => 1,
+        Ok(exit) => exit.code(),
         Err(e) => e.exit_code,
     };
     (code, String::from_utf8(out).unwrap())

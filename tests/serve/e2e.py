@@ -13,6 +13,7 @@ import csv
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -309,6 +310,47 @@ def warm_water(work, port, periods):
             f"{verdict}; largest difference from stlc mpc (x1..x6, y, u) {worst:.1e}")
 
 
+def stopped(work, port, sig, code):
+    """`stlc serve` without `--periods`, stopped by `sig` once a few cycles are in its trace:
+    the exit code, every row complete, the safe input and the status `stopped` written after
+    the last cycle (the server's trace has them), the session closed."""
+    plant = Plant(work, port)
+    trace = os.path.join(work, "serve.csv")
+    cmd = [STLC, "serve", SPEC, "--model", MODEL, "--config", config(work, port, INSECURE),
+           "--horizon", HORIZON, *COST, "--trace", trace, "--insecure"]
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if os.path.exists(trace) and len(rows(trace)) >= 5:
+                break
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+        # The server may be one write behind the client's exit: give it its last callback.
+        time.sleep(0.3)
+    finally:
+        plant.stop()
+    expect(proc.returncode == code, f"exit {proc.returncode}, expected {code}: {err}{out}")
+    with open(trace) as f:
+        text = f.read()
+    expect(text.endswith("\n"), "the trace's last row is cut")
+    served = rows(trace)
+    header = text.splitlines()[0].split(",")
+    expect(all(len(r) == len(header) and None not in r.values() for r in served), "a short row")
+    expect(all(r["fault"] == "" and r["write"] == "ok" for r in served), "a fault before the stop")
+    n = len(served)
+    expect(f"after {n} cycles; safe input written" in out, out)
+    server = rows(plant.trace)
+    # One row per cycle, then the stop's write: the safe input (0 kW) and `stopped`.
+    expect(len(server) == n + 1, f"{len(server)} server rows for {n} cycles")
+    last = server[-1]
+    expect(last["status"] == "stopped" and float(last["q1"]) == 0.0 and float(last["q2"]) == 0.0,
+           f"{last}")
+    name = sig.name
+    return f"{name} after {n} cycles: exit {proc.returncode}, {n} complete rows, safe input and `stopped` on the plant"
+
+
 def monitor_spec(spec, trace):
     return subprocess.run([STLC, "monitor", spec, "--trace", trace], capture_output=True, text=True)
 
@@ -357,6 +399,8 @@ CASES = {
     "wrong_password": lambda w, p: faulty(w, p, 5, [], wrong_certificate, secure=True,
                                           password="not the password"),
     "warm_water20": lambda w, p: warm_water(w, p, 20),
+    "sigint": lambda w, p: stopped(w, p, signal.SIGINT, 130),
+    "sigterm": lambda w, p: stopped(w, p, signal.SIGTERM, 143),
     "day144": lambda w, p: clean(w, p, 144),
     "timing1000": lambda w, p: timing(w, p, 1000),
 }
