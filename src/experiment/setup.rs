@@ -139,7 +139,7 @@ pub fn predictor_for(
     match (choice, &config.predictor.file) {
         (PredictorChoice::Linearized, _) => Ok((
             fit_linearized(plant, config, period_s)?,
-            format!("linearized model at y = {DEFAULT_OPERATING_OUTPUT} degC (L-MPC)"),
+            format!("linearized model at y = {DEFAULT_OPERATING_OUTPUT} degC"),
         )),
         (PredictorChoice::Configured, Some(file)) => Ok((
             Predictor::load(std::path::Path::new(file))?,
@@ -148,14 +148,14 @@ pub fn predictor_for(
         (PredictorChoice::Configured, None) if koopman::is_paper_plant(plant) => Ok((
             fit_default_koopman(plant, config)?,
             format!(
-                "Koopman predictor (16 observables, K = {}, seed {}, fitted in-process) (K-MPC)",
+                "Koopman predictor (16 observables, K = {}, seed {}, fitted in-process)",
                 config.predictor.samples, config.predictor.seed
             ),
         )),
         (PredictorChoice::Configured, None) => {
             let predictor = fit_user_plant(plant, config, period_s)?;
             let label = format!(
-                "Koopman predictor ({} observables: monomials up to degree {USER_PLANT_DEGREE} over a steps design on the declared ranges, seed {}, fitted in-process) (K-MPC)",
+                "Koopman predictor ({} observables: monomials up to degree {USER_PLANT_DEGREE} over a steps design on the declared ranges, seed {}, fitted in-process)",
                 Dictionary::up_to_degree(plant.dim(), USER_PLANT_DEGREE).len(),
                 config.predictor.seed
             );

@@ -247,7 +247,9 @@ pub struct Decision {
     pub predicted: Vec<PredictedSignal>,
     /// The spec's robustness on the predicted trajectory of the applied plan (the history,
     /// then the plan and its prediction up to `k + Np - 1` or the end), by the monitor: the
-    /// smallest over the requirements, in the unit of the predicates (`None` without a plan,
+    /// smallest over the requirements, each where the step requires it (sample 0 with an end;
+    /// open-ended, the current sample and the pending earlier ones, docs/model.md), in the
+    /// unit of the predicates (`None` without a plan,
     /// or if the monitor cannot read the trajectory). Margins are not subtracted: this is the
     /// spec as written.
     pub predicted_robustness: Option<f64>,
