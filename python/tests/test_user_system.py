@@ -46,3 +46,20 @@ def test_compile_refuses_a_horizon_beyond_the_limit(root):
     with pytest.raises(stlc.StlcError) as info:
         spec.compile(horizon=10**6)
     assert info.value.code == "stlc::compile::too_long"
+
+
+def test_an_open_ended_eventually_is_kept_not_postponed(root):
+    """Each `plan` also requires the instances of earlier samples whose window is still open,
+    so the obligation of sample 0 (px <= -10 by sample 6) binds at every step until it is met;
+    before, each step moved it one sample later and px never got there (docs/model.md)."""
+    spec = stlc.Spec.load(root / FIXTURES / "reach_left.stl")
+    model = stlc.LinearModel.load(root / "models" / "double_integrator.toml")
+    mpc = stlc.Mpc(spec, model, horizon=10)
+    x = np.zeros(4)
+    px = [x[0]]
+    for k in range(8):
+        decision = mpc.plan(k, x)
+        assert decision.status == "optimal", decision.status
+        x = model.step(x, decision.inputs)
+        px.append(x[0])
+    assert min(px[:7]) <= -10.0, px
