@@ -2,9 +2,11 @@
 //! the dual active-set solver ([`super::active_set`]), with one bound row per integer column
 //! that branch-and-bound nodes move.
 //!
-//! Used for small steps only ([`fits`]): the dense rows cost `m x n` memory and the setup a
-//! triangular solve with `m` right-hand sides, which on a horizon-30 process with ~5000 rows is
-//! slower than Clarabel's sparse factorisation.
+//! Used for small steps only ([`fits`]): the dense rows cost `m x n` memory and every
+//! active-set iteration a product of all `m` rows with the point (the setup itself is a
+//! Cholesky factor; each row's triangular solve is made only when the row first enters a
+//! working set), which on a horizon-30 process with ~5000 rows is slower than Clarabel's sparse
+//! factorisation.
 
 use nalgebra::{DMatrix, DVector};
 

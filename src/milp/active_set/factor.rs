@@ -49,7 +49,10 @@ pub(super) struct Dependent {
 impl ActiveSet {
     /// `s_a s_b M_a . M_b`.
     fn gram(&self, a: Member, b: Member) -> f64 {
-        a.side.sign() * b.side.sign() * self.mt.column(a.row).dot(&self.mt.column(b.row))
+        match (self.image(a.row), self.image(b.row)) {
+            (Some(ia), Some(ib)) => a.side.sign() * b.side.sign() * ia.unit.dot(&ib.unit),
+            _ => 0.0,
+        }
     }
 
     /// Extends the factor by constraint `c` (its multiplier is the caller's to push), or
@@ -58,7 +61,7 @@ impl ActiveSet {
         let g: Vec<f64> = ws.members.iter().map(|&mj| self.gram(mj, c)).collect();
         let y = forward(&ws.l, &g);
         let row: Vec<f64> = y.iter().zip(&ws.dd).map(|(yj, dj)| yj / dj).collect();
-        let own = self.mt_sq.get(c.row).copied().unwrap_or(0.0);
+        let own = self.image(c.row).map_or(0.0, |i| i.sq);
         let pivot = own - row.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
         // `n` independent rows span the space: any further row depends on them, whatever
         // rounding makes of its pivot.
@@ -84,7 +87,7 @@ impl ActiveSet {
     /// |L^{-1} a_i|`, so the relation is `s_c a_c / |L^{-1} a_c| = sum z_j s_j a_j / |L^{-1}
     /// a_j|`) to [`DEPENDENCE_TOL`] of the terms' size.
     fn depends(&self, ws: &Working, c: Member, z: &[f64]) -> bool {
-        let scale = |m: Member| self.mn.get(m.row).copied().unwrap_or(1.0);
+        let scale = |m: Member| self.image_norm(m.row);
         let mut residual = self.qp.rows.row(c.row).transpose() * (c.side.sign() / scale(c));
         let mut size = self.norms.get(c.row).copied().unwrap_or(1.0) / scale(c);
         for (&m, &zj) in ws.members.iter().zip(z) {

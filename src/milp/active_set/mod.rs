@@ -20,6 +20,12 @@
 //! of them is a strictly convex QP warm-started from the previous one's working set, and
 //! on a face where the objective is linear the iterations end after a few re-centrings.
 //!
+//! The setup is the Cholesky factor of `H + eps I` alone: a row's image `M_i` is computed the
+//! first time the row enters a working set and kept for the next solves (branch-and-bound
+//! nodes move only bounds), and the search for the most violated row evaluates `A x` from the
+//! rows' nonzeros. A simple bound, a row with one coefficient, is a column of `L^{-1}` from its
+//! column on (DAQP keeps such bounds apart for the same reason) and one product in `A x`.
+//!
 //! The files: this one holds the iterations; `factor.rs` the working set's `LDL'` factor
 //! (extended by a constraint, repaired after a drop, and the test of a linear dependence);
 //! `polish.rs` the final solve of the working set's KKT system in the original variables,
@@ -31,6 +37,8 @@
 //! column. The parent's working set and multipliers are dual feasible for the child, so the
 //! child's solve usually adds the new bound and drops a constraint or two, where an
 //! interior-point solve starts over.
+
+use std::cell::OnceCell;
 
 use nalgebra::{Cholesky, DMatrix, DVector};
 use thiserror::Error;
@@ -193,24 +201,44 @@ enum Inner {
     Infeasible,
 }
 
+/// One row's image in the least-distance form: `M_i' = L^{-1} a_i` scaled to unit norm, its
+/// norm before the scaling, and its squared norm after it (one up to rounding).
+#[derive(Clone, Debug)]
+struct Image {
+    /// `L^{-1} a_i / |L^{-1} a_i|`. The scaling makes the Gram matrix's diagonal one: rows on
+    /// binaries are `1/sqrt(eps)` longer than the others, and unscaled their Gram matrix
+    /// loses most of its digits to that ratio alone.
+    unit: DVector<f64>,
+    /// `|L^{-1} a_i|`.
+    norm: f64,
+    /// `|unit|^2`.
+    sq: f64,
+}
+
 /// A dense QP prepared for repeated solves with changing row bounds (see the module docs).
+///
+/// Why the row images are computed lazily: the setup used to form `M' = L^{-1} A'` for every
+/// row, a triangular solve per row that took most of a small step's time (the two tanks: 363
+/// rows, of which a branch and bound's working sets ever touch a few dozen). Only the Gram
+/// matrix of the working set needs a row's image; the search for the most violated
+/// constraint needs `A x`, which is a sparse product with the point instead. A simple bound
+/// (a row with one coefficient) is the cheapest case of both: its image is the trailing part
+/// of a column of `L^{-1}`, and its value one product.
 #[derive(Clone, Debug)]
 pub struct ActiveSet {
     qp: DenseQp,
+    /// The nonzero coefficients of each row of `A` by column, in column order.
+    sparse: Vec<Vec<(usize, f64)>>,
     /// Row norms of `A`: rows are compared in unit-norm units.
     norms: Vec<f64>,
     /// The factor of `H + eps I`.
     chol: Cholesky<f64, nalgebra::Dyn>,
+    /// `L` and `L'` of `chol`, kept so a solve does not copy them out of `chol` again.
+    l: DMatrix<f64>,
+    lt: DMatrix<f64>,
     eps: f64,
-    /// `M' = L^{-1} A'` with unit columns, `n x m`: column `i` is row `i` of `M` scaled to
-    /// unit norm (contiguous). The scaling makes the Gram matrix's diagonal one: rows on
-    /// binaries are `1/sqrt(eps)` longer than the others, and unscaled their Gram matrix
-    /// loses most of its digits to that ratio alone.
-    mt: DMatrix<f64>,
-    /// The norm of each row of `M` before the scaling.
-    mn: Vec<f64>,
-    /// `|M_i|^2`.
-    mt_sq: Vec<f64>,
+    /// The row images, each computed when first needed ([`ActiveSet::image`]).
+    images: Vec<OnceCell<Image>>,
 }
 
 impl ActiveSet {
@@ -253,38 +281,105 @@ impl ActiveSet {
             }
         }
         let chol = Cholesky::new(h).ok_or(ActiveSetError::NotConvex)?;
-        let norms: Vec<f64> = qp
-            .rows
-            .row_iter()
-            .map(|r| {
-                let nrm = r.norm();
+        // One pass over `A` in its storage order (column-major) gives each row's nonzeros in
+        // column order; the row norms summed over them are `r.norm()`'s to the bit (its sum
+        // runs in column order too, and the zeros it adds change nothing).
+        let mut sparse: Vec<Vec<(usize, f64)>> = vec![Vec::new(); m];
+        for (j, column) in qp.rows.column_iter().enumerate() {
+            for (terms, &a) in sparse.iter_mut().zip(column.iter()) {
+                if a != 0.0 {
+                    terms.push((j, a));
+                }
+            }
+        }
+        let norms = sparse
+            .iter()
+            .map(|terms| {
+                let nrm = terms
+                    .iter()
+                    .fold(0.0, |acc: f64, &(_, a)| acc + a * a)
+                    .sqrt();
                 if nrm > 0.0 { nrm } else { 1.0 }
             })
             .collect();
-        let mut mt = chol
-            .l()
-            .solve_lower_triangular(&qp.rows.transpose())
-            .ok_or(ActiveSetError::NotConvex)?;
-        let mut mn = Vec::with_capacity(m);
-        for mut c in mt.column_iter_mut() {
-            let nrm = c.norm();
-            if nrm > 0.0 {
-                c /= nrm;
-                mn.push(nrm);
-            } else {
-                mn.push(1.0);
-            }
-        }
-        let mt_sq = mt.column_iter().map(|c| c.norm_squared()).collect();
+        let l = chol.l();
+        let lt = l.transpose();
         Ok(ActiveSet {
             qp,
+            sparse,
             norms,
             chol,
+            l,
+            lt,
             eps,
-            mt,
-            mn,
-            mt_sq,
+            images: vec![OnceCell::new(); m],
         })
+    }
+
+    /// The image of row `row` (see [`Image`]), computed on first use; `None` for a row out of
+    /// range.
+    fn image(&self, row: usize) -> Option<&Image> {
+        let cell = self.images.get(row)?;
+        if let Some(image) = cell.get() {
+            return Some(image);
+        }
+        let image = self.compute_image(row)?;
+        Some(cell.get_or_init(|| image))
+    }
+
+    /// `L^{-1} a_row` by forward substitution from the row's first nonzero column: the
+    /// entries above it are zero, exactly as a substitution over all of `L` leaves them (it
+    /// only adds zero multiples there), so a simple bound on column `j` costs `(n - j)^2 / 2`
+    /// instead of `n^2 / 2` and its image is the same to the bit.
+    fn compute_image(&self, row: usize) -> Option<Image> {
+        let n = self.num_columns();
+        let terms = self.sparse.get(row)?;
+        let mut b = DVector::zeros(n);
+        for &(j, a) in terms {
+            if let Some(slot) = b.get_mut(j) {
+                *slot = a;
+            }
+        }
+        let first = terms.first().map_or(n, |&(j, _)| j).min(n);
+        let mut tail = b.rows_range_mut(first..);
+        if !self
+            .l
+            .view_range(first.., first..)
+            .solve_lower_triangular_mut(&mut tail)
+        {
+            return None;
+        }
+        let nrm = b.norm();
+        let norm = if nrm > 0.0 {
+            b /= nrm;
+            nrm
+        } else {
+            1.0
+        };
+        let sq = b.norm_squared();
+        Some(Image { unit: b, norm, sq })
+    }
+
+    /// The norm of row `row`'s image before its scaling to unit length.
+    fn image_norm(&self, row: usize) -> f64 {
+        self.image(row).map_or(1.0, |i| i.norm)
+    }
+
+    /// `a_row . x` over the row's nonzero coefficients.
+    fn row_dot(&self, row: usize, x: &DVector<f64>) -> f64 {
+        self.sparse.get(row).map_or(0.0, |terms| {
+            terms.iter().fold(0.0, |acc, &(j, a)| {
+                acc + a * x.get(j).copied().unwrap_or(0.0)
+            })
+        })
+    }
+
+    /// `A x` by rows over their nonzero coefficients.
+    fn rows_times(&self, x: &DVector<f64>) -> DVector<f64> {
+        DVector::from_iterator(
+            self.sparse.len(),
+            (0..self.sparse.len()).map(|r| self.row_dot(r, x)),
+        )
     }
 
     /// Columns of the QP.
@@ -425,7 +520,7 @@ impl ActiveSet {
     /// The working set's KKT point in the original variables, `H x + f + A_W' mu = 0`,
     /// `max(1, |bound| / |a|)` (the measure of [`PRIMAL_TOL`]).
     pub fn violation(&self, p: &DVector<f64>) -> f64 {
-        let ax = &self.qp.rows * p;
+        let ax = self.rows_times(p);
         ax.iter()
             .zip(&self.qp.lo)
             .zip(&self.qp.hi)
@@ -442,13 +537,13 @@ impl ActiveSet {
     fn offsets(&self, x_c: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
         let f = &self.qp.linear - x_c * self.eps;
         let u = self.chol.solve(&f);
-        (&self.qp.rows * &u, u)
+        (self.rows_times(&u), u)
     }
 
     /// The right-hand side `d_c` of constraint `c`, in the scaled row's units.
     fn offset(&self, d: &(DVector<f64>, DVector<f64>), c: Member) -> f64 {
         let au = d.0.get(c.row).copied().unwrap_or(0.0);
-        let scale = self.mn.get(c.row).copied().unwrap_or(1.0);
+        let scale = self.image_norm(c.row);
         let raw = match c.side {
             Side::Upper | Side::Equal => self.qp.hi.get(c.row).copied().unwrap_or(0.0) + au,
             Side::Lower => -self.qp.lo.get(c.row).copied().unwrap_or(0.0) - au,
@@ -461,16 +556,23 @@ impl ActiveSet {
     fn primal(&self, ws: &Working, d: &(DVector<f64>, DVector<f64>)) -> DVector<f64> {
         let v = self.v_of(ws);
         let u = &d.1;
-        let lt = self.chol.l().transpose();
-        let w = lt.solve_upper_triangular(&v).unwrap_or_else(|| v.clone());
-        w - u
+        self.lift(&v) - u
+    }
+
+    /// `L^{-T} v`: the least-distance point `v` in the original variables, less `u`.
+    fn lift(&self, v: &DVector<f64>) -> DVector<f64> {
+        self.lt
+            .solve_upper_triangular(v)
+            .unwrap_or_else(|| v.clone())
     }
 
     fn v_of(&self, ws: &Working) -> DVector<f64> {
         let mut v = DVector::zeros(self.num_columns());
         for (c, &l) in ws.members.iter().zip(&ws.lambda) {
-            if l != 0.0 {
-                v.axpy(-l * c.side.sign(), &self.mt.column(c.row), 1.0);
+            if l != 0.0
+                && let Some(image) = self.image(c.row)
+            {
+                v.axpy(-l * c.side.sign(), &image.unit, 1.0);
             }
         }
         v
@@ -481,7 +583,7 @@ impl ActiveSet {
     /// rows: `y_j = -z_j / |M_j|`, `y_c = 1 / |M_c|`, and `sum y s a = 0`, `sum y s b < 0`.
     fn certifies(&self, ws: &Working, z: &[f64], c: Member) -> bool {
         let n = self.num_columns();
-        let scale = |m: Member| self.mn.get(m.row).copied().unwrap_or(1.0);
+        let scale = |m: Member| self.image_norm(m.row);
         let terms = ws
             .members
             .iter()
@@ -525,20 +627,15 @@ impl ActiveSet {
         in_set: &[bool],
         d: &(DVector<f64>, DVector<f64>),
     ) -> Option<Member> {
-        let v = self.v_of(ws);
-        let mv = self.mt.tr_mul(&v);
+        // `A x = A L^{-T} v - A u`: a triangular solve and a sparse product instead of the
+        // images of every row.
+        let aw = self.rows_times(&self.lift(&self.v_of(ws)));
         let mut best: Option<(f64, Member)> = None;
-        for (row, (((&mvi, &aui), &norm), &scale)) in mv
-            .iter()
-            .zip(d.0.iter())
-            .zip(&self.norms)
-            .zip(&self.mn)
-            .enumerate()
-        {
+        for (row, ((&awi, &aui), &norm)) in aw.iter().zip(d.0.iter()).zip(&self.norms).enumerate() {
             if in_set.get(row) != Some(&false) {
                 continue;
             }
-            let ax = scale * mvi - aui;
+            let ax = awi - aui;
             let (lo, hi) = (
                 self.qp.lo.get(row).copied().unwrap_or(f64::NEG_INFINITY),
                 self.qp.hi.get(row).copied().unwrap_or(f64::INFINITY),
@@ -623,8 +720,8 @@ impl ActiveSet {
                     .iter()
                     .map(|&c| {
                         let d_c = self.offset(d, c);
-                        (self.mt.column(c.row).dot(&v) * c.side.sign() - d_c).abs()
-                            / d_c.abs().max(1.0)
+                        let mv = self.image(c.row).map_or(0.0, |i| i.unit.dot(&v));
+                        (mv * c.side.sign() - d_c).abs() / d_c.abs().max(1.0)
                     })
                     .fold(0.0, f64::max);
                 if residual > WORKING_SET_TOL {

@@ -353,3 +353,160 @@ proptest::proptest! {
         }
     }
 }
+
+/// The lazily computed image of every row is the full substitution's `L^{-1} a_i` scaled to
+/// unit norm, to the bit, for simple bounds (one coefficient, not necessarily one) and rows
+/// that start late too: the substitution from the first nonzero column only skips the zero
+/// multiples a full one adds above it. The row norms from the nonzeros are the dense rows'.
+#[test]
+fn a_row_image_is_the_full_substitutions_to_the_bit() {
+    let entries = [0.7, -1.3, 0.4, 2.0, -0.2, 1.1, -0.9, 0.3];
+    let mut qp = random_qp(5, 3, &entries, &[0.5, -1.0, 2.0, 0.0, 1.0], &[1.0, 0.5], 4);
+    let extra = DMatrix::from_row_slice(
+        3,
+        5,
+        &[
+            0.0, 0.0, 2.5, 0.0, 0.0, // 2.5 x3 <= 1: a simple bound with a coefficient
+            0.0, 0.0, 0.0, 1.0, -4.0, // a row that starts at the fourth column
+            0.0, 0.0, 0.0, 0.0, 0.0, // an empty row
+        ],
+    );
+    let rows = qp.rows.nrows();
+    qp.rows = qp.rows.clone().insert_rows(rows, 3, 0.0);
+    qp.rows.view_mut((rows, 0), (3, 5)).copy_from(&extra);
+    qp.lo.extend([f64::NEG_INFINITY, -1.0, f64::NEG_INFINITY]);
+    qp.hi.extend([1.0, 1.0, 1.0]);
+    let solver = ActiveSet::new(qp.clone()).unwrap();
+    let full = solver
+        .chol
+        .l()
+        .solve_lower_triangular(&qp.rows.transpose())
+        .unwrap();
+    for (row, column) in full.column_iter().enumerate() {
+        let nrm = column.norm();
+        let (unit, norm) = if nrm > 0.0 {
+            (column / nrm, nrm)
+        } else {
+            (column.into_owned(), 1.0)
+        };
+        let image = solver.image(row).unwrap();
+        let row_norm = qp.rows.row(row).norm();
+        assert_eq!(
+            solver.norms[row],
+            if row_norm > 0.0 { row_norm } else { 1.0 }
+        );
+        assert_eq!(image.unit, unit, "row {row}");
+        assert_eq!(image.norm, norm, "row {row}");
+        assert_eq!(image.sq, unit.norm_squared(), "row {row}");
+    }
+}
+
+/// `min 1/2 |x - c|^2` over a box: the optimum is `c` clamped into the box, and the working
+/// set it ends with holds exactly the bounds that clamp, on their sides.
+#[test]
+fn bounds_active_at_the_optimum_clamp_it() {
+    let c = [2.0, -3.0, 0.25, 0.5];
+    let qp = DenseQp {
+        hessian: DMatrix::identity(4, 4),
+        linear: DVector::from_iterator(4, c.iter().map(|v| -v)),
+        constant: 0.0,
+        rows: DMatrix::identity(4, 4),
+        lo: vec![-1.0, -1.0, -1.0, 0.5],
+        hi: vec![1.0, 1.0, 1.0, 2.0],
+    };
+    let solver = ActiveSet::new(qp).unwrap();
+    let QpOutcome::Solved { x, warm, .. } = solver.solve(None).unwrap() else {
+        panic!("infeasible");
+    };
+    let expected = [1.0, -1.0, 0.25, 0.5];
+    for (xi, ei) in x.iter().zip(expected) {
+        assert!((xi - ei).abs() < 1e-12, "{x} vs {expected:?}");
+    }
+    let mut active: Vec<(usize, bool)> = warm.active.iter().map(|&(r, u, _)| (r, u)).collect();
+    active.sort_unstable();
+    // Column 3 sits at its lower bound with a zero gradient: held or not, both are optimal.
+    active.retain(|&(r, _)| r != 3);
+    assert_eq!(active, [(0, true), (1, false)]);
+    assert!(warm.active.iter().all(|&(_, _, lambda)| lambda >= 0.0));
+}
+
+/// A fixed binary (its bound row an equality) switches a big-M row `u - M b <= 0`: fixed at
+/// 0 it holds `u` at 0, fixed at 1 it frees `u` to its unconstrained optimum; the same
+/// solver, warm-started from one fixing to the other.
+#[test]
+fn a_fixed_binary_switches_its_big_m_row() {
+    let big_m = 100.0;
+    // Columns (u, b): min 1/2 (u - 3)^2 (b has no curvature: semidefinite).
+    let qp = DenseQp {
+        hessian: DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]),
+        linear: DVector::from_vec(vec![-3.0, 0.0]),
+        constant: 4.5,
+        rows: DMatrix::from_row_slice(3, 2, &[1.0, -big_m, 1.0, 0.0, 0.0, 1.0]),
+        lo: vec![f64::NEG_INFINITY, -10.0, 0.0],
+        hi: vec![0.0, 10.0, 0.0],
+    };
+    let mut solver = ActiveSet::new(qp).unwrap();
+    let QpOutcome::Solved {
+        x, objective, warm, ..
+    } = solver.solve(None).unwrap()
+    else {
+        panic!("infeasible");
+    };
+    assert!(x[0].abs() < 1e-10 && x[1].abs() < 1e-12, "{x}");
+    assert!((objective - 4.5).abs() < 1e-9, "{objective}");
+    solver.set_row_bounds(2, 1.0, 1.0);
+    let QpOutcome::Solved { x, objective, .. } = solver.solve(Some(&warm)).unwrap() else {
+        panic!("infeasible");
+    };
+    assert!(
+        (x[0] - 3.0).abs() < 1e-9 && (x[1] - 1.0).abs() < 1e-12,
+        "{x}"
+    );
+    assert!(objective.abs() < 1e-9, "{objective}");
+}
+
+/// Degenerate bounds: a column bound repeated as a general row, a simple bound with a
+/// coefficient other than one on the same column, and an equality on a column that also has
+/// a box. The duplicates are dependent on each other when both are active; the optimum is
+/// still the exact one.
+#[test]
+fn duplicate_and_scaled_bounds_are_dependent_not_wrong() {
+    // min 1/2 |x|^2 - 4 x1 - 4 x2 over x1 <= 1 (twice, and as 2 x1 <= 2), x2 = 0.5 in a box.
+    let qp = DenseQp {
+        hessian: DMatrix::identity(2, 2),
+        linear: DVector::from_vec(vec![-4.0, -4.0]),
+        constant: 0.0,
+        rows: DMatrix::from_row_slice(5, 2, &[1.0, 0.0, 1.0, 0.0, 2.0, 0.0, 0.0, 1.0, 0.0, 1.0]),
+        lo: vec![-5.0, f64::NEG_INFINITY, f64::NEG_INFINITY, 0.5, -1.0],
+        hi: vec![1.0, 1.0, 2.0, 0.5, 1.0],
+    };
+    let exact = 0.5 * (1.0 + 0.25) - 4.0 - 2.0;
+    let solver = ActiveSet::new(qp.clone()).unwrap();
+    let QpOutcome::Solved {
+        x, objective, warm, ..
+    } = solver.solve(None).unwrap()
+    else {
+        panic!("infeasible");
+    };
+    assert!(
+        (x[0] - 1.0).abs() < 1e-12 && (x[1] - 0.5).abs() < 1e-12,
+        "{x}"
+    );
+    assert!((objective - exact).abs() < 1e-12, "{objective} vs {exact}");
+    // One of the three copies of `x1 <= 1` holds it; the others are dependent on it.
+    let copies = warm.active.iter().filter(|&&(r, _, _)| r < 3).count();
+    assert_eq!(copies, 1, "{:?}", warm.active);
+    // Warm-started again from its own working set: the same point.
+    let QpOutcome::Solved { x: again, .. } = solver.solve(Some(&warm)).unwrap() else {
+        panic!("infeasible");
+    };
+    assert!((&again - &x).amax() < 1e-12, "{again} vs {x}");
+    // Contradictory bounds on one column (the box's lower side above the duplicate's upper
+    // one) are infeasible, with a certificate.
+    let mut infeasible = ActiveSet::new(qp).unwrap();
+    infeasible.set_row_bounds(0, 1.5, 3.0);
+    assert!(matches!(
+        infeasible.solve(None).unwrap(),
+        QpOutcome::Infeasible { .. }
+    ));
+}

@@ -254,8 +254,13 @@ pub fn solve_miqp(
         }
         nodes += 1;
         qp_solves += 1;
+        // A node whose integer columns are all fixed (every node of a step without binaries)
+        // is its own rounding: below, the dense solver would solve it a second time with the
+        // integers fixed, the same problem, only to polish the point. So it is solved once,
+        // polished, and offered as it is.
+        let leaf = relax.is_dense() && bounds.iter().all(|&(lo, hi)| lo == hi);
         let (bound, x, warm) =
-            match relax.solve(model, squares, &bounds, parent_warm.as_deref(), false)? {
+            match relax.solve(model, squares, &bounds, parent_warm.as_deref(), leaf)? {
                 Relaxed::Solved { bound, x, warm } => (bound, x, warm),
                 Relaxed::Infeasible => continue,
                 Relaxed::Failed => {
@@ -266,6 +271,10 @@ pub fn solve_miqp(
         if let Some((best, _)) = &incumbent
             && bound >= best - opts.gap * best.abs().max(1.0)
         {
+            continue;
+        }
+        if leaf {
+            offer(x, &mut incumbent);
             continue;
         }
         // Rounding heuristic. Interior-point relaxations sit at the centre of their optimal
