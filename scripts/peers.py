@@ -13,9 +13,12 @@ and solves each problem with:
 Prints per case the worst relative difference of the optimal costs against stlc's and the
 times: stlc's whole-step solve seconds against each peer's solve time (DAQP's own
 `solve_time`; Gurobi's `Runtime`), median and max over the steps, and the ratio stlc / peer
-(below 1: stlc is faster). The machine and its load average are printed first. With Gurobi,
-DAQP also solves each step's QP with the binaries fixed at Gurobi's assignment: a cost that
-differs there is DAQP's QP accuracy, one that differs only in its branch and bound is its search.
+(below 1: stlc is faster). stlc's time includes its setup (the dense form, the Cholesky
+factor) and DAQP's `solve_time` does not (DAQP reports it as `setup_time`), so the ratio
+against DAQP's setup plus solve is printed as well. The machine and its load average are
+printed first. With Gurobi, DAQP also solves each step's QP with the binaries fixed at
+Gurobi's assignment: a cost that differs there is DAQP's QP accuracy, one that differs only in
+its branch and bound is its search.
 
 Usage: python scripts/peers.py NAME=out/two_tanks/steps.jsonl [NAME=...]
 """
@@ -74,11 +77,13 @@ def solve_daqp(p, fixed=None):
     x, fval, flag, info = daqp.solve(
         H, f, A, hi, lo, sense, eps_prox=eps, rel_subopt=SUBOPT, abs_subopt=SUBOPT
     )
+    t = info.get("solve_time", float("nan"))
+    setup = info.get("setup_time", float("nan"))
     if flag < 1:
-        return None, flag, info.get("solve_time", float("nan"))
+        return None, flag, t, setup, info.get("nodes", 0)
     x = np.asarray(x)
     cost = 0.5 * x @ H @ x + f @ x + p["constant"]
-    return cost, flag, info.get("solve_time", float("nan"))
+    return cost, flag, t, setup, info.get("nodes", 0)
 
 
 def solve_gurobi(p):
@@ -127,28 +132,33 @@ def main(args):
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; daqp {getattr(daqp, '__version__', '?')}, "
           f"gurobipy {gp.gurobi.version() if HAVE_GUROBI else 'not installed'}")
-    print("| case | steps | stlc median / max | daqp median / max | stlc / daqp (median, max) | worst cost diff, daqp | gurobi median / max | stlc / gurobi (median, max) | worst cost diff, gurobi |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| case | steps | stlc median / max | daqp median / max | stlc / daqp (median, max) | daqp setup + solve median / max | stlc / daqp setup + solve (median, max) | worst cost diff, daqp | gurobi median / max | stlc / gurobi (median, max) | worst cost diff, gurobi |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     notes = []
     for arg in args:
         name, path = arg.split("=", 1)
         steps = [json.loads(line) for line in open(path)]
         steps = [s for s in steps if s["objective"] is not None and s["status"] == "optimal"]
-        stlc_t, daqp_t, gurobi_t = [], [], []
+        stlc_t, daqp_t, daqp_total_t, gurobi_t = [], [], [], []
         daqp_diff, gurobi_diff, fixed_diff = 0.0, 0.0, 0.0
-        ratios_d, ratios_g = [], []
+        ratios_d, ratios_dt, ratios_g = [], [], []
+        stlc_solves, daqp_nodes = [], []
         failures = []
         for s in steps:
             p = s["problem"]
             ref = s["objective"]
             stlc_t.append(s["solve_s"])
-            cost, flag, t = solve_daqp(p)
+            cost, flag, t, setup, nodes = solve_daqp(p)
+            stlc_solves.append(s.get("solves", 0))
+            daqp_nodes.append(nodes)
             daqp_t.append(t)
+            daqp_total_t.append(t + setup)
             if cost is None:
                 failures.append(f"daqp step {s['step']}: exit flag {flag}")
             else:
                 daqp_diff = max(daqp_diff, abs(cost - ref) / max(1.0, abs(ref)))
                 ratios_d.append(s["solve_s"] / t if t > 0 else float("nan"))
+                ratios_dt.append(s["solve_s"] / (t + setup) if t + setup > 0 else float("nan"))
             if HAVE_GUROBI:
                 cost, status, t, x = solve_gurobi(p)
                 gurobi_t.append(t)
@@ -159,16 +169,21 @@ def main(args):
                     ratios_g.append(s["solve_s"] / t if t > 0 else float("nan"))
                     # Tells DAQP's QP accuracy from its search: its QP with the binaries
                     # fixed at Gurobi's, against Gurobi's optimum.
-                    fixed_cost, _, _ = solve_daqp(p, fixed=x)
+                    fixed_cost = solve_daqp(p, fixed=x)[0]
                     if fixed_cost is not None:
                         fixed_diff = max(fixed_diff, abs(fixed_cost - cost) / max(1.0, abs(cost)))
         rd = f"{statistics.median(ratios_d):.2f}x, {max(ratios_d):.2f}x" if ratios_d else "-"
+        rdt = f"{statistics.median(ratios_dt):.2f}x, {max(ratios_dt):.2f}x" if ratios_dt else "-"
         rg = f"{statistics.median(ratios_g):.2f}x, {max(ratios_g):.2f}x" if ratios_g else "-"
-        print(f"| {name} | {len(steps)} | {summary(stlc_t)} | {summary(daqp_t)} | {rd} | {daqp_diff:.1e} | "
+        print(f"| {name} | {len(steps)} | {summary(stlc_t)} | {summary(daqp_t)} | {rd} | "
+              f"{summary(daqp_total_t)} | {rdt} | {daqp_diff:.1e} | "
               f"{summary(gurobi_t) if HAVE_GUROBI else '-'} | {rg} | {gurobi_diff:.1e} |")
         if HAVE_GUROBI:
             notes.append(f"{name}: DAQP's QP with the binaries fixed at Gurobi's: worst cost "
                          f"diff {fixed_diff:.1e} against Gurobi's optimum")
+        notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
+                     f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
+                     f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")
         notes.extend(f"{name}: {f}" for f in failures[:10])
         if len(failures) > 10:
             notes.append(f"{name}: ... {len(failures) - 10} more failures")

@@ -502,6 +502,8 @@ struct EmittedStep<'a> {
     objective: Option<f64>,
     /// The solver's seconds for the step (all its solves).
     solve_s: f64,
+    /// The step's QP relaxations (branch and bound) or MILP solves.
+    solves: usize,
     /// The problem.
     problem: &'a crate::milp::dense_relax::StepProblem,
 }
@@ -525,6 +527,7 @@ fn write_steps(
             status: s.status.label(),
             objective: s.objective,
             solve_s: s.solve_s,
+            solves: s.solves,
             problem,
         };
         serde_json::to_writer(&mut out, &line).map_err(|e| io(e.into()))?;

@@ -207,7 +207,11 @@ impl Mpc {
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
-        let solve_s = t1.elapsed().as_secs_f64();
+        let recorded = match &outcome {
+            PlanOutcome::Solved(plan) => plan.record_s,
+            _ => 0.0,
+        };
+        let solve_s = (t1.elapsed().as_secs_f64() - recorded).max(0.0);
         let stats = |solves: usize| SolveStats {
             build_s,
             solve_s,
@@ -274,7 +278,8 @@ impl Mpc {
         } else {
             self.soften(step.k, z0, step.m, soften)?
         };
-        stats.solve_s += t2.elapsed().as_secs_f64();
+        let recorded = soft.plan.as_ref().map_or(0.0, |p| p.plan.record_s);
+        stats.solve_s += (t2.elapsed().as_secs_f64() - recorded).max(0.0);
         stats.solves += extra;
         Ok(match soft {
             Softened {

@@ -288,6 +288,9 @@ pub(crate) struct Plan {
     pub unconverged: Option<usize>,
     /// The step's problem in dense form, with [`PlanSettings::record_problem`].
     pub problem: Option<std::sync::Arc<milp::dense_relax::StepProblem>>,
+    /// Seconds spent recording `problem`: a copy for other solvers (`--emit-steps`), which
+    /// the step's solve time leaves out so that it is the time of a step without it.
+    pub record_s: f64,
 }
 
 /// How solving a step ended.
@@ -342,11 +345,17 @@ pub(crate) fn solve_plan(
     };
     let squares = cost.squares(warm);
     // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
+    let recording = std::time::Instant::now();
     let problem = settings
         .record_problem
         .then(|| milp::dense_relax::export(model, &squares))
         .flatten()
         .map(std::sync::Arc::new);
+    let record_s = if settings.record_problem {
+        recording.elapsed().as_secs_f64()
+    } else {
+        0.0
+    };
     let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
         .map_err(|source| MpcError::Solver { step, source })?;
     // A plan of the step: its values recorded for the next step's tangents.
@@ -359,6 +368,7 @@ pub(crate) fn solve_plan(
             gap,
             unconverged,
             problem,
+            record_s,
         })
     };
     Ok(match outcome {
