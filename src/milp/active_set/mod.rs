@@ -628,18 +628,19 @@ impl ActiveSet {
         d: &(DVector<f64>, DVector<f64>),
     ) -> Option<Member> {
         // `A x = A L^{-T} v - A u`: a triangular solve and a sparse product instead of the
-        // images of every row.
-        let aw = self.rows_times(&self.lift(&self.v_of(ws)));
+        // images of every row, and only for the rows outside the working set (its own rows
+        // hold at its point) that have a side.
+        let w = self.lift(&self.v_of(ws));
         let mut best: Option<(f64, Member)> = None;
-        for (row, ((&awi, &aui), &norm)) in aw.iter().zip(d.0.iter()).zip(&self.norms).enumerate() {
-            if in_set.get(row) != Some(&false) {
-                continue;
-            }
-            let ax = awi - aui;
+        for (row, (&aui, &norm)) in d.0.iter().zip(&self.norms).enumerate() {
             let (lo, hi) = (
                 self.qp.lo.get(row).copied().unwrap_or(f64::NEG_INFINITY),
                 self.qp.hi.get(row).copied().unwrap_or(f64::INFINITY),
             );
+            if in_set.get(row) != Some(&false) || !(lo.is_finite() || hi.is_finite()) {
+                continue;
+            }
+            let ax = self.row_dot(row, &w) - aui;
             let sides = [(ax - hi, hi, Side::Upper), (lo - ax, lo, Side::Lower)];
             for (excess, bound, side) in sides {
                 if !bound.is_finite() {
