@@ -41,11 +41,13 @@ pub(crate) struct DenseRelaxation {
 
 /// What a dense solve gave.
 pub(crate) enum DenseRelaxed {
-    /// Optimal: its objective, point and working set.
+    /// Optimal: its objective, point and working set, and whether the point is polished
+    /// ([`QpOutcome::Solved`]).
     Solved {
         bound: f64,
         x: Vec<f64>,
         warm: WarmStart,
+        polished: bool,
     },
     /// Infeasible.
     Infeasible,
@@ -223,11 +225,16 @@ impl DenseRelaxation {
         }
         Ok(match self.solver.solve_with(warm, polish)? {
             QpOutcome::Solved {
-                x, objective, warm, ..
+                x,
+                objective,
+                warm,
+                polished,
+                ..
             } => DenseRelaxed::Solved {
                 bound: objective,
                 x: x.iter().copied().collect(),
                 warm,
+                polished,
             },
             QpOutcome::Infeasible { .. } => DenseRelaxed::Infeasible,
         })

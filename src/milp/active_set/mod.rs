@@ -183,6 +183,9 @@ pub enum QpOutcome {
         x: DVector<f64>,
         /// `1/2 x'Hx + f'x + constant` at `x`.
         objective: f64,
+        /// Whether `x` is the working set's exact KKT point (the polish was asked for and its
+        /// point is the QP's optimum); else the proximal point.
+        polished: bool,
         /// The working set, for [`ActiveSet::solve`] of a child problem.
         warm: WarmStart,
         /// Active-set iterations over all proximal iterations.
@@ -492,7 +495,11 @@ impl ActiveSet {
             let moved = (&x - &x_c).amax();
             let size = x.amax().max(1.0);
             if moved <= PROX_STEP_TOL * size + PROX_ROUNDING * d.1.amax() {
-                let x = if polish { self.polish(&ws, x) } else { x };
+                let (x, polished) = if polish {
+                    self.polish(&ws, x)
+                } else {
+                    (x, false)
+                };
                 let objective = self.objective(&x);
                 let active = ws
                     .members
@@ -508,6 +515,7 @@ impl ActiveSet {
                     },
                     x,
                     objective,
+                    polished,
                     iterations,
                 });
             }

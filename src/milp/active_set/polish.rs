@@ -32,9 +32,13 @@ pub const REFINEMENT_STEPS: usize = 1;
 impl ActiveSet {
     /// The working set's KKT point (see the module docs) when it is primal feasible to
     /// [`PRIMAL_TOL`] (every row, in [`ActiveSet::violation`]'s measure) and its inequality
-    /// multipliers have the right sign to [`DUAL_TOL`]; else `x`, the proximal point.
-    pub(super) fn polish(&self, ws: &Working, x: DVector<f64>) -> DVector<f64> {
-        self.kkt_point(ws, &x).unwrap_or(x)
+    /// multipliers have the right sign to [`DUAL_TOL`]; else `x`, the proximal point. The flag
+    /// says which.
+    pub(super) fn polish(&self, ws: &Working, x: DVector<f64>) -> (DVector<f64>, bool) {
+        match self.kkt_point(ws, &x) {
+            Some(point) => (point, true),
+            None => (x, false),
+        }
     }
 
     /// The KKT point of the working set, `None` when the solve fails or the point is not an

@@ -256,12 +256,19 @@ pub fn solve_miqp(
         qp_solves += 1;
         // A node whose integer columns are all fixed (every node of a step without binaries)
         // is its own rounding: below, the dense solver would solve it a second time with the
-        // integers fixed, the same problem, only to polish the point. So it is solved once,
-        // polished, and offered as it is.
+        // integers fixed, the same problem, only to polish the point. So it is solved with the
+        // polish and offered as it is when the polish took; a polish that did not (a proximal
+        // point from a parent's start, not yet on its optimal face) goes the second way,
+        // which re-solves from this node's own working set.
         let leaf = relax.is_dense() && bounds.iter().all(|&(lo, hi)| lo == hi);
-        let (bound, x, warm) =
+        let (bound, x, warm, polished) =
             match relax.solve(model, squares, &bounds, parent_warm.as_deref(), leaf)? {
-                Relaxed::Solved { bound, x, warm } => (bound, x, warm),
+                Relaxed::Solved {
+                    bound,
+                    x,
+                    warm,
+                    polished,
+                } => (bound, x, warm, polished),
                 Relaxed::Infeasible => continue,
                 Relaxed::Failed => {
                     let lower = open_bound(&stack, Some(parent_bound));
@@ -273,7 +280,7 @@ pub fn solve_miqp(
         {
             continue;
         }
-        if leaf {
+        if leaf && polished {
             offer(x, &mut incumbent);
             continue;
         }

@@ -27,12 +27,13 @@ pub(super) struct Relaxation {
 
 /// What a relaxation solve gave.
 pub(super) enum Relaxed {
-    /// Solved: the lower bound, the point and (dense solver) the working set its children
-    /// start from.
+    /// Solved: the lower bound, the point, (dense solver) the working set its children
+    /// start from, and whether the point is the dense solver's polished KKT point.
     Solved {
         bound: f64,
         x: Vec<f64>,
         warm: Option<Rc<WarmStart>>,
+        polished: bool,
     },
     /// Primal infeasible (certificate).
     Infeasible,
@@ -198,6 +199,7 @@ impl Relaxation {
                 bound: sol.obj_val.min(sol.obj_val_dual) + self.constant,
                 x: sol.x.clone(),
                 warm: None,
+                polished: false,
             },
             SolverStatus::PrimalInfeasible => Relaxed::Infeasible,
             // `Almost*` statuses meet only Clarabel's reduced tolerances: not a bound to prune
@@ -273,10 +275,16 @@ impl Relaxer {
         match self {
             Relaxer::Interior(r) => r.solve(bounds),
             Relaxer::Dense { dense, fallback } => match dense.solve(bounds, warm, incumbent) {
-                Ok(DenseRelaxed::Solved { bound, x, warm }) => Ok(Relaxed::Solved {
+                Ok(DenseRelaxed::Solved {
+                    bound,
+                    x,
+                    warm,
+                    polished,
+                }) => Ok(Relaxed::Solved {
                     bound,
                     x,
                     warm: Some(Rc::new(warm)),
+                    polished,
                 }),
                 Ok(DenseRelaxed::Infeasible) => Ok(Relaxed::Infeasible),
                 // Cycling or an iteration limit: this node is Clarabel's.
