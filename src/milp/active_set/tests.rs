@@ -510,3 +510,24 @@ fn duplicate_and_scaled_bounds_are_dependent_not_wrong() {
         QpOutcome::Infeasible { .. }
     ));
 }
+
+/// The outcome says whether its point is the polished KKT point: only when the polish was
+/// asked for, and then on a QP whose working set's KKT point is its optimum.
+#[test]
+fn the_outcome_says_whether_it_was_polished() {
+    let qp = DenseQp {
+        hessian: DMatrix::identity(2, 2),
+        linear: DVector::from_vec(vec![-1.0, -1.0]),
+        constant: 0.0,
+        rows: DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+        lo: vec![f64::NEG_INFINITY],
+        hi: vec![1.0],
+    };
+    let solver = ActiveSet::new(qp).unwrap();
+    for (polish, expected) in [(true, true), (false, false)] {
+        let QpOutcome::Solved { polished, .. } = solver.solve_with(None, polish).unwrap() else {
+            panic!("infeasible");
+        };
+        assert_eq!(polished, expected, "polish {polish}");
+    }
+}
