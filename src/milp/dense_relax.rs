@@ -2,9 +2,11 @@
 //! the dual active-set solver ([`super::active_set`]), with one bound row per integer column
 //! that branch-and-bound nodes move.
 //!
-//! Used for small steps only ([`fits`]): the dense rows cost `m x n` memory and the setup a
-//! triangular solve with `m` right-hand sides, which on a horizon-30 process with ~5000 rows is
-//! slower than Clarabel's sparse factorisation.
+//! Used for small steps only ([`fits`]): the dense rows cost `m x n` memory and every
+//! active-set iteration a product of all `m` rows with the point (the setup itself is a
+//! Cholesky factor; each row's triangular solve is made only when the row first enters a
+//! working set), which on a horizon-30 process with ~5000 rows is slower than Clarabel's sparse
+//! factorisation.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -39,11 +41,13 @@ pub(crate) struct DenseRelaxation {
 
 /// What a dense solve gave.
 pub(crate) enum DenseRelaxed {
-    /// Optimal: its objective, point and working set.
+    /// Optimal: its objective, point and working set, and whether the point is polished
+    /// ([`QpOutcome::Solved`]).
     Solved {
         bound: f64,
         x: Vec<f64>,
         warm: WarmStart,
+        polished: bool,
     },
     /// Infeasible.
     Infeasible,
@@ -221,11 +225,16 @@ impl DenseRelaxation {
         }
         Ok(match self.solver.solve_with(warm, polish)? {
             QpOutcome::Solved {
-                x, objective, warm, ..
+                x,
+                objective,
+                warm,
+                polished,
+                ..
             } => DenseRelaxed::Solved {
                 bound: objective,
                 x: x.iter().copied().collect(),
                 warm,
+                polished,
             },
             QpOutcome::Infeasible { .. } => DenseRelaxed::Infeasible,
         })

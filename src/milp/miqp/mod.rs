@@ -254,9 +254,21 @@ pub fn solve_miqp(
         }
         nodes += 1;
         qp_solves += 1;
-        let (bound, x, warm) =
-            match relax.solve(model, squares, &bounds, parent_warm.as_deref(), false)? {
-                Relaxed::Solved { bound, x, warm } => (bound, x, warm),
+        // A node whose integer columns are all fixed (every node of a step without binaries)
+        // is its own rounding: below, the dense solver would solve it a second time with the
+        // integers fixed, the same problem, only to polish the point. So it is solved with the
+        // polish and offered as it is when the polish took; a polish that did not (a proximal
+        // point from a parent's start, not yet on its optimal face) goes the second way,
+        // which re-solves from this node's own working set.
+        let leaf = relax.is_dense() && bounds.iter().all(|&(lo, hi)| lo == hi);
+        let (bound, x, warm, polished) =
+            match relax.solve(model, squares, &bounds, parent_warm.as_deref(), leaf)? {
+                Relaxed::Solved {
+                    bound,
+                    x,
+                    warm,
+                    polished,
+                } => (bound, x, warm, polished),
                 Relaxed::Infeasible => continue,
                 Relaxed::Failed => {
                     let lower = open_bound(&stack, Some(parent_bound));
@@ -266,6 +278,10 @@ pub fn solve_miqp(
         if let Some((best, _)) = &incumbent
             && bound >= best - opts.gap * best.abs().max(1.0)
         {
+            continue;
+        }
+        if leaf && polished {
+            offer(x, &mut incumbent);
             continue;
         }
         // Rounding heuristic. Interior-point relaxations sit at the centre of their optimal
