@@ -18,7 +18,9 @@ disturbances): ``x0`` (a number for every state, or one value per plant state), 
 (``param`` overrides of the spec, by name), ``disturbance`` (what the plant feels: a number,
 or one value per sample from sample 0, the last one held; a dict by disturbance name for
 several), ``forecast_error`` (added to the disturbance for the controller's forecast, same
-shapes; default 0: the forecast is exact).
+shapes; default 0: the forecast is exact), ``model`` (the name of another model in
+``closed_loops(..., models={NAME: model})`` for the controller, against the same plant: model
+error as a scenario; default the study's ``model``).
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ _MPC_KEYS = (
     "rate_limits", "time_limit", "mip_gap", "backend", "monitor", "deadline",
     "relaxation_budget", "safe_input", "warm_start",
 )
-_SCENARIO_KEYS = ("x0", "params", "disturbance", "forecast_error")
+_SCENARIO_KEYS = ("x0", "params", "disturbance", "forecast_error", "model")
 # Scenarios of the probe that sizes an executor's batches.
 PROBE = 4
 # Columns that measure time, not behaviour: they differ between two runs of one study.
@@ -149,10 +151,15 @@ def _model_digest(model: Any) -> str:
     raise _error("stlc::study::model", "`model` must be a stlc.LinearModel or a stlc.Predictor")
 
 
-def metadata(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, settings: Settings) -> dict:
+def metadata(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, settings: Settings,
+             models: dict | None = None) -> dict:
     """What produced a result: the package version, the SHA-256 of the spec (source text and
     overrides), the model (predictor file / matrices), the plant file and the settings, and
-    the settings themselves."""
+    the settings themselves; with ``models`` (the named models scenarios may pick),
+    ``models_sha256``: each one's SHA-256 by name, as JSON."""
+    extra = ({"models_sha256": json.dumps({str(k): _model_digest(m) for k, m in
+                                           sorted(models.items())}, sort_keys=True)}
+             if models else {})
     return {
         "stlc_version": _stlc.__version__,
         "spec_name": spec.name,
@@ -161,6 +168,7 @@ def metadata(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, settings: Setting
         "plant_sha256": _sha256(plant.source),
         "settings_sha256": settings.digest(),
         "settings": json.dumps(settings.to_dict(), sort_keys=True),
+        **extra,
     }
 
 
@@ -205,9 +213,11 @@ def _by_name(key: str, value: Any, names: Sequence[str], index: int,
     return [_per_sample(key, value, index)]
 
 
-def _normalise(plant: _stlc.Plant, scenarios: Iterable[Any], base: dict | None) -> list[tuple]:
-    """Each scenario as `(index, params, x0, actual, forecast)`: what `_closed_loops` takes,
-    plus the sorted `param` overrides that pick its controller."""
+def _normalise(plant: _stlc.Plant, scenarios: Iterable[Any], base: dict | None,
+               models: dict | None = None) -> list[tuple]:
+    """Each scenario as `(index, params, x0, actual, forecast, model)`: what `_closed_loops`
+    takes, plus the sorted `param` overrides and the model name (None: the study's model)
+    that pick its controller."""
     states, names = plant.states, plant.disturbances
     out = []
     for i, s in enumerate(scenarios):
@@ -241,30 +251,39 @@ def _normalise(plant: _stlc.Plant, scenarios: Iterable[Any], base: dict | None) 
             pad = lambda v: v + [v[-1]] * (n - len(v))  # noqa: E731
             forecast.append([x + y for x, y in zip(pad(a), pad(e))])
         params = tuple(sorted((str(k), float(v)) for k, v in (s.get("params") or {}).items()))
-        out.append((i, params, x0.tolist(), actual, forecast))
+        name = s.get("model")
+        if name is not None and name not in (models or {}):
+            known = ", ".join(f"`{k}`" for k in sorted(models or {})) or "none"
+            raise _error("stlc::study::unknown_model",
+                         f"scenario {i}: `model` `{name}` is not one of the study's `models` "
+                         f"(given: {known})")
+        out.append((i, params, x0.tolist(), actual, forecast, name))
     return out
 
 
 # ---------------------------------------------------------------------------- batches
 
 def _run_batch(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, settings: Settings,
-               batch: list[tuple], threads: int | None = None, traces: bool = False) -> list:
+               batch: list[tuple], threads: int | None = None, traces: bool = False,
+               models: dict | None = None) -> list:
     """Runs a batch (on a worker or in-process): one controller per distinct set of `param`
-    overrides, then the library's parallel batch of closed loops. Module-level, so that an
-    executor pickles it by reference."""
+    overrides and model name (`models`; None: `model`), then the library's parallel batch of
+    closed loops. Module-level, so that an executor pickles it by reference."""
     groups: dict[tuple, list[tuple]] = {}
     for item in batch:
-        groups.setdefault(item[1], []).append(item)
+        groups.setdefault((item[1], item[5] if len(item) > 5 else None), []).append(item)
     results = []
-    for params, items in groups.items():
+    for (params, name), items in groups.items():
         s = spec if not params else _stlc.Spec.parse(
             spec.source, name=spec.name, params={**spec.params, **dict(params)})
-        mpc = settings.controller(s, model)
-        rows = _stlc._closed_loops(mpc, plant, [(i, x0, a, f) for i, _, x0, a, f in items],
+        mpc = settings.controller(s, model if name is None else (models or {})[name])
+        rows = _stlc._closed_loops(mpc, plant, [(it[0], it[2], it[3], it[4]) for it in items],
                                    threads=threads, traces=traces)
         for item, row in zip(items, rows):
             if isinstance(row, dict) and item[1]:
                 row["params"] = dict(item[1])
+            if isinstance(row, dict) and name is not None:
+                row["model"] = name
             results.append(row)
     return results
 
@@ -332,10 +351,17 @@ def _frame(rows: list, on_error: str):
             r[key] = row[key]
         for k, v in row.get("params", {}).items():
             r[f"param.{k}"] = v
+        if "model" in row:
+            r["model"] = row["model"]
         if on_error == "record":
             r["error"] = None
         records.append(r)
     df = pd.DataFrame.from_records(records)
+    # The columns in one order whichever scenario comes first (an executor's batches come
+    # back grouped): the overridden params and the model name after the measured columns.
+    tail = sorted(c for c in df.columns if c.startswith("param.")) + \
+        [c for c in ("model", "error") if c in df.columns]
+    df = df[[c for c in df.columns if c not in tail] + tail]
     if len(df):
         df = df.sort_values("scenario", kind="stable").reset_index(drop=True)
         df["termination_step"] = df["termination_step"].astype("Int64")
@@ -345,7 +371,8 @@ def _frame(rows: list, on_error: str):
 def closed_loops(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, scenarios: Iterable[Any],
                  settings: Settings, executor: Any = None, batch_seconds: float = 1.0, *,
                  base: dict | None = None, threads: int | None = None, on_error: str = "raise",
-                 retries: int = 3, progress: Callable[[int, int], None] | None = None):
+                 retries: int = 3, progress: Callable[[int, int], None] | None = None,
+                 models: dict | None = None):
     """One simulated closed loop per scenario (from sample 0 to the settings' ``end``) → a
     pandas DataFrame, one row per scenario sorted by ``scenario`` (its position in
     ``scenarios``): ``termination`` and ``termination_step``; per requirement
@@ -354,6 +381,11 @@ def closed_loops(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, scenarios: It
     in its unit-hours, kWh for kW); ``softened_steps``, ``fallback_steps``,
     ``infeasible_steps``; ``plan_s_mean``, ``plan_s_max`` (the library's ``Mpc::plan``) and
     ``loop_s`` (the loop, plant included), seconds; ``param.NAME`` for overridden params.
+
+    ``models`` names other models (``stlc.LinearModel`` or ``stlc.Predictor``) that a
+    scenario's ``model`` key picks for its controller instead of ``model``, against the same
+    plant (model error as a scenario); such rows have a ``model`` column with the name
+    (missing, NaN, in the others).
 
     ``executor=None`` runs in this process on ``threads`` threads (None: one per core), the
     GIL released. Otherwise ``executor.submit`` gets batches sized so that a task takes about
@@ -372,11 +404,18 @@ def closed_loops(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, scenarios: It
         raise _error("stlc::study::open_ended",
                      "a study's settings need an `end` (seconds): each closed loop runs from "
                      "sample 0 to it")
-    items = _normalise(plant, scenarios, base)
-    meta = metadata(spec, model, plant, settings)
+    if models is not None:
+        if not isinstance(models, dict):
+            raise _error("stlc::study::model", "`models` must be a dict of name to model")
+        for name, m in models.items():
+            if not isinstance(name, str):
+                raise _error("stlc::study::model", "`models` names each model with a string")
+            _model_digest(m)  # raises `stlc::study::model` for what is not a model
+    items = _normalise(plant, scenarios, base, models)
+    meta = metadata(spec, model, plant, settings, models)
     stats = {"resubmitted": 0, "batches": 0, "batch_size": len(items), "probe_s_per_scenario": None}
     if executor is None or not items:
-        rows = _run_batch(spec, model, plant, settings, items, threads)
+        rows = _run_batch(spec, model, plant, settings, items, threads, models=models)
         stats["batches"] = 1 if items else 0
     else:
         # The probe runs here, one thread, as a worker would: a few scenarios spread over the
@@ -384,17 +423,17 @@ def closed_loops(spec: _stlc.Spec, model: Any, plant: _stlc.Plant, scenarios: It
         picked = set(np.linspace(0, len(items) - 1, min(len(items), PROBE)).astype(int).tolist())
         probe = [items[i] for i in sorted(picked)]
         started = time.perf_counter()
-        rows = _run_batch(spec, model, plant, settings, probe, 1)
+        rows = _run_batch(spec, model, plant, settings, probe, 1, models=models)
         per = (time.perf_counter() - started) / len(probe)
         size = max(1, int(batch_seconds / per)) if per > 0 else len(items)
         # Scenarios with the same overrides share a batch where they can: one spec check and
         # one controller per batch and set of overrides.
         rest = sorted((it for i, it in enumerate(items) if i not in picked),
-                      key=lambda it: it[1])
+                      key=lambda it: (it[1], it[5] or ""))
         batches = [rest[i:i + size] for i in range(0, len(rest), size)]
         stats.update(batches=len(batches), batch_size=size, probe_s_per_scenario=per)
-        rows += _gather(executor, (spec, model, plant, settings, 1, False), batches, retries,
-                        progress, stats)
+        rows += _gather(executor, (spec, model, plant, settings, 1, False, models), batches,
+                        retries, progress, stats)
     seen = {}
     for row in rows:
         index = row["scenario"] if isinstance(row, dict) else row[0]

@@ -177,6 +177,53 @@ def test_results_round_trip_with_their_hashes(paper, reference, tmp_path):
 
 
 @pytest.fixture(scope="module")
+def linearized(stlc_bin, tmp_path_factory):
+    """The L-MPC model of `stlc sweep --compare-linear`: `stlc fit --linearize`."""
+    path = tmp_path_factory.mktemp("linear") / "linear.json"
+    subprocess.run([stlc_bin, "fit", "--linearize", "--no-validate", "--out", str(path)],
+                   check=True, capture_output=True)
+    return stlc.Predictor.load(path)
+
+
+def model_scenarios():
+    return [{"x0": 15.0, "disturbance": W}, {"x0": 15.0, "disturbance": W, "model": "linear"},
+            {"x0": 30.0, "params": {"t_start": 300.0}, "disturbance": W, "model": "linear"},
+            {"x0": 30.0, "params": {"t_start": 300.0}, "disturbance": W}]
+
+
+def test_a_scenario_names_the_model_of_its_controller(paper, linearized):
+    """Model error as a scenario: `model` picks one of `models` for the controller against the
+    same plant; its row is the row of a study run with that model."""
+    spec, model, plant, settings, _ = paper
+    df = study.closed_loops(spec, model, plant, model_scenarios(), settings,
+                            models={"linear": linearized})
+    assert df["model"].isna().tolist() == [True, False, False, True]
+    assert (df["model"].iloc[1:3] == "linear").all()
+    columns = ["termination", "phi1.satisfied", "phi1.robustness", "phi2.satisfied",
+               "phi2.robustness", "energy", "softened_steps", "fallback_steps",
+               "infeasible_steps"]
+    for i, m in ((0, model), (1, linearized), (2, linearized), (3, model)):
+        s = {k: v for k, v in model_scenarios()[i].items() if k != "model"}
+        own = study.closed_loops(spec, m, plant, [s], settings)
+        assert own[columns].iloc[0].to_dict() == df[columns].iloc[i].to_dict(), i
+    # From 15 degC the K-MPC plant satisfies phi1 and the L-MPC one misses it by millikelvin
+    # (docs/experiments.md, Table 2).
+    assert df["phi1.satisfied"].tolist()[:2] == [True, False]
+    assert -0.01 < df["phi1.robustness"].iloc[1] < 0
+    meta = df.attrs["stlc"]
+    assert json.loads(meta["models_sha256"]) == {
+        "linear": study.metadata(spec, linearized, plant, settings)["model_sha256"]}
+    assert meta["model_sha256"] == study.metadata(spec, model, plant, settings)["model_sha256"]
+    with pytest.raises(stlc.StudyError) as e:
+        study.closed_loops(spec, model, plant, model_scenarios(), settings)
+    assert e.value.code == "stlc::study::unknown_model"
+    with pytest.raises(stlc.StudyError) as e:
+        study.closed_loops(spec, model, plant, model_scenarios(), settings,
+                           models={"linear": "linear.json"})
+    assert e.value.code == "stlc::study::model"
+
+
+@pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
@@ -192,6 +239,15 @@ def test_dask_gives_the_in_process_frame_row_for_row(paper, reference, client):
     df = study.closed_loops(spec, model, plant, grid(), settings, client, batch_seconds=0.001)
     assert df.attrs["stlc"]["batches"] >= 2  # several tasks, not one
     pd.testing.assert_frame_equal(behaviour(df), behaviour(reference))
+
+
+def test_named_models_travel_to_the_workers(paper, linearized, client):
+    spec, model, plant, settings, _ = paper
+    ref = study.closed_loops(spec, model, plant, model_scenarios() * 2, settings,
+                             models={"linear": linearized})
+    df = study.closed_loops(spec, model, plant, model_scenarios() * 2, settings, client,
+                            batch_seconds=0.01, models={"linear": linearized})
+    pd.testing.assert_frame_equal(behaviour(df), behaviour(ref))
 
 
 def test_a_restart_mid_study_loses_and_duplicates_no_scenario(paper, reference, client):
