@@ -209,10 +209,13 @@ def figure(df, key, name, cells, path):
     top.set_yticks(ts)
     top.set_title(f"{name}: {len(xs)} x0 x {len(ts)} t_start, w = 10 degC "
                   f"(black: phi1 satisfied from here on)")
-    bottom.pcolormesh(x_edges, t_edges, sat, cmap=ListedColormap(["#d6604d", "#4393c3"]),
-                      vmin=0, vmax=1, shading="flat")
+    verdict = bottom.pcolormesh(x_edges, t_edges, sat,
+                                cmap=ListedColormap(["#d6604d", "#4393c3"]), vmin=0, vmax=1,
+                                shading="flat")
+    cb = fig.colorbar(verdict, ax=bottom, ticks=[0.25, 0.75])
+    cb.ax.set_yticklabels(["violated", "satisfied"])
     for (x0, t), v in cells.items():
-        bottom.plot(x0, t, marker="o", ms=7, mfc="w" if v else "k", mec="k")
+        bottom.plot(x0, t, marker="o", ms=7, mfc="w" if v else "k", mec="k", clip_on=False)
     bottom.set_ylabel("t_start [s]")
     bottom.set_yticks(ts)
     bottom.set_xlabel("x0 [degC] (every state)")
