@@ -65,7 +65,7 @@ def draw(r, t_start, path):
     zoom.set_ylim(min(float(ys.min()), Y_MIN) - pad, max(float(ys.max()), Y_MIN) + pad)
     zoom.ticklabel_format(axis="y", useOffset=False)
     zoom.set_title("from t_start", fontsize=9)
-    # Each applied input is held over its period; the trace's last row has none.
+    # Each input is held over its period; the last row's (at the end) acts after the run.
     mid.stairs(tr["u"][:-1], t, color="C1", baseline=None)
     mid.set_ylabel("u [kW]")
     mid.set_xlabel("t [s]")
