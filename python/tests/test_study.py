@@ -210,6 +210,22 @@ def test_a_scenario_names_the_model_of_its_controller(paper, linearized):
     # (docs/experiments.md, Table 2).
     assert df["phi1.satisfied"].tolist()[:2] == [True, False]
     assert -0.01 < df["phi1.robustness"].iloc[1] < 0
+    # A perturbed model is a LinearModel of edited matrices: the linearized model's own
+    # matrices give its row, a heat pump 5 % stronger than the plant's (B x 1.05) another.
+    m = linearized.model
+    named = lambda names: [(n, {"u": "kW"}.get(n, "degC")) for n in names]  # noqa: E731
+
+    def matrices(B):
+        return stlc.LinearModel(m.A, B, m.C, D=m.D, E=m.E, f=m.f, g=m.g, period=m.period,
+                                states=named(m.states), inputs=named(m.inputs),
+                                outputs=named(m.outputs), disturbances=named(m.disturbances))
+
+    edited = study.closed_loops(
+        spec, model, plant,
+        [{"x0": 15.0, "disturbance": W, "model": k} for k in ("same", "strong")], settings,
+        models={"same": matrices(m.B), "strong": matrices(1.05 * m.B)})
+    assert edited[columns].iloc[0].to_dict() == df[columns].iloc[1].to_dict()
+    assert edited["phi1.robustness"].iloc[1] < df["phi1.robustness"].iloc[1] - 0.1
     meta = df.attrs["stlc"]
     assert json.loads(meta["models_sha256"]) == {
         "linear": study.metadata(spec, linearized, plant, settings)["model_sha256"]}
