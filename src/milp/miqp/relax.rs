@@ -274,7 +274,13 @@ impl Relaxer {
     ) -> Result<Relaxed, BackendError> {
         match self {
             Relaxer::Interior(r) => r.solve(bounds),
-            Relaxer::Dense { dense, fallback } => match dense.solve(bounds, warm, incumbent) {
+            Relaxer::Dense { dense, fallback } => match dense
+                .solve(bounds, warm, incumbent)
+                // A warm start that cycles or runs out of iterations may still solve cold.
+                .or_else(|e| match warm {
+                    Some(_) => dense.solve(bounds, None, incumbent),
+                    None => Err(e),
+                }) {
                 Ok(DenseRelaxed::Solved {
                     bound,
                     x,
