@@ -4,7 +4,8 @@
 //! - `fit_1e5/tps48`: `fit_edmd` of 10^5 Van der Pol transitions (1000 episodes of 100
 //!   periods of 0.5 s, the state measured) with the states and 48 thin-plate splines (50
 //!   observables): k-means++ placement, lifting and both regressions. `fit_1e5/degree3` the
-//!   same data with the 9 monomials up to degree 3.
+//!   same data with the 9 monomials up to degree 3; `fit_1e5/tps48_given_centres` the
+//!   thin-plate fit on centres placed beforehand (no k-means: lifting and regressions).
 //! - `plan/delay`: the first `plan` of `specs/van_der_pol.stl` (horizon 16) with the
 //!   output-only predictor of the Van der Pol case (`degree:3+delay:3` over the position:
 //!   9 observables, the past filled as a plant at rest); `plan/state_space` the same plan with
@@ -142,6 +143,19 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
+    // The radial functions on centres placed beforehand (`stlc fit --centres`, as pykoopman
+    // is given them in scripts/compare-pykoopman.py): lifting and both regressions only.
+    let placed = Dictionary::from_spec_signals("tps:48", &names, &inputs)
+        .unwrap()
+        .placed(&data.x0)
+        .unwrap();
+    g.bench_function("tps48_given_centres", |b| {
+        b.iter(|| {
+            black_box(
+                koopman::fit_edmd(signature(&["x1", "x2"]), &placed, &data, PERIOD_S).unwrap(),
+            )
+        })
+    });
     g.finish();
 
     let spec = stlc::check_file(file("specs/van_der_pol.stl"), &CheckOptions::default()).unwrap();

@@ -315,6 +315,20 @@ impl Dictionary {
         }
     }
 
+    /// Where each state is itself an observable (the monomial `x_i`), if every state is.
+    /// Lifting multiplies such a monomial out from 1.0 (`1.0 * x_i`), so these lifted values
+    /// are the states exactly, bit for bit.
+    pub(crate) fn state_observables(&self) -> Option<Vec<usize>> {
+        let n = self.observables.first().map_or(0, Vec::len);
+        (0..n)
+            .map(|i| {
+                self.observables
+                    .iter()
+                    .position(|e| e.iter().enumerate().all(|(j, &p)| p == u32::from(i == j)))
+            })
+            .collect()
+    }
+
     /// Number of observables (monomials and radial basis functions).
     pub fn len(&self) -> usize {
         self.observables.len()
@@ -437,6 +451,55 @@ impl<'a> PreparedLift<'a> {
     /// The length of the scratch table [`PreparedLift::lift_into`] fills (one per thread).
     pub(crate) fn table_len(&self) -> usize {
         self.entries.len()
+    }
+
+    /// Whether [`PreparedLift::lift_columns`] lifts this dictionary: monomials only, no radial
+    /// functions or delays.
+    pub(crate) fn monomials_only(&self) -> bool {
+        self.dictionary.rbf.is_none() && self.dictionary.delays.is_none()
+    }
+
+    /// The monomials of `rows` states (`state(r)`) column by column into `out` (`self.len()`
+    /// columns of `rows` values): the table of powers for every row, then each monomial as
+    /// the product of its table columns from 1.0, the products [`PreparedLift::lift_into`]
+    /// forms in the same order, so the same bits; but a column at a time, in loops the
+    /// compiler vectorises, where a row at a time was a dozen products between lookups.
+    /// `table` is scratch. Only for [`PreparedLift::monomials_only`].
+    pub(crate) fn lift_columns<'v>(
+        &self,
+        rows: usize,
+        state: impl Fn(usize) -> Option<&'v [f64]>,
+        table: &mut Vec<f64>,
+        out: &mut [f64],
+    ) -> Result<(), KoopmanError> {
+        let d = self.dictionary;
+        let n = d.observables.first().map_or(0, Vec::len);
+        for r in 0..rows {
+            let got = state(r).map_or(0, <[f64]>::len);
+            if got != n {
+                return Err(KoopmanError::StateLength { expected: n, got });
+            }
+        }
+        table.resize(self.entries.len() * rows, 0.0);
+        for (column, &(j, p)) in table.chunks_exact_mut(rows.max(1)).zip(&self.entries) {
+            for (r, slot) in column.iter_mut().enumerate() {
+                *slot = state(r)
+                    .and_then(|x| x.get(j))
+                    .map_or(0.0, |&v| power(v, p));
+            }
+        }
+        let mut start = 0;
+        for (column, &end) in out.chunks_exact_mut(rows.max(1)).zip(&self.ends) {
+            column.fill(1.0);
+            for &f in self.factors.get(start..end).unwrap_or_default() {
+                let factor = table.get(f * rows..(f + 1) * rows).unwrap_or_default();
+                for (acc, v) in column.iter_mut().zip(factor) {
+                    *acc *= v;
+                }
+            }
+            start = end;
+        }
+        Ok(())
     }
 
     /// `psi(x, past)` into `out` (`self.len()` entries), the past given as the states and

@@ -2,7 +2,10 @@
 //! [`Predictor`] (`[A, B, E] = X'_lift pinv([X_lift; U; W])` for any number of inputs and
 //! disturbances, `C = X pinv(X_lift)`, paper eq. 11), by least squares: the whole lifted matrices up to
 //! [`DIRECT_SVD_MAX_SAMPLES`] transitions, above it
-//! lifted and reduced chunk by chunk in parallel, never held whole.
+//! lifted and reduced chunk by chunk in parallel, never held whole (the normal equations of
+//! `gram.rs` in one or two passes, or the Householder triangles of `regression.rs`).
+
+use std::cell::RefCell;
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -10,8 +13,8 @@ use rayon::prelude::*;
 use super::data::Transitions;
 use super::dictionary::{Dictionary, PreparedLift};
 use super::error::{DataError, KoopmanError, Regression, SignalKind};
-use super::gram::{Gram, NormalEquations, Residuals};
-use super::lifted::{LiftedRows, Lifter, Sizes, usable_transitions};
+use super::gram::{GRAM_BLOCK_ROWS, GRAM_CHUNK_ROWS, Gram, NormalEquations, Residuals};
+use super::lifted::{LiftedColumns, Lifter, Sizes, usable_transitions};
 use super::predictor::{
     Conditioning, FitInfo, Predictor, PredictorKind, PredictorParts, Signature,
 };
@@ -65,123 +68,222 @@ fn regress_directly(
     })
 }
 
-/// The most memory the lifted rows of a fit by the normal equations may take to be kept
-/// between its two passes (256 MiB: 10^6 transitions of the 9 cubic monomials of the Van der
-/// Pol case take 168 MB); above it the second pass lifts them again, which costs as much time
-/// as the first pass's lifting and no memory.
+/// The most memory the lifted regressors of a fit by the normal equations may take to be
+/// kept from its first pass for its second (256 MiB: 10^5 transitions of the 50 thin-plate
+/// observables of docs/koopman.md take 41 MB); above it the second pass lifts them again.
 const LIFTED_CACHE_BYTES: usize = 256 << 20;
 
-/// Both regressions by the normal equations (`gram.rs`), lifted and accumulated
-/// [`QR_CHUNK_ROWS`] transitions at a time in parallel and merged in sample order (the same
-/// bits on any number of threads), with a second pass for the residuals and, where the
-/// conditioning calls for it, the correction. `None` when either regression is too
-/// ill-conditioned for them ([`super::gram::GRAM_MAX_CONDITION`]).
+/// The lifted regressors of one block's chunks, kept from the first pass for the second (the
+/// targets are rebuilt from them: all but a few of the successors are the next sample's
+/// lifted state).
+type KeptBlock = Vec<Vec<f64>>;
+
+thread_local! {
+    /// Each thread's lifting buffer, for every chunk of every fit it works on. One buffer per
+    /// rayon task (`map_init`) was a fresh allocation per task, and the allocator's fresh
+    /// memory comes in transparent huge pages: each first touch cleared 2 MB, several
+    /// milliseconds of the 9-monomial fit of 10^5 samples (perf, docs/koopman.md).
+    static BUFFER: RefCell<LiftedColumns> = RefCell::new(LiftedColumns::default());
+}
+
+/// The first pass of the normal-equations route: the products of every block
+/// ([`GRAM_BLOCK_ROWS`] samples, one task each, its [`GRAM_CHUNK_ROWS`]-sample chunks lifted
+/// into the thread's reused buffer), merged in sample order; and, `keep`ing, every chunk's
+/// lifted regressor columns.
+fn gram_pass(
+    lifter: &Lifter<'_>,
+    usable: &[usize],
+    (with_states, targets): (bool, usize),
+    keep: bool,
+) -> Result<(Gram, Vec<KeptBlock>), KoopmanError> {
+    let m = lifter.sizes.regressors();
+    let blocks = usable
+        .par_chunks(GRAM_BLOCK_ROWS)
+        .map(|block| {
+            BUFFER.with_borrow_mut(|buffer| {
+                let mut gram = Gram::empty(m, targets);
+                let mut kept = KeptBlock::new();
+                for chunk in block.chunks(GRAM_CHUNK_ROWS) {
+                    lifter.columns_into(chunk, with_states, buffer)?;
+                    gram.absorb(buffer.chunk(m));
+                    if keep {
+                        kept.push(
+                            buffer
+                                .values
+                                .get(..chunk.len() * m)
+                                .unwrap_or_default()
+                                .to_vec(),
+                        );
+                    }
+                }
+                Ok((gram, kept))
+            })
+        })
+        .collect::<Result<Vec<(Gram, KeptBlock)>, KoopmanError>>()?;
+    let mut gram = Gram::empty(m, targets);
+    let mut kept = Vec::with_capacity(blocks.len());
+    for (g, k) in blocks {
+        gram.merge(&g);
+        kept.push(k);
+    }
+    Ok((gram, kept))
+}
+
+/// The second pass: the residuals under `wt` (`W^T`) from the data, on the chunks kept from
+/// the first pass or lifted again, with `Z E^T` `with_products`.
+fn residual_pass(
+    lifter: &Lifter<'_>,
+    usable: &[usize],
+    (with_states, kept): (bool, Vec<KeptBlock>),
+    wt: &DMatrix<f64>,
+    with_products: bool,
+) -> Result<Residuals, KoopmanError> {
+    let (m, t) = (wt.nrows(), wt.ncols());
+    let mut kept = kept;
+    kept.resize_with(usable.len().div_ceil(GRAM_BLOCK_ROWS), KeptBlock::new);
+    let blocks = usable
+        .par_chunks(GRAM_BLOCK_ROWS)
+        .zip(kept.into_par_iter())
+        .map(|(block, kept)| {
+            BUFFER.with_borrow_mut(|buffer| {
+                let mut residuals = Residuals::empty(m, t);
+                let mut kept = kept.into_iter();
+                for chunk in block.chunks(GRAM_CHUNK_ROWS) {
+                    let rows = chunk.len();
+                    match kept.next() {
+                        Some(z) => {
+                            lifter.targets_of(chunk, with_states, &z, buffer)?;
+                            let y = buffer.values.get_mut(m * rows..).unwrap_or_default();
+                            residuals.absorb(&z, y, rows, wt, with_products);
+                        }
+                        None => {
+                            lifter.columns_into(chunk, with_states, buffer)?;
+                            let split = (m * rows).min(buffer.values.len());
+                            let (z, y) = buffer.values.split_at_mut(split);
+                            residuals.absorb(z, y, rows, wt, with_products);
+                        }
+                    }
+                }
+                Ok(residuals)
+            })
+        })
+        .collect::<Result<Vec<Residuals>, KoopmanError>>()?;
+    let mut residuals = Residuals::empty(m, t);
+    for r in &blocks {
+        residuals.merge(r);
+    }
+    Ok(residuals)
+}
+
+/// Both regressions by the normal equations (`gram.rs`): one pass lifts the data and forms
+/// the products, in parallel and merged in sample order (the same bits on any number of
+/// threads). A second pass over the data (on the regressors kept from the first or lifted
+/// again) follows only where the products
+/// cannot give the answer: a correction the conditioning calls for, or a residual so small
+/// against its targets that computing it from the products would cancel
+/// ([`super::gram::PRODUCT_RESIDUAL_MIN_SHARE`]). Where every state is an observable
+/// ([`Dictionary::state_observables`]) the output regression is exact: `C` selects them, with
+/// a zero residual, and the states are not among the targets. `None` when either regression
+/// is too ill-conditioned for the normal equations ([`super::gram::GRAM_MAX_CONDITION`]).
 fn regress_by_normal_equations(
     lifter: &Lifter<'_>,
     usable: &[usize],
     (dynamics_setup, output_setup): (Setup<'_>, Setup<'_>),
 ) -> Result<Option<Regressions>, KoopmanError> {
     let sizes = lifter.sizes;
-    let (big_n, n, m, t) = (
-        sizes.observables,
-        sizes.states,
-        sizes.regressors(),
-        sizes.targets(),
-    );
-    // The lifted rows are kept for the second pass when they fit in LIFTED_CACHE_BYTES, and
-    // lifted again otherwise (into one reused buffer per thread).
-    let keep = usable.len() * (m + t) * std::mem::size_of::<f64>() <= LIFTED_CACHE_BYTES;
-    let chunks = usable
-        .par_chunks(QR_CHUNK_ROWS)
-        .map_init(LiftedRows::default, |buffer, chunk| {
-            let mut kept = LiftedRows::default();
-            let rows = if keep { &mut kept } else { &mut *buffer };
-            lifter.rows_into(chunk, rows)?;
-            let mut gram = Gram::empty(m, t);
-            gram.absorb(rows.regressors(sizes), rows.targets(sizes));
-            Ok((gram, keep.then_some(kept)))
-        })
-        .collect::<Result<Vec<(Gram, Option<LiftedRows>)>, KoopmanError>>()?;
-    let mut gram = Gram::empty(m, t);
-    for (g, _) in &chunks {
-        gram.merge(g);
-    }
+    let (big_n, n, m) = (sizes.observables, sizes.states, sizes.regressors());
+    let selection = lifter.state_observables.as_deref();
+    let with_states = selection.is_none();
+    let t = if with_states { big_n + n } else { big_n };
+    // The lifted regressors are kept for a second pass where lifting is dear: a thin-plate
+    // value costs a logarithm, and lifting 10^5 samples of 48 of them again took longer
+    // than faulting in the memory that keeping them takes. Monomials are a few products a
+    // sample (and seldom need the second pass): they are lifted again.
+    let keep =
+        lifter.expensive && usable.len() * m * std::mem::size_of::<f64>() <= LIFTED_CACHE_BYTES;
+    let (gram, kept) = gram_pass(lifter, usable, (with_states, t), keep)?;
     let Some(dynamics) = NormalEquations::factor(&gram, m, dynamics_setup)? else {
         return Ok(None);
     };
+    // The output regression's conditioning is reported either way, and refused as the
+    // others are; the states being observables makes its solution exact, not its problem
+    // well-posed.
     let Some(output) = NormalEquations::factor(&gram, big_n, output_setup)? else {
         return Ok(None);
     };
     let gt = dynamics.solve(gram.products(m, 0..big_n));
-    let ct = output.solve(gram.products(big_n, big_n..t));
-    // The second pass: each target's residual under both first solutions, `W = [G; C 0]`
-    // (`t x m`) at once, and `Z E^T` for the corrections.
-    let mut w = DMatrix::zeros(t, m);
-    w.view_mut((0, 0), (big_n, m)).copy_from(&gt.transpose());
-    w.view_mut((big_n, 0), (n, big_n))
-        .copy_from(&ct.transpose());
-    let residuals = usable
-        .par_chunks(QR_CHUNK_ROWS)
-        .zip(chunks.par_iter())
-        .map_init(LiftedRows::default, |buffer, (chunk, (_, kept))| {
-            let rows = match kept {
-                Some(rows) => rows,
-                None => {
-                    lifter.rows_into(chunk, buffer)?;
-                    &*buffer
+    let mut lifted_sq = gram.residual_sq(&gt, 0..big_n);
+    let (ct, mut state_sq) = match selection {
+        Some(columns) => {
+            let mut ct = DMatrix::zeros(big_n, n);
+            for (state, &c) in columns.iter().enumerate() {
+                if let Some(entry) = ct.get_mut((c, state)) {
+                    *entry = 1.0;
                 }
+            }
+            (ct, Some(0.0))
+        }
+        None => {
+            let ct = output.solve(gram.products(big_n, big_n..t));
+            let sq = gram.residual_sq(&ct, big_n..t);
+            (ct, sq)
+        }
+    };
+    let correct_output = with_states && output.needs_correction();
+    let second_pass =
+        dynamics.needs_correction() || correct_output || lifted_sq.is_none() || state_sq.is_none();
+    let (gt, ct) = if second_pass {
+        // Each target's residual under both first solutions, `W = [G; C 0]` (`t x m`) at
+        // once, and `Z E^T` for the corrections.
+        let mut wt = DMatrix::zeros(m, t);
+        wt.view_mut((0, 0), (m, big_n)).copy_from(&gt);
+        if with_states {
+            wt.view_mut((0, big_n), (big_n, n)).copy_from(&ct);
+        }
+        let with_products = dynamics.needs_correction() || correct_output;
+        let residual = residual_pass(lifter, usable, (with_states, kept), &wt, with_products)?;
+        let squared = |columns: std::ops::Range<usize>| -> f64 {
+            residual
+                .column_sq
+                .get(columns)
+                .map_or(0.0, |c| c.iter().sum())
+        };
+        let ze = |rows: usize, columns: std::ops::Range<usize>| {
+            residual
+                .ze
+                .view((0, columns.start), (rows, columns.len()))
+                .into_owned()
+        };
+        let (gt, sq) = if dynamics.needs_correction() {
+            dynamics.correct(&gt, ze(m, 0..big_n), squared(0..big_n))
+        } else {
+            (gt, squared(0..big_n))
+        };
+        lifted_sq = Some(sq);
+        let ct = if with_states {
+            let (ct, sq) = if correct_output {
+                output.correct(&ct, ze(big_n, big_n..t), squared(big_n..t))
+            } else {
+                (ct, squared(big_n..t))
             };
-            Ok(Residuals::of(
-                &rows.regressors(sizes),
-                &rows.targets(sizes),
-                &w,
-            ))
-        })
-        .collect::<Result<Vec<Residuals>, KoopmanError>>()?;
-    let mut residual = Residuals::empty(m, t);
-    for r in &residuals {
-        residual.merge(r);
-    }
-    let squared = |columns: std::ops::Range<usize>| -> f64 {
-        residual
-            .column_sq
-            .get(columns)
-            .map_or(0.0, |c| c.iter().sum())
+            state_sq = Some(sq);
+            ct
+        } else {
+            ct
+        };
+        (gt, ct)
+    } else {
+        (gt, ct)
     };
-    let ze = |rows: usize, columns: std::ops::Range<usize>| {
-        residual
-            .ze
-            .view((0, columns.start), (rows, columns.len()))
-            .into_owned()
-    };
-    let ((gt, lifted_sq), (ct, state_sq)) = (
-        corrected(&dynamics, gt, ze(m, 0..big_n), squared(0..big_n)),
-        corrected(&output, ct, ze(big_n, big_n..t), squared(big_n..t)),
-    );
     let samples = gram.samples();
     Ok(Some(Regressions {
         g: gt.transpose(),
         dynamics: dynamics.conditioning,
         c: ct.transpose(),
         output: output.conditioning,
-        lifted_residual_rms: mean_sqrt(lifted_sq, samples, big_n),
-        state_residual_rms: mean_sqrt(state_sq, samples, n),
+        lifted_residual_rms: mean_sqrt(lifted_sq.unwrap_or(0.0), samples, big_n),
+        state_residual_rms: mean_sqrt(state_sq.unwrap_or(0.0), samples, n),
     }))
-}
-
-/// The solution after the correction step when the normal equations need it, and the squared
-/// residual of what is returned.
-fn corrected(
-    normal: &NormalEquations,
-    gt: DMatrix<f64>,
-    ze: DMatrix<f64>,
-    e_sq: f64,
-) -> (DMatrix<f64>, f64) {
-    if normal.needs_correction() {
-        normal.correct(&gt, ze, e_sq)
-    } else {
-        (gt, e_sq)
-    }
 }
 
 /// Both regressions from one [`Triangle`] of `[X_lift; U; W]^T` with the targets
@@ -273,6 +375,8 @@ pub fn fit_edmd_with(
     );
     let lifter = Lifter {
         dictionary: PreparedLift::new(dictionary),
+        state_observables: dictionary.state_observables(),
+        expensive: dictionary.rbf.is_some(),
         data,
         sizes,
     };
@@ -368,7 +472,7 @@ mod tests {
     use crate::koopman::data::{SignalNames, Transitions};
     use crate::koopman::delay::History;
     use crate::koopman::dictionary::PreparedLift;
-    use crate::koopman::lifted::{Lifter, Sizes, usable_transitions};
+    use crate::koopman::lifted::{LiftedColumns, Lifter, Sizes, usable_transitions};
     use crate::koopman::{Dictionary, Regression};
 
     /// Episodes of a forced Van der Pol-like map (explicit Euler, so no integrator is
@@ -435,6 +539,8 @@ mod tests {
             let usable = usable_transitions(depth, &data);
             let lifter = Lifter {
                 dictionary: PreparedLift::new(&d),
+                state_observables: d.state_observables(),
+                expensive: d.rbf.is_some(),
                 data: &data,
                 sizes: sizes(&d),
             };
@@ -479,10 +585,69 @@ mod tests {
     }
 
     #[test]
+    fn the_lifted_columns_are_the_lifted_rows() {
+        // Column by column (the monomials through `lift_columns`, the rest a row at a time),
+        // in chunks that cut episodes, with and without the states: the same bits as the
+        // rows, and the targets rebuilt from kept regressors the same again.
+        let data = episodes(7, 50);
+        for spec in [
+            "degree:3",
+            "degree:2+tps:6",
+            "degree:1+delay:3",
+            "degree:3+gauss:4+delay:2:p",
+        ] {
+            let d = dictionary(spec, &data);
+            let depth = d.delays.as_ref().map_or(0, |x| x.depth);
+            let usable = usable_transitions(depth, &data);
+            let lifter = Lifter {
+                dictionary: PreparedLift::new(&d),
+                state_observables: d.state_observables(),
+                expensive: d.rbf.is_some(),
+                data: &data,
+                sizes: sizes(&d),
+            };
+            let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
+            let (m, big_n) = (lifter.sizes.regressors(), lifter.sizes.observables);
+            for with_states in [false, true] {
+                let t = big_n + if with_states { 2 } else { 0 };
+                let mut columns = LiftedColumns::default();
+                let mut again = LiftedColumns::default();
+                let mut row = 0;
+                for chunk in usable.chunks(37) {
+                    lifter
+                        .columns_into(chunk, with_states, &mut columns)
+                        .unwrap();
+                    let rows = chunk.len();
+                    let z = columns.values[..m * rows].to_vec();
+                    lifter
+                        .targets_of(chunk, with_states, &z, &mut again)
+                        .unwrap();
+                    for r in 0..rows {
+                        for c in 0..m {
+                            let v = columns.values[c * rows + r];
+                            assert_eq!(v.to_bits(), zt[(row + r, c)].to_bits(), "{spec} z {r} {c}");
+                        }
+                        for c in 0..t {
+                            let v = columns.values[(m + c) * rows + r];
+                            let w = again.values[(m + c) * rows + r];
+                            let want = targets[(row + r, c)];
+                            assert_eq!(v.to_bits(), want.to_bits(), "{spec} y {r} {c}");
+                            assert_eq!(w.to_bits(), want.to_bits(), "{spec} kept {r} {c}");
+                        }
+                    }
+                    row += rows;
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_normal_equations_give_the_householder_triangles_regressions() {
         let data = episodes(60, 400);
         let names: Vec<String> = (0..60).map(|i| format!("r{i}")).collect();
         for (spec, ridge, corrected) in [
+            // Five regressors: the products by dot products, not matrixmultiply's kernel.
+            ("degree:1", None, false),
             ("degree:3", None, false),
             ("degree:2+tps:12", None, true),
             ("degree:2+tps:12", Some(1e-7), true),
@@ -491,6 +656,8 @@ mod tests {
             let usable = usable_transitions(0, &data);
             let lifter = Lifter {
                 dictionary: PreparedLift::new(&d),
+                state_observables: d.state_observables(),
+                expensive: d.rbf.is_some(),
                 data: &data,
                 sizes: sizes(&d),
             };

@@ -1,7 +1,11 @@
 //! The large-data route of the EDMD regressions: the normal equations `Z Z^T G^T = Z Y^T`,
 //! accumulated chunk by chunk as matrix products (BLAS-3, through nalgebra's `gemm`) and
 //! solved through the eigendecomposition of the column-scaled Gram matrix, with one
-//! correction from a second pass over the data when their error bound calls for it.
+//! correction from a second pass over the data when their error bound calls for it. The
+//! residuals come from the products too (with `|Y|^2`) unless they are too small against
+//! their targets for that ([`PRODUCT_RESIDUAL_MIN_SHARE`]); then the second pass computes
+//! them from the data. A fit whose error bound and residuals need no second pass reads its
+//! data once.
 //!
 //! The normal equations square the condition number: their solution's relative error is
 //! about `kappa_s^2 eps` (`kappa_s` the scaled regressor's condition number). A correction
@@ -19,7 +23,7 @@
 
 use std::ops::Range;
 
-use nalgebra::{DMatrix, DMatrixView, SVD, SymmetricEigen};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Dyn, SVD, SymmetricEigen};
 
 use super::error::KoopmanError;
 use super::predictor::Conditioning;
@@ -37,78 +41,156 @@ pub const GRAM_MAX_CONDITION: f64 = 1e5;
 /// and Gaussian bases of the case studies; thin-plate splines are typically above.
 pub const CORRECTION_THRESHOLD: f64 = 1e-12;
 
-/// `Z Z^T` and `Z Y^T` over the samples seen (`Z`: `m` regressors, `Y`: `t` targets, one
-/// column per sample), built by [`Gram::absorb`] on chunks and [`Gram::merge`] in sample
-/// order (a fixed order of floating-point sums: the same bits on any number of threads).
+/// The rows of this many samples make one chunk of the normal-equations route: lifted into
+/// one reused column-major buffer per thread (for the 50 thin-plate observables of
+/// docs/koopman.md, 103 columns of 256 values, 211 kB, inside a core's 512 kB L2 cache) and
+/// multiplied out while they are there. Also below the size at which matrixmultiply would
+/// split one product over its own threads, were its `threading` feature ever enabled, on top
+/// of the fit's (the chunks are already the parallel unit).
+pub const GRAM_CHUNK_ROWS: usize = 256;
+
+/// Samples per block of the normal-equations route: a block is one task of the thread pool,
+/// its chunks accumulated in order into the block's own products, and the blocks' products
+/// are merged in sample order. Both sizes are constants, so the sums are formed in one fixed
+/// order: the same bits on any number of threads. 16 chunks: the 25 blocks of 10^5 samples
+/// share two cores to within a block, and 10^6 samples keep 245 blocks' products
+/// (10 MB for 50 observables) until the merge.
+pub const GRAM_BLOCK_ROWS: usize = 16 * GRAM_CHUNK_ROWS;
+
+/// The squared residual `|Y - G Z|^2` computed from the products alone (`|Y|^2 - 2 <G^T, Z
+/// Y^T> + <G^T, M G^T>`, [`Gram::residual_sq`]) is used when it is at least this share of
+/// `|Y|^2`. Its rounding error is a few `eps |Y|^2` per regressor (about `m eps |Y|^2`), so
+/// at this share it is below `1e-9` of the residual's square for 50 regressors, and the RMS
+/// it reports is good to half that. Below the share (a near-exact fit: the cancellation
+/// would leave noise) the residual is computed from the data, in a second pass.
+pub const PRODUCT_RESIDUAL_MIN_SHARE: f64 = 1e-5;
+
+/// A chunk of lifted samples as the normal-equations route holds it: column-major, `rows`
+/// values per column, the `regressors` columns `Z^T` (`[z0, u, w]`) first and then the target
+/// columns `Y^T` (`[z1]`, and the states `x0` where the output regression is fitted).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chunk<'a> {
+    /// Column after column.
+    pub values: &'a [f64],
+    /// Samples (values per column).
+    pub rows: usize,
+    /// Leading columns that are regressors.
+    pub regressors: usize,
+}
+
+/// `columns` columns of `rows` values (`rows x columns`, column-major, no copy).
+fn by_sample(values: &[f64], rows: usize) -> DMatrixView<'_, f64> {
+    DMatrixView::from_slice(values, rows, values.len() / rows.max(1))
+}
+
+/// The same columns transposed (`columns x rows`, strides, no copy).
+fn by_signal(values: &[f64], rows: usize) -> DMatrixView<'_, f64, Dyn, Dyn> {
+    DMatrixView::from_slice_with_strides_generic(
+        values,
+        Dyn(values.len() / rows.max(1)),
+        Dyn(rows),
+        Dyn(rows),
+        Dyn(1),
+    )
+}
+
+/// nalgebra's `gemm` hands a product to matrixmultiply only when every dimension exceeds
+/// this (its `SMALL_DIM`); below it, it loops over the columns of the left factor, which in
+/// the column-major chunks are strided by a whole column, and a fit of 2 observables took
+/// 2.6 s at 10^5 samples that way. [`add_transposed_product`] takes dot products of the
+/// contiguous columns there instead.
+const GEMM_MIN_DIM: usize = 6;
+
+/// `out += A^T B` for column-major `a` (`rows x p`) and `b` (`rows x q`), `out` `p x q`:
+/// matrixmultiply's kernel when the product is large enough for nalgebra to hand it over, else
+/// a dot product of two contiguous columns per entry (in a fixed order: the same bits on any
+/// thread).
+fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: usize) {
+    let (p, q) = (out.nrows(), out.ncols());
+    if p >= GEMM_MIN_DIM && q >= GEMM_MIN_DIM && rows >= GEMM_MIN_DIM {
+        out.gemm(1.0, &by_signal(a, rows), &by_sample(b, rows), 1.0);
+        return;
+    }
+    for (j, b_col) in b.chunks_exact(rows.max(1)).take(q).enumerate() {
+        for (i, a_col) in a.chunks_exact(rows.max(1)).take(p).enumerate() {
+            if let Some(entry) = out.get_mut((i, j)) {
+                *entry += dot(a_col, b_col);
+            }
+        }
+    }
+}
+
+/// `a . b`, in four interleaved sums (a fixed order, vectorised) and the tail.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0_f64; 4];
+    let (mut xs, mut ys) = (a.chunks_exact(4), b.chunks_exact(4));
+    for (x, y) in (&mut xs).zip(&mut ys) {
+        for (s, (u, v)) in acc.iter_mut().zip(x.iter().zip(y)) {
+            *s += u * v;
+        }
+    }
+    let tail: f64 = xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
+        .map(|(u, v)| u * v)
+        .sum();
+    let [a0, a1, a2, a3] = acc;
+    ((a0 + a1) + (a2 + a3)) + tail
+}
+
+/// `Z Z^T`, `Z Y^T` and each target's `|Y_j|^2` over the samples seen (`Z`: `m` regressors,
+/// `Y`: `t` targets, one column per sample), built by [`Gram::absorb`] on chunks and
+/// [`Gram::merge`] in sample order (a fixed order of floating-point sums: the same bits on
+/// any number of threads).
 #[derive(Clone, Debug)]
 pub(crate) struct Gram {
-    /// `Z Z^T` (`m x m`).
-    zz: DMatrix<f64>,
-    /// `Z Y^T` (`m x t`).
-    zy: DMatrix<f64>,
+    /// `[Z; Y] Z^T` (`(m + t) x m`): `Z Z^T` on top, `Y Z^T` below (this orientation pads
+    /// the 8 x 4 kernel of matrixmultiply least for few regressors).
+    products: DMatrix<f64>,
+    /// `|Y_j|^2` per target.
+    target_sq: Vec<f64>,
+    /// Regressors.
+    m: usize,
     /// Samples seen.
     samples: usize,
-}
-
-/// A chunk of samples in the layout the fit lifts into: row-major, one row per sample.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Rows<'a> {
-    /// `rows x width` values, row after row.
-    pub values: &'a [f64],
-    /// Values per row.
-    pub width: usize,
-}
-
-impl<'a> Rows<'a> {
-    fn count(&self) -> usize {
-        self.values.len() / self.width.max(1)
-    }
-
-    /// The chunk as a `rows x width` matrix (strides, no copy).
-    fn by_sample(&self) -> DMatrixView<'a, f64, nalgebra::Dyn, nalgebra::Dyn> {
-        DMatrixView::from_slice_with_strides_generic(
-            self.values,
-            nalgebra::Dyn(self.count()),
-            nalgebra::Dyn(self.width),
-            nalgebra::Dyn(self.width),
-            nalgebra::Dyn(1),
-        )
-    }
-
-    /// The chunk as a `width x rows` matrix, one column per sample (no copy).
-    fn by_signal(&self) -> DMatrixView<'a, f64, nalgebra::Dyn, nalgebra::Dyn> {
-        DMatrixView::from_slice_with_strides_generic(
-            self.values,
-            nalgebra::Dyn(self.width),
-            nalgebra::Dyn(self.count()),
-            nalgebra::Dyn(1),
-            nalgebra::Dyn(self.width),
-        )
-    }
 }
 
 impl Gram {
     /// The products of no samples, for `m` regressors and `t` targets.
     pub(crate) fn empty(m: usize, t: usize) -> Gram {
         Gram {
-            zz: DMatrix::zeros(m, m),
-            zy: DMatrix::zeros(m, t),
+            products: DMatrix::zeros(m + t, m),
+            target_sq: vec![0.0; t],
+            m,
             samples: 0,
         }
     }
 
-    /// Adds the samples `z` (regressors) and `y` (their targets).
-    pub(crate) fn absorb(&mut self, z: Rows<'_>, y: Rows<'_>) {
-        let zs = z.by_signal();
-        self.zz.gemm(1.0, &zs, &z.by_sample(), 1.0);
-        self.zy.gemm(1.0, &zs, &y.by_sample(), 1.0);
-        self.samples += z.count();
+    /// Adds the samples of `chunk` (of this Gram's `m` regressors and `t` targets): one
+    /// product `[Z; Y] Z^T`, which for a few regressors fills the kernel's tiles far better
+    /// than `Z Z^T` and `Y Z^T` apart.
+    pub(crate) fn absorb(&mut self, chunk: Chunk<'_>) {
+        let (rows, m) = (chunk.rows, self.m);
+        debug_assert_eq!(chunk.regressors, m, "a chunk of another fit");
+        let (z, targets) = chunk.values.split_at((rows * m).min(chunk.values.len()));
+        add_transposed_product(&mut self.products, chunk.values, z, rows);
+        for (sq, column) in self
+            .target_sq
+            .iter_mut()
+            .zip(targets.chunks_exact(rows.max(1)))
+        {
+            *sq += column.iter().map(|v| v * v).sum::<f64>();
+        }
+        self.samples += rows;
     }
 
     /// Adds the samples `other` was built from.
     pub(crate) fn merge(&mut self, other: &Gram) {
-        self.zz += &other.zz;
-        self.zy += &other.zy;
+        self.products += &other.products;
+        for (a, b) in self.target_sq.iter_mut().zip(&other.target_sq) {
+            *a += b;
+        }
         self.samples += other.samples;
     }
 
@@ -117,17 +199,35 @@ impl Gram {
         self.samples
     }
 
+    /// The leading `columns x columns` block of `Z Z^T`.
+    fn zz(&self, columns: usize) -> DMatrix<f64> {
+        self.products.view((0, 0), (columns, columns)).into_owned()
+    }
+
     /// The block of `Z Y^T` of the first `rows` regressors and the targets `columns`.
     pub(crate) fn products(&self, rows: usize, columns: Range<usize>) -> DMatrix<f64> {
-        self.zy
-            .view((0, columns.start), (rows, columns.len()))
-            .into_owned()
+        self.products
+            .view((self.m + columns.start, 0), (columns.len(), rows))
+            .transpose()
+    }
+
+    /// `|Y - G Z|^2` over the targets `columns` for the solution `gt` (`G^T`, on the first
+    /// `gt.nrows()` regressors), from the products alone: `|Y|^2 - 2 <G^T, Z Y^T> + <G^T, M
+    /// G^T>`, an identity for any `G`. `None` where cancellation could leave less than the
+    /// accuracy [`PRODUCT_RESIDUAL_MIN_SHARE`] stands for: the caller computes it from the data.
+    pub(crate) fn residual_sq(&self, gt: &DMatrix<f64>, columns: Range<usize>) -> Option<f64> {
+        let rows = gt.nrows();
+        let y_sq: f64 = self.target_sq.get(columns.clone())?.iter().sum();
+        let zy = self.products(rows, columns);
+        let m = self.zz(rows);
+        let sq = y_sq - 2.0 * gt.dot(&zy) + gt.dot(&(&m * gt));
+        (sq >= PRODUCT_RESIDUAL_MIN_SHARE * y_sq && sq.is_finite()).then_some(sq)
     }
 }
 
-/// The residuals `E = Y - W Z` of every target under first solutions `W` (`t x m`, a
-/// regression on fewer regressors padded with zeros), as the corrections need them: `Z E^T`
-/// (`m x t`) and each target's `|E_j|^2`, over the samples seen.
+/// The residuals `E = Y - W Z` of every target under solutions `W` (`t x m`, a regression on
+/// fewer regressors padded with zeros), from the data, as the corrections need them: `Z E^T`
+/// (`m x t`, when asked for) and each target's `|E_j|^2`, over the samples seen.
 #[derive(Clone, Debug)]
 pub(crate) struct Residuals {
     /// `Z E^T`.
@@ -145,26 +245,26 @@ impl Residuals {
         }
     }
 
-    /// The residuals of the samples `z`, `y` under `w`.
-    pub(crate) fn of(z: &Rows<'_>, y: &Rows<'_>, w: &DMatrix<f64>) -> Residuals {
-        // `E^T` (`t x rows`, one column per sample: the row-major layout of the rows, copied
-        // as one slice), then `E^T -= W Z^T` and `Z E^T` through strided views of it.
-        let samples = y.count();
-        let mut e = DMatrix::from_column_slice(y.width, samples, y.values);
-        e.gemm(-1.0, w, &z.by_signal(), 1.0);
-        let by_sample = Rows {
-            values: e.as_slice(),
-            width: y.width,
-        };
-        let mut ze = DMatrix::zeros(z.width, y.width);
-        ze.gemm(1.0, &z.by_signal(), &by_sample.by_sample(), 0.0);
-        let mut column_sq = vec![0.0; y.width];
-        for sample in e.column_iter() {
-            for (sq, v) in column_sq.iter_mut().zip(sample.iter()) {
-                *sq += v * v;
-            }
+    /// Adds the residuals of a chunk (column-major as [`Chunk`]: the regressors `z`, the
+    /// targets `y`, `rows` values a column) under `wt` (`W^T`, `m x t`). The targets are
+    /// overwritten by their residuals; `Z E^T` is formed only `with_products`.
+    pub(crate) fn absorb(
+        &mut self,
+        z: &[f64],
+        y: &mut [f64],
+        rows: usize,
+        wt: &DMatrix<f64>,
+        with_products: bool,
+    ) {
+        let t = y.len() / rows.max(1);
+        // (`E` is `rows x t`: nalgebra's loop over the columns of `Z` is contiguous here.)
+        DMatrixViewMut::from_slice(y, rows, t).gemm(-1.0, &by_sample(z, rows), wt, 1.0);
+        for (sq, column) in self.column_sq.iter_mut().zip(y.chunks_exact(rows.max(1))) {
+            *sq += column.iter().map(|v| v * v).sum::<f64>();
         }
-        Residuals { ze, column_sq }
+        if with_products {
+            add_transposed_product(&mut self.ze, z, y, rows);
+        }
     }
 
     /// Adds the residuals of the samples of `other`.
@@ -205,7 +305,7 @@ impl NormalEquations {
         setup: Setup<'_>,
     ) -> Result<Option<NormalEquations>, KoopmanError> {
         let samples = gram.samples;
-        let m = gram.zz.view((0, 0), (columns, columns)).into_owned();
+        let m = gram.zz(columns);
         let (lambda, scales) = prepare(samples, m.diagonal().iter().copied(), setup)?;
         let mut scaled = m.clone();
         for (mut col, s) in scaled.column_iter_mut().zip(&scales) {
@@ -327,33 +427,29 @@ mod tests {
 
     use nalgebra::DMatrix;
 
-    use super::{Gram, NormalEquations, Rows};
+    use super::{Chunk, Gram, NormalEquations, Residuals};
     use crate::koopman::Regression;
     use crate::koopman::regression::solve_least_squares;
     use crate::koopman::regression::tests::problem;
 
-    fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
-        m.transpose().as_slice().to_vec()
-    }
-
-    /// The Gram of `zt, yt` by chunks of `rows`, merged in order.
-    fn gram(zt: &DMatrix<f64>, yt: &DMatrix<f64>, rows: usize) -> Gram {
-        let (z, y) = (row_major(zt), row_major(yt));
+    /// The Gram of `zt, yt` by chunks of `rows`, column-major as the fit lifts them, merged
+    /// in order.
+    pub(crate) fn gram(zt: &DMatrix<f64>, yt: &DMatrix<f64>, rows: usize) -> Gram {
         let (m, t) = (zt.ncols(), yt.ncols());
         let mut whole = Gram::empty(m, t);
-        for (zc, yc) in z.chunks(rows * m).zip(y.chunks(rows * t)) {
+        let mut start = 0;
+        while start < zt.nrows() {
+            let take = rows.min(zt.nrows() - start);
+            let mut values = zt.rows(start, take).into_owned().as_slice().to_vec();
+            values.extend_from_slice(yt.rows(start, take).into_owned().as_slice());
             let mut part = Gram::empty(m, t);
-            part.absorb(
-                Rows {
-                    values: zc,
-                    width: m,
-                },
-                Rows {
-                    values: yc,
-                    width: t,
-                },
-            );
+            part.absorb(Chunk {
+                values: &values,
+                rows: take,
+                regressors: m,
+            });
             whole.merge(&part);
+            start += take;
         }
         whole
     }
@@ -369,7 +465,7 @@ mod tests {
             let (g_svd, c_svd) = solve_least_squares(zt.clone(), &yt, setup).unwrap();
             let normal = NormalEquations::factor(&g, 6, setup).unwrap().unwrap();
             assert!(normal.needs_correction(), "{:?}", normal.conditioning);
-            let first = normal.solve(g.zy.clone());
+            let first = normal.solve(g.products(6, 0..3));
             let e = &yt - &zt * &first;
             let ze = zt.tr_mul(&e);
             let (gt, residual_sq) = normal.correct(&first, ze, e.norm_squared());
@@ -400,5 +496,54 @@ mod tests {
         assert!(NormalEquations::factor(&g, 6, setup).unwrap().is_none());
         // The well-conditioned leading block still factors.
         assert!(NormalEquations::factor(&g, 2, setup).unwrap().is_some());
+    }
+
+    #[test]
+    fn the_products_give_the_residual_the_data_give() {
+        // `problem`'s residual is 1e-3 against targets of 1e4: far below the share the
+        // products may give. Targets with a residual of a tenth of their size instead.
+        let (zt, yt) = problem(4000);
+        let rms = yt.norm() / (yt.len() as f64).sqrt();
+        let yt = &yt
+            + DMatrix::from_fn(yt.nrows(), 3, |i, j| {
+                0.1 * rms * ((i * 31 + j * 17) as f64).sin()
+            });
+        let names: Vec<String> = (0..6).map(|i| format!("z{i}")).collect();
+        let g = gram(&zt, &yt, 300);
+        let setup = (Regression::Dynamics, None, names.as_slice());
+        let normal = NormalEquations::factor(&g, 6, setup).unwrap().unwrap();
+        let gt = normal.solve(g.products(6, 0..3));
+        let direct = (&yt - &zt * &gt).norm_squared();
+        let from_products = g.residual_sq(&gt, 0..3).unwrap();
+        assert!(
+            (from_products - direct).abs() <= 1e-9 * direct,
+            "{from_products} against {direct}"
+        );
+        // Residuals chunk by chunk from the data, with `Z E^T`, under another solution (at
+        // the least-squares one `Z E^T` would be rounding noise).
+        let w = &gt * 0.99;
+        let mut residuals = Residuals::empty(6, 3);
+        let mut start = 0;
+        while start < zt.nrows() {
+            let take = 300.min(zt.nrows() - start);
+            let (z, mut y) = (
+                zt.rows(start, take).into_owned(),
+                yt.rows(start, take).into_owned(),
+            );
+            let mut part = Residuals::empty(6, 3);
+            part.absorb(z.as_slice(), y.as_mut_slice(), take, &w, true);
+            residuals.merge(&part);
+            start += take;
+        }
+        let e = &yt - &zt * &w;
+        let sq: f64 = residuals.column_sq.iter().sum();
+        let want = e.norm_squared();
+        assert!((sq - want).abs() <= 1e-12 * want, "{sq} against {want}");
+        let ze = zt.tr_mul(&e);
+        assert!((&residuals.ze - &ze).norm() <= 1e-12 * ze.norm());
+        // An exact fit: the cancellation would leave only noise, so the products decline.
+        let exact = &zt * &gt;
+        let g = gram(&zt, &exact, 300);
+        assert!(g.residual_sq(&gt, 0..3).is_none());
     }
 }

@@ -1,11 +1,12 @@
 //! The lifted rows of a fit: which transitions it uses ([`usable_transitions`]) and their
-//! liftings over a dictionary ([`Lifter`]), row-major, straight into the buffers the
-//! regressions of `edmd.rs` take.
+//! liftings over a dictionary ([`Lifter`]), row-major for the factorisations of
+//! `regression.rs` ([`LiftedRows`]) and column-major for the products of `gram.rs`
+//! ([`LiftedColumns`]), straight into the buffers the regressions of `edmd.rs` take.
 
 use super::data::Transitions;
 use super::dictionary::PreparedLift;
 use super::error::KoopmanError;
-use super::gram::Rows;
+use super::gram::Chunk;
 use super::samples::SampleRows;
 use nalgebra::DMatrix;
 
@@ -60,20 +61,6 @@ pub(super) struct LiftedRows {
 }
 
 impl LiftedRows {
-    pub(super) fn regressors(&self, sizes: Sizes) -> Rows<'_> {
-        Rows {
-            values: &self.regressors,
-            width: sizes.regressors(),
-        }
-    }
-
-    pub(super) fn targets(&self, sizes: Sizes) -> Rows<'_> {
-        Rows {
-            values: &self.targets,
-            width: sizes.targets(),
-        }
-    }
-
     /// Both as column-major matrices, for the factorisations of whole matrices.
     pub(super) fn matrices(&self, sizes: Sizes) -> (DMatrix<f64>, DMatrix<f64>) {
         let rows = self.regressors.len() / sizes.regressors().max(1);
@@ -84,10 +71,60 @@ impl LiftedRows {
     }
 }
 
+/// The lifted samples of a chunk by column, as the normal-equations route multiplies them
+/// ([`Chunk`]): the regressors `[z0, u, w]`, then the targets `[z1]` and, where the output
+/// regression is fitted ([`Lifter::columns_into`]'s `with_states`), `x0`; every column the
+/// chunk's `rows` values. Reused from chunk to chunk by one thread, so it stays in its
+/// core's cache and its pages are faulted in once.
+#[derive(Default)]
+pub(super) struct LiftedColumns {
+    /// Column after column.
+    pub(super) values: Vec<f64>,
+    /// Samples of the chunk.
+    pub(super) rows: usize,
+    /// One lifted state (scratch).
+    lifted: Vec<f64>,
+    /// The lifting's scratch ([`PreparedLift::table_len`] values, or that many columns).
+    table: Vec<f64>,
+}
+
+impl LiftedColumns {
+    /// The chunk for the products, `regressors` leading columns.
+    pub(super) fn chunk(&self, regressors: usize) -> Chunk<'_> {
+        Chunk {
+            values: &self.values,
+            rows: self.rows,
+            regressors,
+        }
+    }
+}
+
+/// Writes `values` into row `row` of the column-major `columns` (`rows` values a column).
+fn scatter<'v>(
+    columns: &mut [f64],
+    rows: usize,
+    row: usize,
+    values: impl Iterator<Item = &'v f64>,
+) {
+    for (slot, v) in columns
+        .iter_mut()
+        .skip(row)
+        .step_by(rows.max(1))
+        .zip(values)
+    {
+        *slot = *v;
+    }
+}
+
 /// Lifts the transitions of the data over a dictionary, straight into the rows the
 /// regressions take, without allocating per transition.
 pub(super) struct Lifter<'a> {
     pub(super) dictionary: PreparedLift<'a>,
+    /// Where each state is an observable, if every one is
+    /// ([`super::dictionary::Dictionary::state_observables`]).
+    pub(super) state_observables: Option<Vec<usize>>,
+    /// Whether lifting costs more than a few products a sample (radial basis functions).
+    pub(super) expensive: bool,
     pub(super) data: &'a Transitions,
     pub(super) sizes: Sizes,
 }
@@ -185,6 +222,121 @@ impl Lifter<'_> {
             }
             for (slot, v) in state.iter_mut().zip(data.x0.get(k).into_iter().flatten()) {
                 *slot = *v;
+            }
+        }
+        Ok(())
+    }
+
+    /// The rows of `transitions` (increasing) into `out`, column by column ([`LiftedColumns`]),
+    /// with the states `x0` among the targets `with_states`.
+    pub(super) fn columns_into(
+        &self,
+        transitions: &[usize],
+        with_states: bool,
+        out: &mut LiftedColumns,
+    ) -> Result<(), KoopmanError> {
+        let sizes = self.sizes;
+        let (m, big_n) = (sizes.regressors(), sizes.observables);
+        let rows = transitions.len();
+        let data = self.data;
+        let LiftedColumns {
+            values,
+            rows: count,
+            lifted,
+            table,
+        } = out;
+        *count = rows;
+        // Every value is written below, so the buffer is not cleared first.
+        values.resize((m + self.target_columns(with_states)) * rows, 0.0);
+        let (z, targets) = values.split_at_mut(m * rows);
+        let (z0, signals) = z.split_at_mut(big_n * rows);
+        if self.dictionary.monomials_only() {
+            let state = |r: usize| transitions.get(r).and_then(|&k| data.x0.get(k));
+            self.dictionary.lift_columns(rows, state, table, z0)?;
+        } else {
+            table.resize(self.dictionary.table_len(), 0.0);
+            lifted.resize(big_n, 0.0);
+            for (i, &k) in transitions.iter().enumerate() {
+                self.before(k, table, lifted)?;
+                scatter(z0, rows, i, lifted.iter());
+            }
+        }
+        for (i, &k) in transitions.iter().enumerate() {
+            let inputs = data.u.get(k).into_iter().flatten();
+            let disturbances = data.w.get(k).into_iter().flatten();
+            scatter(signals, rows, i, inputs.chain(disturbances));
+        }
+        self.targets_into(transitions, with_states, z, (targets, table, lifted))
+    }
+
+    /// Target columns: the observables, and the states `with_states`.
+    fn target_columns(&self, with_states: bool) -> usize {
+        self.sizes.observables + if with_states { self.sizes.states } else { 0 }
+    }
+
+    /// The targets of `transitions` into `out`, given their regressors `z` (column-major, as
+    /// [`Lifter::columns_into`] wrote them, kept from an earlier pass); `out`'s regressor
+    /// columns are left unwritten, and its targets follow them as in [`Chunk`].
+    pub(super) fn targets_of(
+        &self,
+        transitions: &[usize],
+        with_states: bool,
+        z: &[f64],
+        out: &mut LiftedColumns,
+    ) -> Result<(), KoopmanError> {
+        let rows = transitions.len();
+        let m = self.sizes.regressors();
+        out.rows = rows;
+        out.values
+            .resize((m + self.target_columns(with_states)) * rows, 0.0);
+        let targets = out.values.get_mut(m * rows..).unwrap_or_default();
+        self.targets_into(
+            transitions,
+            with_states,
+            z,
+            (targets, &mut out.table, &mut out.lifted),
+        )
+    }
+
+    /// The targets of `transitions` into `targets`, given their regressors `z` (column-major,
+    /// as [`Lifter::columns_into`] writes them). A successor that the next transition
+    /// continues is that one's lifted state, as in [`Lifter::rows`]: by column, the lifted
+    /// states shifted by one sample, copied; the others are lifted.
+    fn targets_into(
+        &self,
+        transitions: &[usize],
+        with_states: bool,
+        z: &[f64],
+        (targets, table, lifted): (&mut [f64], &mut Vec<f64>, &mut Vec<f64>),
+    ) -> Result<(), KoopmanError> {
+        let big_n = self.sizes.observables;
+        let rows = transitions.len();
+        let data = self.data;
+        if rows == 0 {
+            return Ok(());
+        }
+        table.resize(self.dictionary.table_len().max(table.len()), 0.0);
+        lifted.resize(big_n, 0.0);
+        let (z1, states) = targets.split_at_mut((big_n * rows).min(targets.len()));
+        for (successors, lifted_states) in z1.chunks_exact_mut(rows).zip(z.chunks_exact(rows)) {
+            if let (Some(to), Some(from)) = (successors.get_mut(..rows - 1), lifted_states.get(1..))
+            {
+                to.copy_from_slice(from);
+            }
+        }
+        for (i, &k) in transitions.iter().enumerate() {
+            let continues = transitions.get(i + 1) == Some(&(k + 1))
+                && data.episode.get(k + 1) == data.episode.get(k)
+                && data
+                    .x0
+                    .get(k + 1)
+                    .is_some_and(|next| Some(next) == data.x1.get(k));
+            if !continues {
+                self.after(k, table, lifted)?;
+                scatter(z1, rows, i, lifted.iter());
+            }
+            if with_states {
+                scatter(states, rows, i, data.x0.get(k).into_iter().flatten());
             }
         }
         Ok(())
