@@ -306,7 +306,7 @@ pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, Koopm
         .par_iter()
         .map(|(x, u)| {
             plant
-                .step_with(x, *u, sampling.w0, sampling.period_s, &opts)
+                .step_signals_with(x, &[*u], &[sampling.w0], sampling.period_s, &opts)
                 .map(|s| s.x)
         })
         .collect::<Result<_, _>>()?;

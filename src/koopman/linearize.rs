@@ -100,7 +100,7 @@ fn search_operating_point(
                         disturbances: Vec::new(),
                     });
                 }
-                let jac = plant.jacobian(&x, u, w)?;
+                let jac = plant.jacobian_signals(&x, &[u], &[w])?;
                 let dx_du = jac
                     .x
                     .lu()
@@ -137,7 +137,7 @@ pub fn linearize(
         });
     }
     let n = plant.dim();
-    let jac = plant.jacobian(&op.x, op.u, op.w)?;
+    let jac = plant.jacobian_signals(&op.x, &[op.u], &[op.w])?;
     // Zero-order hold of [u, w]: exp([[J, B], [0, 0]] h) = [[e^{Jh}, int_0^h e^{Js} ds B], [0, I]].
     let mut held = DMatrix::zeros(n, 2);
     held.column_mut(0).copy_from(&jac.u);

@@ -22,7 +22,7 @@ impl Plant {
             if residual < EQUILIBRIUM_TOL {
                 return Ok(x);
             }
-            let jac = self.jacobian(&x, u, w)?;
+            let jac = self.jacobian_signals(&x, &[u], &[w])?;
             let rhs = nalgebra::DVector::from_vec(f);
             let delta = jac.x.lu().solve(&rhs).ok_or(PlantError::SingularJacobian)?;
             for (xi, d) in x.iter_mut().zip(delta.iter()) {

@@ -407,19 +407,6 @@ where
 }
 
 impl Plant {
-    /// One zero-order-hold period of a single-input, single-disturbance plant at explicit
-    /// integrator settings: [`Plant::step_signals_with`] with `[u]` and `[w]`.
-    pub fn step_with(
-        &self,
-        x: &[f64],
-        u: f64,
-        w: f64,
-        dt_s: f64,
-        opts: &IntegratorOptions,
-    ) -> Result<PlantStep, PlantError> {
-        self.step_signals_with(x, &[u], &[w], dt_s, opts)
-    }
-
     /// One zero-order-hold period of length `dt_s` seconds with every input `u` and every
     /// disturbance `w` held (in the plant's order), at the default tolerances.
     pub fn step_signals(
@@ -479,7 +466,7 @@ impl Plant {
         states.push(x.clone());
         for (k, &(u, w)) in inputs.iter().enumerate() {
             let s = self
-                .step_with(&x, u, w, dt_s, opts)
+                .step_signals_with(&x, &[u], &[w], dt_s, opts)
                 .map_err(|e| e.delayed(k as f64 * dt_s))?;
             x = s.x;
             output_min.push(s.output_min);

@@ -415,14 +415,9 @@ impl Plant {
         Ok(out)
     }
 
-    /// The Jacobians of `f` with respect to `x`, `u` and `w` at one point (exact: the
-    /// derivatives of the polynomial terms, or of the expressions by automatic
-    /// differentiation).
-    pub fn jacobian(&self, x: &[f64], u: f64, w: f64) -> Result<Jacobian, PlantError> {
-        self.jacobian_signals(x, &[u], &[w])
-    }
-
-    /// [`Plant::jacobian`] for any number of inputs and disturbances.
+    /// The Jacobians of `f` with respect to `x`, `u` and `w` at one point, for any number of
+    /// inputs and disturbances (exact: the derivatives of the polynomial terms, or of the
+    /// expressions by automatic differentiation).
     pub fn jacobian_signals(
         &self,
         x: &[f64],

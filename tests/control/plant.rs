@@ -62,7 +62,7 @@ fn table_a_pins_every_temperature_to_the_ambient() {
         assert!((p.output_of(&x) - 10.004).abs() < 1e-3);
     }
     let mut eig: Vec<f64> = p
-        .jacobian(&x, U_FULL, W0)
+        .jacobian_signals(&x, &[U_FULL], &[W0])
         .unwrap()
         .x
         .complex_eigenvalues()
