@@ -246,6 +246,25 @@ impl Args {
 /// The CLI error of an experiment error: exit code 2 for files that cannot be read or written
 /// (and an unknown plant name), 1 for content that is read and rejected; the spec's text is
 /// attached when given (binding diagnostics point into it).
+/// Finishes `output` (removes what an earlier run into `dir` wrote and this one did not) and
+/// says in `text` what it removed, if anything.
+pub(crate) fn finish_output(
+    output: crate::experiment::output::OutputDir,
+    dir: &std::path::Path,
+    text: &mut String,
+) -> Result<(), CliError> {
+    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
+    if !removed.is_empty() {
+        let _ = writeln!(
+            text,
+            "removed from an earlier run into {}: {}",
+            dir.display(),
+            removed.join(", ")
+        );
+    }
+    Ok(())
+}
+
 pub(crate) fn experiment_error(err: ExperimentError, source: Option<&Source>) -> CliError {
     let io = err.is_io();
     let report = match source {
@@ -540,15 +559,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         // The comparison is information: the exit status is the primary controller's.
     }
     output.record(&figures);
-    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
-    if !removed.is_empty() {
-        let _ = writeln!(
-            text,
-            "removed from an earlier run into {}: {}",
-            dir.display(),
-            removed.join(", ")
-        );
-    }
+    finish_output(output, &dir, &mut text)?;
     let _ = writeln!(
         text,
         "wrote {} (trace, summary{})",

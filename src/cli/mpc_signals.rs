@@ -177,15 +177,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     if !args.no_plots {
         draw(&dir, &mut output, trace, plant, &s.marks)?;
     }
-    let removed = output.finish().map_err(|e| experiment_error(e, None))?;
-    if !removed.is_empty() {
-        let _ = writeln!(
-            text,
-            "removed from an earlier run into {}: {}",
-            dir.display(),
-            removed.join(", ")
-        );
-    }
+    super::mpc::finish_output(output, &dir, &mut text)?;
     let _ = writeln!(
         text,
         "wrote {} (signals.csv, summary.json{})",

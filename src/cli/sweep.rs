@@ -261,14 +261,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         text.push_str(&format!("{name}: {n} cells in {:.2} s\n\n", total_s));
     }
     if let Some(output) = output {
-        let removed = output.finish().map_err(|e| experiment_error(e, None))?;
-        if !removed.is_empty() {
-            text.push_str(&format!(
-                "removed from an earlier run into {}: {}\n",
-                dir.display(),
-                removed.join(", ")
-            ));
-        }
+        super::mpc::finish_output(output, &dir, &mut text)?;
     }
     text.push_str(&format!(
         "sweep total {:.2} s; wrote {}\n",

@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::data::Transitions;
-use super::dictionary::{Dictionary, PreparedLift};
+use super::dictionary::Dictionary;
 use super::error::{DataError, KoopmanError, Regression, SignalKind};
 use super::gram::{GRAM_BLOCK_ROWS, GRAM_CHUNK_ROWS, Gram, NormalEquations, Residuals};
 use super::lifted::{LiftedColumns, Lifter, Sizes, usable_transitions};
@@ -373,13 +373,7 @@ pub fn fit_edmd_with(
         (Regression::Dynamics, ridge, row_names.as_slice()),
         (Regression::Output, None, observable_names.as_slice()),
     );
-    let lifter = Lifter {
-        dictionary: PreparedLift::new(dictionary),
-        state_observables: dictionary.state_observables(),
-        expensive: dictionary.rbf.is_some(),
-        data,
-        sizes,
-    };
+    let lifter = Lifter::new(dictionary, data, sizes);
     let regressions = if usable.len() <= DIRECT_SVD_MAX_SAMPLES {
         regress_directly(&lifter, &usable, setups)?
     } else {
@@ -471,7 +465,6 @@ mod tests {
     use super::{Regressions, regress_by_normal_equations, regress_by_triangles};
     use crate::koopman::data::{SignalNames, Transitions};
     use crate::koopman::delay::History;
-    use crate::koopman::dictionary::PreparedLift;
     use crate::koopman::lifted::{LiftedColumns, Lifter, Sizes, usable_transitions};
     use crate::koopman::{Dictionary, Regression};
 
@@ -537,13 +530,7 @@ mod tests {
             let d = dictionary(spec, &data);
             let depth = d.delays.as_ref().map_or(0, |x| x.depth);
             let usable = usable_transitions(depth, &data);
-            let lifter = Lifter {
-                dictionary: PreparedLift::new(&d),
-                state_observables: d.state_observables(),
-                expensive: d.rbf.is_some(),
-                data: &data,
-                sizes: sizes(&d),
-            };
+            let lifter = Lifter::new(&d, &data, sizes(&d));
             let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
             for (row, &k) in usable.iter().enumerate() {
                 let past_x: Vec<Vec<f64>> = (0..=depth)
@@ -599,13 +586,7 @@ mod tests {
             let d = dictionary(spec, &data);
             let depth = d.delays.as_ref().map_or(0, |x| x.depth);
             let usable = usable_transitions(depth, &data);
-            let lifter = Lifter {
-                dictionary: PreparedLift::new(&d),
-                state_observables: d.state_observables(),
-                expensive: d.rbf.is_some(),
-                data: &data,
-                sizes: sizes(&d),
-            };
+            let lifter = Lifter::new(&d, &data, sizes(&d));
             let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
             let (m, big_n) = (lifter.sizes.regressors(), lifter.sizes.observables);
             for with_states in [false, true] {
@@ -654,13 +635,7 @@ mod tests {
         ] {
             let d = dictionary(spec, &data);
             let usable = usable_transitions(0, &data);
-            let lifter = Lifter {
-                dictionary: PreparedLift::new(&d),
-                state_observables: d.state_observables(),
-                expensive: d.rbf.is_some(),
-                data: &data,
-                sizes: sizes(&d),
-            };
+            let lifter = Lifter::new(&d, &data, sizes(&d));
             let setups = (
                 (Regression::Dynamics, ridge, names.as_slice()),
                 (Regression::Output, None, names.as_slice()),

@@ -4,7 +4,7 @@
 //! ([`LiftedColumns`]), straight into the buffers the regressions of `edmd.rs` take.
 
 use super::data::Transitions;
-use super::dictionary::PreparedLift;
+use super::dictionary::{Dictionary, PreparedLift};
 use super::error::KoopmanError;
 use super::gram::Chunk;
 use super::samples::SampleRows;
@@ -127,6 +127,19 @@ pub(super) struct Lifter<'a> {
     pub(super) expensive: bool,
     pub(super) data: &'a Transitions,
     pub(super) sizes: Sizes,
+}
+
+impl<'a> Lifter<'a> {
+    /// The lifter of `dictionary` over `data`, with the regression's `sizes`.
+    pub(super) fn new(dictionary: &'a Dictionary, data: &'a Transitions, sizes: Sizes) -> Self {
+        Lifter {
+            dictionary: PreparedLift::new(dictionary),
+            state_observables: dictionary.state_observables(),
+            expensive: dictionary.rbf.is_some(),
+            data,
+            sizes,
+        }
+    }
 }
 
 impl Lifter<'_> {

@@ -4,6 +4,7 @@
 
 use super::ServeError;
 use super::config::{SecurityMode, ServeConfig};
+use crate::model::Quantity;
 use crate::mpc::{Deadline, Mpc, MpcSettings};
 
 /// A measured signal or disturbance, in the controller's order.
@@ -98,32 +99,22 @@ pub(crate) fn bind(
     let model = mpc.model();
     let states = model.measured_states();
     let linear = model.linear().signals();
-    let dist_units: Vec<(String, String)> = mpc
-        .disturbance_names()
-        .into_iter()
-        .map(|n| {
-            let unit = linear
-                .disturbances
-                .iter()
-                .find(|q| q.name == n)
-                .map(|q| q.unit.clone())
-                .unwrap_or_default();
-            (n, unit)
-        })
-        .collect();
-    let input_units: Vec<(String, String)> = mpc
-        .input_names()
-        .into_iter()
-        .map(|n| {
-            let unit = linear
-                .inputs
-                .iter()
-                .find(|q| q.name == n)
-                .map(|q| q.unit.clone())
-                .unwrap_or_default();
-            (n, unit)
-        })
-        .collect();
+    // Each name with its unit in the model (none when the model does not declare it).
+    let with_units = |names: Vec<String>, quantities: &[Quantity]| -> Vec<(String, String)> {
+        names
+            .into_iter()
+            .map(|n| {
+                let unit = quantities
+                    .iter()
+                    .find(|q| q.name == n)
+                    .map(|q| q.unit.clone())
+                    .unwrap_or_default();
+                (n, unit)
+            })
+            .collect()
+    };
+    let dist_units = with_units(mpc.disturbance_names(), &linear.disturbances);
+    let input_units = with_units(mpc.input_names(), &linear.inputs);
     let state_units: Vec<(String, String)> = states
         .iter()
         .map(|q| (q.name.clone(), q.unit.clone()))

@@ -33,12 +33,9 @@ impl Encoder<'_> {
             return ts;
         };
         let from = first.max(ts.start);
-        if from >= ts.end || from > upto {
-            return ts;
-        }
-        // Past `upto` the samples differ again (truncated windows); only a window that does
-        // not reach there collapses.
-        if ts.end > upto + 1 {
+        // Nothing to collapse, or a window reaching past `upto`, whose samples there differ
+        // again (truncated windows).
+        if from >= ts.end || ts.end > upto + 1 {
             return ts;
         }
         ts.start..from + 1
