@@ -453,51 +453,63 @@ impl<'a> PreparedLift<'a> {
         self.entries.len()
     }
 
-    /// Whether [`PreparedLift::lift_columns`] lifts this dictionary: monomials only, no radial
-    /// functions or delays.
-    pub(crate) fn monomials_only(&self) -> bool {
-        self.dictionary.rbf.is_none() && self.dictionary.delays.is_none()
+    /// Whether [`PreparedLift::lift_columns`] lifts this dictionary: monomials and radial
+    /// functions of the current state, no delays.
+    pub(crate) fn columnwise(&self) -> bool {
+        self.dictionary.delays.is_none()
     }
 
-    /// The monomials of `rows` states (`state(r)`) column by column into `out` (`self.len()`
-    /// columns of `rows` values): the table of powers for every row, then each monomial as
+    /// The observables of `rows` states (`states`: `n` columns of `rows.max(1)` values) column
+    /// by column into `out` (`self.len()` columns of as many values): the table of powers for every row, then each monomial as
     /// the product of its table columns from 1.0, the products [`PreparedLift::lift_into`]
-    /// forms in the same order, so the same bits; but a column at a time, in loops the
-    /// compiler vectorises, where a row at a time was a dozen products between lookups.
-    /// `table` is scratch. Only for [`PreparedLift::monomials_only`].
-    pub(crate) fn lift_columns<'v>(
+    /// forms in the same order, so the same bits, then the radial functions
+    /// ([`Rbf::columns_into`]); but a column at a time, in loops the compiler vectorises,
+    /// where a row at a time was a dozen products between lookups.
+    /// `table` is scratch. Only for [`PreparedLift::columnwise`] dictionaries.
+    pub(crate) fn lift_columns(
         &self,
         rows: usize,
-        state: impl Fn(usize) -> Option<&'v [f64]>,
+        states: &[f64],
         table: &mut Vec<f64>,
         out: &mut [f64],
     ) -> Result<(), KoopmanError> {
         let d = self.dictionary;
         let n = d.observables.first().map_or(0, Vec::len);
-        for r in 0..rows {
-            let got = state(r).map_or(0, <[f64]>::len);
-            if got != n {
-                return Err(KoopmanError::StateLength { expected: n, got });
-            }
+        let height = rows.max(1);
+        if states.len() != n * height {
+            return Err(KoopmanError::StateLength {
+                expected: n,
+                got: states.len() / height,
+            });
         }
-        table.resize(self.entries.len() * rows, 0.0);
-        for (column, &(j, p)) in table.chunks_exact_mut(rows.max(1)).zip(&self.entries) {
-            for (r, slot) in column.iter_mut().enumerate() {
-                *slot = state(r)
-                    .and_then(|x| x.get(j))
-                    .map_or(0.0, |&v| power(v, p));
-            }
+        // The table: the powers, then the base that `power_column` squares.
+        table.resize((self.entries.len() + 1) * height, 0.0);
+        let (powers, base) = table.split_at_mut(self.entries.len() * height);
+        for (column, &(j, p)) in powers.chunks_exact_mut(height).zip(&self.entries) {
+            let source = states.get(j * height..(j + 1) * height).unwrap_or_default();
+            base.copy_from_slice(source);
+            power_column(base, p, column);
         }
         let mut start = 0;
-        for (column, &end) in out.chunks_exact_mut(rows.max(1)).zip(&self.ends) {
+        for (column, &end) in out.chunks_exact_mut(height).zip(&self.ends) {
             column.fill(1.0);
             for &f in self.factors.get(start..end).unwrap_or_default() {
-                let factor = table.get(f * rows..(f + 1) * rows).unwrap_or_default();
+                let factor = powers.get(f * height..(f + 1) * height).unwrap_or_default();
                 for (acc, v) in column.iter_mut().zip(factor) {
                     *acc *= v;
                 }
             }
             start = end;
+        }
+        match &d.rbf {
+            None => {}
+            Some(r) if r.is_placed() => {
+                let radial = out
+                    .get_mut(d.observables.len() * height..)
+                    .unwrap_or_default();
+                r.columns_into(states, (rows, height), radial);
+            }
+            Some(_) => return Err(unplaced()),
         }
         Ok(())
     }
@@ -602,4 +614,26 @@ pub fn format_monomial(exponents: &[u32], states: &[String]) -> String {
         })
         .collect::<Vec<_>>()
         .join("*")
+}
+
+/// `power(v, p)` of every value `v` of `base` into `out`, by [`power`]'s square-and-multiply
+/// a column at a time: the same products in the same order, so the same bits, in loops the
+/// compiler vectorises (a per-value loop over the bits of a run-time exponent does not
+/// vectorise, and was most of the lifting of 10^5 transitions). `base` is squared in place.
+fn power_column(base: &mut [f64], mut p: u32, out: &mut [f64]) {
+    out.fill(1.0);
+    loop {
+        if p & 1 == 1 {
+            for (acc, v) in out.iter_mut().zip(base.iter()) {
+                *acc *= v;
+            }
+        }
+        p >>= 1;
+        if p == 0 {
+            return;
+        }
+        for v in base.iter_mut() {
+            *v *= *v;
+        }
+    }
 }

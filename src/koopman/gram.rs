@@ -180,7 +180,9 @@ impl Gram {
             .iter_mut()
             .zip(targets.chunks_exact(rows.max(1)))
         {
-            *sq += column.iter().map(|v| v * v).sum::<f64>();
+            // Four interleaved sums: one running sum of 256 squares was a chain of
+            // dependent additions, 8 % of a monomial fit's time (perf).
+            *sq += dot(column, column);
         }
         self.samples += rows;
     }
@@ -260,7 +262,7 @@ impl Residuals {
         // (`E` is `rows x t`: nalgebra's loop over the columns of `Z` is contiguous here.)
         DMatrixViewMut::from_slice(y, rows, t).gemm(-1.0, &by_sample(z, rows), wt, 1.0);
         for (sq, column) in self.column_sq.iter_mut().zip(y.chunks_exact(rows.max(1))) {
-            *sq += column.iter().map(|v| v * v).sum::<f64>();
+            *sq += dot(column, column);
         }
         if with_products {
             add_transposed_product(&mut self.ze, z, y, rows);

@@ -263,9 +263,12 @@ impl Lifter<'_> {
         values.resize((m + self.target_columns(with_states)) * rows, 0.0);
         let (z, targets) = values.split_at_mut(m * rows);
         let (z0, signals) = z.split_at_mut(big_n * rows);
-        if self.dictionary.monomials_only() {
-            let state = |r: usize| transitions.get(r).and_then(|&k| data.x0.get(k));
-            self.dictionary.lift_columns(rows, state, table, z0)?;
+        if self.dictionary.columnwise() {
+            let states = sizes.states * rows.max(1);
+            lifted.resize(states, 0.0);
+            let states = lifted.get_mut(..states).unwrap_or_default();
+            data.x0.columns_into(transitions, rows, states);
+            self.dictionary.lift_columns(rows, states, table, z0)?;
         } else {
             table.resize(self.dictionary.table_len(), 0.0);
             lifted.resize(big_n, 0.0);
@@ -274,11 +277,9 @@ impl Lifter<'_> {
                 scatter(z0, rows, i, lifted.iter());
             }
         }
-        for (i, &k) in transitions.iter().enumerate() {
-            let inputs = data.u.get(k).into_iter().flatten();
-            let disturbances = data.w.get(k).into_iter().flatten();
-            scatter(signals, rows, i, inputs.chain(disturbances));
-        }
+        let (inputs, disturbances) = signals.split_at_mut((sizes.inputs * rows).min(signals.len()));
+        data.u.columns_into(transitions, rows, inputs);
+        data.w.columns_into(transitions, rows, disturbances);
         self.targets_into(transitions, with_states, z, (targets, table, lifted))
     }
 
@@ -348,9 +349,9 @@ impl Lifter<'_> {
                 self.after(k, table, lifted)?;
                 scatter(z1, rows, i, lifted.iter());
             }
-            if with_states {
-                scatter(states, rows, i, data.x0.get(k).into_iter().flatten());
-            }
+        }
+        if with_states {
+            data.x0.columns_into(transitions, rows, states);
         }
         Ok(())
     }

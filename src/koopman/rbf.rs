@@ -9,6 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use wide::f64x4;
 
 use super::data::{finite_field, open_csv};
 use super::error::{DataError, KoopmanError};
@@ -59,6 +60,24 @@ pub struct Rbf {
 
 fn invalid(problem: String) -> KoopmanError {
     KoopmanError::DictionaryInvalid { problem }
+}
+
+/// Lanes of the vectorised logarithm ([`ln`]).
+const LANES: usize = 4;
+
+/// `ln(x)` by `wide`'s vectorised logarithm (Cephes' rational approximation, within about
+/// one ulp of the correctly rounded value), one lane of four: every thin-plate value, the
+/// fit's columns of four and a predictor's single state alike, takes its logarithm from the
+/// same function, so the fit and the lifting it is used with agree to the bit. glibc's `ln`
+/// is a call per value that does not vectorise.
+fn ln(x: f64) -> f64 {
+    f64x4::splat(x).ln().to_array()[0]
+}
+
+/// The thin-plate spline `r^2 ln r = r^2 ln(r^2) / 2` from `r2 = r^2` and `ln(r2)`, and its
+/// limit 0 at the centre.
+fn thin_plate(r2: f64, ln_r2: f64) -> f64 {
+    if r2 > 0.0 { 0.5 * r2 * ln_r2 } else { 0.0 }
 }
 
 /// Squared scaled distance.
@@ -296,12 +315,57 @@ impl Rbf {
         self.centers.iter().map(move |c| {
             let r2 = dist2(x, c, &self.scale);
             match self.kind {
-                // r^2 ln r = r^2 ln(r^2) / 2, and its limit 0 at the centre.
-                RbfKind::ThinPlate if r2 > 0.0 => 0.5 * r2 * r2.ln(),
-                RbfKind::ThinPlate => 0.0,
-                RbfKind::Gaussian => (-r2 / (self.width * self.width)).exp(),
+                RbfKind::ThinPlate => thin_plate(r2, ln(r2)),
+                RbfKind::Gaussian => self.gaussian(r2),
             }
         })
+    }
+
+    /// [`Rbf::values`] of `rows` states at once, column by column: `states` holds the `n`
+    /// states as columns of `height` values, and `out` gets one column of `height` per centre
+    /// (its first `rows` values written); the centres must be placed. The same operations in the same order as
+    /// [`Rbf::values`], so the same bits, in loops that vectorise: at 10^5 transitions of 48
+    /// thin-plate functions the logarithm a value was most of a fit's lifting.
+    pub(crate) fn columns_into(
+        &self,
+        states: &[f64],
+        (rows, height): (usize, usize),
+        out: &mut [f64],
+    ) {
+        for (column, c) in out.chunks_exact_mut(height.max(1)).zip(&self.centers) {
+            let column = column.get_mut(..rows).unwrap_or_default();
+            // `dist2`'s sum, a state at a time over the whole column.
+            column.fill(0.0);
+            for ((x, &cj), &sj) in states.chunks_exact(height.max(1)).zip(c).zip(&self.scale) {
+                for (r2, &a) in column.iter_mut().zip(x) {
+                    let d = (a - cj) / sj;
+                    *r2 += d * d;
+                }
+            }
+            match self.kind {
+                RbfKind::ThinPlate => {
+                    let mut lanes = column.chunks_exact_mut(LANES);
+                    for r2 in &mut lanes {
+                        let ln = f64x4::from(&*r2).ln().to_array();
+                        for (v, l) in r2.iter_mut().zip(ln) {
+                            *v = thin_plate(*v, l);
+                        }
+                    }
+                    for v in lanes.into_remainder() {
+                        *v = thin_plate(*v, ln(*v));
+                    }
+                }
+                RbfKind::Gaussian => {
+                    for v in column.iter_mut() {
+                        *v = self.gaussian(*v);
+                    }
+                }
+            }
+        }
+    }
+
+    fn gaussian(&self, r2: f64) -> f64 {
+        (-r2 / (self.width * self.width)).exp()
     }
 
     /// Names of the observables (`tps1`, `gauss3`).

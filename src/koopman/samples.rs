@@ -51,6 +51,41 @@ impl SampleRows {
         }
     }
 
+    /// The rows `ks` (increasing) as columns: value `j` of row `ks[r]` into
+    /// `out[j * height + r]`, for `height >= ks.len()`; rows past the end leave their slots as
+    /// they are. Consecutive rows (a chunk of a log) are read as one slice, without a lookup a
+    /// row: the lifting of a fit reads every transition's states and inputs this way.
+    pub fn columns_into(&self, ks: &[usize], height: usize, out: &mut [f64]) {
+        let w = self.width;
+        let block = match (ks.first(), ks.last()) {
+            (Some(&first), Some(&last)) if last - first + 1 == ks.len() && last < self.rows => {
+                self.values.get(first * w..(last + 1) * w)
+            }
+            _ => None,
+        };
+        let columns = out.chunks_exact_mut(height.max(1)).take(w).enumerate();
+        match block {
+            Some(block) => {
+                for (j, column) in columns {
+                    for (slot, row) in column.iter_mut().zip(block.chunks_exact(w)) {
+                        if let Some(&v) = row.get(j) {
+                            *slot = v;
+                        }
+                    }
+                }
+            }
+            None => {
+                for (j, column) in columns {
+                    for (slot, &k) in column.iter_mut().zip(ks) {
+                        if let Some(&v) = self.get(k).and_then(|row| row.get(j)) {
+                            *slot = v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// The rows in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = &[f64]> + DoubleEndedIterator + '_ {
         (0..self.rows).map(|k| self.get(k).unwrap_or_default())
@@ -115,5 +150,21 @@ mod tests {
             row[0] = -row[0];
         }
         assert_eq!(rows.to_rows(), [vec![-1.0, 2.0], vec![-4.0, 5.0]]);
+    }
+
+    #[test]
+    fn rows_are_read_as_columns_consecutive_or_not() {
+        let mut rows = SampleRows::with_width(2);
+        for k in 0..4 {
+            assert!(rows.push(&[k as f64, 10.0 + k as f64]));
+        }
+        let mut out = vec![-1.0; 6];
+        rows.columns_into(&[1, 2, 3], 3, &mut out);
+        assert_eq!(out, [1.0, 2.0, 3.0, 11.0, 12.0, 13.0]);
+        rows.columns_into(&[0, 3], 3, &mut out);
+        assert_eq!(out, [0.0, 3.0, 3.0, 10.0, 13.0, 13.0]);
+        // A row past the end leaves its slots.
+        rows.columns_into(&[3, 4], 3, &mut out);
+        assert_eq!(out, [3.0, 3.0, 3.0, 13.0, 13.0, 13.0]);
     }
 }
