@@ -505,7 +505,7 @@ struct EmittedStep<'a> {
     /// The step's QP relaxations (branch and bound) or MILP solves.
     solves: usize,
     /// The problem.
-    problem: &'a crate::milp::dense_relax::StepProblem,
+    problem: &'a crate::milp::dense_relax::DenseMiqp,
 }
 
 /// `steps.jsonl` (`--emit-steps`): one line per step that recorded a problem. Infinite row

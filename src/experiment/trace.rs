@@ -63,7 +63,7 @@ pub struct StepRecord {
     pub overrun: Option<crate::mpc::StepOverrun>,
     /// The step's problem in dense form ([`crate::Decision::problem`]; not in `trace.csv`).
     #[serde(skip)]
-    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::StepProblem>>,
+    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::DenseMiqp>>,
 }
 
 impl StepRecord {

@@ -58,7 +58,7 @@ pub(crate) enum DenseRelaxed {
 /// bound a row of `A`, and the columns in `integer` integral (their bound rows are
 /// `bound_rows`, in the same order).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct StepProblem {
+pub struct DenseMiqp {
     /// `H`, rows.
     pub hessian: Vec<Vec<f64>>,
     /// `f`.
@@ -79,14 +79,14 @@ pub struct StepProblem {
     pub columns: Vec<String>,
 }
 
-/// `model` plus `squares` as a [`StepProblem`] (no size limit), `None` when an integer
+/// `model` plus `squares` as a [`DenseMiqp`] (no size limit), `None` when an integer
 /// column has an infinite bound.
-pub fn export(model: &MilpModel, squares: &[Square]) -> Option<StepProblem> {
+pub fn export(model: &MilpModel, squares: &[Square]) -> Option<DenseMiqp> {
     let (qp, integer, _) = dense_qp(model, squares)?;
     let matrix = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
         m.row_iter().map(|r| r.iter().copied().collect()).collect()
     };
-    Some(StepProblem {
+    Some(DenseMiqp {
         hessian: matrix(&qp.hessian),
         linear: qp.linear.iter().copied().collect(),
         constant: qp.constant,

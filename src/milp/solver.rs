@@ -325,23 +325,8 @@ pub fn solve_with(
     budget: &Budget,
 ) -> Result<Outcome, BackendError> {
     let (decided, solves) = branch_and_bound(model, squares, backend, budget)?;
-    match decided {
-        Decided::Optimal(values) => {
-            return Ok(Outcome::Solved {
-                values,
-                incumbent: None,
-                solves,
-            });
-        }
-        Decided::Incumbent { values, incumbent } if backend.keep_incumbent => {
-            return Ok(Outcome::Solved {
-                values,
-                incumbent: Some(incumbent),
-                solves,
-            });
-        }
-        Decided::Infeasible => return Ok(Outcome::Infeasible { solves }),
-        Decided::Incumbent { .. } | Decided::Undecided => {}
+    if let Some(outcome) = decided {
+        return Ok(outcome);
     }
     if budget.highs_options(&backend.highs).is_none() {
         return Ok(Outcome::Limit {
@@ -362,31 +347,19 @@ pub fn solve_with(
     kelley::outer_approximation(model, &problem, &backend.highs, budget, solves)
 }
 
-/// What branch and bound decided about a problem.
-enum Decided {
-    /// Optimal: the column values.
-    Optimal(Vec<f64>),
-    /// Proven infeasible.
-    Infeasible,
-    /// A set budget stopped the search with this incumbent.
-    Incumbent {
-        values: Vec<f64>,
-        incumbent: Incumbent,
-    },
-    /// Not run (method HiGHS), or it gave up: HiGHS decides instead.
-    Undecided,
-}
-
 /// Runs branch and bound on `model` plus `squares` when that is the method: what it decided
-/// and the QP/LP relaxations it solved.
+/// (optimal, infeasible, or the incumbent a set budget stopped it at when the backend keeps
+/// it), `None` when it did not run or gave up so that HiGHS decides; and the QP/LP
+/// relaxations it solved. The outcome is [`solve_with`]'s own, so that a decided search is
+/// returned as it is.
 fn branch_and_bound(
     model: &MilpModel,
     squares: &[Square],
     backend: &Backend,
     budget: &Budget,
-) -> Result<(Decided, usize), BackendError> {
+) -> Result<(Option<Outcome>, usize), BackendError> {
     if backend.method != Method::BranchAndBound {
-        return Ok((Decided::Undecided, 0));
+        return Ok((None, 0));
     }
     let time_limit_s = match (backend.highs.time_limit_s, budget.seconds_left()) {
         (Some(a), Some(b)) => Some(a.min(b)),
@@ -402,24 +375,30 @@ fn branch_and_bound(
         start: backend.start.clone(),
     };
     let sol = solve_miqp(model, squares, &opts)?;
+    let solves = sol.qp_solves;
     let decided = match (sol.status, sol.values) {
-        (SolveStatus::Optimal, Some(values)) => Decided::Optimal(values),
-        (SolveStatus::Infeasible, _) => Decided::Infeasible,
+        (SolveStatus::Optimal, Some(values)) => Some(Outcome::Solved {
+            values,
+            incumbent: None,
+            solves,
+        }),
+        (SolveStatus::Infeasible, _) => Some(Outcome::Infeasible { solves }),
         // Without a deadline a limit hands the problem to HiGHS, which finishes it; with one,
-        // the incumbent is the answer.
-        (status, Some(values)) if budget.is_set() => {
+        // the incumbent is the answer (unless the caller wants HiGHS to decide even then).
+        (status, Some(values)) if budget.is_set() && backend.keep_incumbent => {
             let gap = match (sol.objective, sol.lower_bound) {
                 (Some(j), Some(lb)) => (j - lb.min(j)) / j.abs().max(1.0),
                 _ => f64::INFINITY,
             };
-            Decided::Incumbent {
+            Some(Outcome::Solved {
                 values,
-                incumbent: Incumbent { gap, status },
-            }
+                incumbent: Some(Incumbent { gap, status }),
+                solves,
+            })
         }
-        _ => Decided::Undecided,
+        _ => None,
     };
-    Ok((decided, sol.qp_solves))
+    Ok((decided, solves))
 }
 
 /// Interval bounds of an affine expression from its columns' bounds.

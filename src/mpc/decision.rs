@@ -267,7 +267,7 @@ pub struct Decision {
     pub cost_not_converged: Option<super::warning::CostNotConverged>,
     /// With [`crate::mpc::SolverSettings::record_problems`]: the mixed-integer QP this step
     /// solved (the softened phase 2's for a softened step), in dense form.
-    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::StepProblem>>,
+    pub problem: Option<std::sync::Arc<crate::milp::dense_relax::DenseMiqp>>,
 }
 
 impl Decision {

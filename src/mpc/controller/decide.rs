@@ -16,10 +16,10 @@ use crate::mpc::decision::{
 };
 use crate::mpc::error::MpcError;
 use crate::mpc::settings::{Deadline, InfeasibilityPolicy, SolverBackend};
-use crate::mpc::step::{Plan, PlanOutcome, PlanSettings, add_cost, solve_plan};
+use crate::mpc::step::{Plan, StepSolution, add_cost, solve_plan};
 use crate::mpc::warning::CostNotConverged;
 
-use super::step_model::{PredictedExprs, StepModel};
+use super::step_problem::{PredictedExprs, StepProblem};
 use super::{Mpc, repair};
 
 /// An applied input within this distance (input unit) of a non-strict threshold of an
@@ -38,14 +38,6 @@ pub(super) const SOFTEN_SLACK_TOL: f64 = 1e-6;
 /// threshold may read slightly below it. Requirements on inputs alone are judged exactly.
 pub(crate) const PREDICTED_CHECK_TOL: f64 = 1e-6;
 
-/// A solved plan with the handles to read it: input columns and predicted expressions.
-#[derive(Clone, Copy)]
-pub(super) struct PlanView<'p> {
-    pub(super) plan: &'p Plan,
-    pub(super) u_cols: &'p [Vec<VarId>],
-    pub(super) signals: &'p [(Option<LinExpr>, Vec<LinExpr>)],
-}
-
 /// The step a decision is about: its sample, its measurement, and the dense prediction in
 /// its input columns, on which the monitor scores every plan of the step.
 #[derive(Clone, Copy)]
@@ -54,27 +46,12 @@ pub(super) struct StepView<'a> {
     pub(super) m: &'a Measurement,
     /// Per input: the columns `u_k .. u_{k+Np-1}` the prediction is written in.
     pub(super) u_cols: &'a [Vec<VarId>],
-    /// The dense prediction (per predicted binding, as [`StepModel::signals`] of a dense
+    /// The dense prediction (per predicted binding, as [`StepProblem::signals`] of a dense
     /// step): affine in `u_cols` alone.
     pub(super) dense: &'a [(Option<LinExpr>, Vec<LinExpr>)],
     /// Per requirement, the earlier samples it is still required at (its open pending
     /// instances, [`RequirementStats::pending`](crate::milp::RequirementStats::pending)).
     pub(super) pending: &'a [Vec<u32>],
-}
-
-/// A solved softened plan with its handles.
-pub(super) struct SoftPlan {
-    pub(super) plan: Plan,
-    pub(super) u_cols: Vec<Vec<VarId>>,
-    pub(super) signals: PredictedExprs,
-}
-
-/// The outcome of the softened problem.
-pub(super) struct Softened {
-    /// The phase-2 plan, if computed and solved.
-    pub(super) plan: Option<SoftPlan>,
-    /// What could not be met.
-    pub(super) explanation: Infeasibility,
 }
 
 /// The monitor's reading of a plan: its predicted signals and the spec's robustness on the
@@ -110,46 +87,62 @@ impl Mpc {
         }
     }
 
-    /// How a step is solved, with the HiGHS options `highs`.
-    pub(super) fn plan_settings(&self, highs: SolveOptions) -> PlanSettings {
+    /// How a step is solved, with the HiGHS options `highs` (no start: the warm start is the
+    /// closed loop's, [`Mpc::solve_step`]).
+    pub(super) fn backend(&self, highs: SolveOptions) -> Backend {
         let s = &self.settings.solver;
         let method = match s.backend {
             SolverBackend::BranchAndBound => Method::BranchAndBound,
             SolverBackend::Highs => Method::Highs,
         };
-        PlanSettings {
-            backend: Backend {
-                method,
-                highs,
-                tolerance: self.settings.cost.exact_tolerance.0,
-                mip_gap: s.mip_gap,
-                max_nodes: s.max_nodes,
-                relaxations: s.relaxations,
-                branching: s.branching,
-                start: None,
-                keep_incumbent: true,
-                max_cut_rounds: crate::milp::kelley::MAX_ROUNDS,
-            },
-            budget: self.budget,
-            warm_start: s.warm_start,
-            record_problem: s.record_problems,
+        Backend {
+            method,
+            highs,
+            tolerance: self.settings.cost.exact_tolerance.0,
+            mip_gap: s.mip_gap,
+            max_nodes: s.max_nodes,
+            relaxations: s.relaxations,
+            branching: s.branching,
+            start: None,
+            keep_incumbent: true,
+            max_cut_rounds: crate::milp::kelley::MAX_ROUNDS,
         }
     }
 
-    /// Adds the cost to the model of step `k` and solves it.
+    /// Adds the cost to the problem of step `k` and solves it, branch and bound seeded with
+    /// the last plan's integer columns when the settings say so.
     pub(super) fn solve_step(
         &mut self,
-        model: &mut MilpModel,
-        signals: &[(Option<LinExpr>, Vec<LinExpr>)],
-        u_cols: &[Vec<VarId>],
+        problem: &mut StepProblem,
         k: u32,
-    ) -> Result<PlanOutcome, MpcError> {
+    ) -> Result<StepSolution, MpcError> {
         let previous = self.previous_inputs(k);
-        let cost = add_cost(model, &self.cost, signals, u_cols, &previous, k);
-        let settings = self.plan_settings(self.solve_options());
-        let outcome = solve_plan(model, cost, &settings, &mut self.warm, k)?;
-        self.budget = self.budget.after(outcome.solves());
-        Ok(outcome)
+        let model = &mut problem.model;
+        let cost = add_cost(
+            model,
+            &self.cost,
+            &problem.signals,
+            &problem.u_cols,
+            &previous,
+            k,
+        );
+        let s = &self.settings.solver;
+        let record = s.record_problems;
+        let mut backend = self.backend(self.solve_options());
+        if s.warm_start {
+            backend.start = self.warm.start(model);
+        }
+        let solution = solve_plan(
+            model,
+            cost,
+            &backend,
+            &self.budget,
+            record,
+            &mut self.warm,
+            k,
+        )?;
+        self.budget = self.budget.after(solution.solves());
+        Ok(solution)
     }
 
     /// Solves a linear-objective MILP of step `k` (the softened problem's phase 1): the
@@ -164,7 +157,7 @@ impl Mpc {
         let backend = Backend {
             // An incumbent of phase 1 is not the smallest violation: not an explanation.
             keep_incumbent: false,
-            ..self.plan_settings(self.solve_options()).backend
+            ..self.backend(self.solve_options())
         };
         let outcome = milp::solve_with(model, &[], &backend, &self.budget)
             .map_err(|source| MpcError::Solver { step: k, source })?;
@@ -201,31 +194,21 @@ impl Mpc {
         let t0 = Instant::now();
         self.budget = self.step_budget(t0);
         let deadline = self.budget.is_set();
-        let StepModel {
-            mut model,
-            u_cols,
-            signals,
-            encoded,
-            ..
-        } = self.build(k, z0, m, &self.program, self.pseudo)?;
-        let pending: Vec<Vec<u32>> = encoded
-            .requirements
+        let mut problem = self.build(k, z0, m, &self.program, self.pseudo)?;
+        let pending: Vec<Vec<u32>> = std::mem::take(&mut problem.encoded.requirements)
             .into_iter()
             .map(|r| r.pending)
             .collect();
         let build_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
-        let recorded = match &outcome {
-            PlanOutcome::Solved(plan) => plan.record_s,
-            _ => 0.0,
-        };
+        let solution = self.solve_step(&mut problem, k)?;
+        let recorded = solution.plan().map_or(0.0, |plan| plan.record_s);
         let solve_s = (t1.elapsed().as_secs_f64() - recorded).max(0.0);
         let stats = |solves: usize| SolveStats {
             build_s,
             solve_s,
-            rows: model.num_rows(),
-            binaries: model.num_integer_vars(),
+            rows: problem.model.num_rows(),
+            binaries: problem.model.num_integer_vars(),
             solves,
         };
         // The step's own prediction is the dense one (the closed loop's default build), so
@@ -233,36 +216,32 @@ impl Mpc {
         let step = StepView {
             k,
             m,
-            u_cols: &u_cols,
-            dense: &signals,
+            u_cols: &problem.u_cols,
+            dense: &problem.signals,
             pending: &pending,
         };
-        Ok(match outcome {
-            PlanOutcome::Solved(plan) => {
+        Ok(match solution {
+            StepSolution::Solved(plan) => {
                 let status = match plan.gap {
                     None => StepStatus::Optimal,
                     Some(gap) => StepStatus::Incumbent { gap },
                 };
-                let view = PlanView {
-                    plan: &plan,
-                    u_cols: &u_cols,
-                    signals: &signals,
-                };
-                let mut d = self.decision(&step, status, Some(view), None, stats(plan.solves));
+                let solved = Some((&plan, &problem));
+                let mut d = self.decision(&step, status, solved, None, stats(plan.solves));
                 d.cost_not_converged = unconverged(k, &plan);
                 d.problem.clone_from(&plan.problem);
                 d
             }
-            PlanOutcome::Limit { solves, status } if deadline => {
+            StepSolution::Limit { solves, status } if deadline => {
                 self.fallback(&step, None, stats(solves), Some(status))
             }
-            PlanOutcome::Limit { solves, status } => {
+            StepSolution::Limit { solves, status } => {
                 let mut d =
                     self.decision(&step, StepStatus::SolverLimit, None, None, stats(solves));
                 d.limit = Some(status);
                 d
             }
-            PlanOutcome::Infeasible { solves } => {
+            StepSolution::Infeasible { solves } => {
                 self.decide_infeasible(&step, z0, deadline, stats(solves))?
             }
         })
@@ -279,64 +258,50 @@ impl Mpc {
     ) -> Result<Decision, MpcError> {
         let t2 = Instant::now();
         let soften = self.settings.policy == InfeasibilityPolicy::Soften;
-        let (soft, extra) = if deadline && self.budget.exhausted() {
-            let none = Softened {
-                plan: None,
-                explanation: Infeasibility::unknown(),
-            };
-            (none, 0)
+        let (explanation, softened, extra) = if deadline && self.budget.exhausted() {
+            (Infeasibility::unknown(), None, 0)
         } else {
             self.soften(step.k, z0, step.m, soften)?
         };
-        let recorded = soft.plan.as_ref().map_or(0.0, |p| p.plan.record_s);
+        let recorded = softened.as_ref().map_or(0.0, |(_, plan)| plan.record_s);
         stats.solve_s += (t2.elapsed().as_secs_f64() - recorded).max(0.0);
         stats.solves += extra;
-        Ok(match soft {
-            Softened {
-                plan: Some(p),
-                explanation,
-            } if soften => {
+        Ok(match softened {
+            Some((problem, plan)) if soften => {
                 let status = StepStatus::Softened {
                     violation: explanation.violation.unwrap_or(f64::NAN),
                 };
-                let view = PlanView {
-                    plan: &p.plan,
-                    u_cols: &p.u_cols,
-                    signals: &p.signals,
-                };
-                let mut d = self.decision(step, status, Some(view), Some(explanation), stats);
-                d.cost_not_converged = unconverged(step.k, &p.plan);
-                d.problem.clone_from(&p.plan.problem);
+                let solved = Some((&plan, &problem));
+                let mut d = self.decision(step, status, solved, Some(explanation), stats);
+                d.cost_not_converged = unconverged(step.k, &plan);
+                d.problem.clone_from(&plan.problem);
                 d
             }
             // The deadline came inside the softened problem (phase 2 keeps the violation
             // phase 1 found, so even its incumbent is a softened plan).
-            Softened { explanation, .. } if soften && deadline => {
-                self.fallback(step, Some(explanation), stats, None)
-            }
-            Softened { explanation, .. } => {
-                self.decision(step, StepStatus::Infeasible, None, Some(explanation), stats)
-            }
+            _ if soften && deadline => self.fallback(step, Some(explanation), stats, None),
+            _ => self.decision(step, StepStatus::Infeasible, None, Some(explanation), stats),
         })
     }
 
-    /// The decision of `step` from a solved plan (if any): its inputs snapped and repaired,
-    /// its prediction at the solver's values, and the monitor's score of the inputs applied.
+    /// The decision of `step` from a solved plan (if any) and the problem whose handles read
+    /// it: its inputs snapped and repaired, its prediction at the solver's values, and the
+    /// monitor's score of the inputs applied.
     pub(super) fn decision(
         &self,
         step: &StepView<'_>,
         status: StepStatus,
-        plan: Option<PlanView<'_>>,
+        solved: Option<(&Plan, &StepProblem)>,
         infeasibility: Option<Infeasibility>,
         stats: SolveStats,
     ) -> Decision {
         let mut planned_inputs = Vec::new();
         let mut predicted = Vec::new();
         let mut objective = None;
-        if let Some(view) = plan {
-            objective = Some(view.plan.cost);
-            planned_inputs = self.applied_inputs(&view);
-            predicted = self.predicted_at(step.k, view.signals, &view.plan.values);
+        if let Some((plan, problem)) = solved {
+            objective = Some(plan.cost);
+            planned_inputs = self.applied_inputs(plan, problem);
+            predicted = self.predicted_at(step.k, &problem.signals, &plan.values);
         }
         // The inputs applied differ from the solver's by the snap and the repair, so the
         // monitor reads the prediction under them, not the solver's.
@@ -365,15 +330,15 @@ impl Mpc {
 
     /// The inputs to apply from a solved plan: each column's value snapped onto its bounds and
     /// thresholds, then the rows over several inputs repaired.
-    fn applied_inputs(&self, view: &PlanView<'_>) -> Vec<Vec<f64>> {
+    fn applied_inputs(&self, plan: &Plan, problem: &StepProblem) -> Vec<Vec<f64>> {
         let mut inputs: Vec<Vec<f64>> = self
             .binding
             .inputs
             .iter()
-            .zip(view.u_cols)
+            .zip(&problem.u_cols)
             .map(|(b, cols)| {
                 cols.iter()
-                    .map(|c| b.snap(view.plan.values.get(c.index()).copied().unwrap_or(f64::NAN)))
+                    .map(|c| b.snap(plan.values.get(c.index()).copied().unwrap_or(f64::NAN)))
                     .collect()
             })
             .collect();

@@ -9,11 +9,11 @@
 //! history the spec's past and the current sample are judged on), and the warm tangent points.
 //!
 //! One file per concern: `validate.rs` (settings and measurements), `history.rs` (the carried
-//! state and the hosted monitor), `step_model.rs` (one step's MILP), `decide.rs` (solve,
-//! decision, snap, the monitor's score), `soften.rs` (infeasible steps), `fallback.rs` (a
-//! deadline without a plan), `repair.rs` (rows over several inputs), `past.rs` (delay
-//! embeddings), `open_loop.rs` (trajectory synthesis's one plan). This file keeps [`Mpc`], its
-//! construction, its accessors and [`Mpc::plan`].
+//! state and the hosted monitor), `step_problem.rs` (one step's MILP and its handles),
+//! `decide.rs` (solve, decision, snap, the monitor's score), `soften.rs` (infeasible steps),
+//! `fallback.rs` (a deadline without a plan), `repair.rs` (rows over several inputs), `past.rs`
+//! (delay embeddings), `open_loop.rs` (trajectory synthesis's one plan). This file keeps
+//! [`Mpc`], its construction, its accessors and [`Mpc::plan`].
 
 use crate::hir::{self, Bound, Formula, FormulaId, SignalId, Spec};
 use crate::ir::{self, Program, SignalKind};
@@ -37,7 +37,7 @@ mod open_loop;
 mod past;
 mod repair;
 mod soften;
-mod step_model;
+mod step_problem;
 mod validate;
 
 use history::{History, Hosted};

@@ -3,7 +3,7 @@
 //! horizon covering the run, and either the robust encoding's `rho` or the controller's cost
 //! as the objective. Same binding, same dense prediction, same encoder and cost as
 //! [`Mpc::plan`]; what differs is the objective and that the declared ranges of predicted
-//! signals are constraints ([`super::step_model::bound_prediction`]).
+//! signals are constraints ([`super::step_problem::bound_prediction`]).
 
 use std::time::Instant;
 
@@ -17,11 +17,11 @@ use crate::mpc::binding::Measure;
 use crate::mpc::decision::{Decision, Measurement, SolveStats, StepStatus};
 use crate::mpc::error::MpcError;
 use crate::mpc::predict::StepSource;
-use crate::mpc::step::{Cost, Plan, PlanOutcome, WarmPoints, add_cost, solve_plan};
+use crate::mpc::step::{Cost, Plan, StepSolution, WarmPoints, add_cost, solve_plan};
 
 use super::Mpc;
-use super::decide::{PlanView, StepView};
-use super::step_model::{BuildOptions, StepModel};
+use super::decide::StepView;
+use super::step_problem::{BuildOptions, StepProblem};
 use crate::mpc::sparse::Formulation;
 
 /// What an open-loop plan optimises.
@@ -50,7 +50,7 @@ pub enum OpenLoopObjective {
 /// solve.
 #[derive(Clone, Debug)]
 pub struct OpenLoop {
-    step: StepModel,
+    step: StepProblem,
     objective: OpenLoopObjective,
     /// The cost terms (objective `Cost`); the l1 form is already in the model, the exact
     /// form's squares are not.
@@ -224,7 +224,7 @@ impl Mpc {
     /// Infeasibility and limits are statuses of the decision, not errors.
     pub fn solve_open_loop(&self, problem: OpenLoop) -> Result<OpenLoopPlan, MpcError> {
         let OpenLoop {
-            step,
+            mut step,
             cost,
             build_s,
             z0,
@@ -234,13 +234,6 @@ impl Mpc {
             ..
         } = problem;
         let m = &measurement;
-        let StepModel {
-            mut model,
-            u_cols,
-            signals,
-            encoded,
-            ..
-        } = step;
         let t1 = Instant::now();
         let highs = SolveOptions {
             random_seed: seed,
@@ -256,13 +249,14 @@ impl Mpc {
                 let solve = |model: &MilpModel| {
                     milp::solve(model, &opts).map_err(|source| MpcError::Solver { step: 0, source })
                 };
-                let sol = solve(&model)?;
-                let rho = encoded
+                let sol = solve(&step.model)?;
+                let rho = step
+                    .encoded
                     .rho
                     .and_then(|r| sol.values.as_ref()?.get(r.index()).copied());
                 match (sol.status, sol.values) {
                     (SolveStatus::Optimal, Some(values)) => (
-                        PlanOutcome::Solved(Plan {
+                        StepSolution::Solved(Plan {
                             cost: sol.objective.unwrap_or(f64::NAN),
                             values,
                             solves: 1,
@@ -273,19 +267,19 @@ impl Mpc {
                         }),
                         rho,
                     ),
-                    (SolveStatus::Infeasible, _) => (PlanOutcome::Infeasible { solves: 1 }, None),
+                    (SolveStatus::Infeasible, _) => (StepSolution::Infeasible { solves: 1 }, None),
                     // `rho` is bounded by every finite window's robustness, so an unbounded
                     // objective means no requirement constrains it: each holds vacuously (an
                     // empty window), with robustness +inf as the monitor says. HiGHS may not
                     // tell unbounded from infeasible; the same rows without the objective
                     // decide it, and give a trajectory.
                     (SolveStatus::Unbounded | SolveStatus::InfeasibleOrUnbounded, _) => {
-                        let mut feasibility = model.clone();
+                        let mut feasibility = step.model.clone();
                         feasibility.set_objective(Sense::Minimize, LinExpr::default());
                         let sol = solve(&feasibility)?;
                         match (sol.status, sol.values) {
                             (SolveStatus::Optimal, Some(values)) => (
-                                PlanOutcome::Solved(Plan {
+                                StepSolution::Solved(Plan {
                                     cost: f64::INFINITY,
                                     values,
                                     solves: 2,
@@ -297,18 +291,28 @@ impl Mpc {
                                 Some(f64::INFINITY),
                             ),
                             (SolveStatus::Infeasible, _) => {
-                                (PlanOutcome::Infeasible { solves: 2 }, None)
+                                (StepSolution::Infeasible { solves: 2 }, None)
                             }
-                            (status, _) => (PlanOutcome::Limit { solves: 2, status }, None),
+                            (status, _) => (StepSolution::Limit { solves: 2, status }, None),
                         }
                     }
-                    (status, _) => (PlanOutcome::Limit { solves: 1, status }, None),
+                    (status, _) => (StepSolution::Limit { solves: 1, status }, None),
                 }
             }
             Some(cost) => {
-                let settings = self.plan_settings(highs);
+                // No warm start: an open-loop plan has no previous plan.
+                let backend = self.backend(highs);
+                let record = self.settings.solver.record_problems;
                 let mut warm = WarmPoints::default();
-                let outcome = solve_plan(&mut model, cost, &settings, &mut warm, 0)?;
+                let outcome = solve_plan(
+                    &mut step.model,
+                    cost,
+                    &backend,
+                    &self.budget,
+                    record,
+                    &mut warm,
+                    0,
+                )?;
                 // `rho` is only bounded below here: its value means nothing.
                 (outcome, None)
             }
@@ -316,8 +320,8 @@ impl Mpc {
         let stats = |solves| SolveStats {
             build_s,
             solve_s: t1.elapsed().as_secs_f64(),
-            rows: model.num_rows(),
-            binaries: model.num_integer_vars(),
+            rows: step.model.num_rows(),
+            binaries: step.model.num_integer_vars(),
             solves,
         };
         // The problem's own prediction is in state columns: the monitor scores the plan on
@@ -331,19 +335,15 @@ impl Mpc {
             pending: &[],
         };
         let decision = match outcome {
-            PlanOutcome::Solved(plan) => {
-                let plan = PlanView {
-                    plan: &plan,
-                    u_cols: &u_cols,
-                    signals: &signals,
-                };
-                let stats = stats(plan.plan.solves);
-                self.decision(&view, StepStatus::Optimal, Some(plan), None, stats)
+            StepSolution::Solved(plan) => {
+                let stats = stats(plan.solves);
+                let solved = Some((&plan, &step));
+                self.decision(&view, StepStatus::Optimal, solved, None, stats)
             }
-            PlanOutcome::Infeasible { solves } => {
+            StepSolution::Infeasible { solves } => {
                 self.decision(&view, StepStatus::Infeasible, None, None, stats(solves))
             }
-            PlanOutcome::Limit { solves, status } => {
+            StepSolution::Limit { solves, status } => {
                 let mut d =
                     self.decision(&view, StepStatus::SolverLimit, None, None, stats(solves));
                 d.limit = Some(status);

@@ -9,80 +9,56 @@ use crate::ir::{self, NodeKind, Program};
 use crate::milp::{self, LinExpr};
 
 use super::Mpc;
-use super::decide::{SOFTEN_SLACK_TOL, SoftPlan, Softened};
-use super::step_model::StepModel;
+use super::decide::SOFTEN_SLACK_TOL;
+use super::step_problem::StepProblem;
 use crate::mpc::decision::{Infeasibility, Measurement};
 use crate::mpc::error::MpcError;
-use crate::mpc::step::PlanOutcome;
+use crate::mpc::step::{Plan, StepSolution};
 
 impl Mpc {
     /// The softened problem of step `k`: minimise the largest violation of the output
     /// predicates on predicted samples (phase 1), then, if `plan` is set, the cost with that
-    /// violation allowed (phase 2). Returns what could not be met, the plan and the solves.
+    /// violation allowed (phase 2). Returns what could not be met, phase 2's plan with the
+    /// softened problem it solves (if computed and solved), and the solver calls of both
+    /// phases.
+    #[expect(
+        clippy::type_complexity,
+        reason = "the three results are named at the one caller, `decide_infeasible`"
+    )]
     pub(super) fn soften(
         &mut self,
         k: u32,
         z0: &DVector<f64>,
         m: &Measurement,
         plan: bool,
-    ) -> Result<(Softened, usize), MpcError> {
-        let StepModel {
-            mut model,
-            u_cols,
-            signals,
-            slack,
-            ..
-        } = self.build(k, z0, m, &self.soft_program, self.soft_pseudo)?;
-        let unknown = Softened {
-            plan: None,
-            explanation: Infeasibility::unknown(),
+    ) -> Result<(Infeasibility, Option<(StepProblem, Plan)>, usize), MpcError> {
+        let mut problem = self.build(k, z0, m, &self.soft_program, self.soft_pseudo)?;
+        let Some((_, future)) = problem.slack else {
+            return Ok((Infeasibility::unknown(), None, 0));
         };
-        let Some((_, future)) = slack else {
-            return Ok((unknown, 0));
-        };
+        let model = &mut problem.model;
         model.set_objective(milp::Sense::Minimize, LinExpr::term(future, 1.0));
-        let (values, phase1_solves) = self.solve_linear(&mut model, k)?;
+        let (values, phase1_solves) = self.solve_linear(model, k)?;
         self.budget = self.budget.after(phase1_solves);
         let Some((values, v)) = values.and_then(|x| Some((x.clone(), *x.get(future.index())?)))
         else {
-            return Ok((unknown, phase1_solves));
+            return Ok((Infeasibility::unknown(), None, phase1_solves));
         };
-        let explanation = self.explain(k, &values, &signals, v);
+        let explanation = self.explain(k, &values, &problem.signals, v);
         if !plan {
-            return Ok((
-                Softened {
-                    plan: None,
-                    explanation,
-                },
-                phase1_solves,
-            ));
+            return Ok((explanation, None, phase1_solves));
         }
+        let model = &mut problem.model;
         let hi = model.var(future).map_or(v, |var| var.hi);
         model.set_bounds(future, 0.0, (v + SOFTEN_SLACK_TOL).min(hi).max(v));
         model.set_objective(milp::Sense::Minimize, LinExpr::new());
-        let outcome = self.solve_step(&mut model, &signals, &u_cols, k)?;
-        Ok(match outcome {
-            PlanOutcome::Solved(p) => {
-                let solves = p.solves + phase1_solves;
-                (
-                    Softened {
-                        plan: Some(SoftPlan {
-                            plan: p,
-                            u_cols,
-                            signals,
-                        }),
-                        explanation,
-                    },
-                    solves,
-                )
+        let solution = self.solve_step(&mut problem, k)?;
+        let solves = solution.solves() + phase1_solves;
+        Ok(match solution {
+            StepSolution::Solved(p) => (explanation, Some((problem, p)), solves),
+            StepSolution::Infeasible { .. } | StepSolution::Limit { .. } => {
+                (explanation, None, solves)
             }
-            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves, .. } => (
-                Softened {
-                    plan: None,
-                    explanation,
-                },
-                solves + phase1_solves,
-            ),
         })
     }
 

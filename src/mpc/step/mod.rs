@@ -1,9 +1,10 @@
-//! One receding-horizon step: the encoded spec (a [`MilpModel`]) + the cost → a solved plan.
+//! One receding-horizon step: the step's problem (the encoded spec, a [`MilpModel`]) + the
+//! cost → its solution, a [`StepSolution`].
 //!
 //! [`add_cost`] adds the paper's J (exact: a list of squares, for branch and bound as they are
 //! or for Kelley's tangent cuts, [`crate::milp::kelley`]) or its l1 form (epigraph rows);
-//! [`solve_plan`] hands the model and the squares to [`milp::solve_with`]. Infeasibility is an
-//! outcome ([`PlanOutcome`]), not an error; errors are solver failures.
+//! [`solve_plan`] hands the model and the squares to [`milp::solve_with`]. Infeasibility is a
+//! solution ([`StepSolution::Infeasible`]), not an error; errors are solver failures.
 
 use std::collections::BTreeMap;
 
@@ -82,10 +83,10 @@ impl WarmPoints {
         }
     }
 
-    /// A start for branch and bound on `model`: the last plan's value of every integer column
-    /// of the same name (a literal new to this step, at the end of the horizon, starts at 0).
-    /// `None` before the first plan.
-    fn start(&self, model: &MilpModel) -> Option<Vec<f64>> {
+    /// A start for branch and bound on `model` ([`Backend::start`]): the last plan's value of
+    /// every integer column of the same name (a literal new to this step, at the end of the
+    /// horizon, starts at 0). `None` before the first plan.
+    pub(crate) fn start(&self, model: &MilpModel) -> Option<Vec<f64>> {
         if self.integers.is_empty() {
             return None;
         }
@@ -271,7 +272,8 @@ impl Cost {
     }
 }
 
-/// A solved plan.
+/// A solved plan: the payload of [`StepSolution::Solved`], read through the handles of the
+/// `StepProblem` it solves (`mpc/controller/step_problem.rs`).
 #[derive(Clone, Debug)]
 pub(crate) struct Plan {
     /// Column values.
@@ -286,16 +288,17 @@ pub(crate) struct Plan {
     pub gap: Option<f64>,
     /// Kelley's loop ran out of cut rounds: the rounds run (the plan is its last round's).
     pub unconverged: Option<usize>,
-    /// The step's problem in dense form, with [`PlanSettings::record_problem`].
-    pub problem: Option<std::sync::Arc<milp::dense_relax::StepProblem>>,
+    /// The step's problem in dense form, when [`solve_plan`] was asked to record it.
+    pub problem: Option<std::sync::Arc<milp::dense_relax::DenseMiqp>>,
     /// Seconds spent recording `problem`: a copy for other solvers (`--emit-steps`), which
     /// the step's solve time leaves out so that it is the time of a step without it.
     pub record_s: f64,
 }
 
-/// How solving a step ended.
+/// The solution of a step's problem: how solving it ended. Every variant counts the solver
+/// calls made.
 #[derive(Clone, Debug)]
-pub(crate) enum PlanOutcome {
+pub(crate) enum StepSolution {
     /// Solved (exact cost: within the tolerance).
     Solved(Plan),
     /// The MILP has no solution.
@@ -305,63 +308,57 @@ pub(crate) enum PlanOutcome {
     Limit { solves: usize, status: SolveStatus },
 }
 
-impl PlanOutcome {
+impl StepSolution {
     /// Solver calls made.
     pub(crate) fn solves(&self) -> usize {
         match self {
-            PlanOutcome::Solved(p) => p.solves,
-            PlanOutcome::Infeasible { solves } | PlanOutcome::Limit { solves, .. } => *solves,
+            StepSolution::Solved(p) => p.solves,
+            StepSolution::Infeasible { solves } | StepSolution::Limit { solves, .. } => *solves,
+        }
+    }
+
+    /// The solved plan, if there is one.
+    pub(crate) fn plan(&self) -> Option<&Plan> {
+        match self {
+            StepSolution::Solved(p) => Some(p),
+            StepSolution::Infeasible { .. } | StepSolution::Limit { .. } => None,
         }
     }
 }
 
-/// How [`solve_plan`] solves a step.
-#[derive(Clone, Debug)]
-pub(crate) struct PlanSettings {
-    /// The solver and its options ([`milp::solve_with`]); its start is the warm start's.
-    pub backend: Backend,
-    /// What is left of the step's deadline.
-    pub budget: Budget,
-    /// Seed branch and bound with the last plan's integer columns.
-    pub warm_start: bool,
-    /// Keep the step's problem in dense form in the plan ([`Plan::problem`]).
-    pub record_problem: bool,
-}
-
-/// Solves `model` with its cost through [`milp::solve_with`]: branch and bound over Clarabel
-/// relaxations (the exact cost's squares as they are), or HiGHS (by the backend, and as the
-/// fallback when the search gives up), where the exact cost is solved by outer approximation.
-/// The solved plan's term values go into `warm` for the next step's tangents.
+/// Solves `model` with its cost through [`milp::solve_with`] by `backend` within `budget`:
+/// branch and bound over Clarabel relaxations (the exact cost's squares as they are), or
+/// HiGHS (by the backend, and as the fallback when the search gives up), where the exact cost
+/// is solved by outer approximation. With `record`, the plan keeps the problem in dense form
+/// ([`Plan::problem`]). The solved plan's term values go into `warm` for the next step's
+/// tangents; the backend's start (the warm start of branch and bound) is the caller's.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
     cost: Cost,
-    settings: &PlanSettings,
+    backend: &Backend,
+    budget: &Budget,
+    record: bool,
     warm: &mut WarmPoints,
     step: u32,
-) -> Result<PlanOutcome, MpcError> {
-    let backend = Backend {
-        start: settings.warm_start.then(|| warm.start(model)).flatten(),
-        ..settings.backend.clone()
-    };
+) -> Result<StepSolution, MpcError> {
     let squares = cost.squares(warm);
     // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
     let recording = std::time::Instant::now();
-    let problem = settings
-        .record_problem
+    let problem = record
         .then(|| milp::dense_relax::export(model, &squares))
         .flatten()
         .map(std::sync::Arc::new);
-    let record_s = if settings.record_problem {
+    let record_s = if record {
         recording.elapsed().as_secs_f64()
     } else {
         0.0
     };
-    let outcome = milp::solve_with(model, &squares, &backend, &settings.budget)
+    let outcome = milp::solve_with(model, &squares, backend, budget)
         .map_err(|source| MpcError::Solver { step, source })?;
     // A plan of the step: its values recorded for the next step's tangents.
     let solved = |values: Vec<f64>, solves: usize, gap: Option<f64>, unconverged| {
         warm.record(&cost, model, &values);
-        PlanOutcome::Solved(Plan {
+        StepSolution::Solved(Plan {
             cost: cost.evaluate(&values),
             values,
             solves,
@@ -377,8 +374,8 @@ pub(crate) fn solve_plan(
             incumbent,
             solves,
         } => solved(values, solves, incumbent.map(|i| i.gap), None),
-        Outcome::Infeasible { solves } => PlanOutcome::Infeasible { solves },
-        Outcome::Limit { status, solves } => PlanOutcome::Limit { solves, status },
+        Outcome::Infeasible { solves } => StepSolution::Infeasible { solves },
+        Outcome::Limit { status, solves } => StepSolution::Limit { solves, status },
         Outcome::Stopped { status, .. } => return Err(MpcError::SolverStatus { step, status }),
         // The last round's plan meets every row of the step's MILP; only its cost is within
         // `gap` of the optimum instead of the tolerance: an incumbent, not an error.

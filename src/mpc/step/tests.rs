@@ -115,9 +115,9 @@ impl Toy {
             relaxations,
             crate::milp::kelley::MAX_ROUNDS,
         ) {
-            PlanOutcome::Solved(p) => Some(p.cost),
-            PlanOutcome::Infeasible { .. } => None,
-            PlanOutcome::Limit { .. } => panic!("limit"),
+            StepSolution::Solved(p) => Some(p.cost),
+            StepSolution::Infeasible { .. } => None,
+            StepSolution::Limit { .. } => panic!("limit"),
         }
     }
 
@@ -128,7 +128,7 @@ impl Toy {
         method: Method,
         relaxations: crate::milp::QpSolver,
         max_cut_rounds: usize,
-    ) -> PlanOutcome {
+    ) -> StepSolution {
         let mut model = MilpModel::new();
         let u: Vec<VarId> = (0..N)
             .map(|j| {
@@ -186,24 +186,20 @@ impl Toy {
             mip_rel_gap: Some(1e-9),
             ..SolveOptions::default()
         };
-        let settings = PlanSettings {
-            backend: Backend {
-                method,
-                highs,
-                tolerance,
-                mip_gap: 0.0,
-                max_nodes: crate::milp::DEFAULT_MAX_NODES,
-                relaxations,
-                branching: crate::milp::Branching::default(),
-                start: None,
-                keep_incumbent: true,
-                max_cut_rounds,
-            },
-            budget: Budget::default(),
-            warm_start: false,
-            record_problem: false,
+        let backend = Backend {
+            method,
+            highs,
+            tolerance,
+            mip_gap: 0.0,
+            max_nodes: crate::milp::DEFAULT_MAX_NODES,
+            relaxations,
+            branching: crate::milp::Branching::default(),
+            start: None,
+            keep_incumbent: true,
+            max_cut_rounds,
         };
-        solve_plan(&mut model, cost, &settings, &mut warm, 0).unwrap()
+        let budget = Budget::default();
+        solve_plan(&mut model, cost, &backend, &budget, false, &mut warm, 0).unwrap()
     }
 }
 
@@ -346,7 +342,7 @@ fn an_unconverged_cost_is_an_incumbent_with_its_gap() {
             continue;
         };
         let outcome = toy.plan(1e-9, Method::Highs, crate::milp::QpSolver::default(), 1);
-        let PlanOutcome::Solved(plan) = outcome else {
+        let StepSolution::Solved(plan) = outcome else {
             panic!("toy {i}: {outcome:?}");
         };
         let Some(rounds) = plan.unconverged else {

@@ -1,6 +1,9 @@
-//! The model of one step: the measurement's lifted state and forecast, the history and a
-//! program with its pseudo-signals → a [`StepModel`] (the input columns, the predicted signals
-//! as affine expressions, the encoded spec, the rate limits; the cost comes later).
+//! The problem of one step: the measurement's lifted state and forecast, the history and a
+//! program with its pseudo-signals → a [`StepProblem`] (the MILP with the input columns, the
+//! predicted signals as affine expressions, the encoded spec, the rate limits; the cost comes
+//! later), which [`crate::mpc::step::solve_plan`] turns into a
+//! [`StepSolution`](crate::mpc::step::StepSolution) and `decide.rs` into a
+//! [`Decision`](crate::mpc::Decision).
 //!
 //! The closed loop's step and the open-loop problem share it; [`BuildOptions`] says how they
 //! differ (the encoding, whether declared ranges bound the predictions, the formulation).
@@ -24,9 +27,10 @@ use super::{Mpc, Pseudo};
 /// Per predicted binding: its expression at `k` (feedthrough only) and at `k+1 ..= k+Np`.
 pub(crate) type PredictedExprs = Vec<(Option<LinExpr>, Vec<LinExpr>)>;
 
-/// The model of one step and the handles the controller needs into it.
+/// The problem of one step: its MILP and the handles to read a solution of it (the input
+/// columns, the predicted signals' expressions, the softened program's violation columns).
 #[derive(Clone, Debug)]
-pub(crate) struct StepModel {
+pub(crate) struct StepProblem {
     pub(super) model: MilpModel,
     /// Per input: columns `u_k .. u_{k+Np-1}`.
     pub(super) u_cols: Vec<Vec<VarId>>,
@@ -113,7 +117,7 @@ impl Mpc {
         m: &Measurement,
         program: &Program,
         pseudo: Pseudo,
-    ) -> Result<StepModel, MpcError> {
+    ) -> Result<StepProblem, MpcError> {
         self.build_with(k, z0, m, program, pseudo, &BuildOptions::default())
     }
 
@@ -192,7 +196,7 @@ impl Mpc {
         program: &Program,
         pseudo: Pseudo,
         opts: &BuildOptions,
-    ) -> Result<StepModel, MpcError> {
+    ) -> Result<StepProblem, MpcError> {
         let mut model = MilpModel::new();
         let u_cols = self.add_plan_columns(&mut model, k, opts.input_at_end);
         add_rate_limits(&mut model, &self.cost, &u_cols, &self.previous_inputs(k), k);
@@ -211,7 +215,7 @@ impl Mpc {
         };
         let encoded = milp::encode(program, &source, &mut model, &encode)
             .map_err(|source| MpcError::Encode { step: k, source })?;
-        Ok(StepModel {
+        Ok(StepProblem {
             model,
             u_cols,
             signals,
