@@ -5,7 +5,7 @@
 //!
 //! The deadline of these tests is a relaxation budget ([`Deadline::Relaxations`]), which is the
 //! same on every machine; the wall-clock deadline is tested only for "every step still has an
-//! input".
+//! input" and for the limit a deadline that has already passed reports.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
 
 use std::cell::Cell;
@@ -19,6 +19,7 @@ use stlc::experiment::summary::summarize;
 use stlc::experiment::{Experiment, ExperimentConfig, StepStatus, Termination, setup};
 use stlc::hir::{Role, Spec};
 use stlc::koopman::Predictor;
+use stlc::milp::SolveStatus;
 use stlc::monitor::{self, Trace};
 use stlc::{Decision, Measurement, Mpc};
 
@@ -133,6 +134,29 @@ fn a_wall_clock_deadline_still_produces_an_input_at_every_step() {
     let applied: Vec<f64> = outcome.trace.input(0);
     assert!(applied.iter().all(|u| u.is_finite()), "{applied:?}");
     assert!(input_requirement_holds(exp.spec(), "phi2", &applied));
+}
+
+/// A deadline names the limit that stopped the step: a wall-clock deadline that has passed
+/// before the first relaxation (1 ns after the step began, spent building its model) is a
+/// time limit, a budget of no relaxations an iteration limit; both fall back. Step 0 has no
+/// previous plan, so neither has an incumbent to return.
+#[test]
+fn a_deadline_names_the_limit_that_stopped_the_step() {
+    let x0 = vec![15.0; 6];
+    let clock = experiment(Some(Deadline::Seconds(1e-9)))
+        .plan_first_step(&x0)
+        .unwrap();
+    assert_eq!(clock.limit, Some(SolveStatus::TimeLimit), "{clock:?}");
+    assert!(clock.status.is_fallback(), "{:?}", clock.status);
+    let budget = experiment(Some(Deadline::Relaxations(0)))
+        .plan_first_step(&x0)
+        .unwrap();
+    assert_eq!(
+        budget.limit,
+        Some(SolveStatus::IterationLimit),
+        "{budget:?}"
+    );
+    assert!(budget.status.is_fallback(), "{:?}", budget.status);
 }
 
 /// The hard constraints of a decision: every planned input inside its bounds, and every
