@@ -99,6 +99,12 @@ impl LiftedColumns {
     }
 }
 
+/// Where more than one successor in this many ends its episode (independent transitions),
+/// a chunk's successors are all lifted a column at a time rather than copied from the next
+/// sample and lifted one at a time where that breaks: the copies are the cheaper where most
+/// episodes continue, a lifting one row at a time the dearer where few do.
+const COLUMNWISE_SUCCESSORS: usize = 8;
+
 /// Writes `values` into row `row` of the column-major `columns` (`rows` values a column).
 fn scatter<'v>(
     columns: &mut [f64],
@@ -315,7 +321,8 @@ impl Lifter<'_> {
     /// The targets of `transitions` into `targets`, given their regressors `z` (column-major,
     /// as [`Lifter::columns_into`] writes them). A successor that the next transition
     /// continues is that one's lifted state, as in [`Lifter::rows`]: by column, the lifted
-    /// states shifted by one sample, copied; the others are lifted.
+    /// states shifted by one sample, copied; the others are lifted (all of them a column at a
+    /// time where more than one in [`COLUMNWISE_SUCCESSORS`] ends its episode).
     fn targets_into(
         &self,
         transitions: &[usize],
@@ -329,25 +336,43 @@ impl Lifter<'_> {
         if rows == 0 {
             return Ok(());
         }
-        table.resize(self.dictionary.table_len().max(table.len()), 0.0);
-        lifted.resize(big_n, 0.0);
-        let (z1, states) = targets.split_at_mut((big_n * rows).min(targets.len()));
-        for (successors, lifted_states) in z1.chunks_exact_mut(rows).zip(z.chunks_exact(rows)) {
-            if let (Some(to), Some(from)) = (successors.get_mut(..rows - 1), lifted_states.get(1..))
-            {
-                to.copy_from_slice(from);
-            }
-        }
-        for (i, &k) in transitions.iter().enumerate() {
-            let continues = transitions.get(i + 1) == Some(&(k + 1))
+        let continues = |i: usize, k: usize| {
+            transitions.get(i + 1) == Some(&(k + 1))
                 && data.episode.get(k + 1) == data.episode.get(k)
                 && data
                     .x0
                     .get(k + 1)
-                    .is_some_and(|next| Some(next) == data.x1.get(k));
-            if !continues {
-                self.after(k, table, lifted)?;
-                scatter(z1, rows, i, lifted.iter());
+                    .is_some_and(|next| Some(next) == data.x1.get(k))
+        };
+        let (z1, states) = targets.split_at_mut((big_n * rows).min(targets.len()));
+        let ends = transitions
+            .iter()
+            .enumerate()
+            .filter(|&(i, &k)| !continues(i, k))
+            .count();
+        if self.dictionary.columnwise() && ends * COLUMNWISE_SUCCESSORS > rows {
+            // Independent transitions (a transition file, `stlc.fit` from Python): every
+            // successor lifted, a column at a time, to the same bits as one at a time.
+            let height = self.sizes.states * rows;
+            lifted.resize(height, 0.0);
+            let successors = lifted.get_mut(..height).unwrap_or_default();
+            data.x1.columns_into(transitions, rows, successors);
+            self.dictionary.lift_columns(rows, successors, table, z1)?;
+        } else {
+            table.resize(self.dictionary.table_len().max(table.len()), 0.0);
+            lifted.resize(big_n, 0.0);
+            for (successors, lifted_states) in z1.chunks_exact_mut(rows).zip(z.chunks_exact(rows)) {
+                if let (Some(to), Some(from)) =
+                    (successors.get_mut(..rows - 1), lifted_states.get(1..))
+                {
+                    to.copy_from_slice(from);
+                }
+            }
+            for (i, &k) in transitions.iter().enumerate() {
+                if !continues(i, k) {
+                    self.after(k, table, lifted)?;
+                    scatter(z1, rows, i, lifted.iter());
+                }
             }
         }
         if with_states {
