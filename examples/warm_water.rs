@@ -59,19 +59,31 @@ fn run() -> miette::Result<bool> {
             .inputs()
             .and_then(|u| u.first().copied())
             .unwrap_or(0.0);
+        // The paper's plant has one output, `y`, without feedthrough.
+        let y = plant
+            .outputs_of_state(&x)
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN);
         println!(
             "t = {:>5} s  y = {:>7.3} degC  u = {:>7.3} kW  [{}]",
             f64::from(k) * h,
-            plant.output_of(&x),
+            y,
             u,
             decision.status.label()
         );
-        ys.push(plant.output_of(&x));
+        ys.push(y);
         us.push(u);
         x = plant.step_signals(&x, &[u], &[w], h)?.x;
     }
     // The last sample: measured, and the last plan's input held (the monitor needs one).
-    ys.push(plant.output_of(&x));
+    ys.push(
+        plant
+            .outputs_of_state(&x)
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN),
+    );
     us.push(us.last().copied().unwrap_or(0.0));
 
     let columns: Vec<(SignalId, Vec<f64>)> = spec

@@ -207,14 +207,15 @@ enum LoopPanel {
 const MILLI_SCALE_BELOW: f64 = 1.0;
 
 impl OutputInputFigure<'_> {
-    /// The plotted output's position in `trace` (by name; the first output otherwise).
-    fn output_of(&self, trace: &ClosedLoopTrace) -> usize {
-        trace.output_index(&self.ctx.output.name).unwrap_or(0)
+    /// The plotted output's position in `trace`, by name; a trace without it is not drawn
+    /// (another of its outputs would be drawn under this one's name).
+    fn plotted_output(&self, trace: &ClosedLoopTrace) -> Option<usize> {
+        trace.output_index(&self.ctx.output.name)
     }
 
-    /// The plotted input's position in `trace`.
-    fn input_of(&self, trace: &ClosedLoopTrace) -> usize {
-        trace.input_index(&self.ctx.input.name).unwrap_or(0)
+    /// The plotted input's position in `trace`, by name, likewise.
+    fn plotted_input(&self, trace: &ClosedLoopTrace) -> Option<usize> {
+        trace.input_index(&self.ctx.input.name)
     }
 
     /// The last sample time of the longest trace.
@@ -243,7 +244,8 @@ impl OutputInputFigure<'_> {
         let ys: Vec<f64> = self
             .traces
             .iter()
-            .flat_map(|(_, tr)| tr.output(self.output_of(tr)))
+            .filter_map(|(_, tr)| self.plotted_output(tr).map(|j| tr.output(j)))
+            .flatten()
             .chain(guides.iter().map(|g| g.value))
             .chain(self.ctx.reference)
             .collect();
@@ -277,7 +279,9 @@ impl OutputInputFigure<'_> {
                 .legend(swatch(style));
         }
         for (i, (name, tr)) in self.traces.iter().enumerate() {
-            let j = self.output_of(tr);
+            let Some(j) = self.plotted_output(tr) else {
+                continue;
+            };
             let y = |s: &StepRecord| component(&s.y, j);
             let pts: Vec<(f64, f64)> = tr.steps.iter().map(|s| (s.t_s, y(s))).collect();
             draw_run(&mut chart, pts.clone(), run_style(i), name.to_string())?;
@@ -306,7 +310,10 @@ impl OutputInputFigure<'_> {
             .traces
             .iter()
             .map(|(_, tr)| {
-                let j = self.output_of(tr);
+                // Empty for a trace without the output: the list stays aligned with `traces`.
+                let Some(j) = self.plotted_output(tr) else {
+                    return Vec::new();
+                };
                 tr.steps
                     .iter()
                     .filter(|s| s.t_s >= bound.from_s && s.t_s <= bound.to_s)
@@ -378,7 +385,8 @@ impl OutputInputFigure<'_> {
         let us: Vec<f64> = self
             .traces
             .iter()
-            .flat_map(|(_, tr)| tr.input(self.input_of(tr)))
+            .filter_map(|(_, tr)| self.plotted_input(tr).map(|j| tr.input(j)))
+            .flatten()
             .chain(guides.iter().map(|g| g.value))
             .collect();
         let (lo, hi) = range_of(&us, 2.0);
@@ -395,7 +403,9 @@ impl OutputInputFigure<'_> {
         )?;
         draw_guides(&mut chart, &guides)?;
         for (i, (name, tr)) in self.traces.iter().enumerate() {
-            let j = self.input_of(tr);
+            let Some(j) = self.plotted_input(tr) else {
+                continue;
+            };
             let u = |s: &StepRecord| component(&s.u, j);
             // The final sample's input is a plan the plant never felt: draw only applied ones.
             let applied: Vec<&StepRecord> = tr

@@ -182,7 +182,6 @@ impl SimulatedPlant for LinearModel {
         let outputs_max = before.iter().zip(&after).map(|(a, b)| a.max(*b)).collect();
         Ok(PlantStep {
             x: next.iter().copied().collect(),
-            output_min: outputs_min.first().copied().unwrap_or(f64::NAN),
             outputs_min,
             outputs_max,
         })

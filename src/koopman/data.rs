@@ -319,11 +319,14 @@ pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, Koopm
 }
 
 /// The header of the transition CSV files of earlier versions (still read by
-/// [`read_csv`]; one input, one disturbance): `x1_0..xn_0, u, x1_1..xn_1` and optionally `w`.
+/// [`read_csv`] for one input and at most one disturbance): `x1_0..xn_0, u, x1_1..xn_1`, with
+/// every input by name in the plant's order where `u` stands; the disturbances' columns,
+/// optional, come after it.
 pub fn csv_header(plant: &Plant) -> Vec<String> {
     let s0 = plant.states().iter().map(|s| format!("{}_0", s.name));
     let s1 = plant.states().iter().map(|s| format!("{}_1", s.name));
-    s0.chain([plant.input().name.clone()]).chain(s1).collect()
+    let inputs = plant.inputs().iter().map(|v| v.name.clone());
+    s0.chain(inputs).chain(s1).collect()
 }
 
 /// Reads transitions from a CSV file with the header of [`csv_header`] (plus an optional last
@@ -349,6 +352,18 @@ pub fn read_csv_from(
     default_w: f64,
 ) -> Result<Transitions, KoopmanError> {
     let n = plant.dim();
+    // The format has one input column and one optional disturbance column.
+    let disturbance = match (plant.inputs(), plant.disturbances()) {
+        ([_], []) => None,
+        ([_], [d]) => Some(d),
+        (inputs, disturbances) => {
+            return Err(KoopmanError::TransitionSignals {
+                path: origin.to_owned(),
+                inputs: inputs.len(),
+                disturbances: disturbances.len(),
+            });
+        }
+    };
     let mut expected = csv_header(plant);
     let (mut rdr, header) = open_csv(reader, origin)?;
     let csv_err = |source| KoopmanError::Csv {
@@ -356,7 +371,7 @@ pub fn read_csv_from(
         source,
     };
     let with_w = header.len() == expected.len() + 1;
-    if let Some(d) = plant.disturbance().filter(|_| with_w) {
+    if let Some(d) = disturbance.filter(|_| with_w) {
         expected.push(d.name.clone());
     }
     if header != expected {
@@ -365,7 +380,7 @@ pub fn read_csv_from(
             expected: format!(
                 "{}[,{}]",
                 csv_header(plant).join(","),
-                plant.disturbance().map_or("w", |d| d.name.as_str())
+                disturbance.map_or("w", |d| d.name.as_str())
             ),
             got: header.join(","),
         });
@@ -449,18 +464,17 @@ pub(crate) fn finite_field(
     Ok(v)
 }
 
-/// Writes transitions as CSV with the full header of [`csv_header`] (including `w`): the
-/// first input and disturbance of each transition (the old, single-input format; see
-/// [`super::log::write_log`] for every signal).
+/// Writes transitions as CSV with the full header of [`csv_header`] (the disturbances'
+/// columns included): every input and disturbance of each transition, in the plant's order
+/// (the old format, which [`read_csv`] reads back for one input and at most one
+/// disturbance; see [`super::log::write_log`] for a log by name).
 pub fn write_csv(
     out: &mut dyn std::io::Write,
     plant: &Plant,
     data: &Transitions,
 ) -> std::io::Result<()> {
     let mut header = csv_header(plant);
-    if let Some(d) = plant.disturbance() {
-        header.push(d.name.clone());
-    }
+    header.extend(plant.disturbances().iter().map(|d| d.name.clone()));
     writeln!(out, "{}", header.join(","))?;
     for (((x0, u), x1), w) in data
         .x0
@@ -471,9 +485,9 @@ pub fn write_csv(
     {
         let fields: Vec<String> = x0
             .iter()
-            .chain(u.first())
+            .chain(u)
             .chain(x1)
-            .chain(w.first())
+            .chain(w)
             .map(|v| format!("{v:e}"))
             .collect();
         writeln!(out, "{}", fields.join(","))?;

@@ -82,6 +82,27 @@ pub enum KoopmanError {
         got: String,
     },
 
+    /// The transition CSV format of earlier versions read for a plant it cannot describe:
+    /// it has one input column and at most one disturbance column.
+    #[error(
+        "`{path}` is in the transition format of one input and at most one disturbance; the plant has {inputs} inputs and {disturbances} disturbances"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::transition_signals),
+        help(
+            "write the data as a log with a `t` column and one column per signal by name \
+             (docs/fit.md)"
+        )
+    )]
+    TransitionSignals {
+        /// The file.
+        path: String,
+        /// The plant's inputs.
+        inputs: usize,
+        /// The plant's disturbances.
+        disturbances: usize,
+    },
+
     /// A row with the wrong number of fields.
     #[error("line {line} of `{path}` has {got} fields, expected {expected}")]
     #[diagnostic(
@@ -330,6 +351,20 @@ pub enum KoopmanError {
         inputs: usize,
         /// The plant's disturbances.
         disturbances: usize,
+    },
+
+    /// An operating point chosen by its steady output (`--y-nominal`) on a plant with several
+    /// outputs (or none), where the output is not named.
+    #[error(
+        "an operating point by its steady output needs a plant with one output; the plant has {outputs}"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::operating_outputs),
+        help("give the nominal input instead (`--u-nominal`)")
+    )]
+    OperatingOutputs {
+        /// The plant's outputs.
+        outputs: usize,
     },
 
     /// Matrices of inconsistent sizes in a predictor.

@@ -66,7 +66,12 @@ fn search_operating_point(
     match nominal {
         Nominal::Input(u) => {
             let x = plant.equilibrium(u, w, &guess)?;
-            let y = plant.output_of(&x);
+            // `OperatingPoint::y` is the first output, as `linearize_signals` records it.
+            let y = plant
+                .outputs_of(&x, &[u])
+                .first()
+                .copied()
+                .unwrap_or(f64::NAN);
             Ok(OperatingPoint {
                 x,
                 u,
@@ -78,7 +83,14 @@ fn search_operating_point(
             })
         }
         Nominal::Output(target) => {
-            // Newton on g(u) = y*(u) - target with dy*/du = c . dx*/du, dx*/du = -J_x^-1 J_u.
+            // A steady output names one output: the search is for a single-output plant.
+            let [output] = plant.outputs() else {
+                return Err(KoopmanError::OperatingOutputs {
+                    outputs: plant.outputs().len(),
+                });
+            };
+            // Newton on g(u) = y*(u) - target with dy*/du = c . dx*/du + d,
+            // dx*/du = -J_x^-1 J_u.
             let mut u = u_guess;
             for _ in 0..OPERATING_POINT_MAX_ITER {
                 // A failure here means the search left the inputs that have an equilibrium
@@ -86,7 +98,7 @@ fn search_operating_point(
                 let x = plant
                     .equilibrium(u, w, &guess)
                     .map_err(|_| KoopmanError::OperatingPoint { target, u })?;
-                let y = plant.output_of(&x);
+                let y = output.of_state(&x) + output.of_inputs(&[u]);
                 if (y - target).abs() < OPERATING_POINT_TOL {
                     return Ok(OperatingPoint {
                         x,
@@ -106,13 +118,13 @@ fn search_operating_point(
                     .lu()
                     .solve(&(-&jac.u))
                     .ok_or(crate::plant::PlantError::SingularJacobian)?;
-                let dy_du: f64 = plant
-                    .output()
+                let dy_du: f64 = output
                     .coefficients
                     .iter()
                     .zip(dx_du.iter())
                     .map(|(c, d)| c * d)
-                    .sum();
+                    .sum::<f64>()
+                    + output.of_inputs(&[1.0]);
                 if dy_du == 0.0 || !dy_du.is_finite() {
                     return Err(KoopmanError::OperatingPoint { target, u });
                 }

@@ -496,11 +496,6 @@ impl Predictor {
         &self.lifting.dictionary
     }
 
-    /// The (first) output map over the reconstructed states, if the plant has outputs.
-    pub fn output_map(&self) -> Option<&OutputMap> {
-        self.outputs.first()
-    }
-
     /// Every output map over the reconstructed states, in the plant's order.
     pub fn output_maps(&self) -> &[OutputMap] {
         &self.outputs
@@ -621,14 +616,6 @@ impl Predictor {
         self.c() * z
     }
 
-    /// The row `c_y^T C` of the first output (`y = output_row . z`; zeros without outputs).
-    pub fn output_row(&self) -> DVector<f64> {
-        self.output_rows()
-            .into_iter()
-            .next()
-            .unwrap_or_else(|| DVector::zeros(self.dim()))
-    }
-
     /// The rows `c_i^T C` of every output map, in order.
     pub fn output_rows(&self) -> Vec<DVector<f64>> {
         let c = self.c();
@@ -638,8 +625,8 @@ impl Predictor {
             .collect()
     }
 
-    /// The predicted (first) output `c_y . C z`.
-    pub fn output_of(&self, z: &DVector<f64>) -> f64 {
-        self.output_row().dot(z)
+    /// Every predicted output `c_i . C z`, in the order of [`Predictor::output_maps`].
+    pub fn outputs_of(&self, z: &DVector<f64>) -> Vec<f64> {
+        self.output_rows().iter().map(|row| row.dot(z)).collect()
     }
 }

@@ -72,7 +72,13 @@ pub fn validate(
     seed: u64,
 ) -> Result<Validation, KoopmanError> {
     let trajectories = held_out(plant, sampling, seed)?;
-    let row = predictor.output_row();
+    // The headline output of a `Validation`, as `validate_episodes` picks it: the
+    // predictor's first output map (its first state without one), compared with the same
+    // map of the plant's true state.
+    let (row, weights) = checked_outputs(predictor).into_iter().next().map_or_else(
+        || (DVector::zeros(predictor.dim()), Vec::new()),
+        |c| (c.row, c.weights),
+    );
     let mut one = Vec::new();
     let mut long = Vec::new();
     let mut by_depth: Vec<Vec<f64>> = vec![Vec::new(); VALIDATION_HORIZON];
@@ -84,7 +90,8 @@ pub fn validate(
                 let Some(truth) = t.states.get(k + j + 1) else {
                     break;
                 };
-                let err = row.dot(&z) - plant.output_of(truth);
+                let actual: f64 = weights.iter().zip(truth).map(|(c, x)| c * x).sum();
+                let err = row.dot(&z) - actual;
                 if let Some(d) = by_depth.get_mut(j) {
                     d.push(err.abs());
                 }

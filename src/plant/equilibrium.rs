@@ -40,8 +40,9 @@ impl Plant {
         })
     }
 
-    /// The steady output `y*` for a held input, from the equilibrium nearest to `guess`.
-    pub fn steady_output(&self, u: f64, w: f64, guess: &[f64]) -> Result<f64, PlantError> {
-        Ok(self.output_of(&self.equilibrium(u, w, guess)?))
+    /// The steady outputs `y*_i = c_i . x* + d_i u` for a held input, in the plant's order,
+    /// from the equilibrium nearest to `guess`.
+    pub fn steady_outputs(&self, u: f64, w: f64, guess: &[f64]) -> Result<Vec<f64>, PlantError> {
+        Ok(self.outputs_of(&self.equilibrium(u, w, guess)?, &[u]))
     }
 }

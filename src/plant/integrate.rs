@@ -112,9 +112,8 @@ impl IntegratorOptions {
 pub struct PlantStep {
     /// The state at the end of the step.
     pub x: Vec<f64>,
-    /// The minimum of the (first) output over the step, both ends included.
-    pub output_min: f64,
-    /// The minimum of every output over the step, in the plant's output order.
+    /// The minimum of every output over the step, both ends included, in the plant's output
+    /// order.
     pub outputs_min: Vec<f64>,
     /// The maximum of every output over the step.
     pub outputs_max: Vec<f64>,
@@ -400,7 +399,6 @@ where
     }
     Ok(PlantStep {
         x: end.to_vec(),
-        output_min: tracker.min.first().copied().unwrap_or(f64::NAN),
         outputs_min: tracker.min,
         outputs_max: tracker.max,
     })
@@ -461,7 +459,7 @@ impl Plant {
     ) -> Result<Trajectory, PlantError> {
         self.pack_signals(x0, &[0.0], &[0.0])?;
         let mut states = Vec::with_capacity(inputs.len() + 1);
-        let mut output_min = Vec::with_capacity(inputs.len());
+        let mut outputs_min = Vec::with_capacity(inputs.len());
         let mut x = x0.to_vec();
         states.push(x.clone());
         for (k, &(u, w)) in inputs.iter().enumerate() {
@@ -469,14 +467,14 @@ impl Plant {
                 .step_signals_with(&x, &[u], &[w], dt_s, opts)
                 .map_err(|e| e.delayed(k as f64 * dt_s))?;
             x = s.x;
-            output_min.push(s.output_min);
+            outputs_min.push(s.outputs_min);
             states.push(x.clone());
         }
         Ok(Trajectory {
             dt_s,
             states,
             inputs: inputs.to_vec(),
-            output_min,
+            outputs_min,
         })
     }
 }
@@ -517,6 +515,7 @@ pub struct Trajectory {
     pub states: Vec<Vec<f64>>,
     /// `(u, w)` per period.
     pub inputs: Vec<(f64, f64)>,
-    /// The minimum of the output over each period.
-    pub output_min: Vec<f64>,
+    /// The minimum of every output over each period (one list per period, in the plant's
+    /// output order).
+    pub outputs_min: Vec<Vec<f64>>,
 }

@@ -111,18 +111,6 @@ pub struct Jacobian {
     pub disturbances: DMatrix<f64>,
 }
 
-/// The first element of a list the constructor checked to be non-empty.
-fn first<T>(items: &[T]) -> &T {
-    #[cfg_attr(
-        not(test),
-        expect(
-            clippy::indexing_slicing,
-            reason = "INVARIANT: `Plant::with_signals` rejects empty input and output lists"
-        )
-    )]
-    &items[0]
-}
-
 impl Plant {
     /// Builds a single-input, single-disturbance, single-output plant from its parts (the
     /// paper's form); see [`Plant::with_signals`].
@@ -271,30 +259,14 @@ impl Plant {
         &self.states
     }
 
-    /// The input `u` of a single-input plant (the first input otherwise).
-    pub fn input(&self) -> &Variable {
-        first(&self.inputs)
-    }
-
     /// The inputs `u_1, .., u_m`, in order.
     pub fn inputs(&self) -> &[Variable] {
         &self.inputs
     }
 
-    /// The disturbance `w` of a single-disturbance plant (the first one otherwise), if the
-    /// plant has one.
-    pub fn disturbance(&self) -> Option<&Variable> {
-        self.disturbances.first()
-    }
-
     /// The disturbances `w_1, .., w_p`, in order.
     pub fn disturbances(&self) -> &[Variable] {
         &self.disturbances
-    }
-
-    /// The output map of a single-output plant (the first output otherwise).
-    pub fn output(&self) -> &Output {
-        first(&self.outputs)
     }
 
     /// The output maps, in order.
@@ -303,7 +275,7 @@ impl Plant {
     }
 
     /// Whether some output depends on the inputs directly (`D != 0`); then
-    /// [`Plant::output_of`] is only the state part and [`Plant::outputs_of`] needs `u`.
+    /// [`Plant::outputs_of_state`] is only the state part and [`Plant::outputs_of`] needs `u`.
     pub fn has_feedthrough(&self) -> bool {
         self.outputs
             .iter()
@@ -316,9 +288,10 @@ impl Plant {
         &self.terms
     }
 
-    /// The (first) output `y = c . x` of a state: exact for plants without feedthrough.
-    pub fn output_of(&self, x: &[f64]) -> f64 {
-        self.output().of_state(x)
+    /// The state part `c_i . x` of every output, in order: the outputs themselves for a plant
+    /// without feedthrough ([`Plant::has_feedthrough`]), where no input is needed.
+    pub fn outputs_of_state(&self, x: &[f64]) -> Vec<f64> {
+        self.outputs.iter().map(|o| o.of_state(x)).collect()
     }
 
     /// Every output `y_i = c_i . x + d_i . u` at a state and input.

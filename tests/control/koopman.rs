@@ -141,7 +141,7 @@ fn predictor_json_round_trips() {
     ));
     let z = back.lift(&[15.0; 6]).unwrap();
     assert_eq!(z.len(), 16);
-    assert!((back.output_of(&z) - 15.0).abs() < 1e-6);
+    assert!((back.outputs_of(&z)[0] - 15.0).abs() < 1e-6);
     assert!(matches!(
         back.lift(&[15.0; 5]),
         Err(KoopmanError::StateLength { .. })

@@ -225,7 +225,7 @@ fn open_ended_controller_enforces_the_window_at_every_sample() {
         }
         let u = d.inputs().unwrap()[0];
         x = plant.step_signals(&x, &[u], &[10.0], 60.0).unwrap().x;
-        assert!(plant.output_of(&x) >= 20.0 - 0.05, "step {k}");
+        assert!(plant.outputs_of_state(&x)[0] >= 20.0 - 0.05, "step {k}");
     }
 }
 

@@ -41,7 +41,7 @@ fn dense_prediction_equals_predictor_steps() {
         setup::fit_linearized(&plant, &config, 60.0).unwrap(),
     ] {
         let row = PredictorRow {
-            c: predictor.output_row(),
+            c: predictor.output_rows()[0].clone(),
             d: vec![0.0],
             g: 0.0,
         };
@@ -59,7 +59,7 @@ fn dense_prediction_equals_predictor_steps() {
         let mut z = z0.clone();
         for (i, e) in exprs[0].iter().enumerate() {
             z = predictor.step(&z, &[us[i]], &[10.0]).unwrap();
-            let direct = predictor.output_of(&z);
+            let direct = predictor.outputs_of(&z)[0];
             let dense_value = e.eval(&us).unwrap();
             assert!(
                 (direct - dense_value).abs() < 1e-8 * direct.abs().max(1.0),

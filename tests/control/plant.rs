@@ -34,14 +34,19 @@ fn two_sig(x: f64) -> f64 {
     (x / 10f64.powf(e)).round() * 10f64.powf(e)
 }
 
+/// The output `y` of the paper's single-output plant (no feedthrough) at state `x`.
+fn y_of(p: &Plant, x: &[f64]) -> f64 {
+    p.outputs_of_state(x)[0]
+}
+
 /// The time (s) the output first reaches `level` from a uniform `X0` at input `u`, by
 /// 1 s steps and linear interpolation.
 fn crossing_time(p: &Plant, u: f64, level: f64) -> Option<f64> {
     let mut x = vec![X0; p.dim()];
-    let mut y = p.output_of(&x);
+    let mut y = y_of(p, &x);
     for k in 0..3600 {
         let next = p.step_signals(&x, &[u], &[W0], 1.0).unwrap().x;
-        let y_next = p.output_of(&next);
+        let y_next = y_of(p, &next);
         if y_next >= level {
             return Some(k as f64 + (level - y) / (y_next - y));
         }
@@ -57,9 +62,13 @@ fn table_a_pins_every_temperature_to_the_ambient() {
     let mut x = vec![X0; 6];
     for _ in 0..20 {
         let s = p.step_signals(&x, &[U_FULL], &[W0], H).unwrap();
-        assert!((s.output_min - 10.004).abs() < 1e-3, "{}", s.output_min);
+        assert!(
+            (s.outputs_min[0] - 10.004).abs() < 1e-3,
+            "{:?}",
+            s.outputs_min
+        );
         x = s.x;
-        assert!((p.output_of(&x) - 10.004).abs() < 1e-3);
+        assert!((y_of(&p, &x) - 10.004).abs() < 1e-3);
     }
     let mut eig: Vec<f64> = p
         .jacobian_signals(&x, &[U_FULL], &[W0])
@@ -155,8 +164,8 @@ fn reconstructed_heats_like_the_paper() {
     let t40 = crossing_time(&p, U_FULL, 40.0).unwrap();
     assert!((t40 - 344.0).abs() < 1.0, "crosses 40 degC at {t40} s");
     let guess = vec![40.0; 6];
-    let y_full = p.steady_output(U_FULL, W0, &guess).unwrap();
-    let y_low = p.steady_output(U_LOW, W0, &guess).unwrap();
+    let y_full = p.steady_outputs(U_FULL, W0, &guess).unwrap()[0];
+    let y_low = p.steady_outputs(U_LOW, W0, &guess).unwrap()[0];
     assert!((y_full - 44.6).abs() < 0.05, "{y_full}");
     assert!((y_low - 35.7).abs() < 0.05, "{y_low}");
 }
@@ -168,8 +177,8 @@ fn conclusions_do_not_depend_on_the_ambient_scale() {
     for scale in [10f64.powf(-6.8), 1e-8, 1e-12, 0.0] {
         let p = table.rebalanced(scale);
         let t40 = crossing_time(&p, U_FULL, 40.0).unwrap();
-        let y_full = p.steady_output(U_FULL, W0, &guess).unwrap();
-        let y_low = p.steady_output(U_LOW, W0, &guess).unwrap();
+        let y_full = p.steady_outputs(U_FULL, W0, &guess).unwrap()[0];
+        let y_low = p.steady_outputs(U_LOW, W0, &guess).unwrap()[0];
         println!("scale {scale:e}: crossing {t40:.1} s, steady {y_full:.3} / {y_low:.3}");
         // The conclusions: the output reaches 40 degC before phi1 starts at 420 s, full power
         // holds it above 40 degC and the lowest running power cannot.
@@ -239,18 +248,19 @@ fn output_min_sees_the_dip_inside_a_step() {
     let p = Plant::preset("reconstructed").unwrap();
     let x = [40.0, 10.0, 40.0, 40.0, 40.0, 10.0];
     let s = p.step_signals(&x, &[0.0], &[W0], H).unwrap();
-    assert!(s.output_min <= p.output_of(&s.x) + 1e-12);
-    assert!(s.output_min <= 40.0);
+    let output_min = s.outputs_min[0];
+    assert!(output_min <= y_of(&p, &s.x) + 1e-12);
+    assert!(output_min <= 40.0);
     let fine = p
         .simulate(&x, &[(0.0, W0); 60], 1.0, &IntegratorOptions::default())
         .unwrap();
     let sampled_min = fine
         .states
         .iter()
-        .map(|x| p.output_of(x))
+        .map(|x| y_of(&p, x))
         .fold(f64::INFINITY, f64::min);
-    assert!(s.output_min <= sampled_min + 1e-9);
-    assert!(s.output_min > sampled_min - 1e-3);
+    assert!(output_min <= sampled_min + 1e-9);
+    assert!(output_min > sampled_min - 1e-3);
 }
 
 #[test]
@@ -323,7 +333,7 @@ fn a_plant_file_is_data() {
     let t_star = 10.0 + 5.0;
     let exact = t_star + (20.0 - t_star) * (-3.0f64).exp();
     assert_relative_eq!(s.x[0], exact, max_relative = 1e-9);
-    assert_relative_eq!(s.output_min, exact, max_relative = 1e-9);
+    assert_relative_eq!(s.outputs_min[0], exact, max_relative = 1e-9);
 }
 
 fn load_err(text: &str) -> PlantError {

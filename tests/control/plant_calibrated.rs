@@ -215,7 +215,7 @@ fn holding_power(p: &Plant, y: f64) -> f64 {
 }
 
 fn steady_output(p: &Plant, u: f64) -> f64 {
-    p.steady_output(u, W0, &[Y_REF; 6]).unwrap()
+    p.steady_outputs(u, W0, &[Y_REF; 6]).unwrap()[0]
 }
 
 #[test]
@@ -259,10 +259,10 @@ fn the_heat_pumps_ambient_term_puts_the_holding_power_below_the_on_band() {
 /// steps and linear interpolation.
 fn crossing_time(p: &Plant, x0: f64, u: f64, level: f64) -> Option<f64> {
     let mut x = vec![x0; p.dim()];
-    let mut y = p.output_of(&x);
+    let mut y = p.outputs_of_state(&x)[0];
     for k in 0..3600 {
         let next = p.step_signals(&x, &[u], &[W0], 1.0).unwrap().x;
-        let y_next = p.output_of(&next);
+        let y_next = p.outputs_of_state(&next)[0];
         if y_next >= level {
             return Some(k as f64 + (level - y) / (y_next - y));
         }

@@ -152,7 +152,8 @@ pub(super) fn report(
             v.horizon,
             v.horizon_rms,
             v.horizon_max,
-            p.output_map().map_or("", |o| o.unit.as_str())
+            // The headline errors are those of the first output map (`Validation`).
+            p.output_maps().first().map_or("", |o| o.unit.as_str())
         )?;
     }
     Ok(())

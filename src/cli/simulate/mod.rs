@@ -451,11 +451,18 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         // The input of row k is the one held from t_k on; the last row repeats the last one.
         let (u, w) = schedule.get(k).copied().unwrap_or(last);
         let xs: Vec<String> = x.iter().map(|v| format!("{v:.6}")).collect();
+        // One output on this route; `y = c . x + d u` with the row's held input, as the
+        // multi-signal route writes it.
+        let ys: Vec<String> = plant
+            .outputs_of(x, &[u])
+            .iter()
+            .map(|v| format!("{v:.6}"))
+            .collect();
         text.push_str(&format!(
-            "{},{},{:.6},{u},{w}\n",
+            "{},{},{},{u},{w}\n",
             k as f64 * args.period,
             xs.join(","),
-            plant.output_of(x)
+            ys.join(",")
         ));
     }
     write_trace(args, &text, out)

@@ -339,10 +339,10 @@ der = "q - h / T / 100"
         Plant::from_toml_str(&text, "tank.toml")
     };
     let p = with_output("0.5 * h + h / 2").unwrap();
-    assert_eq!(p.output().coefficients, vec![1.0]);
-    assert!(p.output().feedthrough.is_empty());
+    assert_eq!(p.outputs()[0].coefficients, vec![1.0]);
+    assert!(p.outputs()[0].feedthrough.is_empty());
     let p = with_output("h - 2 * q * T").unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(p.output().feedthrough, vec![-2.0]);
+    assert_eq!(p.outputs()[0].feedthrough, vec![-2.0]);
     for bad in ["sqrt(h * h)", "h * h / h", "h + 1", "h + d"] {
         assert!(
             matches!(
