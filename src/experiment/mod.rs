@@ -15,6 +15,7 @@ pub mod figures;
 pub mod output;
 pub mod report;
 pub mod setup;
+pub mod signal_report;
 pub mod signals;
 mod simulated;
 pub mod summary;

@@ -171,6 +171,17 @@ impl SignalExperiment {
         self.samples
     }
 
+    /// Each requirement's verdict on the simulated plant: over the whole run when the spec
+    /// mentions `end` (the controller has an end sample), else at every sample whose window
+    /// fits in `trace`.
+    pub fn verify(
+        &self,
+        spec: &Spec,
+        trace: &super::ClosedLoopTrace,
+    ) -> Result<Vec<super::SampleVerdict>, ExperimentError> {
+        super::verify(spec, trace, self.mpc.end_sample().is_none())
+    }
+
     /// Runs the closed loop from the initial state, reporting each step to `observer`; the
     /// controller afterwards holds the run's history (for its end sample and monitor).
     pub fn run_observed(
