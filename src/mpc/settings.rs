@@ -1,5 +1,10 @@
 //! The controller's settings: horizon, cost, infeasibility policy, margins, end time, solver
 //! ([`MpcSettings`]). Plain data with defaults; [`crate::Mpc::new`] checks them.
+//!
+//! [`MpcSettings`], [`CostSettings`] and [`SolverSettings`] derive `Serialize` and
+//! `Deserialize` with `#[serde(default)]` (every key optional, unknown keys refused), so a
+//! file, a binding or a test can state them as data: the cost terms and limits are lists of
+//! tables by signal name (`outputs = [{ signal = "y", weight = 1.0, reference = 40.0 }]`).
 
 use serde::{Deserialize, Serialize};
 
@@ -9,7 +14,8 @@ use serde::{Deserialize, Serialize};
 pub const DEFAULT_EXACT_TOLERANCE: f64 = 1e-6;
 
 /// Everything the receding-horizon controller needs besides the spec and the model.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MpcSettings {
     /// Prediction horizon `Np`, in samples.
     pub horizon: usize,
@@ -109,7 +115,8 @@ impl Default for MpcSettings {
 }
 
 /// Bounds `lo <= input <= hi` of one input, in its declared unit.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct InputLimit {
     /// The input's name in the spec.
     pub input: String,
@@ -120,7 +127,8 @@ pub struct InputLimit {
 }
 
 /// The largest move `|u(k) - u(k-1)|` of one input per sample.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RateLimit {
     /// The input's name in the spec.
     pub input: String,
@@ -130,7 +138,8 @@ pub struct RateLimit {
 
 /// The cost `sum_i sum_o q_o (y_o(k+i+1) - r_o)^2 + sum_i sum_u r_u u(k+i)^2` (or its l1
 /// form) over the horizon.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CostSettings {
     /// Squares solved exactly, or absolute values.
     pub kind: CostKind,
@@ -153,7 +162,8 @@ pub struct CostSettings {
 /// The reference of one tracked output at every sample of a run: the tracking term of
 /// `signal` compares the prediction of sample `k` with `values[k]` (`k` counted from the
 /// run's sample 0), and with the last value after the end of the list.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ReferenceSchedule {
     /// A signal with an [`OutputCost`] term.
     pub signal: String,
@@ -169,8 +179,10 @@ impl ReferenceSchedule {
     }
 }
 
-/// The exact cost's relative tolerance, [`DEFAULT_EXACT_TOLERANCE`] by default.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The exact cost's relative tolerance, [`DEFAULT_EXACT_TOLERANCE`] by default (a bare
+/// number in a file).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct Tolerance(pub f64);
 
 impl Default for Tolerance {
@@ -208,7 +220,8 @@ impl CostSettings {
 }
 
 /// `weight * (signal - reference)^2` at every predicted sample.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OutputCost {
     /// A spec `output` or `state`.
     pub signal: String,
@@ -219,7 +232,8 @@ pub struct OutputCost {
 }
 
 /// `weight * input^2` at every planned sample.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct InputCost {
     /// A spec `input`.
     pub input: String,
@@ -328,4 +342,53 @@ pub enum InfeasibilityPolicy {
     Stop,
     /// Minimise the largest violation of the output predicates, then the cost, and plan.
     Soften,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{CostSettings, InputCost, InputLimit, MpcSettings, OutputCost};
+
+    #[test]
+    fn an_empty_table_is_the_default_and_lists_name_their_signals() {
+        let empty: MpcSettings = toml::from_str("").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(empty, MpcSettings::default());
+        let text = r#"
+            horizon = 12
+            input_limits = [{ input = "u", lo = 0.0, hi = 26.5 }]
+            [cost]
+            outputs = [{ signal = "y", weight = 1.0, reference = 40.0 }]
+            inputs = [{ input = "u", weight = 10.0 }]
+        "#;
+        let s: MpcSettings = toml::from_str(text).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.horizon, 12);
+        assert_eq!(
+            s.input_limits,
+            [InputLimit {
+                input: "u".to_owned(),
+                lo: 0.0,
+                hi: 26.5
+            }]
+        );
+        assert_eq!(
+            s.cost,
+            CostSettings {
+                outputs: vec![OutputCost {
+                    signal: "y".to_owned(),
+                    weight: 1.0,
+                    reference: 40.0
+                }],
+                inputs: vec![InputCost {
+                    input: "u".to_owned(),
+                    weight: 10.0
+                }],
+                ..CostSettings::default()
+            }
+        );
+        // Written and read back, the settings are the same.
+        let json = serde_json::to_string(&s).unwrap_or_else(|e| panic!("{e}"));
+        let back: MpcSettings = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back, s);
+        // A misspelt key is refused rather than ignored.
+        assert!(toml::from_str::<MpcSettings>("horizn = 3").is_err());
+    }
 }
