@@ -465,8 +465,8 @@ pub(crate) fn same_unit(spec: Option<&str>, other: &str) -> bool {
     }
 }
 
-/// Whether `text` is a known unit of power (`kW`): an input in one has an energy (for the CLI).
-#[cfg(feature = "cli")]
+/// Whether `text` is a known unit of power (`kW`): an input in one has an energy (the
+/// reports of `crate::experiment::signal_report`).
 pub(crate) fn is_power(text: &str) -> bool {
     resolve_known(text).is_ok_and(|u| u.dim == POWER)
 }

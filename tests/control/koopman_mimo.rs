@@ -587,3 +587,26 @@ fn episodes_must_come_in_order() {
         }))
     ));
 }
+
+/// The single-signal formats name what they cannot describe instead of taking a plant's
+/// first input or output: the old transition CSV (one input column) and the operating point
+/// by steady output (one output) refuse the two-zone building with its counts.
+#[test]
+fn single_signal_formats_refuse_a_plant_with_two_inputs_and_outputs() {
+    let plant = two_zones();
+    let header = koopman::csv_header(&plant).join(",");
+    // Where the old format has `u`, the header lists every input.
+    assert!(header.contains(",q1,q2,"), "{header}");
+    assert!(matches!(
+        koopman::read_csv_from(header.as_bytes(), "old.csv", &plant, 0.0),
+        Err(KoopmanError::TransitionSignals {
+            inputs: 2,
+            disturbances: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        koopman::operating_point(&plant, koopman::Nominal::Output(21.0), 0.0, 1.0),
+        Err(KoopmanError::OperatingOutputs { outputs: 2 })
+    ));
+}
