@@ -26,12 +26,17 @@
 //! rows' nonzeros. A simple bound, a row with one coefficient, is a column of `L^{-1}` from its
 //! column on (DAQP keeps such bounds apart for the same reason) and one product in `A x`.
 //!
-//! The files: this one holds the iterations; `factor.rs` the working set's `LDL'` factor
-//! (extended by a constraint, repaired after a drop, and the test of a linear dependence);
-//! `polish.rs` the final solve of the working set's KKT system in the original variables,
-//! whose point is returned when it is the QP's optimum (the proximal point's reconstruction
-//! through `L^{-T}` is exact only to `1/sqrt(eps)` times rounding); `tests.rs` the property
-//! tests against Clarabel and against enumeration of the faces.
+//! The files, one job each: this one holds the QP's data, its setup (the Cholesky factor of
+//! `H + eps I` and the rows' nonzeros), the tolerances and the error type; `form.rs` the
+//! least-distance form (the rows' images `M_i`, the offsets `d` of a proximal centre and the
+//! map from multipliers back to a point); `warm.rs` the working set a solve starts from (the
+//! equalities, then a related solve's [`WarmStart`]) and the one it hands on; `solve.rs` the
+//! proximal iterations and, inside each, the dual active-set iterations; `factor.rs` the
+//! working set's `LDL'` factor (extended by a constraint, repaired after a drop, and the test
+//! of a linear dependence); `polish.rs` the final solve of the working set's KKT system in the
+//! original variables, whose point is returned when it is the QP's optimum (the proximal
+//! point's reconstruction through `L^{-T}` is exact only to `1/sqrt(eps)` times rounding);
+//! `tests.rs` the property tests against Clarabel and against enumeration of the faces.
 //!
 //! Why warm starts pay: a branch-and-bound child differs from its parent by one bound of one
 //! column. The parent's working set and multipliers are dual feasible for the child, so the
@@ -44,11 +49,15 @@ use nalgebra::{Cholesky, DMatrix, DVector};
 use thiserror::Error;
 
 mod factor;
+mod form;
 mod polish;
+mod solve;
 #[cfg(test)]
 mod tests;
+mod warm;
 
-use factor::{Member, Side, Working, backward, forward};
+use form::Image;
+pub use warm::WarmStart;
 
 /// A relative proximal weight: `eps = PROX_WEIGHT * max(1, max_i H_ii)`. Larger makes each
 /// proximal iteration move less along a direction of zero curvature (more iterations on a
@@ -165,15 +174,6 @@ pub struct DenseQp {
     pub hi: Vec<f64>,
 }
 
-/// The working set a solve ended with and its point: the start of a related solve.
-#[derive(Clone, Debug, PartialEq)]
-pub struct WarmStart {
-    /// Inequality constraints of the working set: (row, upper side?) with its multiplier.
-    active: Vec<(usize, bool, f64)>,
-    /// The solution (the first proximal centre of the next solve).
-    x: DVector<f64>,
-}
-
 /// The outcome of [`ActiveSet::solve`].
 #[derive(Clone, Debug, PartialEq)]
 pub enum QpOutcome {
@@ -196,26 +196,6 @@ pub enum QpOutcome {
         /// Active-set iterations made.
         iterations: usize,
     },
-}
-
-/// How one strictly convex (proximal) subproblem ended.
-enum Inner {
-    Optimal,
-    Infeasible,
-}
-
-/// One row's image in the least-distance form: `M_i' = L^{-1} a_i` scaled to unit norm, its
-/// norm before the scaling, and its squared norm after it (one up to rounding).
-#[derive(Clone, Debug)]
-struct Image {
-    /// `L^{-1} a_i / |L^{-1} a_i|`. The scaling makes the Gram matrix's diagonal one: rows on
-    /// binaries are `1/sqrt(eps)` longer than the others, and unscaled their Gram matrix
-    /// loses most of its digits to that ratio alone.
-    unit: DVector<f64>,
-    /// `|L^{-1} a_i|`.
-    norm: f64,
-    /// `|unit|^2`.
-    sq: f64,
 }
 
 /// A dense QP prepared for repeated solves with changing row bounds (see the module docs).
@@ -319,72 +299,6 @@ impl ActiveSet {
         })
     }
 
-    /// The image of row `row` (see [`Image`]), computed on first use; `None` for a row out of
-    /// range.
-    fn image(&self, row: usize) -> Option<&Image> {
-        let cell = self.images.get(row)?;
-        if let Some(image) = cell.get() {
-            return Some(image);
-        }
-        let image = self.compute_image(row)?;
-        Some(cell.get_or_init(|| image))
-    }
-
-    /// `L^{-1} a_row` by forward substitution from the row's first nonzero column: the
-    /// entries above it are zero, exactly as a substitution over all of `L` leaves them (it
-    /// only adds zero multiples there), so a simple bound on column `j` costs `(n - j)^2 / 2`
-    /// instead of `n^2 / 2` and its image is the same to the bit.
-    fn compute_image(&self, row: usize) -> Option<Image> {
-        let n = self.num_columns();
-        let terms = self.sparse.get(row)?;
-        let mut b = DVector::zeros(n);
-        for &(j, a) in terms {
-            if let Some(slot) = b.get_mut(j) {
-                *slot = a;
-            }
-        }
-        let first = terms.first().map_or(n, |&(j, _)| j).min(n);
-        let mut tail = b.rows_range_mut(first..);
-        if !self
-            .l
-            .view_range(first.., first..)
-            .solve_lower_triangular_mut(&mut tail)
-        {
-            return None;
-        }
-        let nrm = b.norm();
-        let norm = if nrm > 0.0 {
-            b /= nrm;
-            nrm
-        } else {
-            1.0
-        };
-        let sq = b.norm_squared();
-        Some(Image { unit: b, norm, sq })
-    }
-
-    /// The norm of row `row`'s image before its scaling to unit length.
-    fn image_norm(&self, row: usize) -> f64 {
-        self.image(row).map_or(1.0, |i| i.norm)
-    }
-
-    /// `a_row . x` over the row's nonzero coefficients.
-    fn row_dot(&self, row: usize, x: &DVector<f64>) -> f64 {
-        self.sparse.get(row).map_or(0.0, |terms| {
-            terms.iter().fold(0.0, |acc, &(j, a)| {
-                acc + a * x.get(j).copied().unwrap_or(0.0)
-            })
-        })
-    }
-
-    /// `A x` by rows over their nonzero coefficients.
-    fn rows_times(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_iterator(
-            self.sparse.len(),
-            (0..self.sparse.len()).map(|r| self.row_dot(r, x)),
-        )
-    }
-
     /// Columns of the QP.
     pub fn num_columns(&self) -> usize {
         self.qp.hessian.nrows()
@@ -404,128 +318,7 @@ impl ActiveSet {
         0.5 * x.dot(&(&self.qp.hessian * x)) + self.qp.linear.dot(x) + self.qp.constant
     }
 
-    /// Solves the QP with its current row bounds, from `warm` (a related solve's working set
-    /// and point) when given, and polishes the point by the working set's KKT system.
-    pub fn solve(&self, warm: Option<&WarmStart>) -> Result<QpOutcome, ActiveSetError> {
-        self.solve_with(warm, true)
-    }
-
-    /// [`ActiveSet::solve`], with the final KKT polish only when `polish`: a
-    /// branch-and-bound node needs a bound and a point to round, not the last digits, and
-    /// the polish's `(n + k)`-square LU costs more than a warm-started solve.
-    pub fn solve_with(
-        &self,
-        warm: Option<&WarmStart>,
-        polish: bool,
-    ) -> Result<QpOutcome, ActiveSetError> {
-        let n = self.num_columns();
-        let m = self.qp.lo.len();
-        let mut ws = Working::default();
-        let mut iterations = 0;
-        // Equalities first, while the working set holds nothing else: a dependent equality is
-        // then redundant or contradictory, never a reason to drop another constraint.
-        let mut in_set = vec![false; m];
-        let mut x_c = warm.map_or_else(|| DVector::zeros(n), |w| w.x.clone());
-        if x_c.len() != n {
-            x_c = DVector::zeros(n);
-        }
-        let mut d = self.offsets(&x_c);
-        for row in 0..m {
-            if self.qp.lo.get(row) == self.qp.hi.get(row)
-                && self.qp.hi.get(row).is_some_and(|h| h.is_finite())
-            {
-                let c = Member {
-                    row,
-                    side: Side::Equal,
-                };
-                match self.add(&mut ws, c) {
-                    Ok(()) => {
-                        ws.lambda.push(0.0);
-                        if let Some(s) = in_set.get_mut(row) {
-                            *s = true;
-                        }
-                    }
-                    Err(dep) => {
-                        // Redundant if the equality's offset is the combination's.
-                        let combo: f64 = dep
-                            .z
-                            .iter()
-                            .zip(&ws.members)
-                            .map(|(z, &mj)| z * self.offset(&d, mj))
-                            .sum();
-                        let gap = self.offset(&d, c) - combo;
-                        // Contradictory equalities are rare and not certified here: the
-                        // caller's other solver decides.
-                        if gap.abs() > PRIMAL_TOL * self.offset(&d, c).abs().max(1.0) {
-                            return Err(ActiveSetError::Uncertified);
-                        }
-                    }
-                }
-            }
-        }
-        if let Some(w) = warm {
-            for &(row, upper, lambda) in &w.active {
-                let side = if upper { Side::Upper } else { Side::Lower };
-                let bound = match side {
-                    Side::Upper => self.qp.hi.get(row),
-                    _ => self.qp.lo.get(row),
-                };
-                // A warm constraint whose side vanished (a moved bound) is left out.
-                if in_set.get(row) != Some(&false) || !bound.is_some_and(|b| b.is_finite()) {
-                    continue;
-                }
-                if self.add(&mut ws, Member { row, side }).is_ok() {
-                    ws.lambda.push(lambda.max(0.0));
-                    if let Some(s) = in_set.get_mut(row) {
-                        *s = true;
-                    }
-                }
-            }
-        }
-        // Each proximal iteration may add and drop every constraint a few times; more means
-        // cycling.
-        let per_iteration = 10 * (n + m) + 100;
-        for _ in 0..MAX_PROX_ITERATIONS {
-            let limit = iterations + per_iteration;
-            match self.inner(&mut ws, &mut in_set, &d, &mut iterations, limit)? {
-                Inner::Infeasible => return Ok(QpOutcome::Infeasible { iterations }),
-                Inner::Optimal => {}
-            }
-            let x = self.primal(&ws, &d);
-            let moved = (&x - &x_c).amax();
-            let size = x.amax().max(1.0);
-            if moved <= PROX_STEP_TOL * size + PROX_ROUNDING * d.1.amax() {
-                let (x, polished) = if polish {
-                    self.polish(&ws, x)
-                } else {
-                    (x, false)
-                };
-                let objective = self.objective(&x);
-                let active = ws
-                    .members
-                    .iter()
-                    .zip(&ws.lambda)
-                    .filter(|(c, _)| c.side != Side::Equal)
-                    .map(|(c, &l)| (c.row, c.side == Side::Upper, l))
-                    .collect();
-                return Ok(QpOutcome::Solved {
-                    warm: WarmStart {
-                        active,
-                        x: x.clone(),
-                    },
-                    x,
-                    objective,
-                    polished,
-                    iterations,
-                });
-            }
-            x_c = x;
-            d = self.offsets(&x_c);
-        }
-        Err(ActiveSetError::IterationLimit { iterations })
-    }
-
-    /// The working set's KKT point in the original variables, `H x + f + A_W' mu = 0`,
+    /// The largest violation of a row's bounds at `p`, in unit-row units and relative to
     /// `max(1, |bound| / |a|)` (the measure of [`PRIMAL_TOL`]).
     pub fn violation(&self, p: &DVector<f64>) -> f64 {
         let ax = self.rows_times(p);
@@ -538,257 +331,5 @@ impl ActiveSet {
                 over / nrm / (hi.abs().min(lo.abs()) / nrm).max(1.0)
             })
             .fold(0.0, f64::max)
-    }
-
-    /// `A u` with `u = (H + eps I)^{-1} (f - eps x_c)`: the offsets of the least-distance
-    /// problem's right-hand sides (`d = b + A u`), with `u` itself last.
-    fn offsets(&self, x_c: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
-        let f = &self.qp.linear - x_c * self.eps;
-        let u = self.chol.solve(&f);
-        (self.rows_times(&u), u)
-    }
-
-    /// The right-hand side `d_c` of constraint `c`, in the scaled row's units.
-    fn offset(&self, d: &(DVector<f64>, DVector<f64>), c: Member) -> f64 {
-        let au = d.0.get(c.row).copied().unwrap_or(0.0);
-        let scale = self.image_norm(c.row);
-        let raw = match c.side {
-            Side::Upper | Side::Equal => self.qp.hi.get(c.row).copied().unwrap_or(0.0) + au,
-            Side::Lower => -self.qp.lo.get(c.row).copied().unwrap_or(0.0) - au,
-        };
-        raw / scale
-    }
-
-    /// `x = L^{-T} v - u` with `v = -sum_j lambda_j s_j M_j`: the primal point of the working
-    /// set's multipliers, for the proximal centre whose offsets are `d`.
-    fn primal(&self, ws: &Working, d: &(DVector<f64>, DVector<f64>)) -> DVector<f64> {
-        let v = self.v_of(ws);
-        let u = &d.1;
-        self.lift(&v) - u
-    }
-
-    /// `L^{-T} v`: the least-distance point `v` in the original variables, less `u`.
-    fn lift(&self, v: &DVector<f64>) -> DVector<f64> {
-        self.lt
-            .solve_upper_triangular(v)
-            .unwrap_or_else(|| v.clone())
-    }
-
-    fn v_of(&self, ws: &Working) -> DVector<f64> {
-        let mut v = DVector::zeros(self.num_columns());
-        for (c, &l) in ws.members.iter().zip(&ws.lambda) {
-            if l != 0.0
-                && let Some(image) = self.image(c.row)
-            {
-                v.axpy(-l * c.side.sign(), &image.unit, 1.0);
-            }
-        }
-        v
-    }
-
-    /// Whether the dependent direction of `c` on the working set (`s_c M_c = sum z_j s_j M_j`,
-    /// no inequality with `z_j > 0`) is a Farkas certificate of infeasibility in the original
-    /// rows: `y_j = -z_j / |M_j|`, `y_c = 1 / |M_c|`, and `sum y s a = 0`, `sum y s b < 0`.
-    fn certifies(&self, ws: &Working, z: &[f64], c: Member) -> bool {
-        let n = self.num_columns();
-        let scale = |m: Member| self.image_norm(m.row);
-        let terms = ws
-            .members
-            .iter()
-            .zip(z)
-            .map(|(&m, &zj)| (m, -zj / scale(m)))
-            .chain(std::iter::once((c, 1.0 / scale(c))));
-        let mut combo = DVector::zeros(n);
-        let (mut size, mut rhs, mut rhs_size) = (0.0, 0.0, 0.0);
-        for (m, y) in terms {
-            let sign = m.side.sign();
-            let bound = match m.side {
-                Side::Upper | Side::Equal => self.qp.hi.get(m.row),
-                Side::Lower => self.qp.lo.get(m.row),
-            }
-            .copied()
-            .unwrap_or(0.0);
-            combo.axpy(y * sign, &self.qp.rows.row(m.row).transpose(), 1.0);
-            size += y.abs() * self.norms.get(m.row).copied().unwrap_or(1.0);
-            rhs += y * sign * bound;
-            rhs_size += y.abs() * bound.abs().max(1.0);
-        }
-        combo.amax() <= CERTIFICATE_TOL * size && rhs <= -CERTIFICATE_TOL * rhs_size
-    }
-
-    /// The working set's unconstrained dual optimum `G lambda* = -d_W`.
-    fn dual_optimum(&self, ws: &Working, d: &(DVector<f64>, DVector<f64>)) -> Vec<f64> {
-        let rhs: Vec<f64> = ws.members.iter().map(|&c| -self.offset(d, c)).collect();
-        let y: Vec<f64> = forward(&ws.l, &rhs)
-            .iter()
-            .zip(&ws.dd)
-            .map(|(y, dj)| y / dj)
-            .collect();
-        backward(&ws.l, &y)
-    }
-
-    /// The most violated constraint outside the working set at the working set's point (in
-    /// unit-row units), if any is violated beyond [`PRIMAL_TOL`].
-    fn most_violated(
-        &self,
-        ws: &Working,
-        in_set: &[bool],
-        d: &(DVector<f64>, DVector<f64>),
-    ) -> Option<Member> {
-        // `A x = A L^{-T} v - A u`: a triangular solve and a sparse product instead of the
-        // images of every row, and only for the rows outside the working set (its own rows
-        // hold at its point) that have a side.
-        let w = self.lift(&self.v_of(ws));
-        let mut best: Option<(f64, Member)> = None;
-        for (row, (&aui, &norm)) in d.0.iter().zip(&self.norms).enumerate() {
-            let (lo, hi) = (
-                self.qp.lo.get(row).copied().unwrap_or(f64::NEG_INFINITY),
-                self.qp.hi.get(row).copied().unwrap_or(f64::INFINITY),
-            );
-            if in_set.get(row) != Some(&false) || !(lo.is_finite() || hi.is_finite()) {
-                continue;
-            }
-            let ax = self.row_dot(row, &w) - aui;
-            let sides = [(ax - hi, hi, Side::Upper), (lo - ax, lo, Side::Lower)];
-            for (excess, bound, side) in sides {
-                if !bound.is_finite() {
-                    continue;
-                }
-                let scaled = excess / norm;
-                // `ax` is a difference of two terms as large as `A u`: its rounding floor.
-                let tol =
-                    PRIMAL_TOL * (bound / norm).abs().max(1.0) + PROX_ROUNDING * aui.abs() / norm;
-                if scaled > tol && best.is_none_or(|(b, _)| scaled > b) {
-                    best = Some((scaled, Member { row, side }));
-                }
-            }
-        }
-        best.map(|(_, c)| c)
-    }
-
-    /// One strictly convex subproblem from the working set `ws` (dual feasible: every
-    /// inequality multiplier is non-negative).
-    fn inner(
-        &self,
-        ws: &mut Working,
-        in_set: &mut [bool],
-        d: &(DVector<f64>, DVector<f64>),
-        iterations: &mut usize,
-        limit: usize,
-    ) -> Result<Inner, ActiveSetError> {
-        loop {
-            *iterations += 1;
-            if *iterations > limit {
-                return Err(ActiveSetError::IterationLimit {
-                    iterations: *iterations,
-                });
-            }
-            let star = self.dual_optimum(ws, d);
-            let floor = -DUAL_TOL * star.iter().fold(1.0, |m: f64, s| m.max(s.abs()));
-            let negative = ws
-                .members
-                .iter()
-                .zip(&star)
-                .any(|(c, &s)| c.side != Side::Equal && s < floor);
-            if negative {
-                // Step from the dual feasible multipliers towards the optimum; the first
-                // inequality multiplier to reach zero leaves.
-                let mut alpha = 1.0;
-                let mut block = None;
-                for (j, ((c, &l), &s)) in ws.members.iter().zip(&ws.lambda).zip(&star).enumerate() {
-                    let p = s - l;
-                    if c.side != Side::Equal && p < 0.0 {
-                        let ratio = (-l / p).max(0.0);
-                        if ratio < alpha || block.is_none() && ratio <= alpha {
-                            alpha = ratio;
-                            block = Some(j);
-                        }
-                    }
-                }
-                for (l, &s) in ws.lambda.iter_mut().zip(&star) {
-                    *l += alpha * (s - *l);
-                }
-                if let Some(j) = block {
-                    if let Some(c) = ws.members.get(j)
-                        && let Some(slot) = in_set.get_mut(c.row)
-                    {
-                        *slot = false;
-                    }
-                    Self::remove(ws, j);
-                }
-                continue;
-            }
-            ws.lambda = star;
-            let Some(c) = self.most_violated(ws, in_set, d) else {
-                // The working set's own constraints are not re-checked above: check that the
-                // factorisation still solves them (a near-dependent row that slipped past
-                // the pivot test shows here), and give up rather than return a wrong point.
-                let v = self.v_of(ws);
-                let residual = ws
-                    .members
-                    .iter()
-                    .map(|&c| {
-                        let d_c = self.offset(d, c);
-                        let mv = self.image(c.row).map_or(0.0, |i| i.unit.dot(&v));
-                        (mv * c.side.sign() - d_c).abs() / d_c.abs().max(1.0)
-                    })
-                    .fold(0.0, f64::max);
-                if residual > WORKING_SET_TOL {
-                    return Err(ActiveSetError::Inaccurate { residual });
-                }
-                return Ok(Inner::Optimal);
-            };
-            // Add `c`, stepping along dependent directions until it fits.
-            let mut lambda_c = 0.0;
-            loop {
-                match self.add(ws, c) {
-                    Ok(()) => {
-                        ws.lambda.push(lambda_c);
-                        if let Some(slot) = in_set.get_mut(c.row) {
-                            *slot = true;
-                        }
-                        break;
-                    }
-                    Err(dep) => {
-                        let mut t = f64::INFINITY;
-                        let mut block = None;
-                        for (j, ((cj, &l), &z)) in
-                            ws.members.iter().zip(&ws.lambda).zip(&dep.z).enumerate()
-                        {
-                            if cj.side != Side::Equal && z > 0.0 {
-                                let ratio = l / z;
-                                if ratio < t {
-                                    t = ratio;
-                                    block = Some(j);
-                                }
-                            }
-                        }
-                        let Some(j) = block else {
-                            return if self.certifies(ws, &dep.z, c) {
-                                Ok(Inner::Infeasible)
-                            } else {
-                                Err(ActiveSetError::Uncertified)
-                            };
-                        };
-                        for (l, &z) in ws.lambda.iter_mut().zip(&dep.z) {
-                            *l -= t * z;
-                        }
-                        lambda_c += t;
-                        if let Some(cj) = ws.members.get(j)
-                            && let Some(slot) = in_set.get_mut(cj.row)
-                        {
-                            *slot = false;
-                        }
-                        Self::remove(ws, j);
-                        *iterations += 1;
-                        if *iterations > limit {
-                            return Err(ActiveSetError::IterationLimit {
-                                iterations: *iterations,
-                            });
-                        }
-                    }
-                }
-            }
-        }
     }
 }
