@@ -13,6 +13,7 @@ use crate::check::{self, CheckOptions};
 use crate::diag::Diagnostics;
 use crate::hir::Spec;
 use crate::span::Source;
+use crate::syntax::SyntaxError;
 
 /// A spec that checked without errors.
 #[derive(Clone, Debug)]
@@ -75,12 +76,7 @@ impl SpecError {
 /// Reads, decodes and checks the spec file `path` with `opts`; the file's name in
 /// diagnostics is `path` as given.
 pub fn load_spec(path: impl AsRef<Path>, opts: &CheckOptions) -> Result<LoadedSpec, SpecError> {
-    let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| ReadFailed {
-        path: path.display().to_string(),
-        source,
-    })?;
-    let (source, utf8) = crate::syntax::decode(&path.display().to_string(), bytes);
+    let (source, utf8) = read_source(path.as_ref())?;
     let mut checked = check::check_source(&source, opts);
     if let Some(e) = utf8 {
         // First (the sort is stable), so that it precedes the syntax errors its replacement
@@ -93,6 +89,18 @@ pub fn load_spec(path: impl AsRef<Path>, opts: &CheckOptions) -> Result<LoadedSp
         checked.spec = None;
     }
     loaded(source, checked)
+}
+
+/// Reads and decodes the spec file `path`, named `path` as given: its text (an invalid UTF-8
+/// byte replaced by U+FFFD) and the diagnostic `stlc::syntax::invalid_utf8` of the first such
+/// byte. The one place a spec file's bytes become text, for [`load_spec`] and for `stlc fmt`
+/// (which parses without checking), so both read the same file the same way.
+pub(crate) fn read_source(path: &Path) -> Result<(Source, Option<SyntaxError>), ReadFailed> {
+    let bytes = std::fs::read(path).map_err(|source| ReadFailed {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(crate::syntax::decode(&path.display().to_string(), bytes))
 }
 
 /// Checks spec text with `opts`; `name` names it in diagnostics.

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use super::spec_file::{ReadFailed, WriteFailed};
+use super::spec_file::WriteFailed;
 use super::{CliError, Exit};
 use crate::diag::Diagnostics;
 use crate::syntax;
@@ -52,13 +52,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut status = Exit::Success;
     for path in &args.files {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| {
-            CliError::usage(ReadFailed {
-                path: name.clone(),
-                source,
-            })
-        })?;
-        let (src, utf8) = syntax::decode(&name, bytes);
+        let (src, utf8) = crate::spec::read_source(path).map_err(CliError::usage)?;
         if let Some(e) = utf8 {
             let mut d = Diagnostics::new();
             d.error(e);
