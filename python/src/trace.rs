@@ -333,8 +333,7 @@ pub(crate) fn read_trace(spec: &hir::Spec, trace: &Bound<'_, PyAny>) -> PyResult
     let used = monitor::signals_used(spec, &roots);
     let mut columns: Vec<(SignalId, Vec<f64>)> = Vec::new();
     let mut len: Option<(usize, String)> = None;
-    for (index, signal) in spec.signals.iter().enumerate() {
-        let id = SignalId(u32::try_from(index).unwrap_or(u32::MAX));
+    for (id, signal) in spec.signal_ids() {
         if !cols.names().contains(&signal.name) {
             if used.contains(&id) {
                 let reader = spec

@@ -129,14 +129,9 @@ pub fn reported_signals(spec: &crate::hir::Spec, trace: &ClosedLoopTrace) -> (us
 /// such requirement.
 pub fn first_constrained_sample(exp: &Experiment) -> Option<usize> {
     let spec = exp.spec();
-    let output = crate::hir::SignalId(
-        u32::try_from(
-            spec.signals
-                .iter()
-                .position(|s| s.role == crate::hir::Role::Output)?,
-        )
-        .ok()?,
-    );
+    let (output, _) = spec
+        .signal_ids()
+        .find(|(_, s)| s.role == crate::hir::Role::Output)?;
     spec.requirements.iter().find_map(|r| {
         let Formula::Always(iv, body) = &spec.formula(r.formula).kind else {
             return None;

@@ -37,8 +37,7 @@ pub struct SampleVerdict {
 pub fn monitor_trace(spec: &Spec, trace: &ClosedLoopTrace) -> Result<Trace, ExperimentError> {
     let at = |v: &[f64], j: usize| v.get(j).copied().unwrap_or(f64::NAN);
     let mut columns: Vec<(SignalId, Vec<f64>)> = Vec::new();
-    for (i, s) in spec.signals.iter().enumerate() {
-        let id = SignalId(u32::try_from(i).unwrap_or(u32::MAX));
+    for (id, s) in spec.signal_ids() {
         let values: Option<Vec<f64>> = match s.role {
             Role::Input => trace.input_index(&s.name).map(|j| {
                 let mut last = 0.0;

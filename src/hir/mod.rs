@@ -211,13 +211,19 @@ impl Spec {
         &self.signals[id.index()]
     }
 
+    /// The declared signals with their ids, in declaration order: a consumer walks the
+    /// signals through this instead of minting a [`SignalId`] from a position.
+    pub fn signal_ids(&self) -> impl Iterator<Item = (SignalId, &Signal)> + '_ {
+        // INVARIANT: `check` gives every signal an id below `u32::MAX`, so the zip stops at
+        // the end of `signals`, never at the end of the range.
+        (0..=u32::MAX).map(SignalId).zip(&self.signals)
+    }
+
     /// The signal with this name, if declared.
     pub fn signal_by_name(&self, name: &str) -> Option<SignalId> {
-        self.signals
-            .iter()
-            .position(|s| s.name == name)
-            .and_then(|i| u32::try_from(i).ok())
-            .map(SignalId)
+        self.signal_ids()
+            .find(|(_, s)| s.name == name)
+            .map(|(id, _)| id)
     }
 
     /// The requirement with this name, if declared.

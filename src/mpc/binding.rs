@@ -120,8 +120,7 @@ pub(crate) fn bind(
     let mut inputs = Vec::new();
     let mut disturbances = Vec::new();
     let mut predicted_raw = Vec::new();
-    for (index, s) in spec.signals.iter().enumerate() {
-        let id = SignalId(u32::try_from(index).unwrap_or(u32::MAX));
+    for (id, s) in spec.signal_ids() {
         let err = |problem: String, help: String| MpcError::Binding {
             name: s.name.clone(),
             problem,

@@ -148,8 +148,7 @@ pub fn write(
         .signals
         .iter()
         .filter_map(|(name, _, values)| {
-            let id = spec.signals.iter().position(|s| s.name == *name)?;
-            let id = SignalId(u32::try_from(id).ok()?);
+            let id = spec.signal_by_name(name)?;
             Some(Panel {
                 caption: name.clone(),
                 y_desc: spec.signal(id).unit.clone().unwrap_or_default(),

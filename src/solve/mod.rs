@@ -17,7 +17,7 @@ pub mod start;
 
 use std::time::Instant;
 
-use crate::hir::{Role, SignalId, Spec};
+use crate::hir::{Role, Spec};
 use crate::model::LinearModel;
 use crate::monitor::{self, Trace, Verdict};
 use crate::mpc::{
@@ -518,14 +518,10 @@ fn trajectory(mpc: &Mpc, decision: &crate::Decision, measurement: &Measurement) 
 
 /// The monitor's verdict on `t` (every requirement at sample 0).
 fn check(spec: &Spec, t: &Trajectory) -> Result<Vec<Verdict>, SolveError> {
-    let ids = t.signals.iter().filter_map(|(name, _, values)| {
-        spec.signals.iter().position(|s| s.name == *name).map(|i| {
-            (
-                SignalId(u32::try_from(i).unwrap_or(u32::MAX)),
-                values.clone(),
-            )
-        })
-    });
+    let ids = t
+        .signals
+        .iter()
+        .filter_map(|(name, _, values)| spec.signal_by_name(name).map(|id| (id, values.clone())));
     let trace = Trace::with_len(t.time_s.len(), ids)?;
     Ok(monitor::evaluate(spec, &trace)?)
 }

@@ -424,13 +424,12 @@ impl Tape {
                 .ok_or(StartError::UnorderedFormula { id: r.formula.0 })?;
             conjuncts.push(first);
         }
-        for (index, signal) in spec.signals.iter().enumerate() {
+        for (id, signal) in spec.signal_ids() {
             let (true, Some(range), Role::Output | Role::State) =
                 (with_ranges, signal.range, signal.role)
             else {
                 continue;
             };
-            let id = SignalId(u32::try_from(index).unwrap_or(u32::MAX));
             for t in 0..samples {
                 // A signal nothing provides is not constrained by the MILP either.
                 let Ok(s) = b.signal(id, t) else { break };
