@@ -51,14 +51,17 @@ impl SampleRows {
         }
     }
 
-    /// The rows `ks` (increasing) as columns: value `j` of row `ks[r]` into
-    /// `out[j * height + r]`, for `height >= ks.len()`; rows past the end leave their slots as
-    /// they are. Consecutive rows (a chunk of a log) are read as one slice, without a lookup a
-    /// row: the lifting of a fit reads every transition's states and inputs this way.
+    /// The rows `ks` as columns: value `j` of row `ks[r]` into `out[j * height + r]`, for
+    /// `height >= ks.len()`; rows past the end leave their slots as they are. Consecutive rows
+    /// (a chunk of a log) are read as one slice, without a lookup a row: the lifting of a fit
+    /// reads every transition's states and inputs this way.
     pub fn columns_into(&self, ks: &[usize], height: usize, out: &mut [f64]) {
         let w = self.width;
+        let consecutive = ks
+            .windows(2)
+            .all(|p| p.first().map(|k| k + 1) == p.get(1).copied());
         let block = match (ks.first(), ks.last()) {
-            (Some(&first), Some(&last)) if last - first + 1 == ks.len() && last < self.rows => {
+            (Some(&first), Some(&last)) if consecutive && last < self.rows => {
                 self.values.get(first * w..(last + 1) * w)
             }
             _ => None,
@@ -166,5 +169,10 @@ mod tests {
         // A row past the end leaves its slots.
         rows.columns_into(&[3, 4], 3, &mut out);
         assert_eq!(out, [3.0, 3.0, 3.0, 13.0, 13.0, 13.0]);
+        // Rows out of order or repeated are read one by one, not as the span they cover.
+        rows.columns_into(&[2, 2, 3], 3, &mut out);
+        assert_eq!(out, [2.0, 2.0, 3.0, 12.0, 12.0, 13.0]);
+        rows.columns_into(&[3, 1, 2], 3, &mut out);
+        assert_eq!(out, [3.0, 1.0, 2.0, 13.0, 11.0, 12.0]);
     }
 }
