@@ -487,7 +487,9 @@ impl<'a> PreparedLift<'a> {
         let (powers, base) = table.split_at_mut(self.entries.len() * height);
         for (column, &(j, p)) in powers.chunks_exact_mut(height).zip(&self.entries) {
             let source = states.get(j * height..(j + 1) * height).unwrap_or_default();
-            base.copy_from_slice(source);
+            for (b, &x) in base.iter_mut().zip(source) {
+                *b = x;
+            }
             power_column(base, p, column);
         }
         let mut start = 0;

@@ -196,9 +196,10 @@ fn regress_by_normal_equations(
     let with_states = selection.is_none();
     let t = if with_states { big_n + n } else { big_n };
     // The lifted regressors are kept for a second pass where lifting is dear: a thin-plate
-    // value costs a logarithm, and lifting 10^5 samples of 48 of them again took longer
-    // than faulting in the memory that keeping them takes. Monomials are a few products a
-    // sample (and seldom need the second pass): they are lifted again.
+    // value costs a logarithm (lifting 10^5 samples of 48 of them again, even a column at a
+    // time, took as long as faulting in the memory that keeping them takes: seven
+    // interleaved runs, docs/koopman.md). Monomials are a few products a sample (and seldom
+    // need the second pass): they are lifted again.
     let keep =
         lifter.expensive && usable.len() * m * std::mem::size_of::<f64>() <= LIFTED_CACHE_BYTES;
     let (gram, kept) = gram_pass(lifter, usable, (with_states, t), keep)?;
@@ -573,20 +574,26 @@ mod tests {
 
     #[test]
     fn the_lifted_columns_are_the_lifted_rows() {
-        // Column by column (the monomials through `lift_columns`, the rest a row at a time),
-        // in chunks that cut episodes, with and without the states: the same bits as the
-        // rows, and the targets rebuilt from kept regressors the same again.
-        let data = episodes(7, 50);
-        for spec in [
-            "degree:3",
-            "degree:2+tps:6",
-            "degree:1+delay:3",
-            "degree:3+gauss:4+delay:2:p",
+        // Column by column (monomials and radial functions through `lift_columns`, delays a
+        // row at a time), in chunks that cut episodes, with and without the states: the same
+        // bits as the rows, and the targets rebuilt from kept regressors the same again. The
+        // one-transition episodes take the column-wise lifting of every successor.
+        let logged = episodes(7, 50);
+        let independent = episodes(300, 1);
+        for (data, spec) in [
+            (&logged, "degree:3"),
+            (&logged, "degree:2+tps:6"),
+            (&logged, "degree:1+delay:3"),
+            (&logged, "degree:3+gauss:4+delay:2:p"),
+            (&independent, "degree:3"),
+            (&independent, "degree:2+tps:6"),
+            (&independent, "degree:2+gauss:4"),
         ] {
-            let d = dictionary(spec, &data);
+            let d = dictionary(spec, data);
             let depth = d.delays.as_ref().map_or(0, |x| x.depth);
-            let usable = usable_transitions(depth, &data);
-            let lifter = Lifter::new(&d, &data, sizes(&d));
+            let usable = usable_transitions(depth, data);
+            assert!(usable.len() >= 200, "{spec}: {} usable", usable.len());
+            let lifter = Lifter::new(&d, data, sizes(&d));
             let (zt, targets) = lifter.rows(&usable).unwrap().matrices(lifter.sizes);
             let (m, big_n) = (lifter.sizes.regressors(), lifter.sizes.observables);
             for with_states in [false, true] {

@@ -102,7 +102,9 @@ impl LiftedColumns {
 /// Where more than one successor in this many ends its episode (independent transitions),
 /// a chunk's successors are all lifted a column at a time rather than copied from the next
 /// sample and lifted one at a time where that breaks: the copies are the cheaper where most
-/// episodes continue, a lifting one row at a time the dearer where few do.
+/// episodes continue, a lifting one row at a time the dearer where few do. A threshold
+/// between the two cases, not tuned: a log's chunk has one or two ends, a transition file's
+/// has one per row.
 const COLUMNWISE_SUCCESSORS: usize = 8;
 
 /// Writes `values` into row `row` of the column-major `columns` (`rows` values a column).
@@ -270,11 +272,7 @@ impl Lifter<'_> {
         let (z, targets) = values.split_at_mut(m * rows);
         let (z0, signals) = z.split_at_mut(big_n * rows);
         if self.dictionary.columnwise() {
-            let states = sizes.states * rows.max(1);
-            lifted.resize(states, 0.0);
-            let states = lifted.get_mut(..states).unwrap_or_default();
-            data.x0.columns_into(transitions, rows, states);
-            self.dictionary.lift_columns(rows, states, table, z0)?;
+            self.lift_columns_of(&data.x0, transitions, (lifted, table), z0)?;
         } else {
             table.resize(self.dictionary.table_len(), 0.0);
             lifted.resize(big_n, 0.0);
@@ -287,6 +285,23 @@ impl Lifter<'_> {
         data.u.columns_into(transitions, rows, inputs);
         data.w.columns_into(transitions, rows, disturbances);
         self.targets_into(transitions, with_states, z, (targets, table, lifted))
+    }
+
+    /// The states `states[k]` of `transitions` lifted a column at a time into `out`
+    /// ([`PreparedLift::lift_columns`]), read as columns into `scratch` first.
+    fn lift_columns_of(
+        &self,
+        states: &SampleRows,
+        transitions: &[usize],
+        (scratch, table): (&mut Vec<f64>, &mut Vec<f64>),
+        out: &mut [f64],
+    ) -> Result<(), KoopmanError> {
+        let rows = transitions.len();
+        let len = self.sizes.states * rows.max(1);
+        scratch.resize(len, 0.0);
+        let columns = scratch.get_mut(..len).unwrap_or_default();
+        states.columns_into(transitions, rows, columns);
+        self.dictionary.lift_columns(rows, columns, table, out)
     }
 
     /// Target columns: the observables, and the states `with_states`.
@@ -353,11 +368,7 @@ impl Lifter<'_> {
         if self.dictionary.columnwise() && ends * COLUMNWISE_SUCCESSORS > rows {
             // Independent transitions (a transition file, `stlc.fit` from Python): every
             // successor lifted, a column at a time, to the same bits as one at a time.
-            let height = self.sizes.states * rows;
-            lifted.resize(height, 0.0);
-            let successors = lifted.get_mut(..height).unwrap_or_default();
-            data.x1.columns_into(transitions, rows, successors);
-            self.dictionary.lift_columns(rows, successors, table, z1)?;
+            self.lift_columns_of(&data.x1, transitions, (lifted, table), z1)?;
         } else {
             table.resize(self.dictionary.table_len().max(table.len()), 0.0);
             lifted.resize(big_n, 0.0);
