@@ -23,7 +23,7 @@
 
 use std::ops::Range;
 
-use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Dyn, SVD, SymmetricEigen};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, SVD, SymmetricEigen};
 
 use super::error::KoopmanError;
 use super::predictor::Conditioning;
@@ -83,40 +83,107 @@ fn by_sample(values: &[f64], rows: usize) -> DMatrixView<'_, f64> {
     DMatrixView::from_slice(values, rows, values.len() / rows.max(1))
 }
 
-/// The same columns transposed (`columns x rows`, strides, no copy).
-fn by_signal(values: &[f64], rows: usize) -> DMatrixView<'_, f64, Dyn, Dyn> {
-    DMatrixView::from_slice_with_strides_generic(
-        values,
-        Dyn(values.len() / rows.max(1)),
-        Dyn(rows),
-        Dyn(rows),
-        Dyn(1),
-    )
-}
-
-/// nalgebra's `gemm` hands a product to matrixmultiply only when every dimension exceeds
-/// this (its `SMALL_DIM`); below it, it loops over the columns of the left factor, which in
-/// the column-major chunks are strided by a whole column, and a fit of 2 observables took
-/// 2.6 s at 10^5 samples that way. [`add_transposed_product`] takes dot products of the
-/// contiguous columns there instead.
-const GEMM_MIN_DIM: usize = 6;
-
-/// `out += A^T B` for column-major `a` (`rows x p`) and `b` (`rows x q`), `out` `p x q`:
-/// matrixmultiply's kernel when the product is large enough for nalgebra to hand it over, else
-/// a dot product of two contiguous columns per entry (in a fixed order: the same bits on any
-/// thread).
-fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: usize) {
-    let (p, q) = (out.nrows(), out.ncols());
-    if p >= GEMM_MIN_DIM && q >= GEMM_MIN_DIM && rows >= GEMM_MIN_DIM {
-        out.gemm(1.0, &by_signal(a, rows), &by_sample(b, rows), 1.0);
-        return;
+/// `out += A^T B` for column-major `a` (`rows x p`) and `b` (`rows x q`), `out` `p x q`, as
+/// inner products of the contiguous columns, two of `a` by two of `b` at a time (each value
+/// loaded serves two entries, [`Dots2x2`]). Where `a`'s first `lower` columns are `b`'s, that
+/// block is symmetric: the two-by-two blocks above its diagonal are not formed, and the
+/// caller mirrors the lower triangle ([`Gram::zz`]).
+///
+/// Why not a general matrix product: the chunk's long dimension is the summed one, and
+/// contiguous, so the products are inner products of columns. matrixmultiply's kernel needs
+/// both factors packed into tiles across the columns first (a transpose of every chunk), and
+/// pads a 19 x 10 product to its 8 x 4 tiles; the packing and the padding were most of a
+/// 9-monomial fit's products (perf, docs/koopman.md, "Inner products"). Every entry is summed
+/// in one fixed order on a given CPU: the same bits on any number of threads.
+fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: usize, lower: usize) {
+    fn column(values: &[f64], rows: usize, i: usize) -> &[f64] {
+        values.get(i * rows..(i + 1) * rows).unwrap_or_default()
     }
-    for (j, b_col) in b.chunks_exact(rows.max(1)).take(q).enumerate() {
-        for (i, a_col) in a.chunks_exact(rows.max(1)).take(p).enumerate() {
-            if let Some(entry) = out.get_mut((i, j)) {
-                *entry += dot(a_col, b_col);
+    let arch = pulp::Arch::new();
+    let (p, q) = (out.nrows(), out.ncols());
+    for i0 in (0..p).step_by(2) {
+        // An odd last column is paired with itself, its duplicate entries not written.
+        let i1 = (i0 + 1).min(p - 1);
+        let a = [column(a, rows, i0), column(a, rows, i1)];
+        for j0 in (0..q).step_by(2) {
+            if i0 < lower && j0 > i1 {
+                break;
+            }
+            let j1 = (j0 + 1).min(q - 1);
+            let b = [column(b, rows, j0), column(b, rows, j1)];
+            let sums = arch.dispatch(Dots2x2 { a, b });
+            let distinct = |first: usize, second: usize| 1 + usize::from(second > first);
+            let pairs = [(i0, sums[0]), (i1, sums[1])];
+            for (i, row) in pairs.into_iter().take(distinct(i0, i1)) {
+                for (j, sum) in [(j0, row[0]), (j1, row[1])]
+                    .into_iter()
+                    .take(distinct(j0, j1))
+                {
+                    if let Some(entry) = out.get_mut((i, j)) {
+                        *entry += sum;
+                    }
+                }
             }
         }
+    }
+}
+
+/// `[[a_i . b_j]]` of two columns `a` by two columns `b`, all of one length, in the widest
+/// vectors the CPU has (pulp dispatches: AVX2 with FMA, else one lane): two vector sums per
+/// entry over the whole groups of rows (enough independent sums to hide the latency of the
+/// fused multiply-adds), then the remaining rows one by one.
+struct Dots2x2<'a> {
+    a: [&'a [f64]; 2],
+    b: [&'a [f64]; 2],
+}
+
+impl pulp::WithSimd for Dots2x2<'_> {
+    type Output = [[f64; 2]; 2];
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> Self::Output {
+        let [(x0, _), (x1, _)] = self.a.map(S::as_simd_f64s);
+        let [(y0, _), (y1, _)] = self.b.map(S::as_simd_f64s);
+        let zero = simd.splat_f64s(0.0);
+        let mut sums = [[zero; 2]; 4];
+        let (x0, x1, y0, y1) = (
+            x0.chunks_exact(2),
+            x1.chunks_exact(2),
+            y0.chunks_exact(2),
+            y1.chunks_exact(2),
+        );
+        let paired = x0.len() * 2;
+        for ((x0, x1), (y0, y1)) in x0.zip(x1).zip(y0.zip(y1)) {
+            let (&[u0, u0_], &[u1, u1_], &[v0, v0_], &[v1, v1_]) = (x0, x1, y0, y1) else {
+                continue;
+            };
+            let [[s00, s00_], [s01, s01_], [s10, s10_], [s11, s11_]] = &mut sums;
+            *s00 = simd.mul_add_e_f64s(u0, v0, *s00);
+            *s01 = simd.mul_add_e_f64s(u0, v1, *s01);
+            *s10 = simd.mul_add_e_f64s(u1, v0, *s10);
+            *s11 = simd.mul_add_e_f64s(u1, v1, *s11);
+            *s00_ = simd.mul_add_e_f64s(u0_, v0_, *s00_);
+            *s01_ = simd.mul_add_e_f64s(u0_, v1_, *s01_);
+            *s10_ = simd.mul_add_e_f64s(u1_, v0_, *s10_);
+            *s11_ = simd.mul_add_e_f64s(u1_, v1_, *s11_);
+        }
+        // The rows after the last whole pair of vectors: those of an odd last vector, then
+        // those that fill no vector.
+        let lanes = std::mem::size_of::<S::f64s>() / std::mem::size_of::<f64>();
+        let paired = paired * lanes;
+        let rest = |x: &[f64], y: &[f64]| -> f64 {
+            x.iter().zip(y).skip(paired).map(|(u, v)| u * v).sum()
+        };
+        let [a0, a1] = self.a;
+        let [b0, b1] = self.b;
+        let total = |[lo, hi]: [S::f64s; 2], x: &[f64], y: &[f64]| {
+            simd.reduce_sum_f64s(simd.add_f64s(lo, hi)) + rest(x, y)
+        };
+        let [s00, s01, s10, s11] = sums;
+        [
+            [total(s00, a0, b0), total(s01, a0, b1)],
+            [total(s10, a1, b0), total(s11, a1, b1)],
+        ]
     }
 }
 
@@ -174,7 +241,7 @@ impl Gram {
         let (rows, m) = (chunk.rows, self.m);
         debug_assert_eq!(chunk.regressors, m, "a chunk of another fit");
         let (z, targets) = chunk.values.split_at((rows * m).min(chunk.values.len()));
-        add_transposed_product(&mut self.products, chunk.values, z, rows);
+        add_transposed_product(&mut self.products, chunk.values, z, rows, m);
         for (sq, column) in self
             .target_sq
             .iter_mut()
@@ -201,9 +268,12 @@ impl Gram {
         self.samples
     }
 
-    /// The leading `columns x columns` block of `Z Z^T`.
+    /// The leading `columns x columns` block of `Z Z^T` (formed below its diagonal only,
+    /// [`add_transposed_product`], and mirrored here).
     fn zz(&self, columns: usize) -> DMatrix<f64> {
-        self.products.view((0, 0), (columns, columns)).into_owned()
+        let mut zz = self.products.view((0, 0), (columns, columns)).into_owned();
+        zz.fill_upper_triangle_with_lower_triangle();
+        zz
     }
 
     /// The block of `Z Y^T` of the first `rows` regressors and the targets `columns`.
@@ -265,7 +335,7 @@ impl Residuals {
             *sq += dot(column, column);
         }
         if with_products {
-            add_transposed_product(&mut self.ze, z, y, rows);
+            add_transposed_product(&mut self.ze, z, y, rows, 0);
         }
     }
 
@@ -429,10 +499,58 @@ mod tests {
 
     use nalgebra::DMatrix;
 
-    use super::{Chunk, Gram, NormalEquations, Residuals};
+    use super::{Chunk, Gram, NormalEquations, Residuals, add_transposed_product};
     use crate::koopman::Regression;
     use crate::koopman::regression::solve_least_squares;
     use crate::koopman::regression::tests::problem;
+
+    #[test]
+    fn the_inner_products_are_the_transposed_product() {
+        // Odd and even column counts, chunks shorter than a vector, between whole pairs of
+        // vectors and longer, with and without the mirrored block.
+        for (rows, p, q, lower) in [
+            (3, 1, 1, 0),
+            (13, 5, 3, 3),
+            (37, 19, 10, 10),
+            (256, 4, 7, 0),
+        ] {
+            let a: Vec<f64> = (0..rows * p)
+                .map(|i| ((i * 7919) % 113) as f64 / 17.0 - 3.0)
+                .collect();
+            let b: Vec<f64> = if lower > 0 {
+                a[..rows * q].to_vec()
+            } else {
+                (0..rows * q)
+                    .map(|i| ((i * 104729) % 97) as f64 / 13.0 - 2.5)
+                    .collect()
+            };
+            let (am, bm) = (
+                DMatrix::from_column_slice(rows, p, &a),
+                DMatrix::from_column_slice(rows, q, &b),
+            );
+            let expected = am.transpose() * &bm;
+            let mut out = DMatrix::from_element(p, q, 1.0);
+            add_transposed_product(&mut out, &a, &b, rows, lower);
+            for i in 0..p {
+                for j in 0..q {
+                    let want = expected[(i, j)] + 1.0;
+                    let scale = am.column(i).norm() * bm.column(j).norm() + 1.0;
+                    let formed = (out[(i, j)] - want).abs() <= 1e-14 * scale;
+                    // Above the diagonal of the mirrored block, outside the diagonal's 2 x 2
+                    // blocks, an entry is left as it was.
+                    let skipped = i < lower && j / 2 > i / 2 && out[(i, j)] == 1.0;
+                    assert!(
+                        formed || skipped,
+                        "({i}, {j}) of {rows} x {p} x {q}: {} against {want}",
+                        out[(i, j)]
+                    );
+                    if i < lower && j / 2 > i / 2 {
+                        assert!(skipped, "({i}, {j}) of {rows} x {p} x {q} formed");
+                    }
+                }
+            }
+        }
+    }
 
     /// The Gram of `zt, yt` by chunks of `rows`, column-major as the fit lifts them, merged
     /// in order.

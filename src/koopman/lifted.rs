@@ -7,7 +7,7 @@ use super::data::Transitions;
 use super::dictionary::{Dictionary, PreparedLift};
 use super::error::KoopmanError;
 use super::gram::Chunk;
-use super::samples::SampleRows;
+use super::samples::{SampleRows, consecutive};
 use nalgebra::DMatrix;
 
 /// The transitions the regression uses: all of them without delays; with a delay of `depth`,
@@ -82,10 +82,19 @@ pub(super) struct LiftedColumns {
     pub(super) values: Vec<f64>,
     /// Samples of the chunk.
     pub(super) rows: usize,
-    /// One lifted state (scratch).
-    lifted: Vec<f64>,
-    /// The lifting's scratch ([`PreparedLift::table_len`] values, or that many columns).
+    /// The lifting's working memory.
+    scratch: Scratch,
+}
+
+/// The working memory of lifting a chunk, reused from chunk to chunk.
+#[derive(Default)]
+pub(super) struct Scratch {
+    /// The lifting's table ([`PreparedLift::table_len`] values, or that many columns).
     table: Vec<f64>,
+    /// One lifted state, or a chunk's states as columns.
+    lifted: Vec<f64>,
+    /// The chunk's positions whose successor is lifted ([`Lifter::successor_breaks`]).
+    breaks: Vec<usize>,
 }
 
 impl LiftedColumns {
@@ -263,8 +272,7 @@ impl Lifter<'_> {
         let LiftedColumns {
             values,
             rows: count,
-            lifted,
-            table,
+            scratch,
         } = out;
         *count = rows;
         // Every value is written below, so the buffer is not cleared first.
@@ -272,8 +280,10 @@ impl Lifter<'_> {
         let (z, targets) = values.split_at_mut(m * rows);
         let (z0, signals) = z.split_at_mut(big_n * rows);
         if self.dictionary.columnwise() {
+            let Scratch { table, lifted, .. } = &mut *scratch;
             self.lift_columns_of(&data.x0, transitions, (lifted, table), z0)?;
         } else {
+            let Scratch { table, lifted, .. } = &mut *scratch;
             table.resize(self.dictionary.table_len(), 0.0);
             lifted.resize(big_n, 0.0);
             for (i, &k) in transitions.iter().enumerate() {
@@ -284,7 +294,7 @@ impl Lifter<'_> {
         let (inputs, disturbances) = signals.split_at_mut((sizes.inputs * rows).min(signals.len()));
         data.u.columns_into(transitions, rows, inputs);
         data.w.columns_into(transitions, rows, disturbances);
-        self.targets_into(transitions, with_states, z, (targets, table, lifted))
+        self.targets_into(transitions, with_states, z, (targets, scratch))
     }
 
     /// The states `states[k]` of `transitions` lifted a column at a time into `out`
@@ -325,12 +335,7 @@ impl Lifter<'_> {
         out.values
             .resize((m + self.target_columns(with_states)) * rows, 0.0);
         let targets = out.values.get_mut(m * rows..).unwrap_or_default();
-        self.targets_into(
-            transitions,
-            with_states,
-            z,
-            (targets, &mut out.table, &mut out.lifted),
-        )
+        self.targets_into(transitions, with_states, z, (targets, &mut out.scratch))
     }
 
     /// The targets of `transitions` into `targets`, given their regressors `z` (column-major,
@@ -343,7 +348,7 @@ impl Lifter<'_> {
         transitions: &[usize],
         with_states: bool,
         z: &[f64],
-        (targets, table, lifted): (&mut [f64], &mut Vec<f64>, &mut Vec<f64>),
+        (targets, scratch): (&mut [f64], &mut Scratch),
     ) -> Result<(), KoopmanError> {
         let big_n = self.sizes.observables;
         let rows = transitions.len();
@@ -351,21 +356,14 @@ impl Lifter<'_> {
         if rows == 0 {
             return Ok(());
         }
-        let continues = |i: usize, k: usize| {
-            transitions.get(i + 1) == Some(&(k + 1))
-                && data.episode.get(k + 1) == data.episode.get(k)
-                && data
-                    .x0
-                    .get(k + 1)
-                    .is_some_and(|next| Some(next) == data.x1.get(k))
-        };
         let (z1, states) = targets.split_at_mut((big_n * rows).min(targets.len()));
-        let ends = transitions
-            .iter()
-            .enumerate()
-            .filter(|&(i, &k)| !continues(i, k))
-            .count();
-        if self.dictionary.columnwise() && ends * COLUMNWISE_SUCCESSORS > rows {
+        self.successor_breaks(transitions, &mut scratch.breaks);
+        let Scratch {
+            table,
+            lifted,
+            breaks,
+        } = scratch;
+        if self.dictionary.columnwise() && breaks.len() * COLUMNWISE_SUCCESSORS > rows {
             // Independent transitions (a transition file, `stlc.fit` from Python): every
             // successor lifted, a column at a time, to the same bits as one at a time.
             self.lift_columns_of(&data.x1, transitions, (lifted, table), z1)?;
@@ -379,8 +377,8 @@ impl Lifter<'_> {
                     to.copy_from_slice(from);
                 }
             }
-            for (i, &k) in transitions.iter().enumerate() {
-                if !continues(i, k) {
+            for &i in breaks.iter() {
+                if let Some(&k) = transitions.get(i) {
                     self.after(k, table, lifted)?;
                     scatter(z1, rows, i, lifted.iter());
                 }
@@ -390,5 +388,61 @@ impl Lifter<'_> {
             data.x0.columns_into(transitions, rows, states);
         }
         Ok(())
+    }
+
+    /// The positions in `transitions` whose successor is not the next position's state
+    /// (into `breaks`, in order): where the next transition is not `k + 1`, starts another
+    /// episode, or does not start from the very state `k` ended in; the last position always.
+    /// The successors of the others are the next lifted state, copied.
+    fn successor_breaks(&self, transitions: &[usize], breaks: &mut Vec<usize>) {
+        breaks.clear();
+        let data = self.data;
+        let (Some(&first), Some(&last)) = (transitions.first(), transitions.last()) else {
+            return;
+        };
+        let width = data.x0.width();
+        let block = (width > 0 && consecutive(transitions))
+            .then(|| {
+                Some((
+                    data.x0.block(first + 1..last + 1)?,
+                    data.x1.block(first..last)?,
+                    data.episode.get(first..last + 1)?,
+                ))
+            })
+            .flatten();
+        match block {
+            // A log's chunk: rows compared as two shifted blocks, without a lookup a row.
+            Some((next_states, reached, episodes)) => {
+                let steps = next_states
+                    .chunks_exact(width)
+                    .zip(reached.chunks_exact(width))
+                    .zip(episodes.iter().zip(episodes.iter().skip(1)));
+                for (i, ((next, end), (episode, next_episode))) in steps.enumerate() {
+                    if next != end || episode != next_episode {
+                        breaks.push(i);
+                    }
+                }
+            }
+            None => {
+                let next = transitions.iter().skip(1).map(Some).chain([None]);
+                for (i, (&k, next)) in transitions
+                    .iter()
+                    .zip(next)
+                    .enumerate()
+                    .take(transitions.len() - 1)
+                {
+                    let continues = next == Some(&(k + 1))
+                        && data.episode.get(k + 1) == data.episode.get(k)
+                        && data
+                            .x0
+                            .get(k + 1)
+                            .is_some_and(|next| Some(next) == data.x1.get(k));
+                    if !continues {
+                        breaks.push(i);
+                    }
+                }
+            }
+        }
+        breaks.push(transitions.len() - 1);
     }
 }

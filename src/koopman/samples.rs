@@ -51,34 +51,53 @@ impl SampleRows {
         }
     }
 
+    /// The values of the consecutive rows `rows`, row after row, if they are all there.
+    pub fn block(&self, rows: std::ops::Range<usize>) -> Option<&[f64]> {
+        let w = self.width;
+        if rows.end <= self.rows && rows.start <= rows.end {
+            self.values.get(rows.start * w..rows.end * w)
+        } else {
+            None
+        }
+    }
+
     /// The rows `ks` as columns: value `j` of row `ks[r]` into `out[j * height + r]`, for
     /// `height >= ks.len()`; rows past the end leave their slots as they are. Consecutive rows
     /// (a chunk of a log) are read as one slice, without a lookup a row: the lifting of a fit
     /// reads every transition's states and inputs this way.
     pub fn columns_into(&self, ks: &[usize], height: usize, out: &mut [f64]) {
         let w = self.width;
-        let consecutive = ks
-            .windows(2)
-            .all(|p| p.first().map(|k| k + 1) == p.get(1).copied());
         let block = match (ks.first(), ks.last()) {
-            (Some(&first), Some(&last)) if consecutive && last < self.rows => {
-                self.values.get(first * w..(last + 1) * w)
-            }
+            (Some(&first), Some(&last)) if consecutive(ks) => self.block(first..last + 1),
             _ => None,
         };
-        let columns = out.chunks_exact_mut(height.max(1)).take(w).enumerate();
+        let columns = out.chunks_exact_mut(height.max(1)).take(w);
         match block {
-            Some(block) => {
-                for (j, column) in columns {
-                    for (slot, row) in column.iter_mut().zip(block.chunks_exact(w)) {
-                        if let Some(&v) = row.get(j) {
-                            *slot = v;
+            Some(block) => match w {
+                // One value a row (an input): the block is the column.
+                1 => {
+                    if let Some(column) = columns.into_iter().next() {
+                        let n = column.len().min(block.len());
+                        if let (Some(to), Some(from)) = (column.get_mut(..n), block.get(..n)) {
+                            to.copy_from_slice(from);
                         }
                     }
                 }
-            }
+                _ => {
+                    // Row after row, each value to its column: the block is read once, in
+                    // order, rather than once per column with a stride.
+                    let mut columns: Vec<&mut [f64]> = columns.collect();
+                    for (r, row) in block.chunks_exact(w.max(1)).enumerate() {
+                        for (column, &v) in columns.iter_mut().zip(row) {
+                            if let Some(slot) = column.get_mut(r) {
+                                *slot = v;
+                            }
+                        }
+                    }
+                }
+            },
             None => {
-                for (j, column) in columns {
+                for (j, column) in columns.enumerate() {
                     for (slot, &k) in column.iter_mut().zip(ks) {
                         if let Some(&v) = self.get(k).and_then(|row| row.get(j)) {
                             *slot = v;
@@ -124,6 +143,13 @@ impl SampleRows {
     pub fn reserve(&mut self, additional: usize) {
         self.values.reserve(additional * self.width);
     }
+}
+
+/// Whether every entry of `ks` is the one before plus one (rows read as one block).
+pub(crate) fn consecutive(ks: &[usize]) -> bool {
+    ks.iter()
+        .zip(ks.iter().skip(1))
+        .all(|(k, next)| k + 1 == *next)
 }
 
 #[cfg(test)]
