@@ -187,23 +187,45 @@ impl pulp::WithSimd for Dots2x2<'_> {
     }
 }
 
-/// `a . b`, in four interleaved sums (a fixed order, vectorised) and the tail.
+/// `a . b` in the widest vectors the CPU has ([`Dots2x2`]'s order: two vector sums, then the
+/// remaining values).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0_f64; 4];
-    let (mut xs, mut ys) = (a.chunks_exact(4), b.chunks_exact(4));
-    for (x, y) in (&mut xs).zip(&mut ys) {
-        for (s, (u, v)) in acc.iter_mut().zip(x.iter().zip(y)) {
-            *s += u * v;
+    pulp::Arch::new().dispatch(Dot { a, b })
+}
+
+/// [`dot`]'s kernel.
+struct Dot<'a> {
+    a: &'a [f64],
+    b: &'a [f64],
+}
+
+impl pulp::WithSimd for Dot<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
+        let (x, _) = S::as_simd_f64s(self.a);
+        let (y, _) = S::as_simd_f64s(self.b);
+        let zero = simd.splat_f64s(0.0);
+        let (mut lo, mut hi) = (zero, zero);
+        let (x, y) = (x.chunks_exact(2), y.chunks_exact(2));
+        let paired = x.len() * 2;
+        for (x, y) in x.zip(y) {
+            if let (&[u, u_], &[v, v_]) = (x, y) {
+                lo = simd.mul_add_e_f64s(u, v, lo);
+                hi = simd.mul_add_e_f64s(u_, v_, hi);
+            }
         }
+        let lanes = std::mem::size_of::<S::f64s>() / std::mem::size_of::<f64>();
+        let rest: f64 = self
+            .a
+            .iter()
+            .zip(self.b)
+            .skip(paired * lanes)
+            .map(|(u, v)| u * v)
+            .sum();
+        simd.reduce_sum_f64s(simd.add_f64s(lo, hi)) + rest
     }
-    let tail: f64 = xs
-        .remainder()
-        .iter()
-        .zip(ys.remainder())
-        .map(|(u, v)| u * v)
-        .sum();
-    let [a0, a1, a2, a3] = acc;
-    ((a0 + a1) + (a2 + a3)) + tail
 }
 
 /// `Z Z^T`, `Z Y^T` and each target's `|Y_j|^2` over the samples seen (`Z`: `m` regressors,

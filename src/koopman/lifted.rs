@@ -14,6 +14,10 @@ use nalgebra::DMatrix;
 /// those with `depth` predecessors in their episode (the first `depth` of every episode have
 /// no such past and are left out).
 pub(super) fn usable_transitions(depth: usize, data: &Transitions) -> Vec<usize> {
+    if depth == 0 {
+        // Every transition: the list written at once, without a look at the episodes.
+        return (0..data.episode.len()).collect();
+    }
     let mut start = 0;
     let mut usable = Vec::with_capacity(data.len());
     for (k, e) in data.episode.iter().enumerate() {
