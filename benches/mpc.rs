@@ -24,8 +24,8 @@ fn experiment(
     let src = Source::new("warm_water.stl", include_str!("../specs/warm_water.stl"));
     let spec = check_source(&src, &CheckOptions::default()).spec.unwrap();
     let mut config = ExperimentConfig::default();
-    config.mpc.cost = cost;
-    config.mpc.policy = policy;
+    config.mpc.settings.cost.kind = cost;
+    config.mpc.settings.policy = policy;
     config.solver.backend = backend;
     let plant = setup::load_plant(&config).unwrap();
     let (predictor, _) = setup::predictor_for(choice, &plant, &config, spec.period_s).unwrap();

@@ -164,24 +164,24 @@ impl RunArgs {
             c.solver.mip_gap = v;
         }
         if let Some(v) = self.policy {
-            c.mpc.policy = v;
+            c.mpc.settings.policy = v;
         }
         match self.margin {
-            Some(Margin::Value(v)) => c.mpc.margin = v,
+            Some(Margin::Value(v)) => c.mpc.settings.margin = v,
             Some(Margin::Auto) => c.mpc.margin_auto = true,
             None => {}
         }
         if let Some(v) = self.margin_growth {
-            c.mpc.margin_growth = v;
+            c.mpc.settings.margin_growth = v;
         }
         if let Some(v) = self.cost {
-            c.mpc.cost = v;
+            c.mpc.settings.cost.kind = v;
         }
         if let Some(v) = self.backend {
             c.solver.backend = v;
         }
         if let Some(v) = self.deadline {
-            c.mpc.deadline = Some(experiment::config::Deadline::Seconds(v));
+            c.mpc.settings.deadline = Some(experiment::config::Deadline::Seconds(v));
         }
         if self.warm_start {
             c.solver.warm_start = true;
@@ -196,7 +196,7 @@ impl RunArgs {
             c.solver.branching = v;
         }
         if let Some(v) = self.relaxation_budget {
-            c.mpc.deadline = Some(experiment::config::Deadline::Relaxations(v));
+            c.mpc.settings.deadline = Some(experiment::config::Deadline::Relaxations(v));
         }
         c.validate().map_err(|e| experiment_error(e, None))?;
         Ok(c)
@@ -525,10 +525,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         &loaded.spec,
         &format!("the `{}` plant", plant.name()),
         Some(
-            config
-                .mpc
-                .reference
-                .unwrap_or(experiment::config::PAPER_REFERENCE),
+            k.exp
+                .controller()
+                .settings()
+                .cost
+                .outputs
+                .first()
+                .map_or(experiment::config::PAPER_REFERENCE, |o| o.reference),
         ),
         state_labels,
         &state_unit,

@@ -157,7 +157,7 @@ fn experiments(
     choice: &PredictorChoice,
 ) -> Result<(Vec<(f64, Experiment)>, String), CliError> {
     let mut config = args.run.config()?;
-    config.mpc.policy = InfeasibilityPolicy::Soften;
+    config.mpc.settings.policy = InfeasibilityPolicy::Soften;
     let base = check_options(&args.run.params, &args.run.allow)?;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let first = load_spec(&args.spec, &base)?;

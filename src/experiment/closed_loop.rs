@@ -474,6 +474,8 @@ impl Experiment {
         } else {
             config.own_cost_settings(spec)
         };
+        // The run reports the settings it used, the shorthand expanded.
+        let config = config.resolved(&settings);
         let mpc = Mpc::new(spec, model, settings)?;
         let mut wiring = Wiring::new(&mpc, &plant, &disturbances)?;
         wiring.measured = measured;
@@ -493,7 +495,8 @@ impl Experiment {
         self.mpc.spec()
     }
 
-    /// The settings.
+    /// The settings, the `[mpc]` table as the controller got it (the shorthand expanded on
+    /// the spec, the `[solver]` table in it).
     pub fn config(&self) -> &ExperimentConfig {
         &self.config
     }

@@ -43,7 +43,11 @@ pub fn resolve_margin(
     }
     match predictor.fit.validation.as_ref() {
         Some(v) if !v.error_quantiles.is_empty() => {
-            config.mpc.margin_per_depth.clone_from(&v.error_quantiles);
+            config
+                .mpc
+                .settings
+                .margin_per_depth
+                .clone_from(&v.error_quantiles);
             Ok(())
         }
         _ => Err(ExperimentError::NoErrorQuantiles),

@@ -65,8 +65,11 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
     // heats more slowly than predicted, and at 240 s even full power is predicted to miss by
     // a fraction of a millikelvin. The run stops there and says so.
     let stop = ExperimentConfig {
-        mpc: stlc::experiment::config::ControllerConfig {
-            policy: InfeasibilityPolicy::Stop,
+        mpc: stlc::experiment::config::MpcTable {
+            settings: stlc::MpcSettings {
+                policy: InfeasibilityPolicy::Stop,
+                ..config.mpc.settings.clone()
+            },
             ..config.mpc.clone()
         },
         ..config.clone()
@@ -87,8 +90,11 @@ fn run_paper(predictor: &Predictor, config: ExperimentConfig) {
 
     // Soften: the run goes on, and the plant satisfies both specs (per the monitor).
     let soft = ExperimentConfig {
-        mpc: stlc::experiment::config::ControllerConfig {
-            policy: InfeasibilityPolicy::Soften,
+        mpc: stlc::experiment::config::MpcTable {
+            settings: stlc::MpcSettings {
+                policy: InfeasibilityPolicy::Soften,
+                ..config.mpc.settings.clone()
+            },
             ..config.mpc.clone()
         },
         ..config
@@ -141,7 +147,12 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
     let oa = run(SolverBackend::Highs);
     assert_eq!(bnb.termination, oa.termination);
     assert_eq!(bnb.trace.steps.len(), oa.trace.steps.len());
-    let tol = ExperimentConfig::default().mpc.exact_tolerance;
+    let tol = ExperimentConfig::default()
+        .mpc
+        .settings
+        .cost
+        .exact_tolerance
+        .0;
     for (a, b) in bnb.trace.steps.iter().zip(&oa.trace.steps) {
         assert_eq!(
             std::mem::discriminant(&a.status),
@@ -192,7 +203,7 @@ fn infeasible_first_step_names_the_spec_and_sample() {
     // From 5 degC the tank cannot reach 40 degC by 240 s even at full power.
     let spec = spec_with(WARM_WATER, &[("t_start", 240.0)]);
     let mut config = config();
-    config.mpc.policy = InfeasibilityPolicy::Stop;
+    config.mpc.settings.policy = InfeasibilityPolicy::Stop;
     config.plant.x0 = Some(stlc::experiment::config::InitialState::Uniform(5.0));
     let exp = Experiment::new(&spec, plant(), linear(), config).unwrap();
     let outcome = exp.run(&[5.0; 6]).unwrap();
@@ -217,13 +228,13 @@ fn margin_tightens_the_plan() {
     // The first plan with a margin keeps the predicted output above 40 + margin.
     let spec = spec_with(WARM_WATER, &[]);
     let mut config = config();
-    config.mpc.margin = 0.5;
-    config.mpc.policy = InfeasibilityPolicy::Soften;
+    config.mpc.settings.margin = 0.5;
+    config.mpc.settings.policy = InfeasibilityPolicy::Soften;
     let exp = Experiment::new(&spec, plant(), linear(), config).unwrap();
     let with = exp.run(&[30.0; 6]).unwrap();
     let exp0 = Experiment::new(&spec, plant(), linear(), {
         let mut c = self::config();
-        c.mpc.policy = InfeasibilityPolicy::Soften;
+        c.mpc.settings.policy = InfeasibilityPolicy::Soften;
         c
     })
     .unwrap();
@@ -252,8 +263,8 @@ fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
     let spec = spec_with(WARM_WATER, &[]);
     let stop = |growth: f64| {
         let mut c = config();
-        c.mpc.policy = InfeasibilityPolicy::Stop;
-        c.mpc.margin_growth = growth;
+        c.mpc.settings.policy = InfeasibilityPolicy::Stop;
+        c.mpc.settings.margin_growth = growth;
         c
     };
     let exp = Experiment::new(&spec, plant(), koopman(), stop(0.0)).unwrap();
@@ -289,7 +300,7 @@ fn margin_growth_lets_the_paper_setup_run_to_the_end_under_stop() {
     );
 
     let mut bad = config();
-    bad.mpc.margin_growth = -0.01;
+    bad.mpc.settings.margin_growth = -0.01;
     let err = bad.validate().unwrap_err();
     assert!(err.to_string().contains("`mpc.margin_growth`"), "{err}");
 }
@@ -358,7 +369,7 @@ fn config_files() {
         "[mpc]\nhorizon = 5\ncost = \"l1\"\n[plant]\nx0 = [1, 2, 3, 4, 5, 6]\n",
     )
     .unwrap();
-    assert_eq!(c.mpc.horizon, 5);
+    assert_eq!(c.mpc.settings.horizon, 5);
     assert_eq!(
         c.plant.x0_or_paper().resolve(6).unwrap(),
         vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]

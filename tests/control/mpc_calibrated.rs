@@ -51,8 +51,8 @@ fn after_start(trace: &ClosedLoopTrace) -> (Vec<bool>, Vec<f64>) {
 fn check_cycling(policy: InfeasibilityPolicy, margin_growth: f64) {
     let mut config = ExperimentConfig::default();
     config.plant.name = Some("calibrated".to_owned());
-    config.mpc.policy = policy;
-    config.mpc.margin_growth = margin_growth;
+    config.mpc.settings.policy = policy;
+    config.mpc.settings.margin_growth = margin_growth;
     let plant = setup::load_plant(&config).unwrap();
     let predictor = setup::fit_default_koopman(&plant, &config).unwrap();
     let exp = Experiment::new(&spec(), plant, predictor, config).unwrap();

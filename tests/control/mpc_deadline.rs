@@ -40,7 +40,7 @@ fn config(deadline: Option<Deadline>) -> ExperimentConfig {
         },
         ..ExperimentConfig::default()
     };
-    c.mpc.deadline = deadline;
+    c.mpc.settings.deadline = deadline;
     c
 }
 
@@ -274,9 +274,9 @@ fn warm_start_finds_the_same_optimum() {
 #[test]
 fn deadline_in_the_config_file() {
     let c = ExperimentConfig::from_toml("[mpc]\ndeadline = { relaxations = 2 }\n").unwrap();
-    assert_eq!(c.mpc.deadline, Some(Deadline::Relaxations(2)));
+    assert_eq!(c.mpc.settings.deadline, Some(Deadline::Relaxations(2)));
     let c = ExperimentConfig::from_toml("[mpc]\ndeadline = { seconds = 0.05 }\n").unwrap();
-    assert_eq!(c.mpc.deadline, Some(Deadline::Seconds(0.05)));
+    assert_eq!(c.mpc.settings.deadline, Some(Deadline::Seconds(0.05)));
     assert!(ExperimentConfig::from_toml("[mpc]\ndeadline = { seconds = 0.0 }\n").is_err());
     assert!(ExperimentConfig::from_toml("[mpc]\ndeadline = { minutes = 1 }\n").is_err());
 }

@@ -61,7 +61,7 @@ fn margin_auto_tightens_each_predicted_sample_by_its_depths_quantile() {
     let predictor = fit(true);
     let mut c = config(true);
     setup::resolve_margin(&mut c, &predictor).unwrap();
-    let q = c.mpc.margin_per_depth.clone();
+    let q = c.mpc.settings.margin_per_depth.clone();
     assert_eq!(q.len(), VALIDATION_HORIZON);
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warm_water.stl");
     let spec = stlc::check_file(path, &CheckOptions::default()).unwrap();

@@ -5,8 +5,13 @@
 //! Section 4.2: h = 60 s, Np = 10, Q = 1, R = 10, end = 1200 s, x0 = 15 degC in every component,
 //! w = 10 degC, the `reconstructed` plant, the paper's 16 observables, u in [0, 26.5] kW.
 //! `configs/paper.toml` is the documented example; `docs/experiments.md` explains each key.
+//!
+//! The `[mpc]` table is the core's [`MpcSettings`] ([`MpcTable`], `mpc_table.rs`), with a
+//! scalar shorthand (`q`, `r`, `reference`, `u_min`, `u_max`) that expands against the spec
+//! here ([`ExperimentConfig::mpc_settings`]).
 
-use std::collections::BTreeMap;
+mod mpc_table;
+
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -18,9 +23,8 @@ pub use crate::mpc::settings::Deadline;
 pub use crate::mpc::settings::{
     CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
 };
-use crate::mpc::settings::{
-    CostSettings, InputCost, InputLimit, MpcSettings, OutputCost, RateLimit, Tolerance,
-};
+use crate::mpc::settings::{InputCost, InputLimit, MpcSettings, OutputCost};
+pub use mpc_table::{MpcTable, PAPER_END_S, Shorthand};
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
 pub const PAPER_REFERENCE: f64 = 40.0;
@@ -39,92 +43,14 @@ pub const PAPER_R: f64 = 10.0;
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExperimentConfig {
-    /// Receding-horizon controller settings.
-    pub mpc: ControllerConfig,
+    /// Receding-horizon controller settings: the core's, with the file's shorthand.
+    pub mpc: MpcTable,
     /// The simulated plant and its initial condition.
     pub plant: PlantSettings,
     /// Where the linear predictor comes from.
     pub predictor: PredictorSettings,
     /// MILP solver settings.
     pub solver: SolverSettings,
-}
-
-/// Receding-horizon controller settings of an experiment (the `[mpc]` table); the core's
-/// [`MpcSettings`] come from them ([`ExperimentConfig::mpc_settings`]).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ControllerConfig {
-    /// Prediction horizon `Np`, in samples.
-    pub horizon: usize,
-    /// Final time of the closed loop, seconds (the spec's `end`).
-    pub end_s: f64,
-    /// Output weight `Q` of the cost; absent = the paper's 1 in the paper's experiment, 1 with
-    /// a `reference` on a user's model.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub q: Option<f64>,
-    /// Input weight `R` of the cost; absent = the paper's 10 in the paper's experiment, no
-    /// input term on a user's model.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub r: Option<f64>,
-    /// Output reference of the cost, in the output's unit; absent = the paper's 40 degC in the
-    /// paper's experiment, no output term on a user's model.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference: Option<f64>,
-    /// Lower input bound, in the input's unit, intersected with the spec's declared range;
-    /// absent = the declared range alone.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub u_min: Option<f64>,
-    /// Upper input bound, as `u_min`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub u_max: Option<f64>,
-    /// The cost: the paper's quadratic J solved exactly, or its l1 counterpart.
-    pub cost: CostKind,
-    /// Relative tolerance of the exact quadratic cost: the plan's true J is within this
-    /// fraction (of `max(1, J)`) of a proven lower bound (branch and bound prunes with it,
-    /// outer approximation stops when the MILP lower bound is this close).
-    pub exact_tolerance: f64,
-    /// What to do when the MILP of a step is infeasible. The default is `soften`: on the
-    /// paper's setup the MILP of step 4 is infeasible by a fraction of a millikelvin (see
-    /// `docs/experiments.md`), and stopping there would leave no closed loop to look at.
-    pub policy: InfeasibilityPolicy,
-    /// Robustness margin, in the output's unit: output predicates are tightened by this much.
-    pub margin: f64,
-    /// Growth of the tightening with the prediction depth, in the output's unit per sample: the
-    /// output predicates at predicted sample `k + i` are tightened by `margin + margin_growth * i`
-    /// (robust MPC's constraint tightening; at the next step the same sample is tightened by one
-    /// step less, so slack appears as the plan is re-solved). `0` = a constant margin.
-    pub margin_growth: f64,
-    /// Tighten each predicted sample by the predictor's validated error quantile at its
-    /// depth (`--margin auto`; [`MpcSettings::margin_per_depth`]), on top of `margin` and
-    /// `margin_growth`.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub margin_auto: bool,
-    /// The per-depth tightening (output unit, depth 1 first); filled from the predictor by
-    /// `margin_auto`.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub margin_per_depth: Vec<f64>,
-    /// A per-step deadline (`deadline = { seconds = 0.05 }` or `{ relaxations = 4 }`); absent
-    /// = none. What a step applies when it comes: [`MpcSettings::deadline`].
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub deadline: Option<Deadline>,
-    /// The input applied when a deadline leaves nothing better, one per spec input; absent =
-    /// chosen by the monitor ([`MpcSettings::safe_input`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub safe_input: Option<Vec<f64>>,
-    /// Rate penalties on input moves by input name (do-mpc's `rterm`,
-    /// `rates = { q1 = 0.5 }`): `weight * (u(k+i) - u(k+i-1))^2` in the cost at every planned
-    /// sample ([`crate::mpc::CostSettings::rates`]).
-    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub rates: BTreeMap<String, f64>,
-    /// Rate limits by input name (`max_moves = { q1 = 1.0 }`): `|u(k) - u(k-1)|` at most this
-    /// per sample, in the input's unit ([`MpcSettings::rate_limits`]).
-    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub max_moves: BTreeMap<String, f64>,
-    /// Time-varying references of tracked outputs (do-mpc's `tvp` for setpoints): a CSV file,
-    /// as `stlc mpc --references` takes it (relative to the working directory, as the other
-    /// paths of the file); the flag replaces it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub references: Option<String>,
 }
 
 /// The plant that is simulated in the loop.
@@ -193,32 +119,6 @@ impl InitialState {
     }
 }
 
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        ControllerConfig {
-            horizon: 10,
-            end_s: 1200.0,
-            q: None,
-            r: None,
-            reference: None,
-            u_min: None,
-            u_max: None,
-            cost: CostKind::Exact,
-            exact_tolerance: DEFAULT_EXACT_TOLERANCE,
-            policy: InfeasibilityPolicy::Soften,
-            margin: 0.0,
-            margin_growth: 0.0,
-            margin_auto: false,
-            margin_per_depth: Vec::new(),
-            deadline: None,
-            safe_input: None,
-            rates: BTreeMap::new(),
-            max_moves: BTreeMap::new(),
-            references: None,
-        }
-    }
-}
-
 impl Default for PlantSettings {
     fn default() -> Self {
         PlantSettings {
@@ -284,25 +184,25 @@ impl ExperimentConfig {
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// The controller settings of the paper's experiment for `spec`: the paper's cost
-    /// `Q (y - reference)^2 + R u^2` on the spec's first output and every input (the file's
-    /// `q`, `r` and `reference`, or the paper's 1, 10 and 40 degC), the input bounds, the end
-    /// time, the policy, margins and solver.
+    /// The controller settings of the paper's experiment for `spec`: the file's settings,
+    /// with the paper's cost `Q (y - reference)^2 + R u^2` on the spec's first output and
+    /// every input where the file gives no such term (the shorthand `q`, `r` and
+    /// `reference`, or the paper's 1, 10 and 40 degC), the shorthand's input bounds, and the
+    /// `[solver]` table.
     pub fn mpc_settings(&self, spec: &Spec) -> MpcSettings {
-        let m = &self.mpc;
+        let sh = &self.mpc.shorthand;
         self.settings_with_cost(
             spec,
-            Some(m.q.unwrap_or(PAPER_Q)),
-            Some(m.reference.unwrap_or(PAPER_REFERENCE)),
-            Some(m.r.unwrap_or(PAPER_R)),
+            Some(sh.q.unwrap_or(PAPER_Q)),
+            Some(sh.reference.unwrap_or(PAPER_REFERENCE)),
+            Some(sh.r.unwrap_or(PAPER_R)),
         )
     }
 
     /// The controller settings for a user's own model: as [`ExperimentConfig::mpc_settings`],
-    /// but with no end time and none of the paper's defaults. The cost has an output term
-    /// only where the file gives a `reference` (weight `q`, or 1) and an input term only where
-    /// it gives `r`; the inputs are bounded by the spec's declared ranges (and `u_min`,
-    /// `u_max` if given).
+    /// but with no end time and none of the paper's defaults. The shorthand gives an output
+    /// term only with a `reference` (weight `q`, or 1) and an input term only with `r`; the
+    /// inputs are bounded by the spec's declared ranges (and `u_min`, `u_max` if given).
     pub fn user_model_settings(&self, spec: &Spec) -> MpcSettings {
         let mut settings = self.own_cost_settings(spec);
         settings.end_s = None;
@@ -312,11 +212,16 @@ impl ExperimentConfig {
     /// The settings of a closed loop to `end_s` on a plant that is not the paper's: the
     /// file's cost only, as [`ExperimentConfig::user_model_settings`], with the end time.
     pub fn own_cost_settings(&self, spec: &Spec) -> MpcSettings {
-        let m = &self.mpc;
-        let q = m.reference.map(|_| m.q.unwrap_or(1.0));
-        self.settings_with_cost(spec, q, m.reference, m.r)
+        let sh = &self.mpc.shorthand;
+        let q = sh.reference.map(|_| sh.q.unwrap_or(1.0));
+        self.settings_with_cost(spec, q, sh.reference, sh.r)
     }
 
+    /// The file's settings with the shorthand expanded on `spec`: the output term
+    /// `(q, reference)` on the first output unless the file lists output terms, the input
+    /// term `r` on every input unless it lists input terms, `u_min` and `u_max` on every
+    /// input (the declared range where one is absent) unless it lists input limits. (The
+    /// file cannot give both forms of a term: [`MpcTable`] refuses that.)
     fn settings_with_cost(
         &self,
         spec: &Spec,
@@ -324,70 +229,59 @@ impl ExperimentConfig {
         reference: Option<f64>,
         r: Option<f64>,
     ) -> MpcSettings {
-        let m = &self.mpc;
+        let sh = &self.mpc.shorthand;
+        let mut settings = self.mpc.settings.clone();
         let first_output = spec.signals.iter().find(|s| s.role == Role::Output);
-        let inputs = spec.signals.iter().filter(|s| s.role == Role::Input);
-        let output_cost = q.zip(reference).and_then(|(weight, reference)| {
-            first_output.map(|s| OutputCost {
-                signal: s.name.clone(),
-                weight,
-                reference,
-            })
-        });
-        let input_cost = |weight: f64| {
-            inputs.clone().map(move |s| InputCost {
-                input: s.name.clone(),
-                weight,
-            })
-        };
-        let limits = (m.u_min.is_some() || m.u_max.is_some()).then(|| {
-            inputs.clone().map(|s| InputLimit {
-                input: s.name.clone(),
-                lo: m
-                    .u_min
-                    .or(s.range.map(|r| r.lo))
-                    .unwrap_or(f64::NEG_INFINITY),
-                hi: m.u_max.or(s.range.map(|r| r.hi)).unwrap_or(f64::INFINITY),
-            })
-        });
-        MpcSettings {
-            horizon: m.horizon,
-            end_s: Some(m.end_s),
-            cost: CostSettings {
-                kind: m.cost,
-                exact_tolerance: Tolerance(m.exact_tolerance),
-                outputs: output_cost.into_iter().collect(),
-                inputs: r.map(input_cost).into_iter().flatten().collect(),
-                rates: m
-                    .rates
-                    .iter()
-                    .map(|(input, &weight)| InputCost {
-                        input: input.clone(),
+        let inputs = || spec.signals.iter().filter(|s| s.role == Role::Input);
+        if settings.cost.outputs.is_empty() {
+            settings.cost.outputs = q
+                .zip(reference)
+                .and_then(|(weight, reference)| {
+                    first_output.map(|s| OutputCost {
+                        signal: s.name.clone(),
                         weight,
+                        reference,
                     })
-                    .collect(),
-                reference_schedules: Vec::new(),
-            },
-            policy: m.policy,
-            margin: m.margin,
-            margin_growth: m.margin_growth,
-            margin_per_depth: m.margin_per_depth.clone(),
-            deadline: m.deadline,
-            safe_input: m.safe_input.clone(),
-            // The harness judges the whole plant trace offline (verify.rs).
-            monitor: false,
-            step_time_budget_s: None,
-            input_limits: limits.into_iter().flatten().collect(),
-            rate_limits: m
-                .max_moves
-                .iter()
-                .map(|(input, &max)| RateLimit {
-                    input: input.clone(),
-                    max,
                 })
-                .collect(),
-            solver: self.solver.clone(),
+                .into_iter()
+                .collect();
         }
+        if settings.cost.inputs.is_empty()
+            && let Some(weight) = r
+        {
+            settings.cost.inputs = inputs()
+                .map(|s| InputCost {
+                    input: s.name.clone(),
+                    weight,
+                })
+                .collect();
+        }
+        if settings.input_limits.is_empty() && (sh.u_min.is_some() || sh.u_max.is_some()) {
+            settings.input_limits = inputs()
+                .map(|s| InputLimit {
+                    input: s.name.clone(),
+                    lo: sh
+                        .u_min
+                        .or(s.range.map(|r| r.lo))
+                        .unwrap_or(f64::NEG_INFINITY),
+                    hi: sh.u_max.or(s.range.map(|r| r.hi)).unwrap_or(f64::INFINITY),
+                })
+                .collect();
+        }
+        // The harness judges the whole plant trace offline (verify.rs).
+        settings.monitor = false;
+        settings.solver = self.solver.clone();
+        settings
+    }
+
+    /// This config with its `[mpc]` table resolved to `settings` (what a run used): the
+    /// shorthand expanded, so that a summary shows every term by signal, and reading the
+    /// printed table back gives the same settings.
+    pub fn resolved(&self, settings: &MpcSettings) -> ExperimentConfig {
+        let mut resolved = self.clone();
+        resolved.mpc.settings = settings.clone();
+        resolved.mpc.shorthand = Shorthand::default();
+        resolved
     }
 
     /// The configuration as TOML text (for `summary.json` and `--print-config`).
@@ -397,41 +291,43 @@ impl ExperimentConfig {
 
     /// Checks the values that TOML types cannot: positivity, finite bounds, ordering.
     pub fn validate(&self) -> Result<(), ExperimentError> {
-        let m = &self.mpc;
+        let m = &self.mpc.settings;
+        let sh = &self.mpc.shorthand;
         let bad = |key: &'static str, why: &'static str| {
             Err(ExperimentError::ConfigValue { key, reason: why })
         };
         if m.horizon == 0 {
             return bad("mpc.horizon", "must be at least 1");
         }
-        if !(m.end_s.is_finite() && m.end_s > 0.0) {
+        if !m.end_s.is_none_or(|t| t.is_finite() && t > 0.0) {
             return bad("mpc.end_s", "must be a positive number of seconds");
         }
         let weight_ok = |w: Option<f64>| {
             w.is_none_or(|w| w.is_finite() && (0.0..=MAX_SETTING_MAGNITUDE).contains(&w))
         };
-        if !weight_ok(m.q) {
+        if !weight_ok(sh.q) {
             return bad(
                 "mpc.q",
                 "must be a finite, non-negative weight of at most 1e15",
             );
         }
-        if !weight_ok(m.r) {
+        if !weight_ok(sh.r) {
             return bad(
                 "mpc.r",
                 "must be a finite, non-negative weight of at most 1e15",
             );
         }
         let bound_ok = |b: Option<f64>| b.is_none_or(f64::is_finite);
-        if !(bound_ok(m.u_min) && bound_ok(m.u_max))
-            || m.u_min.zip(m.u_max).is_some_and(|(lo, hi)| lo > hi)
+        if !(bound_ok(sh.u_min) && bound_ok(sh.u_max))
+            || sh.u_min.zip(sh.u_max).is_some_and(|(lo, hi)| lo > hi)
         {
             return bad(
                 "mpc.u_min / mpc.u_max",
                 "need finite bounds with u_min <= u_max",
             );
         }
-        if !(m.exact_tolerance.is_finite() && m.exact_tolerance > 0.0) {
+        let tolerance = m.cost.exact_tolerance.0;
+        if !(tolerance.is_finite() && tolerance > 0.0) {
             return bad("mpc.exact_tolerance", "must be positive");
         }
         if !(m.margin.is_finite() && m.margin >= 0.0) {
@@ -445,27 +341,46 @@ impl ExperimentConfig {
         {
             return bad("mpc.deadline", "must be a positive number of seconds");
         }
-        if !m.rates.values().all(|w| weight_ok(Some(*w))) {
+        if !m.cost.rates.iter().all(|c| weight_ok(Some(c.weight))) {
             return bad(
-                "mpc.rates",
+                "mpc.rates / mpc.cost.rates",
                 "rate weights must be finite and non-negative, at most 1e15",
             );
         }
         if !m
-            .max_moves
-            .values()
-            .all(|v| v.is_finite() && *v > 0.0 && *v <= MAX_SETTING_MAGNITUDE)
+            .rate_limits
+            .iter()
+            .all(|l| l.max.is_finite() && l.max > 0.0 && l.max <= MAX_SETTING_MAGNITUDE)
         {
             return bad(
-                "mpc.max_moves",
+                "mpc.max_moves / mpc.rate_limits",
                 "each largest move must be a positive number of the input's unit, at most 1e15",
             );
         }
         let sane = |v: f64| v.is_finite() && v.abs() <= MAX_SETTING_MAGNITUDE;
-        if !m.reference.is_none_or(sane) {
+        if !sh.reference.is_none_or(sane) {
             return bad(
                 "mpc.reference",
                 "must be a finite number of magnitude at most 1e15",
+            );
+        }
+        // The per-signal terms are held to the shorthand's limits: a weight or a reference
+        // beyond them overflows the squares of the cost.
+        if !m
+            .cost
+            .outputs
+            .iter()
+            .all(|o| weight_ok(Some(o.weight)) && sane(o.reference))
+        {
+            return bad(
+                "mpc.cost.outputs",
+                "need finite, non-negative weights and references of magnitude at most 1e15",
+            );
+        }
+        if !m.cost.inputs.iter().all(|c| weight_ok(Some(c.weight))) {
+            return bad(
+                "mpc.cost.inputs",
+                "need finite, non-negative weights of at most 1e15",
             );
         }
         if !sane(self.plant.w) {
@@ -489,20 +404,4 @@ impl ExperimentConfig {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn empty_text_is_the_paper() {
-        let c = ExperimentConfig::from_toml("").unwrap();
-        assert_eq!(c, ExperimentConfig::default());
-        assert_eq!(c.mpc.horizon, 10);
-        assert_eq!(c.plant.x0_or_paper().resolve(6).unwrap(), vec![15.0; 6]);
-    }
-
-    #[test]
-    fn round_trip() {
-        let c = ExperimentConfig::default();
-        assert_eq!(ExperimentConfig::from_toml(&c.to_toml()).unwrap(), c);
-    }
-}
+mod tests;
