@@ -1,7 +1,8 @@
-//! `stlc mpc --duration TIME`: flags → [`SignalOptions`] → the library's [`SignalExperiment`]
-//! (an open-ended run over named signals, any number of inputs, outputs and disturbances, on
-//! the same closed loop as `stlc mpc`'s) and its report ([`signal_report`]: the verdicts at
-//! every sample, `summary.json`, the figure) → the files and lines the library made.
+//! `stlc mpc --duration TIME`: flags → the config's [`crate::MpcSettings`] and
+//! [`SignalOptions`] → the library's [`Experiment::open_ended`] (an open-ended run over named
+//! signals, any number of inputs, outputs and disturbances, on the same [`Experiment`] and
+//! closed loop as `stlc mpc`'s) and its report ([`signal_report`]: the verdicts at every
+//! sample, `summary.json`, the figure) → the files and lines the library made.
 
 use std::fmt::Write as _;
 use std::io::Write;
@@ -14,9 +15,7 @@ use super::{CliError, Exit};
 use crate::experiment::output::OutputDir;
 use crate::experiment::report::write_signals_csv;
 use crate::experiment::signal_report::{self, SignalReport};
-use crate::experiment::{
-    ExperimentError, SignalExperiment, SignalOptions, config::ExperimentConfig,
-};
+use crate::experiment::{Experiment, ExperimentError, SignalOptions, config::ExperimentConfig};
 use crate::mpc::settings::{InputCost, OutputCost, RateLimit};
 
 /// The options of an open-ended run over named signals (`stlc mpc --duration`).
@@ -128,7 +127,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let Some(duration_s) = s.duration else {
         return Err(CliError::usage(miette::miette!("`--duration` is required")));
     };
-    let config: ExperimentConfig = args.config()?;
+    let mut config: ExperimentConfig = args.config()?;
     let loaded = load_spec(
         &args.spec,
         &check_options(&args.run.params, &args.run.allow)?,
@@ -138,25 +137,30 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let samples = super::simulate::steps_of(duration_s, spec.period_s).map_err(CliError::usage)?;
     // INVARIANT: `steps_of` caps the count at a million periods.
     let samples = u32::try_from(samples).unwrap_or(u32::MAX);
-    let opts = options(args, duration_s, samples)?;
+    apply_flags(&mut config, args)?;
+    let opts = SignalOptions {
+        duration_s,
+        samples,
+        model: s.model.clone(),
+        forecast: s.forecast.clone(),
+    };
     // The controller's errors point into the spec.
     let error = |e: ExperimentError| {
         let source = matches!(e, ExperimentError::Mpc(_)).then_some(&loaded.source);
         experiment_error(e, source)
     };
-    let mut experiment = SignalExperiment::new(spec, &config, &opts).map_err(error)?;
+    let experiment = Experiment::open_ended(spec, &config, &opts).map_err(error)?;
     eprint_controller_warnings(experiment.controller(), &loaded.source);
     let label = args.spec.display().to_string();
     let outcome = experiment
-        .run_observed(&mut Progress::new(
-            samples,
-            &label,
-            config.solver.time_limit_s,
-        ))
+        .run_observed(
+            experiment.x0().unwrap_or_default(),
+            &mut Progress::new(samples, &label, config.solver.time_limit_s),
+        )
         .map_err(|e| experiment_error(e, Some(&loaded.source)))?;
     let trace = &outcome.trace;
     let verdicts = experiment
-        .verify(spec, trace)
+        .verify(trace)
         .map_err(|e| experiment_error(e, None))?;
 
     let dir = args.out.clone().unwrap_or_else(|| default_out(&args.spec));
@@ -199,36 +203,49 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     })
 }
 
-/// The run's options from its flags; the samples are counted by the caller.
-fn options(args: &Args, duration_s: f64, samples: u32) -> Result<SignalOptions, CliError> {
+/// The flags of an open-ended run in the config's `[mpc]` table and `[solver]`, in the
+/// core's per-signal form: each replaces what the file gives for its term, shorthand or
+/// not (`--track` the output terms, `q` and `reference`; `--effort` the input terms and `r`).
+fn apply_flags(config: &mut ExperimentConfig, args: &Args) -> Result<(), CliError> {
     let s = &args.signals;
-    Ok(SignalOptions {
-        duration_s,
-        samples,
-        model: s.model.clone(),
-        forecast: s.forecast.clone(),
-        horizon: s.horizon,
-        track: s
+    let mpc = &mut config.mpc;
+    if let Some(h) = s.horizon {
+        mpc.settings.horizon = h;
+    }
+    if !s.track.is_empty() {
+        mpc.settings.cost.outputs = s
             .track
             .iter()
             .map(|t| parse_track(t))
-            .collect::<Result<_, _>>()?,
-        effort: s
+            .collect::<Result<_, _>>()?;
+        mpc.shorthand.q = None;
+        mpc.shorthand.reference = None;
+    }
+    if !s.effort.is_empty() {
+        mpc.settings.cost.inputs = s
             .effort
             .iter()
             .map(|t| parse_effort(t))
-            .collect::<Result<_, _>>()?,
-        references: s.references.clone(),
-        rates: s
+            .collect::<Result<_, _>>()?;
+        mpc.shorthand.r = None;
+    }
+    if let Some(path) = &s.references {
+        mpc.references = Some(path.display().to_string());
+    }
+    if !s.rate.is_empty() {
+        mpc.settings.cost.rates = s
             .rate
             .iter()
             .map(|t| parse_pair(t, "--rate").map(|(input, weight)| InputCost { input, weight }))
-            .collect::<Result<_, _>>()?,
-        max_moves: s
+            .collect::<Result<_, _>>()?;
+    }
+    if !s.max_move.is_empty() {
+        mpc.settings.rate_limits = s
             .max_move
             .iter()
             .map(|t| parse_pair(t, "--max-move").map(|(input, max)| RateLimit { input, max }))
-            .collect::<Result<_, _>>()?,
-        record_problems: args.emit_steps,
-    })
+            .collect::<Result<_, _>>()?;
+    }
+    config.solver.record_problems = args.emit_steps;
+    Ok(())
 }

@@ -210,10 +210,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         let t0 = Instant::now();
         let (exps, label) = experiments(args, choice)?;
         // Each grid value is checked as `stlc mpc --x0` checks it: inside the plant's ranges.
-        for (_, exp) in &exps {
+        // INVARIANT: a sweep's experiments simulate a plant (`Experiment::new`).
+        for plant in exps.iter().filter_map(|(_, exp)| exp.plant()) {
             for &x0 in &args.x0_grid {
                 InitialState::Uniform(x0)
-                    .resolve_for(exp.plant())
+                    .resolve_for(plant)
                     .map_err(|e| experiment_error(e, None))?;
             }
         }

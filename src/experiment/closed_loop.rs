@@ -1,8 +1,9 @@
-//! The simulated closed loop: a controller ([`Mpc`]), a simulated [`Plant`] and a
-//! [`DisturbanceSeries`] (a constant is the special case, [`DisturbanceSeries::constant`]) →
-//! [`run_closed_loop`] → [`MpcOutcome`] (the [`ClosedLoopTrace`] over named signals and why the
-//! run ended). [`Experiment`] is the paper's setup around it: spec, plant, predictor and
-//! settings, the controller compiled once.
+//! The simulated closed loop: a controller ([`Mpc`]), a simulated plant ([`SimulatedPlant`])
+//! and a [`DisturbanceSeries`] (a constant is the special case,
+//! [`DisturbanceSeries::constant`]) → [`run_closed_loop`] → [`MpcOutcome`] (the
+//! [`ClosedLoopTrace`] over named signals and why the run ended). [`super::Experiment`]
+//! (`run.rs`) is a whole experiment around it: spec, plant, predictor and settings, the
+//! controller compiled once.
 //!
 //! The loop is the user's loop with a simulator in it, as `examples/embed.rs` writes it: at
 //! every sample it measures the plant state, forecasts the disturbances from the series over
@@ -13,12 +14,10 @@
 use std::time::Instant;
 
 use super::simulated::SimulatedPlant;
-use crate::hir::Spec;
 use crate::model::Quantity;
-use crate::mpc::{Decision, Infeasibility, Measurement, Mpc, PredictionModel, StepStatus};
-use crate::plant::{DisturbanceSeries, Plant};
+use crate::mpc::{Infeasibility, Measurement, Mpc, PredictionModel, StepStatus};
+use crate::plant::DisturbanceSeries;
 
-use super::config::ExperimentConfig;
 use super::error::ExperimentError;
 use super::trace::{ClosedLoopTrace, StepRecord};
 
@@ -68,7 +67,7 @@ pub struct MpcOutcome {
 /// What the loop measures on the plant for the controller: its states, or (for a predictor
 /// lifted from outputs alone, e.g. delayed outputs and inputs) its outputs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Measured {
+pub(super) enum Measured {
     States,
     Outputs,
 }
@@ -77,7 +76,7 @@ enum Measured {
 /// same names in the same order, in the same units. Same names in another unit (a predictor in
 /// K against a plant in degC) would be fed the plant's numbers as its own: 40 degC read as 40
 /// K.
-fn check_states_match(
+pub(super) fn check_states_match(
     model: &PredictionModel,
     plant: &dyn SimulatedPlant,
 ) -> Result<Measured, ExperimentError> {
@@ -144,23 +143,23 @@ fn positions(
 /// How the controller, the plant and the disturbance series are wired, by name: checked once,
 /// before the first sample.
 #[derive(Clone, Debug)]
-struct Wiring {
+pub(super) struct Wiring {
     /// Controller input `j` drives plant input `plan_to_plant[j]`.
-    plan_to_plant: Vec<usize>,
+    pub(super) plan_to_plant: Vec<usize>,
     /// Plant disturbance `d` is column `plant_from_series[d]` of the series.
-    plant_from_series: Vec<usize>,
+    pub(super) plant_from_series: Vec<usize>,
     /// Model disturbance `d` (the forecast's order) is column `mpc_from_series[d]`.
-    mpc_from_series: Vec<usize>,
+    pub(super) mpc_from_series: Vec<usize>,
     /// The horizon of the forecast.
-    horizon: usize,
+    pub(super) horizon: usize,
     /// The sampling period, seconds.
-    period_s: f64,
+    pub(super) period_s: f64,
     /// What the controller is given of the plant at each sample.
-    measured: Measured,
+    pub(super) measured: Measured,
 }
 
 impl Wiring {
-    fn new(
+    pub(super) fn new(
         mpc: &Mpc,
         plant: &dyn SimulatedPlant,
         series: &DisturbanceSeries,
@@ -199,7 +198,7 @@ impl Wiring {
     }
 
     /// What the controller knows at sample `k`: the state, and the series over the horizon.
-    fn measurement(
+    pub(super) fn measurement(
         &self,
         series: &DisturbanceSeries,
         k: u32,
@@ -218,7 +217,7 @@ impl Wiring {
     }
 
     /// The plant's disturbances at sample `k` (held over its period).
-    fn disturbances(
+    pub(super) fn disturbances(
         &self,
         series: &DisturbanceSeries,
         k: u32,
@@ -228,7 +227,7 @@ impl Wiring {
     }
 
     /// A plan's inputs (the controller's order) in the plant's order.
-    fn plant_inputs(&self, planned: &[f64]) -> Vec<f64> {
+    pub(super) fn plant_inputs(&self, planned: &[f64]) -> Vec<f64> {
         let mut u = vec![f64::NAN; self.plan_to_plant.len()];
         for (&p, v) in self.plan_to_plant.iter().zip(planned) {
             if let Some(slot) = u.get_mut(p) {
@@ -239,7 +238,7 @@ impl Wiring {
     }
 
     /// Plant inputs (the plant's order) in the controller's order.
-    fn plan_inputs(&self, plant: &[f64]) -> Vec<f64> {
+    pub(super) fn plan_inputs(&self, plant: &[f64]) -> Vec<f64> {
         pick(plant, &self.plan_to_plant)
     }
 }
@@ -279,7 +278,7 @@ pub fn run_closed_loop(
 }
 
 /// [`run_closed_loop`] with the wiring checked.
-fn run_wired(
+pub(super) fn run_wired(
     wiring: &Wiring,
     mpc: &mut Mpc,
     plant: &dyn SimulatedPlant,
@@ -403,7 +402,7 @@ fn run_wired(
     })
 }
 
-fn check_x0(plant: &dyn SimulatedPlant, x0: &[f64]) -> Result<(), ExperimentError> {
+pub(super) fn check_x0(plant: &dyn SimulatedPlant, x0: &[f64]) -> Result<(), ExperimentError> {
     let n = plant.states().len();
     if x0.len() == n {
         Ok(())
@@ -412,165 +411,5 @@ fn check_x0(plant: &dyn SimulatedPlant, x0: &[f64]) -> Result<(), ExperimentErro
             expected: n,
             found: x0.len(),
         })
-    }
-}
-
-/// A compiled closed-loop experiment, shareable between threads (the sweep runs many).
-#[derive(Clone, Debug)]
-pub struct Experiment {
-    plant: Plant,
-    config: ExperimentConfig,
-    /// The controller with an empty history; every run starts from a copy.
-    mpc: Mpc,
-    end: u32,
-    disturbances: DisturbanceSeries,
-    wiring: Wiring,
-}
-
-impl Experiment {
-    /// Compiles an experiment with the config's constant disturbance (`plant.w`, the paper's
-    /// outside temperature): checks the predictor against the plant, builds the controller
-    /// from the config's settings. A plant with several disturbances needs
-    /// [`Experiment::with_disturbances`].
-    pub fn new(
-        spec: &Spec,
-        plant: Plant,
-        model: impl Into<PredictionModel>,
-        config: ExperimentConfig,
-    ) -> Result<Self, ExperimentError> {
-        if plant.disturbances().len() > 1 {
-            return Err(ExperimentError::ConfigValue {
-                key: "plant.w",
-                reason: "is one constant disturbance, and this plant has several: give the \
-                         experiment a disturbance series",
-            });
-        }
-        let w = config.plant.w;
-        let constant: Vec<(&str, f64)> = plant
-            .disturbances()
-            .iter()
-            .map(|d| (d.name.as_str(), w))
-            .collect();
-        let series = DisturbanceSeries::constant(&constant);
-        Self::with_disturbances(spec, plant, model, config, series)
-    }
-
-    /// Compiles an experiment whose plant and forecast follow `disturbances` (by name; it must
-    /// cover the run and the last horizon).
-    pub fn with_disturbances(
-        spec: &Spec,
-        plant: Plant,
-        model: impl Into<PredictionModel>,
-        config: ExperimentConfig,
-        disturbances: DisturbanceSeries,
-    ) -> Result<Self, ExperimentError> {
-        config.validate()?;
-        let model = model.into();
-        let measured = check_states_match(&model, &plant)?;
-        // The paper's cost and reference (40 degC) are the warm-water plant's; another plant
-        // gets only the cost its config gives.
-        let settings = if crate::koopman::is_paper_plant(&plant) {
-            config.mpc_settings(spec)
-        } else {
-            config.own_cost_settings(spec)
-        };
-        // The run reports the settings it used, the shorthand expanded.
-        let config = config.resolved(&settings);
-        let mpc = Mpc::new(spec, model, settings)?;
-        let mut wiring = Wiring::new(&mpc, &plant, &disturbances)?;
-        wiring.measured = measured;
-        let end = mpc.end_sample().unwrap_or(0);
-        Ok(Experiment {
-            plant,
-            config,
-            mpc,
-            end,
-            disturbances,
-            wiring,
-        })
-    }
-
-    /// The checked spec.
-    pub fn spec(&self) -> &Spec {
-        self.mpc.spec()
-    }
-
-    /// The settings, the `[mpc]` table as the controller got it (the shorthand expanded on
-    /// the spec, the `[solver]` table in it).
-    pub fn config(&self) -> &ExperimentConfig {
-        &self.config
-    }
-
-    /// The plant.
-    pub fn plant(&self) -> &Plant {
-        &self.plant
-    }
-
-    /// The controller, with an empty history.
-    pub fn controller(&self) -> &Mpc {
-        &self.mpc
-    }
-
-    /// The disturbances of the plant and the forecast.
-    pub fn disturbances(&self) -> &DisturbanceSeries {
-        &self.disturbances
-    }
-
-    /// The last sample `K = end / h`.
-    pub fn end_sample(&self) -> u32 {
-        self.end
-    }
-
-    /// What the controller is given at sample `k` with the plant in state `x`: the state and
-    /// the experiment's disturbances over the horizon.
-    pub fn measurement(&self, k: u32, x: &[f64]) -> Result<Measurement, ExperimentError> {
-        match self.wiring.measured {
-            Measured::States => self.wiring.measurement(&self.disturbances, k, x),
-            // Before the first plan the plant holds no input.
-            Measured::Outputs => {
-                let held = vec![0.0; self.wiring.plan_to_plant.len()];
-                let y = SimulatedPlant::outputs_of(&self.plant, x, &held);
-                self.wiring.measurement(&self.disturbances, k, &y)
-            }
-        }
-    }
-
-    /// A record's inputs (the plant's order) in the controller's order, for
-    /// [`Mpc::set_applied`].
-    pub fn controller_inputs(&self, record: &StepRecord) -> Vec<f64> {
-        self.wiring.plan_inputs(&record.u)
-    }
-
-    /// The first step of a closed loop from `x0`, without moving the plant: what the
-    /// controller decides at sample 0. For benchmarks, and for callers that only want the
-    /// decision.
-    pub fn plan_first_step(&self, x0: &[f64]) -> Result<Decision, ExperimentError> {
-        check_x0(&self.plant, x0)?;
-        let mut mpc = self.mpc.clone();
-        Ok(mpc.plan(0, &self.measurement(0, x0)?)?)
-    }
-
-    /// Runs the closed loop from `x0` with no observer.
-    pub fn run(&self, x0: &[f64]) -> Result<MpcOutcome, ExperimentError> {
-        self.run_observed(x0, &mut ())
-    }
-
-    /// Runs the loop to `end` (or to the first step without a plan), reporting each step to
-    /// `observer`.
-    pub fn run_observed(
-        &self,
-        x0: &[f64],
-        observer: &mut dyn Observer,
-    ) -> Result<MpcOutcome, ExperimentError> {
-        let mut mpc = self.mpc.clone();
-        run_wired(
-            &self.wiring,
-            &mut mpc,
-            &self.plant,
-            x0,
-            &self.disturbances,
-            self.end,
-            observer,
-        )
     }
 }

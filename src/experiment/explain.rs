@@ -13,8 +13,9 @@ use crate::hir::Spec;
 use crate::mpc::{InfeasibilityPolicy, InfeasibleStep, Mpc, StepStatus};
 use crate::span::Source;
 
-use super::closed_loop::{Experiment, MpcOutcome};
+use super::closed_loop::MpcOutcome;
 use super::error::ExperimentError;
+use super::run::Experiment;
 
 /// The canonical unit symbol of a param that moves a window: seconds.
 const TIME_UNIT: &str = "s";

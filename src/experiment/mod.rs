@@ -2,7 +2,7 @@
 //! its ingredients ([`setup`]: plant, predictor fits), the one simulated closed loop
 //! ([`run_closed_loop`]: the user's loop with a simulator in it, calling only
 //! [`crate::Mpc::plan`], with an [`Observer`], over named signals and a disturbance series;
-//! [`Experiment::run`] is the paper's setup around it), plant-side verification ([`verify()`]),
+//! [`Experiment`] is a whole experiment around it, the paper's or a user's own system), plant-side verification ([`verify()`]),
 //! summaries and reports ([`summary`], [`report`]), the paper's figures (`figures`, drawn with
 //! `crate::plot`; the `plots` feature) and the Table 2 sweep ([`sweep`], [`table`]).
 
@@ -14,6 +14,7 @@ pub mod explain;
 pub mod figures;
 pub mod output;
 pub mod report;
+mod run;
 pub mod setup;
 pub mod signal_report;
 pub mod signals;
@@ -25,10 +26,11 @@ pub mod trace;
 pub mod verify;
 
 pub use crate::mpc::StepStatus;
-pub use closed_loop::{Experiment, MpcOutcome, Observer, Termination, run_closed_loop};
+pub use closed_loop::{MpcOutcome, Observer, Termination, run_closed_loop};
 pub use config::{CostKind, ExperimentConfig, InfeasibilityPolicy, SolverBackend};
 pub use error::ExperimentError;
-pub use signals::{SignalExperiment, SignalOptions};
+pub use run::Experiment;
+pub use signals::{SignalOptions, Simulated};
 pub use simulated::SimulatedPlant;
 pub use trace::{ClosedLoopTrace, StepRecord};
 pub use verify::{SampleVerdict, verify};

@@ -1,4 +1,4 @@
-//! A finished open-ended run over named signals ([`SignalExperiment`], its [`MpcOutcome`] and
+//! A finished open-ended run over named signals ([`Experiment`], its [`MpcOutcome`] and
 //! verdicts) → what `stlc mpc --duration` prints ([`SignalReport`]), `summary.json`
 //! ([`RunSummary`]), `steps.jsonl` and `signals.svg`/`.png`. The CLI only chooses the files.
 
@@ -8,7 +8,8 @@ use std::path::Path;
 
 #[cfg(feature = "plots")]
 use super::output::OutputDir;
-use super::signals::{SignalExperiment, Simulated};
+use super::run::Experiment;
+use super::signals::Simulated;
 use super::simulated::SimulatedPlant;
 use super::trace::{ClosedLoopTrace, Distribution, distribution};
 use super::{ExperimentError, MpcOutcome, SampleVerdict, Termination};
@@ -28,7 +29,7 @@ pub struct SignalReport {
 pub fn report(
     spec_label: &str,
     spec: &Spec,
-    experiment: &SignalExperiment,
+    experiment: &Experiment,
     outcome: &MpcOutcome,
     verdicts: &[SampleVerdict],
 ) -> SignalReport {

@@ -1,26 +1,27 @@
-//! The harness of an open-ended run over named signals (`stlc mpc --duration`): an
-//! [`ExperimentConfig`], a checked [`Spec`] and the run's [`SignalOptions`] → a
-//! [`SignalExperiment`] (the controller, what it simulates, the disturbance series and the
-//! initial state) → its closed loop, the same [`run_closed_loop`] as `stlc mpc`'s.
+//! The open-ended mode of an [`Experiment`] (`stlc mpc --duration`): an [`ExperimentConfig`],
+//! a checked [`Spec`] and the run's [`SignalOptions`] → [`Experiment::open_ended`] (the
+//! controller, what it simulates, the disturbance series and the initial state) → its closed
+//! loop, the same as the paper's.
 //!
-//! The CLI only parses flags into [`SignalOptions`] and prints; the choices of which plant,
-//! which cost and which forecast live here, so every front door makes them the same way.
+//! The CLI only parses flags into the config and [`SignalOptions`] and prints; the choices of
+//! which plant, which cost and which forecast live here, so every front door makes them the
+//! same way.
 
 use std::path::{Path, PathBuf};
 
-use super::closed_loop::{MpcOutcome, Observer, run_closed_loop};
 use super::config::ExperimentConfig;
 use super::error::ExperimentError;
+use super::run::Experiment;
 use super::setup::{self, PredictorChoice};
 use super::simulated::SimulatedPlant;
 use crate::hir::Spec;
 use crate::model::LinearModel;
-use crate::mpc::settings::{InputCost, OutputCost, RateLimit, ReferenceSchedule};
+use crate::mpc::settings::ReferenceSchedule;
 use crate::mpc::{Mpc, MpcSettings, PredictionModel};
 use crate::plant::{DisturbanceSeries, Extrapolation, Plant};
 
-/// What a run over named signals is asked for beyond its config: each field a flag of
-/// `stlc mpc --duration`. A cost list that is empty keeps the config's.
+/// What an open-ended run is asked for beyond its config (whose `[mpc]` table holds the
+/// flags' horizon, cost terms and limits): how long, and the files of `stlc mpc --duration`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SignalOptions {
     /// How long the run lasts, seconds.
@@ -32,21 +33,6 @@ pub struct SignalOptions {
     pub model: Option<PathBuf>,
     /// The disturbance series (CSV) of the plant and of the controller's forecast.
     pub forecast: Option<PathBuf>,
-    /// Prediction horizon in samples; `None` = the config's.
-    pub horizon: Option<usize>,
-    /// Tracking terms; they replace the config's output cost.
-    pub track: Vec<OutputCost>,
-    /// Effort terms; they replace the config's input cost.
-    pub effort: Vec<InputCost>,
-    /// Time-varying references of tracked outputs (CSV); `None` = the config's
-    /// `mpc.references`.
-    pub references: Option<PathBuf>,
-    /// Rate penalties; they replace the config's `rates`.
-    pub rates: Vec<InputCost>,
-    /// Rate limits; they replace the config's `max_moves`.
-    pub max_moves: Vec<RateLimit>,
-    /// Whether each step records its problem (`--emit-steps`).
-    pub record_problems: bool,
 }
 
 /// What the run simulates: a plant file (or preset), or the user's model itself, stepped
@@ -77,22 +63,11 @@ impl Simulated {
     }
 }
 
-/// A run over named signals, ready to run: the controller with an empty history, what it
-/// simulates, the disturbances and the initial state.
-#[derive(Clone, Debug)]
-pub struct SignalExperiment {
-    mpc: Mpc,
-    simulated: Simulated,
-    disturbances: DisturbanceSeries,
-    x0: Vec<f64>,
-    samples: u32,
-}
-
-impl SignalExperiment {
-    /// Assembles the run of `spec` under `config` and `opts`. With a user's model and no
-    /// plant, the model itself is the plant; the paper's cost and input bounds apply only to
-    /// the paper's plants, any other plant or model gets the cost it is given.
-    pub fn new(
+impl Experiment {
+    /// Assembles the open-ended run of `spec` under `config` and `opts`. With a user's
+    /// model and no plant, the model itself is the plant; the paper's cost and input bounds
+    /// apply only to the paper's plants, any other plant or model gets the cost it is given.
+    pub fn open_ended(
         spec: &Spec,
         config: &ExperimentConfig,
         opts: &SignalOptions,
@@ -142,66 +117,13 @@ impl SignalExperiment {
             }
         };
         plant.check_state(&x0)?;
-        Ok(SignalExperiment {
-            mpc,
-            simulated,
-            disturbances,
-            x0,
-            samples: opts.samples,
-        })
-    }
-
-    /// The controller, with an empty history.
-    pub fn controller(&self) -> &Mpc {
-        &self.mpc
-    }
-
-    /// What the run simulates.
-    pub fn simulated(&self) -> &Simulated {
-        &self.simulated
-    }
-
-    /// The initial state of the simulated plant.
-    pub fn x0(&self) -> &[f64] {
-        &self.x0
-    }
-
-    /// The closed loop's samples.
-    pub fn samples(&self) -> u32 {
-        self.samples
-    }
-
-    /// Each requirement's verdict on the simulated plant: over the whole run when the spec
-    /// mentions `end` (the controller has an end sample), else at every sample whose window
-    /// fits in `trace`.
-    pub fn verify(
-        &self,
-        spec: &Spec,
-        trace: &super::ClosedLoopTrace,
-    ) -> Result<Vec<super::SampleVerdict>, ExperimentError> {
-        super::verify(spec, trace, self.mpc.end_sample().is_none())
-    }
-
-    /// Runs the closed loop from the initial state, reporting each step to `observer`; the
-    /// controller afterwards holds the run's history (for its end sample and monitor).
-    pub fn run_observed(
-        &mut self,
-        observer: &mut dyn Observer,
-    ) -> Result<MpcOutcome, ExperimentError> {
-        run_closed_loop(
-            &mut self.mpc,
-            self.simulated.as_dyn(),
-            &self.x0,
-            &self.disturbances,
-            self.samples,
-            observer,
-        )
+        Experiment::assemble(simulated, config, mpc, disturbances, x0, opts.samples)
     }
 }
 
 /// The controller settings of the run: the config's (the paper's cost only on the paper's
 /// plants), with no end unless the spec mentions `end` (then the run's duration), and the
-/// options' horizon and cost terms in place of the config's.
+/// reference schedules sampled from the config's `references` file.
 fn settings(
     spec: &Spec,
     config: &ExperimentConfig,
@@ -227,30 +149,10 @@ fn settings(
     {
         settings.end_s = Some(opts.duration_s);
     }
-    if let Some(h) = opts.horizon {
-        settings.horizon = h;
-    }
-    if !opts.track.is_empty() {
-        settings.cost.outputs.clone_from(&opts.track);
-    }
-    if !opts.effort.is_empty() {
-        settings.cost.inputs.clone_from(&opts.effort);
-    }
-    let references = opts
-        .references
-        .clone()
-        .or_else(|| config.mpc.references.as_ref().map(PathBuf::from));
-    if let Some(path) = &references {
+    if let Some(path) = &config.mpc.references {
         settings.cost.reference_schedules =
-            reference_schedules(path, &settings, spec.period_s, opts.samples)?;
+            reference_schedules(Path::new(path), &settings, spec.period_s, opts.samples)?;
     }
-    if !opts.rates.is_empty() {
-        settings.cost.rates.clone_from(&opts.rates);
-    }
-    if !opts.max_moves.is_empty() {
-        settings.rate_limits.clone_from(&opts.max_moves);
-    }
-    settings.solver.record_problems = opts.record_problems;
     Ok(settings)
 }
 

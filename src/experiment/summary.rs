@@ -3,9 +3,10 @@
 
 use crate::hir::Formula;
 
-use super::closed_loop::{Experiment, MpcOutcome, Termination};
+use super::closed_loop::{MpcOutcome, Termination};
 use super::error::ExperimentError;
 use super::report::{FallbackStep, SpecVerdict, Summary, TerminationReport, timing_of};
+use super::run::Experiment;
 use super::trace::ClosedLoopTrace;
 use super::verify::verify;
 use crate::mpc::StepStatus;

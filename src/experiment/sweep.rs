@@ -10,8 +10,9 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::closed_loop::{Experiment, Termination};
+use super::closed_loop::Termination;
 use super::error::ExperimentError;
+use super::run::Experiment;
 use super::table::SweepCell;
 use super::verify::verify;
 use crate::mpc::StepStatus;
@@ -19,7 +20,7 @@ use crate::mpc::StepStatus;
 /// Runs one cell: the closed loop of `exp` from `x0` in every component.
 pub fn run_cell(exp: &Experiment, x0: f64, param: f64) -> Result<SweepCell, ExperimentError> {
     let started = Instant::now();
-    let outcome = exp.run(&vec![x0; exp.plant().dim()])?;
+    let outcome = exp.run(&vec![x0; exp.simulated().as_dyn().states().len()])?;
     let solved: Vec<_> = outcome
         .trace
         .steps
