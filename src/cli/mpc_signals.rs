@@ -218,8 +218,8 @@ fn apply_flags(config: &mut ExperimentConfig, args: &Args) -> Result<(), CliErro
             .iter()
             .map(|t| parse_track(t))
             .collect::<Result<_, _>>()?;
-        mpc.shorthand.q = None;
-        mpc.shorthand.reference = None;
+        mpc.q = None;
+        mpc.reference = None;
     }
     if !s.effort.is_empty() {
         mpc.settings.cost.inputs = s
@@ -227,7 +227,7 @@ fn apply_flags(config: &mut ExperimentConfig, args: &Args) -> Result<(), CliErro
             .iter()
             .map(|t| parse_effort(t))
             .collect::<Result<_, _>>()?;
-        mpc.shorthand.r = None;
+        mpc.r = None;
     }
     if let Some(path) = &s.references {
         mpc.references = Some(path.display().to_string());

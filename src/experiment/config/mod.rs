@@ -24,7 +24,7 @@ pub use crate::mpc::settings::{
     CostKind, DEFAULT_EXACT_TOLERANCE, InfeasibilityPolicy, SolverBackend, SolverSettings,
 };
 use crate::mpc::settings::{InputCost, InputLimit, MpcSettings, OutputCost};
-pub use mpc_table::{MpcTable, PAPER_END_S, Shorthand};
+pub use mpc_table::{MpcTable, PAPER_END_S};
 
 /// The paper's reference temperature of the cost, degC (Eq. 14).
 pub const PAPER_REFERENCE: f64 = 40.0;
@@ -190,7 +190,7 @@ impl ExperimentConfig {
     /// `reference`, or the paper's 1, 10 and 40 degC), the shorthand's input bounds, and the
     /// `[solver]` table.
     pub fn mpc_settings(&self, spec: &Spec) -> MpcSettings {
-        let sh = &self.mpc.shorthand;
+        let sh = &self.mpc;
         self.settings_with_cost(
             spec,
             Some(sh.q.unwrap_or(PAPER_Q)),
@@ -212,7 +212,7 @@ impl ExperimentConfig {
     /// The settings of a closed loop to `end_s` on a plant that is not the paper's: the
     /// file's cost only, as [`ExperimentConfig::user_model_settings`], with the end time.
     pub fn own_cost_settings(&self, spec: &Spec) -> MpcSettings {
-        let sh = &self.mpc.shorthand;
+        let sh = &self.mpc;
         let q = sh.reference.map(|_| sh.q.unwrap_or(1.0));
         self.settings_with_cost(spec, q, sh.reference, sh.r)
     }
@@ -229,7 +229,7 @@ impl ExperimentConfig {
         reference: Option<f64>,
         r: Option<f64>,
     ) -> MpcSettings {
-        let sh = &self.mpc.shorthand;
+        let sh = &self.mpc;
         let mut settings = self.mpc.settings.clone();
         let first_output = spec.signals.iter().find(|s| s.role == Role::Output);
         let inputs = || spec.signals.iter().filter(|s| s.role == Role::Input);
@@ -280,7 +280,8 @@ impl ExperimentConfig {
     pub fn resolved(&self, settings: &MpcSettings) -> ExperimentConfig {
         let mut resolved = self.clone();
         resolved.mpc.settings = settings.clone();
-        resolved.mpc.shorthand = Shorthand::default();
+        let m = &mut resolved.mpc;
+        (m.q, m.r, m.reference, m.u_min, m.u_max) = (None, None, None, None, None);
         resolved
     }
 
@@ -292,7 +293,7 @@ impl ExperimentConfig {
     /// Checks the values that TOML types cannot: positivity, finite bounds, ordering.
     pub fn validate(&self) -> Result<(), ExperimentError> {
         let m = &self.mpc.settings;
-        let sh = &self.mpc.shorthand;
+        let sh = &self.mpc;
         let bad = |key: &'static str, why: &'static str| {
             Err(ExperimentError::ConfigValue { key, reason: why })
         };

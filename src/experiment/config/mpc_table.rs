@@ -35,9 +35,23 @@ pub struct MpcTable {
     /// shorthand's spec-free keys already applied). Their `solver` is unused here: the
     /// solver is the config's `[solver]` table.
     pub settings: MpcSettings,
-    /// The scalar shorthand that expands against the spec
-    /// ([`super::ExperimentConfig::mpc_settings`]).
-    pub shorthand: Shorthand,
+    /// Shorthand: output weight `Q` (`cost.outputs`); absent = the paper's 1 in the paper's
+    /// experiment, 1 with a `reference` on a user's model. The shorthand keys (`q`, `r`,
+    /// `reference`, `u_min`, `u_max`) need the spec to expand (the output term on its first
+    /// output, the input terms and limits on every input:
+    /// [`super::ExperimentConfig::mpc_settings`]), so they wait here until it is known.
+    pub q: Option<f64>,
+    /// Shorthand: input weight `R` (`cost.inputs`) of every input; absent = the paper's 10 in
+    /// the paper's experiment, no input term on a user's model.
+    pub r: Option<f64>,
+    /// Shorthand: the output reference, in the output's unit (`cost.outputs`); absent = the
+    /// paper's 40 degC in the paper's experiment, no output term on a user's model.
+    pub reference: Option<f64>,
+    /// Shorthand: the lower bound of every input (`input_limits`), intersected with the
+    /// declared range.
+    pub u_min: Option<f64>,
+    /// Shorthand: the upper bound of every input (`input_limits`), as `u_min`.
+    pub u_max: Option<f64>,
     /// Tighten each predicted sample by the predictor's validated error quantile at its
     /// depth (`--margin auto`), on top of `margin` and `margin_growth`. A harness key: the
     /// quantiles come from the predictor the harness fits or loads, which the core never
@@ -52,33 +66,6 @@ pub struct MpcTable {
     pub references: Option<String>,
 }
 
-/// The SISO shorthand of the paper's setup, expanded against the spec: the output term on
-/// the spec's first output, the input terms and limits on every input. Each is refused
-/// beside the per-signal key it abbreviates.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Shorthand {
-    /// Output weight `Q` (`cost.outputs`); absent = the paper's 1 in the paper's experiment,
-    /// 1 with a `reference` on a user's model.
-    pub q: Option<f64>,
-    /// Input weight `R` (`cost.inputs`); absent = the paper's 10 in the paper's experiment,
-    /// no input term on a user's model.
-    pub r: Option<f64>,
-    /// Output reference, in the output's unit (`cost.outputs`); absent = the paper's 40 degC
-    /// in the paper's experiment, no output term on a user's model.
-    pub reference: Option<f64>,
-    /// Lower bound of every input (`input_limits`), intersected with the declared range.
-    pub u_min: Option<f64>,
-    /// Upper bound of every input (`input_limits`), as `u_min`.
-    pub u_max: Option<f64>,
-}
-
-impl Shorthand {
-    /// Whether no shorthand key is set.
-    pub fn is_empty(&self) -> bool {
-        *self == Shorthand::default()
-    }
-}
-
 impl Default for MpcTable {
     fn default() -> Self {
         MpcTable {
@@ -86,7 +73,11 @@ impl Default for MpcTable {
                 end_s: Some(PAPER_END_S),
                 ..MpcSettings::default()
             },
-            shorthand: Shorthand::default(),
+            q: None,
+            r: None,
+            reference: None,
+            u_min: None,
+            u_max: None,
             margin_auto: false,
             references: None,
         }
@@ -147,7 +138,11 @@ const ABBREVIATES: [(&str, &str); 9] = [
 struct Side {
     /// The keys seen so far, dotted below `mpc.` (`q`, `cost.outputs`).
     seen: Vec<String>,
-    shorthand: Shorthand,
+    q: Option<f64>,
+    r: Option<f64>,
+    reference: Option<f64>,
+    u_min: Option<f64>,
+    u_max: Option<f64>,
     cost: Option<CostValue>,
     exact_tolerance: Option<f64>,
     rates: Option<BTreeMap<String, f64>>,
@@ -187,13 +182,12 @@ impl Side {
 
     /// Reads the value of `key` from `map`.
     fn take<'de, A: MapAccess<'de>>(&mut self, key: OwnKey, map: &mut A) -> Result<(), A::Error> {
-        let s = &mut self.shorthand;
         match key {
-            OwnKey::Q => s.q = Some(map.next_value()?),
-            OwnKey::R => s.r = Some(map.next_value()?),
-            OwnKey::Reference => s.reference = Some(map.next_value()?),
-            OwnKey::UMin => s.u_min = Some(map.next_value()?),
-            OwnKey::UMax => s.u_max = Some(map.next_value()?),
+            OwnKey::Q => self.q = Some(map.next_value()?),
+            OwnKey::R => self.r = Some(map.next_value()?),
+            OwnKey::Reference => self.reference = Some(map.next_value()?),
+            OwnKey::UMin => self.u_min = Some(map.next_value()?),
+            OwnKey::UMax => self.u_max = Some(map.next_value()?),
             OwnKey::Cost => {
                 let seen = std::mem::take(&mut self.seen);
                 let mut seed = CostSeed { seen };
@@ -239,7 +233,11 @@ impl Side {
         }
         MpcTable {
             settings,
-            shorthand: self.shorthand,
+            q: self.q,
+            r: self.r,
+            reference: self.reference,
+            u_min: self.u_min,
+            u_max: self.u_max,
             margin_auto: self.margin_auto,
             references: self.references,
         }
@@ -405,13 +403,12 @@ impl Serialize for MpcTable {
         if let Some(toml::Value::Table(cost)) = table.get_mut("cost") {
             drop_empty(cost);
         }
-        let sh = &self.shorthand;
         for (key, value) in [
-            ("q", sh.q),
-            ("r", sh.r),
-            ("reference", sh.reference),
-            ("u_min", sh.u_min),
-            ("u_max", sh.u_max),
+            ("q", self.q),
+            ("r", self.r),
+            ("reference", self.reference),
+            ("u_min", self.u_min),
+            ("u_max", self.u_max),
         ] {
             if let Some(v) = value {
                 table.insert(key.to_owned(), toml::Value::Float(v));
