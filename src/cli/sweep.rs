@@ -157,7 +157,7 @@ fn experiments(
     choice: &PredictorChoice,
 ) -> Result<(Vec<(f64, Experiment)>, String), CliError> {
     let mut config = args.run.config()?;
-    config.mpc.policy = InfeasibilityPolicy::Soften;
+    config.mpc.settings.policy = InfeasibilityPolicy::Soften;
     let base = check_options(&args.run.params, &args.run.allow)?;
     let plant = setup::load_plant(&config).map_err(|e| experiment_error(e, None))?;
     let first = load_spec(&args.spec, &base)?;
@@ -210,10 +210,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
         let t0 = Instant::now();
         let (exps, label) = experiments(args, choice)?;
         // Each grid value is checked as `stlc mpc --x0` checks it: inside the plant's ranges.
-        for (_, exp) in &exps {
+        // INVARIANT: a sweep's experiments simulate a plant (`Experiment::new`).
+        for plant in exps.iter().filter_map(|(_, exp)| exp.plant()) {
             for &x0 in &args.x0_grid {
                 InitialState::Uniform(x0)
-                    .resolve_for(exp.plant())
+                    .resolve_for(plant)
                     .map_err(|e| experiment_error(e, None))?;
             }
         }
