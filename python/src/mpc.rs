@@ -363,8 +363,9 @@ pub(crate) fn backend(backend: &str) -> PyResult<SolverBackend> {
     match backend {
         "branch-and-bound" => Ok(SolverBackend::BranchAndBound),
         "highs" => Ok(SolverBackend::Highs),
+        "daqp" => Ok(SolverBackend::Daqp),
         other => Err(bad_option::<MpcError>(format!(
-            "unknown backend `{other}`; use \"branch-and-bound\" or \"highs\""
+            "unknown backend `{other}`; use \"branch-and-bound\", \"highs\" or \"daqp\""
         ))),
     }
 }
@@ -438,7 +439,8 @@ impl Mpc {
     /// do-mpc's `rterm`, a weight on each planned move `u(k) - u(k-1)`); `input_limits`:
     /// `{name: (lo, hi)}`; `rate_limits`: `{name: max}`, the largest move per sample;
     /// `end`: the run's end in seconds (None: open-ended); `policy`: "soften" or "stop";
-    /// `backend`: "branch-and-bound" or "highs"; `monitor`: host a streaming monitor of
+    /// `backend`: "branch-and-bound", "highs" or "daqp" (DAQP's branch and bound for the
+    /// exact cost, `docs/benchmarks.md`); `monitor`: host a streaming monitor of
     /// the measured signals (`Decision.verdicts`, `finish_monitor`). A per-step deadline,
     /// `deadline` in seconds or `relaxation_budget` convex relaxations (one of the two):
     /// a step that runs out applies the best incumbent, else the previous plan shifted,

@@ -221,7 +221,8 @@ class Mpc:
                  input_limits: Optional[Mapping[str, Tuple[float, float]]] = None,
                  rate_limits: Optional[Mapping[str, float]] = None,
                  time_limit: Optional[float] = None, mip_gap: Optional[float] = None,
-                 backend: str = "branch-and-bound", monitor: bool = False,
+                 backend: str = "branch-and-bound",  # or "highs", "daqp"
+                 monitor: bool = False,
                  deadline: Optional[float] = None, relaxation_budget: Optional[int] = None,
                  safe_input: Optional[Sequence[float]] = None,
                  warm_start: bool = False) -> None:

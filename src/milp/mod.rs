@@ -10,7 +10,8 @@
 //! - [`solve_with`]: the one solve boundary (statuses, solutions, budget, and the policy:
 //!   branch and bound, the HiGHS fallback, Kelley's loop). Behind it, one file per backend:
 //!   [`highs`], the only module that talks to HiGHS ([`solve`]); [`miqp`], branch and bound
-//!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]); and
+//!   over Clarabel QP relaxations for a MILP plus a sum of squares ([`solve_miqp`]);
+//!   [`daqp`](mod@daqp), DAQP's branch and bound (its vendored C sources) for the same; and
 //!   [`kelley`], the squares by outer approximation on HiGHS.
 //!
 //! The MPC lowers a spec once, then per step builds a fresh [`MilpModel`] and a trajectory
@@ -20,6 +21,7 @@
 pub mod active_set;
 pub mod big_m;
 mod compile;
+pub mod daqp;
 pub mod dense_relax;
 pub mod encode;
 pub mod error;

@@ -210,6 +210,10 @@ pub enum Method {
     BranchAndBound,
     /// HiGHS alone (the squares by outer approximation).
     Highs,
+    /// DAQP's branch and bound ([`super::daqp`]) for a model with squares (the exact
+    /// quadratic cost), [`Method::BranchAndBound`] for the rest and whenever DAQP does not
+    /// decide (see [`solve_with`]).
+    Daqp,
 }
 
 /// How [`solve_with`] solves a model.
@@ -301,6 +305,18 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// The outcome with `solves` solver calls.
+    fn with_solves(mut self, n: usize) -> Outcome {
+        match &mut self {
+            Outcome::Solved { solves, .. }
+            | Outcome::Infeasible { solves }
+            | Outcome::Limit { solves, .. }
+            | Outcome::Stopped { solves, .. }
+            | Outcome::NotConverged { solves, .. } => *solves = n,
+        }
+        self
+    }
+
     /// Solver calls made.
     pub fn solves(&self) -> usize {
         match self {
@@ -318,15 +334,31 @@ impl Outcome {
 /// node or time limit, a relaxation Clarabel cannot solve) and the budget lets HiGHS run. On
 /// HiGHS the squares get epigraph columns and tangent cuts in `model` (Kelley's cutting
 /// planes until the objective is within the tolerance), which is why `model` is mutable.
+///
+/// With [`Method::Daqp`], DAQP's branch and bound runs first on a model with squares, and
+/// decides the step when it finds an optimum ([`super::daqp::DaqpExit::status`]), or, under a set wall-clock budget that stops
+/// it, when it holds an integer-feasible point (an incumbent without a bound: gap infinite).
+/// Everything else goes on to [`Method::BranchAndBound`]'s path as if DAQP had not run: no
+/// squares (the l1 cost, the softened phase 1), a problem DAQP declines
+/// ([`super::daqp::solve`]), an infeasibility (confirmed by the crate's own search, whose
+/// certificates the softening relies on), any other exit; and every step
+/// under a relaxation budget or a node limit other than the default, which DAQP's search
+/// cannot count (it stops only at its clock).
 pub fn solve_with(
     model: &mut MilpModel,
     squares: &[Square],
     backend: &Backend,
     budget: &Budget,
 ) -> Result<Outcome, BackendError> {
-    let (decided, solves) = branch_and_bound(model, squares, backend, budget)?;
+    let (decided, daqp_solves) = daqp_search(model, squares, backend, budget)?;
     if let Some(outcome) = decided {
         return Ok(outcome);
+    }
+    let budget = &budget.after(daqp_solves);
+    let (decided, solves) = branch_and_bound(model, squares, backend, budget)?;
+    let solves = solves + daqp_solves;
+    if let Some(outcome) = decided {
+        return Ok(outcome.with_solves(solves));
     }
     if budget.highs_options(&backend.highs).is_none() {
         return Ok(Outcome::Limit {
@@ -358,13 +390,10 @@ fn branch_and_bound(
     backend: &Backend,
     budget: &Budget,
 ) -> Result<(Option<Outcome>, usize), BackendError> {
-    if backend.method != Method::BranchAndBound {
+    if backend.method == Method::Highs {
         return Ok((None, 0));
     }
-    let time_limit_s = match (backend.highs.time_limit_s, budget.seconds_left()) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
-    };
+    let time_limit_s = time_limit(backend, budget);
     let opts = MiqpOptions {
         gap: backend.tolerance.max(backend.mip_gap),
         max_nodes: backend.max_nodes,
@@ -393,6 +422,60 @@ fn branch_and_bound(
             Some(Outcome::Solved {
                 values,
                 incumbent: Some(Incumbent { gap, status }),
+                solves,
+            })
+        }
+        _ => None,
+    };
+    Ok((decided, solves))
+}
+
+/// The wall-clock limit of a search: HiGHS's per-solve limit capped by the budget's time left.
+fn time_limit(backend: &Backend, budget: &Budget) -> Option<f64> {
+    match (backend.highs.time_limit_s, budget.seconds_left()) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Runs DAQP's branch and bound when the method is [`Method::Daqp`] and the step is DAQP's
+/// (see [`solve_with`]): what it decided, and the nodes it explored (its relaxations).
+fn daqp_search(
+    model: &MilpModel,
+    squares: &[Square],
+    backend: &Backend,
+    budget: &Budget,
+) -> Result<(Option<Outcome>, usize), BackendError> {
+    if backend.method != Method::Daqp
+        || squares.is_empty()
+        || budget.relaxations.is_some()
+        || backend.max_nodes != super::miqp::DEFAULT_MAX_NODES
+    {
+        return Ok((None, 0));
+    }
+    let opts = super::daqp::DaqpOptions {
+        gap: backend.tolerance.max(backend.mip_gap),
+        time_limit_s: time_limit(backend, budget),
+    };
+    let Some(sol) = super::daqp::solve(model, squares, &opts)? else {
+        return Ok((None, 0));
+    };
+    let solves = sol.nodes.max(1);
+    let decided = match (sol.exit, sol.values) {
+        (exit, Some(values)) if exit.status() == SolveStatus::Optimal => Some(Outcome::Solved {
+            values,
+            incumbent: None,
+            solves,
+        }),
+        (super::daqp::DaqpExit::Feasible, Some(values))
+            if budget.until.is_some() && backend.keep_incumbent =>
+        {
+            Some(Outcome::Solved {
+                values,
+                incumbent: Some(Incumbent {
+                    gap: f64::INFINITY,
+                    status: SolveStatus::TimeLimit,
+                }),
                 solves,
             })
         }

@@ -318,6 +318,15 @@ pub enum SolverBackend {
     /// HiGHS MILPs; the exact cost by outer approximation (tangent cuts of the squares added
     /// until the epigraph matches).
     Highs,
+    /// DAQP's branch and bound (`milp::daqp`, its C sources vendored) for the exact quadratic
+    /// cost; the l1 cost and the softened phase 1 (linear objectives) take
+    /// [`SolverBackend::BranchAndBound`]'s path, and so does a step DAQP does not decide (an
+    /// infeasible one, which that search confirms, or one DAQP declines or fails on). A
+    /// [`Deadline::Seconds`] is DAQP's own time limit (its search checks the clock every 32
+    /// nodes); a [`Deadline::Relaxations`] budget or a [`SolverSettings::max_nodes`] other than
+    /// the default cannot be counted by DAQP, so such a step takes the branch-and-bound path
+    /// whole (`docs/benchmarks.md`, "Sixth slice").
+    Daqp,
 }
 
 /// The cost function of the MPC.

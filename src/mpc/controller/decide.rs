@@ -94,6 +94,7 @@ impl Mpc {
         let method = match s.backend {
             SolverBackend::BranchAndBound => Method::BranchAndBound,
             SolverBackend::Highs => Method::Highs,
+            SolverBackend::Daqp => Method::Daqp,
         };
         Backend {
             method,

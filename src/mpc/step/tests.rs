@@ -129,6 +129,31 @@ impl Toy {
         relaxations: crate::milp::QpSolver,
         max_cut_rounds: usize,
     ) -> StepSolution {
+        let (mut model, cost) = self.problem();
+        let mut warm = WarmPoints::default();
+        let highs = SolveOptions {
+            time_limit_s: Some(30.0),
+            mip_rel_gap: Some(1e-9),
+            ..SolveOptions::default()
+        };
+        let backend = Backend {
+            method,
+            highs,
+            tolerance,
+            mip_gap: 0.0,
+            max_nodes: crate::milp::DEFAULT_MAX_NODES,
+            relaxations,
+            branching: crate::milp::Branching::default(),
+            start: None,
+            keep_incumbent: true,
+            max_cut_rounds,
+        };
+        let budget = Budget::default();
+        solve_plan(&mut model, cost, &backend, &budget, false, &mut warm, 0).unwrap()
+    }
+
+    /// The step's model and its cost.
+    fn problem(&self) -> (MilpModel, Cost) {
         let mut model = MilpModel::new();
         let u: Vec<VarId> = (0..N)
             .map(|j| {
@@ -171,7 +196,6 @@ impl Toy {
                 model.add_ge(format!("y{i}"), ys[i].clone(), *ymin, Origin::default());
             }
         }
-        let mut warm = WarmPoints::default();
         let spec = CostSpec {
             kind: CostKind::Exact,
             outputs: vec![(0, self.q, self.reference)],
@@ -181,25 +205,21 @@ impl Toy {
             rate_limits: Vec::new(),
         };
         let cost = add_cost(&mut model, &spec, &[(None, ys)], &[u], &[], 0);
-        let highs = SolveOptions {
-            time_limit_s: Some(30.0),
-            mip_rel_gap: Some(1e-9),
-            ..SolveOptions::default()
+        (model, cost)
+    }
+
+    /// DAQP's branch and bound on the step's problem, called directly (not through
+    /// [`Method::Daqp`], which hands what DAQP does not decide to the crate's own search).
+    fn daqp(&self, gap: f64) -> crate::milp::daqp::DaqpSolution {
+        let (model, cost) = self.problem();
+        let squares = cost.squares(&WarmPoints::default());
+        let opts = crate::milp::daqp::DaqpOptions {
+            gap,
+            time_limit_s: None,
         };
-        let backend = Backend {
-            method,
-            highs,
-            tolerance,
-            mip_gap: 0.0,
-            max_nodes: crate::milp::DEFAULT_MAX_NODES,
-            relaxations,
-            branching: crate::milp::Branching::default(),
-            start: None,
-            keep_incumbent: true,
-            max_cut_rounds,
-        };
-        let budget = Budget::default();
-        solve_plan(&mut model, cost, &backend, &budget, false, &mut warm, 0).unwrap()
+        crate::milp::daqp::solve(&model, &squares, &opts)
+            .unwrap()
+            .expect("DAQP takes the toy's binaries")
     }
 }
 
@@ -326,6 +346,32 @@ proptest::proptest! {
             }
             (None, None, None) => {}
             other => proptest::prop_assert!(false, "feasibility differs: {:?}", other),
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+    /// DAQP's branch and bound (the vendored C sources) on the same random problems, at a
+    /// gap of 1e-10: its optimum is brute force's, and the dense dual active set's, to 1e-8
+    /// (relative), and it reports infeasibility exactly where brute force finds none.
+    #[test]
+    fn daqp_branch_and_bound_matches_brute_force(
+        g in proptest::array::uniform3(0.05f64..2.0),
+        c in proptest::array::uniform3(5.0f64..45.0),
+        constrained in proptest::array::uniform3(proptest::bool::ANY),
+        r in 0.05f64..20.0,
+    ) {
+        let toy = Toy::random(g, c, constrained, r);
+        let daqp = toy.daqp(1e-10);
+        let dense = toy.solve_with(1e-10, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
+        match (toy.brute_force(), daqp.objective, dense) {
+            (Some(b), Some(o), Some(d)) => {
+                proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "daqp {} ({:?}) vs brute {} (dense bnb {})", o, daqp.exit, b, d);
+                proptest::prop_assert!((o - d).abs() <= 1e-8 * b.max(1.0), "daqp {} ({:?}) vs dense bnb {} (brute {})", o, daqp.exit, d, b);
+            }
+            (None, None, None) => proptest::prop_assert_eq!(daqp.exit, crate::milp::daqp::DaqpExit::Infeasible),
+            other => proptest::prop_assert!(false, "feasibility differs: {:?} ({:?})", other, daqp.exit),
         }
     }
 }
