@@ -94,6 +94,46 @@ fn a_day_of_the_two_zone_building_satisfies_its_spec_on_the_plant() {
     }
 }
 
+/// DAQP's branch and bound (`backend = "daqp"`) through the day: every step optimal, the
+/// same verdicts as the default backend, and at every step the same cost to the exact-cost
+/// tolerance and the same inputs to 1e-4 kW.
+#[test]
+fn with_daqp_the_day_has_the_default_backends_verdicts_and_costs() {
+    let (plant, weather) = plant_and_weather();
+    let mut default = controller(SolverBackend::BranchAndBound);
+    let mut daqp = controller(SolverBackend::Daqp);
+    let a = run(&mut default, &plant, &weather, 144);
+    let b = run(&mut daqp, &plant, &weather, 144);
+    assert_eq!(a.steps.len(), b.steps.len());
+    let tol = stlc::mpc::DEFAULT_EXACT_TOLERANCE;
+    for (x, y) in a.steps.iter().zip(&b.steps) {
+        assert_eq!(x.status, y.status, "step {}", x.step);
+        if let (Some(jx), Some(jy)) = (x.objective, y.objective) {
+            assert!(
+                (jx - jy).abs() <= 2.0 * tol * jx.abs().max(1.0),
+                "step {}: J {jx} (branch and bound) vs {jy} (daqp)",
+                x.step
+            );
+        }
+        for (ux, uy) in x.u.iter().zip(&y.u) {
+            assert!(
+                (ux - uy).abs() < 1e-4 || (ux.is_nan() && uy.is_nan()),
+                "step {}: u {ux} vs {uy}",
+                x.step
+            );
+        }
+    }
+    let va = verify(default.spec(), &a, true).unwrap();
+    let vb = verify(daqp.spec(), &b, true).unwrap();
+    for (x, y) in va.iter().zip(&vb) {
+        assert_eq!(
+            (&x.name, x.satisfied, x.samples),
+            (&y.name, y.satisfied, y.samples)
+        );
+        assert!((x.robustness - y.robustness).abs() < 1e-6, "{x:?} vs {y:?}");
+    }
+}
+
 #[test]
 fn with_highs_the_shared_source_holds_exactly_during_the_warm_up() {
     let mut mpc = controller(SolverBackend::Highs);

@@ -125,9 +125,10 @@ fn paper_setup_full_k() {
     run_paper(&p, config);
 }
 
-/// The two backends (branch and bound over Clarabel QPs; HiGHS MILPs with tangent cuts)
-/// are independent implementations of the same optimum: on the paper's setup they must apply
-/// the same inputs and reach the same J at every step, to the exact-cost tolerance.
+/// The three backends (branch and bound over the crate's QP relaxations; HiGHS MILPs with
+/// tangent cuts; DAQP's branch and bound) are independent implementations of the same
+/// optimum: on the paper's setup they must apply the same inputs and reach the same J at
+/// every step, to the exact-cost tolerance.
 #[test]
 fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
     let spec = spec_with(WARM_WATER, &[]);
@@ -138,8 +139,19 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
         exp.run(&[15.0; 6]).unwrap()
     };
     let bnb = run(SolverBackend::BranchAndBound);
-    let oa = run(SolverBackend::Highs);
-    assert_eq!(bnb.termination, oa.termination);
+    for other in [SolverBackend::Highs, SolverBackend::Daqp] {
+        let oa = run(other);
+        agree(&bnb, &oa, other);
+    }
+}
+
+/// Two runs of the paper's loop agree step by step (see the test above).
+fn agree(
+    bnb: &stlc::experiment::MpcOutcome,
+    oa: &stlc::experiment::MpcOutcome,
+    other: SolverBackend,
+) {
+    assert_eq!(bnb.termination, oa.termination, "{other:?}");
     assert_eq!(bnb.trace.steps.len(), oa.trace.steps.len());
     let tol = ExperimentConfig::default().mpc.exact_tolerance;
     for (a, b) in bnb.trace.steps.iter().zip(&oa.trace.steps) {
@@ -152,7 +164,7 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
         if let (Some(ja), Some(jb)) = (a.objective, b.objective) {
             assert!(
                 (ja - jb).abs() <= 4.0 * tol * ja.abs().max(1.0),
-                "step {}: J {ja} (branch and bound) vs {jb} (outer approximation)",
+                "step {}: J {ja} (branch and bound) vs {jb} ({other:?})",
                 a.step
             );
         }
@@ -160,7 +172,7 @@ fn branch_and_bound_and_highs_agree_on_the_closed_loop() {
         // separates the modes (0.01 kW vs 21.2 kW).
         assert!(
             (a.u[0] - b.u[0]).abs() < 1e-3 || (a.u[0].is_nan() && b.u[0].is_nan()),
-            "step {}: u {} vs {}",
+            "step {}: u {} vs {} ({other:?})",
             a.step,
             a.u[0],
             b.u[0]
