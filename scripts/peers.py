@@ -51,6 +51,9 @@ EPS_PROX = 1e-6
 # default gap is 1e-9 (`solver.mip_gap`) and its exact-cost tolerance 1e-6, so DAQP gets
 # the same 1e-9.
 SUBOPT = 1e-9
+# The gap stlc's DAQP binding passes as `abs_subopt`: the larger of the exact-cost tolerance
+# (1e-6) and `mip_gap` (1e-9).
+STLC_GAP = 1e-6
 
 
 def bounds(values, sign):
@@ -84,6 +87,51 @@ def solve_daqp(p, fixed=None):
     x = np.asarray(x)
     cost = 0.5 * x @ H @ x + f @ x + p["constant"]
     return cost, flag, t, setup, info.get("nodes", 0)
+
+
+def solve_daqp_as_bound(p):
+    """DAQP's branch and bound on the step problem in the form and with the settings stlc's
+    binding (`src/milp/daqp.rs`, `backend = "daqp"`) gives it: the columns' bounds as DAQP's
+    simple bounds (each one-coefficient row folded into its column's), the binaries by their
+    simple bounds' sense, DAQP's automatic proximal mode (a negative `eps_prox`), and stlc's
+    gap as the absolute suboptimality (`abs_subopt` = max(exact-cost tolerance 1e-6,
+    `mip_gap` 1e-9), `rel_subopt` 0). Returns (cost, flag, solve time, setup time)."""
+    H = np.array(p["hessian"], dtype=float)
+    f = np.array(p["linear"], dtype=float)
+    n = len(f)
+    A = np.array(p["rows"], dtype=float).reshape(-1, n)
+    hi = bounds(p["hi"], 1.0)
+    lo = bounds(p["lo"], -1.0)
+    ub = np.full(n, DAQP_INF)
+    lb = np.full(n, -DAQP_INF)
+    general = []
+    for r in range(A.shape[0]):
+        nz = np.flatnonzero(A[r])
+        if len(nz) == 1:
+            j, a = nz[0], A[r, nz[0]]
+            u, l = (hi[r] / a, lo[r] / a) if a > 0 else (lo[r] / a, hi[r] / a)
+            ub[j] = min(ub[j], u) if abs(u) < DAQP_INF else ub[j]
+            lb[j] = max(lb[j], l) if abs(l) < DAQP_INF else lb[j]
+        else:
+            general.append(r)
+    sense = np.zeros(n + len(general), dtype=np.intc)
+    sense[:n][lb == ub] = SENSE_EQUALITY
+    for j in p["integer"]:
+        if lb[j] != ub[j]:
+            sense[j] = SENSE_BINARY
+    ghi, glo = hi[general], lo[general]
+    sense[n:][glo == ghi] = SENSE_EQUALITY
+    eps = -EPS_PROX * max(1.0, float(np.max(np.diag(H)))) if n else 0.0
+    x, fval, flag, info = daqp.solve(
+        H, f, np.ascontiguousarray(A[general]), np.concatenate([ub, ghi]),
+        np.concatenate([lb, glo]), sense, eps_prox=eps, rel_subopt=0.0, abs_subopt=STLC_GAP
+    )
+    t = info.get("solve_time", float("nan"))
+    setup = info.get("setup_time", float("nan"))
+    if flag < 1:
+        return None, flag, t, setup
+    x = np.asarray(x)
+    return 0.5 * x @ H @ x + f @ x + p["constant"], flag, t, setup
 
 
 def solve_gurobi(p):
@@ -143,6 +191,7 @@ def main(args):
         daqp_diff, gurobi_diff, fixed_diff = 0.0, 0.0, 0.0
         ratios_d, ratios_dt, ratios_g = [], [], []
         stlc_solves, daqp_nodes = [], []
+        bound_t, bound_ratios, bound_diff = [], [], 0.0
         failures = []
         for s in steps:
             p = s["problem"]
@@ -159,6 +208,14 @@ def main(args):
                 daqp_diff = max(daqp_diff, abs(cost - ref) / max(1.0, abs(ref)))
                 ratios_d.append(s["solve_s"] / t if t > 0 else float("nan"))
                 ratios_dt.append(s["solve_s"] / (t + setup) if t + setup > 0 else float("nan"))
+            cost, flag, t, setup = solve_daqp_as_bound(p)
+            bound_t.append(t + setup)
+            if cost is None:
+                failures.append(f"daqp (stlc's form) step {s['step']}: exit flag {flag}")
+            else:
+                bound_diff = max(bound_diff, abs(cost - ref) / max(1.0, abs(ref)))
+                if t + setup > 0:
+                    bound_ratios.append(s["solve_s"] / (t + setup))
             if HAVE_GUROBI:
                 cost, status, t, x = solve_gurobi(p)
                 gurobi_t.append(t)
@@ -181,6 +238,11 @@ def main(args):
         if HAVE_GUROBI:
             notes.append(f"{name}: DAQP's QP with the binaries fixed at Gurobi's: worst cost "
                          f"diff {fixed_diff:.1e} against Gurobi's optimum")
+        if bound_ratios:
+            notes.append(f"{name}: DAQP in the form and settings of stlc's binding (simple bounds "
+                         f"apart, automatic proximal weight, abs_subopt {STLC_GAP:g}): setup + solve "
+                         f"{summary(bound_t)}, stlc / it {statistics.median(bound_ratios):.2f}x median, "
+                         f"{max(bound_ratios):.2f}x max, worst cost diff {bound_diff:.1e}")
         notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
                      f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
                      f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")

@@ -15,6 +15,8 @@
 
 use std::os::raw::c_int;
 
+use nalgebra::DMatrix;
+
 use super::dense_relax;
 use super::error::BackendError;
 use super::miqp::Square;
@@ -270,6 +272,45 @@ struct Form {
     sense: Vec<c_int>,
 }
 
+/// The objective of `model` plus `squares` as DAQP reads it: `H` (row-major), `f` and the
+/// constant of `1/2 x'Hx + f'x + constant`.
+///
+/// `H = 2 S' W S` for the squares' coefficient matrix `S` (a row per square) and their weights
+/// `W`, formed as one matrix product rather than square by square: the per-square outer
+/// products (`dense_relax`'s form, kept there so that the default backend stays the same to
+/// the bit) took as long as DAQP's whole setup and solve in a profile of the two-zone day.
+fn objective(model: &MilpModel, squares: &[Square]) -> (Vec<f64>, Vec<f64>, f64) {
+    let n = model.num_vars();
+    let mut f = vec![0.0; n];
+    for (v, c) in model.objective().terms() {
+        if let Some(slot) = f.get_mut(v.index()) {
+            *slot += c;
+        }
+    }
+    let mut constant = model.objective().constant_term();
+    let mut s = DMatrix::zeros(squares.len(), n);
+    let mut ws = DMatrix::zeros(squares.len(), n);
+    for (k, sq) in squares.iter().enumerate() {
+        let c0 = sq.expr.constant_term();
+        constant += sq.weight * c0 * c0;
+        for (v, a) in sq.expr.terms() {
+            let j = v.index();
+            if let Some(slot) = f.get_mut(j) {
+                *slot += 2.0 * sq.weight * c0 * a;
+            }
+            if let Some(slot) = s.get_mut((k, j)) {
+                *slot += a;
+            }
+            if let Some(slot) = ws.get_mut((k, j)) {
+                *slot += 2.0 * sq.weight * a;
+            }
+        }
+    }
+    // `S' (2 W S)` is symmetric, so its column-major storage is also its row-major one.
+    let h = s.tr_mul(&ws);
+    (h.as_slice().to_vec(), f, constant)
+}
+
 /// A bound as DAQP reads it: infinite ones at its infinity.
 fn clamp_bound(b: f64) -> f64 {
     b.clamp(-DAQP_INF, DAQP_INF)
@@ -315,13 +356,11 @@ impl Form {
             lower.push(clamp_bound(lo));
             upper.push(clamp_bound(hi));
         }
-        let (hessian, linear, constant) = dense_relax::objective(model, squares);
-        // `H` is symmetric, so its column-major storage is also its row-major one.
-        let h = hessian.as_slice().to_vec();
+        let (h, f, constant) = objective(model, squares);
         Some(Form {
             n,
             h,
-            f: linear.as_slice().to_vec(),
+            f,
             constant,
             a,
             upper,

@@ -99,13 +99,25 @@ pub fn export(model: &MilpModel, squares: &[Square]) -> Option<DenseMiqp> {
     })
 }
 
-/// The objective of `model` plus `squares` in dense form: `(H, f, constant)` of
-/// `1/2 x'Hx + f'x + constant`, one entry per column of `model`.
-pub(crate) fn objective(
+/// The dense QP of `model` plus `squares`, its integer columns with their bound rows and their
+/// declared bounds; `None` when an integer column has an infinite bound.
+#[expect(
+    clippy::type_complexity,
+    reason = "a private builder's three results, named at its two callers"
+)]
+fn dense_qp(
     model: &MilpModel,
     squares: &[Square],
-) -> (DMatrix<f64>, DVector<f64>, f64) {
+) -> Option<(DenseQp, Vec<(usize, usize)>, Vec<(f64, f64)>)> {
     let n = model.num_vars();
+    let bounded: Vec<usize> = model
+        .vars()
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
+        .map(|(j, _)| j)
+        .collect();
+    let m = model.num_rows() + bounded.len();
     let objective = model.objective();
     let mut linear = DVector::from_fn(n, |j, _| {
         u32::try_from(j)
@@ -129,29 +141,6 @@ pub(crate) fn objective(
             }
         }
     }
-    (hessian, linear, constant)
-}
-
-/// The dense QP of `model` plus `squares`, its integer columns with their bound rows and their
-/// declared bounds; `None` when an integer column has an infinite bound.
-#[expect(
-    clippy::type_complexity,
-    reason = "a private builder's three results, named at its two callers"
-)]
-fn dense_qp(
-    model: &MilpModel,
-    squares: &[Square],
-) -> Option<(DenseQp, Vec<(usize, usize)>, Vec<(f64, f64)>)> {
-    let n = model.num_vars();
-    let bounded: Vec<usize> = model
-        .vars()
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| v.lo.is_finite() || v.hi.is_finite() || v.kind != VarKind::Continuous)
-        .map(|(j, _)| j)
-        .collect();
-    let m = model.num_rows() + bounded.len();
-    let (hessian, linear, constant) = objective(model, squares);
     let mut rows = DMatrix::zeros(m, n);
     let mut lo = Vec::with_capacity(m);
     let mut hi = Vec::with_capacity(m);
