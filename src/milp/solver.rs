@@ -336,14 +336,14 @@ impl Outcome {
 /// planes until the objective is within the tolerance), which is why `model` is mutable.
 ///
 /// With [`Method::Daqp`], DAQP's branch and bound runs first on a model with squares, and
-/// decides the step when it finds an optimum ([`super::daqp::DaqpExit::status`]), or, under a set wall-clock budget that stops
-/// it, when it holds an integer-feasible point (an incumbent without a bound: gap infinite).
-/// Everything else goes on to [`Method::BranchAndBound`]'s path as if DAQP had not run: no
-/// squares (the l1 cost, the softened phase 1), a problem DAQP declines
-/// ([`super::daqp::solve`]), an infeasibility (confirmed by the crate's own search, whose
-/// certificates the softening relies on), any other exit; and every step
-/// under a relaxation budget or a node limit other than the default, which DAQP's search
-/// cannot count (it stops only at its clock).
+/// decides the step when it finds an optimum ([`super::daqp::DaqpExit::status`]), or, when
+/// the wall-clock budget ran out during its search, when it holds an integer-feasible point
+/// (an incumbent without a bound: gap infinite). Everything else goes on to
+/// [`Method::BranchAndBound`]'s path as if DAQP had not run: no squares (the l1 cost, the
+/// softened phase 1), a problem DAQP declines ([`super::daqp::solve`]), an infeasibility
+/// (confirmed by the crate's own search, whose certificates the softening relies on), any
+/// other exit; and every step under a relaxation budget or a node limit other than the
+/// default, which DAQP's search cannot count (it stops only at its clock).
 pub fn solve_with(
     model: &mut MilpModel,
     squares: &[Square],
@@ -468,7 +468,9 @@ fn daqp_search(
             solves,
         }),
         (super::daqp::DaqpExit::Feasible, Some(values))
-            if budget.until.is_some() && backend.keep_incumbent =>
+            // DAQP also ends so when it cycles: only a deadline that has passed makes its
+            // unproven point the answer.
+            if budget.until.is_some() && budget.exhausted() && backend.keep_incumbent =>
         {
             Some(Outcome::Solved {
                 values,
