@@ -23,7 +23,7 @@
 
 use std::ops::Range;
 
-use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, SVD, SymmetricEigen};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Dyn, SVD, SymmetricEigen};
 
 use super::error::KoopmanError;
 use super::predictor::Conditioning;
@@ -83,11 +83,31 @@ fn by_sample(values: &[f64], rows: usize) -> DMatrixView<'_, f64> {
     DMatrixView::from_slice(values, rows, values.len() / rows.max(1))
 }
 
+/// The number of columns of `B` from which [`add_transposed_product`] hands the product to
+/// matrixmultiply's kernel (nalgebra's `gemm`): with many columns its tiles are full and its
+/// packing is shared by many entries, and it beats the inner products (the 51 x 50 blocks of
+/// a `tps:48` fit on given centres: 82 ms a fit with it, 93-108 ms without, criterion, one
+/// idle run each); below it the inner products win (the 9 monomials' 19 x 10: see there).
+/// Between the two measured sizes, not tuned.
+const GEMM_MIN_COLUMNS: usize = 16;
+
+/// The same columns transposed (`columns x rows`, strides, no copy).
+fn by_signal(values: &[f64], rows: usize) -> DMatrixView<'_, f64, Dyn, Dyn> {
+    DMatrixView::from_slice_with_strides_generic(
+        values,
+        Dyn(values.len() / rows.max(1)),
+        Dyn(rows),
+        Dyn(rows),
+        Dyn(1),
+    )
+}
+
 /// `out += A^T B` for column-major `a` (`rows x p`) and `b` (`rows x q`), `out` `p x q`, as
 /// inner products of the contiguous columns, two of `a` by two of `b` at a time (each value
-/// loaded serves two entries, [`Dots2x2`]). Where `a`'s first `lower` columns are `b`'s, that
-/// block is symmetric: the two-by-two blocks above its diagonal are not formed, and the
-/// caller mirrors the lower triangle ([`Gram::zz`]).
+/// loaded serves two entries, [`Dots2x2`]), or by matrixmultiply from [`GEMM_MIN_COLUMNS`]
+/// on. Where `a`'s first `lower` columns are `b`'s, that block is symmetric: the inner
+/// products leave the two-by-two blocks above its diagonal unformed, and the caller mirrors
+/// the lower triangle ([`Gram::zz`]).
 ///
 /// Why not a general matrix product: the chunk's long dimension is the summed one, and
 /// contiguous, so the products are inner products of columns. matrixmultiply's kernel needs
@@ -99,8 +119,12 @@ fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: us
     fn column(values: &[f64], rows: usize, i: usize) -> &[f64] {
         values.get(i * rows..(i + 1) * rows).unwrap_or_default()
     }
-    let arch = pulp::Arch::new();
     let (p, q) = (out.nrows(), out.ncols());
+    if q >= GEMM_MIN_COLUMNS && p >= GEMM_MIN_COLUMNS {
+        out.gemm(1.0, &by_signal(a, rows), &by_sample(b, rows), 1.0);
+        return;
+    }
+    let arch = pulp::Arch::new();
     for i0 in (0..p).step_by(2) {
         // An odd last column is paired with itself, its duplicate entries not written.
         let i1 = (i0 + 1).min(p - 1);
@@ -535,7 +559,10 @@ mod tests {
             (13, 5, 3, 3),
             (37, 19, 10, 10),
             (256, 4, 7, 0),
+            // matrixmultiply's product (`GEMM_MIN_COLUMNS`): every entry formed.
+            (40, 33, 17, 17),
         ] {
+            let inner = q < super::GEMM_MIN_COLUMNS;
             let a: Vec<f64> = (0..rows * p)
                 .map(|i| ((i * 7919) % 113) as f64 / 17.0 - 3.0)
                 .collect();
@@ -560,13 +587,13 @@ mod tests {
                     let formed = (out[(i, j)] - want).abs() <= 1e-14 * scale;
                     // Above the diagonal of the mirrored block, outside the diagonal's 2 x 2
                     // blocks, an entry is left as it was.
-                    let skipped = i < lower && j / 2 > i / 2 && out[(i, j)] == 1.0;
+                    let skipped = inner && i < lower && j / 2 > i / 2 && out[(i, j)] == 1.0;
                     assert!(
                         formed || skipped,
                         "({i}, {j}) of {rows} x {p} x {q}: {} against {want}",
                         out[(i, j)]
                     );
-                    if i < lower && j / 2 > i / 2 {
+                    if inner && i < lower && j / 2 > i / 2 {
                         assert!(skipped, "({i}, {j}) of {rows} x {p} x {q} formed");
                     }
                 }
