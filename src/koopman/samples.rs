@@ -71,12 +71,11 @@ impl SampleRows {
             (Some(&first), Some(&last)) if consecutive(ks) => self.block(first..last + 1),
             _ => None,
         };
-        let columns = out.chunks_exact_mut(height.max(1)).take(w);
         match block {
             Some(block) => match w {
                 // One value a row (an input): the block is the column.
                 1 => {
-                    if let Some(column) = columns.into_iter().next() {
+                    if let Some(column) = out.chunks_exact_mut(height.max(1)).next() {
                         let n = column.len().min(block.len());
                         if let (Some(to), Some(from)) = (column.get_mut(..n), block.get(..n)) {
                             to.copy_from_slice(from);
@@ -86,10 +85,13 @@ impl SampleRows {
                 _ => {
                     // Row after row, each value to its column: the block is read once, in
                     // order, rather than once per column with a stride.
-                    let mut columns: Vec<&mut [f64]> = columns.collect();
-                    for (r, row) in block.chunks_exact(w.max(1)).enumerate() {
-                        for (column, &v) in columns.iter_mut().zip(row) {
-                            if let Some(slot) = column.get_mut(r) {
+                    // Whole columns only, as the other arms write.
+                    let height = height.max(1);
+                    let whole = out.len() / height * height;
+                    let columns = out.get_mut(..whole).unwrap_or_default();
+                    for (r, row) in block.chunks_exact(w.max(1)).enumerate().take(height) {
+                        for (j, &v) in row.iter().enumerate() {
+                            if let Some(slot) = columns.get_mut(j * height + r) {
                                 *slot = v;
                             }
                         }
@@ -97,6 +99,7 @@ impl SampleRows {
                 }
             },
             None => {
+                let columns = out.chunks_exact_mut(height.max(1)).take(w);
                 for (j, column) in columns.enumerate() {
                     for (slot, &k) in column.iter_mut().zip(ks) {
                         if let Some(&v) = self.get(k).and_then(|row| row.get(j)) {

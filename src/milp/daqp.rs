@@ -526,26 +526,11 @@ mod tests {
         assert_eq!((s.eq_reduction, s.presolve), (0, 1));
     }
 
-    /// `min (x - 2.6)^2` over `x = 3 b + y`, `b` binary, `y` in `[0, 0.5]`: the root
-    /// relaxation is fractional; the optimum is `b = 1, y = 0` (cost 0.16).
+    /// The flat-gap problem of `solver.rs`'s tests: the root relaxation is fractional; the
+    /// optimum is `b = 1, y = 0` (cost 0.16).
     #[test]
     fn a_binary_is_branched_on() {
-        let mut m = MilpModel::new();
-        let x = m.add_var("x", VarKind::Continuous, -10.0, 10.0, Origin::default());
-        let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
-        let y = m.add_var("y", VarKind::Continuous, 0.0, 0.5, Origin::default());
-        let mut row = LinExpr::term(x, 1.0);
-        row.add_term(b, -3.0);
-        row.add_term(y, -1.0);
-        m.add_row("link", 0.0, row, 0.0, Origin::default());
-        let mut e = LinExpr::term(x, 1.0);
-        e.add_constant(-2.6);
-        let squares = [Square {
-            weight: 1.0,
-            expr: e,
-            name: String::new(),
-            tangent: None,
-        }];
+        let (mut m, squares, [x, b, _]) = crate::milp::solver::tests::flat_gap_problem();
         let opts = DaqpOptions {
             gap: 1e-12,
             time_limit_s: None,

@@ -514,13 +514,14 @@ pub(crate) fn epigraph_column(model: &mut MilpModel, name: String, weight: f64, 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use crate::milp::{Origin, VarKind};
+    use crate::milp::{Origin, VarId, VarKind};
 
     /// `min (x - 2.6)^2` over `x = 3 b + y`, `b` binary, `y` in `[0, 0.5]`: the root
-    /// relaxation (bound 0) is fractional, rounding it gives the optimum 0.16.
-    fn flat_gap_problem() -> (MilpModel, Vec<Square>) {
+    /// relaxation (bound 0) is fractional, rounding it gives the optimum 0.16 (`b = 1, y =
+    /// 0`). Also the variables `[x, b, y]`.
+    pub(crate) fn flat_gap_problem() -> (MilpModel, Vec<Square>, [VarId; 3]) {
         let mut m = MilpModel::new();
         let x = m.add_var("x", VarKind::Continuous, -10.0, 10.0, Origin::default());
         let b = m.add_var("b", VarKind::Binary, 0.0, 1.0, Origin::default());
@@ -537,7 +538,7 @@ mod tests {
             name: String::new(),
             tangent: None,
         }];
-        (m, squares)
+        (m, squares, [x, b, y])
     }
 
     fn backend(mip_gap: f64, relaxations: super::super::miqp::QpSolver) -> Backend {
@@ -562,7 +563,7 @@ mod tests {
     fn branch_and_bound_honours_the_mip_gap() {
         use super::super::miqp::QpSolver;
         for relaxations in [QpSolver::Clarabel, QpSolver::DualActiveSet] {
-            let (mut m, squares) = flat_gap_problem();
+            let (mut m, squares, _) = flat_gap_problem();
             let tight = solve_with(
                 &mut m,
                 &squares,
@@ -570,7 +571,7 @@ mod tests {
                 &Budget::default(),
             )
             .unwrap();
-            let (mut m, squares) = flat_gap_problem();
+            let (mut m, squares, _) = flat_gap_problem();
             let loose = solve_with(
                 &mut m,
                 &squares,
