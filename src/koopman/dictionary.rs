@@ -482,27 +482,17 @@ impl<'a> PreparedLift<'a> {
                 got: states.len() / height,
             });
         }
-        // The table: the powers, then the base that `power_column` squares.
-        table.resize((self.entries.len() + 1) * height, 0.0);
-        let (powers, base) = table.split_at_mut(self.entries.len() * height);
-        for (column, &(j, p)) in powers.chunks_exact_mut(height).zip(&self.entries) {
-            let source = states.get(j * height..(j + 1) * height).unwrap_or_default();
-            for (b, &x) in base.iter_mut().zip(source) {
-                *b = x;
-            }
-            power_column(base, p, column);
-        }
-        let mut start = 0;
-        for (column, &end) in out.chunks_exact_mut(height).zip(&self.ends) {
-            column.fill(1.0);
-            for &f in self.factors.get(start..end).unwrap_or_default() {
-                let factor = powers.get(f * height..(f + 1) * height).unwrap_or_default();
-                for (acc, v) in column.iter_mut().zip(factor) {
-                    *acc *= v;
-                }
-            }
-            start = end;
-        }
+        table.resize(self.entries.len() * height, 0.0);
+        let monomials = out
+            .get_mut(..d.observables.len() * height)
+            .unwrap_or_default();
+        pulp::Arch::new().dispatch(MonomialColumns {
+            lift: self,
+            height,
+            states,
+            powers: table,
+            out: monomials,
+        });
         match &d.rbf {
             None => {}
             Some(r) if r.is_placed() => {
@@ -618,24 +608,79 @@ pub fn format_monomial(exponents: &[u32], states: &[String]) -> String {
         .join("*")
 }
 
-/// `power(v, p)` of every value `v` of `base` into `out`, by [`power`]'s square-and-multiply
-/// a column at a time: the same products in the same order, so the same bits, in loops the
-/// compiler vectorises (a per-value loop over the bits of a run-time exponent does not
-/// vectorise, and was most of the lifting of 10^5 transitions). `base` is squared in place.
-fn power_column(base: &mut [f64], mut p: u32, out: &mut [f64]) {
-    out.fill(1.0);
-    loop {
-        if p & 1 == 1 {
-            for (acc, v) in out.iter_mut().zip(base.iter()) {
-                *acc *= v;
+/// [`PreparedLift::lift_columns`]'s monomials of a chunk: its table of powers, then each
+/// monomial's column, in plain loops over whole columns that the compiler vectorises in the
+/// widest vectors the CPU has (pulp's dispatch compiles them for AVX2 as well as for the
+/// build's SSE2 baseline: the lifting was a fifth of a 9-monomial fit in SSE2, perf).
+struct MonomialColumns<'l, 'v> {
+    lift: &'l PreparedLift<'l>,
+    /// Values per column.
+    height: usize,
+    /// The states, column after column.
+    states: &'v [f64],
+    /// The table: one column per entry.
+    powers: &'v mut [f64],
+    /// One column per monomial.
+    out: &'v mut [f64],
+}
+
+impl pulp::WithSimd for MonomialColumns<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let MonomialColumns {
+            lift,
+            height,
+            states,
+            powers,
+            out,
+        } = self;
+        for (column, &(j, p)) in powers.chunks_exact_mut(height).zip(&lift.entries) {
+            let source = states.get(j * height..(j + 1) * height).unwrap_or_default();
+            power_column(source, p, column);
+        }
+        let powers: &[f64] = powers;
+        let factor = |f: usize| powers.get(f * height..(f + 1) * height).unwrap_or_default();
+        let mut start = 0;
+        for (column, &end) in out.chunks_exact_mut(height).zip(&lift.ends) {
+            // [`monomial`]'s product from 1.0, left to right; `1.0 * a` is `a` exactly, so
+            // the first factor is taken as it is and the second multiplies it in one loop.
+            match lift.factors.get(start..end).unwrap_or_default() {
+                [] => column.fill(1.0),
+                [a] => column.copy_from_slice(factor(*a)),
+                [a, b, rest @ ..] => {
+                    for ((acc, x), y) in column.iter_mut().zip(factor(*a)).zip(factor(*b)) {
+                        *acc = x * y;
+                    }
+                    for &f in rest {
+                        for (acc, v) in column.iter_mut().zip(factor(f)) {
+                            *acc *= v;
+                        }
+                    }
+                }
             }
+            start = end;
         }
-        p >>= 1;
-        if p == 0 {
-            return;
-        }
-        for v in base.iter_mut() {
-            *v *= *v;
-        }
+    }
+}
+
+/// `power(v, p)` of every value `v` of `source` into `out`: [`power`]'s square-and-multiply,
+/// the same products in the same order (`1.0 * a` is `a`), so the same bits, unrolled for
+/// the powers up to 4 into loops the compiler vectorises (a per-value loop over the bits of a
+/// run-time exponent does not vectorise).
+#[inline(always)]
+fn power_column(source: &[f64], p: u32, out: &mut [f64]) {
+    let values = out.iter_mut().zip(source);
+    match p {
+        0 => out.fill(1.0),
+        1 => values.for_each(|(o, &x)| *o = x),
+        2 => values.for_each(|(o, &x)| *o = x * x),
+        3 => values.for_each(|(o, &x)| *o = x * (x * x)),
+        4 => values.for_each(|(o, &x)| {
+            let square = x * x;
+            *o = square * square;
+        }),
+        _ => values.for_each(|(o, &x)| *o = power(x, p)),
     }
 }

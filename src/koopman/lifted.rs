@@ -415,14 +415,22 @@ impl Lifter<'_> {
             })
             .flatten();
         match block {
-            // A log's chunk: rows compared as two shifted blocks, without a lookup a row.
+            // A log's chunk: rows compared as two shifted blocks, without a lookup a row, by
+            // their bits (the same state is the same bits; a float comparison a value was a
+            // branch a value, most of the chunk's look for breaks in perf): a successor
+            // whose bits differ from the next state's is lifted itself, which gives the
+            // same values where only the sign of a zero differs.
             Some((next_states, reached, episodes)) => {
                 let steps = next_states
                     .chunks_exact(width)
                     .zip(reached.chunks_exact(width))
                     .zip(episodes.iter().zip(episodes.iter().skip(1)));
                 for (i, ((next, end), (episode, next_episode))) in steps.enumerate() {
-                    if next != end || episode != next_episode {
+                    let differ = next
+                        .iter()
+                        .zip(end)
+                        .fold(0, |d, (a, b)| d | (a.to_bits() ^ b.to_bits()));
+                    if differ != 0 || episode != next_episode {
                         breaks.push(i);
                     }
                 }

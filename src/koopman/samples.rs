@@ -73,6 +73,8 @@ impl SampleRows {
         };
         match block {
             Some(block) => match w {
+                // No signals (a plant without disturbances): no columns.
+                0 => {}
                 // One value a row (an input): the block is the column.
                 1 => {
                     if let Some(column) = out.chunks_exact_mut(height.max(1)).next() {
@@ -83,15 +85,13 @@ impl SampleRows {
                     }
                 }
                 _ => {
-                    // Row after row, each value to its column: the block is read once, in
-                    // order, rather than once per column with a stride.
-                    // Whole columns only, as the other arms write.
-                    let height = height.max(1);
-                    let whole = out.len() / height * height;
-                    let columns = out.get_mut(..whole).unwrap_or_default();
-                    for (r, row) in block.chunks_exact(w.max(1)).enumerate().take(height) {
-                        for (j, &v) in row.iter().enumerate() {
-                            if let Some(slot) = columns.get_mut(j * height + r) {
+                    // Column after column, each read with the rows' stride from the block (a
+                    // few kB, in the core's cache): the inner loop has no index to compute or
+                    // check, where a write a value to `j * height + r` had both.
+                    let columns = out.chunks_exact_mut(height.max(1)).take(w);
+                    for (j, column) in columns.enumerate() {
+                        for (slot, row) in column.iter_mut().zip(block.chunks_exact(w)) {
+                            if let Some(&v) = row.get(j) {
                                 *slot = v;
                             }
                         }
@@ -148,11 +148,18 @@ impl SampleRows {
     }
 }
 
-/// Whether every entry of `ks` is the one before plus one (rows read as one block).
+/// Whether every entry of `ks` is the one before plus one (rows read as one block). Without
+/// an early exit, as one sum of differences (a loop the compiler vectorises): every chunk of
+/// a fit asks it several times, and a comparison a row was a tenth of its transposition
+/// (perf, docs/koopman.md).
 pub(crate) fn consecutive(ks: &[usize]) -> bool {
+    let Some(&first) = ks.first() else {
+        return true;
+    };
     ks.iter()
-        .zip(ks.iter().skip(1))
-        .all(|(k, next)| k + 1 == *next)
+        .zip(first..)
+        .fold(0, |differ, (&k, expected)| differ | (k ^ expected))
+        == 0
 }
 
 #[cfg(test)]
