@@ -148,6 +148,49 @@ pub(crate) fn rows<E: pyo3::PyTypeInfo>(
     }
 }
 
+/// The rows of `name` as one row-major vector of `width` values a row, and their number:
+/// a 2-D array of `width` columns (or none, for no signal), or a 1-D array for one signal
+/// (`width` 1). Without a list per row: a fit's 10^6 transitions are four arrays, not
+/// four million vectors. `stlc::model::shape` for another shape.
+pub(crate) fn flat_rows<E: pyo3::PyTypeInfo>(
+    name: &str,
+    value: &Bound<'_, PyAny>,
+    width: usize,
+    what: &str,
+) -> PyResult<(Vec<f64>, usize)> {
+    let array = as_f64_array::<E>(name, value)?;
+    let a = array.as_array();
+    let rows = match a.shape() {
+        &[r] if width == 1 => r,
+        &[r, c] if c == width => r,
+        &[_, c] => {
+            return Err(error::<E>(
+                value.py(),
+                "stlc::koopman::data_shape",
+                format!("`{name}` has {c} columns, but the plant has {width} {what}"),
+                format!("give `{name}` one row per transition and {width} columns"),
+            ));
+        }
+        shape => {
+            return Err(error::<E>(
+                value.py(),
+                "stlc::model::shape",
+                format!(
+                    "`{name}` has shape {}; give one row per sample",
+                    shape_text(shape)
+                ),
+                "give a 2-D array with one row per sample (a 1-D array for one signal)",
+            ));
+        }
+    };
+    // A contiguous array is copied at once; any other layout value by value, in row order.
+    let values = match a.as_slice() {
+        Some(values) => values.to_vec(),
+        None => a.iter().copied().collect(),
+    };
+    Ok((values, rows))
+}
+
 /// A matrix as a 2-D numpy array.
 pub(crate) fn to_numpy<'py>(
     py: Python<'py>,

@@ -1,7 +1,7 @@
 //! `LinearModel`, `Predictor` and `fit`: numpy arrays → the library's linear model and EDMD predictor.
 
 use crate::args::{error, first_non_finite};
-use crate::convert::{finite_vector, matrix, rows, to_numpy, vector};
+use crate::convert::{finite_vector, flat_rows, matrix, to_numpy, vector};
 use crate::{FitError, ModelError, to_py};
 use nalgebra::DMatrix;
 use nalgebra::DVector;
@@ -414,45 +414,79 @@ impl Predictor {
     }
 }
 
-/// The transitions' rows of `name`: `width` finite values each (the plant's states,
-/// inputs or disturbances); a vector is one value per row when `width` is 1.
+/// The transitions' rows of `name`, row-major: `width` finite values each (the plant's
+/// states, inputs or disturbances; a vector is one value per row when `width` is 1), and
+/// their number.
 fn transition_rows(
     py: Python<'_>,
     name: &str,
     value: &Bound<'_, PyAny>,
     width: usize,
     what: &str,
-) -> PyResult<Vec<Vec<f64>>> {
-    let rows = rows::<FitError>(name, value, width == 1)?;
-    for (i, row) in rows.iter().enumerate() {
-        if row.len() != width {
-            return Err(error::<FitError>(
-                py,
-                "stlc::koopman::data_shape",
-                format!(
-                    "`{name}` has {} columns, but the plant has {width} {what}",
-                    row.len()
-                ),
-                format!("give `{name}` one row per transition and {width} columns"),
-            ));
-        }
-        if let Some((j, v)) = first_non_finite(row) {
-            return Err(error::<FitError>(
-                py,
-                "stlc::koopman::non_finite",
-                format!("`{name}` is {v} at row {i}, column {j}"),
-                "drop or repair the transitions with NaN or infinite values",
-            ));
-        }
+) -> PyResult<(Vec<f64>, usize)> {
+    let (values, rows) = flat_rows::<FitError>(name, value, width, what)?;
+    if let Some((at, v)) = first_non_finite(&values) {
+        let (i, j) = (at / width.max(1), at % width.max(1));
+        return Err(error::<FitError>(
+            py,
+            "stlc::koopman::non_finite",
+            format!("`{name}` is {v} at row {i}, column {j}"),
+            "drop or repair the transitions with NaN or infinite values",
+        ));
     }
-    Ok(rows)
+    Ok((values, rows))
+}
+
+/// The episode of each of `count` transitions: `None` gives each its own (independent
+/// transitions); an array gives whole numbers that never decrease, equal along a run of
+/// consecutive transitions of one recorded trajectory (its `x1` the next row's `x0`), which
+/// the fit then lifts once a sample.
+fn episodes(
+    py: Python<'_>,
+    episode: Option<&Bound<'_, PyAny>>,
+    count: usize,
+) -> PyResult<Vec<usize>> {
+    let Some(episode) = episode else {
+        return Ok((0..count).collect());
+    };
+    let ids = finite_vector::<FitError>("episode", episode, "stlc::koopman::episode")?;
+    if ids.len() != count {
+        return Err(error::<FitError>(
+            py,
+            "stlc::koopman::data_shape",
+            format!(
+                "`episode` has {} entries but `x0` has {count} rows",
+                ids.len()
+            ),
+            "give one episode number per transition",
+        ));
+    }
+    // Whole numbers an f64 holds exactly.
+    const LARGEST_ID: f64 = 9_007_199_254_740_992.0;
+    ids.iter()
+        .enumerate()
+        .map(|(i, &id)| {
+            if id >= 0.0 && id.fract() == 0.0 && id <= LARGEST_ID {
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                Ok(id as usize)
+            } else {
+                Err(error::<FitError>(
+                    py,
+                    "stlc::koopman::episode",
+                    format!("`episode` is {id} at row {i}; episodes are whole numbers from 0"),
+                    "number the recorded runs 0, 1, 2, ... (one number per transition)",
+                ))
+            }
+        })
+        .collect()
 }
 
 /// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition; `u` and `w`
 /// are matrices with one column per input and disturbance of the plant, or vectors for one).
+/// `episode` numbers the recorded run of each transition (see [`episodes`]).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0))]
+#[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0, episode=None))]
 pub(crate) fn _fit(
     py: Python<'_>,
     x0: &Bound<'_, PyAny>,
@@ -462,6 +496,7 @@ pub(crate) fn _fit(
     plant: &str,
     observables: &str,
     period: f64,
+    episode: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Predictor> {
     let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
     let names = SignalNames::of(&plant);
@@ -470,23 +505,23 @@ pub(crate) fn _fit(
         names.inputs.len(),
         names.disturbances.len(),
     );
-    let (x0, u, w, x1) = (
-        transition_rows(py, "x0", x0, n, "states")?,
-        transition_rows(py, "u", u, m, "inputs")?,
-        transition_rows(py, "w", w, p, "disturbances")?,
-        transition_rows(py, "x1", x1, n, "states")?,
-    );
-    let k = x0.len();
-    for (name, rows) in [("u", &u), ("w", &w), ("x1", &x1)] {
-        if rows.len() != k {
+    let (x0, k) = transition_rows(py, "x0", x0, n, "states")?;
+    let given = [
+        ("u", transition_rows(py, "u", u, m, "inputs")?),
+        ("w", transition_rows(py, "w", w, p, "disturbances")?),
+        ("x1", transition_rows(py, "x1", x1, n, "states")?),
+    ];
+    for (name, (_, rows)) in &given {
+        if *rows != k {
             return Err(error::<FitError>(
                 py,
                 "stlc::koopman::data_shape",
-                format!("`{name}` has {} rows but `x0` has {k}", rows.len()),
+                format!("`{name}` has {rows} rows but `x0` has {k}"),
                 "give x0, u, w and x1 one row per transition each",
             ));
         }
     }
+    let [(_, (u, _)), (_, (w, _)), (_, (x1, _))] = given;
     if !(period.is_finite() && period > 0.0) {
         return Err(error::<FitError>(
             py,
@@ -495,10 +530,22 @@ pub(crate) fn _fit(
             "give the sampling period of the transitions, e.g. `period=60.0`",
         ));
     }
+    let episode = episodes(py, episode, k)?;
     let mut data = Transitions::new(names);
-    for (i, (((x0, u), w), x1)) in x0.into_iter().zip(u).zip(w).zip(x1).enumerate() {
-        data.push(x0, u, w, x1, i)
-            .map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    data.reserve(k);
+    // By index, not `chunks_exact`: a plant without disturbances has rows of no values.
+    fn row(values: &[f64], width: usize, i: usize) -> &[f64] {
+        values.get(i * width..(i + 1) * width).unwrap_or_default()
+    }
+    for (i, &e) in episode.iter().enumerate() {
+        data.push(
+            row(&x0, n, i),
+            row(&u, m, i),
+            row(&w, p, i),
+            row(&x1, n, i),
+            e,
+        )
+        .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     }
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {

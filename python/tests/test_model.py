@@ -78,6 +78,46 @@ def test_fit_rejects_mismatched_data():
     assert info.value.code.startswith("stlc::")
 
 
+def _recorded_runs(runs, length, seed):
+    """Runs of a forced Van der Pol map (one Euler step of 0.05 s a sample) as transitions:
+    within a run each `x1` is the next row's `x0`."""
+    rng = np.random.default_rng(seed)
+    x0, u, x1, episode = [], [], [], []
+    for run in range(runs):
+        x = rng.uniform(-2.0, 2.0, 2)
+        for _ in range(length):
+            force = rng.uniform(-1.0, 1.0)
+            after = x + 0.05 * np.array([x[1], (1.0 - x[0] ** 2) * x[1] - x[0] + force])
+            x0.append(x), u.append(force), x1.append(after), episode.append(run)
+            x = after
+    return np.array(x0), np.array(u), np.array(x1), np.array(episode)
+
+
+def test_fit_of_recorded_runs_is_the_fit_of_their_transitions(root):
+    """Numbered runs are lifted once a sample (a successor is the next row's lifted state);
+    the predictor is bit for bit the one of the same rows as independent transitions."""
+    plant = str(root / "plants" / "van-der-pol.toml")
+    x0, u, x1, episode = _recorded_runs(20, 100, seed=5)
+    # The plant's one disturbance, varied (a constant one is a column the data cannot tell
+    # from the bias) but without effect on this map.
+    w = np.random.default_rng(6).uniform(-0.1, 0.1, len(u))
+    runs = stlc.fit(x0, u, w, x1, plant=plant, observables="degree:3", period=0.05,
+                    episode=episode)
+    independent = stlc.fit(x0, u, w, x1, plant=plant, observables="degree:3", period=0.05)
+    np.testing.assert_array_equal(runs.model.A, independent.model.A)
+    np.testing.assert_array_equal(runs.model.B, independent.model.B)
+    assert runs.states == ["x1", "x2"]
+    # The episode numbers are checked: one a row, whole, from 0, never decreasing.
+    for bad, code in [(episode[:-1], "stlc::koopman::data_shape"),
+                      (episode - 1.0, "stlc::koopman::episode"),
+                      (episode + 0.5, "stlc::koopman::episode"),
+                      (episode[::-1], "stlc::koopman::episode_order")]:
+        with pytest.raises(stlc.StlcError) as info:
+            stlc.fit(x0, u, w, x1, plant=plant, observables="degree:3", period=0.05,
+                     episode=bad)
+        assert info.value.code == code, info.value
+
+
 ROOM = """period 60 s;
 input q : kW in [0, 5];
 output t : degC in [0, 40];

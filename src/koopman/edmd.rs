@@ -580,7 +580,16 @@ mod tests {
         // one-transition episodes take the column-wise lifting of every successor.
         let logged = episodes(7, 50);
         let independent = episodes(300, 1);
+        // Within an episode, successors that are not the next row's state (a log given as
+        // transitions with episode numbers that do not hold): each is lifted itself.
+        let mut glitched = episodes(7, 50);
+        for (k, x1) in glitched.x1.iter_mut().enumerate() {
+            if k % 23 == 5 {
+                x1[0] += 1e-3;
+            }
+        }
         for (data, spec) in [
+            (&glitched, "degree:3"),
             (&logged, "degree:3"),
             (&logged, "degree:2+tps:6"),
             (&logged, "degree:1+delay:3"),

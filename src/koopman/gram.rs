@@ -103,11 +103,11 @@ fn by_signal(values: &[f64], rows: usize) -> DMatrixView<'_, f64, Dyn, Dyn> {
 }
 
 /// `out += A^T B` for column-major `a` (`rows x p`) and `b` (`rows x q`), `out` `p x q`, as
-/// inner products of the contiguous columns, two of `a` by two of `b` at a time (each value
-/// loaded serves two entries, [`Dots2x2`]), or by matrixmultiply from [`GEMM_MIN_COLUMNS`]
-/// on. Where `a`'s first `lower` columns are `b`'s, that block is symmetric: the inner
-/// products leave the two-by-two blocks above its diagonal unformed, and the caller mirrors
-/// the lower triangle ([`Gram::zz`]).
+/// inner products of the contiguous columns, [`TILE_A`] of `a` by [`TILE_B`] of `b` at a time
+/// (each vector loaded serves two or four entries, [`DotsTile`]), or by matrixmultiply from
+/// [`GEMM_MIN_COLUMNS`] on. Where `a`'s first `lower` columns are `b`'s, that block is
+/// symmetric: the inner products leave the tiles above its diagonal unformed, and the caller
+/// mirrors the lower triangle ([`Gram::zz`]).
 ///
 /// Why not a general matrix product: the chunk's long dimension is the summed one, and
 /// contiguous, so the products are inner products of columns. matrixmultiply's kernel needs
@@ -125,24 +125,26 @@ fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: us
         return;
     }
     let arch = pulp::Arch::new();
-    for i0 in (0..p).step_by(2) {
-        // An odd last column is paired with itself, its duplicate entries not written.
-        let i1 = (i0 + 1).min(p - 1);
-        let a = [column(a, rows, i0), column(a, rows, i1)];
-        for j0 in (0..q).step_by(2) {
-            if i0 < lower && j0 > i1 {
+    for i0 in (0..p).step_by(TILE_A) {
+        // Columns past the last are the last again, their duplicate entries not written.
+        let is: [usize; TILE_A] = std::array::from_fn(|d| (i0 + d).min(p - 1));
+        let i_last = is[TILE_A - 1];
+        let a = is.map(|i| column(a, rows, i));
+        for j0 in (0..q).step_by(TILE_B) {
+            if i0 < lower && j0 > i_last {
                 break;
             }
-            let j1 = (j0 + 1).min(q - 1);
-            let b = [column(b, rows, j0), column(b, rows, j1)];
-            let sums = arch.dispatch(Dots2x2 { a, b });
-            let distinct = |first: usize, second: usize| 1 + usize::from(second > first);
-            let pairs = [(i0, sums[0]), (i1, sums[1])];
-            for (i, row) in pairs.into_iter().take(distinct(i0, i1)) {
-                for (j, sum) in [(j0, row[0]), (j1, row[1])]
-                    .into_iter()
-                    .take(distinct(j0, j1))
-                {
+            let js: [usize; TILE_B] = std::array::from_fn(|d| (j0 + d).min(q - 1));
+            let b = js.map(|j| column(b, rows, j));
+            let sums = arch.dispatch(DotsTile { a, b });
+            for (d, (&i, row)) in is.iter().zip(&sums).enumerate() {
+                if d > 0 && i == is[d - 1] {
+                    break;
+                }
+                for (e, (&j, &sum)) in js.iter().zip(row).enumerate() {
+                    if e > 0 && j == js[e - 1] {
+                        break;
+                    }
                     if let Some(entry) = out.get_mut((i, j)) {
                         *entry += sum;
                     }
@@ -152,66 +154,54 @@ fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: us
     }
 }
 
-/// `[[a_i . b_j]]` of two columns `a` by two columns `b`, all of one length, in the widest
-/// vectors the CPU has (pulp dispatches: AVX2 with FMA, else one lane): two vector sums per
-/// entry over the whole groups of rows (enough independent sums to hide the latency of the
-/// fused multiply-adds), then the remaining rows one by one.
-struct Dots2x2<'a> {
-    a: [&'a [f64]; 2],
-    b: [&'a [f64]; 2],
+/// Columns of `A` in a tile of [`add_transposed_product`]'s inner products.
+const TILE_A: usize = 4;
+/// Columns of `B` in a tile: `TILE_A x TILE_B` sums in registers, each vector loaded serving
+/// `TILE_B` or `TILE_A` of them.
+const TILE_B: usize = 2;
+
+/// `[[a_i . b_j]]` of `TILE_A` columns `a` by `TILE_B` columns `b`, all of one length, in
+/// the widest vectors the CPU has (pulp dispatches: AVX2 with FMA, else one lane): one vector
+/// sum per entry over the whole vectors (the tile's sums hide the latency of the fused
+/// multiply-adds), then the remaining rows one by one.
+struct DotsTile<'a> {
+    a: [&'a [f64]; TILE_A],
+    b: [&'a [f64]; TILE_B],
 }
 
-impl pulp::WithSimd for Dots2x2<'_> {
-    type Output = [[f64; 2]; 2];
+impl pulp::WithSimd for DotsTile<'_> {
+    type Output = [[f64; TILE_B]; TILE_A];
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) -> Self::Output {
-        let [(x0, _), (x1, _)] = self.a.map(S::as_simd_f64s);
-        let [(y0, _), (y1, _)] = self.b.map(S::as_simd_f64s);
+        let [x0, x1, x2, x3] = self.a.map(|c| S::as_simd_f64s(c).0);
+        let [y0, y1] = self.b.map(|c| S::as_simd_f64s(c).0);
         let zero = simd.splat_f64s(0.0);
-        let mut sums = [[zero; 2]; 4];
-        let (x0, x1, y0, y1) = (
-            x0.chunks_exact(2),
-            x1.chunks_exact(2),
-            y0.chunks_exact(2),
-            y1.chunks_exact(2),
-        );
-        let paired = x0.len() * 2;
-        for ((x0, x1), (y0, y1)) in x0.zip(x1).zip(y0.zip(y1)) {
-            let (&[u0, u0_], &[u1, u1_], &[v0, v0_], &[v1, v1_]) = (x0, x1, y0, y1) else {
-                continue;
-            };
-            let [[s00, s00_], [s01, s01_], [s10, s10_], [s11, s11_]] = &mut sums;
-            *s00 = simd.mul_add_e_f64s(u0, v0, *s00);
-            *s01 = simd.mul_add_e_f64s(u0, v1, *s01);
-            *s10 = simd.mul_add_e_f64s(u1, v0, *s10);
-            *s11 = simd.mul_add_e_f64s(u1, v1, *s11);
-            *s00_ = simd.mul_add_e_f64s(u0_, v0_, *s00_);
-            *s01_ = simd.mul_add_e_f64s(u0_, v1_, *s01_);
-            *s10_ = simd.mul_add_e_f64s(u1_, v0_, *s10_);
-            *s11_ = simd.mul_add_e_f64s(u1_, v1_, *s11_);
+        let mut sums = [[zero; TILE_B]; TILE_A];
+        // Zipped, so that the loop has no index to check.
+        let columns = x0.iter().zip(x1).zip(x2.iter().zip(x3)).zip(y0.iter().zip(y1));
+        let vectors = columns.len();
+        for (((&u0, &u1), (&u2, &u3)), (&v0, &v1)) in columns {
+            for (row, u) in sums.iter_mut().zip([u0, u1, u2, u3]) {
+                let [s0, s1] = row;
+                *s0 = simd.mul_add_e_f64s(u, v0, *s0);
+                *s1 = simd.mul_add_e_f64s(u, v1, *s1);
+            }
         }
-        // The rows after the last whole pair of vectors: those of an odd last vector, then
-        // those that fill no vector.
         let lanes = std::mem::size_of::<S::f64s>() / std::mem::size_of::<f64>();
-        let paired = paired * lanes;
+        let done = vectors * lanes;
         let rest = |x: &[f64], y: &[f64]| -> f64 {
-            x.iter().zip(y).skip(paired).map(|(u, v)| u * v).sum()
+            x.iter().zip(y).skip(done).map(|(u, v)| u * v).sum()
         };
-        let [a0, a1] = self.a;
-        let [b0, b1] = self.b;
-        let total = |[lo, hi]: [S::f64s; 2], x: &[f64], y: &[f64]| {
-            simd.reduce_sum_f64s(simd.add_f64s(lo, hi)) + rest(x, y)
-        };
-        let [s00, s01, s10, s11] = sums;
-        [
-            [total(s00, a0, b0), total(s01, a0, b1)],
-            [total(s10, a1, b0), total(s11, a1, b1)],
-        ]
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                simd.reduce_sum_f64s(sums[i][j]) + rest(self.a[i], self.b[j])
+            })
+        })
     }
 }
 
-/// `a . b` in the widest vectors the CPU has ([`Dots2x2`]'s order: two vector sums, then the
+/// `a . b` in the widest vectors the CPU has (two vector sums, then the
 /// remaining values).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     pulp::Arch::new().dispatch(Dot { a, b })
@@ -585,15 +575,18 @@ mod tests {
                     let want = expected[(i, j)] + 1.0;
                     let scale = am.column(i).norm() * bm.column(j).norm() + 1.0;
                     let formed = (out[(i, j)] - want).abs() <= 1e-14 * scale;
-                    // Above the diagonal of the mirrored block, outside the diagonal's 2 x 2
-                    // blocks, an entry is left as it was.
-                    let skipped = inner && i < lower && j / 2 > i / 2 && out[(i, j)] == 1.0;
+                    // Above the diagonal of the mirrored block an entry is formed (in a tile
+                    // that crosses the diagonal) or left as it was; the tiles wholly above
+                    // it are not formed.
+                    let skipped = inner && i < lower && j > i && out[(i, j)] == 1.0;
                     assert!(
                         formed || skipped,
                         "({i}, {j}) of {rows} x {p} x {q}: {} against {want}",
                         out[(i, j)]
                     );
-                    if inner && i < lower && j / 2 > i / 2 {
+                    let tile_above = j / super::TILE_B * super::TILE_B
+                        > (i / super::TILE_A + 1) * super::TILE_A - 1;
+                    if inner && i < lower && tile_above {
                         assert!(skipped, "({i}, {j}) of {rows} x {p} x {q} formed");
                     }
                 }

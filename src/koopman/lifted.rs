@@ -120,6 +120,11 @@ impl LiftedColumns {
 /// has one per row.
 const COLUMNWISE_SUCCESSORS: usize = 8;
 
+/// Rows of a chunk compared at once in the search for successor breaks
+/// ([`Lifter::successor_breaks`]): a log's episodes are far longer, so most groups have none.
+/// Not tuned.
+const BREAK_GROUP_ROWS: usize = 16;
+
 /// Writes `values` into row `row` of the column-major `columns` (`rows` values a column).
 fn scatter<'v>(
     columns: &mut [f64],
@@ -419,19 +424,39 @@ impl Lifter<'_> {
             // their bits (the same state is the same bits; a float comparison a value was a
             // branch a value, most of the chunk's look for breaks in perf): a successor
             // whose bits differ from the next state's is lifted itself, which gives the
-            // same values where only the sign of a zero differs.
+            // same values where only the sign of a zero differs. A group of rows without a
+            // break (most of them) is one comparison of its values, in a loop without a
+            // branch; the rows of the others one by one.
             Some((next_states, reached, episodes)) => {
-                let steps = next_states
-                    .chunks_exact(width)
-                    .zip(reached.chunks_exact(width))
-                    .zip(episodes.iter().zip(episodes.iter().skip(1)));
-                for (i, ((next, end), (episode, next_episode))) in steps.enumerate() {
-                    let differ = next
-                        .iter()
-                        .zip(end)
-                        .fold(0, |d, (a, b)| d | (a.to_bits() ^ b.to_bits()));
-                    if differ != 0 || episode != next_episode {
-                        breaks.push(i);
+                let differ = |a: &[f64], b: &[f64]| {
+                    a.iter()
+                        .zip(b)
+                        .fold(0, |d, (a, b)| d | (a.to_bits() ^ b.to_bits()))
+                        != 0
+                };
+                let steps = next_states.len() / width;
+                for start in (0..steps).step_by(BREAK_GROUP_ROWS) {
+                    let end = (start + BREAK_GROUP_ROWS).min(steps);
+                    let (Some(next), Some(reached), Some(episodes)) = (
+                        next_states.get(start * width..end * width),
+                        reached.get(start * width..end * width),
+                        episodes.get(start..=end),
+                    ) else {
+                        continue;
+                    };
+                    let first = episodes.first().copied().unwrap_or_default();
+                    let one_episode = episodes.iter().fold(0, |d, &e| d | (e ^ first)) == 0;
+                    if one_episode && !differ(next, reached) {
+                        continue;
+                    }
+                    let rows = next
+                        .chunks_exact(width)
+                        .zip(reached.chunks_exact(width))
+                        .zip(episodes.iter().zip(episodes.iter().skip(1)));
+                    for (i, ((next, end), (episode, next_episode))) in rows.enumerate() {
+                        if differ(next, end) || episode != next_episode {
+                            breaks.push(start + i);
+                        }
                     }
                 }
             }
