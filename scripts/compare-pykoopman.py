@@ -6,7 +6,8 @@
 Run with any Python 3.11: on first use it makes a venv in .venv-bench/ with pykoopman 1.2.1
 from PyPI and the versions of numpy, scipy and scikit-learn it pins, then runs itself there.
 (A development tool; the test suite never needs Python.) stlc is driven through its command
-line (`stlc fit --data log.csv`), built with `cargo build --release --bin stlc`.
+line (`stlc fit --data log.csv`), built with `cargo build --release --bin stlc`, and for the
+same-process timing of (c) through its Python package, built into the venv with maturin.
 
 pykoopman's `regression/__init__` imports its neural-network regressor, whose module imports
 torch and lightning (several GB with the CUDA wheels PyPI serves); that regressor is not used
@@ -30,7 +31,10 @@ Parts:
   (c) Fit time at --samples transitions: stlc's whole command (process start, CSV parse, fit,
       file) and its fit phase alone (`stlc fit --timings`: the data in memory, as pykoopman's
       are), with k-means and, for the radial basis functions, on the centres pykoopman is
-      given; against pykoopman's `Koopman.fit` on arrays already in memory.
+      given; against pykoopman's `Koopman.fit` on arrays already in memory. And, for the
+      monomials, both in this one process: `stlc.fit` (the Python package, arrays in, the
+      predictor out, the runs numbered by `episode=`) and `Koopman.fit` in turn, each warm,
+      on the same arrays.
 """
 from __future__ import annotations
 
@@ -80,6 +84,30 @@ def ensure_venv() -> None:
         subprocess.run(pip + REQUIREMENTS, check=True)
         subprocess.run(pip + ["--no-deps", PYKOOPMAN], check=True)
     os.execv(str(python), [str(python), __file__, *sys.argv[1:]])
+
+
+def import_stlc_package():
+    """stlc's Python package, built from python/ into this venv (release profile, sharing
+    target/ with the Rust build: only what changed is compiled again)."""
+    python = Path(sys.executable)
+    maturin = python.parent / "maturin"
+    if not maturin.exists():
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet",
+                        "--disable-pip-version-check", "maturin"], check=True)
+    env = dict(os.environ, VIRTUAL_ENV=str(VENV), PYO3_PYTHON=str(python),
+               PATH=f"{python.parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    subprocess.run([str(maturin), "develop", "--release", "--quiet"], cwd=ROOT / "python",
+                   env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # maturin installs the package as a path file, which Python reads at start-up only.
+    import importlib
+    import site
+
+    for directory in site.getsitepackages():
+        site.addsitedir(directory)
+    importlib.invalidate_caches()
+    import stlc as package
+
+    return package
 
 
 def import_pykoopman():
@@ -503,6 +531,40 @@ def main() -> None:
              "stlc_fit_given_centres_s": t_stlc_given, "pykoopman_s": t_pk,
              "ratio": t_pk / like_for_like, "A_relative": agree}
         )
+    # The same monomial fit in this process: stlc's Python package and pykoopman in turn,
+    # each warm (the first call of each untimed), on the same arrays.
+    package = import_stlc_package()
+    episode = np.repeat(np.arange(episodes), 100)
+    plant = str(ROOT / "plants" / "van-der-pol.toml")
+
+    def stlc_in_process():
+        return package.fit(x0, uu, None, x1, plant=plant, observables=str(poly),
+                           period=PERIOD_S, episode=episode)
+
+    def pk_in_process():
+        model = pk.Koopman(observables=pk.observables.Polynomial(degree=3, include_bias=False),
+                           regressor=pk.regression.EDMDc())
+        model.fit(x0, y=x1, u=uu)
+        return model
+
+    ours, theirs = stlc_in_process(), pk_in_process()
+    t_ours, t_theirs = [], []
+    for _ in range(max(args.repeats, 7)):
+        for fit, times in [(stlc_in_process, t_ours), (pk_in_process, t_theirs)]:
+            start = time.perf_counter()
+            fit()
+            times.append(time.perf_counter() - start)
+    t_ours, t_theirs = statistics.median(t_ours), statistics.median(t_theirs)
+    agree = relative(np.asarray(ours.model.A), theirs.A)
+    print(
+        f"    in one process, monomials  stlc.fit {t_ours * 1e3:.2f} ms  Koopman.fit "
+        f"{t_theirs * 1e3:.2f} ms  ratio {t_theirs / t_ours:.1f}x  (medians of "
+        f"{max(args.repeats, 7)}; A agrees to {agree:.1e})"
+    )
+    results["c_in_process"] = {
+        "dictionary": "monomials, degree 3", "samples": x0.shape[0], "stlc_fit_s": t_ours,
+        "pykoopman_s": t_theirs, "ratio": t_theirs / t_ours, "A_relative": agree,
+    }
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
 

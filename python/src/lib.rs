@@ -21,6 +21,11 @@
     clippy::unreachable
 )]
 
+/// A page-keeping allocator for everything the extension allocates: see `mimalloc` in
+/// python/Cargo.toml.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod args;
 mod convert;
 mod milp;

@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use std::path::PathBuf;
 use stlc::koopman;
 use stlc::koopman::Dictionary;
-use stlc::koopman::SignalNames;
+use stlc::koopman::SampleRows;
 use stlc::koopman::Transitions;
 use stlc::model::Matrices;
 use stlc::model::ModelSignals;
@@ -449,17 +449,38 @@ fn episodes(
     let Some(episode) = episode else {
         return Ok((0..count).collect());
     };
-    let ids = finite_vector::<FitError>("episode", episode, "stlc::koopman::episode")?;
-    if ids.len() != count {
-        return Err(error::<FitError>(
+    let wrong_length = |len: usize| {
+        error::<FitError>(
             py,
             "stlc::koopman::data_shape",
-            format!(
-                "`episode` has {} entries but `x0` has {count} rows",
-                ids.len()
-            ),
+            format!("`episode` has {len} entries but `x0` has {count} rows"),
             "give one episode number per transition",
-        ));
+        )
+    };
+    let not_whole = |i: usize, id: String| {
+        error::<FitError>(
+            py,
+            "stlc::koopman::episode",
+            format!("`episode` is {id} at row {i}; episodes are whole numbers from 0"),
+            "number the recorded runs 0, 1, 2, ... (one number per transition)",
+        )
+    };
+    // Integers as they are (the usual dtype of run numbers); other numbers as floats.
+    if let Ok(ids) = episode.extract::<numpy::PyReadonlyArray1<'_, i64>>() {
+        let ids = ids.as_array();
+        if ids.len() != count {
+            return Err(wrong_length(ids.len()));
+        }
+        let convert =
+            |(i, &id): (usize, &i64)| usize::try_from(id).map_err(|_| not_whole(i, id.to_string()));
+        return match ids.as_slice() {
+            Some(ids) => ids.iter().enumerate().map(convert).collect(),
+            None => ids.iter().enumerate().map(convert).collect(),
+        };
+    }
+    let ids = finite_vector::<FitError>("episode", episode, "stlc::koopman::episode")?;
+    if ids.len() != count {
+        return Err(wrong_length(ids.len()));
     }
     // Whole numbers an f64 holds exactly.
     const LARGEST_ID: f64 = 9_007_199_254_740_992.0;
@@ -470,12 +491,7 @@ fn episodes(
                 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 Ok(id as usize)
             } else {
-                Err(error::<FitError>(
-                    py,
-                    "stlc::koopman::episode",
-                    format!("`episode` is {id} at row {i}; episodes are whole numbers from 0"),
-                    "number the recorded runs 0, 1, 2, ... (one number per transition)",
-                ))
+                Err(not_whole(i, id.to_string()))
             }
         })
         .collect()
@@ -483,7 +499,9 @@ fn episodes(
 
 /// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition; `u` and `w`
 /// are matrices with one column per input and disturbance of the plant, or vectors for one).
-/// `episode` numbers the recorded run of each transition (see [`episodes`]).
+/// `w=None`: the data do not record the plant's disturbances, and the predictor has none
+/// (their effect is left to the dynamics, as `stlc fit --data` does for a log without their
+/// columns). `episode` numbers the recorded run of each transition (see [`episodes`]).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0, episode=None))]
@@ -491,7 +509,7 @@ pub(crate) fn _fit(
     py: Python<'_>,
     x0: &Bound<'_, PyAny>,
     u: &Bound<'_, PyAny>,
-    w: &Bound<'_, PyAny>,
+    w: Option<&Bound<'_, PyAny>>,
     x1: &Bound<'_, PyAny>,
     plant: &str,
     observables: &str,
@@ -499,7 +517,11 @@ pub(crate) fn _fit(
     episode: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Predictor> {
     let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
-    let names = SignalNames::of(&plant);
+    let mut signature = koopman::Signature::from(&plant);
+    if w.is_none() {
+        signature.disturbances.clear();
+    }
+    let names = signature.names();
     let (n, m, p) = (
         names.states.len(),
         names.inputs.len(),
@@ -508,7 +530,13 @@ pub(crate) fn _fit(
     let (x0, k) = transition_rows(py, "x0", x0, n, "states")?;
     let given = [
         ("u", transition_rows(py, "u", u, m, "inputs")?),
-        ("w", transition_rows(py, "w", w, p, "disturbances")?),
+        (
+            "w",
+            match w {
+                Some(w) => transition_rows(py, "w", w, p, "disturbances")?,
+                None => (Vec::new(), k),
+            },
+        ),
         ("x1", transition_rows(py, "x1", x1, n, "states")?),
     ];
     for (name, (_, rows)) in &given {
@@ -531,22 +559,18 @@ pub(crate) fn _fit(
         ));
     }
     let episode = episodes(py, episode, k)?;
-    let mut data = Transitions::new(names);
-    data.reserve(k);
-    // By index, not `chunks_exact`: a plant without disturbances has rows of no values.
-    fn row(values: &[f64], width: usize, i: usize) -> &[f64] {
-        values.get(i * width..(i + 1) * width).unwrap_or_default()
-    }
-    for (i, &e) in episode.iter().enumerate() {
-        data.push(
-            row(&x0, n, i),
-            row(&u, m, i),
-            row(&w, p, i),
-            row(&x1, n, i),
-            e,
-        )
-        .map_err(|e| to_py::<FitError, _>(py, e, None))?;
-    }
+    // Each array's values become its signal group as they are (no list a row, no second
+    // copy): at 10^5 transitions a push a row, and the fresh pages it touched, were most of
+    // a call (perf).
+    let group = |values: Vec<f64>, width: usize| {
+        SampleRows::from_values(values, width, k).unwrap_or_else(|| SampleRows::with_width(width))
+    };
+    let data = Transitions::from_rows(
+        names,
+        (group(x0, n), group(u, m), group(w, p), group(x1, n)),
+        episode,
+    )
+    .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {
         Ok(Dictionary::paper())
@@ -555,7 +579,7 @@ pub(crate) fn _fit(
     }
     .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     let predictor = py
-        .allow_threads(|| koopman::fit_edmd(&plant, &dictionary, &data, period))
+        .allow_threads(|| koopman::fit_edmd(signature, &dictionary, &data, period))
         .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     Ok(Predictor { predictor })
 }

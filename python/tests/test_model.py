@@ -98,17 +98,18 @@ def test_fit_of_recorded_runs_is_the_fit_of_their_transitions(root):
     the predictor is bit for bit the one of the same rows as independent transitions."""
     plant = str(root / "plants" / "van-der-pol.toml")
     x0, u, x1, episode = _recorded_runs(20, 100, seed=5)
-    # The plant's one disturbance, varied (a constant one is a column the data cannot tell
-    # from the bias) but without effect on this map.
-    w = np.random.default_rng(6).uniform(-0.1, 0.1, len(u))
+    # The plant's one disturbance is not recorded (and declared constant).
+    w = None
     runs = stlc.fit(x0, u, w, x1, plant=plant, observables="degree:3", period=0.05,
                     episode=episode)
     independent = stlc.fit(x0, u, w, x1, plant=plant, observables="degree:3", period=0.05)
     np.testing.assert_array_equal(runs.model.A, independent.model.A)
     np.testing.assert_array_equal(runs.model.B, independent.model.B)
     assert runs.states == ["x1", "x2"]
+    assert runs.model.E.shape == (9, 0)
     # The episode numbers are checked: one a row, whole, from 0, never decreasing.
     for bad, code in [(episode[:-1], "stlc::koopman::data_shape"),
+                      (episode - 1, "stlc::koopman::episode"),
                       (episode - 1.0, "stlc::koopman::episode"),
                       (episode + 0.5, "stlc::koopman::episode"),
                       (episode[::-1], "stlc::koopman::episode_order")]:

@@ -145,6 +145,27 @@ impl Transitions {
         }
     }
 
+    /// Transitions over `names` from whole signal groups, row `k` of each the transition `k`,
+    /// with the episode of each; [`DataError::DataShape`] unless every group has a row per
+    /// transition of one value per named signal, [`DataError::EpisodeOrder`] unless the
+    /// episodes are runs in order ([`Transitions::check_shape`]).
+    pub fn from_rows(
+        names: SignalNames,
+        (x0, u, w, x1): (SampleRows, SampleRows, SampleRows, SampleRows),
+        episode: Vec<usize>,
+    ) -> Result<Transitions, KoopmanError> {
+        let data = Transitions {
+            names,
+            x0,
+            u,
+            w,
+            x1,
+            episode,
+        };
+        data.check_shape()?;
+        Ok(data)
+    }
+
     /// Appends one transition of episode `episode`: one value per named state (`x0`, `x1`),
     /// input (`u`) and disturbance (`w`), or [`DataError::DataShape`] naming the first list
     /// that does not fit (and nothing is appended).
@@ -264,6 +285,14 @@ impl Transitions {
                 }
                 .into());
             }
+        }
+        // One pass without a branch a transition first (a fit checks its 10^6 transitions
+        // every time): only data out of order look for where.
+        let in_order = self.episode.windows(2).fold(true, |ordered, pair| {
+            ordered & (pair.first() <= pair.last())
+        });
+        if in_order {
+            return Ok(());
         }
         if let Some(k) = (1..k).find(|&i| self.episode.get(i) < self.episode.get(i - 1)) {
             // Episodes are runs of consecutive transitions, in order.

@@ -179,7 +179,11 @@ impl pulp::WithSimd for DotsTile<'_> {
         let zero = simd.splat_f64s(0.0);
         let mut sums = [[zero; TILE_B]; TILE_A];
         // Zipped, so that the loop has no index to check.
-        let columns = x0.iter().zip(x1).zip(x2.iter().zip(x3)).zip(y0.iter().zip(y1));
+        let columns = x0
+            .iter()
+            .zip(x1)
+            .zip(x2.iter().zip(x3))
+            .zip(y0.iter().zip(y1));
         let vectors = columns.len();
         for (((&u0, &u1), (&u2, &u3)), (&v0, &v1)) in columns {
             for (row, u) in sums.iter_mut().zip([u0, u1, u2, u3]) {
@@ -190,13 +194,10 @@ impl pulp::WithSimd for DotsTile<'_> {
         }
         let lanes = std::mem::size_of::<S::f64s>() / std::mem::size_of::<f64>();
         let done = vectors * lanes;
-        let rest = |x: &[f64], y: &[f64]| -> f64 {
-            x.iter().zip(y).skip(done).map(|(u, v)| u * v).sum()
-        };
+        let rest =
+            |x: &[f64], y: &[f64]| -> f64 { x.iter().zip(y).skip(done).map(|(u, v)| u * v).sum() };
         std::array::from_fn(|i| {
-            std::array::from_fn(|j| {
-                simd.reduce_sum_f64s(sums[i][j]) + rest(self.a[i], self.b[j])
-            })
+            std::array::from_fn(|j| simd.reduce_sum_f64s(sums[i][j]) + rest(self.a[i], self.b[j]))
         })
     }
 }

@@ -26,6 +26,16 @@ impl SampleRows {
         }
     }
 
+    /// `rows` rows of `width` values each, from `values` row after row (taken, not copied),
+    /// or `None` unless it holds exactly `rows * width` values.
+    pub fn from_values(values: Vec<f64>, width: usize, rows: usize) -> Option<SampleRows> {
+        (rows.checked_mul(width) == Some(values.len())).then_some(SampleRows {
+            values,
+            width,
+            rows,
+        })
+    }
+
     /// Values per row.
     pub fn width(&self) -> usize {
         self.width
