@@ -137,14 +137,18 @@ fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: us
             let js: [usize; TILE_B] = std::array::from_fn(|d| (j0 + d).min(q - 1));
             let b = js.map(|j| column(b, rows, j));
             let sums = arch.dispatch(DotsTile { a, b });
-            for (d, (&i, row)) in is.iter().zip(&sums).enumerate() {
-                if d > 0 && i == is[d - 1] {
+            let mut previous_i = None;
+            for (&i, row) in is.iter().zip(&sums) {
+                if previous_i == Some(i) {
                     break;
                 }
-                for (e, (&j, &sum)) in js.iter().zip(row).enumerate() {
-                    if e > 0 && j == js[e - 1] {
+                previous_i = Some(i);
+                let mut previous_j = None;
+                for (&j, &sum) in js.iter().zip(row) {
+                    if previous_j == Some(j) {
                         break;
                     }
+                    previous_j = Some(j);
                     if let Some(entry) = out.get_mut((i, j)) {
                         *entry += sum;
                     }
@@ -196,9 +200,13 @@ impl pulp::WithSimd for DotsTile<'_> {
         let done = vectors * lanes;
         let rest =
             |x: &[f64], y: &[f64]| -> f64 { x.iter().zip(y).skip(done).map(|(u, v)| u * v).sum() };
-        std::array::from_fn(|i| {
-            std::array::from_fn(|j| simd.reduce_sum_f64s(sums[i][j]) + rest(self.a[i], self.b[j]))
-        })
+        let mut totals = [[0.0; TILE_B]; TILE_A];
+        for ((row, row_sums), a) in totals.iter_mut().zip(&sums).zip(self.a) {
+            for ((total, &sum), b) in row.iter_mut().zip(row_sums).zip(self.b) {
+                *total = simd.reduce_sum_f64s(sum) + rest(a, b);
+            }
+        }
+        totals
     }
 }
 
