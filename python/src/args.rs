@@ -116,13 +116,8 @@ pub(crate) fn finite<E: pyo3::PyTypeInfo>(
 
 /// The first non-finite value of `values` (position, value), if any.
 pub(crate) fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
-    // One pass without a branch a value first (a fit's arrays hold 10^5-10^6 of them): the
-    // infinities and NaN are the values whose exponent bits are all set.
-    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    let all_finite = values.iter().fold(true, |finite, v| {
-        finite & (v.to_bits() & EXPONENT != EXPONENT)
-    });
-    if all_finite {
+    // One pass without a branch a value first (a fit's arrays hold 10^5-10^6 of them).
+    if values.iter().fold(true, |finite, v| finite & v.is_finite()) {
         return None;
     }
     values

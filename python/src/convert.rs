@@ -136,16 +136,21 @@ pub(crate) fn rows<E: pyo3::PyTypeInfo>(
             Ok(flat.chunks(c).map(<[f64]>::to_vec).collect())
         }
         &[r, 0] => Ok(vec![Vec::new(); r]),
-        shape => Err(error::<E>(
-            value.py(),
-            "stlc::model::shape",
-            format!(
-                "`{name}` has shape {}; give one row per sample",
-                shape_text(shape)
-            ),
-            "give a 2-D array with one row per sample (a 1-D array for one signal)",
-        )),
+        shape => Err(not_rows::<E>(value, name, shape)),
     }
+}
+
+/// `stlc::model::shape` for an array `name` of `shape` that is not one row per sample.
+fn not_rows<E: pyo3::PyTypeInfo>(value: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyErr {
+    error::<E>(
+        value.py(),
+        "stlc::model::shape",
+        format!(
+            "`{name}` has shape {}; give one row per sample",
+            shape_text(shape)
+        ),
+        "give a 2-D array with one row per sample (a 1-D array for one signal)",
+    )
 }
 
 /// The rows of `name` as one row-major vector of `width` values a row, and their number:
@@ -171,17 +176,7 @@ pub(crate) fn flat_rows<E: pyo3::PyTypeInfo>(
                 format!("give `{name}` one row per transition and {width} columns"),
             ));
         }
-        shape => {
-            return Err(error::<E>(
-                value.py(),
-                "stlc::model::shape",
-                format!(
-                    "`{name}` has shape {}; give one row per sample",
-                    shape_text(shape)
-                ),
-                "give a 2-D array with one row per sample (a 1-D array for one signal)",
-            ));
-        }
+        shape => return Err(not_rows::<E>(value, name, shape)),
     };
     // A contiguous array is copied at once; any other layout value by value, in row order.
     let values = match a.as_slice() {

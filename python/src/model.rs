@@ -471,18 +471,21 @@ fn episodes(
         if ids.len() != count {
             return Err(wrong_length(ids.len()));
         }
-        let ids: Vec<i64> = match ids.as_slice() {
-            Some(ids) => ids.to_vec(),
-            None => ids.iter().copied().collect(),
+        let copy;
+        let ids: &[i64] = match ids.as_slice() {
+            Some(ids) => ids,
+            None => {
+                copy = ids.to_vec();
+                &copy
+            }
         };
         // The check in one pass first, then a conversion without a branch an entry (a
         // fallible conversion an entry was a call an entry, a tenth of a call of 10^5).
-        if let Some(i) = ids.iter().position(|&id| id < 0) {
-            let id = ids.get(i).copied().unwrap_or_default();
+        if let Some((i, id)) = ids.iter().enumerate().find(|(_, id)| **id < 0) {
             return Err(not_whole(i, id.to_string()));
         }
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let ids = ids.into_iter().map(|id| id as usize).collect();
+        let ids = ids.iter().map(|&id| id as usize).collect();
         return Ok(ids);
     }
     let ids = finite_vector::<FitError>("episode", episode, "stlc::koopman::episode")?;
