@@ -32,6 +32,7 @@ fn main() {
     println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=vendor/daqp");
+    println!("cargo:rerun-if-changed=src/milp/daqp/workspace.c");
     compile_daqp();
     if let Ok(libdir) = pkg_config::get_variable("highs", "libdir")
         && !libdir.is_empty()
@@ -50,6 +51,8 @@ fn compile_daqp() {
     build
         .include("vendor/daqp/include")
         .files(DAQP_SOURCES.iter().map(|f| format!("vendor/daqp/src/{f}")))
+        // stlc's own: DAQP's workspace kept across solves (`milp::daqp::DaqpWorkspace`).
+        .file("src/milp/daqp/workspace.c")
         .define("PROFILING", None)
         // The optimisation of every profile: a debug build's tests solve with it too, and an
         // unoptimised DAQP would be measured against an optimised stlc.

@@ -36,6 +36,7 @@ mod solver;
 pub mod source;
 
 pub use compile::{CompileError, CompileOptions, Compiled, MAX_COMPILE_SAMPLES, compile};
+pub use daqp::DaqpWorkspace;
 pub use encode::{
     BeyondHorizon, BigMRange, EncodeOptions, Encoded, Encoding, LargeBigM, RequirementStats,
     RobustGoal, STRICT_MARGIN, encode,
@@ -48,7 +49,8 @@ pub use miqp::{
 };
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use solver::{
-    Backend, Budget, Incumbent, Method, MilpSolution, MilpSolver, Outcome, SolveStatus, solve_with,
+    Backend, Budget, Incumbent, Method, MilpSolution, MilpSolver, Outcome, SolveStatus, solve_in,
+    solve_with,
 };
 pub(crate) use solver::{epigraph_column, expr_bounds};
 pub use source::{FreeColumns, History, SampleValue, TrajectorySource};

@@ -9,6 +9,7 @@
 
 use std::time::Instant;
 
+use super::daqp::DaqpWorkspace;
 use super::error::BackendError;
 use super::highs::SolveOptions;
 use super::kelley;
@@ -350,7 +351,26 @@ pub fn solve_with(
     backend: &Backend,
     budget: &Budget,
 ) -> Result<Outcome, BackendError> {
-    let (decided, daqp_solves) = daqp_search(model, squares, backend, budget)?;
+    solve_in(
+        model,
+        squares,
+        backend,
+        budget,
+        &mut DaqpWorkspace::default(),
+    )
+}
+
+/// [`solve_with`] keeping DAQP's buffers and setup in `daqp` from the previous call (a
+/// receding-horizon step's problem often has the previous step's matrices;
+/// [`super::daqp::solve_in`]). The answer is [`solve_with`]'s.
+pub fn solve_in(
+    model: &mut MilpModel,
+    squares: &[Square],
+    backend: &Backend,
+    budget: &Budget,
+    daqp: &mut DaqpWorkspace,
+) -> Result<Outcome, BackendError> {
+    let (decided, daqp_solves) = daqp_search(model, squares, backend, budget, daqp)?;
     if let Some(outcome) = decided {
         return Ok(outcome);
     }
@@ -445,6 +465,7 @@ fn daqp_search(
     squares: &[Square],
     backend: &Backend,
     budget: &Budget,
+    daqp: &mut DaqpWorkspace,
 ) -> Result<(Option<Outcome>, usize), BackendError> {
     if backend.method != Method::Daqp
         || squares.is_empty()
@@ -457,7 +478,7 @@ fn daqp_search(
         gap: backend.tolerance.max(backend.mip_gap),
         time_limit_s: time_limit(backend, budget),
     };
-    let Some(sol) = super::daqp::solve(model, squares, &opts)? else {
+    let Some(sol) = super::daqp::solve_in(daqp, model, squares, &opts)? else {
         return Ok((None, 0));
     };
     let solves = sol.nodes.max(1);

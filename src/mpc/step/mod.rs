@@ -3,7 +3,7 @@
 //!
 //! [`add_cost`] adds the paper's J (exact: a list of squares, for branch and bound as they are
 //! or for Kelley's tangent cuts, [`crate::milp::kelley`]) or its l1 form (epigraph rows);
-//! [`solve_plan`] hands the model and the squares to [`milp::solve_with`]. Infeasibility is a
+//! [`solve_plan`] hands the model and the squares to [`milp::solve_in`]. Infeasibility is a
 //! solution ([`StepSolution::Infeasible`]), not an error; errors are solver failures.
 
 use std::collections::BTreeMap;
@@ -56,6 +56,9 @@ pub(crate) struct WarmPoints {
     /// shifted plan's binaries, the warm start of branch and bound
     /// ([`super::settings::SolverSettings::warm_start`]).
     integers: BTreeMap<String, f64>,
+    /// DAQP's dense form and setup from the last step ([`milp::DaqpWorkspace`]): a step
+    /// whose `H` and rows are the last one's updates only `f` and the bounds.
+    daqp: milp::DaqpWorkspace,
 }
 
 impl WarmPoints {
@@ -255,20 +258,34 @@ impl Cost {
 
     /// The exact cost's terms as squares for [`milp::solve_with`], each with its expected
     /// point from `warm` (none for l1, which is in the model's rows and objective already).
-    fn squares(&self, warm: &WarmPoints) -> Vec<Square> {
+    /// The terms' expressions move into the squares (a step's solve would otherwise clone
+    /// and drop every one: a fifth of its conversion in a profile of the two-zone day);
+    /// [`Cost::restore`] moves them back.
+    pub(crate) fn take_squares(&mut self, warm: &WarmPoints) -> Vec<Square> {
         if self.kind != CostKind::Exact {
             return Vec::new();
         }
         self.terms
-            .iter()
+            .iter_mut()
             .enumerate()
             .map(|(i, t)| Square {
                 weight: t.weight,
-                expr: t.expr.clone(),
+                expr: std::mem::take(&mut t.expr),
                 name: format!("{}{i}", tag(t.kind)),
                 tangent: warm.point(t.kind, t.sample),
             })
             .collect()
+    }
+
+    /// Moves the expressions of [`Cost::take_squares`]' squares back into the terms.
+    pub(crate) fn restore(&mut self, squares: Vec<Square>) {
+        if self.kind != CostKind::Exact {
+            return;
+        }
+        // INVARIANT: `squares` are `take_squares`' for these terms, one per term in order.
+        for (t, s) in self.terms.iter_mut().zip(squares) {
+            t.expr = s.expr;
+        }
     }
 }
 
@@ -334,14 +351,14 @@ impl StepSolution {
 /// tangents; the backend's start (the warm start of branch and bound) is the caller's.
 pub(crate) fn solve_plan(
     model: &mut MilpModel,
-    cost: Cost,
+    mut cost: Cost,
     backend: &Backend,
     budget: &Budget,
     record: bool,
     warm: &mut WarmPoints,
     step: u32,
 ) -> Result<StepSolution, MpcError> {
-    let squares = cost.squares(warm);
+    let squares = cost.take_squares(warm);
     // Before the solve: the HiGHS path adds epigraph columns and cuts to `model`.
     let recording = std::time::Instant::now();
     let problem = record
@@ -353,8 +370,9 @@ pub(crate) fn solve_plan(
     } else {
         0.0
     };
-    let outcome = milp::solve_with(model, &squares, backend, budget)
-        .map_err(|source| MpcError::Solver { step, source })?;
+    let outcome = milp::solve_in(model, &squares, backend, budget, &mut warm.daqp);
+    cost.restore(squares);
+    let outcome = outcome.map_err(|source| MpcError::Solver { step, source })?;
     // A plan of the step: its values recorded for the next step's tangents.
     let solved = |values: Vec<f64>, solves: usize, gap: Option<f64>, unconverged| {
         warm.record(&cost, model, &values);

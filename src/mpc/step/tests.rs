@@ -211,8 +211,8 @@ impl Toy {
     /// DAQP's branch and bound on the step's problem, called directly (not through
     /// [`Method::Daqp`], which hands what DAQP does not decide to the crate's own search).
     fn daqp(&self, gap: f64) -> crate::milp::daqp::DaqpSolution {
-        let (model, cost) = self.problem();
-        let squares = cost.squares(&WarmPoints::default());
+        let (model, mut cost) = self.problem();
+        let squares = cost.take_squares(&WarmPoints::default());
         let opts = crate::milp::daqp::DaqpOptions {
             gap,
             time_limit_s: None,
@@ -374,6 +374,77 @@ proptest::proptest! {
             other => proptest::prop_assert!(false, "feasibility differs: {:?} ({:?})", other, daqp.exit),
         }
     }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(128))]
+    /// DAQP's workspace kept across a sequence of steps (`milp::DaqpWorkspace`) gives what a
+    /// fresh setup gives on every step: the same status and the same optimum to 1e-8
+    /// (relative). The steps share `H` and the rows (the same `g`, `r` and constrained
+    /// outputs) and differ in the free response `c`, which moves `f` and the rows' bounds, as
+    /// a receding horizon's steps do; so every step after the first keeps the setup, unless
+    /// an update failed and it was set up afresh.
+    #[test]
+    fn the_kept_workspace_solves_as_a_fresh_setup(
+        g in proptest::array::uniform3(0.05f64..2.0),
+        cs in proptest::collection::vec(proptest::array::uniform3(5.0f64..45.0), 2..6),
+        constrained in proptest::array::uniform3(proptest::bool::ANY),
+        r in 0.05f64..20.0,
+    ) {
+        let opts = crate::milp::daqp::DaqpOptions { gap: 1e-10, time_limit_s: None };
+        let mut workspace = crate::milp::DaqpWorkspace::default();
+        for c in &cs {
+            let (model, mut cost) = Toy::random(g, *c, constrained, r).problem();
+            let squares = cost.take_squares(&WarmPoints::default());
+            let kept = crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts).unwrap().unwrap();
+            let fresh = crate::milp::daqp::solve(&model, &squares, &opts).unwrap().unwrap();
+            // DAQP's own flag may say "optimal" on one and "inexact" on the other (its test of
+            // whether the regularisation of the binaries could bias their choice compares two
+            // of its objectives at the gap, noise-level apart here); the status is the same.
+            proptest::prop_assert_eq!(kept.exit.status(), fresh.exit.status(), "{:?} vs {:?}", kept.exit, fresh.exit);
+            match (kept.objective, fresh.objective) {
+                (Some(a), Some(b)) => proptest::prop_assert!((a - b).abs() <= 1e-8 * b.abs().max(1.0), "kept {} vs fresh {} ({:?})", a, b, kept.exit),
+                (None, None) => {}
+                other => proptest::prop_assert!(false, "points differ: {:?} ({:?})", other, kept.exit),
+            }
+        }
+        let (kept, fresh) = workspace.setups();
+        // At least one setup per step (a retry after a kept setup adds one).
+        proptest::prop_assert!(kept + fresh >= cs.len());
+        proptest::prop_assert!(fresh >= 1);
+    }
+}
+
+/// On a sequence of steps that differ only in `f` and the bounds, the workspace sets up once
+/// and keeps that setup for every later step.
+#[test]
+fn a_step_with_the_last_steps_matrices_keeps_daqps_setup() {
+    let opts = crate::milp::daqp::DaqpOptions {
+        gap: 1e-10,
+        time_limit_s: None,
+    };
+    let mut workspace = crate::milp::DaqpWorkspace::default();
+    for c in [[10.0, 30.0, 30.0], [12.0, 35.0, 31.0], [9.0, 25.0, 44.0]] {
+        let (model, mut cost) =
+            Toy::random([0.5, 0.3, 0.2], c, [false, true, false], 1.0).problem();
+        let squares = cost.take_squares(&WarmPoints::default());
+        let sol = crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts)
+            .unwrap()
+            .unwrap();
+        assert_eq!(sol.exit.status(), SolveStatus::Optimal, "{:?}", sol.exit);
+    }
+    assert_eq!(workspace.setups(), (2, 1));
+    // Another `H` (another input weight): set up afresh.
+    let (model, mut cost) = Toy::random(
+        [0.5, 0.3, 0.2],
+        [10.0, 20.0, 30.0],
+        [false, true, false],
+        2.0,
+    )
+    .problem();
+    let squares = cost.take_squares(&WarmPoints::default());
+    crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts).unwrap();
+    assert_eq!(workspace.setups(), (2, 2));
 }
 
 /// Kelley's loop stopped after one cut round: the step is not an error but a plan, the

@@ -3,8 +3,9 @@
 //! binaries by its sense flags) → the vendored C solver (`vendor/daqp/`, daqp 0.11.0) → a
 //! [`DaqpSolution`] with a typed [`DaqpExit`].
 //!
-//! The only module that talks to DAQP and the only one with `unsafe`: one call,
-//! `daqp_quadprog`, which sets DAQP's workspace up, solves and frees it, reading the buffers
+//! The only module that talks to DAQP and the only one with `unsafe`: a [`DaqpWorkspace`]
+//! owns a DAQP workspace (`workspace.c`: set up as `daqp_quadprog` does, then updated in
+//! place while a problem's `H` and rows stay those it was set up for), reading the buffers
 //! built here and writing the point into buffers owned here.
 //!
 //! DAQP (Arnstrom, Bemporad and Axehill, IEEE TAC 2022) solves the relaxations by the dual
@@ -15,93 +16,13 @@
 
 use std::os::raw::c_int;
 
-use nalgebra::DMatrix;
-
-use super::dense_relax;
 use super::error::BackendError;
 use super::miqp::Square;
-use super::model::{MilpModel, Sense, VarKind};
+use super::model::MilpModel;
 use super::solver::SolveStatus;
 
-/// DAQP's infinity (`DAQP_INF`, constants.h): a bound at or beyond it is absent.
-const DAQP_INF: f64 = 1e30;
-
-/// Sense flags (constants.h): a constraint in the working set from the start that never
-/// leaves it (`DAQP_ACTIVE | DAQP_IMMUTABLE`, an equality), and one whose value must be at
-/// one of its two bounds (`DAQP_BINARY`).
-const SENSE_EQUALITY: c_int = 1 | 4;
-const SENSE_BINARY: c_int = 16;
-
-/// The C types and functions of DAQP used here, as `types.h` and `api.h` declare them.
-mod ffi {
-    use std::os::raw::{c_double, c_int};
-
-    /// `DAQPProblem`: `min 1/2 x'Hx + f'x` over `blower <= [x[..ms]; A x] <= bupper`.
-    #[repr(C)]
-    pub(super) struct DaqpProblem {
-        pub n: c_int,
-        pub m: c_int,
-        pub ms: c_int,
-        pub h: *mut c_double,
-        pub f: *mut c_double,
-        pub a: *mut c_double,
-        pub bupper: *mut c_double,
-        pub blower: *mut c_double,
-        pub sense: *mut c_int,
-        pub break_points: *mut c_int,
-        pub nh: c_int,
-        pub problem_type: c_int,
-    }
-
-    /// `DAQPSettings`, field for field.
-    #[repr(C)]
-    pub(super) struct DaqpSettings {
-        pub primal_tol: c_double,
-        pub dual_tol: c_double,
-        pub zero_tol: c_double,
-        pub pivot_tol: c_double,
-        pub progress_tol: c_double,
-        pub cycle_tol: c_int,
-        pub iter_limit: c_int,
-        pub fval_bound: c_double,
-        pub eps_prox: c_double,
-        pub eta_prox: c_double,
-        pub rho_soft: c_double,
-        pub rel_subopt: c_double,
-        pub abs_subopt: c_double,
-        pub sing_tol: c_double,
-        pub refactor_tol: c_double,
-        pub time_limit: c_double,
-        pub w_soft: c_double,
-        pub eq_reduction: c_int,
-        pub presolve: c_int,
-    }
-
-    /// `DAQPResult`: the caller owns `x` (n entries) and `lam` (m entries).
-    #[repr(C)]
-    pub(super) struct DaqpResult {
-        pub x: *mut c_double,
-        pub lam: *mut c_double,
-        pub fval: c_double,
-        pub soft_slack: c_double,
-        pub exitflag: c_int,
-        pub iter: c_int,
-        pub nodes: c_int,
-        pub solve_time: c_double,
-        pub setup_time: c_double,
-    }
-
-    unsafe extern "C" {
-        /// Sets up a workspace for `qp` with `settings`, solves, frees the workspace.
-        pub(super) fn daqp_quadprog(
-            res: *mut DaqpResult,
-            qp: *mut DaqpProblem,
-            settings: *mut DaqpSettings,
-        );
-        /// Writes DAQP's default settings.
-        pub(super) fn daqp_default_settings(settings: *mut DaqpSettings);
-    }
-}
+mod ffi;
+mod form;
 
 /// How DAQP's solve ended: its exit flag (constants.h, `DAQP_EXIT_*`), typed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -237,10 +158,28 @@ pub struct DaqpSolution {
 const PROX_WEIGHT: f64 = super::active_set::PROX_WEIGHT;
 
 /// Solves `min objective(model) + sum squares` over the rows, bounds and binaries of `model`
-/// with DAQP's branch and bound. `Ok(None)` when DAQP does not take the problem: a maximised
-/// objective, no columns, a general integer column (DAQP branches on binaries only), or a
-/// model too large for a dense solve ([`dense_relax::fits`]).
+/// with DAQP's branch and bound, set up from scratch. `Ok(None)` when DAQP does not take the
+/// problem: a maximised objective, no columns, a general integer column (DAQP branches on
+/// binaries only), or a model too large for a dense solve ([`super::dense_relax::fits`]).
 pub fn solve(
+    model: &MilpModel,
+    squares: &[Square],
+    opts: &DaqpOptions,
+) -> Result<Option<DaqpSolution>, BackendError> {
+    solve_in(&mut DaqpWorkspace::default(), model, squares, opts)
+}
+
+/// [`solve`] in `workspace`, which keeps DAQP's dense form and its set-up workspace from the
+/// previous call: when this problem's `H`, rows, sense flags and dimensions are that call's
+/// (a receding-horizon step's usually are; only `f` and the bounds move with the state), DAQP's
+/// setup (the factor of `H`) is kept and only `f` and the bounds are updated
+/// (`daqp_update_ldp`); otherwise, and whenever the update fails, it is set up afresh.
+///
+/// The update starts the search where a fresh setup does (iterate zero, no root working
+/// set), so that both give the same answer; `the_kept_workspace_solves_as_a_fresh_setup`
+/// tests that.
+pub fn solve_in(
+    workspace: &mut DaqpWorkspace,
     model: &MilpModel,
     squares: &[Square],
     opts: &DaqpOptions,
@@ -251,171 +190,161 @@ pub fn solve(
             return Err(BackendError::non_finite("a square", "coefficient"));
         }
     }
-    let Some(mut form) = Form::new(model, squares) else {
+    if !workspace.next.fill(model, squares, &mut workspace.terms) {
         return Ok(None);
-    };
-    Ok(Some(form.solve(opts)))
+    }
+    Ok(Some(workspace.solve(opts)))
 }
 
-/// A model in DAQP's form, in buffers that outlive the call into C.
-struct Form {
-    n: usize,
-    /// `H`, row-major.
-    h: Vec<f64>,
-    f: Vec<f64>,
-    constant: f64,
-    /// The general rows, row-major (`rows x n`).
-    a: Vec<f64>,
-    /// The column bounds, then the rows' (their constants moved over).
-    upper: Vec<f64>,
-    lower: Vec<f64>,
-    sense: Vec<c_int>,
-}
-
-/// The objective of `model` plus `squares` as DAQP reads it: `H` (row-major), `f` and the
-/// constant of `1/2 x'Hx + f'x + constant`.
+/// DAQP's dense form and its workspace, kept from one [`solve_in`] to the next.
 ///
-/// `H = 2 S' W S` for the squares' coefficient matrix `S` (a row per square) and their weights
-/// `W`, formed as one matrix product rather than square by square: the per-square outer
-/// products (`dense_relax`'s form, kept there so that the default backend stays the same to
-/// the bit) took as long as DAQP's whole setup and solve in a profile of the two-zone day.
-fn objective(model: &MilpModel, squares: &[Square]) -> (Vec<f64>, Vec<f64>, f64) {
-    let n = model.num_vars();
-    let mut f = vec![0.0; n];
-    for (v, c) in model.objective().terms() {
-        if let Some(slot) = f.get_mut(v.index()) {
-            *slot += c;
-        }
-    }
-    let mut constant = model.objective().constant_term();
-    let mut s = DMatrix::zeros(squares.len(), n);
-    let mut ws = DMatrix::zeros(squares.len(), n);
-    for (k, sq) in squares.iter().enumerate() {
-        let c0 = sq.expr.constant_term();
-        constant += sq.weight * c0 * c0;
-        for (v, a) in sq.expr.terms() {
-            let j = v.index();
-            if let Some(slot) = f.get_mut(j) {
-                *slot += 2.0 * sq.weight * c0 * a;
-            }
-            if let Some(slot) = s.get_mut((k, j)) {
-                *slot += a;
-            }
-            if let Some(slot) = ws.get_mut((k, j)) {
-                *slot += 2.0 * sq.weight * a;
-            }
-        }
-    }
-    // `S' (2 W S)` is symmetric, so its column-major storage is also its row-major one.
-    let h = s.tr_mul(&ws);
-    (h.as_slice().to_vec(), f, constant)
+/// Cloning gives an empty workspace (the next solve sets up afresh): what is kept is only a
+/// saving, never part of an answer.
+#[derive(Default)]
+pub struct DaqpWorkspace {
+    /// The problem `held` was set up for; its buffers are the ones DAQP's workspace reads, so
+    /// they are neither moved nor resized while `held` is.
+    live: form::Form,
+    /// The problem being filled, compared with `live`.
+    next: form::Form,
+    /// Scratch for one square's terms.
+    terms: Vec<(usize, f64)>,
+    /// DAQP's workspace, set up for `live` with these settings.
+    held: Option<(Held, ffi::DaqpSettings)>,
+    /// Solves that kept the setup, and solves set up afresh.
+    kept: usize,
+    fresh: usize,
 }
 
-/// A bound as DAQP reads it: infinite ones at its infinity.
-fn clamp_bound(b: f64) -> f64 {
-    b.clamp(-DAQP_INF, DAQP_INF)
+impl Clone for DaqpWorkspace {
+    fn clone(&self) -> DaqpWorkspace {
+        DaqpWorkspace::default()
+    }
 }
 
-impl Form {
-    fn new(model: &MilpModel, squares: &[Square]) -> Option<Form> {
-        let n = model.num_vars();
-        let rows = model.num_rows();
-        if n == 0 || model.sense() != Sense::Minimize || !dense_relax::fits(n, n + rows) {
-            return None;
-        }
-        let mut upper = Vec::with_capacity(n + rows);
-        let mut lower = Vec::with_capacity(n + rows);
-        let mut sense = Vec::with_capacity(n + rows);
-        for v in model.vars() {
-            let s = if v.lo == v.hi {
-                SENSE_EQUALITY
-            } else if v.kind == VarKind::Continuous {
-                0
-            } else if v.lo.is_finite() && v.hi.is_finite() && v.hi - v.lo == 1.0 {
-                // A binary constraint keeps the column at one of its two bounds: an integer
-                // column with two values is exactly that.
-                SENSE_BINARY
-            } else {
-                return None;
-            };
-            sense.push(s);
-            lower.push(clamp_bound(v.lo));
-            upper.push(clamp_bound(v.hi));
-        }
-        let mut a = vec![0.0; rows * n];
-        for (r, row) in model.rows().iter().enumerate() {
-            for (v, c) in row.expr.terms() {
-                if let Some(slot) = a.get_mut(r * n + v.index()) {
-                    *slot += c;
-                }
-            }
-            // The row's constant moves to its bounds.
-            let c = row.expr.constant_term();
-            let (lo, hi) = (row.lo - c, row.hi - c);
-            sense.push(if lo == hi { SENSE_EQUALITY } else { 0 });
-            lower.push(clamp_bound(lo));
-            upper.push(clamp_bound(hi));
-        }
-        let (h, f, constant) = objective(model, squares);
-        Some(Form {
-            n,
-            h,
-            f,
-            constant,
-            a,
-            upper,
-            lower,
-            sense,
-        })
+impl std::fmt::Debug for DaqpWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DaqpWorkspace")
+            .field("columns", &self.live.n)
+            .field("held", &self.held.is_some())
+            .field("kept", &self.kept)
+            .field("fresh", &self.fresh)
+            .finish()
+    }
+}
+
+/// A `StlcDaqp` (`workspace.c`) owned here, freed on drop.
+struct Held(std::ptr::NonNull<ffi::StlcDaqp>);
+
+impl Drop for Held {
+    fn drop(&mut self) {
+        // SAFETY: the pointer came from `stlc_daqp_new` and is freed only here, once.
+        unsafe { ffi::stlc_daqp_free(self.0.as_ptr()) };
+    }
+}
+
+// SAFETY: a `Held` is the only owner of its DAQP workspace, which DAQP keeps no global or
+// thread-local state about; it is reached only through `&mut DaqpWorkspace`, so a shared
+// reference gives no access to it.
+unsafe impl Send for Held {}
+// SAFETY: as above; no method reads the workspace through `&self`.
+unsafe impl Sync for Held {}
+
+impl DaqpWorkspace {
+    /// Solves that kept DAQP's setup from the previous one, and solves set up afresh.
+    pub fn setups(&self) -> (usize, usize) {
+        (self.kept, self.fresh)
     }
 
-    /// `1/2 x'Hx + f'x + constant`.
-    fn objective(&self, x: &[f64]) -> f64 {
-        let quadratic: f64 = self
-            .h
-            .chunks_exact(self.n)
-            .zip(x)
-            .map(|(row, xi)| xi * row.iter().zip(x).map(|(h, xj)| h * xj).sum::<f64>())
-            .sum();
-        let linear: f64 = self.f.iter().zip(x).map(|(f, v)| f * v).sum();
-        0.5 * quadratic + linear + self.constant
-    }
-
+    /// Solves `next` (filled), keeping DAQP's setup when `live` has its matrices.
     fn solve(&mut self, opts: &DaqpOptions) -> DaqpSolution {
-        let n = self.n;
-        let m = self.upper.len();
+        let n = self.next.n;
+        let m = self.next.upper.len();
         let max_diag = (0..n)
-            .filter_map(|i| self.h.get(i * n + i))
+            .filter_map(|i| self.next.h.get(i * n + i))
             .fold(1.0_f64, |a, &b| a.max(b));
-        let mut settings = default_settings();
+        let mut settings = ffi::default_settings();
         // Negative: DAQP's automatic mode, which regularises only when its factorisation
         // finds `H` singular (a step's is, on the binaries and the slack columns), with at
-        // least this weight. The forced mode (a positive weight, as `scripts/peers.py` passes) cycled on
-        // a random problem of `daqp_branch_and_bound_matches_brute_force` (exit -2) where
-        // the automatic one meets brute force to 1e-8 over all 256 cases.
+        // least this weight. The forced mode (a positive weight, as `scripts/peers.py` passes)
+        // cycled on a random problem of `daqp_branch_and_bound_matches_brute_force` (exit -2)
+        // where the automatic one meets brute force to 1e-8 over all 256 cases.
         settings.eps_prox = -PROX_WEIGHT * max_diag;
         settings.rel_subopt = 0.0;
         settings.abs_subopt = opts.gap;
         // DAQP reads a time limit of 0 as none; a limit already reached is the smallest
         // positive one, which its first check stops at.
         settings.time_limit = opts.time_limit_s.map_or(0.0, |t| t.max(f64::MIN_POSITIVE));
-        let mut x = vec![0.0; n];
-        let mut lam = vec![0.0; m];
         let (Ok(cn), Ok(cm)) = (c_int::try_from(n), c_int::try_from(m)) else {
-            // INVARIANT: `Form::new` admits only models that `dense_relax::fits`, far below
+            // INVARIANT: `Form::fill` admits only models that `dense_relax::fits`, far below
             // `c_int::MAX` columns and rows.
             return DaqpSolution::failed(DaqpExit::Unsupported);
         };
+        // The setup depends on `H`, the rows, the sense flags and the settings but the
+        // per-solve ones (the gap and the clock).
+        let same_setup = |held: &ffi::DaqpSettings| {
+            ffi::DaqpSettings {
+                abs_subopt: settings.abs_subopt,
+                time_limit: settings.time_limit,
+                ..*held
+            } == settings
+        };
+        let keep = self.held.as_ref().is_some_and(|(_, held)| same_setup(held))
+            && self.next.same_matrices(&self.live);
+        if keep {
+            // Same lengths (same dimensions): copied into the buffers DAQP reads.
+            self.live.f.copy_from_slice(&self.next.f);
+            self.live.upper.copy_from_slice(&self.next.upper);
+            self.live.lower.copy_from_slice(&self.next.lower);
+            self.live.constant = self.next.constant;
+        } else {
+            // Before the buffers move: DAQP's workspace points into them.
+            self.held = None;
+            std::mem::swap(&mut self.live, &mut self.next);
+        }
+        let (first, updated) = self.solve_live(&settings, cn, cm);
+        let clock = matches!(first.exit, DaqpExit::Feasible | DaqpExit::TimeLimit);
+        if !updated || clock || first.exit.status() == SolveStatus::Optimal {
+            return first;
+        }
+        // A kept setup that did not end at an optimum (it can cycle where a fresh setup does
+        // not: `the_kept_workspace_solves_as_a_fresh_setup` found one) is solved again from a
+        // fresh setup, so that only an optimum comes from a kept one; a stop at the clock is
+        // not, since a fresh setup has no more time.
+        let (retry, _) = self.solve_live(&settings, cn, cm);
+        DaqpSolution {
+            nodes: retry.nodes + first.nodes,
+            iterations: retry.iterations + first.iterations,
+            setup_s: retry.setup_s + first.setup_s,
+            solve_s: retry.solve_s + first.solve_s,
+            ..retry
+        }
+    }
+
+    /// Solves `self.live` (`cn` columns, `cm` bounds) with `settings`: by updating the held
+    /// workspace when there is one, else (or when the update fails) set up afresh; and
+    /// whether it was updated. Leaves nothing held when the solve ended without a point, or
+    /// after an update whose solve did not end at an optimum.
+    fn solve_live(
+        &mut self,
+        settings: &ffi::DaqpSettings,
+        cn: c_int,
+        cm: c_int,
+    ) -> (DaqpSolution, bool) {
+        let (n, m) = (self.live.n, self.live.upper.len());
+        let live = &mut self.live;
+        let mut x = vec![0.0; n];
+        let mut lam = vec![0.0; m];
         let mut problem = ffi::DaqpProblem {
             n: cn,
             m: cm,
             ms: cn,
-            h: self.h.as_mut_ptr(),
-            f: self.f.as_mut_ptr(),
-            a: self.a.as_mut_ptr(),
-            bupper: self.upper.as_mut_ptr(),
-            blower: self.lower.as_mut_ptr(),
-            sense: self.sense.as_mut_ptr(),
+            h: live.h.as_mut_ptr(),
+            f: live.f.as_mut_ptr(),
+            a: live.a.as_mut_ptr(),
+            bupper: live.upper.as_mut_ptr(),
+            blower: live.lower.as_mut_ptr(),
+            sense: live.sense.as_mut_ptr(),
             break_points: std::ptr::null_mut(),
             nh: 0,
             problem_type: 0,
@@ -431,27 +360,85 @@ impl Form {
             solve_time: 0.0,
             setup_time: 0.0,
         };
-        // SAFETY: every pointer in `problem` and `result` points into a live `Vec` of this
-        // function or of `self` with the length DAQP reads through it: `h` n*n, `f` n, `a`
-        // (m - ms)*n, `bupper`, `blower` and `sense` m, `x` n, `lam` m (ms = n, m = n + rows,
-        // built so by `Form::new`). `break_points` is null with `nh = 0` (no hierarchy), which
-        // DAQP checks before reading it. `daqp_quadprog` sets up its own workspace, solves,
-        // and frees the workspace before it returns; it keeps no pointer into these buffers,
-        // and the settings are ours (it does not free them). DAQP has no global state, so
-        // calls from several threads do not interact.
-        unsafe { ffi::daqp_quadprog(&raw mut result, &raw mut problem, &raw mut settings) };
+        let mut setup_s = 0.0;
+        // SAFETY (this block and the calls below): every pointer in `problem` and `result`
+        // points into a live `Vec` of this function or of `self.live` with the length DAQP
+        // reads through it: `h` n*n, `f` n, `a` (m - ms)*n, `bupper`, `blower` and `sense` m,
+        // `x` n, `lam` m (ms = n, m = n + rows, built so by `Form::fill`). `break_points` is
+        // null with `nh = 0` (no hierarchy), which DAQP checks before reading it. A held
+        // workspace keeps pointers into `self.live`'s buffers (its `qp`), which stay where
+        // they are while it is held: they are only written in place (same lengths) above,
+        // and swapped away only after `self.held` is dropped. `x` and `lam` are read only
+        // during `stlc_daqp_solve` (`daqp_extract_result`). The settings are copied into the
+        // `StlcDaqp`. DAQP has no global state, so calls from several threads do not
+        // interact.
+        let flag = match self.held.as_mut() {
+            Some((held, _)) => unsafe {
+                ffi::stlc_daqp_update(
+                    held.0.as_ptr(),
+                    &raw mut problem,
+                    settings,
+                    &raw mut setup_s,
+                )
+            },
+            None => -1,
+        };
+        let updated = flag >= 0;
+        let flag = if updated {
+            self.kept += 1;
+            flag
+        } else {
+            // A failed update holds nothing any more: set up afresh, as a first solve.
+            self.held = None;
+            self.fresh += 1;
+            // SAFETY: as above.
+            let Some(held) = std::ptr::NonNull::new(unsafe { ffi::stlc_daqp_new() }) else {
+                return (DaqpSolution::failed(DaqpExit::Unsupported), false);
+            };
+            let held = Held(held);
+            // SAFETY: as above.
+            let flag = unsafe {
+                ffi::stlc_daqp_setup(
+                    held.0.as_ptr(),
+                    &raw mut problem,
+                    settings,
+                    &raw mut setup_s,
+                )
+            };
+            self.held = Some((held, *settings));
+            flag
+        };
+        if flag < 0 {
+            // As `daqp_quadprog`: a failed setup is the exit (nothing is held).
+            self.held = None;
+            let failed = DaqpSolution {
+                setup_s,
+                ..DaqpSolution::failed(DaqpExit::from_flag(flag))
+            };
+            return (failed, false);
+        }
+        if let Some((held, _)) = self.held.as_mut() {
+            // SAFETY: as above.
+            unsafe { ffi::stlc_daqp_solve(held.0.as_ptr(), &raw mut result) };
+        }
         let exit = DaqpExit::from_flag(result.exitflag);
+        if !exit.has_point() || (updated && exit.status() != SolveStatus::Optimal) {
+            // A search that ended without a point may leave its workspace mid-way (its
+            // regularisation rescaled, say): the next solve sets up afresh.
+            self.held = None;
+        }
         let values = exit.has_point().then_some(x);
-        let objective = values.as_deref().map(|x| self.objective(x));
-        DaqpSolution {
+        let objective = values.as_deref().map(|x| self.live.objective(x));
+        let solution = DaqpSolution {
             exit,
             objective,
             values,
             nodes: usize::try_from(result.nodes).unwrap_or(0),
             iterations: usize::try_from(result.iter).unwrap_or(0),
-            setup_s: result.setup_time,
+            setup_s,
             solve_s: result.solve_time,
-        }
+        };
+        (solution, updated)
     }
 }
 
@@ -469,45 +456,16 @@ impl DaqpSolution {
     }
 }
 
-/// DAQP's defaults (`daqp_default_settings`).
-fn default_settings() -> ffi::DaqpSettings {
-    let mut settings = ffi::DaqpSettings {
-        primal_tol: 0.0,
-        dual_tol: 0.0,
-        zero_tol: 0.0,
-        pivot_tol: 0.0,
-        progress_tol: 0.0,
-        cycle_tol: 0,
-        iter_limit: 0,
-        fval_bound: 0.0,
-        eps_prox: 0.0,
-        eta_prox: 0.0,
-        rho_soft: 0.0,
-        rel_subopt: 0.0,
-        abs_subopt: 0.0,
-        sing_tol: 0.0,
-        refactor_tol: 0.0,
-        time_limit: 0.0,
-        w_soft: 0.0,
-        eq_reduction: 0,
-        presolve: 0,
-    };
-    // SAFETY: `settings` is a live, writable `DAQPSettings` (the same fields in the same
-    // order as types.h declares them); `daqp_default_settings` only writes its fields.
-    unsafe { ffi::daqp_default_settings(&raw mut settings) };
-    settings
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::milp::{LinExpr, Origin};
+    use crate::milp::{LinExpr, Origin, VarKind};
 
     /// DAQP's defaults come back through the binding as constants.h states them: the
     /// struct's layout matches the C one (a shifted field would read another's value).
     #[test]
     fn the_settings_layout_is_daqps() {
-        let s = default_settings();
+        let s = ffi::default_settings();
         assert_eq!(s.primal_tol, 1e-6);
         assert_eq!(s.dual_tol, 1e-12);
         assert_eq!(s.zero_tol, 1e-11);
@@ -515,7 +473,7 @@ mod tests {
         assert_eq!(s.progress_tol, 1e-14);
         assert_eq!(s.cycle_tol, 10);
         assert_eq!(s.iter_limit, 10_000);
-        assert_eq!(s.fval_bound, DAQP_INF);
+        assert_eq!(s.fval_bound, form::DAQP_INF);
         assert_eq!(s.eps_prox, -1e-6);
         assert_eq!(s.eta_prox, -1.0);
         assert_eq!(s.rho_soft, 1e-6);

@@ -1,0 +1,177 @@
+//! A [`MilpModel`] plus a sum of [`Square`]s → DAQP's dense form (`H`, `f`, the general rows
+//! `A`, the bounds and the sense flags), written into buffers that are kept from solve to solve
+//! (a step's model has the shape of the previous step's: refilling allocates nothing).
+
+use std::os::raw::c_int;
+
+use super::super::dense_relax;
+use super::super::miqp::Square;
+use super::super::model::{MilpModel, Sense, VarKind};
+
+/// DAQP's infinity (`DAQP_INF`, constants.h): a bound at or beyond it is absent.
+pub(super) const DAQP_INF: f64 = 1e30;
+
+/// Sense flags (constants.h): a constraint in the working set from the start that never
+/// leaves it (`DAQP_ACTIVE | DAQP_IMMUTABLE`, an equality), and one whose value must be at
+/// one of its two bounds (`DAQP_BINARY`).
+const SENSE_EQUALITY: c_int = 1 | 4;
+const SENSE_BINARY: c_int = 16;
+
+/// A model in DAQP's form, in buffers that outlive the call into C.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(super) struct Form {
+    pub(super) n: usize,
+    /// `H`, row-major (and symmetric to the bit).
+    pub(super) h: Vec<f64>,
+    pub(super) f: Vec<f64>,
+    pub(super) constant: f64,
+    /// The general rows, row-major (`rows x n`).
+    pub(super) a: Vec<f64>,
+    /// The column bounds, then the rows' (their constants moved over).
+    pub(super) upper: Vec<f64>,
+    pub(super) lower: Vec<f64>,
+    pub(super) sense: Vec<c_int>,
+}
+
+/// A bound as DAQP reads it: infinite ones at its infinity.
+fn clamp_bound(b: f64) -> f64 {
+    b.clamp(-DAQP_INF, DAQP_INF)
+}
+
+/// `buf` as `len` zeros, in its own allocation when it has the room.
+fn zeroed(buf: &mut Vec<f64>, len: usize) {
+    buf.clear();
+    buf.resize(len, 0.0);
+}
+
+impl Form {
+    /// Writes `model` plus `squares` into this form's buffers; `false` (the buffers then hold
+    /// nothing usable) when DAQP does not take the problem: a maximised objective, no
+    /// columns, a general integer column, or a model too large for a dense solve.
+    ///
+    /// `terms` is scratch for one square's terms, kept by the caller so that it is
+    /// allocated once.
+    pub(super) fn fill(
+        &mut self,
+        model: &MilpModel,
+        squares: &[Square],
+        terms: &mut Vec<(usize, f64)>,
+    ) -> bool {
+        let n = model.num_vars();
+        let rows = model.num_rows();
+        if n == 0 || model.sense() != Sense::Minimize || !dense_relax::fits(n, n + rows) {
+            return false;
+        }
+        self.n = n;
+        self.upper.clear();
+        self.lower.clear();
+        self.sense.clear();
+        for v in model.vars() {
+            let s = if v.lo == v.hi {
+                SENSE_EQUALITY
+            } else if v.kind == VarKind::Continuous {
+                0
+            } else if v.lo.is_finite() && v.hi.is_finite() && v.hi - v.lo == 1.0 {
+                // A binary constraint keeps the column at one of its two bounds: an integer
+                // column with two values is exactly that.
+                SENSE_BINARY
+            } else {
+                return false;
+            };
+            self.sense.push(s);
+            self.lower.push(clamp_bound(v.lo));
+            self.upper.push(clamp_bound(v.hi));
+        }
+        zeroed(&mut self.a, rows * n);
+        for (row, dense) in model.rows().iter().zip(self.a.chunks_exact_mut(n)) {
+            for (v, c) in row.expr.terms() {
+                if let Some(slot) = dense.get_mut(v.index()) {
+                    *slot += c;
+                }
+            }
+            // The row's constant moves to its bounds.
+            let c = row.expr.constant_term();
+            let (lo, hi) = (row.lo - c, row.hi - c);
+            self.sense.push(if lo == hi { SENSE_EQUALITY } else { 0 });
+            self.lower.push(clamp_bound(lo));
+            self.upper.push(clamp_bound(hi));
+        }
+        self.fill_objective(model, squares, terms);
+        true
+    }
+
+    /// `H`, `f` and the constant of `1/2 x'Hx + f'x + constant` for the objective of `model`
+    /// plus `squares`.
+    ///
+    /// `H = 2 S'WS` for the squares' coefficient matrix `S` (a row per square) and weights
+    /// `W`, summed square by square over each square's own terms (a square of the dense
+    /// prediction reads the inputs up to its sample, a few of a step's columns): the dense
+    /// product `S'(2WS)` this replaces cost `squares x n x n` and was the largest part of the
+    /// conversion in a profile of the two-zone day (docs/benchmarks.md, "Seventh slice").
+    /// Only the upper triangle is summed and then mirrored, so that `H` is symmetric to the
+    /// bit.
+    fn fill_objective(
+        &mut self,
+        model: &MilpModel,
+        squares: &[Square],
+        terms: &mut Vec<(usize, f64)>,
+    ) {
+        let n = self.n;
+        zeroed(&mut self.f, n);
+        for (v, c) in model.objective().terms() {
+            if let Some(slot) = self.f.get_mut(v.index()) {
+                *slot += c;
+            }
+        }
+        self.constant = model.objective().constant_term();
+        zeroed(&mut self.h, n * n);
+        for sq in squares {
+            let c0 = sq.expr.constant_term();
+            self.constant += sq.weight * c0 * c0;
+            terms.clear();
+            // INVARIANT: a `LinExpr`'s terms come in increasing column order, so `terms` is
+            // sorted and `(i, j)` below runs over the upper triangle.
+            for (v, a) in sq.expr.terms() {
+                let j = v.index();
+                if let Some(slot) = self.f.get_mut(j) {
+                    *slot += 2.0 * sq.weight * c0 * a;
+                    terms.push((j, a));
+                }
+            }
+            for (p, &(i, ai)) in terms.iter().enumerate() {
+                for &(j, aj) in terms.get(p..).unwrap_or_default() {
+                    if let Some(slot) = self.h.get_mut(i * n + j) {
+                        *slot += ai * (2.0 * sq.weight * aj);
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            for j in 0..i {
+                let upper = self.h.get(j * n + i).copied().unwrap_or(0.0);
+                if let Some(slot) = self.h.get_mut(i * n + j) {
+                    *slot = upper;
+                }
+            }
+        }
+    }
+
+    /// Whether `self` and `other` differ only in `f`, the constant and the bounds: the same
+    /// dimensions, `H`, rows and sense flags, so that DAQP's factors of `H` and its binaries
+    /// (its setup) stay valid from one to the other.
+    pub(super) fn same_matrices(&self, other: &Form) -> bool {
+        self.n == other.n && self.sense == other.sense && self.h == other.h && self.a == other.a
+    }
+
+    /// `1/2 x'Hx + f'x + constant`.
+    pub(super) fn objective(&self, x: &[f64]) -> f64 {
+        let quadratic: f64 = self
+            .h
+            .chunks_exact(self.n)
+            .zip(x)
+            .map(|(row, xi)| xi * row.iter().zip(x).map(|(h, xj)| h * xj).sum::<f64>())
+            .sum();
+        let linear: f64 = self.f.iter().zip(x).map(|(f, v)| f * v).sum();
+        0.5 * quadratic + linear + self.constant
+    }
+}
