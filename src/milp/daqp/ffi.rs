@@ -80,13 +80,15 @@ unsafe extern "C" {
         settings: *const DaqpSettings,
         setup_time: *mut c_double,
     ) -> c_int;
-    /// Updates the held workspace to `qp` (only `f` and the bounds may differ from the
-    /// problem it was set up for) with a copy of `settings`: DAQP's flag, negative when
-    /// nothing is held after it.
+    /// Updates the held workspace to `qp` (`f` and the bounds may differ from the problem it
+    /// was set up for, and the rows when `rows` is nonzero; `H`, the sense flags and the
+    /// dimensions may not) with a copy of `settings`: DAQP's flag, negative when nothing is
+    /// held after it.
     pub(super) fn stlc_daqp_update(
         s: *mut StlcDaqp,
         qp: *mut DaqpProblem,
         settings: *const DaqpSettings,
+        rows: c_int,
         setup_time: *mut c_double,
     ) -> c_int;
     /// Solves the held workspace's problem (`daqp_solve`).

@@ -156,11 +156,15 @@ impl Form {
         }
     }
 
-    /// Whether `self` and `other` differ only in `f`, the constant and the bounds: the same
-    /// dimensions, `H`, rows and sense flags, so that DAQP's factors of `H` and its binaries
-    /// (its setup) stay valid from one to the other.
-    pub(super) fn same_matrices(&self, other: &Form) -> bool {
-        self.n == other.n && self.sense == other.sense && self.h == other.h && self.a == other.a
+    /// Whether `self` and `other` have the same dimensions, `H` and sense flags (they may
+    /// differ in `f`, the constant, the bounds and the rows' coefficients), so that DAQP's
+    /// factor of `H` and its list of binaries (the costly part of its setup) stay valid from
+    /// one to the other.
+    pub(super) fn same_hessian(&self, other: &Form) -> bool {
+        self.n == other.n
+            && self.a.len() == other.a.len()
+            && self.sense == other.sense
+            && self.h == other.h
     }
 
     /// `1/2 x'Hx + f'x + constant`.

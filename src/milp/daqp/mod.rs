@@ -5,7 +5,7 @@
 //!
 //! The only module that talks to DAQP and the only one with `unsafe`: a [`DaqpWorkspace`]
 //! owns a DAQP workspace (`workspace.c`: set up as `daqp_quadprog` does, then updated in
-//! place while a problem's `H` and rows stay those it was set up for), reading the buffers
+//! place while a problem's `H` and sense flags stay those it was set up for), reading the buffers
 //! built here and writing the point into buffers owned here.
 //!
 //! DAQP (Arnstrom, Bemporad and Axehill, IEEE TAC 2022) solves the relaxations by the dual
@@ -170,10 +170,11 @@ pub fn solve(
 }
 
 /// [`solve`] in `workspace`, which keeps DAQP's dense form and its set-up workspace from the
-/// previous call: when this problem's `H`, rows, sense flags and dimensions are that call's
-/// (a receding-horizon step's usually are; only `f` and the bounds move with the state), DAQP's
-/// setup (the factor of `H`) is kept and only `f` and the bounds are updated
-/// (`daqp_update_ldp`); otherwise, and whenever the update fails, it is set up afresh.
+/// previous call: when this problem's `H`, sense flags and dimensions are that call's (a
+/// receding-horizon step's usually are; `f` and the bounds move with the state, and
+/// sometimes the rows' coefficients), DAQP's setup (the factor of `H`) is kept and only `f`,
+/// the bounds and the rows that changed are updated (`daqp_update_ldp`); otherwise, and
+/// whenever the update fails, it is set up afresh.
 ///
 /// The update starts the search where a fresh setup does (iterate zero, no root working
 /// set), so that both give the same answer; `the_kept_workspace_solves_as_a_fresh_setup`
@@ -280,7 +281,7 @@ impl DaqpWorkspace {
             // `c_int::MAX` columns and rows.
             return DaqpSolution::failed(DaqpExit::Unsupported);
         };
-        // The setup depends on `H`, the rows, the sense flags and the settings but the
+        // The kept setup (the factor of `H`) depends on `H`, the sense flags and the settings but the
         // per-solve ones (the gap and the clock).
         let same_setup = |held: &ffi::DaqpSettings| {
             ffi::DaqpSettings {
@@ -290,9 +291,15 @@ impl DaqpWorkspace {
             } == settings
         };
         let keep = self.held.as_ref().is_some_and(|(_, held)| same_setup(held))
-            && self.next.same_matrices(&self.live);
+            && self.next.same_hessian(&self.live);
+        // The rows' coefficients can move with the state (a big-M bound derived from the
+        // predicted range does on the two tanks): their images are then formed again.
+        let rows = keep && self.next.a != self.live.a;
         if keep {
             // Same lengths (same dimensions): copied into the buffers DAQP reads.
+            if rows {
+                self.live.a.copy_from_slice(&self.next.a);
+            }
             self.live.f.copy_from_slice(&self.next.f);
             self.live.upper.copy_from_slice(&self.next.upper);
             self.live.lower.copy_from_slice(&self.next.lower);
@@ -302,7 +309,7 @@ impl DaqpWorkspace {
             self.held = None;
             std::mem::swap(&mut self.live, &mut self.next);
         }
-        let (first, updated) = self.solve_live(&settings, cn, cm);
+        let (first, updated) = self.solve_live(&settings, rows, cn, cm);
         let clock = matches!(first.exit, DaqpExit::Feasible | DaqpExit::TimeLimit);
         if !updated || clock || first.exit.status() == SolveStatus::Optimal {
             return first;
@@ -311,7 +318,7 @@ impl DaqpWorkspace {
         // not: `the_kept_workspace_solves_as_a_fresh_setup` found one) is solved again from a
         // fresh setup, so that only an optimum comes from a kept one; a stop at the clock is
         // not, since a fresh setup has no more time.
-        let (retry, _) = self.solve_live(&settings, cn, cm);
+        let (retry, _) = self.solve_live(&settings, false, cn, cm);
         DaqpSolution {
             nodes: retry.nodes + first.nodes,
             iterations: retry.iterations + first.iterations,
@@ -322,12 +329,13 @@ impl DaqpWorkspace {
     }
 
     /// Solves `self.live` (`cn` columns, `cm` bounds) with `settings`: by updating the held
-    /// workspace when there is one, else (or when the update fails) set up afresh; and
+    /// workspace when there is one (its rows too when `rows`), else (or when the update fails) set up afresh; and
     /// whether it was updated. Leaves nothing held when the solve ended without a point, or
     /// after an update whose solve did not end at an optimum.
     fn solve_live(
         &mut self,
         settings: &ffi::DaqpSettings,
+        rows: bool,
         cn: c_int,
         cm: c_int,
     ) -> (DaqpSolution, bool) {
@@ -378,6 +386,7 @@ impl DaqpWorkspace {
                     held.0.as_ptr(),
                     &raw mut problem,
                     settings,
+                    c_int::from(rows),
                     &raw mut setup_s,
                 )
             },

@@ -50,13 +50,15 @@ int stlc_daqp_setup(StlcDaqp* s, DAQPProblem* qp, const DAQPSettings* settings, 
     return flag;
 }
 
-/* Updates the held workspace to qp, which must have the H, A, sense and dimensions of the
- * problem it was set up for (only f and the bounds differ), so that the factor of H stays.
+/* Updates the held workspace to qp, which must have the H, sense and dimensions of the
+ * problem it was set up for (f and the bounds differ, and A when rows is nonzero: its
+ * images M are then formed again), so that the factor of H stays.
  * What a solve leaves behind is reset first to what a fresh setup starts from: the iterate
  * (zero) and the root working set of branch and bound (none), so that the search does not
  * start from the previous problem's. Returns DAQP's flag (negative: the caller sets up
  * afresh). */
-int stlc_daqp_update(StlcDaqp* s, DAQPProblem* qp, const DAQPSettings* settings, double* setup_time){
+int stlc_daqp_update(StlcDaqp* s, DAQPProblem* qp, const DAQPSettings* settings, int rows,
+        double* setup_time){
     int i, flag;
     DAQPtimer timer;
     if(!s->ready) return DAQP_EXIT_UNSUPPORTED;
@@ -66,8 +68,8 @@ int stlc_daqp_update(StlcDaqp* s, DAQPProblem* qp, const DAQPSettings* settings,
     s->work.x = s->work.u;
     for(i = 0; i < s->work.n; i++) s->work.u[i] = 0;
     if(s->work.bnb != NULL) s->work.bnb->n_root_WS = 0;
-    flag = daqp_update_ldp(DAQP_UPDATE_v | DAQP_UPDATE_d | DAQP_UPDATE_sense | STLC_DAQP_FRESH,
-            &s->work, qp);
+    flag = daqp_update_ldp(DAQP_UPDATE_v | DAQP_UPDATE_d | DAQP_UPDATE_sense | STLC_DAQP_FRESH |
+            (rows ? DAQP_UPDATE_M : 0), &s->work, qp);
     toc(&timer);
     *setup_time = get_time(&timer);
     if(flag < 0) stlc_daqp_release(s);
