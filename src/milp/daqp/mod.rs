@@ -5,8 +5,8 @@
 //!
 //! The only module that talks to DAQP and the only one with `unsafe`: a [`DaqpWorkspace`]
 //! owns a DAQP workspace (`workspace.c`: set up as `daqp_quadprog` does, then updated in
-//! place while a problem's `H` and sense flags stay those it was set up for), reading the buffers
-//! built here and writing the point into buffers owned here.
+//! place while a problem's `H` and sense flags stay those it was set up for), reading the
+//! buffers built here and writing the point into buffers owned here.
 //!
 //! DAQP (Arnstrom, Bemporad and Axehill, IEEE TAC 2022) solves the relaxations by the dual
 //! active-set method this crate's [`super::active_set`] follows, in C, and branches on its own
@@ -281,8 +281,8 @@ impl DaqpWorkspace {
             // `c_int::MAX` columns and rows.
             return DaqpSolution::failed(DaqpExit::Unsupported);
         };
-        // The kept setup (the factor of `H`) depends on `H`, the sense flags and the settings but the
-        // per-solve ones (the gap and the clock).
+        // The kept setup (the factor of `H`) depends on `H`, the sense flags and the
+        // settings but the per-solve ones (the gap and the clock).
         let same_setup = |held: &ffi::DaqpSettings| {
             ffi::DaqpSettings {
                 abs_subopt: settings.abs_subopt,
