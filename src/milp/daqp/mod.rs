@@ -329,9 +329,9 @@ impl DaqpWorkspace {
     }
 
     /// Solves `self.live` (`cn` columns, `cm` bounds) with `settings`: by updating the held
-    /// workspace when there is one (its rows too when `rows`), else (or when the update fails) set up afresh; and
-    /// whether it was updated. Leaves nothing held when the solve ended without a point, or
-    /// after an update whose solve did not end at an optimum.
+    /// workspace when there is one (its rows too when `rows`), else (or when the update
+    /// fails) set up afresh; and whether it was updated. Leaves nothing held when the solve
+    /// ended without a point, or after an update whose solve did not end at an optimum.
     fn solve_live(
         &mut self,
         settings: &ffi::DaqpSettings,
