@@ -20,7 +20,13 @@ printed first. With Gurobi, DAQP also solves each step's QP with the binaries fi
 Gurobi's assignment: a cost that differs there is DAQP's QP accuracy, one that differs only in
 its branch and bound is its search.
 
-Usage: python scripts/peers.py NAME=out/two_tanks/steps.jsonl [NAME=...]
+Every time is the minimum over repeated solves of the same step problem, so that a ratio is
+the problem's and not a preemption's (the 2-vCPU machine's worst steps were single samples
+stretched by other work): stlc's over the runs given for a case (`NAME=a.jsonl,b.jsonl,...`:
+the same loop run several times, which must give the same objective at every step), each
+peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
+
+Usage: python scripts/peers.py [--repeats R] NAME=out/two_tanks/steps.jsonl[,more.jsonl] [NAME=...]
 """
 
 import json
@@ -175,18 +181,63 @@ def summary(times):
     return f"{statistics.median(times) * 1e3:.3f} / {max(times) * 1e3:.3f} ms"
 
 
-def main(args):
+def load_runs(paths):
+    """The steps of one case over several runs of its loop: the first run's steps, each with
+    its `solve_s` replaced by the minimum over the runs (the same step index in each run,
+    whose objective must be the first run's to 1e-9 relative)."""
+    runs = [[json.loads(line) for line in open(path)] for path in paths]
+    first = runs[0]
+    by_step = [{s["step"]: s for s in run} for run in runs[1:]]
+    for s in first:
+        for other in by_step:
+            o = other.get(s["step"])
+            if o is None:
+                sys.exit(f"step {s['step']} is missing from a repeated run")
+            if (s["objective"] is None) != (o["objective"] is None) or (
+                s["objective"] is not None
+                and abs(s["objective"] - o["objective"]) > 1e-9 * max(1.0, abs(s["objective"]))
+            ):
+                sys.exit(f"step {s['step']}: the repeated runs differ ({s['objective']} vs {o['objective']})")
+            s["solve_s"] = min(s["solve_s"], o["solve_s"])
+    return first
+
+
+def best_of(repeats, solve):
+    """`solve()` `repeats` times: its first answer with the smallest times (solve, and setup +
+    solve) seen over the repeats."""
+    first = solve()
+    t, setup = first[2], first[3]
+    total = t + setup
+    for _ in range(repeats - 1):
+        again = solve()
+        t = min(t, again[2])
+        total = min(total, again[2] + again[3])
+    return first, t, total
+
+
+def main(argv):
+    repeats = 1
+    args = []
+    it = iter(argv)
+    for a in it:
+        if a == "--repeats":
+            repeats = int(next(it))
+        else:
+            args.append(a)
     load = os.getloadavg()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+    print(f"best of {repeats} solves a step (stlc: of the runs given); "
+          f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; daqp {getattr(daqp, '__version__', '?')}, "
           f"gurobipy {gp.gurobi.version() if HAVE_GUROBI else 'not installed'}")
     print("| case | steps | stlc median / max | daqp median / max | stlc / daqp (median, max) | daqp setup + solve median / max | stlc / daqp setup + solve (median, max) | worst cost diff, daqp | gurobi median / max | stlc / gurobi (median, max) | worst cost diff, gurobi |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     notes = []
     for arg in args:
-        name, path = arg.split("=", 1)
-        steps = [json.loads(line) for line in open(path)]
+        name, paths = arg.split("=", 1)
+        paths = paths.split(",")
+        steps = load_runs(paths)
         steps = [s for s in steps if s["objective"] is not None and s["status"] == "optimal"]
+        worst = []
         stlc_t, daqp_t, daqp_total_t, gurobi_t = [], [], [], []
         daqp_diff, gurobi_diff, fixed_diff = 0.0, 0.0, 0.0
         ratios_d, ratios_dt, ratios_g = [], [], []
@@ -197,25 +248,27 @@ def main(args):
             p = s["problem"]
             ref = s["objective"]
             stlc_t.append(s["solve_s"])
-            cost, flag, t, setup, nodes = solve_daqp(p)
+            (cost, flag, _, _, nodes), t, total = best_of(repeats, lambda: solve_daqp(p))
             stlc_solves.append(s.get("solves", 0))
             daqp_nodes.append(nodes)
             daqp_t.append(t)
-            daqp_total_t.append(t + setup)
+            daqp_total_t.append(total)
             if cost is None:
                 failures.append(f"daqp step {s['step']}: exit flag {flag}")
             else:
                 daqp_diff = max(daqp_diff, abs(cost - ref) / max(1.0, abs(ref)))
                 ratios_d.append(s["solve_s"] / t if t > 0 else float("nan"))
-                ratios_dt.append(s["solve_s"] / (t + setup) if t + setup > 0 else float("nan"))
-            cost, flag, t, setup = solve_daqp_as_bound(p)
-            bound_t.append(t + setup)
+                ratios_dt.append(s["solve_s"] / total if total > 0 else float("nan"))
+                if total > 0:
+                    worst.append((s["solve_s"] / total, s["step"], s["solve_s"], total, s.get("solves", 0), nodes))
+            (cost, flag, _, _), _, total = best_of(repeats, lambda: solve_daqp_as_bound(p))
+            bound_t.append(total)
             if cost is None:
                 failures.append(f"daqp (stlc's form) step {s['step']}: exit flag {flag}")
             else:
                 bound_diff = max(bound_diff, abs(cost - ref) / max(1.0, abs(ref)))
-                if t + setup > 0:
-                    bound_ratios.append(s["solve_s"] / (t + setup))
+                if total > 0:
+                    bound_ratios.append(s["solve_s"] / total)
             if HAVE_GUROBI:
                 cost, status, t, x = solve_gurobi(p)
                 gurobi_t.append(t)
@@ -246,6 +299,9 @@ def main(args):
         notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
                      f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
                      f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")
+        for ratio, step, stlc_s, daqp_s, solves, nodes in sorted(worst, reverse=True)[:3]:
+            notes.append(f"{name}: step {step}: stlc {stlc_s * 1e3:.3f} ms ({solves} relaxations) "
+                         f"against DAQP's setup + solve {daqp_s * 1e3:.3f} ms ({nodes} nodes): {ratio:.2f}x")
         notes.extend(f"{name}: {f}" for f in failures[:10])
         if len(failures) > 10:
             notes.append(f"{name}: ... {len(failures) - 10} more failures")

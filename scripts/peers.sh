@@ -3,7 +3,8 @@
 # `stlc mpc --emit-steps` and solved by DAQP and Gurobi (scripts/peers.py) in a venv of its
 # own (.venv-peers: daqp, numpy, scipy, gurobipy with its size-limited licence), times as ratios.
 # Extra arguments go to both stlc runs (`--backend daqp`: the steps solved by the vendored
-# DAQP, docs/benchmarks.md, "Sixth slice"); PEERS_VENV names another venv.
+# DAQP, docs/benchmarks.md, "Sixth slice"); PEERS_VENV names another venv, PEERS_REPEATS the
+# runs of each loop and solves of each step by each peer (default 5; the best counts).
 #
 #   scripts/peers.sh target/release/stlc --backend daqp
 set -eu
@@ -15,14 +16,24 @@ if [ ! -x "$venv/bin/python" ]; then
   "$venv/bin/pip" install --quiet daqp numpy scipy gurobipy
 fi
 out=$(mktemp -d)
-"$bin" mpc specs/two_zones.stl --plant plants/two-zones.toml --model models/two_zones.toml \
-  --forecast data/outside_24h.csv --duration "24 h" --horizon 12 --x0 16,17 \
-  --track t1=21 --track t2=21 --effort q1=0.01 --effort q2=0.01 --no-plots --emit-steps \
-  --out "$out/two_zones" "$@" > /dev/null
-"$bin" mpc specs/two_tanks.stl --plant plants/two-tanks.toml --model models/two_tanks.toml \
-  --forecast data/two_tanks_inflow.csv --duration "10 min" --x0 10,8 --horizon 18 \
-  --track h2=16 --effort q1=0.01 --effort v=1 --no-plots --emit-steps \
-  --out "$out/two_tanks" "$@" > /dev/null || : # exit 1: reach_band is violated on the plant
-"$venv/bin/python" scripts/peers.py "two-zone day=$out/two_zones/steps.jsonl" \
-  "two tanks, horizon 18=$out/two_tanks/steps.jsonl"
+# Each loop runs PEERS_REPEATS times and each peer solves a step as often: every time in the
+# table is the best of that many (scripts/peers.py), so a ratio is the step problem's.
+repeats=${PEERS_REPEATS:-5}
+zones="" tanks=""
+i=1
+while [ "$i" -le "$repeats" ]; do
+  "$bin" mpc specs/two_zones.stl --plant plants/two-zones.toml --model models/two_zones.toml \
+    --forecast data/outside_24h.csv --duration "24 h" --horizon 12 --x0 16,17 \
+    --track t1=21 --track t2=21 --effort q1=0.01 --effort q2=0.01 --no-plots --emit-steps \
+    --out "$out/two_zones_$i" "$@" > /dev/null
+  "$bin" mpc specs/two_tanks.stl --plant plants/two-tanks.toml --model models/two_tanks.toml \
+    --forecast data/two_tanks_inflow.csv --duration "10 min" --x0 10,8 --horizon 18 \
+    --track h2=16 --effort q1=0.01 --effort v=1 --no-plots --emit-steps \
+    --out "$out/two_tanks_$i" "$@" > /dev/null || : # exit 1: reach_band is violated on the plant
+  zones="$zones${zones:+,}$out/two_zones_$i/steps.jsonl"
+  tanks="$tanks${tanks:+,}$out/two_tanks_$i/steps.jsonl"
+  i=$((i + 1))
+done
+"$venv/bin/python" scripts/peers.py --repeats "$repeats" "two-zone day=$zones" \
+  "two tanks, horizon 18=$tanks"
 rm -rf "$out"

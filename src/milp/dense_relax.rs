@@ -11,7 +11,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::active_set::{ActiveSet, ActiveSetError, DenseQp, QpOutcome, WarmStart};
-use super::miqp::Square;
+use super::miqp::{INTEGRALITY_TOL, Square};
 use super::model::{MilpModel, VarKind};
 
 /// Steps with at most this many columns are solved densely. The two-zone day has 24 input
@@ -209,6 +209,19 @@ impl DenseRelaxation {
             integer,
             root,
         }))
+    }
+
+    /// Whether every integer column of `x` is within [`INTEGRALITY_TOL`] of its node bounds
+    /// `bounds`. The iterations check their point only in the least-distance form, where a
+    /// column without curvature is scaled by `sqrt(eps)`, so a node that is infeasible can
+    /// come back "solved" with a binary fixed at 0 at 1.2e-5 and its big-M row broken by 4e-4
+    /// (the saved case `e88dc440` of the step's property tests); branching on that binary
+    /// again would not move it.
+    pub(crate) fn within_node(&self, bounds: &[(f64, f64)], x: &[f64]) -> bool {
+        self.integer.iter().zip(bounds).all(|(&(j, _), &(lo, hi))| {
+            x.get(j)
+                .is_some_and(|&v| v >= lo - INTEGRALITY_TOL && v <= hi + INTEGRALITY_TOL)
+        })
     }
 
     /// Solves the node whose integer bounds are `bounds` (in [`DenseRelaxation::integer`]

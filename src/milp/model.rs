@@ -429,6 +429,26 @@ impl MilpModel {
         self.rows.len()
     }
 
+    /// Whether `point` (column values indexed by [`VarId`]) meets every column bound and
+    /// every row to `tol`, relative to `max(1, |bound|)`; `false` when a column is missing
+    /// or a value is not finite. Integrality is not checked.
+    pub fn meets(&self, point: &[f64], tol: f64) -> bool {
+        let within = |v: f64, lo: f64, hi: f64| {
+            v.is_finite() && v >= lo - tol * lo.abs().max(1.0) && v <= hi + tol * hi.abs().max(1.0)
+        };
+        point.len() >= self.vars.len()
+            && self
+                .vars
+                .iter()
+                .zip(point)
+                .all(|(var, &v)| within(v, var.lo, var.hi))
+            && self.rows.iter().all(|row| {
+                row.expr
+                    .eval(point)
+                    .is_some_and(|v| within(v, row.lo, row.hi))
+            })
+    }
+
     /// Number of binary and general integer columns.
     pub fn num_integer_vars(&self) -> usize {
         self.vars

@@ -9,7 +9,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::{MiqpOptions, NodeBounds, QpSolver, Square};
+use super::{MiqpOptions, NodeBounds, QpSolver, ROW_TOL, Square};
 use crate::milp::active_set::WarmStart;
 use crate::milp::dense_relax::{DenseRelaxation, DenseRelaxed};
 use crate::milp::error::BackendError;
@@ -286,15 +286,21 @@ impl Relaxer {
                     x,
                     warm,
                     polished,
-                }) => Ok(Relaxed::Solved {
-                    bound,
-                    x,
-                    warm: Some(Rc::new(warm)),
-                    polished,
-                }),
+                }) if dense.within_node(bounds, &x)
+                    && (polished || !incumbent || model.meets(&x, ROW_TOL)) =>
+                {
+                    Ok(Relaxed::Solved {
+                        bound,
+                        x,
+                        warm: Some(Rc::new(warm)),
+                        polished,
+                    })
+                }
                 Ok(DenseRelaxed::Infeasible) => Ok(Relaxed::Infeasible),
-                // Cycling or an iteration limit: this node is Clarabel's.
-                Err(_) => {
+                // A point outside the node's integer bounds (`DenseRelaxation::within_node`),
+                // an unpolished point that may become the answer but breaks the model's rows
+                // to `ROW_TOL`, cycling or an iteration limit: this node is Clarabel's.
+                Ok(DenseRelaxed::Solved { .. }) | Err(_) => {
                     if fallback.is_none() {
                         *fallback = Some(Box::new(Relaxation::new(model, squares)?));
                     }

@@ -208,11 +208,35 @@ impl Toy {
         (model, cost)
     }
 
+    /// How far DAQP's optimum may be from brute force's `optimum`: 1e-8 (relative), plus,
+    /// when DAQP flags its answer inexact, the bound DAQP gives for the suboptimality of its
+    /// branch and bound over a singular Hessian (daqp_prox.c, `daqp_bnb_prox`): each column
+    /// `j` without curvature is regularised by `eps / w_j^2 * x_j^2 / 2` (`w_j` the width of
+    /// its bounds), which costs at most `n * eps / 2` when every box holds 0, with `eps =
+    /// sqrt(zero_tol) * max_j H_jj w_j^2` (at least the binding's `PROX_WEIGHT * max(1, max_j
+    /// H_jj)`). The saved case `d997531e` was inexact by 4.4e-6 (1.3e-8 relative); this bound
+    /// was 1.7e-2 there.
+    fn daqp_tolerance(&self, exit: crate::milp::daqp::DaqpExit, optimum: f64) -> f64 {
+        /// DAQP's default `zero_tol` (constants.h).
+        const DAQP_ZERO_TOL: f64 = 1e-11;
+        let exact = 1e-8 * optimum.max(1.0);
+        if exit != crate::milp::daqp::DaqpExit::OptimalInexact {
+            return exact;
+        }
+        let gm = self.gmat();
+        let h = (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r);
+        let max_diag = h.diagonal().max();
+        // The inputs' columns span [0, ON.1]; the binaries' [0, 1] have no curvature.
+        let eps = (DAQP_ZERO_TOL.sqrt() * max_diag * ON.1 * ON.1)
+            .max(crate::milp::active_set::PROX_WEIGHT * max_diag.max(1.0));
+        exact + (2 * N) as f64 * eps / 2.0
+    }
+
     /// DAQP's branch and bound on the step's problem, called directly (not through
     /// [`Method::Daqp`], which hands what DAQP does not decide to the crate's own search).
     fn daqp(&self, gap: f64) -> crate::milp::daqp::DaqpSolution {
-        let (model, cost) = self.problem();
-        let squares = cost.squares(&WarmPoints::default());
+        let (model, mut cost) = self.problem();
+        let squares = cost.take_squares(&WarmPoints::default());
         let opts = crate::milp::daqp::DaqpOptions {
             gap,
             time_limit_s: None,
@@ -295,11 +319,14 @@ impl Toy {
     }
 }
 
-/// How close Clarabel's branch and bound comes to the exact optimum: its relaxations stop
-/// at a relative duality gap and feasibility of 1e-8 of the QP without its constant, which
-/// on these problems (J in the hundreds, the constant in the thousands) is up to ~3e-8
-/// of J (measured: 457.967508 against brute force's 457.967494).
-const CLARABEL_AGREEMENT: f64 = 1e-6;
+/// How close Clarabel's branch and bound comes to the exact optimum (relative to `max(1, J)`).
+/// Its relaxations stop at Clarabel's default tolerances (1e-8 for the gap and the residuals)
+/// on the equilibrated QP without its constant (the references squared, up to thousands),
+/// and a residual moves the cost by its multiplier times it (multipliers in the thousands
+/// where a weak input must lift an output bound). Measured over 60 runs of 256 cases, the
+/// distance was at most 3.3e-7 of J; two cases in about 80 000 reached 7.1e-7 (above the
+/// optimum) and 1.06e-6 (below it), the second failing the 1e-6 this constant had then.
+const CLARABEL_AGREEMENT: f64 = 1e-5;
 
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
@@ -354,7 +381,8 @@ proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
     /// DAQP's branch and bound (the vendored C sources) on the same random problems, at a
     /// gap of 1e-10: its optimum is brute force's, and the dense dual active set's, to 1e-8
-    /// (relative), and it reports infeasibility exactly where brute force finds none. Where
+    /// (relative; an answer DAQP flags inexact to its own bias, [`Toy::daqp_tolerance`]), and
+    /// it reports infeasibility exactly where brute force finds none. Where
     /// it decides nothing on a feasible problem (its working set cycled: one run in about 50
     /// of 256 cases met one), the backend hands the step to the crate's own search, and
     /// `Method::Daqp`'s answer is still brute force's.
@@ -370,8 +398,9 @@ proptest::proptest! {
         let dense = toy.solve_with(1e-10, Method::BranchAndBound, crate::milp::QpSolver::DualActiveSet);
         match (toy.brute_force(), daqp.objective, dense) {
             (Some(b), Some(o), Some(d)) => {
-                proptest::prop_assert!((o - b).abs() <= 1e-8 * b.max(1.0), "daqp {} ({:?}) vs brute {} (dense bnb {})", o, daqp.exit, b, d);
-                proptest::prop_assert!((o - d).abs() <= 1e-8 * b.max(1.0), "daqp {} ({:?}) vs dense bnb {} (brute {})", o, daqp.exit, d, b);
+                let within = toy.daqp_tolerance(daqp.exit, b);
+                proptest::prop_assert!((o - b).abs() <= within, "daqp {} ({:?}) vs brute {} (dense bnb {}, allowed {})", o, daqp.exit, b, d, within);
+                proptest::prop_assert!((o - d).abs() <= within, "daqp {} ({:?}) vs dense bnb {} (brute {})", o, daqp.exit, d, b);
             }
             (None, None, None) => proptest::prop_assert_eq!(daqp.exit, crate::milp::daqp::DaqpExit::Infeasible),
             (Some(b), None, Some(_)) if daqp.exit != crate::milp::daqp::DaqpExit::Infeasible => {
@@ -382,6 +411,86 @@ proptest::proptest! {
             other => proptest::prop_assert!(false, "feasibility differs: {:?} ({:?})", other, daqp.exit),
         }
     }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(128))]
+    /// DAQP's workspace kept across a sequence of steps (`milp::DaqpWorkspace`) is right
+    /// wherever it decides, and decides wherever a fresh setup does. The steps share `H` and
+    /// the rows (the same `g`, `r` and constrained outputs) and differ in the free response
+    /// `c`, which moves `f` and the rows' bounds, as a receding horizon's steps do; so every
+    /// step after the first keeps the setup, unless an update failed and it was set up afresh.
+    ///
+    /// The reference is brute force, not a fresh setup: DAQP's working set can cycle (exit
+    /// -2) on a feasible problem, and a kept setup, whose update leaves a slightly different
+    /// factor, can then end at the optimum where the fresh one cycles (the saved case
+    /// `531870d1`) as well as the other way round (a kept solve that does not end at an
+    /// optimum is redone from a fresh setup, so that case must come out as the fresh one).
+    #[test]
+    fn the_kept_workspace_solves_as_a_fresh_setup(
+        g in proptest::array::uniform3(0.05f64..2.0),
+        cs in proptest::collection::vec(proptest::array::uniform3(5.0f64..45.0), 2..6),
+        constrained in proptest::array::uniform3(proptest::bool::ANY),
+        r in 0.05f64..20.0,
+    ) {
+        let opts = crate::milp::daqp::DaqpOptions { gap: 1e-10, time_limit_s: None };
+        let mut workspace = crate::milp::DaqpWorkspace::default();
+        for c in &cs {
+            let toy = Toy::random(g, *c, constrained, r);
+            let (model, mut cost) = toy.problem();
+            let squares = cost.take_squares(&WarmPoints::default());
+            let kept = crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts).unwrap().unwrap();
+            let fresh = crate::milp::daqp::solve(&model, &squares, &opts).unwrap().unwrap();
+            let decided = |exit: crate::milp::daqp::DaqpExit| {
+                exit.status() == SolveStatus::Optimal || exit == crate::milp::daqp::DaqpExit::Infeasible
+            };
+            match (toy.brute_force(), kept.objective) {
+                (Some(b), Some(o)) => proptest::prop_assert!((o - b).abs() <= toy.daqp_tolerance(kept.exit, b), "kept {} ({:?}) vs brute {}", o, kept.exit, b),
+                (None, None) => proptest::prop_assert_eq!(kept.exit, crate::milp::daqp::DaqpExit::Infeasible),
+                (Some(b), None) => {
+                    proptest::prop_assert_ne!(kept.exit, crate::milp::daqp::DaqpExit::Infeasible, "kept says infeasible, brute force finds {}", b);
+                    proptest::prop_assert!(!decided(fresh.exit), "kept undecided ({:?}) where a fresh setup decides ({:?})", kept.exit, fresh.exit);
+                }
+                (None, Some(o)) => proptest::prop_assert!(false, "kept finds {} ({:?}) on an infeasible problem", o, kept.exit),
+            }
+        }
+        let (kept, fresh) = workspace.setups();
+        // At least one setup per step (a retry after a kept setup adds one).
+        proptest::prop_assert!(kept + fresh >= cs.len());
+        proptest::prop_assert!(fresh >= 1);
+    }
+}
+
+/// On a sequence of steps that differ only in `f` and the bounds, the workspace sets up once
+/// and keeps that setup for every later step.
+#[test]
+fn a_step_with_the_last_steps_matrices_keeps_daqps_setup() {
+    let opts = crate::milp::daqp::DaqpOptions {
+        gap: 1e-10,
+        time_limit_s: None,
+    };
+    let mut workspace = crate::milp::DaqpWorkspace::default();
+    for c in [[10.0, 30.0, 30.0], [12.0, 35.0, 31.0], [9.0, 25.0, 44.0]] {
+        let (model, mut cost) =
+            Toy::random([0.5, 0.3, 0.2], c, [false, true, false], 1.0).problem();
+        let squares = cost.take_squares(&WarmPoints::default());
+        let sol = crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts)
+            .unwrap()
+            .unwrap();
+        assert_eq!(sol.exit.status(), SolveStatus::Optimal, "{:?}", sol.exit);
+    }
+    assert_eq!(workspace.setups(), (2, 1));
+    // Another `H` (another input weight): set up afresh.
+    let (model, mut cost) = Toy::random(
+        [0.5, 0.3, 0.2],
+        [10.0, 20.0, 30.0],
+        [false, true, false],
+        2.0,
+    )
+    .problem();
+    let squares = cost.take_squares(&WarmPoints::default());
+    crate::milp::daqp::solve_in(&mut workspace, &model, &squares, &opts).unwrap();
+    assert_eq!(workspace.setups(), (2, 2));
 }
 
 /// Kelley's loop stopped after one cut round: the step is not an error but a plan, the
@@ -430,4 +539,44 @@ fn branch_and_bound_matches_brute_force() {
 #[test]
 fn outer_approximation_matches_brute_force() {
     exact_cost_matches_brute_force(Method::Highs);
+}
+
+/// The saved case `e88dc440`: with the heat pump's first sample off (`b0 = 0`) the output
+/// bound `y0 >= 40` needs `u0 >= 0.01068` against the off band's `u0 <= 0.01`, so every node
+/// with `b0 = 0` is infeasible by 7e-4. The dense solver returned such a node "solved" with
+/// `b0 = 1.2e-5`, and the plan cost 159.2 against the true optimum 643.4 (all three samples
+/// on). Its nodes now go to Clarabel when the point leaves the node's integer bounds.
+#[test]
+fn an_infeasible_node_the_dense_solver_misjudges_is_not_a_plan() {
+    let toy = Toy::random(
+        [0.8681559226831482, 0.829799294295796, 0.05],
+        [39.99072577643823, 15.087936344925334, 5.0],
+        [true, false, false],
+        0.13192846565516556,
+    );
+    let optimum = toy.brute_force().unwrap();
+    for relaxations in [
+        crate::milp::QpSolver::DualActiveSet,
+        crate::milp::QpSolver::Clarabel,
+    ] {
+        let StepSolution::Solved(plan) = toy.plan(
+            1e-10,
+            Method::BranchAndBound,
+            relaxations,
+            crate::milp::kelley::MAX_ROUNDS,
+        ) else {
+            panic!("{relaxations:?}: no plan");
+        };
+        let within = CLARABEL_AGREEMENT * optimum.max(1.0);
+        assert!(
+            (plan.cost - optimum).abs() <= within,
+            "{relaxations:?}: {} against brute force's {optimum}",
+            plan.cost
+        );
+        let on = plan.values.get(3..6).unwrap();
+        assert!(
+            on.iter().all(|b| (b - 1.0).abs() < 1e-6),
+            "{relaxations:?}: {on:?}"
+        );
+    }
 }
