@@ -471,6 +471,10 @@ fn data_source(
 /// Runs `stlc fit`.
 pub fn run(args: &Args, out: &mut dyn Write) -> Result<Exit, CliError> {
     let mut timings = Timings::start();
+    // The fit's passes run on rayon's global pool, whose threads start on its first use:
+    // started here, they come up while the data are read rather than inside the fit's first
+    // pass.
+    rayon::spawn(|| {});
     let plant = super::load_plant(&args.plant)?;
     let paper = koopman::is_paper_plant(&plant);
     let period_s = args.period.unwrap_or(PAPER_PERIOD_S);

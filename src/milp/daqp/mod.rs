@@ -274,6 +274,13 @@ impl DaqpWorkspace {
         settings.eps_prox = -PROX_WEIGHT * max_diag;
         settings.rel_subopt = 0.0;
         settings.abs_subopt = opts.gap;
+        // DAQP presolves a mixed-integer problem at every setup and update, and a presolve
+        // that tightens anything makes the update form every row's image `M` again, which
+        // undoes what the kept workspace saves. Without it the two tanks' steps took 0.39-0.41
+        // ms against 0.60-0.67 ms (median, best of five runs, three interleaved rounds each),
+        // with the same plans to the last digit on both loops; docs/benchmarks.md, "Eighth
+        // slice".
+        settings.presolve = 0;
         // DAQP reads a time limit of 0 as none; a limit already reached is the smallest
         // positive one, which its first check stops at.
         settings.time_limit = opts.time_limit_s.map_or(0.0, |t| t.max(f64::MIN_POSITIVE));
