@@ -60,6 +60,9 @@ SUBOPT = 1e-9
 # The gap stlc's DAQP binding passes as `abs_subopt`: the larger of the exact-cost tolerance
 # (1e-6) and `mip_gap` (1e-9).
 STLC_GAP = 1e-6
+# Repeated runs of one loop are the same computation: their step objectives must agree to
+# this (relative), or the runs are not repeats and their times cannot be pooled.
+RUN_AGREEMENT = 1e-9
 
 
 def bounds(values, sign):
@@ -184,7 +187,7 @@ def summary(times):
 def load_runs(paths):
     """The steps of one case over several runs of its loop: the first run's steps, each with
     its `solve_s` replaced by the minimum over the runs (the same step index in each run,
-    whose objective must be the first run's to 1e-9 relative)."""
+    whose objective must be the first run's to `RUN_AGREEMENT`)."""
     runs = [[json.loads(line) for line in open(path)] for path in paths]
     first = runs[0]
     by_step = [{s["step"]: s for s in run} for run in runs[1:]]
@@ -195,7 +198,7 @@ def load_runs(paths):
                 sys.exit(f"step {s['step']} is missing from a repeated run")
             if (s["objective"] is None) != (o["objective"] is None) or (
                 s["objective"] is not None
-                and abs(s["objective"] - o["objective"]) > 1e-9 * max(1.0, abs(s["objective"]))
+                and abs(s["objective"] - o["objective"]) > RUN_AGREEMENT * max(1.0, abs(s["objective"]))
             ):
                 sys.exit(f"step {s['step']}: the repeated runs differ ({s['objective']} vs {o['objective']})")
             s["solve_s"] = min(s["solve_s"], o["solve_s"])

@@ -202,6 +202,22 @@ pub struct Row {
     pub origin: Origin,
 }
 
+impl Row {
+    /// Whether the row holds at `point` (column values indexed by [`VarId`]) to `tol`,
+    /// relative to `max(1, |bound|)`; `false` when a column is missing or the value is not
+    /// finite.
+    pub fn meets(&self, point: &[f64], tol: f64) -> bool {
+        self.expr
+            .eval(point)
+            .is_some_and(|v| within(v, self.lo, self.hi, tol))
+    }
+}
+
+/// Whether `v` is finite and in `[lo, hi]` to `tol`, relative to `max(1, |bound|)`.
+fn within(v: f64, lo: f64, hi: f64, tol: f64) -> bool {
+    v.is_finite() && v >= lo - tol * lo.abs().max(1.0) && v <= hi + tol * hi.abs().max(1.0)
+}
+
 /// Optimisation sense.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Sense {
@@ -433,20 +449,13 @@ impl MilpModel {
     /// every row to `tol`, relative to `max(1, |bound|)`; `false` when a column is missing
     /// or a value is not finite. Integrality is not checked.
     pub fn meets(&self, point: &[f64], tol: f64) -> bool {
-        let within = |v: f64, lo: f64, hi: f64| {
-            v.is_finite() && v >= lo - tol * lo.abs().max(1.0) && v <= hi + tol * hi.abs().max(1.0)
-        };
         point.len() >= self.vars.len()
             && self
                 .vars
                 .iter()
                 .zip(point)
-                .all(|(var, &v)| within(v, var.lo, var.hi))
-            && self.rows.iter().all(|row| {
-                row.expr
-                    .eval(point)
-                    .is_some_and(|v| within(v, row.lo, row.hi))
-            })
+                .all(|(var, &v)| within(v, var.lo, var.hi, tol))
+            && self.rows.iter().all(|row| row.meets(point, tol))
     }
 
     /// Number of binary and general integer columns.

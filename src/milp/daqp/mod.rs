@@ -187,11 +187,7 @@ pub fn solve_in(
     opts: &DaqpOptions,
 ) -> Result<Option<DaqpSolution>, BackendError> {
     super::solver::validate(model)?;
-    for s in squares {
-        if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
-            return Err(BackendError::non_finite("a square", "coefficient"));
-        }
-    }
+    super::miqp::validate_squares(squares)?;
     if !workspace.next.fill(model, squares, &mut workspace.terms) {
         return Ok(None);
     }

@@ -164,6 +164,17 @@ fn objective_of(model: &MilpModel, squares: &[Square], x: &[f64]) -> Option<f64>
     })
 }
 
+/// Refuses a square with a coefficient or constant that is not finite, as
+/// [`super::solver::validate`] refuses such a model.
+pub(crate) fn validate_squares(squares: &[Square]) -> Result<(), BackendError> {
+    for s in squares {
+        if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
+            return Err(BackendError::non_finite("a square", "coefficient"));
+        }
+    }
+    Ok(())
+}
+
 /// Solves `min objective(model) + sum squares` over the rows, bounds and integrality of
 /// `model` by branch and bound (see the module docs).
 pub fn solve_miqp(
@@ -177,11 +188,7 @@ pub fn solve_miqp(
         });
     }
     super::solver::validate(model)?;
-    for s in squares {
-        if s.expr.terms().any(|(_, c)| !c.is_finite()) || !s.expr.constant_term().is_finite() {
-            return Err(BackendError::non_finite("a square", "coefficient"));
-        }
-    }
+    validate_squares(squares)?;
     let started = Instant::now();
     let mut relax = Relaxer::new(model, squares, opts)?;
     let rounding = Rounding::new(model, relax.integer_cols(), opts.branching);

@@ -89,12 +89,10 @@ impl Rounding {
             None => self.rows_of.iter().collect(),
         };
         lists.into_iter().flatten().all(|&r| {
-            model.rows().get(r).is_some_and(|row| {
-                row.expr.eval(point).is_some_and(|v| {
-                    v >= row.lo - ROW_TOL * row.lo.abs().max(1.0)
-                        && v <= row.hi + ROW_TOL * row.hi.abs().max(1.0)
-                })
-            })
+            model
+                .rows()
+                .get(r)
+                .is_some_and(|row| row.meets(point, ROW_TOL))
         })
     }
 

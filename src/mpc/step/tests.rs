@@ -58,9 +58,15 @@ impl Toy {
         (a, b)
     }
 
+    /// The Hessian of the cost in the inputs, `2 q G'G + 2 r I`.
+    fn hessian(&self) -> DMatrix<f64> {
+        let gm = self.gmat();
+        (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r)
+    }
+
     fn brute_force(&self) -> Option<f64> {
         let gm = self.gmat();
-        let h = (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r);
+        let h = self.hessian();
         let lin = gm.transpose()
             * (DVector::from_column_slice(&self.c).add_scalar(-self.reference))
             * (2.0 * self.q);
@@ -223,9 +229,7 @@ impl Toy {
         if exit != crate::milp::daqp::DaqpExit::OptimalInexact {
             return exact;
         }
-        let gm = self.gmat();
-        let h = (gm.transpose() * &gm) * (2.0 * self.q) + DMatrix::identity(N, N) * (2.0 * self.r);
-        let max_diag = h.diagonal().max();
+        let max_diag = self.hessian().diagonal().max();
         // The inputs' columns span [0, ON.1]; the binaries' [0, 1] have no curvature.
         let eps = (DAQP_ZERO_TOL.sqrt() * max_diag * ON.1 * ON.1)
             .max(crate::milp::active_set::PROX_WEIGHT * max_diag.max(1.0));
