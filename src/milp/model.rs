@@ -4,8 +4,6 @@
 //! columns, rows and objective terms). Output: a [`MilpModel`] that the printers write as
 //! listing/LP/MPS text and that [`crate::milp::solve`] hands to HiGHS.
 
-use std::collections::BTreeMap;
-
 use rustc_hash::FxHashMap;
 
 use crate::hir::{FormulaId, SignalId};
@@ -86,9 +84,15 @@ pub struct Var {
 }
 
 /// An affine expression `sum(coef * column) + constant`, kept ordered by column.
+///
+/// The terms are a vector sorted by column, without zero coefficients. A step's expressions
+/// (a dense prediction's output reads every input up to its sample) are cloned, summed and
+/// walked at every sample of a closed loop; a vector does each in one allocation and one
+/// contiguous pass where a `BTreeMap` went node by node (docs/benchmarks.md, "Ninth slice").
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LinExpr {
-    terms: BTreeMap<VarId, f64>,
+    /// INVARIANT: strictly increasing columns, no coefficient `0.0`.
+    terms: Vec<(VarId, f64)>,
     constant: f64,
 }
 
@@ -101,7 +105,7 @@ impl LinExpr {
     /// A constant expression.
     pub fn constant(value: f64) -> Self {
         LinExpr {
-            terms: BTreeMap::new(),
+            terms: Vec::new(),
             constant: value,
         }
     }
@@ -118,10 +122,17 @@ impl LinExpr {
         if coef == 0.0 {
             return;
         }
-        let entry = self.terms.entry(var).or_insert(0.0);
-        *entry += coef;
-        if *entry == 0.0 {
-            self.terms.remove(&var);
+        match self.terms.binary_search_by_key(&var, |&(v, _)| v) {
+            Ok(at) => {
+                let cancelled = self.terms.get_mut(at).is_some_and(|(_, c)| {
+                    *c += coef;
+                    *c == 0.0
+                });
+                if cancelled {
+                    self.terms.remove(at);
+                }
+            }
+            Err(at) => self.terms.insert(at, (var, coef)),
         }
     }
 
@@ -130,15 +141,48 @@ impl LinExpr {
         self.constant += value;
     }
 
-    /// Adds `scale * other`.
+    /// Adds `scale * other`: the two ordered term lists merged in one pass, each sum as
+    /// [`LinExpr::add_term`] forms it (the same bits as adding term by term).
     pub fn add_scaled(&mut self, other: &LinExpr, scale: f64) {
         if scale == 0.0 {
             return;
         }
-        for (&var, &coef) in &other.terms {
-            self.add_term(var, scale * coef);
-        }
         self.constant += scale * other.constant;
+        let scaled = other
+            .terms
+            .iter()
+            .map(|&(v, c)| (v, scale * c))
+            .filter(|&(_, c)| c != 0.0);
+        let appends = match (self.terms.last(), other.terms.first()) {
+            (Some(&(last, _)), Some(&(first, _))) => last < first,
+            _ => true,
+        };
+        if appends {
+            self.terms.extend(scaled);
+            return;
+        }
+        let mut merged = Vec::with_capacity(self.terms.len() + other.terms.len());
+        let mut mine = std::mem::take(&mut self.terms).into_iter().peekable();
+        for (v, c) in scaled {
+            while let Some(&(u, d)) = mine.peek() {
+                if u >= v {
+                    break;
+                }
+                merged.push((u, d));
+                mine.next();
+            }
+            match mine.next_if(|&(u, _)| u == v) {
+                Some((_, d)) => {
+                    let sum = d + c;
+                    if sum != 0.0 {
+                        merged.push((v, sum));
+                    }
+                }
+                None => merged.push((v, c)),
+            }
+        }
+        merged.extend(mine);
+        self.terms = merged;
     }
 
     /// `scale * self`.
@@ -150,12 +194,16 @@ impl LinExpr {
 
     /// The terms, ordered by column.
     pub fn terms(&self) -> impl ExactSizeIterator<Item = (VarId, f64)> + '_ {
-        self.terms.iter().map(|(&v, &c)| (v, c))
+        self.terms.iter().copied()
     }
 
     /// The coefficient of a column (0 when absent).
     pub fn coef(&self, var: VarId) -> f64 {
-        self.terms.get(&var).copied().unwrap_or(0.0)
+        self.terms
+            .binary_search_by_key(&var, |&(v, _)| v)
+            .ok()
+            .and_then(|at| self.terms.get(at))
+            .map_or(0.0, |&(_, c)| c)
     }
 
     /// The constant term.
@@ -181,7 +229,7 @@ impl LinExpr {
     /// The value for column values `values` (indexed by [`VarId`]); `None` if a column is
     /// missing from `values`.
     pub fn eval(&self, values: &[f64]) -> Option<f64> {
-        self.terms.iter().try_fold(self.constant, |acc, (v, c)| {
+        self.terms.iter().try_fold(self.constant, |acc, &(v, c)| {
             values.get(v.index()).map(|x| acc + c * x)
         })
     }

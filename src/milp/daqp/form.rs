@@ -31,6 +31,20 @@ pub(super) struct Form {
     pub(super) upper: Vec<f64>,
     pub(super) lower: Vec<f64>,
     pub(super) sense: Vec<c_int>,
+    /// The squares `h` was formed from.
+    source: SquareTerms,
+}
+
+/// The weights and terms of a list of squares, flattened: what `H` is formed from. A linear
+/// model's prediction has the same coefficients at every step (only the constants move with
+/// the state), so a step whose squares are the last one's copies `H` instead of forming it
+/// again, even when its rows or binaries changed shape.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct SquareTerms {
+    /// Per square: its weight and the number of its terms in `terms`.
+    weights: Vec<(f64, usize)>,
+    /// Per square, in order: its terms (column, coefficient), in increasing column order.
+    terms: Vec<(usize, f64)>,
 }
 
 /// A bound as DAQP reads it: infinite ones at its infinity.
@@ -49,14 +63,8 @@ impl Form {
     /// nothing usable) when DAQP does not take the problem: a maximised objective, no
     /// columns, a general integer column, or a model too large for a dense solve.
     ///
-    /// `terms` is scratch for one square's terms, kept by the caller so that it is
-    /// allocated once.
-    pub(super) fn fill(
-        &mut self,
-        model: &MilpModel,
-        squares: &[Square],
-        terms: &mut Vec<(usize, f64)>,
-    ) -> bool {
+    /// `H` is copied from `previous` (the last problem filled) when its squares are these.
+    pub(super) fn fill(&mut self, model: &MilpModel, squares: &[Square], previous: &Form) -> bool {
         let n = model.num_vars();
         let rows = model.num_rows();
         if n == 0 || model.sense() != Sense::Minimize || !dense_relax::fits(n, n + rows) {
@@ -96,26 +104,14 @@ impl Form {
             self.lower.push(clamp_bound(lo));
             self.upper.push(clamp_bound(hi));
         }
-        self.fill_objective(model, squares, terms);
+        self.fill_objective(model, squares, previous);
         true
     }
 
     /// `H`, `f` and the constant of `1/2 x'Hx + f'x + constant` for the objective of `model`
-    /// plus `squares`.
-    ///
-    /// `H = 2 S'WS` for the squares' coefficient matrix `S` (a row per square) and weights
-    /// `W`, summed square by square over each square's own terms (a square of the dense
-    /// prediction reads the inputs up to its sample, a few of a step's columns): the dense
-    /// product `S'(2WS)` this replaces cost `squares x n x n` and was the largest part of the
-    /// conversion in a profile of the two-zone day (docs/benchmarks.md, "Seventh slice").
-    /// Only the upper triangle is summed and then mirrored, so that `H` is symmetric to the
-    /// bit.
-    fn fill_objective(
-        &mut self,
-        model: &MilpModel,
-        squares: &[Square],
-        terms: &mut Vec<(usize, f64)>,
-    ) {
+    /// plus `squares`; `H` is `previous.h` when `previous` was formed from the same squares
+    /// over as many columns.
+    fn fill_objective(&mut self, model: &MilpModel, squares: &[Square], previous: &Form) {
         let n = self.n;
         zeroed(&mut self.f, n);
         for (v, c) in model.objective().terms() {
@@ -124,24 +120,49 @@ impl Form {
             }
         }
         self.constant = model.objective().constant_term();
-        zeroed(&mut self.h, n * n);
+        self.source.weights.clear();
+        self.source.terms.clear();
         for sq in squares {
             let c0 = sq.expr.constant_term();
             self.constant += sq.weight * c0 * c0;
-            terms.clear();
-            // INVARIANT: a `LinExpr`'s terms come in increasing column order, so `terms` is
-            // sorted and `(i, j)` below runs over the upper triangle.
+            let start = self.source.terms.len();
             for (v, a) in sq.expr.terms() {
                 let j = v.index();
                 if let Some(slot) = self.f.get_mut(j) {
                     *slot += 2.0 * sq.weight * c0 * a;
-                    terms.push((j, a));
+                    self.source.terms.push((j, a));
                 }
             }
+            let len = self.source.terms.len() - start;
+            self.source.weights.push((sq.weight, len));
+        }
+        if previous.n == n && previous.h.len() == n * n && previous.source == self.source {
+            self.h.clone_from(&previous.h);
+        } else {
+            self.form_hessian();
+        }
+    }
+
+    /// `H = 2 S'WS` for the squares' coefficient matrix `S` (a row per square) and weights
+    /// `W`, summed square by square over each square's own terms (a square of the dense
+    /// prediction reads the inputs up to its sample, a few of a step's columns): the dense
+    /// product `S'(2WS)` this replaces cost `squares x n x n` and was the largest part of the
+    /// conversion in a profile of the two-zone day (docs/benchmarks.md, "Seventh slice").
+    /// Only the upper triangle is summed and then mirrored, so that `H` is symmetric to the
+    /// bit.
+    fn form_hessian(&mut self) {
+        let n = self.n;
+        zeroed(&mut self.h, n * n);
+        let mut rest = self.source.terms.as_slice();
+        for &(weight, len) in &self.source.weights {
+            let (terms, tail) = rest.split_at(len.min(rest.len()));
+            rest = tail;
+            // INVARIANT: a `LinExpr`'s terms come in increasing column order, so `terms` is
+            // sorted and `(i, j)` below runs over the upper triangle.
             for (p, &(i, ai)) in terms.iter().enumerate() {
                 for &(j, aj) in terms.get(p..).unwrap_or_default() {
                     if let Some(slot) = self.h.get_mut(i * n + j) {
-                        *slot += ai * (2.0 * sq.weight * aj);
+                        *slot += ai * (2.0 * weight * aj);
                     }
                 }
             }

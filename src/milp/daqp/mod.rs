@@ -188,7 +188,7 @@ pub fn solve_in(
 ) -> Result<Option<DaqpSolution>, BackendError> {
     super::solver::validate(model)?;
     super::miqp::validate_squares(squares)?;
-    if !workspace.next.fill(model, squares, &mut workspace.terms) {
+    if !workspace.next.fill(model, squares, &workspace.live) {
         return Ok(None);
     }
     Ok(Some(workspace.solve(opts)))
@@ -205,8 +205,6 @@ pub struct DaqpWorkspace {
     live: form::Form,
     /// The problem being filled, compared with `live`.
     next: form::Form,
-    /// Scratch for one square's terms.
-    terms: Vec<(usize, f64)>,
     /// DAQP's workspace, set up for `live` with these settings.
     held: Option<(Held, ffi::DaqpSettings)>,
     /// Solves that kept the setup, and solves set up afresh.

@@ -50,7 +50,9 @@ pub(crate) struct Cost {
 /// a tangent there makes the first round nearly exact.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct WarmPoints {
-    points: BTreeMap<(TermKind, u32), f64>,
+    /// By term and absolute sample, in increasing order (a step's cost has a few dozen terms:
+    /// a sorted vector searched by bisection, filled without an allocation a step).
+    points: Vec<((TermKind, u32), f64)>,
     /// The last plan's integer columns by name. Names hold the node and the absolute sample
     /// (`b.n7.t3`), so the same literal of the next step's model has the same name: the
     /// shifted plan's binaries, the warm start of branch and bound
@@ -65,19 +67,31 @@ impl WarmPoints {
     /// The point for a term: its own sample's, else the latest earlier sample's of the same
     /// term (the newest sample of a horizon has no previous plan).
     fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
+        let end = self.points.partition_point(|&(key, _)| key <= (kind, sample));
         self.points
-            .range((kind, 0)..=(kind, sample))
-            .next_back()
-            .map(|(_, &v)| v)
+            .get(..end)
+            .and_then(<[_]>::last)
+            .filter(|&&((k, _), _)| k == kind)
+            .map(|&(_, v)| v)
     }
 
     fn record(&mut self, cost: &Cost, model: &MilpModel, values: &[f64]) {
         self.points.clear();
         for t in &cost.terms {
             if let Some(e) = t.expr.eval(values) {
-                self.points.insert((t.kind, t.sample), e);
+                self.points.push(((t.kind, t.sample), e));
             }
         }
+        // The terms come ordered by kind and sample already (`add_cost`), which the stable
+        // sort keeps at linear cost; of two terms of one key, the later one's value counts.
+        self.points.sort_by_key(|&(key, _)| key);
+        self.points.dedup_by(|later, kept| {
+            let same = later.0 == kept.0;
+            if same {
+                kept.1 = later.1;
+            }
+            same
+        });
         self.integers.clear();
         for (v, x) in model.vars().iter().zip(values) {
             if v.kind != VarKind::Continuous {
