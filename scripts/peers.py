@@ -25,6 +25,9 @@ the problem's and not a preemption's (the 2-vCPU machine's worst steps were sing
 stretched by other work): stlc's over the runs given for a case (`NAME=a.jsonl,b.jsonl,...`:
 the same loop run several times, which must give the same objective at every step), each
 peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
+A peer's repeats of one problem in a row find its data and branches hot, where stlc's loop
+meets each problem once between the others; so DAQP also solves the steps in the loop's order
+(each once a pass, `--repeats` passes, the best pass a step), printed as the loop-order lines.
 
 Usage: python scripts/peers.py [--repeats R] NAME=out/two_tanks/steps.jsonl[,more.jsonl] [NAME=...]
 """
@@ -285,6 +288,17 @@ def main(argv):
                     fixed_cost = solve_daqp(p, fixed=x)[0]
                     if fixed_cost is not None:
                         fixed_diff = max(fixed_diff, abs(fixed_cost - cost) / max(1.0, abs(cost)))
+        # The same problems in the loop's order: each step once a pass, `repeats` passes, the
+        # best pass a step. Both stlc's loop and this one meet a step's problem once between
+        # the others' (cold), where `best_of` solves it `repeats` times in a row (its data and
+        # DAQP's branches hot from the solve before).
+        in_order = [math.inf] * len(steps)
+        for _ in range(repeats):
+            for i, s in enumerate(steps):
+                _, _, t, setup, _ = solve_daqp(s["problem"])
+                in_order[i] = min(in_order[i], t + setup)
+        order_ratios = [(s["solve_s"] / t, s["step"], s["solve_s"], t)
+                        for s, t in zip(steps, in_order) if 0 < t < math.inf]
         rd = f"{statistics.median(ratios_d):.2f}x, {max(ratios_d):.2f}x" if ratios_d else "-"
         rdt = f"{statistics.median(ratios_dt):.2f}x, {max(ratios_dt):.2f}x" if ratios_dt else "-"
         rg = f"{statistics.median(ratios_g):.2f}x, {max(ratios_g):.2f}x" if ratios_g else "-"
@@ -299,6 +313,14 @@ def main(argv):
                          f"apart, automatic proximal weight, abs_subopt {STLC_GAP:g}): setup + solve "
                          f"{summary(bound_t)}, stlc / it {statistics.median(bound_ratios):.2f}x median, "
                          f"{max(bound_ratios):.2f}x max, worst cost diff {bound_diff:.1e}")
+        if order_ratios:
+            ratios = [r for r, *_ in order_ratios]
+            notes.append(f"{name}: DAQP in the loop's order (each step once a pass, best of "
+                         f"{repeats} passes): setup + solve {summary(in_order)}, stlc / it "
+                         f"{statistics.median(ratios):.2f}x median, {max(ratios):.2f}x max")
+            for ratio, step, stlc_s, daqp_s in sorted(order_ratios, reverse=True)[:3]:
+                notes.append(f"{name}: in the loop's order, step {step}: stlc {stlc_s * 1e3:.3f} "
+                             f"ms against DAQP's setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
         notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
                      f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
                      f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")

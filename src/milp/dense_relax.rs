@@ -257,7 +257,7 @@ impl DenseRelaxation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::milp::{LinExpr, Origin};
+    use crate::milp::{LinExpr, Origin, SquareName};
 
     /// The exported problem is the model plus its squares: at any point its objective is the
     /// model's objective plus the squares, and its rows hold exactly where the model's rows
@@ -282,7 +282,7 @@ mod tests {
         let squares = [Square {
             weight: 1.5,
             expr: e.clone(),
-            name: String::new(),
+            name: SquareName::default(),
             tangent: None,
         }];
         let p = export(&m, &squares).unwrap();

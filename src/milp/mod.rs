@@ -45,7 +45,8 @@ pub use error::{BackendError, EncodeError};
 pub use highs::SolveOptions;
 pub use matrix::MatrixForm;
 pub use miqp::{
-    Branching, DEFAULT_MAX_NODES, MiqpOptions, MiqpSolution, QpSolver, Square, solve_miqp,
+    Branching, DEFAULT_MAX_NODES, MiqpOptions, MiqpSolution, QpSolver, Square, SquareName,
+    solve_miqp,
 };
 pub use model::{LinExpr, MilpModel, Origin, Row, RowId, Sense, Var, VarId, VarKind};
 pub use solver::{

@@ -561,4 +561,61 @@ mod tests {
         e.add_term(VarId(0), -1.0);
         assert!(e.is_constant());
     }
+
+    /// Coefficients of a few columns (so that sums meet), some that cancel exactly.
+    fn terms() -> impl proptest::strategy::Strategy<Value = Vec<(u32, f64)>> {
+        use proptest::prelude::*;
+        let coef = prop_oneof![Just(1.0), Just(-1.0), Just(0.0), -1e3..1e3_f64];
+        proptest::collection::vec((0..12_u32, coef), 0..16)
+    }
+
+    proptest::proptest! {
+        /// `add_term` and the merge of `add_scaled` give, to the bit, what a map of column to
+        /// coefficient summed term by term gives (the representation `LinExpr` had before it
+        /// was a sorted vector), with no zero coefficient kept.
+        #[test]
+        fn sums_are_those_of_a_map_term_by_term(
+            a in terms(),
+            b in terms(),
+            scale in proptest::prop_oneof![
+                proptest::strategy::Just(1.0),
+                proptest::strategy::Just(-1.0),
+                -10.0..10.0_f64,
+            ],
+        ) {
+            fn add(map: &mut std::collections::BTreeMap<u32, f64>, v: u32, c: f64) {
+                if c == 0.0 {
+                    return;
+                }
+                let entry = map.entry(v).or_insert(0.0);
+                *entry += c;
+                if *entry == 0.0 {
+                    map.remove(&v);
+                }
+            }
+            let mut reference = std::collections::BTreeMap::new();
+            let mut e = LinExpr::new();
+            for &(v, c) in &a {
+                add(&mut reference, v, c);
+                e.add_term(VarId(v), c);
+            }
+            let mut other = LinExpr::new();
+            let mut other_map = std::collections::BTreeMap::new();
+            for &(v, c) in &b {
+                add(&mut other_map, v, c);
+                other.add_term(VarId(v), c);
+            }
+            for (&v, &c) in &other_map {
+                add(&mut reference, v, scale * c);
+            }
+            e.add_scaled(&other, scale);
+            let got: Vec<(u32, u64)> = e.terms().map(|(v, c)| (v.0, c.to_bits())).collect();
+            let want: Vec<(u32, u64)> = reference.iter().map(|(&v, c)| (v, c.to_bits())).collect();
+            proptest::prop_assert_eq!(got, want);
+            for (v, c) in e.terms() {
+                proptest::prop_assert_eq!(e.coef(v), c);
+            }
+            proptest::prop_assert_eq!(e.coef(VarId(99)), 0.0);
+        }
+    }
 }

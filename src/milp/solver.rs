@@ -537,7 +537,7 @@ pub(crate) fn epigraph_column(model: &mut MilpModel, name: String, weight: f64, 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::milp::{Origin, VarId, VarKind};
+    use crate::milp::{Origin, SquareName, VarId, VarKind};
 
     /// `min (x - 2.6)^2` over `x = 3 b + y`, `b` binary, `y` in `[0, 0.5]`: the root
     /// relaxation (bound 0) is fractional, rounding it gives the optimum 0.16 (`b = 1, y =
@@ -556,7 +556,7 @@ pub(crate) mod tests {
         let squares = vec![Square {
             weight: 1.0,
             expr: e,
-            name: String::new(),
+            name: SquareName::default(),
             tangent: None,
         }];
         (m, squares, [x, b, y])

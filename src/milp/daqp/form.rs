@@ -109,8 +109,8 @@ impl Form {
     }
 
     /// `H`, `f` and the constant of `1/2 x'Hx + f'x + constant` for the objective of `model`
-    /// plus `squares`; `H` is `previous.h` when `previous` was formed from the same squares
-    /// over as many columns.
+    /// plus `squares`; `H` is copied from `previous.h` when `previous` was formed from the
+    /// same squares.
     fn fill_objective(&mut self, model: &MilpModel, squares: &[Square], previous: &Form) {
         let n = self.n;
         zeroed(&mut self.f, n);
@@ -136,10 +136,26 @@ impl Form {
             let len = self.source.terms.len() - start;
             self.source.weights.push((sq.weight, len));
         }
-        if previous.n == n && previous.h.len() == n * n && previous.source == self.source {
+        // The squares read only their own columns, so `H` is zero outside the block of the
+        // columns below `reach`: a problem with more or fewer columns after those (the first
+        // steps of the two-zone day add binaries one by one) has the same block.
+        let reach = self.source.terms.iter().map(|&(j, _)| j + 1).max();
+        let m = previous.n;
+        let cached =
+            previous.source == self.source && previous.h.len() == m * m && reach.unwrap_or(0) <= m;
+        if !cached {
+            self.form_hessian();
+        } else if m == n {
             self.h.clone_from(&previous.h);
         } else {
-            self.form_hessian();
+            zeroed(&mut self.h, n * n);
+            let reach = reach.unwrap_or(0);
+            let rows = self.h.chunks_exact_mut(n).zip(previous.h.chunks_exact(m));
+            for (row, before) in rows.take(reach) {
+                for (h, &b) in row.iter_mut().zip(before).take(reach) {
+                    *h = b;
+                }
+            }
         }
     }
 
@@ -198,5 +214,91 @@ impl Form {
             .sum();
         let linear: f64 = self.f.iter().zip(x).map(|(f, v)| f * v).sum();
         0.5 * quadratic + linear + self.constant
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::{LinExpr, Origin, SquareName};
+
+    /// Three inputs, the squares of a two-sample prediction over them, and `binaries` binary
+    /// columns after the inputs, each in a big-M row with the first input.
+    fn step(binaries: usize) -> (MilpModel, Vec<Square>) {
+        let mut m = MilpModel::new();
+        let u: Vec<_> = (0..3)
+            .map(|i| {
+                m.add_var(
+                    format!("u{i}"),
+                    VarKind::Continuous,
+                    0.0,
+                    4.0,
+                    Origin::default(),
+                )
+            })
+            .collect();
+        for i in 0..binaries {
+            let b = m.add_var(
+                format!("b{i}"),
+                VarKind::Binary,
+                0.0,
+                1.0,
+                Origin::default(),
+            );
+            let mut e = LinExpr::term(u[0], 1.0);
+            e.add_term(b, -4.0);
+            m.add_row(
+                format!("r{i}"),
+                f64::NEG_INFINITY,
+                e,
+                0.0,
+                Origin::default(),
+            );
+        }
+        let squares = (0..2)
+            .map(|k| {
+                let mut expr = LinExpr::constant(-21.0 + k as f64);
+                for (j, &v) in u.iter().enumerate().take(k + 2) {
+                    expr.add_term(v, 0.3 / (1.0 + j as f64) + 0.1 * k as f64);
+                }
+                Square {
+                    weight: 1.0 + k as f64,
+                    expr,
+                    name: SquareName::default(),
+                    tangent: None,
+                }
+            })
+            .collect();
+        (m, squares)
+    }
+
+    fn filled(binaries: usize, previous: &Form) -> Form {
+        let (m, squares) = step(binaries);
+        let mut form = Form::default();
+        assert!(form.fill(&m, &squares, previous));
+        form
+    }
+
+    /// `H` copied from the previous problem, with as many, more or fewer columns after the
+    /// squares' own, is to the bit the `H` formed afresh.
+    #[test]
+    fn a_copied_hessian_is_the_one_formed_afresh() {
+        let none = Form::default();
+        for (before, now) in [(2, 2), (0, 3), (3, 1), (4, 0)] {
+            let fresh = filled(now, &none);
+            let copied = filled(now, &filled(before, &none));
+            let bits = |f: &Form| f.h.iter().map(|h| h.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&copied), bits(&fresh), "{before} -> {now} binaries");
+            assert_eq!(copied, fresh);
+        }
+        // Other squares: formed again, not copied.
+        let (m, mut squares) = step(1);
+        squares[0].weight = 5.0;
+        let mut form = Form::default();
+        assert!(form.fill(&m, &squares, &filled(1, &none)));
+        let mut fresh = Form::default();
+        assert!(fresh.fill(&m, &squares, &none));
+        assert_eq!(form, fresh);
+        assert_ne!(form.h, filled(1, &none).h);
     }
 }

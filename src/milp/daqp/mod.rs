@@ -470,7 +470,7 @@ impl DaqpSolution {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::milp::{LinExpr, Origin, VarKind};
+    use crate::milp::{LinExpr, Origin, SquareName, VarKind};
 
     /// DAQP's defaults come back through the binding as constants.h states them: the
     /// struct's layout matches the C one (a shifted field would read another's value).
@@ -532,7 +532,7 @@ mod tests {
         let squares = [Square {
             weight: 1.0,
             expr: e,
-            name: String::new(),
+            name: SquareName::default(),
             tangent: None,
         }];
         let opts = DaqpOptions {

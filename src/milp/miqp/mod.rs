@@ -124,10 +124,32 @@ pub struct Square {
     pub expr: LinExpr,
     /// The square's name in the rows and columns the HiGHS path adds for it (`cost.<name>`,
     /// `cost.cut.<name>.<c>`); branch and bound adds none.
-    pub name: String,
+    pub name: SquareName,
     /// Where the HiGHS path puts one more tangent besides the seeds: where the caller expects
     /// `expr` to end up (the previous plan's value), if anywhere.
     pub tangent: Option<f64>,
+}
+
+/// The name of a [`Square`]: a tag and, after it, the square's number (`y3`), written out
+/// only where the HiGHS path names its rows. A step names every one of its squares and
+/// solves most steps without those rows; formatting the names took a third of the step's
+/// own work around DAQP on the two-zone day (docs/benchmarks.md, "Ninth slice").
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SquareName {
+    /// The tag (`y`, `u`, `du` in a step's cost), or the whole name.
+    pub tag: std::borrow::Cow<'static, str>,
+    /// The number after the tag, if any.
+    pub number: Option<usize>,
+}
+
+impl std::fmt::Display for SquareName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.tag)?;
+        match self.number {
+            Some(n) => write!(f, "{n}"),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The outcome of [`solve_miqp`].

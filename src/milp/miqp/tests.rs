@@ -25,7 +25,7 @@ fn branches_to_the_integer_optimum() {
     let squares = [Square {
         weight: 1.0,
         expr: e,
-        name: String::new(),
+        name: SquareName::default(),
         tangent: None,
     }];
     let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
@@ -43,7 +43,7 @@ fn non_finite_data_is_an_error_not_a_panic() {
     let squares = [Square {
         weight: 1.0,
         expr: LinExpr::term(x, f64::NAN),
-        name: String::new(),
+        name: SquareName::default(),
         tangent: None,
     }];
     let err = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap_err();
@@ -63,7 +63,7 @@ fn infeasible_when_every_leaf_is() {
     let squares = [Square {
         weight: 1.0,
         expr: LinExpr::term(b, 1.0),
-        name: String::new(),
+        name: SquareName::default(),
         tangent: None,
     }];
     let sol = solve_miqp(&m, &squares, &MiqpOptions::default()).unwrap();
@@ -85,7 +85,7 @@ fn a_time_limit_is_a_time_limit() {
     let squares = [Square {
         weight: 1.0,
         expr: e,
-        name: String::new(),
+        name: SquareName::default(),
         tangent: None,
     }];
     // A limit of no time at all has passed before the root node.
@@ -119,7 +119,7 @@ fn fixed_binary_problem(b_value: f64) -> (MilpModel, Vec<Square>, VarId, VarId) 
     let squares = vec![Square {
         weight: 1.0,
         expr: e,
-        name: String::new(),
+        name: SquareName::default(),
         tangent: None,
     }];
     (m, squares, b, y)
@@ -170,13 +170,13 @@ fn a_step_without_binaries_is_one_relaxation() {
         Square {
             weight: 1.0,
             expr: e,
-            name: String::new(),
+            name: SquareName::default(),
             tangent: None,
         },
         Square {
             weight: 1.0,
             expr: LinExpr::term(x1, 1.0),
-            name: String::new(),
+            name: SquareName::default(),
             tangent: None,
         },
     ];

@@ -6,10 +6,11 @@
 //! [`solve_plan`] hands the model and the squares to [`milp::solve_in`]. Infeasibility is a
 //! solution ([`StepSolution::Infeasible`]), not an error; errors are solver failures.
 
-use std::collections::BTreeMap;
+use rustc_hash::FxHashMap;
 
 use crate::milp::{
-    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, SolveStatus, Square, VarId, VarKind,
+    self, Backend, Budget, LinExpr, MilpModel, Origin, Outcome, SolveStatus, Square, SquareName,
+    VarId, VarKind,
 };
 
 use super::cost::CostSpec;
@@ -57,7 +58,8 @@ pub(crate) struct WarmPoints {
     /// (`b.n7.t3`), so the same literal of the next step's model has the same name: the
     /// shifted plan's binaries, the warm start of branch and bound
     /// ([`super::settings::SolverSettings::warm_start`]).
-    integers: BTreeMap<String, f64>,
+    /// In the model's column order; the strings keep their allocations from step to step.
+    integers: Vec<(String, f64)>,
     /// DAQP's dense form and setup from the last step ([`milp::DaqpWorkspace`]): a step
     /// whose `H` and rows are the last one's updates only `f` and the bounds.
     daqp: milp::DaqpWorkspace,
@@ -67,7 +69,9 @@ impl WarmPoints {
     /// The point for a term: its own sample's, else the latest earlier sample's of the same
     /// term (the newest sample of a horizon has no previous plan).
     fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
-        let end = self.points.partition_point(|&(key, _)| key <= (kind, sample));
+        let end = self
+            .points
+            .partition_point(|&(key, _)| key <= (kind, sample));
         self.points
             .get(..end)
             .and_then(<[_]>::last)
@@ -92,12 +96,23 @@ impl WarmPoints {
             }
             same
         });
-        self.integers.clear();
-        for (v, x) in model.vars().iter().zip(values) {
-            if v.kind != VarKind::Continuous {
-                self.integers.insert(v.name.clone(), x.round());
+        let integers = model
+            .vars()
+            .iter()
+            .zip(values)
+            .filter(|(v, _)| v.kind != VarKind::Continuous);
+        let mut kept = 0;
+        for (v, x) in integers {
+            match self.integers.get_mut(kept) {
+                Some((name, value)) => {
+                    name.clone_from(&v.name);
+                    *value = x.round();
+                }
+                None => self.integers.push((v.name.clone(), x.round())),
             }
+            kept += 1;
         }
+        self.integers.truncate(kept);
     }
 
     /// A start for branch and bound on `model` ([`Backend::start`]): the last plan's value of
@@ -107,6 +122,11 @@ impl WarmPoints {
         if self.integers.is_empty() {
             return None;
         }
+        let last: FxHashMap<&str, f64> = self
+            .integers
+            .iter()
+            .map(|(name, x)| (name.as_str(), *x))
+            .collect();
         Some(
             model
                 .vars()
@@ -115,7 +135,7 @@ impl WarmPoints {
                     if v.kind == VarKind::Continuous {
                         0.0
                     } else {
-                        self.integers.get(&v.name).copied().unwrap_or(0.0)
+                        last.get(v.name.as_str()).copied().unwrap_or(0.0)
                     }
                 })
                 .collect(),
@@ -285,7 +305,10 @@ impl Cost {
             .map(|(i, t)| Square {
                 weight: t.weight,
                 expr: std::mem::take(&mut t.expr),
-                name: format!("{}{i}", tag(t.kind)),
+                name: SquareName {
+                    tag: tag(t.kind).into(),
+                    number: Some(i),
+                },
                 tangent: warm.point(t.kind, t.sample),
             })
             .collect()
