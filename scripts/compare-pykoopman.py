@@ -474,13 +474,14 @@ def main() -> None:
     x1 = xb[:, 1:].reshape(-1, 2)
     uu = ub.reshape(-1, 1)
     results["c"] = []
-    print(f"(c) fit of {x0.shape[0]} transitions, median of {args.repeats} runs")
+    print(f"(c) fit of {x0.shape[0]} transitions, median (and best) of {args.repeats} runs")
     for label, spec in [("monomials, degree 3", str(poly)), ("`tps:48`", "tps:48")]:
         out = tmp / "big.json"
         base = ["--measured", "x1,x2", "--dictionary", spec, "--no-validate"]
         runs = [stlc_fit_timed(stlc, big, out, *base) for _ in range(args.repeats)]
         t_stlc = statistics.median(w for w, _ in runs)
         t_stlc_fit = statistics.median(f for _, f in runs)
+        best_stlc_fit = min(f for _, f in runs)
         d = json.loads(out.read_text())
         n = len(d["a"])
         t_stlc_given = None
@@ -490,10 +491,12 @@ def main() -> None:
             centres.write_text(
                 "x1,x2\n" + "".join(f"{c[0]!r},{c[1]!r}\n" for c in d["rbf"]["centers"])
             )
-            t_stlc_given = statistics.median(
+            given_runs = [
                 stlc_fit_timed(stlc, big, out, *base, "--centres", str(centres))[1]
                 for _ in range(args.repeats)
-            )
+            ]
+            t_stlc_given = statistics.median(given_runs)
+            best_stlc_fit = min(given_runs)
             rbf = d["rbf"]
             scale = np.array(rbf["scale"])
             obs = lambda: pk.observables.RadialBasisFunction(  # noqa: E731
@@ -510,6 +513,7 @@ def main() -> None:
             model.fit(data[0], y=data[1], u=uu)
             times.append(time.perf_counter() - start)
         t_pk = statistics.median(times)
+        best_pk = min(times)
         # The same fit at this size (stlc's large-data route, beyond DIRECT_SVD_MAX_SAMPLES).
         a_stlc = np.array(d["a"])
         if d.get("rbf"):  # pykoopman's lifted states are x / scale
@@ -523,13 +527,16 @@ def main() -> None:
         print(
             f"    {label:22} N={n:2}  stlc {t_stlc:.3f} s (whole command), fit "
             f"{t_stlc_fit:.4f} s{given}  pykoopman {t_pk:.4f} s (Koopman.fit)  "
-            f"ratio {t_pk / like_for_like:.1f}x  (A agrees to {agree:.1e})"
+            f"ratio {t_pk / like_for_like:.1f}x; best {best_stlc_fit:.4f} s against "
+            f"{best_pk:.4f} s, {best_pk / best_stlc_fit:.1f}x  (A agrees to {agree:.1e})"
         )
         results["c"].append(
             {"dictionary": label, "observables": n, "samples": x0.shape[0],
              "stlc_command_s": t_stlc, "stlc_fit_s": t_stlc_fit,
              "stlc_fit_given_centres_s": t_stlc_given, "pykoopman_s": t_pk,
-             "ratio": t_pk / like_for_like, "A_relative": agree}
+             "ratio": t_pk / like_for_like, "best_stlc_fit_s": best_stlc_fit,
+             "best_pykoopman_s": best_pk, "best_ratio": best_pk / best_stlc_fit,
+             "A_relative": agree}
         )
     # The same monomial fit in this process: stlc's Python package and pykoopman in turn,
     # each warm (the first call of each untimed), on the same arrays.
@@ -554,16 +561,20 @@ def main() -> None:
             start = time.perf_counter()
             fit()
             times.append(time.perf_counter() - start)
+    best_ours, best_theirs = min(t_ours), min(t_theirs)
     t_ours, t_theirs = statistics.median(t_ours), statistics.median(t_theirs)
     agree = relative(np.asarray(ours.model.A), theirs.A)
     print(
         f"    in one process, monomials  stlc.fit {t_ours * 1e3:.2f} ms  Koopman.fit "
         f"{t_theirs * 1e3:.2f} ms  ratio {t_theirs / t_ours:.1f}x  (medians of "
-        f"{max(args.repeats, 7)}; A agrees to {agree:.1e})"
+        f"{max(args.repeats, 7)}); best {best_ours * 1e3:.2f} against {best_theirs * 1e3:.2f} "
+        f"ms, {best_theirs / best_ours:.1f}x  (A agrees to {agree:.1e})"
     )
     results["c_in_process"] = {
         "dictionary": "monomials, degree 3", "samples": x0.shape[0], "stlc_fit_s": t_ours,
-        "pykoopman_s": t_theirs, "ratio": t_theirs / t_ours, "A_relative": agree,
+        "pykoopman_s": t_theirs, "ratio": t_theirs / t_ours, "best_stlc_fit_s": best_ours,
+        "best_pykoopman_s": best_theirs, "best_ratio": best_theirs / best_ours,
+        "A_relative": agree,
     }
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
