@@ -54,11 +54,11 @@ pub(crate) struct WarmPoints {
     /// By term and absolute sample, in increasing order (a step's cost has a few dozen terms:
     /// a sorted vector searched by bisection, filled without an allocation a step).
     points: Vec<((TermKind, u32), f64)>,
-    /// The last plan's integer columns by name. Names hold the node and the absolute sample
-    /// (`b.n7.t3`), so the same literal of the next step's model has the same name: the
-    /// shifted plan's binaries, the warm start of branch and bound
+    /// The last plan's integer columns with their names, in the model's column order (the
+    /// strings keep their allocations from step to step). Names hold the node and the
+    /// absolute sample (`b.n7.t3`), so the same literal of the next step's model has the same
+    /// name: the shifted plan's binaries, the warm start of branch and bound
     /// ([`super::settings::SolverSettings::warm_start`]).
-    /// In the model's column order; the strings keep their allocations from step to step.
     integers: Vec<(String, f64)>,
     /// DAQP's dense form and setup from the last step ([`milp::DaqpWorkspace`]): a step
     /// whose `H` and rows are the last one's updates only `f` and the bounds.
