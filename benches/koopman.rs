@@ -52,7 +52,12 @@ fn signature(states: &[&str]) -> Signature {
 
 /// `episodes` runs of `length` periods of the oscillator under forces held 3 periods, from
 /// states spread over [-2, 2] x [-3, 3], recorded over `states` (x1 and x2, or the position).
-fn transitions(plant: &Plant, episodes: usize, length: usize, states: &[&str]) -> Transitions {
+fn transitions(
+    plant: &Plant,
+    episodes: usize,
+    length: usize,
+    states: &[&str],
+) -> Transitions<'static> {
     let mut data = Transitions::new(signature(states).names());
     // A fixed sequence in [0, 1): spread, no generator needed.
     let mut seed = 0.5_f64;

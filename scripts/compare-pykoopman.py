@@ -33,8 +33,9 @@ Parts:
       are), with k-means and, for the radial basis functions, on the centres pykoopman is
       given; against pykoopman's `Koopman.fit` on arrays already in memory. And, for the
       monomials, both in this one process: `stlc.fit` (the Python package, arrays in, the
-      predictor out, the runs numbered by `episode=`) and `Koopman.fit` in turn, each warm,
-      on the same arrays.
+      predictor out, the runs numbered by `episode=`, the plant loaded once) and
+      `Koopman.fit` in turn, each warm, on the same arrays; and `stlc.fit` given the plant
+      file's path, which it parses each call.
 """
 from __future__ import annotations
 
@@ -539,14 +540,20 @@ def main() -> None:
              "A_relative": agree}
         )
     # The same monomial fit in this process: stlc's Python package and pykoopman in turn,
-    # each warm (the first call of each untimed), on the same arrays.
+    # each warm (the first call of each untimed), on the same arrays. stlc's plant (the
+    # signals' names and units) is loaded once, as a loop of fits would; the same fit given
+    # the plant file's path, parsed each call, is timed too.
     package = import_stlc_package()
     episode = np.repeat(np.arange(episodes), 100)
-    plant = str(ROOT / "plants" / "van-der-pol.toml")
+    plant_file = str(ROOT / "plants" / "van-der-pol.toml")
+    plant = package.Plant.load(plant_file)
 
-    def stlc_in_process():
+    def stlc_in_process(plant=plant):
         return package.fit(x0, uu, None, x1, plant=plant, observables=str(poly),
                            period=PERIOD_S, episode=episode)
+
+    def stlc_by_path():
+        return stlc_in_process(plant_file)
 
     def pk_in_process():
         model = pk.Koopman(observables=pk.observables.Polynomial(degree=3, include_bias=False),
@@ -555,26 +562,32 @@ def main() -> None:
         return model
 
     ours, theirs = stlc_in_process(), pk_in_process()
-    t_ours, t_theirs = [], []
+    stlc_by_path()
+    t_ours, t_theirs, t_path = [], [], []
     for _ in range(max(args.repeats, 7)):
-        for fit, times in [(stlc_in_process, t_ours), (pk_in_process, t_theirs)]:
+        for fit, times in [(stlc_in_process, t_ours), (pk_in_process, t_theirs),
+                           (stlc_by_path, t_path), (pk_in_process, None)]:
             start = time.perf_counter()
             fit()
-            times.append(time.perf_counter() - start)
-    best_ours, best_theirs = min(t_ours), min(t_theirs)
+            if times is not None:
+                times.append(time.perf_counter() - start)
+    best_ours, best_theirs, best_path = min(t_ours), min(t_theirs), min(t_path)
     t_ours, t_theirs = statistics.median(t_ours), statistics.median(t_theirs)
+    t_path = statistics.median(t_path)
     agree = relative(np.asarray(ours.model.A), theirs.A)
     print(
         f"    in one process, monomials  stlc.fit {t_ours * 1e3:.2f} ms  Koopman.fit "
         f"{t_theirs * 1e3:.2f} ms  ratio {t_theirs / t_ours:.1f}x  (medians of "
         f"{max(args.repeats, 7)}); best {best_ours * 1e3:.2f} against {best_theirs * 1e3:.2f} "
-        f"ms, {best_theirs / best_ours:.1f}x  (A agrees to {agree:.1e})"
+        f"ms, {best_theirs / best_ours:.1f}x  (A agrees to {agree:.1e})\n"
+        f"    the same, the plant file parsed each call  stlc.fit {t_path * 1e3:.2f} ms  ratio "
+        f"{t_theirs / t_path:.1f}x; best {best_path * 1e3:.2f} ms, {best_theirs / best_path:.1f}x"
     )
     results["c_in_process"] = {
         "dictionary": "monomials, degree 3", "samples": x0.shape[0], "stlc_fit_s": t_ours,
         "pykoopman_s": t_theirs, "ratio": t_theirs / t_ours, "best_stlc_fit_s": best_ours,
         "best_pykoopman_s": best_theirs, "best_ratio": best_theirs / best_ours,
-        "A_relative": agree,
+        "A_relative": agree, "stlc_fit_by_path_s": t_path, "best_stlc_fit_by_path_s": best_path,
     }
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

@@ -7,6 +7,7 @@
 use miette::MietteDiagnostic;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyInt};
+use rayon::prelude::*;
 
 use crate::{raise, rendered};
 
@@ -114,10 +115,22 @@ pub(crate) fn finite<E: pyo3::PyTypeInfo>(
     }
 }
 
+/// Arrays of at least this many values are checked for non-finite values on the thread
+/// pool, in blocks of this size: a fit's 10^5-10^6 transitions are a few MB that one core
+/// reads in a tenth of a millisecond or more (perf), and a block is a few µs of work against
+/// a task's overhead of about one.
+const PARALLEL_CHECK_BLOCK: usize = 1 << 15;
+
 /// The first non-finite value of `values` (position, value), if any.
 pub(crate) fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
     // One pass without a branch a value first (a fit's arrays hold 10^5-10^6 of them).
-    if values.iter().fold(true, |finite, v| finite & v.is_finite()) {
+    let finite = |block: &[f64]| block.iter().fold(true, |finite, v| finite & v.is_finite());
+    let all_finite = if values.len() >= PARALLEL_CHECK_BLOCK {
+        values.par_chunks(PARALLEL_CHECK_BLOCK).all(finite)
+    } else {
+        finite(values)
+    };
+    if all_finite {
         return None;
     }
     values

@@ -5,6 +5,8 @@ use nalgebra::{DMatrix, DVector};
 use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
+use stlc::koopman::SampleRows;
+
 use crate::args::{error, first_non_finite};
 
 /// `value` as a float64 numpy array (`numpy.asarray(value, dtype=float64)`: lists, arrays
@@ -153,17 +155,18 @@ fn not_rows<E: pyo3::PyTypeInfo>(value: &Bound<'_, PyAny>, name: &str, shape: &[
     )
 }
 
-/// The rows of `name` as one row-major vector of `width` values a row, and their number:
-/// a 2-D array of `width` columns (or none, for no signal), or a 1-D array for one signal
-/// (`width` 1). Without a list per row: a fit's 10^6 transitions are four arrays, not
-/// four million vectors. `stlc::model::shape` for another shape.
-pub(crate) fn flat_rows<E: pyo3::PyTypeInfo>(
+/// The rows of `name` (`array`, converted from `value` by [`as_f64_array`]), `width` values
+/// a row: a 2-D array of `width` columns (or none, for no signal), or a 1-D array for one
+/// signal (`width` 1). A C-contiguous array is read where it is, any other layout copied
+/// value by value in row order; never a list per row (a fit's 10^6 transitions are four
+/// arrays, not four million vectors). `stlc::model::shape` for another shape.
+pub(crate) fn sample_rows<'a, E: pyo3::PyTypeInfo>(
     name: &str,
     value: &Bound<'_, PyAny>,
+    array: &'a PyReadonlyArrayDyn<'_, f64>,
     width: usize,
     what: &str,
-) -> PyResult<(Vec<f64>, usize)> {
-    let array = as_f64_array::<E>(name, value)?;
+) -> PyResult<SampleRows<'a>> {
     let a = array.as_array();
     let rows = match a.shape() {
         &[r] if width == 1 => r,
@@ -178,12 +181,12 @@ pub(crate) fn flat_rows<E: pyo3::PyTypeInfo>(
         }
         shape => return Err(not_rows::<E>(value, name, shape)),
     };
-    // A contiguous array is copied at once; any other layout value by value, in row order.
-    let values = match a.as_slice() {
-        Some(values) => values.to_vec(),
-        None => a.iter().copied().collect(),
+    let rows = match a.to_slice() {
+        Some(values) => SampleRows::borrowed(values, width, rows),
+        None => SampleRows::from_values(a.iter().copied().collect(), width, rows),
     };
-    Ok((values, rows))
+    // The shape was matched above: `rows * width` values either way.
+    rows.ok_or_else(|| not_rows::<E>(value, name, a.shape()))
 }
 
 /// A matrix as a 2-D numpy array.

@@ -1,13 +1,14 @@
 //! `LinearModel`, `Predictor` and `fit`: numpy arrays → the library's linear model and EDMD predictor.
 
 use crate::args::{error, first_non_finite};
-use crate::convert::{finite_vector, flat_rows, matrix, to_numpy, vector};
+use crate::convert::{as_f64_array, finite_vector, matrix, sample_rows, to_numpy, vector};
 use crate::{FitError, ModelError, to_py};
 use nalgebra::DMatrix;
 use nalgebra::DVector;
 use numpy::IntoPyArray;
 use numpy::PyArray1;
 use numpy::PyArrayDyn;
+use numpy::PyReadonlyArrayDyn;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use stlc::koopman;
@@ -414,18 +415,18 @@ impl Predictor {
     }
 }
 
-/// The transitions' rows of `name`, row-major: `width` finite values each (the plant's
-/// states, inputs or disturbances; a vector is one value per row when `width` is 1), and
-/// their number.
-fn transition_rows(
+/// The transitions' rows of `name`: `width` finite values each (the plant's states, inputs
+/// or disturbances; a vector is one value per row when `width` is 1), read where they are
+/// when the array allows ([`sample_rows`]).
+fn transition_rows<'a>(
     py: Python<'_>,
     name: &str,
-    value: &Bound<'_, PyAny>,
+    (value, array): (&Bound<'_, PyAny>, &'a PyReadonlyArrayDyn<'_, f64>),
     width: usize,
     what: &str,
-) -> PyResult<(Vec<f64>, usize)> {
-    let (values, rows) = flat_rows::<FitError>(name, value, width, what)?;
-    if let Some((at, v)) = first_non_finite(&values) {
+) -> PyResult<SampleRows<'a>> {
+    let rows = sample_rows::<FitError>(name, value, array, width, what)?;
+    if let Some((at, v)) = first_non_finite(rows.values()) {
         let (i, j) = (at / width.max(1), at % width.max(1));
         return Err(error::<FitError>(
             py,
@@ -434,7 +435,7 @@ fn transition_rows(
             "drop or repair the transitions with NaN or infinite values",
         ));
     }
-    Ok((values, rows))
+    Ok(rows)
 }
 
 /// The episode of each of `count` transitions: `None` gives each its own (independent
@@ -481,7 +482,9 @@ fn episodes(
         };
         // The check in one pass first, then a conversion without a branch an entry (a
         // fallible conversion an entry was a call an entry, a tenth of a call of 10^5).
-        if let Some((i, id)) = ids.iter().enumerate().find(|(_, id)| **id < 0) {
+        if ids.iter().fold(false, |negative, &id| negative | (id < 0))
+            && let Some((i, id)) = ids.iter().enumerate().find(|(_, id)| **id < 0)
+        {
             return Err(not_whole(i, id.to_string()));
         }
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -507,6 +510,15 @@ fn episodes(
         .collect()
 }
 
+/// The plant of a fit: a `stlc.Plant` loaded before (reused as it is: a fit in a loop
+/// parses its plant file once, where a path is about 0.1 ms of TOML a call), or a preset's
+/// name or a plant file's path, loaded for the call.
+#[derive(FromPyObject)]
+pub(crate) enum FitPlant<'py> {
+    Loaded(Bound<'py, crate::study::Plant>),
+    Named(String),
+}
+
 /// EDMD from transitions `x0 -> x1` under `u`, `w` (one row per transition; `u` and `w`
 /// are matrices with one column per input and disturbance of the plant, or vectors for one).
 /// `w=None`: the data do not record the plant's disturbances, and the predictor has none
@@ -514,20 +526,27 @@ fn episodes(
 /// columns). `episode` numbers the recorded run of each transition (see [`episodes`]).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (x0, u, w, x1, *, plant="reconstructed", observables="paper", period=60.0, episode=None))]
+#[pyo3(signature = (x0, u, w, x1, *, plant=FitPlant::Named("reconstructed".to_owned()), observables="paper", period=60.0, episode=None))]
 pub(crate) fn _fit(
     py: Python<'_>,
     x0: &Bound<'_, PyAny>,
     u: &Bound<'_, PyAny>,
     w: Option<&Bound<'_, PyAny>>,
     x1: &Bound<'_, PyAny>,
-    plant: &str,
+    plant: FitPlant<'_>,
     observables: &str,
     period: f64,
     episode: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Predictor> {
-    let plant = stlc::Plant::load(plant).map_err(|e| to_py::<FitError, _>(py, e, None))?;
-    let mut signature = koopman::Signature::from(&plant);
+    let named;
+    let plant = match &plant {
+        FitPlant::Loaded(loaded) => &loaded.get().plant,
+        FitPlant::Named(name) => {
+            named = stlc::Plant::load(name).map_err(|e| to_py::<FitError, _>(py, e, None))?;
+            &named
+        }
+    };
+    let mut signature = koopman::Signature::from(plant);
     if w.is_none() {
         signature.disturbances.clear();
     }
@@ -537,29 +556,43 @@ pub(crate) fn _fit(
         names.inputs.len(),
         names.disturbances.len(),
     );
-    let (x0, k) = transition_rows(py, "x0", x0, n, "states")?;
+    // The arrays stay borrowed (read where they are) until the fit has returned. As with
+    // NumPy's own functions that release the GIL, another thread changing them meanwhile
+    // races with the fit.
+    let arrays = (
+        as_f64_array::<FitError>("x0", x0)?,
+        as_f64_array::<FitError>("u", u)?,
+        w.map(|w| as_f64_array::<FitError>("w", w)).transpose()?,
+        as_f64_array::<FitError>("x1", x1)?,
+    );
+    let x0_rows = transition_rows(py, "x0", (x0, &arrays.0), n, "states")?;
+    let k = x0_rows.len();
     let given = [
-        ("u", transition_rows(py, "u", u, m, "inputs")?),
+        ("u", transition_rows(py, "u", (u, &arrays.1), m, "inputs")?),
         (
             "w",
-            match w {
-                Some(w) => transition_rows(py, "w", w, p, "disturbances")?,
-                None => (Vec::new(), k),
+            match (w, &arrays.2) {
+                (Some(w), Some(array)) => transition_rows(py, "w", (w, array), p, "disturbances")?,
+                _ => SampleRows::from_values(Vec::new(), 0, k)
+                    .unwrap_or_else(|| SampleRows::with_width(0)),
             },
         ),
-        ("x1", transition_rows(py, "x1", x1, n, "states")?),
+        (
+            "x1",
+            transition_rows(py, "x1", (x1, &arrays.3), n, "states")?,
+        ),
     ];
-    for (name, (_, rows)) in &given {
-        if *rows != k {
+    for (name, rows) in &given {
+        if rows.len() != k {
             return Err(error::<FitError>(
                 py,
                 "stlc::koopman::data_shape",
-                format!("`{name}` has {rows} rows but `x0` has {k}"),
+                format!("`{name}` has {} rows but `x0` has {k}", rows.len()),
                 "give x0, u, w and x1 one row per transition each",
             ));
         }
     }
-    let [(_, (u, _)), (_, (w, _)), (_, (x1, _))] = given;
+    let [(_, u_rows), (_, w_rows), (_, x1_rows)] = given;
     if !(period.is_finite() && period > 0.0) {
         return Err(error::<FitError>(
             py,
@@ -569,18 +602,8 @@ pub(crate) fn _fit(
         ));
     }
     let episode = episodes(py, episode, k)?;
-    // Each array's values become its signal group as they are (no list a row, no second
-    // copy): at 10^5 transitions a push a row, and the fresh pages it touched, were most of
-    // a call (perf).
-    let group = |values: Vec<f64>, width: usize| {
-        SampleRows::from_values(values, width, k).unwrap_or_else(|| SampleRows::with_width(width))
-    };
-    let data = Transitions::from_rows(
-        names,
-        (group(x0, n), group(u, m), group(w, p), group(x1, n)),
-        episode,
-    )
-    .map_err(|e| to_py::<FitError, _>(py, e, None))?;
+    let data = Transitions::from_rows(names, (x0_rows, u_rows, w_rows, x1_rows), episode)
+        .map_err(|e| to_py::<FitError, _>(py, e, None))?;
     let states: Vec<String> = plant.states().iter().map(|v| v.name.clone()).collect();
     let dictionary = if observables == "paper" {
         Ok(Dictionary::paper())

@@ -274,7 +274,8 @@ def _solve(spec: Spec, model: LinearModel, x0: _Array, *, horizon: Optional[int]
            mip_gap: Optional[float] = None, strict: bool = True) -> Solution: ...
 def _check(*, path: Optional[str] = None, text: Optional[str] = None, name: str = "<text>",
            params: Optional[Mapping[str, float]] = None) -> List[Diagnostic]: ...
-def _fit(x0: _Array, u: _Array, w: Optional[_Array], x1: _Array, *, plant: str = "reconstructed",
+def _fit(x0: _Array, u: _Array, w: Optional[_Array], x1: _Array, *,
+         plant: Union[str, Plant] = "reconstructed",
          observables: str = "paper", period: float = 60.0,
          episode: Optional[_Array] = None) -> Predictor: ...
 def _closed_loops(mpc: Mpc, plant: Plant, scenarios: Sequence[Tuple[int, Sequence[float],

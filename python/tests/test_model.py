@@ -119,6 +119,38 @@ def test_fit_of_recorded_runs_is_the_fit_of_their_transitions(root):
         assert info.value.code == code, info.value
 
 
+def test_fit_reads_arrays_of_any_layout_as_their_values(root):
+    """C-contiguous float64 arrays are read where they are; Fortran order, strided views and
+    other dtypes are copied in row order. All give the same predictor, bit for bit, and the
+    caller's arrays are left as they were."""
+    plant = str(root / "plants" / "van-der-pol.toml")
+    x0, u, x1, episode = _recorded_runs(10, 50, seed=7)
+    kept = x0.copy(), u.copy(), x1.copy()
+
+    def fit(a, b, c):
+        return stlc.fit(a, b, None, c, plant=plant, observables="degree:3", period=0.05,
+                        episode=episode)
+
+    reference = fit(x0, u, x1)
+    loaded = stlc.fit(x0, u, None, x1, plant=stlc.Plant.load(plant), observables="degree:3",
+                      period=0.05, episode=episode)
+    np.testing.assert_array_equal(loaded.model.A, reference.model.A)
+    padded = np.zeros((2 * x0.shape[0], 2))
+    padded[::2] = x0
+    layouts = {
+        "Fortran order": (np.asfortranarray(x0), u, np.asfortranarray(x1)),
+        "every other row of a larger array": (padded[::2], u, x1),
+        "a column of a matrix": (x0, np.stack([u, u], axis=1)[:, 1], x1),
+        "lists": (x0.tolist(), u.tolist(), x1.tolist()),
+    }
+    for label, arrays in layouts.items():
+        got = fit(*arrays)
+        np.testing.assert_array_equal(got.model.A, reference.model.A, err_msg=label)
+        np.testing.assert_array_equal(got.model.B, reference.model.B, err_msg=label)
+    for before, now in zip(kept, (x0, u, x1)):
+        np.testing.assert_array_equal(before, now)
+
+
 ROOM = """period 60 s;
 input q : kW in [0, 5];
 output t : degC in [0, 40];

@@ -115,26 +115,29 @@ impl SignalNames {
 /// One-step transitions `(x_0, u, w) → x_1` over named signals, one per entry, grouped into
 /// episodes (runs of consecutive samples): entry `k` has `x0[k]`, `u[k]` (one value per
 /// input), `w[k]` (one per disturbance) and `x1[k]`.
+///
+/// The sample rows are owned, or borrowed for `'a` from arrays already in memory
+/// ([`SampleRows::borrowed`]).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Transitions {
+pub struct Transitions<'a> {
     /// What the columns are.
     pub names: SignalNames,
     /// Initial states.
-    pub x0: SampleRows,
+    pub x0: SampleRows<'a>,
     /// Inputs held over the step, one row per transition.
-    pub u: SampleRows,
+    pub u: SampleRows<'a>,
     /// Disturbances held over the step, one row per transition.
-    pub w: SampleRows,
+    pub w: SampleRows<'a>,
     /// States one period later.
-    pub x1: SampleRows,
+    pub x1: SampleRows<'a>,
     /// The episode of each transition (non-decreasing): within an episode `x1[k]` is
     /// `x0[k + 1]`; transitions of independent draws each have their own.
     pub episode: Vec<usize>,
 }
 
-impl Transitions {
+impl<'a> Transitions<'a> {
     /// No transitions over `names`.
-    pub fn new(names: SignalNames) -> Transitions {
+    pub fn new(names: SignalNames) -> Transitions<'a> {
         Transitions {
             x0: SampleRows::with_width(names.states.len()),
             u: SampleRows::with_width(names.inputs.len()),
@@ -151,9 +154,14 @@ impl Transitions {
     /// episodes are runs in order ([`Transitions::check_shape`]).
     pub fn from_rows(
         names: SignalNames,
-        (x0, u, w, x1): (SampleRows, SampleRows, SampleRows, SampleRows),
+        (x0, u, w, x1): (
+            SampleRows<'a>,
+            SampleRows<'a>,
+            SampleRows<'a>,
+            SampleRows<'a>,
+        ),
         episode: Vec<usize>,
-    ) -> Result<Transitions, KoopmanError> {
+    ) -> Result<Transitions<'a>, KoopmanError> {
         let data = Transitions {
             names,
             x0,
@@ -230,7 +238,7 @@ impl Transitions {
     }
 
     /// The transitions whose episode satisfies `keep`, in order.
-    pub fn select(&self, keep: impl Fn(usize) -> bool) -> Transitions {
+    pub fn select(&self, keep: impl Fn(usize) -> bool) -> Transitions<'static> {
         let mut out = Transitions::new(self.names.clone());
         for k in 0..self.len() {
             let (Some(x0), Some(u), Some(w), Some(x1), Some(&e)) = (
@@ -288,9 +296,16 @@ impl Transitions {
         }
         // One pass without a branch a transition first (a fit checks its 10^6 transitions
         // every time): only data out of order look for where.
-        let in_order = self.episode.windows(2).fold(true, |ordered, pair| {
-            ordered & (pair.first() <= pair.last())
-        });
+        // Each entry against the next as two shifted slices (a loop the compiler vectorises;
+        // `windows(2)` compared two options a pair).
+        let later = self.episode.get(1..).unwrap_or_default();
+        let in_order = self
+            .episode
+            .iter()
+            .zip(later)
+            .fold(true, |ordered, (earlier, later)| {
+                ordered & (earlier <= later)
+            });
         if in_order {
             return Ok(());
         }
@@ -310,7 +325,7 @@ impl Transitions {
 /// Draws the paper's data set from `plant` (initial states and inputs drawn sequentially
 /// from the seed, so the data do not depend on the thread count; the plant steps run in
 /// parallel with rayon).
-pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions, KoopmanError> {
+pub fn generate(plant: &Plant, sampling: &Sampling) -> Result<Transitions<'static>, KoopmanError> {
     if sampling.samples > MAX_SAMPLES {
         return Err(KoopmanError::TooManySamples {
             got: sampling.samples,
@@ -364,7 +379,7 @@ pub fn read_csv(
     path: &std::path::Path,
     plant: &Plant,
     default_w: f64,
-) -> Result<Transitions, KoopmanError> {
+) -> Result<Transitions<'static>, KoopmanError> {
     let shown = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|source| KoopmanError::Io {
         path: shown.clone(),
@@ -379,7 +394,7 @@ pub fn read_csv_from(
     origin: &str,
     plant: &Plant,
     default_w: f64,
-) -> Result<Transitions, KoopmanError> {
+) -> Result<Transitions<'static>, KoopmanError> {
     let n = plant.dim();
     // The format has one input column and one optional disturbance column.
     let disturbance = match (plant.inputs(), plant.disturbances()) {

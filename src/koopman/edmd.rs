@@ -471,7 +471,7 @@ mod tests {
 
     /// Episodes of a forced Van der Pol-like map (explicit Euler, so no integrator is
     /// needed), two states, two inputs, one disturbance, each sample continuing the last.
-    fn episodes(count: usize, length: usize) -> Transitions {
+    fn episodes(count: usize, length: usize) -> Transitions<'static> {
         let names = SignalNames {
             states: vec!["p".into(), "v".into()],
             inputs: vec!["f".into(), "g".into()],

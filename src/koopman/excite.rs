@@ -371,7 +371,7 @@ struct EpisodeDraw {
 pub fn generate_episodes(
     plant: &Plant,
     design: &EpisodeDesign,
-) -> Result<Transitions, KoopmanError> {
+) -> Result<Transitions<'static>, KoopmanError> {
     let mut rng = ChaCha8Rng::seed_from_u64(design.seed);
     let draws: Vec<EpisodeDraw> = (0..design.episodes)
         .map(|_| {

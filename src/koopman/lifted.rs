@@ -151,13 +151,13 @@ pub(super) struct Lifter<'a> {
     pub(super) state_observables: Option<Vec<usize>>,
     /// Whether lifting costs more than a few products a sample (radial basis functions).
     pub(super) expensive: bool,
-    pub(super) data: &'a Transitions,
+    pub(super) data: &'a Transitions<'a>,
     pub(super) sizes: Sizes,
 }
 
 impl<'a> Lifter<'a> {
     /// The lifter of `dictionary` over `data`, with the regression's `sizes`.
-    pub(super) fn new(dictionary: &'a Dictionary, data: &'a Transitions, sizes: Sizes) -> Self {
+    pub(super) fn new(dictionary: &'a Dictionary, data: &'a Transitions<'a>, sizes: Sizes) -> Self {
         Lifter {
             dictionary: PreparedLift::new(dictionary),
             state_observables: dictionary.state_observables(),

@@ -36,7 +36,7 @@ pub struct LogOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Log {
     /// The transitions, episode by episode.
-    pub data: Transitions,
+    pub data: Transitions<'static>,
     /// The period of the `time` column (given or found), `None` without one.
     pub period_s: Option<f64>,
 }

@@ -75,7 +75,7 @@ pub enum DataSource {
     /// Given (read from a file named `file`).
     Given {
         /// The transitions.
-        data: Transitions,
+        data: Transitions<'static>,
         /// Their file, for the fit metadata and errors.
         file: String,
         /// Their sampling period (s).
@@ -130,7 +130,10 @@ fn held_out(index: usize, holdout: f64) -> bool {
 }
 
 /// Splits `data` by episode into training and held-out transitions.
-fn split(data: &Transitions, holdout: f64) -> Result<(Transitions, Transitions), KoopmanError> {
+fn split(
+    data: &Transitions,
+    holdout: f64,
+) -> Result<(Transitions<'static>, Transitions<'static>), KoopmanError> {
     let mut ids = data.episode.clone();
     ids.dedup();
     // INVARIANT: episode ids are non-decreasing, so `ids` is sorted.
@@ -169,7 +172,7 @@ pub struct RidgeTrial {
 /// the paper's sampling or the design they came from, the file they were read from, and their
 /// period.
 type Drawn<'a> = (
-    Cow<'a, Transitions>,
+    Cow<'a, Transitions<'static>>,
     Option<Sampling>,
     Option<EpisodeDesign>,
     Option<String>,

@@ -5,22 +5,28 @@
 //! cost an allocation per row while reading a log and a free per row afterwards, which at
 //! 10^5 transitions was a quarter of a cubic-monomial fit (docs/koopman.md, "Large data"); one
 //! vector per group costs neither, and its rows are contiguous for the lifting.
+//!
+//! The values are owned or borrowed ([`SampleRows::borrowed`]): a fit from arrays already in
+//! memory (Python's `stlc.fit` on NumPy arrays) reads them where they are. Copying 10^5
+//! transitions out of NumPy was an eighth of that call (perf, docs/koopman.md).
 
-/// Rows of `width` values each, stored row after row.
+use std::borrow::Cow;
+
+/// Rows of `width` values each, stored row after row, owned or borrowed for `'a`.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct SampleRows {
-    values: Vec<f64>,
+pub struct SampleRows<'a> {
+    values: Cow<'a, [f64]>,
     width: usize,
     /// Kept apart from `values.len() / width` so that rows of no values (no disturbances)
     /// are still counted.
     rows: usize,
 }
 
-impl SampleRows {
+impl<'a> SampleRows<'a> {
     /// No rows, each of `width` values.
-    pub fn with_width(width: usize) -> SampleRows {
+    pub fn with_width(width: usize) -> SampleRows<'a> {
         SampleRows {
-            values: Vec::new(),
+            values: Cow::Owned(Vec::new()),
             width,
             rows: 0,
         }
@@ -28,12 +34,36 @@ impl SampleRows {
 
     /// `rows` rows of `width` values each, from `values` row after row (taken, not copied),
     /// or `None` unless it holds exactly `rows * width` values.
-    pub fn from_values(values: Vec<f64>, width: usize, rows: usize) -> Option<SampleRows> {
+    pub fn from_values(values: Vec<f64>, width: usize, rows: usize) -> Option<SampleRows<'a>> {
         (rows.checked_mul(width) == Some(values.len())).then_some(SampleRows {
-            values,
+            values: Cow::Owned(values),
             width,
             rows,
         })
+    }
+
+    /// [`SampleRows::from_values`] reading `values` where they are (nothing is copied until a
+    /// row is changed or appended).
+    pub fn borrowed(values: &'a [f64], width: usize, rows: usize) -> Option<SampleRows<'a>> {
+        (rows.checked_mul(width) == Some(values.len())).then_some(SampleRows {
+            values: Cow::Borrowed(values),
+            width,
+            rows,
+        })
+    }
+
+    /// The same rows, owned (copied if they were borrowed).
+    pub fn into_owned(self) -> SampleRows<'static> {
+        SampleRows {
+            values: Cow::Owned(self.values.into_owned()),
+            width: self.width,
+            rows: self.rows,
+        }
+    }
+
+    /// All values, row after row.
+    pub fn values(&self) -> &[f64] {
+        &self.values
     }
 
     /// Values per row.
@@ -132,6 +162,7 @@ impl SampleRows {
         // `chunks_exact_mut(0)` is not defined: rows of no values are yielded on their own.
         let empty = if width == 0 { rows } else { 0 };
         self.values
+            .to_mut()
             .chunks_exact_mut(width.max(1))
             .chain(std::iter::repeat_with(<&mut [f64]>::default).take(empty))
     }
@@ -147,14 +178,14 @@ impl SampleRows {
         if row.len() != self.width {
             return false;
         }
-        self.values.extend_from_slice(row);
+        self.values.to_mut().extend_from_slice(row);
         self.rows += 1;
         true
     }
 
     /// Room for `additional` more rows without reallocating.
     pub fn reserve(&mut self, additional: usize) {
-        self.values.reserve(additional * self.width);
+        self.values.to_mut().reserve(additional * self.width);
     }
 }
 
@@ -199,6 +230,24 @@ mod tests {
             row[0] = -row[0];
         }
         assert_eq!(rows.to_rows(), [vec![-1.0, 2.0], vec![-4.0, 5.0]]);
+    }
+
+    #[test]
+    fn borrowed_rows_read_as_owned_ones_and_are_copied_before_a_change() {
+        let values = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        assert_eq!(SampleRows::borrowed(&values, 4, 2), None);
+        let owned = SampleRows::from_values(values.to_vec(), 2, 3).unwrap();
+        let mut borrowed = SampleRows::borrowed(&values, 2, 3).unwrap();
+        assert_eq!(borrowed, owned);
+        assert_eq!(borrowed.values(), &values[..]);
+        assert_eq!(borrowed.clone().into_owned(), owned);
+        assert!(borrowed.push(&[7.0, 8.0]));
+        for row in borrowed.iter_mut() {
+            row[1] = 0.0;
+        }
+        assert_eq!(borrowed.to_rows()[3], [7.0, 0.0]);
+        // The borrowed values are untouched.
+        assert_eq!(values, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     }
 
     #[test]

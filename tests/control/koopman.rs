@@ -13,7 +13,12 @@ fn plant() -> Plant {
 }
 
 /// Transitions of the exactly linear system `x+ = A x + b_u u + b_d w`.
-fn linear_data(a: &DMatrix<f64>, bu: &DVector<f64>, bd: &DVector<f64>, k: usize) -> Transitions {
+fn linear_data(
+    a: &DMatrix<f64>,
+    bu: &DVector<f64>,
+    bd: &DVector<f64>,
+    k: usize,
+) -> Transitions<'static> {
     let n = a.nrows();
     let mut state = 1u64;
     let mut next = || {
@@ -171,7 +176,7 @@ fn linearized_baseline_has_the_equilibrium_as_fixed_point() {
     }
 }
 
-fn csv(text: &str) -> Result<Transitions, KoopmanError> {
+fn csv(text: &str) -> Result<Transitions<'static>, KoopmanError> {
     koopman::read_csv_from(text.as_bytes(), "data.csv", &plant(), 10.0)
 }
 

@@ -75,7 +75,7 @@ fn transitions(
     b: &DMatrix<f64>,
     e: &DMatrix<f64>,
     draws: &[f64],
-) -> Transitions {
+) -> Transitions<'static> {
     let (n, m, p) = (a.nrows(), b.ncols(), e.ncols());
     let mut data = Transitions::new(sig.names());
     for (k, row) in draws.chunks_exact(n + m + p).enumerate() {

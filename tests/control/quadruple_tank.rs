@@ -41,7 +41,7 @@ fn levels_only() -> Signature {
 
 /// Episodes of the plant under pump voltages held for three periods, recorded as a log of the
 /// lower levels and the voltages (the upper levels are never seen).
-fn output_log(plant: &Plant) -> Transitions {
+fn output_log(plant: &Plant) -> Transitions<'static> {
     let mut data = Transitions::new(levels_only().names());
     // A fixed sequence in [0, 1): the test needs no random generator, only spread.
     let mut seed = 0.5_f64;

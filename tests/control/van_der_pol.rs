@@ -30,7 +30,7 @@ fn outputs_only() -> Signature {
 
 /// Episodes of the plant under piecewise-constant forces, recorded as an output log: the
 /// position and the force at each sample, and the position at the next.
-fn output_log(plant: &Plant) -> Transitions {
+fn output_log(plant: &Plant) -> Transitions<'static> {
     let mut data = Transitions::new(outputs_only().names());
     // A fixed sequence in [0, 1): the test needs no random generator, only spread.
     let mut seed = 0.5_f64;
