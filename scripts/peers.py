@@ -27,7 +27,9 @@ the same loop run several times, which must give the same objective at every ste
 peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
 A peer's repeats of one problem in a row find its data and branches hot, where stlc's loop
 meets each problem once between the others; so DAQP also solves the steps in the loop's order
-(each once a pass, `--repeats` passes, the best pass a step), printed as the loop-order lines.
+(each once a pass, `--repeats` passes, the best pass a step), printed as the loop-order lines,
+and once more with each pass in a fresh process (`--one-pass`), as each of stlc's runs is one:
+there the first steps find DAQP's code and data as cold as stlc's first steps find stlc's.
 
 Usage: python scripts/peers.py [--repeats R] NAME=out/two_tanks/steps.jsonl[,more.jsonl] [NAME=...]
 """
@@ -37,6 +39,7 @@ import math
 import os
 import platform
 import statistics
+import subprocess
 import sys
 
 import numpy as np
@@ -221,7 +224,26 @@ def best_of(repeats, solve):
     return first, t, total
 
 
+def solved_steps(path):
+    """The steps of one run that stlc solved to optimality, in the loop's order."""
+    steps = [json.loads(line) for line in open(path)]
+    return [s for s in steps if s["objective"] is not None and s["status"] == "optimal"]
+
+
+def one_pass(path):
+    """Solves each step of `path` once, in order, in this fresh process; prints DAQP's setup
+    + solve seconds by step as JSON (the `--one-pass` mode of `main`)."""
+    times = {}
+    for s in solved_steps(path):
+        _, _, t, setup, _ = solve_daqp(s["problem"])
+        times[s["step"]] = t + setup
+    print(json.dumps(times))
+
+
 def main(argv):
+    if argv[:1] == ["--one-pass"]:
+        one_pass(argv[1])
+        return
     repeats = 1
     args = []
     it = iter(argv)
@@ -299,6 +321,16 @@ def main(argv):
                 in_order[i] = min(in_order[i], t + setup)
         order_ratios = [(s["solve_s"] / t, s["step"], s["solve_s"], t)
                         for s, t in zip(steps, in_order) if 0 < t < math.inf]
+        # And each pass in a process of its own, as each of stlc's runs is: the first
+        # solves of a pass meet DAQP's code and data cold, as stlc's first steps meet its own.
+        fresh = {}
+        for _ in range(repeats):
+            run = subprocess.run([sys.executable, __file__, "--one-pass", paths[0]],
+                                 capture_output=True, text=True, check=True)
+            for step, t in json.loads(run.stdout).items():
+                fresh[int(step)] = min(fresh.get(int(step), math.inf), t)
+        fresh_ratios = [(s["solve_s"] / fresh[s["step"]], s["step"], s["solve_s"], fresh[s["step"]])
+                        for s in steps if 0 < fresh.get(s["step"], 0) < math.inf]
         rd = f"{statistics.median(ratios_d):.2f}x, {max(ratios_d):.2f}x" if ratios_d else "-"
         rdt = f"{statistics.median(ratios_dt):.2f}x, {max(ratios_dt):.2f}x" if ratios_dt else "-"
         rg = f"{statistics.median(ratios_g):.2f}x, {max(ratios_g):.2f}x" if ratios_g else "-"
@@ -321,6 +353,14 @@ def main(argv):
             for ratio, step, stlc_s, daqp_s in sorted(order_ratios, reverse=True)[:3]:
                 notes.append(f"{name}: in the loop's order, step {step}: stlc {stlc_s * 1e3:.3f} "
                              f"ms against DAQP's setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
+        if fresh_ratios:
+            ratios = [r for r, *_ in fresh_ratios]
+            notes.append(f"{name}: DAQP in the loop's order, each pass a fresh process (best of "
+                         f"{repeats}): setup + solve {summary([t for *_, t in fresh_ratios])}, "
+                         f"stlc / it {statistics.median(ratios):.2f}x median, {max(ratios):.2f}x max")
+            for ratio, step, stlc_s, daqp_s in sorted(fresh_ratios, reverse=True)[:3]:
+                notes.append(f"{name}: a fresh process, step {step}: stlc {stlc_s * 1e3:.3f} ms "
+                             f"against DAQP's setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
         notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
                      f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
                      f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")
