@@ -224,6 +224,19 @@ def best_of(repeats, solve):
     return first, t, total
 
 
+def order_notes(name, ratios_by_step, what, where):
+    """The note lines of one solve order: (ratio, step, stlc's seconds, DAQP's) a step."""
+    if not ratios_by_step:
+        return []
+    ratios = [r for r, *_ in ratios_by_step]
+    lines = [f"{name}: {what}: setup + solve {summary([t for *_, t in ratios_by_step])}, stlc / it "
+             f"{statistics.median(ratios):.2f}x median, {max(ratios):.2f}x max"]
+    for ratio, step, stlc_s, daqp_s in sorted(ratios_by_step, reverse=True)[:3]:
+        lines.append(f"{name}: {where}, step {step}: stlc {stlc_s * 1e3:.3f} ms against DAQP's "
+                     f"setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
+    return lines
+
+
 def solved_steps(path):
     """The steps of one run that stlc solved to optimality, in the loop's order."""
     steps = [json.loads(line) for line in open(path)]
@@ -345,22 +358,13 @@ def main(argv):
                          f"apart, automatic proximal weight, abs_subopt {STLC_GAP:g}): setup + solve "
                          f"{summary(bound_t)}, stlc / it {statistics.median(bound_ratios):.2f}x median, "
                          f"{max(bound_ratios):.2f}x max, worst cost diff {bound_diff:.1e}")
-        if order_ratios:
-            ratios = [r for r, *_ in order_ratios]
-            notes.append(f"{name}: DAQP in the loop's order (each step once a pass, best of "
-                         f"{repeats} passes): setup + solve {summary(in_order)}, stlc / it "
-                         f"{statistics.median(ratios):.2f}x median, {max(ratios):.2f}x max")
-            for ratio, step, stlc_s, daqp_s in sorted(order_ratios, reverse=True)[:3]:
-                notes.append(f"{name}: in the loop's order, step {step}: stlc {stlc_s * 1e3:.3f} "
-                             f"ms against DAQP's setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
-        if fresh_ratios:
-            ratios = [r for r, *_ in fresh_ratios]
-            notes.append(f"{name}: DAQP in the loop's order, each pass a fresh process (best of "
-                         f"{repeats}): setup + solve {summary([t for *_, t in fresh_ratios])}, "
-                         f"stlc / it {statistics.median(ratios):.2f}x median, {max(ratios):.2f}x max")
-            for ratio, step, stlc_s, daqp_s in sorted(fresh_ratios, reverse=True)[:3]:
-                notes.append(f"{name}: a fresh process, step {step}: stlc {stlc_s * 1e3:.3f} ms "
-                             f"against DAQP's setup + solve {daqp_s * 1e3:.3f} ms: {ratio:.2f}x")
+        for ratios_by_step, what, where in [
+            (order_ratios, f"DAQP in the loop's order (each step once a pass, best of {repeats} "
+                           "passes)", "in the loop's order"),
+            (fresh_ratios, f"DAQP in the loop's order, each pass a fresh process (best of "
+                           f"{repeats})", "a fresh process"),
+        ]:
+            notes.extend(order_notes(name, ratios_by_step, what, where))
         notes.append(f"{name}: stlc's QP relaxations per step (median / max) "
                      f"{statistics.median(stlc_solves):g} / {max(stlc_solves)}, "
                      f"DAQP's nodes {statistics.median(daqp_nodes):g} / {max(daqp_nodes)}")
