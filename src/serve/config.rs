@@ -1,6 +1,6 @@
 //! The serve config: TOML text → [`ServeConfig`] (the server endpoint, security, timing,
 //! fault handling, and every signal of the controller mapped to a node with its unit, scale
-//! and declared range), checked against the controller's signals by [`ServeConfig::bind`].
+//! and declared range), checked against the controller's signals when the loop starts (`bind`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

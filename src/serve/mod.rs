@@ -7,8 +7,9 @@
 //! current cycle: the safe input is written (unless `[stop] write_safe = false`), the trace
 //! closed and the session closed, and [`ServeOutcome::stopped`] says so.
 //!
-//! The loop is transport-agnostic: the OPC UA client (feature `opcua`, [`opcua`]) is one
-//! [`Transport`]; the tests drive the loop with a fake plant. [`Mpc`] knows nothing of either.
+//! The loop is transport-agnostic: the OPC UA client (module `opcua`, behind the feature of
+//! that name) is one [`Transport`]; the tests drive the loop with a fake plant. [`Mpc`] knows
+//! nothing of either.
 
 mod bind;
 pub mod config;

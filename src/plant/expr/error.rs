@@ -284,7 +284,7 @@ pub enum ExprError {
         /// The time (s): from the start of the run in [`crate::plant::Plant::simulate`]
         /// and [`crate::plant::Plant::simulate_signals`], from the start of the step in
         /// [`crate::plant::Plant::step_signals`]; `None` for a single evaluation
-        /// ([`crate::plant::Plant::rhs_signals`], [`crate::plant::Plant::jacobian`]).
+        /// ([`crate::plant::Plant::rhs_signals`], [`crate::plant::Plant::jacobian_signals`]).
         t_s: Option<f64>,
         /// The plant file.
         #[source_code]
