@@ -91,6 +91,22 @@ fn by_sample(values: &[f64], rows: usize) -> DMatrixView<'_, f64> {
 /// Between the two measured sizes, not tuned.
 const GEMM_MIN_COLUMNS: usize = 16;
 
+/// nalgebra's own product (0.35) takes a matrix with a dimension of at most this many
+/// through its column loops instead of matrixmultiply; see [`uses_gemm`].
+const NALGEBRA_SMALL_DIM: usize = 5;
+
+/// Whether [`add_transposed_product`] of `p x q` entries over `rows` samples goes to
+/// nalgebra's `gemm`: many columns on both sides ([`GEMM_MIN_COLUMNS`]), and more than
+/// [`NALGEBRA_SMALL_DIM`] samples. Below that nalgebra 0.35 multiplies column by column
+/// (`axcpy`), and for a view whose rows are not contiguous, such as [`by_signal`]'s, it walks
+/// the view's whole span instead of its rows and writes past the end of the column: a heap
+/// overflow on the chunks of 2-5 samples that can end a block (found by valgrind on a
+/// 3-sample fit of the paper's 16 observables; test
+/// `the_inner_products_are_the_transposed_product`). The inner products take those.
+pub(super) fn uses_gemm(p: usize, q: usize, rows: usize) -> bool {
+    q >= GEMM_MIN_COLUMNS && p >= GEMM_MIN_COLUMNS && rows > NALGEBRA_SMALL_DIM
+}
+
 /// The same columns transposed (`columns x rows`, strides, no copy).
 fn by_signal(values: &[f64], rows: usize) -> DMatrixView<'_, f64, Dyn, Dyn> {
     DMatrixView::from_slice_with_strides_generic(
@@ -120,7 +136,7 @@ fn add_transposed_product(out: &mut DMatrix<f64>, a: &[f64], b: &[f64], rows: us
         values.get(i * rows..(i + 1) * rows).unwrap_or_default()
     }
     let (p, q) = (out.nrows(), out.ncols());
-    if q >= GEMM_MIN_COLUMNS && p >= GEMM_MIN_COLUMNS {
+    if uses_gemm(p, q, rows) {
         out.gemm(1.0, &by_signal(a, rows), &by_sample(b, rows), 1.0);
         return;
     }

@@ -89,6 +89,37 @@ fn transitions(
     data
 }
 
+/// A fit by the normal equations whose last chunk is a few samples (20 483 transitions: the
+/// last block of 4096 has 3) over 16 states and 2 inputs (34 x 18 products): nalgebra's
+/// product of such a chunk wrote past the end of the Gram matrix (`gram::uses_gemm`; in a
+/// debug build its unchecked write panics). The fit must come out whole and exact.
+#[test]
+fn a_large_fit_ending_in_a_chunk_of_three_samples_recovers_the_system() {
+    let (n, m) = (16, 2);
+    let samples = koopman::DIRECT_SVD_MAX_SAMPLES + 483;
+    assert_eq!(samples % 4096 % 256, 3);
+    let a = DMatrix::from_fn(n, n, |i, j| match i.abs_diff(j) {
+        0 => 0.5,
+        1 => 0.2,
+        _ => 0.0,
+    });
+    let b = DMatrix::from_fn(n, m, |i, j| 0.1 * (i + 2 * j) as f64 / n as f64 - 0.05);
+    let e = DMatrix::zeros(n, 0);
+    let mut seed = 0.618_f64;
+    let draws: Vec<f64> = (0..samples * (n + m))
+        .map(|_| {
+            seed = (seed * 9301.0 + 0.2113).fract();
+            2.0 * seed - 1.0
+        })
+        .collect();
+    let sig = signature(n, m, 0);
+    let data = transitions(&sig, &a, &b, &e, &draws);
+    let pred = koopman::fit_edmd(sig, &Dictionary::identity(n), &data, 1.0).unwrap();
+    assert_eq!(pred.fit.samples, samples);
+    assert!((pred.a() - &a).amax() < 1e-9, "{}", (pred.a() - &a).amax());
+    assert!((pred.b() - &b).amax() < 1e-9, "{}", (pred.b() - &b).amax());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 

@@ -20,8 +20,14 @@ fn the_inner_products_are_the_transposed_product() {
         (256, 4, 7, 0),
         // matrixmultiply's product (`GEMM_MIN_COLUMNS`): every entry formed.
         (40, 33, 17, 17),
+        // As many columns, in the chunks of two to five rows that can end a block: nalgebra's
+        // product of these (its own loops below its threshold) wrote past the end of `out`.
+        (2, 34, 18, 18),
+        (3, 34, 18, 18),
+        (5, 20, 16, 0),
+        (6, 34, 18, 18),
     ] {
-        let inner = q < super::GEMM_MIN_COLUMNS;
+        let inner = !super::uses_gemm(p, q, rows);
         let a: Vec<f64> = (0..rows * p)
             .map(|i| ((i * 7919) % 113) as f64 / 17.0 - 3.0)
             .collect();
