@@ -526,7 +526,12 @@ pub(crate) enum FitPlant<'py> {
 /// columns). `episode` numbers the recorded run of each transition (see [`episodes`]).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (x0, u, w, x1, *, plant=FitPlant::Named("reconstructed".to_owned()), observables="paper", period=60.0, episode=None))]
+// The default plant is a Rust expression, which pyo3 would show as `...`: the signature is
+// spelled out as the stub has it.
+#[pyo3(
+    signature = (x0, u, w, x1, *, plant=FitPlant::Named("reconstructed".to_owned()), observables="paper", period=60.0, episode=None),
+    text_signature = "(x0, u, w, x1, *, plant='reconstructed', observables='paper', period=60.0, episode=None)"
+)]
 pub(crate) fn _fit(
     py: Python<'_>,
     x0: &Bound<'_, PyAny>,
