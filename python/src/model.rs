@@ -576,10 +576,9 @@ pub(crate) fn _fit(
         ("u", transition_rows(py, "u", (u, &arrays.1), m, "inputs")?),
         (
             "w",
-            match (w, &arrays.2) {
-                (Some(w), Some(array)) => transition_rows(py, "w", (w, array), p, "disturbances")?,
-                _ => SampleRows::from_values(Vec::new(), 0, k)
-                    .unwrap_or_else(|| SampleRows::with_width(0)),
+            match w.zip(arrays.2.as_ref()) {
+                Some(given) => transition_rows(py, "w", given, p, "disturbances")?,
+                None => SampleRows::without_values(k),
             },
         ),
         (

@@ -295,9 +295,9 @@ impl<'a> Transitions<'a> {
             }
         }
         // One pass without a branch a transition first (a fit checks its 10^6 transitions
-        // every time): only data out of order look for where.
-        // Each entry against the next as two shifted slices (a loop the compiler vectorises;
-        // `windows(2)` compared two options a pair).
+        // every time), each entry against the next as two shifted slices (a loop the
+        // compiler vectorises; `windows(2)` compared two options a pair): only data out of
+        // order look for where.
         let later = self.episode.get(1..).unwrap_or_default();
         let in_order = self
             .episode

@@ -52,12 +52,13 @@ impl<'a> SampleRows<'a> {
         })
     }
 
-    /// The same rows, owned (copied if they were borrowed).
-    pub fn into_owned(self) -> SampleRows<'static> {
+    /// `rows` rows of no values (a signal group with no signals, such as a plant's
+    /// disturbances that the data do not record).
+    pub fn without_values(rows: usize) -> SampleRows<'a> {
         SampleRows {
-            values: Cow::Owned(self.values.into_owned()),
-            width: self.width,
-            rows: self.rows,
+            values: Cow::Owned(Vec::new()),
+            width: 0,
+            rows,
         }
     }
 
@@ -221,6 +222,10 @@ mod tests {
             [&[1.0, 2.0][..], &[4.0, 5.0]]
         );
 
+        assert_eq!(
+            SampleRows::without_values(2),
+            SampleRows::from_values(Vec::new(), 0, 2).unwrap()
+        );
         let mut none = SampleRows::with_width(0);
         assert!(none.push(&[]));
         assert!(none.push(&[]));
@@ -240,7 +245,6 @@ mod tests {
         let mut borrowed = SampleRows::borrowed(&values, 2, 3).unwrap();
         assert_eq!(borrowed, owned);
         assert_eq!(borrowed.values(), &values[..]);
-        assert_eq!(borrowed.clone().into_owned(), owned);
         assert!(borrowed.push(&[7.0, 8.0]));
         for row in borrowed.iter_mut() {
             row[1] = 0.0;
