@@ -115,6 +115,18 @@ pub(crate) fn finite<E: pyo3::PyTypeInfo>(
     }
 }
 
+/// Emits `message` as a Python `UserWarning`, prefixed with its stable `code` (as
+/// `stlc::mpc::short_horizon: ...`), so that a caller can filter it by code.
+pub(crate) fn warn(py: Python<'_>, code: &str, message: impl std::fmt::Display) -> PyResult<()> {
+    let text = std::ffi::CString::new(format!("{code}: {message}")).unwrap_or_default();
+    PyErr::warn(
+        py,
+        &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+        &text,
+        1,
+    )
+}
+
 /// Arrays of at least this many values are checked for non-finite values on the thread
 /// pool, in blocks of this size: a fit's 10^5-10^6 transitions are a few MB that one core
 /// reads in a tenth of a millisecond or more (perf), and a block is a few µs of work against

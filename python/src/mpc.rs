@@ -618,14 +618,7 @@ impl Mpc {
             .allow_threads(|| stlc::Mpc::new(&spec.spec, prediction, settings))
             .map_err(|e| to_py::<MpcError, _>(py, e, Some(&source)))?;
         for w in mpc.warnings() {
-            let message = std::ffi::CString::new(format!("stlc::mpc::short_horizon: {w}"))
-                .unwrap_or_default();
-            PyErr::warn(
-                py,
-                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
-                &message,
-                1,
-            )?;
+            crate::args::warn(py, "stlc::mpc::short_horizon", w)?;
         }
         Ok(Mpc { mpc })
     }

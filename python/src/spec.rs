@@ -286,7 +286,9 @@ impl Spec {
     /// DataFrame's `TimedeltaIndex`, `DatetimeIndex` or index named `time`) is checked
     /// against the spec's period, as `stlc monitor` checks a CSV trace. `period` is the
     /// trace's sampling period in seconds, checked against the spec's when given. Returns
-    /// name -> `Verdict`, in the order the requirements are written.
+    /// name -> `Verdict`, in the order the requirements are written. A requirement that looks
+    /// as far ahead as the trace is long or further is judged on truncated windows and warned
+    /// of (`UserWarning` `stlc::monitor::short_trace`), as `stlc monitor` warns.
     #[pyo3(signature = (trace, period=None))]
     fn monitor<'py>(
         &self,
@@ -303,20 +305,22 @@ impl Spec {
         let trace = read_trace(&self.spec, trace)?;
         let spec = &self.spec;
         let source = &self.source;
+        let order = monitor::in_source_order(spec);
         let verdicts = py
             .allow_threads(|| {
-                monitor::evaluate_full(
-                    spec,
-                    &monitor::in_source_order(spec),
-                    &trace,
-                    &MonitorOptions::default(),
-                )
+                monitor::evaluate_full(spec, &order, &trace, &MonitorOptions::default())
             })
             .map_err(|e| {
                 // Traces name signals by id; say which signal by name.
                 let e = named_signal(spec, e);
                 to_py::<MonitorError, _>(py, e, Some(source))
             })?;
+        // A verdict on windows cut by the end of the trace stands (the semantics), but is
+        // said to be one, as `stlc monitor` says it.
+        let len = u64::try_from(trace.len()).unwrap_or(u64::MAX);
+        for short in monitor::short_traces(spec, &order, len) {
+            crate::args::warn(py, "stlc::monitor::short_trace", short)?;
+        }
         let out = PyDict::new(py);
         for v in verdicts {
             let name = v.name.clone();

@@ -78,7 +78,8 @@ class Spec:
     def monitor(self, trace: Union[Mapping[str, _Array], Sequence[Mapping[str, float]], object],
                 period: Optional[float] = None) -> Dict[str, Verdict]:
         """`trace`: a dict of arrays, a pandas DataFrame, a numpy structured array or a list
-        of row dicts; a `time` column or time index is checked against the period."""
+        of row dicts; a `time` column or time index is checked against the period. A trace
+        not longer than a requirement's horizon warns (`stlc::monitor::short_trace`)."""
         ...
     def online(self) -> "OnlineMonitor": ...
     def compile(self, horizon: int, end: Optional[int] = None,

@@ -35,6 +35,10 @@ def fixed(m: stlc.Milp, trace: dict) -> dict:
     return kw
 
 
+# Random formulas over short traces: truncated windows are part of what is compared, so the
+# monitor's warning that they are truncated (stlc::monitor::short_trace) is expected here
+# (a filter string splits at colons: `.` matches them).
+@pytest.mark.filterwarnings(r"ignore:stlc..monitor..short_trace")
 def test_scipy_milp_is_feasible_exactly_when_the_monitor_says_satisfied():
     cc = load_crosscheck()
     rng = random.Random(SEED)

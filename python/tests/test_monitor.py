@@ -26,6 +26,10 @@ def same(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9
 
 
+# Random formulas over short traces: truncated windows are part of what is compared, so the
+# monitor's warning that they are truncated (stlc::monitor::short_trace) is expected here
+# (a filter string splits at colons: `.` matches them).
+@pytest.mark.filterwarnings(r"ignore:stlc..monitor..short_trace")
 def test_monitor_agrees_with_rtamt_on_random_formulas():
     cc = load_crosscheck()
     rng = random.Random(SEED)

@@ -41,6 +41,10 @@ def stream(spec, xs, ys, t0=0.0):
     return online, got
 
 
+# Random formulas over short traces: truncated windows are part of what is compared, so the
+# monitor's warning that they are truncated (stlc::monitor::short_trace) is expected here
+# (a filter string splits at colons: `.` matches them).
+@pytest.mark.filterwarnings(r"ignore:stlc..monitor..short_trace")
 def test_online_equals_offline_at_every_sample_and_decides_promptly():
     cc = load_crosscheck()
     rng = random.Random(26)

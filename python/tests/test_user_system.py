@@ -63,3 +63,21 @@ def test_an_open_ended_eventually_is_kept_not_postponed(root):
         x = model.step(x, decision.inputs)
         px.append(x[0])
     assert min(px[:7]) <= -10.0, px
+
+
+def test_a_trace_shorter_than_a_requirement_warns_that_its_verdict_is_truncated(root):
+    """`go_left` looks 8 samples ahead: on 3 samples its windows are cut at the end, and the
+    verdict, which the semantics still give (here "satisfied"), comes with the warning
+    `stlc monitor` prints; on 9 samples there is none."""
+    spec = stlc.Spec.load(root / FIXTURES / "double_integrator.stl")
+    px = np.array([5.0, 2.0, -2.3, -3.0, -3.0, -3.0, -3.0, -3.0, -3.0])
+    trace = {"px": px, "vx": np.zeros(len(px)), "ax": np.zeros(len(px))}
+    short = {k: v[:3] for k, v in trace.items()}
+    with pytest.warns(UserWarning, match="stlc::monitor::short_trace: requirement `go_left` "
+                                         "looks 8 samples ahead but the trace has only 3"):
+        verdict = spec.monitor(short)["go_left"]
+    assert verdict.satisfied
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        full = spec.monitor(trace)["go_left"]
+    assert full.satisfied

@@ -1,5 +1,6 @@
 //! The one error type of the monitor: invalid traces, traces that do not fit the spec, and
-//! CSV files that cannot be read as a trace. Codes are `stlc::monitor::*`.
+//! CSV files that cannot be read as a trace; and the warning of a trace too short for a
+//! requirement ([`ShortTrace`]). Codes are `stlc::monitor::*`.
 
 use miette::Diagnostic;
 use thiserror::Error;
@@ -410,4 +411,28 @@ fn shown(text: &str) -> String {
     } else {
         format!("`{text}`")
     }
+}
+
+/// A requirement judged on a trace not longer than its horizon ([`super::horizon`]), such as
+/// `always[0 s, 600 s] (y >= 40)` over a trace of 3 samples at `period 60 s`: its verdict is
+/// the truncated windows' ([`super::short_traces`]). A warning; the verdict stands.
+#[derive(Debug, Error, Diagnostic)]
+#[error("requirement `{name}` looks {horizon} samples ahead but the trace has only {len} samples")]
+#[diagnostic(
+    code(stlc::monitor::short_trace),
+    severity(Warning),
+    help(
+        "windows are cut at the end of the trace (empty `always` windows hold); give a longer trace for a meaningful verdict"
+    )
+)]
+pub struct ShortTrace {
+    /// The requirement.
+    pub name: String,
+    /// Its declaration.
+    #[label("judged on a truncated trace")]
+    pub at: Span,
+    /// Its horizon in samples.
+    pub horizon: u64,
+    /// Trace length.
+    pub len: usize,
 }

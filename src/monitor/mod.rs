@@ -224,6 +224,26 @@ pub fn signals_used(spec: &Spec, roots: &[FormulaId]) -> Vec<SignalId> {
     used
 }
 
+/// The requirements of `selected` (indices into `spec.requirements`) whose horizon a trace of
+/// `len` samples does not exceed, so that they are judged on truncated windows: one
+/// [`ShortTrace`] each, for the caller to show beside the verdicts (the CLI's warning,
+/// Python's `UserWarning`).
+pub fn short_traces(spec: &Spec, selected: &[usize], len: u64) -> Vec<ShortTrace> {
+    selected
+        .iter()
+        .filter_map(|&i| spec.requirements.get(i))
+        .filter_map(|req| {
+            let horizon = horizon(spec, req.formula);
+            (horizon >= len).then(|| ShortTrace {
+                name: req.name.clone(),
+                at: req.span,
+                horizon,
+                len: usize::try_from(len).unwrap_or(usize::MAX),
+            })
+        })
+        .collect()
+}
+
 /// The largest number of samples after sample 0 that `formula` reads with finite bounds
 /// (`end` counts as 0 beyond its lower bound). A trace not longer than this makes some
 /// window of the formula truncated at sample 0, which the CLI warns about.

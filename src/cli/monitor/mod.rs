@@ -98,28 +98,6 @@ pub enum Iff {
     Sound,
 }
 
-/// `always[0 s, 600 s] (y >= 40)` over a trace of 3 samples at `period 60 s`.
-#[derive(Debug, Error, Diagnostic)]
-#[error("requirement `{name}` looks {horizon} samples ahead but the trace has only {len} samples")]
-#[diagnostic(
-    code(stlc::monitor::short_trace),
-    severity(Warning),
-    help(
-        "windows are cut at the end of the trace (empty `always` windows hold); give a longer trace for a meaningful verdict"
-    )
-)]
-pub struct ShortTrace {
-    /// The requirement.
-    pub name: String,
-    /// Its declaration.
-    #[label("judged on a truncated trace")]
-    pub at: crate::span::Span,
-    /// Its horizon in samples.
-    pub horizon: u64,
-    /// Trace length.
-    pub len: usize,
-}
-
 /// A trace that cannot be opened, or an output that cannot be written.
 #[derive(Debug, Error, Diagnostic)]
 #[error("cannot {action} `{path}`: {source}")]
@@ -327,16 +305,8 @@ fn short_trace_warnings(
     loaded: &super::spec_file::LoadedSpec,
 ) {
     let mut warnings = Diagnostics::new();
-    for req in selected.iter().filter_map(|&i| spec.requirements.get(i)) {
-        let horizon = monitor::horizon(spec, req.formula);
-        if horizon >= len {
-            warnings.warning(ShortTrace {
-                name: req.name.clone(),
-                at: req.span,
-                horizon,
-                len: usize::try_from(len).unwrap_or(usize::MAX),
-            });
-        }
+    for short in monitor::short_traces(spec, selected, len) {
+        warnings.warning(short);
     }
     if !warnings.is_empty() {
         warnings.eprint(&loaded.source);
