@@ -109,6 +109,12 @@ impl Dictionary {
         }
     }
 
+    /// Whether this is [`Dictionary::paper`]'s list (whether given as `paper` or as a file
+    /// of the same monomials in the same order).
+    pub fn is_paper(&self) -> bool {
+        *self == Dictionary::paper()
+    }
+
     /// The identity dictionary `x1..xn` (the linearized baseline's observables).
     pub fn identity(n: usize) -> Dictionary {
         Dictionary {

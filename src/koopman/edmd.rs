@@ -1,9 +1,9 @@
 //! Extended dynamic mode decomposition with control: [`Transitions`] + [`Dictionary`] →
 //! [`Predictor`] (`[A, B, E] = X'_lift pinv([X_lift; U; W])` for any number of inputs and
-//! disturbances, `C = X pinv(X_lift)`, paper eq. 11), by least squares: the whole lifted matrices up to
-//! [`DIRECT_SVD_MAX_SAMPLES`] transitions, above it
+//! disturbances, `C = X pinv(X_lift)`, paper eq. 11), by least squares: the lifted matrices
 //! lifted and reduced chunk by chunk in parallel, never held whole (the normal equations of
-//! `gram.rs` in one or two passes, or the Householder triangles of `regression.rs`).
+//! `gram.rs` in one or two passes, or the Householder triangles of `regression.rs`); the
+//! paper's own fit over the whole lifted matrices ([`takes_direct_svd`]).
 
 use std::cell::RefCell;
 
@@ -19,7 +19,7 @@ use super::predictor::{
     Conditioning, FitInfo, Predictor, PredictorKind, PredictorParts, Signature,
 };
 use super::regression::{
-    DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, Setup, Triangle, solve_least_squares, solve_triangle,
+    QR_CHUNK_ROWS, Setup, Triangle, solve_least_squares, solve_triangle, takes_direct_svd,
 };
 
 /// What the two regressions of a fit give: `G = [A, B, E]`, `C`, their conditioning and the
@@ -42,7 +42,7 @@ fn mean_sqrt(sq: f64, samples: usize, columns: usize) -> f64 {
     (sq / (samples * columns).max(1) as f64).sqrt()
 }
 
-/// Both regressions over the whole lifted matrices (see [`DIRECT_SVD_MAX_SAMPLES`]).
+/// Both regressions over the whole lifted matrices (see [`takes_direct_svd`]).
 fn regress_directly(
     lifter: &Lifter<'_>,
     usable: &[usize],
@@ -341,7 +341,7 @@ pub fn fit_edmd(
 }
 
 /// [`fit_edmd`] with an optional ridge parameter for the dynamics regression (see
-/// [`DIRECT_SVD_MAX_SAMPLES`] for the routes; the output regression `C` stays plain least squares, since the
+/// [`takes_direct_svd`] for the routes; the output regression `C` stays plain least squares, since the
 /// states are usually observables and `C` then selects them exactly).
 pub fn fit_edmd_with(
     signature: impl Into<Signature>,
@@ -375,7 +375,7 @@ pub fn fit_edmd_with(
         (Regression::Output, None, observable_names.as_slice()),
     );
     let lifter = Lifter::new(dictionary, data, sizes);
-    let regressions = if usable.len() <= DIRECT_SVD_MAX_SAMPLES {
+    let regressions = if takes_direct_svd(dictionary, usable.len()) {
         regress_directly(&lifter, &usable, setups)?
     } else {
         match regress_by_normal_equations(&lifter, &usable, setups)? {

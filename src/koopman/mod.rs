@@ -51,7 +51,7 @@ pub use predictor::{
 pub use rbf::{
     KMEANS_ITERATIONS, KMEANS_MAX_SAMPLES, MAX_RBF, Rbf, RbfKind, read_centres, read_centres_from,
 };
-pub use regression::{DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, rank_tolerance};
+pub use regression::{DIRECT_SVD_MAX_SAMPLES, QR_CHUNK_ROWS, rank_tolerance, takes_direct_svd};
 pub use samples::SampleRows;
 pub use validate::{
     ERROR_QUANTILE, VALIDATION_HORIZON, VALIDATION_SEED_OFFSET, VALIDATION_STEPS,

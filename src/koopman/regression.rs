@@ -2,16 +2,17 @@
 //! regressor (optionally ridge-regularised), with its rank and conditioning reported.
 //!
 //! Two routes give the same solution to rounding:
-//! - [`solve_least_squares`]: the SVD of the whole regressor, held as one matrix. Every fit
-//!   published so far (the paper's 10 000 transitions, the case studies, the documented
-//!   tables) is at most [`DIRECT_SVD_MAX_SAMPLES`] samples and takes this route, so its
-//!   predictor file keeps its bits.
+//! - [`solve_least_squares`]: the SVD of the whole regressor, held as one matrix. The paper's
+//!   own fit (its 16 observables, [`super::Dictionary::paper`], 10 000 transitions) takes
+//!   this route up to [`DIRECT_SVD_MAX_SAMPLES`] samples, so its predictor file keeps the bits
+//!   it was published with (see [`takes_direct_svd`]).
 //! - [`Triangle`] and [`solve_triangle`]: the regressor is never held. Its rows arrive in
 //!   chunks (lifted in parallel, one chunk at a time per thread), each chunk is reduced to the
 //!   triangle `R` of its QR decomposition and the matching rows of `Q^T Y`, and the triangles
 //!   are merged in sample order. The SVD is then of the `m x m` triangle. One triangle serves
 //!   both regressions of a fit: the output regression's regressors are the leading columns of
 //!   the dynamics regression's, and the triangle of leading columns is the leading block.
+//!   Every other fit takes this route or the normal equations of `gram.rs`, which come first.
 
 use std::ops::Range;
 
@@ -27,11 +28,23 @@ const SVD_EPS: f64 = f64::EPSILON;
 /// every finite matrix, and a cap would only turn a slow case into a failure).
 const SVD_MAX_ITER: usize = 0;
 
-/// Up to this many samples a fit takes the SVD of the whole (scaled) regressor
-/// (`solve_least_squares`); above it, the chunked triangle (`Triangle`). Above it the tall
-/// SVD, its `samples x m` factor `U` and the lifted matrices themselves dominate the cost and
-/// memory of a fit (docs/koopman.md, "Beside pykoopman").
+/// Up to this many samples the paper's fit takes the SVD of the whole (scaled) regressor
+/// (`solve_least_squares`); above it, the streamed routes. Above it the tall SVD, its
+/// `samples x m` factor `U` and the lifted matrices themselves dominate the cost and memory of
+/// a fit (docs/koopman.md, "Beside pykoopman").
 pub const DIRECT_SVD_MAX_SAMPLES: usize = 20_000;
+
+/// Whether a fit of `samples` transitions over `dictionary` takes the direct SVD: only the
+/// paper's dictionary, at most [`DIRECT_SVD_MAX_SAMPLES`] samples. That is the fit the
+/// paper's results (the regression anchors) were computed from, and the direct route keeps
+/// its predictor file byte-identical. The streamed routes give the same solution to rounding
+/// (`A` within 3.3e-13 relative on the documented fits) and are faster: about 15 times at
+/// 10^4 samples (docs/koopman.md, "Small fits"), since a tall SVD with `U` formed sweeps the
+/// whole lifted matrix a column at a time, where the normal equations form one `m x m`
+/// product with a BLAS-3 kernel.
+pub fn takes_direct_svd(dictionary: &super::Dictionary, samples: usize) -> bool {
+    samples <= DIRECT_SVD_MAX_SAMPLES && dictionary.is_paper()
+}
 
 /// Samples per chunk of the triangle route: each chunk is lifted and reduced to a triangle on
 /// its own (one task of the thread pool). Large against the at most a few hundred unknowns (so
