@@ -515,7 +515,7 @@ def main() -> None:
             times.append(time.perf_counter() - start)
         t_pk = statistics.median(times)
         best_pk = min(times)
-        # The same fit at this size (stlc's large-data route, beyond DIRECT_SVD_MAX_SAMPLES).
+        # The same fit at this size (stlc's streamed routes; only the paper's takes the SVD).
         a_stlc = np.array(d["a"])
         if d.get("rbf"):  # pykoopman's lifted states are x / scale
             t = np.diag(np.concatenate([1 / scale, np.ones(n - 2)]))

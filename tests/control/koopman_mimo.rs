@@ -96,7 +96,7 @@ fn transitions(
 #[test]
 fn a_large_fit_ending_in_a_chunk_of_three_samples_recovers_the_system() {
     let (n, m) = (16, 2);
-    let samples = koopman::DIRECT_SVD_MAX_SAMPLES + 483;
+    let samples = 20_483;
     assert_eq!(samples % 4096 % 256, 3);
     let a = DMatrix::from_fn(n, n, |i, j| match i.abs_diff(j) {
         0 => 0.5,
