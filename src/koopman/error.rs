@@ -196,8 +196,43 @@ pub enum KoopmanError {
         /// The rank tolerance on the singular values.
         tolerance: f64,
         /// The row (observable, input or disturbance) with the largest weight in the
-        /// singular vector of the smallest singular value (or the first all-zero row).
+        /// singular vector of the smallest singular value.
         suspect: String,
+    },
+
+    /// A row of the regression matrix is zero in every transition (an input or disturbance
+    /// that never moved from 0, or an observable that vanishes on the data): no data could
+    /// determine its coefficients, whatever the others do.
+    #[error("the row `{row}` of the data matrix {matrix} is zero in every transition")]
+    #[diagnostic(
+        code(stlc::koopman::zero_row),
+        help(
+            "record `{row}` varying: no fit can tell what it does from data where it stays 0. A disturbance that is not recorded can be left out of the log (its effect then goes into the dynamics); an observable that is zero on the data can be dropped from the dictionary"
+        )
+    )]
+    ZeroRow {
+        /// Which regression.
+        matrix: Regression,
+        /// The row (observable, input or disturbance).
+        row: String,
+    },
+
+    /// A row of the regression matrix overflows: its values, or the sum of their squares,
+    /// are beyond a 64-bit float (a high power of large data).
+    #[error(
+        "the row `{row}` of the data matrix {matrix} overflows: its sum of squares over the transitions is not finite"
+    )]
+    #[diagnostic(
+        code(stlc::koopman::row_overflow),
+        help(
+            "express the signals in units where they are of order 1 to 1000, or lower the degree of the observables"
+        )
+    )]
+    RowOverflow {
+        /// Which regression.
+        matrix: Regression,
+        /// The row (observable, input or disturbance).
+        row: String,
     },
 
     /// The SVD did not converge.

@@ -85,15 +85,18 @@ pub(crate) fn prepare(
             need: m,
         });
     }
-    let usable = |s: &f64| s.is_finite() && *s > 0.0;
-    if let Some(zero) = scales.iter().position(|s| !usable(s)) {
-        // A column that is identically zero (or not finite): rank deficient before any SVD.
-        return Err(KoopmanError::RankDeficient {
+    // A column that is identically zero or overflows: no SVD could use it, and the fix is
+    // that row's, not a direction's.
+    if let Some(at) = scales.iter().position(|s| !s.is_finite()) {
+        return Err(KoopmanError::RowOverflow {
             matrix,
-            rank: scales.iter().filter(|s| usable(s)).count(),
-            expected: m,
-            tolerance: 0.0,
-            suspect: name(names, zero),
+            row: name(names, at),
+        });
+    }
+    if let Some(zero) = scales.iter().position(|s| *s == 0.0) {
+        return Err(KoopmanError::ZeroRow {
+            matrix,
+            row: name(names, zero),
         });
     }
     Ok((lambda, scales))

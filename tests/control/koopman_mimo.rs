@@ -356,6 +356,7 @@ fn ridge_regularises_a_singular_fit() {
         koopman::fit_edmd(&sig, &Dictionary::identity(2), &data, 1.0),
         Err(KoopmanError::RankDeficient { suspect, .. }) if suspect == "x1" || suspect == "x2"
     ));
+    // An input logged as 0 throughout is named before any SVD, as the row at fault.
     let mut idle = data.clone();
     for (x0, u) in idle.x0.iter_mut().zip(idle.u.iter_mut()) {
         x0[1] = x0[0] * x0[0];
@@ -363,7 +364,7 @@ fn ridge_regularises_a_singular_fit() {
     }
     assert!(matches!(
         koopman::fit_edmd(&sig, &Dictionary::identity(2), &idle, 1.0),
-        Err(KoopmanError::RankDeficient { suspect, .. }) if suspect == "u1"
+        Err(KoopmanError::ZeroRow { row, .. }) if row == "u1"
     ));
     let ridge = koopman::fit_edmd_with(&sig, &Dictionary::identity(2), &data, 1.0, Some(1e-8));
     let ridge = ridge.err().map_or(Ok(()), |e| match e {

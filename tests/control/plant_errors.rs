@@ -15,6 +15,21 @@ fn rendered_errors() {
     let csv = |text: String| koopman::read_csv_from(text.as_bytes(), "data.csv", &plant, 10.0);
     let bad_toml = "name = \"x\"\nschema = \"stlc.plant\"\nversion = 1\n[time]\nunit = \"s\"\n[[state]]\nname = \"T\"\nunit = \"degC\"\nbogus = 3\n";
     let singular = csv(format!("{HEADER}\n{}", format!("{ROW}\n").repeat(40))).unwrap();
+    // Forty transitions whose states vary but whose input `u` (or whose scale) is wrong.
+    let varied = |u: f64, scale: f64| {
+        let rows: String = (0..40)
+            .map(|k| {
+                let x: Vec<String> = (0..13)
+                    .map(|j| match j {
+                        6 => u.to_string(),
+                        _ => (scale * (15.0 + ((k * 7 + j * 3) % 11) as f64)).to_string(),
+                    })
+                    .collect();
+                x.join(",") + "\n"
+            })
+            .collect();
+        csv(format!("{HEADER}\n{rows}")).unwrap()
+    };
     let cases: Vec<(&str, String)> = vec![
         ("unknown preset", render(&Plant::load("warm").unwrap_err())),
         (
@@ -36,6 +51,20 @@ fn rendered_errors() {
         (
             "singular data",
             render(&koopman::fit_edmd(&plant, &Dictionary::paper(), &singular, 60.0).unwrap_err()),
+        ),
+        (
+            "input never moved",
+            render(
+                &koopman::fit_edmd(&plant, &Dictionary::paper(), &varied(0.0, 1.0), 60.0)
+                    .unwrap_err(),
+            ),
+        ),
+        (
+            "overflowing observable",
+            render(
+                &koopman::fit_edmd(&plant, &Dictionary::paper(), &varied(26.5, 1e120), 60.0)
+                    .unwrap_err(),
+            ),
         ),
         (
             "bad dictionary line",
