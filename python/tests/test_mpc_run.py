@@ -150,6 +150,13 @@ def test_step_and_fit_refuse_nan_instead_of_returning_or_misreporting_it():
     with pytest.raises(stlc.FitError) as info:
         stlc.fit(x1, u[:-1], w, x1)
     assert info.value.code == "stlc::koopman::data_shape" and "`u` has 39 rows" in str(info.value)
+    x0[7, 2] = 20.0
+    with pytest.raises(stlc.FitError) as info:
+        stlc.fit(x0, np.zeros(40), w, x1)
+    assert info.value.code == "stlc::koopman::zero_row" and "the row `u`" in str(info.value)
+    with pytest.raises(stlc.FitError) as info:
+        stlc.fit(x0 * 1e120, u, w, x1 * 1e120)
+    assert info.value.code == "stlc::koopman::row_overflow"
 
 
 def test_compile_refuses_what_the_cli_refuses():
