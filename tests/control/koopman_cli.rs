@@ -587,3 +587,15 @@ fn fit_places_radial_basis_functions_on_given_centres() {
     }
     insta::assert_snapshot!(shown);
 }
+
+/// The paper's fit (`stlc fit` with every default: the reconstructed plant, its 16
+/// observables, its data design and seed) is the predictor file the regression anchors of
+/// DEVELOPERS.md come from: any change to its bits, from the data, the lifting or the
+/// regression, shows here before it moves an anchor.
+#[test]
+fn the_papers_fit_keeps_its_bits() {
+    let out = tmp("paper.json");
+    let (r, _) = stlc(&["fit", "--out", out.to_str().unwrap()]);
+    assert_eq!(r.unwrap(), Exit::Success);
+    insta::assert_snapshot!(std::fs::read_to_string(&out).unwrap());
+}
