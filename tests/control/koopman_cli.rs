@@ -591,11 +591,25 @@ fn fit_places_radial_basis_functions_on_given_centres() {
 /// The paper's fit (`stlc fit` with every default: the reconstructed plant, its 16
 /// observables, its data design and seed) is the predictor file the regression anchors of
 /// DEVELOPERS.md come from: any change to its bits, from the data, the lifting or the
-/// regression, shows here before it moves an anchor.
+/// regression, shows here before it moves an anchor. So does the calibrated plant's.
 #[test]
 fn the_papers_fit_keeps_its_bits() {
     let out = tmp("paper.json");
     let (r, _) = stlc(&["fit", "--out", out.to_str().unwrap()]);
     assert_eq!(r.unwrap(), Exit::Success);
     insta::assert_snapshot!(std::fs::read_to_string(&out).unwrap());
+    // The calibrated plant's (docs/plant.md), which `make demo`'s third loop fits.
+    let out = tmp("calibrated.json");
+    let (r, _) = stlc(&[
+        "fit",
+        "--plant",
+        "calibrated",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.unwrap(), Exit::Success);
+    insta::assert_snapshot!(
+        "the_calibrated_plants_fit",
+        std::fs::read_to_string(&out).unwrap()
+    );
 }
