@@ -326,6 +326,12 @@ pub enum SolverBackend {
     /// nodes); a [`Deadline::Relaxations`] budget or a [`SolverSettings::max_nodes`] other than
     /// the default cannot be counted by DAQP, so such a step takes the branch-and-bound path
     /// whole (`docs/benchmarks.md`, "Sixth slice").
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "DAQP's branch and bound (its C sources built in) for the exact quadratic cost. The l1 cost and the softened phase 1 (linear objectives) take `branch-and-bound`, and so does a step DAQP does not decide (an infeasible one, which that search confirms, or one DAQP declines or fails on). `--deadline` is DAQP's own time limit (its search checks the clock every 32 nodes); with `--relaxation-budget`, or a `--max-nodes` other than the default, which DAQP cannot count, a step takes `branch-and-bound` whole (docs/benchmarks.md, \"Sixth slice\")"
+        )
+    )]
     Daqp,
 }
 
@@ -336,6 +342,12 @@ pub enum SolverBackend {
 pub enum CostKind {
     /// The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: see
     /// [`SolverBackend`]).
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: with `--backend highs` the squares are met by tangent cuts)"
+        )
+    )]
     #[default]
     Exact,
     /// The sum of weighted absolute values: one LP-representable MILP, no cut rounds.

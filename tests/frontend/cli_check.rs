@@ -233,6 +233,38 @@ fn every_lint_is_documented() {
     }
 }
 
+/// Every command's `--help` speaks in flags, values and files: no rustdoc link (`` [`Type`] ``)
+/// or Rust path (`module::item`) of a doc comment that clap took as help text reaches a user.
+#[test]
+fn no_help_text_shows_rust_paths() {
+    use clap::CommandFactory;
+    let mut cli = Cli::command();
+    cli.build();
+    let mut seen = 0;
+    for sub in cli.get_subcommands_mut() {
+        let name = sub.get_name().to_owned();
+        let help = sub.render_long_help().to_string();
+        seen += 1;
+        assert!(
+            !help.contains("[`"),
+            "`stlc {name} --help` has a rustdoc link:\n{help}"
+        );
+        let path = help
+            .split(|c: char| c.is_whitespace() || "`()[],;".contains(c))
+            .find(|w| {
+                w.split_once("::").is_some_and(|(a, b)| {
+                    // `stlc::koopman::zero_row` is a diagnostic code, which users do see.
+                    a != "stlc" && !a.is_empty() && !b.is_empty()
+                })
+            });
+        assert!(
+            path.is_none(),
+            "`stlc {name} --help` shows {path:?}:\n{help}"
+        );
+    }
+    assert!(seen >= 10, "{seen} subcommands");
+}
+
 mod binary {
     use insta_cmd::{assert_cmd_snapshot, get_cargo_bin};
     use std::process::Command;

@@ -83,6 +83,12 @@ pub enum QpSolver {
     /// The dense dual active-set method (`milp::active_set`) for steps small enough
     /// (`milp::dense_relax::fits`), each node warm-started from its parent's working set;
     /// Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "A dense dual active-set method for steps small enough to solve densely, each node warm-started from its parent's working set; Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on"
+        )
+    )]
     #[default]
     DualActiveSet,
 }
