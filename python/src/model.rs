@@ -523,7 +523,9 @@ pub(crate) enum FitPlant<'py> {
 /// are matrices with one column per input and disturbance of the plant, or vectors for one).
 /// `w=None`: the data do not record the plant's disturbances, and the predictor has none
 /// (their effect is left to the dynamics, as `stlc fit --data` does for a log without their
-/// columns). `episode` numbers the recorded run of each transition (see [`episodes`]).
+/// columns). `episode` numbers the recorded run of each transition: `None` gives each its own
+/// (independent transitions); else whole numbers that never decrease, equal along a run of
+/// consecutive transitions of one recorded trajectory (its `x1` the next row's `x0`).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 // The default plant is a Rust expression, which pyo3 would show as `...`: the signature is

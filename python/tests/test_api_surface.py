@@ -24,6 +24,23 @@ def test_the_namespace_is_the_api():
         assert leaked not in public
 
 
+def test_no_docstring_shows_rust_links_or_paths():
+    """`help(stlc.fit)` once said "see [`episodes`]": a rustdoc link to a private Rust
+    function, which a Python user cannot follow. Diagnostic codes (`stlc::...`) are fine."""
+    found = []
+    for name in stlc.__all__:
+        obj = getattr(stlc, name)
+        members = [(name, obj)]
+        if inspect.isclass(obj):
+            members += [(f"{name}.{k}", v) for k, v in vars(obj).items() if not k.startswith("__")]
+        for where, member in members:
+            doc = getattr(member, "__doc__", None) or ""
+            found += [(where, m) for m in re.findall(r"\[`[^`]+`\]|\b[a-z_]+::[A-Za-z_:]+", doc)
+                      if not m.startswith("stlc::")]
+    assert len(stlc.__all__) > 10
+    assert found == []
+
+
 def test_version_is_the_packages():
     pyproject = (ROOT / "python" / "pyproject.toml").read_text()
     version = re.search(r'^version = "([^"]+)"', pyproject, flags=re.M).group(1)
