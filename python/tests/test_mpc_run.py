@@ -43,6 +43,8 @@ def test_after_an_infeasible_step_set_applied_keeps_the_history():
     with pytest.raises(stlc.MpcError) as info:
         mpc.plan(1, [14.0], [5.0])
     assert info.value.code == "stlc::mpc::no_applied_input"
+    # Named as a Python caller spells it too, not as a Rust path (`Mpc::set_applied`).
+    assert "`set_applied`" in str(info.value) and "::set_applied" not in str(info.value)
     mpc.set_applied([5.0])  # what the plant's fallback did
     second = mpc.plan(1, [14.0], [5.0])
     assert second.sample == 1
@@ -73,7 +75,7 @@ def test_finish_run_shows_the_hosted_monitor_the_last_sample():
     with pytest.raises(stlc.MpcError) as info:
         mpc.plan(6, [19.0], [5.0])
     assert info.value.code == "stlc::mpc::past_end"
-    assert "finish_run" in str(info.value)
+    assert "finish_run" in str(info.value) and "::finish_run" not in str(info.value)
     # The plant fell to 19 degC at the last sample: `comfort` is violated there only.
     hosted.extend(mpc.finish_run(6, [19.0], [5.0]))
     for name, v in [("t", 19.0), ("q", planned), ("t_out", 5.0)]:

@@ -192,7 +192,9 @@ pub enum MpcError {
     #[error("sample {sample} is not before the end of the run (sample {end})")]
     #[diagnostic(
         code(stlc::mpc::past_end),
-        help("the run's last sample is measured, not planned: take it with `Mpc::finish_run`")
+        help(
+            "the run's last sample is measured, not planned: take it with the controller's `finish_run`"
+        )
     )]
     PastEnd {
         /// The sample given.
@@ -202,7 +204,9 @@ pub enum MpcError {
     },
 
     /// The previous sample had no plan and no applied input was given for it.
-    #[error("sample {sample} had no plan; say what was applied with `Mpc::set_applied` first")]
+    #[error(
+        "sample {sample} had no plan; say what was applied with the controller's `set_applied` first"
+    )]
     #[diagnostic(code(stlc::mpc::no_applied_input))]
     NoAppliedInput {
         /// The sample without an input.
