@@ -38,8 +38,8 @@ pub const DIRECT_SVD_MAX_SAMPLES: usize = 20_000;
 /// paper's dictionary, at most [`DIRECT_SVD_MAX_SAMPLES`] samples. That is the fit the
 /// paper's results (the regression anchors) were computed from, and the direct route keeps
 /// its predictor file byte-identical. The streamed routes give the same solution to rounding
-/// (`A` within 3.3e-13 relative on the documented fits) and are faster: about 15 times at
-/// 10^4 samples (docs/koopman.md, "Small fits"), since a tall SVD with `U` formed sweeps the
+/// (`A` within 3.3e-13 relative on the documented fits) and are faster: 14 times at 10^4
+/// samples, 0.61 against 8.42 ms (docs/koopman.md, "Small fits"), since a tall SVD with `U` formed sweeps the
 /// whole lifted matrix a column at a time, where the normal equations form one `m x m`
 /// product with a BLAS-3 kernel.
 pub fn takes_direct_svd(dictionary: &super::Dictionary, samples: usize) -> bool {

@@ -113,7 +113,7 @@ pub struct PeriodMismatch {
 #[error("a sample has {found} values but the monitor reads {expected} signals")]
 #[diagnostic(
     code(stlc::monitor::sample_width),
-    help("give one value per signal of the monitor's `signals()`, in that order")
+    help("give one value per signal of the monitor's `signals`, in that order")
 )]
 pub struct SampleWidth {
     /// Number of signals the monitor reads.

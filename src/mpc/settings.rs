@@ -326,6 +326,7 @@ pub enum SolverBackend {
     /// nodes); a [`Deadline::Relaxations`] budget or a [`SolverSettings::max_nodes`] other than
     /// the default cannot be counted by DAQP, so such a step takes the branch-and-bound path
     /// whole (`docs/benchmarks.md`, "Sixth slice").
+    // The same for `--help`, in the command line's words: its flags, not the settings' types.
     #[cfg_attr(
         feature = "cli",
         value(
@@ -340,14 +341,8 @@ pub enum SolverBackend {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum CostKind {
-    /// The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: see
-    /// [`SolverBackend`]).
-    #[cfg_attr(
-        feature = "cli",
-        value(
-            help = "The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: with `--backend highs` the squares are met by tangent cuts)"
-        )
-    )]
+    /// The sum of weighted squares, exact to the tolerance (HiGHS has no MIQP: with `--backend
+    /// highs` the squares are met by tangent cuts).
     #[default]
     Exact,
     /// The sum of weighted absolute values: one LP-representable MILP, no cut rounds.

@@ -80,15 +80,9 @@ pub enum QpSolver {
     /// Clarabel's interior-point method for every node: each node solves from scratch (one
     /// symbolic factorisation shared by all nodes).
     Clarabel,
-    /// The dense dual active-set method (`milp::active_set`) for steps small enough
-    /// (`milp::dense_relax::fits`), each node warm-started from its parent's working set;
-    /// Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on.
-    #[cfg_attr(
-        feature = "cli",
-        value(
-            help = "A dense dual active-set method for steps small enough to solve densely, each node warm-started from its parent's working set; Clarabel for larger steps, LP relaxations, and any node the dense solver gives up on"
-        )
-    )]
+    /// A dense dual active-set method for steps small enough to solve densely, each node
+    /// warm-started from its parent's working set; Clarabel for larger steps, LP relaxations,
+    /// and any node the dense solver gives up on.
     #[default]
     DualActiveSet,
 }
