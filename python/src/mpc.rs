@@ -159,17 +159,22 @@ pub(crate) struct Decided {
     satisfied: bool,
     /// Robustness at that sample.
     robustness: f64,
+    /// Whether the verdict was judged at the end of the trace on windows cut there: the
+    /// requirement reads samples past the last one (an empty `always` window holds).
+    truncated: bool,
 }
 
 #[pymethods]
 impl Decided {
     fn __repr__(&self) -> String {
+        let py_bool = |b: bool| if b { "True" } else { "False" };
         format!(
-            "Decided(requirement={:?}, sample={}, satisfied={}, robustness={})",
+            "Decided(requirement={:?}, sample={}, satisfied={}, robustness={}, truncated={})",
             self.requirement,
             self.sample,
-            if self.satisfied { "True" } else { "False" },
-            self.robustness
+            py_bool(self.satisfied),
+            self.robustness,
+            py_bool(self.truncated)
         )
     }
 }
@@ -183,6 +188,7 @@ pub(crate) fn decided(verdicts: &[monitor::Decided], requirements: &[String]) ->
             sample: d.sample,
             satisfied: d.satisfied,
             robustness: d.robustness,
+            truncated: d.truncated,
         })
         .collect()
 }

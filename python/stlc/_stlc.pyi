@@ -190,6 +190,7 @@ class Decided:
     sample: int
     satisfied: bool
     robustness: float
+    truncated: bool
 
 class Decision:
     sample: int

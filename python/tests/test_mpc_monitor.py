@@ -55,6 +55,12 @@ def test_hosted_verdicts_equal_spec_monitor_of_the_measured_trace():
         assert [d.robustness for d in mine] == list(verdict.robustness_per_sample), name
     # Not all alike: the comparison covers both outcomes.
     assert {d.satisfied for d in hosted} == {True, False}
+    # The verdicts whose windows the end of the run cut are marked, and only those: a
+    # requirement's value at sample i reads samples up to i + its horizon.
+    horizon = {"comfort": 5, "warm_soon": 3, "cap": 0, "recent": 0}
+    assert sorted((d.requirement, d.sample) for d in hosted if d.truncated) == sorted(
+        (name, k) for name, h in horizon.items() for k in range(samples) if k + h >= samples)
+    assert "truncated=True" in repr(next(d for d in hosted if d.truncated))
 
 
 def test_without_monitor_no_verdicts():

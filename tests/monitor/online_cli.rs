@@ -205,6 +205,7 @@ fn follow_in_a_pipeline_prints_what_the_offline_monitor_computes() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let mut online = Vec::new();
     let mut finals = Vec::new();
+    let mut truncated = Vec::new();
     for line in String::from_utf8(o.stdout).unwrap().lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
         let name = v["spec"].as_str().unwrap().to_owned();
@@ -219,6 +220,10 @@ fn follow_in_a_pipeline_prints_what_the_offline_monitor_computes() {
         } else {
             let sample = v["sample"].as_u64().unwrap() as usize;
             assert_eq!(v["time"].as_f64().unwrap(), sample as f64);
+            if v.get("truncated").is_some() {
+                assert_eq!(v["truncated"], serde_json::Value::Bool(true), "{line}");
+                truncated.push((name.clone(), sample));
+            }
             online.push((name, sample, rob, sat));
         }
     }
@@ -228,6 +233,14 @@ fn follow_in_a_pipeline_prints_what_the_offline_monitor_computes() {
     assert_eq!(names, ["safe", "reach", "later"]);
     // safe = always[0 s, 2 s] (x >= 1) on x = -2.5, -1.5, ...: violated by 3.5 at sample 0.
     assert_eq!(finals[0], ("safe".to_owned(), false, -3.5));
+    // Marked as judged on cut windows: exactly the values whose reach passes sample 39 (`safe`
+    // reads 2 samples ahead, `later` 20; `reach` reads to the end, which its windows end at).
+    truncated.sort();
+    let expected: Vec<(String, usize)> = (20..40)
+        .map(|k| ("later".to_owned(), k))
+        .chain((38..40).map(|k| ("safe".to_owned(), k)))
+        .collect();
+    assert_eq!(truncated, expected);
 }
 
 #[test]

@@ -130,6 +130,9 @@ struct JsonDecided<'a> {
     time: f64,
     satisfied: bool,
     robustness: JsonNumber,
+    /// Present (`true`) only on a value judged on windows cut by the end of the input.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    truncated: bool,
 }
 
 #[derive(Serialize)]
@@ -162,10 +165,11 @@ impl Printer {
             match self.format {
                 Format::Text => writeln!(
                     out,
-                    "{name} t={} {} {}",
+                    "{name} t={} {} {}{}",
                     exact(time),
                     holds(d.satisfied),
-                    human(d.robustness)
+                    human(d.robustness),
+                    if d.truncated { " truncated" } else { "" }
                 )?,
                 Format::Json | Format::Jsonl => {
                     serde_json::to_writer(
@@ -176,6 +180,7 @@ impl Printer {
                             time,
                             satisfied: d.satisfied,
                             robustness: d.robustness.into(),
+                            truncated: d.truncated,
                         },
                     )?;
                     writeln!(out)?;

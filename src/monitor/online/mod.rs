@@ -56,6 +56,11 @@ pub struct Decided {
     pub satisfied: bool,
     /// Robustness at that sample (`+inf`/`-inf` when every window involved is empty).
     pub robustness: f64,
+    /// Whether a window of the value reached past the last sample of the trace: decided by
+    /// [`Online::finish`] on windows cut there (the offline semantics at the end of a trace:
+    /// an empty `always` window holds), so the verdict did not see all the samples the
+    /// requirement reads. Never set for a value decided by a push.
+    pub truncated: bool,
 }
 
 /// A predicate's `lhs - rhs` over the pushed row.
@@ -78,6 +83,9 @@ pub struct Online {
     /// Engine node of each requirement.
     roots: Vec<usize>,
     delays: Vec<Option<u64>>,
+    /// Each requirement's reach with finite bounds ([`super::horizon`]): its value at sample
+    /// `i` reads samples up to `i + horizon`.
+    horizons: Vec<u64>,
     /// First sample of each requirement not decided yet.
     next: Vec<u64>,
     samples: u64,
@@ -232,6 +240,10 @@ impl Online {
                 .map(|&r| delays.get(r).copied().flatten())
                 .collect(),
             next: vec![0; roots.len()],
+            horizons: formula_roots
+                .iter()
+                .map(|&f| super::horizon(spec, f))
+                .collect(),
             roots,
             samples: 0,
             fresh: Box::new((rob.clone(), sat.clone())),
@@ -288,7 +300,7 @@ impl Online {
         self.rob.push(&self.values);
         self.sat.push(&self.values);
         self.samples += 1;
-        self.collect(decided);
+        self.collect(decided, false);
         Ok(())
     }
 
@@ -337,7 +349,7 @@ impl Online {
         self.rob.finish();
         self.sat.finish();
         let mut decided = Vec::new();
-        self.collect(&mut decided);
+        self.collect(&mut decided, true);
         self.rob = self.fresh.0.clone();
         self.sat = self.fresh.1.clone();
         self.samples = 0;
@@ -391,8 +403,16 @@ impl Online {
         Ok(())
     }
 
-    fn collect(&mut self, decided: &mut Vec<Decided>) {
-        for (requirement, (&root, next)) in self.roots.iter().zip(self.next.iter_mut()).enumerate()
+    /// Appends the values decided since the last call; `at_end` after [`Online::finish`],
+    /// when a value whose reach passes the last sample is marked [`Decided::truncated`].
+    fn collect(&mut self, decided: &mut Vec<Decided>, at_end: bool) {
+        let samples = self.samples;
+        for (requirement, ((&root, next), &horizon)) in self
+            .roots
+            .iter()
+            .zip(self.next.iter_mut())
+            .zip(&self.horizons)
+            .enumerate()
         {
             let upto = self.rob.produced(root).min(self.sat.produced(root));
             for sample in *next..upto {
@@ -404,6 +424,7 @@ impl Online {
                         sample,
                         satisfied,
                         robustness,
+                        truncated: at_end && sample.saturating_add(horizon) >= samples,
                     });
                 }
             }

@@ -286,7 +286,8 @@ impl Mpc {
 
     /// Ends the hosted monitor's trace (see [`crate::MpcSettings::monitor`]): pushes the last
     /// complete sample and returns every verdict not decided yet, with the offline monitor's
-    /// end-of-trace semantics. The next sample starts a new trace. Empty without the setting
+    /// end-of-trace semantics ([`monitor::Decided::truncated`] on those whose windows the end
+    /// cut, which did not see every sample they read). The next sample starts a new trace. Empty without the setting
     /// or before any sample.
     pub fn finish_monitor(&mut self) -> Result<Vec<monitor::Decided>, MpcError> {
         let mut decided = self.push_completed()?;
