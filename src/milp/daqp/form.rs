@@ -52,6 +52,16 @@ fn clamp_bound(b: f64) -> f64 {
     b.clamp(-DAQP_INF, DAQP_INF)
 }
 
+/// Where a filled form's `H` came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Hessian {
+    /// A clone of the `previous` form's, of the same dimension: equal to it to the bit, so
+    /// [`Form::same_hessian`] need not compare the two.
+    Copied,
+    /// Formed from the squares, or copied into a problem of another dimension.
+    Formed,
+}
+
 /// `buf` as `len` zeros, in its own allocation when it has the room.
 fn zeroed(buf: &mut Vec<f64>, len: usize) {
     buf.clear();
@@ -59,21 +69,32 @@ fn zeroed(buf: &mut Vec<f64>, len: usize) {
 }
 
 impl Form {
-    /// Writes `model` plus `squares` into this form's buffers; `false` (the buffers then hold
-    /// nothing usable) when DAQP does not take the problem: a maximised objective, no
-    /// columns, a general integer column, or a model too large for a dense solve.
+    /// Writes `model` plus `squares` into this form's buffers, and says where `H` came from;
+    /// `None` (the buffers then hold nothing usable) when DAQP does not take the problem: a
+    /// maximised objective, no columns, a general integer column, or a model too large for a
+    /// dense solve.
     ///
     /// `H` is copied from `previous` (the last problem filled) when its squares are these.
-    pub(super) fn fill(&mut self, model: &MilpModel, squares: &[Square], previous: &Form) -> bool {
+    pub(super) fn fill(
+        &mut self,
+        model: &MilpModel,
+        squares: &[Square],
+        previous: &Form,
+    ) -> Option<Hessian> {
         let n = model.num_vars();
         let rows = model.num_rows();
         if n == 0 || model.sense() != Sense::Minimize || !dense_relax::fits(n, n + rows) {
-            return false;
+            return None;
         }
         self.n = n;
-        self.upper.clear();
-        self.lower.clear();
+        // Each buffer's length is known: reserved at once, so that a first step (the buffers
+        // empty) does not grow them a push at a time.
+        for buf in [&mut self.upper, &mut self.lower] {
+            buf.clear();
+            buf.reserve(n + rows);
+        }
         self.sense.clear();
+        self.sense.reserve(n + rows);
         for v in model.vars() {
             let s = if v.lo == v.hi {
                 SENSE_EQUALITY
@@ -84,7 +105,7 @@ impl Form {
                 // column with two values is exactly that.
                 SENSE_BINARY
             } else {
-                return false;
+                return None;
             };
             self.sense.push(s);
             self.lower.push(clamp_bound(v.lo));
@@ -104,14 +125,18 @@ impl Form {
             self.lower.push(clamp_bound(lo));
             self.upper.push(clamp_bound(hi));
         }
-        self.fill_objective(model, squares, previous);
-        true
+        Some(self.fill_objective(model, squares, previous))
     }
 
     /// `H`, `f` and the constant of `1/2 x'Hx + f'x + constant` for the objective of `model`
     /// plus `squares`; `H` is copied from `previous.h` when `previous` was formed from the
     /// same squares.
-    fn fill_objective(&mut self, model: &MilpModel, squares: &[Square], previous: &Form) {
+    fn fill_objective(
+        &mut self,
+        model: &MilpModel,
+        squares: &[Square],
+        previous: &Form,
+    ) -> Hessian {
         let n = self.n;
         zeroed(&mut self.f, n);
         for (v, c) in model.objective().terms() {
@@ -121,7 +146,11 @@ impl Form {
         }
         self.constant = model.objective().constant_term();
         self.source.weights.clear();
+        self.source.weights.reserve(squares.len());
         self.source.terms.clear();
+        self.source
+            .terms
+            .reserve(squares.iter().map(|sq| sq.expr.len()).sum());
         for sq in squares {
             let c0 = sq.expr.constant_term();
             self.constant += sq.weight * c0 * c0;
@@ -147,6 +176,7 @@ impl Form {
             self.form_hessian();
         } else if m == n {
             self.h.clone_from(&previous.h);
+            return Hessian::Copied;
         } else {
             zeroed(&mut self.h, n * n);
             let reach = reach.unwrap_or(0);
@@ -157,6 +187,7 @@ impl Form {
                 }
             }
         }
+        Hessian::Formed
     }
 
     /// `H = 2 S'WS` for the squares' coefficient matrix `S` (a row per square) and weights
@@ -196,12 +227,14 @@ impl Form {
     /// Whether `self` and `other` have the same dimensions, `H` and sense flags (they may
     /// differ in `f`, the constant, the bounds and the rows' coefficients), so that DAQP's
     /// factor of `H` and its list of binaries (the costly part of its setup) stay valid from
-    /// one to the other.
-    pub(super) fn same_hessian(&self, other: &Form) -> bool {
+    /// one to the other. `hessian` is where [`Form::fill`] took `self`'s `H` from, with
+    /// `other` as its `previous`: a copy is not compared again (an `n x n` comparison, a
+    /// sixth of a warm two-zone step's own work before).
+    pub(super) fn same_hessian(&self, other: &Form, hessian: Hessian) -> bool {
         self.n == other.n
             && self.a.len() == other.a.len()
             && self.sense == other.sense
-            && self.h == other.h
+            && (hessian == Hessian::Copied || self.h == other.h)
     }
 
     /// `1/2 x'Hx + f'x + constant`.
@@ -275,7 +308,7 @@ mod tests {
     fn filled(binaries: usize, previous: &Form) -> Form {
         let (m, squares) = step(binaries);
         let mut form = Form::default();
-        assert!(form.fill(&m, &squares, previous));
+        assert!(form.fill(&m, &squares, previous).is_some());
         form
     }
 
@@ -295,10 +328,21 @@ mod tests {
         let (m, mut squares) = step(1);
         squares[0].weight = 5.0;
         let mut form = Form::default();
-        assert!(form.fill(&m, &squares, &filled(1, &none)));
+        assert_eq!(
+            form.fill(&m, &squares, &filled(1, &none)),
+            Some(Hessian::Formed)
+        );
         let mut fresh = Form::default();
-        assert!(fresh.fill(&m, &squares, &none));
+        assert_eq!(fresh.fill(&m, &squares, &none), Some(Hessian::Formed));
         assert_eq!(form, fresh);
         assert_ne!(form.h, filled(1, &none).h);
+        // The same squares at the same dimension: a copy, which `same_hessian` trusts.
+        let previous = filled(2, &none);
+        let (m, squares) = step(2);
+        let mut again = Form::default();
+        assert_eq!(again.fill(&m, &squares, &previous), Some(Hessian::Copied));
+        assert!(again.same_hessian(&previous, Hessian::Copied));
+        assert!(again.same_hessian(&previous, Hessian::Formed));
+        assert!(!form.same_hessian(&previous, Hessian::Formed));
     }
 }

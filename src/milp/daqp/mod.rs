@@ -188,10 +188,10 @@ pub fn solve_in(
 ) -> Result<Option<DaqpSolution>, BackendError> {
     super::solver::validate(model)?;
     super::miqp::validate_squares(squares)?;
-    if !workspace.next.fill(model, squares, &workspace.live) {
+    let Some(hessian) = workspace.next.fill(model, squares, &workspace.live) else {
         return Ok(None);
-    }
-    Ok(Some(workspace.solve(opts)))
+    };
+    Ok(Some(workspace.solve(opts, hessian)))
 }
 
 /// DAQP's dense form and its workspace, kept from one [`solve_in`] to the next.
@@ -252,8 +252,9 @@ impl DaqpWorkspace {
         (self.kept, self.fresh)
     }
 
-    /// Solves `next` (filled), keeping DAQP's setup when `live` has its matrices.
-    fn solve(&mut self, opts: &DaqpOptions) -> DaqpSolution {
+    /// Solves `next` (filled against `live`, its `H` from `hessian`), keeping DAQP's setup
+    /// when `live` has its matrices.
+    fn solve(&mut self, opts: &DaqpOptions, hessian: form::Hessian) -> DaqpSolution {
         let n = self.next.n;
         let m = self.next.upper.len();
         let max_diag = (0..n)
@@ -293,7 +294,7 @@ impl DaqpWorkspace {
             } == settings
         };
         let keep = self.held.as_ref().is_some_and(|(_, held)| same_setup(held))
-            && self.next.same_hessian(&self.live);
+            && self.next.same_hessian(&self.live, hessian);
         // The rows' coefficients can move with the state (a big-M bound derived from the
         // predicted range does on the two tanks): their images are then formed again.
         let rows = keep && self.next.a != self.live.a;

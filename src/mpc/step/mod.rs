@@ -79,10 +79,18 @@ impl WarmPoints {
             .map(|&(_, v)| v)
     }
 
-    fn record(&mut self, cost: &Cost, model: &MilpModel, values: &[f64]) {
+    /// Records the plan `values` of `model`: each cost term's value (the next step's tangent
+    /// points) and the integer columns (its warm start). Returns the plan's true cost
+    /// (the sum of each term's [`Cost::weighted`] value; NaN when `values` misses a column)
+    /// from the same evaluations: a term's expression is a dot product over the horizon's
+    /// inputs, each evaluated once a step instead of twice.
+    fn record(&mut self, cost: &Cost, model: &MilpModel, values: &[f64]) -> f64 {
         self.points.clear();
+        let mut total = 0.0;
         for t in &cost.terms {
-            if let Some(e) = t.expr.eval(values) {
+            let e = t.expr.eval(values);
+            total += cost.weighted(t, e.unwrap_or(f64::NAN));
+            if let Some(e) = e {
                 self.points.push(((t.kind, t.sample), e));
             }
         }
@@ -113,6 +121,7 @@ impl WarmPoints {
             kept += 1;
         }
         self.integers.truncate(kept);
+        total
     }
 
     /// A start for branch and bound on `model` ([`Backend::start`]): the last plan's value of
@@ -213,7 +222,9 @@ pub(crate) fn add_cost(
     k: u32,
 ) -> Cost {
     let kind = spec.kind;
-    let mut terms = Vec::new();
+    let horizon = inputs.first().map_or(0, Vec::len);
+    let entries = spec.outputs.len() + spec.inputs.len() + spec.rates.len();
+    let mut terms = Vec::with_capacity(entries * horizon);
     for (entry, &(index, q, reference)) in spec.outputs.iter().enumerate() {
         let Some((_, outputs)) = signals.get(index) else {
             continue;
@@ -275,19 +286,13 @@ pub(crate) fn add_cost(
 }
 
 impl Cost {
-    /// The true cost of column values `values`.
-    pub(crate) fn evaluate(&self, values: &[f64]) -> f64 {
-        self.terms
-            .iter()
-            .map(|t| {
-                let e = t.expr.eval(values).unwrap_or(f64::NAN);
-                t.weight
-                    * match self.kind {
-                        CostKind::Exact => e * e,
-                        CostKind::L1 => e.abs(),
-                    }
-            })
-            .sum()
+    /// Term `t`'s share of the cost when its expression is `e`: `w e^2` or `w |e|`.
+    fn weighted(&self, t: &CostTerm, e: f64) -> f64 {
+        t.weight
+            * match self.kind {
+                CostKind::Exact => e * e,
+                CostKind::L1 => e.abs(),
+            }
     }
 
     /// The exact cost's terms as squares for [`milp::solve_with`], each with its expected
@@ -412,9 +417,9 @@ pub(crate) fn solve_plan(
     let outcome = outcome.map_err(|source| MpcError::Solver { step, source })?;
     // A plan of the step: its values recorded for the next step's tangents.
     let solved = |values: Vec<f64>, solves: usize, gap: Option<f64>, unconverged| {
-        warm.record(&cost, model, &values);
+        let cost = warm.record(&cost, model, &values);
         StepSolution::Solved(Plan {
-            cost: cost.evaluate(&values),
+            cost,
             values,
             solves,
             gap,
