@@ -23,17 +23,19 @@ its branch and bound is its search.
 Every time is the minimum over repeated solves of the same step problem, so that a ratio is
 the problem's and not a preemption's (the 2-vCPU machine's worst steps were single samples
 stretched by other work): stlc's over the runs given for a case (`NAME=a.jsonl,b.jsonl,...`:
-the same loop run several times, which must give the same objective at every step), each
-peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
+the same loop run several times, which must give the same objective at every step; or
+`NAME=a.jsonl,t1.csv,t2.csv,...`: the problems of one emitting run, timed by the `signals.csv`
+of runs without `--emit-steps`, `load_runs`), each peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
 A peer's repeats of one problem in a row find its data and branches hot, where stlc's loop
 meets each problem once between the others; so DAQP also solves the steps in the loop's order
 (each once a pass, `--repeats` passes, the best pass a step), printed as the loop-order lines,
 and once more with each pass in a fresh process (`--one-pass`), as each of stlc's runs is one:
 there the first steps find DAQP's code and data as cold as stlc's first steps find stlc's.
 
-Usage: python scripts/peers.py [--repeats R] NAME=out/two_tanks/steps.jsonl[,more.jsonl] [NAME=...]
+Usage: python scripts/peers.py [--repeats R] NAME=out/two_tanks/steps.jsonl[,more.jsonl|,timing/signals.csv...] [NAME=...]
 """
 
+import csv
 import json
 import math
 import os
@@ -193,8 +195,23 @@ def summary(times):
 def load_runs(paths):
     """The steps of one case over several runs of its loop: the first run's steps, each with
     its `solve_s` replaced by the minimum over the runs (the same step index in each run,
-    whose objective must be the first run's to `RUN_AGREEMENT`)."""
+    whose objective must be the first run's to `RUN_AGREEMENT`).
+
+    A `.csv` path is a run without `--emit-steps`: its `signals.csv`, whose `solve_ms` column
+    times step k in row k. When there are such runs, the times are theirs alone: an emitting
+    run writes each step's dense problem just before the step's solve, and although that
+    copy's own seconds are left out of `solve_s`, the memory it wrote is what the solve then
+    finds in the caches. Each timing run's signals must be those of the first run's
+    `signals.csv` (the same loop, step for step)."""
+    timing = [p for p in paths if p.endswith(".csv")]
+    paths = [p for p in paths if not p.endswith(".csv")]
     runs = [[json.loads(line) for line in open(path)] for path in paths]
+    if timing:
+        times = timing_runs(os.path.join(os.path.dirname(paths[0]), "signals.csv"), timing)
+        for s in runs[0]:
+            if s["step"] not in times:
+                sys.exit(f"step {s['step']} has no solve_ms in the timing runs")
+            s["solve_s"] = times[s["step"]]
     first = runs[0]
     by_step = [{s["step"]: s for s in run} for run in runs[1:]]
     for s in first:
@@ -207,8 +224,33 @@ def load_runs(paths):
                 and abs(s["objective"] - o["objective"]) > RUN_AGREEMENT * max(1.0, abs(s["objective"]))
             ):
                 sys.exit(f"step {s['step']}: the repeated runs differ ({s['objective']} vs {o['objective']})")
-            s["solve_s"] = min(s["solve_s"], o["solve_s"])
+            if not timing:
+                s["solve_s"] = min(s["solve_s"], o["solve_s"])
     return first
+
+
+# The columns of `signals.csv` that are times, which differ from run to run of one loop.
+TIME_COLUMNS = ("plan_ms", "solve_ms")
+
+
+def timing_runs(reference, paths):
+    """The smallest `solve_ms` over the `signals.csv` files `paths`, in seconds by step, each
+    file's signals checked against those of `reference`."""
+    def signals(rows):
+        return [{k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in rows]
+
+    with open(reference, newline="") as f:
+        expected = signals(csv.DictReader(f))
+    best = {}
+    for path in paths:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if signals(rows) != expected:
+            sys.exit(f"{path}: its signals differ from {reference}'s: not a repeat of the run")
+        for k, r in enumerate(rows):
+            if r["solve_ms"]:
+                best[k] = min(best.get(k, math.inf), float(r["solve_ms"]) / 1e3)
+    return best
 
 
 def best_of(repeats, solve):

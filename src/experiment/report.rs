@@ -268,8 +268,10 @@ pub fn write_trace_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exper
 }
 
 /// Writes `signals.csv`, the signals of an open-ended run: `t`, the states (`x:NAME`), outputs
-/// (`y:NAME`), inputs and disturbances, `status` and the wall time of `plan` (`plan_ms`). The
-/// final sample applies no input: its inputs are NaN, its status `end`.
+/// (`y:NAME`), inputs and disturbances, `status`, the wall time of `plan` (`plan_ms`) and the
+/// part of it in the solver (`solve_ms`: the step times `scripts/peers.sh` compares, read from
+/// a run that records no problems). The final sample applies no input: its inputs are NaN, its
+/// status `end`.
 pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), ExperimentError> {
     let mut text = String::from("t");
     for n in trace
@@ -282,7 +284,7 @@ pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exp
     {
         let _ = write!(text, ",{n}");
     }
-    text.push_str(",status,plan_ms\n");
+    text.push_str(",status,plan_ms,solve_ms\n");
     let inputs = held_inputs(trace);
     for (s, inputs) in trace.steps.iter().zip(&inputs) {
         let planned = s.status == StepStatus::Planned;
@@ -291,9 +293,15 @@ pub fn write_signals_csv(path: &Path, trace: &ClosedLoopTrace) -> Result<(), Exp
             let _ = write!(text, ",{v}");
         }
         if planned {
-            text.push_str(",end,\n");
+            text.push_str(",end,,\n");
         } else {
-            let _ = writeln!(text, ",{},{:.4}", s.status.label(), s.plan_s * 1e3);
+            let _ = writeln!(
+                text,
+                ",{},{:.4},{:.4}",
+                s.status.label(),
+                s.plan_s * 1e3,
+                s.solve_s * 1e3
+            );
         }
     }
     std::fs::write(path, text).map_err(|e| io_error(path, e))

@@ -378,9 +378,12 @@ fn csv_columns_of_a_multi_signal_trace_are_the_plants_names() {
     report::write_signals_csv(&dir.join("signals.csv"), &tr).unwrap();
     let text = std::fs::read_to_string(dir.join("signals.csv")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "t,x:t1,x:t2,y:t1,y:t2,q1,q2,t_out,status,plan_ms");
-    assert_eq!(lines[1], "0,16,17,16,17,3,2,-2,optimal,0.5000");
-    assert_eq!(lines[3], "1200,18,19,18,19,3,2,-2,end,");
+    assert_eq!(
+        lines[0],
+        "t,x:t1,x:t2,y:t1,y:t2,q1,q2,t_out,status,plan_ms,solve_ms"
+    );
+    assert_eq!(lines[1], "0,16,17,16,17,3,2,-2,optimal,0.5000,0.2000");
+    assert_eq!(lines[3], "1200,18,19,18,19,3,2,-2,end,,");
     assert_eq!(lines.len(), 4);
 
     // Energy per input over the applied periods, in kWh: 3 kW and 2 kW for two 10-minute

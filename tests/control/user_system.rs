@@ -797,11 +797,16 @@ fn moves(csv: &str, input: &str) -> Vec<f64> {
         .collect()
 }
 
-/// The rows of a signals trace without their last field (the plan time, which differs
-/// between runs of the same loop).
+/// The rows of a signals trace without their last two fields (the plan and solve times,
+/// which differ between runs of the same loop).
 fn without_plan_times(csv: &str) -> Vec<String> {
     csv.lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_owned())
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            // `plan_ms` and `solve_ms`, the last two columns.
+            fields.truncate(fields.len().saturating_sub(2));
+            fields.join(",")
+        })
         .collect()
 }
 
