@@ -66,17 +66,14 @@ pub(crate) struct WarmPoints {
 }
 
 impl WarmPoints {
-    /// The point for a term: its own sample's, else the latest earlier sample's of the same
-    /// term (the newest sample of a horizon has no previous plan).
-    fn point(&self, kind: TermKind, sample: u32) -> Option<f64> {
-        let end = self
-            .points
-            .partition_point(|&(key, _)| key <= (kind, sample));
-        self.points
-            .get(..end)
-            .and_then(<[_]>::last)
-            .filter(|&&((k, _), _)| k == kind)
-            .map(|&(_, v)| v)
+    /// A lookup of the points for terms taken in increasing order of term and sample, as a
+    /// step's cost lists them ([`PointWalk::point`]).
+    fn walk(&self) -> PointWalk<'_> {
+        PointWalk {
+            points: &self.points,
+            end: 0,
+            last: None,
+        }
     }
 
     /// Records the plan `values` of `model`: each cost term's value (the next step's tangent
@@ -149,6 +146,38 @@ impl WarmPoints {
                 })
                 .collect(),
         )
+    }
+}
+
+/// The points of [`WarmPoints`] looked up in key order: each lookup goes on from where the
+/// last one stopped, so a step's few dozen terms cost one pass over the points instead of a
+/// bisection each (a sixth of a warm two-zone step's own instructions were these lookups).
+struct PointWalk<'a> {
+    points: &'a [((TermKind, u32), f64)],
+    /// The points before `end` have keys at most the last key looked up.
+    end: usize,
+    last: Option<(TermKind, u32)>,
+}
+
+impl PointWalk<'_> {
+    /// The point for a term: its own sample's, else the latest earlier sample's of the same
+    /// term (the newest sample of a horizon has no previous plan). A key below the last one
+    /// is looked up by bisection, and the walk goes on from there.
+    fn point(&mut self, kind: TermKind, sample: u32) -> Option<f64> {
+        let key = (kind, sample);
+        if self.last.is_some_and(|last| key < last) {
+            self.end = self.points.partition_point(|&(k, _)| k <= key);
+        } else {
+            while self.points.get(self.end).is_some_and(|&(k, _)| k <= key) {
+                self.end += 1;
+            }
+        }
+        self.last = Some(key);
+        self.points
+            .get(..self.end)
+            .and_then(<[_]>::last)
+            .filter(|&&((k, _), _)| k == kind)
+            .map(|&(_, v)| v)
     }
 }
 
@@ -304,6 +333,7 @@ impl Cost {
         if self.kind != CostKind::Exact {
             return Vec::new();
         }
+        let mut points = warm.walk();
         self.terms
             .iter_mut()
             .enumerate()
@@ -314,7 +344,7 @@ impl Cost {
                     tag: tag(t.kind).into(),
                     number: Some(i),
                 },
-                tangent: warm.point(t.kind, t.sample),
+                tangent: points.point(t.kind, t.sample),
             })
             .collect()
     }

@@ -584,3 +584,46 @@ fn an_infeasible_node_the_dense_solver_misjudges_is_not_a_plan() {
         );
     }
 }
+
+/// The point a term gets by bisection over all the points: what [`PointWalk::point`] must
+/// return for any order of lookups.
+fn bisected(points: &[((TermKind, u32), f64)], kind: TermKind, sample: u32) -> Option<f64> {
+    let end = points.partition_point(|&(k, _)| k <= (kind, sample));
+    points
+        .get(..end)
+        .and_then(<[_]>::last)
+        .filter(|&&((k, _), _)| k == kind)
+        .map(|&(_, v)| v)
+}
+
+proptest::proptest! {
+    /// The walk's points are the bisection's, for lookups in key order (a step's cost) and
+    /// in any other order, over points with gaps in their samples and missing terms.
+    #[test]
+    fn the_walk_finds_each_terms_point_as_bisection_does(
+        samples in proptest::collection::btree_set((0usize..3, 0usize..3, 0u32..12), 0..20),
+        lookups in proptest::collection::vec((0usize..3, 0usize..3, 0u32..14), 0..30),
+        sorted in proptest::bool::ANY,
+    ) {
+        let kind = |variant: usize, entry: usize| match variant {
+            0 => TermKind::Output(entry),
+            1 => TermKind::Input(entry),
+            _ => TermKind::Rate(entry),
+        };
+        let mut points: Vec<((TermKind, u32), f64)> = samples
+            .iter()
+            .map(|&(v, e, s)| ((kind(v, e), s), f64::from(s) + 0.5))
+            .collect();
+        points.sort_by_key(|&(key, _)| key);
+        let mut lookups: Vec<(TermKind, u32)> =
+            lookups.iter().map(|&(v, e, s)| (kind(v, e), s)).collect();
+        if sorted {
+            lookups.sort();
+        }
+        let warm = WarmPoints { points: points.clone(), ..WarmPoints::default() };
+        let mut walk = warm.walk();
+        for (k, s) in lookups {
+            proptest::prop_assert_eq!(walk.point(k, s), bisected(&points, k, s));
+        }
+    }
+}
