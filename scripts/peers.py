@@ -25,7 +25,8 @@ the problem's and not a preemption's (the 2-vCPU machine's worst steps were sing
 stretched by other work): stlc's over the runs given for a case (`NAME=a.jsonl,b.jsonl,...`:
 the same loop run several times, which must give the same objective at every step; or
 `NAME=a.jsonl,t1.csv,t2.csv,...`: the problems of one emitting run, timed by the `signals.csv`
-of runs without `--emit-steps`, `load_runs`), each peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
+of runs without `--emit-steps`, `load_runs`; `.json` files among them are DAQP's fresh-process
+passes, below, run by the caller between stlc's runs), each peer's over `--repeats` solves. The steps with the largest ratios are listed with their times.
 A peer's repeats of one problem in a row find its data and branches hot, where stlc's loop
 meets each problem once between the others; so DAQP also solves the steps in the loop's order
 (each once a pass, `--repeats` passes, the best pass a step), printed as the loop-order lines,
@@ -204,7 +205,7 @@ def load_runs(paths):
     finds in the caches. Each timing run's signals must be those of the first run's
     `signals.csv` (the same loop, step for step)."""
     timing = [p for p in paths if p.endswith(".csv")]
-    paths = [p for p in paths if not p.endswith(".csv")]
+    paths = [p for p in paths if p.endswith(".jsonl")]
     runs = [[json.loads(line) for line in open(path)] for path in paths]
     if timing:
         times = timing_runs(os.path.join(os.path.dirname(paths[0]), "signals.csv"), timing)
@@ -378,11 +379,18 @@ def main(argv):
                         for s, t in zip(steps, in_order) if 0 < t < math.inf]
         # And each pass in a process of its own, as each of stlc's runs is: the first
         # solves of a pass meet DAQP's code and data cold, as stlc's first steps meet its own.
+        # Passes given as `.json` files (`--one-pass`'s output) were run by the caller, each
+        # beside one of stlc's timing runs (scripts/peers.sh), so that a slow spell of the
+        # shared machine meets both sides alike; without them, `repeats` passes run here.
+        passes = [json.load(open(p)) for p in paths if p.endswith(".json")]
+        if not passes:
+            problems = next(p for p in paths if p.endswith(".jsonl"))
+            passes = [json.loads(subprocess.run([sys.executable, __file__, "--one-pass", problems],
+                                                capture_output=True, text=True, check=True).stdout)
+                      for _ in range(repeats)]
         fresh = {}
-        for _ in range(repeats):
-            run = subprocess.run([sys.executable, __file__, "--one-pass", paths[0]],
-                                 capture_output=True, text=True, check=True)
-            for step, t in json.loads(run.stdout).items():
+        for times in passes:
+            for step, t in times.items():
                 fresh[int(step)] = min(fresh.get(int(step), math.inf), t)
         fresh_ratios = [(s["solve_s"] / fresh[s["step"]], s["step"], s["solve_s"], fresh[s["step"]])
                         for s in steps if 0 < fresh.get(s["step"], 0) < math.inf]

@@ -37,12 +37,19 @@ repeats=${PEERS_REPEATS:-5}
 zones_loop --emit-steps --out "$out/two_zones" "$@"
 tanks_loop --emit-steps --out "$out/two_tanks" "$@"
 zones="$out/two_zones/steps.jsonl" tanks="$out/two_tanks/steps.jsonl"
+# Each timing run is followed by a pass of DAQP over the same steps in a fresh process
+# (`peers.py --one-pass`), so that a slow spell of the shared machine meets both sides alike.
+one_pass() {
+  "$venv/bin/python" scripts/peers.py --one-pass "$1" > "$2"
+}
 i=1
 while [ "$i" -le "$repeats" ]; do
   zones_loop --out "$out/two_zones_$i" "$@"
+  one_pass "$out/two_zones/steps.jsonl" "$out/two_zones_$i/daqp.json"
   tanks_loop --out "$out/two_tanks_$i" "$@"
-  zones="$zones,$out/two_zones_$i/signals.csv"
-  tanks="$tanks,$out/two_tanks_$i/signals.csv"
+  one_pass "$out/two_tanks/steps.jsonl" "$out/two_tanks_$i/daqp.json"
+  zones="$zones,$out/two_zones_$i/signals.csv,$out/two_zones_$i/daqp.json"
+  tanks="$tanks,$out/two_tanks_$i/signals.csv,$out/two_tanks_$i/daqp.json"
   i=$((i + 1))
 done
 "$venv/bin/python" scripts/peers.py --repeats "$repeats" "two-zone day=$zones" \
