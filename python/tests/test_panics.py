@@ -202,6 +202,18 @@ def test_mpc_rejects_every_bad_argument(room):
     assert_typed(lambda: stlc.Mpc(room, "model"), "model type")
 
 
+def test_times_beyond_the_clock_do_not_panic(room):
+    # A deadline or solver time limit past what the clock can count (about 5.8e11 years) is
+    # one that never comes: the step plans as without it.
+    cost = {"outputs": {"t": (1.0, 21.0)}, "inputs": {"q": 0.1}}
+    plain = stlc.Mpc(room, room_model(), horizon=5, end=600.0, cost=cost).plan(0, [21.0], [5.0])
+    for kw in [dict(deadline=1e300), dict(time_limit=1e300), dict(deadline=2.0**64)]:
+        d = stlc.Mpc(room, room_model(), horizon=5, end=600.0, cost=cost, **kw).plan(
+            0, [21.0], [5.0])
+        assert d.status == plain.status, kw
+        assert np.array_equal(d.inputs, plain.inputs), kw
+
+
 def test_plan_set_applied_and_finish_run_reject_every_bad_measurement(room):
     mpc = stlc.Mpc(room, room_model(), horizon=5, end=600.0,
                    cost={"outputs": {"t": (1.0, 21.0)}, "inputs": {"q": 0.1}})

@@ -301,11 +301,19 @@ impl ServeConfig {
                 "an OPC UA TCP endpoint starts with `opc.tcp://`",
             ));
         }
-        positive(self.server.timeout_s)
-            .ok_or_else(|| invalid("server.timeout_s".into(), "must be a positive number"))?;
+        positive(self.server.timeout_s).ok_or_else(|| {
+            invalid(
+                "server.timeout_s".into(),
+                "must be a positive number of seconds, below 1.8e19",
+            )
+        })?;
         if let Some(p) = self.timing.period_s {
-            positive(p)
-                .ok_or_else(|| invalid("timing.period_s".into(), "must be a positive number"))?;
+            positive(p).ok_or_else(|| {
+                invalid(
+                    "timing.period_s".into(),
+                    "must be a positive number of seconds, below 1.8e19",
+                )
+            })?;
         }
         if let Some(r) = self.timing.write_reserve_s {
             if !(r.is_finite() && r >= 0.0) {
@@ -325,13 +333,13 @@ impl ServeConfig {
         positive(f.backoff_initial_s).ok_or_else(|| {
             invalid(
                 "faults.backoff_initial_s".into(),
-                "must be a positive number",
+                "must be a positive number of seconds, below 1.8e19",
             )
         })?;
-        if !(f.backoff_max_s.is_finite() && f.backoff_max_s >= f.backoff_initial_s) {
+        if positive(f.backoff_max_s).is_none_or(|max| max < f.backoff_initial_s) {
             return Err(invalid(
                 "faults.backoff_max_s".into(),
-                "must be a number no smaller than `faults.backoff_initial_s`",
+                "must be a number of seconds no smaller than `faults.backoff_initial_s`, below 1.8e19",
             ));
         }
         for (table, nodes) in [
@@ -475,8 +483,10 @@ impl ServeConfig {
 }
 
 /// `Some(v)` for a finite, positive `v`.
+/// `v` when it is a positive number of seconds that a [`std::time::Duration`] holds (below
+/// about 1.8e19), as the loop's timers need.
 fn positive(v: f64) -> Option<f64> {
-    (v.is_finite() && v > 0.0).then_some(v)
+    (v > 0.0 && std::time::Duration::try_from_secs_f64(v).is_ok()).then_some(v)
 }
 
 /// A node id's syntax: `ns=<index>;<i|s|g|b>=<identifier>` or `<i|s|g|b>=<identifier>`.
@@ -551,6 +561,34 @@ mod tests {
         let e = ServeConfig::from_toml(&text, "plant.toml").unwrap_err();
         assert!(e.to_string().contains("unknown field `saef`"), "{e}");
         assert!(e.to_string().contains("line"), "{e}");
+    }
+
+    /// Times the loop's clock cannot count are errors of their key, not a panic when the
+    /// loop starts its timers.
+    #[test]
+    fn times_beyond_the_clock_are_invalid() {
+        for (key, table) in [
+            ("server.timeout_s", "[server]\ntimeout_s = 1e300"),
+            ("timing.period_s", "[timing]\nperiod_s = 1e300"),
+            (
+                "faults.backoff_initial_s",
+                "[faults]\nbackoff_initial_s = 1e300",
+            ),
+            ("faults.backoff_max_s", "[faults]\nbackoff_max_s = 1e300"),
+        ] {
+            let (name, rest) = table.split_once('\n').unwrap_or_default();
+            let text = if name == "[server]" {
+                MINIMAL.replace(
+                    "endpoint = \"opc.tcp://127.0.0.1:4840/\"",
+                    &format!("endpoint = \"opc.tcp://127.0.0.1:4840/\"\n{rest}"),
+                )
+            } else {
+                format!("{MINIMAL}\n{table}\n")
+            };
+            let e = ServeConfig::from_toml(&text, "plant.toml").unwrap_err();
+            assert!(e.to_string().contains(&format!("`{key}`")), "{key}: {e}");
+            assert!(e.to_string().contains("below 1.8e19"), "{key}: {e}");
+        }
     }
 
     #[test]

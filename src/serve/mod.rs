@@ -95,9 +95,21 @@ pub fn serve_on(
 ) -> Result<ServeOutcome, ServeError> {
     let bound = bind::bind(config, mpc, config_path, options.insecure)?;
     let spec_period_s = mpc.spec().period_s;
+    // The config's own period is checked with the config; the spec's is checked here, as
+    // the one the loop would take.
+    let period = Duration::try_from_secs_f64(config.period_s(spec_period_s)).map_err(|_| {
+        ServeError::Invalid {
+            path: config_path.to_owned(),
+            key: "timing.period_s".into(),
+            reason: format!(
+                "must be given: the spec's period ({spec_period_s} s) is too long for the \
+                 loop's clock"
+            ),
+        }
+    })?;
     let timing = LoopTiming {
         periods: options.periods,
-        period: Duration::from_secs_f64(config.period_s(spec_period_s)),
+        period,
         spec_period_s,
         backoff: (
             Duration::from_secs_f64(config.faults.backoff_initial_s),

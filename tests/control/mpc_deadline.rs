@@ -124,6 +124,18 @@ fn no_deadline_no_fallbacks() {
     assert!(!json.contains("fallback_steps"), "{json}");
 }
 
+/// A wall-clock deadline further off than the clock can count (1e300 s, past what a
+/// `Duration` holds) never comes: the loop runs as without a deadline, with no panic.
+#[test]
+fn a_deadline_beyond_the_clock_is_one_that_never_comes() {
+    let far = experiment(Some(Deadline::Seconds(1e300)));
+    let outcome = far.run(&[15.0; 6]).unwrap();
+    let none = experiment(None).run(&[15.0; 6]).unwrap();
+    assert_eq!(outcome.termination, Termination::HorizonReached);
+    assert!(outcome.trace.steps.iter().all(|s| !s.status.is_fallback()));
+    assert_eq!(outcome.trace.input(0), none.trace.input(0));
+}
+
 /// The wall-clock deadline (1 ms): whatever this machine manages, every step has an input
 /// and the loop reaches the end.
 #[test]

@@ -284,3 +284,41 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
     assert_eq!(rest, ["recent t=2 holds 1", "recent final fails -1"]);
     assert_eq!(child.wait().unwrap().code(), Some(1));
 }
+
+/// An idle time longer than the clock can count is waited out as forever is: the monitor
+/// follows the file (its first verdict printed) instead of panicking on the conversion.
+#[test]
+fn an_idle_time_beyond_the_clock_follows_as_forever_does() {
+    let dir = scratch("idle-forever");
+    let spec = dir.join("past.stl");
+    std::fs::write(
+        &spec,
+        "period 1 s;\noutput x;\nspec recent = once[0 s, 2 s] (x >= 1);\n",
+    )
+    .unwrap();
+    let trace = dir.join("trace.csv");
+    std::fs::write(&trace, "time,x\n0,0\n").unwrap();
+    let mut child = stlc()
+        .args([
+            "monitor",
+            spec.to_str().unwrap(),
+            "--follow",
+            "--idle",
+            "1e308 s",
+        ])
+        .arg("--trace")
+        .arg(&trace)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "recent t=0 fails -1");
+    // Still following: it has not ended by itself.
+    assert!(child.try_wait().unwrap().is_none());
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

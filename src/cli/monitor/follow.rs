@@ -52,7 +52,9 @@ pub(super) fn follow(
     let (input, path): (Box<dyn BufRead>, String) = match &args.trace {
         Some(p) => {
             let file = open_trace(p)?;
-            let idle = args.idle.map(Duration::from_secs_f64);
+            // An idle time longer than the clock can count (about 5.8e11 years) is waited
+            // out as forever is.
+            let idle = args.idle.and_then(|s| Duration::try_from_secs_f64(s).ok());
             (
                 Box::new(std::io::BufReader::new(Tail { file, idle })),
                 p.display().to_string(),

@@ -173,9 +173,13 @@ impl Mpc {
     fn step_budget(&self, t0: Instant) -> Budget {
         match self.settings.deadline {
             None => Budget::default(),
+            // A deadline further off than the clock can count (about 5.8e11 years) never
+            // comes: the step runs without one.
             Some(Deadline::Seconds(s)) => Budget {
                 relaxations: None,
-                until: t0.checked_add(std::time::Duration::from_secs_f64(s)),
+                until: std::time::Duration::try_from_secs_f64(s)
+                    .ok()
+                    .and_then(|d| t0.checked_add(d)),
             },
             Some(Deadline::Relaxations(n)) => Budget {
                 relaxations: Some(n),
