@@ -243,9 +243,18 @@ fn follow_in_a_pipeline_prints_what_the_offline_monitor_computes() {
     assert_eq!(truncated, expected);
 }
 
-#[test]
-fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
-    let dir = scratch("tail");
+/// `stlc monitor --follow --idle IDLE` started on a trace file that holds one sample of a
+/// past-only spec (`recent = once[0 s, 2 s] (x >= 1)`, x = 0 at t = 0): the child, the trace
+/// to append to, and the child's stdout by lines.
+fn follow_one_sample(
+    test: &str,
+    idle: &str,
+) -> (
+    std::process::Child,
+    PathBuf,
+    std::io::Lines<BufReader<std::process::ChildStdout>>,
+) {
+    let dir = scratch(test);
     let spec = dir.join("past.stl");
     std::fs::write(
         &spec,
@@ -260,7 +269,7 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
             spec.to_str().unwrap(),
             "--follow",
             "--idle",
-            "1 s",
+            idle,
         ])
         .arg("--trace")
         .arg(&trace)
@@ -268,7 +277,13 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    (child, trace, lines)
+}
+
+#[test]
+fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
+    let (mut child, trace, mut lines) = follow_one_sample("tail", "1 s");
     // A past-only formula is decided at each sample, while the file is still growing.
     assert_eq!(lines.next().unwrap().unwrap(), "recent t=0 fails -1");
     let mut file = std::fs::OpenOptions::new()
@@ -289,30 +304,7 @@ fn follow_a_growing_file_prints_verdicts_before_the_file_is_complete() {
 /// follows the file (its first verdict printed) instead of panicking on the conversion.
 #[test]
 fn an_idle_time_beyond_the_clock_follows_as_forever_does() {
-    let dir = scratch("idle-forever");
-    let spec = dir.join("past.stl");
-    std::fs::write(
-        &spec,
-        "period 1 s;\noutput x;\nspec recent = once[0 s, 2 s] (x >= 1);\n",
-    )
-    .unwrap();
-    let trace = dir.join("trace.csv");
-    std::fs::write(&trace, "time,x\n0,0\n").unwrap();
-    let mut child = stlc()
-        .args([
-            "monitor",
-            spec.to_str().unwrap(),
-            "--follow",
-            "--idle",
-            "1e308 s",
-        ])
-        .arg("--trace")
-        .arg(&trace)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let (mut child, _, mut lines) = follow_one_sample("idle-forever", "1e308 s");
     assert_eq!(lines.next().unwrap().unwrap(), "recent t=0 fails -1");
     // Still following: it has not ended by itself.
     assert!(child.try_wait().unwrap().is_none());
