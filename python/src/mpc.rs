@@ -624,7 +624,7 @@ impl Mpc {
             .allow_threads(|| stlc::Mpc::new(&spec.spec, prediction, settings))
             .map_err(|e| to_py::<MpcError, _>(py, e, Some(&source)))?;
         for w in mpc.warnings() {
-            crate::args::warn(py, "stlc::mpc::short_horizon", w)?;
+            crate::args::warn(py, w.code(), w)?;
         }
         Ok(Mpc { mpc })
     }
@@ -761,13 +761,15 @@ impl Mpc {
 
     /// What the controller cannot promise: one message per requirement that looks further
     /// ahead than the horizon (`stlc::mpc::short_horizon`; samples past the horizon count as
-    /// met). Also issued as a Python `UserWarning` when the controller is built.
+    /// met), and with `end`, one per requirement that does not mention `end`
+    /// (`stlc::mpc::judged_at_start`: judged at sample 0 alone). Also issued as a Python
+    /// `UserWarning` when the controller is built.
     #[getter]
     fn warnings(&self) -> Vec<String> {
         self.mpc
             .warnings()
             .iter()
-            .map(|w| format!("stlc::mpc::short_horizon: {w}"))
+            .map(|w| format!("{}: {w}", w.code()))
             .collect()
     }
 }

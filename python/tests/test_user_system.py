@@ -41,6 +41,20 @@ def test_a_short_horizon_is_a_warning(root):
     assert decision.inputs[0] < 0
 
 
+def test_a_run_with_an_end_warns_of_requirements_judged_at_the_start(root):
+    # With `end`, a requirement that does not mention `end` is judged once, at sample 0: the
+    # two-zone spec's `shared_source = q1 + q2 <= source_kw` would bind the first sample alone.
+    spec = stlc.Spec.load(root / "specs" / "two_zones.stl")
+    model = stlc.LinearModel.load(root / "models" / "two_zones.toml")
+    with pytest.warns(UserWarning, match="stlc::mpc::judged_at_start: requirement `shared_source`"):
+        ended = stlc.Mpc(spec, model, horizon=12, end=86400.0)
+    assert [w.split("`")[1] for w in ended.warnings] == [
+        "shared_source", "warm_up", "not_too_warm", "priority"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert stlc.Mpc(spec, model, horizon=12).warnings == []
+
+
 def test_compile_refuses_a_horizon_beyond_the_limit(root):
     spec = stlc.Spec.load(root / FIXTURES / "dwell.stl")
     with pytest.raises(stlc.StlcError) as info:

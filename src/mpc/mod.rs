@@ -39,4 +39,7 @@ pub use settings::{
     SolverSettings, Tolerance,
 };
 pub use sparse::Formulation;
-pub use warning::{CostNotConverged, ShortHorizon, StepOverrun, short_horizons, step_overrun};
+pub use warning::{
+    CostNotConverged, JudgedAtStart, MpcWarning, ShortHorizon, StepOverrun, judged_at_start,
+    short_horizons, step_overrun,
+};

@@ -1,5 +1,6 @@
 //! Warnings of the controller: of [`super::Mpc::new`] (checked spec + settings → what the
-//! controller cannot promise), a requirement whose window reaches past the prediction horizon;
+//! controller cannot promise, [`MpcWarning`]), a requirement whose window reaches past the
+//! prediction horizon, and one that a run with an end judges at its first sample alone;
 //! of [`super::Mpc::plan`] (a step's wall time → [`StepOverrun`]), a step that took longer
 //! than the sampling period; of a step's exact cost (Kelley's loop out of cut rounds →
 //! [`CostNotConverged`]), a plan applied as an incumbent.
@@ -71,6 +72,81 @@ pub fn short_horizons(spec: &Spec, horizon_samples: usize) -> Vec<ShortHorizon> 
             })
         })
         .collect()
+}
+
+/// A requirement that does not mention `end`, in a run with an end time: the run judges it
+/// once, at sample 0 (docs/model.md, "Open-ended runs"), so it constrains only the samples
+/// its window reads from there. The same spec run open-ended holds it at every sample, and
+/// a bare `q1 + q2 <= 5 kW` that the user meant for the whole run binds the first sample alone.
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
+#[error(
+    "requirement `{requirement}` does not mention `end`: a run with an end time judges it once, \
+     at sample 0, so it constrains samples 0 to {reads} only"
+)]
+#[diagnostic(
+    code(stlc::mpc::judged_at_start),
+    severity(Warning),
+    help(
+        "to hold it over the whole run, write `always[0 s, end] (...)`; to hold it at every \
+         sample without an end, run without one (open-ended)"
+    )
+)]
+pub struct JudgedAtStart {
+    /// The requirement's name.
+    pub requirement: String,
+    /// The last sample its window reads, from sample 0.
+    pub reads: u64,
+    /// The requirement's declaration.
+    #[label("judged at sample 0 only")]
+    pub at: Span,
+}
+
+/// The requirements of `spec` that a run with an end (`end_s` given) judges at sample 0
+/// alone: those that do not mention `end`. None for an open-ended run.
+pub fn judged_at_start(spec: &Spec, end_s: Option<f64>) -> Vec<JudgedAtStart> {
+    if end_s.is_none() {
+        return Vec::new();
+    }
+    spec.requirements
+        .iter()
+        .filter(|r| !crate::mpc::mentions_end(spec, r.formula))
+        .map(|r| JudgedAtStart {
+            requirement: r.name.clone(),
+            reads: horizon(spec, r.formula).future.samples,
+            at: r.span,
+        })
+        .collect()
+}
+
+/// What a controller cannot promise for its spec and settings ([`super::Mpc::warnings`]).
+#[derive(Clone, Debug, Error, Diagnostic, PartialEq)]
+pub enum MpcWarning {
+    /// A requirement that looks further ahead than the prediction horizon.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    ShortHorizon(ShortHorizon),
+    /// A requirement that a run with an end judges at sample 0 alone.
+    #[error(transparent)]
+    #[diagnostic(transparent)]
+    JudgedAtStart(JudgedAtStart),
+}
+
+impl MpcWarning {
+    /// The warning's stable code, as its diagnostic gives it.
+    pub fn code(&self) -> &'static str {
+        match self {
+            MpcWarning::ShortHorizon(_) => "stlc::mpc::short_horizon",
+            MpcWarning::JudgedAtStart(_) => "stlc::mpc::judged_at_start",
+        }
+    }
+
+    /// The requirement the warning is about.
+    pub fn requirement(&self) -> &str {
+        match self {
+            MpcWarning::ShortHorizon(w) => &w.requirement,
+            MpcWarning::JudgedAtStart(w) => &w.requirement,
+        }
+    }
 }
 
 /// A step whose [`super::Mpc::plan`] took longer than the sampling period (or the

@@ -97,7 +97,7 @@ fn a_short_horizon_is_a_warning_at_the_requirement() {
         .unwrap()
     };
     let short = mpc(5);
-    let [w] = short.warnings() else {
+    let [stlc::mpc::MpcWarning::ShortHorizon(w)] = short.warnings() else {
         panic!("one warning expected: {:?}", short.warnings());
     };
     assert_eq!(w.requirement, "go_left");
@@ -105,6 +105,58 @@ fn a_short_horizon_is_a_warning_at_the_requirement() {
     let at = &source[w.at.start as usize..w.at.end as usize];
     assert!(at.starts_with("spec go_left"), "{at}");
     assert!(mpc(8).warnings().is_empty());
+}
+
+/// A run with an end time judges every requirement once, at sample 0: the controller warns,
+/// at each requirement that does not mention `end`, that it binds its first window alone
+/// (the two-zone spec's `shared_source = q1 + q2 <= source_kw` binds sample 0 only), and
+/// says nothing of the paper's spec, whose requirements both read to `end`; open-ended, the
+/// two-zone spec has no such warning.
+#[test]
+fn a_run_with_an_end_warns_of_requirements_it_judges_at_the_start() {
+    let check =
+        |path: &str| stlc::check_file(root().join(path), &stlc::CheckOptions::default()).unwrap();
+    let zones = check("specs/two_zones.stl");
+    let model = stlc::LinearModel::load(root().join("models/two_zones.toml")).unwrap();
+    let mpc = |end_s| {
+        stlc::Mpc::new(
+            &zones,
+            model.clone(),
+            stlc::MpcSettings {
+                horizon: 12,
+                end_s,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let ended = mpc(Some(86_400.0));
+    let judged: Vec<(&str, u64)> = ended
+        .warnings()
+        .iter()
+        .filter_map(|w| match w {
+            stlc::mpc::MpcWarning::JudgedAtStart(j) => Some((j.requirement.as_str(), j.reads)),
+            stlc::mpc::MpcWarning::ShortHorizon(_) => None,
+        })
+        .collect();
+    assert_eq!(
+        judged,
+        [
+            ("shared_source", 0),
+            ("warm_up", 12),
+            ("not_too_warm", 0),
+            ("priority", 0)
+        ]
+    );
+    let w = &ended.warnings()[0];
+    assert_eq!(w.code(), "stlc::mpc::judged_at_start");
+    assert!(
+        w.to_string().contains("constrains samples 0 to 0 only"),
+        "{w}"
+    );
+    assert!(mpc(None).warnings().is_empty());
+    let paper = check("specs/warm_water.stl");
+    assert!(stlc::mpc::judged_at_start(&paper, Some(1200.0)).is_empty());
 }
 
 /// An open-ended `eventually` is kept, not postponed: each step also requires the instances of

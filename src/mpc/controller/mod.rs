@@ -27,7 +27,7 @@ use super::model::PredictionModel;
 use super::predict::DensePredictor;
 use super::settings::MpcSettings;
 use super::step::WarmPoints;
-use super::warning::{ShortHorizon, short_horizons, step_overrun};
+use super::warning::{MpcWarning, judged_at_start, short_horizons, step_overrun};
 use crate::milp::Budget;
 
 mod decide;
@@ -114,7 +114,7 @@ pub struct Mpc {
     /// The hosted monitor of [`MpcSettings::monitor`].
     online: Option<Hosted>,
     /// What the controller cannot promise for this spec and these settings.
-    warnings: Vec<ShortHorizon>,
+    warnings: Vec<MpcWarning>,
 }
 
 /// Whether formula `f` of `spec` reads up to the run's `end` anywhere.
@@ -270,7 +270,15 @@ impl Mpc {
             output_span: template.span,
             history: History::new(&binding),
             online: hosted_monitor(spec, &settings)?,
-            warnings: short_horizons(spec, settings.horizon),
+            warnings: short_horizons(spec, settings.horizon)
+                .into_iter()
+                .map(MpcWarning::ShortHorizon)
+                .chain(
+                    judged_at_start(spec, settings.end_s)
+                        .into_iter()
+                        .map(MpcWarning::JudgedAtStart),
+                )
+                .collect(),
             input_only: fallback::input_only(spec),
             binding,
             model,
@@ -287,8 +295,9 @@ impl Mpc {
 
     /// What the controller cannot promise for this spec and these settings: each requirement
     /// that looks further ahead than the prediction horizon (its samples past the horizon
-    /// count as met). Empty when the horizon covers every requirement's window.
-    pub fn warnings(&self) -> &[ShortHorizon] {
+    /// count as met), and, in a run with an end time, each requirement that does not mention
+    /// `end` (judged at sample 0 alone). Empty when neither applies.
+    pub fn warnings(&self) -> &[MpcWarning] {
         &self.warnings
     }
 
