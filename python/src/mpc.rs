@@ -624,7 +624,7 @@ impl Mpc {
             .allow_threads(|| stlc::Mpc::new(&spec.spec, prediction, settings))
             .map_err(|e| to_py::<MpcError, _>(py, e, Some(&source)))?;
         for w in mpc.warnings() {
-            crate::args::warn(py, w.code(), w)?;
+            crate::args::warn(py, &warning_code(w), w)?;
         }
         Ok(Mpc { mpc })
     }
@@ -769,7 +769,12 @@ impl Mpc {
         self.mpc
             .warnings()
             .iter()
-            .map(|w| format!("{}: {w}", w.code()))
+            .map(|w| format!("{}: {w}", warning_code(w)))
             .collect()
     }
+}
+
+/// A controller warning's stable code, as its diagnostic gives it.
+fn warning_code(w: &stlc::mpc::MpcWarning) -> String {
+    miette::Diagnostic::code(w).map_or_else(String::new, |c| c.to_string())
 }

@@ -131,24 +131,6 @@ pub enum MpcWarning {
     JudgedAtStart(JudgedAtStart),
 }
 
-impl MpcWarning {
-    /// The warning's stable code, as its diagnostic gives it.
-    pub fn code(&self) -> &'static str {
-        match self {
-            MpcWarning::ShortHorizon(_) => "stlc::mpc::short_horizon",
-            MpcWarning::JudgedAtStart(_) => "stlc::mpc::judged_at_start",
-        }
-    }
-
-    /// The requirement the warning is about.
-    pub fn requirement(&self) -> &str {
-        match self {
-            MpcWarning::ShortHorizon(w) => &w.requirement,
-            MpcWarning::JudgedAtStart(w) => &w.requirement,
-        }
-    }
-}
-
 /// A step whose [`super::Mpc::plan`] took longer than the sampling period (or the
 /// [`super::MpcSettings::step_time_budget_s`] when one is set): on a real plant its input
 /// arrives after the sample it was planned for.

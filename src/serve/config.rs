@@ -301,19 +301,10 @@ impl ServeConfig {
                 "an OPC UA TCP endpoint starts with `opc.tcp://`",
             ));
         }
-        positive(self.server.timeout_s).ok_or_else(|| {
-            invalid(
-                "server.timeout_s".into(),
-                "must be a positive number of seconds, below 1.8e19",
-            )
-        })?;
+        positive(self.server.timeout_s)
+            .ok_or_else(|| invalid("server.timeout_s".into(), POSITIVE_SECONDS))?;
         if let Some(p) = self.timing.period_s {
-            positive(p).ok_or_else(|| {
-                invalid(
-                    "timing.period_s".into(),
-                    "must be a positive number of seconds, below 1.8e19",
-                )
-            })?;
+            positive(p).ok_or_else(|| invalid("timing.period_s".into(), POSITIVE_SECONDS))?;
         }
         if let Some(r) = self.timing.write_reserve_s {
             if !(r.is_finite() && r >= 0.0) {
@@ -330,16 +321,12 @@ impl ServeConfig {
             }
         }
         let f = &self.faults;
-        positive(f.backoff_initial_s).ok_or_else(|| {
-            invalid(
-                "faults.backoff_initial_s".into(),
-                "must be a positive number of seconds, below 1.8e19",
-            )
-        })?;
+        positive(f.backoff_initial_s)
+            .ok_or_else(|| invalid("faults.backoff_initial_s".into(), POSITIVE_SECONDS))?;
         if positive(f.backoff_max_s).is_none_or(|max| max < f.backoff_initial_s) {
             return Err(invalid(
                 "faults.backoff_max_s".into(),
-                "must be a number of seconds no smaller than `faults.backoff_initial_s`, below 1.8e19",
+                "must be seconds no smaller than `faults.backoff_initial_s`, below 1.8e19 (a `Duration`)",
             ));
         }
         for (table, nodes) in [
@@ -482,7 +469,10 @@ impl ServeConfig {
     }
 }
 
-/// `Some(v)` for a finite, positive `v`.
+/// What [`positive`] requires, as its keys' errors say it.
+const POSITIVE_SECONDS: &str =
+    "must be a positive number of seconds, below 1.8e19 (what a `Duration` holds)";
+
 /// `v` when it is a positive number of seconds that a [`std::time::Duration`] holds (below
 /// about 1.8e19), as the loop's timers need.
 fn positive(v: f64) -> Option<f64> {
@@ -567,24 +557,24 @@ mod tests {
     /// loop starts its timers.
     #[test]
     fn times_beyond_the_clock_are_invalid() {
-        for (key, table) in [
-            ("server.timeout_s", "[server]\ntimeout_s = 1e300"),
-            ("timing.period_s", "[timing]\nperiod_s = 1e300"),
+        for (key, text) in [
+            (
+                "server.timeout_s",
+                MINIMAL.replace("[server]", "[server]\ntimeout_s = 1e300"),
+            ),
+            (
+                "timing.period_s",
+                format!("{MINIMAL}\n[timing]\nperiod_s = 1e300\n"),
+            ),
             (
                 "faults.backoff_initial_s",
-                "[faults]\nbackoff_initial_s = 1e300",
+                format!("{MINIMAL}\n[faults]\nbackoff_initial_s = 1e300\n"),
             ),
-            ("faults.backoff_max_s", "[faults]\nbackoff_max_s = 1e300"),
+            (
+                "faults.backoff_max_s",
+                format!("{MINIMAL}\n[faults]\nbackoff_max_s = 1e300\n"),
+            ),
         ] {
-            let (name, rest) = table.split_once('\n').unwrap_or_default();
-            let text = if name == "[server]" {
-                MINIMAL.replace(
-                    "endpoint = \"opc.tcp://127.0.0.1:4840/\"",
-                    &format!("endpoint = \"opc.tcp://127.0.0.1:4840/\"\n{rest}"),
-                )
-            } else {
-                format!("{MINIMAL}\n{table}\n")
-            };
             let e = ServeConfig::from_toml(&text, "plant.toml").unwrap_err();
             assert!(e.to_string().contains(&format!("`{key}`")), "{key}: {e}");
             assert!(e.to_string().contains("below 1.8e19"), "{key}: {e}");

@@ -149,7 +149,12 @@ fn a_run_with_an_end_warns_of_requirements_it_judges_at_the_start() {
         ]
     );
     let w = &ended.warnings()[0];
-    assert_eq!(w.code(), "stlc::mpc::judged_at_start");
+    assert_eq!(
+        miette::Diagnostic::code(w)
+            .map(|c| c.to_string())
+            .as_deref(),
+        Some("stlc::mpc::judged_at_start")
+    );
     assert!(
         w.to_string().contains("constrains samples 0 to 0 only"),
         "{w}"
